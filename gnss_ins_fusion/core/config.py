@@ -1,0 +1,249 @@
+"""Engine parameters: each declared once (default, unit, range, description) and one function
+that maps a flat parameter dictionary into the frozen `EngineConfig`.
+
+Keys are dotted (``imu.grade``); the ROS node declares exactly these, and
+``config/fusion.yaml`` documents them.  A value of ``None`` for an IMU noise key means "take it
+from the grade preset".
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core import units
+from gnss_ins_fusion.core.ekf import UpdatePolicy
+from gnss_ins_fusion.core.error_model import ProcessNoise
+from gnss_ins_fusion.core.imu_grades import PRESETS, preset
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default, unit, allowed range or choices, description."""
+
+    name: str
+    default: object
+    unit: str
+    description: str
+    lo: float = None
+    hi: float = None
+    choices: tuple = None
+
+
+_KINDS = ('gnss_pos', 'gnss_vel', 'nhc', 'zupt', 'zaru', 'odom', 'attitude', 'heading')
+_ROBUST = ('none', 'huber', 'igg3')
+
+PARAMS = [
+    ParamSpec('imu.grade', 'industrial', '-', 'IMU grade preset for noise and initial biases',
+              choices=tuple(k for k in PRESETS)),
+    ParamSpec('imu.arw', None, 'deg/sqrt(h)', 'gyro angle random walk (None: preset)', 0, 100),
+    ParamSpec('imu.vrw', None, 'm/s/sqrt(h)', 'accel velocity random walk (None: preset)', 0, 100),
+    ParamSpec('imu.gyro_bias_instability', None, 'deg/h',
+              'gyro bias Gauss-Markov sigma (None: preset)', 0, 1e5),
+    ParamSpec('imu.gyro_bias_corr_time', None, 's',
+              'gyro bias correlation time, inf = random constant (None: preset)', 1e-3, math.inf),
+    ParamSpec('imu.gyro_bias_turn_on', None, 'deg/h',
+              'initial gyro bias sigma (None: preset)', 0, 1e6),
+    ParamSpec('imu.accel_bias_instability', None, 'mg',
+              'accel bias Gauss-Markov sigma (None: preset)', 0, 1e3),
+    ParamSpec('imu.accel_bias_corr_time', None, 's',
+              'accel bias correlation time (None: preset)', 1e-3, math.inf),
+    ParamSpec('imu.accel_bias_turn_on', None, 'mg', 'initial accel bias sigma (None: preset)',
+              0, 1e4),
+    ParamSpec('imu.gyro_scale_factor', None, 'ppm', 'gyro scale-factor sigma (None: preset)',
+              0, 1e6),
+    ParamSpec('imu.accel_scale_factor', None, 'ppm', 'accel scale-factor sigma (None: preset)',
+              0, 1e6),
+    ParamSpec('states.scale_factors', False, 'bool', 'estimate gyro and accel scale factors'),
+    ParamSpec('states.lever_arm', False, 'bool', 'estimate the GNSS antenna lever arm'),
+    ParamSpec('states.clock', False, 'bool', 'receiver clock bias and drift states'),
+    ParamSpec('gnss.lever_arm', [0.0, 0.0, 0.0], 'm',
+              'GNSS antenna position in the IMU body frame, FRD'),
+    ParamSpec('gnss.lever_arm_sigma', 0.1, 'm', 'initial lever-arm sigma (lever-arm states)',
+              0, 10),
+    ParamSpec('filter.cov_interval', 0.05, 's',
+              'covariance propagation interval (accumulated transition matrix)', 1e-4, 1.0),
+    ParamSpec('filter.max_delay', 1.0, 's',
+              'latest arrival of a measurement still applied at its own time', 0, 10),
+    ParamSpec('filter.max_imu_gap', 0.5, 's',
+              'IMU gap beyond which the interval is not integrated', 1e-3, 60),
+    ParamSpec('init.static_duration', 5.0, 's', 'static data needed for levelling', 0.1, 600),
+    ParamSpec('init.min_speed', 3.0, 'm/s', 'speed for heading from GNSS velocity', 0.1, 100),
+    ParamSpec('init.heading_deg', None, 'deg',
+              'known initial heading, clockwise from true north (None: unknown)', -360, 360),
+    ParamSpec('init.heading_sigma_deg', 3.0, 'deg',
+              'sigma of a heading from GNSS velocity or from init.heading_deg', 0.01, 180),
+    ParamSpec('init.gyrocompass', 'auto', '-',
+              'heading by gyrocompassing: auto uses it when the grade allows', choices=(
+                  'auto', 'on', 'off')),
+    ParamSpec('init.gyrocompass_max_sigma_deg', 2.0, 'deg',
+              'auto gyrocompassing only if its expected heading sigma is below this', 0, 90),
+    ParamSpec('init.tilt_sigma_deg', 3.0, 'deg', 'roll/pitch sigma without static levelling',
+              0.01, 90),
+    ParamSpec('nhc.enable', False, 'bool', 'non-holonomic constraint (ground vehicles)'),
+    ParamSpec('nhc.sigma_lateral', 0.1, 'm/s', 'NHC lateral velocity sigma', 1e-4, 10),
+    ParamSpec('nhc.sigma_vertical', 0.1, 'm/s', 'NHC vertical velocity sigma', 1e-4, 10),
+    ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
+    ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm', 'NHC contact point in the body frame, FRD'),
+    ParamSpec('zupt.enable', False, 'bool', 'zero-velocity and zero-rate updates when static'),
+    ParamSpec('zupt.sigma_velocity', 0.01, 'm/s', 'ZUPT velocity sigma', 1e-5, 1),
+    ParamSpec('zupt.sigma_rate', 1e-3, 'rad/s', 'ZARU angular-rate sigma', 1e-7, 1),
+    ParamSpec('zupt.interval', 0.2, 's', 'ZUPT/ZARU update interval while static', 1e-3, 10),
+    ParamSpec('zupt.window', 0.5, 's', 'stationary detector window', 0.02, 10),
+    ParamSpec('zupt.accel_std', 0.05, 'm/s^2', 'detector accel-magnitude std threshold',
+              1e-4, 10),
+    ParamSpec('zupt.gyro_std', 0.005, 'rad/s', 'detector gyro-magnitude std threshold',
+              1e-6, 10),
+] + [
+    ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',
+              f'{k}: chi-square gate false-alarm probability (0: no gate)', 0, 0.5)
+    for k in _KINDS
+] + [
+    ParamSpec(f'gate.{k}.robust', 'none', '-',
+              f'{k}: robust weighting instead of hard rejection', choices=_ROBUST)
+    for k in _KINDS
+]
+
+PARAM_BY_NAME = {p.name: p for p in PARAMS}
+
+
+@dataclasses.dataclass(frozen=True)
+class EngineConfig:
+    """Everything the engine needs, in SI (built by `engine_config`)."""
+
+    imu_spec: object
+    noise: ProcessNoise
+    gyro_bias_sigma0: float          # [rad/s]
+    accel_bias_sigma0: float         # [m/s^2]
+    scale_factors: bool = False
+    lever_arm_states: bool = False
+    clock_states: bool = False
+    lever_arm: tuple = (0.0, 0.0, 0.0)
+    lever_arm_sigma: float = 0.1
+    cov_interval: float = 0.05
+    max_delay: float = 1.0
+    max_imu_gap: float = 0.5
+    static_duration: float = 5.0
+    min_speed: float = 3.0
+    heading: float = None            # [rad] or None
+    heading_sigma: float = math.radians(3.0)
+    gyrocompass: str = 'auto'
+    gyrocompass_max_sigma: float = math.radians(2.0)
+    tilt_sigma: float = math.radians(3.0)
+    nhc_enable: bool = False
+    nhc_sigma: tuple = (0.1, 0.1)
+    nhc_interval: float = 0.1
+    nhc_lever_arm: tuple = (0.0, 0.0, 0.0)
+    zupt_enable: bool = False
+    zupt_sigma_velocity: float = 0.01
+    zupt_sigma_rate: float = 1e-3
+    zupt_interval: float = 0.2
+    zupt_window: float = 0.5
+    zupt_accel_std: float = 0.05
+    zupt_gyro_std: float = 0.005
+    policies: dict = dataclasses.field(default_factory=dict)
+
+    def policy(self, kind):
+        """The `UpdatePolicy` for a measurement kind (defaults for an unknown kind)."""
+        return self.policies.get(kind, UpdatePolicy())
+
+
+def defaults():
+    """Flat dictionary of every parameter's default."""
+    return {p.name: p.default for p in PARAMS}
+
+
+def validate(params):
+    """Check values against their declarations; returns (merged dict, unknown keys).
+
+    Raises ValueError with one clear line per bad value.
+    """
+    merged = defaults()
+    unknown = sorted(k for k in params if k not in PARAM_BY_NAME)
+    errors = []
+    for key, value in params.items():
+        spec = PARAM_BY_NAME.get(key)
+        if spec is None:
+            continue
+        if value is None:
+            merged[key] = None
+            continue
+        if spec.choices is not None:
+            if value not in spec.choices:
+                errors.append(f'{key}={value!r}: must be one of {list(spec.choices)}')
+        elif isinstance(spec.default, bool):
+            if not isinstance(value, bool):
+                errors.append(f'{key}={value!r}: must be true or false')
+        elif isinstance(spec.default, list):
+            arr = np.asarray(value, dtype=float) if _is_vec3(value) else None
+            if arr is None or not np.all(np.isfinite(arr)):
+                errors.append(f'{key}={value!r}: must be a list of 3 finite numbers [{spec.unit}]')
+        else:
+            try:
+                x = float(value)
+            except (TypeError, ValueError):
+                errors.append(f'{key}={value!r}: must be a number [{spec.unit}]')
+                continue
+            if math.isnan(x) or (spec.lo is not None and x < spec.lo) or (
+                    spec.hi is not None and x > spec.hi):
+                errors.append(f'{key}={value!r}: must be in [{spec.lo}, {spec.hi}] {spec.unit}')
+        merged[key] = value
+    if errors:
+        raise ValueError('invalid parameters:\n  ' + '\n  '.join(errors))
+    return merged, unknown
+
+
+def _is_vec3(value):
+    try:
+        return len(value) == 3 and all(isinstance(float(v), float) for v in value)
+    except (TypeError, ValueError):
+        return False
+
+
+def engine_config(params=None):
+    """Map a flat parameter dict (dotted keys, datasheet units) to an `EngineConfig`."""
+    p, _ = validate(params or {})
+    spec = preset(p['imu.grade'])
+    overrides = {k: p['imu.' + k] for k in (
+        'arw', 'vrw', 'gyro_bias_instability', 'gyro_bias_corr_time', 'gyro_bias_turn_on',
+        'accel_bias_instability', 'accel_bias_corr_time', 'accel_bias_turn_on',
+        'gyro_scale_factor', 'accel_scale_factor') if p['imu.' + k] is not None}
+    spec = spec.replace(**{k: float(v) for k, v in overrides.items()})
+    policies = {k: UpdatePolicy(p_false_alarm=float(p[f'gate.{k}.p_false_alarm']),
+                                robust=p[f'gate.{k}.robust']) for k in _KINDS}
+    heading = p['init.heading_deg']
+    return EngineConfig(
+        imu_spec=spec,
+        noise=ProcessNoise.from_spec(spec, clock_bias_psd=0.1, clock_drift_psd=0.01,
+                                     lever_arm_psd=0.0),
+        gyro_bias_sigma0=units.deg_per_h_to_si(math.hypot(spec.gyro_bias_turn_on,
+                                                          spec.gyro_bias_instability)),
+        accel_bias_sigma0=units.mg_to_si(math.hypot(spec.accel_bias_turn_on,
+                                                    spec.accel_bias_instability)),
+        scale_factors=bool(p['states.scale_factors']),
+        lever_arm_states=bool(p['states.lever_arm']),
+        clock_states=bool(p['states.clock']),
+        lever_arm=tuple(float(v) for v in p['gnss.lever_arm']),
+        lever_arm_sigma=float(p['gnss.lever_arm_sigma']),
+        cov_interval=float(p['filter.cov_interval']),
+        max_delay=float(p['filter.max_delay']),
+        max_imu_gap=float(p['filter.max_imu_gap']),
+        static_duration=float(p['init.static_duration']),
+        min_speed=float(p['init.min_speed']),
+        heading=None if heading is None else units.deg(float(heading)),
+        heading_sigma=units.deg(float(p['init.heading_sigma_deg'])),
+        gyrocompass=p['init.gyrocompass'],
+        gyrocompass_max_sigma=units.deg(float(p['init.gyrocompass_max_sigma_deg'])),
+        tilt_sigma=units.deg(float(p['init.tilt_sigma_deg'])),
+        nhc_enable=bool(p['nhc.enable']),
+        nhc_sigma=(float(p['nhc.sigma_lateral']), float(p['nhc.sigma_vertical'])),
+        nhc_interval=float(p['nhc.interval']),
+        nhc_lever_arm=tuple(float(v) for v in p['nhc.lever_arm']),
+        zupt_enable=bool(p['zupt.enable']),
+        zupt_sigma_velocity=float(p['zupt.sigma_velocity']),
+        zupt_sigma_rate=float(p['zupt.sigma_rate']),
+        zupt_interval=float(p['zupt.interval']),
+        zupt_window=float(p['zupt.window']),
+        zupt_accel_std=float(p['zupt.accel_std']),
+        zupt_gyro_std=float(p['zupt.gyro_std']),
+        policies=policies)

@@ -1,0 +1,394 @@
+"""The navigation engine: strapdown INS + closed-loop error-state EKF, driven sample by sample.
+
+    engine = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    engine.add_imu(t, gyro_frd, accel_frd)      # rates [rad/s], specific force [m/s^2]
+    engine.add_measurement(GnssPosition(...))   # any `Measurement`
+    nav = engine.nav_state()                    # `NavState`;  engine.covariance() -> P
+
+Timing rules
+* IMU samples are instantaneous rates at their stamps; each interval is integrated from the
+  trapezoidal increments.  A stamp that does not increase is rejected and counted.
+* A measurement is applied at its own time of validity: when it lies between two IMU samples
+  the interval is split there (rates interpolated linearly); when it arrives up to
+  ``filter.max_delay`` late the engine restores the last checkpoint before it, applies it in
+  order, and re-propagates the logged IMU samples and measurements (a short state/IMU history,
+  re-propagation as in [Groves Sec. 3.3.4]); later than that it is rejected and counted.
+* The covariance is propagated every ``filter.cov_interval`` seconds with the transition
+  matrix of the mean specific force and rate over that interval [Groves Sec. 14.2.6], and at
+  every measurement.
+"""
+
+import bisect
+import collections
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core import error_model, strapdown
+from gnss_ins_fusion.core.aiding_vehicle import NonHolonomic, ZeroAngularRate, ZeroVelocity
+from gnss_ins_fusion.core.alignment import AlignmentStatus
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.ekf import ErrorStateKalman
+from gnss_ins_fusion.core.initializer import Initializer
+from gnss_ins_fusion.core.state import NavState, StateIndex, correct
+from gnss_ins_fusion.core.stationary import StationaryDetector
+
+_EPS_T = 1e-9          # [s] two stamps closer than this are the same instant
+
+
+class _Checkpoint:
+    """Everything needed to restart propagation at a covariance epoch."""
+
+    __slots__ = ('t', 'nav', 'P', 'n_log')
+
+    def __init__(self, t, nav, P, n_log):
+        self.t, self.nav, self.P, self.n_log = t, nav, P, n_log
+
+
+class InsEngine:
+    """Strapdown INS with a closed-loop error-state EKF (see the module docstring)."""
+
+    def __init__(self, config=None):
+        self.cfg = config if config is not None else engine_config()
+        c = self.cfg
+        self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
+                                    clock=c.clock_states)
+        self.kf = None
+        self.initializer = Initializer(c, self.idx)
+        self.counters = collections.Counter()
+        self.records = collections.deque(maxlen=2000)
+        self.on_innovation = None
+        self.last_event = ''
+        self._pending = []                  # (time, seq, meas) not yet reached by the IMU
+        self._seq = 0
+        self._log = []                      # ('imu', t, w, f) / ('meas', t, meas) since oldest cp
+        self._checkpoints = collections.deque()
+        self._replaying = False
+        self._detector = StationaryDetector(window_s=c.zupt_window,
+                                            accel_std_thresh=c.zupt_accel_std,
+                                            gyro_std_thresh=c.zupt_gyro_std)
+        self._F = np.zeros((self.idx.dim, self.idx.dim))
+        self._eye = np.eye(self.idx.dim)
+        self._t = None                      # time of the navigation solution
+        self._last = None                   # last raw sample (t, w, f) as float tuples
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def status(self):
+        """AlignmentStatus: WAITING, ALIGNING or NAVIGATING."""
+        return AlignmentStatus.NAVIGATING if self.kf is not None else self.initializer.status
+
+    @property
+    def time(self):
+        """Time of the current solution [s] (None before the first IMU sample)."""
+        return self._t
+
+    # ------------------------------------------------------------------ initialization
+    def initialize(self, nav, P0):
+        """Start navigating from a given state and covariance (bypasses the initializer)."""
+        c = nav
+        self._pva = (c.lat, c.lon, c.h, *map(float, c.vel_ned), *map(float, c.quat_nb))
+        self._vel_prev = tuple(map(float, c.vel_ned))
+        self._bg = tuple(map(float, c.gyro_bias))
+        self._ba = tuple(map(float, c.accel_bias))
+        self._sg = tuple(map(float, c.gyro_scale))
+        self._sa = tuple(map(float, c.accel_scale))
+        self._lever = np.array(c.lever_arm, dtype=float)
+        self._clock = (float(c.clock_bias), float(c.clock_drift))
+        self._isb = np.array(c.isb, dtype=float)
+        self._dth_prev = self._dv_prev = (0.0, 0.0, 0.0)
+        self._dt_prev = 0.0
+        self._w_comp = self._f_comp = (0.0, 0.0, 0.0)
+        self.kf = ErrorStateKalman(P0)
+        self._t = float(nav.t)
+        if self._last is None or abs(self._last[0] - self._t) > _EPS_T:
+            self._last = None
+        self._reset_cov_accumulator()
+        self._next_nhc = self._next_zupt = self._t
+        self._checkpoints.clear()
+        self._log = []
+        self._checkpoint()
+        self.last_event = 'navigation started'
+        self.counters['starts'] += 1
+
+    # ------------------------------------------------------------------ IMU
+    def add_imu(self, t, gyro, accel):
+        """Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.
+
+        Returns True when the sample was used, False when it was rejected (counted in
+        ``counters``: 'imu_nonfinite', 'imu_time_not_increasing').
+        """
+        t = float(t)
+        w = (float(gyro[0]), float(gyro[1]), float(gyro[2]))
+        f = (float(accel[0]), float(accel[1]), float(accel[2]))
+        if not all(map(math.isfinite, (t,) + w + f)):
+            self.counters['imu_nonfinite'] += 1
+            return False
+        if self._last is not None and t <= self._last[0] + _EPS_T:
+            self.counters['imu_time_not_increasing'] += 1
+            return False
+        self.counters['imu'] += 1
+        if self.cfg.zupt_enable:
+            self._detector.update(t, w, f)
+        if self.kf is None:
+            self.initializer.add_imu(t, w, f)
+            self._last = (t, w, f)
+            self._t = t
+            return True
+        if not self._replaying:
+            self._log.append(('imu', t, w, f))
+        while self._pending and self._pending[0][0] <= t + _EPS_T:
+            tm, _, meas = self._pending.pop(0)
+            if tm < t - _EPS_T:
+                self._propagate(tm, *self._interpolate(tm, t, w, f))
+            self._apply(meas)
+        self._propagate(t, w, f)
+        self._auto_updates(t)
+        return True
+
+    def _interpolate(self, tm, t1, w1, f1):
+        """Rates at tm, linearly between the last sample and (t1, w1, f1)."""
+        t0, w0, f0 = self._last
+        a = (tm - t0) / (t1 - t0)
+        b = 1.0 - a
+        return ((b * w0[0] + a * w1[0], b * w0[1] + a * w1[1], b * w0[2] + a * w1[2]),
+                (b * f0[0] + a * f1[0], b * f0[1] + a * f1[1], b * f0[2] + a * f1[2]))
+
+    def _propagate(self, t, w, f):
+        """Mechanize from the last sample to (t, w, f); accumulate for the covariance."""
+        last = self._last
+        self._last = (t, w, f)
+        if last is None:
+            self._t = t
+            return
+        t0, w0, f0 = last
+        dt = t - t0
+        if dt > self.cfg.max_imu_gap:
+            # do not integrate across a gap: keep the state, grow the covariance
+            self.counters['imu_gap'] += 1
+            self._flush_covariance()
+            self._acc_dt = dt
+            self._flush_covariance()
+            self._t = t
+            return
+        bg, ba, sg, sa = self._bg, self._ba, self._sg, self._sa
+        h = 0.5 * dt
+        # compensated increments: (raw - b dt) / (1 + s)  (sensor model of core.state)
+        dth = (((w0[0] + w[0]) * h - bg[0] * dt) / (1.0 + sg[0]),
+               ((w0[1] + w[1]) * h - bg[1] * dt) / (1.0 + sg[1]),
+               ((w0[2] + w[2]) * h - bg[2] * dt) / (1.0 + sg[2]))
+        dv = (((f0[0] + f[0]) * h - ba[0] * dt) / (1.0 + sa[0]),
+              ((f0[1] + f[1]) * h - ba[1] * dt) / (1.0 + sa[1]),
+              ((f0[2] + f[2]) * h - ba[2] * dt) / (1.0 + sa[2]))
+        # previous increments rescaled to this interval's length (irregular sampling)
+        if self._dt_prev > 0.0:
+            r = dt / self._dt_prev
+            p, u = self._dth_prev, self._dv_prev
+            dth_p = (p[0] * r, p[1] * r, p[2] * r)
+            dv_p = (u[0] * r, u[1] * r, u[2] * r)
+        else:
+            dth_p, dv_p = dth, dv
+        pva = self._pva
+        new = strapdown.step(pva, self._vel_prev, dth_p, dv_p, dth, dv, dt)
+        self._vel_prev = (pva[3], pva[4], pva[5])
+        self._pva = new
+        self._dth_prev, self._dv_prev, self._dt_prev = dth, dv, dt
+        self._t = t
+        inv = 1.0 / dt
+        self._w_comp = (dth[0] * inv, dth[1] * inv, dth[2] * inv)
+        self._f_comp = (dv[0] * inv, dv[1] * inv, dv[2] * inv)
+        s = self._acc
+        s[0] += dth[0]
+        s[1] += dth[1]
+        s[2] += dth[2]
+        s[3] += dv[0]
+        s[4] += dv[1]
+        s[5] += dv[2]
+        self._acc_dt += dt
+        if self._acc_dt >= self.cfg.cov_interval - 1e-9:
+            self._flush_covariance()
+            self._checkpoint()
+
+    # ------------------------------------------------------------------ covariance
+    def _reset_cov_accumulator(self):
+        self._acc = [0.0] * 6
+        self._acc_dt = 0.0
+
+    def _flush_covariance(self):
+        """Propagate P over the accumulated interval: P = Phi P Phi^T + Qd."""
+        dt = self._acc_dt
+        if dt <= 0.0:
+            return
+        s = self._acc
+        inv = 1.0 / dt
+        pva = self._pva
+        F, gqg = error_model.continuous_model(
+            self.idx, pva[0], pva[2], pva[3:6], pva[6:10],
+            (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
+            self.cfg.noise, out_F=self._F)
+        phi, qd = error_model.discretize(F, gqg, dt, eye=self._eye)
+        self.kf.predict(phi, qd)
+        self._reset_cov_accumulator()
+
+    def _checkpoint(self):
+        """Save a restart point (at a covariance epoch) and trim the history."""
+        if self.cfg.max_delay <= 0.0 or self._replaying:
+            return
+        cps = self._checkpoints
+        cps.append(_Checkpoint(self._t, self._snapshot(), self.kf.P.copy(), len(self._log)))
+        horizon = self._t - self.cfg.max_delay - 2.0 * self.cfg.cov_interval
+        if len(cps) > 2 and cps[1].t < horizon:
+            drop = 0
+            while len(cps) > 2 and cps[1].t < horizon:
+                cps.popleft()
+                drop += 1
+            cut = cps[0].n_log
+            if cut:
+                del self._log[:cut]
+                for cp in cps:
+                    cp.n_log -= cut
+
+    def _snapshot(self):
+        return (self._pva, self._vel_prev, self._bg, self._ba, self._sg, self._sa,
+                self._lever.copy(), self._clock, self._isb.copy(), self._dth_prev,
+                self._dv_prev, self._dt_prev, self._last, self._w_comp, self._f_comp,
+                self._next_nhc, self._next_zupt)
+
+    def _restore(self, cp):
+        (self._pva, self._vel_prev, self._bg, self._ba, self._sg, self._sa, lever, self._clock,
+         isb, self._dth_prev, self._dv_prev, self._dt_prev, self._last, self._w_comp,
+         self._f_comp, self._next_nhc, self._next_zupt) = cp.nav
+        self._lever, self._isb = lever.copy(), isb.copy()
+        self.kf.P = cp.P.copy()
+        self._t = cp.t
+        self._reset_cov_accumulator()
+
+    # ------------------------------------------------------------------ measurements
+    def add_measurement(self, meas):
+        """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
+        tm = meas.time
+        if not math.isfinite(tm):
+            self.counters['meas_bad_time'] += 1
+            return
+        if self.kf is None:
+            started = self.initializer.add_measurement(meas)
+            if started is not None:
+                nav, P0 = started
+                self.initialize(nav, P0)
+            return
+        if tm > self._t + _EPS_T:
+            self._seq += 1
+            bisect.insort(self._pending, (tm, self._seq, meas), key=lambda e: (e[0], e[1]))
+            if len(self._pending) > 1000:
+                self._pending.pop(0)
+                self.counters['meas_dropped_queue_full'] += 1
+            return
+        if tm >= self._t - _EPS_T:
+            if not self._replaying:
+                self._log.append(('meas', tm, meas))
+            self._apply(meas)
+            return
+        self._apply_late(meas)
+
+    def _apply_late(self, meas):
+        """Re-run history from the last checkpoint before ``meas.time``."""
+        tm = meas.time
+        cp = None
+        for c in reversed(self._checkpoints):
+            if c.t <= tm + _EPS_T:
+                cp = c
+                break
+        if cp is None or self._t - tm > self.cfg.max_delay:
+            self.counters[f'{meas.kind}_too_late'] += 1
+            return
+        self.counters['replays'] += 1
+        events = self._log[cp.n_log:]
+        del self._log[cp.n_log:]
+        while self._checkpoints and self._checkpoints[-1] is not cp:
+            self._checkpoints.pop()
+        self._restore(cp)
+        pending, self._pending = self._pending, []
+        # merge the late measurement into the logged stream by time, then replay
+        merged = [(e[1], 0 if e[0] == 'meas' else 1, i, e) for i, e in enumerate(events)]
+        merged.append((tm, 0, -1, ('meas', tm, meas)))
+        merged.sort(key=lambda x: (x[0], x[1], x[2]))
+        for _, _, i, ev in merged:
+            if ev[0] == 'imu':
+                self.add_imu(ev[1], ev[2], ev[3])
+            else:
+                self._replaying = i >= 0
+                self.add_measurement(ev[2])
+                self._replaying = False
+        for tm2, _, m2 in pending:
+            self.add_measurement(m2)
+
+    def _apply(self, meas):
+        """Update the filter with ``meas`` at the current time and inject the correction."""
+        self._flush_covariance()
+        nav = self.nav_state()
+        try:
+            z, H, R = meas.model(nav, self.idx)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            self.counters[f'{meas.kind}_model_error'] += 1
+            self.last_event = f'{meas.kind}: model error: {exc}'
+            return None
+        rec, dx = self.kf.update(meas.kind, meas.time, z, H, R, self.cfg.policy(meas.kind))
+        if dx is not None:
+            self._inject(nav, dx)
+        if not self._replaying:
+            self.counters[f'{meas.kind}_{"accepted" if rec.accepted else "rejected"}'] += 1
+            self.records.append(rec)
+            if self.on_innovation is not None:
+                self.on_innovation(rec)
+        return rec
+
+    def _inject(self, nav, dx):
+        """Closed-loop correction x = x_est - dx, then the error state is reset to zero."""
+        n = correct(nav, dx, self.idx)
+        self._pva = (n.lat, n.lon, n.h, *map(float, n.vel_ned), *map(float, n.quat_nb))
+        dv = dx[self.idx.VEL]
+        vp = self._vel_prev
+        self._vel_prev = (vp[0] - dv[0], vp[1] - dv[1], vp[2] - dv[2])
+        self._bg = tuple(map(float, n.gyro_bias))
+        self._ba = tuple(map(float, n.accel_bias))
+        self._sg = tuple(map(float, n.gyro_scale))
+        self._sa = tuple(map(float, n.accel_scale))
+        self._lever = n.lever_arm
+        self._clock = (float(n.clock_bias), float(n.clock_drift))
+        self._isb = n.isb
+
+    def _auto_updates(self, t):
+        """Vehicle constraints generated by the engine itself (NHC, ZUPT/ZARU) when enabled."""
+        c = self.cfg
+        if c.zupt_enable and self._detector.is_stationary and t >= self._next_zupt:
+            self._next_zupt = t + c.zupt_interval
+            self._apply(ZeroVelocity(t, c.zupt_sigma_velocity))
+            self._apply(ZeroAngularRate(t, c.zupt_sigma_rate))
+        elif c.nhc_enable and t >= self._next_nhc:
+            self._next_nhc = t + c.nhc_interval
+            self._apply(NonHolonomic(t, c.nhc_sigma[0], c.nhc_sigma[1], c.nhc_lever_arm))
+
+    # ------------------------------------------------------------------ outputs
+    def nav_state(self):
+        """The current navigation solution as a `NavState` (None before navigation starts)."""
+        if self.kf is None:
+            return None
+        p = self._pva
+        return NavState(t=self._t, lat=p[0], lon=p[1], h=p[2], vel_ned=np.array(p[3:6]),
+                        quat_nb=np.array(p[6:10]), gyro_bias=np.array(self._bg),
+                        accel_bias=np.array(self._ba), gyro_scale=np.array(self._sg),
+                        accel_scale=np.array(self._sa), lever_arm=self._lever.copy(),
+                        clock_bias=self._clock[0], clock_drift=self._clock[1],
+                        isb=self._isb.copy(), omega_ib_b=np.array(self._w_comp),
+                        f_ib_b=np.array(self._f_comp))
+
+    def covariance(self):
+        """Error-state covariance at the current time (propagated to it), a copy."""
+        if self.kf is None:
+            return None
+        self._flush_covariance()
+        return self.kf.P.copy()
+
+    def check_health(self):
+        """Covariance health check (see `ErrorStateKalman.check`); returns a status string."""
+        return 'not navigating' if self.kf is None else self.kf.check()

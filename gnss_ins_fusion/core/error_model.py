@@ -1,0 +1,241 @@
+"""INS error dynamics: the continuous F, the noise G Qc G^T, and their discretisation.
+
+Error = estimate - truth, position error in NED metres, phi-angle attitude error (see
+`gnss_ins_fusion.core.state`).  With the sensor model measured = (1 + s) true + b + w, the
+compensated-sensor errors are  df^b = -dba - diag(f^b) dsa - w_a  and
+dw_ib^b = -dbg - diag(w_ib^b) dsg - w_g.  The error equations [Shin eq. 2.64-2.66;
+Groves Sec. 14.2.4] are
+
+    d(dr)/dt  = F_rr dr + dv
+    d(dv)/dt  = C_b^n df^b + [f^n x] phi - [(2 w_ie + w_en) x] dv
+                + [v x] (2 dw_ie + dw_en) + dg
+    d(phi)/dt = -[w_in x] phi + dw_in - C_b^n dw_ib^b
+
+where dw_ie and dw_en are the rate perturbations caused by dr (and dv) through the geodetic
+relations, and dg = (0, 0, 2 g / (R + h) dr_D) is the height-gravity coupling.  F_rr follows
+from differentiating dr_N = (R_M+h) dlat, dr_E = (R_N+h) cos(lat) dlon, dr_D = -dh along
+the trajectory (derivation in the comments of `_fill_position_block`).  Biases and scale
+factors are first-order Gauss-Markov processes; the lever arm is a random constant; the
+receiver clock is a bias-drift pair.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core import earth, units
+from gnss_ins_fusion.core.attitude import quat_to_mat
+
+INF = math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcessNoise:
+    """Continuous-time noise parameters, SI (build with `from_spec` from datasheet units).
+
+    gyro_psd, accel_psd: white-noise spectral densities [rad^2/s], [m^2/s^3];
+    *_bias_sigma, *_scale_sigma: Gauss-Markov steady-state sigmas [rad/s], [m/s^2], [-];
+    *_tau: correlation times [s] (inf: random constant);
+    lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3].
+    """
+
+    gyro_psd: float
+    accel_psd: float
+    gyro_bias_sigma: float
+    gyro_bias_tau: float
+    accel_bias_sigma: float
+    accel_bias_tau: float
+    gyro_scale_sigma: float = 0.0
+    accel_scale_sigma: float = 0.0
+    scale_tau: float = INF
+    lever_arm_psd: float = 0.0
+    clock_bias_psd: float = 0.0
+    clock_drift_psd: float = 0.0
+
+    @staticmethod
+    def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0):
+        """Noise of an `ImuSpec` (datasheet units) converted to SI by `units`."""
+        return ProcessNoise(
+            gyro_psd=units.arw_to_si(spec.arw) ** 2,
+            accel_psd=units.vrw_to_si(spec.vrw) ** 2,
+            gyro_bias_sigma=units.deg_per_h_to_si(spec.gyro_bias_instability),
+            gyro_bias_tau=spec.gyro_bias_corr_time,
+            accel_bias_sigma=units.mg_to_si(spec.accel_bias_instability),
+            accel_bias_tau=spec.accel_bias_corr_time,
+            gyro_scale_sigma=units.ppm_to_si(spec.gyro_scale_factor),
+            accel_scale_sigma=units.ppm_to_si(spec.accel_scale_factor),
+            scale_tau=spec.scale_factor_corr_time,
+            lever_arm_psd=lever_arm_psd,
+            clock_bias_psd=clock_bias_psd,
+            clock_drift_psd=clock_drift_psd)
+
+
+def _gm_psd(sigma, tau):
+    """Driving-noise density of a first-order Gauss-Markov process: 2 sigma^2 / tau."""
+    return 0.0 if math.isinf(tau) else 2.0 * sigma * sigma / tau
+
+
+def _gm_rate(tau):
+    """-1/tau, the GM process's F entry (0 for a random constant)."""
+    return 0.0 if math.isinf(tau) else -1.0 / tau
+
+
+def _fill_position_block(F, idx, lat, h, vel, r_m, r_n):
+    """F_rr and F_rv.
+
+    d(dr_N)/dt = dv_N - v_D/(R_M+h) dr_N + v_N/(R_M+h) dr_D
+    d(dr_E)/dt = dv_E + v_E tan/(R_M+h) dr_N - (v_D/(R_N+h) + v_N tan/(R_M+h)) dr_E
+                 + v_E/(R_N+h) dr_D
+    d(dr_D)/dt = dv_D
+    (from dr_N = (R_M+h) dlat etc. with dlat/dt = v_N/(R_M+h), dlon/dt = v_E/((R_N+h) cos),
+    dh/dt = -v_D; the slow variation of R_M, R_N with latitude is neglected.)
+    """
+    p = idx.POS.start
+    vn, ve, vd = vel
+    rmh, rnh = r_m + h, r_n + h
+    tl = math.tan(lat)
+    F[p, p] = -vd / rmh
+    F[p, p + 2] = vn / rmh
+    F[p + 1, p] = ve * tl / rmh
+    F[p + 1, p + 1] = -(vd / rnh + vn * tl / rmh)
+    F[p + 1, p + 2] = ve / rnh
+    v = idx.VEL.start
+    F[p, v] = F[p + 1, v + 1] = F[p + 2, v + 2] = 1.0
+
+
+def _skew_into(F, r, c, w):
+    """Write [w x] into F[r:r+3, c:c+3]."""
+    F[r, c + 1] = -w[2]
+    F[r, c + 2] = w[1]
+    F[r + 1, c] = w[2]
+    F[r + 1, c + 2] = -w[0]
+    F[r + 2, c] = -w[1]
+    F[r + 2, c + 1] = w[0]
+
+
+def continuous_model(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
+    """Continuous F (dim x dim) and the noise covariance rate G Qc G^T (dim x dim).
+
+    Parameters
+    ----------
+    idx : StateIndex
+    lat, h : float   latitude [rad], height [m] (mid-interval)
+    vel : (3,) float   NED velocity [m/s]
+    quat_nb : (4,) float   attitude
+    f_b, w_b : (3,) float   mean compensated specific force [m/s^2] and rate [rad/s], FRD
+    noise : ProcessNoise
+    out_F : ndarray, optional   a (dim, dim) array to overwrite (avoids an allocation)
+    """
+    n = idx.dim
+    F = out_F if out_F is not None else np.empty((n, n))
+    F.fill(0.0)
+    vel = np.asarray(vel, dtype=float)
+    r_m, r_n = earth.radii(lat)
+    rmh, rnh = r_m + h, r_n + h
+    sl, cl = math.sin(lat), math.cos(lat)
+    tl = sl / cl
+    vn, ve, vd = vel
+    mat_nb = quat_to_mat(quat_nb)
+    f_n = mat_nb @ f_b
+    w_ie = earth.OMEGA_IE * np.array([cl, 0.0, -sl])
+    w_en = np.array([ve / rnh, -vn / rmh, -ve * tl / rnh])
+    g = earth.gravity(lat, h)
+
+    # Rate perturbations from position: dw/d(dr), with dlat = dr_N/(R_M+h), dh = -dr_D.
+    # d w_ie / d lat = W (-sin, 0, -cos)
+    a_ie = np.zeros((3, 3))
+    a_ie[0, 0] = -earth.OMEGA_IE * sl / rmh
+    a_ie[2, 0] = -earth.OMEGA_IE * cl / rmh
+    # d w_en / d lat (tan term) and d w_en / d h (all terms), mapped to dr
+    a_en_r = np.zeros((3, 3))
+    a_en_r[0, 2] = ve / rnh ** 2              # d(v_E/(R_N+h))/dh * (-1)
+    a_en_r[1, 2] = -vn / rmh ** 2
+    a_en_r[2, 0] = -ve / (rnh * cl * cl) / rmh
+    a_en_r[2, 2] = -ve * tl / rnh ** 2
+    # d w_en / d v
+    a_en_v = np.zeros((3, 3))
+    a_en_v[0, 1] = 1.0 / rnh
+    a_en_v[1, 0] = -1.0 / rmh
+    a_en_v[2, 1] = -tl / rnh
+
+    p, v, a = idx.POS, idx.VEL, idx.ATT
+    _fill_position_block(F, idx, lat, h, vel, r_m, r_n)
+    skew_v = np.array([[0.0, -vd, ve], [vd, 0.0, -vn], [-ve, vn, 0.0]])
+    # d(dv)/dt = [v x](2 dw_ie + dw_en) + dg + ...
+    F[v, p] = skew_v @ (2.0 * a_ie + a_en_r)
+    F[v.start + 2, p.start + 2] += 2.0 * g / (math.sqrt(r_m * r_n) + h)
+    # -[(2 w_ie + w_en) x] dv + [v x] dw_en/dv dv
+    c = 2.0 * w_ie + w_en
+    F[v, v] = skew_v @ a_en_v
+    F[v.start, v.start + 1] += c[2]
+    F[v.start, v.start + 2] -= c[1]
+    F[v.start + 1, v.start] -= c[2]
+    F[v.start + 1, v.start + 2] += c[0]
+    F[v.start + 2, v.start] += c[1]
+    F[v.start + 2, v.start + 1] -= c[0]
+    # [f^n x] phi
+    _skew_into(F, v.start, a.start, f_n)
+    # d(phi)/dt = -[w_in x] phi + dw_in
+    _skew_into(F, a.start, a.start, -(w_ie + w_en))
+    F[a, p] = a_ie + a_en_r
+    F[a, v] = a_en_v
+    # sensor errors: C df^b = -C dba - C diag(f) dsa ;  -C dw_ib = C dbg + C diag(w) dsg
+    F[v, idx.BA] = -mat_nb
+    F[a, idx.BG] = mat_nb
+    rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
+    for k in range(3):
+        F[idx.BG.start + k, idx.BG.start + k] = rg
+        F[idx.BA.start + k, idx.BA.start + k] = ra
+    if idx.SG is not None:
+        F[v, idx.SA] = -mat_nb * np.asarray(f_b)[None, :]
+        F[a, idx.SG] = mat_nb * np.asarray(w_b)[None, :]
+        rs = _gm_rate(noise.scale_tau)
+        for k in range(3):
+            F[idx.SG.start + k, idx.SG.start + k] = rs
+            F[idx.SA.start + k, idx.SA.start + k] = rs
+    if idx.CLK is not None:
+        F[idx.CLK.start, idx.CLK.start + 1] = 1.0
+
+    gqg = noise_rate(idx, mat_nb, noise)
+    return F, gqg
+
+
+def noise_rate(idx, mat_nb, noise):
+    """G Qc G^T for the layout [Shin eq. 2.70]: white sensor noise rotated into n, GM drives."""
+    n = idx.dim
+    q = np.zeros((n, n))
+    # C diag(q) C^T = q I for isotropic noise (same density on every axis)
+    for k in range(3):
+        q[idx.VEL.start + k, idx.VEL.start + k] = noise.accel_psd
+        q[idx.ATT.start + k, idx.ATT.start + k] = noise.gyro_psd
+        q[idx.BG.start + k, idx.BG.start + k] = _gm_psd(noise.gyro_bias_sigma, noise.gyro_bias_tau)
+        q[idx.BA.start + k, idx.BA.start + k] = _gm_psd(noise.accel_bias_sigma,
+                                                        noise.accel_bias_tau)
+    if idx.SG is not None:
+        for k in range(3):
+            q[idx.SG.start + k, idx.SG.start + k] = _gm_psd(noise.gyro_scale_sigma,
+                                                            noise.scale_tau)
+            q[idx.SA.start + k, idx.SA.start + k] = _gm_psd(noise.accel_scale_sigma,
+                                                            noise.scale_tau)
+    if idx.LEVER is not None:
+        for k in range(3):
+            q[idx.LEVER.start + k, idx.LEVER.start + k] = noise.lever_arm_psd
+    if idx.CLK is not None:
+        q[idx.CLK.start, idx.CLK.start] = noise.clock_bias_psd
+        q[idx.CLK.start + 1, idx.CLK.start + 1] = noise.clock_drift_psd
+    del mat_nb
+    return q
+
+
+def discretize(F, gqg, dt, eye=None):
+    """Second-order transition matrix and trapezoidal process noise [Shin eq. 2.71-2.72].
+
+    Phi = I + F dt + (F dt)^2 / 2
+    Qd  = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2
+    """
+    n = F.shape[0]
+    fdt = F * dt
+    phi = (np.eye(n) if eye is None else eye) + fdt + 0.5 * (fdt @ fdt)
+    qd = 0.5 * dt * (phi @ gqg @ phi.T + gqg)
+    return phi, qd

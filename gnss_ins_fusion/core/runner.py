@@ -1,0 +1,89 @@
+"""Drive an `InsEngine` over recorded data in arrival order and collect its solution.
+
+The offline counterpart of the ROS node: IMU samples and measurements are merged by the time
+they *arrive* (a measurement's arrival can be later than its stamp, which exercises the
+engine's late-measurement handling exactly as a live system would), and the solution is
+sampled at a fixed output interval for evaluation.
+"""
+
+import dataclasses
+import heapq
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class Solution:
+    """Engine output sampled every ``interval``: N epochs.
+
+    t (N,) [s]; lat, lon (N,) [rad]; h (N,) [m]; vel_ned (N,3) [m/s]; quat_nb (N,4);
+    gyro_bias, accel_bias (N,3) [SI]; P (N,9,9): covariance of POS/VEL/ATT errors;
+    status (N,) alignment status names; records: every `InnovationRecord`.
+    """
+
+    t: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    h: np.ndarray
+    vel_ned: np.ndarray
+    quat_nb: np.ndarray
+    gyro_bias: np.ndarray
+    accel_bias: np.ndarray
+    P: np.ndarray
+    records: list
+    counters: dict
+
+
+def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None):
+    """Feed everything to ``engine``; return the `Solution`.
+
+    Parameters
+    ----------
+    engine : InsEngine
+    imu_t : (N,) float   IMU stamps [s] (arrival = stamp)
+    gyro, accel : (N, 3) float   FRD rates [rad/s] and specific force [m/s^2]
+    measurements : iterable of (arrival_time, Measurement)
+    interval : float   output sampling interval [s] (0: every IMU sample)
+    t_end : float, optional   stop after this IMU time
+    """
+    records = []
+    engine.on_innovation = records.append
+    meas = sorted(((float(a), k, m) for k, (a, m) in enumerate(measurements)),
+                  key=lambda e: (e[0], e[1]))
+    heapq.heapify(meas)
+    out = {k: [] for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'gyro_bias',
+                           'accel_bias', 'P')}
+    tt = np.asarray(imu_t, dtype=float).tolist()
+    gg = np.asarray(gyro, dtype=float).tolist()
+    aa = np.asarray(accel, dtype=float).tolist()
+    next_out = None
+    idx = engine.idx
+    sl = slice(idx.POS.start, idx.ATT.stop)
+    for k in range(len(tt)):
+        t = tt[k]
+        if t_end is not None and t > t_end:
+            break
+        while meas and meas[0][0] <= t:
+            engine.add_measurement(heapq.heappop(meas)[2])
+        engine.add_imu(t, gg[k], aa[k])
+        if engine.kf is None:
+            continue
+        if next_out is None:
+            next_out = t
+        if t + 1e-9 >= next_out:
+            next_out += interval
+            nav = engine.nav_state()
+            out['t'].append(nav.t)
+            out['lat'].append(nav.lat)
+            out['lon'].append(nav.lon)
+            out['h'].append(nav.h)
+            out['vel_ned'].append(nav.vel_ned)
+            out['quat_nb'].append(nav.quat_nb)
+            out['gyro_bias'].append(nav.gyro_bias)
+            out['accel_bias'].append(nav.accel_bias)
+            out['P'].append(engine.covariance()[sl, sl])
+    engine.on_innovation = None
+    arr = {k: np.array(v) for k, v in out.items()}
+    if not out['t']:
+        arr = {k: np.zeros((0,)) for k in out}
+    return Solution(records=records, counters=dict(engine.counters), **arr)

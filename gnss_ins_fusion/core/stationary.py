@@ -1,0 +1,238 @@
+"""Stationary (zero-velocity) detection from raw IMU samples, O(1) per sample.
+
+A sliding time window of length T holds the latest samples.  Its statistics, in physical
+units, are the SHOE / GLRT-style energies of the deviations from the window means
+[Skog, Handel, Nilsson, Rantakokko 2010, "Zero-velocity detection - an algorithm
+evaluation", IEEE TBME 57(11); Groves Sec. 15.3]:
+
+    accel_std = sqrt( 1/N sum_k |f_k - f_mean|^2 )        [m/s^2]
+    gyro_std  = sqrt( 1/N sum_k |w_k - w_mean|^2 )        [rad/s]
+
+(vector deviations: white noise of sigma per axis gives about sqrt(3) sigma).  Optional
+extra tests reject motion that is smooth over the window:
+
+    gyro_mean_thresh:  |w_mean| <= thresh  [rad/s]  (a steady turn; pass bias-compensated
+                       rates, or set it above the gyro bias)
+    gravity_tol:       | |f_mean| - g | <= tol  [m/s^2]  (a steady acceleration)
+
+Decision with hysteresis: the detector enters 'stationary' once every test passes for
+``min_static_s`` continuously, and leaves it once a test fails with the thresholds multiplied
+by ``exit_factor`` for ``min_moving_s``.  A time step backwards or a gap above ``max_gap_s``
+restarts the window (not stationary until it is full again).
+
+Implementation: a deque ring buffer and running sums of (x - K) and (x - K)^2 with a shift K
+(the window mean at the last re-summation), re-summed every ``RESUM_EVERY`` samples to stop
+floating-point drift; plain Python floats only (no per-sample numpy allocation).
+"""
+
+import collections
+import math
+
+RESUM_EVERY = 4096
+STANDARD_GRAVITY = 9.80665
+
+
+class StationaryDetector:
+    """Sliding-window zero-velocity detector.
+
+    Parameters
+    ----------
+    window_s : float
+        Window length T [s] (e.g. 0.5).
+    accel_std_thresh : float
+        Threshold on accel_std [m/s^2].
+    gyro_std_thresh : float
+        Threshold on gyro_std [rad/s].
+    gyro_mean_thresh : float, optional
+        Threshold on |mean gyro rate| [rad/s]; None disables the test.
+    gravity_tol : float, optional
+        Tolerance on | |mean specific force| - gravity | [m/s^2]; None disables the test.
+    gravity : float
+        Local gravity magnitude for ``gravity_tol`` [m/s^2].
+    min_static_s : float
+        Time all tests must pass before declaring stationary [s].
+    min_moving_s : float
+        Time the exit tests must fail before declaring moving [s] (0: at once).
+    exit_factor : float
+        Hysteresis: thresholds are multiplied by this (>= 1) while stationary.
+    max_gap_s : float, optional
+        Largest sample gap before the window restarts [s]; default ``window_s``.
+    min_samples : int
+        Fewest samples in a full window for a decision.
+    """
+
+    def __init__(self, window_s, accel_std_thresh, gyro_std_thresh, gyro_mean_thresh=None,
+                 gravity_tol=None, gravity=STANDARD_GRAVITY, min_static_s=0.0,
+                 min_moving_s=0.0, exit_factor=1.5, max_gap_s=None, min_samples=5):
+        if window_s <= 0.0 or accel_std_thresh <= 0.0 or gyro_std_thresh <= 0.0:
+            raise ValueError('window_s and the thresholds must be positive')
+        if exit_factor < 1.0:
+            raise ValueError('exit_factor must be >= 1')
+        self.window_s = float(window_s)
+        self.accel_std_thresh = float(accel_std_thresh)
+        self.gyro_std_thresh = float(gyro_std_thresh)
+        self.gyro_mean_thresh = None if gyro_mean_thresh is None else float(gyro_mean_thresh)
+        self.gravity_tol = None if gravity_tol is None else float(gravity_tol)
+        self.gravity = float(gravity)
+        self.min_static_s = float(min_static_s)
+        self.min_moving_s = float(min_moving_s)
+        self.exit_factor = float(exit_factor)
+        self.max_gap_s = self.window_s if max_gap_s is None else float(max_gap_s)
+        self.min_samples = max(2, int(min_samples))
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self):
+        """Empty the window and return to 'moving'."""
+        self._buf = collections.deque()
+        self._k = [0.0] * 6            # shift K: gyro xyz, accel xyz
+        self._s1 = [0.0] * 6           # sum (x - K)
+        self._s2 = [0.0] * 6           # sum (x - K)^2
+        self._n_since_resum = 0
+        self._t_start = None
+        self._t_last = None
+        self._stationary = False
+        self._cand_since = None
+        self._fail_since = None
+        self.stationary_since = None
+        self.accel_std = math.inf
+        self.gyro_std = math.inf
+        self.gyro_mean_norm = math.inf
+        self.accel_mean_norm = math.nan
+        self.ready = False
+
+    @property
+    def is_stationary(self):
+        """Latest decision (bool)."""
+        return self._stationary
+
+    @property
+    def statistic(self):
+        """SHOE-style normalised test statistic (accel_std/thr)^2 + (gyro_std/thr)^2 [-]."""
+        return ((self.accel_std / self.accel_std_thresh) ** 2
+                + (self.gyro_std / self.gyro_std_thresh) ** 2)
+
+    # ------------------------------------------------------------- internals
+    def _resum(self):
+        """Recompute the running sums from the buffer with K = the current window mean."""
+        n = len(self._buf)
+        k = [sum(s[j + 1] for s in self._buf) / n for j in range(6)]
+        self._k = k
+        self._s1 = [sum(s[j + 1] - k[j] for s in self._buf) for j in range(6)]
+        self._s2 = [sum((s[j + 1] - k[j]) ** 2 for s in self._buf) for j in range(6)]
+        self._n_since_resum = 0
+
+    def _add(self, sample):
+        if not self._buf:
+            self._k = list(sample[1:])
+            self._s1 = [0.0] * 6
+            self._s2 = [0.0] * 6
+        self._buf.append(sample)
+        k, s1, s2 = self._k, self._s1, self._s2
+        for j in range(6):
+            d = sample[j + 1] - k[j]
+            s1[j] += d
+            s2[j] += d * d
+
+    def _evict_older_than(self, t_min):
+        buf, k, s1, s2 = self._buf, self._k, self._s1, self._s2
+        while buf and buf[0][0] <= t_min:
+            old = buf.popleft()
+            for j in range(6):
+                d = old[j + 1] - k[j]
+                s1[j] -= d
+                s2[j] -= d * d
+
+    def _window_stats(self):
+        """(accel_std, gyro_std, |gyro mean|, |accel mean|) of the window."""
+        n = len(self._buf)
+        k, s1, s2 = self._k, self._s1, self._s2
+        var = [0.0, 0.0]
+        mean = [0.0] * 6
+        for j in range(6):
+            m1 = s1[j] / n
+            mean[j] = k[j] + m1
+            # var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against round-off
+            var[j // 3] += max(0.0, s2[j] / n - m1 * m1)
+        gyro_std = math.sqrt(var[0])
+        accel_std = math.sqrt(var[1])
+        g_mean = math.sqrt(mean[0] ** 2 + mean[1] ** 2 + mean[2] ** 2)
+        a_mean = math.sqrt(mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2)
+        return accel_std, gyro_std, g_mean, a_mean
+
+    def _tests_pass(self, scale):
+        if self.accel_std > scale * self.accel_std_thresh:
+            return False
+        if self.gyro_std > scale * self.gyro_std_thresh:
+            return False
+        if self.gyro_mean_thresh is not None and \
+                self.gyro_mean_norm > scale * self.gyro_mean_thresh:
+            return False
+        if self.gravity_tol is not None and \
+                abs(self.accel_mean_norm - self.gravity) > scale * self.gravity_tol:
+            return False
+        return True
+
+    # ------------------------------------------------------------------- API
+    def update(self, t, gyro, accel):
+        """Add one IMU sample and return the decision.
+
+        Parameters
+        ----------
+        t : float
+            Sample time [s].
+        gyro : sequence of 3 floats
+            Angular rate, body frame [rad/s].
+        accel : sequence of 3 floats
+            Specific force, body frame [m/s^2].
+
+        Returns
+        -------
+        bool
+            True while stationary.
+        """
+        t = float(t)
+        if self._t_last is not None and (t < self._t_last or t - self._t_last > self.max_gap_s):
+            self.reset()
+        if self._t_start is None:
+            self._t_start = t
+        self._t_last = t
+        sample = (t, float(gyro[0]), float(gyro[1]), float(gyro[2]),
+                  float(accel[0]), float(accel[1]), float(accel[2]))
+        self._add(sample)
+        # keep the samples in (t - T, t]
+        self._evict_older_than(t - self.window_s)
+        self._n_since_resum += 1
+        if self._n_since_resum >= RESUM_EVERY:
+            self._resum()
+
+        self.ready = (t - self._t_start >= self.window_s * (1.0 - 1e-9)
+                      and len(self._buf) >= self.min_samples)
+        if not self.ready:
+            self._stationary = False
+            self._cand_since = None
+            return False
+        self.accel_std, self.gyro_std, self.gyro_mean_norm, self.accel_mean_norm = \
+            self._window_stats()
+
+        if not self._stationary:
+            if self._tests_pass(1.0):
+                if self._cand_since is None:
+                    self._cand_since = t
+                if t - self._cand_since >= self.min_static_s:
+                    self._stationary = True
+                    self.stationary_since = t
+                    self._fail_since = None
+            else:
+                self._cand_since = None
+        else:
+            if self._tests_pass(self.exit_factor):
+                self._fail_since = None
+            else:
+                if self._fail_since is None:
+                    self._fail_since = t
+                if t - self._fail_since >= self.min_moving_s:
+                    self._stationary = False
+                    self._cand_since = None
+                    self.stationary_since = None
+        return self._stationary

@@ -1,0 +1,181 @@
+"""GNSS position/velocity fix simulator (loosely coupled measurements) with faults.
+
+Epochs are stamped at t0 + k / rate (t0 = first truth sample) and the truth is interpolated
+there (cubic Hermite, `Truth.interpolate`).  The antenna sits at the FRD lever arm l from the
+IMU:
+
+    r_a^e = r_b^e + C_n^e C_b^n l                                   (antenna position)
+    v_a^n = v_b^n + C_b^n (omega_eb_b x l),  omega_eb_b = omega_ib_b - C_n^b omega_ie_n
+                                                                    (antenna velocity)
+
+(the second is C_b^n (omega_nb_b x l) plus the tiny transport-rate term omega_en_n x C_b^n l).
+Position errors are drawn in the local NED frame [m] and applied through ECEF, so the reported
+(lat, lon, h) are exact to the drawn error.  The reported covariance is the honest nominal one,
+diag(sigma_h^2, sigma_h^2, sigma_v^2): faults are *not* reflected in it.  Velocity noise is
+white and unaffected by the position faults.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.sim.imu_sim import gauss_markov
+
+
+@dataclasses.dataclass
+class GnssConfig:
+    """GNSS receiver model.  Times are on the truth clock [s].
+
+    rate        fix rate [Hz]
+    sigma_h     horizontal position noise per axis (N and E) [m]
+    sigma_v     vertical position noise [m]
+    sigma_vel   velocity noise per NED axis [m/s]
+    lever_arm   antenna position in the IMU body frame, FRD (3,) [m]
+    latency     arrival time - measurement stamp [s]
+    corr_time   position-noise correlation time [s] (first-order Gauss-Markov, stationary
+                std sigma_h/sigma_v); 0 = white
+    outages     ((t0, t1), ...): no epochs with t0 <= t < t1
+    steps       ((t0, t1, offset_ned (3,) [m]), ...): constant position offset
+    ramps       ((t0, t1, rate [m/s], direction_ned (3,)), ...): offset growing at ``rate``
+                along the unit ``direction`` from 0 at t0
+    bursts      ((t0, t1, probability, sigma [m]), ...): multipath-like, each epoch in the
+                window gets extra N(0, sigma^2) noise on all three axes with ``probability``
+    """
+
+    rate: float = 5.0
+    sigma_h: float = 1.5
+    sigma_v: float = 3.0
+    sigma_vel: float = 0.1
+    lever_arm: tuple = (0.0, 0.0, 0.0)
+    latency: float = 0.0
+    corr_time: float = 0.0
+    outages: tuple = ()
+    steps: tuple = ()
+    ramps: tuple = ()
+    bursts: tuple = ()
+
+    def replace(self, **changes):
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclasses.dataclass
+class GnssData:
+    """Simulated GNSS fixes, M epochs (after outages).
+
+    t (M,) measurement stamps [s]; arrival_t (M,) = t + latency [s];
+    lat, lon (M,) [rad], h (M,) [m]: measured antenna position;
+    pos_cov_ned (M,3,3) [m^2] reported; vel_ned (M,3) [m/s] measured antenna velocity;
+    vel_cov_ned (M,3,3) [m^2/s^2]; fault (M,) bool: a step/ramp/burst affected the epoch;
+    true_lat, true_lon, true_h (M,), true_vel_ned (M,3): the true antenna position/velocity;
+    pos_error_ned (M,3) [m]: the total error added (noise + faults); config: the GnssConfig.
+    """
+
+    t: np.ndarray
+    arrival_t: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    h: np.ndarray
+    pos_cov_ned: np.ndarray
+    vel_ned: np.ndarray
+    vel_cov_ned: np.ndarray
+    fault: np.ndarray
+    true_lat: np.ndarray
+    true_lon: np.ndarray
+    true_h: np.ndarray
+    true_vel_ned: np.ndarray
+    pos_error_ned: np.ndarray
+    config: GnssConfig = None
+
+    def __len__(self):
+        return len(self.t)
+
+
+def epoch_times(truth, rate):
+    """Stamps t0 + k / rate inside [t0, t_end] (t0, t_end: first/last truth sample) [s]."""
+    t0, t1 = float(truth.t[0]), float(truth.t[-1])
+    n = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
+    return t0 + np.arange(n) / rate
+
+
+def antenna_truth(tr, lever_arm):
+    """True antenna (lat, lon, h, vel_ned) for an (interpolated) Truth ``tr`` (M samples)."""
+    lever = np.asarray(lever_arm, dtype=float)
+    mat_nb = tr.mat_nb
+    r_e = earth.lla_to_ecef(tr.lat, tr.lon, tr.h)
+    mat_en = np.array([earth.mat_en(la, lo) for la, lo in zip(tr.lat, tr.lon)])
+    w_ie = np.array([earth.earth_rate_ned(la) for la in tr.lat])
+    # r_a^e = r_b^e + C_n^e C_b^n l
+    lever_n = mat_nb @ lever
+    lat, lon, h = earth.ecef_to_lla(r_e + np.einsum('mij,mj->mi', mat_en, lever_n))
+    # omega_eb_b = omega_ib_b - C_n^b omega_ie_n;  v_a = v + C_b^n (omega_eb_b x l)
+    w_eb = tr.omega_ib_b - np.einsum('mji,mj->mi', mat_nb, w_ie)
+    vel = tr.vel_ned + np.einsum('mij,mj->mi', mat_nb, np.cross(w_eb, lever))
+    return lat, lon, h, vel, mat_en
+
+
+def _fault_offsets(t, cfg, rng):
+    """Fault position offsets (M,3) NED [m] and the per-epoch fault flag (M,)."""
+    off = np.zeros((len(t), 3))
+    flag = np.zeros(len(t), dtype=bool)
+    for t0, t1, offset in cfg.steps:
+        on = (t >= t0) & (t < t1)
+        off[on] += np.asarray(offset, dtype=float)
+        flag |= on
+    for t0, t1, rate, direction in cfg.ramps:
+        on = (t >= t0) & (t < t1)
+        d = np.asarray(direction, dtype=float)
+        off[on] += rate * (t[on] - t0)[:, None] * (d / np.linalg.norm(d))
+        flag |= on
+    for t0, t1, prob, sigma in cfg.bursts:
+        hit = rng.random(len(t)) < prob               # drawn for every epoch: deterministic
+        extra = sigma * rng.standard_normal((len(t), 3))
+        on = (t >= t0) & (t < t1) & hit
+        off[on] += extra[on]
+        flag |= on
+    return off, flag
+
+
+def simulate_gnss(truth, config=None, seed=0):
+    """Simulate GNSS fixes of the antenna along ``truth``.
+
+    Parameters
+    ----------
+    truth : Truth
+    config : GnssConfig, optional
+    seed : int or None
+        Seed of ``np.random.SeedSequence``; noise for every nominal epoch is drawn before the
+        outages are removed, so an outage does not change the other epochs.
+
+    Returns
+    -------
+    GnssData
+    """
+    cfg = GnssConfig() if config is None else config
+    t = epoch_times(truth, cfg.rate)
+    tr = truth.interpolate(t)
+    lat_a, lon_a, h_a, vel_a, mat_en = antenna_truth(tr, cfg.lever_arm)
+    rng_pos, rng_vel, rng_fault = (np.random.default_rng(s)
+                                   for s in np.random.SeedSequence(seed).spawn(3))
+    m = len(t)
+    sig = np.array([cfg.sigma_h, cfg.sigma_h, cfg.sigma_v])
+    if cfg.corr_time > 0.0:
+        noise = gauss_markov(rng_pos, t, 1.0, cfg.corr_time) * sig
+    else:
+        noise = rng_pos.standard_normal((m, 3)) * sig
+    fault_off, fault = _fault_offsets(t, cfg, rng_fault)
+    err = noise + fault_off
+    r_e = earth.lla_to_ecef(lat_a, lon_a, h_a) + np.einsum('mij,mj->mi', mat_en, err)
+    lat, lon, h = earth.ecef_to_lla(r_e)
+    vel = vel_a + cfg.sigma_vel * rng_vel.standard_normal((m, 3))
+    keep = np.ones(m, dtype=bool)
+    for t0, t1 in cfg.outages:
+        keep &= ~((t >= t0) & (t < t1))
+    k = np.count_nonzero(keep)
+    return GnssData(
+        t=t[keep], arrival_t=t[keep] + cfg.latency, lat=lat[keep], lon=lon[keep], h=h[keep],
+        pos_cov_ned=np.tile(np.diag(sig ** 2), (k, 1, 1)), vel_ned=vel[keep],
+        vel_cov_ned=np.tile(np.eye(3) * cfg.sigma_vel ** 2, (k, 1, 1)), fault=fault[keep],
+        true_lat=lat_a[keep], true_lon=lon_a[keep], true_h=h_a[keep],
+        true_vel_ned=vel_a[keep], pos_error_ned=err[keep], config=cfg)

@@ -1,0 +1,192 @@
+"""IMU measurement simulator: ideal outputs from a `Truth` plus the errors of an `ImuSpec`.
+
+Sensor model per sensor (gyro: x = omega_ib_b, accelerometer: x = f_ib_b), FRD:
+
+    measured = Q( (I + diag(s) + M) x + b(t) + n )
+
+s    scale-factor errors (3,), random constants, sigma = ``*_scale_factor`` [ppm]
+M    misalignment / non-orthogonality, zero diagonal, off-diagonals with sigma ``misalignment``
+b    bias = turn-on constant + first-order Gauss-Markov (see `core.imu_grades`), discretised
+     exactly: b_k+1 = phi b_k + sigma sqrt(1 - phi^2) w_k,  phi = exp(-dt / tau)
+     [Groves eq. 3.95 / Brown & Hwang Sec. 4.3]; b_gm(0) from the stationary distribution
+n    white noise of the instantaneous rate samples: sigma = N / sqrt(dt), N the ARW / VRW
+     density [Groves Sec. 4.4.3]; dt the nominal (median) sample interval
+Q    quantisation to the LSB (if non-zero)
+
+Every error process draws from its own child of ``np.random.SeedSequence(seed)``, so switching
+one error term off does not change the others.  Finite ``scale_factor_corr_time`` is not
+modelled: scale factors are constant over a run.
+"""
+
+import dataclasses
+
+import numpy as np
+from scipy.signal import lfilter
+
+from gnss_ins_fusion.core import units
+from gnss_ins_fusion.core.imu_grades import ImuSpec
+
+MRAD = 1e-3        # [mrad] -> [rad]; core.units has no milliradian helper
+
+
+@dataclasses.dataclass
+class ImuData:
+    """Simulated IMU samples and the true error processes (N samples, FRD, SI).
+
+    t (N,) [s]; gyro (N,3) [rad/s]; accel (N,3) [m/s^2] (specific force);
+    gyro_bias, accel_bias (N,3): total bias (turn-on + Gauss-Markov) at each sample;
+    gyro_turn_on, accel_turn_on (3,): the turn-on parts; gyro_scale, accel_scale (3,) [-];
+    gyro_misalignment, accel_misalignment (3,3) [rad], zero diagonal;
+    gyro_noise, accel_noise (N,3): the white noise added; dt: nominal sample interval [s];
+    spec: the ImuSpec; seed: the seed used.
+    """
+
+    t: np.ndarray
+    gyro: np.ndarray
+    accel: np.ndarray
+    gyro_bias: np.ndarray
+    accel_bias: np.ndarray
+    gyro_turn_on: np.ndarray
+    accel_turn_on: np.ndarray
+    gyro_scale: np.ndarray
+    accel_scale: np.ndarray
+    gyro_misalignment: np.ndarray
+    accel_misalignment: np.ndarray
+    gyro_noise: np.ndarray
+    accel_noise: np.ndarray
+    dt: float
+    spec: ImuSpec
+    seed: object = None
+
+    def __len__(self):
+        return len(self.t)
+
+    @property
+    def rate(self):
+        """Nominal sample rate [Hz]."""
+        return 1.0 / self.dt
+
+
+def noise_sigmas(spec, dt):
+    """Per-sample white-noise sigma of the rate samples: (gyro [rad/s], accel [m/s^2]).
+
+    sigma = density / sqrt(dt)  (density from ARW / VRW) [Groves Sec. 4.4.3].
+    """
+    return (units.arw_to_si(spec.arw) / np.sqrt(dt), units.vrw_to_si(spec.vrw) / np.sqrt(dt))
+
+
+def gauss_markov(rng, t, sigma, tau):
+    """First-order Gauss-Markov samples (N,3) at times t (N,) with steady-state std ``sigma``.
+
+    x_k+1 = phi_k x_k + sigma sqrt(1 - phi_k^2) w_k,  phi_k = exp(-(t_k+1 - t_k) / tau);
+    x_0 ~ N(0, sigma^2).  ``tau = inf`` gives a random constant.
+    """
+    n = len(t)
+    x0 = sigma * rng.standard_normal(3)
+    w = rng.standard_normal((n - 1, 3))
+    if sigma == 0.0 or np.isinf(tau):
+        return np.tile(x0, (n, 1))
+    dt = np.diff(t)
+    phi = np.exp(-dt / tau)
+    drive = sigma * np.sqrt(1.0 - phi * phi)[:, None] * w
+    out = np.empty((n, 3))
+    out[0] = x0
+    if np.allclose(dt, dt[0], rtol=1e-9, atol=0.0):
+        # Uniform steps: one linear recursive filter (exact, vectorised).
+        out[1:] = lfilter([1.0], [1.0, -phi[0]], drive, axis=0, zi=(phi[0] * x0)[None, :])[0]
+    else:
+        for k in range(n - 1):
+            out[k + 1] = phi[k] * out[k] + drive[k]
+    return out
+
+
+def _misalignment(rng, sigma):
+    """Small non-orthogonal axis matrix M (3,3) [rad], zero diagonal."""
+    m = sigma * rng.standard_normal((3, 3))
+    np.fill_diagonal(m, 0.0)
+    return m
+
+
+def _quantize(x, lsb):
+    return np.round(x / lsb) * lsb if lsb > 0.0 else x
+
+
+def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=True,
+                 noise=True, quantization=True):
+    """Simulate gyro and accelerometer samples for ``truth`` with the errors of ``spec``.
+
+    Parameters
+    ----------
+    truth : Truth
+        Supplies t (N,), omega_ib_b (N,3) [rad/s] and f_ib_b (N,3) [m/s^2].
+    spec : ImuSpec
+        Datasheet error specification (converted with `core.units`).
+    seed : int or None
+        Seed of ``np.random.SeedSequence``; the same seed gives the same data.
+    bias, scale, misalignment, noise, quantization : bool
+        Switch individual error terms off (the draws of the others are unaffected).
+
+    Returns
+    -------
+    ImuData
+    """
+    t = np.asarray(truth.t, dtype=float)
+    n = len(t)
+    dt = float(np.median(np.diff(t)))
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
+    out = {}
+    sig_n = noise_sigmas(spec, dt)
+    sensors = [
+        ('gyro', truth.omega_ib_b, units.deg_per_h_to_si, spec.gyro_bias_turn_on,
+         spec.gyro_bias_instability, spec.gyro_bias_corr_time, spec.gyro_scale_factor,
+         sig_n[0], units.deg(spec.gyro_quantization)),
+        ('accel', truth.f_ib_b, units.mg_to_si, spec.accel_bias_turn_on,
+         spec.accel_bias_instability, spec.accel_bias_corr_time, spec.accel_scale_factor,
+         sig_n[1], spec.accel_quantization),
+    ]
+    for i, (name, ideal, to_si, turn_on, instab, tau, sf_ppm, sig_white, lsb) in \
+            enumerate(sensors):
+        rng_bias, rng_err, rng_noise = streams[3 * i], streams[3 * i + 1], streams[3 * i + 2]
+        # Turn-on constant + Gauss-Markov in-run bias [core.imu_grades docstring].
+        b_on = to_si(turn_on) * rng_bias.standard_normal(3)
+        b_gm = gauss_markov(rng_bias, t, to_si(instab), tau)
+        s = units.ppm_to_si(sf_ppm) * rng_err.standard_normal(3)
+        m = _misalignment(rng_err, spec.misalignment * MRAD)
+        w = sig_white * rng_noise.standard_normal((n, 3))
+        if not bias:
+            b_on, b_gm = np.zeros(3), np.zeros((n, 3))
+        if not scale:
+            s = np.zeros(3)
+        if not misalignment:
+            m = np.zeros((3, 3))
+        if not noise:
+            w = np.zeros((n, 3))
+        b = b_on + b_gm
+        # measured = (I + diag(s) + M) x + b + n
+        gain = np.eye(3) + np.diag(s) + m
+        meas = np.asarray(ideal) @ gain.T + b + w
+        out[name] = _quantize(meas, lsb) if quantization else meas
+        out.update({f'{name}_bias': b, f'{name}_turn_on': b_on, f'{name}_scale': s,
+                    f'{name}_misalignment': m, f'{name}_noise': w})
+    return ImuData(t=t.copy(), dt=dt, spec=spec, seed=seed, **out)
+
+
+def static_recording(spec, duration, rate, seed=0, **static_kwargs):
+    """IMU data of a vehicle at rest (for Allan-variance work).
+
+    Parameters
+    ----------
+    spec : ImuSpec
+    duration : float  [s]
+    rate : float  [Hz]
+    seed : int
+    **static_kwargs
+        Passed to `scenarios.static` (lat, lon, h, heading, roll, pitch).
+
+    Returns
+    -------
+    ImuData
+    """
+    from gnss_ins_fusion.sim.scenarios import static
+    truth = static(duration=duration, rate=rate, **static_kwargs)
+    return simulate_imu(truth, spec, seed)

@@ -1,0 +1,183 @@
+"""GNSS position/velocity aiding: hand-derived cases and finite-difference Jacobians."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.aiding_gnss import GnssPosition, GnssVelocity, antenna_lla
+from gnss_ins_fusion.core.attitude import euler_to_quat
+from gnss_ins_fusion.core.state import NavState, StateIndex, perturb
+from gnss_ins_fusion.core.units import deg
+
+LAYOUTS = {
+    'base': StateIndex.build(),
+    'full': StateIndex.build(scale_factors=True, lever_arm=True),
+    'full_clock': StateIndex.build(scale_factors=True, lever_arm=True, clock=True, n_isb=1),
+}
+# step per block for central differences
+EPS = {'POS': 1e-1, 'VEL': 1e-3, 'ATT': 1e-5, 'BG': 1e-5, 'BA': 1e-3, 'SG': 1e-4, 'SA': 1e-4,
+       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1}
+
+
+def _block_of(idx, k):
+    for name in EPS:
+        sl = getattr(idx, name)
+        if sl is not None and sl.start <= k < sl.stop:
+            return name
+    raise AssertionError(k)
+
+
+def _rate_est(nav, raw):
+    """Compensated gyro rate of an estimate: omega = (raw - b_g) / (1 + s_g)."""
+    return (raw - nav.gyro_bias) / (1.0 + nav.gyro_scale)
+
+
+def _truth(seed=0, level=False, yaw=None):
+    rng = np.random.default_rng(seed)
+    roll, pitch = (0.0, 0.0) if level else (deg(6.0), deg(-9.0))
+    yaw = deg(130.0) if yaw is None else yaw
+    nav = NavState(
+        t=10.0, lat=deg(47.4), lon=deg(8.55), h=420.0,
+        vel_ned=np.array([12.0, -5.0, 0.7]),
+        quat_nb=euler_to_quat(roll, pitch, yaw),
+        gyro_bias=rng.normal(0, 1e-3, 3), accel_bias=rng.normal(0, 0.05, 3),
+        gyro_scale=rng.normal(0, 3e-3, 3), accel_scale=rng.normal(0, 3e-3, 3),
+        lever_arm=np.array([1.2, -0.4, -0.9]))
+    omega_true = np.array([0.15, -0.3, 0.45])
+    raw = (1.0 + nav.gyro_scale) * omega_true + nav.gyro_bias
+    nav.omega_ib_b = _rate_est(nav, raw)
+    return nav, raw
+
+
+def _check_fd(meas, nav_true, idx, raw, atol=1e-6, rtol=1e-5):
+    """Every column of H against central differences of z (rate recomputed)."""
+    _, H, _ = meas.model(nav_true, idx)
+    assert H.shape[1] == idx.dim
+    for k in range(idx.dim):
+        eps = EPS[_block_of(idx, k)]
+        zs = []
+        for s in (+1.0, -1.0):
+            dx = np.zeros(idx.dim)
+            dx[k] = s * eps
+            est = perturb(nav_true, dx, idx)
+            est.omega_ib_b = _rate_est(est, raw)
+            zs.append(meas.model(est, idx)[0])
+        fd = (zs[0] - zs[1]) / (2.0 * eps)
+        np.testing.assert_allclose(fd, H[:, k], rtol=rtol, atol=atol,
+                                   err_msg=f'column {k} ({idx.names()[k]})')
+    return H
+
+
+# ------------------------------------------------------------------ position, hand cases
+def test_position_forward_antenna_heading_east_shifts_one_metre_east():
+    nav, _ = _truth(level=True, yaw=deg(90.0))
+    idx = StateIndex.build()
+    meas = GnssPosition(10.0, nav.lat, nav.lon, nav.h, np.eye(3), lever_arm=[1.0, 0.0, 0.0])
+    z, H, R = meas.model(nav, idx)
+    np.testing.assert_allclose(z, [0.0, 1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(R, np.eye(3))
+    lat_a, lon_a, h_a = antenna_lla(nav, [1.0, 0.0, 0.0])
+    r_m, r_n = earth.radii(nav.lat)
+    assert lat_a == pytest.approx(nav.lat, abs=1e-15)
+    assert (lon_a - nav.lon) * (r_n + nav.h) * math.cos(nav.lat) == pytest.approx(1.0, rel=1e-9)
+    assert h_a == pytest.approx(nav.h)
+
+
+def test_position_antenna_above_and_north_offset_measurement():
+    nav, _ = _truth(level=True, yaw=0.0)
+    idx = StateIndex.build()
+    r_m, _ = earth.radii(nav.lat)
+    # the fix is 2 m north of the IMU; antenna 1 m above the IMU (FRD z = -1)
+    meas = GnssPosition(10.0, nav.lat + 2.0 / (r_m + nav.h), nav.lon, nav.h, np.eye(3),
+                        lever_arm=[0.0, 0.0, -1.0])
+    z, _, _ = meas.model(nav, idx)
+    np.testing.assert_allclose(z, [-2.0, 0.0, -1.0], atol=1e-9)
+
+
+def test_position_lever_rule_estimated_lever_wins():
+    nav, _ = _truth(level=True, yaw=0.0)
+    nav.lever_arm = np.array([0.0, 0.5, 0.0])
+    meas = GnssPosition(10.0, nav.lat, nav.lon, nav.h, np.eye(3), lever_arm=[3.0, 0.0, 0.0])
+    z_est, _, _ = meas.model(nav, StateIndex.build(lever_arm=True))
+    z_fix, _, _ = meas.model(nav, StateIndex.build())
+    np.testing.assert_allclose(z_est, [0.0, 0.5, 0.0], atol=1e-9)    # nav.lever_arm
+    np.testing.assert_allclose(z_fix, [3.0, 0.0, 0.0], atol=1e-9)    # configured arm
+    meas_none = GnssPosition(10.0, nav.lat, nav.lon, nav.h, np.eye(3))
+    np.testing.assert_allclose(meas_none.model(nav, StateIndex.build())[0], [0.0, 0.5, 0.0],
+                               atol=1e-9)                              # falls back to nav
+
+
+def test_position_consistent_fix_zero_and_linear_in_error():
+    nav, _ = _truth()
+    idx = LAYOUTS['full']
+    lat, lon, h = antenna_lla(nav, nav.lever_arm)
+    meas = GnssPosition(10.0, lat, lon, h, np.diag([1.0, 1.0, 4.0]))
+    z, H, _ = meas.model(nav, idx)
+    np.testing.assert_allclose(z, 0.0, atol=1e-8)
+    rng = np.random.default_rng(3)
+    dx = np.zeros(idx.dim)
+    dx[idx.POS] = rng.normal(0, 2.0, 3)
+    dx[idx.ATT] = rng.normal(0, 1e-4, 3)
+    dx[idx.LEVER] = rng.normal(0, 0.05, 3)
+    z_err, _, _ = meas.model(perturb(nav, dx, idx), idx)
+    # exact up to second-order terms (|phi| |dl| ~ 5e-6 m)
+    np.testing.assert_allclose(z_err, H @ dx, atol=2e-5)
+
+
+@pytest.mark.parametrize('name', sorted(LAYOUTS))
+def test_position_jacobian_finite_difference(name):
+    idx = LAYOUTS[name]
+    nav, raw = _truth(seed=1)
+    lat, lon, h = antenna_lla(nav, nav.lever_arm)
+    r_m, _ = earth.radii(nav.lat)
+    meas = GnssPosition(10.0, lat + 3.0 / r_m, lon, h - 1.5, np.eye(3),
+                        lever_arm=[0.3, 0.2, -1.1])
+    H = _check_fd(meas, nav, idx, raw)
+    np.testing.assert_allclose(H[:, idx.POS], np.eye(3))
+    assert np.all(H[:, idx.VEL] == 0.0) and np.all(H[:, idx.BA] == 0.0)
+    if idx.LEVER is not None:
+        np.testing.assert_allclose(H[:, idx.LEVER], nav.mat_nb)
+
+
+# ------------------------------------------------------------------ velocity
+def test_velocity_yawing_forward_antenna_moves_sideways():
+    nav, _ = _truth(level=True, yaw=0.0)
+    nav.vel_ned = np.array([10.0, 0.0, 0.0])
+    nav.omega_ib_b = np.array([0.0, 0.0, 0.5])     # right turn (FRD, about down)
+    meas = GnssVelocity(10.0, [10.0, 0.0, 0.0], 0.01, lever_arm=[2.0, 0.0, 0.0])
+    z, _, R = meas.model(nav, StateIndex.build())
+    # w x l = (0, 0, 0.5) x (2, 0, 0) = (0, 1, 0); Earth/transport terms < 2e-4 m/s
+    np.testing.assert_allclose(z, [0.0, 1.0, 0.0], atol=2e-4)
+    np.testing.assert_allclose(R, 0.01 * np.eye(3))
+    # heading east: the same body-right velocity points south
+    nav.quat_nb = euler_to_quat(0.0, 0.0, deg(90.0))
+    nav.vel_ned = np.array([0.0, 10.0, 0.0])
+    meas_east = GnssVelocity(10.0, [0.0, 10.0, 0.0], 0.01, lever_arm=[2.0, 0.0, 0.0])
+    z, _, _ = meas_east.model(nav, StateIndex.build())
+    np.testing.assert_allclose(z, [-1.0, 0.0, 0.0], atol=2e-4)
+
+
+def test_velocity_no_lever_is_plain_velocity_difference():
+    nav, _ = _truth()
+    nav.lever_arm = np.zeros(3)
+    meas = GnssVelocity(10.0, [11.0, -5.5, 1.0], np.eye(3))
+    z, H, _ = meas.model(nav, StateIndex.build())
+    np.testing.assert_allclose(z, [1.0, 0.5, -0.3], atol=1e-12)
+    np.testing.assert_allclose(H[:, 3:6], np.eye(3), atol=1e-15)
+    assert np.all(H[:, 6:] == 0.0)
+
+
+@pytest.mark.parametrize('name', sorted(LAYOUTS))
+def test_velocity_jacobian_finite_difference(name):
+    idx = LAYOUTS[name]
+    nav, raw = _truth(seed=2)
+    meas = GnssVelocity(10.0, nav.vel_ned + [0.2, -0.1, 0.05], np.eye(3),
+                        lever_arm=[0.8, -0.6, -1.3])
+    H = _check_fd(meas, nav, idx, raw, atol=1e-7)
+    assert np.abs(H[:, idx.BG]).max() > 0.1          # the lever-arm rate term is there
+    if idx.SG is not None:
+        assert np.abs(H[:, idx.SG]).max() > 1e-2
+    if idx.LEVER is not None:
+        assert np.abs(H[:, idx.LEVER]).max() > 0.1
