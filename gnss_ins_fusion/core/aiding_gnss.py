@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.attitude import skew, wrap_angle
+from gnss_ins_fusion.core.attitude import cross3, skew, wrap_angle
 from gnss_ins_fusion.core.measurement import Measurement
 
 
@@ -181,9 +181,9 @@ class GnssVelocity(Measurement):
         vel = np.asarray(nav.vel_ned, dtype=float)
         omega_in = earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h, vel)
         c_l = c_nb @ lever
-        c_wl = c_nb @ np.cross(omega, lever)
+        c_wl = c_nb @ cross3(omega, lever)
         # v_ant = v + C (w_ib x l) - w_in x (C l)  [Groves Sec. 14.2; Shin]
-        z = vel + c_wl - np.cross(omega_in, c_l) - self.vel_ned
+        z = vel + c_wl - cross3(omega_in, c_l) - self.vel_ned
 
         H = np.zeros((3, idx.dim))
         # d/dv: I + [(C l) x] d omega_en / dv   (from -w_in x C l = (C l) x w_in)

@@ -27,7 +27,7 @@ import numpy as np
 
 from gnss_ins_fusion.core import earth
 from gnss_ins_fusion.core.aiding_gnss import gyro_rate_jacobians, transport_rate_vel_jacobian
-from gnss_ins_fusion.core.attitude import skew
+from gnss_ins_fusion.core.attitude import cross3, skew
 from gnss_ins_fusion.core.measurement import Measurement
 
 
@@ -88,7 +88,7 @@ def point_velocity_body(nav, lever_arm):
     vel = np.asarray(nav.vel_ned, dtype=float)
     omega_nb, jw, _ = body_rate_nb(nav)
     # v_p = C_n^b v + w_nb x l = C_n^b v - [l x] w_nb
-    v_p = c_bn @ vel + np.cross(omega_nb, lever)
+    v_p = c_bn @ vel + cross3(omega_nb, lever)
     lx = skew(lever)
     jac = {
         'VEL': c_bn - lx @ jw['VEL'],

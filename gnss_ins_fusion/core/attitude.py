@@ -17,6 +17,12 @@ def skew(v):
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def cross3(a, b):
+    """Cross product of two 3-vectors (np.cross is slow for a single pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def quat_mult(p, q):
     """Hamilton product p * q (both scalar first)."""
     pw, px, py, pz = p

@@ -8,7 +8,7 @@ between updates because every correction is injected into the navigation state a
 import dataclasses
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from gnss_ins_fusion.core import gating
 from gnss_ins_fusion.core.measurement import InnovationRecord
@@ -68,14 +68,13 @@ class ErrorStateKalman:
         PHt = P @ H.T
         # S = H P H^T + R
         S = H @ PHt + R
-        try:
-            cS = cho_factor(S, lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
+        cS, info = dpotrf(S, lower=1, clean=1)
+        if info != 0:
             rec = InnovationRecord(kind, time, z, S, float('nan'), m, float('nan'), False,
                                    reason='innovation covariance not positive definite')
             return rec, None
         # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse)
-        nis = float(z @ cho_solve(cS, z, check_finite=False))
+        nis = float(z @ dpotrs(cS, z, lower=1)[0])
         threshold = (gating.chi2_threshold(m, policy.p_false_alarm)
                      if policy.p_false_alarm > 0.0 else float('inf'))
         weight = np.ones(m)
@@ -91,9 +90,13 @@ class ErrorStateKalman:
             sw = np.sqrt(weight)
             R = R * np.outer(sw, sw)
             S = H @ PHt + R
-            cS = cho_factor(S, lower=True, check_finite=False)
-        # K = P H^T S^-1  (solve S K^T = H P)
-        K = cho_solve(cS, PHt.T, check_finite=False).T
+            cS, info = dpotrf(S, lower=1, clean=1)
+            if info != 0:
+                rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                       reason='inflated innovation covariance not PD')
+                return rec, None
+        # K = P H^T S^-1  (Cholesky solve of S K^T = H P)
+        K = dpotrs(cS, PHt.T, lower=1)[0].T
         dx = K @ z
         # Joseph form: P = (I - K H) P (I - K H)^T + K R K^T  [Groves eq. 3.58]
         ikh = self._eye - K @ H

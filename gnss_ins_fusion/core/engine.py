@@ -61,13 +61,20 @@ class InsEngine:
         self.last_event = ''
         self._pending = []                  # (time, seq, meas) not yet reached by the IMU
         self._seq = 0
-        self._log = []                      # ('imu', t, w, f) / ('meas', t, meas) since oldest cp
+        # event history since the oldest checkpoint, in the order the engine consumed it:
+        # ('imu', t, w, f) and ('meas', t, meas); a checkpoint's n_log counts the events
+        # whose effect it contains
+        self._log = []
         self._checkpoints = collections.deque()
-        self._replaying = False
+        self._replaying = False             # re-running history: log nothing, report nothing
+        self._replay_pos = 0                # during a replay: events consumed so far
+        self._report = False                # during a replay: this measurement is new
         self._detector = StationaryDetector(window_s=c.zupt_window,
                                             accel_std_thresh=c.zupt_accel_std,
                                             gyro_std_thresh=c.zupt_gyro_std)
         self._F = np.zeros((self.idx.dim, self.idx.dim))
+        # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
+        self._gqg = error_model.noise_rate(self.idx, c.noise)
         self._eye = np.eye(self.idx.dim)
         self._t = None                      # time of the navigation solution
         self._last = None                   # last raw sample (t, w, f) as float tuples
@@ -100,7 +107,7 @@ class InsEngine:
         self._dt_prev = 0.0
         self._w_comp = self._f_comp = (0.0, 0.0, 0.0)
         self.kf = ErrorStateKalman(P0)
-        self._t = float(nav.t)
+        self._t = self._t_start = float(nav.t)
         if self._last is None or abs(self._last[0] - self._t) > _EPS_T:
             self._last = None
         self._reset_cov_accumulator()
@@ -127,7 +134,8 @@ class InsEngine:
         if self._last is not None and t <= self._last[0] + _EPS_T:
             self.counters['imu_time_not_increasing'] += 1
             return False
-        self.counters['imu'] += 1
+        if not self._replaying:
+            self.counters['imu'] += 1
         if self.cfg.zupt_enable:
             self._detector.update(t, w, f)
         if self.kf is None:
@@ -135,16 +143,30 @@ class InsEngine:
             self._last = (t, w, f)
             self._t = t
             return True
-        if not self._replaying:
-            self._log.append(('imu', t, w, f))
+        reached = False
         while self._pending and self._pending[0][0] <= t + _EPS_T:
             tm, _, meas = self._pending.pop(0)
             if tm < t - _EPS_T:
-                self._propagate(tm, *self._interpolate(tm, t, w, f))
+                # split the interval at the measurement time (no checkpoint at a split)
+                if tm > self._t + _EPS_T:
+                    self._propagate(tm, *self._interpolate(tm, t, w, f), split=True)
+            elif not reached:
+                self._log_event(('imu', t, w, f))
+                self._propagate(t, w, f)
+                reached = True
+            self._log_event(('meas', tm, meas))
             self._apply(meas)
-        self._propagate(t, w, f)
+        if not reached:
+            self._log_event(('imu', t, w, f))
+            self._propagate(t, w, f)
         self._auto_updates(t)
         return True
+
+    def _log_event(self, event):
+        if self._replaying:
+            self._replay_pos += 1
+        elif self.cfg.max_delay > 0.0:
+            self._log.append(event)
 
     def _interpolate(self, tm, t1, w1, f1):
         """Rates at tm, linearly between the last sample and (t1, w1, f1)."""
@@ -154,7 +176,7 @@ class InsEngine:
         return ((b * w0[0] + a * w1[0], b * w0[1] + a * w1[1], b * w0[2] + a * w1[2]),
                 (b * f0[0] + a * f1[0], b * f0[1] + a * f1[1], b * f0[2] + a * f1[2]))
 
-    def _propagate(self, t, w, f):
+    def _propagate(self, t, w, f, split=False):
         """Mechanize from the last sample to (t, w, f); accumulate for the covariance."""
         last = self._last
         self._last = (t, w, f)
@@ -207,7 +229,8 @@ class InsEngine:
         self._acc_dt += dt
         if self._acc_dt >= self.cfg.cov_interval - 1e-9:
             self._flush_covariance()
-            self._checkpoint()
+            if not split:
+                self._checkpoint()
 
     # ------------------------------------------------------------------ covariance
     def _reset_cov_accumulator(self):
@@ -222,20 +245,23 @@ class InsEngine:
         s = self._acc
         inv = 1.0 / dt
         pva = self._pva
-        F, gqg = error_model.continuous_model(
+        F = error_model.system_matrix(
             self.idx, pva[0], pva[2], pva[3:6], pva[6:10],
             (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
             self.cfg.noise, out_F=self._F)
-        phi, qd = error_model.discretize(F, gqg, dt, eye=self._eye)
+        phi, qd = error_model.discretize(F, self._gqg, dt, eye=self._eye)
         self.kf.predict(phi, qd)
         self._reset_cov_accumulator()
 
     def _checkpoint(self):
         """Save a restart point (at a covariance epoch) and trim the history."""
-        if self.cfg.max_delay <= 0.0 or self._replaying:
+        if self.cfg.max_delay <= 0.0:
             return
         cps = self._checkpoints
-        cps.append(_Checkpoint(self._t, self._snapshot(), self.kf.P.copy(), len(self._log)))
+        n_log = self._replay_pos if self._replaying else len(self._log)
+        cps.append(_Checkpoint(self._t, self._snapshot(), self.kf.P.copy(), n_log))
+        if self._replaying:
+            return
         horizon = self._t - self.cfg.max_delay - 2.0 * self.cfg.cov_interval
         if len(cps) > 2 and cps[1].t < horizon:
             drop = 0
@@ -284,8 +310,7 @@ class InsEngine:
                 self.counters['meas_dropped_queue_full'] += 1
             return
         if tm >= self._t - _EPS_T:
-            if not self._replaying:
-                self._log.append(('meas', tm, meas))
+            self._log_event(('meas', tm, meas))
             self._apply(meas)
             return
         self._apply_late(meas)
@@ -298,29 +323,39 @@ class InsEngine:
             if c.t <= tm + _EPS_T:
                 cp = c
                 break
+        if tm < self._t_start:
+            # stamped before navigation started (arrived during initialization)
+            self.counters[f'{meas.kind}_before_start'] += 1
+            return
         if cp is None or self._t - tm > self.cfg.max_delay:
             self.counters[f'{meas.kind}_too_late'] += 1
             return
         self.counters['replays'] += 1
+        # insert the late measurement after every logged event at or before its time
         events = self._log[cp.n_log:]
-        del self._log[cp.n_log:]
+        k = len(events)
+        while k > 0 and events[k - 1][1] > tm + _EPS_T:
+            k -= 1
+        events.insert(k, ('meas', tm, meas))
+        self._log[cp.n_log:] = events
         while self._checkpoints and self._checkpoints[-1] is not cp:
             self._checkpoints.pop()
         self._restore(cp)
         pending, self._pending = self._pending, []
-        # merge the late measurement into the logged stream by time, then replay
-        merged = [(e[1], 0 if e[0] == 'meas' else 1, i, e) for i, e in enumerate(events)]
-        merged.append((tm, 0, -1, ('meas', tm, meas)))
-        merged.sort(key=lambda x: (x[0], x[1], x[2]))
-        for _, _, i, ev in merged:
-            if ev[0] == 'imu':
-                self.add_imu(ev[1], ev[2], ev[3])
-            else:
-                self._replaying = i >= 0
-                self.add_measurement(ev[2])
-                self._replaying = False
-        for tm2, _, m2 in pending:
-            self.add_measurement(m2)
+        self._replaying = True
+        self._replay_pos = cp.n_log
+        try:
+            for i, ev in enumerate(events):
+                if ev[0] == 'imu':
+                    self.add_imu(ev[1], ev[2], ev[3])
+                else:
+                    # only the new measurement is counted and reported
+                    self._report = i == k
+                    self.add_measurement(ev[2])
+                    self._report = False
+        finally:
+            self._replaying = False
+        self._pending = pending
 
     def _apply(self, meas):
         """Update the filter with ``meas`` at the current time and inject the correction."""
@@ -335,7 +370,7 @@ class InsEngine:
         rec, dx = self.kf.update(meas.kind, meas.time, z, H, R, self.cfg.policy(meas.kind))
         if dx is not None:
             self._inject(nav, dx)
-        if not self._replaying:
+        if not self._replaying or self._report:
             self.counters[f'{meas.kind}_{"accepted" if rec.accepted else "rejected"}'] += 1
             self.records.append(rec)
             if self.on_innovation is not None:
@@ -360,7 +395,11 @@ class InsEngine:
     def _auto_updates(self, t):
         """Vehicle constraints generated by the engine itself (NHC, ZUPT/ZARU) when enabled."""
         c = self.cfg
-        if c.zupt_enable and self._detector.is_stationary and t >= self._next_zupt:
+        # an IMU cannot tell standstill from smooth constant-velocity motion, so the detector
+        # must agree with a low estimated speed before a ZUPT is applied
+        if c.zupt_enable and self._detector.is_stationary and t >= self._next_zupt and (
+                self._pva[3] ** 2 + self._pva[4] ** 2 + self._pva[5] ** 2
+                < c.zupt_max_speed ** 2):
             self._next_zupt = t + c.zupt_interval
             self._apply(ZeroVelocity(t, c.zupt_sigma_velocity))
             self._apply(ZeroAngularRate(t, c.zupt_sigma_rate))

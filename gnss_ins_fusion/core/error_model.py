@@ -115,7 +115,13 @@ def _skew_into(F, r, c, w):
 
 
 def continuous_model(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
-    """Continuous F (dim x dim) and the noise covariance rate G Qc G^T (dim x dim).
+    """Continuous F (dim x dim) and the noise covariance rate G Qc G^T (dim x dim)."""
+    F = system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F)
+    return F, noise_rate(idx, noise)
+
+
+def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
+    """Continuous-time error dynamics matrix F (dim x dim).
 
     Parameters
     ----------
@@ -196,13 +202,15 @@ def continuous_model(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
             F[idx.SA.start + k, idx.SA.start + k] = rs
     if idx.CLK is not None:
         F[idx.CLK.start, idx.CLK.start + 1] = 1.0
-
-    gqg = noise_rate(idx, mat_nb, noise)
-    return F, gqg
+    return F
 
 
-def noise_rate(idx, mat_nb, noise):
-    """G Qc G^T for the layout [Shin eq. 2.70]: white sensor noise rotated into n, GM drives."""
+def noise_rate(idx, noise):
+    """G Qc G^T for the layout [Shin eq. 2.70]: white sensor noise rotated into n, GM drives.
+
+    With the same density on every sensor axis C diag(q) C^T = q I, so the result does not
+    depend on the attitude and can be computed once.
+    """
     n = idx.dim
     q = np.zeros((n, n))
     # C diag(q) C^T = q I for isotropic noise (same density on every axis)
@@ -224,7 +232,6 @@ def noise_rate(idx, mat_nb, noise):
     if idx.CLK is not None:
         q[idx.CLK.start, idx.CLK.start] = noise.clock_bias_psd
         q[idx.CLK.start + 1, idx.CLK.start + 1] = noise.clock_drift_psd
-    del mat_nb
     return q
 
 

@@ -8,7 +8,7 @@ s    scale-factor errors (3,), random constants, sigma = ``*_scale_factor`` [ppm
 M    misalignment / non-orthogonality, zero diagonal, off-diagonals with sigma ``misalignment``
 b    bias = turn-on constant + first-order Gauss-Markov (see `core.imu_grades`), discretised
      exactly: b_k+1 = phi b_k + sigma sqrt(1 - phi^2) w_k,  phi = exp(-dt / tau)
-     [Groves eq. 3.95 / Brown & Hwang Sec. 4.3]; b_gm(0) from the stationary distribution
+     (exact discrete first-order Gauss-Markov [Brown & Hwang]); b_gm(0) stationary
 n    white noise of the instantaneous rate samples: sigma = N / sqrt(dt), N the ARW / VRW
      density [Groves Sec. 4.4.3]; dt the nominal (median) sample interval
 Q    quantisation to the LSB (if non-zero)

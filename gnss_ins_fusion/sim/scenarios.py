@@ -105,7 +105,7 @@ def drone_segments():
         S('climb', 4.0, climb_rate=0.0),
         S('move', 5.0, velocity=(8.0, 0.0)),
         S('cruise', 15.0),
-        S('turn', 10.0, turn_angle=math.pi / 2.0, velocity=(0.0, -8.0)),  # bank round a corner
+        S('turn', 10.0, turn_angle=math.pi / 2.0, velocity=(0.0, 8.0)),  # bank round a corner
         S('cruise', 10.0),
         S('hover', 5.0),
         S('move', 4.0, velocity=(0.0, 4.0)),                          # sideways to the right

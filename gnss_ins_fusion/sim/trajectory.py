@@ -14,9 +14,10 @@ drone  channels: acceleration in NED (3) and yaw rate.  Attitude is either level
 Velocity, acceleration, Euler angles and Euler rates are therefore analytic; the position
 (lat, lon, h) is the only integrated quantity (composite Simpson with ``substeps`` per sample
 interval, Picard-iterated for the weak latitude dependence of the radii).  The ideal IMU outputs
-follow from the strapdown equations the navigation engine integrates [Groves eq. 5.54, 5.35]:
+follow from the strapdown equations the navigation engine integrates [Groves Sec. 5.4]:
 
     f_ib_b     = C_n^b (dv_n/dt + (2 w_ie_n + w_en_n) x v_n - g_n),   g_n = (0, 0, g(lat, h))
+                                                                  (from Groves eq. 5.54)
     omega_ib_b = omega_nb_b + C_n^b (w_ie_n + w_en_n)
 """
 
@@ -73,7 +74,7 @@ class Truth:
     quat_nb (N,4) body->NED [w,x,y,z], w >= 0; omega_ib_b (N,3) [rad/s] and f_ib_b (N,3)
     [m/s^2]: the ideal gyro/accelerometer outputs; acc_ned (N,3) dv_ned/dt [m/s^2];
     omega_nb_b (N,3) [rad/s]; euler (N,3) (roll, pitch, yaw) [rad], yaw wrapped to (-pi, pi];
-    euler_rate (N,3) [rad/s]; vehicle 'car', 'drone' or 'static'.
+    euler_rate (N,3) [rad/s]; vehicle 'car' or 'drone'.
     """
 
     t: np.ndarray
@@ -108,18 +109,13 @@ class Truth:
         k = np.clip(np.searchsorted(self.t, times, side='right') - 1, 0, len(self.t) - 2)
         dt = self.t[k + 1] - self.t[k]
         u = ((times - self.t[k]) / dt)[:, None]
-        r_m, r_n = radii_vec(self.lat)
-        # dlat/dt, dlon/dt, dh/dt [Groves eq. 5.56].
-        dpos = np.stack([self.vel_ned[:, 0] / (r_m + self.h),
-                         self.vel_ned[:, 1] / ((r_n + self.h) * np.cos(self.lat)),
-                         -self.vel_ned[:, 2]], axis=1)
-        pos = _hermite(np.stack([self.lat, self.lon, self.h], 1), dpos, k, u, dt)
-        eul_unwrapped = np.unwrap(self.euler, axis=0)
-        eul = _hermite(eul_unwrapped, self.euler_rate, k, u, dt)
+        pos = _hermite(np.stack([self.lat, self.lon, self.h], 1),
+                       position_rates(self.lat, self.h, self.vel_ned), k, u, dt)
+        eul = _hermite(np.unwrap(self.euler, axis=0), self.euler_rate, k, u, dt)
+        eul[:, 2] = wrap_angle(eul[:, 2])
 
         def lin(x):
             return (1.0 - u) * x[k] + u * x[k + 1]
-        eul[:, 2] = wrap_angle(eul[:, 2])
         return Truth(t=times, lat=pos[:, 0], lon=pos[:, 1], h=pos[:, 2],
                      vel_ned=_hermite(self.vel_ned, self.acc_ned, k, u, dt),
                      quat_nb=euler_to_quat(eul), omega_ib_b=lin(self.omega_ib_b),
@@ -134,6 +130,16 @@ def _hermite(y, dy, k, u, dt):
     dt = dt[:, None]
     return ((2 * u3 - 3 * u2 + 1) * y[k] + (u3 - 2 * u2 + u) * dt * dy[k]
             + (-2 * u3 + 3 * u2) * y[k + 1] + (u3 - u2) * dt * dy[k + 1])
+
+
+def position_rates(lat, h, vel_ned):
+    """(dlat/dt, dlon/dt, dh/dt) (N,3) [rad/s, rad/s, m/s] [Groves Sec. 5.4, curvilinear].
+
+    dlat/dt = v_N / (R_M + h), dlon/dt = v_E / ((R_N + h) cos lat), dh/dt = -v_D
+    """
+    r_m, r_n = radii_vec(lat)
+    return np.stack([vel_ned[:, 0] / (r_m + h), vel_ned[:, 1] / ((r_n + h) * np.cos(lat)),
+                     -vel_ned[:, 2]], axis=1)
 
 
 def radii_vec(lat):
@@ -167,7 +173,7 @@ def euler_to_quat(euler):
 
 
 def euler_rates_to_omega_nb_b(euler, euler_rate):
-    """Body rate omega_nb_b (N,3) [rad/s] from ZYX Euler angles and their rates [Groves 2.58 form].
+    """Body rate omega_nb_b (N,3) [rad/s] from ZYX Euler angles and rates (Euler kinematics).
 
     omega_nb_b = (droll - dyaw sp, dpitch cr + dyaw sr cp, -dpitch sr + dyaw cr cp)
     """
@@ -193,8 +199,6 @@ def sample_times(duration, rate, t0=0.0, jitter=0.0, seed=None):
     return t
 
 
-# --- smooth pulses --------------------------------------------------------------------------
-
 def _pulse_shapes(tau, dur, ramp):
     """Raised-cosine pulse on [0, dur]: value w, integral W and derivative dw at tau (in window).
 
@@ -217,7 +221,7 @@ def _pulse_shapes(tau, dur, ramp):
 
 
 def _channels(pulses, t, n_ch=4):
-    """Sum of pulses at sorted times t: value U, integral I (from -inf) and derivative dU (N, n_ch)."""
+    """Sum of pulses at sorted times t: value U, integral I, derivative dU, each (N, n_ch)."""
     u = np.zeros((len(t), n_ch))
     big_i = np.zeros((len(t), n_ch))
     du = np.zeros((len(t), n_ch))
@@ -231,8 +235,6 @@ def _channels(pulses, t, n_ch=4):
         steps[i1] += amp * (dur - ramp)
     return u, big_i + np.cumsum(steps[:-1], axis=0), du
 
-
-# --- planning: segments -> pulses -----------------------------------------------------------
 
 def _plan(segments, vehicle, heading0, speed0, pitch0):
     """Turn segments into pulses (t0, dur, ramp, amplitude(4,)) in the vehicle's channels."""
@@ -290,8 +292,6 @@ def _plan(segments, vehicle, heading0, speed0, pitch0):
     return pulses, t0
 
 
-# --- kinematics -----------------------------------------------------------------------------
-
 def _kinematics(pulses, t, vehicle, start, want_rates=True):
     """Velocity (N,3), and if ``want_rates`` acc (N,3), euler (N,3), euler_rate (N,3) at t."""
     u, big_i, du = _channels(pulses, t)
@@ -348,8 +348,8 @@ def _kinematics(pulses, t, vehicle, start, want_rates=True):
 def _integrate_position(pulses, t, vehicle, start, substeps):
     """lat, lon, h (N,) by composite Simpson on ``substeps`` sub-intervals per sample interval.
 
-    dlat/dt = v_N / (R_M + h), dlon/dt = v_E / ((R_N + h) cos lat), dh/dt = -v_D
-    [Groves eq. 5.56]; the latitude dependence of R_M is resolved by 3 Picard iterations.
+    Integrates `position_rates`; their weak dependence on the latitude (R_M, R_N) is resolved
+    by 3 Picard iterations (each gains a factor ~ e^2 * dlat).
     """
     m2 = 2 * substeps
     frac = np.arange(m2) / m2
@@ -370,10 +370,8 @@ def _integrate_position(pulses, t, vehicle, start, substeps):
     h = cumint(-vel[:, 2], start['h0'])
     lat = np.full(len(tf), start['lat0'])
     for _ in range(3):
-        r_m, _r_n = radii_vec(lat)
-        lat = cumint(vel[:, 0] / (r_m + h), start['lat0'])
-    _r_m, r_n = radii_vec(lat)
-    lon = cumint(vel[:, 1] / ((r_n + h) * np.cos(lat)), start['lon0'])
+        lat = cumint(position_rates(lat, h, vel)[:, 0], start['lat0'])
+    lon = cumint(position_rates(lat, h, vel)[:, 1], start['lon0'])
     return lat[::m2], lon[::m2], h[::m2]
 
 
@@ -431,7 +429,7 @@ def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0
     # f_ib_n = dv/dt + (2 w_ie + w_en) x v - g  [Groves eq. 5.54]; f_b = C_n^b f_n.
     f_n = acc + np.cross(2.0 * w_ie + w_en, vel) - g_n
     f_ib_b = np.einsum('nji,nj->ni', mat_nb, f_n)
-    # omega_ib_b = omega_nb_b + C_n^b omega_in_n  [Groves eq. 5.35 rearranged].
+    # omega_ib_b = omega_nb_b + C_n^b omega_in_n  (attitude equation, Groves Sec. 5.4).
     omega_ib_b = omega_nb_b + np.einsum('nji,nj->ni', mat_nb, w_ie + w_en)
     euler_out = euler.copy()
     euler_out[:, 2] = wrap_angle(euler[:, 2])
