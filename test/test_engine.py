@@ -96,10 +96,8 @@ def test_late_fixes_equal_on_time_fixes(drive):
     assert sol1.t[-1] == sol0.t[-1]
     d = earth.lla_to_ned(sol1.lat[-1], sol1.lon[-1], sol1.h[-1], sol0.lat[-1], sol0.lon[-1],
                          sol0.h[-1])
-    # (micrometres remain: the covariance epochs before a restored checkpoint fall at
-    # slightly different instants than in the on-time run)
-    assert np.linalg.norm(d) < 1e-3
-    np.testing.assert_allclose(sol1.P[-1], sol0.P[-1], rtol=1e-3, atol=1e-10)
+    assert np.linalg.norm(d) < 1e-6
+    np.testing.assert_allclose(sol1.P[-1], sol0.P[-1], rtol=1e-6, atol=1e-12)
 
 
 def test_too_late_is_counted_not_applied(drive):

@@ -73,6 +73,8 @@ PARAMS = [
               'known initial heading, clockwise from true north (None: unknown)', -360, 360),
     ParamSpec('init.heading_sigma_deg', 3.0, 'deg',
               'sigma of a heading from GNSS velocity or from init.heading_deg', 0.01, 180),
+    ParamSpec('init.max_heading_sigma_deg', 10.0, 'deg',
+              'start from a GNSS course only when its sigma is below this', 0.1, 90),
     ParamSpec('init.gyrocompass', 'auto', '-',
               'heading by gyrocompassing: auto uses it when the grade allows', choices=(
                   'auto', 'on', 'off')),
@@ -129,6 +131,7 @@ class EngineConfig:
     min_speed: float = 3.0
     heading: float = None            # [rad] or None
     heading_sigma: float = math.radians(3.0)
+    max_heading_sigma: float = math.radians(10.0)
     gyrocompass: str = 'auto'
     gyrocompass_max_sigma: float = math.radians(2.0)
     tilt_sigma: float = math.radians(3.0)
@@ -235,6 +238,7 @@ def engine_config(params=None):
         min_speed=float(p['init.min_speed']),
         heading=None if heading is None else units.deg(float(heading)),
         heading_sigma=units.deg(float(p['init.heading_sigma_deg'])),
+        max_heading_sigma=units.deg(float(p['init.max_heading_sigma_deg'])),
         gyrocompass=p['init.gyrocompass'],
         gyrocompass_max_sigma=units.deg(float(p['init.gyrocompass_max_sigma_deg'])),
         tilt_sigma=units.deg(float(p['init.tilt_sigma_deg'])),

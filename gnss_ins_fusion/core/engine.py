@@ -34,6 +34,7 @@ from gnss_ins_fusion.core.state import NavState, StateIndex, correct
 from gnss_ins_fusion.core.stationary import StationaryDetector
 
 _EPS_T = 1e-9          # [s] two stamps closer than this are the same instant
+_PRE_BUFFER = 10.0     # [s] data kept before navigation starts, replayed from the start fix
 
 
 class _Checkpoint:
@@ -76,6 +77,8 @@ class InsEngine:
         # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
         self._gqg = error_model.noise_rate(self.idx, c.noise)
         self._eye = np.eye(self.idx.dim)
+        self._pre_imu = collections.deque()   # raw samples before navigation starts
+        self._pre_meas = collections.deque()  # measurements before navigation starts
         self._t = None                      # time of the navigation solution
         self._last = None                   # last raw sample (t, w, f) as float tuples
 
@@ -118,6 +121,41 @@ class InsEngine:
         self.last_event = 'navigation started'
         self.counters['starts'] += 1
 
+    def _start(self, nav, P0):
+        """Start at ``nav.t`` (the initializer's fix time) and replay what came since."""
+        imu = list(self._pre_imu)
+        meas = sorted((m for m in self._pre_meas if m.time > nav.t + _EPS_T),
+                      key=lambda m: m.time)
+        self._pre_imu.clear()
+        self._pre_meas.clear()
+        k = 0
+        while k < len(imu) and imu[k][0] <= nav.t + _EPS_T:
+            k += 1
+        if k == 0:
+            # the fix is older than the buffered IMU: start at the first sample instead
+            nav.t = imu[0][0] if imu else nav.t
+            self._last = imu[0] if imu else None
+            k = 1
+        elif abs(imu[k - 1][0] - nav.t) <= _EPS_T or k == len(imu):
+            self._last = imu[k - 1]
+            nav.t = imu[k - 1][0]
+        else:
+            # rates at the fix time, between the two samples around it
+            self._last = imu[k - 1]
+            t1, w1, f1 = imu[k]
+            w, f = self._interpolate(nav.t, t1, w1, f1)
+            self._last = (nav.t, w, f)
+        self.initialize(nav, P0)
+        self.counters['imu'] -= len(imu) - k       # counted once already, on arrival
+        j = 0
+        for t, w, f in imu[k:]:
+            while j < len(meas) and meas[j].time <= t + _EPS_T:
+                self.add_measurement(meas[j])
+                j += 1
+            self.add_imu(t, w, f)
+        for m in meas[j:]:
+            self.add_measurement(m)
+
     # ------------------------------------------------------------------ IMU
     def add_imu(self, t, gyro, accel):
         """Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.
@@ -142,6 +180,9 @@ class InsEngine:
             self.initializer.add_imu(t, w, f)
             self._last = (t, w, f)
             self._t = t
+            self._pre_imu.append((t, w, f))
+            while t - self._pre_imu[0][0] > _PRE_BUFFER:
+                self._pre_imu.popleft()
             return True
         reached = False
         while self._pending and self._pending[0][0] <= t + _EPS_T:
@@ -239,9 +280,16 @@ class InsEngine:
 
     def _flush_covariance(self):
         """Propagate P over the accumulated interval: P = Phi P Phi^T + Qd."""
+        phi_qd = self._pending_transition()
+        if phi_qd is not None:
+            self.kf.predict(*phi_qd)
+            self._reset_cov_accumulator()
+
+    def _pending_transition(self):
+        """(Phi, Qd) of the interval accumulated since the last covariance epoch, or None."""
         dt = self._acc_dt
         if dt <= 0.0:
-            return
+            return None
         s = self._acc
         inv = 1.0 / dt
         pva = self._pva
@@ -249,9 +297,7 @@ class InsEngine:
             self.idx, pva[0], pva[2], pva[3:6], pva[6:10],
             (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
             self.cfg.noise, out_F=self._F)
-        phi, qd = error_model.discretize(F, self._gqg, dt, eye=self._eye)
-        self.kf.predict(phi, qd)
-        self._reset_cov_accumulator()
+        return error_model.discretize(F, self._gqg, dt, eye=self._eye)
 
     def _checkpoint(self):
         """Save a restart point (at a covariance epoch) and trim the history."""
@@ -297,10 +343,12 @@ class InsEngine:
             self.counters['meas_bad_time'] += 1
             return
         if self.kf is None:
+            self._pre_meas.append(meas)
+            while self._pre_meas and tm - self._pre_meas[0].time > _PRE_BUFFER:
+                self._pre_meas.popleft()
             started = self.initializer.add_measurement(meas)
             if started is not None:
-                nav, P0 = started
-                self.initialize(nav, P0)
+                self._start(*started)
             return
         if tm > self._t + _EPS_T:
             self._seq += 1
@@ -425,8 +473,14 @@ class InsEngine:
         """Error-state covariance at the current time (propagated to it), a copy."""
         if self.kf is None:
             return None
-        self._flush_covariance()
-        return self.kf.P.copy()
+        # propagated to now without moving the covariance epochs: reading must not change
+        # what the filter computes next
+        phi_qd = self._pending_transition()
+        if phi_qd is None:
+            return self.kf.P.copy()
+        phi, qd = phi_qd
+        P = phi @ self.kf.P @ phi.T + qd
+        return 0.5 * (P + P.T)
 
     def check_health(self):
         """Covariance health check (see `ErrorStateKalman.check`); returns a status string."""

@@ -328,6 +328,16 @@ def aggregate(metrics_list):
         ts = [r.series.get('t') for r in runs]
         same = all(s is not None and t is not None and len(t) == len(ts[0])
                    and np.allclose(t, ts[0]) for s, t in zip(series, ts))
+        have = all(s is not None and t is not None and len(t) > 1 for s, t in zip(series, ts))
+        if have and not same:
+            # runs started at slightly different times: resample every run's NEES onto the
+            # first run's epochs inside the common time span (linear interpolation)
+            t0 = max(t[0] for t in ts)
+            t1 = min(t[-1] for t in ts)
+            grid = ts[0][(ts[0] >= t0) & (ts[0] <= t1)]
+            if grid.size > 1:
+                series = [np.interp(grid, t, s) for s, t in zip(series, ts)]
+                same = True
         if same:
             avg = np.mean(np.stack(series), axis=0)
             out['mc_nees'][name] = {'mean': float(avg.mean()), 'lo': lo, 'hi': hi,

@@ -8,10 +8,13 @@ Order of sources [Groves Sec. 5.6, 14.4.1]:
   GNSS velocity once the speed exceeds ``init.min_speed`` (a ground vehicle's heading equals
   its course when it does not slip; a drone needs one of the first two);
 * position: the GNSS fix moved from the antenna to the IMU through the lever arm;
-* velocity: GNSS velocity, or the difference of two fixes, or zero when static;
+* velocity: GNSS velocity, or the central difference of recent fixes, or zero when static;
+* time: the state is built at the time of the fix it uses; the engine then replays the IMU
+  samples and measurements it buffered since then, so nothing is extrapolated;
 * gyro bias: the static mean rate minus the Earth rate in body once the heading is known.
 """
 
+import collections
 import math
 
 import numpy as np
@@ -24,6 +27,8 @@ from gnss_ins_fusion.core.attitude import euler_to_mat, euler_to_quat
 from gnss_ins_fusion.core.state import NavState
 
 _FIX_MAX_AGE = 1.5      # [s] a fix older than this is not used to start
+_FIX_HISTORY = 5.0      # [s] window of the fix-difference velocity
+_VEL_MODEL_SIGMA = 0.3  # [m/s] velocity error of the central difference from jerk
 
 
 class Initializer:
@@ -35,7 +40,7 @@ class Initializer:
         self.aligner = None
         self._noise = config.noise
         self.fix = None
-        self.prev_fix = None
+        self.fixes = collections.deque()     # recent fixes for a fix-difference velocity
         self.vel = None
         self.last_imu = None
         self.reason = 'waiting for IMU data'
@@ -67,7 +72,10 @@ class Initializer:
     def add_measurement(self, meas):
         """Use a GNSS fix or velocity; returns (NavState, P0) once ready, else None."""
         if isinstance(meas, GnssPosition):
-            self.prev_fix, self.fix = self.fix, meas
+            self.fix = meas
+            self.fixes.append(meas)
+            while self.fixes and meas.time - self.fixes[0].time > _FIX_HISTORY:
+                self.fixes.popleft()
         elif isinstance(meas, GnssVelocity):
             self.vel = meas
         else:
@@ -77,16 +85,16 @@ class Initializer:
         return self._try_start(meas.time)
 
     def _try_start(self, t_now):
-        cfg, fix = self.cfg, self.fix
-        if t_now - fix.time > _FIX_MAX_AGE:
+        cfg = self.cfg
+        if t_now - self.fix.time > _FIX_MAX_AGE:
             self.reason = 'GNSS fix too old'
             return None
-        lat = fix.lat
+        lat = self.fix.lat
         static = self.aligner is not None and self.aligner.ready
         still = static and not self.aligner.frozen
         want_gc = cfg.gyrocompass != 'off' and cfg.heading is None
         sol = self.aligner.solution(lat=lat, gyrocompass=want_gc) if static else None
-        vel, vel_cov = self._velocity(still)
+        fix, vel, vel_cov = self._velocity(still)
         if sol is not None:
             roll, pitch = sol.roll, sol.pitch
             tilt = (max(sol.roll_sigma, 1e-4), max(sol.pitch_sigma, 1e-4))
@@ -107,37 +115,54 @@ class Initializer:
             yaw = heading_from_velocity(vel, cfg.min_speed)
             if yaw is not None:
                 yaw_sigma = max(cfg.heading_sigma, heading_sigma_from_velocity(vel, vel_cov))
+                if yaw_sigma > cfg.max_heading_sigma:
+                    # a noisy course (slow, or fixes only) would start the filter far outside
+                    # its linear range: wait for more speed or a longer baseline
+                    self.reason = (f'course too uncertain ({math.degrees(yaw_sigma):.1f} deg > '
+                                   f'{math.degrees(cfg.max_heading_sigma):.1f} deg)')
+                    return None
         if yaw is None:
             self.reason = ('static, heading unknown (set init.heading_deg or drive)' if still
                            else f'waiting for speed above {cfg.min_speed} m/s for the heading')
             return None
         if vel is None:
-            self.reason = 'waiting for a velocity (GNSS velocity or a second fix)'
+            self.reason = 'waiting for a velocity (GNSS velocity or more fixes)'
             return None
         return self._build(fix, vel, vel_cov, roll, pitch, yaw, tilt, yaw_sigma, sol)
 
     def _velocity(self, still):
-        """(vel_ned, cov) from GNSS velocity, two fixes, or standstill; (None, None) if none."""
-        if self.vel is not None and abs(self.vel.time - self.fix.time) < _FIX_MAX_AGE:
-            return np.asarray(self.vel.vel_ned, float), np.asarray(self.vel.cov_ned, float)
+        """(fix, vel_ned, cov): the fix to start at and the velocity at its time.
+
+        From GNSS velocity at the latest fix; zero at standstill; otherwise the central
+        difference of the fixes around the middle of the recent window, which is exact for a
+        constant acceleration (its error is jerk * T^2 / 6).  (None, None, None) if none.
+        """
+        if self.vel is not None and abs(self.vel.time - self.fix.time) < 1e-3:
+            return self.fix, np.asarray(self.vel.vel_ned, float), np.asarray(self.vel.cov_ned,
+                                                                              float)
         if still:
-            return np.zeros(3), np.eye(3) * 0.05 ** 2
-        if self.prev_fix is not None:
-            dt = self.fix.time - self.prev_fix.time
-            if 0.0 < dt <= 2.0:
-                d = earth.lla_to_ned(self.fix.lat, self.fix.lon, self.fix.h,
-                                     self.prev_fix.lat, self.prev_fix.lon, self.prev_fix.h)
-                cov = (np.asarray(self.fix.cov_ned) + np.asarray(self.prev_fix.cov_ned)) / dt ** 2
-                return np.asarray(d, float) / dt, cov + np.eye(3) * (0.5 * 9.81 * dt) ** 2 / 10
-        return None, None
+            return self.fix, np.zeros(3), np.eye(3) * 0.05 ** 2
+        fx = list(self.fixes)
+        if len(fx) >= 3:
+            t_mid = 0.5 * (fx[0].time + fx[-1].time)
+            j = min(range(len(fx)), key=lambda i: abs(fx[i].time - t_mid))
+            n = min(j, len(fx) - 1 - j)
+            if n >= 1:
+                a, b = fx[j - n], fx[j + n]
+                dt = b.time - a.time
+                d = earth.lla_to_ned(b.lat, b.lon, b.h, a.lat, a.lon, a.h)
+                cov = (np.asarray(a.cov_ned) + np.asarray(b.cov_ned)) / dt ** 2
+                return (fx[j], np.asarray(d, float) / dt,
+                        cov + np.eye(3) * _VEL_MODEL_SIGMA ** 2)
+        return None, None, None
 
     def _build(self, fix, vel, vel_cov, roll, pitch, yaw, tilt, yaw_sigma, sol):
         cfg, idx = self.cfg, self.idx
-        t_imu = self.last_imu[0]
+        t_imu = fix.time
         mat_nb = euler_to_mat(roll, pitch, yaw)
         lever = np.asarray(cfg.lever_arm, dtype=float)
-        # r_imu = r_ant - C_b^n l^b, then extrapolated from the fix time to the IMU time
-        d_ned = -mat_nb @ lever + vel * (t_imu - fix.time)
+        # r_imu = r_ant - C_b^n l^b at the fix time (the engine replays its IMU from there)
+        d_ned = -mat_nb @ lever
         r_m, r_n = earth.radii(fix.lat)
         lat = fix.lat + d_ned[0] / (r_m + fix.h)
         lon = fix.lon + d_ned[1] / ((r_n + fix.h) * math.cos(fix.lat))
@@ -146,7 +171,7 @@ class Initializer:
                        quat_nb=euler_to_quat(roll, pitch, yaw),
                        lever_arm=lever.copy())
         bg_sigma = cfg.gyro_bias_sigma0
-        if sol is not None and t_imu - self.aligner.t_last < 60.0:
+        if sol is not None and self.last_imu[0] - self.aligner.t_last < 60.0:
             # static mean rate minus Earth rate; its error is the Earth-rate error from the
             # heading uncertainty plus the noise of the mean and the bias drift since
             guess = sol.gyro_bias(yaw, fix.lat)

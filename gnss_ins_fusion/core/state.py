@@ -172,4 +172,6 @@ def error_between(nav_est, nav_true, idx):
     if idx.CLK is not None:
         dx[idx.CLK] = [nav_est.clock_bias - nav_true.clock_bias,
                        nav_est.clock_drift - nav_true.clock_drift]
+    if idx.ISB is not None:
+        dx[idx.ISB] = nav_est.isb - nav_true.isb
     return dx
