@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gnss_ins_fusion.core import frames
-from gnss_ins_fusion.core.attitude import (euler_to_mat, euler_to_quat, quat_mult, quat_conj,
+from gnss_ins_fusion.core.attitude import (euler_to_mat, euler_to_quat, quat_conj, quat_mult,
                                            quat_to_mat)
 
 

@@ -144,3 +144,29 @@ class AttitudeAiding(Measurement):
         # exp(-phi^) exp(-z0^) = exp(-(z0 + J_l^-1(-z0) phi)^)  [Barfoot Sec. 7.1]
         H[:, idx.ATT] = inv_left_jacobian_so3(-z)
         return z, H, self.cov_att.copy()
+
+
+def ahrs_aiding(time, quat_nb, cov_att, cfg):
+    """An `AttitudeAiding` from an IMU driver's own orientation, or (None, reason).
+
+    ``quat_nb`` is the driver's orientation already converted to FRD -> NED (magnetic north
+    when the AHRS uses a magnetometer) and ``cov_att`` its 3x3 covariance [rad^2] (roll, pitch,
+    yaw about the NED axes, as sensor_msgs/Imu documents it in its own frame).  The
+    orientation is used only when the covariance says it is valid: finite, positive on the
+    diagonal, not flagged unknown (``cov[0, 0] == -1`` per the message definition) and with a
+    sigma below ``cfg.ahrs_max_sigma`` on the axes used.  Declination and the yaw offset are
+    applied here (`apply_declination`).
+    """
+    cov = np.asarray(cov_att, dtype=float).reshape(3, 3)
+    if cov[0, 0] == -1.0:
+        return None, 'orientation unknown (covariance[0] = -1)'
+    if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(quat_nb))):
+        return None, 'orientation or covariance not finite'
+    d = np.diag(cov)
+    used = d[2:] if cfg.ahrs_heading_only else d
+    if np.any(used <= 0.0):
+        return None, 'orientation covariance not positive'
+    if np.any(np.sqrt(used) > cfg.ahrs_max_sigma):
+        return None, 'orientation sigma above ahrs.max_sigma_deg'
+    q = apply_declination(quat_nb, cfg.ahrs_declination, cfg.ahrs_yaw_offset)
+    return AttitudeAiding(time, q, cov, heading_only=cfg.ahrs_heading_only), ''

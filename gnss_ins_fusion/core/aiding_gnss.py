@@ -109,6 +109,7 @@ class GnssPosition(Measurement):
     """
 
     kind = 'gnss_pos'
+    absolute = True
 
     def __init__(self, time, lat, lon, h, cov_ned, lever_arm=None):
         super().__init__(time)

@@ -67,6 +67,9 @@ PARAMS = [
               'latest arrival of a measurement still applied at its own time', 0, 10),
     ParamSpec('filter.max_imu_gap', 0.5, 's',
               'IMU gap beyond which the interval is not integrated', 1e-3, 60),
+    ParamSpec('filter.reset_after_rejections', 10, '-',
+              'restart the alignment after this many consecutive rejected position fixes '
+              '(0: never)', 0, 1000),
     ParamSpec('init.static_duration', 5.0, 's', 'static data needed for levelling', 0.1, 600),
     ParamSpec('init.min_speed', 3.0, 'm/s', 'speed for heading from GNSS velocity', 0.1, 100),
     ParamSpec('init.heading_deg', None, 'deg',
@@ -87,6 +90,15 @@ PARAMS = [
     ParamSpec('nhc.sigma_vertical', 0.1, 'm/s', 'NHC vertical velocity sigma', 1e-4, 10),
     ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
     ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm', 'NHC contact point in the body frame, FRD'),
+    ParamSpec('ahrs.enable', False, 'bool',
+              'use the orientation in sensor_msgs/Imu when its covariance says it is valid'),
+    ParamSpec('ahrs.heading_only', True, 'bool', 'use only the AHRS yaw (roll/pitch ignored)'),
+    ParamSpec('ahrs.declination_deg', 0.0, 'deg',
+              'magnetic declination, positive east (true = magnetic + declination)', -180, 180),
+    ParamSpec('ahrs.yaw_offset_deg', 0.0, 'deg', 'extra AHRS yaw offset, added like the '
+              'declination', -180, 180),
+    ParamSpec('ahrs.max_sigma_deg', 10.0, 'deg',
+              'ignore the AHRS orientation when its sigma exceeds this', 0.001, 180),
     ParamSpec('zupt.enable', False, 'bool', 'zero-velocity and zero-rate updates when static'),
     ParamSpec('zupt.sigma_velocity', 0.01, 'm/s', 'ZUPT velocity sigma', 1e-5, 1),
     ParamSpec('zupt.sigma_rate', 1e-3, 'rad/s', 'ZARU angular-rate sigma', 1e-7, 1),
@@ -99,13 +111,11 @@ PARAMS = [
     ParamSpec('zupt.gyro_std', 0.005, 'rad/s', 'detector gyro-magnitude std threshold',
               1e-6, 10),
 ] + [
-    ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',
-              f'{k}: chi-square gate false-alarm probability (0: no gate)', 0, 0.5)
-    for k in _KINDS
-] + [
-    ParamSpec(f'gate.{k}.robust', 'none', '-',
-              f'{k}: robust weighting instead of hard rejection', choices=_ROBUST)
-    for k in _KINDS
+    spec for k in _KINDS for spec in (
+        ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',
+                  f'{k}: chi-square gate false-alarm probability (0: no gate)', 0, 0.5),
+        ParamSpec(f'gate.{k}.robust', 'none', '-',
+                  f'{k}: robust weighting instead of hard rejection', choices=_ROBUST))
 ]
 
 PARAM_BY_NAME = {p.name: p for p in PARAMS}
@@ -127,6 +137,7 @@ class EngineConfig:
     cov_interval: float = 0.05
     max_delay: float = 1.0
     max_imu_gap: float = 0.5
+    reset_after_rejections: int = 10
     static_duration: float = 5.0
     min_speed: float = 3.0
     heading: float = None            # [rad] or None
@@ -139,6 +150,11 @@ class EngineConfig:
     nhc_sigma: tuple = (0.1, 0.1)
     nhc_interval: float = 0.1
     nhc_lever_arm: tuple = (0.0, 0.0, 0.0)
+    ahrs_enable: bool = False
+    ahrs_heading_only: bool = True
+    ahrs_declination: float = 0.0
+    ahrs_yaw_offset: float = 0.0
+    ahrs_max_sigma: float = math.radians(10.0)
     zupt_enable: bool = False
     zupt_sigma_velocity: float = 0.01
     zupt_sigma_rate: float = 1e-3
@@ -180,6 +196,10 @@ def validate(params):
         elif isinstance(spec.default, bool):
             if not isinstance(value, bool):
                 errors.append(f'{key}={value!r}: must be true or false')
+        elif isinstance(spec.default, int) and not isinstance(value, bool) and (
+                not isinstance(value, (int, float)) or float(value) != int(value)
+                or not spec.lo <= value <= spec.hi):
+            errors.append(f'{key}={value!r}: must be a whole number in [{spec.lo}, {spec.hi}]')
         elif isinstance(spec.default, list):
             arr = np.asarray(value, dtype=float) if _is_vec3(value) else None
             if arr is None or not np.all(np.isfinite(arr)):
@@ -234,6 +254,7 @@ def engine_config(params=None):
         cov_interval=float(p['filter.cov_interval']),
         max_delay=float(p['filter.max_delay']),
         max_imu_gap=float(p['filter.max_imu_gap']),
+        reset_after_rejections=int(p['filter.reset_after_rejections']),
         static_duration=float(p['init.static_duration']),
         min_speed=float(p['init.min_speed']),
         heading=None if heading is None else units.deg(float(heading)),
@@ -246,6 +267,11 @@ def engine_config(params=None):
         nhc_sigma=(float(p['nhc.sigma_lateral']), float(p['nhc.sigma_vertical'])),
         nhc_interval=float(p['nhc.interval']),
         nhc_lever_arm=tuple(float(v) for v in p['nhc.lever_arm']),
+        ahrs_enable=bool(p['ahrs.enable']),
+        ahrs_heading_only=bool(p['ahrs.heading_only']),
+        ahrs_declination=units.deg(float(p['ahrs.declination_deg'])),
+        ahrs_yaw_offset=units.deg(float(p['ahrs.yaw_offset_deg'])),
+        ahrs_max_sigma=units.deg(float(p['ahrs.max_sigma_deg'])),
         zupt_enable=bool(p['zupt.enable']),
         zupt_sigma_velocity=float(p['zupt.sigma_velocity']),
         zupt_sigma_rate=float(p['zupt.sigma_rate']),
@@ -255,3 +281,53 @@ def engine_config(params=None):
         zupt_accel_std=float(p['zupt.accel_std']),
         zupt_gyro_std=float(p['zupt.gyro_std']),
         policies=policies)
+
+
+def _yaml_value(v):
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, str):
+        return v
+    if isinstance(v, list):
+        return '[' + ', '.join(_yaml_value(x) for x in v) + ']'
+    if isinstance(v, float) and math.isinf(v):
+        return '.inf'
+    return repr(v)
+
+
+def yaml_document(node_name='/**'):
+    """The documented parameter file (config/fusion.yaml is this text; a test keeps it so).
+
+    Every parameter appears with its default, unit, range or choices and description; a
+    parameter whose default is "from the grade preset" is shown commented out with the
+    preset's value for the default grade.
+    """
+    lines = ['# gnss_ins_fusion engine parameters: generated from gnss_ins_fusion/core/config.py',
+             '# (python -m gnss_ins_fusion.core.config > config/fusion.yaml).  Units are in [].',
+             f'{node_name}:', '  ros__parameters:']
+    grade = preset(PARAM_BY_NAME['imu.grade'].default)
+    group = None
+    for p in PARAMS:
+        head, _, leaf = p.name.rpartition('.')
+        parts = head.split('.')
+        if head != group:
+            for depth, part in enumerate(parts):
+                if group is None or group.split('.')[:depth + 1] != parts[:depth + 1]:
+                    lines.append('    ' + '  ' * depth + part + ':')
+            group = head
+        indent = '    ' + '  ' * len(parts)
+        rng = (f' one of {list(p.choices)}' if p.choices else
+               f' range [{p.lo}, {p.hi}]' if p.lo is not None else '')
+        doc = f'# [{p.unit}] {p.description}' + (f';{rng}' if rng else '')
+        if p.default is None and head == 'imu':
+            lines.append(f'{indent}# {leaf}: {_yaml_value(getattr(grade, leaf))}  {doc} '
+                         f'(default: from imu.grade; {grade.name} shown)')
+        elif p.default is None:
+            lines.append(f'{indent}# {leaf}:  {doc} (default: unset)')
+        else:
+            lines.append(f'{indent}{leaf}: {_yaml_value(p.default)}  {doc}')
+    return '\n'.join(lines) + '\n'
+
+
+if __name__ == '__main__':
+    print(yaml_document(), end='')

@@ -28,7 +28,7 @@ from gnss_ins_fusion.core import error_model, strapdown
 from gnss_ins_fusion.core.aiding_vehicle import NonHolonomic, ZeroAngularRate, ZeroVelocity
 from gnss_ins_fusion.core.alignment import AlignmentStatus
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.ekf import ErrorStateKalman
+from gnss_ins_fusion.core.ekf import CovarianceError, ErrorStateKalman
 from gnss_ins_fusion.core.initializer import Initializer
 from gnss_ins_fusion.core.state import NavState, StateIndex, correct
 from gnss_ins_fusion.core.stationary import StationaryDetector
@@ -70,6 +70,8 @@ class InsEngine:
         self._replaying = False             # re-running history: log nothing, report nothing
         self._replay_pos = 0                # during a replay: events consumed so far
         self._report = False                # during a replay: this measurement is new
+        self._reject_streak = 0             # consecutive rejections of absolute fixes
+        self._deferred_reset = None         # a reset found inside an update, done after it
         self._detector = StationaryDetector(window_s=c.zupt_window,
                                             accel_std_thresh=c.zupt_accel_std,
                                             gyro_std_thresh=c.zupt_gyro_std)
@@ -201,6 +203,8 @@ class InsEngine:
             self._log_event(('imu', t, w, f))
             self._propagate(t, w, f)
         self._auto_updates(t)
+        if self._deferred_reset and not self._replaying:
+            self.reset(self._deferred_reset)
         return True
 
     def _log_event(self, event):
@@ -418,12 +422,44 @@ class InsEngine:
         rec, dx = self.kf.update(meas.kind, meas.time, z, H, R, self.cfg.policy(meas.kind))
         if dx is not None:
             self._inject(nav, dx)
+            self._check_covariance()
+        if not self._replaying and meas.absolute:
+            # sustained rejection of an absolute fix means the solution is lost: restart
+            self._reject_streak = 0 if rec.accepted else self._reject_streak + 1
+            limit = self.cfg.reset_after_rejections
+            if limit and self._reject_streak >= limit:
+                self.reset(f'{self._reject_streak} consecutive {meas.kind} rejections')
         if not self._replaying or self._report:
             self.counters[f'{meas.kind}_{"accepted" if rec.accepted else "rejected"}'] += 1
             self.records.append(rec)
             if self.on_innovation is not None:
                 self.on_innovation(rec)
         return rec
+
+    def _check_covariance(self):
+        """Symmetric positive definite after every update; repaired or reset otherwise."""
+        try:
+            status = self.kf.check()
+        except CovarianceError as exc:
+            self._deferred_reset = f'covariance: {exc}'
+            return
+        if status != 'ok':
+            self.counters['covariance_repairs'] += 1
+            self.last_event = f'covariance {status}'
+
+    def reset(self, reason):
+        """Drop the solution and start the initialization again (counted, reported)."""
+        self.counters['resets'] += 1
+        self.last_event = f'reset: {reason}'
+        self.kf = None
+        self.initializer = Initializer(self.cfg, self.idx)
+        self._pending = []
+        self._log = []
+        self._checkpoints.clear()
+        self._pre_imu.clear()
+        self._pre_meas.clear()
+        self._reject_streak = 0
+        self._deferred_reset = None
 
     def _inject(self, nav, dx):
         """Closed-loop correction x = x_est - dx, then the error state is reset to zero."""

@@ -23,6 +23,8 @@ class Measurement:
     """
 
     kind = 'measurement'
+    # an absolute fix (position): its sustained rejection means the solution is lost
+    absolute = False
 
     def __init__(self, time):
         self.time = float(time)

@@ -1,0 +1,83 @@
+# gnss_ins_fusion engine parameters: generated from gnss_ins_fusion/core/config.py
+# (python -m gnss_ins_fusion.core.config > config/fusion.yaml).  Units are in [].
+/**:
+  ros__parameters:
+    imu:
+      grade: industrial  # [-] IMU grade preset for noise and initial biases; one of ['consumer', 'industrial', 'tactical', 'navigation', 'perfect']
+      # arw: 0.15  # [deg/sqrt(h)] gyro angle random walk (None: preset); range [0, 100] (default: from imu.grade; industrial shown)
+      # vrw: 0.03  # [m/s/sqrt(h)] accel velocity random walk (None: preset); range [0, 100] (default: from imu.grade; industrial shown)
+      # gyro_bias_instability: 2.0  # [deg/h] gyro bias Gauss-Markov sigma (None: preset); range [0, 100000.0] (default: from imu.grade; industrial shown)
+      # gyro_bias_corr_time: 1000.0  # [s] gyro bias correlation time, inf = random constant (None: preset); range [0.001, inf] (default: from imu.grade; industrial shown)
+      # gyro_bias_turn_on: 30.0  # [deg/h] initial gyro bias sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+      # accel_bias_instability: 0.01  # [mg] accel bias Gauss-Markov sigma (None: preset); range [0, 1000.0] (default: from imu.grade; industrial shown)
+      # accel_bias_corr_time: 1000.0  # [s] accel bias correlation time (None: preset); range [0.001, inf] (default: from imu.grade; industrial shown)
+      # accel_bias_turn_on: 2.0  # [mg] initial accel bias sigma (None: preset); range [0, 10000.0] (default: from imu.grade; industrial shown)
+      # gyro_scale_factor: 500.0  # [ppm] gyro scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+      # accel_scale_factor: 500.0  # [ppm] accel scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+    states:
+      scale_factors: false  # [bool] estimate gyro and accel scale factors
+      lever_arm: false  # [bool] estimate the GNSS antenna lever arm
+      clock: false  # [bool] receiver clock bias and drift states
+    gnss:
+      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD
+      lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
+    filter:
+      cov_interval: 0.05  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
+      max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
+      max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is not integrated; range [0.001, 60]
+      reset_after_rejections: 10  # [-] restart the alignment after this many consecutive rejected position fixes (0: never); range [0, 1000]
+    init:
+      static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]
+      min_speed: 3.0  # [m/s] speed for heading from GNSS velocity; range [0.1, 100]
+      # heading_deg:  # [deg] known initial heading, clockwise from true north (None: unknown); range [-360, 360] (default: unset)
+      heading_sigma_deg: 3.0  # [deg] sigma of a heading from GNSS velocity or from init.heading_deg; range [0.01, 180]
+      max_heading_sigma_deg: 10.0  # [deg] start from a GNSS course only when its sigma is below this; range [0.1, 90]
+      gyrocompass: auto  # [-] heading by gyrocompassing: auto uses it when the grade allows; one of ['auto', 'on', 'off']
+      gyrocompass_max_sigma_deg: 2.0  # [deg] auto gyrocompassing only if its expected heading sigma is below this; range [0, 90]
+      tilt_sigma_deg: 3.0  # [deg] roll/pitch sigma without static levelling; range [0.01, 90]
+    nhc:
+      enable: false  # [bool] non-holonomic constraint (ground vehicles)
+      sigma_lateral: 0.1  # [m/s] NHC lateral velocity sigma; range [0.0001, 10]
+      sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma; range [0.0001, 10]
+      interval: 0.1  # [s] NHC update interval; range [0.001, 10]
+      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD
+    ahrs:
+      enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
+      heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)
+      declination_deg: 0.0  # [deg] magnetic declination, positive east (true = magnetic + declination); range [-180, 180]
+      yaw_offset_deg: 0.0  # [deg] extra AHRS yaw offset, added like the declination; range [-180, 180]
+      max_sigma_deg: 10.0  # [deg] ignore the AHRS orientation when its sigma exceeds this; range [0.001, 180]
+    zupt:
+      enable: false  # [bool] zero-velocity and zero-rate updates when static
+      sigma_velocity: 0.01  # [m/s] ZUPT velocity sigma; range [1e-05, 1]
+      sigma_rate: 0.001  # [rad/s] ZARU angular-rate sigma; range [1e-07, 1]
+      interval: 0.2  # [s] ZUPT/ZARU update interval while static; range [0.001, 10]
+      max_speed: 0.5  # [m/s] ZUPT only while the estimated speed is below this; range [0.01, 10]
+      window: 0.5  # [s] stationary detector window; range [0.02, 10]
+      accel_std: 0.05  # [m/s^2] detector accel-magnitude std threshold; range [0.0001, 10]
+      gyro_std: 0.005  # [rad/s] detector gyro-magnitude std threshold; range [1e-06, 10]
+    gate:
+      gnss_pos:
+        p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] gnss_pos: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      gnss_vel:
+        p_false_alarm: 0.001  # [-] gnss_vel: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] gnss_vel: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      nhc:
+        p_false_alarm: 0.0001  # [-] nhc: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] nhc: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      zupt:
+        p_false_alarm: 0.0001  # [-] zupt: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] zupt: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      zaru:
+        p_false_alarm: 0.0001  # [-] zaru: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] zaru: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      odom:
+        p_false_alarm: 0.0001  # [-] odom: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] odom: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      attitude:
+        p_false_alarm: 0.0001  # [-] attitude: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] attitude: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      heading:
+        p_false_alarm: 0.0001  # [-] heading: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] heading: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']

@@ -1,0 +1,35 @@
+"""config/fusion.yaml documents every engine parameter and stays in step with the code."""
+
+import pathlib
+
+import yaml
+
+from gnss_ins_fusion.core.config import PARAMS, defaults, engine_config, yaml_document
+
+YAML = pathlib.Path(__file__).resolve().parent.parent / 'config' / 'fusion.yaml'
+
+
+def test_yaml_file_is_the_generated_document():
+    assert YAML.read_text() == yaml_document(), (
+        'config/fusion.yaml is stale: python -m gnss_ins_fusion.core.config > config/fusion.yaml')
+
+
+def _flatten(d, prefix=''):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _flatten(v, f'{prefix}{k}.')
+        else:
+            yield f'{prefix}{k}', v
+
+
+def test_every_parameter_is_documented_with_its_default():
+    text = YAML.read_text()
+    values = dict(_flatten(yaml.safe_load(text)['/**']['ros__parameters']))
+    for p in PARAMS:
+        leaf = p.name.rsplit('.', 1)[1]
+        assert f'{leaf}:' in text and p.description in text, p.name
+        if p.default is not None:
+            assert values[p.name] == p.default, p.name
+    # and the file loads back into a valid configuration
+    engine_config({k: v for k, v in values.items()})
+    assert set(values) <= set(defaults())

@@ -1,0 +1,228 @@
+"""Start-up (core/initializer.py through core/engine.py) on short seeded simulations.
+
+Each test feeds IMU samples and GNSS fixes in arrival order (as `core.runner.run` does) and
+stops at the moment navigation starts, so the state and covariance handed to the filter are
+inspected before any measurement update has touched them.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from gnss_ins_fusion.core import earth, runner
+from gnss_ins_fusion.core.alignment import AlignmentStatus
+from gnss_ins_fusion.core.attitude import quat_to_euler, wrap_angle
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.sim import scenarios
+from gnss_ins_fusion.sim.experiment import gnss_measurements
+from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
+from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
+
+RATE = 50.0                                  # [Hz] IMU rate: low, for speed
+DEG_H = math.pi / 180.0 / 3600.0             # 1 deg/h in rad/s
+YAW = 8                                      # index of the yaw (down) attitude error
+
+
+def _start(engine, imu, measurements, probe=None):
+    """Feed data in arrival order until navigation starts.
+
+    Returns (nav, P0, t_fix): the state and covariance at the start and the stamp of the
+    measurement that triggered it; (None, None, None) if it never started.  ``probe(engine,
+    t)`` is called before every IMU sample while not navigating.
+    """
+    meas = sorted(measurements, key=lambda e: e[0])
+    j = 0
+    for k in range(len(imu.t)):
+        t = float(imu.t[k])
+        while j < len(meas) and meas[j][0] <= t:
+            engine.add_measurement(meas[j][1])
+            j += 1
+            if engine.kf is not None:
+                return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
+        if probe is not None:
+            probe(engine, t)
+        engine.add_imu(t, imu.gyro[k], imu.accel[k])
+    return None, None, None
+
+
+def _static_then_drive(static_s, heading, speed=10.0):
+    """Car at rest for ``static_s`` seconds, then straight acceleration to ``speed``."""
+    segs = [Segment('cruise', static_s), Segment('accelerate', 10.0, speed=speed),
+            Segment('cruise', 5.0)]
+    return generate_truth(segs, 'car', rate=RATE, heading0=heading)
+
+
+def _sample(truth, t):
+    return int(np.searchsorted(truth.t, t - 1e-9))
+
+
+# ---------------------------------------------------------------- (a) gyrocompassing
+@pytest.mark.parametrize('heading_deg', [30.0, -135.0])
+def test_navigation_grade_gyrocompasses_while_static(heading_deg):
+    heading = math.radians(heading_deg)
+    truth = scenarios.static(duration=60.0, rate=RATE, lat=math.radians(45.0), heading=heading)
+    imu = simulate_imu(truth, preset('navigation'), seed=3)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
+    eng = InsEngine(engine_config({'imu.grade': 'navigation'}))
+    # positions only: no velocity information at all, so the heading cannot come from motion
+    nav, P0, t_fix = _start(eng, imu, gnss_measurements(gnss, velocity=False))
+    assert nav is not None
+    assert eng.status is AlignmentStatus.NAVIGATING
+    assert eng.initializer.reason == 'started'
+    assert eng.counters['starts'] == 1
+    # started after the static levelling window, long before the data ends, at rest
+    cfg = eng.cfg
+    assert cfg.static_duration <= nav.t < cfg.static_duration + 2.0
+    assert np.all(truth.vel_ned == 0.0)
+    np.testing.assert_array_equal(nav.vel_ned, np.zeros(3))
+    assert eng.initializer.aligner.ready and not eng.initializer.aligner.frozen
+    # heading from the Earth rate: within 1 deg, with the gyrocompass sigma (below the
+    # auto limit of 2 deg, and not the 3 deg of a heading from GNSS velocity)
+    roll, pitch, yaw = quat_to_euler(nav.quat_nb)
+    assert abs(math.degrees(wrap_angle(yaw - heading))) < 1.0
+    yaw_sigma = math.sqrt(P0[YAW, YAW])
+    assert yaw_sigma < cfg.gyrocompass_max_sigma
+    assert yaw_sigma != pytest.approx(cfg.heading_sigma)
+    # the gyrocompass sigma by hand, ARW N over T s at latitude L: N / sqrt(T) / (Omega cos L)
+    # (the navigation-grade bias and tilt terms are much smaller)
+    n_dens = 0.002 * math.pi / 180.0 / 60.0
+    t_win = eng.initializer.aligner.duration
+    by_hand = n_dens / math.sqrt(t_win) / (earth.OMEGA_IE * math.cos(math.radians(45.0)))
+    assert yaw_sigma == pytest.approx(by_hand, rel=0.1)
+    # levelled: roll and pitch near zero
+    assert abs(roll) < 1e-3 and abs(pitch) < 1e-3
+
+
+def test_gyrocompass_off_blocks_the_static_start():
+    truth = scenarios.static(duration=20.0, rate=RATE, heading=0.5)
+    imu = simulate_imu(truth, preset('navigation'), seed=3)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
+    eng = InsEngine(engine_config({'imu.grade': 'navigation', 'init.gyrocompass': 'off'}))
+    nav, _, _ = _start(eng, imu, gnss_measurements(gnss))
+    assert nav is None
+    assert eng.status is AlignmentStatus.ALIGNING
+    assert 'heading' in eng.initializer.reason
+
+
+# ---------------------------------------------------------------- (b) heading from motion
+@pytest.mark.parametrize('min_speed', [3.0, 5.0])
+def test_industrial_waits_for_speed_for_the_heading(min_speed):
+    heading = math.radians(60.0)
+    truth = _static_then_drive(20.0, heading)
+    imu = simulate_imu(truth, preset('industrial'), seed=5)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_vel=0.1), seed=6)
+    eng = InsEngine(engine_config({'imu.grade': 'industrial', 'init.min_speed': min_speed}))
+    seen = []
+
+    def probe(engine, t):
+        if abs(t - round(t)) < 1e-6:
+            seen.append((t, engine.status, engine.initializer.reason))
+
+    nav, P0, t_fix = _start(eng, imu, gnss_measurements(gnss), probe)
+    assert nav is not None and eng.status is AlignmentStatus.NAVIGATING
+    # before the start: never navigating; once the IMU runs, ALIGNING with the heading as the
+    # missing piece (first while levelling, then static and levelled; a course that is still
+    # too noisy just above min_speed is the same reason)
+    assert seen[0][1] is AlignmentStatus.WAITING
+    for t, status, reason in seen[1:]:
+        assert status is AlignmentStatus.ALIGNING
+        assert 'heading' in reason or 'course' in reason
+    static_reasons = [r for t, _, r in seen if 7.0 <= t <= 19.0]
+    assert static_reasons and all(r.startswith('static') for r in static_reasons)
+    # the start is at the first GNSS epoch whose measured horizontal speed exceeds min_speed
+    speed = np.hypot(gnss.vel_ned[:, 0], gnss.vel_ned[:, 1])
+    first = int(np.argmax(speed > min_speed))
+    assert t_fix == pytest.approx(gnss.t[first])
+    assert gnss.t[first] > 20.0                        # i.e. not during the static phase
+    k = _sample(truth, nav.t)
+    assert np.hypot(*truth.vel_ned[k, :2]) > min_speed - 0.5
+    # heading = course over ground, within 3 sigma of the start covariance
+    yaw = quat_to_euler(nav.quat_nb)[2]
+    assert abs(wrap_angle(yaw - heading)) < 3.0 * math.sqrt(P0[YAW, YAW])
+    assert math.sqrt(P0[YAW, YAW]) >= eng.cfg.heading_sigma - 1e-12
+    # velocity from GNSS, not zero
+    np.testing.assert_allclose(nav.vel_ned, gnss.vel_ned[first], atol=1e-12)
+
+
+# ---------------------------------------------------------------- (c) configured heading
+@pytest.mark.parametrize('grade,true_deg,given_deg', [('industrial', 123.0, 123.0),
+                                                      ('navigation', 30.0, 40.0)])
+def test_configured_heading_starts_while_static(grade, true_deg, given_deg):
+    truth = scenarios.static(duration=15.0, rate=RATE, heading=math.radians(true_deg))
+    imu = simulate_imu(truth, preset(grade), seed=9)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=10)
+    eng = InsEngine(engine_config({'imu.grade': grade, 'init.heading_deg': given_deg,
+                                   'init.heading_sigma_deg': 0.5,
+                                   'init.static_duration': 2.0}))
+    nav, P0, _ = _start(eng, imu, gnss_measurements(gnss))
+    assert nav is not None and eng.status is AlignmentStatus.NAVIGATING
+    assert nav.t < 5.0                                      # at rest
+    assert np.all(truth.vel_ned == 0.0)
+    # the configured heading is used as given (it even outranks gyrocompassing)
+    yaw = quat_to_euler(nav.quat_nb)[2]
+    assert yaw == pytest.approx(math.radians(given_deg), abs=1e-12)
+    assert math.sqrt(P0[YAW, YAW]) == pytest.approx(math.radians(0.5), rel=1e-12)
+
+
+# ---------------------------------------------------------------- (d) initial gyro bias
+def test_initial_gyro_bias_from_static_window_consumer():
+    heading = math.radians(-120.0)
+    static_s = 30.0
+    truth = _static_then_drive(static_s, heading)
+    spec = preset('consumer')
+    imu = simulate_imu(truth, spec, seed=11)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=12)
+    eng = InsEngine(engine_config({'imu.grade': 'consumer'}))
+    nav, P0, _ = _start(eng, imu, gnss_measurements(gnss))
+    assert nav is not None
+    k = _sample(truth, nav.t)
+    b_true = imu.gyro_bias[k]
+    err = nav.gyro_bias - b_true
+    # consumer turn-on bias is ~200 deg/h; the static window brings it to a few deg/h.
+    # Expected per-axis sigma by hand: white noise of the mean N/sqrt(T), the Gauss-Markov
+    # drift between the window mean and the start (variance 2 s^2/tau (T/3 + gap)), and the
+    # Earth-rate error Omega cos(L) sigma_yaw from the heading uncertainty
+    al = eng.initializer.aligner
+    t_win = al.duration
+    gap = nav.t - al.t_last
+    noise = 0.3 * 60.0 / math.sqrt(t_win)                                   # [deg/h]
+    drift = math.sqrt(2.0 * 10.0 ** 2 / 300.0 * (t_win / 3.0 + gap))       # [deg/h]
+    earth_err = 15.041 * math.cos(truth.lat[0]) * math.sqrt(P0[YAW, YAW])   # [deg/h]
+    sigma = math.hypot(math.hypot(noise, drift), earth_err)
+    assert 3.0 < sigma < 6.0                       # "a few deg/h"
+    assert np.all(np.abs(err) < 3.5 * sigma * DEG_H), err / DEG_H
+    assert np.linalg.norm(err) < 0.2 * np.linalg.norm(b_true)
+    # the start covariance admits the improvement (far below the 200 deg/h prior)
+    bg_sigma = math.sqrt(P0[9, 9])
+    assert bg_sigma < 0.2 * eng.cfg.gyro_bias_sigma0
+    assert np.all(np.abs(err) < 3.0 * bg_sigma)
+
+    # Sharper: against the sensor error actually present in the window (bias + noise +
+    # scale/misalignment of the Earth rate), the only remaining error is the Earth rate
+    # resolved with the initial attitude error: |d omega| <= Omega * |attitude error|
+    w = (truth.t >= al.t0) & (truth.t <= al.t_last)
+    assert np.count_nonzero(w) == al.n
+    window_error = (imu.gyro[w] - truth.omega_ib_b[w]).mean(axis=0)
+    eul_err = wrap_angle(quat_to_euler(nav.quat_nb) - truth.euler[k])
+    bound = earth.OMEGA_IE * np.linalg.norm(eul_err) * 1.01 + 1e-3 * DEG_H
+    assert np.all(np.abs(nav.gyro_bias - window_error) <= bound), \
+        (nav.gyro_bias - window_error) / DEG_H
+
+
+def test_runner_output_starts_with_the_initialized_state():
+    """The same start through `core.runner.run` (the offline driver) on a static->drive run."""
+    truth = _static_then_drive(10.0, math.radians(10.0))
+    imu = simulate_imu(truth, preset('industrial'), seed=13)
+    gnss = simulate_gnss(truth, GnssConfig(rate=2.0), seed=14)
+    eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    sol = runner.run(eng, imu.t, imu.gyro, imu.accel, gnss_measurements(gnss), interval=0.5)
+    assert eng.status is AlignmentStatus.NAVIGATING and eng.counters['starts'] == 1
+    k = _sample(truth, sol.t[0])
+    assert sol.t[0] > 10.0                                  # after the static phase
+    assert np.hypot(*truth.vel_ned[k, :2]) > 3.0 - 0.5
+    assert abs(math.degrees(wrap_angle(quat_to_euler(sol.quat_nb[0])[2] - math.radians(10.0)))) \
+        < 10.0
