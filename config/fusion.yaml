@@ -53,6 +53,7 @@
       sigma_rate: 0.001  # [rad/s] ZARU angular-rate sigma; range [1e-07, 1]
       interval: 0.2  # [s] ZUPT/ZARU update interval while static; range [0.001, 10]
       max_speed: 0.5  # [m/s] ZUPT only while the estimated speed is below this; range [0.01, 10]
+      accel_tol: 0.05  # [m/s^2] ZUPT only while the compensated IMU senses less acceleration than this; range [0.001, 10]
       window: 0.5  # [s] stationary detector window; range [0.02, 10]
       accel_std: 0.05  # [m/s^2] detector accel-magnitude std threshold; range [0.0001, 10]
       gyro_std: 0.005  # [rad/s] detector gyro-magnitude std threshold; range [1e-06, 10]

@@ -105,6 +105,8 @@ PARAMS = [
     ParamSpec('zupt.interval', 0.2, 's', 'ZUPT/ZARU update interval while static', 1e-3, 10),
     ParamSpec('zupt.max_speed', 0.5, 'm/s',
               'ZUPT only while the estimated speed is below this', 0.01, 10),
+    ParamSpec('zupt.accel_tol', 0.05, 'm/s^2',
+              'ZUPT only while the compensated IMU senses less acceleration than this', 1e-3, 10),
     ParamSpec('zupt.window', 0.5, 's', 'stationary detector window', 0.02, 10),
     ParamSpec('zupt.accel_std', 0.05, 'm/s^2', 'detector accel-magnitude std threshold',
               1e-4, 10),
@@ -161,6 +163,7 @@ class EngineConfig:
     zupt_interval: float = 0.2
     zupt_window: float = 0.5
     zupt_max_speed: float = 0.5
+    zupt_accel_tol: float = 0.05
     zupt_accel_std: float = 0.05
     zupt_gyro_std: float = 0.005
     policies: dict = dataclasses.field(default_factory=dict)
@@ -278,6 +281,7 @@ def engine_config(params=None):
         zupt_interval=float(p['zupt.interval']),
         zupt_window=float(p['zupt.window']),
         zupt_max_speed=float(p['zupt.max_speed']),
+        zupt_accel_tol=float(p['zupt.accel_tol']),
         zupt_accel_std=float(p['zupt.accel_std']),
         zupt_gyro_std=float(p['zupt.gyro_std']),
         policies=policies)
