@@ -10,28 +10,11 @@ from gnss_ins_fusion.core.aiding_gnss import GnssPosition, GnssVelocity, antenna
 from gnss_ins_fusion.core.attitude import euler_to_quat
 from gnss_ins_fusion.core.state import NavState, StateIndex, perturb
 from gnss_ins_fusion.core.units import deg
+from jacobian_check import LAYOUTS, check_fd, rate_est
 
-LAYOUTS = {
-    'base': StateIndex.build(),
-    'full': StateIndex.build(scale_factors=True, lever_arm=True),
-    'full_clock': StateIndex.build(scale_factors=True, lever_arm=True, clock=True, n_isb=1),
-}
 # step per block for central differences
-EPS = {'POS': 1e-1, 'VEL': 1e-3, 'ATT': 1e-5, 'BG': 1e-5, 'BA': 1e-3, 'SG': 1e-4, 'SA': 1e-4,
-       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1}
 
 
-def _block_of(idx, k):
-    for name in EPS:
-        sl = getattr(idx, name)
-        if sl is not None and sl.start <= k < sl.stop:
-            return name
-    raise AssertionError(k)
-
-
-def _rate_est(nav, raw):
-    """Compensated gyro rate of an estimate: omega = (raw - b_g) / (1 + s_g)."""
-    return (raw - nav.gyro_bias) / (1.0 + nav.gyro_scale)
 
 
 def _truth(seed=0, level=False, yaw=None):
@@ -47,27 +30,9 @@ def _truth(seed=0, level=False, yaw=None):
         lever_arm=np.array([1.2, -0.4, -0.9]))
     omega_true = np.array([0.15, -0.3, 0.45])
     raw = (1.0 + nav.gyro_scale) * omega_true + nav.gyro_bias
-    nav.omega_ib_b = _rate_est(nav, raw)
+    nav.omega_ib_b = rate_est(nav, raw)
     return nav, raw
 
-
-def _check_fd(meas, nav_true, idx, raw, atol=1e-6, rtol=1e-5):
-    """Every column of H against central differences of z (rate recomputed)."""
-    _, H, _ = meas.model(nav_true, idx)
-    assert H.shape[1] == idx.dim
-    for k in range(idx.dim):
-        eps = EPS[_block_of(idx, k)]
-        zs = []
-        for s in (+1.0, -1.0):
-            dx = np.zeros(idx.dim)
-            dx[k] = s * eps
-            est = perturb(nav_true, dx, idx)
-            est.omega_ib_b = _rate_est(est, raw)
-            zs.append(meas.model(est, idx)[0])
-        fd = (zs[0] - zs[1]) / (2.0 * eps)
-        np.testing.assert_allclose(fd, H[:, k], rtol=rtol, atol=atol,
-                                   err_msg=f'column {k} ({idx.names()[k]})')
-    return H
 
 
 # ------------------------------------------------------------------ position, hand cases
@@ -134,7 +99,7 @@ def test_position_jacobian_finite_difference(name):
     r_m, _ = earth.radii(nav.lat)
     meas = GnssPosition(10.0, lat + 3.0 / r_m, lon, h - 1.5, np.eye(3),
                         lever_arm=[0.3, 0.2, -1.1])
-    H = _check_fd(meas, nav, idx, raw)
+    H = check_fd(meas, nav, idx, raw)
     np.testing.assert_allclose(H[:, idx.POS], np.eye(3))
     assert np.all(H[:, idx.VEL] == 0.0) and np.all(H[:, idx.BA] == 0.0)
     if idx.LEVER is not None:
@@ -175,7 +140,7 @@ def test_velocity_jacobian_finite_difference(name):
     nav, raw = _truth(seed=2)
     meas = GnssVelocity(10.0, nav.vel_ned + [0.2, -0.1, 0.05], np.eye(3),
                         lever_arm=[0.8, -0.6, -1.3])
-    H = _check_fd(meas, nav, idx, raw, atol=1e-7)
+    H = check_fd(meas, nav, idx, raw, atol=1e-7)
     assert np.abs(H[:, idx.BG]).max() > 0.1          # the lever-arm rate term is there
     if idx.SG is not None:
         assert np.abs(H[:, idx.SG]).max() > 1e-2

@@ -7,29 +7,12 @@ from gnss_ins_fusion.core import earth
 from gnss_ins_fusion.core.aiding_vehicle import (NonHolonomic, WheelOdometry, ZeroAngularRate,
                                                  ZeroVelocity, body_rate_nb)
 from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_mat
-from gnss_ins_fusion.core.state import NavState, StateIndex, perturb
+from gnss_ins_fusion.core.state import NavState, StateIndex
 from gnss_ins_fusion.core.units import deg
-
-LAYOUTS = {
-    'base': StateIndex.build(),
-    'full': StateIndex.build(scale_factors=True, lever_arm=True),
-    'full_clock': StateIndex.build(scale_factors=True, lever_arm=True, clock=True),
-}
-EPS = {'POS': 1e-1, 'VEL': 1e-3, 'ATT': 1e-5, 'BG': 1e-5, 'BA': 1e-3, 'SG': 1e-4, 'SA': 1e-4,
-       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1}
+from jacobian_check import LAYOUTS, check_fd, rate_est
 
 
-def _block_of(idx, k):
-    for name in EPS:
-        sl = getattr(idx, name)
-        if sl is not None and sl.start <= k < sl.stop:
-            return name
-    raise AssertionError(k)
 
-
-def _rate_est(nav, raw):
-    """Compensated gyro rate of an estimate: omega = (raw - b_g) / (1 + s_g)."""
-    return (raw - nav.gyro_bias) / (1.0 + nav.gyro_scale)
 
 
 def _truth(seed=0):
@@ -43,7 +26,7 @@ def _truth(seed=0):
         lever_arm=np.array([0.5, 0.1, -1.0]))
     omega_true = np.array([-0.2, 0.25, 0.6])
     raw = (1.0 + nav.gyro_scale) * omega_true + nav.gyro_bias
-    nav.omega_ib_b = _rate_est(nav, raw)
+    nav.omega_ib_b = rate_est(nav, raw)
     return nav, raw
 
 
@@ -59,23 +42,6 @@ def _set_rate_nb(nav, omega_nb):
                                                                         nav.vel_ned)
     nav.omega_ib_b = np.asarray(omega_nb, float) + nav.mat_nb.T @ omega_in
 
-
-def _check_fd(meas, nav_true, idx, raw, atol=1e-7, rtol=1e-5):
-    _, H, _ = meas.model(nav_true, idx)
-    assert H.shape[1] == idx.dim
-    for k in range(idx.dim):
-        eps = EPS[_block_of(idx, k)]
-        zs = []
-        for s in (+1.0, -1.0):
-            dx = np.zeros(idx.dim)
-            dx[k] = s * eps
-            est = perturb(nav_true, dx, idx)
-            est.omega_ib_b = _rate_est(est, raw)
-            zs.append(meas.model(est, idx)[0])
-        fd = (zs[0] - zs[1]) / (2.0 * eps)
-        np.testing.assert_allclose(fd, H[:, k], rtol=rtol, atol=atol,
-                                   err_msg=f'column {k} ({idx.names()[k]})')
-    return H
 
 
 # ------------------------------------------------------------------ hand-derived cases
@@ -159,7 +125,7 @@ def test_jacobian_finite_difference(make, name):
     idx = LAYOUTS[name]
     nav, raw = _truth(seed=4)
     meas = make()
-    H = _check_fd(meas, nav, idx, raw)
+    H = check_fd(meas, nav, idx, raw, atol=1e-7)
     if isinstance(meas, (ZeroAngularRate,)) or getattr(meas, 'yaw_rate', None) is not None:
         assert np.abs(H[:, idx.BG]).max() > 0.5
     if isinstance(meas, NonHolonomic) and np.any(meas.lever_arm):
