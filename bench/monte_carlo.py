@@ -10,9 +10,10 @@ Run for GNSS position + velocity and position only.
 Part B (outages): the same drive with three 60 s GNSS outages after convergence, for the
 consumer, industrial and tactical presets: median and max of the per-outage max drift.
 
-Every run uses the land-vehicle configuration (scale-factor states, NHC, ZUPT); part B is
-also run without NHC/ZUPT so that their effect is visible.  Errors count from 60 s after
-navigation starts.
+Part A runs GNSS aiding only (21 states with scale factors), with GNSS position + velocity
+and with position only, and the land-vehicle configuration (scale factors, NHC, ZUPT) for
+comparison; part B runs the land-vehicle configuration and, to show their effect, the same
+without NHC/ZUPT.  Errors count from 60 s after navigation starts.
 """
 
 import argparse
@@ -38,15 +39,21 @@ def _one(job):
             'counters': dict(r.engine.counters)}
 
 
+GNSS_ONLY = {'states.scale_factors': True}
+
+
 def part_a(seeds, jobs):
     out = {}
-    for velocity in (True, False):
-        runs = pmap(_one, [('industrial', s, velocity, (), CAR_PARAMS) for s in seeds], jobs)
+    for label, params, velocity in (('gnss_only/pos_vel', GNSS_ONLY, True),
+                                    ('gnss_only/pos_only', GNSS_ONLY, False),
+                                    ('car/pos_vel', CAR_PARAMS, True)):
+        runs = pmap(_one, [('industrial', s, velocity, (), params) for s in seeds], jobs)
         agg = evaluation.aggregate([r['metrics'] for r in runs])
         filt = np.array([r['metrics'].horiz_rmse_m for r in runs])
         raw = np.array([r['raw_gnss_horiz_rmse_m'] for r in runs])
-        name = 'pos_vel' if velocity else 'pos_only'
+        name = label
         out[name] = {
+            'filter_params': params,
             'n_runs': len(runs),
             'filtered_horiz_rmse_m_mean': float(filt.mean()),
             'raw_gnss_horiz_rmse_m_mean': float(raw.mean()),
@@ -94,7 +101,7 @@ def main():
     t0 = time.perf_counter()
     res = {'gnss': {'rate_hz': GNSS.rate, 'sigma_h_m': GNSS.sigma_h, 'sigma_v_m': GNSS.sigma_v,
                     'sigma_vel_m_s': GNSS.sigma_vel}, 'outages_s': OUTAGES,
-           'filter_params': CAR_PARAMS}
+           'car_params': CAR_PARAMS}
     if 'a' in a.part:
         res['accuracy'] = part_a(seeds, a.jobs)
     if 'b' in a.part:

@@ -24,7 +24,9 @@
     filter:
       cov_interval: 0.05  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
       max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
-      max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is not integrated; range [0.001, 60]
+      max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is bridged with the last rates (counted); range [0.001, 60]
+      imu_gap_reset: 5.0  # [s] IMU gap beyond which the engine resets and aligns again; range [0.001, 3600]
+      time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1000000.0]
       reset_after_rejections: 10  # [-] restart the alignment after this many consecutive rejected position fixes (0: never); range [0, 1000]
     init:
       static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]

@@ -67,30 +67,35 @@ def main(argv=None):
     ap.add_argument('--out', default='out/demo', help='output folder')
     ap.add_argument('--grade', default='industrial', help='IMU grade preset')
     ap.add_argument('--seed', type=int, default=0)
+    ap.add_argument('--duration', type=float, default=600.0, help='drive length [s]')
+    ap.add_argument('--no-bag', action='store_true', help='do not write the rosbag2')
     a = ap.parse_args(argv)
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    outage = (0.5 * a.duration, 0.5 * a.duration + 60.0)
     cfg = GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1,
-                     outages=((300.0, 360.0),))
+                     outages=(outage,) if outage[1] < a.duration - 30.0 else ())
     t0 = time.perf_counter()
-    r = run_drive(a.grade, seed=a.seed, gnss_config=cfg, params=CAR_PARAMS)
+    r = run_drive(a.grade, seed=a.seed, gnss_config=cfg, params=CAR_PARAMS,
+                  duration=a.duration, eval_start=min(60.0, 0.2 * a.duration))
     elapsed = time.perf_counter() - t0
-    print(f'gnss_ins_fusion demo: simulated 10-minute car drive, {a.grade} IMU, '
-          f'1 Hz GNSS (1.5 m), one 60 s outage at 300-360 s; seed {a.seed}')
+    print(f'gnss_ins_fusion demo: simulated {a.duration:.0f} s car drive, {a.grade} IMU, '
+          f'1 Hz GNSS (1.5 m), GNSS outages {list(cfg.outages)}; seed {a.seed}')
     print(evaluation.format_table(r.metrics))
     print(f'raw GNSS horizontal RMSE on the same run: {r.raw_gnss_horiz_rmse_m:.3f} m')
     print(f'engine counters: {dict(r.engine.counters)}')
     print(f'{len(r.imu.t)} IMU samples in {elapsed:.1f} s (simulation and evaluation included)')
     evaluation.to_json(r.metrics, out / 'metrics.json')
     bag = out / 'sim_bag'
-    if bag.exists():
-        shutil.rmtree(bag)
-    try:
-        from gnss_ins_fusion.sim import write_bag
-        counts = write_bag(str(bag), r.truth, r.imu, r.gnss)
-        print(f'wrote {bag} {counts}')
-    except ImportError as exc:
-        print(f'no bag written ({exc})', file=sys.stderr)
+    if not a.no_bag:
+        if bag.exists():
+            shutil.rmtree(bag)
+        try:
+            from gnss_ins_fusion.sim import write_bag
+            counts = write_bag(str(bag), r.truth, r.imu, r.gnss)
+            print(f'wrote {bag} {counts}')
+        except ImportError as exc:
+            print(f'no bag written ({exc})', file=sys.stderr)
     png = _plot(r, out / 'trajectory.png')
     print(f'wrote {out / "metrics.json"}' + (f' and {png}' if png else ''))
     return 0

@@ -66,7 +66,13 @@ PARAMS = [
     ParamSpec('filter.max_delay', 1.0, 's',
               'latest arrival of a measurement still applied at its own time', 0, 10),
     ParamSpec('filter.max_imu_gap', 0.5, 's',
-              'IMU gap beyond which the interval is not integrated', 1e-3, 60),
+              'IMU gap beyond which the interval is bridged with the last rates (counted)',
+              1e-3, 60),
+    ParamSpec('filter.imu_gap_reset', 5.0, 's',
+              'IMU gap beyond which the engine resets and aligns again', 1e-3, 3600),
+    ParamSpec('filter.time_jump_reset', 1.0, 's',
+              'IMU stamps going back by more than this reset the engine (a restarted clock); '
+              'smaller steps back are rejected as out of order', 1e-3, 1e6),
     ParamSpec('filter.reset_after_rejections', 10, '-',
               'restart the alignment after this many consecutive rejected position fixes '
               '(0: never)', 0, 1000),
@@ -139,6 +145,8 @@ class EngineConfig:
     cov_interval: float = 0.05
     max_delay: float = 1.0
     max_imu_gap: float = 0.5
+    imu_gap_reset: float = 5.0
+    time_jump_reset: float = 1.0
     reset_after_rejections: int = 10
     static_duration: float = 5.0
     min_speed: float = 3.0
@@ -257,6 +265,8 @@ def engine_config(params=None):
         cov_interval=float(p['filter.cov_interval']),
         max_delay=float(p['filter.max_delay']),
         max_imu_gap=float(p['filter.max_imu_gap']),
+        imu_gap_reset=float(p['filter.imu_gap_reset']),
+        time_jump_reset=float(p['filter.time_jump_reset']),
         reset_after_rejections=int(p['filter.reset_after_rejections']),
         static_duration=float(p['init.static_duration']),
         min_speed=float(p['init.min_speed']),

@@ -10,12 +10,15 @@ Timing rules
   trapezoidal increments.  A stamp that does not increase is rejected and counted.
 * A measurement is applied at its own time of validity: when it lies between two IMU samples
   the interval is split there (rates interpolated linearly); when it arrives up to
-  ``filter.max_delay`` late the engine restores the last checkpoint before it, applies it in
-  order, and re-propagates the logged IMU samples and measurements (a short state/IMU history,
-  re-propagation as in [Groves Sec. 3.3.4]); later than that it is rejected and counted.
+  ``filter.max_delay`` late it is applied at its stamp by re-propagating a short history
+  (`gnss_ins_fusion.core.history`); later than that it is rejected and counted.
 * The covariance is propagated every ``filter.cov_interval`` seconds with the transition
   matrix of the mean specific force and rate over that interval [Groves Sec. 14.2.6], and at
   every measurement.
+* The engine's own constraints (`gnss_ins_fusion.core.constraints`) for an instant are applied
+  after every measurement stamped at that instant.
+* An IMU gap longer than ``filter.max_imu_gap`` is bridged with the last rates held and
+  counted; one longer than ``filter.imu_gap_reset`` resets the engine.
 """
 
 import bisect
@@ -25,29 +28,20 @@ import math
 import numpy as np
 
 from gnss_ins_fusion.core import error_model, strapdown
-from gnss_ins_fusion.core.earth import gravity
-from gnss_ins_fusion.core.aiding_vehicle import NonHolonomic, ZeroAngularRate, ZeroVelocity
 from gnss_ins_fusion.core.alignment import AlignmentStatus
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.constraints import ConstraintsMixin
 from gnss_ins_fusion.core.ekf import CovarianceError, ErrorStateKalman
+from gnss_ins_fusion.core.history import _EPS_T, HistoryMixin
 from gnss_ins_fusion.core.initializer import Initializer
 from gnss_ins_fusion.core.state import NavState, StateIndex, correct
 from gnss_ins_fusion.core.stationary import StationaryDetector
 
-_EPS_T = 1e-9          # [s] two stamps closer than this are the same instant
 _PRE_BUFFER = 10.0     # [s] data kept before navigation starts, replayed from the start fix
+_MAX_PENDING = 1000    # measurements waiting for the IMU to reach their stamp
 
 
-class _Checkpoint:
-    """Everything needed to restart propagation at a covariance epoch."""
-
-    __slots__ = ('t', 'nav', 'P', 'n_log')
-
-    def __init__(self, t, nav, P, n_log):
-        self.t, self.nav, self.P, self.n_log = t, nav, P, n_log
-
-
-class InsEngine:
+class InsEngine(HistoryMixin, ConstraintsMixin):
     """Strapdown INS with a closed-loop error-state EKF (see the module docstring)."""
 
     def __init__(self, config=None):
@@ -61,29 +55,24 @@ class InsEngine:
         self.records = collections.deque(maxlen=2000)
         self.on_innovation = None
         self.last_event = ''
+        self._init_history()
         self._pending = []                  # (time, seq, meas) not yet reached by the IMU
         self._seq = 0
-        # event history since the oldest checkpoint, in the order the engine consumed it:
-        # ('imu', t, w, f) and ('meas', t, meas); a checkpoint's n_log counts the events
-        # whose effect it contains
-        self._log = []
-        self._checkpoints = collections.deque()
-        self._replaying = False             # re-running history: log nothing, report nothing
-        self._replay_pos = 0                # during a replay: events consumed so far
-        self._report = False                # during a replay: this measurement is new
         self._reject_streak = 0             # consecutive rejections of absolute fixes
         self._deferred_reset = None         # a reset found inside an update, done after it
         self._detector = StationaryDetector(window_s=c.zupt_window,
                                             accel_std_thresh=c.zupt_accel_std,
                                             gyro_std_thresh=c.zupt_gyro_std)
+        self._stationary = False            # detector verdict at the current sample
         self._F = np.zeros((self.idx.dim, self.idx.dim))
+        self._eye = np.eye(self.idx.dim)
         # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
         self._gqg = error_model.noise_rate(self.idx, c.noise)
-        self._eye = np.eye(self.idx.dim)
         self._pre_imu = collections.deque()   # raw samples before navigation starts
         self._pre_meas = collections.deque()  # measurements before navigation starts
         self._t = None                      # time of the navigation solution
         self._last = None                   # last raw sample (t, w, f) as float tuples
+        self._last_held = False             # _last is the previous rates held to _t
 
     # ------------------------------------------------------------------ properties
     @property
@@ -113,13 +102,15 @@ class InsEngine:
         self._dt_prev = 0.0
         self._w_comp = self._f_comp = (0.0, 0.0, 0.0)
         self.kf = ErrorStateKalman(P0)
-        self._t = self._t_start = float(nav.t)
-        if self._last is None or abs(self._last[0] - self._t) > _EPS_T:
-            self._last = None
+        self._t = self._t_start = self._cp_t = float(nav.t)
+        if self._last is not None and abs(self._last[0] - self._t) > _EPS_T:
+            # hold the latest rates up to the start time; a sample at that time replaces them
+            self._last = (self._t, self._last[1], self._last[2])
+            self._last_held = True
         self._reset_cov_accumulator()
         self._next_nhc = self._next_zupt = self._t
-        self._checkpoints.clear()
-        self._log = []
+        self._auto_done_t = None
+        self._clear_history()
         self._checkpoint()
         self.last_event = 'navigation started'
         self.counters['starts'] += 1
@@ -135,32 +126,40 @@ class InsEngine:
         while k < len(imu) and imu[k][0] <= nav.t + _EPS_T:
             k += 1
         if k == 0:
-            # the fix is older than the buffered IMU: start at the first sample instead
-            nav.t = imu[0][0] if imu else nav.t
-            self._last = imu[0] if imu else None
+            # the IMU started after the fix: move the start to the first sample
+            self._extrapolate(nav, imu[0][0])
             k = 1
-        elif abs(imu[k - 1][0] - nav.t) <= _EPS_T or k == len(imu):
-            self._last = imu[k - 1]
-            nav.t = imu[k - 1][0]
-        else:
+        if k < len(imu) and imu[k - 1][0] < nav.t - _EPS_T:
             # rates at the fix time, between the two samples around it
-            self._last = imu[k - 1]
-            t1, w1, f1 = imu[k]
-            w, f = self._interpolate(nav.t, t1, w1, f1)
-            self._last = (nav.t, w, f)
+            self._last = imu[k - 1][:3]
+            t1, w1, f1 = imu[k][:3]
+            self._last = (nav.t, *self._interpolate(nav.t, t1, w1, f1))
+        else:
+            self._last = imu[k - 1][:3]
         self.initialize(nav, P0)
         self.counters['imu'] -= len(imu) - k       # counted once already, on arrival
         j = 0
-        for t, w, f in imu[k:]:
+        for t, w, f, still in imu[k:]:
             while j < len(meas) and meas[j].time <= t + _EPS_T:
                 self.add_measurement(meas[j])
                 j += 1
-            self.add_imu(t, w, f)
+            self.add_imu(t, w, f, _stationary=still)
         for m in meas[j:]:
             self.add_measurement(m)
 
+    @staticmethod
+    def _extrapolate(nav, t):
+        """Move ``nav`` to time ``t`` at constant velocity (a short start-up gap only)."""
+        from gnss_ins_fusion.core import earth
+        dt = t - nav.t
+        r_m, r_n = earth.radii(nav.lat)
+        nav.lat += nav.vel_ned[0] * dt / (r_m + nav.h)
+        nav.lon += nav.vel_ned[1] * dt / ((r_n + nav.h) * math.cos(nav.lat))
+        nav.h -= nav.vel_ned[2] * dt
+        nav.t = t
+
     # ------------------------------------------------------------------ IMU
-    def add_imu(self, t, gyro, accel):
+    def add_imu(self, t, gyro, accel, _stationary=None):
         """Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.
 
         Returns True when the sample was used, False when it was rejected (counted in
@@ -172,47 +171,71 @@ class InsEngine:
         if not all(map(math.isfinite, (t,) + w + f)):
             self.counters['imu_nonfinite'] += 1
             return False
+        if (self._last is not None and t < self._last[0] - self.cfg.time_jump_reset
+                and not self._replaying):
+            # the clock restarted (a bag loop, a simulation reset): begin again on it
+            self.reset(f'time jumped back by {self._last[0] - t:.3f} s')
+            self._last = None
         if self._last is not None and t <= self._last[0] + _EPS_T:
+            if self._last_held and abs(t - self._last[0]) <= _EPS_T:
+                # the real sample at the start time replaces the held rates
+                self._last, self._last_held = (t, w, f), False
+                if not self._replaying:
+                    self.counters['imu'] += 1
+                return True
             self.counters['imu_time_not_increasing'] += 1
             return False
+        if self.kf is not None and self._last is None:
+            # first sample after initialize() without one: never go back before the start
+            if t < self._t - _EPS_T:
+                self.counters['imu_time_not_increasing'] += 1
+                return False
+            self._last, self._last_held = (self._t, w, f), t > self._t + _EPS_T
+            if not self._last_held:
+                self.counters['imu'] += 1
+                return True
         if not self._replaying:
             self.counters['imu'] += 1
-        if self.cfg.zupt_enable:
-            self._detector.update(t, w, f)
+        # the stationary verdict is taken once, on arrival, and logged for replays
+        if _stationary is None:
+            _stationary = self.cfg.zupt_enable and self._detector.update(t, w, f)
+        if self.kf is not None:
+            self._navigate(t, w, f, _stationary)
         if self.kf is None:
             self.initializer.add_imu(t, w, f)
-            self._last = (t, w, f)
-            self._t = t
-            self._pre_imu.append((t, w, f))
+            self._last, self._last_held, self._t = (t, w, f), False, t
+            self._pre_imu.append((t, w, f, _stationary))
             while t - self._pre_imu[0][0] > _PRE_BUFFER:
                 self._pre_imu.popleft()
-            return True
+        return True
+
+    def _navigate(self, t, w, f, stationary):
+        """One navigating IMU sample: constraints, checkpoint, measurements, mechanization."""
+        # constraints due at the previous sample (after every measurement stamped there)
+        self._auto_updates()
+        if self._t - self._cp_t >= self.cfg.cov_interval - _EPS_T:
+            self._flush_covariance()
+            self._cp_t = self._t
+            self._checkpoint()
         reached = False
-        while self._pending and self._pending[0][0] <= t + _EPS_T:
+        while self._pending and self._pending[0][0] <= t + _EPS_T and not self._deferred_reset:
             tm, _, meas = self._pending.pop(0)
             if tm < t - _EPS_T:
-                # split the interval at the measurement time (no checkpoint at a split)
+                # split the interval at the measurement time
                 if tm > self._t + _EPS_T:
-                    self._propagate(tm, *self._interpolate(tm, t, w, f), split=True)
+                    self._propagate(tm, *self._interpolate(tm, t, w, f))
             elif not reached:
-                self._log_event(('imu', t, w, f))
+                self._log_event(('imu', t, w, f, stationary))
                 self._propagate(t, w, f)
                 reached = True
             self._log_event(('meas', tm, meas))
             self._apply(meas)
-        if not reached:
-            self._log_event(('imu', t, w, f))
+        if not reached and not self._deferred_reset:
+            self._log_event(('imu', t, w, f, stationary))
             self._propagate(t, w, f)
-        self._auto_updates(t)
+        self._stationary = stationary
         if self._deferred_reset and not self._replaying:
             self.reset(self._deferred_reset)
-        return True
-
-    def _log_event(self, event):
-        if self._replaying:
-            self._replay_pos += 1
-        elif self.cfg.max_delay > 0.0:
-            self._log.append(event)
 
     def _interpolate(self, tm, t1, w1, f1):
         """Rates at tm, linearly between the last sample and (t1, w1, f1)."""
@@ -222,23 +245,19 @@ class InsEngine:
         return ((b * w0[0] + a * w1[0], b * w0[1] + a * w1[1], b * w0[2] + a * w1[2]),
                 (b * f0[0] + a * f1[0], b * f0[1] + a * f1[1], b * f0[2] + a * f1[2]))
 
-    def _propagate(self, t, w, f, split=False):
+    def _propagate(self, t, w, f):
         """Mechanize from the last sample to (t, w, f); accumulate for the covariance."""
-        last = self._last
-        self._last = (t, w, f)
-        if last is None:
-            self._t = t
-            return
-        t0, w0, f0 = last
+        t0, w0, f0 = self._last
+        self._last, self._last_held = (t, w, f), False
         dt = t - t0
         if dt > self.cfg.max_imu_gap:
-            # do not integrate across a gap: keep the state, grow the covariance
             self.counters['imu_gap'] += 1
-            self._flush_covariance()
-            self._acc_dt = dt
-            self._flush_covariance()
-            self._t = t
-            return
+            if dt > self.cfg.imu_gap_reset:
+                self._deferred_reset = f'IMU gap of {dt:.3f} s'
+                return
+            # bridge the gap with the last rates held (and counted): better than a frozen state
+            self.last_event = f'IMU gap of {dt:.3f} s bridged'
+            w, f = w0, f0
         bg, ba, sg, sa = self._bg, self._ba, self._sg, self._sa
         h = 0.5 * dt
         # compensated increments: (raw - b dt) / (1 + s)  (sensor model of core.state)
@@ -273,10 +292,9 @@ class InsEngine:
         s[4] += dv[1]
         s[5] += dv[2]
         self._acc_dt += dt
-        if self._acc_dt >= self.cfg.cov_interval - 1e-9:
+        if self._acc_dt >= 2.0 * self.cfg.cov_interval:
+            # long split intervals or gaps: keep the linearisation interval bounded
             self._flush_covariance()
-            if not split:
-                self._checkpoint()
 
     # ------------------------------------------------------------------ covariance
     def _reset_cov_accumulator(self):
@@ -304,37 +322,18 @@ class InsEngine:
             self.cfg.noise, out_F=self._F)
         return error_model.discretize(F, self._gqg, dt, eye=self._eye)
 
-    def _checkpoint(self):
-        """Save a restart point (at a covariance epoch) and trim the history."""
-        if self.cfg.max_delay <= 0.0:
-            return
-        cps = self._checkpoints
-        n_log = self._replay_pos if self._replaying else len(self._log)
-        cps.append(_Checkpoint(self._t, self._snapshot(), self.kf.P.copy(), n_log))
-        if self._replaying:
-            return
-        horizon = self._t - self.cfg.max_delay - 2.0 * self.cfg.cov_interval
-        if len(cps) > 2 and cps[1].t < horizon:
-            drop = 0
-            while len(cps) > 2 and cps[1].t < horizon:
-                cps.popleft()
-                drop += 1
-            cut = cps[0].n_log
-            if cut:
-                del self._log[:cut]
-                for cp in cps:
-                    cp.n_log -= cut
-
     def _snapshot(self):
         return (self._pva, self._vel_prev, self._bg, self._ba, self._sg, self._sa,
                 self._lever.copy(), self._clock, self._isb.copy(), self._dth_prev,
-                self._dv_prev, self._dt_prev, self._last, self._w_comp, self._f_comp,
-                self._next_nhc, self._next_zupt)
+                self._dv_prev, self._dt_prev, self._last, self._last_held, self._w_comp,
+                self._f_comp, self._next_nhc, self._next_zupt, self._auto_done_t,
+                self._stationary, self._reject_streak, self._cp_t)
 
     def _restore(self, cp):
         (self._pva, self._vel_prev, self._bg, self._ba, self._sg, self._sa, lever, self._clock,
-         isb, self._dth_prev, self._dv_prev, self._dt_prev, self._last, self._w_comp,
-         self._f_comp, self._next_nhc, self._next_zupt) = cp.nav
+         isb, self._dth_prev, self._dv_prev, self._dt_prev, self._last, self._last_held,
+         self._w_comp, self._f_comp, self._next_nhc, self._next_zupt, self._auto_done_t,
+         self._stationary, self._reject_streak, self._cp_t) = cp.nav
         self._lever, self._isb = lever.copy(), isb.copy()
         self.kf.P = cp.P.copy()
         self._t = cp.t
@@ -358,57 +357,18 @@ class InsEngine:
         if tm > self._t + _EPS_T:
             self._seq += 1
             bisect.insort(self._pending, (tm, self._seq, meas), key=lambda e: (e[0], e[1]))
-            if len(self._pending) > 1000:
-                self._pending.pop(0)
-                self.counters['meas_dropped_queue_full'] += 1
+            if len(self._pending) > _MAX_PENDING:
+                # the one furthest in the future is the least useful
+                dropped = self._pending.pop()
+                self.counters[f'{dropped[2].kind}_dropped_queue_full'] += 1
             return
         if tm >= self._t - _EPS_T:
             self._log_event(('meas', tm, meas))
             self._apply(meas)
-            return
-        self._apply_late(meas)
-
-    def _apply_late(self, meas):
-        """Re-run history from the last checkpoint before ``meas.time``."""
-        tm = meas.time
-        cp = None
-        for c in reversed(self._checkpoints):
-            if c.t <= tm + _EPS_T:
-                cp = c
-                break
-        if tm < self._t_start:
-            # stamped before navigation started (arrived during initialization)
-            self.counters[f'{meas.kind}_before_start'] += 1
-            return
-        if cp is None or self._t - tm > self.cfg.max_delay:
-            self.counters[f'{meas.kind}_too_late'] += 1
-            return
-        self.counters['replays'] += 1
-        # insert the late measurement after every logged event at or before its time
-        events = self._log[cp.n_log:]
-        k = len(events)
-        while k > 0 and events[k - 1][1] > tm + _EPS_T:
-            k -= 1
-        events.insert(k, ('meas', tm, meas))
-        self._log[cp.n_log:] = events
-        while self._checkpoints and self._checkpoints[-1] is not cp:
-            self._checkpoints.pop()
-        self._restore(cp)
-        pending, self._pending = self._pending, []
-        self._replaying = True
-        self._replay_pos = cp.n_log
-        try:
-            for i, ev in enumerate(events):
-                if ev[0] == 'imu':
-                    self.add_imu(ev[1], ev[2], ev[3])
-                else:
-                    # only the new measurement is counted and reported
-                    self._report = i == k
-                    self.add_measurement(ev[2])
-                    self._report = False
-        finally:
-            self._replaying = False
-        self._pending = pending
+        else:
+            self._apply_late(meas)
+        if self._deferred_reset and not self._replaying:
+            self.reset(self._deferred_reset)
 
     def _apply(self, meas):
         """Update the filter with ``meas`` at the current time and inject the correction."""
@@ -424,13 +384,16 @@ class InsEngine:
         if dx is not None:
             self._inject(nav, dx)
             self._check_covariance()
-        if not self._replaying and meas.absolute:
+        # a replay re-applies logged measurements: only the new one is counted and reported
+        new = not self._replaying or meas is self._report_meas
+        if meas.absolute:
             # sustained rejection of an absolute fix means the solution is lost: restart
             self._reject_streak = 0 if rec.accepted else self._reject_streak + 1
             limit = self.cfg.reset_after_rejections
-            if limit and self._reject_streak >= limit:
-                self.reset(f'{self._reject_streak} consecutive {meas.kind} rejections')
-        if not self._replaying or self._report:
+            if new and limit and self._reject_streak >= limit:
+                self._deferred_reset = (f'{self._reject_streak} consecutive {meas.kind} '
+                                        'rejections')
+        if new:
             self.counters[f'{meas.kind}_{"accepted" if rec.accepted else "rejected"}'] += 1
             self.records.append(rec)
             if self.on_innovation is not None:
@@ -454,9 +417,9 @@ class InsEngine:
         self.last_event = f'reset: {reason}'
         self.kf = None
         self.initializer = Initializer(self.cfg, self.idx)
+        self._detector.reset()
         self._pending = []
-        self._log = []
-        self._checkpoints.clear()
+        self._clear_history()
         self._pre_imu.clear()
         self._pre_meas.clear()
         self._reject_streak = 0
@@ -476,37 +439,6 @@ class InsEngine:
         self._lever = n.lever_arm
         self._clock = (float(n.clock_bias), float(n.clock_drift))
         self._isb = n.isb
-
-    def _auto_updates(self, t):
-        """Vehicle constraints generated by the engine itself (NHC, ZUPT/ZARU) when enabled."""
-        c = self.cfg
-        # an IMU cannot tell standstill from smooth constant-velocity motion, so the detector
-        # must agree with a low estimated speed before a ZUPT is applied
-        if c.zupt_enable and self._detector.is_stationary and t >= self._next_zupt and (
-                self._pva[3] ** 2 + self._pva[4] ** 2 + self._pva[5] ** 2
-                < c.zupt_max_speed ** 2) and self._kinematic_accel() < c.zupt_accel_tol:
-            self._next_zupt = t + c.zupt_interval
-            self._apply(ZeroVelocity(t, c.zupt_sigma_velocity))
-            self._apply(ZeroAngularRate(t, c.zupt_sigma_rate))
-        elif c.nhc_enable and t >= self._next_nhc:
-            self._next_nhc = t + c.nhc_interval
-            self._apply(NonHolonomic(t, c.nhc_sigma[0], c.nhc_sigma[1], c.nhc_lever_arm))
-
-    def _kinematic_accel(self):
-        """|C_b^n f^b + g^n| [m/s^2]: the acceleration the compensated IMU senses.
-
-        Smooth motion (a gentle stop or start) has a small spread but a non-zero
-        acceleration, which this separates from standstill far better than the spread.
-        """
-        _, _, h, _, _, _, qw, qx, qy, qz = self._pva
-        fx, fy, fz = self._f_comp
-        an = ((qw * qw + qx * qx - qy * qy - qz * qz) * fx + 2.0 * (qx * qy - qw * qz) * fy
-              + 2.0 * (qx * qz + qw * qy) * fz)
-        ae = (2.0 * (qx * qy + qw * qz) * fx + (qw * qw - qx * qx + qy * qy - qz * qz) * fy
-              + 2.0 * (qy * qz - qw * qx) * fz)
-        ad = (2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy
-              + (qw * qw - qx * qx - qy * qy + qz * qz) * fz + gravity(self._pva[0], h))
-        return math.sqrt(an * an + ae * ae + ad * ad)
 
     # ------------------------------------------------------------------ outputs
     def nav_state(self):

@@ -1,0 +1,175 @@
+"""Engine timing edge cases: late fixes between samples, history bounds, gaps, clock jumps,
+resets during replays, and the start time (regressions found in review)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gnss_ins_fusion.core import earth, runner
+from gnss_ins_fusion.core.aiding_gnss import GnssPosition
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.state import NavState
+from gnss_ins_fusion.sim import scenarios
+from gnss_ins_fusion.sim.experiment import gnss_measurements
+from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
+
+
+@pytest.fixture(scope='module')
+def static():
+    truth = scenarios.static(duration=20.0, rate=100.0)
+    return truth, simulate_imu(truth, preset('perfect'), seed=0)
+
+
+def _engine(truth, imu, params=None, vel=(0.0, 0.0, 0.0)):
+    p = {'imu.grade': 'industrial'}
+    p.update(params or {})
+    e = InsEngine(engine_config(p))
+    nav = NavState(t=float(imu.t[0]), lat=truth.lat[0], lon=truth.lon[0], h=truth.h[0],
+                   vel_ned=np.array(vel, float), quat_nb=truth.quat_nb[0])
+    e.add_imu(imu.t[0], imu.gyro[0], imu.accel[0])
+    e.initialize(nav, np.eye(e.idx.dim) * 1e-2)
+    return e
+
+
+def _fix(truth, t, dn=0.0, var=1.0):
+    r_m, _ = earth.radii(truth.lat[0])
+    return GnssPosition(t, truth.lat[0] + dn / (r_m + truth.h[0]), truth.lon[0], truth.h[0],
+                        np.eye(3) * var)
+
+
+@pytest.mark.parametrize('tm', [1.000, 1.005])
+def test_late_fix_on_or_between_samples_is_counted_once(static, tm):
+    truth, imu = static
+    e = _engine(truth, imu)
+    seen = []
+    e.on_innovation = seen.append
+    for k in range(1, 200):
+        if abs(imu.t[k] - 1.2) < 1e-9:
+            e.add_measurement(_fix(truth, tm, dn=0.5))        # 0.2 s late
+        e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+    assert e.counters['replays'] == 1
+    assert e.counters['gnss_pos_accepted'] == 1
+    assert len(seen) == 1 and seen[0].time == pytest.approx(tm)
+
+
+def test_history_stays_bounded_with_fast_aiding(static):
+    """Aiding faster than the covariance interval must not stop the checkpoints."""
+    truth, imu = static
+    e = _engine(truth, imu, {'nhc.enable': True, 'nhc.interval': 0.02})
+    sizes = []
+    for k in range(1, len(imu.t)):
+        e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+        if k % 500 == 0:
+            sizes.append(len(e._log))
+    assert max(sizes) < 200 and max(sizes) - min(sizes) < 20
+    assert imu.t[-1] - e._checkpoints[0].t < 1.5
+
+
+def test_late_fixes_with_constraints_equal_on_time():
+    """With NHC and ZUPT the late run still reproduces the on-time run exactly."""
+    truth = scenarios.car_drive(duration=80.0, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=2, misalignment=False)
+    sols = []
+    for latency in (0.0, 0.25):
+        gnss = simulate_gnss(truth, GnssConfig(rate=5.0, latency=latency), seed=3)
+        e = InsEngine(engine_config({'imu.grade': 'industrial', 'nhc.enable': True,
+                                     'zupt.enable': True}))
+        k0 = 2500
+        nav = NavState(t=truth.t[k0], lat=truth.lat[k0], lon=truth.lon[k0], h=truth.h[k0],
+                       vel_ned=truth.vel_ned[k0], quat_nb=truth.quat_nb[k0])
+        e.add_imu(imu.t[k0], imu.gyro[k0], imu.accel[k0])
+        e.initialize(nav, np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-8] * 3
+                                  + [1e-4] * 3))
+        meas = [(a, m) for a, m in gnss_measurements(gnss)
+                if truth.t[k0] < m.time < truth.t[-1] - 1.0]
+        sols.append((runner.run(e, imu.t[k0 + 1:], imu.gyro[k0 + 1:], imu.accel[k0 + 1:],
+                                meas), e))
+    (s0, e0), (s1, e1) = sols
+    assert e1.counters['replays'] > 100 and e0.counters['nhc_accepted'] > 100
+    d = earth.lla_to_ned(s1.lat[-1], s1.lon[-1], s1.h[-1], s0.lat[-1], s0.lon[-1], s0.h[-1])
+    assert np.linalg.norm(d) < 1e-6
+    np.testing.assert_allclose(s1.P[-1], s0.P[-1], rtol=1e-6, atol=1e-12)
+
+
+def test_reset_inside_pending_loop_with_constraints(static):
+    truth, imu = static
+    e = _engine(truth, imu, {'filter.reset_after_rejections': 1, 'nhc.enable': True,
+                             'nhc.interval': 0.001})
+    for k in range(1, 300):
+        if k == 150:
+            e.add_measurement(_fix(truth, imu.t[151], dn=500.0, var=0.01))
+        e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+    assert e.counters['resets'] == 1 and e.counters['gnss_pos_rejected'] == 1
+
+
+def test_late_rejections_still_trigger_the_reset():
+    truth = scenarios.car_drive(duration=200.0, rate=50.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=5)
+    cfg = GnssConfig(rate=1.0, latency=0.2, steps=((100.0, 200.0, (300.0, 0.0, 0.0)),))
+    e = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    runner.run(e, imu.t, imu.gyro, imu.accel, gnss_measurements(simulate_gnss(truth, cfg, 6)))
+    assert e.counters['replays'] > 100
+    assert e.counters['resets'] == 1
+
+
+def test_imu_gap_is_bridged_then_resets_when_too_long(static):
+    truth, imu = static
+    for gap, want_reset in ((99, False), (700, True)):       # 0.99 s and 7 s without IMU
+        e = _engine(truth, imu, vel=(20.0, 0.0, 0.0))
+        last = None
+        for k in range(1, 1000):
+            if 100 < k < 100 + gap:
+                continue
+            e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+            if k == 100 + gap:
+                last = k
+                break
+        assert e.counters['imu_gap'] == 1
+        assert (e.counters['resets'] == 1) is want_reset
+        if not want_reset:
+            n = e.nav_state()
+            d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[0], truth.lon[0], truth.h[0])
+            # 20 m/s north, no acceleration: the gap is dead-reckoned, not frozen
+            assert d[0] == pytest.approx(20.0 * (imu.t[last] - imu.t[0]), abs=0.05)
+
+
+def test_clock_jump_back_resets_small_steps_are_rejected(static):
+    truth, imu = static
+    e = _engine(truth, imu)
+    for k in range(1, 200):
+        e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+    assert not e.add_imu(imu.t[199] - 0.3, imu.gyro[0], imu.accel[0])   # out of order
+    assert e.counters['imu_time_not_increasing'] == 1 and e.counters['resets'] == 0
+    assert e.add_imu(imu.t[10], imu.gyro[0], imu.accel[0])               # clock restarted
+    assert e.counters['resets'] == 1 and e.status.name == 'ALIGNING'
+
+
+def test_start_at_the_fix_stamp_when_the_fix_comes_first():
+    """A fix usually arrives before the IMU sample at its stamp: the state built at the fix
+    time must be labelled with the fix time, not the previous sample's."""
+    truth = scenarios.car_drive(duration=120.0, rate=20.0)
+    imu = simulate_imu(truth, preset('perfect'), seed=1)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=1e-6, sigma_v=1e-6,
+                                           sigma_vel=1e-6), seed=3)
+    e = InsEngine(engine_config({'imu.grade': 'industrial',
+                                 'init.heading_deg': math.degrees(truth.euler[0, 2])}))
+    t_start = None
+    meas = gnss_measurements(gnss)
+    j = 0
+    for k in range(len(imu.t)):
+        while j < len(meas) and meas[j][0] <= imu.t[k]:
+            e.add_measurement(meas[j][1])
+            j += 1
+        e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+        if e.kf is not None and t_start is None:
+            t_start = e._t_start
+            break
+    i = np.argmin(np.abs(truth.t - t_start))
+    assert abs(truth.t[i] - t_start) < 1e-9
+    n = e.nav_state()
+    d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[i], truth.lon[i], truth.h[i])
+    assert np.linalg.norm(d) < 0.05
