@@ -146,3 +146,18 @@ def test_velocity_jacobian_finite_difference(name):
         assert np.abs(H[:, idx.SG]).max() > 1e-2
     if idx.LEVER is not None:
         assert np.abs(H[:, idx.LEVER]).max() > 0.1
+
+
+@pytest.mark.parametrize('name', ['base', 'full'])
+def test_velocity_zero_lever_arm_fast_path(name):
+    """The antenna-at-the-IMU shortcut gives the same z and H as the general model."""
+    idx = LAYOUTS[name]
+    nav, raw = _truth(seed=3)
+    nav.lever_arm = np.zeros(3)
+    meas = GnssVelocity(10.0, nav.vel_ned + [0.2, -0.1, 0.05], np.eye(3), lever_arm=[0, 0, 0])
+    z, H, _ = meas.model(nav, idx)
+    general = GnssVelocity(10.0, meas.vel_ned, np.eye(3), lever_arm=[1e-300, 0, 0])
+    z2, H2, _ = general.model(nav, idx)
+    np.testing.assert_allclose(z, z2, atol=1e-12)
+    np.testing.assert_allclose(H, H2, atol=1e-12)
+    check_fd(meas, nav, idx, raw, atol=1e-7)

@@ -132,3 +132,13 @@ def test_jacobian_finite_difference(make, name):
         assert np.abs(H[:, idx.BG]).max() > 0.3
         if idx.SG is not None:
             assert np.abs(H[:, idx.SG]).max() > 0.05
+
+
+def test_nhc_zero_lever_arm_fast_path():
+    """The contact-point-at-the-IMU shortcut equals the general model with a negligible arm."""
+    nav, raw = _truth(seed=4)
+    for idx in LAYOUTS.values():
+        z, H, _ = NonHolonomic(1.0, 0.1, 0.1).model(nav, idx)
+        z2, H2, _ = NonHolonomic(1.0, 0.1, 0.1, lever_arm=[1e-300, 0, 0]).model(nav, idx)
+        np.testing.assert_allclose(z, z2, atol=1e-12)
+        np.testing.assert_allclose(H, H2, atol=1e-12)

@@ -178,3 +178,26 @@ def test_monte_carlo_style_short_run_is_seeded():
     a = run_drive('industrial', seed=3, truth=truth, eval_start=5.0)
     b = run_drive('industrial', seed=3, truth=truth, eval_start=5.0)
     assert a.metrics.horiz_rmse_m == b.metrics.horiz_rmse_m
+
+
+def test_engine_injection_equals_state_correct():
+    """The engine's float-level correction is the same rule as state.correct."""
+    from gnss_ins_fusion.core.attitude import euler_to_quat
+    from gnss_ins_fusion.core.state import correct
+    eng = InsEngine(engine_config({'states.scale_factors': True, 'states.lever_arm': True,
+                                   'states.clock': True}))
+    nav = NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([10.0, -3.0, 0.2]),
+                   quat_nb=euler_to_quat(0.05, -0.1, 2.0), gyro_bias=np.array([1e-4, 2e-4, 3e-4]),
+                   accel_bias=np.array([0.01, 0.02, -0.03]), gyro_scale=np.full(3, 1e-3),
+                   accel_scale=np.full(3, -1e-3), lever_arm=np.array([1.0, 0.5, -1.0]),
+                   clock_bias=100.0, clock_drift=1.0)
+    eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
+    eng.initialize(nav, np.eye(eng.idx.dim))
+    dx = np.random.default_rng(0).normal(size=eng.idx.dim) * 1e-3
+    eng._inject(eng.nav_state(), dx)
+    got, want = eng.nav_state(), correct(nav, dx, eng.idx)
+    for f in ('lat', 'lon', 'h', 'clock_bias', 'clock_drift'):
+        assert getattr(got, f) == pytest.approx(getattr(want, f), rel=1e-12, abs=1e-12), f
+    for f in ('vel_ned', 'quat_nb', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
+              'lever_arm'):
+        np.testing.assert_allclose(getattr(got, f), getattr(want, f), rtol=1e-12, atol=1e-15)

@@ -177,9 +177,14 @@ class GnssVelocity(Measurement):
     def model(self, nav, idx):
         """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""
         lever = select_lever_arm(nav, idx, self.lever_arm)
+        vel = np.asarray(nav.vel_ned, dtype=float)
+        if idx.LEVER is None and not lever.any():
+            # antenna at the IMU: v_ant = v (the common case, and a hot path)
+            H = np.zeros((3, idx.dim))
+            H[:, idx.VEL] = np.eye(3)
+            return vel - self.vel_ned, H, self.cov_ned.copy()
         c_nb = nav.mat_nb
         omega = np.asarray(nav.omega_ib_b, dtype=float)
-        vel = np.asarray(nav.vel_ned, dtype=float)
         omega_in = earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h, vel)
         c_l = c_nb @ lever
         c_wl = c_nb @ cross3(omega, lever)

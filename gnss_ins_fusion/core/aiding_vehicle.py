@@ -86,6 +86,10 @@ def point_velocity_body(nav, lever_arm):
     lever = np.asarray(lever_arm, dtype=float)
     c_bn = nav.mat_nb.T
     vel = np.asarray(nav.vel_ned, dtype=float)
+    if not lever.any():
+        # the IMU point itself: no rotation terms (the common case, and a hot path)
+        zero = np.zeros((3, 3))
+        return c_bn @ vel, {'VEL': c_bn, 'ATT': -c_bn @ skew(vel), 'BG': zero, 'SG': zero}
     omega_nb, jw, _ = body_rate_nb(nav)
     # v_p = C_n^b v + w_nb x l = C_n^b v - [l x] w_nb
     v_p = c_bn @ vel + cross3(omega_nb, lever)

@@ -61,7 +61,7 @@ class ErrorStateKalman:
         H = np.atleast_2d(np.asarray(H, dtype=float))
         R = np.atleast_2d(np.asarray(R, dtype=float))
         m = z.shape[0]
-        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(H)) and np.all(np.isfinite(R))):
+        if not (np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
             rec = InnovationRecord(kind, time, z, R, float('nan'), m, float('nan'), False,
                                    reason='non-finite measurement')
             return rec, None
@@ -96,9 +96,11 @@ class ErrorStateKalman:
                                        reason='inflated innovation covariance not PD')
                 return rec, None
         # K = P H^T S^-1  (Cholesky solve of S K^T = H P)
-        K = dpotrs(cS, PHt.T, lower=1)[0].T
+        HP = PHt.T
+        K = dpotrs(cS, HP, lower=1)[0].T
         dx = K @ z
-        # Joseph form: P = (I - K H) P (I - K H)^T + K R K^T  [Groves eq. 3.58]
+        # Joseph form: P = (I - K H) P (I - K H)^T + K R K^T  [Groves eq. 3.58]; kept as a
+        # product (positive semi-definite by construction), not expanded
         ikh = self._eye - K @ H
         P = ikh @ P @ ikh.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
@@ -112,12 +114,11 @@ class ErrorStateKalman:
         when P holds NaN/Inf (nothing sensible can be repaired then).
         """
         P = self.P
-        if not np.all(np.isfinite(P)):
+        if not np.isfinite(P).all():
             raise CovarianceError('covariance has NaN or Inf entries')
-        try:
-            np.linalg.cholesky(P)
+        if dpotrf(P, lower=1, clean=0)[1] == 0:
             status = 'ok'
-        except np.linalg.LinAlgError:
+        else:
             # clip the spectrum: the nearest symmetric PSD matrix, plus a floor
             w, V = np.linalg.eigh(0.5 * (P + P.T))
             floor = max(1e-12, 1e-12 * float(np.max(np.abs(w))))

@@ -27,18 +27,19 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import error_model, strapdown
+from gnss_ins_fusion.core import earth, error_model, strapdown
 from gnss_ins_fusion.core.alignment import AlignmentStatus
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.constraints import ConstraintsMixin
 from gnss_ins_fusion.core.ekf import CovarianceError, ErrorStateKalman
 from gnss_ins_fusion.core.history import _EPS_T, HistoryMixin
 from gnss_ins_fusion.core.initializer import Initializer
-from gnss_ins_fusion.core.state import NavState, StateIndex, correct
+from gnss_ins_fusion.core.state import NavState, StateIndex
 from gnss_ins_fusion.core.stationary import StationaryDetector
 
 _PRE_BUFFER = 10.0     # [s] data kept before navigation starts, replayed from the start fix
 _MAX_PENDING = 1000    # measurements waiting for the IMU to reach their stamp
+_DETECTOR_RATE = 50.0  # [Hz] samples fed to the stationary detector
 
 
 class InsEngine(HistoryMixin, ConstraintsMixin):
@@ -64,6 +65,8 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
                                             accel_std_thresh=c.zupt_accel_std,
                                             gyro_std_thresh=c.zupt_gyro_std)
         self._stationary = False            # detector verdict at the current sample
+        self._stationary_in = False         # latest verdict of the detector itself
+        self._detector_next = -math.inf     # next sample time the detector is fed
         self._F = np.zeros((self.idx.dim, self.idx.dim))
         self._eye = np.eye(self.idx.dim)
         # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
@@ -150,7 +153,6 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
     @staticmethod
     def _extrapolate(nav, t):
         """Move ``nav`` to time ``t`` at constant velocity (a short start-up gap only)."""
-        from gnss_ins_fusion.core import earth
         dt = t - nav.t
         r_m, r_n = earth.radii(nav.lat)
         nav.lat += nav.vel_ned[0] * dt / (r_m + nav.h)
@@ -196,9 +198,14 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
                 return True
         if not self._replaying:
             self.counters['imu'] += 1
-        # the stationary verdict is taken once, on arrival, and logged for replays
+        # the stationary verdict is taken once, on arrival, and logged for replays; the
+        # detector sees at most _DETECTOR_RATE samples per second (its window statistics
+        # need no more, and it would otherwise cost a third of the sample's time)
         if _stationary is None:
-            _stationary = self.cfg.zupt_enable and self._detector.update(t, w, f)
+            _stationary = self._stationary_in
+            if self.cfg.zupt_enable and t >= self._detector_next:
+                self._detector_next = t + 1.0 / _DETECTOR_RATE - 1e-6
+                _stationary = self._stationary_in = self._detector.update(t, w, f)
         if self.kf is not None:
             self._navigate(t, w, f, _stationary)
         if self.kf is None:
@@ -418,6 +425,7 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
         self.kf = None
         self.initializer = Initializer(self.cfg, self.idx)
         self._detector.reset()
+        self._stationary_in, self._detector_next = False, -math.inf
         self._pending = []
         self._clear_history()
         self._pre_imu.clear()
@@ -426,19 +434,48 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
         self._deferred_reset = None
 
     def _inject(self, nav, dx):
-        """Closed-loop correction x = x_est - dx, then the error state is reset to zero."""
-        n = correct(nav, dx, self.idx)
-        self._pva = (n.lat, n.lon, n.h, *map(float, n.vel_ned), *map(float, n.quat_nb))
-        dv = dx[self.idx.VEL]
+        """Closed-loop correction x = x_est - dx, then the error state is reset to zero.
+
+        The same rule as `state.correct` (test_engine checks they agree), written with floats
+        for the engine's tuples because it runs at every update.
+        """
+        idx = self.idx
+        lat, lon, h, vn, ve, vd, qw, qx, qy, qz = self._pva
+        d = dx.tolist()
+        p, v, a = idx.POS.start, idx.VEL.start, idx.ATT.start
+        r_m, r_n = earth.radii(lat)
+        # dN = (R_M+h) dlat, dE = (R_N+h) cos(lat) dlon, dD = -dh  [Groves eq. 2.119]
+        lat1 = lat - d[p] / (r_m + h)
+        lon1 = lon - d[p + 1] / ((r_n + h) * math.cos(lat))
+        h1 = h + d[p + 2]
+        dvn, dve, dvd = d[v], d[v + 1], d[v + 2]
+        # mat_nb_true = exp([phi x]) mat_nb_est  ->  q = q(phi) * q_est
+        bw, bx, by, bz = strapdown.rotvec_quat(d[a], d[a + 1], d[a + 2])
+        q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
+             bw * qy - bx * qz + by * qw + bz * qx, bw * qz + bx * qy - by * qx + bz * qw)
+        inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if q[0] < 0.0:
+            inv = -inv
+        self._pva = (lat1, lon1, h1, vn - dvn, ve - dve, vd - dvd,
+                     q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
         vp = self._vel_prev
-        self._vel_prev = (vp[0] - dv[0], vp[1] - dv[1], vp[2] - dv[2])
-        self._bg = tuple(map(float, n.gyro_bias))
-        self._ba = tuple(map(float, n.accel_bias))
-        self._sg = tuple(map(float, n.gyro_scale))
-        self._sa = tuple(map(float, n.accel_scale))
-        self._lever = n.lever_arm
-        self._clock = (float(n.clock_bias), float(n.clock_drift))
-        self._isb = n.isb
+        self._vel_prev = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
+
+        def sub(x, sl):
+            k = sl.start
+            return (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
+        self._bg = sub(self._bg, idx.BG)
+        self._ba = sub(self._ba, idx.BA)
+        if idx.SG is not None:
+            self._sg = sub(self._sg, idx.SG)
+            self._sa = sub(self._sa, idx.SA)
+        if idx.LEVER is not None:
+            self._lever = self._lever - dx[idx.LEVER]
+        if idx.CLK is not None:
+            self._clock = (self._clock[0] - d[idx.CLK.start],
+                           self._clock[1] - d[idx.CLK.start + 1])
+        if idx.ISB is not None:
+            self._isb = self._isb - dx[idx.ISB]
 
     # ------------------------------------------------------------------ outputs
     def nav_state(self):

@@ -132,74 +132,85 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     f_b, w_b : (3,) float   mean compensated specific force [m/s^2] and rate [rad/s], FRD
     noise : ProcessNoise
     out_F : ndarray, optional   a (dim, dim) array to overwrite (avoids an allocation)
+
+    Written entry by entry with floats: it runs at every covariance epoch and measurement.
     """
     n = idx.dim
     F = out_F if out_F is not None else np.empty((n, n))
     F.fill(0.0)
-    vel = np.asarray(vel, dtype=float)
+    vn, ve, vd = float(vel[0]), float(vel[1]), float(vel[2])
     r_m, r_n = earth.radii(lat)
     rmh, rnh = r_m + h, r_n + h
     sl, cl = math.sin(lat), math.cos(lat)
     tl = sl / cl
-    vn, ve, vd = vel
+    W = earth.OMEGA_IE
     mat_nb = quat_to_mat(quat_nb)
-    f_n = mat_nb @ f_b
-    w_ie = earth.OMEGA_IE * np.array([cl, 0.0, -sl])
-    w_en = np.array([ve / rnh, -vn / rmh, -ve * tl / rnh])
+    f_n = mat_nb @ np.asarray(f_b, dtype=float)
     g = earth.gravity(lat, h)
+    # w_ie^n, w_en^n [Groves eq. 5.41, 5.44]
+    wie0, wie2 = W * cl, -W * sl
+    wen0, wen1, wen2 = ve / rnh, -vn / rmh, -ve * tl / rnh
 
-    # Rate perturbations from position: dw/d(dr), with dlat = dr_N/(R_M+h), dh = -dr_D.
-    # d w_ie / d lat = W (-sin, 0, -cos)
-    a_ie = np.zeros((3, 3))
-    a_ie[0, 0] = -earth.OMEGA_IE * sl / rmh
-    a_ie[2, 0] = -earth.OMEGA_IE * cl / rmh
-    # d w_en / d lat (tan term) and d w_en / d h (all terms), mapped to dr
-    a_en_r = np.zeros((3, 3))
-    a_en_r[0, 2] = ve / rnh ** 2              # d(v_E/(R_N+h))/dh * (-1)
-    a_en_r[1, 2] = -vn / rmh ** 2
-    a_en_r[2, 0] = -ve / (rnh * cl * cl) / rmh
-    a_en_r[2, 2] = -ve * tl / rnh ** 2
-    # d w_en / d v
-    a_en_v = np.zeros((3, 3))
-    a_en_v[0, 1] = 1.0 / rnh
-    a_en_v[1, 0] = -1.0 / rmh
-    a_en_v[2, 1] = -tl / rnh
+    # Rate perturbations from position, dlat = dr_N/(R_M+h), dh = -dr_D:
+    #   d w_ie / d(dr):  rows (N, E, D), only the dr_N column: W (-sin, 0, -cos) / (R_M+h)
+    ie_n0, ie_n2 = -W * sl / rmh, -W * cl / rmh
+    #   d w_en / d(dr):  (0, 0, v_E/(R_N+h)^2), (0, 0, -v_N/(R_M+h)^2),
+    #                    (-v_E/((R_N+h) cos^2 (R_M+h)), 0, -v_E tan/(R_N+h)^2)
+    en_02, en_12 = ve / rnh ** 2, -vn / rmh ** 2
+    en_20, en_22 = -ve / (rnh * cl * cl) / rmh, -ve * tl / rnh ** 2
+    #   d w_en / d v:  (0, 1/(R_N+h), 0), (-1/(R_M+h), 0, 0), (0, -tan/(R_N+h), 0)
+    env_01, env_10, env_21 = 1.0 / rnh, -1.0 / rmh, -tl / rnh
 
-    p, v, a = idx.POS, idx.VEL, idx.ATT
-    _fill_position_block(F, idx, lat, h, vel, r_m, r_n)
-    skew_v = np.array([[0.0, -vd, ve], [vd, 0.0, -vn], [-ve, vn, 0.0]])
-    # d(dv)/dt = [v x](2 dw_ie + dw_en) + dg + ...
-    F[v, p] = skew_v @ (2.0 * a_ie + a_en_r)
-    F[v.start + 2, p.start + 2] += 2.0 * g / (math.sqrt(r_m * r_n) + h)
-    # -[(2 w_ie + w_en) x] dv + [v x] dw_en/dv dv
-    c = 2.0 * w_ie + w_en
-    F[v, v] = skew_v @ a_en_v
-    F[v.start, v.start + 1] += c[2]
-    F[v.start, v.start + 2] -= c[1]
-    F[v.start + 1, v.start] -= c[2]
-    F[v.start + 1, v.start + 2] += c[0]
-    F[v.start + 2, v.start] += c[1]
-    F[v.start + 2, v.start + 1] -= c[0]
+    p, v, a = idx.POS.start, idx.VEL.start, idx.ATT.start
+    _fill_position_block(F, idx, lat, h, (vn, ve, vd), r_m, r_n)
+    # d(dv)/dt from dr: [v x] (2 dw_ie + dw_en) + dg;  A = 2 a_ie + a_en_r has the entries
+    # A00, A02, A12, A20, A22 (the rest zero);  [v x] A written out
+    A00, A20 = 2.0 * ie_n0, 2.0 * ie_n2 + en_20
+    A02, A12, A22 = en_02, en_12, en_22
+    F[v, p] = ve * A20
+    F[v, p + 2] = -vd * A12 + ve * A22
+    F[v + 1, p] = vd * A00 - vn * A20
+    F[v + 1, p + 2] = vd * A02 - vn * A22
+    F[v + 2, p] = -ve * A00
+    F[v + 2, p + 2] = -ve * A02 + vn * A12 + 2.0 * g / (math.sqrt(r_m * r_n) + h)
+    # d(dv)/dt from dv: [v x] dw_en/dv - [(2 w_ie + w_en) x], written out
+    c0, c1, c2 = 2.0 * wie0 + wen0, wen1, 2.0 * wie2 + wen2
+    F[v, v] = -vd * env_10
+    F[v, v + 1] = ve * env_21 + c2
+    F[v, v + 2] = -c1
+    F[v + 1, v] = -c2
+    F[v + 1, v + 1] = vd * env_01 - vn * env_21
+    F[v + 1, v + 2] = c0
+    F[v + 2, v] = vn * env_10 + c1
+    F[v + 2, v + 1] = -ve * env_01 - c0
     # [f^n x] phi
-    _skew_into(F, v.start, a.start, f_n)
+    _skew_into(F, v, a, f_n)
     # d(phi)/dt = -[w_in x] phi + dw_in
-    _skew_into(F, a.start, a.start, -(w_ie + w_en))
-    F[a, p] = a_ie + a_en_r
-    F[a, v] = a_en_v
+    _skew_into(F, a, a, (-(wie0 + wen0), -wen1, -(wie2 + wen2)))
+    F[a, p] = ie_n0
+    F[a, p + 2] = en_02
+    F[a + 1, p + 2] = en_12
+    F[a + 2, p] = ie_n2 + en_20
+    F[a + 2, p + 2] = en_22
+    F[a, v + 1] = env_01
+    F[a + 1, v] = env_10
+    F[a + 2, v + 1] = env_21
     # sensor errors: C df^b = -C dba - C diag(f) dsa ;  -C dw_ib = C dbg + C diag(w) dsg
-    F[v, idx.BA] = -mat_nb
-    F[a, idx.BG] = mat_nb
+    F[idx.VEL, idx.BA] = -mat_nb
+    F[idx.ATT, idx.BG] = mat_nb
     rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
+    bg, ba = idx.BG.start, idx.BA.start
     for k in range(3):
-        F[idx.BG.start + k, idx.BG.start + k] = rg
-        F[idx.BA.start + k, idx.BA.start + k] = ra
+        F[bg + k, bg + k] = rg
+        F[ba + k, ba + k] = ra
     if idx.SG is not None:
-        F[v, idx.SA] = -mat_nb * np.asarray(f_b)[None, :]
-        F[a, idx.SG] = mat_nb * np.asarray(w_b)[None, :]
+        F[idx.VEL, idx.SA] = -mat_nb * np.asarray(f_b, dtype=float)[None, :]
+        F[idx.ATT, idx.SG] = mat_nb * np.asarray(w_b, dtype=float)[None, :]
         rs = _gm_rate(noise.scale_tau)
+        sg, sa = idx.SG.start, idx.SA.start
         for k in range(3):
-            F[idx.SG.start + k, idx.SG.start + k] = rs
-            F[idx.SA.start + k, idx.SA.start + k] = rs
+            F[sg + k, sg + k] = rs
+            F[sa + k, sa + k] = rs
     if idx.CLK is not None:
         F[idx.CLK.start, idx.CLK.start + 1] = 1.0
     return F

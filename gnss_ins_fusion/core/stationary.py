@@ -128,37 +128,65 @@ class StationaryDetector:
             self._s1 = [0.0] * 6
             self._s2 = [0.0] * 6
         self._buf.append(sample)
+        # unrolled: this runs at the IMU rate
         k, s1, s2 = self._k, self._s1, self._s2
-        for j in range(6):
-            d = sample[j + 1] - k[j]
-            s1[j] += d
-            s2[j] += d * d
+        _, a, b, c, d, e, f = sample
+        a -= k[0]
+        b -= k[1]
+        c -= k[2]
+        d -= k[3]
+        e -= k[4]
+        f -= k[5]
+        s1[0] += a
+        s1[1] += b
+        s1[2] += c
+        s1[3] += d
+        s1[4] += e
+        s1[5] += f
+        s2[0] += a * a
+        s2[1] += b * b
+        s2[2] += c * c
+        s2[3] += d * d
+        s2[4] += e * e
+        s2[5] += f * f
 
     def _evict_older_than(self, t_min):
         buf, k, s1, s2 = self._buf, self._k, self._s1, self._s2
         while buf and buf[0][0] <= t_min:
-            old = buf.popleft()
-            for j in range(6):
-                d = old[j + 1] - k[j]
-                s1[j] -= d
-                s2[j] -= d * d
+            _, a, b, c, d, e, f = buf.popleft()
+            a -= k[0]
+            b -= k[1]
+            c -= k[2]
+            d -= k[3]
+            e -= k[4]
+            f -= k[5]
+            s1[0] -= a
+            s1[1] -= b
+            s1[2] -= c
+            s1[3] -= d
+            s1[4] -= e
+            s1[5] -= f
+            s2[0] -= a * a
+            s2[1] -= b * b
+            s2[2] -= c * c
+            s2[3] -= d * d
+            s2[4] -= e * e
+            s2[5] -= f * f
 
     def _window_stats(self):
         """(accel_std, gyro_std, |gyro mean|, |accel mean|) of the window."""
-        n = len(self._buf)
+        inv = 1.0 / len(self._buf)
         k, s1, s2 = self._k, self._s1, self._s2
-        var = [0.0, 0.0]
-        mean = [0.0] * 6
-        for j in range(6):
-            m1 = s1[j] / n
-            mean[j] = k[j] + m1
-            # var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against round-off
-            var[j // 3] += max(0.0, s2[j] / n - m1 * m1)
-        gyro_std = math.sqrt(var[0])
-        accel_std = math.sqrt(var[1])
-        g_mean = math.sqrt(mean[0] ** 2 + mean[1] ** 2 + mean[2] ** 2)
-        a_mean = math.sqrt(mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2)
-        return accel_std, gyro_std, g_mean, a_mean
+        m = [x * inv for x in s1]
+        # var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against round-off
+        vg = (max(0.0, s2[0] * inv - m[0] * m[0]) + max(0.0, s2[1] * inv - m[1] * m[1])
+              + max(0.0, s2[2] * inv - m[2] * m[2]))
+        va = (max(0.0, s2[3] * inv - m[3] * m[3]) + max(0.0, s2[4] * inv - m[4] * m[4])
+              + max(0.0, s2[5] * inv - m[5] * m[5]))
+        g0, g1, g2 = k[0] + m[0], k[1] + m[1], k[2] + m[2]
+        a0, a1, a2 = k[3] + m[3], k[4] + m[4], k[5] + m[5]
+        return (math.sqrt(va), math.sqrt(vg), math.sqrt(g0 * g0 + g1 * g1 + g2 * g2),
+                math.sqrt(a0 * a0 + a1 * a1 + a2 * a2))
 
     def _tests_pass(self, scale):
         if self.accel_std > scale * self.accel_std_thresh:

@@ -1,0 +1,26 @@
+"""Run every benchmark in sequence (about 10 minutes on 2 cores); results in bench/results/.
+
+    python bench/run_all.py
+
+Throughput runs first, alone, so that nothing else competes for the cores while it is timed.
+"""
+
+import pathlib
+import subprocess
+import sys
+
+HERE = pathlib.Path(__file__).resolve().parent
+STEPS = [['throughput.py'], ['free_inertial.py'], ['monte_carlo.py'], ['heading_init.py']]
+
+
+def main():
+    for step in STEPS:
+        print(f'=== {" ".join(step)}', flush=True)
+        rc = subprocess.call([sys.executable, str(HERE / step[0]), *step[1:]])
+        if rc:
+            return rc
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
