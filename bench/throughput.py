@@ -2,8 +2,9 @@
 
     python bench/throughput.py [--duration 600] [--repeat 3]
 
-The simulated 10-minute drive (industrial IMU, GNSS position + velocity at 10 Hz, the
-land-vehicle configuration: 21 states, NHC, ZUPT) is generated first; only the engine is timed.
+The simulated 10-minute drive (industrial IMU, GNSS position + velocity at 10 Hz) is generated
+first; only the engine is timed, in three configurations: GNSS aiding with 15 states, with 21
+states (scale factors), and the land-vehicle configuration (21 states, NHC at 10 Hz, ZUPT).
 The baseline, measured in the same run on the same samples, is the bare mechanization loop
 (strapdown.step only, no filter), so the ratio shows what the filter costs on top of it.
 """
@@ -40,8 +41,12 @@ def bare_loop(truth, imu):
     return (len(tt) - 1) / (time.perf_counter() - t0)
 
 
-def engine_loop(imu, meas):
-    eng = InsEngine(engine_config(dict(CAR_PARAMS, **{'imu.grade': 'industrial'})))
+CONFIGS = {'gnss_15_states': {}, 'gnss_21_states': {'states.scale_factors': True},
+           'car_21_states_nhc_zupt': CAR_PARAMS}
+
+
+def engine_loop(imu, meas, params):
+    eng = InsEngine(engine_config(dict(params, **{'imu.grade': 'industrial'})))
     t0 = time.perf_counter()
     runner.run(eng, imu.t, imu.gyro, imu.accel, meas, interval=0.1)
     el = time.perf_counter() - t0
@@ -57,21 +62,27 @@ def main():
     imu = simulate_imu(truth, preset('industrial'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=10.0), seed=2)
     meas = gnss_measurements(gnss)
-    eng_rates, base_rates = [], []
-    counters = None
+    base_rates = []
+    runs = {name: [] for name in CONFIGS}
+    counters = {}
     for _ in range(a.repeat):
         base_rates.append(bare_loop(truth, imu))
-        r, counters = engine_loop(imu, meas)
-        eng_rates.append(r)
-    eng, base = float(np.median(eng_rates)), float(np.median(base_rates))
+        for name, params in CONFIGS.items():
+            r, counters[name] = engine_loop(imu, meas, params)
+            runs[name].append(r)
+    base = float(np.median(base_rates))
     out = {'imu_rate_hz': 200.0, 'gnss_rate_hz': 10.0, 'samples': len(imu.t),
-           'engine_samples_per_s': eng, 'real_time_factor': eng / 200.0,
-           'baseline_strapdown_samples_per_s': base, 'engine_over_baseline': eng / base,
-           'engine_runs': eng_rates, 'baseline_runs': base_rates,
-           'updates': {k: v for k, v in counters.items() if k.endswith('accepted')}}
-    print(f'engine: {eng:.0f} IMU samples/s = {eng / 200.0:.0f}x real time at 200 Hz '
-          f'(median of {a.repeat}); bare mechanization baseline {base:.0f} samples/s; '
-          f'engine/baseline = {eng / base:.2f}')
+           'baseline_strapdown_samples_per_s': base, 'baseline_runs': base_rates,
+           'configs': {}}
+    print(f'bare mechanization baseline: {base:.0f} samples/s (median of {a.repeat})')
+    for name, rates in runs.items():
+        eng = float(np.median(rates))
+        out['configs'][name] = {
+            'engine_samples_per_s': eng, 'real_time_factor': eng / 200.0,
+            'engine_over_baseline': eng / base, 'runs': rates,
+            'updates': {k: v for k, v in counters[name].items() if k.endswith('accepted')}}
+        print(f'{name:24s}: {eng:7.0f} IMU samples/s = {eng / 200.0:4.0f}x real time at '
+              f'200 Hz; engine/baseline = {eng / base:.3f}')
     print('wrote', write('throughput', out))
 
 
