@@ -1,5 +1,9 @@
 # Two commands do everything on a fresh clone:  `make demo`  and  `make test`.
+SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -c
 VENV ?= .venv
+# pip here warns about every absent local index folder; keep real messages only
+QUIET := 2>&1 | { grep -v 'is ignored: it is neither a file nor a directory' || true; }
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
@@ -9,9 +13,8 @@ venv: $(STAMP)
 
 $(STAMP): requirements.txt setup.py
 	test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -r requirements.txt
-	$(PY) -m pip install -q --no-deps -e .
+	$(PY) -m pip install -q -r requirements.txt $(QUIET)
+	$(PY) -m pip install -q --no-deps -e . $(QUIET)
 	touch $(STAMP)
 
 demo: $(STAMP)
