@@ -31,18 +31,18 @@ from gnss_ins_fusion.core import earth, error_model, strapdown
 from gnss_ins_fusion.core.alignment import AlignmentStatus
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.constraints import ConstraintsMixin
-from gnss_ins_fusion.core.ekf import CovarianceError, ErrorStateKalman
+from gnss_ins_fusion.core.ekf import CovarianceError
 from gnss_ins_fusion.core.history import _EPS_T, HistoryMixin
 from gnss_ins_fusion.core.initializer import Initializer
+from gnss_ins_fusion.core.startup import PRE_BUFFER, StartupMixin
 from gnss_ins_fusion.core.state import NavState, StateIndex
 from gnss_ins_fusion.core.stationary import StationaryDetector
 
-_PRE_BUFFER = 10.0     # [s] data kept before navigation starts, replayed from the start fix
 _MAX_PENDING = 1000    # measurements waiting for the IMU to reach their stamp
 _DETECTOR_RATE = 50.0  # [Hz] samples fed to the stationary detector
 
 
-class InsEngine(HistoryMixin, ConstraintsMixin):
+class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
     """Strapdown INS with a closed-loop error-state EKF (see the module docstring)."""
 
     def __init__(self, config=None):
@@ -87,78 +87,6 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
     def time(self):
         """Time of the current solution [s] (None before the first IMU sample)."""
         return self._t
-
-    # ------------------------------------------------------------------ initialization
-    def initialize(self, nav, P0):
-        """Start navigating from a given state and covariance (bypasses the initializer)."""
-        c = nav
-        self._pva = (c.lat, c.lon, c.h, *map(float, c.vel_ned), *map(float, c.quat_nb))
-        self._vel_prev = tuple(map(float, c.vel_ned))
-        self._bg = tuple(map(float, c.gyro_bias))
-        self._ba = tuple(map(float, c.accel_bias))
-        self._sg = tuple(map(float, c.gyro_scale))
-        self._sa = tuple(map(float, c.accel_scale))
-        self._lever = np.array(c.lever_arm, dtype=float)
-        self._clock = (float(c.clock_bias), float(c.clock_drift))
-        self._isb = np.array(c.isb, dtype=float)
-        self._dth_prev = self._dv_prev = (0.0, 0.0, 0.0)
-        self._dt_prev = 0.0
-        self._w_comp = self._f_comp = (0.0, 0.0, 0.0)
-        self.kf = ErrorStateKalman(P0)
-        self._t = self._t_start = self._cp_t = float(nav.t)
-        if self._last is not None and abs(self._last[0] - self._t) > _EPS_T:
-            # hold the latest rates up to the start time; a sample at that time replaces them
-            self._last = (self._t, self._last[1], self._last[2])
-            self._last_held = True
-        self._reset_cov_accumulator()
-        self._next_nhc = self._next_zupt = self._t
-        self._auto_done_t = None
-        self._clear_history()
-        self._checkpoint()
-        self.last_event = 'navigation started'
-        self.counters['starts'] += 1
-
-    def _start(self, nav, P0):
-        """Start at ``nav.t`` (the initializer's fix time) and replay what came since."""
-        imu = list(self._pre_imu)
-        meas = sorted((m for m in self._pre_meas if m.time > nav.t + _EPS_T),
-                      key=lambda m: m.time)
-        self._pre_imu.clear()
-        self._pre_meas.clear()
-        k = 0
-        while k < len(imu) and imu[k][0] <= nav.t + _EPS_T:
-            k += 1
-        if k == 0:
-            # the IMU started after the fix: move the start to the first sample
-            self._extrapolate(nav, imu[0][0])
-            k = 1
-        if k < len(imu) and imu[k - 1][0] < nav.t - _EPS_T:
-            # rates at the fix time, between the two samples around it
-            self._last = imu[k - 1][:3]
-            t1, w1, f1 = imu[k][:3]
-            self._last = (nav.t, *self._interpolate(nav.t, t1, w1, f1))
-        else:
-            self._last = imu[k - 1][:3]
-        self.initialize(nav, P0)
-        self.counters['imu'] -= len(imu) - k       # counted once already, on arrival
-        j = 0
-        for t, w, f, still in imu[k:]:
-            while j < len(meas) and meas[j].time <= t + _EPS_T:
-                self.add_measurement(meas[j])
-                j += 1
-            self.add_imu(t, w, f, _stationary=still)
-        for m in meas[j:]:
-            self.add_measurement(m)
-
-    @staticmethod
-    def _extrapolate(nav, t):
-        """Move ``nav`` to time ``t`` at constant velocity (a short start-up gap only)."""
-        dt = t - nav.t
-        r_m, r_n = earth.radii(nav.lat)
-        nav.lat += nav.vel_ned[0] * dt / (r_m + nav.h)
-        nav.lon += nav.vel_ned[1] * dt / ((r_n + nav.h) * math.cos(nav.lat))
-        nav.h -= nav.vel_ned[2] * dt
-        nav.t = t
 
     # ------------------------------------------------------------------ IMU
     def add_imu(self, t, gyro, accel, _stationary=None):
@@ -212,7 +140,7 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
             self.initializer.add_imu(t, w, f)
             self._last, self._last_held, self._t = (t, w, f), False, t
             self._pre_imu.append((t, w, f, _stationary))
-            while t - self._pre_imu[0][0] > _PRE_BUFFER:
+            while t - self._pre_imu[0][0] > PRE_BUFFER:
                 self._pre_imu.popleft()
         return True
 
@@ -355,7 +283,7 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
             return
         if self.kf is None:
             self._pre_meas.append(meas)
-            while self._pre_meas and tm - self._pre_meas[0].time > _PRE_BUFFER:
+            while self._pre_meas and tm - self._pre_meas[0].time > PRE_BUFFER:
                 self._pre_meas.popleft()
             started = self.initializer.add_measurement(meas)
             if started is not None:
@@ -417,21 +345,6 @@ class InsEngine(HistoryMixin, ConstraintsMixin):
         if status != 'ok':
             self.counters['covariance_repairs'] += 1
             self.last_event = f'covariance {status}'
-
-    def reset(self, reason):
-        """Drop the solution and start the initialization again (counted, reported)."""
-        self.counters['resets'] += 1
-        self.last_event = f'reset: {reason}'
-        self.kf = None
-        self.initializer = Initializer(self.cfg, self.idx)
-        self._detector.reset()
-        self._stationary_in, self._detector_next = False, -math.inf
-        self._pending = []
-        self._clear_history()
-        self._pre_imu.clear()
-        self._pre_meas.clear()
-        self._reject_streak = 0
-        self._deferred_reset = None
 
     def _inject(self, nav, dx):
         """Closed-loop correction x = x_est - dx, then the error state is reset to zero.
