@@ -64,6 +64,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
         self._detector = StationaryDetector(window_s=c.zupt_window,
                                             accel_std_thresh=c.zupt_accel_std,
                                             gyro_std_thresh=c.zupt_gyro_std)
+        self._constraints = c.nhc_enable or c.zupt_enable
         self._stationary = False            # detector verdict at the current sample
         self._stationary_in = False         # latest verdict of the detector itself
         self._detector_next = -math.inf     # next sample time the detector is fed
@@ -98,7 +99,9 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
         t = float(t)
         w = (float(gyro[0]), float(gyro[1]), float(gyro[2]))
         f = (float(accel[0]), float(accel[1]), float(accel[2]))
-        if not all(map(math.isfinite, (t,) + w + f)):
+        x = t + w[0] + w[1] + w[2] + f[0] + f[1] + f[2]
+        if x - x != 0.0:
+            # NaN or Inf somewhere (inf - inf and nan - nan are NaN): one test for all seven
             self.counters['imu_nonfinite'] += 1
             return False
         if (self._last is not None and t < self._last[0] - self.cfg.time_jump_reset
@@ -147,7 +150,8 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
     def _navigate(self, t, w, f, stationary):
         """One navigating IMU sample: constraints, checkpoint, measurements, mechanization."""
         # constraints due at the previous sample (after every measurement stamped there)
-        self._auto_updates()
+        if self._constraints:
+            self._auto_updates()
         if self._t - self._cp_t >= self.cfg.cov_interval - _EPS_T:
             self._flush_covariance()
             self._cp_t = self._t

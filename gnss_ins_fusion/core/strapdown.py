@@ -111,19 +111,17 @@ def step(pva, vel_prev, dth_prev, dv_prev, dth, dv, dt):
     ve1 = ve + dve - (cz * vn_m - cx * vd_m) * dt
     vd1 = vd + dvd + (g - (cx * ve_m - cy * vn_m)) * dt
 
-    # --- position update (trapezoidal) ---
+    # --- position update (trapezoidal; R_M at the extrapolated mid-latitude) ---
     h1 = h - 0.5 * (vd + vd1) * dt
     h_mid = 0.5 * (h + h1)
-    r_m, _ = _radii(lat)
     lat1 = lat + 0.5 * (vn + vn1) * dt / (r_m + h_mid)
     lat_mid = 0.5 * (lat + lat1)
-    _, r_n = _radii(lat_mid)
-    lon1 = lon + 0.5 * (ve + ve1) * dt / ((r_n + h_mid) * _COS(lat_mid))
+    r_m, r_n = _radii(lat_mid)
+    sl, cl = _SIN(lat_mid), _COS(lat_mid)
+    lon1 = lon + 0.5 * (ve + ve1) * dt / ((r_n + h_mid) * cl)
 
     # --- attitude update ---
     # zeta recomputed at the mid-point of the updated interval
-    sl, cl = _SIN(lat_mid), _COS(lat_mid)
-    r_m, r_n = _radii(lat_mid)
     rnh = r_n + h_mid
     rmh = r_m + h_mid
     vn_m, ve_m = 0.5 * (vn + vn1), 0.5 * (ve + ve1)
