@@ -16,6 +16,7 @@ from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements, run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
+from sim_helpers import run_from_truth
 
 
 @pytest.fixture(scope='module')
@@ -75,18 +76,7 @@ def test_late_fixes_equal_on_time_fixes(drive):
     k0 = 2000                                   # start both engines from the same state
 
     def run(latency):
-        gnss = simulate_gnss(truth, GnssConfig(rate=5.0, latency=latency), seed=8)
-        eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
-        nav = NavState(t=truth.t[k0], lat=truth.lat[k0], lon=truth.lon[k0], h=truth.h[k0],
-                       vel_ned=truth.vel_ned[k0], quat_nb=truth.quat_nb[k0])
-        eng.add_imu(imu.t[k0], imu.gyro[k0], imu.accel[k0])
-        eng.initialize(nav, np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-8] * 3
-                                    + [1e-4] * 3))
-        # fixes stamped in the last second are left out so that the late ones all arrive
-        meas = [(a, m) for a, m in gnss_measurements(gnss)
-                if truth.t[k0] < m.time < truth.t[-1] - 1.0]
-        sol = runner.run(eng, imu.t[k0 + 1:], imu.gyro[k0 + 1:], imu.accel[k0 + 1:], meas)
-        return eng, sol
+        return run_from_truth(truth, imu, k0, GnssConfig(rate=5.0, latency=latency))
     _, sol0 = run(0.0)
     eng, sol1 = run(0.35)
     assert eng.counters['replays'] > 100

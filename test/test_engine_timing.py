@@ -16,6 +16,7 @@ from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
+from sim_helpers import run_from_truth
 
 
 @pytest.fixture(scope='module')
@@ -73,21 +74,9 @@ def test_late_fixes_with_constraints_equal_on_time():
     """With NHC and ZUPT the late run still reproduces the on-time run exactly."""
     truth = scenarios.car_drive(duration=80.0, rate=100.0)
     imu = simulate_imu(truth, preset('industrial'), seed=2, misalignment=False)
-    sols = []
-    for latency in (0.0, 0.25):
-        gnss = simulate_gnss(truth, GnssConfig(rate=5.0, latency=latency), seed=3)
-        e = InsEngine(engine_config({'imu.grade': 'industrial', 'nhc.enable': True,
-                                     'zupt.enable': True}))
-        k0 = 2500
-        nav = NavState(t=truth.t[k0], lat=truth.lat[k0], lon=truth.lon[k0], h=truth.h[k0],
-                       vel_ned=truth.vel_ned[k0], quat_nb=truth.quat_nb[k0])
-        e.add_imu(imu.t[k0], imu.gyro[k0], imu.accel[k0])
-        e.initialize(nav, np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-8] * 3
-                                  + [1e-4] * 3))
-        meas = [(a, m) for a, m in gnss_measurements(gnss)
-                if truth.t[k0] < m.time < truth.t[-1] - 1.0]
-        sols.append((runner.run(e, imu.t[k0 + 1:], imu.gyro[k0 + 1:], imu.accel[k0 + 1:],
-                                meas), e))
+    sols = [run_from_truth(truth, imu, 2500, GnssConfig(rate=5.0, latency=latency),
+                           {'nhc.enable': True, 'zupt.enable': True}, seed=3)[::-1]
+            for latency in (0.0, 0.25)]
     (s0, e0), (s1, e1) = sols
     assert e1.counters['replays'] > 100 and e0.counters['nhc_accepted'] > 100
     d = earth.lla_to_ned(s1.lat[-1], s1.lon[-1], s1.h[-1], s0.lat[-1], s0.lon[-1], s0.h[-1])

@@ -28,14 +28,17 @@ def _nav(pva, like):
     return n
 
 
-def _run(nav, w_raw, f_raw):
-    """Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors."""
+def _run(nav, w_raw, f_raw, each_step=None):
+    """Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors;
+    ``each_step(pva_before, pva_after)`` is called on every step when given."""
     pva = _pva(nav)
     vp = pva[3:6]
     dth = tuple((w_raw - nav.gyro_bias) / (1 + nav.gyro_scale) * DT)
     dv = tuple((f_raw - nav.accel_bias) / (1 + nav.accel_scale) * DT)
     for _ in range(STEPS):
         new = strapdown.step(pva, vp, dth, dv, dth, dv, DT)
+        if each_step is not None:
+            each_step(pva, new)
         vp, pva = pva[3:6], new
     return _nav(pva, nav)
 
@@ -62,19 +65,15 @@ def test_transition_matches_mechanization(setup):
     """Each column of Phi(1 s) equals the propagated effect of a small initial error."""
     idx, truth, w_true, f_true, w_raw, f_raw, noise = setup
     # the linearised transition along the nonlinear reference: product of per-step expm(F dt)
-    phi = np.eye(idx.dim)
-    pva = _pva(truth)
-    vp = pva[3:6]
-    dth = tuple((w_raw - truth.gyro_bias) / (1 + truth.gyro_scale) * DT)
-    dv = tuple((f_raw - truth.accel_bias) / (1 + truth.accel_scale) * DT)
-    for _ in range(STEPS):
-        new = strapdown.step(pva, vp, dth, dv, dth, dv, DT)
-        mid = [0.5 * (a + b) for a, b in zip(pva, new)]
+    phi = [np.eye(idx.dim)]
+
+    def accumulate(before, after):
+        mid = [0.5 * (a + b) for a, b in zip(before, after)]
         F, _ = error_model.continuous_model(idx, mid[0], mid[2], mid[3:6], mid[6:10],
                                             f_true, w_true, noise)
-        phi = expm(F * DT) @ phi
-        vp, pva = pva[3:6], new
-    true_end = _run(truth, w_raw, f_raw)
+        phi[0] = expm(F * DT) @ phi[0]
+    true_end = _run(truth, w_raw, f_raw, accumulate)
+    phi = phi[0]
     eps = np.r_[[1.0] * 3, [0.05] * 3, [1e-3] * 3, [1e-5] * 3, [1e-3] * 3, [1e-4] * 6]
     for k in range(idx.dim):
         dx0 = np.zeros(idx.dim)

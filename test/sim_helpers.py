@@ -1,0 +1,33 @@
+"""Shared test helper: an engine started from a truth state, run over simulated data."""
+
+import numpy as np
+
+from gnss_ins_fusion.core import runner
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.core.state import NavState
+from gnss_ins_fusion.sim.experiment import gnss_measurements
+from gnss_ins_fusion.sim.gnss_sim import simulate_gnss
+
+# P0 of the 15 basic states: 1 m, 0.1 m/s, 0.01 rad, 1e-4 rad/s, 0.01 m/s^2
+P0_BASIC = np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-8] * 3 + [1e-4] * 3)
+
+
+def run_from_truth(truth, imu, k0, gnss_config, params=None, seed=8):
+    """Start an engine at truth sample k0 and run it on the rest, with simulated GNSS.
+
+    Fixes stamped in the last second are left out so that late ones all arrive before the
+    data ends.  Returns (engine, runner.Solution).
+    """
+    gnss = simulate_gnss(truth, gnss_config, seed=seed)
+    p = {'imu.grade': 'industrial'}
+    p.update(params or {})
+    eng = InsEngine(engine_config(p))
+    nav = NavState(t=truth.t[k0], lat=truth.lat[k0], lon=truth.lon[k0], h=truth.h[k0],
+                   vel_ned=truth.vel_ned[k0], quat_nb=truth.quat_nb[k0])
+    eng.add_imu(imu.t[k0], imu.gyro[k0], imu.accel[k0])
+    eng.initialize(nav, P0_BASIC)
+    meas = [(a, m) for a, m in gnss_measurements(gnss)
+            if truth.t[k0] < m.time < truth.t[-1] - 1.0]
+    sol = runner.run(eng, imu.t[k0 + 1:], imu.gyro[k0 + 1:], imu.accel[k0 + 1:], meas)
+    return eng, sol
