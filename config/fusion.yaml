@@ -22,7 +22,7 @@
       lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
     filter:
-      cov_interval: 0.05  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
+      cov_interval: 0.1  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
       max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
       max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is bridged with the last rates (counted); range [0.001, 60]
       imu_gap_reset: 5.0  # [s] IMU gap beyond which the engine resets and aligns again; range [0.001, 3600]

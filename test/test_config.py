@@ -22,7 +22,7 @@ def test_defaults_map_to_engine_config():
     assert cfg.accel_bias_sigma0 == pytest.approx(math.hypot(2.0, 0.01) * MG, rel=1e-12)
     assert cfg.noise.gyro_psd == pytest.approx((0.15 * math.pi / 180.0 / 60.0) ** 2, rel=1e-12)
     assert cfg.noise.accel_psd == pytest.approx((0.03 / 60.0) ** 2, rel=1e-12)
-    assert cfg.cov_interval == 0.05 and cfg.max_delay == 1.0
+    assert cfg.cov_interval == 0.1 and cfg.max_delay == 1.0
     assert cfg.heading is None
     assert cfg.heading_sigma == pytest.approx(math.radians(3.0))
     assert cfg.tilt_sigma == pytest.approx(math.radians(3.0))
@@ -88,7 +88,7 @@ def test_unknown_keys_are_returned():
     assert 'imu.grde' not in merged
     # every declared key is present with its default where not given
     assert set(merged) == set(config.PARAM_BY_NAME)
-    assert merged['filter.cov_interval'] == 0.05
+    assert merged['filter.cov_interval'] == 0.1
     assert config.validate({}) == (config.defaults(), [])
 
 

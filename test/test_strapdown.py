@@ -141,3 +141,12 @@ def test_coning_correction_reduces_error():
     err_with = np.linalg.norm(quat_to_rotvec(quat_mult(quat_conj(q_ref), run(True))))
     err_without = np.linalg.norm(quat_to_rotvec(quat_mult(quat_conj(q_ref), run(False))))
     assert err_with < 0.1 * err_without
+
+
+def test_rotation_vector_quaternion_series_and_exact_branches():
+    """The small-angle series and the exact formula agree to rounding at the switch-over."""
+    from gnss_ins_fusion.core.attitude import rotvec_to_quat
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    for a in (1e-9, 1e-4, 0.00999, 0.0101, 0.5, 3.0):
+        np.testing.assert_allclose(strapdown.rotvec_quat(*(axis * a)),
+                                   rotvec_to_quat(axis * a), rtol=0, atol=2e-16)

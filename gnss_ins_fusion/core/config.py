@@ -61,7 +61,7 @@ PARAMS = [
               'GNSS antenna position in the IMU body frame, FRD'),
     ParamSpec('gnss.lever_arm_sigma', 0.1, 'm', 'initial lever-arm sigma (lever-arm states)',
               0, 10),
-    ParamSpec('filter.cov_interval', 0.05, 's',
+    ParamSpec('filter.cov_interval', 0.1, 's',
               'covariance propagation interval (accumulated transition matrix)', 1e-4, 1.0),
     ParamSpec('filter.max_delay', 1.0, 's',
               'latest arrival of a measurement still applied at its own time', 0, 10),
@@ -142,7 +142,7 @@ class EngineConfig:
     clock_states: bool = False
     lever_arm: tuple = (0.0, 0.0, 0.0)
     lever_arm_sigma: float = 0.1
-    cov_interval: float = 0.05
+    cov_interval: float = 0.1
     max_delay: float = 1.0
     max_imu_gap: float = 0.5
     imu_gap_reset: float = 5.0

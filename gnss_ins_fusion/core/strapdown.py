@@ -151,10 +151,12 @@ def step(pva, vel_prev, dth_prev, dv_prev, dth, dv, dt):
 def rotvec_quat(x, y, z):
     """Rotation vector to quaternion (cos(a/2), sin(a/2) r/a), series form for small a."""
     a2 = x * x + y * y + z * z
-    if a2 < 1e-8:
-        # sin(a/2)/a = 1/2 - a^2/48 + ...;  cos(a/2) = 1 - a^2/8 + a^4/384
-        k = 0.5 - a2 / 48.0
-        return (1.0 - a2 / 8.0 + a2 * a2 / 384.0, k * x, k * y, k * z)
+    if a2 < 1e-4:
+        # series (error below 1e-17 for a < 0.01 rad, i.e. every IMU step up to ~2 rad/s at
+        # 200 Hz): sin(a/2)/a = 1/2 - a^2/48 + a^4/3840;  cos(a/2) = 1 - a^2/8 + a^4/384
+        a4 = a2 * a2
+        k = 0.5 - a2 / 48.0 + a4 / 3840.0
+        return (1.0 - a2 / 8.0 + a4 / 384.0, k * x, k * y, k * z)
     a = _SQ(a2)
     k = _SIN(0.5 * a) / a
     return (_COS(0.5 * a), k * x, k * y, k * z)
