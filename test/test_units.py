@@ -46,3 +46,8 @@ def test_ppm():
     assert units.ppm_to_si(1.0) == pytest.approx(1e-6, rel=1e-15)
     assert units.ppm_to_si(500.0) == pytest.approx(5e-4, rel=1e-15)
     assert units.ppm_to_si(0.0) == 0.0
+
+
+def test_mrad():
+    from gnss_ins_fusion.core import units
+    assert units.mrad_to_si(2.5) == 2.5e-3

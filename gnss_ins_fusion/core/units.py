@@ -44,6 +44,11 @@ def ug_to_si(x):
     return x * 1e-6 * G0
 
 
+def mrad_to_si(x):
+    """Angle [mrad] to [rad]."""
+    return x * 1e-3
+
+
 def ppm_to_si(x):
     """Scale factor [ppm] to a dimensionless ratio."""
     return x * 1e-6

@@ -26,7 +26,6 @@ from scipy.signal import lfilter
 from gnss_ins_fusion.core import units
 from gnss_ins_fusion.core.imu_grades import ImuSpec
 
-MRAD = 1e-3        # [mrad] -> [rad]; core.units has no milliradian helper
 
 
 @dataclasses.dataclass
@@ -151,7 +150,7 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
         b_on = to_si(turn_on) * rng_bias.standard_normal(3)
         b_gm = gauss_markov(rng_bias, t, to_si(instab), tau)
         s = units.ppm_to_si(sf_ppm) * rng_err.standard_normal(3)
-        m = _misalignment(rng_err, spec.misalignment * MRAD)
+        m = _misalignment(rng_err, units.mrad_to_si(spec.misalignment))
         w = sig_white * rng_noise.standard_normal((n, 3))
         if not bias:
             b_on, b_gm = np.zeros(3), np.zeros((n, 3))
