@@ -1,0 +1,131 @@
+"""Message <-> core conversions, on rosbags message objects (the same field names as rclpy)."""
+
+import math
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_euler
+from gnss_ins_fusion.core.state import NavState, StateIndex
+
+T = get_typestore(Stores.ROS2_JAZZY).types
+
+
+def _header(t, frame='imu_link'):
+    sec, nsec = cv.sec_to_stamp(t)
+    return T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec),
+                                    frame_id=frame)
+
+
+def _v3(x, y, z):
+    return T['geometry_msgs/msg/Vector3'](x=x, y=y, z=z)
+
+
+def _imu(t, w, f, quat=(1.0, 0.0, 0.0, 0.0), ocov0=-1.0):
+    q = T['geometry_msgs/msg/Quaternion'](w=quat[0], x=quat[1], y=quat[2], z=quat[3])
+    ocov = np.zeros(9)
+    ocov[0] = ocov0
+    if ocov0 != -1.0:
+        ocov[:] = np.diag([1e-4, 1e-4, 4e-4]).ravel()
+    return T['sensor_msgs/msg/Imu'](header=_header(t), orientation=q, orientation_covariance=ocov,
+                                    angular_velocity=_v3(*w), angular_velocity_covariance=np.zeros(9),
+                                    linear_acceleration=_v3(*f),
+                                    linear_acceleration_covariance=np.zeros(9))
+
+
+def _fix(t, lat, lon, alt, cov=None, cov_type=2, status=0):
+    st = T['sensor_msgs/msg/NavSatStatus'](status=status, service=1)
+    c = np.zeros(9) if cov is None else np.asarray(cov, float).ravel()
+    return T['sensor_msgs/msg/NavSatFix'](header=_header(t, 'gnss_link'), status=st,
+                                          latitude=lat, longitude=lon, altitude=alt,
+                                          position_covariance=c,
+                                          position_covariance_type=cov_type)
+
+
+def test_stamps_round_trip():
+    for t in (0.0, 1.5, 1700000000.123456789, 2.9999999999):
+        sec, nsec = cv.sec_to_stamp(t)
+        assert 0 <= nsec < 1_000_000_000
+        assert sec + nsec * 1e-9 == pytest.approx(t, abs=1e-9)
+
+
+def test_imu_flu_to_frd_and_mounting():
+    # a level IMU at rest reads +g on z (REP-145); FRD has it on -z
+    (t, w, f), why = cv.imu_sample(_imu(10.25, (0.1, 0.2, 0.3), (0.0, 0.0, 9.8)))
+    assert why == '' and t == pytest.approx(10.25)
+    np.testing.assert_allclose(f, [0.0, 0.0, -9.8])
+    np.testing.assert_allclose(w, [0.1, -0.2, -0.3])
+    # an IMU mounted with its y axis up (as on the Husky): gravity reaction on +y
+    mount = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])   # FLU <- IMU
+    (_, _, f2), _ = cv.imu_sample(_imu(0.0, (0, 0, 0), (0.0, 9.8, 0.0)), mount)
+    np.testing.assert_allclose(f2, [0.0, 0.0, -9.8], atol=1e-12)
+    assert cv.imu_sample(_imu(0.0, (math.nan, 0, 0), (0, 0, 9.8)))[0] is None
+
+
+def test_imu_orientation_enu_to_ned():
+    # ROS: facing east has yaw 0 in ENU; the core's heading (from north, clockwise) is 90 deg
+    assert cv.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8)))[0] is None
+    (q_nb, cov), why = cv.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8), ocov0=0.0))
+    assert why == ''
+    np.testing.assert_allclose(np.degrees(quat_to_euler(q_nb)), [0.0, 0.0, 90.0], atol=1e-9)
+    # facing north in ENU = yaw +90 deg about Up -> heading 0
+    q = euler_to_quat(0.0, 0.0, math.radians(90.0))     # used here as ENU yaw +90
+    (q_nb, _), _ = cv.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8), tuple(q), ocov0=0.0))
+    assert abs(np.degrees(quat_to_euler(q_nb))[2]) < 1e-9
+    np.testing.assert_allclose(np.diag(cov), [1e-4, 1e-4, 4e-4])
+
+
+def test_navsatfix_rules():
+    cov = np.diag([1.0, 4.0, 9.0])                                   # E, N, U
+    m, why = cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov))
+    assert why == '' and m.lat == pytest.approx(math.radians(45.0))
+    np.testing.assert_allclose(np.diag(m.cov_ned), [4.0, 1.0, 9.0])  # N, E, D
+    assert cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov, status=-1)) == (
+        None, 'status NO_FIX')
+    assert cv.navsatfix_measurement(_fix(5.0, math.nan, 7.0, 300.0, cov))[0] is None
+    assert cv.navsatfix_measurement(_fix(5.0, 95.0, 7.0, 300.0, cov))[1] == 'fix off the Earth'
+    bad = np.diag([1.0, -4.0, 9.0])
+    assert cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, bad))[0] is None
+    m, why = cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, None, cov_type=0),
+                                      default_sigma=(3.0, 6.0))
+    assert why.startswith('unknown covariance')
+    np.testing.assert_allclose(np.diag(m.cov_ned), [9.0, 9.0, 36.0])
+
+
+def test_odometry_fields_frames_and_covariance():
+    idx = StateIndex.build()
+    lat0, lon0, h0 = math.radians(45.0), math.radians(7.0), 300.0
+    r_m, _ = earth.radii(lat0)
+    # 10 m north of the datum, heading east, moving east at 5 m/s
+    nav = NavState(t=1.0, lat=lat0 + 10.0 / (r_m + h0), lon=lon0, h=h0,
+                   vel_ned=np.array([0.0, 5.0, 0.0]),
+                   quat_nb=euler_to_quat(0.0, 0.0, math.radians(90.0)),
+                   omega_ib_b=np.array([0.0, 0.0, 0.1]))       # turning right (FRD z down)
+    P = np.diag(np.arange(1.0, idx.dim + 1.0))
+    o = cv.odometry_fields(nav, P, idx, (lat0, lon0, h0))
+    # (the tangent plane drops below the ellipsoid by d^2 / 2R = 7.9e-6 m at 10 m)
+    np.testing.assert_allclose(o['position_enu'], [0.0, 10.0, -100.0 / (2 * r_m)], atol=1e-7)
+    # facing east is ROS yaw 0; the body moves forward at 5 m/s; a right turn is -z in FLU
+    np.testing.assert_allclose(o['twist_linear'], [5.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(o['twist_angular'], [0.0, 0.0, -0.1], atol=1e-12)
+    # position variance N=1, E=2, D=3 -> ENU diag (2, 1, 3)
+    np.testing.assert_allclose(np.diag(o['pose_cov'])[:3], [2.0, 1.0, 3.0])
+    msg = T['nav_msgs/msg/Odometry'](
+        header=_header(0.0, ''), child_frame_id='',
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](
+            pose=T['geometry_msgs/msg/Pose'](
+                position=T['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                orientation=T['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
+            covariance=np.zeros(36)),
+        twist=T['geometry_msgs/msg/TwistWithCovariance'](
+            twist=T['geometry_msgs/msg/Twist'](linear=_v3(0, 0, 0), angular=_v3(0, 0, 0)),
+            covariance=np.zeros(36)))
+    cv.fill_odometry(msg, o, 12.5, 'map', 'base_link')
+    assert msg.header.frame_id == 'map' and msg.child_frame_id == 'base_link'
+    assert msg.pose.pose.position.y == pytest.approx(10.0, abs=1e-6)
+    assert msg.header.stamp.sec == 12 and msg.header.stamp.nanosec == 500_000_000
+    q = msg.pose.pose.orientation
+    assert abs(q.w) == pytest.approx(1.0, abs=1e-9)          # ENU yaw 0
