@@ -23,43 +23,14 @@ CAR_PARAMS = {'states.scale_factors': True, 'nhc.enable': True, 'zupt.enable': T
 
 
 def _plot(result, path):
-    try:
-        import matplotlib
-        matplotlib.use('Agg')
-        import matplotlib.pyplot as plt
-    except ImportError:
+    import importlib.util
+    if importlib.util.find_spec('matplotlib') is None:      # tooling only: optional
         return None
-    import numpy as np
-    from gnss_ins_fusion.core import earth
-    sol, truth, gnss = result.solution, result.truth, result.gnss
-    lat0, lon0, h0 = truth.lat[0], truth.lon[0], truth.h[0]
-    est = earth.lla_to_enu(sol.lat, sol.lon, sol.h, lat0, lon0, h0)
-    tru = earth.lla_to_enu(truth.lat[::20], truth.lon[::20], truth.h[::20], lat0, lon0, h0)
-    fix = earth.lla_to_enu(gnss.lat, gnss.lon, gnss.h, lat0, lon0, h0)
-    err = result.metrics.series['horiz_err_m']
-    fig, ax = plt.subplots(1, 2, figsize=(13, 5.5))
-    ax[0].plot(tru[:, 0], tru[:, 1], 'k-', lw=2, label='truth')
-    ax[0].plot(fix[:, 0], fix[:, 1], '.', ms=3, color='tab:orange', label='GNSS fixes')
-    ax[0].plot(est[:, 0], est[:, 1], '-', color='tab:blue', lw=1, label='gnss_ins_fusion')
-    ax[0].set_xlabel('East [m]')
-    ax[0].set_ylabel('North [m]')
-    ax[0].axis('equal')
-    ax[0].legend()
-    ax[0].set_title('Trajectory (ENU about the start)')
-    t = result.metrics.series['t']
-    ax[1].plot(t, err, color='tab:blue', label='horizontal error')
-    k = np.searchsorted(sol.t, t)
-    sig = np.sqrt(sol.P[k, 0, 0] + sol.P[k, 1, 1])
-    ax[1].plot(t, 3 * sig, 'k--', lw=1, label='3-sigma (filter)')
-    for a, b in gnss.config.outages:
-        ax[1].axvspan(a, b, color='tab:red', alpha=0.15, label='GNSS outage')
-    ax[1].set_xlabel('time [s]')
-    ax[1].set_ylabel('[m]')
-    ax[1].legend()
-    ax[1].set_title('Horizontal position error')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    return path
+    from gnss_ins_fusion.plots import plot_run
+    g = result.gnss
+    return plot_run(path, result.solution, truth=result.truth, fixes=(g.lat, g.lon, g.h),
+                    metrics=result.metrics, P=result.solution.P, outages=g.config.outages,
+                    title='demo')
 
 
 def main(argv=None):

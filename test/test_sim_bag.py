@@ -117,6 +117,6 @@ def test_bag_without_gnss_every_sample(tmp_path, sim):
     truth, imu, _, _ = sim
     counts = write_bag(tmp_path / 'b', truth, imu, None, odom_rate=None,
                        datum=(truth.lat[0], truth.lon[0], truth.h[0] - 10.0))
-    assert counts == {'/imu/data': 601, '/ground_truth/odometry': 601}
+    assert counts == {'/imu/data': 601, '/ground_truth/odometry': 601, '/ground_truth/fix': 601}
     odo = _read(tmp_path / 'b')['/ground_truth/odometry']
     assert odo[0][1].pose.pose.position.z == pytest.approx(10.0, abs=1e-6)

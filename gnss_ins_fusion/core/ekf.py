@@ -85,6 +85,12 @@ class ErrorStateKalman:
             rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
                                    reason='chi-square gate')
             return rec, None
+        if policy.robust != 'none' and np.all(weight >= gating.IGG3_CAP):
+            # every component is beyond the rejection threshold: the equivalent weight is
+            # zero, which is a rejection (and is counted as one)
+            rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                   reason='robust weight: outlier')
+            return rec, None
         if policy.robust != 'none' and np.any(weight > 1.0):
             # equivalent weights: R_ii -> R_ii * inflation_i (correlations scaled alike)
             sw = np.sqrt(weight)

@@ -3,7 +3,8 @@
 Order of sources [Groves Sec. 5.6, 14.4.1]:
 * roll and pitch: static levelling from the mean specific force when the vehicle stood still
   for ``init.static_duration``; otherwise level (0, 0) with ``init.tilt_sigma_deg``;
-* heading: ``init.heading_deg`` if given; else gyrocompassing when it is allowed and its
+* heading: ``init.heading_deg`` if given; else an AHRS heading (``ahrs.enable``); else
+  gyrocompassing when it is allowed and its
   expected sigma is below ``init.gyrocompass_max_sigma_deg``; else the course over ground from
   GNSS velocity once the speed exceeds ``init.min_speed`` (a ground vehicle's heading equals
   its course when it does not slip; a drone needs one of the first two);
@@ -20,6 +21,7 @@ import math
 import numpy as np
 
 from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.aiding_attitude import AttitudeAiding
 from gnss_ins_fusion.core.aiding_gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.alignment import (AlignmentStatus, StaticAligner, heading_from_velocity,
                                             heading_sigma_from_velocity)
@@ -42,6 +44,7 @@ class Initializer:
         self.fix = None
         self.fixes = collections.deque()     # recent fixes for a fix-difference velocity
         self.vel = None
+        self.ahrs = None
         self.last_imu = None
         self.reason = 'waiting for IMU data'
 
@@ -78,6 +81,10 @@ class Initializer:
                 self.fixes.popleft()
         elif isinstance(meas, GnssVelocity):
             self.vel = meas
+        elif isinstance(meas, AttitudeAiding):
+            # an AHRS heading (magnetometer): usable for the start, like a configured heading
+            self.ahrs = meas
+            return None
         else:
             return None
         if self.last_imu is None or self.fix is None:
@@ -108,6 +115,8 @@ class Initializer:
         yaw = yaw_sigma = None
         if cfg.heading is not None:
             yaw, yaw_sigma = cfg.heading, cfg.heading_sigma
+        elif self.ahrs is not None and t_now - self.ahrs.time < _FIX_MAX_AGE:
+            yaw, yaw_sigma = self.ahrs.yaw_meas, math.sqrt(float(self.ahrs._r_heading[0, 0]))
         elif sol is not None and sol.yaw is not None and (
                 cfg.gyrocompass == 'on' or sol.yaw_sigma < cfg.gyrocompass_max_sigma):
             yaw, yaw_sigma = sol.yaw, sol.yaw_sigma

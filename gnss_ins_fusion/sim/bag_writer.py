@@ -34,6 +34,7 @@ TOPIC_IMU = '/imu/data'
 TOPIC_FIX = '/gnss/fix'
 TOPIC_VEL = '/gnss/vel'
 TOPIC_ODOM = '/ground_truth/odometry'
+TOPIC_TRUTH_FIX = '/ground_truth/fix'
 DEFAULT_TIME_OFFSET = 1000.0       # [s] added to sim time for the ROS stamps
 UNKNOWN_VAR = 1e6                  # variance marking unused twist components
 
@@ -109,10 +110,11 @@ def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
         records += _gnss_records(mk, gnss, time_offset)
     tr = truth if not odom_rate else truth.interpolate(epoch_times(truth, odom_rate))
     records += _odom_records(mk, tr, datum, time_offset)
+    records += _truth_fix_records(mk, tr, time_offset)
     records.sort(key=lambda r: r[0])
     types = {TOPIC_IMU: 'sensor_msgs/msg/Imu', TOPIC_FIX: 'sensor_msgs/msg/NavSatFix',
              TOPIC_VEL: 'geometry_msgs/msg/TwistWithCovarianceStamped',
-             TOPIC_ODOM: 'nav_msgs/msg/Odometry'}
+             TOPIC_ODOM: 'nav_msgs/msg/Odometry', TOPIC_TRUTH_FIX: 'sensor_msgs/msg/NavSatFix'}
     counts = {}
     with Writer(Path(path), version=version, storage_plugin=plugin) as writer:
         conns = {}
@@ -167,6 +169,23 @@ def _gnss_records(mk, gnss, offset):
         vel = mk.ty['geometry_msgs/msg/TwistWithCovarianceStamped'](
             header=mk.header(ns, 'gnss_link'), twist=mk.twist_cov(vel_enu[k], np.zeros(3), cov6))
         out.append((log_ns, TOPIC_VEL, vel))
+    return out
+
+
+def _truth_fix_records(mk, tr, offset):
+    """The exact truth position as NavSatFix (degrees, zero covariance), at the odometry
+    epochs: it makes a bag's ground truth self-describing (no datum needed to evaluate)."""
+    fix_t = mk.ty['sensor_msgs/msg/NavSatFix']
+    status_t = mk.ty['sensor_msgs/msg/NavSatStatus']
+    status = status_t(status=status_t.STATUS_GBAS_FIX, service=status_t.SERVICE_GPS)
+    out = []
+    for k, t in enumerate(tr.t):
+        ns = _ns(offset + t)
+        out.append((ns, TOPIC_TRUTH_FIX, fix_t(
+            header=mk.header(ns, 'base_link'), status=status,
+            latitude=float(np.degrees(tr.lat[k])), longitude=float(np.degrees(tr.lon[k])),
+            altitude=float(tr.h[k]), position_covariance=np.zeros(9),
+            position_covariance_type=fix_t.COVARIANCE_TYPE_KNOWN)))
     return out
 
 

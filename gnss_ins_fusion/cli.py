@@ -1,0 +1,148 @@
+"""`gnss-ins-fusion`: command-line entry point (replay, simulate, demo).
+
+    gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
+    gnss-ins-fusion simulate --out BAG [--grade industrial] [--duration 600] [--seed 0]
+    gnss-ins-fusion demo [--out out/demo]
+
+Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
+"""
+
+import argparse
+import json
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+
+def load_params(path):
+    """A ROS parameter file (``/**: ros__parameters:`` or ``node: ros__parameters:``, nested)
+    to dotted engine keys; a plain nested mapping works too."""
+    import yaml
+    with open(path) as fh:
+        doc = yaml.safe_load(fh) or {}
+    if not isinstance(doc, dict):
+        raise ValueError(f'{path}: not a YAML mapping')
+    for value in doc.values():
+        if isinstance(value, dict) and 'ros__parameters' in value:
+            doc = value['ros__parameters']
+            break
+    out = {}
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, f'{prefix}{k}.')
+            else:
+                out[f'{prefix}{k}'] = v
+    walk(doc, '')
+    return out
+
+
+def _mount(rpy_deg):
+    """Body FLU <- IMU rotation from the IMU's roll, pitch, yaw in the body frame [deg]."""
+    if rpy_deg is None:
+        return None
+    from gnss_ins_fusion.core.attitude import euler_to_mat
+    return euler_to_mat(*(math.radians(a) for a in rpy_deg))
+
+
+def cmd_replay(a):
+    from gnss_ins_fusion.core import config, evaluation
+    from gnss_ins_fusion.replay import ReplayTopics, replay, summary
+    params = load_params(a.config) if a.config else {}
+    _, unknown = config.validate(params)
+    for key in unknown:
+        print(f'warning: unknown parameter {key!r} ignored', file=sys.stderr)
+    params = {k: v for k, v in params.items() if k not in unknown}
+    topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
+                          wheel_odom=a.odom_topic)
+    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=_mount(a.imu_mount_rpy),
+                 output_interval=a.output_interval, progress=not a.quiet)
+    doc = summary(res)
+    print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
+          f'({res.imu_samples_per_second:.0f} IMU samples/s); wrote {res.messages_written}')
+    print(f'engine counters: {res.counters}')
+    if res.rejected_inputs:
+        print(f'rejected inputs: {res.rejected_inputs}')
+    if 'distance_travelled_m' in doc:
+        print(f'distance travelled {doc["distance_travelled_m"]:.1f} m, largest step between '
+              f'0.1 s outputs {doc["largest_output_step_m"]:.2f} m')
+    if res.metrics is not None:
+        print(evaluation.format_table(res.metrics))
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=_json_default))
+        print(f'wrote {a.json}')
+    if a.plot:
+        from gnss_ins_fusion.plots import plot_replay
+        plot_replay(res, a.plot)
+        print(f'wrote {a.plot}')
+    return 0
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return str(x)
+
+
+def cmd_simulate(a):
+    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+    from gnss_ins_fusion.sim import write_bag
+    truth = car_drive(duration=a.duration, rate=a.rate)
+    imu = simulate_imu(truth, preset(a.grade), seed=a.seed)
+    outages = tuple(tuple(map(float, o.split(':'))) for o in a.outage)
+    gnss = simulate_gnss(truth, GnssConfig(rate=a.gnss_rate, sigma_h=a.sigma_h,
+                                           outages=outages), seed=a.seed + 1000)
+    counts = write_bag(a.out, truth, imu, gnss, storage=a.storage)
+    print(f'wrote {a.out}: {counts}')
+    return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog='gnss-ins-fusion', description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    r = sub.add_parser('replay', help='replay a ROS 1/2 bag through the engine')
+    r.add_argument('in_bag')
+    r.add_argument('--out', help='output ROS 2 bag (must not exist)')
+    r.add_argument('--config', help='parameter YAML (config/fusion.yaml format)')
+    r.add_argument('--json', help='write the metrics JSON here')
+    r.add_argument('--plot', help='write a PNG plot here (needs matplotlib)')
+    r.add_argument('--imu-topic', default='/imu/data')
+    r.add_argument('--fix-topic', default='/gnss/fix')
+    r.add_argument('--vel-topic', default='/gnss/vel')
+    r.add_argument('--odom-topic', default=None, help='wheel odometry (nav_msgs/Odometry)')
+    r.add_argument('--imu-mount-rpy', type=float, nargs=3, metavar=('R', 'P', 'Y'),
+                   help='IMU orientation in the body frame (FLU), degrees')
+    r.add_argument('--output-interval', type=float, default=0.0,
+                   help='odometry output interval [s]; 0 = every IMU sample')
+    r.add_argument('--quiet', action='store_true', help='no progress lines')
+    r.set_defaults(fn=cmd_replay)
+    s = sub.add_parser('simulate', help='write a simulated drive with ground truth as a bag')
+    s.add_argument('--out', required=True)
+    s.add_argument('--grade', default='industrial')
+    s.add_argument('--duration', type=float, default=600.0)
+    s.add_argument('--rate', type=float, default=200.0)
+    s.add_argument('--gnss-rate', type=float, default=1.0)
+    s.add_argument('--sigma-h', type=float, default=1.5)
+    s.add_argument('--outage', action='append', default=[], metavar='T0:T1')
+    s.add_argument('--seed', type=int, default=0)
+    s.add_argument('--storage', choices=('sqlite3', 'mcap'), default='sqlite3')
+    s.set_defaults(fn=cmd_simulate)
+    d = sub.add_parser('demo', help='the simulated demo drive')
+    d.add_argument('rest', nargs=argparse.REMAINDER)
+    d.set_defaults(fn=lambda a: __import__('gnss_ins_fusion.demo').demo.main(a.rest))
+    a = ap.parse_args(argv)
+    try:
+        return a.fn(a)
+    except (FileNotFoundError, FileExistsError, ValueError) as exc:
+        print(f'gnss-ins-fusion {a.cmd}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,353 @@
+"""Offline replay: a ROS 1 or ROS 2 bag through the engine, into a ROS 2 bag and metrics.
+
+    gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
+
+Messages are taken in the bag's recording order (arrival order, so latency is replayed as it
+happened), converted by `gnss_ins_fusion.conversions`, and fed to the same `InsEngine` the
+node uses.  Written: nav_msgs/Odometry (pose ENU about the datum, twist in the body frame,
+full covariances), the fused position as NavSatFix, and diagnostic_msgs/DiagnosticArray at
+1 Hz.  When the bag holds ground truth (``/ground_truth/fix`` and ``/ground_truth/odometry``,
+as the simulator writes), the accuracy is evaluated against it.
+"""
+
+import collections
+import dataclasses
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.core import earth, evaluation, frames
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.health import engine_status
+
+_FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
+
+
+@dataclasses.dataclass
+class ReplayTopics:
+    """Input and output topic names (None: not used)."""
+
+    imu: str = '/imu/data'
+    fix: str = '/gnss/fix'
+    vel: str = '/gnss/vel'
+    wheel_odom: str = None
+    truth_fix: str = '/ground_truth/fix'
+    truth_odom: str = '/ground_truth/odometry'
+    out_odom: str = '/gnss_ins/odometry'
+    out_fix: str = '/gnss_ins/fix'
+    out_diag: str = '/diagnostics'
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    """What a replay did: counters, the sampled solution, metrics (None without truth)."""
+
+    counters: dict
+    rejected_inputs: dict
+    solution: dict
+    metrics: object
+    messages_read: int
+    messages_written: dict
+    elapsed_s: float
+    imu_samples_per_second: float
+    datum: tuple
+    fixes: tuple = None          # (lat, lon, h) arrays of the fixes used [rad, rad, m]
+    truth: object = None         # evaluation.Trajectory of the bag's ground truth, if any
+    outages: tuple = ()          # GNSS outage windows detected in the fixes [s]
+
+
+class _Writer:
+    """Output bag (ROS 2, rosbags) with the three output topics."""
+
+    def __init__(self, path, topics):
+        from rosbags.rosbag2 import Writer
+        from rosbags.typesys import Stores, get_typestore
+        self.ts = get_typestore(Stores.ROS2_JAZZY)
+        self.ty = self.ts.types
+        path = pathlib.Path(path)
+        if path.exists():
+            raise FileExistsError(f'output bag exists: {path}')
+        self.w = Writer(path, version=9)
+        self.w.open()
+        self.types = {topics.out_odom: 'nav_msgs/msg/Odometry',
+                      topics.out_fix: 'sensor_msgs/msg/NavSatFix',
+                      topics.out_diag: 'diagnostic_msgs/msg/DiagnosticArray'}
+        self.conns = {k: self.w.add_connection(k, v, typestore=self.ts)
+                      for k, v in self.types.items()}
+        self.counts = collections.Counter()
+
+    def write(self, topic, t, msg):
+        self.w.write(self.conns[topic], int(round(t * 1e9)),
+                     self.ts.serialize_cdr(msg, self.types[topic]))
+        self.counts[topic] += 1
+
+    def close(self):
+        self.w.close()
+
+    # message builders -----------------------------------------------------------------
+    def header(self, t, frame_id):
+        sec, nsec = cv.sec_to_stamp(t)
+        return self.ty['std_msgs/msg/Header'](
+            stamp=self.ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec),
+            frame_id=frame_id)
+
+    def odometry(self, t, fields, frame_id, child):
+        ty = self.ty
+        v3 = ty['geometry_msgs/msg/Vector3']
+        msg = ty['nav_msgs/msg/Odometry'](
+            header=self.header(t, frame_id), child_frame_id=child,
+            pose=ty['geometry_msgs/msg/PoseWithCovariance'](
+                pose=ty['geometry_msgs/msg/Pose'](
+                    position=ty['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                    orientation=ty['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
+                covariance=np.zeros(36)),
+            twist=ty['geometry_msgs/msg/TwistWithCovariance'](
+                twist=ty['geometry_msgs/msg/Twist'](linear=v3(x=0.0, y=0.0, z=0.0),
+                                                    angular=v3(x=0.0, y=0.0, z=0.0)),
+                covariance=np.zeros(36)))
+        return cv.fill_odometry(msg, fields, t, frame_id, child)
+
+    def navsatfix(self, t, nav, P, idx, frame_id):
+        ty = self.ty
+        st = ty['sensor_msgs/msg/NavSatStatus']
+        m = frames.MAT_NED_ENU.T
+        cov = m @ P[idx.POS, idx.POS] @ m.T
+        return ty['sensor_msgs/msg/NavSatFix'](
+            header=self.header(t, frame_id), status=st(status=st.STATUS_FIX, service=1),
+            latitude=math.degrees(nav.lat), longitude=math.degrees(nav.lon), altitude=nav.h,
+            position_covariance=cov.ravel(),
+            position_covariance_type=ty['sensor_msgs/msg/NavSatFix'].COVARIANCE_TYPE_KNOWN)
+
+    def diagnostics(self, t, level, message, values):
+        ty = self.ty
+        kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]
+        st = ty['diagnostic_msgs/msg/DiagnosticStatus'](
+            level=bytes([level]) if isinstance(
+                ty['diagnostic_msgs/msg/DiagnosticStatus'].OK, bytes) else level,
+            name='gnss_ins_fusion: engine', message=message, hardware_id='gnss_ins_fusion',
+            values=kv)
+        return ty['diagnostic_msgs/msg/DiagnosticArray'](header=self.header(t, ''), status=[st])
+
+
+def _open(path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f'no such bag: {path}')
+    return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+
+
+def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
+           output_interval=0.0, eval_start=60.0, progress=False, frame_id='map',
+           child_frame_id='base_link', default_fix_sigma=(5.0, 10.0)):
+    """Replay ``in_bag`` through the engine (see the module docstring).
+
+    Parameters
+    ----------
+    params : dict   engine parameters (dotted keys)
+    mat_flu_imu : (3, 3)   IMU mounting rotation, body FLU <- IMU frame (None: aligned)
+    output_interval : float   odometry output interval [s]; 0 = every IMU sample
+    eval_start : float   seconds after navigation starts before errors count
+    """
+    topics = topics or ReplayTopics()
+    cfg = engine_config(params or {})
+    engine = InsEngine(cfg)
+    lever = tuple(cfg.lever_arm)
+    rejected = collections.Counter()
+    inputs = collections.Counter()
+    sol = {k: [] for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'P')}
+    truth = {k: [] for k in ('t', 'lat', 'lon', 'h')}
+    truth_att = {k: [] for k in ('t', 'quat_nb', 'vel_ned')}
+    fix_times = []
+    fix_pos = ([], [], [])
+    datum = None
+    last_fix = None
+    writer = _Writer(out_bag, topics) if out_bag else None
+    n_read = 0
+    t_wall = time.perf_counter()
+    next_out = next_sample = next_diag = next_fix = -math.inf
+    try:
+        with _open(in_bag) as reader:
+            wanted = {v for k, v in dataclasses.asdict(topics).items()
+                      if v and not k.startswith('out_')}
+            conns = [c for c in reader.connections if c.topic in wanted]
+            if not any(c.topic == topics.imu for c in conns):
+                raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
+                                 f'{sorted({c.topic for c in reader.connections})}')
+            total = sum(c.msgcount for c in conns) or 1
+            step = max(total // 10, 1)
+            for conn, _, raw in reader.messages(connections=conns):
+                n_read += 1
+                if progress and n_read % step == 0:
+                    print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
+                          file=sys.stderr, flush=True)
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as exc:           # a corrupt message: count it, go on
+                    rejected[f'{conn.topic}: undecodable ({type(exc).__name__})'] += 1
+                    continue
+                topic = conn.topic
+                inputs[topic] += 1
+                if topic == topics.imu:
+                    s, why = cv.imu_sample(msg, mat_flu_imu)
+                    if s is None:
+                        rejected[f'{topic}: {why}'] += 1
+                        continue
+                    t = s[0]
+                    if cfg.ahrs_enable:
+                        _ahrs(engine, msg, mat_flu_imu, cfg, rejected, topic, t)
+                    if not engine.add_imu(*s):
+                        rejected[f'{topic}: rejected by the engine'] += 1
+                        continue
+                    nav = engine.nav_state()
+                    if nav is None:
+                        continue
+                    if datum is None:
+                        datum = (nav.lat, nav.lon, nav.h)
+                    if t >= next_sample:
+                        next_sample = t + 0.1
+                        P = engine.covariance()
+                        for k, v in (('t', t), ('lat', nav.lat), ('lon', nav.lon), ('h', nav.h),
+                                     ('vel_ned', nav.vel_ned), ('quat_nb', nav.quat_nb),
+                                     ('P', P[:9, :9])):
+                            sol[k].append(v)
+                    if writer is not None and t >= next_out:
+                        next_out = t + output_interval - 1e-9
+                        P = engine.covariance()
+                        fields = cv.odometry_fields(nav, P, engine.idx, datum)
+                        writer.write(topics.out_odom, t, writer.odometry(
+                            t, fields, frame_id, child_frame_id))
+                        if t >= next_fix:
+                            # the fused fix at no more than _FIX_OUT_RATE
+                            next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
+                            writer.write(topics.out_fix, t, writer.navsatfix(
+                                t, nav, P, engine.idx, child_frame_id))
+                    if writer is not None and t >= next_diag:
+                        next_diag = t + 1.0
+                        writer.write(topics.out_diag, t, writer.diagnostics(
+                            t, *engine_status(engine, t, last_fix, inputs)))
+                elif topic == topics.fix:
+                    m, why = cv.navsatfix_measurement(msg, lever, default_fix_sigma)
+                    if m is None:
+                        rejected[f'{topic}: {why}'] += 1
+                        continue
+                    if why:
+                        rejected[f'{topic}: {why} (used)'] += 1
+                    fix_times.append(m.time)
+                    for lst, v in zip(fix_pos, (m.lat, m.lon, m.h)):
+                        lst.append(v)
+                    last_fix = m.time
+                    engine.add_measurement(m)
+                elif topic == topics.vel:
+                    m, why = cv.twist_velocity(msg, lever)
+                    if m is None:
+                        rejected[f'{topic}: {why}'] += 1
+                        continue
+                    engine.add_measurement(m)
+                elif topic == topics.wheel_odom:
+                    m, why = cv.odometry_speed(msg)
+                    if m is None:
+                        rejected[f'{topic}: {why}'] += 1
+                        continue
+                    engine.add_measurement(m)
+                elif topic == topics.truth_fix:
+                    truth['t'].append(cv.stamp_to_sec(msg.header.stamp))
+                    truth['lat'].append(math.radians(msg.latitude))
+                    truth['lon'].append(math.radians(msg.longitude))
+                    truth['h'].append(msg.altitude)
+                elif topic == topics.truth_odom:
+                    _truth_attitude(msg, truth_att)
+    finally:
+        if writer is not None:
+            writer.close()
+    elapsed = time.perf_counter() - t_wall
+    solution = {k: np.array(v) for k, v in sol.items()}
+    outages = detect_outages(fix_times)
+    tr = _truth_trajectory(truth, truth_att)
+    metrics = None
+    if tr is not None and len(solution['t']):
+        est = evaluation.Trajectory(t=solution['t'], lat=solution['lat'], lon=solution['lon'],
+                                    h=solution['h'], vel_ned=solution['vel_ned'],
+                                    quat_nb=solution['quat_nb'])
+        metrics = evaluation.evaluate(est, tr, P=solution['P'], outages=outages,
+                                      t_start=float(solution['t'][0]) + eval_start)
+    return ReplayResult(
+        counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
+        metrics=metrics, messages_read=n_read,
+        messages_written=dict(writer.counts) if writer else {}, elapsed_s=elapsed,
+        imu_samples_per_second=inputs[topics.imu] / elapsed if elapsed > 0 else float('nan'),
+        datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages)
+
+
+def _ahrs(engine, msg, mat_flu_imu, cfg, rejected, topic, t):
+    from gnss_ins_fusion.core.aiding_attitude import ahrs_aiding
+    o, why = cv.imu_orientation(msg, mat_flu_imu)
+    if o is None:
+        rejected[f'{topic} orientation: {why}'] += 1
+        return
+    meas, why = ahrs_aiding(t, o[0], o[1], cfg)
+    if meas is None:
+        rejected[f'{topic} orientation: {why}'] += 1
+        return
+    engine.add_measurement(meas)
+
+
+def _truth_attitude(msg, out):
+    o = msg.pose.pose.orientation
+    q_nb = frames.quat_enu_flu_to_nb([o.w, o.x, o.y, o.z])
+    lin = msg.twist.twist.linear
+    v_flu = np.array([lin.x, lin.y, lin.z])
+    from gnss_ins_fusion.core.attitude import quat_to_mat
+    vel_ned = quat_to_mat(q_nb) @ frames.flu_to_frd(v_flu)
+    out['t'].append(cv.stamp_to_sec(msg.header.stamp))
+    out['quat_nb'].append(q_nb)
+    out['vel_ned'].append(vel_ned)
+
+
+def _truth_trajectory(truth, truth_att):
+    """The bag's ground truth as an `evaluation.Trajectory`, or None when it has none."""
+    if len(truth['t']) < 2 or len(truth_att['t']) != len(truth['t']):
+        return None
+    return evaluation.Trajectory(t=np.array(truth['t']), lat=np.array(truth['lat']),
+                                 lon=np.array(truth['lon']), h=np.array(truth['h']),
+                                 vel_ned=np.array(truth_att['vel_ned']),
+                                 quat_nb=np.array(truth_att['quat_nb']))
+
+
+def detect_outages(fix_times, factor=5.0, min_gap=2.0):
+    """GNSS outage windows: gaps between fixes longer than ``factor`` x the median interval."""
+    t = np.unique(np.asarray(fix_times, dtype=float))
+    if t.size < 3:
+        return ()
+    dt = np.diff(t)
+    limit = max(factor * float(np.median(dt)), min_gap)
+    return tuple((float(a), float(b)) for a, b, d in zip(t[:-1], t[1:], dt) if d > limit)
+
+
+def summary(result):
+    """The JSON document: the metrics (issue keys included), counters and throughput."""
+    out = {'imu_samples_per_second': result.imu_samples_per_second,
+           'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
+           'messages_written': result.messages_written, 'counters': result.counters,
+           'rejected_inputs': result.rejected_inputs}
+    if result.solution['t'].size > 1:
+        s = result.solution
+        d = earth.lla_to_ned(s['lat'], s['lon'], s['h'], s['lat'][0], s['lon'][0], s['h'][0])
+        steps = np.linalg.norm(np.diff(d[:, :2], axis=0), axis=1)
+        out['distance_travelled_m'] = float(steps.sum())
+        out['largest_output_step_m'] = float(steps.max())
+    m = result.metrics
+    if m is not None:
+        md = m.to_dict()
+        out.update(md)
+        out['horizontal_rmse_m'] = md['horiz_rmse_m']
+        out['vertical_rmse_m'] = md['vert_rmse_m']
+        out['outage_max_horizontal_drift_m'] = md['outage_drift_max_m']
+        out['nees_mean'] = md['nees_full_mean']
+    return out

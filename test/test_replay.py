@@ -1,0 +1,83 @@
+"""Offline replay: a simulated bag with truth (accuracy), the real Husky bag (end to end)."""
+
+import json
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from gnss_ins_fusion import cli
+from gnss_ins_fusion.replay import detect_outages, replay, summary
+from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
+from gnss_ins_fusion.core.imu_grades import preset
+
+
+@pytest.fixture(scope='module')
+def sim_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'sim'
+    truth = car_drive(duration=150.0, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=3, misalignment=False)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, latency=0.15, outages=((100.0, 130.0),)),
+                         seed=4)
+    write_bag(path, truth, imu, gnss, odom_rate=20.0)
+    return path
+
+
+def test_replay_simulated_bag_accuracy_and_outputs(sim_bag, tmp_path):
+    out = tmp_path / 'out'
+    res = replay(sim_bag, out, {'imu.grade': 'industrial'}, output_interval=0.05,
+                 eval_start=30.0)
+    m = res.metrics
+    assert m is not None and m.horiz_rmse_m < 1.0 and 1.0 < m.nees_pos_mean < 6.0
+    assert len(m.outage_drift_m) == 1 and m.outage_drift_m[0] < 5.0
+    assert res.counters['gnss_pos_accepted'] > 100 and res.counters.get('resets', 0) == 0
+    # the output bag holds odometry at 20 Hz, the fused fix and 1 Hz diagnostics
+    with AnyReader([out], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        counts = {c.topic: c.msgcount for c in r.connections}
+        odo = next(r.deserialize(raw, c.msgtype) for c, _, raw in r.messages()
+                   if c.topic == '/gnss_ins/odometry')
+    assert counts['/gnss_ins/odometry'] > 20 * 100 and counts['/diagnostics'] > 100
+    assert odo.header.frame_id == 'map' and odo.child_frame_id == 'base_link'
+    cov = np.array(odo.pose.covariance).reshape(6, 6)
+    assert np.all(np.diag(cov) > 0.0)
+    doc = summary(res)
+    for key in ('horizontal_rmse_m', 'vertical_rmse_m', 'heading_rmse_deg',
+                'outage_max_horizontal_drift_m', 'nees_mean', 'imu_samples_per_second'):
+        assert doc[key] is not None, key
+
+
+def test_cli_replay_and_errors(sim_bag, tmp_path, capsys):
+    js = tmp_path / 'm.json'
+    assert cli.main(['replay', str(sim_bag), '--json', str(js), '--quiet']) == 0
+    assert 'Horizontal position RMSE' in capsys.readouterr().out
+    assert json.loads(js.read_text())['horizontal_rmse_m'] < 2.0     # outage included
+    assert cli.main(['replay', str(tmp_path / 'missing')]) == 2
+    assert 'no such bag' in capsys.readouterr().err
+    assert cli.main(['replay', str(sim_bag), '--imu-topic', '/nope', '--quiet']) == 2
+    assert 'no IMU topic' in capsys.readouterr().err
+
+
+def test_detect_outages():
+    t = np.r_[np.arange(0, 10, 1.0), np.arange(40, 50, 1.0)]
+    assert detect_outages(t) == ((9.0, 40.0),)
+    assert detect_outages(np.arange(0, 10, 1.0)) == ()
+
+
+def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
+    """The real ROS 1 bag (Clearpath Husky, consumer IMU mounted y-up, SBAS fixes) goes
+    through without an exception and produces a solution."""
+    bag = shared_data / 'rosbag1' / 'test1.bag'
+    mount = cli._mount((90.0, 0.0, 0.0))
+    res = replay(bag, tmp_path / 'out', {'imu.grade': 'consumer', 'init.min_speed': 0.5,
+                                         'init.max_heading_sigma_deg': 25.0},
+                 topics=_husky_topics(), mat_flu_imu=mount,
+                 output_interval=0.1)
+    assert res.counters['imu'] > 11000
+    assert res.counters['gnss_pos_accepted'] > 500
+    assert res.solution['t'].size > 1000
+
+
+def _husky_topics():
+    from gnss_ins_fusion.replay import ReplayTopics
+    return ReplayTopics(fix='/fix', vel=None)
