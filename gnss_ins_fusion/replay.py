@@ -21,6 +21,7 @@ import numpy as np
 
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation, frames
+from gnss_ins_fusion.core.attitude import quat_to_mat
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.health import engine_status
@@ -210,16 +211,16 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                         continue
                     if datum is None:
                         datum = (nav.lat, nav.lon, nav.h)
-                    if t >= next_sample:
+                    sample, out = t >= next_sample, writer is not None and t >= next_out
+                    P = engine.covariance() if sample or out else None
+                    if sample:
                         next_sample = t + 0.1
-                        P = engine.covariance()
                         for k, v in (('t', t), ('lat', nav.lat), ('lon', nav.lon), ('h', nav.h),
                                      ('vel_ned', nav.vel_ned), ('quat_nb', nav.quat_nb),
                                      ('P', P[:9, :9])):
                             sol[k].append(v)
-                    if writer is not None and t >= next_out:
+                    if out:
                         next_out = t + output_interval - 1e-9
-                        P = engine.covariance()
                         fields = cv.odometry_fields(nav, P, engine.idx, datum)
                         writer.write(topics.out_odom, t, writer.odometry(
                             t, fields, frame_id, child_frame_id))
@@ -303,7 +304,6 @@ def _truth_attitude(msg, out):
     q_nb = frames.quat_enu_flu_to_nb([o.w, o.x, o.y, o.z])
     lin = msg.twist.twist.linear
     v_flu = np.array([lin.x, lin.y, lin.z])
-    from gnss_ins_fusion.core.attitude import quat_to_mat
     vel_ned = quat_to_mat(q_nb) @ frames.flu_to_frd(v_flu)
     out['t'].append(cv.stamp_to_sec(msg.header.stamp))
     out['quat_nb'].append(q_nb)
