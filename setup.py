@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gnss-ins-fusion = gnss_ins_fusion.cli:main',
+            'fusion_node = gnss_ins_fusion.fusion_node:main',
         ],
     },
 )

@@ -1,0 +1,242 @@
+"""`fusion_node`: the engine on ROS 2 topics (thin: convert, call the engine, publish).
+
+Subscribes (remappable): ``imu/data`` sensor_msgs/Imu (sensor-data QoS), ``gnss/fix``
+sensor_msgs/NavSatFix, ``gnss/vel`` geometry_msgs/TwistWithCovarianceStamped (when
+``input.use_gnss_velocity``), ``wheel/odom`` nav_msgs/Odometry (when ``input.use_wheel_odom``).
+Publishes ``odometry`` nav_msgs/Odometry (pose ENU about the datum in ``output.frame_id``,
+twist in the body frame ``output.child_frame_id``, full covariances), ``fix`` NavSatFix (the
+fused position) and ``/diagnostics``.  Uses header stamps, never arrival times.
+
+Every engine parameter of `gnss_ins_fusion.core.config` is declared with its default, unit,
+range and description (a NaN double means "unset": from the IMU grade, or unknown); the
+node's own parameters are in `NODE_PARAMS`.  A bad value stops the node at start with one
+clear line, not a stack trace.
+"""
+
+import math
+import sys
+
+from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.core import config
+from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.health import engine_status
+
+# name: (default, unit, description)
+NODE_PARAMS = {
+    'input.use_gnss_velocity': (True, 'bool', 'subscribe to gnss/vel'),
+    'input.use_wheel_odom': (False, 'bool', 'subscribe to wheel/odom (forward speed)'),
+    'input.imu_mount_rpy_deg': ([0.0, 0.0, 0.0], 'deg',
+                                'IMU orientation in the body frame (FLU): roll, pitch, yaw'),
+    'input.default_fix_sigma_m': ([5.0, 10.0], 'm',
+                                  'horizontal, vertical sigma for fixes with unknown covariance'),
+    'output.frame_id': ('map', '-', 'frame of the published pose (local ENU about the datum)'),
+    'output.child_frame_id': ('base_link', '-', 'body frame of the published twist'),
+    'output.publish_rate': (0.0, 'Hz', 'odometry rate; 0 publishes at every IMU sample'),
+    'output.datum_lat_lon_h': ([math.nan, math.nan, math.nan], 'deg, deg, m',
+                               'ENU datum; NaN: the first navigation solution'),
+    'output.diagnostics_rate': (1.0, 'Hz', '/diagnostics rate'),
+}
+
+
+class ParameterError(ValueError):
+    """A parameter that cannot be used (reported in one line at start)."""
+
+
+def _ros_default(value):
+    """The value a ROS parameter is declared with (None becomes NaN: 'unset')."""
+    return math.nan if value is None else value
+
+
+def make_node(node_name='fusion_node', **kwargs):
+    """Create the node (imports rclpy here, so the module imports without ROS)."""
+    import rclpy.node
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import TwistWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+
+    class FusionNode(rclpy.node.Node):
+        """See the module docstring."""
+
+        def __init__(self):
+            super().__init__(node_name, **kwargs)
+            params = self._declare_engine_params(ParameterDescriptor, FloatingPointRange)
+            node = self._declare_node_params(ParameterDescriptor)
+            try:
+                self.engine = InsEngine(config.engine_config(params))
+            except ValueError as exc:
+                raise ParameterError(str(exc)) from None
+            self.lever = tuple(self.engine.cfg.lever_arm)
+            rpy = node['input.imu_mount_rpy_deg']
+            self.mount = None if not any(rpy) else _mount(rpy)
+            self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
+            datum = node['output.datum_lat_lon_h']
+            self.datum = None if any(map(math.isnan, datum)) else (
+                math.radians(datum[0]), math.radians(datum[1]), datum[2])
+            self.frame_id = node['output.frame_id']
+            self.child_frame_id = node['output.child_frame_id']
+            rate = node['output.publish_rate']
+            self.out_interval = 1.0 / rate if rate > 0.0 else 0.0
+            self.next_out = -math.inf
+            self.last_fix = None
+            self.inputs = {}
+            self.rejected = {}
+            self._warn_next = {}
+            self.pub_odom = self.create_publisher(Odometry, 'odometry', 10)
+            self.pub_fix = self.create_publisher(NavSatFix, 'fix', 10)
+            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_subscription(Imu, 'imu/data', self.on_imu, qos_profile_sensor_data)
+            self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
+            if node['input.use_gnss_velocity']:
+                self.create_subscription(TwistWithCovarianceStamped, 'gnss/vel', self.on_vel, 10)
+            if node['input.use_wheel_odom']:
+                self.create_subscription(Odometry, 'wheel/odom', self.on_wheel, 10)
+            self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
+            self._types = (Odometry, NavSatFix, NavSatStatus, DiagnosticArray, DiagnosticStatus,
+                           KeyValue)
+            self.get_logger().info(f'fusion_node up: {self.engine.cfg.imu_spec.name} IMU, '
+                                   f'{self.engine.idx.dim} error states')
+
+        # ---------------------------------------------------------- parameters
+        def _declare_engine_params(self, Descriptor, FloatRange):
+            out = {}
+            for p in config.PARAMS:
+                extra = {}
+                if p.lo is not None and isinstance(p.default, float) and math.isfinite(p.hi):
+                    extra['floating_point_range'] = [FloatRange(from_value=float(p.lo),
+                                                                to_value=float(p.hi))]
+                desc = Descriptor(description=f'[{p.unit}] {p.description}', **extra)
+                value = self.declare_parameter(p.name, _ros_default(p.default), desc).value
+                if isinstance(value, float) and math.isnan(value) and p.default is None:
+                    value = None
+                elif isinstance(p.default, list):
+                    value = list(value)
+                out[p.name] = value
+            return out
+
+        def _declare_node_params(self, Descriptor):
+            out = {}
+            for name, (default, unit, text) in NODE_PARAMS.items():
+                value = self.declare_parameter(
+                    name, default, Descriptor(description=f'[{unit}] {text}')).value
+                out[name] = list(value) if isinstance(default, list) else value
+            return out
+
+        # ---------------------------------------------------------- inputs
+        def _reject(self, topic, why):
+            key = f'{topic}: {why}'
+            self.rejected[key] = self.rejected.get(key, 0) + 1
+            now = self.get_clock().now().nanoseconds * 1e-9
+            if now >= self._warn_next.get(key, -math.inf):        # at most every 5 s
+                self._warn_next[key] = now + 5.0
+                self.get_logger().warning(f'rejected {key} ({self.rejected[key]} so far)')
+
+        def _count(self, topic):
+            self.inputs[topic] = self.inputs.get(topic, 0) + 1
+
+        def on_imu(self, msg):
+            self._count('imu')
+            s, why = cv.imu_sample(msg, self.mount)
+            if s is None:
+                return self._reject('imu', why)
+            if not self.engine.add_imu(*s):
+                return self._reject('imu', 'stamp not increasing (or a restarted clock)')
+            self._publish(s[0])
+
+        def on_fix(self, msg):
+            self._count('fix')
+            m, why = cv.navsatfix_measurement(msg, self.lever, self.fix_sigma)
+            if m is None:
+                return self._reject('fix', why)
+            self.last_fix = m.time
+            self.engine.add_measurement(m)
+
+        def on_vel(self, msg):
+            self._count('vel')
+            m, why = cv.twist_velocity(msg, self.lever)
+            if m is None:
+                return self._reject('vel', why)
+            self.engine.add_measurement(m)
+
+        def on_wheel(self, msg):
+            self._count('wheel_odom')
+            m, why = cv.odometry_speed(msg)
+            if m is None:
+                return self._reject('wheel_odom', why)
+            self.engine.add_measurement(m)
+
+        # ---------------------------------------------------------- outputs
+        def _publish(self, t):
+            nav = self.engine.nav_state()
+            if nav is None or t < self.next_out:
+                return
+            self.next_out = t + self.out_interval - 1e-9
+            if self.datum is None:
+                self.datum = (nav.lat, nav.lon, nav.h)
+            Odometry, NavSatFix, NavSatStatus = self._types[:3]
+            P = self.engine.covariance()
+            fields = cv.odometry_fields(nav, P, self.engine.idx, self.datum)
+            self.pub_odom.publish(cv.fill_odometry(Odometry(), fields, t, self.frame_id,
+                                                   self.child_frame_id))
+            fix = NavSatFix()
+            fix.header.stamp.sec, fix.header.stamp.nanosec = cv.sec_to_stamp(t)
+            fix.header.frame_id = self.child_frame_id
+            fix.status.status = NavSatStatus.STATUS_FIX
+            fix.latitude, fix.longitude = math.degrees(nav.lat), math.degrees(nav.lon)
+            fix.altitude = float(nav.h)
+            pe = fields['pose_cov'][:3, :3]
+            fix.position_covariance = [float(x) for x in pe.ravel()]
+            fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+            self.pub_fix.publish(fix)
+
+        def on_diag(self):
+            DiagnosticArray, DiagnosticStatus, KeyValue = self._types[3:]
+            t = self.engine.time if self.engine.time is not None else 0.0
+            level, message, values = engine_status(self.engine, t, self.last_fix, self.inputs)
+            for key, n in self.rejected.items():
+                values[f'rejected {key}'] = str(n)
+            st = DiagnosticStatus(level=bytes([level]), name='gnss_ins_fusion: fusion_node',
+                                  message=message, hardware_id='gnss_ins_fusion',
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+            arr = DiagnosticArray(status=[st])
+            arr.header.stamp = self.get_clock().now().to_msg()
+            self.pub_diag.publish(arr)
+
+    return FusionNode()
+
+
+def _mount(rpy_deg):
+    from gnss_ins_fusion.core.attitude import euler_to_mat
+    return euler_to_mat(*(math.radians(a) for a in rpy_deg))
+
+
+def main(args=None):
+    """Console entry point (`fusion_node`; `ros2 run gnss_ins_fusion fusion_node`)."""
+    import rclpy
+    import rclpy.exceptions
+    from rclpy.executors import ExternalShutdownException
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:                      # e.g. an unreadable --params-file
+        print(f'fusion_node: error: {exc}', file=sys.stderr)
+        return 2
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
+        print(f'fusion_node: parameter error: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""Runs inside a private network namespace (see test_fusion_node.py): the real fusion node
+over DDS, fed by a publisher node with simulated Imu and NavSatFix; prints a JSON summary."""
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+
+from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.core import frames
+from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.fusion_node import make_node
+from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
+
+
+def main():
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu, NavSatFix
+    args = sys.argv[1:]
+    rclpy.init(args=['--ros-args', *args])
+    truth = static(duration=8.0, rate=100.0, heading=math.radians(30.0))
+    imu = simulate_imu(truth, preset('industrial'), seed=1)
+    gnss = simulate_gnss(truth, GnssConfig(rate=5.0, sigma_h=0.5, sigma_v=1.0), seed=2)
+    node = make_node()
+    feeder = rclpy.create_node('feeder')
+    imu_topic = 'remapped/imu' if any('imu/data:=' in a for a in args) else 'imu/data'
+    pub_imu = feeder.create_publisher(Imu, imu_topic, qos_profile_sensor_data)
+    pub_fix = feeder.create_publisher(NavSatFix, 'gnss/fix', 10)
+    got = []
+    feeder.create_subscription(Odometry, 'odometry', got.append, 100)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    ex.add_node(feeder)
+    t_end = time.monotonic() + 5.0
+    while time.monotonic() < t_end and (pub_imu.get_subscription_count() == 0
+                                        or node.count_publishers('odometry') == 0):
+        ex.spin_once(timeout_sec=0.05)
+    j = 0
+    for k in range(len(imu.t)):
+        while j < len(gnss.t) and gnss.t[j] <= imu.t[k]:
+            f = NavSatFix()
+            f.header.stamp.sec, f.header.stamp.nanosec = cv.sec_to_stamp(1000.0 + gnss.t[j])
+            f.header.frame_id = 'gnss_link'
+            f.status.status = 0
+            f.latitude, f.longitude = math.degrees(gnss.lat[j]), math.degrees(gnss.lon[j])
+            f.altitude = float(gnss.h[j])
+            f.position_covariance = [float(x) for x in frames.cov_ned_to_enu(
+                gnss.pos_cov_ned[j]).ravel()]
+            f.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+            pub_fix.publish(f)
+            j += 1
+        m = Imu()
+        m.header.stamp.sec, m.header.stamp.nanosec = cv.sec_to_stamp(1000.0 + imu.t[k])
+        m.header.frame_id = 'imu_link'
+        w, a = frames.frd_to_flu(imu.gyro[k]), frames.frd_to_flu(imu.accel[k])
+        m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = map(float, w)
+        m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = map(
+            float, a)
+        m.orientation_covariance[0] = -1.0
+        pub_imu.publish(m)
+        # pace the publisher by the node (best-effort QoS drops what overflows its queue)
+        deadline = time.monotonic() + 0.2
+        while node.inputs.get('imu', 0) < k + 1 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.005)
+    t_end = time.monotonic() + 2.0
+    while time.monotonic() < t_end:
+        ex.spin_once(timeout_sec=0.02)
+    last = got[-1] if got else None
+    out = {'received': len(got), 'imu_sent': len(imu.t), 'counters': dict(node.engine.counters)}
+    if last is not None:
+        p = last.pose.pose.position
+        q = last.pose.pose.orientation
+        out.update(frame_id=last.header.frame_id, child_frame_id=last.child_frame_id,
+                   position=[p.x, p.y, p.z], quat=[q.w, q.x, q.y, q.z],
+                   pose_cov_diag=list(np.diag(np.array(last.pose.covariance).reshape(6, 6))),
+                   stamp=cv.stamp_to_sec(last.header.stamp))
+    print('RESULT ' + json.dumps(out))
+    node.destroy_node()
+    feeder.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,77 @@
+"""The fusion node over real DDS, in a private network namespace (ROS2_ON_PYPI.md)."""
+
+import json
+import math
+import os
+import pathlib
+import random
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def _netns_available():
+    if shutil.which('unshare') is None:
+        return False
+    r = subprocess.run(['unshare', '-n', 'true'], capture_output=True)
+    return r.returncode == 0
+
+
+pytestmark = pytest.mark.skipif(not _netns_available(),
+                                reason='needs unshare -n (a private network namespace)')
+
+
+def _run(script, *args, timeout=60):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    cmd = 'ip link set lo up && exec "$0" "$@"'
+    return subprocess.run(['unshare', '-n', 'bash', '-c', cmd, sys.executable, str(script),
+                           *args], capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def _result(proc):
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith('RESULT ')]
+    assert lines, proc.stdout + proc.stderr
+    return json.loads(lines[-1][7:])
+
+
+def test_node_publishes_odometry_with_frames_and_covariance():
+    r = _result(_run(HERE / 'dds' / 'node_check.py', '-p', 'init.heading_deg:=30.0',
+                     '-p', 'output.publish_rate:=20.0'))
+    assert r['counters']['starts'] == 1
+    # no IMU sample lost between the publisher and the node
+    assert r['counters']['imu'] == r['imu_sent']
+    assert r['frame_id'] == 'map' and r['child_frame_id'] == 'base_link'
+    # static at the start point: within a metre of the datum, heading 30 deg from north is
+    # ROS yaw 60 deg (ENU, from east, counter-clockwise)
+    assert math.hypot(*r['position'][:2]) < 1.0
+    w, x, y, z = r['quat']
+    yaw_enu = math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    assert yaw_enu == pytest.approx(60.0, abs=1.0)
+    assert all(v > 0.0 for v in r['pose_cov_diag'])
+    assert r['received'] > 50
+    assert r['stamp'] > 1000.0                     # header stamps, not arrival times
+
+
+def test_node_remapping():
+    r = _result(_run(HERE / 'dds' / 'node_check.py', '-p', 'init.heading_deg:=30.0',
+                     '-r', 'imu/data:=remapped/imu'))
+    assert r['counters']['imu'] == r['imu_sent'] and r['received'] > 50
+
+
+def test_bad_parameter_is_one_clear_line(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: bogus\n')
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
+                        '--ros-args', '--params-file', str(bad)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert 'imu.grade' in p.stderr and 'Traceback' not in p.stderr
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
+                        '--ros-args', '-p', 'filter.max_delay:=fast'],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and 'Traceback' not in p.stderr
