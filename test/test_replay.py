@@ -1,6 +1,7 @@
 """Offline replay: a simulated bag with truth (accuracy), the real Husky bag (end to end)."""
 
 import json
+import pathlib
 
 import numpy as np
 import pytest
@@ -65,19 +66,16 @@ def test_detect_outages():
 
 
 def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
-    """The real ROS 1 bag (Clearpath Husky, consumer IMU mounted y-up, SBAS fixes) goes
-    through without an exception and produces a solution."""
-    bag = shared_data / 'rosbag1' / 'test1.bag'
-    mount = cli._mount((90.0, 0.0, 0.0))
-    res = replay(bag, tmp_path / 'out', {'imu.grade': 'consumer', 'init.min_speed': 0.5,
-                                         'init.max_heading_sigma_deg': 25.0},
-                 topics=_husky_topics(), mat_flu_imu=mount,
-                 output_interval=0.1)
-    assert res.counters['imu'] > 11000
-    assert res.counters['gnss_pos_accepted'] > 500
-    assert res.solution['t'].size > 1000
-
-
-def _husky_topics():
+    """The real ROS 1 bag (Clearpath Husky, low-cost IMU mounted y-up, SBAS fixes) replays
+    with config/husky_test1.yaml: no exception, no reset, a continuous trajectory."""
     from gnss_ins_fusion.replay import ReplayTopics
-    return ReplayTopics(fix='/fix', vel=None)
+    bag = shared_data / 'rosbag1' / 'test1.bag'
+    params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
+                             'husky_test1.yaml')
+    res = replay(bag, tmp_path / 'out', params, topics=ReplayTopics(fix='/fix', vel=None),
+                 mat_flu_imu=cli._mount((90.0, 0.0, 0.0)), output_interval=0.1)
+    doc = summary(res)
+    assert res.counters['imu'] > 11000 and res.counters['gnss_pos_accepted'] > 900
+    assert res.counters.get('resets', 0) == 0
+    assert doc['largest_output_step_m'] < 5.0          # no jump between 0.1 s outputs
+    assert 300.0 < doc['distance_travelled_m'] < 700.0

@@ -1,0 +1,22 @@
+# Replay settings for ../shared/data/rosbag1/test1.bag (Clearpath Husky, robot_localization
+# test data):  gnss-ins-fusion replay test1.bag --out OUT --config config/husky_test1.yaml \
+#                --fix-topic /fix --imu-mount-rpy 90 0 0
+# The IMU (a low-cost AHRS at ~30 Hz) is mounted with its y axis up, hence the 90 deg roll.
+# Its noise is well above the consumer preset, so the random walks and bias instabilities
+# are set here; the SBAS fixes' altitude wanders by tens of metres against a reported 1.8 m
+# sigma, so the position gate is opened to a 1e-5 false-alarm probability.  The magnetometer
+# heading disagrees with the GNSS course by 100-150 deg in this bag: ahrs stays off.
+/**:
+  ros__parameters:
+    imu:
+      grade: consumer
+      arw: 1.0                      # [deg/sqrt(h)]
+      vrw: 0.5                      # [m/s/sqrt(h)]
+      gyro_bias_instability: 50.0   # [deg/h]
+      accel_bias_instability: 2.0   # [mg]
+    init:
+      min_speed: 0.5                # [m/s] the robot drives at about 1 m/s
+      max_heading_sigma_deg: 25.0   # [deg] course from 2.5 Hz fixes at 1 m/s is noisy
+    gate:
+      gnss_pos:
+        p_false_alarm: 1.0e-5       # [-]
