@@ -84,3 +84,14 @@
       heading:
         p_false_alarm: 0.0001  # [-] heading: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
         robust: none  # [-] heading: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+    input:
+      use_gnss_velocity: true  # [bool] subscribe to gnss/vel (node)
+      use_wheel_odom: false  # [bool] subscribe to wheel/odom (forward speed) (node)
+      imu_mount_rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU orientation in the body frame (FLU): roll, pitch, yaw (node)
+      default_fix_sigma_m: [5.0, 10.0]  # [m] horizontal, vertical sigma for fixes with unknown covariance (node)
+    output:
+      frame_id: map  # [-] frame of the published pose (local ENU about the datum) (node)
+      child_frame_id: base_link  # [-] body frame of the published twist (node)
+      publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample (node)
+      datum_lat_lon_h: [.nan, .nan, .nan]  # [deg, deg, m] ENU datum; NaN: the first navigation solution (node)
+      diagnostics_rate: 1.0  # [Hz] /diagnostics rate (node)

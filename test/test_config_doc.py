@@ -5,12 +5,13 @@ import pathlib
 import yaml
 
 from gnss_ins_fusion.core.config import PARAMS, defaults, engine_config, yaml_document
+from gnss_ins_fusion.fusion_node import NODE_PARAMS
 
 YAML = pathlib.Path(__file__).resolve().parent.parent / 'config' / 'fusion.yaml'
 
 
 def test_yaml_file_is_the_generated_document():
-    assert YAML.read_text() == yaml_document(), (
+    assert YAML.read_text() == yaml_document(extra=NODE_PARAMS), (
         'config/fusion.yaml is stale: python -m gnss_ins_fusion.core.config > config/fusion.yaml')
 
 
@@ -31,5 +32,7 @@ def test_every_parameter_is_documented_with_its_default():
         if p.default is not None:
             assert values[p.name] == p.default, p.name
     # and the file loads back into a valid configuration
-    engine_config({k: v for k, v in values.items()})
-    assert set(values) <= set(defaults())
+    for name, (default, _, text) in NODE_PARAMS.items():
+        assert text in YAML.read_text() and name in values, name
+    engine_config({k: v for k, v in values.items() if k not in NODE_PARAMS})
+    assert set(values) <= set(defaults()) | set(NODE_PARAMS)

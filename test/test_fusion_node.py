@@ -75,3 +75,12 @@ def test_bad_parameter_is_one_clear_line(tmp_path):
                         '--ros-args', '-p', 'filter.max_delay:=fast'],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'Traceback' not in p.stderr
+
+
+def test_node_starts_with_the_documented_parameter_file():
+    yaml = HERE.parent / 'config' / 'fusion.yaml'
+    p = subprocess.run(['unshare', '-n', 'timeout', '-s', 'INT', '4', sys.executable, '-m',
+                        'gnss_ins_fusion.fusion_node', '--ros-args', '--params-file', str(yaml)],
+                       capture_output=True, text=True, timeout=60)
+    assert 'fusion_node up' in p.stdout + p.stderr, p.stderr
+    assert 'Traceback' not in p.stderr

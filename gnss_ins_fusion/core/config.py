@@ -306,10 +306,12 @@ def _yaml_value(v):
         return '[' + ', '.join(_yaml_value(x) for x in v) + ']'
     if isinstance(v, float) and math.isinf(v):
         return '.inf'
+    if isinstance(v, float) and math.isnan(v):
+        return '.nan'
     return repr(v)
 
 
-def yaml_document(node_name='/**'):
+def yaml_document(node_name='/**', extra=None):
     """The documented parameter file (config/fusion.yaml is this text; a test keeps it so).
 
     Every parameter appears with its default, unit, range or choices and description; a
@@ -340,8 +342,16 @@ def yaml_document(node_name='/**'):
             lines.append(f'{indent}# {leaf}:  {doc} (default: unset)')
         else:
             lines.append(f'{indent}{leaf}: {_yaml_value(p.default)}  {doc}')
+    for name, (default, unit, text) in (extra or {}).items():
+        head, _, leaf = name.rpartition('.')
+        if head != group:
+            lines.append('    ' + head + ':')
+            group = head
+        lines.append(f'      {leaf}: {_yaml_value(default)}  # [{unit}] {text} (node)')
     return '\n'.join(lines) + '\n'
 
 
 if __name__ == '__main__':
-    print(yaml_document(), end='')
+    # the node's own parameters are documented in the same file (fusion_node.NODE_PARAMS)
+    from gnss_ins_fusion.fusion_node import NODE_PARAMS
+    print(yaml_document(extra=NODE_PARAMS), end='')
