@@ -1,6 +1,7 @@
 """`gnss-ins-fusion`: command-line entry point (replay, simulate, demo).
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
+    gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
     gnss-ins-fusion simulate --out BAG [--grade industrial] [--duration 600] [--seed 0]
     gnss-ins-fusion demo [--out out/demo]
 
@@ -103,6 +104,20 @@ def cmd_simulate(a):
     return 0
 
 
+def cmd_play(a):
+    import rclpy
+    from gnss_ins_fusion.play import play
+    rclpy.init(args=None)
+    try:
+        counts = play(a.in_bag, rate=a.rate, topics=a.topics or None)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        rclpy.try_shutdown()
+    print(f'published {counts}')
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog='gnss-ins-fusion', description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='cmd', required=True)
@@ -122,6 +137,11 @@ def main(argv=None):
                    help='odometry output interval [s]; 0 = every IMU sample')
     r.add_argument('--quiet', action='store_true', help='no progress lines')
     r.set_defaults(fn=cmd_replay)
+    p = sub.add_parser('play', help='publish a bag onto DDS with /clock (live replay)')
+    p.add_argument('in_bag')
+    p.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
+    p.add_argument('--topics', nargs='*', help='only these topics')
+    p.set_defaults(fn=cmd_play)
     s = sub.add_parser('simulate', help='write a simulated drive with ground truth as a bag')
     s.add_argument('--out', required=True)
     s.add_argument('--grade', default='industrial')

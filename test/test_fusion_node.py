@@ -84,3 +84,17 @@ def test_node_starts_with_the_documented_parameter_file():
                        capture_output=True, text=True, timeout=60)
     assert 'fusion_node up' in p.stdout + p.stderr, p.stderr
     assert 'Traceback' not in p.stderr
+
+
+def test_play_publishes_a_bag_with_clock(tmp_path):
+    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
+    truth = car_drive(duration=4.0, rate=50.0)
+    bag = tmp_path / 'b'
+    write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=1),
+              simulate_gnss(truth, GnssConfig(rate=5.0), seed=2), odom_rate=10.0)
+    r = _result(_run(HERE / 'dds' / 'play_check.py', str(bag)))
+    assert r['counts']['/imu/data'] == 201
+    assert r['got']['imu'] == 201 and r['got']['fix'] == r['counts']['/gnss/fix']
+    assert r['got']['clock'] >= 201
+    assert r['got']['last_imu_stamp'] == pytest.approx(1000.0 + 4.0, abs=1e-6)
