@@ -25,6 +25,8 @@
       cov_interval: 0.1  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
       max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
       max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is bridged with the last rates (counted); range [0.001, 60]
+      imu_max_rate: 35.0  # [rad/s] IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s); range [0.1, 10000.0]
+      imu_max_accel: 1600.0  # [m/s^2] IMU samples with a larger specific force are rejected as corrupt (163 g); range [1.0, 1000000.0]
       imu_gap_reset: 5.0  # [s] IMU gap beyond which the engine resets and aligns again; range [0.001, 3600]
       time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1000000.0]
       reset_after_rejections: 10  # [-] restart the alignment after this many consecutive rejected position fixes (0: never); range [0, 1000]

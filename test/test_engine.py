@@ -191,3 +191,15 @@ def test_engine_injection_equals_state_correct():
     for f in ('vel_ned', 'quat_nb', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
               'lever_arm'):
         np.testing.assert_allclose(getattr(got, f), getattr(want, f), rtol=1e-12, atol=1e-15)
+
+
+def test_absurd_inputs_are_counted_not_used():
+    eng = InsEngine(engine_config({}))
+    assert not eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8 * 1000])          # 1000 g
+    assert not eng.add_imu(1.1, [100.0, 0, 0], [0, 0, -9.8])             # 5700 deg/s
+    assert eng.counters['imu_out_of_range'] == 2
+    eng.add_measurement(GnssPosition(1.0, 2.0, 0.0, 0.0, np.eye(3)))       # lat 115 deg
+    eng.add_measurement(GnssPosition(1.0, 0.7, 0.1, 5e6, np.eye(3)))       # 5000 km up
+    eng.add_measurement(GnssPosition(1.0, 0.7, 0.1, 10.0, -np.eye(3)))     # bad covariance
+    assert eng.counters['gnss_pos_invalid'] == 3
+    assert 'covariance' in eng.last_event

@@ -42,6 +42,15 @@ def _cov3(cov, name):
     return 0.5 * (cov + cov.T)
 
 
+def _cov_problem(cov):
+    """Empty for a finite, positive definite 3x3 covariance, else what is wrong with it."""
+    if not np.isfinite(cov).all():
+        return 'non-finite covariance'
+    if np.min(np.linalg.eigvalsh(cov)) <= 0.0:
+        return 'covariance not positive definite'
+    return ''
+
+
 def select_lever_arm(nav, idx, lever_arm):
     """Lever arm [m] (FRD) by the rule in the module docstring, as a (3,) array."""
     if idx.LEVER is not None or lever_arm is None:
@@ -119,6 +128,16 @@ class GnssPosition(Measurement):
         self.cov_ned = _cov3(cov_ned, 'cov_ned')
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
 
+    def check(self):
+        """A position on the Earth (|lat| <= 90 deg, -10 km < h < 1000 km) and a positive
+        definite covariance."""
+        if not all(map(math.isfinite, (self.time, self.lat, self.lon, self.h))):
+            return 'non-finite position'
+        if abs(self.lat) > 0.5 * math.pi or abs(self.lon) > 2.0 * math.pi or \
+                not -1e4 < self.h < 1e6:
+            return 'position off the Earth'
+        return _cov_problem(self.cov_ned)
+
     def model(self, nav, idx):
         """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""
         lever = select_lever_arm(nav, idx, self.lever_arm)
@@ -173,6 +192,15 @@ class GnssVelocity(Measurement):
         self.vel_ned = np.asarray(vel_ned, dtype=float).reshape(3)
         self.cov_ned = _cov3(cov_ned, 'cov_ned')
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
+
+    def check(self):
+        """Finite, at most 2 km/s, a positive definite covariance."""
+        v = np.asarray(self.vel_ned, dtype=float)
+        if not (math.isfinite(self.time) and np.isfinite(v).all()):
+            return 'non-finite velocity'
+        if float(v @ v) > 2000.0 ** 2:
+            return 'velocity above 2 km/s'
+        return _cov_problem(self.cov_ned)
 
     def model(self, nav, idx):
         """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""

@@ -68,6 +68,12 @@ PARAMS = [
     ParamSpec('filter.max_imu_gap', 0.5, 's',
               'IMU gap beyond which the interval is bridged with the last rates (counted)',
               1e-3, 60),
+    ParamSpec('filter.imu_max_rate', 35.0, 'rad/s',
+              'IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s)',
+              0.1, 1e4),
+    ParamSpec('filter.imu_max_accel', 1600.0, 'm/s^2',
+              'IMU samples with a larger specific force are rejected as corrupt (163 g)',
+              1.0, 1e6),
     ParamSpec('filter.imu_gap_reset', 5.0, 's',
               'IMU gap beyond which the engine resets and aligns again', 1e-3, 3600),
     ParamSpec('filter.time_jump_reset', 1.0, 's',
@@ -146,6 +152,8 @@ class EngineConfig:
     max_delay: float = 1.0
     max_imu_gap: float = 0.5
     imu_gap_reset: float = 5.0
+    imu_max_rate: float = 35.0
+    imu_max_accel: float = 1600.0
     time_jump_reset: float = 1.0
     reset_after_rejections: int = 10
     static_duration: float = 5.0
@@ -266,6 +274,8 @@ def engine_config(params=None):
         max_delay=float(p['filter.max_delay']),
         max_imu_gap=float(p['filter.max_imu_gap']),
         imu_gap_reset=float(p['filter.imu_gap_reset']),
+        imu_max_rate=float(p['filter.imu_max_rate']),
+        imu_max_accel=float(p['filter.imu_max_accel']),
         time_jump_reset=float(p['filter.time_jump_reset']),
         reset_after_rejections=int(p['filter.reset_after_rejections']),
         static_duration=float(p['init.static_duration']),

@@ -65,6 +65,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
                                             accel_std_thresh=c.zupt_accel_std,
                                             gyro_std_thresh=c.zupt_gyro_std)
         self._constraints = c.nhc_enable or c.zupt_enable
+        self._max_rate2, self._max_accel2 = c.imu_max_rate ** 2, c.imu_max_accel ** 2
         self._stationary = False            # detector verdict at the current sample
         self._stationary_in = False         # latest verdict of the detector itself
         self._detector_next = -math.inf     # next sample time the detector is fed
@@ -103,6 +104,11 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
         if x - x != 0.0:
             # NaN or Inf somewhere (inf - inf and nan - nan are NaN): one test for all seven
             self.counters['imu_nonfinite'] += 1
+            return False
+        if (w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > self._max_rate2
+                or f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > self._max_accel2):
+            # beyond any IMU's range: a corrupt sample, not motion
+            self.counters['imu_out_of_range'] += 1
             return False
         if (self._last is not None and t < self._last[0] - self.cfg.time_jump_reset
                 and not self._replaying):
@@ -282,8 +288,10 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
         tm = meas.time
-        if not math.isfinite(tm):
-            self.counters['meas_bad_time'] += 1
+        why = meas.check()
+        if why:
+            self.counters[f'{meas.kind}_invalid'] += 1
+            self.last_event = f'{meas.kind} dropped: {why}'
             return
         if self.kf is None:
             self._pre_meas.append(meas)

@@ -12,6 +12,7 @@ string only names counters, gating and robust-weighting settings.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -32,6 +33,12 @@ class Measurement:
     def model(self, nav, idx):
         """Return (z, H, R) linearised about ``nav`` (a `NavState`) for layout ``idx``."""
         raise NotImplementedError
+
+    def check(self):
+        """Empty when the measurement is usable, else the reason it is not (the engine counts
+        it and drops the measurement).  Subclasses add their own physical limits."""
+        return '' if math.isfinite(self.time) else 'non-finite time'
+
 
     def __repr__(self):
         return f'{type(self).__name__}(t={self.time:.3f})'
