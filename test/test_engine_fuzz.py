@@ -42,7 +42,7 @@ def test_engine_survives_any_input_sequence(events):
             t += dt
             eng.add_imu(t, vals[:3], [vals[3], vals[4], -9.8 + vals[5]])
         elif kind == 'fix':
-            cov = np.eye(3) * (vals[3] if math.isfinite(vals[3]) else 1.0)
+            cov = np.diag([vals[3] if math.isfinite(vals[3]) else 1.0] * 3)
             try:
                 m = GnssPosition(t + dt, LAT + vals[0] * 1e-6, LON + vals[1] * 1e-6,
                                  300.0 + vals[2], cov)
@@ -51,7 +51,7 @@ def test_engine_survives_any_input_sequence(events):
             eng.add_measurement(m)
         elif kind == 'vel':
             try:
-                m = GnssVelocity(t + dt, vals[:3], np.eye(3) * abs(vals[3]))
+                m = GnssVelocity(t + dt, vals[:3], np.diag([abs(vals[3])] * 3))
             except ValueError:
                 continue
             eng.add_measurement(m)

@@ -198,7 +198,7 @@ class GnssVelocity(Measurement):
         v = np.asarray(self.vel_ned, dtype=float)
         if not (math.isfinite(self.time) and np.isfinite(v).all()):
             return 'non-finite velocity'
-        if float(v @ v) > 2000.0 ** 2:
+        if np.abs(v).max() > 2000.0:
             return 'velocity above 2 km/s'
         return _cov_problem(self.cov_ned)
 
