@@ -34,21 +34,25 @@ def plot_run(path, est, truth=None, fixes=None, metrics=None, P=None, outages=()
     ax[0].axis('equal')
     ax[0].legend()
     ax[0].set_title(f'{title}: trajectory (ENU about the start)')
+    # time axis from the start of the run (bag stamps are often Unix times)
+    t0 = float(est.t[0]) if len(est.t) else 0.0
     if metrics is not None and 'horiz_err_m' in metrics.series:
         t = metrics.series['t']
-        ax[1].plot(t, metrics.series['horiz_err_m'], color='tab:blue', label='horizontal error')
+        ax[1].plot(t - t0, metrics.series['horiz_err_m'], color='tab:blue',
+                   label='horizontal error')
         if P is not None:
             k = np.clip(np.searchsorted(est.t, t), 0, len(est.t) - 1)
-            ax[1].plot(t, 3.0 * np.sqrt(P[k, 0, 0] + P[k, 1, 1]), 'k--', lw=1,
+            ax[1].plot(t - t0, 3.0 * np.sqrt(P[k, 0, 0] + P[k, 1, 1]), 'k--', lw=1,
                        label='3-sigma (filter)')
         ax[1].set_title('Horizontal position error')
     elif P is not None:
-        ax[1].plot(est.t, 3.0 * np.sqrt(P[:, 0, 0] + P[:, 1, 1]), 'k-', lw=1,
+        ax[1].plot(est.t - t0, 3.0 * np.sqrt(P[:, 0, 0] + P[:, 1, 1]), 'k-', lw=1,
                    label='3-sigma horizontal (filter)')
         ax[1].set_title('Filter uncertainty (no ground truth)')
     for i, (a, b) in enumerate(outages):
-        ax[1].axvspan(a, b, color='tab:red', alpha=0.15, label='GNSS outage' if i == 0 else None)
-    ax[1].set_xlabel('time [s]')
+        ax[1].axvspan(a - t0, b - t0, color='tab:red', alpha=0.15,
+                      label='GNSS outage' if i == 0 else None)
+    ax[1].set_xlabel(f'time since start [s] (start stamp {t0:.1f} s)')
     ax[1].set_ylabel('[m]')
     ax[1].legend()
     fig.tight_layout()
