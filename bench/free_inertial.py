@@ -51,7 +51,8 @@ def main():
     n = eng.nav_state()
     d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[0], truth.lon[0], truth.h[0])
     out = {'duration_s': float(tt[-1] - tt[0]), 'imu_rate_hz': a.rate,
-           'horizontal_drift_m': float(math.hypot(d[0], d[1])), 'vertical_drift_m': float(abs(d[2])),
+           'horizontal_drift_m': float(math.hypot(d[0], d[1])),
+           'vertical_drift_m': float(abs(d[2])),
            'max_3d_drift_m': max(worst, float(np.linalg.norm(d))),
            'final_speed_m_s': float(np.linalg.norm(n.vel_ned)), 'elapsed_s': elapsed}
     print('free inertial, perfect IMU at rest, 45 deg N')

@@ -55,8 +55,9 @@ def main():
                      'fraction_below_0p5deg_after_60s': float(np.mean(mx < 0.5))}
         o = out[name]
         print(f'[{name}] heading < 0.5 deg after driving for: median '
-              f'{o["time_to_below_0p5deg_s_median"]:.1f} s, worst {o["time_to_below_0p5deg_s_max"]:.1f} s; '
-              f'largest error after 60 s of driving {o["max_heading_err_after_60s_deg_max"]:.3f} deg; '
+              f'{o["time_to_below_0p5deg_s_median"]:.1f} s, '
+              f'worst {o["time_to_below_0p5deg_s_max"]:.1f} s; largest error after 60 s of '
+              f'driving {o["max_heading_err_after_60s_deg_max"]:.3f} deg; '
               f'runs meeting the target {o["fraction_below_0p5deg_after_60s"]:.2f}')
     print('wrote', write('heading_init', out))
 

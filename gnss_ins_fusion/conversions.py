@@ -20,9 +20,10 @@ from gnss_ins_fusion.core.aiding_gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.aiding_vehicle import WheelOdometry
 from gnss_ins_fusion.core.attitude import mat_to_quat, quat_to_mat
 
-# sensor_msgs/NavSatStatus.STATUS_NO_FIX and NavSatFix.COVARIANCE_TYPE_UNKNOWN
+# sensor_msgs/NavSatStatus.STATUS_NO_FIX and NavSatFix.COVARIANCE_TYPE_UNKNOWN / _KNOWN
 STATUS_NO_FIX = -1
 COVARIANCE_TYPE_UNKNOWN = 0
+COVARIANCE_TYPE_KNOWN = 3
 
 
 def stamp_to_sec(stamp):
@@ -192,4 +193,28 @@ def fill_odometry(msg, fields, t, frame_id, child_frame_id):
     lin.x, lin.y, lin.z = (float(x) for x in fields['twist_linear'])
     ang.x, ang.y, ang.z = (float(x) for x in fields['twist_angular'])
     msg.twist.covariance[:] = fields['twist_cov'].ravel()
+    return msg
+
+
+def fill_imu(msg, t, gyro_frd, accel_frd, frame_id='imu_link'):
+    """Write an FRD rate sample into a sensor_msgs/Imu (FLU, no orientation)."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec_to_stamp(t)
+    msg.header.frame_id = frame_id
+    w, a = frames.frd_to_flu(gyro_frd), frames.frd_to_flu(accel_frd)
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = map(float, w)
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = map(
+        float, a)
+    msg.orientation_covariance[0] = -1.0
+    return msg
+
+
+def fill_navsatfix(msg, t, lat, lon, h, cov_ned, frame_id, status=0):
+    """Write a position (lat, lon [rad], h [m]) with its NED covariance [m^2] into a
+    sensor_msgs/NavSatFix (degrees, ENU covariance, COVARIANCE_TYPE_KNOWN)."""
+    msg.header.stamp.sec, msg.header.stamp.nanosec = sec_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.status.status = status
+    msg.latitude, msg.longitude, msg.altitude = math.degrees(lat), math.degrees(lon), float(h)
+    msg.position_covariance = [float(x) for x in frames.cov_ned_to_enu(cov_ned).ravel()]
+    msg.position_covariance_type = COVARIANCE_TYPE_KNOWN
     return msg

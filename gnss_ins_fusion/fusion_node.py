@@ -180,15 +180,9 @@ def make_node(node_name='fusion_node', **kwargs):
             fields = cv.odometry_fields(nav, P, self.engine.idx, self.datum)
             self.pub_odom.publish(cv.fill_odometry(Odometry(), fields, t, self.frame_id,
                                                    self.child_frame_id))
-            fix = NavSatFix()
-            fix.header.stamp.sec, fix.header.stamp.nanosec = cv.sec_to_stamp(t)
-            fix.header.frame_id = self.child_frame_id
-            fix.status.status = NavSatStatus.STATUS_FIX
-            fix.latitude, fix.longitude = math.degrees(nav.lat), math.degrees(nav.lon)
-            fix.altitude = float(nav.h)
-            pe = fields['pose_cov'][:3, :3]
-            fix.position_covariance = [float(x) for x in pe.ravel()]
-            fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+            fix = cv.fill_navsatfix(NavSatFix(), t, nav.lat, nav.lon, nav.h,
+                                    P[self.engine.idx.POS, self.engine.idx.POS],
+                                    self.child_frame_id, NavSatStatus.STATUS_FIX)
             self.pub_fix.publish(fix)
 
         def on_diag(self):

@@ -31,7 +31,8 @@ def _imu(t, w, f, quat=(1.0, 0.0, 0.0, 0.0), ocov0=-1.0):
     if ocov0 != -1.0:
         ocov[:] = np.diag([1e-4, 1e-4, 4e-4]).ravel()
     return T['sensor_msgs/msg/Imu'](header=_header(t), orientation=q, orientation_covariance=ocov,
-                                    angular_velocity=_v3(*w), angular_velocity_covariance=np.zeros(9),
+                                    angular_velocity=_v3(*w),
+                                    angular_velocity_covariance=np.zeros(9),
                                     linear_acceleration=_v3(*f),
                                     linear_acceleration_covariance=np.zeros(9))
 

@@ -12,7 +12,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 
 from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion.core import frames
 from gnss_ins_fusion.core.imu_grades import preset
 from gnss_ins_fusion.fusion_node import make_node
 from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
@@ -43,25 +42,11 @@ def main():
     j = 0
     for k in range(len(imu.t)):
         while j < len(gnss.t) and gnss.t[j] <= imu.t[k]:
-            f = NavSatFix()
-            f.header.stamp.sec, f.header.stamp.nanosec = cv.sec_to_stamp(1000.0 + gnss.t[j])
-            f.header.frame_id = 'gnss_link'
-            f.status.status = 0
-            f.latitude, f.longitude = math.degrees(gnss.lat[j]), math.degrees(gnss.lon[j])
-            f.altitude = float(gnss.h[j])
-            f.position_covariance = [float(x) for x in frames.cov_ned_to_enu(
-                gnss.pos_cov_ned[j]).ravel()]
-            f.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+            f = cv.fill_navsatfix(NavSatFix(), 1000.0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
+                                  gnss.h[j], gnss.pos_cov_ned[j], 'gnss_link')
             pub_fix.publish(f)
             j += 1
-        m = Imu()
-        m.header.stamp.sec, m.header.stamp.nanosec = cv.sec_to_stamp(1000.0 + imu.t[k])
-        m.header.frame_id = 'imu_link'
-        w, a = frames.frd_to_flu(imu.gyro[k]), frames.frd_to_flu(imu.accel[k])
-        m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = map(float, w)
-        m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = map(
-            float, a)
-        m.orientation_covariance[0] = -1.0
+        m = cv.fill_imu(Imu(), 1000.0 + imu.t[k], imu.gyro[k], imu.accel[k])
         pub_imu.publish(m)
         # pace the publisher by the node (best-effort QoS drops what overflows its queue)
         deadline = time.monotonic() + 0.2
