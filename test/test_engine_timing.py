@@ -162,3 +162,33 @@ def test_start_at_the_fix_stamp_when_the_fix_comes_first():
     n = e.nav_state()
     d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[i], truth.lon[i], truth.h[i])
     assert np.linalg.norm(d) < 0.05
+
+
+def test_fix_ahead_of_the_imu_defers_the_start_and_loses_no_sample():
+    """A fix can arrive before IMU samples stamped earlier than it (two drivers, two
+    latencies, a DDS executor's order): the start waits for the IMU to reach the fix time
+    instead of dropping those samples as 'not increasing'."""
+    truth = scenarios.car_drive(duration=60.0, rate=20.0)
+    imu = simulate_imu(truth, preset('perfect'), seed=1)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=1e-6, sigma_v=1e-6,
+                                           sigma_vel=1e-6), seed=3)
+    e = InsEngine(engine_config({'imu.grade': 'industrial',
+                                 'init.heading_deg': math.degrees(truth.euler[0, 2])}))
+    meas = gnss_measurements(gnss)
+    j = 0
+    t_start = None
+    for k in range(len(imu.t)):
+        # each fix arrives 3 IMU samples (0.15 s) before the sample at its stamp
+        while j < len(meas) and meas[j][0] <= imu.t[k] + 0.15 + 1e-9:
+            e.add_measurement(meas[j][1])
+            j += 1
+        assert e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+        if e.kf is not None and t_start is None:
+            t_start = e._t_start
+    assert e.counters['imu_time_not_increasing'] == 0
+    assert e.counters['imu'] == len(imu.t) and e.counters['starts'] == 1
+    i = int(np.argmin(np.abs(truth.t - t_start)))
+    assert abs(truth.t[i] - t_start) < 1e-9            # started at a fix stamp
+    n = e.nav_state()
+    d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[-1], truth.lon[-1], truth.h[-1])
+    assert np.linalg.norm(d) < 0.05

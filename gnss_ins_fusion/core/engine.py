@@ -75,6 +75,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
         self._gqg = error_model.noise_rate(self.idx, c.noise)
         self._pre_imu = collections.deque()   # raw samples before navigation starts
         self._pre_meas = collections.deque()  # measurements before navigation starts
+        self._start_deferred = None           # (nav, P0) waiting for the IMU to reach nav.t
         self._t = None                      # time of the navigation solution
         self._last = None                   # last raw sample (t, w, f) as float tuples
         self._last_held = False             # _last is the previous rates held to _t
@@ -151,6 +152,9 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
             self._pre_imu.append((t, w, f, _stationary))
             while t - self._pre_imu[0][0] > PRE_BUFFER:
                 self._pre_imu.popleft()
+            if self._start_deferred is not None and t >= self._start_deferred[0].t - _EPS_T:
+                started, self._start_deferred = self._start_deferred, None
+                self._start(*started)
         return True
 
     def _navigate(self, t, w, f, stationary):
@@ -299,7 +303,12 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
                 self._pre_meas.popleft()
             started = self.initializer.add_measurement(meas)
             if started is not None:
-                self._start(*started)
+                if not self._pre_imu or self._pre_imu[-1][0] < started[0].t - _EPS_T:
+                    # the fix came before the IMU samples up to its time (another driver's
+                    # latency): start when the IMU reaches it, so that none is lost
+                    self._start_deferred = started
+                else:
+                    self._start(*started)
             return
         if tm > self._t + _EPS_T:
             self._seq += 1

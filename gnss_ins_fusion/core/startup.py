@@ -105,5 +105,6 @@ class StartupMixin:
         self._clear_history()
         self._pre_imu.clear()
         self._pre_meas.clear()
+        self._start_deferred = None
         self._reject_streak = 0
         self._deferred_reset = None
