@@ -1,9 +1,10 @@
-"""`gnss-ins-fusion`: command-line entry point (replay, simulate, demo).
+"""`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo).
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
     gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
     gnss-ins-fusion simulate --out BAG [--grade industrial] [--duration 600] [--seed 0]
-    gnss-ins-fusion demo [--out out/demo]
+    gnss-ins-fusion evaluate OUT_BAG --truth IN_BAG [--json M.json] [--plot P.png]
+    gnss-ins-fusion demo [--out out/demo] [--duration 600] [--imu-rate 100] [--seed 0]
 
 Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
 """
@@ -104,6 +105,28 @@ def cmd_simulate(a):
     return 0
 
 
+def cmd_evaluate(a):
+    from gnss_ins_fusion.bag_eval import evaluate_bags
+    from gnss_ins_fusion.core import evaluation
+    ev = evaluate_bags(a.out_bag, a.truth, fix_topic=a.fix_topic, eval_start=a.eval_start)
+    print(f'{len(ev.estimate.trajectory.t)} fused epochs; GNSS outages {list(ev.outages)}')
+    print('--- all epochs')
+    print(evaluation.format_table(ev.metrics))
+    print('--- outside the GNSS outages')
+    print(evaluation.format_table(ev.metrics_outside_outages))
+    if a.json:
+        doc = {'all': ev.metrics.to_dict(), 'outside_outages': ev.metrics_outside_outages
+               .to_dict(), 'outages': ev.outages}
+        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=_json_default))
+        print(f'wrote {a.json}')
+    if a.plot:
+        from gnss_ins_fusion.plots import plot_run
+        plot_run(a.plot, ev.estimate.trajectory, truth=ev.truth, fixes=ev.fixes,
+                 P=ev.estimate.P, outages=ev.outages, title='evaluate')
+        print(f'wrote {a.plot}')
+    return 0
+
+
 def cmd_play(a):
     import rclpy
     from gnss_ins_fusion.play import play
@@ -153,9 +176,21 @@ def main(argv=None):
     s.add_argument('--seed', type=int, default=0)
     s.add_argument('--storage', choices=('sqlite3', 'mcap'), default='sqlite3')
     s.set_defaults(fn=cmd_simulate)
-    d = sub.add_parser('demo', help='the simulated demo drive')
-    d.add_argument('rest', nargs=argparse.REMAINDER)
-    d.set_defaults(fn=lambda a: __import__('gnss_ins_fusion.demo').demo.main(a.rest))
+    e = sub.add_parser('evaluate', help='accuracy of a recorded output bag against the truth')
+    e.add_argument('out_bag', help='bag with /gnss_ins/fix and /gnss_ins/odometry')
+    e.add_argument('--truth', required=True, help='bag with /ground_truth/* and the fixes')
+    e.add_argument('--fix-topic', default='/gnss/fix', help='GNSS fixes (outage windows)')
+    e.add_argument('--eval-start', type=float, default=60.0,
+                   help='seconds after the first output before errors count')
+    e.add_argument('--json')
+    e.add_argument('--plot')
+    e.set_defaults(fn=cmd_evaluate)
+    d = sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
+                       add_help=False)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ['demo']:                 # the demo parses its own options
+        from gnss_ins_fusion import demo
+        return demo.main(argv[1:])
     a = ap.parse_args(argv)
     try:
         return a.fn(a)

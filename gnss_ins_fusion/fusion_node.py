@@ -3,9 +3,10 @@
 Subscribes (remappable): ``imu/data`` sensor_msgs/Imu (sensor-data QoS), ``gnss/fix``
 sensor_msgs/NavSatFix, ``gnss/vel`` geometry_msgs/TwistWithCovarianceStamped (when
 ``input.use_gnss_velocity``), ``wheel/odom`` nav_msgs/Odometry (when ``input.use_wheel_odom``).
-Publishes ``odometry`` nav_msgs/Odometry (pose ENU about the datum in ``output.frame_id``,
-twist in the body frame ``output.child_frame_id``, full covariances), ``fix`` NavSatFix (the
-fused position) and ``/diagnostics``.  Uses header stamps, never arrival times.
+Publishes ``gnss_ins/odometry`` nav_msgs/Odometry (pose ENU about the datum in
+``output.frame_id``, twist in the body frame ``output.child_frame_id``, full covariances),
+``gnss_ins/fix`` NavSatFix (the fused position, at the same stamps) and ``/diagnostics``; the
+same topics `replay` writes.  Uses header stamps, never arrival times.
 
 Every engine parameter of `gnss_ins_fusion.core.config` is declared with its default, unit,
 range and description (a NaN double means "unset": from the IMU grade, or unknown); the
@@ -84,8 +85,8 @@ def make_node(node_name='fusion_node', **kwargs):
             self.inputs = {}
             self.rejected = {}
             self._warn_next = {}
-            self.pub_odom = self.create_publisher(Odometry, 'odometry', 10)
-            self.pub_fix = self.create_publisher(NavSatFix, 'fix', 10)
+            self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
+            self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
             self.create_subscription(Imu, 'imu/data', self.on_imu, qos_profile_sensor_data)
             self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)

@@ -17,15 +17,20 @@ def _msg_class(typename):
     return getattr(importlib.import_module(f'{pkg}.msg'), name)
 
 
-def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None):
+def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None,
+         before_publish=None):
     """Publish ``in_bag`` (blocking); returns the number of messages published per topic.
 
     ``node``: an rclpy node to publish from (one is created, and destroyed, when None).
+    ``rate``: playback speed factor; None publishes as fast as ``before_publish`` allows.
+    ``before_publish(topic)``: called before each message (the demo paces by the consumer).
+    ROS 2 bags are published as recorded (CDR bytes, no decoding); ROS 1 messages are
+    converted.
     """
     import rclpy
     from rosgraph_msgs.msg import Clock
     from rosbags.typesys import Stores, get_typestore
-    from gnss_ins_fusion.replay import _open
+    from gnss_ins_fusion.bag_eval import open_bag
     own = node is None
     if own:
         node = rclpy.create_node('gnss_ins_fusion_play')
@@ -33,7 +38,7 @@ def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None
     pubs, counts = {}, {}
     clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
     try:
-        with _open(in_bag) as reader:
+        with open_bag(in_bag) as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
             for c in conns:
                 if c.topic not in pubs:
@@ -45,12 +50,18 @@ def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None
                 t_bag = stamp_ns * 1e-9
                 if t0_bag is None:
                     t0_bag, t0_wall = t_bag, time.monotonic()
-                delay = t0_wall + (t_bag - t0_bag) / rate - time.monotonic()
-                if delay > 0.0:
-                    time.sleep(delay)
+                if rate is not None:
+                    delay = t0_wall + (t_bag - t0_bag) / rate - time.monotonic()
+                    if delay > 0.0:
+                        time.sleep(delay)
+                if before_publish is not None:
+                    before_publish(conn.topic)
                 pub, typename = pubs[conn.topic]
-                msg = reader.deserialize(raw, conn.msgtype)
-                pub.publish(bytes(ts2.serialize_cdr(msg, typename)))
+                if reader.is2:
+                    pub.publish(bytes(raw))
+                else:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    pub.publish(bytes(ts2.serialize_cdr(msg, typename)))
                 if clock_pub is not None:
                     c = Clock()
                     c.clock.sec, c.clock.nanosec = divmod(int(stamp_ns), 1_000_000_000)

@@ -21,9 +21,9 @@ import numpy as np
 
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation, frames
-from gnss_ins_fusion.core.attitude import quat_to_mat
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.bag_eval import TruthCollector, detect_outages, open_bag
 from gnss_ins_fusion.health import engine_status
 
 _FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
@@ -135,15 +135,6 @@ class _Writer:
         return ty['diagnostic_msgs/msg/DiagnosticArray'](header=self.header(t, ''), status=[st])
 
 
-def _open(path):
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-    path = pathlib.Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f'no such bag: {path}')
-    return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
-
-
 def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
            output_interval=0.0, eval_start=60.0, progress=False, frame_id='map',
            child_frame_id='base_link', default_fix_sigma=(5.0, 10.0)):
@@ -163,8 +154,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     rejected = collections.Counter()
     inputs = collections.Counter()
     sol = {k: [] for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'P')}
-    truth = {k: [] for k in ('t', 'lat', 'lon', 'h')}
-    truth_att = {k: [] for k in ('t', 'quat_nb', 'vel_ned')}
+    truth = TruthCollector()
     fix_times = []
     fix_pos = ([], [], [])
     datum = None
@@ -174,7 +164,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     t_wall = time.perf_counter()
     next_out = next_sample = next_diag = next_fix = -math.inf
     try:
-        with _open(in_bag) as reader:
+        with open_bag(in_bag) as reader:
             wanted = {v for k, v in dataclasses.asdict(topics).items()
                       if v and not k.startswith('out_')}
             conns = [c for c in reader.connections if c.topic in wanted]
@@ -258,19 +248,16 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                         continue
                     engine.add_measurement(m)
                 elif topic == topics.truth_fix:
-                    truth['t'].append(cv.stamp_to_sec(msg.header.stamp))
-                    truth['lat'].append(math.radians(msg.latitude))
-                    truth['lon'].append(math.radians(msg.longitude))
-                    truth['h'].append(msg.altitude)
+                    truth.add_fix(msg)
                 elif topic == topics.truth_odom:
-                    _truth_attitude(msg, truth_att)
+                    truth.add_odometry(msg)
     finally:
         if writer is not None:
             writer.close()
     elapsed = time.perf_counter() - t_wall
     solution = {k: np.array(v) for k, v in sol.items()}
     outages = detect_outages(fix_times)
-    tr = _truth_trajectory(truth, truth_att)
+    tr = truth.trajectory()
     metrics = None
     if tr is not None and len(solution['t']):
         est = evaluation.Trajectory(t=solution['t'], lat=solution['lat'], lon=solution['lon'],
@@ -297,37 +284,6 @@ def _ahrs(engine, msg, mat_flu_imu, cfg, rejected, topic, t):
         rejected[f'{topic} orientation: {why}'] += 1
         return
     engine.add_measurement(meas)
-
-
-def _truth_attitude(msg, out):
-    o = msg.pose.pose.orientation
-    q_nb = frames.quat_enu_flu_to_nb([o.w, o.x, o.y, o.z])
-    lin = msg.twist.twist.linear
-    v_flu = np.array([lin.x, lin.y, lin.z])
-    vel_ned = quat_to_mat(q_nb) @ frames.flu_to_frd(v_flu)
-    out['t'].append(cv.stamp_to_sec(msg.header.stamp))
-    out['quat_nb'].append(q_nb)
-    out['vel_ned'].append(vel_ned)
-
-
-def _truth_trajectory(truth, truth_att):
-    """The bag's ground truth as an `evaluation.Trajectory`, or None when it has none."""
-    if len(truth['t']) < 2 or len(truth_att['t']) != len(truth['t']):
-        return None
-    return evaluation.Trajectory(t=np.array(truth['t']), lat=np.array(truth['lat']),
-                                 lon=np.array(truth['lon']), h=np.array(truth['h']),
-                                 vel_ned=np.array(truth_att['vel_ned']),
-                                 quat_nb=np.array(truth_att['quat_nb']))
-
-
-def detect_outages(fix_times, factor=5.0, min_gap=2.0):
-    """GNSS outage windows: gaps between fixes longer than ``factor`` x the median interval."""
-    t = np.unique(np.asarray(fix_times, dtype=float))
-    if t.size < 3:
-        return ()
-    dt = np.diff(t)
-    limit = max(factor * float(np.median(dt)), min_gap)
-    return tuple((float(a), float(b)) for a, b, d in zip(t[:-1], t[1:], dt) if d > limit)
 
 
 def summary(result):

@@ -98,14 +98,3 @@ def test_play_publishes_a_bag_with_clock(tmp_path):
     assert r['got']['imu'] == 201 and r['got']['fix'] == r['counts']['/gnss/fix']
     assert r['got']['clock'] >= 201
     assert r['got']['last_imu_stamp'] == pytest.approx(1000.0 + 4.0, abs=1e-6)
-
-
-def test_dds_demo_runs_through_the_node():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)))
-    p = subprocess.run(['unshare', '-n', 'bash', '-c', 'ip link set lo up && exec "$0" "$@"',
-                        sys.executable, '-m', 'gnss_ins_fusion.dds_demo', '--duration', '150',
-                        '--rate', '50'], capture_output=True, text=True, timeout=120, env=env)
-    assert p.returncode == 0, p.stderr
-    assert '7501 IMU messages through fusion_node over DDS' in p.stdout
-    assert "'imu': 7501" in p.stdout                # none lost on the way
-    assert p.stdout.count('Horizontal position RMSE') == 2

@@ -9,7 +9,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion import cli
-from gnss_ins_fusion.replay import detect_outages, replay, summary
+from gnss_ins_fusion.bag_eval import detect_outages, evaluate_bags
+from gnss_ins_fusion.replay import replay, summary
 from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
 from gnss_ins_fusion.core.imu_grades import preset
 
@@ -46,6 +47,14 @@ def test_replay_simulated_bag_accuracy_and_outputs(sim_bag, tmp_path):
     for key in ('horizontal_rmse_m', 'vertical_rmse_m', 'heading_rmse_deg',
                 'outage_max_horizontal_drift_m', 'nees_mean', 'imu_samples_per_second'):
         assert doc[key] is not None, key
+    # read back from the output bag alone (as for a recorded live run), the same accuracy
+    # and, from the published covariances, the same position NEES
+    ev = evaluate_bags(out, sim_bag, eval_start=30.0)
+    assert ev.outages == res.outages
+    assert ev.metrics.horiz_rmse_m == pytest.approx(m.horiz_rmse_m, rel=0.05)
+    assert ev.metrics.heading_rmse_deg == pytest.approx(m.heading_rmse_deg, rel=0.1)
+    assert ev.metrics.nees_pos_mean == pytest.approx(m.nees_pos_mean, rel=0.1)
+    assert ev.metrics_outside_outages.horiz_rmse_m < ev.metrics.horiz_rmse_m
 
 
 def test_cli_replay_and_errors(sim_bag, tmp_path, capsys):

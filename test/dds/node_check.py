@@ -31,13 +31,13 @@ def main():
     pub_imu = feeder.create_publisher(Imu, imu_topic, qos_profile_sensor_data)
     pub_fix = feeder.create_publisher(NavSatFix, 'gnss/fix', 10)
     got = []
-    feeder.create_subscription(Odometry, 'odometry', got.append, 100)
+    feeder.create_subscription(Odometry, 'gnss_ins/odometry', got.append, 100)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(feeder)
     t_end = time.monotonic() + 5.0
     while time.monotonic() < t_end and (pub_imu.get_subscription_count() == 0
-                                        or node.count_publishers('odometry') == 0):
+                                        or node.count_publishers('gnss_ins/odometry') == 0):
         ex.spin_once(timeout_sec=0.05)
     j = 0
     for k in range(len(imu.t)):
