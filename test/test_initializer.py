@@ -14,7 +14,7 @@ from gnss_ins_fusion.core import earth, runner
 from gnss_ins_fusion.core.alignment import AlignmentStatus
 from gnss_ins_fusion.core.attitude import quat_to_euler, wrap_angle
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.core.engine import DEFERRED_START, InsEngine
 from gnss_ins_fusion.core.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -46,6 +46,9 @@ def _start(engine, imu, measurements, probe=None):
         if probe is not None:
             probe(engine, t)
         engine.add_imu(t, imu.gyro[k], imu.accel[k])
+        if engine.kf is not None:
+            # the start waited for the IMU to reach the fix (the fix came first)
+            return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
     return None, None, None
 
 
@@ -128,8 +131,11 @@ def test_industrial_waits_for_speed_for_the_heading(min_speed):
     # missing piece (first while levelling, then static and levelled; a course that is still
     # too noisy just above min_speed is the same reason)
     assert seen[0][1] is AlignmentStatus.WAITING
-    for t, status, reason in seen[1:]:
+    for i, (t, status, reason) in enumerate(seen[1:]):
         assert status is AlignmentStatus.ALIGNING
+        if reason == DEFERRED_START:      # the start fix came before the IMU sample at t
+            assert i == len(seen) - 2
+            continue
         assert 'heading' in reason or 'course' in reason
     static_reasons = [r for t, _, r in seen if 7.0 <= t <= 19.0]
     assert static_reasons and all(r.startswith('static') for r in static_reasons)

@@ -40,6 +40,7 @@ from gnss_ins_fusion.core.stationary import StationaryDetector
 
 _MAX_PENDING = 1000    # measurements waiting for the IMU to reach their stamp
 _DETECTOR_RATE = 50.0  # [Hz] samples fed to the stationary detector
+DEFERRED_START = 'start fix received; waiting for the IMU to reach its stamp'
 
 
 class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
@@ -154,6 +155,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
                 self._pre_imu.popleft()
             if self._start_deferred is not None and t >= self._start_deferred[0].t - _EPS_T:
                 started, self._start_deferred = self._start_deferred, None
+                self.initializer.reason = 'started'
                 self._start(*started)
         return True
 
@@ -307,6 +309,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
                     # the fix came before the IMU samples up to its time (another driver's
                     # latency): start when the IMU reaches it, so that none is lost
                     self._start_deferred = started
+                    self.initializer.reason = DEFERRED_START
                 else:
                     self._start(*started)
             return
