@@ -11,6 +11,7 @@ Odometry output with the pose in a local ENU frame about a datum and the twist i
 frame (FLU, child_frame_id).
 """
 
+import functools
 import math
 
 import numpy as np
@@ -50,15 +51,28 @@ def imu_sample(msg, mat_flu_imu=None):
     ``mat_flu_imu`` (3x3) rotates vectors from the IMU's frame into the vehicle body frame
     (FLU); None means the IMU is mounted along the body axes.
     """
-    t = stamp_to_sec(msg.header.stamp)
-    w = _vec3(msg.angular_velocity)
-    f = _vec3(msg.linear_acceleration)
-    if not (math.isfinite(t) and np.isfinite(w).all() and np.isfinite(f).all()):
+    w, f = msg.angular_velocity, msg.linear_acceleration
+    return imu_values(stamp_to_sec(msg.header.stamp), (w.x, w.y, w.z), (f.x, f.y, f.z),
+                      mat_flu_imu)
+
+
+def imu_values(t, w, f, mat_flu_imu=None):
+    """`imu_sample` on plain values: rates ``w`` [rad/s] and specific force ``f`` [m/s^2] in
+    the IMU frame -> (t, gyro_frd, accel_frd) as float tuples, or (None, reason)."""
+    x = t + w[0] + w[1] + w[2] + f[0] + f[1] + f[2]
+    if x - x != 0.0:                       # NaN or Inf in any of the seven
         return None, 'non-finite IMU field'
     if mat_flu_imu is not None:
-        w = mat_flu_imu @ w
-        f = mat_flu_imu @ f
-    return (t, frames.flu_to_frd(w), frames.flu_to_frd(f)), ''
+        m = mat_flu_imu
+        w = (m[0][0] * w[0] + m[0][1] * w[1] + m[0][2] * w[2],
+             m[1][0] * w[0] + m[1][1] * w[1] + m[1][2] * w[2],
+             m[2][0] * w[0] + m[2][1] * w[1] + m[2][2] * w[2])
+        f = (m[0][0] * f[0] + m[0][1] * f[1] + m[0][2] * f[2],
+             m[1][0] * f[0] + m[1][1] * f[1] + m[1][2] * f[2],
+             m[2][0] * f[0] + m[2][1] * f[1] + m[2][2] * f[2])
+    # FLU -> FRD: y and z change sign (frames.MAT_FRD_FLU)
+    return (t, (float(w[0]), -float(w[1]), -float(w[2])),
+            (float(f[0]), -float(f[1]), -float(f[2]))), ''
 
 
 def imu_orientation(msg, mat_flu_imu=None):
@@ -149,34 +163,64 @@ def odometry_speed(msg, sigma_speed=None, lever_arm=(0.0, 0.0, 0.0), use_yaw_rat
     return WheelOdometry(t, speed, s_v, lever_arm=lever_frd), ''
 
 
+@functools.lru_cache(maxsize=8)
+def _enu_frame(lat0, lon0, h0):
+    """ECEF of the datum and the rows of C_enu<-ecef [Groves eq. 2.150, ENU order]."""
+    x0 = earth.lla_to_ecef_scalar(lat0, lon0, h0)
+    sl, cl, so, co = math.sin(lat0), math.cos(lat0), math.sin(lon0), math.cos(lon0)
+    return x0, ((-so, co, 0.0), (-sl * co, -sl * so, cl), (cl * co, cl * so, sl))
+
+
+def _pose_index(idx):
+    """Indices and signs that turn P's POS and ATT blocks (NED) into the ROS pose covariance
+    (x, y, z, rot x, rot y, rot z in ENU: v_enu = (v_n[1], v_n[0], -v_n[2])), and the BG
+    block into body FLU (y and z change sign)."""
+    return _pose_index_of(idx.POS.start, idx.ATT.start, idx.BG.start)
+
+
+@functools.lru_cache(maxsize=8)
+def _pose_index_of(p, a, g):
+    ix = np.array([p + 1, p, p + 2, a + 1, a, a + 2])
+    sign = np.array([1.0, 1.0, -1.0, 1.0, 1.0, -1.0])
+    flu = np.array([1.0, -1.0, -1.0])
+    return (np.ix_(ix, ix), np.outer(sign, sign), np.ix_(np.arange(g, g + 3), np.arange(g, g + 3)),
+            np.outer(flu, flu))
+
+
 def odometry_fields(nav, P, idx, datum):
     """Values of a nav_msgs/Odometry for ``nav`` (a `NavState`) and its covariance ``P``.
 
     Returns a dict: position_enu (3,) about ``datum`` = (lat0, lon0, h0); quat_enu_flu
     [w, x, y, z]; pose_cov (6x6, ROS order x, y, z, rot x, rot y, rot z, ENU); twist_linear
     (3,) and twist_angular (3,) in the body FLU frame; twist_cov (6x6, body FLU).
+    (Scalar code: it runs at the output rate, up to every IMU sample.)
     """
-    pos = earth.lla_to_enu(nav.lat, nav.lon, nav.h, *datum)
-    mat_nb = nav.mat_nb
-    quat_enu_flu = frames.quat_nb_to_enu_flu(nav.quat_nb)
-    # pose covariance: position NED -> ENU; attitude phi (NED) -> ENU axes
-    pose_cov = np.zeros((6, 6))
-    m = frames.MAT_NED_ENU.T                      # v_enu = m @ v_ned
-    pose_cov[:3, :3] = m @ P[idx.POS, idx.POS] @ m.T
-    pose_cov[3:, 3:] = m @ P[idx.ATT, idx.ATT] @ m.T
-    pose_cov[:3, 3:] = m @ P[idx.POS, idx.ATT] @ m.T
-    pose_cov[3:, :3] = pose_cov[:3, 3:].T
+    # position: C_enu<-ecef (r_e - r_e0)
+    x0, rows = _enu_frame(*datum)
+    r = earth.lla_to_ecef_scalar(nav.lat, nav.lon, nav.h)
+    d = (r[0] - x0[0], r[1] - x0[1], r[2] - x0[2])
+    pos = [a[0] * d[0] + a[1] * d[1] + a[2] * d[2] for a in rows]
+    # q_enu_flu = q_enu<-ned * q_nb * q_frd<-flu, both fixed rotations by 180 deg (about
+    # (1, 1, 0)/sqrt 2 and about x), multiplied out (Hamilton product)
+    w, x, y, z = (float(v) for v in nav.quat_nb)
+    s = math.sqrt(0.5)
+    q = [-s * (w + z), -s * (x + y), s * (y - x), s * (z - w)]
+    if q[0] < 0.0:
+        q = [-v for v in q]
+    pose_ix, pose_sign, bg_ix, bg_sign = _pose_index(idx)
+    pose_cov = P[pose_ix] * pose_sign
     # twist in the body frame: v_b = C_n^b v_n; its covariance from the velocity block only
-    c_fn = frames.MAT_FRD_FLU.T @ mat_nb.T        # FLU <- NED
-    v_flu = c_fn @ nav.vel_ned
-    w_flu = frames.frd_to_flu(np.asarray(nav.omega_ib_b, dtype=float))
+    c_fn = frames.MAT_FRD_FLU.T @ nav.mat_nb.T        # FLU <- NED
     twist_cov = np.zeros((6, 6))
     twist_cov[:3, :3] = c_fn @ P[idx.VEL, idx.VEL] @ c_fn.T
     # angular rate: the compensated gyro's error is its bias estimate's error (white sensor
     # noise averaged over the output interval is not included)
-    twist_cov[3:, 3:] = frames.MAT_FRD_FLU @ P[idx.BG, idx.BG] @ frames.MAT_FRD_FLU.T
-    return {'position_enu': pos, 'quat_enu_flu': quat_enu_flu, 'pose_cov': pose_cov,
-            'twist_linear': v_flu, 'twist_angular': w_flu, 'twist_cov': twist_cov}
+    twist_cov[3:, 3:] = P[bg_ix] * bg_sign
+    wb = nav.omega_ib_b
+    return {'position_enu': np.array(pos), 'quat_enu_flu': np.array(q), 'pose_cov': pose_cov,
+            'twist_linear': c_fn @ nav.vel_ned,
+            'twist_angular': np.array([float(wb[0]), -float(wb[1]), -float(wb[2])]),
+            'twist_cov': twist_cov}
 
 
 def fill_odometry(msg, fields, t, frame_id, child_frame_id):

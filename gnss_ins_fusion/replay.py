@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from gnss_ins_fusion import cdr
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation, frames
 from gnss_ins_fusion.core.config import engine_config
@@ -63,9 +64,10 @@ class ReplayResult:
 
 
 class _Writer:
-    """Output bag (ROS 2, rosbags) with the three output topics."""
+    """Output bag (ROS 2, rosbags) with the three output topics.  Odometry and NavSatFix go
+    through the direct CDR encoders (`gnss_ins_fusion.cdr`); diagnostics through rosbags."""
 
-    def __init__(self, path, topics):
+    def __init__(self, path, topics, frame_id, child_frame_id):
         from rosbags.rosbag2 import Writer
         from rosbags.typesys import Stores, get_typestore
         self.ts = get_typestore(Stores.ROS2_JAZZY)
@@ -75,64 +77,52 @@ class _Writer:
             raise FileExistsError(f'output bag exists: {path}')
         self.w = Writer(path, version=9)
         self.w.open()
-        self.types = {topics.out_odom: 'nav_msgs/msg/Odometry',
-                      topics.out_fix: 'sensor_msgs/msg/NavSatFix',
-                      topics.out_diag: 'diagnostic_msgs/msg/DiagnosticArray'}
+        self.topics = topics
+        types = {topics.out_odom: 'nav_msgs/msg/Odometry',
+                 topics.out_fix: 'sensor_msgs/msg/NavSatFix',
+                 topics.out_diag: 'diagnostic_msgs/msg/DiagnosticArray'}
         self.conns = {k: self.w.add_connection(k, v, typestore=self.ts)
-                      for k, v in self.types.items()}
+                      for k, v in types.items()}
         self.counts = collections.Counter()
+        self.odom = cdr.OdometryEncoder(frame_id, child_frame_id)
+        self.fix = cdr.NavSatFixEncoder(child_frame_id)
 
-    def write(self, topic, t, msg):
-        self.w.write(self.conns[topic], int(round(t * 1e9)),
-                     self.ts.serialize_cdr(msg, self.types[topic]))
+    def _write(self, topic, t, data):
+        self.w.write(self.conns[topic], int(round(t * 1e9)), data)
         self.counts[topic] += 1
 
     def close(self):
         self.w.close()
 
-    # message builders -----------------------------------------------------------------
-    def header(self, t, frame_id):
-        sec, nsec = cv.sec_to_stamp(t)
-        return self.ty['std_msgs/msg/Header'](
-            stamp=self.ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec),
-            frame_id=frame_id)
+    def odometry(self, t, f):
+        """Write `conversions.odometry_fields` output ``f`` stamped ``t``."""
+        q = f['quat_enu_flu']
+        self._write(self.topics.out_odom, t, self.odom.encode(
+            *cv.sec_to_stamp(t), f['position_enu'].tolist(), (q[1], q[2], q[3], q[0]),
+            f['pose_cov'].ravel().tolist(), f['twist_linear'].tolist(),
+            f['twist_angular'].tolist(), f['twist_cov'].ravel().tolist()))
 
-    def odometry(self, t, fields, frame_id, child):
-        ty = self.ty
-        v3 = ty['geometry_msgs/msg/Vector3']
-        msg = ty['nav_msgs/msg/Odometry'](
-            header=self.header(t, frame_id), child_frame_id=child,
-            pose=ty['geometry_msgs/msg/PoseWithCovariance'](
-                pose=ty['geometry_msgs/msg/Pose'](
-                    position=ty['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
-                    orientation=ty['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
-                covariance=np.zeros(36)),
-            twist=ty['geometry_msgs/msg/TwistWithCovariance'](
-                twist=ty['geometry_msgs/msg/Twist'](linear=v3(x=0.0, y=0.0, z=0.0),
-                                                    angular=v3(x=0.0, y=0.0, z=0.0)),
-                covariance=np.zeros(36)))
-        return cv.fill_odometry(msg, fields, t, frame_id, child)
-
-    def navsatfix(self, t, nav, P, idx, frame_id):
-        ty = self.ty
-        st = ty['sensor_msgs/msg/NavSatStatus']
-        m = frames.MAT_NED_ENU.T
-        cov = m @ P[idx.POS, idx.POS] @ m.T
-        return ty['sensor_msgs/msg/NavSatFix'](
-            header=self.header(t, frame_id), status=st(status=st.STATUS_FIX, service=1),
-            latitude=math.degrees(nav.lat), longitude=math.degrees(nav.lon), altitude=nav.h,
-            position_covariance=cov.ravel(),
-            position_covariance_type=ty['sensor_msgs/msg/NavSatFix'].COVARIANCE_TYPE_KNOWN)
+    def navsatfix(self, t, nav, P, idx):
+        """The fused position with its ENU covariance [m^2]."""
+        cov = frames.cov_ned_to_enu(P[idx.POS, idx.POS])
+        self._write(self.topics.out_fix, t, self.fix.encode(
+            *cv.sec_to_stamp(t), 0, math.degrees(nav.lat), math.degrees(nav.lon), nav.h,
+            cov.ravel().tolist(), cv.COVARIANCE_TYPE_KNOWN))
 
     def diagnostics(self, t, level, message, values):
         ty = self.ty
+        sec, nsec = cv.sec_to_stamp(t)
+        header = ty['std_msgs/msg/Header'](
+            stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
         kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]
         st = ty['diagnostic_msgs/msg/DiagnosticStatus'](
             level=bytes([level]) if isinstance(
                 ty['diagnostic_msgs/msg/DiagnosticStatus'].OK, bytes) else level,
             name='gnss_ins_fusion: engine', message=message, hardware_id='gnss_ins_fusion',
             values=kv)
-        return ty['diagnostic_msgs/msg/DiagnosticArray'](header=self.header(t, ''), status=[st])
+        msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
+        self._write(self.topics.out_diag, t,
+                    self.ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
 def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
@@ -159,7 +149,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     fix_pos = ([], [], [])
     datum = None
     last_fix = None
-    writer = _Writer(out_bag, topics) if out_bag else None
+    writer = (_Writer(out_bag, topics, frame_id, child_frame_id) if out_bag else None)
     n_read = 0
     t_wall = time.perf_counter()
     next_out = next_sample = next_diag = next_fix = -math.inf
@@ -172,21 +162,35 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                 raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
                                  f'{sorted({c.topic for c in reader.connections})}')
             total = sum(c.msgcount for c in conns) or 1
+            # ROS 2 Imu bytes are read directly (cdr.decode_imu) unless the AHRS orientation
+            # is wanted too; the mounting rotation as nested tuples for the scalar code
+            fast_imu = reader.is2 and not cfg.ahrs_enable
+            mount = None if mat_flu_imu is None else tuple(map(tuple, np.asarray(
+                mat_flu_imu, dtype=float)))
             step = max(total // 10, 1)
             for conn, _, raw in reader.messages(connections=conns):
                 n_read += 1
                 if progress and n_read % step == 0:
                     print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
                           file=sys.stderr, flush=True)
-                try:
-                    msg = reader.deserialize(raw, conn.msgtype)
-                except Exception as exc:           # a corrupt message: count it, go on
-                    rejected[f'{conn.topic}: undecodable ({type(exc).__name__})'] += 1
-                    continue
                 topic = conn.topic
+                fast = fast_imu and topic == topics.imu and cdr.decode_imu(raw)
+                if fast:
+                    msg = None
+                else:
+                    try:
+                        msg = reader.deserialize(raw, conn.msgtype)
+                    except Exception as exc:           # a corrupt message: count it, go on
+                        rejected[f'{topic}: undecodable ({type(exc).__name__})'] += 1
+                        continue
                 inputs[topic] += 1
                 if topic == topics.imu:
-                    s, why = cv.imu_sample(msg, mat_flu_imu)
+                    if fast:
+                        v = fast[2]
+                        s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28],
+                                               mount)
+                    else:
+                        s, why = cv.imu_sample(msg, mount)
                     if s is None:
                         rejected[f'{topic}: {why}'] += 1
                         continue
@@ -202,7 +206,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     if datum is None:
                         datum = (nav.lat, nav.lon, nav.h)
                     sample, out = t >= next_sample, writer is not None and t >= next_out
-                    P = engine.covariance() if sample or out else None
+                    P = engine.covariance(cfg.cov_interval) if sample or out else None
                     if sample:
                         next_sample = t + 0.1
                         for k, v in (('t', t), ('lat', nav.lat), ('lon', nav.lon), ('h', nav.h),
@@ -212,17 +216,14 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     if out:
                         next_out = t + output_interval - 1e-9
                         fields = cv.odometry_fields(nav, P, engine.idx, datum)
-                        writer.write(topics.out_odom, t, writer.odometry(
-                            t, fields, frame_id, child_frame_id))
+                        writer.odometry(t, fields)
                         if t >= next_fix:
                             # the fused fix at no more than _FIX_OUT_RATE
                             next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
-                            writer.write(topics.out_fix, t, writer.navsatfix(
-                                t, nav, P, engine.idx, child_frame_id))
+                            writer.navsatfix(t, nav, P, engine.idx)
                     if writer is not None and t >= next_diag:
                         next_diag = t + 1.0
-                        writer.write(topics.out_diag, t, writer.diagnostics(
-                            t, *engine_status(engine, t, last_fix, inputs)))
+                        writer.diagnostics(t, *engine_status(engine, t, last_fix, inputs))
                 elif topic == topics.fix:
                     m, why = cv.navsatfix_measurement(msg, lever, default_fix_sigma)
                     if m is None:

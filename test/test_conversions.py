@@ -130,3 +130,38 @@ def test_odometry_fields_frames_and_covariance():
     assert msg.header.stamp.sec == 12 and msg.header.stamp.nanosec == 500_000_000
     q = msg.pose.pose.orientation
     assert abs(q.w) == pytest.approx(1.0, abs=1e-9)          # ENU yaw 0
+
+
+def test_odometry_fields_equal_the_matrix_formulas_for_any_attitude():
+    """The scalar fast path against the frame conversions written as matrices."""
+    from gnss_ins_fusion.core import frames
+    from gnss_ins_fusion.core.attitude import quat_to_mat
+    rng = np.random.default_rng(11)
+    idx = StateIndex.build(scale_factors=True)
+    datum = (math.radians(-33.0), math.radians(151.0), 40.0)
+    m = frames.MAT_NED_ENU.T                                   # v_enu = m v_ned
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        nav = NavState(t=0.0, lat=datum[0] + rng.normal() * 1e-4,
+                       lon=datum[1] + rng.normal() * 1e-4, h=datum[2] + rng.normal() * 10,
+                       vel_ned=rng.normal(size=3) * 5, quat_nb=q,
+                       omega_ib_b=rng.normal(size=3))
+        a = rng.normal(size=(idx.dim, idx.dim))
+        P = a @ a.T
+        o = cv.odometry_fields(nav, P, idx, datum)
+        np.testing.assert_allclose(o['position_enu'], earth.lla_to_enu(
+            nav.lat, nav.lon, nav.h, *datum), atol=1e-6)
+        q_ref = frames.quat_nb_to_enu_flu(nav.quat_nb)
+        assert abs(np.dot(q_ref, o['quat_enu_flu'])) == pytest.approx(1.0, abs=1e-12)
+        sl = np.r_[np.arange(9)[idx.POS], np.arange(idx.dim)[idx.ATT]]
+        big = np.zeros((6, 6))
+        big[:3, :3], big[3:, 3:] = m, m
+        np.testing.assert_allclose(o['pose_cov'], big @ P[np.ix_(sl, sl)] @ big.T, atol=1e-12)
+        c_fn = frames.MAT_FRD_FLU.T @ quat_to_mat(nav.quat_nb).T
+        np.testing.assert_allclose(o['twist_linear'], c_fn @ nav.vel_ned, atol=1e-12)
+        np.testing.assert_allclose(o['twist_cov'][:3, :3],
+                                   c_fn @ P[idx.VEL, idx.VEL] @ c_fn.T, atol=1e-12)
+        np.testing.assert_allclose(o['twist_cov'][3:, 3:], frames.MAT_FRD_FLU @
+                                   P[idx.BG, idx.BG] @ frames.MAT_FRD_FLU.T, atol=1e-12)
+        np.testing.assert_allclose(o['twist_angular'], frames.frd_to_flu(nav.omega_ib_b))

@@ -240,3 +240,9 @@ def test_dlla_to_dned_hand_and_finite_difference():
     d = np.array([2e-7, -3e-7, 0.4])
     ned = earth.lla_to_ned(lat0 + d[0], lon0 + d[1], h0 + d[2], lat0, lon0, h0)
     np.testing.assert_allclose(ned, earth.dlla_to_dned(lat0, h0) * d, atol=2e-5)
+
+
+def test_lla_to_ecef_scalar_equals_the_array_version():
+    for lat, lon, h in ((0.3, -2.0, 100.0), (-1.2, 3.0, -50.0), (1.5707, 0.0, 1e4)):
+        np.testing.assert_allclose(earth.lla_to_ecef_scalar(lat, lon, h),
+                                   earth.lla_to_ecef(lat, lon, h), rtol=0, atol=1e-9)

@@ -85,6 +85,15 @@ def lla_to_ecef(lat, lon, h):
     return np.stack([x, y, z], axis=-1)
 
 
+def lla_to_ecef_scalar(lat, lon, h):
+    """`lla_to_ecef` for one point, as a float tuple (no arrays: for per-sample code)."""
+    sl = math.sin(lat)
+    r_n = A / math.sqrt(1.0 - E2 * sl * sl)
+    cl = math.cos(lat)
+    return ((r_n + h) * cl * math.cos(lon), (r_n + h) * cl * math.sin(lon),
+            (r_n * (1.0 - E2) + h) * sl)
+
+
 def ecef_to_lla(r_e):
     """ECEF [m] to geodetic (lat, lon [rad], h [m]). Accepts (3,) or (N, 3).
 

@@ -77,6 +77,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
         self._pre_imu = collections.deque()   # raw samples before navigation starts
         self._pre_meas = collections.deque()  # measurements before navigation starts
         self._start_deferred = None           # (nav, P0) waiting for the IMU to reach nav.t
+        self._cov_cache = None                # (kf.P it came from, time, P) of covariance()
         self._t = None                      # time of the navigation solution
         self._last = None                   # last raw sample (t, w, f) as float tuples
         self._last_held = False             # _last is the previous rates held to _t
@@ -428,18 +429,30 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
                         isb=self._isb.copy(), omega_ib_b=np.array(self._w_comp),
                         f_ib_b=np.array(self._f_comp))
 
-    def covariance(self):
-        """Error-state covariance at the current time (propagated to it), a copy."""
+    def covariance(self, max_age=0.0):
+        """Error-state covariance at the current time (propagated to it), a copy.
+
+        ``max_age`` [s] > 0 allows the answer of an earlier call, made at most ``max_age``
+        ago with no filter step since (outputs at the IMU rate use ``filter.cov_interval``:
+        the propagation to 'now' costs more than the strapdown step itself).
+        """
         if self.kf is None:
             return None
+        cache = self._cov_cache
+        if (max_age > 0.0 and cache is not None and cache[0] is self.kf.P
+                and 0.0 <= self._t - cache[1] < max_age):
+            return cache[2].copy()
         # propagated to now without moving the covariance epochs: reading must not change
         # what the filter computes next
         phi_qd = self._pending_transition()
         if phi_qd is None:
-            return self.kf.P.copy()
-        phi, qd = phi_qd
-        P = phi @ self.kf.P @ phi.T + qd
-        return 0.5 * (P + P.T)
+            P = self.kf.P.copy()
+        else:
+            phi, qd = phi_qd
+            P = phi @ self.kf.P @ phi.T + qd
+            P = 0.5 * (P + P.T)
+        self._cov_cache = (self.kf.P, self._t, P)   # kf.P is replaced, never changed in place
+        return P.copy()
 
     def check_health(self):
         """Covariance health check (see `ErrorStateKalman.check`); returns a status string."""
