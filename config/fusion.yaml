@@ -88,6 +88,7 @@
         robust: none  # [-] heading: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
     input:
       use_gnss_velocity: true  # [bool] subscribe to gnss/vel (node)
+      imu_queue_depth: 200  # [messages] Imu subscription queue (sensor-data QoS, best effort): 200 holds 0.2 s at 1 kHz through a pause of this process (node)
       use_wheel_odom: false  # [bool] subscribe to wheel/odom (forward speed) (node)
       imu_mount_rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU orientation in the body frame (FLU): roll, pitch, yaw (node)
       default_fix_sigma_m: [5.0, 10.0]  # [m] horizontal, vertical sigma for fixes with unknown covariance (node)
@@ -95,5 +96,6 @@
       frame_id: map  # [-] frame of the published pose (local ENU about the datum) (node)
       child_frame_id: base_link  # [-] body frame of the published twist (node)
       publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample (node)
+      fix_rate: 10.0  # [Hz] fused NavSatFix rate (at odometry stamps); 0: with every odometry message (node)
       datum_lat_lon_h: [.nan, .nan, .nan]  # [deg, deg, m] ENU datum; NaN: the first navigation solution (node)
       diagnostics_rate: 1.0  # [Hz] /diagnostics rate (node)

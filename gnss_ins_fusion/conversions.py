@@ -223,6 +223,23 @@ def odometry_fields(nav, P, idx, datum):
             'twist_cov': twist_cov}
 
 
+def odometry_cdr(encoder, t, fields):
+    """`odometry_fields` output as nav_msgs/Odometry CDR bytes (a `cdr.OdometryEncoder`)."""
+    q = fields['quat_enu_flu']
+    return encoder.encode(*sec_to_stamp(t), fields['position_enu'].tolist(),
+                          (q[1], q[2], q[3], q[0]), fields['pose_cov'].ravel().tolist(),
+                          fields['twist_linear'].tolist(), fields['twist_angular'].tolist(),
+                          fields['twist_cov'].ravel().tolist())
+
+
+def navsatfix_cdr(encoder, t, lat, lon, h, cov_ned, status=0):
+    """A position (lat, lon [rad], h [m]) with its NED covariance [m^2] as sensor_msgs/
+    NavSatFix CDR bytes (a `cdr.NavSatFixEncoder`; degrees, ENU covariance, KNOWN)."""
+    return encoder.encode(*sec_to_stamp(t), status, math.degrees(lat), math.degrees(lon),
+                          float(h), frames.cov_ned_to_enu(cov_ned).ravel().tolist(),
+                          COVARIANCE_TYPE_KNOWN)
+
+
 def fill_odometry(msg, fields, t, frame_id, child_frame_id):
     """Write `odometry_fields` output into a nav_msgs/Odometry object (rclpy or rosbags)."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec_to_stamp(t)

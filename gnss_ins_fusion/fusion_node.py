@@ -16,7 +16,9 @@ clear line, not a stack trace.
 
 import math
 import sys
+import time
 
+from gnss_ins_fusion import cdr
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.engine import InsEngine
@@ -25,6 +27,9 @@ from gnss_ins_fusion.health import engine_status
 # name: (default, unit, description)
 NODE_PARAMS = {
     'input.use_gnss_velocity': (True, 'bool', 'subscribe to gnss/vel'),
+    'input.imu_queue_depth': (200, 'messages',
+                              'Imu subscription queue (sensor-data QoS, best effort): 200 '
+                              'holds 0.2 s at 1 kHz through a pause of this process'),
     'input.use_wheel_odom': (False, 'bool', 'subscribe to wheel/odom (forward speed)'),
     'input.imu_mount_rpy_deg': ([0.0, 0.0, 0.0], 'deg',
                                 'IMU orientation in the body frame (FLU): roll, pitch, yaw'),
@@ -33,10 +38,15 @@ NODE_PARAMS = {
     'output.frame_id': ('map', '-', 'frame of the published pose (local ENU about the datum)'),
     'output.child_frame_id': ('base_link', '-', 'body frame of the published twist'),
     'output.publish_rate': (0.0, 'Hz', 'odometry rate; 0 publishes at every IMU sample'),
+    'output.fix_rate': (10.0, 'Hz', 'fused NavSatFix rate (at odometry stamps); 0: with '
+                        'every odometry message'),
     'output.datum_lat_lon_h': ([math.nan, math.nan, math.nan], 'deg, deg, m',
                                'ENU datum; NaN: the first navigation solution'),
     'output.diagnostics_rate': (1.0, 'Hz', '/diagnostics rate'),
 }
+
+
+_DRAIN_MAX = 16         # Imu messages taken per executor wake-up, at most
 
 
 class ParameterError(ValueError):
@@ -55,7 +65,7 @@ def make_node(node_name='fusion_node', **kwargs):
     from geometry_msgs.msg import TwistWithCovarianceStamped
     from nav_msgs.msg import Odometry
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
     class FusionNode(rclpy.node.Node):
@@ -80,7 +90,7 @@ def make_node(node_name='fusion_node', **kwargs):
             self.child_frame_id = node['output.child_frame_id']
             rate = node['output.publish_rate']
             self.out_interval = 1.0 / rate if rate > 0.0 else 0.0
-            self.next_out = -math.inf
+            self.next_out = self.last_out = -math.inf
             self.last_fix = None
             self.inputs = {}
             self.rejected = {}
@@ -88,7 +98,22 @@ def make_node(node_name='fusion_node', **kwargs):
             self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
             self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            self.create_subscription(Imu, 'imu/data', self.on_imu, qos_profile_sensor_data)
+            # Imu bytes are read directly (cdr.decode_imu), Odometry and NavSatFix written
+            # directly (the node's time per sample at 1 kHz is mostly message handling)
+            if not isinstance(node['input.imu_queue_depth'], int) or not (
+                    1 <= node['input.imu_queue_depth'] <= 100000):
+                raise ParameterError('input.imu_queue_depth [messages] must be an integer in '
+                                     f"[1, 100000], got {node['input.imu_queue_depth']!r}")
+            imu_qos = QoSProfile(**{k: getattr(qos_profile_sensor_data, k) for k in (
+                'reliability', 'durability', 'history')}, depth=node['input.imu_queue_depth'])
+            self._imu_sub = self.create_subscription(Imu, 'imu/data', self.on_imu, imu_qos,
+                                                     raw=True)
+            self._imu_type = Imu
+            self.enc_odom = cdr.OdometryEncoder(self.frame_id, self.child_frame_id)
+            self.enc_fix = cdr.NavSatFixEncoder(self.child_frame_id)
+            fix_rate = node['output.fix_rate']
+            self.fix_interval = 1.0 / fix_rate if fix_rate > 0.0 else 0.0
+            self.next_fix = -math.inf
             self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
             if node['input.use_gnss_velocity']:
                 self.create_subscription(TwistWithCovarianceStamped, 'gnss/vel', self.on_vel, 10)
@@ -129,7 +154,7 @@ def make_node(node_name='fusion_node', **kwargs):
         def _reject(self, topic, why):
             key = f'{topic}: {why}'
             self.rejected[key] = self.rejected.get(key, 0) + 1
-            now = self.get_clock().now().nanoseconds * 1e-9
+            now = time.monotonic()      # wall time: a sim clock may stop or jump back
             if now >= self._warn_next.get(key, -math.inf):        # at most every 5 s
                 self._warn_next[key] = now + 5.0
                 self.get_logger().warning(f'rejected {key} ({self.rejected[key]} so far)')
@@ -137,9 +162,36 @@ def make_node(node_name='fusion_node', **kwargs):
         def _count(self, topic):
             self.inputs[topic] = self.inputs.get(topic, 0) + 1
 
-        def on_imu(self, msg):
+        def on_imu(self, raw):
+            self._on_imu(raw)
+            # take what else is queued now, in order: one executor wake-up costs more than
+            # a sample, and the best-effort queue (5 deep) must not overflow under load.
+            # (the same rclpy call the executor makes; without it, one sample per wake-up)
+            sub = self._imu_sub
+            for _ in range(_DRAIN_MAX):
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, True)
+                except Exception:                  # an rclpy without this API: no draining
+                    return
+                if got is None:
+                    return
+                self._on_imu(got[0])
+
+        def _on_imu(self, raw):
             self._count('imu')
-            s, why = cv.imu_sample(msg, self.mount)
+            fast = cdr.decode_imu(raw)
+            if fast:
+                v = fast[2]
+                s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28],
+                                       self.mount)
+            else:                                # big-endian CDR: the general decoder
+                from rclpy.serialization import deserialize_message
+                try:
+                    s, why = cv.imu_sample(deserialize_message(raw, self._imu_type),
+                                           self.mount)
+                except Exception as exc:         # not an Imu at all
+                    s, why = None, f'undecodable ({type(exc).__name__})'
             if s is None:
                 return self._reject('imu', why)
             if not self.engine.add_imu(*s):
@@ -170,21 +222,26 @@ def make_node(node_name='fusion_node', **kwargs):
 
         # ---------------------------------------------------------- outputs
         def _publish(self, t):
+            if t < self.last_out:
+                # the clock went back (a bag loop, a simulation reset): restart the schedules
+                self.next_out = self.next_fix = -math.inf
+            self.last_out = t
+            if t < self.next_out:
+                return
             nav = self.engine.nav_state()
-            if nav is None or t < self.next_out:
+            if nav is None:
                 return
             self.next_out = t + self.out_interval - 1e-9
             if self.datum is None:
                 self.datum = (nav.lat, nav.lon, nav.h)
-            Odometry, NavSatFix, NavSatStatus = self._types[:3]
-            P = self.engine.covariance()
-            fields = cv.odometry_fields(nav, P, self.engine.idx, self.datum)
-            self.pub_odom.publish(cv.fill_odometry(Odometry(), fields, t, self.frame_id,
-                                                   self.child_frame_id))
-            fix = cv.fill_navsatfix(NavSatFix(), t, nav.lat, nav.lon, nav.h,
-                                    P[self.engine.idx.POS, self.engine.idx.POS],
-                                    self.child_frame_id, NavSatStatus.STATUS_FIX)
-            self.pub_fix.publish(fix)
+            idx = self.engine.idx
+            P = self.engine.covariance(self.engine.cfg.cov_interval)
+            fields = cv.odometry_fields(nav, P, idx, self.datum)
+            self.pub_odom.publish(cv.odometry_cdr(self.enc_odom, t, fields))
+            if t >= self.next_fix:
+                self.next_fix = t + self.fix_interval - 1e-9
+                self.pub_fix.publish(cv.navsatfix_cdr(self.enc_fix, t, nav.lat, nav.lon, nav.h,
+                                                      P[idx.POS, idx.POS]))
 
         def on_diag(self):
             DiagnosticArray, DiagnosticStatus, KeyValue = self._types[3:]

@@ -94,20 +94,14 @@ class _Writer:
     def close(self):
         self.w.close()
 
-    def odometry(self, t, f):
-        """Write `conversions.odometry_fields` output ``f`` stamped ``t``."""
-        q = f['quat_enu_flu']
-        self._write(self.topics.out_odom, t, self.odom.encode(
-            *cv.sec_to_stamp(t), f['position_enu'].tolist(), (q[1], q[2], q[3], q[0]),
-            f['pose_cov'].ravel().tolist(), f['twist_linear'].tolist(),
-            f['twist_angular'].tolist(), f['twist_cov'].ravel().tolist()))
+    def odometry(self, t, fields):
+        """Write `conversions.odometry_fields` output stamped ``t``."""
+        self._write(self.topics.out_odom, t, cv.odometry_cdr(self.odom, t, fields))
 
     def navsatfix(self, t, nav, P, idx):
-        """The fused position with its ENU covariance [m^2]."""
-        cov = frames.cov_ned_to_enu(P[idx.POS, idx.POS])
-        self._write(self.topics.out_fix, t, self.fix.encode(
-            *cv.sec_to_stamp(t), 0, math.degrees(nav.lat), math.degrees(nav.lon), nav.h,
-            cov.ravel().tolist(), cv.COVARIANCE_TYPE_KNOWN))
+        """The fused position with its covariance."""
+        self._write(self.topics.out_fix, t, cv.navsatfix_cdr(self.fix, t, nav.lat, nav.lon,
+                                                             nav.h, P[idx.POS, idx.POS]))
 
     def diagnostics(self, t, level, message, values):
         ty = self.ty
@@ -152,7 +146,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     writer = (_Writer(out_bag, topics, frame_id, child_frame_id) if out_bag else None)
     n_read = 0
     t_wall = time.perf_counter()
-    next_out = next_sample = next_diag = next_fix = -math.inf
+    next_out = next_sample = next_diag = next_fix = last_t = -math.inf
     try:
         with open_bag(in_bag) as reader:
             wanted = {v for k, v in dataclasses.asdict(topics).items()
@@ -200,6 +194,10 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     if not engine.add_imu(*s):
                         rejected[f'{topic}: rejected by the engine'] += 1
                         continue
+                    if t < last_t:
+                        # the clock went back (a bag loop): the engine reset; so do the outputs
+                        next_out = next_sample = next_diag = next_fix = -math.inf
+                    last_t = t
                     nav = engine.nav_state()
                     if nav is None:
                         continue

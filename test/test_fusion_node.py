@@ -75,6 +75,11 @@ def test_bad_parameter_is_one_clear_line(tmp_path):
                         '--ros-args', '-p', 'filter.max_delay:=fast'],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'Traceback' not in p.stderr
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
+                        '--ros-args', '-p', 'input.imu_queue_depth:=0'],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and 'input.imu_queue_depth' in p.stderr
+    assert 'Traceback' not in p.stderr
 
 
 def test_node_starts_with_the_documented_parameter_file():
@@ -98,3 +103,25 @@ def test_play_publishes_a_bag_with_clock(tmp_path):
     assert r['got']['imu'] == 201 and r['got']['fix'] == r['counts']['/gnss/fix']
     assert r['got']['clock'] >= 201
     assert r['got']['last_imu_stamp'] == pytest.approx(1000.0 + 4.0, abs=1e-6)
+
+
+def test_sim_time_and_a_clock_that_jumps_back(tmp_path):
+    """use_sim_time:=true with `play` publishing /clock; the bag played twice, so stamps and
+    the clock jump back: the node resets once, starts again, and keeps publishing."""
+    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static, write_bag
+    heading = 30.0
+    truth = static(duration=6.0, rate=100.0, heading=math.radians(heading))
+    bag = tmp_path / 'b'
+    write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=1),
+              simulate_gnss(truth, GnssConfig(rate=5.0, sigma_h=0.5, sigma_v=1.0), seed=2))
+    r = _result(_run(HERE / 'dds' / 'sim_time_check.py', str(bag), str(heading), timeout=90))
+    first, second = r['passes']
+    assert r['imu_in'] == r['imu_sent'] == 2 * 601
+    assert first['counters']['starts'] == 1 and first['counters'].get('resets', 0) == 0
+    # the jump back: one reset, a second start, odometry again
+    assert second['counters']['resets'] == 1 and second['counters']['starts'] == 2
+    assert second['odom'] > first['odom'] + 100
+    # the node's clock is the bag's: diagnostics stamped within the bag's time span
+    assert r['diag_stamps'] and all(1000.0 <= t <= 1006.5 for t in r['diag_stamps'])
+    assert 1000.0 <= r['sim_time'] <= 1006.5

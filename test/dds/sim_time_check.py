@@ -1,0 +1,65 @@
+"""Runs inside a private network namespace (see test_fusion_node.py): the fusion node with
+use_sim_time:=true fed by `play` (with /clock) twice over the same bag, so that time jumps
+back; prints a JSON summary."""
+
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+
+def main():
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
+    from gnss_ins_fusion.fusion_node import make_node
+    from gnss_ins_fusion.play import play
+    bag, heading = sys.argv[1], sys.argv[2]
+    rclpy.init(args=['--ros-args', '-p', 'use_sim_time:=true', '-p',
+                     f'init.heading_deg:={heading}', '-p', 'output.diagnostics_rate:=2.0'])
+    node = make_node()
+    player = rclpy.create_node('player', use_global_arguments=False)
+    watcher = rclpy.create_node('watcher', use_global_arguments=False)
+    odom, diag = [], []
+    watcher.create_subscription(Odometry, '/gnss_ins/odometry', lambda m: odom.append(
+        m.header.stamp.sec + m.header.stamp.nanosec * 1e-9), 1000)
+    watcher.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 100)
+    ex = SingleThreadedExecutor()
+    for n in (node, player, watcher):
+        ex.add_node(n)
+    sent = [0]
+
+    def pace(topic):
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and node.inputs.get('imu', 0) < sent[0]:
+            ex.spin_once(timeout_sec=0.001)
+        if topic == '/imu/data':
+            sent[0] += 1
+        # let the diagnostics timer (on the sim clock) fire
+        ex.spin_once(timeout_sec=0.0)
+
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end and not player.count_publishers('/gnss_ins/odometry'):
+        ex.spin_once(timeout_sec=0.05)
+    passes = []
+    for _ in range(2):
+        play(bag, rate=None, topics=('/imu/data', '/gnss/fix', '/clock'), node=player,
+             before_publish=pace)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        passes.append({'odom': len(odom), 'counters': dict(node.engine.counters)})
+    stamps = [d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 for d in diag]
+    print('RESULT ' + json.dumps({'passes': passes, 'odom_first': odom[0] if odom else None,
+                                  'odom_last': odom[-1] if odom else None,
+                                  'diag_stamps': stamps, 'sim_time': node.get_clock().now()
+                                  .nanoseconds * 1e-9, 'imu_sent': sent[0],
+                                  'imu_in': node.inputs.get('imu', 0)}))
+    for n in (node, player, watcher):
+        n.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()
