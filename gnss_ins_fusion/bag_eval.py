@@ -46,16 +46,25 @@ class TruthCollector:
         self.att = {k: [] for k in ('t', 'quat_nb', 'vel_ned')}
 
     def add_fix(self, msg):
-        self.fix['t'].append(cv.stamp_to_sec(msg.header.stamp))
-        self.fix['lat'].append(math.radians(msg.latitude))
-        self.fix['lon'].append(math.radians(msg.longitude))
-        self.fix['h'].append(msg.altitude)
+        self.add_fix_values(cv.stamp_to_sec(msg.header.stamp), msg.latitude, msg.longitude,
+                            msg.altitude)
+
+    def add_fix_values(self, t, lat_deg, lon_deg, h):
+        self.fix['t'].append(t)
+        self.fix['lat'].append(math.radians(lat_deg))
+        self.fix['lon'].append(math.radians(lon_deg))
+        self.fix['h'].append(h)
 
     def add_odometry(self, msg):
-        q_nb, vel_ned, _ = odometry_attitude_velocity(msg)
-        self.att['t'].append(cv.stamp_to_sec(msg.header.stamp))
-        self.att['quat_nb'].append(q_nb)
-        self.att['vel_ned'].append(vel_ned)
+        o, v = msg.pose.pose.orientation, msg.twist.twist.linear
+        self.add_odometry_values(cv.stamp_to_sec(msg.header.stamp), (o.x, o.y, o.z, o.w),
+                                 (v.x, v.y, v.z))
+
+    def add_odometry_values(self, t, quat_xyzw, vel_flu):
+        """Orientation (ENU <- FLU) and body FLU velocity as stored in nav_msgs/Odometry."""
+        self.att['t'].append(t)
+        self.att['quat_nb'].append((quat_xyzw[3], *quat_xyzw[:3]))   # ENU/FLU, w first,
+        self.att['vel_ned'].append(tuple(vel_flu))                  # until trajectory()
 
     def trajectory(self):
         """The truth as an `evaluation.Trajectory`, or None when the bag has none."""
@@ -63,11 +72,14 @@ class TruthCollector:
         if n < 2 or len(self.att['t']) != n:
             return None
         order = np.argsort(self.fix['t'], kind='stable')
+        q_nb = frames.quat_flip_ros(np.asarray(self.att['quat_nb'], dtype=float))
+        # v_n = C_nb(FRD) C_FRD<-FLU v_FLU, for all epochs at once
+        v_frd = np.asarray(self.att['vel_ned'], dtype=float) * np.array([1.0, -1.0, -1.0])
+        vel_ned = np.einsum('nij,nj->ni', evaluation.quat_to_mat_batch(q_nb), v_frd)
         return evaluation.Trajectory(
             t=np.asarray(self.fix['t'])[order], lat=np.asarray(self.fix['lat'])[order],
             lon=np.asarray(self.fix['lon'])[order], h=np.asarray(self.fix['h'])[order],
-            vel_ned=np.asarray(self.att['vel_ned'])[order],
-            quat_nb=np.asarray(self.att['quat_nb'])[order])
+            vel_ned=vel_ned[order], quat_nb=q_nb[order])
 
 
 def odometry_attitude_velocity(msg):

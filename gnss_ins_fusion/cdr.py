@@ -45,6 +45,40 @@ def decode_imu(raw):
     return sec, nsec, _IMU_VALUES.unpack_from(raw, start)
 
 
+def _after_string(raw, offset):
+    """Offset (from the buffer start) just past the CDR string at ``offset``."""
+    n = _U32.unpack_from(raw, _align(offset - 4, 4) + 4)[0]
+    return _align(offset - 4, 4) + 4 + 4 + n
+
+
+def decode_navsatfix(raw):
+    """(sec, nanosec, status, latitude, longitude, altitude) of a little-endian CDR
+    sensor_msgs/NavSatFix [deg, deg, m], or None when ``raw`` is not one."""
+    if len(raw) < 16 or raw[:2] != _CDR_LE:
+        return None
+    sec, nsec = _STAMP.unpack_from(raw, 4)
+    end = _after_string(raw, 12)                 # status int8, uint16 service, 3 doubles
+    start = 4 + _align(_align(end - 4 + 1, 2) + 2, 8)
+    if len(raw) < start + 24:
+        return None
+    status = struct.unpack_from('<b', raw, end)[0]
+    return (sec, nsec, status, *struct.unpack_from('<3d', raw, start))
+
+
+def decode_odometry_pose_twist(raw):
+    """(sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)) of a little-endian
+    CDR nav_msgs/Odometry, or None when ``raw`` is not one."""
+    if len(raw) < 16 or raw[:2] != _CDR_LE:
+        return None
+    sec, nsec = _STAMP.unpack_from(raw, 4)
+    end = _after_string(raw, _after_string(raw, 12))      # frame_id, then child_frame_id
+    start = 4 + _align(end - 4, 8)
+    if len(raw) < start + 85 * 8:
+        return None
+    v = struct.unpack_from('<85d', raw, start)
+    return sec, nsec, v[3:7], v[43:46]
+
+
 class OdometryEncoder:
     """nav_msgs/Odometry CDR bytes for fixed frame ids: header stamp, then 85 doubles (pose
     position 3, orientation x, y, z, w, covariance 36, twist linear 3, angular 3,

@@ -25,6 +25,7 @@ from gnss_ins_fusion.core.attitude import mat_to_quat, quat_to_mat
 STATUS_NO_FIX = -1
 COVARIANCE_TYPE_UNKNOWN = 0
 COVARIANCE_TYPE_KNOWN = 3
+_SQRT_HALF = math.sqrt(0.5)
 
 
 def stamp_to_sec(stamp):
@@ -200,10 +201,9 @@ def odometry_fields(nav, P, idx, datum):
     r = earth.lla_to_ecef_scalar(nav.lat, nav.lon, nav.h)
     d = (r[0] - x0[0], r[1] - x0[1], r[2] - x0[2])
     pos = [a[0] * d[0] + a[1] * d[1] + a[2] * d[2] for a in rows]
-    # q_enu_flu = q_enu<-ned * q_nb * q_frd<-flu, both fixed rotations by 180 deg (about
-    # (1, 1, 0)/sqrt 2 and about x), multiplied out (Hamilton product)
+    # q_enu_flu = q_enu<-ned * q_nb * q_frd<-flu (frames.quat_flip_ros, written out here)
     w, x, y, z = (float(v) for v in nav.quat_nb)
-    s = math.sqrt(0.5)
+    s = _SQRT_HALF
     q = [-s * (w + z), -s * (x + y), s * (y - x), s * (z - w)]
     if q[0] < 0.0:
         q = [-v for v in q]

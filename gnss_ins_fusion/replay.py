@@ -156,9 +156,13 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                 raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
                                  f'{sorted({c.topic for c in reader.connections})}')
             total = sum(c.msgcount for c in conns) or 1
-            # ROS 2 Imu bytes are read directly (cdr.decode_imu) unless the AHRS orientation
-            # is wanted too; the mounting rotation as nested tuples for the scalar code
-            fast_imu = reader.is2 and not cfg.ahrs_enable
+            # ROS 2 Imu and truth bytes are read directly (`cdr`; the Imu through rosbags
+            # when the AHRS orientation is wanted); the mounting rotation as nested tuples
+            fast_cdr = reader.is2
+            decoders = {topics.truth_fix: cdr.decode_navsatfix,
+                        topics.truth_odom: cdr.decode_odometry_pose_twist}
+            if not cfg.ahrs_enable:
+                decoders[topics.imu] = cdr.decode_imu
             mount = None if mat_flu_imu is None else tuple(map(tuple, np.asarray(
                 mat_flu_imu, dtype=float)))
             step = max(total // 10, 1)
@@ -168,7 +172,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
                           file=sys.stderr, flush=True)
                 topic = conn.topic
-                fast = fast_imu and topic == topics.imu and cdr.decode_imu(raw)
+                fast = fast_cdr and topic in decoders and decoders[topic](raw)
                 if fast:
                     msg = None
                 else:
@@ -198,12 +202,14 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                         # the clock went back (a bag loop): the engine reset; so do the outputs
                         next_out = next_sample = next_diag = next_fix = -math.inf
                     last_t = t
+                    sample = t >= next_sample
+                    out = writer is not None and t >= next_out
+                    diag = writer is not None and t >= next_diag
+                    if engine.kf is None or not (sample or out or diag):
+                        continue                  # nothing due: no state to build
                     nav = engine.nav_state()
-                    if nav is None:
-                        continue
                     if datum is None:
                         datum = (nav.lat, nav.lon, nav.h)
-                    sample, out = t >= next_sample, writer is not None and t >= next_out
                     P = engine.covariance(cfg.cov_interval) if sample or out else None
                     if sample:
                         next_sample = t + 0.1
@@ -219,7 +225,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                             # the fused fix at no more than _FIX_OUT_RATE
                             next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
                             writer.navsatfix(t, nav, P, engine.idx)
-                    if writer is not None and t >= next_diag:
+                    if diag:
                         next_diag = t + 1.0
                         writer.diagnostics(t, *engine_status(engine, t, last_fix, inputs))
                 elif topic == topics.fix:
@@ -247,9 +253,15 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                         continue
                     engine.add_measurement(m)
                 elif topic == topics.truth_fix:
-                    truth.add_fix(msg)
+                    if fast:
+                        truth.add_fix_values(fast[0] + fast[1] * 1e-9, *fast[3:])
+                    else:
+                        truth.add_fix(msg)
                 elif topic == topics.truth_odom:
-                    truth.add_odometry(msg)
+                    if fast:
+                        truth.add_odometry_values(fast[0] + fast[1] * 1e-9, *fast[2:])
+                    else:
+                        truth.add_odometry(msg)
     finally:
         if writer is not None:
             writer.close()

@@ -74,3 +74,17 @@ def test_imu_decoder_reads_what_rosbags_writes(frame):
     np.testing.assert_array_equal(got, vals)
     assert cdr.decode_imu(raw[:40]) is None                 # truncated
     assert cdr.decode_imu(b'\x01\x00' + bytes(raw[2:])) is None   # big-endian: not ours
+
+
+@pytest.mark.parametrize('frame,child', [('map', 'base_link'), ('', ''), ('abcde', 'x')])
+def test_truth_decoders_read_what_rosbags_writes(frame, child):
+    enc = cdr.OdometryEncoder(frame, child)
+    pc, tc = np.zeros(36), np.zeros(36)
+    raw = enc.encode(7, 8, (1.0, 2.0, 3.0), (0.1, 0.2, 0.3, 0.9), pc, (4.0, 5.0, 6.0),
+                     (7.0, 8.0, 9.0), tc)
+    msg = TS.deserialize_cdr(raw, 'nav_msgs/msg/Odometry')
+    assert msg.child_frame_id == child and msg.twist.twist.linear.y == 5.0
+    assert cdr.decode_odometry_pose_twist(raw) == (7, 8, (0.1, 0.2, 0.3, 0.9), (4.0, 5.0, 6.0))
+    fix = cdr.NavSatFixEncoder(frame).encode(3, 4, -1, 45.0, 7.0, 100.0, np.zeros(9), 0)
+    assert cdr.decode_navsatfix(fix) == (3, 4, -1, 45.0, 7.0, 100.0)
+    assert cdr.decode_navsatfix(fix[:20]) is None

@@ -118,3 +118,16 @@ def test_orientation_round_trips():
         cov = np.cov(rng.standard_normal((3, 10)))
         np.testing.assert_allclose(frames.cov_ned_to_enu(frames.cov_enu_to_ned(cov)), cov,
                                    atol=0)
+
+
+def test_quat_flip_ros_both_ways_and_batched():
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    flipped = frames.quat_flip_ros(q)
+    for a, b in zip(q, flipped):
+        ref = frames.quat_nb_to_enu_flu(a)
+        assert abs(np.dot(ref, b)) == pytest.approx(1.0, abs=1e-12)
+        back = frames.quat_enu_flu_to_nb(b)
+        assert abs(np.dot(back, frames.quat_flip_ros(b))) == pytest.approx(1.0, abs=1e-12)
+    assert np.all(flipped[:, 0] >= 0.0)

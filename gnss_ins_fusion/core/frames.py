@@ -5,6 +5,8 @@ and z; a navigation-frame vector in ENU maps to NED by swapping x/y and negating
 Orientations: quat_enu_flu = Q_ENU_NED * quat_ned_frd * Q_FRD_FLU.
 """
 
+import math
+
 import numpy as np
 
 from gnss_ins_fusion.core.attitude import mat_to_quat, quat_to_mat
@@ -59,3 +61,17 @@ def quat_nb_to_enu_flu(quat_nb):
 def quat_enu_flu_to_nb(quat_enu_flu):
     """ROS orientation quat_enu_flu [w, x, y, z] to quat_nb [w, x, y, z]."""
     return mat_to_quat(mat_enu_flu_to_nb(quat_to_mat(quat_enu_flu)))
+
+
+def quat_flip_ros(q):
+    """quat_nb <-> quat_enu_flu, both ways, for (4,) or (N, 4) arrays [w, x, y, z].
+
+    q_enu_flu = q_enu<-ned * q_nb * q_frd<-flu with both fixed rotations by 180 deg (about
+    (1, 1, 0)/sqrt 2 and about x), so the inverse is the same product (up to sign); multiplied
+    out (Hamilton).  The result has w >= 0.
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    s = math.sqrt(0.5)
+    out = np.stack([-s * (w + z), -s * (x + y), s * (y - x), s * (z - w)], axis=-1)
+    return np.where(out[..., :1] < 0.0, -out, out)
