@@ -1,8 +1,8 @@
-"""Run every benchmark in sequence (about 10 minutes on 2 cores); results in bench/results/.
+"""Run every benchmark in sequence (about 15 minutes on 2 cores); results in bench/results/.
 
     python bench/run_all.py
 
-Throughput runs first, alone, so that nothing else competes for the cores while it is timed.
+The timed benchmarks run first, one at a time, so that nothing else competes for the cores while it is timed.
 """
 
 import pathlib
@@ -10,7 +10,8 @@ import subprocess
 import sys
 
 HERE = pathlib.Path(__file__).resolve().parent
-STEPS = [['throughput.py'], ['free_inertial.py'], ['monte_carlo.py'], ['heading_init.py']]
+STEPS = [['throughput.py'], ['replay_throughput.py'], ['live_latency.py'], ['free_inertial.py'],
+         ['monte_carlo.py'], ['heading_init.py']]
 
 
 def main():
