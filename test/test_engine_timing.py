@@ -137,17 +137,23 @@ def test_clock_jump_back_resets_small_steps_are_rejected(static):
     assert e.counters['resets'] == 1 and e.status.name == 'ALIGNING'
 
 
-def test_start_at_the_fix_stamp_when_the_fix_comes_first():
-    """A fix usually arrives before the IMU sample at its stamp: the state built at the fix
-    time must be labelled with the fix time, not the previous sample's."""
-    truth = scenarios.car_drive(duration=120.0, rate=20.0)
+def _exact_gnss_drive(duration):
+    """A car drive with a perfect IMU and (almost) exact GNSS, and an engine told the
+    initial heading: (truth, imu, measurements in arrival order, engine)."""
+    truth = scenarios.car_drive(duration=duration, rate=20.0)
     imu = simulate_imu(truth, preset('perfect'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=1e-6, sigma_v=1e-6,
                                            sigma_vel=1e-6), seed=3)
     e = InsEngine(engine_config({'imu.grade': 'industrial',
                                  'init.heading_deg': math.degrees(truth.euler[0, 2])}))
+    return truth, imu, gnss_measurements(gnss), e
+
+
+def test_start_at_the_fix_stamp_when_the_fix_comes_first():
+    """A fix usually arrives before the IMU sample at its stamp: the state built at the fix
+    time must be labelled with the fix time, not the previous sample's."""
+    truth, imu, meas, e = _exact_gnss_drive(120.0)
     t_start = None
-    meas = gnss_measurements(gnss)
     j = 0
     for k in range(len(imu.t)):
         while j < len(meas) and meas[j][0] <= imu.t[k]:
@@ -168,13 +174,7 @@ def test_fix_ahead_of_the_imu_defers_the_start_and_loses_no_sample():
     """A fix can arrive before IMU samples stamped earlier than it (two drivers, two
     latencies, a DDS executor's order): the start waits for the IMU to reach the fix time
     instead of dropping those samples as 'not increasing'."""
-    truth = scenarios.car_drive(duration=60.0, rate=20.0)
-    imu = simulate_imu(truth, preset('perfect'), seed=1)
-    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=1e-6, sigma_v=1e-6,
-                                           sigma_vel=1e-6), seed=3)
-    e = InsEngine(engine_config({'imu.grade': 'industrial',
-                                 'init.heading_deg': math.degrees(truth.euler[0, 2])}))
-    meas = gnss_measurements(gnss)
+    truth, imu, meas, e = _exact_gnss_drive(60.0)
     j = 0
     t_start = None
     for k in range(len(imu.t)):
