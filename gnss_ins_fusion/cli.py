@@ -185,8 +185,8 @@ def main(argv=None):
     e.add_argument('--json')
     e.add_argument('--plot')
     e.set_defaults(fn=cmd_evaluate)
-    d = sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
-                       add_help=False)
+    sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
+                   add_help=False)
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ['demo']:                 # the demo parses its own options
         from gnss_ins_fusion import demo

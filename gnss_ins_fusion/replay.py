@@ -21,7 +21,7 @@ import numpy as np
 
 from gnss_ins_fusion import cdr
 from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion.core import earth, evaluation, frames
+from gnss_ins_fusion.core import earth, evaluation
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.bag_eval import TruthCollector, detect_outages, open_bag
