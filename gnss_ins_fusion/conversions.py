@@ -82,19 +82,35 @@ def imu_orientation(msg, mat_flu_imu=None):
     sensor_msgs/Imu orientation is the IMU frame relative to an ENU world frame; a
     covariance[0] of -1 means "no orientation" per the message definition.
     """
-    cov = np.asarray(msg.orientation_covariance, dtype=float).reshape(3, 3)
+    q = msg.orientation
+    return imu_orientation_values((q.x, q.y, q.z, q.w), msg.orientation_covariance,
+                                  mat_flu_imu)
+
+
+def imu_orientation_values(quat_xyzw, cov9, mat_flu_imu=None):
+    """`imu_orientation` on plain values (the message's x, y, z, w order)."""
+    cov = np.asarray(cov9, dtype=float).reshape(3, 3)
     if cov[0, 0] == -1.0:
         return None, 'no orientation (covariance[0] = -1)'
-    q = msg.orientation
-    quat = np.array([q.w, q.x, q.y, q.z], dtype=float)
+    quat = np.array([quat_xyzw[3], quat_xyzw[0], quat_xyzw[1], quat_xyzw[2]], dtype=float)
     n = np.linalg.norm(quat)
     if not np.isfinite(quat).all() or not 0.5 < n < 1.5:
         return None, 'orientation not a finite unit quaternion'
     mat_enu_imu = quat_to_mat(quat / n)
-    mat_enu_flu = mat_enu_imu if mat_flu_imu is None else mat_enu_imu @ mat_flu_imu.T
+    mat_enu_flu = mat_enu_imu if mat_flu_imu is None else mat_enu_imu @ np.asarray(
+        mat_flu_imu, dtype=float).T
     # rotation-angle covariance: body-axis angles FLU -> FRD flips the y and z signs only
     cov_frd = frames.MAT_FRD_FLU @ cov @ frames.MAT_FRD_FLU.T
     return (mat_to_quat(frames.mat_enu_flu_to_nb(mat_enu_flu)), cov_frd), ''
+
+
+def ahrs_measurement(t, quat_xyzw, cov9, mat_flu_imu, cfg):
+    """An Imu message's own orientation as an `AttitudeAiding` at ``t``, or (None, why)."""
+    from gnss_ins_fusion.core.aiding_attitude import ahrs_aiding
+    o, why = imu_orientation_values(quat_xyzw, cov9, mat_flu_imu)
+    if o is None:
+        return None, why
+    return ahrs_aiding(t, o[0], o[1], cfg)
 
 
 def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):

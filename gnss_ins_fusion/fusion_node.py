@@ -182,18 +182,28 @@ def make_node(node_name='fusion_node', **kwargs):
             self._count('imu')
             fast = cdr.decode_imu(raw)
             if fast:
-                v = fast[2]
+                v = fast[2]                      # orientation x, y, z, w, cov 9, gyro, ...
                 s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28],
                                        self.mount)
             else:                                # big-endian CDR: the general decoder
                 from rclpy.serialization import deserialize_message
                 try:
-                    s, why = cv.imu_sample(deserialize_message(raw, self._imu_type),
-                                           self.mount)
+                    msg = deserialize_message(raw, self._imu_type)
+                    s, why = cv.imu_sample(msg, self.mount)
+                    o = msg.orientation
+                    v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
                 except Exception as exc:         # not an Imu at all
                     s, why = None, f'undecodable ({type(exc).__name__})'
             if s is None:
                 return self._reject('imu', why)
+            if self.engine.cfg.ahrs_enable:
+                # the driver's own orientation (AHRS), when its covariance says it is valid
+                meas, why = cv.ahrs_measurement(s[0], v[0:4], v[4:13], self.mount,
+                                                self.engine.cfg)
+                if meas is None:
+                    self._reject('imu orientation', why)
+                else:
+                    self.engine.add_measurement(meas)
             if not self.engine.add_imu(*s):
                 return self._reject('imu', 'stamp not increasing (or a restarted clock)')
             self._publish(s[0])

@@ -156,13 +156,11 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                 raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
                                  f'{sorted({c.topic for c in reader.connections})}')
             total = sum(c.msgcount for c in conns) or 1
-            # ROS 2 Imu and truth bytes are read directly (`cdr`; the Imu through rosbags
-            # when the AHRS orientation is wanted); the mounting rotation as nested tuples
+            # ROS 2 Imu and truth bytes are read directly (`cdr`); the mounting rotation as
+            # nested tuples for the scalar code
             fast_cdr = reader.is2
-            decoders = {topics.truth_fix: cdr.decode_navsatfix,
+            decoders = {topics.imu: cdr.decode_imu, topics.truth_fix: cdr.decode_navsatfix,
                         topics.truth_odom: cdr.decode_odometry_pose_twist}
-            if not cfg.ahrs_enable:
-                decoders[topics.imu] = cdr.decode_imu
             mount = None if mat_flu_imu is None else tuple(map(tuple, np.asarray(
                 mat_flu_imu, dtype=float)))
             step = max(total // 10, 1)
@@ -185,16 +183,22 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                 if topic == topics.imu:
                     if fast:
                         v = fast[2]
-                        s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28],
-                                               mount)
+                        t = fast[0] + fast[1] * 1e-9
+                        s, why = cv.imu_values(t, v[13:16], v[25:28], mount)
                     else:
                         s, why = cv.imu_sample(msg, mount)
+                        o = msg.orientation
+                        v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
                     if s is None:
                         rejected[f'{topic}: {why}'] += 1
                         continue
                     t = s[0]
                     if cfg.ahrs_enable:
-                        _ahrs(engine, msg, mat_flu_imu, cfg, rejected, topic, t)
+                        meas, why = cv.ahrs_measurement(t, v[0:4], v[4:13], mount, cfg)
+                        if meas is None:
+                            rejected[f'{topic} orientation: {why}'] += 1
+                        else:
+                            engine.add_measurement(meas)
                     if not engine.add_imu(*s):
                         rejected[f'{topic}: rejected by the engine'] += 1
                         continue
@@ -282,19 +286,6 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
         messages_written=dict(writer.counts) if writer else {}, elapsed_s=elapsed,
         imu_samples_per_second=inputs[topics.imu] / elapsed if elapsed > 0 else float('nan'),
         datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages)
-
-
-def _ahrs(engine, msg, mat_flu_imu, cfg, rejected, topic, t):
-    from gnss_ins_fusion.core.aiding_attitude import ahrs_aiding
-    o, why = cv.imu_orientation(msg, mat_flu_imu)
-    if o is None:
-        rejected[f'{topic} orientation: {why}'] += 1
-        return
-    meas, why = ahrs_aiding(t, o[0], o[1], cfg)
-    if meas is None:
-        rejected[f'{topic} orientation: {why}'] += 1
-        return
-    engine.add_measurement(meas)
 
 
 def summary(result):

@@ -57,6 +57,17 @@ def test_node_publishes_odometry_with_frames_and_covariance():
     assert r['stamp'] > 1000.0                     # header stamps, not arrival times
 
 
+def test_node_takes_the_heading_from_the_imu_orientation_with_ahrs_enabled():
+    # no heading given and a static industrial IMU (no gyrocompassing, no course): only the
+    # driver's orientation can give it
+    r = _result(_run(HERE / 'dds' / 'node_check.py', '--orientation',
+                     '-p', 'ahrs.enable:=true'))
+    assert r['counters']['starts'] == 1 and r['counters']['heading_accepted'] > 100
+    w, x, y, z = r['quat']
+    yaw_enu = math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    assert yaw_enu == pytest.approx(60.0, abs=2.0)
+
+
 def test_node_remapping():
     r = _result(_run(HERE / 'dds' / 'node_check.py', '-p', 'init.heading_deg:=30.0',
                      '-r', 'imu/data:=remapped/imu'))

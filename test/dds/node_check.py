@@ -12,6 +12,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 
 from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.core import frames
 from gnss_ins_fusion.core.imu_grades import preset
 from gnss_ins_fusion.fusion_node import make_node
 from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
@@ -21,6 +22,8 @@ def main():
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu, NavSatFix
     args = sys.argv[1:]
+    orientation = '--orientation' in args        # Imu messages carry the true attitude
+    args = [a for a in args if a != '--orientation']
     rclpy.init(args=['--ros-args', *args])
     truth = static(duration=8.0, rate=100.0, heading=math.radians(30.0))
     imu = simulate_imu(truth, preset('industrial'), seed=1)
@@ -47,6 +50,11 @@ def main():
             pub_fix.publish(f)
             j += 1
         m = cv.fill_imu(Imu(), 1000.0 + imu.t[k], imu.gyro[k], imu.accel[k])
+        if orientation:
+            w, x, y, z = frames.quat_nb_to_enu_flu(truth.quat_nb[k])
+            o = m.orientation
+            o.w, o.x, o.y, o.z = float(w), float(x), float(y), float(z)
+            m.orientation_covariance = [1e-3, 0.0, 0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 1e-3]
         pub_imu.publish(m)
         # pace the publisher by the node (best-effort QoS drops what overflows its queue)
         deadline = time.monotonic() + 0.2
