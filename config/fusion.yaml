@@ -45,6 +45,11 @@
       sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma; range [0.0001, 10]
       interval: 0.1  # [s] NHC update interval; range [0.001, 10]
       lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD
+    odom:
+      # sigma_speed:  # [m/s] wheel-odometry speed sigma; unset: from the message twist covariance; range [0.0001, 10] (default: unset)
+      sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0.0, 1.0]
+      use_yaw_rate: true  # [bool] use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)
+      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD
     ahrs:
       enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
       heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)

@@ -6,6 +6,10 @@
 # are set here; the SBAS fixes' altitude wanders by tens of metres against a reported 1.8 m
 # sigma, so the position gate is opened to a 1e-5 false-alarm probability.  The magnetometer
 # heading disagrees with the GNSS course by 100-150 deg in this bag: ahrs stays off.
+# Wheel odometry (--odom-topic /husky_velocity_controller/odom): the skid-steer speed is
+# about 14 % below the GNSS-aided speed (median; 0.98 to 1.36 from minute to minute) while
+# its covariance claims 0.03 m/s, and its yaw rate slips in turns; so the speed gets a 20 %
+# relative sigma and the yaw rate is not used.
 /**:
   ros__parameters:
     imu:
@@ -20,3 +24,6 @@
     gate:
       gnss_pos:
         p_false_alarm: 1.0e-5       # [-]
+    odom:
+      sigma_speed_rel: 0.2          # [-] skid-steer slip and scale error
+      use_yaw_rate: false

@@ -158,11 +158,13 @@ def twist_velocity(msg, lever_arm=None):
     return GnssVelocity(t, frames.enu_to_ned(v_enu), frames.cov_enu_to_ned(cov), lever_arm), ''
 
 
-def odometry_speed(msg, sigma_speed=None, lever_arm=(0.0, 0.0, 0.0), use_yaw_rate=True):
+def odometry_speed(msg, cfg=None):
     """nav_msgs/Odometry (twist in the body frame, FLU) -> `WheelOdometry`, or (None, why).
 
     The forward speed is twist.linear.x; the yaw rate about body down (FRD) is -angular.z.
-    Sigmas come from the message's twist covariance unless ``sigma_speed`` is given.
+    Sigmas come from the message's twist covariance, or ``cfg.odom_sigma_speed`` when set;
+    ``cfg.odom_sigma_speed_rel`` x |speed| is added in quadrature.  ``cfg`` (an
+    `EngineConfig`) also gives ``odom_use_yaw_rate`` and ``odom_lever_arm`` (FRD).
     """
     t = stamp_to_sec(msg.header.stamp)
     lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
@@ -170,14 +172,18 @@ def odometry_speed(msg, sigma_speed=None, lever_arm=(0.0, 0.0, 0.0), use_yaw_rat
     speed, yaw_rate = float(lin.x), -float(ang.z)
     if not all(map(math.isfinite, (t, speed, yaw_rate))):
         return None, 'non-finite odometry'
-    s_v = sigma_speed if sigma_speed is not None else math.sqrt(max(cov[0, 0], 0.0))
-    s_w = math.sqrt(max(cov[5, 5], 0.0))
-    if not s_v > 0.0:
+    fixed = None if cfg is None else cfg.odom_sigma_speed
+    s_v = fixed if fixed is not None else math.sqrt(max(cov[0, 0], 0.0))
+    if not s_v > 0.0 or not math.isfinite(s_v):
         return None, 'odometry speed covariance not positive'
-    lever_frd = frames.flu_to_frd(np.asarray(lever_arm, dtype=float))
-    if use_yaw_rate and s_w > 0.0 and s_w < 1e3:
-        return WheelOdometry(t, speed, s_v, yaw_rate, s_w, lever_frd), ''
-    return WheelOdometry(t, speed, s_v, lever_arm=lever_frd), ''
+    rel = 0.0 if cfg is None else cfg.odom_sigma_speed_rel
+    s_v = math.hypot(s_v, rel * speed)
+    s_w = math.sqrt(max(cov[5, 5], 0.0))
+    lever = (0.0, 0.0, 0.0) if cfg is None else cfg.odom_lever_arm
+    use_yaw_rate = True if cfg is None else cfg.odom_use_yaw_rate
+    if use_yaw_rate and 0.0 < s_w < 1e3:
+        return WheelOdometry(t, speed, s_v, yaw_rate, s_w, lever), ''
+    return WheelOdometry(t, speed, s_v, lever_arm=lever), ''
 
 
 @functools.lru_cache(maxsize=8)

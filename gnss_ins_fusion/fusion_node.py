@@ -225,7 +225,7 @@ def make_node(node_name='fusion_node', **kwargs):
 
         def on_wheel(self, msg):
             self._count('wheel_odom')
-            m, why = cv.odometry_speed(msg)
+            m, why = cv.odometry_speed(msg, self.engine.cfg)
             if m is None:
                 return self._reject('wheel_odom', why)
             self.engine.add_measurement(m)

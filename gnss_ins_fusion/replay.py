@@ -251,7 +251,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                         continue
                     engine.add_measurement(m)
                 elif topic == topics.wheel_odom:
-                    m, why = cv.odometry_speed(msg)
+                    m, why = cv.odometry_speed(msg, cfg)
                     if m is None:
                         rejected[f'{topic}: {why}'] += 1
                         continue

@@ -165,3 +165,27 @@ def test_odometry_fields_equal_the_matrix_formulas_for_any_attitude():
         np.testing.assert_allclose(o['twist_cov'][3:, 3:], frames.MAT_FRD_FLU @
                                    P[idx.BG, idx.BG] @ frames.MAT_FRD_FLU.T, atol=1e-12)
         np.testing.assert_allclose(o['twist_angular'], frames.frd_to_flu(nav.omega_ib_b))
+
+
+def test_odometry_speed_sigmas_yaw_rate_and_lever_from_the_config():
+    from gnss_ins_fusion.core.config import engine_config
+    msg = T['nav_msgs/msg/Odometry'](
+        header=_header(3.0, 'odom'), child_frame_id='base_link',
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](
+            pose=T['geometry_msgs/msg/Pose'](
+                position=T['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                orientation=T['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
+            covariance=np.zeros(36)),
+        twist=T['geometry_msgs/msg/TwistWithCovariance'](
+            twist=T['geometry_msgs/msg/Twist'](linear=_v3(2.0, 0, 0), angular=_v3(0, 0, 0.1)),
+            covariance=np.diag([1e-4, 1, 1, 1, 1, 4e-2]).ravel()))
+    # defaults: message sigma 0.01 m/s with 2 % of 2 m/s in quadrature; FLU yaw rate 0.1 is
+    # -0.1 about FRD z
+    m, why = cv.odometry_speed(msg, engine_config({}))
+    assert why == '' and m.sigma_speed == pytest.approx(math.hypot(0.01, 0.04))
+    assert m.yaw_rate == pytest.approx(-0.1) and m.sigma_yaw_rate == pytest.approx(0.2)
+    cfg = engine_config({'odom.sigma_speed': 0.05, 'odom.sigma_speed_rel': 0.0,
+                         'odom.use_yaw_rate': False, 'odom.lever_arm': [0.0, 0.0, 0.3]})
+    m, _ = cv.odometry_speed(msg, cfg)
+    assert m.sigma_speed == pytest.approx(0.05) and m.yaw_rate is None
+    np.testing.assert_allclose(m.lever_arm, [0.0, 0.0, 0.3])

@@ -88,3 +88,19 @@ def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
     assert res.counters.get('resets', 0) == 0
     assert doc['largest_output_step_m'] < 5.0          # no jump between 0.1 s outputs
     assert 300.0 < doc['distance_travelled_m'] < 700.0
+
+
+def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
+    """The same bag with the Husky's wheel odometry as well: its speed is used (the skid-steer
+    settings of config/husky_test1.yaml), with no reset and no jump."""
+    from gnss_ins_fusion.replay import ReplayTopics
+    bag = shared_data / 'rosbag1' / 'test1.bag'
+    params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
+                             'husky_test1.yaml')
+    res = replay(bag, None, params, topics=ReplayTopics(
+        fix='/fix', vel=None, wheel_odom='/husky_velocity_controller/odom'),
+        mat_flu_imu=cli._mount((90.0, 0.0, 0.0)))
+    doc = summary(res)
+    assert res.counters['odom_accepted'] > 3500 and res.counters['gnss_pos_accepted'] > 900
+    assert res.counters.get('resets', 0) == 0
+    assert doc['largest_output_step_m'] < 5.0

@@ -102,6 +102,15 @@ PARAMS = [
     ParamSpec('nhc.sigma_vertical', 0.1, 'm/s', 'NHC vertical velocity sigma', 1e-4, 10),
     ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
     ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm', 'NHC contact point in the body frame, FRD'),
+    ParamSpec('odom.sigma_speed', None, 'm/s',
+              'wheel-odometry speed sigma; unset: from the message twist covariance', 1e-4, 10),
+    ParamSpec('odom.sigma_speed_rel', 0.02, '-',
+              'speed sigma proportional to the speed (wheel slip, radius error), added in '
+              'quadrature: message covariances rarely carry it', 0.0, 1.0),
+    ParamSpec('odom.use_yaw_rate', True, 'bool',
+              'use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)'),
+    ParamSpec('odom.lever_arm', [0.0, 0.0, 0.0], 'm',
+              'wheel (axle-centre) point the odometry speed refers to, body frame FRD'),
     ParamSpec('ahrs.enable', False, 'bool',
               'use the orientation in sensor_msgs/Imu when its covariance says it is valid'),
     ParamSpec('ahrs.heading_only', True, 'bool', 'use only the AHRS yaw (roll/pitch ignored)'),
@@ -168,6 +177,10 @@ class EngineConfig:
     nhc_sigma: tuple = (0.1, 0.1)
     nhc_interval: float = 0.1
     nhc_lever_arm: tuple = (0.0, 0.0, 0.0)
+    odom_sigma_speed: float = None
+    odom_sigma_speed_rel: float = 0.02
+    odom_use_yaw_rate: bool = True
+    odom_lever_arm: tuple = (0.0, 0.0, 0.0)
     ahrs_enable: bool = False
     ahrs_heading_only: bool = True
     ahrs_declination: float = 0.0
@@ -290,6 +303,11 @@ def engine_config(params=None):
         nhc_sigma=(float(p['nhc.sigma_lateral']), float(p['nhc.sigma_vertical'])),
         nhc_interval=float(p['nhc.interval']),
         nhc_lever_arm=tuple(float(v) for v in p['nhc.lever_arm']),
+        odom_sigma_speed=(None if p['odom.sigma_speed'] is None
+                          else float(p['odom.sigma_speed'])),
+        odom_sigma_speed_rel=float(p['odom.sigma_speed_rel']),
+        odom_use_yaw_rate=bool(p['odom.use_yaw_rate']),
+        odom_lever_arm=tuple(float(v) for v in p['odom.lever_arm']),
         ahrs_enable=bool(p['ahrs.enable']),
         ahrs_heading_only=bool(p['ahrs.heading_only']),
         ahrs_declination=units.deg(float(p['ahrs.declination_deg'])),
