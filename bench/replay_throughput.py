@@ -7,8 +7,9 @@ position and velocity, ground truth at 50 Hz), a ROS 2 sqlite3 bag.  Timed in th
 best of ``--repeat``:
 
 - baseline: rosbags alone reads every message of the bag and deserializes it;
-- replay, from the bag to the output bag, GNSS aiding (15 states):
-  (a) odometry at every IMU sample (the default), (b) odometry at 10 Hz.
+- replay, from the bag to the output bag, GNSS aiding (15 states), with the bag read in a
+  helper process (the default on two cores): (a) odometry at every IMU sample (the default),
+  (b) odometry at 10 Hz; and (c) (b) in a single process, for reference.
 
 Reported as messages per second of the input bag, and the replay/baseline ratio.
 """
@@ -34,11 +35,12 @@ def rosbags_rate(bag):
     return n, time.perf_counter() - t0
 
 
-def replay_rate(bag, out, interval):
+def replay_rate(bag, out, interval, helper=None):
     if out.exists():
         shutil.rmtree(out)
     t0 = time.perf_counter()
-    res = replay(bag, out, {'imu.grade': 'industrial'}, output_interval=interval)
+    res = replay(bag, out, {'imu.grade': 'industrial'}, output_interval=interval,
+                 helper=helper)
     return res.messages_read, time.perf_counter() - t0, res.messages_written
 
 
@@ -57,8 +59,9 @@ def main():
                'rosbags_messages_per_s': base[0] / base[1]}
         print(f'rosbags read + deserialize: {base[0]} messages in {base[1]:.2f} s '
               f'({base[0] / base[1]:.0f} msg/s)')
-        for name, interval in (('every_imu_sample', 0.0), ('10_hz', 0.1)):
-            n, el, written = min((replay_rate(bag, pathlib.Path(tmp) / 'out', interval)
+        for name, interval, helper in (('every_imu_sample', 0.0, None), ('10_hz', 0.1, None),
+                                       ('10_hz_single_process', 0.1, False)):
+            n, el, written = min((replay_rate(bag, pathlib.Path(tmp) / 'out', interval, helper)
                                   for _ in range(a.repeat)), key=lambda r: r[1])
             ratio = base[1] / el
             out[name] = {'seconds': el, 'messages_per_s': n / el, 'ratio_to_rosbags': ratio,

@@ -94,6 +94,20 @@ class OdometryEncoder:
         self._buf = bytearray(_CDR_LE + b'\x00\x00') + buf + bytearray(85 * 8)
         self._values = struct.Struct('<85d')
 
+    def encode_many(self, sec, nanosec, values):
+        """Many messages at once: ``sec``, ``nanosec`` (N,) and ``values`` (N, 85) in the
+        order above; returns a list of N bytes objects."""
+        import numpy as np
+        n = len(sec)
+        rows = np.empty((n, len(self._buf)), dtype=np.uint8)
+        rows[:] = np.frombuffer(bytes(self._buf), dtype=np.uint8)
+        stamp = np.empty(n, dtype=[('sec', '<i4'), ('nanosec', '<u4')])
+        stamp['sec'], stamp['nanosec'] = sec, nanosec
+        rows[:, 4:12] = stamp.view(np.uint8).reshape(n, 8)
+        rows[:, self._offset:self._offset + 680] = np.ascontiguousarray(
+            values, dtype='<f8').view(np.uint8).reshape(n, 680)
+        return [r.tobytes() for r in rows]
+
     def encode(self, sec, nanosec, position, quat_xyzw, pose_cov, lin, ang, twist_cov):
         """``pose_cov``/``twist_cov``: 36 values each, row-major."""
         buf = self._buf

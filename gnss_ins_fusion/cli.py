@@ -61,7 +61,8 @@ def cmd_replay(a):
     topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
                           wheel_odom=a.odom_topic)
     res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=_mount(a.imu_mount_rpy),
-                 output_interval=a.output_interval, progress=not a.quiet)
+                 output_interval=a.output_interval, progress=not a.quiet,
+                 helper=False if a.single_process else None)
     doc = summary(res)
     print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
           f'({res.imu_samples_per_second:.0f} IMU samples/s); wrote {res.messages_written}')
@@ -159,6 +160,9 @@ def main(argv=None):
     r.add_argument('--output-interval', type=float, default=0.0,
                    help='odometry output interval [s]; 0 = every IMU sample')
     r.add_argument('--quiet', action='store_true', help='no progress lines')
+    r.add_argument('--single-process', action='store_true',
+                   help='read the bag in this process (default: a helper process on a '
+                   'second core, when there is one)')
     r.set_defaults(fn=cmd_replay)
     p = sub.add_parser('play', help='publish a bag onto DDS with /clock (live replay)')
     p.add_argument('in_bag')

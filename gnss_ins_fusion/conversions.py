@@ -42,6 +42,16 @@ def sec_to_stamp(t):
     return int(sec), nsec
 
 
+def sec_to_stamp_many(t):
+    """`sec_to_stamp` for an array of times: (sec, nanosec) int arrays, the same values."""
+    t = np.asarray(t, dtype=float)
+    sec = np.floor(t)
+    nsec = np.round((t - sec) * 1e9)
+    carry = nsec >= 1_000_000_000
+    sec, nsec = sec + carry, nsec - carry * 1_000_000_000
+    return sec.astype(np.int64), nsec.astype(np.int64)
+
+
 def _vec3(v):
     return np.array([v.x, v.y, v.z], dtype=float)
 
@@ -243,6 +253,39 @@ def odometry_fields(nav, P, idx, datum):
             'twist_linear': c_fn @ nav.vel_ned,
             'twist_angular': np.array([float(wb[0]), -float(wb[1]), -float(wb[2])]),
             'twist_cov': twist_cov}
+
+
+def odometry_rows(pva, w_comp, P_stack, p_index, idx, datum):
+    """`odometry_fields` for many epochs at once, as the (N, 85) value rows of
+    `cdr.OdometryEncoder.encode_many`: position ENU 3, orientation x, y, z, w, pose
+    covariance 36, twist linear 3, angular 3, twist covariance 36.
+
+    ``pva`` (N, 10): lat, lon, h, vel_ned, quat_nb per epoch (the engine's PVA tuples);
+    ``w_comp`` (N, 3): compensated angular rate, FRD; ``P_stack`` (M, n, n): the distinct
+    covariances, ``p_index`` (N,): which one each epoch carries.
+    """
+    from gnss_ins_fusion.core.evaluation import quat_to_mat_batch
+    pva = np.asarray(pva, dtype=float)
+    n = len(pva)
+    out = np.empty((n, 85))
+    out[:, 0:3] = earth.lla_to_enu(pva[:, 0], pva[:, 1], pva[:, 2], *datum)
+    q = frames.quat_flip_ros(pva[:, 6:10])
+    out[:, 3:6], out[:, 6] = q[:, 1:4], q[:, 0]
+    pose_ix, pose_sign, bg_ix, bg_sign = _pose_index(idx)
+    P_stack = np.asarray(P_stack, dtype=float)
+    p_index = np.asarray(p_index)
+    out[:, 7:43] = (P_stack[(slice(None),) + pose_ix] * pose_sign).reshape(-1, 36)[p_index]
+    # twist in the body frame: v_b = C_n^b v_n, C_FLU<-NED = C_FLU<-FRD C_nb^T
+    c_fn = np.swapaxes(quat_to_mat_batch(pva[:, 6:10]), 1, 2) * np.array(
+        [1.0, -1.0, -1.0])[None, :, None]
+    out[:, 43:46] = np.einsum('nij,nj->ni', c_fn, pva[:, 3:6])
+    out[:, 46:49] = np.asarray(w_comp, dtype=float) * np.array([1.0, -1.0, -1.0])
+    twist = np.zeros((n, 6, 6))
+    p_vv = P_stack[:, idx.VEL, idx.VEL][p_index]
+    twist[:, :3, :3] = c_fn @ p_vv @ np.swapaxes(c_fn, 1, 2)
+    twist[:, 3:, 3:] = (P_stack[(slice(None),) + bg_ix] * bg_sign)[p_index]
+    out[:, 49:85] = twist.reshape(n, 36)
+    return out
 
 
 def odometry_cdr(encoder, t, fields):

@@ -19,12 +19,12 @@ import time
 
 import numpy as np
 
-from gnss_ins_fusion import cdr
+from gnss_ins_fusion import bag_input, cdr
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.bag_eval import TruthCollector, detect_outages, open_bag
+from gnss_ins_fusion.bag_eval import TruthCollector, detect_outages
 from gnss_ins_fusion.health import engine_status
 
 _FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
@@ -119,9 +119,43 @@ class _Writer:
                     self.ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
+class _OdometryBuffer:
+    """Odometry outputs gathered and converted, encoded and written in batches
+    (`conversions.odometry_rows`, `cdr.OdometryEncoder.encode_many`): at the IMU rate, one
+    message at a time would cost more than the filter."""
+
+    def __init__(self, writer, idx, datum, size=2000):
+        self.writer, self.idx, self.datum, self.size = writer, idx, datum, size
+        self._clear()
+
+    def _clear(self):
+        self.t, self.pva, self.w, self.p_index, self.Ps = [], [], [], [], []
+
+    def add(self, t, pva, w_comp, P):
+        if not self.Ps or P is not self.Ps[-1]:    # the covariance changes every 0.1 s
+            self.Ps.append(P)
+        self.t.append(t)
+        self.pva.append(pva)
+        self.w.append(w_comp)
+        self.p_index.append(len(self.Ps) - 1)
+        if len(self.t) >= self.size:
+            self.flush()
+
+    def flush(self):
+        if not self.t:
+            return
+        values = cv.odometry_rows(self.pva, self.w, self.Ps, self.p_index, self.idx,
+                                  self.datum)
+        sec, nsec = cv.sec_to_stamp_many(self.t)
+        data = self.writer.odom.encode_many(sec, nsec, values)
+        for t, d in zip(self.t, data):
+            self.writer._write(self.writer.topics.out_odom, t, d)
+        self._clear()
+
+
 def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
            output_interval=0.0, eval_start=60.0, progress=False, frame_id='map',
-           child_frame_id='base_link', default_fix_sigma=(5.0, 10.0)):
+           child_frame_id='base_link', default_fix_sigma=(5.0, 10.0), helper=None):
     """Replay ``in_bag`` through the engine (see the module docstring).
 
     Parameters
@@ -130,13 +164,16 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     mat_flu_imu : (3, 3)   IMU mounting rotation, body FLU <- IMU frame (None: aligned)
     output_interval : float   odometry output interval [s]; 0 = every IMU sample
     eval_start : float   seconds after navigation starts before errors count
+    helper : bool or None   read and decode the bag in a helper process (`bag_input`); None:
+        when there is a second core
     """
     topics = topics or ReplayTopics()
     cfg = engine_config(params or {})
+    if not pathlib.Path(in_bag).exists():
+        raise FileNotFoundError(f'no such bag: {in_bag}')
     engine = InsEngine(cfg)
-    lever = tuple(cfg.lever_arm)
     rejected = collections.Counter()
-    inputs = collections.Counter()
+    inputs = {}
     sol = {k: [] for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'P')}
     truth = TruthCollector()
     fix_times = []
@@ -147,60 +184,24 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     n_read = 0
     t_wall = time.perf_counter()
     next_out = next_sample = next_diag = next_fix = last_t = -math.inf
+    next_progress = 0.1
+    odom = None
+    use_helper = bag_input.helper_useful() if helper is None else helper
+    source = bag_input.events_in_helper if use_helper else bag_input.events_in_process
+    IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
     try:
-        with open_bag(in_bag) as reader:
-            wanted = {v for k, v in dataclasses.asdict(topics).items()
-                      if v and not k.startswith('out_')}
-            conns = [c for c in reader.connections if c.topic in wanted]
-            if not any(c.topic == topics.imu for c in conns):
-                raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
-                                 f'{sorted({c.topic for c in reader.connections})}')
-            total = sum(c.msgcount for c in conns) or 1
-            # ROS 2 Imu and truth bytes are read directly (`cdr`); the mounting rotation as
-            # nested tuples for the scalar code
-            fast_cdr = reader.is2
-            decoders = {topics.imu: cdr.decode_imu, topics.truth_fix: cdr.decode_navsatfix,
-                        topics.truth_odom: cdr.decode_odometry_pose_twist}
-            mount = None if mat_flu_imu is None else tuple(map(tuple, np.asarray(
-                mat_flu_imu, dtype=float)))
-            step = max(total // 10, 1)
-            for conn, _, raw in reader.messages(connections=conns):
-                n_read += 1
-                if progress and n_read % step == 0:
-                    print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
-                          file=sys.stderr, flush=True)
-                topic = conn.topic
-                fast = fast_cdr and topic in decoders and decoders[topic](raw)
-                if fast:
-                    msg = None
-                else:
-                    try:
-                        msg = reader.deserialize(raw, conn.msgtype)
-                    except Exception as exc:           # a corrupt message: count it, go on
-                        rejected[f'{topic}: undecodable ({type(exc).__name__})'] += 1
-                        continue
-                inputs[topic] += 1
-                if topic == topics.imu:
-                    if fast:
-                        v = fast[2]
-                        t = fast[0] + fast[1] * 1e-9
-                        s, why = cv.imu_values(t, v[13:16], v[25:28], mount)
-                    else:
-                        s, why = cv.imu_sample(msg, mount)
-                        o = msg.orientation
-                        v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
-                    if s is None:
-                        rejected[f'{topic}: {why}'] += 1
-                        continue
-                    t = s[0]
-                    if cfg.ahrs_enable:
-                        meas, why = cv.ahrs_measurement(t, v[0:4], v[4:13], mount, cfg)
-                        if meas is None:
-                            rejected[f'{topic} orientation: {why}'] += 1
-                        else:
-                            engine.add_measurement(meas)
-                    if not engine.add_imu(*s):
-                        rejected[f'{topic}: rejected by the engine'] += 1
+        for n_read, total, events in source(in_bag, topics, cfg, mat_flu_imu,
+                                            default_fix_sigma):
+            if progress and n_read >= next_progress * total:
+                next_progress = math.floor(10 * n_read / total) / 10 + 0.1
+                print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
+                      file=sys.stderr, flush=True)
+            for ev in events:
+                kind = ev[0]
+                if kind == IMU:
+                    t = ev[1]
+                    if not engine.add_imu(t, ev[2], ev[3]):
+                        rejected[f'{topics.imu}: rejected by the engine'] += 1
                         continue
                     if t < last_t:
                         # the clock went back (a bag loop): the engine reset; so do the outputs
@@ -211,63 +212,51 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     diag = writer is not None and t >= next_diag
                     if engine.kf is None or not (sample or out or diag):
                         continue                  # nothing due: no state to build
-                    nav = engine.nav_state()
                     if datum is None:
+                        nav = engine.nav_state()
                         datum = (nav.lat, nav.lon, nav.h)
-                    P = engine.covariance(cfg.cov_interval) if sample or out else None
-                    if sample:
-                        next_sample = t + 0.1
-                        for k, v in (('t', t), ('lat', nav.lat), ('lon', nav.lon), ('h', nav.h),
-                                     ('vel_ned', nav.vel_ned), ('quat_nb', nav.quat_nb),
-                                     ('P', P[:9, :9])):
-                            sol[k].append(v)
+                        if writer is not None:
+                            odom = _OdometryBuffer(writer, engine.idx, datum)
                     if out:
                         next_out = t + output_interval - 1e-9
-                        fields = cv.odometry_fields(nav, P, engine.idx, datum)
-                        writer.odometry(t, fields)
+                        P = engine.covariance(cfg.cov_interval, copy=False)
+                        odom.add(*engine.output_row(), P)
                         if t >= next_fix:
                             # the fused fix at no more than _FIX_OUT_RATE
                             next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
-                            writer.navsatfix(t, nav, P, engine.idx)
+                            writer.navsatfix(t, engine.nav_state(), P, engine.idx)
+                    if sample:
+                        next_sample = t + 0.1
+                        nav = engine.nav_state()
+                        P = engine.covariance(cfg.cov_interval, copy=False)
+                        for k, v in (('t', t), ('lat', nav.lat), ('lon', nav.lon), ('h', nav.h),
+                                     ('vel_ned', nav.vel_ned), ('quat_nb', nav.quat_nb),
+                                     ('P', P[:9, :9].copy())):
+                            sol[k].append(v)
                     if diag:
                         next_diag = t + 1.0
                         writer.diagnostics(t, *engine_status(engine, t, last_fix, inputs))
-                elif topic == topics.fix:
-                    m, why = cv.navsatfix_measurement(msg, lever, default_fix_sigma)
-                    if m is None:
-                        rejected[f'{topic}: {why}'] += 1
-                        continue
-                    if why:
-                        rejected[f'{topic}: {why} (used)'] += 1
+                elif kind == FIX:
+                    m = ev[1]
                     fix_times.append(m.time)
                     for lst, v in zip(fix_pos, (m.lat, m.lon, m.h)):
                         lst.append(v)
                     last_fix = m.time
                     engine.add_measurement(m)
-                elif topic == topics.vel:
-                    m, why = cv.twist_velocity(msg, lever)
-                    if m is None:
-                        rejected[f'{topic}: {why}'] += 1
-                        continue
-                    engine.add_measurement(m)
-                elif topic == topics.wheel_odom:
-                    m, why = cv.odometry_speed(msg, cfg)
-                    if m is None:
-                        rejected[f'{topic}: {why}'] += 1
-                        continue
-                    engine.add_measurement(m)
-                elif topic == topics.truth_fix:
-                    if fast:
-                        truth.add_fix_values(fast[0] + fast[1] * 1e-9, *fast[3:])
-                    else:
-                        truth.add_fix(msg)
-                elif topic == topics.truth_odom:
-                    if fast:
-                        truth.add_odometry_values(fast[0] + fast[1] * 1e-9, *fast[2:])
-                    else:
-                        truth.add_odometry(msg)
+                elif kind == MEAS:
+                    engine.add_measurement(ev[1])
+                elif kind == bag_input.REJECT:
+                    rejected[ev[1]] += 1
+                elif kind == bag_input.TRUTH_FIX:
+                    truth.add_fix_values(*ev[1:])
+                elif kind == bag_input.TRUTH_ODOM:
+                    truth.add_odometry_values(*ev[1:])
+                elif kind == bag_input.INPUTS:
+                    inputs = ev[1]
     finally:
         if writer is not None:
+            if odom is not None:
+                odom.flush()
             writer.close()
     elapsed = time.perf_counter() - t_wall
     solution = {k: np.array(v) for k, v in sol.items()}
@@ -284,7 +273,8 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
         counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
         metrics=metrics, messages_read=n_read,
         messages_written=dict(writer.counts) if writer else {}, elapsed_s=elapsed,
-        imu_samples_per_second=inputs[topics.imu] / elapsed if elapsed > 0 else float('nan'),
+        imu_samples_per_second=(inputs.get(topics.imu, 0) / elapsed if elapsed > 0
+                                else float('nan')),
         datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages)
 
 

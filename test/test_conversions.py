@@ -189,3 +189,35 @@ def test_odometry_speed_sigmas_yaw_rate_and_lever_from_the_config():
     m, _ = cv.odometry_speed(msg, cfg)
     assert m.sigma_speed == pytest.approx(0.05) and m.yaw_rate is None
     np.testing.assert_allclose(m.lever_arm, [0.0, 0.0, 0.3])
+
+
+def test_odometry_rows_and_encode_many_equal_the_per_message_path():
+    """The replay's batched output gives the same bytes as the node's one-at-a-time path."""
+    from gnss_ins_fusion import cdr
+    rng = np.random.default_rng(4)
+    idx = StateIndex.build()
+    datum = (math.radians(48.0), math.radians(11.0), 500.0)
+    Ps = []
+    for _ in range(3):
+        a = rng.normal(size=(idx.dim, idx.dim))
+        Ps.append(a @ a.T)
+    rows, navs, p_index = [], [], []
+    for k in range(40):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        nav = NavState(t=100.0 + 0.005 * k, lat=datum[0] + rng.normal() * 1e-5,
+                       lon=datum[1] + rng.normal() * 1e-5, h=datum[2] + rng.normal(),
+                       vel_ned=rng.normal(size=3), quat_nb=q, omega_ib_b=rng.normal(size=3))
+        navs.append(nav)
+        p_index.append(k % 3)
+        rows.append((nav.lat, nav.lon, nav.h, *nav.vel_ned, *nav.quat_nb))
+    values = cv.odometry_rows(rows, [n.omega_ib_b for n in navs], Ps, p_index, idx, datum)
+    enc = cdr.OdometryEncoder('map', 'base_link')
+    stamps = [cv.sec_to_stamp(n.t) for n in navs]
+    got = enc.encode_many([s for s, _ in stamps], [ns for _, ns in stamps], values)
+    for nav, k, data in zip(navs, p_index, got):
+        ref = cv.odometry_cdr(enc, nav.t, cv.odometry_fields(nav, Ps[k], idx, datum))
+        a = np.frombuffer(data[-680:], dtype='<f8')
+        b = np.frombuffer(ref[-680:], dtype='<f8')
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)   # ENU position: 1 nm
+        assert data[:-680] == ref[:-680]                           # header and frame ids

@@ -10,7 +10,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion import cli
 from gnss_ins_fusion.bag_eval import detect_outages, evaluate_bags
-from gnss_ins_fusion.replay import replay, summary
+from gnss_ins_fusion.replay import ReplayTopics, replay, summary
 from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
 from gnss_ins_fusion.core.imu_grades import preset
 
@@ -55,6 +55,18 @@ def test_replay_simulated_bag_accuracy_and_outputs(sim_bag, tmp_path):
     assert ev.metrics.heading_rmse_deg == pytest.approx(m.heading_rmse_deg, rel=0.1)
     assert ev.metrics.nees_pos_mean == pytest.approx(m.nees_pos_mean, rel=0.1)
     assert ev.metrics_outside_outages.horiz_rmse_m < ev.metrics.horiz_rmse_m
+
+
+def test_helper_process_and_single_process_give_the_same_replay(sim_bag):
+    """Reading in a helper process (the default on two cores) changes nothing but speed."""
+    a = replay(sim_bag, None, {'imu.grade': 'industrial'}, helper=True)
+    b = replay(sim_bag, None, {'imu.grade': 'industrial'}, helper=False)
+    assert a.counters == b.counters and a.rejected_inputs == b.rejected_inputs
+    for key in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'P'):
+        np.testing.assert_array_equal(a.solution[key], b.solution[key])
+    assert a.metrics.horiz_rmse_m == b.metrics.horiz_rmse_m
+    with pytest.raises(ValueError, match='no IMU topic'):
+        replay(sim_bag, None, {}, topics=ReplayTopics(imu='/nope'), helper=True)
 
 
 def test_cli_replay_and_errors(sim_bag, tmp_path, capsys):

@@ -429,19 +429,29 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
                         isb=self._isb.copy(), omega_ib_b=np.array(self._w_comp),
                         f_ib_b=np.array(self._f_comp))
 
-    def covariance(self, max_age=0.0):
+    def output_row(self):
+        """(t, PVA tuple, compensated angular rate FRD tuple) of the current solution, or None
+        before navigation: what an output at the IMU rate needs, without building a NavState
+        (PVA = lat, lon, h, v_n, v_e, v_d, q_w, q_x, q_y, q_z as in `strapdown`)."""
+        if self.kf is None:
+            return None
+        return self._t, self._pva, self._w_comp
+
+    def covariance(self, max_age=0.0, copy=True):
         """Error-state covariance at the current time (propagated to it), a copy.
 
         ``max_age`` [s] > 0 allows the answer of an earlier call, made at most ``max_age``
         ago with no filter step since (outputs at the IMU rate use ``filter.cov_interval``:
-        the propagation to 'now' costs more than the strapdown step itself).
+        the propagation to 'now' costs more than the strapdown step itself).  ``copy=False``
+        returns that cached array itself, the same object until it is recomputed: read it,
+        never write it.
         """
         if self.kf is None:
             return None
         cache = self._cov_cache
         if (max_age > 0.0 and cache is not None and cache[0] is self.kf.P
                 and 0.0 <= self._t - cache[1] < max_age):
-            return cache[2].copy()
+            return cache[2].copy() if copy else cache[2]
         # propagated to now without moving the covariance epochs: reading must not change
         # what the filter computes next
         phi_qd = self._pending_transition()
@@ -452,7 +462,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin):
             P = phi @ self.kf.P @ phi.T + qd
             P = 0.5 * (P + P.T)
         self._cov_cache = (self.kf.P, self._t, P)   # kf.P is replaced, never changed in place
-        return P.copy()
+        return P.copy() if copy else P
 
     def check_health(self):
         """Covariance health check (see `ErrorStateKalman.check`); returns a status string."""

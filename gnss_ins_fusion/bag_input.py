@@ -1,0 +1,163 @@
+"""The replay's first stage: a bag's messages turned into core inputs, in recording order.
+
+`read_events` reads the bag (rosbags), decodes each message (the hot topics straight from CDR,
+`gnss_ins_fusion.cdr`; the rest through rosbags) and converts it (`conversions`) into events,
+yielded in batches of ``(n_read, total, [event, ...])``:
+
+    (IMU, t, gyro_frd, accel_frd)          an IMU sample [s, rad/s, m/s^2]
+    (FIX, GnssPosition)                     a GNSS fix
+    (MEAS, Measurement)                     GNSS velocity, wheel odometry, AHRS attitude
+    (REJECT, reason)                        an input that could not be used, and why
+    (TRUTH_FIX, t, lat_deg, lon_deg, h)     ground truth position
+    (TRUTH_ODOM, t, quat_xyzw, vel_flu)     ground truth orientation (ENU/FLU), body velocity
+    (INPUTS, {topic: count})                last: messages read per topic
+
+`events_in_helper` runs the same generator in a forked helper process, so that reading and
+decoding overlap with the filter on a second core; `events_in_process` runs it here.
+"""
+
+import collections
+import dataclasses
+
+import numpy as np
+
+from gnss_ins_fusion import cdr
+from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.bag_eval import open_bag
+
+IMU, FIX, MEAS, REJECT, TRUTH_FIX, TRUTH_ODOM, INPUTS = range(7)
+_BATCH = 1000          # events per batch (one queue transfer in the helper)
+_QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
+
+
+def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 10.0)):
+    """Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
+
+    ``topics``: a `replay.ReplayTopics`; ``cfg``: the `EngineConfig` (lever arm, AHRS and
+    odometry settings); ``mat_flu_imu``: IMU mounting rotation, body FLU <- IMU (None:
+    aligned).
+    """
+    lever = tuple(cfg.lever_arm)
+    mount = None if mat_flu_imu is None else tuple(
+        map(tuple, np.asarray(mat_flu_imu, dtype=float)))
+    inputs = collections.Counter()
+    with open_bag(in_bag) as reader:
+        wanted = {v for k, v in dataclasses.asdict(topics).items()
+                  if v and not k.startswith('out_')}
+        conns = [c for c in reader.connections if c.topic in wanted]
+        if not any(c.topic == topics.imu for c in conns):
+            raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
+                             f'{sorted({c.topic for c in reader.connections})}')
+        total = sum(c.msgcount for c in conns) or 1
+        decoders = {}
+        if reader.is2:         # ROS 2 CDR bytes of the hot topics are read directly
+            decoders = {topics.imu: cdr.decode_imu, topics.truth_fix: cdr.decode_navsatfix,
+                        topics.truth_odom: cdr.decode_odometry_pose_twist}
+        out = []
+        n_read = 0
+        for conn, _, raw in reader.messages(connections=conns):
+            n_read += 1
+            topic = conn.topic
+            decode = decoders.get(topic)
+            fast = decode(raw) if decode is not None else None
+            msg = None
+            if not fast:
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as exc:           # a corrupt message: count it, go on
+                    out.append((REJECT, f'{topic}: undecodable ({type(exc).__name__})'))
+                    continue
+            inputs[topic] += 1
+            if topic == topics.imu:
+                _imu_events(out, topic, fast, msg, mount, cfg)
+            elif topic == topics.fix:
+                m, why = cv.navsatfix_measurement(msg, lever, default_fix_sigma)
+                if why:
+                    out.append((REJECT, f'{topic}: {why}' + (' (used)' if m else '')))
+                if m is not None:
+                    out.append((FIX, m))
+            elif topic in (topics.vel, topics.wheel_odom):
+                m, why = (cv.twist_velocity(msg, lever) if topic == topics.vel
+                          else cv.odometry_speed(msg, cfg))
+                out.append((MEAS, m) if m is not None else (REJECT, f'{topic}: {why}'))
+            elif topic == topics.truth_fix:
+                if fast:
+                    out.append((TRUTH_FIX, fast[0] + fast[1] * 1e-9, *fast[3:]))
+                else:
+                    out.append((TRUTH_FIX, cv.stamp_to_sec(msg.header.stamp), msg.latitude,
+                                msg.longitude, msg.altitude))
+            elif topic == topics.truth_odom:
+                if fast:
+                    out.append((TRUTH_ODOM, fast[0] + fast[1] * 1e-9, *fast[2:]))
+                else:
+                    o, v = msg.pose.pose.orientation, msg.twist.twist.linear
+                    out.append((TRUTH_ODOM, cv.stamp_to_sec(msg.header.stamp),
+                                (o.x, o.y, o.z, o.w), (v.x, v.y, v.z)))
+            if len(out) >= _BATCH:
+                yield n_read, total, out
+                out = []
+        out.append((INPUTS, dict(inputs)))
+        yield n_read, total, out
+
+
+def _imu_events(out, topic, fast, msg, mount, cfg):
+    if fast:
+        v = fast[2]
+        s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28], mount)
+    else:
+        s, why = cv.imu_sample(msg, mount)
+        o = msg.orientation
+        v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
+    if s is None:
+        out.append((REJECT, f'{topic}: {why}'))
+        return
+    if cfg.ahrs_enable:
+        meas, why = cv.ahrs_measurement(s[0], v[0:4], v[4:13], mount, cfg)
+        out.append((MEAS, meas) if meas is not None
+                   else (REJECT, f'{topic} orientation: {why}'))
+    out.append((IMU, *s))
+
+
+def events_in_process(*args, **kwargs):
+    """`read_events` here, in this process."""
+    yield from read_events(*args, **kwargs)
+
+
+def events_in_helper(*args, **kwargs):
+    """`read_events` in a forked helper process; batches arrive through a bounded queue.
+    An error in the helper is raised here as ValueError with its message."""
+    import multiprocessing
+    ctx = multiprocessing.get_context('fork')
+    queue = ctx.Queue(maxsize=_QUEUE_BATCHES)
+    proc = ctx.Process(target=_helper, args=(queue, args, kwargs), daemon=True)
+    proc.start()
+    try:
+        while True:
+            item = queue.get()
+            if item is None:
+                break
+            if isinstance(item, str):
+                raise ValueError(item)
+            yield item
+    finally:
+        if proc.is_alive():
+            proc.terminate()
+        proc.join()
+
+
+def _helper(queue, args, kwargs):
+    try:
+        for batch in read_events(*args, **kwargs):
+            queue.put(batch)
+        queue.put(None)
+    except Exception as exc:             # reported by the consumer, never lost
+        queue.put(str(exc) if isinstance(exc, ValueError) else f'{type(exc).__name__}: {exc}')
+
+
+def helper_useful():
+    """Whether a helper process can run on another core here."""
+    import os
+    try:
+        return len(os.sched_getaffinity(0)) > 1
+    except AttributeError:
+        return (os.cpu_count() or 1) > 1
