@@ -18,8 +18,9 @@ import sys
 import time
 
 import numpy as np
+from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion import bag_input, cdr
+from gnss_ins_fusion import bag_input, bag_output
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation
 from gnss_ins_fusion.core.config import engine_config
@@ -63,94 +64,20 @@ class ReplayResult:
     outages: tuple = ()          # GNSS outage windows detected in the fixes [s]
 
 
-class _Writer:
-    """Output bag (ROS 2, rosbags) with the three output topics.  Odometry and NavSatFix go
-    through the direct CDR encoders (`gnss_ins_fusion.cdr`); diagnostics through rosbags."""
-
-    def __init__(self, path, topics, frame_id, child_frame_id):
-        from rosbags.rosbag2 import Writer
-        from rosbags.typesys import Stores, get_typestore
-        self.ts = get_typestore(Stores.ROS2_JAZZY)
-        self.ty = self.ts.types
-        path = pathlib.Path(path)
-        if path.exists():
-            raise FileExistsError(f'output bag exists: {path}')
-        self.w = Writer(path, version=9)
-        self.w.open()
-        self.topics = topics
-        types = {topics.out_odom: 'nav_msgs/msg/Odometry',
-                 topics.out_fix: 'sensor_msgs/msg/NavSatFix',
-                 topics.out_diag: 'diagnostic_msgs/msg/DiagnosticArray'}
-        self.conns = {k: self.w.add_connection(k, v, typestore=self.ts)
-                      for k, v in types.items()}
-        self.counts = collections.Counter()
-        self.odom = cdr.OdometryEncoder(frame_id, child_frame_id)
-        self.fix = cdr.NavSatFixEncoder(child_frame_id)
-
-    def _write(self, topic, t, data):
-        self.w.write(self.conns[topic], int(round(t * 1e9)), data)
-        self.counts[topic] += 1
-
-    def close(self):
-        self.w.close()
-
-    def odometry(self, t, fields):
-        """Write `conversions.odometry_fields` output stamped ``t``."""
-        self._write(self.topics.out_odom, t, cv.odometry_cdr(self.odom, t, fields))
-
-    def navsatfix(self, t, nav, P, idx):
-        """The fused position with its covariance."""
-        self._write(self.topics.out_fix, t, cv.navsatfix_cdr(self.fix, t, nav.lat, nav.lon,
-                                                             nav.h, P[idx.POS, idx.POS]))
-
-    def diagnostics(self, t, level, message, values):
-        ty = self.ty
-        sec, nsec = cv.sec_to_stamp(t)
-        header = ty['std_msgs/msg/Header'](
-            stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
-        kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]
-        st = ty['diagnostic_msgs/msg/DiagnosticStatus'](
-            level=bytes([level]) if isinstance(
-                ty['diagnostic_msgs/msg/DiagnosticStatus'].OK, bytes) else level,
-            name='gnss_ins_fusion: engine', message=message, hardware_id='gnss_ins_fusion',
-            values=kv)
-        msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
-        self._write(self.topics.out_diag, t,
-                    self.ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
-
-
-class _OdometryBuffer:
-    """Odometry outputs gathered and converted, encoded and written in batches
-    (`conversions.odometry_rows`, `cdr.OdometryEncoder.encode_many`): at the IMU rate, one
-    message at a time would cost more than the filter."""
-
-    def __init__(self, writer, idx, datum, size=2000):
-        self.writer, self.idx, self.datum, self.size = writer, idx, datum, size
-        self._clear()
-
-    def _clear(self):
-        self.t, self.pva, self.w, self.p_index, self.Ps = [], [], [], [], []
-
-    def add(self, t, pva, w_comp, P):
-        if not self.Ps or P is not self.Ps[-1]:    # the covariance changes every 0.1 s
-            self.Ps.append(P)
-        self.t.append(t)
-        self.pva.append(pva)
-        self.w.append(w_comp)
-        self.p_index.append(len(self.Ps) - 1)
-        if len(self.t) >= self.size:
-            self.flush()
-
-    def flush(self):
-        if not self.t:
-            return
-        values = cv.odometry_rows(self.pva, self.w, self.Ps, self.p_index, self.idx,
-                                  self.datum)
-        sec, nsec = cv.sec_to_stamp_many(self.t)
-        data = self.writer.odom.encode_many(sec, nsec, values)
-        for t, d in zip(self.t, data):
-            self.writer._write(self.writer.topics.out_odom, t, d)
-        self._clear()
+def _diagnostics_cdr(ts, t, level, message, values):
+    """A DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
+    ty = ts.types
+    sec, nsec = cv.sec_to_stamp(t)
+    header = ty['std_msgs/msg/Header'](
+        stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
+    kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]
+    st = ty['diagnostic_msgs/msg/DiagnosticStatus'](
+        level=bytes([level]) if isinstance(
+            ty['diagnostic_msgs/msg/DiagnosticStatus'].OK, bytes) else level,
+        name='gnss_ins_fusion: engine', message=message, hardware_id='gnss_ins_fusion',
+        values=kv)
+    msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
+    return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
 def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
@@ -180,13 +107,15 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     fix_pos = ([], [], [])
     datum = None
     last_fix = None
-    writer = (_Writer(out_bag, topics, frame_id, child_frame_id) if out_bag else None)
+    use_helper = bag_input.helper_useful() if helper is None else helper
+    writer = (bag_output.open_output(out_bag, topics, frame_id, child_frame_id)
+              if out_bag else None)
+    ts = get_typestore(Stores.ROS2_JAZZY) if out_bag else None
     n_read = 0
     t_wall = time.perf_counter()
     next_out = next_sample = next_diag = next_fix = last_t = -math.inf
     next_progress = 0.1
-    odom = None
-    use_helper = bag_input.helper_useful() if helper is None else helper
+    written = {}
     source = bag_input.events_in_helper if use_helper else bag_input.events_in_process
     IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
     try:
@@ -216,15 +145,17 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                         nav = engine.nav_state()
                         datum = (nav.lat, nav.lon, nav.h)
                         if writer is not None:
-                            odom = _OdometryBuffer(writer, engine.idx, datum)
+                            writer.idx, writer.datum = engine.idx, datum
                     if out:
                         next_out = t + output_interval - 1e-9
                         P = engine.covariance(cfg.cov_interval, copy=False)
-                        odom.add(*engine.output_row(), P)
+                        writer.odometry(*engine.output_row(), P)
                         if t >= next_fix:
                             # the fused fix at no more than _FIX_OUT_RATE
                             next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
-                            writer.navsatfix(t, engine.nav_state(), P, engine.idx)
+                            nav = engine.nav_state()
+                            pos = engine.idx.POS
+                            writer.navsatfix(t, nav.lat, nav.lon, nav.h, P[pos, pos])
                     if sample:
                         next_sample = t + 0.1
                         nav = engine.nav_state()
@@ -235,7 +166,8 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                             sol[k].append(v)
                     if diag:
                         next_diag = t + 1.0
-                        writer.diagnostics(t, *engine_status(engine, t, last_fix, inputs))
+                        writer.diagnostics(t, _diagnostics_cdr(
+                            ts, t, *engine_status(engine, t, last_fix, inputs)))
                 elif kind == FIX:
                     m = ev[1]
                     fix_times.append(m.time)
@@ -255,9 +187,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     inputs = ev[1]
     finally:
         if writer is not None:
-            if odom is not None:
-                odom.flush()
-            writer.close()
+            written = writer.close()
     elapsed = time.perf_counter() - t_wall
     solution = {k: np.array(v) for k, v in sol.items()}
     outages = detect_outages(fix_times)
@@ -272,7 +202,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     return ReplayResult(
         counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
         metrics=metrics, messages_read=n_read,
-        messages_written=dict(writer.counts) if writer else {}, elapsed_s=elapsed,
+        messages_written=written, elapsed_s=elapsed,
         imu_samples_per_second=(inputs.get(topics.imu, 0) / elapsed if elapsed > 0
                                 else float('nan')),
         datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages)

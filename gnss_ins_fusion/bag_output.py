@@ -1,0 +1,113 @@
+"""The replay's last stage: the outputs encoded and written to a ROS 2 bag (rosbags writer).
+
+Written: ``topics.out_odom`` nav_msgs/Odometry, ``topics.out_fix`` sensor_msgs/NavSatFix and
+``topics.out_diag`` diagnostic_msgs/DiagnosticArray.  Odometry comes in at the IMU rate as
+raw solution rows ``(t, PVA, compensated rate, covariance)``; it is converted, encoded and
+written in batches (`conversions.odometry_rows`, `cdr.OdometryEncoder.encode_many`), since
+one message at a time would cost more than the filter.  The fused fix and the diagnostics
+come in as CDR bytes.
+
+`open_output` gives one.
+"""
+
+import collections
+import pathlib
+
+from gnss_ins_fusion import cdr
+from gnss_ins_fusion import conversions as cv
+
+_BATCH = 2000       # odometry rows per batch
+
+
+class _BagWriter:
+    """The output bag and its three connections."""
+
+    def __init__(self, path, topics):
+        from rosbags.rosbag2 import Writer
+        from rosbags.typesys import Stores, get_typestore
+        ts = get_typestore(Stores.ROS2_JAZZY)
+        self.w = Writer(pathlib.Path(path), version=9)
+        self.w.open()
+        types = {topics.out_odom: 'nav_msgs/msg/Odometry',
+                 topics.out_fix: 'sensor_msgs/msg/NavSatFix',
+                 topics.out_diag: 'diagnostic_msgs/msg/DiagnosticArray'}
+        self.conns = {k: self.w.add_connection(k, v, typestore=ts) for k, v in types.items()}
+        self.counts = collections.Counter()
+
+    def write(self, topic, t, data):
+        self.w.write(self.conns[topic], int(round(t * 1e9)), data)
+        self.counts[topic] += 1
+
+    def close(self):
+        self.w.close()
+        return dict(self.counts)
+
+
+def _write_batch(bag, topics, encoder, batch):
+    """Write one batch: (idx, datum, t, pva, w, p_index, Ps, others)."""
+    idx, datum, t, pva, w, p_index, Ps, others = batch
+    if t:
+        values = cv.odometry_rows(pva, w, Ps, p_index, idx, datum)
+        sec, nsec = cv.sec_to_stamp_many(t)
+        for tk, data in zip(t, encoder.encode_many(sec, nsec, values)):
+            bag.write(topics.out_odom, tk, data)
+    for topic, tk, data in others:
+        bag.write(topic, tk, data)
+
+
+class BagOutput:
+    """The outputs of a replay (`open_output` makes one); set ``idx`` and ``datum`` (the
+    error-state layout and the ENU origin) before the first odometry."""
+
+    def __init__(self, path, topics, frame_id, child_frame_id):
+        if pathlib.Path(path).exists():
+            raise FileExistsError(f'output bag exists: {path}')
+        self.topics = topics
+        self.fix_encoder = cdr.NavSatFixEncoder(child_frame_id)
+        self.idx = self.datum = None
+        self._clear()
+        self._bag = _BagWriter(path, topics)
+        self._encoder = cdr.OdometryEncoder(frame_id, child_frame_id)
+
+    def _clear(self):
+        self._t, self._pva, self._w, self._p_index, self._Ps = [], [], [], [], []
+        self._others = []
+
+    def odometry(self, t, pva, w_comp, P):
+        """One odometry output: the engine's `output_row` and its covariance (the same
+        array object while the covariance does not change)."""
+        if not self._Ps or P is not self._Ps[-1]:
+            self._Ps.append(P)
+        self._t.append(t)
+        self._pva.append(pva)
+        self._w.append(w_comp)
+        self._p_index.append(len(self._Ps) - 1)
+        if len(self._t) >= _BATCH:
+            self.flush()
+
+    def navsatfix(self, t, lat, lon, h, cov_ned):
+        """The fused position [rad, rad, m] with its NED covariance [m^2]."""
+        self._others.append((self.topics.out_fix, t,
+                             cv.navsatfix_cdr(self.fix_encoder, t, lat, lon, h, cov_ned)))
+
+    def diagnostics(self, t, data):
+        """A DiagnosticArray's CDR bytes."""
+        self._others.append((self.topics.out_diag, t, data))
+
+    def flush(self):
+        batch = (self.idx, self.datum, self._t, self._pva, self._w, self._p_index, self._Ps,
+                 self._others)
+        self._clear()
+        _write_batch(self._bag, self.topics, self._encoder, batch)
+
+    def close(self):
+        """Write what is left and close the bag; returns the messages written per topic."""
+        self.flush()
+        return self._bag.close()
+
+
+def open_output(path, topics, frame_id, child_frame_id):
+    """A `BagOutput` writing to a new bag at ``path``.  (It writes in this process: a
+    writer process was tried and was slower, 0.21 x against 0.33 x the rosbags read rate at
+    the IMU rate on 2 cores, for the pickling and the third process.)"""
+    return BagOutput(path, topics, frame_id, child_frame_id)
