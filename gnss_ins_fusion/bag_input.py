@@ -10,7 +10,7 @@ yielded in batches of ``(n_read, total, [event, ...])``:
     (REJECT, reason)                        an input that could not be used, and why
     (TRUTH_FIX, t, lat_deg, lon_deg, h)     ground truth position
     (TRUTH_ODOM, t, quat_xyzw, vel_flu)     ground truth orientation (ENU/FLU), body velocity
-    (INPUTS, {topic: count})                last: messages read per topic
+    (INPUTS, {topic: count})                ending each batch: messages read per topic
 
 `events_in_helper` runs the same generator in a forked helper process, so that reading and
 decoding overlap with the filter on a second core; `events_in_process` runs it here.
@@ -94,6 +94,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                     out.append((TRUTH_ODOM, cv.stamp_to_sec(msg.header.stamp),
                                 (o.x, o.y, o.z, o.w), (v.x, v.y, v.z)))
             if len(out) >= _BATCH:
+                out.append((INPUTS, dict(inputs)))
                 yield n_read, total, out
                 out = []
         out.append((INPUTS, dict(inputs)))

@@ -108,6 +108,13 @@ class OdometryEncoder:
             values, dtype='<f8').view(np.uint8).reshape(n, 680)
         return [r.tobytes() for r in rows]
 
+    def encode_values(self, sec, nanosec, values):
+        """One message from its 85 values in the order above."""
+        buf = self._buf
+        _STAMP.pack_into(buf, 4, sec, nanosec)
+        self._values.pack_into(buf, self._offset, *values)
+        return bytes(buf)
+
     def encode(self, sec, nanosec, position, quat_xyzw, pose_cov, lin, ang, twist_cov):
         """``pose_cov``/``twist_cov``: 36 values each, row-major."""
         buf = self._buf

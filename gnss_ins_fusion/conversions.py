@@ -288,6 +288,56 @@ def odometry_rows(pva, w_comp, P_stack, p_index, idx, datum):
     return out
 
 
+class OdometryValues:
+    """`odometry_rows` for one epoch at a time, in scalar code (the node's per-sample path):
+    ``values(pva, w_comp, P)`` -> the 85 values.  What depends on the covariance alone is
+    kept while ``P`` stays the same object (`InsEngine.covariance` with ``copy=False``)."""
+
+    def __init__(self, idx, datum):
+        self.idx = idx
+        self.x0, self.rows = _enu_frame(*datum)
+        self._P = None
+
+    def values(self, pva, w, P):
+        if P is not self._P:
+            self._P = P
+            pose_ix, pose_sign, bg_ix, bg_sign = _pose_index(self.idx)
+            self._pose = (P[pose_ix] * pose_sign).ravel().tolist()
+            self._pvv = P[self.idx.VEL, self.idx.VEL].tolist()
+            self._bg = (P[bg_ix] * bg_sign).tolist()
+        lat, lon, h, vn, ve, vd, qw, qx, qy, qz = pva
+        # position: C_enu<-ecef (r_e - r_e0)
+        r = earth.lla_to_ecef_scalar(lat, lon, h)
+        x0 = self.x0
+        d0, d1, d2 = r[0] - x0[0], r[1] - x0[1], r[2] - x0[2]
+        a, b, c = self.rows
+        pos = (a[0] * d0 + a[1] * d1 + a[2] * d2, b[0] * d0 + b[1] * d1 + b[2] * d2,
+               c[0] * d0 + c[1] * d1 + c[2] * d2)
+        # q_enu_flu (frames.quat_flip_ros), x, y, z, w order
+        s = _SQRT_HALF
+        rw, rx, ry, rz = -s * (qw + qz), -s * (qx + qy), s * (qy - qx), s * (qz - qw)
+        if rw < 0.0:
+            rw, rx, ry, rz = -rw, -rx, -ry, -rz
+        # C_FLU<-NED = diag(1, -1, -1) C_nb^T, C_nb from the quaternion [Groves eq. 2.34]
+        c00, c01, c02 = (qw * qw + qx * qx - qy * qy - qz * qz, 2 * (qx * qy + qw * qz),
+                         2 * (qx * qz - qw * qy))
+        c10, c11, c12 = (-2 * (qx * qy - qw * qz), -(qw * qw - qx * qx + qy * qy - qz * qz),
+                         -2 * (qy * qz + qw * qx))
+        c20, c21, c22 = (-2 * (qx * qz + qw * qy), -2 * (qy * qz - qw * qx),
+                         -(qw * qw - qx * qx - qy * qy + qz * qz))
+        m = ((c00, c01, c02), (c10, c11, c12), (c20, c21, c22))
+        v = tuple(r0 * vn + r1 * ve + r2 * vd for r0, r1, r2 in m)
+        # twist covariance: C P_vv C^T (body FLU), the gyro-bias block beside it
+        p = self._pvv
+        mp = [[r0 * p[0][j] + r1 * p[1][j] + r2 * p[2][j] for j in range(3)]
+              for r0, r1, r2 in m]
+        tv = [[q0 * r0 + q1 * r1 + q2 * r2 for r0, r1, r2 in m] for q0, q1, q2 in mp]
+        g = self._bg
+        twist = (*tv[0], 0.0, 0.0, 0.0, *tv[1], 0.0, 0.0, 0.0, *tv[2], 0.0, 0.0, 0.0,
+                 0.0, 0.0, 0.0, *g[0], 0.0, 0.0, 0.0, *g[1], 0.0, 0.0, 0.0, *g[2])
+        return (*pos, rx, ry, rz, rw, *self._pose, *v, w[0], -w[1], -w[2], *twist)
+
+
 def odometry_cdr(encoder, t, fields):
     """`odometry_fields` output as nav_msgs/Odometry CDR bytes (a `cdr.OdometryEncoder`)."""
     q = fields['quat_enu_flu']

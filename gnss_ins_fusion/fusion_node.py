@@ -93,6 +93,8 @@ def make_node(node_name='fusion_node', **kwargs):
             self.next_out = self.last_out = -math.inf
             self.last_fix = None
             self.inputs = {}
+            self._diag_prev = (None, {})
+            self._odom_values = None              # conversions.OdometryValues, at the datum
             self.rejected = {}
             self._warn_next = {}
             self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
@@ -238,25 +240,37 @@ def make_node(node_name='fusion_node', **kwargs):
             self.last_out = t
             if t < self.next_out:
                 return
-            nav = self.engine.nav_state()
-            if nav is None:
+            row = self.engine.output_row()
+            if row is None:
                 return
             self.next_out = t + self.out_interval - 1e-9
+            pva = row[1]
             if self.datum is None:
-                self.datum = (nav.lat, nav.lon, nav.h)
-            idx = self.engine.idx
-            P = self.engine.covariance(self.engine.cfg.cov_interval)
-            fields = cv.odometry_fields(nav, P, idx, self.datum)
-            self.pub_odom.publish(cv.odometry_cdr(self.enc_odom, t, fields))
+                self.datum = (pva[0], pva[1], pva[2])
+            if self._odom_values is None:
+                self._odom_values = cv.OdometryValues(self.engine.idx, self.datum)
+            P = self.engine.covariance(self.engine.cfg.cov_interval, copy=False)
+            sec, nsec = cv.sec_to_stamp(t)
+            self.pub_odom.publish(self.enc_odom.encode_values(
+                sec, nsec, self._odom_values.values(pva, row[2], P)))
             if t >= self.next_fix:
                 self.next_fix = t + self.fix_interval - 1e-9
-                self.pub_fix.publish(cv.navsatfix_cdr(self.enc_fix, t, nav.lat, nav.lon, nav.h,
-                                                      P[idx.POS, idx.POS]))
+                pos = self.engine.idx.POS
+                self.pub_fix.publish(cv.navsatfix_cdr(self.enc_fix, t, pva[0], pva[1], pva[2],
+                                                      P[pos, pos]))
 
         def on_diag(self):
             DiagnosticArray, DiagnosticStatus, KeyValue = self._types[3:]
             t = self.engine.time if self.engine.time is not None else 0.0
             level, message, values = engine_status(self.engine, t, self.last_fix, self.inputs)
+            # input rates on the node's clock (the sim clock with use_sim_time) since the last
+            # report: a driver at the wrong rate shows here
+            now = self.get_clock().now().nanoseconds * 1e-9
+            t_prev, n_prev = self._diag_prev
+            if t_prev is not None and now > t_prev:
+                for key, n in sorted(self.inputs.items()):
+                    values[f'rate_{key}_hz'] = f'{(n - n_prev.get(key, 0)) / (now - t_prev):.1f}'
+            self._diag_prev = (now, dict(self.inputs))
             for key, n in self.rejected.items():
                 values[f'rejected {key}'] = str(n)
             st = DiagnosticStatus(level=bytes([level]), name='gnss_ins_fusion: fusion_node',

@@ -212,6 +212,11 @@ def test_odometry_rows_and_encode_many_equal_the_per_message_path():
         p_index.append(k % 3)
         rows.append((nav.lat, nav.lon, nav.h, *nav.vel_ned, *nav.quat_nb))
     values = cv.odometry_rows(rows, [n.omega_ib_b for n in navs], Ps, p_index, idx, datum)
+    # the node's scalar path gives the same values
+    one = cv.OdometryValues(idx, datum)
+    for row, nav, k, ref in zip(rows, navs, p_index, values):
+        np.testing.assert_allclose(one.values(row, nav.omega_ib_b, Ps[k]), ref, rtol=1e-12,
+                                   atol=1e-9)
     enc = cdr.OdometryEncoder('map', 'base_link')
     stamps = [cv.sec_to_stamp(n.t) for n in navs]
     got = enc.encode_many([s for s, _ in stamps], [ns for _, ns in stamps], values)

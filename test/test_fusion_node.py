@@ -41,7 +41,7 @@ def _result(proc):
 
 def test_node_publishes_odometry_with_frames_and_covariance():
     r = _result(_run(HERE / 'dds' / 'node_check.py', '-p', 'init.heading_deg:=30.0',
-                     '-p', 'output.publish_rate:=20.0'))
+                     '-p', 'output.publish_rate:=20.0', '-p', 'output.diagnostics_rate:=20.0'))
     assert r['counters']['starts'] == 1
     # no IMU sample lost between the publisher and the node
     assert r['counters']['imu'] == r['imu_sent']
@@ -55,6 +55,12 @@ def test_node_publishes_odometry_with_frames_and_covariance():
     assert all(v > 0.0 for v in r['pose_cov_diag'])
     assert r['received'] > 50
     assert r['stamp'] > 1000.0                     # header stamps, not arrival times
+    # /diagnostics: alignment state, covariance health, counters, input counts and rates,
+    # the age of the last fix
+    d = r['diag']
+    assert d['alignment'] == 'NAVIGATING' and d['covariance'] == 'ok'
+    assert int(d['gnss_pos_accepted']) > 10 and int(d['input_imu']) > 100
+    assert r['max_rate_imu_hz'] > 50.0 and float(d['gnss_fix_age_s']) < 10.0
 
 
 def test_node_takes_the_heading_from_the_imu_orientation_with_ahrs_enabled():

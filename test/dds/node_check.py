@@ -33,8 +33,16 @@ def main():
     imu_topic = 'remapped/imu' if any('imu/data:=' in a for a in args) else 'imu/data'
     pub_imu = feeder.create_publisher(Imu, imu_topic, qos_profile_sensor_data)
     pub_fix = feeder.create_publisher(NavSatFix, 'gnss/fix', 10)
-    got = []
+    from diagnostic_msgs.msg import DiagnosticArray
+    got, diag = [], {}
     feeder.create_subscription(Odometry, 'gnss_ins/odometry', got.append, 100)
+    rates = []
+
+    def on_diag(m):
+        diag.update({kv.key: kv.value for kv in m.status[0].values})
+        if 'rate_imu_hz' in diag:
+            rates.append(float(diag['rate_imu_hz']))
+    feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(feeder)
@@ -64,7 +72,8 @@ def main():
     while time.monotonic() < t_end:
         ex.spin_once(timeout_sec=0.02)
     last = got[-1] if got else None
-    out = {'received': len(got), 'imu_sent': len(imu.t), 'counters': dict(node.engine.counters)}
+    out = {'received': len(got), 'imu_sent': len(imu.t), 'counters': dict(node.engine.counters),
+           'diag': diag, 'max_rate_imu_hz': max(rates, default=0.0)}
     if last is not None:
         p = last.pose.pose.position
         q = last.pose.pose.orientation
