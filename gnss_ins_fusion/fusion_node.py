@@ -14,6 +14,7 @@ node's own parameters are in `NODE_PARAMS`.  A bad value stops the node at start
 clear line, not a stack trace.
 """
 
+import gc
 import math
 import sys
 import time
@@ -301,6 +302,11 @@ def main(args=None):
     node = None
     try:
         node = make_node()
+        # latency: what exists after start-up (modules, the node, rclpy) is moved out of the
+        # cyclic collector's reach, and the young generation is collected less often, so
+        # that a collection does not stall the IMU callback for milliseconds
+        gc.freeze()
+        gc.set_threshold(20000, 20, 20)
         rclpy.spin(node)
     except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
         print(f'fusion_node: parameter error: {exc}', file=sys.stderr)
