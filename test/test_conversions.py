@@ -96,6 +96,19 @@ def test_navsatfix_rules():
     np.testing.assert_allclose(np.diag(m.cov_ned), [9.0, 9.0, 36.0])
 
 
+def _odometry_msg(t, frame, child, lin=(0, 0, 0), ang=(0, 0, 0), twist_cov=np.zeros(36)):
+    return T['nav_msgs/msg/Odometry'](
+        header=_header(t, frame), child_frame_id=child,
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](
+            pose=T['geometry_msgs/msg/Pose'](
+                position=T['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                orientation=T['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
+            covariance=np.zeros(36)),
+        twist=T['geometry_msgs/msg/TwistWithCovariance'](
+            twist=T['geometry_msgs/msg/Twist'](linear=_v3(*lin), angular=_v3(*ang)),
+            covariance=np.asarray(twist_cov, dtype=float)))
+
+
 def test_odometry_fields_frames_and_covariance():
     idx = StateIndex.build()
     lat0, lon0, h0 = math.radians(45.0), math.radians(7.0), 300.0
@@ -114,16 +127,7 @@ def test_odometry_fields_frames_and_covariance():
     np.testing.assert_allclose(o['twist_angular'], [0.0, 0.0, -0.1], atol=1e-12)
     # position variance N=1, E=2, D=3 -> ENU diag (2, 1, 3)
     np.testing.assert_allclose(np.diag(o['pose_cov'])[:3], [2.0, 1.0, 3.0])
-    msg = T['nav_msgs/msg/Odometry'](
-        header=_header(0.0, ''), child_frame_id='',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](
-            pose=T['geometry_msgs/msg/Pose'](
-                position=T['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
-                orientation=T['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
-            covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](
-            twist=T['geometry_msgs/msg/Twist'](linear=_v3(0, 0, 0), angular=_v3(0, 0, 0)),
-            covariance=np.zeros(36)))
+    msg = _odometry_msg(0.0, '', '')
     cv.fill_odometry(msg, o, 12.5, 'map', 'base_link')
     assert msg.header.frame_id == 'map' and msg.child_frame_id == 'base_link'
     assert msg.pose.pose.position.y == pytest.approx(10.0, abs=1e-6)
@@ -169,16 +173,8 @@ def test_odometry_fields_equal_the_matrix_formulas_for_any_attitude():
 
 def test_odometry_speed_sigmas_yaw_rate_and_lever_from_the_config():
     from gnss_ins_fusion.core.config import engine_config
-    msg = T['nav_msgs/msg/Odometry'](
-        header=_header(3.0, 'odom'), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](
-            pose=T['geometry_msgs/msg/Pose'](
-                position=T['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
-                orientation=T['geometry_msgs/msg/Quaternion'](w=1.0, x=0.0, y=0.0, z=0.0)),
-            covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](
-            twist=T['geometry_msgs/msg/Twist'](linear=_v3(2.0, 0, 0), angular=_v3(0, 0, 0.1)),
-            covariance=np.diag([1e-4, 1, 1, 1, 1, 4e-2]).ravel()))
+    msg = _odometry_msg(3.0, 'odom', 'base_link', (2.0, 0, 0), (0, 0, 0.1),
+                        np.diag([1e-4, 1, 1, 1, 1, 4e-2]).ravel())
     # defaults: message sigma 0.01 m/s with 2 % of 2 m/s in quadrature; FLU yaw rate 0.1 is
     # -0.1 about FRD z
     m, why = cv.odometry_speed(msg, engine_config({}))
