@@ -1,4 +1,4 @@
-"""Run every benchmark in sequence (about 15 minutes on 2 cores); results in bench/results/.
+"""Run every benchmark in sequence (about 17 minutes on 2 cores); results in bench/results/.
 
     python bench/run_all.py
 
