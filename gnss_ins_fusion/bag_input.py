@@ -13,7 +13,7 @@ yielded in batches of ``(n_read, total, [event, ...])``:
     (INPUTS, {topic: count})                ending each batch: messages read per topic
 
 `events_in_helper` runs the same generator in a forked helper process, so that reading and
-decoding overlap with the filter on a second core; `events_in_process` runs it here.
+decoding overlap with the filter on a second core.
 """
 
 import collections
@@ -102,26 +102,15 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
 
 
 def _imu_events(out, topic, fast, msg, mount, cfg):
-    if fast:
-        v = fast[2]
-        s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28], mount)
-    else:
-        s, why = cv.imu_sample(msg, mount)
-        o = msg.orientation
-        v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
+    s, why, o = cv.imu_inputs(fast, msg, mount)
     if s is None:
         out.append((REJECT, f'{topic}: {why}'))
         return
     if cfg.ahrs_enable:
-        meas, why = cv.ahrs_measurement(s[0], v[0:4], v[4:13], mount, cfg)
+        meas, why = cv.ahrs_measurement(s[0], o[0:4], o[4:13], mount, cfg)
         out.append((MEAS, meas) if meas is not None
                    else (REJECT, f'{topic} orientation: {why}'))
     out.append((IMU, *s))
-
-
-def events_in_process(*args, **kwargs):
-    """`read_events` here, in this process."""
-    yield from read_events(*args, **kwargs)
 
 
 def events_in_helper(*args, **kwargs):

@@ -7,7 +7,8 @@ written in batches (`conversions.odometry_rows`, `cdr.OdometryEncoder.encode_man
 one message at a time would cost more than the filter.  The fused fix and the diagnostics
 come in as CDR bytes.
 
-`open_output` gives one.
+Writing stays in the filter's process: a writer process was tried and was slower on 2 cores
+(0.21 x against 0.33 x the rosbags read rate at the IMU rate: the pickling, a third process).
 """
 
 import collections
@@ -43,20 +44,8 @@ class _BagWriter:
         return dict(self.counts)
 
 
-def _write_batch(bag, topics, encoder, batch):
-    """Write one batch: (idx, datum, t, pva, w, p_index, Ps, others)."""
-    idx, datum, t, pva, w, p_index, Ps, others = batch
-    if t:
-        values = cv.odometry_rows(pva, w, Ps, p_index, idx, datum)
-        sec, nsec = cv.sec_to_stamp_many(t)
-        for tk, data in zip(t, encoder.encode_many(sec, nsec, values)):
-            bag.write(topics.out_odom, tk, data)
-    for topic, tk, data in others:
-        bag.write(topic, tk, data)
-
-
 class BagOutput:
-    """The outputs of a replay (`open_output` makes one); set ``idx`` and ``datum`` (the
+    """The outputs of a replay into a new bag at ``path``; set ``idx`` and ``datum`` (the
     error-state layout and the ENU origin) before the first odometry."""
 
     def __init__(self, path, topics, frame_id, child_frame_id):
@@ -95,19 +84,18 @@ class BagOutput:
         self._others.append((self.topics.out_diag, t, data))
 
     def flush(self):
-        batch = (self.idx, self.datum, self._t, self._pva, self._w, self._p_index, self._Ps,
-                 self._others)
+        """Convert, encode and write the odometry gathered so far, then the other messages."""
+        if self._t:
+            values = cv.odometry_rows(self._pva, self._w, self._Ps, self._p_index, self.idx,
+                                      self.datum)
+            sec, nsec = cv.sec_to_stamp_many(self._t)
+            for t, data in zip(self._t, self._encoder.encode_many(sec, nsec, values)):
+                self._bag.write(self.topics.out_odom, t, data)
+        for topic, t, data in self._others:
+            self._bag.write(topic, t, data)
         self._clear()
-        _write_batch(self._bag, self.topics, self._encoder, batch)
 
     def close(self):
         """Write what is left and close the bag; returns the messages written per topic."""
         self.flush()
         return self._bag.close()
-
-
-def open_output(path, topics, frame_id, child_frame_id):
-    """A `BagOutput` writing to a new bag at ``path``.  (It writes in this process: a
-    writer process was tried and was slower, 0.21 x against 0.33 x the rosbags read rate at
-    the IMU rate on 2 cores, for the pickling and the third process.)"""
-    return BagOutput(path, topics, frame_id, child_frame_id)

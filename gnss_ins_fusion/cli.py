@@ -42,16 +42,9 @@ def load_params(path):
     return out
 
 
-def _mount(rpy_deg):
-    """Body FLU <- IMU rotation from the IMU's roll, pitch, yaw in the body frame [deg]."""
-    if rpy_deg is None:
-        return None
-    from gnss_ins_fusion.core.attitude import euler_to_mat
-    return euler_to_mat(*(math.radians(a) for a in rpy_deg))
-
-
 def cmd_replay(a):
     from gnss_ins_fusion.core import config, evaluation
+    from gnss_ins_fusion import conversions as cv
     from gnss_ins_fusion.replay import ReplayTopics, replay, summary
     params = load_params(a.config) if a.config else {}
     _, unknown = config.validate(params)
@@ -60,7 +53,7 @@ def cmd_replay(a):
     params = {k: v for k, v in params.items() if k not in unknown}
     topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
                           wheel_odom=a.odom_topic)
-    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=_mount(a.imu_mount_rpy),
+    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=cv.imu_mount(a.imu_mount_rpy),
                  output_interval=a.output_interval, progress=not a.quiet,
                  helper=False if a.single_process else None)
     doc = summary(res)

@@ -56,6 +56,16 @@ def _vec3(v):
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
+def imu_mount(rpy_deg):
+    """The mounting rotation ``mat_flu_imu`` (body FLU <- IMU frame) from the IMU's roll,
+    pitch and yaw in the body frame [deg], as nested tuples for the per-sample scalar code;
+    None for None or an IMU along the body axes (0, 0, 0)."""
+    if rpy_deg is None or not any(rpy_deg):
+        return None
+    from gnss_ins_fusion.core.attitude import euler_to_mat
+    return tuple(map(tuple, euler_to_mat(*(math.radians(a) for a in rpy_deg)).tolist()))
+
+
 def imu_sample(msg, mat_flu_imu=None):
     """sensor_msgs/Imu -> (t, gyro_frd, accel_frd) in SI, or (None, reason).
 
@@ -65,6 +75,19 @@ def imu_sample(msg, mat_flu_imu=None):
     w, f = msg.angular_velocity, msg.linear_acceleration
     return imu_values(stamp_to_sec(msg.header.stamp), (w.x, w.y, w.z), (f.x, f.y, f.z),
                       mat_flu_imu)
+
+
+def imu_inputs(fast, msg, mat_flu_imu=None):
+    """An Imu decoded directly (``fast``: `cdr.decode_imu` output) or, when that is None, the
+    message object ``msg``: (sample or None, why, orientation values x, y, z, w, covariance 9)
+    with the sample as `imu_sample` gives it."""
+    if fast:
+        v = fast[2]
+        s, why = imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28], mat_flu_imu)
+        return s, why, v[0:13]
+    s, why = imu_sample(msg, mat_flu_imu)
+    o = msg.orientation
+    return s, why, (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
 
 
 def imu_values(t, w, f, mat_flu_imu=None):
@@ -220,45 +243,19 @@ def _pose_index_of(p, a, g):
             np.outer(flu, flu))
 
 
-def odometry_fields(nav, P, idx, datum):
-    """Values of a nav_msgs/Odometry for ``nav`` (a `NavState`) and its covariance ``P``.
-
-    Returns a dict: position_enu (3,) about ``datum`` = (lat0, lon0, h0); quat_enu_flu
-    [w, x, y, z]; pose_cov (6x6, ROS order x, y, z, rot x, rot y, rot z, ENU); twist_linear
-    (3,) and twist_angular (3,) in the body FLU frame; twist_cov (6x6, body FLU).
-    (Scalar code: it runs at the output rate, up to every IMU sample.)
-    """
-    # position: C_enu<-ecef (r_e - r_e0)
-    x0, rows = _enu_frame(*datum)
-    r = earth.lla_to_ecef_scalar(nav.lat, nav.lon, nav.h)
-    d = (r[0] - x0[0], r[1] - x0[1], r[2] - x0[2])
-    pos = [a[0] * d[0] + a[1] * d[1] + a[2] * d[2] for a in rows]
-    # q_enu_flu = q_enu<-ned * q_nb * q_frd<-flu (frames.quat_flip_ros, written out here)
-    w, x, y, z = (float(v) for v in nav.quat_nb)
-    s = _SQRT_HALF
-    q = [-s * (w + z), -s * (x + y), s * (y - x), s * (z - w)]
-    if q[0] < 0.0:
-        q = [-v for v in q]
-    pose_ix, pose_sign, bg_ix, bg_sign = _pose_index(idx)
-    pose_cov = P[pose_ix] * pose_sign
-    # twist in the body frame: v_b = C_n^b v_n; its covariance from the velocity block only
-    c_fn = frames.MAT_FRD_FLU.T @ nav.mat_nb.T        # FLU <- NED
-    twist_cov = np.zeros((6, 6))
-    twist_cov[:3, :3] = c_fn @ P[idx.VEL, idx.VEL] @ c_fn.T
-    # angular rate: the compensated gyro's error is its bias estimate's error (white sensor
-    # noise averaged over the output interval is not included)
-    twist_cov[3:, 3:] = P[bg_ix] * bg_sign
-    wb = nav.omega_ib_b
-    return {'position_enu': np.array(pos), 'quat_enu_flu': np.array(q), 'pose_cov': pose_cov,
-            'twist_linear': c_fn @ nav.vel_ned,
-            'twist_angular': np.array([float(wb[0]), -float(wb[1]), -float(wb[2])]),
-            'twist_cov': twist_cov}
+# the 85 values of a nav_msgs/Odometry after its header and frame ids, in message order
+# (`odometry_rows`, `OdometryValues`, `cdr.OdometryEncoder`): pose ENU about the datum, twist
+# in the body frame FLU, covariances in ROS order (x, y, z, rot x, rot y, rot z)
+ODOM_VALUES = {'position_enu': slice(0, 3), 'quat_enu_flu_xyzw': slice(3, 7),
+               'pose_cov': slice(7, 43), 'twist_linear': slice(43, 46),
+               'twist_angular': slice(46, 49), 'twist_cov': slice(49, 85)}
 
 
 def odometry_rows(pva, w_comp, P_stack, p_index, idx, datum):
-    """`odometry_fields` for many epochs at once, as the (N, 85) value rows of
-    `cdr.OdometryEncoder.encode_many`: position ENU 3, orientation x, y, z, w, pose
-    covariance 36, twist linear 3, angular 3, twist covariance 36.
+    """The Odometry values (`ODOM_VALUES`) of many epochs at once, (N, 85), for
+    `cdr.OdometryEncoder.encode_many` (the replay's batched path).  The twist covariance
+    comes from the velocity block only; its angular part is the gyro-bias block (white
+    sensor noise averaged over the output interval is not included).
 
     ``pva`` (N, 10): lat, lon, h, vel_ned, quat_nb per epoch (the engine's PVA tuples);
     ``w_comp`` (N, 3): compensated angular rate, FRD; ``P_stack`` (M, n, n): the distinct
@@ -338,38 +335,12 @@ class OdometryValues:
         return (*pos, rx, ry, rz, rw, *self._pose, *v, w[0], -w[1], -w[2], *twist)
 
 
-def odometry_cdr(encoder, t, fields):
-    """`odometry_fields` output as nav_msgs/Odometry CDR bytes (a `cdr.OdometryEncoder`)."""
-    q = fields['quat_enu_flu']
-    return encoder.encode(*sec_to_stamp(t), fields['position_enu'].tolist(),
-                          (q[1], q[2], q[3], q[0]), fields['pose_cov'].ravel().tolist(),
-                          fields['twist_linear'].tolist(), fields['twist_angular'].tolist(),
-                          fields['twist_cov'].ravel().tolist())
-
-
 def navsatfix_cdr(encoder, t, lat, lon, h, cov_ned, status=0):
     """A position (lat, lon [rad], h [m]) with its NED covariance [m^2] as sensor_msgs/
     NavSatFix CDR bytes (a `cdr.NavSatFixEncoder`; degrees, ENU covariance, KNOWN)."""
     return encoder.encode(*sec_to_stamp(t), status, math.degrees(lat), math.degrees(lon),
                           float(h), frames.cov_ned_to_enu(cov_ned).ravel().tolist(),
                           COVARIANCE_TYPE_KNOWN)
-
-
-def fill_odometry(msg, fields, t, frame_id, child_frame_id):
-    """Write `odometry_fields` output into a nav_msgs/Odometry object (rclpy or rosbags)."""
-    msg.header.stamp.sec, msg.header.stamp.nanosec = sec_to_stamp(t)
-    msg.header.frame_id = frame_id
-    msg.child_frame_id = child_frame_id
-    p = msg.pose.pose.position
-    p.x, p.y, p.z = (float(x) for x in fields['position_enu'])
-    o = msg.pose.pose.orientation
-    o.w, o.x, o.y, o.z = (float(x) for x in fields['quat_enu_flu'])
-    msg.pose.covariance[:] = fields['pose_cov'].ravel()
-    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    lin.x, lin.y, lin.z = (float(x) for x in fields['twist_linear'])
-    ang.x, ang.y, ang.z = (float(x) for x in fields['twist_angular'])
-    msg.twist.covariance[:] = fields['twist_cov'].ravel()
-    return msg
 
 
 def fill_imu(msg, t, gyro_frd, accel_frd, frame_id='imu_link'):

@@ -67,7 +67,7 @@ def make_node(node_name='fusion_node', **kwargs):
     from nav_msgs.msg import Odometry
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
     from rclpy.qos import QoSProfile, qos_profile_sensor_data
-    from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
+    from sensor_msgs.msg import Imu, NavSatFix
 
     class FusionNode(rclpy.node.Node):
         """See the module docstring."""
@@ -82,7 +82,7 @@ def make_node(node_name='fusion_node', **kwargs):
                 raise ParameterError(str(exc)) from None
             self.lever = tuple(self.engine.cfg.lever_arm)
             rpy = node['input.imu_mount_rpy_deg']
-            self.mount = None if not any(rpy) else _mount(rpy)
+            self.mount = cv.imu_mount(rpy)
             self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
             datum = node['output.datum_lat_lon_h']
             self.datum = None if any(map(math.isnan, datum)) else (
@@ -123,8 +123,7 @@ def make_node(node_name='fusion_node', **kwargs):
             if node['input.use_wheel_odom']:
                 self.create_subscription(Odometry, 'wheel/odom', self.on_wheel, 10)
             self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
-            self._types = (Odometry, NavSatFix, NavSatStatus, DiagnosticArray, DiagnosticStatus,
-                           KeyValue)
+            self._types = (DiagnosticArray, DiagnosticStatus, KeyValue)
             self.get_logger().info(f'fusion_node up: {self.engine.cfg.imu_spec.name} IMU, '
                                    f'{self.engine.idx.dim} error states')
 
@@ -184,24 +183,19 @@ def make_node(node_name='fusion_node', **kwargs):
         def _on_imu(self, raw):
             self._count('imu')
             fast = cdr.decode_imu(raw)
-            if fast:
-                v = fast[2]                      # orientation x, y, z, w, cov 9, gyro, ...
-                s, why = cv.imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28],
-                                       self.mount)
-            else:                                # big-endian CDR: the general decoder
+            msg = None
+            if not fast:                         # big-endian CDR: the general decoder
                 from rclpy.serialization import deserialize_message
                 try:
                     msg = deserialize_message(raw, self._imu_type)
-                    s, why = cv.imu_sample(msg, self.mount)
-                    o = msg.orientation
-                    v = (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
                 except Exception as exc:         # not an Imu at all
-                    s, why = None, f'undecodable ({type(exc).__name__})'
+                    return self._reject('imu', f'undecodable ({type(exc).__name__})')
+            s, why, o = cv.imu_inputs(fast, msg, self.mount)
             if s is None:
                 return self._reject('imu', why)
             if self.engine.cfg.ahrs_enable:
                 # the driver's own orientation (AHRS), when its covariance says it is valid
-                meas, why = cv.ahrs_measurement(s[0], v[0:4], v[4:13], self.mount,
+                meas, why = cv.ahrs_measurement(s[0], o[0:4], o[4:13], self.mount,
                                                 self.engine.cfg)
                 if meas is None:
                     self._reject('imu orientation', why)
@@ -261,7 +255,7 @@ def make_node(node_name='fusion_node', **kwargs):
                                                       P[pos, pos]))
 
         def on_diag(self):
-            DiagnosticArray, DiagnosticStatus, KeyValue = self._types[3:]
+            DiagnosticArray, DiagnosticStatus, KeyValue = self._types
             t = self.engine.time if self.engine.time is not None else 0.0
             level, message, values = engine_status(self.engine, t, self.last_fix, self.inputs)
             # input rates on the node's clock (the sim clock with use_sim_time) since the last
@@ -282,11 +276,6 @@ def make_node(node_name='fusion_node', **kwargs):
             self.pub_diag.publish(arr)
 
     return FusionNode()
-
-
-def _mount(rpy_deg):
-    from gnss_ins_fusion.core.attitude import euler_to_mat
-    return euler_to_mat(*(math.radians(a) for a in rpy_deg))
 
 
 def main(args=None):

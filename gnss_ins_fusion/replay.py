@@ -108,7 +108,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     datum = None
     last_fix = None
     use_helper = bag_input.helper_useful() if helper is None else helper
-    writer = (bag_output.open_output(out_bag, topics, frame_id, child_frame_id)
+    writer = (bag_output.BagOutput(out_bag, topics, frame_id, child_frame_id)
               if out_bag else None)
     ts = get_typestore(Stores.ROS2_JAZZY) if out_bag else None
     n_read = 0
@@ -116,7 +116,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     next_out = next_sample = next_diag = next_fix = last_t = -math.inf
     next_progress = 0.1
     written = {}
-    source = bag_input.events_in_helper if use_helper else bag_input.events_in_process
+    source = bag_input.events_in_helper if use_helper else bag_input.read_events
     IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
     try:
         for n_read, total, events in source(in_bag, topics, cfg, mat_flu_imu,

@@ -11,7 +11,8 @@ from gnss_ins_fusion.core import earth
 from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.core.state import NavState, StateIndex
 
-T = get_typestore(Stores.ROS2_JAZZY).types
+TS = get_typestore(Stores.ROS2_JAZZY)
+T = TS.types
 
 
 def _header(t, frame='imu_link'):
@@ -109,7 +110,18 @@ def _odometry_msg(t, frame, child, lin=(0, 0, 0), ang=(0, 0, 0), twist_cov=np.ze
             covariance=np.asarray(twist_cov, dtype=float)))
 
 
-def test_odometry_fields_frames_and_covariance():
+def _odometry(nav, P, idx, datum):
+    """The node's per-sample odometry values as named arrays (conversions.ODOM_VALUES)."""
+    v = np.array(cv.OdometryValues(idx, datum).values(
+        (nav.lat, nav.lon, nav.h, *nav.vel_ned, *nav.quat_nb), nav.omega_ib_b, P))
+    o = {k: v[sl] for k, sl in cv.ODOM_VALUES.items()}
+    o['pose_cov'], o['twist_cov'] = o['pose_cov'].reshape(6, 6), o['twist_cov'].reshape(6, 6)
+    x, y, z, w = o['quat_enu_flu_xyzw']
+    o['quat_enu_flu'] = np.array([w, x, y, z])
+    return v, o
+
+
+def test_odometry_values_frames_and_covariance():
     idx = StateIndex.build()
     lat0, lon0, h0 = math.radians(45.0), math.radians(7.0), 300.0
     r_m, _ = earth.radii(lat0)
@@ -119,7 +131,7 @@ def test_odometry_fields_frames_and_covariance():
                    quat_nb=euler_to_quat(0.0, 0.0, math.radians(90.0)),
                    omega_ib_b=np.array([0.0, 0.0, 0.1]))       # turning right (FRD z down)
     P = np.diag(np.arange(1.0, idx.dim + 1.0))
-    o = cv.odometry_fields(nav, P, idx, (lat0, lon0, h0))
+    values, o = _odometry(nav, P, idx, (lat0, lon0, h0))
     # (the tangent plane drops below the ellipsoid by d^2 / 2R = 7.9e-6 m at 10 m)
     np.testing.assert_allclose(o['position_enu'], [0.0, 10.0, -100.0 / (2 * r_m)], atol=1e-7)
     # facing east is ROS yaw 0; the body moves forward at 5 m/s; a right turn is -z in FLU
@@ -127,8 +139,10 @@ def test_odometry_fields_frames_and_covariance():
     np.testing.assert_allclose(o['twist_angular'], [0.0, 0.0, -0.1], atol=1e-12)
     # position variance N=1, E=2, D=3 -> ENU diag (2, 1, 3)
     np.testing.assert_allclose(np.diag(o['pose_cov'])[:3], [2.0, 1.0, 3.0])
-    msg = _odometry_msg(0.0, '', '')
-    cv.fill_odometry(msg, o, 12.5, 'map', 'base_link')
+    # the encoded message, read back by rosbags
+    from gnss_ins_fusion import cdr
+    raw = cdr.OdometryEncoder('map', 'base_link').encode_values(*cv.sec_to_stamp(12.5), values)
+    msg = TS.deserialize_cdr(raw, 'nav_msgs/msg/Odometry')
     assert msg.header.frame_id == 'map' and msg.child_frame_id == 'base_link'
     assert msg.pose.pose.position.y == pytest.approx(10.0, abs=1e-6)
     assert msg.header.stamp.sec == 12 and msg.header.stamp.nanosec == 500_000_000
@@ -136,7 +150,7 @@ def test_odometry_fields_frames_and_covariance():
     assert abs(q.w) == pytest.approx(1.0, abs=1e-9)          # ENU yaw 0
 
 
-def test_odometry_fields_equal_the_matrix_formulas_for_any_attitude():
+def test_odometry_values_equal_the_matrix_formulas_for_any_attitude():
     """The scalar fast path against the frame conversions written as matrices."""
     from gnss_ins_fusion.core import frames
     from gnss_ins_fusion.core.attitude import quat_to_mat
@@ -153,7 +167,7 @@ def test_odometry_fields_equal_the_matrix_formulas_for_any_attitude():
                        omega_ib_b=rng.normal(size=3))
         a = rng.normal(size=(idx.dim, idx.dim))
         P = a @ a.T
-        o = cv.odometry_fields(nav, P, idx, datum)
+        _, o = _odometry(nav, P, idx, datum)
         np.testing.assert_allclose(o['position_enu'], earth.lla_to_enu(
             nav.lat, nav.lon, nav.h, *datum), atol=1e-6)
         q_ref = frames.quat_nb_to_enu_flu(nav.quat_nb)
@@ -217,7 +231,7 @@ def test_odometry_rows_and_encode_many_equal_the_per_message_path():
     stamps = [cv.sec_to_stamp(n.t) for n in navs]
     got = enc.encode_many([s for s, _ in stamps], [ns for _, ns in stamps], values)
     for nav, k, data in zip(navs, p_index, got):
-        ref = cv.odometry_cdr(enc, nav.t, cv.odometry_fields(nav, Ps[k], idx, datum))
+        ref = enc.encode_values(*cv.sec_to_stamp(nav.t), _odometry(nav, Ps[k], idx, datum)[0])
         a = np.frombuffer(data[-680:], dtype='<f8')
         b = np.frombuffer(ref[-680:], dtype='<f8')
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)   # ENU position: 1 nm
