@@ -51,7 +51,10 @@ class RawSettings:
     code variance as RTKLIB does (rtkpos.c, ERR_BRDCI and ERR_SAAS): (``iono_model_error`` x
     I)^2 [-, a fraction of the delay] and (``tropo_model_error`` / (sin el + 0.1))^2 [m].
     Those errors change slowly (``error_correlation_time`` [s]); at ``epoch_interval`` [s]
-    their variance is inflated by `correlated_inflation`."""
+    their variance is inflated by `correlated_inflation`.  ``code_slow_share`` [-]: the share
+    of the code noise variance that varies slowly too (multipath), for the integrity tests
+    (`integrity_monitor`: the filter follows slow errors, and they reach the innovations
+    reduced)."""
 
     systems: str = 'G'
     elevation_mask_deg: float = 10.0
@@ -62,6 +65,7 @@ class RawSettings:
     tropo_model_error: float = 0.3
     error_correlation_time: float = 120.0
     epoch_interval: float = 1.0
+    code_slow_share: float = 0.5
 
     @property
     def correlated_inflation(self):
@@ -178,10 +182,10 @@ class GnssRaw(Measurement):
                    drift, table['iono_delay'], table['tropo_delay'], klobuchar, settings,
                    lever_arm)
 
-    def startup_measurements(self):
-        """Before navigation starts: the epoch's single-point position and Doppler velocity
-        as loosely coupled fixes for the initializer (`gnss.spp`); empty when it has too
-        few satellites.  The antenna-to-IMU lever arm applies to them as to any fix."""
+    def spp_solution(self):
+        """The epoch's single-point solution at the antenna (`gnss.spp.solve_epoch`), from
+        the satellite states and delays this epoch carries; ``ok`` False when it has too
+        few satellites."""
         ok = np.isfinite(self.pr) & np.isfinite(self.sat_pos).all(axis=1)
         ok &= np.isfinite(self.sat_clock)
         states = {self.sats[k]: SatState(pos=self.sat_pos[k], vel=self.sat_vel[k],
@@ -194,9 +198,15 @@ class GnssRaw(Measurement):
         if self.klobuchar is not None:
             iono = {'GPSA': self.klobuchar[0], 'GPSB': self.klobuchar[1]}
         cfg = SppConfig(elevation_mask_deg=self.settings.elevation_mask_deg)
-        sol = solve_epoch(self.t_gpst, sats, self.pr[ok], GivenSource(states), iono=iono,
-                          pr_rate=self.rate[ok], x0=None, config=cfg,
-                          extra_delay=(self.iono[ok] + self.tropo[ok]) if given else None)
+        return solve_epoch(self.t_gpst, sats, self.pr[ok], GivenSource(states), iono=iono,
+                           pr_rate=self.rate[ok], x0=None, config=cfg,
+                           extra_delay=(self.iono[ok] + self.tropo[ok]) if given else None)
+
+    def startup_measurements(self):
+        """Before navigation starts: the epoch's single-point position and Doppler velocity
+        as loosely coupled fixes for the initializer (`gnss.spp`); empty when it has too
+        few satellites.  The antenna-to-IMU lever arm applies to them as to any fix."""
+        sol = self.spp_solution()
         if not sol.ok or sol.dop['PDOP'] > 10.0:
             return []
         lat, lon, h = earth.ecef_to_lla(sol.pos_ecef)
@@ -323,6 +333,12 @@ class GnssRaw(Measurement):
         sigma[:code.size] = np.sqrt(var_c[code])
         sigma[code.size:] = sig_r[rate]
         self._n_code = code.size
+        # the slowly varying share of each code row's variance (the atmosphere models'
+        # errors, not inflated, and code_slow_share of the noise: multipath):
+        # `integrity_monitor` treats it apart from the white noise
+        self.slow_variance = np.zeros(m)
+        self.slow_variance[:code.size] = ((var_c - sig_c * sig_c) / (
+            s.correlated_inflation if inflate else 1.0) + s.code_slow_share * sig_c * sig_c)[code]
         self.used = [self.sats[k] for k in code]
         self.used_rate = [self.sats[k] for k in rate]
         return z, H, np.diag(sigma * sigma)

@@ -87,6 +87,9 @@ PARAMS = [
     ParamSpec('tight.error_correlation_time', 120.0, 's',
               'correlation time of the atmosphere model errors: their variance is inflated '
               'by (1 + phi)/(1 - phi), phi = exp(-epoch_interval / this) (0: white)', 0, 3600),
+    ParamSpec('tight.code_slow_share', 0.5, '-',
+              'share of the code noise variance that varies slowly (multipath) rather than '
+              'white: the integrity tests expect the filter to follow it (0: all white)', 0, 1),
     ParamSpec('tight.epoch_interval', 1.0, 's', 'the receiver measurement interval', 0.01, 60),
     ParamSpec('tight.clock_jump_m', 1000.0, 'm',
               'a common pseudorange offset above this is a receiver clock jump, absorbed '
@@ -101,14 +104,23 @@ PARAMS = [
               'fault-free share of the integrity risk (protection levels)', 1e-15, 0.1),
     ParamSpec('integrity.max_exclusions', 1, '-', 'satellites excluded per epoch at most',
               0, 10),
-    ParamSpec('integrity.ramp_window_short', 0.0, 's',
-              'short window of the slow-ramp test, e.g. 30 (0: off; off by default: the test '
-              'assumes white innovations, and slowly varying atmosphere errors make it '
-              'false-alarm)', 0, 3600),
-    ParamSpec('integrity.ramp_window_long', 0.0, 's',
-              'long window of the slow-ramp test, e.g. 60 (0: off)', 0, 3600),
+    ParamSpec('integrity.ramp_window_short', 30.0, 's',
+              'short window of the slow-ramp test (AIME-style windowed mean of each '
+              "satellite's normalised innovations; 0: off)", 0, 3600),
+    ParamSpec('integrity.ramp_window_long', 60.0, 's',
+              'long window of the slow-ramp test (0: off)', 0, 3600),
+    ParamSpec('integrity.ramp_p_fa', 1e-5, '-',
+              'false-alarm probability of each windowed ramp test', 1e-12, 0.1),
+    ParamSpec('integrity.ramp_correlation_time', 60.0, 's',
+              'correlation time of the normalised innovations (slowly varying multipath '
+              'and atmosphere errors): the windowed mean\'s variance is that of an AR(1) '
+              'sequence; 0 treats them as white, which makes the ramp test false-alarm',
+              0, 3600),
     ParamSpec('integrity.hal', 40.0, 'm', 'horizontal alert limit', 0.1, 1e4),
     ParamSpec('integrity.val', 50.0, 'm', 'vertical alert limit', 0.1, 1e4),
+    ParamSpec('integrity.max_speed', 70.0, 'm/s',
+              'NavSatFix jump test without an INS prediction: a step between two fixes '
+              'longer than this speed allows is a jump', 0.1, 1e4),
     ParamSpec('clock.h0', 2e-19, '-',
               'receiver oscillator Allan coefficient h_0 (white frequency noise; TCXO 2e-19)',
               0, 1e-15),
@@ -214,6 +226,7 @@ class EngineConfig:
     n_isb: int = 0
     clock_jump_m: float = 1000.0
     integrity: object = None         # integrity_monitor.MonitorConfig, or None (off)
+    monitor: object = None           # the same settings, also when off (integrity_monitor)
     lever_arm: tuple = (0.0, 0.0, 0.0)
     lever_arm_sigma: float = 0.1
     cov_interval: float = 0.1
@@ -351,17 +364,12 @@ def engine_config(params=None):
                         iono_model_error=float(p['tight.iono_model_error']),
                         tropo_model_error=float(p['tight.tropo_model_error']),
                         error_correlation_time=float(p['tight.error_correlation_time']),
-                        epoch_interval=float(p['tight.epoch_interval'])),
+                        epoch_interval=float(p['tight.epoch_interval']),
+                        code_slow_share=float(p['tight.code_slow_share'])),
         n_isb=len(p['tight.systems']) - 1 if tight else 0,
         clock_jump_m=float(p['tight.clock_jump_m']),
-        integrity=MonitorConfig(
-            p_fa=float(p['integrity.p_fa']), p_md=float(p['integrity.p_md']),
-            integrity_risk=float(p['integrity.integrity_risk']),
-            max_exclusions=int(p['integrity.max_exclusions']),
-            ramp_windows=tuple(w for w in (float(p['integrity.ramp_window_short']),
-                                           float(p['integrity.ramp_window_long'])) if w > 0),
-            hal=float(p['integrity.hal']), val=float(p['integrity.val']))
-        if p['integrity.enable'] else None,
+        integrity=monitor_config(p) if p['integrity.enable'] else None,
+        monitor=monitor_config(p),
         lever_arm=tuple(float(v) for v in p['gnss.lever_arm']),
         lever_arm_sigma=float(p['gnss.lever_arm_sigma']),
         cov_interval=float(p['filter.cov_interval']),
@@ -468,3 +476,17 @@ if __name__ == '__main__':
     # the node's own parameters are documented in the same file (fusion_node.NODE_PARAMS)
     from gnss_ins_fusion.fusion_node import NODE_PARAMS
     print(yaml_document(extra=NODE_PARAMS), end='')
+
+
+def monitor_config(p):
+    """The `integrity_monitor.MonitorConfig` of the ``integrity.*`` parameters in ``p``."""
+    return MonitorConfig(
+        p_fa=float(p['integrity.p_fa']), p_md=float(p['integrity.p_md']),
+        integrity_risk=float(p['integrity.integrity_risk']),
+        max_exclusions=int(p['integrity.max_exclusions']),
+        ramp_windows=tuple(w for w in (float(p['integrity.ramp_window_short']),
+                                       float(p['integrity.ramp_window_long'])) if w > 0),
+        ramp_p_fa=float(p['integrity.ramp_p_fa']),
+        ramp_correlation_time=float(p['integrity.ramp_correlation_time']),
+        hal=float(p['integrity.hal']), val=float(p['integrity.val']),
+        max_speed=float(p['integrity.max_speed']))

@@ -21,6 +21,13 @@ of rows (one satellite's code and rate rows): y = y_0 + E b.
   WRAIM; the Kalman-filter form of Joerger & Pervan 2013].  Method chosen because it needs
   only what the filter already computes per epoch and gives a bound that is tested by
   Monte Carlo (bench/integrity.py).
+
+Nuisance parameters: a state the prediction knows nothing about (the receiver clock, when the
+prediction comes from another node's odometry; the position itself, for snapshot RAIM) enters
+as columns G with no prior, y = ... + G c.  Eliminating c by least squares leaves the
+information matrix W = S^-1 - S^-1 G (G^T S^-1 G)^-1 G^T S^-1 and m - rank(G) degrees of
+freedom [Teunissen sec. 3.4; for snapshot RAIM, S = R and y^T W y is the weighted sum of
+squared least-squares residuals, Brown 1992].  Every test here takes W in place of S^-1.
 """
 
 import dataclasses
@@ -46,18 +53,45 @@ def lambda_detectable(dof, threshold, p_md):
     return float(optimize.brentq(miss, 1e-9, hi, xtol=1e-9))
 
 
+def information(S, nuisance=None):
+    """(W, dof) of innovations with covariance ``S``: S^-1 and m, or with ``nuisance``
+    columns G (m, k) eliminated W = S^-1 - S^-1 G (G^T S^-1 G)^+ G^T S^-1 and m - rank(G)
+    (module docstring).  All-zero columns of G (a parameter no row sees) are ignored."""
+    S = np.asarray(S, dtype=float)
+    m = S.shape[0]
+    if m == 0:
+        return np.zeros((0, 0)), 0
+    s_inv = np.linalg.inv(S)
+    s_inv = 0.5 * (s_inv + s_inv.T)
+    if nuisance is None:
+        return s_inv, m
+    G = np.asarray(nuisance, dtype=float).reshape(m, -1)
+    G = G[:, np.abs(G).sum(axis=0) > 0.0]
+    if G.shape[1] == 0:
+        return s_inv, m
+    sg = s_inv @ G
+    normal = G.T @ sg
+    rank = int(np.linalg.matrix_rank(normal))
+    W = s_inv - sg @ np.linalg.pinv(normal, hermitian=True) @ sg.T
+    return 0.5 * (W + W.T), m - rank
+
+
 def group_statistic(y, s_inv, rows):
-    """T_E = y^T S^-1 E (E^T S^-1 E)^-1 E^T S^-1 y for the rows of group E."""
+    """T_E = y^T W E (E^T W E)^+ E^T W y for the rows of group E (W = S^-1, or the
+    information with nuisance parameters eliminated); with its dof, rank(E^T W E)."""
     g = s_inv @ y
     sub = s_inv[np.ix_(rows, rows)]
-    return float(g[rows] @ np.linalg.solve(sub, g[rows]))
+    sol, _, rank, _ = np.linalg.lstsq(sub, g[rows], rcond=1e-10)
+    return float(g[rows] @ sol), int(rank)
 
 
-def w_test(y, S):
-    """Baarda's normalised innovations w_i = (S^-1 y)_i / sqrt((S^-1)_ii), each N(0, 1)
-    without a fault."""
-    s_inv = np.linalg.inv(S)
-    return (s_inv @ y) / np.sqrt(np.diag(s_inv))
+def w_test(y, S, nuisance=None):
+    """Baarda's normalised innovations w_i = (W y)_i / sqrt(W_ii), each N(0, 1) without a
+    fault (NaN for a row the nuisance parameters absorb entirely)."""
+    W, _ = information(S, nuisance)
+    d = np.diag(W)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.where(d > 1e-12 * max(d.max(), 1e-300), (W @ y) / np.sqrt(d), np.nan)
 
 
 @dataclasses.dataclass
@@ -76,7 +110,7 @@ class FdeResult:
     statistics: dict
 
 
-def detect_exclude(y, S, groups, p_fa, max_exclusions=1):
+def detect_exclude(y, S, groups, p_fa, max_exclusions=1, nuisance=None):
     """Global test, then iterative exclusion of the worst group (module docstring).
 
     Parameters
@@ -86,32 +120,36 @@ def detect_exclude(y, S, groups, p_fa, max_exclusions=1):
     groups : dict   name -> row indices (e.g. a satellite's code and rate rows)
     p_fa : float   false-alarm probability of the global test
     max_exclusions : int   groups that may be excluded in one epoch
+    nuisance : (m, k) or None   columns of parameters with no prior (see `information`)
     """
     y = np.asarray(y, dtype=float)
     S = np.asarray(S, dtype=float)
+    G = None if nuisance is None else np.asarray(nuisance, dtype=float).reshape(len(y), -1)
     keep = np.arange(len(y))
     excluded = []
     first = None
     while True:
-        ys, ss = y[keep], S[np.ix_(keep, keep)]
-        s_inv = np.linalg.inv(ss)
+        ys = y[keep]
+        s_inv, dof = information(S[np.ix_(keep, keep)], None if G is None else G[keep])
         nis = float(ys @ s_inv @ ys)
-        thr = chi2_threshold(len(keep), p_fa) if len(keep) else math.inf
+        thr = chi2_threshold(dof, p_fa) if dof > 0 else math.inf
         local = {}
         pos = {k: i for i, k in enumerate(keep)}
         for name, rows in groups.items():
             if name in excluded:
                 continue
             r = [pos[k] for k in rows if k in pos]
-            if r and len(r) < len(keep):
-                local[name] = (group_statistic(ys, s_inv, r), len(r))
+            if r and len(r) < dof:
+                t, rank = group_statistic(ys, s_inv, r)
+                if rank > 0:
+                    local[name] = (t, rank)
         if first is None:
             first = {k: v[0] for k, v in local.items()}
         if nis <= thr:
-            return FdeResult('excluded' if excluded else 'ok', nis, len(keep), thr, keep,
+            return FdeResult('excluded' if excluded else 'ok', nis, dof, thr, keep,
                              excluded, first)
         if len(excluded) >= max_exclusions or not local:
-            return FdeResult('alert', nis, len(keep), thr, keep, excluded, first)
+            return FdeResult('alert', nis, dof, thr, keep, excluded, first)
         # the group whose statistic stands out most against its own chi-square law (its
         # Wilson-Hilferty normal score: comparable across dof, no underflow of tail sizes)
         worst = max(local, key=lambda k: _wilson_hilferty(*local[k]))
@@ -127,29 +165,37 @@ def _wilson_hilferty(t, dof):
     return ((t / dof) ** (1.0 / 3.0) - (1.0 - c)) / math.sqrt(c)
 
 
-def protection_level(S, k_pos, groups, p_fa, p_md, p_ff, cov_pos):
+def protection_level(S, k_pos, groups, p_fa, p_md, p_ff, cov_pos, nuisance=None):
     """(HPL, VPL) [m] of one epoch (module docstring).
 
     ``k_pos``: (3, m) the position rows of the gain K (NED); ``cov_pos``: (3, 3) the
     position covariance after the update; ``p_ff``: the integrity risk given to the
-    fault-free case (its Gaussian tail sets the fault-free term).
+    fault-free case (its Gaussian tail sets the fault-free term); ``nuisance``: as in
+    `detect_exclude` (``k_pos`` is then the gain of the estimate with them eliminated).
+    A group the test cannot see at all (E^T W E singular: e.g. the only satellite of a
+    system, whose bias its inter-system clock absorbs) is skipped only when it cannot move
+    the position either.
     """
-    S = np.asarray(S, dtype=float)
-    m = S.shape[0]
-    s_inv = np.linalg.inv(S)
-    thr = chi2_threshold(m, p_fa)
-    lam = lambda_detectable(m, thr, p_md)
+    s_inv, dof = information(S, nuisance)
+    if dof <= 0:
+        return math.inf, math.inf
+    thr = chi2_threshold(dof, p_fa)
+    lam = lambda_detectable(dof, thr, p_md)
     slope_h = slope_v = 0.0
     for rows in groups.values():
         rows = list(rows)
-        if not rows or len(rows) >= m:
+        if not rows:
             continue
         sub = s_inv[np.ix_(rows, rows)]
         # the fault direction within the group that the test sees least: the smallest
-        # eigenvalue of E^T S^-1 E gives the largest undetected bias for lambda_det
+        # eigenvalue of E^T W E gives the largest undetected bias for lambda_det
         w, v = np.linalg.eigh(sub)
-        b = v[:, 0] * math.sqrt(lam / max(w[0], 1e-300))
-        e = k_pos[:, rows] @ b
+        kb = k_pos[:, rows] @ v[:, 0]
+        if w[0] <= 1e-12 * max(w[-1], 1e-300):
+            if np.abs(kb).max() > 1e-9:
+                return math.inf, math.inf        # an unseen bias that moves the position
+            continue
+        e = kb * math.sqrt(lam / w[0])
         slope_h = max(slope_h, math.hypot(e[0], e[1]))
         slope_v = max(slope_v, abs(e[2]))
     # fault-free: the horizontal error's major axis and the vertical, at p_ff (two-sided)
@@ -163,14 +209,31 @@ class RampDetector:
     """Slow-ramp detection by windowed averages of each group's normalised innovations
     [AIME: Diesel & Dunn, "GPS/IRS AIME: calculation of thresholds and protection radius
     using chi-square methods", ION GPS 1995]: over each window of ``windows`` [s], the mean
-    of a satellite's k normalised innovations (white N(0, 1) without a fault, as a Kalman
-    filter's innovations are) gives k mean^2, chi-square with 1 dof, tested at ``p_fa``; a
-    ramp moves the mean long before one epoch's innovation stands out."""
+    of a satellite's k normalised innovations w (N(0, 1) without a fault) is tested as
+    mean^2 / var(mean), chi-square with 1 dof, at ``p_fa``; a ramp moves the mean long
+    before one epoch's innovation stands out.
 
-    def __init__(self, windows=(30.0, 60.0), p_fa=1e-5):
+    A filter's innovations are white only when its measurement errors are; slowly varying
+    errors (multipath, the atmosphere models') make w an AR(1) sequence with correlation
+    time ``correlation_time`` [s] (0: white), phi = exp(-dt/tau) between epochs, and the
+    mean of k of them has the variance (1/k^2) [k + 2 sum_j=1^k-1 (k - j) phi^j] [Brown &
+    Hwang, sec. 2.13], larger than 1/k: without it the windowed test false-alarms."""
+
+    def __init__(self, windows=(30.0, 60.0), p_fa=1e-5, correlation_time=0.0):
         self.windows = tuple(windows)
         self.p_fa = p_fa
-        self._hist = {}              # group -> list of (t, mean-normalised innovation)
+        self.tau = float(correlation_time)
+        self.threshold = chi2_threshold(1, p_fa)
+        self._hist = {}              # group -> list of (t, normalised innovation)
+
+    def mean_variance(self, times):
+        """Variance of the mean of unit-variance AR(1) samples at ``times`` [s]."""
+        k = len(times)
+        if self.tau <= 0.0 or k < 2:
+            return 1.0 / k
+        t = np.asarray(times, dtype=float)
+        corr = np.exp(-np.abs(t[:, None] - t[None, :]) / self.tau)
+        return float(corr.sum()) / (k * k)
 
     def update(self, t, w_by_group):
         """Add this epoch's normalised innovations {group: w} and test; returns
@@ -188,14 +251,13 @@ class RampDetector:
                 del self._hist[g]
                 continue
             for win in self.windows:
-                vals = np.array([w for tw, w in h if tw > t - win])
-                if len(vals) < 5:
+                sel = [(tw, w) for tw, w in h if tw > t - win]
+                if len(sel) < 5:
                     continue
-                # the mean of k N(0,1): k * mean^2 is chi-square(1); a ramp shifts the mean
-                stat = len(vals) * float(vals.mean()) ** 2
-                thr = chi2_threshold(1, self.p_fa)
-                if stat > thr:
-                    flagged[g] = (win, stat, thr)
+                times, vals = zip(*sel)
+                stat = float(np.mean(vals)) ** 2 / self.mean_variance(times)
+                if stat > self.threshold:
+                    flagged[g] = (win, stat, self.threshold)
                     break
         return flagged
 

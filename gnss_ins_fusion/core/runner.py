@@ -34,7 +34,7 @@ class Solution:
     counters: dict
 
 
-def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None):
+def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, screen=None):
     """Feed everything to ``engine``; return the `Solution`.
 
     Parameters
@@ -45,6 +45,9 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None):
     measurements : iterable of (arrival_time, Measurement)
     interval : float   output sampling interval [s] (0: every IMU sample)
     t_end : float, optional   stop after this IMU time
+    screen : callable (engine, measurement) -> measurement or None, optional
+        what stands between the sensor and the engine (an integrity monitor): called as each
+        measurement arrives, the engine gets what it returns (None: nothing)
     """
     records = []
     engine.on_innovation = records.append
@@ -64,7 +67,11 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None):
         if t_end is not None and t > t_end:
             break
         while meas and meas[0][0] <= t:
-            engine.add_measurement(heapq.heappop(meas)[2])
+            m = heapq.heappop(meas)[2]
+            if screen is not None:
+                m = screen(engine, m)
+            if m is not None:
+                engine.add_measurement(m)
         engine.add_imu(t, gg[k], aa[k])
         if engine.kf is None:
             continue

@@ -1,0 +1,124 @@
+"""Simulated runs through the integrity monitor, as the `integrity_monitor` node runs it.
+
+    res = run_monitored(seed=0, raw_config=RawGnssConfig(nav_file=..., faults=...))
+    res.verdicts          # [(t, MonitorResult)] of every GNSS epoch
+    res.solution          # the fused solution (the engine fed the screened epochs)
+
+`NodeScreen` stands between the sensors and the engine exactly as the node does: the
+engine's odometry (`conversions.OdometryValues`, what `fusion_node` publishes) goes into a
+`MonitorSession`, which tests each epoch against the prediction from it (clock eliminated)
+or by snapshot RAIM before the engine starts; the engine gets the screened epoch
+(``screen``) or the original (``screen=False``: the monitor reports, the filter does not
+listen).  Raw GNSS comes from `gnss_raw_sim` (tight); fixes from `gnss_sim` (loose), with
+``fix_jumps`` added to them.
+"""
+
+import dataclasses
+import math
+
+from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.core import earth, evaluation, runner
+from gnss_ins_fusion.core.aiding_gnss import GnssPosition
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import InsEngine
+from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.integrity_session import MonitorSession
+from gnss_ins_fusion.sim.experiment import gnss_measurements
+from gnss_ins_fusion.sim.experiment_tight import raw_measurements
+from gnss_ins_fusion.sim.gnss_raw_sim import simulate_raw_gnss
+from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
+from gnss_ins_fusion.sim.scenarios import car_drive
+
+
+class NodeScreen:
+    """`runner.run`'s ``screen``: the node's monitor on the engine's own odometry."""
+
+    def __init__(self, cfg, screen=True):
+        self.session = MonitorSession(cfg)
+        self.screen = screen
+        self.verdicts = []
+        self._values = None
+
+    def __call__(self, engine, meas):
+        row = engine.output_row()
+        if row is not None:
+            if self.session.datum is None:
+                self.session.set_datum(*row[1][:3])
+                self._values = cv.OdometryValues(engine.idx, self.session.datum)
+            self.session.add_odometry(row[0], self._values.values(row[1], row[2],
+                                                                  engine.covariance()))
+        if meas.kind == 'gnss_raw':
+            res = self.session.check_observations(meas)
+        elif meas.kind == 'gnss_pos':
+            res = self.session.check_fix(meas)
+        else:
+            return meas
+        self.verdicts.append((meas.time, res))
+        return res.screened if self.screen else meas
+
+
+@dataclasses.dataclass
+class MonitoredRun:
+    metrics: object
+    solution: object
+    truth: object
+    verdicts: list
+    engine: object
+    inputs: object          # RawGnssData (tight) or GnssData (loose)
+
+
+def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, params=None,
+                  monitor=True, screen=True, grade='industrial', imu_rate=100.0,
+                  fix_jumps=(), eval_start=60.0, truth=None):
+    """One drive through `NodeScreen` (``monitor`` False: no monitor at all).
+
+    ``raw_config`` (`RawGnssConfig`) gives a tightly coupled run, else ``gnss_config``
+    (`GnssConfig`, default 1 Hz) a loosely coupled one with ``fix_jumps`` ((t0, t1,
+    north [m], east [m]), ...) added to the fixes stamped in [t0, t1).
+    """
+    if truth is None:
+        truth = car_drive(duration=duration, rate=imu_rate)
+    imu = simulate_imu(truth, preset(grade), seed=seed, misalignment=False)
+    p = {'imu.grade': grade}
+    if raw_config is not None:
+        p.update({'gnss.mode': 'tight', 'tight.systems': raw_config.systems,
+                  'gnss.lever_arm': list(raw_config.lever_arm)})
+    p.update(params or {})
+    cfg = engine_config(p)
+    if raw_config is not None:
+        inputs = simulate_raw_gnss(truth, raw_config, seed=seed + 2000)
+        meas = raw_measurements(inputs, cfg)
+    else:
+        inputs = simulate_gnss(truth, gnss_config or GnssConfig(), seed=seed + 1000)
+        meas = [(a, _jumped(m, fix_jumps)) for a, m in
+                gnss_measurements(inputs, lever_arm=cfg.lever_arm)]
+    engine = InsEngine(cfg)
+    hook = NodeScreen(cfg, screen) if monitor else None
+    sol = runner.run(engine, imu.t, imu.gyro, imu.accel, meas, interval=0.1, screen=hook)
+    t0 = sol.t[0] + eval_start if len(sol.t) else None
+    metrics = evaluation.evaluate(sol, truth, P=sol.P, t_start=t0)
+    return MonitoredRun(metrics, sol, truth, hook.verdicts if hook else [], engine, inputs)
+
+
+def _jumped(meas, jumps):
+    """A fix moved by the jumps active at its stamp (north, east [m])."""
+    if not isinstance(meas, GnssPosition):
+        return meas
+    dn = sum(j[2] for j in jumps if j[0] <= meas.time < j[1])
+    de = sum(j[3] for j in jumps if j[0] <= meas.time < j[1])
+    if not dn and not de:
+        return meas
+    r_m, r_n = earth.radii(meas.lat)
+    return GnssPosition(meas.time, meas.lat + dn / (r_m + meas.h),
+                        meas.lon + de / ((r_n + meas.h) * math.cos(meas.lat)), meas.h,
+                        meas.cov_ned, meas.lever_arm)
+
+
+def error_at(run, t):
+    """Horizontal and 3-D error [m] of the solution sample nearest ``t``."""
+    sol, tr = run.solution, run.truth
+    k = int(abs(sol.t - t).argmin())
+    ref = tr.interpolate(sol.t[k:k + 1])
+    d = earth.lla_to_ned(sol.lat[k], sol.lon[k], sol.h[k], ref.lat[0], ref.lon[0], ref.h[0])
+    return math.hypot(d[0], d[1]), math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
