@@ -24,6 +24,7 @@ setup(
         'console_scripts': [
             'gnss-ins-fusion = gnss_ins_fusion.cli:main',
             'fusion_node = gnss_ins_fusion.fusion_node:main',
+            'integrity_monitor = gnss_ins_fusion.integrity_node:main',
         ],
     },
 )

@@ -31,6 +31,7 @@
       iono_model_error: 0.5  # [-] ionosphere model error as a fraction of the modelled delay (1 sigma; Klobuchar removes about half); range [0, 2]
       tropo_model_error: 0.3  # [m] troposphere model error, scaled by 1/(sin el + 0.1) (1 sigma); range [0, 10]
       error_correlation_time: 120.0  # [s] correlation time of the atmosphere model errors: their variance is inflated by (1 + phi)/(1 - phi), phi = exp(-epoch_interval / this) (0: white); range [0, 3600]
+      code_slow_share: 0.5  # [-] share of the code noise variance that varies slowly (multipath) rather than white: the integrity tests expect the filter to follow it (0: all white); range [0, 1]
       epoch_interval: 1.0  # [s] the receiver measurement interval; range [0.01, 60]
       clock_jump_m: 1000.0  # [m] a common pseudorange offset above this is a receiver clock jump, absorbed into the clock state (0: never); range [0, 1000000000.0]
     integrity:
@@ -39,10 +40,13 @@
       p_md: 0.001  # [-] missed-detection probability (protection levels); range [1e-12, 0.5]
       integrity_risk: 1.0e-07  # [-] fault-free share of the integrity risk (protection levels); range [1e-15, 0.1]
       max_exclusions: 1  # [-] satellites excluded per epoch at most; range [0, 10]
-      ramp_window_short: 0.0  # [s] short window of the slow-ramp test, e.g. 30 (0: off; off by default: the test assumes white innovations, and slowly varying atmosphere errors make it false-alarm); range [0, 3600]
-      ramp_window_long: 0.0  # [s] long window of the slow-ramp test, e.g. 60 (0: off); range [0, 3600]
+      ramp_window_short: 30.0  # [s] short window of the slow-ramp test (AIME-style windowed mean of each satellite's normalised innovations; 0: off); range [0, 3600]
+      ramp_window_long: 60.0  # [s] long window of the slow-ramp test (0: off); range [0, 3600]
+      ramp_p_fa: 1.0e-05  # [-] false-alarm probability of each windowed ramp test; range [1e-12, 0.1]
+      ramp_correlation_time: 60.0  # [s] correlation time of the normalised innovations (slowly varying multipath and atmosphere errors): the windowed mean's variance is that of an AR(1) sequence; 0 treats them as white, which makes the ramp test false-alarm; range [0, 3600]
       hal: 40.0  # [m] horizontal alert limit; range [0.1, 10000.0]
       val: 50.0  # [m] vertical alert limit; range [0.1, 10000.0]
+      max_speed: 70.0  # [m/s] NavSatFix jump test without an INS prediction: a step between two fixes longer than this speed allows is a jump; range [0.1, 10000.0]
     clock:
       h0: 2.0e-19  # [-] receiver oscillator Allan coefficient h_0 (white frequency noise; TCXO 2e-19); range [0, 1e-15]
       h_2: 2.0e-20  # [-] receiver oscillator Allan coefficient h_-2 (random-walk frequency; TCXO 2e-20); range [0, 1e-15]

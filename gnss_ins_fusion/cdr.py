@@ -17,6 +17,7 @@ import struct
 _CDR_LE = b'\x00\x01'
 _STAMP = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
+_ODOM_VALUES = struct.Struct('<85d')
 _IMU_VALUES = struct.Struct('<37d')     # orientation 4, its cov 9, gyro 3, cov 9, accel 3, cov 9
 
 
@@ -65,18 +66,34 @@ def decode_navsatfix(raw):
     return (sec, nsec, status, *struct.unpack_from('<3d', raw, start))
 
 
-def decode_odometry_pose_twist(raw):
-    """(sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)) of a little-endian
-    CDR nav_msgs/Odometry, or None when ``raw`` is not one."""
+def decode_odometry(raw):
+    """(sec, nanosec, frame_id, the 85 values after the frame ids: pose, its covariance,
+    twist, its covariance, as `conversions.ODOM_VALUES`) of a little-endian CDR
+    nav_msgs/Odometry, or None when ``raw`` is not one."""
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
     sec, nsec = _STAMP.unpack_from(raw, 4)
-    end = _after_string(raw, _after_string(raw, 12))      # frame_id, then child_frame_id
+    try:
+        after_frame = _after_string(raw, 12)
+        end = _after_string(raw, after_frame)             # frame_id, then child_frame_id
+    except struct.error:                                  # truncated
+        return None
     start = 4 + _align(end - 4, 8)
     if len(raw) < start + 85 * 8:
         return None
-    v = struct.unpack_from('<85d', raw, start)
-    return sec, nsec, v[3:7], v[43:46]
+    n = _U32.unpack_from(raw, 12)[0]
+    frame_id = bytes(raw[16:16 + max(n - 1, 0)]).decode('utf-8', 'replace')
+    return sec, nsec, frame_id, _ODOM_VALUES.unpack_from(raw, start)
+
+
+def decode_odometry_pose_twist(raw):
+    """(sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)) of a little-endian
+    CDR nav_msgs/Odometry, or None when ``raw`` is not one."""
+    got = decode_odometry(raw)
+    if got is None:
+        return None
+    v = got[3]
+    return got[0], got[1], v[3:7], v[43:46]
 
 
 class OdometryEncoder:

@@ -1,4 +1,5 @@
-"""`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert).
+"""`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
+stack).
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
     gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
@@ -8,6 +9,7 @@
     gnss-ins-fusion convert rinex OBS NAV --out BAG [--topic /gnss/observations]
                             [--frame-id gnss_link] [--sat-states]
     gnss-ins-fusion convert gsdc device_gnss.csv --out BAG [--truth ground_truth.csv]
+    gnss-ins-fusion stack [--params-file config/stack.yaml] [--processes 2] [--unscreened]
 
 Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
 """
@@ -170,6 +172,20 @@ def cmd_convert(a):
     return 0
 
 
+def _config_file(name):
+    """A file of config/: the source tree's, else the installed share/gnss_ins_fusion/."""
+    here = pathlib.Path(__file__).resolve().parent.parent / 'config' / name
+    if here.exists():
+        return here
+    return pathlib.Path(sys.prefix) / 'share' / 'gnss_ins_fusion' / 'config' / name
+
+
+def cmd_stack(a):
+    from gnss_ins_fusion import stack
+    run = stack.run_two_processes if a.processes == 2 else stack.run_one_process
+    return run(a.params_file, screened=not a.unscreened)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog='gnss-ins-fusion', description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest='cmd', required=True)
@@ -249,6 +265,16 @@ def main(argv=None):
         q.add_argument('--topic', default='/gnss/observations')
         q.add_argument('--frame-id', default='gnss_link', help='the antenna frame')
         q.set_defaults(fn=cmd_convert)
+    k = sub.add_parser('stack', help='fusion_node and integrity_monitor wired together, one '
+                       'parameter file (config/stack.yaml)')
+    k.add_argument('--params-file', default=str(_config_file('stack.yaml')),
+                   help='ROS 2 parameter file with fusion_node, integrity_monitor and /** '
+                   'sections')
+    k.add_argument('--processes', type=int, choices=(1, 2), default=1,
+                   help='both nodes in this process (1) or one process each (2)')
+    k.add_argument('--unscreened', action='store_true',
+                   help='the fusion node reads the drivers directly; the monitor only reports')
+    k.set_defaults(fn=cmd_stack)
     sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
                    add_help=False)
     argv = sys.argv[1:] if argv is None else list(argv)

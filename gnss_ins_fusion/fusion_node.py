@@ -8,7 +8,8 @@ geometry_msgs/TwistWithCovarianceStamped (when ``input.use_gnss_velocity``), ``w
 nav_msgs/Odometry (when ``input.use_wheel_odom``).
 Publishes ``gnss_ins/odometry`` nav_msgs/Odometry (pose ENU about the datum in
 ``output.frame_id``, twist in the body frame ``output.child_frame_id``, full covariances),
-``gnss_ins/fix`` NavSatFix (the fused position, at the same stamps) and ``/diagnostics``; the
+``gnss_ins/fix`` NavSatFix (the fused position, at the same stamps), ``gnss_ins/datum``
+NavSatFix (transient local: the ENU datum of the odometry) and ``/diagnostics``; the
 same topics `replay` writes.  Uses header stamps, never arrival times.
 
 Every engine parameter of `gnss_ins_fusion.core.config` is declared with its default, unit,
@@ -72,7 +73,7 @@ def make_node(node_name='fusion_node', **kwargs):
     from geometry_msgs.msg import TwistWithCovarianceStamped
     from nav_msgs.msg import Odometry
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
     from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
 
     class FusionNode(rclpy.node.Node):
@@ -108,6 +109,11 @@ def make_node(node_name='fusion_node', **kwargs):
             self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
             self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            # the ENU datum of the odometry, latched: what the integrity monitor needs to
+            # read the pose as a position on the Earth
+            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.pub_datum = self.create_publisher(NavSatFix, 'gnss_ins/datum', latched)
+            self._datum_sent = False
             # Imu bytes are read directly (cdr.decode_imu), Odometry and NavSatFix written
             # directly (the node's time per sample at 1 kHz is mostly message handling)
             if not isinstance(node['input.imu_queue_depth'], int) or not (
@@ -281,6 +287,11 @@ def make_node(node_name='fusion_node', **kwargs):
                 self.datum = (pva[0], pva[1], pva[2])
             if self._odom_values is None:
                 self._odom_values = cv.OdometryValues(self.engine.idx, self.datum)
+            if not self._datum_sent:
+                self._datum_sent = True
+                self.pub_datum.publish(cv.navsatfix_cdr(
+                    self.enc_fix, t, self.datum[0], self.datum[1], self.datum[2],
+                    [[0.0] * 3] * 3))
             P = self.engine.covariance(self.engine.cfg.cov_interval, copy=False)
             sec, nsec = cv.sec_to_stamp(t)
             self.pub_odom.publish(self.enc_odom.encode_values(

@@ -152,8 +152,8 @@ class GnssRaw(Measurement):
     @classmethod
     def from_table(cls, time, table, store=None, klobuchar=None, settings=RawSettings(),
                    lever_arm=None):
-        """From an observation table (`gnss.obs_table`): the satellite states the table
-        gives, else those of ``store`` (`ephemeris.EphemerisStore`) at transmit time; rows
+        """From an observation table (`gnss.obs_table`), without the rows an integrity
+        monitor flagged: the satellite states the table gives, else those of ``store`` (`ephemeris.EphemerisStore`) at transmit time; rows
         with neither keep NaN states and are not used."""
         sats = obs_table.sat_ids(table)
         n = len(sats)
@@ -177,7 +177,10 @@ class GnssRaw(Measurement):
                 drift[k] = C_LIGHT * st.clock_drift
         drift = np.where(np.isfinite(drift), drift, 0.0)
         vel = np.where(np.isfinite(vel), vel, 0.0)
-        return cls(time, t_rx, sats, table['pseudorange'], table['pseudorange_sigma'],
+        # signals an integrity monitor flagged are not used (`obs_table.FLAG_EXCLUDED`)
+        pr = np.where(table['integrity_flags'] & obs_table.FLAG_EXCLUDED, np.nan,
+                      table['pseudorange'])
+        return cls(time, t_rx, sats, pr, table['pseudorange_sigma'],
                    table['pseudorange_rate'], table['pseudorange_rate_sigma'], pos, vel, clk,
                    drift, table['iono_delay'], table['tropo_delay'], klobuchar, settings,
                    lever_arm)

@@ -432,19 +432,24 @@ def _yaml_value(v):
     return text
 
 
-def yaml_document(node_name='/**', extra=None):
+_HEADER = ('# gnss_ins_fusion engine parameters: generated from gnss_ins_fusion/core/config.py',
+           '# (python -m gnss_ins_fusion.core.config > config/fusion.yaml).  Units are in [].')
+
+
+def yaml_document(node_name='/**', extra=None, select=None, header=_HEADER):
     """The documented parameter file (config/fusion.yaml is this text; a test keeps it so).
 
     Every parameter appears with its default, unit, range or choices and description; a
     parameter whose default is "from the grade preset" is shown commented out with the
-    preset's value for the default grade.
+    preset's value for the default grade.  ``select``: only the engine parameters it
+    accepts (by name); ``header``: the comment lines on top.
     """
-    lines = ['# gnss_ins_fusion engine parameters: generated from gnss_ins_fusion/core/config.py',
-             '# (python -m gnss_ins_fusion.core.config > config/fusion.yaml).  Units are in [].',
-             f'{node_name}:', '  ros__parameters:']
+    lines = [*header, f'{node_name}:', '  ros__parameters:']
     grade = preset(PARAM_BY_NAME['imu.grade'].default)
     group = None
     for p in PARAMS:
+        if select is not None and not select(p.name):
+            continue
         head, _, leaf = p.name.rpartition('.')
         parts = head.split('.')
         if head != group:
@@ -472,10 +477,38 @@ def yaml_document(node_name='/**', extra=None):
     return '\n'.join(lines) + '\n'
 
 
+def stack_document():
+    """config/stack.yaml: one file for `gnss-ins-fusion stack` (python -m
+    gnss_ins_fusion.core.config stack > config/stack.yaml): the parameters both nodes read
+    under ``/**``, the rest under each node's name."""
+    from gnss_ins_fusion import fusion_node, integrity_node
+    shared = integrity_node.SHARED_PREFIXES
+
+    def is_shared(name):
+        return name.startswith(shared)
+    head = ('# gnss-ins-fusion stack: fusion_node and integrity_monitor from one file; generated',
+            '# (python -m gnss_ins_fusion.core.config stack > config/stack.yaml).  Units in [].',
+            '# What both nodes read (the GNSS models, the integrity settings):')
+    both = integrity_node.SHARED_NODE_PARAMS
+
+    def own(params):
+        return {k: v for k, v in params.items() if k not in both}
+    return (yaml_document('/**', select=is_shared, header=head,
+                          extra={k: fusion_node.NODE_PARAMS[k] for k in both})
+            + yaml_document('fusion_node', extra=own(fusion_node.NODE_PARAMS),
+                            select=lambda n: not is_shared(n), header=('# the filter:',))
+            + yaml_document('integrity_monitor', extra=own(integrity_node.NODE_PARAMS),
+                            select=lambda n: False, header=('# the monitor:',)))
+
+
 if __name__ == '__main__':
-    # the node's own parameters are documented in the same file (fusion_node.NODE_PARAMS)
-    from gnss_ins_fusion.fusion_node import NODE_PARAMS
-    print(yaml_document(extra=NODE_PARAMS), end='')
+    import sys
+    if sys.argv[1:] == ['stack']:
+        print(stack_document(), end='')
+    else:
+        # the node's own parameters are documented in the same file (fusion_node.NODE_PARAMS)
+        from gnss_ins_fusion.fusion_node import NODE_PARAMS
+        print(yaml_document(extra=NODE_PARAMS), end='')
 
 
 def monitor_config(p):

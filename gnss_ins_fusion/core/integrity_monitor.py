@@ -65,7 +65,8 @@ class MonitorConfig:
 
 @dataclasses.dataclass
 class MonitorResult:
-    """``status``: 'ok', 'excluded' or 'alert'; ``mode``: 'ins' (prediction with its
+    """``status``: 'ok', 'excluded', 'alert' or 'unchecked' (snapshot RAIM without a
+    solution: passed on untested); ``mode``: 'ins' (prediction with its
     clock), 'ins_clock_free' (clock eliminated), 'snapshot' (RAIM), 'fix' (a NavSatFix);
     ``excluded`` satellites (snapshot or ramp; 'fix' for a fix); ``screened``: the epoch
     without them (None on alert); ``nis``, ``threshold``, ``dof`` of the final global
@@ -139,7 +140,10 @@ class IntegrityMonitor:
         without a solution when the epoch has too few satellites for one."""
         sol = meas.spp_solution()
         if not sol.ok:
-            return MonitorResult('alert', [], None, alert=True, mode='snapshot')
+            # too few satellites for a solution, let alone a test: passed on, unchecked,
+            # with no protection (a tightly coupled filter still uses them)
+            return MonitorResult('unchecked', [], meas, hpl=math.inf, vpl=math.inf,
+                                 alert=True, mode='snapshot')
         lat, lon, h = earth.ecef_to_lla(sol.pos_ecef)
         mat_en = earth.mat_en(lat, lon)
         vel = (mat_en.T @ sol.vel_ecef if sol.vel_ecef is not None
@@ -162,21 +166,21 @@ class IntegrityMonitor:
     def _test(self, meas, z, H, S, G, P, idx, mode, ramp, original=None):
         c = self.cfg
         groups = meas.row_groups()
+        fde = integrity.detect_exclude(z, S, groups, c.p_fa, c.max_exclusions, G)
         flagged = {}
         if ramp and self.ramp is not None:
-            w = integrity.w_test(z, S, G)
-            flagged = self.ramp.update(meas.time, {sat: w[rows[0]] for sat, rows in
-                                                   groups.items() if np.isfinite(w[rows[0]])})
-            for sat in flagged:
-                # a flagged satellite starts its windows again once it is out
-                self.ramp.reset(sat)
+            flagged = self._ramp_test(meas.time, z, S, G, groups, fde)
+        excluded = list(fde.excluded)
         if flagged:
-            keep = [j for sat, rows in groups.items() if sat not in flagged for j in rows]
+            # the windowed test's satellites out as well, and the rest tested again
+            out = set(flagged) | set(excluded)
+            keep = [j for sat, rows in groups.items() if sat not in out for j in rows]
             z, H, S = z[keep], H[keep], S[np.ix_(keep, keep)]
             G = None if G is None else G[keep]
-            groups = _renumber({s: r for s, r in groups.items() if s not in flagged}, keep)
-        fde = integrity.detect_exclude(z, S, groups, c.p_fa, c.max_exclusions, G)
-        excluded = sorted(flagged) + list(fde.excluded)
+            groups = _renumber({s: r for s, r in groups.items() if s not in out}, keep)
+            fde = integrity.detect_exclude(z, S, groups, c.p_fa,
+                                           max(c.max_exclusions - len(excluded), 0), G)
+            excluded = sorted(flagged) + excluded + list(fde.excluded)
         src = original if original is not None else meas
         if fde.status == 'alert':
             return MonitorResult('alert', excluded, None, fde.nis, fde.threshold, fde.dof,
@@ -197,14 +201,30 @@ class IntegrityMonitor:
             K = P @ H[keep].T @ W
             k_pos = K[pos]
             cov_pos = (P - K @ H[keep] @ P)[pos, pos]
-        kept_groups = _renumber({s: r for s, r in groups.items() if s not in fde.excluded},
-                                keep)
+        kept_groups = _renumber({s: r for s, r in groups.items() if s not in excluded}, keep)
         hpl, vpl = integrity.protection_level(Sk, k_pos, kept_groups, c.p_fa, c.p_md,
                                               c.integrity_risk, cov_pos, Gk)
         status = 'excluded' if excluded else 'ok'
         return MonitorResult(status, excluded, src.without(excluded) if excluded else src,
                              fde.nis, fde.threshold, fde.dof, hpl, vpl,
                              alert=hpl > c.hal or vpl > c.val, ramp=flagged, mode=mode)
+
+    def _ramp_test(self, t, z, S, G, groups, fde):
+        """The windowed test on the normalised code innovations of the satellites the
+        snapshot test kept (with its exclusions out, so that one faulty satellite does not
+        bias the others' windows); an excluded satellite's windows start again."""
+        keep = list(fde.kept)
+        w = np.full(len(z), np.nan)
+        w[keep] = integrity.w_test(z[keep], S[np.ix_(keep, keep)],
+                                   None if G is None else G[keep])
+        for sat in fde.excluded:
+            self.ramp.reset(sat)
+        flagged = self.ramp.update(t, {sat: w[rows[0]] for sat, rows in groups.items()
+                                       if sat not in fde.excluded and np.isfinite(w[rows[0]])})
+        for sat in flagged:
+            # a flagged satellite starts its windows again once it is out
+            self.ramp.reset(sat)
+        return flagged
 
     # ------------------------------------------------------------------ NavSatFix
     def check_fix(self, fix, nav=None, P=None, idx=None):

@@ -30,6 +30,8 @@ fields or reorder them):
     sat_clock_drift   float64  m/s      c x satellite clock drift
     iono_delay        float64  m        modelled ionospheric delay of this signal
     tropo_delay       float64  m        modelled tropospheric delay
+    integrity_flags   uint8    -        bit 0: excluded by an integrity monitor (do not use
+                                        the signal); 0 from a receiver
 
 Every float field is NaN when absent (the optional satellite, clock and delay fields in
 particular: a receiver that gives them saves the ephemeris step; otherwise the node takes
@@ -53,7 +55,9 @@ DTYPE = np.dtype([
     ('attribute', 'u1'), ('gps_week', '<u2'), ('gps_tow', '<f8'), ('pseudorange', '<f8'),
     ('pseudorange_sigma', '<f8'), ('pseudorange_rate', '<f8'),
     ('pseudorange_rate_sigma', '<f8'), ('carrier_phase', '<f8'), ('cn0', '<f4'),
-    ('lock_time', '<f4')] + [(name, '<f8') for name in _SAT_FIELDS])
+    ('lock_time', '<f4')] + [(name, '<f8') for name in _SAT_FIELDS] + [
+    ('integrity_flags', 'u1')])
+FLAG_EXCLUDED = 1       # integrity_flags bit: excluded by an integrity monitor
 # the fields a decoder needs; the rest default to NaN / 0 when a producer leaves them out
 REQUIRED = ('constellation', 'svid', 'gps_week', 'gps_tow', 'pseudorange')
 

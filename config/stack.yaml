@@ -1,0 +1,156 @@
+# gnss-ins-fusion stack: fusion_node and integrity_monitor from one file; generated
+# (python -m gnss_ins_fusion.core.config stack > config/stack.yaml).  Units in [].
+# What both nodes read (the GNSS models, the integrity settings):
+/**:
+  ros__parameters:
+    gnss:
+      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD
+      lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
+      mode: loose  # [-] loose: position/velocity fixes; tight: pseudoranges and rates (adds the receiver clock states); one of ['loose', 'tight']
+    tight:
+      systems: G  # [-] GNSS systems used in tight mode; the first is the clock reference, each other one gets an inter-system-bias state; one of ['G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ']
+      elevation_mask_deg: 10.0  # [deg] satellites below are not used; range [0, 60]
+      code_sigma_zenith: 1.0  # [m] pseudorange sigma at zenith where the table gives none (grows as 1/sin el); range [0.01, 100]
+      rate_sigma_zenith: 0.1  # [m/s] pseudorange-rate sigma at zenith where the table gives none; range [0.001, 10]
+      use_rate: true  # [bool] use the pseudorange rates (Doppler)
+      iono_model_error: 0.5  # [-] ionosphere model error as a fraction of the modelled delay (1 sigma; Klobuchar removes about half); range [0, 2]
+      tropo_model_error: 0.3  # [m] troposphere model error, scaled by 1/(sin el + 0.1) (1 sigma); range [0, 10]
+      error_correlation_time: 120.0  # [s] correlation time of the atmosphere model errors: their variance is inflated by (1 + phi)/(1 - phi), phi = exp(-epoch_interval / this) (0: white); range [0, 3600]
+      code_slow_share: 0.5  # [-] share of the code noise variance that varies slowly (multipath) rather than white: the integrity tests expect the filter to follow it (0: all white); range [0, 1]
+      epoch_interval: 1.0  # [s] the receiver measurement interval; range [0.01, 60]
+      clock_jump_m: 1000.0  # [m] a common pseudorange offset above this is a receiver clock jump, absorbed into the clock state (0: never); range [0, 1000000000.0]
+    integrity:
+      enable: false  # [bool] screen raw GNSS epochs in the engine: chi-square test, exclusion, windowed ramp test, protection levels (gnss.mode tight)
+      p_fa: 1.0e-05  # [-] false-alarm probability per epoch; range [1e-12, 0.1]
+      p_md: 0.001  # [-] missed-detection probability (protection levels); range [1e-12, 0.5]
+      integrity_risk: 1.0e-07  # [-] fault-free share of the integrity risk (protection levels); range [1e-15, 0.1]
+      max_exclusions: 1  # [-] satellites excluded per epoch at most; range [0, 10]
+      ramp_window_short: 30.0  # [s] short window of the slow-ramp test (AIME-style windowed mean of each satellite's normalised innovations; 0: off); range [0, 3600]
+      ramp_window_long: 60.0  # [s] long window of the slow-ramp test (0: off); range [0, 3600]
+      ramp_p_fa: 1.0e-05  # [-] false-alarm probability of each windowed ramp test; range [1e-12, 0.1]
+      ramp_correlation_time: 60.0  # [s] correlation time of the normalised innovations (slowly varying multipath and atmosphere errors): the windowed mean's variance is that of an AR(1) sequence; 0 treats them as white, which makes the ramp test false-alarm; range [0, 3600]
+      hal: 40.0  # [m] horizontal alert limit; range [0.1, 10000.0]
+      val: 50.0  # [m] vertical alert limit; range [0.1, 10000.0]
+      max_speed: 70.0  # [m/s] NavSatFix jump test without an INS prediction: a step between two fixes longer than this speed allows is a jump; range [0.1, 10000.0]
+    input:
+      nav_file: ''  # [path] RINEX navigation file: satellite orbits and clocks in gnss.mode tight when the observation table carries none (node)
+      default_fix_sigma_m: [5.0, 10.0]  # [m] horizontal, vertical sigma for fixes with unknown covariance (node)
+# the filter:
+fusion_node:
+  ros__parameters:
+    imu:
+      grade: industrial  # [-] IMU grade preset for noise and initial biases; one of ['consumer', 'industrial', 'tactical', 'navigation', 'perfect']
+      # arw: 0.15  # [deg/sqrt(h)] gyro angle random walk (None: preset); range [0, 100] (default: from imu.grade; industrial shown)
+      # vrw: 0.03  # [m/s/sqrt(h)] accel velocity random walk (None: preset); range [0, 100] (default: from imu.grade; industrial shown)
+      # gyro_bias_instability: 2.0  # [deg/h] gyro bias Gauss-Markov sigma (None: preset); range [0, 100000.0] (default: from imu.grade; industrial shown)
+      # gyro_bias_corr_time: 1000.0  # [s] gyro bias correlation time, inf = random constant (None: preset); range [0.001, inf] (default: from imu.grade; industrial shown)
+      # gyro_bias_turn_on: 30.0  # [deg/h] initial gyro bias sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+      # accel_bias_instability: 0.01  # [mg] accel bias Gauss-Markov sigma (None: preset); range [0, 1000.0] (default: from imu.grade; industrial shown)
+      # accel_bias_corr_time: 1000.0  # [s] accel bias correlation time (None: preset); range [0.001, inf] (default: from imu.grade; industrial shown)
+      # accel_bias_turn_on: 2.0  # [mg] initial accel bias sigma (None: preset); range [0, 10000.0] (default: from imu.grade; industrial shown)
+      # gyro_scale_factor: 500.0  # [ppm] gyro scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+      # accel_scale_factor: 500.0  # [ppm] accel scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+    states:
+      scale_factors: false  # [bool] estimate gyro and accel scale factors
+      lever_arm: false  # [bool] estimate the GNSS antenna lever arm
+      clock: false  # [bool] receiver clock bias and drift states
+    clock:
+      h0: 2.0e-19  # [-] receiver oscillator Allan coefficient h_0 (white frequency noise; TCXO 2e-19); range [0, 1e-15]
+      h_2: 2.0e-20  # [-] receiver oscillator Allan coefficient h_-2 (random-walk frequency; TCXO 2e-20); range [0, 1e-15]
+    filter:
+      cov_interval: 0.1  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
+      max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
+      max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is bridged with the last rates (counted); range [0.001, 60]
+      imu_max_rate: 35.0  # [rad/s] IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s); range [0.1, 10000.0]
+      imu_max_accel: 1600.0  # [m/s^2] IMU samples with a larger specific force are rejected as corrupt (163 g); range [1.0, 1000000.0]
+      imu_gap_reset: 5.0  # [s] IMU gap beyond which the engine resets and aligns again; range [0.001, 3600]
+      time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1000000.0]
+      reset_after_rejections: 10  # [-] restart the alignment after this many consecutive rejected position fixes (0: never); range [0, 1000]
+    init:
+      static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]
+      min_speed: 3.0  # [m/s] speed for heading from GNSS velocity; range [0.1, 100]
+      # heading_deg:  # [deg] known initial heading, clockwise from true north (None: unknown); range [-360, 360] (default: unset)
+      heading_sigma_deg: 3.0  # [deg] sigma of a heading from GNSS velocity or from init.heading_deg; range [0.01, 180]
+      max_heading_sigma_deg: 10.0  # [deg] start from a GNSS course only when its sigma is below this; range [0.1, 90]
+      gyrocompass: auto  # [-] heading by gyrocompassing: auto uses it when the grade allows; one of ['auto', 'on', 'off']
+      gyrocompass_max_sigma_deg: 2.0  # [deg] auto gyrocompassing only if its expected heading sigma is below this; range [0, 90]
+      tilt_sigma_deg: 3.0  # [deg] roll/pitch sigma without static levelling; range [0.01, 90]
+    nhc:
+      enable: false  # [bool] non-holonomic constraint (ground vehicles)
+      sigma_lateral: 0.1  # [m/s] NHC lateral velocity sigma; range [0.0001, 10]
+      sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma; range [0.0001, 10]
+      interval: 0.1  # [s] NHC update interval; range [0.001, 10]
+      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD
+    odom:
+      # sigma_speed:  # [m/s] wheel-odometry speed sigma; unset: from the message twist covariance; range [0.0001, 10] (default: unset)
+      sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0.0, 1.0]
+      use_yaw_rate: true  # [bool] use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)
+      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD
+    ahrs:
+      enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
+      heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)
+      declination_deg: 0.0  # [deg] magnetic declination, positive east (true = magnetic + declination); range [-180, 180]
+      yaw_offset_deg: 0.0  # [deg] extra AHRS yaw offset, added like the declination; range [-180, 180]
+      max_sigma_deg: 10.0  # [deg] ignore the AHRS orientation when its sigma exceeds this; range [0.001, 180]
+    zupt:
+      enable: false  # [bool] zero-velocity and zero-rate updates when static
+      sigma_velocity: 0.01  # [m/s] ZUPT velocity sigma; range [1e-05, 1]
+      sigma_rate: 0.001  # [rad/s] ZARU angular-rate sigma; range [1e-07, 1]
+      interval: 0.2  # [s] ZUPT/ZARU update interval while static; range [0.001, 10]
+      max_speed: 0.5  # [m/s] ZUPT only while the estimated speed is below this; range [0.01, 10]
+      accel_tol: 0.05  # [m/s^2] ZUPT only while the compensated IMU senses less acceleration than this; range [0.001, 10]
+      window: 0.5  # [s] stationary detector window; range [0.02, 10]
+      accel_std: 0.05  # [m/s^2] detector accel-magnitude std threshold; range [0.0001, 10]
+      gyro_std: 0.005  # [rad/s] detector gyro-magnitude std threshold; range [1e-06, 10]
+    gate:
+      gnss_pos:
+        p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] gnss_pos: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      gnss_vel:
+        p_false_alarm: 0.001  # [-] gnss_vel: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] gnss_vel: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      gnss_raw:
+        p_false_alarm: 0.001  # [-] gnss_raw: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] gnss_raw: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      nhc:
+        p_false_alarm: 0.0001  # [-] nhc: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] nhc: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      zupt:
+        p_false_alarm: 0.0001  # [-] zupt: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] zupt: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      zaru:
+        p_false_alarm: 0.0001  # [-] zaru: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] zaru: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      odom:
+        p_false_alarm: 0.0001  # [-] odom: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] odom: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      attitude:
+        p_false_alarm: 0.0001  # [-] attitude: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] attitude: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+      heading:
+        p_false_alarm: 0.0001  # [-] heading: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
+        robust: none  # [-] heading: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
+    input:
+      use_gnss_velocity: true  # [bool] subscribe to gnss/vel (node)
+      imu_queue_depth: 200  # [messages] Imu subscription queue (sensor-data QoS, best effort): 200 holds 0.2 s at 1 kHz through a pause of this process (node)
+      use_wheel_odom: false  # [bool] subscribe to wheel/odom (forward speed) (node)
+      imu_mount_rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU orientation in the body frame (FLU): roll, pitch, yaw (node)
+    output:
+      frame_id: map  # [-] frame of the published pose (local ENU about the datum) (node)
+      child_frame_id: base_link  # [-] body frame of the published twist (node)
+      publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample (node)
+      fix_rate: 10.0  # [Hz] fused NavSatFix rate (at odometry stamps); 0: with every odometry message (node)
+      datum_lat_lon_h: [.nan, .nan, .nan]  # [deg, deg, m] ENU datum; NaN: the first navigation solution (node)
+      diagnostics_rate: 1.0  # [Hz] /diagnostics rate (node)
+# the monitor:
+integrity_monitor:
+  ros__parameters:
+    input:
+      use_observations: true  # [bool] subscribe to gnss/observations (raw table) (node)
+      use_fix: true  # [bool] subscribe to gnss/fix (NavSatFix) (node)
+      datum_lat_lon_h: [.nan, .nan, .nan]  # [deg, deg, m] the odometry's ENU datum; NaN: from gnss_ins/datum (node)
+      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead) (node)
+      prediction_wait: 0.25  # [s] how long an epoch waits (wall clock) for the odometry that passes its stamp (node)
+    output:
+      excluded_action: remove  # [-] 'remove' the excluded signals / failed fixes from the screened topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX) (node)
+      diagnostics_rate: 1.0  # [Hz] /diagnostics rate (node)

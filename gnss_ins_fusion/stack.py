@@ -1,0 +1,102 @@
+"""`gnss-ins-fusion stack`: the fusion node and the integrity monitor wired together, from one
+parameter file, in one process or two.
+
+    gnss-ins-fusion stack --params-file config/stack.yaml [--processes 2] [--unscreened]
+
+Wiring (``screened``, the default): the drivers publish ``gnss/observations`` and
+``gnss/fix``; the monitor tests them against the fusion node's ``gnss_ins/odometry`` and
+publishes ``gnss/observations_screened`` and ``gnss/fix_screened``, which the fusion node
+subscribes to (remapped), so that an excluded satellite or a failed fix never reaches the
+filter.  The fusion node applies the screened epoch at its own stamp, late by the monitor's
+wait (within ``filter.max_delay``).  ``--unscreened``: both read the drivers' topics; the
+monitor only reports.  The parameter file has a section per node (``fusion_node``,
+``integrity_monitor``) and a ``/**`` section for what both read (``gnss.*``, ``tight.*``,
+``integrity.*``).
+"""
+
+import signal
+import subprocess
+import sys
+
+SCREENED_REMAPS = ('gnss/observations:=gnss/observations_screened',
+                   'gnss/fix:=gnss/fix_screened')
+
+
+def fusion_remaps(screened=True):
+    """The fusion node's remapping arguments for the wiring."""
+    out = []
+    for rule in (SCREENED_REMAPS if screened else ()):
+        out += ['-r', rule]
+    return out
+
+
+def make_nodes(screened=True):
+    """(fusion node, integrity monitor node) in this process (rclpy initialised with the
+    parameter file by the caller)."""
+    from gnss_ins_fusion import fusion_node, integrity_node
+    remaps = fusion_remaps(screened)
+    fusion = fusion_node.make_node(cli_args=['--ros-args', *remaps] if remaps else None)
+    monitor = integrity_node.make_node()
+    return fusion, monitor
+
+
+def run_one_process(params_file, screened=True):
+    import gc
+
+    import rclpy
+    import rclpy.exceptions
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from gnss_ins_fusion.fusion_node import ParameterError
+    rclpy.init(args=['--ros-args', '--params-file', params_file])
+    nodes = ()
+    try:
+        nodes = make_nodes(screened)
+        ex = SingleThreadedExecutor()
+        for n in nodes:
+            ex.add_node(n)
+        gc.freeze()
+        gc.set_threshold(20000, 20, 20)
+        ex.spin()
+    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
+        print(f'stack: parameter error: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def run_two_processes(params_file, screened=True):
+    """Each node in its own Python process; stops both when either ends or on a signal."""
+    base = ['--ros-args', '--params-file', params_file]
+    procs = [subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.fusion_node', *base,
+                               *fusion_remaps(screened)]),
+             subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.integrity_node', *base])]
+
+    def stop(*_):
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+    signal.signal(signal.SIGTERM, stop)
+    rc = 0
+    try:
+        while all(p.poll() is None for p in procs):
+            try:
+                procs[0].wait(timeout=0.5)
+            except subprocess.TimeoutExpired:
+                pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        stop()
+        for p in procs:
+            try:
+                rc = max(rc, p.wait(timeout=10) or 0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                rc = max(rc, 1)
+    return rc

@@ -1,0 +1,96 @@
+"""Runs inside a private network namespace (see test_integrity_node.py): the stack of
+`gnss-ins-fusion stack` in one process (fusion_node reading the monitor's screened tables),
+from config/stack.yaml, fed by `play` with a simulated bag of Imu and observation tables
+that carries a pseudorange step on one satellite; prints a JSON summary.
+
+    stack_check.py BAG NAV_FILE STACK_YAML [flag|remove]
+"""
+
+import json
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+
+def main():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import PointCloud2
+
+    from gnss_ins_fusion import conversions as cv
+    from gnss_ins_fusion.core.gnss import obs_table
+    from gnss_ins_fusion.play import play
+    from gnss_ins_fusion.stack import make_nodes
+    bag, nav, params = sys.argv[1:4]
+    action = sys.argv[4] if len(sys.argv) > 4 else 'remove'
+    rclpy.init(args=['--ros-args', '--params-file', params, '-p', 'use_sim_time:=true',
+                     '-p', 'gnss.mode:=tight', '-p', f'input.nav_file:={nav}',
+                     '-p', 'output.diagnostics_rate:=2.0',
+                     '-p', f'integrity_monitor:output.excluded_action:={action}'])
+    fusion, monitor = make_nodes(screened=True)
+    player = rclpy.create_node('player', use_global_arguments=False)
+    watcher = rclpy.create_node('watcher', use_global_arguments=False)
+    odom, events, diag, screened = [], [], {}, []
+    watcher.create_subscription(Odometry, '/gnss_ins/odometry', odom.append, 1000)
+
+    def on_event(m):
+        events.append({'level': m.level[0], 'message': m.message,
+                       **{kv.key: kv.value for kv in m.values}})
+    watcher.create_subscription(DiagnosticStatus, '/integrity/events', on_event, 100)
+
+    def on_screened(m):
+        table, _ = cv.obs_table_from_pointcloud2(m)
+        ids = obs_table.sat_ids(table)
+        flagged = [s for s, f in zip(ids, table['integrity_flags']) if f]
+        screened.append({'t': cv.stamp_to_sec(m.header.stamp), 'sats': ids,
+                         'flagged': flagged})
+    watcher.create_subscription(PointCloud2, '/gnss/observations_screened', on_screened, 100)
+
+    def on_diag(m):
+        for st in m.status:
+            if 'integrity_monitor' in st.name:
+                diag.update({kv.key: kv.value for kv in st.values}, level=st.level[0])
+    watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
+    ex = SingleThreadedExecutor()
+    for n in (fusion, monitor, player, watcher):
+        ex.add_node(n)
+    sent = {'/imu/data': 0, '/gnss/observations': 0}
+
+    def pace(topic):
+        # one message at a time: wait until the nodes took the last one of each topic
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and (
+                fusion.inputs.get('imu', 0) < sent['/imu/data']
+                or monitor.inputs['observations'] < sent['/gnss/observations']
+                or fusion.inputs.get('observations', 0) < monitor.published['observations']):
+            ex.spin_once(timeout_sec=0.001)
+        if topic in sent:
+            sent[topic] += 1
+        ex.spin_once(timeout_sec=0.0)
+
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end and not (player.count_subscribers('/gnss/observations')
+                                          and player.count_subscribers('/imu/data')):
+        ex.spin_once(timeout_sec=0.05)
+    play(bag, rate=None, topics=('/imu/data', '/gnss/observations', '/clock'), node=player,
+         before_publish=pace)
+    end = time.monotonic() + 1.5
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    print('RESULT ' + json.dumps({
+        'counters': dict(fusion.engine.counters), 'fusion_inputs': fusion.inputs,
+        'monitor_inputs': dict(monitor.inputs), 'monitor': dict(monitor.session.counters),
+        'excluded_by_sat': dict(monitor.session.excluded_by_sat), 'sent': sent,
+        'events': events, 'diag': diag, 'screened': screened, 'odom': len(odom),
+        'odom_last': [odom[-1].header.stamp.sec + odom[-1].header.stamp.nanosec * 1e-9,
+                      odom[-1].pose.pose.position.x, odom[-1].pose.pose.position.y]
+        if odom else None, 'rejected': dict(monitor.rejected)}))
+    for n in (fusion, monitor, player, watcher):
+        n.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,85 @@
+"""The integrity_monitor node and `gnss-ins-fusion stack` over real DDS (each run in a
+private network namespace, as test_fusion_node.py)."""
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+from test_fusion_node import HERE, _result, _run
+
+STACK_YAML = HERE.parent / 'config' / 'stack.yaml'
+
+
+def _faulty_bag(tmp_path, nav, step=60.0):
+    """40 s drive, 2 Hz tables, a pseudorange step on the third satellite for 20-30 s."""
+    from gnss_ins_fusion.core.gnss import obs_table
+    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.sim import (RawGnssConfig, car_drive, simulate_imu,
+                                     simulate_raw_gnss, write_bag)
+    truth = car_drive(duration=40.0, rate=100.0)
+    cfg = RawGnssConfig(nav_file=str(nav), rate=2.0)
+    clean = simulate_raw_gnss(truth, cfg, seed=5)
+    sat = obs_table.sat_ids(clean.tables[40])[2]
+    raw = simulate_raw_gnss(truth, cfg.replace(faults=((sat, 20.0, 30.0, step, 0.0),)), seed=5)
+    bag = tmp_path / 'faulty'
+    write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=4), raw=raw)
+    return bag, sat, truth
+
+
+@pytest.mark.parametrize('action', ['remove', 'flag'])
+def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_data, action):
+    """One process, one YAML: the monitor finds the 60 m step in its first epoch, names the
+    satellite in integrity/events and /diagnostics, removes (or flags) it in the screened
+    tables, and the filter, which reads only those, never sees it."""
+    nav = shared_data / 'gsdc2022' / 'brdc1190.21n'
+    bag, sat, truth = _faulty_bag(tmp_path, nav)
+    r = _result(_run(HERE / 'dds' / 'stack_check.py', str(bag), str(nav), str(STACK_YAML),
+                     action, timeout=180))
+    assert r['monitor_inputs']['observations'] == r['sent']['/gnss/observations'] == 81
+    # every epoch reaches the filter, screened, once (tables are never lost)
+    assert r['fusion_inputs']['observations'] == 81 == len(r['screened'])
+    faulty = [s for s in r['screened'] if 1020.0 <= s['t'] < 1030.0]
+    clean = [s for s in r['screened'] if s['t'] < 1019.0 or s['t'] >= 1031.0]
+    assert len(faulty) == 20
+    if action == 'remove':
+        assert all(sat not in s['sats'] for s in faulty)
+        assert all(not s['flagged'] for s in r['screened'])
+    else:
+        assert all(s['flagged'] == [sat] for s in faulty)
+    # no exclusion outside the fault (the start is snapshot RAIM: no INS yet)
+    assert all(sat in s['sats'] and not s['flagged'] for s in clean)
+    assert r['excluded_by_sat'] == {sat: 20}
+    assert r['monitor'].get('snapshot_ok', 0) >= 1
+    assert r['monitor']['ins_clock_free_excluded'] == 20
+    # events: the change to 'excluded sat' at the fault's first epoch, and back
+    first = next(e for e in r['events'] if e['excluded'] != '-')
+    assert first['excluded'] == sat and float(first['stamp']) == pytest.approx(1020.0)
+    assert first['level'] == 1 and sat in first['message']
+    assert r['events'][-1]['excluded'] == '-' and r['events'][-1]['level'] == 0
+    # /diagnostics: counts per satellite, the last verdict's statistic and levels
+    assert r['diag'][f'excluded_count {sat}'] == '20'
+    assert float(r['diag']['test_statistic']) <= float(r['diag']['threshold'])
+    assert math.isfinite(float(r['diag']['hpl_m'])) and r['diag']['datum_known'] == 'True'
+    c = r['counters']
+    assert c['gnss_raw_accepted'] >= 50 and c.get('gnss_raw_rejected', 0) <= 2
+    assert c.get('resets', 0) == 0 and not r['rejected']
+
+
+def test_stack_starts_in_two_processes_and_stops_on_sigint():
+    cmd = ('ip link set lo up && exec timeout -s INT 8 "$0" -m gnss_ins_fusion.cli stack '
+           '--processes 2')
+    p = subprocess.run(['unshare', '-n', 'bash', '-c', cmd, sys.executable],
+                       capture_output=True, text=True, timeout=60)
+    out = p.stdout + p.stderr
+    assert 'fusion_node up' in out and 'integrity_monitor up' in out, out
+    assert 'Traceback' not in out
+
+
+def test_monitor_refuses_a_bad_parameter_in_one_line():
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.integrity_node',
+                        '--ros-args', '-p', 'output.excluded_action:=drop'],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and 'output.excluded_action' in p.stderr
+    assert 'Traceback' not in p.stderr
