@@ -44,6 +44,7 @@
       ramp_window_long: 60.0  # [s] long window of the slow-ramp test (0: off); range [0, 3600]
       ramp_p_fa: 1.0e-05  # [-] false-alarm probability of each windowed ramp test; range [1e-12, 0.1]
       ramp_correlation_time: 60.0  # [s] correlation time of the normalised innovations (slowly varying multipath and atmosphere errors): the windowed mean's variance is that of an AR(1) sequence; 0 treats them as white, which makes the ramp test false-alarm; range [0, 3600]
+      max_consecutive_rejections: 10  # [-] after this many consecutive GNSS epochs rejected whole (failed fixes, or raw epochs exclusion could not repair) the next is passed on with an alert: the INS prediction is then the likelier fault (0: never); range [0, 100000]
       hal: 40.0  # [m] horizontal alert limit; range [0.1, 10000.0]
       val: 50.0  # [m] vertical alert limit; range [0.1, 10000.0]
       max_speed: 70.0  # [m/s] NavSatFix jump test without an INS prediction: a step between two fixes longer than this speed allows is a jump; range [0.1, 10000.0]

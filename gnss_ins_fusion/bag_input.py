@@ -35,14 +35,14 @@ _QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
 
 
 def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 10.0),
-                nav=(None, None)):
+                nav=(None, None), require_imu=True):
     """Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
 
     ``topics``: a `replay.ReplayTopics`; ``cfg``: the `EngineConfig` (lever arm, AHRS and
     odometry settings, ``gnss_mode``: loose reads ``topics.fix``, tight the observation
     table ``topics.obs``); ``mat_flu_imu``: IMU mounting rotation, body FLU <- IMU (None:
     aligned); ``nav``: (EphemerisStore, Klobuchar) for tables without satellite states
-    (`ephemeris.load_navigation`).
+    (`ephemeris.load_navigation`); ``require_imu`` False reads a bag without an IMU topic.
     """
     lever = tuple(cfg.lever_arm)
     mount = None if mat_flu_imu is None else tuple(
@@ -54,7 +54,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
         wanted = {v for k, v in dataclasses.asdict(topics).items()
                   if v and not k.startswith('out_') and k != ('fix' if tight else 'obs')}
         conns = [c for c in reader.connections if c.topic in wanted]
-        if not any(c.topic == topics.imu for c in conns):
+        if require_imu and not any(c.topic == topics.imu for c in conns):
             raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
                              f'{sorted({c.topic for c in reader.connections})}')
         total = sum(c.msgcount for c in conns) or 1

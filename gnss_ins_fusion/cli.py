@@ -1,5 +1,5 @@
 """`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
-stack).
+stack, monitor).
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
     gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
@@ -10,6 +10,7 @@ stack).
                             [--frame-id gnss_link] [--sat-states]
     gnss-ins-fusion convert gsdc device_gnss.csv --out BAG [--truth ground_truth.csv]
     gnss-ins-fusion stack [--params-file config/stack.yaml] [--processes 2] [--unscreened]
+    gnss-ins-fusion monitor IN_BAG [--config YAML] [--tight --nav NAV] [--json OUT]
 
 Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
 """
@@ -180,6 +181,29 @@ def _config_file(name):
     return pathlib.Path(sys.prefix) / 'share' / 'gnss_ins_fusion' / 'config' / name
 
 
+def cmd_monitor(a):
+    from gnss_ins_fusion import conversions as cv
+    from gnss_ins_fusion.core import config
+    from gnss_ins_fusion.monitor_bag import monitor_bag
+    from gnss_ins_fusion.replay import ReplayTopics
+    params = load_params(a.config) if a.config else {}
+    _, unknown = config.validate(params)
+    params = {k: v for k, v in params.items() if k not in unknown}
+    if a.tight:
+        params['gnss.mode'] = 'tight'
+    if a.systems:
+        params['tight.systems'] = a.systems
+    topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, obs=a.obs_topic)
+    res = monitor_bag(a.in_bag, params, topics, nav_files=a.nav or (),
+                      mat_flu_imu=cv.imu_mount(a.imu_mount_rpy))
+    print('\n'.join(res.lines()))
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(res.as_dict(), indent=2,
+                                                   default=_json_default))
+        print(f'wrote {a.json}')
+    return 0
+
+
 def cmd_stack(a):
     from gnss_ins_fusion import stack
     run = stack.run_two_processes if a.processes == 2 else stack.run_one_process
@@ -265,6 +289,19 @@ def main(argv=None):
         q.add_argument('--topic', default='/gnss/observations')
         q.add_argument('--frame-id', default='gnss_link', help='the antenna frame')
         q.set_defaults(fn=cmd_convert)
+    m = sub.add_parser('monitor', help='the integrity monitor over a bag, offline')
+    m.add_argument('in_bag')
+    m.add_argument('--config', help='parameter YAML (config/fusion.yaml format)')
+    m.add_argument('--tight', action='store_true',
+                   help='test the observation tables (gnss.mode tight), not the fixes')
+    m.add_argument('--systems', help='tight.systems, e.g. GE')
+    m.add_argument('--nav', action='append', metavar='RINEX_NAV')
+    m.add_argument('--imu-topic', default='/imu/data')
+    m.add_argument('--fix-topic', default='/gnss/fix')
+    m.add_argument('--obs-topic', default='/gnss/observations')
+    m.add_argument('--imu-mount-rpy', type=float, nargs=3, metavar=('R', 'P', 'Y'))
+    m.add_argument('--json', help='write the summary JSON here')
+    m.set_defaults(fn=cmd_monitor)
     k = sub.add_parser('stack', help='fusion_node and integrity_monitor wired together, one '
                        'parameter file (config/stack.yaml)')
     k.add_argument('--params-file', default=str(_config_file('stack.yaml')),

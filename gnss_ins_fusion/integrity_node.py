@@ -282,6 +282,9 @@ def verdict_message(res):
     """One line a supervisor can act on."""
     if res.status == 'alert' and res.screened is None:
         return f'ALERT: integrity lost ({res.mode}: test failed, nothing usable)'
+    if res.status == 'alert':
+        return (f'ALERT: integrity lost ({res.mode}: GNSS and INS disagree epoch after epoch; '
+                'this one passed on so that the filter can recover)')
     parts = []
     if res.excluded:
         parts.append(f"excluded {', '.join(res.excluded)}")

@@ -19,6 +19,7 @@ the figures it reports are the node's.
 
 import collections
 
+from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion import prediction
 from gnss_ins_fusion.core.integrity_monitor import IntegrityMonitor
 from gnss_ins_fusion.core.state import StateIndex
@@ -112,12 +113,43 @@ class MonitorSession:
         return res
 
 
+class NodeScreen:
+    """`runner.run`'s ``screen``: the node's monitor on the engine's own odometry (the values
+    `fusion_node` would publish, `conversions.OdometryValues`), for the simulator harness
+    and offline bags (`monitor_bag`).  ``screen`` False: verdicts only, the engine gets the
+    epochs as they came."""
+
+    def __init__(self, cfg, screen=True):
+        self.session = MonitorSession(cfg)
+        self.screen = screen
+        self.verdicts = []
+        self._values = None
+
+    def __call__(self, engine, meas):
+        row = engine.output_row()
+        if row is not None:
+            if self.session.datum is None:
+                self.session.set_datum(*row[1][:3])
+                self._values = cv.OdometryValues(engine.idx, self.session.datum)
+            self.session.add_odometry(row[0], self._values.values(row[1], row[2],
+                                                                  engine.covariance()))
+        if meas.kind == 'gnss_raw':
+            res = self.session.check_observations(meas)
+        elif meas.kind == 'gnss_pos':
+            res = self.session.check_fix(meas)
+        else:
+            return meas
+        self.verdicts.append((meas.time, res))
+        return res.screened if self.screen else meas
+
+
 def level_of(res):
     """The /diagnostics level of a verdict: 0 OK, 1 WARN (exclusions, or the protection
-    levels above the alert limits), 2 ERROR (the epoch failed and could not be repaired)."""
+    levels above the alert limits), 2 ERROR (the epoch failed and could not be repaired, or
+    was passed on after too many such)."""
     if res is None:
         return 1
-    if res.status == 'alert' and res.screened is None:
+    if res.status == 'alert':
         return 2
     return 1 if res.excluded or res.alert else 0
 

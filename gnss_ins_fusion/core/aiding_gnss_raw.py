@@ -153,8 +153,9 @@ class GnssRaw(Measurement):
     def from_table(cls, time, table, store=None, klobuchar=None, settings=RawSettings(),
                    lever_arm=None):
         """From an observation table (`gnss.obs_table`), without the rows an integrity
-        monitor flagged: the satellite states the table gives, else those of ``store`` (`ephemeris.EphemerisStore`) at transmit time; rows
-        with neither keep NaN states and are not used."""
+        monitor flagged: the satellite states the table gives, else those of ``store``
+        (`ephemeris.EphemerisStore`) at transmit time; rows with neither keep NaN states
+        and are not used."""
         sats = obs_table.sat_ids(table)
         n = len(sats)
         t_rx = (gnss_time.gpst_from_week_tow(int(table['gps_week'][0]),

@@ -116,6 +116,10 @@ PARAMS = [
               'and atmosphere errors): the windowed mean\'s variance is that of an AR(1) '
               'sequence; 0 treats them as white, which makes the ramp test false-alarm',
               0, 3600),
+    ParamSpec('integrity.max_consecutive_rejections', 10, '-',
+              'after this many consecutive GNSS epochs rejected whole (failed fixes, or raw '
+              'epochs exclusion could not repair) the next is passed on with an alert: the '
+              'INS prediction is then the likelier fault (0: never)', 0, 100000),
     ParamSpec('integrity.hal', 40.0, 'm', 'horizontal alert limit', 0.1, 1e4),
     ParamSpec('integrity.val', 50.0, 'm', 'vertical alert limit', 0.1, 1e4),
     ParamSpec('integrity.max_speed', 70.0, 'm/s',
@@ -522,4 +526,5 @@ def monitor_config(p):
         ramp_p_fa=float(p['integrity.ramp_p_fa']),
         ramp_correlation_time=float(p['integrity.ramp_correlation_time']),
         hal=float(p['integrity.hal']), val=float(p['integrity.val']),
-        max_speed=float(p['integrity.max_speed']))
+        max_speed=float(p['integrity.max_speed']),
+        max_consecutive_rejections=int(p['integrity.max_consecutive_rejections']))

@@ -47,7 +47,8 @@ class MonitorConfig:
     ``ramp_p_fa`` of the windowed test (empty: off) with ``ramp_correlation_time`` [s] of
     the normalised innovations (the windowed mean's variance, `integrity.RampDetector`);
     alert limits ``hal``/``val`` [m]; ``max_speed`` [m/s] bounds the step between two
-    fixes when there is no INS prediction (the jump test); ``slow_errors_absorbed``: the
+    fixes when there is no INS prediction (the jump test); ``max_consecutive_rejections``
+    (0: no limit) see `IntegrityMonitor._streak`; ``slow_errors_absorbed``: the
     slowly varying error share as the filter leaves it (`IntegrityMonitor._absorbed`)."""
 
     p_fa: float = 1e-5
@@ -60,12 +61,14 @@ class MonitorConfig:
     hal: float = 40.0
     val: float = 50.0
     max_speed: float = 70.0
+    max_consecutive_rejections: int = 10
     slow_errors_absorbed: bool = True
 
 
 @dataclasses.dataclass
 class MonitorResult:
-    """``status``: 'ok', 'excluded', 'alert' or 'unchecked' (snapshot RAIM without a
+    """``status``: 'ok', 'excluded', 'alert' (``screened`` None: rejected whole; else passed
+    on regardless after too many rejections) or 'unchecked' (snapshot RAIM without a
     solution: passed on untested); ``mode``: 'ins' (prediction with its
     clock), 'ins_clock_free' (clock eliminated), 'snapshot' (RAIM), 'fix' (a NavSatFix);
     ``excluded`` satellites (snapshot or ramp; 'fix' for a fix); ``screened``: the epoch
@@ -97,6 +100,7 @@ class IntegrityMonitor:
                                             config.ramp_correlation_time)
                      if config.ramp_windows else None)
         self._last_fix = None        # (t, r_ecef fix, R_ned, r_ecef predicted or None)
+        self._rejections = {'fix': 0, 'raw': 0}   # consecutive epochs rejected whole
 
     # ------------------------------------------------------------------ raw epochs
     def check_raw(self, meas, nav, P, idx, clock_known=True):
@@ -183,8 +187,9 @@ class IntegrityMonitor:
             excluded = sorted(flagged) + excluded + list(fde.excluded)
         src = original if original is not None else meas
         if fde.status == 'alert':
-            return MonitorResult('alert', excluded, None, fde.nis, fde.threshold, fde.dof,
-                                 ramp=flagged, alert=True, mode=mode)
+            return self._streak('raw', MonitorResult(
+                'alert', excluded, None, fde.nis, fde.threshold, fde.dof, ramp=flagged,
+                alert=True, mode=mode), src)
         keep = list(fde.kept)
         Sk = S[np.ix_(keep, keep)]
         Gk = None if G is None else G[keep]
@@ -204,6 +209,7 @@ class IntegrityMonitor:
         kept_groups = _renumber({s: r for s, r in groups.items() if s not in excluded}, keep)
         hpl, vpl = integrity.protection_level(Sk, k_pos, kept_groups, c.p_fa, c.p_md,
                                               c.integrity_risk, cov_pos, Gk)
+        self._rejections['raw'] = 0
         status = 'excluded' if excluded else 'ok'
         return MonitorResult(status, excluded, src.without(excluded) if excluded else src,
                              fde.nis, fde.threshold, fde.dof, hpl, vpl,
@@ -266,13 +272,30 @@ class IntegrityMonitor:
                 jstat = excess * excess / sig2
             jump = (jstat, thr)
             failed = failed or jstat > thr
-        if not failed:
+        res = MonitorResult('excluded' if failed else 'ok', ['fix'] if failed else [],
+                            None if failed else fix, nis, thr, 3, hpl, vpl,
+                            alert=failed or hpl > c.hal or vpl > c.val, mode='fix',
+                            jump=jump)
+        res = self._streak('fix', res, fix)
+        if res.screened is not None:
             self._last_fix = (fix.time, r_fix, fix.cov_ned, r_pred)
-        status = 'excluded' if failed else 'ok'
-        return MonitorResult(status, ['fix'] if failed else [], None if failed else fix,
-                             nis, thr, 3, hpl, vpl,
-                             alert=failed or hpl > c.hal or vpl > c.val, mode='fix',
-                             jump=jump)
+        return res
+
+    def _streak(self, kind, res, meas):
+        """After ``max_consecutive_rejections`` epochs of ``kind`` rejected whole, the next
+        one is passed on with an alert: when every GNSS epoch disagrees with the INS for
+        that long, the prediction is the likelier fault (a wrong mounting, a diverged
+        filter), and withholding GNSS would only make it worse."""
+        limit = self.cfg.max_consecutive_rejections
+        if res.screened is not None or not limit:
+            self._rejections[kind] = 0
+            return res
+        self._rejections[kind] += 1
+        if self._rejections[kind] <= limit:
+            return res
+        self._rejections[kind] = 0
+        return dataclasses.replace(res, status='alert', excluded=[], screened=meas,
+                                   alert=True)
 
     def reset(self):
         """Forget the history (ramp windows, last fix): after a filter reset."""

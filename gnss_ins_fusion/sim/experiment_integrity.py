@@ -4,7 +4,7 @@
     res.verdicts          # [(t, MonitorResult)] of every GNSS epoch
     res.solution          # the fused solution (the engine fed the screened epochs)
 
-`NodeScreen` stands between the sensors and the engine exactly as the node does: the
+`integrity_session.NodeScreen` stands between the sensors and the engine as the node does: the
 engine's odometry (`conversions.OdometryValues`, what `fusion_node` publishes) goes into a
 `MonitorSession`, which tests each epoch against the prediction from it (clock eliminated)
 or by snapshot RAIM before the engine starts; the engine gets the screened epoch
@@ -16,46 +16,18 @@ listen).  Raw GNSS comes from `gnss_raw_sim` (tight); fixes from `gnss_sim` (loo
 import dataclasses
 import math
 
-from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation, runner
 from gnss_ins_fusion.core.aiding_gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.integrity_session import MonitorSession
+from gnss_ins_fusion.integrity_session import NodeScreen
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.experiment_tight import raw_measurements
 from gnss_ins_fusion.sim.gnss_raw_sim import simulate_raw_gnss
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.scenarios import car_drive
-
-
-class NodeScreen:
-    """`runner.run`'s ``screen``: the node's monitor on the engine's own odometry."""
-
-    def __init__(self, cfg, screen=True):
-        self.session = MonitorSession(cfg)
-        self.screen = screen
-        self.verdicts = []
-        self._values = None
-
-    def __call__(self, engine, meas):
-        row = engine.output_row()
-        if row is not None:
-            if self.session.datum is None:
-                self.session.set_datum(*row[1][:3])
-                self._values = cv.OdometryValues(engine.idx, self.session.datum)
-            self.session.add_odometry(row[0], self._values.values(row[1], row[2],
-                                                                  engine.covariance()))
-        if meas.kind == 'gnss_raw':
-            res = self.session.check_observations(meas)
-        elif meas.kind == 'gnss_pos':
-            res = self.session.check_fix(meas)
-        else:
-            return meas
-        self.verdicts.append((meas.time, res))
-        return res.screened if self.screen else meas
 
 
 @dataclasses.dataclass
