@@ -36,7 +36,7 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_da
     nav = shared_data / 'gsdc2022' / 'brdc1190.21n'
     bag, sat, truth = _faulty_bag(tmp_path, nav)
     r = _result(_run(HERE / 'dds' / 'stack_check.py', str(bag), str(nav), str(STACK_YAML),
-                     action, timeout=180))
+                     action, 'tight', timeout=180))
     assert r['monitor_inputs']['observations'] == r['sent']['/gnss/observations'] == 81
     # every epoch reaches the filter, screened, once (tables are never lost)
     assert r['fusion_inputs']['observations'] == 81 == len(r['screened'])
@@ -65,6 +65,45 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_da
     c = r['counters']
     assert c['gnss_raw_accepted'] >= 50 and c.get('gnss_raw_rejected', 0) <= 2
     assert c.get('resets', 0) == 0 and not r['rejected']
+
+
+@pytest.mark.parametrize('action', ['remove', 'flag'])
+def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, action):
+    """Loosely coupled, 1 Hz NavSatFix: a jump of 500 m north and 500 m east for 5 s is held
+    back (removed, or passed as NO_FIX, which the filter refuses); the published odometry
+    does not follow it."""
+    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
+    truth = car_drive(duration=60.0, rate=100.0)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, steps=((40.0, 45.0, (500.0, 500.0, 0.0)),)),
+                         seed=3)
+    bag = tmp_path / 'jump'
+    write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=4), gnss)
+    r = _result(_run(HERE / 'dds' / 'stack_check.py', str(bag), '', str(STACK_YAML), action,
+                     'loose', timeout=180))
+    assert r['monitor_inputs']['fix'] == r['sent']['/gnss/fix'] == 61
+    in_jump = [f for f in r['fixes'] if 1040.0 <= f['t'] < 1045.0]
+    if action == 'remove':
+        assert not in_jump and len(r['fixes']) == 56
+    else:
+        assert len(in_jump) == 5 and all(f['status'] == -1 for f in in_jump)
+        assert r['fusion_rejected'] == {'fix: status NO_FIX': 5}
+    assert r['excluded_by_sat'] == {'fix': 5}
+    assert any(e['excluded'] == 'fix' and e['level'] == 1 for e in r['events'])
+    # the published track, against the truth's displacement from 10 s before the jump:
+    # within a few metres through and after it (not 707 m)
+    from gnss_ins_fusion.core import earth
+
+    def truth_enu(stamp):
+        k = min(range(len(truth.t)), key=lambda i: abs(truth.t[i] + 1000.0 - stamp))
+        return earth.lla_to_enu(truth.lat[k], truth.lon[k], truth.h[k],
+                                truth.lat[0], truth.lon[0], truth.h[0])
+    first = next(p for p in r['odom_xy'] if p[0] >= 1030.0)
+    t0 = truth_enu(first[0])
+    errors = [math.hypot(x - first[1] - (e[0] - t0[0]), y - first[2] - (e[1] - t0[1]))
+              for t, x, y in r['odom_xy'] if t >= 1030.0 for e in [truth_enu(t)]]
+    assert len(errors) >= 50 and max(errors) < 5.0
+    assert r['counters'].get('resets', 0) == 0
 
 
 def test_stack_starts_in_two_processes_and_stops_on_sigint():

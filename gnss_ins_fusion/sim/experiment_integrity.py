@@ -17,7 +17,6 @@ import dataclasses
 import math
 
 from gnss_ins_fusion.core import earth, evaluation, runner
-from gnss_ins_fusion.core.aiding_gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.core.imu_grades import preset
@@ -46,8 +45,9 @@ def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, par
     """One drive through `NodeScreen` (``monitor`` False: no monitor at all).
 
     ``raw_config`` (`RawGnssConfig`) gives a tightly coupled run, else ``gnss_config``
-    (`GnssConfig`, default 1 Hz) a loosely coupled one with ``fix_jumps`` ((t0, t1,
-    north [m], east [m]), ...) added to the fixes stamped in [t0, t1).
+    (`GnssConfig`, default as there) a loosely coupled one with ``fix_jumps`` ((t0, t1,
+    north [m], east [m]), ...) added to the fixes stamped in [t0, t1) (the simulator's
+    ``steps``).
     """
     if truth is None:
         truth = car_drive(duration=duration, rate=imu_rate)
@@ -62,29 +62,19 @@ def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, par
         inputs = simulate_raw_gnss(truth, raw_config, seed=seed + 2000)
         meas = raw_measurements(inputs, cfg)
     else:
-        inputs = simulate_gnss(truth, gnss_config or GnssConfig(), seed=seed + 1000)
-        meas = [(a, _jumped(m, fix_jumps)) for a, m in
-                gnss_measurements(inputs, lever_arm=cfg.lever_arm)]
+        gnss_config = gnss_config or GnssConfig()
+        # the jumps as the simulator's position steps (NED offsets)
+        steps = tuple(gnss_config.steps) + tuple((j[0], j[1], (j[2], j[3], 0.0))
+                                                 for j in fix_jumps)
+        inputs = simulate_gnss(truth, dataclasses.replace(gnss_config, steps=steps),
+                               seed=seed + 1000)
+        meas = gnss_measurements(inputs, lever_arm=cfg.lever_arm)
     engine = InsEngine(cfg)
     hook = NodeScreen(cfg, screen) if monitor else None
     sol = runner.run(engine, imu.t, imu.gyro, imu.accel, meas, interval=0.1, screen=hook)
     t0 = sol.t[0] + eval_start if len(sol.t) else None
     metrics = evaluation.evaluate(sol, truth, P=sol.P, t_start=t0)
     return MonitoredRun(metrics, sol, truth, hook.verdicts if hook else [], engine, inputs)
-
-
-def _jumped(meas, jumps):
-    """A fix moved by the jumps active at its stamp (north, east [m])."""
-    if not isinstance(meas, GnssPosition):
-        return meas
-    dn = sum(j[2] for j in jumps if j[0] <= meas.time < j[1])
-    de = sum(j[3] for j in jumps if j[0] <= meas.time < j[1])
-    if not dn and not de:
-        return meas
-    r_m, r_n = earth.radii(meas.lat)
-    return GnssPosition(meas.time, meas.lat + dn / (r_m + meas.h),
-                        meas.lon + de / ((r_n + meas.h) * math.cos(meas.lat)), meas.h,
-                        meas.cov_ned, meas.lever_arm)
 
 
 def error_at(run, t):

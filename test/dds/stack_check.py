@@ -1,9 +1,10 @@
 """Runs inside a private network namespace (see test_integrity_node.py): the stack of
 `gnss-ins-fusion stack` in one process (fusion_node reading the monitor's screened tables),
 from config/stack.yaml, fed by `play` with a simulated bag of Imu and observation tables
-that carries a pseudorange step on one satellite; prints a JSON summary.
+that carries a pseudorange step on one satellite (tight), or of Imu and NavSatFix with a
+position jump (loose); prints a JSON summary.
 
-    stack_check.py BAG NAV_FILE STACK_YAML [flag|remove]
+    stack_check.py BAG NAV_FILE STACK_YAML flag|remove tight|loose
 """
 
 import json
@@ -17,16 +18,19 @@ from rclpy.executors import SingleThreadedExecutor
 def main():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from nav_msgs.msg import Odometry
-    from sensor_msgs.msg import PointCloud2
+    from sensor_msgs.msg import NavSatFix, PointCloud2
 
     from gnss_ins_fusion import conversions as cv
     from gnss_ins_fusion.core.gnss import obs_table
     from gnss_ins_fusion.play import play
     from gnss_ins_fusion.stack import make_nodes
-    bag, nav, params = sys.argv[1:4]
-    action = sys.argv[4] if len(sys.argv) > 4 else 'remove'
+    bag, nav, params, action, mode = sys.argv[1:6]
+    gnss_topic, kind = (('/gnss/observations', 'observations') if mode == 'tight' else
+                        ('/gnss/fix', 'fix'))
+    nav_arg = ['-p', f'input.nav_file:={nav}'] if nav else []
     rclpy.init(args=['--ros-args', '--params-file', params, '-p', 'use_sim_time:=true',
-                     '-p', 'gnss.mode:=tight', '-p', f'input.nav_file:={nav}',
+                     '-p', f'gnss.mode:={mode}', *nav_arg,
+                     '-p', 'fusion_node:input.use_gnss_velocity:=false',
                      '-p', 'output.diagnostics_rate:=2.0',
                      '-p', f'integrity_monitor:output.excluded_action:={action}'])
     fusion, monitor = make_nodes(screened=True)
@@ -47,6 +51,9 @@ def main():
         screened.append({'t': cv.stamp_to_sec(m.header.stamp), 'sats': ids,
                          'flagged': flagged})
     watcher.create_subscription(PointCloud2, '/gnss/observations_screened', on_screened, 100)
+    fixes = []
+    watcher.create_subscription(NavSatFix, '/gnss/fix_screened', lambda m: fixes.append(
+        {'t': cv.stamp_to_sec(m.header.stamp), 'status': m.status.status}), 100)
 
     def on_diag(m):
         for st in m.status:
@@ -56,25 +63,25 @@ def main():
     ex = SingleThreadedExecutor()
     for n in (fusion, monitor, player, watcher):
         ex.add_node(n)
-    sent = {'/imu/data': 0, '/gnss/observations': 0}
+    sent = {'/imu/data': 0, gnss_topic: 0}
 
     def pace(topic):
         # one message at a time: wait until the nodes took the last one of each topic
         end = time.monotonic() + 1.0
         while time.monotonic() < end and (
                 fusion.inputs.get('imu', 0) < sent['/imu/data']
-                or monitor.inputs['observations'] < sent['/gnss/observations']
-                or fusion.inputs.get('observations', 0) < monitor.published['observations']):
+                or monitor.inputs[kind] < sent[gnss_topic]
+                or fusion.inputs.get(kind, 0) < monitor.published[kind]):
             ex.spin_once(timeout_sec=0.001)
         if topic in sent:
             sent[topic] += 1
         ex.spin_once(timeout_sec=0.0)
 
     end = time.monotonic() + 5.0
-    while time.monotonic() < end and not (player.count_subscribers('/gnss/observations')
+    while time.monotonic() < end and not (player.count_subscribers(gnss_topic)
                                           and player.count_subscribers('/imu/data')):
         ex.spin_once(timeout_sec=0.05)
-    play(bag, rate=None, topics=('/imu/data', '/gnss/observations', '/clock'), node=player,
+    play(bag, rate=None, topics=('/imu/data', gnss_topic, '/clock'), node=player,
          before_publish=pace)
     end = time.monotonic() + 1.5
     while time.monotonic() < end:
@@ -83,10 +90,11 @@ def main():
         'counters': dict(fusion.engine.counters), 'fusion_inputs': fusion.inputs,
         'monitor_inputs': dict(monitor.inputs), 'monitor': dict(monitor.session.counters),
         'excluded_by_sat': dict(monitor.session.excluded_by_sat), 'sent': sent,
-        'events': events, 'diag': diag, 'screened': screened, 'odom': len(odom),
-        'odom_last': [odom[-1].header.stamp.sec + odom[-1].header.stamp.nanosec * 1e-9,
-                      odom[-1].pose.pose.position.x, odom[-1].pose.pose.position.y]
-        if odom else None, 'rejected': dict(monitor.rejected)}))
+        'events': events, 'diag': diag, 'screened': screened, 'fixes': fixes,
+        'odom': len(odom), 'published': dict(monitor.published),
+        'odom_xy': [[o.header.stamp.sec + o.header.stamp.nanosec * 1e-9,
+                     o.pose.pose.position.x, o.pose.pose.position.y] for o in odom[::10]],
+        'rejected': dict(monitor.rejected), 'fusion_rejected': dict(fusion.rejected)}))
     for n in (fusion, monitor, player, watcher):
         n.destroy_node()
     rclpy.shutdown()
