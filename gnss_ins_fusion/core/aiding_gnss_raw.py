@@ -93,6 +93,7 @@ class GnssRaw(Measurement):
     sat_clock : (N,) [m]   c x satellite clock offset, group delay included
     sat_clock_drift : (N,) [m/s]
     iono, tropo : (N,) [m]   delays to use (NaN: the models here)
+    cn0 : (N,) [dB-Hz], optional   C/N0 (the single-point solution's weights, `gnss.spp`)
     klobuchar : (alpha, beta) or None
     settings : `RawSettings`
     lever_arm : (3,) FRD [m], optional (see `aiding_gnss`)
@@ -103,7 +104,7 @@ class GnssRaw(Measurement):
 
     def __init__(self, time, t_gpst, sats, pseudorange, pseudorange_sigma, rate, rate_sigma,
                  sat_pos, sat_vel, sat_clock, sat_clock_drift, iono, tropo, klobuchar=None,
-                 settings=RawSettings(), lever_arm=None):
+                 settings=RawSettings(), lever_arm=None, cn0=None):
         super().__init__(time)
         self.t_gpst = float(t_gpst)
         keep = [k for k, s in enumerate(sats) if s[0] in settings.systems]
@@ -114,6 +115,7 @@ class GnssRaw(Measurement):
         self.sat_pos, self.sat_vel = arr(sat_pos, (3,)), arr(sat_vel, (3,))
         self.sat_clock, self.sat_clock_drift = arr(sat_clock), arr(sat_clock_drift)
         self.iono, self.tropo = arr(iono), arr(tropo)
+        self.cn0 = arr(np.full(len(sats), np.nan) if cn0 is None else cn0)
         self.klobuchar = klobuchar
         self.settings = settings
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
@@ -134,7 +136,7 @@ class GnssRaw(Measurement):
         keep = np.array([s not in set(sats) for s in self.sats], dtype=bool)
         out.sats = [s for s, k in zip(self.sats, keep) if k]
         for name in ('pr', 'pr_sigma', 'rate', 'rate_sigma', 'sat_pos', 'sat_vel',
-                     'sat_clock', 'sat_clock_drift', 'iono', 'tropo', 'system_index'):
+                     'sat_clock', 'sat_clock_drift', 'iono', 'tropo', 'cn0', 'system_index'):
             setattr(out, name, getattr(self, name)[keep])
         out.used, out.used_rate = [], []
         return out
@@ -184,12 +186,12 @@ class GnssRaw(Measurement):
         return cls(time, t_rx, sats, pr, table['pseudorange_sigma'],
                    table['pseudorange_rate'], table['pseudorange_rate_sigma'], pos, vel, clk,
                    drift, table['iono_delay'], table['tropo_delay'], klobuchar, settings,
-                   lever_arm)
+                   lever_arm, cn0=table['cn0'])
 
     def spp_solution(self):
         """The epoch's single-point solution at the antenna (`gnss.spp.solve_epoch`), from
-        the satellite states and delays this epoch carries; ``ok`` False when it has too
-        few satellites."""
+        the satellite states, delays and C/N0 this epoch carries; ``ok`` False when it has
+        too few satellites."""
         ok = np.isfinite(self.pr) & np.isfinite(self.sat_pos).all(axis=1)
         ok &= np.isfinite(self.sat_clock)
         states = {self.sats[k]: SatState(pos=self.sat_pos[k], vel=self.sat_vel[k],
@@ -202,8 +204,9 @@ class GnssRaw(Measurement):
         if self.klobuchar is not None:
             iono = {'GPSA': self.klobuchar[0], 'GPSB': self.klobuchar[1]}
         cfg = SppConfig(elevation_mask_deg=self.settings.elevation_mask_deg)
+        cn0 = self.cn0[ok] if np.isfinite(self.cn0[ok]).all() else None
         return solve_epoch(self.t_gpst, sats, self.pr[ok], GivenSource(states), iono=iono,
-                           pr_rate=self.rate[ok], x0=None, config=cfg,
+                           pr_rate=self.rate[ok], cn0=cn0, x0=None, config=cfg,
                            extra_delay=(self.iono[ok] + self.tropo[ok]) if given else None)
 
     def startup_measurements(self):
