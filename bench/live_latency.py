@@ -1,6 +1,6 @@
 """Issue 3, Done 3: the live node at 1 kHz Imu: dropped samples and latency over DDS.
 
-    python bench/live_latency.py [--duration 60] [--rate 1000]
+    python bench/live_latency.py [--duration 60] [--rate 1000] [--stack]
 
 Three processes, as on a robot:
 - ``fusion_node`` (the console entry point, `python -m gnss_ins_fusion.fusion_node`) with
@@ -102,7 +102,7 @@ def receiver(n_expected, wait_s, out_path):
 
     def on_diag(m):
         for st in m.status:
-            if st.name.startswith('gnss_ins_fusion'):
+            if st.name == 'gnss_ins_fusion: fusion_node':
                 got['diag'] = d = {kv.key: kv.value for kv in st.values}
                 if 'imu_processing_mean_us' in d:
                     got['proc'].append((float(d['imu_processing_mean_us']),
@@ -129,6 +129,9 @@ def main():
     ap.add_argument('--role', choices=('publisher', 'receiver'))
     ap.add_argument('--out')
     ap.add_argument('--n', type=int)
+    ap.add_argument('--stack', action='store_true',
+                    help='gnss-ins-fusion stack (with the integrity monitor, one process) '
+                    'instead of fusion_node alone')
     a = ap.parse_args()
     if a.role == 'publisher':
         return publisher(a.rate, a.duration, a.out)
@@ -142,9 +145,14 @@ def main():
         # the truth heading of the simulated drive's start (car_drive starts at rest)
         from gnss_ins_fusion.sim import car_drive
         heading = math.degrees(car_drive(duration=1.0, rate=10.0).euler[0, 2])
-        node = subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
-                                 '--ros-args', '-p', 'imu.grade:=industrial',
-                                 '-p', f'init.heading_deg:={heading}'], env=env, cwd=ROOT)
+        params = ['--ros-args', '-p', 'imu.grade:=industrial',
+                  '-p', f'init.heading_deg:={heading}']
+        if a.stack:
+            # fusion_node and integrity_monitor in one process, the fixes screened
+            cmd = ['-m', 'gnss_ins_fusion.cli', 'stack', *params]
+        else:
+            cmd = ['-m', 'gnss_ins_fusion.fusion_node', *params]
+        node = subprocess.Popen([sys.executable, *cmd], env=env, cwd=ROOT)
         rec = subprocess.Popen([sys.executable, __file__, '--role', 'receiver', '--n', str(n),
                                 '--duration', str(a.duration), '--out', rec_out], env=env)
         time.sleep(2.0)
@@ -195,7 +203,7 @@ def main():
               f'{np.median(means):.0f} us (median of the reports), longest '
               f'{max(x for _, x in r["proc"]):.2f} ms')
     print(f'p99 odometry - p99 raw DDS = {result["p99_excess_ms"]:.3f} ms (target <= 2 ms)')
-    print(f'wrote {write("live_latency", result)}')
+    print(f'wrote {write("live_latency_stack" if a.stack else "live_latency", result)}')
 
 
 def _stats(x):

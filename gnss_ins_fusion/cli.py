@@ -10,6 +10,7 @@ stack, monitor).
                             [--frame-id gnss_link] [--sat-states]
     gnss-ins-fusion convert gsdc device_gnss.csv --out BAG [--truth ground_truth.csv]
     gnss-ins-fusion stack [--params-file config/stack.yaml] [--processes 2] [--unscreened]
+                          [--ros-args -p NODE:NAME:=VALUE ...]
     gnss-ins-fusion monitor IN_BAG [--config YAML] [--tight --nav NAV] [--json OUT]
 
 Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
@@ -207,7 +208,8 @@ def cmd_monitor(a):
 def cmd_stack(a):
     from gnss_ins_fusion import stack
     run = stack.run_two_processes if a.processes == 2 else stack.run_one_process
-    return run(a.params_file, screened=not a.unscreened)
+    extra = a.ros_args[1:] if a.ros_args[:1] == ['--ros-args'] else a.ros_args
+    return run(a.params_file, screened=not a.unscreened, ros_args=extra)
 
 
 def main(argv=None):
@@ -311,6 +313,9 @@ def main(argv=None):
                    help='both nodes in this process (1) or one process each (2)')
     k.add_argument('--unscreened', action='store_true',
                    help='the fusion node reads the drivers directly; the monitor only reports')
+    k.add_argument('ros_args', nargs=argparse.REMAINDER,
+                   help='--ros-args ... for both nodes, after the file (e.g. -p '
+                   'fusion_node:imu.grade:=tactical)')
     k.set_defaults(fn=cmd_stack)
     sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
                    add_help=False)

@@ -2,6 +2,7 @@
 parameter file, in one process or two.
 
     gnss-ins-fusion stack --params-file config/stack.yaml [--processes 2] [--unscreened]
+                          [--ros-args -p fusion_node:imu.grade:=tactical ...]
 
 Wiring (``screened``, the default): the drivers publish ``gnss/observations`` and
 ``gnss/fix``; the monitor tests them against the fusion node's ``gnss_ins/odometry`` and
@@ -40,7 +41,7 @@ def make_nodes(screened=True):
     return fusion, monitor
 
 
-def run_one_process(params_file, screened=True):
+def run_one_process(params_file, screened=True, ros_args=()):
     import gc
 
     import rclpy
@@ -48,7 +49,7 @@ def run_one_process(params_file, screened=True):
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from gnss_ins_fusion.fusion_node import ParameterError
-    rclpy.init(args=['--ros-args', '--params-file', params_file])
+    rclpy.init(args=['--ros-args', '--params-file', params_file, *ros_args])
     nodes = ()
     try:
         nodes = make_nodes(screened)
@@ -70,9 +71,9 @@ def run_one_process(params_file, screened=True):
     return 0
 
 
-def run_two_processes(params_file, screened=True):
+def run_two_processes(params_file, screened=True, ros_args=()):
     """Each node in its own Python process; stops both when either ends or on a signal."""
-    base = ['--ros-args', '--params-file', params_file]
+    base = ['--ros-args', '--params-file', params_file, *ros_args]
     procs = [subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.fusion_node', *base,
                                *fusion_remaps(screened)]),
              subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.integrity_node', *base])]
