@@ -138,17 +138,19 @@ def test_fix_three_d_and_jump_tests():
 
 
 def test_persistent_disagreement_is_passed_on_with_an_alert():
-    """Ten fixes rejected in a row, then the next one goes through, flagged ERROR: a wrong
-    prediction must not starve the filter for ever."""
+    """Fixes rejected for 10 s, then the next one goes through, flagged ERROR (a wrong
+    prediction must not starve the filter for ever); it is not the jump test's reference."""
     idx = StateIndex.build()
     P = np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-6] * 6)
     lat, lon, h = math.radians(37.4), math.radians(-122.1), 10.0
-    mon = IntegrityMonitor(MonitorConfig(max_consecutive_rejections=10))
+    mon = IntegrityMonitor(MonitorConfig(max_rejection_time=10.0))
     nav = _nav_at(lat, lon, h, vel=(0.0, 0.0, 0.0))
-    got = [mon.check_fix(_fix(float(k), lat, lon, h, 300.0), nav, P, idx) for k in range(12)]
-    assert [r.status for r in got[:10]] == ['excluded'] * 10
-    assert got[10].status == 'alert' and got[10].screened is not None
-    assert got[11].status == 'excluded'
+    assert mon.check_fix(_fix(0.0, lat, lon, h), nav, P, idx).status == 'ok'
+    got = [mon.check_fix(_fix(1.0 + 0.5 * k, lat, lon, h, 300.0), nav, P, idx)
+           for k in range(24)]
+    assert [r.status for r in got[:20]] == ['excluded'] * 20         # 1.0 to 10.5 s
+    assert got[20].status == 'alert' and got[20].screened is not None
+    assert got[21].status == 'excluded' and got[21].jump[0] > got[21].jump[1]
 
 
 def test_prediction_from_odometry_values_is_the_engine_state():

@@ -111,15 +111,19 @@ PARAMS = [
               'long window of the slow-ramp test (0: off)', 0, 3600),
     ParamSpec('integrity.ramp_p_fa', 1e-5, '-',
               'false-alarm probability of each windowed ramp test', 1e-12, 0.1),
-    ParamSpec('integrity.ramp_correlation_time', 60.0, 's',
-              'correlation time of the normalised innovations (slowly varying multipath '
-              'and atmosphere errors): the windowed mean\'s variance is that of an AR(1) '
-              'sequence; 0 treats them as white, which makes the ramp test false-alarm',
-              0, 3600),
-    ParamSpec('integrity.max_consecutive_rejections', 10, '-',
-              'after this many consecutive GNSS epochs rejected whole (failed fixes, or raw '
-              'epochs exclusion could not repair) the next is passed on with an alert: the '
-              'INS prediction is then the likelier fault (0: never)', 0, 100000),
+    ParamSpec('integrity.ramp_correlation_time', 30.0, 's',
+              'correlation time of the slowly varying share of the normalised innovations '
+              '(multipath, atmosphere model errors), for the variance of the ramp test\'s '
+              'windowed mean; 0 treats them as white, which makes the test false-alarm', 0,
+              3600),
+    ParamSpec('integrity.ramp_correlated_share', 0.5, '-',
+              'share of the normalised innovations\' variance that is correlated (their '
+              'autocorrelation at one epoch); measure both on fault-free data (on the '
+              'simulator: 0.47 at 1 s, 0.24 at 20 s)', 0, 1),
+    ParamSpec('integrity.max_rejection_time', 10.0, 's',
+              'when every GNSS epoch has been rejected whole (failed fixes, or raw epochs '
+              'exclusion could not repair) for this long, the next is passed on with an alert: '
+              'the INS prediction is then the likelier fault (0: never)', 0, 86400),
     ParamSpec('integrity.hal', 40.0, 'm', 'horizontal alert limit', 0.1, 1e4),
     ParamSpec('integrity.val', 50.0, 'm', 'vertical alert limit', 0.1, 1e4),
     ParamSpec('integrity.max_speed', 70.0, 'm/s',
@@ -525,6 +529,7 @@ def monitor_config(p):
                                        float(p['integrity.ramp_window_long'])) if w > 0),
         ramp_p_fa=float(p['integrity.ramp_p_fa']),
         ramp_correlation_time=float(p['integrity.ramp_correlation_time']),
+        ramp_correlated_share=float(p['integrity.ramp_correlated_share']),
         hal=float(p['integrity.hal']), val=float(p['integrity.val']),
         max_speed=float(p['integrity.max_speed']),
-        max_consecutive_rejections=int(p['integrity.max_consecutive_rejections']))
+        max_rejection_time=float(p['integrity.max_rejection_time']))

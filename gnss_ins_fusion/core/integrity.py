@@ -214,25 +214,31 @@ class RampDetector:
     before one epoch's innovation stands out.
 
     A filter's innovations are white only when its measurement errors are; slowly varying
-    errors (multipath, the atmosphere models') make w an AR(1) sequence with correlation
-    time ``correlation_time`` [s] (0: white), phi = exp(-dt/tau) between epochs, and the
-    mean of k of them has the variance (1/k^2) [k + 2 sum_j=1^k-1 (k - j) phi^j] [Brown &
-    Hwang, sec. 2.13], larger than 1/k: without it the windowed test false-alarms."""
+    errors (multipath, the atmosphere models') make w a white part plus a share ``a``
+    (``correlated_share``) of first-order Gauss-Markov noise with correlation time tau
+    (``correlation_time`` [s]; 0: white): corr(w_i, w_j) = a exp(-|t_i - t_j| / tau) for
+    i != j, and the mean of k of them has the variance (1/k^2) sum_ij corr(w_i, w_j) [Brown
+    & Hwang, sec. 2.13], larger than 1/k: without it the windowed test false-alarms.  (On
+    the simulator the normalised innovations' autocorrelation is 0.47 at 1 s and 0.24 at
+    20 s, 0.14 at 30 s: a = 0.5, tau = 30 s.)"""
 
-    def __init__(self, windows=(30.0, 60.0), p_fa=1e-5, correlation_time=0.0):
+    def __init__(self, windows=(30.0, 60.0), p_fa=1e-5, correlation_time=0.0,
+                 correlated_share=1.0):
         self.windows = tuple(windows)
         self.p_fa = p_fa
         self.tau = float(correlation_time)
+        self.share = float(correlated_share)
         self.threshold = chi2_threshold(1, p_fa)
         self._hist = {}              # group -> list of (t, normalised innovation)
 
     def mean_variance(self, times):
-        """Variance of the mean of unit-variance AR(1) samples at ``times`` [s]."""
+        """Variance of the mean of unit-variance samples at ``times`` [s] (the model above)."""
         k = len(times)
-        if self.tau <= 0.0 or k < 2:
+        if self.tau <= 0.0 or self.share <= 0.0 or k < 2:
             return 1.0 / k
         t = np.asarray(times, dtype=float)
-        corr = np.exp(-np.abs(t[:, None] - t[None, :]) / self.tau)
+        corr = self.share * np.exp(-np.abs(t[:, None] - t[None, :]) / self.tau)
+        np.fill_diagonal(corr, 1.0)
         return float(corr.sum()) / (k * k)
 
     def update(self, t, w_by_group):

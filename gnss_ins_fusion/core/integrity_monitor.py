@@ -44,10 +44,11 @@ class MonitorConfig:
     """``p_fa`` false-alarm probability per epoch; ``p_md`` missed-detection probability
     and ``integrity_risk`` (the fault-free share of the protection level) for the
     protection levels; ``max_exclusions`` per epoch; ``ramp_windows`` [s] and
-    ``ramp_p_fa`` of the windowed test (empty: off) with ``ramp_correlation_time`` [s] of
-    the normalised innovations (the windowed mean's variance, `integrity.RampDetector`);
+    ``ramp_p_fa`` of the windowed test (empty: off) with ``ramp_correlation_time`` [s] and
+    ``ramp_correlated_share`` of the normalised innovations (the windowed mean's variance,
+    `integrity.RampDetector`);
     alert limits ``hal``/``val`` [m]; ``max_speed`` [m/s] bounds the step between two
-    fixes when there is no INS prediction (the jump test); ``max_consecutive_rejections``
+    fixes when there is no INS prediction (the jump test); ``max_rejection_time`` [s]
     (0: no limit) see `IntegrityMonitor._streak`; ``slow_errors_absorbed``: the
     slowly varying error share as the filter leaves it (`IntegrityMonitor._absorbed`)."""
 
@@ -58,17 +59,18 @@ class MonitorConfig:
     ramp_windows: tuple = (30.0, 60.0)
     ramp_p_fa: float = 1e-5
     ramp_correlation_time: float = 0.0
+    ramp_correlated_share: float = 1.0
     hal: float = 40.0
     val: float = 50.0
     max_speed: float = 70.0
-    max_consecutive_rejections: int = 10
+    max_rejection_time: float = 10.0
     slow_errors_absorbed: bool = True
 
 
 @dataclasses.dataclass
 class MonitorResult:
     """``status``: 'ok', 'excluded', 'alert' (``screened`` None: rejected whole; else passed
-    on regardless after too many rejections) or 'unchecked' (snapshot RAIM without a
+    on regardless after rejections for too long) or 'unchecked' (snapshot RAIM without a
     solution: passed on untested); ``mode``: 'ins' (prediction with its
     clock), 'ins_clock_free' (clock eliminated), 'snapshot' (RAIM), 'fix' (a NavSatFix);
     ``excluded`` satellites (snapshot or ramp; 'fix' for a fix); ``screened``: the epoch
@@ -97,10 +99,12 @@ class IntegrityMonitor:
     def __init__(self, config=MonitorConfig()):
         self.cfg = config
         self.ramp = (integrity.RampDetector(config.ramp_windows, config.ramp_p_fa,
-                                            config.ramp_correlation_time)
+                                            config.ramp_correlation_time,
+                                            config.ramp_correlated_share)
                      if config.ramp_windows else None)
         self._last_fix = None        # (t, r_ecef fix, R_ned, r_ecef predicted or None)
-        self._rejections = {'fix': 0, 'raw': 0}   # consecutive epochs rejected whole
+        self._rejected_since = {'fix': None, 'raw': None}   # first of the epochs rejected
+        #                                                     whole since the last one used
 
     # ------------------------------------------------------------------ raw epochs
     def check_raw(self, meas, nav, P, idx, clock_known=True):
@@ -209,7 +213,7 @@ class IntegrityMonitor:
         kept_groups = _renumber({s: r for s, r in groups.items() if s not in excluded}, keep)
         hpl, vpl = integrity.protection_level(Sk, k_pos, kept_groups, c.p_fa, c.p_md,
                                               c.integrity_risk, cov_pos, Gk)
-        self._rejections['raw'] = 0
+        self._rejected_since['raw'] = None
         status = 'excluded' if excluded else 'ok'
         return MonitorResult(status, excluded, src.without(excluded) if excluded else src,
                              fde.nis, fde.threshold, fde.dof, hpl, vpl,
@@ -277,23 +281,28 @@ class IntegrityMonitor:
                             alert=failed or hpl > c.hal or vpl > c.val, mode='fix',
                             jump=jump)
         res = self._streak('fix', res, fix)
-        if res.screened is not None:
+        if res.status == 'ok':
+            # the jump test's reference: the last fix that passed (not one passed on with
+            # an alert, which would let the fixes after it through)
             self._last_fix = (fix.time, r_fix, fix.cov_ned, r_pred)
         return res
 
     def _streak(self, kind, res, meas):
-        """After ``max_consecutive_rejections`` epochs of ``kind`` rejected whole, the next
-        one is passed on with an alert: when every GNSS epoch disagrees with the INS for
-        that long, the prediction is the likelier fault (a wrong mounting, a diverged
-        filter), and withholding GNSS would only make it worse."""
-        limit = self.cfg.max_consecutive_rejections
+        """When every epoch of ``kind`` has been rejected whole for ``max_rejection_time``
+        [s], the next one is passed on with an alert: when GNSS disagrees with the INS that
+        long, the prediction is the likelier fault (a wrong mounting, a diverged filter),
+        and withholding GNSS would only make it worse."""
+        limit = self.cfg.max_rejection_time
         if res.screened is not None or not limit:
-            self._rejections[kind] = 0
+            self._rejected_since[kind] = None
             return res
-        self._rejections[kind] += 1
-        if self._rejections[kind] <= limit:
+        since = self._rejected_since[kind]
+        if since is None or meas.time < since:
+            self._rejected_since[kind] = meas.time
             return res
-        self._rejections[kind] = 0
+        if meas.time - since < limit:
+            return res
+        self._rejected_since[kind] = None
         return dataclasses.replace(res, status='alert', excluded=[], screened=meas,
                                    alert=True)
 
@@ -302,6 +311,7 @@ class IntegrityMonitor:
         if self.ramp is not None:
             self.ramp.reset()
         self._last_fix = None
+        self._rejected_since = {'fix': None, 'raw': None}
 
 
 def _mode(clock_known):

@@ -37,17 +37,18 @@ class MonitoredRun:
     verdicts: list
     engine: object
     inputs: object          # RawGnssData (tight) or GnssData (loose)
+    screen: object          # the NodeScreen (None without the monitor)
 
 
 def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, params=None,
                   monitor=True, screen=True, grade='industrial', imu_rate=100.0,
-                  fix_jumps=(), eval_start=60.0, truth=None):
+                  fix_jumps=(), eval_start=60.0, truth=None, screen_class=NodeScreen):
     """One drive through `NodeScreen` (``monitor`` False: no monitor at all).
 
     ``raw_config`` (`RawGnssConfig`) gives a tightly coupled run, else ``gnss_config``
     (`GnssConfig`, default as there) a loosely coupled one with ``fix_jumps`` ((t0, t1,
     north [m], east [m]), ...) added to the fixes stamped in [t0, t1) (the simulator's
-    ``steps``).
+    ``steps``).  ``screen_class``: a `NodeScreen` subclass (a probe of the benchmarks).
     """
     if truth is None:
         truth = car_drive(duration=duration, rate=imu_rate)
@@ -70,11 +71,12 @@ def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, par
                                seed=seed + 1000)
         meas = gnss_measurements(inputs, lever_arm=cfg.lever_arm)
     engine = InsEngine(cfg)
-    hook = NodeScreen(cfg, screen) if monitor else None
+    hook = screen_class(cfg, screen) if monitor else None
     sol = runner.run(engine, imu.t, imu.gyro, imu.accel, meas, interval=0.1, screen=hook)
     t0 = sol.t[0] + eval_start if len(sol.t) else None
     metrics = evaluation.evaluate(sol, truth, P=sol.P, t_start=t0)
-    return MonitoredRun(metrics, sol, truth, hook.verdicts if hook else [], engine, inputs)
+    return MonitoredRun(metrics, sol, truth, hook.verdicts if hook else [], engine, inputs,
+                        hook)
 
 
 def error_at(run, t):
