@@ -18,7 +18,6 @@ node's own parameters are in `NODE_PARAMS`.  A bad value stops the node at start
 clear line, not a stack trace.
 """
 
-import gc
 import math
 import sys
 import time
@@ -346,33 +345,8 @@ def load_nav(path):
 
 def main(args=None):
     """Console entry point (`fusion_node`; `ros2 run gnss_ins_fusion fusion_node`)."""
-    import rclpy
-    import rclpy.exceptions
-    from rclpy.executors import ExternalShutdownException
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:                      # e.g. an unreadable --params-file
-        print(f'fusion_node: error: {exc}', file=sys.stderr)
-        return 2
-    node = None
-    try:
-        node = make_node()
-        # latency: what exists after start-up (modules, the node, rclpy) is moved out of the
-        # cyclic collector's reach, and the young generation is collected less often, so
-        # that a collection does not stall the IMU callback for milliseconds
-        gc.freeze()
-        gc.set_threshold(20000, 20, 20)
-        rclpy.spin(node)
-    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f'fusion_node: parameter error: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    from gnss_ins_fusion.ros_main import spin
+    return spin('fusion_node', lambda: [make_node()], args, tune_gc=True)
 
 
 if __name__ == '__main__':

@@ -299,28 +299,8 @@ def verdict_message(res):
 def main(args=None):
     """Console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion
     integrity_monitor`)."""
-    import rclpy
-    import rclpy.exceptions
-    from rclpy.executors import ExternalShutdownException
-    try:
-        rclpy.init(args=args)
-    except Exception as exc:
-        print(f'integrity_monitor: error: {exc}', file=sys.stderr)
-        return 2
-    node = None
-    try:
-        node = make_node()
-        rclpy.spin(node)
-    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f'integrity_monitor: parameter error: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    from gnss_ins_fusion.ros_main import spin
+    return spin('integrity_monitor', lambda: [make_node()], args)
 
 
 if __name__ == '__main__':

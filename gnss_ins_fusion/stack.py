@@ -42,33 +42,10 @@ def make_nodes(screened=True):
 
 
 def run_one_process(params_file, screened=True, ros_args=()):
-    import gc
-
-    import rclpy
-    import rclpy.exceptions
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-    from gnss_ins_fusion.fusion_node import ParameterError
-    rclpy.init(args=['--ros-args', '--params-file', params_file, *ros_args])
-    nodes = ()
-    try:
-        nodes = make_nodes(screened)
-        ex = SingleThreadedExecutor()
-        for n in nodes:
-            ex.add_node(n)
-        gc.freeze()
-        gc.set_threshold(20000, 20, 20)
-        ex.spin()
-    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f'stack: parameter error: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Both nodes in this process, one executor."""
+    from gnss_ins_fusion.ros_main import spin
+    return spin('stack', lambda: make_nodes(screened),
+                ['--ros-args', '--params-file', params_file, *ros_args], tune_gc=True)
 
 
 def run_two_processes(params_file, screened=True, ros_args=()):
