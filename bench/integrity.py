@@ -21,7 +21,8 @@ satellite is the third of the table at 120 s.  Default monitor settings unless s
    detection, with and without the windowed test; the largest horizontal error during the
    ramp with the monitor and without it.
 4. The largest horizontal error during the steps of 2 (120-155 s), against the same seed's
-   fault-free run, with exclusion and without the monitor.
+   fault-free run, with exclusion and without the monitor; and against a run with the
+   faulty satellite simply left out (the geometry any exclusion leaves).
 5. Two simultaneous steps (+30 m, -40 m) with ``integrity.max_exclusions`` 2.
 6. NavSatFix jumps of 10-1000 m for 10 s (loose coupling, 5 Hz fixes): the jump's fixes
    failed (excluded, or passed on with an alert after ``max_rejection_time``) and
@@ -29,7 +30,8 @@ satellite is the third of the table at 120 s.  Default monitor settings unless s
    the same seed's jump-free run (with the monitor and without it).
 7. Protection levels on the fault-free runs at the defaults: the share of epochs whose fused
    error exceeds the HPL (VPL), the median levels, and the Stanford plot
-   bench/results/integrity_stanford.png.
+   bench/results/integrity_stanford.png; the same over the epochs of items 2, 3 and 5 whose
+   solution still held a faulty satellite (integrity_stanford_faults.png).
 
 Items 2, 4 and 5 use ``--seeds`` trials per fault, 3 and 6 half as many; about 16 min on
 2 cores with the defaults.
@@ -135,7 +137,8 @@ def _fault_free(args):
             'pl': np.column_stack([h_err, v_err, hpl, vpl])}
 
 
-def _stanford(pl, path):
+def _stanford(pl, path, title='Integrity monitor, fault-free tight runs (clock-free '
+                                'prediction)'):
     """Stanford plots (error against protection level, 2-D histogram, log colour) of the
     horizontal and vertical rows of ``pl`` (h_err, v_err, hpl, vpl)."""
     import matplotlib
@@ -165,7 +168,7 @@ def _stanford(pl, path):
         ax.set_title(f'{name}: {len(err)} epochs, {n_over} with error > PL, AL {al:g} m')
         ax.set_xlabel(f'{name} error of the fused solution [m]')
         ax.set_ylabel(f'{"HPL" if name == "horizontal" else "VPL"} [m]')
-    fig.suptitle('Integrity monitor, fault-free tight runs (clock-free prediction)')
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -221,33 +224,70 @@ def _clean(seed):
             'err_two': horizontal_error_in(two, T0, T1 + 5.0)}
 
 
+class _Drop(NodeScreen):
+    """No monitor: the satellites ``sats`` left out of every epoch in [T0, T1), the best an
+    exclusion can do (the geometry without them), for the reference of item 4."""
+
+    sats = ()
+
+    def __call__(self, engine, meas):
+        if meas.kind == 'gnss_raw' and T0 - 1e-6 <= meas.time < T1:
+            return meas.without(self.sats)
+        return meas
+
+
+def _drop_class(sats):
+    return type('_DropThese', (_Drop,), {'sats': tuple(sats)})
+
+
+def _fault_pl(run, sats, t0, t1):
+    """(h_err, v_err, hpl, vpl) rows of the epochs in [t0, t1) whose solution still holds a
+    faulty satellite (not excluded): the protection levels under a fault."""
+    rows = [(t, v.hpl, v.vpl) for t, v in run.verdicts
+            if t0 - 1e-6 <= t < t1 and v.mode == 'ins_clock_free'
+            and any(s not in v.excluded for s in sats) and math.isfinite(v.hpl + v.vpl)]
+    if not rows:
+        return np.zeros((0, 4))
+    t, hpl, vpl = (np.array(c) for c in zip(*rows))
+    h, v = _errors(run, t)
+    return np.column_stack([h, v, hpl, vpl])
+
+
 def _faulty(faults, seed, params):
     """The monitored and the unmonitored run of ``faults``: (first verdict at or after T0,
-    the fault window's verdicts, largest errors in [T0, T1 + 5) with and without)."""
+    the fault window's verdicts, largest errors in [T0, T1 + 5) with the monitor, without
+    it, and with the faulty satellites simply left out; the protection-level rows of the
+    epochs that kept a faulty satellite)."""
     cfg = _raw(faults)
+    sats = [f[0] for f in faults]
     mon = run_monitored(seed=seed, raw_config=cfg, duration=FAULT_RUN_S, params=params)
     none = run_monitored(seed=seed, raw_config=cfg, duration=FAULT_RUN_S, params=params,
                          monitor=False)
+    drop = run_monitored(seed=seed, raw_config=cfg, duration=FAULT_RUN_S, params=params,
+                         screen_class=_drop_class(sats))
     window = [v for t, v in mon.verdicts if T0 - 1e-6 <= t < T1]
     return (window[0], window, horizontal_error_in(mon, T0, T1 + 5.0),
-            horizontal_error_in(none, T0, T1 + 5.0))
+            horizontal_error_in(none, T0, T1 + 5.0), horizontal_error_in(drop, T0, T1 + 5.0),
+            _fault_pl(mon, sats, T0, T1))
 
 
 def _step(args):
     seed, sat, step = args
-    first, _, err, err_none = _faulty(((sat, T0, T1, step, 0.0),), seed, MATCHED)
+    first, _, err, err_none, err_drop, pl = _faulty(((sat, T0, T1, step, 0.0),), seed,
+                                                    MATCHED)
     return {'detected': first.status != 'ok',
             'right': first.status == 'excluded' and first.excluded == [sat],
-            'err': err, 'err_none': err_none}
+            'err': err, 'err_none': err_none, 'err_drop': err_drop, 'pl': pl}
 
 
 def _two(args):
     seed, sats = args
     faults = [(s, T0, T1, b, 0.0) for s, b in zip(sats, TWO_STEPS_M)]
-    first, window, err, err_none = _faulty(faults, seed, dict(MATCHED, **TWO))
+    first, window, err, err_none, err_drop, pl = _faulty(faults, seed, dict(MATCHED, **TWO))
     both = [v.status == 'excluded' and sorted(v.excluded) == sorted(sats) for v in window]
     return {'detected': first.status != 'ok', 'both_first': both[0],
-            'both_share': float(np.mean(both)), 'err': err, 'err_none': err_none}
+            'both_share': float(np.mean(both)), 'err': err, 'err_none': err_none,
+            'err_drop': err_drop, 'pl': pl}
 
 
 # ---------------------------------------------------------------- 3: ramps
@@ -262,6 +302,8 @@ def _ramp(args):
         # detected: excluded by the global test or flagged by the windowed one (in excluded)
         hit = next(((t, v) for t, v in run.verdicts
                     if window[0] - 1e-6 <= t < window[1] and sat in v.excluded), None)
+        if name == 'windows':
+            out['pl'] = _fault_pl(run, [sat], *window)
         out[name] = {'delay': math.inf if hit is None else hit[0] - T0,
                      'by_window_test': hit is not None and sat in hit[1].ramp,
                      'err_at_detection': math.nan if hit is None else error_at(run, hit[0])[0],
@@ -416,6 +458,10 @@ def _step_report(a, t_start):
                'error_ratio': _ratio([r['err'] for r in rows], [c['err'] for c in clean]),
                'error_ratio_no_monitor': _ratio([r['err_none'] for r in rows],
                                                 [c['err'] for c in clean]),
+               'error_ratio_vs_left_out': _ratio([r['err'] for r in rows],
+                                                 [r['err_drop'] for r in rows]),
+               'left_out_ratio': _ratio([r['err_drop'] for r in rows],
+                                        [c['err'] for c in clean]),
                'err_max_median_m': float(np.median([r['err'] for r in rows])),
                'err_max_no_monitor_median_m': float(np.median([r['err_none'] for r in rows]))}
         out['steps'][label] = row
@@ -428,6 +474,12 @@ def _step_report(a, t_start):
                       f'worst {e["worst"]:.2f}; without the monitor median {n["median"]:.2f}, '
                       f'worst {n["worst"]:.2f} (median {row["err_max_median_m"]:.2f} m against '
                       f'{row["err_max_no_monitor_median_m"]:.2f} m)')
+        d, x = row['left_out_ratio'], row['error_ratio_vs_left_out']
+        _log(t_start, f'4. step {label:>8s}: the satellite simply left out (no fault, no '
+                      f'monitor) / fault-free: median {d["median"]:.2f}, worst '
+                      f'{d["worst"]:.2f}; with exclusion / left out: median {x["median"]:.2f}, '
+                      f'worst {x["worst"]:.2f}')
+    out['_pl'] = np.concatenate([r['pl'] for r in res])
     big = [r for s, r in trials if s >= STEP_SIGMA * (1 - 1e-9)]
     out['at_least_8_sigma'] = {'trials': len(big),
                                'detected': _interval_row([r['detected'] for r in big]),
@@ -454,7 +506,10 @@ def _two_report(a, t_start, clean):
         'both_share_of_epochs': float(np.mean([r['both_share'] for r in res])),
         'error_ratio': _ratio([r['err'] for r in res], [c['err_two'] for c in clean]),
         'error_ratio_no_monitor': _ratio([r['err_none'] for r in res],
-                                         [c['err_two'] for c in clean])}
+                                         [c['err_two'] for c in clean]),
+        'error_ratio_vs_left_out': _ratio([r['err'] for r in res],
+                                          [r['err_drop'] for r in res]),
+        '_pl': np.concatenate([r['pl'] for r in res])}
     e, n = out['error_ratio'], out['error_ratio_no_monitor']
     _log(t_start, f'5. two steps {TWO_STEPS_M[0]:+g} m on {two_sats[0]}, {TWO_STEPS_M[1]:+g} m '
                   f'on {two_sats[1]} (median {out["sigma_size_median"][0]:.1f} and '
@@ -463,7 +518,9 @@ def _two_report(a, t_start, clean):
                   f'{out["both_first_rate"]:.2f}, in the fault epochs '
                   f'{out["both_share_of_epochs"]:.2f}; error / fault-free median '
                   f'{e["median"]:.2f}, worst {e["worst"]:.2f}; without the monitor median '
-                  f'{n["median"]:.2f}, worst {n["worst"]:.2f}')
+                  f'{n["median"]:.2f}, worst {n["worst"]:.2f}; against both simply left out: '
+                  f'median {out["error_ratio_vs_left_out"]["median"]:.2f}, worst '
+                  f'{out["error_ratio_vs_left_out"]["worst"]:.2f}')
     return out
 
 
@@ -495,6 +552,7 @@ def _ramp_report(a, t_start, sat):
         row['err_max_no_monitor_median_m'] = float(np.median(none))
         row['err_max_no_monitor_worst_m'] = float(max(none))
         out[rate] = row
+        out.setdefault('_pl', []).extend(r['pl'] for r in rows)
         w, o = row['windows'], row['no_windows']
         _log(t_start, f'3. ramp {rate:g} m/s on {sat} ({n} seeds): median time to detect '
                       f'{w["delay_median_s"]:.0f} s with the windowed test (detected '
@@ -542,6 +600,28 @@ def _jump_report(a, t_start):
     return out
 
 
+def _fault_pl_report(parts, t_start):
+    """Item 7 under faults: the epochs of the step, two-fault and ramp runs whose solution
+    still held a faulty satellite (a fault not yet, or never, excluded)."""
+    pl = np.concatenate([p for p in parts if len(p)])
+    n = len(pl)
+    out = {'epochs': n}
+    for axis, e, lev in (('horizontal', 0, 2), ('vertical', 1, 3)):
+        k = int(np.sum(pl[:, e] > pl[:, lev]))
+        out[axis] = {'exceedances': k, 'fraction': k / n,
+                     'interval_95': list(_interval(k, n)),
+                     'err_over_pl_max': float((pl[:, e] / pl[:, lev]).max())}
+        _log(t_start, f'7. under faults ({n} epochs holding a faulty satellite): error > '
+                      f'{"HPL" if e == 0 else "VPL"} in {k} ({k / n:.2e}, 95 % '
+                      f'[{out[axis]["interval_95"][0]:.2e}, {out[axis]["interval_95"][1]:.2e}]);'
+                      f' largest error / PL {out[axis]["err_over_pl_max"]:.2f}')
+    path = RESULTS / 'integrity_stanford_faults.png'
+    _stanford(pl, path, 'Integrity monitor, epochs holding a faulty satellite (steps, two '
+                        'faults, ramps)')
+    _log(t_start, f'7. Stanford plot under faults: {path}')
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--seeds', type=int, default=20)
@@ -554,6 +634,9 @@ def main():
     out['two_faults'] = _two_report(a, t_start, clean)
     out['ramps'] = _ramp_report(a, t_start, out['steps']['satellite'])
     out['fix_jumps'] = _jump_report(a, t_start)
+    out['protection_under_faults'] = _fault_pl_report(
+        [out['steps'].pop('_pl'), out['two_faults'].pop('_pl'), *out['ramps'].pop('_pl')],
+        t_start)
     out['run_time_s'] = time.time() - t_start
     _log(t_start, f'wrote {write("integrity", out)}')
 
