@@ -1,8 +1,9 @@
-"""Run every benchmark in sequence (about 25 minutes on 2 cores); results in bench/results/.
+"""Run every benchmark in sequence (about 45 minutes on 2 cores); results in bench/results/.
 
     python bench/run_all.py
 
-The timed benchmarks run first, one at a time, so that nothing else competes for the cores while it is timed.
+The timed benchmarks run first, one at a time, so that nothing else competes for the cores
+while it is timed.
 """
 
 import pathlib
@@ -10,8 +11,10 @@ import subprocess
 import sys
 
 HERE = pathlib.Path(__file__).resolve().parent
-STEPS = [['throughput.py'], ['replay_throughput.py'], ['live_latency.py'], ['free_inertial.py'],
-         ['monte_carlo.py'], ['heading_init.py'], ['spp_static.py'], ['spp_gsdc.py'], ['tight_coupling.py'], ['integrity.py']]
+STEPS = [['throughput.py'], ['replay_throughput.py'], ['live_latency.py'],
+         ['live_latency.py', '--stack'], ['free_inertial.py'], ['monte_carlo.py'],
+         ['heading_init.py'], ['spp_static.py'], ['spp_gsdc.py'], ['tight_coupling.py'],
+         ['integrity.py'], ['integrity_real.py']]
 
 
 def main():
