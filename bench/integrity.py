@@ -11,8 +11,8 @@ satellite is the third of the table at 120 s.  Default monitor settings unless s
 (``integrity.p_fa`` 1e-5, ramp windows 30 and 60 s).
 
 1. Fault-free false alarms over ``--seeds`` x ``--duration`` s: the share of tight epochs
-   whose global test fails (status not 'ok') at ``p_fa`` 1e-2 and 1e-3 with the ramp test
-   off; the share flagged by the ramp test with its defaults; each against its configured
+   whose global test fails at ``p_fa`` 1e-2 and 1e-3 with the ramp test off, and at the
+   defaults; the share flagged by the windowed ramp test with its defaults; each against its configured
    probability, with Clopper-Pearson 95 % intervals.
 2. Steps of 5-100 m, and of 8 sigma, on one satellite for 30 s from 120 s: detected in the
    first faulty epoch, and that satellite the one excluded; each step in sigma of that
@@ -128,7 +128,10 @@ def _fault_free(args):
     pl = [(t, v.hpl, v.vpl) for t, v in tight if math.isfinite(v.hpl + v.vpl)]
     t_pl, hpl, vpl = (np.array(c) for c in zip(*pl))
     h_err, v_err = _errors(run, t_pl)
-    return {'epochs': len(tight), 'alarms': sum(v.status != 'ok' for _, v in tight),
+    # an alarm of the global test: the epoch failed, or lost a satellite the windowed ramp
+    # test did not flag (those are counted apart, below)
+    return {'epochs': len(tight), 'alarms': sum(
+                v.status == 'alert' or bool(set(v.excluded) - set(v.ramp)) for _, v in tight),
             'nis_per_dof': float(np.mean([v.nis / v.dof for _, v in tight])),
             'ramp_epochs': sum(bool(v.ramp) for _, v in tight),
             'ramp_flags': sum(len(v.ramp) for _, v in tight),
