@@ -197,7 +197,6 @@ class IntegrityMonitor:
         keep = list(fde.kept)
         Sk = S[np.ix_(keep, keep)]
         Gk = None if G is None else G[keep]
-        W, _ = integrity.information(Sk, Gk)
         pos = idx.POS
         if mode == 'snapshot':
             # least-squares estimate of the nuisance (position first): (G^T W0 G)^+ G^T W0
@@ -207,6 +206,7 @@ class IntegrityMonitor:
             cov_pos = normal_inv[:3, :3]
         else:
             # x = P H^T W y (the clock, when eliminated, takes its least-squares value)
+            W, _ = integrity.information(Sk, Gk)
             K = P @ H[keep].T @ W
             k_pos = K[pos]
             cov_pos = (P - K @ H[keep] @ P)[pos, pos]
