@@ -173,6 +173,7 @@ def _stanford(pl, path, title='Integrity monitor, fault-free tight runs (clock-f
         ax.set_ylabel(f'{"HPL" if name == "horizontal" else "VPL"} [m]')
     fig.suptitle(title)
     fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)      # bench/results/ (not in git)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
