@@ -208,8 +208,7 @@ def cmd_monitor(a):
 def cmd_stack(a):
     from gnss_ins_fusion import stack
     run = stack.run_two_processes if a.processes == 2 else stack.run_one_process
-    extra = a.ros_args[1:] if a.ros_args[:1] == ['--ros-args'] else a.ros_args
-    return run(a.params_file, screened=not a.unscreened, ros_args=extra)
+    return run(a.params_file, screened=not a.unscreened, ros_args=a.ros_args)
 
 
 def main(argv=None):
@@ -313,17 +312,23 @@ def main(argv=None):
                    help='both nodes in this process (1) or one process each (2)')
     k.add_argument('--unscreened', action='store_true',
                    help='the fusion node reads the drivers directly; the monitor only reports')
-    k.add_argument('ros_args', nargs=argparse.REMAINDER,
-                   help='--ros-args ... for both nodes, after the file (e.g. -p '
-                   'fusion_node:imu.grade:=tactical)')
-    k.set_defaults(fn=cmd_stack)
+    k.set_defaults(fn=cmd_stack, ros_args=[])
+    k.epilog = ('--ros-args ... after the options goes to both nodes, after the file (e.g. '
+                '-p fusion_node:imu.grade:=tactical)')
     sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
                    add_help=False)
     argv = sys.argv[1:] if argv is None else list(argv)
+    ros_args = []
+    if argv[:1] == ['stack'] and '--ros-args' in argv:
+        # everything from --ros-args on is for the nodes (argparse would take -p for itself)
+        k = argv.index('--ros-args')
+        argv, ros_args = argv[:k], argv[k + 1:]
     if argv[:1] == ['demo']:                 # the demo parses its own options
         from gnss_ins_fusion import demo
         return demo.main(argv[1:])
     a = ap.parse_args(argv)
+    if ros_args:
+        a.ros_args = ros_args
     try:
         return a.fn(a)
     except (OSError, ValueError) as exc:     # a missing, existing or unwritable file, bad data
