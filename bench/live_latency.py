@@ -1,6 +1,6 @@
 """Issue 3, Done 3: the live node at 1 kHz Imu: dropped samples and latency over DDS.
 
-    python bench/live_latency.py [--duration 60] [--rate 1000] [--stack]
+    python bench/live_latency.py [--duration 60] [--rate 1000] [--stack [1|2]]
 
 Three processes, as on a robot:
 - ``fusion_node`` (the console entry point, `python -m gnss_ins_fusion.fusion_node`) with
@@ -129,9 +129,9 @@ def main():
     ap.add_argument('--role', choices=('publisher', 'receiver'))
     ap.add_argument('--out')
     ap.add_argument('--n', type=int)
-    ap.add_argument('--stack', action='store_true',
-                    help='gnss-ins-fusion stack (with the integrity monitor, one process) '
-                    'instead of fusion_node alone')
+    ap.add_argument('--stack', type=int, nargs='?', const=1, choices=(1, 2),
+                    help='gnss-ins-fusion stack (with the integrity monitor) in 1 or 2 '
+                    'processes instead of fusion_node alone')
     a = ap.parse_args()
     if a.role == 'publisher':
         return publisher(a.rate, a.duration, a.out)
@@ -148,8 +148,8 @@ def main():
         params = ['--ros-args', '-p', 'imu.grade:=industrial',
                   '-p', f'init.heading_deg:={heading}']
         if a.stack:
-            # fusion_node and integrity_monitor in one process, the fixes screened
-            cmd = ['-m', 'gnss_ins_fusion.cli', 'stack', *params]
+            # fusion_node and integrity_monitor, the fixes screened by the monitor
+            cmd = ['-m', 'gnss_ins_fusion.cli', 'stack', '--processes', str(a.stack), *params]
         else:
             cmd = ['-m', 'gnss_ins_fusion.fusion_node', *params]
         node = subprocess.Popen([sys.executable, *cmd], env=env, cwd=ROOT)
@@ -203,7 +203,8 @@ def main():
               f'{np.median(means):.0f} us (median of the reports), longest '
               f'{max(x for _, x in r["proc"]):.2f} ms')
     print(f'p99 odometry - p99 raw DDS = {result["p99_excess_ms"]:.3f} ms (target <= 2 ms)')
-    print(f'wrote {write("live_latency_stack" if a.stack else "live_latency", result)}')
+    name = f'live_latency_stack{a.stack}' if a.stack else 'live_latency'
+    print(f'wrote {write(name, result)}')
 
 
 def _stats(x):
