@@ -19,6 +19,7 @@ monitor only reports.  The parameter file has a section per node (``fusion_node`
 import signal
 import subprocess
 import sys
+import time
 
 SCREENED_REMAPS = ('gnss/observations:=gnss/observations_screened',
                    'gnss/fix:=gnss/fix_screened')
@@ -53,7 +54,9 @@ def run_one_process(params_file, screened=True, ros_args=()):
 
 
 def run_two_processes(params_file, screened=True, ros_args=()):
-    """Each node in its own Python process; stops both when either ends or on a signal."""
+    """Each node in its own Python process; stops both when either ends, or on SIGINT or
+    SIGTERM (handled here explicitly: a process started in the background inherits SIGINT
+    ignored, and would never stop)."""
     base = ['--ros-args', '--params-file', params_file, *ros_args]
     procs = [subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.fusion_node', *base,
                                *fusion_remaps(screened)]),
@@ -63,22 +66,16 @@ def run_two_processes(params_file, screened=True, ros_args=()):
         for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
+    signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+    while all(p.poll() is None for p in procs):
+        time.sleep(0.2)
+    stop()                                   # one ended: the other goes too
     rc = 0
-    try:
-        while all(p.poll() is None for p in procs):
-            try:
-                procs[0].wait(timeout=0.5)
-            except subprocess.TimeoutExpired:
-                pass
-    except KeyboardInterrupt:
-        pass
-    finally:
-        stop()
-        for p in procs:
-            try:
-                rc = max(rc, p.wait(timeout=10) or 0)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                rc = max(rc, 1)
+    for p in procs:
+        try:
+            rc = max(rc, p.wait(timeout=10) or 0)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            rc = max(rc, 1)
     return rc

@@ -2,8 +2,10 @@
 private network namespace, as test_fusion_node.py)."""
 
 import math
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -107,13 +109,17 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
 
 
 def test_stack_starts_in_two_processes_and_stops_on_sigint():
-    cmd = ('ip link set lo up && exec timeout -s INT 8 "$0" -m gnss_ins_fusion.cli stack '
-           '--processes 2')
-    p = subprocess.run(['unshare', '-n', 'bash', '-c', cmd, sys.executable],
-                       capture_output=True, text=True, timeout=60)
-    out = p.stdout + p.stderr
+    """Started as from a background shell job (SIGINT inherited as ignored), it still
+    stops both nodes on SIGINT."""
+    cmd = 'ip link set lo up && exec "$0" -m gnss_ins_fusion.cli stack --processes 2'
+    p = subprocess.Popen(['unshare', '-n', 'bash', '-c', cmd, sys.executable],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    time.sleep(8.0)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=20)
     assert 'fusion_node up' in out and 'integrity_monitor up' in out, out
-    assert 'Traceback' not in out
+    assert 'Traceback' not in out and p.returncode == 0
 
 
 def test_monitor_refuses_a_bad_parameter_in_one_line():
