@@ -113,9 +113,6 @@ def make_node(node_name='fusion_node', **kwargs):
             latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.pub_datum = self.create_publisher(NavSatFix, 'gnss_ins/datum', latched)
             self._datum_sent = False
-            # an in-process consumer of each published odometry (stamp, the 85 values,
-            # datum): `stack` hands them to the integrity monitor without DDS
-            self.on_odometry = None
             # Imu bytes are read directly (cdr.decode_imu), Odometry and NavSatFix written
             # directly (the node's time per sample at 1 kHz is mostly message handling)
             if not isinstance(node['input.imu_queue_depth'], int) or not (
@@ -296,10 +293,8 @@ def make_node(node_name='fusion_node', **kwargs):
                     [[0.0] * 3] * 3))
             P = self.engine.covariance(self.engine.cfg.cov_interval, copy=False)
             sec, nsec = cv.sec_to_stamp(t)
-            values = self._odom_values.values(pva, row[2], P)
-            self.pub_odom.publish(self.enc_odom.encode_values(sec, nsec, values))
-            if self.on_odometry is not None:
-                self.on_odometry(sec + nsec * 1e-9, values, self.datum)
+            self.pub_odom.publish(self.enc_odom.encode_values(
+                sec, nsec, self._odom_values.values(pva, row[2], P)))
             if t >= self.next_fix:
                 self.next_fix = t + self.fix_interval - 1e-9
                 pos = self.engine.idx.POS

@@ -98,7 +98,6 @@ def make_node(node_name='integrity_monitor', **kwargs):
                 None if any(map(math.isnan, datum)) else
                 (math.radians(datum[0]), math.radians(datum[1]), float(datum[2])))
             self.fixed_datum = self.session.datum is not None
-            self._datum_in = None            # the datum object an in-process odometry gave
             self.wait = float(node['input.prediction_wait'])
             self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
             self.nav = load_nav(node['input.nav_file'])
@@ -113,8 +112,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
             self.pub_event = self.create_publisher(DiagnosticStatus, 'integrity/events', 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
             self._types = (DiagnosticArray, DiagnosticStatus, KeyValue, PointCloud2)
-            self._odom_sub = self.create_subscription(Odometry, 'gnss_ins/odometry',
-                                                      self.on_odom, 50, raw=True)
+            self.create_subscription(Odometry, 'gnss_ins/odometry', self.on_odom, 50, raw=True)
             latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.create_subscription(NavSatFix, 'gnss_ins/datum', self.on_datum, latched)
             if node['input.use_observations']:
@@ -146,29 +144,15 @@ def make_node(node_name='integrity_monitor', **kwargs):
                                    msg.altitude)
 
         def on_odom(self, raw):
+            self.inputs['odometry'] += 1
             got = cdr.decode_odometry(raw)
             if got is None:
-                self.inputs['odometry'] += 1
                 return self._reject('odometry', 'undecodable')
-            self.add_odometry(got[0] + got[1] * 1e-9, got[3])
-
-        def add_odometry(self, t, values, datum=None):
-            """One odometry (stamp [s], the 85 values); ``datum`` (lat, lon [rad], h [m])
-            when it comes in process (`stack`), not from the topics."""
-            self.inputs['odometry'] += 1
-            if datum is not None and datum is not self._datum_in and not self.fixed_datum:
-                self._datum_in = datum
-                self.session.set_datum(*datum)
-            if not all(map(math.isfinite, values)):
+            t = got[0] + got[1] * 1e-9
+            if not all(map(math.isfinite, got[3])):
                 return self._reject('odometry', 'non-finite values')
-            self.session.add_odometry(t, values)
+            self.session.add_odometry(t, got[3])
             self.flush()
-
-        def take_odometry_in_process(self, fusion):
-            """Read the fusion node's odometry by direct call instead of DDS (both in one
-            process): one executor callback less per IMU sample."""
-            self.destroy_subscription(self._odom_sub)
-            fusion.on_odometry = self.add_odometry
 
         def on_obs(self, msg):
             self.inputs['observations'] += 1

@@ -9,8 +9,7 @@ Wiring (``screened``, the default): the drivers publish ``gnss/observations`` an
 publishes ``gnss/observations_screened`` and ``gnss/fix_screened``, which the fusion node
 subscribes to (remapped), so that an excluded satellite or a failed fix never reaches the
 filter.  The fusion node applies the screened epoch at its own stamp, late by the monitor's
-wait (within ``filter.max_delay``).  In one process the monitor reads the odometry by a
-direct call, not over DDS (one executor callback less per IMU sample).  ``--unscreened``: both read the drivers' topics; the
+wait (within ``filter.max_delay``).  ``--unscreened``: both read the drivers' topics; the
 monitor only reports.  The parameter file has a section per node (``fusion_node``,
 ``integrity_monitor``) and a ``/**`` section for what both read (``gnss.*``, ``tight.*``,
 ``integrity.*``).
@@ -33,16 +32,13 @@ def fusion_remaps(screened=True):
     return out
 
 
-def make_nodes(screened=True, odometry_in_process=True):
+def make_nodes(screened=True):
     """(fusion node, integrity monitor node) in this process (rclpy initialised with the
-    parameter file by the caller); ``odometry_in_process`` False: the monitor reads the
-    odometry over DDS as in two processes."""
+    parameter file by the caller)."""
     from gnss_ins_fusion import fusion_node, integrity_node
     remaps = fusion_remaps(screened)
     fusion = fusion_node.make_node(cli_args=['--ros-args', *remaps] if remaps else None)
     monitor = integrity_node.make_node()
-    if odometry_in_process:
-        monitor.take_odometry_in_process(fusion)
     return fusion, monitor
 
 

@@ -33,8 +33,7 @@ def main():
                      '-p', 'fusion_node:input.use_gnss_velocity:=false',
                      '-p', 'output.diagnostics_rate:=2.0',
                      '-p', f'integrity_monitor:output.excluded_action:={action}'])
-    # the two ways the monitor gets the odometry: by direct call (remove) and over DDS (flag)
-    fusion, monitor = make_nodes(screened=True, odometry_in_process=action == 'remove')
+    fusion, monitor = make_nodes(screened=True)
     player = rclpy.create_node('player', use_global_arguments=False)
     watcher = rclpy.create_node('watcher', use_global_arguments=False)
     odom, events, diag, screened = [], [], {}, []
