@@ -51,7 +51,7 @@ from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.integrity_monitor import IntegrityMonitor
 from gnss_ins_fusion.integrity_session import NodeScreen
-from gnss_ins_fusion.sim.experiment_integrity import error_at, run_monitored
+from gnss_ins_fusion.sim.experiment_integrity import errors_at, run_monitored
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig
 
@@ -74,19 +74,6 @@ JUMP_S = 10.0
 
 def _raw(faults=()):
     return RawGnssConfig(nav_file=NAV, faults=tuple(faults))
-
-
-def _errors(run, times):
-    """Horizontal and vertical error [m] of the fused solution at the samples nearest
-    ``times`` (as `experiment_integrity.error_at`)."""
-    sol = run.solution
-    times = np.asarray(times, dtype=float)
-    k = np.clip(np.searchsorted(sol.t, times), 1, len(sol.t) - 1)
-    k -= (times - sol.t[k - 1]) < (sol.t[k] - times)
-    ref = run.truth.interpolate(sol.t[k])
-    d = np.array([earth.lla_to_ned(sol.lat[i], sol.lon[i], sol.h[i], a, b, c)
-                  for i, a, b, c in zip(k, ref.lat, ref.lon, ref.h)]).reshape(-1, 3)
-    return np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 2])
 
 
 def _interval(k, n):
@@ -127,7 +114,7 @@ def _fault_free(args):
     n_sats = dict(zip(run.inputs.t.tolist(), run.inputs.n_visible.tolist()))
     pl = [(t, v.hpl, v.vpl) for t, v in tight if math.isfinite(v.hpl + v.vpl)]
     t_pl, hpl, vpl = (np.array(c) for c in zip(*pl))
-    h_err, v_err = _errors(run, t_pl)
+    h_err, v_err = errors_at(run, t_pl)
     # an alarm of the global test: the epoch failed, or lost a satellite the windowed ramp
     # test did not flag (those are counted apart, below)
     return {'epochs': len(tight), 'alarms': sum(
@@ -253,7 +240,7 @@ def _fault_pl(run, sats, t0, t1):
     if not rows:
         return np.zeros((0, 4))
     t, hpl, vpl = (np.array(c) for c in zip(*rows))
-    h, v = _errors(run, t)
+    h, v = errors_at(run, t)
     return np.column_stack([h, v, hpl, vpl])
 
 
@@ -310,7 +297,7 @@ def _ramp(args):
             out['pl'] = _fault_pl(run, [sat], *window)
         out[name] = {'delay': math.inf if hit is None else hit[0] - T0,
                      'by_window_test': hit is not None and sat in hit[1].ramp,
-                     'err_at_detection': math.nan if hit is None else error_at(run, hit[0])[0],
+                     'err_at_detection': math.nan if hit is None else float(errors_at(run, hit[0])[0][0]),
                      'err_max': horizontal_error_in(run, *window)}
     none = run_monitored(seed=seed, raw_config=cfg, duration=T0 + RAMP_S + 10.0,
                          params=MATCHED, monitor=False)
@@ -411,10 +398,9 @@ def _fault_free_report(a, t_start):
                          'h_err_over_hpl_max': float((pl[:, 0] / pl[:, 2]).max()),
                          'v_err_over_vpl_max': float((pl[:, 1] / pl[:, 3]).max())}
     for axis, e, lev in (('horizontal', 0, 2), ('vertical', 1, 3)):
-        k = int(np.sum(pl[:, e] > pl[:, lev]))
-        lo, hi = _interval(k, n_pl)
-        out['protection'][axis] = {'exceedances': k, 'fraction': k / n_pl,
-                                   'interval_95': [lo, hi], 'exceeds_allowed': lo > allowed}
+        row = out['protection'][axis] = _exceedance(pl, e, lev)
+        k, (lo, hi) = row['exceedances'], row['interval_95']
+        row['exceeds_allowed'] = lo > allowed
         _log(t_start, f'7. {axis}: error > {"HPL" if e == 0 else "VPL"} in {k} of {n_pl} '
                       f'epochs ({k / n_pl:.2e}, 95 % [{lo:.2e}, {hi:.2e}]); with none the '
                       f'one-sided 95 % bound is 3/N = {3.0 / n_pl:.1e}; configured risk '
@@ -604,6 +590,15 @@ def _jump_report(a, t_start):
     return out
 
 
+def _exceedance(pl, e, lev):
+    """Epochs of ``pl`` (h_err, v_err, hpl, vpl rows) whose error (column ``e``) exceeds
+    its protection level (column ``lev``): count, share, 95 % interval, largest ratio."""
+    n = len(pl)
+    k = int(np.sum(pl[:, e] > pl[:, lev]))
+    return {'exceedances': k, 'fraction': k / n, 'interval_95': list(_interval(k, n)),
+            'err_over_pl_max': float((pl[:, e] / pl[:, lev]).max())}
+
+
 def _fault_pl_report(parts, t_start):
     """Item 7 under faults: the epochs of the step, two-fault and ramp runs whose solution
     still held a faulty satellite (a fault not yet, or never, excluded)."""
@@ -611,10 +606,8 @@ def _fault_pl_report(parts, t_start):
     n = len(pl)
     out = {'epochs': n}
     for axis, e, lev in (('horizontal', 0, 2), ('vertical', 1, 3)):
-        k = int(np.sum(pl[:, e] > pl[:, lev]))
-        out[axis] = {'exceedances': k, 'fraction': k / n,
-                     'interval_95': list(_interval(k, n)),
-                     'err_over_pl_max': float((pl[:, e] / pl[:, lev]).max())}
+        out[axis] = _exceedance(pl, e, lev)
+        k = out[axis]['exceedances']
         _log(t_start, f'7. under faults ({n} epochs holding a faulty satellite): error > '
                       f'{"HPL" if e == 0 else "VPL"} in {k} ({k / n:.2e}, 95 % '
                       f'[{out[axis]["interval_95"][0]:.2e}, {out[axis]["interval_95"][1]:.2e}]);'

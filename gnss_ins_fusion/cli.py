@@ -49,15 +49,22 @@ def load_params(path):
     return out
 
 
-def cmd_replay(a):
-    from gnss_ins_fusion.core import config, evaluation
-    from gnss_ins_fusion import conversions as cv
-    from gnss_ins_fusion.replay import ReplayTopics, replay, summary
-    params = load_params(a.config) if a.config else {}
+def _engine_params(path):
+    """The engine parameters of a ``--config`` file (none without one); unknown keys are
+    left out with a warning each."""
+    from gnss_ins_fusion.core import config
+    params = load_params(path) if path else {}
     _, unknown = config.validate(params)
     for key in unknown:
         print(f'warning: unknown parameter {key!r} ignored', file=sys.stderr)
-    params = {k: v for k, v in params.items() if k not in unknown}
+    return {k: v for k, v in params.items() if k not in unknown}
+
+
+def cmd_replay(a):
+    from gnss_ins_fusion.core import evaluation
+    from gnss_ins_fusion import conversions as cv
+    from gnss_ins_fusion.replay import ReplayTopics, replay, summary
+    params = _engine_params(a.config)
     if a.tight:
         params['gnss.mode'] = 'tight'
     topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
@@ -184,12 +191,9 @@ def _config_file(name):
 
 def cmd_monitor(a):
     from gnss_ins_fusion import conversions as cv
-    from gnss_ins_fusion.core import config
     from gnss_ins_fusion.monitor_bag import monitor_bag
     from gnss_ins_fusion.replay import ReplayTopics
-    params = load_params(a.config) if a.config else {}
-    _, unknown = config.validate(params)
-    params = {k: v for k, v in params.items() if k not in unknown}
+    params = _engine_params(a.config)
     if a.tight:
         params['gnss.mode'] = 'tight'
     if a.systems:

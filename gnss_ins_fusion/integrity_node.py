@@ -197,9 +197,8 @@ def make_node(node_name='integrity_monitor', **kwargs):
 
         # ---------------------------------------------------------- outputs
         def _publish_obs(self, res, msg, table):
-            bad = set(res.excluded) if res.screened is not None else set(
-                obs_table.sat_ids(table))
             ids = obs_table.sat_ids(table)
+            bad = set(res.excluded) if res.screened is not None else set(ids)
             if not bad:
                 self.published['observations'] += 1
                 return self.pub_obs.publish(msg)

@@ -14,7 +14,8 @@ listen).  Raw GNSS comes from `gnss_raw_sim` (tight); fixes from `gnss_sim` (loo
 """
 
 import dataclasses
-import math
+
+import numpy as np
 
 from gnss_ins_fusion.core import earth, evaluation, runner
 from gnss_ins_fusion.core.config import engine_config
@@ -79,10 +80,14 @@ def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, par
                         hook)
 
 
-def error_at(run, t):
-    """Horizontal and 3-D error [m] of the solution sample nearest ``t``."""
-    sol, tr = run.solution, run.truth
-    k = int(abs(sol.t - t).argmin())
-    ref = tr.interpolate(sol.t[k:k + 1])
-    d = earth.lla_to_ned(sol.lat[k], sol.lon[k], sol.h[k], ref.lat[0], ref.lon[0], ref.h[0])
-    return math.hypot(d[0], d[1]), math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+def errors_at(run, times):
+    """Horizontal and vertical error [m] (arrays) of the fused solution at the samples
+    nearest ``times`` [s]."""
+    sol = run.solution
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    k = np.clip(np.searchsorted(sol.t, times), 1, len(sol.t) - 1)
+    k -= (times - sol.t[k - 1]) < (sol.t[k] - times)
+    ref = run.truth.interpolate(sol.t[k])
+    d = np.array([earth.lla_to_ned(sol.lat[i], sol.lon[i], sol.h[i], a, b, c)
+                  for i, a, b, c in zip(k, ref.lat, ref.lon, ref.h)]).reshape(-1, 3)
+    return np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 2])
