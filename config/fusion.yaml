@@ -14,6 +14,8 @@
       # accel_bias_turn_on: 2.0  # [mg] initial accel bias sigma (None: preset); range [0, 10000.0] (default: from imu.grade; industrial shown)
       # gyro_scale_factor: 500.0  # [ppm] gyro scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
       # accel_scale_factor: 500.0  # [ppm] accel scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
+      # gyro_range:  # [deg/s] gyro measurement range: a sample at it on any axis is saturated (flagged, its unknown excess added to the attitude covariance); None: unknown, then a value repeated exactly above 3 rad/s is taken as the rail; range [1, 100000.0] (default: unset)
+      # accel_range:  # [g] accelerometer measurement range (saturation, as imu.gyro_range; None: a value repeated exactly above 2 g is taken as the rail); range [0.1, 10000.0] (default: unset)
     states:
       scale_factors: false  # [bool] estimate gyro and accel scale factors
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
@@ -55,12 +57,16 @@
     filter:
       cov_interval: 0.1  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
       max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
+      imu_gap_warn: 0.05  # [s] IMU intervals longer than this are counted as gaps (imu_gap) and reported; set it above your IMU's own sample interval; range [0.001, 60]
       max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is bridged with the last rates (counted); range [0.001, 60]
       imu_max_rate: 35.0  # [rad/s] IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s); range [0.1, 10000.0]
       imu_max_accel: 1600.0  # [m/s^2] IMU samples with a larger specific force are rejected as corrupt (163 g); range [1.0, 1000000.0]
       imu_gap_reset: 5.0  # [s] IMU gap beyond which the engine resets and aligns again; range [0.001, 3600]
       time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1000000.0]
-      reset_after_rejections: 10  # [-] restart the alignment after this many consecutive rejected position fixes (0: never); range [0, 1000]
+      nis_window: 10  # [-] window of accepted position fixes whose mean NIS tests the filter for overconfidence; above its chi-square bound the covariance is inflated (0: off); range [0, 1000]
+      reset_after_rejections: 10  # [-] after this many consecutive rejected position fixes the position is reset to the fix (raw epochs: their single-point solution); if the rejections go on for as many again, the engine aligns again (0: never); range [0, 1000]
+      max_lead: 2.0  # [s] measurements stamped further ahead of the latest IMU sample are rejected (a wrong clock), not queued; range [0.01, 3600]
+      max_speed: 1000.0  # [m/s] a navigation state faster than this is not physical: the engine aligns again; range [1.0, 100000.0]
     init:
       static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]
       min_speed: 3.0  # [m/s] speed for heading from GNSS velocity; range [0.1, 100]
@@ -132,6 +138,11 @@
       imu_mount_rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU orientation in the body frame (FLU): roll, pitch, yaw (node)
       default_fix_sigma_m: [5.0, 10.0]  # [m] horizontal, vertical sigma for fixes with unknown covariance (node)
       nav_file: ''  # [path] RINEX navigation file: satellite orbits and clocks in gnss.mode tight when the observation table carries none (node)
+      imu_frame_id: ''  # [-] frame_id the Imu messages must carry ("": the first one seen); others are rejected, counted (node)
+      gnss_frame_id: ''  # [-] frame_id of the NavSatFix or observation messages ("": the first one seen) (node)
+      vel_frame_id: ''  # [-] frame_id of the GNSS velocity messages ("": the first one seen) (node)
+      wheel_frame_id: ''  # [-] frame_id of the wheel odometry messages ("": the first one seen) (node)
+      max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock are rejected (a wrong clock) (node)
     output:
       frame_id: map  # [-] frame of the published pose (local ENU about the datum) (node)
       child_frame_id: base_link  # [-] body frame of the published twist (node)

@@ -16,7 +16,12 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     c = engine.counters
     values = {'alignment': engine.status.name}
     level, message = OK, 'navigating'
-    if engine.kf is None:
+    degraded = getattr(engine, 'degraded', None)
+    if engine.kf is None and degraded is not None:
+        # a fault dropped the solution: no output until the engine navigates again
+        level, message = ERROR, (f'degraded: aligning again after {degraded[0]} '
+                                 f'({engine.initializer.reason})')
+    elif engine.kf is None:
         level, message = WARN, f'aligning: {engine.initializer.reason}'
     else:
         P = engine.kf.P
@@ -42,4 +47,12 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         values[f'input_{key}'] = str(n)
     if engine.last_event:
         values['last_event'] = engine.last_event
+    recoveries = getattr(engine, 'recoveries', ())
+    if recoveries:
+        # the watchdog's last step (`core.watchdog`): time, step, reason
+        t_r, step, reason = recoveries[-1]
+        values['last_recovery'] = f'{step} at {t_r:.3f} s: {reason}'
+    sat_t = getattr(engine, '_saturated_t', None)
+    if sat_t is not None and t - sat_t < 1.0 and level == OK:
+        level, message = WARN, 'IMU saturated (within the last second)'
     return level, message, values

@@ -5,6 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from gnss_ins_fusion.core import earth
+
 from gnss_ins_fusion.core.aiding_attitude import ahrs_aiding
 from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.core.config import engine_config
@@ -54,16 +56,23 @@ def test_lever_arm_configured_and_estimated(truth):
     assert np.all(np.abs(got[:2] - np.array(lever[:2])) < 0.3), got
 
 
-def test_reset_after_sustained_rejection(truth):
-    """A receiver that comes back 300 m away: fixes are rejected, then the engine resets and
-    navigates again on the new fixes instead of rejecting forever."""
+def test_position_reset_after_sustained_rejection(truth):
+    """A receiver that comes back 300 m away: fixes are rejected, the position is reset to
+    the fix after 10 (attitude and biases kept, so no new alignment), and the engine then
+    navigates on the new fixes instead of rejecting forever."""
     cfg = GnssConfig(rate=1.0, steps=((100.0, 200.0, (300.0, 0.0, 0.0)),))
     r = run_drive('industrial', seed=5, truth=truth, gnss_config=cfg)
     c = r.engine.counters
-    assert c['resets'] == 1
+    assert c['watchdog_inflations'] == 0 and c['watchdog_position_resets'] == 1
+    assert c['resets'] == 0 and c['starts'] == 1
     assert c['gnss_pos_rejected'] >= 10
+    steps = [s for _, s, _ in r.engine.recoveries]
+    assert steps == ['position reset'], r.engine.recoveries
     assert r.engine.status.name == 'NAVIGATING'
-    assert 'consecutive gnss_pos rejections' in r.engine.last_event or c['starts'] == 2
+    # on the shifted fixes: 300 m north of the truth at the end, to the fix noise
+    sol, tr = r.solution, r.truth
+    d = earth.lla_to_ned(sol.lat[-1], sol.lon[-1], sol.h[-1], tr.lat[-1], tr.lon[-1], tr.h[-1])
+    assert abs(d[0] - 300.0) < 5.0 and abs(d[1]) < 5.0, d
 
 
 def test_drone_flight_without_vehicle_constraints():

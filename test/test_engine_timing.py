@@ -89,20 +89,26 @@ def test_reset_inside_pending_loop_with_constraints(static):
     e = _engine(truth, imu, {'filter.reset_after_rejections': 1, 'nhc.enable': True,
                              'nhc.interval': 0.001})
     for k in range(1, 300):
-        if k == 150:
-            e.add_measurement(_fix(truth, imu.t[151], dn=500.0, var=0.01))
+        if k in (150, 160):
+            # the first moves the position to it, the second (as far the other way) is a
+            # second rejection in a row: the engine aligns again, inside the pending loop
+            e.add_measurement(_fix(truth, imu.t[k + 1], dn=500.0 if k == 150 else -500.0,
+                                   var=0.01))
         e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
-    assert e.counters['resets'] == 1 and e.counters['gnss_pos_rejected'] == 1
+    assert e.counters['watchdog_position_resets'] == 1
+    assert e.counters['resets'] == 1 and e.counters['gnss_pos_rejected'] == 2
 
 
-def test_late_rejections_still_trigger_the_reset():
+def test_late_rejections_still_trigger_the_position_reset():
     truth = scenarios.car_drive(duration=200.0, rate=50.0)
     imu = simulate_imu(truth, preset('industrial'), seed=5)
     cfg = GnssConfig(rate=1.0, latency=0.2, steps=((100.0, 200.0, (300.0, 0.0, 0.0)),))
     e = InsEngine(engine_config({'imu.grade': 'industrial'}))
     runner.run(e, imu.t, imu.gyro, imu.accel, gnss_measurements(simulate_gnss(truth, cfg, 6)))
     assert e.counters['replays'] > 100
-    assert e.counters['resets'] == 1
+    # late (0.2 s) fixes, re-applied in replays: the streak is still counted once per fix
+    assert e.counters['watchdog_position_resets'] == 1 and e.counters['resets'] == 0
+    assert e.counters['gnss_pos_rejected'] == 10
 
 
 def test_imu_gap_is_bridged_then_resets_when_too_long(static):
@@ -115,9 +121,12 @@ def test_imu_gap_is_bridged_then_resets_when_too_long(static):
                 continue
             e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
             if k == 100 + gap:
+                # held until the next sample confirms the stamp (`imu_guard`)
+                assert e.counters['imu_gap'] == 0
+            if k == 101 + gap:
                 last = k
                 break
-        assert e.counters['imu_gap'] == 1
+        assert e.counters['imu_gap'] == 1 and e.counters['imu_time_jumps'] == 1
         assert (e.counters['resets'] == 1) is want_reset
         if not want_reset:
             n = e.nav_state()
@@ -133,8 +142,11 @@ def test_clock_jump_back_resets_small_steps_are_rejected(static):
         e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
     assert not e.add_imu(imu.t[199] - 0.3, imu.gyro[0], imu.accel[0])   # out of order
     assert e.counters['imu_time_not_increasing'] == 1 and e.counters['resets'] == 0
-    assert e.add_imu(imu.t[10], imu.gyro[0], imu.accel[0])               # clock restarted
-    assert e.counters['resets'] == 1 and e.status.name == 'ALIGNING'
+    assert e.add_imu(imu.t[10], imu.gyro[0], imu.accel[0])               # clock restarted?
+    assert e.counters['resets'] == 0            # held: the next sample decides
+    assert e.add_imu(imu.t[11], imu.gyro[0], imu.accel[0])               # it did
+    assert e.counters['resets'] == 1 and e.counters['imu_time_jumps'] == 1
+    assert e.status.name == 'ALIGNING' and e.degraded[0].startswith('time jumped back')
 
 
 def _exact_gnss_drive(duration):

@@ -59,6 +59,13 @@ PARAMS = [
               0, 1e6),
     ParamSpec('imu.accel_scale_factor', None, 'ppm', 'accel scale-factor sigma (None: preset)',
               0, 1e6),
+    ParamSpec('imu.gyro_range', None, 'deg/s',
+              'gyro measurement range: a sample at it on any axis is saturated (flagged, '
+              'its unknown excess added to the attitude covariance); None: unknown, then a '
+              'value repeated exactly above 3 rad/s is taken as the rail', 1, 1e5),
+    ParamSpec('imu.accel_range', None, 'g',
+              'accelerometer measurement range (saturation, as imu.gyro_range; None: a value '
+              'repeated exactly above 2 g is taken as the rail)', 0.1, 1e4),
     ParamSpec('states.scale_factors', False, 'bool', 'estimate gyro and accel scale factors'),
     ParamSpec('states.lever_arm', False, 'bool', 'estimate the GNSS antenna lever arm'),
     ParamSpec('states.clock', False, 'bool', 'receiver clock bias and drift states'),
@@ -139,6 +146,9 @@ PARAMS = [
               'covariance propagation interval (accumulated transition matrix)', 1e-4, 1.0),
     ParamSpec('filter.max_delay', 1.0, 's',
               'latest arrival of a measurement still applied at its own time', 0, 10),
+    ParamSpec('filter.imu_gap_warn', 0.05, 's',
+              'IMU intervals longer than this are counted as gaps (imu_gap) and reported; '
+              'set it above your IMU\'s own sample interval', 1e-3, 60),
     ParamSpec('filter.max_imu_gap', 0.5, 's',
               'IMU gap beyond which the interval is bridged with the last rates (counted)',
               1e-3, 60),
@@ -153,9 +163,20 @@ PARAMS = [
     ParamSpec('filter.time_jump_reset', 1.0, 's',
               'IMU stamps going back by more than this reset the engine (a restarted clock); '
               'smaller steps back are rejected as out of order', 1e-3, 1e6),
+    ParamSpec('filter.nis_window', 10, '-',
+              'window of accepted position fixes whose mean NIS tests the filter for '
+              'overconfidence; above its chi-square bound the covariance is inflated (0: off)',
+              0, 1000),
     ParamSpec('filter.reset_after_rejections', 10, '-',
-              'restart the alignment after this many consecutive rejected position fixes '
-              '(0: never)', 0, 1000),
+              'after this many consecutive rejected position fixes the position is reset to '
+              'the fix (raw epochs: their single-point solution); if the rejections go on for '
+              'as many again, the engine aligns again (0: never)', 0, 1000),
+    ParamSpec('filter.max_lead', 2.0, 's',
+              'measurements stamped further ahead of the latest IMU sample are rejected (a '
+              'wrong clock), not queued', 0.01, 3600),
+    ParamSpec('filter.max_speed', 1000.0, 'm/s',
+              'a navigation state faster than this is not physical: the engine aligns again',
+              1.0, 1e5),
     ParamSpec('init.static_duration', 5.0, 's', 'static data needed for levelling', 0.1, 600),
     ParamSpec('init.min_speed', 3.0, 'm/s', 'speed for heading from GNSS velocity', 0.1, 100),
     ParamSpec('init.heading_deg', None, 'deg',
@@ -239,12 +260,18 @@ class EngineConfig:
     lever_arm_sigma: float = 0.1
     cov_interval: float = 0.1
     max_delay: float = 1.0
+    imu_gap_warn: float = 0.05
     max_imu_gap: float = 0.5
     imu_gap_reset: float = 5.0
     imu_max_rate: float = 35.0
     imu_max_accel: float = 1600.0
     time_jump_reset: float = 1.0
     reset_after_rejections: int = 10
+    nis_window: int = 10
+    max_lead: float = 2.0
+    max_speed: float = 1000.0
+    gyro_range: float = None         # [rad/s] or None (unknown)
+    accel_range: float = None        # [m/s^2] or None (unknown)
     static_duration: float = 5.0
     min_speed: float = 3.0
     heading: float = None            # [rad] or None
@@ -382,12 +409,20 @@ def engine_config(params=None):
         lever_arm_sigma=float(p['gnss.lever_arm_sigma']),
         cov_interval=float(p['filter.cov_interval']),
         max_delay=float(p['filter.max_delay']),
+        imu_gap_warn=float(p['filter.imu_gap_warn']),
         max_imu_gap=float(p['filter.max_imu_gap']),
         imu_gap_reset=float(p['filter.imu_gap_reset']),
         imu_max_rate=float(p['filter.imu_max_rate']),
         imu_max_accel=float(p['filter.imu_max_accel']),
         time_jump_reset=float(p['filter.time_jump_reset']),
         reset_after_rejections=int(p['filter.reset_after_rejections']),
+        nis_window=int(p['filter.nis_window']),
+        max_lead=float(p['filter.max_lead']),
+        max_speed=float(p['filter.max_speed']),
+        gyro_range=(None if p['imu.gyro_range'] is None
+                    else units.deg(float(p['imu.gyro_range']))),
+        accel_range=(None if p['imu.accel_range'] is None
+                     else float(p['imu.accel_range']) * units.G0),
         static_duration=float(p['init.static_duration']),
         min_speed=float(p['init.min_speed']),
         heading=None if heading is None else units.deg(float(heading)),
@@ -469,7 +504,7 @@ def yaml_document(node_name='/**', extra=None, select=None, header=_HEADER):
         rng = (f' one of {list(p.choices)}' if p.choices else
                f' range [{p.lo}, {p.hi}]' if p.lo is not None else '')
         doc = f'# [{p.unit}] {p.description}' + (f';{rng}' if rng else '')
-        if p.default is None and head == 'imu':
+        if p.default is None and head == 'imu' and hasattr(grade, leaf):
             lines.append(f'{indent}# {leaf}: {_yaml_value(getattr(grade, leaf))}  {doc} '
                          f'(default: from imu.grade; {grade.name} shown)')
         elif p.default is None:

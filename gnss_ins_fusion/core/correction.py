@@ -1,5 +1,5 @@
 """The measurement update of `InsEngine`: the filter update, the closed-loop correction of
-the navigation state, and the covariance check after it.
+the navigation state, and the covariance check after it (`watchdog`).
 
 `InsEngine` mixes this in; it runs at every measurement, not at the IMU rate.
 """
@@ -9,7 +9,6 @@ import math
 import numpy as np
 
 from gnss_ins_fusion.core import earth, strapdown
-from gnss_ins_fusion.core.ekf import CovarianceError
 
 
 class CorrectionMixin:
@@ -43,12 +42,8 @@ class CorrectionMixin:
         # a replay re-applies logged measurements: only the new one is counted and reported
         new = not self._replaying or meas is self._report_meas
         if meas.absolute:
-            # sustained rejection of an absolute fix means the solution is lost: restart
-            self._reject_streak = 0 if rec.accepted else self._reject_streak + 1
-            limit = self.cfg.reset_after_rejections
-            if new and limit and self._reject_streak >= limit:
-                self._deferred_reset = (f'{self._reject_streak} consecutive {meas.kind} '
-                                        'rejections')
+            # sustained rejection of absolute fixes: inflate, reset, align again (`watchdog`)
+            self._absolute_result(meas, rec, nav)
         if new:
             self.counters[f'{meas.kind}_{"accepted" if rec.accepted else "rejected"}'] += 1
             self.records.append(rec)
@@ -101,17 +96,6 @@ class CorrectionMixin:
             self.counters[f'{meas.kind}_{what}'] += 1
             self.last_event = f'receiver clock {-offset:+.1f} m absorbed ({n} satellites)'
         return self.nav_state()
-
-    def _check_covariance(self):
-        """Symmetric positive definite after every update; repaired or reset otherwise."""
-        try:
-            status = self.kf.check()
-        except CovarianceError as exc:
-            self._deferred_reset = f'covariance: {exc}'
-            return
-        if status != 'ok':
-            self.counters['covariance_repairs'] += 1
-            self.last_event = f'covariance {status}'
 
     def _inject(self, nav, dx):
         """Closed-loop correction x = x_est - dx, then the error state is reset to zero.

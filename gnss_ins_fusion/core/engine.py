@@ -17,8 +17,11 @@ Timing rules
   every measurement.
 * The engine's own constraints (`gnss_ins_fusion.core.constraints`) for an instant are applied
   after every measurement stamped at that instant.
-* An IMU gap longer than ``filter.max_imu_gap`` is bridged with the last rates held and
-  counted; one longer than ``filter.imu_gap_reset`` resets the engine.
+* A measurement stamped more than ``filter.max_lead`` ahead of the latest IMU sample is
+  rejected (a wrong clock) rather than queued.
+* Irregular IMU stamps, gaps and saturated samples: `gnss_ins_fusion.core.imu_guard`.
+* Filter health, and the recovery steps from inflation to a new alignment:
+  `gnss_ins_fusion.core.watchdog`.
 """
 
 import bisect
@@ -33,18 +36,21 @@ from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.constraints import ConstraintsMixin
 from gnss_ins_fusion.core.correction import CorrectionMixin
 from gnss_ins_fusion.core.history import _EPS_T, HistoryMixin
+from gnss_ins_fusion.core.imu_guard import ImuGuardMixin
 from gnss_ins_fusion.core.initializer import Initializer
 from gnss_ins_fusion.core.integrity_monitor import IntegrityMonitor
 from gnss_ins_fusion.core.startup import PRE_BUFFER, StartupMixin
 from gnss_ins_fusion.core.state import NavState, StateIndex
 from gnss_ins_fusion.core.stationary import StationaryDetector
+from gnss_ins_fusion.core.watchdog import WatchdogMixin
 
 _MAX_PENDING = 1000    # measurements waiting for the IMU to reach their stamp
 _DETECTOR_RATE = 50.0  # [Hz] samples fed to the stationary detector
 DEFERRED_START = 'start fix received; waiting for the IMU to reach its stamp'
 
 
-class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
+class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin, ImuGuardMixin,
+                WatchdogMixin):
     """Strapdown INS with a closed-loop error-state EKF (see the module docstring)."""
 
     def __init__(self, config=None):
@@ -61,7 +67,7 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
         self._init_history()
         self._pending = []                  # (time, seq, meas) not yet reached by the IMU
         self._seq = 0
-        self._reject_streak = 0             # consecutive rejections of absolute fixes
+        self._reject_streak = (0, None, ())  # rejected fixes in a row, first time, NIS window
         self._deferred_reset = None         # a reset found inside an update, done after it
         self._detector = StationaryDetector(window_s=c.zupt_window,
                                             accel_std_thresh=c.zupt_accel_std,
@@ -91,6 +97,8 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
         self._t = None                      # time of the navigation solution
         self._last = None                   # last raw sample (t, w, f) as float tuples
         self._last_held = False             # _last is the previous rates held to _t
+        self._init_imu_guard()
+        self._init_watchdog()
 
     # ------------------------------------------------------------------ properties
     @property
@@ -118,18 +126,22 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
             # NaN or Inf somewhere (inf - inf and nan - nan are NaN): one test for all seven
             self.counters['imu_nonfinite'] += 1
             return False
-        if (w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > self._max_rate2
-                or f[0] * f[0] + f[1] * f[1] + f[2] * f[2] > self._max_accel2):
+        w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+        f2 = f[0] * f[0] + f[1] * f[1] + f[2] * f[2]
+        if w2 > self._max_rate2 or f2 > self._max_accel2:
             # beyond any IMU's range: a corrupt sample, not motion
             self.counters['imu_out_of_range'] += 1
             return False
         last = self._last
-        if last is None or t <= last[0] + _EPS_T:
-            # not the next sample of a running stream: the first one, a repeat, or a clock
-            # that went back
+        if (last is None or t <= last[0] + _EPS_T or t > last[0] + self._max_gap
+                or self._jump_held is not None):
+            # not the next sample of a running stream: the first one, a repeat, a jump of
+            # the clock or a gap (`imu_guard`)
             used = self._irregular_sample(t, w, f)
             if used is not None:
                 return used
+        if w2 >= self._rail_w2 or f2 >= self._rail_f2:
+            self._check_saturation(t, w, f)
         if not self._replaying:
             self.counters['imu'] += 1
         # the stationary verdict is taken once, on arrival, and logged for replays; the
@@ -143,6 +155,8 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
         if self.kf is not None:
             self._navigate(t, w, f, _stationary)
         if self.kf is None:
+            if self.degraded is not None and self.degraded[1] is None:
+                self.degraded = (self.degraded[0], t)      # the first sample after a reset
             self.initializer.add_imu(t, w, f)
             self._last, self._last_held, self._t = (t, w, f), False, t
             self._pre_imu.append((t, w, f, _stationary))
@@ -154,37 +168,16 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
                 self._start(*started)
         return True
 
-    def _irregular_sample(self, t, w, f):
-        """`add_imu` for a sample that does not follow the last one in time: True or False
-        when that decides it (used / rejected, counted), None to go on as usual."""
-        last = self._last
-        if (last is not None and t < last[0] - self.cfg.time_jump_reset
-                and not self._replaying):
-            # the clock restarted (a bag loop, a simulation reset): begin again on it
-            self.reset(f'time jumped back by {last[0] - t:.3f} s')
-            self._last = last = None
-        if last is not None and t <= last[0] + _EPS_T:
-            if self._last_held and abs(t - last[0]) <= _EPS_T:
-                # the real sample at the start time replaces the held rates
-                self._last, self._last_held = (t, w, f), False
-                if not self._replaying:
-                    self.counters['imu'] += 1
-                return True
-            self.counters['imu_time_not_increasing'] += 1
-            return False
-        if self.kf is not None and last is None:
-            # first sample after initialize() without one: never go back before the start
-            if t < self._t - _EPS_T:
-                self.counters['imu_time_not_increasing'] += 1
-                return False
-            self._last, self._last_held = (self._t, w, f), t > self._t + _EPS_T
-            if not self._last_held:
-                self.counters['imu'] += 1
-                return True
-        return None
-
     def _navigate(self, t, w, f, stationary):
         """One navigating IMU sample: constraints, checkpoint, measurements, mechanization."""
+        if t - self._last[0] > self._gap_warn:
+            # a gap, judged on the whole interval (measurements split it below)
+            rates = self._gap(t - self._last[0], w, f)
+            if rates is None:
+                if not self._replaying:
+                    self.reset(self._deferred_reset)
+                return
+            w, f = rates
         # constraints due at the previous sample (after every measurement stamped there)
         if self._constraints:
             self._auto_updates()
@@ -229,14 +222,6 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
         t0, w0, f0 = self._last
         self._last, self._last_held = (t, w, f), False
         dt = t - t0
-        if dt > self._max_gap:
-            self.counters['imu_gap'] += 1
-            if dt > self.cfg.imu_gap_reset:
-                self._deferred_reset = f'IMU gap of {dt:.3f} s'
-                return
-            # bridge the gap with the last rates held (and counted): better than a frozen state
-            self.last_event = f'IMU gap of {dt:.3f} s bridged'
-            w, f = w0, f0
         bg, ba, sg, sa = self._bg, self._ba, self._sg, self._sa
         h = 0.5 * dt
         # compensated increments: (raw - b dt) / (1 + s)  (sensor model of core.state)
@@ -289,6 +274,8 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
             if self.idx.CLK is not None:
                 self._clock = (self._clock[0] + self._clock[1] * self._acc_dt, self._clock[1])
             self._reset_cov_accumulator()
+            self._book_saturation()
+            self._watch()
 
     def _pending_transition(self):
         """(Phi, Qd) of the interval accumulated since the last covariance epoch, or None."""
@@ -325,9 +312,11 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin):
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
         tm = meas.time
-        why = meas.check()
+        why, what = meas.check(), 'invalid'
+        if not why and self._t is not None and tm > self._t + self.cfg.max_lead:
+            why, what = f'stamped {tm - self._t:.3f} s ahead of the IMU', 'from_future'
         if why:
-            self.counters[f'{meas.kind}_invalid'] += 1
+            self.counters[f'{meas.kind}_{what}'] += 1
             self.last_event = f'{meas.kind} dropped: {why}'
             return
         if self.kf is None:

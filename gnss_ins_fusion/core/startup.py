@@ -3,8 +3,8 @@
 `initialize` starts from a given state; `_start` starts from the initializer's solution at
 the time of the fix it used and replays the IMU samples and measurements buffered since then,
 so that nothing is extrapolated; `reset` drops the solution and aligns again, counted and
-reported (after sustained rejection of position fixes, a long IMU gap, a restarted clock, or
-a covariance that cannot be repaired).
+reported (the causes are listed in `watchdog`); ``degraded`` holds the reason until the
+engine navigates again.
 """
 
 import math
@@ -54,6 +54,13 @@ class StartupMixin:
         self._checkpoint()
         self.last_event = 'navigation started'
         self.counters['starts'] += 1
+        if self.degraded is not None:
+            reason, t_reset = self.degraded
+            self.degraded = None
+            lost = self._t - t_reset if t_reset is not None else math.nan
+            self.recoveries.append((self._t, 'navigating again',
+                                    f'{lost:.1f} s after the reset ({reason})'))
+            self.last_event = f'navigating again, {lost:.1f} s after the reset ({reason})'
 
     def _start(self, nav, P0):
         """Start at ``nav.t`` (the initializer's fix time) and replay what came since."""
@@ -110,5 +117,8 @@ class StartupMixin:
         self._pre_imu.clear()
         self._pre_meas.clear()
         self._start_deferred = None
-        self._reject_streak = 0
+        self._reject_streak = (0, None, ())
+        # (reason, time of the first IMU sample after the reset: set on its arrival, on the
+        # new clock if the reset was for a clock that went back)
+        self.degraded = (reason, None)
         self._deferred_reset = None
