@@ -28,6 +28,7 @@ from gnss_ins_fusion import cdr
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.bag_eval import TruthCollector, open_bag
 from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
+from gnss_ins_fusion.input_guard import InputGuard
 
 IMU, FIX, MEAS, REJECT, INPUTS, TRUTH = range(6)
 _BATCH = 1000          # events per batch (one queue transfer in the helper)
@@ -35,7 +36,7 @@ _QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
 
 
 def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 10.0),
-                nav=(None, None), require_imu=True):
+                nav=(None, None), require_imu=True, max_stamp_ahead=1.0):
     """Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
 
     ``topics``: a `replay.ReplayTopics`; ``cfg``: the `EngineConfig` (lever arm, AHRS and
@@ -43,12 +44,15 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
     table ``topics.obs``); ``mat_flu_imu``: IMU mounting rotation, body FLU <- IMU (None:
     aligned); ``nav``: (EphemerisStore, Klobuchar) for tables without satellite states
     (`ephemeris.load_navigation`); ``require_imu`` False reads a bag without an IMU topic.
+    Headers are checked as the node checks them (`input_guard`), against the bag's log time
+    with ``max_stamp_ahead`` [s].
     """
     lever = tuple(cfg.lever_arm)
     mount = None if mat_flu_imu is None else tuple(
         map(tuple, np.asarray(mat_flu_imu, dtype=float)))
     inputs = collections.Counter()
     truth = TruthCollector()
+    guard = InputGuard(max_ahead=max_stamp_ahead)
     with open_bag(in_bag) as reader:
         tight = cfg.gnss_mode == 'tight'
         wanted = {v for k, v in dataclasses.asdict(topics).items()
@@ -64,7 +68,8 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                         topics.truth_odom: cdr.decode_odometry_pose_twist}
         out = []
         n_read = 0
-        for conn, _, raw in reader.messages(connections=conns):
+        truth_topics = (topics.truth_fix, topics.truth_odom)
+        for conn, log_ns, raw in reader.messages(connections=conns):
             n_read += 1
             topic = conn.topic
             decode = decoders.get(topic)
@@ -77,6 +82,18 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                     out.append((REJECT, f'{topic}: undecodable ({type(exc).__name__})'))
                     continue
             inputs[topic] += 1
+            if topic not in truth_topics:
+                # zero stamps, stamps ahead of the bag's log time, a changed frame_id
+                if fast:
+                    why = guard.header(topic, fast[0], fast[1], cdr.header_frame_id(raw),
+                                       log_ns * 1e-9)
+                else:
+                    st = msg.header.stamp
+                    why = guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
+                                       log_ns * 1e-9)
+                if why:
+                    out.append((REJECT, f'{topic}: {why}'))
+                    continue
             if topic == topics.imu:
                 _imu_events(out, topic, fast, msg, mount, cfg)
             elif topic == topics.fix:

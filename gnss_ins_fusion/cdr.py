@@ -46,6 +46,17 @@ def decode_imu(raw):
     return sec, nsec, _IMU_VALUES.unpack_from(raw, start)
 
 
+def header_frame_id(raw):
+    """The UTF-8 bytes of the header frame_id of a little-endian CDR message that starts
+    with a std_msgs/Header (Imu, NavSatFix, Odometry ...), or None when ``raw`` is not one."""
+    if len(raw) < 16 or raw[:2] != _CDR_LE:
+        return None
+    n = _U32.unpack_from(raw, 12)[0]
+    if n == 0 or len(raw) < 16 + n:
+        return None
+    return bytes(raw[16:15 + n])
+
+
 def _after_string(raw, offset):
     """Offset (from the buffer start) just past the CDR string at ``offset``."""
     n = _U32.unpack_from(raw, _align(offset - 4, 4) + 4)[0]

@@ -26,6 +26,8 @@ STATUS_NO_FIX = -1
 COVARIANCE_TYPE_UNKNOWN = 0
 COVARIANCE_TYPE_KNOWN = 3
 _SQRT_HALF = math.sqrt(0.5)
+MAX_SPEED = 1000.0     # [m/s] a velocity or odometry speed above this is not a vehicle's
+_NO_RATES = 'no angular velocity or acceleration (covariance[0] = -1)'
 
 
 def stamp_to_sec(stamp):
@@ -80,13 +82,20 @@ def imu_sample(msg, mat_flu_imu=None):
 def imu_inputs(fast, msg, mat_flu_imu=None):
     """An Imu decoded directly (``fast``: `cdr.decode_imu` output) or, when that is None, the
     message object ``msg``: (sample or None, why, orientation values x, y, z, w, covariance 9)
-    with the sample as `imu_sample` gives it."""
+    with the sample as `imu_sample` gives it.  A rate or specific-force covariance[0] of -1
+    means "no such data" (sensor_msgs/Imu definition): rejected.  The covariances are not
+    used otherwise; the noise model comes from the imu.* parameters."""
     if fast:
         v = fast[2]
+        if v[16] == -1.0 or v[28] == -1.0:
+            return None, _NO_RATES, v[0:13]
         s, why = imu_values(fast[0] + fast[1] * 1e-9, v[13:16], v[25:28], mat_flu_imu)
         return s, why, v[0:13]
-    s, why = imu_sample(msg, mat_flu_imu)
     o = msg.orientation
+    if (msg.angular_velocity_covariance[0] == -1.0
+            or msg.linear_acceleration_covariance[0] == -1.0):
+        return None, _NO_RATES, (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
+    s, why = imu_sample(msg, mat_flu_imu)
     return s, why, (o.x, o.y, o.z, o.w, *msg.orientation_covariance)
 
 
@@ -179,12 +188,18 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
 
 
 def twist_velocity(msg, lever_arm=None):
-    """geometry_msgs/TwistWithCovarianceStamped (ENU linear velocity) -> `GnssVelocity`."""
+    """geometry_msgs/TwistWithCovarianceStamped (ENU linear velocity) -> `GnssVelocity`, or
+    (None, reason): non-finite values, a speed above `MAX_SPEED`, a covariance that is all
+    zeros (unknown) or not positive definite."""
     t = stamp_to_sec(msg.header.stamp)
     v_enu = _vec3(msg.twist.twist.linear)
     cov = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)[:3, :3]
     if not (math.isfinite(t) and np.isfinite(v_enu).all() and np.isfinite(cov).all()):
         return None, 'non-finite velocity'
+    if float(v_enu @ v_enu) > MAX_SPEED ** 2:
+        return None, f'velocity above {MAX_SPEED:.0f} m/s'
+    if not np.any(cov):
+        return None, 'velocity covariance unknown (all zeros)'
     cov = 0.5 * (cov + cov.T)
     if np.min(np.linalg.eigvalsh(cov)) <= 0.0:
         return None, 'velocity covariance not positive definite'
@@ -205,6 +220,8 @@ def odometry_speed(msg, cfg=None):
     speed, yaw_rate = float(lin.x), -float(ang.z)
     if not all(map(math.isfinite, (t, speed, yaw_rate))):
         return None, 'non-finite odometry'
+    if abs(speed) > MAX_SPEED or abs(yaw_rate) > 35.0:
+        return None, 'odometry speed or yaw rate not physical'
     fixed = None if cfg is None else cfg.odom_sigma_speed
     s_v = fixed if fixed is not None else math.sqrt(max(cov[0, 0], 0.0))
     if not s_v > 0.0 or not math.isfinite(s_v):

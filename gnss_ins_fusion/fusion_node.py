@@ -28,6 +28,7 @@ from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.health import engine_status
+from gnss_ins_fusion.input_guard import InputGuard
 
 # name: (default, unit, description)
 NODE_PARAMS = {
@@ -42,6 +43,16 @@ NODE_PARAMS = {
                                   'horizontal, vertical sigma for fixes with unknown covariance'),
     'input.nav_file': ('', 'path', 'RINEX navigation file: satellite orbits and clocks in '
                        'gnss.mode tight when the observation table carries none'),
+    'input.imu_frame_id': ('', '-', 'frame_id the Imu messages must carry ("": the first '
+                           'one seen); others are rejected, counted'),
+    'input.gnss_frame_id': ('', '-', 'frame_id of the NavSatFix or observation messages '
+                            '("": the first one seen)'),
+    'input.vel_frame_id': ('', '-', 'frame_id of the GNSS velocity messages ("": the first '
+                           'one seen)'),
+    'input.wheel_frame_id': ('', '-', 'frame_id of the wheel odometry messages ("": the '
+                             'first one seen)'),
+    'input.max_stamp_ahead': (1.0, 's', 'messages stamped further ahead of the node clock '
+                              'are rejected (a wrong clock)'),
     'output.frame_id': ('map', '-', 'frame of the published pose (local ENU about the datum)'),
     'output.child_frame_id': ('base_link', '-', 'body frame of the published twist'),
     'output.publish_rate': (0.0, 'Hz', 'odometry rate; 0 publishes at every IMU sample'),
@@ -103,8 +114,16 @@ def make_node(node_name='fusion_node', **kwargs):
             self._diag_prev = (None, {})
             self._cb_stats = [0, 0.0, 0.0]   # IMU samples, summed and longest handling [s]
             self._odom_values = None              # conversions.OdometryValues, at the datum
-            self.rejected = {}
-            self._warn_next = {}
+            self.guard = InputGuard(
+                {'imu': node['input.imu_frame_id'], 'fix': node['input.gnss_frame_id'],
+                 'observations': node['input.gnss_frame_id'], 'vel': node['input.vel_frame_id'],
+                 'wheel_odom': node['input.wheel_frame_id']},
+                node['input.max_stamp_ahead'], self.get_logger().warning)
+            self.rejected = self.guard.rejected
+            self._rejected_prev = {}
+            # the receiving clock for the stamp check: wall time, or the sim clock
+            self._sim_time = bool(self.get_parameter('use_sim_time').value)
+            self._warn_unknown_params()
             self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
             self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -170,14 +189,28 @@ def make_node(node_name='fusion_node', **kwargs):
                 out[name] = list(value) if isinstance(default, list) else value
             return out
 
+        def _warn_unknown_params(self):
+            # rclpy keeps parameter-file values of undeclared names silently: say so
+            declared = set(self._parameters)
+            for name in sorted(set(getattr(self, '_parameter_overrides', {})) - declared):
+                self.get_logger().warning(f'unknown parameter {name!r} ignored')
+
         # ---------------------------------------------------------- inputs
         def _reject(self, topic, why):
-            key = f'{topic}: {why}'
-            self.rejected[key] = self.rejected.get(key, 0) + 1
-            now = time.monotonic()      # wall time: a sim clock may stop or jump back
-            if now >= self._warn_next.get(key, -math.inf):        # at most every 5 s
-                self._warn_next[key] = now + 5.0
-                self.get_logger().warning(f'rejected {key} ({self.rejected[key]} so far)')
+            self.guard.reject(topic, why)
+
+        def _now(self):
+            if self._sim_time:
+                return self.get_clock().now().nanoseconds * 1e-9
+            return time.time()
+
+        def _bad_header(self, topic, msg):
+            st = msg.header.stamp
+            why = self.guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
+                                    self._now())
+            if why:
+                self._reject(topic, why)
+            return why
 
         def _count(self, topic):
             self.inputs[topic] = self.inputs.get(topic, 0) + 1
@@ -219,6 +252,13 @@ def make_node(node_name='fusion_node', **kwargs):
                     msg = deserialize_message(raw, self._imu_type)
                 except Exception as exc:         # not an Imu at all
                     return self._reject('imu', f'undecodable ({type(exc).__name__})')
+                if self._bad_header('imu', msg):
+                    return
+            else:
+                why = self.guard.header('imu', fast[0], fast[1], cdr.header_frame_id(raw),
+                                        self._now())
+                if why:
+                    return self._reject('imu', why)
             s, why, o = cv.imu_inputs(fast, msg, self.mount)
             if s is None:
                 return self._reject('imu', why)
@@ -231,19 +271,27 @@ def make_node(node_name='fusion_node', **kwargs):
                 else:
                     self.engine.add_measurement(meas)
             if not self.engine.add_imu(*s):
-                return self._reject('imu', 'stamp not increasing (or a restarted clock)')
-            self._publish(s[0])
+                return self._reject('imu', 'rejected by the engine (stamp not increasing, or '
+                                    'out of range)')
+            if self.engine.time == s[0]:      # else held by the engine: off the stream
+                self._publish(s[0])
 
         def on_fix(self, msg):
             self._count('fix')
+            if self._bad_header('fix', msg):
+                return
             m, why = cv.navsatfix_measurement(msg, self.lever, self.fix_sigma)
             if m is None:
                 return self._reject('fix', why)
+            if why:
+                self.guard.repair('fix', why)
             self.last_fix = m.time
             self.engine.add_measurement(m)
 
         def on_obs(self, msg):
             self._count('observations')
+            if self._bad_header('observations', msg):
+                return
             table, why = cv.obs_table_from_pointcloud2(msg)
             if table is None:
                 return self._reject('observations', why)
@@ -257,6 +305,8 @@ def make_node(node_name='fusion_node', **kwargs):
 
         def on_vel(self, msg):
             self._count('vel')
+            if self._bad_header('vel', msg):
+                return
             m, why = cv.twist_velocity(msg, self.lever)
             if m is None:
                 return self._reject('vel', why)
@@ -264,6 +314,8 @@ def make_node(node_name='fusion_node', **kwargs):
 
         def on_wheel(self, msg):
             self._count('wheel_odom')
+            if self._bad_header('wheel_odom', msg):
+                return
             m, why = cv.odometry_speed(msg, self.engine.cfg)
             if m is None:
                 return self._reject('wheel_odom', why)
@@ -319,8 +371,16 @@ def make_node(node_name='fusion_node', **kwargs):
                 values['imu_processing_mean_us'] = f'{1e6 * total / n:.0f}'
                 values['imu_processing_max_ms'] = f'{1e3 * longest:.2f}'
             self._cb_stats = [0, 0.0, 0.0]
-            for key, n in self.rejected.items():
-                values[f'rejected {key}'] = str(n)
+            values.update(self.guard.diagnostics())
+            # inputs rejected since the last report: a warning, with the commonest reason
+            total = sum(self.guard.rejected.values())
+            fresh = {k: n - self._rejected_prev.get(k, 0) for k, n in
+                     self.guard.rejected.items() if n > self._rejected_prev.get(k, 0)}
+            self._rejected_prev = dict(self.guard.rejected)
+            if fresh and level == 0:
+                key = max(fresh, key=fresh.get)
+                level, message = 1, (f'inputs rejected: {sum(fresh.values())} since the last '
+                                     f'report ({key}: {fresh[key]}); {total} in all')
             st = DiagnosticStatus(level=bytes([level]), name='gnss_ins_fusion: fusion_node',
                                   message=message, hardware_id='gnss_ins_fusion',
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])

@@ -151,6 +151,8 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     if not add_imu(t, ev[2], ev[3]):
                         rejected[f'{topics.imu}: rejected by the engine'] += 1
                         continue
+                    if engine.time != t:
+                        continue                  # held: its stamp is off the stream
                     if t < last_t:
                         # the clock went back (a bag loop): the engine reset; so do the outputs
                         next_sample = next_fix = next_due = -math.inf
