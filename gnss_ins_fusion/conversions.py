@@ -184,7 +184,8 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
             return None, 'covariance not positive definite'
     meas = GnssPosition(t, math.radians(lat), math.radians(lon), alt,
                         frames.cov_enu_to_ned(cov_enu), lever_arm)
-    return meas, note
+    why = meas.check()        # the engine's own test, on the covariance it will use
+    return (None, why) if why else (meas, note)
 
 
 def twist_velocity(msg, lever_arm=None):
@@ -203,7 +204,9 @@ def twist_velocity(msg, lever_arm=None):
     cov = 0.5 * (cov + cov.T)
     if np.min(np.linalg.eigvalsh(cov)) <= 0.0:
         return None, 'velocity covariance not positive definite'
-    return GnssVelocity(t, frames.enu_to_ned(v_enu), frames.cov_enu_to_ned(cov), lever_arm), ''
+    meas = GnssVelocity(t, frames.enu_to_ned(v_enu), frames.cov_enu_to_ned(cov), lever_arm)
+    why = meas.check()
+    return (None, why) if why else (meas, '')
 
 
 def odometry_speed(msg, cfg=None):

@@ -1,0 +1,92 @@
+"""Broken files and parameter files: a clear one-line error (exit code 2), never a stack
+trace, and a parameter file's unknown keys warned about, missing ones defaulted."""
+
+import subprocess
+import sys
+
+import pytest
+
+from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
+from gnss_ins_fusion.core.imu_grades import preset
+from test_fusion_node import _netns_available
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.cli', *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    truth = car_drive(duration=30.0, rate=50.0)
+    path = tmp_path_factory.mktemp('bags') / 'ok'
+    write_bag(path, truth, simulate_imu(truth, preset('industrial'), seed=1),
+              simulate_gnss(truth, GnssConfig(rate=1.0), seed=2))
+    return path
+
+
+def _truncated_sqlite(bag, tmp_path):
+    out = tmp_path / 'trunc'
+    out.mkdir()
+    (out / 'metadata.yaml').write_bytes((bag / 'metadata.yaml').read_bytes())
+    db = next(bag.glob('*.db3'))
+    data = db.read_bytes()
+    (out / db.name).write_bytes(data[:len(data) // 3])
+    return out
+
+
+@pytest.mark.parametrize('case, message', [
+    ('truncated', 'malformed'),
+    ('garbage', 'magic'),
+    ('missing', 'no such bag'),
+    ('no_topics', "no IMU topic '/nope'"),
+    ('ros1_truncated', 'damaged'),
+])
+def test_replay_of_a_broken_bag_is_one_clear_error(bag, tmp_path, request, case, message):
+    if case == 'truncated':
+        args = [_truncated_sqlite(bag, tmp_path)]
+    elif case == 'garbage':
+        (tmp_path / 'x.bag').write_bytes(b'not a bag at all\n' * 100)
+        args = [tmp_path / 'x.bag']
+    elif case == 'missing':
+        args = [tmp_path / 'nothing']
+    elif case == 'no_topics':
+        args = [bag, '--imu-topic', '/nope']
+    else:
+        shared = request.getfixturevalue('shared_data')       # the real Husky bag
+        data = (shared / 'rosbag1' / 'test1.bag').read_bytes()
+        (tmp_path / 'cut.bag').write_bytes(data[:len(data) // 2])
+        args = [tmp_path / 'cut.bag']
+    p = _cli('replay', *args, '--quiet')
+    assert p.returncode == 2, p.stdout + p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and 'Traceback' not in p.stderr, p.stderr
+
+
+def test_replay_config_unknown_keys_warn_bad_values_fail(bag, tmp_path):
+    good = tmp_path / 'p.yaml'
+    good.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: consumer\n'
+                    '      no_such_key: 3\n')
+    p = _cli('replay', bag, '--config', good, '--quiet')
+    assert p.returncode == 0, p.stderr
+    assert "unknown parameter 'imu.no_such_key' ignored" in p.stderr
+    bad = tmp_path / 'b.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    filter:\n      max_imu_gap: -1\n')
+    p = _cli('replay', bag, '--config', bad, '--quiet')
+    assert p.returncode == 2 and 'filter.max_imu_gap' in p.stderr
+    assert 'Traceback' not in p.stderr
+
+
+@pytest.mark.skipif(not _netns_available(), reason='needs unshare -n')
+def test_node_warns_about_unknown_parameters_and_defaults_the_rest(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: tactical\n'
+                 '      grde: consumer\n    input:\n      imu_topic_typo: x\n')
+    p = subprocess.run(['unshare', '-n', 'timeout', '-s', 'INT', '4', sys.executable, '-m',
+                        'gnss_ins_fusion.fusion_node', '--ros-args', '--params-file', str(f)],
+                       capture_output=True, text=True, timeout=60)
+    out = p.stdout + p.stderr
+    assert 'fusion_node up: tactical IMU' in out, out
+    assert "unknown parameter 'imu.grde' ignored" in out
+    assert "unknown parameter 'input.imu_topic_typo' ignored" in out
+    assert 'Traceback' not in out
