@@ -31,6 +31,7 @@ from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion import fusion_node
 from gnss_ins_fusion.fusion_node import ParameterError, _ros_default, load_nav
+from gnss_ins_fusion.input_guard import InputGuard
 from gnss_ins_fusion.integrity_session import MonitorSession, level_of
 
 SHARED_PREFIXES = ('gnss.', 'tight.', 'integrity.')
@@ -104,8 +105,10 @@ def make_node(node_name='integrity_monitor', **kwargs):
             self.pending = collections.deque()      # (wall deadline, kind, meas, msg)
             self.inputs = collections.Counter()
             self.published = collections.Counter()
-            self.rejected = collections.Counter()
-            self._warn_next = {}
+            # header checks and rejection counting as in the fusion node (`input_guard`)
+            self.guard = InputGuard({}, 1.0, self.get_logger().warning)
+            self.rejected = self.guard.rejected
+            self._sim_time = bool(self.get_parameter('use_sim_time').value)
             self._last_event = None
             self.pub_obs = self.create_publisher(PointCloud2, 'gnss/observations_screened', 10)
             self.pub_fix = self.create_publisher(NavSatFix, 'gnss/fix_screened', 10)
@@ -128,12 +131,16 @@ def make_node(node_name='integrity_monitor', **kwargs):
 
         # ---------------------------------------------------------- inputs
         def _reject(self, topic, why):
-            key = f'{topic}: {why}'
-            self.rejected[key] += 1
-            now = time.monotonic()
-            if now >= self._warn_next.get(key, -math.inf):        # at most every 5 s
-                self._warn_next[key] = now + 5.0
-                self.get_logger().warning(f'rejected {key} ({self.rejected[key]} so far)')
+            self.guard.reject(topic, why)
+
+        def _bad_header(self, topic, msg):
+            st = msg.header.stamp
+            now = (self.get_clock().now().nanoseconds * 1e-9 if self._sim_time
+                   else time.time())
+            why = self.guard.header(topic, st.sec, st.nanosec, msg.header.frame_id, now)
+            if why:
+                self._reject(topic, why)
+            return why
 
         def on_datum(self, msg):
             if self.fixed_datum:
@@ -156,6 +163,8 @@ def make_node(node_name='integrity_monitor', **kwargs):
 
         def on_obs(self, msg):
             self.inputs['observations'] += 1
+            if self._bad_header('observations', msg):
+                return
             table, why = cv.obs_table_from_pointcloud2(msg)
             if table is None:
                 return self._reject('observations', why)
@@ -170,6 +179,8 @@ def make_node(node_name='integrity_monitor', **kwargs):
 
         def on_fix(self, msg):
             self.inputs['fix'] += 1
+            if self._bad_header('fix', msg):
+                return
             meas, why = cv.navsatfix_measurement(msg, self.cfg.lever_arm, self.fix_sigma)
             if meas is None:
                 return self._reject('fix', why)
@@ -250,8 +261,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
                 values[f'received {key}'] = str(n)
             for key, n in sorted(self.published.items()):
                 values[f'published {key}'] = str(n)
-            for key, n in self.rejected.items():
-                values[f'rejected {key}'] = str(n)
+            values.update(self.guard.diagnostics())
             values['waiting_epochs'] = str(len(self.pending))
             values['datum_known'] = str(self.session.datum is not None)
             level = level_of(last[1]) if last is not None else 1
