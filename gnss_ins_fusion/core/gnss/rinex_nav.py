@@ -93,13 +93,23 @@ def _floats(line, start, n, path, lineno):
     for k in range(n):
         field = line[start + 19 * k:start + 19 * (k + 1)].strip()
         try:
-            out.append(float(field.replace('D', 'E').replace('d', 'e')) if field else 0.0)
+            out.append(_number(field.replace('D', 'E').replace('d', 'e')) if field else 0.0)
         except ValueError:
             raise ValueError(f'{path}:{lineno}: not a number: {field!r}') from None
     return out
 
 
+def _number(text):
+    """float(text), refusing 'nan' and 'inf' (no Fortran field writes them; a broken file
+    must not give NaN or infinite orbit parameters)."""
+    x = float(text)
+    if not math.isfinite(x):
+        raise ValueError(f'not a finite number: {text!r}')
+    return x
+
+
 def _header(lines, path):
+    """(version, ionosphere coefficients, leap seconds, index of the first data line)."""
     version = None
     iono, leap = {}, math.nan
     for k, line in enumerate(lines):
@@ -116,24 +126,29 @@ def _header(lines, path):
                 raise ValueError(f'{path}: not a GPS/mixed navigation file (type {kind!r})')
             if not (2.0 <= version < 4.0):
                 raise ValueError(f'{path}: RINEX version {version} is not supported (2.x, 3.x)')
-        elif label == 'ION ALPHA':                  # RINEX 2
-            iono['GPSA'] = _ion2(line)
-        elif label == 'ION BETA':
-            iono['GPSB'] = _ion2(line)
-        elif label == 'IONOSPHERIC CORR':           # RINEX 3: A4, 4D12.4
-            key = line[:4].strip()
-            fields = (line[5 + 12 * i:17 + 12 * i].strip() for i in range(4))
-            iono[key] = [float(f.replace('D', 'E')) for f in fields if f]
-        elif label == 'LEAP SECONDS':
-            leap = float(line[:6])
-        elif label == 'END OF HEADER':
+            continue
+        if label == 'END OF HEADER':
             return version, iono, leap, k + 1
+        try:          # a malformed number: the file and the line, not a bare ValueError
+            if label == 'ION ALPHA':                    # RINEX 2
+                iono['GPSA'] = _ion2(line)
+            elif label == 'ION BETA':
+                iono['GPSB'] = _ion2(line)
+            elif label == 'IONOSPHERIC CORR':           # RINEX 3: A4, 4D12.4
+                key = line[:4].strip()
+                fields = (line[5 + 12 * i:17 + 12 * i].strip() for i in range(4))
+                iono[key] = [_number(f.replace('D', 'E')) for f in fields if f]
+            elif label == 'LEAP SECONDS':
+                leap = _number(line[:6])
+        except ValueError as exc:
+            raise ValueError(f'{path}:{k + 1}: bad {label} record: {exc}') from None
     raise ValueError(f'{path}: no END OF HEADER')
 
 
 def _ion2(line):
-    # RINEX 2.11 Table A4: 2X, 4D12.4
-    return [float(line[2 + 12 * i:14 + 12 * i].replace('D', 'E')) for i in range(4)]
+    """The four coefficients of an ION ALPHA / ION BETA line [RINEX 2.11 Table A4: 2X,
+    4D12.4]."""
+    return [_number(line[2 + 12 * i:14 + 12 * i].replace('D', 'E')) for i in range(4)]
 
 
 def read_nav(path):
@@ -165,11 +180,10 @@ def read_nav(path):
             start = 4
         else:
             system, n_orbit, start = 'G', 7, 3
-            try:
-                sat = f'G{int(line[0:2]):02d}'
-            except ValueError:
-                raise ValueError(f'{path}:{k + 1}: not a navigation record: {line[:22]!r}') \
-                    from None
+            # I2 PRN: digits only (int() would take '-5' and give 'G-5')
+            if not line[0:2].strip().isdigit():
+                raise ValueError(f'{path}:{k + 1}: not a navigation record: {line[:22]!r}')
+            sat = f'G{int(line[0:2]):02d}'
         if k + n_orbit >= len(lines):
             raise ValueError(f'{path}:{k + 1}: record of {sat} truncated at the end of file')
         if system not in KEPLER_SYSTEMS:
@@ -191,14 +205,15 @@ def _epoch(line, v3, system, path, lineno):
     try:
         if v3:
             y, mo, d, h, mi, s = (int(line[4:8]), int(line[9:11]), int(line[12:14]),
-                                  int(line[15:17]), int(line[18:20]), float(line[21:23]))
+                                  int(line[15:17]), int(line[18:20]), _number(line[21:23]))
         else:
             y, mo, d, h, mi = (int(line[2 + 3 * i:5 + 3 * i]) for i in range(5))
-            s = float(line[17:22])
+            s = _number(line[17:22])
             y += 1900 if y >= 80 else 2000
+        # (inside the try: a month 13 is a bad epoch of this line too)
+        t = gnss_time.gpst_from_calendar(y, mo, d, h, mi, s)
     except ValueError:
         raise ValueError(f'{path}:{lineno}: bad epoch {line[:23]!r}') from None
-    t = gnss_time.gpst_from_calendar(y, mo, d, h, mi, s)
     # BeiDou records carry BDT
     return t - gnss_time.BDT_MINUS_GPST if system == 'C' else t
 

@@ -17,6 +17,7 @@ Not handled: Hatanaka/gzip files, RINEX 4, scale factors in event records, WAVEL
 """
 
 import dataclasses
+import math
 import re
 import types
 
@@ -144,13 +145,24 @@ def _sat(s, blank):
     """'G 5' / ' 5' / 'G05' -> 'G05'; a blank letter becomes ``blank`` (RINEX 2: GPS)."""
     s = s.ljust(3)
     letter = blank if s[0] == ' ' else s[0]
-    if letter is None or not letter.isalpha():
+    # A1,I2: an upper-case letter [3.04 sec. 3.5] and digits (int() would take '-5', '+5')
+    if letter is None or not ('A' <= letter <= 'Z') or not s[1:3].strip().isdigit():
         raise ValueError(f'bad satellite id {s!r}')
     return f'{letter}{int(s[1:3]):02d}'
 
 
+def _num(s):
+    """float(s) of a Fortran F field, refusing 'nan' and 'inf' (which float() takes and no
+    F field writes: a broken file must not give NaN times or infinite observations)."""
+    x = float(s)
+    if not math.isfinite(x):
+        raise ValueError(f'not a finite number: {s.strip()!r}')
+    return x
+
+
 def _opt(s):
-    return float(s) if s.strip() else _NAN
+    """An optional F field: NaN when blank."""
+    return _num(s) if s.strip() else _NAN
 
 
 def _types_record(st, label, body):
@@ -163,6 +175,8 @@ def _types_record(st, label, body):
         if body[0] != ' ':
             st.cur = body[0]
             st.types3[st.cur], st.count3[st.cur] = [], int(body[3:6])
+        elif st.cur is None:
+            raise ValueError('a continuation line before the first system')
         st.types3[st.cur] += body[6:60].split()
     else:
         return False
@@ -207,8 +221,9 @@ def _read_header(lines, name):
     if not (2.0 <= version <= 2.11 or 3.0 <= version <= 3.05):
         raise _err(name, 1, f'unsupported RINEX version {version}')
     systems = first[40:41].strip() or 'G'
-    if version < 3 and systems not in 'GRESM':
-        raise _err(name, 1, f'unsupported RINEX 2 satellite system {systems!r}')
+    # one letter [2.11 Table A1: G R E S M; 3.04 sec. 3.5: G R E C J I S M]
+    if systems not in ('GRESM' if version < 3 else 'GRECJISM'):
+        raise _err(name, 1, f'unsupported RINEX {int(version)} satellite system {systems!r}')
     st = types.SimpleNamespace(version=version, systems=systems, types2=[], count2=0,
                                types3={}, count3={}, cur=None, scale=[])
     xyz, interval, ts, slots, marker = {}, None, '', {}, ''
@@ -222,9 +237,9 @@ def _read_header(lines, name):
             elif label == 'MARKER NAME':
                 marker = body.strip()
             elif label in ('APPROX POSITION XYZ', 'ANTENNA: DELTA H/E/N'):    # 3F14.4 [m]
-                xyz[label] = np.array([float(body[k:k + 14]) for k in (0, 14, 28)])
+                xyz[label] = np.array([_num(body[k:k + 14]) for k in (0, 14, 28)])
             elif label == 'INTERVAL':                     # F10.3 [s]
-                interval = float(body[:10])
+                interval = _num(body[:10])
             elif label == 'TIME OF FIRST OBS':            # 5I6,F13.7,5X,A3
                 ts = body[48:51].strip()
                 if ts and ts not in _TS_OFFSET:
@@ -258,7 +273,7 @@ def _parse_sat(rec, fields, j, obs, lli, snr):
         v, a, b = rec[p:p + 14], rec[p + 14], rec[p + 15]
         try:
             if v.strip():
-                x = float(v) / factor
+                x = _num(v) / factor
                 obs[code][j] = _NAN if is_range and x == 0.0 else x
             if a != ' ':
                 lli[code][j] = int(a)
@@ -273,13 +288,13 @@ def _epoch_head(lines, i, n, v3):
     ln = lines[i]
     if v3:            # A1,1X,I4,4(1X,I2),F11.7,2X,I1,I3,6X,F15.12 [3.04 Table A2]
         return ((int(ln[2:6]), int(ln[7:9]), int(ln[10:12]), int(ln[13:15]), int(ln[16:18]),
-                 float(ln[18:29])), _opt(ln[41:56]), [])
+                 _num(ln[18:29])), _opt(ln[41:56]), [])
     # 1X,I2,4(1X,I2),F11.7,2X,I1,I3,12(A1,I2),F12.9; then 32X,12(A1,I2) [2.11 Table A2]
     yy = int(ln[1:3])
     sats = [_sat(lines[i + k // 12][32 + 3 * (k % 12):35 + 3 * (k % 12)], 'G')
             for k in range(n)]
     return ((1900 + yy if yy >= 80 else 2000 + yy, int(ln[4:6]), int(ln[7:9]), int(ln[10:12]),
-             int(ln[13:15]), float(ln[15:26])), _opt(ln[68:80]), sats)
+             int(ln[13:15]), _num(ln[15:26])), _opt(ln[68:80]), sats)
 
 
 def _epochs(lines, i, st, header, name):
@@ -304,8 +319,14 @@ def _epochs(lines, i, st, header, name):
         if 2 <= flag <= 5:        # events: n header/comment records follow [2.11 Table A2]
             if i + 1 + n > end:
                 raise _err(name, end, f'file ends inside the event records of line {i + 1}')
-            if sum(_types_record(st, x[60:80].strip(), x[:60].ljust(60))
-                   for x in lines[i + 1:i + 1 + n]):
+            changed = False
+            for j in range(i + 1, i + 1 + n):
+                label = lines[j][60:80].strip()
+                try:          # a bad type record here is an error of its line too
+                    changed |= _types_record(st, label, lines[j][:60].ljust(60))
+                except ValueError as exc:
+                    raise _err(name, j + 1, f'bad {label} record: {exc}') from None
+            if changed:
                 layout = _layout(st, name, i + 1)
             i += 1 + n
             continue
