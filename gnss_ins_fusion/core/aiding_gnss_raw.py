@@ -21,6 +21,7 @@ engine absorbs it into the clock state before the update (`correction`), so a ju
 reaches the position.
 """
 
+import collections
 import copy
 import dataclasses
 import math
@@ -79,6 +80,29 @@ class RawSettings:
         return (1.0 + phi) / (1.0 - phi)
 
 
+# what a GNSS receiver can produce; rows outside are made unusable (`GnssRaw._screen_rows`)
+ROW_LIMITS = {
+    'pseudorange': (1e6, 1e8),        # [m] MEO to GEO satellites: 2e7 to 4.2e7
+    'sat_range': (1e7, 1e8),          # [m] satellite distance from the Earth's centre
+    'sigma': (0.0, 1e4),              # [m]
+    'sat_clock': (-1e6, 1e6),         # [m] (3.3 ms; broadcast offsets stay below 1 ms)
+    'iono': (-1.0, 1e3),              # [m]
+    'tropo': (-1.0, 1e2),             # [m]
+    'cn0': (0.0, 100.0),              # [dB-Hz]
+    'rate': (-1e5, 1e5),              # [m/s] (satellite motion plus a free receiver clock)
+    'rate_sigma': (0.0, 1e3),         # [m/s]
+}
+
+
+def _outside(x, limit):
+    """Finite-or-given values outside ``ROW_LIMITS[limit]`` (NaN: not given, passes; Inf
+    fails)."""
+    lo, hi = ROW_LIMITS[limit]
+    given = ~np.isnan(x)
+    with np.errstate(invalid='ignore'):
+        return given & ~((x > lo) & (x < hi))
+
+
 class GnssRaw(Measurement):
     """One receiver epoch of code pseudoranges and rates (see the module docstring).
 
@@ -120,8 +144,47 @@ class GnssRaw(Measurement):
         self.settings = settings
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
         self.system_index = np.array([settings.systems.index(s[0]) for s in self.sats], int)
+        self.dropped = self._screen_rows()
         self.used = []          # satellites of the last model()'s code rows (above the mask)
         self.used_rate = []     # and of its rate rows
+
+    def _screen_rows(self):
+        """Rows no receiver can produce are made unusable (pseudorange or rate set to NaN);
+        returns {reason: rows} (`ROW_LIMITS`).  NaN in an optional column means "not given"
+        and stays; an unknown satellite velocity makes the rate row unusable."""
+        out = collections.Counter()
+        with np.errstate(over='ignore', invalid='ignore'):
+            rng = np.sqrt(np.sum(self.sat_pos * self.sat_pos, axis=1))
+        checks = (
+            ('pseudorange', ~((self.pr > ROW_LIMITS['pseudorange'][0])
+                              & (self.pr < ROW_LIMITS['pseudorange'][1])), True),
+            ('pseudorange_sigma', _outside(self.pr_sigma, 'sigma'), True),
+            ('satellite position', ~((rng > ROW_LIMITS['sat_range'][0])
+                                     & (rng < ROW_LIMITS['sat_range'][1])), True),
+            ('satellite clock', _outside(self.sat_clock, 'sat_clock'), True),
+            ('iono delay', _outside(self.iono, 'iono'), True),
+            ('tropo delay', _outside(self.tropo, 'tropo'), True),
+            ('cn0', _outside(self.cn0, 'cn0'), True),
+            ('pseudorange rate', _outside(self.rate, 'rate'), False),
+            ('pseudorange-rate sigma', _outside(self.rate_sigma, 'rate_sigma'), False),
+            ('satellite velocity', np.isfinite(self.rate)
+             & ~np.isfinite(self.sat_vel).all(axis=1), False))
+        code_ok = np.isfinite(self.pr)
+        for reason, bad, code in checks:
+            # a row already unusable is not counted again (NaN pseudorange: not observed)
+            bad = bad & code_ok if code else bad & code_ok & np.isfinite(self.rate)
+            if bad.any():
+                out[reason] += int(bad.sum())
+                if code:
+                    self.pr = np.where(bad, np.nan, self.pr)
+                    code_ok = code_ok & ~bad
+                else:
+                    self.rate = np.where(bad, np.nan, self.rate)
+        self.sat_vel = np.where(np.isfinite(self.sat_vel), self.sat_vel, 0.0)
+        # the other columns of an unusable row are not used either: no overflow on them
+        for name in ('pr_sigma', 'iono', 'tropo', 'cn0', 'sat_clock'):
+            setattr(self, name, np.where(code_ok, getattr(self, name), np.nan))
+        return out
 
     def row_groups(self):
         """{satellite: its row indices} of the last `model` call (code row, rate row)."""
@@ -160,13 +223,15 @@ class GnssRaw(Measurement):
         and are not used."""
         sats = obs_table.sat_ids(table)
         n = len(sats)
-        t_rx = (gnss_time.gpst_from_week_tow(int(table['gps_week'][0]),
-                                             float(table['gps_tow'][0])) if n else math.nan)
+        week, tow = (int(table['gps_week'][0]), float(table['gps_tow'][0])) if n else (0, 0.0)
+        # a time of week outside the week (or a week before 1980 + 1024 * 8) is corrupt
+        t_rx = (gnss_time.gpst_from_week_tow(week, tow)
+                if n and 0.0 <= tow < 604800.0 and 0 <= week < 8192 else math.nan)
         pos = np.column_stack([table['sat_x'], table['sat_y'], table['sat_z']])
         vel = np.column_stack([table['sat_vx'], table['sat_vy'], table['sat_vz']])
         clk = table['sat_clock_bias'].astype(float)
         drift = table['sat_clock_drift'].astype(float)
-        if store is not None:
+        if store is not None and math.isfinite(t_rx):
             for k in np.flatnonzero(~np.isfinite(pos).all(axis=1) | ~np.isfinite(clk)):
                 pr = float(table['pseudorange'][k])
                 # transmit time in GPS time: t_rx - P/c minus the satellite clock offset
@@ -178,8 +243,8 @@ class GnssRaw(Measurement):
                 pos[k], vel[k] = st.pos, st.vel
                 clk[k] = C_LIGHT * (st.clock_bias - group_delay(eph))
                 drift[k] = C_LIGHT * st.clock_drift
+        # an unknown satellite clock drift is ~1e-12 s/s (3e-4 m/s): taken as 0
         drift = np.where(np.isfinite(drift), drift, 0.0)
-        vel = np.where(np.isfinite(vel), vel, 0.0)
         # signals an integrity monitor flagged are not used (`obs_table.FLAG_EXCLUDED`)
         pr = np.where(table['integrity_flags'] & obs_table.FLAG_EXCLUDED, np.nan,
                       table['pseudorange'])

@@ -319,6 +319,11 @@ class InsEngine(StartupMixin, HistoryMixin, ConstraintsMixin, CorrectionMixin, I
             self.counters[f'{meas.kind}_{what}'] += 1
             self.last_event = f'{meas.kind} dropped: {why}'
             return
+        dropped = getattr(meas, 'dropped', None)
+        if dropped:
+            # rows no receiver can produce (`GnssRaw._screen_rows`): left out, counted
+            for reason, n in dropped.items():
+                self.counters[f'{meas.kind}_rows_dropped: {reason}'] += n
         if self.kf is None:
             startup = getattr(meas, 'startup_measurements', None)
             if startup is not None:
