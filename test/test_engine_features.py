@@ -66,8 +66,10 @@ def test_position_reset_after_sustained_rejection(truth):
     assert c['watchdog_inflations'] == 0 and c['watchdog_position_resets'] == 1
     assert c['resets'] == 0 and c['starts'] == 1
     assert c['gnss_pos_rejected'] >= 10
+    # the step is reported as NIS far too high (P would need x 30,000: not inflated)
     steps = [s for _, s, _ in r.engine.recoveries]
-    assert steps == ['position reset'], r.engine.recoveries
+    assert steps.count('position reset') == 1 and 'inflate' not in steps, steps
+    assert set(steps) == {'position reset', 'NIS high'}
     assert r.engine.status.name == 'NAVIGATING'
     # on the shifted fixes: 300 m north of the truth at the end, to the fix noise
     sol, tr = r.solution, r.truth

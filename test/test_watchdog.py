@@ -197,7 +197,7 @@ def test_watchdog_bounds_a_runaway_sigma(drive):
     assert e.recoveries[-1][1] == 'bound'
 
 
-def test_overconfident_fixes_inflate_the_covariance(drive):
+def test_optimistic_fixes_are_reported_not_followed(drive):
     truth, imu, _ = drive
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=3.0, sigma_v=5.0), seed=4)
     told = gnss_measurements(gnss)
@@ -205,6 +205,21 @@ def test_overconfident_fixes_inflate_the_covariance(drive):
         m.cov_ned = m.cov_ned / 4.0
     bad = _run((truth, imu, told))
     good = _run((truth, imu, gnss_measurements(gnss)))
-    assert bad.counters['watchdog_inflations'] >= 1
-    assert good.counters['watchdog_inflations'] == 0
-    assert all(r[1] == 'inflate' for r in bad.recoveries)
+    assert bad.counters['watchdog_nis_high'] >= 1
+    assert bad.counters['watchdog_inflations'] == 0           # P is not the cause
+    assert good.counters['watchdog_nis_high'] == good.counters['watchdog_inflations'] == 0
+    assert {r[1] for r in bad.recoveries} == {'NIS high'}
+
+
+def test_an_overconfident_filter_is_inflated(drive):
+    # a consumer IMU configured as an industrial one, with 0.2 m fixes: P too small
+    truth = drive[0]
+    imu = simulate_imu(truth, preset('consumer'), seed=3)
+    meas = gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=0.2,
+                                                             sigma_v=0.4), seed=4))
+    e = _run((truth, imu, meas), params={'imu.grade': 'industrial'})
+    assert e.counters['watchdog_inflations'] >= 1
+    assert e.counters['resets'] == 0 and e.status.name == 'NAVIGATING'
+    # configured as what it is, the same data raises nothing
+    ok = _run((truth, imu, meas), params={'imu.grade': 'consumer'})
+    assert not [r for r in ok.recoveries]

@@ -17,10 +17,15 @@ and listed in ``recoveries``; none of them stops the engine:
 2. bound (``covariance_bounded``): a sigma above its bound is scaled back to half of it,
    row and column (D P D, which keeps P positive definite);
 3. inflate (``watchdog_inflations``): when the mean NIS of the last ``filter.nis_window``
-   accepted absolute fixes is above its chi-square bound (probability `P_INFLATE` of a false
-   alarm for a consistent filter), the filter is overconfident: the position, velocity and
-   attitude covariance is scaled by k = mean NIS / mean dof (at most `MAX_INFLATE`), and the
-   window starts again.  (Inflating on rejections instead would let a GNSS fault in.)
+   absolute fixes (accepted or not) is above its chi-square bound (probability `P_INFLATE` of a false
+   alarm for a consistent filter), S = H P H^T + R is too small.  With r = mean NIS / dof
+   and s the mean share of R in S, scaling P by k = (r - s) / (1 - s) would make the NIS
+   right.  When k <= `MAX_INFLATE`, the position, velocity and attitude covariance is scaled
+   by k: the filter was overconfident.  When it is larger, P alone is an unlikely cause (the
+   fixes are noisier than their covariance says, or the IMU noisier than ``imu.*``): it is
+   counted and reported (``watchdog_nis_high``) and P is left alone (inflating it that much
+   would make the solution follow the noise).  Either way the window starts again.  (Inflating on rejections instead
+   would let a GNSS fault in.)
 4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
    consecutive rejections, the position is set to the fix (a raw epoch: its single-point
    solution), its covariance to the fix's, its cross-covariances to zero, and the velocity
@@ -141,18 +146,16 @@ class WatchdogMixin:
         n, t0, window = self._reject_streak
         c = self.cfg
         new = not self._replaying or meas is self._report_meas
-        if rec.accepted:
-            window = (window + ((rec.nis, len(rec.y)),))[-c.nis_window:] if c.nis_window else ()
-            if c.nis_window and len(window) == c.nis_window:
+        if c.nis_window and math.isfinite(rec.nis):
+            # every tested fix, rejected ones too: the gate alone would hide how far off an
+            # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
+            window = (window + ((rec.nis, len(rec.y), rec.r_share),))[-c.nis_window:]
+            if len(window) == c.nis_window:
                 nis = sum(w[0] for w in window)
                 dof = sum(w[1] for w in window)
                 if nis > _chi2_bound(dof):
-                    k = min(nis / dof, MAX_INFLATE)
-                    self._inflate(k)
-                    window = ()
-                    self._recovery('inflate', f'mean NIS {nis / c.nis_window:.1f} of the last '
-                                   f'{c.nis_window} {meas.kind} fixes above its bound: '
-                                   f'covariance x {k:.1f}', 'watchdog_inflations', new)
+                    window = self._overconfident(meas, nis / dof, window, new)
+        if rec.accepted:
             self._reject_streak = (0, None, window)
             return
         n, t0 = n + 1, meas.time if t0 is None else t0
@@ -163,6 +166,24 @@ class WatchdogMixin:
             self._reset_position(meas, nav, meas.time - t0, new)
         elif limit and n >= 2 * limit and new:
             self._deferred_reset = what
+
+    def _overconfident(self, meas, ratio, window, new):
+        """Step 3: inflate P, or report optimistic fixes (module docstring); the new
+        (empty) window."""
+        share = min(sum(w[2] for w in window) / len(window), 1.0 - 1e-9)
+        k = (ratio - share) / (1.0 - share)
+        what = f'mean NIS / dof {ratio:.1f} over the last {len(window)} {meas.kind} fixes'
+        if k <= MAX_INFLATE:
+            k = max(k, 1.5)
+            self._inflate(k)
+            self._recovery('inflate', f'{what}: covariance x {k:.1f}', 'watchdog_inflations',
+                           new)
+        else:
+            self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
+                           f'fixes\' own covariance; P would need x {k:.0f}: the fixes are '
+                           'noisier than their covariance, or the IMU than imu.* says',
+                           'watchdog_nis_high', new)
+        return ()
 
     def _inflate(self, k):
         """Scale the position, velocity and attitude variances by ``k`` (D P D)."""
