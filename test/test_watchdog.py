@@ -175,7 +175,7 @@ def test_watchdog_realigns_on_a_state_that_is_not_finite(drive):
     e._pva = tuple(p)
     truth, imu, _ = drive
     k = int(np.searchsorted(imu.t, 50.0))
-    for j in range(k, k + 30):
+    for j in range(k, k + 150):        # the watchdog looks once a second
         e.add_imu(imu.t[j], imu.gyro[j], imu.accel[j])
     assert e.counters['resets'] == 1 and e.kf is None
     assert e.degraded[0] == 'navigation state not finite'
@@ -189,7 +189,7 @@ def test_watchdog_bounds_a_runaway_sigma(drive):
     e.kf.P = P
     truth, imu, _ = drive
     k = int(np.searchsorted(imu.t, 50.0))
-    for j in range(k, k + 30):
+    for j in range(k, k + 150):        # the watchdog looks once a second
         e.add_imu(imu.t[j], imu.gyro[j], imu.accel[j])
     assert e.counters['covariance_bounded'] == 1 and e.counters['resets'] == 0
     assert e.kf.P[p, p] <= 0.25e10 * 1.01         # half the 100 km bound

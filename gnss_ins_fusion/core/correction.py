@@ -43,7 +43,7 @@ class CorrectionMixin:
         new = not self._replaying or meas is self._report_meas
         if meas.absolute:
             # sustained rejection of absolute fixes: inflate, reset, align again (`watchdog`)
-            self._absolute_result(meas, rec, nav)
+            self._absolute_result(meas, rec, nav, R)
         if new:
             self.counters[f'{meas.kind}_{"accepted" if rec.accepted else "rejected"}'] += 1
             self.records.append(rec)

@@ -75,7 +75,6 @@ class ErrorStateKalman:
             return rec, None
         # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse)
         nis = float(z @ dpotrs(cS, z, lower=1)[0])
-        r_share = float(np.trace(R) / np.trace(S))      # the nominal R's share of S
         threshold = (gating.chi2_threshold(m, policy.p_false_alarm)
                      if policy.p_false_alarm > 0.0 else float('inf'))
         weight = np.ones(m)
@@ -84,7 +83,7 @@ class ErrorStateKalman:
                                              k1=policy.robust_k1)
         if nis > threshold and policy.robust == 'none':
             rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
-                                   reason='chi-square gate', r_share=r_share)
+                                   reason='chi-square gate')
             return rec, None
         if policy.robust != 'none' and np.all(weight >= gating.IGG3_CAP):
             # every component is beyond the rejection threshold: the equivalent weight is
@@ -111,8 +110,7 @@ class ErrorStateKalman:
         ikh = self._eye - K @ H
         P = ikh @ P @ ikh.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
-        rec = InnovationRecord(kind, time, z, S, nis, m, threshold, True, weight,
-                               r_share=r_share)
+        rec = InnovationRecord(kind, time, z, S, nis, m, threshold, True, weight)
         return rec, dx
 
     def check(self, max_sigma=None):

@@ -55,7 +55,6 @@ class InnovationRecord:
     threshold  chi-square gate applied to nis (inf when gating is off)
     accepted   whether the update was applied
     weight  robust down-weighting factor applied to R (1: none), per component
-    r_share tr(R) / tr(S) of an applied update: near 1, S is mostly the measurement's noise
     """
 
     kind: str
@@ -68,4 +67,3 @@ class InnovationRecord:
     accepted: bool
     weight: np.ndarray = None
     reason: str = ''
-    r_share: float = float('nan')   # tr(R) / tr(S): the measurement noise's share of S

@@ -118,6 +118,7 @@ class StartupMixin:
         self._pre_meas.clear()
         self._start_deferred = None
         self._reject_streak = (0, None, ())
+        self._watch_next = -math.inf
         # (reason, time of the first IMU sample after the reset: set on its arrival, on the
         # new clock if the reset was for a clock that went back)
         self.degraded = (reason, None)

@@ -1,7 +1,7 @@
 """Filter health: the engine's watchdog and its recovery steps (mixed into `InsEngine`).
 
 Checks
-* at every covariance epoch (``filter.cov_interval``): the navigation state is finite and
+* once a second (`WATCH_INTERVAL`, at a covariance epoch): the navigation state is finite and
   physical (speed at most ``filter.max_speed``, height in (-10 km, 1000 km), gyro bias below
   `MAX_GYRO_BIAS`, accelerometer bias below `MAX_ACCEL_BIAS`), the covariance diagonal is
   finite and each navigation sigma is inside `SIGMA_BOUNDS`;
@@ -53,6 +53,7 @@ SIGMA_BOUNDS = {'POS': 1e5, 'VEL': 1e3, 'ATT': 1.0, 'BG': 0.1, 'BA': 1.0}
 MAX_GYRO_BIAS = 0.2        # [rad/s] (11 deg/s) a larger estimate is not a bias
 MAX_ACCEL_BIAS = 2.0       # [m/s^2] (0.2 g)
 _HEIGHT = (-1e4, 1e6)      # [m] as `GnssPosition.check`
+WATCH_INTERVAL = 1.0       # [s] of the periodic check
 P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
 MAX_INFLATE = 10.0         # largest inflation factor (variance)
 
@@ -77,6 +78,7 @@ class WatchdogMixin:
             b2 += [bound * bound] * (sl.stop - sl.start)
         self._bound_ix, self._bound_var = np.array(ix), np.array(b2)
         self._max_speed2 = self.cfg.max_speed ** 2
+        self._watch_next = -math.inf
 
     def _recovery(self, step, reason, counter, new=None):
         """Count and report a step (once: not again when a replay of the history repeats
@@ -89,6 +91,9 @@ class WatchdogMixin:
     # ------------------------------------------------------------------ checks
     def _watch(self):
         """The periodic check of the state and the covariance (module docstring)."""
+        if self._t < self._watch_next:
+            return
+        self._watch_next = self._t + WATCH_INTERVAL
         p, bg, ba = self._pva, self._bg, self._ba
         x = sum(p) + sum(bg) + sum(ba)
         if x - x != 0.0:
@@ -138,7 +143,7 @@ class WatchdogMixin:
             self._recovery('repair', f'covariance {status}', 'covariance_repairs')
 
     # ------------------------------------------------------------------ rejection streaks
-    def _absolute_result(self, meas, rec, nav):
+    def _absolute_result(self, meas, rec, nav, R):
         """Count an absolute fix's verdict; take the step its NIS or its rejection streak
         calls for.  The streak and the NIS window live in ``_reject_streak`` (n, time of the
         first rejection, ((nis, dof), ...) of recent accepted fixes): a checkpoint keeps
@@ -149,7 +154,9 @@ class WatchdogMixin:
         if c.nis_window and math.isfinite(rec.nis):
             # every tested fix, rejected ones too: the gate alone would hide how far off an
             # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
-            window = (window + ((rec.nis, len(rec.y), rec.r_share),))[-c.nis_window:]
+            # (NIS, dof, the share of the nominal R in S)
+            share = R.trace() / rec.S.trace()
+            window = (window + ((rec.nis, len(rec.y), share),))[-c.nis_window:]
             if len(window) == c.nis_window:
                 nis = sum(w[0] for w in window)
                 dof = sum(w[1] for w in window)
