@@ -21,11 +21,15 @@ import numpy as np
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import evaluation, frames
 from gnss_ins_fusion.core.attitude import quat_to_mat
+from gnss_ins_fusion.core.bounded_record import BoundedRecord
 
 TRUTH_FIX = '/ground_truth/fix'
 TRUTH_ODOM = '/ground_truth/odometry'
 OUT_FIX = '/gnss_ins/fix'
 OUT_ODOM = '/gnss_ins/odometry'
+
+
+TRUTH_ROWS = 16384     # ground-truth pairs kept (BoundedRecord): 1.5 MB
 
 
 def open_bag(path):
@@ -39,21 +43,21 @@ def open_bag(path):
 
 
 class TruthCollector:
-    """Collects /ground_truth/fix and /ground_truth/odometry messages into a Trajectory."""
+    """Collects /ground_truth/fix and /ground_truth/odometry messages into a Trajectory, in
+    bounded memory (`BoundedRecord`: beyond `TRUTH_ROWS` pairs the rate halves)."""
 
-    def __init__(self):
-        self.fix = {k: [] for k in ('t', 'lat', 'lon', 'h')}
-        self.att = {k: [] for k in ('t', 'quat_nb', 'vel_ned')}
+    def __init__(self, capacity=None):
+        cap = TRUTH_ROWS if capacity is None else capacity
+        self.fix = BoundedRecord({'lat': (), 'lon': (), 'h': ()}, capacity=cap)
+        self.att = BoundedRecord({'quat_nb': (4,), 'vel_ned': (3,)}, capacity=cap)
 
     def add_fix(self, msg):
         self.add_fix_values(cv.stamp_to_sec(msg.header.stamp), msg.latitude, msg.longitude,
                             msg.altitude)
 
     def add_fix_values(self, t, lat_deg, lon_deg, h):
-        self.fix['t'].append(t)
-        self.fix['lat'].append(math.radians(lat_deg))
-        self.fix['lon'].append(math.radians(lon_deg))
-        self.fix['h'].append(h)
+        if self.fix.due(t):
+            self.fix.add(t, lat=math.radians(lat_deg), lon=math.radians(lon_deg), h=h)
 
     def add_odometry(self, msg):
         o, v = msg.pose.pose.orientation, msg.twist.twist.linear
@@ -62,24 +66,24 @@ class TruthCollector:
 
     def add_odometry_values(self, t, quat_xyzw, vel_flu):
         """Orientation (ENU <- FLU) and body FLU velocity as stored in nav_msgs/Odometry."""
-        self.att['t'].append(t)
-        self.att['quat_nb'].append((quat_xyzw[3], *quat_xyzw[:3]))   # ENU/FLU, w first,
-        self.att['vel_ned'].append(tuple(vel_flu))                  # until trajectory()
+        if self.att.due(t):
+            # ENU/FLU, w first, and the FLU velocity, until trajectory()
+            self.att.add(t, quat_nb=(quat_xyzw[3], *quat_xyzw[:3]), vel_ned=vel_flu)
 
     def trajectory(self):
         """The truth as an `evaluation.Trajectory`, or None when the bag has none."""
-        n = len(self.fix['t'])
-        if n < 2 or len(self.att['t']) != n:
+        fix, att = self.fix.arrays(), self.att.arrays()
+        n = len(fix['t'])
+        if n < 2 or len(att['t']) != n:
             return None
-        order = np.argsort(self.fix['t'], kind='stable')
-        q_nb = frames.quat_flip_ros(np.asarray(self.att['quat_nb'], dtype=float))
+        order = np.argsort(fix['t'], kind='stable')
+        q_nb = frames.quat_flip_ros(att['quat_nb'])
         # v_n = C_nb(FRD) C_FRD<-FLU v_FLU, for all epochs at once
-        v_frd = np.asarray(self.att['vel_ned'], dtype=float) * np.array([1.0, -1.0, -1.0])
+        v_frd = att['vel_ned'] * np.array([1.0, -1.0, -1.0])
         vel_ned = np.einsum('nij,nj->ni', evaluation.quat_to_mat_batch(q_nb), v_frd)
         return evaluation.Trajectory(
-            t=np.asarray(self.fix['t'])[order], lat=np.asarray(self.fix['lat'])[order],
-            lon=np.asarray(self.fix['lon'])[order], h=np.asarray(self.fix['h'])[order],
-            vel_ned=vel_ned[order], quat_nb=q_nb[order])
+            t=fix['t'][order], lat=fix['lat'][order], lon=fix['lon'][order],
+            h=fix['h'][order], vel_ned=vel_ned[order], quat_nb=q_nb[order])
 
 
 def odometry_attitude_velocity(msg):

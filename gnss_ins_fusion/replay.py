@@ -24,6 +24,7 @@ from rosbags.typesys import Stores, get_typestore
 from gnss_ins_fusion import bag_input, bag_output
 from gnss_ins_fusion import conversions as cv
 from gnss_ins_fusion.core import earth, evaluation
+from gnss_ins_fusion.core.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
@@ -31,6 +32,7 @@ from gnss_ins_fusion.bag_eval import detect_outages
 from gnss_ins_fusion.health import engine_status
 
 _FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
+_RECORD_ROWS = 8192     # solution rows kept for the report (BoundedRecord): 6 MB
 
 
 @dataclasses.dataclass
@@ -107,7 +109,9 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     engine = InsEngine(cfg)
     rejected = collections.Counter()
     inputs = {}
-    sol = {k: [] for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'P')}
+    # the solution for the accuracy report and the plot: every 0.1 s, in bounded memory
+    sol = BoundedRecord({'lat': (), 'lon': (), 'h': (), 'vel_ned': (3,), 'quat_nb': (4,),
+                         'P': (9, 9)}, capacity=_RECORD_ROWS, interval=0.1)
     tr = None                       # the bag's ground truth, from the last event
     fix_times = []
     fix_pos = ([], [], [])
@@ -176,12 +180,10 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                             pos = engine.idx.POS
                             writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
                     if t >= next_sample:
-                        next_sample = t + 0.1
                         P = covariance(cov_interval, copy=False)
-                        for k, v in (('t', t), ('lat', pva[0]), ('lon', pva[1]), ('h', pva[2]),
-                                     ('vel_ned', pva[3:6]), ('quat_nb', pva[6:10]),
-                                     ('P', P[:9, :9].copy())):
-                            sol[k].append(v)
+                        sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
+                                quat_nb=pva[6:10], P=P[:9, :9])
+                        next_sample = sol.next_t
                     if writer is not None and t >= next_diag:
                         next_diag = t + 1.0
                         writer.diagnostics(t, _diagnostics_cdr(
@@ -213,7 +215,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
         if reader is not None:
             reader.stop()
     elapsed = time.perf_counter() - t_wall
-    solution = {k: np.array(v) for k, v in sol.items()}
+    solution = sol.arrays()
     outages = detect_outages(fix_times)
     metrics = None
     if tr is not None and len(solution['t']):
