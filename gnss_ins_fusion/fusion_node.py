@@ -28,7 +28,7 @@ from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
 from gnss_ins_fusion.core.engine import InsEngine
 from gnss_ins_fusion.health import engine_status
-from gnss_ins_fusion.input_guard import InputGuard
+from gnss_ins_fusion.input_guard import InputGuard, receiving_clock
 
 # name: (default, unit, description)
 NODE_PARAMS = {
@@ -121,8 +121,7 @@ def make_node(node_name='fusion_node', **kwargs):
                 node['input.max_stamp_ahead'], self.get_logger().warning)
             self.rejected = self.guard.rejected
             self._rejected_prev = {}
-            # the receiving clock for the stamp check: wall time, or the sim clock
-            self._sim_time = bool(self.get_parameter('use_sim_time').value)
+            self._now = receiving_clock(self)
             self._warn_unknown_params()
             self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
             self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
@@ -199,18 +198,8 @@ def make_node(node_name='fusion_node', **kwargs):
         def _reject(self, topic, why):
             self.guard.reject(topic, why)
 
-        def _now(self):
-            if self._sim_time:
-                return self.get_clock().now().nanoseconds * 1e-9
-            return time.time()
-
         def _bad_header(self, topic, msg):
-            st = msg.header.stamp
-            why = self.guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
-                                    self._now())
-            if why:
-                self._reject(topic, why)
-            return why
+            return self.guard.message(topic, msg, self._now())
 
         def _count(self, topic):
             self.inputs[topic] = self.inputs.get(topic, 0) + 1

@@ -62,6 +62,14 @@ class InputGuard:
             return f"frame_id '{got}', expected '{exp}'"
         return ''
 
+    def message(self, topic, msg, received=None):
+        """`header` on a message object's header; a rejection is counted (`reject`)."""
+        st = msg.header.stamp
+        why = self.header(topic, st.sec, st.nanosec, msg.header.frame_id, received)
+        if why:
+            self.reject(topic, why)
+        return why
+
     def reject(self, topic, why):
         """Count a rejected message and warn, rate-limited per (topic, reason)."""
         key = f'{topic}: {why}'
@@ -87,3 +95,12 @@ class InputGuard:
         out = {f'rejected {k}': str(n) for k, n in self.rejected.items()}
         out.update({f'repaired {k}': str(n) for k, n in self.repaired.items()})
         return out
+
+
+def receiving_clock(node):
+    """A function giving the receiving time [s] for the stamp check: the node's clock with
+    use_sim_time (the sim clock), else the wall clock (much cheaper per message)."""
+    if node.get_parameter('use_sim_time').value:
+        clock = node.get_clock()
+        return lambda: clock.now().nanoseconds * 1e-9
+    return time.time

@@ -31,7 +31,7 @@ from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion import fusion_node
 from gnss_ins_fusion.fusion_node import ParameterError, _ros_default, load_nav
-from gnss_ins_fusion.input_guard import InputGuard
+from gnss_ins_fusion.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.integrity_session import MonitorSession, level_of
 
 SHARED_PREFIXES = ('gnss.', 'tight.', 'integrity.')
@@ -108,7 +108,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
             # header checks and rejection counting as in the fusion node (`input_guard`)
             self.guard = InputGuard({}, 1.0, self.get_logger().warning)
             self.rejected = self.guard.rejected
-            self._sim_time = bool(self.get_parameter('use_sim_time').value)
+            self._now = receiving_clock(self)
             self._last_event = None
             self.pub_obs = self.create_publisher(PointCloud2, 'gnss/observations_screened', 10)
             self.pub_fix = self.create_publisher(NavSatFix, 'gnss/fix_screened', 10)
@@ -134,13 +134,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
             self.guard.reject(topic, why)
 
         def _bad_header(self, topic, msg):
-            st = msg.header.stamp
-            now = (self.get_clock().now().nanoseconds * 1e-9 if self._sim_time
-                   else time.time())
-            why = self.guard.header(topic, st.sec, st.nanosec, msg.header.frame_id, now)
-            if why:
-                self._reject(topic, why)
-            return why
+            return self.guard.message(topic, msg, self._now())
 
         def on_datum(self, msg):
             if self.fixed_datum:
