@@ -39,7 +39,12 @@ def spin(name, make_nodes, args=None, tune_gc=False):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # a KeyboardInterrupt can still arrive here, after the executor stopped for the same
+        # Ctrl-C (seen once on a loaded machine, as a traceback at exit): end cleanly
+        try:
+            for node in nodes:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except KeyboardInterrupt:
+            rclpy.try_shutdown()
     return 0
