@@ -112,6 +112,7 @@ def main():
     edit_imu, edit_fix, offset = scenario_edit(name)
     j = 0
     sent = 0
+    paused = False
     for k in range(len(imu.t)):
         t = float(imu.t[k])
         while j < len(gnss.t) and gnss.t[j] <= t:
@@ -132,6 +133,13 @@ def main():
         while node.inputs.get('imu', 0) < sent and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.005)
         ex.spin_once(timeout_sec=0.0)
+        if node.engine.degraded is not None and not paused:
+            # the paced run is faster than real time: hold on while the node is degraded
+            # until its next /diagnostics (wall-clock timer) has reported it
+            paused = True
+            n0, deadline = len(levels), time.monotonic() + 1.0
+            while len(levels) == n0 and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.01)
     end = time.monotonic() + 1.0
     while time.monotonic() < end:
         ex.spin_once(timeout_sec=0.02)
