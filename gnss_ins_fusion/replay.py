@@ -67,6 +67,26 @@ class ReplayResult:
     fixes: tuple = None          # (lat, lon, h) arrays of the fixes used [rad, rad, m]
     truth: object = None         # evaluation.Trajectory of the bag's ground truth, if any
     outages: tuple = ()          # GNSS outage windows detected in the fixes [s]
+    distance_m: float = 0.0      # horizontal distance travelled, from 0.1 s outputs
+    largest_step_m: float = None  # the largest horizontal step between 0.1 s outputs
+
+
+class _Track:
+    """Distance travelled and the largest step between successive 0.1 s outputs, summed as
+    they come (the solution record thins out on long bags; a jump must still show)."""
+
+    def __init__(self):
+        self.prev = None
+        self.distance = 0.0
+        self.largest = None
+
+    def add(self, lat, lon, h):
+        if self.prev is not None:
+            d = earth.lla_to_ned(lat, lon, h, *self.prev)
+            step = math.hypot(float(d[0]), float(d[1]))
+            self.distance += step
+            self.largest = step if self.largest is None else max(self.largest, step)
+        self.prev = (lat, lon, h)
 
 
 def _diagnostics_cdr(ts, t, level, message, values):
@@ -112,6 +132,7 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     # the solution for the accuracy report and the plot: every 0.1 s, in bounded memory
     sol = BoundedRecord({'lat': (), 'lon': (), 'h': (), 'vel_ned': (3,), 'quat_nb': (4,),
                          'P': (9, 9)}, capacity=_RECORD_ROWS, interval=0.1)
+    track = _Track()                # distance and the largest step, every 0.1 s
     tr = None                       # the bag's ground truth, from the last event
     fix_times = []
     fix_pos = ([], [], [])
@@ -180,10 +201,12 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                             pos = engine.idx.POS
                             writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
                     if t >= next_sample:
-                        P = covariance(cov_interval, copy=False)
-                        sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
-                                quat_nb=pva[6:10], P=P[:9, :9])
-                        next_sample = sol.next_t
+                        next_sample = t + 0.1
+                        track.add(pva[0], pva[1], pva[2])
+                        if sol.due(t):
+                            P = covariance(cov_interval, copy=False)
+                            sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
+                                    quat_nb=pva[6:10], P=P[:9, :9])
                     if writer is not None and t >= next_diag:
                         next_diag = t + 1.0
                         writer.diagnostics(t, _diagnostics_cdr(
@@ -230,7 +253,8 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
         messages_written=written, elapsed_s=elapsed,
         imu_samples_per_second=(inputs.get(topics.imu, 0) / elapsed if elapsed > 0
                                 else float('nan')),
-        datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages)
+        datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages,
+        distance_m=track.distance, largest_step_m=track.largest)
 
 
 def summary(result):
@@ -239,12 +263,9 @@ def summary(result):
            'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
            'messages_written': result.messages_written, 'counters': result.counters,
            'rejected_inputs': result.rejected_inputs}
-    if result.solution['t'].size > 1:
-        s = result.solution
-        d = earth.lla_to_ned(s['lat'], s['lon'], s['h'], s['lat'][0], s['lon'][0], s['h'][0])
-        steps = np.linalg.norm(np.diff(d[:, :2], axis=0), axis=1)
-        out['distance_travelled_m'] = float(steps.sum())
-        out['largest_output_step_m'] = float(steps.max())
+    if result.largest_step_m is not None:
+        out['distance_travelled_m'] = result.distance_m
+        out['largest_output_step_m'] = result.largest_step_m
     m = result.metrics
     if m is not None:
         md = m.to_dict()
