@@ -179,9 +179,8 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
     elif not np.isfinite(cov_enu).all():
         return None, 'non-finite covariance'
     else:
+        # positive definiteness: meas.check() below, on the NED covariance the engine uses
         cov_enu = 0.5 * (cov_enu + cov_enu.T)
-        if np.min(np.linalg.eigvalsh(cov_enu)) <= 0.0:
-            return None, 'covariance not positive definite'
     meas = GnssPosition(t, math.radians(lat), math.radians(lon), alt,
                         frames.cov_enu_to_ned(cov_enu), lever_arm)
     why = meas.check()        # the engine's own test, on the covariance it will use
@@ -201,9 +200,7 @@ def twist_velocity(msg, lever_arm=None):
         return None, f'velocity above {MAX_SPEED:.0f} m/s'
     if not np.any(cov):
         return None, 'velocity covariance unknown (all zeros)'
-    cov = 0.5 * (cov + cov.T)
-    if np.min(np.linalg.eigvalsh(cov)) <= 0.0:
-        return None, 'velocity covariance not positive definite'
+    cov = 0.5 * (cov + cov.T)           # positive definite: meas.check() below
     meas = GnssVelocity(t, frames.enu_to_ned(v_enu), frames.cov_enu_to_ned(cov), lever_arm)
     why = meas.check()
     return (None, why) if why else (meas, '')

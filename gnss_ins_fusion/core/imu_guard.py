@@ -24,10 +24,11 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 
 import math
 
+from gnss_ins_fusion.core import units
 from gnss_ins_fusion.core.history import _EPS_T
 
 RAIL_RATE = 3.0        # [rad/s] a repeated rate above this is a rail (range unknown)
-RAIL_ACCEL = 2.0 * 9.80665   # [m/s^2] a repeated specific force above this is a rail
+RAIL_ACCEL = 2.0 * units.G0   # [m/s^2] a repeated specific force above this is a rail
 _AT_RANGE = 0.999      # a component at this share of the range is at the rail
 
 
