@@ -92,19 +92,24 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
         assert r['fusion_rejected'] == {'fix: status NO_FIX': 5}
     assert r['excluded_by_sat'] == {'fix': 5}
     assert any(e['excluded'] == 'fix' and e['level'] == 1 for e in r['events'])
-    # the published track, against the truth's displacement from 10 s before the jump:
-    # within a few metres through and after it (not 707 m)
+    # every odometry message the node published reached the watcher
+    assert r['odom'] == r['odom_sent'] > 3000
+    # the published track against the truth, less its mean offset over the 10 s before the
+    # jump (the datum is the first solution, so the track is offset by that fix's error):
+    # within a few metres through and after the jump (not 707 m)
     from gnss_ins_fusion.core import earth
 
     def truth_enu(stamp):
         k = min(range(len(truth.t)), key=lambda i: abs(truth.t[i] + 1000.0 - stamp))
         return earth.lla_to_enu(truth.lat[k], truth.lon[k], truth.h[k],
                                 truth.lat[0], truth.lon[0], truth.h[0])
-    first = next(p for p in r['odom_xy'] if p[0] >= 1030.0)
-    t0 = truth_enu(first[0])
-    errors = [math.hypot(x - first[1] - (e[0] - t0[0]), y - first[2] - (e[1] - t0[1]))
-              for t, x, y in r['odom_xy'] if t >= 1030.0 for e in [truth_enu(t)]]
-    assert len(errors) >= 50 and max(errors) < 5.0
+    offsets = [(t, x - e[0], y - e[1]) for t, x, y in r['odom_xy'] if t >= 1030.0
+               for e in [truth_enu(t)]]
+    before = [(dx, dy) for t, dx, dy in offsets if t < 1040.0]
+    mean_dx = sum(d[0] for d in before) / len(before)
+    mean_dy = sum(d[1] for d in before) / len(before)
+    errors = [math.hypot(dx - mean_dx, dy - mean_dy) for t, dx, dy in offsets]
+    assert len(before) >= 90 and len(errors) >= 290 and max(errors) < 5.0
     assert r['counters'].get('resets', 0) == 0
 
 

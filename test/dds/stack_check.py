@@ -38,6 +38,15 @@ def main():
     watcher = rclpy.create_node('watcher', use_global_arguments=False)
     odom, events, diag, screened = [], [], {}, []
     watcher.create_subscription(Odometry, '/gnss_ins/odometry', odom.append, 1000)
+    # count what the node publishes, so that pacing waits for the watcher too (otherwise its
+    # queue overflows on a loaded machine and the track has holes)
+    odom_sent = [0]
+    publish_odom = fusion.pub_odom.publish
+
+    def counted_publish(msg):
+        odom_sent[0] += 1
+        publish_odom(msg)
+    fusion.pub_odom.publish = counted_publish
 
     def on_event(m):
         events.append({'level': m.level[0], 'message': m.message,
@@ -71,7 +80,8 @@ def main():
         while time.monotonic() < end and (
                 fusion.inputs.get('imu', 0) < sent['/imu/data']
                 or monitor.inputs[kind] < sent[gnss_topic]
-                or fusion.inputs.get(kind, 0) < monitor.published[kind]):
+                or fusion.inputs.get(kind, 0) < monitor.published[kind]
+                or len(odom) < odom_sent[0]):
             ex.spin_once(timeout_sec=0.001)
         if topic in sent:
             sent[topic] += 1
@@ -91,7 +101,7 @@ def main():
         'monitor_inputs': dict(monitor.inputs), 'monitor': dict(monitor.session.counters),
         'excluded_by_sat': dict(monitor.session.excluded_by_sat), 'sent': sent,
         'events': events, 'diag': diag, 'screened': screened, 'fixes': fixes,
-        'odom': len(odom), 'published': dict(monitor.published),
+        'odom': len(odom), 'odom_sent': odom_sent[0], 'published': dict(monitor.published),
         'odom_xy': [[o.header.stamp.sec + o.header.stamp.nanosec * 1e-9,
                      o.pose.pose.position.x, o.pose.pose.position.y] for o in odom[::10]],
         'rejected': dict(monitor.rejected), 'fusion_rejected': dict(fusion.rejected)}))
