@@ -1,5 +1,5 @@
 """`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
-stack, monitor).
+stack, monitor, allan).
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
     gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
@@ -12,6 +12,8 @@ stack, monitor).
     gnss-ins-fusion stack [--params-file config/stack.yaml] [--processes 2] [--unscreened]
                           [--ros-args -p NODE:NAME:=VALUE ...]
     gnss-ins-fusion monitor IN_BAG [--config YAML] [--tight --nav NAV] [--json OUT]
+    gnss-ins-fusion simulate --static --out BAG_OR_CSV [--grade G] [--duration S] [--rate HZ]
+    gnss-ins-fusion allan BAG_OR_CSV [--topic /imu/data] [--out REPORT_DIR]
 
 Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
 """
@@ -111,8 +113,16 @@ def cmd_simulate(a):
         raise ValueError('--canyon needs --raw NAV_FILE')
     if a.raw and not pathlib.Path(a.raw).is_file():
         raise FileNotFoundError(f'no such navigation file: {a.raw}')
+    if a.static:
+        from gnss_ins_fusion.sim.static_writer import write_static
+        n = write_static(a.out, preset(a.grade), a.duration, a.rate, seed=a.seed,
+                         bias_model=a.bias_model or 'flicker', storage=a.storage)
+        print(f'wrote {a.out}: {n} static {a.grade} IMU samples at {a.rate:g} Hz '
+              f'({a.bias_model or "flicker"} bias)')
+        return 0
     truth = car_drive(duration=a.duration, rate=a.rate)
-    imu = simulate_imu(truth, preset(a.grade), seed=a.seed)
+    imu = simulate_imu(truth, preset(a.grade), seed=a.seed,
+                       bias_model=a.bias_model or 'gauss_markov')
     gnss = raw = None
     if not a.raw_only:
         outages = tuple(tuple(map(float, o.split(':'))) for o in a.outage)
@@ -130,6 +140,32 @@ def cmd_simulate(a):
         nv = raw.n_visible
         print(f'raw observations: {len(raw)} epochs, {nv.min() if len(nv) else 0}-'
               f'{nv.max() if len(nv) else 0} satellites per epoch ({a.raw})')
+    return 0
+
+
+def cmd_allan(a):
+    import math as _math
+    from gnss_ins_fusion import allan_report, allan_tool
+    from gnss_ins_fusion.allan_input import InputError
+    try:
+        rep = allan_tool.analyse(a.recording, a.topic, window=a.window,
+                                 min_stretch=a.min_stretch,
+                                 gyro_mean_tol=_math.radians(a.gyro_mean_tol),
+                                 accel_step_tol=a.accel_step_tol, std_factor=a.std_factor)
+    except InputError as e:
+        print(f'error: {e}', file=sys.stderr)
+        return 2
+    command = 'gnss-ins-fusion allan ' + ' '.join(sys.argv[2:])
+    print(allan_report.table(rep), end='')
+    print()
+    print(allan_report.yaml_snippet(rep, command), end='')
+    for w in rep.warnings:
+        print(f'warning: {w}', file=sys.stderr)
+    if a.out:
+        written = allan_report.write_all(a.out, rep, command)
+        print(f'wrote {", ".join(written)} to {a.out}')
+        if not any(w.endswith('.png') for w in written):
+            print('warning: no plots: matplotlib is not installed', file=sys.stderr)
     return 0
 
 
@@ -269,7 +305,34 @@ def main(argv=None):
                    metavar=('T0', 'T1', 'N'),
                    help='with --raw: keep only the N highest satellites for sim time '
                    'T0 <= t < T1 [s] (repeatable)')
+    s.add_argument('--static', action='store_true',
+                   help='a static IMU recording only (for `allan`), streamed; --out X.csv '
+                   'writes a CSV instead of a bag')
+    s.add_argument('--bias-model', choices=('gauss_markov', 'flicker'),
+                   help='in-run bias: the filter\'s Gauss-Markov model, or flicker noise with '
+                   'the datasheet\'s Allan floor of 0.664 x bias instability (default: '
+                   'flicker with --static, gauss_markov otherwise)')
     s.set_defaults(fn=cmd_simulate)
+    al = sub.add_parser('allan', help='IMU noise from a static recording: Allan deviation, '
+                        'datasheet table, filter parameters')
+    al.add_argument('recording', help='ROS 1 / ROS 2 bag, or CSV (header t,gx,gy,gz,ax,ay,az '
+                    '[s, rad/s, m/s^2])')
+    al.add_argument('--topic', help='sensor_msgs/Imu topic (default: the only one)')
+    al.add_argument('--out', help='report directory: report.txt, fusion_imu.yaml, allan.csv, '
+                    'allan.json, allan_gyro.png, allan_accel.png')
+    al.add_argument('--window', type=float, default=1.0,
+                    help='[s] motion-detection window')
+    al.add_argument('--min-stretch', type=float, default=10.0,
+                    help='[s] shortest static stretch analysed when the recording moves')
+    al.add_argument('--gyro-mean-tol', type=float, default=0.2,
+                    help='[deg/s] a window whose mean rate is further than this from the '
+                    'median is turning')
+    al.add_argument('--accel-step-tol', type=float, default=0.1,
+                    help='[m/s^2] a change of mean acceleration between windows above this is '
+                    'motion')
+    al.add_argument('--std-factor', type=float, default=3.0,
+                    help='[-] a window noisier than this many times the quiet level is moving')
+    al.set_defaults(fn=cmd_allan)
     e = sub.add_parser('evaluate', help='accuracy of a recorded output bag against the truth')
     e.add_argument('out_bag', help='bag with /gnss_ins/fix and /gnss_ins/odometry')
     e.add_argument('--truth', required=True, help='bag with /ground_truth/* and the fixes')

@@ -25,7 +25,7 @@ from scipy.signal import lfilter
 
 from gnss_ins_fusion.core import units
 from gnss_ins_fusion.core.imu_grades import ImuSpec
-
+from gnss_ins_fusion.sim.static_imu import bias_processes, component_rngs
 
 
 @dataclasses.dataclass
@@ -111,7 +111,7 @@ def _quantize(x, lsb):
 
 
 def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=True,
-                 noise=True, quantization=True):
+                 noise=True, quantization=True, bias_model='gauss_markov'):
     """Simulate gyro and accelerometer samples for ``truth`` with the errors of ``spec``.
 
     Parameters
@@ -124,6 +124,10 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
         Seed of ``np.random.SeedSequence``; the same seed gives the same data.
     bias, scale, misalignment, noise, quantization : bool
         Switch individual error terms off (the draws of the others are unaffected).
+    bias_model : str
+        'gauss_markov' (the filter's model, `core.imu_grades`) or 'flicker' (the datasheet's
+        bias instability: an Allan floor of 0.664 B up to the correlation time;
+        `sim.static_imu`).
 
     Returns
     -------
@@ -148,7 +152,12 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
         rng_bias, rng_err, rng_noise = streams[3 * i], streams[3 * i + 1], streams[3 * i + 2]
         # Turn-on constant + Gauss-Markov in-run bias [core.imu_grades docstring].
         b_on = to_si(turn_on) * rng_bias.standard_normal(3)
-        b_gm = gauss_markov(rng_bias, t, to_si(instab), tau)
+        if bias_model == 'gauss_markov':
+            b_gm = gauss_markov(rng_bias, t, to_si(instab), tau)
+        else:
+            sigmas, taus = bias_processes(to_si(instab), tau, bias_model)
+            b_gm = sum(gauss_markov(r, t, sc, tc) for r, sc, tc in
+                       zip(component_rngs(rng_bias, len(sigmas)), sigmas, taus))
         s = units.ppm_to_si(sf_ppm) * rng_err.standard_normal(3)
         m = _misalignment(rng_err, units.mrad_to_si(spec.misalignment))
         w = sig_white * rng_noise.standard_normal((n, 3))
@@ -170,7 +179,7 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
     return ImuData(t=t.copy(), dt=dt, spec=spec, seed=seed, **out)
 
 
-def static_recording(spec, duration, rate, seed=0, **static_kwargs):
+def static_recording(spec, duration, rate, seed=0, bias_model='gauss_markov', **static_kwargs):
     """IMU data of a vehicle at rest (for Allan-variance work).
 
     Parameters
@@ -179,6 +188,8 @@ def static_recording(spec, duration, rate, seed=0, **static_kwargs):
     duration : float  [s]
     rate : float  [Hz]
     seed : int
+    bias_model : str
+        As `simulate_imu`.  Long recordings stream with `sim.static_imu.StaticImu`.
     **static_kwargs
         Passed to `scenarios.static` (lat, lon, h, heading, roll, pitch).
 
@@ -188,4 +199,4 @@ def static_recording(spec, duration, rate, seed=0, **static_kwargs):
     """
     from gnss_ins_fusion.sim.scenarios import static
     truth = static(duration=duration, rate=rate, **static_kwargs)
-    return simulate_imu(truth, spec, seed)
+    return simulate_imu(truth, spec, seed, bias_model=bias_model)
