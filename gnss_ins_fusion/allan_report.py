@@ -117,8 +117,14 @@ def yaml_snippet(rep, command):
              '# core/allan_fit.py; the turn-on biases and scale factors stay those of imu.grade',
              '# (one static run cannot measure them).',
              '/**:', '  ros__parameters:', '    imu:']
-    for key, (value, comment) in config_values(rep).items():
+    values = config_values(rep)
+    for key, (value, comment) in values.items():
         lines.append(f'      {key.split(".", 1)[1]}: {value:.4g}  # {comment}')
+    for name, keys in CONFIG_KEYS.items():
+        missing = [k for k in keys if f'imu.{k}' not in values]
+        if missing:
+            lines.append(f'      # {", ".join(missing)}: not determined from this recording '
+                         f'(see the warnings); imu.grade\'s values stay')
     for w in rep.warnings:
         lines.append(f'# warning: {w}')
     return '\n'.join(lines) + '\n'

@@ -18,10 +18,10 @@ import numpy as np
 from gnss_ins_fusion.allan_input import ImuSource, InputError
 from gnss_ins_fusion.core import allan_fit
 from gnss_ins_fusion.core.allan import AllanAccumulator
-from gnss_ins_fusion.core.static_detect import WINDOW, WindowStats, find_static
+from gnss_ins_fusion.core.static_detect import MIN_STRETCH, WINDOW, WindowStats, find_static
 
 GAP_FACTOR = 1.5             # a stamp step above this many nominal intervals is a gap
-MIN_SAMPLES = 200
+MIN_SAMPLES = 50
 SENSORS = (('gyro', slice(0, 3)), ('accel', slice(3, 6)))
 AXES = 'xyz'
 
@@ -124,14 +124,14 @@ def analyse(path, topic=None, window=WINDOW, **static_options):
             f'not static: motion detected in {int(static.moving.sum())} of '
             f'{len(static.moving)} windows of {window:g} s (about {moving_s:.0f} s; windows by '
             f'cause: {causes}); analysing only the {len(static.stretches)} static stretches of '
-            f'at least {static_options.get("min_stretch", 10.0):g} s, '
+            f'at least {static_options.get("min_stretch", MIN_STRETCH):g} s, '
             f'{static.static_time:.0f} s in all' + (f': {spans}' if spans else ''))
         if static.short:
             warnings.append(f'{len(static.short)} shorter static stretches left out '
                             f'({sum(b - a for a, b in static.short):.0f} s in all)')
         if not static.stretches:
             raise InputError(f'{source.description}: no static stretch of at least '
-                             f'{static_options.get("min_stretch", 10.0):g} s; '
+                             f'{static_options.get("min_stretch", MIN_STRETCH):g} s; '
                              + '; '.join(warnings))
         result = _static_pass(source, dt, static.stretches)
     if result.n_samples < MIN_SAMPLES:

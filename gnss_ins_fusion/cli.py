@@ -322,7 +322,7 @@ def main(argv=None):
                     'allan.json, allan_gyro.png, allan_accel.png')
     al.add_argument('--window', type=float, default=1.0,
                     help='[s] motion-detection window')
-    al.add_argument('--min-stretch', type=float, default=10.0,
+    al.add_argument('--min-stretch', type=float, default=5.0,
                     help='[s] shortest static stretch analysed when the recording moves')
     al.add_argument('--gyro-mean-tol', type=float, default=0.2,
                     help='[deg/s] a window whose mean rate is further than this from the '

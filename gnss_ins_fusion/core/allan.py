@@ -153,6 +153,8 @@ class AllanAccumulator:
 def allan_deviation(x, dt, **kwargs):
     """Overlapping Allan deviation of one contiguous (N, axes) array (see the module)."""
     x = np.asarray(x, dtype=float)
+    if x.ndim != 2:
+        raise ValueError(f'expected (N, axes) samples, got shape {x.shape}')
     acc = AllanAccumulator(dt, n_axes=x.shape[1], **kwargs)
     for k in range(0, len(x), 1 << 16):
         acc.add(x[k:k + (1 << 16)])

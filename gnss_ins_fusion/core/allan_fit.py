@@ -149,18 +149,22 @@ def fit_axis(tau, adev, rel, duration):
     lo = int(np.searchsorted(tau, white.tau_range[0])) if white.found else 0
     fit = fit_model(tau, adev, rel, lo)
     if fit is None:
-        return AxisFit(white, NOT_FOUND, NOT_FOUND, math.nan, math.nan,
-                       warnings + ['recording too short for any Allan figure'])
+        return AxisFit(white, NOT_FOUND, NOT_FOUND, math.nan, math.nan, warnings + [
+            f'too short for the bias instability: fewer than 3 cluster times with an error '
+            f'of {100 * MAX_REL_ERROR:.0f} % or better in {duration:.0f} s of data'])
     n2, c, k2, idx = fit
     t_lo, t_hi = float(tau[idx[0]]), float(tau[idx[-1]])
     rrw = NOT_FOUND
     # visible: at the longest usable tau the +1/2 term lifts the curve above the floor by more
     # than twice that point's relative error (else it is the scatter of the long clusters)
+    # and at least 3 taus lie past the white/rate-random-walk crossing
     rel_hi = float(rel[idx[-1]])
-    if k2 > 0.0 and math.sqrt(1.0 + k2 * t_hi / 3.0 / max(c, 1e-300)) - 1.0 > 2.0 * rel_hi:
+    after = idx
+    if k2 > 0.0:
         after = idx[tau[idx] >= math.sqrt(3.0 * n2 / k2)] if n2 > 0 else idx
-        rrw = Fit(math.sqrt(k2), float(rel[after].min()) if len(after) else math.nan,
-                  (t_lo, t_hi))
+    if k2 > 0.0 and len(after) >= 3 and \
+            math.sqrt(1.0 + k2 * t_hi / 3.0 / max(c, 1e-300)) - 1.0 > 2.0 * rel_hi:
+        rrw = Fit(math.sqrt(k2), float(rel[after].min()), (t_lo, t_hi))
         tau_min = min(3.0 * c / k2, t_hi) if c > 0 else math.sqrt(3.0 * n2 / k2)
     else:
         tau_min = t_hi

@@ -7,7 +7,8 @@ window's mean and standard deviation per channel (gyro x, y, z [rad/s], accel x,
 A window is moving when, on any channel:
 
 - its standard deviation exceeds ``std_factor`` times the channel's quiet level (the larger of
-  the 10th percentile of all windows' standard deviations and a quarter of their median): the
+  the 1st percentile of all windows' standard deviations and 5 % of their median, so that a
+  recording that is mostly driving still finds its quiet level in its few stops): the
   vibration of driving, handling or an idling engine;
 - its gyro mean is more than ``gyro_mean_tol`` from the median gyro mean of the recording (a
   steady turn, which a standard deviation does not show; at rest the gyros read only their
@@ -27,7 +28,7 @@ WINDOW = 1.0                 # [s]
 STD_FACTOR = 3.0             # [-]
 GYRO_MEAN_TOL = np.radians(0.2)   # [rad/s]
 ACCEL_STEP_TOL = 0.1         # [m/s^2]
-MIN_STRETCH = 10.0           # [s]
+MIN_STRETCH = 5.0            # [s]
 
 
 class WindowStats:
@@ -85,7 +86,7 @@ def find_static(stats, std_factor=STD_FACTOR, gyro_mean_tol=GYRO_MEAN_TOL,
     w = len(t0)
     if not w:
         return StaticResult(np.zeros(0, bool), [], [], {})
-    quiet = np.maximum(np.percentile(std, 10, axis=0), 0.25 * np.median(std, axis=0))
+    quiet = np.maximum(np.percentile(std, 1, axis=0), 0.05 * np.median(std, axis=0))
     quiet = np.maximum(quiet, 1e-12)
     noisy = np.any(std > std_factor * quiet, axis=1)
     turning = np.any(np.abs(mean[:, :3] - np.median(mean[:, :3], axis=0)) > gyro_mean_tol,

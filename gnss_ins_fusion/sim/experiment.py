@@ -46,7 +46,7 @@ class RunResult:
 
 def run_drive(grade='industrial', seed=0, truth=None, gnss_config=None, params=None,
               velocity=True, misalignment=False, eval_start=60.0, interval=0.1,
-              imu_rate=200.0, duration=600.0):
+              imu_rate=200.0, duration=600.0, bias_model='gauss_markov'):
     """Simulate a car drive and run the engine over it.
 
     Parameters
@@ -59,11 +59,13 @@ def run_drive(grade='industrial', seed=0, truth=None, gnss_config=None, params=N
     velocity : bool   also feed the GNSS velocity
     misalignment : bool   simulate sensor-axis misalignment (not modelled by the filter)
     eval_start : float   seconds after navigation starts before errors count (convergence)
+    bias_model : str   the simulated in-run bias ('gauss_markov' or 'flicker', `simulate_imu`)
     """
     if truth is None:
         truth = car_drive(duration=duration, rate=imu_rate)
     spec = preset(grade)
-    imu = simulate_imu(truth, spec, seed=seed, misalignment=misalignment)
+    imu = simulate_imu(truth, spec, seed=seed, misalignment=misalignment,
+                       bias_model=bias_model)
     cfg = gnss_config if gnss_config is not None else GnssConfig(rate=1.0, sigma_h=1.5,
                                                                  sigma_v=3.0, sigma_vel=0.1)
     gnss = simulate_gnss(truth, cfg, seed=seed + 1000)

@@ -40,11 +40,12 @@ def gm_avar(tau, sigma, corr_time):
     From the structure function of its integral, D(s) = 2 sigma^2 T^2 (s/T - 1 + e^-s/T),
     and AVAR(tau) = (4 D(tau) - D(2 tau)) / (2 tau^2) [IEEE Std 952-1997, Annex C.1.6]."""
     u = np.asarray(tau, dtype=float) / corr_time
-    small = u < 1e-4
+    small = u < 1e-2
     us = np.where(small, 1.0, u)
     f = (2.0 * us - 3.0 + 4.0 * np.exp(-us) - np.exp(-2.0 * us)) / (us * us)
-    # series for u -> 0: 2u/3 - u^2/2 (a rate random walk, K = sigma sqrt(2/T))
-    f = np.where(small, 2.0 * u / 3.0 - u * u / 2.0, f)
+    # series for u -> 0 (the closed form cancels there): 2u/3 - u^2/2 + 7u^3/30 - u^4/12;
+    # its first term is a rate random walk, K = sigma sqrt(2/T)
+    f = np.where(small, u * (2.0 / 3.0 + u * (-0.5 + u * (7.0 / 30.0 - u / 12.0))), f)
     return sigma * sigma * f
 
 
