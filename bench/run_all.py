@@ -16,7 +16,7 @@ STEPS = [['throughput.py'], ['replay_throughput.py'], ['live_latency.py'],
          ['live_latency.py', '--stack', '1'],
          ['live_latency.py', '--stack', '2'], ['free_inertial.py'], ['monte_carlo.py'],
          ['heading_init.py'], ['spp_static.py'], ['spp_gsdc.py'], ['tight_coupling.py'],
-         ['integrity.py'], ['integrity_real.py'], ['soak.py']]
+         ['integrity.py'], ['integrity_real.py'], ['allan.py'], ['soak.py']]
 
 
 def main():

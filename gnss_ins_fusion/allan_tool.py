@@ -68,7 +68,7 @@ class _Feeder:
         runs, follows = _runs(t, self.dt, self.last_t)
         for k, sl in enumerate(runs):
             if k > 0 or not follows:
-                if self.last_t > -math.inf:
+                if k > 0 or self.last_t > -math.inf:
                     self.gaps += 1
                 self.acc.new_segment()
                 if self.stats is not None:
