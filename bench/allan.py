@@ -8,7 +8,7 @@ presets: a 2 h static recording of each of the consumer, industrial and tactical
     bias instability of every axis against the preset.  Done when ARW / VRW are within 10 %
     and bias instability within 30 %.
 nees: for each preset, the 10-minute car drive (same flicker-bias IMU, 1 Hz GNSS with three
-    60 s outages) over ``--seeds`` seeds, the filter run with the preset's (true) parameters
+    60 s outages, then again without them) over ``--seeds`` seeds, the filter run with the preset's (true) parameters
     and with the parameters the tool recovered from the preset's 2 h recording: Monte Carlo
     NEES (position, full 9) and the share of epochs inside the 95 % band, side by side.
 long: ``--long-hours`` at 400 Hz (10 h = 14.4 million samples per axis) of the industrial
@@ -93,29 +93,31 @@ def part_presets(tmp, hours=2.0, rate=200.0):
 
 
 def _drive(job):
-    grade, seed, params = job
-    r = run_drive(grade, seed=seed, gnss_config=GNSS, params=params, bias_model='flicker')
+    grade, seed, params, outages = job
+    cfg = GNSS if outages else GNSS.replace(outages=())
+    r = run_drive(grade, seed=seed, gnss_config=cfg, params=params, bias_model='flicker')
     return r.metrics
 
 
-def part_nees(presets, seeds, jobs):
+def part_nees(presets, seeds, jobs, outages=True):
     out = {}
     for grade in GRADES:
         recovered = dict(FILTER)
         recovered.update(presets[grade]['config'])
         res = {}
         for label, params in (('true', dict(FILTER)), ('recovered', recovered)):
-            runs = pmap(_drive, [(grade, s, params) for s in seeds], jobs)
+            runs = pmap(_drive, [(grade, s, params, outages) for s in seeds], jobs)
             agg = evaluation.aggregate(runs)
             res[label] = {'params': params, 'mc_nees': agg['mc_nees'],
                           'horiz_rmse_m': float(np.mean([m.horiz_rmse_m for m in runs])),
                           'outage_drift_median_m': float(np.median(np.concatenate(
-                              [m.outage_drift_m for m in runs])))}
+                              [m.outage_drift_m for m in runs]))) if outages else None}
             for k, v in agg['mc_nees'].items():
-                print(f'[nees] {grade} {label:9s} {k:4s}: MC NEES mean {v["mean"]:.3f}, band '
-                      f'[{v["lo"]:.3f}, {v["hi"]:.3f}], epochs in band {v["in_band"]:.3f}; '
-                      f'horiz RMSE {res[label]["horiz_rmse_m"]:.3f} m, median outage drift '
-                      f'{res[label]["outage_drift_median_m"]:.2f} m')
+                drift = res[label]['outage_drift_median_m']
+                print(f'[nees{"" if outages else " no outages"}] {grade} {label:9s} {k:4s}: MC '
+                      f'NEES mean {v["mean"]:.3f}, band [{v["lo"]:.3f}, {v["hi"]:.3f}], epochs in '
+                      f'band {v["in_band"]:.3f}; horiz RMSE {res[label]["horiz_rmse_m"]:.3f} m'
+                      + (f', median outage drift {drift:.2f} m' if outages else ''))
         out[grade] = res
     return out
 
@@ -175,6 +177,8 @@ def main():
             res['presets'] = part_presets(tmp)
         if 'nees' in parts:
             res['nees'] = part_nees(res['presets'], list(range(a.seeds)), a.jobs)
+            res['nees_no_outages'] = part_nees(res['presets'], list(range(a.seeds)), a.jobs,
+                                               outages=False)
         if 'long' in parts:
             res['long'] = part_long(tmp, a.long_hours)
     res['elapsed_s'] = time.perf_counter() - t0
