@@ -7,10 +7,12 @@ presets: a 2 h static recording of each of the consumer, industrial and tactical
     ROS 2 bag at 200 Hz and run through the whole tool (`allan_tool.analyse`): ARW, VRW and
     bias instability of every axis against the preset.  Done when ARW / VRW are within 10 %
     and bias instability within 30 %.
-nees: for each preset, the 10-minute car drive (same flicker-bias IMU, 1 Hz GNSS with three
-    60 s outages, then again without them) over ``--seeds`` seeds, the filter run with the preset's (true) parameters
-    and with the parameters the tool recovered from the preset's 2 h recording: Monte Carlo
-    NEES (position, full 9) and the share of epochs inside the 95 % band, side by side.
+nees: for each preset, the 10-minute car drive of the same IMU (1 Hz GNSS with three 60 s
+    outages, then without them) over ``--seeds`` seeds, the filter run with the preset's
+    (true) parameters and with the parameters the tool recovered from that IMU's 2 h
+    recording: Monte Carlo NEES (position, full 9) and the share of epochs inside the 95 %
+    band, side by side.  Twice: the flicker-bias IMU of `presets`, and the same grades with
+    the filter's own Gauss-Markov bias model (static recording and drive).
 long: ``--long-hours`` at 400 Hz (10 h = 14.4 million samples per axis) of the industrial
     preset written as a ROS 2 bag (not timed), then `gnss-ins-fusion allan` on it in a child
     process: its wall time and peak resident memory (GNU time), against the same for a
@@ -48,12 +50,12 @@ def _truth(spec):
             'accel_bi': spec.accel_bias_instability}
 
 
-def part_presets(tmp, hours=2.0, rate=200.0):
+def part_presets(tmp, hours=2.0, rate=200.0, bias_model='flicker'):
     out = {}
     for grade in GRADES:
         spec = preset(grade)
-        bag = Path(tmp) / f'static_{grade}'
-        write_static(bag, spec, hours * 3600.0, rate, seed=1)
+        bag = Path(tmp) / f'static_{grade}_{bias_model}'
+        write_static(bag, spec, hours * 3600.0, rate, seed=1, bias_model=bias_model)
         t0 = time.perf_counter()
         rep = allan_tool.analyse(bag)
         elapsed = time.perf_counter() - t0
@@ -76,8 +78,10 @@ def part_presets(tmp, hours=2.0, rate=200.0):
         out[grade] = {'axes': rows, 'config': summ['config'], 'warnings': rep.warnings,
                       'analyse_s': elapsed, 'samples': summ['samples'],
                       'worst_random_walk_error': worst_rw, 'worst_bias_instability_error':
-                      worst_bi, 'pass': worst_rw <= 0.10 and worst_bi <= 0.30}
-        print(f'[presets] {grade}: {summ["samples"]} samples analysed in {elapsed:.1f} s')
+                      worst_bi, 'pass': (worst_rw <= 0.10 and worst_bi <= 0.30)
+                      if bias_model == 'flicker' else None}
+        print(f'[presets {bias_model}] {grade}: {summ["samples"]} samples analysed in '
+              f'{elapsed:.1f} s')
         for name, r in rows.items():
             u_rw = 'deg/sqrt(h)' if name.startswith('gyro') else 'm/s/sqrt(h)'
             u_bi = 'deg/h' if name.startswith('gyro') else 'mg'
@@ -87,26 +91,27 @@ def part_presets(tmp, hours=2.0, rate=200.0):
                   f'{r["bias_instability_true"]:g}, {100 * r["bias_instability_error"]:+.1f} %, '
                   f'+-{100 * r["bias_instability_rel"]:.0f} % 1-sigma)')
         print(f'    worst: random walk {100 * worst_rw:.1f} %, bias instability '
-              f'{100 * worst_bi:.1f} % -> {"PASS" if out[grade]["pass"] else "FAIL"}; '
+              f'{100 * worst_bi:.1f} % -> '
+              f'{ {True: "PASS", False: "FAIL", None: "(no datasheet floor to meet)"}[out[grade]["pass"]]}; '
               f'config {summ["config"]}')
     return out
 
 
 def _drive(job):
-    grade, seed, params, outages = job
+    grade, seed, params, outages, bias_model = job
     cfg = GNSS if outages else GNSS.replace(outages=())
-    r = run_drive(grade, seed=seed, gnss_config=cfg, params=params, bias_model='flicker')
+    r = run_drive(grade, seed=seed, gnss_config=cfg, params=params, bias_model=bias_model)
     return r.metrics
 
 
-def part_nees(presets, seeds, jobs, outages=True):
+def part_nees(presets, seeds, jobs, outages=True, bias_model='flicker'):
     out = {}
     for grade in GRADES:
         recovered = dict(FILTER)
         recovered.update(presets[grade]['config'])
         res = {}
         for label, params in (('true', dict(FILTER)), ('recovered', recovered)):
-            runs = pmap(_drive, [(grade, s, params, outages) for s in seeds], jobs)
+            runs = pmap(_drive, [(grade, s, params, outages, bias_model) for s in seeds], jobs)
             agg = evaluation.aggregate(runs)
             res[label] = {'params': params, 'mc_nees': agg['mc_nees'],
                           'horiz_rmse_m': float(np.mean([m.horiz_rmse_m for m in runs])),
@@ -114,7 +119,8 @@ def part_nees(presets, seeds, jobs, outages=True):
                               [m.outage_drift_m for m in runs]))) if outages else None}
             for k, v in agg['mc_nees'].items():
                 drift = res[label]['outage_drift_median_m']
-                print(f'[nees{"" if outages else " no outages"}] {grade} {label:9s} {k:4s}: MC '
+                print(f'[nees {bias_model}{"" if outages else " no outages"}] {grade} '
+                      f'{label:9s} {k:4s}: MC '
                       f'NEES mean {v["mean"]:.3f}, band [{v["lo"]:.3f}, {v["hi"]:.3f}], epochs in '
                       f'band {v["in_band"]:.3f}; horiz RMSE {res[label]["horiz_rmse_m"]:.3f} m'
                       + (f', median outage drift {drift:.2f} m' if outages else ''))
@@ -176,9 +182,13 @@ def main():
         if 'presets' in parts or 'nees' in parts:
             res['presets'] = part_presets(tmp)
         if 'nees' in parts:
-            res['nees'] = part_nees(res['presets'], list(range(a.seeds)), a.jobs)
-            res['nees_no_outages'] = part_nees(res['presets'], list(range(a.seeds)), a.jobs,
-                                               outages=False)
+            seeds = list(range(a.seeds))
+            res['presets_gauss_markov'] = part_presets(tmp, bias_model='gauss_markov')
+            for bm, pres in (('flicker', res['presets']),
+                             ('gauss_markov', res['presets_gauss_markov'])):
+                for outages in (True, False):
+                    key = f'nees/{bm}/' + ('outages' if outages else 'no_outages')
+                    res[key] = part_nees(pres, seeds, a.jobs, outages, bm)
         if 'long' in parts:
             res['long'] = part_long(tmp, a.long_hours)
     res['elapsed_s'] = time.perf_counter() - t0

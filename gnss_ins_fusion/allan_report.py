@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from gnss_ins_fusion.core import units
-from gnss_ins_fusion.core.allan_fit import BI_FACTOR, GM_PEAK, GM_PEAK_TAU
+from gnss_ins_fusion.core.allan_fit import BI_FACTOR, GM_PEAK_TAU, gm_avar
 
 SQRT_HOUR = 60.0
 # SI -> datasheet factors: (random walk, bias instability, rate random walk), unit names
@@ -99,14 +99,13 @@ def config_values(rep):
             i = int(np.argmax(sig))
             per_axis = ', '.join(f'{a} {v:.4g}' for a, v in zip('xyz', sig))
             out[f'imu.{k_bi}'] = (
-                sig[i], f'[{unit_bi}] Gauss-Markov sigma = Allan minimum / {GM_PEAK} = '
-                f'{BI_FACTOR / GM_PEAK:.4f} x bias instability; largest axis ({per_axis})'
+                sig[i], f'[{unit_bi}] Gauss-Markov sigma fitted with white noise to the '
+                f'curve (core/allan_fit.py); largest axis ({per_axis})'
                 + ('; an upper bound: recording too short' if short else ''))
             out[f'imu.{k_tau}'] = (
-                tau[i], f'[s] tau_min / {GM_PEAK_TAU} of that axis'
-                + ('; a lower bound: recording too short' if short else
-                   ' (the floor extends to the longest tau analysed: a lower bound)'
-                   if not fits[i].rate_random_walk.found else ''))
+                tau[i], f'[s] its correlation time (at least the longest tau analysed / '
+                f'{GM_PEAK_TAU})' + ('; a lower bound: no turnover in the recording'
+                                      if fits[i].gm_at_bound else ''))
     return out
 
 
@@ -186,7 +185,6 @@ def plot(path, rep, name):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from gnss_ins_fusion.sim.static_imu import gm_avar
     r = rep.result
     (_, s_bi, _), _ = SCALES[name]
     unit = 'deg/h' if name == 'gyro' else 'mg'

@@ -261,15 +261,48 @@ def test_fit_axis_warns_when_record_too_short():
     assert fit.tau_min < 60.0 / 4
 
 
-def test_gauss_markov_mapping_from_the_minimum():
-    fit = allan_fit.fit_axis(*analytic_curve(N_ARW, B_INST, 3e-7, 36000.0), 36000.0)
+def gm_curve(n, sigma, corr, duration, dt=0.0025, per_decade=10):
+    """White + first-order Gauss-Markov: the filter's own model, analytic."""
+    tau = np.logspace(np.log10(dt), np.log10(duration / 2),
+                      int(np.log10(duration / 2 / dt) * per_decade) + 1)
+    adev = np.sqrt(n ** 2 / tau + gm_avar(tau, sigma, corr))
+    rel = 1.0 / np.sqrt(2.0 * (duration / tau - 1.0))
+    return tau, adev, rel
+
+
+def test_gauss_markov_fit_recovers_the_filters_own_model():
+    """A Gauss-Markov bias whose hump lies inside a 10 h record: sigma_b and T_b back."""
+    sigma, corr = 1e-5, 5000.0
+    fit = allan_fit.fit_axis(*gm_curve(N_ARW, sigma, corr, 36000.0), 36000.0)
     sigma_b, t_b = allan_fit.gauss_markov(fit)
-    assert sigma_b == pytest.approx(fit.sigma_min / 0.6174, rel=1e-12)
-    assert t_b == pytest.approx(fit.tau_min / 1.8926, rel=1e-12)
-    assert sigma_b == pytest.approx(1.0755 * B_INST, rel=0.01)
-    # the GM model's Allan deviation touches the floor at tau_min
-    assert math.sqrt(gm_avar(fit.tau_min, sigma_b, t_b)) == pytest.approx(fit.sigma_min,
-                                                                           rel=1e-3)
+    assert sigma_b == pytest.approx(sigma, rel=0.05)
+    assert t_b == pytest.approx(corr, rel=0.1)
+    assert not fit.gm_at_bound
+
+
+def test_gauss_markov_fit_of_a_flicker_floor_peaks_at_the_longest_tau_and_covers_it():
+    """A flat floor: the Gauss-Markov is kept long (its hump no earlier than the longest
+    analysed tau) and, with the white noise, does not fall far below the floor there."""
+    tau, adev, rel = analytic_curve(N_ARW, B_INST, 0.0, 36000.0)
+    fit = allan_fit.fit_axis(tau, adev, rel, 36000.0)
+    sigma_b, t_b = allan_fit.gauss_markov(fit)
+    t_hi = fit.bias_instability.tau_range[1]
+    assert t_b >= t_hi / allan_fit.GM_PEAK_TAU * (1.0 - 1e-9)
+    i = int(np.argmin(np.abs(tau - t_hi)))
+    model = math.sqrt(N_ARW ** 2 / tau[i] + gm_avar(tau[i], sigma_b, t_b))
+    assert model >= 0.9 * adev[i]
+    # larger than the bias instability: its rise must reach the floor
+    assert sigma_b > B_INST
+
+
+def test_gauss_markov_fit_of_a_rate_random_walk_keeps_its_slope():
+    """White + rate random walk only: T_b at the top of the range (a lower bound) with
+    sigma_b^2 / T_b = K^2 / 2, the Gauss-Markov's own random walk for tau << T_b."""
+    k = 1e-6
+    fit = allan_fit.fit_axis(*analytic_curve(N_ARW, 0.0, k, 36000.0), 36000.0)
+    sigma_b, t_b = allan_fit.gauss_markov(fit)
+    assert fit.gm_at_bound
+    assert sigma_b ** 2 / t_b == pytest.approx(k ** 2 / 2.0, rel=0.2)
 
 
 def test_gauss_markov_mapping_of_a_failed_fit_is_nan():

@@ -55,10 +55,13 @@ def test_recovers_the_simulated_industrial_imu(industrial_bag):
         assert f['bias_instability'] == pytest.approx(spec.accel_bias_instability, rel=0.5)
     cfg = s['config']
     assert cfg['imu.arw'] == max(f['random_walk'] for f in s['gyro'])
-    # the Gauss-Markov sigma is 1.0755 B of the largest axis
-    assert cfg['imu.gyro_bias_instability'] == pytest.approx(
-        max(f['bias_instability'] for f in s['gyro']) * 0.664 / 0.6174, rel=1e-6)
-    assert cfg['imu.gyro_bias_corr_time'] > 0.0
+    # the fitted Gauss-Markov of the axis with the largest sigma, its hump no earlier than
+    # the longest analysed tau
+    i = int(np.argmax([f['gm_sigma'] for f in s['gyro']]))
+    assert cfg['imu.gyro_bias_instability'] == s['gyro'][i]['gm_sigma']
+    assert cfg['imu.gyro_bias_corr_time'] == s['gyro'][i]['gm_corr_time']
+    t_hi = s['gyro'][i]['bias_instability_tau'][1]
+    assert cfg['imu.gyro_bias_corr_time'] >= t_hi / 1.8926 * (1.0 - 1e-9)
 
 
 def test_cli_writes_a_report_whose_yaml_the_filter_accepts(industrial_bag, tmp_path):

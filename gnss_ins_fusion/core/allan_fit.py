@@ -18,16 +18,15 @@ correlated, so a fit over many of them is not much better than its best point, a
 error is the one reported).
 
 Mapping to the filter (`core.imu_grades`: bias = turn-on constant + first-order Gauss-Markov
-with steady-state sigma_b and correlation time T_b).  A Gauss-Markov process's Allan deviation
-has a single hump, 0.6174 sigma_b at tau = 1.8926 T_b (`sim.static_imu.gm_avar`, maximised
-numerically).  The filter's process is placed with that hump on the measured floor:
-
-    sigma_b = sigma_min / 0.6174  (= 1.0755 B),    T_b = tau_min / 1.8926
-
-so that the model's Allan deviation touches the measured one at its minimum and stays at or
-below it for shorter clusters, where white noise dominates.  Rate random walk has no separate
-state: over tau << T_b the Gauss-Markov rises as K = sigma_b sqrt(2 / T_b), which the report
-gives beside the measured K.
+with steady-state sigma_b and correlation time T_b).  The filter's process is fitted to the
+curve itself (`fit_gauss_markov`): white noise from the -1/2 line plus the Gauss-Markov
+(sigma_b, T_b) whose sum is closest to the measured Allan deviation, in relative terms, over
+the analysed taus.  A Gauss-Markov process's Allan deviation has a single hump, 0.6174
+sigma_b at tau = 1.8926 T_b (`gm_avar`, maximised numerically), so a floor alone is no
+mapping: where the hump sits decides how the filter's bias wanders between GNSS fixes, and
+placing it on the floor's last point (sigma_min / 0.6174, tau_min / 1.8926) left the model
+far below a flicker floor at the tens of seconds an outage lasts, and gave a Gauss-Markov IMU
+correlation times of seconds instead of its own.
 """
 
 import dataclasses
@@ -41,6 +40,22 @@ GM_PEAK_TAU = 1.8926         # ... at tau / T_b
 SLOPE_TOL = 0.15             # a local log-log slope within this of -1/2 or +1/2 counts
 MAX_REL_ERROR = 0.35         # the model is fitted where the relative error is at most this
 MAX_WHITE_TAU = 10.0         # [s] the random-walk line is fitted at tau at most this
+
+
+def gm_avar(tau, sigma, corr_time):
+    """Allan variance of a first-order Gauss-Markov rate process (steady-state std sigma,
+    correlation time T): sigma^2 (2u - 3 + 4 e^-u - e^-2u) / u^2, u = tau / T.
+
+    From the structure function of its integral, D(s) = 2 sigma^2 T^2 (s/T - 1 + e^-s/T),
+    and AVAR(tau) = (4 D(tau) - D(2 tau)) / (2 tau^2) [IEEE Std 952-1997, Annex C.1.6]."""
+    u = np.asarray(tau, dtype=float) / corr_time
+    small = u < 1e-2
+    us = np.where(small, 1.0, u)
+    f = (2.0 * us - 3.0 + 4.0 * np.exp(-us) - np.exp(-2.0 * us)) / (us * us)
+    # series for u -> 0 (the closed form cancels there): 2u/3 - u^2/2 + 7u^3/30 - u^4/12;
+    # its first term is a rate random walk, K = sigma sqrt(2/T)
+    f = np.where(small, u * (2.0 / 3.0 + u * (-0.5 + u * (7.0 / 30.0 - u / 12.0))), f)
+    return sigma * sigma * f
 
 
 @dataclasses.dataclass
@@ -62,7 +77,9 @@ NOT_FOUND = Fit(math.nan, math.nan, (math.nan, math.nan))
 
 @dataclasses.dataclass
 class AxisFit:
-    """The fits of one axis, the minimum's (tau, sigma), and warnings (text)."""
+    """The fits of one axis, the floor's (tau_min, sigma_min), the filter's Gauss-Markov bias
+    (gm_sigma [rate], gm_corr_time [s], gm_at_bound: T_b hit the top of its search range, so
+    it is a lower bound) and warnings (text)."""
 
     white: Fit
     bias_instability: Fit
@@ -70,6 +87,9 @@ class AxisFit:
     tau_min: float
     sigma_min: float
     warnings: list
+    gm_sigma: float = math.nan
+    gm_corr_time: float = math.nan
+    gm_at_bound: bool = False
 
 
 def local_slopes(tau, adev):
@@ -178,11 +198,51 @@ def fit_axis(tau, adev, rel, duration):
     i_near = int(idx[np.argmin(np.abs(np.log(tau[idx] / tau_min)))])
     sigma_min = math.sqrt(c)
     bi = Fit(sigma_min / BI_FACTOR, float(rel[i_near]), (t_lo, t_hi))
-    return AxisFit(white, bi, rrw, tau_min, sigma_min, warnings)
+    n2_white = white.value ** 2 if white.found else n2
+    gm_sigma, gm_tau, at_bound = fit_gauss_markov(tau, adev, rel, n2_white, idx)
+    return AxisFit(white, bi, rrw, tau_min, sigma_min, warnings, gm_sigma, gm_tau, at_bound)
+
+
+GM_GRID = 121               # correlation times searched, log-spaced
+GM_T_MAX_FACTOR = 10.0       # up to this times the longest usable tau
+
+
+def fit_gauss_markov(tau, adev, rel, n2, idx):
+    """(sigma_b, T_b, at_bound): the first-order Gauss-Markov process that, added to the
+    white noise N^2 / tau, best matches the curve over tau[idx].
+
+    For each T_b on a log grid from the longest usable tau / 1.8926 (the hump there: the
+    filter's bias state also holds the turn-on bias, so it must not forget quickly) to
+    GM_T_MAX_FACTOR times the longest usable tau, sigma_b^2 is the weighted least-squares solution of AVAR - N^2/tau =
+    sigma_b^2 g(tau / T_b) (g = `gm_avar` with unit sigma; weights 1 / (2 rel AVAR_model),
+    re-solved twice), and the T_b with the smallest sum of squared log-ratios, each over its
+    relative error, wins.  This is the filter's own bias model fitted to the data, so:
+    a Gauss-Markov IMU gets its (sigma, T) back where the hump is visible; a flicker floor
+    gets the single Gauss-Markov that is closest to flat over the analysed taus; a curve that
+    still rises at the end (rate random walk, or a hump beyond the recording) ends at the top
+    of the grid with sigma_b^2 / T_b = K^2 / 2, which is what a drive shorter than T_b feels."""
+    t, avar, r = tau[idx], adev[idx] ** 2, rel[idx]
+    rest = avar - n2 / t
+    best = (math.inf, math.nan, math.nan)
+    # T_b no shorter than puts the hump at the longest analysed tau: the filter's one bias
+    # state also carries the turn-on bias, which a short T_b would make it forget between
+    # fixes (a flicker floor alone is fitted best by a T_b of seconds)
+    t_low = t[-1] / GM_PEAK_TAU
+    grid = np.logspace(math.log10(t_low), math.log10(GM_T_MAX_FACTOR * t[-1]), GM_GRID)
+    for corr in grid:
+        g = gm_avar(t, 1.0, corr)
+        model = avar
+        s2 = 0.0
+        for _ in range(3):
+            w2 = (1.0 / (2.0 * r * model)) ** 2
+            s2 = max(float(np.sum(w2 * g * rest) / np.sum(w2 * g * g)), 0.0)
+            model = np.maximum(n2 / t + s2 * g, 1e-300)
+        cost = float(np.sum((np.log(model / avar) / (2.0 * r)) ** 2))
+        if cost < best[0]:
+            best = (cost, math.sqrt(s2), float(corr))
+    return best[1], best[2], bool(best[2] >= grid[-1] * (1.0 - 1e-9))
 
 
 def gauss_markov(axis_fit):
-    """(sigma_b, T_b) of the filter's Gauss-Markov bias for one axis (module docstring)."""
-    if not math.isfinite(axis_fit.sigma_min):
-        return math.nan, math.nan
-    return axis_fit.sigma_min / GM_PEAK, axis_fit.tau_min / GM_PEAK_TAU
+    """(sigma_b, T_b) of the filter's Gauss-Markov bias for one axis (`fit_gauss_markov`)."""
+    return axis_fit.gm_sigma, axis_fit.gm_corr_time

@@ -25,28 +25,13 @@ import numpy as np
 from scipy.signal import lfilter
 
 from gnss_ins_fusion.core import units
+from gnss_ins_fusion.core.allan_fit import gm_avar  # noqa: F401 (re-exported)
 
 FLICKER_T_LOW = 0.01         # [s] shortest correlation time of the flicker components
 FLICKER_T_HIGH = 1.0e5       # [s] longest (for corr_time = inf)
 FLICKER_PER_DECADE = 2       # components per decade of correlation time
 BIAS_MODELS = ('gauss_markov', 'flicker')
 ALLAN_FLOOR = 0.664          # Allan floor / bias instability [IEEE Std 952-1997, C.1.3]
-
-
-def gm_avar(tau, sigma, corr_time):
-    """Allan variance of a first-order Gauss-Markov rate process (steady-state std sigma,
-    correlation time T): sigma^2 (2u - 3 + 4 e^-u - e^-2u) / u^2, u = tau / T.
-
-    From the structure function of its integral, D(s) = 2 sigma^2 T^2 (s/T - 1 + e^-s/T),
-    and AVAR(tau) = (4 D(tau) - D(2 tau)) / (2 tau^2) [IEEE Std 952-1997, Annex C.1.6]."""
-    u = np.asarray(tau, dtype=float) / corr_time
-    small = u < 1e-2
-    us = np.where(small, 1.0, u)
-    f = (2.0 * us - 3.0 + 4.0 * np.exp(-us) - np.exp(-2.0 * us)) / (us * us)
-    # series for u -> 0 (the closed form cancels there): 2u/3 - u^2/2 + 7u^3/30 - u^4/12;
-    # its first term is a rate random walk, K = sigma sqrt(2/T)
-    f = np.where(small, u * (2.0 / 3.0 + u * (-0.5 + u * (7.0 / 30.0 - u / 12.0))), f)
-    return sigma * sigma * f
 
 
 def flicker_components(bias_instability, corr_time):
