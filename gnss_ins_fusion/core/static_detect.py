@@ -47,8 +47,9 @@ class WindowStats:
         if k:
             xs = x[:k].reshape(-1, self.n, 6)
             ts = t[:k].reshape(-1, self.n)
-            self.t0.append(ts[:, 0])
-            self.t1.append(ts[:, -1])
+            # copies: a column view would keep the whole chunk's times alive
+            self.t0.append(ts[:, 0].copy())
+            self.t1.append(ts[:, -1].copy())
             self.mean.append(xs.mean(axis=1))
             self.std.append(xs.std(axis=1))
         self.carry_t, self.carry_x = t[k:].copy(), x[k:].copy()
