@@ -8,12 +8,13 @@ Bags: the header stamps of the sensor_msgs/Imu topic; bytes are decoded in batch
 length with numpy (little-endian CDR of ROS 2 [OMG DDS-XTypes 1.3, 7.4.3.5], or the ROS 1
 serialization: header seq, stamp, frame_id, then the 37 float64 of the message packed),
 anything else through rosbags.  CSV: a header row naming the columns (``t`` or ``time`` [s];
-``gx gy gz`` or ``gyro_x ...`` [rad/s]; ``ax ay az`` or ``accel_x ...`` [m/s^2]), comma
-separated, other columns ignored.
+``gx gy gz`` or ``gyro_x ...`` [rad/s]; ``ax ay az`` or ``accel_x ...`` [m/s^2]; quotes and a
+UTF-8 byte-order mark are fine), comma separated, other columns (text too) ignored.
 
-Every sample not used is counted in ``dropped`` by reason: non-finite values, a covariance[0]
-of -1 (the message has no angular velocity or no acceleration), a stamp not after the last
-one (out of order or repeated), a CSV row that does not parse.
+Every sample not used is counted in ``dropped`` by reason: non-finite values, a zero stamp, a
+lone stamp ahead of its neighbours (corrupt), a covariance[0] of -1 (the message has no
+angular velocity or no acceleration), a stamp not after the last one (out of order or
+repeated), a CSV row whose time or IMU columns do not parse.
 """
 
 import collections
@@ -121,6 +122,7 @@ class ImuSource:
 
     def chunks(self):
         self.dropped.clear()
+        self.first_bad_line = None
         self._last_t = -np.inf
         gen = self._csv_chunks() if self.is_csv else self._bag_chunks()
         for t, x in gen:
@@ -131,6 +133,19 @@ class ImuSource:
         if not finite.all():
             self.dropped['non-finite value'] += int((~finite).sum())
             t, x = t[finite], x[finite]
+        zero = t == 0.0 if not self.is_csv else np.zeros(len(t), bool)   # CSV: relative
+        if zero.any():
+            self.dropped['zero stamp'] += int(zero.sum())
+            t, x = t[~zero], x[~zero]
+        if len(t) >= 3:
+            # a lone stamp ahead of both neighbours while the next one follows on from the
+            # one before: a corrupt stamp, not a jump (which the running maximum below would
+            # turn into dropping the rest of the recording)
+            spike = np.zeros(len(t), bool)
+            spike[1:-1] = (t[1:-1] > t[2:]) & (t[2:] > t[:-2])
+            if spike.any():
+                self.dropped['lone stamp ahead of the stream'] += int(spike.sum())
+                t, x = t[~spike], x[~spike]
         if not len(t):
             return
         prev = np.maximum.accumulate(np.concatenate(([self._last_t], t)))[:-1]
@@ -173,7 +188,7 @@ class ImuSource:
         return sec[keep] + 1e-9 * nsec[keep], x
 
     def _csv_columns(self, header):
-        names = [h.strip().lower() for h in header.split(',')]
+        names = [h.strip().strip('"\'').strip().lower() for h in header.split(',')]
         cols = []
         for key, options in _CSV_NAMES.items():
             hit = [i for i, n in enumerate(names) if n in options]
@@ -185,8 +200,9 @@ class ImuSource:
 
     def _csv_chunks(self):
         with open(self.path, 'rb') as f:
-            header = f.readline().decode('utf-8', 'replace')
+            header = f.readline().decode('utf-8-sig', 'replace')   # a BOM is not a name
             cols, ncols = self._csv_columns(header)
+            self._cols = cols
             line = 2
             rest = b''
             while True:
@@ -201,7 +217,7 @@ class ImuSource:
                     values, n_lines = self._parse_block(data, ncols, line)
                     line += n_lines
                     if len(values):
-                        yield values[:, cols[0]], values[:, cols[1:]]
+                        yield values[:, 0], values[:, 1:]
                 if not block:
                     break
 
@@ -214,20 +230,23 @@ class ImuSource:
                 flat = np.fromstring(data.replace(b'\n', b',').decode('ascii'),
                                      dtype=float, sep=',')
             if flat.size == n_lines * ncols:
-                return flat.reshape(n_lines, ncols), n_lines
+                return flat.reshape(n_lines, ncols)[:, self._cols], n_lines
         except (ValueError, UnicodeDecodeError, DeprecationWarning):
             pass
-        rows = []             # slow path: row by row, dropping the bad ones
+        rows = []             # slow path: row by row, only the columns used
+        need = max(self._cols) + 1
         for k, text in enumerate(data.split(b'\n')):
             if not text.strip():
                 continue
+            fields = text.split(b',')
             try:
-                row = [float(v) for v in text.split(b',')]
+                row = [float(fields[c]) for c in self._cols] if len(fields) >= need else None
             except ValueError:
-                row = []
-            if len(row) != ncols:
+                row = None
+            if row is None:
                 self.dropped['CSV row that does not parse'] += 1
-                self.first_bad_line = getattr(self, 'first_bad_line', first_line + k)
+                if self.first_bad_line is None:
+                    self.first_bad_line = first_line + k
                 continue
             rows.append(row)
-        return np.array(rows).reshape(-1, ncols), n_lines
+        return np.array(rows).reshape(-1, len(self._cols)), n_lines

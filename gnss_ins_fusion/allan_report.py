@@ -5,8 +5,8 @@ Datasheet units: gyro angle random walk deg/sqrt(h), bias instability deg/h, rat
 deg/h/sqrt(h); accelerometer velocity random walk m/s/sqrt(h), bias instability mg (ug below
 0.1 mg), rate random walk mg/sqrt(h).  The YAML takes, per sensor, the largest of the three
 axes (the filter has one value per sensor; the largest keeps it honest on every axis), with
-the Gauss-Markov mapping of `core.allan_fit` (sigma_b = sigma_min / 0.6174, T_b = tau_min /
-1.8926), in the units of config/fusion.yaml (deg/sqrt(h), m/s/sqrt(h), deg/h, mg, s).
+the Gauss-Markov process fitted by `core.allan_fit.fit_gauss_markov`, in the units of
+config/fusion.yaml (deg/sqrt(h), m/s/sqrt(h), deg/h, mg, s).
 """
 
 import json
@@ -91,7 +91,7 @@ def config_values(rep):
         rw = [f.white.value * s_rw for f in fits]
         sig = [g[0] * s_bi for g in rep.gauss_markov[name]]
         tau = [g[1] for g in rep.gauss_markov[name]]
-        short = any('too short' in w for f in fits for w in f.warnings)
+        short = any('too short for the bias' in w for f in fits for w in f.warnings)
         per_axis = ', '.join(f'{a} {v:.4g}' for a, v in zip('xyz', rw))
         if all(math.isfinite(v) for v in rw):
             out[f'imu.{k_rw}'] = (max(rw), f'[{unit_rw}] largest axis ({per_axis})')
@@ -130,7 +130,9 @@ def yaml_snippet(rep, command):
 
 
 def summary(rep):
-    """A JSON-able dict of the curves and figures (SI units; datasheet units beside)."""
+    """A JSON-able dict of the curves and figures: adev in SI (rad/s, m/s^2), the figures in
+    the datasheet units of `SCALES` (deg/sqrt(h), deg/h, deg/h/sqrt(h); m/s/sqrt(h), mg,
+    mg/sqrt(h)), gm_corr_time and tau in s."""
     r = rep.result
     out = {'source': rep.source, 'rate_hz': rep.rate, 'samples': r.n_samples,
            'analysed_s': r.duration, 'recorded_s': rep.recorded, 'segments': r.segments,

@@ -535,3 +535,13 @@ def test_simulate_imu_with_flicker_bias_on_a_short_truth():
     assert np.all(np.abs(fl.accel.mean(axis=0) - truth.f_ib_b[0]) < 0.1)
     with pytest.raises(ValueError):
         simulate_imu(truth, spec, seed=3, bias_model='pink')
+
+
+def test_white_noise_alone_still_gives_the_filter_a_bias_process():
+    """Nothing above the white noise: the Gauss-Markov is the floor's upper bound, never a
+    zero process noise."""
+    tau, adev, rel = analytic_curve(N_ARW, 0.0, 0.0, 600.0)
+    fit = allan_fit.fit_axis(tau, adev, rel, 600.0)
+    sigma_b, t_b = allan_fit.gauss_markov(fit)
+    assert any('too short' in w for w in fit.warnings)
+    assert sigma_b > 0.0 and math.isfinite(t_b) and t_b > 0.0

@@ -148,12 +148,93 @@ def test_bad_rows_gaps_and_stamps_are_counted(tmp_path):
     rep = allan_tool.analyse(csv)
     assert rep.dropped == {'CSV row that does not parse': 1, 'non-finite value': 1,
                            'stamp not after the last one': 1}
-    # each dropped sample leaves a hole of one interval, and the deletion one of 2 s: no
-    # cluster spans any of the four
-    assert rep.gaps == 4 and rep.result.segments == 5
+    # the three dropped rows are single lost samples: bridged and counted; the 2 s deletion
+    # is a gap that no cluster spans
+    assert rep.missing == 3 and rep.gaps == 1 and rep.result.segments == 2
     assert rep.result.n_samples == 10000 - 100 - 3
-    assert any('samples dropped' in w for w in rep.warnings)
-    assert any('4 gaps' in w for w in rep.warnings)
+    assert any('samples dropped' in w and 'line 102' in w for w in rep.warnings)
+    assert any('1 gaps' in w for w in rep.warnings)
+    assert any('3 samples missing' in w for w in rep.warnings)
+
+
+def _csv_text(t, gyro, accel, fmt='{:.6f}'):
+    return [fmt.format(a) + ',' + ','.join(f'{v:.9e}' for v in (*g, *c))
+            for a, g, c in zip(t, gyro, accel)]
+
+
+def test_lost_messages_and_stamp_jitter_do_not_cut_the_recording(tmp_path):
+    """0.5 % of the messages lost at random and +-30 % stamp jitter: one segment, and the
+    same figures as the clean recording."""
+    from gnss_ins_fusion.sim.static_imu import StaticImu
+    spec = preset('industrial')
+    t, gyro, accel = StaticImu(spec, 100.0, seed=8).record(1800.0)
+    rng = np.random.default_rng(9)
+    keep = rng.random(len(t)) > 0.005
+    jitter = t + rng.uniform(-0.003, 0.003, len(t))
+    csv = tmp_path / 'rough.csv'
+    csv.write_text('t,gx,gy,gz,ax,ay,az\n' + '\n'.join(
+        _csv_text(jitter[keep], gyro[keep], accel[keep])) + '\n')
+    rep = allan_tool.analyse(csv)
+    assert rep.gaps == 0 and rep.result.segments == 1
+    # counted from the spans: the interval, estimated from jittered stamps, limits it
+    assert rep.missing == pytest.approx((~keep).sum(), rel=0.25)
+    s = allan_report.summary(rep)
+    for f in s['gyro']:
+        assert f['random_walk'] == pytest.approx(spec.arw, rel=0.05)
+        assert f['bias_instability'] == pytest.approx(spec.gyro_bias_instability, rel=0.5)
+    # a correlation time of minutes (the hump at the longest tau), not seconds
+    assert s['config']['imu.gyro_bias_corr_time'] > 100.0
+
+
+def test_csv_with_bom_quotes_text_column_and_trailing_commas(tmp_path):
+    from gnss_ins_fusion.sim.static_imu import StaticImu
+    t, gyro, accel = StaticImu(preset('consumer'), 50.0, seed=10).record(100.0)
+    rows = [f'imu_link,{r},' for r in _csv_text(t, gyro, accel)]
+    csv = tmp_path / 'excel.csv'
+    csv.write_bytes(b'\xef\xbb\xbf' + ('"frame","t","gx","gy","gz","ax","ay","az",\r\n'
+                                       + '\r\n'.join(rows)).encode())
+    rep = allan_tool.analyse(csv)
+    assert rep.result.n_samples == len(t) and not rep.dropped
+
+
+def test_a_constant_channel_is_reported_and_the_others_analysed(tmp_path):
+    from gnss_ins_fusion.sim.static_imu import StaticImu
+    t, gyro, accel = StaticImu(preset('consumer'), 100.0, seed=11).record(600.0)
+    gyro[:, 2] = 0.0                          # a driver that fills a missing axis with 0
+    csv = tmp_path / 'flat.csv'
+    csv.write_text('t,gx,gy,gz,ax,ay,az\n' + '\n'.join(_csv_text(t, gyro, accel)) + '\n')
+    rep = allan_tool.analyse(csv)
+    assert any('gyro z: no noise' in w for w in rep.warnings)
+    assert rep.fits['gyro'][0].white.found and not rep.fits['gyro'][2].white.found
+    assert all(f.white.found for f in rep.fits['accel'])
+
+
+def test_a_lone_corrupt_stamp_drops_one_sample_not_the_rest(tmp_path):
+    from gnss_ins_fusion.sim.static_imu import StaticImu
+    t, gyro, accel = StaticImu(preset('consumer'), 50.0, seed=12).record(100.0)
+    t = t + 1000.0
+    t[3] = 1e9
+    csv = tmp_path / 'spike.csv'
+    csv.write_text('t,gx,gy,gz,ax,ay,az\n' + '\n'.join(_csv_text(t, gyro, accel)) + '\n')
+    rep = allan_tool.analyse(csv)
+    assert rep.dropped == {'lone stamp ahead of the stream': 1}
+    assert rep.result.n_samples == len(t) - 1 and rep.missing == 1
+
+
+def test_zero_stamps_in_a_bag_say_so(tmp_path):
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+    from gnss_ins_fusion.sim.static_writer import _template, encode_chunk
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    bag = tmp_path / 'zero'
+    buf = encode_chunk(_template(preset('consumer'), 0.01), np.zeros(500, np.int64),
+                       np.zeros((500, 3)), np.zeros((500, 3)))
+    with Writer(bag, version=9) as w:
+        conn = w.add_connection('/imu/data', 'sensor_msgs/msg/Imu', typestore=ts)
+        for k in range(500):
+            w.write(conn, 10_000_000 * (k + 1), buf[k].tobytes())
+    with pytest.raises(InputError, match='500 zero stamp.*header stamps set'):
+        allan_tool.analyse(bag)
 
 
 def test_unusable_inputs_exit_2_with_one_line(tmp_path, industrial_bag):

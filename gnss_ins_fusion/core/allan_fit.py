@@ -162,6 +162,10 @@ def fit_axis(tau, adev, rel, duration):
     lifts the curve above the floor by more than twice its error there.  tau_min: where the floor
     ends, tau = 3 C / K^2 with K visible, else the longest usable tau."""
     warnings = []
+    if not np.all(np.isfinite(adev) & (adev > 0.0)):
+        return AxisFit(NOT_FOUND, NOT_FOUND, NOT_FOUND, math.nan, math.nan,
+                       ['no noise at some cluster times (a constant or quantised-flat '
+                        'channel): no figure'])
     slopes = local_slopes(tau, adev)
     white = fit_white(tau, adev, rel, slopes)
     if not white.found:
@@ -189,17 +193,24 @@ def fit_axis(tau, adev, rel, duration):
     else:
         tau_min = t_hi
     if c <= 0.0 or n2 / t_hi > c:
+        dominant = 'white noise still dominates' if n2 / t_hi > k2 * t_hi / 3.0 else \
+            'rate random walk dominates'
         warnings.append(
             f'too short for the bias instability: at tau = {t_hi:.3g} s, the longest cluster '
             f'with a {100 * MAX_REL_ERROR:.0f} % error or better in {duration:.0f} s of data, '
-            f'white noise still dominates the Allan deviation, which has not reached its floor; '
-            f'the figure is an upper bound (record 10 times the tau where it flattens)')
+            f'{dominant} and the Allan deviation shows no floor; the figure is an upper bound '
+            f'(record 10 times the tau where it flattens)')
         c = max(c, n2 / t_hi)        # the floor is at most what is left at the end
     i_near = int(idx[np.argmin(np.abs(np.log(tau[idx] / tau_min)))])
     sigma_min = math.sqrt(c)
     bi = Fit(sigma_min / BI_FACTOR, float(rel[i_near]), (t_lo, t_hi))
     n2_white = white.value ** 2 if white.found else n2
     gm_sigma, gm_tau, at_bound = fit_gauss_markov(tau, adev, rel, n2_white, idx)
+    if not gm_sigma > 0.0:
+        # nothing above the white noise: the bias is below what the recording resolves, so
+        # the filter gets the bound, the Gauss-Markov whose hump is the floor's upper bound
+        # at the longest tau (never a zero process noise)
+        gm_sigma, gm_tau = sigma_min / GM_PEAK, t_hi / GM_PEAK_TAU
     return AxisFit(white, bi, rrw, tau_min, sigma_min, warnings, gm_sigma, gm_tau, at_bound)
 
 
