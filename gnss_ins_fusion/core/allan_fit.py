@@ -170,6 +170,9 @@ def fit_axis(tau, adev, rel, duration):
     white = fit_white(tau, adev, rel, slopes)
     if not white.found:
         warnings.append('no slope -1/2 region at tau <= 10 s: random walk not found')
+    elif white.tau_range[0] == white.tau_range[1]:
+        warnings.append(f'random walk read off a single cluster time '
+                        f'({white.tau_range[0]:.3g} s, +-{100 * white.rel_error:.0f} %)')
     lo = int(np.searchsorted(tau, white.tau_range[0])) if white.found else 0
     fit = fit_model(tau, adev, rel, lo)
     if fit is None:
