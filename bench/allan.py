@@ -1,12 +1,14 @@
 """Issue 7: IMU noise identification by Allan variance, measured.
 
-    python bench/allan.py [--part presets,nees,long] [--seeds 20] [--long-hours 10]
+    python bench/allan.py [--part presets,seeds,nees,long] [--seeds 20] [--long-hours 10]
 
 presets: a 2 h static recording of each of the consumer, industrial and tactical presets
     (flicker bias, the datasheet meaning of bias instability; `sim.static_imu`) written as a
     ROS 2 bag at 200 Hz and run through the whole tool (`allan_tool.analyse`): ARW, VRW and
     bias instability of every axis against the preset.  Done when ARW / VRW are within 10 %
     and bias instability within 30 %.
+seeds: the same check in memory over ``--static-seeds`` further seeds (2, 3, ...): the worst
+    error per seed.
 nees: for each preset, the 10-minute car drive of the same IMU (1 Hz GNSS with three 60 s
     outages, then without them) over ``--seeds`` seeds, the filter run with the preset's
     (true) parameters and with the parameters the tool recovered from that IMU's 2 h
@@ -97,6 +99,40 @@ def part_presets(tmp, hours=2.0, rate=200.0, bias_model='flicker'):
     return out
 
 
+def part_seeds(seeds, hours=2.0, rate=200.0):
+    """The presets' spread over seeds: the same 2 h flicker recordings, analysed in memory
+    (core only, no bag), worst random-walk and bias-instability error over the six axes."""
+    from gnss_ins_fusion.core import allan_fit, units
+    from gnss_ins_fusion.core.allan import AllanAccumulator
+    from gnss_ins_fusion.sim.static_imu import StaticImu
+    out = {}
+    for grade in GRADES:
+        spec = preset(grade)
+        truth_rw = [units.arw_to_si(spec.arw)] * 3 + [units.vrw_to_si(spec.vrw)] * 3
+        truth_bi = ([units.deg_per_h_to_si(spec.gyro_bias_instability)] * 3
+                    + [units.mg_to_si(spec.accel_bias_instability)] * 3)
+        rows = []
+        for seed in seeds:
+            acc = AllanAccumulator(1.0 / rate)
+            for _, gyro, accel in StaticImu(spec, rate, seed=seed).chunks(hours * 3600.0):
+                acc.add(np.hstack((gyro, accel)))
+            r = acc.result()
+            fits = [allan_fit.fit_axis(r.tau, r.adev[:, c], r.rel_error, r.duration)
+                    for c in range(6)]
+            rows.append({'seed': seed,
+                         'worst_random_walk_error': max(abs(f.white.value / v - 1.0)
+                                                        for f, v in zip(fits, truth_rw)),
+                         'worst_bias_instability_error': max(
+                             abs(f.bias_instability.value / v - 1.0)
+                             for f, v in zip(fits, truth_bi))})
+        out[grade] = rows
+        print(f'[seeds] {grade}: worst random-walk error per seed '
+              + ' '.join(f'{100 * r["worst_random_walk_error"]:.1f}' for r in rows)
+              + ' %; worst bias-instability error '
+              + ' '.join(f'{100 * r["worst_bias_instability_error"]:.1f}' for r in rows) + ' %')
+    return out
+
+
 def _drive(job):
     grade, seed, params, outages, bias_model = job
     cfg = GNSS if outages else GNSS.replace(outages=())
@@ -170,10 +206,12 @@ def part_long(tmp, hours, rate=400.0):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--part', default='presets,nees,long')
+    ap.add_argument('--part', default='presets,seeds,nees,long')
     ap.add_argument('--seeds', type=int, default=20)
     ap.add_argument('--jobs', type=int, default=None)
     ap.add_argument('--long-hours', type=float, default=10.0)
+    ap.add_argument('--static-seeds', type=int, default=10,
+                    help='seeds of the `seeds` part (2, 3, ...; seed 1 is `presets`)')
     a = ap.parse_args()
     parts = a.part.split(',')
     res = {}
@@ -189,6 +227,8 @@ def main():
                 for outages in (True, False):
                     key = f'nees/{bm}/' + ('outages' if outages else 'no_outages')
                     res[key] = part_nees(pres, seeds, a.jobs, outages, bm)
+        if 'seeds' in parts:
+            res['seeds'] = part_seeds(list(range(2, 2 + a.static_seeds)))
         if 'long' in parts:
             res['long'] = part_long(tmp, a.long_hours)
     res['elapsed_s'] = time.perf_counter() - t0
