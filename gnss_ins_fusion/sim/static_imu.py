@@ -115,7 +115,7 @@ class StaticImu:
     any chunk size."""
 
     def __init__(self, spec, rate, seed=0, bias_model='flicker', **static_kwargs):
-        from gnss_ins_fusion.sim.imu_sim import noise_sigmas
+        from gnss_ins_fusion.sim.imu_sim import _misalignment, noise_sigmas
         from gnss_ins_fusion.sim.scenarios import static
         truth = static(duration=1.0, rate=rate, **static_kwargs)
         self.dt = 1.0 / rate
@@ -134,8 +134,7 @@ class StaticImu:
             b_on = to_si(turn_on) * rng_bias.standard_normal(3)
             bias = in_run_bias(rng_bias, to_si(instab), tau, self.dt, bias_model)
             s = units.ppm_to_si(sf_ppm) * rng_err.standard_normal(3)
-            m = units.mrad_to_si(spec.misalignment) * rng_err.standard_normal((3, 3))
-            np.fill_diagonal(m, 0.0)
+            m = _misalignment(rng_err, units.mrad_to_si(spec.misalignment))
             # (I + diag(s) + M) x + b_turn_on: the constant part of the output
             const = (np.eye(3) + np.diag(s) + m) @ np.asarray(ideal) + b_on
             self.sensors.append((const, bias, sig_white, rng_noise))
