@@ -86,8 +86,7 @@ def config_values(rep):
     for name, fits in rep.fits.items():
         (s_rw, s_bi, _), _ = SCALES[name]
         k_rw, k_bi, k_tau = CONFIG_KEYS[name]
-        unit_rw = SCALES[name][1][1]
-        unit_bi = 'deg/h' if name == 'gyro' else 'mg'
+        _, unit_rw, unit_bi, _ = SCALES[name][1]
         rw = [f.white.value * s_rw for f in fits]
         sig = [g[0] * s_bi for g in rep.gauss_markov[name]]
         tau = [g[1] for g in rep.gauss_markov[name]]
@@ -188,8 +187,7 @@ def plot(path, rep, name):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     r = rep.result
-    (_, s_bi, _), _ = SCALES[name]
-    unit = 'deg/h' if name == 'gyro' else 'mg'
+    (_, s_bi, _), (_, _, unit, _) = SCALES[name]
     fig, ax = plt.subplots(figsize=(9, 6))
     first = 0 if name == 'gyro' else 3
     for c, (axis, f, gm, color) in enumerate(zip('xyz', rep.fits[name], rep.gauss_markov[name],

@@ -73,20 +73,21 @@ class _Feeder:
         self._missing = 0
         self._seg_t0, self._seg_n = None, 0
 
+    def _open_missing(self):
+        """Samples missing so far in the segment being fed."""
+        if not self._seg_n:
+            return 0
+        span = self.last_t - self._seg_t0
+        return max(int(round(span / self.dt)) + 1 - self._seg_n, 0)
+
     def _close_segment(self):
-        if self._seg_n:
-            span = self.last_t - self._seg_t0
-            self._missing += max(int(round(span / self.dt)) + 1 - self._seg_n, 0)
+        self._missing += self._open_missing()
         self._seg_t0, self._seg_n = None, 0
 
     @property
     def missing(self):
         """Samples missing inside the segments so far (bridged, not gaps)."""
-        open_seg = 0
-        if self._seg_n:
-            span = self.last_t - self._seg_t0
-            open_seg = max(int(round(span / self.dt)) + 1 - self._seg_n, 0)
-        return self._missing + open_seg
+        return self._missing + self._open_missing()
 
     def feed(self, t, x, new_segment=False):
         runs, follows = _runs(t, self.dt, self.last_t)
@@ -136,10 +137,7 @@ def analyse(path, topic=None, window=WINDOW, **static_options):
     """`AllanReport` of the recording at ``path`` (bag or CSV)."""
     source = ImuSource(path, topic)
     chunks = source.chunks()
-    first = None
-    for t, x in chunks:
-        first = (t, x)
-        break
+    first = next(chunks, None)
     if first is None:
         raise InputError(f'{source.description}: no usable IMU samples (dropped: '
                          f'{_dropped_text(source)})')

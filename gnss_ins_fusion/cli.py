@@ -144,13 +144,12 @@ def cmd_simulate(a):
 
 
 def cmd_allan(a):
-    import math as _math
     from gnss_ins_fusion import allan_report, allan_tool
     from gnss_ins_fusion.allan_input import InputError
     try:
         rep = allan_tool.analyse(a.recording, a.topic, window=a.window,
                                  min_stretch=a.min_stretch,
-                                 gyro_mean_tol=_math.radians(a.gyro_mean_tol),
+                                 gyro_mean_tol=math.radians(a.gyro_mean_tol),
                                  accel_step_tol=a.accel_step_tol, std_factor=a.std_factor)
     except InputError as e:
         print(f'error: {e}', file=sys.stderr)
