@@ -21,7 +21,7 @@ $(STAMP): requirements.txt setup.py
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m gnss_ins_fusion.demo
+	$(PY) -m gnss_ins_fusion.apps.demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -22,9 +22,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'gnss-ins-fusion = gnss_ins_fusion.cli:main',
-            'fusion_node = gnss_ins_fusion.fusion_node:main',
-            'integrity_monitor = gnss_ins_fusion.integrity_node:main',
+            'gnss-ins-fusion = gnss_ins_fusion.apps.cli:main',
+            'fusion_node = gnss_ins_fusion.ros.fusion_node:main',
+            'integrity_monitor = gnss_ins_fusion.ros.integrity_node:main',
         ],
     },
 )

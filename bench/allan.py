@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from _common import ROOT, pmap, write
-from gnss_ins_fusion import allan_report, allan_tool
-from gnss_ins_fusion.core import evaluation
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.apps import allan_report, allan_tool
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
-from gnss_ins_fusion.sim.static_writer import write_static
+from gnss_ins_fusion.drivers.static_bag import write_static
 
 GRADES = ('consumer', 'industrial', 'tactical')
 GNSS = GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1,
@@ -102,8 +102,9 @@ def part_presets(tmp, hours=2.0, rate=200.0, bias_model='flicker'):
 def part_seeds(seeds, hours=2.0, rate=200.0):
     """The presets' spread over seeds: the same 2 h flicker recordings, analysed in memory
     (core only, no bag), worst random-walk and bias-instability error over the six axes."""
-    from gnss_ins_fusion.core import allan_fit, units
-    from gnss_ins_fusion.core.allan import AllanAccumulator
+    from gnss_ins_fusion.analysis import allan_fit
+    from gnss_ins_fusion.core.nav import units
+    from gnss_ins_fusion.analysis.allan import AllanAccumulator
     from gnss_ins_fusion.sim.static_imu import StaticImu
     out = {}
     for grade in GRADES:
@@ -169,7 +170,7 @@ def _child(args):
     comes from /usr/bin/time (GNU time's %M): the rusage of a child forked from this process
     would count this process's own pages, which the child shares until it execs."""
     timer = shutil.which('time') or '/usr/bin/time'
-    cmd = [sys.executable, '-m', 'gnss_ins_fusion.cli', *args]
+    cmd = [sys.executable, '-m', 'gnss_ins_fusion.apps.cli', *args]
     with tempfile.NamedTemporaryFile('r', suffix='.time') as stamp:
         t0 = time.perf_counter()
         proc = subprocess.run([timer, '-f', '%M', '-o', stamp.name, *cmd],

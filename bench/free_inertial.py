@@ -14,13 +14,13 @@ import time
 import numpy as np
 
 from _common import write
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.state import NavState
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.nav.imu_grades import preset
 
 
 def main():

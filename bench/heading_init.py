@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from _common import CAR_PARAMS, pmap, write
-from gnss_ins_fusion.core.evaluation import Trajectory, interpolate_truth, nav_errors
+from gnss_ins_fusion.analysis.evaluation import Trajectory, interpolate_truth, nav_errors
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
 

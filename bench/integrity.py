@@ -46,11 +46,11 @@ import numpy as np
 from scipy import stats
 
 from _common import RESULTS, ROOT, pmap, write
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.gnss import obs_table
-from gnss_ins_fusion.core.integrity_monitor import IntegrityMonitor
-from gnss_ins_fusion.integrity_session import NodeScreen
+from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
+from gnss_ins_fusion.msgs.integrity_session import NodeScreen
 from gnss_ins_fusion.sim.experiment_integrity import errors_at, run_monitored
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig

@@ -17,15 +17,15 @@ import tempfile
 import numpy as np
 
 from _common import ROOT, write
-from gnss_ins_fusion.cli import load_params
-from gnss_ins_fusion.conversions import imu_mount
-from gnss_ins_fusion.convert import convert_gsdc, gsdc_tables
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
+from gnss_ins_fusion.apps.cli import load_params
+from gnss_ins_fusion.msgs.conversions import imu_mount
+from gnss_ins_fusion.drivers.convert import convert_gsdc, gsdc_tables
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.gnss.gsdc import read_ground_truth
-from gnss_ins_fusion.monitor_bag import monitor_bag
-from gnss_ins_fusion.replay import ReplayTopics
+from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
+from gnss_ins_fusion.drivers.replay import ReplayTopics
 
 DATA = ROOT.parent / 'shared' / 'data'
 

@@ -3,7 +3,7 @@
     python bench/live_latency.py [--duration 60] [--rate 1000] [--stack [1|2]]
 
 Three processes, as on a robot:
-- ``fusion_node`` (the console entry point, `python -m gnss_ins_fusion.fusion_node`) with
+- ``fusion_node`` (the console entry point, `python -m gnss_ins_fusion.ros.fusion_node`) with
   the industrial preset and odometry at every IMU sample (the default publish rate);
 - a publisher: a simulated drive's Imu at ``--rate`` Hz in real time and NavSatFix at 5 Hz,
   recording the monotonic time of every publish;
@@ -38,8 +38,8 @@ def publisher(rate, duration, out_path):
     import rclpy
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Imu, NavSatFix
-    from gnss_ins_fusion import conversions as cv
-    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.msgs import conversions as cv
+    from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
     truth = car_drive(duration=duration + 5.0, rate=rate)
     imu = simulate_imu(truth, preset('industrial'), seed=1)
@@ -149,9 +149,9 @@ def main():
                   '-p', f'init.heading_deg:={heading}']
         if a.stack:
             # fusion_node and integrity_monitor, the fixes screened by the monitor
-            cmd = ['-m', 'gnss_ins_fusion.cli', 'stack', '--processes', str(a.stack), *params]
+            cmd = ['-m', 'gnss_ins_fusion.apps.cli', 'stack', '--processes', str(a.stack), *params]
         else:
-            cmd = ['-m', 'gnss_ins_fusion.fusion_node', *params]
+            cmd = ['-m', 'gnss_ins_fusion.ros.fusion_node', *params]
         node = subprocess.Popen([sys.executable, *cmd], env=env, cwd=ROOT)
         rec = subprocess.Popen([sys.executable, __file__, '--role', 'receiver', '--n', str(n),
                                 '--duration', str(a.duration), '--out', rec_out], env=env)

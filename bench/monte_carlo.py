@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from _common import CAR_PARAMS, pmap, write
-from gnss_ins_fusion.core import evaluation
+from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
 

@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from _common import write
-from gnss_ins_fusion.bag_eval import open_bag
-from gnss_ins_fusion.replay import replay
+from gnss_ins_fusion.drivers.bag_eval import open_bag
+from gnss_ins_fusion.drivers.replay import replay
 
 
 def rosbags_rate(bag):
@@ -56,7 +56,7 @@ def main():
     ap.add_argument('--duration', type=float, default=600.0)
     ap.add_argument('--repeat', type=int, default=3)
     a = ap.parse_args()
-    from gnss_ins_fusion import cli
+    from gnss_ins_fusion.apps import cli
     with tempfile.TemporaryDirectory() as tmp:
         bag = pathlib.Path(tmp) / 'drive'
         cli.main(['simulate', '--out', str(bag), '--duration', str(a.duration), '--rate', '200'])

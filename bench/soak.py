@@ -31,7 +31,7 @@ soak_live_<D>s_<R>hz.json).
    ``--trace``: the same replay again in one process under tracemalloc (the first FRACTION
    of the bag, default 0.2; slow: about 30 x), the growth between 10 % of it and its end by
    source line.
-2. Live (``bench/results/soak_live.json``): `python -m gnss_ins_fusion.fusion_node`
+2. Live (``bench/results/soak_live.json``): `python -m gnss_ins_fusion.ros.fusion_node`
    (industrial preset, odometry at every IMU sample) for ``--live-duration`` s, fed by the
    publisher of `live_latency` (a simulated drive's Imu at ``--live-rate`` Hz in real time,
    NavSatFix at 5 Hz) and watched by a receiver here (odometry stamps, /diagnostics).  The
@@ -313,7 +313,7 @@ def _car_segments(seed=None, duration=600.0):
 
 
 def simulate_role(argv):
-    from gnss_ins_fusion import cli
+    from gnss_ins_fusion.apps import cli
     from gnss_ins_fusion.sim import scenarios
     _ORIGINAL['car_segments'] = scenarios.car_segments
     scenarios.car_segments = _car_segments
@@ -327,7 +327,7 @@ def replay_part(a, work):
     if not a.bag:
         args = ['simulate', '--out', str(bag), '--duration', str(a.replay_duration), '--rate',
                 str(a.rate)]
-        cmd = [py, '-m', 'gnss_ins_fusion.cli', *args]
+        cmd = [py, '-m', 'gnss_ins_fusion.apps.cli', *args]
         print(f'$ {" ".join(cmd[1:])}', flush=True)
         rc, smp, err, ru, t0, t1, out = run_sampled(cmd, 1.0, pss=False, cwd=ROOT)
         cli_error = None
@@ -355,7 +355,7 @@ def replay_part(a, work):
     out_bag, jpath = work / 'out', work / 'replay.json'
     if out_bag.exists():
         shutil.rmtree(out_bag)
-    cmd = [py, '-m', 'gnss_ins_fusion.cli', 'replay', str(bag), '--out', str(out_bag),
+    cmd = [py, '-m', 'gnss_ins_fusion.apps.cli', 'replay', str(bag), '--out', str(out_bag),
            '--json', str(jpath)]
     if a.output_interval:
         cmd += ['--output-interval', str(a.output_interval)]
@@ -440,7 +440,7 @@ _VARIANTS = {
 
 def variant_role(a):
     """One replay of the attribution (`_VARIANTS`), through the API, as the CLI runs it."""
-    from gnss_ins_fusion.replay import ReplayTopics, replay
+    from gnss_ins_fusion.drivers.replay import ReplayTopics, replay
     topics = ReplayTopics()
     if a.variant.startswith('no_truth'):
         topics = ReplayTopics(truth_fix=None, truth_odom=None)
@@ -504,8 +504,8 @@ def trace_role(a):
     the end of the first ``fraction`` of the bag; the growth between them by source line."""
     import linecache
     import tracemalloc
-    from gnss_ins_fusion import bag_input
-    from gnss_ins_fusion.replay import replay
+    from gnss_ins_fusion.drivers import bag_input
+    from gnss_ins_fusion.drivers.replay import replay
     tracemalloc.start(1)
     snaps = {}
     read_events = bag_input.read_events
@@ -595,7 +595,7 @@ def live_part(a, work):
     pub_out, rec_out, stop = work / 'pub.json', work / 'rec.json', work / 'stop'
     from gnss_ins_fusion.sim import car_drive
     heading = math.degrees(car_drive(duration=1.0, rate=10.0).euler[0, 2])
-    cmd = [py, '-m', 'gnss_ins_fusion.fusion_node', '--ros-args', '-p', 'imu.grade:=industrial',
+    cmd = [py, '-m', 'gnss_ins_fusion.ros.fusion_node', '--ros-args', '-p', 'imu.grade:=industrial',
            '-p', f'init.heading_deg:={heading}']
     print(f'$ {" ".join(cmd[1:])}  (ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]})', flush=True)
     node_log = open(work / 'node.log', 'w')

@@ -24,7 +24,7 @@ import subprocess
 import numpy as np
 
 from _common import ROOT, write
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import gsdc, spp
 from gnss_ins_fusion.core.gnss.ephemeris import EphemerisStore
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav

@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from _common import ROOT, write
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import spp
 from gnss_ins_fusion.core.gnss.ephemeris import EphemerisStore
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav

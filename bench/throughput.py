@@ -15,10 +15,11 @@ import time
 import numpy as np
 
 from _common import CAR_PARAMS, write
-from gnss_ins_fusion.core import runner, strapdown
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.nav import strapdown
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss

@@ -22,7 +22,7 @@ import numpy as np
 from scipy import stats
 
 from _common import ROOT, pmap, write
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in, run_tight_loose
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig
 

@@ -8,7 +8,7 @@ Frames
     e   Earth-centred Earth-fixed (ECEF, WGS-84).
     i   inertial frame.
     At the ROS edges (REP-103/105) positions and velocities are East-North-Up (ENU) and the
-    body frame is Forward-Left-Up (FLU); `gnss_ins_fusion.core.frames` holds the only
+    body frame is Forward-Left-Up (FLU); `gnss_ins_fusion.core.nav.frames` holds the only
     conversions between the two.
 Naming
     ``mat_ab`` is the rotation matrix that projects a vector from frame b to frame a:
@@ -22,13 +22,13 @@ Units
     SI and radians everywhere inside the core: m, m/s, m/s^2, rad, rad/s, s.  Geodetic
     latitude and longitude are radians, height is metres above the WGS-84 ellipsoid.
     Degrees and datasheet units (deg/sqrt(h), deg/h, mg, ppm) appear only at the edges and are
-    converted by `gnss_ins_fusion.core.units`.
+    converted by `gnss_ins_fusion.core.nav.units`.
 Time
     Float seconds (a ROS stamp converted once at the edge).
 Error state
     The filter is an error-state EKF with error = estimate - truth (Shin 2005, Sec. 2.3).
     Attitude error is the phi-angle in n: ``mat_nb_est = (I - [phi x]) mat_nb_true``.
-    The layout is declared once in `gnss_ins_fusion.core.state`.
+    The layout is declared once in `gnss_ins_fusion.core.nav.state`.
 
 References
     [Groves]  P. D. Groves, Principles of GNSS, Inertial, and Multisensor Integrated

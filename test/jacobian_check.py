@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from gnss_ins_fusion.core.state import StateIndex, perturb
+from gnss_ins_fusion.core.nav.state import StateIndex, perturb
 
 LAYOUTS = {
     'base': StateIndex.build(),

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from gnss_ins_fusion.core import runner
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.state import NavState
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import simulate_gnss
 

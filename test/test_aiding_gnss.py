@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.aiding_gnss import GnssPosition, GnssVelocity, antenna_lla
-from gnss_ins_fusion.core.attitude import euler_to_quat
-from gnss_ins_fusion.core.state import NavState, StateIndex, perturb
-from gnss_ins_fusion.core.units import deg
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity, antenna_lla
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex, perturb
+from gnss_ins_fusion.core.nav.units import deg
 from jacobian_check import LAYOUTS, check_fd, rate_est
 
 # step per block for central differences

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.aiding_gnss import antenna_lla
-from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw, RawSettings
-from gnss_ins_fusion.core.attitude import cross3, euler_to_quat
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.aiding.gnss import antenna_lla
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
+from gnss_ins_fusion.core.nav.attitude import cross3, euler_to_quat
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, sagnac_rotate
-from gnss_ins_fusion.core.state import NavState, StateIndex
-from gnss_ins_fusion.core.units import deg
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.core.nav.units import deg
 from jacobian_check import LAYOUTS, check_fd, rate_est
 
 _W = 7.2921151467e-5

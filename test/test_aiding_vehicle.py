@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.aiding_vehicle import (NonHolonomic, WheelOdometry, ZeroAngularRate,
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.aiding.vehicle import (NonHolonomic, WheelOdometry, ZeroAngularRate,
                                                  ZeroVelocity, body_rate_nb)
-from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_mat
-from gnss_ins_fusion.core.state import NavState, StateIndex
-from gnss_ins_fusion.core.units import deg
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_mat
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.core.nav.units import deg
 from jacobian_check import LAYOUTS, check_fd, rate_est
 
 

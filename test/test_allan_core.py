@@ -8,13 +8,15 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from gnss_ins_fusion.core import allan_fit
-from gnss_ins_fusion.core.allan import AllanAccumulator, allan_deviation
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.core.static_detect import WindowStats, find_static
+from gnss_ins_fusion.analysis import allan_fit
+from gnss_ins_fusion.analysis.allan import AllanAccumulator, allan_deviation
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.analysis.static_detect import WindowStats, find_static
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
-from gnss_ins_fusion.sim.static_imu import StaticImu, flicker_components, gm_avar
+from gnss_ins_fusion.analysis.allan_fit import gm_avar
+from gnss_ins_fusion.sim.imu_errors import flicker_components
+from gnss_ins_fusion.sim.static_imu import StaticImu
 
 
 # ---------------------------------------------------------------------------------------------

@@ -9,10 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from gnss_ins_fusion import allan_report, allan_tool, cdr
-from gnss_ins_fusion.allan_input import ImuSource, InputError
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.sim.static_writer import write_static
+from gnss_ins_fusion.apps import allan_report, allan_tool
+from gnss_ins_fusion.msgs import cdr
+from gnss_ins_fusion.drivers.allan_input import ImuSource, InputError
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.static_bag import write_static
 
 HUSKY = 'rosbag1/test1.bag'
 
@@ -65,10 +66,10 @@ def test_recovers_the_simulated_industrial_imu(industrial_bag):
 
 
 def test_cli_writes_a_report_whose_yaml_the_filter_accepts(industrial_bag, tmp_path):
-    from gnss_ins_fusion.cli import load_params
+    from gnss_ins_fusion.apps.cli import load_params
     from gnss_ins_fusion.core import config
     out = tmp_path / 'rep'
-    proc = subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.cli', 'allan',
+    proc = subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', 'allan',
                            str(industrial_bag), '--out', str(out)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -224,7 +225,7 @@ def test_a_lone_corrupt_stamp_drops_one_sample_not_the_rest(tmp_path):
 def test_zero_stamps_in_a_bag_say_so(tmp_path):
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
-    from gnss_ins_fusion.sim.static_writer import _template, encode_chunk
+    from gnss_ins_fusion.drivers.static_bag import _template, encode_chunk
     ts = get_typestore(Stores.ROS2_JAZZY)
     bag = tmp_path / 'zero'
     buf = encode_chunk(_template(preset('consumer'), 0.01), np.zeros(500, np.int64),
@@ -241,7 +242,7 @@ def test_unusable_inputs_exit_2_with_one_line(tmp_path, industrial_bag):
     (tmp_path / 'no_header.csv').write_text('1,2,3\n4,5,6\n')
     for args in (['allan', str(tmp_path / 'missing')],
                  ['allan', str(tmp_path / 'no_header.csv')]):
-        proc = subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.cli', *args],
+        proc = subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', *args],
                               capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2
         assert proc.stderr.startswith('error: ') and len(proc.stderr.splitlines()) == 1

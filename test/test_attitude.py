@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import attitude as att
+from gnss_ins_fusion.core.nav import attitude as att
 
 TOL = 1e-12
 

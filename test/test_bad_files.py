@@ -6,13 +6,15 @@ import sys
 
 import pytest
 
-from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+
+from gnss_ins_fusion.drivers.sim_bag import write_bag
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from test_fusion_node import _netns_available
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.cli', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', *map(str, args)],
                           capture_output=True, text=True, timeout=120)
 
 
@@ -83,7 +85,7 @@ def test_node_warns_about_unknown_parameters_and_defaults_the_rest(tmp_path):
     f.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: tactical\n'
                  '      grde: consumer\n    input:\n      imu_topic_typo: x\n')
     p = subprocess.run(['unshare', '-n', 'timeout', '-s', 'INT', '4', sys.executable, '-m',
-                        'gnss_ins_fusion.fusion_node', '--ros-args', '--params-file', str(f)],
+                        'gnss_ins_fusion.ros.fusion_node', '--ros-args', '--params-file', str(f)],
                        capture_output=True, text=True, timeout=60)
     out = p.stdout + p.stderr
     assert 'fusion_node up: tactical IMU' in out, out

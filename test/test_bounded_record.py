@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from gnss_ins_fusion.bag_eval import TruthCollector
-from gnss_ins_fusion.core.bounded_record import BoundedRecord
+from gnss_ins_fusion.drivers.bag_eval import TruthCollector
+from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 
 
 def test_full_record_halves_and_stays_uniform():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion import cdr
+from gnss_ins_fusion.msgs import cdr
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

@@ -4,9 +4,10 @@ import math
 
 import pytest
 
-from gnss_ins_fusion.core import config, units
-from gnss_ins_fusion.core.ekf import UpdatePolicy
-from gnss_ins_fusion.core.imu_grades import PRESETS
+from gnss_ins_fusion.core import config
+from gnss_ins_fusion.core.nav import units
+from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
+from gnss_ins_fusion.core.nav.imu_grades import PRESETS
 
 DEG_H = math.pi / 180.0 / 3600.0        # deg/h in rad/s, by hand
 MG = 9.80665e-3                         # mg in m/s^2

@@ -5,7 +5,7 @@ import pathlib
 import yaml
 
 from gnss_ins_fusion.core.config import PARAMS, defaults, engine_config, yaml_document
-from gnss_ins_fusion.fusion_node import NODE_PARAMS
+from gnss_ins_fusion.ros.fusion_node import NODE_PARAMS
 
 YAML = pathlib.Path(__file__).resolve().parent.parent / 'config' / 'fusion.yaml'
 
@@ -39,7 +39,7 @@ def test_every_parameter_is_documented_with_its_default():
 
 
 def test_stack_file_is_the_generated_document_and_complete():
-    from gnss_ins_fusion import fusion_node, integrity_node
+    from gnss_ins_fusion.ros import fusion_node, integrity_node
     from gnss_ins_fusion.core.config import stack_document
     path = YAML.parent / 'stack.yaml'
     assert path.read_text() == stack_document(), (

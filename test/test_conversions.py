@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_euler
-from gnss_ins_fusion.core.state import NavState, StateIndex
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -140,7 +140,7 @@ def test_odometry_values_frames_and_covariance():
     # position variance N=1, E=2, D=3 -> ENU diag (2, 1, 3)
     np.testing.assert_allclose(np.diag(o['pose_cov'])[:3], [2.0, 1.0, 3.0])
     # the encoded message, read back by rosbags
-    from gnss_ins_fusion import cdr
+    from gnss_ins_fusion.msgs import cdr
     raw = cdr.OdometryEncoder('map', 'base_link').encode_values(*cv.sec_to_stamp(12.5), values)
     msg = TS.deserialize_cdr(raw, 'nav_msgs/msg/Odometry')
     assert msg.header.frame_id == 'map' and msg.child_frame_id == 'base_link'
@@ -152,8 +152,8 @@ def test_odometry_values_frames_and_covariance():
 
 def test_odometry_values_equal_the_matrix_formulas_for_any_attitude():
     """The scalar fast path against the frame conversions written as matrices."""
-    from gnss_ins_fusion.core import frames
-    from gnss_ins_fusion.core.attitude import quat_to_mat
+    from gnss_ins_fusion.core.nav import frames
+    from gnss_ins_fusion.core.nav.attitude import quat_to_mat
     rng = np.random.default_rng(11)
     idx = StateIndex.build(scale_factors=True)
     datum = (math.radians(-33.0), math.radians(151.0), 40.0)
@@ -203,7 +203,7 @@ def test_odometry_speed_sigmas_yaw_rate_and_lever_from_the_config():
 
 def test_odometry_rows_and_encode_many_equal_the_per_message_path():
     """The replay's batched output gives the same bytes as the node's one-at-a-time path."""
-    from gnss_ins_fusion import cdr
+    from gnss_ins_fusion.msgs import cdr
     rng = np.random.default_rng(4)
     idx = StateIndex.build()
     datum = (math.radians(48.0), math.radians(11.0), 500.0)

@@ -9,8 +9,9 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion import cli, convert
-from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.drivers import convert
+from gnss_ins_fusion.msgs import conversions as cv
 from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs, spp
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, SatState,
                                                  group_delay, satellite_state)

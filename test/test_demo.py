@@ -9,14 +9,14 @@ import sys
 
 import pytest
 
-from gnss_ins_fusion.core.imu_grades import PRESETS, preset
+from gnss_ins_fusion.core.nav.imu_grades import PRESETS, preset
 from test_fusion_node import pytestmark  # noqa: F401  (needs unshare -n)
 
 
 def test_demo_through_the_node_over_dds(tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)))
     p = subprocess.run(['unshare', '-n', 'bash', '-c', 'ip link set lo up && exec "$0" "$@"',
-                        sys.executable, '-m', 'gnss_ins_fusion.cli', 'demo', '--out',
+                        sys.executable, '-m', 'gnss_ins_fusion.apps.cli', 'demo', '--out',
                         str(tmp_path), '--duration', '180', '--imu-rate', '50'],
                        capture_output=True, text=True, timeout=180, env=env)
     assert p.returncode == 0, p.stdout + p.stderr

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core.ekf import CovarianceError, ErrorStateKalman, UpdatePolicy
+from gnss_ins_fusion.core.filter.ekf import CovarianceError, ErrorStateKalman, UpdatePolicy
 
 NO_GATE = UpdatePolicy(p_false_alarm=0.0)
 P2 = np.array([[4.0, 1.0], [1.0, 2.0]])

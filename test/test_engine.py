@@ -5,13 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth, evaluation, runner
-from gnss_ins_fusion.core.aiding_gnss import GnssPosition
-from gnss_ins_fusion.core.alignment import AlignmentStatus
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition
+from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.core.state import NavState
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements, run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
@@ -168,7 +170,7 @@ def test_unknown_heading_converges(drive):
     truth, imu = drive
     eng, sol, _ = _run(truth, imu, GnssConfig(rate=5.0))
     k = np.searchsorted(truth.t, sol.t)
-    from gnss_ins_fusion.core.attitude import quat_to_euler
+    from gnss_ins_fusion.core.nav.attitude import quat_to_euler
     yaw = np.array([quat_to_euler(q)[2] for q in sol.quat_nb])
     err = np.degrees(np.abs((yaw - truth.euler[k, 2] + math.pi) % (2 * math.pi) - math.pi))
     late = (sol.t > sol.t[0] + 60.0)
@@ -185,8 +187,8 @@ def test_monte_carlo_style_short_run_is_seeded():
 
 def test_engine_injection_equals_state_correct():
     """The engine's float-level correction is the same rule as state.correct."""
-    from gnss_ins_fusion.core.attitude import euler_to_quat
-    from gnss_ins_fusion.core.state import correct
+    from gnss_ins_fusion.core.nav.attitude import euler_to_quat
+    from gnss_ins_fusion.core.nav.state import correct
     eng = InsEngine(engine_config({'states.scale_factors': True, 'states.lever_arm': True,
                                    'states.clock': True}))
     nav = NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([10.0, -3.0, 0.2]),

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 
-from gnss_ins_fusion.core.aiding_attitude import ahrs_aiding
-from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_euler
+from gnss_ins_fusion.core.aiding.ahrs import ahrs_aiding
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import run_drive

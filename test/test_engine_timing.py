@@ -6,12 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth, runner
-from gnss_ins_fusion.core.aiding_gnss import GnssPosition
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.core.state import NavState
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, group_delay,
                                                  sagnac_rotate, satellite_state,
                                                  transmit_state)

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from gnss_ins_fusion.core import error_model, strapdown
-from gnss_ins_fusion.core.attitude import euler_to_quat
-from gnss_ins_fusion.core.error_model import ProcessNoise
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.core.state import NavState, StateIndex, error_between, perturb
+from gnss_ins_fusion.core.filter import error_model
+from gnss_ins_fusion.core.nav import strapdown
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
+from gnss_ins_fusion.core.filter.error_model import ProcessNoise
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex, error_between, perturb
 
 DT = 0.005
 STEPS = 200          # 1 s

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import frames
-from gnss_ins_fusion.core.attitude import (euler_to_mat, euler_to_quat, quat_conj, quat_mult,
+from gnss_ins_fusion.core.nav import frames
+from gnss_ins_fusion.core.nav.attitude import (euler_to_mat, euler_to_quat, quat_conj, quat_mult,
                                            quat_to_mat)
 
 

@@ -86,16 +86,16 @@ def test_node_remapping():
 def test_bad_parameter_is_one_clear_line(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: bogus\n')
-    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.ros.fusion_node',
                         '--ros-args', '--params-file', str(bad)],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert 'imu.grade' in p.stderr and 'Traceback' not in p.stderr
-    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.ros.fusion_node',
                         '--ros-args', '-p', 'filter.max_delay:=fast'],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'Traceback' not in p.stderr
-    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.fusion_node',
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.ros.fusion_node',
                         '--ros-args', '-p', 'input.imu_queue_depth:=0'],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'input.imu_queue_depth' in p.stderr
@@ -105,15 +105,16 @@ def test_bad_parameter_is_one_clear_line(tmp_path):
 def test_node_starts_with_the_documented_parameter_file():
     yaml = HERE.parent / 'config' / 'fusion.yaml'
     p = subprocess.run(['unshare', '-n', 'timeout', '-s', 'INT', '4', sys.executable, '-m',
-                        'gnss_ins_fusion.fusion_node', '--ros-args', '--params-file', str(yaml)],
+                        'gnss_ins_fusion.ros.fusion_node', '--ros-args', '--params-file', str(yaml)],
                        capture_output=True, text=True, timeout=60)
     assert 'fusion_node up' in p.stdout + p.stderr, p.stderr
     assert 'Traceback' not in p.stderr
 
 
 def test_play_publishes_a_bag_with_clock(tmp_path):
-    from gnss_ins_fusion.core.imu_grades import preset
-    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
+    from gnss_ins_fusion.core.nav.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
     truth = car_drive(duration=4.0, rate=50.0)
     bag = tmp_path / 'b'
     write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=1),
@@ -128,8 +129,9 @@ def test_play_publishes_a_bag_with_clock(tmp_path):
 def test_sim_time_and_a_clock_that_jumps_back(tmp_path):
     """use_sim_time:=true with `play` publishing /clock; the bag played twice, so stamps and
     the clock jump back: the node resets once, starts again, and keeps publishing."""
-    from gnss_ins_fusion.core.imu_grades import preset
-    from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static, write_bag
+    from gnss_ins_fusion.core.nav.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
     heading = 30.0
     truth = static(duration=6.0, rate=100.0, heading=math.radians(heading))
     bag = tmp_path / 'b'
@@ -151,10 +153,11 @@ def test_tight_mode_over_dds(tmp_path, shared_data):
     """gnss.mode tight: observation tables (PointCloud2) and a RINEX navigation file; the
     node starts from the tables' own fix, absorbs the receiver clock and publishes an
     odometry that ends where the truth does."""
-    from gnss_ins_fusion.core import earth
-    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.core.nav import earth
+    from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import (RawGnssConfig, car_drive, simulate_imu,
-                                     simulate_raw_gnss, write_bag)
+                                     simulate_raw_gnss)
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
     nav = shared_data / 'gsdc2022' / 'brdc1190.21n'
     truth = car_drive(duration=40.0, rate=100.0)
     raw = simulate_raw_gnss(truth, RawGnssConfig(nav_file=str(nav), rate=2.0), seed=5)

@@ -9,10 +9,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.msgs import conversions as cv
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.input_guard import InputGuard
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.msgs.input_guard import InputGuard
 
 SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 any_float = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
@@ -144,7 +144,7 @@ def test_engine_accounts_for_every_imu_sample(events, saturating):
     """Every add_imu call ends up counted once: used ('imu'), rejected (non-finite, out of
     range, not increasing), dropped as a stamp outlier, or still held at the end; the state
     stays finite whatever the stream does."""
-    from gnss_ins_fusion.core.aiding_gnss import GnssPosition
+    from gnss_ins_fusion.core.aiding.gnss import GnssPosition
     params = {'imu.grade': 'industrial', 'init.heading_deg': 0.0,
               'init.static_duration': 0.2}
     if saturating:

@@ -24,15 +24,15 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from conftest import SHARED_DATA
-from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core.aiding_gnss import antenna_lla
-from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw, RawSettings
-from gnss_ins_fusion.core.attitude import euler_to_quat
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.aiding.gnss import antenna_lla
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
 from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, MAX_AGE, EphemerisStore
-from gnss_ins_fusion.core.state import NavState, StateIndex
-from gnss_ins_fusion.core.units import deg
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.core.nav.units import deg
 
 
 def _settings(n, shared=False):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import gating
-from gnss_ins_fusion.core.gating import (IGG3_CAP, chi2_threshold, huber_factor, igg3_factor,
+from gnss_ins_fusion.core.filter import gating
+from gnss_ins_fusion.core.filter.gating import (IGG3_CAP, chi2_threshold, huber_factor, igg3_factor,
                                          nis, robust_inflation)
 
 

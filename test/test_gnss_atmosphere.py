@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import atmosphere as atm
 
 C = 299792458.0

@@ -10,12 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth, runner
-from gnss_ins_fusion.core.alignment import AlignmentStatus
-from gnss_ins_fusion.core.attitude import quat_to_euler, wrap_angle
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.init.alignment import AlignmentStatus
+from gnss_ins_fusion.core.nav.attitude import quat_to_euler, wrap_angle
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import DEFERRED_START, InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.engine.ins_engine import DEFERRED_START, InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss

@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion import prediction
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.core import integrity as ig
-from gnss_ins_fusion.core.aiding_gnss import GnssPosition
-from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw, RawSettings
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import prediction
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.integrity import statistics as ig
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
 from gnss_ins_fusion.core.gnss import obs_table
-from gnss_ins_fusion.core.integrity_monitor import IntegrityMonitor, MonitorConfig
-from gnss_ins_fusion.core.state import NavState, StateIndex
+from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor, MonitorConfig
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, simulate_raw_gnss
 from gnss_ins_fusion.sim.scenarios import static
 
@@ -187,7 +187,7 @@ def test_prediction_from_odometry_values_is_the_engine_state():
 
 def test_session_uses_the_odometry_before_the_epoch(nav_file):
     from gnss_ins_fusion.core.config import engine_config
-    from gnss_ins_fusion.integrity_session import MonitorSession
+    from gnss_ins_fusion.msgs.integrity_session import MonitorSession
     cfg = engine_config({'gnss.mode': 'tight'})
     session = MonitorSession(cfg, max_prediction_age=0.5)
     idx = session.idx

@@ -17,9 +17,10 @@ STACK_YAML = HERE.parent / 'config' / 'stack.yaml'
 def _faulty_bag(tmp_path, nav, step=60.0):
     """40 s drive, 2 Hz tables, a pseudorange step on the third satellite for 20-30 s."""
     from gnss_ins_fusion.core.gnss import obs_table
-    from gnss_ins_fusion.core.imu_grades import preset
+    from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import (RawGnssConfig, car_drive, simulate_imu,
-                                     simulate_raw_gnss, write_bag)
+                                     simulate_raw_gnss)
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
     truth = car_drive(duration=40.0, rate=100.0)
     cfg = RawGnssConfig(nav_file=str(nav), rate=2.0)
     clean = simulate_raw_gnss(truth, cfg, seed=5)
@@ -74,8 +75,9 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
     """Loosely coupled, 1 Hz NavSatFix: a jump of 500 m north and 500 m east for 5 s is held
     back (removed, or passed as NO_FIX, which the filter refuses); the published odometry
     does not follow it."""
-    from gnss_ins_fusion.core.imu_grades import preset
-    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
+    from gnss_ins_fusion.core.nav.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
     truth = car_drive(duration=60.0, rate=100.0)
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0, steps=((40.0, 45.0, (500.0, 500.0, 0.0)),)),
                          seed=3)
@@ -97,7 +99,7 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
     # the published track against the truth, less its mean offset over the 10 s before the
     # jump (the datum is the first solution, so the track is offset by that fix's error):
     # within a few metres through and after the jump (not 707 m)
-    from gnss_ins_fusion.core import earth
+    from gnss_ins_fusion.core.nav import earth
 
     def truth_enu(stamp):
         k = min(range(len(truth.t)), key=lambda i: abs(truth.t[i] + 1000.0 - stamp))
@@ -116,7 +118,7 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
 def test_stack_starts_in_two_processes_and_stops_on_sigint():
     """Started as from a background shell job (SIGINT inherited as ignored), it still
     stops both nodes on SIGINT."""
-    cmd = 'ip link set lo up && exec "$0" -m gnss_ins_fusion.cli stack --processes 2'
+    cmd = 'ip link set lo up && exec "$0" -m gnss_ins_fusion.apps.cli stack --processes 2'
     p = subprocess.Popen(['unshare', '-n', 'bash', '-c', cmd, sys.executable],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
@@ -128,7 +130,7 @@ def test_stack_starts_in_two_processes_and_stops_on_sigint():
 
 
 def test_monitor_refuses_a_bad_parameter_in_one_line():
-    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.integrity_node',
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.ros.integrity_node',
                         '--ros-args', '-p', 'output.excluded_action:=drop'],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'output.excluded_action' in p.stderr

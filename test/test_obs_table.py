@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion import conversions as cv
+from gnss_ins_fusion.msgs import conversions as cv
 from gnss_ins_fusion.core.gnss import obs_table
 
 msg_mod = pytest.importorskip('sensor_msgs.msg')

@@ -8,12 +8,13 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion import cli
-from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion.bag_eval import detect_outages, evaluate_bags
-from gnss_ins_fusion.replay import ReplayTopics, replay, summary
-from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu, write_bag
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.drivers.bag_eval import detect_outages, evaluate_bags
+from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
+from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+from gnss_ins_fusion.drivers.sim_bag import write_bag
+from gnss_ins_fusion.core.nav.imu_grades import preset
 
 
 @pytest.fixture(scope='module')
@@ -87,7 +88,7 @@ def test_helper_process_and_single_process_give_the_same_replay(sim_bag, tmp_pat
 def test_batched_bag_writes_equal_per_message_writes(tmp_path):
     """`_BagWriter.write_many` (one sqlite executemany) gives the bag that one
     `Writer.write` per message gives: the same messages, stamps, counts and time range."""
-    from gnss_ins_fusion import bag_output
+    from gnss_ins_fusion.drivers import bag_output
     stamps = [1_000_000_000 + k for k in range(50)]
     datas = [bytes([k]) * 8 for k in range(50)]
 
@@ -137,7 +138,7 @@ def test_detect_outages():
 def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
     """The real ROS 1 bag (Clearpath Husky, low-cost IMU mounted y-up, SBAS fixes) replays
     with config/husky_test1.yaml: no exception, no reset, a continuous trajectory."""
-    from gnss_ins_fusion.replay import ReplayTopics
+    from gnss_ins_fusion.drivers.replay import ReplayTopics
     bag = shared_data / 'rosbag1' / 'test1.bag'
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')
@@ -153,7 +154,7 @@ def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
 def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
     """The same bag with the Husky's wheel odometry as well: its speed is used (the skid-steer
     settings of config/husky_test1.yaml), with no reset and no jump."""
-    from gnss_ins_fusion.replay import ReplayTopics
+    from gnss_ins_fusion.drivers.replay import ReplayTopics
     bag = shared_data / 'rosbag1' / 'test1.bag'
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')

@@ -7,9 +7,9 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion.core import earth, units
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.sim.bag_writer import write_bag
+from gnss_ins_fusion.core.nav import earth, units
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.trajectory import Segment, generate_truth

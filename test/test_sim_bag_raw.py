@@ -5,13 +5,14 @@ import functools
 import numpy as np
 import pytest
 
-from gnss_ins_fusion import cli, conversions
-from gnss_ins_fusion.bag_eval import open_bag
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.msgs import conversions
+from gnss_ins_fusion.drivers.bag_eval import open_bag
 from gnss_ins_fusion.core.gnss import obs_table
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import (GnssConfig, RawGnssConfig, car_drive, simulate_gnss,
                                  simulate_imu, simulate_raw_gnss)
-from gnss_ins_fusion.sim.bag_writer import DEFAULT_TIME_OFFSET, write_bag
+from gnss_ins_fusion.drivers.sim_bag import DEFAULT_TIME_OFFSET, write_bag
 
 OFFSET = 500.0
 TOPIC = '/gnss/observations'

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import gsdc, spp
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, EphemerisStore, SatState
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav

@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import stationary
-from gnss_ins_fusion.core.stationary import StationaryDetector
+from gnss_ins_fusion.core.init import stationary
+from gnss_ins_fusion.core.init.stationary import StationaryDetector
 
 RATE = 200.0
 G = 9.80665

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core import earth, strapdown
-from gnss_ins_fusion.core.attitude import euler_to_quat, quat_to_euler, quat_to_mat
+from gnss_ins_fusion.core.nav import earth, strapdown
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler, quat_to_mat
 from gnss_ins_fusion.sim import scenarios
 
 
@@ -105,7 +105,7 @@ def test_irregular_sampling_is_handled():
 def test_coning_correction_reduces_error():
     """Classic coning motion: w_b = a W (cos Wt, sin Wt, 0).  With integrated-rate increments
     the two-sample correction must cut the attitude error by at least 10x [Savage 1998]."""
-    from gnss_ins_fusion.core.attitude import (quat_conj, quat_mult, quat_to_rotvec,
+    from gnss_ins_fusion.core.nav.attitude import (quat_conj, quat_mult, quat_to_rotvec,
                                                rotvec_to_quat)
     dt, n = 0.01, 500
     a, om = 0.02, 2.0 * math.pi * 4.0
@@ -145,7 +145,7 @@ def test_coning_correction_reduces_error():
 
 def test_rotation_vector_quaternion_series_and_exact_branches():
     """The small-angle series and the exact formula agree to rounding at the switch-over."""
-    from gnss_ins_fusion.core.attitude import rotvec_to_quat
+    from gnss_ins_fusion.core.nav.attitude import rotvec_to_quat
     axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
     for a in (1e-9, 1e-4, 0.00999, 0.0101, 0.5, 3.0):
         np.testing.assert_allclose(strapdown.rotvec_quat(*(axis * a)),

@@ -43,7 +43,7 @@ def test_one_satellite_still_corrects(nav_file):
     # one satellite does not always beat free inertial (bench/tight_coupling.py: median
     # 0.51x, worst 3.5x); what must hold is that the filter knows how good it is: within its
     # own 3-sigma horizontal bound through the window, where free inertial is not
-    from gnss_ins_fusion.core import earth
+    from gnss_ins_fusion.core.nav import earth
 
     def worst_sigma_ratio(run):
         sol = run.solution

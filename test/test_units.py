@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from gnss_ins_fusion.core import units
+from gnss_ins_fusion.core.nav import units
 
 
 def test_deg():
@@ -49,5 +49,5 @@ def test_ppm():
 
 
 def test_mrad():
-    from gnss_ins_fusion.core import units
+    from gnss_ins_fusion.core.nav import units
     assert units.mrad_to_si(2.5) == 2.5e-3

@@ -11,13 +11,13 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import units
-from gnss_ins_fusion.core.aiding_gnss_raw import RawSettings
-from gnss_ins_fusion.core.ekf import UpdatePolicy
-from gnss_ins_fusion.core.error_model import ProcessNoise
+from gnss_ins_fusion.core.nav import units
+from gnss_ins_fusion.core.aiding.gnss_raw import RawSettings
+from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
+from gnss_ins_fusion.core.filter.error_model import ProcessNoise
 from gnss_ins_fusion.core.gnss.clock import clock_psd
-from gnss_ins_fusion.core.imu_grades import PRESETS, preset
-from gnss_ins_fusion.core.integrity_monitor import MonitorConfig
+from gnss_ins_fusion.core.nav.imu_grades import PRESETS, preset
+from gnss_ins_fusion.core.integrity.monitor import MonitorConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -524,7 +524,7 @@ def stack_document():
     """config/stack.yaml: one file for `gnss-ins-fusion stack` (python -m
     gnss_ins_fusion.core.config stack > config/stack.yaml): the parameters both nodes read
     under ``/**``, the rest under each node's name."""
-    from gnss_ins_fusion import fusion_node, integrity_node
+    from gnss_ins_fusion.ros import fusion_node, integrity_node
     shared = integrity_node.SHARED_PREFIXES
 
     def is_shared(name):
@@ -550,7 +550,7 @@ if __name__ == '__main__':
         print(stack_document(), end='')
     else:
         # the node's own parameters are documented in the same file (fusion_node.NODE_PARAMS)
-        from gnss_ins_fusion.fusion_node import NODE_PARAMS
+        from gnss_ins_fusion.ros.fusion_node import NODE_PARAMS
         print(yaml_document(extra=NODE_PARAMS), end='')
 
 

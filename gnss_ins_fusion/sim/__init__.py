@@ -1,12 +1,12 @@
 """Simulator with ground truth: trajectories, IMU and GNSS error models, rosbag2 export.
 
-Pure numpy (rosbags only in `bag_writer`).  Conventions follow the package docstring: NED
+Pure numpy; bags of a simulation are written by `gnss_ins_fusion.drivers.sim_bag`.  Conventions follow the package docstring: NED
 navigation frame, FRD body frame, SI units, quaternions [w, x, y, z] with quat_nb body->NED.
 
     truth = car_drive()                            # trajectory.Truth at the IMU rate
     imu = simulate_imu(truth, preset('industrial'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=5.0), seed=1)
-    write_bag('out_bag', truth, imu, gnss)         # needs rosbags
+    drivers.sim_bag.write_bag('out_bag', truth, imu, gnss)
 """
 
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, RawGnssData, simulate_raw_gnss
@@ -16,13 +16,8 @@ from gnss_ins_fusion.sim.scenarios import car_drive, car_segments, drone_flight,
 from gnss_ins_fusion.sim.trajectory import Segment, Truth, generate_truth, sample_times
 
 
-def write_bag(*args, **kwargs):
-    """Lazy wrapper of `bag_writer.write_bag` (imports rosbags only when used)."""
-    from gnss_ins_fusion.sim.bag_writer import write_bag as _write_bag
-    return _write_bag(*args, **kwargs)
-
 
 __all__ = ['GnssConfig', 'GnssData', 'ImuData', 'RawGnssConfig', 'RawGnssData', 'Segment',
            'Truth', 'car_drive', 'car_segments', 'drone_flight', 'generate_truth',
            'sample_times', 'simulate_gnss', 'simulate_imu', 'simulate_raw_gnss', 'static',
-           'static_recording', 'write_bag']
+           'static_recording']

@@ -8,11 +8,12 @@ import dataclasses
 
 import numpy as np
 
-from gnss_ins_fusion.core import evaluation, runner
-from gnss_ins_fusion.core.aiding_gnss import GnssPosition, GnssVelocity
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.scenarios import car_drive

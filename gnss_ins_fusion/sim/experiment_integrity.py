@@ -17,11 +17,13 @@ import dataclasses
 
 import numpy as np
 
-from gnss_ins_fusion.core import earth, evaluation, runner
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.integrity_session import NodeScreen
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.msgs.integrity_session import NodeScreen
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.experiment_tight import raw_measurements
 from gnss_ins_fusion.sim.gnss_raw_sim import simulate_raw_gnss

@@ -13,11 +13,12 @@ Both filters get the same IMU and the same observation tables (`gnss_raw_sim`):
 import math
 
 
-from gnss_ins_fusion.core import evaluation, runner
-from gnss_ins_fusion.core.aiding_gnss_raw import GnssRaw
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import InsEngine
-from gnss_ins_fusion.core.imu_grades import preset
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim.experiment import RunResult
 from gnss_ins_fusion.sim.gnss_raw_sim import simulate_raw_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
@@ -73,7 +74,7 @@ def run_tight_loose(grade='industrial', seed=0, truth=None, raw_config=None, par
 
 def horizontal_error_in(result, t0, t1):
     """Largest horizontal error [m] of a run's solution with t0 <= t < t1."""
-    from gnss_ins_fusion.core import earth
+    from gnss_ins_fusion.core.nav import earth
     sol, tr = result.solution, result.truth
     k = (sol.t >= t0) & (sol.t < t1)
     if not k.any():

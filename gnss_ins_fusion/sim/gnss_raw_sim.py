@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
 from gnss_ins_fusion.core.gnss.clock import clock_psd
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, EphemerisStore,

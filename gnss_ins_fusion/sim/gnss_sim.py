@@ -19,8 +19,8 @@ import dataclasses
 
 import numpy as np
 
-from gnss_ins_fusion.core import earth
-from gnss_ins_fusion.sim.imu_sim import gauss_markov
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.sim.imu_errors import gauss_markov
 
 
 @dataclasses.dataclass

@@ -23,9 +23,11 @@ import dataclasses
 import numpy as np
 from scipy.signal import lfilter
 
-from gnss_ins_fusion.core import units
-from gnss_ins_fusion.core.imu_grades import ImuSpec
-from gnss_ins_fusion.sim.static_imu import bias_processes, component_rngs
+from gnss_ins_fusion.core.nav import units
+from gnss_ins_fusion.core.nav.imu_grades import ImuSpec
+from gnss_ins_fusion.sim.imu_errors import (bias_processes, component_rngs, gauss_markov,
+                                            misalignment_matrix, noise_sigmas)
+from gnss_ins_fusion.sim.scenarios import static
 
 
 @dataclasses.dataclass
@@ -64,46 +66,6 @@ class ImuData:
     def rate(self):
         """Nominal sample rate [Hz]."""
         return 1.0 / self.dt
-
-
-def noise_sigmas(spec, dt):
-    """Per-sample white-noise sigma of the rate samples: (gyro [rad/s], accel [m/s^2]).
-
-    sigma = density / sqrt(dt)  (density from ARW / VRW) [Groves Sec. 4.4.3].
-    """
-    return (units.arw_to_si(spec.arw) / np.sqrt(dt), units.vrw_to_si(spec.vrw) / np.sqrt(dt))
-
-
-def gauss_markov(rng, t, sigma, tau):
-    """First-order Gauss-Markov samples (N,3) at times t (N,) with steady-state std ``sigma``.
-
-    x_k+1 = phi_k x_k + sigma sqrt(1 - phi_k^2) w_k,  phi_k = exp(-(t_k+1 - t_k) / tau);
-    x_0 ~ N(0, sigma^2).  ``tau = inf`` gives a random constant.
-    """
-    n = len(t)
-    x0 = sigma * rng.standard_normal(3)
-    w = rng.standard_normal((n - 1, 3))
-    if sigma == 0.0 or np.isinf(tau):
-        return np.tile(x0, (n, 1))
-    dt = np.diff(t)
-    phi = np.exp(-dt / tau)
-    drive = sigma * np.sqrt(1.0 - phi * phi)[:, None] * w
-    out = np.empty((n, 3))
-    out[0] = x0
-    if np.allclose(dt, dt[0], rtol=1e-9, atol=0.0):
-        # Uniform steps: one linear recursive filter (exact, vectorised).
-        out[1:] = lfilter([1.0], [1.0, -phi[0]], drive, axis=0, zi=(phi[0] * x0)[None, :])[0]
-    else:
-        for k in range(n - 1):
-            out[k + 1] = phi[k] * out[k] + drive[k]
-    return out
-
-
-def _misalignment(rng, sigma):
-    """Small non-orthogonal axis matrix M (3,3) [rad], zero diagonal."""
-    m = sigma * rng.standard_normal((3, 3))
-    np.fill_diagonal(m, 0.0)
-    return m
 
 
 def _quantize(x, lsb):
@@ -159,7 +121,7 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
             b_gm = sum(gauss_markov(r, t, sc, tc) for r, sc, tc in
                        zip(component_rngs(rng_bias, len(sigmas)), sigmas, taus))
         s = units.ppm_to_si(sf_ppm) * rng_err.standard_normal(3)
-        m = _misalignment(rng_err, units.mrad_to_si(spec.misalignment))
+        m = misalignment_matrix(rng_err, units.mrad_to_si(spec.misalignment))
         w = sig_white * rng_noise.standard_normal((n, 3))
         if not bias:
             b_on, b_gm = np.zeros(3), np.zeros((n, 3))
@@ -197,6 +159,5 @@ def static_recording(spec, duration, rate, seed=0, bias_model='gauss_markov', **
     -------
     ImuData
     """
-    from gnss_ins_fusion.sim.scenarios import static
     truth = static(duration=duration, rate=rate, **static_kwargs)
     return simulate_imu(truth, spec, seed, bias_model=bias_model)

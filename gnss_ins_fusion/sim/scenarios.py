@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import units
+from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.sim.trajectory import (DEFAULT_H, DEFAULT_LAT, DEFAULT_LON, Segment,
                                             generate_truth)
 

@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import earth, units
-from gnss_ins_fusion.core.attitude import wrap_angle
+from gnss_ins_fusion.core.nav import earth, units
+from gnss_ins_fusion.core.nav.attitude import wrap_angle
 
 CAR_KINDS = ('cruise', 'accelerate', 'stop', 'turn', 'climb')
 DRONE_KINDS = CAR_KINDS + ('hover', 'move')
@@ -436,11 +436,3 @@ def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0
     return Truth(t=t, lat=lat, lon=lon, h=h, vel_ned=vel, quat_nb=euler_to_quat(euler),
                  omega_ib_b=omega_ib_b, f_ib_b=f_ib_b, acc_ned=acc, omega_nb_b=omega_nb_b,
                  euler=euler_out, euler_rate=euler_rate, vehicle=vehicle)
-
-
-def __getattr__(name):
-    # Ready scenarios live in `scenarios`; expose them here lazily (no import cycle).
-    if name in ('static', 'car_drive', 'drone_flight'):
-        from gnss_ins_fusion.sim import scenarios
-        return getattr(scenarios, name)
-    raise AttributeError(name)

@@ -11,10 +11,10 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 
-from gnss_ins_fusion import conversions as cv
-from gnss_ins_fusion.core import frames
-from gnss_ins_fusion.core.imu_grades import preset
-from gnss_ins_fusion.fusion_node import make_node
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.core.nav import frames
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
 
 

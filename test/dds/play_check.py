@@ -12,7 +12,7 @@ from rclpy.executors import SingleThreadedExecutor
 def main():
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Imu, NavSatFix
-    from gnss_ins_fusion.play import play
+    from gnss_ins_fusion.ros.play import play
     bag = sys.argv[1]
     rclpy.init()
     sub = rclpy.create_node('counter')

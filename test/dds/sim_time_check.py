@@ -13,8 +13,8 @@ from rclpy.executors import SingleThreadedExecutor
 def main():
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
-    from gnss_ins_fusion.fusion_node import make_node
-    from gnss_ins_fusion.play import play
+    from gnss_ins_fusion.ros.fusion_node import make_node
+    from gnss_ins_fusion.ros.play import play
     bag, heading = sys.argv[1], sys.argv[2]
     rclpy.init(args=['--ros-args', '-p', 'use_sim_time:=true', '-p',
                      f'init.heading_deg:={heading}', '-p', 'output.diagnostics_rate:=2.0'])

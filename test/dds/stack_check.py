@@ -20,10 +20,10 @@ def main():
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import NavSatFix, PointCloud2
 
-    from gnss_ins_fusion import conversions as cv
+    from gnss_ins_fusion.msgs import conversions as cv
     from gnss_ins_fusion.core.gnss import obs_table
-    from gnss_ins_fusion.play import play
-    from gnss_ins_fusion.stack import make_nodes
+    from gnss_ins_fusion.ros.play import play
+    from gnss_ins_fusion.ros.stack import make_nodes
     bag, nav, params, action, mode = sys.argv[1:6]
     gnss_topic, kind = (('/gnss/observations', 'observations') if mode == 'tight' else
                         ('/gnss/fix', 'fix'))

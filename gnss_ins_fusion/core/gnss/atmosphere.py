@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 
 C_LIGHT = 299792458.0               # speed of light [m/s] (IS-GPS-200 value)
 F_L1 = 1575.42e6                    # GPS L1 carrier [Hz]

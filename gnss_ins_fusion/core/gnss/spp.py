@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.core import earth
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, SatState,
                                                  group_delay, sagnac_rotate,

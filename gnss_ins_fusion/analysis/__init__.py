@@ -1,0 +1,1 @@
+"""Analysis on top of the core (numpy/scipy): evaluation against truth, Allan variance."""

@@ -1,0 +1,407 @@
+"""`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
+stack, monitor, allan).
+
+    gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
+    gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
+    gnss-ins-fusion simulate --out BAG [--grade industrial] [--duration 600] [--seed 0]
+    gnss-ins-fusion evaluate OUT_BAG --truth IN_BAG [--json M.json] [--plot P.png]
+    gnss-ins-fusion demo [--out out/demo] [--duration 600] [--imu-rate 100] [--seed 0]
+    gnss-ins-fusion convert rinex OBS NAV --out BAG [--topic /gnss/observations]
+                            [--frame-id gnss_link] [--sat-states]
+    gnss-ins-fusion convert gsdc device_gnss.csv --out BAG [--truth ground_truth.csv]
+    gnss-ins-fusion stack [--params-file config/stack.yaml] [--processes 2] [--unscreened]
+                          [--ros-args -p NODE:NAME:=VALUE ...]
+    gnss-ins-fusion monitor IN_BAG [--config YAML] [--tight --nav NAV] [--json OUT]
+    gnss-ins-fusion simulate --static --out BAG_OR_CSV [--grade G] [--duration S] [--rate HZ]
+    gnss-ins-fusion allan BAG_OR_CSV [--topic /imu/data] [--out REPORT_DIR]
+
+Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
+"""
+
+import argparse
+import json
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+
+def load_params(path):
+    """A ROS parameter file (``/**: ros__parameters:`` or ``node: ros__parameters:``, nested)
+    to dotted engine keys; a plain nested mapping works too."""
+    import yaml
+    with open(path) as fh:
+        doc = yaml.safe_load(fh) or {}
+    if not isinstance(doc, dict):
+        raise ValueError(f'{path}: not a YAML mapping')
+    for value in doc.values():
+        if isinstance(value, dict) and 'ros__parameters' in value:
+            doc = value['ros__parameters']
+            break
+    out = {}
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, f'{prefix}{k}.')
+            else:
+                out[f'{prefix}{k}'] = v
+    walk(doc, '')
+    return out
+
+
+def _engine_params(path):
+    """The engine parameters of a ``--config`` file (none without one); unknown keys are
+    left out with a warning each."""
+    from gnss_ins_fusion.core import config
+    params = load_params(path) if path else {}
+    _, unknown = config.validate(params)
+    for key in unknown:
+        print(f'warning: unknown parameter {key!r} ignored', file=sys.stderr)
+    return {k: v for k, v in params.items() if k not in unknown}
+
+
+def cmd_replay(a):
+    from gnss_ins_fusion.analysis import evaluation
+    from gnss_ins_fusion.msgs import conversions as cv
+    from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
+    params = _engine_params(a.config)
+    if a.tight:
+        params['gnss.mode'] = 'tight'
+    topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
+                          wheel_odom=a.odom_topic, obs=a.obs_topic)
+    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=cv.imu_mount(a.imu_mount_rpy),
+                 output_interval=a.output_interval, progress=not a.quiet,
+                 helper=False if a.single_process else None, nav_files=a.nav or ())
+    doc = summary(res)
+    print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
+          f'({res.imu_samples_per_second:.0f} IMU samples/s); wrote {res.messages_written}')
+    print(f'engine counters: {res.counters}')
+    if res.rejected_inputs:
+        print(f'rejected inputs: {res.rejected_inputs}')
+    if 'distance_travelled_m' in doc:
+        print(f'distance travelled {doc["distance_travelled_m"]:.1f} m, largest step between '
+              f'0.1 s outputs {doc["largest_output_step_m"]:.2f} m')
+    if res.metrics is not None:
+        print(evaluation.format_table(res.metrics))
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=_json_default))
+        print(f'wrote {a.json}')
+    if a.plot:
+        from gnss_ins_fusion.apps.plots import plot_replay
+        plot_replay(res, a.plot)
+        print(f'wrote {a.plot}')
+    return 0
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return str(x)
+
+
+def cmd_simulate(a):
+    from gnss_ins_fusion.core.nav.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+    from gnss_ins_fusion.sim import RawGnssConfig, simulate_raw_gnss
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
+    if a.raw_only and not a.raw:
+        raise ValueError('--raw-only needs --raw NAV_FILE')
+    if a.canyon and not a.raw:
+        raise ValueError('--canyon needs --raw NAV_FILE')
+    if a.raw and not pathlib.Path(a.raw).is_file():
+        raise FileNotFoundError(f'no such navigation file: {a.raw}')
+    if a.static:
+        from gnss_ins_fusion.drivers.static_bag import write_static
+        n = write_static(a.out, preset(a.grade), a.duration, a.rate, seed=a.seed,
+                         bias_model=a.bias_model or 'flicker', storage=a.storage)
+        print(f'wrote {a.out}: {n} static {a.grade} IMU samples at {a.rate:g} Hz '
+              f'({a.bias_model or "flicker"} bias)')
+        return 0
+    truth = car_drive(duration=a.duration, rate=a.rate)
+    imu = simulate_imu(truth, preset(a.grade), seed=a.seed,
+                       bias_model=a.bias_model or 'gauss_markov')
+    gnss = raw = None
+    if not a.raw_only:
+        outages = tuple(tuple(map(float, o.split(':'))) for o in a.outage)
+        gnss = simulate_gnss(truth, GnssConfig(rate=a.gnss_rate, sigma_h=a.sigma_h,
+                                               outages=outages), seed=a.seed + 1000)
+    if a.raw:
+        if any(n < 0 or n != int(n) for _, _, n in a.canyon):
+            raise ValueError('--canyon T0 T1 N: N must be a whole number of satellites >= 0')
+        windows = tuple((t0, t1, int(n)) for t0, t1, n in a.canyon)
+        raw = simulate_raw_gnss(truth, RawGnssConfig(nav_file=a.raw, rate=a.gnss_rate,
+                                                     windows=windows), seed=a.seed + 2000)
+    counts = write_bag(a.out, truth, imu, gnss, storage=a.storage, raw=raw)
+    print(f'wrote {a.out}: {counts}')
+    if raw is not None:
+        nv = raw.n_visible
+        print(f'raw observations: {len(raw)} epochs, {nv.min() if len(nv) else 0}-'
+              f'{nv.max() if len(nv) else 0} satellites per epoch ({a.raw})')
+    return 0
+
+
+def cmd_allan(a):
+    from gnss_ins_fusion.apps import allan_report, allan_tool
+    from gnss_ins_fusion.drivers.allan_input import InputError
+    try:
+        rep = allan_tool.analyse(a.recording, a.topic, window=a.window,
+                                 min_stretch=a.min_stretch,
+                                 gyro_mean_tol=math.radians(a.gyro_mean_tol),
+                                 accel_step_tol=a.accel_step_tol, std_factor=a.std_factor)
+    except InputError as e:
+        print(f'error: {e}', file=sys.stderr)
+        return 2
+    command = 'gnss-ins-fusion allan ' + ' '.join(sys.argv[2:])
+    print(allan_report.table(rep), end='')
+    print()
+    print(allan_report.yaml_snippet(rep, command), end='')
+    for w in rep.warnings:
+        print(f'warning: {w}', file=sys.stderr)
+    if a.out:
+        written = allan_report.write_all(a.out, rep, command)
+        print(f'wrote {", ".join(written)} to {a.out}')
+        if not any(w.endswith('.png') for w in written):
+            print('warning: no plots: matplotlib is not installed', file=sys.stderr)
+    return 0
+
+
+def cmd_evaluate(a):
+    from gnss_ins_fusion.drivers.bag_eval import evaluate_bags
+    from gnss_ins_fusion.analysis import evaluation
+    ev = evaluate_bags(a.out_bag, a.truth, fix_topic=a.fix_topic, eval_start=a.eval_start)
+    print(f'{len(ev.estimate.trajectory.t)} fused epochs; GNSS outages {list(ev.outages)}')
+    print('--- all epochs')
+    print(evaluation.format_table(ev.metrics))
+    print('--- outside the GNSS outages')
+    print(evaluation.format_table(ev.metrics_outside_outages))
+    if a.json:
+        doc = {'all': ev.metrics.to_dict(), 'outside_outages': ev.metrics_outside_outages
+               .to_dict(), 'outages': ev.outages}
+        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=_json_default))
+        print(f'wrote {a.json}')
+    if a.plot:
+        from gnss_ins_fusion.apps.plots import plot_run
+        plot_run(a.plot, ev.estimate.trajectory, truth=ev.truth, fixes=ev.fixes,
+                 P=ev.estimate.P, outages=ev.outages, title='evaluate')
+        print(f'wrote {a.plot}')
+    return 0
+
+
+def cmd_play(a):
+    import rclpy
+    from gnss_ins_fusion.ros.play import play
+    rclpy.init(args=None)
+    try:
+        counts = play(a.in_bag, rate=a.rate, topics=a.topics or None)
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        rclpy.try_shutdown()
+    print(f'published {counts}')
+    return 0
+
+
+def cmd_convert(a):
+    from gnss_ins_fusion.drivers import convert
+    if a.source == 'rinex':
+        s = convert.convert_rinex(a.obs, a.nav, a.out, topic=a.topic, frame_id=a.frame_id,
+                                  sat_states=a.sat_states)
+    else:
+        s = convert.convert_gsdc(a.device_gnss, a.out, truth=a.truth, topic=a.topic,
+                                 frame_id=a.frame_id)
+    print(s.line())
+    return 0
+
+
+def _config_file(name):
+    """A file of config/: the source tree's, else the installed share/gnss_ins_fusion/."""
+    here = pathlib.Path(__file__).resolve().parents[2] / 'config' / name
+    if here.exists():
+        return here
+    return pathlib.Path(sys.prefix) / 'share' / 'gnss_ins_fusion' / 'config' / name
+
+
+def cmd_monitor(a):
+    from gnss_ins_fusion.msgs import conversions as cv
+    from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
+    from gnss_ins_fusion.drivers.replay import ReplayTopics
+    params = _engine_params(a.config)
+    if a.tight:
+        params['gnss.mode'] = 'tight'
+    if a.systems:
+        params['tight.systems'] = a.systems
+    topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, obs=a.obs_topic)
+    res = monitor_bag(a.in_bag, params, topics, nav_files=a.nav or (),
+                      mat_flu_imu=cv.imu_mount(a.imu_mount_rpy))
+    print('\n'.join(res.lines()))
+    if a.json:
+        pathlib.Path(a.json).write_text(json.dumps(res.as_dict(), indent=2,
+                                                   default=_json_default))
+        print(f'wrote {a.json}')
+    return 0
+
+
+def cmd_stack(a):
+    from gnss_ins_fusion.ros import stack
+    run = stack.run_two_processes if a.processes == 2 else stack.run_one_process
+    return run(a.params_file, screened=not a.unscreened, ros_args=a.ros_args)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog='gnss-ins-fusion', description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    r = sub.add_parser('replay', help='replay a ROS 1/2 bag through the engine')
+    r.add_argument('in_bag')
+    r.add_argument('--out', help='output ROS 2 bag (must not exist)')
+    r.add_argument('--config', help='parameter YAML (config/fusion.yaml format)')
+    r.add_argument('--json', help='write the metrics JSON here')
+    r.add_argument('--plot', help='write a PNG plot here (needs matplotlib)')
+    r.add_argument('--imu-topic', default='/imu/data')
+    r.add_argument('--fix-topic', default='/gnss/fix')
+    r.add_argument('--vel-topic', default='/gnss/vel')
+    r.add_argument('--odom-topic', default=None, help='wheel odometry (nav_msgs/Odometry)')
+    r.add_argument('--tight', action='store_true',
+                   help='tightly coupled: the observation tables, not the fixes '
+                   '(gnss.mode tight)')
+    r.add_argument('--obs-topic', default='/gnss/observations',
+                   help='GNSS observation tables (sensor_msgs/PointCloud2)')
+    r.add_argument('--nav', action='append', metavar='RINEX_NAV',
+                   help='RINEX navigation file(s) for tables without satellite states')
+    r.add_argument('--imu-mount-rpy', type=float, nargs=3, metavar=('R', 'P', 'Y'),
+                   help='IMU orientation in the body frame (FLU), degrees')
+    r.add_argument('--output-interval', type=float, default=0.0,
+                   help='odometry output interval [s]; 0 = every IMU sample')
+    r.add_argument('--quiet', action='store_true', help='no progress lines')
+    r.add_argument('--single-process', action='store_true',
+                   help='read the bag in this process (default: a helper process on a '
+                   'second core, when there is one)')
+    r.set_defaults(fn=cmd_replay)
+    p = sub.add_parser('play', help='publish a bag onto DDS with /clock (live replay)')
+    p.add_argument('in_bag')
+    p.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
+    p.add_argument('--topics', nargs='*', help='only these topics')
+    p.set_defaults(fn=cmd_play)
+    s = sub.add_parser('simulate', help='write a simulated drive with ground truth as a bag')
+    s.add_argument('--out', required=True)
+    s.add_argument('--grade', default='industrial')
+    s.add_argument('--duration', type=float, default=600.0)
+    s.add_argument('--rate', type=float, default=200.0)
+    s.add_argument('--gnss-rate', type=float, default=1.0)
+    s.add_argument('--sigma-h', type=float, default=1.5)
+    s.add_argument('--outage', action='append', default=[], metavar='T0:T1')
+    s.add_argument('--seed', type=int, default=0)
+    s.add_argument('--storage', choices=('sqlite3', 'mcap'), default='sqlite3')
+    s.add_argument('--raw', metavar='NAV_FILE',
+                   help='also simulate raw GNSS observations (pseudorange, pseudorange rate) '
+                   'of the constellation in this RINEX navigation file, at --gnss-rate, on '
+                   '/gnss/observations (sensor_msgs/PointCloud2)')
+    s.add_argument('--raw-only', action='store_true',
+                   help='with --raw: leave out /gnss/fix and /gnss/vel (a tight-only bag)')
+    s.add_argument('--canyon', nargs=3, action='append', default=[], type=float,
+                   metavar=('T0', 'T1', 'N'),
+                   help='with --raw: keep only the N highest satellites for sim time '
+                   'T0 <= t < T1 [s] (repeatable)')
+    s.add_argument('--static', action='store_true',
+                   help='a static IMU recording only (for `allan`), streamed; --out X.csv '
+                   'writes a CSV instead of a bag')
+    s.add_argument('--bias-model', choices=('gauss_markov', 'flicker'),
+                   help='in-run bias: the filter\'s Gauss-Markov model, or flicker noise with '
+                   'the datasheet\'s Allan floor of 0.664 x bias instability (default: '
+                   'flicker with --static, gauss_markov otherwise)')
+    s.set_defaults(fn=cmd_simulate)
+    al = sub.add_parser('allan', help='IMU noise from a static recording: Allan deviation, '
+                        'datasheet table, filter parameters')
+    al.add_argument('recording', help='ROS 1 / ROS 2 bag, or CSV (header t,gx,gy,gz,ax,ay,az '
+                    '[s, rad/s, m/s^2])')
+    al.add_argument('--topic', help='sensor_msgs/Imu topic (default: the only one)')
+    al.add_argument('--out', help='report directory: report.txt, fusion_imu.yaml, allan.csv, '
+                    'allan.json, allan_gyro.png, allan_accel.png')
+    al.add_argument('--window', type=float, default=1.0,
+                    help='[s] motion-detection window')
+    al.add_argument('--min-stretch', type=float, default=5.0,
+                    help='[s] shortest static stretch analysed when the recording moves')
+    al.add_argument('--gyro-mean-tol', type=float, default=0.2,
+                    help='[deg/s] a window whose mean rate is further than this from the '
+                    'median is turning')
+    al.add_argument('--accel-step-tol', type=float, default=0.1,
+                    help='[m/s^2] a change of mean acceleration between windows above this is '
+                    'motion')
+    al.add_argument('--std-factor', type=float, default=3.0,
+                    help='[-] a window noisier than this many times the quiet level is moving')
+    al.set_defaults(fn=cmd_allan)
+    e = sub.add_parser('evaluate', help='accuracy of a recorded output bag against the truth')
+    e.add_argument('out_bag', help='bag with /gnss_ins/fix and /gnss_ins/odometry')
+    e.add_argument('--truth', required=True, help='bag with /ground_truth/* and the fixes')
+    e.add_argument('--fix-topic', default='/gnss/fix', help='GNSS fixes (outage windows)')
+    e.add_argument('--eval-start', type=float, default=60.0,
+                   help='seconds after the first output before errors count')
+    e.add_argument('--json')
+    e.add_argument('--plot')
+    e.set_defaults(fn=cmd_evaluate)
+    c = sub.add_parser('convert', help='GNSS logs to a bag of observation tables (PointCloud2)')
+    csub = c.add_subparsers(dest='source', required=True)
+    cr = csub.add_parser('rinex', help='RINEX 2/3 observation + navigation files')
+    cr.add_argument('obs', help='RINEX observation file')
+    cr.add_argument('nav', help='RINEX navigation file (for --sat-states)')
+    cr.add_argument('--sat-states', action='store_true',
+                    help='fill the satellite fields from the broadcast ephemeris')
+    cg = csub.add_parser('gsdc', help='Google Smartphone Decimeter Challenge device_gnss.csv')
+    cg.add_argument('device_gnss')
+    cg.add_argument('--truth', help='ground_truth.csv (default: the one beside the input)')
+    for q in (cr, cg):
+        q.add_argument('--out', required=True, help='output ROS 2 bag (must not exist)')
+        q.add_argument('--topic', default='/gnss/observations')
+        q.add_argument('--frame-id', default='gnss_link', help='the antenna frame')
+        q.set_defaults(fn=cmd_convert)
+    m = sub.add_parser('monitor', help='the integrity monitor over a bag, offline')
+    m.add_argument('in_bag')
+    m.add_argument('--config', help='parameter YAML (config/fusion.yaml format)')
+    m.add_argument('--tight', action='store_true',
+                   help='test the observation tables (gnss.mode tight), not the fixes')
+    m.add_argument('--systems', help='tight.systems, e.g. GE')
+    m.add_argument('--nav', action='append', metavar='RINEX_NAV')
+    m.add_argument('--imu-topic', default='/imu/data')
+    m.add_argument('--fix-topic', default='/gnss/fix')
+    m.add_argument('--obs-topic', default='/gnss/observations')
+    m.add_argument('--imu-mount-rpy', type=float, nargs=3, metavar=('R', 'P', 'Y'))
+    m.add_argument('--json', help='write the summary JSON here')
+    m.set_defaults(fn=cmd_monitor)
+    k = sub.add_parser('stack', help='fusion_node and integrity_monitor wired together, one '
+                       'parameter file (config/stack.yaml)')
+    k.add_argument('--params-file', default=str(_config_file('stack.yaml')),
+                   help='ROS 2 parameter file with fusion_node, integrity_monitor and /** '
+                   'sections')
+    k.add_argument('--processes', type=int, choices=(1, 2), default=1,
+                   help='both nodes in this process (1) or one process each (2)')
+    k.add_argument('--unscreened', action='store_true',
+                   help='the fusion node reads the drivers directly; the monitor only reports')
+    k.set_defaults(fn=cmd_stack, ros_args=[])
+    k.epilog = ('--ros-args ... after the options goes to both nodes, after the file (e.g. '
+                '-p fusion_node:imu.grade:=tactical)')
+    sub.add_parser('demo', help='the simulated demo drive through fusion_node over DDS',
+                   add_help=False)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ros_args = []
+    if argv[:1] == ['stack'] and '--ros-args' in argv:
+        # everything from --ros-args on is for the nodes (argparse would take -p for itself)
+        k = argv.index('--ros-args')
+        argv, ros_args = argv[:k], argv[k + 1:]
+    if argv[:1] == ['demo']:                 # the demo parses its own options
+        from gnss_ins_fusion.apps import demo
+        return demo.main(argv[1:])
+    a = ap.parse_args(argv)
+    if ros_args:
+        a.ros_args = ros_args
+    try:
+        return a.fn(a)
+    except (OSError, ValueError) as exc:     # a missing, existing or unwritable file, bad data
+        print(f'gnss-ins-fusion {a.cmd}: error: {exc}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Aiding measurement models: GNSS (loose and tight), vehicle constraints, AHRS."""

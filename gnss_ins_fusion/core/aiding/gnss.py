@@ -1,0 +1,236 @@
+"""Loosely coupled GNSS aiding: antenna position and velocity fixes with lever-arm handling.
+
+Both models follow `gnss_ins_fusion.core.filter.measurement`: ``z = h(x_est) - z_measured`` in NED
+and ``H = dz / d(error state)`` for the error dx = estimate - truth, with the phi-angle
+attitude error ``mat_nb_est = (I - [phi x]) mat_nb_true``.
+
+Lever arm
+    ``l^b`` is the antenna position relative to the IMU in the body frame (FRD) [m].  Which
+    value is used (the first rule that applies wins):
+
+    1. the layout has a LEVER slice (lever arm estimated): ``nav.lever_arm``, and H gets the
+       LEVER block;
+    2. the measurement was built with ``lever_arm``: that value (fixed, no LEVER block);
+    3. otherwise ``nav.lever_arm`` (the configured arm the filter keeps in the state).
+
+Gyro compensation
+    The rate-dependent terms use ``nav.omega_ib_b``, the compensated rate of the estimate.
+    With the sensor model of `gnss_ins_fusion.core.nav.state` (raw = (1 + s) true + b) the
+    compensation is ``omega = (raw - b_g) / (1 + s_g)``, hence
+    ``d omega / d(dBG) = -diag(1 / (1 + s_g))`` and ``d omega / d(dSG) = -diag(omega / (1 + s_g))``
+    (both exact for that form, -I and -diag(omega) to first order).
+"""
+
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import cross3, skew, wrap_angle
+from gnss_ins_fusion.core.filter.measurement import Measurement
+
+
+def _cov3(cov, name):
+    """A (3, 3) covariance from a (3, 3) matrix, a (3,) diagonal or a scalar variance."""
+    cov = np.asarray(cov, dtype=float)
+    if cov.ndim == 0:
+        return float(cov) * np.eye(3)
+    if cov.shape == (3,):
+        return np.diag(cov)
+    if cov.shape != (3, 3):
+        raise ValueError(f'{name} must be (3, 3), (3,) or a scalar, got {cov.shape}')
+    return 0.5 * (cov + cov.T)
+
+
+def _cov_problem(cov):
+    """Empty for a finite, positive definite 3x3 covariance, else what is wrong with it."""
+    if not np.isfinite(cov).all():
+        return 'non-finite covariance'
+    if np.min(np.linalg.eigvalsh(cov)) <= 0.0:
+        return 'covariance not positive definite'
+    return ''
+
+
+def select_lever_arm(nav, idx, lever_arm):
+    """Lever arm [m] (FRD) by the rule in the module docstring, as a (3,) array."""
+    if idx.LEVER is not None or lever_arm is None:
+        return np.asarray(nav.lever_arm, dtype=float)
+    return np.asarray(lever_arm, dtype=float)
+
+
+def gyro_rate_jacobians(nav):
+    """Derivatives of the compensated rate nav.omega_ib_b w.r.t. the BG and SG errors.
+
+    Returns
+    -------
+    d_bg, d_sg : ndarray, shape (3, 3)
+        ``d omega / d(dBG) = -diag(1/(1+s_g))`` [-] and
+        ``d omega / d(dSG) = -diag(omega/(1+s_g))`` [rad/s] for omega = (raw - b_g)/(1 + s_g).
+    """
+    inv = 1.0 / (1.0 + np.asarray(nav.gyro_scale, dtype=float))
+    omega = np.asarray(nav.omega_ib_b, dtype=float)
+    return -np.diag(inv), -np.diag(omega * inv)
+
+
+def transport_rate_vel_jacobian(lat, h):
+    """d omega_en_n / d v_ned [1/m], the linear map of [Groves eq. 5.44]."""
+    r_m, r_n = earth.radii(lat)
+    return np.array([[0.0, 1.0 / (r_n + h), 0.0],
+                     [-1.0 / (r_m + h), 0.0, 0.0],
+                     [0.0, -math.tan(lat) / (r_n + h), 0.0]])
+
+
+def antenna_lla(nav, lever_arm):
+    """Geodetic position (lat, lon [rad], h [m]) of the point ``lever_arm`` (FRD, m).
+
+    r_ant = r_imu + C_b^n l^b, the NED offset mapped to curvilinear coordinates with the radii
+    of curvature at the IMU [Groves eq. 2.119, Sec. 14.2].
+    """
+    d_ned = nav.mat_nb @ np.asarray(lever_arm, dtype=float)
+    r_m, r_n = earth.radii(nav.lat)
+    lat = nav.lat + d_ned[0] / (r_m + nav.h)
+    lon = nav.lon + d_ned[1] / ((r_n + nav.h) * math.cos(nav.lat))
+    return lat, lon, nav.h - d_ned[2]
+
+
+class GnssPosition(Measurement):
+    """GNSS antenna position fix (loosely coupled).
+
+    Parameters
+    ----------
+    time : float
+        Time of validity [s].
+    lat, lon : float
+        Measured antenna latitude and longitude [rad].
+    h : float
+        Measured antenna height above the WGS-84 ellipsoid [m].
+    cov_ned : array_like, shape (3, 3) (or (3,) diagonal, or scalar)
+        Position noise covariance in NED [m^2].
+    lever_arm : array_like, shape (3,), optional
+        Fixed antenna lever arm, FRD [m]; see the module docstring for which arm is used.
+
+    Notes
+    -----
+    z [m] (NED, predicted minus measured), evaluated with the radii at the estimate:
+        z = ((R_M+h)(lat_p - lat_m), (R_N+h) cos(lat)(lon_p - lon_m), -(h_p - h_m))
+    H: POS = I, ATT = [(C_b^n l) x], LEVER = C_b^n (when estimated) [Groves Sec. 14.2;
+    Shin, lever-arm model].
+    """
+
+    kind = 'gnss_pos'
+    absolute = True
+
+    def __init__(self, time, lat, lon, h, cov_ned, lever_arm=None):
+        super().__init__(time)
+        self.lat = float(lat)
+        self.lon = float(lon)
+        self.h = float(h)
+        self.cov_ned = _cov3(cov_ned, 'cov_ned')
+        self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
+
+    def check(self):
+        """A position on the Earth (|lat| <= 90 deg, -10 km < h < 1000 km) and a positive
+        definite covariance."""
+        if not all(map(math.isfinite, (self.time, self.lat, self.lon, self.h))):
+            return 'non-finite position'
+        if abs(self.lat) > 0.5 * math.pi or abs(self.lon) > 2.0 * math.pi or \
+                not -1e4 < self.h < 1e6:
+            return 'position off the Earth'
+        return _cov_problem(self.cov_ned)
+
+    def model(self, nav, idx):
+        """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""
+        lever = select_lever_arm(nav, idx, self.lever_arm)
+        c_nb = nav.mat_nb
+        c_l = c_nb @ lever
+        r_m, r_n = earth.radii(nav.lat)
+        # dN = (R_M+h) dlat, dE = (R_N+h) cos(lat) dlon, dD = -dh  [Groves eq. 2.119];
+        # r_ant = r_imu + C_b^n l^b  [Groves Sec. 14.2]
+        z = np.array([
+            (r_m + nav.h) * (nav.lat - self.lat),
+            (r_n + nav.h) * math.cos(nav.lat) * float(wrap_angle(nav.lon - self.lon)),
+            -(nav.h - self.h),
+        ]) + c_l
+        H = np.zeros((3, idx.dim))
+        H[:, idx.POS] = np.eye(3)
+        # C_est l = (I - [phi x]) C l = C l + (C l) x phi  ->  H_ATT = [(C l) x]
+        H[:, idx.ATT] = skew(c_l)
+        if idx.LEVER is not None:
+            H[:, idx.LEVER] = c_nb
+        return z, H, self.cov_ned.copy()
+
+
+class GnssVelocity(Measurement):
+    """GNSS antenna velocity (Earth-relative, resolved in NED).
+
+    Parameters
+    ----------
+    time : float
+        Time of validity [s].
+    vel_ned : array_like, shape (3,)
+        Measured antenna velocity in NED [m/s].
+    cov_ned : array_like, shape (3, 3) (or (3,) diagonal, or scalar)
+        Velocity noise covariance in NED [m^2/s^2].
+    lever_arm : array_like, shape (3,), optional
+        Fixed antenna lever arm, FRD [m]; see the module docstring.
+
+    Notes
+    -----
+    Predicted antenna velocity [Shin; Groves Sec. 14.2-style, here with the full
+    rate of the NED frame omega_in = omega_ie + omega_en, i.e. v + C_b^n (omega_nb^b x l)]:
+        v_ant = v + C_b^n (omega_ib^b x l) - (omega_ie^n + omega_en^n) x (C_b^n l)
+    (Groves' ECEF derivation carries omega_ie only; the omega_en term is |v| |l| / R, about
+    1e-5 m/s.)  H blocks: VEL, ATT, BG, SG (when present), LEVER (when estimated).  The
+    dependence on position through omega_ie(lat), omega_en(lat, h) is below 1e-10 (m/s)/m
+    and is left out.
+    """
+
+    kind = 'gnss_vel'
+
+    def __init__(self, time, vel_ned, cov_ned, lever_arm=None):
+        super().__init__(time)
+        self.vel_ned = np.asarray(vel_ned, dtype=float).reshape(3)
+        self.cov_ned = _cov3(cov_ned, 'cov_ned')
+        self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
+
+    def check(self):
+        """Finite, at most 2 km/s, a positive definite covariance."""
+        v = np.asarray(self.vel_ned, dtype=float)
+        if not (math.isfinite(self.time) and np.isfinite(v).all()):
+            return 'non-finite velocity'
+        if np.abs(v).max() > 2000.0:
+            return 'velocity above 2 km/s'
+        return _cov_problem(self.cov_ned)
+
+    def model(self, nav, idx):
+        """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""
+        lever = select_lever_arm(nav, idx, self.lever_arm)
+        vel = np.asarray(nav.vel_ned, dtype=float)
+        if idx.LEVER is None and not lever.any():
+            # antenna at the IMU: v_ant = v (the common case, and a hot path)
+            H = np.zeros((3, idx.dim))
+            H[:, idx.VEL] = np.eye(3)
+            return vel - self.vel_ned, H, self.cov_ned.copy()
+        c_nb = nav.mat_nb
+        omega = np.asarray(nav.omega_ib_b, dtype=float)
+        omega_in = earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h, vel)
+        c_l = c_nb @ lever
+        c_wl = c_nb @ cross3(omega, lever)
+        # v_ant = v + C (w_ib x l) - w_in x (C l)  [Groves Sec. 14.2; Shin]
+        z = vel + c_wl - cross3(omega_in, c_l) - self.vel_ned
+
+        H = np.zeros((3, idx.dim))
+        # d/dv: I + [(C l) x] d omega_en / dv   (from -w_in x C l = (C l) x w_in)
+        H[:, idx.VEL] = np.eye(3) + skew(c_l) @ transport_rate_vel_jacobian(nav.lat, nav.h)
+        # C_est a = C a + (C a) x phi  ->  [(C (w x l)) x] - [w_in x][(C l) x]
+        H[:, idx.ATT] = skew(c_wl) - skew(omega_in) @ skew(c_l)
+        # C (w x l) = -C [l x] w  and  d w / d(dBG), d w / d(dSG)
+        d_bg, d_sg = gyro_rate_jacobians(nav)
+        c_lx = c_nb @ skew(lever)
+        H[:, idx.BG] = -c_lx @ d_bg
+        if idx.SG is not None:
+            H[:, idx.SG] = -c_lx @ d_sg
+        if idx.LEVER is not None:
+            # d/dl: C [w x] - [w_in x] C
+            H[:, idx.LEVER] = c_nb @ skew(omega) - skew(omega_in) @ c_nb
+        return z, H, self.cov_ned.copy()

@@ -1,0 +1,460 @@
+"""Tightly coupled GNSS aiding: code pseudoranges and pseudorange rates of one receiver epoch.
+
+Model for satellite s of system k (the SPP model of `gnss.spp`, about the INS antenna) [m]:
+
+    P_s    = |r_s - r_a| + b + isb_k - c dt_s + I_s + T_s + e
+    Pdot_s = u_s . (v_s - v_a) + d - c ddt_s + w_e/c (vs_y x_a + ys va_x - vs_x y_a - xs va_y) + e
+
+r_a, v_a: antenna position and velocity from the INS and the lever arm (ECEF); r_s, v_s: the
+satellite at transmit time, rotated into the ECEF frame of reception by the Earth's rotation
+during the flight (Sagnac); u_s = (r_s - r_a) / |r_s - r_a|; b, d: receiver clock bias and
+drift (``StateIndex.CLK``); isb_k: inter-system bias of system k against the first system of
+``systems`` (``StateIndex.ISB``).  Satellite clock dt_s includes its group delay.  I, T: the
+delays the table gives, else Klobuchar and Saastamoinen/Niell at the INS position.
+
+z = predicted - measured, H = dz/d(error state) as everywhere (`measurement`).  Any number of
+satellites from one up gives an update: each row stands on its own.
+
+Clock jumps: a receiver that steers its clock in steps (millisecond resets) shifts every
+pseudorange of an epoch by the same amount.  `common_code_offset` gives that shift; the
+engine absorbs it into the clock state before the update (`correction`), so a jump never
+reaches the position.
+"""
+
+import collections
+import copy
+import dataclasses
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.aiding.gnss import (GnssPosition, GnssVelocity, antenna_lla,
+                                              gyro_rate_jacobians, select_lever_arm,
+                                              transport_rate_vel_jacobian)
+from gnss_ins_fusion.core.nav.attitude import cross3, skew
+from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, SatState,
+                                                 group_delay, satellite_state)
+from gnss_ins_fusion.core.gnss.spp import (FREQ_HZ, GivenSource, SppConfig, day_of_year,
+                                           solve_epoch)
+from gnss_ins_fusion.core.filter.measurement import Measurement
+
+_OMEGA_E = OMEGA_E_GPS
+
+
+@dataclasses.dataclass(frozen=True)
+class RawSettings:
+    """``systems``: the systems used, the first the clock reference ('GEC'); elevation
+    mask [deg]; ``code_sigma_zenith`` [m] and ``rate_sigma_zenith`` [m/s] where the table
+    gives no sigma (they grow as 1/sin(el) (`atmosphere.elevation_weight_sigma` form));
+    ``use_rate``: the pseudorange-rate rows.  The atmosphere's model errors are added to the
+    code variance as RTKLIB does (rtkpos.c, ERR_BRDCI and ERR_SAAS): (``iono_model_error`` x
+    I)^2 [-, a fraction of the delay] and (``tropo_model_error`` / (sin el + 0.1))^2 [m].
+    Those errors change slowly (``error_correlation_time`` [s]); at ``epoch_interval`` [s]
+    their variance is inflated by `correlated_inflation`.  ``code_slow_share`` [-]: the share
+    of the code noise variance that varies slowly too (multipath), for the integrity tests
+    (`integrity_monitor`: the filter follows slow errors, and they reach the innovations
+    reduced)."""
+
+    systems: str = 'G'
+    elevation_mask_deg: float = 10.0
+    code_sigma_zenith: float = 1.0
+    rate_sigma_zenith: float = 0.1
+    use_rate: bool = True
+    iono_model_error: float = 0.5
+    tropo_model_error: float = 0.3
+    error_correlation_time: float = 120.0
+    epoch_interval: float = 1.0
+    code_slow_share: float = 0.5
+
+    @property
+    def correlated_inflation(self):
+        """(1 + phi) / (1 - phi), phi = exp(-dt / tau): the variance of the mean of an AR(1)
+        error over many epochs is that factor times the white-noise answer, so a filter that
+        weights the atmosphere's slowly varying model errors as white noise inflated by it
+        keeps an honest covariance (1 when tau is 0: white)."""
+        if self.error_correlation_time <= 0.0:
+            return 1.0
+        phi = math.exp(-self.epoch_interval / self.error_correlation_time)
+        return (1.0 + phi) / (1.0 - phi)
+
+
+# what a GNSS receiver can produce; rows outside are made unusable (`GnssRaw._screen_rows`)
+ROW_LIMITS = {
+    'pseudorange': (1e6, 1e8),        # [m] MEO to GEO satellites: 2e7 to 4.2e7
+    'sat_range': (1e7, 1e8),          # [m] satellite distance from the Earth's centre
+    'sigma': (0.0, 1e4),              # [m]
+    'sat_clock': (-1e6, 1e6),         # [m] (3.3 ms; broadcast offsets stay below 1 ms)
+    'iono': (-1.0, 1e3),              # [m]
+    'tropo': (-1.0, 1e2),             # [m]
+    'cn0': (0.0, 100.0),              # [dB-Hz]
+    'rate': (-1e5, 1e5),              # [m/s] (satellite motion plus a free receiver clock)
+    'rate_sigma': (0.0, 1e3),         # [m/s]
+}
+
+
+def _outside(x, limit):
+    """Finite-or-given values outside ``ROW_LIMITS[limit]`` (NaN: not given, passes; Inf
+    fails)."""
+    lo, hi = ROW_LIMITS[limit]
+    given = ~np.isnan(x)
+    with np.errstate(invalid='ignore'):
+        return given & ~((x > lo) & (x < hi))
+
+
+class GnssRaw(Measurement):
+    """One receiver epoch of code pseudoranges and rates (see the module docstring).
+
+    Parameters (arrays of N satellites)
+    ----------
+    time : float   time of validity on the filter's clock [s]
+    t_gpst : float   receiver time of the epoch, GPS time [s] (for the Klobuchar model)
+    sats : list of str   'G05', ...
+    pseudorange, pseudorange_sigma : (N,) [m]   (sigma NaN: from the settings)
+    rate, rate_sigma : (N,) [m/s]   pseudorange rates (NaN: no rate row)
+    sat_pos, sat_vel : (N, 3)   satellite ECEF at transmit time, in the frame of that time
+    sat_clock : (N,) [m]   c x satellite clock offset, group delay included
+    sat_clock_drift : (N,) [m/s]
+    iono, tropo : (N,) [m]   delays to use (NaN: the models here)
+    cn0 : (N,) [dB-Hz], optional   C/N0 (the single-point solution's weights, `gnss.spp`)
+    klobuchar : (alpha, beta) or None
+    settings : `RawSettings`
+    lever_arm : (3,) FRD [m], optional (see `aiding_gnss`)
+    """
+
+    kind = 'gnss_raw'
+    absolute = True
+
+    def __init__(self, time, t_gpst, sats, pseudorange, pseudorange_sigma, rate, rate_sigma,
+                 sat_pos, sat_vel, sat_clock, sat_clock_drift, iono, tropo, klobuchar=None,
+                 settings=RawSettings(), lever_arm=None, cn0=None):
+        super().__init__(time)
+        self.t_gpst = float(t_gpst)
+        keep = [k for k, s in enumerate(sats) if s[0] in settings.systems]
+        self.sats = [sats[k] for k in keep]
+        arr = (lambda a, shape=(): np.asarray(a, dtype=float)[keep].reshape((-1,) + shape))
+        self.pr, self.pr_sigma = arr(pseudorange), arr(pseudorange_sigma)
+        self.rate, self.rate_sigma = arr(rate), arr(rate_sigma)
+        self.sat_pos, self.sat_vel = arr(sat_pos, (3,)), arr(sat_vel, (3,))
+        self.sat_clock, self.sat_clock_drift = arr(sat_clock), arr(sat_clock_drift)
+        self.iono, self.tropo = arr(iono), arr(tropo)
+        self.cn0 = arr(np.full(len(sats), np.nan) if cn0 is None else cn0)
+        self.klobuchar = klobuchar
+        self.settings = settings
+        self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
+        self.system_index = np.array([settings.systems.index(s[0]) for s in self.sats], int)
+        self.dropped = self._screen_rows()
+        self.used = []          # satellites of the last model()'s code rows (above the mask)
+        self.used_rate = []     # and of its rate rows
+
+    def _screen_rows(self):
+        """Rows no receiver can produce are made unusable (pseudorange or rate set to NaN);
+        returns {reason: rows} (`ROW_LIMITS`).  NaN in an optional column means "not given"
+        and stays; an unknown satellite velocity makes the rate row unusable."""
+        out = collections.Counter()
+        with np.errstate(over='ignore', invalid='ignore'):
+            rng = np.sqrt(np.sum(self.sat_pos * self.sat_pos, axis=1))
+        checks = (
+            ('pseudorange', ~((self.pr > ROW_LIMITS['pseudorange'][0])
+                              & (self.pr < ROW_LIMITS['pseudorange'][1])), True),
+            ('pseudorange_sigma', _outside(self.pr_sigma, 'sigma'), True),
+            ('satellite position', ~((rng > ROW_LIMITS['sat_range'][0])
+                                     & (rng < ROW_LIMITS['sat_range'][1])), True),
+            ('satellite clock', _outside(self.sat_clock, 'sat_clock'), True),
+            ('iono delay', _outside(self.iono, 'iono'), True),
+            ('tropo delay', _outside(self.tropo, 'tropo'), True),
+            ('cn0', _outside(self.cn0, 'cn0'), True),
+            ('pseudorange rate', _outside(self.rate, 'rate'), False),
+            ('pseudorange-rate sigma', _outside(self.rate_sigma, 'rate_sigma'), False),
+            ('satellite velocity', np.isfinite(self.rate)
+             & ~np.isfinite(self.sat_vel).all(axis=1), False))
+        code_ok = np.isfinite(self.pr)
+        for reason, bad, code in checks:
+            # a row already unusable is not counted again (NaN pseudorange: not observed)
+            bad = bad & code_ok if code else bad & code_ok & np.isfinite(self.rate)
+            if bad.any():
+                out[reason] += int(bad.sum())
+                if code:
+                    self.pr = np.where(bad, np.nan, self.pr)
+                    code_ok = code_ok & ~bad
+                else:
+                    self.rate = np.where(bad, np.nan, self.rate)
+        self.sat_vel = np.where(np.isfinite(self.sat_vel), self.sat_vel, 0.0)
+        # the other columns of an unusable row are not used either: no overflow on them
+        for name in ('pr_sigma', 'iono', 'tropo', 'cn0', 'sat_clock'):
+            setattr(self, name, np.where(code_ok, getattr(self, name), np.nan))
+        return out
+
+    def row_groups(self):
+        """{satellite: its row indices} of the last `model` call (code row, rate row)."""
+        groups = {sat: [j] for j, sat in enumerate(self.used)}
+        for j, sat in enumerate(self.used_rate):
+            groups[sat].append(len(self.used) + j)
+        return groups
+
+    def without(self, sats):
+        """A copy of this epoch with the satellites ``sats`` left out (fault exclusion)."""
+        out = copy.copy(self)
+        keep = np.array([s not in set(sats) for s in self.sats], dtype=bool)
+        out.sats = [s for s, k in zip(self.sats, keep) if k]
+        for name in ('pr', 'pr_sigma', 'rate', 'rate_sigma', 'sat_pos', 'sat_vel',
+                     'sat_clock', 'sat_clock_drift', 'iono', 'tropo', 'cn0', 'system_index'):
+            setattr(out, name, getattr(self, name)[keep])
+        out.used, out.used_rate = [], []
+        return out
+
+    def check(self):
+        """At least one satellite with a finite, positive pseudorange and position."""
+        if not math.isfinite(self.time) or not math.isfinite(self.t_gpst):
+            return 'non-finite time'
+        ok = np.isfinite(self.pr) & (self.pr > 0.0) & np.isfinite(self.sat_pos).all(axis=1)
+        ok &= np.isfinite(self.sat_clock)
+        if not ok.any():
+            return 'no satellite with a usable pseudorange and position'
+        return ''
+
+    @classmethod
+    def from_table(cls, time, table, store=None, klobuchar=None, settings=RawSettings(),
+                   lever_arm=None):
+        """From an observation table (`gnss.obs_table`), without the rows an integrity
+        monitor flagged: the satellite states the table gives, else those of ``store``
+        (`ephemeris.EphemerisStore`) at transmit time; rows with neither keep NaN states
+        and are not used."""
+        sats = obs_table.sat_ids(table)
+        n = len(sats)
+        week, tow = (int(table['gps_week'][0]), float(table['gps_tow'][0])) if n else (0, 0.0)
+        # a time of week outside the week (or a week before 1980 + 1024 * 8) is corrupt
+        t_rx = (gnss_time.gpst_from_week_tow(week, tow)
+                if n and 0.0 <= tow < 604800.0 and 0 <= week < 8192 else math.nan)
+        pos = np.column_stack([table['sat_x'], table['sat_y'], table['sat_z']])
+        vel = np.column_stack([table['sat_vx'], table['sat_vy'], table['sat_vz']])
+        clk = table['sat_clock_bias'].astype(float)
+        drift = table['sat_clock_drift'].astype(float)
+        if store is not None and math.isfinite(t_rx):
+            for k in np.flatnonzero(~np.isfinite(pos).all(axis=1) | ~np.isfinite(clk)):
+                pr = float(table['pseudorange'][k])
+                # transmit time in GPS time: t_rx - P/c minus the satellite clock offset
+                t_sv = t_rx - pr / C_LIGHT
+                eph = store.select(sats[k], t_sv) if math.isfinite(pr) else None
+                if eph is None:
+                    continue
+                st = satellite_state(eph, t_sv - satellite_state(eph, t_sv).clock_bias)
+                pos[k], vel[k] = st.pos, st.vel
+                clk[k] = C_LIGHT * (st.clock_bias - group_delay(eph))
+                drift[k] = C_LIGHT * st.clock_drift
+        # an unknown satellite clock drift is ~1e-12 s/s (3e-4 m/s): taken as 0
+        drift = np.where(np.isfinite(drift), drift, 0.0)
+        # signals an integrity monitor flagged are not used (`obs_table.FLAG_EXCLUDED`)
+        pr = np.where(table['integrity_flags'] & obs_table.FLAG_EXCLUDED, np.nan,
+                      table['pseudorange'])
+        return cls(time, t_rx, sats, pr, table['pseudorange_sigma'],
+                   table['pseudorange_rate'], table['pseudorange_rate_sigma'], pos, vel, clk,
+                   drift, table['iono_delay'], table['tropo_delay'], klobuchar, settings,
+                   lever_arm, cn0=table['cn0'])
+
+    def spp_solution(self):
+        """The epoch's single-point solution at the antenna (`gnss.spp.solve_epoch`), from
+        the satellite states, delays and C/N0 this epoch carries; ``ok`` False when it has
+        too few satellites."""
+        ok = np.isfinite(self.pr) & np.isfinite(self.sat_pos).all(axis=1)
+        ok &= np.isfinite(self.sat_clock)
+        states = {self.sats[k]: SatState(pos=self.sat_pos[k], vel=self.sat_vel[k],
+                                         clock_bias=self.sat_clock[k] / C_LIGHT,
+                                         clock_drift=self.sat_clock_drift[k] / C_LIGHT)
+                  for k in np.flatnonzero(ok)}
+        sats = [self.sats[k] for k in np.flatnonzero(ok)]
+        given = np.isfinite(self.iono[ok]).all() and np.isfinite(self.tropo[ok]).all()
+        iono = None
+        if self.klobuchar is not None:
+            iono = {'GPSA': self.klobuchar[0], 'GPSB': self.klobuchar[1]}
+        cfg = SppConfig(elevation_mask_deg=self.settings.elevation_mask_deg)
+        cn0 = self.cn0[ok] if np.isfinite(self.cn0[ok]).all() else None
+        return solve_epoch(self.t_gpst, sats, self.pr[ok], GivenSource(states), iono=iono,
+                           pr_rate=self.rate[ok], cn0=cn0, x0=None, config=cfg,
+                           extra_delay=(self.iono[ok] + self.tropo[ok]) if given else None)
+
+    def startup_measurements(self):
+        """Before navigation starts: the epoch's single-point position and Doppler velocity
+        as loosely coupled fixes for the initializer (`gnss.spp`); empty when it has too
+        few satellites.  The antenna-to-IMU lever arm applies to them as to any fix."""
+        sol = self.spp_solution()
+        if not sol.ok or sol.dop['PDOP'] > 10.0:
+            return []
+        lat, lon, h = earth.ecef_to_lla(sol.pos_ecef)
+        mat_en = earth.mat_en(lat, lon)
+        scale = max(1.0, sol.sigma0) ** 2
+        out = [GnssPosition(self.time, lat, lon, h, scale * mat_en.T @ sol.cov_pos @ mat_en,
+                            lever_arm=self.lever_arm)]
+        if sol.vel_ecef is not None:
+            sigma = self.settings.rate_sigma_zenith * sol.dop['PDOP'] * 2.0
+            out.append(GnssVelocity(self.time, mat_en.T @ sol.vel_ecef, sigma * sigma,
+                                    lever_arm=self.lever_arm))
+        return out
+
+    def _geometry(self, nav, idx):
+        """Antenna ECEF position and velocity, satellites rotated for the flight, ranges."""
+        lever = select_lever_arm(nav, idx, self.lever_arm)
+        lat, lon, h = antenna_lla(nav, lever)
+        r_a = earth.lla_to_ecef(lat, lon, h)
+        mat_en = earth.mat_en(lat, lon)                           # ECEF <- NED
+        omega = np.asarray(nav.omega_ib_b, dtype=float)
+        c_nb = nav.mat_nb
+        # v_ant = v + C_b^n (w_ib x l) - w_ie x (C_b^n l)  (as `GnssVelocity`, Earth rate only)
+        c_l = c_nb @ lever
+        v_a_ned = (np.asarray(nav.vel_ned, dtype=float) + c_nb @ cross3(omega, lever)
+                   - cross3(earth.earth_rate_ned(nav.lat), c_l))
+        v_a = mat_en @ v_a_ned
+        # Sagnac: rotate each satellite by w_e tau, tau = |r_s - r_a| / c, twice
+        # [IS-GPS-200 20.3.3.4.3.4]
+        tau = np.linalg.norm(self.sat_pos - r_a, axis=1) / C_LIGHT
+        for _ in range(2):
+            pos, _ = _rotate_z(self.sat_pos, self.sat_vel, _OMEGA_E * tau)
+            tau = np.linalg.norm(pos - r_a, axis=1) / C_LIGHT
+        pos, vel = _rotate_z(self.sat_pos, self.sat_vel, _OMEGA_E * tau)
+        los = pos - r_a
+        rho = np.linalg.norm(los, axis=1)
+        u = los / rho[:, None]
+        self._v_a_ned = v_a_ned
+        return lever, (lat, lon, h), r_a, v_a, mat_en, pos, vel, rho, u
+
+    def common_code_offset(self, nav, idx):
+        """(median code innovation [m], its spread [m], number of code rows): a clock jump
+        moves every pseudorange by the same amount."""
+        z, _, _ = self.model(nav, idx)
+        zc = z[:self._n_code]
+        if zc.size == 0:
+            return 0.0, math.inf, 0
+        med = float(np.median(zc))
+        return med, float(np.median(np.abs(zc - med))), zc.size
+
+    def model(self, nav, idx, inflate=True):
+        """Return (z, H, R): the code rows first, then the rate rows (``used`` lists the
+        satellites of the code rows).  ``inflate=False``: R without the correlation
+        inflation of the atmosphere errors, the variance of this one epoch (what a test of
+        this epoch's innovations needs; the filter weights with the inflated one)."""
+        s = self.settings
+        lever, (lat, lon, h), r_a, v_a, mat_en, pos, vel, rho, u = self._geometry(nav, idx)
+        el, az = atmosphere.elevation_azimuth(r_a, pos)
+        el, az = np.atleast_1d(el), np.atleast_1d(az)
+        ok = (el >= math.radians(s.elevation_mask_deg)) & np.isfinite(self.pr) & (self.pr > 0)
+        ok &= np.isfinite(self.sat_clock) & np.isfinite(self.sat_pos).all(axis=1)
+        code = np.flatnonzero(ok)
+        rate = np.flatnonzero(ok & np.isfinite(self.rate)) if s.use_rate else code[:0]
+        # delays: given, else the models at the INS antenna position
+        iono = self.iono.copy()
+        miss = ~np.isfinite(iono)
+        if miss.any():
+            if self.klobuchar is not None:
+                _, tow = gnss_time.week_tow(self.t_gpst)
+                scale = np.array([atmosphere.iono_scale(FREQ_HZ[sat[0]]) for sat in self.sats])
+                iono[miss] = (atmosphere.klobuchar_delay(
+                    self.klobuchar[0], self.klobuchar[1], lat, lon, np.maximum(el, 1e-3),
+                    az, tow) * scale)[miss]
+            else:
+                iono[miss] = 0.0
+        tropo = self.tropo.copy()
+        miss = ~np.isfinite(tropo)
+        if miss.any():
+            doy = day_of_year(self.t_gpst)
+            tropo[miss] = np.atleast_1d(atmosphere.tropo_delay(
+                lat, h, np.maximum(el, math.radians(3.0)), doy))[miss]
+        clk = nav.clock_bias
+        isb = np.r_[0.0, np.asarray(nav.isb, dtype=float)]
+        sysk = self.system_index
+        # P_pred = rho + b + isb_k - c dt_s + I + T
+        p_pred = rho + clk + isb[sysk] - self.sat_clock + iono + tropo
+        dv = vel - v_a
+        # Pdot_pred = u . (v_s - v_a) + d - c ddt_s + Sagnac rate
+        r_pred = (np.einsum('ij,ij->i', u, dv) + nav.clock_drift - self.sat_clock_drift
+                  + _OMEGA_E / C_LIGHT * (vel[:, 1] * r_a[0] + pos[:, 1] * v_a[0]
+                                          - vel[:, 0] * r_a[1] - pos[:, 0] * v_a[1]))
+        m = code.size + rate.size
+        z = np.empty(m)
+        H = np.zeros((m, idx.dim))
+        sigma = np.empty(m)
+        z[:code.size] = p_pred[code] - self.pr[code]
+        z[code.size:] = r_pred[rate] - self.rate[rate]
+        # line of sight in NED: d rho / d r_a(NED) = -u_ned
+        u_ned = u @ mat_en
+        c_nb = nav.mat_nb
+        c_l = c_nb @ lever
+        H[:code.size, idx.POS] = -u_ned[code]
+        # r_a = r + C l and C_est l = C l + (C l) x phi  ->  -u^T [(C l) x]
+        H[:code.size, idx.ATT] = -u_ned[code] @ skew(c_l)
+        if idx.LEVER is not None:
+            H[:code.size, idx.LEVER] = -u_ned[code] @ c_nb
+        if idx.CLK is not None:
+            H[:code.size, idx.CLK.start] = 1.0
+            H[code.size:, idx.CLK.start + 1] = 1.0
+        if idx.ISB is not None:
+            for j, k in enumerate(sysk[code]):
+                if k > 0:
+                    H[j, idx.ISB.start + k - 1] = 1.0
+        if rate.size:
+            self._rate_jacobian(H[code.size:], nav, idx, lever, u_ned[rate], rho[rate],
+                                dv[rate] @ mat_en, mat_en, pos[rate])
+        sin_el = np.sin(np.maximum(el, 1e-3))
+        sig_c = np.where(np.isfinite(self.pr_sigma) & (self.pr_sigma > 0), self.pr_sigma,
+                         s.code_sigma_zenith / sin_el)
+        sig_r = np.where(np.isfinite(self.rate_sigma) & (self.rate_sigma > 0),
+                         self.rate_sigma, s.rate_sigma_zenith / sin_el)
+        # + (k_I I)^2 + (sigma_T / (sin el + 0.1))^2: the atmosphere models' own errors
+        var_c = (sig_c * sig_c + (s.correlated_inflation if inflate else 1.0) * (
+            (s.iono_model_error * iono) ** 2 + (s.tropo_model_error / (sin_el + 0.1)) ** 2))
+        sigma[:code.size] = np.sqrt(var_c[code])
+        sigma[code.size:] = sig_r[rate]
+        self._n_code = code.size
+        # the slowly varying share of each code row's variance (the atmosphere models'
+        # errors, not inflated, and code_slow_share of the noise: multipath):
+        # `integrity_monitor` treats it apart from the white noise
+        self.slow_variance = np.zeros(m)
+        self.slow_variance[:code.size] = ((var_c - sig_c * sig_c) / (
+            s.correlated_inflation if inflate else 1.0) + s.code_slow_share * sig_c * sig_c)[code]
+        self.used = [self.sats[k] for k in code]
+        self.used_rate = [self.sats[k] for k in rate]
+        return z, H, np.diag(sigma * sigma)
+
+    def _rate_jacobian(self, Hr, nav, idx, lever, u_ned, rho, dv_ned, mat_en, sat_pos):
+        """Rows of d Pdot / d(error state): through v_a (VEL, ATT, BG, SG, LEVER) and through
+        the line of sight's change with position, d(u . dv)/d r_a = -(dv - u (u . dv))/rho."""
+        c_nb = nav.mat_nb
+        omega = np.asarray(nav.omega_ib_b, dtype=float)
+        c_wl = c_nb @ cross3(omega, lever)
+        c_l = c_nb @ lever
+        w_ie = earth.earth_rate_ned(nav.lat)
+        # Sagnac rate: d/d v_a of w_e/c (ys va_x - xs va_y), in NED
+        sag = _OMEGA_E / C_LIGHT * np.column_stack(
+            [sat_pos[:, 1], -sat_pos[:, 0], np.zeros(len(sat_pos))]) @ mat_en
+        g = -u_ned + sag                                      # d Pdot / d v_a (NED)
+        Hr[:, idx.VEL] = g
+        # v_a = v + C (w x l) - w_ie x (C l): C_est a = C a + (C a) x phi
+        Hr[:, idx.ATT] = g @ (skew(c_wl) - skew(w_ie) @ skew(c_l))
+        d_bg, d_sg = gyro_rate_jacobians(nav)
+        c_lx = c_nb @ skew(lever)
+        Hr[:, idx.BG] = g @ (-c_lx @ d_bg)
+        if idx.SG is not None:
+            Hr[:, idx.SG] = g @ (-c_lx @ d_sg)
+        if idx.LEVER is not None:
+            Hr[:, idx.LEVER] = g @ (c_nb @ skew(omega) - skew(w_ie) @ c_nb)
+        # position: through the line of sight, and through the NED frame the velocity is
+        # resolved in (a move dr turns it by d theta = T dr, T the transport-rate map:
+        # C_en v -> C_en (I + [d theta x]) v)
+        proj = dv_ned - u_ned * np.einsum('ij,ij->i', u_ned, dv_ned)[:, None]
+        turn = -skew(self._v_a_ned) @ transport_rate_vel_jacobian(nav.lat, nav.h)
+        h_pos = -proj / rho[:, None] + g @ turn
+        Hr[:, idx.POS] = h_pos
+        # the antenna position moves with the attitude and the lever arm: r_a = r + C l
+        Hr[:, idx.ATT] += h_pos @ skew(c_l)
+        if idx.LEVER is not None:
+            Hr[:, idx.LEVER] += h_pos @ c_nb
+
+
+def _rotate_z(pos, vel, angle):
+    """Rows of pos, vel rotated by R_z(angle) = [[c, s, 0], [-s, c, 0], [0, 0, 1]]."""
+    c, s = np.cos(angle), np.sin(angle)
+    p = np.column_stack([c * pos[:, 0] + s * pos[:, 1], -s * pos[:, 0] + c * pos[:, 1],
+                         pos[:, 2]])
+    v = np.column_stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1],
+                         vel[:, 2]])
+    return p, v

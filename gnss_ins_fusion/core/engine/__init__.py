@@ -1,0 +1,1 @@
+"""The INS engine: propagation, timeline, update, health and start-up."""

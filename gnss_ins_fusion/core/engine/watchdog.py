@@ -1,0 +1,231 @@
+"""Filter health: the engine's watchdog and its recovery steps (mixed into `InsEngine`).
+
+Checks
+* once a second (`WATCH_INTERVAL`, at a covariance epoch): the navigation state is finite and
+  physical (speed at most ``filter.max_speed``, height in (-10 km, 1000 km), gyro bias below
+  `MAX_GYRO_BIAS`, accelerometer bias below `MAX_ACCEL_BIAS`), the covariance diagonal is
+  finite and each navigation sigma is inside `SIGMA_BOUNDS`;
+* after every update: the covariance is symmetric and positive definite
+  (`ErrorStateKalman.check`);
+* the streak of consecutive rejected absolute fixes (position fixes, raw GNSS epochs), whose
+  NIS was above the gate.
+
+Recovery steps, mildest first; each is counted in ``counters``, described in ``last_event``
+and listed in ``recoveries``; none of them stops the engine:
+1. repair (``covariance_repairs``): a covariance that is not positive definite becomes the
+   nearest one that is (eigenvalues clipped to a floor);
+2. bound (``covariance_bounded``): a sigma above its bound is scaled back to half of it,
+   row and column (D P D, which keeps P positive definite);
+3. inflate (``watchdog_inflations``): when the mean NIS of the last ``filter.nis_window``
+   absolute fixes (accepted or not) is above its chi-square bound (probability `P_INFLATE` of a false
+   alarm for a consistent filter), S = H P H^T + R is too small.  With r = mean NIS / dof
+   and s the mean share of R in S, scaling P by k = (r - s) / (1 - s) would make the NIS
+   right.  When k <= `MAX_INFLATE`, the position, velocity and attitude covariance is scaled
+   by k: the filter was overconfident.  When it is larger, P alone is an unlikely cause (the
+   fixes are noisier than their covariance says, or the IMU noisier than ``imu.*``): it is
+   counted and reported (``watchdog_nis_high``) and P is left alone (inflating it that much
+   would make the solution follow the noise).  Either way the window starts again.  (Inflating on rejections instead
+   would let a GNSS fault in.)
+4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
+   consecutive rejections, the position is set to the fix (a raw epoch: its single-point
+   solution), its covariance to the fix's, its cross-covariances to zero, and the velocity
+   sigma widened to at least the position jump over the streak's duration; attitude and
+   biases are kept [after PX4 EKF2's reset to GPS on sustained innovation failure];
+5. align again (``resets``): a state that is not finite or not physical, a covariance with
+   NaN, the rejections going on for ``filter.reset_after_rejections`` more fixes after a
+   position reset, an IMU gap beyond ``filter.imu_gap_reset``, a clock that went back.  The
+   engine drops its solution and starts the initialization again: no output until it
+   navigates, and ``degraded`` says why meanwhile.
+"""
+
+import collections
+import math
+
+import functools
+
+import numpy as np
+from scipy.stats import chi2
+
+from gnss_ins_fusion.core.filter.ekf import CovarianceError
+
+# [m, m/s, rad, rad/s, m/s^2] largest sigma kept, per block (beyond: numbers, not estimates)
+SIGMA_BOUNDS = {'POS': 1e5, 'VEL': 1e3, 'ATT': 1.0, 'BG': 0.1, 'BA': 1.0}
+MAX_GYRO_BIAS = 0.2        # [rad/s] (11 deg/s) a larger estimate is not a bias
+MAX_ACCEL_BIAS = 2.0       # [m/s^2] (0.2 g)
+_HEIGHT = (-1e4, 1e6)      # [m] as `GnssPosition.check`
+WATCH_INTERVAL = 1.0       # [s] of the periodic check
+P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
+MAX_INFLATE = 10.0         # largest inflation factor (variance)
+
+
+@functools.lru_cache(maxsize=64)
+def _chi2_bound(dof):
+    """Upper chi-square bound of a sum of NIS with ``dof`` degrees of freedom."""
+    return float(chi2.isf(P_INFLATE, dof))
+
+
+class WatchdogMixin:
+    """State, covariance and rejection-streak checks; recovery steps (module docstring)."""
+
+    def _init_watchdog(self):
+        self.degraded = None            # (reason, time) from a reset until navigating again
+        self.recoveries = collections.deque(maxlen=50)    # (time, step, reason)
+        idx = self.idx
+        ix, b2 = [], []
+        for name, bound in SIGMA_BOUNDS.items():
+            sl = getattr(idx, name)
+            ix += range(sl.start, sl.stop)
+            b2 += [bound * bound] * (sl.stop - sl.start)
+        self._bound_ix, self._bound_var = np.array(ix), np.array(b2)
+        self._max_speed2 = self.cfg.max_speed ** 2
+        self._watch_next = -math.inf
+
+    def _recovery(self, step, reason, counter, new=None):
+        """Count and report a step (once: not again when a replay of the history repeats
+        it, unless ``new``, the measurement that caused it, is the one being reported)."""
+        if (not self._replaying) if new is None else new:
+            self.counters[counter] += 1
+            self.recoveries.append((self._t, step, reason))
+            self.last_event = f'{step}: {reason}'
+
+    # ------------------------------------------------------------------ checks
+    def _watch(self):
+        """The periodic check of the state and the covariance (module docstring)."""
+        if self._t < self._watch_next:
+            return
+        self._watch_next = self._t + WATCH_INTERVAL
+        p, bg, ba = self._pva, self._bg, self._ba
+        x = sum(p) + sum(bg) + sum(ba)
+        if x - x != 0.0:
+            self._deferred_reset = 'navigation state not finite'
+            return
+        speed2 = p[3] * p[3] + p[4] * p[4] + p[5] * p[5]
+        if speed2 > self._max_speed2 or not _HEIGHT[0] < p[2] < _HEIGHT[1]:
+            self._deferred_reset = (f'state not physical: speed {math.sqrt(speed2):.0f} m/s, '
+                                    f'height {p[2]:.0f} m')
+            return
+        if (bg[0] * bg[0] + bg[1] * bg[1] + bg[2] * bg[2] > MAX_GYRO_BIAS ** 2
+                or ba[0] * ba[0] + ba[1] * ba[1] + ba[2] * ba[2] > MAX_ACCEL_BIAS ** 2):
+            self._deferred_reset = 'bias estimate not physical'
+            return
+        d = self.kf.P.diagonal()
+        s = float(d.sum())
+        if s - s != 0.0:
+            self._deferred_reset = 'covariance not finite'
+            return
+        over = d[self._bound_ix] > self._bound_var
+        if over.any():
+            self._bound_covariance(over)
+
+    def _bound_covariance(self, over):
+        """Scale the rows and columns of sigmas above their bounds back onto them."""
+        ix = self._bound_ix[over]
+        P = self.kf.P.copy()
+        scale = np.ones(len(P))
+        # onto half the bound: a sigma still growing is not bounded again at every epoch
+        scale[ix] = 0.5 * np.sqrt(self._bound_var[over] / P[ix, ix])
+        self.kf.P = P * np.outer(scale, scale)
+        names = sorted({k for k, sl in (('POS', self.idx.POS), ('VEL', self.idx.VEL),
+                                        ('ATT', self.idx.ATT), ('BG', self.idx.BG),
+                                        ('BA', self.idx.BA)) for i in ix
+                        if sl.start <= i < sl.stop})
+        self._recovery('bound', f'{", ".join(names)} sigma above its bound',
+                       'covariance_bounded')
+
+    def _check_covariance(self):
+        """Symmetric positive definite after every update; repaired or reset otherwise."""
+        try:
+            status = self.kf.check()
+        except CovarianceError as exc:
+            self._deferred_reset = f'covariance: {exc}'
+            return
+        if status != 'ok':
+            self._recovery('repair', f'covariance {status}', 'covariance_repairs')
+
+    # ------------------------------------------------------------------ rejection streaks
+    def _absolute_result(self, meas, rec, nav, R):
+        """Count an absolute fix's verdict; take the step its NIS or its rejection streak
+        calls for.  The streak and the NIS window live in ``_reject_streak`` (n, time of the
+        first rejection, ((nis, dof), ...) of recent accepted fixes): a checkpoint keeps
+        them, so a replay of the history takes the same steps."""
+        n, t0, window = self._reject_streak
+        c = self.cfg
+        new = not self._replaying or meas is self._report_meas
+        if c.nis_window and math.isfinite(rec.nis):
+            # every tested fix, rejected ones too: the gate alone would hide how far off an
+            # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
+            # (NIS, dof, the share of the nominal R in S)
+            share = R.trace() / rec.S.trace()
+            window = (window + ((rec.nis, len(rec.y), share),))[-c.nis_window:]
+            if len(window) == c.nis_window:
+                nis = sum(w[0] for w in window)
+                dof = sum(w[1] for w in window)
+                if nis > _chi2_bound(dof):
+                    window = self._overconfident(meas, nis / dof, window, new)
+        if rec.accepted:
+            self._reject_streak = (0, None, window)
+            return
+        n, t0 = n + 1, meas.time if t0 is None else t0
+        self._reject_streak = (n, t0, window)
+        what = f'{n} consecutive {meas.kind} rejections'
+        limit = c.reset_after_rejections
+        if limit and n == limit:
+            self._reset_position(meas, nav, meas.time - t0, new)
+        elif limit and n >= 2 * limit and new:
+            self._deferred_reset = what
+
+    def _overconfident(self, meas, ratio, window, new):
+        """Step 3: inflate P, or report optimistic fixes (module docstring); the new
+        (empty) window."""
+        share = min(sum(w[2] for w in window) / len(window), 1.0 - 1e-9)
+        k = (ratio - share) / (1.0 - share)
+        what = f'mean NIS / dof {ratio:.1f} over the last {len(window)} {meas.kind} fixes'
+        if k <= MAX_INFLATE:
+            k = max(k, 1.5)
+            self._inflate(k)
+            self._recovery('inflate', f'{what}: covariance x {k:.1f}', 'watchdog_inflations',
+                           new)
+        else:
+            self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
+                           f'fixes\' own covariance; P would need x {k:.0f}: the fixes are '
+                           'noisier than their covariance, or the IMU than imu.* says',
+                           'watchdog_nis_high', new)
+        return ()
+
+    def _inflate(self, k):
+        """Scale the position, velocity and attitude variances by ``k`` (D P D)."""
+        idx = self.idx
+        scale = np.ones(idx.dim)
+        scale[idx.POS] = scale[idx.VEL] = scale[idx.ATT] = math.sqrt(k)
+        self.kf.P = self.kf.P * np.outer(scale, scale)
+
+    def _reset_position(self, meas, nav, duration, new):
+        """Position from the fix (a raw epoch: its single-point solution), see step 4."""
+        fix = meas
+        if not hasattr(meas, 'lat'):
+            fixes = [m for m in meas.startup_measurements() if hasattr(m, 'lat')]
+            if not fixes:
+                self._recovery('position reset skipped', 'no single-point solution',
+                               'watchdog_position_reset_unavailable', new)
+                return
+            fix = fixes[0]
+        idx = self.idx
+        # z = predicted - measured: the state's position error, lever arm included
+        z, _, R = fix.model(nav, idx)
+        dx = np.zeros(idx.dim)
+        dx[idx.POS] = z
+        self._inject(nav, dx)
+        P = self.kf.P.copy()
+        P[idx.POS, :] = 0.0
+        P[:, idx.POS] = 0.0
+        P[idx.POS, idx.POS] = R
+        # the velocity was wrong by about the jump over the streak: at least that sigma
+        v = idx.VEL.start
+        need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2
+        for k in range(3):
+            P[v + k, v + k] = max(P[v + k, v + k], need)
+        self.kf.P = P
+        self._check_covariance()
+        self._recovery('position reset', f'{self._reject_streak[0]} consecutive '
+                       f'{meas.kind} rejections: moved {np.linalg.norm(z):.1f} m to the fix',
+                       'watchdog_position_resets', new)

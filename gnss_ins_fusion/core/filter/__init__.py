@@ -1,0 +1,1 @@
+"""The error-state filter: error model, EKF update, gating, the measurement interface."""

@@ -1,0 +1,138 @@
+"""Error-state Kalman filter algebra: covariance prediction, gated Joseph-form update, health.
+
+The filter holds only the covariance P of the error state; the error-state mean is zero
+between updates because every correction is injected into the navigation state at once
+(closed loop, [Groves Sec. 14.1.1]).  Nothing here knows what sensor a measurement came from.
+"""
+
+import dataclasses
+
+import numpy as np
+from scipy.linalg.lapack import dpotrf, dpotrs
+
+from gnss_ins_fusion.core.filter import gating
+from gnss_ins_fusion.core.filter.measurement import InnovationRecord
+
+
+@dataclasses.dataclass(frozen=True)
+class UpdatePolicy:
+    """How one kind of measurement is tested and weighted.
+
+    p_false_alarm: chi-square gate probability (0 disables the gate);
+    robust: 'none' | 'huber' | 'igg3' (inflate R of suspicious components instead of, or
+    before, rejecting); robust_k0, robust_k1: the scheme's thresholds on the standardised
+    innovation.
+    """
+
+    p_false_alarm: float = 1e-3
+    robust: str = 'none'
+    robust_k0: float = 1.5
+    robust_k1: float = 3.0
+
+
+class CovarianceError(RuntimeError):
+    """The covariance lost symmetry or positive definiteness beyond repair."""
+
+
+class ErrorStateKalman:
+    """Covariance of the error state and the update algebra."""
+
+    def __init__(self, P0):
+        self.P = np.array(P0, dtype=float)
+        self.n = self.P.shape[0]
+        self._eye = np.eye(self.n)
+        self.repairs = 0
+
+    def predict(self, phi, qd):
+        """P = Phi P Phi^T + Qd  [Groves eq. 3.46]."""
+        P = phi @ self.P @ phi.T + qd
+        # keep P exactly symmetric
+        self.P = 0.5 * (P + P.T)
+
+    def update(self, kind, time, z, H, R, policy):
+        """Gated, optionally robust, Joseph-form update.
+
+        Returns (record, dx): the `InnovationRecord`, and the error-state correction dx
+        (None when the measurement was rejected).  With z = H dx + v the optimal estimate of
+        the error is dx = K z.
+        """
+        P = self.P
+        z = np.atleast_1d(np.asarray(z, dtype=float))
+        H = np.atleast_2d(np.asarray(H, dtype=float))
+        R = np.atleast_2d(np.asarray(R, dtype=float))
+        m = z.shape[0]
+        if not (np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
+            rec = InnovationRecord(kind, time, z, R, float('nan'), m, float('nan'), False,
+                                   reason='non-finite measurement')
+            return rec, None
+        PHt = P @ H.T
+        # S = H P H^T + R
+        S = H @ PHt + R
+        cS, info = dpotrf(S, lower=1, clean=1)
+        if info != 0:
+            rec = InnovationRecord(kind, time, z, S, float('nan'), m, float('nan'), False,
+                                   reason='innovation covariance not positive definite')
+            return rec, None
+        # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse)
+        nis = float(z @ dpotrs(cS, z, lower=1)[0])
+        threshold = (gating.chi2_threshold(m, policy.p_false_alarm)
+                     if policy.p_false_alarm > 0.0 else float('inf'))
+        weight = np.ones(m)
+        if policy.robust != 'none':
+            weight = gating.robust_inflation(z, S, policy.robust, k0=policy.robust_k0,
+                                             k1=policy.robust_k1)
+        if nis > threshold and policy.robust == 'none':
+            rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                   reason='chi-square gate')
+            return rec, None
+        if policy.robust != 'none' and np.all(weight >= gating.IGG3_CAP):
+            # every component is beyond the rejection threshold: the equivalent weight is
+            # zero, which is a rejection (and is counted as one)
+            rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                   reason='robust weight: outlier')
+            return rec, None
+        if policy.robust != 'none' and np.any(weight > 1.0):
+            # equivalent weights: R_ii -> R_ii * inflation_i (correlations scaled alike)
+            sw = np.sqrt(weight)
+            R = R * np.outer(sw, sw)
+            S = H @ PHt + R
+            cS, info = dpotrf(S, lower=1, clean=1)
+            if info != 0:
+                rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                       reason='inflated innovation covariance not PD')
+                return rec, None
+        # K = P H^T S^-1  (Cholesky solve of S K^T = H P)
+        HP = PHt.T
+        K = dpotrs(cS, HP, lower=1)[0].T
+        dx = K @ z
+        # Joseph form: P = (I - K H) P (I - K H)^T + K R K^T  [Groves eq. 3.58]; kept as a
+        # product (positive semi-definite by construction), not expanded
+        ikh = self._eye - K @ H
+        P = ikh @ P @ ikh.T + K @ R @ K.T
+        self.P = 0.5 * (P + P.T)
+        rec = InnovationRecord(kind, time, z, S, nis, m, threshold, True, weight)
+        return rec, dx
+
+    def check(self, max_sigma=None):
+        """Check symmetry, finiteness and positive definiteness; repair small violations.
+
+        Returns a short status string ('ok' or what was repaired).  Raises CovarianceError
+        when P holds NaN/Inf (nothing sensible can be repaired then).
+        """
+        P = self.P
+        if not np.isfinite(P).all():
+            raise CovarianceError('covariance has NaN or Inf entries')
+        if dpotrf(P, lower=1, clean=0)[1] == 0:
+            status = 'ok'
+        else:
+            # clip the spectrum: the nearest symmetric PSD matrix, plus a floor
+            w, V = np.linalg.eigh(0.5 * (P + P.T))
+            floor = max(1e-12, 1e-12 * float(np.max(np.abs(w))))
+            self.P = (V * np.maximum(w, floor)) @ V.T
+            self.repairs += 1
+            status = 'repaired: not positive definite'
+        if max_sigma is not None:
+            d = np.sqrt(np.diag(self.P))
+            if np.any(d > max_sigma):
+                status = 'sigma above bound'
+        return status

@@ -1,0 +1,259 @@
+"""INS error dynamics: the continuous F, the noise G Qc G^T, and their discretisation.
+
+Error = estimate - truth, position error in NED metres, phi-angle attitude error (see
+`gnss_ins_fusion.core.nav.state`).  With the sensor model measured = (1 + s) true + b + w, the
+compensated-sensor errors are  df^b = -dba - diag(f^b) dsa - w_a  and
+dw_ib^b = -dbg - diag(w_ib^b) dsg - w_g.  The error equations [Shin eq. 2.64-2.66;
+Groves Sec. 14.2.4] are
+
+    d(dr)/dt  = F_rr dr + dv
+    d(dv)/dt  = C_b^n df^b + [f^n x] phi - [(2 w_ie + w_en) x] dv
+                + [v x] (2 dw_ie + dw_en) + dg
+    d(phi)/dt = -[w_in x] phi + dw_in - C_b^n dw_ib^b
+
+where dw_ie and dw_en are the rate perturbations caused by dr (and dv) through the geodetic
+relations, and dg = (0, 0, 2 g / (R + h) dr_D) is the height-gravity coupling.  F_rr follows
+from differentiating dr_N = (R_M+h) dlat, dr_E = (R_N+h) cos(lat) dlon, dr_D = -dh along
+the trajectory (derivation in the comments of `_fill_position_block`).  Biases and scale
+factors are first-order Gauss-Markov processes; the lever arm is a random constant; the
+receiver clock is a bias-drift pair.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core.nav import earth, units
+from gnss_ins_fusion.core.nav.attitude import quat_to_mat
+
+INF = math.inf
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcessNoise:
+    """Continuous-time noise parameters, SI (build with `from_spec` from datasheet units).
+
+    gyro_psd, accel_psd: white-noise spectral densities [rad^2/s], [m^2/s^3];
+    *_bias_sigma, *_scale_sigma: Gauss-Markov steady-state sigmas [rad/s], [m/s^2], [-];
+    *_tau: correlation times [s] (inf: random constant);
+    lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3].
+    """
+
+    gyro_psd: float
+    accel_psd: float
+    gyro_bias_sigma: float
+    gyro_bias_tau: float
+    accel_bias_sigma: float
+    accel_bias_tau: float
+    gyro_scale_sigma: float = 0.0
+    accel_scale_sigma: float = 0.0
+    scale_tau: float = INF
+    lever_arm_psd: float = 0.0
+    clock_bias_psd: float = 0.0
+    clock_drift_psd: float = 0.0
+
+    @staticmethod
+    def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0):
+        """Noise of an `ImuSpec` (datasheet units) converted to SI by `units`."""
+        return ProcessNoise(
+            gyro_psd=units.arw_to_si(spec.arw) ** 2,
+            accel_psd=units.vrw_to_si(spec.vrw) ** 2,
+            gyro_bias_sigma=units.deg_per_h_to_si(spec.gyro_bias_instability),
+            gyro_bias_tau=spec.gyro_bias_corr_time,
+            accel_bias_sigma=units.mg_to_si(spec.accel_bias_instability),
+            accel_bias_tau=spec.accel_bias_corr_time,
+            gyro_scale_sigma=units.ppm_to_si(spec.gyro_scale_factor),
+            accel_scale_sigma=units.ppm_to_si(spec.accel_scale_factor),
+            scale_tau=spec.scale_factor_corr_time,
+            lever_arm_psd=lever_arm_psd,
+            clock_bias_psd=clock_bias_psd,
+            clock_drift_psd=clock_drift_psd)
+
+
+def _gm_psd(sigma, tau):
+    """Driving-noise density of a first-order Gauss-Markov process: 2 sigma^2 / tau."""
+    return 0.0 if math.isinf(tau) else 2.0 * sigma * sigma / tau
+
+
+def _gm_rate(tau):
+    """-1/tau, the GM process's F entry (0 for a random constant)."""
+    return 0.0 if math.isinf(tau) else -1.0 / tau
+
+
+def _fill_position_block(F, idx, lat, h, vel, r_m, r_n):
+    """F_rr and F_rv.
+
+    d(dr_N)/dt = dv_N - v_D/(R_M+h) dr_N + v_N/(R_M+h) dr_D
+    d(dr_E)/dt = dv_E + v_E tan/(R_M+h) dr_N - (v_D/(R_N+h) + v_N tan/(R_M+h)) dr_E
+                 + v_E/(R_N+h) dr_D
+    d(dr_D)/dt = dv_D
+    (from dr_N = (R_M+h) dlat etc. with dlat/dt = v_N/(R_M+h), dlon/dt = v_E/((R_N+h) cos),
+    dh/dt = -v_D; the slow variation of R_M, R_N with latitude is neglected.)
+    """
+    p = idx.POS.start
+    vn, ve, vd = vel
+    rmh, rnh = r_m + h, r_n + h
+    tl = math.tan(lat)
+    F[p, p] = -vd / rmh
+    F[p, p + 2] = vn / rmh
+    F[p + 1, p] = ve * tl / rmh
+    F[p + 1, p + 1] = -(vd / rnh + vn * tl / rmh)
+    F[p + 1, p + 2] = ve / rnh
+    v = idx.VEL.start
+    F[p, v] = F[p + 1, v + 1] = F[p + 2, v + 2] = 1.0
+
+
+def _skew_into(F, r, c, w):
+    """Write [w x] into F[r:r+3, c:c+3]."""
+    F[r, c + 1] = -w[2]
+    F[r, c + 2] = w[1]
+    F[r + 1, c] = w[2]
+    F[r + 1, c + 2] = -w[0]
+    F[r + 2, c] = -w[1]
+    F[r + 2, c + 1] = w[0]
+
+
+def continuous_model(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
+    """Continuous F (dim x dim) and the noise covariance rate G Qc G^T (dim x dim)."""
+    F = system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F)
+    return F, noise_rate(idx, noise)
+
+
+def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
+    """Continuous-time error dynamics matrix F (dim x dim).
+
+    Parameters
+    ----------
+    idx : StateIndex
+    lat, h : float   latitude [rad], height [m] (mid-interval)
+    vel : (3,) float   NED velocity [m/s]
+    quat_nb : (4,) float   attitude
+    f_b, w_b : (3,) float   mean compensated specific force [m/s^2] and rate [rad/s], FRD
+    noise : ProcessNoise
+    out_F : ndarray, optional   a (dim, dim) array to overwrite (avoids an allocation)
+
+    Written entry by entry with floats: it runs at every covariance epoch and measurement.
+    """
+    n = idx.dim
+    F = out_F if out_F is not None else np.empty((n, n))
+    F.fill(0.0)
+    vn, ve, vd = float(vel[0]), float(vel[1]), float(vel[2])
+    r_m, r_n = earth.radii(lat)
+    rmh, rnh = r_m + h, r_n + h
+    sl, cl = math.sin(lat), math.cos(lat)
+    tl = sl / cl
+    W = earth.OMEGA_IE
+    mat_nb = quat_to_mat(quat_nb)
+    f_n = mat_nb @ np.asarray(f_b, dtype=float)
+    g = earth.gravity(lat, h)
+    # w_ie^n, w_en^n [Groves eq. 5.41, 5.44]
+    wie0, wie2 = W * cl, -W * sl
+    wen0, wen1, wen2 = ve / rnh, -vn / rmh, -ve * tl / rnh
+
+    # Rate perturbations from position, dlat = dr_N/(R_M+h), dh = -dr_D:
+    #   d w_ie / d(dr):  rows (N, E, D), only the dr_N column: W (-sin, 0, -cos) / (R_M+h)
+    ie_n0, ie_n2 = -W * sl / rmh, -W * cl / rmh
+    #   d w_en / d(dr):  (0, 0, v_E/(R_N+h)^2), (0, 0, -v_N/(R_M+h)^2),
+    #                    (-v_E/((R_N+h) cos^2 (R_M+h)), 0, -v_E tan/(R_N+h)^2)
+    en_02, en_12 = ve / rnh ** 2, -vn / rmh ** 2
+    en_20, en_22 = -ve / (rnh * cl * cl) / rmh, -ve * tl / rnh ** 2
+    #   d w_en / d v:  (0, 1/(R_N+h), 0), (-1/(R_M+h), 0, 0), (0, -tan/(R_N+h), 0)
+    env_01, env_10, env_21 = 1.0 / rnh, -1.0 / rmh, -tl / rnh
+
+    p, v, a = idx.POS.start, idx.VEL.start, idx.ATT.start
+    _fill_position_block(F, idx, lat, h, (vn, ve, vd), r_m, r_n)
+    # d(dv)/dt from dr: [v x] (2 dw_ie + dw_en) + dg;  A = 2 a_ie + a_en_r has the entries
+    # A00, A02, A12, A20, A22 (the rest zero);  [v x] A written out
+    A00, A20 = 2.0 * ie_n0, 2.0 * ie_n2 + en_20
+    A02, A12, A22 = en_02, en_12, en_22
+    F[v, p] = ve * A20
+    F[v, p + 2] = -vd * A12 + ve * A22
+    F[v + 1, p] = vd * A00 - vn * A20
+    F[v + 1, p + 2] = vd * A02 - vn * A22
+    F[v + 2, p] = -ve * A00
+    F[v + 2, p + 2] = -ve * A02 + vn * A12 + 2.0 * g / (math.sqrt(r_m * r_n) + h)
+    # d(dv)/dt from dv: [v x] dw_en/dv - [(2 w_ie + w_en) x], written out
+    c0, c1, c2 = 2.0 * wie0 + wen0, wen1, 2.0 * wie2 + wen2
+    F[v, v] = -vd * env_10
+    F[v, v + 1] = ve * env_21 + c2
+    F[v, v + 2] = -c1
+    F[v + 1, v] = -c2
+    F[v + 1, v + 1] = vd * env_01 - vn * env_21
+    F[v + 1, v + 2] = c0
+    F[v + 2, v] = vn * env_10 + c1
+    F[v + 2, v + 1] = -ve * env_01 - c0
+    # [f^n x] phi
+    _skew_into(F, v, a, f_n)
+    # d(phi)/dt = -[w_in x] phi + dw_in
+    _skew_into(F, a, a, (-(wie0 + wen0), -wen1, -(wie2 + wen2)))
+    F[a, p] = ie_n0
+    F[a, p + 2] = en_02
+    F[a + 1, p + 2] = en_12
+    F[a + 2, p] = ie_n2 + en_20
+    F[a + 2, p + 2] = en_22
+    F[a, v + 1] = env_01
+    F[a + 1, v] = env_10
+    F[a + 2, v + 1] = env_21
+    # sensor errors: C df^b = -C dba - C diag(f) dsa ;  -C dw_ib = C dbg + C diag(w) dsg
+    F[idx.VEL, idx.BA] = -mat_nb
+    F[idx.ATT, idx.BG] = mat_nb
+    rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
+    bg, ba = idx.BG.start, idx.BA.start
+    for k in range(3):
+        F[bg + k, bg + k] = rg
+        F[ba + k, ba + k] = ra
+    if idx.SG is not None:
+        F[idx.VEL, idx.SA] = -mat_nb * np.asarray(f_b, dtype=float)[None, :]
+        F[idx.ATT, idx.SG] = mat_nb * np.asarray(w_b, dtype=float)[None, :]
+        rs = _gm_rate(noise.scale_tau)
+        sg, sa = idx.SG.start, idx.SA.start
+        for k in range(3):
+            F[sg + k, sg + k] = rs
+            F[sa + k, sa + k] = rs
+    if idx.CLK is not None:
+        F[idx.CLK.start, idx.CLK.start + 1] = 1.0
+    return F
+
+
+def noise_rate(idx, noise):
+    """G Qc G^T for the layout [Shin eq. 2.70]: white sensor noise rotated into n, GM drives.
+
+    With the same density on every sensor axis C diag(q) C^T = q I, so the result does not
+    depend on the attitude and can be computed once.
+    """
+    n = idx.dim
+    q = np.zeros((n, n))
+    # C diag(q) C^T = q I for isotropic noise (same density on every axis)
+    for k in range(3):
+        q[idx.VEL.start + k, idx.VEL.start + k] = noise.accel_psd
+        q[idx.ATT.start + k, idx.ATT.start + k] = noise.gyro_psd
+        q[idx.BG.start + k, idx.BG.start + k] = _gm_psd(noise.gyro_bias_sigma, noise.gyro_bias_tau)
+        q[idx.BA.start + k, idx.BA.start + k] = _gm_psd(noise.accel_bias_sigma,
+                                                        noise.accel_bias_tau)
+    if idx.SG is not None:
+        for k in range(3):
+            q[idx.SG.start + k, idx.SG.start + k] = _gm_psd(noise.gyro_scale_sigma,
+                                                            noise.scale_tau)
+            q[idx.SA.start + k, idx.SA.start + k] = _gm_psd(noise.accel_scale_sigma,
+                                                            noise.scale_tau)
+    if idx.LEVER is not None:
+        for k in range(3):
+            q[idx.LEVER.start + k, idx.LEVER.start + k] = noise.lever_arm_psd
+    if idx.CLK is not None:
+        q[idx.CLK.start, idx.CLK.start] = noise.clock_bias_psd
+        q[idx.CLK.start + 1, idx.CLK.start + 1] = noise.clock_drift_psd
+    return q
+
+
+def discretize(F, gqg, dt, eye=None):
+    """Second-order transition matrix and trapezoidal process noise [Shin eq. 2.71-2.72].
+
+    Phi = I + F dt + (F dt)^2 / 2
+    Qd  = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2
+    """
+    n = F.shape[0]
+    fdt = F * dt
+    phi = (np.eye(n) if eye is None else eye) + fdt + 0.5 * (fdt @ fdt)
+    qd = 0.5 * dt * (phi @ gqg @ phi.T + gqg)
+    return phi, qd

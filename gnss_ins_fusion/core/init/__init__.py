@@ -1,0 +1,1 @@
+"""Initialisation: levelling, gyrocompassing, course alignment, stationary detection."""

@@ -1,0 +1,1 @@
+"""Integrity: statistical tests, exclusion, protection levels and the monitor."""

@@ -1,0 +1,1 @@
+"""Navigation models: Earth, attitude, frames, units, the strapdown, the nominal state."""

@@ -1,0 +1,1 @@
+"""Bags (rosbags only here): reading, writing, replay, the offline monitor, converters."""

@@ -1,0 +1,233 @@
+"""The replay's first stage: a bag's messages turned into core inputs, in recording order.
+
+`read_events` reads the bag (rosbags), decodes each message (the hot topics straight from CDR,
+`gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`conversions`) into events,
+yielded in batches of ``(n_read, total, [event, ...])``:
+
+    (IMU, t, gyro_frd, accel_frd)          an IMU sample [s, rad/s, m/s^2]
+    (FIX, GnssPosition or GnssRaw)          a GNSS fix, or a raw observation epoch
+    (MEAS, Measurement)                     GNSS velocity, wheel odometry, AHRS attitude
+    (REJECT, reason)                        an input that could not be used, and why
+    (INPUTS, {topic: count})                ending each batch: messages read per topic
+    (TRUTH, Trajectory or None)             last: the bag's ground truth (``topics.truth_*``)
+
+Ground truth is gathered here (`bag_eval.TruthCollector`) and sent once at the end: the
+filter never needs it, and a third of a simulator bag is truth messages.
+
+`HelperReader` runs the same generator in a forked helper process, so that reading and
+decoding (and the writing of the replay's output bag) overlap with the filter on a second
+core.
+"""
+
+import collections
+import dataclasses
+
+import numpy as np
+
+from gnss_ins_fusion.msgs import cdr
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.drivers.bag_eval import TruthCollector, open_bag
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
+from gnss_ins_fusion.msgs.input_guard import InputGuard
+
+IMU, FIX, MEAS, REJECT, INPUTS, TRUTH = range(6)
+_BATCH = 1000          # events per batch (one queue transfer in the helper)
+_QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
+
+
+def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 10.0),
+                nav=(None, None), require_imu=True, max_stamp_ahead=1.0):
+    """Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
+
+    ``topics``: a `replay.ReplayTopics`; ``cfg``: the `EngineConfig` (lever arm, AHRS and
+    odometry settings, ``gnss_mode``: loose reads ``topics.fix``, tight the observation
+    table ``topics.obs``); ``mat_flu_imu``: IMU mounting rotation, body FLU <- IMU (None:
+    aligned); ``nav``: (EphemerisStore, Klobuchar) for tables without satellite states
+    (`ephemeris.load_navigation`); ``require_imu`` False reads a bag without an IMU topic.
+    Headers are checked as the node checks them (`input_guard`), against the bag's log time
+    with ``max_stamp_ahead`` [s].
+    """
+    lever = tuple(cfg.lever_arm)
+    mount = None if mat_flu_imu is None else tuple(
+        map(tuple, np.asarray(mat_flu_imu, dtype=float)))
+    inputs = collections.Counter()
+    truth = TruthCollector()
+    guard = InputGuard(max_ahead=max_stamp_ahead)
+    with open_bag(in_bag) as reader:
+        tight = cfg.gnss_mode == 'tight'
+        wanted = {v for k, v in dataclasses.asdict(topics).items()
+                  if v and not k.startswith('out_') and k != ('fix' if tight else 'obs')}
+        conns = [c for c in reader.connections if c.topic in wanted]
+        if require_imu and not any(c.topic == topics.imu for c in conns):
+            raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
+                             f'{sorted({c.topic for c in reader.connections})}')
+        total = sum(c.msgcount for c in conns) or 1
+        decoders = {}
+        if reader.is2:         # ROS 2 CDR bytes of the hot topics are read directly
+            decoders = {topics.imu: cdr.decode_imu, topics.truth_fix: cdr.decode_navsatfix,
+                        topics.truth_odom: cdr.decode_odometry_pose_twist}
+        out = []
+        n_read = 0
+        truth_topics = (topics.truth_fix, topics.truth_odom)
+        for conn, log_ns, raw in reader.messages(connections=conns):
+            n_read += 1
+            topic = conn.topic
+            decode = decoders.get(topic)
+            fast = decode(raw) if decode is not None else None
+            msg = None
+            if not fast:
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as exc:           # a corrupt message: count it, go on
+                    out.append((REJECT, f'{topic}: undecodable ({type(exc).__name__})'))
+                    continue
+            inputs[topic] += 1
+            if topic not in truth_topics:
+                # zero stamps, stamps ahead of the bag's log time, a changed frame_id
+                if fast:
+                    why = guard.header(topic, fast[0], fast[1], cdr.header_frame_id(raw),
+                                       log_ns * 1e-9)
+                else:
+                    st = msg.header.stamp
+                    why = guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
+                                       log_ns * 1e-9)
+                if why:
+                    out.append((REJECT, f'{topic}: {why}'))
+                    continue
+            if topic == topics.imu:
+                _imu_events(out, topic, fast, msg, mount, cfg)
+            elif topic == topics.fix:
+                m, why = cv.navsatfix_measurement(msg, lever, default_fix_sigma)
+                if why:
+                    out.append((REJECT, f'{topic}: {why}' + (' (used)' if m else '')))
+                if m is not None:
+                    out.append((FIX, m))
+            elif topic == topics.obs:
+                table, why = cv.obs_table_from_pointcloud2(msg)
+                if table is None or len(table) == 0:
+                    out.append((REJECT, f'{topic}: {why or "empty table (no satellite)"}'))
+                else:
+                    out.append((FIX, GnssRaw.from_table(
+                        cv.stamp_to_sec(msg.header.stamp), table, *nav, settings=cfg.raw,
+                        lever_arm=cfg.lever_arm)))
+            elif topic in (topics.vel, topics.wheel_odom):
+                m, why = (cv.twist_velocity(msg, lever) if topic == topics.vel
+                          else cv.odometry_speed(msg, cfg))
+                out.append((MEAS, m) if m is not None else (REJECT, f'{topic}: {why}'))
+            elif topic == topics.truth_fix:
+                if fast:
+                    truth.add_fix_values(fast[0] + fast[1] * 1e-9, *fast[3:])
+                else:
+                    truth.add_fix(msg)
+            elif topic == topics.truth_odom:
+                if fast:
+                    truth.add_odometry_values(fast[0] + fast[1] * 1e-9, *fast[2:])
+                else:
+                    truth.add_odometry(msg)
+            if len(out) >= _BATCH:
+                out.append((INPUTS, dict(inputs)))
+                yield n_read, total, out
+                out = []
+        out.append((INPUTS, dict(inputs)))
+        out.append((TRUTH, truth.trajectory()))
+        yield n_read, total, out
+
+
+def _imu_events(out, topic, fast, msg, mount, cfg):
+    s, why, o = cv.imu_inputs(fast, msg, mount)
+    if s is None:
+        out.append((REJECT, f'{topic}: {why}'))
+        return
+    if cfg.ahrs_enable:
+        meas, why = cv.ahrs_measurement(s[0], o[0:4], o[4:13], mount, cfg)
+        out.append((MEAS, meas) if meas is not None
+                   else (REJECT, f'{topic} orientation: {why}'))
+    out.append((IMU, *s))
+
+
+class HelperReader:
+    """`read_events` in a forked helper process; batches arrive through a bounded queue.
+
+    With ``output`` = (path, topics, frame_id, child_frame_id) the helper also writes the
+    replay's output bag: `put` sends it a `bag_output.BagOutput` batch (the sink interface),
+    which it converts, encodes and writes between its reads, so that this work overlaps with
+    the filter too.  An error in the helper is raised here as ValueError with its message.
+
+        reader = HelperReader(args, kwargs, output)
+        try:
+            for n_read, total, events in reader.events(): ...
+            counts = reader.close()        # when writing: waits for the bag
+        finally:
+            reader.stop()
+    """
+
+    def __init__(self, args, kwargs, output=None):
+        import multiprocessing
+        ctx = multiprocessing.get_context('fork')
+        self._in = ctx.Queue(maxsize=_QUEUE_BATCHES)
+        # unbounded: the filter never waits on its output while the helper waits on input
+        self._out = ctx.Queue() if output is not None else None
+        self._proc = ctx.Process(target=_helper, args=(self._in, self._out, output, args,
+                                                       kwargs), daemon=True)
+        self._proc.start()
+
+    def _get(self):
+        item = self._in.get()
+        if isinstance(item, str):
+            raise ValueError(item)
+        return item
+
+    def events(self):
+        """The (n_read, total, events) batches, as `read_events` yields them."""
+        while True:
+            item = self._get()
+            if item is None:
+                return
+            yield item
+
+    def put(self, batch):
+        self._out.put(batch)
+
+    def close(self):
+        """After the last batch was put: wait for the output bag; the counts per topic."""
+        self._out.put(None)
+        item = self._get()
+        return item['written']
+
+    def stop(self):
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join()
+
+
+def _helper(in_queue, out_queue, output, args, kwargs):
+    import queue as queue_mod
+    try:
+        writer = None
+        if output is not None:
+            from gnss_ins_fusion.drivers.bag_output import BatchWriter
+            writer = BatchWriter(*output)
+        for batch in read_events(*args, **kwargs):
+            in_queue.put(batch)
+            while writer is not None:
+                try:
+                    item = out_queue.get_nowait()
+                except queue_mod.Empty:
+                    break
+                writer.put(item)
+        in_queue.put(None)
+        if writer is not None:
+            for item in iter(out_queue.get, None):
+                writer.put(item)
+            in_queue.put({'written': writer.close()})
+    except Exception as exc:             # reported by the consumer, never lost
+        in_queue.put(str(exc) if isinstance(exc, ValueError) else f'{type(exc).__name__}: {exc}')
+
+
+def helper_useful():
+    """Whether a helper process can run on another core here."""
+    import os
+    try:
+        return len(os.sched_getaffinity(0)) > 1
+    except AttributeError:
+        return (os.cpu_count() or 1) > 1

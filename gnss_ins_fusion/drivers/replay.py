@@ -1,0 +1,278 @@
+"""Offline replay: a ROS 1 or ROS 2 bag through the engine, into a ROS 2 bag and metrics.
+
+    gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
+
+Messages are taken in the bag's recording order (arrival order, so latency is replayed as it
+happened), converted by `gnss_ins_fusion.msgs.conversions`, and fed to the same `InsEngine` the
+node uses.  Written: nav_msgs/Odometry (pose ENU about the datum, twist in the body frame,
+full covariances), the fused position as NavSatFix, and diagnostic_msgs/DiagnosticArray at
+1 Hz.  When the bag holds ground truth (``/ground_truth/fix`` and ``/ground_truth/odometry``,
+as the simulator writes), the accuracy is evaluated against it.
+"""
+
+import collections
+import contextlib
+import dataclasses
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+from rosbags.typesys import Stores, get_typestore
+
+from gnss_ins_fusion.drivers import bag_input, bag_output
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
+from gnss_ins_fusion.drivers.bag_eval import detect_outages
+from gnss_ins_fusion.msgs.health import engine_status
+
+_FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
+_RECORD_ROWS = 8192     # solution rows kept for the report (BoundedRecord): 6 MB
+
+
+@dataclasses.dataclass
+class ReplayTopics:
+    """Input and output topic names (None: not used)."""
+
+    imu: str = '/imu/data'
+    fix: str = '/gnss/fix'
+    vel: str = '/gnss/vel'
+    obs: str = '/gnss/observations'
+    wheel_odom: str = None
+    truth_fix: str = '/ground_truth/fix'
+    truth_odom: str = '/ground_truth/odometry'
+    out_odom: str = '/gnss_ins/odometry'
+    out_fix: str = '/gnss_ins/fix'
+    out_diag: str = '/diagnostics'
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    """What a replay did: counters, the sampled solution, metrics (None without truth)."""
+
+    counters: dict
+    rejected_inputs: dict
+    solution: dict
+    metrics: object
+    messages_read: int
+    messages_written: dict
+    elapsed_s: float
+    imu_samples_per_second: float
+    datum: tuple
+    fixes: tuple = None          # (lat, lon, h) arrays of the fixes used [rad, rad, m]
+    truth: object = None         # evaluation.Trajectory of the bag's ground truth, if any
+    outages: tuple = ()          # GNSS outage windows detected in the fixes [s]
+    distance_m: float = 0.0      # horizontal distance travelled, from 0.1 s outputs
+    largest_step_m: float = None  # the largest horizontal step between 0.1 s outputs
+
+
+class _Track:
+    """Distance travelled and the largest step between successive 0.1 s outputs, summed as
+    they come (the solution record thins out on long bags; a jump must still show)."""
+
+    def __init__(self):
+        self.prev = None
+        self.distance = 0.0
+        self.largest = None
+
+    def add(self, lat, lon, h):
+        if self.prev is not None:
+            d = earth.lla_to_ned(lat, lon, h, *self.prev)
+            step = math.hypot(float(d[0]), float(d[1]))
+            self.distance += step
+            self.largest = step if self.largest is None else max(self.largest, step)
+        self.prev = (lat, lon, h)
+
+
+def _diagnostics_cdr(ts, t, level, message, values):
+    """A DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
+    ty = ts.types
+    sec, nsec = cv.sec_to_stamp(t)
+    header = ty['std_msgs/msg/Header'](
+        stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
+    kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]
+    st = ty['diagnostic_msgs/msg/DiagnosticStatus'](
+        level=bytes([level]) if isinstance(
+            ty['diagnostic_msgs/msg/DiagnosticStatus'].OK, bytes) else level,
+        name='gnss_ins_fusion: engine', message=message, hardware_id='gnss_ins_fusion',
+        values=kv)
+    msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
+    return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
+
+
+def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
+           output_interval=0.0, eval_start=60.0, progress=False, frame_id='map',
+           child_frame_id='base_link', default_fix_sigma=(5.0, 10.0), helper=None,
+           nav_files=()):
+    """Replay ``in_bag`` through the engine (see the module docstring).
+
+    Parameters
+    ----------
+    params : dict   engine parameters (dotted keys)
+    mat_flu_imu : (3, 3)   IMU mounting rotation, body FLU <- IMU frame (None: aligned)
+    output_interval : float   odometry output interval [s]; 0 = every IMU sample
+    eval_start : float   seconds after navigation starts before errors count
+    helper : bool or None   read and decode the bag in a helper process (`bag_input`); None:
+        when there is a second core
+    nav_files : RINEX navigation files for ``gnss.mode`` tight, when the observation tables
+        carry no satellite states
+    """
+    topics = topics or ReplayTopics()
+    cfg = engine_config(params or {})
+    if not pathlib.Path(in_bag).exists():
+        raise FileNotFoundError(f'no such bag: {in_bag}')
+    engine = InsEngine(cfg)
+    rejected = collections.Counter()
+    inputs = {}
+    # the solution for the accuracy report and the plot: every 0.1 s, in bounded memory
+    sol = BoundedRecord({'lat': (), 'lon': (), 'h': (), 'vel_ned': (3,), 'quat_nb': (4,),
+                         'P': (9, 9)}, capacity=_RECORD_ROWS, interval=0.1)
+    track = _Track()                # distance and the largest step, every 0.1 s
+    tr = None                       # the bag's ground truth, from the last event
+    fix_times = []
+    fix_pos = ([], [], [])
+    datum = None
+    last_fix = None
+    use_helper = bag_input.helper_useful() if helper is None else helper
+    if out_bag and pathlib.Path(out_bag).exists():
+        raise FileExistsError(f'output bag exists: {out_bag}')
+    nav = load_navigation(*nav_files) if nav_files else (None, None)
+    read_args = (in_bag, topics, cfg, mat_flu_imu, default_fix_sigma, nav)
+    output = (out_bag, topics, frame_id, child_frame_id) if out_bag else None
+    # the helper reads and decodes the bag, and writes the output bag (`bag_input`)
+    reader = bag_input.HelperReader(read_args, {}, output) if use_helper else None
+    writer = (bag_output.BagOutput(*output, sink=reader if reader is not None else None)
+              if out_bag else None)
+    ts = get_typestore(Stores.ROS2_JAZZY) if out_bag else None
+    n_read = 0
+    t_wall = time.perf_counter()
+    next_out = next_sample = next_diag = next_fix = last_t = next_due = -math.inf
+    if writer is None:
+        next_out = next_diag = math.inf           # no output bag: only the sampled solution
+    # bound once: called at every IMU sample
+    add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
+    write_odometry = writer.odometry if writer is not None else None
+    cov_interval = cfg.cov_interval
+    next_progress = 0.1
+    written = {}
+    source = reader.events() if reader is not None else bag_input.read_events(*read_args)
+    IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
+    done = False
+    try:
+        for n_read, total, events in source:
+            if progress and n_read >= next_progress * total:
+                next_progress = math.floor(10 * n_read / total) / 10 + 0.1
+                print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
+                      file=sys.stderr, flush=True)
+            for ev in events:
+                kind = ev[0]
+                if kind == IMU:
+                    t = ev[1]
+                    if not add_imu(t, ev[2], ev[3]):
+                        rejected[f'{topics.imu}: rejected by the engine'] += 1
+                        continue
+                    if engine.time != t:
+                        continue                  # held: its stamp is off the stream
+                    if t < last_t:
+                        # the clock went back (a bag loop): the engine reset; so do the outputs
+                        next_sample = next_fix = next_due = -math.inf
+                        if writer is not None:
+                            next_out = next_diag = -math.inf
+                    last_t = t
+                    if t < next_due or engine.kf is None:
+                        continue                  # nothing due: no state to build
+                    _, pva, w_comp = output_row()    # PVA: lat, lon, h, v_ned, q_nb
+                    if datum is None:
+                        datum = pva[0:3]
+                        if writer is not None:
+                            writer.idx, writer.datum = engine.idx, datum
+                    if t >= next_out:
+                        next_out = t + output_interval - 1e-9
+                        P = covariance(cov_interval, copy=False)
+                        write_odometry(t, pva, w_comp, P)
+                        if t >= next_fix:
+                            # the fused fix at no more than _FIX_OUT_RATE
+                            next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
+                            pos = engine.idx.POS
+                            writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
+                    if t >= next_sample:
+                        next_sample = t + 0.1
+                        track.add(pva[0], pva[1], pva[2])
+                        if sol.due(t):
+                            P = covariance(cov_interval, copy=False)
+                            sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
+                                    quat_nb=pva[6:10], P=P[:9, :9])
+                    if writer is not None and t >= next_diag:
+                        next_diag = t + 1.0
+                        writer.diagnostics(t, _diagnostics_cdr(
+                            ts, t, *engine_status(engine, t, last_fix, inputs)))
+                    next_due = min(next_out, next_sample, next_diag)
+                elif kind == FIX:
+                    m = ev[1]
+                    fix_times.append(m.time)
+                    if hasattr(m, 'lat'):               # raw epochs have no position
+                        for lst, v in zip(fix_pos, (m.lat, m.lon, m.h)):
+                            lst.append(v)
+                    last_fix = m.time
+                    engine.add_measurement(m)
+                elif kind == MEAS:
+                    engine.add_measurement(ev[1])
+                elif kind == bag_input.REJECT:
+                    rejected[ev[1]] += 1
+                elif kind == bag_input.INPUTS:
+                    inputs = ev[1]
+                elif kind == bag_input.TRUTH:
+                    tr = ev[1]
+        if writer is not None:
+            written = writer.close()
+        done = True
+    finally:
+        if not done and writer is not None and reader is None:
+            with contextlib.suppress(Exception):     # keep what was written readable
+                writer.close()
+        if reader is not None:
+            reader.stop()
+    elapsed = time.perf_counter() - t_wall
+    solution = sol.arrays()
+    outages = detect_outages(fix_times)
+    metrics = None
+    if tr is not None and len(solution['t']):
+        est = evaluation.Trajectory(t=solution['t'], lat=solution['lat'], lon=solution['lon'],
+                                    h=solution['h'], vel_ned=solution['vel_ned'],
+                                    quat_nb=solution['quat_nb'])
+        metrics = evaluation.evaluate(est, tr, P=solution['P'], outages=outages,
+                                      t_start=float(solution['t'][0]) + eval_start)
+    return ReplayResult(
+        counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
+        metrics=metrics, messages_read=n_read,
+        messages_written=written, elapsed_s=elapsed,
+        imu_samples_per_second=(inputs.get(topics.imu, 0) / elapsed if elapsed > 0
+                                else float('nan')),
+        datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages,
+        distance_m=track.distance, largest_step_m=track.largest)
+
+
+def summary(result):
+    """The JSON document: the metrics (issue keys included), counters and throughput."""
+    out = {'imu_samples_per_second': result.imu_samples_per_second,
+           'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
+           'messages_written': result.messages_written, 'counters': result.counters,
+           'rejected_inputs': result.rejected_inputs}
+    if result.largest_step_m is not None:
+        out['distance_travelled_m'] = result.distance_m
+        out['largest_output_step_m'] = result.largest_step_m
+    m = result.metrics
+    if m is not None:
+        md = m.to_dict()
+        out.update(md)
+        out['horizontal_rmse_m'] = md['horiz_rmse_m']
+        out['vertical_rmse_m'] = md['vert_rmse_m']
+        out['outage_max_horizontal_drift_m'] = md['outage_drift_max_m']
+        out['nees_mean'] = md['nees_full_mean']
+    return out

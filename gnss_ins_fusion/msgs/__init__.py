@@ -1,0 +1,1 @@
+"""ROS messages <-> core values, CDR, input checks and diagnostics (no rclpy)."""

@@ -1,0 +1,155 @@
+"""What the `integrity_monitor` node does with its inputs, without ROS: the INS prediction
+from the fusion node's odometry, each GNSS epoch tested against it (or by snapshot RAIM
+when there is none), the verdicts counted.
+
+    session = MonitorSession(engine_config(params))
+    session.set_datum(lat, lon, h)                  # the odometry's ENU datum [rad, rad, m]
+    session.add_odometry(t, values)                 # conversions.ODOM_VALUES, stamp t [s]
+    res = session.check_observations(gnss_raw)      # `MonitorResult`
+    res = session.check_fix(gnss_position)
+
+The prediction for an epoch stamped t is the latest odometry stamped before t, moved to t
+(`prediction.Prediction.at`): when the fusion node consumes the screened epochs, that is its
+state before this epoch's update; when it consumes the raw ones, the odometry at t itself
+may already contain the update, and is not used.  An odometry older than
+``max_prediction_age`` [s] is no prediction (snapshot RAIM instead).  The bench harness
+(`sim.experiment_integrity`) drives the same class with the engine's odometry values, so
+the figures it reports are the node's.
+"""
+
+import collections
+
+from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import prediction
+from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
+from gnss_ins_fusion.core.nav.state import StateIndex
+
+_ODOM_KEEP = 64          # odometry messages kept (at 1 kHz, 64 ms)
+
+
+class MonitorSession:
+    """See the module docstring.  ``counters``: epochs by mode and status, exclusions per
+    satellite, alerts; ``last``: the last `MonitorResult` with its stamp."""
+
+    def __init__(self, cfg, max_prediction_age=0.5, datum=None):
+        self.cfg = cfg
+        self.monitor = IntegrityMonitor(cfg.monitor)
+        self.idx = StateIndex.build(clock=True, n_isb=max(len(cfg.raw.systems) - 1, 0))
+        self.max_age = float(max_prediction_age)
+        self.datum = datum
+        self._odom = collections.deque(maxlen=_ODOM_KEEP)
+        self.counters = collections.Counter()
+        self.excluded_by_sat = collections.Counter()
+        self.last = None                  # (t, MonitorResult)
+
+    def set_datum(self, lat, lon, h):
+        """The ENU datum of the odometry [rad, rad, m]; a new one drops older odometry."""
+        datum = (float(lat), float(lon), float(h))
+        if datum != self.datum:
+            self.datum = datum
+            self._odom.clear()
+
+    def add_odometry(self, t, values):
+        """One odometry (stamp [s], the 85 `ODOM_VALUES`); a stamp that goes back (a
+        restarted fusion node, a bag loop) starts the history again."""
+        if self._odom and t < self._odom[-1][0]:
+            self._odom.clear()
+            self.monitor.reset()
+            self.counters['odometry_time_back'] += 1
+        self._odom.append((float(t), values))
+
+    def prediction(self, t):
+        """The `Prediction` at ``t`` (module docstring), or None."""
+        if self.datum is None:
+            return None
+        for t_odom, values in reversed(self._odom):
+            if t_odom < t - 1e-6:
+                if t - t_odom > self.max_age:
+                    return None
+                pred = prediction.from_odometry(t_odom, values, self.datum, self.idx,
+                                                self.cfg.lever_arm)
+                if pred is None:
+                    self.counters['odometry_unusable'] += 1
+                    return None
+                return pred.at(t)
+        return None
+
+    def waiting_for(self, t):
+        """True while no odometry at or after ``t`` has arrived (the node holds an epoch
+        until the prediction for it exists, or until it times out)."""
+        return not self._odom or self._odom[-1][0] < t - 1e-6
+
+    def check_observations(self, meas):
+        """Test a `GnssRaw` epoch: against the prediction, else by snapshot RAIM."""
+        pred = self.prediction(meas.time)
+        if pred is None:
+            res = self.monitor.check_snapshot(meas, self.idx)
+        else:
+            res = self.monitor.check_raw(meas, pred.nav, pred.P, self.idx, clock_known=False)
+        return self._count(meas.time, res)
+
+    def check_fix(self, fix):
+        """Test a `GnssPosition` fix: the 3-D test against the prediction and the jump
+        test; the jump test alone without a prediction."""
+        pred = self.prediction(fix.time)
+        if pred is None:
+            res = self.monitor.check_fix(fix)
+        else:
+            res = self.monitor.check_fix(fix, pred.nav, pred.P, self.idx)
+        return self._count(fix.time, res)
+
+    def _count(self, t, res):
+        c = self.counters
+        c['epochs'] += 1
+        c[f'{res.mode}_{res.status}'] += 1
+        c[res.status] += 1
+        if res.alert:
+            c['alerts'] += 1
+        for sat in res.excluded:
+            self.excluded_by_sat[sat] += 1
+        if res.ramp:
+            c['ramp_exclusions'] += len(res.ramp)
+        self.last = (t, res)
+        return res
+
+
+class NodeScreen:
+    """`runner.run`'s ``screen``: the node's monitor on the engine's own odometry (the values
+    `fusion_node` would publish, `conversions.OdometryValues`), for the simulator harness
+    and offline bags (`monitor_bag`).  ``screen`` False: verdicts only, the engine gets the
+    epochs as they came."""
+
+    def __init__(self, cfg, screen=True):
+        self.session = MonitorSession(cfg)
+        self.screen = screen
+        self.verdicts = []
+        self._values = None
+
+    def __call__(self, engine, meas):
+        row = engine.output_row()
+        if row is not None:
+            if self.session.datum is None:
+                self.session.set_datum(*row[1][:3])
+                self._values = cv.OdometryValues(engine.idx, self.session.datum)
+            self.session.add_odometry(row[0], self._values.values(row[1], row[2],
+                                                                  engine.covariance()))
+        if meas.kind == 'gnss_raw':
+            res = self.session.check_observations(meas)
+        elif meas.kind == 'gnss_pos':
+            res = self.session.check_fix(meas)
+        else:
+            return meas
+        self.verdicts.append((meas.time, res))
+        return res.screened if self.screen else meas
+
+
+def level_of(res):
+    """The /diagnostics level of a verdict: 0 OK, 1 WARN (exclusions, or the protection
+    levels above the alert limits), 2 ERROR (the epoch failed and could not be repaired, or
+    was passed on after too many such)."""
+    if res is None:
+        return 1
+    if res.status == 'alert':
+        return 2
+    return 1 if res.excluded or res.alert else 0
+

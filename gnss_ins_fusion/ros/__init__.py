@@ -1,0 +1,1 @@
+"""The rclpy nodes and tools: fusion node, integrity monitor, stack, play, record."""

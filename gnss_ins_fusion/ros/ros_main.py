@@ -1,0 +1,50 @@
+"""The one way our console scripts run ROS 2 nodes: init, create, spin, and clean exits.
+
+A bad parameter or parameter file is one line on stderr and exit code 2, never a stack
+trace; Ctrl-C and an external shutdown end with 0.
+"""
+
+import gc
+import sys
+
+
+def spin(name, make_nodes, args=None, tune_gc=False):
+    """Initialise rclpy with ``args``, create the nodes ``make_nodes()`` returns and spin
+    them in one executor; the exit code.  ``tune_gc``: move what exists after start-up out
+    of the cyclic collector's reach and collect the young generation less often, so that a
+    collection does not stall the IMU callback for milliseconds (latency)."""
+    import rclpy
+    import rclpy.exceptions
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from gnss_ins_fusion.ros.fusion_node import ParameterError
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:                      # e.g. an unreadable --params-file
+        print(f'{name}: error: {exc}', file=sys.stderr)
+        return 2
+    nodes = []
+    try:
+        nodes = list(make_nodes())
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        if tune_gc:
+            gc.freeze()
+            gc.set_threshold(20000, 20, 20)
+        executor.spin()
+    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
+        print(f'{name}: parameter error: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        # a KeyboardInterrupt can still arrive here, after the executor stopped for the same
+        # Ctrl-C (seen once on a loaded machine, as a traceback at exit): end cleanly
+        try:
+            for node in nodes:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        except KeyboardInterrupt:
+            rclpy.try_shutdown()
+    return 0
