@@ -18,7 +18,7 @@ import numpy as np
 
 from _common import ROOT, write
 from gnss_ins_fusion.apps.cli import load_params
-from gnss_ins_fusion.msgs.conversions import imu_mount
+from gnss_ins_fusion.msgs.imu_in import imu_mount
 from gnss_ins_fusion.drivers.convert import convert_gsdc, gsdc_tables
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw

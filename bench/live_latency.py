@@ -38,15 +38,15 @@ def publisher(rate, duration, out_path):
     import rclpy
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Imu, NavSatFix
-    from gnss_ins_fusion.msgs import conversions as cv
+    from gnss_ins_fusion.msgs import sim_fill
     from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
     truth = car_drive(duration=duration + 5.0, rate=rate)
     imu = simulate_imu(truth, preset('industrial'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=5.0), seed=2)
-    msgs = [cv.fill_imu(Imu(), T0 + imu.t[k], imu.gyro[k], imu.accel[k])
+    msgs = [sim_fill.fill_imu(Imu(), T0 + imu.t[k], imu.gyro[k], imu.accel[k])
             for k in range(len(imu.t))]
-    fixes = [cv.fill_navsatfix(NavSatFix(), T0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
+    fixes = [sim_fill.fill_navsatfix(NavSatFix(), T0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
                                gnss.h[j], gnss.pos_cov_ned[j], 'gnss_link')
              for j in range(len(gnss.t))]
     rclpy.init()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import gnss_in, imu_in, odometry, stamps, wheel_in
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
@@ -16,7 +16,7 @@ T = TS.types
 
 
 def _header(t, frame='imu_link'):
-    sec, nsec = cv.sec_to_stamp(t)
+    sec, nsec = stamps.sec_to_stamp(t)
     return T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec),
                                     frame_id=frame)
 
@@ -49,49 +49,49 @@ def _fix(t, lat, lon, alt, cov=None, cov_type=2, status=0):
 
 def test_stamps_round_trip():
     for t in (0.0, 1.5, 1700000000.123456789, 2.9999999999):
-        sec, nsec = cv.sec_to_stamp(t)
+        sec, nsec = stamps.sec_to_stamp(t)
         assert 0 <= nsec < 1_000_000_000
         assert sec + nsec * 1e-9 == pytest.approx(t, abs=1e-9)
 
 
 def test_imu_flu_to_frd_and_mounting():
     # a level IMU at rest reads +g on z (REP-145); FRD has it on -z
-    (t, w, f), why = cv.imu_sample(_imu(10.25, (0.1, 0.2, 0.3), (0.0, 0.0, 9.8)))
+    (t, w, f), why = imu_in.imu_sample(_imu(10.25, (0.1, 0.2, 0.3), (0.0, 0.0, 9.8)))
     assert why == '' and t == pytest.approx(10.25)
     np.testing.assert_allclose(f, [0.0, 0.0, -9.8])
     np.testing.assert_allclose(w, [0.1, -0.2, -0.3])
     # an IMU mounted with its y axis up (as on the Husky): gravity reaction on +y
     mount = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])   # FLU <- IMU
-    (_, _, f2), _ = cv.imu_sample(_imu(0.0, (0, 0, 0), (0.0, 9.8, 0.0)), mount)
+    (_, _, f2), _ = imu_in.imu_sample(_imu(0.0, (0, 0, 0), (0.0, 9.8, 0.0)), mount)
     np.testing.assert_allclose(f2, [0.0, 0.0, -9.8], atol=1e-12)
-    assert cv.imu_sample(_imu(0.0, (math.nan, 0, 0), (0, 0, 9.8)))[0] is None
+    assert imu_in.imu_sample(_imu(0.0, (math.nan, 0, 0), (0, 0, 9.8)))[0] is None
 
 
 def test_imu_orientation_enu_to_ned():
     # ROS: facing east has yaw 0 in ENU; the core's heading (from north, clockwise) is 90 deg
-    assert cv.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8)))[0] is None
-    (q_nb, cov), why = cv.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8), ocov0=0.0))
+    assert imu_in.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8)))[0] is None
+    (q_nb, cov), why = imu_in.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8), ocov0=0.0))
     assert why == ''
     np.testing.assert_allclose(np.degrees(quat_to_euler(q_nb)), [0.0, 0.0, 90.0], atol=1e-9)
     # facing north in ENU = yaw +90 deg about Up -> heading 0
     q = euler_to_quat(0.0, 0.0, math.radians(90.0))     # used here as ENU yaw +90
-    (q_nb, _), _ = cv.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8), tuple(q), ocov0=0.0))
+    (q_nb, _), _ = imu_in.imu_orientation(_imu(0, (0, 0, 0), (0, 0, 9.8), tuple(q), ocov0=0.0))
     assert abs(np.degrees(quat_to_euler(q_nb))[2]) < 1e-9
     np.testing.assert_allclose(np.diag(cov), [1e-4, 1e-4, 4e-4])
 
 
 def test_navsatfix_rules():
     cov = np.diag([1.0, 4.0, 9.0])                                   # E, N, U
-    m, why = cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov))
+    m, why = gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov))
     assert why == '' and m.lat == pytest.approx(math.radians(45.0))
     np.testing.assert_allclose(np.diag(m.cov_ned), [4.0, 1.0, 9.0])  # N, E, D
-    assert cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov, status=-1)) == (
+    assert gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov, status=-1)) == (
         None, 'status NO_FIX')
-    assert cv.navsatfix_measurement(_fix(5.0, math.nan, 7.0, 300.0, cov))[0] is None
-    assert cv.navsatfix_measurement(_fix(5.0, 95.0, 7.0, 300.0, cov))[1] == 'fix off the Earth'
+    assert gnss_in.navsatfix_measurement(_fix(5.0, math.nan, 7.0, 300.0, cov))[0] is None
+    assert gnss_in.navsatfix_measurement(_fix(5.0, 95.0, 7.0, 300.0, cov))[1] == 'fix off the Earth'
     bad = np.diag([1.0, -4.0, 9.0])
-    assert cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, bad))[0] is None
-    m, why = cv.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, None, cov_type=0),
+    assert gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, bad))[0] is None
+    m, why = gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, None, cov_type=0),
                                       default_sigma=(3.0, 6.0))
     assert why.startswith('unknown covariance')
     np.testing.assert_allclose(np.diag(m.cov_ned), [9.0, 9.0, 36.0])
@@ -111,10 +111,10 @@ def _odometry_msg(t, frame, child, lin=(0, 0, 0), ang=(0, 0, 0), twist_cov=np.ze
 
 
 def _odometry(nav, P, idx, datum):
-    """The node's per-sample odometry values as named arrays (conversions.ODOM_VALUES)."""
-    v = np.array(cv.OdometryValues(idx, datum).values(
+    """The node's per-sample odometry values as named arrays (odometry.ODOM_VALUES)."""
+    v = np.array(odometry.OdometryValues(idx, datum).values(
         (nav.lat, nav.lon, nav.h, *nav.vel_ned, *nav.quat_nb), nav.omega_ib_b, P))
-    o = {k: v[sl] for k, sl in cv.ODOM_VALUES.items()}
+    o = {k: v[sl] for k, sl in odometry.ODOM_VALUES.items()}
     o['pose_cov'], o['twist_cov'] = o['pose_cov'].reshape(6, 6), o['twist_cov'].reshape(6, 6)
     x, y, z, w = o['quat_enu_flu_xyzw']
     o['quat_enu_flu'] = np.array([w, x, y, z])
@@ -141,7 +141,8 @@ def test_odometry_values_frames_and_covariance():
     np.testing.assert_allclose(np.diag(o['pose_cov'])[:3], [2.0, 1.0, 3.0])
     # the encoded message, read back by rosbags
     from gnss_ins_fusion.msgs import cdr
-    raw = cdr.OdometryEncoder('map', 'base_link').encode_values(*cv.sec_to_stamp(12.5), values)
+    raw = cdr.OdometryEncoder('map', 'base_link').encode_values(
+        *stamps.sec_to_stamp(12.5), values)
     msg = TS.deserialize_cdr(raw, 'nav_msgs/msg/Odometry')
     assert msg.header.frame_id == 'map' and msg.child_frame_id == 'base_link'
     assert msg.pose.pose.position.y == pytest.approx(10.0, abs=1e-6)
@@ -191,12 +192,12 @@ def test_odometry_speed_sigmas_yaw_rate_and_lever_from_the_config():
                         np.diag([1e-4, 1, 1, 1, 1, 4e-2]).ravel())
     # defaults: message sigma 0.01 m/s with 2 % of 2 m/s in quadrature; FLU yaw rate 0.1 is
     # -0.1 about FRD z
-    m, why = cv.odometry_speed(msg, engine_config({}))
+    m, why = wheel_in.odometry_speed(msg, engine_config({}))
     assert why == '' and m.sigma_speed == pytest.approx(math.hypot(0.01, 0.04))
     assert m.yaw_rate == pytest.approx(-0.1) and m.sigma_yaw_rate == pytest.approx(0.2)
     cfg = engine_config({'odom.sigma_speed': 0.05, 'odom.sigma_speed_rel': 0.0,
                          'odom.use_yaw_rate': False, 'odom.lever_arm': [0.0, 0.0, 0.3]})
-    m, _ = cv.odometry_speed(msg, cfg)
+    m, _ = wheel_in.odometry_speed(msg, cfg)
     assert m.sigma_speed == pytest.approx(0.05) and m.yaw_rate is None
     np.testing.assert_allclose(m.lever_arm, [0.0, 0.0, 0.3])
 
@@ -221,17 +222,17 @@ def test_odometry_rows_and_encode_many_equal_the_per_message_path():
         navs.append(nav)
         p_index.append(k % 3)
         rows.append((nav.lat, nav.lon, nav.h, *nav.vel_ned, *nav.quat_nb))
-    values = cv.odometry_rows(rows, [n.omega_ib_b for n in navs], Ps, p_index, idx, datum)
+    values = odometry.odometry_rows(rows, [n.omega_ib_b for n in navs], Ps, p_index, idx, datum)
     # the node's scalar path gives the same values
-    one = cv.OdometryValues(idx, datum)
+    one = odometry.OdometryValues(idx, datum)
     for row, nav, k, ref in zip(rows, navs, p_index, values):
         np.testing.assert_allclose(one.values(row, nav.omega_ib_b, Ps[k]), ref, rtol=1e-12,
                                    atol=1e-9)
     enc = cdr.OdometryEncoder('map', 'base_link')
-    stamps = [cv.sec_to_stamp(n.t) for n in navs]
-    got = enc.encode_many([s for s, _ in stamps], [ns for _, ns in stamps], values)
+    stamp_pairs = [stamps.sec_to_stamp(n.t) for n in navs]
+    got = enc.encode_many([s for s, _ in stamp_pairs], [ns for _, ns in stamp_pairs], values)
     for nav, k, data in zip(navs, p_index, got):
-        ref = enc.encode_values(*cv.sec_to_stamp(nav.t), _odometry(nav, Ps[k], idx, datum)[0])
+        ref = enc.encode_values(*stamps.sec_to_stamp(nav.t), _odometry(nav, Ps[k], idx, datum)[0])
         a = np.frombuffer(data[-680:], dtype='<f8')
         b = np.frombuffer(ref[-680:], dtype='<f8')
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)   # ENU position: 1 nm

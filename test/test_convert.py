@@ -11,7 +11,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion.apps import cli
 from gnss_ins_fusion.drivers import convert
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs, spp
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, SatState,
                                                  group_delay, satellite_state)
@@ -31,7 +31,7 @@ def _read(bag):
 def _tables(bag, topic=convert.TOPIC_OBS):
     tables = []
     for ns, m in _read(bag)[topic]:
-        t, why = cv.obs_table_from_pointcloud2(m)
+        t, why = obs_cloud.obs_table_from_pointcloud2(m)
         assert why == '' and m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec == ns
         tables.append((m, t))
     return tables

@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import gnss_in, imu_in, wheel_in
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.msgs.input_guard import InputGuard
@@ -49,13 +49,13 @@ def test_navsatfix(stamp, status, cov_type, lat, lon, alt, cov):
     msg = NS(header=NS(stamp=stamp, frame_id='gnss'), status=NS(status=status), latitude=lat,
              longitude=lon, altitude=alt, position_covariance=cov,
              position_covariance_type=cov_type)
-    m, why = cv.navsatfix_measurement(msg, None, (5.0, 10.0))
+    m, why = gnss_in.navsatfix_measurement(msg, None, (5.0, 10.0))
     if m is None:
         assert why
         return
     assert not m.check(), m.check()
     assert all(map(math.isfinite, (m.time, m.lat, m.lon, m.h))) and _finite_pd(m.cov_ned)
-    assert status != cv.STATUS_NO_FIX
+    assert status != gnss_in.STATUS_NO_FIX
 
 
 @settings(max_examples=300, **SETTINGS)
@@ -63,12 +63,12 @@ def test_navsatfix(stamp, status, cov_type, lat, lon, alt, cov):
 def test_twist_velocity(stamp, lin, ang, cov):
     msg = NS(header=NS(stamp=stamp, frame_id='gnss'), twist=NS(twist=NS(linear=lin, angular=ang),
                                                               covariance=cov))
-    m, why = cv.twist_velocity(msg)
+    m, why = gnss_in.twist_velocity(msg)
     if m is None:
         assert why
         return
     assert not m.check() and np.isfinite(m.vel_ned).all() and _finite_pd(m.cov_ned)
-    assert np.linalg.norm(m.vel_ned) <= cv.MAX_SPEED
+    assert np.linalg.norm(m.vel_ned) <= gnss_in.MAX_SPEED
 
 
 @settings(max_examples=300, **SETTINGS)
@@ -77,7 +77,7 @@ def test_wheel_odometry(stamp, lin, ang, cov, sigma):
     cfg = engine_config({} if sigma is None else {'odom.sigma_speed': sigma})
     msg = NS(header=NS(stamp=stamp, frame_id='odom'), twist=NS(twist=NS(linear=lin, angular=ang),
                                                               covariance=cov))
-    m, why = cv.odometry_speed(msg, cfg)
+    m, why = wheel_in.odometry_speed(msg, cfg)
     if m is None:
         assert why
         return
@@ -91,20 +91,20 @@ def test_imu_message(stamp, w, f, _, quat, cov_o, cov_w, cov_f, fast):
     t = stamp.sec + stamp.nanosec * 1e-9
     if fast:       # the direct CDR path: the 37 doubles in message order
         vals = (*quat, *cov_o, w.x, w.y, w.z, *cov_w, f.x, f.y, f.z, *cov_f)
-        s, why, o = cv.imu_inputs((stamp.sec, stamp.nanosec, vals), None)
+        s, why, o = imu_in.imu_inputs((stamp.sec, stamp.nanosec, vals), None)
     else:
         msg = NS(header=NS(stamp=stamp), angular_velocity=w, linear_acceleration=f,
                  orientation=NS(x=quat[0], y=quat[1], z=quat[2], w=quat[3]),
                  orientation_covariance=cov_o, angular_velocity_covariance=cov_w,
                  linear_acceleration_covariance=cov_f)
-        s, why, o = cv.imu_inputs(None, msg)
+        s, why, o = imu_in.imu_inputs(None, msg)
     if s is None:
         assert why
     else:
         assert s[0] == t and all(map(math.isfinite, (*s[1], *s[2])))
         assert cov_w[0] != -1.0 and cov_f[0] != -1.0
     # the orientation, as the AHRS path reads it
-    q, why = cv.imu_orientation_values(o[0:4], o[4:13])
+    q, why = imu_in.imu_orientation_values(o[0:4], o[4:13])
     if q is None:
         assert why
     else:

@@ -1,7 +1,7 @@
 """Property-based fuzz tests of the input readers (hypothesis, seeded: ``derandomize=True``).
 
 * the observation table (`gnss.obs_table.decode`/`encode`,
-  `conversions.obs_table_from_pointcloud2`): valid tables round-trip bit for bit; mutated
+  `obs_cloud.obs_table_from_pointcloud2`): valid tables round-trip bit for bit; mutated
   layouts and data are decoded or refused with a ValueError (a reason), exactly as the
   decoder's documented rules say;
 * `GnssRaw.from_table` on decoded tables with any float values in the rows;
@@ -24,7 +24,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from conftest import SHARED_DATA
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
@@ -110,7 +110,7 @@ def test_obs_table_round_trip(table, kind):
     assert step == obs_table.DTYPE.itemsize and width == len(table)
     assert len(data) == width * step
     _bits_equal(obs_table.decode(fields, step, _container(data, kind), width), table)
-    back, why = cv.obs_table_from_pointcloud2(_msg(fields, step, _container(data, kind), width))
+    back, why = obs_cloud.obs_table_from_pointcloud2(_msg(fields, step, _container(data, kind), width))
     assert why == ''
     _bits_equal(back, table)
 
@@ -286,7 +286,7 @@ def test_obs_table_mutations_decode_or_refuse_with_a_reason(table, ops, kind):
         if fields == list(obs_table.encode(table)[0]) and step == obs_table.DTYPE.itemsize:
             assert got.tobytes() == data                   # the standard layout: the bytes
     # the message wrapper: (table, '') or (None, the same non-empty reason)
-    back, why = cv.obs_table_from_pointcloud2(
+    back, why = obs_cloud.obs_table_from_pointcloud2(
         _msg(fields, step, _container(data, kind), width, height, big))
     if got is None:
         assert back is None and why.startswith('observation table: ')

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import odometry
 from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.integrity import statistics as ig
@@ -164,7 +164,7 @@ def test_prediction_from_odometry_values_is_the_engine_state():
     q /= np.linalg.norm(q)
     vel = (3.0, -4.0, 0.5)
     pva = (lat, lon, h, *vel, *q)
-    values = cv.OdometryValues(idx, datum).values(pva, (0.01, -0.02, 0.3), P)
+    values = odometry.OdometryValues(idx, datum).values(pva, (0.01, -0.02, 0.3), P)
     pred = prediction.from_odometry(12.0, values, datum, idx, (0.1, 0.0, -0.5))
     nav = pred.nav
     assert (nav.lat, nav.lon) == pytest.approx((lat, lon), abs=1e-11)
@@ -193,7 +193,7 @@ def test_session_uses_the_odometry_before_the_epoch(nav_file):
     idx = session.idx
     datum = (math.radians(37.4), math.radians(-122.1), 10.0)
     session.set_datum(*datum)
-    values = cv.OdometryValues(idx, datum).values((*datum, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+    values = odometry.OdometryValues(idx, datum).values((*datum, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
                                                   (0.0, 0.0, 0.0), np.eye(idx.dim))
     session.add_odometry(10.0, values)
     assert session.prediction(10.0) is None          # stamped at the epoch: maybe updated

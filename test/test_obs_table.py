@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.core.gnss import obs_table
 
 msg_mod = pytest.importorskip('sensor_msgs.msg')
@@ -53,36 +53,36 @@ def _rclpy_msg(fields, point_step, data, width, is_bigendian=False):
 
 def test_round_trip_through_the_rclpy_message():
     t = _table()
-    m = cv.obs_table_to_pointcloud2(msg_mod.PointCloud2(), t, 1590096122.443598, 'antenna')
+    m = obs_cloud.obs_table_to_pointcloud2(msg_mod.PointCloud2(), t, 1590096122.443598, 'antenna')
     assert (m.header.stamp.sec, m.header.frame_id) == (1590096122, 'antenna')
     assert abs(m.header.stamp.nanosec - 443598000) < 1000
     assert (m.height, m.width, m.is_bigendian, m.is_dense) == (1, 4, False, True)
     assert m.point_step == obs_table.DTYPE.itemsize and m.row_step == 4 * m.point_step
     assert [f.name for f in m.fields] == list(obs_table.DTYPE.names)
-    back, why = cv.obs_table_from_pointcloud2(m)
+    back, why = obs_cloud.obs_table_from_pointcloud2(m)
     assert why == ''
     _same(back, t)
     # an exact (sec, nanosec) stamp is kept as given
-    m = cv.obs_table_to_pointcloud2(msg_mod.PointCloud2(), t, (1590096122, 443598000))
+    m = obs_cloud.obs_table_to_pointcloud2(msg_mod.PointCloud2(), t, (1590096122, 443598000))
     assert (m.header.stamp.sec, m.header.stamp.nanosec) == (1590096122, 443598000)
     assert m.header.frame_id == 'gnss_link'
 
 
 def test_round_trip_through_rosbags_cdr_and_across_to_rclpy():
     t = _table()
-    m = cv.obs_table_pointcloud2_rosbags(TS.types, t, (1590096122, 443598000))
+    m = obs_cloud.obs_table_pointcloud2_rosbags(TS.types, t, (1590096122, 443598000))
     raw = TS.serialize_cdr(m, PC2)
     back_msg = TS.deserialize_cdr(raw, PC2)
     assert back_msg.header.stamp.nanosec == 443598000 and back_msg.width == 4
-    back, why = cv.obs_table_from_pointcloud2(back_msg)
+    back, why = obs_cloud.obs_table_from_pointcloud2(back_msg)
     assert why == ''
     _same(back, t)
     # the same CDR bytes read by rclpy, and rclpy's bytes read by rosbags
     r = serialization.deserialize_message(bytes(raw), msg_mod.PointCloud2)
-    _same(cv.obs_table_from_pointcloud2(r)[0], t)
-    r_raw = serialization.serialize_message(cv.obs_table_to_pointcloud2(
+    _same(obs_cloud.obs_table_from_pointcloud2(r)[0], t)
+    r_raw = serialization.serialize_message(obs_cloud.obs_table_to_pointcloud2(
         msg_mod.PointCloud2(), t, (1590096122, 443598000)))
-    _same(cv.obs_table_from_pointcloud2(TS.deserialize_cdr(r_raw, PC2))[0], t)
+    _same(obs_cloud.obs_table_from_pointcloud2(TS.deserialize_cdr(r_raw, PC2))[0], t)
 
 
 def test_extra_and_reordered_fields_decode():
@@ -95,7 +95,7 @@ def test_extra_and_reordered_fields_decode():
         foreign[n] = t[n]
     foreign['vendor_flags'], foreign['multipath'] = 0xDEADBEEF, 1.5
     fields, step = obs_table.pointcloud_fields(layout)
-    back, why = cv.obs_table_from_pointcloud2(_rclpy_msg(fields, step, foreign.tobytes(),
+    back, why = obs_cloud.obs_table_from_pointcloud2(_rclpy_msg(fields, step, foreign.tobytes(),
                                                          len(t)))
     assert why == ''
     _same(back, t)
@@ -103,23 +103,23 @@ def test_extra_and_reordered_fields_decode():
 
 def test_missing_optional_fields_are_nan():
     t = _table()
-    fields, step, data, width = cv.obs_table_pointcloud2_values(t)
+    fields, step, data, width = obs_cloud.obs_table_pointcloud2_values(t)
     keep = [f for f in fields if not f[0].startswith('sat_') and f[0] != 'cn0']
-    back, why = cv.obs_table_from_pointcloud2(_rclpy_msg(keep, step, data, width))
+    back, why = obs_cloud.obs_table_from_pointcloud2(_rclpy_msg(keep, step, data, width))
     assert why == ''
     assert np.isnan(back['sat_x']).all() and np.isnan(back['cn0']).all()
     np.testing.assert_array_equal(back['pseudorange'], t['pseudorange'])
 
 
 def _refused(fields, step, data, width, **kw):
-    back, why = cv.obs_table_from_pointcloud2(_rclpy_msg(fields, step, data, width, **kw))
+    back, why = obs_cloud.obs_table_from_pointcloud2(_rclpy_msg(fields, step, data, width, **kw))
     assert back is None and why.startswith('observation table: ')
     return why
 
 
 def test_malformed_tables_are_refused_with_a_reason():
     t = _table()
-    fields, step, data, width = cv.obs_table_pointcloud2_values(t)
+    fields, step, data, width = obs_cloud.obs_table_pointcloud2_values(t)
     why = _refused([f for f in fields if f[0] != 'pseudorange'], step, data, width)
     assert 'missing' in why and 'pseudorange' in why
     f32 = [(n, o, 7 if n == 'gps_tow' else d, c) for n, o, d, c in fields]
@@ -136,11 +136,11 @@ def test_malformed_tables_are_refused_with_a_reason():
 
 
 def test_zero_points_is_an_empty_table():
-    m = cv.obs_table_to_pointcloud2(msg_mod.PointCloud2(), obs_table.empty(0), 10.0)
+    m = obs_cloud.obs_table_to_pointcloud2(msg_mod.PointCloud2(), obs_table.empty(0), 10.0)
     assert m.width == 0 and m.row_step == 0 and len(m.data) == 0
-    back, why = cv.obs_table_from_pointcloud2(m)
+    back, why = obs_cloud.obs_table_from_pointcloud2(m)
     assert why == '' and len(back) == 0 and back.dtype == obs_table.DTYPE
-    raw = TS.serialize_cdr(cv.obs_table_pointcloud2_rosbags(TS.types, obs_table.empty(0), 1.0),
+    raw = TS.serialize_cdr(obs_cloud.obs_table_pointcloud2_rosbags(TS.types, obs_table.empty(0), 1.0),
                            PC2)
-    back, why = cv.obs_table_from_pointcloud2(TS.deserialize_cdr(raw, PC2))
+    back, why = obs_cloud.obs_table_from_pointcloud2(TS.deserialize_cdr(raw, PC2))
     assert why == '' and len(back) == 0

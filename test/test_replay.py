@@ -9,7 +9,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.drivers.bag_eval import detect_outages, evaluate_bags
 from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
 from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
@@ -143,7 +143,7 @@ def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')
     res = replay(bag, tmp_path / 'out', params, topics=ReplayTopics(fix='/fix', vel=None),
-                 mat_flu_imu=cv.imu_mount((90.0, 0.0, 0.0)), output_interval=0.1)
+                 mat_flu_imu=imu_in.imu_mount((90.0, 0.0, 0.0)), output_interval=0.1)
     doc = summary(res)
     assert res.counters['imu'] > 11000 and res.counters['gnss_pos_accepted'] > 900
     assert res.counters.get('resets', 0) == 0
@@ -160,7 +160,7 @@ def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
                              'husky_test1.yaml')
     res = replay(bag, None, params, topics=ReplayTopics(
         fix='/fix', vel=None, wheel_odom='/husky_velocity_controller/odom'),
-        mat_flu_imu=cv.imu_mount((90.0, 0.0, 0.0)))
+        mat_flu_imu=imu_in.imu_mount((90.0, 0.0, 0.0)))
     doc = summary(res)
     assert res.counters['odom_accepted'] > 3500 and res.counters['gnss_pos_accepted'] > 900
     assert res.counters.get('resets', 0) == 0

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.msgs import conversions
+from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.drivers.bag_eval import open_bag
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -47,7 +47,7 @@ def _check_tables(msgs, raw, offset, check_log=True):
         assert stamp_ns == _ns(raw.t[k] + offset)
         if check_log:
             assert log_ns == _ns(raw.arrival_t[k] + offset)
-        table, why = conversions.obs_table_from_pointcloud2(msg)
+        table, why = obs_cloud.obs_table_from_pointcloud2(msg)
         assert table is not None, why
         want = raw.tables[k]
         assert table.dtype == want.dtype == obs_table.DTYPE
@@ -117,7 +117,7 @@ def test_raw_canyon_window(tmp_path, sim_60, raw_60):
     t0, t1, n = WINDOW
     inside = 0
     for k, (_, msg) in enumerate(msgs[TOPIC]):
-        table, _ = conversions.obs_table_from_pointcloud2(msg)
+        table, _ = obs_cloud.obs_table_from_pointcloud2(msg)
         if t0 <= raw.t[k] < t1:
             inside += 1
             assert len(table) == n
@@ -155,7 +155,7 @@ def test_cli_raw_only(tmp_path, shared_data, capsys):
     assert {'/imu/data', '/ground_truth/odometry', '/ground_truth/fix', TOPIC} == set(msgs)
     raw = _cli_raw(nav, 4, ((10.0, 20.0, 5), (40.0, 45.0, 3)))
     _check_tables(msgs[TOPIC], raw, DEFAULT_TIME_OFFSET)
-    n = np.array([len(conversions.obs_table_from_pointcloud2(m)[0]) for _, m in msgs[TOPIC]])
+    n = np.array([len(obs_cloud.obs_table_from_pointcloud2(m)[0]) for _, m in msgs[TOPIC]])
     t = raw.t
     assert np.all(n[(t >= 10.0) & (t < 20.0)] == 5)
     assert np.all(n[(t >= 40.0) & (t < 45.0)] == 3)

@@ -64,14 +64,14 @@ def _engine_params(path):
 
 def cmd_replay(a):
     from gnss_ins_fusion.analysis import evaluation
-    from gnss_ins_fusion.msgs import conversions as cv
+    from gnss_ins_fusion.msgs import imu_in
     from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
     params = _engine_params(a.config)
     if a.tight:
         params['gnss.mode'] = 'tight'
     topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
                           wheel_odom=a.odom_topic, obs=a.obs_topic)
-    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=cv.imu_mount(a.imu_mount_rpy),
+    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=imu_in.imu_mount(a.imu_mount_rpy),
                  output_interval=a.output_interval, progress=not a.quiet,
                  helper=False if a.single_process else None, nav_files=a.nav or ())
     doc = summary(res)
@@ -226,7 +226,6 @@ def _config_file(name):
 
 
 def cmd_monitor(a):
-    from gnss_ins_fusion.msgs import conversions as cv
     from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
     from gnss_ins_fusion.drivers.replay import ReplayTopics
     params = _engine_params(a.config)
@@ -236,7 +235,7 @@ def cmd_monitor(a):
         params['tight.systems'] = a.systems
     topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, obs=a.obs_topic)
     res = monitor_bag(a.in_bag, params, topics, nav_files=a.nav or (),
-                      mat_flu_imu=cv.imu_mount(a.imu_mount_rpy))
+                      mat_flu_imu=imu_in.imu_mount(a.imu_mount_rpy))
     print('\n'.join(res.lines()))
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(res.as_dict(), indent=2,

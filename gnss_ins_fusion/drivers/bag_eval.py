@@ -18,7 +18,7 @@ import pathlib
 
 import numpy as np
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import stamps
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
@@ -53,7 +53,7 @@ class TruthCollector:
         self.att = BoundedRecord({'quat_nb': (4,), 'vel_ned': (3,)}, capacity=cap)
 
     def add_fix(self, msg):
-        self.add_fix_values(cv.stamp_to_sec(msg.header.stamp), msg.latitude, msg.longitude,
+        self.add_fix_values(stamps.stamp_to_sec(msg.header.stamp), msg.latitude, msg.longitude,
                             msg.altitude)
 
     def add_fix_values(self, t, lat_deg, lon_deg, h):
@@ -62,7 +62,7 @@ class TruthCollector:
 
     def add_odometry(self, msg):
         o, v = msg.pose.pose.orientation, msg.twist.twist.linear
-        self.add_odometry_values(cv.stamp_to_sec(msg.header.stamp), (o.x, o.y, o.z, o.w),
+        self.add_odometry_values(stamps.stamp_to_sec(msg.header.stamp), (o.x, o.y, o.z, o.w),
                                  (v.x, v.y, v.z))
 
     def add_odometry_values(self, t, quat_xyzw, vel_flu):
@@ -141,7 +141,7 @@ def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
     for i, key in enumerate(keys):
         f, o = fixes[key], odoms[key]
         q_nb, vel_ned, mat_ned_flu = odometry_attitude_velocity(o)
-        for name, v in (('t', cv.stamp_to_sec(f.header.stamp)), ('lat', math.radians(f.latitude)),
+        for name, v in (('t', stamps.stamp_to_sec(f.header.stamp)), ('lat', math.radians(f.latitude)),
                         ('lon', math.radians(f.longitude)), ('h', f.altitude),
                         ('vel_ned', vel_ned), ('quat_nb', q_nb)):
             rows[name].append(v)
@@ -170,7 +170,7 @@ def read_truth_and_fixes(bag, fix_topic='/gnss/fix'):
             elif conn.topic == TRUTH_ODOM:
                 truth.add_odometry(msg)
             elif math.isfinite(msg.latitude) and msg.status.status >= 0:
-                fix['t'].append(cv.stamp_to_sec(msg.header.stamp))
+                fix['t'].append(stamps.stamp_to_sec(msg.header.stamp))
                 fix['lat'].append(math.radians(msg.latitude))
                 fix['lon'].append(math.radians(msg.longitude))
                 fix['h'].append(msg.altitude)

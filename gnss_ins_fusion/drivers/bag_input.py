@@ -1,7 +1,7 @@
 """The replay's first stage: a bag's messages turned into core inputs, in recording order.
 
 `read_events` reads the bag (rosbags), decodes each message (the hot topics straight from CDR,
-`gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`conversions`) into events,
+`gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`msgs.imu_in`, `gnss_in`, ...) into events,
 yielded in batches of ``(n_read, total, [event, ...])``:
 
     (IMU, t, gyro_frd, accel_frd)          an IMU sample [s, rad/s, m/s^2]
@@ -25,7 +25,7 @@ import dataclasses
 import numpy as np
 
 from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import gnss_in, imu_in, obs_cloud, stamps, wheel_in
 from gnss_ins_fusion.drivers.bag_eval import TruthCollector, open_bag
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.msgs.input_guard import InputGuard
@@ -97,22 +97,22 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
             if topic == topics.imu:
                 _imu_events(out, topic, fast, msg, mount, cfg)
             elif topic == topics.fix:
-                m, why = cv.navsatfix_measurement(msg, lever, default_fix_sigma)
+                m, why = gnss_in.navsatfix_measurement(msg, lever, default_fix_sigma)
                 if why:
                     out.append((REJECT, f'{topic}: {why}' + (' (used)' if m else '')))
                 if m is not None:
                     out.append((FIX, m))
             elif topic == topics.obs:
-                table, why = cv.obs_table_from_pointcloud2(msg)
+                table, why = obs_cloud.obs_table_from_pointcloud2(msg)
                 if table is None or len(table) == 0:
                     out.append((REJECT, f'{topic}: {why or "empty table (no satellite)"}'))
                 else:
                     out.append((FIX, GnssRaw.from_table(
-                        cv.stamp_to_sec(msg.header.stamp), table, *nav, settings=cfg.raw,
+                        stamps.stamp_to_sec(msg.header.stamp), table, *nav, settings=cfg.raw,
                         lever_arm=cfg.lever_arm)))
             elif topic in (topics.vel, topics.wheel_odom):
-                m, why = (cv.twist_velocity(msg, lever) if topic == topics.vel
-                          else cv.odometry_speed(msg, cfg))
+                m, why = (gnss_in.twist_velocity(msg, lever) if topic == topics.vel
+                          else wheel_in.odometry_speed(msg, cfg))
                 out.append((MEAS, m) if m is not None else (REJECT, f'{topic}: {why}'))
             elif topic == topics.truth_fix:
                 if fast:
@@ -134,12 +134,12 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
 
 
 def _imu_events(out, topic, fast, msg, mount, cfg):
-    s, why, o = cv.imu_inputs(fast, msg, mount)
+    s, why, o = imu_in.imu_inputs(fast, msg, mount)
     if s is None:
         out.append((REJECT, f'{topic}: {why}'))
         return
     if cfg.ahrs_enable:
-        meas, why = cv.ahrs_measurement(s[0], o[0:4], o[4:13], mount, cfg)
+        meas, why = imu_in.ahrs_measurement(s[0], o[0:4], o[4:13], mount, cfg)
         out.append((MEAS, meas) if meas is not None
                    else (REJECT, f'{topic} orientation: {why}'))
     out.append((IMU, *s))

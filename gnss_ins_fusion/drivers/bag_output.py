@@ -3,7 +3,7 @@
 Written: ``topics.out_odom`` nav_msgs/Odometry, ``topics.out_fix`` sensor_msgs/NavSatFix and
 ``topics.out_diag`` diagnostic_msgs/DiagnosticArray.  Odometry comes in at the IMU rate as
 raw solution rows ``(t, PVA, compensated rate, covariance)``; it is converted, encoded and
-written in batches (`conversions.odometry_rows`, `cdr.OdometryEncoder.encode_many`), since
+written in batches (`odometry.odometry_rows`, `cdr.OdometryEncoder.encode_many`), since
 one message at a time would cost more than the filter.  The fused fix and the diagnostics
 come in as CDR bytes.
 
@@ -22,7 +22,7 @@ import pathlib
 import numpy as np
 
 from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import fix_out, odometry, stamps
 
 _BATCH = 2000       # odometry rows per batch
 
@@ -84,8 +84,8 @@ class BatchWriter:
     def put(self, batch):
         t, pva, w_comp, Ps, p_index, idx, datum, others = batch
         if len(t):
-            values = cv.odometry_rows(pva, w_comp, Ps, p_index, idx, datum)
-            sec, nsec = cv.sec_to_stamp_many(t)
+            values = odometry.odometry_rows(pva, w_comp, Ps, p_index, idx, datum)
+            sec, nsec = stamps.sec_to_stamp_many(t)
             self._bag.write_many(self.topics.out_odom, np.rint(t * 1e9).astype(np.int64).tolist(),
                                  self._encoder.encode_many(sec, nsec, values))
         for topic, tm, data in others:
@@ -138,7 +138,7 @@ class BagOutput:
     def navsatfix(self, t, lat, lon, h, cov_ned):
         """The fused position [rad, rad, m] with its NED covariance [m^2]."""
         self._others.append((self.topics.out_fix, t,
-                             cv.navsatfix_cdr(self.fix_encoder, t, lat, lon, h, cov_ned)))
+                             fix_out.navsatfix_cdr(self.fix_encoder, t, lat, lon, h, cov_ned)))
 
     def diagnostics(self, t, data):
         """A DiagnosticArray's CDR bytes."""

@@ -40,7 +40,7 @@ import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.core.gnss import ephemeris, gnss_time, gsdc, obs_table, rinex_nav, rinex_obs
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT
 
@@ -250,7 +250,7 @@ def _write(out, streams, summary):
                 if conns[topic].msgtype == _PC2:
                     summary.epochs += 1
                     summary.rows += len(m)
-                    m = cv.obs_table_pointcloud2_rosbags(ts.types, m, stamp, frame[topic])
+                    m = obs_cloud.obs_table_pointcloud2_rosbags(ts.types, m, stamp, frame[topic])
                 else:
                     summary.truth_fixes += 1
                 writer.write(conns[topic], ns, ts.serialize_cdr(m, conns[topic].msgtype))

@@ -3,7 +3,7 @@
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
 
 Messages are taken in the bag's recording order (arrival order, so latency is replayed as it
-happened), converted by `gnss_ins_fusion.msgs.conversions`, and fed to the same `InsEngine` the
+happened), converted by the `gnss_ins_fusion.msgs` modules, and fed to the same `InsEngine` the
 node uses.  Written: nav_msgs/Odometry (pose ENU about the datum, twist in the body frame,
 full covariances), the fused position as NavSatFix, and diagnostic_msgs/DiagnosticArray at
 1 Hz.  When the bag holds ground truth (``/ground_truth/fix`` and ``/ground_truth/odometry``,
@@ -22,7 +22,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion.drivers import bag_input, bag_output
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import stamps
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
@@ -93,7 +93,7 @@ class _Track:
 def _diagnostics_cdr(ts, t, level, message, values):
     """A DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
     ty = ts.types
-    sec, nsec = cv.sec_to_stamp(t)
+    sec, nsec = stamps.sec_to_stamp(t)
     header = ty['std_msgs/msg/Header'](
         stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
     kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]

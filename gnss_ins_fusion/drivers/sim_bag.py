@@ -17,7 +17,7 @@ Topics (REP-103/105/145 at the edge; conversions only through `core.frames`):
                        body FLU: linear C_n^b v, angular omega_eb_b (w.r.t. the Earth).
 /gnss/observations     sensor_msgs/PointCloud2, frame ``gnss_link`` (only with ``raw``): one
                        raw observation table (`core.gnss.obs_table`) per epoch, encoded by
-                       `conversions.obs_table_pointcloud2_rosbags`.
+                       `obs_cloud.obs_table_pointcloud2_rosbags`.
 
 Header stamps are ``time_offset + t`` (sim time t [s]); GNSS messages carry the measurement
 stamp in the header and are written at their arrival time; the others at their stamp.
@@ -29,8 +29,8 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from gnss_ins_fusion.msgs import conversions
 from gnss_ins_fusion.core.nav import earth, frames
+from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.sim.gnss_sim import epoch_times
 from gnss_ins_fusion.sim.imu_errors import noise_sigmas
 
@@ -191,7 +191,7 @@ def _raw_records(mk, raw, offset, topic):
     out = []
     for k, table in enumerate(raw.tables):
         ns, log_ns = _ns(offset + raw.t[k]), _ns(offset + raw.arrival_t[k])
-        msg = conversions.obs_table_pointcloud2_rosbags(
+        msg = obs_cloud.obs_table_pointcloud2_rosbags(
             mk.ty, table, (ns // 1_000_000_000, ns % 1_000_000_000), frame_id='gnss_link')
         out.append((log_ns, topic, msg))
     return out

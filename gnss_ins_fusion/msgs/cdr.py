@@ -79,7 +79,7 @@ def decode_navsatfix(raw):
 
 def decode_odometry(raw):
     """(sec, nanosec, frame_id, the 85 values after the frame ids: pose, its covariance,
-    twist, its covariance, as `conversions.ODOM_VALUES`) of a little-endian CDR
+    twist, its covariance, as `odometry.ODOM_VALUES`) of a little-endian CDR
     nav_msgs/Odometry, or None when ``raw`` is not one."""
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None

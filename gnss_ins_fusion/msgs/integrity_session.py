@@ -4,7 +4,7 @@ when there is none), the verdicts counted.
 
     session = MonitorSession(engine_config(params))
     session.set_datum(lat, lon, h)                  # the odometry's ENU datum [rad, rad, m]
-    session.add_odometry(t, values)                 # conversions.ODOM_VALUES, stamp t [s]
+    session.add_odometry(t, values)                 # odometry.ODOM_VALUES, stamp t [s]
     res = session.check_observations(gnss_raw)      # `MonitorResult`
     res = session.check_fix(gnss_position)
 
@@ -19,7 +19,7 @@ the figures it reports are the node's.
 
 import collections
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import odometry
 from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import StateIndex
@@ -115,7 +115,7 @@ class MonitorSession:
 
 class NodeScreen:
     """`runner.run`'s ``screen``: the node's monitor on the engine's own odometry (the values
-    `fusion_node` would publish, `conversions.OdometryValues`), for the simulator harness
+    `fusion_node` would publish, `odometry.OdometryValues`), for the simulator harness
     and offline bags (`monitor_bag`).  ``screen`` False: verdicts only, the engine gets the
     epochs as they came."""
 
@@ -130,7 +130,7 @@ class NodeScreen:
         if row is not None:
             if self.session.datum is None:
                 self.session.set_datum(*row[1][:3])
-                self._values = cv.OdometryValues(engine.idx, self.session.datum)
+                self._values = odometry.OdometryValues(engine.idx, self.session.datum)
             self.session.add_odometry(row[0], self._values.values(row[1], row[2],
                                                                   engine.covariance()))
         if meas.kind == 'gnss_raw':

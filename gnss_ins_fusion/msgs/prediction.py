@@ -1,7 +1,7 @@
 """Another node's INS solution (nav_msgs/Odometry) as the prediction the integrity monitor
 tests GNSS epochs against: the navigation state and error covariance of the core's models.
 
-The Odometry is read as `fusion_node` writes it (REP-103/105, `conversions.ODOM_VALUES`):
+The Odometry is read as `fusion_node` writes it (REP-103/105, `odometry.ODOM_VALUES`):
 pose in a local ENU frame about a datum, orientation quat_enu_flu, pose covariance (x, y, z,
 rot x, rot y, rot z) in ENU; twist in the body frame FLU: velocity, the compensated angular
 rate omega_ib, and the velocity covariance.  The error state is the core's
@@ -10,7 +10,7 @@ and the position/attitude cross-covariance; an Odometry carries no velocity cros
 biases and no clock (the monitor eliminates the clock, `integrity_monitor`).
 
 No ROS import: the node decodes a message into the 85 values, `replay`-style tools and the
-benchmarks pass the same values from `conversions.OdometryValues`.
+benchmarks pass the same values from `odometry.OdometryValues`.
 """
 
 import dataclasses
@@ -18,9 +18,9 @@ import math
 
 import numpy as np
 
-from gnss_ins_fusion.msgs.conversions import ODOM_VALUES, _enu_frame, _pose_index_of
 from gnss_ins_fusion.core.nav import earth, frames
 from gnss_ins_fusion.core.nav.state import NavState
+from gnss_ins_fusion.msgs.odometry import enu_frame, ODOM_VALUES, pose_index
 
 
 @dataclasses.dataclass
@@ -57,13 +57,13 @@ class Prediction:
 
 
 def from_odometry(t, values, datum, idx, lever_arm=(0.0, 0.0, 0.0)):
-    """A `Prediction` from the 85 Odometry values (`conversions.ODOM_VALUES`) stamped ``t``
+    """A `Prediction` from the 85 Odometry values (`odometry.ODOM_VALUES`) stamped ``t``
     [s], the ENU ``datum`` (lat, lon [rad], h [m]) and the error-state layout ``idx``;
     None when the values are not finite or the covariance is not usable."""
     v = np.asarray(values, dtype=float)
     if v.shape != (85,) or not np.isfinite(v).all():
         return None
-    x0, rows = _enu_frame(*datum)
+    x0, rows = enu_frame(*datum)
     # r_e = r_e0 + C_ecef<-enu p_enu  (C_enu<-ecef's rows, transposed)
     r_e = np.asarray(x0) + np.array(rows).T @ v[ODOM_VALUES['position_enu']]
     lat, lon, h = (float(a) for a in earth.ecef_to_lla(r_e))
@@ -78,9 +78,9 @@ def from_odometry(t, values, datum, idx, lever_arm=(0.0, 0.0, 0.0)):
     vel_ned = m_n_flu @ v[ODOM_VALUES['twist_linear']]
     w = v[ODOM_VALUES['twist_angular']]
     P = np.zeros((idx.dim, idx.dim))
-    pose_ix, pose_sign, _, _ = _pose_index_of(idx.POS.start, idx.ATT.start, idx.BG.start)
+    pose_ix, pose_sign, _, _ = pose_index(idx)
     # the pose covariance in ROS order back to the NED blocks (the same index and signs
-    # `conversions` writes it with)
+    # `odometry` writes it with)
     P[pose_ix] = v[ODOM_VALUES['pose_cov']].reshape(6, 6) * pose_sign
     tw = v[ODOM_VALUES['twist_cov']].reshape(6, 6)
     P[idx.VEL, idx.VEL] = m_n_flu @ tw[:3, :3] @ m_n_flu.T

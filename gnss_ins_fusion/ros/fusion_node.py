@@ -23,7 +23,7 @@ import sys
 import time
 
 from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps, wheel_in
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
@@ -99,7 +99,7 @@ def make_node(node_name='fusion_node', **kwargs):
                 raise ParameterError(str(exc)) from None
             self.lever = tuple(self.engine.cfg.lever_arm)
             rpy = node['input.imu_mount_rpy_deg']
-            self.mount = cv.imu_mount(rpy)
+            self.mount = imu_in.imu_mount(rpy)
             self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
             datum = node['output.datum_lat_lon_h']
             self.datum = None if any(map(math.isnan, datum)) else (
@@ -113,7 +113,7 @@ def make_node(node_name='fusion_node', **kwargs):
             self.inputs = {}
             self._diag_prev = (None, {})
             self._cb_stats = [0, 0.0, 0.0]   # IMU samples, summed and longest handling [s]
-            self._odom_values = None              # conversions.OdometryValues, at the datum
+            self._odom_values = None              # odometry.OdometryValues, at the datum
             self.guard = InputGuard(
                 {'imu': node['input.imu_frame_id'], 'fix': node['input.gnss_frame_id'],
                  'observations': node['input.gnss_frame_id'], 'vel': node['input.vel_frame_id'],
@@ -248,12 +248,12 @@ def make_node(node_name='fusion_node', **kwargs):
                                         self._now())
                 if why:
                     return self._reject('imu', why)
-            s, why, o = cv.imu_inputs(fast, msg, self.mount)
+            s, why, o = imu_in.imu_inputs(fast, msg, self.mount)
             if s is None:
                 return self._reject('imu', why)
             if self.engine.cfg.ahrs_enable:
                 # the driver's own orientation (AHRS), when its covariance says it is valid
-                meas, why = cv.ahrs_measurement(s[0], o[0:4], o[4:13], self.mount,
+                meas, why = imu_in.ahrs_measurement(s[0], o[0:4], o[4:13], self.mount,
                                                 self.engine.cfg)
                 if meas is None:
                     self._reject('imu orientation', why)
@@ -269,7 +269,7 @@ def make_node(node_name='fusion_node', **kwargs):
             self._count('fix')
             if self._bad_header('fix', msg):
                 return
-            m, why = cv.navsatfix_measurement(msg, self.lever, self.fix_sigma)
+            m, why = gnss_in.navsatfix_measurement(msg, self.lever, self.fix_sigma)
             if m is None:
                 return self._reject('fix', why)
             if why:
@@ -281,12 +281,12 @@ def make_node(node_name='fusion_node', **kwargs):
             self._count('observations')
             if self._bad_header('observations', msg):
                 return
-            table, why = cv.obs_table_from_pointcloud2(msg)
+            table, why = obs_cloud.obs_table_from_pointcloud2(msg)
             if table is None:
                 return self._reject('observations', why)
             if len(table) == 0:
                 return self._reject('observations', 'empty table (no satellite)')
-            meas = GnssRaw.from_table(cv.stamp_to_sec(msg.header.stamp), table,
+            meas = GnssRaw.from_table(stamps.stamp_to_sec(msg.header.stamp), table,
                                       *self.nav, settings=self.engine.cfg.raw,
                                       lever_arm=self.engine.cfg.lever_arm)
             self.last_fix = meas.time
@@ -296,7 +296,7 @@ def make_node(node_name='fusion_node', **kwargs):
             self._count('vel')
             if self._bad_header('vel', msg):
                 return
-            m, why = cv.twist_velocity(msg, self.lever)
+            m, why = gnss_in.twist_velocity(msg, self.lever)
             if m is None:
                 return self._reject('vel', why)
             self.engine.add_measurement(m)
@@ -305,7 +305,7 @@ def make_node(node_name='fusion_node', **kwargs):
             self._count('wheel_odom')
             if self._bad_header('wheel_odom', msg):
                 return
-            m, why = cv.odometry_speed(msg, self.engine.cfg)
+            m, why = wheel_in.odometry_speed(msg, self.engine.cfg)
             if m is None:
                 return self._reject('wheel_odom', why)
             self.engine.add_measurement(m)
@@ -326,20 +326,20 @@ def make_node(node_name='fusion_node', **kwargs):
             if self.datum is None:
                 self.datum = (pva[0], pva[1], pva[2])
             if self._odom_values is None:
-                self._odom_values = cv.OdometryValues(self.engine.idx, self.datum)
+                self._odom_values = odometry.OdometryValues(self.engine.idx, self.datum)
             if not self._datum_sent:
                 self._datum_sent = True
-                self.pub_datum.publish(cv.navsatfix_cdr(
+                self.pub_datum.publish(fix_out.navsatfix_cdr(
                     self.enc_fix, t, self.datum[0], self.datum[1], self.datum[2],
                     [[0.0] * 3] * 3))
             P = self.engine.covariance(self.engine.cfg.cov_interval, copy=False)
-            sec, nsec = cv.sec_to_stamp(t)
+            sec, nsec = stamps.sec_to_stamp(t)
             self.pub_odom.publish(self.enc_odom.encode_values(
                 sec, nsec, self._odom_values.values(pva, row[2], P)))
             if t >= self.next_fix:
                 self.next_fix = t + self.fix_interval - 1e-9
                 pos = self.engine.idx.POS
-                self.pub_fix.publish(cv.navsatfix_cdr(self.enc_fix, t, pva[0], pva[1], pva[2],
+                self.pub_fix.publish(fix_out.navsatfix_cdr(self.enc_fix, t, pva[0], pva[1], pva[2],
                                                       P[pos, pos]))
 
         def on_diag(self):

@@ -25,7 +25,7 @@ import sys
 import time
 
 from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import gnss_in, obs_cloud, stamps
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.gnss import obs_table
@@ -159,12 +159,12 @@ def make_node(node_name='integrity_monitor', **kwargs):
             self.inputs['observations'] += 1
             if self._bad_header('observations', msg):
                 return
-            table, why = cv.obs_table_from_pointcloud2(msg)
+            table, why = obs_cloud.obs_table_from_pointcloud2(msg)
             if table is None:
                 return self._reject('observations', why)
             if len(table) == 0:
                 return self._reject('observations', 'empty table (no satellite)')
-            meas = GnssRaw.from_table(cv.stamp_to_sec(msg.header.stamp), table, *self.nav,
+            meas = GnssRaw.from_table(stamps.stamp_to_sec(msg.header.stamp), table, *self.nav,
                                       settings=self.cfg.raw, lever_arm=self.cfg.lever_arm)
             why = meas.check()
             if why:
@@ -175,7 +175,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
             self.inputs['fix'] += 1
             if self._bad_header('fix', msg):
                 return
-            meas, why = cv.navsatfix_measurement(msg, self.cfg.lever_arm, self.fix_sigma)
+            meas, why = gnss_in.navsatfix_measurement(msg, self.cfg.lever_arm, self.fix_sigma)
             if meas is None:
                 return self._reject('fix', why)
             self._queue('fix', meas, msg)
@@ -216,7 +216,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
                 if len(out) == 0:
                     return
             screened = self._types[3]()
-            cv.obs_table_to_pointcloud2(screened, out, cv.stamp_to_sec(msg.header.stamp),
+            obs_cloud.obs_table_to_pointcloud2(screened, out, stamps.stamp_to_sec(msg.header.stamp),
                                         msg.header.frame_id)
             self.published['observations'] += 1
             self.pub_obs.publish(screened)

@@ -5,7 +5,7 @@
     res.solution          # the fused solution (the engine fed the screened epochs)
 
 `integrity_session.NodeScreen` stands between the sensors and the engine as the node does: the
-engine's odometry (`conversions.OdometryValues`, what `fusion_node` publishes) goes into a
+engine's odometry (`odometry.OdometryValues`, what `fusion_node` publishes) goes into a
 `MonitorSession`, which tests each epoch against the prediction from it (clock eliminated)
 or by snapshot RAIM before the engine starts; the engine gets the screened epoch
 (``screen``) or the original (``screen=False``: the monitor reports, the filter does not

@@ -29,7 +29,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import sim_fill
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.ros.fusion_node import make_node
@@ -117,13 +117,13 @@ def main():
         t = float(imu.t[k])
         while j < len(gnss.t) and gnss.t[j] <= t:
             tj = float(gnss.t[j])
-            f = edit_fix(tj, cv.fill_navsatfix(NavSatFix(), T0 + tj + offset(tj), gnss.lat[j],
+            f = edit_fix(tj, sim_fill.fill_navsatfix(NavSatFix(), T0 + tj + offset(tj), gnss.lat[j],
                                                gnss.lon[j], gnss.h[j], gnss.pos_cov_ned[j],
                                                'gnss_link'))
             if f is not None:
                 pub_fix.publish(f)
             j += 1
-        m = edit_imu(t, cv.fill_imu(Imu(), T0 + t + offset(t), imu.gyro[k], imu.accel[k]))
+        m = edit_imu(t, sim_fill.fill_imu(Imu(), T0 + t + offset(t), imu.gyro[k], imu.accel[k]))
         drive_t[0] = t
         if m is None:
             continue

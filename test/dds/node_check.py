@@ -11,7 +11,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 
-from gnss_ins_fusion.msgs import conversions as cv
+from gnss_ins_fusion.msgs import sim_fill, stamps
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.ros.fusion_node import make_node
@@ -53,11 +53,11 @@ def main():
     j = 0
     for k in range(len(imu.t)):
         while j < len(gnss.t) and gnss.t[j] <= imu.t[k]:
-            f = cv.fill_navsatfix(NavSatFix(), 1000.0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
+            f = sim_fill.fill_navsatfix(NavSatFix(), 1000.0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
                                   gnss.h[j], gnss.pos_cov_ned[j], 'gnss_link')
             pub_fix.publish(f)
             j += 1
-        m = cv.fill_imu(Imu(), 1000.0 + imu.t[k], imu.gyro[k], imu.accel[k])
+        m = sim_fill.fill_imu(Imu(), 1000.0 + imu.t[k], imu.gyro[k], imu.accel[k])
         if orientation:
             w, x, y, z = frames.quat_nb_to_enu_flu(truth.quat_nb[k])
             o = m.orientation
@@ -80,7 +80,7 @@ def main():
         out.update(frame_id=last.header.frame_id, child_frame_id=last.child_frame_id,
                    position=[p.x, p.y, p.z], quat=[q.w, q.x, q.y, q.z],
                    pose_cov_diag=list(np.diag(np.array(last.pose.covariance).reshape(6, 6))),
-                   stamp=cv.stamp_to_sec(last.header.stamp))
+                   stamp=stamps.stamp_to_sec(last.header.stamp))
     print('RESULT ' + json.dumps(out))
     node.destroy_node()
     feeder.destroy_node()

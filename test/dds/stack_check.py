@@ -20,7 +20,7 @@ def main():
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import NavSatFix, PointCloud2
 
-    from gnss_ins_fusion.msgs import conversions as cv
+    from gnss_ins_fusion.msgs import obs_cloud, stamps
     from gnss_ins_fusion.core.gnss import obs_table
     from gnss_ins_fusion.ros.play import play
     from gnss_ins_fusion.ros.stack import make_nodes
@@ -54,15 +54,15 @@ def main():
     watcher.create_subscription(DiagnosticStatus, '/integrity/events', on_event, 100)
 
     def on_screened(m):
-        table, _ = cv.obs_table_from_pointcloud2(m)
+        table, _ = obs_cloud.obs_table_from_pointcloud2(m)
         ids = obs_table.sat_ids(table)
         flagged = [s for s, f in zip(ids, table['integrity_flags']) if f]
-        screened.append({'t': cv.stamp_to_sec(m.header.stamp), 'sats': ids,
+        screened.append({'t': stamps.stamp_to_sec(m.header.stamp), 'sats': ids,
                          'flagged': flagged})
     watcher.create_subscription(PointCloud2, '/gnss/observations_screened', on_screened, 100)
     fixes = []
     watcher.create_subscription(NavSatFix, '/gnss/fix_screened', lambda m: fixes.append(
-        {'t': cv.stamp_to_sec(m.header.stamp), 'status': m.status.status}), 100)
+        {'t': stamps.stamp_to_sec(m.header.stamp), 'status': m.status.status}), 100)
 
     def on_diag(m):
         for st in m.status:

@@ -1,7 +1,7 @@
 """The GNSS observation table: one receiver epoch, one row per satellite signal.
 
 This is the public interface of the raw-observation topic (a sensor_msgs/PointCloud2 with
-``height`` 1 and one point per signal; `gnss_ins_fusion.msgs.conversions` wraps it in the message).
+``height`` 1 and one point per signal; `gnss_ins_fusion.msgs.obs_cloud` wraps it in the message).
 The header stamp is the measurement time on the robot's clock; ``gps_week`` and ``gps_tow``
 give the receiver time in GPS time.  Schema version `SCHEMA_VERSION`, also a field, so that a
 decoder can refuse a table it does not understand.

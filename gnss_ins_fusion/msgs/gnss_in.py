@@ -1,0 +1,75 @@
+"""Inbound GNSS messages: sensor_msgs/NavSatFix -> `GnssPosition`, geometry_msgs/
+TwistWithCovarianceStamped -> `GnssVelocity`.
+
+NavSatFix covariance in ENU [m^2] (the message definition), velocity in ENU; both become the
+core's NED.  Each function returns the measurement or (None, reason).
+"""
+
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
+from gnss_ins_fusion.core.nav import frames
+from gnss_ins_fusion.msgs.stamps import stamp_to_sec
+
+# sensor_msgs/NavSatStatus.STATUS_NO_FIX and NavSatFix.COVARIANCE_TYPE_UNKNOWN / _KNOWN
+STATUS_NO_FIX = -1
+COVARIANCE_TYPE_UNKNOWN = 0
+COVARIANCE_TYPE_KNOWN = 3
+MAX_SPEED = 1000.0     # [m/s] a velocity or odometry speed above this is not a vehicle's
+
+
+def _vec3(v):
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
+    """sensor_msgs/NavSatFix -> `GnssPosition` (antenna), or (None, reason).
+
+    Rejected: status NO_FIX; non-finite or out-of-range latitude/longitude/altitude; a known
+    covariance that is not positive definite.  An unknown covariance (type 0, or all zeros) is
+    replaced by ``default_sigma`` = (horizontal, vertical) [m] and reported as such.
+    """
+    t = stamp_to_sec(msg.header.stamp)
+    if msg.status.status == STATUS_NO_FIX:
+        return None, 'status NO_FIX'
+    lat, lon, alt = float(msg.latitude), float(msg.longitude), float(msg.altitude)
+    if not all(map(math.isfinite, (t, lat, lon, alt))):
+        return None, 'non-finite fix'
+    if abs(lat) > 90.0 or abs(lon) > 180.0 or not -1e4 < alt < 1e6:
+        return None, 'fix off the Earth'
+    cov_enu = np.asarray(msg.position_covariance, dtype=float).reshape(3, 3)
+    note = ''
+    if msg.position_covariance_type == COVARIANCE_TYPE_UNKNOWN or not np.any(cov_enu):
+        sh, sv = default_sigma
+        cov_enu = np.diag([sh * sh, sh * sh, sv * sv])
+        note = 'unknown covariance: default used'
+    elif not np.isfinite(cov_enu).all():
+        return None, 'non-finite covariance'
+    else:
+        # positive definiteness: meas.check() below, on the NED covariance the engine uses
+        cov_enu = 0.5 * (cov_enu + cov_enu.T)
+    meas = GnssPosition(t, math.radians(lat), math.radians(lon), alt,
+                        frames.cov_enu_to_ned(cov_enu), lever_arm)
+    why = meas.check()        # the engine's own test, on the covariance it will use
+    return (None, why) if why else (meas, note)
+
+
+def twist_velocity(msg, lever_arm=None):
+    """geometry_msgs/TwistWithCovarianceStamped (ENU linear velocity) -> `GnssVelocity`, or
+    (None, reason): non-finite values, a speed above `MAX_SPEED`, a covariance that is all
+    zeros (unknown) or not positive definite."""
+    t = stamp_to_sec(msg.header.stamp)
+    v_enu = _vec3(msg.twist.twist.linear)
+    cov = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)[:3, :3]
+    if not (math.isfinite(t) and np.isfinite(v_enu).all() and np.isfinite(cov).all()):
+        return None, 'non-finite velocity'
+    if float(v_enu @ v_enu) > MAX_SPEED ** 2:
+        return None, f'velocity above {MAX_SPEED:.0f} m/s'
+    if not np.any(cov):
+        return None, 'velocity covariance unknown (all zeros)'
+    cov = 0.5 * (cov + cov.T)           # positive definite: meas.check() below
+    meas = GnssVelocity(t, frames.enu_to_ned(v_enu), frames.cov_enu_to_ned(cov), lever_arm)
+    why = meas.check()
+    return (None, why) if why else (meas, '')
