@@ -30,9 +30,13 @@ from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
 from gnss_ins_fusion.drivers.bag_eval import detect_outages
-from gnss_ins_fusion.msgs.health import engine_status
+from gnss_ins_fusion.msgs.health import engine_status, status_message
+from gnss_ins_fusion.msgs.output_schedule import (DIAGNOSTICS, FIX as FIX_OUT, ODOMETRY,
+                                                  OutputSchedule, SAMPLE)
 
 _FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
+_SAMPLE_INTERVAL = 0.1  # [s] the solution record and the distance travelled
+_DIAG_INTERVAL = 1.0    # [s] /diagnostics
 _RECORD_ROWS = 8192     # solution rows kept for the report (BoundedRecord): 6 MB
 
 
@@ -96,12 +100,9 @@ def _diagnostics_cdr(ts, t, level, message, values):
     sec, nsec = stamps.sec_to_stamp(t)
     header = ty['std_msgs/msg/Header'](
         stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
-    kv = [ty['diagnostic_msgs/msg/KeyValue'](key=k, value=v) for k, v in values.items()]
-    st = ty['diagnostic_msgs/msg/DiagnosticStatus'](
-        level=bytes([level]) if isinstance(
-            ty['diagnostic_msgs/msg/DiagnosticStatus'].OK, bytes) else level,
-        name='gnss_ins_fusion: engine', message=message, hardware_id='gnss_ins_fusion',
-        values=kv)
+    st = status_message(ty['diagnostic_msgs/msg/DiagnosticStatus'],
+                        ty['diagnostic_msgs/msg/KeyValue'], level, 'gnss_ins_fusion: engine',
+                        message, values)
     msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
     return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
@@ -152,11 +153,13 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     ts = get_typestore(Stores.ROS2_JAZZY) if out_bag else None
     n_read = 0
     t_wall = time.perf_counter()
-    next_out = next_sample = next_diag = next_fix = last_t = next_due = -math.inf
-    if writer is None:
-        next_out = next_diag = math.inf           # no output bag: only the sampled solution
+    # odometry and diagnostics only into an output bag; the solution sample always
+    schedule = OutputSchedule(output_interval if writer is not None else None,
+                              1.0 / _FIX_OUT_RATE, _SAMPLE_INTERVAL,
+                              _DIAG_INTERVAL if writer is not None else None)
     # bound once: called at every IMU sample
     add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
+    after_sample = schedule.after_sample
     write_odometry = writer.odometry if writer is not None else None
     cov_interval = cfg.cov_interval
     next_progress = 0.1
@@ -177,42 +180,29 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     if not add_imu(t, ev[2], ev[3]):
                         rejected[f'{topics.imu}: rejected by the engine'] += 1
                         continue
-                    if engine.time != t:
-                        continue                  # held: its stamp is off the stream
-                    if t < last_t:
-                        # the clock went back (a bag loop): the engine reset; so do the outputs
-                        next_sample = next_fix = next_due = -math.inf
-                        if writer is not None:
-                            next_out = next_diag = -math.inf
-                    last_t = t
-                    if t < next_due or engine.kf is None:
-                        continue                  # nothing due: no state to build
+                    due = after_sample(engine, t)
+                    if not due:
+                        continue
                     _, pva, w_comp = output_row()    # PVA: lat, lon, h, v_ned, q_nb
                     if datum is None:
                         datum = pva[0:3]
                         if writer is not None:
                             writer.idx, writer.datum = engine.idx, datum
-                    if t >= next_out:
-                        next_out = t + output_interval - 1e-9
+                    if due & ODOMETRY:
                         P = covariance(cov_interval, copy=False)
                         write_odometry(t, pva, w_comp, P)
-                        if t >= next_fix:
-                            # the fused fix at no more than _FIX_OUT_RATE
-                            next_fix = t + 1.0 / _FIX_OUT_RATE - 1e-9
+                        if due & FIX_OUT:
                             pos = engine.idx.POS
                             writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
-                    if t >= next_sample:
-                        next_sample = t + 0.1
+                    if due & SAMPLE:
                         track.add(pva[0], pva[1], pva[2])
                         if sol.due(t):
                             P = covariance(cov_interval, copy=False)
                             sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
                                     quat_nb=pva[6:10], P=P[:9, :9])
-                    if writer is not None and t >= next_diag:
-                        next_diag = t + 1.0
+                    if due & DIAGNOSTICS:
                         writer.diagnostics(t, _diagnostics_cdr(
                             ts, t, *engine_status(engine, t, last_fix, inputs)))
-                    next_due = min(next_out, next_sample, next_diag)
                 elif kind == FIX:
                     m = ev[1]
                     fix_times.append(m.time)

@@ -56,3 +56,52 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     if sat_t is not None and t - sat_t < 1.0 and level == OK:
         level, message = WARN, 'IMU saturated (within the last second)'
     return level, message, values
+
+
+def status_message(status_cls, key_value_cls, level, name, message, values):
+    """
+    Build a diagnostic_msgs/DiagnosticStatus of ``values`` (rclpy's or rosbags' classes).
+
+    The level is a byte (rclpy, rosbags for Jazzy) or an int where the class says so.
+    """
+    byte = isinstance(getattr(status_cls, 'OK', b''), bytes)
+    return status_cls(level=bytes([level]) if byte else level, name=name, message=message,
+                      hardware_id='gnss_ins_fusion',
+                      values=[key_value_cls(key=k, value=v) for k, v in values.items()])
+
+
+class FusionReport:
+    """
+    The fusion node's /diagnostics key/values: the engine's status and what changed since.
+
+    Since the last report: the input rates on the node's clock, the processing time per IMU
+    sample, and the inputs rejected (a warning with the commonest reason).
+    """
+
+    def __init__(self):
+        self._prev = (None, {})
+        self._rejected_prev = {}
+
+    def __call__(self, engine, last_fix, inputs, now, guard, imu_stats):
+        """Return (level, message, values); ``imu_stats``: (samples, total [s], longest [s])."""
+        t = engine.time if engine.time is not None else 0.0
+        level, message, values = engine_status(engine, t, last_fix, inputs)
+        t_prev, n_prev = self._prev
+        if t_prev is not None and now > t_prev:
+            for key, n in sorted(inputs.items()):
+                values[f'rate_{key}_hz'] = f'{(n - n_prev.get(key, 0)) / (now - t_prev):.1f}'
+        self._prev = (now, dict(inputs))
+        n, total, longest = imu_stats
+        if n:
+            values['imu_processing_mean_us'] = f'{1e6 * total / n:.0f}'
+            values['imu_processing_max_ms'] = f'{1e3 * longest:.2f}'
+        values.update(guard.diagnostics())
+        total = sum(guard.rejected.values())
+        fresh = {k: n - self._rejected_prev.get(k, 0) for k, n in guard.rejected.items()
+                 if n > self._rejected_prev.get(k, 0)}
+        self._rejected_prev = dict(guard.rejected)
+        if fresh and level == OK:
+            key = max(fresh, key=fresh.get)
+            level, message = WARN, (f'inputs rejected: {sum(fresh.values())} since the last '
+                                    f'report ({key}: {fresh[key]}); {total} in all')
+        return level, message, values

@@ -5,8 +5,9 @@ import array
 
 import numpy as np
 
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.gnss import obs_table
-from gnss_ins_fusion.msgs.stamps import stamp_pair
+from gnss_ins_fusion.msgs.stamps import stamp_pair, stamp_to_sec
 
 
 def obs_table_pointcloud2_values(table):
@@ -86,3 +87,21 @@ def obs_table_from_pointcloud2(msg):
                                 msg.is_bigendian), ''
     except ValueError as exc:
         return None, str(exc)
+
+
+def raw_epoch(msg, nav, cfg):
+    """
+    Read an observation-table PointCloud2 as a `GnssRaw` epoch: (meas, table, '').
+
+    ``nav``: (ephemerides, ionosphere) for tables without satellite states; ``cfg`` an
+    `EngineConfig` (``raw`` settings, ``lever_arm``).  (None, None, why) for a table that
+    cannot be read or holds no satellite.
+    """
+    table, why = obs_table_from_pointcloud2(msg)
+    if table is None:
+        return None, None, why
+    if len(table) == 0:
+        return None, None, 'empty table (no satellite)'
+    meas = GnssRaw.from_table(stamp_to_sec(msg.header.stamp), table, *nav, settings=cfg.raw,
+                              lever_arm=cfg.lever_arm)
+    return meas, table, ''

@@ -22,13 +22,23 @@ import math
 import sys
 import time
 
-from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.msgs import fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps, wheel_in
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
-from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
-from gnss_ins_fusion.msgs.health import engine_status
+from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,
+                                  wheel_in)
+from gnss_ins_fusion.msgs.health import FusionReport, status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
+from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
+from gnss_ins_fusion.ros.node_common import (COMMON_NODE_PARAMS, load_nav, ParameterError,
+                                             ros_default)
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
 
 # name: (default, unit, description)
 NODE_PARAMS = {
@@ -39,10 +49,8 @@ NODE_PARAMS = {
     'input.use_wheel_odom': (False, 'bool', 'subscribe to wheel/odom (forward speed)'),
     'input.imu_mount_rpy_deg': ([0.0, 0.0, 0.0], 'deg',
                                 'IMU orientation in the body frame (FLU): roll, pitch, yaw'),
-    'input.default_fix_sigma_m': ([5.0, 10.0], 'm',
-                                  'horizontal, vertical sigma for fixes with unknown covariance'),
-    'input.nav_file': ('', 'path', 'RINEX navigation file: satellite orbits and clocks in '
-                       'gnss.mode tight when the observation table carries none'),
+    'input.default_fix_sigma_m': COMMON_NODE_PARAMS['input.default_fix_sigma_m'],
+    'input.nav_file': COMMON_NODE_PARAMS['input.nav_file'],
     'input.imu_frame_id': ('', '-', 'frame_id the Imu messages must carry ("": the first '
                            'one seen); others are rejected, counted'),
     'input.gnss_frame_id': ('', '-', 'frame_id of the NavSatFix or observation messages '
@@ -67,329 +75,260 @@ NODE_PARAMS = {
 _DRAIN_MAX = 16         # Imu messages taken per executor wake-up, at most
 
 
-class ParameterError(ValueError):
-    """A parameter that cannot be used (reported in one line at start)."""
+class FusionNode(Node):
+    """See the module docstring."""
 
+    def __init__(self, node_name='fusion_node', **kwargs):
+        super().__init__(node_name, **kwargs)
+        params = self._declare_engine_params(ParameterDescriptor, FloatingPointRange)
+        node = self._declare_node_params(ParameterDescriptor)
+        try:
+            self.engine = InsEngine(config.engine_config(params))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        self.lever = tuple(self.engine.cfg.lever_arm)
+        rpy = node['input.imu_mount_rpy_deg']
+        self.mount = imu_in.imu_mount(rpy)
+        self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
+        datum = node['output.datum_lat_lon_h']
+        self.datum = None if any(map(math.isnan, datum)) else (
+            math.radians(datum[0]), math.radians(datum[1]), datum[2])
+        self.frame_id = node['output.frame_id']
+        self.child_frame_id = node['output.child_frame_id']
+        rate = node['output.publish_rate']
+        self.out_interval = 1.0 / rate if rate > 0.0 else 0.0
+        self.last_fix = None
+        self.inputs = {}
+        self._report = FusionReport()
+        self._cb_stats = [0, 0.0, 0.0]   # IMU samples, summed and longest handling [s]
+        self._odom_values = None              # odometry.OdometryValues, at the datum
+        self.guard = InputGuard(
+            {'imu': node['input.imu_frame_id'], 'fix': node['input.gnss_frame_id'],
+             'observations': node['input.gnss_frame_id'], 'vel': node['input.vel_frame_id'],
+             'wheel_odom': node['input.wheel_frame_id']},
+            node['input.max_stamp_ahead'], self.get_logger().warning)
+        self.rejected = self.guard.rejected
+        self._now = receiving_clock(self)
+        self._warn_unknown_params()
+        self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
+        self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # the ENU datum of the odometry, latched: what the integrity monitor needs to
+        # read the pose as a position on the Earth
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_datum = self.create_publisher(NavSatFix, 'gnss_ins/datum', latched)
+        self._datum_sent = False
+        # Imu bytes are read directly (cdr.decode_imu), Odometry and NavSatFix written
+        # directly (the node's time per sample at 1 kHz is mostly message handling)
+        if not isinstance(node['input.imu_queue_depth'], int) or not (
+                1 <= node['input.imu_queue_depth'] <= 100000):
+            raise ParameterError('input.imu_queue_depth [messages] must be an integer in '
+                                 f"[1, 100000], got {node['input.imu_queue_depth']!r}")
+        imu_qos = QoSProfile(**{k: getattr(qos_profile_sensor_data, k) for k in (
+            'reliability', 'durability', 'history')}, depth=node['input.imu_queue_depth'])
+        self._imu_sub = self.create_subscription(Imu, 'imu/data', self.on_imu, imu_qos,
+                                                 raw=True)
+        self._imu_type = Imu
+        self.enc_odom = cdr.OdometryEncoder(self.frame_id, self.child_frame_id)
+        self.enc_fix = cdr.NavSatFixEncoder(self.child_frame_id)
+        fix_rate = node['output.fix_rate']
+        self.fix_interval = 1.0 / fix_rate if fix_rate > 0.0 else 0.0
+        self.schedule = OutputSchedule(self.out_interval, self.fix_interval)
+        self.tight = self.engine.cfg.gnss_mode == 'tight'
+        if self.tight:
+            # raw observations instead of fixes (both would count the same signals twice)
+            self.nav = load_nav(node['input.nav_file'])
+            self.create_subscription(PointCloud2, 'gnss/observations', self.on_obs, 10)
+        else:
+            self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
+        if node['input.use_gnss_velocity']:
+            self.create_subscription(TwistWithCovarianceStamped, 'gnss/vel', self.on_vel, 10)
+        if node['input.use_wheel_odom']:
+            self.create_subscription(Odometry, 'wheel/odom', self.on_wheel, 10)
+        self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
+        self.get_logger().info(f'fusion_node up: {self.engine.cfg.imu_spec.name} IMU, '
+                               f'{self.engine.idx.dim} error states')
 
-def _ros_default(value):
-    """The value a ROS parameter is declared with (None becomes NaN: 'unset')."""
-    return math.nan if value is None else value
+    # ---------------------------------------------------------- parameters
+    def _declare_engine_params(self, Descriptor, FloatRange):
+        out = {}
+        for p in config.PARAMS:
+            extra = {}
+            if p.lo is not None and isinstance(p.default, float) and math.isfinite(p.hi):
+                extra['floating_point_range'] = [FloatRange(from_value=float(p.lo),
+                                                            to_value=float(p.hi))]
+            desc = Descriptor(description=f'[{p.unit}] {p.description}', **extra)
+            value = self.declare_parameter(p.name, ros_default(p.default), desc).value
+            if isinstance(value, float) and math.isnan(value) and p.default is None:
+                value = None
+            elif isinstance(p.default, list):
+                value = list(value)
+            out[p.name] = value
+        return out
+
+    def _declare_node_params(self, Descriptor):
+        out = {}
+        for name, (default, unit, text) in NODE_PARAMS.items():
+            value = self.declare_parameter(
+                name, default, Descriptor(description=f'[{unit}] {text}')).value
+            out[name] = list(value) if isinstance(default, list) else value
+        return out
+
+    def _warn_unknown_params(self):
+        # rclpy keeps parameter-file values of undeclared names silently: say so
+        declared = set(self._parameters)
+        for name in sorted(set(getattr(self, '_parameter_overrides', {})) - declared):
+            self.get_logger().warning(f'unknown parameter {name!r} ignored')
+
+    # ---------------------------------------------------------- inputs
+    def _reject(self, topic, why):
+        self.guard.reject(topic, why)
+
+    def _bad_header(self, topic, msg):
+        return self.guard.message(topic, msg, self._now())
+
+    def _count(self, topic):
+        self.inputs[topic] = self.inputs.get(topic, 0) + 1
+
+    def on_imu(self, raw):
+        self._timed_imu(raw)
+        # take what else is queued now, in order: one executor wake-up costs more than
+        # a sample, and the best-effort queue (5 deep) must not overflow under load.
+        # (the same rclpy call the executor makes; without it, one sample per wake-up)
+        sub = self._imu_sub
+        for _ in range(_DRAIN_MAX):
+            try:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, True)
+            except Exception:                  # an rclpy without this API: no draining
+                return
+            if got is None:
+                return
+            self._timed_imu(got[0])
+
+    def _timed_imu(self, raw):
+        # the node's own time per IMU sample (decode, filter, publish), for /diagnostics
+        t0 = time.perf_counter()
+        self._on_imu(raw)
+        dt = time.perf_counter() - t0
+        st = self._cb_stats
+        st[0] += 1
+        st[1] += dt
+        if dt > st[2]:
+            st[2] = dt
+
+    def _on_imu(self, raw):
+        self._count('imu')
+        fast = cdr.decode_imu(raw)
+        msg = None
+        if not fast:                         # big-endian CDR: the general decoder
+            try:
+                msg = deserialize_message(raw, self._imu_type)
+            except Exception as exc:         # not an Imu at all
+                return self._reject('imu', f'undecodable ({type(exc).__name__})')
+            if self._bad_header('imu', msg):
+                return
+        else:
+            why = self.guard.header('imu', fast[0], fast[1], cdr.header_frame_id(raw),
+                                    self._now())
+            if why:
+                return self._reject('imu', why)
+        s, why, o = imu_in.imu_inputs(fast, msg, self.mount)
+        if s is None:
+            return self._reject('imu', why)
+        if self.engine.cfg.ahrs_enable:
+            # the driver's own orientation (AHRS), when its covariance says it is valid
+            meas, why = imu_in.ahrs_measurement(s[0], o[0:4], o[4:13], self.mount,
+                                                self.engine.cfg)
+            if meas is None:
+                self._reject('imu orientation', why)
+            else:
+                self.engine.add_measurement(meas)
+        if not self.engine.add_imu(*s):
+            return self._reject('imu', 'rejected by the engine (stamp not increasing, or '
+                                'out of range)')
+        due = self.schedule.after_sample(self.engine, s[0])
+        if due:
+            self._publish(s[0], due)
+
+    def on_fix(self, msg):
+        self._count('fix')
+        if self._bad_header('fix', msg):
+            return
+        m, why = gnss_in.navsatfix_measurement(msg, self.lever, self.fix_sigma)
+        if m is None:
+            return self._reject('fix', why)
+        if why:
+            self.guard.repair('fix', why)
+        self.last_fix = m.time
+        self.engine.add_measurement(m)
+
+    def on_obs(self, msg):
+        self._count('observations')
+        if self._bad_header('observations', msg):
+            return
+        meas, _, why = obs_cloud.raw_epoch(msg, self.nav, self.engine.cfg)
+        if meas is None:
+            return self._reject('observations', why)
+        self.last_fix = meas.time
+        self.engine.add_measurement(meas)
+
+    def on_vel(self, msg):
+        self._count('vel')
+        if self._bad_header('vel', msg):
+            return
+        m, why = gnss_in.twist_velocity(msg, self.lever)
+        if m is None:
+            return self._reject('vel', why)
+        self.engine.add_measurement(m)
+
+    def on_wheel(self, msg):
+        self._count('wheel_odom')
+        if self._bad_header('wheel_odom', msg):
+            return
+        m, why = wheel_in.odometry_speed(msg, self.engine.cfg)
+        if m is None:
+            return self._reject('wheel_odom', why)
+        self.engine.add_measurement(m)
+
+    # ---------------------------------------------------------- outputs
+    def _publish(self, t, due):
+        _, pva, w_comp = self.engine.output_row()
+        if self.datum is None:
+            self.datum = (pva[0], pva[1], pva[2])
+        if self._odom_values is None:
+            self._odom_values = odometry.OdometryValues(self.engine.idx, self.datum)
+        if not self._datum_sent:
+            self._datum_sent = True
+            self.pub_datum.publish(fix_out.navsatfix_cdr(
+                self.enc_fix, t, self.datum[0], self.datum[1], self.datum[2],
+                [[0.0] * 3] * 3))
+        P = self.engine.covariance(self.engine.cfg.cov_interval, copy=False)
+        sec, nsec = stamps.sec_to_stamp(t)
+        self.pub_odom.publish(self.enc_odom.encode_values(
+            sec, nsec, self._odom_values.values(pva, w_comp, P)))
+        if due & FIX:
+            pos = self.engine.idx.POS
+            self.pub_fix.publish(fix_out.navsatfix_cdr(self.enc_fix, t, pva[0], pva[1],
+                                                       pva[2], P[pos, pos]))
+
+    def on_diag(self):
+        # input rates on the node's clock (the sim clock with use_sim_time)
+        now = self.get_clock().now()
+        level, message, values = self._report(self.engine, self.last_fix, self.inputs,
+                                              now.nanoseconds * 1e-9, self.guard,
+                                              self._cb_stats)
+        self._cb_stats = [0, 0.0, 0.0]
+        arr = DiagnosticArray(status=[status_message(
+            DiagnosticStatus, KeyValue, level, 'gnss_ins_fusion: fusion_node', message,
+            values)])
+        arr.header.stamp = now.to_msg()
+        self.pub_diag.publish(arr)
 
 
 def make_node(node_name='fusion_node', **kwargs):
-    """Create the node (imports rclpy here, so the module imports without ROS)."""
-    import rclpy.node
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import TwistWithCovarianceStamped
-    from nav_msgs.msg import Odometry
-    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-    from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
-    from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
-
-    class FusionNode(rclpy.node.Node):
-        """See the module docstring."""
-
-        def __init__(self):
-            super().__init__(node_name, **kwargs)
-            params = self._declare_engine_params(ParameterDescriptor, FloatingPointRange)
-            node = self._declare_node_params(ParameterDescriptor)
-            try:
-                self.engine = InsEngine(config.engine_config(params))
-            except ValueError as exc:
-                raise ParameterError(str(exc)) from None
-            self.lever = tuple(self.engine.cfg.lever_arm)
-            rpy = node['input.imu_mount_rpy_deg']
-            self.mount = imu_in.imu_mount(rpy)
-            self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
-            datum = node['output.datum_lat_lon_h']
-            self.datum = None if any(map(math.isnan, datum)) else (
-                math.radians(datum[0]), math.radians(datum[1]), datum[2])
-            self.frame_id = node['output.frame_id']
-            self.child_frame_id = node['output.child_frame_id']
-            rate = node['output.publish_rate']
-            self.out_interval = 1.0 / rate if rate > 0.0 else 0.0
-            self.next_out = self.last_out = -math.inf
-            self.last_fix = None
-            self.inputs = {}
-            self._diag_prev = (None, {})
-            self._cb_stats = [0, 0.0, 0.0]   # IMU samples, summed and longest handling [s]
-            self._odom_values = None              # odometry.OdometryValues, at the datum
-            self.guard = InputGuard(
-                {'imu': node['input.imu_frame_id'], 'fix': node['input.gnss_frame_id'],
-                 'observations': node['input.gnss_frame_id'], 'vel': node['input.vel_frame_id'],
-                 'wheel_odom': node['input.wheel_frame_id']},
-                node['input.max_stamp_ahead'], self.get_logger().warning)
-            self.rejected = self.guard.rejected
-            self._rejected_prev = {}
-            self._now = receiving_clock(self)
-            self._warn_unknown_params()
-            self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
-            self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
-            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            # the ENU datum of the odometry, latched: what the integrity monitor needs to
-            # read the pose as a position on the Earth
-            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.pub_datum = self.create_publisher(NavSatFix, 'gnss_ins/datum', latched)
-            self._datum_sent = False
-            # Imu bytes are read directly (cdr.decode_imu), Odometry and NavSatFix written
-            # directly (the node's time per sample at 1 kHz is mostly message handling)
-            if not isinstance(node['input.imu_queue_depth'], int) or not (
-                    1 <= node['input.imu_queue_depth'] <= 100000):
-                raise ParameterError('input.imu_queue_depth [messages] must be an integer in '
-                                     f"[1, 100000], got {node['input.imu_queue_depth']!r}")
-            imu_qos = QoSProfile(**{k: getattr(qos_profile_sensor_data, k) for k in (
-                'reliability', 'durability', 'history')}, depth=node['input.imu_queue_depth'])
-            self._imu_sub = self.create_subscription(Imu, 'imu/data', self.on_imu, imu_qos,
-                                                     raw=True)
-            self._imu_type = Imu
-            self.enc_odom = cdr.OdometryEncoder(self.frame_id, self.child_frame_id)
-            self.enc_fix = cdr.NavSatFixEncoder(self.child_frame_id)
-            fix_rate = node['output.fix_rate']
-            self.fix_interval = 1.0 / fix_rate if fix_rate > 0.0 else 0.0
-            self.next_fix = -math.inf
-            self.tight = self.engine.cfg.gnss_mode == 'tight'
-            if self.tight:
-                # raw observations instead of fixes (both would count the same signals twice)
-                self.nav = load_nav(node['input.nav_file'])
-                self.create_subscription(PointCloud2, 'gnss/observations', self.on_obs, 10)
-            else:
-                self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
-            if node['input.use_gnss_velocity']:
-                self.create_subscription(TwistWithCovarianceStamped, 'gnss/vel', self.on_vel, 10)
-            if node['input.use_wheel_odom']:
-                self.create_subscription(Odometry, 'wheel/odom', self.on_wheel, 10)
-            self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
-            self._types = (DiagnosticArray, DiagnosticStatus, KeyValue)
-            self.get_logger().info(f'fusion_node up: {self.engine.cfg.imu_spec.name} IMU, '
-                                   f'{self.engine.idx.dim} error states')
-
-        # ---------------------------------------------------------- parameters
-        def _declare_engine_params(self, Descriptor, FloatRange):
-            out = {}
-            for p in config.PARAMS:
-                extra = {}
-                if p.lo is not None and isinstance(p.default, float) and math.isfinite(p.hi):
-                    extra['floating_point_range'] = [FloatRange(from_value=float(p.lo),
-                                                                to_value=float(p.hi))]
-                desc = Descriptor(description=f'[{p.unit}] {p.description}', **extra)
-                value = self.declare_parameter(p.name, _ros_default(p.default), desc).value
-                if isinstance(value, float) and math.isnan(value) and p.default is None:
-                    value = None
-                elif isinstance(p.default, list):
-                    value = list(value)
-                out[p.name] = value
-            return out
-
-        def _declare_node_params(self, Descriptor):
-            out = {}
-            for name, (default, unit, text) in NODE_PARAMS.items():
-                value = self.declare_parameter(
-                    name, default, Descriptor(description=f'[{unit}] {text}')).value
-                out[name] = list(value) if isinstance(default, list) else value
-            return out
-
-        def _warn_unknown_params(self):
-            # rclpy keeps parameter-file values of undeclared names silently: say so
-            declared = set(self._parameters)
-            for name in sorted(set(getattr(self, '_parameter_overrides', {})) - declared):
-                self.get_logger().warning(f'unknown parameter {name!r} ignored')
-
-        # ---------------------------------------------------------- inputs
-        def _reject(self, topic, why):
-            self.guard.reject(topic, why)
-
-        def _bad_header(self, topic, msg):
-            return self.guard.message(topic, msg, self._now())
-
-        def _count(self, topic):
-            self.inputs[topic] = self.inputs.get(topic, 0) + 1
-
-        def on_imu(self, raw):
-            self._timed_imu(raw)
-            # take what else is queued now, in order: one executor wake-up costs more than
-            # a sample, and the best-effort queue (5 deep) must not overflow under load.
-            # (the same rclpy call the executor makes; without it, one sample per wake-up)
-            sub = self._imu_sub
-            for _ in range(_DRAIN_MAX):
-                try:
-                    with sub.handle:
-                        got = sub.handle.take_message(sub.msg_type, True)
-                except Exception:                  # an rclpy without this API: no draining
-                    return
-                if got is None:
-                    return
-                self._timed_imu(got[0])
-
-        def _timed_imu(self, raw):
-            # the node's own time per IMU sample (decode, filter, publish), for /diagnostics
-            t0 = time.perf_counter()
-            self._on_imu(raw)
-            dt = time.perf_counter() - t0
-            st = self._cb_stats
-            st[0] += 1
-            st[1] += dt
-            if dt > st[2]:
-                st[2] = dt
-
-        def _on_imu(self, raw):
-            self._count('imu')
-            fast = cdr.decode_imu(raw)
-            msg = None
-            if not fast:                         # big-endian CDR: the general decoder
-                from rclpy.serialization import deserialize_message
-                try:
-                    msg = deserialize_message(raw, self._imu_type)
-                except Exception as exc:         # not an Imu at all
-                    return self._reject('imu', f'undecodable ({type(exc).__name__})')
-                if self._bad_header('imu', msg):
-                    return
-            else:
-                why = self.guard.header('imu', fast[0], fast[1], cdr.header_frame_id(raw),
-                                        self._now())
-                if why:
-                    return self._reject('imu', why)
-            s, why, o = imu_in.imu_inputs(fast, msg, self.mount)
-            if s is None:
-                return self._reject('imu', why)
-            if self.engine.cfg.ahrs_enable:
-                # the driver's own orientation (AHRS), when its covariance says it is valid
-                meas, why = imu_in.ahrs_measurement(s[0], o[0:4], o[4:13], self.mount,
-                                                self.engine.cfg)
-                if meas is None:
-                    self._reject('imu orientation', why)
-                else:
-                    self.engine.add_measurement(meas)
-            if not self.engine.add_imu(*s):
-                return self._reject('imu', 'rejected by the engine (stamp not increasing, or '
-                                    'out of range)')
-            if self.engine.time == s[0]:      # else held by the engine: off the stream
-                self._publish(s[0])
-
-        def on_fix(self, msg):
-            self._count('fix')
-            if self._bad_header('fix', msg):
-                return
-            m, why = gnss_in.navsatfix_measurement(msg, self.lever, self.fix_sigma)
-            if m is None:
-                return self._reject('fix', why)
-            if why:
-                self.guard.repair('fix', why)
-            self.last_fix = m.time
-            self.engine.add_measurement(m)
-
-        def on_obs(self, msg):
-            self._count('observations')
-            if self._bad_header('observations', msg):
-                return
-            table, why = obs_cloud.obs_table_from_pointcloud2(msg)
-            if table is None:
-                return self._reject('observations', why)
-            if len(table) == 0:
-                return self._reject('observations', 'empty table (no satellite)')
-            meas = GnssRaw.from_table(stamps.stamp_to_sec(msg.header.stamp), table,
-                                      *self.nav, settings=self.engine.cfg.raw,
-                                      lever_arm=self.engine.cfg.lever_arm)
-            self.last_fix = meas.time
-            self.engine.add_measurement(meas)
-
-        def on_vel(self, msg):
-            self._count('vel')
-            if self._bad_header('vel', msg):
-                return
-            m, why = gnss_in.twist_velocity(msg, self.lever)
-            if m is None:
-                return self._reject('vel', why)
-            self.engine.add_measurement(m)
-
-        def on_wheel(self, msg):
-            self._count('wheel_odom')
-            if self._bad_header('wheel_odom', msg):
-                return
-            m, why = wheel_in.odometry_speed(msg, self.engine.cfg)
-            if m is None:
-                return self._reject('wheel_odom', why)
-            self.engine.add_measurement(m)
-
-        # ---------------------------------------------------------- outputs
-        def _publish(self, t):
-            if t < self.last_out:
-                # the clock went back (a bag loop, a simulation reset): restart the schedules
-                self.next_out = self.next_fix = -math.inf
-            self.last_out = t
-            if t < self.next_out:
-                return
-            row = self.engine.output_row()
-            if row is None:
-                return
-            self.next_out = t + self.out_interval - 1e-9
-            pva = row[1]
-            if self.datum is None:
-                self.datum = (pva[0], pva[1], pva[2])
-            if self._odom_values is None:
-                self._odom_values = odometry.OdometryValues(self.engine.idx, self.datum)
-            if not self._datum_sent:
-                self._datum_sent = True
-                self.pub_datum.publish(fix_out.navsatfix_cdr(
-                    self.enc_fix, t, self.datum[0], self.datum[1], self.datum[2],
-                    [[0.0] * 3] * 3))
-            P = self.engine.covariance(self.engine.cfg.cov_interval, copy=False)
-            sec, nsec = stamps.sec_to_stamp(t)
-            self.pub_odom.publish(self.enc_odom.encode_values(
-                sec, nsec, self._odom_values.values(pva, row[2], P)))
-            if t >= self.next_fix:
-                self.next_fix = t + self.fix_interval - 1e-9
-                pos = self.engine.idx.POS
-                self.pub_fix.publish(fix_out.navsatfix_cdr(self.enc_fix, t, pva[0], pva[1], pva[2],
-                                                      P[pos, pos]))
-
-        def on_diag(self):
-            DiagnosticArray, DiagnosticStatus, KeyValue = self._types
-            t = self.engine.time if self.engine.time is not None else 0.0
-            level, message, values = engine_status(self.engine, t, self.last_fix, self.inputs)
-            # input rates on the node's clock (the sim clock with use_sim_time) since the last
-            # report: a driver at the wrong rate shows here
-            now = self.get_clock().now().nanoseconds * 1e-9
-            t_prev, n_prev = self._diag_prev
-            if t_prev is not None and now > t_prev:
-                for key, n in sorted(self.inputs.items()):
-                    values[f'rate_{key}_hz'] = f'{(n - n_prev.get(key, 0)) / (now - t_prev):.1f}'
-            self._diag_prev = (now, dict(self.inputs))
-            n, total, longest = self._cb_stats
-            if n:
-                # processing time per IMU sample since the last report (wall clock)
-                values['imu_processing_mean_us'] = f'{1e6 * total / n:.0f}'
-                values['imu_processing_max_ms'] = f'{1e3 * longest:.2f}'
-            self._cb_stats = [0, 0.0, 0.0]
-            values.update(self.guard.diagnostics())
-            # inputs rejected since the last report: a warning, with the commonest reason
-            total = sum(self.guard.rejected.values())
-            fresh = {k: n - self._rejected_prev.get(k, 0) for k, n in
-                     self.guard.rejected.items() if n > self._rejected_prev.get(k, 0)}
-            self._rejected_prev = dict(self.guard.rejected)
-            if fresh and level == 0:
-                key = max(fresh, key=fresh.get)
-                level, message = 1, (f'inputs rejected: {sum(fresh.values())} since the last '
-                                     f'report ({key}: {fresh[key]}); {total} in all')
-            st = DiagnosticStatus(level=bytes([level]), name='gnss_ins_fusion: fusion_node',
-                                  message=message, hardware_id='gnss_ins_fusion',
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-            arr = DiagnosticArray(status=[st])
-            arr.header.stamp = self.get_clock().now().to_msg()
-            self.pub_diag.publish(arr)
-
-    return FusionNode()
-
-
-def load_nav(path):
-    """`ephemeris.load_navigation` of ``input.nav_file``, (None, None) for none; a file that
-    cannot be read is a `ParameterError`."""
-    if not path:
-        return None, None
-    from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
-    try:
-        return load_navigation(path)
-    except (OSError, ValueError) as exc:
-        raise ParameterError(f'input.nav_file: {exc}') from None
+    """Create the node (`FusionNode`; ``kwargs`` as `rclpy.node.Node` takes them)."""
+    return FusionNode(node_name, **kwargs)
 
 
 def main(args=None):

@@ -24,15 +24,21 @@ import math
 import sys
 import time
 
-from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.msgs import gnss_in, obs_cloud, stamps
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gnss_ins_fusion.core import config
-from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.gnss import obs_table
-from gnss_ins_fusion.ros import fusion_node
-from gnss_ins_fusion.ros.fusion_node import ParameterError, _ros_default, load_nav
+from gnss_ins_fusion.msgs import cdr, gnss_in, obs_cloud, stamps
+from gnss_ins_fusion.msgs.health import status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
-from gnss_ins_fusion.msgs.integrity_session import MonitorSession, level_of
+from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
+from gnss_ins_fusion.msgs.monitor_report import monitor_report, verdict_message, verdict_values
+from gnss_ins_fusion.ros.node_common import (COMMON_NODE_PARAMS, load_nav, ParameterError,
+                                             ros_default)
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import NavSatFix, PointCloud2
 
 SHARED_PREFIXES = ('gnss.', 'tight.', 'integrity.')
 # node parameters both nodes have, with the same meaning (the /** section of stack.yaml)
@@ -42,8 +48,8 @@ SHARED_NODE_PARAMS = ('input.nav_file', 'input.default_fix_sigma_m')
 NODE_PARAMS = {
     'input.use_observations': (True, 'bool', 'subscribe to gnss/observations (raw table)'),
     'input.use_fix': (True, 'bool', 'subscribe to gnss/fix (NavSatFix)'),
-    'input.nav_file': fusion_node.NODE_PARAMS['input.nav_file'],
-    'input.default_fix_sigma_m': fusion_node.NODE_PARAMS['input.default_fix_sigma_m'],
+    'input.nav_file': COMMON_NODE_PARAMS['input.nav_file'],
+    'input.default_fix_sigma_m': COMMON_NODE_PARAMS['input.default_fix_sigma_m'],
     'input.datum_lat_lon_h': ([math.nan, math.nan, math.nan], 'deg, deg, m',
                               "the odometry's ENU datum; NaN: from gnss_ins/datum"),
     'input.max_prediction_age': (0.5, 's', 'an odometry older than this before the epoch is '
@@ -57,246 +63,186 @@ NODE_PARAMS = {
 }
 
 
-def make_node(node_name='integrity_monitor', **kwargs):
-    """Create the node (imports rclpy here, so the module imports without ROS)."""
-    import rclpy.node
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from nav_msgs.msg import Odometry
-    from rcl_interfaces.msg import ParameterDescriptor
-    from rclpy.qos import DurabilityPolicy, QoSProfile
-    from sensor_msgs.msg import NavSatFix, PointCloud2
+class IntegrityMonitorNode(Node):
+    """See the module docstring."""
 
-    class IntegrityMonitorNode(rclpy.node.Node):
-        """See the module docstring."""
-
-        def __init__(self):
-            super().__init__(node_name, **kwargs)
-            shared = {}
-            for p in config.PARAMS:
-                if p.name.startswith(SHARED_PREFIXES):
-                    value = self.declare_parameter(
-                        p.name, _ros_default(p.default),
-                        ParameterDescriptor(description=f'[{p.unit}] {p.description}')).value
-                    if isinstance(value, float) and math.isnan(value) and p.default is None:
-                        value = None
-                    shared[p.name] = list(value) if isinstance(p.default, list) else value
-            node = {}
-            for name, (default, unit, text) in NODE_PARAMS.items():
+    def __init__(self, node_name='integrity_monitor', **kwargs):
+        super().__init__(node_name, **kwargs)
+        shared = {}
+        for p in config.PARAMS:
+            if p.name.startswith(SHARED_PREFIXES):
                 value = self.declare_parameter(
-                    name, default, ParameterDescriptor(description=f'[{unit}] {text}')).value
-                node[name] = list(value) if isinstance(default, list) else value
-            try:
-                self.cfg = config.engine_config(shared)
-            except ValueError as exc:
-                raise ParameterError(str(exc)) from None
-            if node['output.excluded_action'] not in ('remove', 'flag'):
-                raise ParameterError("output.excluded_action must be 'remove' or 'flag', got "
-                                     f"{node['output.excluded_action']!r}")
-            self.flag = node['output.excluded_action'] == 'flag'
-            datum = node['input.datum_lat_lon_h']
-            self.session = MonitorSession(
-                self.cfg, node['input.max_prediction_age'],
-                None if any(map(math.isnan, datum)) else
-                (math.radians(datum[0]), math.radians(datum[1]), float(datum[2])))
-            self.fixed_datum = self.session.datum is not None
-            self.wait = float(node['input.prediction_wait'])
-            self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
-            self.nav = load_nav(node['input.nav_file'])
-            self.pending = collections.deque()      # (wall deadline, kind, meas, msg)
-            self.inputs = collections.Counter()
-            self.published = collections.Counter()
-            # header checks and rejection counting as in the fusion node (`input_guard`)
-            self.guard = InputGuard({}, 1.0, self.get_logger().warning)
-            self.rejected = self.guard.rejected
-            self._now = receiving_clock(self)
-            self._last_event = None
-            self.pub_obs = self.create_publisher(PointCloud2, 'gnss/observations_screened', 10)
-            self.pub_fix = self.create_publisher(NavSatFix, 'gnss/fix_screened', 10)
-            self.pub_event = self.create_publisher(DiagnosticStatus, 'integrity/events', 10)
-            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            self._types = (DiagnosticArray, DiagnosticStatus, KeyValue, PointCloud2)
-            self.create_subscription(Odometry, 'gnss_ins/odometry', self.on_odom, 50, raw=True)
-            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_subscription(NavSatFix, 'gnss_ins/datum', self.on_datum, latched)
-            if node['input.use_observations']:
-                self.create_subscription(PointCloud2, 'gnss/observations', self.on_obs, 10)
-            if node['input.use_fix']:
-                self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
-            self.create_timer(0.05, self.flush)
-            self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
-            self.get_logger().info(
-                f'integrity_monitor up: p_fa {self.cfg.monitor.p_fa:g}, HAL '
-                f'{self.cfg.monitor.hal:g} m, VAL {self.cfg.monitor.val:g} m, excluded '
-                f"signals {'flagged' if self.flag else 'removed'}")
+                    p.name, ros_default(p.default),
+                    ParameterDescriptor(description=f'[{p.unit}] {p.description}')).value
+                if isinstance(value, float) and math.isnan(value) and p.default is None:
+                    value = None
+                shared[p.name] = list(value) if isinstance(p.default, list) else value
+        node = {}
+        for name, (default, unit, text) in NODE_PARAMS.items():
+            value = self.declare_parameter(
+                name, default, ParameterDescriptor(description=f'[{unit}] {text}')).value
+            node[name] = list(value) if isinstance(default, list) else value
+        try:
+            self.cfg = config.engine_config(shared)
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        if node['output.excluded_action'] not in ('remove', 'flag'):
+            raise ParameterError("output.excluded_action must be 'remove' or 'flag', got "
+                                 f"{node['output.excluded_action']!r}")
+        self.flag = node['output.excluded_action'] == 'flag'
+        datum = node['input.datum_lat_lon_h']
+        self.session = MonitorSession(
+            self.cfg, node['input.max_prediction_age'],
+            None if any(map(math.isnan, datum)) else
+            (math.radians(datum[0]), math.radians(datum[1]), float(datum[2])))
+        self.fixed_datum = self.session.datum is not None
+        self.wait = float(node['input.prediction_wait'])
+        self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
+        self.nav = load_nav(node['input.nav_file'])
+        self.pending = collections.deque()      # (wall deadline, kind, meas, msg)
+        self.inputs = collections.Counter()
+        self.published = collections.Counter()
+        # header checks and rejection counting as in the fusion node (`input_guard`)
+        self.guard = InputGuard({}, 1.0, self.get_logger().warning)
+        self.rejected = self.guard.rejected
+        self._now = receiving_clock(self)
+        self._last_event = None
+        self.pub_obs = self.create_publisher(PointCloud2, 'gnss/observations_screened', 10)
+        self.pub_fix = self.create_publisher(NavSatFix, 'gnss/fix_screened', 10)
+        self.pub_event = self.create_publisher(DiagnosticStatus, 'integrity/events', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Odometry, 'gnss_ins/odometry', self.on_odom, 50, raw=True)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(NavSatFix, 'gnss_ins/datum', self.on_datum, latched)
+        if node['input.use_observations']:
+            self.create_subscription(PointCloud2, 'gnss/observations', self.on_obs, 10)
+        if node['input.use_fix']:
+            self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
+        self.create_timer(0.05, self.flush)
+        self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
+        self.get_logger().info(
+            f'integrity_monitor up: p_fa {self.cfg.monitor.p_fa:g}, HAL '
+            f'{self.cfg.monitor.hal:g} m, VAL {self.cfg.monitor.val:g} m, excluded '
+            f"signals {'flagged' if self.flag else 'removed'}")
 
-        # ---------------------------------------------------------- inputs
-        def _reject(self, topic, why):
-            self.guard.reject(topic, why)
+    # ---------------------------------------------------------- inputs
+    def _reject(self, topic, why):
+        self.guard.reject(topic, why)
 
-        def _bad_header(self, topic, msg):
-            return self.guard.message(topic, msg, self._now())
+    def _bad_header(self, topic, msg):
+        return self.guard.message(topic, msg, self._now())
 
-        def on_datum(self, msg):
-            if self.fixed_datum:
+    def on_datum(self, msg):
+        if self.fixed_datum:
+            return
+        if not all(map(math.isfinite, (msg.latitude, msg.longitude, msg.altitude))):
+            return self._reject('datum', 'non-finite')
+        self.session.set_datum(math.radians(msg.latitude), math.radians(msg.longitude),
+                               msg.altitude)
+
+    def on_odom(self, raw):
+        self.inputs['odometry'] += 1
+        got = cdr.decode_odometry(raw)
+        if got is None:
+            return self._reject('odometry', 'undecodable')
+        t = got[0] + got[1] * 1e-9
+        if not all(map(math.isfinite, got[3])):
+            return self._reject('odometry', 'non-finite values')
+        self.session.add_odometry(t, got[3])
+        self.flush()
+
+    def on_obs(self, msg):
+        self.inputs['observations'] += 1
+        if self._bad_header('observations', msg):
+            return
+        meas, table, why = obs_cloud.raw_epoch(msg, self.nav, self.cfg)
+        why = why or meas.check()
+        if why:
+            return self._reject('observations', why)
+        self._queue('obs', meas, (msg, table))
+
+    def on_fix(self, msg):
+        self.inputs['fix'] += 1
+        if self._bad_header('fix', msg):
+            return
+        meas, why = gnss_in.navsatfix_measurement(msg, self.cfg.lever_arm, self.fix_sigma)
+        if meas is None:
+            return self._reject('fix', why)
+        self._queue('fix', meas, msg)
+
+    def _queue(self, kind, meas, original):
+        self.pending.append((time.monotonic() + self.wait, kind, meas, original))
+        self.flush()
+
+    def flush(self):
+        """Test the waiting epochs whose prediction has arrived or whose wait is over."""
+        now = time.monotonic()
+        while self.pending:
+            deadline, kind, meas, original = self.pending[0]
+            if self.session.waiting_for(meas.time) and now < deadline:
                 return
-            if not all(map(math.isfinite, (msg.latitude, msg.longitude, msg.altitude))):
-                return self._reject('datum', 'non-finite')
-            self.session.set_datum(math.radians(msg.latitude), math.radians(msg.longitude),
-                                   msg.altitude)
-
-        def on_odom(self, raw):
-            self.inputs['odometry'] += 1
-            got = cdr.decode_odometry(raw)
-            if got is None:
-                return self._reject('odometry', 'undecodable')
-            t = got[0] + got[1] * 1e-9
-            if not all(map(math.isfinite, got[3])):
-                return self._reject('odometry', 'non-finite values')
-            self.session.add_odometry(t, got[3])
-            self.flush()
-
-        def on_obs(self, msg):
-            self.inputs['observations'] += 1
-            if self._bad_header('observations', msg):
-                return
-            table, why = obs_cloud.obs_table_from_pointcloud2(msg)
-            if table is None:
-                return self._reject('observations', why)
-            if len(table) == 0:
-                return self._reject('observations', 'empty table (no satellite)')
-            meas = GnssRaw.from_table(stamps.stamp_to_sec(msg.header.stamp), table, *self.nav,
-                                      settings=self.cfg.raw, lever_arm=self.cfg.lever_arm)
-            why = meas.check()
-            if why:
-                return self._reject('observations', why)
-            self._queue('obs', meas, (msg, table))
-
-        def on_fix(self, msg):
-            self.inputs['fix'] += 1
-            if self._bad_header('fix', msg):
-                return
-            meas, why = gnss_in.navsatfix_measurement(msg, self.cfg.lever_arm, self.fix_sigma)
-            if meas is None:
-                return self._reject('fix', why)
-            self._queue('fix', meas, msg)
-
-        def _queue(self, kind, meas, original):
-            self.pending.append((time.monotonic() + self.wait, kind, meas, original))
-            self.flush()
-
-        def flush(self):
-            """Test the waiting epochs whose prediction has arrived or whose wait is over."""
-            now = time.monotonic()
-            while self.pending:
-                deadline, kind, meas, original = self.pending[0]
-                if self.session.waiting_for(meas.time) and now < deadline:
-                    return
-                self.pending.popleft()
-                if kind == 'obs':
-                    res = self.session.check_observations(meas)
-                    self._publish_obs(res, *original)
-                else:
-                    res = self.session.check_fix(meas)
-                    self._publish_fix(res, original)
-                self._event(meas.time, res)
-
-        # ---------------------------------------------------------- outputs
-        def _publish_obs(self, res, msg, table):
-            ids = obs_table.sat_ids(table)
-            bad = set(res.excluded) if res.screened is not None else set(ids)
-            if not bad:
-                self.published['observations'] += 1
-                return self.pub_obs.publish(msg)
-            out = table.copy()
-            hit = [s in bad for s in ids]
-            if self.flag:
-                out['integrity_flags'][hit] |= obs_table.FLAG_EXCLUDED
+            self.pending.popleft()
+            if kind == 'obs':
+                res = self.session.check_observations(meas)
+                self._publish_obs(res, *original)
             else:
-                out = out[[not h for h in hit]]
-                if len(out) == 0:
-                    return
-            screened = self._types[3]()
-            obs_cloud.obs_table_to_pointcloud2(screened, out, stamps.stamp_to_sec(msg.header.stamp),
-                                        msg.header.frame_id)
+                res = self.session.check_fix(meas)
+                self._publish_fix(res, original)
+            self._event(meas.time, res)
+
+    # ---------------------------------------------------------- outputs
+    def _publish_obs(self, res, msg, table):
+        ids = obs_table.sat_ids(table)
+        bad = set(res.excluded) if res.screened is not None else set(ids)
+        if not bad:
             self.published['observations'] += 1
-            self.pub_obs.publish(screened)
-
-        def _publish_fix(self, res, msg):
-            if res.screened is None:
-                if not self.flag:
-                    return
-                msg.status.status = -1                  # STATUS_NO_FIX
-            self.published['fix'] += 1
-            self.pub_fix.publish(msg)
-
-        def _event(self, t, res):
-            """One integrity/events message when the verdict changes."""
-            key = (res.mode, res.status, tuple(res.excluded), bool(res.alert))
-            if key == self._last_event:
+            return self.pub_obs.publish(msg)
+        out = table.copy()
+        hit = [s in bad for s in ids]
+        if self.flag:
+            out['integrity_flags'][hit] |= obs_table.FLAG_EXCLUDED
+        else:
+            out = out[[not h for h in hit]]
+            if len(out) == 0:
                 return
-            self._last_event = key
-            _, DiagnosticStatus, KeyValue, _ = self._types
-            values = verdict_values(t, res)
-            self.pub_event.publish(DiagnosticStatus(
-                level=bytes([level_of(res)]), name='gnss_ins_fusion: integrity event',
-                message=verdict_message(res), hardware_id='gnss_ins_fusion',
-                values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+        screened = PointCloud2()
+        obs_cloud.obs_table_to_pointcloud2(screened, out,
+                                           stamps.stamp_to_sec(msg.header.stamp),
+                                           msg.header.frame_id)
+        self.published['observations'] += 1
+        self.pub_obs.publish(screened)
 
-        def on_diag(self):
-            DiagnosticArray, DiagnosticStatus, KeyValue, _ = self._types
-            last = self.session.last
-            values = {} if last is None else verdict_values(*last)
-            c = self.session.counters
-            for key in sorted(c):
-                values[f'epochs_{key}'] = str(c[key])
-            for sat, n in sorted(self.session.excluded_by_sat.items()):
-                values[f'excluded_count {sat}'] = str(n)
-            for key, n in sorted(self.inputs.items()):
-                values[f'received {key}'] = str(n)
-            for key, n in sorted(self.published.items()):
-                values[f'published {key}'] = str(n)
-            values.update(self.guard.diagnostics())
-            values['waiting_epochs'] = str(len(self.pending))
-            values['datum_known'] = str(self.session.datum is not None)
-            level = level_of(last[1]) if last is not None else 1
-            message = verdict_message(last[1]) if last is not None else 'no GNSS epoch yet'
-            st = DiagnosticStatus(level=bytes([level]), name='gnss_ins_fusion: integrity_monitor',
-                                  message=message, hardware_id='gnss_ins_fusion',
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-            arr = DiagnosticArray(status=[st])
-            arr.header.stamp = self.get_clock().now().to_msg()
-            self.pub_diag.publish(arr)
+    def _publish_fix(self, res, msg):
+        if res.screened is None:
+            if not self.flag:
+                return
+            msg.status.status = -1                  # STATUS_NO_FIX
+        self.published['fix'] += 1
+        self.pub_fix.publish(msg)
 
-    return IntegrityMonitorNode()
+    def _event(self, t, res):
+        """One integrity/events message when the verdict changes."""
+        key = (res.mode, res.status, tuple(res.excluded), bool(res.alert))
+        if key == self._last_event:
+            return
+        self._last_event = key
+        self.pub_event.publish(status_message(
+            DiagnosticStatus, KeyValue, level_of(res), 'gnss_ins_fusion: integrity event',
+            verdict_message(res), verdict_values(t, res)))
 
-
-def verdict_values(t, res):
-    """The key/values of a verdict for /diagnostics and integrity/events (strings)."""
-    return {'stamp': f'{t:.3f}', 'mode': res.mode, 'status': res.status,
-            'test_statistic': f'{res.nis:.2f}', 'threshold': f'{res.threshold:.2f}',
-            'dof': str(res.dof), 'excluded': ' '.join(res.excluded) or '-',
-            'hpl_m': f'{res.hpl:.2f}', 'vpl_m': f'{res.vpl:.2f}',
-            'alert': str(bool(res.alert)),
-            'ramp': ' '.join(f'{s}({w:.0f}s)' for s, (w, _, _) in res.ramp.items()) or '-',
-            'jump_statistic': f'{res.jump[0]:.2f}' if res.jump else '-'}
+    def on_diag(self):
+        level, message, values = monitor_report(self.session, self.inputs, self.published,
+                                                self.guard, len(self.pending))
+        arr = DiagnosticArray(status=[status_message(
+            DiagnosticStatus, KeyValue, level, 'gnss_ins_fusion: integrity_monitor', message,
+            values)])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
 
 
-def verdict_message(res):
-    """One line a supervisor can act on."""
-    if res.status == 'alert' and res.screened is None:
-        return f'ALERT: integrity lost ({res.mode}: test failed, nothing usable)'
-    if res.status == 'alert':
-        return (f'ALERT: integrity lost ({res.mode}: GNSS and INS disagree epoch after epoch; '
-                'this one passed on so that the filter can recover)')
-    parts = []
-    if res.excluded:
-        parts.append(f"excluded {', '.join(res.excluded)}")
-    if res.alert:
-        parts.append(f'ALERT: protection levels {res.hpl:.1f}/{res.vpl:.1f} m above the '
-                     'alert limits' if res.screened is not None else 'ALERT')
-    if not parts:
-        return f'OK ({res.mode}): HPL {res.hpl:.1f} m, VPL {res.vpl:.1f} m'
-    return '; '.join(parts)
+def make_node(node_name='integrity_monitor', **kwargs):
+    """Create the node (`IntegrityMonitorNode`; ``kwargs`` as `rclpy.node.Node` takes them)."""
+    return IntegrityMonitorNode(node_name, **kwargs)
 
 
 def main(args=None):

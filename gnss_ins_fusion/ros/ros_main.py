@@ -17,7 +17,7 @@ def spin(name, make_nodes, args=None, tune_gc=False):
     import rclpy.exceptions
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from gnss_ins_fusion.ros.fusion_node import ParameterError
+    from gnss_ins_fusion.ros.node_common import ParameterError
     try:
         rclpy.init(args=args)
     except Exception as exc:                      # e.g. an unreadable --params-file
