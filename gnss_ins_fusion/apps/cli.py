@@ -192,15 +192,11 @@ def cmd_evaluate(a):
 
 
 def cmd_play(a):
-    import rclpy
-    from gnss_ins_fusion.ros.play import play
-    rclpy.init(args=None)
+    from gnss_ins_fusion.ros.play import play_command
     try:
-        counts = play(a.in_bag, rate=a.rate, topics=a.topics or None)
+        counts = play_command(a.in_bag, rate=a.rate, topics=a.topics or None)
     except KeyboardInterrupt:
         return 0
-    finally:
-        rclpy.try_shutdown()
     print(f'published {counts}')
     return 0
 

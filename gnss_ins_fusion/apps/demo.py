@@ -8,9 +8,9 @@
    (``sim_bag/``).
 2. Plays that bag's /imu/data, /gnss/fix and /gnss/vel onto DDS, paced by the node (the IMU
    topic is best-effort, so the player waits for the node instead of outrunning its queue).
-   The fusion node is the real one (`fusion_node.make_node`), in this process but reached
-   over DDS; its /gnss_ins/odometry, /gnss_ins/fix and /diagnostics are recorded into
-   ``fusion_bag/`` as received.
+   The fusion node is the real one (`fusion_node.FusionNode`, run by `ros.demo_run`), in
+   this process but reached over DDS; its /gnss_ins/odometry, /gnss_ins/fix and
+   /diagnostics are recorded into ``fusion_bag/`` as received.
 3. Evaluates the recorded bag against the truth (`bag_eval`), over all epochs and outside the
    outage, and writes ``metrics.json`` and ``trajectory.png``.
 
@@ -26,12 +26,10 @@ import shutil
 import sys
 import time
 
+from gnss_ins_fusion.ros.demo_run import INPUTS, run_node
+
 CAR_PARAMS = {'imu.grade': 'industrial', 'states.scale_factors': True, 'nhc.enable': True,
               'zupt.enable': True, 'output.publish_rate': 10.0}
-INPUTS = ('/imu/data', '/gnss/fix', '/gnss/vel')
-OUTPUTS = {'/gnss_ins/odometry': 'nav_msgs/msg/Odometry',
-           '/gnss_ins/fix': 'sensor_msgs/msg/NavSatFix',
-           '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
 FAULT_OFFSET_NED = (40.0, 0.0, 0.0)      # [m] the GNSS step fault
 
 
@@ -49,67 +47,6 @@ def simulate(bag, duration, imu_rate, seed, grade='industrial'):
     gnss = simulate_gnss(truth, cfg, seed=seed + 1000)
     counts = write_bag(str(bag), truth, imu, gnss)
     return outage, fault, counts
-
-
-def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
-    """Play ``sim_bag`` into the fusion node over DDS and record its outputs.
-
-    Returns a dict: published, received and rejected inputs, engine counters, recorded
-    messages and the wall time.
-    """
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from gnss_ins_fusion.ros.fusion_node import make_node
-    from gnss_ins_fusion.ros.play import play
-    from gnss_ins_fusion.ros.record import BagRecorder
-    args = ['--ros-args']
-    for key, value in params.items():
-        args += ['-p', f'{key}:={json.dumps(value)}']
-    rclpy.init(args=args)
-    try:
-        node = make_node()
-        player = rclpy.create_node('gnss_ins_demo_player', use_global_arguments=False)
-        rec_node = rclpy.create_node('gnss_ins_demo_recorder', use_global_arguments=False)
-        recorder = BagRecorder(rec_node, fusion_bag, OUTPUTS)
-        ex = SingleThreadedExecutor()
-        for n in (node, player, rec_node):
-            ex.add_node(n)
-        sent = {'imu': 0}
-        t_wall = time.perf_counter()
-
-        def pace(topic):
-            if sent['imu'] == 0:                   # discovery: wait for the node's readers
-                _spin_until(ex, lambda: all(player.count_subscribers(t) for t in INPUTS[:2])
-                            and all(rec_node.count_publishers(t) for t in OUTPUTS), 10.0)
-            if topic != INPUTS[0]:
-                return
-            # at most `window` IMU messages in flight (the sensor-data QoS keeps 5)
-            _spin_until(ex, lambda: node.inputs.get('imu', 0) >= sent['imu'] - window, 1.0)
-            sent['imu'] += 1
-            if progress and sent['imu'] % 10000 == 0:
-                print(f'  demo: {sent["imu"]} IMU messages through the node', file=sys.stderr,
-                      flush=True)
-
-        published = play(sim_bag, rate=None, topics=INPUTS, node=player, clock=False,
-                         before_publish=pace)
-        _spin_until(ex, lambda: node.inputs.get('imu', 0) >= sent['imu'], 2.0)
-        _spin_until(ex, lambda: False, 0.5)        # the last outputs reach the recorder
-        elapsed = time.perf_counter() - t_wall
-        recorder.close()
-        out = {'published': published, 'received_by_node': dict(node.inputs),
-               'rejected_inputs': dict(node.guard.rejected), 'counters': dict(node.engine.counters),
-               'recorded': dict(recorder.counts), 'elapsed_s': elapsed}
-        for n in (node, player, rec_node):
-            n.destroy_node()
-        return out
-    finally:
-        rclpy.try_shutdown()
-
-
-def _spin_until(ex, done, timeout):
-    end = time.monotonic() + timeout
-    while not done() and time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.001)
 
 
 def main(argv=None):

@@ -11,6 +11,10 @@ header; /clock (rosgraph_msgs/Clock) carries the bag time, so nodes run with
 import importlib
 import time
 
+from gnss_ins_fusion.drivers.bag_stream import BagMessages
+import rclpy
+from rosgraph_msgs.msg import Clock
+
 
 def _msg_class(typename):
     pkg, _, name = typename.split('/')
@@ -25,28 +29,20 @@ def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None
     ``rate``: playback speed factor; None publishes as fast as ``before_publish`` allows.
     ``before_publish(topic)``: called before each message (the demo paces by the consumer).
     ROS 2 bags are published as recorded (CDR bytes, no decoding); ROS 1 messages are
-    converted.
+    converted (`bag_stream.BagMessages`).
     """
-    import rclpy
-    from rosgraph_msgs.msg import Clock
-    from rosbags.typesys import Stores, get_typestore
-    from gnss_ins_fusion.drivers.bag_eval import open_bag
     own = node is None
     if own:
         node = rclpy.create_node('gnss_ins_fusion_play')
-    ts2 = get_typestore(Stores.ROS2_JAZZY)
-    pubs, counts = {}, {}
+    counts = {}
     clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
     try:
-        with open_bag(in_bag) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            for c in conns:
-                if c.topic not in pubs:
-                    pubs[c.topic] = (node.create_publisher(_msg_class(c.msgtype), c.topic, 100),
-                                     c.msgtype)
+        with BagMessages(in_bag, topics) as messages:
+            pubs = {topic: node.create_publisher(_msg_class(typename), topic, 100)
+                    for topic, typename in messages.types.items()}
             t0_bag = t0_wall = None
             n = 0
-            for conn, stamp_ns, raw in reader.messages(connections=conns):
+            for topic, stamp_ns, raw in messages:
                 t_bag = stamp_ns * 1e-9
                 if t0_bag is None:
                     t0_bag, t0_wall = t_bag, time.monotonic()
@@ -55,18 +51,13 @@ def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None
                     if delay > 0.0:
                         time.sleep(delay)
                 if before_publish is not None:
-                    before_publish(conn.topic)
-                pub, typename = pubs[conn.topic]
-                if reader.is2:
-                    pub.publish(bytes(raw))
-                else:
-                    msg = reader.deserialize(raw, conn.msgtype)
-                    pub.publish(bytes(ts2.serialize_cdr(msg, typename)))
+                    before_publish(topic)
+                pubs[topic].publish(raw)
                 if clock_pub is not None:
                     c = Clock()
                     c.clock.sec, c.clock.nanosec = divmod(int(stamp_ns), 1_000_000_000)
                     clock_pub.publish(c)
-                counts[conn.topic] = counts.get(conn.topic, 0) + 1
+                counts[topic] = counts.get(topic, 0) + 1
                 n += 1
                 if max_messages is not None and n >= max_messages:
                     break
@@ -74,3 +65,12 @@ def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None
         if own:
             node.destroy_node()
     return counts
+
+
+def play_command(in_bag, rate=1.0, topics=None):
+    """`gnss-ins-fusion play`: rclpy started, the bag played, rclpy shut down; the counts."""
+    rclpy.init(args=None)
+    try:
+        return play(in_bag, rate=rate, topics=topics)
+    finally:
+        rclpy.try_shutdown()

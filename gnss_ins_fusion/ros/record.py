@@ -1,40 +1,34 @@
-"""Record DDS topics into a ROS 2 bag (rosbags writer): the demo's recorder.
+"""
+Record DDS topics into a ROS 2 bag: the demo's recorder.
 
 Subscriptions take the serialized CDR bytes (``raw=True``), which go into the bag as they
-are: nothing is decoded or re-encoded on the way.  The bag time of a message is its receipt
-time on the node's clock (as ``ros2 bag record`` does); evaluation uses header stamps.
+are (`bag_stream.RawBagWriter`): nothing is decoded or re-encoded on the way.  The bag time
+of a message is its receipt time on the node's clock (as ``ros2 bag record`` does);
+evaluation uses header stamps.
 """
 
-import collections
-import pathlib
+import importlib
+
+from gnss_ins_fusion.drivers.bag_stream import RawBagWriter
 
 
 class BagRecorder:
     """Record ``topics`` ({name: 'pkg/msg/Type'}) from ``node`` into a new bag at ``path``."""
 
     def __init__(self, node, path, topics, depth=1000):
-        import importlib
-        from rosbags.rosbag2 import Writer
-        from rosbags.typesys import Stores, get_typestore
-        path = pathlib.Path(path)
-        if path.exists():
-            raise FileExistsError(f'output bag exists: {path}')
-        ts = get_typestore(Stores.ROS2_JAZZY)
         self._node = node
-        self._writer = Writer(path, version=9)
-        self._writer.open()
-        self.counts = collections.Counter()
+        self._writer = RawBagWriter(path, topics)
+        self.counts = self._writer.counts
         for topic, typename in topics.items():
             pkg, _, name = typename.split('/')
             cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
-            conn = self._writer.add_connection(topic, typename, typestore=ts)
-            node.create_subscription(cls, topic, self._callback(topic, conn), depth, raw=True)
+            node.create_subscription(cls, topic, self._callback(topic), depth, raw=True)
 
-    def _callback(self, topic, conn):
+    def _callback(self, topic):
         def on_message(raw):
-            self._writer.write(conn, self._node.get_clock().now().nanoseconds, raw)
-            self.counts[topic] += 1
+            self._writer.write(topic, self._node.get_clock().now().nanoseconds, raw)
         return on_message
 
     def close(self):
+        """Close the bag."""
         self._writer.close()
