@@ -24,8 +24,6 @@ import math
 import pathlib
 import sys
 
-import numpy as np
-
 
 def load_params(path):
     """A ROS parameter file (``/**: ros__parameters:`` or ``node: ros__parameters:``, nested)
@@ -63,7 +61,7 @@ def _engine_params(path):
 
 
 def cmd_replay(a):
-    from gnss_ins_fusion.analysis import evaluation
+    from gnss_ins_fusion.analysis import evaluation, metrics_table
     from gnss_ins_fusion.msgs import imu_in
     from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
     params = _engine_params(a.config)
@@ -84,23 +82,15 @@ def cmd_replay(a):
         print(f'distance travelled {doc["distance_travelled_m"]:.1f} m, largest step between '
               f'0.1 s outputs {doc["largest_output_step_m"]:.2f} m')
     if res.metrics is not None:
-        print(evaluation.format_table(res.metrics))
+        print(metrics_table.format_table(res.metrics))
     if a.json:
-        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=_json_default))
+        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=evaluation.json_value))
         print(f'wrote {a.json}')
     if a.plot:
         from gnss_ins_fusion.apps.plots import plot_replay
         plot_replay(res, a.plot)
         print(f'wrote {a.plot}')
     return 0
-
-
-def _json_default(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return str(x)
 
 
 def cmd_simulate(a):
@@ -171,17 +161,17 @@ def cmd_allan(a):
 
 def cmd_evaluate(a):
     from gnss_ins_fusion.drivers.bag_eval import evaluate_bags
-    from gnss_ins_fusion.analysis import evaluation
+    from gnss_ins_fusion.analysis import evaluation, metrics_table
     ev = evaluate_bags(a.out_bag, a.truth, fix_topic=a.fix_topic, eval_start=a.eval_start)
     print(f'{len(ev.estimate.trajectory.t)} fused epochs; GNSS outages {list(ev.outages)}')
     print('--- all epochs')
-    print(evaluation.format_table(ev.metrics))
+    print(metrics_table.format_table(ev.metrics))
     print('--- outside the GNSS outages')
-    print(evaluation.format_table(ev.metrics_outside_outages))
+    print(metrics_table.format_table(ev.metrics_outside_outages))
     if a.json:
         doc = {'all': ev.metrics.to_dict(), 'outside_outages': ev.metrics_outside_outages
                .to_dict(), 'outages': ev.outages}
-        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=_json_default))
+        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=evaluation.json_value))
         print(f'wrote {a.json}')
     if a.plot:
         from gnss_ins_fusion.apps.plots import plot_run
@@ -222,7 +212,9 @@ def _config_file(name):
 
 
 def cmd_monitor(a):
+    from gnss_ins_fusion.analysis import evaluation
     from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
+    from gnss_ins_fusion.msgs import imu_in
     from gnss_ins_fusion.drivers.replay import ReplayTopics
     params = _engine_params(a.config)
     if a.tight:
@@ -235,7 +227,7 @@ def cmd_monitor(a):
     print('\n'.join(res.lines()))
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(res.as_dict(), indent=2,
-                                                   default=_json_default))
+                                                   default=evaluation.json_value))
         print(f'wrote {a.json}')
     return 0
 

@@ -61,7 +61,7 @@ def main(argv=None):
         ap.error('--duration must be at least 150 s (convergence, fault and outage)')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     from gnss_ins_fusion.drivers.bag_eval import evaluate_bags
-    from gnss_ins_fusion.analysis import evaluation
+    from gnss_ins_fusion.analysis import evaluation, metrics_table
     out = pathlib.Path(a.out)
     sim_bag, fusion_bag = out / 'sim_bag', out / 'fusion_bag'
     for p in (sim_bag, fusion_bag):
@@ -84,9 +84,9 @@ def main(argv=None):
     print(f'recorded {fusion_bag} {run["recorded"]}')
     ev = evaluate_bags(fusion_bag, sim_bag)
     print('--- accuracy against the truth, all epochs (the GNSS outage included)')
-    print(evaluation.format_table(ev.metrics))
+    print(metrics_table.format_table(ev.metrics))
     print('--- outside the GNSS outage (and the 30 s after it)')
-    print(evaluation.format_table(ev.metrics_outside_outages))
+    print(metrics_table.format_table(ev.metrics_outside_outages))
     doc = {'all': ev.metrics.to_dict(), 'outside_outage': ev.metrics_outside_outages.to_dict(),
            'outages': ev.outages, 'fault': fault, 'node': run}
     (out / 'metrics.json').write_text(json.dumps(doc, indent=2, default=str))
