@@ -8,7 +8,7 @@ import pytest
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_mat, euler_to_quat, quat_conj, quat_mult,
                                            quat_to_mat, wrap_angle)
-from gnss_ins_fusion.sim import scenarios, trajectory
+from gnss_ins_fusion.sim import kinematics, scenarios, trajectory
 from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
 
 
@@ -59,11 +59,11 @@ def test_static_exact():
 def test_array_helpers_match_core():
     rng = np.random.default_rng(0)
     eul = rng.uniform(-1.5, 1.5, (20, 3)) * [2.0, 1.0, 2.0]
-    for e, m, q in zip(eul, trajectory.euler_to_mat(eul), trajectory.euler_to_quat(eul)):
+    for e, m, q in zip(eul, kinematics.euler_to_mat(eul), kinematics.euler_to_quat(eul)):
         np.testing.assert_allclose(m, euler_to_mat(*e), atol=1e-15)
         np.testing.assert_allclose(q, euler_to_quat(*e), atol=1e-15)
     lat = rng.uniform(-1.5, 1.5, 20)
-    r_m, r_n = trajectory.radii_vec(lat)
+    r_m, r_n = kinematics.radii_vec(lat)
     np.testing.assert_allclose(np.c_[r_m, r_n], [earth.radii(la) for la in lat], rtol=1e-15)
 
 
