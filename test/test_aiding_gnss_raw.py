@@ -9,7 +9,8 @@ import pytest
 
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla
-from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
+from gnss_ins_fusion.core.config import raw_settings
 from gnss_ins_fusion.core.nav.attitude import cross3, euler_to_quat
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, sagnac_rotate
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
@@ -78,8 +79,13 @@ def _exact_epoch(nav, n_sats=8, systems='GE', seed=3):
                 iono=zeros, tropo=zeros)
 
 
+def _raw(**fields):
+    """`RawSettings` from the registry's defaults, with test-only values (a -90 deg mask)."""
+    return dataclasses.replace(raw_settings(), **fields)
+
+
 def _meas(nav, epoch, **settings):
-    s = RawSettings(systems='GE', elevation_mask_deg=-90.0, **settings)
+    s = _raw(systems='GE', elevation_mask_deg=-90.0, **settings)
     return GnssRaw(10.0, 1.3e9, settings=s, **epoch)
 
 
@@ -115,12 +121,12 @@ def test_jacobian_finite_difference(use_rate):
 def test_one_satellite_is_one_row_and_elevation_mask():
     nav, _ = _truth()
     epoch = _exact_epoch(nav, n_sats=1, systems='G')
-    meas = GnssRaw(10.0, 1.3e9, settings=RawSettings(systems='G', elevation_mask_deg=-90.0),
+    meas = GnssRaw(10.0, 1.3e9, settings=_raw(systems='G', elevation_mask_deg=-90.0),
                    **epoch)
     z, H, _ = meas.model(nav, StateIndex.build(clock=True))
     assert z.shape == (2,) and meas.used == ['G01']
     # a mask above the satellite removes it
-    high = GnssRaw(10.0, 1.3e9, settings=RawSettings(systems='G', elevation_mask_deg=89.9),
+    high = GnssRaw(10.0, 1.3e9, settings=_raw(systems='G', elevation_mask_deg=89.9),
                    **epoch)
     z, H, R = high.model(nav, StateIndex.build(clock=True))
     assert z.shape == (0,) and high.used == []
@@ -140,7 +146,7 @@ def test_sigmas_from_the_table_or_the_elevation_model():
     nav, _ = _truth()
     epoch = _exact_epoch(nav, n_sats=4, systems='G')
     epoch['pseudorange_sigma'] = np.array([2.0, np.nan, 3.0, np.nan])
-    plain = RawSettings(systems='G', elevation_mask_deg=-90.0, code_sigma_zenith=0.7,
+    plain = _raw(systems='G', elevation_mask_deg=-90.0, code_sigma_zenith=0.7,
                         iono_model_error=0.0, tropo_model_error=0.0)
     meas = GnssRaw(10.0, 1.3e9, settings=plain, **epoch)
     _, _, R = meas.model(nav, StateIndex.build(clock=True))
@@ -159,6 +165,6 @@ def test_sigmas_from_the_table_or_the_elevation_model():
     _, _, R3 = GnssRaw(10.0, 1.3e9, settings=s3, **dict(epoch, iono=iono)).model(
         nav, StateIndex.build(clock=True))
     assert R3[0, 0] == pytest.approx(4.0 + s3.correlated_inflation * 2.0 ** 2)
-    bad = GnssRaw(10.0, 1.3e9, settings=RawSettings(systems='G'),
+    bad = GnssRaw(10.0, 1.3e9, settings=_raw(systems='G'),
                   **dict(epoch, pseudorange=np.full(4, np.nan)))
     assert 'no satellite' in bad.check()

@@ -8,6 +8,7 @@ from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
 from gnss_ins_fusion.core.nav.imu_grades import PRESETS
+from gnss_ins_fusion.core.param_spec import check_value, PROGRAMS
 
 DEG_H = math.pi / 180.0 / 3600.0        # deg/h in rad/s, by hand
 MG = 9.80665e-3                         # mg in m/s^2
@@ -34,7 +35,8 @@ def test_defaults_map_to_engine_config():
     # one policy per measurement kind; GNSS gates at 1e-3, the others at 1e-4
     assert cfg.policy('gnss_pos') == UpdatePolicy(p_false_alarm=1e-3, robust='none')
     assert cfg.policy('nhc') == UpdatePolicy(p_false_alarm=1e-4, robust='none')
-    assert cfg.policy('no_such_kind') == UpdatePolicy()
+    with pytest.raises(KeyError):
+        cfg.policy('no_such_kind')       # every kind has its gate.<kind>.* keys
 
 
 def test_values_reach_engine_config():
@@ -128,7 +130,7 @@ def test_every_param_is_documented():
         assert isinstance(p.description, str) and p.description.strip(), p.name
         if p.choices is not None:
             assert p.default in p.choices, p.name
-        if p.lo is not None and p.default is not None:
-            assert p.lo <= p.default <= p.hi, p.name
+        assert check_value(p, p.default)[1] is None, p.name
+        assert p.uses and set(p.uses) <= set(PROGRAMS), p.name
     # the defaults themselves validate
     config.validate(config.defaults())

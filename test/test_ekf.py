@@ -1,11 +1,22 @@
 """Error-state Kalman algebra (core/ekf.py) against hand-computed textbook results."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from gnss_ins_fusion.core.filter.ekf import CovarianceError, ErrorStateKalman, UpdatePolicy
+from gnss_ins_fusion.core.config import update_policies
+from gnss_ins_fusion.core.filter.ekf import CovarianceError, ErrorStateKalman
 
-NO_GATE = UpdatePolicy(p_false_alarm=0.0)
+
+def _policy(p_false_alarm, robust='none', **scheme):
+    """An `UpdatePolicy` through the registry (gate.gnss_pos.*), scheme constants replaced."""
+    policy = update_policies({'gate.gnss_pos.p_false_alarm': p_false_alarm,
+                              'gate.gnss_pos.robust': robust})['gnss_pos']
+    return dataclasses.replace(policy, **scheme)
+
+
+NO_GATE = _policy(0.0)
 P2 = np.array([[4.0, 1.0], [1.0, 2.0]])
 
 
@@ -75,7 +86,7 @@ def test_joseph_form_stays_pd_with_a_very_precise_measurement():
 
 def test_chi_square_gate_rejects_and_keeps_p():
     kf = ErrorStateKalman(P2)
-    policy = UpdatePolicy(p_false_alarm=0.05)
+    policy = _policy(p_false_alarm=0.05)
     # S = 5; z = 5 -> NIS = 5 > chi2(1, 0.05) = 1.95996^2 = 3.8415
     rec, dx = kf.update('gnss_pos', 3.0, [5.0], [[1.0, 0.0]], [[1.0]], policy)
     assert dx is None
@@ -92,7 +103,7 @@ def test_chi_square_gate_rejects_and_keeps_p():
 
 def test_gate_threshold_grows_with_dimension():
     kf = ErrorStateKalman(np.eye(3))
-    policy = UpdatePolicy(p_false_alarm=0.05)
+    policy = _policy(p_false_alarm=0.05)
     # NIS = |z|^2 / 2 = 6 with S = 2 I: rejected for 1 dof (3.84) would be, accepted for 3
     # (chi2(3, 0.05) = 7.815)
     rec, dx = kf.update('x', 0.0, [2.0, 2.0, 2.0], np.eye(3), np.eye(3), policy)
@@ -123,7 +134,7 @@ def test_igg3_inflates_r_for_an_outlier():
     # S = 5; z = 2.5 sqrt(5) -> u = 2.5, inside the IGG-III zone (1.5, 3):
     # factor = (2.5/1.5) ((3 - 1.5)/(3 - 2.5))^2 = 15  ->  R = 15, S = 19, K = 4/19
     z = 2.5 * np.sqrt(5.0)
-    robust = UpdatePolicy(p_false_alarm=1e-3, robust='igg3', robust_k0=1.5, robust_k1=3.0)
+    robust = _policy(p_false_alarm=1e-3, robust='igg3', robust_k0=1.5, robust_k1=3.0)
     kf_r = ErrorStateKalman(P2)
     rec_r, dx_r = kf_r.update('gnss_pos', 0.0, [z], [[1.0, 0.0]], [[1.0]], robust)
     kf_n = ErrorStateKalman(P2)
@@ -147,7 +158,7 @@ def test_robust_leaves_a_small_innovation_alone():
     for scheme in ('huber', 'igg3'):
         kf = ErrorStateKalman(P2)
         rec, dx = kf.update('x', 0.0, [z], [[1.0, 0.0]], [[1.0]],
-                            UpdatePolicy(p_false_alarm=1e-3, robust=scheme))
+                            _policy(p_false_alarm=1e-3, robust=scheme))
         np.testing.assert_array_equal(rec.weight, [1.0])
         np.testing.assert_allclose(dx, np.array([0.8, 0.2]) * z, rtol=1e-14)
 

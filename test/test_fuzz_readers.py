@@ -27,7 +27,8 @@ from conftest import SHARED_DATA
 from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla
-from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
+from gnss_ins_fusion.core.config import raw_settings
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat
 from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, MAX_AGE, EphemerisStore
@@ -298,7 +299,8 @@ def test_obs_table_mutations_decode_or_refuse_with_a_reason(table, ops, kind):
 # ================================================================ GnssRaw.from_table
 
 _SYSTEMS = 'GEC'
-_RAW = RawSettings(systems=_SYSTEMS, elevation_mask_deg=-90.0)
+# from the registry, with what the fuzzer needs (every system, no mask)
+_RAW = dataclasses.replace(raw_settings(), systems=_SYSTEMS, elevation_mask_deg=-90.0)
 _ODD = [math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0, -0.0, -2.2e7, 5e-324,
         1.7976931348623157e308, 604800.0, -1.0]
 _ODD_VALUES = st.one_of(st.sampled_from(_ODD), st.floats(), st.floats(-1e8, 1e8))

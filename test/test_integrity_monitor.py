@@ -13,9 +13,10 @@ from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.integrity import statistics as ig
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
-from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
+from gnss_ins_fusion.core.config import monitor_config, raw_settings
 from gnss_ins_fusion.core.gnss import obs_table
-from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor, MonitorConfig
+from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, simulate_raw_gnss
 from gnss_ins_fusion.sim.scenarios import static
@@ -80,13 +81,14 @@ def _epoch(nav_file, fault=None, n_sats=None, seed=0):
         table = table[:n_sats]
     if fault is not None:
         table['pseudorange'][fault[0]] += fault[1]
-    return GnssRaw.from_table(float(raw.t[1]), table, settings=RawSettings(
-        iono_model_error=0.0, tropo_model_error=0.0)), obs_table.sat_ids(table)
+    return GnssRaw.from_table(float(raw.t[1]), table, settings=raw_settings(
+        {'tight.iono_model_error': 0.0, 'tight.tropo_model_error': 0.0})), obs_table.sat_ids(table)
 
 
 def test_snapshot_raim_excludes_the_faulty_satellite(nav_file):
     idx = StateIndex.build(clock=True)
-    mon = IntegrityMonitor(MonitorConfig(ramp_windows=()))
+    mon = IntegrityMonitor(monitor_config({'integrity.ramp_window_short': 0.0,
+                                            'integrity.ramp_window_long': 0.0}))
     clean, sats = _epoch(nav_file)
     res = mon.check_snapshot(clean, idx)
     assert res.status == 'ok' and res.mode == 'snapshot'
@@ -118,7 +120,7 @@ def test_fix_three_d_and_jump_tests():
     idx = StateIndex.build()
     P = np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-6] * 6)
     lat, lon, h = math.radians(37.4), math.radians(-122.1), 10.0
-    mon = IntegrityMonitor(MonitorConfig(p_fa=1e-5))
+    mon = IntegrityMonitor(monitor_config({'integrity.p_fa': 1e-5}))
     rng = np.random.default_rng(5)
     for k in range(5):
         # the vehicle drives north at 10 m/s; fixes with 1.5 m noise
@@ -130,7 +132,7 @@ def test_fix_three_d_and_jump_tests():
     assert res.status == 'excluded' and res.screened is None and res.alert
     assert res.nis > 1e4 and res.jump[0] > res.jump[1]
     # without a prediction, the jump test alone: 707 m in 1 s is beyond 70 m/s
-    alone = IntegrityMonitor(MonitorConfig())
+    alone = IntegrityMonitor(monitor_config())
     assert alone.check_fix(_fix(0.0, lat, lon, h)).status == 'ok'
     assert alone.check_fix(_fix(1.0, lat, lon, h, 10.0)).status == 'ok'
     res = alone.check_fix(_fix(2.0, lat, lon, h, 510.0, 500.0))
@@ -143,7 +145,7 @@ def test_persistent_disagreement_is_passed_on_with_an_alert():
     idx = StateIndex.build()
     P = np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-6] * 6)
     lat, lon, h = math.radians(37.4), math.radians(-122.1), 10.0
-    mon = IntegrityMonitor(MonitorConfig(max_rejection_time=10.0))
+    mon = IntegrityMonitor(monitor_config({'integrity.max_rejection_time': 10.0}))
     nav = _nav_at(lat, lon, h, vel=(0.0, 0.0, 0.0))
     assert mon.check_fix(_fix(0.0, lat, lon, h), nav, P, idx).status == 'ok'
     got = [mon.check_fix(_fix(1.0 + 0.5 * k, lat, lon, h, 300.0), nav, P, idx)

@@ -57,16 +57,16 @@ class RawSettings:
     (`integrity_monitor`: the filter follows slow errors, and they reach the innovations
     reduced)."""
 
-    systems: str = 'G'
-    elevation_mask_deg: float = 10.0
-    code_sigma_zenith: float = 1.0
-    rate_sigma_zenith: float = 0.1
-    use_rate: bool = True
-    iono_model_error: float = 0.5
-    tropo_model_error: float = 0.3
-    error_correlation_time: float = 120.0
-    epoch_interval: float = 1.0
-    code_slow_share: float = 0.5
+    systems: str
+    elevation_mask_deg: float
+    code_sigma_zenith: float
+    rate_sigma_zenith: float
+    use_rate: bool
+    iono_model_error: float
+    tropo_model_error: float
+    error_correlation_time: float
+    epoch_interval: float
+    code_slow_share: float
 
     @property
     def correlated_inflation(self):
@@ -128,7 +128,7 @@ class GnssRaw(Measurement):
 
     def __init__(self, time, t_gpst, sats, pseudorange, pseudorange_sigma, rate, rate_sigma,
                  sat_pos, sat_vel, sat_clock, sat_clock_drift, iono, tropo, klobuchar=None,
-                 settings=RawSettings(), lever_arm=None, cn0=None):
+                 settings=None, lever_arm=None, cn0=None):
         super().__init__(time)
         self.t_gpst = float(t_gpst)
         keep = [k for k, s in enumerate(sats) if s[0] in settings.systems]
@@ -215,7 +215,7 @@ class GnssRaw(Measurement):
         return ''
 
     @classmethod
-    def from_table(cls, time, table, store=None, klobuchar=None, settings=RawSettings(),
+    def from_table(cls, time, table, store=None, klobuchar=None, settings=None,
                    lever_arm=None):
         """From an observation table (`gnss.obs_table`), without the rows an integrity
         monitor flagged: the satellite states the table gives, else those of ``store``

@@ -24,8 +24,8 @@ class UpdatePolicy:
     innovation.
     """
 
-    p_false_alarm: float = 1e-3
-    robust: str = 'none'
+    p_false_alarm: float
+    robust: str
     robust_k0: float = 1.5
     robust_k1: float = 3.0
 

@@ -46,12 +46,12 @@ class ProcessNoise:
     gyro_bias_tau: float
     accel_bias_sigma: float
     accel_bias_tau: float
-    gyro_scale_sigma: float = 0.0
-    accel_scale_sigma: float = 0.0
-    scale_tau: float = INF
-    lever_arm_psd: float = 0.0
-    clock_bias_psd: float = 0.0
-    clock_drift_psd: float = 0.0
+    gyro_scale_sigma: float
+    accel_scale_sigma: float
+    scale_tau: float
+    lever_arm_psd: float
+    clock_bias_psd: float
+    clock_drift_psd: float
 
     @staticmethod
     def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0):

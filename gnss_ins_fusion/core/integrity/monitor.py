@@ -53,19 +53,19 @@ class MonitorConfig:
     (0: no limit) see `IntegrityMonitor._streak`; ``slow_errors_absorbed``: the
     slowly varying error share as the filter leaves it (`IntegrityMonitor._absorbed`)."""
 
-    p_fa: float = 1e-5
-    p_md: float = 1e-3
-    integrity_risk: float = 1e-7
-    max_exclusions: int = 1
-    ramp_windows: tuple = (30.0, 60.0)
-    ramp_p_fa: float = 1e-5
-    ramp_correlation_time: float = 0.0
-    ramp_correlated_share: float = 1.0
-    hal: float = 40.0
-    val: float = 50.0
-    max_speed: float = 70.0
-    max_rejection_time: float = 10.0
-    slow_errors_absorbed: bool = True
+    p_fa: float
+    p_md: float
+    integrity_risk: float
+    max_exclusions: int
+    ramp_windows: tuple
+    ramp_p_fa: float
+    ramp_correlation_time: float
+    ramp_correlated_share: float
+    hal: float
+    val: float
+    max_speed: float
+    max_rejection_time: float
+    slow_errors_absorbed: bool = True   # a model choice, not a parameter
 
 
 @dataclasses.dataclass
@@ -97,7 +97,7 @@ class MonitorResult:
 class IntegrityMonitor:
     """Fault detection and exclusion on GNSS epochs (see the module docstring)."""
 
-    def __init__(self, config=MonitorConfig()):
+    def __init__(self, config):
         self.cfg = config
         self.ramp = (integrity.RampDetector(config.ramp_windows, config.ramp_p_fa,
                                             config.ramp_correlation_time,

@@ -1,0 +1,158 @@
+"""
+A parameter's declaration and the one check of a value against it.
+
+`ParamSpec` says what a key is (default, unit, range or choices, length for vectors, the
+programs that read it); `check_value` converts a value read from a YAML file, a ROS
+parameter or a command line to the declared type, or says in one line why it cannot;
+`validate` does it for a whole dictionary.  The declarations themselves are in
+`gnss_ins_fusion.core.params`.
+"""
+
+import dataclasses
+import math
+
+# the programs that read parameters (a `ParamSpec.uses` names some of them)
+FUSION_NODE = 'fusion_node'
+MONITOR_NODE = 'integrity_monitor'
+REPLAY = 'replay'
+MONITOR = 'monitor'             # the offline `gnss-ins-fusion monitor`
+PROGRAMS = (FUSION_NODE, MONITOR_NODE, REPLAY, MONITOR)
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    """
+    One parameter: name, default, unit, description, range or choices, vector length, uses.
+
+    ``default`` None means unset (from the IMU grade preset, or unknown); ``lo``/``hi``
+    bound a number or every element of a vector of ``length`` numbers; ``uses``: the
+    programs of `PROGRAMS` that read it.
+    """
+
+    name: str
+    default: object
+    unit: str
+    description: str
+    lo: float = None
+    hi: float = None
+    choices: tuple = None
+    length: int = None
+    uses: tuple = PROGRAMS
+
+    @property
+    def kind(self):
+        """One of 'bool', 'choice', 'str', 'int', 'vector', 'float'."""
+        if self.choices is not None:
+            return 'choice'
+        if self.length is not None:
+            return 'vector'
+        for kind, typ in (('bool', bool), ('str', str), ('int', int)):
+            if isinstance(self.default, typ):
+                return kind
+        return 'float'
+
+    def expected(self):
+        """What a value must be, with the unit and the range, as words."""
+        rng = (f' in [{_num(self.lo)}, {_num(self.hi)}]' if self.lo is not None else '')
+        kind = self.kind
+        if kind == 'choice':
+            what = f'one of {list(self.choices)}'
+        elif kind == 'vector':
+            what = f'a list of {self.length} finite numbers{rng}'
+        else:
+            what = {'bool': 'true or false', 'str': 'a string', 'int': f'a whole number{rng}',
+                    'float': f'a number{rng}'}[kind]
+        return f'{what} (unit: {self.unit})'
+
+
+def _num(x):
+    return f'{x:g}'
+
+
+def _number(value):
+    """``value`` as a float (YAML 1.1 reads 1e-5 as a string), or None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def _in_range(spec, x):
+    return not math.isnan(x) and (spec.lo is None or spec.lo <= x <= spec.hi)
+
+
+def check_value(spec, value):
+    """
+    Convert ``value`` to the type ``spec`` declares: (value, None) or (None, error line).
+
+    None, and NaN (or a vector of NaN) for a key whose default is unset, mean unset.
+    """
+    if value is None or (spec.default is None and _all_nan(value)):
+        return None, None
+    kind = spec.kind
+    ok = None
+    if kind == 'bool':
+        ok = value if isinstance(value, bool) else None
+    elif kind == 'choice':
+        ok = value if isinstance(value, str) and value in spec.choices else None
+    elif kind == 'str':
+        ok = value if isinstance(value, str) else None
+    elif kind == 'vector':
+        ok = _vector(spec, value)
+    else:
+        x = _number(value)
+        if x is not None and _in_range(spec, x) and (kind == 'float' or x == int(x)):
+            ok = float(x) if kind == 'float' else int(x)
+    if ok is None:
+        return None, f'{spec.name}={value!r}: must be {spec.expected()}'
+    return ok, None
+
+
+def _all_nan(value):
+    if isinstance(value, float):
+        return math.isnan(value)
+    if isinstance(value, (list, tuple)) and value:
+        return all(isinstance(v, float) and math.isnan(v) for v in value)
+    return False
+
+
+def _vector(spec, value):
+    if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+        return None
+    if len(value) != spec.length:
+        return None
+    out = [_number(v) if not isinstance(v, str) else None for v in value]
+    if any(x is None or not math.isfinite(x) or not _in_range(spec, x) for x in out):
+        return None
+    return out
+
+
+def validate(specs, params, program=None):
+    """
+    Check ``params`` against ``specs``: (every key of the program with its value, unknown).
+
+    ``program``: only its keys are returned (others known to the registry are ignored);
+    None: every key.  ``unknown``: the sorted keys no program knows.  Raises ValueError,
+    one line naming each bad key, its value, the expected type, range and unit.
+    """
+    by_name = {s.name: s for s in specs}
+    mine = {s.name for s in specs if program is None or program in s.uses}
+    merged = {s.name: list(s.default) if isinstance(s.default, list) else s.default
+              for s in specs if s.name in mine}
+    unknown = sorted(k for k in params if k not in by_name)
+    errors = []
+    for key, value in params.items():
+        if key not in mine:
+            continue
+        merged[key], why = check_value(by_name[key], value)
+        if why:
+            errors.append(why)
+    if errors:
+        raise ValueError('invalid parameter ' + '; '.join(errors))
+    return merged, unknown

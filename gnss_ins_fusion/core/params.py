@@ -1,0 +1,329 @@
+"""
+Every parameter of every program, declared once: engine, fusion node, monitor, replay.
+
+Keys are dotted (``imu.grade``); each `ParamSpec` gives its default, unit, range or choices,
+description and the programs that read it (``uses``).  The nodes declare exactly their
+keys, replay and the offline monitor read theirs from the same YAML file, and
+``config/fusion.yaml`` is generated from this list (`gnss_ins_fusion.apps.config_doc`).
+A default of None means unset: an IMU noise key then comes from the grade preset.
+"""
+
+import math
+
+from gnss_ins_fusion.core.nav.imu_grades import PRESETS
+from gnss_ins_fusion.core.param_spec import (
+    FUSION_NODE, MONITOR, MONITOR_NODE, ParamSpec, PROGRAMS, REPLAY, validate as _validate)
+
+KINDS = ('gnss_pos', 'gnss_vel', 'gnss_raw', 'nhc', 'zupt', 'zaru', 'odom', 'attitude',
+         'heading')
+_SYSTEM_SETS = ('G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ')
+_ROBUST = ('none', 'huber', 'igg3')
+# the engine keys the integrity monitor node reads too (the GNSS models and the tests)
+MONITOR_PREFIXES = ('gnss.', 'tight.', 'integrity.')
+_ENGINE_USERS = (FUSION_NODE, REPLAY, MONITOR)
+
+_ENGINE = [
+    ParamSpec('imu.grade', 'industrial', '-', 'IMU grade preset for noise and initial biases',
+              choices=tuple(k for k in PRESETS)),
+    ParamSpec('imu.arw', None, 'deg/sqrt(h)', 'gyro angle random walk (None: preset)', 0, 100),
+    ParamSpec('imu.vrw', None, 'm/s/sqrt(h)', 'accel velocity random walk (None: preset)', 0, 100),
+    ParamSpec('imu.gyro_bias_instability', None, 'deg/h',
+              'gyro bias Gauss-Markov sigma (None: preset)', 0, 1e5),
+    ParamSpec('imu.gyro_bias_corr_time', None, 's',
+              'gyro bias correlation time, inf = random constant (None: preset)', 1e-3, math.inf),
+    ParamSpec('imu.gyro_bias_turn_on', None, 'deg/h',
+              'initial gyro bias sigma (None: preset)', 0, 1e6),
+    ParamSpec('imu.accel_bias_instability', None, 'mg',
+              'accel bias Gauss-Markov sigma (None: preset)', 0, 1e3),
+    ParamSpec('imu.accel_bias_corr_time', None, 's',
+              'accel bias correlation time (None: preset)', 1e-3, math.inf),
+    ParamSpec('imu.accel_bias_turn_on', None, 'mg', 'initial accel bias sigma (None: preset)',
+              0, 1e4),
+    ParamSpec('imu.gyro_scale_factor', None, 'ppm', 'gyro scale-factor sigma (None: preset)',
+              0, 1e6),
+    ParamSpec('imu.accel_scale_factor', None, 'ppm', 'accel scale-factor sigma (None: preset)',
+              0, 1e6),
+    ParamSpec('imu.gyro_range', None, 'deg/s',
+              'gyro measurement range: a sample at it on any axis is saturated (flagged, '
+              'its unknown excess added to the attitude covariance); None: unknown, then a '
+              'value repeated exactly above 3 rad/s is taken as the rail', 1, 1e5),
+    ParamSpec('imu.accel_range', None, 'g',
+              'accelerometer measurement range (saturation, as imu.gyro_range; None: a value '
+              'repeated exactly above 2 g is taken as the rail)', 0.1, 1e4),
+    ParamSpec('states.scale_factors', False, 'bool', 'estimate gyro and accel scale factors'),
+    ParamSpec('states.lever_arm', False, 'bool', 'estimate the GNSS antenna lever arm'),
+    ParamSpec('states.clock', False, 'bool', 'receiver clock bias and drift states'),
+    ParamSpec('gnss.lever_arm', [0.0, 0.0, 0.0], 'm',
+              'GNSS antenna position in the IMU body frame, FRD', length=3),
+    ParamSpec('gnss.lever_arm_sigma', 0.1, 'm', 'initial lever-arm sigma (lever-arm states)',
+              0, 10),
+    ParamSpec('gnss.mode', 'loose', '-',
+              'loose: position/velocity fixes; tight: pseudoranges and rates (adds the '
+              'receiver clock states)', choices=('loose', 'tight')),
+    ParamSpec('tight.systems', 'G', '-',
+              'GNSS systems used in tight mode; the first is the clock reference, each other '
+              'one gets an inter-system-bias state', choices=_SYSTEM_SETS),
+    ParamSpec('tight.elevation_mask_deg', 10.0, 'deg', 'satellites below are not used', 0, 60),
+    ParamSpec('tight.code_sigma_zenith', 1.0, 'm',
+              'pseudorange sigma at zenith where the table gives none (grows as 1/sin el)',
+              0.01, 100),
+    ParamSpec('tight.rate_sigma_zenith', 0.1, 'm/s',
+              'pseudorange-rate sigma at zenith where the table gives none', 1e-3, 10),
+    ParamSpec('tight.use_rate', True, 'bool', 'use the pseudorange rates (Doppler)'),
+    ParamSpec('tight.iono_model_error', 0.5, '-',
+              'ionosphere model error as a fraction of the modelled delay (1 sigma; Klobuchar '
+              'removes about half)', 0, 2),
+    ParamSpec('tight.tropo_model_error', 0.3, 'm',
+              'troposphere model error, scaled by 1/(sin el + 0.1) (1 sigma)', 0, 10),
+    ParamSpec('tight.error_correlation_time', 120.0, 's',
+              'correlation time of the atmosphere model errors: their variance is inflated '
+              'by (1 + phi)/(1 - phi), phi = exp(-epoch_interval / this) (0: white)', 0, 3600),
+    ParamSpec('tight.code_slow_share', 0.5, '-',
+              'share of the code noise variance that varies slowly (multipath) rather than '
+              'white: the integrity tests expect the filter to follow it (0: all white)', 0, 1),
+    ParamSpec('tight.epoch_interval', 1.0, 's', 'the receiver measurement interval', 0.01, 60),
+    ParamSpec('tight.clock_jump_m', 1000.0, 'm',
+              'a common pseudorange offset above this is a receiver clock jump, absorbed '
+              'into the clock state (0: never)', 0, 1e9),
+    ParamSpec('integrity.enable', False, 'bool',
+              'screen raw GNSS epochs in the engine: chi-square test, exclusion, windowed '
+              'ramp test, protection levels (gnss.mode tight)'),
+    ParamSpec('integrity.p_fa', 1e-5, '-', 'false-alarm probability per epoch', 1e-12, 0.1),
+    ParamSpec('integrity.p_md', 1e-3, '-', 'missed-detection probability (protection levels)',
+              1e-12, 0.5),
+    ParamSpec('integrity.integrity_risk', 1e-7, '-',
+              'fault-free share of the integrity risk (protection levels)', 1e-15, 0.1),
+    ParamSpec('integrity.max_exclusions', 1, '-', 'satellites excluded per epoch at most',
+              0, 10),
+    ParamSpec('integrity.ramp_window_short', 30.0, 's',
+              'short window of the slow-ramp test (AIME-style windowed mean of each '
+              "satellite's normalised innovations; 0: off)", 0, 3600),
+    ParamSpec('integrity.ramp_window_long', 60.0, 's',
+              'long window of the slow-ramp test (0: off)', 0, 3600),
+    ParamSpec('integrity.ramp_p_fa', 1e-5, '-',
+              'false-alarm probability of each windowed ramp test', 1e-12, 0.1),
+    ParamSpec('integrity.ramp_correlation_time', 30.0, 's',
+              'correlation time of the slowly varying share of the normalised innovations '
+              '(multipath, atmosphere model errors), for the variance of the ramp test\'s '
+              'windowed mean; 0 treats them as white, which makes the test false-alarm', 0,
+              3600),
+    ParamSpec('integrity.ramp_correlated_share', 0.5, '-',
+              'share of the normalised innovations\' variance that is correlated (their '
+              'autocorrelation at one epoch); measure both on fault-free data (on the '
+              'simulator: 0.47 at 1 s, 0.24 at 20 s)', 0, 1),
+    ParamSpec('integrity.max_rejection_time', 10.0, 's',
+              'when every GNSS epoch has been rejected whole (failed fixes, or raw epochs '
+              'exclusion could not repair) for this long, the next is passed on with an alert: '
+              'the INS prediction is then the likelier fault (0: never)', 0, 86400),
+    ParamSpec('integrity.hal', 40.0, 'm', 'horizontal alert limit', 0.1, 1e4),
+    ParamSpec('integrity.val', 50.0, 'm', 'vertical alert limit', 0.1, 1e4),
+    ParamSpec('integrity.max_speed', 70.0, 'm/s',
+              'NavSatFix jump test without an INS prediction: a step between two fixes '
+              'longer than this speed allows is a jump', 0.1, 1e4),
+    ParamSpec('clock.h0', 2e-19, '-',
+              'receiver oscillator Allan coefficient h_0 (white frequency noise; TCXO 2e-19)',
+              0, 1e-15),
+    ParamSpec('clock.h_2', 2e-20, '-',
+              'receiver oscillator Allan coefficient h_-2 (random-walk frequency; TCXO 2e-20)',
+              0, 1e-15),
+    ParamSpec('filter.cov_interval', 0.1, 's',
+              'covariance propagation interval (accumulated transition matrix)', 1e-4, 1.0),
+    ParamSpec('filter.max_delay', 1.0, 's',
+              'latest arrival of a measurement still applied at its own time', 0, 10),
+    ParamSpec('filter.imu_gap_warn', 0.05, 's',
+              'IMU intervals longer than this are counted as gaps (imu_gap) and reported; '
+              'set it above your IMU\'s own sample interval', 1e-3, 60),
+    ParamSpec('filter.max_imu_gap', 0.5, 's',
+              'IMU gap beyond which the interval is bridged with the last rates (counted)',
+              1e-3, 60),
+    ParamSpec('filter.imu_max_rate', 35.0, 'rad/s',
+              'IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s)',
+              0.1, 1e4),
+    ParamSpec('filter.imu_max_accel', 1600.0, 'm/s^2',
+              'IMU samples with a larger specific force are rejected as corrupt (163 g)',
+              1.0, 1e6),
+    ParamSpec('filter.imu_gap_reset', 5.0, 's',
+              'IMU gap beyond which the engine resets and aligns again', 1e-3, 3600),
+    ParamSpec('filter.time_jump_reset', 1.0, 's',
+              'IMU stamps going back by more than this reset the engine (a restarted clock); '
+              'smaller steps back are rejected as out of order', 1e-3, 1e6),
+    ParamSpec('filter.nis_window', 10, '-',
+              'window of accepted position fixes whose mean NIS tests the filter for '
+              'overconfidence; above its chi-square bound the covariance is inflated (0: off)',
+              0, 1000),
+    ParamSpec('filter.reset_after_rejections', 10, '-',
+              'after this many consecutive rejected position fixes the position is reset to '
+              'the fix (raw epochs: their single-point solution); if the rejections go on for '
+              'as many again, the engine aligns again (0: never)', 0, 1000),
+    ParamSpec('filter.max_lead', 2.0, 's',
+              'measurements stamped further ahead of the latest IMU sample are rejected (a '
+              'wrong clock), not queued', 0.01, 3600),
+    ParamSpec('filter.max_speed', 1000.0, 'm/s',
+              'a navigation state faster than this is not physical: the engine aligns again',
+              1.0, 1e5),
+    ParamSpec('init.static_duration', 5.0, 's', 'static data needed for levelling', 0.1, 600),
+    ParamSpec('init.min_speed', 3.0, 'm/s', 'speed for heading from GNSS velocity', 0.1, 100),
+    ParamSpec('init.heading_deg', None, 'deg',
+              'known initial heading, clockwise from true north (None: unknown)', -360, 360),
+    ParamSpec('init.heading_sigma_deg', 3.0, 'deg',
+              'sigma of a heading from GNSS velocity or from init.heading_deg', 0.01, 180),
+    ParamSpec('init.max_heading_sigma_deg', 10.0, 'deg',
+              'start from a GNSS course only when its sigma is below this', 0.1, 90),
+    ParamSpec('init.gyrocompass', 'auto', '-',
+              'heading by gyrocompassing: auto uses it when the grade allows', choices=(
+                  'auto', 'on', 'off')),
+    ParamSpec('init.gyrocompass_max_sigma_deg', 2.0, 'deg',
+              'auto gyrocompassing only if its expected heading sigma is below this', 0, 90),
+    ParamSpec('init.tilt_sigma_deg', 3.0, 'deg', 'roll/pitch sigma without static levelling',
+              0.01, 90),
+    ParamSpec('nhc.enable', False, 'bool', 'non-holonomic constraint (ground vehicles)'),
+    ParamSpec('nhc.sigma_lateral', 0.1, 'm/s', 'NHC lateral velocity sigma', 1e-4, 10),
+    ParamSpec('nhc.sigma_vertical', 0.1, 'm/s', 'NHC vertical velocity sigma', 1e-4, 10),
+    ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
+    ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm', 'NHC contact point in the body frame, FRD',
+              length=3),
+    ParamSpec('odom.sigma_speed', None, 'm/s',
+              'wheel-odometry speed sigma; unset: from the message twist covariance', 1e-4, 10),
+    ParamSpec('odom.sigma_speed_rel', 0.02, '-',
+              'speed sigma proportional to the speed (wheel slip, radius error), added in '
+              'quadrature: message covariances rarely carry it', 0.0, 1.0),
+    ParamSpec('odom.use_yaw_rate', True, 'bool',
+              'use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)'),
+    ParamSpec('odom.lever_arm', [0.0, 0.0, 0.0], 'm',
+              'wheel (axle-centre) point the odometry speed refers to, body frame FRD',
+              length=3),
+    ParamSpec('ahrs.enable', False, 'bool',
+              'use the orientation in sensor_msgs/Imu when its covariance says it is valid'),
+    ParamSpec('ahrs.heading_only', True, 'bool', 'use only the AHRS yaw (roll/pitch ignored)'),
+    ParamSpec('ahrs.declination_deg', 0.0, 'deg',
+              'magnetic declination, positive east (true = magnetic + declination)', -180, 180),
+    ParamSpec('ahrs.yaw_offset_deg', 0.0, 'deg', 'extra AHRS yaw offset, added like the '
+              'declination', -180, 180),
+    ParamSpec('ahrs.max_sigma_deg', 10.0, 'deg',
+              'ignore the AHRS orientation when its sigma exceeds this', 0.001, 180),
+    ParamSpec('zupt.enable', False, 'bool', 'zero-velocity and zero-rate updates when static'),
+    ParamSpec('zupt.sigma_velocity', 0.01, 'm/s', 'ZUPT velocity sigma', 1e-5, 1),
+    ParamSpec('zupt.sigma_rate', 1e-3, 'rad/s', 'ZARU angular-rate sigma', 1e-7, 1),
+    ParamSpec('zupt.interval', 0.2, 's', 'ZUPT/ZARU update interval while static', 1e-3, 10),
+    ParamSpec('zupt.max_speed', 0.5, 'm/s',
+              'ZUPT only while the estimated speed is below this', 0.01, 10),
+    ParamSpec('zupt.accel_tol', 0.05, 'm/s^2',
+              'ZUPT only while the compensated IMU senses less acceleration than this', 1e-3, 10),
+    ParamSpec('zupt.window', 0.5, 's', 'stationary detector window', 0.02, 10),
+    ParamSpec('zupt.accel_std', 0.05, 'm/s^2', 'detector accel-magnitude std threshold',
+              1e-4, 10),
+    ParamSpec('zupt.gyro_std', 0.005, 'rad/s', 'detector gyro-magnitude std threshold',
+              1e-6, 10),
+] + [
+    spec for k in KINDS for spec in (
+        ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',
+                  f'{k}: chi-square gate false-alarm probability (0: no gate)', 0, 0.5),
+        ParamSpec(f'gate.{k}.robust', 'none', '-',
+                  f'{k}: robust weighting instead of hard rejection', choices=_ROBUST))
+]
+
+
+_F, _M, _R, _O = FUSION_NODE, MONITOR_NODE, REPLAY, MONITOR
+_IO = [
+    ParamSpec('input.use_gnss_velocity', True, 'bool', 'read GNSS velocity (topics.vel)',
+              uses=(_F, _R)),
+    ParamSpec('input.use_wheel_odom', False, 'bool',
+              'read wheel odometry (topics.wheel_odom, its forward speed)', uses=(_F, _R)),
+    ParamSpec('input.use_observations', True, 'bool',
+              'monitor: subscribe to topics.observations (raw table)', uses=(_M,)),
+    ParamSpec('input.use_fix', True, 'bool', 'monitor: subscribe to topics.fix (NavSatFix)',
+              uses=(_M,)),
+    ParamSpec('input.imu_queue_depth', 200, 'messages',
+              'Imu subscription queue (sensor-data QoS, best effort): 200 holds 0.2 s at '
+              '1 kHz through a pause of this process', 1, 100000, uses=(_F,)),
+    ParamSpec('input.imu_mount_rpy_deg', [0.0, 0.0, 0.0], 'deg',
+              'IMU orientation in the body frame (FLU): roll, pitch, yaw', -360, 360,
+              length=3, uses=(_F, _R, _O)),
+    ParamSpec('input.default_fix_sigma_m', [5.0, 10.0], 'm',
+              'horizontal, vertical sigma for fixes with unknown covariance', 1e-3, 1e4,
+              length=2),
+    ParamSpec('input.nav_file', '', 'path',
+              'RINEX navigation file: satellite orbits and clocks in gnss.mode tight when the '
+              'observation table carries none'),
+    ParamSpec('input.imu_frame_id', '', '-', 'frame_id the Imu messages must carry ("": the '
+              'first one seen); others are rejected, counted', uses=(_F,)),
+    ParamSpec('input.gnss_frame_id', '', '-', 'frame_id of the NavSatFix or observation '
+              'messages ("": the first one seen)', uses=(_F,)),
+    ParamSpec('input.vel_frame_id', '', '-', 'frame_id of the GNSS velocity messages ("": the '
+              'first one seen)', uses=(_F,)),
+    ParamSpec('input.wheel_frame_id', '', '-', 'frame_id of the wheel odometry messages ("": '
+              'the first one seen)', uses=(_F,)),
+    ParamSpec('input.max_stamp_ahead', 1.0, 's', 'messages stamped further ahead of the node '
+              'clock are rejected (a wrong clock)', 1e-3, 1e6, uses=(_F,)),
+    ParamSpec('input.datum_lat_lon_h', None, 'deg, deg, m',
+              "monitor: the odometry's ENU datum (unset: from gnss_ins/datum)", length=3,
+              uses=(_M,)),
+    ParamSpec('input.max_prediction_age', 0.5, 's', 'an odometry older than this before the '
+              'epoch is no prediction (snapshot RAIM instead)', 1e-3, 60, uses=(_M, _O)),
+    ParamSpec('input.prediction_wait', 0.25, 's', 'how long an epoch waits (wall clock) for '
+              'the odometry that passes its stamp', 0, 10, uses=(_M,)),
+    ParamSpec('topics.imu', 'imu/data', '-', 'sensor_msgs/Imu input (a bag topic for replay: '
+              'a relative name is taken from the root, /imu/data)', uses=(_F, _R, _O)),
+    ParamSpec('topics.fix', 'gnss/fix', '-', 'sensor_msgs/NavSatFix input (gnss.mode loose)'),
+    ParamSpec('topics.observations', 'gnss/observations', '-',
+              'GNSS observation table input, sensor_msgs/PointCloud2 (gnss.mode tight)'),
+    ParamSpec('topics.vel', 'gnss/vel', '-',
+              'geometry_msgs/TwistWithCovarianceStamped GNSS velocity input', uses=(_F, _R)),
+    ParamSpec('topics.wheel_odom', 'wheel/odom', '-',
+              'nav_msgs/Odometry wheel odometry input', uses=(_F, _R)),
+    ParamSpec('topics.truth_fix', '/ground_truth/fix', '-',
+              'replay: ground-truth NavSatFix in the bag, for the accuracy report ("": none)',
+              uses=(_R,)),
+    ParamSpec('topics.truth_odometry', '/ground_truth/odometry', '-',
+              'replay: ground-truth Odometry in the bag ("": none)', uses=(_R,)),
+    ParamSpec('output.frame_id', 'map', '-',
+              'frame of the published pose (local ENU about the datum)', uses=(_F, _R)),
+    ParamSpec('output.child_frame_id', 'base_link', '-', 'body frame of the published twist',
+              uses=(_F, _R)),
+    ParamSpec('output.publish_rate', 0.0, 'Hz', 'odometry rate; 0 publishes at every IMU '
+              'sample', 0, 1e4, uses=(_F, _R)),
+    ParamSpec('output.fix_rate', 10.0, 'Hz', 'fused NavSatFix rate (at odometry stamps); 0: '
+              'with every odometry message', 0, 1e4, uses=(_F, _R)),
+    ParamSpec('output.datum_lat_lon_h', None, 'deg, deg, m',
+              'ENU datum of the odometry (unset: the first navigation solution)', length=3,
+              uses=(_F, _R)),
+    ParamSpec('output.diagnostics_rate', 1.0, 'Hz', '/diagnostics rate', 0.01, 1000,
+              uses=(_F, _M, _R)),
+    ParamSpec('output.excluded_action', 'remove', '-',
+              "monitor: 'remove' the excluded signals / failed fixes from the screened "
+              "topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX)",
+              choices=('remove', 'flag'), uses=(_M,)),
+]
+
+
+def _engine_uses(spec):
+    uses = _ENGINE_USERS + ((MONITOR_NODE,) if spec.name.startswith(MONITOR_PREFIXES) else ())
+    return ParamSpec(**{**spec.__dict__, 'uses': uses})
+
+
+PARAMS = [_engine_uses(p) for p in _ENGINE] + _IO
+PARAM_BY_NAME = {p.name: p for p in PARAMS}
+ENGINE_KEYS = frozenset(p.name for p in _ENGINE)
+
+
+def program_params(program):
+    """The declarations a program reads, in registry order."""
+    return [p for p in PARAMS if program in p.uses]
+
+
+def defaults():
+    """Flat dictionary of every parameter's default."""
+    return {p.name: p.default for p in PARAMS}
+
+
+def validate(params, program=None):
+    """
+    Check and convert values against the registry: (every key with its value, unknown keys).
+
+    ``program`` (one of `PROGRAMS`): only its keys; raises ValueError, one line naming each
+    bad key with its value, expected type, range and unit.
+    """
+    return _validate(PARAMS, params, program)
+
+
+__all__ = ['PARAMS', 'PARAM_BY_NAME', 'PROGRAMS', 'ParamSpec', 'defaults', 'validate']
