@@ -1,10 +1,10 @@
 # gnss-ins-fusion stack: fusion_node and integrity_monitor from one file; generated
-# (python -m gnss_ins_fusion.core.config stack > config/stack.yaml).  Units in [].
-# What both nodes read (the GNSS models, the integrity settings):
+# (python -m gnss_ins_fusion.apps.config_doc stack > config/stack.yaml).  Units in [].
+# What both nodes read (the GNSS models, the integrity settings, shared inputs):
 /**:
   ros__parameters:
     gnss:
-      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD
+      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
       mode: loose  # [-] loose: position/velocity fixes; tight: pseudoranges and rates (adds the receiver clock states); one of ['loose', 'tight']
     tight:
@@ -18,7 +18,7 @@
       error_correlation_time: 120.0  # [s] correlation time of the atmosphere model errors: their variance is inflated by (1 + phi)/(1 - phi), phi = exp(-epoch_interval / this) (0: white); range [0, 3600]
       code_slow_share: 0.5  # [-] share of the code noise variance that varies slowly (multipath) rather than white: the integrity tests expect the filter to follow it (0: all white); range [0, 1]
       epoch_interval: 1.0  # [s] the receiver measurement interval; range [0.01, 60]
-      clock_jump_m: 1000.0  # [m] a common pseudorange offset above this is a receiver clock jump, absorbed into the clock state (0: never); range [0, 1000000000.0]
+      clock_jump_m: 1000.0  # [m] a common pseudorange offset above this is a receiver clock jump, absorbed into the clock state (0: never); range [0, 1e+09]
     integrity:
       enable: false  # [bool] screen raw GNSS epochs in the engine: chi-square test, exclusion, windowed ramp test, protection levels (gnss.mode tight)
       p_fa: 1.0e-05  # [-] false-alarm probability per epoch; range [1e-12, 0.1]
@@ -31,12 +31,17 @@
       ramp_correlation_time: 30.0  # [s] correlation time of the slowly varying share of the normalised innovations (multipath, atmosphere model errors), for the variance of the ramp test's windowed mean; 0 treats them as white, which makes the test false-alarm; range [0, 3600]
       ramp_correlated_share: 0.5  # [-] share of the normalised innovations' variance that is correlated (their autocorrelation at one epoch); measure both on fault-free data (on the simulator: 0.47 at 1 s, 0.24 at 20 s); range [0, 1]
       max_rejection_time: 10.0  # [s] when every GNSS epoch has been rejected whole (failed fixes, or raw epochs exclusion could not repair) for this long, the next is passed on with an alert: the INS prediction is then the likelier fault (0: never); range [0, 86400]
-      hal: 40.0  # [m] horizontal alert limit; range [0.1, 10000.0]
-      val: 50.0  # [m] vertical alert limit; range [0.1, 10000.0]
-      max_speed: 70.0  # [m/s] NavSatFix jump test without an INS prediction: a step between two fixes longer than this speed allows is a jump; range [0.1, 10000.0]
+      hal: 40.0  # [m] horizontal alert limit; range [0.1, 10000]
+      val: 50.0  # [m] vertical alert limit; range [0.1, 10000]
+      max_speed: 70.0  # [m/s] NavSatFix jump test without an INS prediction: a step between two fixes longer than this speed allows is a jump; range [0.1, 10000]
     input:
-      nav_file: ''  # [path] RINEX navigation file: satellite orbits and clocks in gnss.mode tight when the observation table carries none (node)
-      default_fix_sigma_m: [5.0, 10.0]  # [m] horizontal, vertical sigma for fixes with unknown covariance (node)
+      default_fix_sigma_m: [5.0, 10.0]  # [m] horizontal, vertical sigma for fixes with unknown covariance; range [0.001, 10000]; 2 values
+      nav_file: ''  # [path] RINEX navigation file: satellite orbits and clocks in gnss.mode tight when the observation table carries none
+    topics:
+      fix: gnss/fix  # [-] sensor_msgs/NavSatFix input (gnss.mode loose)
+      observations: gnss/observations  # [-] GNSS observation table input, sensor_msgs/PointCloud2 (gnss.mode tight)
+    output:
+      diagnostics_rate: 1.0  # [Hz] /diagnostics rate; range [0.01, 1000] (read by fusion_node, integrity_monitor, replay)
 # the filter:
 fusion_node:
   ros__parameters:
@@ -44,16 +49,16 @@ fusion_node:
       grade: industrial  # [-] IMU grade preset for noise and initial biases; one of ['consumer', 'industrial', 'tactical', 'navigation', 'perfect']
       # arw: 0.15  # [deg/sqrt(h)] gyro angle random walk (None: preset); range [0, 100] (default: from imu.grade; industrial shown)
       # vrw: 0.03  # [m/s/sqrt(h)] accel velocity random walk (None: preset); range [0, 100] (default: from imu.grade; industrial shown)
-      # gyro_bias_instability: 2.0  # [deg/h] gyro bias Gauss-Markov sigma (None: preset); range [0, 100000.0] (default: from imu.grade; industrial shown)
+      # gyro_bias_instability: 2.0  # [deg/h] gyro bias Gauss-Markov sigma (None: preset); range [0, 100000] (default: from imu.grade; industrial shown)
       # gyro_bias_corr_time: 1000.0  # [s] gyro bias correlation time, inf = random constant (None: preset); range [0.001, inf] (default: from imu.grade; industrial shown)
-      # gyro_bias_turn_on: 30.0  # [deg/h] initial gyro bias sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
-      # accel_bias_instability: 0.01  # [mg] accel bias Gauss-Markov sigma (None: preset); range [0, 1000.0] (default: from imu.grade; industrial shown)
+      # gyro_bias_turn_on: 30.0  # [deg/h] initial gyro bias sigma (None: preset); range [0, 1e+06] (default: from imu.grade; industrial shown)
+      # accel_bias_instability: 0.01  # [mg] accel bias Gauss-Markov sigma (None: preset); range [0, 1000] (default: from imu.grade; industrial shown)
       # accel_bias_corr_time: 1000.0  # [s] accel bias correlation time (None: preset); range [0.001, inf] (default: from imu.grade; industrial shown)
-      # accel_bias_turn_on: 2.0  # [mg] initial accel bias sigma (None: preset); range [0, 10000.0] (default: from imu.grade; industrial shown)
-      # gyro_scale_factor: 500.0  # [ppm] gyro scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
-      # accel_scale_factor: 500.0  # [ppm] accel scale-factor sigma (None: preset); range [0, 1000000.0] (default: from imu.grade; industrial shown)
-      # gyro_range:  # [deg/s] gyro measurement range: a sample at it on any axis is saturated (flagged, its unknown excess added to the attitude covariance); None: unknown, then a value repeated exactly above 3 rad/s is taken as the rail; range [1, 100000.0] (default: unset)
-      # accel_range:  # [g] accelerometer measurement range (saturation, as imu.gyro_range; None: a value repeated exactly above 2 g is taken as the rail); range [0.1, 10000.0] (default: unset)
+      # accel_bias_turn_on: 2.0  # [mg] initial accel bias sigma (None: preset); range [0, 10000] (default: from imu.grade; industrial shown)
+      # gyro_scale_factor: 500.0  # [ppm] gyro scale-factor sigma (None: preset); range [0, 1e+06] (default: from imu.grade; industrial shown)
+      # accel_scale_factor: 500.0  # [ppm] accel scale-factor sigma (None: preset); range [0, 1e+06] (default: from imu.grade; industrial shown)
+      # gyro_range:  # [deg/s] gyro measurement range: a sample at it on any axis is saturated (flagged, its unknown excess added to the attitude covariance); None: unknown, then a value repeated exactly above 3 rad/s is taken as the rail; range [1, 100000] (default: unset)
+      # accel_range:  # [g] accelerometer measurement range (saturation, as imu.gyro_range; None: a value repeated exactly above 2 g is taken as the rail); range [0.1, 10000] (default: unset)
     states:
       scale_factors: false  # [bool] estimate gyro and accel scale factors
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
@@ -62,18 +67,18 @@ fusion_node:
       h0: 2.0e-19  # [-] receiver oscillator Allan coefficient h_0 (white frequency noise; TCXO 2e-19); range [0, 1e-15]
       h_2: 2.0e-20  # [-] receiver oscillator Allan coefficient h_-2 (random-walk frequency; TCXO 2e-20); range [0, 1e-15]
     filter:
-      cov_interval: 0.1  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1.0]
+      cov_interval: 0.1  # [s] covariance propagation interval (accumulated transition matrix); range [0.0001, 1]
       max_delay: 1.0  # [s] latest arrival of a measurement still applied at its own time; range [0, 10]
       imu_gap_warn: 0.05  # [s] IMU intervals longer than this are counted as gaps (imu_gap) and reported; set it above your IMU's own sample interval; range [0.001, 60]
       max_imu_gap: 0.5  # [s] IMU gap beyond which the interval is bridged with the last rates (counted); range [0.001, 60]
-      imu_max_rate: 35.0  # [rad/s] IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s); range [0.1, 10000.0]
-      imu_max_accel: 1600.0  # [m/s^2] IMU samples with a larger specific force are rejected as corrupt (163 g); range [1.0, 1000000.0]
+      imu_max_rate: 35.0  # [rad/s] IMU samples with a larger angular rate are rejected as corrupt (2000 deg/s); range [0.1, 10000]
+      imu_max_accel: 1600.0  # [m/s^2] IMU samples with a larger specific force are rejected as corrupt (163 g); range [1, 1e+06]
       imu_gap_reset: 5.0  # [s] IMU gap beyond which the engine resets and aligns again; range [0.001, 3600]
-      time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1000000.0]
+      time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1e+06]
       nis_window: 10  # [-] window of accepted position fixes whose mean NIS tests the filter for overconfidence; above its chi-square bound the covariance is inflated (0: off); range [0, 1000]
       reset_after_rejections: 10  # [-] after this many consecutive rejected position fixes the position is reset to the fix (raw epochs: their single-point solution); if the rejections go on for as many again, the engine aligns again (0: never); range [0, 1000]
       max_lead: 2.0  # [s] measurements stamped further ahead of the latest IMU sample are rejected (a wrong clock), not queued; range [0.01, 3600]
-      max_speed: 1000.0  # [m/s] a navigation state faster than this is not physical: the engine aligns again; range [1.0, 100000.0]
+      max_speed: 1000.0  # [m/s] a navigation state faster than this is not physical: the engine aligns again; range [1, 100000]
     init:
       static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]
       min_speed: 3.0  # [m/s] speed for heading from GNSS velocity; range [0.1, 100]
@@ -88,12 +93,12 @@ fusion_node:
       sigma_lateral: 0.1  # [m/s] NHC lateral velocity sigma; range [0.0001, 10]
       sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma; range [0.0001, 10]
       interval: 0.1  # [s] NHC update interval; range [0.001, 10]
-      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD
+      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD; 3 values
     odom:
       # sigma_speed:  # [m/s] wheel-odometry speed sigma; unset: from the message twist covariance; range [0.0001, 10] (default: unset)
-      sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0.0, 1.0]
+      sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0, 1]
       use_yaw_rate: true  # [bool] use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)
-      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD
+      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD; 3 values
     ahrs:
       enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
       heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)
@@ -139,31 +144,33 @@ fusion_node:
         p_false_alarm: 0.0001  # [-] heading: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]
         robust: none  # [-] heading: robust weighting instead of hard rejection; one of ['none', 'huber', 'igg3']
     input:
-      use_gnss_velocity: true  # [bool] subscribe to gnss/vel (node)
-      imu_queue_depth: 200  # [messages] Imu subscription queue (sensor-data QoS, best effort): 200 holds 0.2 s at 1 kHz through a pause of this process (node)
-      use_wheel_odom: false  # [bool] subscribe to wheel/odom (forward speed) (node)
-      imu_mount_rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU orientation in the body frame (FLU): roll, pitch, yaw (node)
-      imu_frame_id: ''  # [-] frame_id the Imu messages must carry ("": the first one seen); others are rejected, counted (node)
-      gnss_frame_id: ''  # [-] frame_id of the NavSatFix or observation messages ("": the first one seen) (node)
-      vel_frame_id: ''  # [-] frame_id of the GNSS velocity messages ("": the first one seen) (node)
-      wheel_frame_id: ''  # [-] frame_id of the wheel odometry messages ("": the first one seen) (node)
-      max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock are rejected (a wrong clock) (node)
+      use_gnss_velocity: true  # [bool] read GNSS velocity (topics.vel) (read by fusion_node, replay)
+      use_wheel_odom: false  # [bool] read wheel odometry (topics.wheel_odom, its forward speed) (read by fusion_node, replay)
+      imu_queue_depth: 200  # [messages] Imu subscription queue (sensor-data QoS, best effort): 200 holds 0.2 s at 1 kHz through a pause of this process; range [1, 100000] (read by fusion_node)
+      imu_mount_rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU orientation in the body frame (FLU): roll, pitch, yaw; range [-360, 360]; 3 values (read by fusion_node, replay, monitor)
+      imu_frame_id: ''  # [-] frame_id the Imu messages must carry ("": the first one seen); others are rejected, counted (read by fusion_node)
+      gnss_frame_id: ''  # [-] frame_id of the NavSatFix or observation messages ("": the first one seen) (read by fusion_node)
+      vel_frame_id: ''  # [-] frame_id of the GNSS velocity messages ("": the first one seen) (read by fusion_node)
+      wheel_frame_id: ''  # [-] frame_id of the wheel odometry messages ("": the first one seen) (read by fusion_node)
+      max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock are rejected (a wrong clock); range [0.001, 1e+06] (read by fusion_node)
+    topics:
+      imu: imu/data  # [-] sensor_msgs/Imu input (a bag topic for replay: a relative name is taken from the root, /imu/data) (read by fusion_node, replay, monitor)
+      vel: gnss/vel  # [-] geometry_msgs/TwistWithCovarianceStamped GNSS velocity input (read by fusion_node, replay)
+      wheel_odom: wheel/odom  # [-] nav_msgs/Odometry wheel odometry input (read by fusion_node, replay)
     output:
-      frame_id: map  # [-] frame of the published pose (local ENU about the datum) (node)
-      child_frame_id: base_link  # [-] body frame of the published twist (node)
-      publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample (node)
-      fix_rate: 10.0  # [Hz] fused NavSatFix rate (at odometry stamps); 0: with every odometry message (node)
-      datum_lat_lon_h: [.nan, .nan, .nan]  # [deg, deg, m] ENU datum; NaN: the first navigation solution (node)
-      diagnostics_rate: 1.0  # [Hz] /diagnostics rate (node)
+      frame_id: map  # [-] frame of the published pose (local ENU about the datum) (read by fusion_node, replay)
+      child_frame_id: base_link  # [-] body frame of the published twist (read by fusion_node, replay)
+      publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample; range [0, 10000] (read by fusion_node, replay)
+      fix_rate: 10.0  # [Hz] fused NavSatFix rate (at odometry stamps); 0: with every odometry message; range [0, 10000] (read by fusion_node, replay)
+      # datum_lat_lon_h:  # [deg, deg, m] ENU datum of the odometry (unset: the first navigation solution); 3 values (read by fusion_node, replay) (default: unset)
 # the monitor:
 integrity_monitor:
   ros__parameters:
     input:
-      use_observations: true  # [bool] subscribe to gnss/observations (raw table) (node)
-      use_fix: true  # [bool] subscribe to gnss/fix (NavSatFix) (node)
-      datum_lat_lon_h: [.nan, .nan, .nan]  # [deg, deg, m] the odometry's ENU datum; NaN: from gnss_ins/datum (node)
-      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead) (node)
-      prediction_wait: 0.25  # [s] how long an epoch waits (wall clock) for the odometry that passes its stamp (node)
+      use_observations: true  # [bool] monitor: subscribe to topics.observations (raw table) (read by integrity_monitor)
+      use_fix: true  # [bool] monitor: subscribe to topics.fix (NavSatFix) (read by integrity_monitor)
+      # datum_lat_lon_h:  # [deg, deg, m] monitor: the odometry's ENU datum (unset: from gnss_ins/datum); 3 values (read by integrity_monitor) (default: unset)
+      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead); range [0.001, 60] (read by integrity_monitor, monitor)
+      prediction_wait: 0.25  # [s] how long an epoch waits (wall clock) for the odometry that passes its stamp; range [0, 10] (read by integrity_monitor)
     output:
-      excluded_action: remove  # [-] 'remove' the excluded signals / failed fixes from the screened topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX) (node)
-      diagnostics_rate: 1.0  # [Hz] /diagnostics rate (node)
+      excluded_action: remove  # [-] monitor: 'remove' the excluded signals / failed fixes from the screened topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX); one of ['remove', 'flag'] (read by integrity_monitor)

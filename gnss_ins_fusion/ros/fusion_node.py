@@ -12,10 +12,11 @@ Publishes ``gnss_ins/odometry`` nav_msgs/Odometry (pose ENU about the datum in
 NavSatFix (transient local: the ENU datum of the odometry) and ``/diagnostics``; the
 same topics `replay` writes.  Uses header stamps, never arrival times.
 
-Every engine parameter of `gnss_ins_fusion.core.config` is declared with its default, unit,
-range and description (a NaN double means "unset": from the IMU grade, or unknown); the
-node's own parameters are in `NODE_PARAMS`.  A bad value stops the node at start with one
-clear line, not a stack trace.
+Its parameters are the registry's keys for ``fusion_node`` (`gnss_ins_fusion.core.params`:
+engine, inputs, topics, outputs), declared with their unit, range and description and
+checked at start (`node_common.declare_params`); integers are taken for float keys, an
+unset key (IMU noise from the grade, no datum) is left out or NaN.  A bad value or parameter
+file stops the node at start with one clear line, not a stack trace.
 """
 
 import math
@@ -31,46 +32,13 @@ from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odom
 from gnss_ins_fusion.msgs.health import FusionReport, status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
-from gnss_ins_fusion.ros.node_common import (COMMON_NODE_PARAMS, load_nav, ParameterError,
-                                             ros_default)
+from gnss_ins_fusion.core.param_spec import FUSION_NODE
+from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
-
-# name: (default, unit, description)
-NODE_PARAMS = {
-    'input.use_gnss_velocity': (True, 'bool', 'subscribe to gnss/vel'),
-    'input.imu_queue_depth': (200, 'messages',
-                              'Imu subscription queue (sensor-data QoS, best effort): 200 '
-                              'holds 0.2 s at 1 kHz through a pause of this process'),
-    'input.use_wheel_odom': (False, 'bool', 'subscribe to wheel/odom (forward speed)'),
-    'input.imu_mount_rpy_deg': ([0.0, 0.0, 0.0], 'deg',
-                                'IMU orientation in the body frame (FLU): roll, pitch, yaw'),
-    'input.default_fix_sigma_m': COMMON_NODE_PARAMS['input.default_fix_sigma_m'],
-    'input.nav_file': COMMON_NODE_PARAMS['input.nav_file'],
-    'input.imu_frame_id': ('', '-', 'frame_id the Imu messages must carry ("": the first '
-                           'one seen); others are rejected, counted'),
-    'input.gnss_frame_id': ('', '-', 'frame_id of the NavSatFix or observation messages '
-                            '("": the first one seen)'),
-    'input.vel_frame_id': ('', '-', 'frame_id of the GNSS velocity messages ("": the first '
-                           'one seen)'),
-    'input.wheel_frame_id': ('', '-', 'frame_id of the wheel odometry messages ("": the '
-                             'first one seen)'),
-    'input.max_stamp_ahead': (1.0, 's', 'messages stamped further ahead of the node clock '
-                              'are rejected (a wrong clock)'),
-    'output.frame_id': ('map', '-', 'frame of the published pose (local ENU about the datum)'),
-    'output.child_frame_id': ('base_link', '-', 'body frame of the published twist'),
-    'output.publish_rate': (0.0, 'Hz', 'odometry rate; 0 publishes at every IMU sample'),
-    'output.fix_rate': (10.0, 'Hz', 'fused NavSatFix rate (at odometry stamps); 0: with '
-                        'every odometry message'),
-    'output.datum_lat_lon_h': ([math.nan, math.nan, math.nan], 'deg, deg, m',
-                               'ENU datum; NaN: the first navigation solution'),
-    'output.diagnostics_rate': (1.0, 'Hz', '/diagnostics rate'),
-}
-
 
 _DRAIN_MAX = 16         # Imu messages taken per executor wake-up, at most
 
@@ -80,18 +48,14 @@ class FusionNode(Node):
 
     def __init__(self, node_name='fusion_node', **kwargs):
         super().__init__(node_name, **kwargs)
-        params = self._declare_engine_params(ParameterDescriptor, FloatingPointRange)
-        node = self._declare_node_params(ParameterDescriptor)
-        try:
-            self.engine = InsEngine(config.engine_config(params))
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from None
+        node = declare_params(self, FUSION_NODE)          # checked: ParameterError
+        self.engine = InsEngine(config.engine_config(node))
         self.lever = tuple(self.engine.cfg.lever_arm)
         rpy = node['input.imu_mount_rpy_deg']
         self.mount = imu_in.imu_mount(rpy)
         self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
         datum = node['output.datum_lat_lon_h']
-        self.datum = None if any(map(math.isnan, datum)) else (
+        self.datum = None if datum is None else (
             math.radians(datum[0]), math.radians(datum[1]), datum[2])
         self.frame_id = node['output.frame_id']
         self.child_frame_id = node['output.child_frame_id']
@@ -109,7 +73,6 @@ class FusionNode(Node):
             node['input.max_stamp_ahead'], self.get_logger().warning)
         self.rejected = self.guard.rejected
         self._now = receiving_clock(self)
-        self._warn_unknown_params()
         self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
         self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -120,14 +83,10 @@ class FusionNode(Node):
         self._datum_sent = False
         # Imu bytes are read directly (cdr.decode_imu), Odometry and NavSatFix written
         # directly (the node's time per sample at 1 kHz is mostly message handling)
-        if not isinstance(node['input.imu_queue_depth'], int) or not (
-                1 <= node['input.imu_queue_depth'] <= 100000):
-            raise ParameterError('input.imu_queue_depth [messages] must be an integer in '
-                                 f"[1, 100000], got {node['input.imu_queue_depth']!r}")
         imu_qos = QoSProfile(**{k: getattr(qos_profile_sensor_data, k) for k in (
             'reliability', 'durability', 'history')}, depth=node['input.imu_queue_depth'])
-        self._imu_sub = self.create_subscription(Imu, 'imu/data', self.on_imu, imu_qos,
-                                                 raw=True)
+        self._imu_sub = self.create_subscription(Imu, node['topics.imu'], self.on_imu,
+                                                 imu_qos, raw=True)
         self._imu_type = Imu
         self.enc_odom = cdr.OdometryEncoder(self.frame_id, self.child_frame_id)
         self.enc_fix = cdr.NavSatFixEncoder(self.child_frame_id)
@@ -138,47 +97,17 @@ class FusionNode(Node):
         if self.tight:
             # raw observations instead of fixes (both would count the same signals twice)
             self.nav = load_nav(node['input.nav_file'])
-            self.create_subscription(PointCloud2, 'gnss/observations', self.on_obs, 10)
+            self.create_subscription(PointCloud2, node['topics.observations'], self.on_obs, 10)
         else:
-            self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
+            self.create_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10)
         if node['input.use_gnss_velocity']:
-            self.create_subscription(TwistWithCovarianceStamped, 'gnss/vel', self.on_vel, 10)
+            self.create_subscription(TwistWithCovarianceStamped, node['topics.vel'],
+                                     self.on_vel, 10)
         if node['input.use_wheel_odom']:
-            self.create_subscription(Odometry, 'wheel/odom', self.on_wheel, 10)
-        self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
+            self.create_subscription(Odometry, node['topics.wheel_odom'], self.on_wheel, 10)
+        self.create_timer(1.0 / node['output.diagnostics_rate'], self.on_diag)
         self.get_logger().info(f'fusion_node up: {self.engine.cfg.imu_spec.name} IMU, '
                                f'{self.engine.idx.dim} error states')
-
-    # ---------------------------------------------------------- parameters
-    def _declare_engine_params(self, Descriptor, FloatRange):
-        out = {}
-        for p in config.PARAMS:
-            extra = {}
-            if p.lo is not None and isinstance(p.default, float) and math.isfinite(p.hi):
-                extra['floating_point_range'] = [FloatRange(from_value=float(p.lo),
-                                                            to_value=float(p.hi))]
-            desc = Descriptor(description=f'[{p.unit}] {p.description}', **extra)
-            value = self.declare_parameter(p.name, ros_default(p.default), desc).value
-            if isinstance(value, float) and math.isnan(value) and p.default is None:
-                value = None
-            elif isinstance(p.default, list):
-                value = list(value)
-            out[p.name] = value
-        return out
-
-    def _declare_node_params(self, Descriptor):
-        out = {}
-        for name, (default, unit, text) in NODE_PARAMS.items():
-            value = self.declare_parameter(
-                name, default, Descriptor(description=f'[{unit}] {text}')).value
-            out[name] = list(value) if isinstance(default, list) else value
-        return out
-
-    def _warn_unknown_params(self):
-        # rclpy keeps parameter-file values of undeclared names silently: say so
-        declared = set(self._parameters)
-        for name in sorted(set(getattr(self, '_parameter_overrides', {})) - declared):
-            self.get_logger().warning(f'unknown parameter {name!r} ignored')
 
     # ---------------------------------------------------------- inputs
     def _reject(self, topic, why):
@@ -334,6 +263,9 @@ def make_node(node_name='fusion_node', **kwargs):
 def main(args=None):
     """Console entry point (`fusion_node`; `ros2 run gnss_ins_fusion fusion_node`)."""
     from gnss_ins_fusion.ros.ros_main import spin
+    bad = check_params_files('fusion_node', args, ('fusion_node',))
+    if bad is not None:
+        return bad
     return spin('fusion_node', lambda: [make_node()], args, tune_gc=True)
 
 

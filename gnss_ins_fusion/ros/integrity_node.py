@@ -14,9 +14,10 @@ OK, the mode), and ``/diagnostics``.
 Each epoch is tested by `MonitorSession` (`integrity_session`): against the odometry stamped
 just before it, with the receiver clock eliminated; by snapshot RAIM when there is none
 (start, a reset, the fusion node not running).  An epoch waits at most
-``input.prediction_wait`` [s, wall clock] for the odometry that passes its stamp.  The
-engine parameters it shares with `fusion_node` (``gnss.*``, ``tight.*``, ``integrity.*``)
-are declared with the same names, so one YAML file configures both (config/stack.yaml).
+``input.prediction_wait`` [s, wall clock] for the odometry that passes its stamp.  Its
+parameters are the registry's keys for ``integrity_monitor`` (`gnss_ins_fusion.core.params`):
+the engine keys it shares with `fusion_node` (``gnss.*``, ``tight.*``, ``integrity.*``) and
+its own, with the same names in one YAML file for both (config/stack.yaml).
 """
 
 import collections
@@ -32,68 +33,25 @@ from gnss_ins_fusion.msgs.health import status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
 from gnss_ins_fusion.msgs.monitor_report import monitor_report, verdict_message, verdict_values
-from gnss_ins_fusion.ros.node_common import (COMMON_NODE_PARAMS, load_nav, ParameterError,
-                                             ros_default)
+from gnss_ins_fusion.core.param_spec import MONITOR_NODE
+from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import NavSatFix, PointCloud2
-
-SHARED_PREFIXES = ('gnss.', 'tight.', 'integrity.')
-# node parameters both nodes have, with the same meaning (the /** section of stack.yaml)
-SHARED_NODE_PARAMS = ('input.nav_file', 'input.default_fix_sigma_m')
-
-# name: (default, unit, description)
-NODE_PARAMS = {
-    'input.use_observations': (True, 'bool', 'subscribe to gnss/observations (raw table)'),
-    'input.use_fix': (True, 'bool', 'subscribe to gnss/fix (NavSatFix)'),
-    'input.nav_file': COMMON_NODE_PARAMS['input.nav_file'],
-    'input.default_fix_sigma_m': COMMON_NODE_PARAMS['input.default_fix_sigma_m'],
-    'input.datum_lat_lon_h': ([math.nan, math.nan, math.nan], 'deg, deg, m',
-                              "the odometry's ENU datum; NaN: from gnss_ins/datum"),
-    'input.max_prediction_age': (0.5, 's', 'an odometry older than this before the epoch is '
-                                 'no prediction (snapshot RAIM instead)'),
-    'input.prediction_wait': (0.25, 's', 'how long an epoch waits (wall clock) for the '
-                              'odometry that passes its stamp'),
-    'output.excluded_action': ('remove', '-', "'remove' the excluded signals / failed fixes "
-                               "from the screened topics, or 'flag' them (integrity_flags; "
-                               'NavSatFix status NO_FIX)'),
-    'output.diagnostics_rate': (1.0, 'Hz', '/diagnostics rate'),
-}
-
 
 class IntegrityMonitorNode(Node):
     """See the module docstring."""
 
     def __init__(self, node_name='integrity_monitor', **kwargs):
         super().__init__(node_name, **kwargs)
-        shared = {}
-        for p in config.PARAMS:
-            if p.name.startswith(SHARED_PREFIXES):
-                value = self.declare_parameter(
-                    p.name, ros_default(p.default),
-                    ParameterDescriptor(description=f'[{p.unit}] {p.description}')).value
-                if isinstance(value, float) and math.isnan(value) and p.default is None:
-                    value = None
-                shared[p.name] = list(value) if isinstance(p.default, list) else value
-        node = {}
-        for name, (default, unit, text) in NODE_PARAMS.items():
-            value = self.declare_parameter(
-                name, default, ParameterDescriptor(description=f'[{unit}] {text}')).value
-            node[name] = list(value) if isinstance(default, list) else value
-        try:
-            self.cfg = config.engine_config(shared)
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from None
-        if node['output.excluded_action'] not in ('remove', 'flag'):
-            raise ParameterError("output.excluded_action must be 'remove' or 'flag', got "
-                                 f"{node['output.excluded_action']!r}")
+        node = declare_params(self, MONITOR_NODE)         # checked: ParameterError
+        self.cfg = config.engine_config(node)
         self.flag = node['output.excluded_action'] == 'flag'
         datum = node['input.datum_lat_lon_h']
         self.session = MonitorSession(
             self.cfg, node['input.max_prediction_age'],
-            None if any(map(math.isnan, datum)) else
+            None if datum is None else
             (math.radians(datum[0]), math.radians(datum[1]), float(datum[2])))
         self.fixed_datum = self.session.datum is not None
         self.wait = float(node['input.prediction_wait'])
@@ -115,11 +73,11 @@ class IntegrityMonitorNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(NavSatFix, 'gnss_ins/datum', self.on_datum, latched)
         if node['input.use_observations']:
-            self.create_subscription(PointCloud2, 'gnss/observations', self.on_obs, 10)
+            self.create_subscription(PointCloud2, node['topics.observations'], self.on_obs, 10)
         if node['input.use_fix']:
-            self.create_subscription(NavSatFix, 'gnss/fix', self.on_fix, 10)
+            self.create_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10)
         self.create_timer(0.05, self.flush)
-        self.create_timer(1.0 / max(node['output.diagnostics_rate'], 1e-3), self.on_diag)
+        self.create_timer(1.0 / node['output.diagnostics_rate'], self.on_diag)
         self.get_logger().info(
             f'integrity_monitor up: p_fa {self.cfg.monitor.p_fa:g}, HAL '
             f'{self.cfg.monitor.hal:g} m, VAL {self.cfg.monitor.val:g} m, excluded '
@@ -249,6 +207,9 @@ def main(args=None):
     """Console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion
     integrity_monitor`)."""
     from gnss_ins_fusion.ros.ros_main import spin
+    bad = check_params_files('integrity_monitor', args, ('integrity_monitor',))
+    if bad is not None:
+        return bad
     return spin('integrity_monitor', lambda: [make_node()], args)
 
 

@@ -1,30 +1,67 @@
-"""What both nodes share: the parameter error, ROS defaults, the navigation file, params."""
+"""
+What both nodes share: their parameters declared from the registry and checked at start.
 
-import math
+Each node declares exactly the keys `core.params` lists for it, with ``dynamic_typing``
+(ROS would otherwise fix a parameter's type from its default: ``imu.arw:=1``, an integer,
+would be refused for a float key, and an unset key could not be declared); the values are
+then checked and converted by the registry's one check (`core.params.validate`).  A bad
+value, or a parameter file that is not one, is a `ParameterError` in one line.
+"""
+
+import array
+import sys
 
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
-
-# node parameters both nodes have, with the same meaning: name: (default, unit, description)
-COMMON_NODE_PARAMS = {
-    'input.default_fix_sigma_m': ([5.0, 10.0], 'm',
-                                  'horizontal, vertical sigma for fixes with unknown covariance'),
-    'input.nav_file': ('', 'path', 'RINEX navigation file: satellite orbits and clocks in '
-                       'gnss.mode tight when the observation table carries none'),
-}
+from gnss_ins_fusion.core.params import PARAM_BY_NAME, program_params, validate
+from gnss_ins_fusion.msgs.param_file import params_files, read_param_file
 
 
 class ParameterError(ValueError):
     """A parameter that cannot be used (reported in one line at start)."""
 
 
-def ros_default(value):
-    """Return the value a ROS parameter is declared with (None becomes NaN: 'unset')."""
-    return math.nan if value is None else value
+def declare_params(node, program):
+    """Declare ``program``'s keys on ``node``; their checked values {dotted key: value}."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    raw = {}
+    for spec in program_params(program):
+        desc = ParameterDescriptor(
+            description=f'[{spec.unit}] {spec.description}; {spec.expected()}',
+            dynamic_typing=True)
+        value = node.declare_parameter(spec.name, spec.default, desc).value
+        raw[spec.name] = list(value) if isinstance(value, (array.array, tuple)) else value
+    try:
+        values, _ = validate(raw, program)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+    # rclpy keeps parameter-file values of undeclared names silently: name those that no
+    # program knows (a key of another program is not a mistake in a shared file)
+    declared = set(node._parameters)
+    for name in sorted(set(getattr(node, '_parameter_overrides', {})) - declared):
+        if name not in PARAM_BY_NAME:
+            node.get_logger().warning(f'unknown parameter {name!r} ignored')
+    return values
+
+
+def check_params_files(name, args, node_names):
+    """
+    Check the ``--params-file`` files of ``args`` (rcl takes plain text silently): None, or
+    the exit code 2 after one line on stderr.
+    """
+    args = sys.argv[1:] if args is None else args
+    try:
+        for path in params_files(args):
+            values = read_param_file(path, node_names, strict=True)
+            validate({k: v for k, v in values.items() if k in PARAM_BY_NAME})
+    except (OSError, ValueError) as exc:
+        print(f'{name}: parameter error: {exc}', file=sys.stderr)
+        return 2
+    return None
 
 
 def load_nav(path):
     """
-    Load ``input.nav_file`` (`ephemeris.load_navigation`); (None, None) for none.
+    The `ephemeris.load_navigation` of ``input.nav_file``, (None, None) for none.
 
     A file that cannot be read is a `ParameterError`.
     """

@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+from gnss_ins_fusion.ros.node_common import check_params_files
+
 SCREENED_REMAPS = ('gnss/observations:=gnss/observations_screened',
                    'gnss/fix:=gnss/fix_screened')
 
@@ -42,9 +44,15 @@ def make_nodes(screened=True):
     return fusion, monitor
 
 
+NODE_NAMES = ('fusion_node', 'integrity_monitor')
+
+
 def run_one_process(params_file, screened=True, ros_args=()):
     """Both nodes in this process, one executor."""
     from gnss_ins_fusion.ros.ros_main import spin
+    bad = check_params_files('stack', ['--params-file', params_file], NODE_NAMES)
+    if bad is not None:
+        return bad
     return spin('stack', lambda: make_nodes(screened),
                 ['--ros-args', '--params-file', params_file, *ros_args], tune_gc=True)
 
@@ -53,6 +61,9 @@ def run_two_processes(params_file, screened=True, ros_args=()):
     """Each node in its own Python process; stops both when either ends, or on SIGINT or
     SIGTERM (handled here explicitly: a process started in the background inherits SIGINT
     ignored, and would never stop)."""
+    bad = check_params_files('stack', ['--params-file', params_file], NODE_NAMES)
+    if bad is not None:
+        return bad
     base = ['--ros-args', '--params-file', params_file, *ros_args]
     procs = [subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.ros.fusion_node', *base,
                                *fusion_remaps(screened)]),

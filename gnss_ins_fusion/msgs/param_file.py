@@ -1,0 +1,72 @@
+"""
+Read a ROS 2 parameter file into the registry's flat dotted keys.
+
+The file is the one the nodes take with ``--ros-args --params-file``: sections named by node
+(``/**``, ``fusion_node``, ``/integrity_monitor``...) each holding ``ros__parameters``, the
+keys nested by their dots.  A plain nested mapping (no sections) is read as one section
+where ``strict`` is off (``replay --config``).  A file that is not YAML, or is YAML but not
+such a mapping, is a ValueError in one line naming the file.
+"""
+
+import yaml
+
+WILDCARDS = ('/**', '**', '/*', '*')
+
+
+def read_param_file(path, node_names, strict=False):
+    """
+    The parameters of ``path`` that apply to any of ``node_names``, as {dotted key: value}.
+
+    Sections apply in file order (a later one wins); ``strict``: the file must have node
+    sections with ``ros__parameters`` (what rcl reads; anything else it ignores silently).
+    """
+    with open(path) as fh:
+        text = fh.read()
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}' if mark is not None else ''
+        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        raise ValueError(f'{path}: YAML syntax error{where}: {problem}') from None
+    expected = ('a mapping of node names to ros__parameters (e.g. "/**: ros__parameters: '
+                'imu: grade: consumer")')
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise ValueError(f'{path}: not a parameter file: {type(doc).__name__} where '
+                         f'{expected} was expected')
+    sections = [v for v in doc.values() if isinstance(v, dict) and 'ros__parameters' in v]
+    if not sections:
+        if strict:
+            raise ValueError(f'{path}: not a parameter file: no section with ros__parameters; '
+                             f'expected {expected}')
+        return _flatten(path, doc)
+    names = set(node_names) | {'/' + n.lstrip('/') for n in node_names}
+    out = {}
+    for key, section in doc.items():
+        if key in WILDCARDS or key in names:
+            params = section.get('ros__parameters') if isinstance(section, dict) else None
+            if not isinstance(params, dict):
+                raise ValueError(f'{path}: section {key!r}: ros__parameters must be a mapping')
+            out.update(_flatten(path, params))
+    return out
+
+
+def _flatten(path, doc):
+    out = {}
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, f'{prefix}{k}.')
+            else:
+                out[f'{prefix}{k}'] = v
+    walk(doc, '')
+    return out
+
+
+def params_files(args):
+    """The ``--params-file`` paths in a ROS command line (after ``--ros-args``)."""
+    args = list(args or ())
+    return [args[k + 1] for k, a in enumerate(args[:-1]) if a == '--params-file']
