@@ -18,14 +18,12 @@ import numpy as np
 
 from _common import ROOT, write
 from gnss_ins_fusion.apps.cli import load_params
-from gnss_ins_fusion.msgs.imu_in import imu_mount
 from gnss_ins_fusion.drivers.convert import convert_gsdc, gsdc_tables
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.gnss.gsdc import read_ground_truth
 from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
-from gnss_ins_fusion.drivers.replay import ReplayTopics
 
 DATA = ROOT.parent / 'shared' / 'data'
 
@@ -72,8 +70,7 @@ def main():
             out[f'gsdc_p_fa_{p_fa:g}'] = dict(res.as_dict(), spp_errors=errors)
     husky = DATA / 'rosbag1' / 'test1.bag'
     params = load_params(ROOT / 'config' / 'husky_test1.yaml')
-    res = monitor_bag(husky, params, ReplayTopics(fix='/fix'),
-                      mat_flu_imu=imu_mount((90.0, 0.0, 0.0)))
+    res = monitor_bag(husky, params)          # the mount and topics from the YAML file
     print('Husky (NavSatFix, against the engine\'s odometry):')
     print('\n'.join(res.lines()))
     out['husky'] = res.as_dict()

@@ -42,7 +42,8 @@ def replay_rate(bag, out, interval, helper=None):
     if out.exists():
         shutil.rmtree(out)
     t0 = time.perf_counter()
-    res = replay(bag, out, {'imu.grade': 'industrial'}, output_interval=interval,
+    res = replay(bag, out, {'imu.grade': 'industrial',
+                            'output.publish_rate': 1.0 / interval if interval else 0.0},
                  helper=helper)
     return res.messages_read, time.perf_counter() - t0, res.messages_written
 

@@ -440,12 +440,12 @@ _VARIANTS = {
 
 def variant_role(a):
     """One replay of the attribution (`_VARIANTS`), through the API, as the CLI runs it."""
-    from gnss_ins_fusion.drivers.replay import ReplayTopics, replay
-    topics = ReplayTopics()
+    from gnss_ins_fusion.drivers.replay import replay
+    params = {}
     if a.variant.startswith('no_truth'):
-        topics = ReplayTopics(truth_fix=None, truth_odom=None)
+        params = {'topics.truth_fix': '', 'topics.truth_odometry': ''}
     out = None if a.variant.endswith('no_output') else a.out
-    r = replay(a.bag, out, None, topics, progress=True)
+    r = replay(a.bag, out, params, progress=True)
     m = r.metrics
     print(json.dumps({'written': r.messages_written, 'imu': r.counters.get('imu'),
                       'horizontal_rmse_m': m.horiz_rmse_m if m else None,

@@ -150,7 +150,7 @@
       wheel_frame_id: ''  # [-] frame_id of the wheel odometry messages ("": the first one seen) (read by fusion_node)
       max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock are rejected (a wrong clock); range [0.001, 1e+06] (read by fusion_node)
       # datum_lat_lon_h:  # [deg, deg, m] monitor: the odometry's ENU datum (unset: from gnss_ins/datum); 3 values (read by integrity_monitor) (default: unset)
-      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead); range [0.001, 60] (read by integrity_monitor, monitor)
+      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead); range [0.001, 60] (read by integrity_monitor)
       prediction_wait: 0.25  # [s] how long an epoch waits (wall clock) for the odometry that passes its stamp; range [0, 10] (read by integrity_monitor)
     topics:
       imu: imu/data  # [-] sensor_msgs/Imu input (a bag topic for replay: a relative name is taken from the root, /imu/data) (read by fusion_node, replay, monitor)

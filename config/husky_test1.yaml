@@ -1,6 +1,7 @@
-# Replay settings for ../shared/data/rosbag1/test1.bag (Clearpath Husky, robot_localization
-# test data):  gnss-ins-fusion replay test1.bag --out OUT --config config/husky_test1.yaml \
-#                --fix-topic /fix --imu-mount-rpy 90 0 0
+# Settings for ../shared/data/rosbag1/test1.bag (Clearpath Husky, robot_localization test
+# data), the same for the node and for replay, no other option needed:
+#   gnss-ins-fusion replay test1.bag --out OUT --config config/husky_test1.yaml
+#   fusion_node --ros-args --params-file config/husky_test1.yaml   (with the bag played)
 # The IMU (a low-cost AHRS at ~30 Hz) is mounted with its y axis up, hence the 90 deg roll.
 # Its noise is well above the consumer preset, so the random walks and bias instabilities
 # are set here; the SBAS fixes' altitude wanders by tens of metres against a reported 1.8 m
@@ -9,9 +10,16 @@
 # Wheel odometry (--odom-topic /husky_velocity_controller/odom): the skid-steer speed is
 # about 14 % below the GNSS-aided speed (median; 0.98 to 1.36 from minute to minute) while
 # its covariance claims 0.03 m/s, and its yaw rate slips in turns; so the speed gets a 20 %
-# relative sigma and the yaw rate is not used.
+# relative sigma and the yaw rate is not used (input.use_wheel_odom: true switches it on).
 /**:
   ros__parameters:
+    input:
+      imu_mount_rpy_deg: [90.0, 0.0, 0.0]  # [deg] IMU y axis up
+      use_gnss_velocity: false      # the bag has no GNSS velocity
+    topics:
+      imu: /imu/data
+      fix: /fix
+      wheel_odom: /husky_velocity_controller/odom
     imu:
       grade: consumer
       arw: 1.0                      # [deg/sqrt(h)]

@@ -170,7 +170,7 @@ integrity_monitor:
       use_observations: true  # [bool] monitor: subscribe to topics.observations (raw table) (read by integrity_monitor)
       use_fix: true  # [bool] monitor: subscribe to topics.fix (NavSatFix) (read by integrity_monitor)
       # datum_lat_lon_h:  # [deg, deg, m] monitor: the odometry's ENU datum (unset: from gnss_ins/datum); 3 values (read by integrity_monitor) (default: unset)
-      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead); range [0.001, 60] (read by integrity_monitor, monitor)
+      max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead); range [0.001, 60] (read by integrity_monitor)
       prediction_wait: 0.25  # [s] how long an epoch waits (wall clock) for the odometry that passes its stamp; range [0, 10] (read by integrity_monitor)
     output:
       excluded_action: remove  # [-] monitor: 'remove' the excluded signals / failed fixes from the screened topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX); one of ['remove', 'flag'] (read by integrity_monitor)

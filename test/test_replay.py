@@ -2,6 +2,8 @@
 
 import json
 import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -9,9 +11,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.drivers.bag_eval import detect_outages, evaluate_bags
-from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
+from gnss_ins_fusion.drivers.replay import replay, replay_topics, summary
 from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -30,7 +31,7 @@ def sim_bag(tmp_path_factory):
 
 def test_replay_simulated_bag_accuracy_and_outputs(sim_bag, tmp_path):
     out = tmp_path / 'out'
-    res = replay(sim_bag, out, {'imu.grade': 'industrial'}, output_interval=0.05,
+    res = replay(sim_bag, out, {'imu.grade': 'industrial', 'output.publish_rate': 20.0},
                  eval_start=30.0)
     m = res.metrics
     assert m is not None and m.horiz_rmse_m < 1.0 and 1.0 < m.nees_pos_mean < 6.0
@@ -82,7 +83,7 @@ def test_helper_process_and_single_process_give_the_same_replay(sim_bag, tmp_pat
         with pytest.raises((ValueError, OSError), match='Not a directory'):
             replay(sim_bag, tmp_path / 'a_file' / 'out', {}, helper=helper)
     with pytest.raises(ValueError, match='no IMU topic'):
-        replay(sim_bag, None, {}, topics=ReplayTopics(imu='/nope'), helper=True)
+        replay(sim_bag, None, {'topics.imu': '/nope'}, helper=True)
 
 
 def test_batched_bag_writes_equal_per_message_writes(tmp_path):
@@ -93,7 +94,7 @@ def test_batched_bag_writes_equal_per_message_writes(tmp_path):
     datas = [bytes([k]) * 8 for k in range(50)]
 
     def write(path, batched):
-        w = bag_output._BagWriter(path, ReplayTopics())
+        w = bag_output._BagWriter(path, replay_topics())
         w.write('/gnss_ins/fix', 5.0, b'fix')
         if batched:
             w.write_many('/gnss_ins/odometry', stamps, datas)
@@ -137,30 +138,34 @@ def test_detect_outages():
 
 def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
     """The real ROS 1 bag (Clearpath Husky, low-cost IMU mounted y-up, SBAS fixes) replays
-    with config/husky_test1.yaml: no exception, no reset, a continuous trajectory."""
-    from gnss_ins_fusion.drivers.replay import ReplayTopics
+    with config/husky_test1.yaml alone (its mount and topics, no other option): no reset, no
+    fix rejected, a continuous trajectory of the 488 m driven (issue 14: 3,521 m when the
+    mount written in the YAML was ignored)."""
     bag = shared_data / 'rosbag1' / 'test1.bag'
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')
-    res = replay(bag, tmp_path / 'out', params, topics=ReplayTopics(fix='/fix', vel=None),
-                 mat_flu_imu=imu_in.imu_mount((90.0, 0.0, 0.0)), output_interval=0.1)
+    res = replay(bag, tmp_path / 'out', params)
     doc = summary(res)
     assert res.counters['imu'] > 11000 and res.counters['gnss_pos_accepted'] > 900
-    assert res.counters.get('resets', 0) == 0
+    assert res.counters.get('resets', 0) == 0 and 'gnss_pos_rejected' not in res.counters
     assert doc['largest_output_step_m'] < 5.0          # no jump between 0.1 s outputs
-    assert 300.0 < doc['distance_travelled_m'] < 700.0
+    assert doc['distance_travelled_m'] == pytest.approx(488.0, abs=5.0)
+    # the CLI: the same file, no warning, the same distance
+    p = subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', 'replay', str(bag),
+                        '--config', str(pathlib.Path(__file__).parent.parent / 'config' /
+                                        'husky_test1.yaml'), '--quiet'],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and 'warning' not in p.stderr, p.stderr
+    assert f"distance travelled {doc['distance_travelled_m']:.1f} m" in p.stdout
 
 
 def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
     """The same bag with the Husky's wheel odometry as well: its speed is used (the skid-steer
     settings of config/husky_test1.yaml), with no reset and no jump."""
-    from gnss_ins_fusion.drivers.replay import ReplayTopics
     bag = shared_data / 'rosbag1' / 'test1.bag'
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')
-    res = replay(bag, None, params, topics=ReplayTopics(
-        fix='/fix', vel=None, wheel_odom='/husky_velocity_controller/odom'),
-        mat_flu_imu=imu_in.imu_mount((90.0, 0.0, 0.0)))
+    res = replay(bag, None, {**params, 'input.use_wheel_odom': True})
     doc = summary(res)
     assert res.counters['odom_accepted'] > 3500 and res.counters['gnss_pos_accepted'] > 900
     assert res.counters.get('resets', 0) == 0

@@ -24,54 +24,16 @@ import math
 import pathlib
 import sys
 
-
-def load_params(path):
-    """A ROS parameter file (``/**: ros__parameters:`` or ``node: ros__parameters:``, nested)
-    to dotted engine keys; a plain nested mapping works too."""
-    import yaml
-    with open(path) as fh:
-        doc = yaml.safe_load(fh) or {}
-    if not isinstance(doc, dict):
-        raise ValueError(f'{path}: not a YAML mapping')
-    for value in doc.values():
-        if isinstance(value, dict) and 'ros__parameters' in value:
-            doc = value['ros__parameters']
-            break
-    out = {}
-
-    def walk(d, prefix):
-        for k, v in d.items():
-            if isinstance(v, dict):
-                walk(v, f'{prefix}{k}.')
-            else:
-                out[f'{prefix}{k}'] = v
-    walk(doc, '')
-    return out
-
-
-def _engine_params(path):
-    """The engine parameters of a ``--config`` file (none without one); unknown keys are
-    left out with a warning each."""
-    from gnss_ins_fusion.core import config
-    params = load_params(path) if path else {}
-    _, unknown = config.validate(params)
-    for key in unknown:
-        print(f'warning: unknown parameter {key!r} ignored', file=sys.stderr)
-    return {k: v for k, v in params.items() if k not in unknown}
+from gnss_ins_fusion.apps.cli_params import (  # noqa: F401 (load_params: public)
+    load_params, params_from_args as _params, shortcut as _shortcut,
+    tight_and_nav as _tight_and_nav)
 
 
 def cmd_replay(a):
     from gnss_ins_fusion.analysis import evaluation, metrics_table
-    from gnss_ins_fusion.msgs import imu_in
-    from gnss_ins_fusion.drivers.replay import ReplayTopics, replay, summary
-    params = _engine_params(a.config)
-    if a.tight:
-        params['gnss.mode'] = 'tight'
-    topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, vel=a.vel_topic,
-                          wheel_odom=a.odom_topic, obs=a.obs_topic)
-    res = replay(a.in_bag, a.out, params, topics, mat_flu_imu=imu_in.imu_mount(a.imu_mount_rpy),
-                 output_interval=a.output_interval, progress=not a.quiet,
-                 helper=False if a.single_process else None, nav_files=a.nav or ())
+    from gnss_ins_fusion.drivers.replay import replay, summary
+    res = replay(a.in_bag, a.out, _params(a, ('fusion_node',)), progress=not a.quiet,
+                 helper=False if a.single_process else None, nav_files=(a.nav or [])[1:])
     doc = summary(res)
     print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
           f'({res.imu_samples_per_second:.0f} IMU samples/s); wrote {res.messages_written}')
@@ -214,16 +176,8 @@ def _config_file(name):
 def cmd_monitor(a):
     from gnss_ins_fusion.analysis import evaluation
     from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
-    from gnss_ins_fusion.msgs import imu_in
-    from gnss_ins_fusion.drivers.replay import ReplayTopics
-    params = _engine_params(a.config)
-    if a.tight:
-        params['gnss.mode'] = 'tight'
-    if a.systems:
-        params['tight.systems'] = a.systems
-    topics = ReplayTopics(imu=a.imu_topic, fix=a.fix_topic, obs=a.obs_topic)
-    res = monitor_bag(a.in_bag, params, topics, nav_files=a.nav or (),
-                      mat_flu_imu=imu_in.imu_mount(a.imu_mount_rpy))
+    res = monitor_bag(a.in_bag, _params(a, ('fusion_node', 'integrity_monitor')),
+                      nav_files=(a.nav or [])[1:])
     print('\n'.join(res.lines()))
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(res.as_dict(), indent=2,
@@ -244,24 +198,22 @@ def main(argv=None):
     r = sub.add_parser('replay', help='replay a ROS 1/2 bag through the engine')
     r.add_argument('in_bag')
     r.add_argument('--out', help='output ROS 2 bag (must not exist)')
-    r.add_argument('--config', help='parameter YAML (config/fusion.yaml format)')
+    r.add_argument('--config', help='parameter YAML (config/fusion.yaml format, the nodes\' '
+                   '--params-file: its /** and fusion_node sections)')
     r.add_argument('--json', help='write the metrics JSON here')
     r.add_argument('--plot', help='write a PNG plot here (needs matplotlib)')
-    r.add_argument('--imu-topic', default='/imu/data')
-    r.add_argument('--fix-topic', default='/gnss/fix')
-    r.add_argument('--vel-topic', default='/gnss/vel')
-    r.add_argument('--odom-topic', default=None, help='wheel odometry (nav_msgs/Odometry)')
-    r.add_argument('--tight', action='store_true',
-                   help='tightly coupled: the observation tables, not the fixes '
-                   '(gnss.mode tight)')
-    r.add_argument('--obs-topic', default='/gnss/observations',
-                   help='GNSS observation tables (sensor_msgs/PointCloud2)')
-    r.add_argument('--nav', action='append', metavar='RINEX_NAV',
-                   help='RINEX navigation file(s) for tables without satellite states')
-    r.add_argument('--imu-mount-rpy', type=float, nargs=3, metavar=('R', 'P', 'Y'),
-                   help='IMU orientation in the body frame (FLU), degrees')
-    r.add_argument('--output-interval', type=float, default=0.0,
-                   help='odometry output interval [s]; 0 = every IMU sample')
+    _shortcut(r, '--imu-topic', 'sensor_msgs/Imu topic', metavar='TOPIC')
+    _shortcut(r, '--fix-topic', 'sensor_msgs/NavSatFix topic', metavar='TOPIC')
+    _shortcut(r, '--vel-topic', 'GNSS velocity topic', metavar='TOPIC')
+    _shortcut(r, '--odom-topic', 'wheel odometry (nav_msgs/Odometry) topic; also sets '
+              'input.use_wheel_odom', metavar='TOPIC')
+    _tight_and_nav(r)
+    _shortcut(r, '--obs-topic', 'GNSS observation tables (sensor_msgs/PointCloud2)',
+              metavar='TOPIC')
+    _shortcut(r, '--imu-mount-rpy', 'IMU orientation in the body frame (FLU) [deg]',
+              type=float, nargs=3, metavar=('R', 'P', 'Y'))
+    _shortcut(r, '--output-interval', 'odometry output interval [s], 0 = every IMU sample '
+              '(to output.publish_rate = 1/S)', type=float, metavar='S')
     r.add_argument('--quiet', action='store_true', help='no progress lines')
     r.add_argument('--single-process', action='store_true',
                    help='read the bag in this process (default: a helper process on a '
@@ -346,15 +298,15 @@ def main(argv=None):
         q.set_defaults(fn=cmd_convert)
     m = sub.add_parser('monitor', help='the integrity monitor over a bag, offline')
     m.add_argument('in_bag')
-    m.add_argument('--config', help='parameter YAML (config/fusion.yaml format)')
-    m.add_argument('--tight', action='store_true',
-                   help='test the observation tables (gnss.mode tight), not the fixes')
-    m.add_argument('--systems', help='tight.systems, e.g. GE')
-    m.add_argument('--nav', action='append', metavar='RINEX_NAV')
-    m.add_argument('--imu-topic', default='/imu/data')
-    m.add_argument('--fix-topic', default='/gnss/fix')
-    m.add_argument('--obs-topic', default='/gnss/observations')
-    m.add_argument('--imu-mount-rpy', type=float, nargs=3, metavar=('R', 'P', 'Y'))
+    m.add_argument('--config', help='parameter YAML (config/fusion.yaml or stack.yaml: its '
+                   '/**, fusion_node and integrity_monitor sections)')
+    _tight_and_nav(m)
+    _shortcut(m, '--systems', 'GNSS systems in tight mode, e.g. GE')
+    _shortcut(m, '--imu-topic', 'sensor_msgs/Imu topic', metavar='TOPIC')
+    _shortcut(m, '--fix-topic', 'sensor_msgs/NavSatFix topic', metavar='TOPIC')
+    _shortcut(m, '--obs-topic', 'GNSS observation tables', metavar='TOPIC')
+    _shortcut(m, '--imu-mount-rpy', 'IMU orientation in the body frame (FLU) [deg]',
+              type=float, nargs=3, metavar=('R', 'P', 'Y'))
     m.add_argument('--json', help='write the summary JSON here')
     m.set_defaults(fn=cmd_monitor)
     k = sub.add_parser('stack', help='fusion_node and integrity_monitor wired together, one '

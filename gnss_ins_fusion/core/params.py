@@ -259,7 +259,7 @@ _IO = [
               "monitor: the odometry's ENU datum (unset: from gnss_ins/datum)", length=3,
               uses=(_M,)),
     ParamSpec('input.max_prediction_age', 0.5, 's', 'an odometry older than this before the '
-              'epoch is no prediction (snapshot RAIM instead)', 1e-3, 60, uses=(_M, _O)),
+              'epoch is no prediction (snapshot RAIM instead)', 1e-3, 60, uses=(_M,)),
     ParamSpec('input.prediction_wait', 0.25, 's', 'how long an epoch waits (wall clock) for '
               'the odometry that passes its stamp', 0, 10, uses=(_M,)),
     ParamSpec('topics.imu', 'imu/data', '-', 'sensor_msgs/Imu input (a bag topic for replay: '

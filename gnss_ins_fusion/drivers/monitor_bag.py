@@ -15,13 +15,16 @@ import dataclasses
 
 import numpy as np
 
-from gnss_ins_fusion.drivers import bag_input
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
+from gnss_ins_fusion.core.param_spec import MONITOR
+from gnss_ins_fusion.core.params import validate
+from gnss_ins_fusion.drivers import bag_input
+from gnss_ins_fusion.drivers.replay import replay_topics
+from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.msgs.integrity_session import MonitorSession, NodeScreen
-from gnss_ins_fusion.drivers.replay import ReplayTopics
 
 
 @dataclasses.dataclass
@@ -62,14 +65,24 @@ class MonitorSummary:
         return out
 
 
-def monitor_bag(in_bag, params=None, topics=None, nav_files=(), mat_flu_imu=None):
-    """Run the monitor over ``in_bag`` (module docstring); a `MonitorSummary`."""
-    cfg = engine_config(params or {})
-    topics = topics or ReplayTopics()
+def monitor_bag(in_bag, params=None, nav_files=()):
+    """
+    Run the monitor over ``in_bag`` (module docstring); a `MonitorSummary`.
+
+    ``params``: the registry's keys for ``monitor`` (engine, IMU mount, topics, default fix
+    sigma, navigation file), checked; ``nav_files``: navigation files besides
+    ``input.nav_file``.
+    """
+    p, _ = validate(params or {}, MONITOR)
+    cfg = engine_config(p)
+    topics = replay_topics({k: v for k, v in p.items() if k.startswith('topics.')})
+    nav_files = [f for f in (p['input.nav_file'], *nav_files) if f]
     nav = load_navigation(*nav_files) if nav_files else (None, None)
     imu_t, gyro, accel, meas = [], [], [], []
     rejected = collections.Counter()
-    for _, _, batch in bag_input.read_events(in_bag, topics, cfg, mat_flu_imu, nav=nav,
+    for _, _, batch in bag_input.read_events(in_bag, topics, cfg,
+                                             imu_in.imu_mount(p['input.imu_mount_rpy_deg']),
+                                             tuple(p['input.default_fix_sigma_m']), nav=nav,
                                              require_imu=False):
         for ev in batch:
             if ev[0] == bag_input.IMU:

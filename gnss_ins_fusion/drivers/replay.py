@@ -2,12 +2,18 @@
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
 
+Its parameters are the registry's keys for ``replay`` (`gnss_ins_fusion.core.params`): the
+engine's, and the inputs, topics and outputs it shares with the fusion node (IMU mount,
+default fix sigma, navigation file, topic names, frames, output rates, datum), so that the
+node's YAML file gives the same solution offline.
+
 Messages are taken in the bag's recording order (arrival order, so latency is replayed as it
 happened), converted by the `gnss_ins_fusion.msgs` modules, and fed to the same `InsEngine` the
 node uses.  Written: nav_msgs/Odometry (pose ENU about the datum, twist in the body frame,
 full covariances), the fused position as NavSatFix, and diagnostic_msgs/DiagnosticArray at
-1 Hz.  When the bag holds ground truth (``/ground_truth/fix`` and ``/ground_truth/odometry``,
-as the simulator writes), the accuracy is evaluated against it.
+``output.diagnostics_rate``.  When the bag holds ground truth (``topics.truth_fix`` and
+``topics.truth_odometry``, as the simulator writes them), the accuracy is evaluated against
+it.
 """
 
 import collections
@@ -22,38 +28,61 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 from gnss_ins_fusion.drivers import bag_input, bag_output
-from gnss_ins_fusion.msgs import stamps
+from gnss_ins_fusion.msgs import imu_in, stamps
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
+from gnss_ins_fusion.core.param_spec import REPLAY
+from gnss_ins_fusion.core.params import validate
 from gnss_ins_fusion.drivers.bag_eval import detect_outages
 from gnss_ins_fusion.msgs.health import engine_status, status_message
 from gnss_ins_fusion.msgs.output_schedule import (DIAGNOSTICS, FIX as FIX_OUT, ODOMETRY,
                                                   OutputSchedule, SAMPLE)
 
-_FIX_OUT_RATE = 10.0    # [Hz] fused NavSatFix output
 _SAMPLE_INTERVAL = 0.1  # [s] the solution record and the distance travelled
-_DIAG_INTERVAL = 1.0    # [s] /diagnostics
 _RECORD_ROWS = 8192     # solution rows kept for the report (BoundedRecord): 6 MB
 
 
 @dataclasses.dataclass
 class ReplayTopics:
-    """Input and output topic names (None: not used)."""
+    """Input and output topic names of a bag (None: not used); build with `replay_topics`."""
 
-    imu: str = '/imu/data'
-    fix: str = '/gnss/fix'
-    vel: str = '/gnss/vel'
-    obs: str = '/gnss/observations'
-    wheel_odom: str = None
-    truth_fix: str = '/ground_truth/fix'
-    truth_odom: str = '/ground_truth/odometry'
-    out_odom: str = '/gnss_ins/odometry'
-    out_fix: str = '/gnss_ins/fix'
-    out_diag: str = '/diagnostics'
+    imu: str
+    fix: str
+    vel: str
+    obs: str
+    wheel_odom: str
+    truth_fix: str
+    truth_odom: str
+    out_odom: str
+    out_fix: str
+    out_diag: str
+
+
+def _bag_topic(name):
+    """Return a topic parameter as a bag topic: relative names from the root, '' unused."""
+    return None if not name else name if name.startswith('/') else '/' + name
+
+
+def replay_topics(params=None):
+    """
+    Build the `ReplayTopics` of the ``topics.*`` and ``input.use_*`` parameters (checked).
+
+    The outputs are the fusion node's topics (``gnss_ins/odometry``, ``gnss_ins/fix``,
+    ``/diagnostics``) in the root namespace.
+    """
+    p, _ = validate(params or {}, REPLAY)
+    return ReplayTopics(
+        imu=_bag_topic(p['topics.imu']), fix=_bag_topic(p['topics.fix']),
+        vel=_bag_topic(p['topics.vel']) if p['input.use_gnss_velocity'] else None,
+        obs=_bag_topic(p['topics.observations']),
+        wheel_odom=_bag_topic(p['topics.wheel_odom']) if p['input.use_wheel_odom'] else None,
+        truth_fix=_bag_topic(p['topics.truth_fix']),
+        truth_odom=_bag_topic(p['topics.truth_odometry']),
+        out_odom='/gnss_ins/odometry', out_fix='/gnss_ins/fix', out_diag='/diagnostics')
 
 
 @dataclasses.dataclass
@@ -107,25 +136,29 @@ def _diagnostics_cdr(ts, t, level, message, values):
     return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
-def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
-           output_interval=0.0, eval_start=60.0, progress=False, frame_id='map',
-           child_frame_id='base_link', default_fix_sigma=(5.0, 10.0), helper=None,
+def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, helper=None,
            nav_files=()):
-    """Replay ``in_bag`` through the engine (see the module docstring).
+    """
+    Replay ``in_bag`` through the engine (see the module docstring).
 
     Parameters
     ----------
-    params : dict   engine parameters (dotted keys)
-    mat_flu_imu : (3, 3)   IMU mounting rotation, body FLU <- IMU frame (None: aligned)
-    output_interval : float   odometry output interval [s]; 0 = every IMU sample
+    params : dict   parameters (dotted keys): the registry's keys for ``replay``, checked
+        (a bad value is a ValueError naming key, unit and range); keys of other programs
+        are checked and ignored
     eval_start : float   seconds after navigation starts before errors count
     helper : bool or None   read and decode the bag in a helper process (`bag_input`); None:
         when there is a second core
-    nav_files : RINEX navigation files for ``gnss.mode`` tight, when the observation tables
-        carry no satellite states
+    nav_files : RINEX navigation files besides ``input.nav_file``, for ``gnss.mode`` tight
+        when the observation tables carry no satellite states
     """
-    topics = topics or ReplayTopics()
-    cfg = engine_config(params or {})
+    p, _ = validate(params or {}, REPLAY)
+    cfg = engine_config(p)
+    topics = replay_topics(p)
+    mat_flu_imu = imu_in.imu_mount(p['input.imu_mount_rpy_deg'])
+    default_fix_sigma = tuple(p['input.default_fix_sigma_m'])
+    nav_files = [f for f in (p['input.nav_file'], *nav_files) if f]
+    fixed_datum = p['output.datum_lat_lon_h']
     if not pathlib.Path(in_bag).exists():
         raise FileNotFoundError(f'no such bag: {in_bag}')
     engine = InsEngine(cfg)
@@ -138,14 +171,16 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     tr = None                       # the bag's ground truth, from the last event
     fix_times = []
     fix_pos = ([], [], [])
-    datum = None
+    datum = None if fixed_datum is None else (
+        math.radians(fixed_datum[0]), math.radians(fixed_datum[1]), fixed_datum[2])
     last_fix = None
     use_helper = bag_input.helper_useful() if helper is None else helper
     if out_bag and pathlib.Path(out_bag).exists():
         raise FileExistsError(f'output bag exists: {out_bag}')
     nav = load_navigation(*nav_files) if nav_files else (None, None)
     read_args = (in_bag, topics, cfg, mat_flu_imu, default_fix_sigma, nav)
-    output = (out_bag, topics, frame_id, child_frame_id) if out_bag else None
+    output = ((out_bag, topics, p['output.frame_id'], p['output.child_frame_id']) if out_bag
+              else None)
     # the helper reads and decodes the bag, and writes the output bag (`bag_input`)
     reader = bag_input.HelperReader(read_args, {}, output) if use_helper else None
     writer = (bag_output.BagOutput(*output, sink=reader if reader is not None else None)
@@ -154,9 +189,11 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
     n_read = 0
     t_wall = time.perf_counter()
     # odometry and diagnostics only into an output bag; the solution sample always
-    schedule = OutputSchedule(output_interval if writer is not None else None,
-                              1.0 / _FIX_OUT_RATE, _SAMPLE_INTERVAL,
-                              _DIAG_INTERVAL if writer is not None else None)
+    interval = OutputSchedule.from_rate
+    schedule = OutputSchedule(
+        interval(p['output.publish_rate']) if writer is not None else None,
+        interval(p['output.fix_rate']), _SAMPLE_INTERVAL,
+        1.0 / p['output.diagnostics_rate'] if writer is not None else None)
     # bound once: called at every IMU sample
     add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
     after_sample = schedule.after_sample
@@ -184,10 +221,11 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                     if not due:
                         continue
                     _, pva, w_comp = output_row()    # PVA: lat, lon, h, v_ned, q_nb
-                    if datum is None:
+                    if writer is not None and writer.idx is None:
+                        datum = pva[0:3] if datum is None else datum
+                        writer.idx, writer.datum = engine.idx, datum
+                    elif datum is None:
                         datum = pva[0:3]
-                        if writer is not None:
-                            writer.idx, writer.datum = engine.idx, datum
                     if due & ODOMETRY:
                         P = covariance(cov_interval, copy=False)
                         write_odometry(t, pva, w_comp, P)

@@ -1,0 +1,69 @@
+"""
+The command line's parameters: a ``--config`` file and the options that set registry keys.
+
+Every option here is a shortcut for one key of `gnss_ins_fusion.core.params` (its help says
+which); an option given overrides the file.  The values are checked where they are used
+(`replay`, `monitor_bag`: one line naming key, unit and range).
+"""
+
+import sys
+
+
+def load_params(path, node_names=('fusion_node',)):
+    """
+    The parameters of a ``--config`` file for ``node_names`` (none without a file).
+
+    A ROS parameter file's ``/**`` and named sections, or a plain nested mapping; keys no
+    program knows are left out with a warning each (a key of another program is ignored
+    where it does not apply, silently).
+    """
+    from gnss_ins_fusion.core.params import PARAM_BY_NAME
+    from gnss_ins_fusion.msgs.param_file import read_param_file
+    params = read_param_file(path, node_names) if path else {}
+    for key in sorted(k for k in params if k not in PARAM_BY_NAME):
+        print(f'warning: unknown parameter {key!r} ignored', file=sys.stderr)
+    return {k: v for k, v in params.items() if k in PARAM_BY_NAME}
+
+
+# command-line shortcuts: (option, registry key, how the option's value becomes the key's)
+_SHORTCUTS = {
+    '--imu-topic': ('topics.imu', None), '--fix-topic': ('topics.fix', None),
+    '--vel-topic': ('topics.vel', None), '--obs-topic': ('topics.observations', None),
+    '--odom-topic': ('topics.wheel_odom', None),
+    '--imu-mount-rpy': ('input.imu_mount_rpy_deg', list),
+    '--output-interval': ('output.publish_rate', lambda s: 1.0 / s if s > 0 else 0.0),
+    '--systems': ('tight.systems', None),
+}
+
+
+def shortcut(parser, option, text, **kwargs):
+    """An option that sets a registry key (said so in --help); None when not given."""
+    key = _SHORTCUTS[option][0]
+    parser.add_argument(option, default=None, help=f'{text}: sets {key} (overrides --config)',
+                        **kwargs)
+
+
+def params_from_args(a, node_names):
+    """The ``--config`` file's parameters with the options given on top."""
+    params = load_params(a.config, node_names)
+    for option, (key, convert) in _SHORTCUTS.items():
+        value = getattr(a, option[2:].replace('-', '_'), None)
+        if value is not None:
+            params[key] = convert(value) if convert else value
+    if getattr(a, 'odom_topic', None):
+        params['input.use_wheel_odom'] = True
+    if a.tight:
+        params['gnss.mode'] = 'tight'
+    if a.nav:
+        params['input.nav_file'] = a.nav[0]
+    return params
+
+
+def tight_and_nav(parser):
+    """The --tight and --nav options (replay, monitor)."""
+    parser.add_argument('--tight', action='store_true',
+                        help='tightly coupled: the observation tables, not the fixes: sets '
+                        'gnss.mode tight')
+    parser.add_argument('--nav', action='append', metavar='RINEX_NAV',
+                        help='RINEX navigation file for tables without satellite states: sets '
+                        'input.nav_file (repeated: further files)')
