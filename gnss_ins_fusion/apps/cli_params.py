@@ -31,7 +31,7 @@ _SHORTCUTS = {
     '--vel-topic': ('topics.vel', None), '--obs-topic': ('topics.observations', None),
     '--odom-topic': ('topics.wheel_odom', None),
     '--imu-mount-rpy': ('input.imu_mount_rpy_deg', list),
-    '--output-interval': ('output.publish_rate', lambda s: 1.0 / s if s > 0 else 0.0),
+    '--output-interval': ('output.publish_rate', lambda s: 1.0 / s if s else 0.0),
     '--systems': ('tight.systems', None),
 }
 

@@ -137,8 +137,8 @@ def validate(specs, params, program=None):
     """
     Check ``params`` against ``specs``: (every key of the program with its value, unknown).
 
-    ``program``: only its keys are returned (others known to the registry are ignored);
-    None: every key.  ``unknown``: the sorted keys no program knows.  Raises ValueError,
+    ``program``: only its keys are returned (the others known to the registry are checked,
+    then left out); None: every key.  ``unknown``: the sorted keys no program knows.  Raises ValueError,
     one line naming each bad key, its value, the expected type, range and unit.
     """
     by_name = {s.name: s for s in specs}
@@ -148,11 +148,14 @@ def validate(specs, params, program=None):
     unknown = sorted(k for k in params if k not in by_name)
     errors = []
     for key, value in params.items():
-        if key not in mine:
+        if key not in by_name:
             continue
-        merged[key], why = check_value(by_name[key], value)
+        # a key of another program is checked too (one file for all), but not returned
+        checked, why = check_value(by_name[key], value)
         if why:
             errors.append(why)
+        elif key in mine:
+            merged[key] = checked
     if errors:
         raise ValueError('invalid parameter ' + '; '.join(errors))
     return merged, unknown

@@ -1,0 +1,156 @@
+"""
+Every kind of bad parameter value is refused at start with one line naming key, unit, range.
+
+The same cases for `replay --config`, the offline `monitor --config`, `fusion_node
+--params-file` (over DDS, in a private network namespace), `integrity_monitor` and `stack`:
+exit code 2, one line on stderr, no traceback (issue 14, "Done means" 4).
+"""
+
+import subprocess
+import sys
+
+import pytest
+
+from test_fusion_node import _netns_available
+
+# (case, YAML body under ros__parameters, what the one line must say)
+CASES = [
+    ('out_of_range', 'filter:\n  max_imu_gap: -1\n',
+     ['filter.max_imu_gap=-1', '[0.001, 60]', '(unit: s)']),
+    ('wrong_type', 'filter:\n  cov_interval: fast\n',
+     ["filter.cov_interval='fast'", 'a number in [0.0001, 1]', '(unit: s)']),
+    ('wrong_length', 'input:\n  imu_mount_rpy_deg: [90.0, 0.0]\n',
+     ['input.imu_mount_rpy_deg=[90.0, 0.0]', 'a list of 3 finite numbers in [-360, 360]',
+      '(unit: deg)']),
+    ('nan', 'input:\n  imu_mount_rpy_deg: [.nan, 0.0, 0.0]\n',
+     ['input.imu_mount_rpy_deg=[nan, 0.0, 0.0]', 'a list of 3 finite numbers',
+      '(unit: deg)']),
+    ('zero_rate', 'output:\n  diagnostics_rate: 0.0\n',
+     ['output.diagnostics_rate=0.0', '[0.01, 1000]', '(unit: Hz)']),
+    ('negative_rate', 'output:\n  publish_rate: -5.0\n',
+     ['output.publish_rate=-5.0', '[0, 10000]', '(unit: Hz)']),
+    ('unknown_choice', 'imu:\n  grade: bogus\n',
+     ["imu.grade='bogus'", "one of ['consumer', 'industrial'", '(unit: -)']),
+    ('integer_out_of_range', 'input:\n  imu_queue_depth: 0\n',
+     ['input.imu_queue_depth=0', 'a whole number in [1, 100000]', '(unit: messages)']),
+]
+FILE_CASES = [
+    ('plain_text', 'just some words, not parameters\n', ['not a parameter file']),
+    ('yaml_syntax', '/**:\n  ros__parameters:\n    imu: [grade\n', ['YAML syntax error at line']),
+]
+
+
+def _file(tmp_path, body, raw=False):
+    path = tmp_path / 'p.yaml'
+    if raw:
+        path.write_text(body)
+    else:
+        indented = ''.join('    ' + ln + '\n' for ln in body.splitlines())
+        path.write_text('/**:\n  ros__parameters:\n' + indented)
+    return path
+
+
+def _one_line(p, words):
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    assert 'Traceback' not in p.stderr, p.stderr
+    lines = [ln for ln in p.stderr.strip().splitlines() if 'parameter' in ln or 'error' in ln]
+    assert len(lines) == 1, p.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', *map(str, args)],
+                          capture_output=True, text=True, timeout=120)
+
+
+ALL = [(c, b, w, False) for c, b, w in CASES] + [(c, b, w, True) for c, b, w in FILE_CASES]
+NODE_CASES = [c for c in ALL if c[0] != 'integer_out_of_range'] + [
+    c for c in ALL if c[0] == 'integer_out_of_range']
+
+
+@pytest.mark.parametrize('case, body, words, raw', ALL, ids=[c[0] for c in ALL])
+def test_replay_refuses_a_bad_value_in_one_line(tmp_path, case, body, words, raw):
+    # the check comes before the bag is opened: no bag needed
+    p = _cli('replay', tmp_path / 'no_bag', '--config', _file(tmp_path, body, raw), '--quiet')
+    _one_line(p, words)
+
+
+@pytest.mark.parametrize('case, body, words, raw',
+                         [c for c in ALL if c[0] not in ('zero_rate', 'negative_rate',
+                                                         'integer_out_of_range')],
+                         ids=lambda v: v if isinstance(v, str) and '\n' not in v else '')
+def test_offline_monitor_refuses_a_bad_value_in_one_line(tmp_path, case, body, words, raw):
+    p = _cli('monitor', tmp_path / 'no_bag', '--config', _file(tmp_path, body, raw))
+    _one_line(p, words)
+
+
+def test_cli_shortcut_overrides_the_file_and_is_checked(tmp_path):
+    """--imu-mount-rpy over a YAML mount; a flag's bad value is refused the same way."""
+    path = _file(tmp_path, 'output:\n  publish_rate: 10.0\n')
+    p = _cli('replay', tmp_path / 'no_bag', '--config', path, '--output-interval', '-0.5',
+             '--quiet')
+    _one_line(p, ['output.publish_rate=-2.0', '[0, 10000]', '(unit: Hz)'])
+    p = _cli('replay', tmp_path / 'no_bag', '--config', path, '--output-interval', '0',
+             '--quiet')
+    assert p.returncode == 2 and 'no such bag' in p.stderr, p.stderr     # valid, no bag
+    p = _cli('replay', tmp_path / 'no_bag', '--imu-mount-rpy', 'nan', '0', '0', '--quiet')
+    _one_line(p, ['input.imu_mount_rpy_deg=[nan, 0.0, 0.0]', '(unit: deg)'])
+    help_text = ' '.join(_cli('replay', '--help').stdout.split())
+    assert 'sets input.imu_mount_rpy_deg' in help_text and 'sets topics.fix' in help_text
+
+
+needs_netns = pytest.mark.skipif(not _netns_available(),
+                                 reason='needs unshare -n (a private network namespace)')
+
+
+def _ros(module, *args):
+    return subprocess.run(['unshare', '-n', sys.executable, '-m', module, *map(str, args)],
+                          capture_output=True, text=True, timeout=60)
+
+
+@needs_netns
+@pytest.mark.parametrize('case, body, words, raw', NODE_CASES, ids=[c[0] for c in NODE_CASES])
+def test_fusion_node_refuses_a_bad_value_in_one_line(tmp_path, case, body, words, raw):
+    p = _ros('gnss_ins_fusion.ros.fusion_node', '--ros-args', '--params-file',
+             _file(tmp_path, body, raw))
+    _one_line(p, words)
+
+
+@needs_netns
+def test_fusion_node_refuses_bad_command_line_values():
+    p = _ros('gnss_ins_fusion.ros.fusion_node', '--ros-args', '-p', 'output.publish_rate:=-1')
+    _one_line(p, ['output.publish_rate=-1', '[0, 10000]', '(unit: Hz)'])
+    p = _ros('gnss_ins_fusion.ros.fusion_node', '--ros-args', '-p',
+             'input.default_fix_sigma_m:=[5.0]')
+    _one_line(p, ['input.default_fix_sigma_m', 'a list of 2 finite numbers', '(unit: m)'])
+
+
+@needs_netns
+@pytest.mark.parametrize('case, body, words, raw', [
+    ('unknown_choice', 'output:\n  excluded_action: drop\n',
+     ["output.excluded_action='drop'", "one of ['remove', 'flag']"], False),
+    ('zero_rate', 'output:\n  diagnostics_rate: 0\n',
+     ['output.diagnostics_rate=0', '[0.01, 1000]', '(unit: Hz)'], False),
+    ('nan', 'input:\n  datum_lat_lon_h: [.nan, 10.0, 5.0]\n',
+     ['input.datum_lat_lon_h', 'a list of 3 finite numbers'], False),
+    FILE_CASES[0][:2] + (FILE_CASES[0][2], True),
+], ids=['unknown_choice', 'zero_rate', 'nan', 'plain_text'])
+def test_integrity_monitor_refuses_a_bad_value_in_one_line(tmp_path, case, body, words, raw):
+    p = _ros('gnss_ins_fusion.ros.integrity_node', '--ros-args', '--params-file',
+             _file(tmp_path, body, raw))
+    _one_line(p, words)
+
+
+@needs_netns
+@pytest.mark.parametrize('case, body, words, raw',
+                         [c for c in ALL if c[0] in ('out_of_range', 'wrong_length', 'nan',
+                                                     'zero_rate', 'plain_text',
+                                                     'yaml_syntax')],
+                         ids=['out_of_range', 'wrong_length', 'nan', 'zero_rate',
+                              'plain_text', 'yaml_syntax'])
+def test_stack_refuses_a_bad_value_in_one_line(tmp_path, case, body, words, raw):
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.apps.cli',
+                        'stack', '--params-file', str(_file(tmp_path, body, raw))],
+                       capture_output=True, text=True, timeout=60)
+    _one_line(p, words)
