@@ -2,13 +2,12 @@
 
 import pathlib
 
-import yaml
-
 from gnss_ins_fusion.apps.config_doc import fusion_document, stack_document
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.param_spec import FUSION_NODE, MONITOR_NODE
 from gnss_ins_fusion.core.params import PARAMS, program_params, validate
 from gnss_ins_fusion.msgs.param_file import read_param_file
+import yaml
 
 CONFIG = pathlib.Path(__file__).resolve().parent.parent / 'config'
 

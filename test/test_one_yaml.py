@@ -10,13 +10,12 @@ import json
 import math
 import pathlib
 
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.drivers.replay import replay, summary
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
-
-from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.drivers.replay import replay, summary
 from test_fusion_node import _netns_available, _result, _run, HERE
 
 pytestmark = pytest.mark.skipif(not _netns_available(),
@@ -47,8 +46,7 @@ def test_husky_yaml_gives_the_same_solution_in_replay_and_in_the_node(shared_dat
     assert r['inputs']['imu'] == r['sent']['imu'] == res.counters['imu']
     assert r['inputs']['fix'] == r['sent']['fix'] and not r['rejected'], r['rejected']
     assert r['odom_sent'] == len(r['odom'])
-    node_counters = {k: v for k, v in r['counters'].items()}
-    assert node_counters == res.counters
+    assert r['counters'] == res.counters
     live = np.array(r['odom'])
     assert len(live) == len(offline) > 11000
     np.testing.assert_array_equal(live[:, 0], offline[:, 0])          # the same stamps
@@ -59,8 +57,11 @@ def test_husky_yaml_gives_the_same_solution_in_replay_and_in_the_node(shared_dat
 
 
 def test_node_takes_integers_for_float_parameters(tmp_path):
-    """imu.arw:=1 on the command line and arw: 1 in a parameter file (ROS would type them
-    as integers and refuse them for a float key)."""
+    """
+    Take imu.arw:=1 on the command line and arw: 1 in a parameter file.
+
+    ROS would type them as integers and refuse them for a float key.
+    """
     path = tmp_path / 'p.yaml'
     path.write_text('/**:\n  ros__parameters:\n    imu:\n      arw: 1\n    output:\n'
                     '      publish_rate: 20\n')

@@ -11,7 +11,7 @@ import sys
 
 def load_params(path, node_names=('fusion_node',)):
     """
-    The parameters of a ``--config`` file for ``node_names`` (none without a file).
+    Read the parameters of a ``--config`` file for ``node_names`` (none without a file).
 
     A ROS parameter file's ``/**`` and named sections, or a plain nested mapping; keys no
     program knows are left out with a warning each (a key of another program is ignored
@@ -37,14 +37,14 @@ _SHORTCUTS = {
 
 
 def shortcut(parser, option, text, **kwargs):
-    """An option that sets a registry key (said so in --help); None when not given."""
+    """Add an option that sets a registry key (said so in --help); None when not given."""
     key = _SHORTCUTS[option][0]
     parser.add_argument(option, default=None, help=f'{text}: sets {key} (overrides --config)',
                         **kwargs)
 
 
 def params_from_args(a, node_names):
-    """The ``--config`` file's parameters with the options given on top."""
+    """Return the ``--config`` file's parameters with the options given on top."""
     params = load_params(a.config, node_names)
     for option, (key, convert) in _SHORTCUTS.items():
         value = getattr(a, option[2:].replace('-', '_'), None)
@@ -60,7 +60,7 @@ def params_from_args(a, node_names):
 
 
 def tight_and_nav(parser):
-    """The --tight and --nav options (replay, monitor)."""
+    """Add the --tight and --nav options (replay, monitor)."""
     parser.add_argument('--tight', action='store_true',
                         help='tightly coupled: the observation tables, not the fixes: sets '
                         'gnss.mode tight')

@@ -19,7 +19,7 @@ from gnss_ins_fusion.core.params import ENGINE_KEYS, PARAM_BY_NAME, PARAMS
 
 
 def yaml_value(v):
-    """A value as YAML text that PyYAML and rcl read back the same."""
+    """Write a value as YAML text that PyYAML and rcl read back the same."""
     if isinstance(v, bool):
         return 'true' if v else 'false'
     if isinstance(v, str):
@@ -38,7 +38,7 @@ def yaml_value(v):
 
 
 def _doc(spec):
-    """The comment of one key: unit, description, range or choices, the programs."""
+    """Document one key: unit, description, range or choices, the programs."""
     if spec.choices is not None:
         rng = f'; one of {list(spec.choices)}'
     elif spec.lo is not None:
@@ -66,7 +66,7 @@ def _line(spec, indent):
 
 
 def yaml_document(specs, node_name='/**', header=()):
-    """One node section of a parameter file: ``specs`` nested by their dots, documented."""
+    """Write one node section of a parameter file: ``specs`` nested by their dots."""
     tree = {}
     for spec in specs:
         node = tree
@@ -97,12 +97,12 @@ FUSION_HEADER = (
 
 
 def fusion_document():
-    """config/fusion.yaml: every parameter with its default, unit, range and description."""
+    """Write config/fusion.yaml: every parameter, default, unit, range, description."""
     return yaml_document(PARAMS, header=FUSION_HEADER)
 
 
 def stack_document():
-    """config/stack.yaml: what both nodes read under ``/**``, the rest under each node."""
+    """Write config/stack.yaml: what both nodes read under ``/**``, the rest per node."""
     def reads(spec, program):
         return program in spec.uses
     head = ('# gnss-ins-fusion stack: fusion_node and integrity_monitor from one file; generated',

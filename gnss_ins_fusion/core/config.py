@@ -88,12 +88,12 @@ class EngineConfig:
     policies: dict
 
     def policy(self, kind):
-        """The `UpdatePolicy` for a measurement kind (one of `params.KINDS`)."""
+        """Return the `UpdatePolicy` for a measurement kind (one of `params.KINDS`)."""
         return self.policies[kind]
 
 
 def _merged(params):
-    """Every key with its checked value: ``params`` over the defaults (unknown keys left)."""
+    """Check ``params`` and merge them over the defaults (unknown keys left out)."""
     if isinstance(params, _Checked):
         return params
     merged, _ = validate(params or {})
@@ -105,7 +105,7 @@ class _Checked(dict):
 
 
 def raw_settings(params=None):
-    """The `RawSettings` of the ``tight.*`` parameters in ``params`` (defaults else)."""
+    """Build the `RawSettings` of the ``tight.*`` parameters (defaults where not given)."""
     p = _merged(params)
     return RawSettings(systems=p['tight.systems'],
                        elevation_mask_deg=p['tight.elevation_mask_deg'],
@@ -120,7 +120,7 @@ def raw_settings(params=None):
 
 
 def update_policies(params=None):
-    """The gate of each measurement kind, {kind: `UpdatePolicy`}, from ``gate.<kind>.*``."""
+    """Build the gate of each measurement kind, {kind: `UpdatePolicy`}, from ``gate.*``."""
     p = _merged(params)
     return {k: UpdatePolicy(p_false_alarm=p[f'gate.{k}.p_false_alarm'],
                             robust=p[f'gate.{k}.robust']) for k in KINDS}
@@ -208,7 +208,7 @@ def engine_config(params=None):
 
 
 def monitor_config(params=None):
-    """The `MonitorConfig` of the ``integrity.*`` parameters in ``params`` (defaults else)."""
+    """Build the `MonitorConfig` of the ``integrity.*`` parameters (defaults else)."""
     p = _merged(params)
     return MonitorConfig(
         p_fa=float(p['integrity.p_fa']), p_md=float(p['integrity.p_md']),

@@ -41,7 +41,7 @@ class ParamSpec:
 
     @property
     def kind(self):
-        """One of 'bool', 'choice', 'str', 'int', 'vector', 'float'."""
+        """Return one of 'bool', 'choice', 'str', 'int', 'vector', 'float'."""
         if self.choices is not None:
             return 'choice'
         if self.length is not None:
@@ -52,7 +52,7 @@ class ParamSpec:
         return 'float'
 
     def expected(self):
-        """What a value must be, with the unit and the range, as words."""
+        """Say what a value must be, with the unit and the range."""
         rng = (f' in [{_num(self.lo)}, {_num(self.hi)}]' if self.lo is not None else '')
         kind = self.kind
         if kind == 'choice':
@@ -138,8 +138,9 @@ def validate(specs, params, program=None):
     Check ``params`` against ``specs``: (every key of the program with its value, unknown).
 
     ``program``: only its keys are returned (the others known to the registry are checked,
-    then left out); None: every key.  ``unknown``: the sorted keys no program knows.  Raises ValueError,
-    one line naming each bad key, its value, the expected type, range and unit.
+    then left out); None: every key.  ``unknown``: the sorted keys no program knows.
+    Raises ValueError, one line naming each bad key, its value, the expected type, range
+    and unit.
     """
     by_name = {s.name: s for s in specs}
     mine = {s.name for s in specs if program is None or program in s.uses}

@@ -104,11 +104,11 @@ _ENGINE = [
               'false-alarm probability of each windowed ramp test', 1e-12, 0.1),
     ParamSpec('integrity.ramp_correlation_time', 30.0, 's',
               'correlation time of the slowly varying share of the normalised innovations '
-              '(multipath, atmosphere model errors), for the variance of the ramp test\'s '
+              "(multipath, atmosphere model errors), for the variance of the ramp test's "
               'windowed mean; 0 treats them as white, which makes the test false-alarm', 0,
               3600),
     ParamSpec('integrity.ramp_correlated_share', 0.5, '-',
-              'share of the normalised innovations\' variance that is correlated (their '
+              "share of the normalised innovations' variance that is correlated (their "
               'autocorrelation at one epoch); measure both on fault-free data (on the '
               'simulator: 0.47 at 1 s, 0.24 at 20 s)', 0, 1),
     ParamSpec('integrity.max_rejection_time', 10.0, 's',
@@ -132,7 +132,7 @@ _ENGINE = [
               'latest arrival of a measurement still applied at its own time', 0, 10),
     ParamSpec('filter.imu_gap_warn', 0.05, 's',
               'IMU intervals longer than this are counted as gaps (imu_gap) and reported; '
-              'set it above your IMU\'s own sample interval', 1e-3, 60),
+              "set it above your IMU's own sample interval", 1e-3, 60),
     ParamSpec('filter.max_imu_gap', 0.5, 's',
               'IMU gap beyond which the interval is bridged with the last rates (counted)',
               1e-3, 60),
@@ -307,12 +307,12 @@ ENGINE_KEYS = frozenset(p.name for p in _ENGINE)
 
 
 def program_params(program):
-    """The declarations a program reads, in registry order."""
+    """Return the declarations a program reads, in registry order."""
     return [p for p in PARAMS if program in p.uses]
 
 
 def defaults():
-    """Flat dictionary of every parameter's default."""
+    """Return every parameter's default, {dotted key: default}."""
     return {p.name: p.default for p in PARAMS}
 
 

@@ -13,8 +13,6 @@ and the exclusions per satellite.
 import collections
 import dataclasses
 
-import numpy as np
-
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
@@ -25,6 +23,7 @@ from gnss_ins_fusion.drivers import bag_input
 from gnss_ins_fusion.drivers.replay import replay_topics
 from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.msgs.integrity_session import MonitorSession, NodeScreen
+import numpy as np
 
 
 @dataclasses.dataclass

@@ -24,23 +24,22 @@ import pathlib
 import sys
 import time
 
-import numpy as np
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.drivers import bag_input, bag_output
-from gnss_ins_fusion.msgs import imu_in, stamps
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.analysis import evaluation
-from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.param_spec import REPLAY
 from gnss_ins_fusion.core.params import validate
+from gnss_ins_fusion.drivers import bag_input, bag_output
 from gnss_ins_fusion.drivers.bag_eval import detect_outages
+from gnss_ins_fusion.msgs import imu_in, stamps
 from gnss_ins_fusion.msgs.health import engine_status, status_message
 from gnss_ins_fusion.msgs.output_schedule import (DIAGNOSTICS, FIX as FIX_OUT, ODOMETRY,
                                                   OutputSchedule, SAMPLE)
+import numpy as np
+from rosbags.typesys import get_typestore, Stores
 
 _SAMPLE_INTERVAL = 0.1  # [s] the solution record and the distance travelled
 _RECORD_ROWS = 8192     # solution rows kept for the report (BoundedRecord): 6 MB

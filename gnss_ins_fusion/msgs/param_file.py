@@ -15,7 +15,7 @@ WILDCARDS = ('/**', '**', '/*', '*')
 
 def read_param_file(path, node_names, strict=False):
     """
-    The parameters of ``path`` that apply to any of ``node_names``, as {dotted key: value}.
+    Read the parameters of ``path`` for any of ``node_names``: {dotted key: value}.
 
     Sections apply in file order (a later one wins); ``strict``: the file must have node
     sections with ``ros__parameters`` (what rcl reads; anything else it ignores silently).
@@ -67,6 +67,6 @@ def _flatten(path, doc):
 
 
 def params_files(args):
-    """The ``--params-file`` paths in a ROS command line (after ``--ros-args``)."""
+    """Return the ``--params-file`` paths of a ROS command line."""
     args = list(args or ())
     return [args[k + 1] for k, a in enumerate(args[:-1]) if a == '--params-file']

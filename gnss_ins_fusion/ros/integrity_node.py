@@ -198,6 +198,7 @@ class IntegrityMonitorNode(Node):
         self.pub_diag.publish(arr)
 
 
+
 def make_node(node_name='integrity_monitor', **kwargs):
     """Create the node (`IntegrityMonitorNode`; ``kwargs`` as `rclpy.node.Node` takes them)."""
     return IntegrityMonitorNode(node_name, **kwargs)

@@ -21,7 +21,7 @@ class ParameterError(ValueError):
 
 
 def declare_params(node, program):
-    """Declare ``program``'s keys on ``node``; their checked values {dotted key: value}."""
+    """Declare ``program``'s keys on ``node``; return their checked values by key."""
     from rcl_interfaces.msg import ParameterDescriptor
     raw = {}
     for spec in program_params(program):
@@ -45,8 +45,9 @@ def declare_params(node, program):
 
 def check_params_files(name, args, node_names):
     """
-    Check the ``--params-file`` files of ``args`` (rcl takes plain text silently): None, or
-    the exit code 2 after one line on stderr.
+    Check the ``--params-file`` files of ``args``: None, or 2 after one line on stderr.
+
+    rcl takes a file of plain text silently; its values are checked here too.
     """
     args = sys.argv[1:] if args is None else args
     try:
@@ -61,7 +62,7 @@ def check_params_files(name, args, node_names):
 
 def load_nav(path):
     """
-    The `ephemeris.load_navigation` of ``input.nav_file``, (None, None) for none.
+    Load ``input.nav_file`` (`ephemeris.load_navigation`), (None, None) for none.
 
     A file that cannot be read is a `ParameterError`.
     """

@@ -1,6 +1,7 @@
 """
-Runs inside a private network namespace (see test_one_yaml.py): the fusion node from one
-parameter file, fed the Husky bag by `play` paced by the node (one message at a time, in the
+Run the fusion node from one parameter file on the Husky bag, in a private namespace.
+
+See test_one_yaml.py: `play` feeds the bag paced by the node (one message at a time, in the
 bag's order, as replay reads it); prints the odometry it published as a JSON summary.
 
     husky_check.py BAG PARAMS_YAML
