@@ -14,6 +14,7 @@ import sys
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
 from gnss_ins_fusion.core.params import PARAM_BY_NAME, program_params, validate
 from gnss_ins_fusion.msgs.param_file import params_files, read_param_file
+from rcl_interfaces.msg import ParameterDescriptor
 
 
 class ParameterError(ValueError):
@@ -22,7 +23,6 @@ class ParameterError(ValueError):
 
 def declare_params(node, program):
     """Declare ``program``'s keys on ``node``; return their checked values by key."""
-    from rcl_interfaces.msg import ParameterDescriptor
     raw = {}
     for spec in program_params(program):
         desc = ParameterDescriptor(
