@@ -1,8 +1,10 @@
 """Broken files and parameter files: a clear one-line error (exit code 2), never a stack
 trace, and a parameter file's unknown keys warned about, missing ones defaulted."""
 
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -11,6 +13,31 @@ from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_i
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from test_fusion_node import _netns_available
+
+
+def run_node_until_up(args, timeout=90.0):
+    """
+    Start fusion_node (private network namespace), stop it with SIGINT once it is up.
+
+    Return everything it printed.  Waiting for the line, not a fixed time: a loaded machine
+    takes more than 4 s to import the package (seen in a full run).
+    """
+    proc = subprocess.Popen(['unshare', '-n', sys.executable, '-m',
+                             'gnss_ins_fusion.ros.fusion_node', *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    deadline = time.monotonic() + timeout
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            if 'fusion_node up' in line or time.monotonic() > deadline:
+                proc.send_signal(signal.SIGINT)
+                break
+        rest, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return ''.join(lines) + (rest or '')
 
 
 def _cli(*args):
@@ -84,10 +111,7 @@ def test_node_warns_about_unknown_parameters_and_defaults_the_rest(tmp_path):
     f = tmp_path / 'p.yaml'
     f.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: tactical\n'
                  '      grde: consumer\n    input:\n      imu_topic_typo: x\n')
-    p = subprocess.run(['unshare', '-n', 'timeout', '-s', 'INT', '4', sys.executable, '-m',
-                        'gnss_ins_fusion.ros.fusion_node', '--ros-args', '--params-file', str(f)],
-                       capture_output=True, text=True, timeout=60)
-    out = p.stdout + p.stderr
+    out = run_node_until_up(['--ros-args', '--params-file', str(f)])
     assert 'fusion_node up: tactical IMU' in out, out
     assert "unknown parameter 'imu.grde' ignored" in out
     assert "unknown parameter 'input.imu_topic_typo' ignored" in out

@@ -104,11 +104,10 @@ def test_bad_parameter_is_one_clear_line(tmp_path):
 
 def test_node_starts_with_the_documented_parameter_file():
     yaml = HERE.parent / 'config' / 'fusion.yaml'
-    p = subprocess.run(['unshare', '-n', 'timeout', '-s', 'INT', '4', sys.executable, '-m',
-                        'gnss_ins_fusion.ros.fusion_node', '--ros-args', '--params-file', str(yaml)],
-                       capture_output=True, text=True, timeout=60)
-    assert 'fusion_node up' in p.stdout + p.stderr, p.stderr
-    assert 'Traceback' not in p.stderr
+    from test_bad_files import run_node_until_up
+    out = run_node_until_up(['--ros-args', '--params-file', str(yaml)])
+    assert 'fusion_node up' in out, out
+    assert 'Traceback' not in out and 'warn' not in out.lower(), out
 
 
 def test_play_publishes_a_bag_with_clock(tmp_path):

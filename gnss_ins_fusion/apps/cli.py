@@ -27,7 +27,6 @@ import sys
 from gnss_ins_fusion.apps.cli_params import (  # noqa: F401 (load_params: public)
     load_params, params_from_args as _params, shortcut as _shortcut,
     tight_and_nav as _tight_and_nav)
-import numpy as np
 
 
 def cmd_replay(a):

@@ -27,12 +27,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,
                                   wheel_in)
 from gnss_ins_fusion.msgs.health import FusionReport, status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
-from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
 from nav_msgs.msg import Odometry
 from rclpy.node import Node

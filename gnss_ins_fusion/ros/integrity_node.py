@@ -28,17 +28,18 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.gnss import obs_table
+from gnss_ins_fusion.core.param_spec import MONITOR_NODE
 from gnss_ins_fusion.msgs import cdr, gnss_in, obs_cloud, stamps
 from gnss_ins_fusion.msgs.health import status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
 from gnss_ins_fusion.msgs.monitor_report import monitor_report, verdict_message, verdict_values
-from gnss_ins_fusion.core.param_spec import MONITOR_NODE
 from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import NavSatFix, PointCloud2
+
 
 class IntegrityMonitorNode(Node):
     """See the module docstring."""
@@ -196,7 +197,6 @@ class IntegrityMonitorNode(Node):
             values)])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
-
 
 
 def make_node(node_name='integrity_monitor', **kwargs):
