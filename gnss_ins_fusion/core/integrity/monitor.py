@@ -1,6 +1,6 @@
 """The integrity monitor's core: one GNSS epoch tested against the INS prediction.
 
-    mon = IntegrityMonitor(MonitorConfig(p_fa=1e-5, max_exclusions=1))
+    mon = IntegrityMonitor(config.monitor_config({'integrity.p_fa': 1e-5}))   # core.config
     res = mon.check_raw(meas, nav, P, idx)      # MonitorResult; res.screened is the epoch to use
     res = mon.check_raw(meas, nav, P, idx, clock_known=False)   # prediction without a clock
     res = mon.check_snapshot(meas, idx)         # no prediction: snapshot RAIM
