@@ -117,13 +117,13 @@ def test_one_satellite_is_one_row_and_elevation_mask():
     epoch = _exact_epoch(nav, n_sats=1, systems='G')
     meas = GnssRaw(10.0, 1.3e9, settings=RawSettings(systems='G', elevation_mask_deg=-90.0),
                    **epoch)
-    z, H, _ = meas.model(nav, StateIndex.build(clock=True))
-    assert z.shape == (2,) and meas.used == ['G01']
+    lin = meas.linearize(nav, StateIndex.build(clock=True))
+    assert lin.z.shape == (2,) and lin.used == ['G01'] and lin.groups == {'G01': [0, 1]}
     # a mask above the satellite removes it
     high = GnssRaw(10.0, 1.3e9, settings=RawSettings(systems='G', elevation_mask_deg=89.9),
                    **epoch)
-    z, H, R = high.model(nav, StateIndex.build(clock=True))
-    assert z.shape == (0,) and high.used == []
+    lin = high.linearize(nav, StateIndex.build(clock=True))
+    assert lin.z.shape == (0,) and lin.used == []
 
 
 def test_common_code_offset_is_the_clock_jump():

@@ -79,9 +79,11 @@ def test_hot_path_state_is_plain_floats(drive):
     truth, imu = drive
     eng, _, _ = _run(truth, imu, GnssConfig(rate=5.0))
     assert eng.counters['gnss_pos_accepted'] > 100
-    hot = (eng._pva, eng._vel_prev, eng._bg, eng._ba, eng._sg, eng._sa, eng._w_comp,
-           eng._f_comp, eng._dth_prev, eng._dv_prev, eng._last[1], eng._last[2])
-    kinds = {type(x).__name__ for group in hot for x in group} | {type(eng._t).__name__}
+    nom, prop = eng.propagator.nominal, eng.propagator
+    hot = (nom.pva, nom.vel_prev, nom.gyro_bias, nom.accel_bias, nom.gyro_scale,
+           nom.accel_scale, nom.rate_comp, nom.force_comp, prop.dth_prev, prop.dv_prev,
+           prop.last[1], prop.last[2])
+    kinds = {type(x).__name__ for group in hot for x in group} | {type(prop.t).__name__}
     assert kinds == {'float'}
 
 
@@ -199,7 +201,7 @@ def test_engine_injection_equals_state_correct():
     eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
     eng.initialize(nav, np.eye(eng.idx.dim))
     dx = np.random.default_rng(0).normal(size=eng.idx.dim) * 1e-3
-    eng._inject(eng.nav_state(), dx)
+    eng.propagator.nominal.inject(dx, eng.idx)
     got, want = eng.nav_state(), correct(nav, dx, eng.idx)
     for f in ('lat', 'lon', 'h', 'clock_bias', 'clock_drift'):
         assert getattr(got, f) == pytest.approx(getattr(want, f), rel=1e-12, abs=1e-12), f

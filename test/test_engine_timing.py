@@ -66,9 +66,9 @@ def test_history_stays_bounded_with_fast_aiding(static):
     for k in range(1, len(imu.t)):
         e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
         if k % 500 == 0:
-            sizes.append(len(e._log))
+            sizes.append(len(e.timeline.log))
     assert max(sizes) < 200 and max(sizes) - min(sizes) < 20
-    assert imu.t[-1] - e._checkpoints[0].t < 1.5
+    assert imu.t[-1] - e.timeline.checkpoints[0].t < 1.5
 
 
 def test_late_fixes_with_constraints_equal_on_time():
@@ -174,7 +174,7 @@ def test_start_at_the_fix_stamp_when_the_fix_comes_first():
             j += 1
         e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
         if e.kf is not None and t_start is None:
-            t_start = e._t_start
+            t_start = e.startup.t_start
             break
     i = np.argmin(np.abs(truth.t - t_start))
     assert abs(truth.t[i] - t_start) < 1e-9
@@ -197,7 +197,7 @@ def test_fix_ahead_of_the_imu_defers_the_start_and_loses_no_sample():
             j += 1
         assert e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
         if e.kf is not None and t_start is None:
-            t_start = e._t_start
+            t_start = e.startup.t_start
     assert e.counters['imu_time_not_increasing'] == 0
     assert e.counters['imu'] == len(imu.t) and e.counters['starts'] == 1
     i = int(np.argmin(np.abs(truth.t - t_start)))

@@ -167,6 +167,6 @@ def test_engine_accounts_for_every_imu_sample(events, saturating):
             assert np.isfinite([n.lat, n.lon, n.h, *n.vel_ned, *n.quat_nb]).all()
             assert np.isfinite(eng.kf.P).all()
     c = eng.counters
-    held = int(eng._jump_held is not None)
+    held = int(eng.imu_guard.jump_held is not None)
     assert (c['imu'] + c['imu_nonfinite'] + c['imu_out_of_range']
             + c['imu_time_not_increasing'] + c['imu_stamp_outliers'] + held) == calls, dict(c)

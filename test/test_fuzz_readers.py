@@ -400,8 +400,10 @@ def _raw_properties(table, touched, meas):
         return            # the engine stops at check(); out-of-week times: see below
     nav, idx = _nav(), StateIndex.build(lever_arm=True, clock=True, n_isb=2)
     with np.errstate(all='ignore'):                    # 1e300 values overflow, as expected
-        z, H, R = meas.model(nav, idx)
-    event(f'model: {len(meas.used)} of {len(meas.sats)} rows used')
+        lin = meas.linearize(nav, idx)
+    z, H, R = lin.z, lin.H, lin.R
+    event(f'model: {len(lin.used)} of {len(meas.sats)} rows used')
+    meas = lin                                          # used, used_rate of that model
     assert z.shape == (len(meas.used) + len(meas.used_rate),) and H.shape == (len(z), idx.dim)
     assert R.shape == (len(z), len(z))
     if len(set(ids)) == len(ids):
@@ -484,8 +486,9 @@ def test_gnss_raw_drops_absurd_rows(column, bad):
     t = _plausible_table().copy()
     t[column][0] = bad
     meas = GnssRaw.from_table(10.0, t, None, None, settings=_RAW)
-    z, _, R = meas.model(_nav(), StateIndex.build(clock=True, n_isb=2))
-    assert 'G01' not in meas.used and np.isfinite(z).all() and abs(z).max() < 1e7
+    lin = meas.linearize(_nav(), StateIndex.build(clock=True, n_isb=2))
+    z, R = lin.z, lin.R
+    assert 'G01' not in lin.used and np.isfinite(z).all() and abs(z).max() < 1e7
     assert np.isfinite(R).all() and sum(meas.dropped.values()) == 1
 
 
@@ -493,8 +496,8 @@ def test_gnss_raw_rate_row_needs_the_satellite_velocity():
     t = _plausible_table().copy()
     t['sat_vx'][0] = t['sat_vy'][0] = t['sat_vz'][0] = np.nan
     meas = GnssRaw.from_table(10.0, t, None, None, settings=_RAW)
-    meas.model(_nav(), StateIndex.build(clock=True, n_isb=2))
-    assert 'G01' not in meas.used_rate and 'G01' in meas.used
+    lin = meas.linearize(_nav(), StateIndex.build(clock=True, n_isb=2))
+    assert 'G01' not in lin.used_rate and 'G01' in lin.used
     assert meas.dropped == {'satellite velocity': 1}
 
 

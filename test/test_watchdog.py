@@ -165,14 +165,14 @@ def test_measurement_from_the_future_is_rejected_not_queued(drive):
     m = drive[2][-2][1]
     far = GnssPosition(e.time + 100.0, m.lat, m.lon, m.h, m.cov_ned)
     e.add_measurement(far)
-    assert e.counters['gnss_pos_from_future'] == 1 and not e._pending
+    assert e.counters['gnss_pos_from_future'] == 1 and not e.timeline.pending
 
 
 def test_watchdog_realigns_on_a_state_that_is_not_finite(drive):
     e = _run(drive, t_end=50.0)
-    p = list(e._pva)
+    p = list(e.propagator.nominal.pva)
     p[3] = math.nan                  # a numerical failure somewhere upstream
-    e._pva = tuple(p)
+    e.propagator.nominal.pva = tuple(p)
     truth, imu, _ = drive
     k = int(np.searchsorted(imu.t, 50.0))
     for j in range(k, k + 150):        # the watchdog looks once a second

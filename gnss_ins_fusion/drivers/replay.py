@@ -216,8 +216,9 @@ def replay(in_bag, out_bag=None, params=None, topics=None, mat_flu_imu=None,
                 elif kind == FIX:
                     m = ev[1]
                     fix_times.append(m.time)
-                    if hasattr(m, 'lat'):               # raw epochs have no position
-                        for lst, v in zip(fix_pos, (m.lat, m.lon, m.h)):
+                    lla = m.fix_lla()                   # raw epochs have no position
+                    if lla is not None:
+                        for lst, v in zip(fix_pos, lla):
                             lst.append(v)
                     last_fix = m.time
                     engine.add_measurement(m)

@@ -93,6 +93,31 @@ def antenna_lla(nav, lever_arm):
     return lat, lon, nav.h - d_ned[2]
 
 
+def antenna_velocity(nav, lever_arm):
+    """
+    Earth-referenced velocity of the antenna at ``lever_arm`` (FRD, m), resolved in NED.
+
+    r_ea^e = r_eb^e + C_b^e l^b differentiated in the ECEF frame, where a GNSS receiver
+    measures velocity: d C_b^e / dt = C_b^e [omega_eb^b x], omega_eb^b = omega_ib^b -
+    C_n^b omega_ie^n, hence, resolved in NED [Groves 2013, Sec. 14.2.1, the lever-arm
+    velocity; Shin 2005, Sec. 4.1]:
+
+        v_ant = v + C_b^n (omega_ib^b x l) - omega_ie^n x (C_b^n l)
+
+    Only the Earth rate enters: the transport rate omega_en turns the NED axes, not the
+    antenna relative to the Earth (test_aiding_gnss checks this against a finite
+    difference of the antenna position on a simulated drive).  Returns (v_ant, C_b^n l,
+    C_b^n (omega x l), omega_ib^b, omega_ie^n) for the Jacobians.
+    """
+    c_nb = nav.mat_nb
+    lever = np.asarray(lever_arm, dtype=float)
+    omega = np.asarray(nav.omega_ib_b, dtype=float)
+    w_ie = earth.earth_rate_ned(nav.lat)
+    c_l = c_nb @ lever
+    c_wl = c_nb @ cross3(omega, lever)
+    return np.asarray(nav.vel_ned, dtype=float) + c_wl - cross3(w_ie, c_l), c_l, c_wl, omega, w_ie
+
+
 class GnssPosition(Measurement):
     """GNSS antenna position fix (loosely coupled).
 
@@ -138,6 +163,14 @@ class GnssPosition(Measurement):
             return 'position off the Earth'
         return _cov_problem(self.cov_ned)
 
+    def reset_fix(self):
+        """The fix itself."""
+        return self
+
+    def fix_lla(self):
+        """(lat, lon, h) of the fix."""
+        return self.lat, self.lon, self.h
+
     def model(self, nav, idx):
         """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""
         lever = select_lever_arm(nav, idx, self.lever_arm)
@@ -176,13 +209,11 @@ class GnssVelocity(Measurement):
 
     Notes
     -----
-    Predicted antenna velocity [Shin; Groves Sec. 14.2-style, here with the full
-    rate of the NED frame omega_in = omega_ie + omega_en, i.e. v + C_b^n (omega_nb^b x l)]:
-        v_ant = v + C_b^n (omega_ib^b x l) - (omega_ie^n + omega_en^n) x (C_b^n l)
-    (Groves' ECEF derivation carries omega_ie only; the omega_en term is |v| |l| / R, about
-    1e-5 m/s.)  H blocks: VEL, ATT, BG, SG (when present), LEVER (when estimated).  The
-    dependence on position through omega_ie(lat), omega_en(lat, h) is below 1e-10 (m/s)/m
-    and is left out.
+    Predicted antenna velocity, Earth-referenced (`antenna_velocity`, the same model as the
+    tightly coupled pseudorange rates):
+        v_ant = v + C_b^n (omega_ib^b x l) - omega_ie^n x (C_b^n l)
+    H blocks: VEL, ATT, BG, SG (when present), LEVER (when estimated).  The dependence on
+    position through omega_ie(lat) is below 1e-10 (m/s)/m and is left out.
     """
 
     kind = 'gnss_vel'
@@ -211,19 +242,13 @@ class GnssVelocity(Measurement):
             H = np.zeros((3, idx.dim))
             H[:, idx.VEL] = np.eye(3)
             return vel - self.vel_ned, H, self.cov_ned.copy()
+        v_ant, c_l, c_wl, omega, w_ie = antenna_velocity(nav, lever)
         c_nb = nav.mat_nb
-        omega = np.asarray(nav.omega_ib_b, dtype=float)
-        omega_in = earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h, vel)
-        c_l = c_nb @ lever
-        c_wl = c_nb @ cross3(omega, lever)
-        # v_ant = v + C (w_ib x l) - w_in x (C l)  [Groves Sec. 14.2; Shin]
-        z = vel + c_wl - cross3(omega_in, c_l) - self.vel_ned
-
+        z = v_ant - self.vel_ned
         H = np.zeros((3, idx.dim))
-        # d/dv: I + [(C l) x] d omega_en / dv   (from -w_in x C l = (C l) x w_in)
-        H[:, idx.VEL] = np.eye(3) + skew(c_l) @ transport_rate_vel_jacobian(nav.lat, nav.h)
-        # C_est a = C a + (C a) x phi  ->  [(C (w x l)) x] - [w_in x][(C l) x]
-        H[:, idx.ATT] = skew(c_wl) - skew(omega_in) @ skew(c_l)
+        H[:, idx.VEL] = np.eye(3)
+        # C_est a = C a + (C a) x phi  ->  [(C (w x l)) x] - [w_ie x][(C l) x]
+        H[:, idx.ATT] = skew(c_wl) - skew(w_ie) @ skew(c_l)
         # C (w x l) = -C [l x] w  and  d w / d(dBG), d w / d(dSG)
         d_bg, d_sg = gyro_rate_jacobians(nav)
         c_lx = c_nb @ skew(lever)
@@ -231,6 +256,6 @@ class GnssVelocity(Measurement):
         if idx.SG is not None:
             H[:, idx.SG] = -c_lx @ d_sg
         if idx.LEVER is not None:
-            # d/dl: C [w x] - [w_in x] C
-            H[:, idx.LEVER] = c_nb @ skew(omega) - skew(omega_in) @ c_nb
+            # d/dl: C [w x] - [w_ie x] C
+            H[:, idx.LEVER] = c_nb @ skew(omega) - skew(w_ie) @ c_nb
         return z, H, self.cov_ned.copy()

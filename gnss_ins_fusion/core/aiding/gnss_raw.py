@@ -21,24 +21,23 @@ engine absorbs it into the clock state before the update (`correction`), so a ju
 reaches the position.
 """
 
-import collections
 import copy
 import dataclasses
 import math
 
 import numpy as np
 
+from gnss_ins_fusion.core.aiding import raw_jacobian, raw_rows
+from gnss_ins_fusion.core.aiding.gnss import (antenna_lla, antenna_velocity, GnssPosition,
+                                              GnssVelocity, select_lever_arm)
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.aiding.gnss import (GnssPosition, GnssVelocity, antenna_lla,
-                                              gyro_rate_jacobians, select_lever_arm,
-                                              transport_rate_vel_jacobian)
-from gnss_ins_fusion.core.nav.attitude import cross3, skew
+from gnss_ins_fusion.core.nav.attitude import skew
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, SatState,
                                                  group_delay, satellite_state)
 from gnss_ins_fusion.core.gnss.spp import (FREQ_HZ, GivenSource, SppConfig, day_of_year,
                                            solve_epoch)
-from gnss_ins_fusion.core.filter.measurement import Measurement
+from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
 
 _OMEGA_E = OMEGA_E_GPS
 
@@ -80,27 +79,11 @@ class RawSettings:
         return (1.0 + phi) / (1.0 - phi)
 
 
-# what a GNSS receiver can produce; rows outside are made unusable (`GnssRaw._screen_rows`)
-ROW_LIMITS = {
-    'pseudorange': (1e6, 1e8),        # [m] MEO to GEO satellites: 2e7 to 4.2e7
-    'sat_range': (1e7, 1e8),          # [m] satellite distance from the Earth's centre
-    'sigma': (0.0, 1e4),              # [m]
-    'sat_clock': (-1e6, 1e6),         # [m] (3.3 ms; broadcast offsets stay below 1 ms)
-    'iono': (-1.0, 1e3),              # [m]
-    'tropo': (-1.0, 1e2),             # [m]
-    'cn0': (0.0, 100.0),              # [dB-Hz]
-    'rate': (-1e5, 1e5),              # [m/s] (satellite motion plus a free receiver clock)
-    'rate_sigma': (0.0, 1e3),         # [m/s]
-}
+class RawLinearization(Linearization):
+    """A raw epoch's `Linearization`, with the satellites of its code rows (``used``) and of
+    its rate rows (``used_rate``), in row order."""
 
-
-def _outside(x, limit):
-    """Finite-or-given values outside ``ROW_LIMITS[limit]`` (NaN: not given, passes; Inf
-    fails)."""
-    lo, hi = ROW_LIMITS[limit]
-    given = ~np.isnan(x)
-    with np.errstate(invalid='ignore'):
-        return given & ~((x > lo) & (x < hi))
+    __slots__ = ('used', 'used_rate')
 
 
 class GnssRaw(Measurement):
@@ -144,54 +127,7 @@ class GnssRaw(Measurement):
         self.settings = settings
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
         self.system_index = np.array([settings.systems.index(s[0]) for s in self.sats], int)
-        self.dropped = self._screen_rows()
-        self.used = []          # satellites of the last model()'s code rows (above the mask)
-        self.used_rate = []     # and of its rate rows
-
-    def _screen_rows(self):
-        """Rows no receiver can produce are made unusable (pseudorange or rate set to NaN);
-        returns {reason: rows} (`ROW_LIMITS`).  NaN in an optional column means "not given"
-        and stays; an unknown satellite velocity makes the rate row unusable."""
-        out = collections.Counter()
-        with np.errstate(over='ignore', invalid='ignore'):
-            rng = np.sqrt(np.sum(self.sat_pos * self.sat_pos, axis=1))
-        checks = (
-            ('pseudorange', ~((self.pr > ROW_LIMITS['pseudorange'][0])
-                              & (self.pr < ROW_LIMITS['pseudorange'][1])), True),
-            ('pseudorange_sigma', _outside(self.pr_sigma, 'sigma'), True),
-            ('satellite position', ~((rng > ROW_LIMITS['sat_range'][0])
-                                     & (rng < ROW_LIMITS['sat_range'][1])), True),
-            ('satellite clock', _outside(self.sat_clock, 'sat_clock'), True),
-            ('iono delay', _outside(self.iono, 'iono'), True),
-            ('tropo delay', _outside(self.tropo, 'tropo'), True),
-            ('cn0', _outside(self.cn0, 'cn0'), True),
-            ('pseudorange rate', _outside(self.rate, 'rate'), False),
-            ('pseudorange-rate sigma', _outside(self.rate_sigma, 'rate_sigma'), False),
-            ('satellite velocity', np.isfinite(self.rate)
-             & ~np.isfinite(self.sat_vel).all(axis=1), False))
-        code_ok = np.isfinite(self.pr)
-        for reason, bad, code in checks:
-            # a row already unusable is not counted again (NaN pseudorange: not observed)
-            bad = bad & code_ok if code else bad & code_ok & np.isfinite(self.rate)
-            if bad.any():
-                out[reason] += int(bad.sum())
-                if code:
-                    self.pr = np.where(bad, np.nan, self.pr)
-                    code_ok = code_ok & ~bad
-                else:
-                    self.rate = np.where(bad, np.nan, self.rate)
-        self.sat_vel = np.where(np.isfinite(self.sat_vel), self.sat_vel, 0.0)
-        # the other columns of an unusable row are not used either: no overflow on them
-        for name in ('pr_sigma', 'iono', 'tropo', 'cn0', 'sat_clock'):
-            setattr(self, name, np.where(code_ok, getattr(self, name), np.nan))
-        return out
-
-    def row_groups(self):
-        """{satellite: its row indices} of the last `model` call (code row, rate row)."""
-        groups = {sat: [j] for j, sat in enumerate(self.used)}
-        for j, sat in enumerate(self.used_rate):
-            groups[sat].append(len(self.used) + j)
-        return groups
+        self.dropped = raw_rows.screen_rows(self)
 
     def without(self, sats):
         """A copy of this epoch with the satellites ``sats`` left out (fault exclusion)."""
@@ -201,7 +137,7 @@ class GnssRaw(Measurement):
         for name in ('pr', 'pr_sigma', 'rate', 'rate_sigma', 'sat_pos', 'sat_vel',
                      'sat_clock', 'sat_clock_drift', 'iono', 'tropo', 'cn0', 'system_index'):
             setattr(out, name, getattr(self, name)[keep])
-        out.used, out.used_rate = [], []
+        out.integrity = None
         return out
 
     def check(self):
@@ -298,12 +234,8 @@ class GnssRaw(Measurement):
         lat, lon, h = antenna_lla(nav, lever)
         r_a = earth.lla_to_ecef(lat, lon, h)
         mat_en = earth.mat_en(lat, lon)                           # ECEF <- NED
-        omega = np.asarray(nav.omega_ib_b, dtype=float)
-        c_nb = nav.mat_nb
-        # v_ant = v + C_b^n (w_ib x l) - w_ie x (C_b^n l)  (as `GnssVelocity`, Earth rate only)
-        c_l = c_nb @ lever
-        v_a_ned = (np.asarray(nav.vel_ned, dtype=float) + c_nb @ cross3(omega, lever)
-                   - cross3(earth.earth_rate_ned(nav.lat), c_l))
+        # Earth-referenced antenna velocity, the model of `GnssVelocity`
+        v_a_ned = antenna_velocity(nav, lever)[0]
         v_a = mat_en @ v_a_ned
         # Sagnac: rotate each satellite by w_e tau, tau = |r_s - r_a| / c, twice
         # [IS-GPS-200 20.3.3.4.3.4]
@@ -315,26 +247,44 @@ class GnssRaw(Measurement):
         los = pos - r_a
         rho = np.linalg.norm(los, axis=1)
         u = los / rho[:, None]
-        self._v_a_ned = v_a_ned
-        return lever, (lat, lon, h), r_a, v_a, mat_en, pos, vel, rho, u
+        return lever, (lat, lon, h), r_a, v_a_ned, v_a, mat_en, pos, vel, rho, u
 
     def common_code_offset(self, nav, idx):
         """(median code innovation [m], its spread [m], number of code rows): a clock jump
-        moves every pseudorange by the same amount."""
-        z, _, _ = self.model(nav, idx)
-        zc = z[:self._n_code]
-        if zc.size == 0:
-            return 0.0, math.inf, 0
-        med = float(np.median(zc))
-        return med, float(np.median(np.abs(zc - med))), zc.size
+        moves every pseudorange by the same amount (`Linearization.code_offset`)."""
+        return self.linearize(nav, idx).code_offset()
+
+    def reset_fix(self):
+        """The epoch's single-point position fix, or None without one."""
+        fixes = [m for m in self.startup_measurements() if m.reset_fix() is m]
+        return fixes[0] if fixes else None
+
+    def rows_dropped(self):
+        """{reason: rows} made unusable on construction (`raw_rows.screen_rows`)."""
+        return self.dropped
 
     def model(self, nav, idx, inflate=True):
-        """Return (z, H, R): the code rows first, then the rate rows (``used`` lists the
-        satellites of the code rows).  ``inflate=False``: R without the correlation
-        inflation of the atmosphere errors, the variance of this one epoch (what a test of
-        this epoch's innovations needs; the filter weights with the inflated one)."""
+        """
+        Return (z, H, R): the code rows first, then the rate rows.
+
+        ``inflate=False``: R without the correlation inflation of the atmosphere errors,
+        the variance of this one epoch (what a test of this epoch's innovations needs; the
+        filter weights with the inflated one).  Pure: nothing on the epoch changes.
+        """
+        lin = self.linearize(nav, idx)
+        return lin.z, lin.H, (lin.R if inflate else lin.R_epoch)
+
+    def linearize(self, nav, idx):
+        """
+        Return the epoch's `Linearization` (one evaluation of the model).
+
+        Its ``groups`` {satellite: [code row, rate row]} are the integrity monitor's fault
+        groups, ``used`` / ``used_rate`` the satellites of the code and rate rows (above
+        the mask), ``slow_variance`` the slowly varying share of each code row's variance.
+        """
         s = self.settings
-        lever, (lat, lon, h), r_a, v_a, mat_en, pos, vel, rho, u = self._geometry(nav, idx)
+        lever, (lat, lon, h), r_a, v_a_ned, v_a, mat_en, pos, vel, rho, u = \
+            self._geometry(nav, idx)
         el, az = atmosphere.elevation_azimuth(r_a, pos)
         el, az = np.atleast_1d(el), np.atleast_1d(az)
         ok = (el >= math.radians(s.elevation_mask_deg)) & np.isfinite(self.pr) & (self.pr > 0)
@@ -392,62 +342,36 @@ class GnssRaw(Measurement):
                 if k > 0:
                     H[j, idx.ISB.start + k - 1] = 1.0
         if rate.size:
-            self._rate_jacobian(H[code.size:], nav, idx, lever, u_ned[rate], rho[rate],
-                                dv[rate] @ mat_en, mat_en, pos[rate])
+            raw_jacobian.rate_rows(H[code.size:], nav, idx, lever, u_ned[rate], rho[rate],
+                                dv[rate] @ mat_en, mat_en, pos[rate], v_a_ned)
         sin_el = np.sin(np.maximum(el, 1e-3))
         sig_c = np.where(np.isfinite(self.pr_sigma) & (self.pr_sigma > 0), self.pr_sigma,
                          s.code_sigma_zenith / sin_el)
         sig_r = np.where(np.isfinite(self.rate_sigma) & (self.rate_sigma > 0),
                          self.rate_sigma, s.rate_sigma_zenith / sin_el)
         # + (k_I I)^2 + (sigma_T / (sin el + 0.1))^2: the atmosphere models' own errors
-        var_c = (sig_c * sig_c + (s.correlated_inflation if inflate else 1.0) * (
-            (s.iono_model_error * iono) ** 2 + (s.tropo_model_error / (sin_el + 0.1)) ** 2))
+        var_atm = (s.iono_model_error * iono) ** 2 + (s.tropo_model_error / (sin_el + 0.1)) ** 2
+        var_c = sig_c * sig_c + s.correlated_inflation * var_atm
+        var_e = sig_c * sig_c + var_atm
+        sigma_e = sigma.copy()
         sigma[:code.size] = np.sqrt(var_c[code])
         sigma[code.size:] = sig_r[rate]
-        self._n_code = code.size
+        sigma_e[:code.size] = np.sqrt(var_e[code])
+        sigma_e[code.size:] = sig_r[rate]
         # the slowly varying share of each code row's variance (the atmosphere models'
         # errors, not inflated, and code_slow_share of the noise: multipath):
-        # `integrity_monitor` treats it apart from the white noise
-        self.slow_variance = np.zeros(m)
-        self.slow_variance[:code.size] = ((var_c - sig_c * sig_c) / (
-            s.correlated_inflation if inflate else 1.0) + s.code_slow_share * sig_c * sig_c)[code]
-        self.used = [self.sats[k] for k in code]
-        self.used_rate = [self.sats[k] for k in rate]
-        return z, H, np.diag(sigma * sigma)
-
-    def _rate_jacobian(self, Hr, nav, idx, lever, u_ned, rho, dv_ned, mat_en, sat_pos):
-        """Rows of d Pdot / d(error state): through v_a (VEL, ATT, BG, SG, LEVER) and through
-        the line of sight's change with position, d(u . dv)/d r_a = -(dv - u (u . dv))/rho."""
-        c_nb = nav.mat_nb
-        omega = np.asarray(nav.omega_ib_b, dtype=float)
-        c_wl = c_nb @ cross3(omega, lever)
-        c_l = c_nb @ lever
-        w_ie = earth.earth_rate_ned(nav.lat)
-        # Sagnac rate: d/d v_a of w_e/c (ys va_x - xs va_y), in NED
-        sag = _OMEGA_E / C_LIGHT * np.column_stack(
-            [sat_pos[:, 1], -sat_pos[:, 0], np.zeros(len(sat_pos))]) @ mat_en
-        g = -u_ned + sag                                      # d Pdot / d v_a (NED)
-        Hr[:, idx.VEL] = g
-        # v_a = v + C (w x l) - w_ie x (C l): C_est a = C a + (C a) x phi
-        Hr[:, idx.ATT] = g @ (skew(c_wl) - skew(w_ie) @ skew(c_l))
-        d_bg, d_sg = gyro_rate_jacobians(nav)
-        c_lx = c_nb @ skew(lever)
-        Hr[:, idx.BG] = g @ (-c_lx @ d_bg)
-        if idx.SG is not None:
-            Hr[:, idx.SG] = g @ (-c_lx @ d_sg)
-        if idx.LEVER is not None:
-            Hr[:, idx.LEVER] = g @ (c_nb @ skew(omega) - skew(w_ie) @ c_nb)
-        # position: through the line of sight, and through the NED frame the velocity is
-        # resolved in (a move dr turns it by d theta = T dr, T the transport-rate map:
-        # C_en v -> C_en (I + [d theta x]) v)
-        proj = dv_ned - u_ned * np.einsum('ij,ij->i', u_ned, dv_ned)[:, None]
-        turn = -skew(self._v_a_ned) @ transport_rate_vel_jacobian(nav.lat, nav.h)
-        h_pos = -proj / rho[:, None] + g @ turn
-        Hr[:, idx.POS] = h_pos
-        # the antenna position moves with the attitude and the lever arm: r_a = r + C l
-        Hr[:, idx.ATT] += h_pos @ skew(c_l)
-        if idx.LEVER is not None:
-            Hr[:, idx.LEVER] += h_pos @ c_nb
+        # `integrity.monitor` treats it apart from the white noise
+        slow = np.zeros(m)
+        slow[:code.size] = ((var_e - sig_c * sig_c) + s.code_slow_share * sig_c * sig_c)[code]
+        used = [self.sats[k] for k in code]
+        used_rate = [self.sats[k] for k in rate]
+        groups = {sat: [j] for j, sat in enumerate(used)}
+        for j, sat in enumerate(used_rate):
+            groups[sat].append(len(used) + j)
+        lin = RawLinearization(z, H, np.diag(sigma * sigma), np.diag(sigma_e * sigma_e), slow,
+                               groups, code.size)
+        lin.used, lin.used_rate = used, used_rate
+        return lin
 
 
 def _rotate_z(pos, vel, angle):

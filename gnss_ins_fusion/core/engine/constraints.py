@@ -1,50 +1,95 @@
-"""The engine's own pseudo-measurements: non-holonomic constraint and ZUPT/ZARU.
+"""
+The engine's own pseudo-measurements: non-holonomic constraint and ZUPT/ZARU.
 
-`InsEngine` mixes this in.  The constraints for the instant of an IMU sample are applied when
-the next sample arrives, after every measurement stamped at that instant, so that the order
-of updates (and hence the result) does not depend on the order in which data arrives.
+The constraints for the instant of an IMU sample are applied when the next sample arrives,
+after every measurement stamped at that instant, so that the order of updates (and hence the
+result) does not depend on the order in which data arrives.  The stationary detector's
+verdict is taken once per sample, on arrival, and logged with it for replays; the detector
+sees at most `DETECTOR_RATE` samples per second (its window statistics need no more, and it
+would otherwise cost a third of the sample's time).
 """
 
 import math
 
 from gnss_ins_fusion.core.aiding.vehicle import NonHolonomic, ZeroAngularRate, ZeroVelocity
+from gnss_ins_fusion.core.init.stationary import StationaryDetector
 from gnss_ins_fusion.core.nav.earth import gravity
+from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_QUAT
+
+DETECTOR_RATE = 50.0   # [Hz] samples fed to the stationary detector
 
 
-class ConstraintsMixin:
+class Constraints:
     """NHC and ZUPT/ZARU generation (configuration ``nhc.*`` and ``zupt.*``)."""
 
-    def _auto_updates(self):
-        """Apply the constraints due at the current solution time, when enabled."""
+    __slots__ = ('cfg', 'enabled', 'zupt', 'detector', 'detector_next', 'stationary_in',
+                 'stationary', 'next_nhc', 'next_zupt', 'done_t')
+    # restored from a checkpoint
+    SAVED = ('next_nhc', 'next_zupt', 'done_t', 'stationary')
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+        self.enabled = cfg.nhc_enable or cfg.zupt_enable
+        self.zupt = cfg.zupt_enable
+        self.detector = StationaryDetector(window_s=cfg.zupt_window,
+                                           accel_std_thresh=cfg.zupt_accel_std,
+                                           gyro_std_thresh=cfg.zupt_gyro_std)
+        self.stationary = False         # detector verdict at the current sample
+        self.next_nhc = self.next_zupt = -math.inf
+        self.done_t = None              # instant whose constraints are applied
+        self.reset()
+
+    def reset(self):
+        """Forget the detector's window (a reset of the engine)."""
+        self.detector.reset()
+        self.stationary_in = False      # latest verdict of the detector itself
+        self.detector_next = -math.inf  # next sample time the detector is fed
+
+    def start(self, t):
+        """Navigation starts at ``t``: the first constraints are due then."""
+        self.next_nhc = self.next_zupt = t
+        self.done_t = None
+
+    def detect(self, t, w, f):
+        """The detector's verdict on a sample due for it (see the module docstring)."""
+        self.detector_next = t + 1.0 / DETECTOR_RATE - 1e-6
+        self.stationary_in = self.detector.update(t, w, f)
+        return self.stationary_in
+
+    def apply_due(self, t, nominal, apply):
+        """Apply (``apply(meas)``) the constraints due at the solution time ``t``."""
         c = self.cfg
-        t = self._t
-        if t == self._auto_done_t:
+        if t == self.done_t:
             return          # already applied for this instant (a checkpoint holds them)
-        self._auto_done_t = t
+        self.done_t = t
         # an IMU alone cannot tell standstill from smooth motion: the detector's verdict must
         # agree with a low estimated speed and with no sensed kinematic acceleration
-        if c.zupt_enable and self._stationary and t >= self._next_zupt and (
-                self._pva[3] ** 2 + self._pva[4] ** 2 + self._pva[5] ** 2
-                < c.zupt_max_speed ** 2) and self._kinematic_accel() < c.zupt_accel_tol:
-            self._next_zupt = t + c.zupt_interval
-            self._apply(ZeroVelocity(t, c.zupt_sigma_velocity))
-            self._apply(ZeroAngularRate(t, c.zupt_sigma_rate))
-        elif c.nhc_enable and t >= self._next_nhc:
-            self._next_nhc = t + c.nhc_interval
-            self._apply(NonHolonomic(t, c.nhc_sigma[0], c.nhc_sigma[1], c.nhc_lever_arm))
+        if c.zupt_enable and self.stationary and t >= self.next_zupt and (
+                nominal.speed2() < c.zupt_max_speed ** 2) and \
+                kinematic_accel(nominal) < c.zupt_accel_tol:
+            self.next_zupt = t + c.zupt_interval
+            apply(ZeroVelocity(t, c.zupt_sigma_velocity))
+            apply(ZeroAngularRate(t, c.zupt_sigma_rate))
+        elif c.nhc_enable and t >= self.next_nhc:
+            self.next_nhc = t + c.nhc_interval
+            apply(NonHolonomic(t, c.nhc_sigma[0], c.nhc_sigma[1], c.nhc_lever_arm))
 
-    def _kinematic_accel(self):
-        """|C_b^n f^b + g^n| [m/s^2]: the acceleration the compensated IMU senses.
 
-        Smooth motion (a gentle stop or start) has a small spread but a non-zero
-        acceleration, which this separates from standstill far better than the spread.
-        """
-        lat, _, h, _, _, _, qw, qx, qy, qz = self._pva
-        fx, fy, fz = self._f_comp
-        an = ((qw * qw + qx * qx - qy * qy - qz * qz) * fx + 2.0 * (qx * qy - qw * qz) * fy
-              + 2.0 * (qx * qz + qw * qy) * fz)
-        ae = (2.0 * (qx * qy + qw * qz) * fx + (qw * qw - qx * qx + qy * qy - qz * qz) * fy
-              + 2.0 * (qy * qz - qw * qx) * fz)
-        ad = (2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy
-              + (qw * qw - qx * qx - qy * qy + qz * qz) * fz + gravity(lat, h))
-        return math.sqrt(an * an + ae * ae + ad * ad)
+def kinematic_accel(nominal):
+    """
+    Return |C_b^n f^b + g^n| [m/s^2], the acceleration the compensated IMU senses.
+
+    Smooth motion (a gentle stop or start) has a small spread but a non-zero acceleration,
+    which this separates from standstill far better than the spread.
+    """
+    pva = nominal.pva
+    lat, h = pva[PVA_LAT], pva[PVA_HEIGHT]
+    qw, qx, qy, qz = pva[PVA_QUAT]
+    fx, fy, fz = nominal.force_comp
+    an = ((qw * qw + qx * qx - qy * qy - qz * qz) * fx + 2.0 * (qx * qy - qw * qz) * fy
+          + 2.0 * (qx * qz + qw * qy) * fz)
+    ae = (2.0 * (qx * qy + qw * qz) * fx + (qw * qw - qx * qx + qy * qy - qz * qz) * fy
+          + 2.0 * (qy * qz - qw * qx) * fz)
+    ad = (2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy
+          + (qw * qw - qx * qx - qy * qy + qz * qz) * fz + gravity(lat, h))
+    return math.sqrt(an * an + ae * ae + ad * ad)

@@ -1,5 +1,8 @@
-"""What the engine does with IMU samples that do not simply follow the last one (mixed into
-`InsEngine`): stamps out of order or jumping, gaps, and saturated sensors.
+"""
+The IMU checks: samples that do not simply follow the last one, gaps, saturated sensors.
+
+`ImuGuard` is the part of `InsEngine` that decides on stamps out of order or jumping, on
+gaps, and on saturated sensors.
 
 Rules (each case counted in ``InsEngine.counters`` and described in ``last_event``):
 
@@ -24,8 +27,8 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 
 import math
 
+from gnss_ins_fusion.core.engine.timeline import EPS_T
 from gnss_ins_fusion.core.nav import units
-from gnss_ins_fusion.core.engine.timeline import _EPS_T
 
 RAIL_RATE = 3.0        # [rad/s] a repeated rate above this is a rail (range unknown)
 RAIL_ACCEL = 2.0 * units.G0   # [m/s^2] a repeated specific force above this is a rail
@@ -45,118 +48,128 @@ def _rail(v, prev, rng, floor):
     return 0.0
 
 
-class ImuGuardMixin:
+class ImuGuard:
     """Irregular stamps, gaps and saturation (see the module docstring)."""
 
-    def _init_imu_guard(self):
-        c = self.cfg
-        self._jump_held = None          # (t, w, f) of a sample off the stream, undecided
-        self._jump_taken = None         # stamp of a held sample being used after all
-        self._gap_warn = c.imu_gap_warn
-        self._saturated_t = None        # time of the last saturated sample
-        self._sat_var = [0.0, 0.0]      # variance to add: velocity [m^2/s^2], attitude [rad^2]
-        # below these norms (squared) no component can be at its rail
-        self._rail_w2 = (_AT_RANGE * (c.gyro_range or RAIL_RATE)) ** 2
-        self._rail_f2 = (_AT_RANGE * (c.accel_range or RAIL_ACCEL)) ** 2
+    __slots__ = ('eng', 'cfg', 'jump_held', 'jump_taken', 'gap_warn', 'max_gap',
+                 'saturated_t', 'sat_var', 'rail_w2', 'rail_f2')
 
-    def _irregular_sample(self, t, w, f):
+    def __init__(self, eng):
+        c = self.cfg = eng.cfg
+        self.eng = eng
+        self.jump_held = None           # (t, w, f) of a sample off the stream, undecided
+        self.jump_taken = None          # stamp of a held sample being used after all
+        self.gap_warn = c.imu_gap_warn
+        self.max_gap = c.max_imu_gap
+        self.saturated_t = None         # time of the last saturated sample
+        self.sat_var = [0.0, 0.0]       # variance to add: velocity [m^2/s^2], attitude [rad^2]
+        # below these norms (squared) no component can be at its rail
+        self.rail_w2 = (_AT_RANGE * (c.gyro_range or RAIL_RATE)) ** 2
+        self.rail_f2 = (_AT_RANGE * (c.accel_range or RAIL_ACCEL)) ** 2
+
+    def irregular_sample(self, t, w, f):
         """`add_imu` for a sample that does not follow the last one in time: True or False
         when that decides it (used or held / rejected, counted), None to go on as usual."""
-        held, self._jump_held = self._jump_held, None
-        last = self._last
+        eng = self.eng
+        prop, counters, replaying = eng.propagator, eng.counters, eng.timeline.replaying
+        held, self.jump_held = self.jump_held, None
+        last = prop.last
         if held is not None:
-            if held[0] + _EPS_T < t <= held[0] + self._max_gap:
+            if held[0] + EPS_T < t <= held[0] + self.max_gap:
                 # the stream goes on from the held sample: the jump was real
-                self.counters['imu_time_jumps'] += 1
+                counters['imu_time_jumps'] += 1
                 self._use_held(held)
-                last = self._last
+                last = prop.last
             else:
-                self.counters['imu_stamp_outliers'] += 1
-                self.last_event = (f'IMU stamp {held[0]:.3f} s dropped: off the stream at '
-                                   f'{last[0]:.3f} s')
-                if last[0] + _EPS_T < t <= last[0] + self._max_gap:
+                counters['imu_stamp_outliers'] += 1
+                eng.last_event = (f'IMU stamp {held[0]:.3f} s dropped: off the stream at '
+                                  f'{last[0]:.3f} s')
+                if last[0] + EPS_T < t <= last[0] + self.max_gap:
                     return None          # the old stream goes on
-        if (last is not None and not self._replaying and t != self._jump_taken
-                and (t < last[0] - self.cfg.time_jump_reset or t > last[0] + self._max_gap)):
+        if (last is not None and not replaying and t != self.jump_taken
+                and (t < last[0] - self.cfg.time_jump_reset or t > last[0] + self.max_gap)):
             # off the stream by more than a late or lost sample explains: the next decides
-            self._jump_held = (t, w, f)
+            self.jump_held = (t, w, f)
             return True
-        if last is not None and t <= last[0] + _EPS_T:
-            if self._last_held and abs(t - last[0]) <= _EPS_T:
+        if last is not None and t <= last[0] + EPS_T:
+            if prop.last_held and abs(t - last[0]) <= EPS_T:
                 # the real sample at the start time replaces the held rates
-                self._last, self._last_held = (t, w, f), False
-                if not self._replaying:
-                    self.counters['imu'] += 1
+                prop.last, prop.last_held = (t, w, f), False
+                if not replaying:
+                    counters['imu'] += 1
                 return True
-            self.counters['imu_time_not_increasing'] += 1
+            counters['imu_time_not_increasing'] += 1
             return False
-        if self.kf is not None and last is None:
+        if eng.kf is not None and last is None:
             # first sample after initialize() without one: never go back before the start
-            if t < self._t - _EPS_T:
-                self.counters['imu_time_not_increasing'] += 1
+            if t < prop.t - EPS_T:
+                counters['imu_time_not_increasing'] += 1
                 return False
-            self._last, self._last_held = (self._t, w, f), t > self._t + _EPS_T
-            if not self._last_held:
-                self.counters['imu'] += 1
+            prop.last, prop.last_held = (prop.t, w, f), t > prop.t + EPS_T
+            if not prop.last_held:
+                counters['imu'] += 1
                 return True
         return None
 
     def _use_held(self, held):
         """Use a held sample once the next one confirmed it: after a reset for a clock that
         went back, or as the end of a gap."""
+        eng = self.eng
         t, w, f = held
-        if t < self._last[0]:
-            self.reset(f'time jumped back by {self._last[0] - t:.3f} s')
-            self._last = None
-        self._jump_taken = t
-        self.add_imu(t, w, f)
-        self._jump_taken = None
+        if t < eng.propagator.last[0]:
+            eng.reset(f'time jumped back by {eng.propagator.last[0] - t:.3f} s')
+            eng.propagator.last = None
+        self.jump_taken = t
+        eng.add_imu(t, w, f)
+        self.jump_taken = None
 
-    def _gap(self, dt, w, f):
+    def gap(self, dt, w, f):
         """The rates to end an interval of ``dt`` > ``filter.imu_gap_warn`` with (the last
         ones, held, to bridge it), or None after scheduling a reset (module docstring)."""
-        new = not self._replaying
+        eng = self.eng
+        new = not eng.timeline.replaying
         if new:
-            self.counters['imu_gap'] += 1
-        if dt <= self._max_gap:
+            eng.counters['imu_gap'] += 1
+        if dt <= self.max_gap:
             if new:
-                self.last_event = f'IMU gap of {dt:.3f} s integrated'
+                eng.last_event = f'IMU gap of {dt:.3f} s integrated'
             return w, f
         if dt > self.cfg.imu_gap_reset:
-            self._deferred_reset = f'IMU gap of {dt:.3f} s'
+            eng.health.deferred_reset = f'IMU gap of {dt:.3f} s'
             return None
         # bridged with the last rates held (and counted): better than a frozen state
         if new:
-            self.counters['imu_gap_bridged'] += 1
-            self.last_event = f'IMU gap of {dt:.3f} s bridged'
-        return self._last[1], self._last[2]
+            eng.counters['imu_gap_bridged'] += 1
+            eng.last_event = f'IMU gap of {dt:.3f} s bridged'
+        last = eng.propagator.last
+        return last[1], last[2]
 
-    def _check_saturation(self, t, w, f):
+    def check_saturation(self, t, w, f):
         """Flag a sample at a sensor's rail and book the unknown excess (module docstring)."""
-        last = self._last
+        eng = self.eng
+        last = eng.propagator.last
         rate = _rail(w, last[1] if last else None, self.cfg.gyro_range, RAIL_RATE)
         accel = _rail(f, last[2] if last else None, self.cfg.accel_range, RAIL_ACCEL)
         if not (rate or accel):
             return
-        self.counters['imu_saturated'] += 1
-        self._saturated_t = t
-        self.last_event = ('IMU saturated: ' + ', '.join(
+        eng.counters['imu_saturated'] += 1
+        self.saturated_t = t
+        eng.last_event = ('IMU saturated: ' + ', '.join(
             s for s, on in ((f'rate at {math.degrees(rate):.0f} deg/s', rate),
                             (f'specific force at {accel:.1f} m/s^2', accel)) if on))
         dt = 0.0 if last is None else max(t - last[0], 0.0)
         # the clipped part: up to the range again, taken as sigma range/2 over the interval
-        self._sat_var[0] += (0.5 * accel * dt) ** 2
-        self._sat_var[1] += (0.5 * rate * dt) ** 2
+        self.sat_var[0] += (0.5 * accel * dt) ** 2
+        self.sat_var[1] += (0.5 * rate * dt) ** 2
 
-    def _book_saturation(self):
+    def book_saturation(self, kf, idx):
         """Add the saturated samples' variance to the covariance (at a covariance epoch)."""
-        sv = self._sat_var
-        if not (sv[0] or sv[1]) or self.kf is None:
+        sv = self.sat_var
+        if not (sv[0] or sv[1]) or kf is None:
             return
-        P = self.kf.P.copy()           # kf.P is replaced, never changed in place
-        idx = self.idx
+        P = kf.P.copy()                # kf.P is replaced, never changed in place
         for k in range(3):
             P[idx.VEL.start + k, idx.VEL.start + k] += sv[0]
             P[idx.ATT.start + k, idx.ATT.start + k] += sv[1]
-        self.kf.P = P
-        self._sat_var = [0.0, 0.0]
+        kf.P = P
+        self.sat_var = [0.0, 0.0]

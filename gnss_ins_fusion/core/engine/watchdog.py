@@ -1,4 +1,5 @@
-"""Filter health: the engine's watchdog and its recovery steps (mixed into `InsEngine`).
+"""
+Filter health: the engine's watchdog and its recovery steps (`Health`, a part of `InsEngine`).
 
 Checks
 * once a second (`WATCH_INTERVAL`, at a covariance epoch): the navigation state is finite and
@@ -39,14 +40,14 @@ and listed in ``recoveries``; none of them stops the engine:
 """
 
 import collections
-import math
-
 import functools
+import math
 
 import numpy as np
 from scipy.stats import chi2
 
 from gnss_ins_fusion.core.filter.ekf import CovarianceError
+from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_VEL
 
 # [m, m/s, rad, rad/s, m/s^2] largest sigma kept, per block (beyond: numbers, not estimates)
 SIGMA_BOUNDS = {'POS': 1e5, 'VEL': 1e3, 'ATT': 1.0, 'BG': 0.1, 'BA': 1.0}
@@ -64,97 +65,120 @@ def _chi2_bound(dof):
     return float(chi2.isf(P_INFLATE, dof))
 
 
-class WatchdogMixin:
+class Health:
     """State, covariance and rejection-streak checks; recovery steps (module docstring)."""
 
-    def _init_watchdog(self):
+    __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'bound_ix', 'bound_var',
+                 'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset')
+    # restored from a checkpoint
+    SAVED = ('reject_streak',)
+
+    def __init__(self, eng):
+        self.eng, self.cfg = eng, eng.cfg
         self.degraded = None            # (reason, time) from a reset until navigating again
         self.recoveries = collections.deque(maxlen=50)    # (time, step, reason)
-        idx = self.idx
+        idx = eng.idx
         ix, b2 = [], []
         for name, bound in SIGMA_BOUNDS.items():
             sl = getattr(idx, name)
             ix += range(sl.start, sl.stop)
             b2 += [bound * bound] * (sl.stop - sl.start)
-        self._bound_ix, self._bound_var = np.array(ix), np.array(b2)
-        self._max_speed2 = self.cfg.max_speed ** 2
-        self._watch_next = -math.inf
+        self.bound_ix, self.bound_var = np.array(ix), np.array(b2)
+        self.max_speed2 = self.cfg.max_speed ** 2
+        self.watch_next = -math.inf
+        # rejected fixes in a row, time of the first, ((nis, dof, R share), ...) window
+        self.reject_streak = (0, None, ())
+        self.deferred_reset = None      # a reset found inside an update, done after it
+
+    def reset(self):
+        """Forget the streak and the schedule (a reset of the engine)."""
+        self.reject_streak = (0, None, ())
+        self.watch_next = -math.inf
+        self.deferred_reset = None
 
     def _recovery(self, step, reason, counter, new=None):
         """Count and report a step (once: not again when a replay of the history repeats
         it, unless ``new``, the measurement that caused it, is the one being reported)."""
-        if (not self._replaying) if new is None else new:
-            self.counters[counter] += 1
-            self.recoveries.append((self._t, step, reason))
-            self.last_event = f'{step}: {reason}'
+        eng = self.eng
+        if (not eng.timeline.replaying) if new is None else new:
+            eng.counters[counter] += 1
+            self.recoveries.append((eng.propagator.t, step, reason))
+            eng.last_event = f'{step}: {reason}'
 
     # ------------------------------------------------------------------ checks
-    def _watch(self):
+    def watch(self):
         """The periodic check of the state and the covariance (module docstring)."""
-        if self._t < self._watch_next:
+        eng = self.eng
+        t = eng.propagator.t
+        if t < self.watch_next:
             return
-        self._watch_next = self._t + WATCH_INTERVAL
-        p, bg, ba = self._pva, self._bg, self._ba
+        self.watch_next = t + WATCH_INTERVAL
+        nom = eng.propagator.nominal
+        p, bg, ba = nom.pva, nom.gyro_bias, nom.accel_bias
         x = sum(p) + sum(bg) + sum(ba)
         if x - x != 0.0:
-            self._deferred_reset = 'navigation state not finite'
+            self.deferred_reset = 'navigation state not finite'
             return
-        speed2 = p[3] * p[3] + p[4] * p[4] + p[5] * p[5]
-        if speed2 > self._max_speed2 or not _HEIGHT[0] < p[2] < _HEIGHT[1]:
-            self._deferred_reset = (f'state not physical: speed {math.sqrt(speed2):.0f} m/s, '
-                                    f'height {p[2]:.0f} m')
+        vn, ve, vd = p[PVA_VEL]
+        height = p[PVA_HEIGHT]
+        speed2 = vn * vn + ve * ve + vd * vd
+        if speed2 > self.max_speed2 or not _HEIGHT[0] < height < _HEIGHT[1]:
+            self.deferred_reset = (f'state not physical: speed {math.sqrt(speed2):.0f} m/s, '
+                                   f'height {height:.0f} m')
             return
         if (bg[0] * bg[0] + bg[1] * bg[1] + bg[2] * bg[2] > MAX_GYRO_BIAS ** 2
                 or ba[0] * ba[0] + ba[1] * ba[1] + ba[2] * ba[2] > MAX_ACCEL_BIAS ** 2):
-            self._deferred_reset = 'bias estimate not physical'
+            self.deferred_reset = 'bias estimate not physical'
             return
-        d = self.kf.P.diagonal()
+        d = eng.kf.P.diagonal()
         s = float(d.sum())
         if s - s != 0.0:
-            self._deferred_reset = 'covariance not finite'
+            self.deferred_reset = 'covariance not finite'
             return
-        over = d[self._bound_ix] > self._bound_var
+        over = d[self.bound_ix] > self.bound_var
         if over.any():
             self._bound_covariance(over)
 
     def _bound_covariance(self, over):
         """Scale the rows and columns of sigmas above their bounds back onto them."""
-        ix = self._bound_ix[over]
-        P = self.kf.P.copy()
+        kf, idx = self.eng.kf, self.eng.idx
+        ix = self.bound_ix[over]
+        P = kf.P.copy()
         scale = np.ones(len(P))
         # onto half the bound: a sigma still growing is not bounded again at every epoch
-        scale[ix] = 0.5 * np.sqrt(self._bound_var[over] / P[ix, ix])
-        self.kf.P = P * np.outer(scale, scale)
-        names = sorted({k for k, sl in (('POS', self.idx.POS), ('VEL', self.idx.VEL),
-                                        ('ATT', self.idx.ATT), ('BG', self.idx.BG),
-                                        ('BA', self.idx.BA)) for i in ix
+        scale[ix] = 0.5 * np.sqrt(self.bound_var[over] / P[ix, ix])
+        kf.P = P * np.outer(scale, scale)
+        names = sorted({k for k, sl in (('POS', idx.POS), ('VEL', idx.VEL), ('ATT', idx.ATT),
+                                        ('BG', idx.BG), ('BA', idx.BA)) for i in ix
                         if sl.start <= i < sl.stop})
         self._recovery('bound', f'{", ".join(names)} sigma above its bound',
                        'covariance_bounded')
 
-    def _check_covariance(self):
+    def check_covariance(self):
         """Symmetric positive definite after every update; repaired or reset otherwise."""
         try:
-            status = self.kf.check()
+            status = self.eng.kf.check()
         except CovarianceError as exc:
-            self._deferred_reset = f'covariance: {exc}'
+            self.deferred_reset = f'covariance: {exc}'
             return
         if status != 'ok':
             self._recovery('repair', f'covariance {status}', 'covariance_repairs')
 
     # ------------------------------------------------------------------ rejection streaks
-    def _absolute_result(self, meas, rec, nav, R):
-        """Count an absolute fix's verdict; take the step its NIS or its rejection streak
-        calls for.  The streak and the NIS window live in ``_reject_streak`` (n, time of the
-        first rejection, ((nis, dof), ...) of recent accepted fixes): a checkpoint keeps
-        them, so a replay of the history takes the same steps."""
-        n, t0, window = self._reject_streak
+    def absolute_result(self, meas, rec, nav, R):
+        """
+        Count an absolute fix's verdict; take the step its NIS or its rejection streak calls for.
+
+        The streak and the NIS window live in ``reject_streak`` (n, time of the first
+        rejection, ((nis, dof, share of R in S), ...) of recent fixes): a checkpoint keeps
+        them, so a replay of the history takes the same steps.
+        """
+        n, t0, window = self.reject_streak
         c = self.cfg
-        new = not self._replaying or meas is self._report_meas
+        new = self.eng.timeline.reports(meas)
         if c.nis_window and math.isfinite(rec.nis):
             # every tested fix, rejected ones too: the gate alone would hide how far off an
             # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
-            # (NIS, dof, the share of the nominal R in S)
             share = R.trace() / rec.S.trace()
             window = (window + ((rec.nis, len(rec.y), share),))[-c.nis_window:]
             if len(window) == c.nis_window:
@@ -163,16 +187,16 @@ class WatchdogMixin:
                 if nis > _chi2_bound(dof):
                     window = self._overconfident(meas, nis / dof, window, new)
         if rec.accepted:
-            self._reject_streak = (0, None, window)
+            self.reject_streak = (0, None, window)
             return
         n, t0 = n + 1, meas.time if t0 is None else t0
-        self._reject_streak = (n, t0, window)
+        self.reject_streak = (n, t0, window)
         what = f'{n} consecutive {meas.kind} rejections'
         limit = c.reset_after_rejections
         if limit and n == limit:
             self._reset_position(meas, nav, meas.time - t0, new)
         elif limit and n >= 2 * limit and new:
-            self._deferred_reset = what
+            self.deferred_reset = what
 
     def _overconfident(self, meas, ratio, window, new):
         """Step 3: inflate P, or report optimistic fixes (module docstring); the new
@@ -194,28 +218,26 @@ class WatchdogMixin:
 
     def _inflate(self, k):
         """Scale the position, velocity and attitude variances by ``k`` (D P D)."""
-        idx = self.idx
+        kf, idx = self.eng.kf, self.eng.idx
         scale = np.ones(idx.dim)
         scale[idx.POS] = scale[idx.VEL] = scale[idx.ATT] = math.sqrt(k)
-        self.kf.P = self.kf.P * np.outer(scale, scale)
+        kf.P = kf.P * np.outer(scale, scale)
 
     def _reset_position(self, meas, nav, duration, new):
         """Position from the fix (a raw epoch: its single-point solution), see step 4."""
-        fix = meas
-        if not hasattr(meas, 'lat'):
-            fixes = [m for m in meas.startup_measurements() if hasattr(m, 'lat')]
-            if not fixes:
-                self._recovery('position reset skipped', 'no single-point solution',
-                               'watchdog_position_reset_unavailable', new)
-                return
-            fix = fixes[0]
-        idx = self.idx
+        fix = meas.reset_fix()
+        if fix is None:
+            self._recovery('position reset skipped', 'no single-point solution',
+                           'watchdog_position_reset_unavailable', new)
+            return
+        eng = self.eng
+        idx = eng.idx
         # z = predicted - measured: the state's position error, lever arm included
         z, _, R = fix.model(nav, idx)
         dx = np.zeros(idx.dim)
         dx[idx.POS] = z
-        self._inject(nav, dx)
-        P = self.kf.P.copy()
+        eng.propagator.nominal.inject(dx, idx)
+        P = eng.kf.P.copy()
         P[idx.POS, :] = 0.0
         P[:, idx.POS] = 0.0
         P[idx.POS, idx.POS] = R
@@ -224,8 +246,8 @@ class WatchdogMixin:
         need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2
         for k in range(3):
             P[v + k, v + k] = max(P[v + k, v + k], need)
-        self.kf.P = P
-        self._check_covariance()
-        self._recovery('position reset', f'{self._reject_streak[0]} consecutive '
+        eng.kf.P = P
+        self.check_covariance()
+        self._recovery('position reset', f'{self.reject_streak[0]} consecutive '
                        f'{meas.kind} rejections: moved {np.linalg.norm(z):.1f} m to the fix',
                        'watchdog_position_resets', new)

@@ -17,15 +17,68 @@ import math
 import numpy as np
 
 
-class Measurement:
-    """Base class: subclasses set ``kind`` and implement ``model``.
+class Linearization:
+    """
+    One measurement linearised about one state: what the clock check, the monitor and the
+    update share.
 
-    ``time`` is the measurement's own time of validity [s].
+    ``z``, ``H``, ``R`` as `Measurement.model`; ``R_epoch`` the noise of this one epoch (a
+    raw epoch's R without the correlation inflation of its atmosphere errors, for the
+    integrity tests; R otherwise); ``slow_variance`` (m,) the slowly varying share of each
+    row's variance, or None; ``groups`` {satellite: row indices} for the integrity monitor,
+    or None (not monitored); ``n_code`` the number of code rows (first), whose common
+    offset is a receiver clock jump (0: none).
+    """
+
+    __slots__ = ('z', 'H', 'R', 'R_epoch', 'slow_variance', 'groups', 'n_code')
+
+    def __init__(self, z, H, R, R_epoch=None, slow_variance=None, groups=None, n_code=0):
+        self.z, self.H, self.R = z, H, R
+        self.R_epoch = R if R_epoch is None else R_epoch
+        self.slow_variance, self.groups, self.n_code = slow_variance, groups, n_code
+
+    def code_offset(self):
+        """(median code innovation [m], its median absolute spread [m], code rows): a clock
+        jump moves every pseudorange by the same amount."""
+        zc = self.z[:self.n_code]
+        if zc.size == 0:
+            return 0.0, math.inf, 0
+        med = float(np.median(zc))
+        return med, float(np.median(np.abs(zc - med))), zc.size
+
+    def shift_code(self, offset):
+        """Add ``offset`` [m] to every code innovation (the clock bias moved by it)."""
+        self.z = self.z.copy()
+        self.z[:self.n_code] += offset
+
+    def without(self, excluded):
+        """The rows of the groups not in ``excluded`` (satellites left out)."""
+        out = set(excluded)
+        groups = {s: r for s, r in self.groups.items() if s not in out}
+        keep = sorted(j for rows in groups.values() for j in rows)
+        pos = {k: i for i, k in enumerate(keep)}
+        ix = np.ix_(keep, keep)
+        return Linearization(
+            self.z[keep], self.H[keep], self.R[ix], self.R_epoch[ix],
+            None if self.slow_variance is None else self.slow_variance[keep],
+            {s: [pos[j] for j in rows] for s, rows in groups.items()},
+            sum(1 for j in keep if j < self.n_code))
+
+
+class Measurement:
+    """
+    Base class: subclasses set ``kind`` and implement ``model``.
+
+    ``time`` is the measurement's own time of validity [s].  The other methods have
+    neutral defaults, which a subclass overrides where it has more to say: the engine never
+    asks what kind of measurement it holds.
     """
 
     kind = 'measurement'
     # an absolute fix (position): its sustained rejection means the solution is lost
     absolute = False
+    # the integrity monitor's verdict, once tested (kept so that a replay applies the same)
+    integrity = None
 
     def __init__(self, time):
         self.time = float(time)
@@ -34,11 +87,33 @@ class Measurement:
         """Return (z, H, R) linearised about ``nav`` (a `NavState`) for layout ``idx``."""
         raise NotImplementedError
 
+    def linearize(self, nav, idx):
+        """The `Linearization` about ``nav``: one evaluation of the model, shared by
+        everything that needs the innovation of this measurement."""
+        z, H, R = self.model(nav, idx)
+        return Linearization(z, H, R)
+
     def check(self):
         """Empty when the measurement is usable, else the reason it is not (the engine counts
         it and drops the measurement).  Subclasses add their own physical limits."""
         return '' if math.isfinite(self.time) else 'non-finite time'
 
+    def rows_dropped(self):
+        """{reason: rows} left out on construction as no sensor can produce them."""
+        return {}
+
+    def startup_measurements(self):
+        """What stands for this measurement before navigation starts: itself (a raw GNSS
+        epoch gives its single-point fixes instead)."""
+        return (self,)
+
+    def reset_fix(self):
+        """The position fix (`GnssPosition`) a watchdog position reset moves to, or None."""
+        return None
+
+    def fix_lla(self):
+        """(lat [rad], lon [rad], h [m]) this measurement carries as a fix, or None."""
+        return None
 
     def __repr__(self):
         return f'{type(self).__name__}(t={self.time:.3f})'

@@ -111,18 +111,22 @@ class IntegrityMonitor:
     def check_raw(self, meas, nav, P, idx, clock_known=True):
         """Test ``meas`` (`GnssRaw`) against the prediction ``nav`` with covariance ``P``;
         ``clock_known`` False eliminates the clock states instead (module docstring)."""
+        return self.check_linearized(meas, meas.linearize(nav, idx), P, idx, clock_known)
+
+    def check_linearized(self, meas, lin, P, idx, clock_known=True):
+        """`check_raw` on the epoch's `Linearization` ``lin`` (the one the filter uses)."""
         # this epoch's own noise (not the filter's correlation-inflated weighting)
-        z, H, R = meas.model(nav, idx, inflate=False)
+        z, H, R = lin.z, lin.H, lin.R_epoch
         if z.size == 0:
             return MonitorResult('ok', [], meas, mode=_mode(clock_known))
         cols = [] if clock_known else _columns(idx, 'CLK', 'ISB')
-        R = self._absorbed(R, H, idx, getattr(meas, 'slow_variance', None))
+        R = self._absorbed(R, H, idx, lin.slow_variance)
         G = H[:, cols] if cols else None
         if cols:
             H = H.copy()
             H[:, cols] = 0.0
         S = H @ P @ H.T + R
-        return self._test(meas, z, H, S, G, P, idx, _mode(clock_known), ramp=True)
+        return self._test(meas, lin.groups, z, H, S, G, P, idx, _mode(clock_known), ramp=True)
 
     def _absorbed(self, R, H, idx, slow):
         """R with its slowly varying share as the filter leaves it in the innovations.
@@ -165,16 +169,16 @@ class IntegrityMonitor:
                        isb=np.zeros(idx.ISB.stop - idx.ISB.start if idx.ISB else 0))
         at_antenna = meas.without([])
         at_antenna.lever_arm = np.zeros(3)      # the solution is the antenna's
-        z, H, R = at_antenna.model(nav, idx, inflate=False)
+        lin = at_antenna.linearize(nav, idx)
+        z, H, R = lin.z, lin.H, lin.R_epoch
         cols = _columns(idx, 'POS', 'VEL', 'CLK', 'ISB')
         G = H[:, cols]
         P = np.zeros((idx.dim, idx.dim))
-        return self._test(at_antenna, z, np.zeros_like(H), R, G, P, idx, 'snapshot',
-                          ramp=False, original=meas)
+        return self._test(at_antenna, lin.groups, z, np.zeros_like(H), R, G, P, idx,
+                          'snapshot', ramp=False, original=meas)
 
-    def _test(self, meas, z, H, S, G, P, idx, mode, ramp, original=None):
+    def _test(self, meas, groups, z, H, S, G, P, idx, mode, ramp, original=None):
         c = self.cfg
-        groups = meas.row_groups()
         fde = integrity.detect_exclude(z, S, groups, c.p_fa, c.max_exclusions, G)
         flagged = {}
         if ramp and self.ramp is not None:

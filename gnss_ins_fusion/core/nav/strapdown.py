@@ -22,12 +22,20 @@ the step.
 
 The step is written with plain floats on purpose: at IMU rate in Python, scalar arithmetic
 on a few dozen numbers is several times faster than numpy on 3-vectors.  A navigation state
-is the tuple ``PVA = (lat, lon, h, v_n, v_e, v_d, q_w, q_x, q_y, q_z)``.
+is the tuple ``PVA = (lat, lon, h, v_n, v_e, v_d, q_w, q_x, q_y, q_z)``, laid out by
+`PVA_POS`, `PVA_VEL` and `PVA_QUAT` (no other module indexes it by number).
 """
 
 import math
 
 from gnss_ins_fusion.core.nav.earth import E2, A, F, GAMMA_E, M_RATIO, OMEGA_IE, SOMIGLIANA_K
+
+# The layout of the nominal PVA tuple, declared once: every reader uses these names
+PVA_LAT, PVA_LON, PVA_HEIGHT = 0, 1, 2        # [rad, rad, m]
+PVA_POS = slice(0, 3)                         # (lat, lon, h)
+PVA_VEL = slice(3, 6)                         # (v_n, v_e, v_d) [m/s]
+PVA_QUAT = slice(6, 10)                       # (q_w, q_x, q_y, q_z), FRD body to NED
+PVA_SIZE = 10
 
 _SQ = math.sqrt
 _SIN = math.sin

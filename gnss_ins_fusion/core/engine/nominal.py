@@ -1,0 +1,119 @@
+"""
+The engine's nominal state: what the error state corrects, in named fields of plain floats.
+
+`Nominal` holds the navigation solution as the strapdown step wants it (the PVA tuple laid
+out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`) with the sensor-error estimates, the lever
+arm and the receiver clock, and the closed-loop correction that removes an estimated error
+from it.  Plain floats on purpose: numpy scalars here would make every strapdown step several
+times slower.
+"""
+
+import math
+
+import numpy as np
+
+from gnss_ins_fusion.core.nav import earth, strapdown
+from gnss_ins_fusion.core.nav.state import NavState
+from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT, PVA_VEL
+
+
+class Nominal:
+    """The nominal navigation state (see the module docstring)."""
+
+    __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
+                 'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp')
+
+    def __init__(self, nav):
+        self.pva = (float(nav.lat), float(nav.lon), float(nav.h), *map(float, nav.vel_ned),
+                    *map(float, nav.quat_nb))
+        self.vel_prev = tuple(map(float, nav.vel_ned))   # velocity one interval earlier
+        self.gyro_bias = tuple(map(float, nav.gyro_bias))
+        self.accel_bias = tuple(map(float, nav.accel_bias))
+        self.gyro_scale = tuple(map(float, nav.gyro_scale))
+        self.accel_scale = tuple(map(float, nav.accel_scale))
+        self.lever_arm = np.array(nav.lever_arm, dtype=float)
+        self.clock = (float(nav.clock_bias), float(nav.clock_drift))     # [m, m/s]
+        # the receiver clock state holds nothing until the first raw epoch sets it
+        self.clock_known = False
+        self.isb = np.array(nav.isb, dtype=float)
+        # the latest compensated angular rate [rad/s] and specific force [m/s^2], FRD
+        self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
+
+    def save(self):
+        """A copy to restart from (a checkpoint's record); arrays copied."""
+        out = Nominal.__new__(Nominal)
+        out.load(self)
+        return out
+
+    def load(self, saved):
+        """Take every field of ``saved`` (a `save` record), arrays copied."""
+        for name in Nominal.__slots__:
+            setattr(self, name, getattr(saved, name))
+        self.lever_arm = saved.lever_arm.copy()
+        self.isb = saved.isb.copy()
+
+    def nav_state(self, t):
+        """The state as a `NavState` at time ``t``."""
+        p = self.pva
+        return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
+                        h=p[strapdown.PVA_HEIGHT], vel_ned=np.array(p[PVA_VEL]),
+                        quat_nb=np.array(p[PVA_QUAT]), gyro_bias=np.array(self.gyro_bias),
+                        accel_bias=np.array(self.accel_bias),
+                        gyro_scale=np.array(self.gyro_scale),
+                        accel_scale=np.array(self.accel_scale),
+                        lever_arm=self.lever_arm.copy(), clock_bias=self.clock[0],
+                        clock_drift=self.clock[1], isb=self.isb.copy(),
+                        omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp))
+
+    def speed2(self):
+        """Squared speed [m^2/s^2]."""
+        vn, ve, vd = self.pva[PVA_VEL]
+        return vn * vn + ve * ve + vd * vd
+
+    def inject(self, dx, idx):
+        """
+        Closed-loop correction x = x_est - dx; the error state is then zero again.
+
+        The same rule as `state.correct` (test_engine checks they agree), written with
+        floats because it runs at every update.  The reset Jacobian is taken as G = I: the
+        covariance is left as it is after the injection.  The exact one for the attitude
+        block is I - [dphi/2 x] [Sola 2017, Sec. 7.3]; dphi is the correction of one
+        update (milliradians at most once aligned), so the term changes P by a relative 1e-3
+        at most, below what the filter's linearisation resolves; Groves (2013, Sec. 14.1.1)
+        and most closed-loop INS implementations take G = I alike.
+        """
+        lat, lon, h, vn, ve, vd, qw, qx, qy, qz = self.pva
+        d = dx.tolist()
+        p, v, a = idx.POS.start, idx.VEL.start, idx.ATT.start
+        r_m, r_n = earth.radii(lat)
+        # dN = (R_M+h) dlat, dE = (R_N+h) cos(lat) dlon, dD = -dh  [Groves eq. 2.119]
+        lat1 = lat - d[p] / (r_m + h)
+        lon1 = lon - d[p + 1] / ((r_n + h) * math.cos(lat))
+        h1 = h + d[p + 2]
+        dvn, dve, dvd = d[v], d[v + 1], d[v + 2]
+        # mat_nb_true = exp([phi x]) mat_nb_est  ->  q = q(phi) * q_est
+        bw, bx, by, bz = strapdown.rotvec_quat(d[a], d[a + 1], d[a + 2])
+        q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
+             bw * qy - bx * qz + by * qw + bz * qx, bw * qz + bx * qy - by * qx + bz * qw)
+        inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        if q[0] < 0.0:
+            inv = -inv
+        self.pva = (lat1, lon1, h1, vn - dvn, ve - dve, vd - dvd,
+                    q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
+        vp = self.vel_prev
+        self.vel_prev = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
+
+        def sub(x, sl):
+            k = sl.start
+            return (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
+        self.gyro_bias = sub(self.gyro_bias, idx.BG)
+        self.accel_bias = sub(self.accel_bias, idx.BA)
+        if idx.SG is not None:
+            self.gyro_scale = sub(self.gyro_scale, idx.SG)
+            self.accel_scale = sub(self.accel_scale, idx.SA)
+        if idx.LEVER is not None:
+            self.lever_arm = self.lever_arm - dx[idx.LEVER]
+        if idx.CLK is not None:
+            self.clock = (self.clock[0] - d[idx.CLK.start], self.clock[1] - d[idx.CLK.start + 1])
+        if idx.ISB is not None:
+            self.isb = self.isb - dx[idx.ISB]

@@ -1,0 +1,124 @@
+"""
+The propagator: strapdown mechanization sample by sample and the covariance accumulation.
+
+Each IMU interval is integrated from the trapezoidal increments of the compensated rates
+(`strapdown.step`, with the previous interval's increments for coning and sculling); the
+increments are summed until the next covariance epoch, whose transition matrix is that of
+the mean specific force and rate over the interval [Groves Sec. 14.2.6].  Plain floats on
+purpose (the per-sample path).
+"""
+
+import numpy as np
+
+from gnss_ins_fusion.core.filter import error_model
+from gnss_ins_fusion.core.nav import strapdown
+from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_QUAT, PVA_VEL
+
+ZERO3 = (0.0, 0.0, 0.0)
+
+
+class Propagator:
+    """Mechanization state between samples and the covariance accumulator."""
+
+    __slots__ = ('nominal', 't', 'last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev',
+                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'mat_f', 'eye')
+    # restored from a checkpoint (with the nominal state and the time)
+    SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev')
+
+    def __init__(self, cfg, idx):
+        self.nominal = None         # `Nominal`, while navigating
+        self.t = None               # time of the navigation solution [s]
+        self.last = None            # last raw sample (t, w, f) as float tuples
+        self.last_held = False      # ``last`` is the previous rates held to ``t``
+        self.dth_prev = self.dv_prev = ZERO3   # previous interval's increments
+        self.dt_prev = 0.0
+        self.acc_limit = 2.0 * cfg.cov_interval    # longest linearisation interval
+        self.idx, self.noise = idx, cfg.noise
+        # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
+        self.gqg = error_model.noise_rate(idx, cfg.noise)
+        self.mat_f = np.zeros((idx.dim, idx.dim))
+        self.eye = np.eye(idx.dim)
+        self.reset_accumulator()
+
+    def start(self, nominal, t):
+        """Start from ``nominal`` at ``t`` (no previous interval)."""
+        self.nominal = nominal
+        self.dth_prev = self.dv_prev = ZERO3
+        self.dt_prev = 0.0
+        self.t = t
+        self.reset_accumulator()
+
+    def reset_accumulator(self):
+        """Start a new linearisation interval."""
+        self.acc = [0.0] * 6
+        self.acc_dt = 0.0
+
+    def interpolate(self, tm, t1, w1, f1):
+        """Rates at tm, linearly between the last sample and (t1, w1, f1)."""
+        t0, w0, f0 = self.last
+        a = (tm - t0) / (t1 - t0)
+        b = 1.0 - a
+        return ((b * w0[0] + a * w1[0], b * w0[1] + a * w1[1], b * w0[2] + a * w1[2]),
+                (b * f0[0] + a * f1[0], b * f0[1] + a * f1[1], b * f0[2] + a * f1[2]))
+
+    def propagate(self, t, w, f):
+        """
+        Mechanize from the last sample to (t, w, f); accumulate for the covariance.
+
+        Returns True when the accumulated interval reached its limit (long split intervals
+        or gaps): the caller then propagates the covariance, to keep the linearisation
+        interval bounded.
+        """
+        t0, w0, f0 = self.last
+        self.last, self.last_held = (t, w, f), False
+        dt = t - t0
+        nom = self.nominal
+        bg, ba, sg, sa = nom.gyro_bias, nom.accel_bias, nom.gyro_scale, nom.accel_scale
+        h = 0.5 * dt
+        # compensated increments: (raw - b dt) / (1 + s)  (sensor model of core.state)
+        dth = (((w0[0] + w[0]) * h - bg[0] * dt) / (1.0 + sg[0]),
+               ((w0[1] + w[1]) * h - bg[1] * dt) / (1.0 + sg[1]),
+               ((w0[2] + w[2]) * h - bg[2] * dt) / (1.0 + sg[2]))
+        dv = (((f0[0] + f[0]) * h - ba[0] * dt) / (1.0 + sa[0]),
+              ((f0[1] + f[1]) * h - ba[1] * dt) / (1.0 + sa[1]),
+              ((f0[2] + f[2]) * h - ba[2] * dt) / (1.0 + sa[2]))
+        # previous increments rescaled to this interval's length (irregular sampling)
+        if self.dt_prev > 0.0:
+            r = dt / self.dt_prev
+            p, u = self.dth_prev, self.dv_prev
+            dth_p = (p[0] * r, p[1] * r, p[2] * r)
+            dv_p = (u[0] * r, u[1] * r, u[2] * r)
+        else:
+            dth_p, dv_p = dth, dv
+        pva = nom.pva
+        new = strapdown.step(pva, nom.vel_prev, dth_p, dv_p, dth, dv, dt)
+        nom.vel_prev = pva[PVA_VEL]
+        nom.pva = new
+        self.dth_prev, self.dv_prev, self.dt_prev = dth, dv, dt
+        self.t = t
+        inv = 1.0 / dt
+        nom.rate_comp = (dth[0] * inv, dth[1] * inv, dth[2] * inv)
+        nom.force_comp = (dv[0] * inv, dv[1] * inv, dv[2] * inv)
+        s = self.acc
+        s[0] += dth[0]
+        s[1] += dth[1]
+        s[2] += dth[2]
+        s[3] += dv[0]
+        s[4] += dv[1]
+        s[5] += dv[2]
+        self.acc_dt += dt
+        return self.acc_dt >= self.acc_limit
+
+    def pending_transition(self):
+        """(Phi, Qd) of the interval accumulated since the last covariance epoch, or None."""
+        dt = self.acc_dt
+        if dt <= 0.0:
+            return None
+        s = self.acc
+        inv = 1.0 / dt
+        pva = self.nominal.pva
+        mat_f = error_model.system_matrix(
+            self.idx, pva[PVA_LAT], pva[PVA_HEIGHT], pva[PVA_VEL], pva[PVA_QUAT],
+            (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
+            self.noise, out_F=self.mat_f)
+        return error_model.discretize(mat_f, self.gqg, dt, eye=self.eye)

@@ -1,0 +1,119 @@
+"""
+The measurement update (`Updater`, a part of `InsEngine`): one linearisation per measurement.
+
+For every measurement the engine linearises once (`Measurement.linearize`) and shares the
+result: the receiver clock-jump check reads its code innovations, the integrity monitor
+tests them, and the filter update uses them (with the rows of any excluded satellite left
+out).  The correction is then injected into the nominal state and the covariance checked
+(`watchdog`).  It runs at every measurement, not at the IMU rate.
+"""
+
+import numpy as np
+
+
+class Updater:
+    """Update, clock jump, integrity screening and injection (module docstring)."""
+
+    __slots__ = ('eng', 'monitor')
+
+    def __init__(self, eng, monitor):
+        self.eng = eng
+        self.monitor = monitor          # `IntegrityMonitor` or None
+
+    def apply(self, meas):
+        """Update the filter with ``meas`` at the current time and inject the correction."""
+        eng = self.eng
+        eng.flush_covariance()
+        nav = eng.nav_state()
+        reports = eng.timeline.reports(meas)
+        try:
+            lin = meas.linearize(nav, eng.idx)
+            if eng.idx.CLK is not None and lin.n_code:
+                nav = self._absorb_clock_jump(meas, nav, lin, reports)
+            if self.monitor is not None and lin.groups is not None:
+                lin = self._screen(meas, nav, lin, reports)
+                if lin is None:
+                    return None
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            eng.counters[f'{meas.kind}_model_error'] += 1
+            eng.last_event = f'{meas.kind}: model error: {exc}'
+            return None
+        if lin.z.size == 0:
+            # e.g. every satellite below the elevation mask: nothing to update with
+            if reports:
+                eng.counters[f'{meas.kind}_empty'] += 1
+            return None
+        rec, dx = eng.kf.update(meas.kind, meas.time, lin.z, lin.H, lin.R,
+                                eng.cfg.policy(meas.kind))
+        if dx is not None:
+            eng.propagator.nominal.inject(dx, eng.idx)
+            eng.health.check_covariance()
+        if meas.absolute:
+            # sustained rejection of absolute fixes: inflate, reset, align again (`watchdog`)
+            eng.health.absolute_result(meas, rec, nav, lin.R)
+        if reports:
+            # a replay re-applies logged measurements: only the new one is counted
+            eng.counters[f"{meas.kind}_{'accepted' if rec.accepted else 'rejected'}"] += 1
+            eng.records.append(rec)
+            if eng.on_innovation is not None:
+                eng.on_innovation(rec)
+        return rec
+
+    def _screen(self, meas, nav, lin, reports):
+        """
+        The integrity monitor's verdict on a raw epoch (`integrity.monitor`).
+
+        Returns the linearisation without the excluded satellites' rows, or None on an
+        alert (no update).  The verdict is kept on the epoch, so that a replay of the
+        history applies the same one.
+        """
+        eng = self.eng
+        res = meas.integrity
+        if res is None:
+            res = self.monitor.check_linearized(meas, lin, eng.kf.P, eng.idx)
+            meas.integrity = res
+        if reports:
+            eng.last_integrity = res
+            if eng.on_integrity is not None:
+                eng.on_integrity(meas.time, res)
+            eng.counters[f'integrity_{res.status}'] += 1
+            eng.counters['integrity_satellites_excluded'] += len(res.excluded)
+            if res.alert:
+                eng.counters['integrity_protection_alerts'] += 1
+            if res.excluded:
+                eng.last_event = f'integrity: excluded {", ".join(res.excluded)}'
+        if res.screened is None:
+            return None
+        return lin.without(res.excluded) if res.excluded else lin
+
+    def _absorb_clock_jump(self, meas, nav, lin, reports):
+        """
+        Absorb a receiver clock jump into the clock state; return the state to update.
+
+        A common offset of every pseudorange beyond ``tight.clock_jump_m`` (a receiver clock
+        reset, or the first epoch after the start, when the clock state is still 0) goes
+        into the clock bias state, whose variance then restarts from the offset's spread;
+        the position never sees it.  The code innovations of ``lin`` move by the same
+        offset (z is linear in the clock bias, with H = 1 there).
+        """
+        eng = self.eng
+        limit = eng.cfg.clock_jump_m
+        offset, spread, n = lin.code_offset()
+        if not limit or n == 0 or abs(offset) <= limit or spread > 0.1 * abs(offset):
+            return nav
+        k = eng.idx.CLK.start
+        nom = eng.propagator.nominal
+        # z = predicted - measured: the state's clock is ahead by the offset
+        nom.clock = (nom.clock[0] - offset, nom.clock[1])
+        lin.shift_code(-offset)
+        P = eng.kf.P.copy()
+        P[k, :] = 0.0
+        P[:, k] = 0.0
+        P[k, k] = max(spread, 10.0) ** 2 + 1e4
+        eng.kf.P = P
+        what = 'clock_jumps' if nom.clock_known else 'clock_starts'
+        nom.clock_known = True
+        if reports:
+            eng.counters[f'{meas.kind}_{what}'] += 1
+            eng.last_event = f'receiver clock {-offset:+.1f} m absorbed ({n} satellites)'
+        return eng.nav_state()
