@@ -189,8 +189,10 @@ def compare(a, b):
         note = ''
     if not len(a['t']):
         return {'note': 'no output'}
-    dq = np.sum(a['quat_nb'] * b['quat_nb'], axis=1)
-    att = 2.0 * np.arccos(np.clip(np.abs(dq), 0.0, 1.0))
+    # rotation angle between the attitudes: |q_a - q_b| = 2 sin(angle / 4)
+    sign = np.where(np.sum(a['quat_nb'] * b['quat_nb'], axis=1) < 0.0, -1.0, 1.0)
+    chord = np.linalg.norm(a['quat_nb'] - sign[:, None] * b['quat_nb'], axis=1)
+    att = 4.0 * np.arcsin(np.minimum(0.5 * chord, 1.0))
     scale = np.sqrt(np.einsum('nii->ni', a['P'])[:, :, None] * np.einsum('nii->ni', b['P'])[:, None, :])
     ca, cb = json.loads(str(a['counters'])), json.loads(str(b['counters']))
     diff = {k: (ca.get(k, 0), cb.get(k, 0)) for k in sorted(set(ca) | set(cb))

@@ -54,6 +54,8 @@ class Updater:
         if reports:
             # a replay re-applies logged measurements: only the new one is counted
             eng.counters[f"{meas.kind}_{'accepted' if rec.accepted else 'rejected'}"] += 1
+            if rec.accepted and rec.reason:
+                eng.counters[f'{meas.kind}_downweighted'] += 1
             eng.records.append(rec)
             if eng.on_innovation is not None:
                 eng.on_innovation(rec)

@@ -62,8 +62,9 @@ class ErrorStateKalman:
         R = np.atleast_2d(np.asarray(R, dtype=float))
         m = z.shape[0]
         if not (np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
-            rec = InnovationRecord(kind, time, z, R, float('nan'), m, float('nan'), False,
-                                   reason='non-finite measurement')
+            # no innovation covariance can be formed: S is recorded as NaN, not as R
+            rec = InnovationRecord(kind, time, z, np.full((m, m), np.nan), float('nan'), m,
+                                   float('nan'), False, reason='non-finite measurement')
             return rec, None
         PHt = P @ H.T
         # S = H P H^T + R
@@ -74,33 +75,41 @@ class ErrorStateKalman:
                                    reason='innovation covariance not positive definite')
             return rec, None
         # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse)
-        nis = float(z @ dpotrs(cS, z, lower=1)[0])
+        nis = gating.nis_factored(cS, z)
         threshold = (gating.chi2_threshold(m, policy.p_false_alarm)
                      if policy.p_false_alarm > 0.0 else float('inf'))
         weight = np.ones(m)
+        reason = ''
+        gated = nis                     # the statistic the gate tests
         if policy.robust != 'none':
             weight = gating.robust_inflation(z, S, policy.robust, k0=policy.robust_k0,
                                              k1=policy.robust_k1)
-        if nis > threshold and policy.robust == 'none':
-            rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
-                                   reason='chi-square gate')
-            return rec, None
-        if policy.robust != 'none' and np.all(weight >= gating.IGG3_CAP):
-            # every component is beyond the rejection threshold: the equivalent weight is
-            # zero, which is a rejection (and is counted as one)
-            rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
-                                   reason='robust weight: outlier')
-            return rec, None
-        if policy.robust != 'none' and np.any(weight > 1.0):
-            # equivalent weights: R_ii -> R_ii * inflation_i (correlations scaled alike)
-            sw = np.sqrt(weight)
-            R = R * np.outer(sw, sw)
-            S = H @ PHt + R
-            cS, info = dpotrf(S, lower=1, clean=1)
-            if info != 0:
+            if np.all(weight >= gating.IGG3_CAP):
+                # every component is beyond the rejection threshold: the equivalent weight
+                # is zero, which is a rejection (and is counted as one)
                 rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
-                                       reason='inflated innovation covariance not PD')
+                                       reason='robust weight: outlier')
                 return rec, None
+            if np.any(weight > 1.0):
+                # equivalent weights: R_ii -> R_ii * inflation_i (correlations scaled alike)
+                sw = np.sqrt(weight)
+                R = R * np.outer(sw, sw)
+                S = H @ PHt + R
+                cS, info = dpotrf(S, lower=1, clean=1)
+                if info != 0:
+                    rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                           reason='inflated innovation covariance not PD')
+                    return rec, None
+                # robust mode gates the down-weighted innovation: what is still beyond the
+                # gate with its inflated R is rejected; what passes is applied, recorded as
+                # down-weighted (module docstring of `gating`)
+                gated = gating.nis_factored(cS, z)
+                reason = 'robust: down-weighted'
+        if gated > threshold:
+            rec = InnovationRecord(kind, time, z, S, nis, m, threshold, False, weight,
+                                   reason='chi-square gate' + (' after robust weighting'
+                                                               if reason else ''))
+            return rec, None
         # K = P H^T S^-1  (Cholesky solve of S K^T = H P)
         HP = PHt.T
         K = dpotrs(cS, HP, lower=1)[0].T
@@ -110,7 +119,7 @@ class ErrorStateKalman:
         ikh = self._eye - K @ H
         P = ikh @ P @ ikh.T + K @ R @ K.T
         self.P = 0.5 * (P + P.T)
-        rec = InnovationRecord(kind, time, z, S, nis, m, threshold, True, weight)
+        rec = InnovationRecord(kind, time, z, S, nis, m, threshold, True, weight, reason)
         return rec, dx
 
     def check(self, max_sigma=None):

@@ -12,6 +12,16 @@ weight), so a caller does R <- D R D with D = diag(sqrt(factor)).
         factor = 1                                      |u| <= k0
                = (|u| / k0) ((k1 - k0) / (k1 - |u|))^2  k0 < |u| < k1
                = IGG3_CAP                               |u| >= k1  (weight ~ 0: rejected)
+
+The gate in robust mode (`ekf.ErrorStateKalman.update`): the chi-square gate tests the
+down-weighted innovation, y^T (H P H^T + D R D)^-1 y against the same threshold.  A
+measurement still beyond it with its inflated R is rejected (reason 'chi-square gate after
+robust weighting'); one that passes only thanks to the inflation is applied and recorded as
+down-weighted (accepted, reason 'robust: down-weighted', counted as ``<kind>_downweighted``
+as well), never as a plain acceptance.  Before, robust mode bypassed the gate: a step of
+tens of metres was applied, down-weighted but accepted.  The record's ``nis`` stays the
+nominal one (the watchdog's consistency window needs it).
+
 References
     Yang Y. (1999) Robust estimation of geodetic datum transformation, J. Geodesy 73:268-274.
     Yang Y., Song L., Xu T. (2002) Robust estimator for correlated observations based on
@@ -21,7 +31,7 @@ References
 import functools
 
 import numpy as np
-import scipy.linalg
+from scipy.linalg.lapack import dpotrf, dpotrs
 import scipy.stats
 
 # Variance-inflation cap of IGG-III beyond k1 (the observation is effectively discarded).
@@ -60,26 +70,25 @@ def chi2_threshold(dof, p_false_alarm):
 
 
 def nis(y, S):
-    """Normalised innovation squared y^T S^-1 y, via a Cholesky solve (no inverse).
+    """
+    Return the normalised innovation squared y^T S^-1 y, by a Cholesky solve (no inverse).
 
-    Parameters
-    ----------
-    y : array_like, shape (m,)
-        Innovation.
-    S : array_like, shape (m, m)
-        Innovation covariance, symmetric positive definite.
-
-    Returns
-    -------
-    float
-        The NIS [-].  Raises ``numpy.linalg.LinAlgError`` if S is not positive definite.
+    The one NIS of the package: the filter update (`ekf`, through `nis_factored` with the
+    factor it needs anyway), the watchdog and the integrity monitor's fix test all use it.
+    ``y`` (m,) innovation; ``S`` (m, m) its covariance, symmetric positive definite.
+    Raises ``numpy.linalg.LinAlgError`` if S is not positive definite.
     """
     y = np.atleast_1d(np.asarray(y, dtype=float))
     S = np.atleast_2d(np.asarray(S, dtype=float))
-    # S = L L^T  ->  y^T S^-1 y = |L^-1 y|^2
-    c_and_lower = scipy.linalg.cho_factor(S, lower=True, check_finite=True)
-    w = scipy.linalg.solve_triangular(c_and_lower[0], y, lower=True, check_finite=False)
-    return float(w @ w)
+    chol, info = dpotrf(S, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError('innovation covariance not positive definite')
+    return nis_factored(chol, y)
+
+
+def nis_factored(chol, y):
+    """y^T S^-1 y from the lower Cholesky factor ``chol`` of S (LAPACK dpotrf)."""
+    return float(y @ dpotrs(chol, y, lower=1)[0])
 
 
 def _scalar_or_array(x, like):

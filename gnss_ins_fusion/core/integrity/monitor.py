@@ -34,9 +34,11 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy import linalg
 
-from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.filter import gating
 from gnss_ins_fusion.core.integrity import statistics as integrity
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.state import NavState
 
 
@@ -205,7 +207,7 @@ class IntegrityMonitor:
         pos = idx.POS
         if mode == 'snapshot':
             # least-squares estimate of the nuisance (position first): (G^T W0 G)^+ G^T W0
-            w0 = np.linalg.inv(Sk)
+            w0, _ = integrity.information(Sk)
             normal_inv = np.linalg.pinv(Gk.T @ w0 @ Gk, hermitian=True)
             k_pos = (normal_inv @ Gk.T @ w0)[:3]
             cov_pos = normal_inv[:3, :3]
@@ -255,9 +257,10 @@ class IntegrityMonitor:
         if nav is not None:
             z, H, R = fix.model(nav, idx)
             S = H @ P @ H.T + R
-            nis = float(z @ np.linalg.solve(S, z))
+            nis = gating.nis(z, S)
             failed = nis > thr
-            K = P @ H.T @ np.linalg.inv(S)
+            # K = P H^T S^-1 by a Cholesky solve of S K^T = H P
+            K = linalg.cho_solve(linalg.cho_factor(S, lower=True), H @ P).T
             hpl, vpl = integrity.protection_level(
                 S, K[idx.POS], {'fix': [0, 1, 2]}, c.p_fa, c.p_md, c.integrity_risk,
                 (P - K @ H @ P)[idx.POS, idx.POS])
@@ -273,7 +276,7 @@ class IntegrityMonitor:
                 # the step the INS made between the two epochs explains the fixes' step
                 d = d - mat_en.T @ (r_pred - last[3])
                 Q = np.diag(np.diag(P[idx.VEL, idx.VEL])) * dt * dt
-                jstat = float(d @ np.linalg.solve(R2 + Q, d))
+                jstat = gating.nis(d, R2 + Q)
             else:
                 # no prediction: a step longer than max_speed dt (plus the noise) is a jump
                 excess = max(0.0, float(np.linalg.norm(d)) - c.max_speed * dt)

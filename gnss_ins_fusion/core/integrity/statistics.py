@@ -34,7 +34,7 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import linalg, optimize, stats
 
 
 def chi2_threshold(dof, p_fa):
@@ -61,7 +61,8 @@ def information(S, nuisance=None):
     m = S.shape[0]
     if m == 0:
         return np.zeros((0, 0)), 0
-    s_inv = np.linalg.inv(S)
+    # S^-1 by Cholesky solves against I (S is symmetric positive definite)
+    s_inv = linalg.cho_solve(linalg.cho_factor(S, lower=True), np.eye(len(S)))
     s_inv = 0.5 * (s_inv + s_inv.T)
     if nuisance is None:
         return s_inv, m
