@@ -193,11 +193,13 @@ def compare(a, b):
     sign = np.where(np.sum(a['quat_nb'] * b['quat_nb'], axis=1) < 0.0, -1.0, 1.0)
     chord = np.linalg.norm(a['quat_nb'] - sign[:, None] * b['quat_nb'], axis=1)
     att = 4.0 * np.arcsin(np.minimum(0.5 * chord, 1.0))
-    scale = np.sqrt(np.einsum('nii->ni', a['P'])[:, :, None] * np.einsum('nii->ni', b['P'])[:, None, :])
+    da, db = np.einsum('nii->ni', a['P']), np.einsum('nii->ni', b['P'])
+    scale = np.sqrt(da[:, :, None] * db[:, None, :])
     ca, cb = json.loads(str(a['counters'])), json.loads(str(b['counters']))
     diff = {k: (ca.get(k, 0), cb.get(k, 0)) for k in sorted(set(ca) | set(cb))
             if ca.get(k, 0) != cb.get(k, 0)}
-    return {'epochs': int(len(a['t'])), 'pos_m': float(np.max(np.linalg.norm(_pos_ned(a, b), axis=1))),
+    return {'epochs': int(len(a['t'])),
+            'pos_m': float(np.max(np.linalg.norm(_pos_ned(a, b), axis=1))),
             'vel_m_s': float(np.max(np.abs(a['vel_ned'] - b['vel_ned']))),
             'att_rad': float(np.max(att)),
             'cov_rel': float(np.max(np.abs(a['P'] - b['P']) / np.maximum(scale, 1e-300))),

@@ -161,3 +161,33 @@ def test_velocity_zero_lever_arm_fast_path(name):
     np.testing.assert_allclose(z, z2, atol=1e-12)
     np.testing.assert_allclose(H, H2, atol=1e-12)
     check_fd(meas, nav, idx, raw, atol=1e-7)
+
+
+def test_antenna_velocity_is_the_derivative_of_the_antenna_position():
+    """The antenna velocity model of loose and tight coupling (`antenna_velocity`, Earth rate
+    only) is the ECEF time derivative of the antenna position r + C_b^e l, resolved in NED,
+    on a simulated car drive with a 2 m lever arm; the former
+    loose model (the full rate of the NED frame, omega_ie + omega_en) is off by |v| |l| / R."""
+    from gnss_ins_fusion.core.aiding.gnss import antenna_velocity
+    from gnss_ins_fusion.sim import scenarios
+    truth = scenarios.car_drive(duration=60.0, rate=100.0)
+    lever = np.array([1.2, -0.8, -1.5])
+    dt = 1e-3
+    worst = worst_in = 0.0
+    for k in range(500, 5500, 250):
+        t = float(truth.t[k])
+        ends = truth.interpolate(np.array([t - dt, t + dt]))
+        r = [earth.lla_to_ecef(ends.lat[j], ends.lon[j], ends.h[j])
+             + earth.mat_en(ends.lat[j], ends.lon[j]) @ ends.mat_nb[j] @ lever for j in (0, 1)]
+        mid = truth.interpolate(np.array([t]))
+        nav = NavState(t=t, lat=float(mid.lat[0]), lon=float(mid.lon[0]), h=float(mid.h[0]),
+                       vel_ned=mid.vel_ned[0], quat_nb=mid.quat_nb[0],
+                       omega_ib_b=mid.omega_ib_b[0])
+        fd = earth.mat_en(nav.lat, nav.lon).T @ (r[1] - r[0]) / (2.0 * dt)
+        v_ant, c_l, _, _, _ = antenna_velocity(nav, lever)
+        w_en = earth.transport_rate_ned(nav.lat, nav.h, nav.vel_ned)
+        worst = max(worst, float(np.abs(v_ant - fd).max()))
+        worst_in = max(worst_in, float(np.abs(v_ant - np.cross(w_en, c_l) - fd).max()))
+    # central difference over 2 ms: the truth's own interpolation error is ~1e-7 m/s
+    assert worst < 2e-6, worst
+    assert worst_in > 2.0 * worst

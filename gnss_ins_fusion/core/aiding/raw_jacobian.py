@@ -1,19 +1,16 @@
-"""
-The Jacobian of the tightly coupled pseudorange-rate rows (`gnss_raw.GnssRaw.linearize`).
-"""
-
-import numpy as np
+"""The Jacobian of the tightly coupled pseudorange-rate rows (`gnss_raw.GnssRaw.linearize`)."""
 
 from gnss_ins_fusion.core.aiding.gnss import gyro_rate_jacobians, transport_rate_vel_jacobian
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, OMEGA_E_GPS
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import cross3, skew
+import numpy as np
 
 _OMEGA_E = OMEGA_E_GPS
 
 
 def rate_rows(Hr, nav, idx, lever, u_ned, rho, dv_ned, mat_en, sat_pos,
-               v_a_ned):
+              v_a_ned):
     """
     Fill the rows ``Hr`` of d Pdot / d(error state) of the pseudorange rates.
 

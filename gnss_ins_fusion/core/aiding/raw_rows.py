@@ -1,6 +1,4 @@
-"""
-Rows of a raw GNSS epoch that no receiver can produce (`ROW_LIMITS`): made unusable, counted.
-"""
+"""Rows of a raw GNSS epoch that no receiver can produce (`ROW_LIMITS`): made unusable."""
 
 import collections
 
