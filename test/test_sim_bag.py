@@ -2,17 +2,18 @@
 
 import math
 
-import numpy as np
-import pytest
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.core.nav import earth, units
+from gnss_ins_fusion.core.nav import earth, frames, units
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
-from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
+from gnss_ins_fusion.sim.scenarios import car_drive
+from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+
 
 OFFSET = 1000.0
 
@@ -120,3 +121,33 @@ def test_bag_without_gnss_every_sample(tmp_path, sim):
     assert counts == {'/imu/data': 601, '/ground_truth/odometry': 601, '/ground_truth/fix': 601}
     odo = _read(tmp_path / 'b')['/ground_truth/odometry']
     assert odo[0][1].pose.pose.position.z == pytest.approx(10.0, abs=1e-6)
+
+
+def test_ground_truth_odometry_matches_the_frame_conversions(tmp_path):
+    # The bag's Odometry comes from msgs.odometry (the node's conversion); checked here
+    # against the array conversions of core.nav (ECEF difference, matrix quaternion) on a
+    # drive with turns, stops and a climb.
+    truth = car_drive(duration=120.0, rate=50.0, heading=2.5)
+    imu = simulate_imu(truth, preset('industrial'), seed=1)
+    datum = (truth.lat[0], truth.lon[0], truth.h[0] - 3.0)
+    write_bag(tmp_path / 'b', truth, imu, None, odom_rate=None, datum=datum)
+    odo = [m for _, m in _read(tmp_path / 'b')['/ground_truth/odometry']]
+    assert len(odo) == len(truth.t)
+    pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                    for m in odo])
+    np.testing.assert_allclose(pos, earth.lla_to_enu(truth.lat, truth.lon, truth.h, *datum),
+                               rtol=0, atol=1e-8)
+    for k in range(0, len(odo), 97):
+        o = odo[k].pose.pose.orientation
+        q_ref = frames.quat_nb_to_enu_flu(truth.quat_nb[k])
+        assert abs(np.dot([o.w, o.x, o.y, o.z], q_ref)) == pytest.approx(1.0, abs=1e-12)
+        assert o.w >= 0.0
+        mat_nb = truth.mat_nb[k]
+        v_flu = frames.frd_to_flu(mat_nb.T @ truth.vel_ned[k])
+        w_flu = frames.frd_to_flu(truth.omega_ib_b[k]
+                                  - mat_nb.T @ earth.earth_rate_ned(truth.lat[k]))
+        lin, ang = odo[k].twist.twist.linear, odo[k].twist.twist.angular
+        np.testing.assert_allclose([lin.x, lin.y, lin.z], v_flu, atol=1e-12)
+        np.testing.assert_allclose([ang.x, ang.y, ang.z], w_flu, atol=1e-15)
+        assert not odo[k].pose.covariance.any() and not odo[k].twist.covariance.any()
+    assert np.ptp(pos[:, 2]) > 1.0 and np.ptp(pos[:, 0]) > 50.0

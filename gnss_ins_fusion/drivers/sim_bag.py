@@ -1,4 +1,5 @@
-"""Write simulated data to a ROS 2 Jazzy rosbag2 (sqlite3 or mcap) with ``rosbags``.
+"""
+Write simulated data to a ROS 2 Jazzy rosbag2 (sqlite3 or mcap) with ``rosbags``.
 
 Topics (REP-103/105/145 at the edge; conversions only through `core.frames`):
 
@@ -25,14 +26,13 @@ stamp in the header and are written at their arrival time; the others at their s
 
 from pathlib import Path
 
-import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
-
 from gnss_ins_fusion.core.nav import earth, frames
-from gnss_ins_fusion.msgs import obs_cloud
+from gnss_ins_fusion.msgs import cdr, obs_cloud, odometry
 from gnss_ins_fusion.sim.gnss_sim import epoch_times
 from gnss_ins_fusion.sim.imu_errors import noise_sigmas
+import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
 
 TOPIC_IMU = '/imu/data'
 TOPIC_FIX = '/gnss/fix'
@@ -61,6 +61,10 @@ class _Msgs:
                                                       nanosec=stamp_ns % 1_000_000_000)
         return self.ty['std_msgs/msg/Header'](stamp=time, frame_id=frame_id)
 
+    def cdr(self, msg):
+        """Serialize a message of this typestore to CDR bytes."""
+        return self.ts.serialize_cdr(msg, msg.__msgtype__)
+
     def vec(self, v):
         return self.ty['geometry_msgs/msg/Vector3'](x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
@@ -79,11 +83,13 @@ class _Msgs:
 def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
               time_offset=DEFAULT_TIME_OFFSET, odom_rate=50.0, version=9, raw=None,
               raw_topic=TOPIC_RAW):
-    """Write a rosbag2 directory at ``path`` (must not exist yet).
+    """
+    Write a rosbag2 directory at ``path`` (must not exist yet).
 
     Parameters
     ----------
     path : str or Path
+        The bag directory to create.
     truth : Truth
         Ground truth (source of /ground_truth/odometry).
     imu : ImuData
@@ -91,6 +97,7 @@ def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
     gnss : GnssData, optional
         Source of /gnss/fix and /gnss/vel.
     storage : {'sqlite3', 'mcap'}
+        The rosbag2 storage plugin.
     datum : (lat [rad], lon [rad], h [m]), optional
         Origin of the ``map`` frame; default the first truth sample.
     time_offset : float
@@ -103,25 +110,27 @@ def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
         Raw observation tables (`gnss_raw_sim.simulate_raw_gnss`): one sensor_msgs/PointCloud2
         per epoch on ``raw_topic``, stamped at the epoch, written at its arrival time.
     raw_topic : str
+        The topic of the raw observation tables.
 
     Returns
     -------
     dict
         Messages written per topic.
+
     """
     plugin = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}[storage]
     ts = get_typestore(Stores.ROS2_JAZZY)
     mk = _Msgs(ts)
     if datum is None:
         datum = (float(truth.lat[0]), float(truth.lon[0]), float(truth.h[0]))
-    records = []        # (log time ns, topic, message)
+    records = []        # (log time ns, topic, CDR bytes)
     records += _imu_records(mk, imu, time_offset)
     if gnss is not None:
         records += _gnss_records(mk, gnss, time_offset)
     if raw is not None:
         records += _raw_records(mk, raw, time_offset, raw_topic)
     tr = truth if not odom_rate else truth.interpolate(epoch_times(truth, odom_rate))
-    records += _odom_records(mk, tr, datum, time_offset)
+    records += _odom_records(tr, datum, time_offset)
     records += _truth_fix_records(mk, tr, time_offset)
     records.sort(key=lambda r: r[0])
     types = {TOPIC_IMU: 'sensor_msgs/msg/Imu', TOPIC_FIX: 'sensor_msgs/msg/NavSatFix',
@@ -133,8 +142,8 @@ def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
         conns = {}
         for topic in dict.fromkeys(r[1] for r in records):
             conns[topic] = writer.add_connection(topic, types[topic], typestore=ts)
-        for log_ns, topic, msg in records:
-            writer.write(conns[topic], log_ns, ts.serialize_cdr(msg, types[topic]))
+        for log_ns, topic, raw in records:
+            writer.write(conns[topic], log_ns, raw)
             counts[topic] = counts.get(topic, 0) + 1
     return counts
 
@@ -156,7 +165,7 @@ def _imu_records(mk, imu, offset):
                     orientation_covariance=cov_o, angular_velocity=mk.vec(gyro[k]),
                     angular_velocity_covariance=cov_g, linear_acceleration=mk.vec(accel[k]),
                     linear_acceleration_covariance=cov_a)
-        out.append((ns, TOPIC_IMU, msg))
+        out.append((ns, TOPIC_IMU, mk.cdr(msg)))
     return out
 
 
@@ -175,64 +184,65 @@ def _gnss_records(mk, gnss, offset):
                     longitude=float(np.degrees(gnss.lon[k])), altitude=float(gnss.h[k]),
                     position_covariance=cov,
                     position_covariance_type=fix_t.COVARIANCE_TYPE_KNOWN)
-        out.append((log_ns, TOPIC_FIX, fix))
+        out.append((log_ns, TOPIC_FIX, mk.cdr(fix)))
         cov6 = np.zeros((6, 6))
         cov6[:3, :3] = frames.cov_ned_to_enu(gnss.vel_cov_ned[k])
         cov6[3:, 3:] = np.eye(3) * UNKNOWN_VAR
         vel = mk.ty['geometry_msgs/msg/TwistWithCovarianceStamped'](
             header=mk.header(ns, 'gnss_link'), twist=mk.twist_cov(vel_enu[k], np.zeros(3), cov6))
-        out.append((log_ns, TOPIC_VEL, vel))
+        out.append((log_ns, TOPIC_VEL, mk.cdr(vel)))
     return out
 
 
 def _raw_records(mk, raw, offset, topic):
-    """One PointCloud2 per raw epoch: header stamp the epoch (robot clock), log time its
-    arrival, as `_gnss_records` for the fixes."""
+    """
+    Encode one PointCloud2 per raw epoch.
+
+    Header stamp the epoch (robot clock), log time its arrival, as `_gnss_records` for the
+    fixes.
+    """
     out = []
     for k, table in enumerate(raw.tables):
         ns, log_ns = _ns(offset + raw.t[k]), _ns(offset + raw.arrival_t[k])
         msg = obs_cloud.obs_table_pointcloud2_rosbags(
             mk.ty, table, (ns // 1_000_000_000, ns % 1_000_000_000), frame_id='gnss_link')
-        out.append((log_ns, topic, msg))
+        out.append((log_ns, topic, mk.cdr(msg)))
     return out
 
 
 def _truth_fix_records(mk, tr, offset):
-    """The exact truth position as NavSatFix (degrees, zero covariance), at the odometry
-    epochs: it makes a bag's ground truth self-describing (no datum needed to evaluate)."""
+    """
+    Encode the exact truth position as NavSatFix (degrees, zero covariance).
+
+    At the odometry epochs: it makes a bag's ground truth self-describing (no datum needed
+    to evaluate).
+    """
     fix_t = mk.ty['sensor_msgs/msg/NavSatFix']
     status_t = mk.ty['sensor_msgs/msg/NavSatStatus']
     status = status_t(status=status_t.STATUS_GBAS_FIX, service=status_t.SERVICE_GPS)
     out = []
     for k, t in enumerate(tr.t):
         ns = _ns(offset + t)
-        out.append((ns, TOPIC_TRUTH_FIX, fix_t(
+        out.append((ns, TOPIC_TRUTH_FIX, mk.cdr(fix_t(
             header=mk.header(ns, 'base_link'), status=status,
             latitude=float(np.degrees(tr.lat[k])), longitude=float(np.degrees(tr.lon[k])),
             altitude=float(tr.h[k]), position_covariance=np.zeros(9),
-            position_covariance_type=fix_t.COVARIANCE_TYPE_KNOWN)))
+            position_covariance_type=fix_t.COVARIANCE_TYPE_KNOWN))))
     return out
 
 
-def _odom_records(mk, tr, datum, offset):
-    pos_enu = earth.lla_to_enu(tr.lat, tr.lon, tr.h, *datum)
-    mat_nb = tr.mat_nb
+def _odom_records(tr, datum, offset):
+    """
+    Ground truth as nav_msgs/Odometry CDR (`msgs.odometry`, the fusion node's conversion).
+
+    The twist's angular part is omega_eb_b = omega_ib_b - C_b<-n omega_ie_n (w.r.t. the
+    Earth, FRD here, FLU in the message); covariances zero (exact).
+    """
     w_ie = np.array([earth.earth_rate_ned(la) for la in tr.lat])
-    # Body-frame velocity C_n^b v and Earth-relative body rate omega_eb_b, then FRD -> FLU.
-    v_flu = frames.frd_to_flu(np.einsum('mji,mj->mi', mat_nb, tr.vel_ned))
-    w_flu = frames.frd_to_flu(tr.omega_ib_b - np.einsum('mji,mj->mi', mat_nb, w_ie))
-    ty = mk.ty
-    out = []
-    for k, t in enumerate(tr.t):
-        ns = _ns(offset + t)
-        pose = ty['geometry_msgs/msg/Pose'](
-            position=ty['geometry_msgs/msg/Point'](x=float(pos_enu[k, 0]),
-                                                   y=float(pos_enu[k, 1]),
-                                                   z=float(pos_enu[k, 2])),
-            orientation=mk.quat(frames.quat_nb_to_enu_flu(tr.quat_nb[k])))
-        msg = ty['nav_msgs/msg/Odometry'](
-            header=mk.header(ns, 'map'), child_frame_id='base_link',
-            pose=ty['geometry_msgs/msg/PoseWithCovariance'](pose=pose, covariance=np.zeros(36)),
-            twist=mk.twist_cov(v_flu[k], w_flu[k], np.zeros(36)))
-        out.append((ns, TOPIC_ODOM, msg))
-    return out
+    omega_eb_b = tr.omega_ib_b - np.einsum('mji,mj->mi', tr.mat_nb, w_ie)
+    pva = np.column_stack([tr.lat, tr.lon, tr.h, tr.vel_ned, tr.quat_nb])
+    values = odometry.rows_from_blocks(pva, omega_eb_b, datum)
+    stamps = np.array([_ns(offset + t) for t in tr.t], dtype=np.int64)
+    raw = cdr.OdometryEncoder('map', 'base_link').encode_many(
+        stamps // 1_000_000_000, stamps % 1_000_000_000, values)
+    return [(int(ns), TOPIC_ODOM, msg) for ns, msg in zip(stamps, raw)]

@@ -5,16 +5,16 @@ The pose is in a local ENU frame about a datum, the twist in the body frame (FLU
 child_frame_id), the covariances in ROS order (x, y, z, rot x, rot y, rot z), REP-103/105.
 The formulas are written once (`_odometry_columns`), in elementwise arithmetic only, so the
 same code runs on floats for one message (`OdometryValues`: the node at the IMU rate, the
-simulator harness) and on numpy columns for many (`odometry_rows`: the replay's batches, the
-simulator's ground truth).  `prediction.from_odometry` reads the values back.
+simulator harness) and on numpy columns for many (`odometry_rows`: the replay's
+batches; `rows_from_blocks`: the simulator's ground truth).  `prediction.from_odometry`
+reads the values back.
 """
 
 import functools
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 # the 85 values of a nav_msgs/Odometry after its header and frame ids, in message order
 # (`cdr.OdometryEncoder`): pose ENU about the datum, twist in the body frame FLU
@@ -53,7 +53,7 @@ def _pose_index_of(p, a, g):
 
 
 def covariance_blocks(P, idx):
-    """What the Odometry takes of ``P``: (pose covariance (36,), P_vv (3, 3), BG block FLU)."""
+    """Take what the Odometry carries of ``P``: (pose cov (36,), P_vv (3, 3), BG block FLU)."""
     pose_ix, pose_sign, bg_ix, bg_sign = pose_index(idx)
     return ((P[pose_ix] * pose_sign).ravel(), P[idx.VEL, idx.VEL], P[bg_ix] * bg_sign)
 
@@ -104,7 +104,7 @@ class OdometryValues:
     """
     The Odometry values of one epoch at a time, in scalar code (the node's per-sample path).
 
-    ``values(pva, w_comp, P)`` -> the 85 values.  What depends on the covariance alone is
+    `values` gives the 85 values of one solution.  What depends on the covariance alone is
     kept while ``P`` stays the same object (`InsEngine.covariance` with ``copy=False``).
     """
 
@@ -114,7 +114,7 @@ class OdometryValues:
         self._P = None
 
     def values(self, pva, w, P):
-        """Return the 85 values (a tuple of floats) of one solution."""
+        """Return the 85 values, a tuple of floats, of the solution ``pva``, ``w``, ``P``."""
         if P is not self._P:
             self._P = P
             pose, p_vv, bg = covariance_blocks(P, self.idx)
@@ -134,15 +134,31 @@ def odometry_rows(pva, w_comp, P_stack, p_index, idx, datum):
     the gyro-bias block (white sensor noise averaged over the output interval is not
     included).
     """
-    pva = np.asarray(pva, dtype=float)
     p_index = np.asarray(p_index)
     blocks = [covariance_blocks(np.asarray(P, dtype=float), idx) for P in P_stack]
-    pose = np.array([b[0] for b in blocks])[p_index].T
-    p_vv = np.array([b[1] for b in blocks])[p_index].transpose(1, 2, 0)
-    bg = np.array([b[2] for b in blocks])[p_index].transpose(1, 2, 0)
-    cols = _odometry_columns(pva.T, np.asarray(w_comp, dtype=float).T, pose, p_vv, bg,
+    pose = np.array([b[0] for b in blocks])[p_index]
+    p_vv = np.array([b[1] for b in blocks])[p_index]
+    bg = np.array([b[2] for b in blocks])[p_index]
+    return rows_from_blocks(pva, w_comp, datum, pose, p_vv, bg)
+
+
+def rows_from_blocks(pva, w, datum, pose=None, p_vv=None, bg=None):
+    """
+    Compute the Odometry values (`ODOM_VALUES`) of many epochs from covariance blocks, (N, 85).
+
+    ``pva`` (N, 10) and ``w`` (N, 3, FRD) as in `odometry_rows`; ``pose`` (N, 36), ``p_vv``
+    and ``bg`` (N, 3, 3) as `covariance_blocks` gives them; None: zero (an exact solution,
+    the simulator's ground truth).
+    """
+    pva = np.asarray(pva, dtype=float)
+    n = len(pva)
+    zeros = np.zeros((n, 3, 3))
+    pose = np.zeros((n, 36)) if pose is None else pose
+    cols = _odometry_columns(pva.T, np.asarray(w, dtype=float).T, pose.T,
+                             (zeros if p_vv is None else p_vv).transpose(1, 2, 0),
+                             (zeros if bg is None else bg).transpose(1, 2, 0),
                              enu_frame(*datum), np.sin, np.cos)
-    out = np.empty((len(pva), 85))
+    out = np.empty((n, 85))
     for j, col in enumerate(cols):
         out[:, j] = col
     return out
