@@ -30,7 +30,8 @@ from gnss_ins_fusion.core.aiding.gnss import antenna_lla
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import raw_settings
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat
-from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs
+from gnss_ins_fusion.core.gnss import (gnss_time, gsdc, obs_table, rinex_header, rinex_nav,
+                                      rinex_obs)
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, MAX_AGE, EphemerisStore
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.core.nav.units import deg
@@ -682,13 +683,13 @@ def _check_obs(result):
     position, antenna offset and interval when given); observations NaN when blank, never
     Inf; consistent shapes."""
     header, epochs = result
-    assert isinstance(header, rinex_obs.ObsHeader)
+    assert isinstance(header, rinex_header.ObsHeader)
     assert 2.0 <= header.version <= 3.05 and header.systems in 'GRECJSIM'
     assert header.approx_position_ecef is None or (header.approx_position_ecef.shape == (3,)
                                                    and _finite(header.approx_position_ecef))
     assert header.antenna_delta_hen.shape == (3,) and _finite(header.antenna_delta_hen)
     assert header.interval is None or math.isfinite(header.interval)
-    assert header.time_system in rinex_obs._TS_OFFSET
+    assert header.time_system in rinex_header.TS_OFFSET
     assert header.obs_types and all(len(c) == 3 for v in header.obs_types.values() for c in v)
     assert all(_SAT_ID.fullmatch(s) for s in header.glonass_slots)
     for ep in epochs:
@@ -896,8 +897,8 @@ def synthetic_obs(draw):
             head = f'{len(types2):6d}' if k == 0 else ' ' * 6
             lines.append(_h(head + ''.join(f'{t:>6s}' for t in types2[k:k + 9]),
                             '# / TYPES OF OBSERV'))
-        layout = {s: [(i, rinex_obs.RINEX2_TO_3[s][t]) for i, t in enumerate(types2)
-                      if t in rinex_obs.RINEX2_TO_3[s]] for s in sys_list}
+        layout = {s: [(i, rinex_header.RINEX2_TO_3[s][t]) for i, t in enumerate(types2)
+                      if t in rinex_header.RINEX2_TO_3[s]] for s in sys_list}
         used = [s for s in sys_list if layout[s]]
         if not used:
             used = ['G']
