@@ -1,4 +1,5 @@
-"""Accuracy and consistency metrics of a navigation solution against ground truth.
+"""
+Accuracy and consistency metrics of a navigation solution against ground truth.
 
 Errors follow `gnss_ins_fusion.core.nav.state.error_between` exactly (error = estimate - truth):
     position  NED [m]: ((R_M+h) dlat, (R_N+h) cos(lat) dlon, -dh) at the true position
@@ -16,10 +17,9 @@ import dataclasses
 import json
 import math
 
+from gnss_ins_fusion.core.nav import earth
 import numpy as np
 from scipy import stats
-
-from gnss_ins_fusion.core.nav import earth
 
 RAD2DEG = 180.0 / math.pi
 _FIELDS = ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb')
@@ -27,8 +27,12 @@ _FIELDS = ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb')
 
 @dataclasses.dataclass
 class Trajectory:
-    """A time series: t (N,) [s], lat, lon (N,) [rad], h (N,) [m], vel_ned (N, 3) [m/s],
-    quat_nb (N, 4) [w, x, y, z]."""
+    """
+    A navigation time series.
+
+    t (N,) [s], lat, lon (N,) [rad], h (N,) [m], vel_ned (N, 3) [m/s], quat_nb (N, 4)
+    [w, x, y, z].
+    """
 
     t: np.ndarray
     lat: np.ndarray
@@ -39,17 +43,18 @@ class Trajectory:
 
     @staticmethod
     def of(obj):
-        """A Trajectory from a Trajectory, a mapping or any object with the six fields."""
+        """Make a Trajectory of a Trajectory, a mapping or any object with the six fields."""
         get = obj.__getitem__ if isinstance(obj, dict) else lambda k: getattr(obj, k)
         return Trajectory(*(np.asarray(get(k), dtype=float) for k in _FIELDS))
 
     def select(self, mask):
-        """The epochs where ``mask`` is true."""
+        """Return the epochs where ``mask`` is true."""
         return Trajectory(*(getattr(self, k)[mask] for k in _FIELDS))
 
 
 def nees_band(dof, n_runs=1, alpha=0.05):
-    """Two-sided (1 - alpha) band of the N-run average NEES (or NIS) of ``dof`` dimensions.
+    """
+    Two-sided (1 - alpha) band of the N-run average NEES (or NIS) of ``dof`` dimensions.
 
     lo = chi2.ppf(alpha/2, N dof) / N,  hi = chi2.ppf(1 - alpha/2, N dof) / N
     [Bar-Shalom Sec. 5.4.2].
@@ -100,8 +105,12 @@ def _slerp(q0, q1, u):
 
 
 def interpolate_truth(truth, t, attitude='slerp'):
-    """Truth at times ``t`` (inside the truth span): linear for lat, unwrapped lon, h and
-    velocity; ``attitude`` = 'slerp' or 'nearest' for quat_nb."""
+    """
+    Interpolate the truth at times ``t`` (inside the truth span).
+
+    Linear for lat, unwrapped lon, h and velocity; ``attitude`` = 'slerp' or 'nearest' for
+    quat_nb.
+    """
     tr = Trajectory.of(truth)
     t = np.asarray(t, dtype=float)
     lon = np.unwrap(tr.lon)
@@ -122,8 +131,12 @@ def interpolate_truth(truth, t, attitude='slerp'):
 
 
 def nav_errors(est, truth):
-    """(N, 9) errors [POS NED m, VEL m/s, ATT phi rad] of two time-aligned trajectories,
-    vectorised `state.error_between` (same formulas, same convention)."""
+    """
+    Compute the (N, 9) errors [POS NED m, VEL m/s, ATT phi rad] of two aligned trajectories.
+
+    The trajectories are time-aligned; vectorised `state.error_between` (same formulas, same
+    convention).
+    """
     e, r = Trajectory.of(est), Trajectory.of(truth)
     s2 = np.sin(r.lat) ** 2
     r_n = earth.A / np.sqrt(1.0 - earth.E2 * s2)              # [Groves eq. 2.106]
@@ -152,8 +165,12 @@ def _rms(x):
 
 @dataclasses.dataclass
 class Metrics:
-    """Scalar metrics of one run (NaN when not computable); ``series`` holds per-epoch arrays
-    (t, horiz_err_m, nees_pos, nees_full) for `aggregate` and is not serialised."""
+    """
+    Scalar metrics of one run (NaN when not computable).
+
+    ``series`` holds per-epoch arrays (t, horiz_err_m, nees_pos, nees_full) for `aggregate`
+    and is not serialised.
+    """
 
     n_epochs: int = 0
     t_start: float = math.nan                  # [s] first evaluated epoch
@@ -181,16 +198,8 @@ class Metrics:
     series: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     def to_dict(self):
-        """JSON-ready dict (NaN -> None, ``series`` dropped)."""
-        def clean(v):
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [clean(x) for x in v]
-            if isinstance(v, (float, np.floating)):
-                return None if math.isnan(v) else float(v)
-            return int(v) if isinstance(v, np.integer) else v
-        return {f.name: clean(getattr(self, f.name))
+        """Return a JSON-ready dict (`json_ready`: NaN and inf -> None, ``series`` dropped)."""
+        return {f.name: json_ready(getattr(self, f.name))
                 for f in dataclasses.fields(self) if f.name != 'series'}
 
     @staticmethod
@@ -208,7 +217,8 @@ class Metrics:
 
 def evaluate(est, truth, P=None, nis=None, outages=(), t_start=None, t_end=None,
              attitude='slerp'):
-    """Compare an estimate with (denser) ground truth.
+    """
+    Compare an estimate with (denser) ground truth.
 
     Parameters
     ----------
@@ -231,6 +241,7 @@ def evaluate(est, truth, P=None, nis=None, outages=(), t_start=None, t_end=None,
     Returns
     -------
     Metrics
+
     """
     e = Trajectory.of(est)
     tr = Trajectory.of(truth)
@@ -304,7 +315,8 @@ _SCALARS = [f.name for f in dataclasses.fields(Metrics)
 
 
 def aggregate(metrics_list):
-    """Monte Carlo summary of several runs' `Metrics` (a JSON-ready dict).
+    """
+    Monte Carlo summary of several runs' `Metrics` (a JSON-ready dict).
 
     Returns ``{'n_runs', 'scalars': {key: {'mean', 'median', 'max'}}, 'mc_nees': {'pos',
     'full': {'mean', 'lo', 'hi', 'in_band', 'per_epoch'}}}``.  The Monte Carlo NEES is the
@@ -348,6 +360,21 @@ def aggregate(metrics_list):
             out['mc_nees'][name] = {'mean': avg, 'lo': lo, 'hi': hi,
                                     'in_band': float(lo <= avg <= hi), 'per_epoch': False}
     return out
+
+
+def json_ready(obj):
+    """
+    Return ``obj`` as strict JSON values, recursively.
+
+    NaN and inf become None, numpy scalars Python numbers; dicts, lists and tuples are walked.
+    """
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return int(obj) if isinstance(obj, np.integer) else obj
 
 
 def json_value(x):

@@ -1,5 +1,8 @@
-"""The outputs of `gnss-ins-fusion allan`: a table in datasheet units, a YAML snippet for
-config/fusion.yaml, the curves (CSV, JSON) and a log-log plot per sensor.
+"""
+Write the outputs of `gnss-ins-fusion allan`.
+
+A table in datasheet units, a YAML snippet for config/fusion.yaml, the curves (CSV, JSON)
+and a log-log plot per sensor.
 
 Datasheet units: gyro angle random walk deg/sqrt(h), bias instability deg/h, rate random walk
 deg/h/sqrt(h); accelerometer velocity random walk m/s/sqrt(h), bias instability mg (ug below
@@ -12,10 +15,10 @@ config/fusion.yaml (deg/sqrt(h), m/s/sqrt(h), deg/h, mg, s).
 import json
 import math
 
-import numpy as np
-
+from gnss_ins_fusion.analysis.allan_fit import BI_FACTOR, gm_avar, GM_PEAK_TAU
+from gnss_ins_fusion.analysis.evaluation import json_ready
 from gnss_ins_fusion.core.nav import units
-from gnss_ins_fusion.analysis.allan_fit import BI_FACTOR, GM_PEAK_TAU, gm_avar
+import numpy as np
 
 SQRT_HOUR = 60.0
 # SI -> datasheet factors: (random walk, bias instability, rate random walk), unit names
@@ -53,7 +56,7 @@ def bias_unit(name, values_mg):
 
 
 def table(rep):
-    """The report as text."""
+    """Return the report as text."""
     r = rep.result
     lines = [f'Allan deviation of {rep.source}',
              f'  {r.n_samples} samples at {rep.rate:.4g} Hz analysed ({r.duration:.0f} s, '
@@ -68,10 +71,11 @@ def table(rep):
                   f'{"bias instab. [" + bi_unit + "]":>22} {"fit tau [s]":>13} '
                   f'{"tau_min [s]":>11} {"RRW [" + rrw_unit + "]":>22} {"fit tau [s]":>13}']
         for axis, f in zip('xyz', fits):
+            bi_rel = f.bias_instability.rel_error
             lines.append(
                 f'  {axis:4} {_fmt(f.white.value * s_rw, f.white.rel_error):>20} '
                 f'{_range(f.white):>13} '
-                f'{_fmt(f.bias_instability.value * s_bi * bscale, f.bias_instability.rel_error):>22} '
+                f'{_fmt(f.bias_instability.value * s_bi * bscale, bi_rel):>22} '
                 f'{_range(f.bias_instability):>13} {_fmt(f.tau_min):>11} '
                 f'{_fmt(f.rate_random_walk.value * s_rrw, f.rate_random_walk.rel_error):>22} '
                 f'{_range(f.rate_random_walk):>13}')
@@ -104,7 +108,7 @@ def config_values(rep):
             out[f'imu.{k_tau}'] = (
                 tau[i], f'[s] its correlation time (at least the longest tau analysed / '
                 f'{GM_PEAK_TAU})' + ('; a lower bound: no turnover in the recording'
-                                      if fits[i].gm_at_bound else ''))
+                                     if fits[i].gm_at_bound else ''))
     return out
 
 
@@ -122,16 +126,19 @@ def yaml_snippet(rep, command):
         missing = [k for k in keys if f'imu.{k}' not in values]
         if missing:
             lines.append(f'      # {", ".join(missing)}: not determined from this recording '
-                         f'(see the warnings); imu.grade\'s values stay')
+                         "(see the warnings); imu.grade's values stay")
     for w in rep.warnings:
         lines.append(f'# warning: {w}')
     return '\n'.join(lines) + '\n'
 
 
 def summary(rep):
-    """A JSON-able dict of the curves and figures: adev in SI (rad/s, m/s^2), the figures in
-    the datasheet units of `SCALES` (deg/sqrt(h), deg/h, deg/h/sqrt(h); m/s/sqrt(h), mg,
-    mg/sqrt(h)), gm_corr_time and tau in s."""
+    """
+    Return a JSON-able dict of the curves and figures.
+
+    adev in SI (rad/s, m/s^2), the figures in the datasheet units of `SCALES` (deg/sqrt(h),
+    deg/h, deg/h/sqrt(h); m/s/sqrt(h), mg, mg/sqrt(h)), gm_corr_time and tau in s.
+    """
     r = rep.result
     out = {'source': rep.source, 'rate_hz': rep.rate, 'samples': r.n_samples,
            'analysed_s': r.duration, 'recorded_s': rep.recorded, 'segments': r.segments,
@@ -159,19 +166,6 @@ def summary(rep):
     return out
 
 
-def _finite(obj):
-    """NaN and inf as null (strict JSON)."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
-
-
 def write_csv(path, rep):
     r = rep.result
     head = 'tau_s,' + ','.join(f'{s}_{a}' for s in ('gyro', 'accel') for a in 'xyz') + \
@@ -181,8 +175,11 @@ def write_csv(path, rep):
 
 
 def plot(path, rep, name):
-    """Log-log Allan deviation of one sensor, in datasheet units (deg/h or mg), with error
-    bars, the fitted asymptotes and the filter's Gauss-Markov + white-noise model."""
+    """
+    Plot the log-log Allan deviation of one sensor, in datasheet units (deg/h or mg).
+
+    With error bars, the fitted asymptotes and the filter's Gauss-Markov + white-noise model.
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -191,7 +188,7 @@ def plot(path, rep, name):
     fig, ax = plt.subplots(figsize=(9, 6))
     first = 0 if name == 'gyro' else 3
     for c, (axis, f, gm, color) in enumerate(zip('xyz', rep.fits[name], rep.gauss_markov[name],
-                                                  ('C0', 'C1', 'C2'))):
+                                                 ('C0', 'C1', 'C2'))):
         y = r.adev[:, first + c] * s_bi
         ok = np.isfinite(r.rel_error)
         ax.errorbar(r.tau[ok], y[ok], yerr=y[ok] * np.minimum(r.rel_error[ok], 0.99),
@@ -215,7 +212,7 @@ def plot(path, rep, name):
     ax.set_ylabel(f'Allan deviation [{unit}]')
     ax.set_title(f'{name}: {rep.source}\n'
                  'dotted: slope -1/2 (random walk); dashed: 0.664 B floor; dash-dot: +1/2 '
-                 '(rate random walk);\nwide: the filter\'s white + Gauss-Markov model',
+                 "(rate random walk);\nwide: the filter's white + Gauss-Markov model",
                  fontsize=8)
     ax.legend()
     fig.tight_layout()
@@ -231,7 +228,7 @@ def write_all(out_dir, rep, command):
     (out / 'report.txt').write_text(table(rep))
     (out / 'fusion_imu.yaml').write_text(yaml_snippet(rep, command))
     write_csv(out / 'allan.csv', rep)
-    (out / 'allan.json').write_text(json.dumps(_finite(summary(rep)), indent=1))
+    (out / 'allan.json').write_text(json.dumps(json_ready(summary(rep)), indent=1))
     written = ['report.txt', 'fusion_imu.yaml', 'allan.csv', 'allan.json']
     try:
         for name in ('gyro', 'accel'):
