@@ -1,30 +1,36 @@
-"""Allan deviation (core.allan), its fit (core.allan_fit), static-stretch detection
-(core.static_detect) and the static IMU simulator with its flicker bias (sim.static_imu)."""
+"""
+Allan deviation, its fit, static-stretch detection and the static IMU simulator.
+
+analysis.allan, analysis.allan_fit, analysis.static_detect and sim.static_imu with its
+flicker bias.
+"""
 
 import decimal
 import math
 
+from gnss_ins_fusion.analysis import allan_fit
+from gnss_ins_fusion.analysis.allan import allan_deviation, AllanAccumulator
+from gnss_ins_fusion.analysis.allan_fit import gm_avar
+from gnss_ins_fusion.analysis.static_detect import find_static, WindowStats
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.sim import scenarios
+from gnss_ins_fusion.sim.imu_errors import flicker_components
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
+from gnss_ins_fusion.sim.static_imu import StaticImu
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
-
-from gnss_ins_fusion.analysis import allan_fit
-from gnss_ins_fusion.analysis.allan import AllanAccumulator, allan_deviation
-from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.analysis.static_detect import WindowStats, find_static
-from gnss_ins_fusion.sim import scenarios
-from gnss_ins_fusion.sim.imu_sim import simulate_imu
-from gnss_ins_fusion.analysis.allan_fit import gm_avar
-from gnss_ins_fusion.sim.imu_errors import flicker_components
-from gnss_ins_fusion.sim.static_imu import StaticImu
 
 
 # ---------------------------------------------------------------------------------------------
 # brute-force reference: IEEE 952 Eq. C.8, every start point k (or every stride-th)
 
 def brute_terms(x, m, stride=1):
-    """(sum over the start points of (theta_k+2m - 2 theta_k+m + theta_k)^2 per axis, count),
-    theta in samples * rate (theta_0 = 0)."""
+    """
+    Return (sum over the start points of (theta_k+2m - 2 theta_k+m + theta_k)^2, count).
+
+    The sum per axis, theta in samples * rate (theta_0 = 0).
+    """
     theta = np.concatenate((np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)))
     k = np.arange(0, len(x) - 2 * m + 1, stride)
     if not len(k):
@@ -34,16 +40,27 @@ def brute_terms(x, m, stride=1):
 
 
 def brute_adev(x, dt, m, stride=1):
-    """Overlapping Allan deviation at tau = m dt, theta = dt cumsum, AVAR = sum/(2 tau^2 n)."""
-    theta = np.concatenate((np.zeros((1, x.shape[1])), dt * np.cumsum(x, axis=0)))
-    k = np.arange(0, len(x) - 2 * m + 1, stride)
-    d = theta[k + 2 * m] - 2.0 * theta[k + m] + theta[k]
-    return np.sqrt((d * d).sum(axis=0) / (2.0 * (m * dt) ** 2 * len(k)))
+    """
+    Compute the overlapping Allan deviation at tau = m dt.
+
+    theta = dt cumsum, AVAR = sum/(2 tau^2 n): with `brute_terms` (theta in samples * rate)
+    the dt^2 cancels, AVAR = sum/(2 m^2 n).
+    """
+    total, count = brute_terms(x, m, stride)
+    return np.sqrt(total / (2.0 * m * m * count))
 
 
 def feed(acc, x, chunk):
+    """Add ``x`` to ``acc`` in chunks of ``chunk`` samples."""
     for k in range(0, len(x), chunk):
         acc.add(x[k:k + chunk])
+
+
+def small_result(x, chunk, dt=0.005):
+    """Return the accumulator (`FINE_MAX`, `DEC`) fed with ``x`` in chunks, and its result."""
+    acc = AllanAccumulator(dt, n_axes=x.shape[1], fine_max=FINE_MAX, decimation=DEC)
+    feed(acc, x, chunk)
+    return acc, acc.result()
 
 
 def cluster_sizes(res):
@@ -68,9 +85,7 @@ def rate_data():
 @pytest.mark.parametrize('chunk', [1, 7, 777, 3000])
 def test_fine_taus_equal_brute_force_for_any_chunking(rate_data, chunk):
     dt = 0.005
-    acc = AllanAccumulator(dt, n_axes=3, fine_max=FINE_MAX, decimation=DEC)
-    feed(acc, rate_data, chunk)
-    res = acc.result()
+    acc, res = small_result(rate_data, chunk, dt)
     ms = cluster_sizes(res)
     fine = ms < FINE_MAX
     assert np.array_equal(ms[fine], acc.m_fine)
@@ -81,11 +96,7 @@ def test_fine_taus_equal_brute_force_for_any_chunking(rate_data, chunk):
 
 
 def test_result_does_not_depend_on_chunking(rate_data):
-    results = []
-    for chunk in (1, 7, 777, len(rate_data)):
-        acc = AllanAccumulator(0.005, n_axes=3, fine_max=FINE_MAX, decimation=DEC)
-        feed(acc, rate_data, chunk)
-        results.append(acc.result())
+    results = [small_result(rate_data, chunk)[1] for chunk in (1, 7, 777, len(rate_data))]
     for r in results[1:]:
         np.testing.assert_array_equal(r.tau, results[0].tau)
         np.testing.assert_allclose(r.adev, results[0].adev, rtol=1e-9)
@@ -95,9 +106,7 @@ def test_result_does_not_depend_on_chunking(rate_data):
 @pytest.mark.parametrize('chunk', [7, 777, 3000])
 def test_coarse_taus_equal_brute_force_with_start_stride_decimation(rate_data, chunk):
     dt = 0.005
-    acc = AllanAccumulator(dt, n_axes=3, fine_max=FINE_MAX, decimation=DEC)
-    feed(acc, rate_data, chunk)
-    res = acc.result()
+    _, res = small_result(rate_data, chunk, dt)
     ms = cluster_sizes(res)
     coarse = ms >= FINE_MAX
     assert coarse.sum() >= 5
@@ -108,8 +117,11 @@ def test_coarse_taus_equal_brute_force_with_start_stride_decimation(rate_data, c
 
 
 def test_coarse_taus_close_to_full_overlapping_estimator():
-    """Default accumulator (fine_max 1024, decimation 64) on 2e5 samples: start points every
-    64 samples lose next to nothing against every start point."""
+    """
+    Start points every 64 samples lose next to nothing against every start point.
+
+    Default accumulator (fine_max 1024, decimation 64) on 2e5 samples.
+    """
     rng = np.random.default_rng(5)
     n, dt = 200_000, 0.01
     x = rng.standard_normal((n, 2))
@@ -166,8 +178,11 @@ def test_white_noise_level_and_rel_error():
 
 
 def test_large_constant_offset_keeps_precision():
-    """An accelerometer axis at rest: 9.81 m/s^2 + 1e-3 noise gives the same curve as the
-    noise alone (the offset is taken off before the cumulative sum)."""
+    """
+    An accelerometer axis at rest gives the same curve as its noise alone.
+
+    9.81 m/s^2 + 1e-3 noise: the offset is taken off before the cumulative sum.
+    """
     rng = np.random.default_rng(9)
     noise = 1e-3 * rng.standard_normal((100_000, 1))
     ref = allan_deviation(noise, 0.01)
@@ -283,8 +298,12 @@ def test_gauss_markov_fit_recovers_the_filters_own_model():
 
 
 def test_gauss_markov_fit_of_a_flicker_floor_peaks_at_the_longest_tau_and_covers_it():
-    """A flat floor: the Gauss-Markov is kept long (its hump no earlier than the longest
-    analysed tau) and, with the white noise, does not fall far below the floor there."""
+    """
+    A flat floor keeps the Gauss-Markov long.
+
+    Its hump no earlier than the longest analysed tau; with the white noise it does not fall
+    far below the floor there.
+    """
     tau, adev, rel = analytic_curve(N_ARW, B_INST, 0.0, 36000.0)
     fit = allan_fit.fit_axis(tau, adev, rel, 36000.0)
     sigma_b, t_b = allan_fit.gauss_markov(fit)
@@ -298,8 +317,11 @@ def test_gauss_markov_fit_of_a_flicker_floor_peaks_at_the_longest_tau_and_covers
 
 
 def test_gauss_markov_fit_of_a_rate_random_walk_keeps_its_slope():
-    """White + rate random walk only: T_b at the top of the range (a lower bound) with
-    sigma_b^2 / T_b = K^2 / 2, the Gauss-Markov's own random walk for tau << T_b."""
+    """
+    White + rate random walk only: T_b at the top of the range (a lower bound).
+
+    With sigma_b^2 / T_b = K^2 / 2, the Gauss-Markov's own random walk for tau << T_b.
+    """
     k = 1e-6
     fit = allan_fit.fit_axis(*analytic_curve(N_ARW, 0.0, k, 36000.0), 36000.0)
     sigma_b, t_b = allan_fit.gauss_markov(fit)
@@ -540,8 +562,11 @@ def test_simulate_imu_with_flicker_bias_on_a_short_truth():
 
 
 def test_white_noise_alone_still_gives_the_filter_a_bias_process():
-    """Nothing above the white noise: the Gauss-Markov is the floor's upper bound, never a
-    zero process noise."""
+    """
+    Nothing above the white noise: the Gauss-Markov is the floor's upper bound.
+
+    Never a zero process noise.
+    """
     tau, adev, rel = analytic_curve(N_ARW, 0.0, 0.0, 600.0)
     fit = allan_fit.fit_axis(tau, adev, rel, 600.0)
     sigma_b, t_b = allan_fit.gauss_markov(fit)
