@@ -1,4 +1,5 @@
-"""Issue 5: Monte Carlo of the integrity monitor, as the `integrity_monitor` node runs it.
+"""
+Issue 5: Monte Carlo of the integrity monitor, as the `integrity_monitor` node runs it.
 
     .venv/bin/python bench/integrity.py [--seeds 20] [--duration 600]
 
@@ -12,8 +13,8 @@ satellite is the third of the table at 120 s.  Default monitor settings unless s
 
 1. Fault-free false alarms over ``--seeds`` x ``--duration`` s: the share of tight epochs
    whose global test fails at ``p_fa`` 1e-2 and 1e-3 with the ramp test off, and at the
-   defaults; the share flagged by the windowed ramp test with its defaults; each against its configured
-   probability, with Clopper-Pearson 95 % intervals.
+   defaults; the share flagged by the windowed ramp test with its defaults; each against its
+   configured probability, with Clopper-Pearson 95 % intervals.
 2. Steps of 5-100 m, and of 8 sigma, on one satellite for 30 s from 120 s: detected in the
    first faulty epoch, and that satellite the one excluded; each step in sigma of that
    satellite's test at that epoch, and both rates over the trials of 8 sigma or more.
@@ -42,18 +43,17 @@ import dataclasses
 import math
 import time
 
-import numpy as np
-from scipy import stats
-
-from _common import RESULTS, ROOT, pmap, write
-from gnss_ins_fusion.core.nav import earth
+from _common import pmap, RESULTS, ROOT, write
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.msgs.integrity_session import NodeScreen
 from gnss_ins_fusion.sim.experiment_integrity import errors_at, run_monitored
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig
+import numpy as np
+from scipy import stats
 
 NAV = str(ROOT.parent / 'shared' / 'data' / 'gsdc2022' / 'brdc1190.21n')
 MATCHED = {'tight.iono_model_error': 0.2, 'tight.tropo_model_error': 0.12}
@@ -84,15 +84,19 @@ def _interval(k, n):
 
 
 def _rate(k, n, p):
-    """A counted rate, its interval and both against the configured probability ``p``."""
+    """Return a counted rate, its interval and both against the configured probability ``p``."""
     lo, hi = _interval(k, n)
     return {'count': int(k), 'epochs': int(n), 'rate': k / n, 'interval_95': [lo, hi],
             'configured': p, 'ratio': k / n / p, 'ratio_interval_95': [lo / p, hi / p]}
 
 
 def _seed_interval(counts, totals):
-    """95 % interval of the mean per-seed rate (Student t over the seeds): alarms cluster
-    in time (slowly varying errors), so epochs are not independent trials, seeds are."""
+    """
+    Return the 95 % interval of the mean per-seed rate (Student t over the seeds).
+
+    Alarms cluster in time (slowly varying errors), so epochs are not independent trials,
+    seeds are.
+    """
     r = np.asarray(counts) / np.asarray(totals)
     half = stats.t.ppf(0.975, len(r) - 1) * r.std(ddof=1) / math.sqrt(len(r))
     return [max(float(r.mean() - half), 0.0), float(r.mean() + half)]
@@ -127,10 +131,14 @@ def _fault_free(args):
             'pl': np.column_stack([h_err, v_err, hpl, vpl])}
 
 
-def _stanford(pl, path, title='Integrity monitor, fault-free tight runs (clock-free '
-                                'prediction)'):
-    """Stanford plots (error against protection level, 2-D histogram, log colour) of the
-    horizontal and vertical rows of ``pl`` (h_err, v_err, hpl, vpl)."""
+def _stanford(pl, path,
+              title='Integrity monitor, fault-free tight runs (clock-free prediction)'):
+    """
+    Draw the Stanford plots of the horizontal and vertical rows of ``pl``.
+
+    Error against protection level, 2-D histogram, log colour; ``pl`` rows (h_err, v_err,
+    hpl, vpl).
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -167,7 +175,7 @@ def _stanford(pl, path, title='Integrity monitor, fault-free tight runs (clock-f
 
 # ---------------------------------------------------------------- 2, 4, 5: steps
 def _biased(meas, row, bias):
-    """A copy of the `GnssRaw` epoch ``meas`` with ``bias`` [m] on one pseudorange."""
+    """Return a copy of the `GnssRaw` epoch ``meas`` with ``bias`` [m] on one pseudorange."""
     out = meas.without([])
     out.pr = out.pr.copy()
     out.pr[row] += bias
@@ -175,11 +183,15 @@ def _biased(meas, row, bias):
 
 
 class _Probe(NodeScreen):
-    """The node's screen that also measures, at the epoch stamped T0, each satellite's
-    non-centrality per metre of code bias sqrt(E^T W E) (W the information with the clock
-    eliminated; 1 / it is the sigma of the satellite's w-test): the global NIS is quadratic
-    in a bias b on one row, NIS(b) + NIS(-b) - 2 NIS(0) = 2 b^2 E^T W E, each NIS from a
-    monitor of the same settings that never excludes (p_fa 1e-300, no ramp test)."""
+    """
+    The node's screen that also measures each satellite's w-test sigma at T0.
+
+    At the epoch stamped T0, each satellite's non-centrality per metre of code bias
+    sqrt(E^T W E) (W the information with the clock eliminated; 1 / it is the sigma of the
+    satellite's w-test): the global NIS is quadratic in a bias b on one row,
+    NIS(b) + NIS(-b) - 2 NIS(0) = 2 b^2 E^T W E, each NIS from a monitor of the same
+    settings that never excludes (p_fa 1e-300, no ramp test).
+    """
 
     unit = None
 
@@ -203,8 +215,12 @@ class _Probe(NodeScreen):
 
 
 def _clean(seed):
-    """The fault-free run of a seed: the table's satellites and each one's non-centrality
-    per metre at T0 (`_Probe`), the largest error in the step window (max_exclusions 1, 2)."""
+    """
+    Run a seed fault-free.
+
+    Return the table's satellites and each one's non-centrality per metre at T0 (`_Probe`),
+    the largest error in the step window (max_exclusions 1, 2).
+    """
     run = run_monitored(seed=seed, raw_config=_raw(), duration=FAULT_RUN_S, params=MATCHED,
                         screen_class=_Probe)
     two = run_monitored(seed=seed, raw_config=_raw(), duration=FAULT_RUN_S,
@@ -216,8 +232,11 @@ def _clean(seed):
 
 
 class _Drop(NodeScreen):
-    """No monitor: the satellites ``sats`` left out of every epoch in [T0, T1), the best an
-    exclusion can do (the geometry without them), for the reference of item 4."""
+    """
+    No monitor: leave the satellites ``sats`` out of every epoch in [T0, T1).
+
+    The best an exclusion can do (the geometry without them), for the reference of item 4.
+    """
 
     sats = ()
 
@@ -232,8 +251,11 @@ def _drop_class(sats):
 
 
 def _fault_pl(run, sats, t0, t1):
-    """(h_err, v_err, hpl, vpl) rows of the epochs in [t0, t1) whose solution still holds a
-    faulty satellite (not excluded): the protection levels under a fault."""
+    """
+    Return the protection levels under a fault: (h_err, v_err, hpl, vpl) rows.
+
+    Of the epochs in [t0, t1) whose solution still holds a faulty satellite (not excluded).
+    """
     rows = [(t, v.hpl, v.vpl) for t, v in run.verdicts
             if t0 - 1e-6 <= t < t1 and v.mode == 'ins_clock_free'
             and any(s not in v.excluded for s in sats) and math.isfinite(v.hpl + v.vpl)]
@@ -245,10 +267,14 @@ def _fault_pl(run, sats, t0, t1):
 
 
 def _faulty(faults, seed, params):
-    """The monitored and the unmonitored run of ``faults``: (first verdict at or after T0,
+    """
+    Run ``faults`` with and without the monitor.
+
+    Return (first verdict at or after T0,
     the fault window's verdicts, largest errors in [T0, T1 + 5) with the monitor, without
     it, and with the faulty satellites simply left out; the protection-level rows of the
-    epochs that kept a faulty satellite)."""
+    epochs that kept a faulty satellite).
+    """
     cfg = _raw(faults)
     sats = [f[0] for f in faults]
     mon = run_monitored(seed=seed, raw_config=cfg, duration=FAULT_RUN_S, params=params)
@@ -297,7 +323,8 @@ def _ramp(args):
             out['pl'] = _fault_pl(run, [sat], *window)
         out[name] = {'delay': math.inf if hit is None else hit[0] - T0,
                      'by_window_test': hit is not None and sat in hit[1].ramp,
-                     'err_at_detection': math.nan if hit is None else float(errors_at(run, hit[0])[0][0]),
+                     'err_at_detection': (math.nan if hit is None
+                                          else float(errors_at(run, hit[0])[0][0])),
                      'err_max': horizontal_error_in(run, *window)}
     none = run_monitored(seed=seed, raw_config=cfg, duration=T0 + RAMP_S + 10.0,
                          params=MATCHED, monitor=False)
@@ -307,8 +334,11 @@ def _ramp(args):
 
 # ---------------------------------------------------------------- 6: NavSatFix jumps
 def _moved(run, ref, t0):
-    """Largest horizontal and 3-D distance [m] between two runs' fused positions at their
-    common sample times from ``t0`` on (a filter reset leaves a gap in one of them)."""
+    """
+    Return the largest horizontal and 3-D distance [m] between two runs' fused positions.
+
+    At their common sample times from ``t0`` on (a filter reset leaves a gap in one of them).
+    """
     a, b = run.solution, ref.solution
     _, ia, ib = np.intersect1d(np.round(a.t, 6), np.round(b.t, 6), return_indices=True)
     keep = a.t[ia] >= t0
@@ -418,8 +448,22 @@ def _fault_free_report(a, t_start):
 
 
 def _ratio(err, ref):
+    """Return the median and the worst of the ratios ``err`` / ``ref``."""
     r = np.asarray(err) / np.asarray(ref)
     return {'median': float(np.median(r)), 'worst': float(r.max())}
+
+
+def _error_ratios(rows, clean_err):
+    """
+    Return the largest errors of faulty runs against the fault-free ones and the left-out.
+
+    ``rows`` the faulty runs (err with the monitor, err_none without it, err_drop with the
+    satellites left out), ``clean_err`` the fault-free runs' errors, seed by seed.
+    """
+    err = [r['err'] for r in rows]
+    return {'error_ratio': _ratio(err, clean_err),
+            'error_ratio_no_monitor': _ratio([r['err_none'] for r in rows], clean_err),
+            'error_ratio_vs_left_out': _ratio(err, [r['err_drop'] for r in rows])}
 
 
 def _step_report(a, t_start):
@@ -445,11 +489,7 @@ def _step_report(a, t_start):
         row = {'step_m': b, 'sigma_size': size.tolist(),
                'detected_rate': float(np.mean([r['detected'] for r in rows])),
                'right_rate': float(np.mean([r['right'] for r in rows])),
-               'error_ratio': _ratio([r['err'] for r in rows], [c['err'] for c in clean]),
-               'error_ratio_no_monitor': _ratio([r['err_none'] for r in rows],
-                                                [c['err'] for c in clean]),
-               'error_ratio_vs_left_out': _ratio([r['err'] for r in rows],
-                                                 [r['err_drop'] for r in rows]),
+               **_error_ratios(rows, [c['err'] for c in clean]),
                'left_out_ratio': _ratio([r['err_drop'] for r in rows],
                                         [c['err'] for c in clean]),
                'err_max_median_m': float(np.median([r['err'] for r in rows])),
@@ -494,11 +534,7 @@ def _two_report(a, t_start, clean):
         'detected_rate': float(np.mean([r['detected'] for r in res])),
         'both_first_rate': float(np.mean([r['both_first'] for r in res])),
         'both_share_of_epochs': float(np.mean([r['both_share'] for r in res])),
-        'error_ratio': _ratio([r['err'] for r in res], [c['err_two'] for c in clean]),
-        'error_ratio_no_monitor': _ratio([r['err_none'] for r in res],
-                                         [c['err_two'] for c in clean]),
-        'error_ratio_vs_left_out': _ratio([r['err'] for r in res],
-                                          [r['err_drop'] for r in res]),
+        **_error_ratios(res, [c['err_two'] for c in clean]),
         '_pl': np.concatenate([r['pl'] for r in res])}
     e, n = out['error_ratio'], out['error_ratio_no_monitor']
     _log(t_start, f'5. two steps {TWO_STEPS_M[0]:+g} m on {two_sats[0]}, {TWO_STEPS_M[1]:+g} m '
@@ -591,8 +627,11 @@ def _jump_report(a, t_start):
 
 
 def _exceedance(pl, e, lev):
-    """Epochs of ``pl`` (h_err, v_err, hpl, vpl rows) whose error (column ``e``) exceeds
-    its protection level (column ``lev``): count, share, 95 % interval, largest ratio."""
+    """
+    Count the epochs of ``pl`` whose error (column ``e``) exceeds its level (``lev``).
+
+    ``pl`` rows (h_err, v_err, hpl, vpl); returns count, share, 95 % interval, largest ratio.
+    """
     n = len(pl)
     k = int(np.sum(pl[:, e] > pl[:, lev]))
     return {'exceedances': k, 'fraction': k / n, 'interval_95': list(_interval(k, n)),
@@ -600,8 +639,12 @@ def _exceedance(pl, e, lev):
 
 
 def _fault_pl_report(parts, t_start):
-    """Item 7 under faults: the epochs of the step, two-fault and ramp runs whose solution
-    still held a faulty satellite (a fault not yet, or never, excluded)."""
+    """
+    Report item 7 under faults.
+
+    The epochs of the step, two-fault and ramp runs whose solution still held a faulty
+    satellite (a fault not yet, or never, excluded).
+    """
     pl = np.concatenate([p for p in parts if len(p)])
     n = len(pl)
     out = {'epochs': n}
