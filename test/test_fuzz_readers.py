@@ -1,4 +1,5 @@
-"""Property-based fuzz tests of the input readers (hypothesis, seeded: ``derandomize=True``).
+"""
+Property-based fuzz tests of the input readers (hypothesis, seeded: ``derandomize=True``).
 
 * the observation table (`gnss.obs_table.decode`/`encode`,
   `obs_cloud.obs_table_from_pointcloud2`): valid tables round-trip bit for bit; mutated
@@ -19,22 +20,21 @@ import random
 import re
 import types
 
-import numpy as np
-import pytest
-from hypothesis import HealthCheck, event, given, settings, strategies as st
-
 from conftest import SHARED_DATA
-from gnss_ins_fusion.msgs import obs_cloud
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import raw_settings
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat
 from gnss_ins_fusion.core.gnss import (gnss_time, gsdc, obs_table, rinex_header, rinex_nav,
-                                      rinex_obs)
-from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, MAX_AGE, EphemerisStore
+                                       rinex_obs)
+from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, EphemerisStore, MAX_AGE
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.core.nav.units import deg
+from gnss_ins_fusion.msgs import obs_cloud
+from hypothesis import event, given, HealthCheck, settings, strategies as st
+import numpy as np
+import pytest
 
 
 def _settings(n, shared=False):
@@ -48,7 +48,7 @@ def _settings(n, shared=False):
 
 @pytest.fixture(scope='module')
 def fuzz_dir(tmp_path_factory):
-    """A directory for the files one example writes (each example overwrites its file)."""
+    """Make a directory for the files one example writes (each overwrites its file)."""
     return tmp_path_factory.mktemp('fuzz')
 
 
@@ -69,7 +69,7 @@ _INT_RANGE = {'u1': (0, 255), 'u2': (0, 65535)}
 
 @st.composite
 def tables(draw, max_rows=6):
-    """A valid table: any values, the schema version this decoder reads."""
+    """Draw a valid table: any values, the schema version this decoder reads."""
     n = draw(st.integers(0, max_rows))
     t = obs_table.empty(n)
     for name in obs_table.DTYPE.names:
@@ -85,7 +85,7 @@ def tables(draw, max_rows=6):
 
 
 def _container(data, kind):
-    """The data bytes as the message libraries give them (rclpy array, rosbags ndarray...)."""
+    """Give the data bytes as the message libraries do (rclpy array, rosbags ndarray...)."""
     import array
     return {'bytes': bytes(data), 'bytearray': bytearray(data),
             'array': array.array('B', data), 'ndarray': np.frombuffer(data, np.uint8).copy(),
@@ -96,7 +96,7 @@ _CONTAINERS = st.sampled_from(['bytes', 'bytearray', 'array', 'ndarray', 'list']
 
 
 def _msg(fields, step, data, width, height=1, is_bigendian=False):
-    """A PointCloud2-like object (`obs_table_from_pointcloud2` reads only attributes)."""
+    """Make a PointCloud2-like object (`obs_table_from_pointcloud2` reads only attributes)."""
     return types.SimpleNamespace(
         fields=[types.SimpleNamespace(name=n, offset=o, datatype=d, count=c)
                 for n, o, d, c in fields],
@@ -112,7 +112,8 @@ def test_obs_table_round_trip(table, kind):
     assert step == obs_table.DTYPE.itemsize and width == len(table)
     assert len(data) == width * step
     _bits_equal(obs_table.decode(fields, step, _container(data, kind), width), table)
-    back, why = obs_cloud.obs_table_from_pointcloud2(_msg(fields, step, _container(data, kind), width))
+    back, why = obs_cloud.obs_table_from_pointcloud2(
+        _msg(fields, step, _container(data, kind), width))
     assert why == ''
     _bits_equal(back, table)
 
@@ -123,8 +124,12 @@ _NARROWER_INTS = {'u1': ['u1', 'i1'], 'u2': ['u1', 'i1', 'u2', 'i2']}
 
 @st.composite
 def layouts(draw):
-    """A foreign but valid layout: any subset of the optional fields, any order, narrower
-    integer types, unknown fields, gaps and padding; (name, numpy type) in point order."""
+    """
+    Draw a foreign but valid layout: (name, numpy type) in point order.
+
+    Any subset of the optional fields, any order, narrower integer types, unknown fields,
+    gaps and padding.
+    """
     names = list(obs_table.REQUIRED) + draw(st.lists(st.sampled_from(_OPTIONAL), unique=True))
     out = []
     for name in names:
@@ -160,8 +165,11 @@ def _pointfield(dtype):
 @given(table=tables(), layout=layouts(), data=st.data())
 @_settings(150)
 def test_obs_table_foreign_layouts_decode(table, layout, data):
-    """Fields are found by name: any order, unknown fields, narrower integers, padding; an
-    absent optional field is NaN (0 for integers, the schema version 1)."""
+    """
+    Fields are found by name: any order, unknown fields, narrower integers, padding.
+
+    An absent optional field is NaN (0 for integers, the schema version 1).
+    """
     gaps = data.draw(st.lists(st.integers(0, 3), min_size=len(layout), max_size=len(layout)))
     dtype = _layout_dtype(layout, gaps, data.draw(st.integers(0, 8)))
     raw = np.zeros(len(table), dtype=dtype)
@@ -177,9 +185,13 @@ def test_obs_table_foreign_layouts_decode(table, layout, data):
 
 
 def _contract(fields, step, data, width, height, bigendian):
-    """What `obs_table.decode` documents: False when the table must be refused (big-endian,
-    a bad point step or data size, a missing required field, a field of a wrong type or
-    count, beyond the point, or a newer schema version), else True."""
+    """
+    Tell whether `obs_table.decode` must accept the layout, as it documents.
+
+    False when the table must be refused (big-endian, a bad point step or data size, a
+    missing required field, a field of a wrong type or count, beyond the point, or a newer
+    schema version), else True.
+    """
     n = width * height
     if bigendian or (step <= 0 and n) or len(data) != n * step:
         return False
@@ -324,8 +336,11 @@ def _nav():
 
 @functools.lru_cache(maxsize=None)
 def _plausible_table(n=9):
-    """``n`` satellites (GPS, Galileo, BeiDou) above the antenna of `_nav`, with states,
-    pseudoranges near the truth and no delays (the models give them)."""
+    """
+    Make a table of ``n`` satellites (GPS, Galileo, BeiDou) above the antenna of `_nav`.
+
+    With states, pseudoranges near the truth and no delays (the models give them).
+    """
     nav = _nav()
     rng = np.random.default_rng(7)
     r_a = earth.lla_to_ecef(*antenna_lla(nav, nav.lever_arm))
@@ -354,8 +369,11 @@ _CORRUPTIONS = st.lists(st.tuples(st.integers(0, 8), st.sampled_from(_ROW_FLOATS
 
 @st.composite
 def odd_tables(draw, states=True):
-    """The plausible table (with or without satellite states) with rows corrupted by odd
-    values, some rows flagged, some of other systems; and the corrupted row indices."""
+    """
+    Draw the plausible table with rows corrupted by odd values; and the corrupted rows.
+
+    With or without satellite states; some rows flagged, some of other systems.
+    """
     t = _plausible_table().copy()
     if not states:
         for name in obs_table._SAT_FIELDS:
@@ -379,8 +397,11 @@ def odd_tables(draw, states=True):
 
 
 def _usable(table):
-    """Rows `GnssRaw.check` counts (finite positive pseudorange, not excluded, finite satellite
-    position and clock), from the table itself."""
+    """
+    Count the rows `GnssRaw.check` counts, from the table itself.
+
+    Finite positive pseudorange, not excluded, finite satellite position and clock.
+    """
     pr = table['pseudorange']
     pos = np.column_stack([table['sat_x'], table['sat_y'], table['sat_z']])
     with np.errstate(invalid='ignore'):
@@ -431,8 +452,11 @@ def test_gnss_raw_from_table_with_odd_values(case):
 
 
 def _store():
-    """GPS/Galileo/BeiDou ephemerides of the satellites of `_plausible_table`, Toe at its
-    epoch (rough orbits: only the reading path matters here)."""
+    """
+    Make GPS/Galileo/BeiDou ephemerides of the satellites of `_plausible_table`.
+
+    Toe at its epoch (rough orbits: only the reading path matters here).
+    """
     toe = _WEEK * 604800.0 + _TOW
     ephs = {}
     for k in range(9):
@@ -588,8 +612,11 @@ _GRID_OPS = st.lists(st.sampled_from([True, True, False]).flatmap(
 
 
 def _mutate_text(data, ops, grids=()):
-    """Apply the mutations (one of `_TEXT_OPS` each, or 'grid': one field of ``grids``) to
-    the bytes of a text file."""
+    """
+    Apply the mutations to the bytes of a text file.
+
+    Each one of `_TEXT_OPS`, or 'grid': one field of ``grids``.
+    """
     for op in ops:
         kind, lines = op[0], data.split(b'\n')
         k = op[1] % len(lines) if len(op) > 1 and isinstance(op[1], int) else 0
@@ -649,8 +676,12 @@ def _mutate_text(data, ops, grids=()):
 
 
 def _read(reader, path):
-    """The reader's result, or None after a clean refusal: a ValueError or OSError with a
-    message that names the file (never a UnicodeError, which is a ValueError too)."""
+    """
+    Return the reader's result, or None after a clean refusal.
+
+    A clean refusal is a ValueError or OSError with a message that names the file (never a
+    UnicodeError, which is a ValueError too).
+    """
     try:
         result = reader(path)
         event('read')
@@ -679,9 +710,12 @@ _SAT_ID = re.compile(r'[A-Z]\d\d')
 
 
 def _check_obs(result):
-    """A RINEX observation result: numbers where the format has them (epoch time; header
-    position, antenna offset and interval when given); observations NaN when blank, never
-    Inf; consistent shapes."""
+    """
+    Check a RINEX observation result.
+
+    Numbers where the format has them (epoch time; header position, antenna offset and
+    interval when given); observations NaN when blank, never Inf; consistent shapes.
+    """
     header, epochs = result
     assert isinstance(header, rinex_header.ObsHeader)
     assert 2.0 <= header.version <= 3.05 and header.systems in 'GRECJSIM'
@@ -713,8 +747,12 @@ _EPH_FLOATS = [f.name for f in dataclasses.fields(rinex_nav.KeplerEphemeris)
 
 
 def _check_nav(nav):
-    """A RINEX navigation result: every ephemeris number finite (D19.12 fields; blank is 0),
-    but the tgd2 of GPS/QZSS (NaN: none); finite ionosphere coefficients."""
+    """
+    Check a RINEX navigation result.
+
+    Every ephemeris number finite (D19.12 fields; blank is 0), but the tgd2 of GPS/QZSS
+    (NaN: none); finite ionosphere coefficients.
+    """
     assert isinstance(nav, rinex_nav.NavData)
     assert 2.0 <= nav.version < 4.0
     for sat, ephs in nav.ephemerides.items():
@@ -733,8 +771,12 @@ def _check_nav(nav):
 
 
 def _check_gsdc(epochs):
-    """GSDC device_gnss epochs: a finite receiver time (integer TimeNanos/FullBiasNanos and
-    BiasNanos: always given), consistent shapes, a state for every satellite."""
+    """
+    Check GSDC device_gnss epochs.
+
+    A finite receiver time (integer TimeNanos/FullBiasNanos and BiasNanos: always given),
+    consistent shapes, a state for every satellite.
+    """
     assert isinstance(epochs, list)
     for ep in epochs:
         assert isinstance(ep, gsdc.GsdcEpoch)
@@ -793,7 +835,7 @@ def _record_start(kind, v3, line):
 
 @functools.lru_cache(maxsize=None)
 def _real_slice(kind, name, n):
-    """The first lines of a real file, about ``n``, ending before a record (bytes)."""
+    """Return the first lines of a real file, about ``n``, ending before a record (bytes)."""
     lines = (SHARED_DATA / name).read_bytes().decode('ascii').splitlines()
     v3 = lines[0][:9].strip() >= '3'
     end = next((i for i in range(n, len(lines)) if _record_start(kind, v3, lines[i])),
@@ -823,8 +865,11 @@ def _same(a, b, where='result'):
 
 @pytest.mark.parametrize('kind, name, n', _REAL, ids=_REAL_IDS)
 def test_real_slices_read_like_the_whole_file(shared_data, tmp_path, kind, name, n):
-    """A slice ending at a record boundary reads as the start of the whole file, with LF or
-    CRLF line ends and trailing blank lines."""
+    """
+    A slice ending at a record boundary reads as the start of the whole file.
+
+    With LF or CRLF line ends and trailing blank lines.
+    """
     reader, check = _READERS[kind]
     data = _real_slice(kind, name, n)
     whole = reader(shared_data / name)
@@ -979,7 +1024,7 @@ def test_synthetic_rinex_obs_mutated(fuzz_dir, case, ops):
 # ---------------------------------------------------------------- synthetic RINEX nav
 
 def _d19(x):
-    """A D19.12 field (exponent of two digits: |x| < 1e99)."""
+    """Format a D19.12 field (exponent of two digits: |x| < 1e99)."""
     return f'{x:19.12E}'.replace('E', 'D')
 
 
@@ -1204,70 +1249,74 @@ def _cell(lines, k, column, value):
 
 # (id, reader, file bytes, the message expected after the file name)
 _FOUND = [
-    ('obs3-negative-sat', 'obs', _edit(_OBS3, 4, 1, '-2'), r", line 5: bad satellite id"),
-    ('obs2-negative-sat', 'obs', _edit(_OBS2, 5, 33, '-3'), r", line 6: .*bad satellite id"),
-    ('obs3-lower-case-system', 'obs', _edit(_OBS3, 4, 0, 'g'), r", line 5: bad satellite id"),
+    ('obs3-negative-sat', 'obs', _edit(_OBS3, 4, 1, '-2'), r', line 5: bad satellite id'),
+    ('obs2-negative-sat', 'obs', _edit(_OBS2, 5, 33, '-3'), r', line 6: .*bad satellite id'),
+    ('obs3-lower-case-system', 'obs', _edit(_OBS3, 4, 0, 'g'), r', line 5: bad satellite id'),
     ('obs3-inf-observation', 'obs', _edit(_OBS3, 4, 3, '           inf'),
-     r", line 5: bad C1C observation"),
+     r', line 5: bad C1C observation'),
     ('obs3-nan-seconds', 'obs', _edit(_OBS3, 3, 18, '        nan'),
-     r", line 4: malformed epoch record: not a finite number"),
+     r', line 4: malformed epoch record: not a finite number'),
     ('obs2-inf-seconds', 'obs', _edit(_OBS2, 5, 15, '        inf'),
-     r", line 6: malformed epoch record: not a finite number"),
+     r', line 6: malformed epoch record: not a finite number'),
     ('obs3-inf-clock', 'obs', [*_OBS3[:3], _OBS3[3] + '      ' + '            inf', _OBS3[4]],
-     r", line 4: malformed epoch record: not a finite number"),
+     r', line 4: malformed epoch record: not a finite number'),
     ('obs2-nan-position', 'obs', _edit(_OBS2, 2, 0, '           nan'),
-     r", line 3: bad APPROX POSITION XYZ record: not a finite number"),
+     r', line 3: bad APPROX POSITION XYZ record: not a finite number'),
     ('obs2-inf-interval', 'obs', _edit(_OBS2, 3, 0, '       inf'),
-     r", line 4: bad INTERVAL record: not a finite number"),
+     r', line 4: bad INTERVAL record: not a finite number'),
     ('obs2-event-bad-type-count', 'obs',
      [*_OBS2, ' ' * 28 + '4  1', _h('     x    C1    L1', '# / TYPES OF OBSERV')],
-     r", line 9: bad # / TYPES OF OBSERV record"),
+     r', line 9: bad # / TYPES OF OBSERV record'),
     ('obs3-event-bad-type-count', 'obs',
      [*_OBS3, '> 2020 05 21 21 22 21.0000000  4  1', _h('G  xx C1C', 'SYS / # / OBS TYPES')],
-     r", line 7: bad SYS / # / OBS TYPES record"),
+     r', line 7: bad SYS / # / OBS TYPES record'),
     ('obs3-bad-system', 'obs', _edit(_OBS3, 0, 40, 'N'),
      r", line 1: unsupported RINEX 3 satellite system 'N'"),
     ('obs3-continuation-first', 'obs', [_OBS3[0], _h('       C1C', 'SYS / # / OBS TYPES'),
                                         *_OBS3[1:]],
-     r", line 2: bad SYS / # / OBS TYPES record: a continuation line before"),
+     r', line 2: bad SYS / # / OBS TYPES record: a continuation line before'),
     ('nav2-bad-ion-alpha', 'nav', _edit(_NAV2, 1, 4, '1.1180D-0x'),
-     r":2: bad ION ALPHA record"),
+     r':2: bad ION ALPHA record'),
     ('nav3-bad-ionospheric-corr', 'nav', _edit(_NAV3, 1, 7, '1 1180E-08'),
-     r":2: bad IONOSPHERIC CORR record"),
+     r':2: bad IONOSPHERIC CORR record'),
     ('nav2-bad-leap-seconds', 'nav', _edit(_NAV2, 2, 0, '    xx'),
-     r":3: bad LEAP SECONDS record"),
-    ('nav2-month-13', 'nav', _edit(_NAV2, 4, 5, '13'), r":5: bad epoch"),
-    ('nav3-month-13', 'nav', _edit(_NAV3, 3, 9, '13'), r":4: bad epoch"),
-    ('nav2-nan-seconds', 'nav', _edit(_NAV2, 4, 17, '  nan'), r":5: bad epoch"),
-    ('nav2-nan-orbit', 'nav', _edit(_NAV2, 5, 3, 'nan'.rjust(19)), r":6: not a number"),
-    ('nav2-inf-week', 'nav', _edit(_NAV2, 9, 22, 'inf'.rjust(19)), r":10: not a number"),
-    ('nav2-negative-prn', 'nav', _edit(_NAV2, 4, 0, '-1'), r":5: not a navigation record"),
+     r':3: bad LEAP SECONDS record'),
+    ('nav2-month-13', 'nav', _edit(_NAV2, 4, 5, '13'), r':5: bad epoch'),
+    ('nav3-month-13', 'nav', _edit(_NAV3, 3, 9, '13'), r':4: bad epoch'),
+    ('nav2-nan-seconds', 'nav', _edit(_NAV2, 4, 17, '  nan'), r':5: bad epoch'),
+    ('nav2-nan-orbit', 'nav', _edit(_NAV2, 5, 3, 'nan'.rjust(19)), r':6: not a number'),
+    ('nav2-inf-week', 'nav', _edit(_NAV2, 9, 22, 'inf'.rjust(19)), r':10: not a number'),
+    ('nav2-negative-prn', 'nav', _edit(_NAV2, 4, 0, '-1'), r':5: not a navigation record'),
     ('gsdc-not-utf8', 'gsdc', [_CSV[0], _CSV[1].replace('GPS_L1', 'GPS_L\x80')],
-     r": not UTF-8 text"),
-    ('gsdc-bad-svid', 'gsdc', _cell(_CSV, 1, 'Svid', 'x'), r", line 2: Svid: not an integer"),
+     r': not UTF-8 text'),
+    ('gsdc-bad-svid', 'gsdc', _cell(_CSV, 1, 'Svid', 'x'), r', line 2: Svid: not an integer'),
     ('gsdc-bad-number', 'gsdc', _cell(_CSV, 1, 'Cn0DbHz', '4 0'),
-     r", line 2: Cn0DbHz: not a number"),
+     r', line 2: Cn0DbHz: not a number'),
     ('gsdc-huge-integer', 'gsdc', _cell(_CSV, 1, 'TimeNanos', '9' * 20),
-     r", line 2: TimeNanos: .* not a 64-bit integer"),
+     r', line 2: TimeNanos: .* not a 64-bit integer'),
     ('gsdc-no-bias', 'gsdc', _cell(_CSV, 1, 'BiasNanos', ''),
-     r", line 2: BiasNanos: not a number"),
+     r', line 2: BiasNanos: not a number'),
     ('truth-not-utf8', 'truth', [_TRUTH[0], _TRUTH[1].replace('GT', 'G\xff')],
-     r": not UTF-8 text"),
-    ('truth-short-row', 'truth', [*_TRUTH, 'Fix,GT,37.3'], r", line 3: .*not an integer"),
+     r': not UTF-8 text'),
+    ('truth-short-row', 'truth', [*_TRUTH, 'Fix,GT,37.3'], r', line 3: .*not an integer'),
     ('truth-missing-column', 'truth', [_TRUTH[0].replace('Latitude', 'Lat'), _TRUTH[1]],
-     r": not a GSDC ground_truth.csv"),
+     r': not a GSDC ground_truth.csv'),
     ('truth-nan-position', 'truth', _cell(_TRUTH, 1, 'LatitudeDegrees', 'nan'),
-     r", line 2: no position"),
+     r', line 2: no position'),
     ('truth-huge-time', 'truth', _cell(_TRUTH, 1, 'UnixTimeMillis', '9' * 20),
-     r", line 2: UnixTimeMillis: .* not a 64-bit integer"),
+     r', line 2: UnixTimeMillis: .* not a 64-bit integer'),
 ]
 
 
 @pytest.mark.parametrize('kind, lines, message', [f[1:] for f in _FOUND],
                          ids=[f[0] for f in _FOUND])
 def test_found_bugs_are_clean_errors(tmp_path, kind, lines, message):
-    """The bugs found while writing these tests (by the fuzzing, or by reading the readers
-    and then by the fuzzing), as minimal inputs: now a ValueError naming the file and line."""
+    """
+    The bugs found while writing these tests are now a ValueError naming file and line.
+
+    Found by the fuzzing, or by reading the readers and then by the fuzzing; as minimal
+    inputs.
+    """
     path = tmp_path / f'found.{kind}'
     text = '\n'.join(lines) + '\n'
     path.write_bytes(text.encode('utf-8').replace(b'\xc2\x80', b'\x80')
