@@ -1,5 +1,7 @@
-"""Runs inside a private network namespace (see test_faults.py): the real fusion node over
-DDS through one fault scenario on a simulated drive; prints a JSON summary.
+"""
+Run the real fusion node over DDS through one fault scenario on a simulated drive.
+
+Runs inside a private network namespace (see test_faults.py); prints a JSON summary.
 
     python fault_check.py SCENARIO [DURATION]
 
@@ -22,18 +24,17 @@ taken from the odometry the node publishes over DDS, against the truth at the tr
 import json
 import math
 import sys
-import time
 
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.msgs import sim_fill
+from gnss_ins_fusion.ros.fusion_node import make_node
+from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
-
-from gnss_ins_fusion.msgs import sim_fill
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.ros.fusion_node import make_node
-from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+from spin_wait import spin_for, spin_while
 
 T0 = 1000.0          # [s] stamp of the drive's start
 T_FAULT = 40.0       # [s] drive time the fault starts
@@ -41,8 +42,12 @@ RATE = 100.0         # [Hz] IMU
 
 
 def scenario_edit(name):
-    """(imu_edit, fix_edit): each maps (drive time, message) to the message to publish (None:
-    nothing), and the stamp offset [s] per drive time."""
+    """
+    Return (imu_edit, fix_edit, offset) of the scenario ``name``.
+
+    The edits map (drive time, message) to the message to publish (None: nothing); offset
+    is the stamp offset [s] per drive time.
+    """
     nan = math.nan
 
     def in_window(t, length):
@@ -105,10 +110,8 @@ def main():
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(feeder)
-    end = time.monotonic() + 5.0
-    while time.monotonic() < end and (pub_imu.get_subscription_count() == 0
-                                      or feeder.count_publishers('gnss_ins/odometry') == 0):
-        ex.spin_once(timeout_sec=0.05)
+    spin_while(ex, lambda: (pub_imu.get_subscription_count() == 0
+                            or feeder.count_publishers('gnss_ins/odometry') == 0), 5.0, 0.05)
     edit_imu, edit_fix, offset = scenario_edit(name)
     j = 0
     sent = 0
@@ -117,9 +120,9 @@ def main():
         t = float(imu.t[k])
         while j < len(gnss.t) and gnss.t[j] <= t:
             tj = float(gnss.t[j])
-            f = edit_fix(tj, sim_fill.fill_navsatfix(NavSatFix(), T0 + tj + offset(tj), gnss.lat[j],
-                                               gnss.lon[j], gnss.h[j], gnss.pos_cov_ned[j],
-                                               'gnss_link'))
+            f = edit_fix(tj, sim_fill.fill_navsatfix(
+                NavSatFix(), T0 + tj + offset(tj), gnss.lat[j], gnss.lon[j], gnss.h[j],
+                gnss.pos_cov_ned[j], 'gnss_link'))
             if f is not None:
                 pub_fix.publish(f)
             j += 1
@@ -129,20 +132,15 @@ def main():
             continue
         pub_imu.publish(m)
         sent += 1
-        deadline = time.monotonic() + 0.2
-        while node.inputs.get('imu', 0) < sent and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.005)
+        spin_while(ex, lambda: node.inputs.get('imu', 0) < sent, 0.2, 0.005)
         ex.spin_once(timeout_sec=0.0)
         if node.engine.degraded is not None and not paused:
             # the paced run is faster than real time: hold on while the node is degraded
             # until its next /diagnostics (wall-clock timer) has reported it
             paused = True
-            n0, deadline = len(levels), time.monotonic() + 1.0
-            while len(levels) == n0 and time.monotonic() < deadline:
-                ex.spin_once(timeout_sec=0.01)
-    end = time.monotonic() + 1.0
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.02)
+            n0 = len(levels)
+            spin_while(ex, lambda: len(levels) == n0, 1.0, 0.01)
+    spin_for(ex, 1.0, 0.02)
     # horizontal error of each odometry message against the truth at its drive time
     lat0, lon0, h0 = node.datum
     e_t, e_h = [], []

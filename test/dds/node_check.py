@@ -1,21 +1,23 @@
-"""Runs inside a private network namespace (see test_fusion_node.py): the real fusion node
-over DDS, fed by a publisher node with simulated Imu and NavSatFix; prints a JSON summary."""
+"""
+Run the real fusion node over DDS, fed by a publisher node with simulated Imu and NavSatFix.
+
+Runs inside a private network namespace (see test_fusion_node.py); prints a JSON summary.
+"""
 
 import json
 import math
 import sys
-import time
 
+from gnss_ins_fusion.core.nav import frames
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.msgs import sim_fill, stamps
+from gnss_ins_fusion.ros.fusion_node import make_node
+from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
-
-from gnss_ins_fusion.msgs import sim_fill, stamps
-from gnss_ins_fusion.core.nav import frames
-from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.ros.fusion_node import make_node
-from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
+from spin_wait import spin_for, spin_while
 
 
 def main():
@@ -46,15 +48,14 @@ def main():
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ex.add_node(feeder)
-    t_end = time.monotonic() + 5.0
-    while time.monotonic() < t_end and (pub_imu.get_subscription_count() == 0
-                                        or node.count_publishers('gnss_ins/odometry') == 0):
-        ex.spin_once(timeout_sec=0.05)
+    spin_while(ex, lambda: (pub_imu.get_subscription_count() == 0
+                            or node.count_publishers('gnss_ins/odometry') == 0), 5.0, 0.05)
     j = 0
     for k in range(len(imu.t)):
         while j < len(gnss.t) and gnss.t[j] <= imu.t[k]:
-            f = sim_fill.fill_navsatfix(NavSatFix(), 1000.0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
-                                  gnss.h[j], gnss.pos_cov_ned[j], 'gnss_link')
+            f = sim_fill.fill_navsatfix(NavSatFix(), 1000.0 + gnss.t[j], gnss.lat[j],
+                                        gnss.lon[j], gnss.h[j], gnss.pos_cov_ned[j],
+                                        'gnss_link')
             pub_fix.publish(f)
             j += 1
         m = sim_fill.fill_imu(Imu(), 1000.0 + imu.t[k], imu.gyro[k], imu.accel[k])
@@ -65,12 +66,8 @@ def main():
             m.orientation_covariance = [1e-3, 0.0, 0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 1e-3]
         pub_imu.publish(m)
         # pace the publisher by the node (best-effort QoS drops what overflows its queue)
-        deadline = time.monotonic() + 0.2
-        while node.inputs.get('imu', 0) < k + 1 and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.005)
-    t_end = time.monotonic() + 2.0
-    while time.monotonic() < t_end:
-        ex.spin_once(timeout_sec=0.02)
+        spin_while(ex, lambda: node.inputs.get('imu', 0) < k + 1, 0.2, 0.005)
+    spin_for(ex, 2.0, 0.02)
     last = got[-1] if got else None
     out = {'received': len(got), 'imu_sent': len(imu.t), 'counters': dict(node.engine.counters),
            'diag': diag, 'max_rate_imu_hz': max(rates, default=0.0)}

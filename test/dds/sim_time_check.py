@@ -1,13 +1,16 @@
-"""Runs inside a private network namespace (see test_fusion_node.py): the fusion node with
-use_sim_time:=true fed by `play` (with /clock) twice over the same bag, so that time jumps
-back; prints a JSON summary."""
+"""
+Run the fusion node with use_sim_time:=true, fed by `play` (with /clock) twice over a bag.
+
+The second pass makes time jump back.  Runs inside a private network namespace (see
+test_fusion_node.py); prints a JSON summary.
+"""
 
 import json
 import sys
-import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from spin_wait import paced, spin_for, spin_while
 
 
 def main():
@@ -28,33 +31,21 @@ def main():
     ex = SingleThreadedExecutor()
     for n in (node, player, watcher):
         ex.add_node(n)
-    sent = [0]
-
-    def pace(topic):
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and node.inputs.get('imu', 0) < sent[0]:
-            ex.spin_once(timeout_sec=0.001)
-        if topic == '/imu/data':
-            sent[0] += 1
-        # let the diagnostics timer (on the sim clock) fire
-        ex.spin_once(timeout_sec=0.0)
-
-    end = time.monotonic() + 5.0
-    while time.monotonic() < end and not player.count_publishers('/gnss_ins/odometry'):
-        ex.spin_once(timeout_sec=0.05)
+    sent = {'/imu/data': 0}
+    # one message at a time; the spin after each lets the diagnostics timer (sim clock) fire
+    pace = paced(ex, sent, lambda: node.inputs.get('imu', 0) < sent['/imu/data'])
+    spin_while(ex, lambda: not player.count_publishers('/gnss_ins/odometry'), 5.0, 0.05)
     passes = []
     for _ in range(2):
         play(bag, rate=None, topics=('/imu/data', '/gnss/fix', '/clock'), node=player,
              before_publish=pace)
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
+        spin_for(ex, 1.0, 0.01)
         passes.append({'odom': len(odom), 'counters': dict(node.engine.counters)})
     stamps = [d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 for d in diag]
     print('RESULT ' + json.dumps({'passes': passes, 'odom_first': odom[0] if odom else None,
                                   'odom_last': odom[-1] if odom else None,
                                   'diag_stamps': stamps, 'sim_time': node.get_clock().now()
-                                  .nanoseconds * 1e-9, 'imu_sent': sent[0],
+                                  .nanoseconds * 1e-9, 'imu_sent': sent['/imu/data'],
                                   'imu_in': node.inputs.get('imu', 0)}))
     for n in (node, player, watcher):
         n.destroy_node()

@@ -1,18 +1,21 @@
-"""Runs inside a private network namespace (see test_integrity_node.py): the stack of
-`gnss-ins-fusion stack` in one process (fusion_node reading the monitor's screened tables),
-from config/stack.yaml, fed by `play` with a simulated bag of Imu and observation tables
-that carries a pseudorange step on one satellite (tight), or of Imu and NavSatFix with a
-position jump (loose); prints a JSON summary.
+"""
+Run the stack of `gnss-ins-fusion stack` over DDS, fed by `play`.
+
+Runs inside a private network namespace (see test_integrity_node.py): the stack in one
+process (fusion_node reading the monitor's screened tables), from config/stack.yaml, fed by
+`play` with a simulated bag of Imu and observation tables that carries a pseudorange step
+on one satellite (tight), or of Imu and NavSatFix with a position jump (loose); prints a
+JSON summary.
 
     stack_check.py BAG NAV_FILE STACK_YAML flag|remove tight|loose
 """
 
 import json
 import sys
-import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from spin_wait import paced, spin_for, spin_while
 
 
 def main():
@@ -74,28 +77,17 @@ def main():
         ex.add_node(n)
     sent = {'/imu/data': 0, gnss_topic: 0}
 
-    def pace(topic):
-        # one message at a time: wait until the nodes took the last one of each topic
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and (
-                fusion.inputs.get('imu', 0) < sent['/imu/data']
-                or monitor.inputs[kind] < sent[gnss_topic]
-                or fusion.inputs.get(kind, 0) < monitor.published[kind]
-                or len(odom) < odom_sent[0]):
-            ex.spin_once(timeout_sec=0.001)
-        if topic in sent:
-            sent[topic] += 1
-        ex.spin_once(timeout_sec=0.0)
-
-    end = time.monotonic() + 5.0
-    while time.monotonic() < end and not (player.count_subscribers(gnss_topic)
-                                          and player.count_subscribers('/imu/data')):
-        ex.spin_once(timeout_sec=0.05)
+    # one message at a time: wait until the nodes took the last one of each topic
+    pace = paced(ex, sent, lambda: (
+        fusion.inputs.get('imu', 0) < sent['/imu/data']
+        or monitor.inputs[kind] < sent[gnss_topic]
+        or fusion.inputs.get(kind, 0) < monitor.published[kind]
+        or len(odom) < odom_sent[0]))
+    spin_while(ex, lambda: not (player.count_subscribers(gnss_topic)
+                                and player.count_subscribers('/imu/data')), 5.0, 0.05)
     play(bag, rate=None, topics=('/imu/data', gnss_topic, '/clock'), node=player,
          before_publish=pace)
-    end = time.monotonic() + 1.5
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
+    spin_for(ex, 1.5, 0.01)
     print('RESULT ' + json.dumps({
         'counters': dict(fusion.engine.counters), 'fusion_inputs': fusion.inputs,
         'monitor_inputs': dict(monitor.inputs), 'monitor': dict(monitor.session.counters),

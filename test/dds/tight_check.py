@@ -1,13 +1,17 @@
-"""Runs inside a private network namespace (see test_fusion_node.py): the fusion node in
-gnss.mode tight, satellite orbits from a RINEX navigation file, fed by `play` with a
-simulated bag of Imu and observation tables (/gnss/observations); prints a JSON summary."""
+"""
+Run the fusion node in gnss.mode tight over DDS, fed by `play`.
+
+Runs inside a private network namespace (see test_fusion_node.py): satellite orbits from a
+RINEX navigation file, a simulated bag of Imu and observation tables (/gnss/observations);
+prints a JSON summary.
+"""
 
 import json
 import sys
-import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from spin_wait import paced, spin_for, spin_while
 
 
 def main():
@@ -34,25 +38,14 @@ def main():
         ex.add_node(n)
     sent = {'/imu/data': 0, '/gnss/observations': 0}
 
-    def pace(topic):
-        # one message at a time: wait until the node took the last one of each topic
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end and (
-                node.inputs.get('imu', 0) < sent['/imu/data']
-                or node.inputs.get('observations', 0) < sent['/gnss/observations']):
-            ex.spin_once(timeout_sec=0.001)
-        if topic in sent:
-            sent[topic] += 1
-        ex.spin_once(timeout_sec=0.0)
-
-    end = time.monotonic() + 5.0
-    while time.monotonic() < end and not player.count_publishers('/gnss_ins/odometry'):
-        ex.spin_once(timeout_sec=0.05)
+    # one message at a time: wait until the node took the last one of each topic
+    pace = paced(ex, sent, lambda: (
+        node.inputs.get('imu', 0) < sent['/imu/data']
+        or node.inputs.get('observations', 0) < sent['/gnss/observations']))
+    spin_while(ex, lambda: not player.count_publishers('/gnss_ins/odometry'), 5.0, 0.05)
     play(bag, rate=None, topics=('/imu/data', '/gnss/observations', '/clock'), node=player,
          before_publish=pace)
-    end = time.monotonic() + 1.5
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.01)
+    spin_for(ex, 1.5, 0.01)
     last = odom[-1] if odom else None
     first = odom[0] if odom else None
     print('RESULT ' + json.dumps({
