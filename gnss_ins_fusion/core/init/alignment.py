@@ -1,14 +1,9 @@
-"""Initial alignment: coarse levelling, gyrocompassing, a static-data aligner, motion heading.
+"""
+Static alignment window: the start-up status and the static-data aligner.
 
-Static alignment [Groves Sec. 5.6.2; Titterton Sec. 10.2]
-    A stationary FRD IMU measures the reaction to gravity and the Earth rate only:
-        f_ib_b     = C_n^b (0, 0, -g)                          (specific force points Up)
-        omega_ib_b = C_n^b omega_ie_n,  omega_ie_n = Omega (cos L, 0, -sin L)
-    Levelling solves the first for roll and pitch; gyrocompassing then resolves the mean angular
-    rate in the levelled (yaw-free) frame and takes yaw from its horizontal part.  The
-    horizontal Earth rate is Omega cos L ~ 15 deg/h at most, so only gyros whose bias is a small
-    fraction of it (navigation / good tactical grade) can gyrocompass; `expected_heading_sigma`
-    quantifies that so a caller can fall back to `heading_from_velocity` (motion alignment).
+`StaticAligner` accumulates static IMU samples, detects motion, and levels (and optionally
+gyrocompasses, `levelling`) from the window mean; the heading of a moving vehicle is in
+`course`.
 
 Gyro bias: the mean static rate is Earth rate plus bias.  Without an independent heading the
 horizontal bias cannot be separated from the horizontal Earth rate (gyrocompassing uses exactly
@@ -21,10 +16,10 @@ import dataclasses
 import enum
 import math
 
-import numpy as np
-
+from gnss_ins_fusion.core.init import levelling
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat, wrap_angle
+import numpy as np
 
 
 class AlignmentStatus(enum.Enum):
@@ -33,160 +28,6 @@ class AlignmentStatus(enum.Enum):
     WAITING = 'waiting'        # no data, or not enough since the last (re)start
     ALIGNING = 'aligning'      # accumulating static data, or waiting for motion (heading)
     NAVIGATING = 'navigating'  # attitude initialised: the filter may run
-
-
-def level_from_specific_force(f_mean_b):
-    """Coarse levelling of a static FRD IMU from its mean specific force.
-
-    Parameters
-    ----------
-    f_mean_b : array_like, shape (3,)
-        Mean specific force in the body frame [m/s^2] (about (0, 0, -g) when level).
-
-    Returns
-    -------
-    roll, pitch : float
-        ZYX Euler angles [rad] of body relative to NED.
-
-    Notes
-    -----
-    With mat_nb = Rz(yaw) Ry(pitch) Rx(roll), f_b = C_n^b (0, 0, -g) expands to
-    f_x = g sin(pitch), f_y = -g sin(roll) cos(pitch), f_z = -g cos(roll) cos(pitch), so
-    [Groves eq. 5.101-5.102 analogue]:
-        roll  = atan2(-f_y, -f_z)
-        pitch = atan2(f_x, sqrt(f_y^2 + f_z^2))
-    Exact for any |pitch| < 90 deg; roll is undefined at pitch = +-90 deg.
-    """
-    fx, fy, fz = (float(v) for v in f_mean_b)
-    roll = math.atan2(-fy, -fz)
-    pitch = math.atan2(fx, math.hypot(fy, fz))
-    return roll, pitch
-
-
-def gyrocompass(f_mean_b, omega_mean_b, roll, pitch):
-    """Heading from the horizontal Earth rate after levelling (static IMU).
-
-    Parameters
-    ----------
-    f_mean_b : array_like, shape (3,)
-        Mean specific force [m/s^2] (unused when roll and pitch are given; kept so the call
-        mirrors Groves eq. 5.103 and so ``roll``/``pitch`` may be ``None``).
-    omega_mean_b : array_like, shape (3,)
-        Mean angular rate omega_ib_b [rad/s].
-    roll, pitch : float or None
-        Levelling result [rad]; ``None`` levels from ``f_mean_b`` first.
-
-    Returns
-    -------
-    yaw : float
-        Heading [rad] in (-pi, pi].
-
-    Notes
-    -----
-    Resolve the rate in the levelled frame L (C_b^L = Ry(pitch) Rx(roll)):
-        omega_L = C_b^L omega_ib_b = Rz(yaw)^T omega_ie_n
-                = (Omega cos L cos yaw, -Omega cos L sin yaw, -Omega sin L)
-    so yaw = atan2(-omega_L_y, omega_L_x), which expands to [Groves eq. 5.103]
-        yaw = atan2(-w_y cos r + w_z sin r,
-                    w_x cos p + w_y sin r sin p + w_z cos r sin p).
-    Latitude is not needed; it only sets the signal size Omega cos L.
-    """
-    if roll is None or pitch is None:
-        roll, pitch = level_from_specific_force(f_mean_b)
-    wx, wy, wz = (float(v) for v in omega_mean_b)
-    sr, cr = math.sin(roll), math.cos(roll)
-    sp, cp = math.sin(pitch), math.cos(pitch)
-    num = -wy * cr + wz * sr
-    den = wx * cp + wy * sr * sp + wz * cr * sp
-    return math.atan2(num, den)
-
-
-def expected_heading_sigma(gyro_bias_rad_s, gyro_noise_density, duration, lat, tilt_sigma=0.0):
-    """One-sigma gyrocompass heading error [rad] to expect.
-
-    Parameters
-    ----------
-    gyro_bias_rad_s : float
-        Gyro bias sigma per axis [rad/s] (turn-on plus instability).
-    gyro_noise_density : float
-        Gyro white-noise density (ARW) [rad/s/sqrt(Hz)].
-    duration : float
-        Averaging time [s].
-    lat : float
-        Geodetic latitude [rad].
-    tilt_sigma : float, optional
-        Levelling error [rad]; couples the vertical Earth rate into the horizontal one.
-
-    Returns
-    -------
-    float
-        Heading sigma [rad]; ``inf`` at the poles.
-
-    Notes
-    -----
-    An east-pointing rate error d_w rotates the sensed horizontal Earth rate by
-    d_w / (Omega cos L) [Groves Sec. 5.6.2; Titterton Sec. 10.2.2]; the mean of white noise has
-    sigma N / sqrt(T); a tilt d about north leaks Omega sin L d east, i.e. d tan L of heading:
-        sigma_yaw^2 = (b^2 + N^2 / T) / (Omega cos L)^2 + (tilt tan L)^2
-    """
-    horiz = earth.OMEGA_IE * math.cos(lat)
-    if horiz <= 1e-12 * earth.OMEGA_IE:
-        return math.inf
-    var_rate = gyro_bias_rad_s ** 2 + gyro_noise_density ** 2 / max(duration, 1e-9)
-    return math.sqrt(var_rate / horiz ** 2 + (tilt_sigma * math.tan(lat)) ** 2)
-
-
-def heading_from_velocity(vel_ned, min_speed):
-    """Course over ground [rad] as the heading of a vehicle moving forward, or ``None``.
-
-    Parameters
-    ----------
-    vel_ned : array_like, shape (3,)
-        Velocity in NED [m/s].
-    min_speed : float
-        Minimum horizontal speed [m/s]; below it the course is meaningless.
-
-    Returns
-    -------
-    float or None
-        yaw = atan2(v_E, v_N) in (-pi, pi], or ``None`` when too slow.  Equals the heading only
-        without sideslip and when driving forwards (reversing gives yaw + pi).
-    """
-    v_n, v_e = float(vel_ned[0]), float(vel_ned[1])
-    speed = math.hypot(v_n, v_e)
-    if speed < min_speed or speed == 0.0:
-        return None
-    return math.atan2(v_e, v_n)
-
-
-def heading_sigma_from_velocity(vel_ned, vel_cov):
-    """One-sigma error [rad] of `heading_from_velocity` from the velocity covariance.
-
-    Parameters
-    ----------
-    vel_ned : array_like, shape (3,)
-        Velocity in NED [m/s].
-    vel_cov : float or array_like, shape (2, 2) or (3, 3)
-        A scalar per-axis sigma [m/s], or the NE (or NED) velocity covariance [m^2/s^2].
-
-    Returns
-    -------
-    float
-        sigma_yaw [rad]; sigma_v / speed for an isotropic scalar sigma, ``inf`` at rest.
-
-    Notes
-    -----
-    d yaw = (v_N d v_E - v_E d v_N) / s^2, so sigma^2 = g^T P_NE g with g = (-v_E, v_N) / s^2.
-    """
-    v_n, v_e = float(vel_ned[0]), float(vel_ned[1])
-    s2 = v_n * v_n + v_e * v_e
-    if s2 == 0.0:
-        return math.inf
-    cov = np.asarray(vel_cov, dtype=float)
-    if cov.ndim == 0:
-        return float(cov) / math.sqrt(s2)
-    g = np.array([-v_e, v_n]) / s2
-    return math.sqrt(max(float(g @ cov[:2, :2] @ g), 0.0))
 
 
 @dataclasses.dataclass
@@ -400,7 +241,7 @@ class StaticAligner:
         w = np.array([self._mean(k) for k in range(3, 6)])
         f_std = np.array([self._std(k) for k in range(3)])
         w_std = np.array([self._std(k) for k in range(3, 6)])
-        roll, pitch = level_from_specific_force(f)
+        roll, pitch = levelling.level_from_specific_force(f)
         g = float(np.linalg.norm(f))
         roll_sigma = math.sqrt(self.accel_bias_sigma ** 2 + f_std[1] ** 2 / self.n) / g
         pitch_sigma = math.sqrt(self.accel_bias_sigma ** 2 + f_std[0] ** 2 / self.n) / g
@@ -408,17 +249,13 @@ class StaticAligner:
         if gyrocompass:
             if lat is None:
                 raise ValueError('gyrocompass needs the latitude')
-            yaw = float(wrap_angle(gyrocompass_yaw(f, w, roll, pitch)))
+            yaw = float(wrap_angle(levelling.gyrocompass(f, w, roll, pitch)))
             dur = max(self.duration, 1e-9)
             # Noise of the mean: N / sqrt(T) == std / sqrt(n) for white noise.
             dens = self.gyro_noise_density or float(np.max(w_std)) * math.sqrt(dur / self.n)
-            yaw_sigma = expected_heading_sigma(self.gyro_bias_sigma, dens, dur, lat,
-                                               max(roll_sigma, pitch_sigma))
+            yaw_sigma = levelling.expected_heading_sigma(
+                self.gyro_bias_sigma, dens, dur, lat, max(roll_sigma, pitch_sigma))
         return StaticAlignment(roll=roll, pitch=pitch, yaw=yaw, roll_sigma=roll_sigma,
                                pitch_sigma=pitch_sigma, yaw_sigma=yaw_sigma, f_mean_b=f,
                                omega_mean_b=w, accel_std=f_std, gyro_std=w_std,
                                duration=self.duration, n_samples=self.n)
-
-
-# Alias so `StaticAligner.solution` can keep a parameter called ``gyrocompass``.
-gyrocompass_yaw = gyrocompass

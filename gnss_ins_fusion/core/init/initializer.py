@@ -23,8 +23,8 @@ import numpy as np
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
-from gnss_ins_fusion.core.init.alignment import (AlignmentStatus, StaticAligner, heading_from_velocity,
-                                            heading_sigma_from_velocity)
+from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
+from gnss_ins_fusion.core.init.course import heading_from_velocity, heading_sigma_from_velocity
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat
 from gnss_ins_fusion.core.nav.state import NavState
 
