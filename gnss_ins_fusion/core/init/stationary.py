@@ -128,7 +128,16 @@ class StationaryDetector:
             self._s1 = [0.0] * 6
             self._s2 = [0.0] * 6
         self._buf.append(sample)
-        # unrolled: this runs at the IMU rate
+        self._accumulate(sample, 1.0)
+
+    def _evict_older_than(self, t_min):
+        buf = self._buf
+        while buf and buf[0][0] <= t_min:
+            self._accumulate(buf.popleft(), -1.0)
+
+    def _accumulate(self, sample, sign):
+        """Add (sign 1.0) or remove (sign -1.0) a sample's (x - K) and (x - K)^2 to the sums."""
+        # unrolled: this runs at the IMU rate (twice per sample once the window is full)
         k, s1, s2 = self._k, self._s1, self._s2
         _, a, b, c, d, e, f = sample
         a -= k[0]
@@ -137,41 +146,18 @@ class StationaryDetector:
         d -= k[3]
         e -= k[4]
         f -= k[5]
-        s1[0] += a
-        s1[1] += b
-        s1[2] += c
-        s1[3] += d
-        s1[4] += e
-        s1[5] += f
-        s2[0] += a * a
-        s2[1] += b * b
-        s2[2] += c * c
-        s2[3] += d * d
-        s2[4] += e * e
-        s2[5] += f * f
-
-    def _evict_older_than(self, t_min):
-        buf, k, s1, s2 = self._buf, self._k, self._s1, self._s2
-        while buf and buf[0][0] <= t_min:
-            _, a, b, c, d, e, f = buf.popleft()
-            a -= k[0]
-            b -= k[1]
-            c -= k[2]
-            d -= k[3]
-            e -= k[4]
-            f -= k[5]
-            s1[0] -= a
-            s1[1] -= b
-            s1[2] -= c
-            s1[3] -= d
-            s1[4] -= e
-            s1[5] -= f
-            s2[0] -= a * a
-            s2[1] -= b * b
-            s2[2] -= c * c
-            s2[3] -= d * d
-            s2[4] -= e * e
-            s2[5] -= f * f
+        s1[0] += sign * a
+        s1[1] += sign * b
+        s1[2] += sign * c
+        s1[3] += sign * d
+        s1[4] += sign * e
+        s1[5] += sign * f
+        s2[0] += sign * a * a
+        s2[1] += sign * b * b
+        s2[2] += sign * c * c
+        s2[3] += sign * d * d
+        s2[4] += sign * e * e
+        s2[5] += sign * f * f
 
     def _window_stats(self):
         """(accel_std, gyro_std, |gyro mean|, |accel mean|) of the window."""
