@@ -29,16 +29,16 @@ from gnss_ins_fusion.sim.imu_sim import simulate_imu
 def bare_loop(truth, imu):
     """Baseline: strapdown.step over the same samples (trapezoidal increments)."""
     tt, gg, aa = imu.t.tolist(), imu.gyro.tolist(), imu.accel.tolist()
-    pva = tuple(float(x) for x in (truth.lat[0], truth.lon[0], truth.h[0], *truth.vel_ned[0],
-                                   *truth.quat_nb[0]))
-    vp = pva[3:6]
+    pva = strapdown.make_pva(truth.lat[0], truth.lon[0], truth.h[0], truth.vel_ned[0],
+                             truth.quat_nb[0])
+    vp = pva[strapdown.PVA_VEL]
     t0 = time.perf_counter()
     for k in range(1, len(tt)):
         dt = tt[k] - tt[k - 1]
         dth = strapdown.rates_to_increments(dt, gg[k - 1], gg[k])
         dv = strapdown.rates_to_increments(dt, aa[k - 1], aa[k])
         new = strapdown.step(pva, vp, dth, dv, dth, dv, dt)
-        vp, pva = pva[3:6], new
+        vp, pva = pva[strapdown.PVA_VEL], new
     return (len(tt) - 1) / (time.perf_counter() - t0)
 
 

@@ -12,20 +12,22 @@ from gnss_ins_fusion.core.nav.attitude import euler_to_quat
 from gnss_ins_fusion.core.filter.error_model import ProcessNoise
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex, error_between, perturb
+from gnss_ins_fusion.core.nav.strapdown import (make_pva, PVA_HEIGHT, PVA_LAT, PVA_POS, PVA_QUAT,
+                                               PVA_VEL)
 
 DT = 0.005
 STEPS = 200          # 1 s
 
 
 def _pva(nav):
-    return (nav.lat, nav.lon, nav.h, *map(float, nav.vel_ned), *map(float, nav.quat_nb))
+    return make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
 
 
 def _nav(pva, like):
     n = like.copy()
-    n.lat, n.lon, n.h = pva[0], pva[1], pva[2]
-    n.vel_ned = np.array(pva[3:6])
-    n.quat_nb = np.array(pva[6:10])
+    n.lat, n.lon, n.h = pva[PVA_POS]
+    n.vel_ned = np.array(pva[PVA_VEL])
+    n.quat_nb = np.array(pva[PVA_QUAT])
     return n
 
 
@@ -33,14 +35,14 @@ def _run(nav, w_raw, f_raw, each_step=None):
     """Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors;
     ``each_step(pva_before, pva_after)`` is called on every step when given."""
     pva = _pva(nav)
-    vp = pva[3:6]
+    vp = pva[PVA_VEL]
     dth = tuple((w_raw - nav.gyro_bias) / (1 + nav.gyro_scale) * DT)
     dv = tuple((f_raw - nav.accel_bias) / (1 + nav.accel_scale) * DT)
     for _ in range(STEPS):
         new = strapdown.step(pva, vp, dth, dv, dth, dv, DT)
         if each_step is not None:
             each_step(pva, new)
-        vp, pva = pva[3:6], new
+        vp, pva = pva[PVA_VEL], new
     return _nav(pva, nav)
 
 
@@ -70,7 +72,7 @@ def test_transition_matches_mechanization(setup):
 
     def accumulate(before, after):
         mid = [0.5 * (a + b) for a, b in zip(before, after)]
-        F, _ = error_model.continuous_model(idx, mid[0], mid[2], mid[3:6], mid[6:10],
+        F, _ = error_model.continuous_model(idx, mid[PVA_LAT], mid[PVA_HEIGHT], mid[PVA_VEL], mid[PVA_QUAT],
                                             f_true, w_true, noise)
         phi[0] = expm(F * DT) @ phi[0]
     true_end = _run(truth, w_raw, f_raw, accumulate)

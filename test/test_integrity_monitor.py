@@ -17,6 +17,7 @@ from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor, MonitorConfig
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.core.nav.strapdown import make_pva
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, simulate_raw_gnss
 from gnss_ins_fusion.sim.scenarios import static
 
@@ -163,7 +164,7 @@ def test_prediction_from_odometry_values_is_the_engine_state():
     q = np.array([0.9, 0.1, -0.2, 0.37])
     q /= np.linalg.norm(q)
     vel = (3.0, -4.0, 0.5)
-    pva = (lat, lon, h, *vel, *q)
+    pva = make_pva(lat, lon, h, vel, q)
     values = odometry.OdometryValues(idx, datum).values(pva, (0.01, -0.02, 0.3), P)
     pred = prediction.from_odometry(12.0, values, datum, idx, (0.1, 0.0, -0.5))
     nav = pred.nav

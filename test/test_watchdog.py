@@ -12,6 +12,7 @@ from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 from gnss_ins_fusion.msgs.health import ERROR, OK, engine_status
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -171,7 +172,7 @@ def test_measurement_from_the_future_is_rejected_not_queued(drive):
 def test_watchdog_realigns_on_a_state_that_is_not_finite(drive):
     e = _run(drive, t_end=50.0)
     p = list(e.propagator.nominal.pva)
-    p[3] = math.nan                  # a numerical failure somewhere upstream
+    p[PVA_VEL.start] = math.nan                  # a numerical failure somewhere upstream
     e.propagator.nominal.pva = tuple(p)
     truth, imu, _ = drive
     k = int(np.searchsorted(imu.t, 50.0))

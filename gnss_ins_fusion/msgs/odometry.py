@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.strapdown import PVA_POS, PVA_QUAT, PVA_VEL
 
 # the 85 values of a nav_msgs/Odometry after its header and frame ids, in message order
 # (`cdr.OdometryEncoder`): pose ENU about the datum, twist in the body frame FLU
@@ -67,7 +68,9 @@ def _odometry_columns(pva, w, pose, p_vv, bg, frame, sin, cos):
     pose covariance values, ``p_vv`` and ``bg`` 3x3 nested (`covariance_blocks`); ``frame``
     `enu_frame` of the datum; ``sin`` and ``cos`` math's or numpy's.
     """
-    lat, lon, h, vn, ve, vd, qw, qx, qy, qz = pva
+    lat, lon, h = pva[PVA_POS]
+    vn, ve, vd = pva[PVA_VEL]
+    qw, qx, qy, qz = pva[PVA_QUAT]
     # position: C_enu<-ecef (r_e - r_e0), r_e [Groves eq. 2.112]
     sl, cl = sin(lat), cos(lat)
     r_n = earth.A / (1.0 - earth.E2 * sl * sl) ** 0.5

@@ -24,8 +24,7 @@ class Nominal:
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp')
 
     def __init__(self, nav):
-        self.pva = (float(nav.lat), float(nav.lon), float(nav.h), *map(float, nav.vel_ned),
-                    *map(float, nav.quat_nb))
+        self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
         self.vel_prev = tuple(map(float, nav.vel_ned))   # velocity one interval earlier
         self.gyro_bias = tuple(map(float, nav.gyro_bias))
         self.accel_bias = tuple(map(float, nav.accel_bias))

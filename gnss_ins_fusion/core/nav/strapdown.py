@@ -37,6 +37,11 @@ PVA_VEL = slice(3, 6)                         # (v_n, v_e, v_d) [m/s]
 PVA_QUAT = slice(6, 10)                       # (q_w, q_x, q_y, q_z), FRD body to NED
 PVA_SIZE = 10
 
+
+def make_pva(lat, lon, h, vel_ned, quat_nb):
+    """Return the nominal PVA tuple of plain floats, laid out as `PVA_POS`, `PVA_VEL`, `PVA_QUAT`."""
+    return (float(lat), float(lon), float(h), *map(float, vel_ned), *map(float, quat_nb))
+
 _SQ = math.sqrt
 _SIN = math.sin
 _COS = math.cos
