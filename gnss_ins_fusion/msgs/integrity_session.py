@@ -23,6 +23,7 @@ from gnss_ins_fusion.msgs import odometry
 from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import StateIndex
+from gnss_ins_fusion.core.nav.strapdown import PVA_POS
 
 _ODOM_KEEP = 64          # odometry messages kept (at 1 kHz, 64 ms)
 
@@ -128,11 +129,11 @@ class NodeScreen:
     def __call__(self, engine, meas):
         row = engine.output_row()
         if row is not None:
+            t, pva, w_comp = row
             if self.session.datum is None:
-                self.session.set_datum(*row[1][:3])
+                self.session.set_datum(*pva[PVA_POS])
                 self._values = odometry.OdometryValues(engine.idx, self.session.datum)
-            self.session.add_odometry(row[0], self._values.values(row[1], row[2],
-                                                                  engine.covariance()))
+            self.session.add_odometry(t, self._values.values(pva, w_comp, engine.covariance()))
         if meas.kind == 'gnss_raw':
             res = self.session.check_observations(meas)
         elif meas.kind == 'gnss_pos':
