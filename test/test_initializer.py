@@ -15,7 +15,8 @@ from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.nav.attitude import quat_to_euler, wrap_angle
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine.ins_engine import DEFERRED_START, InsEngine
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.engine.startup import DEFERRED_START
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from gnss_ins_fusion.core.integrity import statistics as ig
+from gnss_ins_fusion.core.integrity import fault_detection as ig
 
 
 def _geometry(rng, n_sat=8):

@@ -11,7 +11,7 @@ import pytest
 from gnss_ins_fusion.msgs import odometry
 from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.integrity import statistics as ig
+from gnss_ins_fusion.core.integrity import fault_detection as ig
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw, RawSettings
 from gnss_ins_fusion.core.gnss import obs_table

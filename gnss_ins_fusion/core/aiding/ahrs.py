@@ -1,4 +1,5 @@
-"""Attitude aiding from an AHRS orientation (full attitude or heading only).
+"""
+Attitude aiding from an AHRS orientation (full attitude or heading only).
 
 The measured orientation is ``quat_nb`` (FRD body to NED, [w, x, y, z]) already converted
 at the ROS edge (`gnss_ins_fusion.core.nav.frames.quat_enu_flu_to_nb`) and referenced to true
@@ -26,18 +27,18 @@ Heading only
 
 import math
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav.attitude import (mat_to_rotvec, quat_mult, quat_normalize,
-                                           quat_to_mat, skew, wrap_angle)
 from gnss_ins_fusion.core.filter.measurement import Measurement
+from gnss_ins_fusion.core.nav.attitude import (mat_to_rotvec, quat_mult, quat_normalize,
+                                               quat_to_mat, skew, wrap_angle)
+import numpy as np
 
 # Smallest cos^2(pitch) used in the heading Jacobian (pitch within ~0.06 deg of +-90 deg).
 _MIN_COS2_PITCH = 1e-6
 
 
 def apply_declination(quat_nb, declination_rad, yaw_offset_rad=0.0):
-    """Re-reference a magnetic-north orientation to true north.
+    """
+    Re-reference a magnetic-north orientation to true north.
 
     Parameters
     ----------
@@ -54,6 +55,7 @@ def apply_declination(quat_nb, declination_rad, yaw_offset_rad=0.0):
     ndarray, shape (4,)
         ``quat_z(dec + offset) * quat_nb``: yaw_true = yaw_mag + dec + offset, roll and pitch
         unchanged (a rotation of the navigation frame about Down) [Groves Sec. 6.1].
+
     """
     a = 0.5 * (float(declination_rad) + float(yaw_offset_rad))
     q_z = np.array([math.cos(a), 0.0, 0.0, math.sin(a)])
@@ -61,7 +63,8 @@ def apply_declination(quat_nb, declination_rad, yaw_offset_rad=0.0):
 
 
 def inv_left_jacobian_so3(theta):
-    """Inverse left Jacobian of SO(3), (3, 3) [Barfoot 2017, Sec. 7.1].
+    """
+    Inverse left Jacobian of SO(3), (3, 3) [Barfoot 2017, Sec. 7.1].
 
     J_l^-1(t) = I - [t x]/2 + (1/|t|^2 - (1 + cos|t|) / (2 |t| sin|t|)) [t x]^2,
     with the series 1/12 + |t|^2/720 of the last coefficient for small angles.
@@ -78,14 +81,15 @@ def inv_left_jacobian_so3(theta):
 
 
 def heading_jacobian(mat_nb):
-    """d yaw / d phi, shape (3,), for yaw = atan2(C[1,0], C[0,0]) (module docstring)."""
+    """Return d yaw / d phi, shape (3,), for yaw = atan2(C[1,0], C[0,0]) (module docstring)."""
     c00, c10, c20 = mat_nb[0, 0], mat_nb[1, 0], mat_nb[2, 0]
     den = max(c00 * c00 + c10 * c10, _MIN_COS2_PITCH)
     return np.array([c00 * c20 / den, c10 * c20 / den, -1.0])
 
 
 class AttitudeAiding(Measurement):
-    """AHRS orientation as an attitude (3 dof) or heading (1 dof) measurement.
+    """
+    AHRS orientation as an attitude (3 dof) or heading (1 dof) measurement.
 
     Parameters
     ----------
@@ -104,6 +108,7 @@ class AttitudeAiding(Measurement):
     -----
     Full: z = -Log(C_est C_meas^T) (3,), H_ATT = J_l^-1(-z) (= I for small z).
     Heading: z = wrap(yaw_est - yaw_meas) (1,), H_ATT = heading_jacobian(C_est).
+
     """
 
     def __init__(self, time, quat_nb_meas, cov_att, heading_only=False):
@@ -147,7 +152,8 @@ class AttitudeAiding(Measurement):
 
 
 def ahrs_aiding(time, quat_nb, cov_att, cfg):
-    """An `AttitudeAiding` from an IMU driver's own orientation, or (None, reason).
+    """
+    Build an `AttitudeAiding` from an IMU driver's own orientation, or return (None, reason).
 
     ``quat_nb`` is the driver's orientation already converted to FRD -> NED (magnetic north
     when the AHRS uses a magnetometer) and ``cov_att`` its 3x3 covariance [rad^2] (roll, pitch,

@@ -1,4 +1,5 @@
-"""Loosely coupled GNSS aiding: antenna position and velocity fixes with lever-arm handling.
+"""
+Loosely coupled GNSS aiding: antenna position and velocity fixes with lever-arm handling.
 
 Both models follow `gnss_ins_fusion.core.filter.measurement`: ``z = h(x_est) - z_measured`` in NED
 and ``H = dz / d(error state)`` for the error dx = estimate - truth, with the phi-angle
@@ -23,15 +24,14 @@ Gyro compensation
 
 import math
 
-import numpy as np
-
+from gnss_ins_fusion.core.filter.measurement import Measurement
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import cross3, skew, wrap_angle
-from gnss_ins_fusion.core.filter.measurement import Measurement
+import numpy as np
 
 
 def _cov3(cov, name):
-    """A (3, 3) covariance from a (3, 3) matrix, a (3,) diagonal or a scalar variance."""
+    """Return a (3, 3) covariance from a (3, 3) matrix, a (3,) diagonal or a scalar variance."""
     cov = np.asarray(cov, dtype=float)
     if cov.ndim == 0:
         return float(cov) * np.eye(3)
@@ -59,13 +59,15 @@ def select_lever_arm(nav, idx, lever_arm):
 
 
 def gyro_rate_jacobians(nav):
-    """Derivatives of the compensated rate nav.omega_ib_b w.r.t. the BG and SG errors.
+    """
+    Return the derivatives of the compensated rate nav.omega_ib_b w.r.t. the BG and SG errors.
 
     Returns
     -------
     d_bg, d_sg : ndarray, shape (3, 3)
         ``d omega / d(dBG) = -diag(1/(1+s_g))`` [-] and
         ``d omega / d(dSG) = -diag(omega/(1+s_g))`` [rad/s] for omega = (raw - b_g)/(1 + s_g).
+
     """
     inv = 1.0 / (1.0 + np.asarray(nav.gyro_scale, dtype=float))
     omega = np.asarray(nav.omega_ib_b, dtype=float)
@@ -73,7 +75,7 @@ def gyro_rate_jacobians(nav):
 
 
 def transport_rate_vel_jacobian(lat, h):
-    """d omega_en_n / d v_ned [1/m], the linear map of [Groves eq. 5.44]."""
+    """Return d omega_en_n / d v_ned [1/m], the linear map of [Groves eq. 5.44]."""
     r_m, r_n = earth.radii(lat)
     return np.array([[0.0, 1.0 / (r_n + h), 0.0],
                      [-1.0 / (r_m + h), 0.0, 0.0],
@@ -81,7 +83,8 @@ def transport_rate_vel_jacobian(lat, h):
 
 
 def antenna_lla(nav, lever_arm):
-    """Geodetic position (lat, lon [rad], h [m]) of the point ``lever_arm`` (FRD, m).
+    """
+    Geodetic position (lat, lon [rad], h [m]) of the point ``lever_arm`` (FRD, m).
 
     r_ant = r_imu + C_b^n l^b, the NED offset mapped to curvilinear coordinates with the radii
     of curvature at the IMU [Groves eq. 2.119, Sec. 14.2].
@@ -119,7 +122,8 @@ def antenna_velocity(nav, lever_arm):
 
 
 class GnssPosition(Measurement):
-    """GNSS antenna position fix (loosely coupled).
+    """
+    GNSS antenna position fix (loosely coupled).
 
     Parameters
     ----------
@@ -140,6 +144,7 @@ class GnssPosition(Measurement):
         z = ((R_M+h)(lat_p - lat_m), (R_N+h) cos(lat)(lon_p - lon_m), -(h_p - h_m))
     H: POS = I, ATT = [(C_b^n l) x], LEVER = C_b^n (when estimated) [Groves Sec. 14.2;
     Shin, lever-arm model].
+
     """
 
     kind = 'gnss_pos'
@@ -154,8 +159,11 @@ class GnssPosition(Measurement):
         self.lever_arm = None if lever_arm is None else np.asarray(lever_arm, dtype=float)
 
     def check(self):
-        """A position on the Earth (|lat| <= 90 deg, -10 km < h < 1000 km) and a positive
-        definite covariance."""
+        """
+        Check the fix: a position on the Earth and a positive definite covariance.
+
+        On the Earth: |lat| <= 90 deg, -10 km < h < 1000 km.
+        """
         if not all(map(math.isfinite, (self.time, self.lat, self.lon, self.h))):
             return 'non-finite position'
         if abs(self.lat) > 0.5 * math.pi or abs(self.lon) > 2.0 * math.pi or \
@@ -164,7 +172,7 @@ class GnssPosition(Measurement):
         return _cov_problem(self.cov_ned)
 
     def reset_fix(self):
-        """The fix itself."""
+        """Return the fix itself."""
         return self
 
     def fix_lla(self):
@@ -194,7 +202,8 @@ class GnssPosition(Measurement):
 
 
 class GnssVelocity(Measurement):
-    """GNSS antenna velocity (Earth-relative, resolved in NED).
+    """
+    GNSS antenna velocity (Earth-relative, resolved in NED).
 
     Parameters
     ----------
@@ -214,6 +223,7 @@ class GnssVelocity(Measurement):
         v_ant = v + C_b^n (omega_ib^b x l) - omega_ie^n x (C_b^n l)
     H blocks: VEL, ATT, BG, SG (when present), LEVER (when estimated).  The dependence on
     position through omega_ie(lat) is below 1e-10 (m/s)/m and is left out.
+
     """
 
     kind = 'gnss_vel'

@@ -1,4 +1,5 @@
-"""Tightly coupled GNSS aiding: code pseudoranges and pseudorange rates of one receiver epoch.
+"""
+Tightly coupled GNSS aiding: code pseudoranges and pseudorange rates of one receiver epoch.
 
 Model for satellite s of system k (the SPP model of `gnss.spp`, about the INS antenna) [m]:
 
@@ -25,36 +26,37 @@ import copy
 import dataclasses
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.aiding import raw_jacobian, raw_rows
 from gnss_ins_fusion.core.aiding.gnss import (antenna_lla, antenna_velocity, GnssPosition,
                                               GnssVelocity, select_lever_arm)
+from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
+from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, OMEGA_E_GPS,
+                                                 satellite_state, SatState)
+from gnss_ins_fusion.core.gnss.spp import day_of_year, FREQ_HZ, GivenSource, solve_epoch, SppConfig
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import skew
-from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, SatState,
-                                                 group_delay, satellite_state)
-from gnss_ins_fusion.core.gnss.spp import (FREQ_HZ, GivenSource, SppConfig, day_of_year,
-                                           solve_epoch)
-from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
+import numpy as np
 
 _OMEGA_E = OMEGA_E_GPS
 
 
 @dataclasses.dataclass(frozen=True)
 class RawSettings:
-    """``systems``: the systems used, the first the clock reference ('GEC'); elevation
-    mask [deg]; ``code_sigma_zenith`` [m] and ``rate_sigma_zenith`` [m/s] where the table
-    gives no sigma (they grow as 1/sin(el) (`atmosphere.elevation_weight_sigma` form));
-    ``use_rate``: the pseudorange-rate rows.  The atmosphere's model errors are added to the
-    code variance as RTKLIB does (rtkpos.c, ERR_BRDCI and ERR_SAAS): (``iono_model_error`` x
-    I)^2 [-, a fraction of the delay] and (``tropo_model_error`` / (sin el + 0.1))^2 [m].
-    Those errors change slowly (``error_correlation_time`` [s]); at ``epoch_interval`` [s]
-    their variance is inflated by `correlated_inflation`.  ``code_slow_share`` [-]: the share
-    of the code noise variance that varies slowly too (multipath), for the integrity tests
-    (`integrity_monitor`: the filter follows slow errors, and they reach the innovations
-    reduced)."""
+    """
+    Settings of the tightly coupled pseudorange and pseudorange-rate model.
+
+    ``systems``: the systems used, the first the clock reference ('GEC'); elevation mask [deg];
+    ``code_sigma_zenith`` [m] and ``rate_sigma_zenith`` [m/s] where the table gives no sigma (they
+    grow as 1/sin(el) (`atmosphere.elevation_weight_sigma` form)); ``use_rate``: the
+    pseudorange-rate rows. The atmosphere's model errors are added to the code variance as RTKLIB
+    does (rtkpos.c, ERR_BRDCI and ERR_SAAS): (``iono_model_error`` x I)^2 [-, a fraction of the
+    delay] and (``tropo_model_error`` / (sin el + 0.1))^2 [m]. Those errors change slowly
+    (``error_correlation_time`` [s]); at ``epoch_interval`` [s] their variance is inflated by
+    `correlated_inflation`. ``code_slow_share`` [-]: the share of the code noise variance that
+    varies slowly too (multipath), for the integrity tests (`integrity_monitor`: the filter follows
+    slow errors, and they reach the innovations reduced).
+    """
 
     systems: str = 'G'
     elevation_mask_deg: float = 10.0
@@ -69,10 +71,14 @@ class RawSettings:
 
     @property
     def correlated_inflation(self):
-        """(1 + phi) / (1 - phi), phi = exp(-dt / tau): the variance of the mean of an AR(1)
-        error over many epochs is that factor times the white-noise answer, so a filter that
-        weights the atmosphere's slowly varying model errors as white noise inflated by it
-        keeps an honest covariance (1 when tau is 0: white)."""
+        """
+        Return the variance inflation of the atmosphere's correlated model errors.
+
+        (1 + phi) / (1 - phi), phi = exp(-dt / tau): the variance of the mean of an AR(1) error
+        over many epochs is that factor times the white-noise answer, so a filter that weights the
+        atmosphere's slowly varying model errors as white noise inflated by it keeps an honest
+        covariance (1 when tau is 0: white).
+        """
         if self.error_correlation_time <= 0.0:
             return 1.0
         phi = math.exp(-self.epoch_interval / self.error_correlation_time)
@@ -80,14 +86,19 @@ class RawSettings:
 
 
 class RawLinearization(Linearization):
-    """A raw epoch's `Linearization`, with the satellites of its code rows (``used``) and of
-    its rate rows (``used_rate``), in row order."""
+    """
+    A raw epoch's `Linearization`, with the satellites of its code and rate rows.
+
+    The satellites of its code rows are ``used``, those of its rate rows ``used_rate``, in row
+    order.
+    """
 
     __slots__ = ('used', 'used_rate')
 
 
 class GnssRaw(Measurement):
-    """One receiver epoch of code pseudoranges and rates (see the module docstring).
+    """
+    One receiver epoch of code pseudoranges and rates (see the module docstring).
 
     Parameters (arrays of N satellites)
     ----------
@@ -130,7 +141,7 @@ class GnssRaw(Measurement):
         self.dropped = raw_rows.screen_rows(self)
 
     def without(self, sats):
-        """A copy of this epoch with the satellites ``sats`` left out (fault exclusion)."""
+        """Return a copy of this epoch with the satellites ``sats`` left out (fault exclusion)."""
         out = copy.copy(self)
         keep = np.array([s not in set(sats) for s in self.sats], dtype=bool)
         out.sats = [s for s, k in zip(self.sats, keep) if k]
@@ -153,10 +164,13 @@ class GnssRaw(Measurement):
     @classmethod
     def from_table(cls, time, table, store=None, klobuchar=None, settings=RawSettings(),
                    lever_arm=None):
-        """From an observation table (`gnss.obs_table`), without the rows an integrity
-        monitor flagged: the satellite states the table gives, else those of ``store``
-        (`ephemeris.EphemerisStore`) at transmit time; rows with neither keep NaN states
-        and are not used."""
+        """
+        Build the epoch from an observation table (`gnss.obs_table`).
+
+        The rows an integrity monitor flagged are left out: the satellite states the table gives,
+        else those of ``store`` (`ephemeris.EphemerisStore`) at transmit time; rows with neither
+        keep NaN states and are not used.
+        """
         sats = obs_table.sat_ids(table)
         n = len(sats)
         week, tow = (int(table['gps_week'][0]), float(table['gps_tow'][0])) if n else (0, 0.0)
@@ -190,9 +204,12 @@ class GnssRaw(Measurement):
                    lever_arm, cn0=table['cn0'])
 
     def spp_solution(self):
-        """The epoch's single-point solution at the antenna (`gnss.spp.solve_epoch`), from
-        the satellite states, delays and C/N0 this epoch carries; ``ok`` False when it has
-        too few satellites."""
+        """
+        Return the epoch's single-point solution at the antenna (`gnss.spp.solve_epoch`).
+
+        From the satellite states, delays and C/N0 this epoch carries; ``ok`` False when it has too
+        few satellites.
+        """
         ok = np.isfinite(self.pr) & np.isfinite(self.sat_pos).all(axis=1)
         ok &= np.isfinite(self.sat_clock)
         states = {self.sats[k]: SatState(pos=self.sat_pos[k], vel=self.sat_vel[k],
@@ -211,9 +228,13 @@ class GnssRaw(Measurement):
                            extra_delay=(self.iono[ok] + self.tropo[ok]) if given else None)
 
     def startup_measurements(self):
-        """Before navigation starts: the epoch's single-point position and Doppler velocity
-        as loosely coupled fixes for the initializer (`gnss.spp`); empty when it has too
-        few satellites.  The antenna-to-IMU lever arm applies to them as to any fix."""
+        """
+        Return the epoch's single-point fixes for the initializer, before navigation starts.
+
+        The single-point position and Doppler velocity as loosely coupled fixes (`gnss.spp`); empty
+        when the epoch has too few satellites.  The antenna-to-IMU lever arm applies to them as to
+        any fix.
+        """
         sol = self.spp_solution()
         if not sol.ok or sol.dop['PDOP'] > 10.0:
             return []
@@ -250,12 +271,15 @@ class GnssRaw(Measurement):
         return lever, (lat, lon, h), r_a, v_a_ned, v_a, mat_en, pos, vel, rho, u
 
     def common_code_offset(self, nav, idx):
-        """(median code innovation [m], its spread [m], number of code rows): a clock jump
-        moves every pseudorange by the same amount (`Linearization.code_offset`)."""
+        """
+        Return (median code innovation [m], its spread [m], number of code rows).
+
+        A clock jump moves every pseudorange by the same amount (`Linearization.code_offset`).
+        """
         return self.linearize(nav, idx).code_offset()
 
     def reset_fix(self):
-        """The epoch's single-point position fix, or None without one."""
+        """Return the epoch's single-point position fix, or None without one."""
         fixes = [m for m in self.startup_measurements() if m.reset_fix() is m]
         return fixes[0] if fixes else None
 
@@ -343,7 +367,7 @@ class GnssRaw(Measurement):
                     H[j, idx.ISB.start + k - 1] = 1.0
         if rate.size:
             raw_jacobian.rate_rows(H[code.size:], nav, idx, lever, u_ned[rate], rho[rate],
-                                dv[rate] @ mat_en, mat_en, pos[rate], v_a_ned)
+                                   dv[rate] @ mat_en, mat_en, pos[rate], v_a_ned)
         sin_el = np.sin(np.maximum(el, 1e-3))
         sig_c = np.where(np.isfinite(self.pr_sigma) & (self.pr_sigma > 0), self.pr_sigma,
                          s.code_sigma_zenith / sin_el)

@@ -1,9 +1,10 @@
-"""Vehicle-motion aiding: non-holonomic constraints, ZUPT, ZARU and wheel odometry.
+"""
+Vehicle-motion aiding: non-holonomic constraints, ZUPT, ZARU and wheel odometry.
 
-Conventions as in `gnss_ins_fusion.core.filter.measurement` (z = predicted - measured, H on the error
-state, error = estimate - truth, phi-angle attitude error).  The vehicle frame is taken to be
-the body frame (FRD); an IMU-to-vehicle misalignment is not modelled here (rotate at the
-edge).  ``lever_arm`` arguments are points of the vehicle relative to the IMU, FRD [m].
+Conventions as in `gnss_ins_fusion.core.filter.measurement` (z = predicted - measured, H on
+the error state, error = estimate - truth, phi-angle attitude error).  The vehicle frame is
+taken to be the body frame (FRD); an IMU-to-vehicle misalignment is not modelled here (rotate
+at the edge).  ``lever_arm`` arguments are points of the vehicle relative to the IMU, FRD [m].
 
 Rates
     ``omega = nav.omega_ib_b`` is the compensated gyro rate of the estimate; its derivatives
@@ -23,12 +24,11 @@ Sign conventions (FRD)
     conversions are done at the ROS edge (`gnss_ins_fusion.core.nav.frames`), not here.
 """
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import gyro_rate_jacobians, transport_rate_vel_jacobian
-from gnss_ins_fusion.core.nav.attitude import cross3, skew
 from gnss_ins_fusion.core.filter.measurement import Measurement
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import cross3, skew
+import numpy as np
 
 
 def _sigma_vec(sigma, n, name):
@@ -40,7 +40,8 @@ def _sigma_vec(sigma, n, name):
 
 
 def body_rate_nb(nav):
-    """omega_nb^b [rad/s] and its Jacobian blocks.
+    """
+    omega_nb^b [rad/s] and its Jacobian blocks.
 
     Returns
     -------
@@ -50,6 +51,7 @@ def body_rate_nb(nav):
         ``'VEL'``, ``'ATT'``, ``'BG'``, ``'SG'`` -> (3, 3) derivative blocks.
     omega_in : ndarray, shape (3,)
         omega_ie^n + omega_en^n [rad/s].
+
     """
     c_bn = nav.mat_nb.T
     vel = np.asarray(nav.vel_ned, dtype=float)
@@ -68,11 +70,13 @@ def body_rate_nb(nav):
 
 
 def point_velocity_body(nav, lever_arm):
-    """Earth-relative velocity of the body point ``lever_arm`` resolved in b, and Jacobians.
+    """
+    Earth-relative velocity of the body point ``lever_arm`` resolved in b, and Jacobians.
 
     Parameters
     ----------
     nav : NavState
+        The navigation state (velocity, attitude, compensated rate, gyro errors).
     lever_arm : array_like, shape (3,)
         The point relative to the IMU, FRD [m].
 
@@ -82,6 +86,7 @@ def point_velocity_body(nav, lever_arm):
         v_p^b = C_n^b v^n + omega_nb^b x l^b [m/s] [Shin, NHC/odometry lever-arm model].
     jac : dict
         ``'VEL'``, ``'ATT'``, ``'BG'``, ``'SG'`` -> (3, 3) derivative blocks.
+
     """
     lever = np.asarray(lever_arm, dtype=float)
     c_bn = nav.mat_nb.T
@@ -112,7 +117,8 @@ def _fill(H, rows, jac, idx, blocks=('VEL', 'ATT', 'BG', 'SG')):
 
 
 class NonHolonomic(Measurement):
-    """Non-holonomic constraint: zero lateral and vertical velocity at the contact point.
+    """
+    Non-holonomic constraint: zero lateral and vertical velocity at the contact point.
 
     Parameters
     ----------
@@ -127,6 +133,7 @@ class NonHolonomic(Measurement):
     -----
     z = (v_p^b[1], v_p^b[2]) - 0 with v_p^b = C_n^b v + omega_nb^b x l [Groves Sec. 15.4
     motion constraints; Shin]; H blocks VEL, ATT, BG, SG.
+
     """
 
     kind = 'nhc'
@@ -146,7 +153,8 @@ class NonHolonomic(Measurement):
 
 
 class ZeroVelocity(Measurement):
-    """Zero-velocity update (ZUPT): v^n = 0.
+    """
+    Zero-velocity update (ZUPT): v^n = 0.
 
     Parameters
     ----------
@@ -158,6 +166,7 @@ class ZeroVelocity(Measurement):
     Notes
     -----
     z = v^n - 0, H_VEL = I [Groves Sec. 15.3 zero updates].
+
     """
 
     kind = 'zupt'
@@ -174,7 +183,8 @@ class ZeroVelocity(Measurement):
 
 
 class ZeroAngularRate(Measurement):
-    """Zero angular-rate update (ZARU): a stationary body turns only with the Earth.
+    """
+    Zero angular-rate update (ZARU): a stationary body turns only with the Earth.
 
     Parameters
     ----------
@@ -187,6 +197,7 @@ class ZeroAngularRate(Measurement):
     -----
     z = omega_ib^b - C_n^b omega_ie^n [rad/s] (omega_en = 0 at rest).  H blocks:
     ATT = C_n^b [omega_ie x], BG = -diag(1/(1+s_g)), SG = -diag(omega/(1+s_g)).
+
     """
 
     kind = 'zaru'
@@ -212,7 +223,8 @@ class ZeroAngularRate(Measurement):
 
 
 class WheelOdometry(Measurement):
-    """Wheel odometry: forward speed at the wheel point, optionally the yaw rate.
+    """
+    Wheel odometry: forward speed at the wheel point, optionally the yaw rate.
 
     Parameters
     ----------
@@ -236,6 +248,7 @@ class WheelOdometry(Measurement):
     z[1] = omega_nb^b[2] - yaw_rate, omega_nb^b = omega_ib^b - C_n^b (omega_ie + omega_en)
     (the compensated gyro z minus the Earth and transport rate components) [Groves
     Sec. 6.3 odometry].  H blocks VEL, ATT, BG, SG.
+
     """
 
     kind = 'odom'

@@ -51,7 +51,7 @@ class Constraints:
         self.done_t = None
 
     def detect(self, t, w, f):
-        """The detector's verdict on a sample due for it (see the module docstring)."""
+        """Return the detector's verdict on a sample due for it (see the module docstring)."""
         self.detector_next = t + 1.0 / DETECTOR_RATE - 1e-6
         self.stationary_in = self.detector.update(t, w, f)
         return self.stationary_in

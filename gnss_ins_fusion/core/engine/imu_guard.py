@@ -36,8 +36,12 @@ _AT_RANGE = 0.999      # a component at this share of the range is at the rail
 
 
 def _rail(v, prev, rng, floor):
-    """The rail value [same unit as v] when a component of ``v`` sits at the range ``rng``
-    (or, for an unknown range, repeats ``prev`` exactly above ``floor``), else 0.0."""
+    """
+    Return the rail value [same unit as v] a component of ``v`` sits at, else 0.0.
+
+    A component sits at the rail when it is at the range ``rng`` or, for an unknown range, repeats
+    ``prev`` exactly above ``floor``.
+    """
     for k in range(3):
         a = abs(v[k])
         if rng is not None:
@@ -68,8 +72,12 @@ class ImuGuard:
         self.rail_f2 = (_AT_RANGE * (c.accel_range or RAIL_ACCEL)) ** 2
 
     def irregular_sample(self, t, w, f):
-        """`add_imu` for a sample that does not follow the last one in time: True or False
-        when that decides it (used or held / rejected, counted), None to go on as usual."""
+        """
+        Handle, for `add_imu`, a sample that does not follow the last one in time.
+
+        Return True or False when that decides it (used or held / rejected, counted), None to go on
+        as usual.
+        """
         eng = self.eng
         prop, counters, replaying = eng.propagator, eng.counters, eng.timeline.replaying
         held, self.jump_held = self.jump_held, None
@@ -112,8 +120,11 @@ class ImuGuard:
         return None
 
     def _use_held(self, held):
-        """Use a held sample once the next one confirmed it: after a reset for a clock that
-        went back, or as the end of a gap."""
+        """
+        Use a held sample once the next one confirmed it.
+
+        After a reset for a clock that went back, or as the end of a gap.
+        """
         eng = self.eng
         t, w, f = held
         if t < eng.propagator.last[0]:
@@ -124,8 +135,11 @@ class ImuGuard:
         self.jump_taken = None
 
     def gap(self, dt, w, f):
-        """The rates to end an interval of ``dt`` > ``filter.imu_gap_warn`` with (the last
-        ones, held, to bridge it), or None after scheduling a reset (module docstring)."""
+        """
+        Return the rates to end an interval of ``dt`` > ``filter.imu_gap_warn`` with.
+
+        The last ones, held, bridge it; None after scheduling a reset (module docstring).
+        """
         eng = self.eng
         new = not eng.timeline.replaying
         if new:

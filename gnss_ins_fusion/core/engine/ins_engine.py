@@ -16,8 +16,8 @@ Timing rules
 * The covariance is propagated every ``filter.cov_interval`` seconds with the transition
   matrix of the mean specific force and rate over that interval [Groves Sec. 14.2.6], and at
   every measurement.
-* The engine's own constraints (`gnss_ins_fusion.core.engine.constraints`) for an instant are applied
-  after every measurement stamped at that instant.
+* The engine's own constraints (`gnss_ins_fusion.core.engine.constraints`) for an instant are
+  applied after every measurement stamped at that instant.
 * A measurement stamped more than ``filter.max_lead`` ahead of the latest IMU sample is
   rejected (a wrong clock) rather than queued.
 * Irregular IMU stamps, gaps and saturated samples: `gnss_ins_fusion.core.engine.imu_guard`.
@@ -32,14 +32,13 @@ update, injection), ``constraints`` (NHC, ZUPT), ``health`` (watchdog) and ``sta
 """
 
 import collections
-import math
 
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.constraints import Constraints
 from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
 from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.engine.propagator import Propagator
-from gnss_ins_fusion.core.engine.startup import DEFERRED_START, Startup  # noqa: F401
+from gnss_ins_fusion.core.engine.startup import Startup
 from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields, save_fields,
                                                   Timeline)
 from gnss_ins_fusion.core.engine.updater import Updater
@@ -96,7 +95,7 @@ class InsEngine:
 
     @property
     def recoveries(self):
-        """The latest recovery steps, (time, step, reason) (`watchdog`)."""
+        """Return the latest recovery steps, (time, step, reason) (`watchdog`)."""
         return self.health.recoveries
 
     # ------------------------------------------------------------------ start and reset
@@ -235,8 +234,11 @@ class InsEngine:
 
     # ------------------------------------------------------------------ covariance
     def flush_covariance(self):
-        """Propagate P over the accumulated interval: P = Phi P Phi^T + Qd; the receiver
-        clock's nominal bias integrates its drift over the same interval (b' = d)."""
+        """
+        Propagate P over the accumulated interval: P = Phi P Phi^T + Qd.
+
+        The receiver clock's nominal bias integrates its drift over the same interval (b' = d).
+        """
         prop = self.propagator
         phi_qd = prop.pending_transition()
         if phi_qd is not None:
@@ -250,7 +252,7 @@ class InsEngine:
 
     # ------------------------------------------------------------------ checkpoints
     def _checkpoint(self):
-        """A restart point at the current time (`timeline`)."""
+        """Return a restart point at the current time (`timeline`)."""
         prop, timeline = self.propagator, self.timeline
 
         def take(n_log):
@@ -329,7 +331,7 @@ class InsEngine:
 
     # ------------------------------------------------------------------ outputs
     def nav_state(self):
-        """The current navigation solution as a `NavState` (None before navigation starts)."""
+        """Return the navigation solution as a `NavState` (None before navigation starts)."""
         if self.kf is None:
             return None
         return self.propagator.nominal.nav_state(self.propagator.t)

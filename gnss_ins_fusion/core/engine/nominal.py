@@ -10,11 +10,10 @@ times slower.
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth, strapdown
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT, PVA_VEL
+import numpy as np
 
 
 class Nominal:
@@ -39,7 +38,7 @@ class Nominal:
         self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
 
     def save(self):
-        """A copy to restart from (a checkpoint's record); arrays copied."""
+        """Return a copy to restart from (a checkpoint's record); arrays copied."""
         out = Nominal.__new__(Nominal)
         out.load(self)
         return out
@@ -52,7 +51,7 @@ class Nominal:
         self.isb = saved.isb.copy()
 
     def nav_state(self, t):
-        """The state as a `NavState` at time ``t``."""
+        """Return the state as a `NavState` at time ``t``."""
         p = self.pva
         return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
                         h=p[strapdown.PVA_HEIGHT], vel_ned=np.array(p[PVA_VEL]),

@@ -8,11 +8,10 @@ the mean specific force and rate over the interval [Groves Sec. 14.2.6].  Plain 
 purpose (the per-sample path).
 """
 
-import numpy as np
-
 from gnss_ins_fusion.core.filter import error_model
 from gnss_ins_fusion.core.nav import strapdown
 from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_QUAT, PVA_VEL
+import numpy as np
 
 ZERO3 = (0.0, 0.0, 0.0)
 

@@ -1,4 +1,5 @@
-"""Drive an `InsEngine` over recorded data in arrival order and collect its solution.
+"""
+Drive an `InsEngine` over recorded data in arrival order and collect its solution.
 
 The offline counterpart of the ROS node: IMU samples and measurements are merged by the time
 they *arrive* (a measurement's arrival can be later than its stamp, which exercises the
@@ -14,7 +15,8 @@ import numpy as np
 
 @dataclasses.dataclass
 class Solution:
-    """Engine output sampled every ``interval``: N epochs.
+    """
+    Engine output sampled every ``interval``: N epochs.
 
     t (N,) [s]; lat, lon (N,) [rad]; h (N,) [m]; vel_ned (N,3) [m/s]; quat_nb (N,4);
     gyro_bias, accel_bias (N,3) [SI]; P (N,9,9): covariance of POS/VEL/ATT errors;
@@ -35,19 +37,27 @@ class Solution:
 
 
 def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, screen=None):
-    """Feed everything to ``engine``; return the `Solution`.
+    """
+    Feed everything to ``engine``; return the `Solution`.
 
     Parameters
     ----------
     engine : InsEngine
-    imu_t : (N,) float   IMU stamps [s] (arrival = stamp)
-    gyro, accel : (N, 3) float   FRD rates [rad/s] and specific force [m/s^2]
+        The engine to feed.
+    imu_t : (N,) float
+        IMU stamps [s] (arrival = stamp).
+    gyro, accel : (N, 3) float
+        FRD rates [rad/s] and specific force [m/s^2].
     measurements : iterable of (arrival_time, Measurement)
-    interval : float   output sampling interval [s] (0: every IMU sample)
-    t_end : float, optional   stop after this IMU time
+        The aiding measurements with the time each arrives [s].
+    interval : float
+        Output sampling interval [s] (0: every IMU sample).
+    t_end : float, optional
+        Stop after this IMU time [s].
     screen : callable (engine, measurement) -> measurement or None, optional
         what stands between the sensor and the engine (an integrity monitor): called as each
         measurement arrives, the engine gets what it returns (None: nothing)
+
     """
     records = []
     engine.on_innovation = records.append

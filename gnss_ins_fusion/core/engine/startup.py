@@ -48,7 +48,7 @@ class Startup:
             self.start(*started)
 
     def add_measurement(self, meas):
-        """A measurement before navigation: to the initializer, starting when it can."""
+        """Pass a measurement before navigation to the initializer, starting when it can."""
         eng = self.eng
         self.pre_meas.append(meas)
         while self.pre_meas and meas.time - self.pre_meas[0].time > PRE_BUFFER:

@@ -21,7 +21,7 @@ MAX_PENDING = 1000      # measurements waiting for the IMU to reach their stamp
 
 
 def save_fields(part, names):
-    """The fields ``names`` of ``part`` as a named record (a dict)."""
+    """Return the fields ``names`` of ``part`` as a named record (a dict)."""
     return {name: getattr(part, name) for name in names}
 
 
@@ -63,8 +63,11 @@ class Timeline:
         self.cov_interval = cfg.cov_interval
 
     def reports(self, meas):
-        """Whether what ``meas`` causes is counted and reported: always, except during a
-        replay of the history, where only the new measurement is."""
+        """
+        Tell whether what ``meas`` causes is counted and reported.
+
+        Always, except during a replay of the history, where only the new measurement is.
+        """
         return not self.replaying or meas is self.report_meas
 
     def clear(self):
@@ -80,8 +83,12 @@ class Timeline:
             self.log.append(event)
 
     def queue(self, meas):
-        """Keep ``meas`` until the IMU reaches its stamp; returns the measurement dropped
-        when the queue is full (the one furthest in the future), else None."""
+        """
+        Keep ``meas`` until the IMU reaches its stamp.
+
+        Return the measurement dropped when the queue is full (the one furthest in the future),
+        else None.
+        """
         self.seq += 1
         bisect.insort(self.pending, (meas.time, self.seq, meas), key=lambda e: (e[0], e[1]))
         if len(self.pending) > MAX_PENDING:
@@ -89,9 +96,12 @@ class Timeline:
         return None
 
     def checkpoint(self, t, take):
-        """Save a restart point at ``t`` (``take(n_log)`` builds the `Checkpoint`) and trim
-        what is older than needed; returns True when the history overflowed (then cleared,
-        and started again from this point)."""
+        """
+        Save a restart point at ``t`` and trim what is older than needed.
+
+        ``take(n_log)`` builds the `Checkpoint`.  Return True when the history overflowed (then
+        cleared, and started again from this point).
+        """
         if not self.log_on:
             return False
         cps = self.checkpoints
@@ -115,16 +125,23 @@ class Timeline:
         return False
 
     def restart_point(self, tm, t_now):
-        """The last checkpoint strictly before ``tm`` (what is due at a checkpoint's own
-        instant is inside it), or None when there is none or ``tm`` is too late."""
+        """
+        Return the last checkpoint strictly before ``tm``, or None.
+
+        What is due at a checkpoint's own instant is inside it; None when there is none or ``tm``
+        is too late.
+        """
         for cp in reversed(self.checkpoints):
             if cp.t < tm - EPS_T:
                 return cp if t_now - tm <= self.max_delay else None
         return None
 
     def replay(self, meas, cp, restore, add_imu, add_measurement):
-        """Insert ``meas`` into the history at its stamp and consume the events again from
-        ``cp`` (``restore(cp)`` puts the engine back there first)."""
+        """
+        Insert ``meas`` into the history at its stamp and consume the events again from ``cp``.
+
+        ``restore(cp)`` puts the engine back there first.
+        """
         tm = meas.time
         events = self.log[cp.n_log:]
         k = len(events)

@@ -63,7 +63,7 @@ class Updater:
 
     def _screen(self, meas, nav, lin, reports):
         """
-        The integrity monitor's verdict on a raw epoch (`integrity.monitor`).
+        Return the integrity monitor's verdict on a raw epoch (`integrity.monitor`).
 
         Returns the linearisation without the excluded satellites' rows, or None on an
         alert (no update).  The verdict is kept on the epoch, so that a replay of the

@@ -18,15 +18,15 @@ and listed in ``recoveries``; none of them stops the engine:
 2. bound (``covariance_bounded``): a sigma above its bound is scaled back to half of it,
    row and column (D P D, which keeps P positive definite);
 3. inflate (``watchdog_inflations``): when the mean NIS of the last ``filter.nis_window``
-   absolute fixes (accepted or not) is above its chi-square bound (probability `P_INFLATE` of a false
-   alarm for a consistent filter), S = H P H^T + R is too small.  With r = mean NIS / dof
+   absolute fixes (accepted or not) is above its chi-square bound (probability `P_INFLATE` of a
+   false alarm for a consistent filter), S = H P H^T + R is too small.  With r = mean NIS / dof
    and s the mean share of R in S, scaling P by k = (r - s) / (1 - s) would make the NIS
    right.  When k <= `MAX_INFLATE`, the position, velocity and attitude covariance is scaled
    by k: the filter was overconfident.  When it is larger, P alone is an unlikely cause (the
    fixes are noisier than their covariance says, or the IMU noisier than ``imu.*``): it is
    counted and reported (``watchdog_nis_high``) and P is left alone (inflating it that much
-   would make the solution follow the noise).  Either way the window starts again.  (Inflating on rejections instead
-   would let a GNSS fault in.)
+   would make the solution follow the noise).  Either way the window starts again.
+   (Inflating on rejections instead would let a GNSS fault in.)
 4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
    consecutive rejections, the position is set to the fix (a raw epoch: its single-point
    solution), its covariance to the fix's, its cross-covariances to zero, and the velocity
@@ -43,11 +43,10 @@ import collections
 import functools
 import math
 
-import numpy as np
-from scipy.stats import chi2
-
 from gnss_ins_fusion.core.filter.ekf import CovarianceError
 from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_VEL
+import numpy as np
+from scipy.stats import chi2
 
 # [m, m/s, rad, rad/s, m/s^2] largest sigma kept, per block (beyond: numbers, not estimates)
 SIGMA_BOUNDS = {'POS': 1e5, 'VEL': 1e3, 'ATT': 1.0, 'BG': 0.1, 'BA': 1.0}
@@ -97,8 +96,12 @@ class Health:
         self.deferred_reset = None
 
     def _recovery(self, step, reason, counter, new=None):
-        """Count and report a step (once: not again when a replay of the history repeats
-        it, unless ``new``, the measurement that caused it, is the one being reported)."""
+        """
+        Count and report a step, once.
+
+        Not again when a replay of the history repeats it, unless ``new``, the measurement that
+        caused it, is the one being reported.
+        """
         eng = self.eng
         if (not eng.timeline.replaying) if new is None else new:
             eng.counters[counter] += 1
@@ -107,7 +110,7 @@ class Health:
 
     # ------------------------------------------------------------------ checks
     def watch(self):
-        """The periodic check of the state and the covariance (module docstring)."""
+        """Check the state and the covariance periodically (module docstring)."""
         eng = self.eng
         t = eng.propagator.t
         if t < self.watch_next:
@@ -199,8 +202,11 @@ class Health:
             self.deferred_reset = what
 
     def _overconfident(self, meas, ratio, window, new):
-        """Step 3: inflate P, or report optimistic fixes (module docstring); the new
-        (empty) window."""
+        """
+        Run step 3: inflate P, or report optimistic fixes; return the new (empty) window.
+
+        See the module docstring.
+        """
         share = min(sum(w[2] for w in window) / len(window), 1.0 - 1e-9)
         k = (ratio - share) / (1.0 - share)
         what = f'mean NIS / dof {ratio:.1f} over the last {len(window)} {meas.kind} fixes'
@@ -211,7 +217,7 @@ class Health:
                            new)
         else:
             self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
-                           f'fixes\' own covariance; P would need x {k:.0f}: the fixes are '
+                           f"fixes' own covariance; P would need x {k:.0f}: the fixes are "
                            'noisier than their covariance, or the IMU than imu.* says',
                            'watchdog_nis_high', new)
         return ()

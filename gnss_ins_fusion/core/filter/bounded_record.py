@@ -1,4 +1,5 @@
-"""A time series in bounded memory: rows of fixed-size float fields, at most ``capacity``.
+"""
+A time series in bounded memory: rows of fixed-size float fields, at most ``capacity``.
 
 When the record is full, every other row is dropped and the recording interval doubles, so
 that it stays uniform in time and its memory constant however long the run (a 1 h replay at
@@ -11,8 +12,12 @@ import numpy as np
 
 
 class BoundedRecord:
-    """``fields``: {name: shape of one row}; ``interval`` [s]: the initial spacing of rows
-    (0: every row offered); `due` says whether a row at ``t`` is to be kept."""
+    """
+    A time series of at most ``capacity`` rows, thinned uniformly as it grows.
+
+    ``fields``: {name: shape of one row}; ``interval`` [s]: the initial spacing of rows (0: every
+    row offered); `due` says whether a row at ``t`` is to be kept.
+    """
 
     def __init__(self, fields, capacity=8192, interval=0.0):
         self.capacity = int(capacity) // 2 * 2

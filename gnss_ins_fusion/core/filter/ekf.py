@@ -1,4 +1,5 @@
-"""Error-state Kalman filter algebra: covariance prediction, gated Joseph-form update, health.
+"""
+Error-state Kalman filter algebra: covariance prediction, gated Joseph-form update, health.
 
 The filter holds only the covariance P of the error state; the error-state mean is zero
 between updates because every correction is injected into the navigation state at once
@@ -7,16 +8,16 @@ between updates because every correction is injected into the navigation state a
 
 import dataclasses
 
-import numpy as np
-from scipy.linalg.lapack import dpotrf, dpotrs
-
 from gnss_ins_fusion.core.filter import gating
 from gnss_ins_fusion.core.filter.measurement import InnovationRecord
+import numpy as np
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 
 @dataclasses.dataclass(frozen=True)
 class UpdatePolicy:
-    """How one kind of measurement is tested and weighted.
+    """
+    How one kind of measurement is tested and weighted.
 
     p_false_alarm: chi-square gate probability (0 disables the gate);
     robust: 'none' | 'huber' | 'igg3' (inflate R of suspicious components instead of, or
@@ -50,7 +51,8 @@ class ErrorStateKalman:
         self.P = 0.5 * (P + P.T)
 
     def update(self, kind, time, z, H, R, policy):
-        """Gated, optionally robust, Joseph-form update.
+        """
+        Gated, optionally robust, Joseph-form update.
 
         Returns (record, dx): the `InnovationRecord`, and the error-state correction dx
         (None when the measurement was rejected).  With z = H dx + v the optimal estimate of
@@ -123,7 +125,8 @@ class ErrorStateKalman:
         return rec, dx
 
     def check(self, max_sigma=None):
-        """Check symmetry, finiteness and positive definiteness; repair small violations.
+        """
+        Check symmetry, finiteness and positive definiteness; repair small violations.
 
         Returns a short status string ('ok' or what was repaired).  Raises CovarianceError
         when P holds NaN/Inf (nothing sensible can be repaired then).

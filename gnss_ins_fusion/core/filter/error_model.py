@@ -1,4 +1,5 @@
-"""INS error dynamics: the continuous F, the noise G Qc G^T, and their discretisation.
+"""
+INS error dynamics: the continuous F, the noise G Qc G^T, and their discretisation.
 
 Error = estimate - truth, position error in NED metres, phi-angle attitude error (see
 `gnss_ins_fusion.core.nav.state`).  With the sensor model measured = (1 + s) true + b + w, the
@@ -22,17 +23,17 @@ receiver clock is a bias-drift pair.
 import dataclasses
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth, units
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
+import numpy as np
 
 INF = math.inf
 
 
 @dataclasses.dataclass(frozen=True)
 class ProcessNoise:
-    """Continuous-time noise parameters, SI (build with `from_spec` from datasheet units).
+    """
+    Continuous-time noise parameters, SI (build with `from_spec` from datasheet units).
 
     gyro_psd, accel_psd: white-noise spectral densities [rad^2/s], [m^2/s^3];
     *_bias_sigma, *_scale_sigma: Gauss-Markov steady-state sigmas [rad/s], [m/s^2], [-];
@@ -82,7 +83,8 @@ def _gm_rate(tau):
 
 
 def _fill_position_block(F, idx, lat, h, vel, r_m, r_n):
-    """F_rr and F_rv.
+    """
+    F_rr and F_rv.
 
     d(dr_N)/dt = dv_N - v_D/(R_M+h) dr_N + v_N/(R_M+h) dr_D
     d(dr_E)/dt = dv_E + v_E tan/(R_M+h) dr_N - (v_D/(R_N+h) + v_N tan/(R_M+h)) dr_E
@@ -121,19 +123,30 @@ def continuous_model(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
 
 
 def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
-    """Continuous-time error dynamics matrix F (dim x dim).
+    """
+    Continuous-time error dynamics matrix F (dim x dim).
 
     Parameters
     ----------
     idx : StateIndex
-    lat, h : float   latitude [rad], height [m] (mid-interval)
-    vel : (3,) float   NED velocity [m/s]
-    quat_nb : (4,) float   attitude
-    f_b, w_b : (3,) float   mean compensated specific force [m/s^2] and rate [rad/s], FRD
+        The error-state layout.
+    lat, h : float
+        Latitude [rad], height [m] (mid-interval).
+    vel : (3,) float
+        NED velocity [m/s].
+    quat_nb : (4,) float
+        Attitude, FRD body to NED.
+    f_b, w_b : (3,) float
+        Mean compensated specific force [m/s^2] and rate [rad/s], FRD.
     noise : ProcessNoise
-    out_F : ndarray, optional   a (dim, dim) array to overwrite (avoids an allocation)
+        The sensor-error processes (correlation times of the Gauss-Markov states).
+    out_F : ndarray, optional
+        A (dim, dim) array to overwrite (avoids an allocation).
 
+    Notes
+    -----
     Written entry by entry with floats: it runs at every covariance epoch and measurement.
+
     """
     n = idx.dim
     F = out_F if out_F is not None else np.empty((n, n))
@@ -217,7 +230,8 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
 
 
 def noise_rate(idx, noise):
-    """G Qc G^T for the layout [Shin eq. 2.70]: white sensor noise rotated into n, GM drives.
+    """
+    G Qc G^T for the layout [Shin eq. 2.70]: white sensor noise rotated into n, GM drives.
 
     With the same density on every sensor axis C diag(q) C^T = q I, so the result does not
     depend on the attitude and can be computed once.
@@ -247,7 +261,8 @@ def noise_rate(idx, noise):
 
 
 def discretize(F, gqg, dt, eye=None):
-    """Second-order transition matrix and trapezoidal process noise [Shin eq. 2.71-2.72].
+    """
+    Second-order transition matrix and trapezoidal process noise [Shin eq. 2.71-2.72].
 
     Phi = I + F dt + (F dt)^2 / 2
     Qd  = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2

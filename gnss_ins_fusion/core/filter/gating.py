@@ -1,4 +1,5 @@
-"""Innovation gating (chi-square test on the NIS) and robust variance inflation.
+"""
+Innovation gating (chi-square test on the NIS) and robust variance inflation.
 
 NIS gate [Bar-Shalom, Li, Kirubarajan 2001, Ch. 5; Groves Ch. 17]:
     nis = y^T S^-1 y ~ chi2(m) for a consistent filter; reject when nis > chi2.isf(p_fa, m).
@@ -23,9 +24,11 @@ tens of metres was applied, down-weighted but accepted.  The record's ``nis`` st
 nominal one (the watchdog's consistency window needs it).
 
 References
-    Yang Y. (1999) Robust estimation of geodetic datum transformation, J. Geodesy 73:268-274.
-    Yang Y., Song L., Xu T. (2002) Robust estimator for correlated observations based on
-    bifactor equivalent weights, J. Geodesy 76:353-358.
+----------
+Yang Y. (1999) Robust estimation of geodetic datum transformation, J. Geodesy 73:268-274.
+Yang Y., Song L., Xu T. (2002) Robust estimator for correlated observations based on
+bifactor equivalent weights, J. Geodesy 76:353-358.
+
 """
 
 import functools
@@ -46,7 +49,8 @@ def _chi2_isf(dof, p_false_alarm):
 
 
 def chi2_threshold(dof, p_false_alarm):
-    """Chi-square gate: the value exceeded with probability ``p_false_alarm`` by chi2(dof).
+    """
+    Chi-square gate: the value exceeded with probability ``p_false_alarm`` by chi2(dof).
 
     Parameters
     ----------
@@ -59,6 +63,7 @@ def chi2_threshold(dof, p_false_alarm):
     -------
     float
         ``scipy.stats.chi2.isf(p_false_alarm, dof)`` (cached), e.g. 3.841 for (1, 0.05).
+
     """
     dof = int(dof)
     p = float(p_false_alarm)
@@ -96,7 +101,8 @@ def _scalar_or_array(x, like):
 
 
 def huber_factor(u, k=1.345):
-    """Huber variance-inflation factor(s) of standardized residual(s) ``u``.
+    """
+    Huber variance-inflation factor(s) of standardized residual(s) ``u``.
 
     Parameters
     ----------
@@ -109,6 +115,7 @@ def huber_factor(u, k=1.345):
     -------
     float or ndarray
         1 for |u| <= k, |u| / k beyond (1 / Huber weight) [Huber 1964].
+
     """
     a = np.abs(np.asarray(u, dtype=float))
     out = np.where(a <= k, 1.0, a / k)
@@ -116,7 +123,8 @@ def huber_factor(u, k=1.345):
 
 
 def igg3_factor(u, k0=1.5, k1=3.0):
-    """IGG-III variance-inflation factor(s) of standardized residual(s) ``u``.
+    """
+    IGG-III variance-inflation factor(s) of standardized residual(s) ``u``.
 
     Parameters
     ----------
@@ -131,6 +139,7 @@ def igg3_factor(u, k0=1.5, k1=3.0):
         1 for |u| <= k0; (|u|/k0) ((k1-k0)/(k1-|u|))^2 for k0 < |u| < k1; IGG3_CAP beyond
         (the inverse of the IGG-III equivalent weight [Yang 1999; Yang et al. 2002]),
         capped at IGG3_CAP everywhere.
+
     """
     if not 0.0 < k0 < k1:
         raise ValueError('need 0 < k0 < k1')
@@ -155,7 +164,8 @@ def standardized_residuals(y, S):
 
 
 def robust_inflation(y, S, scheme='none', k=None, k0=None, k1=None):
-    """Per-component variance-inflation factors (>= 1) for a robust update.
+    """
+    Per-component variance-inflation factors (>= 1) for a robust update.
 
     Parameters
     ----------
@@ -176,6 +186,7 @@ def robust_inflation(y, S, scheme='none', k=None, k0=None, k1=None):
     -------
     ndarray, shape (m,)
         Factors f_i applied as R <- D R D, D = diag(sqrt(f)).
+
     """
     u = standardized_residuals(y, S)
     if scheme == 'none':

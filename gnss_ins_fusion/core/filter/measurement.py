@@ -1,4 +1,5 @@
-"""One interface for every aiding source, and the innovation record every update returns.
+"""
+One interface for every aiding source, and the innovation record every update returns.
 
 A measurement knows its time and how to linearise itself about the current navigation state:
 
@@ -19,8 +20,9 @@ import numpy as np
 
 class Linearization:
     """
-    One measurement linearised about one state: what the clock check, the monitor and the
-    update share.
+    One measurement linearised about one state.
+
+    What the clock check, the monitor and the update share.
 
     ``z``, ``H``, ``R`` as `Measurement.model`; ``R_epoch`` the noise of this one epoch (a
     raw epoch's R without the correlation inflation of its atmosphere errors, for the
@@ -38,8 +40,11 @@ class Linearization:
         self.slow_variance, self.groups, self.n_code = slow_variance, groups, n_code
 
     def code_offset(self):
-        """(median code innovation [m], its median absolute spread [m], code rows): a clock
-        jump moves every pseudorange by the same amount."""
+        """
+        Return (median code innovation [m], its median absolute spread [m], code rows).
+
+        A clock jump moves every pseudorange by the same amount.
+        """
         zc = self.z[:self.n_code]
         if zc.size == 0:
             return 0.0, math.inf, 0
@@ -52,7 +57,7 @@ class Linearization:
         self.z[:self.n_code] += offset
 
     def without(self, excluded):
-        """The rows of the groups not in ``excluded`` (satellites left out)."""
+        """Return the rows of the groups not in ``excluded`` (satellites left out)."""
         out = set(excluded)
         groups = {s: r for s, r in self.groups.items() if s not in out}
         keep = sorted(j for rows in groups.values() for j in rows)
@@ -88,14 +93,21 @@ class Measurement:
         raise NotImplementedError
 
     def linearize(self, nav, idx):
-        """The `Linearization` about ``nav``: one evaluation of the model, shared by
-        everything that needs the innovation of this measurement."""
+        """
+        Return the `Linearization` about ``nav``.
+
+        One evaluation of the model, shared by everything that needs the innovation of this
+        measurement.
+        """
         z, H, R = self.model(nav, idx)
         return Linearization(z, H, R)
 
     def check(self):
-        """Empty when the measurement is usable, else the reason it is not (the engine counts
-        it and drops the measurement).  Subclasses add their own physical limits."""
+        """
+        Return an empty string when the measurement is usable, else the reason it is not.
+
+        The engine counts it and drops the measurement.  Subclasses add their own physical limits.
+        """
         return '' if math.isfinite(self.time) else 'non-finite time'
 
     def rows_dropped(self):
@@ -103,12 +115,15 @@ class Measurement:
         return {}
 
     def startup_measurements(self):
-        """What stands for this measurement before navigation starts: itself (a raw GNSS
-        epoch gives its single-point fixes instead)."""
+        """
+        Return what stands for this measurement before navigation starts.
+
+        Itself; a raw GNSS epoch gives its single-point fixes instead.
+        """
         return (self,)
 
     def reset_fix(self):
-        """The position fix (`GnssPosition`) a watchdog position reset moves to, or None."""
+        """Return the position fix (`GnssPosition`) a watchdog position reset moves to, or None."""
         return None
 
     def fix_lla(self):
@@ -121,7 +136,8 @@ class Measurement:
 
 @dataclasses.dataclass
 class InnovationRecord:
-    """What one update did: the innovation, its covariance and the test applied to it.
+    """
+    What one update did: the innovation, its covariance and the test applied to it.
 
     y       innovation (predicted minus measured) [measurement units]
     S       innovation covariance H P H^T + R (after any robust inflation of R)

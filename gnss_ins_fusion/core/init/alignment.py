@@ -55,7 +55,8 @@ class StaticAlignment:
         return euler_to_quat(self.roll, self.pitch, yaw)
 
     def gyro_bias(self, yaw, lat):
-        """Gyro bias guess [rad/s]: mean rate minus C_n^b omega_ie_n.
+        """
+        Gyro bias guess [rad/s]: mean rate minus C_n^b omega_ie_n.
 
         Only meaningful for a ``yaw`` independent of this data (velocity, dual antenna,
         magnetometer); with the gyrocompass yaw the horizontal part is zero by construction.
@@ -65,7 +66,8 @@ class StaticAlignment:
 
 
 class StaticAligner:
-    """Accumulates static IMU samples with running sums and detects motion.
+    """
+    Accumulates static IMU samples with running sums and detects motion.
 
     Parameters
     ----------
@@ -93,6 +95,7 @@ class StaticAligner:
     data algorithm, so E[x^2] - E[x]^2 does not cancel catastrophically).  Motion before the
     alignment completes restarts the window with the current sample; motion after it freezes
     the solution (the vehicle started moving: the moment navigation begins).
+
     """
 
     def __init__(self, min_duration_s, max_accel_std, max_gyro_std, accel_bias_sigma=0.0,
@@ -139,12 +142,12 @@ class StaticAligner:
 
     @property
     def ready(self):
-        """True once ``min_duration_s`` of static data has been accumulated."""
+        """Tell whether ``min_duration_s`` of static data has been accumulated."""
         return self.n >= self.min_samples and self.duration >= self.min_duration_s
 
     @property
     def status(self):
-        """WAITING (too few samples), ALIGNING (accumulating), NAVIGATING (complete)."""
+        """Return WAITING (too few samples), ALIGNING (accumulating) or NAVIGATING (complete)."""
         if self.ready:
             return AlignmentStatus.NAVIGATING
         if self.n < self.min_samples:
@@ -175,7 +178,8 @@ class StaticAligner:
         return None
 
     def add(self, t, f_b, omega_b):
-        """Add one IMU sample.
+        """
+        Add one IMU sample.
 
         Parameters
         ----------
@@ -189,6 +193,7 @@ class StaticAligner:
         Returns
         -------
         AlignmentStatus
+
         """
         t = float(t)
         x = (float(f_b[0]), float(f_b[1]), float(f_b[2]),
@@ -220,7 +225,8 @@ class StaticAligner:
         return self.status
 
     def solution(self, lat=None, gyrocompass=False):
-        """Alignment from the current window, or ``None`` with fewer than ``min_samples``.
+        """
+        Alignment from the current window, or ``None`` with fewer than ``min_samples``.
 
         Parameters
         ----------
@@ -234,6 +240,7 @@ class StaticAligner:
         StaticAlignment or None
             Tilt sigma per axis = sqrt(b_a^2 + std^2 / n) / g (pitch from x, roll from y,
             small-tilt approximation) [Groves Sec. 5.6.1].
+
         """
         if self.n < self.min_samples:
             return None

@@ -12,7 +12,8 @@ import numpy as np
 
 
 def heading_from_velocity(vel_ned, min_speed):
-    """Course over ground [rad] as the heading of a vehicle moving forward, or ``None``.
+    """
+    Course over ground [rad] as the heading of a vehicle moving forward, or ``None``.
 
     Parameters
     ----------
@@ -26,6 +27,7 @@ def heading_from_velocity(vel_ned, min_speed):
     float or None
         yaw = atan2(v_E, v_N) in (-pi, pi], or ``None`` when too slow.  Equals the heading only
         without sideslip and when driving forwards (reversing gives yaw + pi).
+
     """
     v_n, v_e = float(vel_ned[0]), float(vel_ned[1])
     speed = math.hypot(v_n, v_e)
@@ -35,7 +37,8 @@ def heading_from_velocity(vel_ned, min_speed):
 
 
 def heading_sigma_from_velocity(vel_ned, vel_cov):
-    """One-sigma error [rad] of `heading_from_velocity` from the velocity covariance.
+    """
+    One-sigma error [rad] of `heading_from_velocity` from the velocity covariance.
 
     Parameters
     ----------
@@ -52,6 +55,7 @@ def heading_sigma_from_velocity(vel_ned, vel_cov):
     Notes
     -----
     d yaw = (v_N d v_E - v_E d v_N) / s^2, so sigma^2 = g^T P_NE g with g = (-v_E, v_N) / s^2.
+
     """
     v_n, v_e = float(vel_ned[0]), float(vel_ned[1])
     s2 = v_n * v_n + v_e * v_e

@@ -1,4 +1,5 @@
-"""Initialization: from raw IMU samples and the first GNSS fixes to a navigation state and P0.
+"""
+Initialization: from raw IMU samples and the first GNSS fixes to a navigation state and P0.
 
 Order of sources [Groves Sec. 5.6, 14.4.1]:
 * roll and pitch: static levelling from the mean specific force when the vehicle stood still
@@ -18,15 +19,14 @@ Order of sources [Groves Sec. 5.6, 14.4.1]:
 import collections
 import math
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
 from gnss_ins_fusion.core.init.course import heading_from_velocity, heading_sigma_from_velocity
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat
 from gnss_ins_fusion.core.nav.state import NavState
+import numpy as np
 
 _FIX_MAX_AGE = 1.5      # [s] a fix older than this is not used to start
 _FIX_HISTORY = 5.0      # [s] window of the fix-difference velocity
@@ -50,7 +50,7 @@ class Initializer:
 
     @property
     def status(self):
-        """WAITING before IMU data, ALIGNING afterwards (the engine reports NAVIGATING)."""
+        """Return WAITING before IMU data, ALIGNING afterwards (the engine reports NAVIGATING)."""
         return AlignmentStatus.WAITING if self.last_imu is None else AlignmentStatus.ALIGNING
 
     def add_imu(self, t, gyro, accel):
@@ -140,15 +140,16 @@ class Initializer:
         return self._build(fix, vel, vel_cov, roll, pitch, yaw, tilt, yaw_sigma, sol)
 
     def _velocity(self, still):
-        """(fix, vel_ned, cov): the fix to start at and the velocity at its time.
+        """
+        (fix, vel_ned, cov): the fix to start at and the velocity at its time.
 
         From GNSS velocity at the latest fix; zero at standstill; otherwise the central
         difference of the fixes around the middle of the recent window, which is exact for a
         constant acceleration (its error is jerk * T^2 / 6).  (None, None, None) if none.
         """
         if self.vel is not None and abs(self.vel.time - self.fix.time) < 1e-3:
-            return self.fix, np.asarray(self.vel.vel_ned, float), np.asarray(self.vel.cov_ned,
-                                                                              float)
+            return (self.fix, np.asarray(self.vel.vel_ned, float),
+                    np.asarray(self.vel.cov_ned, float))
         if still:
             return self.fix, np.zeros(3), np.eye(3) * 0.05 ** 2
         fx = list(self.fixes)

@@ -19,7 +19,8 @@ from gnss_ins_fusion.core.nav import earth
 
 
 def level_from_specific_force(f_mean_b):
-    """Coarse levelling of a static FRD IMU from its mean specific force.
+    """
+    Coarse levelling of a static FRD IMU from its mean specific force.
 
     Parameters
     ----------
@@ -39,6 +40,7 @@ def level_from_specific_force(f_mean_b):
         roll  = atan2(-f_y, -f_z)
         pitch = atan2(f_x, sqrt(f_y^2 + f_z^2))
     Exact for any |pitch| < 90 deg; roll is undefined at pitch = +-90 deg.
+
     """
     fx, fy, fz = (float(v) for v in f_mean_b)
     roll = math.atan2(-fy, -fz)
@@ -47,7 +49,8 @@ def level_from_specific_force(f_mean_b):
 
 
 def gyrocompass(f_mean_b, omega_mean_b, roll, pitch):
-    """Heading from the horizontal Earth rate after levelling (static IMU).
+    """
+    Heading from the horizontal Earth rate after levelling (static IMU).
 
     Parameters
     ----------
@@ -73,6 +76,7 @@ def gyrocompass(f_mean_b, omega_mean_b, roll, pitch):
         yaw = atan2(-w_y cos r + w_z sin r,
                     w_x cos p + w_y sin r sin p + w_z cos r sin p).
     Latitude is not needed; it only sets the signal size Omega cos L.
+
     """
     if roll is None or pitch is None:
         roll, pitch = level_from_specific_force(f_mean_b)
@@ -85,7 +89,8 @@ def gyrocompass(f_mean_b, omega_mean_b, roll, pitch):
 
 
 def expected_heading_sigma(gyro_bias_rad_s, gyro_noise_density, duration, lat, tilt_sigma=0.0):
-    """One-sigma gyrocompass heading error [rad] to expect.
+    """
+    One-sigma gyrocompass heading error [rad] to expect.
 
     Parameters
     ----------
@@ -111,6 +116,7 @@ def expected_heading_sigma(gyro_bias_rad_s, gyro_noise_density, duration, lat, t
     d_w / (Omega cos L) [Groves Sec. 5.6.2; Titterton Sec. 10.2.2]; the mean of white noise has
     sigma N / sqrt(T); a tilt d about north leaks Omega sin L d east, i.e. d tan L of heading:
         sigma_yaw^2 = (b^2 + N^2 / T) / (Omega cos L)^2 + (tilt tan L)^2
+
     """
     horiz = earth.OMEGA_IE * math.cos(lat)
     if horiz <= 1e-12 * earth.OMEGA_IE:

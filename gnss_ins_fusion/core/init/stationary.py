@@ -1,4 +1,5 @@
-"""Stationary (zero-velocity) detection from raw IMU samples, O(1) per sample.
+"""
+Stationary (zero-velocity) detection from raw IMU samples, O(1) per sample.
 
 A sliding time window of length T holds the latest samples.  Its statistics, in physical
 units, are the SHOE / GLRT-style energies of the deviations from the window means
@@ -33,7 +34,8 @@ STANDARD_GRAVITY = 9.80665
 
 
 class StationaryDetector:
-    """Sliding-window zero-velocity detector.
+    """
+    Sliding-window zero-velocity detector.
 
     Parameters
     ----------
@@ -59,6 +61,7 @@ class StationaryDetector:
         Largest sample gap before the window restarts [s]; default ``window_s``.
     min_samples : int
         Fewest samples in a full window for a decision.
+
     """
 
     def __init__(self, window_s, accel_std_thresh, gyro_std_thresh, gyro_mean_thresh=None,
@@ -108,7 +111,7 @@ class StationaryDetector:
 
     @property
     def statistic(self):
-        """SHOE-style normalised test statistic (accel_std/thr)^2 + (gyro_std/thr)^2 [-]."""
+        """Return the SHOE-style normalised value (accel_std/thr)^2 + (gyro_std/thr)^2 [-]."""
         return ((self.accel_std / self.accel_std_thresh) ** 2
                 + (self.gyro_std / self.gyro_std_thresh) ** 2)
 
@@ -189,7 +192,8 @@ class StationaryDetector:
 
     # ------------------------------------------------------------------- API
     def update(self, t, gyro, accel):
-        """Add one IMU sample and return the decision.
+        """
+        Add one IMU sample and return the decision.
 
         Parameters
         ----------
@@ -204,6 +208,7 @@ class StationaryDetector:
         -------
         bool
             True while stationary.
+
         """
         t = float(t)
         if self._t_last is not None and (t < self._t_last or t - self._t_last > self.max_gap_s):

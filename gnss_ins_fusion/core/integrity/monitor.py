@@ -1,4 +1,5 @@
-"""The integrity monitor's core: one GNSS epoch tested against the INS prediction.
+"""
+The integrity monitor's core: one GNSS epoch tested against the INS prediction.
 
     mon = IntegrityMonitor(MonitorConfig(p_fa=1e-5, max_exclusions=1))
     res = mon.check_raw(meas, nav, P, idx)      # MonitorResult; res.screened is the epoch to use
@@ -33,27 +34,29 @@ A failed fix is excluded whole.
 import dataclasses
 import math
 
-import numpy as np
-from scipy import linalg
-
 from gnss_ins_fusion.core.filter import gating
-from gnss_ins_fusion.core.integrity import statistics as integrity
+from gnss_ins_fusion.core.integrity import fault_detection as integrity
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.state import NavState
+import numpy as np
+from scipy import linalg
 
 
 @dataclasses.dataclass(frozen=True)
 class MonitorConfig:
-    """``p_fa`` false-alarm probability per epoch; ``p_md`` missed-detection probability
-    and ``integrity_risk`` (the fault-free share of the protection level) for the
-    protection levels; ``max_exclusions`` per epoch; ``ramp_windows`` [s] and
-    ``ramp_p_fa`` of the windowed test (empty: off) with ``ramp_correlation_time`` [s] and
-    ``ramp_correlated_share`` of the normalised innovations (the windowed mean's variance,
-    `integrity.RampDetector`);
-    alert limits ``hal``/``val`` [m]; ``max_speed`` [m/s] bounds the step between two
-    fixes when there is no INS prediction (the jump test); ``max_rejection_time`` [s]
-    (0: no limit) see `IntegrityMonitor._streak`; ``slow_errors_absorbed``: the
-    slowly varying error share as the filter leaves it (`IntegrityMonitor._absorbed`)."""
+    """
+    Settings of the integrity monitor.
+
+    ``p_fa`` false-alarm probability per epoch; ``p_md`` missed-detection probability and
+    ``integrity_risk`` (the fault-free share of the protection level) for the protection levels;
+    ``max_exclusions`` per epoch; ``ramp_windows`` [s] and ``ramp_p_fa`` of the windowed test
+    (empty: off) with ``ramp_correlation_time`` [s] and ``ramp_correlated_share`` of the normalised
+    innovations (the windowed mean's variance, `integrity.RampDetector`); alert limits
+    ``hal``/``val`` [m]; ``max_speed`` [m/s] bounds the step between two fixes when there is no INS
+    prediction (the jump test); ``max_rejection_time`` [s] (0: no limit) see
+    `IntegrityMonitor._streak`; ``slow_errors_absorbed``: the slowly varying error share as the
+    filter leaves it (`IntegrityMonitor._absorbed`).
+    """
 
     p_fa: float = 1e-5
     p_md: float = 1e-3
@@ -72,15 +75,18 @@ class MonitorConfig:
 
 @dataclasses.dataclass
 class MonitorResult:
-    """``status``: 'ok', 'excluded', 'alert' (``screened`` None: rejected whole; else passed
-    on regardless after rejections for too long) or 'unchecked' (snapshot RAIM without a
-    solution: passed on untested); ``mode``: 'ins' (prediction with its
-    clock), 'ins_clock_free' (clock eliminated), 'snapshot' (RAIM), 'fix' (a NavSatFix);
-    ``excluded`` satellites (snapshot or ramp; 'fix' for a fix); ``screened``: the epoch
-    without them (None on alert); ``nis``, ``threshold``, ``dof`` of the final global
-    test; ``hpl``, ``vpl`` [m] of the screened epoch and ``alert`` when they exceed the
-    alert limits (or the epoch failed); ``ramp`` {sat: (window, statistic, threshold)};
-    ``jump`` (statistic, threshold) of a fix's jump test."""
+    """
+    The verdict of the integrity monitor on one epoch.
+
+    ``status``: 'ok', 'excluded', 'alert' (``screened`` None: rejected whole; else passed on
+    regardless after rejections for too long) or 'unchecked' (snapshot RAIM without a solution:
+    passed on untested); ``mode``: 'ins' (prediction with its clock), 'ins_clock_free' (clock
+    eliminated), 'snapshot' (RAIM), 'fix' (a NavSatFix); ``excluded`` satellites (snapshot or ramp;
+    'fix' for a fix); ``screened``: the epoch without them (None on alert); ``nis``, ``threshold``,
+    ``dof`` of the final global test; ``hpl``, ``vpl`` [m] of the screened epoch and ``alert`` when
+    they exceed the alert limits (or the epoch failed); ``ramp`` {sat: (window, statistic,
+    threshold)}; ``jump`` (statistic, threshold) of a fix's jump test.
+    """
 
     status: str
     excluded: list
@@ -111,8 +117,11 @@ class IntegrityMonitor:
 
     # ------------------------------------------------------------------ raw epochs
     def check_raw(self, meas, nav, P, idx, clock_known=True):
-        """Test ``meas`` (`GnssRaw`) against the prediction ``nav`` with covariance ``P``;
-        ``clock_known`` False eliminates the clock states instead (module docstring)."""
+        """
+        Test ``meas`` (`GnssRaw`) against the prediction ``nav`` with covariance ``P``.
+
+        ``clock_known`` False eliminates the clock states instead (module docstring).
+        """
         return self.check_linearized(meas, meas.linearize(nav, idx), P, idx, clock_known)
 
     def check_linearized(self, meas, lin, P, idx, clock_known=True):
@@ -131,7 +140,8 @@ class IntegrityMonitor:
         return self._test(meas, lin.groups, z, H, S, G, P, idx, _mode(clock_known), ramp=True)
 
     def _absorbed(self, R, H, idx, slow):
-        """R with its slowly varying share as the filter leaves it in the innovations.
+        """
+        R with its slowly varying share as the filter leaves it in the innovations.
 
         An error that changes slowly against the filter's GNSS time constant (the
         atmosphere models' errors) is followed by the estimate: the position and clock take
@@ -139,7 +149,8 @@ class IntegrityMonitor:
         (I - A) e, A = G (G^T R^-1 G)^-1 G^T R^-1 with G the position and clock columns
         [the least-squares residual covariance, Teunissen sec. 2.5].  Counting it whole
         makes the test conservative (on the simulator, 0.4x the configured false-alarm
-        rate).  ``slow_errors_absorbed`` False keeps R as it is."""
+        rate).  ``slow_errors_absorbed`` False keeps R as it is.
+        """
         if not self.cfg.slow_errors_absorbed or slow is None or not np.any(slow > 0.0):
             return R
         G = H[:, _columns(idx, 'POS', 'CLK', 'ISB')]
@@ -151,8 +162,11 @@ class IntegrityMonitor:
         return R - np.diag(slow) + (M * slow[None, :]) @ M.T
 
     def check_snapshot(self, meas, idx):
-        """Snapshot RAIM of ``meas`` with no prediction (module docstring); an 'alert'
-        without a solution when the epoch has too few satellites for one."""
+        """
+        Test ``meas`` by snapshot RAIM, with no prediction (module docstring).
+
+        An 'alert' without a solution when the epoch has too few satellites for one.
+        """
         sol = meas.spp_solution()
         if not sol.ok:
             # too few satellites for a solution, let alone a test: passed on, unchecked,
@@ -227,9 +241,12 @@ class IntegrityMonitor:
                              alert=hpl > c.hal or vpl > c.val, ramp=flagged, mode=mode)
 
     def _ramp_test(self, t, z, S, G, groups, fde):
-        """The windowed test on the normalised code innovations of the satellites the
-        snapshot test kept (with its exclusions out, so that one faulty satellite does not
-        bias the others' windows); an excluded satellite's windows start again."""
+        """
+        Run the windowed test on the normalised code innovations of the satellites kept.
+
+        Those the snapshot test kept, with its exclusions out, so that one faulty satellite does
+        not bias the others' windows; an excluded satellite's windows start again.
+        """
         keep = list(fde.kept)
         w = np.full(len(z), np.nan)
         w[keep] = integrity.w_test(z[keep], S[np.ix_(keep, keep)],
@@ -245,8 +262,12 @@ class IntegrityMonitor:
 
     # ------------------------------------------------------------------ NavSatFix
     def check_fix(self, fix, nav=None, P=None, idx=None):
-        """Test a fix (`GnssPosition`): the 3-D test against the prediction (``nav``,
-        ``P``, ``idx``; None: the jump test alone) and the jump test (module docstring)."""
+        """
+        Test a fix (`GnssPosition`): the 3-D test against the prediction and the jump test.
+
+        The prediction is ``nav``, ``P``, ``idx`` (None: the jump test alone); the jump test is in
+        the module docstring.
+        """
         c = self.cfg
         thr = integrity.chi2_threshold(3, c.p_fa)
         r_fix = earth.lla_to_ecef(fix.lat, fix.lon, fix.h)
@@ -296,10 +317,14 @@ class IntegrityMonitor:
         return res
 
     def _streak(self, kind, res, meas):
-        """When every epoch of ``kind`` has been rejected whole for ``max_rejection_time``
-        [s], the next one is passed on with an alert: when GNSS disagrees with the INS that
-        long, the prediction is the likelier fault (a wrong mounting, a diverged filter),
-        and withholding GNSS would only make it worse."""
+        """
+        Pass an epoch on with an alert after too long a run of rejections.
+
+        When every epoch of ``kind`` has been rejected whole for ``max_rejection_time`` [s], the
+        next one is passed on with an alert: when GNSS disagrees with the INS that long, the
+        prediction is the likelier fault (a wrong mounting, a diverged filter), and withholding
+        GNSS would only make it worse.
+        """
         limit = self.cfg.max_rejection_time
         if res.screened is not None or not limit:
             self._rejected_since[kind] = None

@@ -1,4 +1,5 @@
-"""Attitude representations and conversions.
+"""
+Attitude representations and conversions.
 
 Quaternions are Hamilton, scalar first ``[w, x, y, z]``; ``quat_ab`` rotates frame-b vectors
 into frame a, exactly as ``mat_ab`` does.  Rotation vectors are axis * angle [rad] with the
@@ -13,7 +14,11 @@ import numpy as np
 
 
 def skew(v):
-    """Skew-symmetric cross-product matrix [v x], so that skew(a) @ b == cross(a, b)."""
+    """
+    Return the skew-symmetric cross-product matrix [v x] of ``v``.
+
+    So that skew(a) @ b == cross(a, b).
+    """
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
@@ -41,14 +46,14 @@ def quat_conj(q):
 
 
 def quat_normalize(q):
-    """Unit quaternion with a non-negative scalar part (one canonical sign)."""
+    """Return the unit quaternion with a non-negative scalar part (one canonical sign)."""
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q)
     return -q if q[0] < 0.0 else q
 
 
 def quat_to_mat(q):
-    """Unit quaternion quat_ab to rotation matrix mat_ab [Groves eq. 2.34]."""
+    """Convert the unit quaternion quat_ab to the rotation matrix mat_ab [Groves eq. 2.34]."""
     w, x, y, z = q
     return np.array([
         [w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
@@ -78,7 +83,8 @@ def mat_to_quat(m):
 
 
 def rotvec_to_quat(rv):
-    """Rotation vector [rad] to unit quaternion: (cos(|r|/2), sin(|r|/2) r/|r|) [Groves 2.40].
+    """
+    Rotation vector [rad] to unit quaternion: (cos(|r|/2), sin(|r|/2) r/|r|) [Groves 2.40].
 
     Uses the Taylor series of sin(x/2)/x below 1e-4 rad so small angles keep full precision.
     """
@@ -96,7 +102,7 @@ def rotvec_to_quat(rv):
 
 
 def quat_to_rotvec(q):
-    """Unit quaternion to rotation vector [rad], angle in [0, pi]."""
+    """Convert a unit quaternion to a rotation vector [rad], angle in [0, pi]."""
     q = quat_normalize(q)
     vn = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     # angle = 2 atan2(|v|, w) is well conditioned for every angle.
@@ -130,7 +136,8 @@ def euler_to_mat(roll, pitch, yaw):
 
 
 def mat_to_euler(m):
-    """mat_nb to ZYX Euler angles (roll, pitch, yaw) [rad] [Groves eq. 2.23].
+    """
+    mat_nb to ZYX Euler angles (roll, pitch, yaw) [rad] [Groves eq. 2.23].
 
     Pitch uses atan2 of the full vector so it stays accurate near +-90 deg; yaw in (-pi, pi].
     """

@@ -1,4 +1,5 @@
-"""WGS-84 Earth model: constants, radii of curvature, normal gravity, frame rates, conversions.
+"""
+WGS-84 Earth model: constants, radii of curvature, normal gravity, frame rates, conversions.
 
 Geodetic latitude/longitude in radians, heights in metres above the ellipsoid, ECEF in metres.
 Local frames: NED (the core's navigation frame) and ENU (ROS, REP-105) about a datum.
@@ -25,7 +26,8 @@ M_RATIO = OMEGA_IE ** 2 * A ** 2 * B / GM
 
 
 def radii(lat):
-    """Meridian and prime-vertical radii of curvature [m] at geodetic latitude ``lat`` [rad].
+    """
+    Meridian and prime-vertical radii of curvature [m] at geodetic latitude ``lat`` [rad].
 
     R_M = a (1 - e^2) / (1 - e^2 sin^2 lat)^(3/2),  R_N = a / sqrt(1 - e^2 sin^2 lat)
     [Groves eq. 2.105, 2.106].
@@ -38,7 +40,8 @@ def radii(lat):
 
 
 def gravity(lat, h):
-    """Magnitude of normal gravity [m/s^2] at latitude ``lat`` [rad] and height ``h`` [m].
+    """
+    Magnitude of normal gravity [m/s^2] at latitude ``lat`` [rad] and height ``h`` [m].
 
     Somigliana on the ellipsoid [TR8350.2 eq. 4-1]:
         g0 = g_e (1 + k sin^2 lat) / sqrt(1 - e^2 sin^2 lat)
@@ -52,7 +55,7 @@ def gravity(lat, h):
 
 
 def gravity_ned(lat, h):
-    """Normal gravity vector in NED [m/s^2]: (0, 0, g)."""
+    """Return the normal gravity vector in NED [m/s^2]: (0, 0, g)."""
     return np.array([0.0, 0.0, gravity(lat, h)])
 
 
@@ -62,7 +65,8 @@ def earth_rate_ned(lat):
 
 
 def transport_rate_ned(lat, h, vel_ned):
-    """Transport rate omega_en_n [rad/s] of the NED frame over the ellipsoid [Groves eq. 5.44].
+    """
+    Transport rate omega_en_n [rad/s] of the NED frame over the ellipsoid [Groves eq. 5.44].
 
     omega_en_n = (v_E/(R_N+h), -v_N/(R_M+h), -v_E tan(lat)/(R_N+h))
     """
@@ -95,7 +99,8 @@ def lla_to_ecef_scalar(lat, lon, h):
 
 
 def ecef_to_lla(r_e):
-    """ECEF [m] to geodetic (lat, lon [rad], h [m]). Accepts (3,) or (N, 3).
+    """
+    ECEF [m] to geodetic (lat, lon [rad], h [m]). Accepts (3,) or (N, 3).
 
     Bowring's initial parametric latitude followed by Newton refinement of the latitude
     equation; converges to below 1e-12 rad within three iterations anywhere outside the
@@ -158,7 +163,8 @@ def enu_to_lla(r_enu, lat0, lon0, h0):
 
 
 def dlla_to_dned(lat, h):
-    """Diagonal of the map from (dlat, dlon, dh) [rad, rad, m] to a small NED offset [m].
+    """
+    Diagonal of the map from (dlat, dlon, dh) [rad, rad, m] to a small NED offset [m].
 
     dN = (R_M + h) dlat, dE = (R_N + h) cos(lat) dlon, dD = -dh [Groves eq. 2.119].
     """

@@ -1,4 +1,5 @@
-"""The only conversions between the core's frames (NED, FRD) and ROS's (ENU, FLU; REP-103).
+"""
+The only conversions between the core's frames (NED, FRD) and ROS's (ENU, FLU; REP-103).
 
 Both permutations are their own inverse.  A body-frame vector in FLU maps to FRD by negating y
 and z; a navigation-frame vector in ENU maps to NED by swapping x/y and negating z.
@@ -7,9 +8,8 @@ Orientations: quat_enu_flu = Q_ENU_NED * quat_ned_frd * Q_FRD_FLU.
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav.attitude import mat_to_quat, quat_to_mat
+import numpy as np
 
 # v_ned = MAT_NED_ENU @ v_enu
 MAT_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -64,7 +64,8 @@ def quat_enu_flu_to_nb(quat_enu_flu):
 
 
 def quat_flip_ros(q):
-    """quat_nb <-> quat_enu_flu, both ways, for (4,) or (N, 4) arrays [w, x, y, z].
+    """
+    quat_nb <-> quat_enu_flu, both ways, for (4,) or (N, 4) arrays [w, x, y, z].
 
     q_enu_flu = q_enu<-ned * q_nb * q_frd<-flu with both fixed rotations by 180 deg (about
     (1, 1, 0)/sqrt 2 and about x), so the inverse is the same product (up to sign); multiplied

@@ -1,4 +1,5 @@
-"""IMU error specifications in datasheet units, with presets by grade.
+"""
+IMU error specifications in datasheet units, with presets by grade.
 
 One ``ImuSpec`` describes an IMU the way a datasheet does.  The simulator draws the true sensor
 errors from it, and the filter derives its process noise and initial bias uncertainty from it
@@ -37,7 +38,7 @@ class ImuSpec:
     accel_quantization: float       # accelerometer LSB [m/s^2] (0: none; simulator only)
 
     def replace(self, **changes):
-        """A copy with some fields changed."""
+        """Return a copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
 
@@ -83,7 +84,7 @@ PRESETS = {
 
 
 def preset(name):
-    """The ``ImuSpec`` preset called ``name``; a clear ValueError for an unknown one."""
+    """Return the ``ImuSpec`` preset called ``name``; a clear ValueError for an unknown one."""
     try:
         return PRESETS[name]
     except KeyError:

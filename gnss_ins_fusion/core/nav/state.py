@@ -1,4 +1,5 @@
-"""The error-state layout (declared once, as named slices) and the navigation state.
+"""
+The error-state layout (declared once, as named slices) and the navigation state.
 
 Error state, error = estimate - truth [Shin Sec. 2.3]:
 
@@ -19,10 +20,10 @@ Sensor model for the options: measured = (1 + s) * true + b + noise, per axis.
 import dataclasses
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.attitude import quat_mult, quat_normalize, quat_to_mat, rotvec_to_quat
+from gnss_ins_fusion.core.nav.attitude import (quat_mult, quat_normalize, quat_to_mat,
+                                               rotvec_to_quat)
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,7 +75,8 @@ class StateIndex:
 
 @dataclasses.dataclass
 class NavState:
-    """Whole-state navigation solution (the 'nominal' state the error state corrects).
+    """
+    Whole-state navigation solution (the 'nominal' state the error state corrects).
 
     lat, lon [rad], h [m] above the ellipsoid; vel_ned [m/s]; quat_nb [w, x, y, z] (FRD to
     NED); sensor errors in SI; lever_arm is the GNSS antenna position in the body frame (FRD)
@@ -106,7 +108,7 @@ class NavState:
         return quat_to_mat(self.quat_nb)
 
     def copy(self):
-        """Deep copy (arrays included)."""
+        """Return a deep copy, arrays included."""
         return dataclasses.replace(
             self, **{f.name: np.array(getattr(self, f.name), dtype=float)
                      for f in dataclasses.fields(self)
@@ -114,7 +116,7 @@ class NavState:
 
 
 def _apply(nav, dx, idx, sign):
-    """nav with the error dx added (sign=+1: estimate from truth) or removed (sign=-1)."""
+    """Return nav with the error dx added (sign=+1: estimate from truth) or removed (sign=-1)."""
     dx = np.asarray(dx, dtype=float)
     out = nav.copy()
     r_m, r_n = earth.radii(nav.lat)
@@ -142,7 +144,7 @@ def _apply(nav, dx, idx, sign):
 
 
 def perturb(nav_true, dx, idx):
-    """The estimate whose error relative to ``nav_true`` is ``dx`` (for tests and Jacobians)."""
+    """Return the estimate whose error relative to ``nav_true`` is ``dx`` (tests, Jacobians)."""
     return _apply(nav_true, dx, idx, +1.0)
 
 

@@ -1,4 +1,5 @@
-"""Strapdown INS mechanization in the local-level NED frame.
+"""
+Strapdown INS mechanization in the local-level NED frame.
 
 One step propagates position, velocity and attitude over one IMU interval from the
 compensated angular and velocity increments of this interval and the previous one, using
@@ -28,7 +29,7 @@ is the tuple ``PVA = (lat, lon, h, v_n, v_e, v_d, q_w, q_x, q_y, q_z)``, laid ou
 
 import math
 
-from gnss_ins_fusion.core.nav.earth import E2, A, F, GAMMA_E, M_RATIO, OMEGA_IE, SOMIGLIANA_K
+from gnss_ins_fusion.core.nav.earth import A, E2, F, GAMMA_E, M_RATIO, OMEGA_IE, SOMIGLIANA_K
 
 # The layout of the nominal PVA tuple, declared once: every reader uses these names
 PVA_LAT, PVA_LON, PVA_HEIGHT = 0, 1, 2        # [rad, rad, m]
@@ -39,8 +40,9 @@ PVA_SIZE = 10
 
 
 def make_pva(lat, lon, h, vel_ned, quat_nb):
-    """Return the nominal PVA tuple of plain floats, laid out as `PVA_POS`, `PVA_VEL`, `PVA_QUAT`."""
+    """Return the nominal PVA tuple of plain floats, laid out by `PVA_POS`, `PVA_VEL`, ..."""
     return (float(lat), float(lon), float(h), *map(float, vel_ned), *map(float, quat_nb))
+
 
 _SQ = math.sqrt
 _SIN = math.sin
@@ -52,7 +54,8 @@ _G_H3 = 3.0 / (A * A)
 
 
 def rates_to_increments(dt, w0, w1):
-    """Trapezoidal increment of a rate sampled at both ends of an interval: (w0 + w1) dt / 2.
+    """
+    Trapezoidal increment of a rate sampled at both ends of an interval: (w0 + w1) dt / 2.
 
     sensor_msgs/Imu carries instantaneous rates; the mechanization wants increments.
     """
@@ -61,7 +64,8 @@ def rates_to_increments(dt, w0, w1):
 
 
 def step(pva, vel_prev, dth_prev, dv_prev, dth, dv, dt):
-    """Propagate ``pva`` over one interval of length ``dt`` [s].
+    """
+    Propagate ``pva`` over one interval of length ``dt`` [s].
 
     Parameters
     ----------
@@ -81,6 +85,7 @@ def step(pva, vel_prev, dth_prev, dv_prev, dth, dv, dt):
     -------
     tuple of 10 floats
         The PVA at t_k.
+
     """
     lat, lon, h, vn, ve, vd, qw, qx, qy, qz = pva
     ax, ay, az = dth

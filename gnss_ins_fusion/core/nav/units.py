@@ -1,4 +1,5 @@
-"""Datasheet units to SI: the one place where unit conversions live.
+"""
+Datasheet units to SI: the one place where unit conversions live.
 
 Every function takes the datasheet value and returns SI (rad, m, s).  Random-walk
 coefficients become the square root of a white-noise power spectral density:

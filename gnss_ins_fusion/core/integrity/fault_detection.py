@@ -1,5 +1,8 @@
-"""Integrity tests on innovations: global chi-square test, Baarda's w-test, iterative fault
-exclusion, windowed slow-ramp tests, protection levels (numpy/scipy only).
+"""
+Integrity tests on innovations (numpy/scipy only).
+
+Global chi-square test, Baarda's w-test, iterative fault exclusion, windowed slow-ramp tests,
+protection levels.
 
 The measurement model of one epoch is the filter's, linearised: innovations y (predicted
 minus measured, m rows) with covariance S = H P H^T + R, and the update's position gain
@@ -38,13 +41,16 @@ from scipy import linalg, optimize, stats
 
 
 def chi2_threshold(dof, p_fa):
-    """The chi-square quantile exceeded with probability ``p_fa`` at ``dof`` dof."""
+    """Return the chi-square quantile exceeded with probability ``p_fa`` at ``dof`` dof."""
     return float(stats.chi2.isf(p_fa, dof))
 
 
 def lambda_detectable(dof, threshold, p_md):
-    """Non-centrality lambda at which the test (``dof``, ``threshold``) misses with
-    probability ``p_md``: P(chi2(dof, lambda) < threshold) = p_md."""
+    """
+    Return the non-centrality lambda at which the test (``dof``, ``threshold``) misses.
+
+    With probability ``p_md``: P(chi2(dof, lambda) < threshold) = p_md.
+    """
     def miss(lam):
         return stats.ncx2.cdf(threshold, dof, lam) - p_md
     hi = max(1.0, threshold)
@@ -54,9 +60,13 @@ def lambda_detectable(dof, threshold, p_md):
 
 
 def information(S, nuisance=None):
-    """(W, dof) of innovations with covariance ``S``: S^-1 and m, or with ``nuisance``
-    columns G (m, k) eliminated W = S^-1 - S^-1 G (G^T S^-1 G)^+ G^T S^-1 and m - rank(G)
-    (module docstring).  All-zero columns of G (a parameter no row sees) are ignored."""
+    """
+    Return (W, dof) of innovations with covariance ``S``.
+
+    (W, dof) of innovations with covariance ``S``: S^-1 and m, or with ``nuisance`` columns G (m,
+    k) eliminated W = S^-1 - S^-1 G (G^T S^-1 G)^+ G^T S^-1 and m - rank(G) (module docstring).
+    All-zero columns of G (a parameter no row sees) are ignored.
+    """
     S = np.asarray(S, dtype=float)
     m = S.shape[0]
     if m == 0:
@@ -78,8 +88,12 @@ def information(S, nuisance=None):
 
 
 def group_statistic(y, s_inv, rows):
-    """T_E = y^T W E (E^T W E)^+ E^T W y for the rows of group E (W = S^-1, or the
-    information with nuisance parameters eliminated); with its dof, rank(E^T W E)."""
+    """
+    Return the test statistic T_E of the rows of group E, with its dof.
+
+    T_E = y^T W E (E^T W E)^+ E^T W y (W = S^-1, or the information with nuisance parameters
+    eliminated); dof = rank(E^T W E).
+    """
     g = s_inv @ y
     sub = s_inv[np.ix_(rows, rows)]
     sol, _, rank, _ = np.linalg.lstsq(sub, g[rows], rcond=1e-10)
@@ -87,8 +101,11 @@ def group_statistic(y, s_inv, rows):
 
 
 def w_test(y, S, nuisance=None):
-    """Baarda's normalised innovations w_i = (W y)_i / sqrt(W_ii), each N(0, 1) without a
-    fault (NaN for a row the nuisance parameters absorb entirely)."""
+    """
+    Return Baarda's normalised innovations w_i = (W y)_i / sqrt(W_ii).
+
+    Each N(0, 1) without a fault (NaN for a row the nuisance parameters absorb entirely).
+    """
     W, _ = information(S, nuisance)
     d = np.diag(W)
     with np.errstate(invalid='ignore', divide='ignore'):
@@ -97,10 +114,14 @@ def w_test(y, S, nuisance=None):
 
 @dataclasses.dataclass
 class FdeResult:
-    """The outcome of one epoch: ``status`` 'ok' (passed as is), 'excluded' (passed after
-    excluding ``excluded``), or 'alert' (failed, or the exclusion limit was reached);
+    """
+    The outcome of one epoch of the global test and exclusion.
+
+    The outcome of one epoch: ``status`` 'ok' (passed as is), 'excluded' (passed after excluding
+    ``excluded``), or 'alert' (failed, or the exclusion limit was reached);
     ``nis``/``dof``/``threshold`` of the last global test; ``kept`` the rows still used;
-    ``statistics`` T_E per group at the first test."""
+    ``statistics`` T_E per group at the first test.
+    """
 
     status: str
     nis: float
@@ -112,16 +133,24 @@ class FdeResult:
 
 
 def detect_exclude(y, S, groups, p_fa, max_exclusions=1, nuisance=None):
-    """Global test, then iterative exclusion of the worst group (module docstring).
+    """
+    Global test, then iterative exclusion of the worst group (module docstring).
 
     Parameters
     ----------
-    y : (m,)   innovations
-    S : (m, m)   their covariance
-    groups : dict   name -> row indices (e.g. a satellite's code and rate rows)
-    p_fa : float   false-alarm probability of the global test
-    max_exclusions : int   groups that may be excluded in one epoch
-    nuisance : (m, k) or None   columns of parameters with no prior (see `information`)
+    y : (m,)
+        Innovations.
+    S : (m, m)
+        Their covariance.
+    groups : dict
+        Name -> row indices (e.g. a satellite's code and rate rows).
+    p_fa : float
+        False-alarm probability of the global test.
+    max_exclusions : int
+        Groups that may be excluded in one epoch.
+    nuisance : (m, k) or None
+        Columns of parameters with no prior (see `information`).
+
     """
     y = np.asarray(y, dtype=float)
     S = np.asarray(S, dtype=float)
@@ -160,14 +189,18 @@ def detect_exclude(y, S, groups, p_fa, max_exclusions=1, nuisance=None):
 
 
 def _wilson_hilferty(t, dof):
-    """Normal score of a chi-square(dof) value t: ((t/k)^(1/3) - (1 - 2/(9k))) / sqrt(2/(9k))
-    [Wilson & Hilferty 1931]."""
+    """
+    Return the normal score of a chi-square(dof) value t [Wilson & Hilferty 1931].
+
+    ((t/k)^(1/3) - (1 - 2/(9k))) / sqrt(2/(9k)).
+    """
     c = 2.0 / (9.0 * dof)
     return ((t / dof) ** (1.0 / 3.0) - (1.0 - c)) / math.sqrt(c)
 
 
 def protection_level(S, k_pos, groups, p_fa, p_md, p_ff, cov_pos, nuisance=None):
-    """(HPL, VPL) [m] of one epoch (module docstring).
+    """
+    (HPL, VPL) [m] of one epoch (module docstring).
 
     ``k_pos``: (3, m) the position rows of the gain K (NED); ``cov_pos``: (3, 3) the
     position covariance after the update; ``p_ff``: the integrity risk given to the
@@ -207,12 +240,14 @@ def protection_level(S, k_pos, groups, p_fa, p_md, p_ff, cov_pos, nuisance=None)
 
 
 class RampDetector:
-    """Slow-ramp detection by windowed averages of each group's normalised innovations
-    [AIME: Diesel & Dunn, "GPS/IRS AIME: calculation of thresholds and protection radius
-    using chi-square methods", ION GPS 1995]: over each window of ``windows`` [s], the mean
-    of a satellite's k normalised innovations w (N(0, 1) without a fault) is tested as
-    mean^2 / var(mean), chi-square with 1 dof, at ``p_fa``; a ramp moves the mean long
-    before one epoch's innovation stands out.
+    """
+    Slow-ramp detection by windowed averages of each group's normalised innovations.
+
+    Slow-ramp detection by windowed averages of each group's normalised innovations [AIME: Diesel &
+    Dunn, "GPS/IRS AIME: calculation of thresholds and protection radius using chi-square methods",
+    ION GPS 1995]: over each window of ``windows`` [s], the mean of a satellite's k normalised
+    innovations w (N(0, 1) without a fault) is tested as mean^2 / var(mean), chi-square with 1 dof,
+    at ``p_fa``; a ramp moves the mean long before one epoch's innovation stands out.
 
     A filter's innovations are white only when its measurement errors are; slowly varying
     errors (multipath, the atmosphere models') make w a white part plus a share ``a``
@@ -221,7 +256,8 @@ class RampDetector:
     i != j, and the mean of k of them has the variance (1/k^2) sum_ij corr(w_i, w_j) [Brown
     & Hwang, sec. 2.13], larger than 1/k: without it the windowed test false-alarms.  (On
     the simulator the normalised innovations' autocorrelation is 0.47 at 1 s and 0.24 at
-    20 s, 0.14 at 30 s: a = 0.5, tau = 30 s.)"""
+    20 s, 0.14 at 30 s: a = 0.5, tau = 30 s.)
+    """
 
     def __init__(self, windows=(30.0, 60.0), p_fa=1e-5, correlation_time=0.0,
                  correlated_share=1.0):
@@ -243,8 +279,11 @@ class RampDetector:
         return float(corr.sum()) / (k * k)
 
     def update(self, t, w_by_group):
-        """Add this epoch's normalised innovations {group: w} and test; returns
-        {group: (window [s], statistic, threshold)} for the flagged groups."""
+        """
+        Add this epoch's normalised innovations {group: w} and test.
+
+        Return {group: (window [s], statistic, threshold)} for the flagged groups.
+        """
         horizon = max(self.windows)
         flagged = {}
         for g, w in w_by_group.items():
