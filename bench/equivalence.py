@@ -131,7 +131,8 @@ def _tight():
 def _husky():
     replay = _module('gnss_ins_fusion.drivers.replay', 'gnss_ins_fusion.replay')
     cli = _module('gnss_ins_fusion.apps.cli', 'gnss_ins_fusion.cli')
-    conv = _module('gnss_ins_fusion.msgs.conversions', 'gnss_ins_fusion.conversions')
+    conv = _module('gnss_ins_fusion.msgs.imu_in', 'gnss_ins_fusion.msgs.conversions',
+                   'gnss_ins_fusion.conversions')
     params = cli.load_params(ROOT / 'config' / 'husky_test1.yaml')
     params = {k: v for k, v in params.items() if not k.startswith(('input.', 'output.'))}
     res = replay.replay(DATA / 'rosbag1' / 'test1.bag', None, params,
