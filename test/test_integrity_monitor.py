@@ -11,13 +11,14 @@ import pytest
 from gnss_ins_fusion.msgs import odometry
 from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.integrity import statistics as ig
+from gnss_ins_fusion.core.integrity import fault_detection as ig
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import monitor_config, raw_settings
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.core.nav.strapdown import make_pva
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, simulate_raw_gnss
 from gnss_ins_fusion.sim.scenarios import static
 
@@ -165,7 +166,7 @@ def test_prediction_from_odometry_values_is_the_engine_state():
     q = np.array([0.9, 0.1, -0.2, 0.37])
     q /= np.linalg.norm(q)
     vel = (3.0, -4.0, 0.5)
-    pva = (lat, lon, h, *vel, *q)
+    pva = make_pva(lat, lon, h, vel, q)
     values = odometry.OdometryValues(idx, datum).values(pva, (0.01, -0.02, 0.3), P)
     pred = prediction.from_odometry(12.0, values, datum, idx, (0.1, 0.0, -0.5))
     nav = pred.nav
