@@ -1,4 +1,5 @@
-"""Issue 7: IMU noise identification by Allan variance, measured.
+"""
+Issue 7: IMU noise identification by Allan variance, measured.
 
     python bench/allan.py [--part presets,seeds,nees,long] [--seeds 20] [--long-hours 10]
 
@@ -24,22 +25,21 @@ long: ``--long-hours`` at 400 Hz (10 h = 14.4 million samples per axis) of the i
 
 import argparse
 import json
+from pathlib import Path
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
-import numpy as np
-
-from _common import ROOT, pmap, write
-from gnss_ins_fusion.apps import allan_report, allan_tool
+from _common import pmap, ROOT, write
 from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.apps import allan_report, allan_tool
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.static_bag import write_static
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
-from gnss_ins_fusion.drivers.static_bag import write_static
+import numpy as np
 
 GRADES = ('consumer', 'industrial', 'tactical')
 GNSS = GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1,
@@ -100,8 +100,10 @@ def part_presets(tmp, hours=2.0, rate=200.0, bias_model='flicker'):
 
 
 def part_seeds(seeds, hours=2.0, rate=200.0):
-    """The presets' spread over seeds: the same 2 h flicker recordings, analysed in memory
-    (core only, no bag), worst random-walk and bias-instability error over the six axes."""
+    """
+    The presets' spread over seeds: the same 2 h flicker recordings, analysed in memory
+    (core only, no bag), worst random-walk and bias-instability error over the six axes.
+    """
     from gnss_ins_fusion.analysis import allan_fit
     from gnss_ins_fusion.core.nav import units
     from gnss_ins_fusion.analysis.allan import AllanAccumulator
@@ -166,9 +168,13 @@ def part_nees(presets, seeds, jobs, outages=True, bias_model='flicker'):
 
 
 def _child(args):
-    """Run the CLI in a child process: (wall s, that child's peak RSS MB, stdout).  The peak
-    comes from /usr/bin/time (GNU time's %M): the rusage of a child forked from this process
-    would count this process's own pages, which the child shares until it execs."""
+    """
+    Run the CLI in a child process.
+
+    (wall s, that child's peak RSS MB, stdout).  The peak comes from /usr/bin/time (GNU time's %M):
+    the rusage of a child forked from this process would count this process's own pages, which the
+    child shares until it execs.
+    """
     timer = shutil.which('time') or '/usr/bin/time'
     cmd = [sys.executable, '-m', 'gnss_ins_fusion.apps.cli', *args]
     with tempfile.NamedTemporaryFile('r', suffix='.time') as stamp:

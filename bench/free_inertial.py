@@ -1,4 +1,5 @@
-"""Done-1: one hour of free inertial navigation at rest with a perfect IMU (numerical error).
+"""
+Done-1: one hour of free inertial navigation at rest with a perfect IMU (numerical error).
 
     python bench/free_inertial.py [--hours 1] [--rate 200]
 
@@ -11,16 +12,15 @@ import argparse
 import math
 import time
 
-import numpy as np
-
 from _common import write
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
-from gnss_ins_fusion.core.nav.imu_grades import preset
+import numpy as np
 
 
 def main():

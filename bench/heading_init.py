@@ -1,4 +1,5 @@
-"""Done-4: unknown initial heading, industrial IMU: heading error within 60 s of driving.
+"""
+Done-4: unknown initial heading, industrial IMU: heading error within 60 s of driving.
 
     python bench/heading_init.py [--seeds 20] [--jobs 2]
 
@@ -12,12 +13,11 @@ below 0.5 deg, and the largest heading error from 60 s of driving to the end.
 import argparse
 import math
 
-import numpy as np
-
 from _common import CAR_PARAMS, pmap, write
-from gnss_ins_fusion.analysis.evaluation import Trajectory, interpolate_truth, nav_errors
+from gnss_ins_fusion.analysis.evaluation import interpolate_truth, nav_errors, Trajectory
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
+import numpy as np
 
 
 def _one(job):

@@ -1,4 +1,5 @@
-"""Issue 5, Done 7 and a real-data check: the integrity monitor on recorded data.
+"""
+Issue 5, Done 7 and a real-data check: the integrity monitor on recorded data.
 
     python bench/integrity_real.py
 
@@ -14,24 +15,25 @@
 
 import tempfile
 
-import numpy as np
-
 from _common import ROOT, write
 from gnss_ins_fusion.apps.cli import load_params
-from gnss_ins_fusion.drivers.convert import convert_gsdc, gsdc_tables
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.gnss.gsdc import read_ground_truth
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.drivers.convert import convert_gsdc, gsdc_tables
 from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
+import numpy as np
 
 DATA = ROOT.parent / 'shared' / 'data'
 
 
 def _spp_errors(verdicts, settings):
-    """Per GSDC epoch, the horizontal and vertical error [m] of the single-point solution
+    """
+    Per GSDC epoch, the horizontal and vertical error [m] of the single-point solution
     with every satellite and with the monitor's exclusions left out, against the ground
-    truth."""
+    truth.
+    """
     truth = read_ground_truth(DATA / 'gsdc2022' / 'ground_truth.csv')
     out = []
     for (stamp, table), (_, res) in zip(gsdc_tables(DATA / 'gsdc2022' / 'device_gnss.csv'),

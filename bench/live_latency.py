@@ -1,4 +1,5 @@
-"""Issue 3, Done 3: the live node at 1 kHz Imu: dropped samples and latency over DDS.
+"""
+Issue 3, Done 3: the live node at 1 kHz Imu: dropped samples and latency over DDS.
 
     python bench/live_latency.py [--duration 60] [--rate 1000] [--stack [1|2]]
 
@@ -27,9 +28,8 @@ import sys
 import tempfile
 import time
 
-import numpy as np
-
 from _common import ROOT, write
+import numpy as np
 
 T0 = 1000.0          # [s] stamp of the first sample
 

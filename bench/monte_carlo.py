@@ -1,4 +1,5 @@
-"""Done-2/3: Monte Carlo over seeds on the 10-minute simulated car drive.
+"""
+Done-2/3: Monte Carlo over seeds on the 10-minute simulated car drive.
 
     python bench/monte_carlo.py [--seeds 20] [--jobs 2] [--quick]
 
@@ -19,12 +20,11 @@ without NHC/ZUPT.  Errors count from 60 s after navigation starts.
 import argparse
 import time
 
-import numpy as np
-
 from _common import CAR_PARAMS, pmap, write
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
+import numpy as np
 
 GNSS = GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1)
 OUTAGES = ((150.0, 210.0), (300.0, 360.0), (440.0, 500.0))

@@ -1,4 +1,5 @@
-"""Issue 3, Done 2: end-to-end replay throughput against rosbags reading the same bag.
+"""
+Issue 3, Done 2: end-to-end replay throughput against rosbags reading the same bag.
 
     python bench/replay_throughput.py [--duration 600] [--repeat 3]
 
@@ -21,11 +22,10 @@ import shutil
 import tempfile
 import time
 
-import numpy as np
-
 from _common import write
 from gnss_ins_fusion.drivers.bag_eval import open_bag
 from gnss_ins_fusion.drivers.replay import replay
+import numpy as np
 
 
 def rosbags_rate(bag):

@@ -1,4 +1,5 @@
-"""Run every benchmark in sequence (about 65 minutes on 2 cores); results in bench/results/.
+"""
+Run every benchmark in sequence (about 65 minutes on 2 cores); results in bench/results/.
 
     python bench/run_all.py
 

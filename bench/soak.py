@@ -1,4 +1,5 @@
-"""Soak: memory, CPU and message counts over a long replay and a long live run.
+"""
+Soak: memory, CPU and message counts over a long replay and a long live run.
 
     python bench/soak.py [--part replay|live|both] [--duration S] [--keep DIR]
         [--replay-duration 3600] [--rate 1000] [--bag EXISTING_BAG] [--attribution]
@@ -60,9 +61,8 @@ import tempfile
 import threading
 import time
 
-import numpy as np
-
 from _common import ROOT, write
+import numpy as np
 
 HERE = pathlib.Path(__file__).resolve().parent
 CLK_TCK = os.sysconf('SC_CLK_TCK')
@@ -126,9 +126,11 @@ def proc_tree(pid):
 
 
 class Sampler(threading.Thread):
-    """Samples a process tree every ``interval`` s until `stop`: per sample the monotonic
+    """
+    Samples a process tree every ``interval`` s until `stop`: per sample the monotonic
     time, VmRSS/VmHWM/Pss [kB] of the root and summed over its descendants, and the tree's
-    user+sys CPU seconds (live processes, each with its reaped children)."""
+    user+sys CPU seconds (live processes, each with its reaped children).
+    """
 
     def __init__(self, pid, interval=1.0, pss=True):
         super().__init__(daemon=True)
@@ -170,9 +172,11 @@ class Sampler(threading.Thread):
 
 
 def run_sampled(cmd, interval=1.0, pss=True, log=None, **kw):
-    """Run ``cmd``, sampled (`Sampler`); its stderr lines are kept with their monotonic
+    """
+    Run ``cmd``, sampled (`Sampler`); its stderr lines are kept with their monotonic
     times (and copied to ``log``).  Returns (returncode, samples, stderr lines, rusage dict,
-    t_start, t_end, stdout)."""
+    t_start, t_end, stdout).
+    """
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
     sampler = Sampler(proc.pid, interval, pss)
@@ -201,9 +205,11 @@ def run_sampled(cmd, interval=1.0, pss=True, log=None, **kw):
 
 
 def replay_window(lines, t0, t1, settle):
-    """(t_start, t_end, fraction of the bag's messages read in between) of a replay from its
+    """
+    (t_start, t_end, fraction of the bag's messages read in between) of a replay from its
     progress lines ``replay:  10% (n/total messages)``: from ``settle`` s after the start but
-    not before the 10 % line (the helper's start-up), to the 100 % line."""
+    not before the 10 % line (the helper's start-up), to the 100 % line.
+    """
     prog = []
     for t, line in lines:
         m = re.search(r'replay:\s+\d+% \((\d+)/(\d+) messages\)', line)
@@ -264,8 +270,10 @@ def _db(bag):
 
 
 def odometry_check(in_bag, out_bag, imu_topic='/imu/data', odom_topic='/gnss_ins/odometry'):
-    """Rows of the output odometry (all, distinct stamps, first stamp) and the input IMU
-    samples from that stamp on (the simulator logs IMU at their header stamps)."""
+    """
+    Rows of the output odometry (all, distinct stamps, first stamp) and the input IMU
+    samples from that stamp on (the simulator logs IMU at their header stamps).
+    """
     with _db(out_bag) as db:
         n, n_distinct, first = db.execute(
             'SELECT COUNT(*), COUNT(DISTINCT m.timestamp), MIN(m.timestamp) FROM messages m '
@@ -290,10 +298,12 @@ _ORIGINAL = {}
 
 
 def _car_segments(seed=None, duration=600.0):
-    """`sim.scenarios.car_segments` (reference profile) with its laps repeated as its comment
+    """
+    `sim.scenarios.car_segments` (reference profile) with its laps repeated as its comment
     says, "without the initial standstill": there ``lap = lap[1:]`` inside the loop drops one
     more leading segment every lap, so that lap 6 starts with a climb at rest (ValueError
-    from about 2500 s on) and a long enough duration never returns."""
+    from about 2500 s on) and a long enough duration never returns.
+    """
     from gnss_ins_fusion.sim import scenarios
     if seed is not None:
         raise ValueError('the soak replaces only the reference profile (seed None)')
@@ -500,8 +510,10 @@ def trace_part(bag, work, fraction):
 
 
 def trace_role(a):
-    """The replay in this process (no helper) under tracemalloc: snapshots at 10 % and at
-    the end of the first ``fraction`` of the bag; the growth between them by source line."""
+    """
+    The replay in this process (no helper) under tracemalloc: snapshots at 10 % and at
+    the end of the first ``fraction`` of the bag; the growth between them by source line.
+    """
     import linecache
     import tracemalloc
     from gnss_ins_fusion.drivers import bag_input
@@ -538,8 +550,10 @@ def trace_role(a):
 
 # ------------------------------------------------------------------ part 2: live
 def receiver_role(a):
-    """Counts odometry stamps and Imu on DDS, keeps the node's /diagnostics counts, until
-    the file ``a.stop`` exists."""
+    """
+    Counts odometry stamps and Imu on DDS, keeps the node's /diagnostics counts, until
+    the file ``a.stop`` exists.
+    """
     import struct
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray

@@ -1,4 +1,5 @@
-"""Issue 4, Done 1: single-point positioning on the GSDC 2022 phone sample against its ground
+"""
+Issue 4, Done 1: single-point positioning on the GSDC 2022 phone sample against its ground
 truth, side by side with gnss-lib-py's weighted least squares on the same epochs.
 
     python bench/spp_gsdc.py [--glp-python .venv-glp/bin/python]     (or: make bench-glp)
@@ -21,13 +22,12 @@ import json
 import math
 import subprocess
 
-import numpy as np
-
 from _common import ROOT, write
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import gsdc, spp
 from gnss_ins_fusion.core.gnss.ephemeris import EphemerisStore
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 DATA = ROOT.parent / 'shared' / 'data' / 'gsdc2022'
 

@@ -1,4 +1,5 @@
-"""Issue 4, Done 2: static single-point positioning on a real RINEX 2.10 station file.
+"""
+Issue 4, Done 2: static single-point positioning on a real RINEX 2.10 station file.
 
     python bench/spp_static.py
 
@@ -11,14 +12,13 @@ holds the first hour of the day, 120 epochs, though its README describes 24 h.)
 
 import time
 
-import numpy as np
-
 from _common import ROOT, write
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import spp
 from gnss_ins_fusion.core.gnss.ephemeris import EphemerisStore
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
 from gnss_ins_fusion.core.gnss.rinex_obs import read_obs
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 DATA = ROOT.parent / 'shared' / 'data' / 'rinex'
 

@@ -1,4 +1,5 @@
-"""Done-5: engine throughput in IMU samples per second, 200 Hz IMU with 10 Hz GNSS.
+"""
+Done-5: engine throughput in IMU samples per second, 200 Hz IMU with 10 Hz GNSS.
 
     python bench/throughput.py [--duration 600] [--repeat 3]
 
@@ -12,18 +13,17 @@ The baseline, measured in the same run on the same samples, is the bare mechaniz
 import argparse
 import time
 
-import numpy as np
-
 from _common import CAR_PARAMS, write
-from gnss_ins_fusion.core.engine import runner
-from gnss_ins_fusion.core.nav import strapdown
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav import strapdown
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
+import numpy as np
 
 
 def bare_loop(truth, imu):

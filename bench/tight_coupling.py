@@ -1,4 +1,5 @@
-"""Issue 4, Done 4 and 5: tightly against loosely coupled fusion on simulated raw GNSS.
+"""
+Issue 4, Done 4 and 5: tightly against loosely coupled fusion on simulated raw GNSS.
 
     python bench/tight_coupling.py [--seeds 10] [--duration 600]
 
@@ -18,13 +19,12 @@ the simulator's (``tight.iono_model_error`` 0.2, ``tight.tropo_model_error`` 0.1
 
 import argparse
 
-import numpy as np
-from scipy import stats
-
-from _common import ROOT, pmap, write
+from _common import pmap, ROOT, write
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in, run_tight_loose
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig
+import numpy as np
+from scipy import stats
 
 NAV = str(ROOT.parent / 'shared' / 'data' / 'gsdc2022' / 'brdc1190.21n')
 MATCHED = {'tight.iono_model_error': 0.2, 'tight.tropo_model_error': 0.12}

@@ -1,4 +1,5 @@
-"""gnss_ins_fusion: GNSS/INS integration for ROS 2 Jazzy.
+"""
+gnss_ins_fusion: GNSS/INS integration for ROS 2 Jazzy.
 
 Conventions (stated once; every module follows them)
 ----------------------------------------------------
@@ -38,6 +39,7 @@ References
     [Savage]  P. G. Savage, Strapdown Inertial Navigation Integration Algorithm Design,
               J. Guidance, Control and Dynamics 21(1) and 21(2), 1998.
     [Titterton] D. Titterton, J. Weston, Strapdown Inertial Navigation Technology, 2nd ed.
+
 """
 
 __version__ = '0.1.0'

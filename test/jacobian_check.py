@@ -1,8 +1,7 @@
 """Shared test helper: every column of a measurement's H against central differences."""
 
+from gnss_ins_fusion.core.nav.state import perturb, StateIndex
 import numpy as np
-
-from gnss_ins_fusion.core.nav.state import StateIndex, perturb
 
 LAYOUTS = {
     'base': StateIndex.build(),
@@ -29,9 +28,12 @@ def rate_est(nav, raw):
 
 
 def check_fd(meas, nav_true, idx, raw, atol=1e-6, rtol=1e-5, eps=None):
-    """Assert H == dz/dx column by column (the estimate's rate recomputed from ``raw``).
-    ``eps``: steps per block replacing `EPS` (e.g. larger ones where z is the small
-    difference of large numbers, as pseudoranges are)."""
+    """
+    Assert H == dz/dx column by column (the estimate's rate recomputed from ``raw``).
+
+    ``eps``: steps per block replacing `EPS` (e.g. larger ones where z is the small difference of
+    large numbers, as pseudoranges are).
+    """
     steps = dict(EPS, **(eps or {}))
     _, H, _ = meas.model(nav_true, idx)
     assert H.shape[1] == idx.dim

@@ -1,20 +1,20 @@
 """Shared test helper: an engine started from a truth state, run over simulated data."""
 
-import numpy as np
-
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import simulate_gnss
+import numpy as np
 
 # P0 of the 15 basic states: 1 m, 0.1 m/s, 0.01 rad, 1e-4 rad/s, 0.01 m/s^2
 P0_BASIC = np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-8] * 3 + [1e-4] * 3)
 
 
 def run_from_truth(truth, imu, k0, gnss_config, params=None, seed=8):
-    """Start an engine at truth sample k0 and run it on the rest, with simulated GNSS.
+    """
+    Start an engine at truth sample k0 and run it on the rest, with simulated GNSS.
 
     Fixes stamped in the last second are left out so that late ones all arrive before the
     data ends.  Returns (engine, runner.Solution).

@@ -1,14 +1,13 @@
 """AHRS attitude / heading aiding: hand cases, declination, finite-difference H."""
 
+from gnss_ins_fusion.core.aiding.ahrs import (apply_declination, AttitudeAiding, heading_jacobian,
+                                              inv_left_jacobian_so3)
+from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_to_euler,
+                                               quat_to_mat, rotvec_to_quat)
+from gnss_ins_fusion.core.nav.state import error_between, NavState, perturb, StateIndex
+from gnss_ins_fusion.core.nav.units import deg
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.aiding.ahrs import (AttitudeAiding, apply_declination,
-                                                  heading_jacobian, inv_left_jacobian_so3)
-from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_to_euler, quat_to_mat,
-                                           rotvec_to_quat)
-from gnss_ins_fusion.core.nav.state import NavState, StateIndex, error_between, perturb
-from gnss_ins_fusion.core.nav.units import deg
 
 LAYOUTS = {
     'base': StateIndex.build(),

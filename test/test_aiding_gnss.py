@@ -2,15 +2,14 @@
 
 import math
 
+from gnss_ins_fusion.core.aiding.gnss import antenna_lla, GnssPosition, GnssVelocity
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
+from gnss_ins_fusion.core.nav.state import NavState, perturb, StateIndex
+from gnss_ins_fusion.core.nav.units import deg
+from jacobian_check import check_fd, LAYOUTS, rate_est
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity, antenna_lla
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat
-from gnss_ins_fusion.core.nav.state import NavState, StateIndex, perturb
-from gnss_ins_fusion.core.nav.units import deg
-from jacobian_check import LAYOUTS, check_fd, rate_est
 
 # step per block for central differences
 
@@ -164,10 +163,12 @@ def test_velocity_zero_lever_arm_fast_path(name):
 
 
 def test_antenna_velocity_is_the_derivative_of_the_antenna_position():
-    """The antenna velocity model of loose and tight coupling (`antenna_velocity`, Earth rate
+    """
+    The antenna velocity model of loose and tight coupling (`antenna_velocity`, Earth rate
     only) is the ECEF time derivative of the antenna position r + C_b^e l, resolved in NED,
     on a simulated car drive with a 2 m lever arm; the former
-    loose model (the full rate of the NED frame, omega_ie + omega_en) is off by |v| |l| / R."""
+    loose model (the full rate of the NED frame, omega_ie + omega_en) is off by |v| |l| / R.
+    """
     from gnss_ins_fusion.core.aiding.gnss import antenna_velocity
     from gnss_ins_fusion.sim import scenarios
     truth = scenarios.car_drive(duration=60.0, rate=100.0)

@@ -1,21 +1,22 @@
-"""Tightly coupled pseudorange/rate aiding: exact measurements give zero innovation,
-Jacobians against central differences, the clock-jump offset, any number of satellites."""
+"""
+Tightly coupled pseudorange/rate aiding: exact measurements give zero innovation,
+Jacobians against central differences, the clock-jump offset, any number of satellites.
+"""
 
 import dataclasses
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import raw_settings
-from gnss_ins_fusion.core.nav.attitude import cross3, euler_to_quat
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, sagnac_rotate
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import cross3, euler_to_quat
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.core.nav.units import deg
-from jacobian_check import LAYOUTS, check_fd, rate_est
+from jacobian_check import check_fd, LAYOUTS, rate_est
+import numpy as np
+import pytest
 
 _W = 7.2921151467e-5
 
@@ -36,8 +37,10 @@ def _truth(seed=0):
 
 
 def _exact_epoch(nav, n_sats=8, systems='GE', seed=3):
-    """Satellites around the antenna and the pseudoranges/rates the model predicts for the
-    true state, computed here independently with the ephemeris helpers."""
+    """
+    Satellites around the antenna and the pseudoranges/rates the model predicts for the
+    true state, computed here independently with the ephemeris helpers.
+    """
     rng = np.random.default_rng(seed)
     lever = nav.lever_arm
     lat, lon, h = antenna_lla(nav, lever)

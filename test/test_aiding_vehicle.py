@@ -1,15 +1,14 @@
 """Vehicle constraints (NHC, ZUPT, ZARU, odometry): hand cases and finite-difference H."""
 
-import numpy as np
-import pytest
-
+from gnss_ins_fusion.core.aiding.vehicle import (body_rate_nb, NonHolonomic, WheelOdometry,
+                                                 ZeroAngularRate, ZeroVelocity)
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.aiding.vehicle import (NonHolonomic, WheelOdometry, ZeroAngularRate,
-                                                 ZeroVelocity, body_rate_nb)
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_mat
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.core.nav.units import deg
-from jacobian_check import LAYOUTS, check_fd, rate_est
+from jacobian_check import check_fd, LAYOUTS, rate_est
+import numpy as np
+import pytest
 
 
 

@@ -2,9 +2,6 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
 from gnss_ins_fusion.core.init.course import heading_from_velocity, heading_sigma_from_velocity
 from gnss_ins_fusion.core.init.levelling import (expected_heading_sigma, gyrocompass,
@@ -12,6 +9,8 @@ from gnss_ins_fusion.core.init.levelling import (expected_heading_sigma, gyrocom
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, wrap_angle
 from gnss_ins_fusion.core.nav.units import arw_to_si, deg_per_h_to_si, ug_to_si, vrw_to_si
+import numpy as np
+import pytest
 
 LAT = math.radians(45.0)
 

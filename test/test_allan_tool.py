@@ -1,19 +1,20 @@
-"""`gnss-ins-fusion allan` end to end: simulated static bags and CSV files of a known IMU,
-a recording that moves, bad input, and the real Husky bag's IMU."""
+"""
+`gnss-ins-fusion allan` end to end: simulated static bags and CSV files of a known IMU,
+a recording that moves, bad input, and the real Husky bag's IMU.
+"""
 
 import json
 import math
 import subprocess
 import sys
 
+from gnss_ins_fusion.apps import allan_report, allan_tool
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.allan_input import ImuSource, InputError
+from gnss_ins_fusion.drivers.static_bag import write_static
+from gnss_ins_fusion.msgs import cdr
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.apps import allan_report, allan_tool
-from gnss_ins_fusion.msgs import cdr
-from gnss_ins_fusion.drivers.allan_input import ImuSource, InputError
-from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.drivers.static_bag import write_static
 
 HUSKY = 'rosbag1/test1.bag'
 
@@ -111,8 +112,10 @@ def test_short_recording_warns_for_the_bias_instability(tmp_path):
 
 
 def test_motion_is_detected_and_only_static_stretches_analysed(tmp_path):
-    """Static 300 s, then 60 s of vibration and turning, then static 300 s: a warning, two
-    stretches, and the random walk still recovered."""
+    """
+    Static 300 s, then 60 s of vibration and turning, then static 300 s: a warning, two
+    stretches, and the random walk still recovered.
+    """
     from gnss_ins_fusion.sim.static_imu import StaticImu
     spec = preset('industrial')
     t, gyro, accel = StaticImu(spec, 100.0, seed=5).record(660.0)
@@ -164,8 +167,10 @@ def _csv_text(t, gyro, accel, fmt='{:.6f}'):
 
 
 def test_lost_messages_and_stamp_jitter_do_not_cut_the_recording(tmp_path):
-    """0.5 % of the messages lost at random and +-30 % stamp jitter: one segment, and the
-    same figures as the clean recording."""
+    """
+    0.5 % of the messages lost at random and +-30 % stamp jitter: one segment, and the
+    same figures as the clean recording.
+    """
     from gnss_ins_fusion.sim.static_imu import StaticImu
     spec = preset('industrial')
     t, gyro, accel = StaticImu(spec, 100.0, seed=8).record(1800.0)
@@ -253,8 +258,10 @@ def test_unusable_inputs_exit_2_with_one_line(tmp_path, industrial_bag):
 
 
 def test_husky_bag_static_stretch_is_found_and_called_too_short(shared_data):
-    """The real Husky bag drives nearly all its 395 s: the tool finds its one stop, analyses
-    it, and says the stretch is too short for a bias instability."""
+    """
+    The real Husky bag drives nearly all its 395 s: the tool finds its one stop, analyses
+    it, and says the stretch is too short for a bias instability.
+    """
     rep = allan_tool.analyse(shared_data / HUSKY, '/imu/data')
     assert rep.rate == pytest.approx(30.0, rel=0.01)
     assert rep.static.moving.sum() > 0.9 * len(rep.static.moving)

@@ -1,4 +1,5 @@
-"""The package's layers import one way (README, "Layout").
+"""
+The package's layers import one way (README, "Layout").
 
     core  <-  analysis  <-  msgs  <-  sim  <-  drivers  <-  ros  <-  apps
 

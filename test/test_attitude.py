@@ -2,10 +2,9 @@
 
 import math
 
+from gnss_ins_fusion.core.nav import attitude as att
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.nav import attitude as att
 
 TOL = 1e-12
 

@@ -1,17 +1,17 @@
-"""Broken files and parameter files: a clear one-line error (exit code 2), never a stack
-trace, and a parameter file's unknown keys warned about, missing ones defaulted."""
+"""
+Broken files and parameter files: a clear one-line error (exit code 2), never a stack
+trace, and a parameter file's unknown keys warned about, missing ones defaulted.
+"""
 
 import signal
 import subprocess
 import sys
 import time
 
-import pytest
-
-from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
-
-from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.sim_bag import write_bag
+from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
+import pytest
 from test_fusion_node import _netns_available
 
 

@@ -1,9 +1,8 @@
 """BoundedRecord: a uniform time series in constant memory (the replay's report record)."""
 
-import numpy as np
-
-from gnss_ins_fusion.drivers.bag_eval import TruthCollector
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
+from gnss_ins_fusion.drivers.bag_eval import TruthCollector
+import numpy as np
 
 
 def test_full_record_halves_and_stays_uniform():

@@ -1,10 +1,9 @@
 """The direct CDR codecs equal rosbags' serializer byte for byte, and decode what it wrote."""
 
+from gnss_ins_fusion.msgs import cdr
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.msgs import cdr
+from rosbags.typesys import get_typestore, Stores
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

@@ -2,13 +2,12 @@
 
 import math
 
-import pytest
-
 from gnss_ins_fusion.core import config
-from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
+from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.imu_grades import PRESETS
 from gnss_ins_fusion.core.param_spec import check_value, PROGRAMS
+import pytest
 
 DEG_H = math.pi / 180.0 / 3600.0        # deg/h in rad/s, by hand
 MG = 9.80665e-3                         # mg in m/s^2

@@ -2,14 +2,13 @@
 
 import math
 
-import numpy as np
-import pytest
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.msgs import gnss_in, imu_in, odometry, stamps, wheel_in
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.msgs import gnss_in, imu_in, odometry, stamps, wheel_in
+import numpy as np
+import pytest
+from rosbags.typesys import get_typestore, Stores
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

@@ -1,20 +1,23 @@
-"""`gnss-ins-fusion convert`: RINEX 2, RINEX 3 and GSDC logs to bags of observation tables, read
-back with rosbags and checked against the source files."""
+"""
+`gnss-ins-fusion convert`.
+
+RINEX 2, RINEX 3 and GSDC logs to bags of observation tables, read back with rosbags and checked
+against the source files.
+"""
 
 import calendar
 import math
 
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs, spp
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, group_delay,
+                                                 satellite_state, SatState)
+from gnss_ins_fusion.drivers import convert
+from gnss_ins_fusion.msgs import obs_cloud
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.drivers import convert
-from gnss_ins_fusion.msgs import obs_cloud
-from gnss_ins_fusion.core.gnss import gnss_time, gsdc, obs_table, rinex_nav, rinex_obs, spp
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, SatState,
-                                                 group_delay, satellite_state)
+from rosbags.typesys import get_typestore, Stores
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 

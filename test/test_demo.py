@@ -1,5 +1,7 @@
-"""The demo: a short simulated drive through the real fusion node over DDS (in a private
-network namespace, as every DDS test here), and what it writes."""
+"""
+The demo: a short simulated drive through the real fusion node over DDS (in a private
+network namespace, as every DDS test here), and what it writes.
+"""
 
 import json
 import os
@@ -7,9 +9,8 @@ import random
 import subprocess
 import sys
 
+from gnss_ins_fusion.core.nav.imu_grades import preset, PRESETS
 import pytest
-
-from gnss_ins_fusion.core.nav.imu_grades import PRESETS, preset
 from test_fusion_node import pytestmark  # noqa: F401  (needs unshare -n)
 
 

@@ -2,10 +2,9 @@
 
 import math
 
+from gnss_ins_fusion.core.nav import earth
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.nav import earth
 
 A = 6378137.0
 F = 1.0 / 298.257223563

@@ -2,11 +2,10 @@
 
 import dataclasses
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.config import update_policies
 from gnss_ins_fusion.core.filter.ekf import CovarianceError, ErrorStateKalman
+import numpy as np
+import pytest
 
 
 def _policy(p_false_alarm, robust='none', **scheme):

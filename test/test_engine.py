@@ -2,22 +2,21 @@
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.analysis import evaluation
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
-from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.init.alignment import AlignmentStatus
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements, run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
+import numpy as np
+import pytest
 from sim_helpers import run_from_truth
 
 
@@ -73,9 +72,11 @@ def test_gnss_aided_accuracy_and_consistency(drive):
 
 
 def test_hot_path_state_is_plain_floats(drive):
-    """The IMU-rate state is Python floats after start-up and updates: a numpy scalar that
+    """
+    The IMU-rate state is Python floats after start-up and updates: a numpy scalar that
     leaks in (the initializer's latitude once did) makes every strapdown step ~2.5x slower
-    without changing a single result."""
+    without changing a single result.
+    """
     truth, imu = drive
     eng, _, _ = _run(truth, imu, GnssConfig(rate=5.0))
     assert eng.counters['gnss_pos_accepted'] > 100

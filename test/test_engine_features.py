@@ -2,17 +2,15 @@
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
-
 from gnss_ins_fusion.core.aiding.ahrs import ahrs_aiding
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')
@@ -57,9 +55,11 @@ def test_lever_arm_configured_and_estimated(truth):
 
 
 def test_position_reset_after_sustained_rejection(truth):
-    """A receiver that comes back 300 m away: fixes are rejected, the position is reset to
+    """
+    A receiver that comes back 300 m away: fixes are rejected, the position is reset to
     the fix after 10 (attitude and biases kept, so no new alignment), and the engine then
-    navigates on the new fixes instead of rejecting forever."""
+    navigates on the new fixes instead of rejecting forever.
+    """
     cfg = GnssConfig(rate=1.0, steps=((100.0, 200.0, (300.0, 0.0, 0.0)),))
     r = run_drive('industrial', seed=5, truth=truth, gnss_config=cfg)
     c = r.engine.counters

@@ -2,13 +2,12 @@
 
 import math
 
-import numpy as np
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
+import numpy as np
 
 LAT, LON = math.radians(45.0), math.radians(7.0)
 finite_or_not = st.one_of(st.floats(-1e3, 1e3), st.sampled_from([math.nan, math.inf, -math.inf,

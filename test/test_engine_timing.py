@@ -1,22 +1,23 @@
-"""Engine timing edge cases: late fixes between samples, history bounds, gaps, clock jumps,
-resets during replays, and the start time (regressions found in review)."""
+"""
+Engine timing edge cases: late fixes between samples, history bounds, gaps, clock jumps,
+resets during replays, and the start time (regressions found in review).
+"""
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
+import numpy as np
+import pytest
 from sim_helpers import run_from_truth
 
 
@@ -151,8 +152,11 @@ def test_clock_jump_back_resets_small_steps_are_rejected(static):
 
 
 def _exact_gnss_drive(duration):
-    """A car drive with a perfect IMU and (almost) exact GNSS, and an engine told the
-    initial heading: (truth, imu, measurements in arrival order, engine)."""
+    """
+    A car drive with a perfect IMU and (almost) exact GNSS, and an engine told the initial heading:
+
+    (truth, imu, measurements in arrival order, engine).
+    """
     truth = scenarios.car_drive(duration=duration, rate=20.0)
     imu = simulate_imu(truth, preset('perfect'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=1e-6, sigma_v=1e-6,
@@ -163,8 +167,10 @@ def _exact_gnss_drive(duration):
 
 
 def test_start_at_the_fix_stamp_when_the_fix_comes_first():
-    """A fix usually arrives before the IMU sample at its stamp: the state built at the fix
-    time must be labelled with the fix time, not the previous sample's."""
+    """
+    A fix usually arrives before the IMU sample at its stamp: the state built at the fix
+    time must be labelled with the fix time, not the previous sample's.
+    """
     truth, imu, meas, e = _exact_gnss_drive(120.0)
     t_start = None
     j = 0
@@ -184,9 +190,11 @@ def test_start_at_the_fix_stamp_when_the_fix_comes_first():
 
 
 def test_fix_ahead_of_the_imu_defers_the_start_and_loses_no_sample():
-    """A fix can arrive before IMU samples stamped earlier than it (two drivers, two
+    """
+    A fix can arrive before IMU samples stamped earlier than it (two drivers, two
     latencies, a DDS executor's order): the start waits for the IMU to reach the fix time
-    instead of dropping those samples as 'not increasing'."""
+    instead of dropping those samples as 'not increasing'.
+    """
     truth, imu, meas, e = _exact_gnss_drive(60.0)
     j = 0
     t_start = None

@@ -1,17 +1,17 @@
-"""Broadcast ephemeris: satellite positions against real derived data, rates against finite
-differences, the BeiDou GEO rotation, ephemeris selection, Sagnac."""
+"""
+Broadcast ephemeris: satellite positions against real derived data, rates against finite
+differences, the BeiDou GEO rotation, ephemeris selection, Sagnac.
+"""
 
 import csv
 import math
 
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, group_delay,
+                                                 sagnac_rotate, satellite_state, transmit_state)
+from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
+from gnss_ins_fusion.core.nav import earth
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, group_delay,
-                                                 sagnac_rotate, satellite_state,
-                                                 transmit_state)
-from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
 
 
 def _gsdc_gps_rows(shared_data):
@@ -21,9 +21,12 @@ def _gsdc_gps_rows(shared_data):
 
 
 def test_gps_positions_match_the_gsdc_derived_positions(shared_data):
-    """Issue 4, Done 3: every GPS measurement of the GSDC 2022 sample.  Google's SvPosition is
-    the ECEF position at the transmit time in GPS time, which is the received satellite time
-    minus the satellite clock offset [IS-GPS-200 20.3.3.3.3.1]."""
+    """
+    Issue 4, Done 3: every GPS measurement of the GSDC 2022 sample.
+
+    Google's SvPosition is the ECEF position at the transmit time in GPS time, which is the
+    received satellite time minus the satellite clock offset [IS-GPS-200 20.3.3.3.3.1].
+    """
     store = EphemerisStore(read_nav(shared_data / 'gsdc2022' / 'brdc1190.21n'))
     rows = _gsdc_gps_rows(shared_data)
     assert len(rows) == 60
@@ -57,8 +60,10 @@ def mixed_store():
 
 
 def test_rates_are_the_derivatives_of_position_and_clock(shared_data, mixed_store):
-    """Velocity and clock drift against central differences of position and clock, for
-    every Kepler system and BeiDou MEO, IGSO and GEO orbits."""
+    """
+    Velocity and clock drift against central differences of position and clock, for
+    every Kepler system and BeiDou MEO, IGSO and GEO orbits.
+    """
     checked = set()
     for sat, ephs in mixed_store.by_sat.items():
         eph = ephs[0]

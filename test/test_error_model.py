@@ -2,18 +2,17 @@
 
 import math
 
+from gnss_ins_fusion.core.filter import error_model
+from gnss_ins_fusion.core.filter.error_model import ProcessNoise
+from gnss_ins_fusion.core.nav import strapdown
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.state import error_between, NavState, perturb, StateIndex
+from gnss_ins_fusion.core.nav.strapdown import (make_pva, PVA_HEIGHT, PVA_LAT, PVA_POS, PVA_QUAT,
+                                                PVA_VEL)
 import numpy as np
 import pytest
 from scipy.linalg import expm
-
-from gnss_ins_fusion.core.filter import error_model
-from gnss_ins_fusion.core.nav import strapdown
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat
-from gnss_ins_fusion.core.filter.error_model import ProcessNoise
-from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.core.nav.state import NavState, StateIndex, error_between, perturb
-from gnss_ins_fusion.core.nav.strapdown import (make_pva, PVA_HEIGHT, PVA_LAT, PVA_POS, PVA_QUAT,
-                                               PVA_VEL)
 
 DT = 0.005
 STEPS = 200          # 1 s
@@ -32,8 +31,10 @@ def _nav(pva, like):
 
 
 def _run(nav, w_raw, f_raw, each_step=None):
-    """Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors;
-    ``each_step(pva_before, pva_after)`` is called on every step when given."""
+    """
+    Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors;
+    ``each_step(pva_before, pva_after)`` is called on every step when given.
+    """
     pva = _pva(nav)
     vp = pva[PVA_VEL]
     dth = tuple((w_raw - nav.gyro_bias) / (1 + nav.gyro_scale) * DT)

@@ -3,17 +3,16 @@
 import math
 import time
 
+from gnss_ins_fusion.analysis.evaluation import (aggregate, evaluate, from_json, interpolate_truth,
+                                                 Metrics, nav_errors, nees_band, to_json,
+                                                 Trajectory)
+from gnss_ins_fusion.analysis.metrics_table import format_table
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_normalize
+from gnss_ins_fusion.core.nav.state import error_between, NavState, perturb, StateIndex
 import numpy as np
 import pytest
 from scipy import stats
-
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_normalize
-from gnss_ins_fusion.analysis.evaluation import (
-    Metrics, Trajectory, aggregate, evaluate, from_json, interpolate_truth, nav_errors, nees_band,
-    to_json)
-from gnss_ins_fusion.analysis.metrics_table import format_table
-from gnss_ins_fusion.core.nav.state import NavState, StateIndex, error_between, perturb
 
 LAT0, LON0, H0 = math.radians(45.0), math.radians(7.0), 200.0
 

@@ -1,10 +1,11 @@
-"""Fault scenarios through the real fusion node over DDS (test/dds/fault_check.py): the
+"""
+Fault scenarios through the real fusion node over DDS (test/dds/fault_check.py): the
 node never crashes, counts and reports what it rejected, and is navigating again within the
-documented time (README, "Bad input and faults"), with its error reported."""
+documented time (README, "Bad input and faults"), with its error reported.
+"""
 
 import pytest
-
-from test_fusion_node import HERE, _result, _run, pytestmark  # noqa: F401  (netns skip)
+from test_fusion_node import _result, _run, HERE, pytestmark  # noqa: F401  (netns skip)
 
 T_FAULT = 40.0
 

@@ -2,12 +2,11 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.core.nav.attitude import (euler_to_mat, euler_to_quat, quat_conj, quat_mult,
-                                           quat_to_mat)
+                                               quat_to_mat)
+import numpy as np
+import pytest
 
 
 def _rot(q, v):

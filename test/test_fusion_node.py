@@ -126,8 +126,10 @@ def test_play_publishes_a_bag_with_clock(tmp_path):
 
 
 def test_sim_time_and_a_clock_that_jumps_back(tmp_path):
-    """use_sim_time:=true with `play` publishing /clock; the bag played twice, so stamps and
-    the clock jump back: the node resets once, starts again, and keeps publishing."""
+    """
+    use_sim_time:=true with `play` publishing /clock; the bag played twice, so stamps and
+    the clock jump back: the node resets once, starts again, and keeps publishing.
+    """
     from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
     from gnss_ins_fusion.drivers.sim_bag import write_bag
@@ -149,9 +151,11 @@ def test_sim_time_and_a_clock_that_jumps_back(tmp_path):
 
 
 def test_tight_mode_over_dds(tmp_path, shared_data):
-    """gnss.mode tight: observation tables (PointCloud2) and a RINEX navigation file; the
+    """
+    gnss.mode tight: observation tables (PointCloud2) and a RINEX navigation file; the
     node starts from the tables' own fix, absorbs the receiver clock and publishes an
-    odometry that ends where the truth does."""
+    odometry that ends where the truth does.
+    """
     from gnss_ins_fusion.core.nav import earth
     from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import (RawGnssConfig, car_drive, simulate_imu,

@@ -1,18 +1,20 @@
-"""Property tests of every input path: message conversions, header checks and the engine's
-input API.  Any value in any field: no exception, no NaN reaches a measurement or the state,
-and every input is accounted for (used, repaired, or rejected and counted)."""
+"""
+Property tests of every input path: message conversions, header checks and the engine's input API.
+
+Any value in any field: no exception, no NaN reaches a measurement or the state, and every input is
+accounted for (used, repaired, or rejected and counted).
+"""
 
 import math
 import types
 
-import numpy as np
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-
-from gnss_ins_fusion.msgs import gnss_in, imu_in, wheel_in
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.msgs import gnss_in, imu_in, wheel_in
 from gnss_ins_fusion.msgs.input_guard import InputGuard
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
+import numpy as np
 
 SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 any_float = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
@@ -141,9 +143,11 @@ imu_event = st.tuples(st.sampled_from([0.01, 0.01, 0.01, 0.0, -0.01, -3.0, 0.3, 
 @settings(max_examples=200, **SETTINGS)
 @given(st.lists(imu_event, min_size=1, max_size=60), st.booleans())
 def test_engine_accounts_for_every_imu_sample(events, saturating):
-    """Every add_imu call ends up counted once: used ('imu'), rejected (non-finite, out of
+    """
+    Every add_imu call ends up counted once: used ('imu'), rejected (non-finite, out of
     range, not increasing), dropped as a stamp outlier, or still held at the end; the state
-    stays finite whatever the stream does."""
+    stays finite whatever the stream does.
+    """
     from gnss_ins_fusion.core.aiding.gnss import GnssPosition
     params = {'imu.grade': 'industrial', 'init.heading_deg': 0.0,
               'init.static_duration': 0.2}

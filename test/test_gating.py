@@ -1,11 +1,10 @@
 """Chi-square gate, NIS and robust inflation factors against hand values."""
 
+from gnss_ins_fusion.core.filter import gating
+from gnss_ins_fusion.core.filter.gating import (chi2_threshold, huber_factor, IGG3_CAP,
+                                                igg3_factor, nis, robust_inflation)
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.filter import gating
-from gnss_ins_fusion.core.filter.gating import (IGG3_CAP, chi2_threshold, huber_factor, igg3_factor,
-                                         nis, robust_inflation)
 
 
 def test_chi2_thresholds_known_values():

@@ -1,15 +1,15 @@
-"""Line-of-sight geometry, atmospheric delays and weights against hand-derived values.
+"""
+Line-of-sight geometry, atmospheric delays and weights against hand-derived values.
 
 (core/gnss/atmosphere.py)
 """
 
 import math
 
+from gnss_ins_fusion.core.gnss import atmosphere as atm
+from gnss_ins_fusion.core.nav import earth
 import numpy as np
 import pytest
-
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.gnss import atmosphere as atm
 
 C = 299792458.0
 # RTKLIB's ion_default (a GPS broadcast set from 2004/1/1).

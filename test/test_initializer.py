@@ -1,4 +1,5 @@
-"""Start-up (core/initializer.py through core/engine.py) on short seeded simulations.
+"""
+Start-up (core/initializer.py through core/engine.py) on short seeded simulations.
 
 Each test feeds IMU samples and GNSS fixes in arrival order (as `core.runner.run` does) and
 stops at the moment navigation starts, so the state and covariance handed to the filter are
@@ -7,22 +8,21 @@ inspected before any measurement update has touched them.
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.engine import runner
-from gnss_ins_fusion.core.init.alignment import AlignmentStatus
-from gnss_ins_fusion.core.nav.attitude import quat_to_euler, wrap_angle
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.engine.startup import DEFERRED_START
+from gnss_ins_fusion.core.init.alignment import AlignmentStatus
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import quat_to_euler, wrap_angle
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
-from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
+from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
+import numpy as np
+import pytest
 
 RATE = 50.0                                  # [Hz] IMU rate: low, for speed
 DEG_H = math.pi / 180.0 / 3600.0             # 1 deg/h in rad/s
@@ -30,7 +30,8 @@ YAW = 8                                      # index of the yaw (down) attitude 
 
 
 def _start(engine, imu, measurements, probe=None):
-    """Feed data in arrival order until navigation starts.
+    """
+    Feed data in arrival order until navigation starts.
 
     Returns (nav, P0, t_fix): the state and covariance at the start and the stamp of the
     measurement that triggered it; (None, None, None) if it never started.  ``probe(engine,

@@ -2,11 +2,10 @@
 
 import math
 
+from gnss_ins_fusion.core.integrity import fault_detection as ig
 import numpy as np
 import pytest
 from scipy import stats
-
-from gnss_ins_fusion.core.integrity import fault_detection as ig
 
 
 def _geometry(rng, n_sat=8):

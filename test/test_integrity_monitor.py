@@ -1,26 +1,27 @@
-"""The integrity monitor's parts on known inputs (seeded): nuisance elimination, snapshot
+"""
+The integrity monitor's parts on known inputs (seeded): nuisance elimination, snapshot
 RAIM, the NavSatFix tests, the prediction from Odometry values, the session's timing rule,
 the ramp test's AR(1) variance; then short simulated drives through the node's path
-(`run_monitored`).  The Monte Carlo figures come from bench/integrity.py."""
+(`run_monitored`).  The Monte Carlo figures come from bench/integrity.py.
+"""
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.msgs import odometry
-from gnss_ins_fusion.msgs import prediction
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.integrity import fault_detection as ig
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import monitor_config, raw_settings
 from gnss_ins_fusion.core.gnss import obs_table
+from gnss_ins_fusion.core.integrity import fault_detection as ig
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 from gnss_ins_fusion.core.nav.strapdown import make_pva
+from gnss_ins_fusion.msgs import odometry
+from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, simulate_raw_gnss
 from gnss_ins_fusion.sim.scenarios import static
+import numpy as np
+import pytest
 
 MATCHED = {'tight.iono_model_error': 0.2, 'tight.tropo_model_error': 0.12}
 
@@ -54,8 +55,10 @@ def test_eliminating_the_clock_is_the_limit_of_an_unknown_clock():
 
 
 def test_ramp_test_accounts_for_correlated_innovations():
-    """An AR(1) sequence with a 60 s correlation time: with that variance of the windowed
-    mean the ramp test false-alarms at about its probability; taken as white, far more."""
+    """
+    An AR(1) sequence with a 60 s correlation time: with that variance of the windowed
+    mean the ramp test false-alarms at about its probability; taken as white, far more.
+    """
     rng = np.random.default_rng(4)
     phi = math.exp(-1.0 / 60.0)
     n_epochs = 4000
@@ -141,8 +144,10 @@ def test_fix_three_d_and_jump_tests():
 
 
 def test_persistent_disagreement_is_passed_on_with_an_alert():
-    """Fixes rejected for 10 s, then the next one goes through, flagged ERROR (a wrong
-    prediction must not starve the filter for ever); it is not the jump test's reference."""
+    """
+    Fixes rejected for 10 s, then the next one goes through, flagged ERROR (a wrong
+    prediction must not starve the filter for ever); it is not the jump test's reference.
+    """
     idx = StateIndex.build()
     P = np.diag([1.0] * 3 + [0.01] * 3 + [1e-4] * 3 + [1e-6] * 6)
     lat, lon, h = math.radians(37.4), math.radians(-122.1), 10.0
@@ -208,9 +213,11 @@ def test_session_uses_the_odometry_before_the_epoch(nav_file):
 
 
 def test_node_path_excludes_a_step_and_keeps_the_error(nav_file):
-    """Through `NodeScreen` (the node's logic on the engine's odometry): a 20 m step on one
+    """
+    Through `NodeScreen` (the node's logic on the engine's odometry): a 20 m step on one
     satellite for 30 s is excluded in every faulty epoch and nowhere else; the error stays
-    within 2x of the fault-free run, without the monitor it does not."""
+    within 2x of the fault-free run, without the monitor it does not.
+    """
     from gnss_ins_fusion.sim.experiment_integrity import run_monitored
     from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in
     base = RawGnssConfig(nav_file=nav_file)
@@ -232,8 +239,10 @@ def test_node_path_excludes_a_step_and_keeps_the_error(nav_file):
 
 
 def test_a_707_m_fix_jump_does_not_move_the_fused_position():
-    """Loosely coupled, 1 Hz fixes: a jump of 500 m north and 500 m east for 5 s is
-    excluded; the fused position stays within 1 m of the jump-free run's."""
+    """
+    Loosely coupled, 1 Hz fixes: a jump of 500 m north and 500 m east for 5 s is
+    excluded; the fused position stays within 1 m of the jump-free run's.
+    """
     from gnss_ins_fusion.sim.experiment_integrity import run_monitored
     from gnss_ins_fusion.sim.gnss_sim import GnssConfig
     jump = ((120.0, 125.0, 500.0, 500.0),)

@@ -1,5 +1,7 @@
-"""The integrity_monitor node and `gnss-ins-fusion stack` over real DDS (each run in a
-private network namespace, as test_fusion_node.py)."""
+"""
+The integrity_monitor node and `gnss-ins-fusion stack` over real DDS (each run in a
+private network namespace, as test_fusion_node.py).
+"""
 
 import math
 import signal
@@ -8,8 +10,7 @@ import sys
 import time
 
 import pytest
-
-from test_fusion_node import HERE, _result, _run
+from test_fusion_node import _result, _run, HERE
 
 STACK_YAML = HERE.parent / 'config' / 'stack.yaml'
 
@@ -33,9 +34,11 @@ def _faulty_bag(tmp_path, nav, step=60.0):
 
 @pytest.mark.parametrize('action', ['remove', 'flag'])
 def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_data, action):
-    """One process, one YAML: the monitor finds the 60 m step in its first epoch, names the
+    """
+    One process, one YAML: the monitor finds the 60 m step in its first epoch, names the
     satellite in integrity/events and /diagnostics, removes (or flags) it in the screened
-    tables, and the filter, which reads only those, never sees it."""
+    tables, and the filter, which reads only those, never sees it.
+    """
     nav = shared_data / 'gsdc2022' / 'brdc1190.21n'
     bag, sat, truth = _faulty_bag(tmp_path, nav)
     r = _result(_run(HERE / 'dds' / 'stack_check.py', str(bag), str(nav), str(STACK_YAML),
@@ -72,9 +75,11 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_da
 
 @pytest.mark.parametrize('action', ['remove', 'flag'])
 def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, action):
-    """Loosely coupled, 1 Hz NavSatFix: a jump of 500 m north and 500 m east for 5 s is held
+    """
+    Loosely coupled, 1 Hz NavSatFix: a jump of 500 m north and 500 m east for 5 s is held
     back (removed, or passed as NO_FIX, which the filter refuses); the published odometry
-    does not follow it."""
+    does not follow it.
+    """
     from gnss_ins_fusion.core.nav.imu_grades import preset
     from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
     from gnss_ins_fusion.drivers.sim_bag import write_bag
@@ -116,8 +121,10 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
 
 
 def test_stack_starts_in_two_processes_and_stops_on_sigint():
-    """Started as from a background shell job (SIGINT inherited as ignored), it still
-    stops both nodes on SIGINT."""
+    """
+    Started as from a background shell job (SIGINT inherited as ignored), it still
+    stops both nodes on SIGINT.
+    """
     cmd = 'ip link set lo up && exec "$0" -m gnss_ins_fusion.apps.cli stack --processes 2'
     p = subprocess.Popen(['unshare', '-n', 'bash', '-c', cmd, sys.executable],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

@@ -1,14 +1,15 @@
-"""The GNSS observation table as sensor_msgs/PointCloud2: round trips through the rclpy message
-and rosbags CDR, decoding of foreign layouts, and the reasons a table is refused."""
+"""
+The GNSS observation table as sensor_msgs/PointCloud2: round trips through the rclpy message
+and rosbags CDR, decoding of foreign layouts, and the reasons a table is refused.
+"""
 
 import array
 
+from gnss_ins_fusion.core.gnss import obs_table
+from gnss_ins_fusion.msgs import obs_cloud
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.msgs import obs_cloud
-from gnss_ins_fusion.core.gnss import obs_table
+from rosbags.typesys import get_typestore, Stores
 
 msg_mod = pytest.importorskip('sensor_msgs.msg')
 serialization = pytest.importorskip('rclpy.serialization')

@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import pytest
-
 from test_fusion_node import _netns_available
 
 # (case, YAML body under ros__parameters, what the one line must say)

@@ -5,17 +5,16 @@ import pathlib
 import subprocess
 import sys
 
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.bag_eval import detect_outages, evaluate_bags
+from gnss_ins_fusion.drivers.replay import replay, replay_topics, summary
+from gnss_ins_fusion.drivers.sim_bag import write_bag
+from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.drivers.bag_eval import detect_outages, evaluate_bags
-from gnss_ins_fusion.drivers.replay import replay, replay_topics, summary
-from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
-from gnss_ins_fusion.drivers.sim_bag import write_bag
-from gnss_ins_fusion.core.nav.imu_grades import preset
+from rosbags.typesys import get_typestore, Stores
 
 
 @pytest.fixture(scope='module')
@@ -66,8 +65,10 @@ def _bag_messages(path):
 
 
 def test_helper_process_and_single_process_give_the_same_replay(sim_bag, tmp_path):
-    """Reading, and writing the output bag, in a helper process (the default on two cores)
-    changes nothing but speed: the same solution, and the same output bag byte for byte."""
+    """
+    Reading, and writing the output bag, in a helper process (the default on two cores)
+    changes nothing but speed: the same solution, and the same output bag byte for byte.
+    """
     a = replay(sim_bag, tmp_path / 'a', {'imu.grade': 'industrial'}, helper=True)
     b = replay(sim_bag, tmp_path / 'b', {'imu.grade': 'industrial'}, helper=False)
     assert a.counters == b.counters and a.rejected_inputs == b.rejected_inputs
@@ -87,8 +88,10 @@ def test_helper_process_and_single_process_give_the_same_replay(sim_bag, tmp_pat
 
 
 def test_batched_bag_writes_equal_per_message_writes(tmp_path):
-    """`_BagWriter.write_many` (one sqlite executemany) gives the bag that one
-    `Writer.write` per message gives: the same messages, stamps, counts and time range."""
+    """
+    `_BagWriter.write_many` (one sqlite executemany) gives the bag that one
+    `Writer.write` per message gives: the same messages, stamps, counts and time range.
+    """
     from gnss_ins_fusion.drivers import bag_output
     stamps = [1_000_000_000 + k for k in range(50)]
     datas = [bytes([k]) * 8 for k in range(50)]
@@ -137,10 +140,12 @@ def test_detect_outages():
 
 
 def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
-    """The real ROS 1 bag (Clearpath Husky, low-cost IMU mounted y-up, SBAS fixes) replays
+    """
+    The real ROS 1 bag (Clearpath Husky, low-cost IMU mounted y-up, SBAS fixes) replays
     with config/husky_test1.yaml alone (its mount and topics, no other option): no reset, no
     fix rejected, a continuous trajectory of the 488 m driven (issue 14: 3,521 m when the
-    mount written in the YAML was ignored)."""
+    mount written in the YAML was ignored).
+    """
     bag = shared_data / 'rosbag1' / 'test1.bag'
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')
@@ -160,8 +165,10 @@ def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
 
 
 def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
-    """The same bag with the Husky's wheel odometry as well: its speed is used (the skid-steer
-    settings of config/husky_test1.yaml), with no reset and no jump."""
+    """
+    The same bag with the Husky's wheel odometry as well: its speed is used (the skid-steer
+    settings of config/husky_test1.yaml), with no reset and no jump.
+    """
     bag = shared_data / 'rosbag1' / 'test1.bag'
     params = cli.load_params(pathlib.Path(__file__).parent.parent / 'config' /
                              'husky_test1.yaml')
@@ -173,8 +180,10 @@ def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
 
 
 def test_tight_replay_of_a_raw_bag(shared_data, tmp_path):
-    """replay --tight over a simulated bag with observation tables only (no fixes), orbits
-    from the RINEX navigation file, an urban-canyon window of 3 satellites."""
+    """
+    replay --tight over a simulated bag with observation tables only (no fixes), orbits
+    from the RINEX navigation file, an urban-canyon window of 3 satellites.
+    """
     nav = str(shared_data / 'gsdc2022' / 'brdc1190.21n')
     bag = tmp_path / 'raw'
     assert cli.main(['simulate', '--out', str(bag), '--duration', '150', '--raw', nav,

@@ -1,9 +1,8 @@
 """RINEX navigation files: real RINEX 2 and 3 files, values read back as the text gives them."""
 
-import pytest
-
 from gnss_ins_fusion.core.gnss import gnss_time
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
+import pytest
 
 
 def test_rinex2_gps_file(shared_data):

@@ -3,11 +3,10 @@
 import math
 import time
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.gnss import rinex_obs
 from gnss_ins_fusion.core.gnss.rinex_obs import read_obs
+import numpy as np
+import pytest
 
 DAY = 86400.0
 WEEK = 7 * DAY

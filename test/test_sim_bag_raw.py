@@ -2,17 +2,16 @@
 
 import functools
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.msgs import obs_cloud
-from gnss_ins_fusion.drivers.bag_eval import open_bag
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.sim import (GnssConfig, RawGnssConfig, car_drive, simulate_gnss,
-                                 simulate_imu, simulate_raw_gnss)
+from gnss_ins_fusion.drivers.bag_eval import open_bag
 from gnss_ins_fusion.drivers.sim_bag import DEFAULT_TIME_OFFSET, write_bag
+from gnss_ins_fusion.msgs import obs_cloud
+from gnss_ins_fusion.sim import (car_drive, GnssConfig, RawGnssConfig, simulate_gnss, simulate_imu,
+                                 simulate_raw_gnss)
+import numpy as np
+import pytest
 
 OFFSET = 500.0
 TOPIC = '/gnss/observations'
@@ -38,8 +37,10 @@ def _read(path):
 
 
 def _check_tables(msgs, raw, offset, check_log=True):
-    """One message per epoch, header stamps raw.t + offset, log times arrival_t + offset,
-    decoded tables equal raw.tables field by field (NaNs included)."""
+    """
+    One message per epoch, header stamps raw.t + offset, log times arrival_t + offset,
+    decoded tables equal raw.tables field by field (NaNs included).
+    """
     assert len(msgs) == len(raw) == len(raw.tables)
     for k, (log_ns, msg) in enumerate(msgs):
         assert msg.header.frame_id == 'gnss_link'

@@ -2,14 +2,13 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
-from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
+from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')

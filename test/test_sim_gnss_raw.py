@@ -1,18 +1,19 @@
-"""Raw GNSS simulator: consistency with the single-point solver, error statistics, visibility,
-receiver clock model, optional satellite fields, determinism."""
+"""
+Raw GNSS simulator: consistency with the single-point solver, error statistics, visibility,
+receiver clock model, optional satellite fields, determinism.
+"""
 
 import functools
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.gnss import gnss_time, obs_table, spp
 from gnss_ins_fusion.core.gnss.clock import clock_psd, discrete_noise
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, SatState, group_delay, sagnac_rotate,
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, sagnac_rotate, SatState,
                                                  transmit_state)
 from gnss_ins_fusion.sim import car_drive
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, simulate_raw_gnss
+import numpy as np
+import pytest
 
 NAV = 'gsdc2022/brdc1190.21n'
 ZERO = dict(sigma_code_zenith=0.0, sigma_rate_zenith=0.0, multipath_sigma=0.0,
@@ -60,8 +61,10 @@ def _spp_errors(data, step):
 
 
 def _by_sat(data, values):
-    """(M, n_sat) array of per-row ``values`` (one array per table) by satellite id, NaN where
-    the satellite is not visible."""
+    """
+    (M, n_sat) array of per-row ``values`` (one array per table) by satellite id, NaN where
+    the satellite is not visible.
+    """
     sats = sorted({s for tb in data.tables for s in obs_table.sat_ids(tb)})
     out = np.full((len(data), len(sats)), np.nan)
     for k, (tb, v) in enumerate(zip(data.tables, values)):

@@ -1,14 +1,13 @@
 """IMU simulator: error model equation, noise/bias statistics, determinism."""
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.imu_errors import gauss_markov
 from gnss_ins_fusion.sim.imu_sim import simulate_imu, static_recording
-from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
+from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')

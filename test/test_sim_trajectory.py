@@ -2,14 +2,13 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_mat, euler_to_quat, quat_conj, quat_mult,
-                                           quat_to_mat, wrap_angle)
+                                               quat_to_mat, wrap_angle)
 from gnss_ins_fusion.sim import kinematics, scenarios, trajectory
-from gnss_ins_fusion.sim.trajectory import Segment, generate_truth
+from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
+import numpy as np
+import pytest
 
 
 def _deriv(x, w_ib, f_ib):

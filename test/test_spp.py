@@ -1,15 +1,16 @@
-"""Single-point positioning on real data: the GSDC 2022 phone sample against its ground truth
-(satellite states given, and from broadcast ephemeris), and a hand-made geometry."""
+"""
+Single-point positioning on real data: the GSDC 2022 phone sample against its ground truth
+(satellite states given, and from broadcast ephemeris), and a hand-made geometry.
+"""
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import gsdc, spp
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, EphemerisStore, SatState
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
+import pytest
 
 
 def _horizontal_errors(epochs, truth, solve):
@@ -43,8 +44,10 @@ def test_gsdc_reader(phone):
 
 
 def test_gsdc_spp_all_systems_with_given_states(phone):
-    """Multi-system SPP (a clock per system) from Google's satellite states, our own
-    atmosphere models and weights: better than Google's own WLS in the file."""
+    """
+    Multi-system SPP (a clock per system) from Google's satellite states, our own
+    atmosphere models and weights: better than Google's own WLS in the file.
+    """
     epochs, truth, nav = phone
 
     def ours(ep):
@@ -79,8 +82,10 @@ def test_gsdc_spp_gps_from_broadcast_ephemeris(phone):
 
 
 def test_exact_geometry_recovers_position_clocks_and_velocity():
-    """Noise-free pseudoranges and rates from a known receiver: the solution is exact (no
-    atmosphere), with one clock per system and the receiver's velocity and drift."""
+    """
+    Noise-free pseudoranges and rates from a known receiver: the solution is exact (no
+    atmosphere), with one clock per system and the receiver's velocity and drift.
+    """
     rx = earth.lla_to_ecef(math.radians(37.0), math.radians(-122.0), 30.0)
     v_rx = np.array([3.0, -4.0, 1.0])
     t_rx = 1.3e9
@@ -124,10 +129,12 @@ def test_exact_geometry_recovers_position_clocks_and_velocity():
 
 
 def test_static_rinex2_station_against_its_header_position(shared_data):
-    """Issue 4, Done 2 (short form; bench/spp_static.py is the full figure): the GSI station
+    """
+    Issue 4, Done 2 (short form; bench/spp_static.py is the full figure): the GSI station
     0759, RINEX 2.10 C/A code with its broadcast file, against APPROX POSITION XYZ.  The
     ionosphere and troposphere models must each matter: without them the height is metres
-    off."""
+    off.
+    """
     from gnss_ins_fusion.core.gnss.rinex_obs import read_obs
     d = shared_data / 'rinex'
     header, epochs = read_obs(d / '07590920.05o')

@@ -2,13 +2,11 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_mat, rotvec_to_mat, skew
-from gnss_ins_fusion.core.nav.state import (NavState, StateIndex, correct, error_between,
-                                        perturb)
+from gnss_ins_fusion.core.nav.state import correct, error_between, NavState, perturb, StateIndex
+import numpy as np
+import pytest
 
 OPTIONS = [
     dict(),

@@ -2,11 +2,10 @@
 
 import time
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.init import stationary
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
+import numpy as np
+import pytest
 
 RATE = 200.0
 G = 9.80665

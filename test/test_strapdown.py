@@ -2,13 +2,12 @@
 
 import math
 
-import numpy as np
-import pytest
-
 from gnss_ins_fusion.core.nav import earth, strapdown
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler, quat_to_mat
 from gnss_ins_fusion.core.nav.strapdown import make_pva, PVA_LON, PVA_POS, PVA_QUAT, PVA_VEL
 from gnss_ins_fusion.sim import scenarios
+import numpy as np
+import pytest
 
 
 def _static_inputs(lat, h, quat, dt):
@@ -104,8 +103,12 @@ def test_irregular_sampling_is_handled():
 
 
 def test_coning_correction_reduces_error():
-    """Classic coning motion: w_b = a W (cos Wt, sin Wt, 0).  With integrated-rate increments
-    the two-sample correction must cut the attitude error by at least 10x [Savage 1998]."""
+    """
+    Classic coning motion: w_b = a W (cos Wt, sin Wt, 0).
+
+    With integrated-rate increments the two-sample correction must cut the attitude error by at
+    least 10x [Savage 1998].
+    """
     from gnss_ins_fusion.core.nav.attitude import (quat_conj, quat_mult, quat_to_rotvec,
                                                rotvec_to_quat)
     dt, n = 0.01, 500

@@ -1,12 +1,13 @@
-"""Tightly coupled fusion end to end on simulated raw observations (a real GPS broadcast
+"""
+Tightly coupled fusion end to end on simulated raw observations (a real GPS broadcast
 constellation): urban canyon with 3 and 1 satellites, a receiver clock jump, full sky.
-Short seeded runs; the figures of the issue come from bench/tight_coupling.py."""
-
-import numpy as np
-import pytest
+Short seeded runs; the figures of the issue come from bench/tight_coupling.py.
+"""
 
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in, run_tight_loose
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig
+import numpy as np
+import pytest
 
 # the filter told the truth about the simulator's atmosphere model errors (its defaults,
 # 0.5 and 0.3 m, are those of real receivers and Klobuchar)
@@ -59,8 +60,10 @@ def test_one_satellite_still_corrects(nav_file):
 
 
 def test_receiver_clock_jump_is_absorbed(nav_file):
-    """A 1 ms receiver clock reset moves every pseudorange by 299.8 km: it goes into the
-    clock state, and the position does not move."""
+    """
+    A 1 ms receiver clock reset moves every pseudorange by 299.8 km: it goes into the
+    clock state, and the position does not move.
+    """
     base = RawGnssConfig(nav_file=nav_file)
     jump = base.replace(clock_jumps=((90.0, 299792.458),))
     a = run_tight_loose(seed=3, raw_config=base, duration=130.0, params=MATCHED,
@@ -87,9 +90,11 @@ def test_full_sky_tight_as_good_as_loose_and_consistent(nav_file):
 
 
 def test_integrity_monitor_excludes_a_step_fault(nav_file):
-    """integrity.enable: a 20 m pseudorange step on one satellite for 30 s is excluded, the
+    """
+    integrity.enable: a 20 m pseudorange step on one satellite for 30 s is excluded, the
     error stays within 2x of the fault-free run; without the monitor it is not; fault-free,
-    nothing is excluded."""
+    nothing is excluded.
+    """
     from gnss_ins_fusion.core.gnss import obs_table
     base = RawGnssConfig(nav_file=nav_file)
     on = dict(MATCHED, **{'integrity.enable': True})

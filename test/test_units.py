@@ -2,9 +2,8 @@
 
 import math
 
-import pytest
-
 from gnss_ins_fusion.core.nav import units
+import pytest
 
 
 def test_deg():

@@ -1,23 +1,24 @@
-"""Bad IMU streams and filter health: stamp outliers and clock jumps, gaps, saturation,
+"""
+Bad IMU streams and filter health: stamp outliers and clock jumps, gaps, saturation,
 measurements from the future, the watchdog's checks and its recovery steps
-(`core.imu_guard`, `core.watchdog`, `health`)."""
+(`core.imu_guard`, `core.watchdog`, `health`).
+"""
 
 import math
 
-import numpy as np
-import pytest
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
-from gnss_ins_fusion.msgs.health import ERROR, OK, engine_status
+from gnss_ins_fusion.msgs.health import engine_status, ERROR, OK
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope='module')
@@ -29,8 +30,10 @@ def drive():
 
 
 def _run(drive, edit=None, params=None, t_end=None):
-    """The drive through a new engine; ``edit(k, t, w, f)`` returns the samples to feed in
-    place of sample k (a list of (t, w, f)), or None for the sample itself."""
+    """
+    The drive through a new engine; ``edit(k, t, w, f)`` returns the samples to feed in
+    place of sample k (a list of (t, w, f)), or None for the sample itself.
+    """
     truth, imu, meas = drive
     p = {'imu.grade': 'industrial'}
     p.update(params or {})

@@ -1,4 +1,5 @@
-"""Overlapping Allan deviation of IMU rate channels, fed in chunks, in bounded memory.
+"""
+Overlapping Allan deviation of IMU rate channels, fed in chunks, in bounded memory.
 
 Definitions [IEEE Std 952-1997, Annex C; IEEE Std 1554-2005]: for rate samples x_i at the
 interval dt, theta_k = dt * sum_{i<k} x_i (the integrated angle or velocity, theta_0 = 0) and a
@@ -33,9 +34,11 @@ import numpy as np
 
 @dataclasses.dataclass
 class AllanResult:
-    """tau (T,) [s]; adev (T, axes) in the rate unit of the input; rel_error (T,): relative
+    """
+    tau (T,) [s]; adev (T, axes) in the rate unit of the input; rel_error (T,): relative
     1-sigma error of each adev; clusters (T,): independent cluster pairs K behind it;
-    n_samples: samples used; segments: their number; dt [s]."""
+    n_samples: samples used; segments: their number; dt [s].
+    """
 
     tau: np.ndarray
     adev: np.ndarray
@@ -60,7 +63,8 @@ class _Segment:
 
 
 class AllanAccumulator:
-    """Overlapping Allan deviation of ``n_axes`` rate channels sampled every ``dt`` [s].
+    """
+    Overlapping Allan deviation of ``n_axes`` rate channels sampled every ``dt`` [s].
 
     ``add(x)`` takes the next (n, n_axes) samples of the current segment; ``new_segment()``
     ends it (the next samples do not follow on); ``result()`` gives an `AllanResult`.

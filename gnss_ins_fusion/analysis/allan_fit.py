@@ -1,4 +1,5 @@
-"""Noise terms read off an Allan deviation curve, and their mapping to the filter's model.
+"""
+Noise terms read off an Allan deviation curve, and their mapping to the filter's model.
 
 Asymptotes of the Allan deviation sigma(tau) of a rate sensor [IEEE Std 952-1997, Annex C.1;
 El-Sheimy et al., IEEE Trans. Instrum. Meas. 57(1), 2008, Table 1]:
@@ -43,11 +44,13 @@ MAX_WHITE_TAU = 10.0         # [s] the random-walk line is fitted at tau at most
 
 
 def gm_avar(tau, sigma, corr_time):
-    """Allan variance of a first-order Gauss-Markov rate process (steady-state std sigma,
+    """
+    Allan variance of a first-order Gauss-Markov rate process (steady-state std sigma,
     correlation time T): sigma^2 (2u - 3 + 4 e^-u - e^-2u) / u^2, u = tau / T.
 
     From the structure function of its integral, D(s) = 2 sigma^2 T^2 (s/T - 1 + e^-s/T),
-    and AVAR(tau) = (4 D(tau) - D(2 tau)) / (2 tau^2) [IEEE Std 952-1997, Annex C.1.6]."""
+    and AVAR(tau) = (4 D(tau) - D(2 tau)) / (2 tau^2) [IEEE Std 952-1997, Annex C.1.6].
+    """
     u = np.asarray(tau, dtype=float) / corr_time
     small = u < 1e-2
     us = np.where(small, 1.0, u)
@@ -60,8 +63,10 @@ def gm_avar(tau, sigma, corr_time):
 
 @dataclasses.dataclass
 class Fit:
-    """value in SI units (rate * sqrt(s) for N, rate for B, rate / sqrt(s) for K), NaN when
-    not found; rel_error: relative 1-sigma error; tau_range (lo, hi) [s] of the fit."""
+    """
+    value in SI units (rate * sqrt(s) for N, rate for B, rate / sqrt(s) for K), NaN when
+    not found; rel_error: relative 1-sigma error; tau_range (lo, hi) [s] of the fit.
+    """
 
     value: float
     rel_error: float
@@ -77,9 +82,11 @@ NOT_FOUND = Fit(math.nan, math.nan, (math.nan, math.nan))
 
 @dataclasses.dataclass
 class AxisFit:
-    """The fits of one axis, the floor's (tau_min, sigma_min), the filter's Gauss-Markov bias
+    """
+    The fits of one axis, the floor's (tau_min, sigma_min), the filter's Gauss-Markov bias
     (gm_sigma [rate], gm_corr_time [s], gm_at_bound: T_b hit the top of its search range, so
-    it is a lower bound) and warnings (text)."""
+    it is a lower bound) and warnings (text).
+    """
 
     white: Fit
     bias_instability: Fit
@@ -115,8 +122,10 @@ def _run_around(mask, start):
 
 
 def fit_white(tau, adev, rel, slopes):
-    """N of the slope -1/2 line: sigma sqrt(tau) averaged in log over the run of slope
-    -1/2 +- SLOPE_TOL (tau <= MAX_WHITE_TAU) nearest to tau = 1 s."""
+    """
+    N of the slope -1/2 line: sigma sqrt(tau) averaged in log over the run of slope
+    -1/2 +- SLOPE_TOL (tau <= MAX_WHITE_TAU) nearest to tau = 1 s.
+    """
     ok = (np.abs(slopes + 0.5) <= SLOPE_TOL) & (tau <= MAX_WHITE_TAU)
     if not ok.any():
         return NOT_FOUND
@@ -132,12 +141,14 @@ def fit_white(tau, adev, rel, slopes):
 
 
 def fit_model(tau, adev, rel, lo):
-    """Weighted non-negative least squares of AVAR = N^2 / tau + C + K^2 tau / 3 over
+    """
+    Weighted non-negative least squares of AVAR = N^2 / tau + C + K^2 tau / 3 over
     tau[lo:] where rel <= MAX_REL_ERROR: the white, flicker-floor and rate-random-walk terms
     of the curve added as variances [IEEE Std 952-1997, Eq. C.12 (the terms are independent);
     the regression of El-Sheimy et al. 2008, Sec. III].  Weights 1 / (2 rel AVAR_model), the
     model's own AVAR (weighting by the measured one favours points that came out low),
-    re-solved three times.  Returns (N^2, C, K^2, index array used)."""
+    re-solved three times.  Returns (N^2, C, K^2, index array used).
+    """
     from scipy.optimize import nnls
     idx = np.flatnonzero(rel <= MAX_REL_ERROR)
     idx = idx[idx >= lo]
@@ -154,13 +165,15 @@ def fit_model(tau, adev, rel, lo):
 
 
 def fit_axis(tau, adev, rel, duration):
-    """`AxisFit` of one axis' curve (tau, adev, rel from `core.allan.AllanResult`).
+    """
+    `AxisFit` of one axis' curve (tau, adev, rel from `core.allan.AllanResult`).
 
     N: the slope -1/2 line (`fit_white`).  B: the flat floor of the fitted model
     (`fit_model`), B = sqrt(C) / 0.664; its error is the curve's at the model's minimum.  K:
     the model's +1/2 term, reported when visible, that is when at the longest usable tau it
     lifts the curve above the floor by more than twice its error there.  tau_min: where the floor
-    ends, tau = 3 C / K^2 with K visible, else the longest usable tau."""
+    ends, tau = 3 C / K^2 with K visible, else the longest usable tau.
+    """
     warnings = []
     if not np.all(np.isfinite(adev) & (adev > 0.0)):
         return AxisFit(NOT_FOUND, NOT_FOUND, NOT_FOUND, math.nan, math.nan,
@@ -222,7 +235,8 @@ GM_T_MAX_FACTOR = 10.0       # up to this times the longest usable tau
 
 
 def fit_gauss_markov(tau, adev, rel, n2, idx):
-    """(sigma_b, T_b, at_bound): the first-order Gauss-Markov process that, added to the
+    """
+    (sigma_b, T_b, at_bound): the first-order Gauss-Markov process that, added to the
     white noise N^2 / tau, best matches the curve over tau[idx].
 
     For each T_b on a log grid from the longest usable tau / 1.8926 (the hump there: the
@@ -234,7 +248,8 @@ def fit_gauss_markov(tau, adev, rel, n2, idx):
     a Gauss-Markov IMU gets its (sigma, T) back where the hump is visible; a flicker floor
     gets the single Gauss-Markov that is closest to flat over the analysed taus; a curve that
     still rises at the end (rate random walk, or a hump beyond the recording) ends at the top
-    of the grid with sigma_b^2 / T_b = K^2 / 2, which is what a drive shorter than T_b feels."""
+    of the grid with sigma_b^2 / T_b = K^2 / 2, which is what a drive shorter than T_b feels.
+    """
     t, avar, r = tau[idx], adev[idx] ** 2, rel[idx]
     rest = avar - n2 / t
     best = (math.inf, math.nan, math.nan)

@@ -1,4 +1,5 @@
-"""Static stretches of an IMU recording, from per-window statistics.
+"""
+Static stretches of an IMU recording, from per-window statistics.
 
 The recording is cut into windows of about ``window`` seconds; `WindowStats` keeps each
 window's mean and standard deviation per channel (gyro x, y, z [rad/s], accel x, y, z
@@ -67,8 +68,10 @@ class WindowStats:
 
 @dataclasses.dataclass
 class StaticResult:
-    """moving (W,) bool per window; stretches [(t_start, t_end)] [s]; short: the static runs
-    dropped for being under min_stretch [(t_start, t_end)]; reasons: moving windows by cause."""
+    """
+    moving (W,) bool per window; stretches [(t_start, t_end)] [s]; short: the static runs
+    dropped for being under min_stretch [(t_start, t_end)]; reasons: moving windows by cause.
+    """
 
     moving: np.ndarray
     stretches: list

@@ -1,4 +1,5 @@
-"""`gnss-ins-fusion allan`: IMU noise identification from a static recording.
+"""
+`gnss-ins-fusion allan`: IMU noise identification from a static recording.
 
     gnss-ins-fusion allan BAG_OR_CSV [--topic /imu/data] [--out REPORT_DIR]
 
@@ -16,12 +17,11 @@ walk per axis, and the filter's Gauss-Markov parameters; `allan_report` writes t
 import dataclasses
 import math
 
-import numpy as np
-
-from gnss_ins_fusion.drivers.allan_input import ImuSource, InputError
 from gnss_ins_fusion.analysis import allan_fit
 from gnss_ins_fusion.analysis.allan import AllanAccumulator
-from gnss_ins_fusion.analysis.static_detect import MIN_STRETCH, WINDOW, WindowStats, find_static
+from gnss_ins_fusion.analysis.static_detect import find_static, MIN_STRETCH, WINDOW, WindowStats
+from gnss_ins_fusion.drivers.allan_input import ImuSource, InputError
+import numpy as np
 
 GAP_FACTOR = 10.0            # a stamp step above this many nominal intervals is a gap
 MIN_SAMPLES = 50
@@ -31,11 +31,14 @@ AXES = 'xyz'
 
 @dataclasses.dataclass
 class AllanReport:
-    """Everything the report shows.  result: `core.allan.AllanResult` (6 channels: gyro x y z
-    [rad/s], accel x y z [m/s^2]); fits: {'gyro': [AxisFit x3], 'accel': [...]};
-    gauss_markov: {'gyro': [(sigma_b, T_b) x3], ...} in SI; rate [Hz]; recorded [s] (first to
-    last stamp); static: `core.static_detect.StaticResult`; gaps: count; dropped: reasons;
-    warnings: text."""
+    """
+    Everything the report shows.  result.
+
+    `core.allan.AllanResult` (6 channels: gyro x y z [rad/s], accel x y z [m/s^2]); fits: {'gyro':
+    [AxisFit x3], 'accel': [...]}; gauss_markov: {'gyro': [(sigma_b, T_b) x3], ...} in SI; rate
+    [Hz]; recorded [s] (first to last stamp); static: `core.static_detect.StaticResult`; gaps:
+    count; dropped: reasons; warnings: text.
+    """
 
     source: str
     result: object
@@ -60,9 +63,12 @@ def _runs(t, dt, last_t):
 
 
 class _Feeder:
-    """Feeds chunks to an accumulator (and window statistics), splitting at gaps.  Samples
-    missing inside a segment are counted from its span: round(span / dt) + 1 - samples (robust
-    to stamp jitter, which a per-step test would count as losses)."""
+    """
+    Feeds chunks to an accumulator (and window statistics), splitting at gaps.
+
+    Samples missing inside a segment are counted from its span: round(span / dt) + 1 - samples
+    (robust to stamp jitter, which a per-step test would count as losses).
+    """
 
     def __init__(self, dt, stats=None):
         self.dt = dt
@@ -116,9 +122,11 @@ def _dropped_text(source):
 
 
 def sample_interval(t):
-    """The nominal sample interval of stamps t [s]: the mean of the steps within half an
+    """
+    The nominal sample interval of stamps t [s]: the mean of the steps within half an
     interval of their median (lost samples and outliers left out; the window is symmetric,
-    so symmetric jitter does not bias it)."""
+    so symmetric jitter does not bias it).
+    """
     steps = np.diff(t)
     dt0 = float(np.median(steps))
     near = steps[np.abs(steps - dt0) <= 0.5 * dt0]

@@ -1,4 +1,5 @@
-"""`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
+"""
+`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
 stack, monitor, allan).
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
@@ -24,9 +25,9 @@ import math
 import pathlib
 import sys
 
-from gnss_ins_fusion.apps.cli_params import (  # noqa: F401 (load_params: public)
-    load_params, params_from_args as _params, shortcut as _shortcut,
-    tight_and_nav as _tight_and_nav)
+from gnss_ins_fusion.apps.cli_params import (load_params, params_from_args as _params,
+                                             shortcut as _shortcut,
+                                             tight_and_nav as _tight_and_nav)
 
 
 def cmd_replay(a):

@@ -1,4 +1,5 @@
-"""The demo: a simulated drive through the real `fusion_node` over DDS, against the truth.
+"""
+The demo: a simulated drive through the real `fusion_node` over DDS, against the truth.
 
     gnss-ins-fusion demo [--out out/demo] [--duration 600] [--imu-rate 100] [--seed 0]
 

@@ -1,4 +1,5 @@
-"""Plots a person wants (tooling only: needs matplotlib, which the engine never imports).
+"""
+Plots a person wants (tooling only: needs matplotlib, which the engine never imports).
 
 `plot_run` draws the trajectory (against the truth and the GNSS fixes when known) and, in
 time, the north, east, down and heading errors with the filter's +-3-sigma bounds; GNSS
@@ -7,10 +8,9 @@ outages are shaded red and GNSS faults orange.  Without truth the bounds alone a
 
 import math
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 # (label, error column of evaluation.nav_errors = covariance index, unit scale, unit)
 _PANELS = (('north error', 0, 1.0, 'm'), ('east error', 1, 1.0, 'm'),
@@ -19,9 +19,13 @@ _PANELS = (('north error', 0, 1.0, 'm'), ('east error', 1, 1.0, 'm'),
 
 def plot_run(path, est, truth=None, fixes=None, P=None, outages=(), faults=(),
              title='gnss_ins_fusion'):
-    """Write a PNG.  ``est``/``truth``: `evaluation.Trajectory`-like (t, lat, lon, h,
-    vel_ned, quat_nb); ``fixes``: (lat, lon, h) arrays [rad, rad, m]; ``P``: (N, >=9, >=9)
-    covariance at est.t in the POS, VEL, ATT order [m^2, (m/s)^2, rad^2]."""
+    """
+    Write a PNG.
+
+    ``est``/``truth``: `evaluation.Trajectory`-like (t, lat, lon, h, vel_ned, quat_nb); ``fixes``:
+    (lat, lon, h) arrays [rad, rad, m]; ``P``: (N, >=9, >=9) covariance at est.t in the POS, VEL,
+    ATT order [m^2, (m/s)^2, rad^2].
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

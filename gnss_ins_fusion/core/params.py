@@ -11,8 +11,8 @@ A default of None means unset: an IMU noise key then comes from the grade preset
 import math
 
 from gnss_ins_fusion.core.nav.imu_grades import PRESETS
-from gnss_ins_fusion.core.param_spec import (
-    FUSION_NODE, MONITOR, MONITOR_NODE, ParamSpec, PROGRAMS, REPLAY, validate as _validate)
+from gnss_ins_fusion.core.param_spec import (FUSION_NODE, MONITOR, MONITOR_NODE, ParamSpec,
+                                             PROGRAMS, REPLAY, validate as _validate)
 
 KINDS = ('gnss_pos', 'gnss_vel', 'gnss_raw', 'nhc', 'zupt', 'zaru', 'odom', 'attitude',
          'heading')

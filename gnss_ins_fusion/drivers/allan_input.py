@@ -1,4 +1,5 @@
-"""IMU samples for the Allan analysis, streamed from a ROS 1 / ROS 2 bag or a CSV file.
+"""
+IMU samples for the Allan analysis, streamed from a ROS 1 / ROS 2 bag or a CSV file.
 
 `ImuSource(path, topic).chunks()` yields (t [s], x (n, 6)): gyro x, y, z [rad/s] and accel
 x, y, z [m/s^2] in the message's own frame (sensor_msgs/Imu: REP-103 body axes), in stamp

@@ -1,4 +1,5 @@
-"""Accuracy of a recorded run against the ground truth in a bag (node and replay alike).
+"""
+Accuracy of a recorded run against the ground truth in a bag (node and replay alike).
 
     gnss-ins-fusion evaluate OUT_BAG --truth IN_BAG [--json M.json] [--plot P.png]
 
@@ -16,13 +17,12 @@ import dataclasses
 import math
 import pathlib
 
-import numpy as np
-
-from gnss_ins_fusion.msgs import stamps
 from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
-from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
+from gnss_ins_fusion.msgs import stamps
+import numpy as np
 
 TRUTH_FIX = '/ground_truth/fix'
 TRUTH_ODOM = '/ground_truth/odometry'
@@ -44,8 +44,10 @@ def open_bag(path):
 
 
 class TruthCollector:
-    """Collects /ground_truth/fix and /ground_truth/odometry messages into a Trajectory, in
-    bounded memory (`BoundedRecord`: beyond `TRUTH_ROWS` pairs the rate halves)."""
+    """
+    Collects /ground_truth/fix and /ground_truth/odometry messages into a Trajectory, in
+    bounded memory (`BoundedRecord`: beyond `TRUTH_ROWS` pairs the rate halves).
+    """
 
     def __init__(self, capacity=None):
         cap = TRUTH_ROWS if capacity is None else capacity
@@ -88,8 +90,10 @@ class TruthCollector:
 
 
 def odometry_attitude_velocity(msg):
-    """(quat_nb [w,x,y,z], vel_ned (3,) [m/s], mat_ned_flu) of a nav_msgs/Odometry whose pose
-    is ENU and whose twist is in the body FLU frame (REP-103/105)."""
+    """
+    (quat_nb [w,x,y,z], vel_ned (3,) [m/s], mat_ned_flu) of a nav_msgs/Odometry whose pose
+    is ENU and whose twist is in the body FLU frame (REP-103/105).
+    """
     o = msg.pose.pose.orientation
     q_nb = frames.quat_enu_flu_to_nb([o.w, o.x, o.y, o.z])
     lin = msg.twist.twist.linear
@@ -124,8 +128,10 @@ class Estimate:
 
 
 def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
-    """Pair the fused NavSatFix and Odometry by header stamp (the node publishes both at the
-    same stamp) into a Trajectory with the published covariance."""
+    """
+    Pair the fused NavSatFix and Odometry by header stamp (the node publishes both at the
+    same stamp) into a Trajectory with the published covariance.
+    """
     fixes, odoms = {}, {}
     with open_bag(bag) as reader:
         conns = [c for c in reader.connections if c.topic in (fix_topic, odom_topic)]
@@ -157,8 +163,10 @@ def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
 
 
 def read_truth_and_fixes(bag, fix_topic='/gnss/fix'):
-    """(truth Trajectory or None, (lat, lon, h) arrays of the GNSS fixes [rad, rad, m],
-    fix stamps [s]) from an input bag."""
+    """
+    (truth Trajectory or None, (lat, lon, h) arrays of the GNSS fixes [rad, rad, m],
+    fix stamps [s]) from an input bag.
+    """
     truth = TruthCollector()
     fix = {k: [] for k in ('t', 'lat', 'lon', 'h')}
     with open_bag(bag) as reader:
@@ -202,9 +210,12 @@ class Evaluation:
 
 def evaluate_bags(out_bag, truth_bag, fix_topic='/gnss/fix', eval_start=60.0,
                   after_outage=30.0, out_fix_topic=OUT_FIX, out_odom_topic=OUT_ODOM):
-    """Evaluate ``out_bag`` against the truth in ``truth_bag``.  Errors count from
-    ``eval_start`` s after the first output; the 'outside' metrics also leave out each
-    outage and the ``after_outage`` s after it (the re-convergence)."""
+    """
+    Evaluate ``out_bag`` against the truth in ``truth_bag``.
+
+    Errors count from ``eval_start`` s after the first output; the 'outside' metrics also leave out
+    each outage and the ``after_outage`` s after it (the re-convergence).
+    """
     truth, fixes, fix_t = read_truth_and_fixes(truth_bag, fix_topic)
     if truth is None:
         raise ValueError(f'{truth_bag}: no ground truth ({TRUTH_FIX} and {TRUTH_ODOM})')

@@ -1,4 +1,5 @@
-"""The replay's first stage: a bag's messages turned into core inputs, in recording order.
+"""
+The replay's first stage: a bag's messages turned into core inputs, in recording order.
 
 `read_events` reads the bag (rosbags), decodes each message (the hot topics straight from CDR,
 `gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`msgs.imu_in`, `gnss_in`, ...) into events,
@@ -22,13 +23,12 @@ core.
 import collections
 import dataclasses
 
-import numpy as np
-
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
+from gnss_ins_fusion.drivers.bag_eval import open_bag, TruthCollector
 from gnss_ins_fusion.msgs import cdr
 from gnss_ins_fusion.msgs import gnss_in, imu_in, obs_cloud, stamps, wheel_in
-from gnss_ins_fusion.drivers.bag_eval import TruthCollector, open_bag
-from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.msgs.input_guard import InputGuard
+import numpy as np
 
 IMU, FIX, MEAS, REJECT, INPUTS, TRUTH = range(6)
 _BATCH = 1000          # events per batch (one queue transfer in the helper)
@@ -37,7 +37,8 @@ _QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
 
 def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 10.0),
                 nav=(None, None), require_imu=True, max_stamp_ahead=1.0):
-    """Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
+    """
+    Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
 
     ``topics``: a `replay.ReplayTopics`; ``cfg``: the `EngineConfig` (lever arm, AHRS and
     odometry settings, ``gnss_mode``: loose reads ``topics.fix``, tight the observation
@@ -146,7 +147,8 @@ def _imu_events(out, topic, fast, msg, mount, cfg):
 
 
 class HelperReader:
-    """`read_events` in a forked helper process; batches arrive through a bounded queue.
+    """
+    `read_events` in a forked helper process; batches arrive through a bounded queue.
 
     With ``output`` = (path, topics, frame_id, child_frame_id) the helper also writes the
     replay's output bag: `put` sends it a `bag_output.BagOutput` batch (the sink interface),

@@ -1,4 +1,5 @@
-"""The replay's last stage: the outputs encoded and written to a ROS 2 bag (rosbags writer).
+"""
+The replay's last stage: the outputs encoded and written to a ROS 2 bag (rosbags writer).
 
 Written: ``topics.out_odom`` nav_msgs/Odometry, ``topics.out_fix`` sensor_msgs/NavSatFix and
 ``topics.out_diag`` diagnostic_msgs/DiagnosticArray.  Odometry comes in at the IMU rate as
@@ -19,10 +20,9 @@ import collections
 import itertools
 import pathlib
 
-import numpy as np
-
 from gnss_ins_fusion.msgs import cdr
 from gnss_ins_fusion.msgs import fix_out, odometry, stamps
+import numpy as np
 
 _BATCH = 2000       # odometry rows per batch
 
@@ -47,10 +47,12 @@ class _BagWriter:
         self.counts[topic] += 1
 
     def write_many(self, topic, stamps_ns, datas):
-        """Many messages of one topic, in time order: one sqlite ``executemany`` where the
+        """
+        Many messages of one topic, in time order: one sqlite ``executemany`` where the
         writer is rosbags' sqlite3 storage without per-message compression (the insert
         `rosbags.rosbag2.storage_sqlite3` makes per message, with the writer's counts and time
-        range kept), else one `Writer.write` each."""
+        range kept), else one `Writer.write` each.
+        """
         conn = self.conns[topic]
         w = self.w
         cursor = getattr(getattr(w, 'storage', None), 'cursor', None)
@@ -73,8 +75,10 @@ class _BagWriter:
 
 
 class BatchWriter:
-    """Converts, encodes and writes `BagOutput` batches into the bag at ``path``: in the
-    replay's own process, or in its reader process (`bag_input.HelperReader`)."""
+    """
+    Converts, encodes and writes `BagOutput` batches into the bag at ``path``: in the
+    replay's own process, or in its reader process (`bag_input.HelperReader`).
+    """
 
     def __init__(self, path, topics, frame_id, child_frame_id):
         self.topics = topics
@@ -97,7 +101,8 @@ class BatchWriter:
 
 
 class BagOutput:
-    """The outputs of a replay into a new bag at ``path``; set ``idx`` and ``datum`` (the
+    """
+    The outputs of a replay into a new bag at ``path``; set ``idx`` and ``datum`` (the
     error-state layout and the ENU origin) before the first odometry.
 
     ``sink``: where the batches go (``put(batch)``, ``close() -> counts``); None: a
@@ -123,8 +128,10 @@ class BagOutput:
         self._others = []
 
     def odometry(self, t, pva, w_comp, P):
-        """One odometry output: the engine's `output_row` and its covariance (the same
-        array object while the covariance does not change)."""
+        """
+        One odometry output: the engine's `output_row` and its covariance (the same
+        array object while the covariance does not change).
+        """
         if P is not self._last_P:
             self._Ps.append(P)
             self._last_P = P

@@ -1,4 +1,5 @@
-"""Convert GNSS receiver logs into ROS 2 bags of observation tables (`gnss-ins-fusion convert`).
+"""
+Convert GNSS receiver logs into ROS 2 bags of observation tables (`gnss-ins-fusion convert`).
 
     gnss-ins-fusion convert rinex OBS NAV --out BAG [--topic T] [--frame-id F] [--sat-states]
     gnss-ins-fusion convert gsdc device_gnss.csv --out BAG [--truth ground_truth.csv]
@@ -36,13 +37,12 @@ import pathlib
 import shutil
 import time
 
-import numpy as np
-from rosbags.rosbag2 import Writer
-from rosbags.typesys import Stores, get_typestore
-
-from gnss_ins_fusion.msgs import obs_cloud
 from gnss_ins_fusion.core.gnss import ephemeris, gnss_time, gsdc, obs_table, rinex_nav, rinex_obs
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT
+from gnss_ins_fusion.msgs import obs_cloud
+import numpy as np
+from rosbags.rosbag2 import Writer
+from rosbags.typesys import get_typestore, Stores
 
 TOPIC_OBS = '/gnss/observations'
 TOPIC_TRUTH_FIX = '/ground_truth/fix'
@@ -60,9 +60,12 @@ _NAN = float('nan')
 
 @dataclasses.dataclass
 class ConvertSummary:
-    """What a conversion wrote: ``epochs`` tables with ``rows`` rows in all, ``truth_fixes``
-    ground-truth fixes, ``skipped`` signals by reason, ``notes`` (rows kept with fields left
-    NaN, by reason), ``elapsed_s`` [s]."""
+    """
+    What a conversion wrote.
+
+    ``epochs`` tables with ``rows`` rows in all, ``truth_fixes`` ground-truth fixes, ``skipped``
+    signals by reason, ``notes`` (rows kept with fields left NaN, by reason), ``elapsed_s`` [s].
+    """
 
     out: str
     epochs: int = 0
@@ -82,8 +85,10 @@ class ConvertSummary:
 
 
 def posix_stamp(t_gpst):
-    """GPS time [s] -> the UTC POSIX stamp (sec, nanosec): t - leap seconds + 315964800 s,
-    whole seconds as integers so the fraction keeps the input's precision."""
+    """
+    GPS time [s] -> the UTC POSIX stamp (sec, nanosec): t - leap seconds + 315964800 s,
+    whole seconds as integers so the fraction keeps the input's precision.
+    """
     sec = math.floor(t_gpst)
     nsec = int(round((t_gpst - sec) * 1e9))
     sec, nsec = sec + nsec // 1_000_000_000, nsec % 1_000_000_000
@@ -99,8 +104,10 @@ def _wavelength(sat, slots):
 
 
 def _broadcast(store, sat, t_rx, pr):
-    """(pos, vel, c (clock - group delay), c drift) at transmit time from the broadcast
-    ephemeris, in the ECEF frame of the transmit time; None without an ephemeris."""
+    """
+    (pos, vel, c (clock - group delay), c drift) at transmit time from the broadcast
+    ephemeris, in the ECEF frame of the transmit time; None without an ephemeris.
+    """
     t_sv = t_rx - pr / C_LIGHT
     eph = store.select(sat, t_sv)
     if eph is None:
@@ -118,9 +125,11 @@ def _put_states(table, i, pos, vel, clock_m, drift_m_s):
 
 
 def rinex_tables(header, epochs, store=None, summary=None):
-    """Yield (stamp (sec, nanosec), table) per RINEX epoch (see the module docstring);
+    """
+    Yield (stamp (sec, nanosec), table) per RINEX epoch (see the module docstring);
     ``store``: an `ephemeris.EphemerisStore` for the satellite fields; counts go to
-    ``summary`` (a `ConvertSummary`)."""
+    ``summary`` (a `ConvertSummary`).
+    """
     summary = summary or ConvertSummary('')
     for ep in epochs:
         rows = []
@@ -166,8 +175,10 @@ def rinex_tables(header, epochs, store=None, summary=None):
 
 
 def _gsdc_extras(path, summary):
-    """Per (utcTimeMillis, satellite) of the kept rows: attribute, pseudorange and rate
-    sigmas [m, m/s], carrier phase [cycles], lock time [s]; the other rows are counted."""
+    """
+    Per (utcTimeMillis, satellite) of the kept rows: attribute, pseudorange and rate
+    sigmas [m, m/s], carrier phase [cycles], lock time [s]; the other rows are counted.
+    """
     out = {}
     with open(path, newline='') as fh:
         for r in csv.DictReader(fh):
@@ -233,8 +244,10 @@ def _truth_fixes(types, path, frame_id):
 
 
 def _write(out, streams, summary):
-    """Write the (topic, msgtype, iterable of (stamp, message or table)) streams to a new
-    bag at ``out``, in stamp order; tables become PointCloud2.  A failed write removes it."""
+    """
+    Write the (topic, msgtype, iterable of (stamp, message or table)) streams to a new
+    bag at ``out``, in stamp order; tables become PointCloud2.  A failed write removes it.
+    """
     ts = get_typestore(Stores.ROS2_JAZZY)
     frame = {topic: fr for topic, _, _, fr in streams}
 
@@ -273,9 +286,11 @@ def _new_output(out, *inputs):
 
 def convert_rinex(obs_path, nav_path, out, topic=TOPIC_OBS, frame_id='gnss_link',
                   sat_states=False):
-    """RINEX observation + navigation files -> a bag of observation tables at ``out``;
+    """
+    RINEX observation + navigation files -> a bag of observation tables at ``out``;
     returns the `ConvertSummary`.  ``sat_states``: fill the satellite fields from the
-    navigation file (see the module docstring)."""
+    navigation file (see the module docstring).
+    """
     t0 = time.perf_counter()
     out = _new_output(out, obs_path, nav_path)
     header, epochs = rinex_obs.read_obs(obs_path)
@@ -291,9 +306,12 @@ def convert_rinex(obs_path, nav_path, out, topic=TOPIC_OBS, frame_id='gnss_link'
 
 
 def convert_gsdc(device_path, out, truth=None, topic=TOPIC_OBS, frame_id='gnss_link'):
-    """A GSDC ``device_gnss.csv`` (and its ground truth: ``truth``, or ``ground_truth.csv``
-    beside it when it exists) -> a bag of observation tables (and ``/ground_truth/fix``) at
-    ``out``; returns the `ConvertSummary`."""
+    """
+    A GSDC ``device_gnss.csv`` (and its ground truth.
+
+    ``truth``, or ``ground_truth.csv`` beside it when it exists) -> a bag of observation tables
+    (and ``/ground_truth/fix``) at ``out``; returns the `ConvertSummary`.
+    """
     t0 = time.perf_counter()
     if truth is None and (pathlib.Path(device_path).parent / 'ground_truth.csv').is_file():
         truth = pathlib.Path(device_path).parent / 'ground_truth.csv'

@@ -1,4 +1,5 @@
-"""`gnss-ins-fusion monitor`: the integrity monitor over a recorded bag, offline.
+"""
+`gnss-ins-fusion monitor`: the integrity monitor over a recorded bag, offline.
 
     gnss-ins-fusion monitor IN_BAG [--config YAML] [--tight --nav NAV] [--json OUT]
 
@@ -28,8 +29,10 @@ import numpy as np
 
 @dataclasses.dataclass
 class MonitorSummary:
-    """``verdicts`` [(t, MonitorResult)]; ``counters`` of the session; ``excluded_by_sat``;
-    ``with_imu``: whether the INS prediction was available; ``rejected`` inputs."""
+    """
+    ``verdicts`` [(t, MonitorResult)]; ``counters`` of the session; ``excluded_by_sat``;
+    ``with_imu``: whether the INS prediction was available; ``rejected`` inputs.
+    """
 
     verdicts: list
     counters: dict

@@ -1,4 +1,5 @@
-"""Offline replay: a ROS 1 or ROS 2 bag through the engine, into a ROS 2 bag and metrics.
+"""
+Offline replay: a ROS 1 or ROS 2 bag through the engine, into a ROS 2 bag and metrics.
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
 
@@ -105,8 +106,10 @@ class ReplayResult:
 
 
 class _Track:
-    """Distance travelled and the largest step between successive 0.1 s outputs, summed as
-    they come (the solution record thins out on long bags; a jump must still show)."""
+    """
+    Distance travelled and the largest step between successive 0.1 s outputs, summed as
+    they come (the solution record thins out on long bags; a jump must still show).
+    """
 
     def __init__(self):
         self.prev = None
@@ -150,6 +153,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         when there is a second core
     nav_files : RINEX navigation files besides ``input.nav_file``, for ``gnss.mode`` tight
         when the observation tables carry no satellite states
+
     """
     p, _ = validate(params or {}, REPLAY)
     cfg = engine_config(p)

@@ -1,4 +1,5 @@
-"""Write a static IMU recording (`sim.static_imu.StaticImu`) as a ROS 2 bag or a CSV file,
+"""
+Write a static IMU recording (`sim.static_imu.StaticImu`) as a ROS 2 bag or a CSV file,
 streamed chunk by chunk (10 h at 400 Hz in bounded memory).
 
 Bag: /imu/data sensor_msgs/Imu, frame ``imu_link``, body FLU (REP-103; the simulator's FRD
@@ -9,15 +10,14 @@ variances.  The CDR bytes are built with numpy from one template (the layout of
 CSV: ``t,gx,gy,gz,ax,ay,az`` [s, rad/s, m/s^2], body FLU, t = time_offset + t.
 """
 
-import struct
 from pathlib import Path
-
-import numpy as np
+import struct
 
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.drivers.sim_bag import DEFAULT_TIME_OFFSET, TOPIC_IMU
 from gnss_ins_fusion.sim.imu_errors import noise_sigmas
 from gnss_ins_fusion.sim.static_imu import StaticImu
+import numpy as np
 
 FRAME = b'imu_link\x00'
 # encapsulation, stamp (8), frame_id length (4) + bytes, padding to 8 after the header
@@ -57,8 +57,10 @@ def encode_chunk(template, stamp_ns, gyro_flu, accel_flu):
 
 def write_static(path, spec, duration, rate, seed=0, bias_model='flicker', fmt=None,
                  time_offset=DEFAULT_TIME_OFFSET, storage='sqlite3', **static_kwargs):
-    """Write ``duration`` [s] at ``rate`` [Hz] to ``path`` (a bag directory, or CSV when
-    ``fmt='csv'`` or the name ends in .csv); returns the number of samples."""
+    """
+    Write ``duration`` [s] at ``rate`` [Hz] to ``path`` (a bag directory, or CSV when
+    ``fmt='csv'`` or the name ends in .csv); returns the number of samples.
+    """
     path = Path(path)
     fmt = fmt or ('csv' if path.suffix.lower() == '.csv' else 'bag')
     sim = StaticImu(spec, rate, seed=seed, bias_model=bias_model, **static_kwargs)

@@ -1,4 +1,5 @@
-"""Direct CDR codecs for the replay's hot topics: decode sensor_msgs/Imu, encode nav_msgs/
+"""
+Direct CDR codecs for the replay's hot topics: decode sensor_msgs/Imu, encode nav_msgs/
 Odometry and sensor_msgs/NavSatFix, from and to the bytes a ROS 2 bag stores.
 
 Why: at 200 Hz, building message objects and walking them field by field costs several
@@ -33,9 +34,11 @@ def _string(buf, text):
 
 
 def decode_imu(raw):
-    """(sec, nanosec, values) of a little-endian CDR sensor_msgs/Imu, values the 37 doubles
+    """
+    (sec, nanosec, values) of a little-endian CDR sensor_msgs/Imu, values the 37 doubles
     (orientation x, y, z, w; its covariance; angular velocity x, y, z; covariance; linear
-    acceleration x, y, z; covariance), or None when ``raw`` is not one."""
+    acceleration x, y, z; covariance), or None when ``raw`` is not one.
+    """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
     sec, nsec = _STAMP.unpack_from(raw, 4)
@@ -47,8 +50,10 @@ def decode_imu(raw):
 
 
 def header_frame_id(raw):
-    """The UTF-8 bytes of the header frame_id of a little-endian CDR message that starts
-    with a std_msgs/Header (Imu, NavSatFix, Odometry ...), or None when ``raw`` is not one."""
+    """
+    The UTF-8 bytes of the header frame_id of a little-endian CDR message that starts
+    with a std_msgs/Header (Imu, NavSatFix, Odometry ...), or None when ``raw`` is not one.
+    """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
     n = _U32.unpack_from(raw, 12)[0]
@@ -64,8 +69,10 @@ def _after_string(raw, offset):
 
 
 def decode_navsatfix(raw):
-    """(sec, nanosec, status, latitude, longitude, altitude) of a little-endian CDR
-    sensor_msgs/NavSatFix [deg, deg, m], or None when ``raw`` is not one."""
+    """
+    (sec, nanosec, status, latitude, longitude, altitude) of a little-endian CDR
+    sensor_msgs/NavSatFix [deg, deg, m], or None when ``raw`` is not one.
+    """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
     sec, nsec = _STAMP.unpack_from(raw, 4)
@@ -78,9 +85,11 @@ def decode_navsatfix(raw):
 
 
 def decode_odometry(raw):
-    """(sec, nanosec, frame_id, the 85 values after the frame ids: pose, its covariance,
+    """
+    (sec, nanosec, frame_id, the 85 values after the frame ids: pose, its covariance,
     twist, its covariance, as `odometry.ODOM_VALUES`) of a little-endian CDR
-    nav_msgs/Odometry, or None when ``raw`` is not one."""
+    nav_msgs/Odometry, or None when ``raw`` is not one.
+    """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
     sec, nsec = _STAMP.unpack_from(raw, 4)
@@ -98,8 +107,10 @@ def decode_odometry(raw):
 
 
 def decode_odometry_pose_twist(raw):
-    """(sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)) of a little-endian
-    CDR nav_msgs/Odometry, or None when ``raw`` is not one."""
+    """
+    (sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)) of a little-endian
+    CDR nav_msgs/Odometry, or None when ``raw`` is not one.
+    """
     got = decode_odometry(raw)
     if got is None:
         return None
@@ -108,9 +119,11 @@ def decode_odometry_pose_twist(raw):
 
 
 class OdometryEncoder:
-    """nav_msgs/Odometry CDR bytes for fixed frame ids: header stamp, then 85 doubles (pose
+    """
+    nav_msgs/Odometry CDR bytes for fixed frame ids: header stamp, then 85 doubles (pose
     position 3, orientation x, y, z, w, covariance 36, twist linear 3, angular 3,
-    covariance 36)."""
+    covariance 36).
+    """
 
     def __init__(self, frame_id, child_frame_id):
         buf = bytearray()
@@ -123,8 +136,12 @@ class OdometryEncoder:
         self._values = struct.Struct('<85d')
 
     def encode_many(self, sec, nanosec, values):
-        """Many messages at once: ``sec``, ``nanosec`` (N,) and ``values`` (N, 85) in the
-        order above; returns a list of N bytes objects."""
+        """
+        Many messages at once.
+
+        ``sec``, ``nanosec`` (N,) and ``values`` (N, 85) in the order above; returns a list of N
+        bytes objects.
+        """
         import numpy as np
         n = len(sec)
         rows = np.empty((n, len(self._buf)), dtype=np.uint8)

@@ -1,4 +1,5 @@
-"""Inbound GNSS messages: sensor_msgs/NavSatFix -> `GnssPosition`, geometry_msgs/
+"""
+Inbound GNSS messages: sensor_msgs/NavSatFix -> `GnssPosition`, geometry_msgs/
 TwistWithCovarianceStamped -> `GnssVelocity`.
 
 NavSatFix covariance in ENU [m^2] (the message definition), velocity in ENU; both become the
@@ -7,11 +8,10 @@ core's NED.  Each function returns the measurement or (None, reason).
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.msgs.stamps import stamp_to_sec
+import numpy as np
 
 # sensor_msgs/NavSatStatus.STATUS_NO_FIX and NavSatFix.COVARIANCE_TYPE_UNKNOWN / _KNOWN
 STATUS_NO_FIX = -1
@@ -25,7 +25,8 @@ def _vec3(v):
 
 
 def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
-    """sensor_msgs/NavSatFix -> `GnssPosition` (antenna), or (None, reason).
+    """
+    sensor_msgs/NavSatFix -> `GnssPosition` (antenna), or (None, reason).
 
     Rejected: status NO_FIX; non-finite or out-of-range latitude/longitude/altitude; a known
     covariance that is not positive definite.  An unknown covariance (type 0, or all zeros) is
@@ -57,9 +58,11 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
 
 
 def twist_velocity(msg, lever_arm=None):
-    """geometry_msgs/TwistWithCovarianceStamped (ENU linear velocity) -> `GnssVelocity`, or
+    """
+    geometry_msgs/TwistWithCovarianceStamped (ENU linear velocity) -> `GnssVelocity`, or
     (None, reason): non-finite values, a speed above `MAX_SPEED`, a covariance that is all
-    zeros (unknown) or not positive definite."""
+    zeros (unknown) or not positive definite.
+    """
     t = stamp_to_sec(msg.header.stamp)
     v_enu = _vec3(msg.twist.twist.linear)
     cov = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)[:3, :3]

@@ -1,4 +1,5 @@
-"""What the engine says about its own health, for /diagnostics (node and replay alike).
+"""
+What the engine says about its own health, for /diagnostics (node and replay alike).
 
 `engine_status` returns (level, message, values): level 0 OK, 1 WARN, 2 ERROR as in
 diagnostic_msgs/DiagnosticStatus; values are strings keyed by name.

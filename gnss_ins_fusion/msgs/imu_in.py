@@ -1,4 +1,5 @@
-"""Inbound sensor_msgs/Imu -> the core's IMU sample (FRD, SI) and AHRS attitude aiding.
+"""
+Inbound sensor_msgs/Imu -> the core's IMU sample (FRD, SI) and AHRS attitude aiding.
 
 Works on any object with the standard field names (rclpy or rosbags messages) and on the
 values `cdr.decode_imu` reads.  The Imu is in the IMU's own frame, rotated into the body
@@ -9,27 +10,29 @@ reports rejections.
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.aiding.ahrs import ahrs_aiding
 from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, mat_to_quat, quat_to_mat
 from gnss_ins_fusion.msgs.stamps import stamp_to_sec
+import numpy as np
 
 _NO_RATES = 'no angular velocity or acceleration (covariance[0] = -1)'
 
 
 def imu_mount(rpy_deg):
-    """The mounting rotation ``mat_flu_imu`` (body FLU <- IMU frame) from the IMU's roll,
+    """
+    The mounting rotation ``mat_flu_imu`` (body FLU <- IMU frame) from the IMU's roll,
     pitch and yaw in the body frame [deg], as nested tuples for the per-sample scalar code;
-    None for None or an IMU along the body axes (0, 0, 0)."""
+    None for None or an IMU along the body axes (0, 0, 0).
+    """
     if rpy_deg is None or not any(rpy_deg):
         return None
     return tuple(map(tuple, euler_to_mat(*(math.radians(a) for a in rpy_deg)).tolist()))
 
 
 def imu_sample(msg, mat_flu_imu=None):
-    """sensor_msgs/Imu -> (t, gyro_frd, accel_frd) in SI, or (None, reason).
+    """
+    sensor_msgs/Imu -> (t, gyro_frd, accel_frd) in SI, or (None, reason).
 
     ``mat_flu_imu`` (3x3) rotates vectors from the IMU's frame into the vehicle body frame
     (FLU); None means the IMU is mounted along the body axes.
@@ -40,11 +43,15 @@ def imu_sample(msg, mat_flu_imu=None):
 
 
 def imu_inputs(fast, msg, mat_flu_imu=None):
-    """An Imu decoded directly (``fast``: `cdr.decode_imu` output) or, when that is None, the
-    message object ``msg``: (sample or None, why, orientation values x, y, z, w, covariance 9)
-    with the sample as `imu_sample` gives it.  A rate or specific-force covariance[0] of -1
-    means "no such data" (sensor_msgs/Imu definition): rejected.  The covariances are not
-    used otherwise; the noise model comes from the imu.* parameters."""
+    """
+    An Imu decoded directly (``fast``.
+
+    `cdr.decode_imu` output) or, when that is None, the message object ``msg``: (sample or None,
+    why, orientation values x, y, z, w, covariance 9) with the sample as `imu_sample` gives it.  A
+    rate or specific-force covariance[0] of -1 means "no such data" (sensor_msgs/Imu definition):
+    rejected.  The covariances are not used otherwise; the noise model comes from the imu.*
+    parameters.
+    """
     if fast:
         v = fast[2]
         if v[16] == -1.0 or v[28] == -1.0:
@@ -60,8 +67,10 @@ def imu_inputs(fast, msg, mat_flu_imu=None):
 
 
 def imu_values(t, w, f, mat_flu_imu=None):
-    """`imu_sample` on plain values: rates ``w`` [rad/s] and specific force ``f`` [m/s^2] in
-    the IMU frame -> (t, gyro_frd, accel_frd) as float tuples, or (None, reason)."""
+    """
+    `imu_sample` on plain values: rates ``w`` [rad/s] and specific force ``f`` [m/s^2] in
+    the IMU frame -> (t, gyro_frd, accel_frd) as float tuples, or (None, reason).
+    """
     x = t + w[0] + w[1] + w[2] + f[0] + f[1] + f[2]
     if x - x != 0.0:                       # NaN or Inf in any of the seven
         return None, 'non-finite IMU field'
@@ -79,7 +88,8 @@ def imu_values(t, w, f, mat_flu_imu=None):
 
 
 def imu_orientation(msg, mat_flu_imu=None):
-    """The driver's orientation as (quat_nb FRD->NED, 3x3 covariance [rad^2]), or (None, why).
+    """
+    The driver's orientation as (quat_nb FRD->NED, 3x3 covariance [rad^2]), or (None, why).
 
     sensor_msgs/Imu orientation is the IMU frame relative to an ENU world frame; a
     covariance[0] of -1 means "no orientation" per the message definition.

@@ -1,4 +1,5 @@
-"""Checks on input messages that need more than the message itself, and the one way
+"""
+Checks on input messages that need more than the message itself, and the one way
 rejections are counted and reported (the node and the replay share it; no ROS imports).
 
 Header rules, per topic (`InputGuard.header`):
@@ -19,7 +20,8 @@ import time
 
 
 class InputGuard:
-    """Per-topic header checks and rejection counting (see the module docstring).
+    """
+    Per-topic header checks and rejection counting (see the module docstring).
 
     ``expected_frames``: {topic: frame_id}, '' or absent to take the first one seen;
     ``warn``: a callable taking one line (a logger's warning), or None for silence.
@@ -36,7 +38,8 @@ class InputGuard:
         self._warn_next = {}
 
     def header(self, topic, sec, nanosec, frame_id, received=None):
-        """'' when the header passes, else the reason (not yet counted: see `reject`).
+        """
+        '' when the header passes, else the reason (not yet counted: see `reject`).
 
         ``frame_id`` may be str or the UTF-8 bytes of one (the direct CDR path); ``received``
         [s]: the receiving clock's time, None or 0 when unknown (a sim clock not yet
@@ -98,8 +101,10 @@ class InputGuard:
 
 
 def receiving_clock(node):
-    """A function giving the receiving time [s] for the stamp check: the node's clock with
-    use_sim_time (the sim clock), else the wall clock (much cheaper per message)."""
+    """
+    A function giving the receiving time [s] for the stamp check: the node's clock with
+    use_sim_time (the sim clock), else the wall clock (much cheaper per message).
+    """
     if node.get_parameter('use_sim_time').value:
         clock = node.get_clock()
         return lambda: clock.now().nanoseconds * 1e-9

@@ -1,4 +1,5 @@
-"""What the `integrity_monitor` node does with its inputs, without ROS: the INS prediction
+"""
+What the `integrity_monitor` node does with its inputs, without ROS: the INS prediction
 from the fusion node's odometry, each GNSS epoch tested against it (or by snapshot RAIM
 when there is none), the verdicts counted.
 
@@ -19,18 +20,22 @@ the figures it reports are the node's.
 
 import collections
 
-from gnss_ins_fusion.msgs import odometry
-from gnss_ins_fusion.msgs import prediction
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import StateIndex
 from gnss_ins_fusion.core.nav.strapdown import PVA_POS
+from gnss_ins_fusion.msgs import odometry
+from gnss_ins_fusion.msgs import prediction
 
 _ODOM_KEEP = 64          # odometry messages kept (at 1 kHz, 64 ms)
 
 
 class MonitorSession:
-    """See the module docstring.  ``counters``: epochs by mode and status, exclusions per
-    satellite, alerts; ``last``: the last `MonitorResult` with its stamp."""
+    """
+    See the module docstring.
+
+    ``counters``: epochs by mode and status, exclusions per satellite, alerts; ``last``: the last
+    `MonitorResult` with its stamp.
+    """
 
     def __init__(self, cfg, max_prediction_age=0.5, datum=None):
         self.cfg = cfg
@@ -51,8 +56,10 @@ class MonitorSession:
             self._odom.clear()
 
     def add_odometry(self, t, values):
-        """One odometry (stamp [s], the 85 `ODOM_VALUES`); a stamp that goes back (a
-        restarted fusion node, a bag loop) starts the history again."""
+        """
+        One odometry (stamp [s], the 85 `ODOM_VALUES`); a stamp that goes back (a
+        restarted fusion node, a bag loop) starts the history again.
+        """
         if self._odom and t < self._odom[-1][0]:
             self._odom.clear()
             self.monitor.reset()
@@ -76,8 +83,10 @@ class MonitorSession:
         return None
 
     def waiting_for(self, t):
-        """True while no odometry at or after ``t`` has arrived (the node holds an epoch
-        until the prediction for it exists, or until it times out)."""
+        """
+        True while no odometry at or after ``t`` has arrived (the node holds an epoch
+        until the prediction for it exists, or until it times out).
+        """
         return not self._odom or self._odom[-1][0] < t - 1e-6
 
     def check_observations(self, meas):
@@ -90,8 +99,10 @@ class MonitorSession:
         return self._count(meas.time, res)
 
     def check_fix(self, fix):
-        """Test a `GnssPosition` fix: the 3-D test against the prediction and the jump
-        test; the jump test alone without a prediction."""
+        """
+        Test a `GnssPosition` fix: the 3-D test against the prediction and the jump
+        test; the jump test alone without a prediction.
+        """
         pred = self.prediction(fix.time)
         if pred is None:
             res = self.monitor.check_fix(fix)
@@ -115,10 +126,12 @@ class MonitorSession:
 
 
 class NodeScreen:
-    """`runner.run`'s ``screen``: the node's monitor on the engine's own odometry (the values
+    """
+    `runner.run`'s ``screen``: the node's monitor on the engine's own odometry (the values
     `fusion_node` would publish, `odometry.OdometryValues`), for the simulator harness
     and offline bags (`monitor_bag`).  ``screen`` False: verdicts only, the engine gets the
-    epochs as they came."""
+    epochs as they came.
+    """
 
     def __init__(self, cfg, screen=True):
         self.session = MonitorSession(cfg)
@@ -145,9 +158,11 @@ class NodeScreen:
 
 
 def level_of(res):
-    """The /diagnostics level of a verdict: 0 OK, 1 WARN (exclusions, or the protection
+    """
+    The /diagnostics level of a verdict: 0 OK, 1 WARN (exclusions, or the protection
     levels above the alert limits), 2 ERROR (the epoch failed and could not be repaired, or
-    was passed on after too many such)."""
+    was passed on after too many such).
+    """
     if res is None:
         return 1
     if res.status == 'alert':

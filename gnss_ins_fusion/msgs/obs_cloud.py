@@ -1,17 +1,19 @@
-"""The GNSS observation table (`gnss_ins_fusion.core.gnss.obs_table`, the schema) as a
-sensor_msgs/PointCloud2: height 1, one point per satellite signal, little-endian, dense."""
+"""
+The GNSS observation table (`gnss_ins_fusion.core.gnss.obs_table`, the schema) as a
+sensor_msgs/PointCloud2: height 1, one point per satellite signal, little-endian, dense.
+"""
 
 import array
-
-import numpy as np
 
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.msgs.stamps import stamp_pair, stamp_to_sec
+import numpy as np
 
 
 def obs_table_pointcloud2_values(table):
-    """The PointCloud2 content of an observation table.
+    """
+    The PointCloud2 content of an observation table.
 
     Returns
     -------
@@ -19,12 +21,14 @@ def obs_table_pointcloud2_values(table):
     point_step : int   [bytes]
     data : bytes
     width : int   number of points (rows)
+
     """
     return obs_table.encode(table)
 
 
 def obs_table_to_pointcloud2(msg, table, stamp_sec, frame_id='gnss_link', point_field=None):
-    """Write an observation table into the sensor_msgs/PointCloud2 ``msg`` (rclpy or rosbags).
+    """
+    Write an observation table into the sensor_msgs/PointCloud2 ``msg`` (rclpy or rosbags).
 
     Parameters
     ----------
@@ -41,6 +45,7 @@ def obs_table_to_pointcloud2(msg, table, stamp_sec, frame_id='gnss_link', point_
         The PointField class (keyword arguments name, offset, datatype, count); default
         rclpy's ``sensor_msgs.msg.PointField``.  Pass the typestore's for a rosbags message
         (or use `obs_table_pointcloud2_rosbags`).
+
     """
     fields, step, data, width = obs_table_pointcloud2_values(table)
     if point_field is None:
@@ -61,8 +66,10 @@ def obs_table_to_pointcloud2(msg, table, stamp_sec, frame_id='gnss_link', point_
 
 
 def obs_table_pointcloud2_rosbags(types, table, stamp_sec, frame_id='gnss_link'):
-    """A new rosbags sensor_msgs/PointCloud2 holding the table (`obs_table_to_pointcloud2`);
-    ``types`` is a rosbags typestore's ``types`` mapping (e.g. of ``Stores.ROS2_JAZZY``)."""
+    """
+    A new rosbags sensor_msgs/PointCloud2 holding the table (`obs_table_to_pointcloud2`);
+    ``types`` is a rosbags typestore's ``types`` mapping (e.g. of ``Stores.ROS2_JAZZY``).
+    """
     stamp = types['builtin_interfaces/msg/Time'](sec=0, nanosec=0)
     msg = types['sensor_msgs/msg/PointCloud2'](
         header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=frame_id), height=1,
@@ -73,7 +80,8 @@ def obs_table_pointcloud2_rosbags(types, table, stamp_sec, frame_id='gnss_link')
 
 
 def obs_table_from_pointcloud2(msg):
-    """sensor_msgs/PointCloud2 (rclpy or rosbags) -> (observation table, '') or (None, why).
+    """
+    sensor_msgs/PointCloud2 (rclpy or rosbags) -> (observation table, '') or (None, why).
 
     Decoded by `obs_table.decode` (fields found by name; unknown fields ignored, missing
     optional ones NaN).  Refused with a reason: big-endian data, a missing required field, a

@@ -1,4 +1,5 @@
-"""Another node's INS solution (nav_msgs/Odometry) as the prediction the integrity monitor
+"""
+Another node's INS solution (nav_msgs/Odometry) as the prediction the integrity monitor
 tests GNSS epochs against: the navigation state and error covariance of the core's models.
 
 The Odometry is read as `fusion_node` writes it (REP-103/105, `odometry.ODOM_VALUES`):
@@ -16,11 +17,10 @@ benchmarks pass the same values from `odometry.OdometryValues`.
 import dataclasses
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth, frames
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.msgs.odometry import enu_frame, ODOM_VALUES, pose_index
+import numpy as np
 
 
 @dataclasses.dataclass
@@ -32,9 +32,11 @@ class Prediction:
     idx: object
 
     def at(self, t, accel_sigma=1.0):
-        """The prediction moved to time ``t`` [s] at constant velocity: r' = r + v dt, and
+        """
+        The prediction moved to time ``t`` [s] at constant velocity: r' = r + v dt, and
         P' = F P F^T + Q with F = [[I, dt I], [0, I]] on the position and velocity blocks and
-        an acceleration of ``accel_sigma`` [m/s^2] (white) in Q [Groves eq. 9.148 form]."""
+        an acceleration of ``accel_sigma`` [m/s^2] (white) in Q [Groves eq. 9.148 form].
+        """
         dt = float(t) - self.nav.t
         if dt == 0.0:
             return self
@@ -57,9 +59,11 @@ class Prediction:
 
 
 def from_odometry(t, values, datum, idx, lever_arm=(0.0, 0.0, 0.0)):
-    """A `Prediction` from the 85 Odometry values (`odometry.ODOM_VALUES`) stamped ``t``
+    """
+    A `Prediction` from the 85 Odometry values (`odometry.ODOM_VALUES`) stamped ``t``
     [s], the ENU ``datum`` (lat, lon [rad], h [m]) and the error-state layout ``idx``;
-    None when the values are not finite or the covariance is not usable."""
+    None when the values are not finite or the covariance is not usable.
+    """
     v = np.asarray(values, dtype=float)
     if v.shape != (85,) or not np.isfinite(v).all():
         return None

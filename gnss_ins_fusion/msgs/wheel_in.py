@@ -2,15 +2,15 @@
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.aiding.vehicle import WheelOdometry
 from gnss_ins_fusion.msgs.gnss_in import MAX_SPEED
 from gnss_ins_fusion.msgs.stamps import stamp_to_sec
+import numpy as np
 
 
 def odometry_speed(msg, cfg=None):
-    """nav_msgs/Odometry (twist in the body frame, FLU) -> `WheelOdometry`, or (None, why).
+    """
+    nav_msgs/Odometry (twist in the body frame, FLU) -> `WheelOdometry`, or (None, why).
 
     The forward speed is twist.linear.x; the yaw rate about body down (FRD) is -angular.z.
     Sigmas come from the message's twist covariance, or ``cfg.odom_sigma_speed`` when set;

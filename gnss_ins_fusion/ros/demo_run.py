@@ -22,7 +22,8 @@ OUTPUTS = {'/gnss_ins/odometry': 'nav_msgs/msg/Odometry',
 
 
 def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
-    """Play ``sim_bag`` into the fusion node over DDS and record its outputs.
+    """
+    Play ``sim_bag`` into the fusion node over DDS and record its outputs.
 
     Returns a dict: published, received and rejected inputs, engine counters, recorded
     messages and the wall time.

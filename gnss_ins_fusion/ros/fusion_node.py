@@ -1,4 +1,5 @@
-"""`fusion_node`: the engine on ROS 2 topics (thin: convert, call the engine, publish).
+"""
+`fusion_node`: the engine on ROS 2 topics (thin: convert, call the engine, publish).
 
 Subscribes (remappable): ``imu/data`` sensor_msgs/Imu (sensor-data QoS), ``gnss/fix``
 sensor_msgs/NavSatFix (``gnss.mode`` loose) or ``gnss/observations`` sensor_msgs/PointCloud2,

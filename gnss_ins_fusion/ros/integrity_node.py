@@ -1,4 +1,5 @@
-"""`integrity_monitor`: fault detection and exclusion for GNSS against the INS prediction.
+"""
+`integrity_monitor`: fault detection and exclusion for GNSS against the INS prediction.
 
 Subscribes (remappable): ``gnss/observations`` sensor_msgs/PointCloud2, the observation
 table (`core.gnss.obs_table`; ``input.use_observations``); ``gnss/fix`` sensor_msgs/NavSatFix
@@ -205,8 +206,9 @@ def make_node(node_name='integrity_monitor', **kwargs):
 
 
 def main(args=None):
-    """Console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion
-    integrity_monitor`)."""
+    """
+    Console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion integrity_monitor`).
+    """
     from gnss_ins_fusion.ros.ros_main import spin
     bad = check_params_files('integrity_monitor', args, ('integrity_monitor',))
     if bad is not None:

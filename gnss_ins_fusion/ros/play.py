@@ -1,4 +1,5 @@
-"""Live replay: publish a bag's topics onto DDS, with /clock, as if they were live.
+"""
+Live replay: publish a bag's topics onto DDS, with /clock, as if they were live.
 
     gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics /imu/data /gnss/fix ...]
 
@@ -23,7 +24,8 @@ def _msg_class(typename):
 
 def play(in_bag, rate=1.0, topics=None, node=None, clock=True, max_messages=None,
          before_publish=None):
-    """Publish ``in_bag`` (blocking); returns the number of messages published per topic.
+    """
+    Publish ``in_bag`` (blocking); returns the number of messages published per topic.
 
     ``node``: an rclpy node to publish from (one is created, and destroyed, when None).
     ``rate``: playback speed factor; None publishes as fast as ``before_publish`` allows.

@@ -1,4 +1,5 @@
-"""The one way our console scripts run ROS 2 nodes: init, create, spin, and clean exits.
+"""
+The one way our console scripts run ROS 2 nodes: init, create, spin, and clean exits.
 
 A bad parameter or parameter file is one line on stderr and exit code 2, never a stack
 trace; Ctrl-C and an external shutdown end with 0.
@@ -9,10 +10,12 @@ import sys
 
 
 def spin(name, make_nodes, args=None, tune_gc=False):
-    """Initialise rclpy with ``args``, create the nodes ``make_nodes()`` returns and spin
+    """
+    Initialise rclpy with ``args``, create the nodes ``make_nodes()`` returns and spin
     them in one executor; the exit code.  ``tune_gc``: move what exists after start-up out
     of the cyclic collector's reach and collect the young generation less often, so that a
-    collection does not stall the IMU callback for milliseconds (latency)."""
+    collection does not stall the IMU callback for milliseconds (latency).
+    """
     import rclpy
     import rclpy.exceptions
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor

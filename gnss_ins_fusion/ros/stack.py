@@ -1,4 +1,5 @@
-"""`gnss-ins-fusion stack`: the fusion node and the integrity monitor wired together, from one
+"""
+`gnss-ins-fusion stack`: the fusion node and the integrity monitor wired together, from one
 parameter file, in one process or two.
 
     gnss-ins-fusion stack --params-file config/stack.yaml [--processes 2] [--unscreened]
@@ -35,8 +36,10 @@ def fusion_remaps(screened=True):
 
 
 def make_nodes(screened=True):
-    """(fusion node, integrity monitor node) in this process (rclpy initialised with the
-    parameter file by the caller)."""
+    """
+    (fusion node, integrity monitor node) in this process (rclpy initialised with the
+    parameter file by the caller).
+    """
     from gnss_ins_fusion.ros import fusion_node, integrity_node
     remaps = fusion_remaps(screened)
     fusion = fusion_node.make_node(cli_args=['--ros-args', *remaps] if remaps else None)
@@ -58,9 +61,11 @@ def run_one_process(params_file, screened=True, ros_args=()):
 
 
 def run_two_processes(params_file, screened=True, ros_args=()):
-    """Each node in its own Python process; stops both when either ends, or on SIGINT or
+    """
+    Each node in its own Python process; stops both when either ends, or on SIGINT or
     SIGTERM (handled here explicitly: a process started in the background inherits SIGINT
-    ignored, and would never stop)."""
+    ignored, and would never stop).
+    """
     bad = check_params_files('stack', ['--params-file', params_file], NODE_NAMES)
     if bad is not None:
         return bad

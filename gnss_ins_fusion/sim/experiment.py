@@ -1,4 +1,5 @@
-"""One simulated run end to end: truth, IMU, GNSS, the engine, the evaluation.
+"""
+One simulated run end to end: truth, IMU, GNSS, the engine, the evaluation.
 
 Used by the tests (short seeded runs), the benchmarks (Monte Carlo) and the demo, so that
 every figure we quote comes from the same code path.
@@ -6,17 +7,16 @@ every figure we quote comes from the same code path.
 
 import dataclasses
 
-import numpy as np
-
 from gnss_ins_fusion.analysis import evaluation
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.scenarios import car_drive
+import numpy as np
 
 
 def gnss_measurements(gnss, velocity=True, lever_arm=None):
@@ -48,7 +48,8 @@ class RunResult:
 def run_drive(grade='industrial', seed=0, truth=None, gnss_config=None, params=None,
               velocity=True, misalignment=False, eval_start=60.0, interval=0.1,
               imu_rate=200.0, duration=600.0, bias_model='gauss_markov'):
-    """Simulate a car drive and run the engine over it.
+    """
+    Simulate a car drive and run the engine over it.
 
     Parameters
     ----------
@@ -61,6 +62,7 @@ def run_drive(grade='industrial', seed=0, truth=None, gnss_config=None, params=N
     misalignment : bool   simulate sensor-axis misalignment (not modelled by the filter)
     eval_start : float   seconds after navigation starts before errors count (convergence)
     bias_model : str   the simulated in-run bias ('gauss_markov' or 'flicker', `simulate_imu`)
+
     """
     if truth is None:
         truth = car_drive(duration=duration, rate=imu_rate)

@@ -1,4 +1,5 @@
-"""Simulated runs through the integrity monitor, as the `integrity_monitor` node runs it.
+"""
+Simulated runs through the integrity monitor, as the `integrity_monitor` node runs it.
 
     res = run_monitored(seed=0, raw_config=RawGnssConfig(nav_file=..., faults=...))
     res.verdicts          # [(t, MonitorResult)] of every GNSS epoch
@@ -15,13 +16,11 @@ listen).  Raw GNSS comes from `gnss_raw_sim` (tight); fixes from `gnss_sim` (loo
 
 import dataclasses
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.analysis import evaluation
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.msgs.integrity_session import NodeScreen
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -30,6 +29,7 @@ from gnss_ins_fusion.sim.gnss_raw_sim import simulate_raw_gnss
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.scenarios import car_drive
+import numpy as np
 
 
 @dataclasses.dataclass
@@ -46,7 +46,8 @@ class MonitoredRun:
 def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, params=None,
                   monitor=True, screen=True, grade='industrial', imu_rate=100.0,
                   fix_jumps=(), eval_start=60.0, truth=None, screen_class=NodeScreen):
-    """One drive through `NodeScreen` (``monitor`` False: no monitor at all).
+    """
+    One drive through `NodeScreen` (``monitor`` False: no monitor at all).
 
     ``raw_config`` (`RawGnssConfig`) gives a tightly coupled run, else ``gnss_config``
     (`GnssConfig`, default as there) a loosely coupled one with ``fix_jumps`` ((t0, t1,
@@ -83,8 +84,10 @@ def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, par
 
 
 def errors_at(run, times):
-    """Horizontal and vertical error [m] (arrays) of the fused solution at the samples
-    nearest ``times`` [s]."""
+    """
+    Horizontal and vertical error [m] (arrays) of the fused solution at the samples
+    nearest ``times`` [s].
+    """
     sol = run.solution
     times = np.atleast_1d(np.asarray(times, dtype=float))
     k = np.clip(np.searchsorted(sol.t, times), 1, len(sol.t) - 1)

@@ -1,4 +1,5 @@
-"""Tightly against loosely coupled fusion on the same simulated raw GNSS observations.
+"""
+Tightly against loosely coupled fusion on the same simulated raw GNSS observations.
 
     res = run_tight_loose(seed=0, raw_config=RawGnssConfig(nav_file=..., windows=...))
     res['tight'].metrics, res['loose'].metrics
@@ -12,11 +13,10 @@ Both filters get the same IMU and the same observation tables (`gnss_raw_sim`):
 
 import math
 
-
 from gnss_ins_fusion.analysis import evaluation
-from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim.experiment import RunResult
@@ -26,8 +26,10 @@ from gnss_ins_fusion.sim.scenarios import car_drive
 
 
 def raw_measurements(raw, cfg, tight=True):
-    """(arrival_time, Measurement) pairs from `RawGnssData` for an engine configured by
-    ``cfg`` (`EngineConfig`): `GnssRaw` epochs, or their SPP fixes."""
+    """
+    (arrival_time, Measurement) pairs from `RawGnssData` for an engine configured by
+    ``cfg`` (`EngineConfig`): `GnssRaw` epochs, or their SPP fixes.
+    """
     iono = raw.iono
     klob = (iono['GPSA'], iono['GPSB']) if iono and 'GPSA' in iono and 'GPSB' in iono else None
     out = []
@@ -44,7 +46,8 @@ def raw_measurements(raw, cfg, tight=True):
 def run_tight_loose(grade='industrial', seed=0, truth=None, raw_config=None, params=None,
                     eval_start=60.0, interval=0.1, imu_rate=100.0, duration=600.0,
                     modes=('tight', 'loose')):
-    """Simulate one drive and run both couplings over it; {mode: `RunResult`}.
+    """
+    Simulate one drive and run both couplings over it; {mode: `RunResult`}.
 
     ``raw_config.windows`` (reduced-visibility windows) are evaluated as the outages of
     `evaluation.evaluate` (``outage_drift_m``: the largest horizontal error in each).

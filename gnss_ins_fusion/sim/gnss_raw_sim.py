@@ -1,4 +1,5 @@
-"""Raw GNSS observation simulator (pseudorange, pseudorange rate) for tightly coupled fusion.
+"""
+Raw GNSS observation simulator (pseudorange, pseudorange rate) for tightly coupled fusion.
 
 Each epoch is one observation table (`gnss_ins_fusion.core.gnss.obs_table`) built from a
 broadcast constellation (a RINEX navigation file) seen from the true antenna:
@@ -22,17 +23,15 @@ gps_start + t + b/c, as a real receiver's time tag carries its clock error.
 import dataclasses
 import math
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
 from gnss_ins_fusion.core.gnss.clock import clock_psd
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, EphemerisStore,
-                                                 group_delay, sagnac_rotate,
-                                                 satellite_state)
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, EphemerisStore, group_delay, OMEGA_E_GPS,
+                                                 sagnac_rotate, satellite_state)
 from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
-from gnss_ins_fusion.core.gnss.spp import FREQ_HZ, day_of_year
+from gnss_ins_fusion.core.gnss.spp import day_of_year, FREQ_HZ
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.sim.gnss_sim import antenna_truth, epoch_times
+import numpy as np
 
 _OMEGA_E = OMEGA_E_GPS
 _FLIGHT = 0.075                 # nominal GPS flight time [s]: first guess, ephemeris choice
@@ -40,7 +39,8 @@ _FLIGHT = 0.075                 # nominal GPS flight time [s]: first guess, ephe
 
 @dataclasses.dataclass
 class RawGnssConfig:
-    """Raw GNSS receiver and environment model.  Times are on the truth clock [s].
+    """
+    Raw GNSS receiver and environment model.  Times are on the truth clock [s].
 
     See the module docstring for the measurement model; the fields are documented inline.
     """
@@ -78,7 +78,8 @@ class RawGnssConfig:
 
 @dataclasses.dataclass
 class RawGnssData:
-    """Simulated raw observations, M epochs.
+    """
+    Simulated raw observations, M epochs.
 
     t (M,) epoch stamps on the truth clock [s]; arrival_t (M,) = t + latency [s];
     t_gpst (M,) the true GPS time of each epoch [s]; tables: M observation tables
@@ -125,8 +126,10 @@ def _clock(rng, t, cfg):
 
 
 def _multipath(rng, t, n_sat, tau):
-    """Unit-variance first-order Gauss-Markov sequences (M, n_sat), one per satellite:
-    x_k+1 = phi x_k + sqrt(1 - phi^2) w_k, phi = exp(-dt / tau), x_0 ~ N(0, 1)."""
+    """
+    Unit-variance first-order Gauss-Markov sequences (M, n_sat), one per satellite:
+    x_k+1 = phi x_k + sqrt(1 - phi^2) w_k, phi = exp(-dt / tau), x_0 ~ N(0, 1).
+    """
     w = rng.standard_normal((len(t), n_sat))
     out = np.empty_like(w)
     out[0] = w[0]
@@ -137,9 +140,12 @@ def _multipath(rng, t, n_sat, tau):
 
 
 def _transmit(eph, t_rx, r_rx):
-    """Satellite at the transmission of the signal received at true GPS time ``t_rx`` by
-    ``r_rx``: (SatState at T_tx in the frame of T_tx, position and velocity rotated into the
-    frame of t_rx, geometric range [m])."""
+    """
+    Satellite at the transmission of the signal received at true GPS time ``t_rx`` by ``r_rx``.
+
+    (SatState at T_tx in the frame of T_tx, position and velocity rotated into the frame of t_rx,
+    geometric range [m]).
+    """
     # light time: |R_z(w_e tau) r_s(t_rx - tau) - r_rx| = c tau, with the Earth's rotation
     # during the flight applied to the satellite [IS-GPS-200 20.3.3.4.3.4]; 3 iterations
     # (each reduces the error by |rho_dot|/c ~ 3e-6)
@@ -154,8 +160,10 @@ def _transmit(eph, t_rx, r_rx):
 
 
 def _receiver_time(t_gpst, bias):
-    """Receiver time tag (GPS week, tow [s]) = true GPS time + b/c; b/c is added to the tow,
-    not to the 1e9 s count, to keep its precision (float64: 6e-11 s at tow 4e5 s)."""
+    """
+    Receiver time tag (GPS week, tow [s]) = true GPS time + b/c; b/c is added to the tow,
+    not to the 1e9 s count, to keep its precision (float64: 6e-11 s at tow 4e5 s).
+    """
     week, tow = gnss_time.week_tow(t_gpst)
     tow += bias / C_LIGHT
     shift = math.floor(tow / gnss_time.SECONDS_PER_WEEK)
@@ -163,8 +171,10 @@ def _receiver_time(t_gpst, bias):
 
 
 def _visible(t, el, az, cfg):
-    """Boolean mask of the satellites seen at truth time ``t``: elevation mask, street
-    canyons, then the visibility windows (the max_sats highest)."""
+    """
+    Boolean mask of the satellites seen at truth time ``t``: elevation mask, street
+    canyons, then the visibility windows (the max_sats highest).
+    """
     keep = atmosphere.elevation_mask(el, cfg.elevation_mask_deg)
     for t0, t1, street_az, wall_el in cfg.canyon:
         if t0 <= t < t1:
@@ -179,7 +189,8 @@ def _visible(t, el, az, cfg):
 
 
 def simulate_raw_gnss(truth, config, seed=0):
-    """Simulate raw GNSS observation tables of the antenna along ``truth``.
+    """
+    Simulate raw GNSS observation tables of the antenna along ``truth``.
 
     Parameters
     ----------
@@ -194,6 +205,7 @@ def simulate_raw_gnss(truth, config, seed=0):
     Returns
     -------
     RawGnssData
+
     """
     cfg = config
     if cfg is None or cfg.nav_file is None:

@@ -1,4 +1,5 @@
-"""GNSS position/velocity fix simulator (loosely coupled measurements) with faults.
+"""
+GNSS position/velocity fix simulator (loosely coupled measurements) with faults.
 
 Epochs are stamped at t0 + k / rate (t0 = first truth sample) and the truth is interpolated
 there (cubic Hermite, `Truth.interpolate`).  The antenna sits at the FRD lever arm l from the
@@ -17,15 +18,15 @@ white and unaffected by the position faults.
 
 import dataclasses
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.sim.imu_errors import gauss_markov
+import numpy as np
 
 
 @dataclasses.dataclass
 class GnssConfig:
-    """GNSS receiver model.  Times are on the truth clock [s].
+    """
+    GNSS receiver model.  Times are on the truth clock [s].
 
     rate        fix rate [Hz]
     sigma_h     horizontal position noise per axis (N and E) [m]
@@ -62,7 +63,8 @@ class GnssConfig:
 
 @dataclasses.dataclass
 class GnssData:
-    """Simulated GNSS fixes, M epochs (after outages).
+    """
+    Simulated GNSS fixes, M epochs (after outages).
 
     t (M,) measurement stamps [s]; arrival_t (M,) = t + latency [s];
     lat, lon (M,) [rad], h (M,) [m]: measured antenna position;
@@ -138,7 +140,8 @@ def _fault_offsets(t, cfg, rng):
 
 
 def simulate_gnss(truth, config=None, seed=0):
-    """Simulate GNSS fixes of the antenna along ``truth``.
+    """
+    Simulate GNSS fixes of the antenna along ``truth``.
 
     Parameters
     ----------
@@ -151,6 +154,7 @@ def simulate_gnss(truth, config=None, seed=0):
     Returns
     -------
     GnssData
+
     """
     cfg = GnssConfig() if config is None else config
     t = epoch_times(truth, cfg.rate)

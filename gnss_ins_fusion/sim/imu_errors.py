@@ -1,4 +1,5 @@
-"""IMU error processes of the simulator: white noise, Gauss-Markov and flicker biases, axis
+"""
+IMU error processes of the simulator: white noise, Gauss-Markov and flicker biases, axis
 misalignment.
 
 A datasheet's "bias instability" B is the flat floor of the Allan deviation, sigma = 0.664 B
@@ -21,11 +22,10 @@ at rest), whose sensor model is measured = (I + diag(s) + M) x + b_turn_on + b(t
 
 import math
 
+from gnss_ins_fusion.analysis.allan_fit import gm_avar
+from gnss_ins_fusion.core.nav import units
 import numpy as np
 from scipy.signal import lfilter
-
-from gnss_ins_fusion.core.nav import units
-from gnss_ins_fusion.analysis.allan_fit import gm_avar
 
 FLICKER_T_LOW = 0.01         # [s] shortest correlation time of the flicker components
 FLICKER_T_HIGH = 1.0e5       # [s] longest (for corr_time = inf)
@@ -51,9 +51,11 @@ def flicker_components(bias_instability, corr_time):
 
 
 class _GaussMarkovStream:
-    """First-order Gauss-Markov samples (n, 3) at a fixed step, continued across calls:
+    """
+    First-order Gauss-Markov samples (n, 3) at a fixed step, continued across calls:
     x_k+1 = phi x_k + sigma sqrt(1 - phi^2) w_k, phi = exp(-dt/T), x_0 ~ N(0, sigma^2)
-    (exact discretisation [Brown & Hwang Sec. 2.9])."""
+    (exact discretisation [Brown & Hwang Sec. 2.9]).
+    """
 
     def __init__(self, rng, sigma, corr_time, dt):
         self.rng, self.sigma = rng, sigma
@@ -87,8 +89,10 @@ def bias_processes(sigma_b, corr_time, bias_model):
 
 
 def component_rngs(rng, n):
-    """One generator per bias process, drawn from ``rng`` (so the draws do not depend on
-    how a recording is split into chunks)."""
+    """
+    One generator per bias process, drawn from ``rng`` (so the draws do not depend on
+    how a recording is split into chunks).
+    """
     return [np.random.default_rng(int(k)) for k in rng.integers(0, 2**63, n)]
 
 
@@ -108,7 +112,8 @@ def bias_samples(streams, n):
 
 
 def noise_sigmas(spec, dt):
-    """Per-sample white-noise sigma of the rate samples: (gyro [rad/s], accel [m/s^2]).
+    """
+    Per-sample white-noise sigma of the rate samples: (gyro [rad/s], accel [m/s^2]).
 
     sigma = density / sqrt(dt)  (density from ARW / VRW) [Groves Sec. 4.4.3].
     """
@@ -116,7 +121,8 @@ def noise_sigmas(spec, dt):
 
 
 def gauss_markov(rng, t, sigma, tau):
-    """First-order Gauss-Markov samples (N,3) at times t (N,) with steady-state std ``sigma``.
+    """
+    First-order Gauss-Markov samples (N,3) at times t (N,) with steady-state std ``sigma``.
 
     x_k+1 = phi_k x_k + sigma sqrt(1 - phi_k^2) w_k,  phi_k = exp(-(t_k+1 - t_k) / tau);
     x_0 ~ N(0, sigma^2).  ``tau = inf`` gives a random constant.

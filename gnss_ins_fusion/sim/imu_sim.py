@@ -1,4 +1,5 @@
-"""IMU measurement simulator: ideal outputs from a `Truth` plus the errors of an `ImuSpec`.
+"""
+IMU measurement simulator: ideal outputs from a `Truth` plus the errors of an `ImuSpec`.
 
 Sensor model per sensor (gyro: x = omega_ib_b, accelerometer: x = f_ib_b), FRD:
 
@@ -20,19 +21,19 @@ modelled: scale factors are constant over a run.
 
 import dataclasses
 
-import numpy as np
-from scipy.signal import lfilter
-
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.imu_grades import ImuSpec
 from gnss_ins_fusion.sim.imu_errors import (bias_processes, component_rngs, gauss_markov,
                                             misalignment_matrix, noise_sigmas)
 from gnss_ins_fusion.sim.scenarios import static
+import numpy as np
+from scipy.signal import lfilter
 
 
 @dataclasses.dataclass
 class ImuData:
-    """Simulated IMU samples and the true error processes (N samples, FRD, SI).
+    """
+    Simulated IMU samples and the true error processes (N samples, FRD, SI).
 
     t (N,) [s]; gyro (N,3) [rad/s]; accel (N,3) [m/s^2] (specific force);
     gyro_bias, accel_bias (N,3): total bias (turn-on + Gauss-Markov) at each sample;
@@ -74,7 +75,8 @@ def _quantize(x, lsb):
 
 def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=True,
                  noise=True, quantization=True, bias_model='gauss_markov'):
-    """Simulate gyro and accelerometer samples for ``truth`` with the errors of ``spec``.
+    """
+    Simulate gyro and accelerometer samples for ``truth`` with the errors of ``spec``.
 
     Parameters
     ----------
@@ -94,6 +96,7 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
     Returns
     -------
     ImuData
+
     """
     t = np.asarray(truth.t, dtype=float)
     n = len(t)
@@ -142,7 +145,8 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
 
 
 def static_recording(spec, duration, rate, seed=0, bias_model='gauss_markov', **static_kwargs):
-    """IMU data of a vehicle at rest (for Allan-variance work).
+    """
+    IMU data of a vehicle at rest (for Allan-variance work).
 
     Parameters
     ----------
@@ -158,6 +162,7 @@ def static_recording(spec, duration, rate, seed=0, bias_model='gauss_markov', **
     Returns
     -------
     ImuData
+
     """
     truth = static(duration=duration, rate=rate, **static_kwargs)
     return simulate_imu(truth, spec, seed, bias_model=bias_model)

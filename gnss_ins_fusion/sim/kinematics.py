@@ -1,12 +1,12 @@
 """Array forms of the navigation kinematics the trajectory generator integrates (N samples)."""
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 
 def position_rates(lat, h, vel_ned):
-    """(dlat/dt, dlon/dt, dh/dt) (N,3) [rad/s, rad/s, m/s] [Groves Sec. 5.4, curvilinear].
+    """
+    (dlat/dt, dlon/dt, dh/dt) (N,3) [rad/s, rad/s, m/s] [Groves Sec. 5.4, curvilinear].
 
     dlat/dt = v_N / (R_M + h), dlon/dt = v_E / ((R_N + h) cos lat), dh/dt = -v_D
     """
@@ -46,7 +46,8 @@ def euler_to_quat(euler):
 
 
 def euler_rates_to_omega_nb_b(euler, euler_rate):
-    """Body rate omega_nb_b (N,3) [rad/s] from ZYX Euler angles and rates (Euler kinematics).
+    """
+    Body rate omega_nb_b (N,3) [rad/s] from ZYX Euler angles and rates (Euler kinematics).
 
     omega_nb_b = (droll - dyaw sp, dpitch cr + dyaw sr cp, -dpitch sr + dyaw cr cp)
     """

@@ -1,4 +1,5 @@
-"""Ready-made ground-truth scenarios: static, a ~10-minute car drive and a drone flight.
+"""
+Ready-made ground-truth scenarios: static, a ~10-minute car drive and a drone flight.
 
 All start at t = 0 at 45 deg N, 7 deg E, 300 m unless told otherwise, and are sampled at the
 IMU ``rate`` [Hz] (optionally with timing ``jitter``, a fraction of the interval).
@@ -6,18 +7,18 @@ IMU ``rate`` [Hz] (optionally with timing ``jitter``, a fraction of the interval
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import units
-from gnss_ins_fusion.sim.trajectory import (DEFAULT_H, DEFAULT_LAT, DEFAULT_LON, Segment,
-                                            generate_truth)
+from gnss_ins_fusion.sim.trajectory import (DEFAULT_H, DEFAULT_LAT, DEFAULT_LON, generate_truth,
+                                            Segment)
+import numpy as np
 
 S = Segment
 
 
 def static(duration=60.0, lat=DEFAULT_LAT, lon=DEFAULT_LON, h=DEFAULT_H, heading=0.0,
            rate=200.0, roll=0.0, pitch=0.0, jitter=0.0, seed=None):
-    """A vehicle at rest: zero velocity, constant attitude (roll, pitch, heading) [rad].
+    """
+    A vehicle at rest: zero velocity, constant attitude (roll, pitch, heading) [rad].
 
     The ideal outputs are exactly f_ib_b = C_n^b (0, 0, -g) and omega_ib_b = C_n^b omega_ie_n.
     """
@@ -26,7 +27,8 @@ def static(duration=60.0, lat=DEFAULT_LAT, lon=DEFAULT_LON, h=DEFAULT_H, heading
 
 
 def car_segments(seed=None, duration=600.0):
-    """The car-drive segment list, filled to ``duration`` [s].
+    """
+    The car-drive segment list, filled to ``duration`` [s].
 
     ``seed=None`` gives the fixed reference profile; an integer draws a random variant of the
     same structure (speeds 10-20 m/s, turn angles 30-120 deg either way, stop lengths).
@@ -85,7 +87,8 @@ def car_segments(seed=None, duration=600.0):
 
 def car_drive(duration=600.0, rate=200.0, seed=None, jitter=0.0, lat=DEFAULT_LAT,
               lon=DEFAULT_LON, h=DEFAULT_H, heading=0.0):
-    """A ~10-minute car drive: straights at 10-20 m/s, left/right turns, stops, a gentle climb.
+    """
+    A ~10-minute car drive: straights at 10-20 m/s, left/right turns, stops, a gentle climb.
 
     Starts and ends at rest.  ``seed=None`` is the fixed reference profile (the Monte Carlo
     benchmark's); an integer gives a random variant (see `car_segments`).
@@ -96,8 +99,10 @@ def car_drive(duration=600.0, rate=200.0, seed=None, jitter=0.0, lat=DEFAULT_LAT
 
 
 def drone_segments():
-    """Drone flight: hover, vertical climb, forward flight, coordinated and in-place yaw,
-    sideways flight, descent and hover (160 s)."""
+    """
+    Drone flight: hover, vertical climb, forward flight, coordinated and in-place yaw,
+    sideways flight, descent and hover (160 s).
+    """
     return [
         S('hover', 10.0),
         S('climb', 4.0, climb_rate=2.0),

@@ -1,23 +1,26 @@
-"""Static IMU recordings of any grade, for Allan-variance work.
+"""
+Static IMU recordings of any grade, for Allan-variance work.
 
 `StaticImu` streams a recording chunk by chunk (10 h at 400 Hz in bounded memory).  Its sensor
 model is `imu_sim.simulate_imu`'s (`imu_errors`), with the ideal outputs of a vehicle at rest.
 """
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.sim.imu_errors import (bias_samples, in_run_bias, misalignment_matrix,
                                             noise_sigmas)
 from gnss_ins_fusion.sim.scenarios import static
+import numpy as np
 
 
 class StaticImu:
-    """A static IMU recording streamed in chunks: ``for t, gyro, accel in StaticImu(spec,
-    rate).chunks(duration)``; t [s] from 0, gyro [rad/s] and accel [m/s^2] (n, 3) in the body
-    FRD frame.  The vehicle is at rest at (lat, lon, h) with attitude (roll, pitch, heading)
-    [rad]; ``bias_model`` as in the module docstring.  The same seed gives the same data for
-    any chunk size."""
+    """
+    A static IMU recording streamed in chunks.
+
+    ``for t, gyro, accel in StaticImu(spec, rate).chunks(duration)``; t [s] from 0, gyro [rad/s]
+    and accel [m/s^2] (n, 3) in the body FRD frame.  The vehicle is at rest at (lat, lon, h) with
+    attitude (roll, pitch, heading) [rad]; ``bias_model`` as in the module docstring.  The same
+    seed gives the same data for any chunk size.
+    """
 
     def __init__(self, spec, rate, seed=0, bias_model='flicker', **static_kwargs):
         truth = static(duration=1.0, rate=rate, **static_kwargs)

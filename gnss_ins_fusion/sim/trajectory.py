@@ -1,4 +1,5 @@
-"""Ground-truth trajectories from motion segments, with the ideal IMU outputs.
+"""
+Ground-truth trajectories from motion segments, with the ideal IMU outputs.
 
 A trajectory is a list of `Segment` s.  Each segment drives a few *input channels* with one
 smooth pulse: a plateau value with raised-cosine ramps of length ``ramp`` at both ends, so each
@@ -24,12 +25,11 @@ follow from the strapdown equations the navigation engine integrates [Groves Sec
 import dataclasses
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth, units
 from gnss_ins_fusion.core.nav.attitude import wrap_angle
 from gnss_ins_fusion.sim.kinematics import (euler_rates_to_omega_nb_b, euler_to_mat, euler_to_quat,
                                             position_rates)
+import numpy as np
 
 CAR_KINDS = ('cruise', 'accelerate', 'stop', 'turn', 'climb')
 DRONE_KINDS = CAR_KINDS + ('hover', 'move')
@@ -40,7 +40,8 @@ DEFAULT_H = 300.0
 
 @dataclasses.dataclass(frozen=True)
 class Segment:
-    """One manoeuvre.  ``None`` means "leave this channel alone".
+    """
+    One manoeuvre.  ``None`` means "leave this channel alone".
 
     kind        'cruise', 'accelerate', 'stop', 'turn', 'climb' (car and drone), 'hover',
                 'move' (drone).  'stop'/'hover' bring the speed (drone: full velocity) to zero.
@@ -70,7 +71,8 @@ class Segment:
 
 @dataclasses.dataclass
 class Truth:
-    """Ground truth sampled at the IMU times.  N samples; body frame FRD, nav frame NED.
+    """
+    Ground truth sampled at the IMU times.  N samples; body frame FRD, nav frame NED.
 
     t (N,) [s]; lat, lon (N,) [rad]; h (N,) [m, ellipsoidal]; vel_ned (N,3) [m/s];
     quat_nb (N,4) body->NED [w,x,y,z], w >= 0; omega_ib_b (N,3) [rad/s] and f_ib_b (N,3)
@@ -102,7 +104,8 @@ class Truth:
         return euler_to_mat(self.euler)
 
     def interpolate(self, times):
-        """Truth at arbitrary ``times`` (M,) inside [t[0], t[-1]].
+        """
+        Truth at arbitrary ``times`` (M,) inside [t[0], t[-1]].
 
         Position, velocity and Euler angles use cubic Hermite interpolation with their exact
         derivatives (error O(dt^4)); rates, specific force and acceleration are linear.
@@ -135,7 +138,8 @@ def _hermite(y, dy, k, u, dt):
 
 
 def sample_times(duration, rate, t0=0.0, jitter=0.0, seed=None):
-    """IMU sample times (N,) [s]: t0 + k / rate, k = 0..round(duration*rate), inclusive.
+    """
+    IMU sample times (N,) [s]: t0 + k / rate, k = 0..round(duration*rate), inclusive.
 
     ``jitter`` in [0, 0.5) moves each inner sample uniformly by up to jitter / rate (times stay
     strictly increasing; first and last are exact).
@@ -151,7 +155,8 @@ def sample_times(duration, rate, t0=0.0, jitter=0.0, seed=None):
 
 
 def _pulse_shapes(tau, dur, ramp):
-    """Raised-cosine pulse on [0, dur]: value w, integral W and derivative dw at tau (in window).
+    """
+    Raised-cosine pulse on [0, dur]: value w, integral W and derivative dw at tau (in window).
 
     w = (1 - cos(pi tau / T)) / 2 on the ramps, 1 on the plateau; W(dur) = dur - T.
     """
@@ -297,7 +302,8 @@ def _kinematics(pulses, t, vehicle, start, want_rates=True):
 
 
 def _integrate_position(pulses, t, vehicle, start, substeps):
-    """lat, lon, h (N,) by composite Simpson on ``substeps`` sub-intervals per sample interval.
+    """
+    lat, lon, h (N,) by composite Simpson on ``substeps`` sub-intervals per sample interval.
 
     Integrates `position_rates`; their weak dependence on the latitude (R_M, R_N) is resolved
     by 3 Picard iterations (each gains a factor ~ e^2 * dlat).
@@ -340,7 +346,8 @@ def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0
                    lat0=DEFAULT_LAT, lon0=DEFAULT_LON, h0=DEFAULT_H, heading0=0.0,
                    speed0=0.0, pitch0=0.0, roll0=0.0, tilt=True, jitter=0.0, seed=None,
                    substeps=2):
-    """Sample the trajectory of ``segments`` and compute the ideal IMU outputs.
+    """
+    Sample the trajectory of ``segments`` and compute the ideal IMU outputs.
 
     Parameters
     ----------
@@ -361,6 +368,7 @@ def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0
     Returns
     -------
     Truth
+
     """
     if vehicle not in ('car', 'drone'):
         raise ValueError("vehicle must be 'car' or 'drone'")

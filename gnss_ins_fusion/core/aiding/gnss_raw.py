@@ -115,6 +115,7 @@ class GnssRaw(Measurement):
     klobuchar : (alpha, beta) or None
     settings : `RawSettings`
     lever_arm : (3,) FRD [m], optional (see `aiding_gnss`)
+
     """
 
     kind = 'gnss_raw'

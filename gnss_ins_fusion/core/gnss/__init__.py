@@ -1,4 +1,5 @@
-"""GNSS processing (numpy only): RINEX, broadcast ephemeris, corrections, single-point positioning.
+"""
+GNSS processing (numpy only): RINEX, broadcast ephemeris, corrections, single-point positioning.
 
 Conventions (in addition to the package's, `gnss_ins_fusion`)
 -------------------------------------------------------------
@@ -13,4 +14,5 @@ Frames
     with it to centimetres, which is ignored).
 Units
     Metres, seconds, radians; Doppler as pseudorange rate [m/s]; C/N0 [dB-Hz].
+
 """

@@ -1,4 +1,5 @@
-"""Line-of-sight geometry, atmospheric delays and pseudorange weights (numpy only).
+"""
+Line-of-sight geometry, atmospheric delays and pseudorange weights (numpy only).
 
 Angles in radians, heights in metres above the WGS-84 ellipsoid, delays in metres, time in
 float seconds. Sources:
@@ -13,9 +14,8 @@ float seconds. Sources:
 
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 C_LIGHT = 299792458.0               # speed of light [m/s] (IS-GPS-200 value)
 F_L1 = 1575.42e6                    # GPS L1 carrier [Hz]
@@ -47,7 +47,8 @@ def _out(x):
 
 
 def elevation_azimuth(rx_ecef, sat_ecef):
-    """Elevation and azimuth of satellites seen from one receiver (geodetic local ENU frame).
+    """
+    Elevation and azimuth of satellites seen from one receiver (geodetic local ENU frame).
 
     Parameters
     ----------
@@ -61,6 +62,7 @@ def elevation_azimuth(rx_ecef, sat_ecef):
     elevation, azimuth : ndarray, shape (N,), or float for a (3,) input
         Elevation above the local horizontal plane [rad] in [-pi/2, pi/2]; azimuth clockwise
         from geodetic north [rad] in [0, 2 pi).
+
     """
     rx = np.asarray(rx_ecef, dtype=float).reshape(3)
     lat, lon, _ = earth.ecef_to_lla(rx)
@@ -78,7 +80,8 @@ def elevation_azimuth(rx_ecef, sat_ecef):
 
 
 def klobuchar_delay(alpha, beta, lat, lon, elevation, azimuth, t_gps_tow):
-    """GPS broadcast (Klobuchar) ionospheric group delay on L1 [m], IS-GPS-200N Figure 20-4.
+    """
+    GPS broadcast (Klobuchar) ionospheric group delay on L1 [m], IS-GPS-200N Figure 20-4.
 
     Parameters
     ----------
@@ -98,6 +101,7 @@ def klobuchar_delay(alpha, beta, lat, lon, elevation, azimuth, t_gps_tow):
     -------
     ndarray, shape (N,), or float
         Slant L1 group delay [m] = c * T_iono; use `iono_scale` for other frequencies.
+
     """
     alpha = np.asarray(alpha, dtype=float).reshape(4)
     beta = np.asarray(beta, dtype=float).reshape(4)
@@ -131,7 +135,8 @@ def klobuchar_delay(alpha, beta, lat, lon, elevation, azimuth, t_gps_tow):
 
 
 def iono_scale(freq_hz):
-    """Factor (1575.42e6 / freq)^2 taking an L1 ionospheric group delay to ``freq_hz`` [Hz].
+    """
+    Factor (1575.42e6 / freq)^2 taking an L1 ionospheric group delay to ``freq_hz`` [Hz].
 
     First-order ionospheric delay scales as 40.3 TEC / f^2, so d(f) = d(L1) (f_L1 / f)^2.
     """
@@ -139,7 +144,8 @@ def iono_scale(freq_hz):
 
 
 def saastamoinen_zenith(lat, h, pressure=None, temperature=None, humidity=0.5):
-    """Saastamoinen zenith hydrostatic and wet delays [m].
+    """
+    Saastamoinen zenith hydrostatic and wet delays [m].
 
     Parameters
     ----------
@@ -162,6 +168,7 @@ def saastamoinen_zenith(lat, h, pressure=None, temperature=None, humidity=0.5):
     -------
     zhd, zwd : float or ndarray
         Zenith hydrostatic and zenith wet delays [m].
+
     """
     hc = np.clip(np.asarray(h, dtype=float), H_MIN, H_MAX)
     # Standard atmosphere (RTKLIB manual App. E.5, tropmodel): p [hPa], T [K].
@@ -183,7 +190,8 @@ def _marini(sin_el, a, b, c):
 
 
 def niell_mapping(elevation, lat, h, doy):
-    """Niell (1996) hydrostatic and wet mapping functions.
+    """
+    Niell (1996) hydrostatic and wet mapping functions.
 
     Parameters
     ----------
@@ -202,6 +210,7 @@ def niell_mapping(elevation, lat, h, doy):
     -------
     m_h, m_w : ndarray, shape (N,), or float
         Hydrostatic and wet mapping functions [-].
+
     """
     s = np.sin(np.asarray(elevation, dtype=float))
     abs_lat = abs(math.degrees(lat))
@@ -217,7 +226,8 @@ def niell_mapping(elevation, lat, h, doy):
 
 
 def tropo_delay(lat, h, elevation, doy, pressure=None, temperature=None, humidity=0.5):
-    """Slant tropospheric delay [m] = ZHD m_h + ZWD m_w (Saastamoinen zenith, Niell mapping).
+    """
+    Slant tropospheric delay [m] = ZHD m_h + ZWD m_w (Saastamoinen zenith, Niell mapping).
 
     ``h`` [m] is clipped to [H_MIN, H_MAX] for both parts; other arguments as in
     `saastamoinen_zenith` and `niell_mapping`. Returns shape (N,) or float like ``elevation``.
@@ -229,7 +239,8 @@ def tropo_delay(lat, h, elevation, doy, pressure=None, temperature=None, humidit
 
 def elevation_weight_sigma(elevation, cn0_dbhz=None, sigma0=0.003, sigma_el=0.003,
                            error_ratio=100.0, cn0_coeff=1.1e4):
-    """Pseudorange standard deviation [m] from elevation and, optionally, C/N0.
+    """
+    Pseudorange standard deviation [m] from elevation and, optionally, C/N0.
 
     sigma^2 = (R a)^2 + (R b)^2 / sin^2(el)  [+ C 10^(-C/N0 / 10)]
 
@@ -261,6 +272,7 @@ def elevation_weight_sigma(elevation, cn0_dbhz=None, sigma0=0.003, sigma_el=0.00
     float or ndarray
         sigma [m]. A scalar elevation <= 0 (or NaN) raises ValueError; in an array those
         entries get inf (zero weight), so a batch never fails on one bad satellite.
+
     """
     el = np.asarray(elevation, dtype=float)
     if el.ndim == 0 and not el > 0.0:

@@ -1,4 +1,5 @@
-"""Receiver clock model: bias and drift driven by the oscillator's noise.
+"""
+Receiver clock model: bias and drift driven by the oscillator's noise.
 
 The two-state model of Brown & Hwang (Introduction to Random Signals and Applied Kalman
 Filtering, 4th ed., sec. 9.3), in range units: bias b = c dt [m], drift d = c ddt [m/s],
@@ -20,7 +21,9 @@ def clock_psd(h0, h_2):
 
 
 def discrete_noise(q_b, q_d, dt):
-    """Covariance of the clock's process noise over ``dt`` [s] (the exact integral):
-    [[q_b dt + q_d dt^3/3, q_d dt^2/2], [q_d dt^2/2, q_d dt]]."""
+    """
+    Covariance of the clock's process noise over ``dt`` [s] (the exact integral):
+    [[q_b dt + q_d dt^3/3, q_d dt^2/2], [q_d dt^2/2, q_d dt]].
+    """
     return ((q_b * dt + q_d * dt ** 3 / 3.0, q_d * dt * dt / 2.0),
             (q_d * dt * dt / 2.0, q_d * dt))

@@ -1,4 +1,5 @@
-"""Satellite position, velocity and clock from broadcast Kepler ephemerides (GPS, Galileo,
+"""
+Satellite position, velocity and clock from broadcast Kepler ephemerides (GPS, Galileo,
 BeiDou, QZSS), and the choice of ephemeris for an epoch.
 
     pvc = satellite_state(eph, t_gpst)        # SatState: ECEF pos, vel, clock bias, drift
@@ -31,8 +32,10 @@ _BDS_GEO = {1, 2, 3, 4, 5, 59, 60, 61, 62, 63}
 
 @dataclasses.dataclass
 class SatState:
-    """Satellite ECEF position [m] and velocity [m/s], and its clock offset [s] and drift
-    [s/s] (relativistic correction included, group delay not: see `group_delay`)."""
+    """
+    Satellite ECEF position [m] and velocity [m/s], and its clock offset [s] and drift
+    [s/s] (relativistic correction included, group delay not: see `group_delay`).
+    """
 
     pos: np.ndarray
     vel: np.ndarray
@@ -45,7 +48,8 @@ def _is_geo(sat):
 
 
 def satellite_state(eph, t):
-    """Position, velocity and clock of ``eph``'s satellite at GPS time ``t`` [s].
+    """
+    Position, velocity and clock of ``eph``'s satellite at GPS time ``t`` [s].
 
     The algorithm of IS-GPS-200 Table 20-IV (orbit) and 20.3.3.3.3.1 (clock), which the
     Galileo and BeiDou ICDs repeat with their own constants; BeiDou GEO satellites use the
@@ -125,15 +129,20 @@ def _geo_rotation(pos, vel, angle, omega_e):
 
 
 def group_delay(eph):
-    """The group delay a single-frequency user subtracts from the satellite clock [s]:
-    GPS/QZSS L1 C/A: TGD [IS-GPS-200 20.3.3.3.3.2]; Galileo E1: BGD(E1, E5b)
-    [OS SIS ICD 5.1.5]; BeiDou B1I: TGD1 [BDS ICD 5.2.4.10]."""
+    """
+    The group delay a single-frequency user subtracts from the satellite clock [s].
+
+    GPS/QZSS L1 C/A: TGD [IS-GPS-200 20.3.3.3.3.2]; Galileo E1: BGD(E1, E5b) [OS SIS ICD 5.1.5];
+    BeiDou B1I: TGD1 [BDS ICD 5.2.4.10].
+    """
     return eph.tgd
 
 
 def sagnac_rotate(pos, vel, tau, omega_e=_OMEGA_E['G']):
-    """Position and velocity at transmit time in the ECEF frame of the reception time, a
-    flight time ``tau`` [s] later: rotated about z by w_e tau [IS-GPS-200 20.3.3.4.3.4]."""
+    """
+    Position and velocity at transmit time in the ECEF frame of the reception time, a
+    flight time ``tau`` [s] later: rotated about z by w_e tau [IS-GPS-200 20.3.3.4.3.4].
+    """
     a = omega_e * tau
     ca, sa = math.cos(a), math.sin(a)
     rz = np.array([[ca, sa, 0.0], [-sa, ca, 0.0], [0.0, 0.0, 1.0]])
@@ -141,7 +150,8 @@ def sagnac_rotate(pos, vel, tau, omega_e=_OMEGA_E['G']):
 
 
 def transmit_state(eph, t_rx, pseudorange, rx_pos=None):
-    """Satellite state at the transmission of a signal received at GPS time ``t_rx`` with
+    """
+    Satellite state at the transmission of a signal received at GPS time ``t_rx`` with
     ``pseudorange`` [m], in the ECEF frame of ``t_rx``.
 
     The transmit time in the satellite's time is t_rx - P/c; GPS time of transmission is that
@@ -176,9 +186,11 @@ class EphemerisStore:
             ephs.sort(key=lambda e: e.toe)
 
     def select(self, sat, t, allow_unhealthy=False):
-        """The ephemeris of ``sat`` to use at GPS time ``t``: healthy, with the nearest Toe
+        """
+        The ephemeris of ``sat`` to use at GPS time ``t``: healthy, with the nearest Toe
         within `MAX_AGE`; None when there is none.  Galileo prefers I/NAV records (data
-        sources bit 9: clock for E5b/E1, the pair of the BGD used for E1)."""
+        sources bit 9: clock for E5b/E1, the pair of the BGD used for E1).
+        """
         best, best_key = None, None
         limit = MAX_AGE.get(sat[0])
         if limit is None:
@@ -197,8 +209,10 @@ class EphemerisStore:
 
 
 def load_navigation(*paths):
-    """(EphemerisStore, Klobuchar (alpha, beta) or None) of RINEX navigation files (the
-    first file with GPS ionosphere coefficients gives them); raises OSError or ValueError."""
+    """
+    (EphemerisStore, Klobuchar (alpha, beta) or None) of RINEX navigation files (the
+    first file with GPS ionosphere coefficients gives them); raises OSError or ValueError.
+    """
     from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
     navs = [read_nav(p) for p in paths]
     klob = next(((n.iono['GPSA'], n.iono['GPSB']) for n in navs

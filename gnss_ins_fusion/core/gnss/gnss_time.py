@@ -1,4 +1,5 @@
-"""GNSS time scales as float seconds since the GPS epoch (1980-01-06 00:00:00 GPST).
+"""
+GNSS time scales as float seconds since the GPS epoch (1980-01-06 00:00:00 GPST).
 
 A float64 count of seconds since 1980 resolves about 0.2 us today: 0.8 mm of satellite motion,
 well below what positioning needs (the pseudorange itself carries the receiver clock).
@@ -27,10 +28,12 @@ _LEAPS = ((1981, 7, 1, 1), (1982, 7, 1, 2), (1983, 7, 1, 3), (1985, 7, 1, 4), (1
 
 
 def gpst_from_calendar(year, month, day, hour=0, minute=0, second=0.0):
-    """Seconds since the GPS epoch of a calendar date and time in the same scale's count
+    """
+    Seconds since the GPS epoch of a calendar date and time in the same scale's count
     (GPST, or any scale whose calendar is read the same way; convert offsets separately).
 
-    Whole days are counted with integers, so no precision is lost before the seconds."""
+    Whole days are counted with integers, so no precision is lost before the seconds.
+    """
     days = datetime.date(int(year), int(month), int(day)).toordinal() - _GPS_EPOCH
     return days * 86400.0 + int(hour) * 3600.0 + int(minute) * 60.0 + float(second)
 
@@ -46,8 +49,10 @@ def leap_seconds(t_gpst):
 
 
 def gpst_from_utc(t_utc):
-    """GPS time of a UTC time given as seconds since 1980-01-06 00:00:00 UTC, counted without
-    leap seconds (as a POSIX time is, shifted by 315964800 s)."""
+    """
+    GPS time of a UTC time given as seconds since 1980-01-06 00:00:00 UTC, counted without
+    leap seconds (as a POSIX time is, shifted by 315964800 s).
+    """
     n = 0
     for y, m, d, k in _LEAPS:
         if t_utc >= gpst_from_calendar(y, m, d):

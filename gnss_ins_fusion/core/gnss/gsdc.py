@@ -1,5 +1,8 @@
-"""Google Smartphone Decimeter Challenge (2022) files: ``device_gnss.csv`` (Android raw
-measurements with Google's derived values) and ``ground_truth.csv``.
+"""
+Google Smartphone Decimeter Challenge (2022) files.
+
+``device_gnss.csv`` (Android raw measurements with Google's derived values) and
+``ground_truth.csv``.
 
     epochs = read_device_gnss('device_gnss.csv')        # list of GsdcEpoch
     truth = read_ground_truth('ground_truth.csv')       # dict of arrays
@@ -17,10 +20,9 @@ import csv
 import dataclasses
 import math
 
-import numpy as np
-
 from gnss_ins_fusion.core.gnss import gnss_time
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, SatState
+import numpy as np
 
 # Android GnssStatus constellation types -> RINEX system letters
 CONSTELLATION = {'1': 'G', '2': 'S', '3': 'R', '4': 'J', '5': 'C', '6': 'E', '7': 'I'}
@@ -38,11 +40,15 @@ _FLOATS = ('BiasNanos', 'RawPseudorangeMeters', 'PseudorangeRateMetersPerSecond'
 
 @dataclasses.dataclass
 class GsdcEpoch:
-    """One receiver epoch: ``t_rx`` GPS time [s]; per satellite (``sats``, 'G05'): code
-    pseudorange ``pr`` [m], pseudorange rate ``pr_rate`` [m/s], ``cn0`` [dB-Hz], Google's
-    satellite ``states`` (`SatState`, clock [s] with the group delay), its modelled
-    ``iono``/``tropo`` delays and inter-signal bias ``isrb`` [m]; ``utc_ms`` (the key of the
-    ground truth) and Google's own weighted-least-squares position ``wls_ecef`` [m]."""
+    """
+    One receiver epoch.
+
+    ``t_rx`` GPS time [s]; per satellite (``sats``, 'G05'): code pseudorange ``pr`` [m],
+    pseudorange rate ``pr_rate`` [m/s], ``cn0`` [dB-Hz], Google's satellite ``states`` (`SatState`,
+    clock [s] with the group delay), its modelled ``iono``/``tropo`` delays and inter-signal bias
+    ``isrb`` [m]; ``utc_ms`` (the key of the ground truth) and Google's own weighted-least-squares
+    position ``wls_ecef`` [m].
+    """
 
     t_rx: float
     utc_ms: int
@@ -67,8 +73,10 @@ def _f(row, key):
 
 
 def _int(row, key):
-    """Column ``key`` of a CSV row as an integer (Android's are int64: a larger one is an
-    error, as is a blank or absent one)."""
+    """
+    Column ``key`` of a CSV row as an integer (Android's are int64: a larger one is an
+    error, as is a blank or absent one).
+    """
     v = row.get(key)
     try:
         n = int(v)
@@ -91,11 +99,13 @@ def _sat_id(row):
 
 
 def read_device_gnss(path):
-    """The reference-signal measurements of ``device_gnss.csv``, one `GsdcEpoch` per
+    """
+    The reference-signal measurements of ``device_gnss.csv``, one `GsdcEpoch` per
     receiver epoch in file order.  Rows without derived values (no satellite position) or of
     other signals are left out (so are the missing last columns of a short row: NaN).
     Raises ValueError when a required column is missing, and (naming the line) for a
-    malformed number, a blank BiasNanos or bytes that are not UTF-8."""
+    malformed number, a blank BiasNanos or bytes that are not UTF-8.
+    """
     groups, missing = {}, None
     with open(path, newline='', encoding='utf-8') as fh:
         reader = csv.DictReader(fh)
@@ -141,10 +151,12 @@ def read_device_gnss(path):
 
 
 def read_ground_truth(path):
-    """``ground_truth.csv``: dict of arrays ``utc_ms``, ``t_gpst`` [s], ``lat``, ``lon``
+    """
+    ``ground_truth.csv``: dict of arrays ``utc_ms``, ``t_gpst`` [s], ``lat``, ``lon``
     [rad], ``h`` [m] (WGS-84 ellipsoidal, as GSDC gives AltitudeMeters).  Raises ValueError
     for a file without these columns or rows, and (naming the line) for a malformed or
-    missing value (every row is a reference: no NaN) or bytes that are not UTF-8."""
+    missing value (every row is a reference: no NaN) or bytes that are not UTF-8.
+    """
     keys = ('LatitudeDegrees', 'LongitudeDegrees', 'AltitudeMeters')
     utc_ms, lla, columns = [], [], False
     with open(path, newline='', encoding='utf-8') as fh:

@@ -1,4 +1,5 @@
-"""The GNSS observation table: one receiver epoch, one row per satellite signal.
+"""
+The GNSS observation table: one receiver epoch, one row per satellite signal.
 
 This is the public interface of the raw-observation topic (a sensor_msgs/PointCloud2 with
 ``height`` 1 and one point per signal; `gnss_ins_fusion.msgs.obs_cloud` wraps it in the message).
@@ -91,7 +92,8 @@ def encode(table):
 
 
 def decode(fields, point_step, data, width, height=1, is_bigendian=False):
-    """A table (`DTYPE`) from PointCloud2 content.
+    """
+    A table (`DTYPE`) from PointCloud2 content.
 
     ``fields``: (name, offset, datatype, count) tuples.  Fields are found by name; missing
     optional fields are NaN (0 for integers).  Raises ValueError for a table this decoder

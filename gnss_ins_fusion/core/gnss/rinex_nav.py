@@ -1,4 +1,5 @@
-"""RINEX navigation files, versions 2.10/2.11 (GPS) and 3.0x (mixed): broadcast ephemerides
+"""
+RINEX navigation files, versions 2.10/2.11 (GPS) and 3.0x (mixed): broadcast ephemerides
 and the ionosphere coefficients of the header.
 
     nav = read_nav('BRDM00DLR_S_20230730000_01D_MN.rnx')
@@ -27,7 +28,8 @@ _ORBIT_LINES = {'G': 7, 'E': 7, 'C': 7, 'J': 7, 'I': 7, 'R': 3, 'S': 3}
 
 @dataclasses.dataclass
 class KeplerEphemeris:
-    """One broadcast ephemeris of a Kepler-orbit satellite (GPS, Galileo, BeiDou, QZSS).
+    """
+    One broadcast ephemeris of a Kepler-orbit satellite (GPS, Galileo, BeiDou, QZSS).
 
     Times are GPS time [s since 1980-01-06]; ``toe_sow`` is Toe as seconds of the system's
     week (what the orbit's node longitude uses).  Angles [rad] (RINEX stores radians),
@@ -75,9 +77,11 @@ class KeplerEphemeris:
 
 @dataclasses.dataclass
 class NavData:
-    """The ephemerides by satellite ('G05', ...), the header's ionosphere coefficients by
+    """
+    The ephemerides by satellite ('G05', ...), the header's ionosphere coefficients by
     RINEX 3 label ('GPSA', 'GPSB', 'GAL', 'BDSA', ...; RINEX 2 ION ALPHA/BETA become
-    'GPSA'/'GPSB') and the count of records of other systems skipped."""
+    'GPSA'/'GPSB') and the count of records of other systems skipped.
+    """
 
     version: float
     ephemerides: dict
@@ -87,8 +91,10 @@ class NavData:
 
 
 def _floats(line, start, n, path, lineno):
-    """``n`` D19.12 fields from column ``start``; blank fields are 0 (RINEX 3.04 sec. 6.10:
-    missing parameters are blank or zero)."""
+    """
+    ``n`` D19.12 fields from column ``start``; blank fields are 0 (RINEX 3.04 sec. 6.10:
+    missing parameters are blank or zero).
+    """
     out = []
     for k in range(n):
         field = line[start + 19 * k:start + 19 * (k + 1)].strip()
@@ -100,8 +106,10 @@ def _floats(line, start, n, path, lineno):
 
 
 def _number(text):
-    """float(text), refusing 'nan' and 'inf' (no Fortran field writes them; a broken file
-    must not give NaN or infinite orbit parameters)."""
+    """
+    float(text), refusing 'nan' and 'inf' (no Fortran field writes them; a broken file
+    must not give NaN or infinite orbit parameters).
+    """
     x = float(text)
     if not math.isfinite(x):
         raise ValueError(f'not a finite number: {text!r}')
@@ -146,13 +154,15 @@ def _header(lines, path):
 
 
 def _ion2(line):
-    """The four coefficients of an ION ALPHA / ION BETA line [RINEX 2.11 Table A4: 2X,
-    4D12.4]."""
+    """
+    The four coefficients of an ION ALPHA / ION BETA line [RINEX 2.11 Table A4: 2X, 4D12.4].
+    """
     return [_number(line[2 + 12 * i:14 + 12 * i].replace('D', 'E')) for i in range(4)]
 
 
 def read_nav(path):
-    """Read a RINEX 2.x GPS or 3.x (mixed) navigation file into `NavData`.
+    """
+    Read a RINEX 2.x GPS or 3.x (mixed) navigation file into `NavData`.
 
     Raises ValueError (with the file and line) for a file that is not RINEX navigation
     data, an unsupported version, or a malformed or truncated record.

@@ -21,9 +21,8 @@ Not handled: Hatanaka/gzip files, RINEX 4, scale factors in event records, WAVEL
 import dataclasses
 
 from gnss_ins_fusion.core.gnss import gnss_time
-from gnss_ins_fusion.core.gnss.rinex_header import (error, field_layout, number,
-                                                    optional_number, read_header, sat_id,
-                                                    TS_OFFSET, types_record)
+from gnss_ins_fusion.core.gnss.rinex_header import (error, field_layout, number, optional_number,
+                                                    read_header, sat_id, TS_OFFSET, types_record)
 import numpy as np
 
 _NAN = float('nan')

@@ -1,4 +1,5 @@
-"""Single-point positioning: weighted least squares on code pseudoranges, Doppler velocity
+"""
+Single-point positioning: weighted least squares on code pseudoranges, Doppler velocity
 and receiver clock drift, DOPs.  Used to start the filter, as a fallback and for comparison.
 
     sol = solve_epoch(t_rx, sats, pseudorange, store, iono=nav.iono, pr_rate=rate, cn0=cn0)
@@ -21,13 +22,11 @@ import dataclasses
 import datetime
 import math
 
-import numpy as np
-
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, OMEGA_E_GPS, SatState,
-                                                 group_delay, sagnac_rotate,
-                                                 transmit_state)
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, OMEGA_E_GPS, sagnac_rotate,
+                                                 SatState, transmit_state)
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
 
 # carrier of each system's reference signal [Hz] (for the ionosphere's 1/f^2 scaling)
 FREQ_HZ = {'G': 1575.42e6, 'J': 1575.42e6, 'E': 1575.42e6, 'C': 1561.098e6}
@@ -44,17 +43,21 @@ class BroadcastSource:
         return self.store.select(sat, t_rx - pr / C_LIGHT) is not None
 
     def state(self, sat, t_rx, pr, rx_pos):
-        """(SatState in the ECEF frame of t_rx, clock offset for this signal [s]: the
-        satellite clock minus its group delay)."""
+        """
+        (SatState in the ECEF frame of t_rx, clock offset for this signal [s]: the
+        satellite clock minus its group delay).
+        """
         eph = self.store.select(sat, t_rx - pr / C_LIGHT)
         st, _ = transmit_state(eph, t_rx, pr, rx_pos=rx_pos)
         return st, st.clock_bias - group_delay(eph)
 
 
 class GivenSource:
-    """Satellite states given with the measurements (the observation table's optional
+    """
+    Satellite states given with the measurements (the observation table's optional
     columns, or GSDC's derived data): ``states[sat] = SatState`` at transmit time in the
-    ECEF frame of that time, its clock offset with the group delay already included."""
+    ECEF frame of that time, its clock offset with the group delay already included.
+    """
 
     def __init__(self, states):
         self.states = states
@@ -74,13 +77,15 @@ class GivenSource:
 
 @dataclasses.dataclass
 class SppSolution:
-    """One epoch's solution.
+    """
+    One epoch's solution.
 
     ``pos_ecef`` [m], ``vel_ecef`` [m/s] (NaN without Doppler), ``clock_m``: receiver clock
     per system, c dt_k [m]; ``clock_drift_m_s`` c ddt [m/s]; ``cov_pos`` (3, 3) [m^2] ECEF from
     the weights; ``dop``: GDOP, PDOP, HDOP, VDOP; ``sats``: the satellites used, with their
     ``residuals`` [m] and ``elevation`` [rad]; ``sigma0``: a-posteriori unit-weight sigma
-    (1 when the weights are right); ``n_iter``; ``ok`` and ``reason`` when not ok."""
+    (1 when the weights are right); ``n_iter``; ``ok`` and ``reason`` when not ok.
+    """
 
     t: float
     ok: bool
@@ -100,9 +105,11 @@ class SppSolution:
 
 @dataclasses.dataclass(frozen=True)
 class SppConfig:
-    """``elevation_mask_deg`` [deg]; ``max_iter``; ``tol_m`` [m] step that ends the
+    """
+    ``elevation_mask_deg`` [deg]; ``max_iter``; ``tol_m`` [m] step that ends the
     iteration; ``use_iono``/``use_tropo``; ``cn0_weighting``; ``min_cn0_dbhz`` [dB-Hz]
-    (signals below are not used); ``doppler_sigma`` [m/s] at zenith."""
+    (signals below are not used); ``doppler_sigma`` [m/s] at zenith.
+    """
 
     elevation_mask_deg: float = 10.0
     max_iter: int = 10
@@ -116,7 +123,8 @@ class SppConfig:
 
 def solve_epoch(t_rx, sats, pseudorange, source, iono=None, pr_rate=None, cn0=None,
                 x0=None, config=SppConfig(), extra_delay=None):
-    """Solve one epoch (see the module docstring).
+    """
+    Solve one epoch (see the module docstring).
 
     Parameters
     ----------
@@ -130,6 +138,7 @@ def solve_epoch(t_rx, sats, pseudorange, source, iono=None, pr_rate=None, cn0=No
     x0 : (3,) [m], optional   a priori position (default: the Earth's centre)
     extra_delay : (N,) [m], optional   delays known from elsewhere (e.g. GSDC's modelled
         ionosphere and troposphere), used instead of the models here
+
     """
     pr = np.asarray(pseudorange, dtype=float)
     cn0 = None if cn0 is None else np.asarray(cn0, dtype=float)
@@ -225,9 +234,12 @@ def _dops(H, x):
 
 
 def _velocity(sol, kept, pr_rate, geo, config):
-    """Receiver velocity and clock drift from the pseudorange rates of the used satellites:
-    Pdot = u . (v_s - v) + c ddt - c ddt_s + w_e/c (vs_y x + ys v_x - vs_x y - xs v_y)
-    (the last term: the Sagnac range's rate, as RTKLIB's resdop)."""
+    """
+    Receiver velocity and clock drift from the pseudorange rates of the used satellites.
+
+    Pdot = u . (v_s - v) + c ddt - c ddt_s + w_e/c (vs_y x + ys v_x - vs_x y - xs v_y) (the last
+    term: the Sagnac range's rate, as RTKLIB's resdop).
+    """
     x = sol.pos_ecef
     rows, z, w = [], [], []
     for (k, sat, st), u, el in zip(kept, geo, sol.elevation):
