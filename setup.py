@@ -14,7 +14,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'rosbags'],
-    extras_require={'test': ['pytest', 'hypothesis']},
+    extras_require={'test': ['pytest', 'hypothesis', 'flake8']},
     zip_safe=True,
     maintainer='gnss_ins_fusion maintainers',
     maintainer_email='nav@gnss-ins-fusion.invalid',
