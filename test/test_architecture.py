@@ -11,6 +11,7 @@ functions count the same as those at the top: a cycle cannot hide in a function 
 
 import ast
 import pathlib
+import re
 import sys
 
 import pytest
@@ -36,7 +37,7 @@ MODULES = _modules()
 
 
 def _imports(name, path):
-    """(imported name, line) for every import in the module, at any depth."""
+    """Yield (imported name, line) for every import in the module, at any depth."""
     is_pkg = path.name == '__init__.py'
     package = name if is_pkg else name.rpartition('.')[0]
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -56,7 +57,7 @@ def _imports(name, path):
 
 
 def _internal(target):
-    """The package module that an import of ``target`` loads last, or None."""
+    """Return the package module that an import of ``target`` loads last, or None."""
     while target and target not in MODULES:
         target = target.rpartition('.')[0]
     return target or None
@@ -158,3 +159,31 @@ def test_the_graph_walker_sees_a_cycle_and_a_layer_violation(monkeypatch):
     monkeypatch.setitem(GRAPH, a, {(b, 1)})
     monkeypatch.setitem(GRAPH, b, {(a, 1)})
     assert [a, b] in _cycles()
+
+
+def _layout_paths():
+    """Return the backquoted paths of README's layout table, relative to the package."""
+    readme = (ROOT.parent / 'README.md').read_text()
+    table = readme.split('\n## Layout\n', 1)[1].split('\n## ', 1)[0]
+    named = set()
+    for row in table.splitlines():
+        if not row.startswith('| `') and not row.startswith('| **`'):
+            continue
+        first, what = row.split('|')[1], row.split('|')[2]
+        for token in re.findall(r'`([^`]+)`', first):
+            named.add(token)
+        folder = re.findall(r'`([a-z_/]+/)`', first)
+        if folder:      # a folder row may name its modules in the description
+            for token in re.findall(r'`([a-z_]+\.py)`', what):
+                named.add(folder[0] + token)
+    return named
+
+
+def test_readme_layout_names_every_module_and_nothing_else():
+    named = _layout_paths()
+    missing_on_disk = sorted(p for p in named if not (ROOT / p).exists())
+    assert not missing_on_disk, f'README layout names what does not exist: {missing_on_disk}'
+    modules = {str(p.relative_to(ROOT)) for p in ROOT.rglob('*.py')
+               if p.name != '__init__.py' or p.parent == ROOT}
+    covered = {m for m in modules if m in named}
+    assert sorted(modules - covered) == [], 'modules the README layout does not name'
