@@ -32,6 +32,7 @@ Error state
     The layout is declared once in `gnss_ins_fusion.core.nav.state`.
 
 References
+----------
     [Groves]  P. D. Groves, Principles of GNSS, Inertial, and Multisensor Integrated
               Navigation Systems, 2nd ed., 2013.
     [Shin]    E.-H. Shin, Estimation Techniques for Low-Cost Inertial Navigation, UCGE

@@ -35,6 +35,8 @@ import numpy as np
 @dataclasses.dataclass
 class AllanResult:
     """
+    Allan deviation of a recording, with its uncertainty and the data behind it.
+
     tau (T,) [s]; adev (T, axes) in the rate unit of the input; rel_error (T,): relative
     1-sigma error of each adev; clusters (T,): independent cluster pairs K behind it;
     n_samples: samples used; segments: their number; dt [s].

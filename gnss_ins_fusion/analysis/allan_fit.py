@@ -45,8 +45,10 @@ MAX_WHITE_TAU = 10.0         # [s] the random-walk line is fitted at tau at most
 
 def gm_avar(tau, sigma, corr_time):
     """
-    Allan variance of a first-order Gauss-Markov rate process (steady-state std sigma,
-    correlation time T): sigma^2 (2u - 3 + 4 e^-u - e^-2u) / u^2, u = tau / T.
+    Return the Allan variance of a first-order Gauss-Markov rate process.
+
+    The process has steady-state std sigma and correlation time T:
+    AVAR = sigma^2 (2u - 3 + 4 e^-u - e^-2u) / u^2, u = tau / T.
 
     From the structure function of its integral, D(s) = 2 sigma^2 T^2 (s/T - 1 + e^-s/T),
     and AVAR(tau) = (4 D(tau) - D(2 tau)) / (2 tau^2) [IEEE Std 952-1997, Annex C.1.6].
@@ -64,6 +66,8 @@ def gm_avar(tau, sigma, corr_time):
 @dataclasses.dataclass
 class Fit:
     """
+    One fitted noise coefficient with its error and the tau range it came from.
+
     value in SI units (rate * sqrt(s) for N, rate for B, rate / sqrt(s) for K), NaN when
     not found; rel_error: relative 1-sigma error; tau_range (lo, hi) [s] of the fit.
     """
@@ -83,6 +87,8 @@ NOT_FOUND = Fit(math.nan, math.nan, (math.nan, math.nan))
 @dataclasses.dataclass
 class AxisFit:
     """
+    The noise fits of one axis.
+
     The fits of one axis, the floor's (tau_min, sigma_min), the filter's Gauss-Markov bias
     (gm_sigma [rate], gm_corr_time [s], gm_at_bound: T_b hit the top of its search range, so
     it is a lower bound) and warnings (text).
@@ -100,7 +106,7 @@ class AxisFit:
 
 
 def local_slopes(tau, adev):
-    """d log sigma / d log tau at each tau, over +-2 neighbours (smooths the long-tau noise)."""
+    """Return d log sigma / d log tau at each tau, over +-2 neighbours (smooths long-tau noise)."""
     lt, la = np.log(tau), np.log(adev)
     n = len(tau)
     out = np.full(n, np.nan)
@@ -112,7 +118,7 @@ def local_slopes(tau, adev):
 
 
 def _run_around(mask, start):
-    """The contiguous run of True in ``mask`` that contains index ``start``."""
+    """Return the contiguous run of True in ``mask`` that contains index ``start``."""
     lo = hi = start
     while lo > 0 and mask[lo - 1]:
         lo -= 1
@@ -123,8 +129,10 @@ def _run_around(mask, start):
 
 def fit_white(tau, adev, rel, slopes):
     """
-    N of the slope -1/2 line: sigma sqrt(tau) averaged in log over the run of slope
-    -1/2 +- SLOPE_TOL (tau <= MAX_WHITE_TAU) nearest to tau = 1 s.
+    Fit N, the coefficient of the slope -1/2 line.
+
+    N is sigma sqrt(tau) averaged in log over the run of slope -1/2 +- SLOPE_TOL
+    (tau <= MAX_WHITE_TAU) nearest to tau = 1 s.
     """
     ok = (np.abs(slopes + 0.5) <= SLOPE_TOL) & (tau <= MAX_WHITE_TAU)
     if not ok.any():
@@ -142,6 +150,8 @@ def fit_white(tau, adev, rel, slopes):
 
 def fit_model(tau, adev, rel, lo):
     """
+    Fit the white, flicker-floor and rate-random-walk terms by weighted least squares.
+
     Weighted non-negative least squares of AVAR = N^2 / tau + C + K^2 tau / 3 over
     tau[lo:] where rel <= MAX_REL_ERROR: the white, flicker-floor and rate-random-walk terms
     of the curve added as variances [IEEE Std 952-1997, Eq. C.12 (the terms are independent);
@@ -236,19 +246,22 @@ GM_T_MAX_FACTOR = 10.0       # up to this times the longest usable tau
 
 def fit_gauss_markov(tau, adev, rel, n2, idx):
     """
-    (sigma_b, T_b, at_bound): the first-order Gauss-Markov process that, added to the
-    white noise N^2 / tau, best matches the curve over tau[idx].
+    Fit the first-order Gauss-Markov bias that best matches the curve: (sigma_b, T_b, at_bound).
+
+    The process is the one that, added to the white noise N^2 / tau, best matches the curve
+    over tau[idx].
 
     For each T_b on a log grid from the longest usable tau / 1.8926 (the hump there: the
     filter's bias state also holds the turn-on bias, so it must not forget quickly) to
-    GM_T_MAX_FACTOR times the longest usable tau, sigma_b^2 is the weighted least-squares solution of AVAR - N^2/tau =
-    sigma_b^2 g(tau / T_b) (g = `gm_avar` with unit sigma; weights 1 / (2 rel AVAR_model),
-    re-solved twice), and the T_b with the smallest sum of squared log-ratios, each over its
-    relative error, wins.  This is the filter's own bias model fitted to the data, so:
-    a Gauss-Markov IMU gets its (sigma, T) back where the hump is visible; a flicker floor
-    gets the single Gauss-Markov that is closest to flat over the analysed taus; a curve that
-    still rises at the end (rate random walk, or a hump beyond the recording) ends at the top
-    of the grid with sigma_b^2 / T_b = K^2 / 2, which is what a drive shorter than T_b feels.
+    GM_T_MAX_FACTOR times the longest usable tau, sigma_b^2 is the weighted least-squares
+    solution of AVAR - N^2/tau = sigma_b^2 g(tau / T_b) (g = `gm_avar` with unit sigma;
+    weights 1 / (2 rel AVAR_model), re-solved twice), and the T_b with the smallest sum of
+    squared log-ratios, each over its relative error, wins.  This is the filter's own bias
+    model fitted to the data, so: a Gauss-Markov IMU gets its (sigma, T) back where the hump
+    is visible; a flicker floor gets the single Gauss-Markov that is closest to flat over the
+    analysed taus; a curve that still rises at the end (rate random walk, or a hump beyond
+    the recording) ends at the top of the grid with sigma_b^2 / T_b = K^2 / 2, which is what
+    a drive shorter than T_b feels.
     """
     t, avar, r = tau[idx], adev[idx] ** 2, rel[idx]
     rest = avar - n2 / t

@@ -69,6 +69,8 @@ class WindowStats:
 @dataclasses.dataclass
 class StaticResult:
     """
+    The static stretches of a recording and why the other windows were moving.
+
     moving (W,) bool per window; stretches [(t_start, t_end)] [s]; short: the static runs
     dropped for being under min_stretch [(t_start, t_end)]; reasons: moving windows by cause.
     """

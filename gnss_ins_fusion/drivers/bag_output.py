@@ -48,10 +48,11 @@ class _BagWriter:
 
     def write_many(self, topic, stamps_ns, datas):
         """
-        Many messages of one topic, in time order: one sqlite ``executemany`` where the
-        writer is rosbags' sqlite3 storage without per-message compression (the insert
-        `rosbags.rosbag2.storage_sqlite3` makes per message, with the writer's counts and time
-        range kept), else one `Writer.write` each.
+        Write many messages of one topic, in time order.
+
+        One sqlite ``executemany`` where the writer is rosbags' sqlite3 storage without
+        per-message compression (the insert `rosbags.rosbag2.storage_sqlite3` makes per
+        message, with the writer's counts and time range kept), else one `Writer.write` each.
         """
         conn = self.conns[topic]
         w = self.w
@@ -76,8 +77,10 @@ class _BagWriter:
 
 class BatchWriter:
     """
-    Converts, encodes and writes `BagOutput` batches into the bag at ``path``: in the
-    replay's own process, or in its reader process (`bag_input.HelperReader`).
+    Convert, encode and write `BagOutput` batches into the bag at ``path``.
+
+    It runs in the replay's own process, or in its reader process
+    (`bag_input.HelperReader`).
     """
 
     def __init__(self, path, topics, frame_id, child_frame_id):
@@ -102,8 +105,10 @@ class BatchWriter:
 
 class BagOutput:
     """
-    The outputs of a replay into a new bag at ``path``; set ``idx`` and ``datum`` (the
-    error-state layout and the ENU origin) before the first odometry.
+    The outputs of a replay into a new bag at ``path``.
+
+    Set ``idx`` and ``datum`` (the error-state layout and the ENU origin) before the first
+    odometry.
 
     ``sink``: where the batches go (``put(batch)``, ``close() -> counts``); None: a
     `BatchWriter` here.
@@ -129,8 +134,9 @@ class BagOutput:
 
     def odometry(self, t, pva, w_comp, P):
         """
-        One odometry output: the engine's `output_row` and its covariance (the same
-        array object while the covariance does not change).
+        Add one odometry output: the engine's `output_row` and its covariance.
+
+        The covariance is the same array object while it does not change.
         """
         if P is not self._last_P:
             self._Ps.append(P)
@@ -143,12 +149,12 @@ class BagOutput:
             self.flush()
 
     def navsatfix(self, t, lat, lon, h, cov_ned):
-        """The fused position [rad, rad, m] with its NED covariance [m^2]."""
+        """Add the fused position [rad, rad, m] with its NED covariance [m^2]."""
         self._others.append((self.topics.out_fix, t,
                              fix_out.navsatfix_cdr(self.fix_encoder, t, lat, lon, h, cov_ned)))
 
     def diagnostics(self, t, data):
-        """A DiagnosticArray's CDR bytes."""
+        """Add a DiagnosticArray's CDR bytes."""
         self._others.append((self.topics.out_diag, t, data))
 
     def flush(self):

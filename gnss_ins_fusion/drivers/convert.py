@@ -76,7 +76,7 @@ class ConvertSummary:
     elapsed_s: float = 0.0
 
     def line(self):
-        """A one-line summary."""
+        """Return a one-line summary."""
         fmt = (lambda c: ', '.join(f'{k} {v}' for k, v in sorted(c.items())) or 'none')
         truth = f', {self.truth_fixes} truth fixes' if self.truth_fixes else ''
         return (f'wrote {self.out}: {self.epochs} epochs, {self.rows} rows{truth} in '
@@ -86,8 +86,10 @@ class ConvertSummary:
 
 def posix_stamp(t_gpst):
     """
-    GPS time [s] -> the UTC POSIX stamp (sec, nanosec): t - leap seconds + 315964800 s,
-    whole seconds as integers so the fraction keeps the input's precision.
+    Convert GPS time [s] to the UTC POSIX stamp (sec, nanosec).
+
+    t - leap seconds + 315964800 s, whole seconds as integers so the fraction keeps the
+    input's precision.
     """
     sec = math.floor(t_gpst)
     nsec = int(round((t_gpst - sec) * 1e9))
@@ -105,8 +107,10 @@ def _wavelength(sat, slots):
 
 def _broadcast(store, sat, t_rx, pr):
     """
-    (pos, vel, c (clock - group delay), c drift) at transmit time from the broadcast
-    ephemeris, in the ECEF frame of the transmit time; None without an ephemeris.
+    Return (pos, vel, c (clock - group delay), c drift) at transmit time, or None.
+
+    From the broadcast ephemeris, in the ECEF frame of the transmit time; None without an
+    ephemeris.
     """
     t_sv = t_rx - pr / C_LIGHT
     eph = store.select(sat, t_sv)
@@ -126,7 +130,8 @@ def _put_states(table, i, pos, vel, clock_m, drift_m_s):
 
 def rinex_tables(header, epochs, store=None, summary=None):
     """
-    Yield (stamp (sec, nanosec), table) per RINEX epoch (see the module docstring);
+    Yield (stamp (sec, nanosec), table) per RINEX epoch (see the module docstring).
+
     ``store``: an `ephemeris.EphemerisStore` for the satellite fields; counts go to
     ``summary`` (a `ConvertSummary`).
     """
@@ -176,8 +181,10 @@ def rinex_tables(header, epochs, store=None, summary=None):
 
 def _gsdc_extras(path, summary):
     """
-    Per (utcTimeMillis, satellite) of the kept rows: attribute, pseudorange and rate
-    sigmas [m, m/s], carrier phase [cycles], lock time [s]; the other rows are counted.
+    Read the extra values per (utcTimeMillis, satellite) of the kept rows.
+
+    They are: attribute, pseudorange and rate sigmas [m, m/s], carrier phase [cycles], lock
+    time [s]; the other rows are counted.
     """
     out = {}
     with open(path, newline='') as fh:
@@ -245,8 +252,10 @@ def _truth_fixes(types, path, frame_id):
 
 def _write(out, streams, summary):
     """
-    Write the (topic, msgtype, iterable of (stamp, message or table)) streams to a new
-    bag at ``out``, in stamp order; tables become PointCloud2.  A failed write removes it.
+    Write the (topic, msgtype, iterable of (stamp, message or table)) streams to a new bag.
+
+    The bag is at ``out``, in stamp order; tables become PointCloud2.  A failed write
+    removes it.
     """
     ts = get_typestore(Stores.ROS2_JAZZY)
     frame = {topic: fr for topic, _, _, fr in streams}
@@ -287,8 +296,9 @@ def _new_output(out, *inputs):
 def convert_rinex(obs_path, nav_path, out, topic=TOPIC_OBS, frame_id='gnss_link',
                   sat_states=False):
     """
-    RINEX observation + navigation files -> a bag of observation tables at ``out``;
-    returns the `ConvertSummary`.  ``sat_states``: fill the satellite fields from the
+    Convert RINEX observation + navigation files to a bag of observation tables at ``out``.
+
+    Returns the `ConvertSummary`.  ``sat_states``: fill the satellite fields from the
     navigation file (see the module docstring).
     """
     t0 = time.perf_counter()
@@ -307,10 +317,10 @@ def convert_rinex(obs_path, nav_path, out, topic=TOPIC_OBS, frame_id='gnss_link'
 
 def convert_gsdc(device_path, out, truth=None, topic=TOPIC_OBS, frame_id='gnss_link'):
     """
-    A GSDC ``device_gnss.csv`` (and its ground truth.
+    Convert a GSDC ``device_gnss.csv`` to a bag of observation tables at ``out``.
 
-    ``truth``, or ``ground_truth.csv`` beside it when it exists) -> a bag of observation tables
-    (and ``/ground_truth/fix``) at ``out``; returns the `ConvertSummary`.
+    Its ground truth (``truth``, or ``ground_truth.csv`` beside it when it exists) goes to
+    ``/ground_truth/fix`` in the same bag; returns the `ConvertSummary`.
     """
     t0 = time.perf_counter()
     if truth is None and (pathlib.Path(device_path).parent / 'ground_truth.csv').is_file():

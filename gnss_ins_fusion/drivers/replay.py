@@ -107,8 +107,10 @@ class ReplayResult:
 
 class _Track:
     """
-    Distance travelled and the largest step between successive 0.1 s outputs, summed as
-    they come (the solution record thins out on long bags; a jump must still show).
+    Distance travelled and the largest step between successive 0.1 s outputs.
+
+    Both are summed as they come (the solution record thins out on long bags; a jump must
+    still show).
     """
 
     def __init__(self):
@@ -126,7 +128,7 @@ class _Track:
 
 
 def _diagnostics_cdr(ts, t, level, message, values):
-    """A DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
+    """Encode a DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
     ty = ts.types
     sec, nsec = stamps.sec_to_stamp(t)
     header = ty['std_msgs/msg/Header'](
@@ -145,14 +147,24 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
 
     Parameters
     ----------
-    params : dict   parameters (dotted keys): the registry's keys for ``replay``, checked
-        (a bad value is a ValueError naming key, unit and range); keys of other programs
-        are checked and ignored
-    eval_start : float   seconds after navigation starts before errors count
-    helper : bool or None   read and decode the bag in a helper process (`bag_input`); None:
-        when there is a second core
-    nav_files : RINEX navigation files besides ``input.nav_file``, for ``gnss.mode`` tight
-        when the observation tables carry no satellite states
+    in_bag : path
+        The input bag.
+    out_bag : path, optional
+        The new bag the outputs are written to (it must not exist); None: no output bag.
+    params : dict
+        Parameters (dotted keys): the registry's keys for ``replay``, checked (a bad value
+        is a ValueError naming key, unit and range); keys of other programs are checked and
+        ignored.
+    eval_start : float
+        Seconds after navigation starts before errors count.
+    progress : bool
+        Print the progress to stderr, every tenth of the bag read.
+    helper : bool or None
+        Read and decode the bag in a helper process (`bag_input`); None: when there is a
+        second core.
+    nav_files : sequence of paths
+        RINEX navigation files besides ``input.nav_file``, for ``gnss.mode`` tight when the
+        observation tables carry no satellite states.
 
     """
     p, _ = validate(params or {}, REPLAY)
@@ -291,7 +303,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
 
 
 def summary(result):
-    """The JSON document: the metrics (issue keys included), counters and throughput."""
+    """Return the JSON document: the metrics (issue keys included), counters and throughput."""
     out = {'imu_samples_per_second': result.imu_samples_per_second,
            'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
            'messages_written': result.messages_written, 'counters': result.counters,

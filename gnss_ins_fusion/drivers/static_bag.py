@@ -1,6 +1,7 @@
 """
-Write a static IMU recording (`sim.static_imu.StaticImu`) as a ROS 2 bag or a CSV file,
-streamed chunk by chunk (10 h at 400 Hz in bounded memory).
+Write a static IMU recording (`sim.static_imu.StaticImu`) as a ROS 2 bag or a CSV file.
+
+It is streamed chunk by chunk (10 h at 400 Hz in bounded memory).
 
 Bag: /imu/data sensor_msgs/Imu, frame ``imu_link``, body FLU (REP-103; the simulator's FRD
 converted by `core.frames`), header stamp = log time = ``time_offset`` + t, no orientation
@@ -58,8 +59,9 @@ def encode_chunk(template, stamp_ns, gyro_flu, accel_flu):
 def write_static(path, spec, duration, rate, seed=0, bias_model='flicker', fmt=None,
                  time_offset=DEFAULT_TIME_OFFSET, storage='sqlite3', **static_kwargs):
     """
-    Write ``duration`` [s] at ``rate`` [Hz] to ``path`` (a bag directory, or CSV when
-    ``fmt='csv'`` or the name ends in .csv); returns the number of samples.
+    Write ``duration`` [s] at ``rate`` [Hz] to ``path``; return the number of samples.
+
+    ``path`` is a bag directory, or CSV when ``fmt='csv'`` or the name ends in .csv.
     """
     path = Path(path)
     fmt = fmt or ('csv' if path.suffix.lower() == '.csv' else 'bag')

@@ -1,6 +1,7 @@
 """
-Direct CDR codecs for the replay's hot topics: decode sensor_msgs/Imu, encode nav_msgs/
-Odometry and sensor_msgs/NavSatFix, from and to the bytes a ROS 2 bag stores.
+Direct CDR codecs for the replay's hot topics, from and to the bytes a ROS 2 bag stores.
+
+They decode sensor_msgs/Imu and encode nav_msgs/Odometry and sensor_msgs/NavSatFix.
 
 Why: at 200 Hz, building message objects and walking them field by field costs several
 times what the filter costs.  These codecs read and write the fixed layouts directly with
@@ -35,9 +36,11 @@ def _string(buf, text):
 
 def decode_imu(raw):
     """
-    (sec, nanosec, values) of a little-endian CDR sensor_msgs/Imu, values the 37 doubles
-    (orientation x, y, z, w; its covariance; angular velocity x, y, z; covariance; linear
-    acceleration x, y, z; covariance), or None when ``raw`` is not one.
+    Decode a little-endian CDR sensor_msgs/Imu into (sec, nanosec, values), or None.
+
+    The values are the 37 doubles (orientation x, y, z, w; its covariance; angular velocity
+    x, y, z; covariance; linear acceleration x, y, z; covariance); None when ``raw`` is not
+    one.
     """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
@@ -51,8 +54,10 @@ def decode_imu(raw):
 
 def header_frame_id(raw):
     """
-    The UTF-8 bytes of the header frame_id of a little-endian CDR message that starts
-    with a std_msgs/Header (Imu, NavSatFix, Odometry ...), or None when ``raw`` is not one.
+    Return the UTF-8 bytes of the header frame_id of a little-endian CDR message, or None.
+
+    The message starts with a std_msgs/Header (Imu, NavSatFix, Odometry ...); None when
+    ``raw`` is not one.
     """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
@@ -70,8 +75,9 @@ def _after_string(raw, offset):
 
 def decode_navsatfix(raw):
     """
-    (sec, nanosec, status, latitude, longitude, altitude) of a little-endian CDR
-    sensor_msgs/NavSatFix [deg, deg, m], or None when ``raw`` is not one.
+    Decode a little-endian CDR sensor_msgs/NavSatFix, or return None when ``raw`` is not one.
+
+    The result is (sec, nanosec, status, latitude, longitude, altitude) [deg, deg, m].
     """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
@@ -86,9 +92,10 @@ def decode_navsatfix(raw):
 
 def decode_odometry(raw):
     """
-    (sec, nanosec, frame_id, the 85 values after the frame ids: pose, its covariance,
-    twist, its covariance, as `odometry.ODOM_VALUES`) of a little-endian CDR
-    nav_msgs/Odometry, or None when ``raw`` is not one.
+    Decode a little-endian CDR nav_msgs/Odometry, or return None when ``raw`` is not one.
+
+    The result is (sec, nanosec, frame_id, the 85 values after the frame ids: pose, its
+    covariance, twist, its covariance, as `odometry.ODOM_VALUES`).
     """
     if len(raw) < 16 or raw[:2] != _CDR_LE:
         return None
@@ -108,8 +115,10 @@ def decode_odometry(raw):
 
 def decode_odometry_pose_twist(raw):
     """
-    (sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)) of a little-endian
-    CDR nav_msgs/Odometry, or None when ``raw`` is not one.
+    Decode the pose and twist of a little-endian CDR nav_msgs/Odometry, or return None.
+
+    The result is (sec, nanosec, orientation (x, y, z, w), twist linear (x, y, z)); None
+    when ``raw`` is not one.
     """
     got = decode_odometry(raw)
     if got is None:
@@ -120,9 +129,10 @@ def decode_odometry_pose_twist(raw):
 
 class OdometryEncoder:
     """
-    nav_msgs/Odometry CDR bytes for fixed frame ids: header stamp, then 85 doubles (pose
-    position 3, orientation x, y, z, w, covariance 36, twist linear 3, angular 3,
-    covariance 36).
+    nav_msgs/Odometry CDR bytes for fixed frame ids.
+
+    Header stamp, then 85 doubles (pose position 3, orientation x, y, z, w, covariance 36,
+    twist linear 3, angular 3, covariance 36).
     """
 
     def __init__(self, frame_id, child_frame_id):

@@ -9,8 +9,10 @@ from gnss_ins_fusion.msgs.stamps import sec_to_stamp
 
 def navsatfix_cdr(encoder, t, lat, lon, h, cov_ned, status=0):
     """
-    A position (lat, lon [rad], h [m]) with its NED covariance [m^2] as sensor_msgs/
-    NavSatFix CDR bytes (a `cdr.NavSatFixEncoder`; degrees, ENU covariance, KNOWN).
+    Encode a position (lat, lon [rad], h [m]) with its NED covariance [m^2] as NavSatFix CDR.
+
+    The bytes are a sensor_msgs/NavSatFix from a `cdr.NavSatFixEncoder` (degrees, ENU
+    covariance, KNOWN).
     """
     return encoder.encode(*sec_to_stamp(t), status, math.degrees(lat), math.degrees(lon),
                           float(h), frames.cov_ned_to_enu(cov_ned).ravel().tolist(),

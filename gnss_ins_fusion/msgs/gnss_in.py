@@ -1,6 +1,8 @@
 """
-Inbound GNSS messages: sensor_msgs/NavSatFix -> `GnssPosition`, geometry_msgs/
-TwistWithCovarianceStamped -> `GnssVelocity`.
+Inbound GNSS messages to the core's measurements.
+
+sensor_msgs/NavSatFix -> `GnssPosition`, geometry_msgs/TwistWithCovarianceStamped ->
+`GnssVelocity`.
 
 NavSatFix covariance in ENU [m^2] (the message definition), velocity in ENU; both become the
 core's NED.  Each function returns the measurement or (None, reason).
@@ -59,9 +61,10 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
 
 def twist_velocity(msg, lever_arm=None):
     """
-    geometry_msgs/TwistWithCovarianceStamped (ENU linear velocity) -> `GnssVelocity`, or
-    (None, reason): non-finite values, a speed above `MAX_SPEED`, a covariance that is all
-    zeros (unknown) or not positive definite.
+    Convert a geometry_msgs/TwistWithCovarianceStamped to a `GnssVelocity`, or (None, reason).
+
+    The linear velocity is ENU.  Rejected: non-finite values, a speed above `MAX_SPEED`, a
+    covariance that is all zeros (unknown) or not positive definite.
     """
     t = stamp_to_sec(msg.header.stamp)
     v_enu = _vec3(msg.twist.twist.linear)

@@ -21,9 +21,10 @@ _NO_RATES = 'no angular velocity or acceleration (covariance[0] = -1)'
 
 def imu_mount(rpy_deg):
     """
-    The mounting rotation ``mat_flu_imu`` (body FLU <- IMU frame) from the IMU's roll,
-    pitch and yaw in the body frame [deg], as nested tuples for the per-sample scalar code;
-    None for None or an IMU along the body axes (0, 0, 0).
+    Return the mounting rotation ``mat_flu_imu`` (body FLU <- IMU frame).
+
+    From the IMU's roll, pitch and yaw in the body frame [deg], as nested tuples for the
+    per-sample scalar code; None for None or an IMU along the body axes (0, 0, 0).
     """
     if rpy_deg is None or not any(rpy_deg):
         return None
@@ -44,13 +45,13 @@ def imu_sample(msg, mat_flu_imu=None):
 
 def imu_inputs(fast, msg, mat_flu_imu=None):
     """
-    An Imu decoded directly (``fast``.
+    Convert an Imu decoded directly or the message object itself.
 
-    `cdr.decode_imu` output) or, when that is None, the message object ``msg``: (sample or None,
-    why, orientation values x, y, z, w, covariance 9) with the sample as `imu_sample` gives it.  A
-    rate or specific-force covariance[0] of -1 means "no such data" (sensor_msgs/Imu definition):
-    rejected.  The covariances are not used otherwise; the noise model comes from the imu.*
-    parameters.
+    ``fast`` is the `cdr.decode_imu` output; when that is None, the message object ``msg``
+    is used.  Returns (sample or None, why, orientation values x, y, z, w, covariance 9) with
+    the sample as `imu_sample` gives it.  A rate or specific-force covariance[0] of -1 means
+    "no such data" (sensor_msgs/Imu definition): rejected.  The covariances are not used
+    otherwise; the noise model comes from the imu.* parameters.
     """
     if fast:
         v = fast[2]
@@ -68,8 +69,10 @@ def imu_inputs(fast, msg, mat_flu_imu=None):
 
 def imu_values(t, w, f, mat_flu_imu=None):
     """
-    `imu_sample` on plain values: rates ``w`` [rad/s] and specific force ``f`` [m/s^2] in
-    the IMU frame -> (t, gyro_frd, accel_frd) as float tuples, or (None, reason).
+    Apply `imu_sample` on plain values.
+
+    Rates ``w`` [rad/s] and specific force ``f`` [m/s^2] in the IMU frame -> (t, gyro_frd,
+    accel_frd) as float tuples, or (None, reason).
     """
     x = t + w[0] + w[1] + w[2] + f[0] + f[1] + f[2]
     if x - x != 0.0:                       # NaN or Inf in any of the seven
@@ -89,7 +92,7 @@ def imu_values(t, w, f, mat_flu_imu=None):
 
 def imu_orientation(msg, mat_flu_imu=None):
     """
-    The driver's orientation as (quat_nb FRD->NED, 3x3 covariance [rad^2]), or (None, why).
+    Return the driver's orientation as (quat_nb FRD->NED, 3x3 covariance [rad^2]), or (None, why).
 
     sensor_msgs/Imu orientation is the IMU frame relative to an ENU world frame; a
     covariance[0] of -1 means "no orientation" per the message definition.
@@ -117,7 +120,7 @@ def imu_orientation_values(quat_xyzw, cov9, mat_flu_imu=None):
 
 
 def ahrs_measurement(t, quat_xyzw, cov9, mat_flu_imu, cfg):
-    """An Imu message's own orientation as an `AttitudeAiding` at ``t``, or (None, why)."""
+    """Return an Imu message's own orientation as an `AttitudeAiding` at ``t``, or (None, why)."""
     o, why = imu_orientation_values(quat_xyzw, cov9, mat_flu_imu)
     if o is None:
         return None, why

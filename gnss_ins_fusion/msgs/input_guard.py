@@ -1,6 +1,8 @@
 """
-Checks on input messages that need more than the message itself, and the one way
-rejections are counted and reported (the node and the replay share it; no ROS imports).
+Checks on input messages that need more than the message itself.
+
+Also the one way rejections are counted and reported (the node and the replay share it; no
+ROS imports).
 
 Header rules, per topic (`InputGuard.header`):
 * a stamp of exactly zero is a driver that did not fill the header: rejected;
@@ -102,8 +104,10 @@ class InputGuard:
 
 def receiving_clock(node):
     """
-    A function giving the receiving time [s] for the stamp check: the node's clock with
-    use_sim_time (the sim clock), else the wall clock (much cheaper per message).
+    Return a function giving the receiving time [s] for the stamp check.
+
+    It is the node's clock with use_sim_time (the sim clock), else the wall clock (much
+    cheaper per message).
     """
     if node.get_parameter('use_sim_time').value:
         clock = node.get_clock()

@@ -9,7 +9,7 @@ from gnss_ins_fusion.msgs.integrity_session import level_of
 
 
 def verdict_values(t, res):
-    """The key/values of a verdict for /diagnostics and integrity/events (strings)."""
+    """Return the key/values of a verdict for /diagnostics and integrity/events (strings)."""
     return {'stamp': f'{t:.3f}', 'mode': res.mode, 'status': res.status,
             'test_statistic': f'{res.nis:.2f}', 'threshold': f'{res.threshold:.2f}',
             'dof': str(res.dof), 'excluded': ' '.join(res.excluded) or '-',

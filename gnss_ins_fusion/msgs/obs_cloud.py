@@ -1,6 +1,8 @@
 """
-The GNSS observation table (`gnss_ins_fusion.core.gnss.obs_table`, the schema) as a
-sensor_msgs/PointCloud2: height 1, one point per satellite signal, little-endian, dense.
+The GNSS observation table as a sensor_msgs/PointCloud2.
+
+The table is `gnss_ins_fusion.core.gnss.obs_table` (the schema); the cloud has height 1,
+one point per satellite signal, little-endian, dense.
 """
 
 import array
@@ -13,7 +15,7 @@ import numpy as np
 
 def obs_table_pointcloud2_values(table):
     """
-    The PointCloud2 content of an observation table.
+    Return the PointCloud2 content of an observation table.
 
     Returns
     -------
@@ -36,6 +38,7 @@ def obs_table_to_pointcloud2(msg, table, stamp_sec, frame_id='gnss_link', point_
         An rclpy message (``sensor_msgs.msg.PointCloud2()``) or a rosbags one; its fields are
         replaced.
     table : numpy structured array of `obs_table.DTYPE`
+        The observation table.
     stamp_sec : float or (int, int)
         Header stamp: the measurement time on the robot's clock [s], or an exact
         (sec, nanosec) pair.
@@ -67,7 +70,8 @@ def obs_table_to_pointcloud2(msg, table, stamp_sec, frame_id='gnss_link', point_
 
 def obs_table_pointcloud2_rosbags(types, table, stamp_sec, frame_id='gnss_link'):
     """
-    A new rosbags sensor_msgs/PointCloud2 holding the table (`obs_table_to_pointcloud2`);
+    Make a new rosbags sensor_msgs/PointCloud2 holding the table (`obs_table_to_pointcloud2`).
+
     ``types`` is a rosbags typestore's ``types`` mapping (e.g. of ``Stores.ROS2_JAZZY``).
     """
     stamp = types['builtin_interfaces/msg/Time'](sec=0, nanosec=0)

@@ -1,6 +1,8 @@
 """
-Another node's INS solution (nav_msgs/Odometry) as the prediction the integrity monitor
-tests GNSS epochs against: the navigation state and error covariance of the core's models.
+Another node's INS solution (nav_msgs/Odometry) as the integrity monitor's prediction.
+
+The monitor tests GNSS epochs against it: the navigation state and error covariance of the
+core's models.
 
 The Odometry is read as `fusion_node` writes it (REP-103/105, `odometry.ODOM_VALUES`):
 pose in a local ENU frame about a datum, orientation quat_enu_flu, pose covariance (x, y, z,
@@ -33,9 +35,11 @@ class Prediction:
 
     def at(self, t, accel_sigma=1.0):
         """
-        The prediction moved to time ``t`` [s] at constant velocity: r' = r + v dt, and
-        P' = F P F^T + Q with F = [[I, dt I], [0, I]] on the position and velocity blocks and
-        an acceleration of ``accel_sigma`` [m/s^2] (white) in Q [Groves eq. 9.148 form].
+        Return the prediction moved to time ``t`` [s] at constant velocity.
+
+        r' = r + v dt, and P' = F P F^T + Q with F = [[I, dt I], [0, I]] on the position and
+        velocity blocks and an acceleration of ``accel_sigma`` [m/s^2] (white) in Q
+        [Groves eq. 9.148 form].
         """
         dt = float(t) - self.nav.t
         if dt == 0.0:
@@ -60,9 +64,10 @@ class Prediction:
 
 def from_odometry(t, values, datum, idx, lever_arm=(0.0, 0.0, 0.0)):
     """
-    A `Prediction` from the 85 Odometry values (`odometry.ODOM_VALUES`) stamped ``t``
-    [s], the ENU ``datum`` (lat, lon [rad], h [m]) and the error-state layout ``idx``;
-    None when the values are not finite or the covariance is not usable.
+    Make a `Prediction` from the 85 Odometry values (`odometry.ODOM_VALUES`) stamped ``t`` [s].
+
+    With the ENU ``datum`` (lat, lon [rad], h [m]) and the error-state layout ``idx``; None
+    when the values are not finite or the covariance is not usable.
     """
     v = np.asarray(values, dtype=float)
     if v.shape != (85,) or not np.isfinite(v).all():

@@ -1,6 +1,7 @@
 """
-Simulated data written into message objects (rclpy or rosbags): the DDS tests' and the
-latency bench's publishers.
+Simulated data written into message objects (rclpy or rosbags).
+
+These are the DDS tests' and the latency bench's publishers.
 """
 
 import math
@@ -24,8 +25,9 @@ def fill_imu(msg, t, gyro_frd, accel_frd, frame_id='imu_link'):
 
 def fill_navsatfix(msg, t, lat, lon, h, cov_ned, frame_id, status=0):
     """
-    Write a position (lat, lon [rad], h [m]) with its NED covariance [m^2] into a
-    sensor_msgs/NavSatFix (degrees, ENU covariance, COVARIANCE_TYPE_KNOWN).
+    Write a position (lat, lon [rad], h [m]) with its NED covariance [m^2] into a NavSatFix.
+
+    The sensor_msgs/NavSatFix gets degrees, ENU covariance, COVARIANCE_TYPE_KNOWN.
     """
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec_to_stamp(t)
     msg.header.frame_id = frame_id

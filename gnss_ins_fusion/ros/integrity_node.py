@@ -206,9 +206,7 @@ def make_node(node_name='integrity_monitor', **kwargs):
 
 
 def main(args=None):
-    """
-    Console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion integrity_monitor`).
-    """
+    """Run the console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion ...`)."""
     from gnss_ins_fusion.ros.ros_main import spin
     bad = check_params_files('integrity_monitor', args, ('integrity_monitor',))
     if bad is not None:

@@ -11,10 +11,12 @@ import sys
 
 def spin(name, make_nodes, args=None, tune_gc=False):
     """
-    Initialise rclpy with ``args``, create the nodes ``make_nodes()`` returns and spin
-    them in one executor; the exit code.  ``tune_gc``: move what exists after start-up out
-    of the cyclic collector's reach and collect the young generation less often, so that a
-    collection does not stall the IMU callback for milliseconds (latency).
+    Initialise rclpy with ``args``, create the nodes and spin them; return the exit code.
+
+    The nodes are the ones ``make_nodes()`` returns, in one executor.  ``tune_gc``: move
+    what exists after start-up out of the cyclic collector's reach and collect the young
+    generation less often, so that a collection does not stall the IMU callback for
+    milliseconds (latency).
     """
     import rclpy
     import rclpy.exceptions

@@ -1,6 +1,7 @@
 """
-`gnss-ins-fusion stack`: the fusion node and the integrity monitor wired together, from one
-parameter file, in one process or two.
+`gnss-ins-fusion stack`: the fusion node and the integrity monitor wired together.
+
+From one parameter file, in one process or two.
 
     gnss-ins-fusion stack --params-file config/stack.yaml [--processes 2] [--unscreened]
                           [--ros-args -p fusion_node:imu.grade:=tactical ...]
@@ -28,7 +29,7 @@ SCREENED_REMAPS = ('gnss/observations:=gnss/observations_screened',
 
 
 def fusion_remaps(screened=True):
-    """The fusion node's remapping arguments for the wiring."""
+    """Return the fusion node's remapping arguments for the wiring."""
     out = []
     for rule in (SCREENED_REMAPS if screened else ()):
         out += ['-r', rule]
@@ -37,8 +38,9 @@ def fusion_remaps(screened=True):
 
 def make_nodes(screened=True):
     """
-    (fusion node, integrity monitor node) in this process (rclpy initialised with the
-    parameter file by the caller).
+    Create (fusion node, integrity monitor node) in this process.
+
+    rclpy is initialised with the parameter file by the caller.
     """
     from gnss_ins_fusion.ros import fusion_node, integrity_node
     remaps = fusion_remaps(screened)
@@ -62,9 +64,10 @@ def run_one_process(params_file, screened=True, ros_args=()):
 
 def run_two_processes(params_file, screened=True, ros_args=()):
     """
-    Each node in its own Python process; stops both when either ends, or on SIGINT or
-    SIGTERM (handled here explicitly: a process started in the background inherits SIGINT
-    ignored, and would never stop).
+    Run each node in its own Python process.
+
+    Stops both when either ends, or on SIGINT or SIGTERM (handled here explicitly: a process
+    started in the background inherits SIGINT ignored, and would never stop).
     """
     bad = check_params_files('stack', ['--params-file', params_file], NODE_NAMES)
     if bad is not None:

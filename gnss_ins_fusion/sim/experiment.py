@@ -53,15 +53,30 @@ def run_drive(grade='industrial', seed=0, truth=None, gnss_config=None, params=N
 
     Parameters
     ----------
-    grade : str   IMU grade preset for both the simulated IMU and the filter
-    seed : int    seeds the IMU (seed), the GNSS noise (seed + 1000)
-    truth : Truth, optional   default: the reference 10-minute `car_drive`
-    gnss_config : GnssConfig, optional   default 1 Hz, 1.5 m horizontal, 3 m vertical
-    params : dict, optional   engine parameters (dotted keys) on top of ``imu.grade``
-    velocity : bool   also feed the GNSS velocity
-    misalignment : bool   simulate sensor-axis misalignment (not modelled by the filter)
-    eval_start : float   seconds after navigation starts before errors count (convergence)
-    bias_model : str   the simulated in-run bias ('gauss_markov' or 'flicker', `simulate_imu`)
+    grade : str
+        IMU grade preset for both the simulated IMU and the filter.
+    seed : int
+        Seeds the IMU (seed), the GNSS noise (seed + 1000).
+    truth : Truth, optional
+        Default: the reference 10-minute `car_drive`.
+    gnss_config : GnssConfig, optional
+        Default 1 Hz, 1.5 m horizontal, 3 m vertical.
+    params : dict, optional
+        Engine parameters (dotted keys) on top of ``imu.grade``.
+    velocity : bool
+        Also feed the GNSS velocity.
+    misalignment : bool
+        Simulate sensor-axis misalignment (not modelled by the filter).
+    eval_start : float
+        Seconds after navigation starts before errors count (convergence).
+    interval : float
+        Output sampling interval of the run [s] (`runner.run`).
+    imu_rate : float
+        IMU rate of the default drive (``truth`` None) [Hz].
+    duration : float
+        Length of the default drive (``truth`` None) [s].
+    bias_model : str
+        The simulated in-run bias ('gauss_markov' or 'flicker', `simulate_imu`).
 
     """
     if truth is None:

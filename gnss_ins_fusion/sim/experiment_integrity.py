@@ -85,8 +85,9 @@ def run_monitored(seed=0, raw_config=None, gnss_config=None, duration=300.0, par
 
 def errors_at(run, times):
     """
-    Horizontal and vertical error [m] (arrays) of the fused solution at the samples
-    nearest ``times`` [s].
+    Return the horizontal and vertical error [m] (arrays) of the fused solution.
+
+    At the samples nearest ``times`` [s].
     """
     sol = run.solution
     times = np.atleast_1d(np.asarray(times, dtype=float))

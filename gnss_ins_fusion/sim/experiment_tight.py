@@ -27,8 +27,10 @@ from gnss_ins_fusion.sim.scenarios import car_drive
 
 def raw_measurements(raw, cfg, tight=True):
     """
-    (arrival_time, Measurement) pairs from `RawGnssData` for an engine configured by
-    ``cfg`` (`EngineConfig`): `GnssRaw` epochs, or their SPP fixes.
+    Make (arrival_time, Measurement) pairs from `RawGnssData`.
+
+    For an engine configured by ``cfg`` (`EngineConfig`): `GnssRaw` epochs, or their SPP
+    fixes.
     """
     iono = raw.iono
     klob = (iono['GPSA'], iono['GPSB']) if iono and 'GPSA' in iono and 'GPSB' in iono else None

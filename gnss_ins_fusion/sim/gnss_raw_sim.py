@@ -72,7 +72,7 @@ class RawGnssConfig:
     #                                   step + ramp (t - t0); the rate is not touched
 
     def replace(self, **changes):
-        """A copy with some fields changed."""
+        """Return a copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
 
@@ -110,7 +110,7 @@ class RawGnssData:
 
 
 def _clock(rng, t, cfg):
-    """True receiver clock bias (M,) [m] and drift (M,) [m/s] at the epochs ``t``."""
+    """Draw the true receiver clock bias (M,) [m] and drift (M,) [m/s] at the epochs ``t``."""
     q_b, q_d = clock_psd(cfg.clock_h0, cfg.clock_h_2)
     dt = np.diff(t)
     n_d, n_b = rng.standard_normal((2, len(dt)))
@@ -127,7 +127,8 @@ def _clock(rng, t, cfg):
 
 def _multipath(rng, t, n_sat, tau):
     """
-    Unit-variance first-order Gauss-Markov sequences (M, n_sat), one per satellite:
+    Draw unit-variance first-order Gauss-Markov sequences (M, n_sat), one per satellite.
+
     x_k+1 = phi x_k + sqrt(1 - phi^2) w_k, phi = exp(-dt / tau), x_0 ~ N(0, 1).
     """
     w = rng.standard_normal((len(t), n_sat))
@@ -161,8 +162,10 @@ def _transmit(eph, t_rx, r_rx):
 
 def _receiver_time(t_gpst, bias):
     """
-    Receiver time tag (GPS week, tow [s]) = true GPS time + b/c; b/c is added to the tow,
-    not to the 1e9 s count, to keep its precision (float64: 6e-11 s at tow 4e5 s).
+    Return the receiver time tag (GPS week, tow [s]) = true GPS time + b/c.
+
+    b/c is added to the tow, not to the 1e9 s count, to keep its precision (float64:
+    6e-11 s at tow 4e5 s).
     """
     week, tow = gnss_time.week_tow(t_gpst)
     tow += bias / C_LIGHT
@@ -172,8 +175,9 @@ def _receiver_time(t_gpst, bias):
 
 def _visible(t, el, az, cfg):
     """
-    Boolean mask of the satellites seen at truth time ``t``: elevation mask, street
-    canyons, then the visibility windows (the max_sats highest).
+    Return the boolean mask of the satellites seen at truth time ``t``.
+
+    Elevation mask, street canyons, then the visibility windows (the max_sats highest).
     """
     keep = atmosphere.elevation_mask(el, cfg.elevation_mask_deg)
     for t0, t1, street_az, wall_el in cfg.canyon:
@@ -195,6 +199,7 @@ def simulate_raw_gnss(truth, config, seed=0):
     Parameters
     ----------
     truth : trajectory.Truth
+        The vehicle's true trajectory.
     config : RawGnssConfig
         ``nav_file`` is required.
     seed : int or None

@@ -57,7 +57,7 @@ class GnssConfig:
     bursts: tuple = ()
 
     def replace(self, **changes):
-        """A copy with some fields changed."""
+        """Return a copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
 
@@ -102,7 +102,7 @@ def epoch_times(truth, rate):
 
 
 def antenna_truth(tr, lever_arm):
-    """True antenna (lat, lon, h, vel_ned) for an (interpolated) Truth ``tr`` (M samples)."""
+    """Return the true antenna (lat, lon, h, vel_ned) for an (interpolated) Truth ``tr``."""
     lever = np.asarray(lever_arm, dtype=float)
     mat_nb = tr.mat_nb
     r_e = earth.lla_to_ecef(tr.lat, tr.lon, tr.h)
@@ -146,7 +146,9 @@ def simulate_gnss(truth, config=None, seed=0):
     Parameters
     ----------
     truth : Truth
+        The vehicle's true trajectory.
     config : GnssConfig, optional
+        The receiver's rates, noise and outages (default `GnssConfig()`).
     seed : int or None
         Seed of ``np.random.SeedSequence``; noise for every nominal epoch is drawn before the
         outages are removed, so an outage does not change the other epochs.

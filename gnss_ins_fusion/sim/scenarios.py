@@ -18,7 +18,7 @@ S = Segment
 def static(duration=60.0, lat=DEFAULT_LAT, lon=DEFAULT_LON, h=DEFAULT_H, heading=0.0,
            rate=200.0, roll=0.0, pitch=0.0, jitter=0.0, seed=None):
     """
-    A vehicle at rest: zero velocity, constant attitude (roll, pitch, heading) [rad].
+    Make a vehicle at rest: zero velocity, constant attitude (roll, pitch, heading) [rad].
 
     The ideal outputs are exactly f_ib_b = C_n^b (0, 0, -g) and omega_ib_b = C_n^b omega_ie_n.
     """
@@ -28,7 +28,7 @@ def static(duration=60.0, lat=DEFAULT_LAT, lon=DEFAULT_LON, h=DEFAULT_H, heading
 
 def car_segments(seed=None, duration=600.0):
     """
-    The car-drive segment list, filled to ``duration`` [s].
+    Return the car-drive segment list, filled to ``duration`` [s].
 
     ``seed=None`` gives the fixed reference profile; an integer draws a random variant of the
     same structure (speeds 10-20 m/s, turn angles 30-120 deg either way, stop lengths).
@@ -88,10 +88,11 @@ def car_segments(seed=None, duration=600.0):
 def car_drive(duration=600.0, rate=200.0, seed=None, jitter=0.0, lat=DEFAULT_LAT,
               lon=DEFAULT_LON, h=DEFAULT_H, heading=0.0):
     """
-    A ~10-minute car drive: straights at 10-20 m/s, left/right turns, stops, a gentle climb.
+    Make a ~10-minute car drive: straights at 10-20 m/s, left/right turns, stops, a climb.
 
-    Starts and ends at rest.  ``seed=None`` is the fixed reference profile (the Monte Carlo
-    benchmark's); an integer gives a random variant (see `car_segments`).
+    The climb is gentle.  Starts and ends at rest.  ``seed=None`` is the fixed reference
+    profile (the Monte Carlo benchmark's); an integer gives a random variant (see
+    `car_segments`).
     """
     segs = car_segments(seed, duration)
     return generate_truth(segs, 'car', duration=duration, rate=rate, lat0=lat, lon0=lon, h0=h,
@@ -100,8 +101,10 @@ def car_drive(duration=600.0, rate=200.0, seed=None, jitter=0.0, lat=DEFAULT_LAT
 
 def drone_segments():
     """
-    Drone flight: hover, vertical climb, forward flight, coordinated and in-place yaw,
-    sideways flight, descent and hover (160 s).
+    Return the drone flight's segments (160 s).
+
+    Hover, vertical climb, forward flight, coordinated and in-place yaw, sideways flight,
+    descent and hover.
     """
     return [
         S('hover', 10.0),
@@ -129,6 +132,6 @@ def drone_segments():
 
 def drone_flight(duration=None, rate=200.0, tilt=True, jitter=0.0, seed=None, lat=DEFAULT_LAT,
                  lon=DEFAULT_LON, h=DEFAULT_H, heading=0.0):
-    """A multirotor flight (`drone_segments`); ``tilt`` gives the thrust-vector attitude."""
+    """Make a multirotor flight (`drone_segments`); ``tilt`` gives the thrust-vector attitude."""
     return generate_truth(drone_segments(), 'drone', duration=duration, rate=rate, lat0=lat,
                           lon0=lon, h0=h, heading0=heading, tilt=tilt, jitter=jitter, seed=seed)

@@ -64,6 +64,6 @@ class StaticImu:
             yield t, out[0], out[1]
 
     def record(self, duration):
-        """The whole recording as (t, gyro, accel) arrays."""
+        """Return the whole recording as (t, gyro, accel) arrays."""
         parts = list(self.chunks(duration))
         return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))

@@ -42,7 +42,7 @@ _HALF_YEAR = 365.25 / 2.0               # southern-hemisphere seasonal shift [da
 
 
 def _out(x):
-    """A 0-d array as a float, anything else unchanged."""
+    """Return a 0-d array as a float, anything else unchanged."""
     return float(x) if np.ndim(x) == 0 else x
 
 

@@ -22,7 +22,8 @@ def clock_psd(h0, h_2):
 
 def discrete_noise(q_b, q_d, dt):
     """
-    Covariance of the clock's process noise over ``dt`` [s] (the exact integral):
+    Return the covariance of the clock's process noise over ``dt`` [s] (the exact integral).
+
     [[q_b dt + q_d dt^3/3, q_d dt^2/2], [q_d dt^2/2, q_d dt]].
     """
     return ((q_b * dt + q_d * dt ** 3 / 3.0, q_d * dt * dt / 2.0),

@@ -1,6 +1,8 @@
 """
-Satellite position, velocity and clock from broadcast Kepler ephemerides (GPS, Galileo,
-BeiDou, QZSS), and the choice of ephemeris for an epoch.
+Satellite position, velocity and clock from broadcast Kepler ephemerides.
+
+The systems are GPS, Galileo, BeiDou and QZSS; the module also chooses the ephemeris for
+an epoch.
 
     pvc = satellite_state(eph, t_gpst)        # SatState: ECEF pos, vel, clock bias, drift
     eph = store.select('G05', t_gpst)         # EphemerisStore: healthy, nearest Toe
@@ -33,8 +35,10 @@ _BDS_GEO = {1, 2, 3, 4, 5, 59, 60, 61, 62, 63}
 @dataclasses.dataclass
 class SatState:
     """
-    Satellite ECEF position [m] and velocity [m/s], and its clock offset [s] and drift
-    [s/s] (relativistic correction included, group delay not: see `group_delay`).
+    Satellite ECEF position [m] and velocity [m/s], and its clock offset [s] and drift [s/s].
+
+    The relativistic correction is included in the clock, the group delay not (see
+    `group_delay`).
     """
 
     pos: np.ndarray
@@ -118,7 +122,7 @@ def satellite_state(eph, t):
 
 
 def _geo_rotation(pos, vel, angle, omega_e):
-    """BeiDou GEO: r = R_Z(w_e t_k) R_X(-5 deg) r_GK and its rate [BDS ICD 5.2.4.12]."""
+    """Rotate a BeiDou GEO: r = R_Z(w_e t_k) R_X(-5 deg) r_GK and its rate [BDS ICD 5.2.4.12]."""
     c5, s5 = math.cos(math.radians(-5.0)), math.sin(math.radians(-5.0))
     rx = np.array([[1.0, 0.0, 0.0], [0.0, c5, s5], [0.0, -s5, c5]])
     ca, sa = math.cos(angle), math.sin(angle)
@@ -130,7 +134,7 @@ def _geo_rotation(pos, vel, angle, omega_e):
 
 def group_delay(eph):
     """
-    The group delay a single-frequency user subtracts from the satellite clock [s].
+    Return the group delay a single-frequency user subtracts from the satellite clock [s].
 
     GPS/QZSS L1 C/A: TGD [IS-GPS-200 20.3.3.3.3.2]; Galileo E1: BGD(E1, E5b) [OS SIS ICD 5.1.5];
     BeiDou B1I: TGD1 [BDS ICD 5.2.4.10].
@@ -140,8 +144,10 @@ def group_delay(eph):
 
 def sagnac_rotate(pos, vel, tau, omega_e=_OMEGA_E['G']):
     """
-    Position and velocity at transmit time in the ECEF frame of the reception time, a
-    flight time ``tau`` [s] later: rotated about z by w_e tau [IS-GPS-200 20.3.3.4.3.4].
+    Rotate a transmit-time position and velocity into the ECEF frame of the reception time.
+
+    The reception is a flight time ``tau`` [s] later: rotated about z by w_e tau
+    [IS-GPS-200 20.3.3.4.3.4].
     """
     a = omega_e * tau
     ca, sa = math.cos(a), math.sin(a)
@@ -151,8 +157,9 @@ def sagnac_rotate(pos, vel, tau, omega_e=_OMEGA_E['G']):
 
 def transmit_state(eph, t_rx, pseudorange, rx_pos=None):
     """
-    Satellite state at the transmission of a signal received at GPS time ``t_rx`` with
-    ``pseudorange`` [m], in the ECEF frame of ``t_rx``.
+    Return the satellite state at the transmission of a signal received at GPS time ``t_rx``.
+
+    The signal has ``pseudorange`` [m]; the state is in the ECEF frame of ``t_rx``.
 
     The transmit time in the satellite's time is t_rx - P/c; GPS time of transmission is that
     minus the satellite clock offset [IS-GPS-200 20.3.3.3.3.1].  With the receiver position
@@ -187,9 +194,10 @@ class EphemerisStore:
 
     def select(self, sat, t, allow_unhealthy=False):
         """
-        The ephemeris of ``sat`` to use at GPS time ``t``: healthy, with the nearest Toe
-        within `MAX_AGE`; None when there is none.  Galileo prefers I/NAV records (data
-        sources bit 9: clock for E5b/E1, the pair of the BGD used for E1).
+        Return the ephemeris of ``sat`` to use at GPS time ``t``, or None when there is none.
+
+        It is healthy, with the nearest Toe within `MAX_AGE`.  Galileo prefers I/NAV records
+        (data sources bit 9: clock for E5b/E1, the pair of the BGD used for E1).
         """
         best, best_key = None, None
         limit = MAX_AGE.get(sat[0])
@@ -210,8 +218,9 @@ class EphemerisStore:
 
 def load_navigation(*paths):
     """
-    (EphemerisStore, Klobuchar (alpha, beta) or None) of RINEX navigation files (the
-    first file with GPS ionosphere coefficients gives them); raises OSError or ValueError.
+    Read RINEX navigation files into (EphemerisStore, Klobuchar (alpha, beta) or None).
+
+    The first file with GPS ionosphere coefficients gives them; raises OSError or ValueError.
     """
     from gnss_ins_fusion.core.gnss.rinex_nav import read_nav
     navs = [read_nav(p) for p in paths]

@@ -29,8 +29,10 @@ _LEAPS = ((1981, 7, 1, 1), (1982, 7, 1, 2), (1983, 7, 1, 3), (1985, 7, 1, 4), (1
 
 def gpst_from_calendar(year, month, day, hour=0, minute=0, second=0.0):
     """
-    Seconds since the GPS epoch of a calendar date and time in the same scale's count
-    (GPST, or any scale whose calendar is read the same way; convert offsets separately).
+    Return the seconds since the GPS epoch of a calendar date and time.
+
+    The date and time are in the same scale's count (GPST, or any scale whose calendar is
+    read the same way; convert offsets separately).
 
     Whole days are counted with integers, so no precision is lost before the seconds.
     """
@@ -50,8 +52,9 @@ def leap_seconds(t_gpst):
 
 def gpst_from_utc(t_utc):
     """
-    GPS time of a UTC time given as seconds since 1980-01-06 00:00:00 UTC, counted without
-    leap seconds (as a POSIX time is, shifted by 315964800 s).
+    Return the GPS time of a UTC time given as seconds since 1980-01-06 00:00:00 UTC.
+
+    The input is counted without leap seconds (as a POSIX time is, shifted by 315964800 s).
     """
     n = 0
     for y, m, d, k in _LEAPS:

@@ -74,8 +74,9 @@ def _f(row, key):
 
 def _int(row, key):
     """
-    Column ``key`` of a CSV row as an integer (Android's are int64: a larger one is an
-    error, as is a blank or absent one).
+    Return column ``key`` of a CSV row as an integer.
+
+    Android's are int64: a larger one is an error, as is a blank or absent one.
     """
     v = row.get(key)
     try:
@@ -88,7 +89,7 @@ def _int(row, key):
 
 
 def _sat_id(row):
-    """The RINEX satellite id ('G05') of a row; None for a constellation not known here."""
+    """Return the RINEX satellite id ('G05') of a row; None for a constellation unknown here."""
     system = CONSTELLATION.get(row['ConstellationType'])
     if system is None:
         return None
@@ -100,11 +101,12 @@ def _sat_id(row):
 
 def read_device_gnss(path):
     """
-    The reference-signal measurements of ``device_gnss.csv``, one `GsdcEpoch` per
-    receiver epoch in file order.  Rows without derived values (no satellite position) or of
-    other signals are left out (so are the missing last columns of a short row: NaN).
-    Raises ValueError when a required column is missing, and (naming the line) for a
-    malformed number, a blank BiasNanos or bytes that are not UTF-8.
+    Read the reference-signal measurements of ``device_gnss.csv``.
+
+    One `GsdcEpoch` per receiver epoch in file order.  Rows without derived values (no
+    satellite position) or of other signals are left out (so are the missing last columns
+    of a short row: NaN).  Raises ValueError when a required column is missing, and (naming
+    the line) for a malformed number, a blank BiasNanos or bytes that are not UTF-8.
     """
     groups, missing = {}, None
     with open(path, newline='', encoding='utf-8') as fh:
@@ -152,10 +154,12 @@ def read_device_gnss(path):
 
 def read_ground_truth(path):
     """
-    ``ground_truth.csv``: dict of arrays ``utc_ms``, ``t_gpst`` [s], ``lat``, ``lon``
-    [rad], ``h`` [m] (WGS-84 ellipsoidal, as GSDC gives AltitudeMeters).  Raises ValueError
-    for a file without these columns or rows, and (naming the line) for a malformed or
-    missing value (every row is a reference: no NaN) or bytes that are not UTF-8.
+    Read ``ground_truth.csv``.
+
+    Returns a dict of arrays ``utc_ms``, ``t_gpst`` [s], ``lat``, ``lon`` [rad], ``h`` [m]
+    (WGS-84 ellipsoidal, as GSDC gives AltitudeMeters).  Raises ValueError for a file
+    without these columns or rows, and (naming the line) for a malformed or missing value
+    (every row is a reference: no NaN) or bytes that are not UTF-8.
     """
     keys = ('LatitudeDegrees', 'LongitudeDegrees', 'AltitudeMeters')
     utc_ms, lla, columns = [], [], False

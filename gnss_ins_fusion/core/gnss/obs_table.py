@@ -64,7 +64,7 @@ REQUIRED = ('constellation', 'svid', 'gps_week', 'gps_tow', 'pseudorange')
 
 
 def empty(n):
-    """A table of ``n`` rows, every float NaN, the schema version set."""
+    """Return a table of ``n`` rows, every float NaN, the schema version set."""
     table = np.zeros(n, dtype=DTYPE)
     for name in DTYPE.names:
         if DTYPE[name].kind == 'f':
@@ -74,7 +74,7 @@ def empty(n):
 
 
 def sat_ids(table):
-    """The RINEX 3 satellite ids of the rows ('G05', ...)."""
+    """Return the RINEX 3 satellite ids of the rows ('G05', ...)."""
     return [f'{chr(c)}{s:02d}' for c, s in zip(table['constellation'], table['svid'])]
 
 
@@ -85,7 +85,7 @@ def pointcloud_fields(dtype=DTYPE):
 
 
 def encode(table):
-    """The table's PointCloud2 content: (fields, point_step, data bytes, width)."""
+    """Return the table's PointCloud2 content: (fields, point_step, data bytes, width)."""
     table = np.ascontiguousarray(table, dtype=DTYPE)
     fields, step = pointcloud_fields()
     return fields, step, table.tobytes(), len(table)
@@ -93,7 +93,7 @@ def encode(table):
 
 def decode(fields, point_step, data, width, height=1, is_bigendian=False):
     """
-    A table (`DTYPE`) from PointCloud2 content.
+    Decode a table (`DTYPE`) from PointCloud2 content.
 
     ``fields``: (name, offset, datatype, count) tuples.  Fields are found by name; missing
     optional fields are NaN (0 for integers).  Raises ValueError for a table this decoder

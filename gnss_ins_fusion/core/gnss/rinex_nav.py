@@ -1,6 +1,7 @@
 """
-RINEX navigation files, versions 2.10/2.11 (GPS) and 3.0x (mixed): broadcast ephemerides
-and the ionosphere coefficients of the header.
+RINEX navigation files, versions 2.10/2.11 (GPS) and 3.0x (mixed).
+
+The broadcast ephemerides and the ionosphere coefficients of the header are read.
 
     nav = read_nav('BRDM00DLR_S_20230730000_01D_MN.rnx')
     nav.ephemerides['G01']      # list of `KeplerEphemeris`, in file order
@@ -78,6 +79,8 @@ class KeplerEphemeris:
 @dataclasses.dataclass
 class NavData:
     """
+    The contents of a navigation file.
+
     The ephemerides by satellite ('G05', ...), the header's ionosphere coefficients by
     RINEX 3 label ('GPSA', 'GPSB', 'GAL', 'BDSA', ...; RINEX 2 ION ALPHA/BETA become
     'GPSA'/'GPSB') and the count of records of other systems skipped.
@@ -92,8 +95,9 @@ class NavData:
 
 def _floats(line, start, n, path, lineno):
     """
-    ``n`` D19.12 fields from column ``start``; blank fields are 0 (RINEX 3.04 sec. 6.10:
-    missing parameters are blank or zero).
+    Read ``n`` D19.12 fields from column ``start``.
+
+    Blank fields are 0 (RINEX 3.04 sec. 6.10: missing parameters are blank or zero).
     """
     out = []
     for k in range(n):
@@ -107,8 +111,10 @@ def _floats(line, start, n, path, lineno):
 
 def _number(text):
     """
-    float(text), refusing 'nan' and 'inf' (no Fortran field writes them; a broken file
-    must not give NaN or infinite orbit parameters).
+    Return float(text), refusing 'nan' and 'inf'.
+
+    No Fortran field writes them; a broken file must not give NaN or infinite orbit
+    parameters.
     """
     x = float(text)
     if not math.isfinite(x):
@@ -154,9 +160,7 @@ def _header(lines, path):
 
 
 def _ion2(line):
-    """
-    The four coefficients of an ION ALPHA / ION BETA line [RINEX 2.11 Table A4: 2X, 4D12.4].
-    """
+    """Read the four coefficients of an ION ALPHA / BETA line [RINEX 2.11 Table A4: 2X, 4D12.4]."""
     return [_number(line[2 + 12 * i:14 + 12 * i].replace('D', 'E')) for i in range(4)]
 
 
@@ -229,7 +233,7 @@ def _epoch(line, v3, system, path, lineno):
 
 
 def _kepler(sat, toc, v):
-    """The 31 values of one Kepler record (first line and 7 orbit lines) as an ephemeris."""
+    """Make an ephemeris of the 31 values of one Kepler record (first line and 7 orbit lines)."""
     system = sat[0]
     (af0, af1, af2, iode, crs, delta_n, m0, cuc, e, cus, sqrt_a, toe_sow, cic, omega0, cis,
      i0, crc, omega, omega_dot, idot, field2, week, _, accuracy, health, tgd, field4,
