@@ -32,12 +32,12 @@ AXES = 'xyz'
 @dataclasses.dataclass
 class AllanReport:
     """
-    Everything the report shows.  result.
+    Everything the report shows.
 
-    `core.allan.AllanResult` (6 channels: gyro x y z [rad/s], accel x y z [m/s^2]); fits: {'gyro':
-    [AxisFit x3], 'accel': [...]}; gauss_markov: {'gyro': [(sigma_b, T_b) x3], ...} in SI; rate
-    [Hz]; recorded [s] (first to last stamp); static: `core.static_detect.StaticResult`; gaps:
-    count; dropped: reasons; warnings: text.
+    result: `core.allan.AllanResult` (6 channels: gyro x y z [rad/s], accel x y z [m/s^2]);
+    fits: {'gyro': [AxisFit x3], 'accel': [...]}; gauss_markov: {'gyro': [(sigma_b, T_b) x3],
+    ...} in SI; rate [Hz]; recorded [s] (first to last stamp); static:
+    `core.static_detect.StaticResult`; gaps: count; dropped: reasons; warnings: text.
     """
 
     source: str
@@ -59,7 +59,8 @@ def _runs(t, dt, last_t):
         np.concatenate(([math.inf], np.diff(t)))
     cuts = np.flatnonzero(steps[1:] > GAP_FACTOR * dt) + 1
     bounds = np.concatenate(([0], cuts, [len(t)]))
-    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])], bool(steps[0] <= GAP_FACTOR * dt)
+    runs = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+    return runs, bool(steps[0] <= GAP_FACTOR * dt)
 
 
 class _Feeder:
@@ -80,7 +81,7 @@ class _Feeder:
         self._seg_t0, self._seg_n = None, 0
 
     def _open_missing(self):
-        """Samples missing so far in the segment being fed."""
+        """Count the samples missing so far in the segment being fed."""
         if not self._seg_n:
             return 0
         span = self.last_t - self._seg_t0
@@ -92,7 +93,7 @@ class _Feeder:
 
     @property
     def missing(self):
-        """Samples missing inside the segments so far (bridged, not gaps)."""
+        """Count the samples missing inside the segments so far (bridged, not gaps)."""
         return self._missing + self._open_missing()
 
     def feed(self, t, x, new_segment=False):
@@ -123,9 +124,10 @@ def _dropped_text(source):
 
 def sample_interval(t):
     """
-    The nominal sample interval of stamps t [s]: the mean of the steps within half an
-    interval of their median (lost samples and outliers left out; the window is symmetric,
-    so symmetric jitter does not bias it).
+    Return the nominal sample interval of stamps t [s].
+
+    It is the mean of the steps within half an interval of their median (lost samples and
+    outliers left out; the window is symmetric, so symmetric jitter does not bias it).
     """
     steps = np.diff(t)
     dt0 = float(np.median(steps))

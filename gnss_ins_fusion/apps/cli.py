@@ -1,6 +1,7 @@
 """
-`gnss-ins-fusion`: command-line entry point (replay, play, simulate, evaluate, demo, convert,
-stack, monitor, allan).
+`gnss-ins-fusion`: the command-line entry point.
+
+Subcommands: replay, play, simulate, evaluate, demo, convert, stack, monitor, allan.
 
     gnss-ins-fusion replay IN_BAG --out OUT_BAG [--config YAML] [--json M.json] [--plot P.png]
     gnss-ins-fusion play IN_BAG [--rate 1.0] [--topics ...]
@@ -28,6 +29,9 @@ import sys
 from gnss_ins_fusion.apps.cli_params import (load_params, params_from_args as _params,
                                              shortcut as _shortcut,
                                              tight_and_nav as _tight_and_nav)
+
+# The entry point, and load_params re-exported for the callers that read a YAML as it does.
+__all__ = ['load_params', 'main']
 
 
 def cmd_replay(a):
@@ -167,7 +171,7 @@ def cmd_convert(a):
 
 
 def _config_file(name):
-    """A file of config/: the source tree's, else the installed share/gnss_ins_fusion/."""
+    """Return a file of config/: the source tree's, else the installed share/gnss_ins_fusion/."""
     here = pathlib.Path(__file__).resolve().parents[2] / 'config' / name
     if here.exists():
         return here
@@ -199,7 +203,7 @@ def main(argv=None):
     r = sub.add_parser('replay', help='replay a ROS 1/2 bag through the engine')
     r.add_argument('in_bag')
     r.add_argument('--out', help='output ROS 2 bag (must not exist)')
-    r.add_argument('--config', help='parameter YAML (config/fusion.yaml format, the nodes\' '
+    r.add_argument('--config', help="parameter YAML (config/fusion.yaml format, the nodes' "
                    '--params-file: its /** and fusion_node sections)')
     r.add_argument('--json', help='write the metrics JSON here')
     r.add_argument('--plot', help='write a PNG plot here (needs matplotlib)')
@@ -249,8 +253,8 @@ def main(argv=None):
                    help='a static IMU recording only (for `allan`), streamed; --out X.csv '
                    'writes a CSV instead of a bag')
     s.add_argument('--bias-model', choices=('gauss_markov', 'flicker'),
-                   help='in-run bias: the filter\'s Gauss-Markov model, or flicker noise with '
-                   'the datasheet\'s Allan floor of 0.664 x bias instability (default: '
+                   help="in-run bias: the filter's Gauss-Markov model, or flicker noise with "
+                   "the datasheet's Allan floor of 0.664 x bias instability (default: "
                    'flicker with --static, gauss_markov otherwise)')
     s.set_defaults(fn=cmd_simulate)
     al = sub.add_parser('allan', help='IMU noise from a static recording: Allan deviation, '

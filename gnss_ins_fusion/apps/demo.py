@@ -62,7 +62,7 @@ def main(argv=None):
         ap.error('--duration must be at least 150 s (convergence, fault and outage)')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     from gnss_ins_fusion.drivers.bag_eval import evaluate_bags
-    from gnss_ins_fusion.analysis import evaluation, metrics_table
+    from gnss_ins_fusion.analysis import metrics_table
     out = pathlib.Path(a.out)
     sim_bag, fusion_bag = out / 'sim_bag', out / 'fusion_bag'
     for p in (sim_bag, fusion_bag):
@@ -92,7 +92,8 @@ def main(argv=None):
            'outages': ev.outages, 'fault': fault, 'node': run}
     (out / 'metrics.json').write_text(json.dumps(doc, indent=2, default=str))
     png = _plot(ev, fault, out / 'trajectory.png')
-    print(f'wrote {out / "metrics.json"}' + (f' and {png}' if png else ' (no matplotlib: no plot)'))
+    print(f'wrote {out / "metrics.json"}'
+          + (f' and {png}' if png else ' (no matplotlib: no plot)'))
     print(f'demo finished in {time.perf_counter() - t0:.0f} s')
     return 0 if n_got == n_pub else 1
 

@@ -34,7 +34,7 @@ TRUTH_ROWS = 16384     # ground-truth pairs kept (BoundedRecord): 1.5 MB
 
 
 def open_bag(path):
-    """A rosbags AnyReader for a ROS 1 or ROS 2 (sqlite3 or mcap) bag."""
+    """Open a rosbags AnyReader for a ROS 1 or ROS 2 (sqlite3 or mcap) bag."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
     path = pathlib.Path(path)
@@ -45,8 +45,9 @@ def open_bag(path):
 
 class TruthCollector:
     """
-    Collects /ground_truth/fix and /ground_truth/odometry messages into a Trajectory, in
-    bounded memory (`BoundedRecord`: beyond `TRUTH_ROWS` pairs the rate halves).
+    Collect /ground_truth/fix and /ground_truth/odometry messages into a Trajectory.
+
+    The memory is bounded (`BoundedRecord`: beyond `TRUTH_ROWS` pairs the rate halves).
     """
 
     def __init__(self, capacity=None):
@@ -74,7 +75,7 @@ class TruthCollector:
             self.att.add(t, quat_nb=(quat_xyzw[3], *quat_xyzw[:3]), vel_ned=vel_flu)
 
     def trajectory(self):
-        """The truth as an `evaluation.Trajectory`, or None when the bag has none."""
+        """Return the truth as an `evaluation.Trajectory`, or None when the bag has none."""
         fix, att = self.fix.arrays(), self.att.arrays()
         n = len(fix['t'])
         if n < 2 or len(att['t']) != n:
@@ -91,8 +92,9 @@ class TruthCollector:
 
 def odometry_attitude_velocity(msg):
     """
-    (quat_nb [w,x,y,z], vel_ned (3,) [m/s], mat_ned_flu) of a nav_msgs/Odometry whose pose
-    is ENU and whose twist is in the body FLU frame (REP-103/105).
+    Return (quat_nb [w,x,y,z], vel_ned (3,) [m/s], mat_ned_flu) of a nav_msgs/Odometry.
+
+    Its pose is ENU and its twist is in the body FLU frame (REP-103/105).
     """
     o = msg.pose.pose.orientation
     q_nb = frames.quat_enu_flu_to_nb([o.w, o.x, o.y, o.z])
@@ -103,7 +105,7 @@ def odometry_attitude_velocity(msg):
 
 
 def odometry_covariance(msg, mat_ned_flu):
-    """The 9x9 POS, VEL, ATT (NED, phi-angle) covariance a published Odometry carries."""
+    """Return the 9x9 POS, VEL, ATT (NED, phi-angle) covariance a published Odometry carries."""
     m = frames.MAT_NED_ENU                                   # v_ned = m @ v_enu
     pose = np.asarray(msg.pose.covariance, dtype=float).reshape(6, 6)
     twist = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)
@@ -129,8 +131,9 @@ class Estimate:
 
 def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
     """
-    Pair the fused NavSatFix and Odometry by header stamp (the node publishes both at the
-    same stamp) into a Trajectory with the published covariance.
+    Pair the fused NavSatFix and Odometry by header stamp into a Trajectory.
+
+    The node publishes both at the same stamp; the Trajectory has the published covariance.
     """
     fixes, odoms = {}, {}
     with open_bag(bag) as reader:
@@ -147,7 +150,8 @@ def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
     for i, key in enumerate(keys):
         f, o = fixes[key], odoms[key]
         q_nb, vel_ned, mat_ned_flu = odometry_attitude_velocity(o)
-        for name, v in (('t', stamps.stamp_to_sec(f.header.stamp)), ('lat', math.radians(f.latitude)),
+        for name, v in (('t', stamps.stamp_to_sec(f.header.stamp)),
+                        ('lat', math.radians(f.latitude)),
                         ('lon', math.radians(f.longitude)), ('h', f.altitude),
                         ('vel_ned', vel_ned), ('quat_nb', q_nb)):
             rows[name].append(v)
@@ -164,8 +168,10 @@ def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
 
 def read_truth_and_fixes(bag, fix_topic='/gnss/fix'):
     """
-    (truth Trajectory or None, (lat, lon, h) arrays of the GNSS fixes [rad, rad, m],
-    fix stamps [s]) from an input bag.
+    Read the truth and the GNSS fixes of an input bag.
+
+    Returns (truth Trajectory or None, (lat, lon, h) arrays of the GNSS fixes
+    [rad, rad, m], fix stamps [s]).
     """
     truth = TruthCollector()
     fix = {k: [] for k in ('t', 'lat', 'lon', 'h')}

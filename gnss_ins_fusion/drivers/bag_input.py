@@ -2,8 +2,8 @@
 The replay's first stage: a bag's messages turned into core inputs, in recording order.
 
 `read_events` reads the bag (rosbags), decodes each message (the hot topics straight from CDR,
-`gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`msgs.imu_in`, `gnss_in`, ...) into events,
-yielded in batches of ``(n_read, total, [event, ...])``:
+`gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`msgs.imu_in`,
+`gnss_in`, ...) into events, yielded in batches of ``(n_read, total, [event, ...])``:
 
     (IMU, t, gyro_frd, accel_frd)          an IMU sample [s, rad/s, m/s^2]
     (FIX, GnssPosition or GnssRaw)          a GNSS fix, or a raw observation epoch
@@ -180,7 +180,7 @@ class HelperReader:
         return item
 
     def events(self):
-        """The (n_read, total, events) batches, as `read_events` yields them."""
+        """Yield the (n_read, total, events) batches, as `read_events` yields them."""
         while True:
             item = self._get()
             if item is None:

@@ -30,6 +30,8 @@ import numpy as np
 @dataclasses.dataclass
 class MonitorSummary:
     """
+    What the offline monitor found.
+
     ``verdicts`` [(t, MonitorResult)]; ``counters`` of the session; ``excluded_by_sat``;
     ``with_imu``: whether the INS prediction was available; ``rejected`` inputs.
     """
@@ -57,9 +59,9 @@ class MonitorSummary:
 
     def lines(self):
         d = self.as_dict()
-        out = [f"{d['epochs']} GNSS epochs, "
+        out = [f'{d["epochs"]} GNSS epochs, '
                f"{'against the INS prediction' if self.with_imu else 'no IMU: snapshot RAIM'}"
-               f"; verdicts {dict(sorted(self.counters.items()))}"]
+               f'; verdicts {dict(sorted(self.counters.items()))}']
         for sat, k in sorted(self.excluded_by_sat.items(), key=lambda e: -e[1]):
             out.append(f'  excluded {sat}: {k} epochs ({100.0 * k / d["epochs"]:.1f}%)')
         if d['hpl_median_m'] is not None:

@@ -1,7 +1,8 @@
 """
-What the `integrity_monitor` node does with its inputs, without ROS: the INS prediction
-from the fusion node's odometry, each GNSS epoch tested against it (or by snapshot RAIM
-when there is none), the verdicts counted.
+What the `integrity_monitor` node does with its inputs, without ROS.
+
+It forms the INS prediction from the fusion node's odometry, tests each GNSS epoch against
+it (or by snapshot RAIM when there is none) and counts the verdicts.
 
     session = MonitorSession(engine_config(params))
     session.set_datum(lat, lon, h)                  # the odometry's ENU datum [rad, rad, m]
@@ -49,7 +50,7 @@ class MonitorSession:
         self.last = None                  # (t, MonitorResult)
 
     def set_datum(self, lat, lon, h):
-        """The ENU datum of the odometry [rad, rad, m]; a new one drops older odometry."""
+        """Set the ENU datum of the odometry [rad, rad, m]; a new one drops older odometry."""
         datum = (float(lat), float(lon), float(h))
         if datum != self.datum:
             self.datum = datum
@@ -57,8 +58,10 @@ class MonitorSession:
 
     def add_odometry(self, t, values):
         """
-        One odometry (stamp [s], the 85 `ODOM_VALUES`); a stamp that goes back (a
-        restarted fusion node, a bag loop) starts the history again.
+        Add one odometry (stamp [s], the 85 `ODOM_VALUES`).
+
+        A stamp that goes back (a restarted fusion node, a bag loop) starts the history
+        again.
         """
         if self._odom and t < self._odom[-1][0]:
             self._odom.clear()
@@ -67,7 +70,7 @@ class MonitorSession:
         self._odom.append((float(t), values))
 
     def prediction(self, t):
-        """The `Prediction` at ``t`` (module docstring), or None."""
+        """Return the `Prediction` at ``t`` (module docstring), or None."""
         if self.datum is None:
             return None
         for t_odom, values in reversed(self._odom):
@@ -84,8 +87,9 @@ class MonitorSession:
 
     def waiting_for(self, t):
         """
-        True while no odometry at or after ``t`` has arrived (the node holds an epoch
-        until the prediction for it exists, or until it times out).
+        Tell whether no odometry at or after ``t`` has arrived yet (True while none has).
+
+        The node holds an epoch until the prediction for it exists, or until it times out.
         """
         return not self._odom or self._odom[-1][0] < t - 1e-6
 
@@ -100,8 +104,10 @@ class MonitorSession:
 
     def check_fix(self, fix):
         """
-        Test a `GnssPosition` fix: the 3-D test against the prediction and the jump
-        test; the jump test alone without a prediction.
+        Test a `GnssPosition` fix.
+
+        The 3-D test against the prediction and the jump test; the jump test alone without
+        a prediction.
         """
         pred = self.prediction(fix.time)
         if pred is None:
@@ -127,10 +133,11 @@ class MonitorSession:
 
 class NodeScreen:
     """
-    `runner.run`'s ``screen``: the node's monitor on the engine's own odometry (the values
-    `fusion_node` would publish, `odometry.OdometryValues`), for the simulator harness
-    and offline bags (`monitor_bag`).  ``screen`` False: verdicts only, the engine gets the
-    epochs as they came.
+    `runner.run`'s ``screen``: the node's monitor on the engine's own odometry.
+
+    The odometry is the values `fusion_node` would publish (`odometry.OdometryValues`); used
+    by the simulator harness and for offline bags (`monitor_bag`).  ``screen`` False:
+    verdicts only, the engine gets the epochs as they came.
     """
 
     def __init__(self, cfg, screen=True):
@@ -159,13 +166,13 @@ class NodeScreen:
 
 def level_of(res):
     """
-    The /diagnostics level of a verdict: 0 OK, 1 WARN (exclusions, or the protection
-    levels above the alert limits), 2 ERROR (the epoch failed and could not be repaired, or
-    was passed on after too many such).
+    Return the /diagnostics level of a verdict.
+
+    0 OK, 1 WARN (exclusions, or the protection levels above the alert limits), 2 ERROR
+    (the epoch failed and could not be repaired, or was passed on after too many such).
     """
     if res is None:
         return 1
     if res.status == 'alert':
         return 2
     return 1 if res.excluded or res.alert else 0
-

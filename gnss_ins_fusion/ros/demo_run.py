@@ -63,7 +63,8 @@ def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
         elapsed = time.perf_counter() - t_wall
         recorder.close()
         out = {'published': published, 'received_by_node': dict(node.inputs),
-               'rejected_inputs': dict(node.guard.rejected), 'counters': dict(node.engine.counters),
+               'rejected_inputs': dict(node.guard.rejected),
+               'counters': dict(node.engine.counters),
                'recorded': dict(recorder.counts), 'elapsed_s': elapsed}
         for n in (node, player, rec_node):
             n.destroy_node()

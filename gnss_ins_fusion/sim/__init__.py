@@ -1,8 +1,9 @@
 """
 Simulator with ground truth: trajectories, IMU and GNSS error models, rosbag2 export.
 
-Pure numpy; bags of a simulation are written by `gnss_ins_fusion.drivers.sim_bag`.  Conventions follow the package docstring: NED
-navigation frame, FRD body frame, SI units, quaternions [w, x, y, z] with quat_nb body->NED.
+Pure numpy; bags of a simulation are written by `gnss_ins_fusion.drivers.sim_bag`.
+Conventions follow the package docstring: NED navigation frame, FRD body frame, SI units,
+quaternions [w, x, y, z] with quat_nb body->NED.
 
     truth = car_drive()                            # trajectory.Truth at the IMU rate
     imu = simulate_imu(truth, preset('industrial'), seed=1)
@@ -15,7 +16,6 @@ from gnss_ins_fusion.sim.gnss_sim import GnssConfig, GnssData, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import ImuData, simulate_imu, static_recording
 from gnss_ins_fusion.sim.scenarios import car_drive, car_segments, drone_flight, static
 from gnss_ins_fusion.sim.trajectory import generate_truth, sample_times, Segment, Truth
-
 
 
 __all__ = ['GnssConfig', 'GnssData', 'ImuData', 'RawGnssConfig', 'RawGnssData', 'Segment',

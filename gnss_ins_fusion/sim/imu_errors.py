@@ -1,6 +1,7 @@
 """
-IMU error processes of the simulator: white noise, Gauss-Markov and flicker biases, axis
-misalignment.
+IMU error processes of the simulator.
+
+White noise, Gauss-Markov and flicker biases, axis misalignment.
 
 A datasheet's "bias instability" B is the flat floor of the Allan deviation, sigma = 0.664 B
 [IEEE Std 952-1997, Annex C.1.3]: flicker (1/f) rate noise, not a Gauss-Markov process (a
@@ -52,7 +53,8 @@ def flicker_components(bias_instability, corr_time):
 
 class _GaussMarkovStream:
     """
-    First-order Gauss-Markov samples (n, 3) at a fixed step, continued across calls:
+    First-order Gauss-Markov samples (n, 3) at a fixed step, continued across calls.
+
     x_k+1 = phi x_k + sigma sqrt(1 - phi^2) w_k, phi = exp(-dt/T), x_0 ~ N(0, sigma^2)
     (exact discretisation [Brown & Hwang Sec. 2.9]).
     """
@@ -63,7 +65,8 @@ class _GaussMarkovStream:
         self.x = sigma * rng.standard_normal(3)
         self.first = True
 
-    def next(self, n):
+    def draw(self, n):
+        """Draw the next ``n`` samples (n, 3)."""
         w = self.rng.standard_normal((n, 3))
         if self.sigma == 0.0:
             return np.zeros((n, 3))
@@ -90,14 +93,15 @@ def bias_processes(sigma_b, corr_time, bias_model):
 
 def component_rngs(rng, n):
     """
-    One generator per bias process, drawn from ``rng`` (so the draws do not depend on
-    how a recording is split into chunks).
+    Return one generator per bias process, drawn from ``rng``.
+
+    So the draws do not depend on how a recording is split into chunks.
     """
     return [np.random.default_rng(int(k)) for k in rng.integers(0, 2**63, n)]
 
 
 def in_run_bias(rng, sigma_b, corr_time, dt, bias_model):
-    """The in-run bias streams of one sensor: a list of `_GaussMarkovStream` to be summed."""
+    """Make the in-run bias streams of one sensor: a list of `_GaussMarkovStream` to be summed."""
     sigmas, taus = bias_processes(sigma_b, corr_time, bias_model)
     return [_GaussMarkovStream(r, s, tc, dt)
             for r, s, tc in zip(component_rngs(rng, len(sigmas)), sigmas, taus)]
@@ -105,9 +109,9 @@ def in_run_bias(rng, sigma_b, corr_time, dt, bias_model):
 
 def bias_samples(streams, n):
     """Sum of the streams' next n samples (n, 3)."""
-    out = streams[0].next(n)
+    out = streams[0].draw(n)
     for s in streams[1:]:
-        out += s.next(n)
+        out += s.draw(n)
     return out
 
 

@@ -27,7 +27,6 @@ from gnss_ins_fusion.sim.imu_errors import (bias_processes, component_rngs, gaus
                                             misalignment_matrix, noise_sigmas)
 from gnss_ins_fusion.sim.scenarios import static
 import numpy as np
-from scipy.signal import lfilter
 
 
 @dataclasses.dataclass
@@ -146,14 +145,18 @@ def simulate_imu(truth, spec, seed=0, *, bias=True, scale=True, misalignment=Tru
 
 def static_recording(spec, duration, rate, seed=0, bias_model='gauss_markov', **static_kwargs):
     """
-    IMU data of a vehicle at rest (for Allan-variance work).
+    Simulate IMU data of a vehicle at rest (for Allan-variance work).
 
     Parameters
     ----------
     spec : ImuSpec
-    duration : float  [s]
-    rate : float  [Hz]
+        The IMU's error specification.
+    duration : float
+        Length of the recording [s].
+    rate : float
+        Sample rate [Hz].
     seed : int
+        Seed of the IMU errors.
     bias_model : str
         As `simulate_imu`.  Long recordings stream with `sim.static_imu.StaticImu`.
     **static_kwargs

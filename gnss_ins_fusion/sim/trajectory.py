@@ -342,24 +342,27 @@ def _earth_terms(lat, h, vel):
     return w_ie[inv], w_en[inv], g_n[inv]
 
 
-def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0,
-                   lat0=DEFAULT_LAT, lon0=DEFAULT_LON, h0=DEFAULT_H, heading0=0.0,
-                   speed0=0.0, pitch0=0.0, roll0=0.0, tilt=True, jitter=0.0, seed=None,
-                   substeps=2):
+def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0, lat0=DEFAULT_LAT,
+                   lon0=DEFAULT_LON, h0=DEFAULT_H, heading0=0.0, speed0=0.0, pitch0=0.0,
+                   roll0=0.0, tilt=True, jitter=0.0, seed=None, substeps=2):
     """
     Sample the trajectory of ``segments`` and compute the ideal IMU outputs.
 
     Parameters
     ----------
     segments : sequence of Segment
+        The path, in order.
     vehicle : {'car', 'drone'}
+        The vehicle model.
     t : (N,) array, optional
         Strictly increasing sample times [s] from 0 (the first segment starts at t = 0).
-        Default `sample_times(duration, rate, jitter=jitter, seed=seed)`.
     duration : float, optional
         [s]; default the sum of the segment durations (the last state is held afterwards).
-    lat0, lon0 [rad], h0 [m], heading0 [rad], speed0 [m/s] (along the heading),
-    pitch0, roll0 [rad] : initial state (car pitch0 is the initial path angle).
+    rate, jitter, seed :
+        Default ``t``: `sample_times(duration, rate, jitter=jitter, seed=seed)`.
+    lat0, lon0, h0, heading0, speed0, pitch0, roll0 : float
+        Initial state: lat0, lon0 [rad], h0 [m], heading0 [rad], speed0 [m/s] (along the
+        heading), pitch0, roll0 [rad] (car pitch0 is the initial path angle).
     tilt : bool
         Drone only: multirotor attitude from the acceleration (else level).
     substeps : int
@@ -378,8 +381,8 @@ def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0
     t = np.asarray(t, dtype=float)
     if len(t) < 2 or np.any(np.diff(t) <= 0.0):
         raise ValueError('sample times must be strictly increasing (at least 2)')
-    start = dict(lat0=lat0, lon0=lon0, h0=h0, heading0=heading0, speed0=speed0,
-                 pitch0=pitch0, roll0=roll0, tilt=tilt)
+    start = {'lat0': lat0, 'lon0': lon0, 'h0': h0, 'heading0': heading0, 'speed0': speed0,
+             'pitch0': pitch0, 'roll0': roll0, 'tilt': tilt}
     vel, acc, euler, euler_rate = _kinematics(pulses, t, vehicle, start)
     lat, lon, h = _integrate_position(pulses, t, vehicle, start, substeps)
     mat_nb = euler_to_mat(euler)

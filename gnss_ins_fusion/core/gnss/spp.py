@@ -1,6 +1,8 @@
 """
-Single-point positioning: weighted least squares on code pseudoranges, Doppler velocity
-and receiver clock drift, DOPs.  Used to start the filter, as a fallback and for comparison.
+Single-point positioning: weighted least squares on code pseudoranges.
+
+It also gives the Doppler velocity and receiver clock drift, and DOPs.  Used to start the
+filter, as a fallback and for comparison.
 
     sol = solve_epoch(t_rx, sats, pseudorange, store, iono=nav.iono, pr_rate=rate, cn0=cn0)
     sol.pos_ecef, sol.vel_ecef, sol.clock_m, sol.dop, sol.residuals
@@ -44,8 +46,9 @@ class BroadcastSource:
 
     def state(self, sat, t_rx, pr, rx_pos):
         """
-        (SatState in the ECEF frame of t_rx, clock offset for this signal [s]: the
-        satellite clock minus its group delay).
+        Return (SatState in the ECEF frame of t_rx, clock offset for this signal [s]).
+
+        The clock offset is the satellite clock minus its group delay.
         """
         eph = self.store.select(sat, t_rx - pr / C_LIGHT)
         st, _ = transmit_state(eph, t_rx, pr, rx_pos=rx_pos)
@@ -54,9 +57,11 @@ class BroadcastSource:
 
 class GivenSource:
     """
-    Satellite states given with the measurements (the observation table's optional
-    columns, or GSDC's derived data): ``states[sat] = SatState`` at transmit time in the
-    ECEF frame of that time, its clock offset with the group delay already included.
+    Satellite states given with the measurements.
+
+    They come from the observation table's optional columns, or GSDC's derived data:
+    ``states[sat] = SatState`` at transmit time in the ECEF frame of that time, its clock
+    offset with the group delay already included.
     """
 
     def __init__(self, states):
@@ -106,6 +111,8 @@ class SppSolution:
 @dataclasses.dataclass(frozen=True)
 class SppConfig:
     """
+    Settings of the single-point solution.
+
     ``elevation_mask_deg`` [deg]; ``max_iter``; ``tol_m`` [m] step that ends the
     iteration; ``use_iono``/``use_tropo``; ``cn0_weighting``; ``min_cn0_dbhz`` [dB-Hz]
     (signals below are not used); ``doppler_sigma`` [m/s] at zenith.
@@ -128,16 +135,27 @@ def solve_epoch(t_rx, sats, pseudorange, source, iono=None, pr_rate=None, cn0=No
 
     Parameters
     ----------
-    t_rx : float   receiver time of the epoch, GPS time [s]
-    sats : sequence of str   satellite ids ('G05'); systems without an ephemeris are skipped
-    pseudorange : (N,) [m]; NaN entries are skipped
-    source : `BroadcastSource` or `GivenSource`   where the satellite states come from
-    iono : dict, optional   the navigation header's 'GPSA'/'GPSB' Klobuchar coefficients
-    pr_rate : (N,) [m/s], optional   pseudorange rates (Doppler times -wavelength)
+    t_rx : float
+        Receiver time of the epoch, GPS time [s].
+    sats : sequence of str
+        Satellite ids ('G05'); systems without an ephemeris are skipped.
+    pseudorange : (N,) [m]
+        NaN entries are skipped.
+    source : `BroadcastSource` or `GivenSource`
+        Where the satellite states come from.
+    iono : dict, optional
+        The navigation header's 'GPSA'/'GPSB' Klobuchar coefficients.
+    pr_rate : (N,) [m/s], optional
+        Pseudorange rates (Doppler times -wavelength).
     cn0 : (N,) [dB-Hz], optional
-    x0 : (3,) [m], optional   a priori position (default: the Earth's centre)
-    extra_delay : (N,) [m], optional   delays known from elsewhere (e.g. GSDC's modelled
-        ionosphere and troposphere), used instead of the models here
+        Carrier-to-noise density of each signal.
+    x0 : (3,) [m], optional
+        A priori position (default: the Earth's centre).
+    config : SppConfig
+        The solution's settings.
+    extra_delay : (N,) [m], optional
+        Delays known from elsewhere (e.g. GSDC's modelled ionosphere and troposphere), used
+        instead of the models here.
 
     """
     pr = np.asarray(pseudorange, dtype=float)
@@ -152,7 +170,7 @@ def solve_epoch(t_rx, sats, pseudorange, source, iono=None, pr_rate=None, cn0=No
             use.append((k, sat))
     x = np.zeros(3) if x0 is None else np.asarray(x0, dtype=float).copy()
     systems = sorted({s[0] for _, s in use})
-    clk = {s: 0.0 for s in systems}
+    clk = dict.fromkeys(systems, 0.0)
     known = x0 is not None
     week, tow = gnss_time.week_tow(t_rx)
     for it in range(1, config.max_iter + 1):
