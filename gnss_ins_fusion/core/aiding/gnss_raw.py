@@ -31,7 +31,7 @@ from gnss_ins_fusion.core.aiding.gnss import (antenna_lla, antenna_velocity, Gns
                                               GnssVelocity, select_lever_arm)
 from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
-from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, OMEGA_E_GPS,
+from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, OMEGA_E_GPS, rotate_z_rows,
                                                  satellite_state, SatState)
 from gnss_ins_fusion.core.gnss.spp import day_of_year, FREQ_HZ, GivenSource, solve_epoch, SppConfig
 from gnss_ins_fusion.core.nav import earth
@@ -263,9 +263,9 @@ class GnssRaw(Measurement):
         # [IS-GPS-200 20.3.3.4.3.4]
         tau = np.linalg.norm(self.sat_pos - r_a, axis=1) / C_LIGHT
         for _ in range(2):
-            pos, _ = _rotate_z(self.sat_pos, self.sat_vel, _OMEGA_E * tau)
+            pos, _ = rotate_z_rows(self.sat_pos, self.sat_vel, _OMEGA_E * tau)
             tau = np.linalg.norm(pos - r_a, axis=1) / C_LIGHT
-        pos, vel = _rotate_z(self.sat_pos, self.sat_vel, _OMEGA_E * tau)
+        pos, vel = rotate_z_rows(self.sat_pos, self.sat_vel, _OMEGA_E * tau)
         los = pos - r_a
         rho = np.linalg.norm(los, axis=1)
         u = los / rho[:, None]
@@ -397,13 +397,3 @@ class GnssRaw(Measurement):
                                groups, code.size)
         lin.used, lin.used_rate = used, used_rate
         return lin
-
-
-def _rotate_z(pos, vel, angle):
-    """Rows of pos, vel rotated by R_z(angle) = [[c, s, 0], [-s, c, 0], [0, 0, 1]]."""
-    c, s = np.cos(angle), np.sin(angle)
-    p = np.column_stack([c * pos[:, 0] + s * pos[:, 1], -s * pos[:, 0] + c * pos[:, 1],
-                         pos[:, 2]])
-    v = np.column_stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1],
-                         vel[:, 2]])
-    return p, v

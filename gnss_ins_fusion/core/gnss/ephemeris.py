@@ -155,6 +155,16 @@ def sagnac_rotate(pos, vel, tau, omega_e=_OMEGA_E['G']):
     return rz @ pos, rz @ vel
 
 
+def rotate_z_rows(pos, vel, angle):
+    """Rotate the rows of pos, vel (N, 3) by R_z(angle) = [[c, s, 0], [-s, c, 0], [0, 0, 1]]."""
+    c, s = np.cos(angle), np.sin(angle)
+    p = np.column_stack([c * pos[:, 0] + s * pos[:, 1], -s * pos[:, 0] + c * pos[:, 1],
+                         pos[:, 2]])
+    v = np.column_stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1],
+                         vel[:, 2]])
+    return p, v
+
+
 def transmit_state(eph, t_rx, pseudorange, rx_pos=None):
     """
     Return the satellite state at the transmission of a signal received at GPS time ``t_rx``.
