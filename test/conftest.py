@@ -19,3 +19,9 @@ def shared_data():
             pytest.fail(f'shared data required but missing: {SHARED_DATA}')
         pytest.skip(f'shared data not found at {SHARED_DATA}')
     return SHARED_DATA
+
+
+@pytest.fixture(scope='module')
+def fuzz_dir(tmp_path_factory):
+    """Make a directory for the files one fuzz example writes (each overwrites its file)."""
+    return tmp_path_factory.mktemp('fuzz')
