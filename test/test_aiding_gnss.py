@@ -11,10 +11,6 @@ from jacobian_check import check_fd, LAYOUTS, rate_est
 import numpy as np
 import pytest
 
-# step per block for central differences
-
-
-
 
 def _truth(seed=0, level=False, yaw=None):
     rng = np.random.default_rng(seed)
@@ -33,8 +29,8 @@ def _truth(seed=0, level=False, yaw=None):
     return nav, raw
 
 
-
 # ------------------------------------------------------------------ position, hand cases
+
 def test_position_forward_antenna_heading_east_shifts_one_metre_east():
     nav, _ = _truth(level=True, yaw=deg(90.0))
     idx = StateIndex.build()

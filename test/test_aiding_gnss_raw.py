@@ -76,10 +76,10 @@ def _exact_epoch(nav, n_sats=8, systems='GE', seed=3):
         vel.append(v_tx)
     n = len(sats)
     zeros = np.zeros(n)
-    return dict(sats=sats, pseudorange=np.array(pr), pseudorange_sigma=np.full(n, np.nan),
-                rate=np.array(rate), rate_sigma=np.full(n, np.nan), sat_pos=np.array(pos),
-                sat_vel=np.array(vel), sat_clock=np.array(clk), sat_clock_drift=np.array(drift),
-                iono=zeros, tropo=zeros)
+    return {'sats': sats, 'pseudorange': np.array(pr), 'pseudorange_sigma': np.full(n, np.nan),
+            'rate': np.array(rate), 'rate_sigma': np.full(n, np.nan), 'sat_pos': np.array(pos),
+            'sat_vel': np.array(vel), 'sat_clock': np.array(clk),
+            'sat_clock_drift': np.array(drift), 'iono': zeros, 'tropo': zeros}
 
 
 def _raw(**fields):
@@ -150,7 +150,7 @@ def test_sigmas_from_the_table_or_the_elevation_model():
     epoch = _exact_epoch(nav, n_sats=4, systems='G')
     epoch['pseudorange_sigma'] = np.array([2.0, np.nan, 3.0, np.nan])
     plain = _raw(systems='G', elevation_mask_deg=-90.0, code_sigma_zenith=0.7,
-                        iono_model_error=0.0, tropo_model_error=0.0)
+                 iono_model_error=0.0, tropo_model_error=0.0)
     meas = GnssRaw(10.0, 1.3e9, settings=plain, **epoch)
     _, _, R = meas.model(nav, StateIndex.build(clock=True))
     sig = np.sqrt(np.diag(R))[:4]

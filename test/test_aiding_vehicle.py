@@ -11,9 +11,6 @@ import numpy as np
 import pytest
 
 
-
-
-
 def _truth(seed=0):
     rng = np.random.default_rng(seed)
     nav = NavState(
@@ -42,8 +39,8 @@ def _set_rate_nb(nav, omega_nb):
     nav.omega_ib_b = np.asarray(omega_nb, float) + nav.mat_nb.T @ omega_in
 
 
-
 # ------------------------------------------------------------------ hand-derived cases
+
 def test_nhc_sideways_and_climbing_vehicle():
     nav = _level(0.0, [0.0, 2.0, -1.0])     # heading north, moving east and up
     _set_rate_nb(nav, [0.0, 0.0, 0.0])

@@ -87,11 +87,12 @@ def test_navsatfix_rules():
     assert gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, cov, status=-1)) == (
         None, 'status NO_FIX')
     assert gnss_in.navsatfix_measurement(_fix(5.0, math.nan, 7.0, 300.0, cov))[0] is None
-    assert gnss_in.navsatfix_measurement(_fix(5.0, 95.0, 7.0, 300.0, cov))[1] == 'fix off the Earth'
+    assert (gnss_in.navsatfix_measurement(_fix(5.0, 95.0, 7.0, 300.0, cov))[1]
+            == 'fix off the Earth')
     bad = np.diag([1.0, -4.0, 9.0])
     assert gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, bad))[0] is None
     m, why = gnss_in.navsatfix_measurement(_fix(5.0, 45.0, 7.0, 300.0, None, cov_type=0),
-                                      default_sigma=(3.0, 6.0))
+                                           default_sigma=(3.0, 6.0))
     assert why.startswith('unknown covariance')
     np.testing.assert_allclose(np.diag(m.cov_ned), [9.0, 9.0, 36.0])
 

@@ -108,7 +108,7 @@ def test_rinex3_phone_file_and_a_navigation_file_of_another_day(shared_data, tmp
     for (m, t), ep in zip(tables, epochs):
         assert len(t) == np.isfinite(ep.obs['C1C']).sum()
         assert np.isnan(t['sat_x']).all() and np.isnan(t['sat_clock_bias']).all()
-        assert set(chr(c) for c in t['constellation']) == {'G', 'R', 'E'}
+        assert {chr(c) for c in t['constellation']} == {'G', 'R', 'E'}
     m, t = tables[0]
     ep = epochs[0]
     assert m.header.stamp.sec == 1590096122               # 2020-05-21 21:22:20 GPST - 18 s

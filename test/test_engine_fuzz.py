@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 import numpy as np
 
 LAT, LON = math.radians(45.0), math.radians(7.0)
-finite_or_not = st.one_of(st.floats(-1e3, 1e3), st.sampled_from([math.nan, math.inf, -math.inf,
-                                                                  1e300]))
+finite_or_not = st.one_of(st.floats(-1e3, 1e3),
+                          st.sampled_from([math.nan, math.inf, -math.inf, 1e300]))
 event = st.one_of(
     st.tuples(st.just('imu'), st.floats(-0.5, 0.2), st.lists(finite_or_not, min_size=6,
                                                              max_size=6)),

@@ -73,8 +73,8 @@ def test_transition_matches_mechanization(setup):
 
     def accumulate(before, after):
         mid = [0.5 * (a + b) for a, b in zip(before, after)]
-        F, _ = error_model.continuous_model(idx, mid[PVA_LAT], mid[PVA_HEIGHT], mid[PVA_VEL], mid[PVA_QUAT],
-                                            f_true, w_true, noise)
+        F, _ = error_model.continuous_model(idx, mid[PVA_LAT], mid[PVA_HEIGHT], mid[PVA_VEL],
+                                            mid[PVA_QUAT], f_true, w_true, noise)
         phi[0] = expm(F * DT) @ phi[0]
     true_end = _run(truth, w_raw, f_raw, accumulate)
     phi = phi[0]

@@ -16,7 +16,8 @@ from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
 import numpy as np
 
-SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = {'deadline': None, 'derandomize': True,
+            'suppress_health_check': [HealthCheck.too_slow]}
 any_float = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                       st.sampled_from([0.0, -1.0, 1e300, -1e300, 5e-324, 90.0, 180.0]))
 small = st.floats(-50.0, 50.0)
@@ -64,7 +65,7 @@ def test_navsatfix(stamp, status, cov_type, lat, lon, alt, cov):
 @given(stamps, vec, vec, cov36)
 def test_twist_velocity(stamp, lin, ang, cov):
     msg = NS(header=NS(stamp=stamp, frame_id='gnss'), twist=NS(twist=NS(linear=lin, angular=ang),
-                                                              covariance=cov))
+                                                               covariance=cov))
     m, why = gnss_in.twist_velocity(msg)
     if m is None:
         assert why
@@ -78,7 +79,7 @@ def test_twist_velocity(stamp, lin, ang, cov):
 def test_wheel_odometry(stamp, lin, ang, cov, sigma):
     cfg = engine_config({} if sigma is None else {'odom.sigma_speed': sigma})
     msg = NS(header=NS(stamp=stamp, frame_id='odom'), twist=NS(twist=NS(linear=lin, angular=ang),
-                                                              covariance=cov))
+                                                               covariance=cov))
     m, why = wheel_in.odometry_speed(msg, cfg)
     if m is None:
         assert why

@@ -263,8 +263,8 @@ def test_sigma_values_and_monotonic_in_elevation():
     # sqrt(0.09 + 0.09 / 0.25) = sqrt(0.45); with C/N0 = 40 dB-Hz add 1.1e4 * 1e-4 = 1.1 m^2.
     assert atm.elevation_weight_sigma(math.pi / 2.0) == pytest.approx(math.sqrt(0.18), rel=1e-12)
     assert atm.elevation_weight_sigma(RAD(30.0)) == pytest.approx(math.sqrt(0.45), rel=1e-12)
-    assert atm.elevation_weight_sigma(RAD(30.0), 40.0) == pytest.approx(math.sqrt(1.55),
-                                                                          rel=1e-12)
+    assert (atm.elevation_weight_sigma(RAD(30.0), 40.0)
+            == pytest.approx(math.sqrt(1.55), rel=1e-12))
     el = np.radians(np.linspace(1.0, 90.0, 90))
     sig = atm.elevation_weight_sigma(el, np.full(90, 42.0))
     assert np.all(np.isfinite(sig)) and np.all(sig > 0.0)

@@ -92,7 +92,7 @@ def _epoch(nav_file, fault=None, n_sats=None, seed=0):
 def test_snapshot_raim_excludes_the_faulty_satellite(nav_file):
     idx = StateIndex.build(clock=True)
     mon = IntegrityMonitor(monitor_config({'integrity.ramp_window_short': 0.0,
-                                            'integrity.ramp_window_long': 0.0}))
+                                           'integrity.ramp_window_long': 0.0}))
     clean, sats = _epoch(nav_file)
     res = mon.check_snapshot(clean, idx)
     assert res.status == 'ok' and res.mode == 'snapshot'
@@ -201,8 +201,8 @@ def test_session_uses_the_odometry_before_the_epoch(nav_file):
     idx = session.idx
     datum = (math.radians(37.4), math.radians(-122.1), 10.0)
     session.set_datum(*datum)
-    values = odometry.OdometryValues(idx, datum).values((*datum, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
-                                                  (0.0, 0.0, 0.0), np.eye(idx.dim))
+    values = odometry.OdometryValues(idx, datum).values(
+        (*datum, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), np.eye(idx.dim))
     session.add_odometry(10.0, values)
     assert session.prediction(10.0) is None          # stamped at the epoch: maybe updated
     assert session.prediction(10.2).nav.t == 10.2

@@ -137,8 +137,9 @@ def test_stack_starts_in_two_processes_and_stops_on_sigint():
 
 
 def test_monitor_refuses_a_bad_parameter_in_one_line():
-    p = subprocess.run(['unshare', '-n', sys.executable, '-m', 'gnss_ins_fusion.ros.integrity_node',
-                        '--ros-args', '-p', 'output.excluded_action:=drop'],
+    p = subprocess.run(['unshare', '-n', sys.executable, '-m',
+                        'gnss_ins_fusion.ros.integrity_node', '--ros-args', '-p',
+                        'output.excluded_action:=drop'],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and 'output.excluded_action' in p.stderr
     assert 'Traceback' not in p.stderr
