@@ -160,10 +160,12 @@ def test_velocity_zero_lever_arm_fast_path(name):
 
 def test_antenna_velocity_is_the_derivative_of_the_antenna_position():
     """
+    Match the antenna velocity model to the time derivative of the antenna position.
+
     The antenna velocity model of loose and tight coupling (`antenna_velocity`, Earth rate
     only) is the ECEF time derivative of the antenna position r + C_b^e l, resolved in NED,
-    on a simulated car drive with a 2 m lever arm; the former
-    loose model (the full rate of the NED frame, omega_ie + omega_en) is off by |v| |l| / R.
+    on a simulated car drive with a 2 m lever arm; the former loose model (the full rate of
+    the NED frame, omega_ie + omega_en) is off by |v| |l| / R.
     """
     from gnss_ins_fusion.core.aiding.gnss import antenna_velocity
     from gnss_ins_fusion.sim import scenarios

@@ -1,6 +1,8 @@
 """
-Tightly coupled pseudorange/rate aiding: exact measurements give zero innovation,
-Jacobians against central differences, the clock-jump offset, any number of satellites.
+Tightly coupled pseudorange/rate aiding.
+
+Exact measurements give zero innovation, Jacobians against central differences, the
+clock-jump offset, any number of satellites.
 """
 
 import dataclasses
@@ -38,8 +40,10 @@ def _truth(seed=0):
 
 def _exact_epoch(nav, n_sats=8, systems='GE', seed=3):
     """
-    Satellites around the antenna and the pseudoranges/rates the model predicts for the
-    true state, computed here independently with the ephemeris helpers.
+    Return satellites around the antenna and the pseudoranges/rates of the true state.
+
+    The pseudoranges/rates the model predicts for the true state, computed here independently
+    with the ephemeris helpers.
     """
     rng = np.random.default_rng(seed)
     lever = nav.lever_arm

@@ -1,6 +1,8 @@
 """
-`gnss-ins-fusion allan` end to end: simulated static bags and CSV files of a known IMU,
-a recording that moves, bad input, and the real Husky bag's IMU.
+`gnss-ins-fusion allan` end to end.
+
+Simulated static bags and CSV files of a known IMU, a recording that moves, bad input,
+and the real Husky bag's IMU.
 """
 
 import json
@@ -113,6 +115,8 @@ def test_short_recording_warns_for_the_bias_instability(tmp_path):
 
 def test_motion_is_detected_and_only_static_stretches_analysed(tmp_path):
     """
+    Detect the motion and analyse only the static stretches.
+
     Static 300 s, then 60 s of vibration and turning, then static 300 s: a warning, two
     stretches, and the random walk still recovered.
     """
@@ -168,6 +172,8 @@ def _csv_text(t, gyro, accel, fmt='{:.6f}'):
 
 def test_lost_messages_and_stamp_jitter_do_not_cut_the_recording(tmp_path):
     """
+    Keep the recording whole through lost messages and stamp jitter.
+
     0.5 % of the messages lost at random and +-30 % stamp jitter: one segment, and the
     same figures as the clean recording.
     """
@@ -259,6 +265,8 @@ def test_unusable_inputs_exit_2_with_one_line(tmp_path, industrial_bag):
 
 def test_husky_bag_static_stretch_is_found_and_called_too_short(shared_data):
     """
+    Find the real Husky bag's static stretch and call it too short.
+
     The real Husky bag drives nearly all its 395 s: the tool finds its one stop, analyses
     it, and says the stretch is too short for a bias instability.
     """

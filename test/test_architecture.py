@@ -36,7 +36,7 @@ MODULES = _modules()
 
 
 def _imports(name, path):
-    """(imported name, line) for every import in the module, at any depth."""
+    """Yield (imported name, line) for every import in the module, at any depth."""
     is_pkg = path.name == '__init__.py'
     package = name if is_pkg else name.rpartition('.')[0]
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -56,7 +56,7 @@ def _imports(name, path):
 
 
 def _internal(target):
-    """The package module that an import of ``target`` loads last, or None."""
+    """Return the package module that an import of ``target`` loads last, or None."""
     while target and target not in MODULES:
         target = target.rpartition('.')[0]
     return target or None

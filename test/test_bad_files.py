@@ -1,6 +1,8 @@
 """
-Broken files and parameter files: a clear one-line error (exit code 2), never a stack
-trace, and a parameter file's unknown keys warned about, missing ones defaulted.
+Broken files and parameter files.
+
+A clear one-line error (exit code 2), never a stack trace, and a parameter file's unknown
+keys warned about, missing ones defaulted.
 """
 
 import signal

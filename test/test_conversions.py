@@ -111,7 +111,7 @@ def _odometry_msg(t, frame, child, lin=(0, 0, 0), ang=(0, 0, 0), twist_cov=np.ze
 
 
 def _odometry(nav, P, idx, datum):
-    """The node's per-sample odometry values as named arrays (odometry.ODOM_VALUES)."""
+    """Return the node's per-sample odometry values as named arrays (odometry.ODOM_VALUES)."""
     v = np.array(odometry.OdometryValues(idx, datum).values(
         (nav.lat, nav.lon, nav.h, *nav.vel_ned, *nav.quat_nb), nav.omega_ib_b, P))
     o = {k: v[sl] for k, sl in odometry.ODOM_VALUES.items()}

@@ -23,7 +23,7 @@ TS = get_typestore(Stores.ROS2_JAZZY)
 
 
 def _read(bag):
-    """topic -> list of (log time [ns], message)."""
+    """Return topic -> list of (log time [ns], message)."""
     out = {}
     with Reader(bag) as r:
         for con, ns, raw in r.messages():

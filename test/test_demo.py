@@ -1,6 +1,7 @@
 """
-The demo: a short simulated drive through the real fusion node over DDS (in a private
-network namespace, as every DDS test here), and what it writes.
+The demo: a short simulated drive through the real fusion node over DDS.
+
+In a private network namespace, as every DDS test here; and what it writes.
 """
 
 import json

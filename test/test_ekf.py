@@ -9,7 +9,11 @@ import pytest
 
 
 def _policy(p_false_alarm, robust='none', **scheme):
-    """An `UpdatePolicy` through the registry (gate.gnss_pos.*), scheme constants replaced."""
+    """
+    Return an `UpdatePolicy` through the registry (gate.gnss_pos.*).
+
+    Its scheme constants replaced.
+    """
     policy = update_policies({'gate.gnss_pos.p_false_alarm': p_false_alarm,
                               'gate.gnss_pos.robust': robust})['gnss_pos']
     return dataclasses.replace(policy, **scheme)

@@ -22,7 +22,7 @@ from sim_helpers import run_from_truth
 
 @pytest.fixture(scope='module')
 def drive():
-    """A 150 s drive at 100 Hz with an industrial IMU and 5 Hz GNSS (shared, read-only)."""
+    """Simulate a 150 s drive at 100 Hz with an industrial IMU and 5 Hz GNSS (shared)."""
     truth = scenarios.car_drive(duration=150.0, rate=100.0)
     imu = simulate_imu(truth, preset('industrial'), seed=7, misalignment=False)
     return truth, imu
@@ -73,9 +73,10 @@ def test_gnss_aided_accuracy_and_consistency(drive):
 
 def test_hot_path_state_is_plain_floats(drive):
     """
-    The IMU-rate state is Python floats after start-up and updates: a numpy scalar that
-    leaks in (the initializer's latitude once did) makes every strapdown step ~2.5x slower
-    without changing a single result.
+    Keep the IMU-rate state Python floats after start-up and updates.
+
+    A numpy scalar that leaks in (the initializer's latitude once did) makes every strapdown
+    step ~2.5x slower without changing a single result.
     """
     truth, imu = drive
     eng, _, _ = _run(truth, imu, GnssConfig(rate=5.0))

@@ -56,8 +56,10 @@ def test_lever_arm_configured_and_estimated(truth):
 
 def test_position_reset_after_sustained_rejection(truth):
     """
-    A receiver that comes back 300 m away: fixes are rejected, the position is reset to
-    the fix after 10 (attitude and biases kept, so no new alignment), and the engine then
+    Reset the position to the fix after a sustained rejection.
+
+    A receiver that comes back 300 m away: fixes are rejected, the position is reset to the
+    fix after 10 (attitude and biases kept, so no new alignment), and the engine then
     navigates on the new fixes instead of rejecting forever.
     """
     cfg = GnssConfig(rate=1.0, steps=((100.0, 200.0, (300.0, 0.0, 0.0)),))

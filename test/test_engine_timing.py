@@ -1,6 +1,8 @@
 """
-Engine timing edge cases: late fixes between samples, history bounds, gaps, clock jumps,
-resets during replays, and the start time (regressions found in review).
+Engine timing edge cases (regressions found in review).
+
+Late fixes between samples, history bounds, gaps, clock jumps, resets during replays,
+and the start time.
 """
 
 import math
@@ -153,9 +155,9 @@ def test_clock_jump_back_resets_small_steps_are_rejected(static):
 
 def _exact_gnss_drive(duration):
     """
-    A car drive with a perfect IMU and (almost) exact GNSS, and an engine told the initial heading:
+    Make a car drive: a perfect IMU, (almost) exact GNSS, an engine told the initial heading.
 
-    (truth, imu, measurements in arrival order, engine).
+    Return (truth, imu, measurements in arrival order, engine).
     """
     truth = scenarios.car_drive(duration=duration, rate=20.0)
     imu = simulate_imu(truth, preset('perfect'), seed=1)
@@ -168,6 +170,8 @@ def _exact_gnss_drive(duration):
 
 def test_start_at_the_fix_stamp_when_the_fix_comes_first():
     """
+    Start at the fix stamp when the fix comes first.
+
     A fix usually arrives before the IMU sample at its stamp: the state built at the fix
     time must be labelled with the fix time, not the previous sample's.
     """
@@ -191,6 +195,8 @@ def test_start_at_the_fix_stamp_when_the_fix_comes_first():
 
 def test_fix_ahead_of_the_imu_defers_the_start_and_loses_no_sample():
     """
+    Defer the start for a fix ahead of the IMU, and lose no sample.
+
     A fix can arrive before IMU samples stamped earlier than it (two drivers, two
     latencies, a DDS executor's order): the start waits for the IMU to reach the fix time
     instead of dropping those samples as 'not increasing'.

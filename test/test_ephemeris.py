@@ -1,6 +1,8 @@
 """
-Broadcast ephemeris: satellite positions against real derived data, rates against finite
-differences, the BeiDou GEO rotation, ephemeris selection, Sagnac.
+Broadcast ephemeris.
+
+Satellite positions against real derived data, rates against finite differences, the
+BeiDou GEO rotation, ephemeris selection, Sagnac.
 """
 
 import csv
@@ -61,8 +63,10 @@ def mixed_store():
 
 def test_rates_are_the_derivatives_of_position_and_clock(shared_data, mixed_store):
     """
-    Velocity and clock drift against central differences of position and clock, for
-    every Kepler system and BeiDou MEO, IGSO and GEO orbits.
+    Match velocity and clock drift to the derivatives of position and clock.
+
+    Against central differences of position and clock, for every Kepler system and BeiDou
+    MEO, IGSO and GEO orbits.
     """
     checked = set()
     for sat, ephs in mixed_store.by_sat.items():

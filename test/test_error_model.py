@@ -32,7 +32,8 @@ def _nav(pva, like):
 
 def _run(nav, w_raw, f_raw, each_step=None):
     """
-    Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors;
+    Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors.
+
     ``each_step(pva_before, pva_after)`` is called on every step when given.
     """
     pva = _pva(nav)

@@ -18,7 +18,7 @@ LAT0, LON0, H0 = math.radians(45.0), math.radians(7.0), 200.0
 
 
 def straight_truth(n=2001, dt=0.01, yaw=0.3):
-    """A dense truth: constant velocity north-east, constant attitude."""
+    """Make a dense truth: constant velocity north-east, constant attitude."""
     t = np.arange(n) * dt
     r_m, r_n = earth.radii(LAT0)
     vel = np.tile([3.0, 4.0, 0.0], (n, 1))

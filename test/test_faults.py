@@ -1,7 +1,8 @@
 """
-Fault scenarios through the real fusion node over DDS (test/dds/fault_check.py): the
-node never crashes, counts and reports what it rejected, and is navigating again within the
-documented time (README, "Bad input and faults"), with its error reported.
+Fault scenarios through the real fusion node over DDS (test/dds/fault_check.py).
+
+The node never crashes, counts and reports what it rejected, and is navigating again
+within the documented time (README, "Bad input and faults"), with its error reported.
 """
 
 import pytest

@@ -10,7 +10,7 @@ import pytest
 
 
 def _rot(q, v):
-    """q * v * q^-1 by quaternion algebra (independent of quat_to_mat)."""
+    """Rotate v by q: q * v * q^-1 by quaternion algebra (independent of quat_to_mat)."""
     return quat_mult(quat_mult(q, np.concatenate([[0.0], v])), quat_conj(q))[1:]
 
 

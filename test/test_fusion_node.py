@@ -127,6 +127,8 @@ def test_play_publishes_a_bag_with_clock(tmp_path):
 
 def test_sim_time_and_a_clock_that_jumps_back(tmp_path):
     """
+    Run on sim time with a clock that jumps back.
+
     use_sim_time:=true with `play` publishing /clock; the bag played twice, so stamps and
     the clock jump back: the node resets once, starts again, and keeps publishing.
     """
@@ -152,9 +154,11 @@ def test_sim_time_and_a_clock_that_jumps_back(tmp_path):
 
 def test_tight_mode_over_dds(tmp_path, shared_data):
     """
-    gnss.mode tight: observation tables (PointCloud2) and a RINEX navigation file; the
-    node starts from the tables' own fix, absorbs the receiver clock and publishes an
-    odometry that ends where the truth does.
+    Run gnss.mode tight over DDS.
+
+    Observation tables (PointCloud2) and a RINEX navigation file; the node starts from the
+    tables' own fix, absorbs the receiver clock and publishes an odometry that ends where
+    the truth does.
     """
     from gnss_ins_fusion.core.nav import earth
     from gnss_ins_fusion.core.nav.imu_grades import preset

@@ -145,9 +145,10 @@ imu_event = st.tuples(st.sampled_from([0.01, 0.01, 0.01, 0.0, -0.01, -3.0, 0.3, 
 @given(st.lists(imu_event, min_size=1, max_size=60), st.booleans())
 def test_engine_accounts_for_every_imu_sample(events, saturating):
     """
-    Every add_imu call ends up counted once: used ('imu'), rejected (non-finite, out of
-    range, not increasing), dropped as a stamp outlier, or still held at the end; the state
-    stays finite whatever the stream does.
+    Count every add_imu call once.
+
+    Used ('imu'), rejected (non-finite, out of range, not increasing), dropped as a stamp
+    outlier, or still held at the end; the state stays finite whatever the stream does.
     """
     from gnss_ins_fusion.core.aiding.gnss import GnssPosition
     params = {'imu.grade': 'industrial', 'init.heading_deg': 0.0,

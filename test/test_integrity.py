@@ -9,7 +9,7 @@ from scipy import stats
 
 
 def _geometry(rng, n_sat=8):
-    """A linear snapshot: position (3) + clock (1), one code row per satellite, prior P."""
+    """Make a linear snapshot: position (3) + clock (1), one code row per satellite, prior P."""
     u = rng.normal(size=(n_sat, 3))
     u[:, 2] = -np.abs(u[:, 2]) - 0.3                 # satellites above (NED: up is -z)
     u /= np.linalg.norm(u, axis=1)[:, None]

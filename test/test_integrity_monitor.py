@@ -1,8 +1,10 @@
 """
-The integrity monitor's parts on known inputs (seeded): nuisance elimination, snapshot
-RAIM, the NavSatFix tests, the prediction from Odometry values, the session's timing rule,
-the ramp test's AR(1) variance; then short simulated drives through the node's path
-(`run_monitored`).  The Monte Carlo figures come from bench/integrity.py.
+The integrity monitor's parts on known inputs (seeded), then drives through its path.
+
+Nuisance elimination, snapshot RAIM, the NavSatFix tests, the prediction from Odometry
+values, the session's timing rule, the ramp test's AR(1) variance; then short simulated
+drives through the node's path (`run_monitored`).  The Monte Carlo figures come from
+bench/integrity.py.
 """
 
 import math
@@ -56,6 +58,8 @@ def test_eliminating_the_clock_is_the_limit_of_an_unknown_clock():
 
 def test_ramp_test_accounts_for_correlated_innovations():
     """
+    Account for correlated innovations in the ramp test.
+
     An AR(1) sequence with a 60 s correlation time: with that variance of the windowed
     mean the ramp test false-alarms at about its probability; taken as white, far more.
     """
@@ -145,6 +149,8 @@ def test_fix_three_d_and_jump_tests():
 
 def test_persistent_disagreement_is_passed_on_with_an_alert():
     """
+    Pass a persistent disagreement on, with an alert.
+
     Fixes rejected for 10 s, then the next one goes through, flagged ERROR (a wrong
     prediction must not starve the filter for ever); it is not the jump test's reference.
     """
@@ -214,6 +220,8 @@ def test_session_uses_the_odometry_before_the_epoch(nav_file):
 
 def test_node_path_excludes_a_step_and_keeps_the_error(nav_file):
     """
+    Exclude a step on the node path and keep the error.
+
     Through `NodeScreen` (the node's logic on the engine's odometry): a 20 m step on one
     satellite for 30 s is excluded in every faulty epoch and nowhere else; the error stays
     within 2x of the fault-free run, without the monitor it does not.
@@ -240,6 +248,8 @@ def test_node_path_excludes_a_step_and_keeps_the_error(nav_file):
 
 def test_a_707_m_fix_jump_does_not_move_the_fused_position():
     """
+    Keep the fused position from following a 707 m fix jump.
+
     Loosely coupled, 1 Hz fixes: a jump of 500 m north and 500 m east for 5 s is
     excluded; the fused position stays within 1 m of the jump-free run's.
     """

@@ -1,6 +1,7 @@
 """
-The integrity_monitor node and `gnss-ins-fusion stack` over real DDS (each run in a
-private network namespace, as test_fusion_node.py).
+The integrity_monitor node and `gnss-ins-fusion stack` over real DDS.
+
+Each run in a private network namespace, as test_fusion_node.py.
 """
 
 import math
@@ -35,6 +36,8 @@ def _faulty_bag(tmp_path, nav, step=60.0):
 @pytest.mark.parametrize('action', ['remove', 'flag'])
 def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_data, action):
     """
+    Exclude a faulty satellite in the stack before the filter.
+
     One process, one YAML: the monitor finds the 60 m step in its first epoch, names the
     satellite in integrity/events and /diagnostics, removes (or flags) it in the screened
     tables, and the filter, which reads only those, never sees it.
@@ -76,6 +79,8 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_da
 @pytest.mark.parametrize('action', ['remove', 'flag'])
 def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, action):
     """
+    Keep a 707 m fix jump from the filter in the stack.
+
     Loosely coupled, 1 Hz NavSatFix: a jump of 500 m north and 500 m east for 5 s is held
     back (removed, or passed as NO_FIX, which the filter refuses); the published odometry
     does not follow it.
@@ -122,6 +127,8 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
 
 def test_stack_starts_in_two_processes_and_stops_on_sigint():
     """
+    Stop both stack processes on SIGINT, even when started from a background job.
+
     Started as from a background shell job (SIGINT inherited as ignored), it still
     stops both nodes on SIGINT.
     """
