@@ -11,10 +11,6 @@ from jacobian_check import check_fd, LAYOUTS, rate_est
 import numpy as np
 import pytest
 
-# step per block for central differences
-
-
-
 
 def _truth(seed=0, level=False, yaw=None):
     rng = np.random.default_rng(seed)
@@ -33,8 +29,8 @@ def _truth(seed=0, level=False, yaw=None):
     return nav, raw
 
 
-
 # ------------------------------------------------------------------ position, hand cases
+
 def test_position_forward_antenna_heading_east_shifts_one_metre_east():
     nav, _ = _truth(level=True, yaw=deg(90.0))
     idx = StateIndex.build()
@@ -164,10 +160,12 @@ def test_velocity_zero_lever_arm_fast_path(name):
 
 def test_antenna_velocity_is_the_derivative_of_the_antenna_position():
     """
+    Match the antenna velocity model to the time derivative of the antenna position.
+
     The antenna velocity model of loose and tight coupling (`antenna_velocity`, Earth rate
     only) is the ECEF time derivative of the antenna position r + C_b^e l, resolved in NED,
-    on a simulated car drive with a 2 m lever arm; the former
-    loose model (the full rate of the NED frame, omega_ie + omega_en) is off by |v| |l| / R.
+    on a simulated car drive with a 2 m lever arm; the former loose model (the full rate of
+    the NED frame, omega_ie + omega_en) is off by |v| |l| / R.
     """
     from gnss_ins_fusion.core.aiding.gnss import antenna_velocity
     from gnss_ins_fusion.sim import scenarios

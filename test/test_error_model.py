@@ -32,7 +32,8 @@ def _nav(pva, like):
 
 def _run(nav, w_raw, f_raw, each_step=None):
     """
-    Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors;
+    Mechanize nav over STEPS with constant raw rates, compensating with nav's sensor errors.
+
     ``each_step(pva_before, pva_after)`` is called on every step when given.
     """
     pva = _pva(nav)
@@ -73,8 +74,8 @@ def test_transition_matches_mechanization(setup):
 
     def accumulate(before, after):
         mid = [0.5 * (a + b) for a, b in zip(before, after)]
-        F, _ = error_model.continuous_model(idx, mid[PVA_LAT], mid[PVA_HEIGHT], mid[PVA_VEL], mid[PVA_QUAT],
-                                            f_true, w_true, noise)
+        F, _ = error_model.continuous_model(idx, mid[PVA_LAT], mid[PVA_HEIGHT], mid[PVA_VEL],
+                                            mid[PVA_QUAT], f_true, w_true, noise)
         phi[0] = expm(F * DT) @ phi[0]
     true_end = _run(truth, w_raw, f_raw, accumulate)
     phi = phi[0]
