@@ -92,17 +92,19 @@ def part_presets(tmp, hours=2.0, rate=200.0, bias_model='flicker'):
                   f'instability {r["bias_instability"]:.4g} {u_bi} (true '
                   f'{r["bias_instability_true"]:g}, {100 * r["bias_instability_error"]:+.1f} %, '
                   f'+-{100 * r["bias_instability_rel"]:.0f} % 1-sigma)')
+        verdict = {True: 'PASS', False: 'FAIL',
+                   None: '(no datasheet floor to meet)'}[out[grade]['pass']]
         print(f'    worst: random walk {100 * worst_rw:.1f} %, bias instability '
-              f'{100 * worst_bi:.1f} % -> '
-              f'{ {True: "PASS", False: "FAIL", None: "(no datasheet floor to meet)"}[out[grade]["pass"]]}; '
-              f'config {summ["config"]}')
+              f'{100 * worst_bi:.1f} % -> {verdict}; config {summ["config"]}')
     return out
 
 
 def part_seeds(seeds, hours=2.0, rate=200.0):
     """
-    The presets' spread over seeds: the same 2 h flicker recordings, analysed in memory
-    (core only, no bag), worst random-walk and bias-instability error over the six axes.
+    Measure the presets' spread over seeds.
+
+    The same 2 h flicker recordings, analysed in memory (core only, no bag), worst
+    random-walk and bias-instability error over the six axes.
     """
     from gnss_ins_fusion.analysis import allan_fit
     from gnss_ins_fusion.core.nav import units

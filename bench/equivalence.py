@@ -35,7 +35,7 @@ CASES = ('loose15', 'loose21', 'land', 'ahrs', 'tight', 'outage_fault', 'robust_
 
 
 def _module(*names):
-    """The first of the dotted module names that imports (old or new layout)."""
+    """Import the first of the dotted module names that imports (old or new layout)."""
     for name in names:
         try:
             return importlib.import_module(name)
@@ -72,7 +72,7 @@ def _solution(sol, counters):
 
 
 def _drive(params=None, gnss_config=None, extra=None, duration=300.0, seed=3, grade='industrial'):
-    """A simulated car drive with GNSS fixes (and ``extra`` measurements from the truth)."""
+    """Simulate a car drive with GNSS fixes (and ``extra`` measurements from the truth)."""
     from gnss_ins_fusion.sim import scenarios
     from gnss_ins_fusion.sim.experiment import gnss_measurements
     from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
@@ -145,7 +145,7 @@ def _husky():
 
 
 def run_case(name):
-    """The solution of case ``name`` with the code on ``sys.path``."""
+    """Return the solution of case ``name`` with the code on ``sys.path``."""
     from gnss_ins_fusion.sim.gnss_sim import GnssConfig
     faults = GnssConfig(rate=1.0, outages=((100.0, 130.0),),
                         steps=((160.0, 175.0, (25.0, -10.0, 0.0)),),

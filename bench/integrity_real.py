@@ -30,6 +30,8 @@ DATA = ROOT.parent / 'shared' / 'data'
 
 def _spp_errors(verdicts, settings):
     """
+    Return the single-point solution's errors per GSDC epoch, with and without exclusions.
+
     Per GSDC epoch, the horizontal and vertical error [m] of the single-point solution
     with every satellite and with the monitor's exclusions left out, against the ground
     truth.
@@ -73,7 +75,7 @@ def main():
     husky = DATA / 'rosbag1' / 'test1.bag'
     params = load_params(ROOT / 'config' / 'husky_test1.yaml')
     res = monitor_bag(husky, params)          # the mount and topics from the YAML file
-    print('Husky (NavSatFix, against the engine\'s odometry):')
+    print("Husky (NavSatFix, against the engine's odometry):")
     print('\n'.join(res.lines()))
     out['husky'] = res.as_dict()
     print(f'wrote {write("integrity_real", out)}')

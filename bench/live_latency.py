@@ -47,7 +47,7 @@ def publisher(rate, duration, out_path):
     msgs = [sim_fill.fill_imu(Imu(), T0 + imu.t[k], imu.gyro[k], imu.accel[k])
             for k in range(len(imu.t))]
     fixes = [sim_fill.fill_navsatfix(NavSatFix(), T0 + gnss.t[j], gnss.lat[j], gnss.lon[j],
-                               gnss.h[j], gnss.pos_cov_ned[j], 'gnss_link')
+                                     gnss.h[j], gnss.pos_cov_ned[j], 'gnss_link')
              for j in range(len(gnss.t))]
     rclpy.init()
     node = rclpy.create_node('bench_publisher')

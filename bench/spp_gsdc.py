@@ -1,6 +1,8 @@
 """
-Issue 4, Done 1: single-point positioning on the GSDC 2022 phone sample against its ground
-truth, side by side with gnss-lib-py's weighted least squares on the same epochs.
+Issue 4, Done 1: single-point positioning on the GSDC 2022 phone sample.
+
+Against its ground truth, side by side with gnss-lib-py's weighted least squares on the
+same epochs.
 
     python bench/spp_gsdc.py [--glp-python .venv-glp/bin/python]     (or: make bench-glp)
 

@@ -1,6 +1,8 @@
 """
-The GNSS observation table as sensor_msgs/PointCloud2: round trips through the rclpy message
-and rosbags CDR, decoding of foreign layouts, and the reasons a table is refused.
+The GNSS observation table as sensor_msgs/PointCloud2.
+
+Round trips through the rclpy message and rosbags CDR, decoding of foreign layouts, and the
+reasons a table is refused.
 """
 
 import array
@@ -96,8 +98,8 @@ def test_extra_and_reordered_fields_decode():
         foreign[n] = t[n]
     foreign['vendor_flags'], foreign['multipath'] = 0xDEADBEEF, 1.5
     fields, step = obs_table.pointcloud_fields(layout)
-    back, why = obs_cloud.obs_table_from_pointcloud2(_rclpy_msg(fields, step, foreign.tobytes(),
-                                                         len(t)))
+    back, why = obs_cloud.obs_table_from_pointcloud2(
+        _rclpy_msg(fields, step, foreign.tobytes(), len(t)))
     assert why == ''
     _same(back, t)
 
@@ -141,7 +143,7 @@ def test_zero_points_is_an_empty_table():
     assert m.width == 0 and m.row_step == 0 and len(m.data) == 0
     back, why = obs_cloud.obs_table_from_pointcloud2(m)
     assert why == '' and len(back) == 0 and back.dtype == obs_table.DTYPE
-    raw = TS.serialize_cdr(obs_cloud.obs_table_pointcloud2_rosbags(TS.types, obs_table.empty(0), 1.0),
-                           PC2)
+    raw = TS.serialize_cdr(
+        obs_cloud.obs_table_pointcloud2_rosbags(TS.types, obs_table.empty(0), 1.0), PC2)
     back, why = obs_cloud.obs_table_from_pointcloud2(TS.deserialize_cdr(raw, PC2))
     assert why == '' and len(back) == 0

@@ -66,6 +66,8 @@ def _bag_messages(path):
 
 def test_helper_process_and_single_process_give_the_same_replay(sim_bag, tmp_path):
     """
+    Give the same replay with the helper process as in one process.
+
     Reading, and writing the output bag, in a helper process (the default on two cores)
     changes nothing but speed: the same solution, and the same output bag byte for byte.
     """
@@ -89,6 +91,8 @@ def test_helper_process_and_single_process_give_the_same_replay(sim_bag, tmp_pat
 
 def test_batched_bag_writes_equal_per_message_writes(tmp_path):
     """
+    Write the same bag in one batch as one message at a time.
+
     `_BagWriter.write_many` (one sqlite executemany) gives the bag that one
     `Writer.write` per message gives: the same messages, stamps, counts and time range.
     """
@@ -141,6 +145,8 @@ def test_detect_outages():
 
 def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
     """
+    Replay the real Husky ROS 1 bag end to end with its YAML file alone.
+
     The real ROS 1 bag (Clearpath Husky, low-cost IMU mounted y-up, SBAS fixes) replays
     with config/husky_test1.yaml alone (its mount and topics, no other option): no reset, no
     fix rejected, a continuous trajectory of the 488 m driven (issue 14: 3,521 m when the
@@ -166,6 +172,8 @@ def test_husky_bag_replays_end_to_end(shared_data, tmp_path):
 
 def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
     """
+    Replay the Husky bag with its wheel odometry as well, with no reset and no jump.
+
     The same bag with the Husky's wheel odometry as well: its speed is used (the skid-steer
     settings of config/husky_test1.yaml), with no reset and no jump.
     """
@@ -181,6 +189,8 @@ def test_husky_bag_with_wheel_odometry(shared_data, tmp_path):
 
 def test_tight_replay_of_a_raw_bag(shared_data, tmp_path):
     """
+    Replay a simulated bag of observation tables only, tightly coupled.
+
     replay --tight over a simulated bag with observation tables only (no fixes), orbits
     from the RINEX navigation file, an urban-canyon window of 3 satellites.
     """

@@ -208,7 +208,7 @@ def test_rinex2_many_sats_and_types(tmp_path):
 
 
 def _small_rinex2(tmp_path, middle, name='small.05o'):
-    """A 2-type GPS file: one epoch, then ``middle`` lines, then a last epoch."""
+    """Write a 2-type GPS file: one epoch, then ``middle`` lines, then a last epoch."""
     lines = _rinex2_header(['C1', 'L1'])
     lines += _rinex2_epoch((5, 4, 2, 0, 0, 0.0), ['G01', 'G02'])
     lines += [_f(20000000.0) + _f(1.5, '1', '7'), _f(None) + _f(-2.25, ' ', '5')]

@@ -38,6 +38,8 @@ def _read(path):
 
 def _check_tables(msgs, raw, offset, check_log=True):
     """
+    Check the bag's observation-table messages against the simulated epochs.
+
     One message per epoch, header stamps raw.t + offset, log times arrival_t + offset,
     decoded tables equal raw.tables field by field (NaNs included).
     """

@@ -1,6 +1,8 @@
 """
-Raw GNSS simulator: consistency with the single-point solver, error statistics, visibility,
-receiver clock model, optional satellite fields, determinism.
+Raw GNSS simulator.
+
+Consistency with the single-point solver, error statistics, visibility, receiver clock
+model, optional satellite fields, determinism.
 """
 
 import functools
@@ -16,8 +18,8 @@ import numpy as np
 import pytest
 
 NAV = 'gsdc2022/brdc1190.21n'
-ZERO = dict(sigma_code_zenith=0.0, sigma_rate_zenith=0.0, multipath_sigma=0.0,
-            iono_error_frac=0.0, tropo_error_frac=0.0, clock_h0=0.0, clock_h_2=0.0)
+ZERO = {'sigma_code_zenith': 0.0, 'sigma_rate_zenith': 0.0, 'multipath_sigma': 0.0,
+        'iono_error_frac': 0.0, 'tropo_error_frac': 0.0, 'clock_h0': 0.0, 'clock_h_2': 0.0}
 LEVER = (1.2, -0.4, -1.5)
 SAT_FIELDS = ('sat_x', 'sat_y', 'sat_z', 'sat_vx', 'sat_vy', 'sat_vz', 'sat_clock_bias',
               'sat_clock_drift', 'iono_delay', 'tropo_delay')
@@ -30,7 +32,7 @@ def _truth(duration):
 
 @functools.lru_cache(maxsize=None)
 def _sim(nav, duration=600.0, seed=0, **changes):
-    """A cached simulation along the reference car drive (``changes``: RawGnssConfig fields)."""
+    """Simulate along the reference car drive, cached (``changes``: RawGnssConfig fields)."""
     cfg = RawGnssConfig(nav_file=str(nav), lever_arm=LEVER, **changes)
     return simulate_raw_gnss(_truth(duration), cfg, seed=seed)
 
@@ -62,8 +64,9 @@ def _spp_errors(data, step):
 
 def _by_sat(data, values):
     """
-    (M, n_sat) array of per-row ``values`` (one array per table) by satellite id, NaN where
-    the satellite is not visible.
+    Arrange per-row ``values`` (one array per table) by satellite id.
+
+    Returns an (M, n_sat) array, NaN where the satellite is not visible.
     """
     sats = sorted({s for tb in data.tables for s in obs_table.sat_ids(tb)})
     out = np.full((len(data), len(sats)), np.nan)

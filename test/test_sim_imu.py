@@ -95,8 +95,8 @@ def test_determinism_and_independence(moving):
     assert np.array_equal(a.gyro, b.gyro) and np.array_equal(a.accel, b.accel)
     assert not np.array_equal(a.gyro, c.gyro)
     d = simulate_imu(moving, spec, seed=11, misalignment=False, scale=False)
-    assert np.array_equal(a.gyro_noise, d.gyro_noise) and np.array_equal(a.accel_bias,
-                                                                          d.accel_bias)
+    assert (np.array_equal(a.gyro_noise, d.gyro_noise)
+            and np.array_equal(a.accel_bias, d.accel_bias))
     assert np.all(d.gyro_misalignment == 0.0) and np.all(d.accel_scale == 0.0)
     e = simulate_imu(moving, spec, seed=11, noise=False, bias=False)
     assert np.all(e.gyro_noise == 0.0) and np.all(e.accel_bias == 0.0)

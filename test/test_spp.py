@@ -1,6 +1,8 @@
 """
-Single-point positioning on real data: the GSDC 2022 phone sample against its ground truth
-(satellite states given, and from broadcast ephemeris), and a hand-made geometry.
+Single-point positioning on real data, and a hand-made geometry.
+
+The GSDC 2022 phone sample against its ground truth (satellite states given, and from
+broadcast ephemeris), and a hand-made geometry.
 """
 
 import math
@@ -45,6 +47,8 @@ def test_gsdc_reader(phone):
 
 def test_gsdc_spp_all_systems_with_given_states(phone):
     """
+    Beat Google's own WLS in the file with multi-system SPP from its satellite states.
+
     Multi-system SPP (a clock per system) from Google's satellite states, our own
     atmosphere models and weights: better than Google's own WLS in the file.
     """
@@ -83,6 +87,8 @@ def test_gsdc_spp_gps_from_broadcast_ephemeris(phone):
 
 def test_exact_geometry_recovers_position_clocks_and_velocity():
     """
+    Solve noise-free pseudoranges and rates from a known receiver exactly.
+
     Noise-free pseudoranges and rates from a known receiver: the solution is exact (no
     atmosphere), with one clock per system and the receiver's velocity and drift.
     """
@@ -130,6 +136,8 @@ def test_exact_geometry_recovers_position_clocks_and_velocity():
 
 def test_static_rinex2_station_against_its_header_position(shared_data):
     """
+    Locate a static RINEX 2 station at its header position; both atmosphere models matter.
+
     Issue 4, Done 2 (short form; bench/spp_static.py is the full figure): the GSI station
     0759, RINEX 2.10 C/A code with its broadcast file, against APPROX POSITION XYZ.  The
     ionosphere and troposphere models must each matter: without them the height is metres

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 OPTIONS = [
-    dict(),
-    dict(scale_factors=True),
-    dict(lever_arm=True),
-    dict(scale_factors=True, lever_arm=True),
-    dict(scale_factors=True, lever_arm=True, clock=True),
-    dict(clock=True),
-    dict(clock=True, n_isb=2),
-    dict(scale_factors=True, lever_arm=True, clock=True, n_isb=3),
+    {},
+    {'scale_factors': True},
+    {'lever_arm': True},
+    {'scale_factors': True, 'lever_arm': True},
+    {'scale_factors': True, 'lever_arm': True, 'clock': True},
+    {'clock': True},
+    {'clock': True, 'n_isb': 2},
+    {'scale_factors': True, 'lever_arm': True, 'clock': True, 'n_isb': 3},
 ]
 
 
@@ -32,7 +32,7 @@ def _nav(rng, n_isb=0):
 
 
 def _dx(rng, idx):
-    """A random error with realistic magnitudes per block (small attitude error)."""
+    """Draw a random error with realistic magnitudes per block (small attitude error)."""
     dx = np.zeros(idx.dim)
     dx[idx.POS] = rng.uniform(5.0, 50.0, 3) * rng.choice([-1.0, 1.0], 3)
     dx[idx.VEL] = rng.normal(0.0, 0.5, 3)

@@ -12,7 +12,7 @@ G = 9.80665
 
 
 def _static(n, rng, t0=0.0, accel_sigma=0.02, gyro_sigma=1e-3):
-    """A level IMU at rest (FRD: specific force -g on z), small constant gyro bias."""
+    """Simulate a level IMU at rest (FRD: specific force -g on z), small constant gyro bias."""
     t = t0 + np.arange(n) / RATE
     acc = np.array([0.05, -0.03, -G]) + rng.normal(0, accel_sigma, (n, 3))
     gyr = np.array([2e-3, -1e-3, 3e-3]) + rng.normal(0, gyro_sigma, (n, 3))
@@ -34,7 +34,7 @@ def _run(det, t, gyr, acc):
 
 
 def _detector(**kw):
-    args = dict(window_s=0.5, accel_std_thresh=0.1, gyro_std_thresh=0.01)
+    args = {'window_s': 0.5, 'accel_std_thresh': 0.1, 'gyro_std_thresh': 0.01}
     args.update(kw)
     return StationaryDetector(**args)
 

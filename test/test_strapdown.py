@@ -110,7 +110,7 @@ def test_coning_correction_reduces_error():
     least 10x [Savage 1998].
     """
     from gnss_ins_fusion.core.nav.attitude import (quat_conj, quat_mult, quat_to_rotvec,
-                                               rotvec_to_quat)
+                                                   rotvec_to_quat)
     dt, n = 0.01, 500
     a, om = 0.02, 2.0 * math.pi * 4.0
 

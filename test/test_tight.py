@@ -1,7 +1,9 @@
 """
-Tightly coupled fusion end to end on simulated raw observations (a real GPS broadcast
-constellation): urban canyon with 3 and 1 satellites, a receiver clock jump, full sky.
-Short seeded runs; the figures of the issue come from bench/tight_coupling.py.
+Tightly coupled fusion end to end on simulated raw observations.
+
+A real GPS broadcast constellation: urban canyon with 3 and 1 satellites, a receiver clock
+jump, full sky.  Short seeded runs; the figures of the issue come from
+bench/tight_coupling.py.
 """
 
 from gnss_ins_fusion.sim.experiment_tight import horizontal_error_in, run_tight_loose
@@ -51,16 +53,18 @@ def test_one_satellite_still_corrects(nav_file):
         k = np.flatnonzero((sol.t >= 100.0) & (sol.t < 150.0))
         ref = run.truth.interpolate(sol.t[k])
         d = np.array([earth.lla_to_ned(*x) for x in zip(sol.lat[k], sol.lon[k], sol.h[k],
-                                                         ref.lat, ref.lon, ref.h)])
+                                                        ref.lat, ref.lon, ref.h)])
         return float((np.hypot(d[:, 0], d[:, 1])
                       / np.sqrt(sol.P[k, 0, 0] + sol.P[k, 1, 1])).max())
     assert worst_sigma_ratio(tight) < 3.0
-    assert horizontal_error_in(tight, 100.0, 150.0) < 2.0 * horizontal_error_in(loose, 100.0,
-                                                                                 150.0)
+    assert (horizontal_error_in(tight, 100.0, 150.0)
+            < 2.0 * horizontal_error_in(loose, 100.0, 150.0))
 
 
 def test_receiver_clock_jump_is_absorbed(nav_file):
     """
+    Absorb a 1 ms receiver clock reset in the clock state; the position does not move.
+
     A 1 ms receiver clock reset moves every pseudorange by 299.8 km: it goes into the
     clock state, and the position does not move.
     """
@@ -91,6 +95,8 @@ def test_full_sky_tight_as_good_as_loose_and_consistent(nav_file):
 
 def test_integrity_monitor_excludes_a_step_fault(nav_file):
     """
+    Exclude a 20 m pseudorange step on one satellite with integrity.enable.
+
     integrity.enable: a 20 m pseudorange step on one satellite for 30 s is excluded, the
     error stays within 2x of the fault-free run; without the monitor it is not; fault-free,
     nothing is excluded.

@@ -1,7 +1,8 @@
 """
-Bad IMU streams and filter health: stamp outliers and clock jumps, gaps, saturation,
-measurements from the future, the watchdog's checks and its recovery steps
-(`core.imu_guard`, `core.watchdog`, `health`).
+Bad IMU streams and filter health.
+
+Stamp outliers and clock jumps, gaps, saturation, measurements from the future, the
+watchdog's checks and its recovery steps (`core.imu_guard`, `core.watchdog`, `health`).
 """
 
 import math
@@ -31,8 +32,10 @@ def drive():
 
 def _run(drive, edit=None, params=None, t_end=None):
     """
-    The drive through a new engine; ``edit(k, t, w, f)`` returns the samples to feed in
-    place of sample k (a list of (t, w, f)), or None for the sample itself.
+    Run the drive through a new engine.
+
+    ``edit(k, t, w, f)`` returns the samples to feed in place of sample k (a list of
+    (t, w, f)), or None for the sample itself.
     """
     truth, imu, meas = drive
     p = {'imu.grade': 'industrial'}
@@ -226,4 +229,4 @@ def test_an_overconfident_filter_is_inflated(drive):
     assert e.counters['resets'] == 0 and e.status.name == 'NAVIGATING'
     # configured as what it is, the same data raises nothing
     ok = _run((truth, imu, meas), params={'imu.grade': 'consumer'})
-    assert not [r for r in ok.recoveries]
+    assert not list(ok.recoveries)

@@ -1,6 +1,8 @@
 """
-gnss-lib-py's weighted least squares on a GSDC device_gnss.csv; run with the interpreter of
-the benchmark-only environment (`make bench-glp` creates it), never imported by the package.
+gnss-lib-py's weighted least squares on a GSDC device_gnss.csv.
+
+Run with the interpreter of the benchmark-only environment (`make bench-glp` creates it),
+never imported by the package.
 
     .venv-glp/bin/python bench/gnss_lib_py/wls.py device_gnss.csv [--weighted] [SIGNAL ...]
 
