@@ -131,13 +131,18 @@ def _tight():
 def _husky():
     replay = _module('gnss_ins_fusion.drivers.replay', 'gnss_ins_fusion.replay')
     cli = _module('gnss_ins_fusion.apps.cli', 'gnss_ins_fusion.cli')
-    conv = _module('gnss_ins_fusion.msgs.imu_in', 'gnss_ins_fusion.msgs.conversions',
-                   'gnss_ins_fusion.conversions')
-    params = cli.load_params(ROOT / 'config' / 'husky_test1.yaml')
-    params = {k: v for k, v in params.items() if not k.startswith(('input.', 'output.'))}
-    res = replay.replay(DATA / 'rosbag1' / 'test1.bag', None, params,
-                        topics=replay.ReplayTopics(fix='/fix', vel=None),
-                        mat_flu_imu=conv.imu_mount((90.0, 0.0, 0.0)), helper=False)
+    bag = DATA / 'rosbag1' / 'test1.bag'
+    yaml_file = ROOT / 'config' / 'husky_test1.yaml'
+    if hasattr(replay, 'replay_topics'):
+        # the new tree: the one YAML carries the mount and the topics
+        res = replay.replay(bag, None, cli.load_params(yaml_file), helper=False)
+    else:
+        conv = _module('gnss_ins_fusion.conversions')
+        params = {k: v for k, v in cli.load_params(yaml_file).items()
+                  if not k.startswith(('input.', 'output.', 'topics.'))}
+        res = replay.replay(bag, None, params,
+                            topics=replay.ReplayTopics(fix='/fix', vel=None),
+                            mat_flu_imu=conv.imu_mount((90.0, 0.0, 0.0)), helper=False)
     s = res.solution
     out = {k: np.asarray(s[k]) for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'P')}
     out['counters'] = json.dumps({k: int(v) for k, v in res.counters.items()})
@@ -229,6 +234,10 @@ def main():
     a = ap.parse_args()
     cases = a.cases.split(',')
     if a.worker:
+        # the venv's editable install would fill in modules missing from the tree on
+        # PYTHONPATH with the other tree's: only the tree on the path may answer
+        sys.meta_path[:] = [f for f in sys.meta_path
+                            if 'editable' not in str(getattr(f, '__module__', '')).lower()]
         _worker(a.worker.split(','), a.out)
         return 0
     base = a.keep or tempfile.mkdtemp(prefix='equivalence_')
