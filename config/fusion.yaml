@@ -25,7 +25,7 @@
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
     gnss:
-      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; 3 values
+      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; range [-100, 100]; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
       mode: loose  # [-] loose: position/velocity fixes; tight: pseudoranges and rates (adds the receiver clock states); one of ['loose', 'tight']
     tight:
@@ -85,12 +85,12 @@
       sigma_lateral: 0.1  # [m/s] NHC lateral velocity sigma; range [0.0001, 10]
       sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma; range [0.0001, 10]
       interval: 0.1  # [s] NHC update interval; range [0.001, 10]
-      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD; 3 values
+      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD; range [-100, 100]; 3 values
     odom:
       # sigma_speed:  # [m/s] wheel-odometry speed sigma; unset: from the message twist covariance; range [0.0001, 10] (default: unset)
       sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0, 1]
       use_yaw_rate: true  # [bool] use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)
-      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD; 3 values
+      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD; range [-100, 100]; 3 values
     ahrs:
       enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
       heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)
@@ -149,7 +149,7 @@
       vel_frame_id: ''  # [-] frame_id of the GNSS velocity messages ("": the first one seen) (read by fusion_node)
       wheel_frame_id: ''  # [-] frame_id of the wheel odometry messages ("": the first one seen) (read by fusion_node)
       max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock are rejected (a wrong clock); range [0.001, 1e+06] (read by fusion_node)
-      # datum_lat_lon_h:  # [deg, deg, m] monitor: the odometry's ENU datum (unset: from gnss_ins/datum); 3 values (read by integrity_monitor) (default: unset)
+      # datum_lat_lon_h:  # [deg, deg, m] monitor: the odometry's ENU datum (unset: from gnss_ins/datum); ranges [-90, 90], [-180, 180], [-10000, 1e+06]; 3 values (read by integrity_monitor) (default: unset)
       max_prediction_age: 0.5  # [s] an odometry older than this before the epoch is no prediction (snapshot RAIM instead); range [0.001, 60] (read by integrity_monitor)
       prediction_wait: 0.25  # [s] how long an epoch waits (wall clock) for the odometry that passes its stamp; range [0, 10] (read by integrity_monitor)
     topics:
@@ -165,6 +165,6 @@
       child_frame_id: base_link  # [-] body frame of the published twist (read by fusion_node, replay)
       publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample; range [0, 10000] (read by fusion_node, replay)
       fix_rate: 10.0  # [Hz] fused NavSatFix rate (at odometry stamps); 0: with every odometry message; range [0, 10000] (read by fusion_node, replay)
-      # datum_lat_lon_h:  # [deg, deg, m] ENU datum of the odometry (unset: the first navigation solution); 3 values (read by fusion_node, replay) (default: unset)
+      # datum_lat_lon_h:  # [deg, deg, m] ENU datum of the odometry (unset: the first navigation solution); ranges [-90, 90], [-180, 180], [-10000, 1e+06]; 3 values (read by fusion_node, replay) (default: unset)
       diagnostics_rate: 1.0  # [Hz] /diagnostics rate; range [0.01, 1000] (read by fusion_node, integrity_monitor, replay)
       excluded_action: remove  # [-] monitor: 'remove' the excluded signals / failed fixes from the screened topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX); one of ['remove', 'flag'] (read by integrity_monitor)

@@ -32,6 +32,13 @@ CASES = [
      ["imu.grade='bogus'", "one of ['consumer', 'industrial'", '(unit: -)']),
     ('integer_out_of_range', 'input:\n  imu_queue_depth: 0\n',
      ['input.imu_queue_depth=0', 'a whole number in [1, 100000]', '(unit: messages)']),
+    ('null_value', 'output:\n  publish_rate: ~\n',
+     ['output.publish_rate=None', '[0, 10000]', '(unit: Hz)']),
+    ('bad_topic_name', 'topics:\n  fix: "bad topic!"\n',
+     ["topics.fix='bad topic!'", 'must be a ROS topic name']),
+    ('datum_out_of_range', 'output:\n  datum_lat_lon_h: [200.0, 500.0, 10.0]\n',
+     ['output.datum_lat_lon_h=[200.0, 500.0, 10.0]', '[-90, 90], [-180, 180]',
+      '(unit: deg, deg, m)']),
 ]
 FILE_CASES = [
     ('plain_text', 'just some words, not parameters\n', ['not a parameter file']),
@@ -153,3 +160,21 @@ def test_stack_refuses_a_bad_value_in_one_line(tmp_path, case, body, words, raw)
                         'stack', '--params-file', str(_file(tmp_path, body, raw))],
                        capture_output=True, text=True, timeout=60)
     _one_line(p, words)
+
+
+def test_parameter_files_read_numbers_as_rcl_does(tmp_path):
+    """Read 5e0 as a number (PyYAML alone reads a float without a dot as a string)."""
+    from gnss_ins_fusion.msgs.param_file import read_param_file
+    f = _file(tmp_path, 'input:\n  default_fix_sigma_m: [5e0, 1e1]\nimu:\n  arw: 2e-1\n')
+    got = read_param_file(f, ('fusion_node',))
+    assert got == {'input.default_fix_sigma_m': [5.0, 10.0], 'imu.arw': 0.2}
+
+
+def test_a_list_mixing_integers_and_decimals_is_one_line_for_the_nodes(tmp_path):
+    """Refuse [90.0, 0, 0] for a node in one line (rcl would refuse it in two, no key)."""
+    from gnss_ins_fusion.msgs.param_file import read_param_file
+    f = _file(tmp_path, 'input:\n  imu_mount_rpy_deg: [90.0, 0, 0]\n')
+    assert read_param_file(f, ('fusion_node',))['input.imu_mount_rpy_deg'] == [90.0, 0, 0]
+    with pytest.raises(ValueError, match=r'input.imu_mount_rpy_deg=\[90.0, 0, 0\].*'
+                                         r'\[90.0, 0.0, 0.0\]'):
+        read_param_file(f, ('fusion_node',), strict=True)

@@ -41,6 +41,8 @@ def _doc(spec):
     """Document one key: unit, description, range or choices, the programs."""
     if spec.choices is not None:
         rng = f'; one of {list(spec.choices)}'
+    elif isinstance(spec.lo, tuple):
+        rng = '; ranges ' + ', '.join(f'[{a:g}, {b:g}]' for a, b in zip(spec.lo, spec.hi))
     elif spec.lo is not None:
         rng = f'; range [{spec.lo:g}, {spec.hi:g}]'
     else:

@@ -10,6 +10,7 @@ parameter or a command line to the declared type, or says in one line why it can
 
 import dataclasses
 import math
+import re
 
 # the programs that read parameters (a `ParamSpec.uses` names some of them)
 FUSION_NODE = 'fusion_node'
@@ -25,7 +26,8 @@ class ParamSpec:
     One parameter: name, default, unit, description, range or choices, vector length, uses.
 
     ``default`` None means unset (from the IMU grade preset, or unknown); ``lo``/``hi``
-    bound a number or every element of a vector of ``length`` numbers; ``uses``: the
+    bound a number or every element of a vector of ``length`` numbers (tuples: one bound
+    per element, e.g. latitude, longitude, height); ``uses``: the
     programs of `PROGRAMS` that read it.
     """
 
@@ -53,7 +55,10 @@ class ParamSpec:
 
     def expected(self):
         """Say what a value must be, with the unit and the range."""
-        rng = (f' in [{_num(self.lo)}, {_num(self.hi)}]' if self.lo is not None else '')
+        if isinstance(self.lo, tuple):
+            rng = ' in ' + ', '.join(f'[{_num(a)}, {_num(b)}]' for a, b in zip(self.lo, self.hi))
+        else:
+            rng = f' in [{_num(self.lo)}, {_num(self.hi)}]' if self.lo is not None else ''
         kind = self.kind
         if kind == 'choice':
             what = f'one of {list(self.choices)}'
@@ -63,6 +68,13 @@ class ParamSpec:
             what = {'bool': 'true or false', 'str': 'a string', 'int': f'a whole number{rng}',
                     'float': f'a number{rng}'}[kind]
         return f'{what} (unit: {self.unit})'
+
+
+# a ROS 2 topic name (design article "Topic and Service name mapping"): tokens of letters,
+# digits and underscores, not starting with a digit, separated by single slashes; an optional
+# leading slash or private-namespace tilde
+_TOPIC_NAME = re.compile(r'^(~/?|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$')
+TOPIC_KEYS = 'topics.'          # keys under this section are topic names
 
 
 def _num(x):
@@ -83,17 +95,21 @@ def _number(value):
     return None
 
 
-def _in_range(spec, x):
-    return not math.isnan(x) and (spec.lo is None or spec.lo <= x <= spec.hi)
+def _in_range(spec, x, k=None):
+    lo, hi = spec.lo, spec.hi
+    if isinstance(lo, tuple):
+        lo, hi = lo[k], hi[k]
+    return not math.isnan(x) and (lo is None or lo <= x <= hi)
 
 
 def check_value(spec, value):
     """
     Convert ``value`` to the type ``spec`` declares: (value, None) or (None, error line).
 
-    None, and NaN (or a vector of NaN) for a key whose default is unset, mean unset.
+    None, and NaN (or a vector of NaN), mean unset for a key whose default is unset; for any
+    other key None (a YAML ``~`` or an empty value) is an error like any bad value.
     """
-    if value is None or (spec.default is None and _all_nan(value)):
+    if spec.default is None and (value is None or _all_nan(value)):
         return None, None
     kind = spec.kind
     ok = None
@@ -103,6 +119,9 @@ def check_value(spec, value):
         ok = value if isinstance(value, str) and value in spec.choices else None
     elif kind == 'str':
         ok = value if isinstance(value, str) else None
+        if ok is not None and spec.name.startswith(TOPIC_KEYS) and not _TOPIC_NAME.match(ok):
+            return None, (f'{spec.name}={value!r}: must be a ROS topic name (letters, digits, '
+                          f'underscores and single slashes, not starting with a digit)')
     elif kind == 'vector':
         ok = _vector(spec, value)
     else:
@@ -128,7 +147,8 @@ def _vector(spec, value):
     if len(value) != spec.length:
         return None
     out = [_number(v) if not isinstance(v, str) else None for v in value]
-    if any(x is None or not math.isfinite(x) or not _in_range(spec, x) for x in out):
+    if any(x is None or not math.isfinite(x) or not _in_range(spec, x, k)
+           for k, x in enumerate(out)):
         return None
     return out
 

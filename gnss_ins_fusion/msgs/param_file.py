@@ -8,9 +8,25 @@ where ``strict`` is off (``replay --config``).  A file that is not YAML, or is Y
 such a mapping, is a ValueError in one line naming the file.
 """
 
+import re
+
 import yaml
 
 WILDCARDS = ('/**', '**', '/*', '*')
+
+
+class _Loader(yaml.SafeLoader):
+    """
+    Read YAML as rcl does: ``1e-5`` and ``5e0`` are numbers.
+
+    PyYAML follows YAML 1.1, where a float needs a dot, and reads them as strings.
+    """
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
 
 
 def read_param_file(path, node_names, strict=False):
@@ -20,10 +36,13 @@ def read_param_file(path, node_names, strict=False):
     Sections apply in file order (a later one wins); ``strict``: the file must have node
     sections with ``ros__parameters`` (what rcl reads; anything else it ignores silently).
     """
-    with open(path) as fh:
-        text = fh.read()
     try:
-        doc = yaml.safe_load(text)
+        with open(path, encoding='utf-8') as fh:
+            text = fh.read()
+    except UnicodeDecodeError:
+        raise ValueError(f'{path}: not a parameter file: not UTF-8 text') from None
+    try:
+        doc = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark is not None else ''
@@ -49,8 +68,23 @@ def read_param_file(path, node_names, strict=False):
             params = section.get('ros__parameters') if isinstance(section, dict) else None
             if not isinstance(params, dict):
                 raise ValueError(f'{path}: section {key!r}: ros__parameters must be a mapping')
-            out.update(_flatten(path, params))
+            flat = _flatten(path, params)
+            if strict:
+                _one_type_lists(path, flat)
+            out.update(flat)
     return out
+
+
+def _one_type_lists(path, flat):
+    """Refuse what rcl refuses in one line: a list mixing integers and decimals."""
+    for key, value in flat.items():
+        if isinstance(value, list):
+            types = {type(v) for v in value}
+            if types == {int, float}:
+                fixed = [float(v) for v in value]
+                raise ValueError(f'{path}: invalid parameter {key}={value}: a ROS parameter '
+                                 f'list has one type; write every number with a decimal '
+                                 f'point: {fixed}')
 
 
 def _flatten(path, doc):

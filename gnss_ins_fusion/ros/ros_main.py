@@ -30,8 +30,11 @@ def spin(name, make_nodes, args=None, tune_gc=False):
         return 2
     nodes = []
     try:
-        nodes = list(make_nodes())
+        # the executor first: a Ctrl-C during its construction (right after a node's "up"
+        # line, as a test or an operator sends it) left a half-built executor whose __del__
+        # printed a traceback at exit
         executor = SingleThreadedExecutor()
+        nodes = list(make_nodes())
         for node in nodes:
             executor.add_node(node)
         if tune_gc:
