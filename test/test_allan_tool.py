@@ -71,6 +71,7 @@ def test_recovers_the_simulated_industrial_imu(industrial_bag):
 def test_cli_writes_a_report_whose_yaml_the_filter_accepts(industrial_bag, tmp_path):
     from gnss_ins_fusion.apps.cli import load_params
     from gnss_ins_fusion.core import config
+    from gnss_ins_fusion.core import params as registry
     out = tmp_path / 'rep'
     proc = subprocess.run([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', 'allan',
                            str(industrial_bag), '--out', str(out)],
@@ -84,7 +85,7 @@ def test_cli_writes_a_report_whose_yaml_the_filter_accepts(industrial_bag, tmp_p
     assert set(params) == {'imu.arw', 'imu.vrw', 'imu.gyro_bias_instability',
                            'imu.gyro_bias_corr_time', 'imu.accel_bias_instability',
                            'imu.accel_bias_corr_time'}
-    _, unknown = config.validate(params)
+    _, unknown = registry.validate(params)
     assert not unknown
     cfg = config.engine_config({'imu.grade': 'consumer', **params})
     assert cfg is not None

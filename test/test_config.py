@@ -3,6 +3,7 @@
 import math
 
 from gnss_ins_fusion.core import config
+from gnss_ins_fusion.core import params as registry
 from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.imu_grades import PRESETS
@@ -16,7 +17,7 @@ MG = 9.80665e-3                         # mg in m/s^2
 def test_defaults_map_to_engine_config():
     cfg = config.engine_config()
     assert isinstance(cfg, config.EngineConfig)
-    assert cfg == config.engine_config({}) == config.engine_config(config.defaults())
+    assert cfg == config.engine_config({}) == config.engine_config(registry.defaults())
     assert cfg.imu_spec == PRESETS['industrial']
     # industrial preset: turn-on 30 deg/h, instability 2 deg/h, 2 mg, 0.01 mg
     assert cfg.gyro_bias_sigma0 == pytest.approx(math.hypot(30.0, 2.0) * DEG_H, rel=1e-12)
@@ -69,29 +70,29 @@ def test_values_reach_engine_config():
 ])
 def test_wrong_value_raises_naming_the_key(key, value):
     with pytest.raises(ValueError, match=key.replace('.', r'\.')):
-        config.validate({key: value})
+        registry.validate({key: value})
     with pytest.raises(ValueError, match=key.replace('.', r'\.')):
         config.engine_config({key: value})
 
 
 def test_all_bad_values_reported_at_once():
     with pytest.raises(ValueError) as err:
-        config.validate({'imu.grade': 'bogus', 'nhc.enable': 'yes', 'filter.cov_interval': -1})
+        registry.validate({'imu.grade': 'bogus', 'nhc.enable': 'yes', 'filter.cov_interval': -1})
     msg = str(err.value)
     for key in ('imu.grade', 'nhc.enable', 'filter.cov_interval'):
         assert key in msg
 
 
 def test_unknown_keys_are_returned():
-    merged, unknown = config.validate({'imu.grade': 'consumer', 'imu.grde': 'x',
-                                       'filter.speed': 3})
+    merged, unknown = registry.validate({'imu.grade': 'consumer', 'imu.grde': 'x',
+                                         'filter.speed': 3})
     assert unknown == ['filter.speed', 'imu.grde']
     assert merged['imu.grade'] == 'consumer'
     assert 'imu.grde' not in merged
     # every declared key is present with its default where not given
-    assert set(merged) == set(config.PARAM_BY_NAME)
+    assert set(merged) == set(registry.PARAM_BY_NAME)
     assert merged['filter.cov_interval'] == 0.1
-    assert config.validate({}) == (config.defaults(), [])
+    assert registry.validate({}) == (registry.defaults(), [])
 
 
 def test_datasheet_overrides_reach_noise_in_si():
@@ -122,9 +123,9 @@ def test_datasheet_overrides_reach_noise_in_si():
 
 
 def test_every_param_is_documented():
-    names = [p.name for p in config.PARAMS]
+    names = [p.name for p in registry.PARAMS]
     assert len(names) == len(set(names))
-    for p in config.PARAMS:
+    for p in registry.PARAMS:
         assert isinstance(p.unit, str) and p.unit.strip(), p.name
         assert isinstance(p.description, str) and p.description.strip(), p.name
         if p.choices is not None:
@@ -132,4 +133,4 @@ def test_every_param_is_documented():
         assert check_value(p, p.default)[1] is None, p.name
         assert p.uses and set(p.uses) <= set(PROGRAMS), p.name
     # the defaults themselves validate
-    config.validate(config.defaults())
+    registry.validate(registry.defaults())

@@ -18,8 +18,7 @@ from gnss_ins_fusion.core.gnss.clock import clock_psd
 from gnss_ins_fusion.core.integrity.monitor import MonitorConfig
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.core.params import (  # noqa: F401 (the registry, re-exported)
-    defaults, KINDS, PARAM_BY_NAME, PARAMS, ParamSpec, validate)
+from gnss_ins_fusion.core.params import KINDS, validate
 
 
 @dataclasses.dataclass(frozen=True)
