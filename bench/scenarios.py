@@ -32,7 +32,8 @@ Per scenario (means over the seeds unless the column says otherwise):
   warn     glitch scenarios: share of the /diagnostics levels sampled at each fix arrival
            inside the glitch windows that are WARN or ERROR (`msgs.health.engine_status`:
            the only health the engine exposes; it looks at alignment, covariance, fix age
-           and IMU saturation, not at the GNSS disagreeing; recoveries counted in the JSON)
+           and IMU saturation, not at the GNSS disagreeing); the JSON adds the share outside
+           the windows (false alarms) and the watchdog steps taken in them
 """
 
 import argparse
@@ -63,16 +64,22 @@ def engine_params(sc):
     return {'imu.grade': sc.grade, 'gnss.lever_arm': [float(x) for x in sc.lever_arm]}
 
 
-def _health_sampler(sc, samples):
-    """Make a `runner.run` screen that records the engine's /diagnostics level at each fix."""
-    last = [None]
+def _health_sampler(samples):
+    """
+    Make a `runner.run` screen that records the engine's /diagnostics level fix by fix.
+
+    At the arrival of each position fix the engine has processed the previous one: the level
+    is recorded against the previous fix's stamp (the last one by `_final_health`).
+    """
+    prev = [None, None]                   # stamp of the previous fix, engine time then
 
     def screen(engine, meas):
         if isinstance(meas, GnssPosition):
-            t = engine.time if engine.time is not None else meas.time
-            level, message, values = engine_status(engine, t, last[0])
-            samples.append((meas.time, level, message, len(engine.recoveries)))
-            last[0] = t
+            if prev[0] is not None:
+                t = engine.time if engine.time is not None else prev[1]
+                level, message, _ = engine_status(engine, t, prev[1])
+                samples.append((prev[0], level, message))
+            prev[0], prev[1] = meas.time, engine.time
         return meas
     return screen
 
@@ -128,7 +135,7 @@ def run_one(job):
     t_wall = time.perf_counter()
     try:
         sol = runner.run(engine, sc.imu.t, gyro, accel, sc.measurements, interval=0.1,
-                         screen=_health_sampler(sc, samples))
+                         screen=_health_sampler(samples))
         crash = None
     except Exception:                     # report, keep benching the other runs
         sol, crash = None, traceback.format_exc(limit=3)
@@ -176,15 +183,24 @@ def run_one(job):
         r['glitch_eng_max_m'] = float(eh[inside].max()) if inside.any() else math.nan
         r['glitch_cv_max_m'] = float(np.nanmax(cv_err[_windows_mask(cv_grid, sc.glitches,
                                                                     GLITCH_TAIL)]))
-        hs = [s for s in samples if _windows_mask(np.array([s[0]]), sc.glitches)[0]]
+        st = np.array([s[0] for s in samples])
+        in_gl, near_gl = _windows_mask(st, sc.glitches), _windows_mask(st, sc.glitches,
+                                                                       GLITCH_TAIL)
+        hs = [s for s, on in zip(samples, in_gl) if on]
         r['glitch_health_samples'] = len(hs)
         r['glitch_warn_frac'] = (float(np.mean([s[1] >= 1 for s in hs])) if hs else math.nan)
         r['glitch_messages'] = sorted({s[2] for s in hs})
+        out = [s for s, on in zip(samples, near_gl) if not on]
+        r['warn_frac_outside_glitches'] = (float(np.mean([s[1] >= 1 for s in out]))
+                                           if out else math.nan)
         r['per_glitch_eng_max_m'] = {
             w[2]: (float(eh[_windows_mask(et, [w], GLITCH_TAIL)].max())
                    if _windows_mask(et, [w], GLITCH_TAIL).any() else math.nan)
             for w in sc.glitches}
-        r['recoveries'] = samples[-1][3] if samples else 0
+        steps = [(t - sc.clock_offset, step) for t, step, _ in engine.recoveries]
+        r['glitch_recoveries'] = sorted({s for t, s in steps
+                                         if _windows_mask(np.array([t]), sc.glitches,
+                                                          GLITCH_TAIL)[0]})
     return r
 
 
@@ -215,7 +231,8 @@ def _agg(runs):
     if 'glitch_eng_max_m' in runs[0]:
         row.update(glitch_eng_max_worst_m=worst('glitch_eng_max_m', max),
                    glitch_cv_max_worst_m=worst('glitch_cv_max_m', max),
-                   glitch_warn_frac=mean('glitch_warn_frac'))
+                   glitch_warn_frac=mean('glitch_warn_frac'),
+                   warn_frac_outside_glitches=mean('warn_frac_outside_glitches'))
     return row
 
 

@@ -4,8 +4,9 @@ A slow skid-steer rover on rolling terrain: lateral slip, terrain roll and pitch
 Built on a control grid (``ctrl_dt``) and turned into a consistent `Truth` by
 `motion.truth_from_motion`:
 
-speed     0 for ``rest`` s, then raised-cosine ramps to ``speed`` (slowly varying by
-          +-``speed_var``), one stop in the middle with a turn in place (skid steering);
+speed     0 for ``rest`` s, then a 2 s smoothstep ramp to ``speed`` (slowly varying by
+          about +-``speed_var``), one stop in the middle with a 90 deg turn in place (skid
+          steering);
 yaw rate  straights and turns of random sign and rate (up to ``max_turn_rate``), smoothed;
 slip      the angle beta from the body x axis to the horizontal velocity: outward in turns,
           ``slip_max_deg`` * tanh(r / ``slip_rate_ref``), plus a downhill drift of
@@ -53,32 +54,33 @@ def _smooth(x, width, dt):
     return x
 
 
+def _window(tc, t0, t1, ramp):
+    """1 on [t0 + ramp, t1 - ramp], 0 outside [t0, t1], quintic smoothstep ramps (C2)."""
+    u = np.clip(np.minimum(tc - t0, t1 - tc) / ramp, 0.0, 1.0)
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
 def _profiles(rng, cfg, tc):
-    """Speed s and body yaw rate r on the control grid tc."""
+    """Speed s and body yaw rate r on the control grid tc (exactly 0 during the rest)."""
     dt = cfg.ctrl_dt
-    s = np.where(tc < cfg.rest, 0.0, cfg.speed)
-    s = s + cfg.speed_var * _smooth(rng.standard_normal(len(tc)), 5.0, dt) * 4.0
+    end = cfg.duration + 10.0
     # a stop half-way: 4 s standing, 8 s turning in place, 3 s standing
     t_stop = cfg.rest + 0.5 * (cfg.duration - cfg.rest)
-    stop = (tc >= t_stop) & (tc < t_stop + 15.0)
-    s[stop] = 0.0
-    s[tc < cfg.rest] = 0.0
+    env = _window(tc, cfg.rest, t_stop, 2.0) + _window(tc, t_stop + 15.0, end, 2.0)
+    s = env * (cfg.speed + cfg.speed_var * 4.0 * _smooth(rng.standard_normal(len(tc)), 5.0,
+                                                           dt))
     r = np.zeros(len(tc))
     t, sign = cfg.rest + 3.0, 1.0 if rng.random() < 0.5 else -1.0
     while t < cfg.duration:
         straight, turn = rng.uniform(6.0, 15.0), rng.uniform(5.0, 12.0)
-        on = (tc >= t + straight) & (tc < t + straight + turn)
-        r[on] = sign * rng.uniform(0.4, 1.0) * cfg.max_turn_rate
+        r += sign * rng.uniform(0.4, 1.0) * cfg.max_turn_rate * _window(
+            tc, t + straight, t + straight + turn, 1.5)
         sign = -sign if rng.random() < 0.7 else sign
         t += straight + turn
-    r[stop] = 0.0
-    in_place = (tc >= t_stop + 4.0) & (tc < t_stop + 12.0)
-    r[in_place] = (math.pi / 2.0) / 8.0 * (1.0 if rng.random() < 0.5 else -1.0)
-    s = np.clip(_smooth(s, 1.0, dt), 0.0, None)
-    s[tc < cfg.rest] = 0.0
-    r = _smooth(r, 1.0, dt)
-    r[tc < cfg.rest] = 0.0
-    return s, r
+    r *= env
+    turn_rate = (math.pi / 2.0) / 6.5 * (1.0 if rng.random() < 0.5 else -1.0)
+    r += turn_rate * _window(tc, t_stop + 4.0, t_stop + 12.0, 1.5)   # 90 deg in place
+    return np.clip(s, 0.0, None), r
 
 
 def _terrain(rng, cfg):
