@@ -34,6 +34,7 @@ Per scenario (means over the seeds unless the column says otherwise):
            the only health the engine exposes; it looks at alignment, covariance, fix age
            and IMU saturation, not at the GNSS disagreeing); the JSON adds the share outside
            the windows (false alarms) and the watchdog steps taken in them
+  fails    the issue's done-means this scenario misses (letters: `_fails`)
 """
 
 import argparse
@@ -146,8 +147,8 @@ def run_one(job):
     grid = np.arange(t_first_fix, t_end, 0.1)
     grid = grid[~_windows_mask(grid, sc.gaps)]
     out_t = np.zeros(0) if sol is None else sol.t - sc.clock_offset
-    r = {'scenario': name, 'seed': seed, 'mount_told': told, 'wall_s': wall, 'crash': crash,
-         'n_out': int(len(out_t))}
+    r = {'scenario': name, 'seed': seed, 'tags': list(sc.tags), 'mount_told': told,
+         'wall_s': wall, 'crash': crash, 'n_out': int(len(out_t))}
     if len(out_t):
         k = np.clip(np.searchsorted(out_t, grid), 1, len(out_t) - 1)
         near = np.minimum(np.abs(out_t[k] - grid), np.abs(out_t[k - 1] - grid))
@@ -232,19 +233,53 @@ def _agg(runs):
         row.update(glitch_eng_max_worst_m=worst('glitch_eng_max_m', max),
                    glitch_cv_max_worst_m=worst('glitch_cv_max_m', max),
                    glitch_warn_frac=mean('glitch_warn_frac'),
+                   glitch_warn_frac_worst=worst('glitch_warn_frac', min),
                    warn_frac_outside_glitches=mean('warn_frac_outside_glitches'))
+    row['tags'] = runs[0]['tags']
+    row['fails'] = _fails(row)
     return row
 
 
+def _fails(row):
+    """
+    Return the letters of the issue's done-means this row misses ('' none).
+
+    A output from 5 s after the first fix to the end in every run (availability >= 0.99);
+    R engine RMSE at most 0.5 x raw; C engine RMSE below the baseline's; N position NEES/3 in
+    [0.5, 2]; V (vibration or slip, no glitch) GNSS-velocity NIS/dof in [0.5, 2]; G (glitch)
+    the engine never more than 5 m off in a glitch window or its aftermath; W (glitch) every
+    /diagnostics sample inside the glitch windows WARN or ERROR.
+    """
+    def bad(x, ok):
+        return not (isinstance(x, float) and math.isfinite(x) and ok(x))
+    tags = row['tags']
+    checks = [('A', row['with_output'] == row['runs']
+               and not bad(row['t_first_output_worst_s'], lambda x: x <= 5.0)
+               and not bad(row['availability_worst'], lambda x: x >= 0.99)),
+              ('R', not bad(row['eng_rmse_m'], lambda x: x <= 0.5 * row['raw_rmse_m'])),
+              ('C', not bad(row['eng_rmse_m'], lambda x: x < row['cv_rmse_m'])),
+              ('N', not bad(row['nees_pos_per_dim'], lambda x: 0.5 <= x <= 2.0))]
+    if 'glitch' in tags:
+        checks += [('G', not bad(row['glitch_eng_max_worst_m'], lambda x: x <= 5.0)),
+                   ('W', not bad(row['glitch_warn_frac_worst'], lambda x: x >= 1.0))]
+    elif 'vibration' in tags or 'slip' in tags:
+        checks.append(('V', not bad(row['nis_vel'], lambda x: 0.5 <= x <= 2.0)))
+    return ''.join(letter for letter, ok in checks if not ok)
+
+
 def _f(x, fmt):
-    return '   -' if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return '-'.rjust(int(fmt.split('.')[0]))
+    if abs(x) >= 1e4 and math.isfinite(x):           # keep the columns: 1.5e+06
+        return format(x, fmt.split('.')[0] + '.2g')
+    return format(x, fmt)
 
 
 def table(rows):
     """Format the one table as text."""
     head = (f'{"scenario":17s} {"out":>5s} {"t1st":>6s} {"avail":>5s} {"eng":>7s} {"raw":>6s} '
             f'{"cv":>6s} {"e/raw":>6s} {"nees/3":>7s} {"nisv":>6s} {"max":>8s} '
-            f'{"gl.max":>8s} {"gl.cv":>7s} {"warn":>5s}')
+            f'{"gl.max":>8s} {"gl.cv":>7s} {"warn":>5s} {"fails":6s}')
     lines = [head, '-' * len(head)]
     for name, r in rows.items():
         lines.append(
@@ -255,7 +290,7 @@ def table(rows):
             f'{_f(r["nees_pos_per_dim"], "7.1f")} {_f(r["nis_vel"], "6.1f")} '
             f'{_f(r["eng_max_m"], "8.1f")} {_f(r.get("glitch_eng_max_worst_m"), "8.1f")} '
             f'{_f(r.get("glitch_cv_max_worst_m"), "7.1f")} '
-            f'{_f(r.get("glitch_warn_frac"), "5.2f")}')
+            f'{_f(r.get("glitch_warn_frac"), "5.2f")} {r["fails"] or "-":6s}')
     return '\n'.join(lines)
 
 

@@ -40,6 +40,23 @@ def test_vibration_scales_with_speed_and_stays_in_its_band():
     assert np.abs(np.cumsum(accel[move, 2]) / rate).max() < 0.05
 
 
+def test_broadband_white_noise_rises_with_speed():
+    rate, n = 100.0, 20000
+    t = np.arange(n) / rate
+    speed = np.where(t < 100.0, 0.0, 10.0)
+    vib = Vibration(accel_per_speed=0.0, gyro_per_speed=0.0, white_gain_per_speed=0.3,
+                    white_gain_max=4.0)
+    gyro, accel = vibration_samples(t, speed, vib, np.random.default_rng(5),
+                                    white_sigmas=(0.001, 0.01))
+    rest, move = t < 100.0, t >= 100.0
+    assert np.all(accel[rest] == 0.0) and np.all(gyro[rest] == 0.0)
+    # total white = own x 4: the extra part has sigma sqrt(15) x own, white (1-s means too)
+    assert np.std(accel[move]) == pytest.approx(0.01 * math.sqrt(15.0), rel=0.05)
+    assert np.std(gyro[move]) == pytest.approx(0.001 * math.sqrt(15.0), rel=0.05)
+    means = accel[move, 0].reshape(-1, 100).mean(axis=1)
+    assert np.std(means) == pytest.approx(0.01 * math.sqrt(15.0) / 10.0, rel=0.2)
+
+
 def test_clock_offset_mounting_and_dropouts_of_the_recorded_imu():
     truth = static(duration=10.0, rate=100.0, heading=0.4)
     rec = record_imu(truth, preset('industrial'), 1, mount_rpy_deg=(0.0, 10.0, 0.0),

@@ -3,8 +3,9 @@ A GNSS-only baseline: a constant-velocity Kalman filter with a glitch-resistant 
 
 What the INS filter must beat.  State x = (p, v) in a local NED frame about the first fix
 (3 + 3), white-acceleration process noise of spectral density q [m^2/s^3] per axis
-(``q_h`` horizontal, ``q_v`` vertical), per axis over dt [Bar-Shalom, Estimation with
-Applications to Tracking and Navigation, Sec. 6.2.2]:
+(``q_h`` horizontal, default 1: a car's turns and a rover's wander alike; ``q_v`` vertical),
+per axis over dt [Bar-Shalom, Estimation with Applications to Tracking and Navigation,
+Sec. 6.2.2]:
 
     F = [[1, dt], [0, 1]],   Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]
 
@@ -40,7 +41,7 @@ def to_local(lat, lon, h, origin):
 class ConstantVelocityFilter:
     """The baseline filter (module docstring); positions in a local NED frame [m]."""
 
-    def __init__(self, q_h=0.5, q_v=0.1, gate_prob=0.999, reset_after=5, max_speed=70.0,
+    def __init__(self, q_h=1.0, q_v=0.1, gate_prob=0.999, reset_after=5, max_speed=70.0,
                  vel_sigma0=10.0):
         self.q = np.array([q_h, q_h, q_v])
         self.gate_prob, self.reset_after = gate_prob, int(reset_after)

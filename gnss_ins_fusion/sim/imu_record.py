@@ -18,6 +18,7 @@ Dropouts: windows [t0, t1) of the true clock without samples.
 import dataclasses
 
 from gnss_ins_fusion.core.nav import units
+from gnss_ins_fusion.sim.imu_errors import noise_sigmas
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.kinematics import euler_to_mat
 from gnss_ins_fusion.sim.vibration import vibration_samples
@@ -98,7 +99,7 @@ def record_imu(truth, spec, seed, vibration=None, mount_rpy_deg=(0.0, 0.0, 0.0),
     else:
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 77]))
         vg, va = vibration_samples(truth.t, np.linalg.norm(truth.vel_ned, axis=1), vibration,
-                                   rng)
+                                   rng, noise_sigmas(spec, imu.dt))
     keep = np.ones(n, dtype=bool)
     for t0, t1 in dropouts:
         keep &= ~((truth.t >= t0) & (truth.t < t1))

@@ -67,8 +67,8 @@ def _profiles(rng, cfg, tc):
     # a stop half-way: 4 s standing, 8 s turning in place, 3 s standing
     t_stop = cfg.rest + 0.5 * (cfg.duration - cfg.rest)
     env = _window(tc, cfg.rest, t_stop, 2.0) + _window(tc, t_stop + 15.0, end, 2.0)
-    s = env * (cfg.speed + cfg.speed_var * 4.0 * _smooth(rng.standard_normal(len(tc)), 5.0,
-                                                           dt))
+    wander = 4.0 * _smooth(rng.standard_normal(len(tc)), 5.0, dt)     # std about 0.5
+    s = env * (cfg.speed + cfg.speed_var * wander)
     r = np.zeros(len(tc))
     t, sign = cfg.rest + 3.0, 1.0 if rng.random() < 0.5 else -1.0
     while t < cfg.duration:

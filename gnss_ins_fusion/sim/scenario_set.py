@@ -31,12 +31,16 @@ from gnss_ins_fusion.sim.vibration import Vibration
 import numpy as np
 
 IMU_RATE = 100.0
-# car: engine idle at rest (the issue's cars: 0.04-0.15 m/s^2), 0.24 m/s^2 at 15 m/s
+# car: engine idle at rest (the issue's cars: 0.04-0.15 m/s^2), 0.24 m/s^2 at 15 m/s; white
+# noise 4x the IMU's own at 15 m/s
 CAR_VIBRATION = Vibration(accel_idle=0.06, accel_per_speed=0.012, accel_max=0.3,
-                          gyro_idle=0.002, gyro_per_speed=0.0004, gyro_max=0.01)
-# electric rover on rough ground: quiet at rest, 0.2 m/s^2 and 0.5 deg/s at 0.4 m/s
-ROVER_VIBRATION = Vibration(accel_idle=0.005, accel_per_speed=0.5, accel_max=0.3,
-                            gyro_idle=0.0005, gyro_per_speed=0.02, gyro_max=0.02)
+                          gyro_idle=0.002, gyro_per_speed=0.0004, gyro_max=0.01,
+                          white_gain_per_speed=0.2, white_gain_max=4.0)
+# electric rover on rough ground: quiet at rest, 0.15 m/s^2 and 0.3 deg/s band-limited at
+# 0.4 m/s; white noise 4x the IMU's own (the issue's rover: 3-5x)
+ROVER_VIBRATION = Vibration(accel_idle=0.005, accel_per_speed=0.35, accel_max=0.3,
+                            gyro_idle=0.0005, gyro_per_speed=0.012, gyro_max=0.02,
+                            white_gain_per_speed=7.5, white_gain_max=4.0)
 CAR_GNSS = GnssConfig(rate=5.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1,
                       lever_arm=(1.2, 0.0, -1.4))
 ROVER_GNSS = GnssConfig(rate=1.0, sigma_h=3.0, sigma_v=5.0, sigma_vel=0.1,
@@ -57,7 +61,9 @@ class Scenario:
     configure it; clock_offset: IMU stamp minus true time [s]; gaps: ((t0, t1), ...) true-time
     windows without any data; glitches: ((t0, t1, label), ...) true-time windows where the
     GNSS disagrees with the truth; doppler: whether the GNSS velocity is the receiver's own
-    (False: fix differences); info: scenario-specific figures; seed.
+    (False: fix differences); info: scenario-specific figures; seed; tags: the effects in
+    it ('vibration', 'slip' (the rover), 'clock', 'mount', 'gap', 'dropout', 'fix_diff',
+    'glitch').
     """
 
     name: str
@@ -76,6 +82,7 @@ class Scenario:
     doppler: bool = True
     info: dict = dataclasses.field(default_factory=dict)
     seed: int = 0
+    tags: tuple = ()
 
 
 def measurements(gnss, lever_arm, clock_offset=0.0):
@@ -133,12 +140,17 @@ def _assemble(name, description, truth, seed, grade, gnss_cfg, spec=None, vibrat
     if not doppler:
         gnss = glitches.velocity_from_fixes(gnss)
     meas = measurements(gnss, gnss_cfg.lever_arm, clock_offset)
+    tags = tuple(tag for tag, on in (
+        ('vibration', vibration is not None), ('slip', truth.vehicle == 'rover'),
+        ('clock', clock_offset != 0.0), ('mount', any(mount_rpy_deg)), ('gap', bool(gaps)),
+        ('dropout', bool(dropouts)), ('fix_diff', not doppler),
+        ('glitch', bool(glitch_windows))) if on)
     return Scenario(name=name, description=description, truth=truth, imu=imu, gnss=gnss,
                     measurements=meas, grade=grade, lever_arm=tuple(gnss_cfg.lever_arm),
                     mount_rpy_deg=tuple(mount_rpy_deg), mount_known=mount_known,
                     clock_offset=float(clock_offset), gaps=tuple(gaps),
                     glitches=tuple(glitch_windows), doppler=doppler, info=info or {},
-                    seed=int(seed))
+                    seed=int(seed), tags=tags)
 
 
 def _car_truth(seed, **kw):

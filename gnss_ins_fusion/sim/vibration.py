@@ -13,6 +13,13 @@ for the accelerometers [m/s^2] and, with their own figures, for the gyros [rad/s
 ``w_axis`` weighs the forward, right and down axes (the vertical shakes most).  Band-passed
 noise averages out over a sample interval's neighbours: its integral (velocity, angle) stays
 small, so the truth is unchanged and the added signal is pure measurement error.
+
+Band-passed noise has no power at low frequency, so on its own it hardly moves a filter's
+velocity: it fools static detectors and levelling.  What real IMUs also show in motion is a
+broadband rise of the white noise (rectified vibration, sculling and coning left over by the
+sensor's own filters): the issue's rover needed 3-5x its static figure.  ``white_gain``
+models it: extra white noise so that the total white noise is the IMU's own (``white_sigmas``,
+per sample) times min(1 + white_gain_per_speed * speed, white_gain_max).
 """
 
 import dataclasses
@@ -33,6 +40,8 @@ class Vibration:
     gyro_idle, gyro_per_speed, gyro_max   the same for the gyros [rad/s, rad/s per m/s]
     axis_weights     (forward, right, down) weights [-]
     order            Butterworth order of the band-pass
+    white_gain_per_speed, white_gain_max   broadband white-noise gain over the IMU's own
+                     [1 per m/s, -] (module docstring; 0: none)
     """
 
     band_hz: tuple = (10.0, 40.0)
@@ -44,6 +53,8 @@ class Vibration:
     gyro_max: float = 0.01
     axis_weights: tuple = (0.6, 0.8, 1.0)
     order: int = 4
+    white_gain_per_speed: float = 0.0
+    white_gain_max: float = 1.0
 
     def replace(self, **changes):
         """Return a copy with some fields changed."""
@@ -57,6 +68,11 @@ class Vibration:
     def gyro_std(self, speed):
         """Vertical-axis gyro std at ``speed`` [m/s] [rad/s]."""
         return np.minimum(self.gyro_idle + self.gyro_per_speed * np.abs(speed), self.gyro_max)
+
+    def white_gain(self, speed):
+        """Total white noise over the IMU's own at ``speed`` [m/s] (at least 1)."""
+        return np.maximum(np.minimum(1.0 + self.white_gain_per_speed * np.abs(speed),
+                                     self.white_gain_max), 1.0)
 
 
 def band_noise(rng, n, rate, band_hz, order=4):
@@ -75,17 +91,24 @@ def band_noise(rng, n, rate, band_hz, order=4):
     return x / x.std(axis=0)
 
 
-def vibration_samples(t, speed, vib, rng):
+def vibration_samples(t, speed, vib, rng, white_sigmas=(0.0, 0.0)):
     """
     Vibration (gyro (N,3) [rad/s], accel (N,3) [m/s^2]) at the IMU times ``t`` (N,).
 
-    ``speed`` (N,) [m/s] sets the level (`Vibration`); ``rng`` a numpy Generator.
+    ``speed`` (N,) [m/s] sets the level (`Vibration`); ``rng`` a numpy Generator;
+    ``white_sigmas`` (gyro [rad/s], accel [m/s^2]) the IMU's own per-sample white noise, which
+    the broadband part multiplies (extra sigma = sigma sqrt(gain^2 - 1)).
     """
     t = np.asarray(t, dtype=float)
+    speed = np.asarray(speed, dtype=float)
     rate = 1.0 / float(np.median(np.diff(t)))
     w = np.asarray(vib.axis_weights, dtype=float)
     accel = band_noise(rng, len(t), rate, vib.band_hz, vib.order)
     gyro = band_noise(rng, len(t), rate, vib.band_hz, vib.order)
     accel *= vib.accel_std(speed)[:, None] * w
     gyro *= vib.gyro_std(speed)[:, None] * w
+    extra = np.sqrt(vib.white_gain(speed) ** 2 - 1.0)[:, None]
+    white = rng.standard_normal((2, len(t), 3))
+    gyro += white_sigmas[0] * extra * white[0]
+    accel += white_sigmas[1] * extra * white[1]
     return gyro, accel
