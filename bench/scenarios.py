@@ -148,6 +148,7 @@ def run_one(job):
     grid = grid[~_windows_mask(grid, sc.gaps)]
     out_t = np.zeros(0) if sol is None else sol.t - sc.clock_offset
     r = {'scenario': name, 'seed': seed, 'tags': list(sc.tags), 'mount_told': told,
+         'description': sc.description, 'engine_params': engine_params(sc),
          'wall_s': wall, 'crash': crash, 'n_out': int(len(out_t))}
     if len(out_t):
         k = np.clip(np.searchsorted(out_t, grid), 1, len(out_t) - 1)
@@ -224,8 +225,7 @@ def _agg(runs):
            'eng_rmse_m': mean('eng_rmse_m'), 'raw_rmse_m': mean('raw_rmse_m'),
            'cv_rmse_m': mean('cv_rmse_m'), 'ratio_eng_raw': mean('ratio_eng_raw'),
            'nees_pos_per_dim': mean('nees_pos_per_dim'),
-           'nees_pos_per_dim_median_over_runs': float(np.nanmedian(
-               [x.get('nees_pos_per_dim', math.nan) for x in runs])),
+           'nees_pos_per_dim_median_over_runs': worst('nees_pos_per_dim', np.median),
            'nis_vel': mean('nis_vel_median'), 'eng_max_m': mean('eng_max_m'),
            'eng_max_worst_m': worst('eng_max_m', max),
            'wall_s_mean': mean('wall_s')}
@@ -235,7 +235,8 @@ def _agg(runs):
                    glitch_warn_frac=mean('glitch_warn_frac'),
                    glitch_warn_frac_worst=worst('glitch_warn_frac', min),
                    warn_frac_outside_glitches=mean('warn_frac_outside_glitches'))
-    row['tags'] = runs[0]['tags']
+    for key in ('tags', 'description', 'engine_params', 'mount_told'):
+        row[key] = runs[0][key]
     row['fails'] = _fails(row)
     return row
 
