@@ -2,7 +2,7 @@
 The scenario bench (issue 15, done-means 1 and 2): every named scenario, N seeds, one table.
 
     python bench/scenarios.py [--seeds 20] [--scenario NAME ...] [--jobs 2] [--json PATH]
-                              [--tell-mounting]
+                              [--tell-mounting] [--param KEY=VALUE ...]
 
 The engine is configured with ONLY the scenario's IMU grade (``imu.grade``) and the antenna
 lever arm (``gnss.lever_arm``): no tuning per scenario.  The IMU's mounting is given only
@@ -54,6 +54,7 @@ from gnss_ins_fusion.msgs.health import engine_status
 from gnss_ins_fusion.sim import scenario_set
 from gnss_ins_fusion.sim.gnss_sim import antenna_truth
 import numpy as np
+import yaml
 
 EVAL_DELAY = 5.0        # [s] after the first fix before errors count
 NIS_WINDOW = 10         # innovations per NIS window
@@ -125,13 +126,13 @@ def _rms(x):
 
 def run_one(job):
     """Run one (scenario, seed): the figures of the table for that run."""
-    name, seed, tell_mounting = job
+    name, seed, tell_mounting, extra = job
     sc = scenario_set.build(name, seed)
     gyro, accel = sc.imu.gyro, sc.imu.accel
     told = bool(np.any(sc.mount_rpy_deg)) and (sc.mount_known or tell_mounting)
     if told:                              # x_b = C_i^b x_i, as input.imu_mount_rpy_deg does
         gyro, accel = gyro @ sc.imu.mat_bi.T, accel @ sc.imu.mat_bi.T
-    engine = InsEngine(engine_config(engine_params(sc)))
+    engine = InsEngine(engine_config({**engine_params(sc), **extra}))
     samples = []
     t_wall = time.perf_counter()
     try:
@@ -295,6 +296,11 @@ def table(rows):
     return '\n'.join(lines)
 
 
+def _param(kv):
+    key, _, value = kv.partition('=')
+    return key.strip(), yaml.safe_load(value)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--seeds', type=int, default=20)
@@ -304,18 +310,26 @@ def main():
     ap.add_argument('--json', default=None, help='also write the results here')
     ap.add_argument('--tell-mounting', action='store_true',
                     help='give the engine the mounting of every remounted IMU')
+    ap.add_argument('--param', action='append', default=[], metavar='KEY=VALUE',
+                    help='an extra engine parameter for experiments (YAML value; repeatable): '
+                         'not the done-means configuration')
     a = ap.parse_args()
     names = a.scenario or scenario_set.names()
     t0 = time.perf_counter()
-    jobs = [(n, s, a.tell_mounting) for n in names for s in range(a.seeds)]
+    extra = dict(_param(kv) for kv in a.param)
+    jobs = [(n, s, a.tell_mounting, extra) for n in names for s in range(a.seeds)]
     runs = pmap(run_one, jobs, a.jobs)
     rows = {n: _agg([r for r in runs if r['scenario'] == n]) for n in names}
+    if extra:
+        print(f'EXTRA ENGINE PARAMETERS (not the done-means configuration): {extra}')
     print(table(rows))
     for r in runs:
         if r['crash']:
             print(f'CRASH {r["scenario"]} seed {r["seed"]}: {r["crash"].splitlines()[-1]}')
-    res = {'seeds': a.seeds, 'tell_mounting': a.tell_mounting,
-           'engine_params': 'imu.grade and gnss.lever_arm only', 'rows': rows, 'runs': runs,
+    res = {'seeds': a.seeds, 'tell_mounting': a.tell_mounting, 'extra_params': extra,
+           'engine_params': 'imu.grade and gnss.lever_arm only' + (
+               f', plus {extra} (not the done-means configuration)' if extra else ''),
+           'rows': rows, 'runs': runs,
            'elapsed_s': time.perf_counter() - t0}
     path = write('scenarios', res)
     if a.json:
