@@ -169,11 +169,13 @@ def run_one(job):
         r['nis_vel_median'] = float(np.median(nis)) if nis else math.nan
         r['nis_pos_median'] = (float(np.median(_nis_windows(sol.records, 'gnss_pos')))
                                if _nis_windows(sol.records, 'gnss_pos') else math.nan)
-        r['counters'] = {k: int(v) for k, v in sol.counters.items()}
     else:
         r.update(t_first_output_s=math.inf, availability=0.0, eng_rmse_m=math.nan,
                  eng_max_m=math.nan, nees_pos_per_dim=math.nan, nis_vel_median=math.nan)
         et, eh = np.zeros(0), np.zeros(0)
+    r['counters'] = {k: int(v) for k, v in engine.counters.items()}
+    r['final_status'] = engine.status.name
+    r['final_reason'] = getattr(engine.initializer, 'reason', '') if engine.kf is None else ''
     g = sc.gnss
     keep = (g.t >= t_eval) & ~g.fault
     r['raw_rmse_m'] = _rms(np.hypot(g.pos_error_ned[keep, 0], g.pos_error_ned[keep, 1]))
