@@ -112,7 +112,7 @@ def car_profile(seed, rest=10.0, duration=120.0, speeds=(8.0, 15.0), stand=0.0):
     segs = [S('cruise', rest + stand),
             S('accelerate', 8.0, speed=float(rng.uniform(*speeds)))]
     total = rest + stand + 8.0
-    while total < duration - 35.0:
+    while total < duration - 42.0:                 # the last turn ends >= 18 s before
         straight, turn = float(rng.uniform(6.0, 14.0)), float(rng.uniform(6.0, 10.0))
         angle = units.deg(rng.uniform(45.0, 120.0)) * (1.0 if rng.random() < 0.5 else -1.0)
         segs += [S('cruise', straight),
@@ -157,7 +157,8 @@ def _car_truth(seed, **kw):
     segs = car_profile(seed, **kw)
     heading = float(np.random.default_rng(np.random.SeedSequence([int(seed), 99])).uniform(
         -math.pi, math.pi))
-    return generate_truth(segs, 'car', rate=IMU_RATE, heading0=heading)
+    return generate_truth(segs, 'car', rate=IMU_RATE, heading0=heading,
+                          duration=kw.get('duration', 120.0))
 
 
 def car_vibration(seed):
