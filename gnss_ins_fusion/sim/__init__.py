@@ -9,6 +9,11 @@ quaternions [w, x, y, z] with quat_nb body->NED.
     imu = simulate_imu(truth, preset('industrial'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=5.0), seed=1)
     drivers.sim_bag.write_bag('out_bag', truth, imu, gnss)
+
+The harder world of issue 15 (opt-in, defaults above unchanged): `scenario_set.build(name,
+seed)` gives one of the named scenarios of `bench/scenarios.py` (vibration, clock offsets, a
+slipping rover on hills, remounted IMUs, logging gaps, parked and standing vehicles, GNSS
+glitches), built from `vibration`, `imu_record`, `motion`, `rover` and `glitches`.
 """
 
 from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, RawGnssData, simulate_raw_gnss
