@@ -10,21 +10,25 @@ a u-blox RTK solution at 4 Hz (`gnss_1934_sf.pos`, RTKLIB).
 Time (all stamps GPST seconds since 1970, GPS time scale, as RTKLIB's time tags)
     The IMU time-tag file (`imu_1934.csv.tag`: a 60-byte header, uint32 "tick frequency" (in
     this file the host's tick at opening), uint32 GPST seconds, float64 fraction, then
-    (uint32 tick [ms since opening], uint32 file position) records) gives the GPST of the
-    first sample; samples are spread by their own IMU tick between that time and the last
-    tag's, as the recording's own tools do (the IMU tick runs 13 ppm off the host clock).
-    Then the README's logging delay: ``IMU_TIME_OFFSET`` = -0.125 s is added.  Checked on
-    the data (`time_alignment`): the gyro yaw rate correlates with the RTK course rate at
-    r = 0.996 at lag 0, peak within -0.07 s; the .pos time is GPST (`read_pos`).
+    (uint32 tick [ms since opening], uint32 file position) records; the positions count a
+    CR-LF stream, one byte per line more than the CSV) gives the GPST of the first sample.
+    The samples follow by their own IMU tick at the host clock's rate (the tags' span over
+    the ticks' span: 18 ppm), then the README's logging delay ``IMU_TIME_OFFSET`` = -0.125 s
+    is added.  Checked on the data (`time_alignment`): the gyro yaw rate correlates with the
+    RTK course rate at r = 0.998, best lag -0.01 s overall and within -0.03..0.00 s in each
+    100 s window.  Spreading the samples from the header time to the last tag's time, as
+    the recording's own converter does, stretches them by 257 ppm (the first sample is
+    written 0.131 s after the file opens): its lag drifts from 0.01 to 0.10 s over the drive.
+    The .pos time is GPST; its velocity is the mean over the epoch before (`read_pos`).
 Frames
     The CSV is the IMU's own axes.  The README: IMU orientation roll 180, pitch 0, yaw 180
     relative to the vehicle's FRD, i.e. IMU x = backward, y = right, z = up; then a residual
     misalignment roll 0, pitch -6.79, yaw 5.35 deg.  Confirmed on the data (`axes_check`):
     at rest az = +0.99 g (z up: specific force points up), and in the nominally rotated
     frame the yaw rate has the sign of the RTK course rate (a right turn is +z FRD), slope
-    0.99; that frame's x axis is 6.1 deg below the direction of travel (pitch, moving, road
-    slope removed; 6.75 deg at rest) and 4.7-6.8 deg to the right of it (yaw, from the
-    forward and lateral accelerations), as the README says.
+    0.995 (1.001 with the residual); that frame's x axis is 6.5 deg below the direction of
+    travel (pitch, moving, road slope removed; 6.75 deg at rest) and 4.7-7.1 deg to the
+    right of it (yaw, from the forward and the lateral accelerations), as the README says.
     The bag carries the IMU's own axes (SI) and the mounting goes to the product as
     ``input.imu_mount_rpy_deg`` (body FLU <- IMU): ``--mount nominal`` passes the 180/0/180
     part only ([0, 0, 180] in FLU) and leaves the residual to the engine, which has no
@@ -36,8 +40,9 @@ Reference and degraded GNSS (``degrade``)
     Fixes: 1 Hz (the epochs on whole GPST seconds), truth + 2 m white + 1 m first-order
     Gauss-Markov (60 s) noise per horizontal axis, x1.5 vertically (3 m + 1.5 m), with the
     honest marginal covariance diag(5, 5, 11.25) m^2 in the NavSatFix.  GNSS velocity: the
-    .pos velocity + 0.1 m/s white per horizontal axis (0.15 m/s vertical), single-point
-    Doppler level, covariance diag(0.01, 0.01, 0.0225) m^2/s^2.  Seeded (``--seed``).
+    .pos velocity at the epoch + 0.1 m/s white per horizontal axis (0.15 m/s vertical),
+    single-point Doppler level, covariance diag(0.01, 0.01, 0.0225) m^2/s^2.  Seeded
+    (``--seed``).
 Configuration (only what the README states)
     ``imu.grade: consumer`` (the README: "a consumer device's IMU"; an ICM-45686 phone-class
     part), ``gnss.lever_arm`` = antenna - IMU = [0, -0.05, 0] m FRD, the mounting above.
@@ -71,6 +76,7 @@ MOUNT_RESIDUAL_FRD = (0.0, -6.79, 5.35)      # [deg] residual misalignment (READ
 LEVER_ARM = [0.0, -0.05, 0.0]                # [m] antenna - IMU, vehicle FRD (README)
 FIX_WHITE, FIX_GM, FIX_TAU, FIX_VERT = 2.0, 1.0, 60.0, 1.5   # [m], [m], [s], vertical factor
 VEL_SIGMA = 0.1                              # [m/s] GNSS velocity noise per horizontal axis
+VEL_POS_LAG = 0.125                          # [s] the .pos velocity lags its epoch (read_pos)
 # [s] after the first RTK epoch; speed > 3 m/s throughout each (see `moving_throughout`)
 OUTAGES = ((75.0, 105.0), (150.0, 180.0), (400.0, 430.0))
 GAP = (330.0, 350.0)                         # [s] the 20 s logging gap, driving
@@ -108,8 +114,9 @@ def read_imu(directory=CAR, stem='imu_1934'):
             dropped += 1
     d = np.array(rows)
     tick = d[:, 6] * 1e-3
-    t_end = t0 + tags[-1, 0] * 1e-3
-    t = t0 + (tick - tick[0]) * (t_end - t0) / (tick[-1] - tick[0]) + IMU_TIME_OFFSET
+    # IMU ticks at the host clock's rate: the tags' span over the ticks' span (18 ppm)
+    rate = (tags[-1, 0] - tags[0, 0]) * 1e-3 / (tick[-1] - tick[0])
+    t = t0 + (tick - tick[0]) * rate + IMU_TIME_OFFSET
     return {'t': t, 'accel': d[:, 0:3] * G_CSV, 'gyro': np.radians(d[:, 3:6]),
             'dropped': dropped}
 
@@ -125,8 +132,12 @@ def read_pos(path=CAR / 'gnss_1934_sf.pos'):
     Read an RTKLIB .pos solution (GPST, lat/lon/height, velocity ENU columns).
 
     Returns {t [s], lat, lon [deg], h [m], q, sd_neu (N, 3) [m], vel_enu (N, 3) [m/s],
-    sd_vel_neu (N, 3)}.  RTKLIB's column order: GPST, lat, lon, height, Q, ns, sdn, sde,
-    sdu, sdne, sdeu, sdun, age, ratio, vn, ve, vu, sdvn, sdve, sdvu, ...
+    vel_enu_reported, sd_vel_neu (N, 3)}.  RTKLIB's column order: GPST, lat, lon, height, Q,
+    ns, sdn, sde, sdu, sdne, sdeu, sdun, age, ratio, vn, ve, vu, sdvn, sdve, sdvu, ...
+    The reported velocity is the mean over the epoch interval before it: against the
+    central difference of the positions it is 0.10 m/s RMS off at its epoch and 0.02 m/s
+    half an epoch (``VEL_POS_LAG``) later.  ``vel_enu`` is therefore the reported velocity
+    interpolated at t + 0.125 s (held at the last epoch), the velocity at t.
     """
     rows = []
     for line in pathlib.Path(path).read_text().splitlines():
@@ -135,8 +146,13 @@ def read_pos(path=CAR / 'gnss_1934_sf.pos'):
         p = line.split()
         rows.append([_gpst_seconds(p[0], p[1])] + [float(x) for x in p[2:]])
     a = np.array(rows)
-    return {'t': a[:, 0], 'lat': a[:, 1], 'lon': a[:, 2], 'h': a[:, 3], 'q': a[:, 4],
-            'sd_neu': a[:, 6:9], 'vel_enu': a[:, [15, 14, 16]], 'sd_vel_neu': a[:, 17:20]}
+    t = a[:, 0]
+    vel = a[:, [15, 14, 16]]
+    # the velocity at t is the one reported half an epoch later (module docstring)
+    vel_at_t = np.column_stack([np.interp(t + VEL_POS_LAG, t, v) for v in vel.T])
+    return {'t': t, 'lat': a[:, 1], 'lon': a[:, 2], 'h': a[:, 3], 'q': a[:, 4],
+            'sd_neu': a[:, 6:9], 'vel_enu': vel_at_t, 'vel_enu_reported': vel,
+            'sd_vel_neu': a[:, 17:20]}
 
 
 def mat_frd_imu(full):
@@ -208,17 +224,20 @@ def _inside(t, windows):
     return m
 
 
-def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_end=None, velocity=True):
+def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_start=None, t_end=None,
+                  velocity=True):
     """
     Write the car's bag: /imu/data, /gnss/fix, /gnss/vel, /ground_truth/fix.
 
     ``outages`` drop the GNSS, ``gaps`` every topic (windows in seconds after the first
-    truth epoch); ``t_end`` [s after it] cuts the recording.  Returns messages per topic.
+    truth epoch); ``t_start``, ``t_end`` [s after it] cut the recording.  Returns messages
+    per topic.
     """
     b = rc.BagBuilder()
     t_ref = truth['t'][0]
     stop = math.inf if t_end is None else t_ref + t_end
-    drop_all = [(t_ref + a, t_ref + c) for a, c in gaps]
+    cut = [] if t_start is None else [(-math.inf, t_ref + t_start)]
+    drop_all = [(t_ref + a, t_ref + c) for a, c in gaps] + cut
     drop_gnss = drop_all + [(t_ref + a, t_ref + c) for a, c in outages]
     keep = ~_inside(imu['t'], drop_all) & (imu['t'] <= stop)
     for t, w, f in zip(imu['t'][keep], imu['gyro'][keep], imu['accel'][keep]):
@@ -229,7 +248,7 @@ def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_end=None, velo
         b.fix(t, fixes['lat'][k], fixes['lon'][k], fixes['h'][k], fixes['cov_enu'])
         if velocity:
             b.velocity(t, fixes['vel_enu'][k], fixes['vel_cov_enu'])
-    for k in np.flatnonzero(truth['t'] <= stop):
+    for k in np.flatnonzero((truth['t'] <= stop) & ~_inside(truth['t'], cut)):
         b.truth(truth['t'][k], truth['lat'][k], truth['lon'][k], truth['h'][k])
     return b.write(path)
 
@@ -238,8 +257,8 @@ def score(sol, truth, fixes, outages=(), gaps=()):
     """
     Score a solution {t, lat [rad], lon [rad]} against the truth (module docstring).
 
-    Returns the fused and fixes' RMSE with GNSS, per outage the fused maximum and the
-    hold-last-fix maximum, the first output time and the output coverage.
+    Returns the fused and the fixes' RMSE with GNSS (the fixes over the output's span), per
+    outage the fused maximum and the hold-last-fix maximum, the first output time.
     """
     t_ref = truth['t'][0]
     tr_t, tr_lat, tr_lon = truth['t'], np.radians(truth['lat']), np.radians(truth['lon'])
@@ -252,7 +271,8 @@ def score(sol, truth, fixes, outages=(), gaps=()):
                                    np.radians(fixes['lon']), tr_t, tr_lat, tr_lon)
     used = ~_inside(fixes['t'], abs_out + abs_gap)
     first = float(t[0]) if t.size else math.nan
-    fixes_after = used & (fixes['t'] >= first)
+    last = float(t[-1]) if t.size else math.nan
+    fixes_after = used & (fixes['t'] >= first) & (fixes['t'] <= last)
     out = {'first_output_s': first - t_ref, 'output_span_s': float(t[-1] - t[0]) if t.size
            else 0.0,
            'fused_rmse_m': rc.rms(err[with_gnss]),

@@ -1,0 +1,149 @@
+"""
+Issue 15, Done 4 and 6 (short form): the real recordings' converters and regression bounds.
+
+The converters are `bench/real_car.py` (gnss_imu_car/drive_0708) and `bench/real_comma.py`
+(comma2k19/seg40); the full figures come from running those scripts.  Here: the frames and
+the time alignment they state, checked on the data, and slices replayed through the
+product's `replay` with the accuracy the engine already reaches as bounds.  Skipped without
+../shared/data, failed with GNSS_INS_REQUIRE_SHARED_DATA=1 (the ``shared_data`` fixture).
+"""
+
+import importlib
+import math
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+BENCH = pathlib.Path(__file__).resolve().parent.parent / 'bench'
+_CACHE = {}
+
+
+def _bench(name):
+    """Import a bench module (bench/ is not a package)."""
+    if str(BENCH) not in sys.path:
+        sys.path.insert(0, str(BENCH))
+    return importlib.import_module(name)
+
+
+def _car():
+    """Return (real_car, imu, truth, degraded fixes), read once."""
+    if 'car' not in _CACHE:
+        car = _bench('real_car')
+        imu, truth = car.read_imu(), car.read_pos()
+        _CACHE['car'] = (car, imu, truth, car.degrade(truth, seed=1))
+    return _CACHE['car']
+
+
+def _comma():
+    if 'comma' not in _CACHE:
+        comma = _bench('real_comma')
+        _CACHE['comma'] = (comma, comma.read_segment())
+    return _CACHE['comma']
+
+
+def test_car_frames_and_time_alignment(shared_data):
+    """Gravity along +down after the mounting, yaw-rate sign, IMU-GNSS lag ~0, tag parsing."""
+    car, imu, truth, fixes = _car()
+    assert imu['dropped'] == 0 and len(imu['t']) >= 54858
+    assert np.all(np.diff(imu['t']) > 0.005) and np.all(np.diff(imu['t']) < 0.015)
+    # the IMU starts 3.23 s after the RTK solution; both GPST
+    assert 3.0 < imu['t'][0] - truth['t'][0] < 3.5
+    for full in (False, True):
+        f = np.array(car.axes_check(imu, truth, full)['rest_accel_frd'])
+        # specific force at rest = -gravity: -9.8 along down, so gravity is along +down
+        assert -10.1 < f[2] < -9.6, f
+    nominal = car.axes_check(imu, truth, False)['rest_accel_frd']
+    full = car.axes_check(imu, truth, True)['rest_accel_frd']
+    # the nominal frame is pitched by the README's residual -6.79 deg; the full one level
+    assert math.degrees(math.asin(nominal[0] / 9.81)) == pytest.approx(-6.79, abs=0.5)
+    assert abs(full[0]) < 0.2
+    al = car.time_alignment(imu, truth)
+    # right turns are +z FRD: the gyro yaw rate follows the RTK course rate, slope ~1
+    assert al['r_at_0'] > 0.99 and 0.95 < al['slope'] < 1.05
+    # with the README's -0.125 s delay the best lag is within the 4 Hz truth's resolution
+    assert abs(al['lag_best_s']) <= 0.125 and al['r_best'] - al['r_at_0'] < 0.005
+    assert car.mount_rpy_flu(False) == [0.0, 0.0, -180.0]
+    assert all(car.moving_throughout(truth, car.OUTAGES + (car.GAP,)))
+
+
+def test_car_degraded_fixes_are_honest(shared_data):
+    """1 Hz fixes whose error matches the covariance they carry; velocity at 0.1 m/s."""
+    car, _, truth, fixes = _car()
+    assert np.allclose(np.diff(fixes['t']), 1.0, atol=0.01)
+    lat0 = math.radians(truth['lat'][0])
+    r_m, r_n = car.rc.earth.radii(lat0)
+    k = np.searchsorted(truth['t'], fixes['t'])
+    d_n = np.radians(fixes['lat'] - truth['lat'][k]) * r_m
+    d_e = np.radians(fixes['lon'] - truth['lon'][k]) * r_n * math.cos(lat0)
+    var = fixes['cov_enu'][0, 0]
+    assert var == pytest.approx(5.0)
+    for d in (d_n, d_e):
+        assert 0.6 * var < np.mean(d ** 2) < 1.6 * var
+    # correlated: the 60 s Gauss-Markov part survives 30 s means (white alone: 0.37 m)
+    n = len(d_n) // 30 * 30
+    means = np.concatenate([d[:n].reshape(-1, 30).mean(axis=1) for d in (d_n, d_e)])
+    assert np.sqrt(np.mean(means ** 2)) > 0.55
+    dv = fixes['vel_enu'] - truth['vel_enu'][k]
+    assert np.std(dv[:, :2]) == pytest.approx(0.1, rel=0.2)
+
+
+def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
+    """
+    40-115 s with a 30 s outage driving: the fused max error at most 0.5x holding the fix.
+
+    Then 40-100 s with a 20 s logging gap (60-80 s, every topic dropped, driving):
+    navigation resumes within 2 s of the data returning and continues to the end.  On main
+    at 8154385: outage 36 m against 333 m; output 0.5 s after the gap.
+    """
+    car, imu, truth, fixes = _car()
+    params = car.car_params('nominal')
+    outage = ((75.0, 105.0),)
+    car.write_car_bag(tmp_path / 'out', imu, truth, fixes, outages=outage, t_start=40.0,
+                      t_end=115.0)
+    res = car.rc.run_replay(tmp_path / 'out', params)
+    sol = {k: res.solution[k] for k in ('t', 'lat', 'lon')}
+    s = car.score(sol, truth, fixes, outages=outage)
+    assert s['first_output_s'] < 60.0
+    o = s['outages'][0]
+    assert o['hold_last_fix_max_m'] > 300.0
+    assert o['ratio'] <= 0.5, s
+    gap = (60.0, 80.0)
+    car.write_car_bag(tmp_path / 'gap', imu, truth, fixes, gaps=(gap,), t_start=40.0,
+                      t_end=100.0)
+    res = car.rc.run_replay(tmp_path / 'gap', params)
+    g = car.score_gap({k: res.solution[k] for k in ('t', 'lat', 'lon')}, truth, gap)
+    assert g['output_after_gap'] and g['resumed_after_s'] < 2.0, g
+    assert g['output_until_s'] > 99.0, g
+
+
+def test_comma_frames_time_and_accuracy_through_replay(shared_data, tmp_path):
+    """
+    FRD specific force as delivered; fix validity before arrival; fused beats the fixes.
+
+    Whole 60 s segment with fixes and wheel speeds: the fused horizontal RMSE against the
+    global pose is below the fixes' own (on main at 8154385: 2.02 m against 2.11 m).
+    """
+    comma, seg = _comma()
+    ax = comma.axes_check(seg)
+    assert -9.9 < ax['accel_mean'][2] < -9.4            # -g along down: FRD specific force
+    assert ax['r_x_forward'] > 0.8 and ax['r_y_lateral'] > 0.6
+    latency = seg['fix']['arrival'] - seg['fix']['t']
+    assert 0.05 < latency.min() and latency.max() < 0.3
+    # the fix speed agrees with the wheel speeds at the fixes' validity (not at arrival)
+    wheel = seg['wheel']
+    for stamps, bound in ((seg['fix']['t'], 0.15), (seg['fix']['arrival'], None)):
+        d = seg['fix']['speed'] - np.interp(stamps, wheel['t'], wheel['speed'])
+        spread = float(np.std(d))
+        if bound is not None:
+            assert spread < bound
+            at_validity = spread
+        else:
+            assert spread > at_validity
+    out = comma.run(seg, tmp_path, nis=False)
+    assert out['first_output_s'] < 5.0
+    assert out['fused_rmse_m'] < out['fixes_rmse_m'], out
+    c = out['counters']
+    assert c.get('gnss_pos_rejected', 0) < 0.05 * c['gnss_pos_accepted']
+    assert c['odom_accepted'] > 500
