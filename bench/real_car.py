@@ -1,7 +1,7 @@
 """
 Issue 15, Done 4 and 6: the real car (gnss_imu_car/drive_0708) through the product's replay.
 
-    python bench/real_car.py [--mount nominal|full] [--seed 1] [--keep DIR]
+    python bench/real_car.py [--mount nominal|full] [--vehicle] [--seed 1] [--keep DIR]
 
 Recording (../shared/data/gnss_imu_car/README and drive_0708/): a TDK ICM-45686 MEMS IMU at
 100 Hz (`imu_1934.csv`: ax, ay, az [g], gx, gy, gz [deg/s], tick [ms since IMU power-up]) and
@@ -46,11 +46,13 @@ Reference and degraded GNSS (``degrade``)
 Configuration (only what the README states)
     ``imu.grade: consumer`` (the README: "a consumer device's IMU"; an ICM-45686 phone-class
     part), ``gnss.lever_arm`` = antenna - IMU = [0, -0.05, 0] m FRD, the mounting above.
+    ``--vehicle`` adds the drive benches' NHC, ZUPT and scale factors (not in the README).
 Scores
     Fused horizontal RMSE with GNSS (outside the outages) against the degraded fixes' own
     (target <= 0.5x); each of the three 30 s outages (``OUTAGES``, speed > 3 m/s throughout)
     its maximum horizontal error against holding the last fix (target <= 0.5x); a 20 s
-    logging gap (``GAP``: every topic dropped) in a separate run: does navigation resume.
+    logging gap (``GAP``: every topic dropped) in a separate run: does navigation resume;
+    and a run with GNSS throughout (``no_outage``).
     The engine's output is the IMU point, the truth the antenna: 5 cm apart, ignored.
 """
 
@@ -63,7 +65,7 @@ import struct
 import sys
 import tempfile
 
-from _common import write
+from _common import CAR_PARAMS, write
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, mat_to_euler
 import numpy as np
 import real_common as rc
@@ -361,12 +363,17 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--keep', help='write the bags into this directory (kept)')
     ap.add_argument('--no-nis', action='store_true', help='skip the engine pass (NIS)')
+    ap.add_argument('--vehicle', action='store_true',
+                    help="add the drive benches' land-vehicle keys (NHC, ZUPT, scale factors): "
+                    'not stated by the README, for the NHC counters')
     a = ap.parse_args(argv)
     rc.nice()
     rc.data_dir()
     imu, truth = read_imu(), read_pos()
     fixes = degrade(truth, a.seed)
     params = car_params(a.mount)
+    if a.vehicle:
+        params.update(CAR_PARAMS)
     report = {'params': params, 'seed': a.seed, 'imu_rows_dropped': imu['dropped'],
               'outages_moving': moving_throughout(truth, OUTAGES + (GAP,)),
               'axes': axes_check(imu, truth), 'time_alignment': time_alignment(imu, truth)}
@@ -378,6 +385,7 @@ def main(argv=None):
                                    outages=OUTAGES, nis=not a.no_nis)
         report['gap_run'] = run_case(imu, truth, fixes, params, base, 'car_gap', gaps=(GAP,),
                                      nis=False)
+        report['no_outage'] = run_case(imu, truth, fixes, params, base, 'car_gnss', nis=False)
     d = report['drive']
     print(f'mount {a.mount}: {json.dumps(params)}')
     print(f"drive: fused {d['fused_rmse_m']:.2f} m vs fixes {d['fixes_rmse_m']:.2f} m "
@@ -385,6 +393,9 @@ def main(argv=None):
     for o in d['outages']:
         print(f"  outage {o['window_s']}: max {o['fused_max_m']:.1f} m vs hold "
               f"{o['hold_last_fix_max_m']:.1f} m (ratio {o['ratio']:.2f}, target <= 0.5)")
+    n = report['no_outage']
+    print(f"no outage: fused {n['fused_rmse_m']:.2f} m vs fixes {n['fixes_rmse_m']:.2f} m "
+          f"(ratio {n['ratio']:.2f}); counters {n['counters']}")
     g = report['gap_run']['gap']
     print(f"gap {g['gap_s']}: output after gap {g['output_after_gap']}, resumed after "
           f"{g['resumed_after_s']:.1f} s, output until {g['output_until_s']:.1f} s of "
@@ -392,7 +403,7 @@ def main(argv=None):
     print('counters', d['counters'])
     if 'nis' in d:
         print('windowed NIS/dof', json.dumps(d['nis']))
-    print(write(f'real_car_{a.mount}', report))
+    print(write(f"real_car_{a.mount}{'_vehicle' if a.vehicle else ''}", report))
     return report
 
 

@@ -95,7 +95,7 @@ def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
 
     Then 40-100 s with a 20 s logging gap (60-80 s, every topic dropped, driving):
     navigation resumes within 2 s of the data returning and continues to the end.  On main
-    at 8154385: outage 36 m against 333 m; output 0.5 s after the gap.
+    at 8154385: outage 52 m against 333 m; output 0.5 s after the gap, 1.3 m RMSE after it.
     """
     car, imu, truth, fixes = _car()
     params = car.car_params('nominal')
@@ -116,6 +116,7 @@ def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
     g = car.score_gap({k: res.solution[k] for k in ('t', 'lat', 'lon')}, truth, gap)
     assert g['output_after_gap'] and g['resumed_after_s'] < 2.0, g
     assert g['output_until_s'] > 99.0, g
+    assert g['rmse_after_gap_m'] < 3.0, g
 
 
 def test_comma_frames_time_and_accuracy_through_replay(shared_data, tmp_path):
