@@ -11,11 +11,14 @@ the IMU and the camera: a good reference, not an independent one).
 Frames
     ``processed_log/IMU`` is forward-right-down (README).  Checked on the data
     (`axes_check`): the accelerometer z is -9.66 m/s^2 on average, x correlates with the
-    forward acceleration d|v|/dt of the pose (r = 0.90, positive) and y with the lateral
+    forward acceleration d|v|/dt of the pose (r = 0.87, positive) and y with the lateral
     v * course rate (r = 0.76, positive): this is already the specific force in FRD (at
-    rest f = -g along down, so z = -9.8), not its negative; no sign changes.  The gyro is
-    comma's calibrated ``gyro`` = ``gyro_uncalibrated`` - ``gyro_bias`` (a constant
-    -0.010, -0.035, 0.068 rad/s here, far beyond a consumer preset's turn-on sigma).
+    rest f = -g along down, so z = -9.8), not its negative; the gyro z follows the yaw rate
+    of the pose's orientation (r = 0.94, slope 0.92: a right turn is +z); no sign changes.
+    The pose's orientation, taken as ECEF <- device, has a yaw 0.9 deg left of the course.
+    The gyro is comma's calibrated ``gyro`` = ``gyro_uncalibrated`` - ``gyro_bias`` (a
+    constant -0.010, -0.035, 0.068 rad/s here, far beyond a consumer preset's turn-on
+    sigma).
     The bag's Imu carries these FRD axes; ``input.imu_mount_rpy_deg`` = [180, 0, 0] (the
     FRD IMU in the body FLU) hands them to the engine as they are.  No misalignment, lever
     arm or wheel-point lever arm is stated, so none is configured.
@@ -57,6 +60,7 @@ import tempfile
 
 from _common import write
 from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 import numpy as np
 import real_common as rc
 
@@ -165,7 +169,12 @@ def score(sol, seg, lag=0.0):
 
 
 def axes_check(seg):
-    """Correlate the accelerometer x, y with the pose's forward and lateral accelerations."""
+    """
+    Check the IMU axes against the pose: accelerations and yaw rate.
+
+    The accelerometer x, y against the pose's forward and lateral accelerations, the gyro z
+    against the yaw rate of the pose's orientation (FRD: positive turning right).
+    """
     imu, ref = seg['imu'], seg['ref']
     box = np.ones(20) / 20
     sp = np.hypot(ref['vel_ned'][:, 0], ref['vel_ned'][:, 1])
@@ -175,9 +184,19 @@ def axes_check(seg):
     fx = np.interp(ref['t'], imu['t'], np.convolve(imu['accel'][:, 0], box, 'same'))
     fy = np.interp(ref['t'], imu['t'], np.convolve(imu['accel'][:, 1], box, 'same'))
     m = slice(20, -20)
+    # the pose's yaw rate: its orientation is ECEF <- device (the yaw then follows the course)
+    yaw = np.unwrap([math.atan2(c[1, 0], c[0, 0]) for c in (
+        earth.mat_en(a, b).T @ quat_to_mat(q) for a, b, q in zip(
+            ref['lat'], ref['lon'], _load(SEG, 'global_pose/frame_orientations')))])
+    yaw_rate = np.gradient(yaw, ref['t'])
+    wz = np.interp(ref['t'], imu['t'], np.convolve(imu['gyro'][:, 2], box[:10] * 2, 'same'))
     return {'accel_mean': [float(x) for x in imu['accel'].mean(axis=0)],
             'r_x_forward': float(np.corrcoef(fx[m], a_fwd[m])[0, 1]),
-            'r_y_lateral': float(np.corrcoef(fy[m], a_lat[m])[0, 1])}
+            'r_y_lateral': float(np.corrcoef(fy[m], a_lat[m])[0, 1]),
+            'r_gyro_z_yaw_rate': float(np.corrcoef(wz[m], yaw_rate[m])[0, 1]),
+            'gyro_z_slope': float(np.polyfit(yaw_rate[m], wz[m], 1)[0]),
+            'pose_yaw_minus_course_deg': float(np.degrees(np.median(yaw - np.unwrap(
+                np.arctan2(ref['vel_ned'][:, 1], ref['vel_ned'][:, 0])))))}
 
 
 def run(seg, tmp, wheel=True, velocity=False, nis=True, t_end=None):

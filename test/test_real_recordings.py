@@ -130,6 +130,8 @@ def test_comma_frames_time_and_accuracy_through_replay(shared_data, tmp_path):
     ax = comma.axes_check(seg)
     assert -9.9 < ax['accel_mean'][2] < -9.4            # -g along down: FRD specific force
     assert ax['r_x_forward'] > 0.8 and ax['r_y_lateral'] > 0.6
+    # a right turn is +z FRD: the gyro z follows the yaw rate of the pose's orientation
+    assert ax['r_gyro_z_yaw_rate'] > 0.85 and 0.8 < ax['gyro_z_slope'] < 1.1
     latency = seg['fix']['arrival'] - seg['fix']['t']
     assert 0.05 < latency.min() and latency.max() < 0.3
     # the fix speed agrees with the wheel speeds at the fixes' validity (not at arrival)
