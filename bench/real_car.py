@@ -219,13 +219,6 @@ def degrade(truth, seed=1):
         'vel_cov_enu': np.diag(vs ** 2)}
 
 
-def _inside(t, windows):
-    m = np.zeros(len(t), dtype=bool)
-    for a, b in windows:
-        m |= (t >= a) & (t < b)
-    return m
-
-
 def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_start=None, t_end=None,
                   velocity=True):
     """
@@ -241,16 +234,16 @@ def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_start=None, t_
     cut = [] if t_start is None else [(-math.inf, t_ref + t_start)]
     drop_all = [(t_ref + a, t_ref + c) for a, c in gaps] + cut
     drop_gnss = drop_all + [(t_ref + a, t_ref + c) for a, c in outages]
-    keep = ~_inside(imu['t'], drop_all) & (imu['t'] <= stop)
+    keep = ~rc.inside_windows(imu['t'], drop_all) & (imu['t'] <= stop)
     for t, w, f in zip(imu['t'][keep], imu['gyro'][keep], imu['accel'][keep]):
         b.imu(t, w, f)
-    keep = ~_inside(fixes['t'], drop_gnss) & (fixes['t'] <= stop)
+    keep = ~rc.inside_windows(fixes['t'], drop_gnss) & (fixes['t'] <= stop)
     for k in np.flatnonzero(keep):
         t = fixes['t'][k]
         b.fix(t, fixes['lat'][k], fixes['lon'][k], fixes['h'][k], fixes['cov_enu'])
         if velocity:
             b.velocity(t, fixes['vel_enu'][k], fixes['vel_cov_enu'])
-    for k in np.flatnonzero((truth['t'] <= stop) & ~_inside(truth['t'], cut)):
+    for k in np.flatnonzero((truth['t'] <= stop) & ~rc.inside_windows(truth['t'], cut)):
         b.truth(truth['t'][k], truth['lat'][k], truth['lon'][k], truth['h'][k])
     return b.write(path)
 
@@ -268,10 +261,10 @@ def score(sol, truth, fixes, outages=(), gaps=()):
     err = rc.horizontal_errors(t, sol['lat'], sol['lon'], tr_t, tr_lat, tr_lon)
     abs_out = [(t_ref + a, t_ref + b) for a, b in outages]
     abs_gap = [(t_ref + a, t_ref + b) for a, b in gaps]
-    with_gnss = ~_inside(t, abs_out) & ~_inside(t, abs_gap)
+    with_gnss = ~rc.inside_windows(t, abs_out) & ~rc.inside_windows(t, abs_gap)
     fix_err = rc.horizontal_errors(fixes['t'], np.radians(fixes['lat']),
                                    np.radians(fixes['lon']), tr_t, tr_lat, tr_lon)
-    used = ~_inside(fixes['t'], abs_out + abs_gap)
+    used = ~rc.inside_windows(fixes['t'], abs_out + abs_gap)
     first = float(t[0]) if t.size else math.nan
     last = float(t[-1]) if t.size else math.nan
     fixes_after = used & (fixes['t'] >= first) & (fixes['t'] <= last)
@@ -294,22 +287,6 @@ def score(sol, truth, fixes, outages=(), gaps=()):
                                'hold_last_fix_max_m': float(np.nanmax(hold)),
                                'ratio': fused / float(np.nanmax(hold))})
     return out
-
-
-def score_gap(sol, truth, gap):
-    """Score a logging gap: whether and when output resumes, and the RMSE after it."""
-    t_ref = truth['t'][0]
-    t = np.asarray(sol['t'])
-    end = t_ref + gap[1]
-    after = t >= end
-    err = rc.horizontal_errors(t, sol['lat'], sol['lon'], truth['t'],
-                               np.radians(truth['lat']), np.radians(truth['lon']))
-    last_truth = truth['t'][-1]
-    return {'gap_s': list(gap), 'output_after_gap': bool(after.any()),
-            'resumed_after_s': float(t[after][0] - end) if after.any() else math.nan,
-            'output_until_s': float(t[-1] - t_ref) if t.size else math.nan,
-            'truth_until_s': float(last_truth - t_ref),
-            'rmse_after_gap_m': rc.rms(err[after])}
 
 
 def time_alignment(imu, truth, full=False, lags=np.arange(-0.3, 0.301, 0.01)):
@@ -349,7 +326,7 @@ def run_case(imu, truth, fixes, params, tmp, name, outages=(), gaps=(), nis=True
            'replay_elapsed_s': res.elapsed_s, 'rejected_inputs': res.rejected_inputs}
     out.update(score(sol, truth, fixes, outages, gaps))
     if gaps:
-        out['gap'] = score_gap(sol, truth, gaps[0])
+        out['gap'] = rc.score_gap(sol, truth, gaps[0])
     if nis:
         counters, records, sol2 = rc.engine_pass(bag, params)
         out['nis'] = {k: rc.windowed_nis(records, k) for k in ('gnss_pos', 'gnss_vel')}

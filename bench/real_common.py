@@ -194,6 +194,35 @@ def _ned_offsets(lat, lon, lat_ref, lon_ref):
     return np.column_stack([(lat - lat_ref) * r_m, (lon - lon_ref) * r_n * np.cos(lat_ref)])
 
 
+def inside_windows(t, windows):
+    """Return whether each time of ``t`` lies in one of the [a, b) ``windows``."""
+    m = np.zeros(len(t), dtype=bool)
+    for a, b in windows:
+        m |= (t >= a) & (t < b)
+    return m
+
+
+def score_gap(sol, truth, gap):
+    """
+    Score a logging gap: whether and when output resumes, and the RMSE after it.
+
+    ``sol`` {t [s], lat, lon [rad]}; ``truth`` {t, lat, lon [deg]}; ``gap`` (start, end) in
+    seconds after the first truth epoch.
+    """
+    t_ref = truth['t'][0]
+    t = np.asarray(sol['t'])
+    end = t_ref + gap[1]
+    after = t >= end
+    err = horizontal_errors(t, sol['lat'], sol['lon'], truth['t'],
+                            np.radians(truth['lat']), np.radians(truth['lon']))
+    last_truth = truth['t'][-1]
+    return {'gap_s': list(gap), 'output_after_gap': bool(after.any()),
+            'resumed_after_s': float(t[after][0] - end) if after.any() else math.nan,
+            'output_until_s': float(t[-1] - t_ref) if t.size else math.nan,
+            'truth_until_s': float(last_truth - t_ref),
+            'rmse_after_gap_m': rms(err[after])}
+
+
 def rms(x):
     """Root mean square of the finite values (NaN when none)."""
     x = np.asarray(x, dtype=float)

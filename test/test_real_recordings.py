@@ -113,7 +113,7 @@ def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
     car.write_car_bag(tmp_path / 'gap', imu, truth, fixes, gaps=(gap,), t_start=40.0,
                       t_end=100.0)
     res = car.rc.run_replay(tmp_path / 'gap', params)
-    g = car.score_gap({k: res.solution[k] for k in ('t', 'lat', 'lon')}, truth, gap)
+    g = car.rc.score_gap({k: res.solution[k] for k in ('t', 'lat', 'lon')}, truth, gap)
     assert g['output_after_gap'] and g['resumed_after_s'] < 2.0, g
     assert g['output_until_s'] > 99.0, g
     assert g['rmse_after_gap_m'] < 3.0, g
