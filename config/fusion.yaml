@@ -168,3 +168,5 @@
       # datum_lat_lon_h:  # [deg, deg, m] ENU datum of the odometry (unset: the first navigation solution); ranges [-90, 90], [-180, 180], [-10000, 1e+06]; 3 values (read by fusion_node, replay) (default: unset)
       diagnostics_rate: 1.0  # [Hz] /diagnostics rate; range [0.01, 1000] (read by fusion_node, integrity_monitor, replay)
       excluded_action: remove  # [-] monitor: 'remove' the excluded signals / failed fixes from the screened topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX); one of ['remove', 'flag'] (read by integrity_monitor)
+    replay:
+      truth_match: truth|reference  # [-] replay: a NavSatFix (position) or Odometry topic whose name matches this regular expression (case-insensitive) is the ground truth when topics.truth_fix or topics.truth_odometry is at its default and not in the bag ("": no auto-detection) (read by replay)

@@ -17,7 +17,9 @@ Subcommands: replay, play, simulate, evaluate, demo, convert, stack, monitor, al
     gnss-ins-fusion simulate --static --out BAG_OR_CSV [--grade G] [--duration S] [--rate HZ]
     gnss-ins-fusion allan BAG_OR_CSV [--topic /imu/data] [--out REPORT_DIR]
 
-Errors in the input (a missing bag, a bad parameter) print one clear line and exit 2.
+Errors in the input (a missing bag, a bad parameter, a configured topic the bag does not
+have) print one clear line and exit 2.  A replay that never navigated (nothing written)
+prints why and exits 3.
 """
 
 import argparse
@@ -33,15 +35,23 @@ from gnss_ins_fusion.apps.cli_params import (load_params, params_from_args as _p
 # The entry point, and load_params re-exported for the callers that read a YAML as it does.
 __all__ = ['load_params', 'main']
 
+EXIT_NEVER_NAVIGATED = 3     # replay: the engine never navigated (the reason on stderr)
+
 
 def cmd_replay(a):
+    """
+    Replay a bag; exit code 0, 2 (bad input: a missing topic...), 3 (it never navigated).
+
+    Exit code 3 comes with the engine's reason on stderr (`replay_report.never_navigated`).
+    """
     from gnss_ins_fusion.analysis import evaluation, metrics_table
     from gnss_ins_fusion.drivers.replay import replay, summary
+    from gnss_ins_fusion.drivers.replay_report import report_lines
     res = replay(a.in_bag, a.out, _params(a, ('fusion_node',)), progress=not a.quiet,
                  helper=False if a.single_process else None, nav_files=(a.nav or [])[1:])
     doc = summary(res)
     print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
-          f'({res.imu_samples_per_second:.0f} IMU samples/s); wrote {res.messages_written}')
+          f'({res.imu_samples_per_second:.0f} IMU samples/s)')
     print(f'engine counters: {res.counters}')
     if res.rejected_inputs:
         print(f'rejected inputs: {res.rejected_inputs}')
@@ -50,6 +60,7 @@ def cmd_replay(a):
               f'0.1 s outputs {doc["largest_output_step_m"]:.2f} m')
     if res.metrics is not None:
         print(metrics_table.format_table(res.metrics))
+    print('\n'.join(report_lines(res)))
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=evaluation.json_value))
         print(f'wrote {a.json}')
@@ -57,6 +68,9 @@ def cmd_replay(a):
         from gnss_ins_fusion.apps.plots import plot_replay
         plot_replay(res, a.plot)
         print(f'wrote {a.plot}')
+    if res.never_navigated:
+        print(f'gnss-ins-fusion replay: {res.never_navigated}', file=sys.stderr)
+        return EXIT_NEVER_NAVIGATED
     return 0
 
 

@@ -3,7 +3,8 @@ Plots a person wants (tooling only: needs matplotlib, which the engine never imp
 
 `plot_run` draws the trajectory (against the truth and the GNSS fixes when known) and, in
 time, the north, east, down and heading errors with the filter's +-3-sigma bounds; GNSS
-outages are shaded red and GNSS faults orange.  Without truth the bounds alone are drawn.
+outages are shaded red and GNSS faults orange.  Without truth the bounds alone are drawn;
+without a solution (a run that never navigated) the fixes and the truth alone.
 """
 
 import math
@@ -29,8 +30,16 @@ def plot_run(path, est, truth=None, fixes=None, P=None, outages=(), faults=(),
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    ref = truth if truth is not None else est
-    lat0, lon0, h0 = ref.lat[0], ref.lon[0], ref.h[0]
+    # the origin: the truth's start, else the estimate's, else the first fix
+    n_est = len(est.t)
+    if truth is not None and len(truth.t):
+        lat0, lon0, h0 = truth.lat[0], truth.lon[0], truth.h[0]
+    elif n_est:
+        lat0, lon0, h0 = est.lat[0], est.lon[0], est.h[0]
+    elif fixes is not None and len(fixes[0]):
+        lat0, lon0, h0 = fixes[0][0], fixes[1][0], fixes[2][0]
+    else:
+        lat0 = lon0 = h0 = 0.0
     fig = plt.figure(figsize=(15, 8))
     grid = fig.add_gridspec(len(_PANELS), 2, width_ratios=(1.1, 1.0))
     ax = fig.add_subplot(grid[:, 0])
@@ -42,26 +51,33 @@ def plot_run(path, est, truth=None, fixes=None, P=None, outages=(), faults=(),
     if fixes is not None and len(fixes[0]):
         fx = earth.lla_to_enu(fixes[0], fixes[1], fixes[2], lat0, lon0, h0)
         ax.plot(fx[:, 0], fx[:, 1], '.', ms=3, color='tab:orange', label='GNSS fixes')
-    e = earth.lla_to_enu(est.lat, est.lon, est.h, lat0, lon0, h0)
-    ax.plot(e[:, 0], e[:, 1], '-', color='tab:blue', lw=1, label='gnss_ins_fusion')
+    if n_est:
+        e = earth.lla_to_enu(est.lat, est.lon, est.h, lat0, lon0, h0).reshape(-1, 3)
+        ax.plot(e[:, 0], e[:, 1], '.-' if n_est < 10 else '-', color='tab:blue', lw=1,
+                label='gnss_ins_fusion')
+    else:
+        ax.text(0.5, 0.5, 'no navigation solution', transform=ax.transAxes, ha='center',
+                color='tab:red')
     ax.set_xlabel('East [m]')
     ax.set_ylabel('North [m]')
     ax.axis('equal')
-    ax.legend()
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
     ax.set_title(f'{title}: trajectory (ENU about the start)')
     # time axis from the start of the run (bag stamps are often Unix times)
-    t0 = float(est.t[0]) if len(est.t) else 0.0
+    t0 = float(est.t[0]) if n_est else 0.0
     err, t_err = None, est.t
-    if truth is not None and len(est.t):
+    if truth is not None and n_est and len(truth.t):
         inside = (est.t >= truth.t[0]) & (est.t <= truth.t[-1])
-        e_in = evaluation.Trajectory.of(est).select(inside)
-        err = evaluation.nav_errors(e_in, evaluation.interpolate_truth(truth, e_in.t))
-        t_err = e_in.t
+        if inside.any():
+            e_in = evaluation.Trajectory.of(est).select(inside)
+            err = evaluation.nav_errors(e_in, evaluation.interpolate_truth(truth, e_in.t))
+            t_err = e_in.t
     for row, (label, k, scale, unit) in enumerate(_PANELS):
         a = fig.add_subplot(grid[row, 1])
         if err is not None:
             a.plot(t_err - t0, err[:, k] * scale, color='tab:blue', lw=1, label=label)
-        if P is not None and len(est.t):
+        if P is not None and n_est:
             s3 = 3.0 * np.sqrt(np.abs(np.asarray(P)[:, k, k])) * scale
             a.plot(est.t - t0, s3, 'k--', lw=0.8, label='+-3 sigma (filter)')
             a.plot(est.t - t0, -s3, 'k--', lw=0.8)
@@ -77,9 +93,11 @@ def plot_run(path, est, truth=None, fixes=None, P=None, outages=(), faults=(),
                       label='GNSS fault' if i == 0 else None)
         a.set_ylabel(f'{label} [{unit}]')
         if row == 0:
-            a.legend(loc='upper right', fontsize=8, ncol=2)
+            if a.get_legend_handles_labels()[0]:
+                a.legend(loc='upper right', fontsize=8, ncol=2)
             a.set_title('errors against the truth' if err is not None
-                        else 'filter uncertainty (no ground truth)')
+                        else 'filter uncertainty (no ground truth)' if n_est
+                        else 'no navigation solution')
         if row == len(_PANELS) - 1:
             a.set_xlabel(f'time since start [s] (start stamp {t0:.1f} s)')
     fig.tight_layout()

@@ -119,7 +119,9 @@ def check_value(spec, value):
         ok = value if isinstance(value, str) and value in spec.choices else None
     elif kind == 'str':
         ok = value if isinstance(value, str) else None
-        if ok is not None and spec.name.startswith(TOPIC_KEYS) and not _TOPIC_NAME.match(ok):
+        # '' is 'none' for the topics only replay reads (the nodes need a name)
+        if (ok is not None and spec.name.startswith(TOPIC_KEYS) and not _TOPIC_NAME.match(ok)
+                and not (ok == '' and spec.uses == (REPLAY,))):
             return None, (f'{spec.name}={value!r}: must be a ROS topic name (letters, digits, '
                           f'underscores and single slashes, not starting with a digit)')
     elif kind == 'vector':

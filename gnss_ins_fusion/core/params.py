@@ -295,6 +295,12 @@ _IO = [
               "monitor: 'remove' the excluded signals / failed fixes from the screened "
               "topics, or 'flag' them (integrity_flags; NavSatFix status NO_FIX)",
               choices=('remove', 'flag'), uses=(_M,)),
+    # replay: auto-detected ground truth (issue 15, topic auto-selection)
+    ParamSpec('replay.truth_match', 'truth|reference', '-',
+              'replay: a NavSatFix (position) or Odometry topic whose name matches this '
+              'regular expression (case-insensitive) is the ground truth when '
+              'topics.truth_fix or topics.truth_odometry is at its default and not in the '
+              'bag ("": no auto-detection)', uses=(_R,)),
 ]
 
 

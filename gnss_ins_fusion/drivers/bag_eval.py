@@ -19,7 +19,7 @@ import pathlib
 
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
-from gnss_ins_fusion.core.nav import frames
+from gnss_ins_fusion.core.nav import earth, frames
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 from gnss_ins_fusion.msgs import stamps
 import numpy as np
@@ -73,6 +73,14 @@ class TruthCollector:
         if self.att.due(t):
             # ENU/FLU, w first, and the FLU velocity, until trajectory()
             self.att.add(t, quat_nb=(quat_xyzw[3], *quat_xyzw[:3]), vel_ned=vel_flu)
+
+    def positions(self):
+        """Return the truth positions alone, {'t', 'lat', 'lon', 'h'} in time order, or None."""
+        fix = self.fix.arrays()
+        if len(fix['t']) < 2:
+            return None
+        order = np.argsort(fix['t'], kind='stable')
+        return {k: fix[k][order] for k in ('t', 'lat', 'lon', 'h')}
 
     def trajectory(self):
         """Return the truth as an `evaluation.Trajectory`, or None when the bag has none."""
@@ -190,6 +198,41 @@ def read_truth_and_fixes(bag, fix_topic='/gnss/fix'):
                 fix['h'].append(msg.altitude)
     return (truth.trajectory(), tuple(np.asarray(fix[k]) for k in ('lat', 'lon', 'h')),
             np.asarray(fix['t']))
+
+
+def position_accuracy(t, lat, lon, h, truth, t_start=None):
+    """
+    Horizontal and vertical position errors against truth positions: RMSE, max, p95 [m].
+
+    ``t, lat, lon, h``: the estimate [s, rad, rad, m]; ``truth``: `TruthCollector.positions`
+    (a position-only truth, or the position of a full one).  Epochs outside the truth's time
+    span, and before ``t_start``, are left out; the truth is interpolated linearly.  The
+    error is the local-level difference at the truth position [Groves eq. 2.119].
+    Returns a dict (``n_epochs`` 0 and no figures when none is left).
+    """
+    t = np.asarray(t, dtype=float)
+    keep = (t >= truth['t'][0]) & (t <= truth['t'][-1])
+    if t_start is not None:
+        keep &= t >= t_start
+    out = {'n_epochs': int(keep.sum())}
+    if not out['n_epochs']:
+        return out
+    t = t[keep]
+    lat_t = np.interp(t, truth['t'], truth['lat'])
+    lon_t = np.interp(t, truth['t'], np.unwrap(truth['lon']))
+    h_t = np.interp(t, truth['t'], truth['h'])
+    s2 = np.sin(lat_t) ** 2
+    r_n = earth.A / np.sqrt(1.0 - earth.E2 * s2)
+    r_m = r_n * (1.0 - earth.E2) / (1.0 - earth.E2 * s2)
+    d_lon = np.angle(np.exp(1j * (np.asarray(lon, dtype=float)[keep] - lon_t)))
+    north = (np.asarray(lat, dtype=float)[keep] - lat_t) * (r_m + h_t)
+    east = d_lon * (r_n + h_t) * np.cos(lat_t)
+    for name, err in (('horizontal', np.hypot(north, east)),
+                      ('vertical', np.abs(np.asarray(h, dtype=float)[keep] - h_t))):
+        out[f'{name}_rmse_m'] = float(np.sqrt(np.mean(err ** 2)))
+        out[f'{name}_max_m'] = float(err.max())
+        out[f'{name}_p95_m'] = float(np.percentile(err, 95))
+    return out
 
 
 def detect_outages(fix_times, factor=5.0, min_gap=2.0):

@@ -10,7 +10,9 @@ The replay's first stage: a bag's messages turned into core inputs, in recording
     (MEAS, Measurement)                     GNSS velocity, wheel odometry, AHRS attitude
     (REJECT, reason)                        an input that could not be used, and why
     (INPUTS, {topic: count})                ending each batch: messages read per topic
-    (TRUTH, Trajectory or None)             last: the bag's ground truth (``topics.truth_*``)
+    (TRUTH, Trajectory or None, positions)  last: the bag's ground truth (``topics.truth_*``):
+                                            full (with an Odometry truth), and its positions
+                                            (`TruthCollector.positions`, NavSatFix alone)
 
 Ground truth is gathered here (`bag_eval.TruthCollector`) and sent once at the end: the
 filter never needs it, and a third of a simulator bag is truth messages.
@@ -130,7 +132,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                 yield n_read, total, out
                 out = []
         out.append((INPUTS, dict(inputs)))
-        out.append((TRUTH, truth.trajectory()))
+        out.append((TRUTH, truth.trajectory(), truth.positions()))
         yield n_read, total, out
 
 

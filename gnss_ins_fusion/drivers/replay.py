@@ -12,9 +12,17 @@ Messages are taken in the bag's recording order (arrival order, so latency is re
 happened), converted by the `gnss_ins_fusion.msgs` modules, and fed to the same `InsEngine` the
 node uses.  Written: nav_msgs/Odometry (pose ENU about the datum, twist in the body frame,
 full covariances), the fused position as NavSatFix, and diagnostic_msgs/DiagnosticArray at
-``output.diagnostics_rate``.  When the bag holds ground truth (``topics.truth_fix`` and
-``topics.truth_odometry``, as the simulator writes them), the accuracy is evaluated against
-it.
+``output.diagnostics_rate``, in every state of the engine (`replay_report.RunLog`).
+
+The topics read are the configured ones, or, for a topic left at its default that the bag
+does not have, the only topic of its type (`bag_topics`); each is said (``topic_lines``).  A
+configured topic missing from the bag, or several candidates, is a ValueError (the CLI's exit
+code 2).  When the bag holds ground truth (``topics.truth_fix``, a NavSatFix, alone or with
+``topics.truth_odometry``, as the simulator writes them; or topics named like
+``replay.truth_match``), the accuracy is evaluated against it: the full metrics with an
+Odometry truth (from ``eval_start`` on), the horizontal and vertical position errors with
+any (every 0.1 s from the start of navigation: the start-up counts).  A run that never
+navigated says why (``never_navigated``; the CLI's exit code 3).
 """
 
 import collections
@@ -22,6 +30,7 @@ import contextlib
 import dataclasses
 import math
 import pathlib
+import re
 import sys
 import time
 
@@ -32,13 +41,13 @@ from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.param_spec import REPLAY
-from gnss_ins_fusion.core.params import validate
-from gnss_ins_fusion.drivers import bag_input, bag_output
-from gnss_ins_fusion.drivers.bag_eval import detect_outages
+from gnss_ins_fusion.core.params import defaults, validate
+from gnss_ins_fusion.drivers import bag_input, bag_output, bag_topics, replay_report
+from gnss_ins_fusion.drivers.bag_eval import detect_outages, open_bag, position_accuracy
 from gnss_ins_fusion.msgs import imu_in, stamps
-from gnss_ins_fusion.msgs.health import engine_status, status_message
-from gnss_ins_fusion.msgs.output_schedule import (DIAGNOSTICS, FIX as FIX_OUT, ODOMETRY,
-                                                  OutputSchedule, SAMPLE)
+from gnss_ins_fusion.msgs.health import status_message
+from gnss_ins_fusion.msgs.output_schedule import (FIX as FIX_OUT, ODOMETRY, OutputSchedule,
+                                                  SAMPLE)
 import numpy as np
 from rosbags.typesys import get_typestore, Stores
 
@@ -62,11 +71,6 @@ class ReplayTopics:
     out_diag: str
 
 
-def _bag_topic(name):
-    """Return a topic parameter as a bag topic: relative names from the root, '' unused."""
-    return None if not name else name if name.startswith('/') else '/' + name
-
-
 def replay_topics(params=None):
     """
     Build the `ReplayTopics` of the ``topics.*`` and ``input.use_*`` parameters (checked).
@@ -75,13 +79,13 @@ def replay_topics(params=None):
     ``/diagnostics``) in the root namespace.
     """
     p, _ = validate(params or {}, REPLAY)
+    topic = bag_topics.bag_topic
     return ReplayTopics(
-        imu=_bag_topic(p['topics.imu']), fix=_bag_topic(p['topics.fix']),
-        vel=_bag_topic(p['topics.vel']) if p['input.use_gnss_velocity'] else None,
-        obs=_bag_topic(p['topics.observations']),
-        wheel_odom=_bag_topic(p['topics.wheel_odom']) if p['input.use_wheel_odom'] else None,
-        truth_fix=_bag_topic(p['topics.truth_fix']),
-        truth_odom=_bag_topic(p['topics.truth_odometry']),
+        imu=topic(p['topics.imu']), fix=topic(p['topics.fix']),
+        vel=topic(p['topics.vel']) if p['input.use_gnss_velocity'] else None,
+        obs=topic(p['topics.observations']),
+        wheel_odom=topic(p['topics.wheel_odom']) if p['input.use_wheel_odom'] else None,
+        truth_fix=topic(p['topics.truth_fix']), truth_odom=topic(p['topics.truth_odometry']),
         out_odom='/gnss_ins/odometry', out_fix='/gnss_ins/fix', out_diag='/diagnostics')
 
 
@@ -103,6 +107,15 @@ class ReplayResult:
     outages: tuple = ()          # GNSS outage windows detected in the fixes [s]
     distance_m: float = 0.0      # horizontal distance travelled, from 0.1 s outputs
     largest_step_m: float = None  # the largest horizontal step between 0.1 s outputs
+    topics_used: dict = dataclasses.field(default_factory=dict)   # role: topic read
+    topic_lines: list = dataclasses.field(default_factory=list)   # one line per role: why
+    inputs: dict = dataclasses.field(default_factory=dict)        # messages read per topic
+    time_navigating_s: float = 0.0
+    time_aligning_s: float = 0.0  # not navigating: waiting or aligning [s of IMU time]
+    received_while_aligning: dict = dataclasses.field(default_factory=dict)  # kind: n
+    final_health: tuple = ('ERROR', 'not run')  # the /diagnostics level name and message
+    never_navigated: str = None  # why there is no solution (None: it navigated)
+    position_accuracy: dict = None  # `bag_eval.position_accuracy` + 'truth' (with truth)
 
 
 class _Track:
@@ -169,13 +182,19 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     """
     p, _ = validate(params or {}, REPLAY)
     cfg = engine_config(p)
-    topics = replay_topics(p)
+    if not pathlib.Path(in_bag).exists():
+        raise FileNotFoundError(f'no such bag: {in_bag}')
+    choice = choose_bag_topics(in_bag, p)
+    topics = dataclasses.replace(replay_topics(p), **choice.topics)
+    for line in choice.warnings:
+        print(f'warning: {line}', file=sys.stderr)
+    if progress:
+        for line in choice.lines:
+            print(f'  replay: topic {line}', file=sys.stderr, flush=True)
     mat_flu_imu = imu_in.imu_mount(p['input.imu_mount_rpy_deg'])
     default_fix_sigma = tuple(p['input.default_fix_sigma_m'])
     nav_files = [f for f in (p['input.nav_file'], *nav_files) if f]
     fixed_datum = p['output.datum_lat_lon_h']
-    if not pathlib.Path(in_bag).exists():
-        raise FileNotFoundError(f'no such bag: {in_bag}')
     engine = InsEngine(cfg)
     rejected = collections.Counter()
     inputs = {}
@@ -183,7 +202,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     sol = BoundedRecord({'lat': (), 'lon': (), 'h': (), 'vel_ned': (3,), 'quat_nb': (4,),
                          'P': (9, 9)}, capacity=_RECORD_ROWS, interval=0.1)
     track = _Track()                # distance and the largest step, every 0.1 s
-    tr = None                       # the bag's ground truth, from the last event
+    tr = tr_pos = None              # the bag's ground truth (full, positions), last event
+    while_aligning = collections.Counter()   # GNSS (and other) measurements before a start
     fix_times = []
     fix_pos = ([], [], [])
     datum = None if fixed_datum is None else (
@@ -207,8 +227,12 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     interval = OutputSchedule.from_rate
     schedule = OutputSchedule(
         interval(p['output.publish_rate']) if writer is not None else None,
-        interval(p['output.fix_rate']), _SAMPLE_INTERVAL,
-        1.0 / p['output.diagnostics_rate'] if writer is not None else None)
+        interval(p['output.fix_rate']), _SAMPLE_INTERVAL)
+    # the state every 0.1 s, and /diagnostics in every state (`replay_report`)
+    run = replay_report.RunLog(1.0 / p['output.diagnostics_rate'], None if writer is None else
+                               lambda t, *status: writer.diagnostics(
+                                   t, _diagnostics_cdr(ts, t, *status)))
+    tick, next_tick, tick_t = run.tick, -math.inf, math.inf
     # bound once: called at every IMU sample
     add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
     after_sample = schedule.after_sample
@@ -232,6 +256,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                     if not add_imu(t, ev[2], ev[3]):
                         rejected[f'{topics.imu}: rejected by the engine'] += 1
                         continue
+                    if t >= next_tick or t < tick_t:     # every 0.1 s, or the clock went back
+                        tick_t, next_tick = t, tick(engine, t, last_fix, inputs)
                     due = after_sample(engine, t)
                     if not due:
                         continue
@@ -253,9 +279,6 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                             P = covariance(cov_interval, copy=False)
                             sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
                                     quat_nb=pva[6:10], P=P[:9, :9])
-                    if due & DIAGNOSTICS:
-                        writer.diagnostics(t, _diagnostics_cdr(
-                            ts, t, *engine_status(engine, t, last_fix, inputs)))
                 elif kind == FIX:
                     m = ev[1]
                     fix_times.append(m.time)
@@ -264,15 +287,21 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                         for lst, v in zip(fix_pos, lla):
                             lst.append(v)
                     last_fix = m.time
+                    if engine.kf is None:
+                        while_aligning[m.kind] += 1
                     engine.add_measurement(m)
                 elif kind == MEAS:
+                    if engine.kf is None:
+                        while_aligning[ev[1].kind] += 1
                     engine.add_measurement(ev[1])
                 elif kind == bag_input.REJECT:
                     rejected[ev[1]] += 1
                 elif kind == bag_input.INPUTS:
                     inputs = ev[1]
                 elif kind == bag_input.TRUTH:
-                    tr = ev[1]
+                    tr, tr_pos = ev[1], ev[2]
+        if run.last_t is not None and engine.time is not None and engine.time > run.last_t:
+            run.tick(engine, engine.time, last_fix, inputs)    # the last stretch
         if writer is not None:
             written = writer.close()
         done = True
@@ -292,6 +321,12 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                                     quat_nb=solution['quat_nb'])
         metrics = evaluation.evaluate(est, tr, P=solution['P'], outages=outages,
                                       t_start=float(solution['t'][0]) + eval_start)
+    accuracy = None
+    if tr_pos is not None:
+        accuracy = {'truth': topics.truth_fix + (' (position only)' if tr is None else ''),
+                    **position_accuracy(solution['t'], solution['lat'], solution['lon'],
+                                        solution['h'], tr_pos)}
+    navigated = len(solution['t']) > 0
     return ReplayResult(
         counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
         metrics=metrics, messages_read=n_read,
@@ -299,12 +334,42 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         imu_samples_per_second=(inputs.get(topics.imu, 0) / elapsed if elapsed > 0
                                 else float('nan')),
         datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages,
-        distance_m=track.distance, largest_step_m=track.largest)
+        distance_m=track.distance, largest_step_m=track.largest,
+        topics_used={k: v for k, v in choice.topics.items() if v}, topic_lines=choice.lines,
+        inputs=dict(inputs), time_navigating_s=run.navigating_s,
+        time_aligning_s=run.aligning_s, received_while_aligning=dict(while_aligning),
+        final_health=replay_report.final_status(engine, last_fix, inputs),
+        never_navigated=None if navigated else replay_report.never_navigated(
+            engine, topics, while_aligning),
+        position_accuracy=accuracy)
+
+
+def choose_bag_topics(in_bag, params):
+    """
+    Return the `bag_topics.TopicChoice` for ``in_bag`` and the checked ``params``.
+
+    Raises ValueError (one line) on a configured topic the bag does not have, or several
+    candidates of one type.
+    """
+    with open_bag(in_bag) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+    pattern = params['replay.truth_match']
+    try:
+        re.compile(pattern)
+    except re.error as exc:
+        raise ValueError(f'replay.truth_match={pattern!r}: not a regular expression ({exc})')
+    return bag_topics.choose_topics(types, params, defaults(), pattern)
 
 
 def summary(result):
-    """Return the JSON document: the metrics (issue keys included), counters and throughput."""
-    out = {'imu_samples_per_second': result.imu_samples_per_second,
+    """
+    Return the JSON document: the metrics (issue keys included), counters and throughput.
+
+    With the run summary of `replay_report.summary_fields` (topics used, messages per topic,
+    time navigating and aligning, resets, rejections, final health, position accuracy).
+    """
+    out = {**replay_report.summary_fields(result),
+           'imu_samples_per_second': result.imu_samples_per_second,
            'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
            'messages_written': result.messages_written, 'counters': result.counters,
            'rejected_inputs': result.rejected_inputs}

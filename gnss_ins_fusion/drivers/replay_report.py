@@ -1,0 +1,161 @@
+"""
+What a replay says about its run: the state over time, /diagnostics in every state, the summary.
+
+`RunLog` follows the engine every 0.1 s of IMU time: the time spent navigating and not
+navigating (aligning or waiting), and the engine's /diagnostics status
+(`msgs.health.engine_status`) at ``output.diagnostics_rate`` whatever the state, so that a
+reader of the output bag sees the whole run (WARN "aligning: <reason>" before the start and
+after a reset, as the node reports it).
+
+`never_navigated` explains a run without a solution from the engine's own reason (the
+initializer's ``reason``, ``degraded``, ``last_event``) with the parameter that usually helps;
+`report_lines` and `summary_fields` give the end-of-run summary (topics used, messages read
+per topic, outputs written, time navigating and aligning, measurements received while
+aligning, resets, rejections per kind, the final health level) as text and as JSON.
+"""
+
+import math
+
+from gnss_ins_fusion.msgs.health import engine_status
+
+TICK = 0.1                 # [s] of IMU time between looks at the engine's state
+LEVELS = ('OK', 'WARN', 'ERROR')
+_DROPPED = ('_rejected', '_invalid', '_from_future', '_too_late', '_before_start',
+            '_dropped_queue_full')
+# (words of the engine's reason, what usually helps): first match
+_HINTS = (
+    ('waiting for imu', 'no IMU sample was used: check topics.imu and the rejected inputs'),
+    ('waiting for a gnss fix', 'no GNSS fix was used: set topics.fix (--fix-topic) to the '
+     "bag's NavSatFix topic"),
+    ('course too uncertain', 'set init.max_heading_sigma_deg or init.heading_deg'),
+    ('heading unknown', 'set init.heading_deg (the vehicle did not move)'),
+    ('speed above', 'set init.min_speed below the vehicle speed, or init.heading_deg'),
+    ('fix too old', 'the fixes are stamped long before they arrive: check the GNSS and IMU '
+     'clocks'),
+    ('waiting for a velocity', 'set topics.vel (--vel-topic), or drive so that the fixes '
+     'give a velocity'),
+)
+
+
+class RunLog:
+    """The engine's state every `TICK` s and /diagnostics at its cadence (module docstring)."""
+
+    def __init__(self, diag_interval=None, write=None):
+        self.diag_interval = diag_interval
+        self.write = write                 # write(t, level, message, values), or None
+        self.navigating_s = 0.0
+        self.aligning_s = 0.0
+        self.alignments = 0                # stretches of not navigating (the first included)
+        self._last = None                  # (t, navigating) at the last tick
+        self._next_diag = -math.inf
+
+    def tick(self, engine, t, last_fix, inputs):
+        """Look at the engine after the IMU sample at ``t``; returns the next tick time."""
+        nav = engine.kf is not None
+        last = self._last
+        if last is not None and t >= last[0]:
+            if last[1]:
+                self.navigating_s += t - last[0]
+            else:
+                self.aligning_s += t - last[0]
+        else:
+            self._next_diag = -math.inf    # the first sample, or the clock went back
+        if not nav and (last is None or last[1]):
+            self.alignments += 1
+        self._last = (t, nav)
+        if self.write is not None and t >= self._next_diag:
+            self.write(t, *engine_status(engine, t, last_fix, inputs))
+            self._next_diag = t + self.diag_interval
+        return t + TICK
+
+    @property
+    def last_t(self):
+        """Return the time of the last tick (None before the first)."""
+        return None if self._last is None else self._last[0]
+
+
+def _hint(reason):
+    low = reason.lower()
+    return next((h for words, h in _HINTS if words in low), None)
+
+
+def never_navigated(engine, topics, received_while_aligning):
+    """
+    Return why the engine never navigated, one line: its reason and what usually helps.
+
+    ``topics``: the `ReplayTopics` read; ``received_while_aligning``: {kind: n}.
+    """
+    reason = engine.initializer.reason
+    degraded = engine.degraded
+    why = (f'aligning again after {degraded[0]} ({reason})' if degraded is not None
+           else reason)
+    hint = _hint(reason)
+    if topics.fix is None and topics.obs is None:
+        hint = 'the bag has no GNSS fix topic read (no NavSatFix): set topics.fix (--fix-topic)'
+    got = ', '.join(f'{n} {k}' for k, n in sorted(received_while_aligning.items()))
+    line = f'never navigated: {why}'
+    if hint:
+        line += f'; {hint}'
+    line += f' (received while aligning: {got or "no GNSS measurement"}'
+    if engine.last_event:
+        line += f'; last event: {engine.last_event}'
+    return line + ')'
+
+
+def final_status(engine, last_fix, inputs):
+    """Return the engine's /diagnostics (level name, message) at the end of the run."""
+    if engine.time is None:
+        return 'ERROR', 'no IMU sample used'
+    level, message, _ = engine_status(engine, engine.time, last_fix, inputs)
+    return LEVELS[level], message
+
+
+def rejections(counters):
+    """Return the engine's rejected or dropped measurements, {counter: n} (none: empty)."""
+    return {k: n for k, n in sorted(counters.items()) if k.endswith(_DROPPED) and n}
+
+
+def summary_fields(result):
+    """Return the run summary of a `replay.ReplayResult` as JSON-ready fields."""
+    return {
+        'topics': dict(result.topics_used), 'topic_notes': list(result.topic_lines),
+        'messages_read_per_topic': dict(result.inputs),
+        'time_navigating_s': result.time_navigating_s,
+        'time_aligning_s': result.time_aligning_s,
+        'received_while_aligning': dict(result.received_while_aligning),
+        'resets': result.counters.get('resets', 0),
+        'rejections': rejections(result.counters),
+        'final_health': {'level': result.final_health[0], 'message': result.final_health[1]},
+        'never_navigated': result.never_navigated,
+        'position_accuracy': result.position_accuracy,
+    }
+
+
+def report_lines(result):
+    """Return the end-of-run summary of a `replay.ReplayResult` as text lines (not the why)."""
+    lines = [f'topic {line}' for line in result.topic_lines]
+    lines.append('messages read: ' + (', '.join(
+        f'{t} {n}' for t, n in sorted(result.inputs.items())) or 'none'))
+    written = result.messages_written
+    lines.append('wrote: ' + (', '.join(f'{t} {n}' for t, n in sorted(written.items()))
+                              if written else 'nothing'))
+    got = ', '.join(f'{n} {k}' for k, n in sorted(result.received_while_aligning.items()))
+    lines.append(f'navigating {result.time_navigating_s:.1f} s, not navigating (aligning or '
+                 f'waiting) {result.time_aligning_s:.1f} s; received while aligning: '
+                 f'{got or "nothing"}')
+    rej = rejections(result.counters)
+    lines.append(f'resets {result.counters.get("resets", 0)}; measurements rejected or '
+                 'dropped: ' + (', '.join(f'{k} {n}' for k, n in rej.items()) or 'none'))
+    lines.append(f'final health: {result.final_health[0]} ({result.final_health[1]})')
+    acc = result.position_accuracy
+    if acc is not None:
+        if acc['n_epochs']:
+            lines.append(
+                f'position against the truth ({acc["truth"]}, {acc["n_epochs"]} epochs): '
+                f'horizontal RMSE {acc["horizontal_rmse_m"]:.3f} m, max '
+                f'{acc["horizontal_max_m"]:.3f} m, p95 {acc["horizontal_p95_m"]:.3f} m; '
+                f'vertical RMSE {acc["vertical_rmse_m"]:.3f} m, max {acc["vertical_max_m"]:.3f}'
+                f' m, p95 {acc["vertical_p95_m"]:.3f} m')
+        else:
+            lines.append(f'position against the truth ({acc["truth"]}): no epoch to compare')
+    return lines

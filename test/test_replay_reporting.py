@@ -1,0 +1,203 @@
+"""
+Replay on bags it was not configured for: topics auto-selected, runs that never navigate.
+
+Bags from the simulator (a 40 s car drive that stands still for its first 10 s), copied
+with their topics renamed or left out: the replay chooses the IMU, fix and velocity topics
+it finds, says so, reports position accuracy against a NavSatFix-only truth, writes
+/diagnostics before navigation starts, and explains a run without a solution (exit 3).
+"""
+
+import json
+
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.params import defaults, validate
+from gnss_ins_fusion.drivers.bag_stream import BagMessages, RawBagWriter
+from gnss_ins_fusion.drivers.bag_topics import choose_topics
+from gnss_ins_fusion.drivers.replay import replay, summary
+from gnss_ins_fusion.drivers.sim_bag import write_bag
+from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import get_typestore, Stores
+
+IMU, FIX = 'sensor_msgs/msg/Imu', 'sensor_msgs/msg/NavSatFix'
+VEL = 'geometry_msgs/msg/TwistWithCovarianceStamped'
+ODOM = 'nav_msgs/msg/Odometry'
+# the simulator's topics under names no default matches; no Odometry truth
+RENAMED = {'/imu/data': '/sensors/imu', '/gnss/fix': '/rx/fix', '/gnss/vel': '/rx/vel',
+           '/ground_truth/fix': '/reference/navsat', '/ground_truth/odometry': None}
+
+
+@pytest.fixture(scope='module')
+def sim_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'sim'
+    truth = car_drive(duration=40.0, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=5, misalignment=False)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=6)
+    write_bag(path, truth, imu, gnss, odom_rate=10.0)
+    return path
+
+
+def _copy(src, dst, rename, limit=None):
+    """Copy a bag with its topics renamed (``rename``: {old: new, or None to leave out})."""
+    with BagMessages(src) as msgs:
+        types = {rename.get(t, t): ty for t, ty in msgs.types.items() if rename.get(t, t)}
+        w = RawBagWriter(dst, types)
+        n = 0
+        for topic, stamp, raw in msgs:
+            if rename.get(topic, topic) and (limit is None or n < limit):
+                w.write(rename.get(topic, topic), stamp, raw)
+                n += 1
+        w.close()
+    return dst
+
+
+@pytest.fixture(scope='module')
+def renamed_bag(sim_bag, tmp_path_factory):
+    return _copy(sim_bag, tmp_path_factory.mktemp('bags') / 'renamed', RENAMED)
+
+
+def _diagnostics(path):
+    """Return [(stamp [s], level, message)] of the /diagnostics and the first odometry stamp."""
+    out, first_odom = [], None
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+        for c, t, raw in r.messages():
+            if c.topic == '/diagnostics':
+                st = r.deserialize(raw, c.msgtype).status[0]
+                level = st.level[0] if isinstance(st.level, bytes) else st.level
+                out.append((t * 1e-9, level, st.message))
+            elif c.topic == '/gnss_ins/odometry' and first_odom is None:
+                first_odom = t * 1e-9
+    return out, first_odom
+
+
+def _choose(bag, **params):
+    p, _ = validate(params, 'replay')
+    return choose_topics(bag, p, defaults(), p['replay.truth_match'])
+
+
+def test_topic_choice_rules():
+    """Choose the configured topic, the default, or the only one of a type; else say why."""
+    sim = {'/imu/data': IMU, '/gnss/fix': FIX, '/gnss/vel': VEL, '/ground_truth/fix': FIX,
+           '/ground_truth/odometry': ODOM}
+    c = _choose(sim)
+    assert c.topics == {'imu': '/imu/data', 'fix': '/gnss/fix', 'vel': '/gnss/vel',
+                        'obs': None, 'wheel_odom': None, 'truth_fix': '/ground_truth/fix',
+                        'truth_odom': '/ground_truth/odometry'}
+    # the only fix besides a truth-named one is taken; the truth is found by its name
+    c = _choose({'/imu': IMU, '/fix': FIX, '/reference/fix': FIX, '/odom/truth': ODOM})
+    assert (c.topics['imu'], c.topics['fix'], c.topics['vel']) == ('/imu', '/fix', None)
+    assert (c.topics['truth_fix'], c.topics['truth_odom']) == ('/reference/fix', '/odom/truth')
+    assert any('auto-selected' in line and '/fix' in line for line in c.lines)
+    assert any(line.startswith('GNSS velocity: none') for line in c.lines)
+    # several of a type: one line naming them and the parameter
+    with pytest.raises(ValueError, match=r'several sensor_msgs/msg/NavSatFix topics in the '
+                       r'bag: /a/fix, /b/fix; set topics.fix \(--fix-topic\)'):
+        _choose({'/imu': IMU, '/a/fix': FIX, '/b/fix': FIX})
+    # ... unless one is configured, or the default is there
+    assert _choose({'/imu': IMU, '/a/fix': FIX, '/b/fix': FIX},
+                   **{'topics.fix': '/b/fix'}).topics['fix'] == '/b/fix'
+    assert _choose({'/imu/data': IMU, '/imu2': IMU, '/gnss/fix': FIX}).topics['imu'] == \
+        '/imu/data'
+    # a configured topic the bag does not have is an error, GNSS and truth as the IMU
+    for key, what in (('topics.fix', 'GNSS fix'), ('topics.vel', 'GNSS velocity'),
+                      ('topics.truth_fix', 'truth position'), ('topics.imu', 'IMU')):
+        with pytest.raises(ValueError, match=f"no {what} topic '/nope' \\({key}\\)"):
+            _choose(sim, **{key: '/nope'})
+    # several truth candidates: a warning, no truth; '' turns the truth and auto-detection off
+    c = _choose({'/imu': IMU, '/fix': FIX, '/truth/a': FIX, '/truth/b': FIX})
+    assert c.topics['truth_fix'] is None and 'several' in c.warnings[0]
+    assert _choose(sim, **{'topics.truth_fix': ''}).topics['truth_fix'] is None
+    c = _choose({'/imu': IMU, '/fix': FIX, '/reference/fix': FIX},
+                **{'replay.truth_match': '', 'topics.fix': '/fix'})
+    assert c.topics['truth_fix'] is None
+    with pytest.raises(ValueError, match='several'):      # no name says which is the truth
+        _choose({'/imu': IMU, '/fix': FIX, '/reference/fix': FIX}, **{'replay.truth_match': ''})
+    # a wrong type under the configured name; no IMU at all
+    with pytest.raises(ValueError, match='is a sensor_msgs/msg/NavSatFix, not a'):
+        _choose({'/imu/data': FIX})
+    with pytest.raises(ValueError, match='no IMU topic'):
+        _choose({'/gnss/fix': FIX})
+
+
+def test_auto_selected_topics_and_navsatfix_truth(renamed_bag, tmp_path, capsys):
+    """
+    Replay a bag whose topics match no default, with no option.
+
+    Every input is found (one of each type), said once per topic, and the accuracy is
+    scored against the position-only truth (a NavSatFix named /reference/...); /diagnostics
+    is written while aligning (WARN) before the first odometry, at the same 1 s cadence.
+    """
+    out, js = tmp_path / 'out', tmp_path / 'r.json'
+    assert cli.main(['replay', str(renamed_bag), '--out', str(out), '--json', str(js),
+                     '--quiet', '--output-interval', '0.1']) == 0
+    text = capsys.readouterr().out
+    for line in ('topic IMU: /sensors/imu (auto-selected', 'topic GNSS fix: /rx/fix (auto-',
+                 'topic GNSS velocity: /rx/vel (auto-', 'topic truth position: '
+                 '/reference/navsat (auto-', 'position against the truth (/reference/navsat '
+                 '(position only)'):
+        assert line in text, line
+    doc = json.loads(js.read_text())
+    assert doc['topics'] == {'imu': '/sensors/imu', 'fix': '/rx/fix', 'vel': '/rx/vel',
+                             'truth_fix': '/reference/navsat'}
+    assert doc['messages_read_per_topic']['/rx/fix'] == 41
+    acc = doc['position_accuracy']
+    assert acc['n_epochs'] > 50 and acc['horizontal_rmse_m'] < 3.0
+    assert acc['horizontal_rmse_m'] <= acc['horizontal_p95_m'] * 1.5
+    assert acc['horizontal_p95_m'] <= acc['horizontal_max_m'] and acc['vertical_rmse_m'] < 5
+    assert 'horizontal_rmse_m' not in doc          # no full truth: no attitude metrics
+    # it stood still for 10 s: not navigating at first, the fixes of then counted
+    assert doc['time_aligning_s'] > 5.0 and doc['time_navigating_s'] > 20.0
+    assert 0 < doc['received_while_aligning']['gnss_pos'] < 41
+    assert doc['final_health']['level'] in ('OK', 'WARN') and doc['never_navigated'] is None
+    diags, first_odom = _diagnostics(out)
+    before = [d for d in diags if d[0] < first_odom]
+    assert len(before) >= 5 and all(lv == 1 and 'aligning' in m for _, lv, m in before)
+    assert any(lv == 0 for _, lv, _ in diags)          # then OK, navigating
+    gaps = [b[0] - a[0] for a, b in zip(diags, diags[1:])]
+    assert max(gaps) < 1.05 and min(gaps) > 0.95
+    assert doc['messages_written']['/diagnostics'] == len(diags)
+
+
+def test_ambiguous_and_missing_topics_exit_2(renamed_bag, tmp_path, capsys):
+    two = _copy(renamed_bag, tmp_path / 'two', {'/reference/navsat': '/rx2/fix'}, limit=200)
+    assert cli.main(['replay', str(two), '--quiet']) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and '/rx/fix, /rx2/fix' in err and 'set topics.fix' in err
+    assert cli.main(['replay', str(renamed_bag), '--fix-topic', '/gnss/none', '--quiet']) == 2
+    assert "no GNSS fix topic '/gnss/none' (topics.fix)" in capsys.readouterr().err
+
+
+def test_imu_only_bag_never_navigates_exit_3(sim_bag, tmp_path, capsys):
+    """
+    Say why nothing was written, exit 3, and still write /diagnostics and the plot.
+
+    With no GNSS at all the engine never navigates, whatever the start-up does.
+    """
+    bag = _copy(sim_bag, tmp_path / 'imu_only', {'/gnss/fix': None, '/gnss/vel': None})
+    out, js, png = tmp_path / 'out', tmp_path / 'r.json', tmp_path / 'r.png'
+    assert cli.main(['replay', str(bag), '--out', str(out), '--json', str(js), '--plot',
+                     str(png), '--quiet']) == cli.EXIT_NEVER_NAVIGATED
+    cap = capsys.readouterr()
+    assert 'never navigated: waiting for a GNSS fix' in cap.err
+    assert 'set topics.fix' in cap.err and 'wrote: /diagnostics' in cap.out
+    doc = json.loads(js.read_text())
+    assert doc['never_navigated'].startswith('never navigated') and doc['resets'] == 0
+    assert doc['time_navigating_s'] == 0.0 and doc['time_aligning_s'] > 35.0
+    assert doc['final_health']['level'] == 'WARN'
+    assert doc['position_accuracy'] == {'truth': '/ground_truth/fix', 'n_epochs': 0}
+    assert png.stat().st_size > 1000
+    diags, first_odom = _diagnostics(out)
+    assert first_odom is None and len(diags) >= 35
+    assert all(lv == 1 and m.startswith('aligning: waiting for a GNSS fix') for _, lv, m in diags)
+    # the API says the same
+    res = replay(bag, None, {})
+    assert res.never_navigated and summary(res)['messages_written'] == {}
+
+
+def test_missing_truth_topic_is_an_error(sim_bag, tmp_path, capsys):
+    cfg = tmp_path / 'c.yaml'
+    cfg.write_text('/**:\n  ros__parameters:\n    topics:\n      truth_fix: /gt/nope\n')
+    assert cli.main(['replay', str(sim_bag), '--config', str(cfg), '--quiet']) == 2
+    assert "no truth position topic '/gt/nope'" in capsys.readouterr().err
