@@ -96,8 +96,10 @@ def test_replay_of_a_broken_bag_is_one_clear_error(bag, tmp_path, request, case,
 
 def test_replay_config_unknown_keys_warn_bad_values_fail(bag, tmp_path):
     good = tmp_path / 'p.yaml'
+    # the heading is given: this bag's start-up finds none (it navigates too late, issue
+    # 15), and a replay that never navigates exits 3
     good.write_text('/**:\n  ros__parameters:\n    imu:\n      grade: consumer\n'
-                    '      no_such_key: 3\n')
+                    '      no_such_key: 3\n    init:\n      heading_deg: 0.0\n')
     p = _cli('replay', bag, '--config', good, '--quiet')
     assert p.returncode == 0, p.stderr
     assert "unknown parameter 'imu.no_such_key' ignored" in p.stderr

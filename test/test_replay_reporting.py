@@ -7,9 +7,11 @@ it finds, says so, reports position accuracy against a NavSatFix-only truth, wri
 /diagnostics before navigation starts, and explains a run without a solution (exit 3).
 """
 
+import dataclasses
 import json
 
 from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.apps.plots import plot_replay
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.params import defaults, validate
 from gnss_ins_fusion.drivers.bag_stream import BagMessages, RawBagWriter
@@ -201,3 +203,14 @@ def test_missing_truth_topic_is_an_error(sim_bag, tmp_path, capsys):
     cfg.write_text('/**:\n  ros__parameters:\n    topics:\n      truth_fix: /gt/nope\n')
     assert cli.main(['replay', str(sim_bag), '--config', str(cfg), '--quiet']) == 2
     assert "no truth position topic '/gt/nope'" in capsys.readouterr().err
+
+
+def test_plot_of_a_short_solution(renamed_bag, tmp_path):
+    """Plot a solution of one epoch, and none, against a position-only truth: no crash."""
+    res = replay(renamed_bag, None, {})
+    assert len(res.solution['t']) > 100 and res.never_navigated is None
+    for n in (1, 0):
+        short = dataclasses.replace(res, solution={k: v[:n] for k, v in res.solution.items()})
+        png = tmp_path / f'short{n}.png'
+        plot_replay(short, png)
+        assert png.stat().st_size > 1000

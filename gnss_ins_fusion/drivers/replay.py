@@ -351,8 +351,13 @@ def choose_bag_topics(in_bag, params):
     Raises ValueError (one line) on a configured topic the bag does not have, or several
     candidates of one type.
     """
-    with open_bag(in_bag) as reader:
-        types = {c.topic: c.msgtype for c in reader.connections}
+    try:
+        with open_bag(in_bag) as reader:
+            types = {c.topic: c.msgtype for c in reader.connections}
+    except (OSError, ValueError):
+        raise
+    except Exception as exc:           # rosbags' errors on a damaged bag: one line
+        raise ValueError(f'{type(exc).__name__}: {exc}') from None
     pattern = params['replay.truth_match']
     try:
         re.compile(pattern)

@@ -37,6 +37,16 @@ _HINTS = (
 )
 
 
+_KINDS = {'gnss_pos': 'GNSS fixes', 'gnss_vel': 'GNSS velocities', 'gnss_raw': 'raw GNSS epochs',
+          'odom': 'wheel odometry messages', 'heading': 'AHRS headings',
+          'attitude': 'AHRS attitudes'}
+
+
+def _received(counts):
+    """Return {kind: n} as text: '12 GNSS fixes, 12 GNSS velocities' ('' for none)."""
+    return ', '.join(f'{n} {_KINDS.get(k, k)}' for k, n in sorted(counts.items()))
+
+
 class RunLog:
     """The engine's state every `TICK` s and /diagnostics at its cadence (module docstring)."""
 
@@ -92,7 +102,7 @@ def never_navigated(engine, topics, received_while_aligning):
     hint = _hint(reason)
     if topics.fix is None and topics.obs is None:
         hint = 'the bag has no GNSS fix topic read (no NavSatFix): set topics.fix (--fix-topic)'
-    got = ', '.join(f'{n} {k}' for k, n in sorted(received_while_aligning.items()))
+    got = _received(received_while_aligning)
     line = f'never navigated: {why}'
     if hint:
         line += f'; {hint}'
@@ -139,7 +149,7 @@ def report_lines(result):
     written = result.messages_written
     lines.append('wrote: ' + (', '.join(f'{t} {n}' for t, n in sorted(written.items()))
                               if written else 'nothing'))
-    got = ', '.join(f'{n} {k}' for k, n in sorted(result.received_while_aligning.items()))
+    got = _received(result.received_while_aligning)
     lines.append(f'navigating {result.time_navigating_s:.1f} s, not navigating (aligning or '
                  f'waiting) {result.time_aligning_s:.1f} s; received while aligning: '
                  f'{got or "nothing"}')
