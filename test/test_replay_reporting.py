@@ -151,6 +151,7 @@ def test_auto_selected_topics_and_navsatfix_truth(renamed_bag, tmp_path, capsys)
     assert 'horizontal_rmse_m' not in doc          # no full truth: no attitude metrics
     # it stood still for 10 s: not navigating at first, the fixes of then counted
     assert doc['time_aligning_s'] > 5.0 and doc['time_navigating_s'] > 20.0
+    assert doc['aligning_periods'] == 1
     assert 0 < doc['received_while_aligning']['gnss_pos'] < 41
     assert doc['final_health']['level'] in ('OK', 'WARN') and doc['never_navigated'] is None
     diags, first_odom = _diagnostics(out)

@@ -18,11 +18,15 @@ topic is never both the GNSS input and the truth.  Wheel odometry (``input.use_w
 and the observation tables (``gnss.mode`` tight) are never auto-selected: a missing one is an
 error when configured, a note at its default.
 
-`choose_topics` works on ``{topic: message type}`` alone (no bag needed).
+`choose_topics` works on ``{topic: message type}`` alone (no bag needed);
+`choose_bag_topics` on a bag.
 """
 
 import dataclasses
 import re
+
+from gnss_ins_fusion.core.params import defaults
+from gnss_ins_fusion.drivers.bag_eval import open_bag
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
 FIX_TYPE = 'sensor_msgs/msg/NavSatFix'
@@ -132,3 +136,25 @@ def choose_topics(bag, params, defaults, truth_match='truth|reference'):
     if errors:
         raise ValueError('; '.join(errors))
     return TopicChoice(topics, lines, warnings)
+
+
+def choose_bag_topics(in_bag, params):
+    """
+    Return the `bag_topics.TopicChoice` for ``in_bag`` and the checked ``params``.
+
+    Raises ValueError (one line) on a configured topic the bag does not have, or several
+    candidates of one type.
+    """
+    try:
+        with open_bag(in_bag) as reader:
+            types = {c.topic: c.msgtype for c in reader.connections}
+    except (OSError, ValueError):
+        raise
+    except Exception as exc:           # rosbags' errors on a damaged bag: one line
+        raise ValueError(f'{type(exc).__name__}: {exc}') from None
+    pattern = params['replay.truth_match']
+    try:
+        re.compile(pattern)
+    except re.error as exc:
+        raise ValueError(f'replay.truth_match={pattern!r}: not a regular expression ({exc})')
+    return choose_topics(types, params, defaults(), pattern)

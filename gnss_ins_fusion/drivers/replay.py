@@ -30,7 +30,6 @@ import contextlib
 import dataclasses
 import math
 import pathlib
-import re
 import sys
 import time
 
@@ -41,11 +40,10 @@ from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.param_spec import REPLAY
-from gnss_ins_fusion.core.params import defaults, validate
+from gnss_ins_fusion.core.params import validate
 from gnss_ins_fusion.drivers import bag_input, bag_output, bag_topics, replay_report
-from gnss_ins_fusion.drivers.bag_eval import detect_outages, open_bag, position_accuracy
-from gnss_ins_fusion.msgs import imu_in, stamps
-from gnss_ins_fusion.msgs.health import status_message
+from gnss_ins_fusion.drivers.bag_eval import detect_outages, position_accuracy
+from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.msgs.output_schedule import (FIX as FIX_OUT, ODOMETRY, OutputSchedule,
                                                   SAMPLE)
 import numpy as np
@@ -112,6 +110,7 @@ class ReplayResult:
     inputs: dict = dataclasses.field(default_factory=dict)        # messages read per topic
     time_navigating_s: float = 0.0
     time_aligning_s: float = 0.0  # not navigating: waiting or aligning [s of IMU time]
+    aligning_periods: int = 0     # stretches of not navigating (the first one included)
     received_while_aligning: dict = dataclasses.field(default_factory=dict)  # kind: n
     final_health: tuple = ('ERROR', 'not run')  # the /diagnostics level name and message
     never_navigated: str = None  # why there is no solution (None: it navigated)
@@ -138,19 +137,6 @@ class _Track:
             self.distance += step
             self.largest = step if self.largest is None else max(self.largest, step)
         self.prev = (lat, lon, h)
-
-
-def _diagnostics_cdr(ts, t, level, message, values):
-    """Encode a DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
-    ty = ts.types
-    sec, nsec = stamps.sec_to_stamp(t)
-    header = ty['std_msgs/msg/Header'](
-        stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
-    st = status_message(ty['diagnostic_msgs/msg/DiagnosticStatus'],
-                        ty['diagnostic_msgs/msg/KeyValue'], level, 'gnss_ins_fusion: engine',
-                        message, values)
-    msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
-    return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
 def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, helper=None,
@@ -184,7 +170,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     cfg = engine_config(p)
     if not pathlib.Path(in_bag).exists():
         raise FileNotFoundError(f'no such bag: {in_bag}')
-    choice = choose_bag_topics(in_bag, p)
+    choice = bag_topics.choose_bag_topics(in_bag, p)
     topics = dataclasses.replace(replay_topics(p), **choice.topics)
     for line in choice.warnings:
         print(f'warning: {line}', file=sys.stderr)
@@ -231,7 +217,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     # the state every 0.1 s, and /diagnostics in every state (`replay_report`)
     run = replay_report.RunLog(1.0 / p['output.diagnostics_rate'], None if writer is None else
                                lambda t, *status: writer.diagnostics(
-                                   t, _diagnostics_cdr(ts, t, *status)))
+                                   t, replay_report.diagnostics_cdr(ts, t, *status)))
     tick, next_tick, tick_t = run.tick, -math.inf, math.inf
     # bound once: called at every IMU sample
     add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
@@ -337,33 +323,12 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         distance_m=track.distance, largest_step_m=track.largest,
         topics_used={k: v for k, v in choice.topics.items() if v}, topic_lines=choice.lines,
         inputs=dict(inputs), time_navigating_s=run.navigating_s,
-        time_aligning_s=run.aligning_s, received_while_aligning=dict(while_aligning),
+        time_aligning_s=run.aligning_s, aligning_periods=run.alignments,
+        received_while_aligning=dict(while_aligning),
         final_health=replay_report.final_status(engine, last_fix, inputs),
         never_navigated=None if navigated else replay_report.never_navigated(
             engine, topics, while_aligning),
         position_accuracy=accuracy)
-
-
-def choose_bag_topics(in_bag, params):
-    """
-    Return the `bag_topics.TopicChoice` for ``in_bag`` and the checked ``params``.
-
-    Raises ValueError (one line) on a configured topic the bag does not have, or several
-    candidates of one type.
-    """
-    try:
-        with open_bag(in_bag) as reader:
-            types = {c.topic: c.msgtype for c in reader.connections}
-    except (OSError, ValueError):
-        raise
-    except Exception as exc:           # rosbags' errors on a damaged bag: one line
-        raise ValueError(f'{type(exc).__name__}: {exc}') from None
-    pattern = params['replay.truth_match']
-    try:
-        re.compile(pattern)
-    except re.error as exc:
-        raise ValueError(f'replay.truth_match={pattern!r}: not a regular expression ({exc})')
-    return bag_topics.choose_topics(types, params, defaults(), pattern)
 
 
 def summary(result):

@@ -16,7 +16,8 @@ aligning, resets, rejections per kind, the final health level) as text and as JS
 
 import math
 
-from gnss_ins_fusion.msgs.health import engine_status
+from gnss_ins_fusion.msgs import stamps
+from gnss_ins_fusion.msgs.health import engine_status, status_message
 
 TICK = 0.1                 # [s] of IMU time between looks at the engine's state
 LEVELS = ('OK', 'WARN', 'ERROR')
@@ -45,6 +46,19 @@ _KINDS = {'gnss_pos': 'GNSS fixes', 'gnss_vel': 'GNSS velocities', 'gnss_raw': '
 def _received(counts):
     """Return {kind: n} as text: '12 GNSS fixes, 12 GNSS velocities' ('' for none)."""
     return ', '.join(f'{n} {_KINDS.get(k, k)}' for k, n in sorted(counts.items()))
+
+
+def diagnostics_cdr(ts, t, level, message, values):
+    """Encode a DiagnosticArray with the engine's status as CDR bytes (rosbags; once a second)."""
+    ty = ts.types
+    sec, nsec = stamps.sec_to_stamp(t)
+    header = ty['std_msgs/msg/Header'](
+        stamp=ty['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id='')
+    st = status_message(ty['diagnostic_msgs/msg/DiagnosticStatus'],
+                        ty['diagnostic_msgs/msg/KeyValue'], level, 'gnss_ins_fusion: engine',
+                        message, values)
+    msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
+    return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
 class RunLog:
@@ -132,6 +146,7 @@ def summary_fields(result):
         'messages_read_per_topic': dict(result.inputs),
         'time_navigating_s': result.time_navigating_s,
         'time_aligning_s': result.time_aligning_s,
+        'aligning_periods': result.aligning_periods,
         'received_while_aligning': dict(result.received_while_aligning),
         'resets': result.counters.get('resets', 0),
         'rejections': rejections(result.counters),
@@ -151,8 +166,8 @@ def report_lines(result):
                               if written else 'nothing'))
     got = _received(result.received_while_aligning)
     lines.append(f'navigating {result.time_navigating_s:.1f} s, not navigating (aligning or '
-                 f'waiting) {result.time_aligning_s:.1f} s; received while aligning: '
-                 f'{got or "nothing"}')
+                 f'waiting) {result.time_aligning_s:.1f} s in {result.aligning_periods} '
+                 f'period(s); received while aligning: {got or "nothing"}')
     rej = rejections(result.counters)
     lines.append(f'resets {result.counters.get("resets", 0)}; measurements rejected or '
                  'dropped: ' + (', '.join(f'{k} {n}' for k, n in rej.items()) or 'none'))
