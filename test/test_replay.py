@@ -208,3 +208,32 @@ def test_tight_replay_of_a_raw_bag(shared_data, tmp_path):
     # without the navigation file the tables have no satellites: nothing to start from
     none = replay(bag, None, {'gnss.mode': 'tight'})
     assert none.counters.get('starts', 0) == 0 and none.counters['gnss_raw_invalid'] == 151
+
+
+def test_husky_bag_with_no_option_says_what_it_did(shared_data, tmp_path, capsys):
+    """
+    Replay the Husky bag with no option at all: it says which topics it used and the outcome.
+
+    Its fixes are on /fix (not the default gnss/fix): the only NavSatFix, auto-selected.  It
+    either navigates with a continuous track (issue 15, done-mean 5) or exits 3 with the
+    engine's reason, never 0 with nothing written.
+    """
+    out, js = tmp_path / 'out', tmp_path / 'r.json'
+    code = cli.main(['replay', str(shared_data / 'rosbag1' / 'test1.bag'), '--out', str(out),
+                     '--json', str(js), '--quiet'])
+    cap = capsys.readouterr()
+    assert 'topic IMU: /imu/data (topics.imu)' in cap.out
+    assert 'topic GNSS fix: /fix (auto-selected: the only sensor_msgs/msg/NavSatFix' in cap.out
+    doc = json.loads(js.read_text())
+    assert doc['topics'] == {'imu': '/imu/data', 'fix': '/fix'}
+    assert doc['messages_read_per_topic'] == {'/imu/data': 11865, '/fix': 989}
+    assert doc['messages_written']['/diagnostics'] > 300        # in every state
+    if code == 0:
+        assert doc['never_navigated'] is None and doc['largest_output_step_m'] < 5.0
+        assert doc['messages_written']['/gnss_ins/odometry'] > 10000
+    else:
+        assert code == cli.EXIT_NEVER_NAVIGATED
+        assert 'gnss-ins-fusion replay: never navigated: ' in cap.err
+        assert doc['never_navigated'] in cap.err and '/gnss_ins/odometry' not in \
+            doc['messages_written']
+        assert doc['received_while_aligning']['gnss_pos'] == 989
