@@ -4,7 +4,8 @@ Replay on bags it was not configured for: topics auto-selected, runs that never 
 Bags from the simulator (a 40 s car drive that stands still for its first 10 s), copied
 with their topics renamed or left out: the replay chooses the IMU, fix and velocity topics
 it finds, says so, reports position accuracy against a NavSatFix-only truth, writes
-/diagnostics before navigation starts, and explains a run without a solution (exit 3).
+/diagnostics before navigation starts (the GNSS starts 12 s after the IMU: no start-up can
+navigate sooner), and explains a run without a solution (exit 3).
 """
 
 import dataclasses
@@ -41,13 +42,19 @@ def sim_bag(tmp_path_factory):
     return path
 
 
-def _copy(src, dst, rename, limit=None):
-    """Copy a bag with its topics renamed (``rename``: {old: new, or None to leave out})."""
+def _copy(src, dst, rename, limit=None, skip=None):
+    """
+    Copy a bag with its topics renamed (``rename``: {old: new, or None to leave out}).
+
+    ``limit``: the first messages only; ``skip(topic, bag time [s])``: True leaves one out.
+    """
     with BagMessages(src) as msgs:
         types = {rename.get(t, t): ty for t, ty in msgs.types.items() if rename.get(t, t)}
         w = RawBagWriter(dst, types)
         n = 0
         for topic, stamp, raw in msgs:
+            if skip is not None and skip(topic, stamp * 1e-9):
+                continue
             if rename.get(topic, topic) and (limit is None or n < limit):
                 w.write(rename.get(topic, topic), stamp, raw)
                 n += 1
@@ -57,7 +64,9 @@ def _copy(src, dst, rename, limit=None):
 
 @pytest.fixture(scope='module')
 def renamed_bag(sim_bag, tmp_path_factory):
-    return _copy(sim_bag, tmp_path_factory.mktemp('bags') / 'renamed', RENAMED)
+    # no GNSS for the first 12 s of IMU data (sim time 0 is stamp 1000 s)
+    return _copy(sim_bag, tmp_path_factory.mktemp('bags') / 'renamed', RENAMED,
+                 skip=lambda topic, t: topic.startswith('/gnss/') and t < 1012.0)
 
 
 def _diagnostics(path):
@@ -143,23 +152,23 @@ def test_auto_selected_topics_and_navsatfix_truth(renamed_bag, tmp_path, capsys)
     doc = json.loads(js.read_text())
     assert doc['topics'] == {'imu': '/sensors/imu', 'fix': '/rx/fix', 'vel': '/rx/vel',
                              'truth_fix': '/reference/navsat'}
-    assert doc['messages_read_per_topic']['/rx/fix'] == 41
+    assert doc['messages_read_per_topic']['/rx/fix'] == 41 - 12
     acc = doc['position_accuracy']
-    assert acc['n_epochs'] > 50 and acc['horizontal_rmse_m'] < 3.0
+    assert acc['n_epochs'] > 50 and acc['horizontal_rmse_m'] < 5.0
     assert acc['horizontal_rmse_m'] <= acc['horizontal_p95_m'] * 1.5
     assert acc['horizontal_p95_m'] <= acc['horizontal_max_m'] and acc['vertical_rmse_m'] < 5
     assert 'horizontal_rmse_m' not in doc          # no full truth: no attitude metrics
-    # it stood still for 10 s: not navigating at first, the fixes of then counted
-    assert doc['time_aligning_s'] > 5.0 and doc['time_navigating_s'] > 20.0
+    # no GNSS for 12 s: not navigating at first; the fix it starts from, at least, counted
+    assert doc['time_aligning_s'] > 11.5 and doc['time_navigating_s'] > 15.0
     assert doc['aligning_periods'] == 1
-    assert 0 < doc['received_while_aligning']['gnss_pos'] < 41
+    assert 0 < doc['received_while_aligning']['gnss_pos'] < 29
     assert doc['final_health']['level'] in ('OK', 'WARN') and doc['never_navigated'] is None
     diags, first_odom = _diagnostics(out)
     before = [d for d in diags if d[0] < first_odom]
-    assert len(before) >= 5 and all(lv == 1 and 'aligning' in m for _, lv, m in before)
+    assert len(before) >= 12 and all(lv == 1 and 'aligning' in m for _, lv, m in before)
     assert any(lv == 0 for _, lv, _ in diags)          # then OK, navigating
     gaps = [b[0] - a[0] for a, b in zip(diags, diags[1:])]
-    assert max(gaps) < 1.05 and min(gaps) > 0.95
+    assert max(gaps) < 1.0 + 0.011 and min(gaps) >= 1.0 - 1e-9     # 100 Hz samples
     assert doc['messages_written']['/diagnostics'] == len(diags)
 
 

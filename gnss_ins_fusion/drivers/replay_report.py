@@ -90,7 +90,7 @@ class RunLog:
         if self.write is not None and t >= self._next_diag:
             self.write(t, *engine_status(engine, t, last_fix, inputs))
             self._next_diag = t + self.diag_interval
-        return t + TICK
+        return min(t + TICK, self._next_diag)
 
     @property
     def last_t(self):
