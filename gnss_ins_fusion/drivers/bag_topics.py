@@ -84,8 +84,9 @@ def _choose(role, value, default, bag, taken, auto, match=None):
     if match is not None:
         of_type = [t for t in of_type if match.search(t)]
     if not auto or not of_type:
-        none = f'{what}: none (no {typ} topic {wanted} in the bag'
-        return None, none + (', nor another one)' if auto else ')'), None, None
+        other = (')' if not auto else ', nor another one)' if match is None
+                 else f', nor one named like {match.pattern!r})')
+        return None, f'{what}: none (no {typ} topic {wanted} in the bag{other}', None, None
     if len(of_type) > 1:
         why = (f'several {typ} topics in the bag: {", ".join(of_type)}; set {_set_by(role)} '
                f'to the one to use')

@@ -11,7 +11,8 @@ after a reset, as the node reports it).
 initializer's ``reason``, ``degraded``, ``last_event``) with the parameter that usually helps;
 `report_lines` and `summary_fields` give the end-of-run summary (topics used, messages read
 per topic, outputs written, time navigating and aligning, measurements received while
-aligning, resets, rejections per kind, the final health level) as text and as JSON.
+aligning, resets, rejections per kind, the final health level) as text and as JSON;
+`diagnostics_cdr` encodes one DiagnosticArray for the output bag.
 """
 
 import math
