@@ -90,8 +90,10 @@ def test_late_fixes_with_constraints_equal_on_time():
 
 def test_reset_inside_pending_loop_with_constraints(static):
     truth, imu = static
+    # (reset_confirm_time 0: a streak of one fix may move the position, the old rule; the
+    # default holds a jump the INS did not make until the following fixes confirm it)
     e = _engine(truth, imu, {'filter.reset_after_rejections': 1, 'nhc.enable': True,
-                             'nhc.interval': 0.001})
+                             'nhc.interval': 0.001, 'filter.reset_confirm_time': 0.0})
     for k in range(1, 300):
         if k in (150, 160):
             # the first moves the position to it, the second (as far the other way) is a
@@ -110,9 +112,12 @@ def test_late_rejections_still_trigger_the_position_reset():
     e = InsEngine(engine_config({'imu.grade': 'industrial'}))
     runner.run(e, imu.t, imu.gyro, imu.accel, gnss_measurements(simulate_gnss(truth, cfg, 6)))
     assert e.counters['replays'] > 100
-    # late (0.2 s) fixes, re-applied in replays: the streak is still counted once per fix
+    # late (0.2 s) fixes, re-applied in replays: the streak is still counted once per fix;
+    # the step is a jump the INS did not make, so the reset waits until the fixes agreed
+    # for filter.reset_confirm_time (20 s at 1 Hz: the 21st fix), no longer the 10th
     assert e.counters['watchdog_position_resets'] == 1 and e.counters['resets'] == 0
-    assert e.counters['gnss_pos_rejected'] == 10
+    assert e.counters['gnss_pos_rejected'] == 21
+    assert e.counters['watchdog_position_reset_refused'] == 1
 
 
 def test_imu_gap_is_bridged_then_resets_when_too_long(static):

@@ -12,6 +12,8 @@ import dataclasses
 import math
 
 from gnss_ins_fusion.core.aiding.gnss_raw import RawSettings
+from gnss_ins_fusion.core.engine.lockout import LockoutConfig
+from gnss_ins_fusion.core.filter.adaptive import AdaptConfig
 from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
 from gnss_ins_fusion.core.filter.error_model import ProcessNoise
 from gnss_ins_fusion.core.gnss.clock import clock_psd
@@ -84,6 +86,8 @@ class EngineConfig:
     zupt_accel_tol: float
     zupt_accel_std: float
     zupt_gyro_std: float
+    adapt: object                    # adaptive.AdaptConfig (adapt.*)
+    lockout: object                  # lockout.LockoutConfig (lockout.*, reset plausibility)
     policies: dict
 
     def policy(self, kind):
@@ -203,6 +207,8 @@ def engine_config(params=None):
         zupt_accel_tol=float(p['zupt.accel_tol']),
         zupt_accel_std=float(p['zupt.accel_std']),
         zupt_gyro_std=float(p['zupt.gyro_std']),
+        adapt=AdaptConfig.from_params(p),
+        lockout=LockoutConfig.from_params(p),
         policies=update_policies(p))
 
 

@@ -214,6 +214,42 @@ _ENGINE = [
               1e-4, 10),
     ParamSpec('zupt.gyro_std', 0.005, 'rad/s', 'detector gyro-magnitude std threshold',
               1e-6, 10),
+    # --- adaptive process noise, lock-out and reset plausibility (issue 15, items 2-3) ---
+    ParamSpec('adapt.enable', True, 'bool',
+              'adapt the IMU white noise (VRW, ARW) to the innovations: Q x lambda, '
+              'lambda in [1, adapt.max_scale] from the windowed NIS/dof '
+              '(core.filter.adaptive)'),
+    ParamSpec('adapt.drivers', 'gnss', '-',
+              'measurement kinds whose windowed NIS drives lambda: gnss (position, velocity '
+              'and raw), gnss_vel (velocity only) or gnss_nhc (gnss and NHC)',
+              choices=('gnss', 'gnss_vel', 'gnss_nhc')),
+    ParamSpec('adapt.max_scale', 25.0, '-',
+              'largest scale of the white-noise densities (variance; 25 = 5x the sigma)',
+              1.0, 1e4),
+    ParamSpec('adapt.window', 30.0, 's', 'NIS window (also eng.health.nis_window)', 1.0, 600),
+    ParamSpec('adapt.interval', 5.0, 's',
+              'lambda changes at most this often; the measurements of the first interval '
+              'after a change are not used to judge it (settling)', 0.1, 600),
+    ParamSpec('adapt.doubling_time', 10.0, 's',
+              'rate limit: lambda doubles (or halves) at most once in this time', 0.1, 3600),
+    ParamSpec('adapt.min_samples', 20, '-',
+              'measurements of a kind in the window needed before it drives lambda', 1, 10000),
+    ParamSpec('adapt.nis_high', 1.5, '-', 'windowed NIS/dof above which lambda grows',
+              1.0, 100),
+    ParamSpec('adapt.nis_low', 0.7, '-',
+              'windowed NIS/dof below which lambda decays toward 1', 0.01, 1.0),
+    ParamSpec('lockout.enable', True, 'bool',
+              'detect the sustained rejection of a measurement kind (GNSS velocity, NHC, '
+              'odometry, AHRS): inflate its states, then align again'),
+    ParamSpec('lockout.window', 5.0, 's', 'window of the rejection share', 0.1, 600),
+    ParamSpec('lockout.reject_share', 0.8, '-',
+              'share of the window rejected that counts as a lock-out', 0.05, 1.0),
+    ParamSpec('lockout.min_rejections', 10, '-',
+              'rejections in the window (or in a row) needed for a lock-out', 1, 10000),
+    ParamSpec('filter.reset_confirm_time', 20.0, 's',
+              'a position reset onto fixes that stepped away from the INS track (a jump the '
+              'INS did not make) waits until they agree for this long; fixes that drift away '
+              'consistently with an INS velocity error are followed at once', 0.0, 3600),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

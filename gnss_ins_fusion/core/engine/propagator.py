@@ -20,7 +20,7 @@ class Propagator:
     """Mechanization state between samples and the covariance accumulator."""
 
     __slots__ = ('nominal', 't', 'last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev',
-                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'mat_f', 'eye')
+                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'mat_f', 'eye', 'q_scale')
     # restored from a checkpoint (with the nominal state and the time)
     SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev')
 
@@ -35,9 +35,23 @@ class Propagator:
         self.idx, self.noise = idx, cfg.noise
         # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
         self.gqg = error_model.noise_rate(idx, cfg.noise)
+        self.q_scale = 1.0
         self.mat_f = np.zeros((idx.dim, idx.dim))
         self.eye = np.eye(idx.dim)
         self.reset_accumulator()
+
+    def set_q_scale(self, scale):
+        """
+        Scale the white-noise densities (VRW, ARW) in G Qc G^T by ``scale`` (adaptive Q).
+
+        In place, at a measurement (never per sample); the Gauss-Markov drives are kept.
+        """
+        idx, gqg = self.idx, self.gqg
+        v, a = idx.VEL.start, idx.ATT.start
+        for k in range(3):
+            gqg[v + k, v + k] = self.noise.accel_psd * scale
+            gqg[a + k, a + k] = self.noise.gyro_psd * scale
+        self.q_scale = scale
 
     def start(self, nominal, t):
         """Start from ``nominal`` at ``t`` (no previous interval)."""

@@ -52,6 +52,8 @@ class Updater:
             # sustained rejection of absolute fixes: inflate, reset, align again (`watchdog`)
             eng.health.absolute_result(meas, rec, nav, lin.R)
         if reports:
+            # NIS window, adaptive Q, lock-out of its kind (`watchdog`): once per measurement
+            eng.health.measurement_result(meas, rec, lin.R)
             # a replay re-applies logged measurements: only the new one is counted
             eng.counters[f"{meas.kind}_{'accepted' if rec.accepted else 'rejected'}"] += 1
             if rec.accepted and rec.reason:

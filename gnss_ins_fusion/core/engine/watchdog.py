@@ -28,21 +28,37 @@ and listed in ``recoveries``; none of them stops the engine:
    would make the solution follow the noise).  Either way the window starts again.
    (Inflating on rejections instead would let a GNSS fault in.)
 4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
-   consecutive rejections, the position is set to the fix (a raw epoch: its single-point
-   solution), its covariance to the fix's, its cross-covariances to zero, and the velocity
-   sigma widened to at least the position jump over the streak's duration; attitude and
-   biases are kept [after PX4 EKF2's reset to GPS on sustained innovation failure];
-5. align again (``resets``): a state that is not finite or not physical, a covariance with
+   consecutive rejections, and only when the rejected fixes form a plausible cluster
+   (`lockout.reset_verdict`: never one fix, never null island, fixes that agree with each
+   other and either drift away as an INS velocity error would or stay on a jump the INS did
+   not make for ``filter.reset_confirm_time``), the position is set to the latest fix (a
+   raw epoch: its single-point solution), its covariance to the fix's, its
+   cross-covariances to zero, and the velocity sigma widened to at least the position jump
+   over the streak's duration; attitude and biases are kept [after PX4 EKF2's reset to GPS
+   on sustained innovation failure].  Until then the reset is refused
+   (``watchdog_position_reset_refused``, once per streak) and ``warning`` says so;
+5. lock-out of a relative kind (GNSS velocity, NHC, ZUPT, odometry, AHRS; `lockout`):
+   its states inflated (``<kind>_lockout_inflations``), then an alignment again;
+6. align again (``resets``): a state that is not finite or not physical, a covariance with
    NaN, the rejections going on for ``filter.reset_after_rejections`` more fixes after a
-   position reset, an IMU gap beyond ``filter.imu_gap_reset``, a clock that went back.  The
-   engine drops its solution and starts the initialization again: no output until it
-   navigates, and ``degraded`` says why meanwhile.
+   position reset, a kind still locked out after its inflation, an IMU gap beyond
+   ``filter.imu_gap_reset``, a clock that went back.  The engine drops its solution and
+   starts the initialization again: no output until it navigates, and ``degraded`` says why
+   meanwhile.
+
+Consistency: every new measurement's NIS goes into the windowed NIS/dof of its kind
+(``nis_window``: {kind: (nis_per_dof, n_in_window)}), which drives the adaptive process
+noise (`core.filter.adaptive`; its scale is ``q_scale``).  ``warning`` is a fixed reason
+while the GNSS disagrees with the INS (two or more absolute fixes rejected in a row, a
+refused reset), None otherwise.
 """
 
 import collections
 import functools
 import math
 
+from gnss_ins_fusion.core.engine import lockout
+from gnss_ins_fusion.core.filter.adaptive import QAdapter
 from gnss_ins_fusion.core.filter.ekf import CovarianceError
 from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_VEL
 import numpy as np
@@ -68,9 +84,10 @@ class Health:
     """State, covariance and rejection-streak checks; recovery steps (module docstring)."""
 
     __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'bound_ix', 'bound_var',
-                 'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset')
+                 'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset', 'adapter',
+                 'tracker', 'fix_track')
     # restored from a checkpoint
-    SAVED = ('reject_streak',)
+    SAVED = ('reject_streak', 'fix_track')
 
     def __init__(self, eng):
         self.eng, self.cfg = eng, eng.cfg
@@ -88,12 +105,51 @@ class Health:
         # rejected fixes in a row, time of the first, ((nis, dof, R share), ...) window
         self.reject_streak = (0, None, ())
         self.deferred_reset = None      # a reset found inside an update, done after it
+        self.adapter = QAdapter(self.cfg.adapt)
+        self.tracker = lockout.RejectionTracker(self.cfg.lockout)
+        # (last accepted (t, offset INS - fix) or None, rejected fixes of the streak
+        # ((t, offset, variances, null island), ...), rejections at a position reset or
+        # None, why the reset was refused or None)
+        self.fix_track = (None, (), None, None)
 
     def reset(self):
-        """Forget the streak and the schedule (a reset of the engine)."""
+        """
+        Forget the streak and the schedule (a reset of the engine).
+
+        The adaptive scale is kept (the IMU's vibration did not change), its window not.
+        """
         self.reject_streak = (0, None, ())
+        self.fix_track = (None, (), None, None)
         self.watch_next = -math.inf
         self.deferred_reset = None
+        scale = self.adapter.scale
+        self.adapter.reset()
+        self.adapter.scale = scale
+        self.tracker.reset()
+
+    # ------------------------------------------------------------------ reported state
+    @property
+    def nis_window(self):
+        """{kind: (windowed NIS / dof, measurements in the window)} (``adapt.window``)."""
+        return self.adapter.window.summary()
+
+    @property
+    def q_scale(self):
+        """Return the adaptive scale of the IMU white-noise densities (1: as configured)."""
+        return self.adapter.scale
+
+    @property
+    def warning(self):
+        """A fixed reason while the GNSS disagrees with the INS, else None (WARN level)."""
+        if self.eng.kf is None:
+            return None
+        if self.fix_track[3] is not None:
+            return 'GNSS position reset refused: ' + self.fix_track[3]
+        if self.reject_streak[0] >= 2:
+            return 'GNSS position disagrees with the INS'
+        if self.adapter.at_bound:
+            return 'process noise scale at its bound'
+        return None
 
     def _recovery(self, step, reason, counter, new=None):
         """
@@ -167,6 +223,42 @@ class Health:
         if status != 'ok':
             self._recovery('repair', f'covariance {status}', 'covariance_repairs')
 
+    # ------------------------------------------------------------------ every measurement
+    def measurement_result(self, meas, rec, R):
+        """
+        Take in a new measurement's verdict: the NIS window, adaptation, lock-out.
+
+        Called once per measurement (not again for a replay of the history).
+        """
+        eng = self.eng
+        if self.adapter.add(rec):
+            eng.propagator.set_q_scale(self.adapter.scale)
+            eng.counters['adapt_scale_changes'] += 1
+            if self.adapter.at_bound:
+                eng.counters['adapt_at_bound'] += 1
+        if not self.cfg.lockout.enable:
+            return
+        k = 2.0
+        if math.isfinite(rec.nis) and rec.S is not None and np.isfinite(rec.S).all():
+            k = lockout.inflation_needed(rec.nis, rec.dof, float(R.trace() / rec.S.trace()))
+        action = self.tracker.add(meas.kind, rec.time, rec.accepted, k)
+        if action is None:
+            return
+        step, k = action
+        kind = meas.kind
+        if step == 'inflate':
+            blocks = lockout.BLOCKS[kind]
+            self._inflate(k, blocks)
+            self._recovery('inflate', f'sustained {kind} rejection: {", ".join(blocks)} '
+                           f'covariance x {k:.1f}', f'{kind}_lockout_inflations', True)
+        elif step == 'model':
+            self._recovery('lock-out reported', f'sustained {kind} rejection while GNSS is '
+                           'accepted: its model (mounting, slip, sigma) is wrong',
+                           f'{kind}_lockout_model', True)
+        else:
+            eng.counters[f'{kind}_lockout_resets'] += 1
+            self.deferred_reset = f'sustained {kind} rejection'
+
     # ------------------------------------------------------------------ rejection streaks
     def absolute_result(self, meas, rec, nav, R):
         """
@@ -189,17 +281,48 @@ class Health:
                 dof = sum(w[1] for w in window)
                 if nis > _chi2_bound(dof):
                     window = self._overconfident(meas, nis / dof, window, new)
+        anchor, fixes, n_reset, refused = self.fix_track
         if rec.accepted:
             self.reject_streak = (0, None, window)
+            y = rec.y if rec.y.shape == (3,) else (0.0, 0.0, 0.0)
+            self.fix_track = ((meas.time, tuple(y)), (), None, None)
             return
         n, t0 = n + 1, meas.time if t0 is None else t0
         self.reject_streak = (n, t0, window)
         what = f'{n} consecutive {meas.kind} rejections'
         limit = c.reset_after_rejections
-        if limit and n == limit:
-            self._reset_position(meas, nav, meas.time - t0, new)
-        elif limit and n >= 2 * limit and new:
-            self.deferred_reset = what
+        fix = meas.reset_fix()
+        if fix is None:
+            # no position to check or to reset to (a raw epoch without a single-point fix)
+            if limit and n == limit:
+                self._recovery('position reset skipped', 'no single-point solution',
+                               'watchdog_position_reset_unavailable', new)
+            elif limit and n >= 2 * limit and new:
+                self.deferred_reset = what
+            return
+        # z = predicted - measured: the state's position error, lever arm included
+        z, _, R_fix = fix.model(nav, self.eng.idx)
+        fixes = (fixes + ((meas.time, tuple(z), tuple(R_fix.diagonal()),
+                           lockout.is_null_island(fix.fix_lla())),))[-lockout.MAX_FIXES:]
+        self.fix_track = (anchor, fixes, n_reset, refused)
+        if not limit or n < limit:
+            return
+        if n_reset is not None:
+            if n - n_reset >= limit and new:
+                self.deferred_reset = what
+            return
+        v = self.eng.idx.VEL
+        sigma_v = math.sqrt(float(self.eng.kf.P.diagonal()[v].mean()))
+        ok, how = lockout.reset_verdict(anchor, fixes, limit, sigma_v, c.lockout.confirm_time)
+        if ok:
+            self._reset_position(meas, fix, z, R_fix, meas.time - t0, how == 'drift', new)
+            self.fix_track = (anchor, fixes, n, None)
+        elif refused is None:
+            # reported (counter, last event, ``warning``), not a recovery step: nothing done
+            self.fix_track = (anchor, fixes, None, how)
+            if new:
+                self.eng.counters['watchdog_position_reset_refused'] += 1
+                self.eng.last_event = f'position reset refused: {what}: {how}'
 
     def _overconfident(self, meas, ratio, window, new):
         """
@@ -222,24 +345,23 @@ class Health:
                            'watchdog_nis_high', new)
         return ()
 
-    def _inflate(self, k):
-        """Scale the position, velocity and attitude variances by ``k`` (D P D)."""
+    def _inflate(self, k, blocks=('POS', 'VEL', 'ATT')):
+        """Scale the variances of ``blocks`` (`StateIndex` names) by ``k`` (D P D)."""
         kf, idx = self.eng.kf, self.eng.idx
         scale = np.ones(idx.dim)
-        scale[idx.POS] = scale[idx.VEL] = scale[idx.ATT] = math.sqrt(k)
+        for name in blocks:
+            scale[getattr(idx, name)] = math.sqrt(k)
         kf.P = kf.P * np.outer(scale, scale)
 
-    def _reset_position(self, meas, nav, duration, new):
-        """Position from the fix (a raw epoch: its single-point solution), see step 4."""
-        fix = meas.reset_fix()
-        if fix is None:
-            self._recovery('position reset skipped', 'no single-point solution',
-                           'watchdog_position_reset_unavailable', new)
-            return
+    def _reset_position(self, meas, fix, z, R, duration, drift, new):
+        """
+        Move the position onto ``fix`` (offset ``z``, covariance ``R``), see step 4.
+
+        ``drift``: the INS drifted away (its velocity was wrong by about the jump over the
+        streak: at least that sigma); otherwise the fixes jumped and the velocity is kept.
+        """
         eng = self.eng
         idx = eng.idx
-        # z = predicted - measured: the state's position error, lever arm included
-        z, _, R = fix.model(nav, idx)
         dx = np.zeros(idx.dim)
         dx[idx.POS] = z
         eng.propagator.nominal.inject(dx, idx)
@@ -247,11 +369,11 @@ class Health:
         P[idx.POS, :] = 0.0
         P[:, idx.POS] = 0.0
         P[idx.POS, idx.POS] = R
-        # the velocity was wrong by about the jump over the streak: at least that sigma
-        v = idx.VEL.start
-        need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2
-        for k in range(3):
-            P[v + k, v + k] = max(P[v + k, v + k], need)
+        if drift:
+            v = idx.VEL.start
+            need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2
+            for k in range(3):
+                P[v + k, v + k] = max(P[v + k, v + k], need)
         eng.kf.P = P
         self.check_covariance()
         self._recovery('position reset', f'{self.reject_streak[0]} consecutive '

@@ -1,0 +1,190 @@
+"""
+No lock-out: sustained rejection per measurement kind, and the plausibility of a position reset.
+
+`RejectionTracker` watches every relative kind (GNSS velocity, NHC, ZUPT, odometry, AHRS):
+a kind is locked out when, over the last ``lockout.window`` seconds, at least
+``lockout.min_rejections`` of its measurements were rejected and either they were in a row
+or they are more than ``lockout.reject_share`` of the window.  The watchdog (`watchdog`) then
+1. inflates the states the kind observes (`BLOCKS`) by the factor that would make the
+   window's mean NIS consistent, k = (r - s) / (1 - s) (r mean NIS/dof, s share of R in S;
+   within [2, `MAX_INFLATE`]), so the measurements can be accepted again;
+2. when the kind is locked out again within `RETRY` windows of an inflation: aligns again
+   (an engine reset, reason key 'sustained <kind> rejection'), except for a vehicle
+   constraint (NHC, ZUPT, ZARU, odometry) while GNSS measurements are being accepted: the
+   constraint's model is then the one that is wrong (mounting, slip), which a new alignment
+   would not cure; that is counted and reported (``<kind>_lockout_model``) instead.
+
+`reset_verdict` decides whether the rejected fixes of a streak may move the position (the
+watchdog's position reset): never onto a single fix, never onto null island, only onto a
+cluster of fixes that agree with each other and whose offset from the INS either grew as an
+INS velocity error makes it grow (a drift: reset at once) or appeared as a jump the INS did
+not make, which must then persist consistently for ``filter.reset_confirm_time``.  This is
+the glitch rejection of a receiver that holds a jump until the following epochs confirm it.
+"""
+
+import collections
+import dataclasses
+import functools
+import math
+
+import numpy as np
+from scipy.stats import chi2
+
+# the error-state blocks each relative kind observes (inflated when it is locked out)
+BLOCKS = {'gnss_vel': ('VEL', 'ATT'), 'nhc': ('VEL', 'ATT'), 'odom': ('VEL', 'ATT'),
+          'zupt': ('VEL',), 'zaru': ('BG',), 'attitude': ('ATT',), 'heading': ('ATT',)}
+VEHICLE_KINDS = ('nhc', 'zupt', 'zaru', 'odom')
+GNSS_KINDS = ('gnss_pos', 'gnss_vel', 'gnss_raw')
+MAX_INFLATE = 100.0        # largest lock-out inflation (variance)
+RETRY = 3.0                # [windows] a lock-out this soon after an inflation: align again
+NULL_ISLAND = 1e-6         # [rad] |lat| and |lon| below this: a (0, 0) fix, never a position
+FIX_MARGIN = 4.0           # variance margin of the cluster tests (time-correlated GNSS errors)
+P_CLUSTER = 1e-4           # false-alarm probability of the cluster tests
+MAX_FIXES = 200            # rejected fixes kept per streak
+
+
+@dataclasses.dataclass(frozen=True)
+class LockoutConfig:
+    """The ``lockout.*`` settings and ``filter.reset_confirm_time`` (`from_params`)."""
+
+    enable: bool
+    window: float
+    reject_share: float
+    min_rejections: int
+    confirm_time: float
+
+    @staticmethod
+    def from_params(p):
+        """Build from a merged parameter dictionary (`core.params`)."""
+        return LockoutConfig(enable=bool(p['lockout.enable']),
+                             window=float(p['lockout.window']),
+                             reject_share=float(p['lockout.reject_share']),
+                             min_rejections=int(p['lockout.min_rejections']),
+                             confirm_time=float(p['filter.reset_confirm_time']))
+
+
+class RejectionTracker:
+    """Per-kind window of verdicts; says when a kind is locked out (module docstring)."""
+
+    __slots__ = ('cfg', 'kinds', 'gnss_accepted_t')
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+        self.kinds = {}                 # kind -> [deque of (t, accepted, k), streak, t_inflated]
+        self.gnss_accepted_t = -math.inf
+
+    def reset(self):
+        """Forget every window (an engine reset)."""
+        self.kinds.clear()
+        self.gnss_accepted_t = -math.inf
+
+    def add(self, kind, t, accepted, k):
+        """
+        Add one verdict (``k`` the P inflation its NIS asks for); return the action.
+
+        None, or ('inflate', k) or ('realign', None) or ('model', None).
+        """
+        c = self.cfg
+        if accepted and kind in GNSS_KINDS:
+            self.gnss_accepted_t = t
+        entry = self.kinds.get(kind)
+        if entry is None:
+            entry = self.kinds[kind] = [collections.deque(), 0, -math.inf]
+        q = entry[0]
+        if q and t < q[-1][0]:
+            q.clear()                   # the clock went back
+        q.append((t, accepted, k))
+        while q[0][0] < t - c.window:
+            q.popleft()
+        entry[1] = 0 if accepted else entry[1] + 1
+        if accepted or kind not in BLOCKS:
+            return None
+        rejected = [x[2] for x in q if not x[1]]
+        n = len(rejected)
+        if n < c.min_rejections or (entry[1] < c.min_rejections
+                                    and n < c.reject_share * len(q)):
+            return None
+        q.clear()
+        entry[1] = 0
+        if t - entry[2] > RETRY * c.window:
+            entry[2] = t
+            return 'inflate', min(max(float(np.median(rejected)), 2.0), MAX_INFLATE)
+        entry[2] = t
+        if kind in VEHICLE_KINDS and t - self.gnss_accepted_t < c.window:
+            return 'model', None
+        return 'realign', None
+
+
+def inflation_needed(nis, dof, share):
+    """Return k = (r - s) / (1 - s): the P scale that makes NIS/dof r consistent."""
+    s = min(share, 1.0 - 1e-9)
+    return (nis / max(dof, 1) - s) / (1.0 - s)
+
+
+def is_null_island(lla):
+    """Whether a fix (lat, lon, h) [rad, rad, m] is the (0, 0) of a receiver with no fix."""
+    return lla is not None and abs(lla[0]) < NULL_ISLAND and abs(lla[1]) < NULL_ISLAND
+
+
+@functools.lru_cache(maxsize=64)
+def _bound(dof):
+    return float(chi2.isf(P_CLUSTER, dof))
+
+
+def _line_fit(t, z, var):
+    """
+    Weighted straight-line fit z(t) = a + b t per axis; return (chi-square, dof, b (3,)).
+
+    ``t`` (m,), ``z`` (m, 3) offsets INS - fix, ``var`` (m, 3) their variances.
+    """
+    w = 1.0 / (FIX_MARGIN * var)
+    tc = t - t.mean()
+    chi, slope = 0.0, np.zeros(3)
+    for k in range(3):
+        wk = w[:, k]
+        sw, swt, swtt = wk.sum(), (wk * tc).sum(), (wk * tc * tc).sum()
+        swz, swtz = (wk * z[:, k]).sum(), (wk * tc * z[:, k]).sum()
+        det = sw * swtt - swt * swt
+        b = (sw * swtz - swt * swz) / det if det > 0.0 else 0.0
+        a = (swz - b * swt) / sw
+        r = z[:, k] - a - b * tc
+        chi += float((wk * r * r).sum())
+        slope[k] = b
+    return chi, 3 * max(len(t) - 2, 1), slope
+
+
+def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
+    """
+    Return (True, how) when the fixes may move the position, else (False, why); fixed keys.
+
+    ``anchor`` (t, z) the offset INS - fix of the last accepted fix, or None; ``fixes``
+    ((t, z (3,), var (3,), null island), ...) the rejected fixes of the streak; ``sigma_v``
+    [m/s] the INS velocity sigma (the drift rate an INS velocity error explains).
+    """
+    if len(fixes) < max(min_fixes, 1):
+        return False, 'too few fixes'
+    recent = fixes[-max(min_fixes, 2):]
+    if any(f[3] for f in recent):
+        return False, 'null island fix'
+    if len(fixes) == 1:
+        # one fix only when the streak length configured is one (filter.reset_after_rejections)
+        return (True, 'single fix') if confirm_time <= 0.0 else (False, 'single fix')
+    t = np.array([f[0] for f in recent])
+    z = np.array([f[1] for f in recent])
+    var = np.array([f[2] for f in recent])
+    max_drift = 3.0 * sigma_v + 2.0
+    chi, dof, slope = _line_fit(t, z, var)
+    if chi > _bound(dof):
+        return False, 'fixes disagree with each other'
+    if float(np.linalg.norm(slope)) > max_drift:
+        return False, 'fixes move unlike the INS'
+    if anchor is not None:
+        ta = np.append(t, anchor[0])
+        za = np.vstack([z, anchor[1]])
+        vara = np.vstack([var, var[-1]])
+        chi, dof, slope = _line_fit(ta, za, vara)
+        if chi <= _bound(dof) and float(np.linalg.norm(slope)) <= max_drift:
+            return True, 'drift'
+    if t[-1] - fixes[0][0] >= confirm_time:
+        return True, 'confirmed'
+    return False, 'jump the INS did not make'
