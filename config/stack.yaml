@@ -79,6 +79,7 @@ fusion_node:
       reset_after_rejections: 10  # [-] after this many consecutive rejected position fixes the position is reset to the fix (raw epochs: their single-point solution); if the rejections go on for as many again, the engine aligns again (0: never); range [0, 1000]
       max_lead: 2.0  # [s] measurements stamped further ahead of the latest IMU sample are rejected (a wrong clock), not queued; range [0.01, 3600]
       max_speed: 1000.0  # [m/s] a navigation state faster than this is not physical: the engine aligns again; range [1, 100000]
+      reset_confirm_time: 20.0  # [s] a position reset onto fixes that stepped away from the INS track (a jump the INS did not make) waits until they agree for this long; fixes that drift away consistently with an INS velocity error are followed at once; range [0, 3600]
     init:
       static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]
       min_speed: 3.0  # [m/s] speed for heading from GNSS velocity; range [0.1, 100]
@@ -115,6 +116,21 @@ fusion_node:
       window: 0.5  # [s] stationary detector window; range [0.02, 10]
       accel_std: 0.05  # [m/s^2] detector accel-magnitude std threshold; range [0.0001, 10]
       gyro_std: 0.005  # [rad/s] detector gyro-magnitude std threshold; range [1e-06, 10]
+    adapt:
+      enable: true  # [bool] adapt the IMU white noise (VRW, ARW) to the innovations: Q x lambda, lambda in [1, adapt.max_scale] from the windowed NIS/dof (core.filter.adaptive)
+      drivers: gnss  # [-] measurement kinds whose windowed NIS drives lambda: gnss (position, velocity and raw), gnss_vel (velocity only) or gnss_nhc (gnss and NHC); one of ['gnss', 'gnss_vel', 'gnss_nhc']
+      max_scale: 25.0  # [-] largest scale of the white-noise densities (variance; 25 = 5x the sigma); range [1, 10000]
+      window: 30.0  # [s] NIS window (also eng.health.nis_window); range [1, 600]
+      interval: 5.0  # [s] lambda changes at most this often; the measurements of the first interval after a change are not used to judge it (settling); range [0.1, 600]
+      doubling_time: 10.0  # [s] rate limit: lambda doubles (or halves) at most once in this time; range [0.1, 3600]
+      min_samples: 20  # [-] measurements of a kind in the window needed before it drives lambda; range [1, 10000]
+      nis_high: 1.5  # [-] windowed NIS/dof above which lambda grows; range [1, 100]
+      nis_low: 0.7  # [-] windowed NIS/dof below which lambda decays toward 1; range [0.01, 1]
+    lockout:
+      enable: true  # [bool] detect the sustained rejection of a measurement kind (GNSS velocity, NHC, odometry, AHRS): inflate its states, then align again
+      window: 5.0  # [s] window of the rejection share; range [0.1, 600]
+      reject_share: 0.8  # [-] share of the window rejected that counts as a lock-out; range [0.05, 1]
+      min_rejections: 10  # [-] rejections in the window needed for a lock-out by share (a kind rejected in a row for a whole window, at least three times, is locked out too); range [1, 10000]
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

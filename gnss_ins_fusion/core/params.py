@@ -245,7 +245,8 @@ _ENGINE = [
     ParamSpec('lockout.reject_share', 0.8, '-',
               'share of the window rejected that counts as a lock-out', 0.05, 1.0),
     ParamSpec('lockout.min_rejections', 10, '-',
-              'rejections in the window (or in a row) needed for a lock-out', 1, 10000),
+              'rejections in the window needed for a lock-out by share (a kind rejected in '
+              'a row for a whole window, at least three times, is locked out too)', 1, 10000),
     ParamSpec('filter.reset_confirm_time', 20.0, 's',
               'a position reset onto fixes that stepped away from the INS track (a jump the '
               'INS did not make) waits until they agree for this long; fixes that drift away '

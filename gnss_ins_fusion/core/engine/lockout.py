@@ -3,8 +3,9 @@ No lock-out: sustained rejection per measurement kind, and the plausibility of a
 
 `RejectionTracker` watches every relative kind (GNSS velocity, NHC, ZUPT, odometry, AHRS):
 a kind is locked out when, over the last ``lockout.window`` seconds, at least
-``lockout.min_rejections`` of its measurements were rejected and either they were in a row
-or they are more than ``lockout.reject_share`` of the window.  The watchdog (`watchdog`) then
+``lockout.min_rejections`` of its measurements were rejected and they are at least
+``lockout.reject_share`` of the window, or when it has been rejected in a row for a window
+(at least three: slow kinds, 1 Hz GNSS velocity).  The watchdog (`watchdog`) then
 1. inflates the states the kind observes (`BLOCKS`) by the factor that would make the
    window's mean NIS consistent, k = (r - s) / (1 - s) (r mean NIS/dof, s share of R in S;
    within [2, `MAX_INFLATE`]), so the measurements can be accepted again;
@@ -35,7 +36,7 @@ BLOCKS = {'gnss_vel': ('VEL', 'ATT'), 'nhc': ('VEL', 'ATT'), 'odom': ('VEL', 'AT
           'zupt': ('VEL',), 'zaru': ('BG',), 'attitude': ('ATT',), 'heading': ('ATT',)}
 VEHICLE_KINDS = ('nhc', 'zupt', 'zaru', 'odom')
 GNSS_KINDS = ('gnss_pos', 'gnss_vel', 'gnss_raw')
-MAX_INFLATE = 100.0        # largest lock-out inflation (variance)
+MAX_INFLATE = 1e4          # largest lock-out inflation (variance; the sigmas stay bounded)
 RETRY = 3.0                # [windows] a lock-out this soon after an inflation: align again
 NULL_ISLAND = 1e-6         # [rad] |lat| and |lon| below this: a (0, 0) fix, never a position
 FIX_MARGIN = 4.0           # variance margin of the cluster tests (time-correlated GNSS errors)
@@ -70,7 +71,8 @@ class RejectionTracker:
 
     def __init__(self, cfg):
         self.cfg = cfg
-        self.kinds = {}                 # kind -> [deque of (t, accepted, k), streak, t_inflated]
+        # kind -> [deque of (t, accepted, k), time of the first rejection in a row, t inflated]
+        self.kinds = {}
         self.gnss_accepted_t = -math.inf
 
     def reset(self):
@@ -89,23 +91,25 @@ class RejectionTracker:
             self.gnss_accepted_t = t
         entry = self.kinds.get(kind)
         if entry is None:
-            entry = self.kinds[kind] = [collections.deque(), 0, -math.inf]
+            entry = self.kinds[kind] = [collections.deque(), None, -math.inf]
         q = entry[0]
         if q and t < q[-1][0]:
             q.clear()                   # the clock went back
         q.append((t, accepted, k))
         while q[0][0] < t - c.window:
             q.popleft()
-        entry[1] = 0 if accepted else entry[1] + 1
         if accepted or kind not in BLOCKS:
+            entry[1] = None
             return None
+        if entry[1] is None or t < entry[1]:
+            entry[1] = t
         rejected = [x[2] for x in q if not x[1]]
         n = len(rejected)
-        if n < c.min_rejections or (entry[1] < c.min_rejections
-                                    and n < c.reject_share * len(q)):
+        in_a_row = n == len(q) and n >= 3 and t - entry[1] >= c.window
+        if not in_a_row and (n < c.min_rejections or n < c.reject_share * len(q)):
             return None
         q.clear()
-        entry[1] = 0
+        entry[1] = None
         if t - entry[2] > RETRY * c.window:
             entry[2] = t
             return 'inflate', min(max(float(np.median(rejected)), 2.0), MAX_INFLATE)

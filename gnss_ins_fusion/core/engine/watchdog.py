@@ -140,7 +140,7 @@ class Health:
 
     @property
     def warning(self):
-        """A fixed reason while the GNSS disagrees with the INS, else None (WARN level)."""
+        """Return a fixed reason while the GNSS disagrees with the INS, else None (WARN)."""
         if self.eng.kf is None:
             return None
         if self.fix_track[3] is not None:

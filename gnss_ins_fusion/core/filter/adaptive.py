@@ -15,20 +15,28 @@ The statistic is the windowed NIS per degree of freedom of each measurement kind
 
     r_kind = sum_i min(nis_i, gate_i) / sum_i dof_i    over the last ``adapt.window`` seconds
 
-(every tested measurement, rejected ones too, each NIS clipped at its gate: an outlier
-counts as a gate's worth, so a single glitch cannot drive lambda, while an overconfident
+(every tested measurement, rejected ones too, each NIS clipped at its gate: an overconfident
 filter whose good measurements are rejected still shows).  For a consistent filter r ~ 1.
+That is what ``nis_window`` reports; the control law below uses each NIS clipped further,
+at `ROBUST_CLIP` x dof, so that outliers (one in ten) cannot drive lambda.
 
-The control law on log lambda, at most once per ``adapt.interval`` seconds:
-* up, when r of the driving kinds (``adapt.kinds``, the largest of them) is above
-  ``adapt.nis_high`` with at least ``adapt.min_samples`` in the window:
-  lambda <- lambda * min(r, 2 ** (dt / adapt.doubling_time));
-* down towards 1, when every driving kind is below ``adapt.nis_low``:
+The control law, evaluated at most once per ``adapt.interval`` seconds, on the driving kinds
+(``adapt.drivers``) that have at least ``adapt.min_samples`` in the window and a quarter of
+that since the last change of lambda and its settling time (one interval: the measurements
+that judge a new lambda are those made with it); r_max, r_min their largest and smallest r:
+* up, when r_max > ``adapt.nis_high`` and r_min >= ``adapt.nis_low``:
+  lambda <- lambda * min(r_max, 2 ** (dt / adapt.doubling_time));
+* down towards 1, when r_max < ``adapt.nis_low``:
   lambda <- lambda * max(r_max, 2 ** (-dt / adapt.doubling_time));
-* held in between (a dead band: no limit cycle on a consistent filter).
-The window lag, the rate limit and the bounds keep this loop from running away when the
-cause is not Q (measurement covariances that are too small): lambda then sits at its bound,
-which is counted (``adapt_at_bound``) and the NIS window reports the inconsistency.
+* held otherwise: inside the dead band (no limit cycle on a consistent filter), or when one
+  kind says overconfident and another underconfident (a measurement covariance is wrong,
+  which no Q cures).
+dt is the time since the last evaluation.  The settling, the rate limit and the bounds keep
+this loop from running away when the cause is not Q (measurement covariances that are too
+small): lambda then stops at its bound, which is counted (``adapt_at_bound``), and the NIS
+window reports the inconsistency.  Cost: one deque append per measurement and a pass over
+the window every interval; nothing per IMU sample (`Propagator.set_q_scale` rewrites six
+diagonal entries of G Qc G^T when lambda changes).
 
 Reference: Mehra R.K. (1972) Approaches to adaptive filtering, IEEE TAC 17(5):693-698;
 Mohamed A.H., Schwarz K.P. (1999) Adaptive Kalman filtering for INS/GPS, J. Geodesy 73:193-203.
@@ -39,6 +47,9 @@ import dataclasses
 import math
 
 # the kinds each ``adapt.drivers`` choice lets drive lambda
+# NIS/dof at which one measurement's share of the adaptation statistic is clipped: a
+# consistent filter exceeds it rarely (chi2(3) > 9: 3 %), an outlier counts as no more
+ROBUST_CLIP = 3.0
 DRIVERS = {'gnss': ('gnss_pos', 'gnss_vel', 'gnss_raw'), 'gnss_vel': ('gnss_vel',),
            'gnss_nhc': ('gnss_pos', 'gnss_vel', 'gnss_raw', 'nhc')}
 
@@ -80,7 +91,12 @@ class NisWindow:
         self.data = {}                  # kind -> deque of (t, nis, dof)
 
     def add(self, kind, t, nis, dof, gate):
-        """Add one tested measurement (its NIS clipped at the gate ``gate``)."""
+        """
+        Add one tested measurement: its NIS clipped at the gate ``gate``, and at `ROBUST_CLIP`.
+
+        The first is reported (`summary`), the second drives the adaptation (`ratio` with
+        ``robust``).
+        """
         if not math.isfinite(nis) or dof <= 0:
             return
         q = self.data.get(kind)
@@ -89,21 +105,29 @@ class NisWindow:
         if q and t < q[-1][0]:
             # a replay of the history (late measurement) went back in time: start over
             q.clear()
-        q.append((t, min(nis, gate) if math.isfinite(gate) else nis, dof))
+        clipped = min(nis, gate) if math.isfinite(gate) else nis
+        q.append((t, clipped, min(clipped, ROBUST_CLIP * dof), dof))
         t0 = t - self.span
-        while q[0][0] < t0:
+        while q[0][0] <= t0:
             q.popleft()
 
-    def ratio(self, kind, since=-math.inf):
-        """Return (sum NIS / sum dof, number) of ``kind`` after ``since`` ((nan, 0) if none)."""
+    def ratio(self, kind, since=-math.inf, robust=False, until=math.inf):
+        """
+        Return (sum NIS / sum dof, number) of ``kind`` in (since, until) ((nan, 0) if none).
+
+        ``robust``: of the NIS clipped at `ROBUST_CLIP` per dof.
+        """
         q = self.data.get(kind)
         nis = dof = 0.0
         n = 0
-        for t, a, b in reversed(q or ()):
-            if t <= since:
+        j = 2 if robust else 1
+        for x in reversed(q or ()):
+            if x[0] >= until:
+                continue
+            if x[0] <= since:
                 break
-            nis += a
-            dof += b
+            nis += x[j]
+            dof += x[3]
             n += 1
         return (nis / dof if n else math.nan), n
 
@@ -149,13 +173,18 @@ class QAdapter:
         if not c.enable or t - self.t_last < c.interval:
             return False
         since = self.t_change + c.interval
-        ratios = [r for r, n in (self.window.ratio(k, since) for k in c.kinds)
-                  if n >= c.min_samples]
+        ratios = []
+        for k in c.kinds:
+            # the epochs before this one: every kind of an epoch counts, or none
+            n_all = self.window.ratio(k, until=t)[1]
+            r, n = self.window.ratio(k, since, robust=True, until=t)
+            if n_all >= c.min_samples and n >= max(c.min_samples // 4, 3):
+                ratios.append(r)
         if not ratios:
             return False
+        step = 2.0 ** ((t - self.t_last) / c.doubling_time)
         self.t_last = t
         r_max, r_min = max(ratios), min(ratios)
-        step = 2.0 ** (c.interval / c.doubling_time)
         old = self.scale
         if r_max > c.nis_high and r_min >= c.nis_low:
             new = old * min(r_max, step)
