@@ -238,8 +238,8 @@ class Health:
                 eng.counters['adapt_at_bound'] += 1
         if not self.cfg.lockout.enable:
             return
-        k = 2.0
-        if math.isfinite(rec.nis) and rec.S is not None and np.isfinite(rec.S).all():
+        k = 2.0         # the P inflation its NIS asks for: needed only for a rejection
+        if not rec.accepted and math.isfinite(rec.nis) and np.isfinite(rec.S).all():
             k = lockout.inflation_needed(rec.nis, rec.dof, float(R.trace() / rec.S.trace()))
         action = self.tracker.add(meas.kind, rec.time, rec.accepted, k)
         if action is None:
