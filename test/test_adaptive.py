@@ -64,6 +64,11 @@ def test_adapter_holds_on_a_consistent_filter_grows_bounded_and_decays():
     assert ad.scale == 25.0 and ad.at_bound           # bounded
     _feed(ad, lambda k, t: 0.3 * rng.chisquare(3), 900.0, 1500.0)
     assert ad.scale == 1.0 and not ad.at_bound        # back to the configured noise
+    # raised, then consistent again (NIS/dof ~ 1, inside the dead band): relaxes back to 1
+    _feed(ad, lambda k, t: 4.0 * rng.chisquare(3), 1500.0, 1560.0)
+    raised = ad.scale
+    _feed(ad, lambda k, t: rng.chisquare(3), 1560.0, 2400.0)
+    assert raised > 4.0 and ad.scale == 1.0
 
 
 def test_adapter_ignores_glitches_and_disagreeing_kinds():
@@ -124,7 +129,7 @@ def test_tracker_inflates_then_realigns_or_reports():
         t = 0.1 * i
         tr.add('gnss_pos', t, True, 1.0)
         out.append(tr.add('nhc', t, False, 1e3))
-    assert ('inflate', 1e3) in out and ('model', None) in out
+    assert ('inflate', lockout.MAX_INFLATE) in out and ('model', None) in out
     assert ('realign', None) not in out
     # 1 Hz: five seconds in a row
     tr = lockout.RejectionTracker(cfg)

@@ -36,7 +36,7 @@ BLOCKS = {'gnss_vel': ('VEL', 'ATT'), 'nhc': ('VEL', 'ATT'), 'odom': ('VEL', 'AT
           'zupt': ('VEL',), 'zaru': ('BG',), 'attitude': ('ATT',), 'heading': ('ATT',)}
 VEHICLE_KINDS = ('nhc', 'zupt', 'zaru', 'odom')
 GNSS_KINDS = ('gnss_pos', 'gnss_vel', 'gnss_raw')
-MAX_INFLATE = 1e4          # largest lock-out inflation (variance; the sigmas stay bounded)
+MAX_INFLATE = 100.0        # largest lock-out inflation (variance: 10x the sigma)
 RETRY = 3.0                # [windows] a lock-out this soon after an inflation: align again
 NULL_ISLAND = 1e-6         # [rad] |lat| and |lon| below this: a (0, 0) fix, never a position
 FIX_MARGIN = 4.0           # variance margin of the cluster tests (time-correlated GNSS errors)

@@ -28,6 +28,9 @@ that judge a new lambda are those made with it); r_max, r_min their largest and 
   lambda <- lambda * min(r_max, 2 ** (dt / adapt.doubling_time));
 * down towards 1, when r_max < ``adapt.nis_low``:
   lambda <- lambda * max(r_max, 2 ** (-dt / adapt.doubling_time));
+* slowly down towards 1, when r_max < `RELAX` (and r_min >= ``adapt.nis_low``):
+  lambda <- lambda * 2 ** (-RELAX_RATE dt / adapt.doubling_time), so that random
+  excursions of a consistent filter above the high bound do not ratchet lambda up;
 * held otherwise: inside the dead band (no limit cycle on a consistent filter), or when one
   kind says overconfident and another underconfident (a measurement covariance is wrong,
   which no Q cures).
@@ -50,6 +53,10 @@ import math
 # NIS/dof at which one measurement's share of the adaptation statistic is clipped: a
 # consistent filter exceeds it rarely (chi2(3) > 9: 3 %), an outlier counts as no more
 ROBUST_CLIP = 3.0
+# below this NIS/dof (inside the dead band) lambda relaxes toward 1 at RELAX_RATE of its rate
+# limit: random excursions above adapt.nis_high must not ratchet it up over hours
+RELAX = 1.1
+RELAX_RATE = 0.25
 DRIVERS = {'gnss': ('gnss_pos', 'gnss_vel', 'gnss_raw'), 'gnss_vel': ('gnss_vel',),
            'gnss_nhc': ('gnss_pos', 'gnss_vel', 'gnss_raw', 'nhc')}
 
@@ -190,6 +197,8 @@ class QAdapter:
             new = old * min(r_max, step)
         elif r_max < c.nis_low:
             new = old * max(r_max, 1.0 / step)
+        elif r_max < RELAX and r_min >= c.nis_low:
+            new = old / step ** RELAX_RATE
         else:
             # one kind over-, another underconfident: not a matter of Q (held)
             return False
