@@ -24,10 +24,16 @@
       scale_factors: false  # [bool] estimate gyro and accel scale factors
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
+      mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used
     gnss:
       lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; range [-100, 100]; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
       mode: loose  # [-] loose: position/velocity fixes; tight: pseudoranges and rates (adds the receiver clock states); one of ['loose', 'tight']
+      time_offset: 0.0  # [s] IMU clock minus GNSS clock: every GNSS stamp is used as t_imu = t_gnss + this (e.g. 4.6 when the IMU clock runs 4.6 s ahead); range [-10000, 10000]
+      time_offset_estimate: apply  # [-] online estimate of the offset left after gnss.time_offset (GNSS course against IMU yaw, windowed): off, report it, or apply it when confident; one of ['off', 'report', 'apply']
+      time_offset_window: 60.0  # [s] length of the window of GNSS course samples the estimate uses; range [10, 3600]
+      time_offset_search: 10.0  # [s] largest offset the estimate searches, either sign; range [0.1, 100]
+      time_offset_apply_sigma: 0.05  # [s] apply the estimate only when its sigma is below this and its change is over 3 sigma; range [0.0001, 10]
     tight:
       systems: G  # [-] GNSS systems used in tight mode; the first is the clock reference, each other one gets an inter-system-bias state; one of ['G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ']
       elevation_mask_deg: 10.0  # [deg] satellites below are not used; range [0, 60]
@@ -107,6 +113,13 @@
       window: 0.5  # [s] stationary detector window; range [0.02, 10]
       accel_std: 0.05  # [m/s^2] detector accel-magnitude std threshold; range [0.0001, 10]
       gyro_std: 0.005  # [rad/s] detector gyro-magnitude std threshold; range [1e-06, 10]
+    mount:
+      rpy_deg: [0.0, 0.0, 0.0]  # [deg] IMU roll, pitch, yaw in the vehicle frame (FRD, x along the direction of travel), after input.imu_mount_rpy_deg: the mounting NHC and wheel odometry use, and the start value of the estimate; range [-180, 180]; 3 values
+      estimate_roll: false  # [bool] also estimate the mounting roll (observable only through lever arms in turns)
+      roll_sigma_deg: 2.0  # [deg] initial mounting roll sigma; range [0.01, 45]
+      pitch_sigma_deg: 5.0  # [deg] initial mounting pitch sigma; range [0.01, 45]
+      yaw_sigma_deg: 5.0  # [deg] initial mounting yaw sigma; range [0.01, 45]
+      random_walk: 0.5  # [deg/sqrt(h)] random walk of the mounting angles (a mount that settles or flexes); range [0, 100]
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

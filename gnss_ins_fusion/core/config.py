@@ -84,6 +84,15 @@ class EngineConfig:
     zupt_accel_tol: float
     zupt_accel_std: float
     zupt_gyro_std: float
+    # mounting and time offset (issue 15 items 4, 7)
+    mount_states: int                # 0 (none), 2 (pitch, yaw) or 3 (roll, pitch, yaw)
+    mount_rpy: tuple                 # [rad] IMU roll, pitch, yaw in the vehicle frame
+    mount_sigma: tuple               # [rad] initial roll, pitch, yaw sigmas
+    time_offset: float               # [s] t_imu = t_gnss + this
+    time_offset_estimate: str        # off, report, apply
+    time_offset_window: float        # [s]
+    time_offset_search: float        # [s]
+    time_offset_apply_sigma: float   # [s]
     policies: dict
 
     def policy(self, kind):
@@ -140,7 +149,9 @@ def engine_config(params=None):
     return EngineConfig(
         imu_spec=spec,
         noise=ProcessNoise.from_spec(spec, clock_bias_psd=q_clock[0], clock_drift_psd=q_clock[1],
-                                     lever_arm_psd=0.0),
+                                     lever_arm_psd=0.0,
+                                     mount_psd=units.arw_to_si(float(p['mount.random_walk']))
+                                     ** 2),
         gyro_bias_sigma0=units.deg_per_h_to_si(math.hypot(spec.gyro_bias_turn_on,
                                                           spec.gyro_bias_instability)),
         accel_bias_sigma0=units.mg_to_si(math.hypot(spec.accel_bias_turn_on,
@@ -203,7 +214,24 @@ def engine_config(params=None):
         zupt_accel_tol=float(p['zupt.accel_tol']),
         zupt_accel_std=float(p['zupt.accel_std']),
         zupt_gyro_std=float(p['zupt.gyro_std']),
+        **_mount_time_settings(p),
         policies=update_policies(p))
+
+
+def _mount_time_settings(p):
+    """Return the mounting and time-offset fields of `EngineConfig` (issue 15 items 4, 7)."""
+    vehicle = bool(p['nhc.enable']) or bool(p['input.use_wheel_odom'])
+    return {
+        'mount_states': ((3 if p['mount.estimate_roll'] else 2)
+                         if p['states.mounting'] and vehicle else 0),
+        'mount_rpy': tuple(units.deg(float(a)) for a in p['mount.rpy_deg']),
+        'mount_sigma': tuple(units.deg(float(p[f'mount.{a}_sigma_deg']))
+                             for a in ('roll', 'pitch', 'yaw')),
+        'time_offset': float(p['gnss.time_offset']),
+        'time_offset_estimate': p['gnss.time_offset_estimate'],
+        'time_offset_window': float(p['gnss.time_offset_window']),
+        'time_offset_search': float(p['gnss.time_offset_search']),
+        'time_offset_apply_sigma': float(p['gnss.time_offset_apply_sigma'])}
 
 
 def monitor_config(params=None):

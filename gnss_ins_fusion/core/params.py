@@ -214,6 +214,35 @@ _ENGINE = [
               1e-4, 10),
     ParamSpec('zupt.gyro_std', 0.005, 'rad/s', 'detector gyro-magnitude std threshold',
               1e-6, 10),
+    # --- IMU-to-vehicle mounting and IMU-GNSS time offset (issue 15 items 4 and 7) ---
+    ParamSpec('states.mounting', True, 'bool',
+              'estimate the IMU-to-vehicle mounting (pitch, yaw; roll with '
+              'mount.estimate_roll) online when NHC or wheel odometry is used'),
+    ParamSpec('mount.rpy_deg', [0.0, 0.0, 0.0], 'deg',
+              'IMU roll, pitch, yaw in the vehicle frame (FRD, x along the direction of '
+              'travel), after input.imu_mount_rpy_deg: the mounting NHC and wheel odometry '
+              'use, and the start value of the estimate', -180, 180, length=3),
+    ParamSpec('mount.estimate_roll', False, 'bool',
+              'also estimate the mounting roll (observable only through lever arms in turns)'),
+    ParamSpec('mount.roll_sigma_deg', 2.0, 'deg', 'initial mounting roll sigma', 0.01, 45),
+    ParamSpec('mount.pitch_sigma_deg', 5.0, 'deg', 'initial mounting pitch sigma', 0.01, 45),
+    ParamSpec('mount.yaw_sigma_deg', 5.0, 'deg', 'initial mounting yaw sigma', 0.01, 45),
+    ParamSpec('mount.random_walk', 0.5, 'deg/sqrt(h)',
+              'random walk of the mounting angles (a mount that settles or flexes)', 0, 100),
+    ParamSpec('gnss.time_offset', 0.0, 's',
+              'IMU clock minus GNSS clock: every GNSS stamp is used as t_imu = t_gnss + '
+              'this (e.g. 4.6 when the IMU clock runs 4.6 s ahead)', -1e4, 1e4),
+    ParamSpec('gnss.time_offset_estimate', 'apply', '-',
+              'online estimate of the offset left after gnss.time_offset (GNSS course '
+              'against IMU yaw, windowed): off, report it, or apply it when confident',
+              choices=('off', 'report', 'apply')),
+    ParamSpec('gnss.time_offset_window', 60.0, 's',
+              'length of the window of GNSS course samples the estimate uses', 10, 3600),
+    ParamSpec('gnss.time_offset_search', 10.0, 's',
+              'largest offset the estimate searches, either sign', 0.1, 100),
+    ParamSpec('gnss.time_offset_apply_sigma', 0.05, 's',
+              'apply the estimate only when its sigma is below this and its change is over '
+              '3 sigma', 1e-4, 10),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

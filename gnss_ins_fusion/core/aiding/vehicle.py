@@ -2,9 +2,14 @@
 Vehicle-motion aiding: non-holonomic constraints, ZUPT, ZARU and wheel odometry.
 
 Conventions as in `gnss_ins_fusion.core.filter.measurement` (z = predicted - measured, H on
-the error state, error = estimate - truth, phi-angle attitude error).  The vehicle frame is
-taken to be the body frame (FRD); an IMU-to-vehicle misalignment is not modelled here (rotate
-at the edge).  ``lever_arm`` arguments are points of the vehicle relative to the IMU, FRD [m].
+the error state, error = estimate - truth, phi-angle attitude error).  NHC and wheel odometry
+hold in the vehicle frame v (FRD, x along the direction of travel): a body-frame velocity is
+rotated by the mounting estimate ``nav.mat_vb`` (`gnss_ins_fusion.core.nav.state`),
+    v_p^v = C_v^b,est v_p^b,   C_v^b,est = (I - [m x]) C_v^b   ->   dv_p^v/dm = [v_p^v x],
+so a misaligned IMU no longer reads the forward speed as lateral or vertical velocity, and
+the MOUNT error states (when laid out) are observed by the constraints.  ZUPT (v^n = 0) and
+ZARU (a body rate) do not depend on the vehicle frame.  ``lever_arm`` arguments are points of
+the vehicle relative to the IMU, in the body (IMU) frame, FRD [m].
 
 Rates
     ``omega = nav.omega_ib_b`` is the compensated gyro rate of the estimate; its derivatives
@@ -108,17 +113,35 @@ def point_velocity_body(nav, lever_arm):
     return v_p, jac
 
 
-def _fill(H, rows, jac, idx, blocks=('VEL', 'ATT', 'BG', 'SG')):
+def to_vehicle(nav, vec_b, jac):
+    """
+    Rotate a body-frame vector and its Jacobian blocks into the vehicle frame.
+
+    Returns (vec_v = C_v^b vec_b, jac with every block premultiplied by C_v^b and the
+    ``'MOUNT'`` block [vec_v x] (3, 3), the derivative w.r.t. the vehicle-frame mounting
+    error m of `gnss_ins_fusion.core.nav.state`).
+    """
+    mat_vb = nav.mat_vb
+    vec_v = mat_vb @ vec_b
+    out = {k: mat_vb @ blk for k, blk in jac.items()}
+    # (I - [m x]) v = v + [v x] m
+    out['MOUNT'] = skew(vec_v)
+    return vec_v, out
+
+
+def _fill(H, rows, jac, idx, blocks=('VEL', 'ATT', 'BG', 'SG', 'MOUNT')):
     """Copy the selected rows of the Jacobian blocks into H (skipping absent slices)."""
     for name in blocks:
         sl = getattr(idx, name)
-        if sl is not None:
-            H[:, sl] = jac[name][rows, :]
+        if sl is None or name not in jac:
+            continue
+        blk = jac[name][rows, :]
+        H[:, sl] = blk[:, list(idx.mount_axes())] if name == 'MOUNT' else blk
 
 
 class NonHolonomic(Measurement):
     """
-    Non-holonomic constraint: zero lateral and vertical velocity at the contact point.
+    Non-holonomic constraint: zero lateral and vertical vehicle velocity at the contact point.
 
     Parameters
     ----------
@@ -131,8 +154,8 @@ class NonHolonomic(Measurement):
 
     Notes
     -----
-    z = (v_p^b[1], v_p^b[2]) - 0 with v_p^b = C_n^b v + omega_nb^b x l [Groves Sec. 15.4
-    motion constraints; Shin]; H blocks VEL, ATT, BG, SG.
+    z = (v_p^v[1], v_p^v[2]) - 0 with v_p^v = C_v^b (C_n^b v + omega_nb^b x l) [Groves
+    Sec. 15.4 motion constraints; Shin]; H blocks VEL, ATT, BG, SG, MOUNT.
 
     """
 
@@ -145,7 +168,7 @@ class NonHolonomic(Measurement):
 
     def model(self, nav, idx):
         """Return (z (2,), H (2, idx.dim), R (2, 2))."""
-        v_p, jac = point_velocity_body(nav, self.lever_arm)
+        v_p, jac = to_vehicle(nav, *point_velocity_body(nav, self.lever_arm))
         rows = [1, 2]
         H = np.zeros((2, idx.dim))
         _fill(H, rows, jac, idx)
@@ -224,18 +247,18 @@ class ZeroAngularRate(Measurement):
 
 class WheelOdometry(Measurement):
     """
-    Wheel odometry: forward speed at the wheel point, optionally the yaw rate.
+    Wheel odometry: vehicle-frame forward speed at the wheel point, optionally the yaw rate.
 
     Parameters
     ----------
     time : float
         Time of validity [s].
     speed : float
-        Measured forward speed along body x at the wheel point [m/s] (negative reversing).
+        Measured forward speed along vehicle x at the wheel point [m/s] (negative reversing).
     sigma_speed : float
         Its standard deviation [m/s].
     yaw_rate : float, optional
-        Measured yaw rate about body z (down), FRD: positive clockwise seen from above
+        Measured yaw rate about vehicle z (down), FRD: positive clockwise seen from above
         [rad/s].  A ROS FLU ``angular.z`` maps with a minus sign (done at the edge).
     sigma_yaw_rate : float, optional
         Its standard deviation [rad/s]; required with ``yaw_rate``.
@@ -244,10 +267,10 @@ class WheelOdometry(Measurement):
 
     Notes
     -----
-    z[0] = v_p^b[0] - speed, v_p^b = C_n^b v + omega_nb^b x l;
-    z[1] = omega_nb^b[2] - yaw_rate, omega_nb^b = omega_ib^b - C_n^b (omega_ie + omega_en)
-    (the compensated gyro z minus the Earth and transport rate components) [Groves
-    Sec. 6.3 odometry].  H blocks VEL, ATT, BG, SG.
+    z[0] = v_p^v[0] - speed, v_p^v = C_v^b (C_n^b v + omega_nb^b x l);
+    z[1] = omega_nb^v[2] - yaw_rate, omega_nb^v = C_v^b (omega_ib^b - C_n^b (omega_ie +
+    omega_en)) (the compensated gyro minus the Earth and transport rate components, about
+    the vehicle's z) [Groves Sec. 6.3 odometry].  H blocks VEL, ATT, BG, SG, MOUNT.
 
     """
 
@@ -269,7 +292,7 @@ class WheelOdometry(Measurement):
 
     def model(self, nav, idx):
         """Return (z (m,), H (m, idx.dim), R (m, m)), m = 1 or 2 (with yaw rate)."""
-        v_p, jac = point_velocity_body(nav, self.lever_arm)
+        v_p, jac = to_vehicle(nav, *point_velocity_body(nav, self.lever_arm))
         m = 1 if self.yaw_rate is None else 2
         z = np.zeros(m)
         H = np.zeros((m, idx.dim))
@@ -278,6 +301,7 @@ class WheelOdometry(Measurement):
         _fill(H[0:1], [0], jac, idx)
         if m == 2:
             omega_nb, jw, _ = body_rate_nb(nav)
+            omega_nb, jw = to_vehicle(nav, omega_nb, jw)
             z[1] = omega_nb[2] - self.yaw_rate
             _fill(H[1:2], [2], jw, idx)
             sig.append(self.sigma_yaw_rate)

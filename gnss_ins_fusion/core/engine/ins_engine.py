@@ -28,7 +28,8 @@ Timing rules
 (strapdown and covariance accumulation, `propagator`) over the ``nominal`` state
 (`nominal`), ``imu_guard`` (IMU checks), ``timeline`` (pending measurements, checkpoints,
 late-measurement replay), ``updater`` (linearisation, clock jump, integrity screening,
-update, injection), ``constraints`` (NHC, ZUPT), ``health`` (watchdog) and ``startup``.
+update, injection), ``constraints`` (NHC, ZUPT), ``health`` (watchdog), ``startup``,
+``mounting`` (IMU-to-vehicle, `mounting`) and ``time_offset`` (IMU-GNSS, `time_offset`).
 """
 
 import collections
@@ -36,9 +37,11 @@ import collections
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.constraints import Constraints
 from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
+from gnss_ins_fusion.core.engine.mounting import Mounting
 from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.engine.propagator import Propagator
 from gnss_ins_fusion.core.engine.startup import Startup
+from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields, save_fields,
                                                   Timeline)
 from gnss_ins_fusion.core.engine.updater import Updater
@@ -57,7 +60,7 @@ class InsEngine:
         self.cfg = config if config is not None else engine_config()
         c = self.cfg
         self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
-                                    clock=c.clock_states, n_isb=c.n_isb)
+                                    clock=c.clock_states, n_isb=c.n_isb, mounting=c.mount_states)
         self.kf = None
         self.initializer = Initializer(c, self.idx)
         self.counters = collections.Counter()
@@ -71,6 +74,7 @@ class InsEngine:
         self.timeline = Timeline(c)
         self.constraints = Constraints(c)
         self.health = Health(self)
+        self.mounting, self.time_offset = Mounting(self), TimeOffset(c)
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
@@ -102,6 +106,7 @@ class InsEngine:
     def initialize(self, nav, P0):
         """Start navigating from a given state and covariance (bypasses the initializer)."""
         prop = self.propagator
+        nav, P0 = self.mounting.start(nav, P0)
         self.kf = ErrorStateKalman(P0)
         t = float(nav.t)
         prop.start(Nominal(nav), t)
@@ -119,6 +124,7 @@ class InsEngine:
         """Drop the solution and start the initialization again (counted, reported)."""
         self.counters['resets'] += 1
         self.last_event = f'reset: {reason}'
+        self.mounting.keep()                    # a vehicle's mounting outlives a reset
         self.kf = None
         self.initializer = Initializer(self.cfg, self.idx)
         self.constraints.reset()
@@ -165,6 +171,7 @@ class InsEngine:
             guard.check_saturation(t, w, f)
         if not self.timeline.replaying:
             self.counters['imu'] += 1
+            self.time_offset.add_imu(t, w, f, prop.nominal.pva if self.kf else None)
         # the stationary verdict is taken once, on arrival, and logged for replays
         if _stationary is None:
             cons = self.constraints
@@ -279,6 +286,8 @@ class InsEngine:
     # ------------------------------------------------------------------ measurements
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
+        if meas.kind.startswith('gnss') and not self.timeline.replaying:
+            self.time_offset.take(meas)            # onto the IMU clock (`time_offset`)
         tm = meas.time
         t_now = self.propagator.t
         why, what = meas.check(), 'invalid'
@@ -296,6 +305,7 @@ class InsEngine:
             if len(startup) != 1 or startup[0] is not meas:
                 # raw observations start the filter through their own fixes (`GnssRaw`)
                 for m in startup:
+                    m.time_offset_applied = self.time_offset.applied   # on the IMU clock
                     self.add_measurement(m)
                 return
             self.startup.add_measurement(meas)

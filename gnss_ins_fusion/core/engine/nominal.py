@@ -3,9 +3,9 @@ The engine's nominal state: what the error state corrects, in named fields of pl
 
 `Nominal` holds the navigation solution as the strapdown step wants it (the PVA tuple laid
 out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`) with the sensor-error estimates, the lever
-arm and the receiver clock, and the closed-loop correction that removes an estimated error
-from it.  Plain floats on purpose: numpy scalars here would make every strapdown step several
-times slower.
+arm, the receiver clock and the IMU-to-vehicle mounting (``quat_vb``), and the closed-loop
+correction that removes an estimated error from it.  Plain floats on purpose: numpy scalars
+here would make every strapdown step several times slower.
 """
 
 import math
@@ -20,7 +20,8 @@ class Nominal:
     """The nominal navigation state (see the module docstring)."""
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
-                 'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp')
+                 'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
+                 'quat_vb')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -34,6 +35,7 @@ class Nominal:
         # the receiver clock state holds nothing until the first raw epoch sets it
         self.clock_known = False
         self.isb = np.array(nav.isb, dtype=float)
+        self.quat_vb = tuple(map(float, nav.quat_vb))   # body (IMU) to vehicle frame
         # the latest compensated angular rate [rad/s] and specific force [m/s^2], FRD
         self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
 
@@ -61,7 +63,8 @@ class Nominal:
                         accel_scale=np.array(self.accel_scale),
                         lever_arm=self.lever_arm.copy(), clock_bias=self.clock[0],
                         clock_drift=self.clock[1], isb=self.isb.copy(),
-                        omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp))
+                        omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp),
+                        quat_vb=np.array(self.quat_vb))
 
     def speed2(self):
         """Squared speed [m^2/s^2]."""
@@ -115,3 +118,20 @@ class Nominal:
             self.clock = (self.clock[0] - d[idx.CLK.start], self.clock[1] - d[idx.CLK.start + 1])
         if idx.ISB is not None:
             self.isb = self.isb - dx[idx.ISB]
+        if idx.MOUNT is not None:
+            self.quat_vb = _mount_corrected(self.quat_vb, dx, idx)
+
+
+def _mount_corrected(quat_vb, dx, idx):
+    """mat_vb_true = exp([m x]) mat_vb_est -> q = q(m) * q_est (as the attitude)."""
+    m = [0.0, 0.0, 0.0]
+    for k, axis in zip(range(idx.MOUNT.start, idx.MOUNT.stop), idx.mount_axes()):
+        m[axis] = float(dx[k])
+    bw, bx, by, bz = strapdown.rotvec_quat(*m)
+    qw, qx, qy, qz = quat_vb
+    q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
+         bw * qy - bx * qz + by * qw + bz * qx, bw * qz + bx * qy - by * qx + bz * qw)
+    inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if q[0] < 0.0:
+        inv = -inv
+    return (q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)

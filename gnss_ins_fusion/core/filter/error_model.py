@@ -17,7 +17,9 @@ relations, and dg = (0, 0, 2 g / (R + h) dr_D) is the height-gravity coupling.  
 from differentiating dr_N = (R_M+h) dlat, dr_E = (R_N+h) cos(lat) dlon, dr_D = -dh along
 the trajectory (derivation in the comments of `_fill_position_block`).  Biases and scale
 factors are first-order Gauss-Markov processes; the lever arm is a random constant; the
-receiver clock is a bias-drift pair.
+receiver clock is a bias-drift pair; the IMU-to-vehicle mounting error is a random constant
+with a small random walk (``mount_psd``: a mounting that settles or flexes), so its F rows
+are zero.
 """
 
 import dataclasses
@@ -38,7 +40,8 @@ class ProcessNoise:
     gyro_psd, accel_psd: white-noise spectral densities [rad^2/s], [m^2/s^3];
     *_bias_sigma, *_scale_sigma: Gauss-Markov steady-state sigmas [rad/s], [m/s^2], [-];
     *_tau: correlation times [s] (inf: random constant);
-    lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3].
+    lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3];
+    mount_psd [rad^2/s] (random walk of the mounting angles).
     """
 
     gyro_psd: float
@@ -53,9 +56,11 @@ class ProcessNoise:
     lever_arm_psd: float
     clock_bias_psd: float
     clock_drift_psd: float
+    mount_psd: float
 
     @staticmethod
-    def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0):
+    def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0,
+                  mount_psd=0.0):
         """Noise of an `ImuSpec` (datasheet units) converted to SI by `units`."""
         return ProcessNoise(
             gyro_psd=units.arw_to_si(spec.arw) ** 2,
@@ -69,7 +74,8 @@ class ProcessNoise:
             scale_tau=spec.scale_factor_corr_time,
             lever_arm_psd=lever_arm_psd,
             clock_bias_psd=clock_bias_psd,
-            clock_drift_psd=clock_drift_psd)
+            clock_drift_psd=clock_drift_psd,
+            mount_psd=mount_psd)
 
 
 def _gm_psd(sigma, tau):
@@ -257,6 +263,9 @@ def noise_rate(idx, noise):
     if idx.CLK is not None:
         q[idx.CLK.start, idx.CLK.start] = noise.clock_bias_psd
         q[idx.CLK.start + 1, idx.CLK.start + 1] = noise.clock_drift_psd
+    if idx.MOUNT is not None:
+        for k in range(idx.MOUNT.start, idx.MOUNT.stop):
+            q[k, k] = noise.mount_psd
     return q
 
 

@@ -13,8 +13,16 @@ Error state, error = estimate - truth [Shin Sec. 2.3]:
     LEVER  3  GNSS antenna lever-arm error, FRD [m]    (option ``lever_arm``)
     CLK    2  receiver clock bias [m] and drift [m/s]  (option ``clock``)
     ISB    k  inter-system biases [m], one per extra constellation (option ``n_isb``)
+    MOUNT  2|3 IMU-to-vehicle mounting error [rad], vehicle frame (option ``mounting``):
+              mat_vb_est = (I - [m x]) mat_vb, m = (0, pitch, yaw) with 2 states,
+              (roll, pitch, yaw) with 3 (`MOUNT_AXES`)
 
 Sensor model for the options: measured = (1 + s) * true + b + noise, per axis.
+
+The vehicle frame v (FRD: x along the direction of travel, z down through the floor) is where
+the vehicle constraints hold (`gnss_ins_fusion.core.aiding.vehicle`); ``mat_vb`` rotates the
+body (IMU) frame into it, ``v_v = mat_vb v_b``; its Euler angles are the IMU's roll, pitch
+and yaw in the vehicle frame.
 """
 
 import dataclasses
@@ -40,10 +48,11 @@ class StateIndex:
     LEVER: slice = None
     CLK: slice = None
     ISB: slice = None
+    MOUNT: slice = None
     dim: int = 15
 
     @staticmethod
-    def build(scale_factors=False, lever_arm=False, clock=False, n_isb=0):
+    def build(scale_factors=False, lever_arm=False, clock=False, n_isb=0, mounting=0):
         """Lay out the error state for the chosen options, in the order of the table above."""
         blocks = [('POS', 3), ('VEL', 3), ('ATT', 3), ('BG', 3), ('BA', 3)]
         if scale_factors:
@@ -56,6 +65,10 @@ class StateIndex:
             if not clock:
                 raise ValueError('inter-system bias states need the clock states')
             blocks.append(('ISB', int(n_isb)))
+        if mounting:
+            if mounting not in (2, 3):
+                raise ValueError('mounting states: 2 (pitch, yaw) or 3 (roll, pitch, yaw)')
+            blocks.append(('MOUNT', int(mounting)))
         slices = {}
         start = 0
         for name, size in blocks:
@@ -72,6 +85,22 @@ class StateIndex:
                 out += [f'{field.name}{k}' for k in range(sl.stop - sl.start)]
         return out
 
+    def mount_axes(self):
+        """Vehicle-frame axes (0 roll, 1 pitch, 2 yaw) of the MOUNT elements, () without."""
+        return MOUNT_AXES.get(0 if self.MOUNT is None else self.MOUNT.stop - self.MOUNT.start)
+
+
+# the vehicle-frame rotation axis of each mounting error element, by the number of states
+MOUNT_AXES = {0: (), 2: (1, 2), 3: (0, 1, 2)}
+
+
+def mount_vector(dx, idx):
+    """Return the mounting error (3,) in the vehicle frame from the error state (zeros without)."""
+    m = np.zeros(3)
+    if idx.MOUNT is not None:
+        m[list(idx.mount_axes())] = dx[idx.MOUNT]
+    return m
+
 
 @dataclasses.dataclass
 class NavState:
@@ -80,7 +109,9 @@ class NavState:
 
     lat, lon [rad], h [m] above the ellipsoid; vel_ned [m/s]; quat_nb [w, x, y, z] (FRD to
     NED); sensor errors in SI; lever_arm is the GNSS antenna position in the body frame (FRD)
-    relative to the IMU [m]; clock bias [m] and drift [m/s].  omega_ib_b and f_ib_b are the
+    relative to the IMU [m]; clock bias [m] and drift [m/s]; quat_vb the body (IMU) to
+    vehicle-frame mounting rotation [w, x, y, z] (identity: IMU along the vehicle axes).
+    omega_ib_b and f_ib_b are the
     latest compensated angular rate [rad/s] and specific force [m/s^2] (for lever-arm and
     constraint models).
     """
@@ -99,6 +130,8 @@ class NavState:
     clock_bias: float = 0.0
     clock_drift: float = 0.0
     isb: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    quat_vb: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     omega_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     f_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
@@ -106,6 +139,11 @@ class NavState:
     def mat_nb(self):
         """Rotation matrix FRD body to NED."""
         return quat_to_mat(self.quat_nb)
+
+    @property
+    def mat_vb(self):
+        """Rotation matrix body (IMU) to vehicle frame."""
+        return quat_to_mat(self.quat_vb)
 
     def copy(self):
         """Return a deep copy, arrays included."""
@@ -140,6 +178,10 @@ def _apply(nav, dx, idx, sign):
         out.clock_drift = nav.clock_drift + sign * dx[idx.CLK][1]
     if idx.ISB is not None:
         out.isb = nav.isb + sign * dx[idx.ISB]
+    if idx.MOUNT is not None:
+        # mat_vb_est = exp(-[m x]) mat_vb_true, as the attitude
+        out.quat_vb = quat_normalize(quat_mult(rotvec_to_quat(-sign * mount_vector(dx, idx)),
+                                               nav.quat_vb))
     return out
 
 
@@ -176,4 +218,8 @@ def error_between(nav_est, nav_true, idx):
                        nav_est.clock_drift - nav_true.clock_drift]
     if idx.ISB is not None:
         dx[idx.ISB] = nav_est.isb - nav_true.isb
+    if idx.MOUNT is not None:
+        m = quat_to_mat(nav_est.quat_vb) @ quat_to_mat(nav_true.quat_vb).T
+        mv = 0.5 * np.array([m[1, 2] - m[2, 1], m[2, 0] - m[0, 2], m[0, 1] - m[1, 0]])
+        dx[idx.MOUNT] = mv[list(idx.mount_axes())]
     return dx

@@ -1,0 +1,108 @@
+"""
+The IMU-to-vehicle mounting: its start value, its covariance, its report.
+
+The vehicle constraints (NHC, wheel odometry: `gnss_ins_fusion.core.aiding.vehicle`) hold in
+the vehicle frame v, which the mounting ``mat_vb`` relates to the body (IMU) frame.  Its
+start value is ``mount.rpy_deg`` (the IMU's roll, pitch and yaw in the vehicle frame, after
+the edge rotation ``input.imu_mount_rpy_deg``).  With ``states.mounting`` (on by default
+when NHC or wheel odometry is used) the filter estimates the residual misalignment as the
+MOUNT error states (`gnss_ins_fusion.core.nav.state`): pitch and yaw, and roll with
+``mount.estimate_roll``.
+
+Observability: at rest, the levelled IMU attitude is the vehicle's tilt plus the mounting
+tilt, which one rest cannot separate; in motion NHC sees a mounting pitch as vertical and a
+mounting yaw as lateral velocity (v_v = (u, 0, 0) gives dv_v/dm = [v_v x], rows (0, 0, -u) and
+(0, u, 0)), so both become observable at speed; the roll (a rotation about the direction of
+travel) only through the lever-arm terms in turns.
+
+An estimate outlives a reset of the engine: the next start takes it with its covariance (a
+vehicle's mounting does not change when the filter loses its position).
+"""
+
+import math
+
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler, quat_to_mat
+import numpy as np
+
+
+class Mounting:
+    """The engine's mounting estimate across starts and resets (see the module docstring)."""
+
+    def __init__(self, engine):
+        cfg = engine.cfg
+        self.engine, self.idx = engine, engine.idx
+        self.quat_vb = np.asarray(euler_to_quat(*cfg.mount_rpy), dtype=float)
+        self.sigma = np.asarray(cfg.mount_sigma, dtype=float)   # roll, pitch, yaw [rad]
+        self.cov = None         # MOUNT covariance block carried over a reset, or None
+
+    def start(self, nav, P0):
+        """
+        Return (nav, P0) with the mounting set for a start.
+
+        ``nav.quat_vb`` left at the identity takes the engine's mounting (the configured
+        one, or the estimate carried over a reset); a P0 of the layout without the MOUNT
+        states (the last block) is extended by them, and a zero MOUNT block takes the
+        initial sigmas (or the carried covariance).
+        """
+        idx = self.idx
+        if np.allclose(nav.quat_vb, (1.0, 0.0, 0.0, 0.0)):
+            nav = nav.copy()
+            nav.quat_vb = self.quat_vb.copy()
+        if idx.MOUNT is None:
+            return nav, P0
+        P0 = np.asarray(P0, dtype=float)
+        sl = idx.MOUNT
+        if P0.shape[0] == sl.start:
+            big = np.zeros((idx.dim, idx.dim))
+            big[:sl.start, :sl.start] = P0
+            P0 = big
+        if not P0[sl, sl].any():
+            P0 = P0.copy()
+            P0[sl, sl] = self.cov if self.cov is not None else np.diag(
+                self.sigma[list(idx.mount_axes())] ** 2)
+        return nav, P0
+
+    def keep(self):
+        """Carry the current estimate and its covariance over a reset (none: no-op)."""
+        eng = self.engine
+        if eng.kf is None:
+            return
+        self.quat_vb = np.asarray(eng.propagator.nominal.quat_vb, dtype=float)
+        if self.idx.MOUNT is not None:
+            self.cov = eng.kf.P[self.idx.MOUNT, self.idx.MOUNT].copy()
+
+    def report(self):
+        """
+        Return the mounting as ((roll, pitch, yaw), (their sigmas)) [rad].
+
+        The Euler angles of ``mat_vb`` (the IMU's attitude in the vehicle frame) and the
+        1-sigma of each: from the MOUNT covariance where estimated, else the configured
+        initial sigma (roll without ``mount.estimate_roll``; all three without the states,
+        where the mounting is ``mount.rpy_deg`` as given).  Before navigation, and between
+        a reset and the next start: the start value (the carried estimate).
+        """
+        eng, idx = self.engine, self.idx
+        navigating = eng.kf is not None
+        quat = np.asarray(eng.propagator.nominal.quat_vb if navigating else self.quat_vb,
+                          dtype=float)
+        rpy = tuple(float(a) for a in quat_to_euler(quat))
+        sig = self.sigma.copy()
+        cov = eng.kf.P[idx.MOUNT, idx.MOUNT] if navigating and idx.MOUNT is not None \
+            else self.cov
+        if cov is not None:
+            # the errors are small rotations about the vehicle axes; near a level mounting
+            # they are the Euler-angle errors
+            sig[list(idx.mount_axes())] = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        return rpy, tuple(float(s) for s in sig)
+
+
+def vehicle_attitude(quat_nb, quat_vb):
+    """Return mat_nv = mat_nb mat_vb^T, the vehicle frame's attitude in n."""
+    return quat_to_mat(quat_nb) @ quat_to_mat(quat_vb).T
+
+
+def deg_report(report):
+    """Return a `Mounting.report` in degrees, rounded to 1e-3, for logs and diagnostics."""
+    rpy, sig = report
+    return (tuple(round(math.degrees(a), 3) for a in rpy),
+            tuple(round(math.degrees(s), 3) for s in sig))
