@@ -287,7 +287,8 @@ class InsEngine:
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
         if meas.kind.startswith('gnss') and not self.timeline.replaying:
-            self.time_offset.take(meas)            # onto the IMU clock (`time_offset`)
+            if self.time_offset.take(meas) and self.kf is not None:   # (`time_offset`)
+                self.reset('GNSS time offset corrected')
         tm = meas.time
         t_now = self.propagator.t
         why, what = meas.check(), 'invalid'

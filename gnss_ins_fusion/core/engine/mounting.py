@@ -15,13 +15,22 @@ mounting yaw as lateral velocity (v_v = (u, 0, 0) gives dv_v/dm = [v_v x], rows 
 (0, u, 0)), so both become observable at speed; the roll (a rotation about the direction of
 travel) only through the lever-arm terms in turns.
 
+Start from a GNSS course: the course is the vehicle's heading, the IMU's heading is that plus
+the mounting yaw m (the IMU's yaw in the vehicle frame).  So the start attitude is turned by
+the mounting's yaw, and the heading error takes the mounting-yaw error with it: with
+phi_D = -d(psi) and m_z = -d(yaw_m) (the error conventions of `gnss_ins_fusion.core.nav.state`)
+    phi_D = m_z - d(chi):   var(phi_D) += var(m_z),   cov(phi_D, m_z) = var(m_z).
+A heading that is the IMU's own (``init.heading_deg``, an AHRS, gyrocompassing: ``init.
+gyrocompass: on``) is left as it is.
+
 An estimate outlives a reset of the engine: the next start takes it with its covariance (a
 vehicle's mounting does not change when the filter loses its position).
 """
 
 import math
 
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler, quat_to_mat
+from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_to_euler,
+                                               quat_to_mat)
 import numpy as np
 
 
@@ -34,6 +43,9 @@ class Mounting:
         self.quat_vb = np.asarray(euler_to_quat(*cfg.mount_rpy), dtype=float)
         self.sigma = np.asarray(cfg.mount_sigma, dtype=float)   # roll, pitch, yaw [rad]
         self.cov = None         # MOUNT covariance block carried over a reset, or None
+        # the start heading is a GNSS course (see the module docstring)
+        self.course_start = (cfg.heading is None and not cfg.ahrs_enable
+                             and cfg.gyrocompass != 'on')
 
     def start(self, nav, P0):
         """
@@ -45,9 +57,14 @@ class Mounting:
         initial sigmas (or the carried covariance).
         """
         idx = self.idx
+        yaw_m = 0.0
         if np.allclose(nav.quat_vb, (1.0, 0.0, 0.0, 0.0)):
             nav = nav.copy()
             nav.quat_vb = self.quat_vb.copy()
+            if self.course_start:
+                # the IMU's heading is the vehicle's (the course) plus the mounting yaw
+                yaw_m = float(quat_to_euler(nav.quat_vb)[2])
+                nav.quat_nb = quat_mult(euler_to_quat(0.0, 0.0, yaw_m), nav.quat_nb)
         if idx.MOUNT is None:
             return nav, P0
         P0 = np.asarray(P0, dtype=float)
@@ -60,6 +77,11 @@ class Mounting:
             P0 = P0.copy()
             P0[sl, sl] = self.cov if self.cov is not None else np.diag(
                 self.sigma[list(idx.mount_axes())] ** 2)
+            if self.course_start:
+                # phi_D = m_z - d(chi): the heading inherits the mounting-yaw uncertainty
+                k, d = sl.start + idx.mount_axes().index(2), idx.ATT.start + 2
+                P0[d, d] += P0[k, k]
+                P0[d, k] = P0[k, d] = P0[k, k]
         return nav, P0
 
     def keep(self):

@@ -20,11 +20,13 @@ Online estimate (windowed course-yaw correlation)
     comes from turns: a straight drive gives a large sigma).  ``quality`` is the smallest
     J(tau) at least 1 s away from the minimum divided by J_min (1: no distinct peak).
 
-Applying it (``gnss.time_offset_estimate: apply``): when the sigma is below
-``gnss.time_offset_apply_sigma``, the quality at least `MIN_QUALITY` and the estimate more
-than 3 sigma and twice that sigma threshold (0.1 s by default) from zero, the offset in force
-moves by the estimate (the course samples held are moved with it) and the estimate starts
-again from the new offset.  ``report`` only reports it; ``off`` neither estimates nor
+Applying it (``gnss.time_offset_estimate: apply``): when two successive solutions (5 s apart)
+agree within 2 sigma and each has its sigma below ``gnss.time_offset_apply_sigma``, a quality
+of at least `MIN_QUALITY`, `MIN_APPLY_SAMPLES` course samples and an estimate more than 4 sigma
+and twice that sigma threshold (0.1 s by default) from zero, the offset in force moves by the
+estimate (the course samples held are moved with it) and the estimate starts
+again from the new offset; a navigating engine then starts again (`TimeOffset.take`).
+``report`` only reports it; ``off`` neither estimates nor
 reports.  With the lever-arm states (``states.lever_arm``) the estimate is only reported:
 a forward antenna lever arm l_x turns the antenna's course by w_z l_x / u, which at a steady
 speed u reads exactly as an offset l_x / u (the configured lever arm is taken out of the
@@ -45,6 +47,7 @@ CAP = math.radians(20.0)           # residuals capped here in J (reversing, skid
 GRID_STEP = 0.05           # [s]
 MIN_SAMPLES = 20
 MIN_QUALITY = 2.0
+MIN_APPLY_SAMPLES = 40
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions
 LOWPASS_TAU = 1.0          # [s] low-pass of the specific force for the down direction
 
@@ -88,9 +91,18 @@ class TimeOffset:
             meas.time_offset_applied = self.applied
 
     def take(self, meas):
-        """Move a GNSS measurement onto the IMU clock and take its course into the estimate."""
+        """
+        Move a GNSS measurement onto the IMU clock and take its course into the estimate.
+
+        Returns True when the estimate moved the offset in force (the engine then starts
+        again: its solution was built on fixes that far off in time, or without those it
+        dropped as too late; keeping it cost more than the few seconds of a new start, in
+        simulation 0.40 m against 0.31 m of RMSE after a 0.3 s correction).
+        """
         self.correct(meas)
+        before = self.applied
         self.add_gnss(meas)
+        return self.applied != before
 
     def add_imu(self, t, w, f, pva=None):
         """
@@ -206,15 +218,22 @@ class TimeOffset:
         s2 = j_min / max(n - 3, 1)
         info = float(np.sum(w * r * r))
         sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
-        self.estimate = (float(tau), sigma, quality, n)
-        if (self.mode == 'apply' and sigma < self.apply_sigma and quality >= MIN_QUALITY
-                and abs(tau) > max(3.0 * sigma, 2.0 * self.apply_sigma)):
+        previous, self.estimate = self.estimate, (float(tau), sigma, quality, n)
+        if (self.mode == 'apply' and self._confident(self.estimate)
+                and previous is not None and self._confident(previous)
+                and abs(previous[0] - tau) < 2.0 * sigma):
             self.applied = float(self.applied + tau)
             self.n_applied += 1
             self.course = [(t + tau, x, v, k) for t, x, v, k in self.course]
             self.t_solve = self.course[-1][0] + SOLVE_EVERY
             self.estimate = (0.0, sigma, quality, n)
         return self.estimate
+
+    def _confident(self, estimate):
+        """Return True for an estimate to apply (see the module docstring)."""
+        tau, sigma, quality, n = estimate
+        return (sigma < self.apply_sigma and quality >= MIN_QUALITY and n >= MIN_APPLY_SAMPLES
+                and abs(tau) > max(4.0 * sigma, 2.0 * self.apply_sigma))
 
     @staticmethod
     def _fit(y, tk, w):
