@@ -19,7 +19,8 @@ def _truth(seed=0):
         quat_nb=euler_to_quat(deg(-4.0), deg(7.0), deg(-60.0)),
         gyro_bias=rng.normal(0, 1e-3, 3), accel_bias=rng.normal(0, 0.05, 3),
         gyro_scale=rng.normal(0, 3e-3, 3), accel_scale=rng.normal(0, 3e-3, 3),
-        lever_arm=np.array([0.5, 0.1, -1.0]))
+        lever_arm=np.array([0.5, 0.1, -1.0]),
+        quat_vb=euler_to_quat(deg(2.0), deg(-10.0), deg(5.0)))    # a tilted, yawed IMU
     omega_true = np.array([-0.2, 0.25, 0.6])
     raw = (1.0 + nav.gyro_scale) * omega_true + nav.gyro_bias
     nav.omega_ib_b = rate_est(nav, raw)
@@ -128,6 +129,26 @@ def test_jacobian_finite_difference(make, name):
         assert np.abs(H[:, idx.BG]).max() > 0.3
         if idx.SG is not None:
             assert np.abs(H[:, idx.SG]).max() > 0.05
+    if idx.MOUNT is not None and not isinstance(meas, (ZeroVelocity, ZeroAngularRate)):
+        # the vehicle-frame constraints see the mounting (at 11 m/s: about the speed)
+        assert np.abs(H[:, idx.MOUNT]).max() > 1.0
+
+
+def test_vehicle_frame_removes_a_known_mounting():
+    """An IMU yawed 5 deg and pitched 10 deg on a car driving straight: NHC reads zero."""
+    mount = euler_to_quat(0.0, deg(10.0), deg(5.0))          # IMU attitude in the vehicle
+    nav = _level(0.0, [12.0, 0.0, 0.0])                      # the vehicle heads north
+    nav.quat_nb = euler_to_quat(0.0, deg(10.0), deg(5.0))    # so the IMU is pitched, yawed
+    _set_rate_nb(nav, [0.0, 0.0, 0.0])
+    z_raw, _, _ = NonHolonomic(0.0, 0.1, 0.1).model(nav, StateIndex.build())
+    assert abs(z_raw[0]) > 1.0 and abs(z_raw[1]) > 2.0      # the body frame fights it
+    nav.quat_vb = mount
+    z, H, _ = NonHolonomic(0.0, 0.1, 0.1).model(nav, StateIndex.build(mounting=2))
+    np.testing.assert_allclose(z, [0.0, 0.0], atol=1e-12)
+    # dz/dm = rows 1, 2 of [v_v x] with v_v = (12, 0, 0): lateral <- yaw, vertical <- pitch
+    np.testing.assert_allclose(H[:, 15:17], [[0.0, -12.0], [12.0, 0.0]], atol=1e-12)
+    odo = WheelOdometry(0.0, 12.0, 0.1)
+    np.testing.assert_allclose(odo.model(nav, StateIndex.build())[0], [0.0], atol=1e-12)
 
 
 def test_nhc_zero_lever_arm_fast_path():

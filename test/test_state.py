@@ -17,6 +17,8 @@ OPTIONS = [
     {'clock': True},
     {'clock': True, 'n_isb': 2},
     {'scale_factors': True, 'lever_arm': True, 'clock': True, 'n_isb': 3},
+    {'mounting': 2},
+    {'scale_factors': True, 'lever_arm': True, 'clock': True, 'n_isb': 1, 'mounting': 3},
 ]
 
 
@@ -28,7 +30,8 @@ def _nav(rng, n_isb=0):
         gyro_bias=rng.normal(0.0, 1e-4, 3), accel_bias=rng.normal(0.0, 1e-2, 3),
         gyro_scale=rng.normal(0.0, 1e-3, 3), accel_scale=rng.normal(0.0, 1e-3, 3),
         lever_arm=rng.normal(0.0, 1.0, 3), clock_bias=rng.normal(0.0, 100.0),
-        clock_drift=rng.normal(0.0, 1.0), isb=rng.normal(0.0, 10.0, n_isb))
+        clock_drift=rng.normal(0.0, 1.0), isb=rng.normal(0.0, 10.0, n_isb),
+        quat_vb=euler_to_quat(*rng.normal(0.0, 0.2, 3)))
 
 
 def _dx(rng, idx):
@@ -48,6 +51,8 @@ def _dx(rng, idx):
         dx[idx.CLK] = rng.normal(0.0, [30.0, 0.3])
     if idx.ISB is not None:
         dx[idx.ISB] = rng.normal(0.0, 3.0, idx.ISB.stop - idx.ISB.start)
+    if idx.MOUNT is not None:
+        dx[idx.MOUNT] = rng.normal(0.0, 1e-5, idx.MOUNT.stop - idx.MOUNT.start)
     return dx
 
 
@@ -72,6 +77,29 @@ def test_layout_21_24_26():
     assert idx.dim == 20 and idx.LEVER == slice(15, 18) and idx.CLK == slice(18, 20)
     idx = StateIndex.build(clock=True, n_isb=2)
     assert idx.dim == 19 and idx.CLK == slice(15, 17) and idx.ISB == slice(17, 19)
+
+
+def test_layout_mounting():
+    idx = StateIndex.build(mounting=2)
+    assert idx.dim == 17 and idx.MOUNT == slice(15, 17) and idx.mount_axes() == (1, 2)
+    idx = StateIndex.build(scale_factors=True, clock=True, mounting=3)
+    assert idx.dim == 26 and idx.MOUNT == slice(23, 26) and idx.mount_axes() == (0, 1, 2)
+    assert idx.names()[-3:] == ['MOUNT0', 'MOUNT1', 'MOUNT2']
+    assert StateIndex.build().mount_axes() == ()
+    with pytest.raises(ValueError):
+        StateIndex.build(mounting=1)
+
+
+def test_mount_error_convention():
+    """mat_vb_est = (I - [m x]) mat_vb: a positive yaw element turns the estimate back."""
+    idx = StateIndex.build(mounting=2)
+    nav = NavState(t=0.0, lat=0.5, lon=0.1, h=0.0, vel_ned=np.zeros(3),
+                   quat_nb=euler_to_quat(0.0, 0.0, 0.0), quat_vb=euler_to_quat(0.0, 0.1, 0.05))
+    dx = np.zeros(idx.dim)
+    dx[idx.MOUNT] = [0.0, 1e-3]            # (pitch, yaw) about the vehicle y and z
+    est = perturb(nav, dx, idx)
+    want = (np.eye(3) - skew([0.0, 0.0, 1e-3])) @ quat_to_mat(nav.quat_vb)
+    np.testing.assert_allclose(quat_to_mat(est.quat_vb), want, atol=1e-6)
 
 
 def test_isb_needs_clock():
@@ -104,7 +132,8 @@ def test_perturb_then_error_between_recovers_dx(opts):
         got = error_between(est, nav, idx)
         # relative to each block's size (a tiny component of a block only keeps the block's
         # absolute rounding)
-        for name in ('POS', 'VEL', 'ATT', 'BG', 'BA', 'SG', 'SA', 'LEVER', 'CLK', 'ISB'):
+        for name in ('POS', 'VEL', 'ATT', 'BG', 'BA', 'SG', 'SA', 'LEVER', 'CLK', 'ISB',
+                     'MOUNT'):
             sl = getattr(idx, name)
             if sl is not None:
                 scale = np.max(np.abs(dx[sl]))
@@ -129,6 +158,8 @@ def test_correct_undoes_perturb(opts):
         assert back.h == pytest.approx(nav.h, abs=1e-9)
         np.testing.assert_allclose(back.vel_ned, nav.vel_ned, atol=1e-13)
         np.testing.assert_allclose(quat_to_mat(back.quat_nb), quat_to_mat(nav.quat_nb),
+                                   atol=1e-14)
+        np.testing.assert_allclose(quat_to_mat(back.quat_vb), quat_to_mat(nav.quat_vb),
                                    atol=1e-14)
         for name in ('gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale', 'lever_arm',
                      'isb'):

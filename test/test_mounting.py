@@ -1,0 +1,146 @@
+"""IMU-to-vehicle mounting: a tilted or yawed IMU does as well as a straight one."""
+
+import copy
+
+from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat, quat_to_euler
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.state import correct, NavState
+from gnss_ins_fusion.sim.experiment import gnss_measurements
+from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
+from gnss_ins_fusion.sim.scenarios import car_drive
+import numpy as np
+import pytest
+
+DURATION = 150.0
+OUTAGE = (90.0, 120.0)
+LAND = {'imu.grade': 'industrial', 'nhc.enable': True, 'zupt.enable': True}
+
+
+@pytest.fixture(scope='module')
+def drive():
+    truth = car_drive(duration=DURATION, rate=50.0)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1,
+                                           outages=(OUTAGE,)), seed=11)
+    imu = simulate_imu(truth, preset('industrial'), seed=3)
+    return truth, imu, gnss_measurements(gnss), {}
+
+
+def run_mounted(drive, rpy_deg, params=None):
+    """
+    Run the engine on the drive with the IMU mounted at ``rpy_deg`` in the vehicle.
+
+    The simulated samples are the vehicle's; the IMU's are w_b = C_b^v w_v (and the same for
+    the specific force), with C_v^b the IMU's attitude in the vehicle frame.  The truth
+    (the vehicle's position) is unchanged: the IMU sits at the vehicle's reference point.
+    """
+    truth, imu, meas, cache = drive
+    key = repr((rpy_deg, sorted((params or {}).items())))
+    if key not in cache:
+        mat_vb = euler_to_mat(*np.radians(rpy_deg))
+        # row vectors: (C_b^v w)^T = w^T C_v^b
+        gyro, accel = imu.gyro @ mat_vb, imu.accel @ mat_vb
+        eng = InsEngine(engine_config(dict(LAND, **(params or {}))))
+        sol = runner.run(eng, imu.t, gyro, accel, copy.deepcopy(meas), interval=0.1)
+        met = evaluation.evaluate(sol, truth, outages=(OUTAGE,), t_start=sol.t[0] + 30.0)
+        cache[key] = (eng, met)
+    return cache[key]
+
+
+@pytest.mark.parametrize('rpy', [(0.0, 10.0, 0.0), (0.0, 0.0, 5.0)], ids=['tilted', 'yawed'])
+def test_misaligned_imu_does_as_well_as_a_straight_one(drive, rpy):
+    _, straight = run_mounted(drive, (0.0, 0.0, 0.0))
+    eng, met = run_mounted(drive, rpy)
+    # measured: straight 0.362 m / 1.02 m, tilted 0.362 / 1.02, yawed 0.338 / 0.83
+    assert met.horiz_rmse_m < 1.1 * straight.horiz_rmse_m
+    assert met.outage_drift_max_m < 1.3 * straight.outage_drift_max_m + 0.3
+    # and the estimate finds the mounting, with an honest sigma
+    (roll, pitch, yaw), sig = eng.mounting.report()
+    got = np.degrees([pitch, yaw])
+    sig = np.degrees(sig[1:])
+    assert np.all(np.abs(got - rpy[1:]) < np.maximum(3.0 * sig, 0.1)), (got, sig)
+    assert np.all(sig < 0.5)
+    assert eng.counters['nhc_rejected'] == 0
+
+
+def test_without_mount_states_nhc_fights_the_mounting(drive):
+    """The same yawed (and tilted) IMU with the mounting taken as straight: NHC rejections."""
+    _, straight = run_mounted(drive, (0.0, 0.0, 0.0))
+    eng_on, on = run_mounted(drive, (0.0, 0.0, 5.0))
+    eng_off, off = run_mounted(drive, (0.0, 0.0, 5.0), {'states.mounting': False})
+    # measured: 0 rejections with the states, 131 without; RMSE 0.34 m against 42 m
+    assert eng_on.counters['nhc_rejected'] == 0
+    assert eng_off.counters['nhc_rejected'] > 50
+    assert off.horiz_rmse_m > 5.0 * on.horiz_rmse_m
+    eng_tilt, tilt = run_mounted(drive, (0.0, 10.0, 0.0), {'states.mounting': False})
+    # measured: 945 of 1324 NHC updates rejected, outage drift 2.9 m against 1.0 m
+    assert eng_tilt.counters['nhc_rejected'] > 0.5 * eng_tilt.counters['nhc_accepted']
+    assert tilt.outage_drift_max_m > 2.0 * straight.outage_drift_max_m
+
+
+def test_known_mounting_needs_no_estimate(drive):
+    """mount.rpy_deg given, states off: the constraints use it, no rejection."""
+    eng, met = run_mounted(drive, (0.0, 0.0, 5.0),
+                           {'states.mounting': False, 'mount.rpy_deg': [0.0, 0.0, 5.0]})
+    _, straight = run_mounted(drive, (0.0, 0.0, 0.0))
+    assert eng.counters['nhc_rejected'] == 0
+    assert met.horiz_rmse_m < 1.2 * straight.horiz_rmse_m
+    rpy, _ = eng.mounting.report()
+    assert np.degrees(rpy[2]) == pytest.approx(5.0, abs=1e-9)
+
+
+def test_mount_states_only_for_ground_vehicle_aiding():
+    assert InsEngine(engine_config({})).idx.MOUNT is None
+    assert InsEngine(engine_config({'nhc.enable': True})).idx.MOUNT == slice(15, 17)
+    assert InsEngine(engine_config({'input.use_wheel_odom': True})).idx.MOUNT is not None
+    idx = InsEngine(engine_config({'nhc.enable': True, 'mount.estimate_roll': True})).idx
+    assert idx.mount_axes() == (0, 1, 2)
+    assert InsEngine(engine_config({'nhc.enable': True,
+                                    'states.mounting': False})).idx.MOUNT is None
+
+
+def test_start_and_injection_with_mount_states():
+    """P0 without MOUNT is extended; the float injection equals `state.correct`."""
+    eng = InsEngine(engine_config({'nhc.enable': True, 'mount.estimate_roll': True,
+                                   'mount.rpy_deg': [1.0, -2.0, 3.0],
+                                   'init.heading_deg': 10.0}))
+    nav = NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([10.0, -3.0, 0.2]),
+                   quat_nb=euler_to_quat(0.05, -0.1, 2.0))
+    eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
+    eng.initialize(nav, np.eye(15))
+    P = eng.kf.P
+    assert P.shape == (18, 18)
+    np.testing.assert_allclose(np.sqrt(np.diag(P)[15:]), np.radians([2.0, 5.0, 5.0]))
+    start = eng.nav_state()
+    # a configured heading is the IMU's own: not turned by the mounting yaw
+    np.testing.assert_allclose(start.quat_nb, nav.quat_nb)
+    np.testing.assert_allclose(np.degrees(eng.mounting.report()[0]), [1.0, -2.0, 3.0])
+    dx = np.random.default_rng(0).normal(size=eng.idx.dim) * 1e-3
+    eng.propagator.nominal.inject(dx, eng.idx)
+    np.testing.assert_allclose(eng.nav_state().quat_vb,
+                               correct(start, dx, eng.idx).quat_vb, rtol=1e-12, atol=1e-15)
+    # a reset keeps the estimate and its covariance for the next start
+    eng.reset('test')
+    assert eng.mounting.cov.shape == (3, 3)
+    np.testing.assert_allclose(eng.mounting.report()[0],
+                               quat_to_euler(correct(start, dx, eng.idx).quat_vb), atol=1e-12)
+
+
+def test_course_start_heading_takes_the_mounting_yaw():
+    """A start from a GNSS course: IMU heading = course + mounting yaw, correlated P0."""
+    eng = InsEngine(engine_config({'nhc.enable': True, 'mount.rpy_deg': [0.0, 0.0, 4.0]}))
+    nav = NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([10.0, 0.0, 0.0]),
+                   quat_nb=euler_to_quat(0.0, 0.0, 0.0))          # the course: north
+    P0 = np.zeros((17, 17))
+    P0[:15, :15] = np.eye(15) * 1e-4
+    eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
+    eng.initialize(nav, P0)
+    assert np.degrees(quat_to_euler(eng.nav_state().quat_nb)[2]) == pytest.approx(4.0)
+    P = eng.kf.P
+    var_m = np.radians(5.0) ** 2
+    assert P[8, 8] == pytest.approx(1e-4 + var_m)
+    assert P[8, 16] == pytest.approx(var_m)
