@@ -6,7 +6,9 @@ from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
-from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat, quat_to_euler
+from gnss_ins_fusion.core.engine.mounting import vehicle_attitude
+from gnss_ins_fusion.core.nav.attitude import (euler_to_mat, euler_to_quat, mat_to_quat,
+                                               quat_to_euler)
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import correct, NavState
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -144,3 +146,11 @@ def test_course_start_heading_takes_the_mounting_yaw():
     var_m = np.radians(5.0) ** 2
     assert P[8, 8] == pytest.approx(1e-4 + var_m)
     assert P[8, 16] == pytest.approx(var_m)
+
+
+def test_vehicle_attitude_removes_the_mounting():
+    mat_nv = euler_to_mat(0.02, -0.03, 1.2)                     # the vehicle in n
+    mat_vb = euler_to_mat(0.0, np.radians(10.0), np.radians(5.0))
+    quat_nb = mat_to_quat(mat_nv @ mat_vb)                      # the IMU in n
+    np.testing.assert_allclose(vehicle_attitude(quat_nb, mat_to_quat(mat_vb)), mat_nv,
+                               atol=1e-12)

@@ -9,6 +9,7 @@ from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.msgs.health import engine_status
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
@@ -103,3 +104,15 @@ def test_straight_drive_gives_no_confident_estimate():
     est, sigma, _ = tof.report()
     assert tof.n_applied == 0
     assert not sigma < 0.5
+
+
+def test_reported_in_diagnostics_and_summary(drive):
+    eng, _ = run(drive, 4.6)
+    _, _, values = engine_status(eng, eng.time, last_fix_time=eng.time)
+    assert float(values['gnss_time_offset_s']) == pytest.approx(4.6, abs=0.1)
+    assert values['gnss_time_offset_source'] == 'applied'
+    assert values['mount_estimated'] == 'yes'
+    assert len(values['mount_rpy_deg'].split()) == 3
+    doc = eng.time_offset.summary()
+    assert doc['corrections'] == 1 and doc['in_force_s'] == pytest.approx(4.6, abs=0.1)
+    assert eng.mounting.summary()['estimated'] is True

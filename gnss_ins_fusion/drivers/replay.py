@@ -103,6 +103,7 @@ class ReplayResult:
     outages: tuple = ()          # GNSS outage windows detected in the fixes [s]
     distance_m: float = 0.0      # horizontal distance travelled, from 0.1 s outputs
     largest_step_m: float = None  # the largest horizontal step between 0.1 s outputs
+    calibration: dict = None     # the engine's mounting and time-offset reports
 
 
 class _Track:
@@ -299,7 +300,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         imu_samples_per_second=(inputs.get(topics.imu, 0) / elapsed if elapsed > 0
                                 else float('nan')),
         datum=datum, fixes=tuple(np.array(v) for v in fix_pos), truth=tr, outages=outages,
-        distance_m=track.distance, largest_step_m=track.largest)
+        distance_m=track.distance, largest_step_m=track.largest,
+        calibration={'mounting': engine.mounting.summary(),
+                     'time_offset': engine.time_offset.summary()})
 
 
 def summary(result):
@@ -308,6 +311,7 @@ def summary(result):
            'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
            'messages_written': result.messages_written, 'counters': result.counters,
            'rejected_inputs': result.rejected_inputs}
+    out.update(result.calibration or {})
     if result.largest_step_m is not None:
         out['distance_travelled_m'] = result.distance_m
         out['largest_output_step_m'] = result.largest_step_m

@@ -42,6 +42,9 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     values['gnss_fix_age_s'] = 'never' if age is None else f'{age:.2f}'
     if engine.kf is not None and (age is None or age > max_fix_age) and level == OK:
         level, message = WARN, 'no recent GNSS fix (dead reckoning)'
+    for part in ('mounting', 'time_offset'):
+        # IMU-to-vehicle mounting and IMU-GNSS time offset (`core.engine.mounting`, `.time_offset`)
+        values.update(getattr(engine, part).values() if hasattr(engine, part) else {})
     for key in sorted(c):
         values[key] = str(c[key])
     for key, n in sorted((input_counts or {}).items()):

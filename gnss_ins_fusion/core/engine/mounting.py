@@ -117,14 +117,21 @@ class Mounting:
             sig[list(idx.mount_axes())] = np.sqrt(np.maximum(np.diag(cov), 0.0))
         return rpy, tuple(float(s) for s in sig)
 
+    def summary(self):
+        """Return the report in degrees as a JSON-ready dict (the replay report)."""
+        rpy, sig = self.report()
+        return {'rpy_deg': [math.degrees(a) for a in rpy],
+                'sigma_deg': [math.degrees(s) for s in sig],
+                'estimated': self.idx.MOUNT is not None}
+
+    def values(self):
+        """Return the report for /diagnostics: strings by key, angles in degrees."""
+        d = self.summary()
+        return {'mount_rpy_deg': ' '.join(f'{a:.2f}' for a in d['rpy_deg']),
+                'mount_sigma_deg': ' '.join(f'{s:.2f}' for s in d['sigma_deg']),
+                'mount_estimated': 'yes' if d['estimated'] else 'no'}
+
 
 def vehicle_attitude(quat_nb, quat_vb):
     """Return mat_nv = mat_nb mat_vb^T, the vehicle frame's attitude in n."""
     return quat_to_mat(quat_nb) @ quat_to_mat(quat_vb).T
-
-
-def deg_report(report):
-    """Return a `Mounting.report` in degrees, rounded to 1e-3, for logs and diagnostics."""
-    rpy, sig = report
-    return (tuple(round(math.degrees(a), 3) for a in rpy),
-            tuple(round(math.degrees(s), 3) for s in sig))

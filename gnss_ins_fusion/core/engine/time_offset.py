@@ -114,6 +114,8 @@ class TimeOffset:
         of a forward speed (the latest GNSS speed): left in, its tilt, lagging the turn, read
         as a delay of some 0.05 s.
         """
+        if self.mode == 'off':
+            return
         d = self.down
         if self.t_last is not None and t < self.t_last:
             # the clock went back: the history no longer matches the stamps
@@ -274,3 +276,19 @@ class TimeOffset:
             return self.applied, math.nan, 'applied' if self.n_applied else 'configured'
         tau, sigma = self.estimate[0], self.estimate[1]
         return self.applied + tau, sigma, 'applied' if self.n_applied else 'estimated'
+
+    def summary(self):
+        """Return the report as a JSON-ready dict (the replay report), NaN as None."""
+        est, sigma, source = self.report()
+        q = None if self.estimate is None else self.estimate[2]
+        return {'estimate_s': est, 'sigma_s': None if math.isnan(sigma) else sigma,
+                'source': source, 'in_force_s': self.applied, 'peak_quality': q,
+                'corrections': self.n_applied}
+
+    def values(self):
+        """Return the report for /diagnostics: strings by key."""
+        est, sigma, source = self.report()
+        return {'gnss_time_offset_s': f'{est:.3f}',
+                'gnss_time_offset_sigma_s': 'unknown' if math.isnan(sigma) else f'{sigma:.3f}',
+                'gnss_time_offset_source': source,
+                'gnss_time_offset_in_force_s': f'{self.applied:.3f}'}
