@@ -9,10 +9,12 @@ the engine uses it.
 Online estimate (windowed course-yaw correlation)
     The GNSS course chi(t) = atan2(v_E, v_N) of a moving vehicle follows its heading, so
         chi(t_k) = psi(t_k + tau) + c + b (t_k - t_mean) + e_k
-    with psi the heading integrated from the IMU's rate about the down direction (the
-    low-passed specific force gives it, so no navigation solution is needed), c the unknown
+    with psi the heading integrated from the IMU's rate about the down direction (from the
+    navigation attitude, or before navigation from the low-passed specific force: no
+    solution is needed), c the unknown
     heading and mounting yaw, b the gyro bias about the vertical, and tau the offset left
-    after the one in force.  For each candidate tau on a grid over +-``search`` the constant
+    after the one in force (course samples at most every `MIN_COURSE_INTERVAL`).  For each
+    candidate tau on a grid over +-``search`` (coarse, then fine around its minimum) the constant
     and the slope are removed by weighted least squares and the (capped: reversing, slip)
     residual cost J(tau) is evaluated; the minimum is refined by a parabola.  Its sigma is
     the Gauss-Newton one, sigma_tau^2 = s^2 / sum w_k r_k^2, with s^2 = J_min / (N - 3) and
@@ -44,7 +46,9 @@ MIN_SPEED = 0.5            # [m/s] course samples only above this speed
 MAX_COURSE_SIGMA = math.radians(5.0)
 MODEL_SIGMA = math.radians(1.0)    # course-to-heading model error (slip, vibration)
 CAP = math.radians(20.0)           # residuals capped here in J (reversing, skids)
-GRID_STEP = 0.05           # [s]
+COARSE_STEP = 0.25         # [s] the grid over +-search
+GRID_STEP = 0.05           # [s] the fine grid around the coarse minimum
+MIN_COURSE_INTERVAL = 0.5  # [s] course samples kept at most at 2 Hz (the cost of a solution)
 MIN_SAMPLES = 20
 MIN_QUALITY = 2.0
 MIN_APPLY_SAMPLES = 40
@@ -165,7 +169,8 @@ class TimeOffset:
         cov = meas.cov_ned
         var = (ve * ve * cov[0, 0] + vn * vn * cov[1, 1] - 2.0 * vn * ve * cov[0, 1]) / (
             sp2 * sp2)
-        if not var < MAX_COURSE_SIGMA ** 2:
+        if not var < MAX_COURSE_SIGMA ** 2 or (
+                self.course and 0.0 <= meas.time - self.course[-1][0] < MIN_COURSE_INTERVAL):
             return
         lever = getattr(meas, 'lever_arm', None)
         lever_x = self.lever_x if lever is None else float(lever[0])
@@ -199,9 +204,13 @@ class TimeOffset:
             return None
         tk, chi = c[:, 0], c[:, 1]
         w = 1.0 / (c[:, 2] + MODEL_SIGMA ** 2)
-        taus = np.arange(-self.search, self.search + 0.5 * GRID_STEP, GRID_STEP)
         rate_t, rate = ht[1:], np.diff(hp) / np.diff(ht)
         args = (tk, chi, w, c[:, 3], ht, hp, rate_t, rate)
+        # coarse grid, then a fine one around its minimum, then a parabola
+        coarse = np.arange(-self.search, self.search + 0.5 * COARSE_STEP, COARSE_STEP)
+        cost_coarse = self._cost(coarse, *args)
+        t0 = coarse[int(np.argmin(cost_coarse))]
+        taus = t0 + np.arange(-6, 7) * GRID_STEP
         cost = self._cost(taus, *args)
         j = int(np.argmin(cost))
         tau = float(taus[j])
@@ -211,8 +220,8 @@ class TimeOffset:
             if den > 0.0:
                 tau += 0.5 * GRID_STEP * (c0 - c2) / den
         j_min = float(self._cost(np.array([tau]), *args)[0])
-        far = np.abs(taus - tau) >= 1.0
-        quality = float(cost[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
+        far = np.abs(coarse - tau) >= 1.0
+        quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
         # Gauss-Newton sigma: the yaw rate at the samples, constant and slope removed
         rate_k = np.interp(tk + tau, rate_t, rate)
         r = rate_k - self._fit(rate_k[None, :], tk, w)[0]
