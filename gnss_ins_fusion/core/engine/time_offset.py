@@ -159,16 +159,16 @@ class TimeOffset:
         if self.mode == 'off':
             return
         vel = getattr(meas, 'vel_ned', None)
-        if vel is None or not math.isfinite(meas.time):
-            return
+        if vel is None or meas.check():
+            return          # no velocity, or one the engine drops (counted there)
         vn, ve = float(vel[0]), float(vel[1])
         sp2 = vn * vn + ve * ve
         self.speed = math.sqrt(sp2) if sp2 < 1e4 else 0.0
         if not sp2 > MIN_SPEED ** 2:
             return
         cov = meas.cov_ned
-        var = (ve * ve * cov[0, 0] + vn * vn * cov[1, 1] - 2.0 * vn * ve * cov[0, 1]) / (
-            sp2 * sp2)
+        c_nn, c_ee, c_ne = float(cov[0, 0]), float(cov[1, 1]), float(cov[0, 1])
+        var = (ve * ve * c_nn + vn * vn * c_ee - 2.0 * vn * ve * c_ne) / (sp2 * sp2)
         if not var < MAX_COURSE_SIGMA ** 2 or (
                 self.course and 0.0 <= meas.time - self.course[-1][0] < MIN_COURSE_INTERVAL):
             return
