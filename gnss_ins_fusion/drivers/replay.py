@@ -115,6 +115,7 @@ class ReplayResult:
     final_health: tuple = ('ERROR', 'not run')  # the /diagnostics level name and message
     never_navigated: str = None  # why there is no solution (None: it navigated)
     position_accuracy: dict = None  # `bag_eval.position_accuracy` + 'truth' (with truth)
+    calibration: dict = None     # the engine's mounting and time-offset reports
 
 
 class _Track:
@@ -328,7 +329,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         final_health=replay_report.final_status(engine, last_fix, inputs),
         never_navigated=None if navigated else replay_report.never_navigated(
             engine, topics, while_aligning),
-        position_accuracy=accuracy)
+        position_accuracy=accuracy,
+        calibration={'mounting': engine.mounting.summary(),
+                     'time_offset': engine.time_offset.summary()})
 
 
 def summary(result):
@@ -343,6 +346,7 @@ def summary(result):
            'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
            'messages_written': result.messages_written, 'counters': result.counters,
            'rejected_inputs': result.rejected_inputs}
+    out.update(result.calibration or {})
     if result.largest_step_m is not None:
         out['distance_travelled_m'] = result.distance_m
         out['largest_output_step_m'] = result.largest_step_m
