@@ -78,7 +78,10 @@ def test_without_mount_states_nhc_fights_the_mounting(drive):
     assert eng_on.counters['nhc_rejected'] == 0
     assert eng_off.counters['nhc_rejected'] > 50
     assert off.horiz_rmse_m > 5.0 * on.horiz_rmse_m
-    eng_tilt, tilt = run_mounted(drive, (0.0, 10.0, 0.0), {'states.mounting': False})
+    # adaptation off: inflating Q rescues the tilted run (0.46 m drift) by hiding the wrong
+    # model; this test is about the model itself
+    eng_tilt, tilt = run_mounted(drive, (0.0, 10.0, 0.0),
+                                 {'states.mounting': False, 'adapt.enable': False})
     # measured: 945 of 1324 NHC updates rejected, outage drift 2.9 m against 1.0 m
     assert eng_tilt.counters['nhc_rejected'] > 0.5 * eng_tilt.counters['nhc_accepted']
     assert tilt.outage_drift_max_m > 2.0 * straight.outage_drift_max_m
