@@ -41,6 +41,10 @@ TOPIC_ODOM = '/ground_truth/odometry'
 TOPIC_TRUTH_FIX = '/ground_truth/fix'
 TOPIC_RAW = '/gnss/observations'
 DEFAULT_TIME_OFFSET = 1000.0       # [s] added to sim time for the ROS stamps
+TOPIC_TYPES = {TOPIC_IMU: 'sensor_msgs/msg/Imu', TOPIC_FIX: 'sensor_msgs/msg/NavSatFix',
+               TOPIC_VEL: 'geometry_msgs/msg/TwistWithCovarianceStamped',
+               TOPIC_ODOM: 'nav_msgs/msg/Odometry',
+               TOPIC_TRUTH_FIX: 'sensor_msgs/msg/NavSatFix'}
 UNKNOWN_VAR = 1e6                  # variance marking unused twist components
 
 
@@ -118,11 +122,25 @@ def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
         Messages written per topic.
 
     """
-    plugin = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}[storage]
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    mk = _Msgs(ts)
+    types = {**TOPIC_TYPES, raw_topic: 'sensor_msgs/msg/PointCloud2'}
+    return write_records(path, sim_records(imu, gnss, truth, time_offset, datum=datum,
+                                           odom_rate=odom_rate, raw=raw, raw_topic=raw_topic),
+                         types, storage, version)
+
+
+def sim_records(imu, gnss, truth, time_offset=DEFAULT_TIME_OFFSET, *, datum=None,
+                odom_rate=50.0, raw=None, raw_topic=TOPIC_RAW, truth_offset=None):
+    """
+    Return the bag records [(log time ns, topic, CDR bytes)] of `write_bag` (its arguments).
+
+    ``imu`` needs only ``t, gyro, accel, spec, dt``; ``gnss`` (None: no GNSS) is logged at
+    its ``arrival_t``; ``truth_offset`` [s], when given, is added to the truth's times
+    instead of ``time_offset``.
+    """
+    mk = _Msgs(get_typestore(Stores.ROS2_JAZZY))
     if datum is None:
         datum = (float(truth.lat[0]), float(truth.lon[0]), float(truth.h[0]))
+    truth_offset = time_offset if truth_offset is None else truth_offset
     records = []        # (log time ns, topic, CDR bytes)
     records += _imu_records(mk, imu, time_offset)
     if gnss is not None:
@@ -130,13 +148,20 @@ def write_bag(path, truth, imu, gnss=None, storage='sqlite3', datum=None, *,
     if raw is not None:
         records += _raw_records(mk, raw, time_offset, raw_topic)
     tr = truth if not odom_rate else truth.interpolate(epoch_times(truth, odom_rate))
-    records += _odom_records(tr, datum, time_offset)
-    records += _truth_fix_records(mk, tr, time_offset)
-    records.sort(key=lambda r: r[0])
-    types = {TOPIC_IMU: 'sensor_msgs/msg/Imu', TOPIC_FIX: 'sensor_msgs/msg/NavSatFix',
-             TOPIC_VEL: 'geometry_msgs/msg/TwistWithCovarianceStamped',
-             TOPIC_ODOM: 'nav_msgs/msg/Odometry', TOPIC_TRUTH_FIX: 'sensor_msgs/msg/NavSatFix',
-             raw_topic: 'sensor_msgs/msg/PointCloud2'}
+    records += _odom_records(tr, datum, truth_offset)
+    records += _truth_fix_records(mk, tr, truth_offset)
+    return records
+
+
+def write_records(path, records, types, storage='sqlite3', version=9):
+    """
+    Write ``records`` [(log time ns, topic, CDR bytes)] in log-time order to a new bag.
+
+    ``types``: {topic: message type}.  Returns the messages written per topic.
+    """
+    plugin = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}[storage]
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    records = sorted(records, key=lambda r: r[0])
     counts = {}
     with Writer(Path(path), version=version, storage_plugin=plugin) as writer:
         conns = {}
@@ -185,6 +210,8 @@ def _gnss_records(mk, gnss, offset):
                     position_covariance=cov,
                     position_covariance_type=fix_t.COVARIANCE_TYPE_KNOWN)
         out.append((log_ns, TOPIC_FIX, mk.cdr(fix)))
+        if not np.isfinite(gnss.vel_ned[k]).all():
+            continue                      # an epoch without a velocity (fix differences)
         cov6 = np.zeros((6, 6))
         cov6[:3, :3] = frames.cov_ned_to_enu(gnss.vel_cov_ned[k])
         cov6[3:, 3:] = np.eye(3) * UNKNOWN_VAR
