@@ -218,7 +218,7 @@ def glitch_figures(out, truth, windows, delay=DETECTION_DELAY, tail=GLITCH_TAIL,
     (clipped to the truth's end); the /diagnostics levels stamped in [t0, t1 + delay].  A
     window passes (``ok``) when the error stays within ``limit`` [m], the output has no gap
     over `MAX_OUTPUT_GAP` s, at least one level in [t0, t1 + delay] is WARN or ERROR and every
-    level stamped in [t0 + delay, t1] is (``delay``: the detection delay allowed).  The run
+    level stamped in [t0 + delay, t1) is (``delay``: the detection delay allowed).  The run
     passes when it has output, every window passes and its largest error is within ``limit``.
     """
     odom = out['odom']
@@ -233,7 +233,7 @@ def glitch_figures(out, truth, windows, delay=DETECTION_DELAY, tail=GLITCH_TAIL,
         e = err[on]
         levels = [(d[0], d[1]) for d in out['diag'] if t0 <= d[0] <= t1 + delay]
         bad = [lv in (1, 2) for _, lv in levels]
-        held = all(lv in (1, 2) for td, lv in levels if t0 + delay <= td <= t1)
+        held = all(lv in (1, 2) for td, lv in levels if t0 + delay <= td < t1)
         row = {'label': label, 't0': t0, 't1': t1,
                'max_error_m': float(np.nanmax(e)) if np.isfinite(e).any() else math.inf,
                'max_output_gap_s': float(np.max(np.diff(stamps_on))),

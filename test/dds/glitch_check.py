@@ -26,10 +26,6 @@ INPUTS = {'/imu/data': 'imu', '/gnss/fix': 'fix', '/gnss/vel': 'vel'}
 IMU_LAG = 20        # IMU messages sent and not yet taken, at most
 
 
-def _stamp(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
 def _counted(pub, published, kind):
     """Wrap ``pub.publish`` to count what the node published, per kind."""
     publish = pub.publish
@@ -45,6 +41,7 @@ def main():
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import NavSatFix
 
+    from gnss_ins_fusion.msgs import cdr
     from gnss_ins_fusion.ros.fusion_node import make_node
     from gnss_ins_fusion.ros.play import play
     bag, out_json = sys.argv[1:3]
@@ -54,21 +51,22 @@ def main():
     watcher = rclpy.create_node('watcher', use_global_arguments=False)
     got = {'odom': [], 'fix': [], 'diag': []}
 
-    def on_odom(m):
-        p = m.pose.pose.position
-        got['odom'].append((_stamp(m), p.x, p.y, p.z))
+    def on_odom(raw):                       # the node's own CDR: decoded directly
+        sec, nsec, _, v = cdr.decode_odometry(raw)
+        got['odom'].append((sec + nsec * 1e-9, *v[:3]))
 
-    def on_fix(m):
-        got['fix'].append((_stamp(m), math.radians(m.latitude), math.radians(m.longitude),
-                           m.altitude))
+    def on_fix(raw):
+        sec, nsec, _, lat, lon, h = cdr.decode_navsatfix(raw)
+        got['fix'].append((sec + nsec * 1e-9, math.radians(lat), math.radians(lon), h))
 
     def on_diag(m):
         for st in m.status[:1]:
             level = st.level
             level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
-            got['diag'].append((_stamp(m), level, st.message))
-    watcher.create_subscription(Odometry, '/gnss_ins/odometry', on_odom, 1000)
-    watcher.create_subscription(NavSatFix, '/gnss_ins/fix', on_fix, 1000)
+            got['diag'].append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, level,
+                                st.message))
+    watcher.create_subscription(Odometry, '/gnss_ins/odometry', on_odom, 1000, raw=True)
+    watcher.create_subscription(NavSatFix, '/gnss_ins/fix', on_fix, 1000, raw=True)
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
     published = {'odom': 0, 'fix': 0, 'diag': 0}
     for pub, kind in ((node.pub_odom, 'odom'), (node.pub_fix, 'fix'), (node.pub_diag, 'diag')):
