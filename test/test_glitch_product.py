@@ -16,6 +16,7 @@ the spikes): they are xfail (not strict) until the engine work of issue 15 lands
 their entries then.  Each run is made once and shared by the checks (`_run`).
 """
 
+import importlib
 import math
 import pathlib
 import sys
@@ -29,7 +30,7 @@ import pytest
 BENCH = pathlib.Path(__file__).resolve().parent.parent / 'bench'
 if str(BENCH) not in sys.path:
     sys.path.insert(0, str(BENCH))
-import glitch_product as gp  # noqa: E402  (bench/ is not a package)
+gp = importlib.import_module('glitch_product')   # bench/ is not a package
 
 SCENARIOS = ('parked_glitches', 'drive_glitches')
 # each glitch window and the slice (bench/glitch_product.SLICES) holding it
@@ -192,7 +193,7 @@ def test_each_slice_holds_its_glitches():
 
 
 def _synthetic(offset_m, levels):
-    """Outputs of a parked run at the datum (0.01 s odometry, 1 Hz diagnostics)."""
+    """Make the outputs of a parked run at the datum (0.01 s odometry, 1 Hz diagnostics)."""
     datum = (0.7, 0.2, 100.0)
     t = 1000.0 + np.arange(0.0, 30.0, 0.01)
     enu = np.zeros((len(t), 3))

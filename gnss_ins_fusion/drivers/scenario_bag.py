@@ -127,8 +127,8 @@ def read_outputs(out_bag, odom_topic=bag_eval.OUT_ODOM, fix_topic=bag_eval.OUT_F
     """
     odom, fix, diag = [], [], []
     with bag_eval.open_bag(out_bag) as reader:
-        conns = [c for c in reader.connections if c.topic in (odom_topic, fix_topic,
-                                                               diag_topic)]
+        wanted = (odom_topic, fix_topic, diag_topic)
+        conns = [c for c in reader.connections if c.topic in wanted]
         for conn, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             t = stamps.stamp_to_sec(msg.header.stamp)

@@ -47,8 +47,12 @@ def main():
     bag, out_json = sys.argv[1:3]
     rclpy.init(args=['--ros-args', '-p', 'use_sim_time:=true', *sys.argv[3:]])
     node = make_node()
-    player = rclpy.create_node('player', use_global_arguments=False)
-    watcher = rclpy.create_node('watcher', use_global_arguments=False)
+    # the executor waits on every entity of its nodes at each spin: the player (publishers
+    # only) stays out of it, and neither helper node has parameter services
+    player = rclpy.create_node('player', use_global_arguments=False,
+                               start_parameter_services=False)
+    watcher = rclpy.create_node('watcher', use_global_arguments=False,
+                                start_parameter_services=False)
     got = {'odom': [], 'fix': [], 'diag': []}
 
     def on_odom(raw):                       # the node's own CDR: decoded directly
@@ -72,7 +76,7 @@ def main():
     for pub, kind in ((node.pub_odom, 'odom'), (node.pub_fix, 'fix'), (node.pub_diag, 'diag')):
         _counted(pub, published, kind)
     ex = SingleThreadedExecutor()
-    for n in (node, player, watcher):
+    for n in (node, watcher):
         ex.add_node(n)
     sent = dict.fromkeys(INPUTS.values(), 0)
 
