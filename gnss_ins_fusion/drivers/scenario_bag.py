@@ -24,7 +24,14 @@ order and `play` deliver the data as the scenario defines it:
 
 ``window`` (t0, t1) [s, true time] writes a slice: the IMU samples, GNSS epochs and truth
 inside it; `bag_glitch_windows` clips the scenario's glitch windows to it and gives them in
-bag time (``time_offset + clock_offset + t``: the stamps of the fused outputs).
+bag time (``time_offset + clock_offset + t``: the stamps of the fused outputs).  Every time
+in the bag has ``time_offset`` (default 1000 s) added.
+
+A run read back: `read_outputs` (odometry, fused NavSatFix and /diagnostics of an output
+bag, or `outputs` of what a DDS recorder got), `read_truth` (the scenario bag's truth
+positions), and `glitch_figures`, issue 15's done-mean 2 on them: the odometry (its ENU
+datum found from the fused fixes at the same stamps) against the truth over the run and in
+each glitch window, and the /diagnostics levels there (a detection delay allowed).
 """
 
 import dataclasses
@@ -252,7 +259,11 @@ def figure_lines(fig):
     lines = [f"run: {fig['n_odom']} outputs, max horizontal error {fig['max_error_m']:.2f} m"]
     for r in fig['windows']:
         levels = ','.join(sorted(set(r['levels']))) or '-'
+        why = [name for name, bad in (
+            ('error', not r['max_error_m'] <= MAX_ERROR_M),
+            ('gap', r['max_output_gap_s'] > MAX_OUTPUT_GAP),
+            ('diagnostics', not r['warned'])) if bad]
         lines.append(f"  {r['label']:<34} max {r['max_error_m']:9.2f} m  gap "
                      f"{r['max_output_gap_s']:5.2f} s  levels {levels:<14} "
-                     f"{'ok' if r['ok'] else 'FAIL'}")
+                     f"{'FAIL: ' + ', '.join(why) if why else 'ok'}")
     return lines
