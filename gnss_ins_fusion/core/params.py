@@ -246,15 +246,29 @@ _IO = [
               'RINEX navigation file: satellite orbits and clocks in gnss.mode tight when the '
               'observation table carries none'),
     ParamSpec('input.imu_frame_id', '', '-', 'frame_id the Imu messages must carry ("": the '
-              'first one seen); others are rejected, counted', uses=(_F,)),
+              'stream in use, see input.stream_switch_time); others are rejected, counted',
+              uses=(_F,)),
     ParamSpec('input.gnss_frame_id', '', '-', 'frame_id of the NavSatFix or observation '
-              'messages ("": the first one seen)', uses=(_F,)),
+              'messages ("": the one in use)', uses=(_F,)),
     ParamSpec('input.vel_frame_id', '', '-', 'frame_id of the GNSS velocity messages ("": the '
-              'first one seen)', uses=(_F,)),
+              'one in use)', uses=(_F,)),
     ParamSpec('input.wheel_frame_id', '', '-', 'frame_id of the wheel odometry messages ("": '
-              'the first one seen)', uses=(_F,)),
+              'the one in use)', uses=(_F,)),
     ParamSpec('input.max_stamp_ahead', 1.0, 's', 'messages stamped further ahead of the node '
               'clock are rejected (a wrong clock)', 1e-3, 1e6, uses=(_F,)),
+    # several publishers and clocks, inputs watched on the node clock (fusion_node, issue 15)
+    ParamSpec('input.imu_reorder_window', 0.05, 's',
+              'IMU samples out of order by up to this are re-ordered: from the first one out of '
+              'order on, the IMU is held this long (0: never re-order)', 0, 1, uses=(_F,)),
+    ParamSpec('input.stream_switch_time', 1.0, 's',
+              'another IMU stream (stamps off the one in use, or another frame_id) takes over '
+              'once the one in use is silent for this long of its stamps; another frame_id on '
+              'the other inputs likewise', 0.01, 60, uses=(_F,)),
+    ParamSpec('input.imu_timeout', 0.5, 's', '/diagnostics ERROR "IMU stopped" when no Imu '
+              'message came for this long (node clock: wall or sim time)', 0.01, 60,
+              uses=(_F,)),
+    ParamSpec('input.gnss_timeout', 3.0, 's', '/diagnostics WARN "GNSS stopped" when no fix '
+              'came for this long (node clock)', 0.01, 3600, uses=(_F,)),
     ParamSpec('input.datum_lat_lon_h', None, 'deg, deg, m',
               "monitor: the odometry's ENU datum (unset: from gnss_ins/datum)",
               (-90, -180, -1e4), (90, 180, 1e6), length=3,

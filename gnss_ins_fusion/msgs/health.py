@@ -12,8 +12,14 @@ import numpy as np
 OK, WARN, ERROR = 0, 1, 2
 
 
-def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=5.0):
-    """Alignment state, covariance health, update/reject counts and the age of the last fix."""
+def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=5.0,
+                  fix_age=None):
+    """
+    Alignment state, covariance health, update/reject counts and the age of the last fix.
+
+    The age is ``fix_age`` [s] when given (the node: on its own clock), else ``t`` minus
+    ``last_fix_time``; never negative (a clock that went back).
+    """
     c = engine.counters
     values = {'alignment': engine.status.name}
     level, message = OK, 'navigating'
@@ -38,7 +44,10 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         values['covariance'] = health
         if health != 'ok':
             level, message = ERROR if health.startswith('error') else WARN, f'covariance {health}'
-    age = None if last_fix_time is None else t - last_fix_time
+    if fix_age is not None:
+        age = max(0.0, fix_age)
+    else:
+        age = None if last_fix_time is None else max(0.0, t - last_fix_time)
     values['gnss_fix_age_s'] = 'never' if age is None else f'{age:.2f}'
     if engine.kf is not None and (age is None or age > max_fix_age) and level == OK:
         level, message = WARN, 'no recent GNSS fix (dead reckoning)'
@@ -76,18 +85,39 @@ class FusionReport:
     The fusion node's /diagnostics key/values: the engine's status and what changed since.
 
     Since the last report: the input rates on the node's clock, the processing time per IMU
-    sample, and the inputs rejected (a warning with the commonest reason).
+    sample, and the inputs rejected (a warning with the commonest reason).  The node's own
+    state (`node_state.node_state`: inputs stopped, inconsistency, heading, a reset) sets the
+    level and message when it is at least as bad as the engine's.
     """
 
     def __init__(self):
         self._prev = (None, {})
         self._rejected_prev = {}
 
-    def __call__(self, engine, last_fix, inputs, now, guard, imu_stats):
-        """Return (level, message, values); ``imu_stats``: (samples, total [s], longest [s])."""
+    def __call__(self, engine, last_fix, inputs, now, guard, imu_stats, state=None,
+                 ages=None, extra=None):
+        """
+        Return (level, message, values); ``imu_stats``: (samples, total [s], longest [s]).
+
+        ``state``: (level, key, text) of the node; ``ages``: {input: age [s] on the node's
+        clock, None before the first}; ``extra``: more values.
+        """
         t = engine.time if engine.time is not None else 0.0
-        level, message, values = engine_status(engine, t, last_fix, inputs)
+        ages = ages or {}
+        level, message, values = engine_status(engine, t, last_fix, inputs,
+                                               fix_age=ages.get('fix'))
+        if state is not None:
+            values['state'] = state[1]
+            if state[0] >= level:
+                level, message = state[0], (state[1] if state[2] == state[1]
+                                            else f'{state[1]}: {state[2]}')
+        for key, age in sorted(ages.items()):
+            if key != 'fix':
+                values[f'{key}_age_s'] = 'never' if age is None else f'{max(age, 0.0):.2f}'
+        values.update(extra or {})
         t_prev, n_prev = self._prev
+        if t_prev is not None and now < t_prev:
+            t_prev = None                  # the node's clock went back (sim time restarted)
         if t_prev is not None and now > t_prev:
             for key, n in sorted(inputs.items()):
                 values[f'rate_{key}_hz'] = f'{(n - n_prev.get(key, 0)) / (now - t_prev):.1f}'

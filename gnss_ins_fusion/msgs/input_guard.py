@@ -8,35 +8,69 @@ Header rules, per topic (`InputGuard.header`):
 * a stamp of exactly zero is a driver that did not fill the header: rejected;
 * a stamp more than ``max_ahead`` [s] after the time the message was received (the node's
   clock; in a bag, its log time) is from a wrong clock: rejected;
-* the frame_id must be the one configured for the topic, or, when none is configured, the
-  one its first message carried: a different one (a second driver on the topic, a sensor in
-  another frame) is rejected, because without tf the node cannot move it into the right one.
+* the frame_id must be the one configured for the topic; when none is configured, the one
+  in use (at first, the first one seen).  A different one (a second driver on the topic, a
+  sensor in another frame) is rejected, because without tf the node cannot move it into the
+  right one, until it has been the only frame_id on the topic for ``switch_time`` [s] of its
+  own stamps: then it is the one in use (a driver renamed its frame, or a few stray messages
+  came first), reported once (`frame_changes`).  A frame_id of None skips the check (the IMU:
+  `core.engine.imu_streams` arbitrates its streams).
 
 Every rejection is counted by (topic, reason) and warned about at most once every
-``warn_interval`` seconds of wall time per (topic, reason); a message used with a repair (an
-unknown covariance replaced by the configured default) is counted in ``repaired``.
+``warn_interval`` seconds of wall time per (topic, reason).  The reason is a FIXED text (the
+key of the count, of the warning and of the /diagnostics value); what was measured (how far
+ahead, which frame_id) is the detail, in the warning's text and the /diagnostics value only.
+At most `MAX_KEYS` keys are kept: further reasons are counted under '<topic>: other'.  A
+message used with a repair (an unknown covariance replaced by the configured default) is
+counted in ``repaired``.
 """
 
 import collections
 import time
+
+MAX_KEYS = 48                   # distinct rejection / repair keys kept (bounded /diagnostics)
+AHEAD = 'stamp ahead of the receiving clock'
+ZERO_STAMP = 'zero stamp (header not filled)'
+OTHER_FRAME = 'frame_id not the one in use'
+WRONG_FRAME = 'frame_id not the configured one'
+
+
+class Reason(str):
+    """A fixed rejection reason (a str: the key) with what was measured (``detail``)."""
+
+    def __new__(cls, reason, detail=''):
+        obj = super().__new__(cls, reason)
+        obj.detail = detail
+        return obj
+
+
+def _text(frame_id):
+    return frame_id.decode(errors='replace') if isinstance(frame_id, bytes) else frame_id
 
 
 class InputGuard:
     """
     Per-topic header checks and rejection counting (see the module docstring).
 
-    ``expected_frames``: {topic: frame_id}, '' or absent to take the first one seen;
-    ``warn``: a callable taking one line (a logger's warning), or None for silence.
+    ``expected_frames``: {topic: frame_id}, '' or absent to take the one in use;
+    ``warn``: a callable taking one line (a logger's warning), or None for silence;
+    ``switch_time`` [s]: how long another frame_id must be the only one on a topic to be
+    taken (module docstring).
     """
 
-    def __init__(self, expected_frames=None, max_ahead=1.0, warn=None, warn_interval=5.0):
+    def __init__(self, expected_frames=None, max_ahead=1.0, warn=None, warn_interval=5.0,
+                 switch_time=1.0):
         self.expected = {k: v for k, v in (expected_frames or {}).items() if v}
         self.max_ahead = float(max_ahead)
         self.warn = warn
         self.warn_interval = float(warn_interval)
+        self.switch_time = float(switch_time)
         self.rejected = collections.Counter()        # 'topic: reason' -> count
         self.repaired = collections.Counter()
-        self._frames = {}                              # topic -> frame_id (str or bytes)
+        self.details = {}                              # key -> the last detail
+        self.frame_changes = collections.Counter()     # topic -> frame_id changes taken
+        self._frames = {}                # topic -> [frame_id in use, its last stamp]
+        self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._warn_next = {}
 
     def header(self, topic, sec, nanosec, frame_id, received=None):
@@ -48,24 +82,43 @@ class InputGuard:
         running).
         """
         if sec == 0 and nanosec == 0:
-            return 'zero stamp (header not filled)'
+            return Reason(ZERO_STAMP)
+        t = sec + nanosec * 1e-9
         if received:
-            ahead = sec + nanosec * 1e-9 - received
+            ahead = t - received
             if ahead > self.max_ahead:
-                return f'stamp {ahead:.3f} s ahead of the receiving clock'
-        want = self._frames.get(topic)
-        if want is None:
+                return Reason(AHEAD, f'{ahead:.3f} s ahead')
+        if frame_id is None:
+            return ''
+        use = self._frames.get(topic)
+        if use is None:
             want = self.expected.get(topic)
             if want is None:
                 want = frame_id
             elif isinstance(frame_id, bytes):
                 want = want.encode()
-            self._frames[topic] = want
-        if frame_id != want:
-            got = frame_id.decode(errors='replace') if isinstance(frame_id, bytes) else frame_id
-            exp = want.decode(errors='replace') if isinstance(want, bytes) else want
-            return f"frame_id '{got}', expected '{exp}'"
-        return ''
+            use = self._frames[topic] = [want, t]
+        if frame_id == use[0]:
+            use[1] = t
+            self._candidate.pop(topic, None)
+            return ''
+        if topic in self.expected:
+            return Reason(WRONG_FRAME, f"'{_text(frame_id)}', configured "
+                                       f"'{_text(use[0])}'")
+        cand = self._candidate.get(topic)
+        if cand is None or cand[0] != frame_id or t < cand[1]:
+            cand = self._candidate[topic] = [frame_id, t]
+        if t - cand[1] >= self.switch_time:
+            # the only frame_id on the topic for switch_time: the one in use from now on
+            old = use[0]
+            self._frames[topic] = [frame_id, t]
+            del self._candidate[topic]
+            self.frame_changes[topic] += 1
+            self._say(f'{topic}: frame_id changed', f"{topic}: frame_id changed from "
+                      f"'{_text(old)}' to '{_text(frame_id)}' (the only one for "
+                      f'{self.switch_time:.1f} s)', force=True)
+            return ''
+        return Reason(OTHER_FRAME, f"'{_text(frame_id)}', in use '{_text(use[0])}'")
 
     def message(self, topic, msg, received=None):
         """`header` on a message object's header; a rejection is counted (`reject`)."""
@@ -75,30 +128,61 @@ class InputGuard:
             self.reject(topic, why)
         return why
 
-    def reject(self, topic, why):
-        """Count a rejected message and warn, rate-limited per (topic, reason)."""
-        key = f'{topic}: {why}'
-        self.rejected[key] += 1
-        self._say(key, f'rejected {key} ({self.rejected[key]} so far)')
+    def reject(self, topic, why, detail=None):
+        """
+        Count a rejected message and warn, rate-limited per (topic, reason).
 
-    def repair(self, topic, what):
+        ``why``: the fixed reason (a `Reason` carries its detail); ``detail``: what was
+        measured, for the text only.
+        """
+        key, detail = self._key(self.rejected, topic, why, detail)
+        n = self.rejected[key] = self.rejected[key] + 1
+        self._say(key, f'rejected {key}{detail} ({n} so far)')
+
+    def repair(self, topic, what, detail=None):
         """Count a message used after a documented repair, and warn (rate-limited)."""
-        key = f'{topic}: {what}'
-        self.repaired[key] += 1
-        self._say(key, f'{key} ({self.repaired[key]} so far)')
+        key, detail = self._key(self.repaired, topic, what, detail)
+        n = self.repaired[key] = self.repaired[key] + 1
+        self._say(key, f'{key}{detail} ({n} so far)')
 
-    def _say(self, key, line):
+    def _key(self, counts, topic, why, detail):
+        """Return the count key of (topic, why) and the detail text (': ...' or '')."""
+        if detail is None:
+            detail = why.detail if isinstance(why, Reason) else ''
+        key = f'{topic}: {why}'
+        if key not in counts and len(self.rejected) + len(self.repaired) >= MAX_KEYS:
+            # a caller with a reason that varies: bounded all the same
+            key, detail = f'{topic}: other', f'{why}{" " + detail if detail else ""}'
+        if detail:
+            self.details[key] = detail
+            return key, f': {detail}'
+        return key, ''
+
+    def note(self, key, line):
+        """Warn ``line`` about an event of fixed ``key`` (rate-limited per key)."""
+        self._say(key, line)
+
+    def _say(self, key, line, force=False):
         if self.warn is None:
             return
         now = time.monotonic()      # wall time: a sim clock may stop or jump back
-        if now >= self._warn_next.get(key, -1e300):
+        if force or now >= self._warn_next.get(key, -1e300):
             self._warn_next[key] = now + self.warn_interval
             self.warn(line)
 
     def diagnostics(self):
-        """{key: count} of rejections and repairs, as /diagnostics values."""
-        out = {f'rejected {k}': str(n) for k, n in self.rejected.items()}
-        out.update({f'repaired {k}': str(n) for k, n in self.repaired.items()})
+        """
+        {key: value} of rejections and repairs, as /diagnostics values.
+
+        The value is the count, and the last detail in brackets.
+        """
+        out = {}
+        for prefix, counts in (('rejected', self.rejected), ('repaired', self.repaired)):
+            for k, n in counts.items():
+                d = self.details.get(k)
+                out[f'{prefix} {k}'] = f'{n} (last: {d})' if d else str(n)
+        for topic, n in self.frame_changes.items():
+            out[f'frame_id changes {topic}'] = f'{n} (in use: {_text(self._frames[topic][0])})'
         return out
 
 

@@ -13,6 +13,14 @@ Publishes ``gnss_ins/odometry`` nav_msgs/Odometry (pose ENU about the datum in
 NavSatFix (transient local: the ENU datum of the odometry) and ``/diagnostics``; the
 same topics `replay` writes.  Uses header stamps, never arrival times.
 
+Several publishers on the IMU topic, a renamed frame_id, stamps out of order, a clock that
+restarts: `core.engine.imu_streams` picks the one stream to use by its stamps (not by which
+frame_id came first) and re-orders it.  /diagnostics and the console follow the node's own
+clock (wall or sim time, never the filter's): a timer checks the ages of the inputs every
+`WATCH_PERIOD` and names the node's state (`msgs.node_state`: IMU stopped, GNSS stopped,
+aligning and why, degraded, inconsistent, recovered, navigating), logged once per change and
+published at once.
+
 Its parameters are the registry's keys for ``fusion_node`` (`gnss_ins_fusion.core.params`:
 engine, inputs, topics, outputs), declared with their unit, range and description and
 checked at start (`node_common.declare_params`); integers are taken for float keys, an
@@ -27,12 +35,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
+from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,
                                   wheel_in)
 from gnss_ins_fusion.msgs.health import FusionReport, status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
+from gnss_ins_fusion.msgs.node_state import ERROR, node_state, StateLog
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
 from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
 from nav_msgs.msg import Odometry
@@ -42,6 +52,10 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
 
 _DRAIN_MAX = 16         # Imu messages taken per executor wake-up, at most
+WATCH_PERIOD = 0.1      # [s] node clock: input ages checked, state changes published
+_FLUSH_AFTER = 0.2      # [s] node clock: IMU samples held for sorting are passed on
+_ENGINE_REJECT = 'rejected by the engine (stamp not increasing, or out of range)'
+_OBS_REFUSED = 'observation table refused'
 
 
 class FusionNode(Node):
@@ -67,13 +81,28 @@ class FusionNode(Node):
         self._report = FusionReport()
         self._cb_stats = [0, 0.0, 0.0]   # IMU samples, summed and longest handling [s]
         self._odom_values = None              # odometry.OdometryValues, at the datum
+        log = self.get_logger()
+        switch = node['input.stream_switch_time']
         self.guard = InputGuard(
-            {'imu': node['input.imu_frame_id'], 'fix': node['input.gnss_frame_id'],
-             'observations': node['input.gnss_frame_id'], 'vel': node['input.vel_frame_id'],
-             'wheel_odom': node['input.wheel_frame_id']},
-            node['input.max_stamp_ahead'], self.get_logger().warning)
+            {'fix': node['input.gnss_frame_id'], 'observations': node['input.gnss_frame_id'],
+             'vel': node['input.vel_frame_id'], 'wheel_odom': node['input.wheel_frame_id']},
+            node['input.max_stamp_ahead'], log.warning, switch_time=switch)
         self.rejected = self.guard.rejected
         self._now = receiving_clock(self)
+        # the Imu frame_id is the streams' to judge (with the stamps), not the guard's
+        imu_frame = node['input.imu_frame_id']
+        c = self.engine.cfg
+        self.streams = ImuStreams(self._use_imu, self._imu_rejected, self.guard.note,
+                                  node['input.imu_reorder_window'], switch, c.max_imu_gap,
+                                  c.time_jump_reset, imu_frame.encode() if imu_frame else None)
+        self.imu_timeout, self.gnss_timeout = node['input.imu_timeout'], node['input.gnss_timeout']
+        self.unusable_after = self.imu_timeout + switch
+        # node clock [s] of the last message, by input; of the last IMU sample used
+        self.received = {'imu': None, 'fix': None}
+        self._imu_used = self._imu_first = None
+        self._imu_rx = 0.0
+        self.state_log = StateLog(log.info, log.warning)
+        self.state = None
         self.pub_odom = self.create_publisher(Odometry, 'gnss_ins/odometry', 10)
         self.pub_fix = self.create_publisher(NavSatFix, 'gnss_ins/fix', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -102,11 +131,15 @@ class FusionNode(Node):
         else:
             self.create_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10)
         if node['input.use_gnss_velocity']:
+            self.received['vel'] = None
             self.create_subscription(TwistWithCovarianceStamped, node['topics.vel'],
                                      self.on_vel, 10)
         if node['input.use_wheel_odom']:
+            self.received['wheel_odom'] = None
             self.create_subscription(Odometry, node['topics.wheel_odom'], self.on_wheel, 10)
+        # both on the node's clock (sim time with use_sim_time)
         self.create_timer(1.0 / node['output.diagnostics_rate'], self.on_diag)
+        self.create_timer(WATCH_PERIOD, self.on_watch)
         self.get_logger().info(f'fusion_node up: {self.engine.cfg.imu_spec.name} IMU, '
                                f'{self.engine.idx.dim} error states')
 
@@ -119,6 +152,12 @@ class FusionNode(Node):
 
     def _count(self, topic):
         self.inputs[topic] = self.inputs.get(topic, 0) + 1
+
+    def _received(self, topic):
+        self.received[topic] = self._now()
+
+    def _imu_rejected(self, why, detail):
+        self.guard.reject('imu', why, detail)
 
     def on_imu(self, raw):
         self._timed_imu(raw)
@@ -149,37 +188,46 @@ class FusionNode(Node):
 
     def _on_imu(self, raw):
         self._count('imu')
+        now = self._imu_rx = self.received['imu'] = self._now()
+        if self._imu_first is None:
+            self._imu_first = now
         fast = cdr.decode_imu(raw)
         msg = None
         if not fast:                         # big-endian CDR: the general decoder
             try:
                 msg = deserialize_message(raw, self._imu_type)
             except Exception as exc:         # not an Imu at all
-                return self._reject('imu', f'undecodable ({type(exc).__name__})')
-            if self._bad_header('imu', msg):
-                return
+                return self.guard.reject('imu', 'undecodable', type(exc).__name__)
+            st = msg.header.stamp
+            why = self.guard.header('imu', st.sec, st.nanosec, None, now)
+            frame = msg.header.frame_id.encode()
         else:
-            why = self.guard.header('imu', fast[0], fast[1], cdr.header_frame_id(raw),
-                                    self._now())
-            if why:
-                return self._reject('imu', why)
+            why = self.guard.header('imu', fast[0], fast[1], None, now)
+            frame = cdr.header_frame_id(raw)
+        if why:
+            return self._reject('imu', why)
         s, why, o = imu_in.imu_inputs(fast, msg, self.mount)
         if s is None:
             return self._reject('imu', why)
-        if self.engine.cfg.ahrs_enable:
+        # in stamp order, the one stream in use: `_use_imu`
+        self.streams.add(s[0], s[1], s[2], frame, now, o if self.engine.cfg.ahrs_enable
+                         else None)
+
+    def _use_imu(self, t, w, f, o):
+        if o is not None:
             # the driver's own orientation (AHRS), when its covariance says it is valid
-            meas, why = imu_in.ahrs_measurement(s[0], o[0:4], o[4:13], self.mount,
+            meas, why = imu_in.ahrs_measurement(t, o[0:4], o[4:13], self.mount,
                                                 self.engine.cfg)
             if meas is None:
                 self._reject('imu orientation', why)
             else:
                 self.engine.add_measurement(meas)
-        if not self.engine.add_imu(*s):
-            return self._reject('imu', 'rejected by the engine (stamp not increasing, or '
-                                'out of range)')
-        due = self.schedule.after_sample(self.engine, s[0])
+        if not self.engine.add_imu(t, w, f):
+            return self._reject('imu', _ENGINE_REJECT)
+        self._imu_used = self._imu_rx
+        due = self.schedule.after_sample(self.engine, t)
         if due:
-            self._publish(s[0], due)
+            self._publish(t, due)
 
     def on_fix(self, msg):
         self._count('fix')
@@ -191,6 +239,7 @@ class FusionNode(Node):
         if why:
             self.guard.repair('fix', why)
         self.last_fix = m.time
+        self._received('fix')
         self.engine.add_measurement(m)
 
     def on_obs(self, msg):
@@ -199,8 +248,12 @@ class FusionNode(Node):
             return
         meas, _, why = obs_cloud.raw_epoch(msg, self.nav, self.engine.cfg)
         if meas is None:
-            return self._reject('observations', why)
+            # the table's own errors carry values (sizes, offsets): one key, the text apart
+            return self.guard.reject('observations', why if why.startswith('empty')
+                                     else _OBS_REFUSED, None if why.startswith('empty')
+                                     else why)
         self.last_fix = meas.time
+        self.received['fix'] = self._now()
         self.engine.add_measurement(meas)
 
     def on_vel(self, msg):
@@ -210,6 +263,7 @@ class FusionNode(Node):
         m, why = gnss_in.twist_velocity(msg, self.lever)
         if m is None:
             return self._reject('vel', why)
+        self._received('vel')
         self.engine.add_measurement(m)
 
     def on_wheel(self, msg):
@@ -219,6 +273,7 @@ class FusionNode(Node):
         m, why = wheel_in.odometry_speed(msg, self.engine.cfg)
         if m is None:
             return self._reject('wheel_odom', why)
+        self._received('wheel_odom')
         self.engine.add_measurement(m)
 
     # ---------------------------------------------------------- outputs
@@ -242,12 +297,53 @@ class FusionNode(Node):
             self.pub_fix.publish(fix_out.navsatfix_cdr(self.enc_fix, t, pva[0], pva[1],
                                                        pva[2], P[pos, pos]))
 
+    def _ages(self, now):
+        """Return {input: age [s] on the node clock, None before the first message}."""
+        ages = {}
+        for key, t in self.received.items():
+            if t is not None and t > now + 1.0:
+                # the node's clock went back (sim time restarted): from now on
+                t = self.received[key] = now
+            ages[key] = None if t is None else max(0.0, now - t)
+        return ages
+
+    def _state(self, now, ages):
+        """Return the node's (level, key, text) (`node_state`)."""
+        used = self._imu_used if self._imu_used is not None else self._imu_first
+        if (ages['imu'] is not None and ages['imu'] <= self.imu_timeout and used is not None
+                and now - used > self.unusable_after):
+            # messages that are all rejected: no output either
+            return ERROR, 'IMU unusable', (f'Imu messages arrive, none used for '
+                                           f'{now - used:.1f} s (see the rejected counts)')
+        return node_state(self.engine, ages['imu'], ages['fix'], self.imu_timeout,
+                          self.gnss_timeout, self.state_log.since_recovery(now))
+
+    def on_watch(self):
+        """Check the inputs' ages on the node clock; log and publish a change of state."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        ages = self._ages(now)
+        if self.streams.buf and ages['imu'] is not None and ages['imu'] > _FLUSH_AFTER:
+            self.streams.flush()           # the IMU paused: what is held for sorting
+        state = self._state(now, ages)
+        self.state_log.update(self.engine, state, now)
+        changed = self.state is not None and state[1] != self.state[1]
+        self.state = state
+        if changed:
+            self.on_diag()
+
     def on_diag(self):
-        # input rates on the node's clock (the sim clock with use_sim_time)
+        # input rates and ages on the node's clock (the sim clock with use_sim_time)
         now = self.get_clock().now()
-        level, message, values = self._report(self.engine, self.last_fix, self.inputs,
-                                              now.nanoseconds * 1e-9, self.guard,
-                                              self._cb_stats)
+        t_now = now.nanoseconds * 1e-9
+        ages = self._ages(t_now)
+        if self.state is None:
+            self.state = self._state(t_now, ages)
+        st = self.streams
+        level, message, values = self._report(
+            self.engine, self.last_fix, self.inputs, t_now, self.guard, self._cb_stats,
+            self.state, ages, {'imu_stream_switches': str(st.switches),
+                               'imu_reordering': 'on' if st.sorting else 'off',
+                               'imu_held': str(st.n_held())})
         self._cb_stats = [0, 0.0, 0.0]
         arr = DiagnosticArray(status=[status_message(
             DiagnosticStatus, KeyValue, level, 'gnss_ins_fusion: fusion_node', message,

@@ -1,0 +1,177 @@
+"""
+The IMU front end (`core.engine.imu_streams`): sorting buffer and stream arbitration.
+
+Fast, no DDS: samples are numbered (w carries the sample's true index) so the tests can
+tell which stream and which samples were passed on.
+"""
+
+import collections
+import random
+
+from gnss_ins_fusion.core.engine import imu_streams
+from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
+import pytest
+
+DT = 0.01
+
+
+class Sink:
+    """Collect what `ImuStreams` passes on, rejects and reports."""
+
+    def __init__(self, **kw):
+        self.out, self.rejected, self.reports = [], collections.Counter(), []
+        self.streams = ImuStreams(lambda t, w, f, x: self.out.append((t, w, f)),
+                                  lambda why, detail: self.rejected.update([why]),
+                                  lambda key, text: self.reports.append(key), **kw)
+
+    def add(self, t, tag, frame='imu', received=None):
+        self.streams.add(t, (tag, 0.0, 0.0), (0.0, 0.0, -9.8), frame, received)
+
+    def times(self):
+        return [s[0] for s in self.out]
+
+    def tags(self):
+        return [s[1][0] for s in self.out]
+
+    def accounted(self):
+        return len(self.out) + sum(self.rejected.values()) + self.streams.n_held()
+
+
+def _increasing(times):
+    return all(b > a for a, b in zip(times, times[1:]))
+
+
+def test_in_order_passes_at_once_with_no_latency():
+    s = Sink()
+    for k in range(100):
+        s.add(100.0 + k * DT, k)
+        assert len(s.out) == k + 1          # nothing held
+    assert not s.rejected and not s.reports
+
+
+def test_out_of_order_within_the_window_is_reordered_after_the_first():
+    s = Sink(window=0.05)
+    rng = random.Random(3)
+    order = list(range(400))
+    # swap neighbours (up to 3 samples = 30 ms apart) from sample 100 on
+    for k in range(100, 396, 4):
+        j = k + rng.randint(1, 3)
+        order[k], order[j] = order[j], order[k]
+    for k in order:
+        s.add(100.0 + k * DT, k)
+    s.streams.flush()
+    assert _increasing(s.times())
+    # only the first sample out of order is lost; re-ordering reported once
+    assert s.rejected == {imu_streams.OUT_OF_ORDER: 1}
+    assert s.reports == [imu_streams.REORDERING]
+    assert len(s.out) == 399 and s.accounted() == 400
+    # a fixed latency of the window while sorting: 5 samples at 100 Hz held at most
+    assert len(s.streams.buf) <= 6
+
+
+def test_repeated_stamps_are_rejected_not_passed_twice():
+    s = Sink()
+    for k in range(50):
+        s.add(100.0 + k * DT, k)
+        if k % 10 == 0:
+            s.add(100.0 + k * DT, k)
+    assert s.rejected == {imu_streams.REPEATED: 5} and _increasing(s.times())
+
+
+def test_a_second_publisher_behind_is_rejected_and_the_first_goes_on():
+    s = Sink()
+    for k in range(1000):
+        s.add(100.0 + k * DT, k, received=100.0 + k * DT + 0.002)
+        # the same sensor through another publisher, 1.5 s behind, same frame_id
+        s.add(100.0 - 1.5 + k * DT, -k, received=100.0 + k * DT + 0.003)
+    assert s.tags() == list(range(1000)) and s.streams.switches == 0
+    assert s.rejected[imu_streams.OTHER_STREAM] > 800 and s.accounted() == 2000
+
+
+def test_the_stream_on_the_receiving_clock_wins_when_the_other_came_first():
+    s = Sink()
+    for k in range(300):
+        s.add(100.0 - 1.5 + k * DT, -k, received=100.0 + k * DT + 0.003)
+        if k >= 20:
+            s.add(100.0 + k * DT, k, received=100.0 + k * DT + 0.002)
+    assert s.streams.switches == 1 and s.reports == [imu_streams.SWITCHED]
+    # after one second of its stamps the real stream is used, and only it
+    real = [tag for tag in s.tags() if tag > 0]
+    assert real and real == list(range(real[0], 300))
+    assert real[0] <= 20 + 100 + 10 and _increasing(s.times())
+    assert s.accounted() == 300 + 280
+
+
+def test_stray_frames_first_do_not_lock_the_real_driver_out():
+    s = Sink()
+    for k in range(3):
+        s.add(99.0 + k * DT, -1, frame='stray')
+    for k in range(500):
+        s.add(100.0 + k * DT, k, frame='imu_link')
+    assert s.streams.active.frame == 'imu_link'
+    # the real driver's held samples are passed on at the switch: none of them lost
+    assert [tag for tag in s.tags() if tag >= 0] == list(range(500))
+    assert imu_streams.FRAME_CHANGED in s.reports and _increasing(s.times())
+
+
+def test_a_frame_id_change_mid_run_is_taken_after_one_second_without_loss():
+    s = Sink()
+    for k in range(1000):
+        s.add(100.0 + k * DT, k, frame='imu_link' if k < 400 else 'imu_renamed')
+        if k == 450:
+            assert len(s.out) == 400         # held while undecided
+    assert s.tags() == list(range(1000)) and s.streams.switches == 1
+    assert s.reports == [imu_streams.SWITCHED, imu_streams.FRAME_CHANGED]
+    assert not s.rejected
+
+
+def test_ten_samples_back_once_are_dropped_and_the_stream_goes_on():
+    s = Sink()
+    for k in range(300):
+        t = 100.0 + k * DT - (0.1 if 100 <= k < 110 else 0.0)
+        s.add(t, k)
+    assert s.accounted() == 300
+    s.streams.flush()
+    assert s.tags() == [k for k in range(300) if not 100 <= k < 110]
+    assert s.streams.switches == 0 and _increasing(s.times())
+    # repeats of stamps already used, not a re-ordering driver: nothing held from then on
+    assert not s.streams.sorting and not s.reports
+
+
+@pytest.mark.parametrize('back', [0.1, 0.3, 0.9])
+def test_stamps_shifted_back_for_good_go_on_at_once_or_after_one_second(back):
+    s = Sink()
+    for k in range(400):
+        s.add(100.0 + k * DT - (back if k >= 100 else 0.0), k)
+    s.streams.flush()
+    # the overlap (stamps already passed) is dropped; once the stamps catch up with the
+    # last passed on, the stream goes on (no switch, nothing held)
+    assert s.accounted() == 400 and _increasing(s.times())
+    assert s.tags()[-1] == 399 and len(s.out) >= 400 - back / DT - 1
+    assert s.streams.switches == 0
+
+
+@pytest.mark.parametrize('jump', [-60.0, -6.0, 30.0])
+def test_a_clock_that_jumps_and_stays_is_followed_with_every_sample(jump):
+    s = Sink()
+    for k in range(500):
+        s.add(100.0 + k * DT + (jump if k >= 200 else 0.0), k)
+    # all passed on, in arrival order: the engine sees the jump (and resets on it)
+    assert s.tags() == list(range(500)) and s.streams.switches == 1
+
+
+def test_a_configured_frame_id_is_never_replaced():
+    s = Sink(frame='imu_link')
+    for k in range(300):
+        s.add(100.0 + k * DT, k, frame='imu_link' if k < 100 else 'other')
+    assert len(s.out) == 100 and s.rejected == {imu_streams.WRONG_FRAME: 200}
+
+
+def test_many_streams_stay_bounded():
+    s = Sink()
+    rng = random.Random(1)
+    for k in range(3000):
+        s.add(100.0 + k * DT, k)
+        s.add(rng.uniform(0.0, 1e6), -1, frame=rng.choice(['a', 'b', 'c', 'd', 'e']))
+    assert len(s.streams.streams) <= imu_streams.MAX_STREAMS
+    assert s.tags() == list(range(3000)) and s.accounted() == 6000
