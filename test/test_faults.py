@@ -45,9 +45,15 @@ def test_rejections_are_counted_by_reason(scenario):
     want = {'nan_burst': {'imu: non-finite IMU field': n_imu},
             'zero_stamps': {'imu: zero stamp (header not filled)': n_imu,
                             'fix: zero stamp (header not filled)': 10},
-            'wrong_frame': {"imu: frame_id 'other_imu_link', expected 'imu_link'": n_imu}}
+            'wrong_frame': {}}
     assert rej == want.get(name, {})
-    if name in want:
+    if name == 'wrong_frame':
+        # the only stream on the topic for input.stream_switch_time (1 s) under its new
+        # frame_id: taken, with the samples held meanwhile (none lost), and again when the
+        # old frame_id comes back (issue 15: a renamed frame_id no longer locks the driver
+        # out); each change is reported
+        assert r['imu_stream_switches'] == 2 and c.get('imu_gap', 0) == 0
+    elif name in want:
         # the 2 s without usable IMU data is bridged, and reported as a gap
         assert c['imu_gap'] == 1 and c['imu_gap_bridged'] == 1
         assert r['output_resumed_s'] < 0.1

@@ -160,6 +160,16 @@ def test_a_clock_that_jumps_and_stays_is_followed_with_every_sample(jump):
     assert s.tags() == list(range(500)) and s.streams.switches == 1
 
 
+@pytest.mark.parametrize('gap', [0.6, 2.0, 20.0])
+def test_a_gap_in_the_stream_in_use_is_passed_on_after_three_samples(gap):
+    s = Sink()
+    for k in range(300):
+        s.add(100.0 + k * DT + (gap if k >= 100 else 0.0), k)
+        if k == 101:
+            assert len(s.out) == 100             # the first two after the gap held
+    assert s.tags() == list(range(300)) and s.streams.switches == 1
+
+
 def test_a_configured_frame_id_is_never_replaced():
     s = Sink(frame='imu_link')
     for k in range(300):

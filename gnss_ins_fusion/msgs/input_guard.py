@@ -114,7 +114,7 @@ class InputGuard:
             self._frames[topic] = [frame_id, t]
             del self._candidate[topic]
             self.frame_changes[topic] += 1
-            self._say(f'{topic}: frame_id changed', f"{topic}: frame_id changed from "
+            self._say(f'{topic}: frame_id changed', f'{topic}: frame_id changed from '
                       f"'{_text(old)}' to '{_text(frame_id)}' (the only one for "
                       f'{self.switch_time:.1f} s)', force=True)
             return ''

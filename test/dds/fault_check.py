@@ -14,7 +14,8 @@ Scenarios (the fault starts at T_FAULT = 40 s; the car drives at 15-20 m/s from 
   clock_reset    the publisher's clock restarts: every stamp from then on is 60 s earlier
   nan_burst      2 s of Imu messages with NaN in every field
   zero_stamps    2 s of Imu and NavSatFix messages with a zero header stamp
-  wrong_frame    2 s of Imu messages from a second driver with another frame_id
+  wrong_frame    2 s of Imu messages with another frame_id (the driver renames its frame,
+                 then back)
 
 The publisher is paced by the node (it waits until the node has taken each Imu message), so
 the run is as fast as the node and loses nothing to the best-effort queue.  Errors are
@@ -161,6 +162,7 @@ def main():
     out = {
         'scenario': name, 'imu_sent': sent, 'imu_in': node.inputs.get('imu', 0),
         'counters': dict(node.engine.counters), 'rejected': dict(node.guard.rejected),
+        'imu_stream_switches': node.streams.switches,
         'recoveries': [list(r) for r in node.engine.recoveries],
         'odom': len(odom), 'status': node.engine.status.name,
         'error_before_m': float(np.max(e_h[(e_t > 20.0) & (e_t < T_FAULT)])),

@@ -17,6 +17,10 @@ The stream in use
     * the stream in use has been silent while the other advanced ``switch_time`` [s] of its
       own stamps: a renamed frame_id, a clock that went back or ahead and stays there (a
       looping bag, a restarted simulation), a driver that starts after a few stray messages;
+    * the other has the frame_id in use and starts after the gap that ends the stream in use
+      (more than ``max_gap`` after its last stamp), and goes on for `CONFIRM` samples with
+      none of the stream in use in between: the same driver after a gap (the engine bridges
+      the gap or resets, as for any gap);
     * or both run and the other's stamps track the receiving clock better: its offset
       (stamp - receive time) larger by more than `CLOCK_MARGIN` and not ahead of the clock
       (by at most `CLOCK_AHEAD`), for ``switch_time`` of its stamps.  A second publisher
@@ -46,6 +50,7 @@ from gnss_ins_fusion.core.engine.timeline import EPS_T
 MAX_STREAMS = 4         # streams followed at once
 CLOCK_MARGIN = 0.5      # [s] a better offset to the receiving clock by more than this wins
 CLOCK_AHEAD = 0.25      # [s] an offset above this is not a better one (stamps ahead)
+CONFIRM = 3             # samples that confirm a stream going on after a gap
 _HOUSEKEEPING = 255     # streams silent for about this many samples in are dropped
 _RECENT = 64            # stamps passed on kept, to tell a re-ordered sample from a repeat
 
@@ -57,6 +62,7 @@ TOO_LATE = 'out of order beyond the re-ordering window'
 REPEATED = 'repeated stamp'
 WRONG_FRAME = 'frame_id not the configured one'
 SWITCHED = 'IMU stream switched'
+RESUMED = 'IMU stream resumed after a gap'
 FRAME_CHANGED = 'IMU frame_id changed'
 REORDERING = 'IMU stamps out of order: re-ordering'
 
@@ -70,14 +76,15 @@ def _text(frame):
 class _Stream:
     """One stream: its frame_id, latest stamp, clock offset and held samples."""
 
-    __slots__ = ('frame', 't_last', 'offset', 'held', 'run_seq', 'run_from', 'better_from',
-                 'seen')
+    __slots__ = ('frame', 't_last', 'offset', 'held', 'run_seq', 'run_from', 'run_n',
+                 'better_from', 'seen')
 
     def __init__(self, frame, t, seen):
         self.frame, self.t_last, self.offset = frame, t, None
         self.held = collections.deque()
         self.run_seq = -1               # samples in use when its silent run started
         self.run_from = t               # stamp its run (the stream in use silent) began
+        self.run_n = 0                  # its samples in that run
         self.better_from = None         # stamp from which its clock offset was better
         self.seen = seen                # samples in when it last had one
 
@@ -218,12 +225,16 @@ class ImuStreams:
             s.offset = t - received
         if s.run_seq != self.seq or t < s.run_from:
             # the stream in use had samples since: the silent run starts again
-            s.run_seq, s.run_from = self.seq, t
+            s.run_seq, s.run_from, s.run_n = self.seq, t, 0
+        s.run_n += 1
         held = s.held
         held.append((t, w, f, extra))
         horizon = t - self.switch_time - window
         while held[0][0] < horizon:
             self._rejected(held.popleft(), s)
+        if s.run_n >= CONFIRM and s.frame == a.frame and s.run_from > a.t_last + self.max_gap:
+            return self._switch(s, f'the stream in use going on after a gap of '
+                                   f'{s.run_from - a.t_last:.3f} s', RESUMED)
         if t - s.run_from >= self.switch_time:
             return self._switch(s, f'the stream in use silent for {self.switch_time:.1f} s '
                                    'of its stamps')
@@ -254,7 +265,7 @@ class ImuStreams:
                   and self.n_in - st.seen > _HOUSEKEEPING]:
             self._drop(s)
 
-    def _switch(self, s, why):
+    def _switch(self, s, why, key=SWITCHED):
         """Use ``s`` from now on; pass on its held samples (module docstring)."""
         old = self.active
         self.flush()
@@ -264,11 +275,11 @@ class ImuStreams:
         s.better_from = None
         self.active = s
         self.switches += 1
-        old.run_seq, old.run_from, old.better_from = -1, old.t_last, None
+        old.run_seq, old.run_from, old.run_n, old.better_from = -1, old.t_last, 0, None
         back = self.t_out - held[0][0]
-        self.report(SWITCHED, f"IMU stream switched to '{_text(s.frame)}' at {held[0][0]:.3f} s "
-                              f"({why}; stamps {-back:+.3f} s from the last used, "
-                              f"'{_text(old.frame)}' at {self.t_out:.3f} s)")
+        self.report(key, f"{key} to '{_text(s.frame)}' at {held[0][0]:.3f} s ({why}; "
+                         f'stamps {-back:+.3f} s from the last used, '
+                         f"'{_text(old.frame)}' at {self.t_out:.3f} s)")
         if s.frame != old.frame:
             self.report(FRAME_CHANGED, f"IMU frame_id changed from '{_text(old.frame)}' to "
                                        f"'{_text(s.frame)}'")
