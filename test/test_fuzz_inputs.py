@@ -176,3 +176,36 @@ def test_engine_accounts_for_every_imu_sample(events, saturating):
     held = int(eng.imu_guard.jump_held is not None)
     assert (c['imu'] + c['imu_nonfinite'] + c['imu_out_of_range']
             + c['imu_time_not_increasing'] + c['imu_stamp_outliers'] + held) == calls, dict(c)
+
+
+@settings(max_examples=300, **SETTINGS)
+@given(st.lists(st.tuples(st.sampled_from([0.01, 0.01, 0.01, 0.0, -0.005, -0.03, -0.1, 0.3,
+                                           0.7, -1.5, 5.0, -60.0]),
+                          st.sampled_from(['imu', 'imu', 'imu', 'other', 'stray']),
+                          st.booleans()),
+                max_size=150),
+       st.sampled_from([0.0, 0.05]))
+def test_imu_streams_account_for_every_sample(events, window):
+    """
+    Pass on, hold or reject (counted) every sample, in stamp order.
+
+    Whatever the stamps and frame_ids do (`core.engine.imu_streams`), and never backwards
+    except across a jump back beyond ``jump_reset`` (a clock restart, for the engine).
+    """
+    from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
+    out, rejected = [], []
+    streams = ImuStreams(lambda t, w, f, x: out.append(t), lambda why, d: rejected.append(why),
+                         lambda key, text: None, window=window, jump_reset=1.0)
+    t = 100.0
+    for k, (dt, frame, second) in enumerate(events):
+        t += dt
+        streams.add(t, (0.0, 0.0, 0.0), (0.0, 0.0, -9.8), frame, 50.0 + 0.01 * k)
+        if second:                      # a second publisher 1.5 s behind
+            streams.add(t - 1.5, (0.0, 0.0, 0.0), (0.0, 0.0, -9.8), frame, 50.0 + 0.01 * k)
+    n_in = len(events) + sum(1 for e in events if e[2])
+    assert len(out) + len(rejected) + streams.n_held() == n_in
+    streams.flush()
+    assert len(out) + len(rejected) + streams.n_held() == n_in
+    for a, b in zip(out, out[1:]):
+        assert b > a or a - b >= 1.0
+    assert all(isinstance(why, str) and not any(c.isdigit() for c in why) for why in rejected)
