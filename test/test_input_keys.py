@@ -100,6 +100,10 @@ def test_node_state_follows_the_input_ages_not_the_filter_clock():
     assert state(eng, 0.6, 0.1, 0.5, 3.0)[:2] == (node_state.ERROR, 'IMU stopped')
     assert state(eng, 0.01, 3.5, 0.5, 3.0)[:2] == (node_state.WARN, 'GNSS stopped')
     assert state(eng, 0.01, 0.1, 0.5, 3.0, since_recovery=2.0)[1] == 'recovered'
+    p = eng.kf.P.copy()
+    p[eng.idx.POS, eng.idx.POS] *= 1e6
+    eng.kf.P = p
+    assert state(eng, 0.01, 30.0, 0.5, 3.0)[:2] == (node_state.ERROR, 'lost')
     fresh = _engine(navigating=False)
     assert state(fresh, 0.01, None, 0.5, 3.0)[1] == 'waiting for GNSS'
 

@@ -12,6 +12,8 @@ on the node's clock (never the filter's: a filter whose IMU stopped has a frozen
     GNSS stopped           WARN   fixes came, none for ``gnss_timeout``: dead reckoning /
                                   no alignment
     aligning               WARN   the initializer's reason
+    lost                   ERROR  navigating with a horizontal sigma above `LOST_SIGMA`: the
+                                  output is no longer a position (long dead reckoning)
     heading not observable WARN   navigating with an engine status other than NAVIGATING
                                   (a heading-free mode) or a heading sigma above
                                   `HEADING_SIGMA_WARN`
@@ -32,6 +34,7 @@ from scipy.stats import chi2
 
 OK, WARN, ERROR = 0, 1, 2
 HEADING_SIGMA_WARN = 10.0  # [deg] a larger heading sigma: heading not observable yet
+LOST_SIGMA = 100.0         # [m] a larger horizontal sigma: lost
 NIS_WINDOW = 20            # measurements per kind in the windowed NIS
 NIS_HORIZON = 30.0         # [s] of filter time the window reaches back at most
 NIS_MIN = 5                # measurements needed to judge a kind
@@ -52,7 +55,8 @@ def windowed_nis(engine):
     ones included (the gate alone would hide how far off the filter is).
     """
     if _HEALTH_NIS:
-        return dict(engine.health.nis_window)
+        nis = engine.health.nis_window
+        return dict(nis() if callable(nis) else nis)
     t = engine.time
     sums = {}
     for rec in reversed(engine.records):
@@ -113,6 +117,11 @@ def node_state(engine, imu_age, fix_age, imu_timeout, gnss_timeout, since_recove
         if gnss_stopped:
             return WARN, 'GNSS stopped', f'no GNSS fix for {fix_age:.1f} s: cannot align'
         return WARN, 'aligning', engine.initializer.reason
+    P, pos = engine.kf.P, engine.idx.POS.start
+    sigma_h = math.sqrt(abs(float(P[pos, pos])) + abs(float(P[pos + 1, pos + 1])))
+    if sigma_h > LOST_SIGMA:
+        return ERROR, 'lost', (f'horizontal sigma {sigma_h:.0f} m' + (
+            f', no GNSS fix for {fix_age:.1f} s' if gnss_stopped else ''))
     if gnss_stopped:
         return WARN, 'GNSS stopped', f'no GNSS fix for {fix_age:.1f} s: dead reckoning'
     status = engine.status.name
