@@ -158,9 +158,9 @@ class InputGuard:
             return key, f': {detail}'
         return key, ''
 
-    def note(self, key, line):
-        """Warn ``line`` about an event of fixed ``key`` (rate-limited per key)."""
-        self._say(key, line)
+    def note(self, key, line, force=False):
+        """Warn ``line`` about an event of fixed ``key`` (rate-limited per key, unless forced)."""
+        self._say(key, line, force)
 
     def _say(self, key, line, force=False):
         if self.warn is None:

@@ -35,6 +35,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
+from gnss_ins_fusion.core.engine import imu_streams
 from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.param_spec import FUSION_NODE
@@ -56,6 +57,7 @@ WATCH_PERIOD = 0.1      # [s] node clock: input ages checked, state changes publ
 _FLUSH_AFTER = 0.2      # [s] node clock: IMU samples held for sorting are passed on
 _ENGINE_REJECT = 'rejected by the engine (stamp not increasing, or out of range)'
 _OBS_REFUSED = 'observation table refused'
+_ALWAYS = (imu_streams.SWITCHED, imu_streams.FRAME_CHANGED)
 
 
 class FusionNode(Node):
@@ -92,7 +94,7 @@ class FusionNode(Node):
         # the Imu frame_id is the streams' to judge (with the stamps), not the guard's
         imu_frame = node['input.imu_frame_id']
         c = self.engine.cfg
-        self.streams = ImuStreams(self._use_imu, self._imu_rejected, self.guard.note,
+        self.streams = ImuStreams(self._use_imu, self._imu_rejected, self._imu_report,
                                   node['input.imu_reorder_window'], switch, c.max_imu_gap,
                                   c.time_jump_reset, imu_frame.encode() if imu_frame else None)
         self.imu_timeout, self.gnss_timeout = node['input.imu_timeout'], node['input.gnss_timeout']
@@ -158,6 +160,10 @@ class FusionNode(Node):
 
     def _imu_rejected(self, why, detail):
         self.guard.reject('imu', why, detail)
+
+    def _imu_report(self, key, line):
+        # a switch or a frame_id change (at most one a switch time) always; others limited
+        self.guard.note(key, line, force=key in _ALWAYS)
 
     def on_imu(self, raw):
         self._timed_imu(raw)
