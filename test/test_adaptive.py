@@ -131,6 +131,17 @@ def test_tracker_inflates_then_realigns_or_reports():
         out.append(tr.add('nhc', t, False, 1e3))
     assert ('inflate', lockout.MAX_INFLATE) in out and ('model', None) in out
     assert ('realign', None) not in out
+    # NHC rejected in a GNSS outage: inflated again, never aligned (no output until GNSS);
+    # with GNSS arriving and rejected too, the filter is wrong: aligned again
+    tr = lockout.RejectionTracker(cfg)
+    out = [tr.add('nhc', 0.1 * i, False, 1e3) for i in range(200)]
+    assert out.count(('inflate', lockout.MAX_INFLATE)) >= 3 and ('realign', None) not in out
+    tr = lockout.RejectionTracker(cfg)
+    out = []
+    for i in range(40):
+        tr.add('gnss_pos', 0.1 * i, False, 1.0)
+        out.append(tr.add('nhc', 0.1 * i, False, 1e3))
+    assert ('realign', None) in out
     # 1 Hz: five seconds in a row
     tr = lockout.RejectionTracker(cfg)
     acts = [tr.add('gnss_vel', float(i), False, 9.0) for i in range(7)]

@@ -13,7 +13,9 @@ a kind is locked out when, over the last ``lockout.window`` seconds, at least
    (an engine reset, reason key 'sustained <kind> rejection'), except for a vehicle
    constraint (NHC, ZUPT, ZARU, odometry) while GNSS measurements are being accepted: the
    constraint's model is then the one that is wrong (mounting, slip), which a new alignment
-   would not cure; that is counted and reported (``<kind>_lockout_model``) instead.
+   would not cure; that is counted and reported (``<kind>_lockout_model``) instead; and
+   for a vehicle constraint while no GNSS measurement arrives at all (an outage): an
+   alignment would end the output until GNSS returns, so the states are inflated again.
 
 `reset_verdict` decides whether the rejected fixes of a streak may move the position (the
 watchdog's position reset): never onto a single fix, never onto null island, only onto a
@@ -67,18 +69,18 @@ class LockoutConfig:
 class RejectionTracker:
     """Per-kind window of verdicts; says when a kind is locked out (module docstring)."""
 
-    __slots__ = ('cfg', 'kinds', 'gnss_accepted_t')
+    __slots__ = ('cfg', 'kinds', 'gnss_accepted_t', 'gnss_seen_t')
 
     def __init__(self, cfg):
         self.cfg = cfg
         # kind -> [deque of (t, accepted, k), time of the first rejection in a row, t inflated]
         self.kinds = {}
-        self.gnss_accepted_t = -math.inf
+        self.gnss_accepted_t = self.gnss_seen_t = -math.inf
 
     def reset(self):
         """Forget every window (an engine reset)."""
         self.kinds.clear()
-        self.gnss_accepted_t = -math.inf
+        self.gnss_accepted_t = self.gnss_seen_t = -math.inf
 
     def add(self, kind, t, accepted, k):
         """
@@ -87,8 +89,10 @@ class RejectionTracker:
         None, or ('inflate', k) or ('realign', None) or ('model', None).
         """
         c = self.cfg
-        if accepted and kind in GNSS_KINDS:
-            self.gnss_accepted_t = t
+        if kind in GNSS_KINDS:
+            self.gnss_seen_t = t
+            if accepted:
+                self.gnss_accepted_t = t
         entry = self.kinds.get(kind)
         if entry is None:
             entry = self.kinds[kind] = [collections.deque(), None, -math.inf]
@@ -116,6 +120,8 @@ class RejectionTracker:
         entry[2] = t
         if kind in VEHICLE_KINDS and t - self.gnss_accepted_t < c.window:
             return 'model', None
+        if kind in VEHICLE_KINDS and t - self.gnss_seen_t >= c.window:
+            return 'inflate', min(max(float(np.median(rejected)), 2.0), MAX_INFLATE)
         return 'realign', None
 
 
