@@ -170,8 +170,8 @@ class TimeOffset:
         c_nn, c_ee, c_ne = float(cov[0, 0]), float(cov[1, 1]), float(cov[0, 1])
         var = (ve * ve * c_nn + vn * vn * c_ee - 2.0 * vn * ve * c_ne) / (sp2 * sp2)
         if not var < MAX_COURSE_SIGMA ** 2 or (
-                self.course and 0.0 <= meas.time - self.course[-1][0] < MIN_COURSE_INTERVAL):
-            return
+                self.course and meas.time - self.course[-1][0] < MIN_COURSE_INTERVAL):
+            return      # too uncertain, too soon, or taken already (replayed after a start)
         lever = getattr(meas, 'lever_arm', None)
         lever_x = self.lever_x if lever is None else float(lever[0])
         # the antenna's course leads the heading by (w_z l_x) / u in a turn: kept per sample
