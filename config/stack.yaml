@@ -80,8 +80,8 @@ fusion_node:
       max_lead: 2.0  # [s] measurements stamped further ahead of the latest IMU sample are rejected (a wrong clock), not queued; range [0.01, 3600]
       max_speed: 1000.0  # [m/s] a navigation state faster than this is not physical: the engine aligns again; range [1, 100000]
     init:
-      static_duration: 5.0  # [s] static data needed for levelling; range [0.1, 600]
-      min_speed: 3.0  # [m/s] speed for heading from GNSS velocity; range [0.1, 100]
+      static_duration: 5.0  # [s] rest needed for gyrocompassing (levelling needs 0.5 s of rest, or none: levelling in motion); range [0.1, 600]
+      min_speed: 0.1  # [m/s] floor of the speed at which the GNSS course may give the heading (creeping or turning on the spot, the course is not the heading); the test is the course sigma over several epochs (init.max_heading_sigma_deg), not the speed; range [0, 100]
       # heading_deg:  # [deg] known initial heading, clockwise from true north (None: unknown); range [-360, 360] (default: unset)
       heading_sigma_deg: 3.0  # [deg] sigma of a heading from GNSS velocity or from init.heading_deg; range [0.01, 180]
       max_heading_sigma_deg: 10.0  # [deg] start from a GNSS course only when its sigma is below this; range [0.1, 90]
@@ -113,8 +113,11 @@ fusion_node:
       max_speed: 0.5  # [m/s] ZUPT only while the estimated speed is below this; range [0.01, 10]
       accel_tol: 0.05  # [m/s^2] ZUPT only while the compensated IMU senses less acceleration than this; range [0.001, 10]
       window: 0.5  # [s] stationary detector window; range [0.02, 10]
-      accel_std: 0.05  # [m/s^2] detector accel-magnitude std threshold; range [0.0001, 10]
-      gyro_std: 0.005  # [rad/s] detector gyro-magnitude std threshold; range [1e-06, 10]
+      accel_std: 0.05  # [m/s^2] lowest stationary-detector accel-magnitude std threshold (the threshold is zupt.quiet_factor x the data's own quiet level, within this and zupt.accel_std_max); range [0.0001, 10]
+      gyro_std: 0.005  # [rad/s] lowest stationary-detector gyro-magnitude std threshold (as zupt.accel_std); range [1e-06, 10]
+      quiet_factor: 3.0  # [-] stationary-detector thresholds: this times the smallest windowed std of the last 2 minutes (the data's own quiet level); range [1, 100]
+      accel_std_max: 0.5  # [m/s^2] highest accel std threshold: engine vibration at rest stays below it; range [0.001, 10]
+      gyro_std_max: 0.03  # [rad/s] highest gyro std threshold: vibration at rest stays below it; range [1e-05, 10]
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

@@ -84,6 +84,9 @@ class EngineConfig:
     zupt_accel_tol: float
     zupt_accel_std: float
     zupt_gyro_std: float
+    zupt_quiet_factor: float
+    zupt_accel_std_max: float
+    zupt_gyro_std_max: float
     policies: dict
 
     def policy(self, kind):
@@ -203,6 +206,9 @@ def engine_config(params=None):
         zupt_accel_tol=float(p['zupt.accel_tol']),
         zupt_accel_std=float(p['zupt.accel_std']),
         zupt_gyro_std=float(p['zupt.gyro_std']),
+        zupt_quiet_factor=float(p['zupt.quiet_factor']),
+        zupt_accel_std_max=float(p['zupt.accel_std_max']),
+        zupt_gyro_std_max=float(p['zupt.gyro_std_max']),
         policies=update_policies(p))
 
 

@@ -161,8 +161,13 @@ _ENGINE = [
     ParamSpec('filter.max_speed', 1000.0, 'm/s',
               'a navigation state faster than this is not physical: the engine aligns again',
               1.0, 1e5),
-    ParamSpec('init.static_duration', 5.0, 's', 'static data needed for levelling', 0.1, 600),
-    ParamSpec('init.min_speed', 3.0, 'm/s', 'speed for heading from GNSS velocity', 0.1, 100),
+    ParamSpec('init.static_duration', 5.0, 's',
+              'rest needed for gyrocompassing (levelling needs 0.5 s of rest, or none: '
+              'levelling in motion)', 0.1, 600),
+    ParamSpec('init.min_speed', 0.1, 'm/s',
+              'floor of the speed at which the GNSS course may give the heading (creeping or '
+              'turning on the spot, the course is not the heading); the test is the course '
+              'sigma over several epochs (init.max_heading_sigma_deg), not the speed', 0, 100),
     ParamSpec('init.heading_deg', None, 'deg',
               'known initial heading, clockwise from true north (None: unknown)', -360, 360),
     ParamSpec('init.heading_sigma_deg', 3.0, 'deg',
@@ -210,10 +215,21 @@ _ENGINE = [
     ParamSpec('zupt.accel_tol', 0.05, 'm/s^2',
               'ZUPT only while the compensated IMU senses less acceleration than this', 1e-3, 10),
     ParamSpec('zupt.window', 0.5, 's', 'stationary detector window', 0.02, 10),
-    ParamSpec('zupt.accel_std', 0.05, 'm/s^2', 'detector accel-magnitude std threshold',
-              1e-4, 10),
-    ParamSpec('zupt.gyro_std', 0.005, 'rad/s', 'detector gyro-magnitude std threshold',
+    ParamSpec('zupt.accel_std', 0.05, 'm/s^2',
+              'lowest stationary-detector accel-magnitude std threshold (the threshold is '
+              'zupt.quiet_factor x the data\'s own quiet level, within this and '
+              'zupt.accel_std_max)', 1e-4, 10),
+    ParamSpec('zupt.gyro_std', 0.005, 'rad/s',
+              'lowest stationary-detector gyro-magnitude std threshold (as zupt.accel_std)',
               1e-6, 10),
+    # start-up and stationary detection (issue 15): thresholds from the data's quiet level
+    ParamSpec('zupt.quiet_factor', 3.0, '-',
+              'stationary-detector thresholds: this times the smallest windowed std of the '
+              'last 2 minutes (the data\'s own quiet level)', 1.0, 100),
+    ParamSpec('zupt.accel_std_max', 0.5, 'm/s^2',
+              'highest accel std threshold: engine vibration at rest stays below it', 1e-3, 10),
+    ParamSpec('zupt.gyro_std_max', 0.03, 'rad/s',
+              'highest gyro std threshold: vibration at rest stays below it', 1e-5, 10),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

@@ -8,9 +8,10 @@ due, as bit flags: ``ODOMETRY`` (at most every ``odom_interval``; 0: every sampl
 ``sample_interval``) and ``DIAGNOSTICS`` (every ``diag_interval``; the node reports on a
 wall-clock timer instead).  An interval of None turns that output off.  Nothing is due for
 a sample the engine holds (its stamp is off the stream) or while the engine has no state
-(aligning); a stamp earlier than the last one (a bag loop, a simulation reset) restarts
-every schedule.  Odometry and fix times are kept with a 1 ns tolerance, so that a 100 Hz
-stream sampled at 10 Hz takes every 10th sample despite rounding.
+(aligning, before the heading-free output); a stamp earlier than the last one (a bag loop,
+a simulation reset) restarts every schedule.  Odometry and fix times are kept with a 1 ns
+tolerance, so that a 100 Hz stream sampled at 10 Hz takes every 10th sample despite
+rounding.
 """
 
 import math
@@ -51,7 +52,7 @@ class OutputSchedule:
         """Return the outputs due after ``engine`` took the IMU sample stamped ``t`` (flags)."""
         if engine.time != t:
             return 0                      # held by the engine: its stamp is off the stream
-        return self.step(t, engine.kf is not None)
+        return self.step(t, engine.has_output)
 
     def step(self, t, ready=True):
         """Return the outputs due at ``t`` (flags); ``ready``: there is a state to output."""

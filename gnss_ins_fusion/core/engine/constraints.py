@@ -12,6 +12,7 @@ would otherwise cost a third of the sample's time).
 import math
 
 from gnss_ins_fusion.core.aiding.vehicle import NonHolonomic, ZeroAngularRate, ZeroVelocity
+from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
 from gnss_ins_fusion.core.nav.earth import gravity
 from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_QUAT
@@ -31,9 +32,12 @@ class Constraints:
         self.cfg = cfg
         self.enabled = cfg.nhc_enable or cfg.zupt_enable
         self.zupt = cfg.zupt_enable
-        self.detector = StationaryDetector(window_s=cfg.zupt_window,
-                                           accel_std_thresh=cfg.zupt_accel_std,
-                                           gyro_std_thresh=cfg.zupt_gyro_std)
+        # thresholds from the data's own quiet level (`quiet_level`); a steady turn is
+        # never rest (mean-rate test)
+        self.detector = StationaryDetector(
+            window_s=cfg.zupt_window, accel_std_thresh=cfg.zupt_accel_std_max,
+            gyro_std_thresh=cfg.zupt_gyro_std_max, gyro_mean_thresh=MAX_STATIC_RATE,
+            quiet=quiet_level(cfg, 1.0 / DETECTOR_RATE))
         self.stationary = False         # detector verdict at the current sample
         self.next_nhc = self.next_zupt = -math.inf
         self.done_t = None              # instant whose constraints are applied

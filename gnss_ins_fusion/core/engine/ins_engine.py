@@ -59,8 +59,8 @@ class InsEngine:
         self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
                                     clock=c.clock_states, n_isb=c.n_isb)
         self.kf = None
-        self.initializer = Initializer(c, self.idx)
         self.counters = collections.Counter()
+        self.initializer = Initializer(c, self.idx, self.counters)
         self.records = collections.deque(maxlen=2000)
         self.on_innovation = None             # callback (InnovationRecord) per update
         self.last_event = ''
@@ -80,8 +80,13 @@ class InsEngine:
     # ------------------------------------------------------------------ properties
     @property
     def status(self):
-        """AlignmentStatus: WAITING, ALIGNING or NAVIGATING."""
+        """AlignmentStatus: WAITING, ALIGNING, HEADING_FREE (with output) or NAVIGATING."""
         return AlignmentStatus.NAVIGATING if self.kf is not None else self.initializer.status
+
+    @property
+    def has_output(self):
+        """Tell whether there is a solution to output (navigating, or heading-free)."""
+        return self.kf is not None or self.initializer.free is not None
 
     @property
     def time(self):
@@ -120,7 +125,7 @@ class InsEngine:
         self.counters['resets'] += 1
         self.last_event = f'reset: {reason}'
         self.kf = None
-        self.initializer = Initializer(self.cfg, self.idx)
+        self.initializer = Initializer(self.cfg, self.idx, self.counters)
         self.constraints.reset()
         self.timeline.pending = []
         self.timeline.clear()
@@ -331,9 +336,9 @@ class InsEngine:
 
     # ------------------------------------------------------------------ outputs
     def nav_state(self):
-        """Return the navigation solution as a `NavState` (None before navigation starts)."""
+        """Return the navigation solution as a `NavState` (None before there is a position)."""
         if self.kf is None:
-            return None
+            return self.initializer.nav_state(self.propagator.t)
         return self.propagator.nominal.nav_state(self.propagator.t)
 
     def output_row(self):
@@ -344,7 +349,7 @@ class InsEngine:
         laid out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`).
         """
         if self.kf is None:
-            return None
+            return self.initializer.output_row(self.propagator.t)
         prop = self.propagator
         return prop.t, prop.nominal.pva, prop.nominal.rate_comp
 
@@ -360,7 +365,7 @@ class InsEngine:
         itself, the same object until the filter steps again: read it, never write it.
         """
         if self.kf is None:
-            return None
+            return self.initializer.covariance(self.propagator.t)
         prop = self.propagator
         if max_age > 0.0 and prop.acc_dt < max_age:
             # the last covariance epoch is at most max_age ago

@@ -83,7 +83,7 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
             if m is not None:
                 engine.add_measurement(m)
         engine.add_imu(t, gg[k], aa[k])
-        if engine.kf is None:
+        if not engine.has_output:
             continue
         if next_out is None:
             next_out = t

@@ -27,6 +27,7 @@ class AlignmentStatus(enum.Enum):
 
     WAITING = 'waiting'        # no data, or not enough since the last (re)start
     ALIGNING = 'aligning'      # accumulating static data, or waiting for motion (heading)
+    HEADING_FREE = 'heading-free'  # position and velocity output, heading not observable yet
     NAVIGATING = 'navigating'  # attitude initialised: the filter may run
 
 
@@ -164,6 +165,18 @@ class StaticAligner:
         self.t0 = self.t_last = t
         self._x0 = list(x)
         self.n = 1
+
+    def interrupt(self, reason='motion'):
+        """Motion found by an outside detector: freeze a complete window, else empty it."""
+        if self.frozen or self.n == 0:
+            return
+        if self.ready:
+            self.frozen = True
+        else:
+            if self.n >= self.min_samples:
+                self.n_restarts += 1
+                self.last_restart_reason = reason
+            self.reset()
 
     def _motion(self, x):
         """Reason string if sample x (with the current window) indicates motion, else None."""

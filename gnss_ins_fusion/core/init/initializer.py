@@ -1,18 +1,31 @@
 """
 Initialization: from raw IMU samples and the first GNSS fixes to a navigation state and P0.
 
-Order of sources [Groves Sec. 5.6, 14.4.1]:
-* roll and pitch: static levelling from the mean specific force when the vehicle stood still
-  for ``init.static_duration``; otherwise level (0, 0) with ``init.tilt_sigma_deg``;
-* heading: ``init.heading_deg`` if given; else an AHRS heading (``ahrs.enable``); else
-  gyrocompassing when it is allowed and its
-  expected sigma is below ``init.gyrocompass_max_sigma_deg``; else the course over ground from
-  GNSS velocity once the speed exceeds ``init.min_speed`` (a ground vehicle's heading equals
-  its course when it does not slip; a drone needs one of the first two);
-* position: the GNSS fix moved from the antenna to the IMU through the lever arm;
-* velocity: GNSS velocity, or the central difference of recent fixes, or zero when static;
-* time: the state is built at the time of the fix it uses; the engine then replays the IMU
-  samples and measurements it buffered since then, so nothing is extrapolated;
+Output starts as soon as the position is known; the INS starts once the heading is.
+[Groves Sec. 5.6, 14.4.1]
+
+* position: a consistent cluster of `heading_free.CLUSTER_FIXES` fixes (they, the GNSS
+  velocity of the same span and a rest the IMU reports must fit one constant-velocity track;
+  a null-island fix is refused) starts the heading-free filter (`heading_free`).  From then
+  on the engine outputs its position and velocity with roll and pitch, and a yaw guess of
+  sigma pi/sqrt(3) (uniform on the circle): status HEADING_FREE, reason 'heading not yet
+  observable'.
+* roll and pitch: levelling from 0.5 s of rest (the stationary detector's thresholds come
+  from the data's own quiet level, `quiet_level`), else from the mean specific force of the
+  last second in motion (sigma ``init.tilt_sigma_deg``); then carried by the gyros in a level
+  frame of unknown yaw (`level_frame`), with the drift of the gyro bias in the sigma.
+* heading, the first source available: ``init.heading_deg``; an AHRS heading
+  (``ahrs.enable``); gyrocompassing after ``init.static_duration`` of rest when it is allowed
+  and its expected sigma is below ``init.gyrocompass_max_sigma_deg``; velocity matching
+  (the IMU's specific force in the level frame against the GNSS velocity changes over a
+  window, `level_frame.velocity_match`); the course over ground of the heading-free filter's
+  velocity once its sigma (sigma_v / speed, from the filter covariance) stays below
+  ``init.max_heading_sigma_deg`` for `COURSE_EPOCHS` epochs in motion and the speed is above
+  the floor ``init.min_speed`` (a ground vehicle's heading equals its course when it does not
+  slip; a drone needs another source).  No speed threshold beyond that floor.
+* start: the INS starts at the time of the heading-free filter's latest update, from its
+  position (moved from the antenna to the IMU through the lever arm) and velocity with their
+  covariance, so the output is continuous; the engine replays what it buffered since.
 * gyro bias: the static mean rate minus the Earth rate in body once the heading is known.
 """
 
@@ -22,190 +35,298 @@ import math
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
-from gnss_ins_fusion.core.init.course import heading_from_velocity, heading_sigma_from_velocity
-from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat
+from gnss_ins_fusion.core.init.course import heading_sigma_from_velocity
+from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,
+                                                    HOLD_AFTER, plausible_fix, RESET_AFTER)
+from gnss_ins_fusion.core.init.level_frame import LevelFrame, MATCH_WINDOW, velocity_match
+from gnss_ins_fusion.core.init.levelling import level_from_specific_force
+from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
+from gnss_ins_fusion.core.init.start_state import initial_covariance, start_nav
+from gnss_ins_fusion.core.init.stationary import StationaryDetector
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat, wrap_angle
 from gnss_ins_fusion.core.nav.state import NavState
+from gnss_ins_fusion.core.nav.strapdown import make_pva
 import numpy as np
 
-_FIX_MAX_AGE = 1.5      # [s] a fix older than this is not used to start
-_FIX_HISTORY = 5.0      # [s] window of the fix-difference velocity
-_VEL_MODEL_SIGMA = 0.3  # [m/s] velocity error of the central difference from jerk
+MIN_LEVEL_REST = 0.5     # [s] rest that levels
+COURSE_EPOCHS = 3        # epochs the course sigma must stay small
+YAW_SIGMA_FREE = math.pi / math.sqrt(3.0)   # [rad] uniform yaw on the circle
+_FIX_MAX_AGE = 1.5       # [s] a heading source older than this is not used
+_DETECTOR_RATE = 50.0    # [Hz] samples fed to the stationary detector
+_ZUPT_INTERVAL = 0.2     # [s] zero-velocity updates of the heading-free filter at rest
+_ZUPT_SIGMA = 0.02       # [m/s]
+_MOTION_LEVEL = 1.0      # [s] of specific force averaged for levelling in motion
+NOT_OBSERVABLE = 'heading-free: heading not yet observable'
 
 
 class Initializer:
     """Collects data until a navigation state can be started; see the module docstring."""
 
-    def __init__(self, config, idx):
+    def __init__(self, config, idx, counters=None):
         self.cfg = config
         self.idx = idx
-        self.aligner = None
+        self.counters = counters if counters is not None else collections.Counter()
         self._noise = config.noise
-        self.fix = None
-        self.fixes = collections.deque()     # recent fixes for a fix-difference velocity
-        self.vel = None
-        self.ahrs = None
+        self.aligner = StaticAligner(
+            MIN_LEVEL_REST, config.zupt_accel_std_max, config.zupt_gyro_std_max,
+            accel_bias_sigma=config.accel_bias_sigma0, gyro_bias_sigma=config.gyro_bias_sigma0,
+            gyro_noise_density=math.sqrt(self._noise.gyro_psd))
+        self.detector = None
+        self.still = False
+        self._det_next = -math.inf
+        self._delay = collections.deque()   # samples waiting for the detector's verdict
+        self._motion = collections.deque()  # (t, f) of the last second, levelling in motion
+        self.level = LevelFrame()
+        self._next_level = -math.inf
+        self.fixes = collections.deque(maxlen=8)
+        self.vels = collections.deque(maxlen=16)
+        self.free = None                    # the heading-free filter (`heading_free`)
+        self.fix = self.vel = self.ahrs = None
         self.last_imu = None
+        self.yaw_guess = 0.0
+        self._course_ok = 0
+        self._match = collections.deque()   # (t, v_ned horizontal) waiting for dv'
+        self._matched = collections.deque()  # (t, dv', v) of the velocity-matching window
+        self._next_zupt = -math.inf
         self.reason = 'waiting for IMU data'
 
     @property
     def status(self):
-        """Return WAITING before IMU data, ALIGNING afterwards (the engine reports NAVIGATING)."""
-        return AlignmentStatus.WAITING if self.last_imu is None else AlignmentStatus.ALIGNING
+        """Return WAITING before IMU data, HEADING_FREE with a position, else ALIGNING."""
+        if self.last_imu is None:
+            return AlignmentStatus.WAITING
+        return AlignmentStatus.ALIGNING if self.free is None else AlignmentStatus.HEADING_FREE
 
+    # ------------------------------------------------------------------ IMU
     def add_imu(self, t, gyro, accel):
         """Feed one raw IMU rate sample (FRD, SI)."""
-        if self.aligner is None and self.last_imu is not None:
-            dt = t - self.last_imu[0]
-            if dt > 0.0:
-                # detector thresholds: 4x the per-sample white noise, at least the ZUPT ones
-                acc_std = max(self.cfg.zupt_accel_std, 4.0 * math.sqrt(self._noise.accel_psd / dt))
-                gyr_std = max(self.cfg.zupt_gyro_std, 4.0 * math.sqrt(self._noise.gyro_psd / dt))
-                self.aligner = StaticAligner(
-                    self.cfg.static_duration, acc_std, gyr_std,
-                    accel_bias_sigma=self.cfg.accel_bias_sigma0,
-                    gyro_bias_sigma=self.cfg.gyro_bias_sigma0,
-                    gyro_noise_density=math.sqrt(self._noise.gyro_psd))
-        if self.aligner is not None:
-            self.aligner.add(t, accel, gyro)
+        if self.detector is None and self.last_imu is not None and t > self.last_imu[0]:
+            c = self.cfg
+            self.detector = StationaryDetector(
+                window_s=c.zupt_window, accel_std_thresh=c.zupt_accel_std_max,
+                gyro_std_thresh=c.zupt_gyro_std_max, gyro_mean_thresh=MAX_STATIC_RATE,
+                quiet=quiet_level(c, max(t - self.last_imu[0], 1.0 / _DETECTOR_RATE)))
+        det = self.detector
+        if det is not None and t >= self._det_next:
+            self._det_next = t + 1.0 / _DETECTOR_RATE - 1e-6
+            self.still = det.update(t, gyro, accel) and self._gnss_agrees_still()
+        self._feed_aligner(t, gyro, accel)
+        self._level(t, accel)
+        self.level.add(t, gyro, accel)
+        free = self.free
+        if free is not None and self.still and t >= self._next_zupt:
+            self._next_zupt = t + _ZUPT_INTERVAL
+            free.add_zero_velocity(t, _ZUPT_SIGMA)
         self.last_imu = (t, gyro, accel)
-        if self.fix is None:
+        if self.free is None and not self.fixes:
             self.reason = 'waiting for a GNSS fix'
+        self._complete_match()
 
+    def _gnss_agrees_still(self):
+        """Rest needs the heading-free filter's speed to agree (when there is one)."""
+        free = self.free
+        if free is None:
+            return True
+        v = free.x[3:6]
+        var = float(free.P[3, 3] + free.P[4, 4])
+        return v[0] * v[0] + v[1] * v[1] < max(9.0 * var, 0.25 ** 2)
+
+    def _feed_aligner(self, t, w, f):
+        """Feed the static window with the samples whose window the detector judged."""
+        delay, al = self._delay, self.aligner
+        delay.append((t, w, f))
+        window = self.cfg.zupt_window
+        if self.still and al.frozen:
+            al.reset()                     # a new rest: level again from it
+        while delay and delay[0][0] <= t - window:
+            ts, ws, fs = delay.popleft()
+            if self.still:
+                al.add(ts, fs, ws)
+            else:
+                al.interrupt()
+
+    def _level(self, t, f):
+        """Level from rest when there is one, else once from the motion of the last second."""
+        motion = self._motion
+        motion.append((t, f))
+        while t - motion[0][0] > _MOTION_LEVEL:
+            motion.popleft()
+        al = self.aligner
+        if al.ready and not al.frozen and t >= self._next_level:
+            self._next_level = t + 0.5
+            sol = al.solution()
+            tilt = max(sol.roll_sigma, sol.pitch_sigma, 1e-4)
+            bias_sigma = math.sqrt(self._noise.gyro_psd / max(sol.duration, 1e-3)
+                                   + self._noise.gyro_bias_sigma ** 2)
+            self.level.level(t, sol.roll, sol.pitch, tilt, sol.omega_mean_b,
+                             min(bias_sigma, self.cfg.gyro_bias_sigma0))
+        elif self.level.q is None and t - motion[0][0] >= _MOTION_LEVEL * 0.9:
+            f_mean = np.mean([m[1] for m in motion], axis=0)
+            roll, pitch = level_from_specific_force(f_mean)
+            self.level.level(t, roll, pitch, self.cfg.tilt_sigma, (0.0, 0.0, 0.0),
+                             self.cfg.gyro_bias_sigma0)
+
+    # ------------------------------------------------------------------ measurements
     def add_measurement(self, meas):
         """Use a GNSS fix or velocity; returns (NavState, P0) once ready, else None."""
         if isinstance(meas, GnssPosition):
+            why = plausible_fix(meas)
+            if why:
+                self.counters['gnss_pos_implausible'] += 1
+                self.reason = f'GNSS fix refused: {why}'
+                return None
             self.fix = meas
             self.fixes.append(meas)
-            while self.fixes and meas.time - self.fixes[0].time > _FIX_HISTORY:
-                self.fixes.popleft()
+            self._position(meas)
         elif isinstance(meas, GnssVelocity):
             self.vel = meas
+            self.vels.append(meas)
+            if self.free is not None and not self.free.add_velocity(meas):
+                self.counters['gnss_vel_rejected_heading_free'] += 1
         elif isinstance(meas, AttitudeAiding):
             # an AHRS heading (magnetometer): usable for the start, like a configured heading
             self.ahrs = meas
             return None
         else:
             return None
-        if self.last_imu is None or self.fix is None:
+        if self.last_imu is None or self.free is None:
             return None
+        self._course_epoch()
         return self._try_start(meas.time)
 
-    def _try_start(self, t_now):
+    def _position(self, fix):
+        """Start the heading-free filter from a consistent cluster, or update it."""
+        free = self.free
+        if free is not None:
+            if free.add_fix(fix):
+                self._match.append((free.t, free.x[3:5].copy()))
+                return
+            self.counters['gnss_pos_rejected_heading_free'] += 1
+            if free.rejected_in_row < (HOLD_AFTER if self.still else RESET_AFTER):
+                return
+        x, cov, why = consistent_cluster(self.fixes, self.vels, self.still)
+        if x is None:
+            self.reason = why
+            return
+        lever = fix.lever_arm if fix.lever_arm is not None else self.cfg.lever_arm
+        last = self.fixes[-1]
+        self.free = HeadingFree(last.time, x, cov, (last.lat, last.lon, last.h),
+                                float(np.linalg.norm(lever)))
+        self.counters['heading_free_resets' if free is not None else 'heading_free_starts'] += 1
+        self._match.clear()
+        self._matched.clear()
+        self._course_ok = 0
+        self.reason = NOT_OBSERVABLE
+
+    def _complete_match(self):
+        """Pair the GNSS velocity epochs with dv' once the IMU has passed them."""
+        match = self._match
+        while match:
+            t, v = match[0]
+            dv = self.level.dv_at(t)
+            if dv is None:
+                if self.level.history and t < self.level.history[0][0]:
+                    match.popleft()
+                    continue
+                return
+            match.popleft()
+            self._matched.append((t, dv, v))
+            while t - self._matched[0][0] > MATCH_WINDOW:
+                self._matched.popleft()
+
+    def _course_epoch(self):
+        """Count the epochs in a row whose course sigma is small; keep the yaw guess."""
+        free, c = self.free, self.cfg
+        v = free.x[3:6]
+        speed = math.hypot(v[0], v[1])
+        sigma = heading_sigma_from_velocity(v, free.P[3:6, 3:6])
+        if sigma < 0.5:
+            self.yaw_guess = math.atan2(v[1], v[0])
+        ok = (speed >= c.min_speed and sigma < c.max_heading_sigma and not self.still)
+        self._course_ok = self._course_ok + 1 if ok else 0
+        return sigma
+
+    def _heading(self, t_now):
+        """Return (yaw, sigma, source) of the first heading source available, or None."""
         cfg = self.cfg
-        if t_now - self.fix.time > _FIX_MAX_AGE:
-            self.reason = 'GNSS fix too old'
-            return None
-        lat = self.fix.lat
-        static = self.aligner is not None and self.aligner.ready
-        still = static and not self.aligner.frozen
-        want_gc = cfg.gyrocompass != 'off' and cfg.heading is None
-        sol = self.aligner.solution(lat=lat, gyrocompass=want_gc) if static else None
-        fix, vel, vel_cov = self._velocity(still)
-        if sol is not None:
-            roll, pitch = sol.roll, sol.pitch
-            tilt = (max(sol.roll_sigma, 1e-4), max(sol.pitch_sigma, 1e-4))
-        else:
-            speed_h = math.hypot(vel[0], vel[1]) if vel is not None else 0.0
-            pitch = math.atan2(-vel[2], speed_h) if vel is not None and speed_h > cfg.min_speed \
-                else 0.0
-            roll = 0.0
-            tilt = (cfg.tilt_sigma, cfg.tilt_sigma)
-        # heading, in the order of the module docstring
-        yaw = yaw_sigma = None
         if cfg.heading is not None:
-            yaw, yaw_sigma = cfg.heading, cfg.heading_sigma
-        elif self.ahrs is not None and t_now - self.ahrs.time < _FIX_MAX_AGE:
-            yaw, yaw_sigma = self.ahrs.yaw_meas, math.sqrt(float(self.ahrs._r_heading[0, 0]))
-        elif sol is not None and sol.yaw is not None and (
-                cfg.gyrocompass == 'on' or sol.yaw_sigma < cfg.gyrocompass_max_sigma):
-            yaw, yaw_sigma = sol.yaw, sol.yaw_sigma
-        elif vel is not None:
-            yaw = heading_from_velocity(vel, cfg.min_speed)
-            if yaw is not None:
-                yaw_sigma = max(cfg.heading_sigma, heading_sigma_from_velocity(vel, vel_cov))
-                if yaw_sigma > cfg.max_heading_sigma:
-                    # a noisy course (slow, or fixes only) would start the filter far outside
-                    # its linear range: wait for more speed or a longer baseline
-                    self.reason = (f'course too uncertain ({math.degrees(yaw_sigma):.1f} deg > '
-                                   f'{math.degrees(cfg.max_heading_sigma):.1f} deg)')
-                    return None
-        if yaw is None:
-            self.reason = ('static, heading unknown (set init.heading_deg or drive)' if still
-                           else f'waiting for speed above {cfg.min_speed} m/s for the heading')
+            return cfg.heading, cfg.heading_sigma, 'configured'
+        if self.ahrs is not None and t_now - self.ahrs.time < _FIX_MAX_AGE:
+            return (self.ahrs.yaw_meas, math.sqrt(float(self.ahrs._r_heading[0, 0])), 'AHRS')
+        al = self.aligner
+        if (cfg.gyrocompass != 'off' and self.still and al.ready
+                and al.duration >= cfg.static_duration):
+            sol = al.solution(lat=self.free.datum[0], gyrocompass=True)
+            if cfg.gyrocompass == 'on' or sol.yaw_sigma < cfg.gyrocompass_max_sigma:
+                return sol.yaw, sol.yaw_sigma, 'gyrocompass'
+        if self._matched and not self.still:
+            sigma_v = math.sqrt(float(np.mean(np.diag(self.free.P)[3:5])))
+            res = velocity_match(list(self._matched), sigma_v)
+            if res is not None and res[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
+                yaw = float(wrap_angle(res[0] + self.level.euler()[2]))
+                return yaw, max(res[1], cfg.heading_sigma), 'velocity matching'
+        if self._course_ok >= COURSE_EPOCHS:
+            v = self.free.x[3:6]
+            sigma = heading_sigma_from_velocity(v, self.free.P[3:6, 3:6])
+            return math.atan2(v[1], v[0]), max(cfg.heading_sigma, sigma), 'course'
+        return None
+
+    def _try_start(self, t_now):
+        if self.level.q is None:
+            self.reason = 'levelling (waiting for IMU data)'
             return None
-        if vel is None:
-            self.reason = 'waiting for a velocity (GNSS velocity or more fixes)'
+        head = self._heading(t_now)
+        if head is None:
+            self.reason = NOT_OBSERVABLE
             return None
-        return self._build(fix, vel, vel_cov, roll, pitch, yaw, tilt, yaw_sigma, sol)
-
-    def _velocity(self, still):
-        """
-        (fix, vel_ned, cov): the fix to start at and the velocity at its time.
-
-        From GNSS velocity at the latest fix; zero at standstill; otherwise the central
-        difference of the fixes around the middle of the recent window, which is exact for a
-        constant acceleration (its error is jerk * T^2 / 6).  (None, None, None) if none.
-        """
-        if self.vel is not None and abs(self.vel.time - self.fix.time) < 1e-3:
-            return (self.fix, np.asarray(self.vel.vel_ned, float),
-                    np.asarray(self.vel.cov_ned, float))
-        if still:
-            return self.fix, np.zeros(3), np.eye(3) * 0.05 ** 2
-        fx = list(self.fixes)
-        if len(fx) >= 3:
-            t_mid = 0.5 * (fx[0].time + fx[-1].time)
-            j = min(range(len(fx)), key=lambda i: abs(fx[i].time - t_mid))
-            n = min(j, len(fx) - 1 - j)
-            if n >= 1:
-                a, b = fx[j - n], fx[j + n]
-                dt = b.time - a.time
-                d = earth.lla_to_ned(b.lat, b.lon, b.h, a.lat, a.lon, a.h)
-                cov = (np.asarray(a.cov_ned) + np.asarray(b.cov_ned)) / dt ** 2
-                return (fx[j], np.asarray(d, float) / dt,
-                        cov + np.eye(3) * _VEL_MODEL_SIGMA ** 2)
-        return None, None, None
-
-    def _build(self, fix, vel, vel_cov, roll, pitch, yaw, tilt, yaw_sigma, sol):
-        cfg, idx = self.cfg, self.idx
-        t_imu = fix.time
-        mat_nb = euler_to_mat(roll, pitch, yaw)
-        lever = np.asarray(cfg.lever_arm, dtype=float)
-        # r_imu = r_ant - C_b^n l^b at the fix time (the engine replays its IMU from there)
-        d_ned = -mat_nb @ lever
-        r_m, r_n = earth.radii(fix.lat)
-        lat = fix.lat + d_ned[0] / (r_m + fix.h)
-        lon = fix.lon + d_ned[1] / ((r_n + fix.h) * math.cos(fix.lat))
-        h = fix.h - d_ned[2]
-        nav = NavState(t=t_imu, lat=lat, lon=lon, h=h, vel_ned=np.array(vel, dtype=float),
-                       quat_nb=euler_to_quat(roll, pitch, yaw),
-                       lever_arm=lever.copy())
-        bg_sigma = cfg.gyro_bias_sigma0
-        if sol is not None and self.last_imu[0] - self.aligner.t_last < 60.0:
-            # static mean rate minus Earth rate; its error is the Earth-rate error from the
-            # heading uncertainty plus the noise of the mean and the bias drift since
-            guess = sol.gyro_bias(yaw, fix.lat)
-            noise_mean = math.sqrt(self._noise.gyro_psd / max(sol.duration, 1e-3))
-            sigma = math.sqrt((earth.OMEGA_IE * yaw_sigma) ** 2 + noise_mean ** 2
-                              + self._noise.gyro_bias_sigma ** 2)
-            if sigma < bg_sigma:
-                nav.gyro_bias = guess
-                bg_sigma = sigma
-        n = idx.dim
-        P0 = np.zeros((n, n))
-        P0[idx.POS, idx.POS] = np.asarray(fix.cov_ned, float) + np.eye(3) * 1e-4
-        P0[idx.VEL, idx.VEL] = np.asarray(vel_cov, float) + np.eye(3) * 1e-4
-        P0[idx.ATT, idx.ATT] = np.diag([tilt[0] ** 2, tilt[1] ** 2, yaw_sigma ** 2])
-        P0[idx.BG, idx.BG] = np.eye(3) * bg_sigma ** 2
-        P0[idx.BA, idx.BA] = np.eye(3) * cfg.accel_bias_sigma0 ** 2
-        if idx.SG is not None:
-            P0[idx.SG, idx.SG] = np.eye(3) * max(cfg.noise.gyro_scale_sigma, 1e-6) ** 2
-            P0[idx.SA, idx.SA] = np.eye(3) * max(cfg.noise.accel_scale_sigma, 1e-6) ** 2
-        if idx.LEVER is not None:
-            P0[idx.LEVER, idx.LEVER] = np.eye(3) * cfg.lever_arm_sigma ** 2
-        if idx.CLK is not None:
-            P0[idx.CLK, idx.CLK] = np.diag([1e4 ** 2, 1e2 ** 2])
-        if idx.ISB is not None:
-            P0[idx.ISB, idx.ISB] = np.eye(idx.ISB.stop - idx.ISB.start) * 1e2 ** 2
+        yaw, yaw_sigma, source = head
+        free = self.free
+        roll, pitch, _ = self.level.euler()
+        tilt = self.level.tilt_sigma(self.last_imu[0])
+        al = self.aligner
+        sol = al.solution() if al.ready and self.last_imu[0] - al.t_last < 60.0 else None
         self.reason = 'started'
-        return nav, P0
+        self.counters[f'start_heading_{source.replace(" ", "_")}'] += 1
+        return start_nav(self.cfg, self.idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol,
+                         self._noise)
+
+    # ------------------------------------------------------------------ heading-free output
+    def _free_attitude(self):
+        roll, pitch, _ = self.level.euler() if self.level.q is not None else (0.0, 0.0, 0.0)
+        return roll, pitch
+
+    def nav_state(self, t):
+        """Return the heading-free `NavState` at ``t``, or None without a position."""
+        if self.free is None or t is None:
+            return None
+        x, _ = self.free.predicted(t)
+        roll, pitch = self._free_attitude()
+        nav = NavState(
+            t=t, lat=0.0, lon=0.0, h=0.0, vel_ned=np.array(x[3:6]),
+            quat_nb=euler_to_quat(roll, pitch, self.yaw_guess))
+        nav.lat, nav.lon, nav.h = self.free.lla(x)
+        nav.gyro_bias = np.array(self.level.bias)
+        return nav
+
+    def output_row(self, t):
+        """Return (t, PVA tuple, compensated rate tuple) of the heading-free solution, or None."""
+        if self.free is None or t is None:
+            return None
+        x, _ = self.free.predicted(t)
+        roll, pitch = self._free_attitude()
+        lat, lon, h = self.free.lla(x)
+        w, b = self.last_imu[1], self.level.bias
+        return t, make_pva(lat, lon, h, x[3:6], euler_to_quat(roll, pitch, self.yaw_guess)), (
+            w[0] - b[0], w[1] - b[1], w[2] - b[2])
+
+    def covariance(self, t):
+        """Return the error-state covariance of the heading-free solution, or None."""
+        if self.free is None or t is None:
+            return None
+        _, P = self.free.predicted(t)
+        tilt = self.level.tilt_sigma(t) if self.level.q is not None else self.cfg.tilt_sigma
+        P0 = initial_covariance(self.cfg, self.idx, P, (tilt, tilt, YAW_SIGMA_FREE),
+                                self.cfg.gyro_bias_sigma0)
+        lever_var = self.free.lever_var
+        P0[self.idx.POS, self.idx.POS] += np.diag([lever_var, lever_var, 0.0])
+        return P0

@@ -61,12 +61,16 @@ class StationaryDetector:
         Largest sample gap before the window restarts [s]; default ``window_s``.
     min_samples : int
         Fewest samples in a full window for a decision.
+    quiet : QuietLevel, optional
+        Adaptive thresholds: each window's stds update it and the two std thresholds become
+        its thresholds (`quiet_level`); the given ones are used until the first full window.
 
     """
 
     def __init__(self, window_s, accel_std_thresh, gyro_std_thresh, gyro_mean_thresh=None,
                  gravity_tol=None, gravity=STANDARD_GRAVITY, min_static_s=0.0,
-                 min_moving_s=0.0, exit_factor=1.5, max_gap_s=None, min_samples=5):
+                 min_moving_s=0.0, exit_factor=1.5, max_gap_s=None, min_samples=5,
+                 quiet=None):
         if window_s <= 0.0 or accel_std_thresh <= 0.0 or gyro_std_thresh <= 0.0:
             raise ValueError('window_s and the thresholds must be positive')
         if exit_factor < 1.0:
@@ -82,6 +86,7 @@ class StationaryDetector:
         self.exit_factor = float(exit_factor)
         self.max_gap_s = self.window_s if max_gap_s is None else float(max_gap_s)
         self.min_samples = max(2, int(min_samples))
+        self.quiet = quiet
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -233,6 +238,9 @@ class StationaryDetector:
             return False
         self.accel_std, self.gyro_std, self.gyro_mean_norm, self.accel_mean_norm = \
             self._window_stats()
+        if self.quiet is not None:
+            self.accel_std_thresh, self.gyro_std_thresh = self.quiet.update(
+                t, self.accel_std, self.gyro_std)
 
         if not self._stationary:
             if self._tests_pass(1.0):

@@ -1,0 +1,169 @@
+"""
+Heading-free navigation: position and velocity from GNSS alone until the heading is known.
+
+`HeadingFree` is a constant-velocity Kalman filter in a local NED frame at a datum (the
+first fix it accepts): state x = (r_ned, v_ned), white acceleration noise of PSD ``q_h``
+(horizontal) and ``q_v`` (vertical) [m^2/s^3]:
+
+    Phi = [[I, dt I], [0, I]],  Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]
+
+[Groves Sec. 9.4.2.2, the GNSS-only navigation filter].  It is fed the GNSS fixes (antenna
+position; the lever arm's direction is unknown without a heading, so its length is added to
+the horizontal variance), the GNSS velocity, and a zero velocity while the IMU says the
+vehicle is at rest.  Every update is gated (chi-square, false-alarm probability
+`GATE_P_FA`); after `RESET_AFTER` fixes rejected in a row while moving (`HOLD_AFTER` at
+rest, where the IMU proves that a jumping fix is the receiver's fault) the filter is built
+again from a consistent cluster of the latest fixes.
+
+`consistent_cluster` is the start test: the latest `CLUSTER_FIXES` fixes (and the GNSS
+velocities of the same span) must fit one constant-velocity track within their covariances
+(plus a manoeuvre allowance), so that one spike, a step or a null-island fix never starts
+the filter, and the velocity never comes from a single fix difference.
+"""
+
+
+from gnss_ins_fusion.core.filter.gating import chi2_threshold
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
+
+CLUSTER_FIXES = 3        # fixes of the start cluster
+CLUSTER_SPAN = 10.0      # [s] longest span of the start cluster
+MANOEUVRE_ACCEL = 2.0    # [m/s^2] acceleration a constant-velocity track may miss
+GATE_P_FA = 1e-3         # false-alarm probability of the start test and of the updates
+RESET_AFTER = 5          # fixes rejected in a row (moving) before the filter is rebuilt
+HOLD_AFTER = 30          # the same at rest
+Q_HORIZONTAL = 0.5       # [m^2/s^3] white-acceleration PSD, horizontal
+Q_VERTICAL = 0.1         # [m^2/s^3] the same, vertical
+
+
+def plausible_fix(fix):
+    """Return a reason string for a fix no receiver gives while working, or '' (null island)."""
+    if abs(fix.lat) < 1e-9 and abs(fix.lon) < 1e-9:
+        return 'null island (0, 0)'
+    return ''
+
+
+def _fit(fixes, vels, still, datum):
+    """Weighted least-squares constant-velocity fit: (x at the last fix, cov, chi2, dof)."""
+    t_ref = fixes[-1].time
+    rows, ys, covs = [], [], []
+    for f in fixes:
+        dt = f.time - t_ref
+        r = earth.lla_to_ned(f.lat, f.lon, f.h, *datum)
+        rows.append(np.hstack([np.eye(3), dt * np.eye(3)]))
+        ys.append(np.asarray(r, float))
+        # a manoeuvre moves a fix off the straight track by up to a dt^2 / 2
+        m = 0.5 * MANOEUVRE_ACCEL * dt * dt
+        covs.append(np.asarray(f.cov_ned, float) + np.eye(3) * m * m)
+    for v in vels:
+        dt = v.time - t_ref
+        rows.append(np.hstack([np.zeros((3, 3)), np.eye(3)]))
+        ys.append(np.asarray(v.vel_ned, float))
+        m = MANOEUVRE_ACCEL * abs(dt)
+        covs.append(np.asarray(v.cov_ned, float) + np.eye(3) * m * m)
+    if still:
+        rows.append(np.hstack([np.zeros((3, 3)), np.eye(3)]))
+        ys.append(np.zeros(3))
+        covs.append(np.eye(3) * 0.05 ** 2)
+    H = np.vstack(rows)
+    y = np.concatenate(ys)
+    W = np.zeros((len(y), len(y)))
+    for k, c in enumerate(covs):
+        W[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.linalg.inv(c)
+    info = H.T @ W @ H
+    cov = np.linalg.inv(info)
+    x = cov @ (H.T @ W @ y)
+    e = y - H @ x
+    return x, cov, float(e @ W @ e), len(y) - 6
+
+
+def consistent_cluster(fixes, vels, still, datum=None):
+    """
+    Test the latest fixes for one consistent constant-velocity track.
+
+    Returns ``(x, cov, reason)``: the state (r_ned at the datum, v_ned) at the last fix and
+    its covariance, or (None, None, reason) when the fixes disagree with each other, with
+    the GNSS velocity or with a rest the IMU reports.
+    """
+    fixes = list(fixes)[-CLUSTER_FIXES:]
+    if len(fixes) < CLUSTER_FIXES:
+        return None, None, 'waiting for consistent GNSS fixes'
+    if fixes[-1].time - fixes[0].time > CLUSTER_SPAN:
+        return None, None, 'waiting for consistent GNSS fixes (too far apart)'
+    datum = datum or (fixes[-1].lat, fixes[-1].lon, fixes[-1].h)
+    t0 = fixes[0].time - 1e-3
+    vels = [v for v in vels if t0 <= v.time <= fixes[-1].time + 1e-3]
+    x, cov, chi2, dof = _fit(fixes, vels, still, datum)
+    if chi2 > chi2_threshold(dof, GATE_P_FA):
+        return None, None, 'GNSS fixes disagree (waiting for a consistent cluster)'
+    return x, cov, ''
+
+
+class HeadingFree:
+    """The constant-velocity GNSS filter of the heading-free mode (see the module docstring)."""
+
+    def __init__(self, t, x, cov, datum, lever_norm=0.0):
+        self.t = float(t)
+        self.x = np.asarray(x, float).copy()
+        self.P = np.asarray(cov, float).copy()
+        self.datum = tuple(float(v) for v in datum)
+        self.lever_var = float(lever_norm) ** 2
+        self.rejected_in_row = 0
+        self.n_updates = 0
+        self.q = np.array([Q_HORIZONTAL, Q_HORIZONTAL, Q_VERTICAL])
+        self._gate3 = chi2_threshold(3, GATE_P_FA)
+
+    def predicted(self, t):
+        """Return (x, P) predicted to ``t`` (the filter is not changed)."""
+        dt = t - self.t
+        if dt <= 0.0:
+            return self.x, self.P
+        phi = np.eye(6)
+        phi[0:3, 3:6] = np.eye(3) * dt
+        q = self.q
+        Q = np.zeros((6, 6))
+        Q[0:3, 0:3] = np.diag(q * dt ** 3 / 3.0)
+        Q[0:3, 3:6] = Q[3:6, 0:3] = np.diag(q * dt ** 2 / 2.0)
+        Q[3:6, 3:6] = np.diag(q * dt)
+        return phi @ self.x, phi @ self.P @ phi.T + Q
+
+    def _update(self, t, H, y, R):
+        """Gated update at ``t`` (a measurement before the filter time is used at it)."""
+        x, P = self.predicted(t)
+        innov = y - H @ x
+        S = H @ P @ H.T + R
+        nis = float(innov @ np.linalg.solve(S, innov))
+        if nis > self._gate3:
+            return False
+        K = np.linalg.solve(S, H @ P).T
+        IKH = np.eye(6) - K @ H
+        self.x = x + K @ innov
+        self.P = IKH @ P @ IKH.T + K @ R @ K.T
+        self.t = max(self.t, t)
+        self.n_updates += 1
+        return True
+
+    def add_fix(self, fix):
+        """Use a fix (gated); returns True when it was accepted."""
+        r = np.asarray(earth.lla_to_ned(fix.lat, fix.lon, fix.h, *self.datum), float)
+        R = np.asarray(fix.cov_ned, float) + np.diag([self.lever_var, self.lever_var, 0.0])
+        H = np.hstack([np.eye(3), np.zeros((3, 3))])
+        ok = self._update(fix.time, H, r, R)
+        self.rejected_in_row = 0 if ok else self.rejected_in_row + 1
+        return ok
+
+    def add_velocity(self, vel):
+        """Use a GNSS velocity (gated); returns True when it was accepted."""
+        H = np.hstack([np.zeros((3, 3)), np.eye(3)])
+        return self._update(vel.time, H, np.asarray(vel.vel_ned, float),
+                            np.asarray(vel.cov_ned, float))
+
+    def add_zero_velocity(self, t, sigma):
+        """Zero velocity at rest (the IMU's stationary verdict)."""
+        H = np.hstack([np.zeros((3, 3)), np.eye(3)])
+        return self._update(t, H, np.zeros(3), np.eye(3) * sigma ** 2)
+
+    def lla(self, x):
+        """Return (lat, lon, h) of the position of state ``x``."""
+        lat, lon, h = earth.ned_to_lla(x[0:3], *self.datum)
+        return float(lat), float(lon), float(h)

@@ -1,0 +1,74 @@
+"""
+The INS start state and its covariance, from the heading-free filter and the attitude.
+
+`start_nav` builds the `NavState` and P0 at the heading-free filter's latest update: its
+position (the antenna's, moved to the IMU through the lever arm with the new attitude) and
+velocity with their joint covariance, so that the output continues without a step;
+`initial_covariance` lays a position/velocity covariance and attitude sigmas into the
+engine's error-state layout (also the heading-free output's covariance).
+"""
+
+import math
+
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat
+from gnss_ins_fusion.core.nav.state import NavState
+import numpy as np
+
+
+def initial_covariance(cfg, idx, p_pv, att_sigma, bg_sigma):
+    """Return P0 (idx.dim square): position/velocity ``p_pv`` (6, 6), attitude sigmas (3,)."""
+    n = idx.dim
+    P0 = np.zeros((n, n))
+    pv = np.asarray(p_pv, float) + np.eye(6) * 1e-4
+    P0[idx.POS, idx.POS] = pv[0:3, 0:3]
+    P0[idx.VEL, idx.VEL] = pv[3:6, 3:6]
+    P0[idx.POS, idx.VEL] = pv[0:3, 3:6]
+    P0[idx.VEL, idx.POS] = pv[3:6, 0:3]
+    P0[idx.ATT, idx.ATT] = np.diag(np.asarray(att_sigma, float) ** 2)
+    P0[idx.BG, idx.BG] = np.eye(3) * bg_sigma ** 2
+    P0[idx.BA, idx.BA] = np.eye(3) * cfg.accel_bias_sigma0 ** 2
+    if idx.SG is not None:
+        P0[idx.SG, idx.SG] = np.eye(3) * max(cfg.noise.gyro_scale_sigma, 1e-6) ** 2
+        P0[idx.SA, idx.SA] = np.eye(3) * max(cfg.noise.accel_scale_sigma, 1e-6) ** 2
+    if idx.LEVER is not None:
+        P0[idx.LEVER, idx.LEVER] = np.eye(3) * cfg.lever_arm_sigma ** 2
+    if idx.CLK is not None:
+        P0[idx.CLK, idx.CLK] = np.diag([1e4 ** 2, 1e2 ** 2])
+    if idx.ISB is not None:
+        P0[idx.ISB, idx.ISB] = np.eye(idx.ISB.stop - idx.ISB.start) * 1e2 ** 2
+    return P0
+
+
+def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise):
+    """
+    Return (NavState, P0) at ``free.t`` (see the module docstring).
+
+    ``sol``: the static alignment (`StaticAlignment`) whose mean rate gives the gyro bias
+    once the heading is known, or None.
+    """
+    t = free.t
+    lat0, lon0, h0 = free.lla(free.x)
+    mat_nb = euler_to_mat(roll, pitch, yaw)
+    lever = np.asarray(cfg.lever_arm, dtype=float)
+    # r_imu = r_ant - C_b^n l^b
+    d_ned = -mat_nb @ lever
+    r_m, r_n = earth.radii(lat0)
+    lat = lat0 + d_ned[0] / (r_m + h0)
+    lon = lon0 + d_ned[1] / ((r_n + h0) * math.cos(lat0))
+    h = h0 - d_ned[2]
+    nav = NavState(t=t, lat=lat, lon=lon, h=h, vel_ned=np.array(free.x[3:6], dtype=float),
+                   quat_nb=euler_to_quat(roll, pitch, yaw), lever_arm=lever.copy())
+    bg_sigma = cfg.gyro_bias_sigma0
+    if sol is not None:
+        # static mean rate minus Earth rate; its error is the Earth-rate error from the
+        # heading uncertainty plus the noise of the mean and the bias drift since
+        guess = sol.gyro_bias(yaw, lat)
+        noise_mean = math.sqrt(noise.gyro_psd / max(sol.duration, 1e-3))
+        sigma = math.sqrt((earth.OMEGA_IE * yaw_sigma) ** 2 + noise_mean ** 2
+                          + noise.gyro_bias_sigma ** 2)
+        if sigma < bg_sigma:
+            nav.gyro_bias = guess
+            bg_sigma = sigma
+    P0 = initial_covariance(cfg, idx, free.P, (tilt, tilt, yaw_sigma), bg_sigma)
+    return nav, P0
