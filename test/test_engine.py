@@ -52,9 +52,11 @@ def test_alignment_states_and_start(drive):
     gnss = simulate_gnss(truth, GnssConfig(rate=5.0), seed=1)
     sol = runner.run(eng, imu.t[1:], imu.gyro[1:], imu.accel[1:], gnss_measurements(gnss))
     assert eng.status is AlignmentStatus.NAVIGATING
-    # the drive starts at rest: navigation starts once the car moves above init.min_speed
-    k = np.searchsorted(truth.t, sol.t[0])
-    assert np.linalg.norm(truth.vel_ned[k]) >= 3.0 - 0.5
+    # the drive starts at rest: output at once (heading-free, within 5 s of the first fix),
+    # the INS once the car moves (the heading is observable: no speed threshold any more)
+    assert sol.t[0] <= gnss.t[0] + 5.0
+    k = np.searchsorted(truth.t, eng.startup.t_start)
+    assert np.linalg.norm(truth.vel_ned[k]) > 0.1
     assert eng.counters['starts'] == 1
 
 

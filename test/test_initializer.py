@@ -11,8 +11,8 @@ import math
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
-from gnss_ins_fusion.core.engine.startup import DEFERRED_START
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
+from gnss_ins_fusion.core.init.initializer import NOT_OBSERVABLE
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import quat_to_euler, wrap_angle
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -84,7 +84,8 @@ def test_navigation_grade_gyrocompasses_while_static(heading_deg):
     cfg = eng.cfg
     assert cfg.static_duration <= nav.t < cfg.static_duration + 2.0
     assert np.all(truth.vel_ned == 0.0)
-    np.testing.assert_array_equal(nav.vel_ned, np.zeros(3))
+    # the velocity of the heading-free filter held at zero by the rest (zero-velocity updates)
+    assert np.linalg.norm(nav.vel_ned) < 0.01
     assert eng.initializer.aligner.ready and not eng.initializer.aligner.frozen
     # heading from the Earth rate: within 1 deg, with the gyrocompass sigma (below the
     # auto limit of 2 deg, and not the 3 deg of a heading from GNSS velocity)
@@ -109,19 +110,29 @@ def test_gyrocompass_off_blocks_the_static_start():
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
     eng = InsEngine(engine_config({'imu.grade': 'navigation', 'init.gyrocompass': 'off'}))
     nav, _, _ = _start(eng, imu, gnss_measurements(gnss))
-    assert nav is None
-    assert eng.status is AlignmentStatus.ALIGNING
-    assert 'heading' in eng.initializer.reason
+    assert nav is None and eng.kf is None
+    # no INS, but output: heading-free, with an unknown heading
+    assert eng.status is AlignmentStatus.HEADING_FREE
+    assert eng.initializer.reason == NOT_OBSERVABLE
+    assert eng.has_output and eng.nav_state() is not None
+    P = eng.covariance()
+    assert math.sqrt(P[YAW, YAW]) == pytest.approx(math.pi / math.sqrt(3.0))
+    assert math.sqrt(P[0, 0]) < 5.0
 
 
 # ---------------------------------------------------------------- (b) heading from motion
-@pytest.mark.parametrize('min_speed', [3.0, 5.0])
-def test_industrial_waits_for_speed_for_the_heading(min_speed):
+def test_industrial_heading_free_at_rest_then_heading_from_motion():
+    """
+    At rest: heading-free output from the third fix on; moving: the heading, at any speed.
+
+    (Was: the start waited for init.min_speed = 3 m/s.  Now the position is output at once
+    and the heading comes from velocity matching or a course of small sigma, not a speed.)
+    """
     heading = math.radians(60.0)
     truth = _static_then_drive(20.0, heading)
     imu = simulate_imu(truth, preset('industrial'), seed=5)
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_vel=0.1), seed=6)
-    eng = InsEngine(engine_config({'imu.grade': 'industrial', 'init.min_speed': min_speed}))
+    eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
     seen = []
 
     def probe(engine, t):
@@ -130,31 +141,22 @@ def test_industrial_waits_for_speed_for_the_heading(min_speed):
 
     nav, P0, t_fix = _start(eng, imu, gnss_measurements(gnss), probe)
     assert nav is not None and eng.status is AlignmentStatus.NAVIGATING
-    # before the start: never navigating; once the IMU runs, ALIGNING with the heading as the
-    # missing piece (first while levelling, then static and levelled; a course that is still
-    # too noisy just above min_speed is the same reason)
     assert seen[0][1] is AlignmentStatus.WAITING
-    for i, (t, status, reason) in enumerate(seen[1:]):
-        assert status is AlignmentStatus.ALIGNING
-        if reason == DEFERRED_START:      # the start fix came before the IMU sample at t
-            assert i == len(seen) - 2
-            continue
-        assert 'heading' in reason or 'course' in reason
-    static_reasons = [r for t, _, r in seen if 7.0 <= t <= 19.0]
-    assert static_reasons and all(r.startswith('static') for r in static_reasons)
-    # the start is at the first GNSS epoch whose measured horizontal speed exceeds min_speed
-    speed = np.hypot(gnss.vel_ned[:, 0], gnss.vel_ned[:, 1])
-    first = int(np.argmax(speed > min_speed))
-    assert t_fix == pytest.approx(gnss.t[first])
-    assert gnss.t[first] > 20.0                        # i.e. not during the static phase
+    # heading-free from the third 1 Hz fix (a consistent cluster), through the whole rest
+    free = [t for t, st, _ in seen if st is AlignmentStatus.HEADING_FREE]
+    assert free and free[0] <= gnss.t[0] + 3.0
+    assert all(r == NOT_OBSERVABLE for t, st, r in seen
+               if st is AlignmentStatus.HEADING_FREE and 7.0 <= t <= 19.0)
+    # the INS starts once the car moves, well below the old 3 m/s threshold
+    assert t_fix > 20.0
     k = _sample(truth, nav.t)
-    assert np.hypot(*truth.vel_ned[k, :2]) > min_speed - 0.5
-    # heading = course over ground, within 3 sigma of the start covariance
+    assert 0.1 < np.hypot(*truth.vel_ned[k, :2]) < 3.0
     yaw = quat_to_euler(nav.quat_nb)[2]
     assert abs(wrap_angle(yaw - heading)) < 3.0 * math.sqrt(P0[YAW, YAW])
-    assert math.sqrt(P0[YAW, YAW]) >= eng.cfg.heading_sigma - 1e-12
-    # velocity from GNSS, not zero
-    np.testing.assert_allclose(nav.vel_ned, gnss.vel_ned[first], atol=1e-12)
+    assert math.sqrt(P0[YAW, YAW]) < math.radians(10.0)
+    # velocity from the heading-free filter: within a few sigma of the truth
+    err = nav.vel_ned - truth.vel_ned[k]
+    assert np.all(np.abs(err) < 4.0 * np.sqrt(np.diag(P0[3:6, 3:6])) + 0.05)
 
 
 # ---------------------------------------------------------------- (c) configured heading
@@ -230,8 +232,11 @@ def test_runner_output_starts_with_the_initialized_state():
     eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
     sol = runner.run(eng, imu.t, imu.gyro, imu.accel, gnss_measurements(gnss), interval=0.5)
     assert eng.status is AlignmentStatus.NAVIGATING and eng.counters['starts'] == 1
-    k = _sample(truth, sol.t[0])
-    assert sol.t[0] > 10.0                                  # after the static phase
-    assert np.hypot(*truth.vel_ned[k, :2]) > 3.0 - 0.5
-    assert abs(math.degrees(wrap_angle(quat_to_euler(sol.quat_nb[0])[2] - math.radians(10.0)))) \
+    # output from the heading-free start (within 5 s of the first fix), INS after the rest
+    assert sol.t[0] <= gnss.t[0] + 5.0
+    assert eng.startup.t_start > 10.0
+    k = _sample(truth, eng.startup.t_start)
+    assert np.hypot(*truth.vel_ned[k, :2]) > 0.1
+    i = int(np.searchsorted(sol.t, eng.startup.t_start)) + 1
+    assert abs(math.degrees(wrap_angle(quat_to_euler(sol.quat_nb[i])[2] - math.radians(10.0)))) \
         < 10.0

@@ -56,6 +56,8 @@ _DETECTOR_RATE = 50.0    # [Hz] samples fed to the stationary detector
 _ZUPT_INTERVAL = 0.2     # [s] zero-velocity updates of the heading-free filter at rest
 _ZUPT_SIGMA = 0.02       # [m/s]
 _MOTION_LEVEL = 1.0      # [s] of specific force averaged for levelling in motion
+_MOVING = 0.2            # [m/s] a GNSS speed above this (and 3 sigma) is motion, not rest
+_MOVING_HOLD = 2.0       # [s] how long that evidence holds
 NOT_OBSERVABLE = 'heading-free: heading not yet observable'
 
 
@@ -88,6 +90,7 @@ class Initializer:
         self._match = collections.deque()   # (t, v_ned horizontal) waiting for dv'
         self._matched = collections.deque()  # (t, dv', v) of the velocity-matching window
         self._next_zupt = -math.inf
+        self._moving_until = -math.inf      # GNSS proves motion until then (no rest)
         self.reason = 'waiting for IMU data'
 
     @property
@@ -109,7 +112,8 @@ class Initializer:
         det = self.detector
         if det is not None and t >= self._det_next:
             self._det_next = t + 1.0 / _DETECTOR_RATE - 1e-6
-            self.still = det.update(t, gyro, accel) and self._gnss_agrees_still()
+            self.still = (det.update(t, gyro, accel) and t >= self._moving_until
+                          and self._gnss_agrees_still())
         self._feed_aligner(t, gyro, accel)
         self._level(t, accel)
         self.level.add(t, gyro, accel)
@@ -181,6 +185,11 @@ class Initializer:
         elif isinstance(meas, GnssVelocity):
             self.vel = meas
             self.vels.append(meas)
+            v, c = meas.vel_ned, meas.cov_ned
+            if v[0] * v[0] + v[1] * v[1] > max(9.0 * (c[0, 0] + c[1, 1]), _MOVING ** 2):
+                # smooth motion looks like rest to an IMU: the GNSS velocity says otherwise
+                self._moving_until = meas.time + _MOVING_HOLD
+                self.still = False
             if self.free is not None and not self.free.add_velocity(meas):
                 self.counters['gnss_vel_rejected_heading_free'] += 1
         elif isinstance(meas, AttitudeAiding):
@@ -202,12 +211,19 @@ class Initializer:
                 self._match.append((free.t, free.x[3:5].copy()))
                 return
             self.counters['gnss_pos_rejected_heading_free'] += 1
-            if free.rejected_in_row < (HOLD_AFTER if self.still else RESET_AFTER):
+            if free.rejected_in_row < RESET_AFTER:
                 return
-        x, cov, why = consistent_cluster(self.fixes, self.vels, self.still)
+        x, cov, why = consistent_cluster(self.fixes, self.vels, self.still and free is None)
         if x is None:
             self.reason = why
             return
+        if free is not None and self.still and free.rejected_in_row < HOLD_AFTER:
+            # at rest a jumping fix is the receiver's fault, unless the fixes agree on a
+            # motion (the IMU cannot tell smooth motion from rest)
+            if x[3] * x[3] + x[4] * x[4] < max(9.0 * (cov[3, 3] + cov[4, 4]), _MOVING ** 2):
+                return
+            self._moving_until = fix.time + _MOVING_HOLD
+            self.still = False
         lever = fix.lever_arm if fix.lever_arm is not None else self.cfg.lever_arm
         last = self.fixes[-1]
         self.free = HeadingFree(last.time, x, cov, (last.lat, last.lon, last.h),
