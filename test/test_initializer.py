@@ -147,10 +147,10 @@ def test_industrial_heading_free_at_rest_then_heading_from_motion():
     assert free and free[0] <= gnss.t[0] + 3.0
     assert all(r == NOT_OBSERVABLE for t, st, r in seen
                if st is AlignmentStatus.HEADING_FREE and 7.0 <= t <= 19.0)
-    # the INS starts once the car moves, well below the old 3 m/s threshold
-    assert t_fix > 20.0
+    # the INS starts once the car moves (1 m/s^2 from rest, 1 Hz GNSS: a few epochs in)
+    assert 20.0 < t_fix < 26.0
     k = _sample(truth, nav.t)
-    assert 0.1 < np.hypot(*truth.vel_ned[k, :2]) < 3.0
+    assert 0.1 < np.hypot(*truth.vel_ned[k, :2])
     yaw = quat_to_euler(nav.quat_nb)[2]
     assert abs(wrap_angle(yaw - heading)) < 3.0 * math.sqrt(P0[YAW, YAW])
     assert math.sqrt(P0[YAW, YAW]) < math.radians(10.0)

@@ -226,9 +226,11 @@ _ENGINE = [
     ParamSpec('zupt.quiet_factor', 3.0, '-',
               'stationary-detector thresholds: this times the smallest windowed std of the '
               'last 2 minutes (the data\'s own quiet level)', 1.0, 100),
-    ParamSpec('zupt.accel_std_max', 0.5, 'm/s^2',
-              'highest accel std threshold: engine vibration at rest stays below it', 1e-3, 10),
-    ParamSpec('zupt.gyro_std_max', 0.03, 'rad/s',
+    ParamSpec('zupt.accel_std_max', 0.3, 'm/s^2',
+              'highest accel std threshold: engine vibration at rest (0.04-0.15 on real cars) '
+              'stays below it, a slow robot in motion (0.47 and up on the Husky bag) above',
+              1e-3, 10),
+    ParamSpec('zupt.gyro_std_max', 0.02, 'rad/s',
               'highest gyro std threshold: vibration at rest stays below it', 1e-5, 10),
 ] + [
     spec for k in KINDS for spec in (

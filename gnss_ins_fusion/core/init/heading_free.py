@@ -32,7 +32,7 @@ MANOEUVRE_ACCEL = 2.0    # [m/s^2] acceleration a constant-velocity track may mi
 GATE_P_FA = 1e-3         # false-alarm probability of the start test and of the updates
 RESET_AFTER = 5          # fixes rejected in a row (moving) before the filter is rebuilt
 HOLD_AFTER = 30          # the same at rest
-Q_HORIZONTAL = 0.5       # [m^2/s^3] white-acceleration PSD, horizontal
+Q_HORIZONTAL = 0.1       # [m^2/s^3] white-acceleration PSD, horizontal
 Q_VERTICAL = 0.1         # [m^2/s^3] the same, vertical
 
 
@@ -157,6 +157,12 @@ class HeadingFree:
         H = np.hstack([np.zeros((3, 3)), np.eye(3)])
         return self._update(vel.time, H, np.asarray(vel.vel_ned, float),
                             np.asarray(vel.cov_ned, float))
+
+    def release_velocity(self, sigma=2.0):
+        """Forget the velocity (a rest ended): its variance becomes ``sigma``^2 [m/s]."""
+        self.P[3:6, :] = 0.0
+        self.P[:, 3:6] = 0.0
+        self.P[3:6, 3:6] = np.eye(3) * sigma ** 2
 
     def add_zero_velocity(self, t, sigma):
         """Zero velocity at rest (the IMU's stationary verdict)."""

@@ -37,7 +37,8 @@ from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
 from gnss_ins_fusion.core.init.course import heading_sigma_from_velocity
 from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,
-                                                    HOLD_AFTER, plausible_fix, RESET_AFTER)
+                                                    HOLD_AFTER, plausible_fix, Q_HORIZONTAL,
+                                                    RESET_AFTER)
 from gnss_ins_fusion.core.init.level_frame import LevelFrame, MATCH_WINDOW, velocity_match
 from gnss_ins_fusion.core.init.levelling import level_from_specific_force
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
@@ -186,12 +187,18 @@ class Initializer:
             self.vel = meas
             self.vels.append(meas)
             v, c = meas.vel_ned, meas.cov_ned
-            if v[0] * v[0] + v[1] * v[1] > max(9.0 * (c[0, 0] + c[1, 1]), _MOVING ** 2):
+            moving = v[0] * v[0] + v[1] * v[1] > max(9.0 * (c[0, 0] + c[1, 1]), _MOVING ** 2)
+            if moving:
                 # smooth motion looks like rest to an IMU: the GNSS velocity says otherwise
                 self._moving_until = meas.time + _MOVING_HOLD
                 self.still = False
-            if self.free is not None and not self.free.add_velocity(meas):
+            free = self.free
+            if free is not None and not free.add_velocity(meas):
                 self.counters['gnss_vel_rejected_heading_free'] += 1
+                if moving:
+                    # the rest has ended: its zero-velocity updates no longer hold
+                    free.release_velocity()
+                    free.add_velocity(meas)
         elif isinstance(meas, AttitudeAiding):
             # an AHRS heading (magnetometer): usable for the start, like a configured heading
             self.ahrs = meas
@@ -200,12 +207,39 @@ class Initializer:
             return None
         if self.last_imu is None or self.free is None:
             return None
-        self._course_epoch()
+        if isinstance(meas, GnssVelocity) or self.vel is None or (
+                meas.time - self.vel.time > _FIX_MAX_AGE):
+            # one course epoch per GNSS epoch: its velocity when there is one
+            self._course_epoch()
         return self._try_start(meas.time)
+
+    def _open_process_noise(self, t):
+        """
+        Set the heading-free filter's acceleration PSD from the IMU's horizontal acceleration.
+
+        |a_h| needs no heading: the specific force integrated in the level frame over the last
+        second, |d dv'| / dt (gravity is vertical there).  A tilt error leaks g dtheta into
+        it, so only the part above 2 g sigma_tilt counts: PSD = Q_HORIZONTAL + a^2 x 1 s, so
+        that the constant-velocity model follows an acceleration instead of lagging behind.
+        """
+        hist = self.level.history
+        if self.free is None or len(hist) < 2:
+            return
+        t1, n1, e1 = hist[-1]
+        j = len(hist) - 1
+        while j > 0 and t1 - hist[j][0] < 1.0:
+            j -= 1
+        t0, n0, e0 = hist[j]
+        if t1 - t0 <= 0.0:
+            return
+        a_h = math.hypot(n1 - n0, e1 - e0) / (t1 - t0)
+        a = max(0.0, a_h - 2.0 * 9.81 * self.level.tilt_sigma(t1))
+        self.free.q[0] = self.free.q[1] = Q_HORIZONTAL + a * a * 1.0
 
     def _position(self, fix):
         """Start the heading-free filter from a consistent cluster, or update it."""
         free = self.free
+        self._open_process_noise(fix.time)
         if free is not None:
             if free.add_fix(fix):
                 self._match.append((free.t, free.x[3:5].copy()))
