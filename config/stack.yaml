@@ -113,9 +113,9 @@ fusion_node:
       max_speed: 0.5  # [m/s] ZUPT only while the estimated speed is below this; range [0.01, 10]
       accel_tol: 0.05  # [m/s^2] ZUPT only while the compensated IMU senses less acceleration than this; range [0.001, 10]
       window: 0.5  # [s] stationary detector window; range [0.02, 10]
-      accel_std: 0.05  # [m/s^2] lowest stationary-detector accel-magnitude std threshold (the threshold is zupt.quiet_factor x the data's own quiet level, within this and zupt.accel_std_max); range [0.0001, 10]
+      accel_std: 0.05  # [m/s^2] lowest stationary-detector accel-magnitude std threshold (the threshold is zupt.quiet_factor x the quiet level of the data itself, within this and zupt.accel_std_max); range [0.0001, 10]
       gyro_std: 0.005  # [rad/s] lowest stationary-detector gyro-magnitude std threshold (as zupt.accel_std); range [1e-06, 10]
-      quiet_factor: 3.0  # [-] stationary-detector thresholds: this times the smallest windowed std of the last 2 minutes (the data's own quiet level); range [1, 100]
+      quiet_factor: 3.0  # [-] stationary-detector thresholds: this times the smallest windowed std of the last 2 minutes (the quiet level of the data itself); range [1, 100]
       accel_std_max: 0.3  # [m/s^2] highest accel std threshold: engine vibration at rest (0.04-0.15 on real cars) stays below it, a slow robot in motion (0.47 and up on the Husky bag) above; range [0.001, 10]
       gyro_std_max: 0.02  # [rad/s] highest gyro std threshold: vibration at rest stays below it; range [1e-05, 10]
     gate:

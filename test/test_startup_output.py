@@ -11,6 +11,7 @@ from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
+from gnss_ins_fusion.core.init.course import BaselineCourse
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, QuietLevel
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
 from gnss_ins_fusion.core.nav import earth
@@ -213,3 +214,44 @@ def test_gnss_velocity_is_used_at_start(monkeypatch):
     assert any(isinstance(m, GnssVelocity) for _, m in meas)
     eng, sol = _run(truth, 'industrial', meas)
     assert np.abs(sol.vel_ned).max() < 0.2
+
+
+def test_positions_only_car_accelerating_from_rest_is_followed_and_gets_its_heading():
+    """No GNSS velocity, a smooth start (looks like rest to the IMU's spread tests)."""
+    heading = math.radians(135.0)
+    segs = [Segment('cruise', 2.0), Segment('accelerate', 4.0, speed=6.0),
+            Segment('cruise', 20.0)]
+    truth = generate_truth(segs, 'car', rate=RATE, heading0=heading)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=14)
+    meas = [(a, m) for a, m in gnss_measurements(gnss) if isinstance(m, GnssPosition)]
+    eng, sol = _run(truth, 'industrial', meas)
+    # the level frame senses the acceleration: no rest, no fix rejected, no rebuild
+    assert eng.counters['gnss_pos_rejected_heading_free'] == 0
+    assert eng.kf is not None and eng.startup.t_start < 12.0
+    hz, _ = _errors(sol, truth)
+    # 1 Hz fixes of 1.5 m sigma and 1.5 m/s^2 from rest: the constant-velocity output lags
+    # a little while the car accelerates (6 m at most here), then the INS follows
+    assert hz.max() < 8.0 and hz[sol.t > 10.0].max() < 2.5
+    k = int(np.searchsorted(truth.t, sol.t[-1] - 1e-9))
+    yaw = quat_to_euler(sol.quat_nb[-1])[2]
+    assert abs(math.degrees(wrap_angle(yaw - truth.euler[k, 2]))) < 5.0
+
+
+def test_baseline_course_over_a_straight_stretch_and_not_over_a_turn():
+    rng = np.random.default_rng(3)
+    course = math.radians(-70.0)
+    base = BaselineCourse(window=10.0)
+    for k in range(11):
+        r = k * 1.0 * np.array([math.cos(course), math.sin(course)]) + rng.normal(0, 0.5, 2)
+        base.add(float(k), r, 0.25, 0.001 * k, True)
+    first = base.epochs[0]
+    dist = math.hypot(r[0] - first[1], r[1] - first[2])
+    psi, sigma = base.course()
+    # sqrt(2 (0.25 + 0.25) + (0.1 m/s x 10 s)^2) / |dr|
+    assert sigma == pytest.approx(math.sqrt(2.0) / dist, rel=1e-9)
+    assert abs(wrap_angle(psi - course)) < 3.0 * sigma
+    # a turn of 10 deg in the level frame cuts the baseline to the straight part
+    base.add(11.0, r + [0.0, 1.0], 0.25, math.radians(10.0), True)
+    assert base.course() is None
+    base.add(12.0, r + [0.0, 2.0], 0.25, math.radians(10.0), False)
+    assert base.course() is None                       # at rest: no course

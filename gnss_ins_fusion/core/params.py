@@ -217,7 +217,7 @@ _ENGINE = [
     ParamSpec('zupt.window', 0.5, 's', 'stationary detector window', 0.02, 10),
     ParamSpec('zupt.accel_std', 0.05, 'm/s^2',
               'lowest stationary-detector accel-magnitude std threshold (the threshold is '
-              'zupt.quiet_factor x the data\'s own quiet level, within this and '
+              'zupt.quiet_factor x the quiet level of the data itself, within this and '
               'zupt.accel_std_max)', 1e-4, 10),
     ParamSpec('zupt.gyro_std', 0.005, 'rad/s',
               'lowest stationary-detector gyro-magnitude std threshold (as zupt.accel_std)',
@@ -225,7 +225,7 @@ _ENGINE = [
     # start-up and stationary detection (issue 15): thresholds from the data's quiet level
     ParamSpec('zupt.quiet_factor', 3.0, '-',
               'stationary-detector thresholds: this times the smallest windowed std of the '
-              'last 2 minutes (the data\'s own quiet level)', 1.0, 100),
+              'last 2 minutes (the quiet level of the data itself)', 1.0, 100),
     ParamSpec('zupt.accel_std_max', 0.3, 'm/s^2',
               'highest accel std threshold: engine vibration at rest (0.04-0.15 on real cars) '
               'stays below it, a slow robot in motion (0.47 and up on the Husky bag) above',

@@ -365,7 +365,8 @@ class InsEngine:
         itself, the same object until the filter steps again: read it, never write it.
         """
         if self.kf is None:
-            return self.initializer.covariance(self.propagator.t)
+            P = self.initializer.covariance(self.propagator.t)   # heading-free, or None
+            return P.copy() if copy and P is not None else P
         prop = self.propagator
         if max_age > 0.0 and prop.acc_dt < max_age:
             # the last covariance epoch is at most max_age ago

@@ -6,9 +6,12 @@ ground (from GNSS velocity) gives the heading once the speed is well above the v
 [Groves Sec. 5.6.3].  Gyros too poor to gyrocompass are aligned this way.
 """
 
+import collections
 import math
 
 import numpy as np
+
+BASELINE_DRIFT = 0.1     # [m/s] wander of single-point or SBAS fix errors
 
 
 def heading_from_velocity(vel_ned, min_speed):
@@ -66,3 +69,58 @@ def heading_sigma_from_velocity(vel_ned, vel_cov):
         return float(cov) / math.sqrt(s2)
     g = np.array([-v_e, v_n]) / s2
     return math.sqrt(max(float(g @ cov[:2, :2] @ g), 0.0))
+
+
+class BaselineCourse:
+    """
+    Course over the longest straight baseline of recent epochs, and its sigma.
+
+    With position fixes only, one epoch's velocity is too noisy for a course at low speed
+    (sigma_v / speed); the displacement over a straight stretch of T seconds gives
+    sigma = sqrt(var_0 + var_1) / |dr|, which shrinks with T.  The stretch is straight when
+    the yaw in the level frame (`level_frame`, from the gyros) stays within ``max_turn`` of
+    its latest value; it ends at a rest.  The fix errors' wander (`BASELINE_DRIFT`) is added
+    to the displacement's variance.  Epochs: (t, r_n, r_e, horizontal variance per
+    axis, level-frame yaw, moving).
+    """
+
+    def __init__(self, window=10.0, max_turn=math.radians(3.0)):
+        self.window = float(window)
+        self.max_turn = float(max_turn)
+        self.epochs = collections.deque()
+
+    def add(self, t, r_ne, var_h, yaw_level, moving):
+        """Add one epoch (see the class docstring)."""
+        ep = self.epochs
+        ep.append((float(t), float(r_ne[0]), float(r_ne[1]), float(var_h), float(yaw_level),
+                   bool(moving)))
+        while t - ep[0][0] > self.window:
+            ep.popleft()
+
+    def clear(self):
+        """Forget the epochs (a new filter)."""
+        self.epochs.clear()
+
+    def course(self):
+        """Return (course [rad], sigma [rad]) over the longest straight baseline, or None."""
+        ep = self.epochs
+        if len(ep) < 2 or not ep[-1][5]:
+            return None
+        last = ep[-1]
+        j = len(ep) - 1
+        while j > 0:
+            prev = ep[j - 1]
+            turn = abs(math.remainder(prev[4] - last[4], 2.0 * math.pi))
+            if not prev[5] or turn > self.max_turn:
+                break
+            j -= 1
+        first = ep[j]
+        d_n, d_e = last[1] - first[1], last[2] - first[2]
+        dist = math.hypot(d_n, d_e)
+        if j == len(ep) - 1 or dist == 0.0:
+            return None
+        # GNSS position errors wander (multipath, SBAS corrections): BASELINE_DRIFT x T of
+        # the displacement does not average out
+        drift = BASELINE_DRIFT * (last[0] - first[0])
+        return (math.atan2(d_e, d_n),
+                math.sqrt(2.0 * (last[3] + first[3]) + drift * drift) / dist)

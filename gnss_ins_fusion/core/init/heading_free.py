@@ -127,6 +127,15 @@ class HeadingFree:
         Q[3:6, 3:6] = np.diag(q * dt)
         return phi @ self.x, phi @ self.P @ phi.T + Q
 
+    def predicted_state(self, t):
+        """Return the state predicted to ``t`` (r + v dt, v), without its covariance."""
+        dt = t - self.t
+        if dt <= 0.0:
+            return self.x
+        x = self.x.copy()
+        x[0:3] += x[3:6] * dt
+        return x
+
     def _update(self, t, H, y, R):
         """Gated update at ``t`` (a measurement before the filter time is used at it)."""
         x, P = self.predicted(t)

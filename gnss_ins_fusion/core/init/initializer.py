@@ -35,7 +35,7 @@ import math
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
-from gnss_ins_fusion.core.init.course import heading_sigma_from_velocity
+from gnss_ins_fusion.core.init.course import BaselineCourse, heading_sigma_from_velocity
 from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,
                                                     HOLD_AFTER, plausible_fix, Q_HORIZONTAL,
                                                     RESET_AFTER)
@@ -59,6 +59,7 @@ _ZUPT_SIGMA = 0.02       # [m/s]
 _MOTION_LEVEL = 1.0      # [s] of specific force averaged for levelling in motion
 _MOVING = 0.2            # [m/s] a GNSS speed above this (and 3 sigma) is motion, not rest
 _MOVING_HOLD = 2.0       # [s] how long that evidence holds
+_ACCEL_TOL = 0.1         # [m/s^2] horizontal acceleration in the level frame that is motion
 NOT_OBSERVABLE = 'heading-free: heading not yet observable'
 
 
@@ -88,10 +89,13 @@ class Initializer:
         self.last_imu = None
         self.yaw_guess = 0.0
         self._course_ok = 0
+        self._baseline = BaselineCourse()   # course over a straight stretch (fixes only)
         self._match = collections.deque()   # (t, v_ned horizontal) waiting for dv'
         self._matched = collections.deque()  # (t, dv', v) of the velocity-matching window
         self._next_zupt = -math.inf
         self._moving_until = -math.inf      # GNSS proves motion until then (no rest)
+        self._cov_cache = None              # (free.P, t, covariance) of the output
+        self._dv_ring = collections.deque(maxlen=5)   # (t, dv') every 0.25 s
         self.reason = 'waiting for IMU data'
 
     @property
@@ -114,7 +118,7 @@ class Initializer:
         if det is not None and t >= self._det_next:
             self._det_next = t + 1.0 / _DETECTOR_RATE - 1e-6
             self.still = (det.update(t, gyro, accel) and t >= self._moving_until
-                          and self._gnss_agrees_still())
+                          and self._gnss_agrees_still() and not self._accelerating(t))
         self._feed_aligner(t, gyro, accel)
         self._level(t, accel)
         self.level.add(t, gyro, accel)
@@ -126,6 +130,26 @@ class Initializer:
         if self.free is None and not self.fixes:
             self.reason = 'waiting for a GNSS fix'
         self._complete_match()
+
+    def _accelerating(self, t):
+        """
+        Tell whether the level frame senses a horizontal acceleration (smooth motion).
+
+        The mean horizontal specific force of the last second in the level frame, beyond
+        what the tilt sigma leaks (2 g sigma_tilt) plus `_ACCEL_TOL`: a smooth start has
+        a small spread (the detector's tests pass) but not a zero mean.
+        """
+        lv = self.level
+        if lv.q is None:
+            return False
+        ring = self._dv_ring
+        if not ring or t - ring[-1][0] >= 0.25:
+            ring.append((t, lv.dv[0], lv.dv[1]))
+        t0, n0, e0 = ring[0]
+        if t - t0 < 0.5:
+            return False
+        a_h = math.hypot(lv.dv[0] - n0, lv.dv[1] - e0) / (t - t0)
+        return a_h > 2.0 * 9.81 * lv.tilt_sigma(t) + _ACCEL_TOL
 
     def _gnss_agrees_still(self):
         """Rest needs the heading-free filter's speed to agree (when there is one)."""
@@ -265,6 +289,7 @@ class Initializer:
         self.counters['heading_free_resets' if free is not None else 'heading_free_starts'] += 1
         self._match.clear()
         self._matched.clear()
+        self._baseline.clear()
         self._course_ok = 0
         self.reason = NOT_OBSERVABLE
 
@@ -292,8 +317,13 @@ class Initializer:
         sigma = heading_sigma_from_velocity(v, free.P[3:6, 3:6])
         if sigma < 0.5:
             self.yaw_guess = math.atan2(v[1], v[0])
-        ok = (speed >= c.min_speed and sigma < c.max_heading_sigma and not self.still)
+        moving = speed >= c.min_speed and not self.still
+        ok = moving and sigma < c.max_heading_sigma
         self._course_ok = self._course_ok + 1 if ok else 0
+        if self.level.q is not None:
+            P = free.P
+            self._baseline.add(free.t, free.x[0:2], 0.5 * (P[0, 0] + P[1, 1]),
+                               self.level.euler()[2], moving)
         return sigma
 
     def _heading(self, t_now):
@@ -319,6 +349,11 @@ class Initializer:
             v = self.free.x[3:6]
             sigma = heading_sigma_from_velocity(v, self.free.P[3:6, 3:6])
             return math.atan2(v[1], v[0]), max(cfg.heading_sigma, sigma), 'course'
+        base = self._baseline.course()
+        if base is not None and 2.0 * base[1] < cfg.max_heading_sigma:
+            # twice the sigma at the start (and for the test): the course of a skid-steer or
+            # slipping vehicle over a baseline is not quite its heading
+            return base[0], max(cfg.heading_sigma, 2.0 * base[1]), 'course over a baseline'
         return None
 
     def _try_start(self, t_now):
@@ -362,7 +397,7 @@ class Initializer:
         """Return (t, PVA tuple, compensated rate tuple) of the heading-free solution, or None."""
         if self.free is None or t is None:
             return None
-        x, _ = self.free.predicted(t)
+        x = self.free.predicted_state(t)
         roll, pitch = self._free_attitude()
         lat, lon, h = self.free.lla(x)
         w, b = self.last_imu[1], self.level.bias
@@ -373,10 +408,14 @@ class Initializer:
         """Return the error-state covariance of the heading-free solution, or None."""
         if self.free is None or t is None:
             return None
+        cache = self._cov_cache
+        if cache is not None and cache[0] is self.free.P and 0.0 <= t - cache[1] < 0.1:
+            return cache[2]      # the same object: callers read it, never write it
         _, P = self.free.predicted(t)
         tilt = self.level.tilt_sigma(t) if self.level.q is not None else self.cfg.tilt_sigma
         P0 = initial_covariance(self.cfg, self.idx, P, (tilt, tilt, YAW_SIGMA_FREE),
                                 self.cfg.gyro_bias_sigma0)
         lever_var = self.free.lever_var
         P0[self.idx.POS, self.idx.POS] += np.diag([lever_var, lever_var, 0.0])
+        self._cov_cache = (self.free.P, t, P0)
         return P0
