@@ -24,7 +24,17 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
                                  f'({engine.initializer.reason})')
     elif engine.kf is None:
         level, message = WARN, f'aligning: {engine.initializer.reason}'
-    else:
+    if engine.kf is None and getattr(engine, 'has_output', False):
+        # heading-free output (`core.init.initializer`): position and velocity, no heading
+        P = engine.covariance()
+        idx = engine.idx
+        sig = np.sqrt(np.abs(np.diag(P)))
+        values['sigma_horizontal_m'] = f'{math.hypot(sig[idx.POS][0], sig[idx.POS][1]):.3f}'
+        values['sigma_vertical_m'] = f'{sig[idx.POS][2]:.3f}'
+        values['sigma_heading_deg'] = f'{math.degrees(sig[idx.ATT][2]):.3f}'
+        if degraded is None:
+            message = engine.initializer.reason
+    elif engine.kf is not None:
         P = engine.kf.P
         idx = engine.idx
         sig = np.sqrt(np.abs(np.diag(P)))

@@ -290,8 +290,20 @@ class Initializer:
         self._match.clear()
         self._matched.clear()
         self._baseline.clear()
-        self._course_ok = 0
+        self._course_ok = self._cluster_course_epochs()
         self.reason = NOT_OBSERVABLE
+
+    def _cluster_course_epochs(self):
+        """Count the latest GNSS velocities of the start cluster whose course sigma is small."""
+        c, n = self.cfg, 0
+        t0 = self.fixes[0].time if len(self.fixes) < 3 else self.fixes[-3].time
+        for v in reversed(self.vels):
+            speed = math.hypot(v.vel_ned[0], v.vel_ned[1])
+            if (v.time < t0 - 1e-3 or self.still or speed < c.min_speed
+                    or heading_sigma_from_velocity(v.vel_ned, v.cov_ned) >= c.max_heading_sigma):
+                break
+            n += 1
+        return min(n, COURSE_EPOCHS - 1)
 
     def _complete_match(self):
         """Pair the GNSS velocity epochs with dv' once the IMU has passed them."""
