@@ -178,3 +178,18 @@ def test_heading_sigma_matches_monte_carlo():
     yaw = np.arctan2(draws[:, 1], draws[:, 0])
     est = heading_sigma_from_velocity(v, cov)
     assert np.std(yaw) == pytest.approx(est, rel=0.05)
+
+
+def test_static_aligner_interrupt_freezes_a_complete_window_else_empties_it():
+    f_b, w_b = static_truth(0.1, -0.05, 1.0)
+    al = StaticAligner(0.5, 1.0, 1.0)
+    for k in range(20):
+        al.add(0.01 * k, f_b, w_b)
+    al.interrupt()
+    assert al.n == 0 and al.n_restarts == 1 and not al.frozen      # 0.19 s: emptied
+    for k in range(100):
+        al.add(1.0 + 0.01 * k, f_b, w_b)
+    al.interrupt()
+    assert al.frozen and al.ready
+    sol = al.solution()
+    assert sol.roll == pytest.approx(0.1, abs=1e-9) and sol.pitch == pytest.approx(-0.05, abs=1e-9)

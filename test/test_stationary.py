@@ -141,3 +141,18 @@ def test_per_sample_cost_is_small():
     for k in range(len(t)):
         det.update(float(t[k]), gl[k], al[k])
     assert (time.perf_counter() - start) / len(t) < 1e-4     # well under 100 us per sample
+
+
+def test_quiet_level_thresholds_follow_the_quietest_window_within_bounds():
+    from gnss_ins_fusion.core.init.quiet_level import QuietLevel
+    q = QuietLevel(floor=(0.05, 0.005), cap=(0.3, 0.02), factor=3.0, block_s=2.0,
+                   memory_s=10.0)
+    assert q.thresholds() == (0.3, 0.02)               # nothing seen yet: the caps
+    assert q.update(0.0, 0.04, 0.003) == pytest.approx((0.12, 0.009))
+    # a noisier window does not raise the quiet level; a quieter one lowers it to the floor
+    assert q.update(1.0, 0.5, 0.05) == pytest.approx((0.12, 0.009))
+    assert q.update(3.0, 0.001, 0.0001) == pytest.approx((0.05, 0.005))
+    # motion for longer than the memory: the quiet level is the motion's, capped
+    for k in range(20):
+        th = q.update(4.0 + k, 0.6, 0.05)
+    assert th == (0.3, 0.02)

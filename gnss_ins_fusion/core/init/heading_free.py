@@ -11,9 +11,10 @@ first fix it accepts): state x = (r_ned, v_ned), white acceleration noise of PSD
 position; the lever arm's direction is unknown without a heading, so its length is added to
 the horizontal variance), the GNSS velocity, and a zero velocity while the IMU says the
 vehicle is at rest.  Every update is gated (chi-square, false-alarm probability
-`GATE_P_FA`); after `RESET_AFTER` fixes rejected in a row while moving (`HOLD_AFTER` at
-rest, where the IMU proves that a jumping fix is the receiver's fault) the filter is built
-again from a consistent cluster of the latest fixes.
+`GATE_P_FA`); after `RESET_AFTER` fixes rejected in a row the filter is built again from a
+consistent cluster of the latest fixes, except at rest, where the IMU proves that a jumping
+fix is the receiver's fault: then only when the cluster shows a significant motion (the IMU
+cannot tell a smooth start from rest) or after `HOLD_AFTER` rejections.
 
 `consistent_cluster` is the start test: the latest `CLUSTER_FIXES` fixes (and the GNSS
 velocities of the same span) must fit one constant-velocity track within their covariances

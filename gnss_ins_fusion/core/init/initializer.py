@@ -22,7 +22,11 @@ Output starts as soon as the position is known; the INS starts once the heading 
   velocity once its sigma (sigma_v / speed, from the filter covariance) stays below
   ``init.max_heading_sigma_deg`` for `COURSE_EPOCHS` epochs in motion and the speed is above
   the floor ``init.min_speed`` (a ground vehicle's heading equals its course when it does not
-  slip; a drone needs another source).  No speed threshold beyond that floor.
+  slip; a drone needs another source), or over a straight baseline of fixes
+  (`course.BaselineCourse`, at twice its sigma).  No speed threshold beyond that floor.
+* rest: the detector's verdict, unless the GNSS velocity, the fixes (a consistent cluster
+  moving away) or the mean horizontal specific force in the level frame say the vehicle
+  moves: a smooth start has a small spread, which the detector alone takes for rest.
 * start: the INS starts at the time of the heading-free filter's latest update, from its
   position (moved from the antenna to the IMU through the lever arm) and velocity with their
   covariance, so the output is continuous; the engine replays what it buffered since.
