@@ -11,8 +11,8 @@ floor and above by a physical limit that no rest exceeds.  A steady turn has a s
 but a large mean rate: the detector's mean-rate test (`MAX_STATIC_RATE`) rejects it whatever
 the thresholds.
 
-The minimum is kept per block of ``block_s`` over ``memory_s`` (a ring of block minima): O(1)
-per sample, no allocation.
+The minimum is kept per block of ``block_s`` over ``memory_s`` (a ring of block minima, their
+minimum computed once per block): O(1) per sample.
 """
 
 import collections
@@ -40,7 +40,7 @@ class QuietLevel:
 
     """
 
-    __slots__ = ('floor', 'cap', 'factor', 'block_s', '_blocks', '_block_end', '_cur',
+    __slots__ = ('floor', 'cap', 'factor', 'block_s', '_blocks', '_block_end', '_cur', '_old',
                  'quiet')
 
     def __init__(self, floor, cap, factor=3.0, block_s=2.0, memory_s=120.0):
@@ -56,6 +56,7 @@ class QuietLevel:
         self._blocks.clear()
         self._block_end = None
         self._cur = [math.inf, math.inf]
+        self._old = (math.inf, math.inf)      # minimum over the completed blocks
         self.quiet = (math.inf, math.inf)
 
     def update(self, t, accel_std, gyro_std):
@@ -64,20 +65,17 @@ class QuietLevel:
         if self._block_end is None:
             self._block_end = t + self.block_s
         elif t >= self._block_end:
+            # a block ends: the minimum over the completed blocks is computed once per block
             self._blocks.append((cur[0], cur[1]))
             cur[0] = cur[1] = math.inf
             self._block_end = t + self.block_s
+            self._old = (min(b[0] for b in self._blocks), min(b[1] for b in self._blocks))
         if accel_std < cur[0]:
             cur[0] = accel_std
         if gyro_std < cur[1]:
             cur[1] = gyro_std
-        qa, qg = cur
-        for a, g in self._blocks:
-            if a < qa:
-                qa = a
-            if g < qg:
-                qg = g
-        self.quiet = (qa, qg)
+        old = self._old
+        self.quiet = (min(cur[0], old[0]), min(cur[1], old[1]))
         return self.thresholds()
 
     def thresholds(self):
