@@ -179,7 +179,7 @@ class Initializer:
                 al.interrupt()
 
     def _level(self, t, f):
-        """Level from rest when there is one, else once from the motion of the last second."""
+        """Level from rest when there is one, else from the motion of the last second."""
         motion = self._motion
         motion.append((t, f))
         while t - motion[0][0] > _MOTION_LEVEL:
@@ -193,11 +193,15 @@ class Initializer:
                                    + self._noise.gyro_bias_sigma ** 2)
             self.level.level(t, sol.roll, sol.pitch, tilt, sol.omega_mean_b,
                              min(bias_sigma, self.cfg.gyro_bias_sigma0))
-        elif self.level.q is None and t - motion[0][0] >= _MOTION_LEVEL * 0.9:
+        elif (self.level.q is None or self.level.tilt_sigma(t) > 2.0 * self.cfg.tilt_sigma) and (
+                t - motion[0][0] >= _MOTION_LEVEL * 0.9):
+            # first levelling in motion, and again once the gyros' drift makes the carried
+            # attitude twice as uncertain as a levelling in motion
             f_mean = np.mean([m[1] for m in motion], axis=0)
             roll, pitch = level_from_specific_force(f_mean)
-            self.level.level(t, roll, pitch, self.cfg.tilt_sigma, (0.0, 0.0, 0.0),
-                             self.cfg.gyro_bias_sigma0)
+            first = self.level.q is None         # later: the gyro bias of a rest is kept
+            self.level.level(t, roll, pitch, self.cfg.tilt_sigma,
+                             (0.0, 0.0, 0.0) if first else None, self.cfg.gyro_bias_sigma0)
 
     # ------------------------------------------------------------------ measurements
     def add_measurement(self, meas):
