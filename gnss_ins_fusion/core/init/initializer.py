@@ -20,10 +20,11 @@ Output starts as soon as the position is known; the INS starts once the heading 
   (the IMU's specific force in the level frame against the GNSS velocity changes over a
   window, `level_frame.velocity_match`); the course over ground of the heading-free filter's
   velocity once its sigma (sigma_v / speed, from the filter covariance) stays below
-  ``init.max_heading_sigma_deg`` for `COURSE_EPOCHS` epochs in motion and the speed is above
-  the floor ``init.min_speed`` (a ground vehicle's heading equals its course when it does not
-  slip; a drone needs another source), or over a straight baseline of fixes
-  (`course.BaselineCourse`, at twice its sigma).  No speed threshold beyond that floor.
+  ``init.max_heading_sigma_deg`` for `heading_sources.COURSE_EPOCHS` epochs in motion and
+  the speed is above the floor ``init.min_speed`` (a ground vehicle's heading equals its
+  course driving forwards without slip; a drone needs another source), or over a straight
+  baseline of fixes (`course.BaselineCourse`, at twice its sigma); turned by 180 deg when
+  velocity matching says the vehicle reverses.  No speed threshold beyond that floor.
 * rest: the detector's verdict, unless the GNSS velocity, the fixes (a consistent cluster
   moving away) or the mean horizontal specific force in the level frame say the vehicle
   moves: a smooth start has a small spread, which the detector alone takes for rest.
@@ -43,18 +44,18 @@ from gnss_ins_fusion.core.init.course import BaselineCourse, heading_sigma_from_
 from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,
                                                     HOLD_AFTER, plausible_fix, Q_HORIZONTAL,
                                                     RESET_AFTER)
-from gnss_ins_fusion.core.init.level_frame import LevelFrame, MATCH_WINDOW, velocity_match
+from gnss_ins_fusion.core.init.heading_sources import cluster_course_epochs, first_heading
+from gnss_ins_fusion.core.init.level_frame import LevelFrame, MATCH_WINDOW
 from gnss_ins_fusion.core.init.levelling import level_from_specific_force
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
 from gnss_ins_fusion.core.init.start_state import initial_covariance, start_nav
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat, wrap_angle
+from gnss_ins_fusion.core.nav.attitude import euler_to_quat
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.core.nav.strapdown import make_pva
 import numpy as np
 
 MIN_LEVEL_REST = 0.5     # [s] rest that levels
-COURSE_EPOCHS = 3        # epochs the course sigma must stay small
 YAW_SIGMA_FREE = math.pi / math.sqrt(3.0)   # [rad] uniform yaw on the circle
 _FIX_MAX_AGE = 1.5       # [s] a heading source older than this is not used
 _DETECTOR_RATE = 50.0    # [Hz] samples fed to the stationary detector
@@ -92,10 +93,10 @@ class Initializer:
         self.fix = self.vel = self.ahrs = None
         self.last_imu = None
         self.yaw_guess = 0.0
-        self._course_ok = 0
-        self._baseline = BaselineCourse()   # course over a straight stretch (fixes only)
+        self.course_ok = 0
+        self.baseline = BaselineCourse()   # course over a straight stretch (fixes only)
         self._match = collections.deque()   # (t, v_ned horizontal) waiting for dv'
-        self._matched = collections.deque()  # (t, dv', v) of the velocity-matching window
+        self.matched_epochs = collections.deque()  # (t, dv', v) of the velocity-matching window
         self._next_zupt = -math.inf
         self._moving_until = -math.inf      # GNSS proves motion until then (no rest)
         self._cov_cache = None              # (free.P, t, covariance) of the output
@@ -296,22 +297,10 @@ class Initializer:
                                 float(np.linalg.norm(lever)))
         self.counters['heading_free_resets' if free is not None else 'heading_free_starts'] += 1
         self._match.clear()
-        self._matched.clear()
-        self._baseline.clear()
-        self._course_ok = self._cluster_course_epochs()
+        self.matched_epochs.clear()
+        self.baseline.clear()
+        self.course_ok = cluster_course_epochs(self)
         self.reason = NOT_OBSERVABLE
-
-    def _cluster_course_epochs(self):
-        """Count the latest GNSS velocities of the start cluster whose course sigma is small."""
-        c, n = self.cfg, 0
-        t0 = self.fixes[0].time if len(self.fixes) < 3 else self.fixes[-3].time
-        for v in reversed(self.vels):
-            speed = math.hypot(v.vel_ned[0], v.vel_ned[1])
-            if (v.time < t0 - 1e-3 or self.still or speed < c.min_speed
-                    or heading_sigma_from_velocity(v.vel_ned, v.cov_ned) >= c.max_heading_sigma):
-                break
-            n += 1
-        return min(n, COURSE_EPOCHS - 1)
 
     def _complete_match(self):
         """Pair the GNSS velocity epochs with dv' once the IMU has passed them."""
@@ -325,9 +314,9 @@ class Initializer:
                     continue
                 return
             match.popleft()
-            self._matched.append((t, dv, v))
-            while t - self._matched[0][0] > MATCH_WINDOW:
-                self._matched.popleft()
+            self.matched_epochs.append((t, dv, v))
+            while t - self.matched_epochs[0][0] > MATCH_WINDOW:
+                self.matched_epochs.popleft()
 
     def _course_epoch(self):
         """Count the epochs in a row whose course sigma is small; keep the yaw guess."""
@@ -339,48 +328,18 @@ class Initializer:
             self.yaw_guess = math.atan2(v[1], v[0])
         moving = speed >= c.min_speed and not self.still
         ok = moving and sigma < c.max_heading_sigma
-        self._course_ok = self._course_ok + 1 if ok else 0
+        self.course_ok = self.course_ok + 1 if ok else 0
         if self.level.q is not None:
             P = free.P
-            self._baseline.add(free.t, free.x[0:2], 0.5 * (P[0, 0] + P[1, 1]),
-                               self.level.euler()[2], moving)
+            self.baseline.add(free.t, free.x[0:2], 0.5 * (P[0, 0] + P[1, 1]),
+                              self.level.euler()[2], moving)
         return sigma
-
-    def _heading(self, t_now):
-        """Return (yaw, sigma, source) of the first heading source available, or None."""
-        cfg = self.cfg
-        if cfg.heading is not None:
-            return cfg.heading, cfg.heading_sigma, 'configured'
-        if self.ahrs is not None and t_now - self.ahrs.time < _FIX_MAX_AGE:
-            return (self.ahrs.yaw_meas, math.sqrt(float(self.ahrs._r_heading[0, 0])), 'AHRS')
-        al = self.aligner
-        if (cfg.gyrocompass != 'off' and self.still and al.ready
-                and al.duration >= cfg.static_duration):
-            sol = al.solution(lat=self.free.datum[0], gyrocompass=True)
-            if cfg.gyrocompass == 'on' or sol.yaw_sigma < cfg.gyrocompass_max_sigma:
-                return sol.yaw, sol.yaw_sigma, 'gyrocompass'
-        if self._matched and not self.still:
-            sigma_v = math.sqrt(float(np.mean(np.diag(self.free.P)[3:5])))
-            res = velocity_match(list(self._matched), sigma_v)
-            if res is not None and res[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
-                yaw = float(wrap_angle(res[0] + self.level.euler()[2]))
-                return yaw, max(res[1], cfg.heading_sigma), 'velocity matching'
-        if self._course_ok >= COURSE_EPOCHS:
-            v = self.free.x[3:6]
-            sigma = heading_sigma_from_velocity(v, self.free.P[3:6, 3:6])
-            return math.atan2(v[1], v[0]), max(cfg.heading_sigma, sigma), 'course'
-        base = self._baseline.course()
-        if base is not None and 2.0 * base[1] < cfg.max_heading_sigma:
-            # twice the sigma at the start (and for the test): the course of a skid-steer or
-            # slipping vehicle over a baseline is not quite its heading
-            return base[0], max(cfg.heading_sigma, 2.0 * base[1]), 'course over a baseline'
-        return None
 
     def _try_start(self, t_now):
         if self.level.q is None:
             self.reason = 'levelling (waiting for IMU data)'
             return None
-        head = self._heading(t_now)
+        head = first_heading(self, t_now)
         if head is None:
             self.reason = NOT_OBSERVABLE
             return None

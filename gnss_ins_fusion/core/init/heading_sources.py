@@ -1,0 +1,74 @@
+"""
+The heading sources of the start-up, in their order (`initializer` docstring).
+
+`first_heading` asks them in turn: configured, AHRS, gyrocompass, velocity matching, the
+GNSS course (one epoch, `COURSE_EPOCHS` in a row, or over a straight baseline).  The course is
+the heading only while driving forwards: velocity matching, even when too coarse to start
+from (sigma below `REVERSE_SIGMA`), tells a vehicle that reverses (or an IMU mounted
+backwards) and turns the course by 180 deg.
+"""
+
+import math
+
+from gnss_ins_fusion.core.init.course import heading_sigma_from_velocity
+from gnss_ins_fusion.core.init.level_frame import velocity_match
+from gnss_ins_fusion.core.nav.attitude import wrap_angle
+import numpy as np
+
+COURSE_EPOCHS = 3        # epochs the course sigma must stay small
+REVERSE_SIGMA = math.radians(30.0)   # velocity matching this good tells forward from back
+_FIX_MAX_AGE = 1.5       # [s] a heading source older than this is not used
+
+
+def first_heading(ini, t_now):
+    """Return (yaw, sigma, source) of the first source of ``ini`` (`Initializer`), or None."""
+    cfg = ini.cfg
+    if cfg.heading is not None:
+        return cfg.heading, cfg.heading_sigma, 'configured'
+    if ini.ahrs is not None and t_now - ini.ahrs.time < _FIX_MAX_AGE:
+        return (ini.ahrs.yaw_meas, math.sqrt(float(ini.ahrs._r_heading[0, 0])), 'AHRS')
+    al = ini.aligner
+    if (cfg.gyrocompass != 'off' and ini.still and al.ready
+            and al.duration >= cfg.static_duration):
+        sol = al.solution(lat=ini.free.datum[0], gyrocompass=True)
+        if cfg.gyrocompass == 'on' or sol.yaw_sigma < cfg.gyrocompass_max_sigma:
+            return sol.yaw, sol.yaw_sigma, 'gyrocompass'
+    matched = None
+    if ini.matched_epochs and not ini.still:
+        sigma_v = math.sqrt(float(np.mean(np.diag(ini.free.P)[3:5])))
+        res = velocity_match(list(ini.matched_epochs), sigma_v)
+        if res is not None:
+            matched = float(wrap_angle(res[0] + ini.level.euler()[2])), res[1]
+            if res[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
+                return matched[0], max(res[1], cfg.heading_sigma), 'velocity matching'
+    course = None
+    if ini.course_ok >= COURSE_EPOCHS:
+        v = ini.free.x[3:6]
+        sigma = heading_sigma_from_velocity(v, ini.free.P[3:6, 3:6])
+        course = math.atan2(v[1], v[0]), max(cfg.heading_sigma, sigma), 'course'
+    else:
+        base = ini.baseline.course()
+        if base is not None and 2.0 * base[1] < cfg.max_heading_sigma:
+            # twice the sigma at the start (and for the test): the course of a
+            # skid-steer or slipping vehicle over a baseline is not quite its heading
+            course = base[0], max(cfg.heading_sigma, 2.0 * base[1]), 'course over a baseline'
+    if course is not None and matched is not None and matched[1] < REVERSE_SIGMA and abs(
+            wrap_angle(course[0] - matched[0])) > 0.5 * math.pi:
+        # the course is the heading only driving forwards: velocity matching, too coarse
+        # to start from, still tells a vehicle that reverses (or an IMU mounted backwards)
+        ini.counters['start_course_reversed'] += 1
+        return float(wrap_angle(course[0] + math.pi)), course[1], course[2]
+    return course
+
+
+def cluster_course_epochs(ini):
+    """Count the latest GNSS velocities of the start cluster whose course sigma is small."""
+    c, n = ini.cfg, 0
+    t0 = ini.fixes[0].time if len(ini.fixes) < 3 else ini.fixes[-3].time
+    for v in reversed(ini.vels):
+        speed = math.hypot(v.vel_ned[0], v.vel_ned[1])
+        if (v.time < t0 - 1e-3 or ini.still or speed < c.min_speed
+                or heading_sigma_from_velocity(v.vel_ned, v.cov_ned) >= c.max_heading_sigma):
+            break
+        n += 1
+    return min(n, COURSE_EPOCHS - 1)
