@@ -97,6 +97,9 @@ class EngineConfig:
     time_offset_window: float        # [s]
     time_offset_search: float        # [s]
     time_offset_apply_sigma: float   # [s]
+    zupt_quiet_factor: float
+    zupt_accel_std_max: float
+    zupt_gyro_std_max: float
     policies: dict
 
     def policy(self, kind):
@@ -221,6 +224,9 @@ def engine_config(params=None):
         adapt=AdaptConfig.from_params(p),
         lockout=LockoutConfig.from_params(p),
         **_mount_time_settings(p),
+        zupt_quiet_factor=float(p['zupt.quiet_factor']),
+        zupt_accel_std_max=float(p['zupt.accel_std_max']),
+        zupt_gyro_std_max=float(p['zupt.gyro_std_max']),
         policies=update_policies(p))
 
 
