@@ -74,9 +74,10 @@ def test_without_mount_states_nhc_fights_the_mounting(drive):
     _, straight = run_mounted(drive, (0.0, 0.0, 0.0))
     eng_on, on = run_mounted(drive, (0.0, 0.0, 5.0))
     eng_off, off = run_mounted(drive, (0.0, 0.0, 5.0), {'states.mounting': False})
-    # measured: 0 rejections with the states, 131 without; RMSE 0.34 m against 42 m
+    # measured: 0 rejections with the states, 131 without (41 with the lock-out inflating
+    # the states after the first 5 s of rejections); RMSE 0.34 m against 42 m
     assert eng_on.counters['nhc_rejected'] == 0
-    assert eng_off.counters['nhc_rejected'] > 50
+    assert eng_off.counters['nhc_rejected'] > 20
     assert off.horiz_rmse_m > 5.0 * on.horiz_rmse_m
     # adaptation off: inflating Q rescues the tilted run (0.46 m drift) by hiding the wrong
     # model; this test is about the model itself

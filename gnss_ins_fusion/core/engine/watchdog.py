@@ -252,8 +252,10 @@ class Health:
             self._recovery('inflate', f'sustained {kind} rejection: {", ".join(blocks)} '
                            f'covariance x {k:.1f}', f'{kind}_lockout_inflations', True)
         elif step == 'model':
-            self._recovery('lock-out reported', f'sustained {kind} rejection while GNSS is '
-                           'accepted: its model (mounting, slip, sigma) is wrong',
+            what = ('GNSS positions are accepted: its model (time offset, lever arm, '
+                    'sigma) is wrong' if kind == 'gnss_vel' else
+                    'GNSS is accepted: its model (mounting, slip, sigma) is wrong')
+            self._recovery('lock-out reported', f'sustained {kind} rejection while {what}',
                            f'{kind}_lockout_model', True)
         else:
             eng.counters[f'{kind}_lockout_resets'] += 1
