@@ -255,24 +255,3 @@ def test_baseline_course_over_a_straight_stretch_and_not_over_a_turn():
     assert base.course() is None
     base.add(12.0, r + [0.0, 2.0], 0.25, math.radians(10.0), False)
     assert base.course() is None                       # at rest: no course
-
-
-def test_imu_mounted_backwards_is_not_started_180_deg_off():
-    """
-    Course = heading + 180 deg (x backwards, as when reversing): velocity matching says so.
-
-    Without the check: 179 deg of heading error and 156 m of position error.
-    """
-    truth = _stand_then_drive(5.0, math.radians(30.0))
-    imu = simulate_imu(truth, preset('industrial'), seed=15)
-    imu.gyro = imu.gyro * np.array([-1.0, -1.0, 1.0])      # body turned 180 deg about z
-    imu.accel = imu.accel * np.array([-1.0, -1.0, 1.0])
-    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, sigma_vel=0.1), seed=16)
-    eng, sol = _run(truth, 'industrial', gnss_measurements(gnss), imu=imu)
-    assert eng.kf is not None and eng.counters['start_course_reversed'] == 1
-    k = np.searchsorted(truth.t, sol.t - 1e-9)
-    yaw = np.array([quat_to_euler(q)[2] for q in sol.quat_nb])
-    err = np.degrees(np.abs(wrap_angle(yaw - truth.euler[k, 2] - math.pi)))
-    assert err[sol.t > eng.startup.t_start].max() < 10.0
-    hz, _ = _errors(sol, truth)
-    assert hz.max() < 5.0

@@ -3,9 +3,10 @@ The heading sources of the start-up, in their order (`initializer` docstring).
 
 `first_heading` asks them in turn: configured, AHRS, gyrocompass, velocity matching, the
 GNSS course (one epoch, `COURSE_EPOCHS` in a row, or over a straight baseline).  The course is
-the heading only while driving forwards: velocity matching, even when too coarse to start
-from (sigma below `REVERSE_SIGMA`), tells a vehicle that reverses (or an IMU mounted
-backwards) and turns the course by 180 deg.
+the heading only while driving forwards (a vehicle that reverses at the start, or an IMU
+mounted backwards, starts 180 deg off; telling them apart from a coarse velocity matching was
+tried and refused a forward start on a straight acceleration, where the matching is
+ill-conditioned).
 """
 
 import math
@@ -16,7 +17,6 @@ from gnss_ins_fusion.core.nav.attitude import wrap_angle
 import numpy as np
 
 COURSE_EPOCHS = 3        # epochs the course sigma must stay small
-REVERSE_SIGMA = math.radians(30.0)   # velocity matching this good tells forward from back
 _FIX_MAX_AGE = 1.5       # [s] a heading source older than this is not used
 
 
@@ -33,14 +33,12 @@ def first_heading(ini, t_now):
         sol = al.solution(lat=ini.free.datum[0], gyrocompass=True)
         if cfg.gyrocompass == 'on' or sol.yaw_sigma < cfg.gyrocompass_max_sigma:
             return sol.yaw, sol.yaw_sigma, 'gyrocompass'
-    matched = None
     if ini.matched_epochs and not ini.still:
         sigma_v = math.sqrt(float(np.mean(np.diag(ini.free.P)[3:5])))
         res = velocity_match(list(ini.matched_epochs), sigma_v)
-        if res is not None:
-            matched = float(wrap_angle(res[0] + ini.level.euler()[2])), res[1]
-            if res[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
-                return matched[0], max(res[1], cfg.heading_sigma), 'velocity matching'
+        if res is not None and res[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
+            yaw = float(wrap_angle(res[0] + ini.level.euler()[2]))
+            return yaw, max(res[1], cfg.heading_sigma), 'velocity matching'
     course = None
     if ini.course_ok >= COURSE_EPOCHS:
         v = ini.free.x[3:6]
@@ -52,12 +50,6 @@ def first_heading(ini, t_now):
             # twice the sigma at the start (and for the test): the course of a
             # skid-steer or slipping vehicle over a baseline is not quite its heading
             course = base[0], max(cfg.heading_sigma, 2.0 * base[1]), 'course over a baseline'
-    if course is not None and matched is not None and matched[1] < REVERSE_SIGMA and abs(
-            wrap_angle(course[0] - matched[0])) > 0.5 * math.pi:
-        # the course is the heading only driving forwards: velocity matching, too coarse
-        # to start from, still tells a vehicle that reverses (or an IMU mounted backwards)
-        ini.counters['start_course_reversed'] += 1
-        return float(wrap_angle(course[0] + math.pi)), course[1], course[2]
     return course
 
 

@@ -23,8 +23,8 @@ Output starts as soon as the position is known; the INS starts once the heading 
   ``init.max_heading_sigma_deg`` for `heading_sources.COURSE_EPOCHS` epochs in motion and
   the speed is above the floor ``init.min_speed`` (a ground vehicle's heading equals its
   course driving forwards without slip; a drone needs another source), or over a straight
-  baseline of fixes (`course.BaselineCourse`, at twice its sigma); turned by 180 deg when
-  velocity matching says the vehicle reverses.  No speed threshold beyond that floor.
+  baseline of fixes (`course.BaselineCourse`, at twice its sigma).  No speed threshold
+  beyond that floor.
 * rest: the detector's verdict, unless the GNSS velocity, the fixes (a consistent cluster
   moving away) or the mean horizontal specific force in the level frame say the vehicle
   moves: a smooth start has a small spread, which the detector alone takes for rest.
