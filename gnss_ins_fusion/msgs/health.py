@@ -75,6 +75,11 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         # the watchdog's last step (`core.watchdog`): time, step, reason
         t_r, step, reason = recoveries[-1]
         values['last_recovery'] = f'{step} at {t_r:.3f} s: {reason}'
+    warning = engine.health.warning
+    if warning is not None and level == OK:
+        # the GNSS disagrees with the INS (a refused reset, rejected fixes), or the adaptive
+        # process noise is at its bound (`core.engine.watchdog.Health.warning`)
+        level, message = WARN, warning
     sat_t = engine.imu_guard.saturated_t
     if sat_t is not None and t - sat_t < 1.0 and level == OK:
         level, message = WARN, 'IMU saturated (within the last second)'

@@ -49,7 +49,7 @@ and listed in ``recoveries``; none of them stops the engine:
 Consistency: every new measurement's NIS goes into the windowed NIS/dof of its kind
 (``nis_window``: {kind: (nis_per_dof, n_in_window)}), which drives the adaptive process
 noise (`core.filter.adaptive`; its scale is ``q_scale``).  ``warning`` is a fixed reason
-while the GNSS disagrees with the INS (two or more absolute fixes rejected in a row, a
+while the GNSS disagrees with the INS (an absolute fix rejected, until one is accepted, a
 refused reset), None otherwise.
 """
 
@@ -145,7 +145,9 @@ class Health:
             return None
         if self.fix_track[3] is not None:
             return 'GNSS position reset refused: ' + self.fix_track[3]
-        if self.reject_streak[0] >= 2:
+        if self.reject_streak[0] >= 1:
+            # from the first rejected fix to the next accepted one (a gate's false alarm,
+            # 1e-3, shows as one WARN epoch in a thousand)
             return 'GNSS position disagrees with the INS'
         if self.adapter.at_bound:
             return 'process noise scale at its bound'
