@@ -10,10 +10,7 @@ and through a plain fusion_node over DDS (sim time, in ``unshare -n``), configur
 and the 5 s after it, with no output gap over 1 s; /diagnostics WARN or ERROR in the window
 (a detection delay of 2 s allowed); and the error over the whole run within 5 m.
 
-`PENDING` lists the checks that fail on the engine of int15 at 52bafad (it follows the
-50 m step and the null-island fixes, starts parked only after 83 s, and says OK through
-the spikes): they are xfail (not strict) until the engine work of issue 15 lands; remove
-their entries then.  Each run is made once and shared by the checks (`_run`).
+Each run is made once and shared by the checks (`_run`).
 """
 
 import importlib
@@ -37,18 +34,6 @@ SCENARIOS = ('parked_glitches', 'drive_glitches')
 GLITCHES = (('spike 707 m', 0), ('spike 30 m after 1 s IMU dropout', 0),
             ('step 50 m for 10 s', 1), ('null island 15 s', 1))
 PATHS = ('replay', 'node')
-# (scenario, glitch label or slice index, check) failing on int15 52bafad, by both paths:
-# parked, the engine starts only after 83 s (no heading source) and follows the glitches
-# then (WARN while aligning passes the diagnostics checks); driving, it rejects the spikes
-# at level OK, and follows the step and the null-island fixes at level OK
-_TODAY = [('parked_glitches', label, 'error') for label, _ in GLITCHES] + [
-    ('parked_glitches', 0, 'run'), ('parked_glitches', 1, 'run')] + [
-    ('drive_glitches', label, 'diagnostics') for label, _ in GLITCHES] + [
-    ('drive_glitches', 'step 50 m for 10 s', 'error'),
-    ('drive_glitches', 'null island 15 s', 'error'), ('drive_glitches', 1, 'run')]
-PENDING = {(path, *case) for path in PATHS for case in _TODAY}
-_XFAIL = pytest.mark.xfail(strict=False, reason='engine fix pending (issue 15 reset '
-                           'plausibility)')
 _CACHE = {}
 
 
@@ -85,7 +70,7 @@ def _cases(check, items):
     for path in PATHS:
         for name in SCENARIOS:
             for item in items:
-                marks = [_XFAIL] if (path, name, item, check) in PENDING else []
+                marks = []
                 if path == 'node':
                     marks.append(pytest.mark.skipif(not gp.netns_available(),
                                                     reason='needs unshare -n'))

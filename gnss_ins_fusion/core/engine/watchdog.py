@@ -72,6 +72,7 @@ _HEIGHT = (-1e4, 1e6)      # [m] as `GnssPosition.check`
 WATCH_INTERVAL = 1.0       # [s] of the periodic check
 P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
 MAX_INFLATE = 10.0         # largest inflation factor (variance)
+WARN_HOLD = 3.0            # [s] ``warning`` stays on this long after the last rejected fix
 
 
 @functools.lru_cache(maxsize=64)
@@ -85,7 +86,7 @@ class Health:
 
     __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'bound_ix', 'bound_var',
                  'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset', 'adapter',
-                 'tracker', 'fix_track')
+                 'tracker', 'fix_track', 't_disagree')
     # restored from a checkpoint
     SAVED = ('reject_streak', 'fix_track')
 
@@ -111,6 +112,7 @@ class Health:
         # ((t, offset, variances, null island), ...), rejections at a position reset or
         # None, why the reset was refused or None)
         self.fix_track = (None, (), None, None)
+        self.t_disagree = -math.inf     # time of the last rejected absolute fix
 
     def reset(self):
         """
@@ -145,9 +147,11 @@ class Health:
             return None
         if self.fix_track[3] is not None:
             return 'GNSS position reset refused: ' + self.fix_track[3]
-        if self.reject_streak[0] >= 1:
-            # from the first rejected fix to the next accepted one (a gate's false alarm,
-            # 1e-3, shows as one WARN epoch in a thousand)
+        t = self.eng.time
+        if self.reject_streak[0] >= 1 or (t is not None and t - self.t_disagree < WARN_HOLD):
+            # from the first rejected fix to the next accepted one, and WARN_HOLD after it,
+            # so that a 1 Hz /diagnostics shows a one-epoch spike too (a gate's false alarm,
+            # 1e-3 a fix, shows as a few seconds of WARN in a thousand fixes)
             return 'GNSS position disagrees with the INS'
         if self.adapter.at_bound:
             return 'process noise scale at its bound'
@@ -293,6 +297,7 @@ class Health:
             return
         n, t0 = n + 1, meas.time if t0 is None else t0
         self.reject_streak = (n, t0, window)
+        self.t_disagree = max(self.t_disagree, meas.time)
         what = f'{n} consecutive {meas.kind} rejections'
         limit = c.reset_after_rejections
         fix = meas.reset_fix()
