@@ -14,8 +14,9 @@ a kind is locked out when, over the last ``lockout.window`` seconds, at least
    constraint (NHC, ZUPT, ZARU, odometry) while GNSS measurements are being accepted: the
    constraint's model is then the one that is wrong (mounting, slip), which a new alignment
    would not cure; that is counted and reported (``<kind>_lockout_model``) instead; the
-   same for GNSS velocity while GNSS positions are accepted (a clock offset or a lever arm
-   makes velocities disagree with a sound solution); and
+   same for GNSS velocity while the time-offset estimate finds an offset not yet applied
+   (the watchdog asks `time_offset.TimeOffset.suspected`: the velocities then disagree with
+   a sound solution, and the correction, once applied, restarts the engine); and
    for a vehicle constraint while no GNSS measurement arrives at all (an outage): an
    alignment would end the output until GNSS returns, so the states are inflated again.
 
@@ -71,18 +72,18 @@ class LockoutConfig:
 class RejectionTracker:
     """Per-kind window of verdicts; says when a kind is locked out (module docstring)."""
 
-    __slots__ = ('cfg', 'kinds', 'gnss_accepted_t', 'gnss_seen_t', 'pos_accepted_t')
+    __slots__ = ('cfg', 'kinds', 'gnss_accepted_t', 'gnss_seen_t')
 
     def __init__(self, cfg):
         self.cfg = cfg
         # kind -> [deque of (t, accepted, k), time of the first rejection in a row, t inflated]
         self.kinds = {}
-        self.gnss_accepted_t = self.gnss_seen_t = self.pos_accepted_t = -math.inf
+        self.gnss_accepted_t = self.gnss_seen_t = -math.inf
 
     def reset(self):
         """Forget every window (an engine reset)."""
         self.kinds.clear()
-        self.gnss_accepted_t = self.gnss_seen_t = self.pos_accepted_t = -math.inf
+        self.gnss_accepted_t = self.gnss_seen_t = -math.inf
 
     def add(self, kind, t, accepted, k):
         """
@@ -95,8 +96,6 @@ class RejectionTracker:
             self.gnss_seen_t = t
             if accepted:
                 self.gnss_accepted_t = t
-                if kind != 'gnss_vel':
-                    self.pos_accepted_t = t
         entry = self.kinds.get(kind)
         if entry is None:
             entry = self.kinds[kind] = [collections.deque(), None, -math.inf]
@@ -123,10 +122,6 @@ class RejectionTracker:
             return 'inflate', min(max(float(np.median(rejected)), 2.0), MAX_INFLATE)
         entry[2] = t
         if kind in VEHICLE_KINDS and t - self.gnss_accepted_t < c.window:
-            return 'model', None
-        if kind == 'gnss_vel' and t - self.pos_accepted_t < c.window:
-            # velocities rejected while the positions are accepted: the velocity model is
-            # wrong (a clock offset, a lever arm), which a new alignment would not cure
             return 'model', None
         if kind in VEHICLE_KINDS and t - self.gnss_seen_t >= c.window:
             return 'inflate', min(max(float(np.median(rejected)), 2.0), MAX_INFLATE)

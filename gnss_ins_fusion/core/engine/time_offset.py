@@ -240,6 +240,12 @@ class TimeOffset:
             self.estimate = (0.0, sigma, quality, n)
         return self.estimate
 
+    def suspected(self):
+        """Return True when the estimate finds an offset not yet applied (over 3 sigma, 0.05 s)."""
+        e = self.estimate
+        return (self.mode == 'apply' and e is not None
+                and abs(e[0]) > max(3.0 * e[1], 0.05))
+
     def _confident(self, estimate):
         """Return True for an estimate to apply (see the module docstring)."""
         tau, sigma, quality, n = estimate

@@ -252,14 +252,16 @@ class Health:
             return
         step, k = action
         kind = meas.kind
+        if step == 'realign' and kind == 'gnss_vel' and eng.time_offset.suspected():
+            step = 'model'          # a clock offset the estimate is about to apply
         if step == 'inflate':
             blocks = lockout.BLOCKS[kind]
             self._inflate(k, blocks)
             self._recovery('inflate', f'sustained {kind} rejection: {", ".join(blocks)} '
                            f'covariance x {k:.1f}', f'{kind}_lockout_inflations', True)
         elif step == 'model':
-            what = ('GNSS positions are accepted: its model (time offset, lever arm, '
-                    'sigma) is wrong' if kind == 'gnss_vel' else
+            what = ('an IMU-GNSS time offset is being estimated: its model is wrong'
+                    if kind == 'gnss_vel' else
                     'GNSS is accepted: its model (mounting, slip, sigma) is wrong')
             self._recovery('lock-out reported', f'sustained {kind} rejection while {what}',
                            f'{kind}_lockout_model', True)
