@@ -188,7 +188,7 @@ fusion_node:
       imu_reorder_window: 0.05  # [s] IMU samples out of order by up to this are re-ordered: from the first one out of order on, the IMU is held this long (0: never re-order); range [0, 1] (read by fusion_node)
       stream_switch_time: 1.0  # [s] another IMU stream (stamps off the one in use, or another frame_id) takes over once the one in use is silent for this long of its stamps; another frame_id on the other inputs likewise; range [0.01, 60] (read by fusion_node)
       imu_timeout: 0.5  # [s] /diagnostics ERROR "IMU stopped" when no Imu message came for this long (node clock: wall or sim time); range [0.01, 60] (read by fusion_node)
-      gnss_timeout: 3.0  # [s] /diagnostics WARN "GNSS stopped" when no fix came for this long (node clock); range [0.01, 3600] (read by fusion_node)
+      gnss_timeout: 3.0  # [s] /diagnostics WARN "GNSS stopped" when no fix came for this long (node clock; replay: the bag clock); range [0.01, 3600] (read by fusion_node, replay)
     topics:
       imu: imu/data  # [-] sensor_msgs/Imu input (a bag topic for replay: a relative name is taken from the root, /imu/data) (read by fusion_node, replay, monitor)
       vel: gnss/vel  # [-] geometry_msgs/TwistWithCovarianceStamped GNSS velocity input (read by fusion_node, replay)

@@ -13,13 +13,18 @@ import json
 
 from gnss_ins_fusion.apps import cli
 from gnss_ins_fusion.apps.plots import plot_replay
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.params import defaults, validate
 from gnss_ins_fusion.drivers.bag_stream import BagMessages, RawBagWriter
 from gnss_ins_fusion.drivers.bag_topics import choose_topics
 from gnss_ins_fusion.drivers.replay import replay, summary
+from gnss_ins_fusion.drivers.replay_report import final_status, replay_status
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
+from gnss_ins_fusion.sim.experiment import gnss_measurements
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
@@ -165,7 +170,9 @@ def test_auto_selected_topics_and_navsatfix_truth(renamed_bag, tmp_path, capsys)
     assert doc['final_health']['level'] in ('OK', 'WARN') and doc['never_navigated'] is None
     diags, first_odom = _diagnostics(out)
     before = [d for d in diags if d[0] < first_odom]
-    assert len(before) >= 12 and all(lv == 1 and 'aligning' in m for _, lv, m in before)
+    # WARN, in the node's words (`node_state`): waiting for GNSS, then aligning
+    assert len(before) >= 12 and all(lv == 1 and ('aligning' in m or m.startswith(
+        'waiting for GNSS')) for _, lv, m in before)
     assert any(lv == 0 for _, lv, _ in diags)          # then OK, navigating
     gaps = [b[0] - a[0] for a, b in zip(diags, diags[1:])]
     assert max(gaps) < 1.0 + 0.011 and min(gaps) >= 1.0 - 1e-9     # 100 Hz samples
@@ -202,7 +209,7 @@ def test_imu_only_bag_never_navigates_exit_3(sim_bag, tmp_path, capsys):
     assert png.stat().st_size > 1000
     diags, first_odom = _diagnostics(out)
     assert first_odom is None and len(diags) >= 35
-    assert all(lv == 1 and m.startswith('aligning: waiting for a GNSS fix') for _, lv, m in diags)
+    assert all(lv == 1 and m.startswith('waiting for GNSS: no GNSS fix yet') for _, lv, m in diags)
     # the API says the same
     res = replay(bag, None, {})
     assert res.never_navigated and summary(res)['messages_written'] == {}
@@ -224,3 +231,24 @@ def test_plot_of_a_short_solution(renamed_bag, tmp_path):
         png = tmp_path / f'short{n}.png'
         plot_replay(short, png)
         assert png.stat().st_size > 1000
+
+
+def test_replay_diagnostics_say_lost_and_recovered_as_the_node_does():
+    """The replay's /diagnostics take the node's state: 'lost' (ERROR), 'recovered' (WARN)."""
+    truth = car_drive(duration=40.0, rate=50.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=1)
+    meas = gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0), seed=2))
+    eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    runner.run(eng, imu.t, imu.gyro, imu.accel, meas, interval=0.5)
+    t = eng.time
+    assert replay_status(eng, t, t - 0.5, {}, 3.0)[0] == 0
+    assert final_status(eng, t - 0.5, {}, 3.0) == ('OK', 'navigating')
+    pos = eng.idx.POS
+    eng.kf.P[pos, pos] *= 1e6                 # a long dead reckoning
+    level, message, values = replay_status(eng, t, t - 0.5, {}, 3.0)
+    assert (level, values['state']) == (2, 'lost') and message.startswith('lost: horizontal')
+    assert final_status(eng, t - 0.5, {}, 3.0)[0] == 'ERROR'
+    eng.kf.P[pos, pos] *= 1e-6
+    eng.health.recoveries.append((t - 2.0, 'navigating again', 'after a test reset'))
+    assert replay_status(eng, t, t - 0.5, {}, 3.0)[2]['state'] == 'recovered'
+    assert replay_status(eng, t, t - 5.0, {}, 3.0)[2]['state'] == 'GNSS stopped'

@@ -352,7 +352,8 @@ _IO = [
               'message came for this long (node clock: wall or sim time)', 0.01, 60,
               uses=(_F,)),
     ParamSpec('input.gnss_timeout', 3.0, 's', '/diagnostics WARN "GNSS stopped" when no fix '
-              'came for this long (node clock)', 0.01, 3600, uses=(_F,)),
+              'came for this long (node clock; replay: the bag clock)', 0.01, 3600,
+              uses=(_F, _R)),
     ParamSpec('input.datum_lat_lon_h', None, 'deg, deg, m',
               "monitor: the odometry's ENU datum (unset: from gnss_ins/datum)",
               (-90, -180, -1e4), (90, 180, 1e6), length=3,

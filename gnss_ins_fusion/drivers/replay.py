@@ -218,7 +218,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     # the state every 0.1 s, and /diagnostics in every state (`replay_report`)
     run = replay_report.RunLog(1.0 / p['output.diagnostics_rate'], None if writer is None else
                                lambda t, *status: writer.diagnostics(
-                                   t, replay_report.diagnostics_cdr(ts, t, *status)))
+                                   t, replay_report.diagnostics_cdr(ts, t, *status)),
+                               p['input.gnss_timeout'])
     tick, next_tick, tick_t = run.tick, -math.inf, math.inf
     # bound once: called at every IMU sample
     add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
@@ -326,7 +327,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         inputs=dict(inputs), time_navigating_s=run.navigating_s,
         time_aligning_s=run.aligning_s, aligning_periods=run.alignments,
         received_while_aligning=dict(while_aligning),
-        final_health=replay_report.final_status(engine, last_fix, inputs),
+        final_health=replay_report.final_status(engine, last_fix, inputs,
+                                                 p['input.gnss_timeout']),
         never_navigated=None if navigated else replay_report.never_navigated(
             engine, topics, while_aligning),
         position_accuracy=accuracy,

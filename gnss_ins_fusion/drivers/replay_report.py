@@ -17,7 +17,7 @@ aligning, resets, rejections per kind, the final health level) as text and as JS
 
 import math
 
-from gnss_ins_fusion.msgs import stamps
+from gnss_ins_fusion.msgs import node_state, stamps
 from gnss_ins_fusion.msgs.health import engine_status, status_message
 
 TICK = 0.1                 # [s] of IMU time between looks at the engine's state
@@ -65,8 +65,9 @@ def diagnostics_cdr(ts, t, level, message, values):
 class RunLog:
     """The engine's state every `TICK` s and /diagnostics at its cadence (module docstring)."""
 
-    def __init__(self, diag_interval=None, write=None):
+    def __init__(self, diag_interval=None, write=None, gnss_timeout=math.inf):
         self.diag_interval = diag_interval
+        self.gnss_timeout = gnss_timeout   # [s] input.gnss_timeout (`replay_status`)
         self.write = write                 # write(t, level, message, values), or None
         self.navigating_s = 0.0
         self.aligning_s = 0.0
@@ -89,7 +90,7 @@ class RunLog:
             self.alignments += 1
         self._last = (t, nav)
         if self.write is not None and t >= self._next_diag:
-            self.write(t, *engine_status(engine, t, last_fix, inputs))
+            self.write(t, *replay_status(engine, t, last_fix, inputs, self.gnss_timeout))
             self._next_diag = t + self.diag_interval
         return min(t + TICK, self._next_diag)
 
@@ -127,11 +128,31 @@ def never_navigated(engine, topics, received_while_aligning):
     return line + ')'
 
 
-def final_status(engine, last_fix, inputs):
-    """Return the engine's /diagnostics (level name, message) at the end of the run."""
+def replay_status(engine, t, last_fix, inputs, gnss_timeout):
+    """
+    Return (level, message, values): the engine's status and the node's state on it.
+
+    As the node reports it (`msgs.health.FusionReport`), on the bag's clock: the IMU drives
+    the replay (its age is 0), the fix age is ``t`` minus the last fix; 'lost',
+    'inconsistent', 'heading not observable' and 'recovered' as in `node_state`.
+    """
+    level, message, values = engine_status(engine, t, last_fix, inputs)
+    back = [r[0] for r in engine.recoveries if r[1] == 'navigating again' and r[0] <= t]
+    state = node_state.node_state(
+        engine, 0.0, None if last_fix is None else max(0.0, t - last_fix), math.inf,
+        gnss_timeout, t - back[-1] if back else None)
+    values['state'] = state[1]
+    if state[0] >= level:
+        level, message = state[0], (state[1] if state[2] == state[1]
+                                    else f'{state[1]}: {state[2]}')
+    return level, message, values
+
+
+def final_status(engine, last_fix, inputs, gnss_timeout=math.inf):
+    """Return the /diagnostics (level name, message) at the end of the run (`replay_status`)."""
     if engine.time is None:
         return 'ERROR', 'no IMU sample used'
-    level, message, _ = engine_status(engine, engine.time, last_fix, inputs)
+    level, message, _ = replay_status(engine, engine.time, last_fix, inputs, gnss_timeout)
     return LEVELS[level], message
 
 
