@@ -328,7 +328,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         time_aligning_s=run.aligning_s, aligning_periods=run.alignments,
         received_while_aligning=dict(while_aligning),
         final_health=replay_report.final_status(engine, last_fix, inputs,
-                                                 p['input.gnss_timeout']),
+                                                p['input.gnss_timeout']),
         never_navigated=None if navigated else replay_report.never_navigated(
             engine, topics, while_aligning),
         position_accuracy=accuracy,
