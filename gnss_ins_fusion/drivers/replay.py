@@ -110,6 +110,7 @@ class ReplayResult:
     inputs: dict = dataclasses.field(default_factory=dict)        # messages read per topic
     time_navigating_s: float = 0.0
     time_aligning_s: float = 0.0  # not navigating: waiting or aligning [s of IMU time]
+    time_heading_free_s: float = 0.0  # of time_aligning_s: heading-free output written [s]
     aligning_periods: int = 0     # stretches of not navigating (the first one included)
     received_while_aligning: dict = dataclasses.field(default_factory=dict)  # kind: n
     final_health: tuple = ('ERROR', 'not run')  # the /diagnostics level name and message
@@ -325,7 +326,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         distance_m=track.distance, largest_step_m=track.largest,
         topics_used={k: v for k, v in choice.topics.items() if v}, topic_lines=choice.lines,
         inputs=dict(inputs), time_navigating_s=run.navigating_s,
-        time_aligning_s=run.aligning_s, aligning_periods=run.alignments,
+        time_aligning_s=run.aligning_s, time_heading_free_s=run.heading_free_s,
+        aligning_periods=run.alignments,
         received_while_aligning=dict(while_aligning),
         final_health=replay_report.final_status(engine, last_fix, inputs,
                                                 p['input.gnss_timeout']),

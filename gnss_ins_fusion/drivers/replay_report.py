@@ -71,6 +71,7 @@ class RunLog:
         self.write = write                 # write(t, level, message, values), or None
         self.navigating_s = 0.0
         self.aligning_s = 0.0
+        self.heading_free_s = 0.0          # of aligning_s: with the heading-free output
         self.alignments = 0                # stretches of not navigating (the first included)
         self._last = None                  # (t, navigating) at the last tick
         self._next_diag = -math.inf
@@ -84,11 +85,13 @@ class RunLog:
                 self.navigating_s += t - last[0]
             else:
                 self.aligning_s += t - last[0]
+                if last[2]:
+                    self.heading_free_s += t - last[0]
         else:
             self._next_diag = -math.inf    # the first sample, or the clock went back
         if not nav and (last is None or last[1]):
             self.alignments += 1
-        self._last = (t, nav)
+        self._last = (t, nav, not nav and engine.has_output)
         if self.write is not None and t >= self._next_diag:
             self.write(t, *replay_status(engine, t, last_fix, inputs, self.gnss_timeout))
             self._next_diag = t + self.diag_interval
@@ -168,6 +171,7 @@ def summary_fields(result):
         'messages_read_per_topic': dict(result.inputs),
         'time_navigating_s': result.time_navigating_s,
         'time_aligning_s': result.time_aligning_s,
+        'time_heading_free_s': result.time_heading_free_s,
         'aligning_periods': result.aligning_periods,
         'received_while_aligning': dict(result.received_while_aligning),
         'resets': result.counters.get('resets', 0),
@@ -189,7 +193,9 @@ def report_lines(result):
     got = _received(result.received_while_aligning)
     lines.append(f'navigating {result.time_navigating_s:.1f} s, not navigating (aligning or '
                  f'waiting) {result.time_aligning_s:.1f} s in {result.aligning_periods} '
-                 f'period(s); received while aligning: {got or "nothing"}')
+                 f'period(s), of which {result.time_heading_free_s:.1f} s with the '
+                 f'heading-free output (position and velocity, heading not yet observable); '
+                 f'received while aligning: {got or "nothing"}')
     rej = rejections(result.counters)
     lines.append(f'resets {result.counters.get("resets", 0)}; measurements rejected or '
                  'dropped: ' + (', '.join(f'{k} {n}' for k, n in rej.items()) or 'none'))
