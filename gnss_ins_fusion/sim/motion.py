@@ -16,10 +16,8 @@ radii), so position, velocity and IMU outputs are consistent to well below a mil
 """
 
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.attitude import wrap_angle
-from gnss_ins_fusion.sim.kinematics import (euler_rates_to_omega_nb_b, euler_to_mat, euler_to_quat,
-                                            position_rates, radii_vec)
-from gnss_ins_fusion.sim.trajectory import Truth
+from gnss_ins_fusion.sim.kinematics import position_rates, radii_vec
+from gnss_ins_fusion.sim.trajectory import truth_from_kinematics
 import numpy as np
 from scipy.interpolate import CubicSpline
 
@@ -88,15 +86,5 @@ def truth_from_motion(t, t_ctrl, vel_ned_ctrl, euler_ctrl, lat0, lon0, h0, vehic
         lat = _cumtrapz(position_rates(lat, h, velf)[:, 0], tf, lat0)
     lon = _cumtrapz(position_rates(lat, h, velf)[:, 1], tf, lon0)
     lat, lon, h = lat[::substeps], lon[::substeps], h[::substeps]
-    mat_nb = euler_to_mat(euler)
-    omega_nb_b = euler_rates_to_omega_nb_b(euler, euler_rate)
-    w_ie, w_en, g_n = earth_terms(lat, h, vel)
-    # f_ib_n = dv/dt + (2 w_ie + w_en) x v - g  [Groves eq. 5.54]; f_b = C_n^b f_n.
-    f_n = acc + np.cross(2.0 * w_ie + w_en, vel) - g_n
-    f_ib_b = np.einsum('nji,nj->ni', mat_nb, f_n)
-    omega_ib_b = omega_nb_b + np.einsum('nji,nj->ni', mat_nb, w_ie + w_en)
-    euler_out = euler.copy()
-    euler_out[:, 2] = wrap_angle(euler[:, 2])
-    return Truth(t=t.copy(), lat=lat, lon=lon, h=h, vel_ned=vel, quat_nb=euler_to_quat(euler),
-                 omega_ib_b=omega_ib_b, f_ib_b=f_ib_b, acc_ned=acc, omega_nb_b=omega_nb_b,
-                 euler=euler_out, euler_rate=euler_rate, vehicle=vehicle)
+    return truth_from_kinematics(t.copy(), lat, lon, h, vel, acc, euler, euler_rate, vehicle,
+                                 earth_terms)

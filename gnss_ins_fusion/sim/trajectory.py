@@ -385,9 +385,19 @@ def generate_truth(segments, vehicle='car', t=None, *, duration=None, rate=200.0
              'pitch0': pitch0, 'roll0': roll0, 'tilt': tilt}
     vel, acc, euler, euler_rate = _kinematics(pulses, t, vehicle, start)
     lat, lon, h = _integrate_position(pulses, t, vehicle, start, substeps)
+    return truth_from_kinematics(t, lat, lon, h, vel, acc, euler, euler_rate, vehicle)
+
+
+def truth_from_kinematics(t, lat, lon, h, vel, acc, euler, euler_rate, vehicle,
+                          earth_terms=_earth_terms):
+    """
+    Return the `Truth` of a path: the ideal IMU outputs from its kinematics.
+
+    ``earth_terms(lat, h, vel)`` gives omega_ie_n, omega_en_n, g_n (N,3).
+    """
     mat_nb = euler_to_mat(euler)
     omega_nb_b = euler_rates_to_omega_nb_b(euler, euler_rate)
-    w_ie, w_en, g_n = _earth_terms(lat, h, vel)
+    w_ie, w_en, g_n = earth_terms(lat, h, vel)
     # f_ib_n = dv/dt + (2 w_ie + w_en) x v - g  [Groves eq. 5.54]; f_b = C_n^b f_n.
     f_n = acc + np.cross(2.0 * w_ie + w_en, vel) - g_n
     f_ib_b = np.einsum('nji,nj->ni', mat_nb, f_n)
