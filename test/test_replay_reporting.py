@@ -20,7 +20,7 @@ from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.params import defaults, validate
 from gnss_ins_fusion.drivers.bag_stream import BagMessages, RawBagWriter
 from gnss_ins_fusion.drivers.bag_topics import choose_topics
-from gnss_ins_fusion.drivers.replay import replay, summary
+from gnss_ins_fusion.drivers.replay import _Track, replay, summary
 from gnss_ins_fusion.drivers.replay_report import final_status, replay_status
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
@@ -252,3 +252,16 @@ def test_replay_diagnostics_say_lost_and_recovered_as_the_node_does():
     eng.health.recoveries.append((t - 2.0, 'navigating again', 'after a test reset'))
     assert replay_status(eng, t, t - 0.5, {}, 3.0)[2]['state'] == 'recovered'
     assert replay_status(eng, t, t - 5.0, {}, 3.0)[2]['state'] == 'GNSS stopped'
+
+
+def test_largest_step_is_not_measured_across_an_output_gap():
+    """A step across a gap in the output is travel (distance), not a jump (largest step)."""
+    track = _Track()
+    lat0, lon0 = 0.7, 0.2
+    for k in range(10):                       # 1 m per 0.1 s
+        track.add(0.1 * k, lat0 + k * 1.0 / 6.37e6, lon0, 100.0)
+    track.add(7.9, lat0 + 80.0 / 6.37e6, lon0, 100.0)   # 7 s without output, 71 m on
+    assert track.largest == pytest.approx(1.0, rel=0.01)
+    assert track.distance == pytest.approx(80.0, rel=0.01)
+    track.add(8.0, lat0 + 110.0 / 6.37e6, lon0, 100.0)  # a 30 m jump in 0.1 s
+    assert track.largest == pytest.approx(30.0, rel=0.01)

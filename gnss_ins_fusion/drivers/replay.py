@@ -119,12 +119,16 @@ class ReplayResult:
     calibration: dict = None     # the engine's mounting and time-offset reports
 
 
+_GAP = 2.5 * _SAMPLE_INTERVAL   # [s] a longer time between outputs is a gap (`_Track`)
+
+
 class _Track:
     """
     Distance travelled and the largest step between successive 0.1 s outputs.
 
     Both are summed as they come (the solution record thins out on long bags; a jump must
-    still show).
+    still show).  A step across a gap in the output (over `_GAP` s: the engine was not
+    navigating) is travel, not a jump: it counts in the distance, not in the largest step.
     """
 
     def __init__(self):
@@ -132,13 +136,14 @@ class _Track:
         self.distance = 0.0
         self.largest = None
 
-    def add(self, lat, lon, h):
+    def add(self, t, lat, lon, h):
         if self.prev is not None:
-            d = earth.lla_to_ned(lat, lon, h, *self.prev)
+            d = earth.lla_to_ned(lat, lon, h, *self.prev[1:])
             step = math.hypot(float(d[0]), float(d[1]))
             self.distance += step
-            self.largest = step if self.largest is None else max(self.largest, step)
-        self.prev = (lat, lon, h)
+            if t - self.prev[0] <= _GAP:
+                self.largest = step if self.largest is None else max(self.largest, step)
+        self.prev = (t, lat, lon, h)
 
 
 def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, helper=None,
@@ -263,7 +268,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                             pos = engine.idx.POS
                             writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
                     if due & SAMPLE:
-                        track.add(pva[0], pva[1], pva[2])
+                        track.add(t, pva[0], pva[1], pva[2])
                         if sol.due(t):
                             P = covariance(cov_interval, copy=False)
                             sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
