@@ -265,3 +265,15 @@ def test_largest_step_is_not_measured_across_an_output_gap():
     assert track.distance == pytest.approx(80.0, rel=0.01)
     track.add(8.0, lat0 + 110.0 / 6.37e6, lon0, 100.0)  # a 30 m jump in 0.1 s
     assert track.largest == pytest.approx(30.0, rel=0.01)
+
+
+def test_fixes_all_dropped_say_so(sim_bag, tmp_path, capsys):
+    """Fixes that came but were all dropped (a wrong gnss.time_offset): the hint says so."""
+    yaml = tmp_path / 'offset.yaml'
+    yaml.write_text('gnss:\n  time_offset: 30.0\n')
+    code = cli.main(['replay', str(sim_bag), '--out', str(tmp_path / 'out'), '--config',
+                     str(yaml), '--quiet'])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_NEVER_NAVIGATED, err
+    assert 'the engine dropped the GNSS measurements (gnss_pos_' in err
+    assert 'check gnss.time_offset' in err and 'set topics.fix' not in err

@@ -119,8 +119,15 @@ def never_navigated(engine, topics, received_while_aligning):
     why = (f'aligning again after {degraded[0]} ({reason})' if degraded is not None
            else reason)
     hint = _hint(reason)
+    dropped = {k: n for k, n in rejections(engine.counters).items()
+               if k.startswith(('gnss_pos', 'gnss_vel', 'gnss_raw'))}
     if topics.fix is None and topics.obs is None:
         hint = 'the bag has no GNSS fix topic read (no NavSatFix): set topics.fix (--fix-topic)'
+    elif dropped:
+        # the fixes came but the engine dropped them (stamps off the IMU clock): say so
+        hint = ('the engine dropped the GNSS measurements (' + ', '.join(
+            f'{k} {n}' for k, n in dropped.items()) + '): check gnss.time_offset and the '
+            'GNSS and IMU clocks')
     got = _received(received_while_aligning)
     line = f'never navigated: {why}'
     if hint:
