@@ -43,6 +43,8 @@ CASES = [
 FILE_CASES = [
     ('plain_text', 'just some words, not parameters\n', ['not a parameter file']),
     ('yaml_syntax', '/**:\n  ros__parameters:\n    imu: [grade\n', ['YAML syntax error at line']),
+    ('empty_file', '', ['empty parameter file']),
+    ('comments_only', '# imu:\n#   grade: consumer\n', ['empty parameter file']),
 ]
 
 

@@ -51,7 +51,9 @@ def read_param_file(path, node_names, strict=False):
     expected = ('a mapping of node names to ros__parameters (e.g. "/**: ros__parameters: '
                 'imu: grade: consumer")')
     if doc is None:
-        return {}
+        # an empty file (or comments only) is a mistake more often than a choice: say so
+        raise ValueError(f'{path}: empty parameter file: no parameter in it (leave the '
+                         'option out to run with the defaults)')
     if not isinstance(doc, dict):
         raise ValueError(f'{path}: not a parameter file: {type(doc).__name__} where '
                          f'{expected} was expected')
