@@ -63,7 +63,8 @@ def test_node_publishes_odometry_with_frames_and_covariance():
     assert r['max_rate_imu_hz'] > 50.0 and float(d['gnss_fix_age_s']) < 10.0
     # the node's own processing time per IMU sample
     assert 0.0 < float(d['imu_processing_mean_us']) < 1e4
-    assert float(d['imu_processing_max_ms']) >= float(d['imu_processing_mean_us']) * 1e-3
+    # the max is printed to 0.01 ms: it may round below a mean of, say, 91 us
+    assert float(d['imu_processing_max_ms']) >= float(d['imu_processing_mean_us']) * 1e-3 - 0.005
 
 
 def test_node_takes_the_heading_from_the_imu_orientation_with_ahrs_enabled():
