@@ -16,11 +16,17 @@ t - clock_offset.
 Per scenario (means over the seeds unless the column says otherwise):
   out      runs with any output / runs
   t1st     worst time from the first fix to the first output [s] (inf: never)
-  avail    worst fraction of the time from the first fix to the end (logging gaps left out)
-           with an output within 0.15 s
+  avail    worst fraction of the time from 5 s after the first fix to the end (logging gaps
+           left out) with an output within 0.15 s (the done-means: output from at most 5 s
+           after the first fix to the end)
   eng/raw/cv  horizontal RMSE [m] from 5 s after the first fix: the engine (IMU point, its
            epochs with output), the raw fixes (antenna; glitch epochs left out), the
            constant-velocity GNSS-only filter (`analysis.cv_baseline`, antenna, 10 Hz)
+  ant      the engine's antenna estimate against the true antenna, the same epochs: the
+           IMU point plus C_nb l once the heading is known, the output itself while
+           heading-free (it estimates the antenna then: without a heading no estimator knows
+           where the IMU is within the lever arm's length).  The CV baseline comparison (C)
+           is made here, the same point for both; eng (IMU point) is what R and N judge
   e/raw    mean of the per-run ratio engine / raw
   nees/3   position NEES / 3, averaged over the epochs of a run, then over the runs (median
            over runs in the JSON)
@@ -50,6 +56,8 @@ from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 from gnss_ins_fusion.msgs.health import engine_status
 from gnss_ins_fusion.sim import scenario_set
 from gnss_ins_fusion.sim.gnss_sim import antenna_truth
@@ -84,6 +92,26 @@ def _health_sampler(samples):
             prev[0], prev[1] = meas.time, engine.time
         return meas
     return screen
+
+
+def _engine_antenna_errors(sc, sol, t_true, keep):
+    """Horizontal errors [m] of the engine's antenna estimate (module docstring: ant)."""
+    lever = np.asarray(sc.lever_arm, dtype=float)
+    lat, lon, h = sol.lat[keep], sol.lon[keep], sol.h[keep]
+    dlat, dlon = np.zeros(len(lat)), np.zeros(len(lat))
+    for k, j in enumerate(np.flatnonzero(keep)):
+        if sol.status[j] != 'NAVIGATING':
+            continue                              # heading-free: the output is the antenna
+        d_ned = quat_to_mat(sol.quat_nb[j]) @ lever
+        r_m, r_n = earth.radii(lat[k])
+        dlat[k] = d_ned[0] / (r_m + h[k])
+        dlon[k] = d_ned[1] / ((r_n + h[k]) * math.cos(lat[k]))
+    g = sc.gnss
+    origin = (float(g.lat[0]), float(g.lon[0]), float(g.h[0]))
+    est = to_local(lat + dlat, lon + dlon, h, origin)
+    t_lat, t_lon, t_h, _, _ = antenna_truth(sc.truth.interpolate(t_true[keep]), sc.lever_arm)
+    ref = to_local(t_lat, t_lon, t_h, origin)
+    return np.hypot(est[:, 0] - ref[:, 0], est[:, 1] - ref[:, 1])
 
 
 def _windows_mask(t, windows, tail=0.0):
@@ -147,13 +175,14 @@ def run_one(job):
     t_eval = t_first_fix + EVAL_DELAY
     grid = np.arange(t_first_fix, t_end, 0.1)
     grid = grid[~_windows_mask(grid, sc.gaps)]
+    avail_grid = grid[grid >= t_eval]
     out_t = np.zeros(0) if sol is None else sol.t - sc.clock_offset
     r = {'scenario': name, 'seed': seed, 'tags': list(sc.tags), 'mount_told': told,
          'description': sc.description, 'engine_params': engine_params(sc),
          'wall_s': wall, 'crash': crash, 'n_out': int(len(out_t))}
     if len(out_t):
-        k = np.clip(np.searchsorted(out_t, grid), 1, len(out_t) - 1)
-        near = np.minimum(np.abs(out_t[k] - grid), np.abs(out_t[k - 1] - grid))
+        k = np.clip(np.searchsorted(out_t, avail_grid), 1, len(out_t) - 1)
+        near = np.minimum(np.abs(out_t[k] - avail_grid), np.abs(out_t[k - 1] - avail_grid))
         r['t_first_output_s'] = float(out_t[0] - t_first_fix)
         r['availability'] = float(np.mean(near <= 0.15))
         est = {'t': out_t, 'lat': sol.lat, 'lon': sol.lon, 'h': sol.h,
@@ -164,6 +193,7 @@ def run_one(job):
                  nees_pos_per_dim_median=(float(np.median(m.series['nees_pos']) / 3.0)
                                           if 'nees_pos' in m.series else math.nan))
         et, eh = m.series.get('t', np.zeros(0)), m.series.get('horiz_err_m', np.zeros(0))
+        r['ant_rmse_m'] = _rms(_engine_antenna_errors(sc, sol, out_t, out_t >= t_eval))
         nis = _nis_windows(sol.records, 'gnss_vel')
         r['nis_vel_windows'] = len(nis)
         r['nis_vel_median'] = float(np.median(nis)) if nis else math.nan
@@ -171,6 +201,7 @@ def run_one(job):
                                if _nis_windows(sol.records, 'gnss_pos') else math.nan)
     else:
         r.update(t_first_output_s=math.inf, availability=0.0, eng_rmse_m=math.nan,
+                 ant_rmse_m=math.nan,
                  eng_max_m=math.nan, nees_pos_per_dim=math.nan, nis_vel_median=math.nan)
         et, eh = np.zeros(0), np.zeros(0)
     r['counters'] = {k: int(v) for k, v in engine.counters.items()}
@@ -226,7 +257,8 @@ def _agg(runs):
            'availability_worst': worst('availability', min),
            'availability_mean': mean('availability'),
            'eng_rmse_m': mean('eng_rmse_m'), 'raw_rmse_m': mean('raw_rmse_m'),
-           'cv_rmse_m': mean('cv_rmse_m'), 'ratio_eng_raw': mean('ratio_eng_raw'),
+           'cv_rmse_m': mean('cv_rmse_m'), 'ant_rmse_m': mean('ant_rmse_m'),
+           'ratio_eng_raw': mean('ratio_eng_raw'),
            'nees_pos_per_dim': mean('nees_pos_per_dim'),
            'nees_pos_per_dim_median_over_runs': worst('nees_pos_per_dim', np.median),
            'nis_vel': mean('nis_vel_median'), 'eng_max_m': mean('eng_max_m'),
@@ -249,10 +281,10 @@ def _fails(row):
     Return the letters of the issue's done-means this row misses ('' none).
 
     A output from 5 s after the first fix to the end in every run (availability >= 0.99);
-    R engine RMSE at most 0.5 x raw; C engine RMSE below the baseline's; N position NEES/3 in
-    [0.5, 2]; V (vibration or slip, no glitch) GNSS-velocity NIS/dof in [0.5, 2]; G (glitch)
-    the engine never more than 5 m off in a glitch window or its aftermath; W (glitch) every
-    /diagnostics sample inside the glitch windows WARN or ERROR.
+    R engine RMSE at most 0.5 x raw; C engine antenna RMSE below the baseline's; N position
+    NEES/3 in [0.5, 2]; V (vibration or slip, no glitch) GNSS-velocity NIS/dof in [0.5, 2];
+    G (glitch) the engine never more than 5 m off in a glitch window or its aftermath;
+    W (glitch) every /diagnostics sample inside the glitch windows WARN or ERROR.
     """
     def bad(x, ok):
         return not (isinstance(x, float) and math.isfinite(x) and ok(x))
@@ -261,7 +293,7 @@ def _fails(row):
                and not bad(row['t_first_output_worst_s'], lambda x: x <= 5.0)
                and not bad(row['availability_worst'], lambda x: x >= 0.99)),
               ('R', not bad(row['eng_rmse_m'], lambda x: x <= 0.5 * row['raw_rmse_m'])),
-              ('C', not bad(row['eng_rmse_m'], lambda x: x < row['cv_rmse_m'])),
+              ('C', not bad(row['ant_rmse_m'], lambda x: x < row['cv_rmse_m'])),
               ('N', not bad(row['nees_pos_per_dim'], lambda x: 0.5 <= x <= 2.0))]
     if 'glitch' in tags:
         checks += [('G', not bad(row['glitch_eng_max_worst_m'], lambda x: x <= 5.0)),
@@ -282,7 +314,7 @@ def _f(x, fmt):
 def table(rows):
     """Format the one table as text."""
     head = (f'{"scenario":17s} {"out":>5s} {"t1st":>6s} {"avail":>5s} {"eng":>7s} {"raw":>6s} '
-            f'{"cv":>6s} {"e/raw":>6s} {"nees/3":>7s} {"nisv":>6s} {"max":>8s} '
+            f'{"cv":>6s} {"ant":>6s} {"e/raw":>6s} {"nees/3":>7s} {"nisv":>6s} {"max":>8s} '
             f'{"gl.max":>8s} {"gl.cv":>7s} {"warn":>5s} {"fails":6s}')
     lines = [head, '-' * len(head)]
     for name, r in rows.items():
@@ -290,7 +322,8 @@ def table(rows):
             f'{name:17s} {r["with_output"]:>2d}/{r["runs"]:<2d} '
             f'{_f(r["t_first_output_worst_s"], "6.1f")} {_f(r["availability_worst"], "5.2f")} '
             f'{_f(r["eng_rmse_m"], "7.2f")} {_f(r["raw_rmse_m"], "6.2f")} '
-            f'{_f(r["cv_rmse_m"], "6.2f")} {_f(r["ratio_eng_raw"], "6.2f")} '
+            f'{_f(r["cv_rmse_m"], "6.2f")} {_f(r["ant_rmse_m"], "6.2f")} '
+            f'{_f(r["ratio_eng_raw"], "6.2f")} '
             f'{_f(r["nees_pos_per_dim"], "7.1f")} {_f(r["nis_vel"], "6.1f")} '
             f'{_f(r["eng_max_m"], "8.1f")} {_f(r.get("glitch_eng_max_worst_m"), "8.1f")} '
             f'{_f(r.get("glitch_cv_max_worst_m"), "7.1f")} '

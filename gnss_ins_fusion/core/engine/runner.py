@@ -32,6 +32,7 @@ class Solution:
     gyro_bias: np.ndarray
     accel_bias: np.ndarray
     P: np.ndarray
+    status: np.ndarray
     records: list
     counters: dict
 
@@ -65,7 +66,7 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
                   key=lambda e: (e[0], e[1]))
     heapq.heapify(meas)
     out = {k: [] for k in ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb', 'gyro_bias',
-                           'accel_bias', 'P')}
+                           'accel_bias', 'P', 'status')}
     tt = np.asarray(imu_t, dtype=float).tolist()
     gg = np.asarray(gyro, dtype=float).tolist()
     aa = np.asarray(accel, dtype=float).tolist()
@@ -99,6 +100,7 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
             out['gyro_bias'].append(nav.gyro_bias)
             out['accel_bias'].append(nav.accel_bias)
             out['P'].append(engine.covariance()[sl, sl])
+            out['status'].append(engine.status.name)
     engine.on_innovation = None
     arr = {k: np.array(v) for k, v in out.items()}
     if not out['t']:
