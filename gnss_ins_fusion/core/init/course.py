@@ -124,3 +124,65 @@ class BaselineCourse:
         drift = BASELINE_DRIFT * (last[0] - first[0])
         return (math.atan2(d_e, d_n),
                 math.sqrt(2.0 * (last[3] + first[3]) + drift * drift) / dist)
+
+
+class CourseOffset:
+    """
+    Heading from many GNSS velocity epochs, each too noisy alone (a slow rover).
+
+    A ground vehicle moving forwards points along its course, so each epoch k in motion gives
+    the offset between the heading and the yaw of the level frame (`level_frame`, integrated
+    from the gyros with an arbitrary start): d_k = course_k - yaw_level_k, with
+    sigma_k^2 = (sigma_v / speed)^2 (`heading_sigma_from_velocity`) + ``slip``^2 (the crab
+    angle of a slipping skid-steer vehicle).  The level frame's yaw drifts with the gyro
+    bias b, the same for every epoch, so d_k = alpha + beta tau_k with tau_k = t_k - t_now,
+    beta = -b a priori N(0, sigma_bg^2), and alpha the offset now: weighted least squares
+    for (alpha, beta) [a straight-line fit with a prior on the slope], the heading now is
+    yaw_level(now) + alpha with sigma_alpha from the normal matrix, scaled up by
+    sqrt(chi^2 / dof) when the epochs scatter more than their sigmas; epochs that disagree
+    beyond the chi-square gate (a reversal, a skid) give no heading.  At 0.4 m/s with
+    0.1 m/s Doppler noise one epoch is 14 deg; 10 epochs are 4.5 deg.
+    """
+
+    def __init__(self, window=60.0, slip=math.radians(2.0), min_epochs=4):
+        self.window, self.slip, self.min_epochs = float(window), float(slip), int(min_epochs)
+        self.epochs = collections.deque()      # (t, d_k, sigma_k^2)
+
+    def clear(self):
+        """Forget the epochs (a new filter)."""
+        self.epochs.clear()
+
+    def add(self, t, vel_ned, vel_cov, yaw_level):
+        """Add one GNSS velocity epoch taken in motion, with the level frame's yaw then."""
+        sigma = heading_sigma_from_velocity(vel_ned, vel_cov)
+        if not sigma < 0.5:                    # [rad] slower than twice the noise: no course
+            return
+        course = math.atan2(float(vel_ned[1]), float(vel_ned[0]))
+        self.epochs.append((float(t), math.remainder(course - yaw_level, 2.0 * math.pi),
+                            sigma * sigma + self.slip * self.slip))
+        while t - self.epochs[0][0] > self.window:
+            self.epochs.popleft()
+
+    def heading(self, yaw_level, t_now, gyro_bias_sigma, gate=3.0):
+        """Return (yaw [rad], sigma [rad]) now, or None (too few, or inconsistent epochs)."""
+        ep = self.epochs
+        if len(ep) < self.min_epochs:
+            return None
+        tau = np.array([e[0] for e in ep]) - t_now
+        d = np.array([e[1] for e in ep])
+        w = 1.0 / np.array([e[2] for e in ep])
+        centre = math.atan2(float(w @ np.sin(d)), float(w @ np.cos(d)))
+        d = np.remainder(d - centre + math.pi, 2.0 * math.pi) - math.pi    # unwrapped
+        prior = 1.0 / max(gyro_bias_sigma, 1e-9) ** 2
+        normal = np.array([[w.sum(), w @ tau], [w @ tau, w @ (tau * tau) + prior]])
+        cov = np.linalg.inv(normal)
+        alpha, beta = cov @ np.array([w @ d, w @ (tau * d)])
+        res = d - alpha - beta * tau
+        chi2 = float(w @ (res * res)) + beta * beta * prior
+        dof = len(ep) - 1
+        # Wilson-Hilferty: the gate's quantile of chi^2(dof) at ``gate`` sigma
+        a = 2.0 / (9.0 * dof)
+        if chi2 > dof * (1.0 - a + gate * math.sqrt(a)) ** 3:
+            return None
+        sigma = math.sqrt(max(1.0, chi2 / dof) * float(cov[0, 0]))
+        return math.remainder(yaw_level + centre + alpha, 2.0 * math.pi), sigma

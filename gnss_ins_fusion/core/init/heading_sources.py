@@ -45,6 +45,9 @@ def first_heading(ini, t_now):
         sigma = heading_sigma_from_velocity(v, ini.free.P[3:6, 3:6])
         course = math.atan2(v[1], v[0]), max(cfg.heading_sigma, sigma), 'course'
     else:
+        acc = ini.course_offset.heading(ini.level.euler()[2], t_now, cfg.gyro_bias_sigma0)
+        if acc is not None and acc[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
+            return acc[0], max(cfg.heading_sigma, acc[1]), 'course over epochs'
         base = ini.baseline.course()
         if base is not None and 2.0 * base[1] < cfg.max_heading_sigma:
             # twice the sigma at the start (and for the test): the course of a

@@ -40,7 +40,8 @@ import math
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
-from gnss_ins_fusion.core.init.course import BaselineCourse, heading_sigma_from_velocity
+from gnss_ins_fusion.core.init.course import (BaselineCourse, CourseOffset,
+                                              heading_sigma_from_velocity)
 from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,
                                                     HOLD_AFTER, plausible_fix, Q_HORIZONTAL,
                                                     RESET_AFTER)
@@ -95,6 +96,7 @@ class Initializer:
         self.yaw_guess = 0.0
         self.course_ok = 0
         self.baseline = BaselineCourse()   # course over a straight stretch (fixes only)
+        self.course_offset = CourseOffset()  # course over many noisy velocity epochs
         self._match = collections.deque()   # (t, v_ned horizontal) waiting for dv'
         self.matched_epochs = collections.deque()  # (t, dv', v) of the velocity-matching window
         self._next_zupt = -math.inf
@@ -225,6 +227,8 @@ class Initializer:
                 # smooth motion looks like rest to an IMU: the GNSS velocity says otherwise
                 self._moving_until = meas.time + _MOVING_HOLD
                 self.still = False
+            if self.level.q is not None and not self.still:
+                self.course_offset.add(meas.time, v, c, self.level.euler()[2])
             free = self.free
             if free is not None and not free.add_velocity(meas):
                 self.counters['gnss_vel_rejected_heading_free'] += 1
@@ -299,6 +303,7 @@ class Initializer:
         self._match.clear()
         self.matched_epochs.clear()
         self.baseline.clear()
+        self.course_offset.clear()
         self.course_ok = cluster_course_epochs(self)
         self.reason = NOT_OBSERVABLE
 
