@@ -13,6 +13,7 @@ from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.msgs import input_guard, node_state
 from gnss_ins_fusion.msgs.health import FusionReport
 from gnss_ins_fusion.msgs.input_guard import InputGuard
+import pytest
 
 
 def test_values_are_in_the_text_not_in_the_key():
@@ -140,7 +141,23 @@ def test_each_change_is_logged_once_and_a_reset_always():
     eng2.counters['resets'] = 1
     log.update(eng2, (node_state.OK, 'navigating', 'navigating'), 5.0)
     assert warn[-1].startswith('recovered: navigating again after time jumped back')
-    assert log.since_recovery(7.0) == 2.0
+
+
+def test_the_engine_keeps_the_time_since_navigating_again():
+    eng = _engine()
+    assert eng.since_recovery() is None                   # started, never reset
+    nav, P = eng.nav_state(), eng.kf.P.copy()
+    eng.reset('time jumped back by 6.000 s')
+    assert eng.since_recovery() is None                   # reset, not navigating again
+    nav.t = eng.time
+    eng.initialize(nav, P)
+    t0 = eng.time
+    for k in range(1, 201):
+        eng.add_imu(t0 + 0.01 * k, [0.0, 0.0, 0.0], [0.0, 0.0, -9.80])
+    assert eng.since_recovery() == pytest.approx(2.0, abs=0.011)
+    assert eng.since_recovery(t0 + 0.5) == pytest.approx(0.5)
+    level, key, _ = node_state.node_state(eng, 0.01, 0.1, 0.5, 3.0, eng.since_recovery())
+    assert key == 'recovered' and level == node_state.WARN
 
 
 def test_the_report_takes_the_node_state_and_never_a_negative_age():

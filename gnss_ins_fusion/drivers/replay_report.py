@@ -147,10 +147,9 @@ def replay_status(engine, t, last_fix, inputs, gnss_timeout):
     'inconsistent', 'heading not observable' and 'recovered' as in `node_state`.
     """
     level, message, values = engine_status(engine, t, last_fix, inputs)
-    back = [r[0] for r in engine.recoveries if r[1] == 'navigating again' and r[0] <= t]
     state = node_state.node_state(
         engine, 0.0, None if last_fix is None else max(0.0, t - last_fix), math.inf,
-        gnss_timeout, t - back[-1] if back else None)
+        gnss_timeout, engine.since_recovery(t))
     values['state'] = state[1]
     if state[0] >= level:
         level, message = state[0], (state[1] if state[2] == state[1]

@@ -149,7 +149,6 @@ class StateLog:
         self.key = None
         self.resets = 0
         self.degraded_for = None          # the reason of the last reset, until navigating
-        self.recovered_at = None          # [s] node clock of navigating again after a reset
         self._next = {}                   # key -> wall time it may be logged again
         self._suppressed = {}             # key -> changes not logged since
 
@@ -160,21 +159,14 @@ class StateLog:
         if resets != self.resets:
             self.resets = resets
             self.degraded_for = engine.degraded[0] if engine.degraded else engine.last_event
-            self.recovered_at = None
             self._say('reset', WARN, f'reset: {self.degraded_for}', force=True)
         if self.degraded_for is not None and engine.kf is not None:
             self._say('recovered', WARN, f'recovered: navigating again after '
                                          f'{self.degraded_for}', force=True)
-            self.degraded_for, self.recovered_at = None, now
+            self.degraded_for = None
         if key != self.key:
             self.key = key
             self._say(key, level, f'{key}: {text}' if text != key else key)
-
-    def since_recovery(self, now):
-        """Return [s] since navigating again after the last reset, None when none."""
-        if self.recovered_at is None:
-            return None
-        return max(0.0, now - self.recovered_at)
 
     def _say(self, key, level, line, force=False):
         wall = time.monotonic()

@@ -322,7 +322,7 @@ class FusionNode(Node):
             return ERROR, 'IMU unusable', (f'Imu messages arrive, none used for '
                                            f'{now - used:.1f} s (see the rejected counts)')
         return node_state(self.engine, ages['imu'], ages['fix'], self.imu_timeout,
-                          self.gnss_timeout, self.state_log.since_recovery(now))
+                          self.gnss_timeout, self.engine.since_recovery())
 
     def on_watch(self):
         """Check the inputs' ages on the node clock; log and publish a change of state."""

@@ -107,6 +107,13 @@ class InsEngine:
         """Return the latest recovery steps, (time, step, reason) (`watchdog`)."""
         return self.health.recoveries
 
+    def since_recovery(self, t=None):
+        """Return [s] from navigating again after the last reset to ``t`` (now), or None."""
+        t0 = self.health.recovered_at
+        if t0 is None:
+            return None
+        return max(0.0, (self.time if t is None else t) - t0)
+
     # ------------------------------------------------------------------ start and reset
     def initialize(self, nav, P0):
         """Start navigating from a given state and covariance (bypasses the initializer)."""
@@ -139,7 +146,7 @@ class InsEngine:
         self.health.reset()
         # (reason, time of the first IMU sample after the reset: set on its arrival, on the
         # new clock if the reset was for a clock that went back)
-        self.health.degraded = (reason, None)
+        self.health.degraded, self.health.recovered_at = (reason, None), None
 
     # ------------------------------------------------------------------ IMU
     def add_imu(self, t, gyro, accel, _stationary=None):

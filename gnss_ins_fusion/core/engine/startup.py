@@ -107,6 +107,7 @@ class Startup:
         if health.degraded is not None:
             reason, t_reset = health.degraded
             health.degraded = None
+            health.recovered_at = t
             lost = t - t_reset if t_reset is not None else math.nan
             health.recoveries.append((t, 'navigating again',
                                       f'{lost:.1f} s after the reset ({reason})'))

@@ -84,7 +84,7 @@ def _chi2_bound(dof):
 class Health:
     """State, covariance and rejection-streak checks; recovery steps (module docstring)."""
 
-    __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'bound_ix', 'bound_var',
+    __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'recovered_at', 'bound_ix', 'bound_var',
                  'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset', 'adapter',
                  'tracker', 'fix_track', 't_disagree')
     # restored from a checkpoint
@@ -94,6 +94,7 @@ class Health:
         self.eng, self.cfg = eng, eng.cfg
         self.degraded = None            # (reason, time) from a reset until navigating again
         self.recoveries = collections.deque(maxlen=50)    # (time, step, reason)
+        self.recovered_at = None        # [s] filter time of navigating again after a reset
         idx = eng.idx
         ix, b2 = [], []
         for name, bound in SIGMA_BOUNDS.items():
