@@ -249,7 +249,7 @@ def test_replay_diagnostics_say_lost_and_recovered_as_the_node_does():
     assert (level, values['state']) == (2, 'lost') and message.startswith('lost: horizontal')
     assert final_status(eng, t - 0.5, {}, 3.0)[0] == 'ERROR'
     eng.kf.P[pos, pos] *= 1e-6
-    eng.health.recoveries.append((t - 2.0, 'navigating again', 'after a test reset'))
+    eng.health.recovered_at = t - 2.0         # as `startup.started` marks a recovery
     assert replay_status(eng, t, t - 0.5, {}, 3.0)[2]['state'] == 'recovered'
     assert replay_status(eng, t, t - 5.0, {}, 3.0)[2]['state'] == 'GNSS stopped'
 
