@@ -121,17 +121,12 @@ def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
     assert g['rmse_after_gap_m'] < 3.0, g
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'issue 15 open: fused 2.13 m against the fixes 2.10 m since the mounting states '
-    '(2.06 m without them, 2.02 m before issue 15); against the pose shifted 0.12 s to '
-    'match the fixes, fused 0.53 m against 0.43 m: the fused solution is not yet better '
-    'than the u-blox fixes on this segment'))
-def test_comma_frames_time_and_accuracy_through_replay(shared_data, tmp_path):
+def test_comma_frames_and_time_alignment(shared_data):
     """
-    FRD specific force as delivered; fix validity before arrival; fused beats the fixes.
+    FRD specific force as delivered; the fixes tied to the boot clock by the raw epochs.
 
-    Whole 60 s segment with fixes and wheel speeds: the fused horizontal RMSE against the
-    global pose is below the fixes' own (on main at 8154385: 2.02 m against 2.11 m).
+    With the raw u-blox epochs' tie (not ``frame_gps_times``, 0.126 s apart) the fixes'
+    motion agrees in time with the wheels and the IMU, and arrives after its validity.
     """
     comma, seg = _comma()
     ax = comma.axes_check(seg)
@@ -139,18 +134,35 @@ def test_comma_frames_time_and_accuracy_through_replay(shared_data, tmp_path):
     assert ax['r_x_forward'] > 0.8 and ax['r_y_lateral'] > 0.6
     # a right turn is +z FRD: the gyro z follows the yaw rate of the pose's orientation
     assert ax['r_gyro_z_yaw_rate'] > 0.85 and 0.8 < ax['gyro_z_slope'] < 1.1
+    al = comma.time_alignment(seg)
+    # the README's frame tie puts the fixes 0.126 s early: their positions would lead
+    assert al['frame_tie_minus_raw_tie_s'] == pytest.approx(-0.126, abs=0.005)
+    # measured -0.012 s each (r 0.998, 0.77); the pose -0.006 s; IMU vs pose +0.002 s
+    for key, r_min in (('fix_positions_vs_wheels', 0.99), ('fix_positions_vs_accel_x', 0.7),
+                       ('fix_positions_vs_pose', 0.99), ('pose_yaw_rate_vs_gyro_z', 0.95)):
+        lag, r = al[key]
+        assert abs(lag) < 0.03 and r > r_min, (key, al[key])
+    # the Doppler speed lags the positions (VEL_LAG): measured 0.051 s
+    assert abs(al['fix_speed_vs_fix_positions'][0] - comma.VEL_LAG) < 0.02
     latency = seg['fix']['arrival'] - seg['fix']['t']
-    assert 0.05 < latency.min() and latency.max() < 0.3
-    # the fix speed agrees with the wheel speeds at the fixes' validity (not at arrival)
-    wheel = seg['wheel']
-    for stamps, bound in ((seg['fix']['t'], 0.15), (seg['fix']['arrival'], None)):
-        d = seg['fix']['speed'] - np.interp(stamps, wheel['t'], wheel['speed'])
-        spread = float(np.std(d))
-        if bound is not None:
-            assert spread < bound
-            at_validity = spread
-        else:
-            assert spread > at_validity
+    assert 0.03 < latency.min() and latency.max() < 0.15       # measured 0.055-0.115 s
+    # the fixes' error is mostly bias, hardly white (module doc of real_comma)
+    budget = comma.fix_error_budget(seg)
+    assert budget['mse_share']['bias'] > 0.7 and budget['mse_share']['white'] < 0.01
+    assert budget['rmse'] < 0.6                            # 2.10 m with the frame tie
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'issue 15 open: fused 0.50 m against the fixes 0.44 m (with the frame tie of the fixes '
+    '2.13 m against 2.10 m): the fixes error is 84 % bias and 0.06 % white, and the '
+    'fused solution is not yet better than the u-blox fixes on this segment'))
+def test_comma_accuracy_through_replay(shared_data, tmp_path):
+    """
+    Whole 60 s segment with fixes and wheel speeds: the fused RMSE is below the fixes'.
+
+    Horizontal RMSE against the global pose, both over the same span.
+    """
+    comma, seg = _comma()
     out = comma.run(seg, tmp_path, nis=False)
     assert out['first_output_s'] < 5.0
     assert out['fused_rmse_m'] < out['fixes_rmse_m'], out
