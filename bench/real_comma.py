@@ -1,7 +1,8 @@
 """
 Issue 15, Done 4 and 6: comma2k19/seg40 (60 s of highway) through the product's replay.
 
-    python bench/real_comma.py [--velocity] [--no-wheel] [--keep DIR]
+    python bench/real_comma.py [--velocity] [--no-wheel] [--ground] [--fix-sigma M]
+                               [--keep DIR]
 
 Recording (../shared/data/comma2k19/seg40, numpy arrays; every stream has a ``t`` on one
 boot clock [s]): the device's IMU at 104 Hz, the u-blox fixes at 10 Hz, CAN wheel speeds at
@@ -9,60 +10,57 @@ boot clock [s]): the device's IMU at 104 Hz, the u-blox fixes at 10 Hz, CAN whee
 the IMU and the camera: a good reference, not an independent one).
 
 Frames
-    ``processed_log/IMU`` is forward-right-down (README).  Checked on the data
-    (`axes_check`): the accelerometer z is -9.66 m/s^2 on average, x correlates with the
-    forward acceleration d|v|/dt of the pose (r = 0.87, positive) and y with the lateral
-    v * course rate (r = 0.76, positive): this is already the specific force in FRD (at
-    rest f = -g along down, so z = -9.8), not its negative; the gyro z follows the yaw rate
-    of the pose's orientation (r = 0.94, slope 0.92: a right turn is +z); no sign changes.
-    The pose's orientation, taken as ECEF <- device, has a yaw 0.9 deg left of the course.
-    The gyro is comma's calibrated ``gyro`` = ``gyro_uncalibrated`` - ``gyro_bias`` (a
-    constant -0.010, -0.035, 0.068 rad/s here, far beyond a consumer preset's turn-on
-    sigma).
-    The bag's Imu carries these FRD axes; ``input.imu_mount_rpy_deg`` = [180, 0, 0] (the
-    FRD IMU in the body FLU) hands them to the engine as they are.  No misalignment, lever
-    arm or wheel-point lever arm is stated, so none is configured.
+    ``processed_log/IMU`` is forward-right-down (README).  Checked (`axes_check`): the
+    accelerometer z is -9.66 m/s^2 on average, x follows the pose's forward acceleration
+    (r 0.87), y its lateral v * course rate (r 0.76): already the FRD specific force (at
+    rest z = -g), not its negative; the gyro z follows the yaw rate of the pose's orientation
+    (r 0.94, slope 0.92: a right turn is +z).  The gyro is comma's calibrated one (a constant
+    -0.010, -0.035, 0.068 rad/s taken out; against the pose's yaw 122 deg/h remain).  The
+    bag's Imu carries these axes; ``input.imu_mount_rpy_deg`` = [180, 0, 0] (FRD in the body
+    FLU).  In the device frame the pose's velocity points 3.8 deg up and 0.8 deg right (the
+    mounting, which the engine's mounting states estimate: pitch 4.1 deg after 60 s).  No
+    misalignment or lever arm is stated, so none is configured.
 Time
-    IMU, CAN and the global pose are stamped on the boot clock ``t``.  A u-blox fix's ``t``
-    is its arrival; its validity is its UTC time (ms, always x.x99: the 10 Hz epochs) + 18 s
-    (GPS - UTC in 2018) mapped to the boot clock by `gps_to_boot`: a line through the raw
-    u-blox epochs (``raw_gnss_ublox``: receive time of week and boot ``t``, 600 epochs on one
-    line within 0.2 us).  The global pose's ``frame_gps_times`` (the README's tie) put the
-    same GPS time 0.126 s earlier on the boot clock: with them the fixes' positions run
-    0.12 s ahead of every boot-stamped stream, with the raw tie they agree with all of them
-    (`time_alignment`, lag of the second stream; the fixes' motion from their positions):
-    CAN wheel speeds -0.012 s (0.114 s with the frame tie), IMU forward acceleration
-    -0.012 s (r 0.77), the pose's speed -0.006 s; the pose itself agrees with the IMU (yaw
-    rate +0.002 s, r 0.97; acceleration -0.003 s) and the wheels (-0.013 s).  The fixes'
-    latency (arrival - validity) is then 0.055-0.115 s (with the frame tie 0.18-0.24 s,
-    and their horizontal RMSE against the pose 2.10 m instead of 0.44 m, 2 m along the
-    track at 8-20 m/s).  The fix is logged at its arrival, so the engine sees the latency.
-    The receiver's Doppler speed lags its own positions by 0.051 s (r 0.999): the
-    ``--velocity`` message is stamped that much before the fix (`VEL_LAG`).  The course
-    rates of this straight highway (0.004 rad/s RMS) correlate only weakly with the gyro
-    (r 0.2) and give no lag.
+    IMU, CAN and the pose are stamped on the boot clock ``t``.  A fix's ``t`` is its arrival;
+    its validity is its UTC time (ms, always x.x99: the 10 Hz epochs) + 18 s (GPS - UTC in
+    2018), mapped to the boot clock by `gps_to_boot`: a line through the raw u-blox epochs
+    (``raw_gnss_ublox``: receive time of week and boot ``t``, 600 epochs on it within
+    0.2 us).  The pose's ``frame_gps_times`` (the README's tie) put the same GPS time 0.126 s
+    earlier: with them the fixes' positions run 0.12 s ahead of every boot-stamped stream;
+    with the raw tie they agree with all of them (`time_alignment`: lag of the second
+    stream, the fixes' motion from their positions): CAN wheel speeds -0.013 s (+0.113 s with
+    the frame tie), IMU forward acceleration -0.011 s (r 0.80), the pose +0.001 s; the pose
+    agrees with the IMU (yaw rate +0.002 s, r 0.97) and the wheels (-0.013 s).  Latency
+    (arrival - validity) 0.055-0.115 s (0.18-0.24 s with the frame tie, and the fixes' RMSE
+    against the pose 2.10 m instead of 0.44 m); the fix is logged at its arrival.  The
+    Doppler speed lags the fixes' own positions by 0.052 s (r 1.000): ``--velocity`` is
+    stamped `VEL_LAG` before the fix.  The course rates of this straight highway (0.004
+    rad/s RMS) give the gyro only r 0.2: no lag from them.
 Fixes' error (`fix_error_budget`, against the pose)
-    0.44 m horizontal RMSE: a bias of -0.09 m north, -0.39 m east (84 % of the mean square:
-    left of the track, a lever arm or the receiver; not stated, so not configured),
-    correlated errors of 0.15 m north (along the track), 0.09 m east (autocorrelation 0.94
-    and 0.44 at 5 s: 16 %), and white noise of 6-9 mm (std of the first differences / sqrt
-    2: 0.06 %).  No filter averages the bias or the slow part away: fused below the fixes
-    needs the IMU and wheels to carry the track between them better than the receiver's
-    own filter does.
+    0.44 m RMSE: bias -0.09 m north, -0.39 m east (84 % of the mean square; left of the
+    track: a lever arm or the receiver, not stated), correlated 0.15 m north (along the
+    track), 0.09 m east (autocorrelation 0.94 and 0.44 at 5 s: 16 %), white 6-9 mm (0.06 %).
+    An ideal centred smoother over 1 s (5 s) would take 0.4322 m to 0.4319 m (0.4217 to
+    0.4197 m): fused below the fixes leaves the engine a margin of millimetres.
+Result (fused against fixes, 0.439 m; `--fix-sigma`, `--ground`, `--velocity`)
+    0.498 m (fix sigma 0.5), 0.476 (0.2), 0.464 (0.1), 0.455 (0.05), 0.447 (0.02); with
+    ``--ground`` 0.532 (0.5), 0.452 (0.05); with ``--velocity`` 0.466 (0.5), 0.454 (0.05).
+    The engine tracks the fixes within 2-3 cm and is smoother than they are, but its
+    heading drifts (+0.8 deg from the course at the start, +1.4 deg at the end against the
+    pose's yaw), which on a straight road only accelerations show, so it trails them by
+    mm to cm in the direction of their bias.
 GNSS sigma (no accuracy fields)
-    Horizontal 0.5 m, vertical 1.0 m per axis: about the fixes' error against the pose
-    (0.16/0.40 m north/east RMS, a 1.1 m vertical offset).  The engine's position NIS/dof
-    comes out near 0.03 with it: the u-blox fixes are smooth at 10 Hz (its own filter), so
-    they agree with the prediction far better than with the pose.  With ``--velocity`` the
-    receiver's speed and bearing as a horizontal GNSS velocity (0.1 m/s per axis: 0.08/0.09
-    m/s RMS against the pose; vertical unknown, variance 1e6, so its NIS/dof counts 3 dof
-    for 2 measured).
+    0.5 m horizontal, 1.0 m vertical per axis: about the fixes' error against the pose.  The
+    position NIS/dof is 0.03 with it: the fixes are smooth (the receiver's own filter) and
+    agree with the prediction far better than with the pose.  ``--velocity``: speed and
+    bearing as a horizontal velocity, 0.1 m/s per axis (0.08/0.09 m/s RMS against the pose;
+    vertical variance 1e6, so its NIS/dof counts 3 dof for 2 measured).
 Wheel odometry
-    The mean of the four CAN wheel speeds [m/s], decimated to 10 Hz, as nav_msgs/Odometry
-    forward speed with sigma 0.1 m/s (0.06 m/s RMS against the pose speed, scale 0.986), the
-    engine's default 2 % proportional sigma on top; ``input.use_wheel_odom: true``.
-Configuration: ``imu.grade: consumer`` (a phone-class device IMU; README: "a consumer
-device's IMU"), the mounting above, wheel odometry on.
+    The mean of the four CAN wheel speeds (positive forward), decimated to 10 Hz, forward
+    speed sigma 0.1 m/s (0.05 m/s RMS against the pose speed, scale 0.992) plus the
+    engine's default 2 %; ``input.use_wheel_odom: true``; odometry NIS/dof 0.08.
+Configuration: ``imu.grade: consumer`` (README: "a consumer device's IMU"), the mounting
+above, wheel odometry on.
 """
 
 import argparse
@@ -101,13 +99,11 @@ def gps_to_boot(seg=SEG, tie='raw'):
     ``tie='frames'``: through the global pose's ``frame_gps_times`` (0.126 s apart here:
     module doc, `time_alignment`).
     """
-    if tie == 'raw':
-        raw = _load(seg, 'processed_log/GNSS/raw_gnss_ublox/value')
-        gps, boot = raw[:, 1] * 604800.0 + raw[:, 2], _load(
-            seg, 'processed_log/GNSS/raw_gnss_ublox/t')
-    else:
-        w_tow = _load(seg, 'global_pose/frame_gps_times')
-        gps, boot = w_tow[:, 0] * 604800.0 + w_tow[:, 1], _load(seg, 'global_pose/frame_times')
+    week_tow, boot = ((_load(seg, 'processed_log/GNSS/raw_gnss_ublox/value')[:, 1:3],
+                       _load(seg, 'processed_log/GNSS/raw_gnss_ublox/t')) if tie == 'raw' else
+                      (_load(seg, 'global_pose/frame_gps_times'),
+                       _load(seg, 'global_pose/frame_times')))
+    gps = week_tow[:, 0] * 604800.0 + week_tow[:, 1]
     slope, offset = np.polyfit(gps - gps[0], boot, 1)     # centred: 1e9 s of GPS time
     return np.array([slope, offset - slope * gps[0]])
 
@@ -145,21 +141,35 @@ def read_segment(seg=SEG):
                 'quat_ecef_device': _load(seg, 'global_pose/frame_orientations')}}
 
 
-def comma_params(wheel=True, velocity=False):
-    """Return the replay parameters: grade, the FRD IMU's mounting, the inputs used."""
-    return {'imu.grade': 'consumer', 'input.imu_mount_rpy_deg': [180.0, 0.0, 0.0],
-            'input.use_wheel_odom': bool(wheel), 'input.use_gnss_velocity': bool(velocity)}
+GROUND = {'nhc.enable': True, 'zupt.enable': True, 'states.mounting': True}   # (--ground)
 
 
-def write_comma_bag(path, seg, t_end=None, wheel=True, velocity=False):
-    """Write /imu/data, /gnss/fix (/gnss/vel), /wheel/odom, /ground_truth/fix; counts."""
+def comma_params(wheel=True, velocity=False, ground=False):
+    """
+    Return the replay parameters: grade, the FRD IMU's mounting, the inputs used.
+
+    ``ground``: also the ground-vehicle constraints that are to become the defaults.
+    """
+    p = {'imu.grade': 'consumer', 'input.imu_mount_rpy_deg': [180.0, 0.0, 0.0],
+         'input.use_wheel_odom': bool(wheel), 'input.use_gnss_velocity': bool(velocity)}
+    if ground:
+        p.update(GROUND)
+    return p
+
+
+def write_comma_bag(path, seg, t_end=None, wheel=True, velocity=False, fix_sigma=FIX_SIGMA_H):
+    """
+    Write /imu/data, /gnss/fix (/gnss/vel), /wheel/odom, /ground_truth/fix; counts.
+
+    ``fix_sigma`` [m]: the fixes' horizontal sigma per axis.
+    """
     b = rc.BagBuilder()
     imu, fix, ref = seg['imu'], seg['fix'], seg['ref']
     stop = math.inf if t_end is None else imu['t'][0] + t_end
     for t, w, f in zip(imu['t'], imu['gyro'], imu['accel']):
         if t <= stop:
             b.imu(t, w, f)
-    cov = np.diag([FIX_SIGMA_H ** 2, FIX_SIGMA_H ** 2, FIX_SIGMA_V ** 2])
+    cov = np.diag([fix_sigma ** 2, fix_sigma ** 2, FIX_SIGMA_V ** 2])
     vcov = np.diag([VEL_SIGMA ** 2, VEL_SIGMA ** 2, rc.UNKNOWN_VAR])
     for k in np.flatnonzero(fix['arrival'] <= stop):
         t, arr = fix['t'][k], fix['arrival'][k]
@@ -218,18 +228,16 @@ def axes_check(seg):
     against the yaw rate of the pose's orientation (FRD: positive turning right).
     """
     imu, ref = seg['imu'], seg['ref']
-    box = np.ones(20) / 20
     sp = np.hypot(ref['vel_ned'][:, 0], ref['vel_ned'][:, 1])
     course_rate = np.gradient(np.unwrap(np.arctan2(ref['vel_ned'][:, 1], ref['vel_ned'][:, 0])),
                               ref['t'])
     a_fwd, a_lat = np.gradient(sp, ref['t']), sp * course_rate
-    fx = np.interp(ref['t'], imu['t'], np.convolve(imu['accel'][:, 0], box, 'same'))
-    fy = np.interp(ref['t'], imu['t'], np.convolve(imu['accel'][:, 1], box, 'same'))
+    fx, fy = (np.interp(ref['t'], imu['t'], _box(imu['accel'][:, k], 20)) for k in (0, 1))
     m = slice(20, -20)
     # the pose's yaw rate: its orientation is ECEF <- device (the yaw then follows the course)
     yaw = pose_yaw(seg)
     yaw_rate = np.gradient(yaw, ref['t'])
-    wz = np.interp(ref['t'], imu['t'], np.convolve(imu['gyro'][:, 2], box[:10] * 2, 'same'))
+    wz = np.interp(ref['t'], imu['t'], _box(imu['gyro'][:, 2], 10))
     return {'accel_mean': [float(x) for x in imu['accel'].mean(axis=0)],
             'r_x_forward': float(np.corrcoef(fx[m], a_fwd[m])[0, 1]),
             'r_y_lateral': float(np.corrcoef(fy[m], a_lat[m])[0, 1]),
@@ -253,20 +261,18 @@ def best_lag(ta, a, tb, b, lags=LAGS):
     m = (ta > max(ta[0], tb[0]) + 1.0) & (ta < min(ta[-1], tb[-1]) - 1.0)
     r = np.array([np.corrcoef(a[m], np.interp(ta[m] + lag, tb, b))[0, 1] for lag in lags])
     k = int(np.argmax(r))
-    d = 0.0
-    if 0 < k < len(r) - 1 and r[k - 1] - 2.0 * r[k] + r[k + 1] < 0.0:
-        d = 0.5 * (r[k - 1] - r[k + 1]) / (r[k - 1] - 2.0 * r[k] + r[k + 1]) * (lags[1] - lags[0])
+    curv = r[k - 1] - 2.0 * r[k] + r[k + 1] if 0 < k < len(r) - 1 else 0.0
+    d = 0.5 * (r[k - 1] - r[k + 1]) / curv * (lags[1] - lags[0]) if curv < 0.0 else 0.0
     return round(float(lags[k] + d), 3), round(float(r[k]), 3)
 
 
 def _fix_motion(fix):
     """Speed, forward acceleration and course rate from the fixes' positions (no Doppler)."""
-    r_m, r_n = earth.radii(math.radians(float(np.mean(fix['lat']))))
-    lat = np.radians(fix['lat'])
-    north, east = lat * r_m, np.radians(fix['lon']) * r_n * np.cos(lat)
-    dt = np.diff(fix['t'])
-    t_mid = 0.5 * (fix['t'][1:] + fix['t'][:-1])
-    v_n, v_e = np.diff(north) / dt, np.diff(east) / dt
+    lat0 = math.radians(float(np.mean(fix['lat'])))
+    r_m, r_n = earth.radii(lat0)
+    dt, t_mid = np.diff(fix['t']), 0.5 * (fix['t'][1:] + fix['t'][:-1])
+    v_n = np.diff(np.radians(fix['lat'])) * r_m / dt
+    v_e = np.diff(np.radians(fix['lon'])) * r_n * math.cos(lat0) / dt
     speed = np.hypot(v_n, v_e)
     return (t_mid, speed, _box(np.gradient(speed, t_mid), 3),
             _box(np.gradient(np.unwrap(np.arctan2(v_e, v_n)), t_mid), 5))
@@ -276,10 +282,8 @@ def time_alignment(seg):
     """
     Lags between the streams on the boot clock (positive: the second stream is late).
 
-    The fixes' motion is taken from their positions (differences), not their Doppler speed,
-    which is itself reported against them (``fix_speed_vs_fix_positions``).  The yaw rates
-    of a straight highway are small (0.004 rad/s RMS): the course-rate correlations are
-    weak and given with their r.
+    The fixes' motion from their position differences, not their Doppler speed (which is
+    reported against them); course rates of a straight highway are weak (see r).
     """
     imu, fix, ref, wheel = seg['imu'], seg['fix'], seg['ref'], seg['wheel']
     t_mid, speed, accel, course_rate = _fix_motion(fix)
@@ -307,8 +311,9 @@ def fix_error_budget(seg):
     """
     Split the fixes' horizontal error against the pose: bias, correlated, white [m].
 
-    Bias: the mean north/east error; white: the std of the first differences / sqrt(2)
-    (what a filter could average away); correlated: the rest.  ``mse_share`` of each.
+    Bias: the mean north/east error; white: the std of the first differences / sqrt(2);
+    correlated: the rest (``mse_share``).  ``ideal_smoother_rmse``: [RMSE, RMSE of the
+    error's centred 1 s (5 s) mean] on the same epochs: the best a smoother could leave.
     """
     fix, ref = seg['fix'], seg['ref']
     m = (fix['t'] > ref['t'][0] + 0.5) & (fix['t'] < ref['t'][-1] - 0.5)
@@ -324,17 +329,26 @@ def fix_error_budget(seg):
     share = {'bias': float(bias @ bias) / total, 'white': float(white @ white) / total,
              'correlated': corr / total}
     acf = [float(np.corrcoef(x[:-k], x[k:])[0, 1]) for x in (d - bias).T for k in (10, 50)]
-    return {'rmse': math.sqrt(total), 'bias_ne': [float(x) for x in bias],
+    # the best any smoother over n fixes could do: the error's centred n-point mean is left
+    ideal = {}
+    for n in (11, 51):
+        inner = slice(n, -n)
+        low = np.column_stack([_box(x, n) for x in d.T])[inner]
+        ideal[f'{n // 10}s'] = [rc.rms(np.hypot(*d[inner].T)), rc.rms(np.hypot(*low.T))]
+    return {'rmse': math.sqrt(total), 'ideal_smoother_rmse': ideal,
+            'bias_ne': [float(x) for x in bias],
             'white_ne': [float(x) for x in white], 'std_ne': [float(x) for x in d.std(axis=0)],
             'autocorr_1s_5s_ne': [round(x, 2) for x in acf],
             'mse_share': {k: round(v, 4) for k, v in share.items()}}
 
 
-def run(seg, tmp, wheel=True, velocity=False, nis=True, t_end=None):
+def run(seg, tmp, wheel=True, velocity=False, nis=True, t_end=None, ground=False,
+        fix_sigma=FIX_SIGMA_H):
     """Write the bag, replay it and score it (with ``nis`` the engine pass for NIS)."""
     bag = pathlib.Path(tmp) / f'comma_w{int(wheel)}_v{int(velocity)}'
-    params = comma_params(wheel, velocity)
-    counts = write_comma_bag(bag, seg, t_end=t_end, wheel=wheel, velocity=velocity)
+    params = comma_params(wheel, velocity, ground)
+    counts = write_comma_bag(bag, seg, t_end=t_end, wheel=wheel, velocity=velocity,
+                             fix_sigma=fix_sigma)
     res = rc.run_replay(bag, params)
     sol = {k: res.solution[k] for k in ('t', 'lat', 'lon')}
     out = {'params': params, 'messages': counts, 'counters': rc.counter_summary(res.counters),
@@ -352,6 +366,9 @@ def main(argv=None):
     ap.add_argument('--velocity', action='store_true', help='add the u-blox velocity')
     ap.add_argument('--no-wheel', action='store_true', help='no wheel odometry')
     ap.add_argument('--keep', help='write the bag into this directory (kept)')
+    ap.add_argument('--ground', action='store_true', help='NHC, ZUPT, mounting states on')
+    ap.add_argument('--fix-sigma', type=float, default=FIX_SIGMA_H,
+                    help=f'fixes horizontal sigma [m] (default {FIX_SIGMA_H})')
     a = ap.parse_args(argv)
     rc.nice()
     rc.data_dir()
@@ -359,18 +376,22 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         base = a.keep or tmp
         pathlib.Path(base).mkdir(parents=True, exist_ok=True)
-        out = run(seg, base, wheel=not a.no_wheel, velocity=a.velocity)
+        out = run(seg, base, wheel=not a.no_wheel, velocity=a.velocity, ground=a.ground,
+                  fix_sigma=a.fix_sigma)
+    out['fix_sigma_m'] = a.fix_sigma
     out['axes'] = axes_check(seg)
     out['time_alignment'] = time_alignment(seg)
     out['fix_error'] = fix_error_budget(seg)
     print(json.dumps(out['params']))
-    print(f"comma: fused {out['fused_rmse_m']:.2f} m vs fixes {out['fixes_rmse_m']:.2f} m "
+    print(f"comma: fused {out['fused_rmse_m']:.3f} m vs fixes {out['fixes_rmse_m']:.3f} m "
           f"(ratio {out['ratio']:.2f}, target < 1), first output {out['first_output_s']:.1f} s")
     print('time alignment (lag [s], r)', json.dumps(out['time_alignment']))
     print('fixes error budget [m]', json.dumps(out['fix_error']))
     print('counters', out['counters'])
     print('windowed NIS/dof', json.dumps(out.get('nis')))
-    name = f"real_comma{'_vel' if a.velocity else ''}{'_nowheel' if a.no_wheel else ''}"
+    name = (f"real_comma{'_vel' if a.velocity else ''}{'_nowheel' if a.no_wheel else ''}"
+            f"{'_ground' if a.ground else ''}"
+            f"{'' if a.fix_sigma == FIX_SIGMA_H else f'_sigma{a.fix_sigma:g}'}")
     print(write(name, out))
     return out
 

@@ -137,12 +137,12 @@ def test_comma_frames_and_time_alignment(shared_data):
     al = comma.time_alignment(seg)
     # the README's frame tie puts the fixes 0.126 s early: their positions would lead
     assert al['frame_tie_minus_raw_tie_s'] == pytest.approx(-0.126, abs=0.005)
-    # measured -0.012 s each (r 0.998, 0.77); the pose -0.006 s; IMU vs pose +0.002 s
+    # measured -0.013 s, -0.011 s (r 0.999, 0.80); the pose +0.001 s; IMU vs pose +0.002 s
     for key, r_min in (('fix_positions_vs_wheels', 0.99), ('fix_positions_vs_accel_x', 0.7),
                        ('fix_positions_vs_pose', 0.99), ('pose_yaw_rate_vs_gyro_z', 0.95)):
         lag, r = al[key]
         assert abs(lag) < 0.03 and r > r_min, (key, al[key])
-    # the Doppler speed lags the positions (VEL_LAG): measured 0.051 s
+    # the Doppler speed lags the positions (VEL_LAG): measured 0.052 s
     assert abs(al['fix_speed_vs_fix_positions'][0] - comma.VEL_LAG) < 0.02
     latency = seg['fix']['arrival'] - seg['fix']['t']
     assert 0.03 < latency.min() and latency.max() < 0.15       # measured 0.055-0.115 s
@@ -153,9 +153,10 @@ def test_comma_frames_and_time_alignment(shared_data):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'issue 15 open: fused 0.50 m against the fixes 0.44 m (with the frame tie of the fixes '
-    '2.13 m against 2.10 m): the fixes error is 84 % bias and 0.06 % white, and the '
-    'fused solution is not yet better than the u-blox fixes on this segment'))
+    'issue 15 open: fused 0.498 m against the fixes 0.439 m (2.13 against 2.10 m with the '
+    'frame tie of the fixes); the fixes error is 84 % bias, 16 % slow, 0.06 % white: an '
+    'ideal 5 s smoother would gain 0.002 m, and the engine trails the fixes by mm to cm '
+    '(0.447 m even with a 2 cm fix sigma)'))
 def test_comma_accuracy_through_replay(shared_data, tmp_path):
     """
     Whole 60 s segment with fixes and wheel speeds: the fused RMSE is below the fixes'.
