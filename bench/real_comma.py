@@ -31,11 +31,11 @@ Time
     stream, the fixes' motion from their positions): CAN wheel speeds -0.013 s (+0.113 s with
     the frame tie), IMU forward acceleration -0.011 s (r 0.80), the pose +0.001 s; the pose
     agrees with the IMU (yaw rate +0.002 s, r 0.97) and the wheels (-0.013 s).  Latency
-    (arrival - validity) 0.055-0.115 s (0.18-0.24 s with the frame tie, and the fixes' RMSE
-    against the pose 2.10 m instead of 0.44 m); the fix is logged at its arrival.  The
-    Doppler speed lags the fixes' own positions by 0.052 s (r 1.000): ``--velocity`` is
-    stamped `VEL_LAG` before the fix.  The course rates of this straight highway (0.004
-    rad/s RMS) give the gyro only r 0.2: no lag from them.
+    (arrival - validity) 0.055-0.115 s (0.18-0.24 s with the frame tie, the fixes' RMSE 2.10
+    m instead of 0.44, the engine's mounting pitch -11.9 deg instead of 3.9; the pose: 3.8
+    with ``--velocity``); the fix is logged at its arrival.  The Doppler speed lags the
+    fixes' own positions by 0.052 s (r 1.000): ``--velocity`` is stamped `VEL_LAG` before
+    the fix.  Course rates of this straight road (0.004 rad/s RMS) give r 0.2: no lag.
 Fixes' error (`fix_error_budget`, against the pose)
     0.44 m RMSE: bias -0.09 m north, -0.39 m east (84 % of the mean square; left of the
     track: a lever arm or the receiver, not stated), correlated 0.15 m north (along the
@@ -59,8 +59,7 @@ Wheel odometry
     The mean of the four CAN wheel speeds (positive forward), decimated to 10 Hz, forward
     speed sigma 0.1 m/s (0.05 m/s RMS against the pose speed, scale 0.992) plus the
     engine's default 2 %; ``input.use_wheel_odom: true``; odometry NIS/dof 0.08.
-Configuration: ``imu.grade: consumer`` (README: "a consumer device's IMU"), the mounting
-above, wheel odometry on.
+Configuration: ``imu.grade: consumer`` (README: "a consumer device's IMU"), FRD, wheels.
 """
 
 import argparse
