@@ -27,8 +27,9 @@ import dataclasses
 import math
 
 from gnss_ins_fusion.core.aiding import raw_jacobian, raw_rows
-from gnss_ins_fusion.core.aiding.gnss import (antenna_lla, antenna_velocity, GnssPosition,
-                                              GnssVelocity, select_lever_arm)
+from gnss_ins_fusion.core.aiding.gnss import (antenna_lla, antenna_velocity, GnssVelocity,
+                                              select_lever_arm)
+from gnss_ins_fusion.core.aiding.raw_start import RawStartFix
 from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, OMEGA_E_GPS, rotate_z_rows,
@@ -242,8 +243,8 @@ class GnssRaw(Measurement):
         lat, lon, h = earth.ecef_to_lla(sol.pos_ecef)
         mat_en = earth.mat_en(lat, lon)
         scale = max(1.0, sol.sigma0) ** 2
-        out = [GnssPosition(self.time, lat, lon, h, scale * mat_en.T @ sol.cov_pos @ mat_en,
-                            lever_arm=self.lever_arm)]
+        out = [RawStartFix(self.time, lat, lon, h, scale * mat_en.T @ sol.cov_pos @ mat_en,
+                           self, lever_arm=self.lever_arm)]
         if sol.vel_ecef is not None:
             sigma = self.settings.rate_sigma_zenith * sol.dop['PDOP'] * 2.0
             out.append(GnssVelocity(self.time, mat_en.T @ sol.vel_ecef, sigma * sigma,

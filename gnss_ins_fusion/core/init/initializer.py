@@ -352,7 +352,7 @@ class Initializer:
         self.reason = 'started'
         self.counters[f'start_heading_{source.replace(" ", "_")}'] += 1
         return start_nav(self.cfg, self.idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol,
-                         self._noise)
+                         self._noise, fix=self.fix)
 
     # ------------------------------------------------------------------ heading-free output
     def _free_attitude(self):

@@ -40,12 +40,14 @@ def initial_covariance(cfg, idx, p_pv, att_sigma, bg_sigma):
     return P0
 
 
-def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise):
+def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise, fix=None):
     """
     Return (NavState, P0) at ``free.t`` (see the module docstring).
 
     ``sol``: the static alignment (`StaticAlignment`) whose mean rate gives the gyro bias
-    once the heading is known, or None.
+    once the heading is known, or None.  ``fix``: the latest fix; one that gives a least
+    start position covariance (`aiding.raw_start.RawStartFix.start_cov_floor`, the tightly
+    coupled start) raises the position block of P0 to at least that.
     """
     t = free.t
     lat0, lon0, h0 = free.lla(free.x)
@@ -71,4 +73,11 @@ def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise):
             nav.gyro_bias = guess
             bg_sigma = sigma
     P0 = initial_covariance(cfg, idx, free.P, (tilt, tilt, yaw_sigma), bg_sigma)
+    floor = getattr(fix, 'start_cov_floor', None)
+    floor = floor(idx) if floor is not None else None
+    if floor is not None:
+        # P + the positive part of (floor - P): at least P and at least the floor
+        p_pos = P0[idx.POS, idx.POS]
+        w, v = np.linalg.eigh(floor - p_pos)
+        P0[idx.POS, idx.POS] = p_pos + (v * np.maximum(w, 0.0)) @ v.T
     return nav, P0
