@@ -82,10 +82,6 @@ def test_receiver_clock_jump_is_absorbed(nav_file):
     assert d.max() < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'issue 15 regression to fix: since the heading-free start-up, seed 0 gives tight 1.75 m '
-    '3-D / 1.25 m horizontal against loose 1.73 / 0.94 m (before: 1.80 / 1.03 against '
-    '1.88 / 0.91); seed 2 tight 3-D 1.67 m against 1.35 m before'))
 def test_full_sky_tight_as_good_as_loose_and_consistent(nav_file):
     res = run_tight_loose(seed=0, raw_config=RawGnssConfig(nav_file=nav_file),
                           duration=300.0, params=MATCHED, eval_start=60.0)

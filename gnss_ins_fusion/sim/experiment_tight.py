@@ -52,7 +52,8 @@ def run_tight_loose(grade='industrial', seed=0, truth=None, raw_config=None, par
     Simulate one drive and run both couplings over it; {mode: `RunResult`}.
 
     ``raw_config.windows`` (reduced-visibility windows) are evaluated as the outages of
-    `evaluation.evaluate` (``outage_drift_m``: the largest horizontal error in each).
+    `evaluation.evaluate` (``outage_drift_m``: the largest horizontal error in each).  The
+    metrics start ``eval_start`` after the INS started (`ins_start`).
     """
     if truth is None:
         truth = car_drive(duration=duration, rate=imu_rate)
@@ -70,11 +71,23 @@ def run_tight_loose(grade='industrial', seed=0, truth=None, raw_config=None, par
         engine.on_integrity = lambda t, res: verdicts.append((t, res))
         sol = runner.run(engine, imu.t, imu.gyro, imu.accel,
                          raw_measurements(raw, cfg, tight=mode == 'tight'), interval=interval)
-        t0 = sol.t[0] + eval_start if len(sol.t) else None
+        t0 = ins_start(engine, sol) + eval_start if len(sol.t) else None
         metrics = evaluation.evaluate(sol, truth, P=sol.P, outages=windows, t_start=t0)
         out[mode] = RunResult(metrics, float('nan'), sol, truth, imu, raw, engine)
         out[mode].integrity = verdicts          # (time, MonitorResult) of each raw epoch
     return out
+
+
+def ins_start(engine, sol):
+    """
+    Return the time the INS started (the first output's when it started more than once).
+
+    The heading-free output before it (`init.heading_free`) is the same GNSS-only filter on
+    the same single-point fixes in both couplings; it begins about 12 s before the INS on
+    the car drive.
+    """
+    t = engine.startup.t_start
+    return t if t is not None and engine.counters.get('starts', 0) == 1 else sol.t[0]
 
 
 def horizontal_error_in(result, t0, t1):
