@@ -119,3 +119,44 @@ def test_integrity_monitor_excludes_a_step_fault(nav_file):
     ref = horizontal_error_in(clean, 120.0, 155.0)
     assert horizontal_error_in(with_mon, 120.0, 155.0) <= 2.0 * ref
     assert horizontal_error_in(without, 120.0, 155.0) > 2.0 * ref
+
+
+def test_tight_start_trusts_the_start_fix_no_more_than_one_epoch(nav_file):
+    """
+    Raise the tight INS start's position covariance to one raw epoch's (`raw_start`).
+
+    The heading-free filter averages the start fixes as independent; the tight filter's own
+    model says one epoch knows the position to its correlation-inflated covariance, and the
+    INS must not start more certain than that.  A loosely coupled start keeps the average.
+    """
+    from gnss_ins_fusion.core.config import engine_config
+    from gnss_ins_fusion.core.init.heading_free import HeadingFree
+    from gnss_ins_fusion.core.init.start_state import start_nav
+    from gnss_ins_fusion.core.nav.state import StateIndex
+    from gnss_ins_fusion.sim.experiment_tight import raw_measurements
+    from gnss_ins_fusion.sim.gnss_raw_sim import simulate_raw_gnss
+    from gnss_ins_fusion.sim.scenarios import car_drive
+    truth = car_drive(duration=12.0, rate=20.0)
+    raw = simulate_raw_gnss(truth, RawGnssConfig(nav_file=nav_file), seed=5)
+    cfg = engine_config(dict(MATCHED, **{'gnss.mode': 'tight'}))
+    epoch = raw_measurements(raw, cfg)[10][1]
+    fix = epoch.startup_measurements()[0]
+    tight, loose = StateIndex.build(clock=True), StateIndex.build()
+    assert fix.start_cov_floor(loose) is None
+    floor = fix.start_cov_floor(tight)
+    # more than the single-point solution's own covariance (white weights), here metres
+    assert np.linalg.eigvalsh(floor - fix.cov_ned).min() > 0.0
+    assert 1.0 < np.sqrt(floor[0, 0]) < 50.0 and floor[2, 2] > floor[0, 0]
+    pv = np.diag([0.25, 0.25, 0.3, 0.1, 0.1, 0.1]) ** 2
+    pv[0, 3] = pv[3, 0] = 0.5 * 0.25 * 0.1
+    free = HeadingFree(fix.time, np.r_[0.0, 0.0, 0.0, 10.0, 0.0, 0.0], pv,
+                       (fix.lat, fix.lon, fix.h))
+    for idx in (tight, loose):
+        _, P0 = start_nav(cfg, idx, free, 0.0, 0.0, 0.0, 1e-3, 0.05, None, None, fix=fix)
+        p_pos = P0[idx.POS, idx.POS]
+        assert np.linalg.eigvalsh(p_pos - pv[0:3, 0:3]).min() > -1e-9
+        assert np.all(np.linalg.eigvalsh(P0) > 0.0)
+        np.testing.assert_allclose(P0[idx.POS, idx.VEL], pv[0:3, 3:6])
+    np.testing.assert_allclose(P0[loose.POS, loose.POS], pv[0:3, 0:3] + 1e-4 * np.eye(3))
+    _, P0 = start_nav(cfg, tight, free, 0.0, 0.0, 0.0, 1e-3, 0.05, None, None, fix=fix)
+    assert np.linalg.eigvalsh(P0[tight.POS, tight.POS] - floor).min() > -1e-9
