@@ -82,6 +82,23 @@ def test_receiver_clock_jump_is_absorbed(nav_file):
     assert d.max() < 0.05
 
 
+def test_free_running_clock_drift_is_taken_at_the_start(nav_file):
+    """
+    Take a 3000 m/s (10 ppm) receiver clock drift into the drift state at the first epoch.
+
+    The drift starts with a sigma of 100 m/s; without the start from the rates' common
+    offset every epoch's rates were rejected and the engine reset twice in 100 s.
+    """
+    cfg = RawGnssConfig(nav_file=nav_file, clock_drift0=3000.0)
+    res = run_tight_loose(seed=0, raw_config=cfg, duration=60.0, params=MATCHED,
+                          modes=('tight',))['tight']
+    c = res.engine.counters
+    assert c['gnss_raw_clock_starts'] == 1 and c.get('gnss_raw_clock_jumps', 0) == 0
+    assert c.get('gnss_raw_rejected', 0) == 0 and c.get('resets', 0) == 0
+    assert c['gnss_raw_accepted'] >= 40
+    assert horizontal_error_in(res, 20.0, 60.0) < 5.0
+
+
 def test_full_sky_tight_as_good_as_loose_and_consistent(nav_file):
     res = run_tight_loose(seed=0, raw_config=RawGnssConfig(nav_file=nav_file),
                           duration=300.0, params=MATCHED, eval_start=60.0)

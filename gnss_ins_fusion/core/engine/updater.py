@@ -98,7 +98,10 @@ class Updater:
         reset, or the first epoch after the start, when the clock state is still 0) goes
         into the clock bias state, whose variance then restarts from the offset's spread;
         the position never sees it.  The code innovations of ``lin`` move by the same
-        offset (z is linear in the clock bias, with H = 1 there).
+        offset (z is linear in the clock bias, with H = 1 there).  At the first epoch the
+        rates' common offset goes into the drift the same way (a free-running oscillator's
+        drift can be far beyond the start sigma of 100 m/s: 3000 m/s was rejected epoch
+        after epoch, then reset).
         """
         eng = self.eng
         limit = eng.cfg.clock_jump_m
@@ -114,6 +117,15 @@ class Updater:
         P[k, :] = 0.0
         P[:, k] = 0.0
         P[k, k] = max(spread, 10.0) ** 2 + 1e4
+        if not nom.clock_known and lin.z.size > lin.n_code:
+            z_rate = lin.z[lin.n_code:]
+            drift = float(np.median(z_rate))
+            nom.clock = (nom.clock[0], nom.clock[1] - drift)
+            lin.z = lin.z.copy()
+            lin.z[lin.n_code:] -= drift
+            P[k + 1, :] = 0.0
+            P[:, k + 1] = 0.0
+            P[k + 1, k + 1] = max(float(np.median(np.abs(z_rate - drift))), 1.0) ** 2 + 1e2
         eng.kf.P = P
         what = 'clock_jumps' if nom.clock_known else 'clock_starts'
         nom.clock_known = True
