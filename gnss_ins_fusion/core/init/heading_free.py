@@ -7,14 +7,14 @@ first fix it accepts): state x = (r_ned, v_ned), white acceleration noise of PSD
 
     Phi = [[I, dt I], [0, I]],  Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]
 
-[Groves Sec. 9.4.2.2, the GNSS-only navigation filter].  It is fed the GNSS fixes (antenna
-position; the lever arm's direction is unknown without a heading, so its length is added to
-the horizontal variance), the GNSS velocity, and a zero velocity while the IMU says the
-vehicle is at rest.  Every update is gated (chi-square, false-alarm probability
-`GATE_P_FA`); after `RESET_AFTER` fixes rejected in a row the filter is built again from a
-consistent cluster of the latest fixes, except at rest, where the IMU proves that a jumping
-fix is the receiver's fault: then only when the cluster shows a significant motion (the IMU
-cannot tell a smooth start from rest) or after `HOLD_AFTER` rejections.
+[Groves Sec. 9.4.2.2, the GNSS-only navigation filter].  Its state is the antenna's (the
+output moves it to the IMU, `free_output`).  It is fed the GNSS fixes, the GNSS velocity,
+and a zero velocity while the IMU says the vehicle is at rest.  Every update is gated
+(chi-square, false-alarm probability `GATE_P_FA`); after `RESET_AFTER` fixes rejected in a
+row the filter is built again from a consistent cluster of the latest fixes, except at
+rest, where the IMU proves that a jumping fix is the receiver's fault: then only when the
+cluster shows a significant motion (the IMU cannot tell a smooth start from rest) or after
+`HOLD_AFTER` rejections.
 
 `consistent_cluster` is the start test: the latest `CLUSTER_FIXES` fixes (and the GNSS
 velocities of the same span) must fit one constant-velocity track within their covariances
@@ -103,12 +103,12 @@ def consistent_cluster(fixes, vels, still, datum=None):
 class HeadingFree:
     """The constant-velocity GNSS filter of the heading-free mode (see the module docstring)."""
 
-    def __init__(self, t, x, cov, datum, lever_norm=0.0):
+    def __init__(self, t, x, cov, datum, lever=(0.0, 0.0, 0.0)):
         self.t = float(t)
         self.x = np.asarray(x, float).copy()
         self.P = np.asarray(cov, float).copy()
         self.datum = tuple(float(v) for v in datum)
-        self.lever_var = float(lever_norm) ** 2
+        self.lever = np.array(lever, dtype=float)   # antenna lever arm (FRD) [m]
         self.rejected_in_row = 0
         self.n_updates = 0
         self.q = np.array([Q_HORIZONTAL, Q_HORIZONTAL, Q_VERTICAL])
@@ -156,7 +156,7 @@ class HeadingFree:
     def add_fix(self, fix):
         """Use a fix (gated); returns True when it was accepted."""
         r = np.asarray(earth.lla_to_ned(fix.lat, fix.lon, fix.h, *self.datum), float)
-        R = np.asarray(fix.cov_ned, float) + np.diag([self.lever_var, self.lever_var, 0.0])
+        R = np.asarray(fix.cov_ned, float)
         H = np.hstack([np.eye(3), np.zeros((3, 3))])
         ok = self._update(fix.time, H, r, R)
         self.rejected_in_row = 0 if ok else self.rejected_in_row + 1

@@ -40,6 +40,7 @@ import math
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
+from gnss_ins_fusion.core.init import free_output
 from gnss_ins_fusion.core.init.course import BaselineCourse, heading_sigma_from_velocity
 from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,
                                                     HOLD_AFTER, plausible_fix, Q_HORIZONTAL,
@@ -48,15 +49,11 @@ from gnss_ins_fusion.core.init.heading_sources import cluster_course_epochs, fir
 from gnss_ins_fusion.core.init.level_frame import LevelFrame, MATCH_WINDOW
 from gnss_ins_fusion.core.init.levelling import level_from_specific_force
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
-from gnss_ins_fusion.core.init.start_state import initial_covariance, start_nav
+from gnss_ins_fusion.core.init.start_state import start_nav
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
-from gnss_ins_fusion.core.nav.attitude import euler_to_quat
-from gnss_ins_fusion.core.nav.state import NavState
-from gnss_ins_fusion.core.nav.strapdown import make_pva
 import numpy as np
 
 MIN_LEVEL_REST = 0.5     # [s] rest that levels
-YAW_SIGMA_FREE = math.pi / math.sqrt(3.0)   # [rad] uniform yaw on the circle
 _FIX_MAX_AGE = 1.5       # [s] a heading source older than this is not used
 _DETECTOR_RATE = 50.0    # [Hz] samples fed to the stationary detector
 _ZUPT_INTERVAL = 0.2     # [s] zero-velocity updates of the heading-free filter at rest
@@ -293,8 +290,7 @@ class Initializer:
             self.still = False
         lever = fix.lever_arm if fix.lever_arm is not None else self.cfg.lever_arm
         last = self.fixes[-1]
-        self.free = HeadingFree(last.time, x, cov, (last.lat, last.lon, last.h),
-                                float(np.linalg.norm(lever)))
+        self.free = HeadingFree(last.time, x, cov, (last.lat, last.lon, last.h), lever)
         self.counters['heading_free_resets' if free is not None else 'heading_free_starts'] += 1
         self._match.clear()
         self.matched_epochs.clear()
@@ -355,33 +351,13 @@ class Initializer:
                          self._noise)
 
     # ------------------------------------------------------------------ heading-free output
-    def _free_attitude(self):
-        roll, pitch, _ = self.level.euler() if self.level.q is not None else (0.0, 0.0, 0.0)
-        return roll, pitch
-
     def nav_state(self, t):
-        """Return the heading-free `NavState` at ``t``, or None without a position."""
-        if self.free is None or t is None:
-            return None
-        x, _ = self.free.predicted(t)
-        roll, pitch = self._free_attitude()
-        nav = NavState(
-            t=t, lat=0.0, lon=0.0, h=0.0, vel_ned=np.array(x[3:6]),
-            quat_nb=euler_to_quat(roll, pitch, self.yaw_guess))
-        nav.lat, nav.lon, nav.h = self.free.lla(x)
-        nav.gyro_bias = np.array(self.level.bias)
-        return nav
+        """Return the heading-free `NavState` (the IMU's) at ``t``, or None without a position."""
+        return None if self.free is None or t is None else free_output.nav_state(self, t)
 
     def output_row(self, t):
         """Return (t, PVA tuple, compensated rate tuple) of the heading-free solution, or None."""
-        if self.free is None or t is None:
-            return None
-        x = self.free.predicted_state(t)
-        roll, pitch = self._free_attitude()
-        lat, lon, h = self.free.lla(x)
-        w, b = self.last_imu[1], self.level.bias
-        return t, make_pva(lat, lon, h, x[3:6], euler_to_quat(roll, pitch, self.yaw_guess)), (
-            w[0] - b[0], w[1] - b[1], w[2] - b[2])
+        return None if self.free is None or t is None else free_output.output_row(self, t)
 
     def covariance(self, t):
         """Return the error-state covariance of the heading-free solution, or None."""
@@ -390,11 +366,6 @@ class Initializer:
         cache = self._cov_cache
         if cache is not None and cache[0] is self.free.P and 0.0 <= t - cache[1] < 0.1:
             return cache[2]      # the same object: callers read it, never write it
-        _, P = self.free.predicted(t)
-        tilt = self.level.tilt_sigma(t) if self.level.q is not None else self.cfg.tilt_sigma
-        P0 = initial_covariance(self.cfg, self.idx, P, (tilt, tilt, YAW_SIGMA_FREE),
-                                self.cfg.gyro_bias_sigma0)
-        lever_var = self.free.lever_var
-        P0[self.idx.POS, self.idx.POS] += np.diag([lever_var, lever_var, 0.0])
+        P0 = free_output.covariance(self, t)
         self._cov_cache = (self.free.P, t, P0)
         return P0
