@@ -13,7 +13,9 @@ from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.init.free_output import lever_in_level
+from gnss_ins_fusion.core.init.start_state import handover_covariance, PV_FLOOR
 from gnss_ins_fusion.core.nav import units
+from gnss_ins_fusion.core.nav.attitude import euler_to_mat
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.sim import scenario_set
 from gnss_ins_fusion.sim.gnss_sim import simulate_gnss
@@ -85,3 +87,42 @@ def test_lever_in_level_splits_the_arm_into_a_known_height_and_an_unknown_circle
     l_down, var_h, _ = lever_in_level((1.2, 0.0, -1.4), 0.0, th, 0.0)
     assert l_down == pytest.approx(-np.sin(th) * 1.2 - np.cos(th) * 1.4)
     assert 2.0 * var_h == pytest.approx(1.2 ** 2 + 1.4 ** 2 - l_down ** 2)
+
+
+def _euler_to_mat_batch(roll, pitch, yaw):
+    """Stack of `euler_to_mat` (N, 3, 3)."""
+    return np.array([euler_to_mat(*a) for a in zip(roll, pitch, yaw)])
+
+
+def test_handover_covariance_matches_a_monte_carlo_of_the_lever_and_the_course():
+    """Sample the heading-free errors, build the INS start exactly, compare covariances."""
+    rng = np.random.default_rng(5)
+    lever = np.array([1.2, 0.3, -1.4])
+    roll, pitch, yaw = 0.02, -0.03, 0.7
+    v_true = np.array([6.0 * np.cos(yaw), 6.0 * np.sin(yaw), 0.1])
+    r_ant_true = np.zeros(3)
+    half = rng.standard_normal((6, 6)) * 0.1
+    p_free = half @ half.T + np.diag([0.02, 0.02, 0.05, 0.01, 0.01, 0.01])
+    tilt, yaw_sigma = 0.002, 0.08
+    c_true = euler_to_mat(roll, pitch, yaw)
+    n = 40000
+    x = rng.multivariate_normal(np.zeros(6), p_free, n)
+    v_est = v_true + x[:, 3:6]
+    course = np.arctan2(v_est[:, 1], v_est[:, 0])
+    jac_var = yaw_sigma ** 2 - (v_true[1] ** 2 * p_free[3, 3] + v_true[0] ** 2 * p_free[4, 4]
+                                - 2 * v_true[0] * v_true[1] * p_free[3, 4]) / 36.0 ** 2
+    c_est = _euler_to_mat_batch(roll + tilt * rng.standard_normal(n),
+                                pitch + tilt * rng.standard_normal(n),
+                                course + np.sqrt(jac_var) * rng.standard_normal(n))
+    r_imu_est = r_ant_true + x[:, 0:3] - c_est @ lever
+    m = c_true @ np.swapaxes(c_est, 1, 2)     # = I + [phi x] (mat_nb_true = (I + [phi x]) est)
+    phi = 0.5 * np.stack([m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0],
+                          m[:, 1, 0] - m[:, 0, 1]], axis=1)
+    errors = np.hstack([r_imu_est - (r_ant_true - c_true @ lever), x[:, 3:6], phi])
+    mc = np.cov(errors.T)
+    model = handover_covariance(p_free, c_true @ lever, tilt, yaw_sigma, v_true) - np.diag(
+        [PV_FLOOR] * 6 + [0.0] * 3)
+    scale = np.sqrt(np.outer(np.diag(model), np.diag(model)))
+    assert np.abs(mc - model).max() < 1.0 and np.all(np.abs(mc - model) < 0.04 * scale)
+    # the lever makes the yaw reach the position (about 1.2 m x 0.08 rad), correlated
+    assert abs(model[1, 8]) > 0.005 and np.abs(model[3:5, 8]).max() > 0.001

@@ -348,7 +348,7 @@ class Initializer:
         self.reason = 'started'
         self.counters[f'start_heading_{source.replace(" ", "_")}'] += 1
         return start_nav(self.cfg, self.idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol,
-                         self._noise)
+                         self._noise, yaw_from_velocity=source == 'course')
 
     # ------------------------------------------------------------------ heading-free output
     def nav_state(self, t):

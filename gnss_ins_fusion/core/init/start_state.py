@@ -6,21 +6,32 @@ position (the antenna's, moved to the IMU through the lever arm with the new att
 velocity with their joint covariance, so that the output continues without a step;
 `initial_covariance` lays a position/velocity covariance and attitude sigmas into the
 engine's error-state layout (also the heading-free output's covariance).
+
+The handover's covariance (`handover_covariance`), in the engine's error convention
+(dr = r_est - r_true, mat_nb_true = (I + [phi x]) mat_nb_est, so phi_D = psi_true - psi_est):
+
+* r_imu = r_ant - C_b^n l^b: dr_imu = dr_ant - [(C l) x] phi [Groves Sec. 14.2], so the
+  attitude's sigmas reach the position through the lever arm and the two are correlated;
+* a heading from the course of the filter's velocity, psi = atan2(v_E, v_N), has the error
+  psi_est - psi_true = J dv, J = (-v_E, v_N, 0) / |v_h|^2, so phi_D = -J dv + n, where n
+  carries what the configured heading sigma adds (sideslip): var n = sigma_psi^2 - J P_vv J^T.
 """
 
 import math
 
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat
+from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat, skew
 from gnss_ins_fusion.core.nav.state import NavState
 import numpy as np
+
+PV_FLOOR = 1e-4          # [m^2, m^2/s^2] added to the position and velocity variances
 
 
 def initial_covariance(cfg, idx, p_pv, att_sigma, bg_sigma):
     """Return P0 (idx.dim square): position/velocity ``p_pv`` (6, 6), attitude sigmas (3,)."""
     n = idx.dim
     P0 = np.zeros((n, n))
-    pv = np.asarray(p_pv, float) + np.eye(6) * 1e-4
+    pv = np.asarray(p_pv, float) + np.eye(6) * PV_FLOOR
     P0[idx.POS, idx.POS] = pv[0:3, 0:3]
     P0[idx.VEL, idx.VEL] = pv[3:6, 3:6]
     P0[idx.POS, idx.VEL] = pv[0:3, 3:6]
@@ -40,12 +51,38 @@ def initial_covariance(cfg, idx, p_pv, att_sigma, bg_sigma):
     return P0
 
 
-def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise):
+def handover_covariance(p_free, c_l, tilt, yaw_sigma, vel=None):
+    """
+    Return the (9, 9) covariance of (dr_imu, dv, phi) at the handover (module docstring).
+
+    ``p_free``: the heading-free filter's (6, 6) covariance (antenna position, velocity);
+    ``c_l``: C_b^n l^b [m]; ``vel``: the velocity the heading is the course of, or None.
+    """
+    p_free = np.asarray(p_free, float)
+    jac = np.zeros(3)
+    if vel is not None:
+        speed2 = float(vel[0] * vel[0] + vel[1] * vel[1])
+        if speed2 > 0.0:
+            jac = np.array([-vel[1], vel[0], 0.0]) / speed2
+    var_n = max(yaw_sigma * yaw_sigma - float(jac @ p_free[3:6, 3:6] @ jac), 0.0)
+    # independent parts (dr_ant, dv, n_roll, n_pitch, n_yaw) -> (dr_imu, dv, phi)
+    base = np.zeros((9, 9))
+    base[0:6, 0:6] = p_free + np.eye(6) * PV_FLOOR
+    base[6:9, 6:9] = np.diag([tilt * tilt, tilt * tilt, var_n])
+    a = np.eye(9)
+    a[8, 3:6] = -jac                        # phi_D = -J dv + n_yaw
+    a[0:3, :] -= skew(c_l) @ a[6:9, :]      # dr_imu = dr_ant - [(C l) x] phi
+    return a @ base @ a.T
+
+
+def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise,
+              yaw_from_velocity=False):
     """
     Return (NavState, P0) at ``free.t`` (see the module docstring).
 
     ``sol``: the static alignment (`StaticAlignment`) whose mean rate gives the gyro bias
-    once the heading is known, or None.
+    once the heading is known, or None; ``yaw_from_velocity``: the yaw is the course of
+    the filter's velocity (its error is correlated with the velocity's).
     """
     t = free.t
     lat0, lon0, h0 = free.lla(free.x)
@@ -71,4 +108,10 @@ def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise):
             nav.gyro_bias = guess
             bg_sigma = sigma
     P0 = initial_covariance(cfg, idx, free.P, (tilt, tilt, yaw_sigma), bg_sigma)
+    pva = handover_covariance(free.P, mat_nb @ lever, tilt, yaw_sigma,
+                              free.x[3:6] if yaw_from_velocity else None)
+    blocks = (idx.POS, idx.VEL, idx.ATT)
+    for i, bi in enumerate(blocks):
+        for j, bj in enumerate(blocks):
+            P0[bi, bj] = pva[3 * i:3 * i + 3, 3 * j:3 * j + 3]
     return nav, P0
