@@ -13,7 +13,6 @@ from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.init.free_output import lever_in_level
-from gnss_ins_fusion.core.init.levelling import level_from_specific_force
 from gnss_ins_fusion.core.init.start_state import handover_covariance, PV_FLOOR
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat
@@ -121,37 +120,9 @@ def test_handover_covariance_matches_a_monte_carlo_of_the_lever_and_the_course()
                           m[:, 1, 0] - m[:, 0, 1]], axis=1)
     errors = np.hstack([r_imu_est - (r_ant_true - c_true @ lever), x[:, 3:6], phi])
     mc = np.cov(errors.T)
-    model = handover_covariance(p_free, c_true, lever, tilt, yaw_sigma, v_true)[:9, :9] - np.diag(
+    model = handover_covariance(p_free, c_true @ lever, tilt, yaw_sigma, v_true) - np.diag(
         [PV_FLOOR] * 6 + [0.0] * 3)
     scale = np.sqrt(np.outer(np.diag(model), np.diag(model)))
     assert np.abs(mc - model).max() < 1.0 and np.all(np.abs(mc - model) < 0.04 * scale)
     # the lever makes the yaw reach the position (about 1.2 m x 0.08 rad), correlated
     assert abs(model[1, 8]) > 0.005 and np.abs(model[3:5, 8]).max() > 0.001
-
-
-def test_a_levelling_at_rest_correlates_the_tilt_with_the_accelerometer_bias():
-    """Level on f^b = C_n^b (0, 0, -g) + b_a with random biases: phi against dba = -b_a."""
-    rng = np.random.default_rng(8)
-    g, ba_sigma = 9.8, 0.02
-    roll, pitch, yaw = 0.05, -0.04, 2.0
-    c_true = euler_to_mat(roll, pitch, yaw)
-    n = 4000
-    bias = rng.standard_normal((n, 3)) * ba_sigma
-    f_b = (c_true.T @ np.array([0.0, 0.0, -g]))[None, :] + bias
-    errors = np.zeros((n, 6))
-    for k in range(n):
-        r, p = level_from_specific_force(f_b[k])
-        m = c_true @ euler_to_mat(r, p, yaw).T
-        errors[k, 0:3] = 0.5 * np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0],
-                                         m[1, 0] - m[0, 1]])
-        errors[k, 3:6] = -bias[k]                   # dba = estimate (0) - truth
-    mc = np.cov(errors.T)
-    tilt = ba_sigma / g
-    model = handover_covariance(np.eye(6), c_true, np.zeros(3), tilt, 0.1, None, ba_sigma,
-                                ba_sigma, g)
-    block = model[np.ix_([6, 7, 9, 10, 11], [6, 7, 9, 10, 11])]
-    mc = mc[np.ix_([0, 1, 3, 4, 5], [0, 1, 3, 4, 5])]
-    scale = np.sqrt(np.outer(np.diag(block), np.diag(block)))
-    assert np.all(np.abs(mc - block) < 0.06 * scale), (mc / scale, block / scale)
-    # the correlation is strong: the tilt is the bias, seen through gravity
-    assert abs(block[0, 3]) > 0.3 * scale[0, 3] or abs(block[0, 2]) > 0.3 * scale[0, 2]

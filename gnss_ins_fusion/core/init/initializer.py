@@ -190,8 +190,7 @@ class Initializer:
             bias_sigma = math.sqrt(self._noise.gyro_psd / max(sol.duration, 1e-3)
                                    + self._noise.gyro_bias_sigma ** 2)
             self.level.level(t, sol.roll, sol.pitch, tilt, sol.omega_mean_b,
-                             min(bias_sigma, self.cfg.gyro_bias_sigma0),
-                             accel_bias_sigma=self.cfg.accel_bias_sigma0)
+                             min(bias_sigma, self.cfg.gyro_bias_sigma0))
         elif (self.level.q is None or self.level.tilt_sigma(t) > 2.0 * self.cfg.tilt_sigma) and (
                 t - motion[0][0] >= _MOTION_LEVEL * 0.9):
             # first levelling in motion, and again once the gyros' drift makes the carried
@@ -349,8 +348,7 @@ class Initializer:
         self.reason = 'started'
         self.counters[f'start_heading_{source.replace(" ", "_")}'] += 1
         return start_nav(self.cfg, self.idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol,
-                         self._noise, yaw_from_velocity=source == 'course',
-                         tilt_accel_bias=self.level.accel_bias_sigma)
+                         self._noise, yaw_from_velocity=source == 'course')
 
     # ------------------------------------------------------------------ heading-free output
     def nav_state(self, t):

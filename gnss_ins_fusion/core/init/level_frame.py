@@ -39,24 +39,16 @@ class LevelFrame:
         self.bias = (0.0, 0.0, 0.0)       # gyro bias removed before the integration [rad/s]
         self.bias_sigma = 0.0             # its sigma [rad/s]
         self.tilt_sigma0 = math.inf       # tilt sigma at the levelling [rad]
-        self.accel_bias_sigma = 0.0       # the accel bias sigma in it (levelled at rest) [m/s^2]
         self.t_level = None
         self.dv = [0.0, 0.0]              # horizontal integral of C_b^n' f dt [m/s]
         self.history = collections.deque()   # (t, dv_n', dv_e')
 
-    def level(self, t, roll, pitch, tilt_sigma, bias=None, bias_sigma=None,
-              accel_bias_sigma=0.0):
-        """
-        Set roll and pitch at ``t`` (yaw in n' kept, so dv' stays continuous).
-
-        ``accel_bias_sigma``: a levelling at rest takes the accelerometer bias for a tilt
-        (tilt ~ b_a / g): the bias sigma in ``tilt_sigma``, for the correlation at the start.
-        """
+    def level(self, t, roll, pitch, tilt_sigma, bias=None, bias_sigma=None):
+        """Set roll and pitch at ``t`` (yaw in n' kept, so dv' stays continuous)."""
         yaw = 0.0 if self.q is None else float(quat_to_euler(self.q)[2])
         self.q = [float(v) for v in euler_to_quat(roll, pitch, yaw)]
         self.t = self.t_level = float(t)
         self.tilt_sigma0 = float(tilt_sigma)
-        self.accel_bias_sigma = float(accel_bias_sigma)
         if bias is not None:
             self.bias = tuple(float(b) for b in bias)
             self.bias_sigma = float(bias_sigma)

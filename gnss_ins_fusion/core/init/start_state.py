@@ -14,11 +14,7 @@ The handover's covariance (`handover_covariance`), in the engine's error convent
   attitude's sigmas reach the position through the lever arm and the two are correlated;
 * a heading from the course of the filter's velocity, psi = atan2(v_E, v_N), has the error
   psi_est - psi_true = J dv, J = (-v_E, v_N, 0) / |v_h|^2, so phi_D = -J dv + n, where n
-  carries what the configured heading sigma adds (sideslip): var n = sigma_psi^2 - J P_vv J^T;
-* a levelling at rest takes the accelerometer bias for a tilt: the horizontal velocity-error
-  rate -C_b^n dba + [f^n x] phi [Shin eq. 2.65] was zero there, so phi_N = -(C dba)_E / g and
-  phi_E = (C dba)_N / g for the bias's share of the tilt sigma (the gyro drift since, the
-  rest's noise are independent).
+  carries what the configured heading sigma adds (sideslip): var n = sigma_psi^2 - J P_vv J^T.
 """
 
 import math
@@ -55,16 +51,12 @@ def initial_covariance(cfg, idx, p_pv, att_sigma, bg_sigma):
     return P0
 
 
-def handover_covariance(p_free, mat_nb, lever, tilt, yaw_sigma, vel=None, ba_sigma=0.0,
-                        tilt_accel_bias=0.0, g=earth.GAMMA_E):
+def handover_covariance(p_free, c_l, tilt, yaw_sigma, vel=None):
     """
-    Return the (12, 12) covariance of (dr_imu, dv, phi, dba) at the handover (module docstring).
+    Return the (9, 9) covariance of (dr_imu, dv, phi) at the handover (module docstring).
 
     ``p_free``: the heading-free filter's (6, 6) covariance (antenna position, velocity);
-    ``mat_nb``, ``lever``: the start attitude and the lever arm l^b [m]; ``vel``: the
-    velocity the heading is the course of, or None; ``ba_sigma``: the accelerometer bias
-    sigma [m/s^2]; ``tilt_accel_bias``: the part of it the levelling took for a tilt (0 when
-    levelled in motion); ``g``: gravity [m/s^2].
+    ``c_l``: C_b^n l^b [m]; ``vel``: the velocity the heading is the course of, or None.
     """
     p_free = np.asarray(p_free, float)
     jac = np.zeros(3)
@@ -72,36 +64,25 @@ def handover_covariance(p_free, mat_nb, lever, tilt, yaw_sigma, vel=None, ba_sig
         speed2 = float(vel[0] * vel[0] + vel[1] * vel[1])
         if speed2 > 0.0:
             jac = np.array([-vel[1], vel[0], 0.0]) / speed2
-    var_yaw = max(yaw_sigma * yaw_sigma - float(jac @ p_free[3:6, 3:6] @ jac), 0.0)
-    part = min(tilt_accel_bias / g, tilt)
-    var_tilt = tilt * tilt - part * part
-    # independent parts (dr_ant, dv, n_phi (3), dba) -> (dr_imu, dv, phi, dba)
-    base = np.zeros((12, 12))
+    var_n = max(yaw_sigma * yaw_sigma - float(jac @ p_free[3:6, 3:6] @ jac), 0.0)
+    # independent parts (dr_ant, dv, n_roll, n_pitch, n_yaw) -> (dr_imu, dv, phi)
+    base = np.zeros((9, 9))
     base[0:6, 0:6] = p_free + np.eye(6) * PV_FLOOR
-    base[6:9, 6:9] = np.diag([var_tilt, var_tilt, var_yaw])
-    base[9:12, 9:12] = np.eye(3) * ba_sigma * ba_sigma
-    a = np.eye(12)
+    base[6:9, 6:9] = np.diag([tilt * tilt, tilt * tilt, var_n])
+    a = np.eye(9)
     a[8, 3:6] = -jac                        # phi_D = -J dv + n_yaw
-    if ba_sigma > 0.0:
-        # levelled at rest: the horizontal velocity-error rate C df^b + [f^n x] phi,
-        # df^b = -dba, f^n = (0, 0, -g), was zero: phi_N = -(C dba)_E / g,
-        # phi_E = (C dba)_N / g, for the part of the bias the tilt sigma holds
-        k = part / ba_sigma
-        a[6, 9:12] = -k * mat_nb[1]
-        a[7, 9:12] = k * mat_nb[0]
-    a[0:3, :] -= skew(mat_nb @ lever) @ a[6:9, :]      # dr_imu = dr_ant - [(C l) x] phi
+    a[0:3, :] -= skew(c_l) @ a[6:9, :]      # dr_imu = dr_ant - [(C l) x] phi
     return a @ base @ a.T
 
 
 def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise,
-              yaw_from_velocity=False, tilt_accel_bias=0.0):
+              yaw_from_velocity=False):
     """
     Return (NavState, P0) at ``free.t`` (see the module docstring).
 
     ``sol``: the static alignment (`StaticAlignment`) whose mean rate gives the gyro bias
     once the heading is known, or None; ``yaw_from_velocity``: the yaw is the course of
-    the filter's velocity (its error is correlated with the velocity's);
-    ``tilt_accel_bias``: the accelerometer bias sigma the levelling took for a tilt.
+    the filter's velocity (its error is correlated with the velocity's).
     """
     t = free.t
     lat0, lon0, h0 = free.lla(free.x)
@@ -127,11 +108,9 @@ def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise,
             nav.gyro_bias = guess
             bg_sigma = sigma
     P0 = initial_covariance(cfg, idx, free.P, (tilt, tilt, yaw_sigma), bg_sigma)
-    pva = handover_covariance(free.P, mat_nb, lever, tilt, yaw_sigma,
-                              free.x[3:6] if yaw_from_velocity else None,
-                              cfg.accel_bias_sigma0, tilt_accel_bias,
-                              earth.gravity(lat0, h0))
-    blocks = (idx.POS, idx.VEL, idx.ATT, idx.BA)
+    pva = handover_covariance(free.P, mat_nb @ lever, tilt, yaw_sigma,
+                              free.x[3:6] if yaw_from_velocity else None)
+    blocks = (idx.POS, idx.VEL, idx.ATT)
     for i, bi in enumerate(blocks):
         for j, bj in enumerate(blocks):
             P0[bi, bj] = pva[3 * i:3 * i + 3, 3 * j:3 * j + 3]
