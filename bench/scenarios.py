@@ -25,9 +25,10 @@ Per scenario (means over the seeds unless the column says otherwise):
   ant      the engine's antenna estimate against the true antenna, the same epochs: the
            IMU point plus C_nb l once the heading is known, the output itself while
            heading-free (it estimates the antenna then: without a heading no estimator knows
-           where the IMU is within the lever arm's length).  The CV baseline comparison (C)
-           is made here, the same point for both; eng (IMU point) is what R and N judge
-  e/raw    mean of the per-run ratio engine / raw
+           where the IMU is within the lever arm's length).  The comparisons with the raw
+           fixes (R) and the CV baseline (C) are made here, at the point all three estimate;
+           eng (IMU point) is the output itself, N judges its covariance
+  a/raw    mean of the per-run ratio engine antenna / raw (what R judges)
   nees/3   position NEES / 3, averaged over the epochs of a run, then over the runs (median
            over runs in the JSON)
   nisv     GNSS-velocity NIS / dof over windows of 10 innovations (all, accepted or not):
@@ -213,7 +214,7 @@ def run_one(job):
     cv_grid = grid[grid >= t_eval]
     cv_err, r['cv_counts'] = _cv_errors(sc, cv_grid)
     r['cv_rmse_m'] = _rms(cv_err)
-    r['ratio_eng_raw'] = r['eng_rmse_m'] / r['raw_rmse_m']
+    r['ratio_eng_raw'] = r['ant_rmse_m'] / r['raw_rmse_m']
     if sc.glitches:
         inside = _windows_mask(et, sc.glitches, GLITCH_TAIL)
         r['glitch_eng_max_m'] = float(eh[inside].max()) if inside.any() else math.nan
@@ -281,7 +282,7 @@ def _fails(row):
     Return the letters of the issue's done-means this row misses ('' none).
 
     A output from 5 s after the first fix to the end in every run (availability >= 0.99);
-    R engine RMSE at most 0.5 x raw; C engine antenna RMSE below the baseline's; N position
+    R engine antenna RMSE at most 0.5 x raw; C the same below the baseline's; N position
     NEES/3 in [0.5, 2]; V (vibration or slip, no glitch) GNSS-velocity NIS/dof in [0.5, 2];
     G (glitch) the engine never more than 5 m off in a glitch window or its aftermath;
     W (glitch) every /diagnostics sample inside the glitch windows WARN or ERROR.
@@ -292,7 +293,7 @@ def _fails(row):
     checks = [('A', row['with_output'] == row['runs']
                and not bad(row['t_first_output_worst_s'], lambda x: x <= 5.0)
                and not bad(row['availability_worst'], lambda x: x >= 0.99)),
-              ('R', not bad(row['eng_rmse_m'], lambda x: x <= 0.5 * row['raw_rmse_m'])),
+              ('R', not bad(row['ant_rmse_m'], lambda x: x <= 0.5 * row['raw_rmse_m'])),
               ('C', not bad(row['ant_rmse_m'], lambda x: x < row['cv_rmse_m'])),
               ('N', not bad(row['nees_pos_per_dim'], lambda x: 0.5 <= x <= 2.0))]
     if 'glitch' in tags:
@@ -314,7 +315,7 @@ def _f(x, fmt):
 def table(rows):
     """Format the one table as text."""
     head = (f'{"scenario":17s} {"out":>5s} {"t1st":>6s} {"avail":>5s} {"eng":>7s} {"raw":>6s} '
-            f'{"cv":>6s} {"ant":>6s} {"e/raw":>6s} {"nees/3":>7s} {"nisv":>6s} {"max":>8s} '
+            f'{"cv":>6s} {"ant":>6s} {"a/raw":>6s} {"nees/3":>7s} {"nisv":>6s} {"max":>8s} '
             f'{"gl.max":>8s} {"gl.cv":>7s} {"warn":>5s} {"fails":6s}')
     lines = [head, '-' * len(head)]
     for name, r in rows.items():
