@@ -25,6 +25,7 @@
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
       mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used
+      time_offset: true  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling
     gnss:
       lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; range [-100, 100]; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
@@ -34,6 +35,8 @@
       time_offset_window: 60.0  # [s] length of the window of GNSS course samples the estimate uses; range [10, 3600]
       time_offset_search: 10.0  # [s] largest offset the estimate searches, either sign; range [0.1, 100]
       time_offset_apply_sigma: 0.05  # [s] apply the estimate only when its sigma is below this and its change is over 3 sigma; range [0.0001, 10]
+      time_offset_sigma: 0.2  # [s] initial sigma of the time-offset state (the offset left after the coarse course search); range [0.0001, 10]
+      time_offset_random_walk: 0.001  # [s/sqrt(s)] random walk of the time-offset state (a drifting or jittering clock); range [0, 1]
     tight:
       systems: G  # [-] GNSS systems used in tight mode; the first is the clock reference, each other one gets an inter-system-bias state; one of ['G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ']
       elevation_mask_deg: 10.0  # [deg] satellites below are not used; range [0, 60]

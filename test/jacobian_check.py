@@ -9,10 +9,12 @@ LAYOUTS = {
     'full_clock': StateIndex.build(scale_factors=True, lever_arm=True, clock=True, n_isb=1),
     'mount2': StateIndex.build(mounting=2),
     'full_mount3': StateIndex.build(scale_factors=True, lever_arm=True, mounting=3),
+    'full_toff': StateIndex.build(scale_factors=True, lever_arm=True, mounting=2,
+                                  time_offset=True),
 }
 # step per block: small enough for the linearisation, large enough for rounding
 EPS = {'POS': 1e-1, 'VEL': 1e-3, 'ATT': 1e-5, 'BG': 1e-5, 'BA': 1e-3, 'SG': 1e-4, 'SA': 1e-4,
-       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1, 'MOUNT': 1e-5}
+       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1, 'MOUNT': 1e-5, 'TOFF': 1e-3}
 
 
 def block_of(idx, k):

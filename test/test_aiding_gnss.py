@@ -2,6 +2,7 @@
 
 import math
 
+from gnss_ins_fusion.core.aiding import gnss
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla, GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat
@@ -190,3 +191,44 @@ def test_antenna_velocity_is_the_derivative_of_the_antenna_position():
     # central difference over 2 ms: the truth's own interpolation error is ~1e-7 m/s
     assert worst < 2e-6, worst
     assert worst_in > 2.0 * worst
+
+
+# ------------------------------------------------------------------ time-offset state
+@pytest.mark.parametrize('tau', [0.0, 0.25])
+def test_time_offset_jacobians_finite_difference(tau):
+    """H_TOFF = v_ant (+ a tau) for a fix, the acceleration for a velocity; every column."""
+    idx = LAYOUTS['full_toff']
+    nav, raw = _truth(seed=2)
+    nav.f_ib_b = np.array([1.5, -2.0, -9.5])      # accelerating in a turn
+    nav.time_offset = tau
+    lat, lon, h = antenna_lla(nav, nav.lever_arm)
+    fix = GnssPosition(10.0, lat, lon, h, np.eye(3))
+    vel = GnssVelocity(10.0, nav.vel_ned, np.eye(3) * 0.01)
+    H_pos = check_fd(fix, nav, idx, raw, atol=1e-5)
+    H_vel = check_fd(vel, nav, idx, raw, atol=1e-5)
+    acc = gnss.acceleration_ned(nav)
+    # a = C f + g - (2 w_ie + w_en) x v: the Coriolis part is below 2e-3 m/s^2 here
+    np.testing.assert_allclose(acc, nav.mat_nb @ nav.f_ib_b + [0.0, 0.0, 9.81], atol=0.01)
+    np.testing.assert_allclose(H_vel[:, idx.TOFF.start], acc)
+    v_ant = gnss.antenna_velocity(nav, nav.lever_arm)[0]
+    np.testing.assert_allclose(H_pos[:, idx.TOFF.start], v_ant + tau * acc)
+
+
+def test_time_offset_prediction_is_the_state_at_t_plus_tau():
+    """A fix of the antenna tau later is predicted by the state at t with its TOFF tau."""
+    idx = StateIndex.build(time_offset=True)
+    nav, _ = _truth(level=True)
+    nav.lever_arm = np.zeros(3)
+    nav.omega_ib_b = np.zeros(3)
+    nav.f_ib_b = np.array([0.0, 0.0, -earth.gravity(nav.lat, nav.h)])   # steady velocity
+    tau = 0.3
+    r_m, r_n = earth.radii(nav.lat)
+    # the antenna 0.3 s later: moved by v tau (NED)
+    d = nav.vel_ned * tau
+    fix = GnssPosition(10.0, nav.lat + d[0] / (r_m + nav.h),
+                       nav.lon + d[1] / ((r_n + nav.h) * math.cos(nav.lat)), nav.h - d[2],
+                       np.eye(3))
+    z0 = fix.model(nav, idx)[0]
+    np.testing.assert_allclose(np.linalg.norm(z0), np.linalg.norm(d), rtol=1e-3)
+    nav.time_offset = tau
+    np.testing.assert_allclose(fix.model(nav, idx)[0], 0.0, atol=1e-3)

@@ -97,6 +97,8 @@ class EngineConfig:
     time_offset_window: float        # [s]
     time_offset_search: float        # [s]
     time_offset_apply_sigma: float   # [s]
+    time_offset_state: bool          # the TOFF error state (loose coupling)
+    time_offset_sigma: float         # [s] its initial sigma
     zupt_quiet_factor: float
     zupt_accel_std_max: float
     zupt_gyro_std_max: float
@@ -158,6 +160,8 @@ def engine_config(params=None):
         noise=ProcessNoise.from_spec(spec, clock_bias_psd=q_clock[0], clock_drift_psd=q_clock[1],
                                      lever_arm_psd=0.0,
                                      mount_psd=units.arw_to_si(float(p['mount.random_walk']))
+                                     ** 2,
+                                     time_offset_psd=float(p['gnss.time_offset_random_walk'])
                                      ** 2),
         gyro_bias_sigma0=units.deg_per_h_to_si(math.hypot(spec.gyro_bias_turn_on,
                                                           spec.gyro_bias_instability)),
@@ -243,7 +247,10 @@ def _mount_time_settings(p):
         'time_offset_estimate': p['gnss.time_offset_estimate'],
         'time_offset_window': float(p['gnss.time_offset_window']),
         'time_offset_search': float(p['gnss.time_offset_search']),
-        'time_offset_apply_sigma': float(p['gnss.time_offset_apply_sigma'])}
+        'time_offset_apply_sigma': float(p['gnss.time_offset_apply_sigma']),
+        # the time-offset state (loose coupling: the tight model has no TOFF rows)
+        'time_offset_state': bool(p['states.time_offset']) and p['gnss.mode'] != 'tight',
+        'time_offset_sigma': float(p['gnss.time_offset_sigma'])}
 
 
 def monitor_config(params=None):

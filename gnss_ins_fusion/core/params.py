@@ -288,6 +288,16 @@ _ENGINE = [
     ParamSpec('gnss.time_offset_apply_sigma', 0.05, 's',
               'apply the estimate only when its sigma is below this and its change is over '
               '3 sigma', 1e-4, 10),
+    # --- IMU-GNSS time offset as an error state of the filter (issue 15 item 4) ---
+    ParamSpec('states.time_offset', True, 'bool',
+              'estimate the IMU-GNSS time offset left after gnss.time_offset (and the online '
+              'course estimate) as a filter state, observed through the GNSS position '
+              '(H = antenna velocity) and velocity (H = acceleration); loose coupling'),
+    ParamSpec('gnss.time_offset_sigma', 0.2, 's',
+              'initial sigma of the time-offset state (the offset left after the coarse '
+              'course search)', 1e-4, 10),
+    ParamSpec('gnss.time_offset_random_walk', 1e-3, 's/sqrt(s)',
+              'random walk of the time-offset state (a drifting or jittering clock)', 0, 1),
     # start-up and stationary detection (issue 15): thresholds from the data's quiet level
     ParamSpec('zupt.quiet_factor', 3.0, '-',
               'stationary-detector thresholds: this times the smallest windowed std of the '

@@ -20,6 +20,18 @@ Gyro compensation
     compensation is ``omega = (raw - b_g) / (1 + s_g)``, hence
     ``d omega / d(dBG) = -diag(1 / (1 + s_g))`` and ``d omega / d(dSG) = -diag(omega / (1 + s_g))``
     (both exact for that form, -I and -diag(omega) to first order).
+
+Time offset (the ``TOFF`` state, when laid out)
+    A measurement stamped t (on the IMU clock, after the offset in force) holds the antenna
+    at t + tau, tau = ``nav.time_offset`` the offset left.  To first order in tau (second
+    for the position), like a receiver clock state [Li & Mourikis 2014, online temporal
+    calibration]:
+        position  h = r_ant(t) + v_ant tau,   H_TOFF = v_ant (NED) [m/s]  (+ a tau^2 / 2)
+        velocity  h = v_ant(t) + a tau,       H_TOFF = a = C_b^n f^b + g^n - (2 w_ie + w_en) x v
+    with the attitude term tau [(C_b^n f^b) x] in H_ATT (tau^2 / 2 for the position, which
+    also takes tau times the velocity model's H for its v_ant tau term); the
+    antenna's own rotation terms in a (omega^2 l, below 0.1 m/s^2 for a car) and a's
+    dependence on the sensor errors (tau C_b^n in H_BA) are left out.
 """
 
 import math
@@ -121,6 +133,53 @@ def antenna_velocity(nav, lever_arm):
     return np.asarray(nav.vel_ned, dtype=float) + c_wl - cross3(w_ie, c_l), c_l, c_wl, omega, w_ie
 
 
+def antenna_velocity_jacobian(nav, idx, lever):
+    """
+    Return (v_ant (3,), H (3, idx.dim)): `antenna_velocity` and its error-state Jacobian.
+
+    H blocks VEL, ATT, BG, SG (when present), LEVER (when estimated); no time-offset terms.
+    """
+    H = np.zeros((3, idx.dim))
+    H[:, idx.VEL] = np.eye(3)
+    if idx.LEVER is None and not lever.any():
+        # antenna at the IMU: v_ant = v (the common case, and a hot path)
+        return np.array(nav.vel_ned, dtype=float), H
+    v_ant, c_l, c_wl, omega, w_ie = antenna_velocity(nav, lever)
+    c_nb = nav.mat_nb
+    # C_est a = C a + (C a) x phi  ->  [(C (w x l)) x] - [w_ie x][(C l) x]
+    H[:, idx.ATT] = skew(c_wl) - skew(w_ie) @ skew(c_l)
+    # C (w x l) = -C [l x] w  and  d w / d(dBG), d w / d(dSG)
+    d_bg, d_sg = gyro_rate_jacobians(nav)
+    c_lx = c_nb @ skew(lever)
+    H[:, idx.BG] = -c_lx @ d_bg
+    if idx.SG is not None:
+        H[:, idx.SG] = -c_lx @ d_sg
+    if idx.LEVER is not None:
+        # d/dl: C [w x] - [w_ie x] C
+        H[:, idx.LEVER] = c_nb @ skew(omega) - skew(w_ie) @ c_nb
+    return v_ant, H
+
+
+def acceleration_ned(nav):
+    """
+    Return the Earth-referenced acceleration dv/dt in NED [m/s^2] of the navigation equation.
+
+    dv/dt = C_b^n f^b + g^n - (2 omega_ie^n + omega_en^n) x v  [Groves eq. 5.54], with the
+    latest compensated specific force ``nav.f_ib_b``.
+    """
+    vel = np.asarray(nav.vel_ned, dtype=float)
+    w = 2.0 * earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h, vel)
+    return (nav.mat_nb @ np.asarray(nav.f_ib_b, dtype=float)
+            + earth.gravity_ned(nav.lat, nav.h) - cross3(w, vel))
+
+
+def _time_offset_rows(z, H, idx, dz, rate):
+    """Add the time-offset terms (module docstring): z += dz, H_TOFF = ``rate`` = dh/dtau."""
+    z += dz
+    H[:, idx.TOFF.start] = rate
+    return z
+
+
 class GnssPosition(Measurement):
     """
     GNSS antenna position fix (loosely coupled).
@@ -143,7 +202,7 @@ class GnssPosition(Measurement):
     z [m] (NED, predicted minus measured), evaluated with the radii at the estimate:
         z = ((R_M+h)(lat_p - lat_m), (R_N+h) cos(lat)(lon_p - lon_m), -(h_p - h_m))
     H: POS = I, ATT = [(C_b^n l) x], LEVER = C_b^n (when estimated) [Groves Sec. 14.2;
-    Shin, lever-arm model].
+    Shin, lever-arm model]; TOFF = v_ant and VEL += tau I with the time-offset state.
 
     """
 
@@ -198,6 +257,17 @@ class GnssPosition(Measurement):
         H[:, idx.ATT] = skew(c_l)
         if idx.LEVER is not None:
             H[:, idx.LEVER] = c_nb
+        if idx.TOFF is not None:
+            # r(t + tau) = r + v_ant tau + a tau^2 / 2: dh/dtau = v_ant + a tau, and the
+            # v_ant tau term's own Jacobian (tau times the velocity model's)
+            tau = float(nav.time_offset)
+            v_ant, H_v = antenna_velocity_jacobian(nav, idx, lever)
+            acc = acceleration_ned(nav)
+            H += tau * H_v
+            # C_est f = C f + (C f) x phi: d(a tau^2 / 2) / d(phi)
+            H[:, idx.ATT] += (0.5 * tau * tau) * skew(c_nb @ nav.f_ib_b)
+            z = _time_offset_rows(z, H, idx, (v_ant + 0.5 * tau * acc) * tau,
+                                  v_ant + tau * acc)
         return z, H, self.cov_ned.copy()
 
 
@@ -221,7 +291,8 @@ class GnssVelocity(Measurement):
     Predicted antenna velocity, Earth-referenced (`antenna_velocity`, the same model as the
     tightly coupled pseudorange rates):
         v_ant = v + C_b^n (omega_ib^b x l) - omega_ie^n x (C_b^n l)
-    H blocks: VEL, ATT, BG, SG (when present), LEVER (when estimated).  The dependence on
+    H blocks: VEL, ATT, BG, SG (when present), LEVER (when estimated), TOFF = the
+    acceleration (module docstring).  The dependence on
     position through omega_ie(lat) is below 1e-10 (m/s)/m and is left out.
 
     """
@@ -246,26 +317,14 @@ class GnssVelocity(Measurement):
     def model(self, nav, idx):
         """Return (z (3,), H (3, idx.dim), R (3, 3)); see the class notes."""
         lever = select_lever_arm(nav, idx, self.lever_arm)
-        vel = np.asarray(nav.vel_ned, dtype=float)
-        if idx.LEVER is None and not lever.any():
-            # antenna at the IMU: v_ant = v (the common case, and a hot path)
-            H = np.zeros((3, idx.dim))
-            H[:, idx.VEL] = np.eye(3)
-            return vel - self.vel_ned, H, self.cov_ned.copy()
-        v_ant, c_l, c_wl, omega, w_ie = antenna_velocity(nav, lever)
-        c_nb = nav.mat_nb
+        v_ant, H = antenna_velocity_jacobian(nav, idx, lever)
         z = v_ant - self.vel_ned
-        H = np.zeros((3, idx.dim))
-        H[:, idx.VEL] = np.eye(3)
-        # C_est a = C a + (C a) x phi  ->  [(C (w x l)) x] - [w_ie x][(C l) x]
-        H[:, idx.ATT] = skew(c_wl) - skew(w_ie) @ skew(c_l)
-        # C (w x l) = -C [l x] w  and  d w / d(dBG), d w / d(dSG)
-        d_bg, d_sg = gyro_rate_jacobians(nav)
-        c_lx = c_nb @ skew(lever)
-        H[:, idx.BG] = -c_lx @ d_bg
-        if idx.SG is not None:
-            H[:, idx.SG] = -c_lx @ d_sg
-        if idx.LEVER is not None:
-            # d/dl: C [w x] - [w_ie x] C
-            H[:, idx.LEVER] = c_nb @ skew(omega) - skew(w_ie) @ c_nb
+        if idx.TOFF is not None:
+            tau, acc = float(nav.time_offset), acceleration_ned(nav)
+            z = _time_offset_rows(z, H, idx, acc * tau, acc)
+            # C_est f = C f + (C f) x phi: d(a tau) / d(phi); the Coriolis term's d/dv
+            H[:, idx.ATT] += tau * skew(nav.mat_nb @ nav.f_ib_b)
+            w = 2.0 * earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(
+                nav.lat, nav.h, nav.vel_ned)
+            H[:, idx.VEL] -= tau * skew(w)
         return z, H, self.cov_ned.copy()

@@ -60,7 +60,8 @@ class InsEngine:
         self.cfg = config if config is not None else engine_config()
         c = self.cfg
         self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
-                                    clock=c.clock_states, n_isb=c.n_isb, mounting=c.mount_states)
+                                    clock=c.clock_states, n_isb=c.n_isb, mounting=c.mount_states,
+                                    time_offset=c.time_offset_state)
         self.kf = None
         self.counters = collections.Counter()
         self.initializer = Initializer(c, self.idx, self.counters)
@@ -74,7 +75,7 @@ class InsEngine:
         self.timeline = Timeline(c)
         self.constraints = Constraints(c)
         self.health = Health(self)
-        self.mounting, self.time_offset = Mounting(self), TimeOffset(c)
+        self.mounting, self.time_offset = Mounting(self), TimeOffset(c, self)
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
@@ -112,6 +113,8 @@ class InsEngine:
         """Start navigating from a given state and covariance (bypasses the initializer)."""
         prop = self.propagator
         nav, P0 = self.mounting.start(nav, P0)
+        nav, P0 = self.time_offset.start(nav, P0, self.idx,
+                                         None if prop.last is None else prop.last[2])
         self.kf = ErrorStateKalman(P0)
         t = float(nav.t)
         prop.start(Nominal(nav), t)
@@ -130,6 +133,7 @@ class InsEngine:
         self.counters['resets'] += 1
         self.last_event = f'reset: {reason}'
         self.mounting.keep()                    # a vehicle's mounting outlives a reset
+        self.time_offset.keep()                 # and so does the time-offset state
         self.kf = None
         self.initializer = Initializer(self.cfg, self.idx, self.counters)
         self.constraints.reset()

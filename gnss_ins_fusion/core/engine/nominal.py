@@ -3,9 +3,10 @@ The engine's nominal state: what the error state corrects, in named fields of pl
 
 `Nominal` holds the navigation solution as the strapdown step wants it (the PVA tuple laid
 out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`) with the sensor-error estimates, the lever
-arm, the receiver clock and the IMU-to-vehicle mounting (``quat_vb``), and the closed-loop
-correction that removes an estimated error from it.  Plain floats on purpose: numpy scalars
-here would make every strapdown step several times slower.
+arm, the receiver clock, the IMU-to-vehicle mounting (``quat_vb``) and the IMU-GNSS time
+offset (``time_offset``), and the closed-loop correction that removes an estimated error
+from it.  Plain floats on purpose: numpy scalars here would make every strapdown step
+several times slower.
 """
 
 import math
@@ -21,7 +22,7 @@ class Nominal:
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
-                 'quat_vb')
+                 'quat_vb', 'time_offset')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -36,6 +37,7 @@ class Nominal:
         self.clock_known = False
         self.isb = np.array(nav.isb, dtype=float)
         self.quat_vb = tuple(map(float, nav.quat_vb))   # body (IMU) to vehicle frame
+        self.time_offset = float(nav.time_offset)       # IMU-GNSS, left after the applied [s]
         # the latest compensated angular rate [rad/s] and specific force [m/s^2], FRD
         self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
 
@@ -64,7 +66,7 @@ class Nominal:
                         lever_arm=self.lever_arm.copy(), clock_bias=self.clock[0],
                         clock_drift=self.clock[1], isb=self.isb.copy(),
                         omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp),
-                        quat_vb=np.array(self.quat_vb))
+                        quat_vb=np.array(self.quat_vb), time_offset=self.time_offset)
 
     def speed2(self):
         """Squared speed [m^2/s^2]."""
@@ -120,6 +122,8 @@ class Nominal:
             self.isb = self.isb - dx[idx.ISB]
         if idx.MOUNT is not None:
             self.quat_vb = _mount_corrected(self.quat_vb, dx, idx)
+        if idx.TOFF is not None:
+            self.time_offset -= d[idx.TOFF.start]
 
 
 def _mount_corrected(quat_vb, dx, idx):

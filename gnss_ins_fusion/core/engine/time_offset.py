@@ -35,10 +35,23 @@ speed u reads exactly as an offset l_x / u (the configured lever arm is taken ou
 course, see `TimeOffset._cost`).  An offset below 0.1 s is thus only reported by default:
 at 10 m/s it is 1 m along the track, which the filter's velocity gate and robust weights
 absorb, and a wrong application would cost more than it gains.
+
+The filter state (``states.time_offset``, the ``TOFF`` error state, loose coupling)
+    The offset left after the one in force is an error state of the EKF, observed by every
+    GNSS position (H = the antenna velocity) and velocity (H = the acceleration,
+    `gnss_ins_fusion.core.aiding.gnss`): it converges within seconds of speed changes and
+    turns, with an honest sigma.  Its start value is 0 with the sigma
+    ``gnss.time_offset_sigma``; over a reset it keeps its estimate and covariance (as the
+    mounting), except after the coarse search moved the offset in force.  The coarse course
+    search above stays: it is what catches offsets of seconds, beyond the state's linear
+    model.  While navigating with the state it applies only an estimate that disagrees with
+    the state's (by more than 4 sigma of both and twice ``gnss.time_offset_apply_sigma``),
+    and the report is then the state's (source ``filter``).
 """
 
 import math
 
+from gnss_ins_fusion.core.nav import earth
 import numpy as np
 
 STORE_RATE = 50.0          # [Hz] IMU heading samples kept
@@ -63,7 +76,10 @@ def _wrap(a):
 class TimeOffset:
     """The offset in force and its online estimate (see the module docstring)."""
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, engine=None):
+        self.engine = engine        # the `InsEngine` whose TOFF state is read, or None
+        self.sigma0 = float(getattr(cfg, 'time_offset_sigma', 0.2))
+        self.carry = None           # (TOFF estimate [s], variance [s^2]) over a reset
         self.applied = float(cfg.time_offset)
         # an antenna lever arm being estimated reads as an offset l_x / u: only reported
         self.mode = ('report' if cfg.lever_arm_states and cfg.time_offset_estimate == 'apply'
@@ -232,9 +248,10 @@ class TimeOffset:
         previous, self.estimate = self.estimate, (float(tau), sigma, quality, n)
         if (self.mode == 'apply' and self._confident(self.estimate)
                 and previous is not None and self._confident(previous)
-                and abs(previous[0] - tau) < 2.0 * sigma):
+                and abs(previous[0] - tau) < 2.0 * sigma and self._state_disagrees(tau, sigma)):
             self.applied = float(self.applied + tau)
             self.n_applied += 1
+            self.carry = None       # the state starts again from the new offset in force
             self.course = [(t + tau, x, v, k) for t, x, v, k in self.course]
             self.t_solve = self.course[-1][0] + SOLVE_EVERY
             self.estimate = (0.0, sigma, quality, n)
@@ -243,8 +260,81 @@ class TimeOffset:
     def suspected(self):
         """Return True when the estimate finds an offset not yet applied (over 3 sigma, 0.05 s)."""
         e = self.estimate
-        return (self.mode == 'apply' and e is not None
-                and abs(e[0]) > max(3.0 * e[1], 0.05))
+        if self.mode != 'apply' or e is None:
+            return False
+        state = self.state()
+        tau, sigma = (e[0], e[1]) if state is None else (e[0] - state[0],
+                                                         math.hypot(e[1], state[1]))
+        return abs(tau) > max(3.0 * sigma, 0.05)
+
+    # ------------------------------------------------------------------ the filter state
+    def state(self):
+        """Give the TOFF estimate and sigma [s] as a pair while navigating, else None."""
+        eng = self.engine
+        if eng is None or eng.kf is None or eng.idx.TOFF is None:
+            return None
+        k = eng.idx.TOFF.start
+        return (float(eng.propagator.nominal.time_offset),
+                math.sqrt(max(float(eng.kf.P[k, k]), 0.0)))
+
+    def _state_disagrees(self, tau, sigma):
+        """Return True when the coarse estimate ``tau`` is one the TOFF state has not found."""
+        state = self.state()
+        if state is None:
+            return True
+        return abs(tau - state[0]) > max(4.0 * math.hypot(sigma, state[1]),
+                                         2.0 * self.apply_sigma)
+
+    def start(self, nav, P0, idx, f_b=None):
+        """
+        Set the TOFF state for a start: the navigation state and P0 (no TOFF: unchanged).
+
+        The estimate and variance carried over a reset, else 0 and ``gnss.time_offset_sigma``
+        squared.  The start state came from GNSS measurements on the GNSS clock: it is the
+        state at t + tau, x_start = x(t) + xdot tau, so its position and velocity errors
+        are -v dtau and -a dtau for the TOFF error dtau (a: from the specific force ``f_b``,
+        FRD, the latest sample); P0 gets those correlations (without them a start during
+        a steady acceleration, where an offset and a velocity error read the same, holds a
+        wrong offset confidently) and the carried estimate moves the start back to t.
+        A P0 without the TOFF row (the last block) is extended by it; one whose TOFF
+        variance is set already is taken as it is.
+        """
+        if idx.TOFF is None:
+            return nav, P0
+        k = idx.TOFF.start
+        P0 = np.array(P0, dtype=float)
+        if P0.shape[0] == k:
+            big = np.zeros((idx.dim, idx.dim))
+            big[:k, :k] = P0
+            P0 = big
+        if P0[k, k] > 0.0:
+            return nav, P0
+        tau, var = self.carry if self.carry is not None else (0.0, self.sigma0 ** 2)
+        nav = nav.copy()
+        vel = np.asarray(nav.vel_ned, dtype=float)
+        acc = np.zeros(3)
+        if f_b is not None:
+            acc = nav.mat_nb @ (np.asarray(f_b, dtype=float) - nav.accel_bias)
+            acc[2] += earth.gravity(nav.lat, nav.h)
+        if tau:
+            r_m, r_n = earth.radii(nav.lat)
+            d_ned = -(vel + 0.5 * tau * acc) * tau
+            nav.lat += d_ned[0] / (r_m + nav.h)
+            nav.lon += d_ned[1] / ((r_n + nav.h) * math.cos(nav.lat))
+            nav.h -= d_ned[2]
+            nav.vel_ned = vel - acc * tau
+        nav.time_offset = tau
+        # x_err = J dtau, J = (-v, -a, 1) on (POS, VEL, TOFF): P0 += J var J^T
+        j = np.zeros(idx.dim)
+        j[idx.POS], j[idx.VEL], j[k] = -vel, -acc, 1.0
+        P0 += var * np.outer(j, j)
+        return nav, P0
+
+    def keep(self):
+        """Carry the TOFF estimate and its variance over a reset (none: no-op)."""
+        state = self.state()
+        if state is not None:
+            self.carry = (state[0], state[1] ** 2)
 
     def _confident(self, estimate):
         """Return True for an estimate to apply (see the module docstring)."""
@@ -284,9 +374,13 @@ class TimeOffset:
         Return (offset estimate [s], sigma [s], source).
 
         The estimate is the offset in force plus the residual one; source is 'estimated'
-        (an online estimate exists), 'configured' (``gnss.time_offset`` only, sigma NaN) or
-        'applied' (the online estimate moved the offset in force).
+        (an online estimate exists), 'configured' (``gnss.time_offset`` only, sigma NaN),
+        'applied' (the online estimate moved the offset in force) or 'filter' (navigating
+        with the TOFF state: the offset in force plus the state's estimate, its sigma).
         """
+        state = self.state()
+        if state is not None:
+            return self.applied + state[0], state[1], 'applied' if self.n_applied else 'filter'
         if self.estimate is None or not math.isfinite(self.estimate[1]):
             return self.applied, math.nan, 'applied' if self.n_applied else 'configured'
         tau, sigma = self.estimate[0], self.estimate[1]
@@ -298,7 +392,7 @@ class TimeOffset:
         q = None if self.estimate is None else self.estimate[2]
         return {'estimate_s': est, 'sigma_s': None if math.isnan(sigma) else sigma,
                 'source': source, 'in_force_s': self.applied, 'peak_quality': q,
-                'corrections': self.n_applied}
+                'corrections': self.n_applied, 'filter_state': self.state() is not None}
 
     def values(self):
         """Return the report for /diagnostics: strings by key."""

@@ -41,7 +41,8 @@ class ProcessNoise:
     *_bias_sigma, *_scale_sigma: Gauss-Markov steady-state sigmas [rad/s], [m/s^2], [-];
     *_tau: correlation times [s] (inf: random constant);
     lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3];
-    mount_psd [rad^2/s] (random walk of the mounting angles).
+    mount_psd [rad^2/s] (random walk of the mounting angles); time_offset_psd [s^2/s]
+    (random walk of the IMU-GNSS time offset, ``TOFF``: its error dynamics are F = 0).
     """
 
     gyro_psd: float
@@ -57,10 +58,11 @@ class ProcessNoise:
     clock_bias_psd: float
     clock_drift_psd: float
     mount_psd: float
+    time_offset_psd: float = 0.0
 
     @staticmethod
     def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0,
-                  mount_psd=0.0):
+                  mount_psd=0.0, time_offset_psd=0.0):
         """Noise of an `ImuSpec` (datasheet units) converted to SI by `units`."""
         return ProcessNoise(
             gyro_psd=units.arw_to_si(spec.arw) ** 2,
@@ -75,7 +77,8 @@ class ProcessNoise:
             lever_arm_psd=lever_arm_psd,
             clock_bias_psd=clock_bias_psd,
             clock_drift_psd=clock_drift_psd,
-            mount_psd=mount_psd)
+            mount_psd=mount_psd,
+            time_offset_psd=time_offset_psd)
 
 
 def _gm_psd(sigma, tau):
@@ -266,6 +269,8 @@ def noise_rate(idx, noise):
     if idx.MOUNT is not None:
         for k in range(idx.MOUNT.start, idx.MOUNT.stop):
             q[k, k] = noise.mount_psd
+    if idx.TOFF is not None:
+        q[idx.TOFF.start, idx.TOFF.start] = noise.time_offset_psd
     return q
 
 

@@ -16,6 +16,9 @@ Error state, error = estimate - truth [Shin Sec. 2.3]:
     MOUNT  2|3 IMU-to-vehicle mounting error [rad], vehicle frame (option ``mounting``):
               mat_vb_est = (I - [m x]) mat_vb, m = (0, pitch, yaw) with 2 states,
               (roll, pitch, yaw) with 3 (`MOUNT_AXES`)
+    TOFF   1  IMU-GNSS time offset left after the one in force [s] (option ``time_offset``):
+              a GNSS measurement stamped t (on the IMU clock) holds the antenna at
+              t + offset (`gnss_ins_fusion.core.aiding.gnss`), like a receiver clock state
 
 Sensor model for the options: measured = (1 + s) * true + b + noise, per axis.
 
@@ -49,10 +52,12 @@ class StateIndex:
     CLK: slice = None
     ISB: slice = None
     MOUNT: slice = None
+    TOFF: slice = None
     dim: int = 15
 
     @staticmethod
-    def build(scale_factors=False, lever_arm=False, clock=False, n_isb=0, mounting=0):
+    def build(scale_factors=False, lever_arm=False, clock=False, n_isb=0, mounting=0,
+              time_offset=False):
         """Lay out the error state for the chosen options, in the order of the table above."""
         blocks = [('POS', 3), ('VEL', 3), ('ATT', 3), ('BG', 3), ('BA', 3)]
         if scale_factors:
@@ -69,6 +74,8 @@ class StateIndex:
             if mounting not in (2, 3):
                 raise ValueError('mounting states: 2 (pitch, yaw) or 3 (roll, pitch, yaw)')
             blocks.append(('MOUNT', int(mounting)))
+        if time_offset:
+            blocks.append(('TOFF', 1))
         slices = {}
         start = 0
         for name, size in blocks:
@@ -110,7 +117,8 @@ class NavState:
     lat, lon [rad], h [m] above the ellipsoid; vel_ned [m/s]; quat_nb [w, x, y, z] (FRD to
     NED); sensor errors in SI; lever_arm is the GNSS antenna position in the body frame (FRD)
     relative to the IMU [m]; clock bias [m] and drift [m/s]; quat_vb the body (IMU) to
-    vehicle-frame mounting rotation [w, x, y, z] (identity: IMU along the vehicle axes).
+    vehicle-frame mounting rotation [w, x, y, z] (identity: IMU along the vehicle axes);
+    time_offset the IMU-GNSS time offset left after the one in force [s] (``TOFF``).
     omega_ib_b and f_ib_b are the
     latest compensated angular rate [rad/s] and specific force [m/s^2] (for lever-arm and
     constraint models).
@@ -134,6 +142,7 @@ class NavState:
         default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
     omega_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     f_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    time_offset: float = 0.0
 
     @property
     def mat_nb(self):
@@ -182,6 +191,8 @@ def _apply(nav, dx, idx, sign):
         # mat_vb_est = exp(-[m x]) mat_vb_true, as the attitude
         out.quat_vb = quat_normalize(quat_mult(rotvec_to_quat(-sign * mount_vector(dx, idx)),
                                                nav.quat_vb))
+    if idx.TOFF is not None:
+        out.time_offset = nav.time_offset + sign * float(dx[idx.TOFF.start])
     return out
 
 
@@ -222,4 +233,6 @@ def error_between(nav_est, nav_true, idx):
         m = quat_to_mat(nav_est.quat_vb) @ quat_to_mat(nav_true.quat_vb).T
         mv = 0.5 * np.array([m[1, 2] - m[2, 1], m[2, 0] - m[0, 2], m[0, 1] - m[1, 0]])
         dx[idx.MOUNT] = mv[list(idx.mount_axes())]
+    if idx.TOFF is not None:
+        dx[idx.TOFF.start] = nav_est.time_offset - nav_true.time_offset
     return dx
