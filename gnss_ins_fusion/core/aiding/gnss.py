@@ -28,10 +28,14 @@ Time offset (the ``TOFF`` state, when laid out)
     calibration]:
         position  h = r_ant(t) + v_ant tau,   H_TOFF = v_ant (NED) [m/s]  (+ a tau^2 / 2)
         velocity  h = v_ant(t) + a tau,       H_TOFF = a = C_b^n f^b + g^n - (2 w_ie + w_en) x v
-    with the attitude term tau [(C_b^n f^b) x] in H_ATT (tau^2 / 2 for the position, which
-    also takes tau times the velocity model's H for its v_ant tau term); the
-    antenna's own rotation terms in a (omega^2 l, below 0.1 m/s^2 for a car) and a's
-    dependence on the sensor errors (tau C_b^n in H_BA) are left out.
+    The position rows take tau times the velocity model's H for their v_ant tau term.  The
+    engine gives a low-passed (0.2 s) acceleration, ``nav.accel_ned``: one sample's specific
+    force carries the vibration, which the INS velocity integrates too, and that
+    correlation of H with z biased the offset by -0.05 s in simulation.  Without it the
+    models take a from the specific force, with its attitude and velocity terms in H
+    (tau [(C_b^n f^b) x], tau^2 / 2 for the position).  The antenna's own rotation terms in a
+    (omega^2 l, below 0.1 m/s^2 for a car) and a's dependence on the sensor errors are left
+    out.
 """
 
 import math
@@ -164,13 +168,33 @@ def acceleration_ned(nav):
     """
     Return the Earth-referenced acceleration dv/dt in NED [m/s^2] of the navigation equation.
 
-    dv/dt = C_b^n f^b + g^n - (2 omega_ie^n + omega_en^n) x v  [Groves eq. 5.54], with the
-    latest compensated specific force ``nav.f_ib_b``.
+    ``nav.accel_ned`` when set (the engine's low-passed one), else
+    dv/dt = C_b^n f^b + g^n - (2 omega_ie^n + omega_en^n) x v  [Groves eq. 5.54] with the
+    compensated specific force ``nav.f_ib_b``.
     """
+    if nav.accel_ned is not None:
+        return np.asarray(nav.accel_ned, dtype=float)
     vel = np.asarray(nav.vel_ned, dtype=float)
-    w = 2.0 * earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h, vel)
     return (nav.mat_nb @ np.asarray(nav.f_ib_b, dtype=float)
-            + earth.gravity_ned(nav.lat, nav.h) - cross3(w, vel))
+            + earth.gravity_ned(nav.lat, nav.h) - cross3(_coriolis_rate(nav), vel))
+
+
+def _coriolis_rate(nav):
+    """2 omega_ie^n + omega_en^n [rad/s]."""
+    return 2.0 * earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(nav.lat, nav.h,
+                                                                          nav.vel_ned)
+
+
+def _acceleration_jacobian(H, nav, idx, k):
+    """
+    Add k d(a)/dx to H for the acceleration from the specific force (not the low-passed one).
+
+    C_est f = C f + (C f) x phi: d(a)/d(phi) = [(C f) x]; the Coriolis term's d/dv =
+    -[(2 w_ie + w_en) x].
+    """
+    if nav.accel_ned is None and k:
+        H[:, idx.ATT] += k * skew(nav.mat_nb @ nav.f_ib_b)
+        H[:, idx.VEL] -= k * skew(_coriolis_rate(nav))
 
 
 def _time_offset_rows(z, H, idx, dz, rate):
@@ -264,8 +288,7 @@ class GnssPosition(Measurement):
             v_ant, H_v = antenna_velocity_jacobian(nav, idx, lever)
             acc = acceleration_ned(nav)
             H += tau * H_v
-            # C_est f = C f + (C f) x phi: d(a tau^2 / 2) / d(phi)
-            H[:, idx.ATT] += (0.5 * tau * tau) * skew(c_nb @ nav.f_ib_b)
+            _acceleration_jacobian(H, nav, idx, 0.5 * tau * tau)
             z = _time_offset_rows(z, H, idx, (v_ant + 0.5 * tau * acc) * tau,
                                   v_ant + tau * acc)
         return z, H, self.cov_ned.copy()
@@ -322,9 +345,5 @@ class GnssVelocity(Measurement):
         if idx.TOFF is not None:
             tau, acc = float(nav.time_offset), acceleration_ned(nav)
             z = _time_offset_rows(z, H, idx, acc * tau, acc)
-            # C_est f = C f + (C f) x phi: d(a tau) / d(phi); the Coriolis term's d/dv
-            H[:, idx.ATT] += tau * skew(nav.mat_nb @ nav.f_ib_b)
-            w = 2.0 * earth.earth_rate_ned(nav.lat) + earth.transport_rate_ned(
-                nav.lat, nav.h, nav.vel_ned)
-            H[:, idx.VEL] -= tau * skew(w)
+            _acceleration_jacobian(H, nav, idx, tau)
         return z, H, self.cov_ned.copy()

@@ -16,13 +16,15 @@ from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT, PVA_VEL
 import numpy as np
 
+ACCEL_LOWPASS = 0.2     # [s] time constant of the low-passed acceleration (`accel_ned`)
+
 
 class Nominal:
     """The nominal navigation state (see the module docstring)."""
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
-                 'quat_vb', 'time_offset')
+                 'quat_vb', 'time_offset', 'vel_lp')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -38,6 +40,9 @@ class Nominal:
         self.isb = np.array(nav.isb, dtype=float)
         self.quat_vb = tuple(map(float, nav.quat_vb))   # body (IMU) to vehicle frame
         self.time_offset = float(nav.time_offset)       # IMU-GNSS, left after the applied [s]
+        # the velocity low-passed over ACCEL_LOWPASS: (v - vel_lp) / ACCEL_LOWPASS is the
+        # low-passed acceleration (`accel_ned`)
+        self.vel_lp = self.vel_prev
         # the latest compensated angular rate [rad/s] and specific force [m/s^2], FRD
         self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
 
@@ -66,7 +71,27 @@ class Nominal:
                         lever_arm=self.lever_arm.copy(), clock_bias=self.clock[0],
                         clock_drift=self.clock[1], isb=self.isb.copy(),
                         omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp),
-                        quat_vb=np.array(self.quat_vb), time_offset=self.time_offset)
+                        quat_vb=np.array(self.quat_vb), time_offset=self.time_offset,
+                        accel_ned=self.accel_ned())
+
+    def accel_ned(self):
+        """
+        Return the acceleration dv/dt in NED [m/s^2], low-passed over `ACCEL_LOWPASS`.
+
+        For v_lp' = (v - v_lp) / T: v - v_lp = T v_lp', the first-order low-pass of dv/dt
+        (the time-offset rows' H, `gnss_ins_fusion.core.aiding.gnss`: a single sample's
+        specific force carries the vibration, which the INS velocity integrates too).
+        """
+        v, lp = self.pva[PVA_VEL], self.vel_lp
+        k = 1.0 / ACCEL_LOWPASS
+        return np.array(((v[0] - lp[0]) * k, (v[1] - lp[1]) * k, (v[2] - lp[2]) * k))
+
+    def lowpass_velocity(self, dt):
+        """Move the low-passed velocity by one step of ``dt`` [s] (per IMU sample)."""
+        v, lp = self.pva[PVA_VEL], self.vel_lp
+        a = dt / (ACCEL_LOWPASS + dt)
+        self.vel_lp = (lp[0] + a * (v[0] - lp[0]), lp[1] + a * (v[1] - lp[1]),
+                       lp[2] + a * (v[2] - lp[2]))
 
     def speed2(self):
         """Squared speed [m^2/s^2]."""
@@ -105,6 +130,8 @@ class Nominal:
                     q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
         vp = self.vel_prev
         self.vel_prev = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
+        vp = self.vel_lp
+        self.vel_lp = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
 
         def sub(x, sl):
             k = sl.start

@@ -118,7 +118,9 @@ class NavState:
     NED); sensor errors in SI; lever_arm is the GNSS antenna position in the body frame (FRD)
     relative to the IMU [m]; clock bias [m] and drift [m/s]; quat_vb the body (IMU) to
     vehicle-frame mounting rotation [w, x, y, z] (identity: IMU along the vehicle axes);
-    time_offset the IMU-GNSS time offset left after the one in force [s] (``TOFF``).
+    time_offset the IMU-GNSS time offset left after the one in force [s] (``TOFF``);
+    accel_ned the engine's low-passed acceleration dv/dt in NED [m/s^2], or None (then the
+    models take C_b^n f_ib_b + g - Coriolis).
     omega_ib_b and f_ib_b are the
     latest compensated angular rate [rad/s] and specific force [m/s^2] (for lever-arm and
     constraint models).
@@ -143,6 +145,7 @@ class NavState:
     omega_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     f_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     time_offset: float = 0.0
+    accel_ned: np.ndarray = None
 
     @property
     def mat_nb(self):
