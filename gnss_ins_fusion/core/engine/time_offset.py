@@ -279,25 +279,21 @@ class TimeOffset:
 
     def _state_disagrees(self, tau, sigma):
         """Return True when the coarse estimate ``tau`` is one the TOFF state has not found."""
-        state = self.state()
-        if state is None:
-            return True
-        return abs(tau - state[0]) > max(4.0 * math.hypot(sigma, state[1]),
-                                         2.0 * self.apply_sigma)
+        st = self.state()
+        return st is None or abs(tau - st[0]) > max(4.0 * math.hypot(sigma, st[1]),
+                                                    2.0 * self.apply_sigma)
 
     def start(self, nav, P0, idx, f_b=None):
         """
         Set the TOFF state for a start: the navigation state and P0 (no TOFF: unchanged).
 
         The estimate and variance carried over a reset, else 0 and ``gnss.time_offset_sigma``
-        squared.  The start state came from GNSS measurements on the GNSS clock: it is the
-        state at t + tau, x_start = x(t) + xdot tau, so its position and velocity errors
-        are -v dtau and -a dtau for the TOFF error dtau (a: from the specific force ``f_b``,
-        FRD, the latest sample); P0 gets those correlations (without them a start during
-        a steady acceleration, where an offset and a velocity error read the same, holds a
-        wrong offset confidently) and the carried estimate moves the start back to t.
-        A P0 without the TOFF row (the last block) is extended by it; one whose TOFF
-        variance is set already is taken as it is.
+        squared.  A start from GNSS on its clock is the state at t + tau: its position and
+        velocity errors are -v dtau and -a dtau (a from the latest specific force ``f_b``,
+        FRD), which P0 gets (without them a start in a steady acceleration, where an offset
+        and a velocity error read the same, holds a wrong offset confidently); a carried
+        estimate moves the start back to t.  A P0 without the TOFF row (the last block) is
+        extended; one with its TOFF variance set is taken as it is.
         """
         if idx.TOFF is None:
             return nav, P0
