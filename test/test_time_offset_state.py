@@ -135,3 +135,19 @@ def test_without_the_state_the_offset_stays_an_error(drive):
     assert eng.idx.TOFF is None and len(log) == 0
     assert eng.time_offset.report()[2] == 'configured'
     assert rmse > 3.0 * with_state
+
+
+def test_carried_over_a_reset_but_not_over_a_correction(drive):
+    eng, log, _ = _run(drive, 0.3)
+    tau, sigma = eng.time_offset.state()
+    eng.reset('test')
+    assert eng.time_offset.carry == (tau, sigma ** 2)
+    idx = eng.idx
+    nav, P = eng.time_offset.start(_nav(), np.eye(idx.dim - 1), idx)
+    assert nav.time_offset == tau and P[idx.TOFF, idx.TOFF] == pytest.approx(sigma ** 2)
+    # a correction of the offset in force restarts the state from the start sigma
+    tof = TimeOffset(engine_config({}))
+    tof.carry = False                 # what `solve` leaves when it applies an estimate
+    tof.keep()
+    nav, P = tof.start(_nav(), np.eye(idx.dim - 1), idx)
+    assert nav.time_offset == 0.0 and P[idx.TOFF, idx.TOFF] == pytest.approx(0.2 ** 2)

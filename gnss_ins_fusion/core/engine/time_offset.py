@@ -37,16 +37,13 @@ at 10 m/s it is 1 m along the track, which the filter's velocity gate and robust
 absorb, and a wrong application would cost more than it gains.
 
 The filter state (``states.time_offset``, the ``TOFF`` error state, loose coupling)
-    The offset left after the one in force is an error state of the EKF, observed by every
-    GNSS position (H = the antenna velocity) and velocity (H = the acceleration,
-    `gnss_ins_fusion.core.aiding.gnss`): it converges within seconds of speed changes and
-    turns, with an honest sigma.  Its start value is 0 with the sigma
-    ``gnss.time_offset_sigma``; over a reset it keeps its estimate and covariance (as the
-    mounting), except after the coarse search moved the offset in force.  The coarse course
-    search above stays: it is what catches offsets of seconds, beyond the state's linear
-    model.  While navigating with the state it applies only an estimate that disagrees with
-    the state's (by more than 4 sigma of both and twice ``gnss.time_offset_apply_sigma``),
-    and the report is then the state's (source ``filter``).
+    The offset left after the one in force is an EKF error state observed by every GNSS
+    position (H = the antenna velocity) and velocity (H = the acceleration, `core.aiding.gnss`):
+    it converges within seconds of speed changes and turns, with an honest sigma; it starts
+    at 0 with ``gnss.time_offset_sigma`` and is carried over a reset (not a correction's).
+    The coarse search stays (it catches offsets of seconds, beyond the state's linear model);
+    with the state it applies only what disagrees with it (by 4 sigma of both and twice
+    ``gnss.time_offset_apply_sigma``), and the report is the state's (source ``filter``).
 """
 
 import math
@@ -79,7 +76,7 @@ class TimeOffset:
     def __init__(self, cfg, engine=None):
         self.engine = engine        # the `InsEngine` whose TOFF state is read, or None
         self.sigma0 = float(getattr(cfg, 'time_offset_sigma', 0.2))
-        self.carry = None           # (TOFF estimate [s], variance [s^2]) over a reset
+        self.carry = None           # (TOFF [s], variance [s^2]) over a reset; False: restart
         self.applied = float(cfg.time_offset)
         # an antenna lever arm being estimated reads as an offset l_x / u: only reported
         self.mode = ('report' if cfg.lever_arm_states and cfg.time_offset_estimate == 'apply'
@@ -251,7 +248,7 @@ class TimeOffset:
                 and abs(previous[0] - tau) < 2.0 * sigma and self._state_disagrees(tau, sigma)):
             self.applied = float(self.applied + tau)
             self.n_applied += 1
-            self.carry = None       # the state starts again from the new offset in force
+            self.carry = False      # the state starts again from the new offset in force
             self.course = [(t + tau, x, v, k) for t, x, v, k in self.course]
             self.t_solve = self.course[-1][0] + SOLVE_EVERY
             self.estimate = (0.0, sigma, quality, n)
@@ -305,7 +302,8 @@ class TimeOffset:
             P0 = big
         if P0[k, k] > 0.0:
             return nav, P0
-        tau, var = self.carry if self.carry is not None else (0.0, self.sigma0 ** 2)
+        tau, var = self.carry if self.carry else (0.0, self.sigma0 ** 2)
+        self.carry = None
         nav = nav.copy()
         vel = np.asarray(nav.vel_ned, dtype=float)
         acc = np.zeros(3)
@@ -327,9 +325,11 @@ class TimeOffset:
         return nav, P0
 
     def keep(self):
-        """Carry the TOFF estimate and its variance over a reset (none: no-op)."""
+        """Carry the TOFF estimate and variance over a reset (not over a correction's)."""
         state = self.state()
-        if state is not None:
+        if self.carry is False:
+            self.carry = None
+        elif state is not None:
             self.carry = (state[0], state[1] ** 2)
 
     def _confident(self, estimate):
