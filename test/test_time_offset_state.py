@@ -32,6 +32,7 @@ def test_layout_toff_is_the_last_block():
     # on by default in loose coupling; the tight model has no TOFF rows
     assert InsEngine(engine_config({})).idx.TOFF is not None
     assert InsEngine(engine_config({'gnss.mode': 'tight'})).idx.TOFF is None
+    assert InsEngine(engine_config({'states.lever_arm': True})).idx.TOFF is None
 
 
 def test_toff_error_convention_and_injection():

@@ -248,8 +248,10 @@ def _mount_time_settings(p):
         'time_offset_window': float(p['gnss.time_offset_window']),
         'time_offset_search': float(p['gnss.time_offset_search']),
         'time_offset_apply_sigma': float(p['gnss.time_offset_apply_sigma']),
-        # the time-offset state (loose coupling: the tight model has no TOFF rows)
-        'time_offset_state': bool(p['states.time_offset']) and p['gnss.mode'] != 'tight',
+        # the time-offset state (loose coupling: the tight model has no TOFF rows; not with
+        # the lever-arm states: at a steady speed u an arm l_x reads as an offset l_x / u)
+        'time_offset_state': (bool(p['states.time_offset']) and p['gnss.mode'] != 'tight'
+                              and not p['states.lever_arm']),
         'time_offset_sigma': float(p['gnss.time_offset_sigma'])}
 
 

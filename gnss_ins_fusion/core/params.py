@@ -292,7 +292,8 @@ _ENGINE = [
     ParamSpec('states.time_offset', True, 'bool',
               'estimate the IMU-GNSS time offset left after gnss.time_offset (and the online '
               'course estimate) as a filter state, observed through the GNSS position '
-              '(H = antenna velocity) and velocity (H = acceleration); loose coupling'),
+              '(H = antenna velocity) and velocity (H = acceleration); loose coupling, '
+              'not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)'),
     ParamSpec('gnss.time_offset_sigma', 0.2, 's',
               'initial sigma of the time-offset state (the offset left after the coarse '
               'course search)', 1e-4, 10),
