@@ -25,7 +25,7 @@
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
       mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used
-      time_offset: true  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling, not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)
+      time_offset: false  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling, not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)
     gnss:
       lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; range [-100, 100]; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]

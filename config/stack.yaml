@@ -71,7 +71,7 @@ fusion_node:
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
       mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used
-      time_offset: true  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling, not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)
+      time_offset: false  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling, not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)
     clock:
       h0: 2.0e-19  # [-] receiver oscillator Allan coefficient h_0 (white frequency noise; TCXO 2e-19); range [0, 1e-15]
       h_2: 2.0e-20  # [-] receiver oscillator Allan coefficient h_-2 (random-walk frequency; TCXO 2e-20); range [0, 1e-15]

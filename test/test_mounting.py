@@ -113,7 +113,7 @@ def test_start_and_injection_with_mount_states():
     """P0 without MOUNT is extended; the float injection equals `state.correct`."""
     eng = InsEngine(engine_config({'nhc.enable': True, 'mount.estimate_roll': True,
                                    'mount.rpy_deg': [1.0, -2.0, 3.0],
-                                   'init.heading_deg': 10.0, 'states.time_offset': False}))
+                                   'init.heading_deg': 10.0}))
     nav = NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([10.0, -3.0, 0.2]),
                    quat_nb=euler_to_quat(0.05, -0.1, 2.0))
     eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])

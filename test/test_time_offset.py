@@ -1,4 +1,4 @@
-"""IMU-GNSS time offset: the configured correction (its sign), the coarse search, the state."""
+"""IMU-GNSS time offset: the configured correction (its sign) and the online estimate."""
 
 import math
 
@@ -65,38 +65,30 @@ def test_configured_offset_restores_the_accuracy(drive):
     eng, base = run(drive, 0.0)
     assert eng.time_offset.n_applied == 0
     _, right = run(drive, 0.3, {'gnss.time_offset': 0.3, 'gnss.time_offset_estimate': 'off'})
-    _, none = run(drive, 0.3, {'gnss.time_offset_estimate': 'off', 'states.time_offset': False})
-    _, state = run(drive, 0.3, {'gnss.time_offset_estimate': 'off'})
+    _, none = run(drive, 0.3, {'gnss.time_offset_estimate': 'off'})
     # measured: 0.414 m, the same to the last digit with the right sign; 0.3 s left: ~5 m
-    # without the time-offset state, 0.433 m with it (and no coarse search)
     assert right == pytest.approx(base, rel=1e-6)
     assert none > 3.0 * base
-    assert state < 1.15 * base
 
 
-@pytest.mark.parametrize('offset, source, resets', [(0.3, 'filter', 0), (4.6, 'applied', 1)])
-def test_online_estimate_finds_and_applies_the_offset(drive, offset, source, resets):
-    """
-    IMU clock ahead of the GNSS clock by 0.3 s and 4.6 s (the real rover's), 1 Hz GNSS.
-
-    0.3 s: the time-offset state finds it, the coarse search has nothing left to apply;
-    4.6 s: the coarse search applies it, with one restart, and the state takes the rest.
-    """
+@pytest.mark.parametrize('offset', [0.3, 4.6])
+def test_online_estimate_finds_and_applies_the_offset(drive, offset):
+    """IMU clock ahead of the GNSS clock by 0.3 s and 4.6 s (the real rover's), 1 Hz GNSS."""
     _, base = run(drive, 0.0)
     eng, rmse = run(drive, offset)
-    est, sigma, src = eng.time_offset.report()
+    est, sigma, source = eng.time_offset.report()
     # measured: 0.303 and 4.607 s, sigma 0.03 s; RMSE 0.469 and 0.461 m against 0.414 m
-    assert src == source
+    assert source == 'applied'
     assert abs(est - offset) < 0.1              # a tenth of the GNSS interval
     assert abs(est - offset) < 4.0 * sigma + 0.02
     assert rmse < 1.25 * base
-    assert eng.counters['resets'] == resets     # the one restart after a correction
+    assert eng.counters['resets'] == 1          # the one restart after the correction
 
 
 def test_no_offset_is_not_applied(drive):
     eng, _ = run(drive, 0.0)
     est, sigma, source = eng.time_offset.report()
-    assert source == 'filter' and eng.time_offset.n_applied == 0
+    assert source == 'estimated' and eng.time_offset.n_applied == 0
     assert abs(est) < 0.05 and sigma < 0.05
     assert eng.counters['resets'] == 0
 

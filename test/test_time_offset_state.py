@@ -29,10 +29,13 @@ def test_layout_toff_is_the_last_block():
     idx = StateIndex.build(scale_factors=True, lever_arm=True, mounting=2, time_offset=True)
     assert idx.MOUNT == slice(24, 26) and idx.TOFF == slice(26, 27) and idx.dim == 27
     assert StateIndex.build().TOFF is None
-    # on by default in loose coupling; the tight model has no TOFF rows
-    assert InsEngine(engine_config({})).idx.TOFF is not None
-    assert InsEngine(engine_config({'gnss.mode': 'tight'})).idx.TOFF is None
-    assert InsEngine(engine_config({'states.lever_arm': True})).idx.TOFF is None
+    # off by default; loose coupling only (the tight model has no TOFF rows), and not with
+    # the lever-arm states
+    on = {'states.time_offset': True}
+    assert InsEngine(engine_config({})).idx.TOFF is None
+    assert InsEngine(engine_config(on)).idx.TOFF is not None
+    assert InsEngine(engine_config({**on, 'gnss.mode': 'tight'})).idx.TOFF is None
+    assert InsEngine(engine_config({**on, 'states.lever_arm': True})).idx.TOFF is None
 
 
 def test_toff_error_convention_and_injection():
@@ -94,7 +97,7 @@ def _run(drive, offset, params=None):
     meas = gnss_measurements(gnss)
     for _, m in meas:
         m.time -= offset
-    eng = InsEngine(engine_config(dict({'imu.grade': 'industrial',
+    eng = InsEngine(engine_config(dict({'imu.grade': 'industrial', 'states.time_offset': True,
                                         'gnss.time_offset_estimate': 'off'}, **(params or {}))))
     log = []
 
@@ -152,3 +155,14 @@ def test_carried_over_a_reset_but_not_over_a_correction(drive):
     tof.keep()
     nav, P = tof.start(_nav(), np.eye(idx.dim - 1), idx)
     assert nav.time_offset == 0.0 and P[idx.TOFF, idx.TOFF] == pytest.approx(0.2 ** 2)
+
+
+def test_seconds_are_the_coarse_search_s_then_the_state_s(drive):
+    """4.6 s: the coarse search applies it (one restart), the state takes what is left."""
+    eng, log, _ = _run(drive, 4.6, {'gnss.time_offset_estimate': 'apply'})
+    est, sigma, source = eng.time_offset.report()
+    assert source == 'applied' and eng.time_offset.n_applied == 1
+    assert eng.counters['resets'] == 1
+    assert abs(est - 4.6) < max(3.0 * sigma, 0.01) and sigma < 0.05
+    # the state restarted from 0 after the correction, not from the state before it
+    assert abs(log[-1, 1]) < 0.1

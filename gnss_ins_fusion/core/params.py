@@ -289,7 +289,7 @@ _ENGINE = [
               'apply the estimate only when its sigma is below this and its change is over '
               '3 sigma', 1e-4, 10),
     # --- IMU-GNSS time offset as an error state of the filter (issue 15 item 4) ---
-    ParamSpec('states.time_offset', True, 'bool',
+    ParamSpec('states.time_offset', False, 'bool',
               'estimate the IMU-GNSS time offset left after gnss.time_offset (and the online '
               'course estimate) as a filter state, observed through the GNSS position '
               '(H = antenna velocity) and velocity (H = acceleration); loose coupling, '

@@ -107,7 +107,8 @@ class Propagator:
         new = strapdown.step(pva, nom.vel_prev, dth_p, dv_p, dth, dv, dt)
         nom.vel_prev = pva[PVA_VEL]
         nom.pva = new
-        nom.lowpass_velocity(dt)          # the time-offset rows' acceleration (`nominal`)
+        if self.idx.TOFF is not None:
+            nom.lowpass_velocity(dt)      # the time-offset rows' acceleration (`nominal`)
         self.dth_prev, self.dv_prev, self.dt_prev = dth, dv, dt
         self.t = t
         inv = 1.0 / dt

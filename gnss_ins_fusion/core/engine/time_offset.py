@@ -36,7 +36,7 @@ course, see `TimeOffset._cost`).  An offset below 0.1 s is thus only reported by
 at 10 m/s it is 1 m along the track, which the filter's velocity gate and robust weights
 absorb, and a wrong application would cost more than it gains.
 
-The filter state (``states.time_offset``, the ``TOFF`` error state, loose coupling)
+The filter state (``states.time_offset``, off by default: the ``TOFF`` error state)
     The offset left after the one in force is an EKF error state observed by every GNSS
     position (H = the antenna velocity) and velocity (H = the acceleration, `core.aiding.gnss`):
     it converges within seconds of speed changes and turns, with an honest sigma; it starts
