@@ -193,18 +193,20 @@ def degrade(truth, seed=1):
     """
     Make 1 Hz single-point-quality fixes and velocities from the truth (module docstring).
 
-    Returns {t, lat, lon, h, cov_enu (3x3), vel_enu (N, 3), vel_cov_enu (3x3)}.
+    Returns {t, lat, lon, h, cov_enu (3x3), vel_enu (N, 3), vel_cov_enu (3x3), white_enu,
+    gm_enu (N, 3): the two parts of the position noise [m]}.
     """
     rng = np.random.default_rng(seed)
     t = truth['t']
     keep = np.abs(t - np.round(t)) < 0.01        # the epochs on whole seconds
     idx = np.flatnonzero(keep)
     n = idx.size
-    noise = np.empty((n, 3))                     # E, N, U [m]
+    white, gm = np.empty((n, 3)), np.empty((n, 3))   # E, N, U [m]
     for k in range(3):
         scale = FIX_VERT if k == 2 else 1.0
-        noise[:, k] = scale * (FIX_WHITE * rng.standard_normal(n)
-                               + rc.gauss_markov(rng, n, 1.0, FIX_GM, FIX_TAU))
+        white[:, k] = scale * FIX_WHITE * rng.standard_normal(n)
+        gm[:, k] = scale * rc.gauss_markov(rng, n, 1.0, FIX_GM, FIX_TAU)
+    noise = white + gm
     lat0 = math.radians(float(truth['lat'][0]))
     r_m, r_n = rc.earth.radii(lat0)
     var_h = FIX_WHITE ** 2 + FIX_GM ** 2
@@ -216,7 +218,7 @@ def degrade(truth, seed=1):
         'h': truth['h'][idx] + noise[:, 2],
         'cov_enu': np.diag([var_h, var_h, var_h * FIX_VERT ** 2]),
         'vel_enu': truth['vel_enu'][idx] + rng.standard_normal((n, 3)) * vs,
-        'vel_cov_enu': np.diag(vs ** 2)}
+        'vel_cov_enu': np.diag(vs ** 2), 'white_enu': white, 'gm_enu': gm}
 
 
 def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_start=None, t_end=None,
@@ -363,8 +365,24 @@ def main(argv=None):
         report['gap_run'] = run_case(imu, truth, fixes, params, base, 'car_gap', gaps=(GAP,),
                                      nis=False)
         report['no_outage'] = run_case(imu, truth, fixes, params, base, 'car_gnss', nis=False)
+    used = ~rc.inside_windows(fixes['t'] - truth['t'][0], OUTAGES)
+    report['bounds'] = b = rc.noise_bounds(truth, fixes, used)
     d = report['drive']
     print(f'mount {a.mount}: {json.dumps(params)}')
+    print('what the fixes allow (horizontal RMSE with GNSS, at the fixes, outages excluded):')
+    for key, what in (('fixes_m', 'degraded fixes'), ('white_part_m', 'their 2 m white part'),
+                      ('gm_part_m', 'their 1 m 60 s Gauss-Markov part alone'),
+                      ('perfect_motion_m', 'ideal causal filter, motion known exactly'),
+                      ('gnss_velocity_m', 'ideal causal filter, motion from the GNSS velocity'),
+                      ('cv_baseline_m', 'constant-velocity baseline (no IMU)')):
+        print(f'  {what:52s} {b[key]:5.2f} m  ({b[key] / b["fixes_m"]:.2f}x)')
+    # the same over other noise draws: seed 1 is the hardest of 1..10 (its GM part 0.50x)
+    seeds = [rc.noise_bounds(truth, f, ~rc.inside_windows(f['t'] - truth['t'][0], OUTAGES))
+             for f in (degrade(truth, s) for s in range(1, 11))]
+    report['bounds_seeds_1_10_mean_x'] = m = {
+        k: float(np.mean([x[k] / x['fixes_m'] for x in seeds])) for k in b}
+    print('  seeds 1-10, mean ratio to the fixes: ' + ', '.join(
+        f'{k[:-2]} {v:.2f}' for k, v in m.items() if k != 'fixes_m'))
     print(f"drive: fused {d['fused_rmse_m']:.2f} m vs fixes {d['fixes_rmse_m']:.2f} m "
           f"(ratio {d['ratio']:.2f}, target <= 0.5), first output {d['first_output_s']:.1f} s")
     for o in d['outages']:

@@ -17,6 +17,7 @@ import os
 import pathlib
 
 from _common import ROOT
+from gnss_ins_fusion.analysis.cv_baseline import run_cv, to_local
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav import earth
@@ -221,6 +222,80 @@ def score_gap(sol, truth, gap):
             'output_until_s': float(t[-1] - t_ref) if t.size else math.nan,
             'truth_until_s': float(last_truth - t_ref),
             'rmse_after_gap_m': rms(err[after])}
+
+
+def causal_average(t, z, var_z, vel=None, var_v=0.0):
+    """
+    Filter one axis of fix errors causally: the ideal filter of a known motion.
+
+    ``z`` (N,) are the fixes minus the truth [m] at ``t`` [s], variance ``var_z`` each.  The
+    filter knows the motion up to the integral of ``vel`` (N,), the errors of a velocity
+    [m/s] of variance ``var_v`` (None: the motion exactly, a perfect INS): it is the scalar
+    Kalman filter x_k = x_k-1 + vel dt (process variance var_v dt^2), z_k = x_k + noise,
+    treating the fixes' noise as white as their marginal covariance says.  Returns its
+    estimates (N,) after each fix, i.e. the errors of the filtered position [m].
+    """
+    x, p = float(z[0]), float(var_z)
+    out = np.empty(len(z))
+    out[0] = x
+    for k in range(1, len(z)):
+        dt = t[k] - t[k - 1]
+        if vel is not None:
+            x += 0.5 * (vel[k] + vel[k - 1]) * dt
+            p += var_v * dt * dt
+        gain = p / (p + var_z)
+        x += gain * (z[k] - x)
+        p *= 1.0 - gain
+        out[k] = x
+    return out
+
+
+def noise_bounds(truth, fixes, used):
+    """
+    Return what the degraded fixes allow: RMSE of their parts and of causal filters.
+
+    ``fixes`` from a ``degrade`` with ``white_enu``, ``gm_enu`` (E, N, U noise [m]) and
+    ``vel_enu`` (the velocity given to the engine); ``used`` (N,) the fixes scored (outside
+    outages).  Rows [m]: the fixes, their white part, their correlated (Gauss-Markov) part;
+    ``perfect_motion``: the ideal causal filter that knows the motion exactly (a perfect
+    INS: what is left is the mean of the fixes' errors so far, the correlated part
+    dominating); ``gnss_velocity``: the same filter knowing the motion only as the integral
+    of the degraded GNSS velocity; ``cv_baseline``: `analysis.cv_baseline` (constant
+    velocity, no IMU) on the same fixes and velocities.  The first three are fixes' errors;
+    the filters are scored at the fixes' epochs.
+    """
+    white, gm = fixes['white_enu'], fixes['gm_enu']
+    noise = white + gm
+    var = float(fixes['cov_enu'][0, 0])
+    k = np.searchsorted(truth['t'], fixes['t'])
+    k = np.clip(k, 0, len(truth['t']) - 1)
+    dv = fixes['vel_enu'] - truth['vel_enu'][k]            # the velocity's own errors
+    var_v = float(fixes['vel_cov_enu'][0, 0])
+    t = fixes['t']
+
+    def h_rms(e):
+        return rms(np.hypot(e[used, 0], e[used, 1]))
+
+    ideal = np.column_stack([causal_average(t, noise[:, a], var) for a in (0, 1)])
+    vel = np.column_stack([causal_average(t, noise[:, a], var, dv[:, a], var_v)
+                           for a in (0, 1)])
+    origin = tuple(math.radians(float(x)) for x in (truth['lat'][0], truth['lon'][0])) + (
+        float(truth['h'][0]),)
+    p = to_local(np.radians(fixes['lat']), np.radians(fixes['lon']), fixes['h'], origin)
+    enu_to_ned = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    cov = enu_to_ned @ fixes['cov_enu'] @ enu_to_ned
+    vcov = enu_to_ned @ fixes['vel_cov_enu'] @ enu_to_ned
+    v = fixes['vel_enu'] @ enu_to_ned
+    stamps = np.flatnonzero(used)
+    pos, _, valid, _ = run_cv([(t[j], p[j], cov) for j in stamps],
+                              [(t[j], v[j], vcov) for j in stamps], t)
+    ref = to_local(np.radians(truth['lat'][k]), np.radians(truth['lon'][k]), truth['h'][k],
+                   origin)
+    cv = np.column_stack([pos[:, 1] - ref[:, 1], pos[:, 0] - ref[:, 0]])
+    cv[~valid] = np.nan
+    return {'fixes_m': h_rms(noise), 'white_part_m': h_rms(white), 'gm_part_m': h_rms(gm),
+            'perfect_motion_m': h_rms(ideal), 'gnss_velocity_m': h_rms(vel),
+            'cv_baseline_m': h_rms(cv)}
 
 
 def rms(x):
