@@ -40,6 +40,7 @@ from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
 from gnss_ins_fusion.core.engine.mounting import Mounting
 from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.engine.propagator import Propagator
+from gnss_ins_fusion.core.engine.rest_noise import RestNoise
 from gnss_ins_fusion.core.engine.startup import Startup
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields, save_fields,
@@ -51,6 +52,7 @@ from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.init.initializer import Initializer
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import StateIndex
+from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 
 
 class InsEngine:
@@ -70,6 +72,7 @@ class InsEngine:
         self.last_integrity = None            # MonitorResult of the last raw epoch
         self.on_integrity = None              # callback (time, MonitorResult) per raw epoch
         self.propagator = Propagator(c, self.idx)
+        self.rest_noise = RestNoise()         # the IMU's noise as mounted (`rest_noise`)
         self.imu_guard = ImuGuard(self)
         self.timeline = Timeline(c)
         self.constraints = Constraints(c)
@@ -176,6 +179,14 @@ class InsEngine:
             guard.check_saturation(t, w, f)
         if not self.timeline.replaying:
             self.counters['imu'] += 1
+            if self.rest_noise.add(t, w, f, self._slow):
+                prop.set_white_psd(*self.rest_noise.psd())   # (`rest_noise`)
+                self.rest_noise.changes.append((t, prop.white_psd))
+        elif self.rest_noise.changes and self.rest_noise.changes[-1][0] >= t:
+            # a replay of the history: the densities change at the same sample again
+            for t_change, psd in self.rest_noise.changes:
+                if t_change == t:
+                    prop.set_white_psd(*psd)
             self.time_offset.add_imu(t, w, f, prop.nominal.pva if self.kf else None)
         # the stationary verdict is taken once, on arrival, and logged for replays
         if _stationary is None:
@@ -193,6 +204,14 @@ class InsEngine:
             prop.last, prop.last_held, prop.t = (t, w, f), False, t
             self.startup.add_imu(t, w, f, _stationary)
         return True
+
+    def _slow(self):
+        """Tell whether the solution is slower than ``zupt.max_speed`` (none: False)."""
+        row = self.output_row()
+        if row is None:
+            return False
+        vn, ve, vd = row[1][PVA_VEL]
+        return vn * vn + ve * ve + vd * vd < self.cfg.zupt_max_speed ** 2
 
     def _navigate(self, t, w, f, stationary):
         """One navigating IMU sample: constraints, checkpoint, measurements, mechanization."""
@@ -281,6 +300,7 @@ class InsEngine:
         prop = self.propagator
         prop.nominal.load(cp.nominal)
         load_fields(prop, cp.propagator)
+        prop.set_q_scale(prop.q_scale)          # G Qc G^T of the restored densities
         load_fields(self.constraints, cp.constraints)
         load_fields(self.health, cp.health)
         self.timeline.cp_t = cp.cp_t

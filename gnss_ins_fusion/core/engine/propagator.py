@@ -20,9 +20,10 @@ class Propagator:
     """Mechanization state between samples and the covariance accumulator."""
 
     __slots__ = ('nominal', 't', 'last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev',
-                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'mat_f', 'eye', 'q_scale')
+                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'mat_f', 'eye', 'q_scale',
+                 'white_psd')
     # restored from a checkpoint (with the nominal state and the time)
-    SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev')
+    SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev', 'white_psd')
 
     def __init__(self, cfg, idx):
         self.nominal = None         # `Nominal`, while navigating
@@ -36,6 +37,7 @@ class Propagator:
         # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
         self.gqg = error_model.noise_rate(idx, cfg.noise)
         self.q_scale = 1.0
+        self.white_psd = (cfg.noise.accel_psd, cfg.noise.gyro_psd)   # (`set_white_psd`)
         self.mat_f = np.zeros((idx.dim, idx.dim))
         self.eye = np.eye(idx.dim)
         self.reset_accumulator()
@@ -48,10 +50,21 @@ class Propagator:
         """
         idx, gqg = self.idx, self.gqg
         v, a = idx.VEL.start, idx.ATT.start
+        accel_psd, gyro_psd = self.white_psd
         for k in range(3):
-            gqg[v + k, v + k] = self.noise.accel_psd * scale
-            gqg[a + k, a + k] = self.noise.gyro_psd * scale
+            gqg[v + k, v + k] = accel_psd * scale
+            gqg[a + k, a + k] = gyro_psd * scale
         self.q_scale = scale
+
+    def set_white_psd(self, accel_psd, gyro_psd):
+        """
+        Raise the white-noise densities to at least these [m^2/s^3], [rad^2/s] (`rest_noise`).
+
+        Never below the configured ``imu.*`` figures; the adaptive scale applies on top.
+        """
+        self.white_psd = (max(self.noise.accel_psd, accel_psd),
+                          max(self.noise.gyro_psd, gyro_psd))
+        self.set_q_scale(self.q_scale)
 
     def start(self, nominal, t):
         """Start from ``nominal`` at ``t`` (no previous interval)."""
