@@ -31,10 +31,10 @@ Frames
     right of it (yaw, from the forward and the lateral accelerations), as the README says.
     The bag carries the IMU's own axes (SI) and the mounting goes to the product as
     ``input.imu_mount_rpy_deg`` (body FLU <- IMU): ``--mount nominal`` passes the 180/0/180
-    part only ([0, 0, 180] in FLU) and leaves the residual to the engine, which has no
-    mounting estimate: its body frame is then the IMU's 6.8 deg pitched and 5.4 deg yawed
-    frame, which a pure INS with GNSS does not mind but a level start (3 deg sigma) and
-    NHC do; ``--mount full`` passes nominal and residual composed.
+    part only ([0, 0, 180] in FLU) and leaves the residual to the engine: its body frame is
+    then the IMU's 6.8 deg pitched and 5.4 deg yawed frame, which a pure INS with GNSS does
+    not mind; with NHC the mounting states (``states.mounting``, on by default) estimate
+    the vehicle frame in it; ``--mount full`` passes nominal and residual composed.
 Reference and degraded GNSS (``degrade``)
     Truth: the RTK solution (2,189 of 2,197 epochs fixed, about 1 cm), at the antenna.
     Fixes: 1 Hz (the epochs on whole GPST seconds), truth + 2 m white + 1 m first-order
@@ -54,6 +54,16 @@ Scores
     logging gap (``GAP``: every topic dropped) in a separate run: does navigation resume;
     and a run with GNSS throughout (``no_outage``).
     The engine's output is the IMU point, the truth the antenna: 5 cm apart, ignored.
+What the fixes allow (``bounds``, `real_common.noise_bounds`, at the fixes outside the outages)
+    The 60 s Gauss-Markov part is common to consecutive fixes: no causal filter averages it
+    away in less than minutes.  Printed: the RMSE of the white and of the correlated part
+    alone, of an ideal causal filter that knows the motion exactly (a perfect INS; left: the
+    mean of the fixes' errors so far) or only as the integral of the degraded GNSS velocity
+    (what velocity aiding alone allows), and of the constant-velocity GNSS-only baseline
+    (`analysis.cv_baseline`), each also as a ratio to the fixes, and their mean ratios over
+    seeds 1-10.  Seed 1 is the hardest of those ten: its correlated part alone is 0.50x the
+    fixes (mean 0.43x), the GNSS-velocity filter 0.53x (0.44x), the baseline 0.56x (0.50x),
+    the perfect INS 0.37x (0.31x): the 0.5x target asks the INS to beat velocity aiding.
 """
 
 import argparse
