@@ -121,6 +121,31 @@ def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
     assert g['rmse_after_gap_m'] < 3.0, g
 
 
+def test_car_fixes_accepted_after_an_outage_with_vehicle_constraints(shared_data, tmp_path):
+    """
+    0-215 s with NHC and ZUPT, the 150-180 s outage: the fixes after it are accepted.
+
+    The consumer preset's white noise is 5-8x below this IMU's as mounted (engine vibration,
+    measured at rest by `core/engine/rest_noise.py`); with the preset alone the outage
+    ended 73 m off with a 2 m sigma and the fixes were rejected for 10 s (46 m RMSE in
+    180-210 s).  Measured: 0 fixes rejected, outage max 26.7 m against 281 m holding the
+    last fix (0.10), RMSE with GNSS 1.25 m against the fixes' 3.16 m (0.40); without the
+    floor 10 rejected, 72.1 m (0.26), 17.4 m (5.5).
+    """
+    car, imu, truth, fixes = _car()
+    params = car.car_params('full')
+    params.update({'states.scale_factors': True, 'nhc.enable': True, 'zupt.enable': True})
+    outage = ((150.0, 180.0),)
+    car.write_car_bag(tmp_path / 'out', imu, truth, fixes, outages=outage, t_end=215.0)
+    res = car.rc.run_replay(tmp_path / 'out', params)
+    s = car.score({k: res.solution[k] for k in ('t', 'lat', 'lon')}, truth, fixes,
+                  outages=outage)
+    c = car.rc.counter_summary(res.counters)
+    assert c.get('gnss_pos_rejected', 0) <= 2, c
+    assert s['outages'][0]['ratio'] <= 0.2, s
+    assert s['ratio'] <= 0.55, s
+
+
 @pytest.mark.xfail(strict=True, reason=(
     'issue 15 open: fused 2.13 m against the fixes 2.10 m since the mounting states '
     '(2.06 m without them, 2.02 m before issue 15); against the pose shifted 0.12 s to '

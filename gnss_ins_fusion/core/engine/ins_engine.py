@@ -179,15 +179,16 @@ class InsEngine:
             guard.check_saturation(t, w, f)
         if not self.timeline.replaying:
             self.counters['imu'] += 1
-            if self.rest_noise.add(t, w, f, self._slow):
-                prop.set_white_psd(*self.rest_noise.psd())   # (`rest_noise`)
-                self.rest_noise.changes.append((t, prop.white_psd))
+            self.time_offset.add_imu(t, w, f, prop.nominal.pva if self.kf else None)
+            rest = self.rest_noise
+            if t >= rest.t_skip and rest.add(t, w, f, self._slow):
+                prop.set_white_psd(*rest.psd())   # (`rest_noise`)
+                rest.changes.append((t, prop.white_psd))
         elif self.rest_noise.changes and self.rest_noise.changes[-1][0] >= t:
             # a replay of the history: the densities change at the same sample again
             for t_change, psd in self.rest_noise.changes:
                 if t_change == t:
                     prop.set_white_psd(*psd)
-            self.time_offset.add_imu(t, w, f, prop.nominal.pva if self.kf else None)
         # the stationary verdict is taken once, on arrival, and logged for replays
         if _stationary is None:
             cons = self.constraints

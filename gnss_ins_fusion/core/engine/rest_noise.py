@@ -25,8 +25,9 @@ Gaussian d exceeds that with probability 1e-6): blocks where motion begins are n
 The densities of the three axes are averaged in variance (the filter's noise model is
 isotropic).  From `MIN_PAIRS` pairs on (5.5 s of rest) the engine raises its white-noise
 densities to at least these (`Propagator.set_white_psd`), never below the configuration.
-All rests are pooled (the last `MAX_PAIRS` pairs).  Cost: six additions per sample; the
-solution's speed once per block; the medians once per kept block.
+All rests are pooled (the last `MAX_PAIRS` pairs).  Cost: in motion one comparison per
+sample and the solution's speed every `TAU`; at rest six additions per sample; the medians
+once per kept block.
 """
 
 import collections
@@ -44,7 +45,7 @@ OUTLIER = 25.0         # a d^2 above this x the median of its axis is motion, no
 class RestNoise:
     """Allan variance at `TAU` of gyro and accelerometer at rest (module docstring)."""
 
-    __slots__ = ('t_block', 't_last', 'n', 'sums', 'prev', 'pairs', 'changes')
+    __slots__ = ('t_block', 't_last', 'n', 'sums', 'prev', 'pairs', 'changes', 't_skip')
 
     def __init__(self):
         # (sample time, densities) of the engine's recent changes: a replay of the history
@@ -54,6 +55,7 @@ class RestNoise:
         self.pairs = collections.deque(maxlen=MAX_PAIRS)
         self.t_last = None
         self.prev = None                # the previous kept block's mean
+        self.t_skip = -math.inf         # no sample is needed before (the caller tests it)
         self.restart()
 
     def restart(self):
@@ -66,14 +68,19 @@ class RestNoise:
         """
         Add one sample: t [s], rates [rad/s], specific force [m/s^2].
 
-        ``is_slow()`` is asked once per block, at its end.  Returns True when the estimate
-        changed and is usable (`psd`).
+        ``is_slow()`` is asked at the start and at the end of each block; a block that does
+        not start slow is skipped: the caller need not call before ``t_skip``.  Returns True
+        when the estimate changed and is usable (`psd`).
         """
         if self.t_last is not None and not 0.0 < t - self.t_last <= MAX_GAP:
             self.restart()
             self.prev = None
         self.t_last = t
         if self.t_block is None:
+            if not is_slow():
+                self.t_skip = t + TAU
+                self.t_last = self.prev = None
+                return False
             self.t_block = t
         s = self.sums
         s[0] += w[0]
