@@ -40,7 +40,7 @@ from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
 from gnss_ins_fusion.core.engine.mounting import Mounting
 from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.engine.propagator import Propagator
-from gnss_ins_fusion.core.engine.rest_noise import RestNoise
+from gnss_ins_fusion.core.engine.rest_noise import REST_SPEED, RestNoise
 from gnss_ins_fusion.core.engine.startup import Startup
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields, save_fields,
@@ -207,12 +207,12 @@ class InsEngine:
         return True
 
     def _slow(self):
-        """Tell whether the solution is slower than ``zupt.max_speed`` (none: False)."""
+        """Tell whether the solution is at rest by its speed (`rest_noise`; none: False)."""
         row = self.output_row()
         if row is None:
             return False
         vn, ve, vd = row[1][PVA_VEL]
-        return vn * vn + ve * ve + vd * vd < self.cfg.zupt_max_speed ** 2
+        return vn * vn + ve * ve + vd * vd < min(self.cfg.zupt_max_speed, REST_SPEED) ** 2
 
     def _navigate(self, t, w, f, stationary):
         """One navigating IMU sample: constraints, checkpoint, measurements, mechanization."""

@@ -11,7 +11,7 @@ integrated to a 1.3 deg pitch error; a 30 s outage then drifted 73 m with a pred
 position sigma of 2 m, and the fixes after it were rejected for 10 s (12.7 m RMSE with GNSS).
 
 `RestNoise` takes every sample in blocks of `TAU` seconds and keeps a block when, at its end,
-the engine's solution (navigating or heading-free) is slower than ``zupt.max_speed`` and the
+the engine's solution (navigating or heading-free) is slower than `REST_SPEED` and the
 block's mean rate is below `MAX_STATIC_RATE` (rest by the solution, not by the stationary
 detector, whose thresholds this car's vibration at rest exceeds: it found 1.5 s of rest in
 the first 38 s, at the start of motion).  Per axis, the Allan variance at TAU from the
@@ -40,6 +40,9 @@ MIN_PAIRS = 10         # pairs of consecutive blocks before the estimate is used
 MAX_GAP = 0.05         # [s] a longer interval between samples ends the chain of blocks
 MAX_PAIRS = 1200       # pairs kept (10 min of rest)
 OUTLIER = 25.0         # a d^2 above this x the median of its axis is motion, not rest
+# [m/s] below this (and zupt.max_speed) the solution is at rest: a slow rover is in motion
+# (the Husky bag's blocks below 0.5 m/s gave 16-19 deg/sqrt(h); none below 0.3)
+REST_SPEED = 0.3
 
 
 class RestNoise:
