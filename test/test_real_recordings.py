@@ -128,8 +128,8 @@ def test_car_fixes_accepted_after_an_outage_with_vehicle_constraints(shared_data
     The consumer preset's white noise is 5-8x below this IMU's as mounted (engine vibration,
     measured at rest by `core/engine/rest_noise.py`); with the preset alone the outage
     ended 73 m off with a 2 m sigma and the fixes were rejected for 10 s (46 m RMSE in
-    180-210 s).  Measured: 0 fixes rejected, outage max 26.7 m against 281 m holding the
-    last fix (0.10), RMSE with GNSS 1.25 m against the fixes' 3.16 m (0.40); without the
+    180-210 s).  Measured: 0 fixes rejected, outage max 30.6 m against 281 m holding the
+    last fix (0.11), RMSE with GNSS 1.27 m against the fixes' 3.16 m (0.40); without the
     floor 10 rejected, 72.1 m (0.26), 17.4 m (5.5).
     """
     car, imu, truth, fixes = _car()
