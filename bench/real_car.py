@@ -31,10 +31,10 @@ Frames
     right of it (yaw, from the forward and the lateral accelerations), as the README says.
     The bag carries the IMU's own axes (SI) and the mounting goes to the product as
     ``input.imu_mount_rpy_deg`` (body FLU <- IMU): ``--mount nominal`` passes the 180/0/180
-    part only ([0, 0, 180] in FLU) and leaves the residual to the engine, which has no
-    mounting estimate: its body frame is then the IMU's 6.8 deg pitched and 5.4 deg yawed
-    frame, which a pure INS with GNSS does not mind but a level start (3 deg sigma) and
-    NHC do; ``--mount full`` passes nominal and residual composed.
+    part only ([0, 0, 180] in FLU) and leaves the residual to the engine: its body frame is
+    then the IMU's 6.8 deg pitched and 5.4 deg yawed frame, which a pure INS with GNSS does
+    not mind; with NHC the mounting states (``states.mounting``, on by default) estimate
+    the vehicle frame in it; ``--mount full`` passes nominal and residual composed.
 Reference and degraded GNSS (``degrade``)
     Truth: the RTK solution (2,189 of 2,197 epochs fixed, about 1 cm), at the antenna.
     Fixes: 1 Hz (the epochs on whole GPST seconds), truth + 2 m white + 1 m first-order
@@ -54,6 +54,16 @@ Scores
     logging gap (``GAP``: every topic dropped) in a separate run: does navigation resume;
     and a run with GNSS throughout (``no_outage``).
     The engine's output is the IMU point, the truth the antenna: 5 cm apart, ignored.
+What the fixes allow (``bounds``, `real_common.noise_bounds`, at the fixes outside the outages)
+    The 60 s Gauss-Markov part is common to consecutive fixes: no causal filter averages it
+    away in less than minutes.  Printed: the RMSE of the white and of the correlated part
+    alone, of an ideal causal filter that knows the motion exactly (a perfect INS; left: the
+    mean of the fixes' errors so far) or only as the integral of the degraded GNSS velocity
+    (what velocity aiding alone allows), and of the constant-velocity GNSS-only baseline
+    (`analysis.cv_baseline`), each also as a ratio to the fixes, and their mean ratios over
+    seeds 1-10.  Seed 1 is the hardest of those ten: its correlated part alone is 0.50x the
+    fixes (mean 0.43x), the GNSS-velocity filter 0.53x (0.44x), the baseline 0.56x (0.50x),
+    the perfect INS 0.37x (0.31x): the 0.5x target asks the INS to beat velocity aiding.
 """
 
 import argparse
@@ -193,18 +203,20 @@ def degrade(truth, seed=1):
     """
     Make 1 Hz single-point-quality fixes and velocities from the truth (module docstring).
 
-    Returns {t, lat, lon, h, cov_enu (3x3), vel_enu (N, 3), vel_cov_enu (3x3)}.
+    Returns {t, lat, lon, h, cov_enu (3x3), vel_enu (N, 3), vel_cov_enu (3x3), white_enu,
+    gm_enu (N, 3): the two parts of the position noise [m]}.
     """
     rng = np.random.default_rng(seed)
     t = truth['t']
     keep = np.abs(t - np.round(t)) < 0.01        # the epochs on whole seconds
     idx = np.flatnonzero(keep)
     n = idx.size
-    noise = np.empty((n, 3))                     # E, N, U [m]
+    white, gm = np.empty((n, 3)), np.empty((n, 3))   # E, N, U [m]
     for k in range(3):
         scale = FIX_VERT if k == 2 else 1.0
-        noise[:, k] = scale * (FIX_WHITE * rng.standard_normal(n)
-                               + rc.gauss_markov(rng, n, 1.0, FIX_GM, FIX_TAU))
+        white[:, k] = scale * FIX_WHITE * rng.standard_normal(n)
+        gm[:, k] = scale * rc.gauss_markov(rng, n, 1.0, FIX_GM, FIX_TAU)
+    noise = white + gm
     lat0 = math.radians(float(truth['lat'][0]))
     r_m, r_n = rc.earth.radii(lat0)
     var_h = FIX_WHITE ** 2 + FIX_GM ** 2
@@ -216,7 +228,7 @@ def degrade(truth, seed=1):
         'h': truth['h'][idx] + noise[:, 2],
         'cov_enu': np.diag([var_h, var_h, var_h * FIX_VERT ** 2]),
         'vel_enu': truth['vel_enu'][idx] + rng.standard_normal((n, 3)) * vs,
-        'vel_cov_enu': np.diag(vs ** 2)}
+        'vel_cov_enu': np.diag(vs ** 2), 'white_enu': white, 'gm_enu': gm}
 
 
 def write_car_bag(path, imu, truth, fixes, outages=(), gaps=(), t_start=None, t_end=None,
@@ -363,8 +375,24 @@ def main(argv=None):
         report['gap_run'] = run_case(imu, truth, fixes, params, base, 'car_gap', gaps=(GAP,),
                                      nis=False)
         report['no_outage'] = run_case(imu, truth, fixes, params, base, 'car_gnss', nis=False)
+    used = ~rc.inside_windows(fixes['t'] - truth['t'][0], OUTAGES)
+    report['bounds'] = b = rc.noise_bounds(truth, fixes, used)
     d = report['drive']
     print(f'mount {a.mount}: {json.dumps(params)}')
+    print('what the fixes allow (horizontal RMSE with GNSS, at the fixes, outages excluded):')
+    for key, what in (('fixes_m', 'degraded fixes'), ('white_part_m', 'their 2 m white part'),
+                      ('gm_part_m', 'their 1 m 60 s Gauss-Markov part alone'),
+                      ('perfect_motion_m', 'ideal causal filter, motion known exactly'),
+                      ('gnss_velocity_m', 'ideal causal filter, motion from the GNSS velocity'),
+                      ('cv_baseline_m', 'constant-velocity baseline (no IMU)')):
+        print(f'  {what:52s} {b[key]:5.2f} m  ({b[key] / b["fixes_m"]:.2f}x)')
+    # the same over other noise draws: seed 1 is the hardest of 1..10 (its GM part 0.50x)
+    seeds = [rc.noise_bounds(truth, f, ~rc.inside_windows(f['t'] - truth['t'][0], OUTAGES))
+             for f in (degrade(truth, s) for s in range(1, 11))]
+    report['bounds_seeds_1_10_mean_x'] = m = {
+        k: float(np.mean([x[k] / x['fixes_m'] for x in seeds])) for k in b}
+    print('  seeds 1-10, mean ratio to the fixes: ' + ', '.join(
+        f'{k[:-2]} {v:.2f}' for k, v in m.items() if k != 'fixes_m'))
     print(f"drive: fused {d['fused_rmse_m']:.2f} m vs fixes {d['fixes_rmse_m']:.2f} m "
           f"(ratio {d['ratio']:.2f}, target <= 0.5), first output {d['first_output_s']:.1f} s")
     for o in d['outages']:
