@@ -24,7 +24,7 @@
       scale_factors: false  # [bool] estimate gyro and accel scale factors
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
-      mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used
+      mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used (NHC: on by default, vehicle.kind ground)
     gnss:
       lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; range [-100, 100]; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
@@ -88,7 +88,7 @@
       gyrocompass_max_sigma_deg: 2.0  # [deg] auto gyrocompassing only if its expected heading sigma is below this; range [0, 90]
       tilt_sigma_deg: 3.0  # [deg] roll/pitch sigma without static levelling; range [0.01, 90]
     nhc:
-      enable: false  # [bool] non-holonomic constraint (ground vehicles)
+      # enable:  # [bool] non-holonomic constraint: no lateral or vertical velocity of the vehicle (true or false; unset: from vehicle.kind, on for ground) (default: unset)
       sigma_lateral: 0.1  # [m/s] NHC lateral velocity sigma; range [0.0001, 10]
       sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma; range [0.0001, 10]
       interval: 0.1  # [s] NHC update interval; range [0.001, 10]
@@ -105,7 +105,7 @@
       yaw_offset_deg: 0.0  # [deg] extra AHRS yaw offset, added like the declination; range [-180, 180]
       max_sigma_deg: 10.0  # [deg] ignore the AHRS orientation when its sigma exceeds this; range [0.001, 180]
     zupt:
-      enable: false  # [bool] zero-velocity and zero-rate updates when static
+      # enable:  # [bool] zero-velocity and zero-rate updates when static (true or false; unset: from vehicle.kind, on for ground and pedestrian) (default: unset)
       sigma_velocity: 0.01  # [m/s] ZUPT velocity sigma; range [1e-05, 1]
       sigma_rate: 0.001  # [rad/s] ZARU angular-rate sigma; range [1e-07, 1]
       interval: 0.2  # [s] ZUPT/ZARU update interval while static; range [0.001, 10]
@@ -139,6 +139,8 @@
       pitch_sigma_deg: 5.0  # [deg] initial mounting pitch sigma; range [0.01, 45]
       yaw_sigma_deg: 5.0  # [deg] initial mounting yaw sigma; range [0.01, 45]
       random_walk: 0.5  # [deg/sqrt(h)] random walk of the mounting angles (a mount that settles or flexes); range [0, 100]
+    vehicle:
+      kind: ground  # [-] what carries the IMU, for the switches left unset: ground (a wheeled car, rover or robot: nhc.enable and zupt.enable on, hence the mounting states), pedestrian (zupt.enable only), free (neither: drones, boats, handheld, the behaviour before this key); an explicit nhc.enable or zupt.enable wins; one of ['ground', 'pedestrian', 'free']
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

@@ -30,7 +30,9 @@ def test_defaults_map_to_engine_config():
     assert cfg.tilt_sigma == pytest.approx(math.radians(3.0))
     assert cfg.lever_arm == (0.0, 0.0, 0.0)
     assert (cfg.scale_factors, cfg.lever_arm_states, cfg.clock_states) == (False, False, False)
-    assert cfg.nhc_enable is False and cfg.zupt_enable is False
+    # vehicle.kind ground (issue 15, defaults must work): NHC and ZUPT on, mounting pitch
+    # and yaw estimated
+    assert cfg.nhc_enable is True and cfg.zupt_enable is True and cfg.mount_states == 2
     assert cfg.nhc_sigma == (0.1, 0.1)
     # one policy per measurement kind; GNSS gates at 1e-3, the others at 1e-4
     assert cfg.policy('gnss_pos') == UpdatePolicy(p_false_alarm=1e-3, robust='none')

@@ -20,7 +20,7 @@ from gnss_ins_fusion.core.gnss.clock import clock_psd
 from gnss_ins_fusion.core.integrity.monitor import MonitorConfig
 from gnss_ins_fusion.core.nav import units
 from gnss_ins_fusion.core.nav.imu_grades import preset
-from gnss_ins_fusion.core.params import KINDS, validate
+from gnss_ins_fusion.core.params import KINDS, validate, vehicle_switch
 
 
 @dataclasses.dataclass(frozen=True)
@@ -198,7 +198,7 @@ def engine_config(params=None):
         gyrocompass=p['init.gyrocompass'],
         gyrocompass_max_sigma=units.deg(float(p['init.gyrocompass_max_sigma_deg'])),
         tilt_sigma=units.deg(float(p['init.tilt_sigma_deg'])),
-        nhc_enable=bool(p['nhc.enable']),
+        nhc_enable=vehicle_switch(p, 'nhc.enable'),
         nhc_sigma=(float(p['nhc.sigma_lateral']), float(p['nhc.sigma_vertical'])),
         nhc_interval=float(p['nhc.interval']),
         nhc_lever_arm=tuple(float(v) for v in p['nhc.lever_arm']),
@@ -212,7 +212,7 @@ def engine_config(params=None):
         ahrs_declination=units.deg(float(p['ahrs.declination_deg'])),
         ahrs_yaw_offset=units.deg(float(p['ahrs.yaw_offset_deg'])),
         ahrs_max_sigma=units.deg(float(p['ahrs.max_sigma_deg'])),
-        zupt_enable=bool(p['zupt.enable']),
+        zupt_enable=vehicle_switch(p, 'zupt.enable'),
         zupt_sigma_velocity=float(p['zupt.sigma_velocity']),
         zupt_sigma_rate=float(p['zupt.sigma_rate']),
         zupt_interval=float(p['zupt.interval']),
@@ -232,7 +232,7 @@ def engine_config(params=None):
 
 def _mount_time_settings(p):
     """Return the mounting and time-offset fields of `EngineConfig` (issue 15 items 4, 7)."""
-    vehicle = bool(p['nhc.enable']) or bool(p['input.use_wheel_odom'])
+    vehicle = vehicle_switch(p, 'nhc.enable') or bool(p['input.use_wheel_odom'])
     return {
         'mount_states': ((3 if p['mount.estimate_roll'] else 2)
                          if p['states.mounting'] and vehicle else 0),

@@ -25,10 +25,11 @@ class ParamSpec:
     """
     One parameter: name, default, unit, description, range or choices, vector length, uses.
 
-    ``default`` None means unset (from the IMU grade preset, or unknown); ``lo``/``hi``
-    bound a number or every element of a vector of ``length`` numbers (tuples: one bound
-    per element, e.g. latitude, longitude, height); ``uses``: the
-    programs of `PROGRAMS` that read it.
+    ``default`` None means unset (from the IMU grade preset, from ``vehicle.kind``, or
+    unknown); ``lo``/``hi`` bound a number or every element of a vector of ``length``
+    numbers (tuples: one bound per element, e.g. latitude, longitude, height); ``uses``: the
+    programs of `PROGRAMS` that read it; ``value_type`` 'bool' makes an unset-default key a
+    switch (true, false or unset).
     """
 
     name: str
@@ -40,10 +41,13 @@ class ParamSpec:
     choices: tuple = None
     length: int = None
     uses: tuple = PROGRAMS
+    value_type: str = None
 
     @property
     def kind(self):
         """Return one of 'bool', 'choice', 'str', 'int', 'vector', 'float'."""
+        if self.value_type is not None:
+            return self.value_type
         if self.choices is not None:
             return 'choice'
         if self.length is not None:

@@ -18,6 +18,10 @@ KINDS = ('gnss_pos', 'gnss_vel', 'gnss_raw', 'nhc', 'zupt', 'zaru', 'odom', 'att
          'heading')
 _SYSTEM_SETS = ('G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ')
 _ROBUST = ('none', 'huber', 'igg3')
+# vehicle.kind: the value of each switch left unset (None) for each kind
+VEHICLE_SWITCHES = {'ground': {'nhc.enable': True, 'zupt.enable': True},
+                    'pedestrian': {'nhc.enable': False, 'zupt.enable': True},
+                    'free': {'nhc.enable': False, 'zupt.enable': False}}
 # the engine keys the integrity monitor node reads too (the GNSS models and the tests)
 MONITOR_PREFIXES = ('gnss.', 'tight.', 'integrity.')
 _ENGINE_USERS = (FUSION_NODE, REPLAY, MONITOR)
@@ -181,7 +185,10 @@ _ENGINE = [
               'auto gyrocompassing only if its expected heading sigma is below this', 0, 90),
     ParamSpec('init.tilt_sigma_deg', 3.0, 'deg', 'roll/pitch sigma without static levelling',
               0.01, 90),
-    ParamSpec('nhc.enable', False, 'bool', 'non-holonomic constraint (ground vehicles)'),
+    ParamSpec('nhc.enable', None, 'bool',
+              'non-holonomic constraint: no lateral or vertical velocity of the vehicle '
+              '(true or false; unset: from vehicle.kind, on for ground)',
+              value_type='bool'),
     ParamSpec('nhc.sigma_lateral', 0.1, 'm/s', 'NHC lateral velocity sigma', 1e-4, 10),
     ParamSpec('nhc.sigma_vertical', 0.1, 'm/s', 'NHC vertical velocity sigma', 1e-4, 10),
     ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
@@ -206,7 +213,9 @@ _ENGINE = [
               'declination', -180, 180),
     ParamSpec('ahrs.max_sigma_deg', 10.0, 'deg',
               'ignore the AHRS orientation when its sigma exceeds this', 0.001, 180),
-    ParamSpec('zupt.enable', False, 'bool', 'zero-velocity and zero-rate updates when static'),
+    ParamSpec('zupt.enable', None, 'bool',
+              'zero-velocity and zero-rate updates when static (true or false; unset: from '
+              'vehicle.kind, on for ground and pedestrian)', value_type='bool'),
     ParamSpec('zupt.sigma_velocity', 0.01, 'm/s', 'ZUPT velocity sigma', 1e-5, 1),
     ParamSpec('zupt.sigma_rate', 1e-3, 'rad/s', 'ZARU angular-rate sigma', 1e-7, 1),
     ParamSpec('zupt.interval', 0.2, 's', 'ZUPT/ZARU update interval while static', 1e-3, 10),
@@ -262,7 +271,8 @@ _ENGINE = [
     # --- IMU-to-vehicle mounting and IMU-GNSS time offset (issue 15 items 4 and 7) ---
     ParamSpec('states.mounting', True, 'bool',
               'estimate the IMU-to-vehicle mounting (pitch, yaw; roll with '
-              'mount.estimate_roll) online when NHC or wheel odometry is used'),
+              'mount.estimate_roll) online when NHC or wheel odometry is used (NHC: on by '
+              'default, vehicle.kind ground)'),
     ParamSpec('mount.rpy_deg', [0.0, 0.0, 0.0], 'deg',
               'IMU roll, pitch, yaw in the vehicle frame (FRD, x along the direction of '
               'travel), after input.imu_mount_rpy_deg: the mounting NHC and wheel odometry '
@@ -298,6 +308,13 @@ _ENGINE = [
               1e-3, 10),
     ParamSpec('zupt.gyro_std_max', 0.02, 'rad/s',
               'highest gyro std threshold: vibration at rest stays below it', 1e-5, 10),
+    # --- vehicle kind: the constraints a default run uses (issue 15, defaults must work) ---
+    ParamSpec('vehicle.kind', 'ground', '-',
+              'what carries the IMU, for the switches left unset: ground (a wheeled car, '
+              'rover or robot: nhc.enable and zupt.enable on, hence the mounting states), '
+              'pedestrian (zupt.enable only), free (neither: drones, boats, handheld, the '
+              'behaviour before this key); an explicit nhc.enable or zupt.enable wins',
+              choices=tuple(VEHICLE_SWITCHES)),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',
@@ -423,6 +440,17 @@ def defaults():
     return {p.name: p.default for p in PARAMS}
 
 
+def vehicle_switch(params, key):
+    """
+    Return a switch of `VEHICLE_SWITCHES` (``nhc.enable``, ``zupt.enable``) as used.
+
+    ``params`` a merged dictionary (`validate`): the key's own true or false where given,
+    else the value ``vehicle.kind`` implies.
+    """
+    value = params[key]
+    return bool(VEHICLE_SWITCHES[params['vehicle.kind']][key] if value is None else value)
+
+
 def validate(params, program=None):
     """
     Check and convert values against the registry: (every key with its value, unknown keys).
@@ -433,4 +461,5 @@ def validate(params, program=None):
     return _validate(PARAMS, params, program)
 
 
-__all__ = ['PARAMS', 'PARAM_BY_NAME', 'PROGRAMS', 'ParamSpec', 'defaults', 'validate']
+__all__ = ['PARAMS', 'PARAM_BY_NAME', 'PROGRAMS', 'ParamSpec', 'defaults', 'validate',
+           'vehicle_switch']

@@ -1,0 +1,58 @@
+"""
+vehicle.kind (issue 15, defaults must work): what NHC, ZUPT and the mounting states follow.
+
+A user sets the IMU grade, the mounting and the lever arm; the vehicle kind (default ground)
+turns on what such a vehicle needs, and an explicit ``nhc.enable`` / ``zupt.enable`` wins.
+"""
+
+from gnss_ins_fusion.apps.config_doc import fusion_document
+from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.params import PARAM_BY_NAME, validate, VEHICLE_SWITCHES
+import pytest
+import yaml
+
+
+@pytest.mark.parametrize('params,nhc,zupt,mount', [
+    ({}, True, True, 2),
+    ({'vehicle.kind': 'ground'}, True, True, 2),
+    ({'vehicle.kind': 'pedestrian'}, False, True, 0),
+    ({'vehicle.kind': 'free'}, False, False, 0),
+    # an explicit switch wins over the kind, either way
+    ({'nhc.enable': False}, False, True, 0),
+    ({'zupt.enable': False}, True, False, 2),
+    ({'vehicle.kind': 'free', 'nhc.enable': True}, True, False, 2),
+    ({'vehicle.kind': 'pedestrian', 'zupt.enable': False}, False, False, 0),
+    # None (a YAML ~, an unset ROS parameter) is "from vehicle.kind"
+    ({'vehicle.kind': 'free', 'nhc.enable': None, 'zupt.enable': None}, False, False, 0),
+    # the mounting states follow NHC or wheel odometry, and states.mounting
+    ({'vehicle.kind': 'free', 'input.use_wheel_odom': True}, False, False, 2),
+    ({'states.mounting': False}, True, True, 0),
+    ({'mount.estimate_roll': True}, True, True, 3),
+])
+def test_kind_and_explicit_switches(params, nhc, zupt, mount):
+    cfg = engine_config(params)
+    assert (cfg.nhc_enable, cfg.zupt_enable, cfg.mount_states) == (nhc, zupt, mount)
+    idx = InsEngine(cfg).idx
+    assert (idx.MOUNT is not None) == bool(mount)
+
+
+def test_switches_are_checked_as_booleans_and_the_kind_as_a_choice():
+    assert validate({'nhc.enable': True})[0]['nhc.enable'] is True
+    assert validate({})[0]['nhc.enable'] is None
+    for key, bad in (('nhc.enable', 'yes'), ('zupt.enable', 1.0), ('vehicle.kind', 'car')):
+        with pytest.raises(ValueError, match=key.replace('.', r'\.')):
+            validate({key: bad})
+    assert PARAM_BY_NAME['nhc.enable'].kind == PARAM_BY_NAME['zupt.enable'].kind == 'bool'
+    assert set(PARAM_BY_NAME['vehicle.kind'].choices) == set(VEHICLE_SWITCHES)
+    # every kind says what each switch is
+    assert all(set(v) == {'nhc.enable', 'zupt.enable'} for v in VEHICLE_SWITCHES.values())
+
+
+def test_the_documented_file_leaves_the_switches_to_the_kind():
+    doc = yaml.safe_load(fusion_document())['/**']['ros__parameters']
+    assert doc['vehicle']['kind'] == 'ground'
+    assert 'enable' not in doc['nhc'] and 'enable' not in doc['zupt']
+    merged, _ = validate({'vehicle.kind': doc['vehicle']['kind']})
+    cfg = engine_config(merged)
+    assert cfg.nhc_enable and cfg.zupt_enable
