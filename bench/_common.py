@@ -12,6 +12,9 @@ RESULTS = ROOT / 'bench' / 'results'
 
 # the land-vehicle configuration used by the drive benchmarks (stated in every report)
 CAR_PARAMS = {'states.scale_factors': True, 'nhc.enable': True, 'zupt.enable': True}
+# GNSS aiding only, no NHC or ZUPT (vehicle.kind ground turns both on by default): the
+# configurations the benchmarks measured as 'GNSS only' before vehicle.kind
+GNSS_ONLY = {'vehicle.kind': 'free'}
 
 
 def pmap(fn, args, jobs=None):

@@ -16,7 +16,7 @@ and 2 m/s velocity spikes on 5 % of the epochs, from 60 s on: the start is anoth
 
 import argparse
 
-from _common import write
+from _common import GNSS_ONLY, write
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
@@ -46,7 +46,7 @@ def run(truth, imu, gnss, params, outliers=False, seed=0):
     meas = gnss_measurements(gnss)
     if outliers:
         meas = _vel_outliers(meas, seed)
-    eng = InsEngine(engine_config(dict({'imu.grade': GRADE[0]}, **params)))
+    eng = InsEngine(engine_config(dict({'imu.grade': GRADE[0], **GNSS_ONLY}, **params)))
     sol = runner.run(eng, imu.t, imu.gyro, imu.accel, meas, interval=0.1)
     t0 = sol.t[0] + 60.0
     m = evaluation.evaluate(sol, truth, P=sol.P, t_start=t0)

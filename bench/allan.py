@@ -32,7 +32,7 @@ import sys
 import tempfile
 import time
 
-from _common import pmap, ROOT, write
+from _common import GNSS_ONLY, pmap, ROOT, write
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.apps import allan_report, allan_tool
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -44,7 +44,7 @@ import numpy as np
 GRADES = ('consumer', 'industrial', 'tactical')
 GNSS = GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1,
                   outages=((150.0, 210.0), (300.0, 360.0), (440.0, 500.0)))
-FILTER = {'states.scale_factors': True}
+FILTER = {**GNSS_ONLY, 'states.scale_factors': True}
 
 
 def _truth(spec):

@@ -83,7 +83,8 @@ def _drive(params=None, gnss_config=None, extra=None, duration=300.0, seed=3, gr
     imu = simulate_imu(truth, imu_grades.preset(grade), seed=seed)
     cfg = gnss_config or GnssConfig(rate=1.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1)
     gnss = simulate_gnss(truth, cfg, seed=seed + 1000)
-    p = {'imu.grade': grade, 'gnss.lever_arm': list(cfg.lever_arm)}
+    # vehicle.kind free: no NHC/ZUPT unless the case asks (a tree before the key ignores it)
+    p = {'imu.grade': grade, 'gnss.lever_arm': list(cfg.lever_arm), 'vehicle.kind': 'free'}
     p.update(params or {})
     engine = engine_cls(config.engine_config(p))
     meas = gnss_measurements(gnss)
@@ -135,7 +136,8 @@ def _husky():
     yaml_file = ROOT / 'config' / 'husky_test1.yaml'
     if hasattr(replay, 'replay_topics'):
         # the new tree: the one YAML carries the mount and the topics
-        res = replay.replay(bag, None, cli.load_params(yaml_file), helper=False)
+        params = dict(cli.load_params(yaml_file), **{'vehicle.kind': 'free'})
+        res = replay.replay(bag, None, params, helper=False)
     else:
         conv = _module('gnss_ins_fusion.conversions')
         params = {k: v for k, v in cli.load_params(yaml_file).items()

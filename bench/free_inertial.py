@@ -32,7 +32,8 @@ def main():
     truth = scenarios.static(duration=3600.0 * a.hours, lat=lat, heading=math.radians(30.0),
                              rate=a.rate, roll=0.01, pitch=-0.02)
     imu = simulate_imu(truth, preset('perfect'), seed=0)
-    eng = InsEngine(engine_config({'imu.grade': 'perfect', 'filter.max_delay': 0.0}))
+    eng = InsEngine(engine_config({'imu.grade': 'perfect', 'filter.max_delay': 0.0,
+                                   'vehicle.kind': 'free'}))
     nav = NavState(t=truth.t[0], lat=truth.lat[0], lon=truth.lon[0], h=truth.h[0],
                    vel_ned=np.zeros(3), quat_nb=truth.quat_nb[0])
     eng.add_imu(imu.t[0], imu.gyro[0], imu.accel[0])

@@ -20,7 +20,7 @@ without NHC/ZUPT.  Errors count from 60 s after navigation starts.
 import argparse
 import time
 
-from _common import CAR_PARAMS, pmap, write
+from _common import CAR_PARAMS, GNSS_ONLY as _FREE, pmap, write
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
@@ -39,7 +39,7 @@ def _one(job):
             'counters': dict(r.engine.counters)}
 
 
-GNSS_ONLY = {'states.scale_factors': True}
+GNSS_ONLY = {**_FREE, 'states.scale_factors': True}
 
 
 def part_a(seeds, jobs):
@@ -77,7 +77,7 @@ def part_a(seeds, jobs):
 
 def part_b(seeds, jobs):
     out = {}
-    for label, params in (('car', CAR_PARAMS), ('no_nhc_zupt', {'states.scale_factors': True})):
+    for label, params in (('car', CAR_PARAMS), ('no_nhc_zupt', GNSS_ONLY)):
         for grade in ('consumer', 'industrial', 'tactical'):
             runs = pmap(_one, [(grade, s, True, OUTAGES, params) for s in seeds], jobs)
             drift = np.concatenate([r['metrics'].outage_drift_m for r in runs])

@@ -13,7 +13,7 @@ The baseline, measured in the same run on the same samples, is the bare mechaniz
 import argparse
 import time
 
-from _common import CAR_PARAMS, write
+from _common import CAR_PARAMS, GNSS_ONLY, write
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
@@ -42,7 +42,8 @@ def bare_loop(truth, imu):
     return (len(tt) - 1) / (time.perf_counter() - t0)
 
 
-CONFIGS = {'gnss_15_states': {}, 'gnss_21_states': {'states.scale_factors': True},
+CONFIGS = {'gnss_15_states': GNSS_ONLY,
+           'gnss_21_states': {**GNSS_ONLY, 'states.scale_factors': True},
            'car_21_states_nhc_zupt': CAR_PARAMS}
 
 

@@ -97,7 +97,11 @@ def test_late_fixes_equal_on_time_fixes(drive):
     k0 = 2000                                   # start both engines from the same state
 
     def run(latency):
-        return run_from_truth(truth, imu, k0, GnssConfig(rate=5.0, latency=latency))
+        # GNSS only (as before vehicle.kind): with NHC the GNSS NIS moves the adaptive Q
+        # scale, which a late fix changes at its arrival, not at its stamp (4 mm at the end;
+        # exact with adapt.enable false); test_engine_timing has NHC and ZUPT exact
+        return run_from_truth(truth, imu, k0, GnssConfig(rate=5.0, latency=latency),
+                              {'vehicle.kind': 'free'})
     _, sol0 = run(0.0)
     eng, sol1 = run(0.35)
     assert eng.counters['replays'] > 100
@@ -125,7 +129,8 @@ def test_fix_between_imu_samples_is_applied_at_its_time():
     imu = simulate_imu(truth, spec, seed=0)
 
     def engine():
-        e = InsEngine(engine_config({'imu.grade': 'industrial', 'filter.max_delay': 0.0}))
+        e = InsEngine(engine_config({'imu.grade': 'industrial', 'filter.max_delay': 0.0,
+                                     'vehicle.kind': 'free'}))
         nav = NavState(t=0.0, lat=truth.lat[0], lon=truth.lon[0], h=truth.h[0],
                        vel_ned=np.array([10.0, 0.0, 0.0]), quat_nb=truth.quat_nb[0])
         e.add_imu(imu.t[0], imu.gyro[0], imu.accel[0])

@@ -23,7 +23,7 @@ def test_nhc_reduces_outage_drift(truth):
     with_nhc = run_drive('consumer', seed=2, truth=truth, gnss_config=cfg,
                          params={'nhc.enable': True, 'states.scale_factors': True})
     without = run_drive('consumer', seed=2, truth=truth, gnss_config=cfg,
-                        params={'states.scale_factors': True})
+                        params={'nhc.enable': False, 'states.scale_factors': True})
     assert with_nhc.engine.counters['nhc_accepted'] > 1000
     assert with_nhc.metrics.outage_drift_max_m < 0.7 * without.metrics.outage_drift_max_m
 
@@ -83,7 +83,8 @@ def test_drone_flight_without_vehicle_constraints():
     truth = scenarios.drone_flight(rate=100.0)
     r = run_drive('industrial', seed=6, truth=truth, gnss_config=GnssConfig(rate=5.0),
                   eval_start=20.0, params={'init.heading_deg': math.degrees(
-                      float(truth.euler[0, 2])), 'init.heading_sigma_deg': 2.0})
+                      float(truth.euler[0, 2])), 'init.heading_sigma_deg': 2.0,
+                      'vehicle.kind': 'free'})
     assert r.metrics.horiz_rmse_m < 0.7
     assert r.metrics.heading_rmse_deg < 1.0
 

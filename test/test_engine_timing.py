@@ -30,7 +30,8 @@ def static():
 
 
 def _engine(truth, imu, params=None, vel=(0.0, 0.0, 0.0)):
-    p = {'imu.grade': 'industrial'}
+    # no NHC/ZUPT unless asked: the innovations counted are the measurements' own
+    p = {'imu.grade': 'industrial', 'vehicle.kind': 'free'}
     p.update(params or {})
     e = InsEngine(engine_config(p))
     nav = NavState(t=float(imu.t[0]), lat=truth.lat[0], lon=truth.lon[0], h=truth.h[0],

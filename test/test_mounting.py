@@ -100,7 +100,10 @@ def test_known_mounting_needs_no_estimate(drive):
 
 
 def test_mount_states_only_for_ground_vehicle_aiding():
-    assert InsEngine(engine_config({})).idx.MOUNT is None
+    assert InsEngine(engine_config({'vehicle.kind': 'free'})).idx.MOUNT is None
+    # the default vehicle.kind, ground, has NHC on
+    assert InsEngine(engine_config({})).idx.MOUNT == slice(15, 17)
+    assert InsEngine(engine_config({'vehicle.kind': 'pedestrian'})).idx.MOUNT is None
     assert InsEngine(engine_config({'nhc.enable': True})).idx.MOUNT == slice(15, 17)
     assert InsEngine(engine_config({'input.use_wheel_odom': True})).idx.MOUNT is not None
     idx = InsEngine(engine_config({'nhc.enable': True, 'mount.estimate_roll': True})).idx
