@@ -8,7 +8,12 @@ turns on what such a vehicle needs, and an explicit ``nhc.enable`` / ``zupt.enab
 from gnss_ins_fusion.apps.config_doc import fusion_document
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.core.params import PARAM_BY_NAME, validate, VEHICLE_SWITCHES
+from gnss_ins_fusion.sim import scenarios
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
+import numpy as np
 import pytest
 import yaml
 
@@ -56,3 +61,37 @@ def test_the_documented_file_leaves_the_switches_to_the_kind():
     merged, _ = validate({'vehicle.kind': doc['vehicle']['kind']})
     cfg = engine_config(merged)
     assert cfg.nhc_enable and cfg.zupt_enable
+
+
+def _rest_records(gyro_vibration, seconds=20.0):
+    """ZARU records of an engine at rest whose gyro scatters by ``gyro_vibration`` per axis."""
+    truth = scenarios.static(duration=seconds, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=4)
+    gyro = imu.gyro + np.random.default_rng(5).normal(0.0, gyro_vibration, imu.gyro.shape)
+    eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    nav = NavState(t=float(imu.t[0]), lat=truth.lat[0], lon=truth.lon[0], h=truth.h[0],
+                   vel_ned=np.zeros(3), quat_nb=truth.quat_nb[0])
+    eng.add_imu(imu.t[0], gyro[0], imu.accel[0])
+    eng.initialize(nav, np.eye(eng.idx.dim) * 1e-4)
+    for k in range(1, len(imu.t)):
+        eng.add_imu(imu.t[k], gyro[k], imu.accel[k])
+    return [r for r in eng.records if r.kind == 'zaru'], eng.counters
+
+
+@pytest.mark.parametrize('vibration', [0.0, 0.005])
+def test_zaru_is_weighted_with_the_gyro_spread_measured_at_rest(vibration):
+    """
+    An idling engine scatters one sample's rate by mrad/s: ZARU must be weighted with it.
+
+    With zupt.sigma_rate (1 mrad/s) alone the 5 mrad/s vibration would give a ZARU NIS/dof of
+    about 25 (0.005^2 / 0.001^2) and reject most updates; with the spread in quadrature it is
+    near 1.  Without vibration zupt.sigma_rate dominates (conservative, as before).
+    """
+    recs, counters = _rest_records(vibration)
+    assert len(recs) > 60 and counters['zupt_accepted'] > 60
+    assert counters['zaru_rejected'] <= 0.05 * len(recs)
+    nis = np.mean([r.nis / r.dof for r in recs])
+    assert nis < 2.0 and (nis > 0.5 or not vibration), nis
+    # the innovation variance holds zupt.sigma_rate and the spread (sqrt(3) x per axis)
+    s_median = float(np.median([np.diag(r.S) for r in recs]))
+    assert s_median >= 0.8 * (1e-3 ** 2 + vibration ** 2)

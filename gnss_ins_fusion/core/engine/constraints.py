@@ -7,6 +7,13 @@ result) does not depend on the order in which data arrives.  The stationary dete
 verdict is taken once per sample, on arrival, and logged with it for replays; the detector
 sees at most `DETECTOR_RATE` samples per second (its window statistics need no more, and it
 would otherwise cost a third of the sample's time).
+
+The verdict is False (moving) or, at rest, the gyro spread of the detector's window per axis
+[rad/s] (its vector std / sqrt(3), at least `MIN_SPREAD`): ZARU compares one sample's rate with
+the Earth rate, so its sigma is ``zupt.sigma_rate`` and that spread in quadrature.  On a car
+at idle the engine's vibration makes the rate of one sample scatter by several mrad/s, and a
+ZARU weighted with ``zupt.sigma_rate`` alone (1 mrad/s) was rejected in 90 of 123 updates on
+the real car (gnss_imu_car/drive_0708).  Logged with the sample, the verdict replays exactly.
 """
 
 import math
@@ -17,7 +24,9 @@ from gnss_ins_fusion.core.init.stationary import StationaryDetector
 from gnss_ins_fusion.core.nav.earth import gravity
 from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_QUAT
 
+SQRT3 = math.sqrt(3.0)
 DETECTOR_RATE = 50.0   # [Hz] samples fed to the stationary detector
+MIN_SPREAD = 1e-9      # [rad/s] the smallest rest verdict (a noise-free IMU: still truthy)
 
 
 class Constraints:
@@ -38,7 +47,7 @@ class Constraints:
             window_s=cfg.zupt_window, accel_std_thresh=cfg.zupt_accel_std_max,
             gyro_std_thresh=cfg.zupt_gyro_std_max, gyro_mean_thresh=MAX_STATIC_RATE,
             quiet=quiet_level(cfg, 1.0 / DETECTOR_RATE))
-        self.stationary = False         # detector verdict at the current sample
+        self.stationary = False         # detector verdict at the current sample (above)
         self.next_nhc = self.next_zupt = -math.inf
         self.done_t = None              # instant whose constraints are applied
         self.reset()
@@ -57,7 +66,8 @@ class Constraints:
     def detect(self, t, w, f):
         """Return the detector's verdict on a sample due for it (see the module docstring)."""
         self.detector_next = t + 1.0 / DETECTOR_RATE - 1e-6
-        self.stationary_in = self.detector.update(t, w, f)
+        det = self.detector
+        self.stationary_in = det.update(t, w, f) and max(det.gyro_std / SQRT3, MIN_SPREAD)
         return self.stationary_in
 
     def apply_due(self, t, nominal, apply):
@@ -73,7 +83,7 @@ class Constraints:
                 kinematic_accel(nominal) < c.zupt_accel_tol:
             self.next_zupt = t + c.zupt_interval
             apply(ZeroVelocity(t, c.zupt_sigma_velocity))
-            apply(ZeroAngularRate(t, c.zupt_sigma_rate))
+            apply(ZeroAngularRate(t, math.hypot(c.zupt_sigma_rate, self.stationary)))
         elif c.nhc_enable and t >= self.next_nhc:
             self.next_nhc = t + c.nhc_interval
             apply(NonHolonomic(t, c.nhc_sigma[0], c.nhc_sigma[1], c.nhc_lever_arm))
