@@ -11,6 +11,11 @@
 # about 14 % below the GNSS-aided speed (median; 0.98 to 1.36 from minute to minute) while
 # its covariance claims 0.03 m/s, and its yaw rate slips in turns; so the speed gets a 20 %
 # relative sigma and the yaw rate is not used (input.use_wheel_odom: true switches it on).
+# NHC stays off although the Husky is a ground robot (vehicle.kind ground, the default, would
+# turn it on): with it the replay travelled 385 m instead of 484 m, 16 fixes were rejected and
+# a position reset made a 4.9 m step; the 30 Hz AHRS gyro leaves the heading so loose that
+# the INS's body velocity points 40 deg (median) off its x axis without NHC, and NHC then
+# drags the mounting yaw estimate to 69 deg.  ZUPT/ZARU stay on (no effect on the result).
 /**:
   ros__parameters:
     input:
@@ -35,3 +40,5 @@
     odom:
       sigma_speed_rel: 0.2          # [-] skid-steer slip and scale error
       use_yaw_rate: false
+    nhc:
+      enable: false                 # see above
