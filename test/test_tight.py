@@ -32,7 +32,8 @@ def test_urban_canyon_three_satellites(nav_file):
     err_t = horizontal_error_in(tight, 100.0, 160.0)
     err_l = horizontal_error_in(loose, 100.0, 160.0)
     assert err_t <= 0.5 * err_l and err_t < 5.0
-    in_window = [r for r in tight.solution.records if 100.0 <= r.time < 160.0]
+    in_window = [r for r in tight.solution.records
+                 if r.kind == 'gnss_raw' and 100.0 <= r.time < 160.0]
     assert in_window and all(r.accepted and r.dof == 6 for r in in_window)
 
 

@@ -219,14 +219,15 @@ def test_optimistic_fixes_are_reported_not_followed(drive):
 
 
 def test_an_overconfident_filter_is_inflated(drive):
-    # a consumer IMU configured as an industrial one, with 0.2 m fixes: P too small
+    # a consumer IMU configured as an industrial one, with 0.2 m fixes: P too small (GNSS
+    # aiding only: NHC, on for vehicle.kind ground, holds such a filter without inflation)
     truth = drive[0]
     imu = simulate_imu(truth, preset('consumer'), seed=3)
     meas = gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=0.2,
                                                              sigma_v=0.4), seed=4))
-    e = _run((truth, imu, meas), params={'imu.grade': 'industrial'})
+    e = _run((truth, imu, meas), params={'imu.grade': 'industrial', 'vehicle.kind': 'free'})
     assert e.counters['watchdog_inflations'] >= 1
     assert e.counters['resets'] == 0 and e.status.name == 'NAVIGATING'
     # configured as what it is, the same data raises nothing
-    ok = _run((truth, imu, meas), params={'imu.grade': 'consumer'})
+    ok = _run((truth, imu, meas), params={'imu.grade': 'consumer', 'vehicle.kind': 'free'})
     assert not list(ok.recoveries)

@@ -20,8 +20,14 @@ the mounting yaw m (the IMU's yaw in the vehicle frame).  So the start attitude 
 the mounting's yaw, and the heading error takes the mounting-yaw error with it: with
 phi_D = -d(psi) and m_z = -d(yaw_m) (the error conventions of `gnss_ins_fusion.core.nav.state`)
     phi_D = m_z - d(chi):   var(phi_D) += var(m_z),   cov(phi_D, m_z) = var(m_z).
-A heading that is the IMU's own (``init.heading_deg``, an AHRS, gyrocompassing: ``init.
-gyrocompass: on``) is left as it is.
+A heading that is the IMU's own (``init.heading_deg``, an AHRS, gyrocompassing, velocity
+matching) is left as it is: the start's source is the initializer's ``start_heading_<source>``
+counter that moved (`COURSE_SOURCES` are the course ones); a start that bypasses the
+initializer (`InsEngine.initialize` called directly) goes by the configuration (a course
+unless ``init.heading_deg``, ``ahrs.enable`` or ``init.gyrocompass: on``).  Before
+vehicle.kind ground turned NHC (and so these states) on by default, a navigation-grade IMU
+that gyrocompassed at rest with ``init.gyrocompass: auto`` started with the mounting-yaw
+sigma (5 deg) added to its 0.5 deg heading.
 
 An estimate outlives a reset of the engine: the next start takes it with its covariance (a
 vehicle's mounting does not change when the filter loses its position).
@@ -32,6 +38,10 @@ import math
 from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_to_euler,
                                                quat_to_mat)
 import numpy as np
+
+# the initializer's heading sources that are the vehicle's course, not the IMU's heading
+COURSE_SOURCES = ('course', 'course over a baseline')
+_SOURCE_KEY = 'start_heading_'
 
 
 class Mounting:
@@ -46,6 +56,16 @@ class Mounting:
         # the start heading is a GNSS course (see the module docstring)
         self.course_start = (cfg.heading is None and not cfg.ahrs_enable
                              and cfg.gyrocompass != 'on')
+        self._sources = {}      # the initializer's start_heading_* counts at the last start
+
+    def _started_from_course(self):
+        """Whether this start's heading is a GNSS course (the module docstring)."""
+        counts = {k: v for k, v in self.engine.counters.items() if k.startswith(_SOURCE_KEY)}
+        moved = [k for k, v in counts.items() if v > self._sources.get(k, 0)]
+        self._sources = counts
+        if len(moved) != 1:
+            return self.course_start
+        return moved[0][len(_SOURCE_KEY):] in {s.replace(' ', '_') for s in COURSE_SOURCES}
 
     def start(self, nav, P0):
         """
@@ -58,10 +78,11 @@ class Mounting:
         """
         idx = self.idx
         yaw_m = 0.0
+        course = self._started_from_course()
         if np.allclose(nav.quat_vb, (1.0, 0.0, 0.0, 0.0)):
             nav = nav.copy()
             nav.quat_vb = self.quat_vb.copy()
-            if self.course_start:
+            if course:
                 # the IMU's heading is the vehicle's (the course) plus the mounting yaw
                 yaw_m = float(quat_to_euler(nav.quat_vb)[2])
                 nav.quat_nb = quat_mult(euler_to_quat(0.0, 0.0, yaw_m), nav.quat_nb)
@@ -77,7 +98,7 @@ class Mounting:
             P0 = P0.copy()
             P0[sl, sl] = self.cov if self.cov is not None else np.diag(
                 self.sigma[list(idx.mount_axes())] ** 2)
-            if self.course_start:
+            if course:
                 # phi_D = m_z - d(chi): the heading inherits the mounting-yaw uncertainty
                 k, d = sl.start + idx.mount_axes().index(2), idx.ATT.start + 2
                 P0[d, d] += P0[k, k]
