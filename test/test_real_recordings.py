@@ -121,17 +121,14 @@ def test_car_slice_outage_and_gap_through_replay(shared_data, tmp_path):
     assert g['rmse_after_gap_m'] < 3.0, g
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'issue 15 open: fused 2.13 m against the fixes 2.10 m since the mounting states '
-    '(2.06 m without them, 2.02 m before issue 15); against the pose shifted 0.12 s to '
-    'match the fixes, fused 0.53 m against 0.43 m: the fused solution is not yet better '
-    'than the u-blox fixes on this segment'))
 def test_comma_frames_time_and_accuracy_through_replay(shared_data, tmp_path):
     """
     FRD specific force as delivered; fix validity before arrival; fused beats the fixes.
 
     Whole 60 s segment with fixes and wheel speeds: the fused horizontal RMSE against the
-    global pose is below the fixes' own (on main at 8154385: 2.02 m against 2.11 m).
+    global pose is below the fixes' own (on main at 8154385: 2.02 m against 2.11 m; 2.13 m
+    against 2.10 m with the mounting states, an expected failure; 1.92 m with vehicle.kind
+    ground's NHC and ZUPT, 2026-12-17).
     """
     comma, seg = _comma()
     ax = comma.axes_check(seg)

@@ -189,8 +189,14 @@ _ENGINE = [
               'non-holonomic constraint: no lateral or vertical velocity of the vehicle '
               '(true or false; unset: from vehicle.kind, on for ground)',
               value_type='bool'),
-    ParamSpec('nhc.sigma_lateral', 0.1, 'm/s', 'NHC lateral velocity sigma', 1e-4, 10),
-    ParamSpec('nhc.sigma_vertical', 0.1, 'm/s', 'NHC vertical velocity sigma', 1e-4, 10),
+    ParamSpec('nhc.sigma_lateral', 0.1, 'm/s',
+              'NHC lateral velocity sigma (slip, a contact point off the IMU): the '
+              "innovations' std was 0.045 m/s on a real car, 0.022 on a slipping skid-steer "
+              'rover (simulated): per update NIS/dof 0.19 and 0.05, room for their time '
+              'correlation', 1e-4, 10),
+    ParamSpec('nhc.sigma_vertical', 0.1, 'm/s',
+              'NHC vertical velocity sigma (suspension, road): 0.070 m/s on the real car, '
+              'NIS/dof 0.47', 1e-4, 10),
     ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
     ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm', 'NHC contact point in the body frame, FRD',
               -100, 100, length=3),
