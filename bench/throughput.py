@@ -4,8 +4,9 @@ Done-5: engine throughput in IMU samples per second, 200 Hz IMU with 10 Hz GNSS.
     python bench/throughput.py [--duration 600] [--repeat 3]
 
 The simulated 10-minute drive (industrial IMU, GNSS position + velocity at 10 Hz) is generated
-first; only the engine is timed, in three configurations: GNSS aiding with 15 states, with 21
-states (scale factors), and the land-vehicle configuration (21 states, NHC at 10 Hz, ZUPT).
+first; only the engine is timed, in four configurations: GNSS aiding with 15 states, with 21
+states (scale factors), the land-vehicle configuration (21 states, NHC at 10 Hz, ZUPT), and
+the defaults (vehicle.kind ground: 17 states with the mounting, NHC, ZUPT).
 The baseline, measured in the same run on the same samples, is the bare mechanization loop
 (strapdown.step only, no filter), so the ratio shows what the filter costs on top of it.
 """
@@ -44,7 +45,9 @@ def bare_loop(truth, imu):
 
 CONFIGS = {'gnss_15_states': GNSS_ONLY,
            'gnss_21_states': {**GNSS_ONLY, 'states.scale_factors': True},
-           'car_21_states_nhc_zupt': CAR_PARAMS}
+           'car_21_states_nhc_zupt': CAR_PARAMS,
+           # the defaults (vehicle.kind ground): 17 states (mounting), NHC 10 Hz, ZUPT
+           'default_ground_17_states': {}}
 
 
 def engine_loop(imu, meas, params):
