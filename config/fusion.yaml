@@ -143,7 +143,7 @@
       yaw_sigma_deg: 5.0  # [deg] initial mounting yaw sigma; range [0.01, 45]
       random_walk: 0.5  # [deg/sqrt(h)] random walk of the mounting angles (a mount that settles or flexes); range [0, 100]
     vehicle:
-      kind: ground  # [-] what carries the IMU, for the switches left unset: ground (a wheeled car, rover or robot: nhc.enable and zupt.enable on, hence the mounting states), pedestrian (zupt.enable only), free (neither: drones, boats, handheld, the behaviour before this key); an explicit nhc.enable or zupt.enable wins; one of ['ground', 'pedestrian', 'free']
+      kind: ground  # [-] what carries the IMU, for the switches left unset: ground (a wheeled car, rover or robot: nhc.enable and zupt.enable on, hence the mounting states), pedestrian (zupt.enable only, and the GNSS course is not taken for the heading at the start: a body-worn or handheld IMU does not point where its wearer walks), free (neither: drones, boats, handheld, the behaviour before this key); an explicit nhc.enable or zupt.enable wins; one of ['ground', 'pedestrian', 'free']
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

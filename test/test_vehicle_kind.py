@@ -7,11 +7,12 @@ turns on what such a vehicle needs, and an explicit ``nhc.enable`` / ``zupt.enab
 
 from gnss_ins_fusion.apps.config_doc import fusion_document
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.core.params import PARAM_BY_NAME, validate, VEHICLE_SWITCHES
-from gnss_ins_fusion.sim import scenarios
+from gnss_ins_fusion.sim import scenario_set, scenarios
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 import numpy as np
 import pytest
@@ -95,3 +96,18 @@ def test_zaru_is_weighted_with_the_gyro_spread_measured_at_rest(vibration):
     # the innovation variance holds zupt.sigma_rate and the spread (sqrt(3) x per axis)
     s_median = float(np.median([np.diag(r.S) for r in recs]))
     assert s_median >= 0.8 * (1e-3 ** 2 + vibration ** 2)
+
+
+def test_a_pedestrian_never_takes_the_gnss_course_for_the_heading():
+    """A body-worn IMU does not point where its wearer walks: no course start (red team)."""
+    sc = scenario_set.build('car_short_rest', 0)       # moving at once: a course start
+    starts = {}
+    for kind in ('ground', 'pedestrian'):
+        eng = InsEngine(engine_config({'imu.grade': sc.grade, 'vehicle.kind': kind,
+                                       'gnss.lever_arm': list(sc.lever_arm)}))
+        runner.run(eng, sc.imu.t[:3000], sc.imu.gyro[:3000], sc.imu.accel[:3000],
+                   [m for m in sc.measurements if m[0] < sc.imu.t[2999]], interval=1.0)
+        starts[kind] = {k: v for k, v in eng.counters.items()
+                        if k.startswith('start_heading_')}
+    assert starts['ground'].get('start_heading_course', 0) >= 1, starts
+    assert not any('course' in k for k in starts['pedestrian']), starts

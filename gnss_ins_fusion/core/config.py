@@ -61,6 +61,7 @@ class EngineConfig:
     heading: float                   # [rad] or None
     heading_sigma: float
     max_heading_sigma: float
+    course_heading: bool             # the GNSS course may give the start heading
     gyrocompass: str
     gyrocompass_max_sigma: float
     tilt_sigma: float
@@ -199,6 +200,7 @@ def engine_config(params=None):
         heading=None if heading is None else units.deg(float(heading)),
         heading_sigma=units.deg(float(p['init.heading_sigma_deg'])),
         max_heading_sigma=units.deg(float(p['init.max_heading_sigma_deg'])),
+        course_heading=p['vehicle.kind'] != 'pedestrian',
         gyrocompass=p['init.gyrocompass'],
         gyrocompass_max_sigma=units.deg(float(p['init.gyrocompass_max_sigma_deg'])),
         tilt_sigma=units.deg(float(p['init.tilt_sigma_deg'])),

@@ -329,8 +329,10 @@ _ENGINE = [
     ParamSpec('vehicle.kind', 'ground', '-',
               'what carries the IMU, for the switches left unset: ground (a wheeled car, '
               'rover or robot: nhc.enable and zupt.enable on, hence the mounting states), '
-              'pedestrian (zupt.enable only), free (neither: drones, boats, handheld, the '
-              'behaviour before this key); an explicit nhc.enable or zupt.enable wins',
+              'pedestrian (zupt.enable only, and the GNSS course is not taken for the '
+              'heading at the start: a body-worn or handheld IMU does not point where its '
+              'wearer walks), free (neither: drones, boats, handheld, the behaviour before '
+              'this key); an explicit nhc.enable or zupt.enable wins',
               choices=tuple(VEHICLE_SWITCHES)),
 ] + [
     spec for k in KINDS for spec in (

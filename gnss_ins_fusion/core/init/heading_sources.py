@@ -2,7 +2,8 @@
 The heading sources of the start-up, in their order (`initializer` docstring).
 
 `first_heading` asks them in turn: configured, AHRS, gyrocompass, velocity matching, the
-GNSS course (one epoch, `COURSE_EPOCHS` in a row, or over a straight baseline).  The course is
+GNSS course (one epoch, `COURSE_EPOCHS` in a row, or over a straight baseline; never for
+``vehicle.kind: pedestrian``, whose IMU does not point where its wearer walks).  The course is
 the heading only while driving forwards (a vehicle that reverses at the start, or an IMU
 mounted backwards, starts 180 deg off; telling them apart from a coarse velocity matching was
 tried and refused a forward start on a straight acceleration, where the matching is
@@ -40,6 +41,8 @@ def first_heading(ini, t_now):
             yaw = float(wrap_angle(res[0] + ini.level.euler()[2]))
             return yaw, max(res[1], cfg.heading_sigma), 'velocity matching'
     course = None
+    if not cfg.course_heading:
+        return None                      # a pedestrian: the course is not the IMU's heading
     if ini.course_ok >= COURSE_EPOCHS:
         v = ini.free.x[3:6]
         sigma = heading_sigma_from_velocity(v, ini.free.P[3:6, 3:6])
