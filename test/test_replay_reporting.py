@@ -267,13 +267,17 @@ def test_largest_step_is_not_measured_across_an_output_gap():
     assert track.largest == pytest.approx(30.0, rel=0.01)
 
 
-def test_fixes_all_dropped_say_so(sim_bag, tmp_path, capsys):
-    """Fixes that came but were all dropped (a wrong gnss.time_offset): the hint says so."""
+def test_fixes_that_stay_ahead_realign_the_gnss_clock(sim_bag, tmp_path, capsys):
+    """
+    Fixes 30 s ahead of the IMU all along (`engine.clock_lead`): realigned, navigating.
+
+    (Before the realignment they were all dropped and replay ended with the never-navigated
+    hint 'check gnss.time_offset'.)
+    """
     yaml = tmp_path / 'offset.yaml'
     yaml.write_text('gnss:\n  time_offset: 30.0\n')
     code = cli.main(['replay', str(sim_bag), '--out', str(tmp_path / 'out'), '--config',
-                     str(yaml), '--quiet'])
-    err = capsys.readouterr().err
-    assert code == cli.EXIT_NEVER_NAVIGATED, err
-    assert 'the engine dropped the GNSS measurements (gnss_pos_' in err
-    assert 'check gnss.time_offset' in err and 'set topics.fix' not in err
+                     str(yaml)])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert "'gnss_clock_realigned': 1" in out.out + out.err

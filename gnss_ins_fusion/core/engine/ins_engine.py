@@ -35,6 +35,7 @@ update, injection), ``constraints`` (NHC, ZUPT), ``health`` (watchdog), ``startu
 import collections
 
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine.clock_lead import FutureLead
 from gnss_ins_fusion.core.engine.constraints import Constraints
 from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
 from gnss_ins_fusion.core.engine.mounting import Mounting
@@ -79,6 +80,7 @@ class InsEngine:
         self.constraints = Constraints(c)
         self.health = Health(self)
         self.mounting, self.time_offset = Mounting(self), TimeOffset(c, self)
+        self.future_lead = FutureLead()
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
@@ -321,6 +323,16 @@ class InsEngine:
         prop.reset_accumulator()
 
     # ------------------------------------------------------------------ measurements
+    def _realign_clock(self, t_now, lead):
+        """Move the GNSS time offset when fixes stay ahead of the IMU (`clock_lead`)."""
+        shift = self.future_lead.add(t_now, lead)
+        if shift is None:
+            return False
+        self.time_offset.move(-shift)
+        self.counters['gnss_clock_realigned'] += 1
+        self.last_event = f'GNSS clock realigned: fixes {shift:.3f} s ahead of the IMU'
+        return True
+
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
         if meas.kind.startswith('gnss') and not self.timeline.replaying:
@@ -331,6 +343,10 @@ class InsEngine:
         why, what = meas.check(), 'invalid'
         if not why and t_now is not None and tm > t_now + self.cfg.max_lead:
             why, what = f'stamped {tm - t_now:.3f} s ahead of the IMU', 'from_future'
+            if meas.kind == 'gnss_pos' and self._realign_clock(t_now, tm - t_now):
+                why = f'{why}; the GNSS clock is realigned from the next one'
+        elif meas.kind.startswith('gnss') and not why:
+            self.future_lead.clear()
         if why:
             self.counters[f'{meas.kind}_{what}'] += 1
             self.last_event = f'{meas.kind} dropped: {why}'

@@ -121,6 +121,11 @@ class TimeOffset:
         self.add_gnss(meas)
         return self.applied != before
 
+    def move(self, delta):
+        """Move the offset in force by ``delta`` [s] and start the estimate again."""
+        self.applied, self.carry = self.applied + float(delta), False
+        self.course, self.estimate, self.t_solve = [], None, -math.inf
+
     def add_imu(self, t, w, f, pva=None):
         """
         Integrate the rate about the down direction (per IMU sample: scalar code).

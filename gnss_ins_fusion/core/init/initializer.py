@@ -39,8 +39,8 @@ import math
 
 from gnss_ins_fusion.core.aiding.ahrs import AttitudeAiding
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
-from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
 from gnss_ins_fusion.core.init import free_output
+from gnss_ins_fusion.core.init.alignment import AlignmentStatus, StaticAligner
 from gnss_ins_fusion.core.init.course import (BaselineCourse, CourseOffset,
                                               heading_sigma_from_velocity)
 from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingFree,

@@ -1,0 +1,46 @@
+"""
+GNSS stamps that stay ahead of the IMU clock: the two clocks were set apart, not a glitch.
+
+The engine drops a GNSS measurement stamped more than ``filter.max_lead`` ahead of the IMU
+(`InsEngine.add_measurement`).  When the IMU clock alone jumps back (a driver restarted on
+another time base) every later fix is that far ahead and the engine would never navigate
+again.  `FutureLead` watches the drops: once `RUN` position fixes in a row have come ahead
+by leads that agree within `SPREAD` while the IMU clock advanced at least `MIN_SPAN` (so a
+stopped IMU, whose lead grows with every fix, never qualifies), the offset in force
+(`time_offset.TimeOffset.applied`) is moved by their median lead, counted
+``gnss_clock_realigned`` and reported; the online estimate then refines what latency is left.
+"""
+
+RUN = 5            # position fixes ahead in a row
+SPREAD = 0.5       # [s] their leads agree within this
+MIN_SPAN = 1.0     # [s] the IMU clock advanced at least this over the run
+MAX_RUN = 100      # fixes kept at most
+
+
+class FutureLead:
+    """The run of GNSS position fixes stamped ahead of the IMU (module docstring)."""
+
+    __slots__ = ('leads',)
+
+    def __init__(self):
+        self.leads = []         # (IMU time, lead [s]) of the run
+
+    def clear(self):
+        """End the run: a GNSS measurement was on time."""
+        self.leads.clear()
+
+    def add(self, t_imu, lead):
+        """Add a fix ``lead`` s ahead at IMU time ``t_imu``; return the shift [s] or None."""
+        leads = self.leads
+        leads.append((float(t_imu), float(lead)))
+        # the shortest run of the latest fixes that is RUN long and spans MIN_SPAN
+        while len(leads) > RUN and leads[-1][0] - leads[1][0] >= MIN_SPAN:
+            del leads[0]
+        del leads[:-MAX_RUN]                 # a stopped IMU: its clock never spans MIN_SPAN
+        if len(leads) < RUN:
+            return None
+        values = sorted(x[1] for x in leads)
+        if values[-1] - values[0] > SPREAD or leads[-1][0] - leads[0][0] < MIN_SPAN:
+            return None
+        leads.clear()
+        return values[len(values) // 2]
