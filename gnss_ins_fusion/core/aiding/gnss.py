@@ -62,7 +62,11 @@ def _cov_problem(cov):
     """Empty for a finite, positive definite 3x3 covariance, else what is wrong with it."""
     if not np.isfinite(cov).all():
         return 'non-finite covariance'
-    if np.min(np.linalg.eigvalsh(cov)) <= 0.0:
+    # Sylvester's criterion on the symmetric 3x3: every leading principal minor positive
+    # (scalar code: an eigenvalue call cost 9 % of the engine at 10 Hz GNSS)
+    (a, b, c), (_, d, e), (_, _, f) = cov.tolist()
+    if not (a > 0.0 and a * d - b * b > 0.0
+            and a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d) > 0.0):
         return 'covariance not positive definite'
     return ''
 
