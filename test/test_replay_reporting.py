@@ -10,6 +10,7 @@ navigate sooner), and explains a run without a solution (exit 3).
 
 import dataclasses
 import json
+import types
 
 from gnss_ins_fusion.apps import cli
 from gnss_ins_fusion.apps.plots import plot_replay
@@ -21,7 +22,7 @@ from gnss_ins_fusion.core.params import defaults, validate
 from gnss_ins_fusion.drivers.bag_stream import BagMessages, RawBagWriter
 from gnss_ins_fusion.drivers.bag_topics import choose_topics
 from gnss_ins_fusion.drivers.replay import _Track, replay, summary
-from gnss_ins_fusion.drivers.replay_report import final_status, replay_status
+from gnss_ins_fusion.drivers.replay_report import final_status, never_navigated, replay_status
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -281,3 +282,15 @@ def test_fixes_that_stay_ahead_realign_the_gnss_clock(sim_bag, tmp_path, capsys)
     out = capsys.readouterr()
     assert code == 0, out.err
     assert "'gnss_clock_realigned': 1" in out.out + out.err
+
+
+def test_every_fix_failing_the_input_checks_is_named_not_the_topic():
+    """Fixes on the right topic, all NaN (red team): the hint names the checks, not topics."""
+    eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    for k in range(100):
+        eng.add_imu(0.01 * k, [0.0, 0.0, 0.0], [0.0, 0.0, -9.8])
+    topics = types.SimpleNamespace(fix='/fix', obs=None)
+    line = never_navigated(eng, topics, {'gnss_vel': 40}, {'/fix: non-finite fix': 40})
+    assert 'every fix failed the input checks (/fix: non-finite fix 40)' in line
+    assert 'set topics.fix' not in line
+    assert 'set topics.fix' in never_navigated(eng, topics, {}, {})    # nothing came at all

@@ -337,7 +337,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         final_health=replay_report.final_status(engine, last_fix, inputs,
                                                 p['input.gnss_timeout']),
         never_navigated=None if navigated else replay_report.never_navigated(
-            engine, topics, while_aligning),
+            engine, topics, while_aligning, rejected),
         position_accuracy=accuracy,
         calibration={'mounting': engine.mounting.summary(),
                      'time_offset': engine.time_offset.summary()})

@@ -108,11 +108,12 @@ def _hint(reason):
     return next((h for words, h in _HINTS if words in low), None)
 
 
-def never_navigated(engine, topics, received_while_aligning):
+def never_navigated(engine, topics, received_while_aligning, rejected_inputs=None):
     """
     Return why the engine never navigated, one line: its reason and what usually helps.
 
-    ``topics``: the `ReplayTopics` read; ``received_while_aligning``: {kind: n}.
+    ``topics``: the `ReplayTopics` read; ``received_while_aligning``: {kind: n};
+    ``rejected_inputs``: {'<topic>: <reason>': n} of the input checks (`msgs.input_guard`).
     """
     reason = engine.initializer.reason
     degraded = engine.degraded
@@ -121,8 +122,14 @@ def never_navigated(engine, topics, received_while_aligning):
     hint = _hint(reason)
     dropped = {k: n for k, n in rejections(engine.counters).items()
                if k.startswith(('gnss_pos', 'gnss_vel', 'gnss_raw'))}
+    fix_rejects = {k: n for k, n in (rejected_inputs or {}).items()
+                   if topics.fix and k.startswith(f'{topics.fix}: ')}
     if topics.fix is None and topics.obs is None:
         hint = 'the bag has no GNSS fix topic read (no NavSatFix): set topics.fix (--fix-topic)'
+    elif fix_rejects and not received_while_aligning.get('gnss_pos'):
+        # the topic is right: its messages failed the input checks
+        hint = ('every fix failed the input checks (' + ', '.join(
+            f'{k} {n}' for k, n in fix_rejects.items()) + '): check the GNSS driver')
     elif dropped:
         # the fixes came but the engine dropped them (stamps off the IMU clock): say so
         hint = ('the engine dropped the GNSS measurements (' + ', '.join(
