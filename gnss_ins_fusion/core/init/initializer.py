@@ -352,8 +352,6 @@ class Initializer:
         sol = al.solution() if al.ready and self.last_imu[0] - al.t_last < 60.0 else None
         self.reason = 'started'
         self.counters[f'start_heading_{source.replace(" ", "_")}'] += 1
-        # not yaw_from_velocity: a course heading wholly correlated with the velocity (no
-        # slip allowance) made the Husky bag reject 10 fixes and step 9.9 m at 1 m/s
         return start_nav(self.cfg, self.idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol,
                          self._noise, fix=self.fix)
 

@@ -14,7 +14,8 @@ The handover's covariance (`handover_covariance`), in the engine's error convent
   attitude's sigmas reach the position through the lever arm and the two are correlated;
 * a heading from the course of the filter's velocity, psi = atan2(v_E, v_N), has the error
   psi_est - psi_true = J dv, J = (-v_E, v_N, 0) / |v_h|^2, so phi_D = -J dv + n, where n
-  carries what the configured heading sigma adds (sideslip): var n = sigma_psi^2 - J P_vv J^T.
+  carries what the configured heading sigma adds (sideslip): var n = sigma_psi^2 - J P_vv J^T
+  (the model, checked by a Monte Carlo test; `start_nav` does not use it, see there).
 """
 
 import math
@@ -75,15 +76,15 @@ def handover_covariance(p_free, c_l, tilt, yaw_sigma, vel=None):
     return a @ base @ a.T
 
 
-def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise,
-              yaw_from_velocity=False, fix=None):
+def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise, fix=None):
     """
     Return (NavState, P0) at ``free.t`` (see the module docstring).
 
     ``sol``: the static alignment (`StaticAlignment`) whose mean rate gives the gyro bias
-    once the heading is known, or None; ``yaw_from_velocity``: the yaw is the course of
-    the filter's velocity (its error is correlated with the velocity's).  ``fix``: the
-    latest fix; one that gives a least start position covariance
+    once the heading is known, or None.  The yaw is handed over uncorrelated with the
+    velocity (`handover_covariance` without ``vel``): a course heading wholly correlated with
+    it (no slip allowance) made the Husky bag reject 10 fixes with a 9.9 m step at 1 m/s.
+    ``fix``: the latest fix; one that gives a least start position covariance
     (`aiding.raw_start.RawStartFix.start_cov_floor`, the tightly coupled start) raises the
     position block of P0 to at least that.
     """
@@ -111,8 +112,7 @@ def start_nav(cfg, idx, free, roll, pitch, yaw, tilt, yaw_sigma, sol, noise,
             nav.gyro_bias = guess
             bg_sigma = sigma
     P0 = initial_covariance(cfg, idx, free.P, (tilt, tilt, yaw_sigma), bg_sigma)
-    pva = handover_covariance(free.P, mat_nb @ lever, tilt, yaw_sigma,
-                              free.x[3:6] if yaw_from_velocity else None)
+    pva = handover_covariance(free.P, mat_nb @ lever, tilt, yaw_sigma)
     blocks = (idx.POS, idx.VEL, idx.ATT)
     for i, bi in enumerate(blocks):
         for j, bj in enumerate(blocks):
