@@ -9,6 +9,7 @@ ground (from GNSS velocity) gives the heading once the speed is well above the v
 import collections
 import math
 
+from gnss_ins_fusion.core.filter.gating import chi2_threshold
 import numpy as np
 
 BASELINE_DRIFT = 0.1     # [m/s] wander of single-point or SBAS fix errors
@@ -163,7 +164,7 @@ class CourseOffset:
         while t - self.epochs[0][0] > self.window:
             self.epochs.popleft()
 
-    def heading(self, yaw_level, t_now, gyro_bias_sigma, gate=3.0):
+    def heading(self, yaw_level, t_now, gyro_bias_sigma, p_false_alarm=1.35e-3):
         """Return (yaw [rad], sigma [rad]) now, or None (too few, or inconsistent epochs)."""
         ep = self.epochs
         if len(ep) < self.min_epochs:
@@ -180,9 +181,7 @@ class CourseOffset:
         res = d - alpha - beta * tau
         chi2 = float(w @ (res * res)) + beta * beta * prior
         dof = len(ep) - 1
-        # Wilson-Hilferty: the gate's quantile of chi^2(dof) at ``gate`` sigma
-        a = 2.0 / (9.0 * dof)
-        if chi2 > dof * (1.0 - a + gate * math.sqrt(a)) ** 3:
+        if chi2 > chi2_threshold(dof, p_false_alarm):   # (1.35e-3: a one-sided 3 sigma)
             return None
         sigma = math.sqrt(max(1.0, chi2 / dof) * float(cov[0, 0]))
         return math.remainder(yaw_level + centre + alpha, 2.0 * math.pi), sigma
