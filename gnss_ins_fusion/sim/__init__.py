@@ -20,7 +20,8 @@ from gnss_ins_fusion.sim.gnss_raw_sim import RawGnssConfig, RawGnssData, simulat
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, GnssData, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import ImuData, simulate_imu, static_recording
 from gnss_ins_fusion.sim.scenarios import car_drive, car_segments, drone_flight, static
-from gnss_ins_fusion.sim.trajectory import generate_truth, sample_times, Segment, Truth
+from gnss_ins_fusion.sim.trajectory import generate_truth, sample_times, Segment
+from gnss_ins_fusion.sim.truth import Truth
 
 
 __all__ = ['GnssConfig', 'GnssData', 'ImuData', 'RawGnssConfig', 'RawGnssData', 'Segment',
