@@ -5,7 +5,7 @@ Pure numpy; bags of a simulation are written by `gnss_ins_fusion.drivers.sim_bag
 Conventions follow the package docstring: NED navigation frame, FRD body frame, SI units,
 quaternions [w, x, y, z] with quat_nb body->NED.
 
-    truth = car_drive()                            # trajectory.Truth at the IMU rate
+    truth = car_drive()                            # truth.Truth at the IMU rate
     imu = simulate_imu(truth, preset('industrial'), seed=1)
     gnss = simulate_gnss(truth, GnssConfig(rate=5.0), seed=1)
     drivers.sim_bag.write_bag('out_bag', truth, imu, gnss)

@@ -198,7 +198,7 @@ def simulate_raw_gnss(truth, config, seed=0):
 
     Parameters
     ----------
-    truth : trajectory.Truth
+    truth : truth.Truth
         The vehicle's true trajectory.
     config : RawGnssConfig
         ``nav_file`` is required.
