@@ -27,7 +27,7 @@
       mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used (NHC: on by default, vehicle.kind ground)
       time_offset: false  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling, not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)
     gnss:
-      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position in the IMU body frame, FRD; range [-100, 100]; 3 values
+      lever_arm: [0.0, 0.0, 0.0]  # [m] GNSS antenna position relative to the IMU, measured in the vehicle frame (FRD, after input.imu_mount_rpy_deg): turned into the IMU axes by the mounting estimate (states.lever_arm: in the IMU axes); range [-100, 100]; 3 values
       lever_arm_sigma: 0.1  # [m] initial lever-arm sigma (lever-arm states); range [0, 10]
       mode: loose  # [-] loose: position/velocity fixes; tight: pseudoranges and rates (adds the receiver clock states); one of ['loose', 'tight']
       time_offset: 0.0  # [s] IMU clock minus GNSS clock: every GNSS stamp is used as t_imu = t_gnss + this (e.g. 4.6 when the IMU clock runs 4.6 s ahead); range [-10000, 10000]
@@ -95,12 +95,12 @@
       sigma_lateral: 0.1  # [m/s] NHC lateral velocity sigma (slip, a contact point off the IMU): the innovations' std was 0.045 m/s on a real car, 0.022 on a slipping skid-steer rover (simulated): per update NIS/dof 0.19 and 0.05, room for their time correlation; range [0.0001, 10]
       sigma_vertical: 0.1  # [m/s] NHC vertical velocity sigma (suspension, road): 0.070 m/s on the real car, NIS/dof 0.47; range [0.0001, 10]
       interval: 0.1  # [s] NHC update interval; range [0.001, 10]
-      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point in the body frame, FRD; range [-100, 100]; 3 values
+      lever_arm: [0.0, 0.0, 0.0]  # [m] NHC contact point relative to the IMU, vehicle frame FRD; range [-100, 100]; 3 values
     odom:
       # sigma_speed:  # [m/s] wheel-odometry speed sigma; unset: from the message twist covariance; range [0.0001, 10] (default: unset)
       sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0, 1]
       use_yaw_rate: true  # [bool] use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)
-      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, body frame FRD; range [-100, 100]; 3 values
+      lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, relative to the IMU, vehicle frame FRD; range [-100, 100]; 3 values
     ahrs:
       enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
       heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)
@@ -142,6 +142,7 @@
       pitch_sigma_deg: 5.0  # [deg] initial mounting pitch sigma; range [0.01, 45]
       yaw_sigma_deg: 5.0  # [deg] initial mounting yaw sigma; range [0.01, 45]
       random_walk: 0.5  # [deg/sqrt(h)] random walk of the mounting angles (a mount that settles or flexes); range [0, 100]
+      yaw_check: true  # [bool] detect a mounting yaw more than 45 deg off (INS against GNSS acceleration, the vehicle-frame velocity) and re-seed it, restarting the filter (counted mount_yaw_reseeded, /diagnostics mount_yaw_check)
     vehicle:
       kind: ground  # [-] what carries the IMU, for the switches left unset: ground (a wheeled car, rover or robot: nhc.enable and zupt.enable on, hence the mounting states), pedestrian (zupt.enable only, and the GNSS course is not taken for the heading at the start: a body-worn or handheld IMU does not point where its wearer walks), free (neither: drones, boats, handheld, the behaviour before this key); an explicit nhc.enable or zupt.enable wins; one of ['ground', 'pedestrian', 'free']
     gate:
@@ -203,7 +204,7 @@
       truth_odometry: /ground_truth/odometry  # [-] replay: ground-truth Odometry in the bag ("": none) (read by replay)
     output:
       frame_id: map  # [-] frame of the published pose (local ENU about the datum) (read by fusion_node, replay)
-      child_frame_id: base_link  # [-] body frame of the published twist (read by fusion_node, replay)
+      child_frame_id: base_link  # [-] the vehicle's body frame: the published orientation and twist are the vehicle's (the mounting estimate removed, its sigma in the orientation covariance) (read by fusion_node, replay)
       publish_rate: 0.0  # [Hz] odometry rate; 0 publishes at every IMU sample; range [0, 10000] (read by fusion_node, replay)
       fix_rate: 10.0  # [Hz] fused NavSatFix rate (at odometry stamps); 0: with every odometry message; range [0, 10000] (read by fusion_node, replay)
       # datum_lat_lon_h:  # [deg, deg, m] ENU datum of the odometry (unset: the first navigation solution); ranges [-90, 90], [-180, 180], [-10000, 1e+06]; 3 values (read by fusion_node, replay) (default: unset)

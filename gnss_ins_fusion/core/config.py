@@ -93,6 +93,7 @@ class EngineConfig:
     mount_states: int                # 0 (none), 2 (pitch, yaw) or 3 (roll, pitch, yaw)
     mount_rpy: tuple                 # [rad] IMU roll, pitch, yaw in the vehicle frame
     mount_sigma: tuple               # [rad] initial roll, pitch, yaw sigmas
+    mount_yaw_check: bool            # re-seed a mounting yaw in the wrong quadrant
     time_offset: float               # [s] t_imu = t_gnss + this
     time_offset_estimate: str        # off, report, apply
     time_offset_window: float        # [s]
@@ -245,6 +246,7 @@ def _mount_time_settings(p):
         'mount_rpy': tuple(units.deg(float(a)) for a in p['mount.rpy_deg']),
         'mount_sigma': tuple(units.deg(float(p[f'mount.{a}_sigma_deg']))
                              for a in ('roll', 'pitch', 'yaw')),
+        'mount_yaw_check': bool(p['mount.yaw_check']),
         'time_offset': float(p['gnss.time_offset']),
         'time_offset_estimate': p['gnss.time_offset_estimate'],
         'time_offset_window': float(p['gnss.time_offset_window']),

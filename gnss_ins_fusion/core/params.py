@@ -58,7 +58,9 @@ _ENGINE = [
     ParamSpec('states.lever_arm', False, 'bool', 'estimate the GNSS antenna lever arm'),
     ParamSpec('states.clock', False, 'bool', 'receiver clock bias and drift states'),
     ParamSpec('gnss.lever_arm', [0.0, 0.0, 0.0], 'm',
-              'GNSS antenna position in the IMU body frame, FRD', -100, 100, length=3),
+              'GNSS antenna position relative to the IMU, measured in the vehicle frame (FRD, '
+              'after input.imu_mount_rpy_deg): turned into the IMU axes by the mounting '
+              'estimate (states.lever_arm: in the IMU axes)', -100, 100, length=3),
     ParamSpec('gnss.lever_arm_sigma', 0.1, 'm', 'initial lever-arm sigma (lever-arm states)',
               0, 10),
     ParamSpec('gnss.mode', 'loose', '-',
@@ -198,8 +200,8 @@ _ENGINE = [
               'NHC vertical velocity sigma (suspension, road): 0.070 m/s on the real car, '
               'NIS/dof 0.47', 1e-4, 10),
     ParamSpec('nhc.interval', 0.1, 's', 'NHC update interval', 1e-3, 10),
-    ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm', 'NHC contact point in the body frame, FRD',
-              -100, 100, length=3),
+    ParamSpec('nhc.lever_arm', [0.0, 0.0, 0.0], 'm',
+              'NHC contact point relative to the IMU, vehicle frame FRD', -100, 100, length=3),
     ParamSpec('odom.sigma_speed', None, 'm/s',
               'wheel-odometry speed sigma; unset: from the message twist covariance', 1e-4, 10),
     ParamSpec('odom.sigma_speed_rel', 0.02, '-',
@@ -208,7 +210,8 @@ _ENGINE = [
     ParamSpec('odom.use_yaw_rate', True, 'bool',
               'use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)'),
     ParamSpec('odom.lever_arm', [0.0, 0.0, 0.0], 'm',
-              'wheel (axle-centre) point the odometry speed refers to, body frame FRD',
+              'wheel (axle-centre) point the odometry speed refers to, relative to the IMU, '
+              'vehicle frame FRD',
               -100, 100, length=3),
     ParamSpec('ahrs.enable', False, 'bool',
               'use the orientation in sensor_msgs/Imu when its covariance says it is valid'),
@@ -290,6 +293,11 @@ _ENGINE = [
     ParamSpec('mount.yaw_sigma_deg', 5.0, 'deg', 'initial mounting yaw sigma', 0.01, 45),
     ParamSpec('mount.random_walk', 0.5, 'deg/sqrt(h)',
               'random walk of the mounting angles (a mount that settles or flexes)', 0, 100),
+    # mounting yaw in the wrong quadrant (issue 15 item 7: an IMU mounted backwards, sideways)
+    ParamSpec('mount.yaw_check', True, 'bool',
+              'detect a mounting yaw more than 45 deg off (INS against GNSS acceleration, '
+              'the vehicle-frame velocity) and re-seed it, restarting the filter (counted '
+              'mount_yaw_reseeded, /diagnostics mount_yaw_check)'),
     ParamSpec('gnss.time_offset', 0.0, 's',
               'IMU clock minus GNSS clock: every GNSS stamp is used as t_imu = t_gnss + '
               'this (e.g. 4.6 when the IMU clock runs 4.6 s ahead)', -1e4, 1e4),
@@ -414,8 +422,10 @@ _IO = [
               'replay: ground-truth Odometry in the bag ("": none)', uses=(_R,)),
     ParamSpec('output.frame_id', 'map', '-',
               'frame of the published pose (local ENU about the datum)', uses=(_F, _R)),
-    ParamSpec('output.child_frame_id', 'base_link', '-', 'body frame of the published twist',
-              uses=(_F, _R)),
+    ParamSpec('output.child_frame_id', 'base_link', '-',
+              "the vehicle's body frame: the published orientation and twist are the "
+              "vehicle's (the mounting estimate removed, its sigma in the orientation "
+              'covariance)', uses=(_F, _R)),
     ParamSpec('output.publish_rate', 0.0, 'Hz', 'odometry rate; 0 publishes at every IMU '
               'sample', 0, 1e4, uses=(_F, _R)),
     ParamSpec('output.fix_rate', 10.0, 'Hz', 'fused NavSatFix rate (at odometry stamps); 0: '

@@ -3,6 +3,11 @@ Outbound nav_msgs/Odometry: the engine's solution as the 85 values after the fra
 
 The pose is in a local ENU frame about a datum, the twist in the body frame (FLU,
 child_frame_id), the covariances in ROS order (x, y, z, rot x, rot y, rot z), REP-103/105.
+The body is the vehicle's (base_link): the engine's output row carries the vehicle's
+attitude and rate (`core.engine.mounting`: the mounting estimate removed), and the pose
+covariance's rotation block is that attitude's, the mounting's uncertainty included
+(`mounting.vehicle_covariance`, taken with the attitude of the epoch at which P changes).
+The angular twist covariance is the gyro-bias block in the IMU's axes.
 The formulas are written once (`_odometry_columns`), in elementwise arithmetic only, so the
 same code runs on floats for one message (`OdometryValues`: the node at the IMU rate, the
 simulator harness) and on numpy columns for many (`odometry_rows`: the replay's
@@ -13,7 +18,9 @@ reads the values back.
 import functools
 import math
 
+from gnss_ins_fusion.core.engine.mounting import vehicle_covariance
 from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 from gnss_ins_fusion.core.nav.strapdown import PVA_POS, PVA_QUAT, PVA_VEL
 import numpy as np
 
@@ -53,8 +60,15 @@ def _pose_index_of(p, a, g):
             np.outer(flu, flu))
 
 
-def covariance_blocks(P, idx):
-    """Take what the Odometry carries of ``P``: (pose cov (36,), P_vv (3, 3), BG block FLU)."""
+def covariance_blocks(P, idx, quat_nv=None):
+    """
+    Take what the Odometry carries of ``P``: (pose cov (36,), P_vv (3, 3), BG block FLU).
+
+    ``quat_nv``: the published (vehicle) attitude; with MOUNT states the rotation block is
+    that frame's (`mounting.vehicle_covariance`).
+    """
+    if quat_nv is not None and idx.MOUNT is not None:
+        P = vehicle_covariance(P, idx, quat_to_mat(quat_nv))
     pose_ix, pose_sign, bg_ix, bg_sign = pose_index(idx)
     return ((P[pose_ix] * pose_sign).ravel(), P[idx.VEL, idx.VEL], P[bg_ix] * bg_sign)
 
@@ -120,7 +134,7 @@ class OdometryValues:
         """Return the 85 values, a tuple of floats, of the solution ``pva``, ``w``, ``P``."""
         if P is not self._P:
             self._P = P
-            pose, p_vv, bg = covariance_blocks(P, self.idx)
+            pose, p_vv, bg = covariance_blocks(P, self.idx, pva[PVA_QUAT])
             self._cov = (pose.tolist(), p_vv.tolist(), bg.tolist())
         return _odometry_columns(pva, w, *self._cov, self.frame, math.sin, math.cos)
 
@@ -133,12 +147,18 @@ def odometry_rows(pva, w_comp, P_stack, p_index, idx, datum):
     `cdr.OdometryEncoder.encode_many`).  ``pva`` (N, 10): lat, lon, h, vel_ned, quat_nb per
     epoch (the engine's PVA tuples); ``w_comp`` (N, 3): compensated angular rate, FRD;
     ``P_stack``: the M distinct covariances (n, n), ``p_index`` (N,): which one each epoch
-    carries.  The twist covariance comes from the velocity block only; its angular part is
-    the gyro-bias block (white sensor noise averaged over the output interval is not
-    included).
+    carries (with MOUNT states the rotation block is the vehicle's, `covariance_blocks`,
+    at the attitude of the first epoch carrying it).  The twist covariance comes from the
+    velocity block only; its angular part is the gyro-bias block (white sensor noise
+    averaged over the output interval is not included).
     """
     p_index = np.asarray(p_index)
-    blocks = [covariance_blocks(np.asarray(P, dtype=float), idx) for P in P_stack]
+    pva = np.asarray(pva, dtype=float)
+    # each covariance with the attitude of the first epoch carrying it
+    first = {int(j): k for k, j in reversed(list(enumerate(p_index.tolist())))}
+    blocks = [covariance_blocks(np.asarray(P, dtype=float), idx,
+                                pva[first[i], PVA_QUAT] if i in first else None)
+              for i, P in enumerate(P_stack)]
     pose = np.array([b[0] for b in blocks])[p_index]
     p_vv = np.array([b[1] for b in blocks])[p_index]
     bg = np.array([b[2] for b in blocks])[p_index]

@@ -9,10 +9,18 @@ Lever arm
     ``l^b`` is the antenna position relative to the IMU in the body frame (FRD) [m].  Which
     value is used (the first rule that applies wins):
 
-    1. the layout has a LEVER slice (lever arm estimated): ``nav.lever_arm``, and H gets the
-       LEVER block;
+    1. the layout has a LEVER slice (lever arm estimated): ``nav.lever_arm``, in the body
+       frame, and H gets the LEVER block;
     2. the measurement was built with ``lever_arm``: that value (fixed, no LEVER block);
     3. otherwise ``nav.lever_arm`` (the configured arm the filter keeps in the state).
+
+    The fixed arm of rules 2 and 3 is the configured ``gnss.lever_arm``, which a user
+    measures on the vehicle: it is given in the vehicle frame v (FRD, `core.nav.state`) and
+    turned into the body frame by the mounting estimate, l^b = C_v^b^T l^v (``mat_vb.T``).
+    With mat_vb_est = (I - [m x]) mat_vb, l^b_est = l^b - [l^b x] mat_vb^T m, so each model
+    gets H_MOUNT = -(dz/dl^b) [l^b x] mat_vb^T (the MOUNT states, when laid out): the
+    mounting's uncertainty enters the antenna's (10 deg of an unknown pitch move a 1.84 m
+    arm by 0.32 m).  With an identity mounting l^b = l^v, as before.
 
 Gyro compensation
     The rate-dependent terms use ``nav.omega_ib_b``, the compensated rate of the estimate.
@@ -72,10 +80,28 @@ def _cov_problem(cov):
 
 
 def select_lever_arm(nav, idx, lever_arm):
-    """Lever arm [m] (FRD) by the rule in the module docstring, as a (3,) array."""
-    if idx.LEVER is not None or lever_arm is None:
+    """Lever arm [m] in the body frame (FRD) by the rule in the module docstring, (3,)."""
+    if idx.LEVER is not None:
         return np.asarray(nav.lever_arm, dtype=float)
-    return np.asarray(lever_arm, dtype=float)
+    arm = np.asarray(nav.lever_arm if lever_arm is None else lever_arm, dtype=float)
+    if abs(nav.quat_vb[0]) >= 1.0 - 1e-12 or not arm.any():
+        return arm                  # identity mounting (the common case)
+    # given in the vehicle frame: l^b = C_v^b^T l^v
+    return nav.mat_vb.T @ arm
+
+
+def add_mount_lever_jacobian(H, nav, idx, lever, d_lever):
+    """
+    Add the MOUNT block of a fixed vehicle-frame arm: H_MOUNT += -d_lever [l^b x] mat_vb^T.
+
+    ``lever`` is the body-frame arm in use (`select_lever_arm`), ``d_lever`` (3, 3) the
+    model's derivative w.r.t. it (module docstring, Lever arm).  No-op without MOUNT states,
+    with the LEVER states (an arm of the body) or a zero arm.
+    """
+    if idx.MOUNT is None or idx.LEVER is not None or not lever.any():
+        return
+    blk = -d_lever @ skew(lever) @ nav.mat_vb.T
+    H[:, idx.MOUNT] += blk[:, list(idx.mount_axes())]
 
 
 def gyro_rate_jacobians(nav):
@@ -162,9 +188,12 @@ def antenna_velocity_jacobian(nav, idx, lever):
     H[:, idx.BG] = -c_lx @ d_bg
     if idx.SG is not None:
         H[:, idx.SG] = -c_lx @ d_sg
-    if idx.LEVER is not None:
+    if idx.LEVER is not None or idx.MOUNT is not None:
         # d/dl: C [w x] - [w_ie x] C
-        H[:, idx.LEVER] = c_nb @ skew(omega) - skew(w_ie) @ c_nb
+        d_lever = c_nb @ skew(omega) - skew(w_ie) @ c_nb
+        if idx.LEVER is not None:
+            H[:, idx.LEVER] = d_lever
+        add_mount_lever_jacobian(H, nav, idx, lever, d_lever)
     return v_ant, H
 
 
@@ -285,6 +314,7 @@ class GnssPosition(Measurement):
         H[:, idx.ATT] = skew(c_l)
         if idx.LEVER is not None:
             H[:, idx.LEVER] = c_nb
+        add_mount_lever_jacobian(H, nav, idx, lever, c_nb)
         if idx.TOFF is not None:
             # r(t + tau) = r + v_ant tau + a tau^2 / 2: dh/dtau = v_ant + a tau, and the
             # v_ant tau term's own Jacobian (tau times the velocity model's)

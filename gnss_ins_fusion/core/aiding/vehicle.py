@@ -9,7 +9,11 @@ rotated by the mounting estimate ``nav.mat_vb`` (`gnss_ins_fusion.core.nav.state
 so a misaligned IMU no longer reads the forward speed as lateral or vertical velocity, and
 the MOUNT error states (when laid out) are observed by the constraints.  ZUPT (v^n = 0) and
 ZARU (a body rate) do not depend on the vehicle frame.  ``lever_arm`` arguments are points of
-the vehicle relative to the IMU, in the body (IMU) frame, FRD [m].
+the vehicle relative to the IMU, in the vehicle frame v, FRD [m] (measured on the vehicle,
+as ``nhc.lever_arm`` and ``odom.lever_arm`` are given): l^b = C_v^b^T l^v, so that with the
+arm fixed in v (`point_velocity_vehicle`)
+    v_p^v = C_v^b C_n^b v^n + (C_v^b omega_nb^b) x l^v
+    ->  dv_p^v/dm = [(C_v^b C_n^b v^n) x] - [l^v x][(C_v^b omega_nb^b) x].
 
 Rates
     ``omega = nav.omega_ib_b`` is the compensated gyro rate of the estimate; its derivatives
@@ -129,6 +133,26 @@ def to_vehicle(nav, vec_b, jac):
     return vec_v, out
 
 
+def point_velocity_vehicle(nav, lever_arm):
+    """
+    Earth-relative velocity of the vehicle point ``lever_arm`` (v frame) resolved in v.
+
+    Returns (v_p^v, Jacobian blocks VEL, ATT, BG, SG, MOUNT), the module docstring's model
+    (the arm fixed in the vehicle frame, turned into the body by the mounting estimate).
+    """
+    lever = np.asarray(lever_arm, dtype=float)
+    if not lever.any():
+        return to_vehicle(nav, *point_velocity_body(nav, lever))
+    mat_vb = nav.mat_vb
+    vec_v, jac = to_vehicle(nav, *point_velocity_body(nav, mat_vb.T @ lever))
+    # to_vehicle's [v_p^v x] = [u x] + [(a x l) x] (u = C_v^b C_n^b v, a = C_v^b omega_nb^b)
+    # turns the arm with the mounting; fixed in v it is [u x] - [l x][a x], and
+    # [(a x l) x] = [a x][l x] - [l x][a x] leaves the difference -[a x][l x]
+    omega_nb = body_rate_nb(nav)[0]
+    jac['MOUNT'] = jac['MOUNT'] - skew(mat_vb @ omega_nb) @ skew(lever)
+    return vec_v, jac
+
+
 def _fill(H, rows, jac, idx, blocks=('VEL', 'ATT', 'BG', 'SG', 'MOUNT')):
     """Copy the selected rows of the Jacobian blocks into H (skipping absent slices)."""
     for name in blocks:
@@ -150,11 +174,12 @@ class NonHolonomic(Measurement):
     sigma_lateral, sigma_vertical : float
         Standard deviations of the pseudo-measurements v_y = 0 and v_z = 0 [m/s].
     lever_arm : array_like, shape (3,)
-        Ground contact point (e.g. rear-axle centre) relative to the IMU, FRD [m].
+        Ground contact point (e.g. rear-axle centre) relative to the IMU, vehicle frame FRD
+        [m].
 
     Notes
     -----
-    z = (v_p^v[1], v_p^v[2]) - 0 with v_p^v = C_v^b (C_n^b v + omega_nb^b x l) [Groves
+    z = (v_p^v[1], v_p^v[2]) - 0 with v_p^v = C_v^b (C_n^b v + omega_nb^b x l^b) [Groves
     Sec. 15.4 motion constraints; Shin]; H blocks VEL, ATT, BG, SG, MOUNT.
 
     """
@@ -168,7 +193,7 @@ class NonHolonomic(Measurement):
 
     def model(self, nav, idx):
         """Return (z (2,), H (2, idx.dim), R (2, 2))."""
-        v_p, jac = to_vehicle(nav, *point_velocity_body(nav, self.lever_arm))
+        v_p, jac = point_velocity_vehicle(nav, self.lever_arm)
         rows = [1, 2]
         H = np.zeros((2, idx.dim))
         _fill(H, rows, jac, idx)
@@ -263,7 +288,7 @@ class WheelOdometry(Measurement):
     sigma_yaw_rate : float, optional
         Its standard deviation [rad/s]; required with ``yaw_rate``.
     lever_arm : array_like, shape (3,)
-        Wheel (or axle-centre) point relative to the IMU, FRD [m].
+        Wheel (or axle-centre) point relative to the IMU, vehicle frame FRD [m].
 
     Notes
     -----
@@ -292,7 +317,7 @@ class WheelOdometry(Measurement):
 
     def model(self, nav, idx):
         """Return (z (m,), H (m, idx.dim), R (m, m)), m = 1 or 2 (with yaw rate)."""
-        v_p, jac = to_vehicle(nav, *point_velocity_body(nav, self.lever_arm))
+        v_p, jac = point_velocity_vehicle(nav, self.lever_arm)
         m = 1 if self.yaw_rate is None else 2
         z = np.zeros(m)
         H = np.zeros((m, idx.dim))

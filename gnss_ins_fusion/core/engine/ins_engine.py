@@ -405,12 +405,13 @@ class InsEngine:
         Return (t, PVA tuple, compensated angular rate FRD tuple), or None before navigation.
 
         What an output at the IMU rate needs, without building a NavState (the PVA tuple
-        laid out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`).
+        laid out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`).  The attitude and rate are
+        the vehicle's (base_link), the mounting removed (`Mounting.vehicle_row`).
         """
         if self.kf is None:
-            return self.initializer.output_row(self.propagator.t)
+            return self.mounting.vehicle_row(self.initializer.output_row(self.propagator.t))
         prop = self.propagator
-        return prop.t, prop.nominal.pva, prop.nominal.rate_comp
+        return self.mounting.vehicle_row((prop.t, prop.nominal.pva, prop.nominal.rate_comp))
 
     def covariance(self, max_age=0.0, copy=True):
         """

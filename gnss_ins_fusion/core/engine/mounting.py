@@ -31,17 +31,32 @@ sigma (5 deg) added to its 0.5 deg heading.
 
 An estimate outlives a reset of the engine: the next start takes it with its covariance (a
 vehicle's mounting does not change when the filter loses its position).
+
+Outputs are the vehicle's (base_link, REP-105: the frame the user's lever arms are measured
+in), not the IMU case's: `Mounting.vehicle_row` turns the engine's output row into
+    C_n^v = C_n^b C_v^b^T  (q_nv = q_nb conj(q_vb)),   omega_v = C_v^b omega_b,
+the velocity is then resolved in v by the Odometry conversion, and `vehicle_covariance`
+gives the attitude error of that frame: with mat_vb_est = (I - [m x]) mat_vb,
+    C_n^v,est = (I - [phi x]) C_n^v (I + [m x]) = (I - [(phi - C_n^v m) x]) C_n^v,
+so phi_v = phi - C_n^v m, and the mounting's sigma enters the published orientation's
+covariance.  An identity mounting (a straight IMU, or one the edge rotation
+``input.imu_mount_rpy_deg`` has already put into the vehicle's axes) leaves the row as it is.
 """
 
 import math
 
-from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_to_euler,
-                                               quat_to_mat)
+from gnss_ins_fusion.core.engine.mount_yaw import YawCheck
+from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_normalize,
+                                               quat_to_euler, quat_to_mat)
+from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
 import numpy as np
 
 # the initializer's heading sources that are the vehicle's course, not the IMU's heading
 COURSE_SOURCES = ('course', 'course over a baseline')
 _SOURCE_KEY = 'start_heading_'
+IDENTITY_W = 1.0 - 1e-12    # |q_w| at or above: an identity mounting (below 3e-6 rad)
+MAX_RESEEDS = 3             # yaw re-seeds in an engine's life (`mount_yaw`): then no more
+RESEED_REASON = 'IMU mounting yaw in the wrong quadrant: re-seeded'
 
 
 class Mounting:
@@ -57,6 +72,10 @@ class Mounting:
         self.course_start = (cfg.heading is None and not cfg.ahrs_enable
                              and cfg.gyrocompass != 'on')
         self._sources = {}      # the initializer's start_heading_* counts at the last start
+        self._out = (None, None)    # (quat_vb, (conj quaternion, mat_vb rows) or None)
+        self.yaw_check = YawCheck()  # a yaw in the wrong quadrant (`mount_yaw`)
+        self._reseed = None         # the mounting the next start takes (a re-seed), or None
+        self.reseeds = []           # the yaw corrections made [rad]
 
     def _started_from_course(self):
         """Whether this start's heading is a GNSS course (the module docstring)."""
@@ -79,6 +98,10 @@ class Mounting:
         idx = self.idx
         yaw_m = 0.0
         course = self._started_from_course()
+        self.yaw_check.restart()
+        if not course:
+            # the heading is the IMU's own: a mounting yaw error does not make it wrong
+            self.yaw_check.verdict = 'heading confirmed'
         if np.allclose(nav.quat_vb, (1.0, 0.0, 0.0, 0.0)):
             nav = nav.copy()
             nav.quat_vb = self.quat_vb.copy()
@@ -105,9 +128,70 @@ class Mounting:
                 P0[d, k] = P0[k, d] = P0[k, k]
         return nav, P0
 
+    def vehicle_row(self, row):
+        """
+        Return the output row (t, PVA, rate) of the vehicle frame (module docstring).
+
+        The mounting in use: the estimate while navigating, else the start value.  Scalar
+        code, cached per mounting (the per-sample output path).
+        """
+        if row is None:
+            return None
+        eng = self.engine
+        quat_vb = eng.propagator.nominal.quat_vb if eng.kf is not None else self.quat_vb
+        if quat_vb is not self._out[0]:
+            vw, vx, vy, vz = (float(v) for v in quat_vb)
+            conv = None if abs(vw) >= IDENTITY_W else (
+                (vw, vx, vy, vz), tuple(tuple(r) for r in quat_to_mat((vw, vx, vy, vz)).tolist()))
+            self._out = (quat_vb, conv)
+        conv = self._out[1]
+        if conv is None:
+            return row
+        (vw, vx, vy, vz), (m0, m1, m2) = conv
+        t, pva, w = row
+        pw, px, py, pz = pva[PVA_QUAT]
+        # q_nv = q_nb * conj(q_vb) (Hamilton, scalar first)
+        quat = (pw * vw + px * vx + py * vy + pz * vz, -pw * vx + px * vw - py * vz + pz * vy,
+                -pw * vy + px * vz + py * vw - pz * vx, -pw * vz - px * vy + py * vx + pz * vw)
+        w0, w1, w2 = w
+        rate = (m0[0] * w0 + m0[1] * w1 + m0[2] * w2, m1[0] * w0 + m1[1] * w1 + m1[2] * w2,
+                m2[0] * w0 + m2[1] * w1 + m2[2] * w2)
+        return t, tuple(pva[:PVA_QUAT.start]) + quat, rate
+
+    def check_yaw(self, meas, nav):
+        """
+        Feed a new GNSS velocity to the wrong-quadrant check (`mount_yaw`); act on its verdict.
+
+        ``nav`` the state it was applied to.  A re-seed turns the mounting yaw by the error
+        found, counted ``mount_yaw_reseeded``, and restarts the engine (a deferred reset:
+        `RESEED_REASON`), whose next start takes the new mounting with the initial sigmas.
+        Only with the mounting states (NHC or wheel odometry in use) and ``mount.yaw_check``.
+        """
+        eng = self.engine
+        if (self.idx.MOUNT is None or not eng.cfg.mount_yaw_check
+                or len(self.reseeds) >= MAX_RESEEDS):
+            return
+        vel = meas.vel_ned
+        vel_v = nav.mat_vb @ (nav.mat_nb.T @ vel)
+        found = self.yaw_check.add(meas.time, vel, nav.accel_ned, vel_v)
+        if found is None:
+            return
+        kind, err = found
+        # yaw_true = yaw_est - err: mat_vb turned by -err about the vehicle's z
+        self._reseed = quat_normalize(quat_mult(euler_to_quat(0.0, 0.0, -err),
+                                                np.asarray(nav.quat_vb, dtype=float)))
+        self.reseeds.append(-err)
+        eng.counters['mount_yaw_reseeded'] += 1
+        eng.counters[f'mount_yaw_reseeded_{kind}'] += 1
+        eng.health.deferred_reset = RESEED_REASON
+
     def keep(self):
         """Carry the current estimate and its covariance over a reset (none: no-op)."""
         eng = self.engine
+        if self._reseed is not None:
+            # a re-seed (`check_yaw`): the new yaw with the initial sigmas
+            self.quat_vb, self.cov, self._reseed = self._reseed, None, None
+            return
         if eng.kf is None:
             return
         self.quat_vb = np.asarray(eng.propagator.nominal.quat_vb, dtype=float)
@@ -143,16 +227,42 @@ class Mounting:
         rpy, sig = self.report()
         return {'rpy_deg': [math.degrees(a) for a in rpy],
                 'sigma_deg': [math.degrees(s) for s in sig],
-                'estimated': self.idx.MOUNT is not None}
+                'estimated': self.idx.MOUNT is not None,
+                'yaw_check': (self.yaw_check.verdict if self.idx.MOUNT is not None
+                              and self.engine.cfg.mount_yaw_check else 'off'),
+                'yaw_reseeds_deg': [math.degrees(a) for a in self.reseeds]}
 
     def values(self):
         """Return the report for /diagnostics: strings by key, angles in degrees."""
         d = self.summary()
         return {'mount_rpy_deg': ' '.join(f'{a:.2f}' for a in d['rpy_deg']),
                 'mount_sigma_deg': ' '.join(f'{s:.2f}' for s in d['sigma_deg']),
-                'mount_estimated': 'yes' if d['estimated'] else 'no'}
+                'mount_estimated': 'yes' if d['estimated'] else 'no',
+                'mount_yaw_check': d['yaw_check'] + ''.join(
+                    f' {a:+.0f}' for a in d['yaw_reseeds_deg'])}
 
 
 def vehicle_attitude(quat_nb, quat_vb):
     """Return mat_nv = mat_nb mat_vb^T, the vehicle frame's attitude in n."""
     return quat_to_mat(quat_nb) @ quat_to_mat(quat_vb).T
+
+
+def vehicle_covariance(P, idx, mat_nv):
+    """
+    Return P with its ATT rows and columns the vehicle frame's attitude error (a copy).
+
+    phi_v = phi - C_n^v m (module docstring), m the MOUNT states; without them (a fixed
+    mounting) or for a P of another size (heading-free) P itself.
+    """
+    P = np.asarray(P, dtype=float)
+    if idx.MOUNT is None or P.shape[0] != idx.dim:
+        return P
+    T = np.zeros((3, idx.dim))
+    T[:, idx.ATT] = np.eye(3)
+    T[:, idx.MOUNT] = -np.asarray(mat_nv, dtype=float)[:, list(idx.mount_axes())]
+    rows = T @ P                      # cov(phi_v, x)
+    out = P.copy()
+    out[idx.ATT, :] = rows
+    out[:, idx.ATT] = rows.T
+    out[idx.ATT, idx.ATT] = rows @ T.T
+    return out

@@ -10,6 +10,9 @@ sampled at a fixed output interval for evaluation.
 import dataclasses
 import heapq
 
+from gnss_ins_fusion.core.engine.mounting import vehicle_covariance
+from gnss_ins_fusion.core.nav.attitude import quat_to_mat
+from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
 import numpy as np
 
 
@@ -18,8 +21,10 @@ class Solution:
     """
     Engine output sampled every ``interval``: N epochs.
 
-    t (N,) [s]; lat, lon (N,) [rad]; h (N,) [m]; vel_ned (N,3) [m/s]; quat_nb (N,4);
-    gyro_bias, accel_bias (N,3) [SI]; P (N,9,9): covariance of POS/VEL/ATT errors;
+    t (N,) [s]; lat, lon (N,) [rad]; h (N,) [m]; vel_ned (N,3) [m/s]; quat_nb (N,4): the
+    vehicle's attitude, as published (`InsEngine.output_row`: the mounting removed);
+    gyro_bias, accel_bias (N,3) [SI]; P (N,9,9): covariance of POS/VEL/ATT errors (ATT: of
+    that attitude, `mounting.vehicle_covariance`);
     status (N,) alignment status names; records: every `InnovationRecord`.
     """
 
@@ -96,10 +101,12 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
             out['lon'].append(nav.lon)
             out['h'].append(nav.h)
             out['vel_ned'].append(nav.vel_ned)
-            out['quat_nb'].append(nav.quat_nb)
+            quat = engine.output_row()[1][PVA_QUAT]
+            out['quat_nb'].append(quat)
             out['gyro_bias'].append(nav.gyro_bias)
             out['accel_bias'].append(nav.accel_bias)
-            out['P'].append(engine.covariance()[sl, sl])
+            out['P'].append(vehicle_covariance(engine.covariance(), idx,
+                                               quat_to_mat(quat))[sl, sl])
             out['status'].append(engine.status.name)
     engine.on_innovation = None
     arr = {k: np.array(v) for k, v in out.items()}

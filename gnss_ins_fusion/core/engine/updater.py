@@ -61,6 +61,9 @@ class Updater:
             eng.records.append(rec)
             if eng.on_innovation is not None:
                 eng.on_innovation(rec)
+            if meas.kind == 'gnss_vel':
+                # a mounting yaw in the wrong quadrant (`mount_yaw`)
+                eng.mounting.check_yaw(meas, nav)
         return rec
 
     def _screen(self, meas, nav, lin, reports):

@@ -1,0 +1,130 @@
+"""
+A mounting yaw in the wrong quadrant (an IMU mounted backwards or sideways): detect, re-seed.
+
+The mounting states start at ``mount.rpy_deg`` with a few degrees of sigma
+(`gnss_ins_fusion.core.engine.mounting`); an IMU turned 90 or 180 deg about its z axis that
+nobody configured is far outside what NHC can linearise.  Two checks, fed with every new GNSS
+velocity (`YawCheck.add`, at the GNSS rate):
+
+Acceleration (a start from a GNSS course): the start heading is the course plus the
+mounting yaw, so a wrong mounting yaw is a wrong IMU heading.  The INS's own acceleration
+(the engine's low-passed mechanization, `nominal.accel_ned`, which the update corrections
+do not move) is then the GNSS one turned by the heading error eps: over windows of
+`WINDOW` s, a_gnss = the GNSS velocity difference, a_ins = the mean INS acceleration
+(horizontal, NED), and
+    sum a_g x a_i = sum |a|^2 sin(eps),   sum a_g . a_i = sum |a|^2 cos(eps)
+give eps in any quadrant (the velocity-matching heading of in-motion alignment [Groves
+Sec. 15.2], here applied to the mounting).  eps = yaw_est - yaw_true, hence the right
+mounting yaw is yaw_est - eps; the engine restarts (`Mounting.reseed_yaw`), so that the
+next start from a course takes it.
+
+Vehicle-frame velocity (a heading that is the IMU's own, e.g. an AHRS): the heading is
+right but NHC and wheel odometry act in a frame turned by the error, and the published
+vehicle attitude with it.  v_v = C_v^b C_n^b v_gnss points along +x for a car; its mean
+direction beta = atan2(sum v_y, sum v_x) over `MIN_SAMPLES` epochs above `MIN_SPEED` is the
+mounting yaw error, corrected in place (yaw - beta).
+
+The checks run one after the other, once per start: the acceleration first ('pending'),
+then, the heading confirmed ('heading confirmed'), the vehicle-frame velocity; each ends
+in a re-seed (counted ``mount_yaw_reseeded``, the engine's last_event and /diagnostics
+``mount_yaw_check``) or a confirmation ('confirmed' at the end).  A rover too slow to
+accelerate by `MIN_ACCEL` stays 'pending': nothing changes.
+Only errors beyond `LIMIT` (45 deg) act: below, the mounting states' own estimate does.
+"""
+
+import math
+
+WINDOW = 1.0          # [s] GNSS velocity differences taken over at least this
+MIN_ACCEL = 0.5       # [m/s^2] windows with less GNSS acceleration carry no heading
+MAX_ACCEL = 8.0       # [m/s^2] more than a road vehicle does: a glitch, left out
+EVIDENCE = 8.0        # [(m/s^2)^2] sum of |a_gnss|^2 before the acceleration verdict
+MIN_CORR = 0.7        # |sum a_g a_i| / sqrt(sum |a_g|^2 sum |a_i|^2) to act on
+MIN_SPEED = 2.0       # [m/s] the vehicle-frame velocity check's epochs
+MIN_SAMPLES = 20      # epochs before the vehicle-frame verdict
+MIN_ALIGN = 0.8       # |mean unit v_v| (a car drives straight ahead: near 1) to act on
+LIMIT = math.radians(45.0)
+
+
+class YawCheck:
+    """The two checks of the module docstring, for one start."""
+
+    __slots__ = ('anchor', 'acc_sum', 'sums', 'vel_sum', 'verdict', 'angle')
+
+    def __init__(self):
+        self.restart()
+
+    def restart(self):
+        """Forget the evidence (a new start)."""
+        self.anchor = None                  # (t, v_n, v_e) of the window's first GNSS epoch
+        self.acc_sum = [0.0, 0.0, 0]        # INS acceleration N, E summed over the window, n
+        self.sums = [0.0, 0.0, 0.0, 0.0]    # dot, cross, |a_g|^2, |a_i|^2
+        self.vel_sum = [0.0, 0.0, 0]        # unit v_v x, y summed, n
+        self.verdict = 'pending'
+        self.angle = 0.0                    # [rad] the error found (0: none)
+
+    def add(self, t, vel_gnss, accel_ins, vel_v):
+        """
+        Add one GNSS velocity epoch; return None or (kind, error [rad]) to re-seed.
+
+        ``vel_gnss`` (3,) NED [m/s]; ``accel_ins`` (3,) the INS's low-passed acceleration
+        NED [m/s^2] (None: unknown); ``vel_v`` (3,) that velocity in the vehicle frame as
+        the current mounting has it.  kind: 'heading' (restart) or 'in_place'.
+        """
+        if self.verdict == 'pending':
+            return self._acceleration(t, vel_gnss, accel_ins)
+        if self.verdict == 'heading confirmed':
+            return self._vehicle_velocity(vel_v)
+        return None
+
+    def _acceleration(self, t, vel, acc):
+        if acc is None:
+            return None
+        a = self.acc_sum
+        a[0] += acc[0]
+        a[1] += acc[1]
+        a[2] += 1
+        if self.anchor is None:
+            self.anchor, a[:] = (t, vel[0], vel[1]), [0.0, 0.0, 0]
+            return None
+        dt = t - self.anchor[0]
+        if dt < WINDOW:
+            return None
+        gn, ge = (vel[0] - self.anchor[1]) / dt, (vel[1] - self.anchor[2]) / dt
+        in_, ie = a[0] / a[2], a[1] / a[2]
+        self.anchor, a[:] = (t, vel[0], vel[1]), [0.0, 0.0, 0]
+        g2 = gn * gn + ge * ge
+        if not MIN_ACCEL ** 2 <= g2 <= MAX_ACCEL ** 2:
+            return None
+        s = self.sums
+        s[0] += gn * in_ + ge * ie
+        s[1] += gn * ie - ge * in_
+        s[2] += g2
+        s[3] += in_ * in_ + ie * ie
+        if s[2] < EVIDENCE:
+            return None
+        eps = math.atan2(s[1], s[0])
+        corr = math.hypot(s[0], s[1]) / math.sqrt(s[2] * s[3]) if s[3] > 0.0 else 0.0
+        return self._decide('heading', eps, corr >= MIN_CORR)
+
+    def _vehicle_velocity(self, vel_v):
+        vx, vy = vel_v[0], vel_v[1]
+        speed = math.hypot(vx, vy)
+        if speed < MIN_SPEED:
+            return None
+        v = self.vel_sum
+        v[0] += vx / speed
+        v[1] += vy / speed
+        v[2] += 1
+        if v[2] < MIN_SAMPLES:
+            return None
+        beta = math.atan2(v[1], v[0])
+        return self._decide('in_place', beta, math.hypot(v[0], v[1]) / v[2] >= MIN_ALIGN)
+
+    def _decide(self, kind, err, sure):
+        if abs(err) <= LIMIT:
+            self.verdict = 'heading confirmed' if kind == 'heading' else 'confirmed'
+            return None
+        if not sure:
+            return None                     # big but not consistent: keep looking
+        self.verdict, self.angle = f're-seeded ({kind})', err
+        return kind, err
