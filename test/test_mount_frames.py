@@ -204,6 +204,8 @@ def test_yaw_check_verdicts():
     # a vehicle-frame velocity along -x (heading right, mounting yaw 180 deg off)
     chk = YawCheck()
     chk.verdict = 'heading confirmed'
-    found = [chk.add(0.1 * k, (8.0, 0.0, 0.0), None, (-8.0, 0.1, 0.0)) for k in range(30)]
-    kinds = [f for f in found if f is not None]
-    assert len(kinds) == 1 and kinds[0][0] == 'in_place' and abs(abs(kinds[0][1]) - np.pi) < 0.1
+    found = [chk.add(1.0 * k, (8.0, 0.0, 0.0), None, (-8.0, 0.1, 0.0)) for k in range(40)]
+    hits = [k for k, f in enumerate(found) if f is not None]
+    assert hits == [30]                             # once, 30 s after the first epoch
+    kind, err = found[30]
+    assert kind == 'in_place' and abs(abs(err) - np.pi) < 0.1

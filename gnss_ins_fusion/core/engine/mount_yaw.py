@@ -8,10 +8,10 @@ velocity (`YawCheck.add`, at the GNSS rate):
 
 Acceleration (a start from a GNSS course): the start heading is the course plus the
 mounting yaw, so a wrong mounting yaw is a wrong IMU heading.  The INS's own acceleration
-(the engine's low-passed mechanization, `nominal.accel_ned`, which the update corrections
-do not move) is then the GNSS one turned by the heading error eps: over windows of
-`WINDOW` s, a_gnss = the GNSS velocity difference, a_ins = the mean INS acceleration
-(horizontal, NED), and
+(C_n^b f^b of the sample at each GNSS epoch: horizontal, so gravity drops out, and the
+update corrections do not move it) is then the GNSS one turned by the heading error eps:
+over windows of `WINDOW` s, a_gnss = the GNSS velocity difference, a_ins = the mean of
+those INS accelerations (horizontal, NED), and
     sum a_g x a_i = sum |a|^2 sin(eps),   sum a_g . a_i = sum |a|^2 cos(eps)
 give eps in any quadrant (the velocity-matching heading of in-motion alignment [Groves
 Sec. 15.2], here applied to the mounting).  eps = yaw_est - yaw_true, hence the right
@@ -21,14 +21,17 @@ next start from a course takes it.
 Vehicle-frame velocity (a heading that is the IMU's own, e.g. an AHRS): the heading is
 right but NHC and wheel odometry act in a frame turned by the error, and the published
 vehicle attitude with it.  v_v = C_v^b C_n^b v_gnss points along +x for a car; its mean
-direction beta = atan2(sum v_y, sum v_x) over `MIN_SAMPLES` epochs above `MIN_SPEED` is the
-mounting yaw error, corrected in place (yaw - beta).
+direction beta = atan2(sum v_y, sum v_x) over `MIN_SAMPLES` epochs above `MIN_SPEED`
+spanning `MIN_MOTION_S` is the mounting yaw error (the right yaw: yaw - beta).  A vehicle
+that reverses above 2 m/s for most of its first 30 s of motion would fool it; after a
+start from a course the acceleration check's confirmation covers the mounting too (the
+heading is the course plus the mounting yaw), so this one runs only after other starts.
 
-The checks run one after the other, once per start: the acceleration first ('pending'),
-then, the heading confirmed ('heading confirmed'), the vehicle-frame velocity; each ends
-in a re-seed (counted ``mount_yaw_reseeded``, the engine's last_event and /diagnostics
-``mount_yaw_check``) or a confirmation ('confirmed' at the end).  A rover too slow to
-accelerate by `MIN_ACCEL` stays 'pending': nothing changes.
+One check per start: the acceleration after a start from a course ('pending'), the
+vehicle-frame velocity after any other ('heading confirmed': `Mounting.start` sets it).
+It ends in a re-seed (counted ``mount_yaw_reseeded``, /diagnostics ``mount_yaw_check``, the
+engine's restart reason) or a confirmation ('confirmed').  A rover too slow to accelerate
+by `MIN_ACCEL` stays 'pending': nothing changes.
 Only errors beyond `LIMIT` (45 deg) act: below, the mounting states' own estimate does.
 """
 
@@ -41,6 +44,7 @@ EVIDENCE = 8.0        # [(m/s^2)^2] sum of |a_gnss|^2 before the acceleration ve
 MIN_CORR = 0.7        # |sum a_g a_i| / sqrt(sum |a_g|^2 sum |a_i|^2) to act on
 MIN_SPEED = 2.0       # [m/s] the vehicle-frame velocity check's epochs
 MIN_SAMPLES = 20      # epochs before the vehicle-frame verdict
+MIN_MOTION_S = 30.0   # [s] and that long from the first of them (not fooled by reversing)
 MIN_ALIGN = 0.8       # |mean unit v_v| (a car drives straight ahead: near 1) to act on
 LIMIT = math.radians(45.0)
 
@@ -48,7 +52,7 @@ LIMIT = math.radians(45.0)
 class YawCheck:
     """The two checks of the module docstring, for one start."""
 
-    __slots__ = ('anchor', 'acc_sum', 'sums', 'vel_sum', 'verdict', 'angle')
+    __slots__ = ('anchor', 'acc_sum', 'sums', 'vel_sum', 'vel_t0', 'verdict', 'angle')
 
     def __init__(self):
         self.restart()
@@ -59,6 +63,7 @@ class YawCheck:
         self.acc_sum = [0.0, 0.0, 0]        # INS acceleration N, E summed over the window, n
         self.sums = [0.0, 0.0, 0.0, 0.0]    # dot, cross, |a_g|^2, |a_i|^2
         self.vel_sum = [0.0, 0.0, 0]        # unit v_v x, y summed, n
+        self.vel_t0 = None                  # [s] the first of them
         self.verdict = 'pending'
         self.angle = 0.0                    # [rad] the error found (0: none)
 
@@ -66,14 +71,15 @@ class YawCheck:
         """
         Add one GNSS velocity epoch; return None or (kind, error [rad]) to re-seed.
 
-        ``vel_gnss`` (3,) NED [m/s]; ``accel_ins`` (3,) the INS's low-passed acceleration
-        NED [m/s^2] (None: unknown); ``vel_v`` (3,) that velocity in the vehicle frame as
+        ``vel_gnss`` (3,) NED [m/s]; ``accel_ins`` (3,) the INS's acceleration NED, only
+        its horizontal part used [m/s^2] (None: unknown); ``vel_v`` (3,) that velocity in
+        the vehicle frame as
         the current mounting has it.  kind: 'heading' (restart) or 'in_place'.
         """
         if self.verdict == 'pending':
             return self._acceleration(t, vel_gnss, accel_ins)
         if self.verdict == 'heading confirmed':
-            return self._vehicle_velocity(vel_v)
+            return self._vehicle_velocity(t, vel_v)
         return None
 
     def _acceleration(self, t, vel, acc):
@@ -106,23 +112,25 @@ class YawCheck:
         corr = math.hypot(s[0], s[1]) / math.sqrt(s[2] * s[3]) if s[3] > 0.0 else 0.0
         return self._decide('heading', eps, corr >= MIN_CORR)
 
-    def _vehicle_velocity(self, vel_v):
+    def _vehicle_velocity(self, t, vel_v):
         vx, vy = vel_v[0], vel_v[1]
         speed = math.hypot(vx, vy)
         if speed < MIN_SPEED:
             return None
+        if self.vel_t0 is None:
+            self.vel_t0 = t
         v = self.vel_sum
         v[0] += vx / speed
         v[1] += vy / speed
         v[2] += 1
-        if v[2] < MIN_SAMPLES:
+        if v[2] < MIN_SAMPLES or t - self.vel_t0 < MIN_MOTION_S:
             return None
         beta = math.atan2(v[1], v[0])
         return self._decide('in_place', beta, math.hypot(v[0], v[1]) / v[2] >= MIN_ALIGN)
 
     def _decide(self, kind, err, sure):
         if abs(err) <= LIMIT:
-            self.verdict = 'heading confirmed' if kind == 'heading' else 'confirmed'
+            self.verdict = 'confirmed'
             return None
         if not sure:
             return None                     # big but not consistent: keep looking

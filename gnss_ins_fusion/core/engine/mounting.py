@@ -75,6 +75,7 @@ class Mounting:
         self._out = (None, None)    # (quat_vb, (conj quaternion, mat_vb rows) or None)
         self.yaw_check = YawCheck()  # a yaw in the wrong quadrant (`mount_yaw`)
         self._reseed = None         # the mounting the next start takes (a re-seed), or None
+        self._start_quat = self.quat_vb     # the mounting this start began with
         self.reseeds = []           # the yaw corrections made [rad]
 
     def _started_from_course(self):
@@ -100,7 +101,8 @@ class Mounting:
         course = self._started_from_course()
         self.yaw_check.restart()
         if not course:
-            # the heading is the IMU's own: a mounting yaw error does not make it wrong
+            # the heading is the IMU's own: a mounting yaw error does not make it wrong,
+            # the vehicle-frame velocity shows it (`mount_yaw`)
             self.yaw_check.verdict = 'heading confirmed'
         if np.allclose(nav.quat_vb, (1.0, 0.0, 0.0, 0.0)):
             nav = nav.copy()
@@ -109,6 +111,7 @@ class Mounting:
                 # the IMU's heading is the vehicle's (the course) plus the mounting yaw
                 yaw_m = float(quat_to_euler(nav.quat_vb)[2])
                 nav.quat_nb = quat_mult(euler_to_quat(0.0, 0.0, yaw_m), nav.quat_nb)
+        self._start_quat = np.asarray(nav.quat_vb, dtype=float)
         if idx.MOUNT is None:
             return nav, P0
         P0 = np.asarray(P0, dtype=float)
@@ -171,15 +174,19 @@ class Mounting:
         if (self.idx.MOUNT is None or not eng.cfg.mount_yaw_check
                 or len(self.reseeds) >= MAX_RESEEDS):
             return
-        vel = meas.vel_ned
-        vel_v = nav.mat_vb @ (nav.mat_nb.T @ vel)
-        found = self.yaw_check.add(meas.time, vel, nav.accel_ned, vel_v)
+        vel, mat_nb = meas.vel_ned, nav.mat_nb
+        vel_v = nav.mat_vb @ (mat_nb.T @ vel)
+        # the INS's horizontal acceleration: C_n^b f^b (g^n is vertical; the Coriolis terms,
+        # below 2e-3 m/s^2 at 15 m/s, left out) of the sample at hand
+        found = self.yaw_check.add(meas.time, vel, mat_nb @ nav.f_ib_b, vel_v)
         if found is None:
             return
         kind, err = found
-        # yaw_true = yaw_est - err: mat_vb turned by -err about the vehicle's z
+        # yaw_true = yaw_est - err: the start's mounting turned by -err about the vehicle's
+        # z (Euler yaw - err); what the states made of a wrong yaw is dropped (turned with
+        # the IMU, a pitch estimate would become a roll nothing estimates)
         self._reseed = quat_normalize(quat_mult(euler_to_quat(0.0, 0.0, -err),
-                                                np.asarray(nav.quat_vb, dtype=float)))
+                                                self._start_quat))
         self.reseeds.append(-err)
         eng.counters['mount_yaw_reseeded'] += 1
         eng.counters[f'mount_yaw_reseeded_{kind}'] += 1
