@@ -1,6 +1,7 @@
 """Lever arms in the vehicle frame, the vehicle's published attitude, a backwards IMU."""
 
 from gnss_ins_fusion.core.aiding.gnss import antenna_lla, GnssPosition, GnssVelocity
+from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.core.aiding.vehicle import NonHolonomic
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
@@ -18,6 +19,7 @@ from jacobian_check import check_fd, LAYOUTS
 import numpy as np
 import pytest
 from test_aiding_gnss import _truth as gnss_truth
+from test_aiding_gnss_raw import _exact_epoch, _raw, _truth as raw_truth
 from test_aiding_vehicle import _level, _set_rate_nb
 
 TILT = euler_to_quat(deg(2.0), deg(-10.0), deg(5.0))      # IMU in the vehicle: tilted, yawed
@@ -61,6 +63,21 @@ def test_gnss_mount_jacobian_finite_difference(name, kind):
     if idx.LEVER is None:
         # the mounting moves the antenna: 1.5 m arm -> about 1.5 m/rad
         assert np.abs(H[:, idx.MOUNT]).max() > (0.5 if kind == 'pos' else 0.05)
+
+
+@pytest.mark.parametrize('use_rate', [True, False])
+def test_tight_mount_jacobian_finite_difference(use_rate):
+    """Pseudoranges and rates with a vehicle-frame arm on a tilted IMU: H_MOUNT too."""
+    idx = StateIndex.build(clock=True, n_isb=1, mounting=2)
+    nav, raw = raw_truth(seed=1)
+    nav.quat_vb = TILT
+    epoch = _exact_epoch(nav, seed=4)
+    epoch['pseudorange'] = epoch['pseudorange'] + np.linspace(-3.0, 3.0, 8)
+    meas = GnssRaw(10.0, 1.3e9, lever_arm=[0.9, 0.3, -1.2], settings=_raw(
+        systems='GE', elevation_mask_deg=-90.0, use_rate=use_rate), **epoch)
+    H = check_fd(meas, nav, idx, raw, atol=2e-6, rtol=2e-5,
+                 eps={'ATT': 1e-3, 'BG': 1e-4, 'MOUNT': 1e-3})
+    assert np.abs(H[:8, idx.MOUNT]).max() > 0.5
 
 
 def test_nhc_lever_arm_is_the_vehicles():

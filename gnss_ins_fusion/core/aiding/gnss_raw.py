@@ -27,8 +27,8 @@ import dataclasses
 import math
 
 from gnss_ins_fusion.core.aiding import raw_jacobian, raw_rows
-from gnss_ins_fusion.core.aiding.gnss import (antenna_lla, antenna_velocity, GnssVelocity,
-                                              select_lever_arm)
+from gnss_ins_fusion.core.aiding.gnss import (add_mount_lever_jacobian, antenna_lla,
+                                              antenna_velocity, GnssVelocity, select_lever_arm)
 from gnss_ins_fusion.core.aiding.raw_start import RawStartFix
 from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
@@ -360,6 +360,7 @@ class GnssRaw(Measurement):
         H[:code.size, idx.ATT] = -u_ned[code] @ skew(c_l)
         if idx.LEVER is not None:
             H[:code.size, idx.LEVER] = -u_ned[code] @ c_nb
+        add_mount_lever_jacobian(H[:code.size], nav, idx, lever, -u_ned[code] @ c_nb)
         if idx.CLK is not None:
             H[:code.size, idx.CLK.start] = 1.0
             H[code.size:, idx.CLK.start + 1] = 1.0

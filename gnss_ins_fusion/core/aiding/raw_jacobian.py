@@ -1,6 +1,7 @@
 """The Jacobian of the tightly coupled pseudorange-rate rows (`gnss_raw.GnssRaw.linearize`)."""
 
-from gnss_ins_fusion.core.aiding.gnss import gyro_rate_jacobians, transport_rate_vel_jacobian
+from gnss_ins_fusion.core.aiding.gnss import (add_mount_lever_jacobian, gyro_rate_jacobians,
+                                              transport_rate_vel_jacobian)
 from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, OMEGA_E_GPS
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import cross3, skew
@@ -48,3 +49,6 @@ def rate_rows(Hr, nav, idx, lever, u_ned, rho, dv_ned, mat_en, sat_pos,
     Hr[:, idx.ATT] += h_pos @ skew(c_l)
     if idx.LEVER is not None:
         Hr[:, idx.LEVER] += h_pos @ c_nb
+    # a vehicle-frame arm turns with the mounting (`gnss.add_mount_lever_jacobian`)
+    add_mount_lever_jacobian(Hr, nav, idx, lever,
+                             g @ (c_nb @ skew(omega) - skew(w_ie) @ c_nb) + h_pos @ c_nb)
