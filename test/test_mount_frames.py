@@ -165,6 +165,10 @@ def test_published_attitude_is_the_vehicles(tilted_run):
     np.testing.assert_allclose(rot, [P_v[a + 1, a + 1], P_v[a, a], P_v[a + 2, a + 2]],
                                rtol=1e-9)
     assert abs(rot[2] - P[a + 2, a + 2]) > 0.01 * P[a + 2, a + 2]   # the mounting is in it
+    # the replay's batches carry the same
+    batch = odometry.odometry_rows(np.array([pva]), np.array([rate]), [P], [0], eng.idx,
+                                   (pva[0], pva[1], pva[2]))
+    np.testing.assert_allclose(batch[0], values, rtol=1e-9, atol=1e-12)
     assert eng.counters['mount_yaw_reseeded'] == 0
     assert eng.mounting.yaw_check.verdict == 'confirmed'
 
