@@ -152,6 +152,16 @@ fusion_node:
       random_walk: 0.5  # [deg/sqrt(h)] random walk of the mounting angles (a mount that settles or flexes); range [0, 100]
     vehicle:
       kind: ground  # [-] what carries the IMU, for the switches left unset: ground (a wheeled car, rover or robot: nhc.enable and zupt.enable on, hence the mounting states), pedestrian (zupt.enable only, and the GNSS course is not taken for the heading at the start: a body-worn or handheld IMU does not point where its wearer walks), free (neither: drones, boats, handheld, the behaviour before this key); an explicit nhc.enable or zupt.enable wins; one of ['ground', 'pedestrian', 'free']
+    fixcorr:
+      enable: true  # [bool] inflate the GNSS position R by the correlated share of the fix errors learned from the open-loop residuals (the fixes count as fewer independent samples; core.filter.whiteness); off: the share is still learned and reported
+      time_constant: 60.0  # [s] correlation time of the Gauss-Markov part of the fix errors (multipath, atmosphere); range [1, 3600]
+      window: 600.0  # [s] window of fixes for the whiteness test and the correlated share; range [30, 7200]
+      interval: 10.0  # [s] the statistics are evaluated this often; range [0.1, 600]
+      lags: 10  # [-] lags of the whiteness (portmanteau) test; range [1, 100]
+      min_fixes: 60  # [-] fixes in the window before anything is judged; range [10, 100000]
+      min_share: 0.05  # [-] smallest correlated share of the reported variance that counts; range [0, 10]
+      prior_share: 0.0  # [-] correlated share of the reported fix variance taken until the data tell (0: none; 0.2 for 2 m white + 1 m correlated single-point fixes with their marginal covariance); range [0, 10]
+      max_inflation: 100.0  # [-] largest R inflation factor; range [1, 10000]
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

@@ -16,6 +16,7 @@ from gnss_ins_fusion.core.engine.lockout import LockoutConfig
 from gnss_ins_fusion.core.filter.adaptive import AdaptConfig
 from gnss_ins_fusion.core.filter.ekf import UpdatePolicy
 from gnss_ins_fusion.core.filter.error_model import ProcessNoise
+from gnss_ins_fusion.core.filter.whiteness import FixCorrelationConfig
 from gnss_ins_fusion.core.gnss.clock import clock_psd
 from gnss_ins_fusion.core.integrity.monitor import MonitorConfig
 from gnss_ins_fusion.core.nav import units
@@ -89,6 +90,7 @@ class EngineConfig:
     zupt_gyro_std: float
     adapt: object                    # adaptive.AdaptConfig (adapt.*)
     lockout: object                  # lockout.LockoutConfig (lockout.*, reset plausibility)
+    fixcorr: object                  # whiteness.FixCorrelationConfig (fixcorr.*)
     # mounting and time offset (issue 15 items 4, 7)
     mount_states: int                # 0 (none), 2 (pitch, yaw) or 3 (roll, pitch, yaw)
     mount_rpy: tuple                 # [rad] IMU roll, pitch, yaw in the vehicle frame
@@ -229,6 +231,7 @@ def engine_config(params=None):
         zupt_gyro_std=float(p['zupt.gyro_std']),
         adapt=AdaptConfig.from_params(p),
         lockout=LockoutConfig.from_params(p),
+        fixcorr=FixCorrelationConfig.from_params(p),
         **_mount_time_settings(p),
         zupt_quiet_factor=float(p['zupt.quiet_factor']),
         zupt_accel_std_max=float(p['zupt.accel_std_max']),

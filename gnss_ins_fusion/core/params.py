@@ -334,6 +334,29 @@ _ENGINE = [
               'wearer walks), free (neither: drones, boats, handheld, the behaviour before '
               'this key); an explicit nhc.enable or zupt.enable wins',
               choices=tuple(VEHICLE_SWITCHES)),
+    # --- correlated GNSS position errors: whiteness test, effective R (issue 15 item 2) ---
+    ParamSpec('fixcorr.enable', True, 'bool',
+              'inflate the GNSS position R by the correlated share of the fix errors learned '
+              'from the open-loop residuals (the fixes count as fewer independent samples; '
+              'core.filter.whiteness); off: the share is still learned and reported'),
+    ParamSpec('fixcorr.time_constant', 60.0, 's',
+              'correlation time of the Gauss-Markov part of the fix errors (multipath, '
+              'atmosphere)',
+              1.0, 3600),
+    ParamSpec('fixcorr.window', 600.0, 's',
+              'window of fixes for the whiteness test and the correlated share', 30.0, 7200),
+    ParamSpec('fixcorr.interval', 10.0, 's', 'the statistics are evaluated this often',
+              0.1, 600),
+    ParamSpec('fixcorr.lags', 10, '-', 'lags of the whiteness (portmanteau) test', 1, 100),
+    ParamSpec('fixcorr.min_fixes', 60, '-', 'fixes in the window before anything is judged',
+              10, 100000),
+    ParamSpec('fixcorr.min_share', 0.05, '-',
+              'smallest correlated share of the reported variance that counts', 0.0, 10),
+    ParamSpec('fixcorr.prior_share', 0.0, '-',
+              'correlated share of the reported fix variance taken until the data tell '
+              '(0: none; 0.2 for 2 m white + 1 m correlated single-point fixes with their '
+              'marginal covariance)', 0.0, 10),
+    ParamSpec('fixcorr.max_inflation', 100.0, '-', 'largest R inflation factor', 1.0, 1e4),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

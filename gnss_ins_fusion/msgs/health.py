@@ -61,8 +61,9 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     values['gnss_fix_age_s'] = 'never' if age is None else f'{age:.2f}'
     if engine.kf is not None and (age is None or age > max_fix_age) and level == OK:
         level, message = WARN, 'no recent GNSS fix (dead reckoning)'
-    for part in ('mounting', 'time_offset'):
-        # IMU-to-vehicle mounting and IMU-GNSS time offset (`core.engine.mounting`, `.time_offset`)
+    for part in ('mounting', 'time_offset', 'fix_correlation'):
+        # IMU-to-vehicle mounting, IMU-GNSS time offset, correlated fix errors
+        # (`core.engine.mounting`, `.time_offset`, `core.filter.whiteness`)
         values.update(getattr(engine, part).values() if hasattr(engine, part) else {})
     for key in sorted(c):
         values[key] = str(c[key])
@@ -80,6 +81,10 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         # the GNSS disagrees with the INS (a refused reset, rejected fixes), or the adaptive
         # process noise is at its bound (`core.engine.watchdog.Health.warning`)
         level, message = WARN, warning
+    fix_corr = getattr(engine, 'fix_correlation', None)
+    if fix_corr is not None and engine.kf is not None and fix_corr.warning and level == OK:
+        # fixes correlated in time while the filter takes them as white (`whiteness`)
+        level, message = WARN, fix_corr.warning
     sat_t = engine.imu_guard.saturated_t
     if sat_t is not None and t - sat_t < 1.0 and level == OK:
         level, message = WARN, 'IMU saturated (within the last second)'

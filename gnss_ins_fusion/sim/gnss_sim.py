@@ -14,6 +14,12 @@ Position errors are drawn in the local NED frame [m] and applied through ECEF, s
 (lat, lon, h) are exact to the drawn error.  The reported covariance is the honest nominal one,
 diag(sigma_h^2, sigma_h^2, sigma_v^2): faults are *not* reflected in it.  Velocity noise is
 white and unaffected by the position faults.
+
+Correlated fix errors (``gm_sigma_h``, ``gm_sigma_v``, ``gm_time``): a first-order
+Gauss-Markov part added to the white noise, as single-point fixes have from multipath and
+the atmosphere (about 1 m over about 60 s).  The reported covariance stays the white part's,
+as receivers report it (``gm_in_covariance``: the marginal one); the part is drawn from its
+own generator, so the other draws of a seed do not change.
 """
 
 import dataclasses
@@ -36,6 +42,12 @@ class GnssConfig:
     latency     arrival time - measurement stamp [s]
     corr_time   position-noise correlation time [s] (first-order Gauss-Markov, stationary
                 std sigma_h/sigma_v); 0 = white
+    gm_sigma_h  stationary std of an added Gauss-Markov position error per horizontal axis
+                [m] (0: none); not in the reported covariance
+    gm_sigma_v  the same vertically [m]
+    gm_time     its correlation time [s]
+    gm_in_covariance  report the marginal covariance (white + Gauss-Markov variances)
+                instead of the white part's
     outages     ((t0, t1), ...): no epochs with t0 <= t < t1
     steps       ((t0, t1, offset_ned (3,) [m]), ...): constant position offset
     ramps       ((t0, t1, rate [m/s], direction_ned (3,)), ...): offset growing at ``rate``
@@ -51,6 +63,10 @@ class GnssConfig:
     lever_arm: tuple = (0.0, 0.0, 0.0)
     latency: float = 0.0
     corr_time: float = 0.0
+    gm_sigma_h: float = 0.0
+    gm_sigma_v: float = 0.0
+    gm_time: float = 60.0
+    gm_in_covariance: bool = False
     outages: tuple = ()
     steps: tuple = ()
     ramps: tuple = ()
@@ -162,14 +178,21 @@ def simulate_gnss(truth, config=None, seed=0):
     t = epoch_times(truth, cfg.rate)
     tr = truth.interpolate(t)
     lat_a, lon_a, h_a, vel_a, mat_en = antenna_truth(tr, cfg.lever_arm)
-    rng_pos, rng_vel, rng_fault = (np.random.default_rng(s)
-                                   for s in np.random.SeedSequence(seed).spawn(3))
+    # (spawn(4)'s first three children are spawn(3)'s: the correlated part changes no draw)
+    rng_pos, rng_vel, rng_fault, rng_gm = (np.random.default_rng(s)
+                                           for s in np.random.SeedSequence(seed).spawn(4))
     m = len(t)
     sig = np.array([cfg.sigma_h, cfg.sigma_h, cfg.sigma_v])
     if cfg.corr_time > 0.0:
         noise = gauss_markov(rng_pos, t, 1.0, cfg.corr_time) * sig
     else:
         noise = rng_pos.standard_normal((m, 3)) * sig
+    if cfg.gm_sigma_h > 0.0 or cfg.gm_sigma_v > 0.0:
+        # x_k+1 = phi x_k + sigma sqrt(1 - phi^2) w_k  (`imu_errors.gauss_markov`)
+        noise = noise + gauss_markov(rng_gm, t, 1.0, cfg.gm_time) * np.array(
+            [cfg.gm_sigma_h, cfg.gm_sigma_h, cfg.gm_sigma_v])
+    reported_gm = (np.array([cfg.gm_sigma_h, cfg.gm_sigma_h, cfg.gm_sigma_v])
+                   if cfg.gm_in_covariance else np.zeros(3))
     fault_off, fault = _fault_offsets(t, cfg, rng_fault)
     err = noise + fault_off
     r_e = earth.lla_to_ecef(lat_a, lon_a, h_a) + np.einsum('mij,mj->mi', mat_en, err)
@@ -181,7 +204,7 @@ def simulate_gnss(truth, config=None, seed=0):
     k = np.count_nonzero(keep)
     return GnssData(
         t=t[keep], arrival_t=t[keep] + cfg.latency, lat=lat[keep], lon=lon[keep], h=h[keep],
-        pos_cov_ned=np.tile(np.diag(sig ** 2), (k, 1, 1)), vel_ned=vel[keep],
+        pos_cov_ned=np.tile(np.diag(sig ** 2 + reported_gm ** 2), (k, 1, 1)), vel_ned=vel[keep],
         vel_cov_ned=np.tile(np.eye(3) * cfg.sigma_vel ** 2, (k, 1, 1)), fault=fault[keep],
         true_lat=lat_a[keep], true_lon=lon_a[keep], true_h=h_a[keep],
         true_vel_ned=vel_a[keep], pos_error_ned=err[keep], config=cfg)

@@ -269,10 +269,19 @@ def drive_glitches(seed):
                      null_island=(140.0, 155.0))
 
 
+def car_correlated_fixes(seed):
+    """Car, consumer IMU, 300 s, 1 Hz fixes: 2 m white (reported) + 1 m 60 s Gauss-Markov."""
+    gnss = CAR_GNSS.replace(rate=1.0, sigma_h=2.0, sigma_v=3.0, gm_sigma_h=1.0, gm_sigma_v=1.5,
+                            gm_time=60.0)
+    return _assemble('car_correlated_fixes', car_correlated_fixes.__doc__,
+                     _car_truth(seed, duration=300.0), seed, 'consumer', gnss,
+                     vibration=CAR_VIBRATION)
+
+
 SCENARIOS = {f.__name__: f for f in (
     car_vibration, car_short_rest, car_time_offset, car_tilted_imu, car_yawed_imu,
     car_logging_gap, stand_then_drive, rover_hills, rover_offset, parked_glitches,
-    drive_glitches)}
+    drive_glitches, car_correlated_fixes)}
 
 
 def names():

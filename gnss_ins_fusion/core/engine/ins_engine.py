@@ -49,6 +49,7 @@ from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields
 from gnss_ins_fusion.core.engine.updater import Updater
 from gnss_ins_fusion.core.engine.watchdog import Health
 from gnss_ins_fusion.core.filter.ekf import ErrorStateKalman
+from gnss_ins_fusion.core.filter.whiteness import FixCorrelation
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.init.initializer import Initializer
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
@@ -81,6 +82,7 @@ class InsEngine:
         self.health = Health(self)
         self.mounting, self.time_offset = Mounting(self), TimeOffset(c, self)
         self.future_lead = FutureLead()
+        self.fix_correlation = FixCorrelation(c.fixcorr)   # correlated fix errors (`whiteness`)
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
@@ -153,6 +155,7 @@ class InsEngine:
         self.timeline.clear()
         self.startup.clear()
         self.health.reset()
+        self.fix_correlation.reset()
         # (reason, time of the first IMU sample after the reset: set on its arrival, on the
         # new clock if the reset was for a clock that went back)
         self.health.degraded, self.health.recovered_at = (reason, None), None

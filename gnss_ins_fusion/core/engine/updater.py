@@ -8,6 +8,9 @@ out).  The correction is then injected into the nominal state and the covariance
 (`watchdog`).  It runs at every measurement, not at the IMU rate.
 """
 
+import dataclasses
+import math
+
 import numpy as np
 
 
@@ -43,17 +46,28 @@ class Updater:
             if reports:
                 eng.counters[f'{meas.kind}_empty'] += 1
             return None
-        rec, dx = eng.kf.update(meas.kind, meas.time, lin.z, lin.H, lin.R,
+        R = lin.R
+        if meas.kind == 'gnss_pos':
+            # correlated fix errors: the effective R (`core.filter.whiteness`)
+            R = eng.fix_correlation.effective_r(meas, lin.H, eng.kf.P, lin.R)
+        rec, dx = eng.kf.update(meas.kind, meas.time, lin.z, lin.H, R,
                                 eng.cfg.policy(meas.kind))
+        if reports and meas.kind == 'gnss_pos':
+            c = eng.counters
+            eng.fix_correlation.add(rec, lin.R, dx, eng.idx.POS,
+                                    c['resets'] + c['watchdog_position_resets'])
         if dx is not None:
             eng.propagator.nominal.inject(dx, eng.idx)
             eng.health.check_covariance()
         if meas.absolute:
             # sustained rejection of absolute fixes: inflate, reset, align again (`watchdog`)
-            eng.health.absolute_result(meas, rec, nav, lin.R)
+            eng.health.absolute_result(meas, rec, nav, R)
         if reports:
-            # NIS window, adaptive Q, lock-out of its kind (`watchdog`): once per measurement
-            eng.health.measurement_result(meas, rec, lin.R)
+            # NIS window, adaptive Q, lock-out of its kind (`watchdog`): once per measurement;
+            # a fix whose R is inflated for correlated errors says nothing about Q (its NIS
+            # is against a discounted R, not the innovation's spread): no NIS to adapt on
+            eng.health.measurement_result(meas, rec if R is lin.R else dataclasses.replace(
+                rec, nis=math.nan), R)
             # a replay re-applies logged measurements: only the new one is counted
             eng.counters[f"{meas.kind}_{'accepted' if rec.accepted else 'rejected'}"] += 1
             if rec.accepted and rec.reason:
