@@ -145,7 +145,7 @@
     vehicle:
       kind: ground  # [-] what carries the IMU, for the switches left unset: ground (a wheeled car, rover or robot: nhc.enable and zupt.enable on, hence the mounting states), pedestrian (zupt.enable only, and the GNSS course is not taken for the heading at the start: a body-worn or handheld IMU does not point where its wearer walks), free (neither: drones, boats, handheld, the behaviour before this key); an explicit nhc.enable or zupt.enable wins; one of ['ground', 'pedestrian', 'free']
     fixcorr:
-      enable: true  # [bool] inflate the GNSS position R by the correlated share of the fix errors learned from the open-loop residuals (the fixes count as fewer independent samples; core.filter.whiteness); off: the share is still learned and reported
+      enable: false  # [bool] inflate the GNSS position R by the correlated share of the fix errors learned from the open-loop residuals (the fixes count as fewer independent samples; core.filter.whiteness); off: the share is still learned and reported, and /diagnostics WARNs while it is not applied (off by default: learned late, it moved the Husky track 4 m and cost RMSE on drive slices; see the README)
       time_constant: 60.0  # [s] correlation time of the Gauss-Markov part of the fix errors (multipath, atmosphere); range [1, 3600]
       window: 600.0  # [s] window of fixes for the whiteness test and the correlated share; range [30, 7200]
       interval: 10.0  # [s] the statistics are evaluated this often; range [0.1, 600]

@@ -92,6 +92,7 @@ def _feed(fc, recs, r_reported):
 
 def _config(**kw):
     p = dict(defaults())
+    p['fixcorr.enable'] = True
     p.update({f'fixcorr.{k}': v for k, v in kw.items()})
     return FixCorrelationConfig.from_params(p)
 
@@ -144,7 +145,8 @@ def test_a_break_starts_a_new_segment():
 
 def test_engine_config_and_diagnostics_key():
     cfg = engine_config()
-    assert cfg.fixcorr.enable and cfg.fixcorr.time_constant == 60.0
+    assert not cfg.fixcorr.enable and cfg.fixcorr.time_constant == 60.0
+    assert cfg.fixcorr.prior_share == 0.0
     assert FixCorrelation(cfg.fixcorr).values() == {'gnss_pos_whiteness': 'not enough fixes yet'}
 
 

@@ -335,10 +335,12 @@ _ENGINE = [
               'this key); an explicit nhc.enable or zupt.enable wins',
               choices=tuple(VEHICLE_SWITCHES)),
     # --- correlated GNSS position errors: whiteness test, effective R (issue 15 item 2) ---
-    ParamSpec('fixcorr.enable', True, 'bool',
+    ParamSpec('fixcorr.enable', False, 'bool',
               'inflate the GNSS position R by the correlated share of the fix errors learned '
               'from the open-loop residuals (the fixes count as fewer independent samples; '
-              'core.filter.whiteness); off: the share is still learned and reported'),
+              'core.filter.whiteness); off: the share is still learned and reported, and '
+              '/diagnostics WARNs while it is not applied (off by default: learned late, it '
+              'moved the Husky track 4 m and cost RMSE on drive slices; see the README)'),
     ParamSpec('fixcorr.time_constant', 60.0, 's',
               'correlation time of the Gauss-Markov part of the fix errors (multipath, '
               'atmosphere)',
