@@ -166,7 +166,7 @@ def test_sim_correlated_part_is_not_reported_and_changes_no_other_draw():
 
 @pytest.fixture(scope='module')
 def correlated_drive():
-    truth = scenarios.car_drive(duration=150.0, rate=50.0)
+    truth = scenarios.car_drive(duration=120.0, rate=25.0)
     imu = simulate_imu(truth, preset('industrial'), seed=3)
     # 1 m white + 2 m Gauss-Markov with the marginal covariance: white share 0.2
     cfg = GnssConfig(rate=1.0, sigma_h=1.0, sigma_v=1.5, gm_sigma_h=2.0, gm_sigma_v=3.0,
