@@ -40,7 +40,7 @@ from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_to
 import numpy as np
 
 # the initializer's heading sources that are the vehicle's course, not the IMU's heading
-COURSE_SOURCES = ('course', 'course over a baseline')
+COURSE_SOURCES = ('course', 'course over a baseline', 'track shape')
 _SOURCE_KEY = 'start_heading_'
 
 

@@ -153,9 +153,13 @@ class HeadingFree:
         self.n_updates += 1
         return True
 
+    def ned(self, fix):
+        """Return the fix's position (3,) in NED at the datum [m]."""
+        return np.asarray(earth.lla_to_ned(fix.lat, fix.lon, fix.h, *self.datum), float)
+
     def add_fix(self, fix):
         """Use a fix (gated); returns True when it was accepted."""
-        r = np.asarray(earth.lla_to_ned(fix.lat, fix.lon, fix.h, *self.datum), float)
+        r = self.ned(fix)
         R = np.asarray(fix.cov_ned, float)
         H = np.hstack([np.eye(3), np.zeros((3, 3))])
         ok = self._update(fix.time, H, r, R)

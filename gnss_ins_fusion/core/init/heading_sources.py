@@ -2,8 +2,11 @@
 The heading sources of the start-up, in their order (`initializer` docstring).
 
 `first_heading` asks them in turn: configured, AHRS, gyrocompass, velocity matching, the
-GNSS course (one epoch, `COURSE_EPOCHS` in a row, or over a straight baseline; never for
-``vehicle.kind: pedestrian``, whose IMU does not point where its wearer walks).  The course is
+GNSS course (one epoch, `COURSE_EPOCHS` in a row, over many noisy velocity epochs
+(`course.CourseOffset`), the shape of the track of fixes with NHC on
+(`track_heading.TrackHeading`: a slow rover with no Doppler velocity), or over a straight
+baseline; never for ``vehicle.kind: pedestrian``, whose IMU does not point where its wearer
+walks).  The course is
 the heading only while driving forwards (a vehicle that reverses at the start, or an IMU
 mounted backwards, starts 180 deg off; telling them apart from a coarse velocity matching was
 tried and refused a forward start on a straight acceleration, where the matching is
@@ -51,6 +54,9 @@ def first_heading(ini, t_now):
         acc = ini.course_offset.heading(ini.level.euler()[2], t_now, cfg.gyro_bias_sigma0)
         if acc is not None and acc[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
             return acc[0], max(cfg.heading_sigma, acc[1]), 'course over epochs'
+        track = ini.track.heading(ini.free.t, ini.level.bias_sigma) if cfg.nhc_enable else None
+        if track is not None and track[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
+            return track[0], max(cfg.heading_sigma, track[1]), 'track shape'
         base = ini.baseline.course()
         if base is not None and 2.0 * base[1] < cfg.max_heading_sigma:
             # twice the sigma at the start (and for the test): the course of a

@@ -22,8 +22,9 @@ Output starts as soon as the position is known; the INS starts once the heading 
   velocity once its sigma (sigma_v / speed, from the filter covariance) stays below
   ``init.max_heading_sigma_deg`` for `heading_sources.COURSE_EPOCHS` epochs in motion and
   the speed is above the floor ``init.min_speed`` (a ground vehicle's heading equals its
-  course driving forwards without slip; a drone needs another source), or over a straight
-  baseline of fixes (`course.BaselineCourse`, at twice its sigma).  No speed threshold
+  course driving forwards without slip; a drone needs another source), from the shape of
+  the track of fixes with NHC on (`track_heading`), or over a straight baseline of fixes
+  (`course.BaselineCourse`, at twice its sigma).  No speed threshold
   beyond that floor.
 * rest: the detector's verdict, unless the GNSS velocity, the fixes (a consistent cluster
   moving away) or the mean horizontal specific force in the level frame say the vehicle
@@ -52,6 +53,7 @@ from gnss_ins_fusion.core.init.levelling import level_from_specific_force
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
 from gnss_ins_fusion.core.init.start_state import start_nav
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
+from gnss_ins_fusion.core.init.track_heading import TrackHeading
 import numpy as np
 
 MIN_LEVEL_REST = 0.5     # [s] rest that levels
@@ -94,6 +96,7 @@ class Initializer:
         self.course_ok = 0
         self.baseline = BaselineCourse()   # course over a straight stretch (fixes only)
         self.course_offset = CourseOffset()  # course over many noisy velocity epochs
+        self.track = TrackHeading()         # heading from the track's shape (fixes only)
         self._match = collections.deque()   # (t, v_ned horizontal) waiting for dv'
         self.matched_epochs = collections.deque()  # (t, dv', v) of the velocity-matching window
         self._next_zupt = -math.inf
@@ -127,6 +130,8 @@ class Initializer:
         self._level(t, accel)
         self.level.add(t, gyro, accel)
         free = self.free
+        self.track.add_imu(t, self.level, self.still,
+                           free.lever if free is not None else self.cfg.lever_arm)
         if free is not None and self.still and t >= self._next_zupt:
             self._next_zupt = t + _ZUPT_INTERVAL
             free.add_zero_velocity(t, _ZUPT_SIGMA)
@@ -277,6 +282,8 @@ class Initializer:
         if free is not None:
             if free.add_fix(fix):
                 self._match.append((free.t, free.x[3:5].copy()))
+                c = fix.cov_ned
+                self.track.add_fix(fix.time, free.ned(fix), 0.5 * (c[0][0] + c[1][1]))
                 return
             self.counters['gnss_pos_rejected_heading_free'] += 1
             if free.rejected_in_row < RESET_AFTER:
@@ -300,6 +307,7 @@ class Initializer:
         self.matched_epochs.clear()
         self.baseline.clear()
         self.course_offset.clear()
+        self.track.clear()
         self.course_ok = cluster_course_epochs(self)
         self.reason = NOT_OBSERVABLE
 
