@@ -258,8 +258,11 @@ class Initializer:
 
         |a_h| needs no heading: the specific force integrated in the level frame over the last
         second, |d dv'| / dt (gravity is vertical there).  A tilt error leaks g dtheta into
-        it, so only the part above 2 g sigma_tilt counts: PSD = Q_HORIZONTAL + a^2 x 1 s, so
-        that the constant-velocity model follows an acceleration instead of lagging behind.
+        it, so only the part above 2 g sigma_tilt counts: PSD = Q_HORIZONTAL + a^2 dt, dt the
+        fix interval (at most 1 s): the velocity change a dt over an interval has the variance
+        q dt of a white acceleration, so the model follows an acceleration without trusting
+        the fixes more than that (a^2 x 1 s at 5 Hz: car heading-free 0.287 m against the CV
+        baseline's 0.279, 4 seeds; a^2 dt 0.266; the 1 Hz rover unchanged, 0.872).
         """
         hist = self.level.history
         if self.free is None or len(hist) < 2:
@@ -273,7 +276,9 @@ class Initializer:
             return
         a_h = math.hypot(n1 - n0, e1 - e0) / (t1 - t0)
         a = max(0.0, a_h - 2.0 * 9.81 * self.level.tilt_sigma(t1))
-        self.free.q[0] = self.free.q[1] = Q_HORIZONTAL + a * a * 1.0
+        fixes = self.fixes
+        dt = min(fixes[-1].time - fixes[-2].time, 1.0) if len(fixes) > 1 else 1.0
+        self.free.q[0] = self.free.q[1] = Q_HORIZONTAL + a * a * max(dt, 0.0)
 
     def _position(self, fix):
         """Start the heading-free filter from a consistent cluster, or update it."""

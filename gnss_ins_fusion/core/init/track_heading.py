@@ -95,7 +95,7 @@ class TrackHeading:
             self.fixes.popleft()
 
     def _rows(self, t_ref):
-        """Return (t, y (k, 2), var (k,), U, W, L) of the fixes inside the sample history."""
+        """Return (t, y (k, 2), var (k,), U, W, L, yaw) of the fixes inside the sample history."""
         s = np.array(self.samples)
         f = np.array(self.fixes)
         f = f[(f[:, 0] >= s[0, 0]) & (f[:, 0] <= s[-1, 0])]
@@ -117,18 +117,19 @@ class TrackHeading:
             return None
         return float(np.interp(t, [e[0] for e in s], [e[1] for e in s]))
 
-    def heading(self, t_ref, gyro_bias_sigma, p_false_alarm=1.35e-3):
+    def fit(self, t_ref, gyro_bias_sigma):
         """
-        Return (yaw [rad], sigma [rad], speed [m/s]) at ``t_ref``, or None.
+        Fit the window: (psi [rad], sigma_psi^2 [rad^2], chi2, dof, speed [m/s]) or None.
 
-        None: too few fixes, too little travel, or a track that fits no rigid shape.
+        psi: the yaw of n' relative to north at ``t_ref``; sigma_psi^2 from the normal matrix
+        (not scaled); None with too few fixes or too little travel.
         """
         if len(self.fixes) < self.min_fixes or len(self.samples) < 2:
             return None
         rows = self._rows(t_ref)
         if rows is None or len(rows[0]) < self.min_fixes:
             return None
-        t, y, var, u, w, lev, yaw = rows
+        t, y, var, u, w, lev, _ = rows
         var = var + MODEL_SIGMA ** 2
         speed = 1.0
         for _ in range(2):
@@ -143,15 +144,25 @@ class TrackHeading:
         span = np.ptp(u[:, 0]) + np.ptp(u[:, 1])
         if speed * span < MIN_TRAVEL:
             return None
+        g = np.array([-c, a]) / (speed * speed)
         dof = 2 * len(t) - 6 + 2                   # the prior on (e, f) counts twice
+        return math.atan2(c, a), float(g @ cov[2:4, 2:4] @ g), chi2, dof, speed
+
+    def heading(self, t_ref, gyro_bias_sigma, p_false_alarm=1.35e-3):
+        """
+        Return (yaw [rad], sigma [rad], speed [m/s]) at ``t_ref``, or None.
+
+        None: too few fixes, too little travel, or a track that fits no rigid shape.
+        """
+        res = self.fit(t_ref, gyro_bias_sigma)
+        y_ref = self.yaw_level_at(t_ref)
+        if res is None or y_ref is None:
+            return None
+        psi, var, chi2, dof, speed = res
         if chi2 > chi2_threshold(dof, p_false_alarm):
             return None
-        g = np.array([-c, a]) / (speed * speed)
-        sigma = math.sqrt(max(1.0, chi2 / dof) * float(g @ cov[2:4, 2:4] @ g))
-        y_ref = self.yaw_level_at(t_ref)
-        if y_ref is None:
-            return None
-        return math.remainder(y_ref + math.atan2(c, a), 2.0 * math.pi), sigma, speed
+        sigma = math.sqrt(max(1.0, chi2 / dof) * var)
+        return math.remainder(y_ref + psi, 2.0 * math.pi), sigma, speed
 
 
 def _solve(y, var, u, w, prior_sigma):
