@@ -22,7 +22,11 @@ The antenna's lever arm rotates with the vehicle: its horizontal part in n' (tim
 1 / s, from a first pass) is added to U.  psi = atan2(c, a), sigma^2 = g^T C g with
 g = (-c, a) / s^2, scaled up by sqrt(chi^2 / dof) when the fixes scatter more than their
 covariance; a chi-square gate (p 1.35e-3) refuses a window that does not fit one rigid
-track (a reversal, a skid, a turn on the spot).  U stops while the IMU says the vehicle
+track (a reversal, a skid, a turn on the spot), and its lower tail one whose fixes scatter
+far less than their covariance says: their errors are then correlated in time (SBAS, a
+receiver's own filter) or the covariance is not theirs, and the white-noise sigma means
+nothing (the Husky bag's SBAS fixes: chi^2 / dof 0.04, a 5 deg sigma from 10 s of fixes,
+and the INS it started left the track by 6.7 m).  U stops while the IMU says the vehicle
 is at rest (the track does not move then either).  Over 60 s at 0.4 m/s (24 m) with 3 m
 fixes: a few degrees.  Not for pedestrians (the caller asks only when the course is the
 heading) nor without NHC.
@@ -37,6 +41,7 @@ import numpy as np
 SAMPLE_INTERVAL = 0.1    # [s] level-frame samples of the integrated direction
 MODEL_SIGMA = 0.5        # [m] per axis: the speed wander a constant-speed track misses
 MIN_TRAVEL = 8.0         # [m] of track (s |U| span) before a fit is tried
+FIX_CORRELATION = 1.0    # [s] fixes closer than this are not independent (`add_fix`)
 
 
 class TrackHeading:
@@ -89,10 +94,21 @@ class TrackHeading:
             self.samples.popleft()
 
     def add_fix(self, t, r_ne, var_h):
-        """Add an accepted fix: time, horizontal position (NED at the datum), variance per axis."""
-        self.fixes.append((float(t), float(r_ne[0]), float(r_ne[1]), float(var_h)))
-        while t - self.fixes[0][0] > self.window:
-            self.fixes.popleft()
+        """
+        Add an accepted fix: time, horizontal position (NED at the datum), variance per axis.
+
+        Fixes closer than `FIX_CORRELATION` count as one per that time (the variance grows
+        by FIX_CORRELATION / interval): a receiver's position errors are correlated over at
+        least that (its own filter, SBAS, multipath), more fixes do not average them.
+        """
+        fx = self.fixes
+        gap = t - fx[-1][0] if fx else math.inf
+        if not gap > 0.0:
+            return
+        var_h = float(var_h) * max(1.0, FIX_CORRELATION / gap)
+        fx.append((float(t), float(r_ne[0]), float(r_ne[1]), var_h))
+        while t - fx[0][0] > self.window:
+            fx.popleft()
 
     def _rows(self, t_ref):
         """Return (t, y (k, 2), var (k,), U, W, L, yaw) of the fixes inside the sample history."""
@@ -159,8 +175,9 @@ class TrackHeading:
         if res is None or y_ref is None:
             return None
         psi, var, chi2, dof, speed = res
-        if chi2 > chi2_threshold(dof, p_false_alarm):
-            return None
+        if not chi2_threshold(dof, 1.0 - p_false_alarm) <= chi2 <= chi2_threshold(
+                dof, p_false_alarm):
+            return None          # no rigid track, or fixes far smoother than their covariance
         sigma = math.sqrt(max(1.0, chi2 / dof) * var)
         return math.remainder(y_ref + psi, 2.0 * math.pi), sigma, speed
 
