@@ -15,13 +15,16 @@ SPEED, SIGMA_FIX = 0.4, 3.0      # the issue's rover: 0.4 m/s, 3 m fixes at 1 Hz
 
 
 def _drive(track, offset, rng, duration=60.0, bias=0.0, reverse_at=None, rest=(0.0, 0.0),
-           lever=(0.0, 0.0, 0.0)):
+           lever=(0.0, 0.0, 0.0), wander=0.0):
     """
-    Drive a rover with gentle turns, feeding ``track``; return the level yaw at the end.
+    Drive a rover with gentle turns, feeding ``track``; return the time at the end.
 
     heading = yaw_level + offset + bias t (the level frame drifts by -bias t); ``rest``:
-    (t0, t1) standing still; ``reverse_at``: drives backwards from then on.
+    (t0, t1) standing still; ``reverse_at``: drives backwards from then on; ``wander``: the
+    fixes' errors are a random walk of that step [m] instead of white (their covariance
+    still says 3 m).
     """
+    walk = np.zeros(2)
     level = types.SimpleNamespace(q=None)
     pos = np.zeros(2)
     dt = 0.05
@@ -40,7 +43,10 @@ def _drive(track, offset, rng, duration=60.0, bias=0.0, reverse_at=None, rest=(0
         k = round(t / dt)
         if k % 20 == 0:
             c_l = _lever_ne(lever, heading)
-            track.add_fix(t, pos + c_l + SIGMA_FIX * rng.standard_normal(2), SIGMA_FIX ** 2)
+            if wander:
+                walk += wander * rng.standard_normal(2)
+            noise = walk if wander else SIGMA_FIX * rng.standard_normal(2)
+            track.add_fix(t, pos + c_l + noise, SIGMA_FIX ** 2)
         yaw_level += (yaw_rate - bias) * dt
         t = (k + 1) * dt
     return t - dt
@@ -62,11 +68,15 @@ def test_a_minute_of_3_m_fixes_gives_a_few_degrees_honestly():
         track = TrackHeading()
         offset = rng.uniform(-math.pi, math.pi)
         t = _drive(track, offset, rng, lever=(0.2, 0.1, -0.6))
-        yaw, sigma, speed = track.heading(t, gyro_bias_sigma=1e-4)
+        res = track.heading(t, gyro_bias_sigma=1e-4)
+        if res is None:
+            continue                       # the gate's false alarms (2 x 1.35e-3)
+        yaw, sigma, speed = res
         err = math.remainder(yaw - _true_heading(track, t, offset, 0.0), 2.0 * math.pi)
         z.append(err / sigma)
         sigmas.append(sigma)
         assert abs(speed - SPEED) < 0.1
+    assert len(z) >= 58
     assert np.median(sigmas) < math.radians(5.0), np.degrees(np.median(sigmas))
     nees = float(np.mean(np.square(z)))
     assert 0.3 < nees < 1.5, nees
@@ -117,9 +127,11 @@ def test_a_rest_stops_the_track():
         offset = rng.uniform(-math.pi, math.pi)
         t = _drive(track, offset, rng, duration=80.0, rest=(30.0, 50.0))
         res = track.heading(t, 1e-4)
-        assert res is not None
+        if res is None:
+            continue
         z.append(math.remainder(res[0] - _true_heading(track, t, offset, 0.0),
                                 2.0 * math.pi) / res[1])
+    assert len(z) >= 29
     assert float(np.mean(np.square(z))) < 1.5
 
 
@@ -150,3 +162,14 @@ def test_the_rover_with_fixes_only_starts_from_its_track():
     for params in ({'vehicle.kind': 'pedestrian'}, {'nhc.enable': False}):
         starts, _ = _first_start(params, n_imu)
         assert 'start_heading_track_shape' not in starts, (params, starts)
+
+
+def test_fixes_smoother_than_their_covariance_give_nothing():
+    """Correlated fix errors (SBAS: a slow wander, a 3 m covariance claimed): refused."""
+    rng = np.random.default_rng(7)
+    refused = 0
+    for trial in range(10):
+        track = TrackHeading()
+        t = _drive(track, 0.3, rng, wander=0.2)          # a random walk of 0.2 m a fix
+        refused += track.heading(t, 1e-4) is None
+    assert refused == 10
