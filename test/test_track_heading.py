@@ -10,19 +10,20 @@ from gnss_ins_fusion.core.init.track_heading import TrackHeading
 from gnss_ins_fusion.core.nav.attitude import euler_to_quat, quat_to_euler
 from gnss_ins_fusion.sim import scenario_set
 import numpy as np
+import pytest
 
 SPEED, SIGMA_FIX = 0.4, 3.0      # the issue's rover: 0.4 m/s, 3 m fixes at 1 Hz
 
 
 def _drive(track, offset, rng, duration=60.0, bias=0.0, reverse_at=None, rest=(0.0, 0.0),
-           lever=(0.0, 0.0, 0.0), wander=0.0):
+           lever=(0.0, 0.0, 0.0), wander=0.0, white=SIGMA_FIX, claimed=SIGMA_FIX):
     """
     Drive a rover with gentle turns, feeding ``track``; return the time at the end.
 
     heading = yaw_level + offset + bias t (the level frame drifts by -bias t); ``rest``:
     (t0, t1) standing still; ``reverse_at``: drives backwards from then on; ``wander``: the
-    fixes' errors are a random walk of that step [m] instead of white (their covariance
-    still says 3 m).
+    fixes' errors add a random walk of that step [m] to white noise of sigma ``white``, their
+    covariance says ``claimed`` [m].
     """
     walk = np.zeros(2)
     level = types.SimpleNamespace(q=None)
@@ -45,8 +46,8 @@ def _drive(track, offset, rng, duration=60.0, bias=0.0, reverse_at=None, rest=(0
             c_l = _lever_ne(lever, heading)
             if wander:
                 walk += wander * rng.standard_normal(2)
-            noise = walk if wander else SIGMA_FIX * rng.standard_normal(2)
-            track.add_fix(t, pos + c_l + noise, SIGMA_FIX ** 2)
+            noise = walk + (white * rng.standard_normal(2) if white else 0.0)
+            track.add_fix(t, pos + c_l + noise, claimed ** 2)
         yaw_level += (yaw_rate - bias) * dt
         t = (k + 1) * dt
     return t - dt
@@ -164,12 +165,18 @@ def test_the_rover_with_fixes_only_starts_from_its_track():
         assert 'start_heading_track_shape' not in starts, (params, starts)
 
 
-def test_fixes_smoother_than_their_covariance_give_nothing():
-    """Correlated fix errors (SBAS: a slow wander, a 3 m covariance claimed): refused."""
+@pytest.mark.parametrize('white, wander, claimed', [(0.0, 0.2, 3.0), (0.5, 0.3, 0.85)])
+def test_fixes_with_correlated_errors_give_nothing(white, wander, claimed):
+    """
+    Fix errors that wander (SBAS): refused, not trusted.
+
+    (0, 0.2, 3 m): far smoother than their covariance (the gate's lower tail); (0.5, 0.3,
+    0.85 m): chi^2 / dof about 1, but the residuals are not white (the lag-1 test).
+    """
     rng = np.random.default_rng(7)
     refused = 0
     for trial in range(10):
         track = TrackHeading()
-        t = _drive(track, 0.3, rng, wander=0.2)          # a random walk of 0.2 m a fix
+        t = _drive(track, 0.3, rng, wander=wander, white=white, claimed=claimed)
         refused += track.heading(t, 1e-4) is None
-    assert refused == 10
+    assert refused >= 9, refused

@@ -26,7 +26,11 @@ track (a reversal, a skid, a turn on the spot), and its lower tail one whose fix
 far less than their covariance says: their errors are then correlated in time (SBAS, a
 receiver's own filter) or the covariance is not theirs, and the white-noise sigma means
 nothing (the Husky bag's SBAS fixes: chi^2 / dof 0.04, a 5 deg sigma from 10 s of fixes,
-and the INS it started left the track by 6.7 m).  U stops while the IMU says the vehicle
+and the INS it started left the track by 6.7 m).  For the same reason the residuals must be
+white: their lag-1 autocorrelation (normalised, both axes) at most 3 / sqrt(n) (its sigma
+is 1 / sqrt(n) for white residuals; the Husky bag's fixes, once chi^2 entered the gate in a
+turn 36 s in, started an INS that rejected 27 fixes and stepped 7.65 m; the simulated rover
+stays below 0.2 / sqrt(n)).  U stops while the IMU says the vehicle
 is at rest (the track does not move then either).  Over 60 s at 0.4 m/s (24 m) with 3 m
 fixes: a few degrees.  Not for pedestrians (the caller asks only when the course is the
 heading) nor without NHC.
@@ -154,7 +158,7 @@ class TrackHeading:
             sol = _solve(y, var, x, w, speed * max(gyro_bias_sigma, 1e-6))
             if sol is None:
                 return None
-            theta, cov, chi2 = sol
+            theta, cov, chi2, lag1 = sol
             a, c = theta[2], theta[3]
             speed = math.hypot(a, c)
         span = np.ptp(u[:, 0]) + np.ptp(u[:, 1])
@@ -162,7 +166,7 @@ class TrackHeading:
             return None
         g = np.array([-c, a]) / (speed * speed)
         dof = 2 * len(t) - 6 + 2                   # the prior on (e, f) counts twice
-        return math.atan2(c, a), float(g @ cov[2:4, 2:4] @ g), chi2, dof, speed
+        return math.atan2(c, a), float(g @ cov[2:4, 2:4] @ g), chi2, dof, speed, lag1
 
     def heading(self, t_ref, gyro_bias_sigma, p_false_alarm=1.35e-3):
         """
@@ -174,7 +178,9 @@ class TrackHeading:
         y_ref = self.yaw_level_at(t_ref)
         if res is None or y_ref is None:
             return None
-        psi, var, chi2, dof, speed = res
+        psi, var, chi2, dof, speed, lag1 = res
+        if lag1 > 3.0 / math.sqrt(len(self.fixes)):
+            return None          # residuals not white: the sigma below would not hold
         if not chi2_threshold(dof, 1.0 - p_false_alarm) <= chi2 <= chi2_threshold(
                 dof, p_false_alarm):
             return None          # no rigid track, or fixes far smoother than their covariance
@@ -183,7 +189,7 @@ class TrackHeading:
 
 
 def _solve(y, var, u, w, prior_sigma):
-    """Weighted least squares of the module docstring: (theta (6,), cov (6, 6), chi2) or None."""
+    """Weighted least squares of the module docstring: (theta, cov, chi2, lag-1 r) or None."""
     n = len(y)
     h = np.zeros((2 * n, 6))
     h[0::2, 0] = 1.0
@@ -204,4 +210,8 @@ def _solve(y, var, u, w, prior_sigma):
     theta = cov @ (h.T @ (wt * z))
     res = z - h @ theta
     chi2 = float(wt @ (res * res)) + float(theta[4:6] @ theta[4:6]) / prior_sigma ** 2
-    return theta, cov, chi2
+    # lag-1 autocorrelation of the normalised residuals, per axis, then averaged
+    e = (res * np.sqrt(wt)).reshape(-1, 2)
+    den = float(np.sum(e * e))
+    lag1 = float(np.sum(e[1:] * e[:-1])) / den if den > 0.0 else 0.0
+    return theta, cov, chi2, lag1
