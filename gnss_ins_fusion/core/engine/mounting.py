@@ -52,7 +52,7 @@ from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
 import numpy as np
 
 # the initializer's heading sources that are the vehicle's course, not the IMU's heading
-COURSE_SOURCES = ('course', 'course over a baseline')
+COURSE_SOURCES = ('course', 'course over a baseline', 'track shape')
 _SOURCE_KEY = 'start_heading_'
 IDENTITY_W = 1.0 - 1e-12    # |q_w| at or above: an identity mounting (below 3e-6 rad)
 MAX_RESEEDS = 3             # yaw re-seeds in an engine's life (`mount_yaw`): then no more
