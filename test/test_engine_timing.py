@@ -9,7 +9,7 @@ import math
 
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine import runner
+from gnss_ins_fusion.core.engine import imu_guard, runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -143,6 +143,28 @@ def test_imu_gap_is_bridged_then_resets_when_too_long(static):
             d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[0], truth.lon[0], truth.h[0])
             # 20 m/s north, no acceleration: the gap is dead-reckoned, not frozen
             assert d[0] == pytest.approx(20.0 * (imu.t[last] - imu.t[0]), abs=0.05)
+
+
+def test_bridged_gap_adds_the_motion_the_held_rates_miss(static):
+    # a 0.99 s gap bridged with the last rates: the velocity and attitude variances grow by
+    # (BRIDGE_ACCEL dt)^2 and (BRIDGE_RATE dt)^2 over the same run without the gap
+    truth, imu = static
+    var = []
+    for gap in (0, 99):
+        e = _engine(truth, imu)
+        for k in range(1, 300):
+            if not 100 < k < 100 + gap:
+                e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
+        e.flush_covariance()
+        d = np.diag(e.kf.P)
+        var.append((d[e.idx.VEL], d[e.idx.ATT]))
+    dt = imu.t[100 + 99] - imu.t[100]
+    grown_v, grown_a = var[1][0] - var[0][0], var[1][1] - var[0][1]
+    assert np.all(grown_v > 0.9 * (imu_guard.BRIDGE_ACCEL * dt) ** 2)
+    assert np.all(grown_a > 0.9 * (imu_guard.BRIDGE_RATE * dt) ** 2)
+    # the vertical velocity, which no tilt error couples to (f x phi is horizontal at rest),
+    # by no more than that
+    assert grown_v[2] < 1.2 * (imu_guard.BRIDGE_ACCEL * dt) ** 2
 
 
 def test_clock_jump_back_resets_small_steps_are_rejected(static):

@@ -16,7 +16,14 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 * An interval longer than ``filter.imu_gap_warn`` is a gap (``imu_gap``): up to
   ``filter.max_imu_gap`` it is integrated as usual; up to ``filter.imu_gap_reset`` it is
   bridged with the last rates held (``imu_gap_bridged``); beyond that the engine resets and
-  aligns again, rather than extrapolate on stale data.
+  aligns again, rather than extrapolate on stale data.  The held rates miss whatever the
+  motion did in the gap, so a bridged gap of dt adds (`BRIDGE_ACCEL` dt)^2 to each
+  velocity-error variance and (`BRIDGE_RATE` dt)^2 to each attitude-error variance (booked
+  like the saturated samples').  Without it a 1 s dropout while driving (drive_glitches, 20
+  seeds) left the filter overconfident for 40 s: GNSS velocities rejected 10-40 times,
+  position NEES/3 2.0 (up to 34 in the 20 s after it), antenna RMSE 0.34 m; with it 1.0 and
+  0.24 m, the same from a twentieth to twice these figures (none: the held rates' error is
+  small, but it had no room at all in P).
 * A sample at the sensor's range on any axis (``imu.gyro_range``, ``imu.accel_range``; when
   the range is unknown, a value repeated exactly above `RAIL_RATE` or `RAIL_ACCEL`) is
   saturated (``imu_saturated``).  It is still used (dropping it would make a gap), and the
@@ -32,6 +39,12 @@ from gnss_ins_fusion.core.nav import units
 
 RAIL_RATE = 3.0        # [rad/s] a repeated rate above this is a rail (range unknown)
 RAIL_ACCEL = 2.0 * units.G0   # [m/s^2] a repeated specific force above this is a rail
+# what the held rates of a bridged gap miss, per second of gap (1 sigma): a car changes its
+# acceleration by about 1 m/s^2 in a second, and its turn rate by 0.05 rad/s (3 deg/s; a
+# turn at 15 deg/s builds up over 2-5 s); the same on every axis (isotropic, as the filter's
+# noise)
+BRIDGE_ACCEL = 1.0     # [m/s^2]
+BRIDGE_RATE = 0.05     # [rad/s]
 _AT_RANGE = 0.999      # a component at this share of the range is at the rail
 
 
@@ -155,6 +168,9 @@ class ImuGuard:
         if new:
             eng.counters['imu_gap_bridged'] += 1
             eng.last_event = f'IMU gap of {dt:.3f} s bridged'
+        # the motion the held rates miss (module docstring), also in a replay of the history
+        self.sat_var[0] += (BRIDGE_ACCEL * dt) ** 2
+        self.sat_var[1] += (BRIDGE_RATE * dt) ** 2
         last = eng.propagator.last
         return last[1], last[2]
 
