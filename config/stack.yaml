@@ -67,7 +67,7 @@ fusion_node:
       # gyro_range:  # [deg/s] gyro measurement range: a sample at it on any axis is saturated (flagged, its unknown excess added to the attitude covariance); None: unknown, then a value repeated exactly above 3 rad/s is taken as the rail; range [1, 100000] (default: unset)
       # accel_range:  # [g] accelerometer measurement range (saturation, as imu.gyro_range; None: a value repeated exactly above 2 g is taken as the rail); range [0.1, 10000] (default: unset)
     states:
-      scale_factors: false  # [bool] estimate gyro and accel scale factors
+      # scale_factors:  # [bool] estimate gyro and accel scale factors (true or false; unset: on when the gyro scale-factor sigma, imu.gyro_scale_factor or the grade preset, is at least 1000 ppm: the consumer grade, whose 3000 ppm leave 0.3 deg of heading error after a 120 deg turn) (default: unset)
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
       mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used (NHC: on by default, vehicle.kind ground)

@@ -136,3 +136,17 @@ def test_every_param_is_documented():
         assert p.uses and set(p.uses) <= set(PROGRAMS), p.name
     # the defaults themselves validate
     registry.validate(registry.defaults())
+
+
+@pytest.mark.parametrize('params, want', [
+    ({'imu.grade': 'consumer'}, True),                # 3000 ppm: unmodelled, heading errors
+    ({'imu.grade': 'industrial'}, False),             # 500 ppm
+    ({'imu.grade': 'consumer', 'states.scale_factors': False}, False),
+    ({'imu.grade': 'industrial', 'states.scale_factors': True}, True),
+    ({'imu.grade': 'industrial', 'imu.gyro_scale_factor': 1000.0}, True),
+])
+def test_scale_factor_states_follow_the_gyro_scale_factor_sigma_when_unset(params, want):
+    cfg = config.engine_config(params)
+    assert cfg.scale_factors is want
+    assert (config.SCALE_FACTOR_STATES_PPM <= PRESETS['consumer'].gyro_scale_factor
+            and config.SCALE_FACTOR_STATES_PPM > PRESETS['industrial'].gyro_scale_factor)

@@ -144,6 +144,22 @@ def update_policies(params=None):
                             robust=p[f'gate.{k}.robust']) for k in KINDS}
 
 
+# [ppm] from this gyro scale-factor sigma on, states.scale_factors left unset estimates them:
+# unmodelled, the consumer preset's 3000 ppm turned into heading errors of 0.3 deg after each
+# turn that the filter took for 0.1 deg, and NHC then pulled the velocity along the wrong
+# heading (car_short_rest, 4 seeds: antenna RMSE 0.29 -> 0.25 m against the constant-velocity
+# baseline's 0.28, NEES/3 1.4 -> 1.2); the industrial preset's 500 ppm gain nothing
+SCALE_FACTOR_STATES_PPM = 1000.0
+
+
+def scale_factor_states(p, spec):
+    """Return whether the scale factors are states: states.scale_factors, or by the spec."""
+    value = p['states.scale_factors']
+    if value is not None:
+        return bool(value)
+    return spec.gyro_scale_factor >= SCALE_FACTOR_STATES_PPM
+
+
 def engine_config(params=None):
     """Map a flat parameter dict (dotted keys, datasheet units) to an `EngineConfig`."""
     p = _merged(params)
@@ -168,7 +184,7 @@ def engine_config(params=None):
                                                           spec.gyro_bias_instability)),
         accel_bias_sigma0=units.mg_to_si(math.hypot(spec.accel_bias_turn_on,
                                                     spec.accel_bias_instability)),
-        scale_factors=bool(p['states.scale_factors']),
+        scale_factors=scale_factor_states(p, spec),
         lever_arm_states=bool(p['states.lever_arm']),
         clock_states=bool(p['states.clock']) or tight,
         gnss_mode=p['gnss.mode'],

@@ -54,7 +54,11 @@ _ENGINE = [
     ParamSpec('imu.accel_range', None, 'g',
               'accelerometer measurement range (saturation, as imu.gyro_range; None: a value '
               'repeated exactly above 2 g is taken as the rail)', 0.1, 1e4),
-    ParamSpec('states.scale_factors', False, 'bool', 'estimate gyro and accel scale factors'),
+    ParamSpec('states.scale_factors', None, 'bool',
+              'estimate gyro and accel scale factors (true or false; unset: on when the gyro '
+              'scale-factor sigma, imu.gyro_scale_factor or the grade preset, is at least '
+              '1000 ppm: the consumer grade, whose 3000 ppm leave 0.3 deg of heading error '
+              'after a 120 deg turn)', value_type='bool'),
     ParamSpec('states.lever_arm', False, 'bool', 'estimate the GNSS antenna lever arm'),
     ParamSpec('states.clock', False, 'bool', 'receiver clock bias and drift states'),
     ParamSpec('gnss.lever_arm', [0.0, 0.0, 0.0], 'm',
