@@ -328,7 +328,7 @@ class InsEngine:
         shift = self.future_lead.add(t_now, lead)
         if shift is None:
             return False
-        self.time_offset.move(-shift)
+        self.time_offset.shift(-shift)
         self.counters['gnss_clock_realigned'] += 1
         self.last_event = f'GNSS clock realigned: fixes {shift:.3f} s ahead of the IMU'
         return True

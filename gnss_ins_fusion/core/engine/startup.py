@@ -21,7 +21,7 @@ DEFERRED_START = 'start fix received; waiting for the IMU to reach its stamp'
 class Startup:
     """What is buffered before navigation starts, and the start from it."""
 
-    __slots__ = ('eng', 'pre_imu', 'pre_meas', 'deferred', 't_start')
+    __slots__ = ('eng', 'pre_imu', 'pre_meas', 'deferred', 't_start', 'replaying')
 
     def __init__(self, eng):
         self.eng = eng
@@ -29,6 +29,7 @@ class Startup:
         self.pre_meas = collections.deque()   # measurements before navigation starts
         self.deferred = None                  # (nav, P0) waiting for the IMU to reach nav.t
         self.t_start = None                   # time navigation started
+        self.replaying = False                # replaying the buffer (samples seen already)
 
     def clear(self):
         """Drop what is buffered (a reset)."""
@@ -89,11 +90,13 @@ class Startup:
         eng.initialize(nav, P0)
         eng.counters['imu'] -= len(imu) - k       # counted once already, on arrival
         j = 0
+        self.replaying = True
         for t, w, f, still in imu[k:]:
             while j < len(meas) and meas[j].time <= t + EPS_T:
                 eng.add_measurement(meas[j])
                 j += 1
             eng.add_imu(t, w, f, _stationary=still)
+        self.replaying = False
         for m in meas[j:]:
             eng.add_measurement(m)
 

@@ -1,0 +1,170 @@
+"""
+The search of the IMU-GNSS time offset over its candidates (`time_offset.TimeOffset.solve`).
+
+Online estimate (windowed course-yaw and speed-acceleration correlation)
+    The GNSS course chi(t) = atan2(v_E, v_N) of a moving vehicle follows its heading, and its
+    speed u(t) follows the integral U of the forward specific force, so
+        chi(t_k) = psi(t_k + tau) + c + b (t_k - t_mean) + e_k
+        u(t_k)   = s U(t_k + tau) + c' + b' (t_k - t_mean) + e'_k
+    with psi the heading integrated from the IMU's rate about the down direction (from the
+    navigation attitude, or before navigation from the low-passed specific force: no
+    solution is needed), c the unknown heading and mounting yaw, b the gyro bias about the
+    vertical, s (about 1: the cosine of a mounting angle) and b' (an accelerometer bias, a
+    mounting pitch's share of gravity) free, and tau the offset left after the one in force.
+    The course needs a speed (samples at most every `time_offset.MIN_COURSE_INTERVAL`, over
+    ``gnss.time_offset_window``); the speed needs none (`time_offset.SPEED_WINDOW`, short: U
+    drifts on hills; below `SLOW` sigma the velocity along the nearest faster sample's
+    direction, not the biased norm): a drive-off from rest gives the offset seconds after it.
+    For each candidate tau on a grid over +-``half`` (coarse, then fine around its minimum)
+    the free terms are removed by weighted least squares and the (capped: reversing, slip)
+    residual cost J(tau) is evaluated on the samples every candidate finds in the IMU
+    history (the newest wait until the IMU is ``half`` past them: `time_offset` searches
+    +-1 s first, at once, and +-``gnss.time_offset_search`` for offsets of seconds); the
+    minimum is refined by a parabola.  Its sigma is the Gauss-Newton one, sigma_tau^2 = s^2 /
+    sum w_k r_k^2, with s^2 = J_min / (N - 6) and r_k the IMU yaw rate (course) and s times
+    the forward acceleration (speed) at t_k + tau with the free terms removed, both as
+    differences over +-`RATE_SPAN` (vibration is no information; the information comes from
+    turns and speed changes: a steady straight drive gives a large sigma).
+    ``quality`` is the smallest coarse J(tau) at least min(1 s, half / 2) away from the
+    minimum divided by J_min (1: no distinct peak, or a minimum at the edge).
+"""
+
+import math
+
+import numpy as np
+
+MODEL_SIGMA = math.radians(1.0)    # course-to-heading model error (slip, vibration)
+CAP = math.radians(20.0)           # residuals capped here in J (reversing, skids)
+SPEED_MODEL_SIGMA = 0.05   # [m/s] speed-to-integrated-force model error (vibration, slope)
+SPEED_CAP = 1.0            # [m/s] speed residuals capped here (skids, hills)
+SLOW = 4.0                 # speeds below this many sigma: the velocity along the track
+EDGE = 0.5                 # [s] more margin for the fine grid around the coarse minimum
+RATE_SPAN = 0.25           # [s] rates in the sigma as differences over +-this
+COARSE_STEP = 0.25         # [s] the grid over +-search
+GRID_STEP = 0.05           # [s] the fine grid around the coarse minimum
+MIN_SAMPLES = 20
+
+
+def _lsq_residual(y, a, w):
+    """
+    Weighted least squares per row: y - a beta, beta = argmin sum w (y - a beta)^2.
+
+    y, w (R, N); a (R, N, P).  Rows with too little weight get a small ridge.
+    """
+    aw = a * w[:, :, None]
+    ata = np.einsum('rki,rkj->rij', aw, a) + 1e-9 * np.eye(a.shape[2])
+    aty = np.einsum('rki,rk->ri', aw, y)
+    beta = np.linalg.solve(ata, aty[:, :, None])[:, :, 0]
+    return y - np.einsum('rki,ri->rk', a, beta), beta
+
+
+def search(half, hist, course, speeds):
+    """
+    Search +-``half`` [s]: (tau, sigma, quality, samples), or None (too few samples).
+
+    ``hist``: the IMU history (t, psi, U); ``course``, ``speeds``: `TimeOffset`'s samples.
+
+    The samples are those every candidate finds in the IMU history (the newest wait
+    until the IMU is ``half`` past them); a minimum at the edge has quality 1.
+    """
+    ht = hist[0]
+    c, s = samples(course, speeds, ht[0] + half + EDGE, ht[-1] - half - EDGE)
+    n = len(c) + len(s)
+    if n < MIN_SAMPLES:
+        return None
+    # coarse grid, then a fine one around its minimum, then a parabola
+    coarse = np.arange(-half, half + 0.5 * COARSE_STEP, COARSE_STEP)
+    cost_coarse = cost(coarse, c, s, hist)
+    t0 = coarse[int(np.argmin(cost_coarse))]
+    taus = t0 + np.arange(-6, 7) * GRID_STEP
+    cost_fine = cost(taus, c, s, hist)
+    j = int(np.argmin(cost_fine))
+    tau = float(taus[j])
+    if 0 < j < len(taus) - 1:
+        c0, c1, c2 = cost_fine[j - 1], cost_fine[j], cost_fine[j + 1]
+        den = c0 - 2.0 * c1 + c2
+        if den > 0.0:
+            tau += 0.5 * GRID_STEP * (c0 - c2) / den
+    j_min, info = cost(np.array([tau]), c, s, hist, info=True)
+    j_min = float(j_min[0])
+    far = np.abs(coarse - tau) >= min(1.0, 0.5 * half)
+    quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
+    if abs(tau) > half - COARSE_STEP:
+        quality = 1.0       # the minimum may lie beyond the search
+    s2 = j_min / max(n - 6, 1)
+    sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
+    return float(tau), sigma, quality, n
+
+
+def samples(course, speeds, lo, hi):
+    """
+    Return the course (N, 4) and speed (M, 3: t, u, var) samples stamped in [lo, hi].
+
+    The speed is |v| where it exceeds `SLOW` sigma, else the velocity along the nearest
+    such sample's direction: the norm of a velocity at rest is biased (0.125 m/s for a
+    0.1 m/s noise), which read as the GNSS leading a drive-off by 0.14 s.
+    """
+    c = np.array(course, dtype=float).reshape(-1, 4)
+    c = c[(c[:, 0] >= lo) & (c[:, 0] <= hi)]
+    a = np.array(speeds, dtype=float).reshape(-1, 4)
+    a = a[(a[:, 0] >= lo) & (a[:, 0] <= hi)]
+    s = np.zeros((0, 3))
+    u = np.hypot(a[:, 1], a[:, 2])
+    fast = np.flatnonzero(u > SLOW * np.sqrt(a[:, 3]))
+    if len(a) >= 5 and len(fast):
+        j = np.clip(np.searchsorted(a[fast, 0], a[:, 0]), 1, len(fast)) - 1
+        later = np.minimum(j + 1, len(fast) - 1)
+        j = np.where(np.abs(a[fast[later], 0] - a[:, 0]) < np.abs(a[fast[j], 0] - a[:, 0]),
+                     later, j)
+        ref = fast[j]
+        along = (a[:, 1] * a[ref, 1] + a[:, 2] * a[ref, 2]) / u[ref]
+        s = np.stack([a[:, 0], np.where(u > SLOW * np.sqrt(a[:, 3]), u, along), a[:, 3]],
+                     axis=1)
+        if np.ptp(s[:, 1]) < 3.0 * SPEED_MODEL_SIGMA:
+            s = s[:0]       # a steady speed: no information, and a free scale
+    return (c if len(c) >= 5 else c[:0]), s
+
+
+def cost(taus, c, s, hist, info=False):
+    """
+    Return J(tau) for each candidate: the capped weighted residuals after the fits.
+
+    With ``info``, also the Gauss-Newton information sum w r^2 at the single candidate
+    (the rates as differences over +-`RATE_SPAN`: vibration is no information).
+    """
+    ht, hp, hu = hist
+    total = np.zeros(len(taus))
+    fisher = 0.0
+    for rows, course in ((c, True), (s, False)):
+        if not len(rows):
+            continue
+        tk = rows[:, 0]
+        t_imu = tk[None, :] + taus[:, None]
+        x = np.broadcast_to(tk - tk.mean(), t_imu.shape)
+        ones = np.ones(t_imu.shape)
+        series = hp if course else hu
+
+        def rate(t):
+            return (np.interp(t + RATE_SPAN, ht, series)
+                    - np.interp(t - RATE_SPAN, ht, series)) / (2.0 * RATE_SPAN)
+        if course:
+            w = 1.0 / (rows[:, 2] + MODEL_SIGMA ** 2)
+            # the IMU heading moved to the antenna's course by w_z l_x / u
+            d = rows[:, 1][None, :] - np.interp(t_imu, ht, hp) - rate(t_imu) * rows[:, 3]
+            # remove a circular mean first so that the wrap does not split the residuals
+            mean = np.angle(np.mean(np.exp(1j * d), axis=1))
+            y, a, cap = (d - mean[:, None] + np.pi) % (2.0 * np.pi) - np.pi, (ones, x), CAP
+        else:
+            w = 1.0 / (rows[:, 2] + SPEED_MODEL_SIGMA ** 2)
+            y = np.broadcast_to(rows[:, 1], t_imu.shape)
+            a, cap = (ones, x, np.interp(t_imu, ht, hu)), SPEED_CAP
+        w = np.broadcast_to(w, t_imu.shape)
+        res, beta = _lsq_residual(y, np.stack(a, axis=2), w)
+        res = np.minimum(np.abs(res), cap)
+        total += np.sum(w * res * res, axis=1)
+        if info:
+            # d(model)/dtau: the yaw rate, or s times the forward acceleration
+            g = rate(t_imu) if course else beta[:, 2:3] * rate(t_imu)
+            r, _ = _lsq_residual(g, np.stack(a[:2], axis=2), w)
+            fisher += float(np.sum(w * r * r))
+    return (total, fisher) if info else total

@@ -1,0 +1,94 @@
+"""
+The IMU-GNSS time offset as a filter state (``states.time_offset``: the ``TOFF`` error state).
+
+The offset left after the one in force (`time_offset.TimeOffset.applied`) is an EKF error
+state observed by every GNSS position (H = the antenna velocity) and velocity (H = the
+acceleration, `core.aiding.gnss`): it converges within seconds of speed changes and turns,
+with an honest sigma.  It is carried over a reset (not over a correction's: the offset in
+force moved, the state starts again).  The coarse search (`time_offset`) stays: it catches
+offsets of seconds, beyond the state's linear model, and applies only what disagrees with
+the state (`TimeOffsetState.disagrees`).
+"""
+
+import math
+
+from gnss_ins_fusion.core.nav import earth
+import numpy as np
+
+
+class TimeOffsetState:
+    """The TOFF state of an engine: its start, its carry over a reset, its estimate."""
+
+    __slots__ = ('engine', 'sigma0', 'carry')
+
+    def __init__(self, cfg, engine=None):
+        self.engine = engine        # the `InsEngine` whose TOFF state is read, or None
+        self.sigma0 = float(getattr(cfg, 'time_offset_sigma', 0.2))
+        self.carry = None           # (TOFF [s], variance [s^2]) over a reset; False: restart
+
+    def estimate(self):
+        """Give the TOFF estimate and sigma [s] as a pair while navigating, else None."""
+        eng = self.engine
+        if eng is None or eng.kf is None or eng.idx.TOFF is None:
+            return None
+        k = eng.idx.TOFF.start
+        return (float(eng.propagator.nominal.time_offset),
+                math.sqrt(max(float(eng.kf.P[k, k]), 0.0)))
+
+    def disagrees(self, tau, sigma, apply_sigma):
+        """Return True when the coarse estimate ``tau`` is one the TOFF state has not found."""
+        st = self.estimate()
+        return st is None or abs(tau - st[0]) > max(4.0 * math.hypot(sigma, st[1]),
+                                                    2.0 * apply_sigma)
+
+    def keep(self):
+        """Carry the TOFF estimate and variance over a reset (not over a correction's)."""
+        state = self.estimate()
+        if self.carry is False:
+            self.carry = None
+        elif state is not None:
+            self.carry = (state[0], state[1] ** 2)
+
+    def start(self, nav, P0, idx, f_b=None):
+        """
+        Set the TOFF state for a start: the navigation state and P0 (no TOFF: unchanged).
+
+        The estimate and variance carried over a reset, else 0 and ``gnss.time_offset_sigma``
+        squared.  A start from GNSS on its clock is the state at t + tau: its position and
+        velocity errors are -v dtau and -a dtau (a from the latest specific force ``f_b``,
+        FRD), which P0 gets (without them a start in a steady acceleration, where an offset
+        and a velocity error read the same, holds a wrong offset confidently); a carried
+        estimate moves the start back to t.  A P0 without the TOFF row (the last block) is
+        extended; one with its TOFF variance set is taken as it is.
+        """
+        if idx.TOFF is None:
+            return nav, P0
+        k = idx.TOFF.start
+        P0 = np.array(P0, dtype=float)
+        if P0.shape[0] == k:
+            big = np.zeros((idx.dim, idx.dim))
+            big[:k, :k] = P0
+            P0 = big
+        if P0[k, k] > 0.0:
+            return nav, P0
+        tau, var = self.carry if self.carry else (0.0, self.sigma0 ** 2)
+        self.carry = None
+        nav = nav.copy()
+        vel = np.asarray(nav.vel_ned, dtype=float)
+        acc = np.zeros(3)
+        if f_b is not None:
+            acc = nav.mat_nb @ (np.asarray(f_b, dtype=float) - nav.accel_bias)
+            acc[2] += earth.gravity(nav.lat, nav.h)
+        if tau:
+            r_m, r_n = earth.radii(nav.lat)
+            d_ned = -(vel + 0.5 * tau * acc) * tau
+            nav.lat += d_ned[0] / (r_m + nav.h)
+            nav.lon += d_ned[1] / ((r_n + nav.h) * math.cos(nav.lat))
+            nav.h -= d_ned[2]
+            nav.vel_ned = vel - acc * tau
+        nav.time_offset = tau
+        # x_err = J dtau, J = (-v, -a, 1) on (POS, VEL, TOFF): P0 += J var J^T
+        j = np.zeros(idx.dim)
+        j[idx.POS], j[idx.VEL], j[k] = -vel, -acc, 1.0
+        P0 += var * np.outer(j, j)
+        return nav, P0
