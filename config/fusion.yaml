@@ -78,7 +78,7 @@
       time_jump_reset: 1.0  # [s] IMU stamps going back by more than this reset the engine (a restarted clock); smaller steps back are rejected as out of order; range [0.001, 1e+06]
       nis_window: 10  # [-] window of accepted position fixes whose mean NIS tests the filter for overconfidence; above its chi-square bound the covariance is inflated (0: off); range [0, 1000]
       reset_after_rejections: 10  # [-] after this many consecutive rejected position fixes the position is reset to the fix (raw epochs: their single-point solution); if the rejections go on for as many again, the engine aligns again (0: never); range [0, 1000]
-      max_lead: 2.0  # [s] measurements stamped further ahead of the latest IMU sample are rejected (a wrong clock), not queued; range [0.01, 3600]
+      max_lead: 2.0  # [s] measurements stamped further ahead of the latest IMU sample are rejected (a wrong clock), not queued; position fixes that stay this far ahead or behind it realign the GNSS clock (gnss_clock_realigned); range [0.01, 3600]
       max_speed: 1000.0  # [m/s] a navigation state faster than this is not physical: the engine aligns again; range [1, 100000]
       reset_confirm_time: 20.0  # [s] a position reset onto fixes that stepped away from the INS track (a jump the INS did not make) waits until they agree for this long; fixes that drift away consistently with an INS velocity error are followed at once; range [0, 3600]
     init:

@@ -73,16 +73,38 @@ def test_configured_offset_restores_the_accuracy(drive):
 
 @pytest.mark.parametrize('offset', [0.3, 4.6])
 def test_online_estimate_finds_and_applies_the_offset(drive, offset):
-    """IMU clock ahead of the GNSS clock by 0.3 s and 4.6 s (the real rover's), 1 Hz GNSS."""
+    """
+    IMU clock ahead of the GNSS clock by 0.3 s and 4.6 s (the real rover's), 1 Hz GNSS.
+
+    The fixes of the 4.6 s case arrive 4.6 s after their stamps, which the clock
+    realignment (`clock_lead`) takes at once (`test_fixes_that_stay_behind_realign_the_clock`);
+    a ``filter.max_lead`` above it leaves it to the online estimate's wide search.
+    """
     _, base = run(drive, 0.0)
-    eng, rmse = run(drive, offset)
+    eng, rmse = run(drive, offset, {'filter.max_lead': 10.0})
     est, sigma, source = eng.time_offset.report()
-    # measured: 0.303 and 4.607 s, sigma 0.03 s; RMSE 0.469 and 0.461 m against 0.414 m
+    # measured: 0.268 and 4.57 s, sigma 0.024 s; RMSE 0.437 and 0.49 m against 0.399 m
     assert source == 'applied'
     assert abs(est - offset) < 0.1              # a tenth of the GNSS interval
     assert abs(est - offset) < 4.0 * sigma + 0.02
     assert rmse < 1.25 * base
     assert eng.counters['resets'] == 1          # the one restart after the correction
+    assert eng.counters['gnss_clock_realigned'] == 0
+
+
+def test_fixes_that_stay_behind_realign_the_clock(drive):
+    """Fixes arriving 4.6 s after their stamps: a clock offset, realigned from the first fixes."""
+    _, base = run(drive, 0.0)
+    eng, rmse = run(drive, 4.6)
+    est, sigma, source = eng.time_offset.report()
+    # measured: in force 4.60 s, reported 4.568 +- 0.024 s (the online estimate after it);
+    # RMSE 0.487 m against 0.399 m, no restart
+    assert eng.counters['gnss_clock_realigned'] == 1
+    assert source == 'realigned' and eng.time_offset.n_applied == 0
+    assert eng.time_offset.applied == pytest.approx(4.6, abs=0.02)
+    assert abs(est - 4.6) < 4.0 * sigma + 0.02
+    assert rmse < 1.25 * base
+    assert eng.counters['resets'] == 0
 
 
 def test_no_offset_is_not_applied(drive):
@@ -110,9 +132,11 @@ def test_reported_in_diagnostics_and_summary(drive):
     eng, _ = run(drive, 4.6)
     _, _, values = engine_status(eng, eng.time, last_fix_time=eng.time)
     assert float(values['gnss_time_offset_s']) == pytest.approx(4.6, abs=0.1)
-    assert values['gnss_time_offset_source'] == 'applied'
+    assert values['gnss_time_offset_source'] == 'realigned'
+    assert float(values['gnss_time_offset_sigma_s']) < 0.05
     assert values['mount_estimated'] == 'yes'
     assert len(values['mount_rpy_deg'].split()) == 3
     doc = eng.time_offset.summary()
-    assert doc['corrections'] == 1 and doc['in_force_s'] == pytest.approx(4.6, abs=0.1)
+    assert doc['corrections'] == 0 and doc['in_force_s'] == pytest.approx(4.6, abs=0.1)
+    assert doc['source'] == 'realigned' and doc['sigma_s'] < 0.05
     assert eng.mounting.summary()['estimated'] is True

@@ -160,8 +160,14 @@ def test_carried_over_a_reset_but_not_over_a_correction(drive):
 
 
 def test_seconds_are_the_coarse_search_s_then_the_state_s(drive):
-    """4.6 s: the coarse search applies it (one restart), the state takes what is left."""
-    eng, log, _ = _run(drive, 4.6, {'gnss.time_offset_estimate': 'apply'})
+    """
+    4.6 s: the coarse search applies it (one restart), the state takes what is left.
+
+    ``filter.max_lead`` above the offset: else the clock realignment takes the fixes that
+    stay 4.6 s behind first (`test_time_offset.test_fixes_that_stay_behind_realign_the_clock`).
+    """
+    eng, log, _ = _run(drive, 4.6, {'gnss.time_offset_estimate': 'apply',
+                                    'filter.max_lead': 10.0})
     est, sigma, source = eng.time_offset.report()
     assert source == 'applied' and eng.time_offset.n_applied == 1
     assert eng.counters['resets'] == 1

@@ -161,7 +161,8 @@ _ENGINE = [
               'as many again, the engine aligns again (0: never)', 0, 1000),
     ParamSpec('filter.max_lead', 2.0, 's',
               'measurements stamped further ahead of the latest IMU sample are rejected (a '
-              'wrong clock), not queued', 0.01, 3600),
+              'wrong clock), not queued; position fixes that stay this far ahead or behind '
+              'it realign the GNSS clock (gnss_clock_realigned)', 0.01, 3600),
     ParamSpec('filter.max_speed', 1000.0, 'm/s',
               'a navigation state faster than this is not physical: the engine aligns again',
               1.0, 1e5),

@@ -1,5 +1,5 @@
 """
-GNSS stamps that stay ahead of the IMU clock: the two clocks were set apart, not a glitch.
+GNSS stamps that stay ahead of (or behind) the IMU clock: two clocks set apart, not a glitch.
 
 The engine drops a GNSS measurement stamped more than ``filter.max_lead`` ahead of the IMU
 (`InsEngine.add_measurement`).  When the IMU clock alone jumps back (a driver restarted on
@@ -9,6 +9,14 @@ by leads that agree within `SPREAD` while the IMU clock advanced at least `MIN_S
 stopped IMU, whose lead grows with every fix, never qualifies), the offset in force
 (`time_offset.TimeOffset.applied`) is moved by their median lead, counted
 ``gnss_clock_realigned`` and reported; the online estimate then refines what latency is left.
+
+Fixes that stay as far behind (stamped more than ``filter.max_lead`` before the IMU time at
+their arrival) are a clock offset too, not a latency: no receiver delivers its fixes seconds
+late, and a navigating engine could not use them (``filter.max_delay``).  The same run moves
+the offset in force by their median lag: the rover of issue 15, IMU clock 4.6 s ahead, 1 Hz
+fixes whose velocity (from fix differences, 4 m/s sigma at 0.35 m/s) tells the online
+estimate nothing, gets 4.59 s within its first 6 fixes (the receiver's own latency, here
+none, stays in it).
 """
 
 RUN = 5            # position fixes ahead in a row
@@ -20,17 +28,18 @@ MAX_RUN = 100      # fixes kept at most
 class FutureLead:
     """The run of GNSS position fixes stamped ahead of the IMU (module docstring)."""
 
-    __slots__ = ('leads',)
+    __slots__ = ('leads', 'spread')
 
     def __init__(self):
         self.leads = []         # (IMU time, lead [s]) of the run
+        self.spread = None      # [s] max - min of the leads of the latest realignment
 
     def clear(self):
         """End the run: a GNSS measurement was on time."""
         self.leads.clear()
 
     def add(self, t_imu, lead):
-        """Add a fix ``lead`` s ahead at IMU time ``t_imu``; return the shift [s] or None."""
+        """Add a fix ``lead`` s ahead (< 0: behind) at IMU time ``t_imu``: the shift or None."""
         leads = self.leads
         leads.append((float(t_imu), float(lead)))
         # the shortest run of the latest fixes that is RUN long and spans MIN_SPAN
@@ -43,4 +52,5 @@ class FutureLead:
         if values[-1] - values[0] > SPREAD or leads[-1][0] - leads[0][0] < MIN_SPAN:
             return None
         leads.clear()
+        self.spread = values[-1] - values[0]
         return values[len(values) // 2]

@@ -324,13 +324,14 @@ class InsEngine:
 
     # ------------------------------------------------------------------ measurements
     def _realign_clock(self, t_now, lead):
-        """Move the GNSS time offset when fixes stay ahead of the IMU (`clock_lead`)."""
+        """Move the GNSS time offset when fixes stay ahead of or behind the IMU (`clock_lead`)."""
         shift = self.future_lead.add(t_now, lead)
         if shift is None:
             return False
-        self.time_offset.shift(-shift)
+        self.time_offset.realign(-shift, 0.5 * self.future_lead.spread)
         self.counters['gnss_clock_realigned'] += 1
-        self.last_event = f'GNSS clock realigned: fixes {shift:.3f} s ahead of the IMU'
+        side = 'ahead of' if shift > 0.0 else 'behind'
+        self.last_event = f'GNSS clock realigned: fixes {abs(shift):.3f} s {side} the IMU'
         return True
 
     def add_measurement(self, meas):
@@ -345,6 +346,10 @@ class InsEngine:
             why, what = f'stamped {tm - t_now:.3f} s ahead of the IMU', 'from_future'
             if meas.kind == 'gnss_pos' and self._realign_clock(t_now, tm - t_now):
                 why = f'{why}; the GNSS clock is realigned from the next one'
+        elif (meas.kind.startswith('gnss') and not why and t_now is not None
+              and tm < t_now - self.cfg.max_lead):
+            if meas.kind == 'gnss_pos':             # as far behind: a clock, not a latency
+                self._realign_clock(t_now, tm - t_now)
         elif meas.kind.startswith('gnss') and not why:
             self.future_lead.clear()
         if why:

@@ -32,6 +32,7 @@ from gnss_ins_fusion.core.engine.toff_search import search
 from gnss_ins_fusion.core.engine.toff_state import TimeOffsetState
 import numpy as np
 
+REALIGN_SIGMA = 0.01       # [s] least sigma of a realignment (leads read at IMU samples)
 STORE_RATE = 50.0          # [Hz] IMU heading samples kept
 MIN_SPEED = 0.5            # [m/s] course samples only above this speed
 MAX_COURSE_SIGMA = math.radians(5.0)
@@ -76,6 +77,7 @@ class TimeOffset:
         self.t_solve = -math.inf
         self.estimate = None        # (residual tau [s], sigma [s], quality, samples)
         self.n_applied = 0
+        self.realigned = None       # sigma [s] of the latest clock realignment (`clock_lead`)
         self.speed = 0.0            # latest GNSS horizontal speed [m/s]
         self.lever_x = float(cfg.lever_arm[0])   # antenna forward of the IMU [m]
 
@@ -139,6 +141,11 @@ class TimeOffset:
         self.estimate = None
         self.t_solve = -math.inf
 
+    def realign(self, delta, sigma):
+        """Move the offset in force by a clock realignment (`clock_lead`), its sigma [s]."""
+        self.shift(delta)
+        self.realigned = max(float(sigma), REALIGN_SIGMA)
+
     def add_imu(self, t, w, f, pva=None):
         """
         Integrate the rate about the down direction and the forward force (scalar code).
@@ -161,7 +168,11 @@ class TimeOffset:
             # the clock went back: the history no longer matches the stamps
             self.n_hist, self.t_store, self.course, self.speeds = 0, -math.inf, [], []
         if d is None or self.t_last is None or not 0.0 < t - self.t_last < 0.5:
-            # the first sample, or a gap: the heading series restarts (its constant is free)
+            # the first sample, or a gap: the heading and speed series restart, and the
+            # samples before it go (one constant would not fit across the turn and the speed
+            # change left out: a 1 s IMU dropout read as 0.17 s)
+            if self.t_last is not None:
+                self.course, self.speeds = [], []
             self.down = [f[0], f[1], f[2]]
             self.t_last = t
             return
@@ -286,16 +297,21 @@ class TimeOffset:
 
         The estimate is the offset in force plus the residual one; source is 'estimated'
         (an online estimate exists), 'configured' (``gnss.time_offset`` only, sigma NaN),
-        'applied' (the online estimate moved the offset in force) or 'filter' (navigating
-        with the TOFF state: the offset in force plus the state's estimate, its sigma).
+        'realigned' (fixes that stayed ahead or behind moved it, `clock_lead`: the sigma is
+        half the range of their leads, the receiver's own latency not in it), 'applied' (the
+        online estimate moved the offset in force) or 'filter' (navigating with the TOFF
+        state: the offset in force plus the state's estimate, its sigma).
         """
         state = self.state()
         if state is not None:
             return self.applied + state[0], state[1], 'applied' if self.n_applied else 'filter'
+        source = ('applied' if self.n_applied else 'realigned' if self.realigned is not None
+                  else None)
         if self.estimate is None or not math.isfinite(self.estimate[1]):
-            return self.applied, math.nan, 'applied' if self.n_applied else 'configured'
+            sigma = math.nan if self.realigned is None else self.realigned
+            return self.applied, sigma, source or 'configured'
         tau, sigma = self.estimate[0], self.estimate[1]
-        return self.applied + tau, sigma, 'applied' if self.n_applied else 'estimated'
+        return self.applied + tau, sigma, source or 'estimated'
 
     def summary(self):
         """Return the report as a JSON-ready dict (the replay report), NaN as None."""
