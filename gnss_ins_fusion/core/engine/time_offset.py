@@ -237,7 +237,7 @@ class TimeOffset:
             settled = eng is None or (eng.kf is not None
                                       and t - eng.startup.t_start > SOLVE_FAST_SPAN)
             self.t_solve = t + (SOLVE_EVERY if settled else SOLVE_EVERY_START)
-            self.solve()
+            self.solve(settled)
 
     # ------------------------------------------------------------------ estimate
     def _history(self):
@@ -247,15 +247,23 @@ class TimeOffset:
         idx = np.arange(k - n, k) % self.hist_t.size
         return self.hist_t[idx], self.hist_psi[idx], self.hist_u[idx]
 
-    def solve(self):
-        """Estimate the residual offset from the sample windows; apply it when confident."""
+    def solve(self, settled=True):
+        """
+        Estimate the residual offset from the sample windows; apply it when confident.
+
+        Before the filter starts and in its first seconds (not ``settled``): the course and
+        the speed, +-1 s first (a drive-off, at once); then the course alone over
+        +-``search``: on the real car (1 Hz fixes) the speed term, its residuals correlated
+        over seconds (slopes, the fixes' own errors), read 0.13 +- 0.03 s where there is none.
+        """
         if self.n_hist < 2:
             return None
         ht, hp, hu = self._history()
         hist = (ht, hp, hu)
-        est = search(SHORT_SEARCH, hist, self.course, self.speeds)
-        if self.search > SHORT_SEARCH:
-            wide = search(self.search, hist, self.course, self.speeds)
+        speeds = [] if settled else self.speeds
+        est = None if settled else search(SHORT_SEARCH, hist, self.course, speeds)
+        if settled or self.search > SHORT_SEARCH:
+            wide = search(self.search, hist, self.course, speeds)
             if wide is not None and (est is None or (abs(wide[0]) > SHORT_SEARCH - 0.5
                                                      and wide[2] >= MIN_QUALITY)):
                 est = wide      # an offset beyond the short search (seconds)
