@@ -38,8 +38,11 @@ import numpy as np
 
 def _sigma_vec(sigma, n, name):
     """(n,) standard deviations from a scalar or an (n,) array; must be positive."""
-    s = np.broadcast_to(np.asarray(sigma, dtype=float), (n,)).copy()
-    if not np.all(s > 0.0):
+    s = np.array(sigma, dtype=float)
+    if s.shape != (n,):
+        # a scalar (or a broadcastable shape) for every component
+        s = np.broadcast_to(s, (n,)).copy()
+    if not (s > 0.0).all():
         raise ValueError(f'{name} must be positive')
     return s
 
@@ -90,16 +93,17 @@ def point_velocity_body(nav, lever_arm):
     v_p : ndarray, shape (3,)
         v_p^b = C_n^b v^n + omega_nb^b x l^b [m/s] [Shin, NHC/odometry lever-arm model].
     jac : dict
-        ``'VEL'``, ``'ATT'``, ``'BG'``, ``'SG'`` -> (3, 3) derivative blocks.
+        ``'VEL'``, ``'ATT'``, ``'BG'``, ``'SG'`` -> (3, 3) derivative blocks (at the IMU
+        point itself BG and SG, zero, are absent).
 
     """
     lever = np.asarray(lever_arm, dtype=float)
     c_bn = nav.mat_nb.T
     vel = np.asarray(nav.vel_ned, dtype=float)
     if not lever.any():
-        # the IMU point itself: no rotation terms (the common case, and a hot path)
-        zero = np.zeros((3, 3))
-        return c_bn @ vel, {'VEL': c_bn, 'ATT': -c_bn @ skew(vel), 'BG': zero, 'SG': zero}
+        # the IMU point itself: no rotation terms (the common case, and a hot path); the
+        # BG and SG blocks are zero and left out (`_fill` leaves H zero there)
+        return c_bn @ vel, {'VEL': c_bn, 'ATT': -c_bn @ skew(vel)}
     omega_nb, jw, _ = body_rate_nb(nav)
     # v_p = C_n^b v + w_nb x l = C_n^b v - [l x] w_nb
     v_p = c_bn @ vel + cross3(omega_nb, lever)
@@ -129,14 +133,14 @@ def to_vehicle(nav, vec_b, jac):
     return vec_v, out
 
 
-def _fill(H, rows, jac, idx, blocks=('VEL', 'ATT', 'BG', 'SG', 'MOUNT')):
+def _fill(H, rows, jac, idx):
     """Copy the selected rows of the Jacobian blocks into H (skipping absent slices)."""
-    for name in blocks:
+    for name, blk in jac.items():
         sl = getattr(idx, name)
-        if sl is None or name not in jac:
+        if sl is None:
             continue
-        blk = jac[name][rows, :]
-        H[:, sl] = blk[:, list(idx.mount_axes())] if name == 'MOUNT' else blk
+        blk = blk[rows]
+        H[:, sl] = blk[:, idx.mount_axes()] if name == 'MOUNT' else blk
 
 
 class NonHolonomic(Measurement):
@@ -172,7 +176,7 @@ class NonHolonomic(Measurement):
         rows = [1, 2]
         H = np.zeros((2, idx.dim))
         _fill(H, rows, jac, idx)
-        return v_p[rows].copy(), H, np.diag(self.sigma ** 2)
+        return v_p[rows], H, np.diag(self.sigma ** 2)
 
 
 class ZeroVelocity(Measurement):

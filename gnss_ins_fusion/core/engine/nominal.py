@@ -133,14 +133,15 @@ class Nominal:
         vp = self.vel_lp
         self.vel_lp = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
 
-        def sub(x, sl):
-            k = sl.start
-            return (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
-        self.gyro_bias = sub(self.gyro_bias, idx.BG)
-        self.accel_bias = sub(self.accel_bias, idx.BA)
+        x, k = self.gyro_bias, idx.BG.start
+        self.gyro_bias = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
+        x, k = self.accel_bias, idx.BA.start
+        self.accel_bias = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
         if idx.SG is not None:
-            self.gyro_scale = sub(self.gyro_scale, idx.SG)
-            self.accel_scale = sub(self.accel_scale, idx.SA)
+            x, k = self.gyro_scale, idx.SG.start
+            self.gyro_scale = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
+            x, k = self.accel_scale, idx.SA.start
+            self.accel_scale = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
         if idx.LEVER is not None:
             self.lever_arm = self.lever_arm - dx[idx.LEVER]
         if idx.CLK is not None:
@@ -148,16 +149,18 @@ class Nominal:
         if idx.ISB is not None:
             self.isb = self.isb - dx[idx.ISB]
         if idx.MOUNT is not None:
-            self.quat_vb = _mount_corrected(self.quat_vb, dx, idx)
+            self.quat_vb = _mount_corrected(self.quat_vb, d, idx)
         if idx.TOFF is not None:
             self.time_offset -= d[idx.TOFF.start]
 
 
-def _mount_corrected(quat_vb, dx, idx):
-    """mat_vb_true = exp([m x]) mat_vb_est -> q = q(m) * q_est (as the attitude)."""
+def _mount_corrected(quat_vb, d, idx):
+    """mat_vb_true = exp([m x]) mat_vb_est -> q = q(m) * q_est (as the attitude); d a list."""
     m = [0.0, 0.0, 0.0]
-    for k, axis in zip(range(idx.MOUNT.start, idx.MOUNT.stop), idx.mount_axes()):
-        m[axis] = float(dx[k])
+    k = idx.MOUNT.start
+    for axis in idx.mount_axes():
+        m[axis] = d[k]
+        k += 1
     bw, bx, by, bz = strapdown.rotvec_quat(*m)
     qw, qx, qy, qz = quat_vb
     q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,

@@ -138,28 +138,29 @@ class TimeOffset:
         """
         if self.mode == 'off':
             return
-        d = self.down
-        if self.t_last is not None and t < self.t_last:
+        d, t_last = self.down, self.t_last
+        if t_last is not None and t < t_last:
             # the clock went back: the history no longer matches the stamps
             self.n_hist, self.t_store, self.course = 0, -math.inf, []
-        if d is None or self.t_last is None or not 0.0 < t - self.t_last < 0.5:
+        if d is None or t_last is None or not 0.0 < t - t_last < 0.5:
             # the first sample, or a gap: the heading series restarts (its constant is free)
             self.down = [f[0], f[1], f[2]]
             self.t_last = t
             return
-        dt = t - self.t_last
+        dt = t - t_last
         self.t_last = t
         a = dt / (LOWPASS_TAU + dt)
         u = self.speed
+        wx, wy, wz = w
         # f - w x (u, 0, 0): the specific force of gravity alone
         d[0] += a * (f[0] - d[0])
-        d[1] += a * (f[1] - w[2] * u - d[1])
-        d[2] += a * (f[2] + w[1] * u - d[2])
+        d[1] += a * (f[1] - wz * u - d[1])
+        d[2] += a * (f[2] + wy * u - d[2])
         if pva is not None:
             # the third row of mat_nb: the down axis in the body frame
-            qw, qx, qy, qz = pva[6], pva[7], pva[8], pva[9]
-            self.psi += (2.0 * (qx * qz - qw * qy) * w[0] + 2.0 * (qy * qz + qw * qx) * w[1]
-                         + (qw * qw - qx * qx - qy * qy + qz * qz) * w[2]) * dt
+            _, _, _, _, _, _, qw, qx, qy, qz = pva
+            self.psi += (2.0 * (qx * qz - qw * qy) * wx + 2.0 * (qy * qz + qw * qx) * wy
+                         + (qw * qw - qx * qx - qy * qy + qz * qz) * wz) * dt
         else:
             n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
             if n > 1.0:

@@ -7,6 +7,7 @@ between updates because every correction is injected into the navigation state a
 """
 
 import dataclasses
+import math
 
 from gnss_ins_fusion.core.filter import gating
 from gnss_ins_fusion.core.filter.measurement import InnovationRecord
@@ -31,6 +32,14 @@ class UpdatePolicy:
     robust_k1: float = 3.0
 
 
+def _float_array(x, ndim):
+    """``x`` as a float array of at least ``ndim`` (1 or 2) dimensions; itself when it is one."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.ndim >= ndim:
+        return x
+    x = np.asarray(x, dtype=float)
+    return np.atleast_1d(x) if ndim == 1 else np.atleast_2d(x)
+
+
 class CovarianceError(RuntimeError):
     """The covariance lost symmetry or positive definiteness beyond repair."""
 
@@ -43,12 +52,15 @@ class ErrorStateKalman:
         self.n = self.P.shape[0]
         self._eye = np.eye(self.n)
         self.repairs = 0
+        self._gates = {}    # (dof, p_false_alarm) -> chi-square gate (`gating.chi2_threshold`)
 
     def predict(self, phi, qd):
         """P = Phi P Phi^T + Qd  [Groves eq. 3.46]."""
         P = phi @ self.P @ phi.T + qd
         # keep P exactly symmetric
-        self.P = 0.5 * (P + P.T)
+        P_sym = P + P.T
+        P_sym *= 0.5
+        self.P = P_sym
 
     def update(self, kind, time, z, H, R, policy):
         """
@@ -59,11 +71,12 @@ class ErrorStateKalman:
         the error is dx = K z.
         """
         P = self.P
-        z = np.atleast_1d(np.asarray(z, dtype=float))
-        H = np.atleast_2d(np.asarray(H, dtype=float))
-        R = np.atleast_2d(np.asarray(R, dtype=float))
+        z, H, R = _float_array(z, 1), _float_array(H, 2), _float_array(R, 2)
         m = z.shape[0]
-        if not (np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
+        # a finite sum: every element finite (a NaN or Inf makes the sum NaN or Inf); the
+        # elementwise test only when it is not (it may be an overflow of finite values)
+        if not math.isfinite(z.sum() + H.sum() + R.sum()) and not (
+                np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
             # no innovation covariance can be formed: S is recorded as NaN, not as R
             rec = InnovationRecord(kind, time, z, np.full((m, m), np.nan), float('nan'), m,
                                    float('nan'), False, reason='non-finite measurement')
@@ -78,8 +91,10 @@ class ErrorStateKalman:
             return rec, None
         # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse)
         nis = gating.nis_factored(cS, z)
-        threshold = (gating.chi2_threshold(m, policy.p_false_alarm)
-                     if policy.p_false_alarm > 0.0 else float('inf'))
+        p_false_alarm = policy.p_false_alarm
+        threshold = self._gates.get((m, p_false_alarm)) if p_false_alarm > 0.0 else math.inf
+        if threshold is None:
+            threshold = self._gates[m, p_false_alarm] = gating.chi2_threshold(m, p_false_alarm)
         weight = np.ones(m)
         reason = ''
         gated = nis                     # the statistic the gate tests
@@ -120,7 +135,9 @@ class ErrorStateKalman:
         # product (positive semi-definite by construction), not expanded
         ikh = self._eye - K @ H
         P = ikh @ P @ ikh.T + K @ R @ K.T
-        self.P = 0.5 * (P + P.T)
+        P_sym = P + P.T
+        P_sym *= 0.5
+        self.P = P_sym
         rec = InnovationRecord(kind, time, z, S, nis, m, threshold, True, weight, reason)
         return rec, dx
 

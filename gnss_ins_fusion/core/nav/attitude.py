@@ -54,6 +54,8 @@ def quat_normalize(q):
 
 def quat_to_mat(q):
     """Convert the unit quaternion quat_ab to the rotation matrix mat_ab [Groves eq. 2.34]."""
+    if type(q) is np.ndarray and q.shape == (4,):
+        q = q.tolist()      # float arithmetic, the same values, several times faster
     w, x, y, z = q
     return np.array([
         [w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
