@@ -60,11 +60,13 @@ def _cov3(cov, name):
 
 def _cov_problem(cov):
     """Empty for a finite, positive definite 3x3 covariance, else what is wrong with it."""
-    if not np.isfinite(cov).all():
+    (a, b, c), (b1, d, e), (c2, e2, f) = cov.tolist()
+    x = a + b + c + b1 + d + e + c2 + e2 + f
+    if x - x != 0.0 and not all(map(math.isfinite, (a, b, c, b1, d, e, c2, e2, f))):
+        # (a finite sum: every element finite; else the elementwise test, for an overflow)
         return 'non-finite covariance'
     # Sylvester's criterion on the symmetric 3x3: every leading principal minor positive
     # (scalar code: an eigenvalue call cost 9 % of the engine at 10 Hz GNSS)
-    (a, b, c), (_, d, e), (_, _, f) = cov.tolist()
     if not (a > 0.0 and a * d - b * b > 0.0
             and a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d) > 0.0):
         return 'covariance not positive definite'
@@ -334,10 +336,10 @@ class GnssVelocity(Measurement):
 
     def check(self):
         """Finite, at most 2 km/s, a positive definite covariance."""
-        v = np.asarray(self.vel_ned, dtype=float)
-        if not (math.isfinite(self.time) and np.isfinite(v).all()):
+        v = np.asarray(self.vel_ned, dtype=float).ravel().tolist()    # (floats: fast)
+        if not (math.isfinite(self.time) and all(map(math.isfinite, v))):
             return 'non-finite velocity'
-        if np.abs(v).max() > 2000.0:
+        if max(map(abs, v)) > 2000.0:
             return 'velocity above 2 km/s'
         return _cov_problem(self.cov_ned)
 

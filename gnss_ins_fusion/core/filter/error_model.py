@@ -15,7 +15,7 @@ Groves Sec. 14.2.4] are
 where dw_ie and dw_en are the rate perturbations caused by dr (and dv) through the geodetic
 relations, and dg = (0, 0, 2 g / (R + h) dr_D) is the height-gravity coupling.  F_rr follows
 from differentiating dr_N = (R_M+h) dlat, dr_E = (R_N+h) cos(lat) dlon, dr_D = -dh along
-the trajectory (derivation in the comments of `_fill_position_block`).  Biases and scale
+the trajectory (derivation in the docstring of `_position_block`).  Biases and scale
 factors are first-order Gauss-Markov processes; the lever arm is a random constant; the
 receiver clock is a bias-drift pair; the IMU-to-vehicle mounting error is a random constant
 with a small random walk (``mount_psd``: a mounting that settles or flexes), so its F rows
@@ -91,9 +91,9 @@ def _gm_rate(tau):
     return 0.0 if math.isinf(tau) else -1.0 / tau
 
 
-def _fill_position_block(F, idx, lat, h, vel, r_m, r_n):
+def _position_block(lat, h, vel, r_m, r_n):
     """
-    F_rr and F_rv.
+    F_rr and F_rv: the values of their non-zero entries, in the order of `_entries`.
 
     d(dr_N)/dt = dv_N - v_D/(R_M+h) dr_N + v_N/(R_M+h) dr_D
     d(dr_E)/dt = dv_E + v_E tan/(R_M+h) dr_N - (v_D/(R_N+h) + v_N tan/(R_M+h)) dr_E
@@ -102,27 +102,11 @@ def _fill_position_block(F, idx, lat, h, vel, r_m, r_n):
     (from dr_N = (R_M+h) dlat etc. with dlat/dt = v_N/(R_M+h), dlon/dt = v_E/((R_N+h) cos),
     dh/dt = -v_D; the slow variation of R_M, R_N with latitude is neglected.)
     """
-    p = idx.POS.start
     vn, ve, vd = vel
     rmh, rnh = r_m + h, r_n + h
     tl = math.tan(lat)
-    F[p, p] = -vd / rmh
-    F[p, p + 2] = vn / rmh
-    F[p + 1, p] = ve * tl / rmh
-    F[p + 1, p + 1] = -(vd / rnh + vn * tl / rmh)
-    F[p + 1, p + 2] = ve / rnh
-    v = idx.VEL.start
-    F[p, v] = F[p + 1, v + 1] = F[p + 2, v + 2] = 1.0
-
-
-def _skew_into(F, r, c, w):
-    """Write [w x] into F[r:r+3, c:c+3]."""
-    F[r, c + 1] = -w[2]
-    F[r, c + 2] = w[1]
-    F[r + 1, c] = w[2]
-    F[r + 1, c + 2] = -w[0]
-    F[r + 2, c] = -w[1]
-    F[r + 2, c + 1] = w[0]
+    return [-vd / rmh, vn / rmh, ve * tl / rmh, -(vd / rnh + vn * tl / rmh), ve / rnh,
+            1.0, 1.0, 1.0]
 
 
 def continuous_model(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
@@ -154,7 +138,8 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
 
     Notes
     -----
-    Written entry by entry with floats: it runs at every covariance epoch and measurement.
+    The entries are computed with floats and written by one numpy assignment (`_entries`):
+    it runs at every covariance epoch and measurement.
 
     """
     n = idx.dim
@@ -167,7 +152,7 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     tl = sl / cl
     W = earth.OMEGA_IE
     mat_nb = quat_to_mat(quat_nb)
-    f_n = mat_nb @ np.asarray(f_b, dtype=float)
+    f_n0, f_n1, f_n2 = (mat_nb @ np.asarray(f_b, dtype=float)).tolist()
     g = earth.gravity(lat, h)
     # w_ie^n, w_en^n [Groves eq. 5.41, 5.44]
     wie0, wie2 = W * cl, -W * sl
@@ -182,60 +167,86 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     en_20, en_22 = -ve / (rnh * cl * cl) / rmh, -ve * tl / rnh ** 2
     #   d w_en / d v:  (0, 1/(R_N+h), 0), (-1/(R_M+h), 0, 0), (0, -tan/(R_N+h), 0)
     env_01, env_10, env_21 = 1.0 / rnh, -1.0 / rmh, -tl / rnh
-
-    p, v, a = idx.POS.start, idx.VEL.start, idx.ATT.start
-    _fill_position_block(F, idx, lat, h, (vn, ve, vd), r_m, r_n)
     # d(dv)/dt from dr: [v x] (2 dw_ie + dw_en) + dg;  A = 2 a_ie + a_en_r has the entries
     # A00, A02, A12, A20, A22 (the rest zero);  [v x] A written out
     A00, A20 = 2.0 * ie_n0, 2.0 * ie_n2 + en_20
     A02, A12, A22 = en_02, en_12, en_22
-    F[v, p] = ve * A20
-    F[v, p + 2] = -vd * A12 + ve * A22
-    F[v + 1, p] = vd * A00 - vn * A20
-    F[v + 1, p + 2] = vd * A02 - vn * A22
-    F[v + 2, p] = -ve * A00
-    F[v + 2, p + 2] = -ve * A02 + vn * A12 + 2.0 * g / (math.sqrt(r_m * r_n) + h)
     # d(dv)/dt from dv: [v x] dw_en/dv - [(2 w_ie + w_en) x], written out
     c0, c1, c2 = 2.0 * wie0 + wen0, wen1, 2.0 * wie2 + wen2
-    F[v, v] = -vd * env_10
-    F[v, v + 1] = ve * env_21 + c2
-    F[v, v + 2] = -c1
-    F[v + 1, v] = -c2
-    F[v + 1, v + 1] = vd * env_01 - vn * env_21
-    F[v + 1, v + 2] = c0
-    F[v + 2, v] = vn * env_10 + c1
-    F[v + 2, v + 1] = -ve * env_01 - c0
-    # [f^n x] phi
-    _skew_into(F, v, a, f_n)
     # d(phi)/dt = -[w_in x] phi + dw_in
-    _skew_into(F, a, a, (-(wie0 + wen0), -wen1, -(wie2 + wen2)))
-    F[a, p] = ie_n0
-    F[a, p + 2] = en_02
-    F[a + 1, p + 2] = en_12
-    F[a + 2, p] = ie_n2 + en_20
-    F[a + 2, p + 2] = en_22
-    F[a, v + 1] = env_01
-    F[a + 1, v] = env_10
-    F[a + 2, v + 1] = env_21
+    w_in0, w_in1, w_in2 = -(wie0 + wen0), -wen1, -(wie2 + wen2)
+    # the entries in the order of `_entries` (one numpy assignment, not one per entry)
+    vals = _position_block(lat, h, (vn, ve, vd), r_m, r_n) + [
+        ve * A20, -vd * A12 + ve * A22, vd * A00 - vn * A20, vd * A02 - vn * A22, -ve * A00,
+        -ve * A02 + vn * A12 + 2.0 * g / (math.sqrt(r_m * r_n) + h),
+        -vd * env_10, ve * env_21 + c2, -c1, -c2, vd * env_01 - vn * env_21, c0,
+        vn * env_10 + c1, -ve * env_01 - c0,
+        # [f^n x] phi
+        -f_n2, f_n1, f_n2, -f_n0, -f_n1, f_n0,
+        -w_in2, w_in1, w_in2, -w_in0, -w_in1, w_in0,
+        ie_n0, en_02, en_12, ie_n2 + en_20, en_22, env_01, env_10, env_21]
     # sensor errors: C df^b = -C dba - C diag(f) dsa ;  -C dw_ib = C dbg + C diag(w) dsg
-    F[idx.VEL, idx.BA] = -mat_nb
-    F[idx.ATT, idx.BG] = mat_nb
+    m = mat_nb.tolist()
+    vals += [-x for row in m for x in row]
+    vals += [x for row in m for x in row]
     rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
-    bg, ba = idx.BG.start, idx.BA.start
-    for k in range(3):
-        F[bg + k, bg + k] = rg
-        F[ba + k, ba + k] = ra
+    vals += [rg, rg, rg, ra, ra, ra]
     if idx.SG is not None:
-        F[idx.VEL, idx.SA] = -mat_nb * np.asarray(f_b, dtype=float)[None, :]
-        F[idx.ATT, idx.SG] = mat_nb * np.asarray(w_b, dtype=float)[None, :]
+        fb = [float(x) for x in f_b]
+        wb = [float(x) for x in w_b]
+        vals += [-x * fb[j] for row in m for j, x in enumerate(row)]
+        vals += [x * wb[j] for row in m for j, x in enumerate(row)]
         rs = _gm_rate(noise.scale_tau)
-        sg, sa = idx.SG.start, idx.SA.start
-        for k in range(3):
-            F[sg + k, sg + k] = rs
-            F[sa + k, sa + k] = rs
+        vals += [rs] * 6
     if idx.CLK is not None:
-        F[idx.CLK.start, idx.CLK.start + 1] = 1.0
+        vals.append(1.0)
+    F.flat[_entries(idx)] = vals
     return F
+
+
+_ENTRIES = {}       # layout key -> flat indices of the entries `system_matrix` writes
+
+
+def _entries(idx):
+    """Flat indices into F (row-major) of the entries `system_matrix` writes, in its order."""
+    key = (idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start, idx.BG.start, idx.BA.start,
+           None if idx.SG is None else (idx.SG.start, idx.SA.start),
+           None if idx.CLK is None else idx.CLK.start)
+    ix = _ENTRIES.get(key)
+    if ix is not None:
+        return ix
+    n, p, v, a = idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start
+    rc = [(p, p), (p, p + 2), (p + 1, p), (p + 1, p + 1), (p + 1, p + 2),
+          (p, v), (p + 1, v + 1), (p + 2, v + 2),
+          (v, p), (v, p + 2), (v + 1, p), (v + 1, p + 2), (v + 2, p), (v + 2, p + 2),
+          (v, v), (v, v + 1), (v, v + 2), (v + 1, v), (v + 1, v + 1), (v + 1, v + 2),
+          (v + 2, v), (v + 2, v + 1)]
+    rc += _skew_entries(v, a) + _skew_entries(a, a)
+    rc += [(a, p), (a, p + 2), (a + 1, p + 2), (a + 2, p), (a + 2, p + 2),
+           (a, v + 1), (a + 1, v), (a + 2, v + 1)]
+    rc += _block_entries(v, idx.BA.start) + _block_entries(a, idx.BG.start)
+    bg, ba = idx.BG.start, idx.BA.start
+    rc += [(bg + k, bg + k) for k in range(3)] + [(ba + k, ba + k) for k in range(3)]
+    if idx.SG is not None:
+        sg, sa = idx.SG.start, idx.SA.start
+        rc += _block_entries(v, sa) + _block_entries(a, sg)
+        rc += [(sg + k, sg + k) for k in range(3)] + [(sa + k, sa + k) for k in range(3)]
+    if idx.CLK is not None:
+        rc.append((idx.CLK.start, idx.CLK.start + 1))
+    if len(set(rc)) != len(rc):
+        raise AssertionError('system_matrix writes an entry twice')
+    ix = _ENTRIES[key] = np.array([r * n + c for r, c in rc], dtype=np.intp)
+    return ix
+
+
+def _skew_entries(r, c):
+    """(row, column) of [w x] at F[r:r+3, c:c+3], in the order of w's entries in the values."""
+    return [(r, c + 1), (r, c + 2), (r + 1, c), (r + 1, c + 2), (r + 2, c), (r + 2, c + 1)]
+
+
+def _block_entries(r, c):
+    """(row, column) of the 3x3 block at F[r:r+3, c:c+3], row-major."""
+    return [(r + i, c + j) for i in range(3) for j in range(3)]
 
 
 def noise_rate(idx, noise):
@@ -283,6 +294,12 @@ def discretize(F, gqg, dt, eye=None):
     """
     n = F.shape[0]
     fdt = F * dt
-    phi = (np.eye(n) if eye is None else eye) + fdt + 0.5 * (fdt @ fdt)
-    qd = 0.5 * dt * (phi @ gqg @ phi.T + gqg)
+    # (the same operations in place: no temporaries)
+    half_sq = fdt @ fdt
+    half_sq *= 0.5
+    phi = (np.eye(n) if eye is None else eye) + fdt
+    phi += half_sq
+    qd = phi @ gqg @ phi.T
+    qd += gqg
+    qd *= 0.5 * dt
     return phi, qd
