@@ -62,16 +62,16 @@ class Nominal:
     def nav_state(self, t):
         """Return the state as a `NavState` at time ``t``."""
         p = self.pva
+        # one array for the vectors, each field a view of its own part of it (one allocation)
+        a = np.array(p[3:] + self.gyro_bias + self.accel_bias + self.gyro_scale
+                     + self.accel_scale + self.rate_comp + self.force_comp + self.quat_vb)
         return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
-                        h=p[strapdown.PVA_HEIGHT], vel_ned=np.array(p[PVA_VEL]),
-                        quat_nb=np.array(p[PVA_QUAT]), gyro_bias=np.array(self.gyro_bias),
-                        accel_bias=np.array(self.accel_bias),
-                        gyro_scale=np.array(self.gyro_scale),
-                        accel_scale=np.array(self.accel_scale),
-                        lever_arm=self.lever_arm.copy(), clock_bias=self.clock[0],
-                        clock_drift=self.clock[1], isb=self.isb.copy(),
-                        omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp),
-                        quat_vb=np.array(self.quat_vb), time_offset=self.time_offset,
+                        h=p[strapdown.PVA_HEIGHT], vel_ned=a[0:3], quat_nb=a[3:7],
+                        gyro_bias=a[7:10], accel_bias=a[10:13], gyro_scale=a[13:16],
+                        accel_scale=a[16:19], lever_arm=self.lever_arm.copy(),
+                        clock_bias=self.clock[0], clock_drift=self.clock[1],
+                        isb=self.isb.copy(), omega_ib_b=a[19:22], f_ib_b=a[22:25],
+                        quat_vb=a[25:29], time_offset=self.time_offset,
                         accel_ned=self.accel_ned())
 
     def accel_ned(self):
