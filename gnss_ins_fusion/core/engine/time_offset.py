@@ -224,7 +224,8 @@ class TimeOffset:
         tk, chi = c[:, 0], c[:, 1]
         w = 1.0 / (c[:, 2] + MODEL_SIGMA ** 2)
         rate_t, rate = ht[1:], np.diff(hp) / np.diff(ht)
-        args = (tk, chi, w, c[:, 3], ht, hp, rate_t, rate)
+        basis = self._fit_basis(tk, w)      # the same for every fit of this solution
+        args = (tk, chi, w, c[:, 3], ht, hp, rate_t, rate, basis)
         # coarse grid, then a fine one around its minimum, then a parabola
         coarse = np.arange(-self.search, self.search + 0.5 * COARSE_STEP, COARSE_STEP)
         cost_coarse = self._cost(coarse, *args)
@@ -243,7 +244,7 @@ class TimeOffset:
         quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
         # Gauss-Newton sigma: the yaw rate at the samples, constant and slope removed
         rate_k = np.interp(tk + tau, rate_t, rate)
-        r = rate_k - self._fit(rate_k[None, :], tk, w)[0]
+        r = rate_k - self._fit(rate_k[None, :], basis)[0]
         n = len(tk)
         s2 = j_min / max(n - 3, 1)
         info = float(np.sum(w * r * r))
@@ -345,17 +346,25 @@ class TimeOffset:
                 and abs(tau) > max(4.0 * sigma, 2.0 * self.apply_sigma))
 
     @staticmethod
-    def _fit(y, tk, w):
-        """Weighted least-squares fit of c + b (t - mean) to each row of y; the fitted rows."""
+    def _fit_basis(tk, w):
+        """Return (A, A w, A^T W A) of the fit c + b (t - mean) at ``tk``, weights ``w``."""
         x = tk - np.average(tk, weights=w)
         a = np.stack([np.ones_like(x), x], axis=1)
         aw = a * w[:, None]
-        coef = np.linalg.solve(a.T @ aw, aw.T @ y.T)     # (2, rows)
+        return a, aw, a.T @ aw
+
+    @staticmethod
+    def _fit(y, basis):
+        """Weighted least-squares fit of c + b (t - mean) to each row of y; the fitted rows."""
+        a, aw, normal = basis
+        coef = np.linalg.solve(normal, aw.T @ y.T)     # (2, rows)
         return (a @ coef).T
 
-    def _cost(self, taus, tk, chi, w, lever_u, ht, hp, rate_t, rate):
+    def _cost(self, taus, tk, chi, w, lever_u, ht, hp, rate_t, rate, basis):
         """
         Return J(tau) for each candidate (the capped weighted residual after the fit).
+
+        ``basis`` is `_fit_basis` of ``tk`` and ``w``.
 
         The IMU heading is moved to the antenna's course by the lever-arm term
         w_z l_x / u (``lever_u`` = l_x / u per sample).
@@ -366,7 +375,7 @@ class TimeOffset:
         # remove a circular mean first so that the wrap does not split the residuals
         mean = np.angle(np.mean(np.exp(1j * d), axis=1))
         d = (d - mean[:, None] + np.pi) % (2.0 * np.pi) - np.pi
-        res = d - self._fit(d, tk, w)
+        res = d - self._fit(d, basis)
         res = np.minimum(np.abs(res), CAP)
         return np.sum(w[None, :] * res * res, axis=1)
 

@@ -149,7 +149,9 @@ class ErrorStateKalman:
         when P holds NaN/Inf (nothing sensible can be repaired then).
         """
         P = self.P
-        if not np.isfinite(P).all():
+        s = float(P.sum())
+        if s - s != 0.0 and not np.isfinite(P).all():
+            # (a finite sum: every entry finite; else the elementwise test, for an overflow)
             raise CovarianceError('covariance has NaN or Inf entries')
         if dpotrf(P, lower=1, clean=0)[1] == 0:
             status = 'ok'
