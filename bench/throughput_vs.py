@@ -11,7 +11,9 @@ times round the configurations: on a machine shared with other jobs both then se
 load at the same time.  Each worker simulates the same drive with the same seeds from its own
 simulator and prints a digest of the IMU samples and fixes, so a mismatch of the inputs is
 seen.  Engine samples/s are compared directly (the bare mechanization loop changed between
-versions), by wall clock and by process CPU time (less sensitive to other jobs).  The other
+versions), by wall clock and by process CPU time (less sensitive to other jobs), as the
+ratio of the medians and as the median of the ratios of the runs made at the same time (or
+in turn).  The other
 checkout's configuration for a row is the closest it has: before vehicle.kind the defaults
 were GNSS only, so its 'default' row is the land-vehicle configuration (NHC, ZUPT) on 15
 states.
@@ -131,9 +133,13 @@ def main():
                 rates = [v for r in runs[who] for v in r[key][name]]
                 med[who] = sorted(rates)[len(rates) // 2]
                 txt[who] = ' '.join(f'{v:.0f}' for v in rates)
+            pairs = sorted(x / y for x, y in zip(
+                [v for r in runs['this'] for v in r[key][name]],
+                [v for r in runs['other'] for v in r[key][name]]))
             print(f'  {name:24s}: this {med["this"]:6.0f} ({txt["this"]})  other '
                   f'{med["other"]:6.0f} ({txt["other"]})  this/other '
-                  f'{med["this"] / med["other"]:.3f}')
+                  f'{med["this"] / med["other"]:.3f}, median of the runs\' ratios '
+                  f'{pairs[len(pairs) // 2]:.3f}')
     same = all(r['final'] == runs['this'][0]['final'] and None not in r['final'].values()
                for r in runs['this'])
     print('final positions of this checkout identical across repeats:', same)

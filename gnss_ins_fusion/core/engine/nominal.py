@@ -64,7 +64,8 @@ class Nominal:
         p = self.pva
         # one array for the vectors, each field a view of its own part of it (one allocation)
         a = np.array(p[3:] + self.gyro_bias + self.accel_bias + self.gyro_scale
-                     + self.accel_scale + self.rate_comp + self.force_comp + self.quat_vb)
+                     + self.accel_scale + self.rate_comp + self.force_comp + self.quat_vb
+                     + self._accel_ned())
         return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
                         h=p[strapdown.PVA_HEIGHT], vel_ned=a[0:3], quat_nb=a[3:7],
                         gyro_bias=a[7:10], accel_bias=a[10:13], gyro_scale=a[13:16],
@@ -72,7 +73,7 @@ class Nominal:
                         clock_bias=self.clock[0], clock_drift=self.clock[1],
                         isb=self.isb.copy(), omega_ib_b=a[19:22], f_ib_b=a[22:25],
                         quat_vb=a[25:29], time_offset=self.time_offset,
-                        accel_ned=self.accel_ned())
+                        accel_ned=a[29:32])
 
     def accel_ned(self):
         """
@@ -82,9 +83,13 @@ class Nominal:
         (the time-offset rows' H, `gnss_ins_fusion.core.aiding.gnss`: a single sample's
         specific force carries the vibration, which the INS velocity integrates too).
         """
+        return np.array(self._accel_ned())
+
+    def _accel_ned(self):
+        """`accel_ned` as a tuple of floats."""
         v, lp = self.pva[PVA_VEL], self.vel_lp
         k = 1.0 / ACCEL_LOWPASS
-        return np.array(((v[0] - lp[0]) * k, (v[1] - lp[1]) * k, (v[2] - lp[2]) * k))
+        return ((v[0] - lp[0]) * k, (v[1] - lp[1]) * k, (v[2] - lp[2]) * k)
 
     def lowpass_velocity(self, dt):
         """Move the low-passed velocity by one step of ``dt`` [s] (per IMU sample)."""
