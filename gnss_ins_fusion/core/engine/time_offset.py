@@ -364,10 +364,8 @@ class TimeOffset:
         """
         Return J(tau) for each candidate (the capped weighted residual after the fit).
 
-        ``basis`` is `_fit_basis` of ``tk`` and ``w``.
-
         The IMU heading is moved to the antenna's course by the lever-arm term
-        w_z l_x / u (``lever_u`` = l_x / u per sample).
+        w_z l_x / u (``lever_u`` = l_x / u per sample); ``basis``: `_fit_basis` (tk, w).
         """
         t_imu = tk[None, :] + taus[:, None]
         psi = np.interp(t_imu, ht, hp) + np.interp(t_imu, rate_t, rate) * lever_u[None, :]
