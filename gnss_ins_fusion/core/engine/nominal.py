@@ -62,17 +62,18 @@ class Nominal:
     def nav_state(self, t):
         """Return the state as a `NavState` at time ``t``."""
         p = self.pva
+        # one array for the vectors, each field a view of its own part of it (one allocation)
+        a = np.array(p[PVA_VEL] + p[PVA_QUAT] + self.gyro_bias + self.accel_bias
+                     + self.gyro_scale + self.accel_scale + self.rate_comp + self.force_comp
+                     + self.quat_vb + self._accel_ned())
         return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
-                        h=p[strapdown.PVA_HEIGHT], vel_ned=np.array(p[PVA_VEL]),
-                        quat_nb=np.array(p[PVA_QUAT]), gyro_bias=np.array(self.gyro_bias),
-                        accel_bias=np.array(self.accel_bias),
-                        gyro_scale=np.array(self.gyro_scale),
-                        accel_scale=np.array(self.accel_scale),
-                        lever_arm=self.lever_arm.copy(), clock_bias=self.clock[0],
-                        clock_drift=self.clock[1], isb=self.isb.copy(),
-                        omega_ib_b=np.array(self.rate_comp), f_ib_b=np.array(self.force_comp),
-                        quat_vb=np.array(self.quat_vb), time_offset=self.time_offset,
-                        accel_ned=self.accel_ned())
+                        h=p[strapdown.PVA_HEIGHT], vel_ned=a[0:3], quat_nb=a[3:7],
+                        gyro_bias=a[7:10], accel_bias=a[10:13], gyro_scale=a[13:16],
+                        accel_scale=a[16:19], lever_arm=self.lever_arm.copy(),
+                        clock_bias=self.clock[0], clock_drift=self.clock[1],
+                        isb=self.isb.copy(), omega_ib_b=a[19:22], f_ib_b=a[22:25],
+                        quat_vb=a[25:29], time_offset=self.time_offset,
+                        accel_ned=a[29:32])
 
     def accel_ned(self):
         """
@@ -82,9 +83,13 @@ class Nominal:
         (the time-offset rows' H, `gnss_ins_fusion.core.aiding.gnss`: a single sample's
         specific force carries the vibration, which the INS velocity integrates too).
         """
+        return np.array(self._accel_ned())
+
+    def _accel_ned(self):
+        """`accel_ned` as a tuple of floats."""
         v, lp = self.pva[PVA_VEL], self.vel_lp
         k = 1.0 / ACCEL_LOWPASS
-        return np.array(((v[0] - lp[0]) * k, (v[1] - lp[1]) * k, (v[2] - lp[2]) * k))
+        return ((v[0] - lp[0]) * k, (v[1] - lp[1]) * k, (v[2] - lp[2]) * k)
 
     def lowpass_velocity(self, dt):
         """Move the low-passed velocity by one step of ``dt`` [s] (per IMU sample)."""
@@ -133,14 +138,15 @@ class Nominal:
         vp = self.vel_lp
         self.vel_lp = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
 
-        def sub(x, sl):
-            k = sl.start
-            return (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
-        self.gyro_bias = sub(self.gyro_bias, idx.BG)
-        self.accel_bias = sub(self.accel_bias, idx.BA)
+        x, k = self.gyro_bias, idx.BG.start
+        self.gyro_bias = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
+        x, k = self.accel_bias, idx.BA.start
+        self.accel_bias = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
         if idx.SG is not None:
-            self.gyro_scale = sub(self.gyro_scale, idx.SG)
-            self.accel_scale = sub(self.accel_scale, idx.SA)
+            x, k = self.gyro_scale, idx.SG.start
+            self.gyro_scale = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
+            x, k = self.accel_scale, idx.SA.start
+            self.accel_scale = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
         if idx.LEVER is not None:
             self.lever_arm = self.lever_arm - dx[idx.LEVER]
         if idx.CLK is not None:
@@ -148,16 +154,18 @@ class Nominal:
         if idx.ISB is not None:
             self.isb = self.isb - dx[idx.ISB]
         if idx.MOUNT is not None:
-            self.quat_vb = _mount_corrected(self.quat_vb, dx, idx)
+            self.quat_vb = _mount_corrected(self.quat_vb, d, idx)
         if idx.TOFF is not None:
             self.time_offset -= d[idx.TOFF.start]
 
 
-def _mount_corrected(quat_vb, dx, idx):
-    """mat_vb_true = exp([m x]) mat_vb_est -> q = q(m) * q_est (as the attitude)."""
+def _mount_corrected(quat_vb, d, idx):
+    """mat_vb_true = exp([m x]) mat_vb_est -> q = q(m) * q_est (as the attitude); d a list."""
     m = [0.0, 0.0, 0.0]
-    for k, axis in zip(range(idx.MOUNT.start, idx.MOUNT.stop), idx.mount_axes()):
-        m[axis] = float(dx[k])
+    k = idx.MOUNT.start
+    for axis in idx.mount_axes():
+        m[axis] = d[k]
+        k += 1
     bw, bx, by, bz = strapdown.rotvec_quat(*m)
     qw, qx, qy, qz = quat_vb
     q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
