@@ -230,3 +230,24 @@ def test_yaw_check_verdicts():
     assert hits == [30]                             # once, 30 s after the first epoch
     kind, err = found[30]
     assert kind == 'in_place' and abs(abs(err) - np.pi) < 0.1
+
+
+def test_yaw_check_ignores_accelerations_of_velocity_noise():
+    """Fix-difference velocities of a slow rover: their accelerations are noise, no verdict."""
+    sigma = 4.2          # [m/s] per axis: 1 Hz differences of 3 m fixes
+    reseeded = {0.0: 0, 2.0 * sigma ** 2: 0}
+    for var_h in reseeded:
+        for seed in range(20):
+            rng = np.random.default_rng(seed)
+            chk = YawCheck()
+            found = None
+            for k in range(120):
+                v = np.array([0.4, 0.0, 0.0])
+                v[:2] += rng.normal(0.0, sigma, 2)
+                found = found or chk.add(float(k), v, rng.normal(0.0, 0.1, 3), v, var_h)
+            reseeded[var_h] += found is not None
+            if var_h > 0.0:
+                assert chk.verdict == 'pending'
+    # measured: with the covariance left out 14 of 20 false re-seeds, with it none
+    assert reseeded[0.0] >= 5
+    assert reseeded[2.0 * sigma ** 2] == 0

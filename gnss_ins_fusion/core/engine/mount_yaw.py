@@ -18,6 +18,14 @@ Sec. 15.2], here applied to the mounting).  eps = yaw_est - yaw_true, hence the 
 mounting yaw is yaw_est - eps; the engine restarts (`Mounting.reseed_yaw`), so that the
 next start from a course takes it.
 
+A window counts only when its GNSS acceleration is at least `NOISE_RATIO` times its own
+noise, sqrt(tr P_v(t0) + tr P_v(t1)) / dt from the two velocities' horizontal covariances:
+velocities from fix differences (the 0.4 m/s rover, 1 Hz, 3 m fixes: 4.2 m/s sigma per axis)
+give accelerations of noise alone, whose eps is random and whose correlation passes
+`MIN_CORR` over the few windows `EVIDENCE` then needs (rover_offset, 4 seeds: 5 false
+re-seeds, each a restart, after its track-shape starts; 3.67 m, now none, 1.79 m), while a
+Doppler velocity (0.1 m/s sigma) leaves `MIN_ACCEL` the bound.
+
 Vehicle-frame velocity (a heading that is the IMU's own, e.g. an AHRS): the heading is
 right but NHC and wheel odometry act in a frame turned by the error, and the published
 vehicle attitude with it.  v_v = C_v^b C_n^b v_gnss points along +x for a car; its mean
@@ -40,6 +48,7 @@ import math
 WINDOW = 1.0          # [s] GNSS velocity differences taken over at least this
 MIN_ACCEL = 0.5       # [m/s^2] windows with less GNSS acceleration carry no heading
 MAX_ACCEL = 8.0       # [m/s^2] more than a road vehicle does: a glitch, left out
+NOISE_RATIO = 2.0     # a window's |a_gnss| at least this times its noise sigma
 EVIDENCE = 8.0        # [(m/s^2)^2] sum of |a_gnss|^2 before the acceleration verdict
 MIN_CORR = 0.7        # |sum a_g a_i| / sqrt(sum |a_g|^2 sum |a_i|^2) to act on
 MIN_SPEED = 2.0       # [m/s] the vehicle-frame velocity check's epochs
@@ -67,22 +76,23 @@ class YawCheck:
         self.verdict = 'pending'
         self.angle = 0.0                    # [rad] the error found (0: none)
 
-    def add(self, t, vel_gnss, accel_ins, vel_v):
+    def add(self, t, vel_gnss, accel_ins, vel_v, var_h=0.0):
         """
         Add one GNSS velocity epoch; return None or (kind, error [rad]) to re-seed.
 
         ``vel_gnss`` (3,) NED [m/s]; ``accel_ins`` (3,) the INS's acceleration NED, only
         its horizontal part used [m/s^2] (None: unknown); ``vel_v`` (3,) that velocity in
         the vehicle frame as
-        the current mounting has it.  kind: 'heading' (restart) or 'in_place'.
+        the current mounting has it; ``var_h`` the trace of the GNSS velocity's horizontal
+        covariance [m^2/s^2].  kind: 'heading' (restart) or 'in_place'.
         """
         if self.verdict == 'pending':
-            return self._acceleration(t, vel_gnss, accel_ins)
+            return self._acceleration(t, vel_gnss, accel_ins, var_h)
         if self.verdict == 'heading confirmed':
             return self._vehicle_velocity(t, vel_v)
         return None
 
-    def _acceleration(self, t, vel, acc):
+    def _acceleration(self, t, vel, acc, var_h):
         if acc is None:
             return None
         a = self.acc_sum
@@ -90,16 +100,17 @@ class YawCheck:
         a[1] += acc[1]
         a[2] += 1
         if self.anchor is None:
-            self.anchor, a[:] = (t, vel[0], vel[1]), [0.0, 0.0, 0]
+            self.anchor, a[:] = (t, vel[0], vel[1], var_h), [0.0, 0.0, 0]
             return None
         dt = t - self.anchor[0]
         if dt < WINDOW:
             return None
         gn, ge = (vel[0] - self.anchor[1]) / dt, (vel[1] - self.anchor[2]) / dt
         in_, ie = a[0] / a[2], a[1] / a[2]
-        self.anchor, a[:] = (t, vel[0], vel[1]), [0.0, 0.0, 0]
+        var_a = (var_h + self.anchor[3]) / (dt * dt)    # the window's acceleration noise
+        self.anchor, a[:] = (t, vel[0], vel[1], var_h), [0.0, 0.0, 0]
         g2 = gn * gn + ge * ge
-        if not MIN_ACCEL ** 2 <= g2 <= MAX_ACCEL ** 2:
+        if not max(MIN_ACCEL ** 2, NOISE_RATIO ** 2 * var_a) <= g2 <= MAX_ACCEL ** 2:
             return None
         s = self.sums
         s[0] += gn * in_ + ge * ie

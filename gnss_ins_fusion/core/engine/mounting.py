@@ -178,7 +178,9 @@ class Mounting:
         vel_v = nav.mat_vb @ (mat_nb.T @ vel)
         # the INS's horizontal acceleration: C_n^b f^b (g^n is vertical; the Coriolis terms,
         # below 2e-3 m/s^2 at 15 m/s, left out) of the sample at hand
-        found = self.yaw_check.add(meas.time, vel, mat_nb @ nav.f_ib_b, vel_v)
+        cov = meas.cov_ned
+        found = self.yaw_check.add(meas.time, vel, mat_nb @ nav.f_ib_b, vel_v,
+                                   float(cov[0][0] + cov[1][1]))
         if found is None:
             return
         kind, err = found
