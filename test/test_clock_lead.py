@@ -3,9 +3,11 @@
 import copy
 
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.clock_lead import FutureLead, MIN_SPAN, RUN
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.sim import scenario_set
+import numpy as np
 
 JUMP_AT, JUMP = 60.0, 3.0       # [s] the IMU clock alone jumps back by JUMP at JUMP_AT
 
@@ -59,3 +61,21 @@ def test_the_run_needs_agreeing_leads_and_an_advancing_imu():
     lead.clear()
     for k in range(RUN):                                  # the IMU clock did not advance
         assert lead.add(30.0 + 0.1 * MIN_SPAN * k / RUN, 3.0) is None
+
+
+def test_fixes_held_before_a_realignment_move_onto_the_new_clock():
+    """rover_offset (IMU 4.6 s ahead, heading-free): the held fixes move with the clock."""
+    sc = scenario_set.build('rover_offset', 1)
+    eng = InsEngine(engine_config({'imu.grade': sc.grade, 'gnss.lever_arm': list(sc.lever_arm)}))
+    n_imu = int(np.searchsorted(sc.imu.t, 20.0))
+    runner.run(eng, sc.imu.t[:n_imu], sc.imu.gyro[:n_imu], sc.imu.accel[:n_imu],
+               [m for m in sc.measurements if m[0] < sc.imu.t[n_imu - 1]], interval=1.0)
+    assert eng.counters['gnss_clock_realigned'] == 1 and eng.kf is None
+    ini = eng.initializer
+    # 1 Hz fixes with no latency: on the IMU clock each one is at most 1 s old
+    t_fix = [f[0] for f in ini.track.fixes]
+    assert len(t_fix) >= 10
+    assert max(np.diff(t_fix)) < 1.5, np.diff(t_fix)          # old clock: a 5.6 s gap
+    assert eng.time - 1.5 < ini.free.t <= eng.time
+    assert eng.time - 1.5 < t_fix[-1] <= eng.time
+    assert t_fix[0] >= ini.track.samples[0][0]

@@ -16,7 +16,10 @@ late, and a navigating engine could not use them (``filter.max_delay``).  The sa
 the offset in force by their median lag: the rover of issue 15, IMU clock 4.6 s ahead, 1 Hz
 fixes whose velocity (from fix differences, 4 m/s sigma at 0.35 m/s) tells the online
 estimate nothing, gets 4.59 s within its first 6 fixes (the receiver's own latency, here
-none, stays in it).
+none, stays in it).  The fix that completes the run is moved with it, and so is what the
+initializer holds from the fixes before it (`Initializer.shift_gnss_clock`: the
+heading-free filter's time, the track's fixes, the course epochs), which would otherwise
+pair fixes with the IMU's samples of 4.6 s before (the rover's track heading).
 """
 
 RUN = 5            # position fixes ahead in a row

@@ -332,6 +332,8 @@ class InsEngine:
         if shift is None:
             return False
         self.time_offset.realign(-shift, 0.5 * self.future_lead.spread)
+        if self.kf is None:                     # the fixes held move onto the new clock
+            self.initializer.shift_gnss_clock(-shift)
         self.counters['gnss_clock_realigned'] += 1
         side = 'ahead of' if shift > 0.0 else 'behind'
         self.last_event = f'GNSS clock realigned: fixes {abs(shift):.3f} s {side} the IMU'
@@ -351,8 +353,10 @@ class InsEngine:
                 why = f'{why}; the GNSS clock is realigned from the next one'
         elif (meas.kind.startswith('gnss') and not why and t_now is not None
               and tm < t_now - self.cfg.max_lead):
-            if meas.kind == 'gnss_pos':             # as far behind: a clock, not a latency
-                self._realign_clock(t_now, tm - t_now)
+            if meas.kind == 'gnss_pos' and self._realign_clock(t_now, tm - t_now):
+                # as far behind: a clock, not a latency; this fix moves with the others
+                self.time_offset.correct(meas)
+                tm = meas.time
         elif meas.kind.startswith('gnss') and not why:
             self.future_lead.clear()
         if why:

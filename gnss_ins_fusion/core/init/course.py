@@ -102,6 +102,10 @@ class BaselineCourse:
         """Forget the epochs (a new filter)."""
         self.epochs.clear()
 
+    def shift(self, delta):
+        """Move the epochs' times by ``delta`` [s] (their clock was realigned)."""
+        self.epochs = collections.deque((t + delta, *rest) for t, *rest in self.epochs)
+
     def course(self):
         """Return (course [rad], sigma [rad]) over the longest straight baseline, or None."""
         ep = self.epochs
@@ -152,6 +156,10 @@ class CourseOffset:
     def clear(self):
         """Forget the epochs (a new filter)."""
         self.epochs.clear()
+
+    def shift(self, delta):
+        """Move the epochs' times by ``delta`` [s] (their clock was realigned)."""
+        self.epochs = collections.deque((t + delta, *rest) for t, *rest in self.epochs)
 
     def add(self, t, vel_ned, vel_cov, yaw_level):
         """Add one GNSS velocity epoch taken in motion, with the level frame's yaw then."""

@@ -316,6 +316,16 @@ class Initializer:
         self.course_ok = cluster_course_epochs(self)
         self.reason = NOT_OBSERVABLE
 
+    def shift_gnss_clock(self, delta):
+        """Move what the GNSS gave onto its clock realigned by ``delta`` [s] (`clock_lead`)."""
+        if self.free is not None:
+            self.free.t += delta
+        for part in (self.track, self.baseline, self.course_offset):
+            part.shift(delta)
+        self._match = collections.deque((t + delta, v) for t, v in self._match)
+        self.matched_epochs.clear()             # paired with dv' at the old stamps
+        self._moving_until += delta
+
     def _complete_match(self):
         """Pair the GNSS velocity epochs with dv' once the IMU has passed them."""
         match = self._match

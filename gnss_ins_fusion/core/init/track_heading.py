@@ -64,6 +64,10 @@ class TrackHeading:
         """Forget the fixes (a new heading-free filter, another datum); the track goes on."""
         self.fixes.clear()
 
+    def shift(self, delta):
+        """Move the fixes' times by ``delta`` [s] (their clock was realigned); samples stay."""
+        self.fixes = collections.deque((t + delta, *rest) for t, *rest in self.fixes)
+
     def add_imu(self, t, level, still, lever):
         """Sample the level frame every `SAMPLE_INTERVAL` (``still``: the IMU's rest verdict)."""
         if level.q is None or (self._last is not None and t - self._last[0] < SAMPLE_INTERVAL):
