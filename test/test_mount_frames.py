@@ -8,6 +8,7 @@ from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.engine.mount_yaw import YawCheck
 from gnss_ins_fusion.core.engine.mounting import vehicle_covariance
+from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, mat_to_quat, quat_to_euler,
                                                quat_to_mat)
@@ -206,22 +207,52 @@ def test_backwards_or_sideways_imu_is_reseeded(yaw):
 
 
 def test_yaw_check_verdicts():
-    """The acceleration check: a 180 deg turned INS acceleration; a consistent one confirms."""
+    """The acceleration check: a 180 deg turned INS increment; a consistent one confirms."""
     for turn, want in ((np.pi, 'heading'), (0.1, None)):
         chk = YawCheck()
         rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
         found = None
         for k in range(80):
             t = 0.2 * k
-            a_g = np.array([1.5 * np.cos(0.3 * t), 1.5 * np.sin(0.3 * t)])
             v = np.array([10.0 + 1.5 / 0.3 * np.sin(0.3 * t),
                           1.5 / 0.3 * (1.0 - np.cos(0.3 * t)), 0.0])
-            a_i = rot @ a_g
-            found = found or chk.add(t, v, (a_i[0], a_i[1], 0.0), (10.0, 0.0, 0.0))
+            # the INS's increment since the start, turned, with an accelerometer bias of
+            # its own (0.4 m/s^2: the centring takes it out)
+            dv_i = rot @ (v[:2] - [10.0, 0.0]) + 0.4 * t
+            found = found or chk.add(t, v, tuple(dv_i), (10.0, 0.0, 0.0))
         if want is None:
             assert found is None and chk.verdict == 'confirmed'
         else:
             assert found[0] == want and abs(abs(found[1]) - np.pi) < 0.2
+            assert chk.sigma < np.radians(5.0)
+
+
+def test_yaw_check_refuses_noise_and_keeps_evidence():
+    """Evidence that is not decisive re-seeds nothing; a restart keeps it, in the m_true frame."""
+    rng = np.random.default_rng(2)
+    chk = YawCheck()
+    dv = np.zeros(2)
+    for k in range(60):
+        # the INS's increments unrelated to the GNSS ones: no verdict either way
+        dv += rng.normal(size=2) * 1.5
+        v = (10.0 + rng.normal() * 1.5, rng.normal() * 1.5, 0.0)
+        assert chk.add(float(k), v, tuple(dv), (10.0, 0.0, 0.0)) is None
+    assert chk.verdict == 'pending'
+    # 180 deg off (m_start - m_true = pi): half the evidence, a restart under a mounting
+    # already turned by 90 deg (eps = -pi/2 then), the other half: one consistent verdict
+    chk = YawCheck()
+    found = None
+    for part, (m_start, eps) in enumerate(((0.0, np.pi), (np.pi / 2, -np.pi / 2))):
+        chk.restart()
+        chk.yaw_start = m_start
+        rot = np.array([[np.cos(eps), -np.sin(eps)], [np.sin(eps), np.cos(eps)]])
+        for k in range(3):
+            t = 100.0 * part + k
+            v = np.array([10.0 + 2.5 * np.sin(0.8 * t), 2.5 * np.cos(0.8 * t), 0.0])
+            found = found or chk.add(t, v, tuple(rot @ v[:2]), (10.0, 0.0, 0.0))
+        if part == 0:
+            assert found is None and chk.verdict == 'pending'    # not enough yet
+    assert found[0] == 'heading' and abs(found[1] + np.pi / 2) < 0.05
     # a vehicle-frame velocity along -x (heading right, mounting yaw 180 deg off)
     chk = YawCheck()
     chk.verdict = 'heading confirmed'
@@ -230,6 +261,27 @@ def test_yaw_check_verdicts():
     assert hits == [30]                             # once, 30 s after the first epoch
     kind, err = found[30]
     assert kind == 'in_place' and abs(abs(err) - np.pi) < 0.1
+
+
+def test_free_increment_is_not_rotated_by_updates():
+    """The check's INS increment: C_n^b dv, with the updates' attitude corrections undone."""
+    nav, _ = _tilted_truth(2)
+    idx = StateIndex.build(mounting=2)
+    nom = Nominal(nav)
+    nom.dv_free = (0.0, 0.0)
+    dv = (0.3, -0.2, -9.8)
+    nom.add_free_increment(dv)
+    first = np.array(nom.dv_free)
+    np.testing.assert_allclose(first, (nav.mat_nb @ dv)[:2], atol=1e-12)
+    # an update turns the attitude by 1 rad about D and tilts it by 0.05 rad
+    dx = np.zeros(idx.dim)
+    dx[idx.ATT] = (0.05, -0.03, 1.0)
+    nom.inject(dx, idx)
+    nom.add_free_increment(dv)
+    np.testing.assert_allclose(np.array(nom.dv_free) - first, first, atol=1e-9)
+    # while C_n^b itself moved it by about 1 rad
+    turned = quat_to_mat(nom.pva[6:10]) @ dv
+    assert np.linalg.norm(turned[:2] - first) > 0.5 * np.linalg.norm(first)
 
 
 def test_yaw_check_ignores_accelerations_of_velocity_noise():
@@ -248,6 +300,18 @@ def test_yaw_check_ignores_accelerations_of_velocity_noise():
             reseeded[var_h] += found is not None
             if var_h > 0.0:
                 assert chk.verdict == 'pending'
-    # measured: with the covariance left out 14 of 20 false re-seeds, with it none
-    assert reseeded[0.0] >= 5
+    # measured: the single-sample check re-seeded 14 of 20 without the covariance; the
+    # INS increments unrelated to those velocities fail the fit (sigma, correlation) anyway
+    assert reseeded[0.0] == 0
     assert reseeded[2.0 * sigma ** 2] == 0
+    # the gate itself: an INS that follows the noise turned 180 deg is a consistent fit
+    # (re-seeded without the covariance), but no window stands out from the noise
+    for var_h, want in ((0.0, 'heading'), (2.0 * sigma ** 2, None)):
+        rng = np.random.default_rng(1)
+        chk = YawCheck()
+        found = None
+        for k in range(120):
+            v = np.array([0.4, 0.0, 0.0])
+            v[:2] += rng.normal(0.0, sigma, 2)
+            found = found or chk.add(float(k), v, tuple(-v[:2]), v, var_h)
+        assert (found and found[0]) == want

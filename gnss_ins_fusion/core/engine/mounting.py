@@ -112,6 +112,7 @@ class Mounting:
                 yaw_m = float(quat_to_euler(nav.quat_vb)[2])
                 nav.quat_nb = quat_mult(euler_to_quat(0.0, 0.0, yaw_m), nav.quat_nb)
         self._start_quat = np.asarray(nav.quat_vb, dtype=float)
+        self.yaw_check.yaw_start = float(quat_to_euler(self._start_quat)[2])
         if idx.MOUNT is None:
             return nav, P0
         P0 = np.asarray(P0, dtype=float)
@@ -173,14 +174,20 @@ class Mounting:
         eng = self.engine
         if (self.idx.MOUNT is None or not eng.cfg.mount_yaw_check
                 or len(self.reseeds) >= MAX_RESEEDS):
+            eng.propagator.nominal.dv_free = None
             return
         vel, mat_nb = meas.vel_ned, nav.mat_nb
         vel_v = nav.mat_vb @ (mat_nb.T @ vel)
-        # the INS's horizontal acceleration: C_n^b f^b (g^n is vertical; the Coriolis terms,
-        # below 2e-3 m/s^2 at 15 m/s, left out) of the sample at hand
+        # the INS's velocity increment since the start, in a frame the updates do not
+        # rotate (`mount_yaw`), summed per IMU sample only while the check wants it
+        nom, chk = eng.propagator.nominal, self.yaw_check
+        if chk.verdict != 'pending':
+            nom.dv_free = None
+        elif nom.dv_free is None:
+            nom.dv_free = (0.0, 0.0)
+        dv = nom.dv_free if abs(eng.propagator.t - meas.time) < 1e-3 else None
         cov = meas.cov_ned
-        found = self.yaw_check.add(meas.time, vel, mat_nb @ nav.f_ib_b, vel_v,
-                                   float(cov[0][0] + cov[1][1]))
+        found = chk.add(meas.time, vel, dv, vel_v, float(cov[0][0] + cov[1][1]))
         if found is None:
             return
         kind, err = found

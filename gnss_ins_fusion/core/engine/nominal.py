@@ -24,7 +24,7 @@ class Nominal:
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
-                 'quat_vb', 'time_offset', 'vel_lp')
+                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -45,6 +45,13 @@ class Nominal:
         self.vel_lp = self.vel_prev
         # the latest compensated angular rate [rad/s] and specific force [m/s^2], FRD
         self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
+        # the mounting-yaw check's evidence (`mount_yaw`): the attitude corrections the
+        # updates made since this start, q_fix (C_n^b = C(q_fix) C_free), rows N, E of
+        # C(q_fix)^T, and the horizontal velocity increment sum C_free dv^b (N, E) [m/s],
+        # or None while nobody wants it
+        self.att_fix = (1.0, 0.0, 0.0, 0.0)
+        self.fix_rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+        self.dv_free = None
 
     def save(self):
         """Return a copy to restart from (a checkpoint's record); arrays copied."""
@@ -98,6 +105,25 @@ class Nominal:
         self.vel_lp = (lp[0] + a * (v[0] - lp[0]), lp[1] + a * (v[1] - lp[1]),
                        lp[2] + a * (v[2] - lp[2]))
 
+    def add_free_increment(self, dv):
+        """
+        Add the body-frame increment ``dv`` to `dv_free` (per IMU sample, when it is on).
+
+        C_free dv = C(q_fix)^T C_n^b dv: the start's attitude moved by the gyros alone,
+        which the updates do not rotate (`mount_yaw`).
+        """
+        qw, qx, qy, qz = self.pva[PVA_QUAT]
+        d0, d1, d2 = dv
+        dn = ((qw * qw + qx * qx - qy * qy - qz * qz) * d0 + 2.0 * (qx * qy - qw * qz) * d1
+              + 2.0 * (qx * qz + qw * qy) * d2)
+        de = (2.0 * (qx * qy + qw * qz) * d0 + (qw * qw - qx * qx + qy * qy - qz * qz) * d1
+              + 2.0 * (qy * qz - qw * qx) * d2)
+        dd = (2.0 * (qx * qz - qw * qy) * d0 + 2.0 * (qy * qz + qw * qx) * d1
+              + (qw * qw - qx * qx - qy * qy + qz * qz) * d2)
+        (r0, r1, r2), (s0, s1, s2) = self.fix_rows
+        fn, fe = self.dv_free
+        self.dv_free = (fn + r0 * dn + r1 * de + r2 * dd, fe + s0 * dn + s1 * de + s2 * dd)
+
     def speed2(self):
         """Squared speed [m^2/s^2]."""
         vn, ve, vd = self.pva[PVA_VEL]
@@ -131,6 +157,18 @@ class Nominal:
         inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if q[0] < 0.0:
             inv = -inv
+        # q_fix = q(phi) q_fix: the corrections made since the start (`add_free_increment`)
+        fw, fx, fy, fz = self.att_fix
+        fw, fx, fy, fz = (bw * fw - bx * fx - by * fy - bz * fz,
+                          bw * fx + bx * fw + by * fz - bz * fy,
+                          bw * fy - bx * fz + by * fw + bz * fx,
+                          bw * fz + bx * fy - by * fx + bz * fw)
+        self.att_fix = (fw, fx, fy, fz)
+        # rows N, E of C(q_fix)^T: columns N, E of C(q_fix) [Groves eq. 2.34]
+        self.fix_rows = ((fw * fw + fx * fx - fy * fy - fz * fz, 2.0 * (fx * fy + fw * fz),
+                          2.0 * (fx * fz - fw * fy)),
+                         (2.0 * (fx * fy - fw * fz), fw * fw - fx * fx + fy * fy - fz * fz,
+                          2.0 * (fy * fz + fw * fx)))
         self.pva = (lat1, lon1, h1, vn - dvn, ve - dve, vd - dvd,
                     q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
         vp = self.vel_prev

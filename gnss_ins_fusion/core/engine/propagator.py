@@ -120,6 +120,8 @@ class Propagator:
         new = strapdown.step(pva, nom.vel_prev, dth_p, dv_p, dth, dv, dt)
         nom.vel_prev = pva[PVA_VEL]
         nom.pva = new
+        if nom.dv_free is not None:
+            nom.add_free_increment(dv)    # the mounting-yaw check's evidence (`mount_yaw`)
         if self.idx.TOFF is not None:
             nom.lowpass_velocity(dt)      # the time-offset rows' acceleration (`nominal`)
         self.dth_prev, self.dv_prev, self.dt_prev = dth, dv, dt
