@@ -145,20 +145,23 @@ def test_imu_gap_is_bridged_then_resets_when_too_long(static):
             assert d[0] == pytest.approx(20.0 * (imu.t[last] - imu.t[0]), abs=0.05)
 
 
-def test_bridged_gap_adds_the_motion_the_held_rates_miss(static):
-    # a 0.99 s gap bridged with the last rates: the velocity and attitude variances grow by
-    # (BRIDGE_ACCEL dt)^2 and (BRIDGE_RATE dt)^2 over the same run without the gap
+@pytest.mark.parametrize('gap', [99, 30])
+def test_gap_adds_the_motion_the_rates_miss(static, gap):
+    # a 0.99 s gap bridged with the last rates, a 0.3 s one integrated (one rule for both):
+    # the velocity and attitude variances grow by (BRIDGE_ACCEL dt)^2 and (BRIDGE_RATE dt)^2
+    # over the same run without the gap
     truth, imu = static
+    assert bool(imu.t[100 + gap] - imu.t[100] > 0.5) is (gap == 99)     # filter.max_imu_gap
     var = []
-    for gap in (0, 99):
+    for skip in (0, gap):
         e = _engine(truth, imu)
         for k in range(1, 300):
-            if not 100 < k < 100 + gap:
+            if not 100 < k < 100 + skip:
                 e.add_imu(imu.t[k], imu.gyro[k], imu.accel[k])
         e.flush_covariance()
         d = np.diag(e.kf.P)
         var.append((d[e.idx.VEL], d[e.idx.ATT]))
-    dt = imu.t[100 + 99] - imu.t[100]
+    dt = imu.t[100 + gap] - imu.t[100]
     grown_v, grown_a = var[1][0] - var[0][0], var[1][1] - var[0][1]
     assert np.all(grown_v > 0.9 * (imu_guard.BRIDGE_ACCEL * dt) ** 2)
     assert np.all(grown_a > 0.9 * (imu_guard.BRIDGE_RATE * dt) ** 2)

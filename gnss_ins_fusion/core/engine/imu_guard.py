@@ -16,14 +16,17 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 * An interval longer than ``filter.imu_gap_warn`` is a gap (``imu_gap``): up to
   ``filter.max_imu_gap`` it is integrated as usual; up to ``filter.imu_gap_reset`` it is
   bridged with the last rates held (``imu_gap_bridged``); beyond that the engine resets and
-  aligns again, rather than extrapolate on stale data.  The held rates miss whatever the
-  motion did in the gap, so a bridged gap of dt adds (`BRIDGE_ACCEL` dt)^2 to each
+  aligns again, rather than extrapolate on stale data.  Neither the rates interpolated over
+  an integrated gap nor the held rates of a bridged one know what the motion did in it, so
+  every gap of dt (one rule for both paths) adds (`BRIDGE_ACCEL` dt)^2 to each
   velocity-error variance and (`BRIDGE_RATE` dt)^2 to each attitude-error variance (booked
-  like the saturated samples').  Without it a 1 s dropout while driving (drive_glitches, 20
-  seeds) left the filter overconfident for 40 s: GNSS velocities rejected 10-40 times,
-  position NEES/3 2.0 (up to 34 in the 20 s after it), antenna RMSE 0.34 m; with it 1.0 and
-  0.24 m, the same from a twentieth to twice these figures (none: the held rates' error is
-  small, but it had no room at all in P).
+  like the saturated samples'), beyond the normal per-step Q.  Without it a 1 s dropout
+  while driving (drive_glitches, 20 seeds) left the filter overconfident for 40 s: GNSS
+  velocities rejected 10-40 times, position NEES/3 2.0 (up to 34 in the 20 s after it),
+  antenna RMSE 0.34 m; with it 1.0 and 0.24 m, the same from a twentieth to twice these
+  figures (none: the held rates' error is small, but it had no room at all in P).  A gap
+  of 0.05-0.5 s, integrated, had none of it before: one 0.4 s NaN gap at 15.5 m/s before
+  braking (a real-car replay) cost 5 GNSS velocity rejections and a position reset.
 * A sample at the sensor's range on any axis (``imu.gyro_range``, ``imu.accel_range``; when
   the range is unknown, a value repeated exactly above `RAIL_RATE` or `RAIL_ACCEL`) is
   saturated (``imu_saturated``).  It is still used (dropping it would make a gap), and the
@@ -157,20 +160,21 @@ class ImuGuard:
         new = not eng.timeline.replaying
         if new:
             eng.counters['imu_gap'] += 1
+        if dt > self.cfg.imu_gap_reset:
+            eng.health.deferred_reset = f'IMU gap of {dt:.3f} s'
+            return None
+        # the motion that the rates over the gap (interpolated, or held) miss, the same rule
+        # for both (module docstring), also in a replay of the history
+        self.sat_var[0] += (BRIDGE_ACCEL * dt) ** 2
+        self.sat_var[1] += (BRIDGE_RATE * dt) ** 2
         if dt <= self.max_gap:
             if new:
                 eng.last_event = f'IMU gap of {dt:.3f} s integrated'
             return w, f
-        if dt > self.cfg.imu_gap_reset:
-            eng.health.deferred_reset = f'IMU gap of {dt:.3f} s'
-            return None
         # bridged with the last rates held (and counted): better than a frozen state
         if new:
             eng.counters['imu_gap_bridged'] += 1
             eng.last_event = f'IMU gap of {dt:.3f} s bridged'
-        # the motion the held rates miss (module docstring), also in a replay of the history
-        self.sat_var[0] += (BRIDGE_ACCEL * dt) ** 2
-        self.sat_var[1] += (BRIDGE_RATE * dt) ** 2
         last = eng.propagator.last
         return last[1], last[2]
 
