@@ -12,8 +12,10 @@ Output starts as soon as the position is known; the INS starts once the heading 
   observable'.
 * roll and pitch: levelling from 0.5 s of rest (the stationary detector's thresholds come
   from the data's own quiet level, `quiet_level`), else from the mean specific force of the
-  last second in motion (sigma ``init.tilt_sigma_deg``); then carried by the gyros in a level
-  frame of unknown yaw (`level_frame`), with the drift of the gyro bias in the sigma.
+  last second in motion less the acceleration the GNSS velocity gives (`motion_level`: a
+  ground vehicle, levelled again once a GNSS velocity pair covers the window); then carried
+  by the gyros in a level frame of unknown yaw (`level_frame`), with the drift of the gyro
+  bias in the sigma.
 * heading, the first source available: ``init.heading_deg``; an AHRS heading
   (``ahrs.enable``); gyrocompassing after ``init.static_duration`` of rest when it is allowed
   and its expected sigma is below ``init.gyrocompass_max_sigma_deg``; velocity matching
@@ -49,19 +51,17 @@ from gnss_ins_fusion.core.init.heading_free import (consistent_cluster, HeadingF
                                                     RESET_AFTER)
 from gnss_ins_fusion.core.init.heading_sources import cluster_course_epochs, first_heading
 from gnss_ins_fusion.core.init.level_frame import LevelFrame, MATCH_WINDOW
-from gnss_ins_fusion.core.init.levelling import level_from_specific_force
+from gnss_ins_fusion.core.init.motion_level import MotionLevel
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
 from gnss_ins_fusion.core.init.start_state import start_nav
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
 from gnss_ins_fusion.core.init.track_heading import TrackHeading
-import numpy as np
 
 MIN_LEVEL_REST = 0.5     # [s] rest that levels
 _FIX_MAX_AGE = 1.5       # [s] a heading source older than this is not used
 _DETECTOR_RATE = 50.0    # [Hz] samples fed to the stationary detector
 _ZUPT_INTERVAL = 0.2     # [s] zero-velocity updates of the heading-free filter at rest
 _ZUPT_SIGMA = 0.02       # [m/s]
-_MOTION_LEVEL = 1.0      # [s] of specific force averaged for levelling in motion
 _MOVING = 0.2            # [m/s] a GNSS speed above this (and 3 sigma) is motion, not rest
 _MOVING_HOLD = 2.0       # [s] how long that evidence holds
 _ACCEL_TOL = 0.1         # [m/s^2] horizontal acceleration in the level frame that is motion
@@ -84,7 +84,7 @@ class Initializer:
         self.still = False
         self._det_next = -math.inf
         self._delay = collections.deque()   # samples waiting for the detector's verdict
-        self._motion = collections.deque()  # (t, f) of the last second, levelling in motion
+        self._motion = MotionLevel(config.nhc_enable, config.tilt_sigma, config.gyro_bias_sigma0)
         self.level = LevelFrame()
         self._next_level = -math.inf
         self.fixes = collections.deque(maxlen=8)
@@ -127,7 +127,7 @@ class Initializer:
             self.still = (det.update(t, gyro, accel) and t >= self._moving_until
                           and self._gnss_agrees_still() and not self._accelerating(t))
         self._feed_aligner(t, gyro, accel)
-        self._level(t, accel)
+        self._level(t, gyro, accel)
         self.level.add(t, gyro, accel)
         free = self.free
         self.track.add_imu(t, self.level, self.still,
@@ -183,12 +183,10 @@ class Initializer:
             else:
                 al.interrupt()
 
-    def _level(self, t, f):
+    def _level(self, t, w, f):
         """Level from rest when there is one, else from the motion of the last second."""
-        motion = self._motion
-        motion.append((t, f))
-        while t - motion[0][0] > _MOTION_LEVEL:
-            motion.popleft()
+        motion, lv = self._motion, self.level
+        motion.add(t, w, f)
         al = self.aligner
         if al.ready and not al.frozen and t >= self._next_level:
             self._next_level = t + 0.5
@@ -196,17 +194,19 @@ class Initializer:
             tilt = max(sol.roll_sigma, sol.pitch_sigma, 1e-4)
             bias_sigma = math.sqrt(self._noise.gyro_psd / max(sol.duration, 1e-3)
                                    + self._noise.gyro_bias_sigma ** 2)
-            self.level.level(t, sol.roll, sol.pitch, tilt, sol.omega_mean_b,
-                             min(bias_sigma, self.cfg.gyro_bias_sigma0))
-        elif (self.level.q is None or self.level.tilt_sigma(t) > 2.0 * self.cfg.tilt_sigma) and (
-                t - motion[0][0] >= _MOTION_LEVEL * 0.9):
-            # first levelling in motion, and again once the gyros' drift makes the carried
-            # attitude twice as uncertain as a levelling in motion
-            f_mean = np.mean([m[1] for m in motion], axis=0)
-            roll, pitch = level_from_specific_force(f_mean)
-            first = self.level.q is None         # later: the gyro bias of a rest is kept
-            self.level.level(t, roll, pitch, self.cfg.tilt_sigma,
-                             (0.0, 0.0, 0.0) if first else None, self.cfg.gyro_bias_sigma0)
+            lv.level(t, sol.roll, sol.pitch, tilt, sol.omega_mean_b,
+                     min(bias_sigma, self.cfg.gyro_bias_sigma0))
+            motion.refine = False
+        elif motion.ready() and (
+                lv.q is None or lv.tilt_sigma(t) > 2.0 * max(self.cfg.tilt_sigma, lv.tilt_sigma0)
+                or (motion.refine and motion.fresh(self.vels))):
+            # first levelling in motion, again once the GNSS velocities give the acceleration
+            # it held (over a longer span), and once the gyros' drift makes the carried
+            # attitude twice as uncertain
+            roll, pitch, tilt, _ = motion.level(self.vels)
+            first = lv.q is None         # later: the gyro bias of a rest is kept
+            lv.level(t, roll, pitch, tilt, (0.0, 0.0, 0.0) if first else None,
+                     self.cfg.gyro_bias_sigma0)
 
     # ------------------------------------------------------------------ measurements
     def add_measurement(self, meas):
