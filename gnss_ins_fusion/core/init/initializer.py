@@ -13,7 +13,7 @@ Output starts as soon as the position is known; the INS starts once the heading 
 * roll and pitch: levelling from 0.5 s of rest (the stationary detector's thresholds come
   from the data's own quiet level, `quiet_level`), else from the mean specific force of the
   last second in motion less the acceleration the GNSS velocity gives (`motion_level`: a
-  ground vehicle, levelled again once a GNSS velocity pair covers the window); then carried
+  ground vehicle, levelled again as the GNSS velocities span more of 2 s); then carried
   by the gyros in a level frame of unknown yaw (`level_frame`), with the drift of the gyro
   bias in the sigma.
 * heading, the first source available: ``init.heading_deg``; an AHRS heading

@@ -20,9 +20,14 @@ what the removal leaves [rad, per axis, small angles]:
     sigma_tilt^2 = sigma_cfg^2 + sigma_a^2 / g^2
 
 (the speed noise in the slope, the gyro bias in the lateral term, the vibration spread of
-the mean).  Another vehicle kind, or no GNSS velocity over the window, levels from the mean as
-it is, and its sigma adds the acceleration it may hold: |dv^n_h| / dt of the GNSS velocities
-when there are some, else the bound sqrt(|f|^2 - g^2) (|f|^2 = |a_h|^2 + (g - a_d)^2).
+the mean).  The speed is the antenna's: its difference from the IMU's acceleration through the
+lever arm, omega x (omega x l) + omega' x l, is left out (0.15 m/s^2 at 0.3 rad/s and 1.5 m,
+in the base sigma).  A car reversing, or an IMU mounted backwards and not configured so, breaks
+the forward assumption as it breaks the course heading's.
+
+Another vehicle kind, or no GNSS velocity over the window, levels from the mean as it is, and
+its sigma adds the acceleration it may hold: |dv^n_h| / dt of the GNSS velocities when there
+are some, else the bound sqrt(|f|^2 - g^2) (|f|^2 = |a_h|^2 + (g - a_d)^2).
 """
 
 import collections
