@@ -25,9 +25,12 @@ lever arm, omega x (omega x l) + omega' x l, is left out (0.15 m/s^2 at 0.3 rad/
 in the base sigma).  A car reversing, or an IMU mounted backwards and not configured so, breaks
 the forward assumption as it breaks the course heading's.
 
-Another vehicle kind, or no GNSS velocity over the window, levels from the mean as it is, and
-its sigma adds the acceleration it may hold: |dv^n_h| / dt of the GNSS velocities when there
-are some, else the bound sqrt(|f|^2 - g^2) (|f|^2 = |a_h|^2 + (g - a_d)^2).
+Another vehicle kind levels from the mean as it is, and its sigma adds the acceleration it
+holds, |dv^n_h| / dt of the GNSS velocities.  Without GNSS velocities over the window, or with
+some too noisy to tell the acceleration (their slope's sigma above g sigma_cfg: velocities from
+fix differences), the mean is levelled as it is with the base sigma, as before; a ground
+vehicle levels again once they come.  (The bound sqrt(|f|^2 - g^2) of |a_h| from the IMU alone
+is no use: an accelerometer bias b along g moves it by sqrt(2 g b), 1.4 m/s^2 at 0.1 m/s^2.)
 """
 
 import collections
@@ -125,31 +128,37 @@ class MotionLevel:
         f = np.mean([x[2] for x in win], axis=0)
         var_f = float(np.sum(np.var([x[2] for x in win], axis=0))) / len(win)
         g = units.G0
-        self.refine = self.ground and (span is None or t1 - t0 < 0.9 * SPAN)
+        noisy = False
+        if span is not None:
+            tv = np.array([v.time for v in span]) - t1
+            tc = tv - tv.mean()
+            var_speed = float(np.mean([_speed_var(np.asarray(v.vel_ned, dtype=float),
+                                                  np.asarray(v.cov_ned, dtype=float))
+                                       for v in span]))
+            var_slope = var_speed / float(tc @ tc)
+            noisy = var_slope > (g * self.tilt_sigma) ** 2
+        if noisy:
+            span = None         # too noisy to tell the acceleration: as without, once
+        self.refine = self.ground and not noisy and (span is None or t1 - t0 < 0.9 * SPAN)
         if span is not None:
             self.checked = t1
-        if span is None or not self.ground:
-            # no acceleration removed: its size in the sigma (module docstring)
-            if span is None:
-                a_h = math.sqrt(max(float(f @ f) - g * g, 0.0))
-            else:
-                dv = np.asarray(span[-1].vel_ned) - np.asarray(span[0].vel_ned)
-                a_h = math.hypot(dv[0], dv[1]) / (t1 - t0)
+        if span is None:
+            return (*level_from_specific_force(f), self.tilt_sigma, False)
+        if not self.ground:
+            # no body-frame model of the motion: the acceleration stays, and its size is in
+            # the sigma (module docstring)
+            dv = np.asarray(span[-1].vel_ned) - np.asarray(span[0].vel_ned)
+            a_h = math.hypot(dv[0], dv[1]) / (t1 - t0)
             return (*level_from_specific_force(f),
                     math.hypot(self.tilt_sigma, a_h / g), False)
-        tv = np.array([v.time for v in span]) - t1
         speed = np.array([float(np.linalg.norm(v.vel_ned)) for v in span])
-        var_speed = float(np.mean([_speed_var(np.asarray(v.vel_ned, dtype=float),
-                                              np.asarray(v.cov_ned, dtype=float))
-                                   for v in span]))
-        tc = tv - tv.mean()
         # du/dt: the least-squares slope of the GNSS speed over the span
         du = float(tc @ (speed - speed.mean())) / float(tc @ tc)
         u = float(speed.mean())
         w = np.mean([x[1] for x in win], axis=0)
         # a^b = (du/dt, omega_z u, -omega_y u)  [Groves Sec. 5.6.1, 14.4.3]
         a_b = np.array([du, w[2] * u, -w[1] * u])
-        var_a = var_speed / float(tc @ tc) + (self.gyro_sigma * u) ** 2 + var_f
+        var_a = var_slope + (self.gyro_sigma * u) ** 2 + var_f
         return (*level_from_specific_force(f - a_b),
                 math.sqrt(self.tilt_sigma ** 2 + var_a / (g * g)), True)
 
