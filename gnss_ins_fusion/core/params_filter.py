@@ -198,8 +198,8 @@ FILTER_SPECS = [
     ParamSpec('gnss.time_offset_search', 10.0, 's',
               'largest offset the estimate searches, either sign', 0.1, 100),
     ParamSpec('gnss.time_offset_apply_sigma', 0.05, 's',
-              'apply the estimate only when its sigma is below this and its change is over '
-              '3 sigma', 1e-4, 10),
+              'apply the estimate only when its sigma is below this and it is over 4 sigma '
+              'and 3 times this', 1e-4, 10),
     # --- IMU-GNSS time offset as an error state of the filter (issue 15 item 4) ---
     ParamSpec('states.time_offset', False, 'bool',
               'estimate the IMU-GNSS time offset left after gnss.time_offset (and the online '

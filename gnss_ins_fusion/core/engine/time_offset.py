@@ -12,11 +12,10 @@ against the integrated forward force, windowed, searched over the candidate offs
 Applying it (``gnss.time_offset_estimate: apply``): when two successive solutions (5 s
 apart, 1 s before the filter starts and in its first 10 s) agree within 2 sigma and each has
 its sigma below ``gnss.time_offset_apply_sigma``, a quality of at least `MIN_QUALITY`,
-`MIN_APPLY_SAMPLES` samples and an estimate more than 4 sigma and twice that sigma threshold
-(0.1 s by default) from zero, the offset in force moves by their inverse-variance mean
-(`TimeOffset.shift`, which the clock
-realignment of `clock_lead` uses too: the samples held move with it) and the estimate starts
-again from the new offset; a navigating engine then starts again (`TimeOffset.take`).
+`MIN_APPLY_SAMPLES` samples and an estimate more than 4 sigma and `APPLY_FLOOR` times that
+sigma threshold (0.15 s by default) from zero, the offset in force moves by their
+inverse-variance mean (`TimeOffset.shift`, which the clock realignment of `clock_lead` uses
+too: the samples held move with it) and the estimate starts again from the new offset; a navigating engine then starts again (`TimeOffset.take`).
 ``report`` only reports it; ``off`` neither estimates nor reports.  With the lever-arm
 states (``states.lever_arm``) the estimate is only reported: a forward antenna lever arm l_x
 turns the antenna's course by w_z l_x / u, which at a steady speed u reads exactly as an
@@ -43,6 +42,9 @@ SHORT_SEARCH = 1.0         # [s] the first search: it needs only this much IMU h
 MIN_COURSE_INTERVAL = 0.5  # [s] course samples kept at most at 2 Hz (the cost of a solution)
 MIN_QUALITY = 2.0
 MIN_APPLY_SAMPLES = 40
+# a correction restarts the filter: below 3 x apply_sigma (0.15 s) it is not worth one (a
+# stand-then-drive start read -0.128 +- 0.029 s, then +0.107 +- 0.019 s, with no offset)
+APPLY_FLOOR = 3.0
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
 SOLVE_EVERY_START = 1.0    # [s] before the filter starts (an offset found then is free)
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
@@ -296,7 +298,7 @@ class TimeOffset:
         """Return True for an estimate to apply (see the module docstring)."""
         tau, sigma, quality, n = estimate
         return (sigma < self.apply_sigma and quality >= MIN_QUALITY and n >= MIN_APPLY_SAMPLES
-                and abs(tau) > max(4.0 * sigma, 2.0 * self.apply_sigma))
+                and abs(tau) > max(4.0 * sigma, APPLY_FLOOR * self.apply_sigma))
 
     # ------------------------------------------------------------------ output
     def report(self):
