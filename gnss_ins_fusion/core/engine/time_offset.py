@@ -15,7 +15,8 @@ its sigma below ``gnss.time_offset_apply_sigma``, a quality of at least `MIN_QUA
 `MIN_APPLY_SAMPLES` samples and an estimate more than 4 sigma and `APPLY_FLOOR` times that
 sigma threshold (0.15 s by default) from zero, the offset in force moves by their
 inverse-variance mean (`TimeOffset.shift`, which the clock realignment of `clock_lead` uses
-too: the samples held move with it) and the estimate starts again from the new offset; a navigating engine then starts again (`TimeOffset.take`).
+too: the samples held move with it) and the estimate starts again from the new offset; a
+navigating engine then starts again (`TimeOffset.take`).
 ``report`` only reports it; ``off`` neither estimates nor reports.  With the lever-arm
 states (``states.lever_arm``) the estimate is only reported: a forward antenna lever arm l_x
 turns the antenna's course by w_z l_x / u, which at a steady speed u reads exactly as an
