@@ -5,6 +5,7 @@ import math
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.filter import whiteness
+from gnss_ins_fusion.core.filter.gating import chi2_threshold
 from gnss_ins_fusion.core.filter.measurement import InnovationRecord
 from gnss_ins_fusion.core.filter.whiteness import FixCorrelation, FixCorrelationConfig
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -28,7 +29,7 @@ def _ar1(rng, n, a):
 
 def test_portmanteau_tells_white_from_correlated():
     rng = np.random.default_rng(3)
-    bound = whiteness._q_bound(10)
+    bound = chi2_threshold(10, whiteness.P_WHITE)
     white = [whiteness.portmanteau(rng.standard_normal(300), 10)[1] for _ in range(50)]
     # false alarms at about the test's 1e-3 (at most one of 50), the mean of a chi2(10)
     assert sum(q > bound for q in white) <= 1 and 8.0 < np.mean(white) < 12.0

@@ -58,11 +58,10 @@ nothing per IMU sample.
 
 import collections
 import dataclasses
-import functools
 import math
 
+from gnss_ins_fusion.core.filter.gating import chi2_threshold
 import numpy as np
-from scipy.stats import chi2
 
 P_WHITE = 1e-3             # false-alarm probability of the whiteness test
 RHO_WARN = 0.1             # lag-1 autocorrelation of a strongly correlated sequence
@@ -96,11 +95,6 @@ class FixCorrelationConfig:
             min_share=float(p['fixcorr.min_share']),
             prior_share=float(p['fixcorr.prior_share']),
             max_inflation=float(p['fixcorr.max_inflation']))
-
-
-@functools.lru_cache(maxsize=16)
-def _q_bound(dof):
-    return float(chi2.isf(P_WHITE, dof))
 
 
 def portmanteau(nu, lags):
@@ -260,7 +254,7 @@ class FixCorrelation:
             rho1.append(rho[0] if rho.size else math.nan)
         self.n_used = int(last.sum())
         self.rho1 = float(np.mean(rho1))
-        self.q_ratio = q / _q_bound(2 * c.lags)
+        self.q_ratio = q / chi2_threshold(2 * c.lags, P_WHITE)
         dt = float(np.median(np.diff(t))) if t.size > 1 else math.nan
         lags = tuple(dt * k for k in range(1, SHORT_LAGS + 1))
         gam, pairs = variogram(t, a[:, 2:4], seg, lags)
