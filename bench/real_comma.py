@@ -2,7 +2,7 @@
 Issue 15, Done 4 and 6: comma2k19/seg40 (60 s of highway) through the product's replay.
 
     python bench/real_comma.py [--velocity] [--no-wheel] [--ground] [--fix-sigma M]
-                               [--keep DIR]
+                               [--wheel-scale K] [--keep DIR]
 
 Recording (../shared/data/comma2k19/seg40, numpy arrays; every stream has a ``t`` on one
 boot clock [s]): the device's IMU at 104 Hz, the u-blox fixes at 10 Hz, CAN wheel speeds at
@@ -42,23 +42,45 @@ Fixes' error (`fix_error_budget`, against the pose)
     track), 0.09 m east (autocorrelation 0.94 and 0.44 at 5 s: 16 %), white 6-9 mm (0.06 %).
     An ideal centred smoother over 1 s (5 s) would take 0.4322 m to 0.4319 m (0.4217 to
     0.4197 m): fused below the fixes leaves the engine a margin of millimetres.
-Result (fused against fixes, 0.439 m; `--fix-sigma`, `--ground`, `--velocity`)
-    0.498 m (fix sigma 0.5), 0.476 (0.2), 0.464 (0.1), 0.455 (0.05), 0.447 (0.02); with
-    ``--ground`` 0.532 (0.5), 0.452 (0.05); with ``--velocity`` 0.466 (0.5), 0.454 (0.05).
-    The engine tracks the fixes within 2-3 cm and is smoother than they are, but its
-    heading drifts (+0.8 deg from the course at the start, +1.4 deg at the end against the
-    pose's yaw), which on a straight road only accelerations show, so it trails them by
-    mm to cm in the direction of their bias.
+Result (fused against fixes, 0.439 m; `--fix-sigma`, `--wheel-scale`, `--no-wheel`)
+    0.527 m (fix sigma 0.5), 0.467 (0.2), 0.457 (0.1), 0.450 (0.05), 0.444 (0.02); with the
+    wheels scaled by 1/0.9919 (the pose's scale, `--wheel-scale 1.00817`, which no user
+    knows) 0.460, 0.453, 0.453, 0.449, 0.443; without wheels 0.504 (0.5), 0.450 (0.05).
+Why the fused track trails its fixes (`comma_budget.fused_vs_fixes`, fix sigma 0.5)
+    The fused minus the fixes is along the track: -0.199 m mean (std 0.097), across +0.015
+    (0.065); against the pose the fused is -0.307 m along (the fixes -0.108), -0.371 across
+    (-0.387).  Two causes, both measured.  (1) The wheel speeds read 0.81 % low against the
+    pose (0.87 % against the fixes' own position differences); the engine has no odometry
+    scale state and takes the radius error as white (``odom.sigma_speed_rel`` 2 %), so the
+    fused velocity is 0.079 m/s slow along the track and the position lags: with the scale
+    removed the lag is -0.068 m and the RMSE 0.460 m.  (2) R = 0.5 m is white to the filter
+    but the fixes' error drifts (0.65 m along the track over the 60 s): the filter averages
+    many fixes and lags the drift (position NIS/dof 0.09, horizontal NEES/2 10.9 against
+    the pose); the smaller the fix sigma the closer it tracks them (0.444 m at 0.02).  Speed,
+    acceleration and course rate hardly explain the difference (r -0.29, 0.18, 0.06); the
+    time alignment, the fixes' latency (late fixes replayed: 0.523 m with no latency)
+    and the converter's frames are not the cause (checked above and by `time_alignment`).
+Why fused below the fixes cannot be reached (`comma_budget.tracking_bound`)
+    A perfect INS (the motion known exactly) sees only the fixes' own errors; a Kalman
+    filter of them with any R in 0.01-1 m and random-walk process noise in 0-1 m/sqrt(s)
+    leaves 0.4383 m at best (the fixes' own 0.4383, reached as its gain goes to 1); the
+    running mean (no process noise) 0.482 m.  An oracle causal FIR fitted to this very
+    error in hindsight gains 3.4 mm (10 taps) to 3.9 mm (50 taps).  The bias (-0.09 m
+    north, -0.39 m east) is not observable: the course stays within 1.85-3.04 deg of north,
+    so an unstated antenna offset from the camera (the pose's point) and a receiver bias
+    look the same.  Any error of the filter's own larger than a few cm (a consumer IMU and
+    wheels of unknown scale) takes the fused above the fixes: done-means 6b is out of reach
+    on this segment with what the README states.
 GNSS sigma (no accuracy fields)
     0.5 m horizontal, 1.0 m vertical per axis: about the fixes' error against the pose.  The
-    position NIS/dof is 0.03 with it: the fixes are smooth (the receiver's own filter) and
+    position NIS/dof is 0.09 with it: the fixes are smooth (the receiver's own filter) and
     agree with the prediction far better than with the pose.  ``--velocity``: speed and
     bearing as a horizontal velocity, 0.1 m/s per axis (0.08/0.09 m/s RMS against the pose;
     vertical variance 1e6, so its NIS/dof counts 3 dof for 2 measured).
 Wheel odometry
     The mean of the four CAN wheel speeds (positive forward), decimated to 10 Hz, forward
-    speed sigma 0.1 m/s (0.05 m/s RMS against the pose speed, scale 0.992) plus the
-    engine's default 2 %; ``input.use_wheel_odom: true``; odometry NIS/dof 0.08.
+    speed sigma 0.1 m/s (0.05 m/s RMS against the pose speed, scale 0.9919) plus the
+    engine's default 2 %; ``input.use_wheel_odom: true``; odometry NIS/dof 0.13.
 Configuration: ``imu.grade: consumer`` (README: "a consumer device's IMU"), FRD, wheels.
 """
 
@@ -70,6 +92,7 @@ import sys
 import tempfile
 
 from _common import write
+import comma_budget
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 import numpy as np
@@ -353,6 +376,7 @@ def run(seg, tmp, wheel=True, velocity=False, nis=True, t_end=None, ground=False
     out = {'params': params, 'messages': counts, 'counters': rc.counter_summary(res.counters),
            'rejected_inputs': res.rejected_inputs, 'replay_elapsed_s': res.elapsed_s}
     out.update(score(sol, seg))
+    out['vs_fixes'] = comma_budget.fused_vs_fixes(res.solution, seg)
     if nis:
         _, records, _ = rc.engine_pass(bag, params)
         out['nis'] = {k: rc.windowed_nis(records, k, 10.0)
@@ -368,10 +392,15 @@ def main(argv=None):
     ap.add_argument('--ground', action='store_true', help='NHC, ZUPT, mounting states on')
     ap.add_argument('--fix-sigma', type=float, default=FIX_SIGMA_H,
                     help=f'fixes horizontal sigma [m] (default {FIX_SIGMA_H})')
+    ap.add_argument('--wheel-scale', type=float, default=1.0,
+                    help='diagnostic only: multiply the wheel speeds (1/0.992: the scale '
+                         'fitted to the pose, which no user knows)')
     a = ap.parse_args(argv)
     rc.nice()
     rc.data_dir()
     seg = read_segment()
+    bound = comma_budget.tracking_bound(seg)            # of the recording as it is
+    seg['wheel']['speed'] = seg['wheel']['speed'] * a.wheel_scale
     with tempfile.TemporaryDirectory() as tmp:
         base = a.keep or tmp
         pathlib.Path(base).mkdir(parents=True, exist_ok=True)
@@ -381,16 +410,23 @@ def main(argv=None):
     out['axes'] = axes_check(seg)
     out['time_alignment'] = time_alignment(seg)
     out['fix_error'] = fix_error_budget(seg)
+    out['tracking_bound'] = bound
+    out['wheel_scale_applied'] = a.wheel_scale
     print(json.dumps(out['params']))
     print(f"comma: fused {out['fused_rmse_m']:.3f} m vs fixes {out['fixes_rmse_m']:.3f} m "
           f"(ratio {out['ratio']:.2f}, target < 1), first output {out['first_output_s']:.1f} s")
     print('time alignment (lag [s], r)', json.dumps(out['time_alignment']))
     print('fixes error budget [m]', json.dumps(out['fix_error']))
+    print('fused vs fixes [m, m/s]', json.dumps(out['vs_fixes']))
+    print(f"perfect-INS bound: best Kalman (R sigma, q) {bound['kalman_best']}, running "
+          f"mean {bound['running_mean']}, oracle FIR {bound['oracle_fir']}, course "
+          f"{bound['course_span_deg']} deg, wheel scale {bound['wheel_scale']}")
     print('counters', out['counters'])
     print('windowed NIS/dof', json.dumps(out.get('nis')))
     name = (f"real_comma{'_vel' if a.velocity else ''}{'_nowheel' if a.no_wheel else ''}"
             f"{'_ground' if a.ground else ''}"
-            f"{'' if a.fix_sigma == FIX_SIGMA_H else f'_sigma{a.fix_sigma:g}'}")
+            f"{'' if a.fix_sigma == FIX_SIGMA_H else f'_sigma{a.fix_sigma:g}'}"
+            f"{'' if a.wheel_scale == 1.0 else f'_wscale{a.wheel_scale:.4f}'}")
     print(write(name, out))
     return out
 

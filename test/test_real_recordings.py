@@ -177,12 +177,55 @@ def test_comma_frames_and_time_alignment(shared_data):
     assert budget['rmse'] < 0.6                            # 2.10 m with the frame tie
 
 
+def test_comma_fixes_cannot_be_beaten_by_tracking(shared_data):
+    """
+    A perfect INS filtering these fixes does no better than the fixes (bench/comma_budget).
+
+    Their error against the pose is a bias and a slow drift: every Kalman filter of it
+    (any R, any random-walk process noise) leaves at least the fixes' own RMSE, the running
+    mean far more; an oracle FIR fitted in hindsight gains only millimetres.  The course
+    spans about 1 deg, so an antenna offset and a receiver bias cannot be told apart; the
+    wheels read 0.8 % low against the pose.
+    """
+    comma, seg = _comma()
+    budget = _bench('comma_budget')
+    b = budget.tracking_bound(seg)
+    assert b['fixes_rmse'] == pytest.approx(0.438, abs=0.005)
+    assert min(b['kalman'].values()) >= b['fixes_rmse'] - 0.0005, b['kalman']
+    assert b['running_mean'] > b['fixes_rmse'] + 0.03           # measured 0.482
+    for fixes, oracle in b['oracle_fir'].values():
+        assert 0.0 < fixes - oracle < 0.006                     # measured 3.4, 3.9 mm
+    span = b['course_span_deg']
+    assert span[1] - span[0] < 2.0                              # measured 1.85-3.04 deg
+    assert 0.985 < b['wheel_scale'] < 0.995                     # measured 0.9919
+
+
+def test_comma_wheel_scale_explains_the_lag(shared_data, tmp_path):
+    """
+    The fused track lags its fixes along the track; the wheels' 0.8 % scale is most of it.
+
+    With the wheel speeds scaled by the pose's 1/0.9919 (a diagnostic: no user knows it)
+    the along-track lag behind the fixes shrinks from 0.2 m to under 0.1 m and the RMSE
+    from 0.527 to 0.460 m (bench/real_comma.py ``--wheel-scale``).
+    """
+    comma, seg = _comma()
+    budget = _bench('comma_budget')
+    scaled = dict(seg, wheel=dict(seg['wheel'],
+                                  speed=seg['wheel']['speed'] / budget.wheel_scale(seg)))
+    out = comma.run(scaled, tmp_path, nis=False)
+    lag, _ = out['vs_fixes']['fused_minus_fixes_along_mean_std']
+    assert -0.1 < lag < 0.0, out['vs_fixes']                     # measured -0.068 m
+    assert abs(out['vs_fixes']['fused_minus_fixes_cross_mean_std'][0]) < 0.05
+    assert out['fused_rmse_m'] < 0.48, out                       # measured 0.460 m
+
+
 @pytest.mark.xfail(strict=True, reason=(
-    'issue 15 open: fused 0.527 m (0.532 before consumer scale factors) against the fixes '
-    '0.439 m (2.13 against 2.10 m with the '
-    'frame tie of the fixes); the fixes error is 84 % bias, 16 % slow, 0.06 % white: an '
-    'ideal 5 s smoother would gain 0.002 m, and the engine trails the fixes by mm to cm '
-    '(0.447 m even with a 2 cm fix sigma)'))
+    'issue 15 open, not reachable on this segment (bench/real_comma.py, comma_budget): '
+    'fused 0.527 m against the fixes 0.439 m; the fused lags its fixes 0.20 m along the '
+    'track (the wheels read 0.81 % low and the engine has no odometry scale state: 0.460 m '
+    'with the scale removed; a 0.5 m fix sigma averages fixes whose error drifts), and a '
+    'perfect INS filtering these fixes (bias and slow drift, 0.06 % white) leaves at best '
+    'their own 0.4383 m'))
 def test_comma_accuracy_through_replay(shared_data, tmp_path):
     """
     Whole 60 s segment with fixes and wheel speeds: the fused RMSE is below the fixes'.
