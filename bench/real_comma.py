@@ -56,10 +56,11 @@ Why the fused track trails its fixes (`comma_budget.fused_vs_fixes`, fix sigma 0
     removed the lag is -0.068 m and the RMSE 0.460 m.  (2) R = 0.5 m is white to the filter
     but the fixes' error drifts (0.65 m along the track over the 60 s): the filter averages
     many fixes and lags the drift (position NIS/dof 0.09, horizontal NEES/2 10.9 against
-    the pose); the smaller the fix sigma the closer it tracks them (0.444 m at 0.02).  Speed,
-    acceleration and course rate hardly explain the difference (r -0.29, 0.18, 0.06); the
-    time alignment, the fixes' latency (late fixes replayed: 0.523 m with no latency)
-    and the converter's frames are not the cause (checked above and by `time_alignment`).
+    the pose; no update rejected: 569 fixes, 561 NHC, 544 odometry); the smaller the fix
+    sigma the closer it tracks them (0.444 m at 0.02).  Speed, acceleration and course
+    rate hardly explain the difference (r -0.29, 0.18, 0.06); the time alignment, the
+    fixes' latency (late fixes replayed: 0.523 m with no latency) and the converter's
+    frames are not the cause (checked above and by `time_alignment`).
 Why fused below the fixes cannot be reached (`comma_budget.tracking_bound`)
     A perfect INS (the motion known exactly) sees only the fixes' own errors; a Kalman
     filter of them with any R in 0.01-1 m and random-walk process noise in 0-1 m/sqrt(s)
