@@ -163,3 +163,23 @@ def tracking_bound(seg):
             'kalman_best': [best, grid[best]],
             'running_mean': grid[f'{R_SIGMAS[-1]:g},0'], 'oracle_fir': fir,
             'course_span_deg': course_span(seg), 'wheel_scale': round(wheel_scale(seg), 4)}
+
+
+def causal_wheel_scale(seg, min_distance=50.0):
+    """
+    Return the wheel speeds' correction (per wheel sample) learnt causally from the fixes.
+
+    What an odometry scale estimate of the engine would learn online: the chord of the
+    fixes since the first one over the wheel distance on the same span (this road is
+    straight: the chord is the arc within 1e-4), from ``min_distance`` [m] on, held between
+    fixes (1 before).  Measured: 1.0082 after 5 s, 1.0087 at the end (the pose: 1.0082).
+    """
+    ref, fix, wheel = seg['ref'], seg['fix'], seg['wheel']
+    ne = _ne(ref, np.radians(fix['lat']), np.radians(fix['lon']))
+    dist = np.concatenate([[0.0], np.cumsum(0.5 * (wheel['speed'][1:] + wheel['speed'][:-1])
+                                            * np.diff(wheel['t']))])
+    w = np.interp(fix['t'], wheel['t'], dist) - np.interp(fix['t'][0], wheel['t'], dist)
+    chord = np.hypot(*(ne - ne[0]).T)
+    ratio = np.where(w > min_distance, chord / np.maximum(w, 1e-9), 1.0)
+    k = np.searchsorted(fix['t'], wheel['t'], side='right') - 1
+    return np.where(k >= 0, ratio[np.clip(k, 0, None)], 1.0)

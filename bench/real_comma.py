@@ -45,7 +45,9 @@ Fixes' error (`fix_error_budget`, against the pose)
 Result (fused against fixes, 0.439 m; `--fix-sigma`, `--wheel-scale`, `--no-wheel`)
     0.527 m (fix sigma 0.5), 0.467 (0.2), 0.457 (0.1), 0.450 (0.05), 0.444 (0.02); with the
     wheels scaled by 1/0.9919 (the pose's scale, `--wheel-scale 1.00817`, which no user
-    knows) 0.460, 0.453, 0.453, 0.449, 0.443; without wheels 0.504 (0.5), 0.450 (0.05).
+    knows) 0.460, 0.453, 0.453, 0.449, 0.443; without wheels 0.504 (0.5), 0.450 (0.05);
+    with the scale learnt causally from the fixes (``--wheel-scale causal``: what an
+    odometry scale estimate in the engine would do) 0.469 (0.5).
 Why the fused track trails its fixes (`comma_budget.fused_vs_fixes`, fix sigma 0.5)
     The fused minus the fixes is along the track: -0.199 m mean (std 0.097), across +0.015
     (0.065); against the pose the fused is -0.307 m along (the fixes -0.108), -0.371 across
@@ -393,15 +395,18 @@ def main(argv=None):
     ap.add_argument('--ground', action='store_true', help='NHC, ZUPT, mounting states on')
     ap.add_argument('--fix-sigma', type=float, default=FIX_SIGMA_H,
                     help=f'fixes horizontal sigma [m] (default {FIX_SIGMA_H})')
-    ap.add_argument('--wheel-scale', type=float, default=1.0,
-                    help='diagnostic only: multiply the wheel speeds (1/0.992: the scale '
-                         'fitted to the pose, which no user knows)')
+    ap.add_argument('--wheel-scale', default='1',
+                    help='diagnostic only: multiply the wheel speeds by this (1.00817: the '
+                         'pose\'s scale, which no user knows) or "causal" (learnt from the '
+                         'fixes as an engine scale estimate would, `comma_budget`)')
     a = ap.parse_args(argv)
     rc.nice()
     rc.data_dir()
     seg = read_segment()
     bound = comma_budget.tracking_bound(seg)            # of the recording as it is
-    seg['wheel']['speed'] = seg['wheel']['speed'] * a.wheel_scale
+    seg['wheel']['speed'] = seg['wheel']['speed'] * (
+        comma_budget.causal_wheel_scale(seg) if a.wheel_scale == 'causal'
+        else float(a.wheel_scale))
     with tempfile.TemporaryDirectory() as tmp:
         base = a.keep or tmp
         pathlib.Path(base).mkdir(parents=True, exist_ok=True)
@@ -427,7 +432,7 @@ def main(argv=None):
     name = (f"real_comma{'_vel' if a.velocity else ''}{'_nowheel' if a.no_wheel else ''}"
             f"{'_ground' if a.ground else ''}"
             f"{'' if a.fix_sigma == FIX_SIGMA_H else f'_sigma{a.fix_sigma:g}'}"
-            f"{'' if a.wheel_scale == 1.0 else f'_wscale{a.wheel_scale:.4f}'}")
+            f"{'' if a.wheel_scale == '1' else f'_wscale{a.wheel_scale}'}")
     print(write(name, out))
     return out
 
