@@ -198,6 +198,9 @@ def test_comma_fixes_cannot_be_beaten_by_tracking(shared_data):
     span = b['course_span_deg']
     assert span[1] - span[0] < 2.0                              # measured 1.85-3.04 deg
     assert 0.985 < b['wheel_scale'] < 0.995                     # measured 0.9919
+    # the fixes alone teach the same scale online (chord over wheel distance, after 50 m)
+    learnt = budget.causal_wheel_scale(seg)
+    assert learnt[0] == 1.0 and learnt[-1] * b['wheel_scale'] == pytest.approx(1.0, abs=0.002)
 
 
 def test_comma_wheel_scale_explains_the_lag(shared_data, tmp_path):
