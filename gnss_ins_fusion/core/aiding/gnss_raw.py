@@ -26,15 +26,14 @@ import copy
 import dataclasses
 import math
 
-from gnss_ins_fusion.core.aiding import raw_jacobian, raw_rows
+from gnss_ins_fusion.core.aiding import raw_jacobian, raw_rows, raw_start
 from gnss_ins_fusion.core.aiding.gnss import (add_mount_lever_jacobian, antenna_lla,
-                                              antenna_velocity, GnssVelocity, select_lever_arm)
-from gnss_ins_fusion.core.aiding.raw_start import RawStartFix
+                                              antenna_velocity, select_lever_arm)
 from gnss_ins_fusion.core.filter.measurement import Linearization, Measurement
 from gnss_ins_fusion.core.gnss import atmosphere, gnss_time, obs_table
 from gnss_ins_fusion.core.gnss.ephemeris import (C_LIGHT, group_delay, OMEGA_E_GPS, rotate_z_rows,
-                                                 satellite_state, SatState)
-from gnss_ins_fusion.core.gnss.spp import day_of_year, FREQ_HZ, GivenSource, solve_epoch, SppConfig
+                                                 satellite_state)
+from gnss_ins_fusion.core.gnss.spp import day_of_year, FREQ_HZ
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import skew
 import numpy as np
@@ -206,50 +205,12 @@ class GnssRaw(Measurement):
                    lever_arm, cn0=table['cn0'])
 
     def spp_solution(self):
-        """
-        Return the epoch's single-point solution at the antenna (`gnss.spp.solve_epoch`).
-
-        From the satellite states, delays and C/N0 this epoch carries; ``ok`` False when it has too
-        few satellites.
-        """
-        ok = np.isfinite(self.pr) & np.isfinite(self.sat_pos).all(axis=1)
-        ok &= np.isfinite(self.sat_clock)
-        states = {self.sats[k]: SatState(pos=self.sat_pos[k], vel=self.sat_vel[k],
-                                         clock_bias=self.sat_clock[k] / C_LIGHT,
-                                         clock_drift=self.sat_clock_drift[k] / C_LIGHT)
-                  for k in np.flatnonzero(ok)}
-        sats = [self.sats[k] for k in np.flatnonzero(ok)]
-        given = np.isfinite(self.iono[ok]).all() and np.isfinite(self.tropo[ok]).all()
-        iono = None
-        if self.klobuchar is not None:
-            iono = {'GPSA': self.klobuchar[0], 'GPSB': self.klobuchar[1]}
-        cfg = SppConfig(elevation_mask_deg=self.settings.elevation_mask_deg)
-        cn0 = self.cn0[ok] if np.isfinite(self.cn0[ok]).all() else None
-        return solve_epoch(self.t_gpst, sats, self.pr[ok], GivenSource(states), iono=iono,
-                           pr_rate=self.rate[ok], cn0=cn0, x0=None, config=cfg,
-                           extra_delay=(self.iono[ok] + self.tropo[ok]) if given else None)
+        """Return the epoch's single-point solution at the antenna (`raw_start.spp_solution`)."""
+        return raw_start.spp_solution(self)
 
     def startup_measurements(self):
-        """
-        Return the epoch's single-point fixes for the initializer, before navigation starts.
-
-        The single-point position and Doppler velocity as loosely coupled fixes (`gnss.spp`); empty
-        when the epoch has too few satellites.  The antenna-to-IMU lever arm applies to them as to
-        any fix.
-        """
-        sol = self.spp_solution()
-        if not sol.ok or sol.dop['PDOP'] > 10.0:
-            return []
-        lat, lon, h = earth.ecef_to_lla(sol.pos_ecef)
-        mat_en = earth.mat_en(lat, lon)
-        scale = max(1.0, sol.sigma0) ** 2
-        out = [RawStartFix(self.time, lat, lon, h, scale * mat_en.T @ sol.cov_pos @ mat_en,
-                           self, lever_arm=self.lever_arm)]
-        if sol.vel_ecef is not None:
-            sigma = self.settings.rate_sigma_zenith * sol.dop['PDOP'] * 2.0
-            out.append(GnssVelocity(self.time, mat_en.T @ sol.vel_ecef, sigma * sigma,
-                                    lever_arm=self.lever_arm))
-        return out
+        """Return the epoch's fixes for the initializer (`raw_start.startup_measurements`)."""
+        return raw_start.startup_measurements(self)
 
     def _geometry(self, nav, idx):
         """Antenna ECEF position and velocity, satellites rotated for the flight, ranges."""

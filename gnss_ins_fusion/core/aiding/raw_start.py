@@ -2,7 +2,9 @@
 The start fix of a raw GNSS epoch, and how much the tightly coupled INS may trust it.
 
 Before navigation starts, a raw epoch (`gnss_raw.GnssRaw`) gives the initializer its
-single-point position as a loosely coupled fix, `RawStartFix`.  The heading-free filter
+single-point position as a loosely coupled fix, `RawStartFix`, and its Doppler velocity as
+a `GnssVelocity` (`startup_measurements`, from the epoch's single-point solution,
+`spp_solution`).  The heading-free filter
 (`init.heading_free`) averages those fixes as if their errors were independent, which they
 are not: the ionosphere and troposphere models' errors (and multipath) of a satellite stay
 for minutes, so ten seconds of fixes know the position hardly better than one.  Its
@@ -23,9 +25,14 @@ pseudoranges after the start decide the position by the same weights as ever aft
 loosely coupled filter (no clock states) gets None: its fixes are what it navigates by.
 """
 
-from gnss_ins_fusion.core.aiding.gnss import GnssPosition
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
+from gnss_ins_fusion.core.gnss.ephemeris import C_LIGHT, SatState
+from gnss_ins_fusion.core.gnss.spp import GivenSource, solve_epoch, SppConfig
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
 import numpy as np
+
+MAX_PDOP = 10.0     # an epoch of a weaker geometry gives no start fix
 
 
 class RawStartFix(GnssPosition):
@@ -66,3 +73,51 @@ class RawStartFix(GnssPosition):
         if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) <= 0.0):
             return None
         return 0.5 * (cov + cov.T)
+
+
+def spp_solution(epoch):
+    """
+    Return the single-point solution of ``epoch`` (`GnssRaw`) at the antenna.
+
+    `gnss.spp.solve_epoch` from the satellite states, delays and C/N0 the epoch carries;
+    ``ok`` False when it has too few satellites.
+    """
+    ok = np.isfinite(epoch.pr) & np.isfinite(epoch.sat_pos).all(axis=1)
+    ok &= np.isfinite(epoch.sat_clock)
+    states = {epoch.sats[k]: SatState(pos=epoch.sat_pos[k], vel=epoch.sat_vel[k],
+                                      clock_bias=epoch.sat_clock[k] / C_LIGHT,
+                                      clock_drift=epoch.sat_clock_drift[k] / C_LIGHT)
+              for k in np.flatnonzero(ok)}
+    sats = [epoch.sats[k] for k in np.flatnonzero(ok)]
+    given = np.isfinite(epoch.iono[ok]).all() and np.isfinite(epoch.tropo[ok]).all()
+    iono = None
+    if epoch.klobuchar is not None:
+        iono = {'GPSA': epoch.klobuchar[0], 'GPSB': epoch.klobuchar[1]}
+    cfg = SppConfig(elevation_mask_deg=epoch.settings.elevation_mask_deg)
+    cn0 = epoch.cn0[ok] if np.isfinite(epoch.cn0[ok]).all() else None
+    return solve_epoch(epoch.t_gpst, sats, epoch.pr[ok], GivenSource(states), iono=iono,
+                       pr_rate=epoch.rate[ok], cn0=cn0, x0=None, config=cfg,
+                       extra_delay=(epoch.iono[ok] + epoch.tropo[ok]) if given else None)
+
+
+def startup_measurements(epoch):
+    """
+    Return the single-point fixes of ``epoch`` (`GnssRaw`) for the initializer.
+
+    Before navigation starts: the single-point position (`RawStartFix`) and Doppler velocity
+    as loosely coupled fixes; empty when the epoch has too few satellites or a PDOP above
+    `MAX_PDOP`.  The antenna-to-IMU lever arm applies to them as to any fix.
+    """
+    sol = spp_solution(epoch)
+    if not sol.ok or sol.dop['PDOP'] > MAX_PDOP:
+        return []
+    lat, lon, h = earth.ecef_to_lla(sol.pos_ecef)
+    mat_en = earth.mat_en(lat, lon)
+    scale = max(1.0, sol.sigma0) ** 2
+    out = [RawStartFix(epoch.time, lat, lon, h, scale * mat_en.T @ sol.cov_pos @ mat_en,
+                       epoch, lever_arm=epoch.lever_arm)]
+    if sol.vel_ecef is not None:
+        sigma = epoch.settings.rate_sigma_zenith * sol.dop['PDOP'] * 2.0
+        out.append(GnssVelocity(epoch.time, mat_en.T @ sol.vel_ecef, sigma * sigma,
+                                lever_arm=epoch.lever_arm))
+    return out
