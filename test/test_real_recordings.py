@@ -1,11 +1,12 @@
 """
 Issue 15, Done 4 and 6 (short form): the real recordings' converters and regression bounds.
 
-The converters are `bench/real_car.py` (gnss_imu_car/drive_0708) and `bench/real_comma.py`
-(comma2k19/seg40); the full figures come from running those scripts.  Here: the frames and
-the time alignment they state, checked on the data, and slices replayed through the
-product's `replay` with the accuracy the engine already reaches as bounds.  Skipped without
-../shared/data, failed with GNSS_INS_REQUIRE_SHARED_DATA=1 (the ``shared_data`` fixture).
+The converters are `bench/car_data.py` (gnss_imu_car/drive_0708, run and scored by
+`bench/real_car.py`) and `bench/real_comma.py` (comma2k19/seg40); the full figures come from
+running those scripts.  Here: the frames and the time alignment they state, checked on the
+data, and slices replayed through the product's `replay` with the accuracy the engine already
+reaches as bounds.  Skipped without ../shared/data, failed with
+GNSS_INS_REQUIRE_SHARED_DATA=1 (the ``shared_data`` fixture).
 """
 
 import importlib
@@ -64,7 +65,7 @@ def test_car_frames_and_time_alignment(shared_data):
     assert al['r_at_0'] > 0.99 and 0.95 < al['slope'] < 1.05
     # with the README's -0.125 s delay the best lag is within the 4 Hz truth's resolution
     assert abs(al['lag_best_s']) <= 0.125 and al['r_best'] - al['r_at_0'] < 0.005
-    assert car.mount_rpy_flu(False) == [0.0, 0.0, -180.0]
+    assert _bench('car_data').mount_rpy_flu(False) == [0.0, 0.0, -180.0]
     assert all(car.moving_throughout(truth, car.OUTAGES + (car.GAP,)))
 
 
