@@ -24,7 +24,8 @@ class Nominal:
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
-                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free')
+                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free',
+                 'fix_seen')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -48,10 +49,11 @@ class Nominal:
         # the mounting-yaw check's evidence (`mount_yaw`): the attitude corrections the
         # updates made since this start, q_fix (C_n^b = C(q_fix) C_free), rows N, E of
         # C(q_fix)^T, and the horizontal velocity increment sum C_free dv^b (N, E) [m/s],
-        # or None while nobody wants it
+        # or None while nobody wants it; fix_seen: dv_free has been on (`_track_fix`)
         self.att_fix = (1.0, 0.0, 0.0, 0.0)
         self.fix_rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
         self.dv_free = None
+        self.fix_seen = False
 
     def save(self):
         """Return a copy to restart from (a checkpoint's record); arrays copied."""
@@ -157,18 +159,8 @@ class Nominal:
         inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if q[0] < 0.0:
             inv = -inv
-        # q_fix = q(phi) q_fix: the corrections made since the start (`add_free_increment`)
-        fw, fx, fy, fz = self.att_fix
-        fw, fx, fy, fz = (bw * fw - bx * fx - by * fy - bz * fz,
-                          bw * fx + bx * fw + by * fz - bz * fy,
-                          bw * fy - bx * fz + by * fw + bz * fx,
-                          bw * fz + bx * fy - by * fx + bz * fw)
-        self.att_fix = (fw, fx, fy, fz)
-        # rows N, E of C(q_fix)^T: columns N, E of C(q_fix) [Groves eq. 2.34]
-        self.fix_rows = ((fw * fw + fx * fx - fy * fy - fz * fz, 2.0 * (fx * fy + fw * fz),
-                          2.0 * (fx * fz - fw * fy)),
-                         (2.0 * (fx * fy - fw * fz), fw * fw - fx * fx + fy * fy - fz * fz,
-                          2.0 * (fy * fz + fw * fx)))
+        if idx.MOUNT is not None:
+            self._track_fix(bw, bx, by, bz)
         self.pva = (lat1, lon1, h1, vn - dvn, ve - dve, vd - dvd,
                     q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
         vp = self.vel_prev
@@ -195,6 +187,34 @@ class Nominal:
             self.quat_vb = _mount_corrected(self.quat_vb, d, idx)
         if idx.TOFF is not None:
             self.time_offset -= d[idx.TOFF.start]
+
+    def _track_fix(self, bw, bx, by, bz):
+        """
+        Turn q_fix by the update's q(phi) = (bw, bx, by, bz), while the check may read it.
+
+        q_fix = q(phi) q_fix: the corrections made since the start (`add_free_increment`
+        reads it, only while `dv_free` is on).  The mounting-yaw check turns `dv_free` on
+        (0, 0) at its first GNSS velocity and off (None) once it has decided, for the rest of
+        this start (`Mounting.check_yaw`; a new start is a new `Nominal`): None after it has
+        been on means decided, and q_fix is no longer needed.  Before the check begins it is
+        None too and q_fix must follow (the check's frame is the start's).  Without the MOUNT
+        states the check never runs (`inject` does not call this).
+        """
+        if self.dv_free is not None:
+            self.fix_seen = True
+        elif self.fix_seen:
+            return
+        fw, fx, fy, fz = self.att_fix
+        fw, fx, fy, fz = (bw * fw - bx * fx - by * fy - bz * fz,
+                          bw * fx + bx * fw + by * fz - bz * fy,
+                          bw * fy - bx * fz + by * fw + bz * fx,
+                          bw * fz + bx * fy - by * fx + bz * fw)
+        self.att_fix = (fw, fx, fy, fz)
+        # rows N, E of C(q_fix)^T: columns N, E of C(q_fix) [Groves eq. 2.34]
+        self.fix_rows = ((fw * fw + fx * fx - fy * fy - fz * fz, 2.0 * (fx * fy + fw * fz),
+                          2.0 * (fx * fz - fw * fy)),
+                         (2.0 * (fx * fy - fw * fz), fw * fw - fx * fx + fy * fy - fz * fz,
+                          2.0 * (fy * fz + fw * fx)))
 
 
 def _mount_corrected(quat_vb, d, idx):

@@ -67,6 +67,7 @@ class MotionLevel:
         self.samples = collections.deque()    # (t, w, f)
         self.checked = None                   # stamp of the last GNSS velocity tried
         self.refine = False                   # a longer GNSS span would level better
+        self._fresh_span = None               # (`_span_key`, span) `fresh` found
 
     def add(self, t, w, f):
         """Keep one IMU sample."""
@@ -112,7 +113,17 @@ class MotionLevel:
         if t1 == self.checked or t1 > s[-1][0]:
             return False
         self.checked = t1
-        return self.span(vels) is not None
+        span = self.span(vels)
+        # `level` right after takes this span, found for the same samples and velocities
+        self._fresh_span = (self._span_key(vels), span)
+        return span is not None
+
+    def _span_key(self, vels):
+        """Return what `span` depends on that changes: the sample and velocity stamps."""
+        s = self.samples
+        if not s or not vels:
+            return None
+        return (s[0][0], s[-1][0], len(s), len(vels), vels[0].time, vels[-1].time)
 
     def level(self, vels):
         """
@@ -122,7 +133,11 @@ class MotionLevel:
         vehicle's acceleration was removed (module docstring).
         """
         s = self.samples
-        span = self.span(vels)
+        fresh, self._fresh_span = self._fresh_span, None
+        if fresh is not None and fresh[0] == self._span_key(vels):
+            span = fresh[1]
+        else:
+            span = self.span(vels)
         t0, t1 = (span[0].time, span[-1].time) if span else (s[-1][0] - WINDOW, s[-1][0])
         win = [x for x in s if t0 < x[0] <= t1] or list(s)
         f = np.mean([x[2] for x in win], axis=0)
