@@ -18,7 +18,7 @@ aligning, resets, rejections per kind, the final health level) as text and as JS
 import math
 
 from gnss_ins_fusion.msgs import node_state, stamps
-from gnss_ins_fusion.msgs.health import engine_status, status_message
+from gnss_ins_fusion.msgs.health import engine_status, status_message, with_node_state
 
 TICK = 0.1                 # [s] of IMU time between looks at the engine's state
 LEVELS = ('OK', 'WARN', 'ERROR')
@@ -157,10 +157,7 @@ def replay_status(engine, t, last_fix, inputs, gnss_timeout):
     state = node_state.node_state(
         engine, 0.0, None if last_fix is None else max(0.0, t - last_fix), math.inf,
         gnss_timeout, engine.since_recovery(t))
-    values['state'] = state[1]
-    if state[0] >= level:
-        level, message = state[0], (state[1] if state[2] == state[1]
-                                    else f'{state[1]}: {state[2]}')
+    level, message = with_node_state(level, message, values, state)
     return level, message, values
 
 

@@ -32,21 +32,11 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         level, message = WARN, f'aligning: {engine.initializer.reason}'
     if engine.kf is None and getattr(engine, 'has_output', False):
         # heading-free output (`core.init.initializer`): position and velocity, no heading
-        P = engine.covariance()
-        idx = engine.idx
-        sig = np.sqrt(np.abs(np.diag(P)))
-        values['sigma_horizontal_m'] = f'{math.hypot(sig[idx.POS][0], sig[idx.POS][1]):.3f}'
-        values['sigma_vertical_m'] = f'{sig[idx.POS][2]:.3f}'
-        values['sigma_heading_deg'] = f'{math.degrees(sig[idx.ATT][2]):.3f}'
+        _sigma_values(values, engine.covariance(), engine.idx)
         if degraded is None:
             message = engine.initializer.reason
     elif engine.kf is not None:
-        P = engine.kf.P
-        idx = engine.idx
-        sig = np.sqrt(np.abs(np.diag(P)))
-        values['sigma_horizontal_m'] = f'{math.hypot(sig[idx.POS][0], sig[idx.POS][1]):.3f}'
-        values['sigma_vertical_m'] = f'{sig[idx.POS][2]:.3f}'
-        values['sigma_heading_deg'] = f'{math.degrees(sig[idx.ATT][2]):.3f}'
+        _sigma_values(values, engine.kf.P, engine.idx)
         try:
             health = engine.kf.check()
         except Exception as exc:         # a covariance with NaN: report, never raise here
@@ -103,6 +93,27 @@ def status_message(status_cls, key_value_cls, level, name, message, values):
                       values=[key_value_cls(key=k, value=v) for k, v in values.items()])
 
 
+def _sigma_values(values, P, idx):
+    """Add the horizontal, vertical and heading 1-sigma of ``P`` to ``values`` (strings)."""
+    sig = np.sqrt(np.abs(np.diag(P)))
+    values['sigma_horizontal_m'] = f'{math.hypot(sig[idx.POS][0], sig[idx.POS][1]):.3f}'
+    values['sigma_vertical_m'] = f'{sig[idx.POS][2]:.3f}'
+    values['sigma_heading_deg'] = f'{math.degrees(sig[idx.ATT][2]):.3f}'
+
+
+def with_node_state(level, message, values, state):
+    """
+    Return (level, message) with the node's ``state`` (level, key, text) on the engine's.
+
+    The state's key goes to ``values['state']``; it sets the level and message when it is at
+    least as bad as the engine's (`node_state.node_state`).
+    """
+    values['state'] = state[1]
+    if state[0] >= level:
+        return state[0], (state[1] if state[2] == state[1] else f'{state[1]}: {state[2]}')
+    return level, message
+
+
 class FusionReport:
     """
     The fusion node's /diagnostics key/values: the engine's status and what changed since.
@@ -130,10 +141,7 @@ class FusionReport:
         level, message, values = engine_status(engine, t, last_fix, inputs,
                                                fix_age=ages.get('fix'))
         if state is not None:
-            values['state'] = state[1]
-            if state[0] >= level:
-                level, message = state[0], (state[1] if state[2] == state[1]
-                                            else f'{state[1]}: {state[2]}')
+            level, message = with_node_state(level, message, values, state)
         for key, age in sorted(ages.items()):
             if key != 'fix':
                 values[f'{key}_age_s'] = 'never' if age is None else f'{max(age, 0.0):.2f}'

@@ -153,16 +153,11 @@ class Nominal:
         h1 = h + d[p + 2]
         dvn, dve, dvd = d[v], d[v + 1], d[v + 2]
         # mat_nb_true = exp([phi x]) mat_nb_est  ->  q = q(phi) * q_est
-        bw, bx, by, bz = strapdown.rotvec_quat(d[a], d[a + 1], d[a + 2])
-        q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
-             bw * qy - bx * qz + by * qw + bz * qx, bw * qz + bx * qy - by * qx + bz * qw)
-        inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-        if q[0] < 0.0:
-            inv = -inv
+        b = strapdown.rotvec_quat(d[a], d[a + 1], d[a + 2])
+        q = _unit(_product(b, qw, qx, qy, qz))
         if idx.MOUNT is not None:
-            self._track_fix(bw, bx, by, bz)
-        self.pva = (lat1, lon1, h1, vn - dvn, ve - dve, vd - dvd,
-                    q[0] * inv, q[1] * inv, q[2] * inv, q[3] * inv)
+            self._track_fix(b)
+        self.pva = (lat1, lon1, h1, vn - dvn, ve - dve, vd - dvd, q[0], q[1], q[2], q[3])
         vp = self.vel_prev
         self.vel_prev = (vp[0] - dvn, vp[1] - dve, vp[2] - dvd)
         vp = self.vel_lp
@@ -188,9 +183,9 @@ class Nominal:
         if idx.TOFF is not None:
             self.time_offset -= d[idx.TOFF.start]
 
-    def _track_fix(self, bw, bx, by, bz):
+    def _track_fix(self, b):
         """
-        Turn q_fix by the update's q(phi) = (bw, bx, by, bz), while the check may read it.
+        Turn q_fix by the update's q(phi) ``b``, while the mounting-yaw check may read it.
 
         q_fix = q(phi) q_fix: the corrections made since the start (`add_free_increment`
         reads it, only while `dv_free` is on).  The mounting-yaw check turns `dv_free` on
@@ -204,12 +199,7 @@ class Nominal:
             self.fix_seen = True
         elif self.fix_seen:
             return
-        fw, fx, fy, fz = self.att_fix
-        fw, fx, fy, fz = (bw * fw - bx * fx - by * fy - bz * fz,
-                          bw * fx + bx * fw + by * fz - bz * fy,
-                          bw * fy - bx * fz + by * fw + bz * fx,
-                          bw * fz + bx * fy - by * fx + bz * fw)
-        self.att_fix = (fw, fx, fy, fz)
+        self.att_fix = fw, fx, fy, fz = _product(b, *self.att_fix)
         # rows N, E of C(q_fix)^T: columns N, E of C(q_fix) [Groves eq. 2.34]
         self.fix_rows = ((fw * fw + fx * fx - fy * fy - fz * fz, 2.0 * (fx * fy + fw * fz),
                           2.0 * (fx * fz - fw * fy)),
@@ -224,10 +214,18 @@ def _mount_corrected(quat_vb, d, idx):
     for axis in idx.mount_axes():
         m[axis] = d[k]
         k += 1
-    bw, bx, by, bz = strapdown.rotvec_quat(*m)
-    qw, qx, qy, qz = quat_vb
-    q = (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
-         bw * qy - bx * qz + by * qw + bz * qx, bw * qz + bx * qy - by * qx + bz * qw)
+    return _unit(_product(strapdown.rotvec_quat(*m), *quat_vb))
+
+
+def _product(b, qw, qx, qy, qz):
+    """Return the Hamilton product b * q (scalar first) as a tuple of floats."""
+    bw, bx, by, bz = b
+    return (bw * qw - bx * qx - by * qy - bz * qz, bw * qx + bx * qw + by * qz - bz * qy,
+            bw * qy - bx * qz + by * qw + bz * qx, bw * qz + bx * qy - by * qx + bz * qw)
+
+
+def _unit(q):
+    """Return the quaternion ``q`` normalised, its scalar part made non-negative."""
     inv = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if q[0] < 0.0:
         inv = -inv

@@ -72,7 +72,19 @@ def heading_sigma_from_velocity(vel_ned, vel_cov):
     return math.sqrt(max(float(g @ cov[:2, :2] @ g), 0.0))
 
 
-class BaselineCourse:
+class _Epochs:
+    """The timed epochs (t, ...) a course estimator keeps, oldest first: ``epochs``."""
+
+    def clear(self):
+        """Forget the epochs (a new filter)."""
+        self.epochs.clear()
+
+    def shift(self, delta):
+        """Move the epochs' times by ``delta`` [s] (their clock was realigned)."""
+        self.epochs = collections.deque((t + delta, *rest) for t, *rest in self.epochs)
+
+
+class BaselineCourse(_Epochs):
     """
     Course over the longest straight baseline of recent epochs, and its sigma.
 
@@ -97,14 +109,6 @@ class BaselineCourse:
                    bool(moving)))
         while t - ep[0][0] > self.window:
             ep.popleft()
-
-    def clear(self):
-        """Forget the epochs (a new filter)."""
-        self.epochs.clear()
-
-    def shift(self, delta):
-        """Move the epochs' times by ``delta`` [s] (their clock was realigned)."""
-        self.epochs = collections.deque((t + delta, *rest) for t, *rest in self.epochs)
 
     def course(self):
         """Return (course [rad], sigma [rad]) over the longest straight baseline, or None."""
@@ -131,7 +135,7 @@ class BaselineCourse:
                 math.sqrt(2.0 * (last[3] + first[3]) + drift * drift) / dist)
 
 
-class CourseOffset:
+class CourseOffset(_Epochs):
     """
     Heading from many GNSS velocity epochs, each too noisy alone (a slow rover).
 
@@ -152,14 +156,6 @@ class CourseOffset:
     def __init__(self, window=60.0, slip=math.radians(2.0), min_epochs=4):
         self.window, self.slip, self.min_epochs = float(window), float(slip), int(min_epochs)
         self.epochs = collections.deque()      # (t, d_k, sigma_k^2)
-
-    def clear(self):
-        """Forget the epochs (a new filter)."""
-        self.epochs.clear()
-
-    def shift(self, delta):
-        """Move the epochs' times by ``delta`` [s] (their clock was realigned)."""
-        self.epochs = collections.deque((t + delta, *rest) for t, *rest in self.epochs)
 
     def add(self, t, vel_ned, vel_cov, yaw_level):
         """Add one GNSS velocity epoch taken in motion, with the level frame's yaw then."""
