@@ -1,9 +1,10 @@
 """
-Work saved without changing a result: the in-motion levelling's span, the check's q_fix.
+Work saved or merged without changing a result: the levelling span, q_fix, the node state.
 
 `MotionLevel.fresh` finds the GNSS span `level` then uses (found once, not twice);
 `Nominal.inject` stops turning the mounting-yaw check's q_fix once the check has decided
-(it is read only while the check is undecided, `Nominal.add_free_increment`).
+(it is read only while the check is undecided, `Nominal.add_free_increment`);
+`health.with_node_state` is the one rule of the node's report and the replay's.
 """
 
 import math
@@ -12,6 +13,7 @@ from gnss_ins_fusion.core.aiding.gnss import GnssVelocity
 from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.init.motion_level import MotionLevel
 from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.msgs.health import with_node_state
 import numpy as np
 
 
@@ -99,3 +101,16 @@ def test_q_fix_is_not_kept_without_mounting_states():
     nom = _nominal()
     nom.inject(_update(idx), idx)
     assert nom.att_fix == (1.0, 0.0, 0.0, 0.0)
+
+
+def test_node_state_sets_the_level_when_at_least_as_bad():
+    """The node's state over the engine's status (the node's report and the replay's)."""
+    values = {}
+    assert with_node_state(1, 'aligning', values, (2, 'lost', 'no IMU for 2.0 s')) == (
+        2, 'lost: no IMU for 2.0 s')
+    assert values == {'state': 'lost'}
+    assert with_node_state(1, 'aligning', values, (1, 'recovered', 'recovered')) == (
+        1, 'recovered')
+    assert with_node_state(2, 'covariance error', values, (0, 'ok', 'ok')) == (
+        2, 'covariance error')
+    assert values == {'state': 'ok'}
