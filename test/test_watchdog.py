@@ -231,3 +231,37 @@ def test_an_overconfident_filter_is_inflated(drive):
     # configured as what it is, the same data raises nothing
     ok = _run((truth, imu, meas), params={'imu.grade': 'consumer', 'vehicle.kind': 'free'})
     assert not list(ok.recoveries)
+
+
+def test_a_gap_reset_keeps_the_imu_errors(drive):
+    """The biases learnt before a gap reset start the next alignment, not the preset's."""
+    truth, imu, meas = drive
+    e = InsEngine(engine_config({'imu.grade': 'industrial'}))
+    meas = sorted(meas, key=lambda m: m[0])
+    t0, gap, before, j = 40.0, 10.0, None, 0
+    idx = e.idx
+    sensors = list(range(idx.BG.start, idx.BA.stop))
+    for k in range(len(imu.t)):
+        t = float(imu.t[k])
+        if t > t0 + gap + 8.0:
+            break
+        while j < len(meas) and meas[j][0] <= t:
+            e.add_measurement(meas[j][1])
+            j += 1
+        if t0 < t < t0 + gap:
+            if before is None:
+                n = e.propagator.nominal
+                before = (np.r_[n.gyro_bias, n.accel_bias], e.kf.P[np.ix_(sensors, sensors)])
+            continue
+        e.add_imu(t, imu.gyro[k], imu.accel[k])
+    assert e.counters['resets'] == 1 and e.counters['imu_sensors_carried'] == 1
+    assert e.status.name == 'NAVIGATING'
+    sigma_before = np.sqrt(np.diag(before[1]))
+    sigma_now = np.sqrt(np.diag(e.kf.P[np.ix_(sensors, sensors)]))
+    # the accelerometer bias sigma is what it was (a fresh start: the 2 mg turn-on sigma)
+    turn_on = e.cfg.accel_bias_sigma0
+    assert np.all(sigma_now[3:6] <= 1.05 * sigma_before[3:6])
+    assert np.all(sigma_before[3:6] < 0.7 * turn_on)
+    n = e.propagator.nominal
+    assert np.allclose(np.r_[n.gyro_bias, n.accel_bias], before[0], atol=3.0 * sigma_before)
+    assert np.any(np.abs(before[0]) > 0.0)

@@ -16,7 +16,14 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 * An interval longer than ``filter.imu_gap_warn`` is a gap (``imu_gap``): up to
   ``filter.max_imu_gap`` it is integrated as usual; up to ``filter.imu_gap_reset`` it is
   bridged with the last rates held (``imu_gap_bridged``); beyond that the engine resets and
-  aligns again, rather than extrapolate on stale data.  Neither the rates interpolated over
+  aligns again, rather than extrapolate on stale data.  Such a reset keeps what the gap
+  did not change: the IMU's own errors.  The bias (and scale-factor) estimates and their
+  covariance block, grown by their process noise over the time to the next start, are the
+  next start's (``imu_sensors_carried``; `keep_sensors`, `carry_sensors`), as the mounting
+  and the time offset are.  A fresh start learnt them again from the preset's turn-on
+  sigmas for minutes: car_logging_gap (a 20 s gap, 20 seeds) had the accelerometer bias
+  sigma back at 2 mg after the gap and an antenna RMSE above the constant-velocity
+  baseline's.  Neither the rates interpolated over
   an integrated gap nor the held rates of a bridged one know what the motion did in it, so
   every gap of dt (one rule for both paths) adds (`BRIDGE_ACCEL` dt)^2 to each
   velocity-error variance and (`BRIDGE_RATE` dt)^2 to each attitude-error variance (booked
@@ -39,6 +46,7 @@ import math
 
 from gnss_ins_fusion.core.engine.timeline import EPS_T
 from gnss_ins_fusion.core.nav import units
+import numpy as np
 
 RAIL_RATE = 3.0        # [rad/s] a repeated rate above this is a rail (range unknown)
 RAIL_ACCEL = 2.0 * units.G0   # [m/s^2] a repeated specific force above this is a rail
@@ -72,7 +80,7 @@ class ImuGuard:
     """Irregular stamps, gaps and saturation (see the module docstring)."""
 
     __slots__ = ('eng', 'cfg', 'jump_held', 'jump_taken', 'gap_warn', 'max_gap',
-                 'saturated_t', 'sat_var', 'rail_w2', 'rail_f2')
+                 'saturated_t', 'sat_var', 'rail_w2', 'rail_f2', 'carried')
 
     def __init__(self, eng):
         c = self.cfg = eng.cfg
@@ -86,6 +94,7 @@ class ImuGuard:
         # below these norms (squared) no component can be at its rail
         self.rail_w2 = (_AT_RANGE * (c.gyro_range or RAIL_RATE)) ** 2
         self.rail_f2 = (_AT_RANGE * (c.accel_range or RAIL_ACCEL)) ** 2
+        self.carried = None             # the IMU's errors kept over a gap reset, or None
 
     def irregular_sample(self, t, w, f):
         """
@@ -162,6 +171,8 @@ class ImuGuard:
             eng.counters['imu_gap'] += 1
         if dt > self.cfg.imu_gap_reset:
             eng.health.deferred_reset = f'IMU gap of {dt:.3f} s'
+            if new:
+                self.keep_sensors()
             return None
         # the motion that the rates over the gap (interpolated, or held) miss, the same rule
         # for both (module docstring), also in a replay of the history
@@ -177,6 +188,57 @@ class ImuGuard:
             eng.last_event = f'IMU gap of {dt:.3f} s bridged'
         last = eng.propagator.last
         return last[1], last[2]
+
+    def _sensor_index(self):
+        """Return the error-state indices of the IMU's own errors (biases, scale factors)."""
+        idx = self.eng.idx
+        return [k for sl in (idx.BG, idx.BA, idx.SG, idx.SA) if sl is not None
+                for k in range(sl.start, sl.stop)]
+
+    def keep_sensors(self):
+        """
+        Keep the IMU's error estimates and their covariance for the next start (a gap reset).
+
+        Nothing while not navigating.
+        """
+        eng = self.eng
+        if eng.kf is None:
+            return
+        nominal, prop = eng.propagator.nominal, eng.propagator
+        ix = self._sensor_index()
+        self.carried = (prop.t, (nominal.gyro_bias, nominal.accel_bias, nominal.gyro_scale,
+                                 nominal.accel_scale),
+                        eng.kf.P[np.ix_(ix, ix)].copy(), prop.gqg.diagonal()[ix].copy())
+
+    def carry_sensors(self, nav, P0):
+        """
+        Return (nav, P0) with the IMU's errors kept over a gap reset, if any (a start).
+
+        Their covariance grows by its process noise from the gap to ``nav.t``.  A start whose
+        gyro bias is known better (a static alignment's) keeps its own for that block.
+        """
+        carried, self.carried = self.carried, None
+        if carried is None or nav.t < carried[0]:
+            return nav, P0
+        t_kept, values, p_kept, q_rate = carried
+        idx = self.eng.idx
+        ix = self._sensor_index()
+        p_new = p_kept + np.diag(q_rate * (nav.t - t_kept))
+        P0 = np.array(P0, dtype=float)
+        nav = nav.copy()
+        n_bg = idx.BG.stop - idx.BG.start
+        if np.trace(P0[idx.BG, idx.BG]) < np.trace(p_new[:n_bg, :n_bg]):
+            p_new[:n_bg, n_bg:] = p_new[n_bg:, :n_bg] = 0.0
+            p_new[:n_bg, :n_bg] = P0[idx.BG, idx.BG]
+            values = (nav.gyro_bias,) + values[1:]
+        for k in ix:
+            P0[k, :] = P0[:, k] = 0.0      # independent of the new start's PVA
+        P0[np.ix_(ix, ix)] = p_new
+        nav.gyro_bias, nav.accel_bias = (np.array(v, dtype=float) for v in values[:2])
+        if idx.SG is not None:
+            nav.gyro_scale, nav.accel_scale = (np.array(v, dtype=float) for v in values[2:])
+        self.eng.counters['imu_sensors_carried'] += 1
+        return nav, P0
 
     def check_saturation(self, t, w, f):
         """Flag a sample at a sensor's rail and book the unknown excess (module docstring)."""

@@ -126,6 +126,7 @@ class InsEngine:
     def initialize(self, nav, P0):
         """Start navigating from a given state and covariance (bypasses the initializer)."""
         prop = self.propagator
+        nav, P0 = self.imu_guard.carry_sensors(nav, P0)   # the IMU's errors over a gap reset
         nav, P0 = self.mounting.start(nav, P0)
         nav, P0 = self.time_offset.start(nav, P0, self.idx,
                                          None if prop.last is None else prop.last[2])
