@@ -250,3 +250,18 @@ def test_fix_ahead_of_the_imu_defers_the_start_and_loses_no_sample():
     n = e.nav_state()
     d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[-1], truth.lon[-1], truth.h[-1])
     assert np.linalg.norm(d) < 0.05
+
+
+def test_the_solution_record_skips_the_slots_of_a_gap(static):
+    """After a gap the runner samples every interval again, not every sample to catch up."""
+    truth, imu = static
+    e = _engine(truth, imu)
+    keep = (imu.t < 5.0) | (imu.t > 8.0)           # a 3 s gap: bridged, no reset
+    sol = runner.run(e, imu.t[1:][keep[1:]], imu.gyro[1:][keep[1:]], imu.accel[1:][keep[1:]],
+                     interval=0.1)
+    assert e.counters['imu_gap_bridged'] == 1 and e.counters['resets'] == 0
+    steps = np.diff(sol.t)
+    # on the grid of the start (one shorter step after the gap); a burst of 0.01 s before
+    assert steps.min() > 0.05
+    assert steps.max() == pytest.approx(3.0, abs=0.2)
+    assert len(sol.t) == pytest.approx((imu.t[-1] - imu.t[1] - 3.0) / 0.1, abs=2)

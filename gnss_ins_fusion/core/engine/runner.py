@@ -9,6 +9,7 @@ sampled at a fixed output interval for evaluation.
 
 import dataclasses
 import heapq
+import math
 
 from gnss_ins_fusion.core.engine.mounting import vehicle_covariance
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
@@ -95,6 +96,10 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
             next_out = t
         if t + 1e-9 >= next_out:
             next_out += interval
+            if interval > 0.0 and next_out <= t + 1e-9:
+                # slots missed in a gap of the data: no burst of epochs to catch up with,
+                # which weighted the restart after a 20 s logging gap 10 times in an RMSE
+                next_out += interval * (math.floor((t + 1e-9 - next_out) / interval) + 1)
             nav = engine.nav_state()
             out['t'].append(nav.t)
             out['lat'].append(nav.lat)
