@@ -21,9 +21,9 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
   covariance block, grown by their process noise over the time to the next start, are the
   next start's (``imu_sensors_carried``; `keep_sensors`, `carry_sensors`), as the mounting
   and the time offset are.  A fresh start learnt them again from the preset's turn-on
-  sigmas for minutes: car_logging_gap (a 20 s gap, 20 seeds) had the accelerometer bias
-  sigma back at 2 mg after the gap and an antenna RMSE above the constant-velocity
-  baseline's.  Neither the rates interpolated over
+  sigmas for minutes: car_logging_gap (a 20 s gap) had the accelerometer bias sigma back
+  at 2 mg after the gap; with them kept, the antenna RMSE from 15 s after the gap on is
+  0.234 m instead of 0.248 m (4 seeds; the constant-velocity baseline 0.278 m).  Neither the rates interpolated over
   an integrated gap nor the held rates of a bridged one know what the motion did in it, so
   every gap of dt (one rule for both paths) adds (`BRIDGE_ACCEL` dt)^2 to each
   velocity-error variance and (`BRIDGE_RATE` dt)^2 to each attitude-error variance (booked

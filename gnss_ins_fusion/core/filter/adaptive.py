@@ -41,6 +41,14 @@ window reports the inconsistency.  Cost: one deque append per measurement and a 
 the window every interval; nothing per IMU sample (`Propagator.set_q_scale` rewrites six
 diagonal entries of G Qc G^T when lambda changes).
 
+Blind where R dominates S.  The NIS sees Q only through H P H^T, its share of S: with fixes
+far noisier than the INS's prediction it is a few per cent, and a Q several times too small
+moves r by less than the dead band.  car_logging_gap (1.5 m fixes, 0.1 m/s velocities at
+5 Hz, an industrial IMU): sqrt(S) 1.509 m and 0.102 m/s against sqrt(R) 1.5 and 0.1, an
+H P H^T share of 1.2 % and 4 %; a true H P H^T four times the predicted one would give
+r = 1.04 and 1.12, inside [``adapt.nis_low``, ``adapt.nis_high``]; lambda stayed at 1 (the
+windowed r 0.87-1.09).  Such a filter is consistent as far as its measurements can tell.
+
 Reference: Mehra R.K. (1972) Approaches to adaptive filtering, IEEE TAC 17(5):693-698;
 Mohamed A.H., Schwarz K.P. (1999) Adaptive Kalman filtering for INS/GPS, J. Geodesy 73:193-203.
 """
