@@ -182,7 +182,8 @@ def engine_config(params=None):
                                      mount_psd=units.arw_to_si(float(p['mount.random_walk']))
                                      ** 2,
                                      time_offset_psd=float(p['gnss.time_offset_random_walk'])
-                                     ** 2),
+                                     ** 2,
+                                     fix_error_tau=float(p['fixcorr.time_constant'])),
         gyro_bias_sigma0=units.deg_per_h_to_si(math.hypot(spec.gyro_bias_turn_on,
                                                           spec.gyro_bias_instability)),
         accel_bias_sigma0=units.mg_to_si(math.hypot(spec.accel_bias_turn_on,

@@ -255,6 +255,19 @@ FILTER_SPECS = [
               '(0: none; 0.2 for 2 m white + 1 m correlated single-point fixes with their '
               'marginal covariance)', 0.0, 10),
     ParamSpec('fixcorr.max_inflation', 100.0, '-', 'largest R inflation factor', 1.0, 1e4),
+    # --- correlated GNSS position errors as filter states (GPOS, core.filter.fix_error) ---
+    ParamSpec('fixcorr.states', False, 'bool',
+              'carry the correlated part of the GNSS position fix error as 3 Gauss-Markov '
+              'states (N, E, D; correlation time fixcorr.time_constant) observed by every '
+              'single-point fix, instead of taking the fixes as white; the R inflation of '
+              'fixcorr.enable is then not applied'),
+    ParamSpec('fixcorr.state_share', 0.2, '-',
+              'share of the reported fix variance carried by the Gauss-Markov states; the '
+              'rest is the white R of the update (0.2: 2 m white + 1 m correlated '
+              'single-point fixes with their marginal covariance)', 0.0, 0.95),
+    ParamSpec('fixcorr.state_min_sigma', 0.3, 'm',
+              'fixes whose reported horizontal sigma is below this (RTK, nearly white at cm) '
+              'are taken as white and do not see the states', 0.0, 100.0),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

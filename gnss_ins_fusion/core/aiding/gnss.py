@@ -44,6 +44,10 @@ Time offset (the ``TOFF`` state, when laid out)
     (tau [(C_b^n f^b) x], tau^2 / 2 for the position).  The antenna's own rotation terms in a
     (omega^2 l, below 0.1 m/s^2 for a car) and a's dependence on the sensor errors are left
     out.
+
+Correlated fix error (the ``GPOS`` states, when laid out, `core.filter.fix_error`)
+    A fix whose ``fix_error_share`` s > 0 (set by the engine) measures the antenna plus the
+    slow error b: h = r_ant + b_est, H_GPOS = I, R = (1 - s) R_reported (the white part).
 """
 
 import math
@@ -261,12 +265,15 @@ class GnssPosition(Measurement):
     z [m] (NED, predicted minus measured), evaluated with the radii at the estimate:
         z = ((R_M+h)(lat_p - lat_m), (R_N+h) cos(lat)(lon_p - lon_m), -(h_p - h_m))
     H: POS = I, ATT = [(C_b^n l) x], LEVER = C_b^n (when estimated) [Groves Sec. 14.2;
-    Shin, lever-arm model]; TOFF = v_ant and VEL += tau I with the time-offset state.
+    Shin, lever-arm model]; TOFF = v_ant and VEL += tau I with the time-offset state;
+    GPOS = I with the correlated fix error (module docstring).
 
     """
 
     kind = 'gnss_pos'
     absolute = True
+    # share of cov_ned carried by the GPOS states (`core.filter.fix_error`); None: not set
+    fix_error_share = None
 
     def __init__(self, time, lat, lon, h, cov_ned, lever_arm=None):
         super().__init__(time)
@@ -327,6 +334,12 @@ class GnssPosition(Measurement):
             _acceleration_jacobian(H, nav, idx, 0.5 * tau * tau)
             z = _time_offset_rows(z, H, idx, (v_ant + 0.5 * tau * acc) * tau,
                                   v_ant + tau * acc)
+        share = self.fix_error_share
+        if idx.GPOS is not None and share:
+            # the fix's slow error b: h = r_ant + b_est, the white rest (1 - s) R
+            z += nav.fix_error
+            H[:, idx.GPOS] = np.eye(3)
+            return z, H, (1.0 - share) * self.cov_ned
         return z, H, self.cov_ned.copy()
 
 

@@ -49,6 +49,7 @@ from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields
 from gnss_ins_fusion.core.engine.updater import Updater
 from gnss_ins_fusion.core.engine.watchdog import Health
 from gnss_ins_fusion.core.filter.ekf import ErrorStateKalman
+from gnss_ins_fusion.core.filter.fix_error import FixErrorStates
 from gnss_ins_fusion.core.filter.whiteness import FixCorrelation
 from gnss_ins_fusion.core.init.alignment import AlignmentStatus
 from gnss_ins_fusion.core.init.initializer import Initializer
@@ -65,7 +66,8 @@ class InsEngine:
         c = self.cfg
         self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
                                     clock=c.clock_states, n_isb=c.n_isb, mounting=c.mount_states,
-                                    time_offset=c.time_offset_state)
+                                    time_offset=c.time_offset_state,
+                                    fix_error=c.fixcorr.states and not c.clock_states)
         self.kf = None
         self.counters = collections.Counter()
         self.initializer = Initializer(c, self.idx, self.counters)
@@ -83,6 +85,9 @@ class InsEngine:
         self.mounting, self.time_offset = Mounting(self), TimeOffset(c, self)
         self.future_lead = FutureLead()
         self.fix_correlation = FixCorrelation(c.fixcorr)   # correlated fix errors (`whiteness`)
+        # ... and as the GPOS states (`fix_error`)
+        self.fix_error = FixErrorStates(c.fixcorr, self.idx, c.noise.fix_error_tau,
+                                        self.propagator.gqg)
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
@@ -129,6 +134,7 @@ class InsEngine:
         nav, P0 = self.mounting.start(nav, P0)
         nav, P0 = self.time_offset.start(nav, P0, self.idx,
                                          None if prop.last is None else prop.last[2])
+        P0 = self.fix_error.start(P0)
         self.kf = ErrorStateKalman(P0)
         t = float(nav.t)
         prop.start(Nominal(nav), t)
@@ -294,6 +300,8 @@ class InsEngine:
             if self.idx.CLK is not None:
                 clock = prop.nominal.clock
                 prop.nominal.clock = (clock[0] + clock[1] * prop.acc_dt, clock[1])
+            if self.idx.GPOS is not None:
+                self.fix_error.decay(prop.nominal, prop.acc_dt)
             prop.reset_accumulator()
             self.imu_guard.book_saturation(self.kf, self.idx)
             self.health.watch()

@@ -24,7 +24,8 @@ class Nominal:
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
-                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free')
+                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free',
+                 'fix_error')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -40,6 +41,7 @@ class Nominal:
         self.isb = np.array(nav.isb, dtype=float)
         self.quat_vb = tuple(map(float, nav.quat_vb))   # body (IMU) to vehicle frame
         self.time_offset = float(nav.time_offset)       # IMU-GNSS, left after the applied [s]
+        self.fix_error = tuple(map(float, nav.fix_error))   # GNSS fixes' slow error, NED [m]
         # the velocity low-passed over ACCEL_LOWPASS: (v - vel_lp) / ACCEL_LOWPASS is the
         # low-passed acceleration (`accel_ned`)
         self.vel_lp = self.vel_prev
@@ -72,7 +74,7 @@ class Nominal:
         # one array for the vectors, each field a view of its own part of it (one allocation)
         a = np.array(p[PVA_VEL] + p[PVA_QUAT] + self.gyro_bias + self.accel_bias
                      + self.gyro_scale + self.accel_scale + self.rate_comp + self.force_comp
-                     + self.quat_vb + self._accel_ned())
+                     + self.quat_vb + self._accel_ned() + self.fix_error)
         return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
                         h=p[strapdown.PVA_HEIGHT], vel_ned=a[0:3], quat_nb=a[3:7],
                         gyro_bias=a[7:10], accel_bias=a[10:13], gyro_scale=a[13:16],
@@ -80,7 +82,7 @@ class Nominal:
                         clock_bias=self.clock[0], clock_drift=self.clock[1],
                         isb=self.isb.copy(), omega_ib_b=a[19:22], f_ib_b=a[22:25],
                         quat_vb=a[25:29], time_offset=self.time_offset,
-                        accel_ned=a[29:32])
+                        accel_ned=a[29:32], fix_error=a[32:35])
 
     def accel_ned(self):
         """
@@ -195,6 +197,9 @@ class Nominal:
             self.quat_vb = _mount_corrected(self.quat_vb, d, idx)
         if idx.TOFF is not None:
             self.time_offset -= d[idx.TOFF.start]
+        if idx.GPOS is not None:
+            x, k = self.fix_error, idx.GPOS.start
+            self.fix_error = (x[0] - d[k], x[1] - d[k + 1], x[2] - d[k + 2])
 
 
 def _mount_corrected(quat_vb, d, idx):

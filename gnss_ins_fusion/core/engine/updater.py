@@ -26,6 +26,8 @@ class Updater:
     def apply(self, meas):
         """Update the filter with ``meas`` at the current time and inject the correction."""
         eng = self.eng
+        if meas.kind == 'gnss_pos' and eng.idx.GPOS is not None:
+            eng.fix_error.prepare(meas)     # the fix's slow error as states (`fix_error`)
         eng.flush_covariance()
         nav = eng.nav_state()
         reports = eng.timeline.reports(meas)

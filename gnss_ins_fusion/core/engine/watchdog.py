@@ -381,6 +381,8 @@ class Health:
         P[idx.POS, :] = 0.0
         P[:, idx.POS] = 0.0
         P[idx.POS, idx.POS] = R
+        if getattr(meas, 'fix_error_share', None):
+            eng.fix_error.after_position_reset(P)     # the fix's slow error (`fix_error`)
         if drift:
             v = idx.VEL.start
             need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2

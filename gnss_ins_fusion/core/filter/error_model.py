@@ -19,7 +19,10 @@ the trajectory (derivation in the docstring of `_position_block`).  Biases and s
 factors are first-order Gauss-Markov processes; the lever arm is a random constant; the
 receiver clock is a bias-drift pair; the IMU-to-vehicle mounting error is a random constant
 with a small random walk (``mount_psd``: a mounting that settles or flexes), so its F rows
-are zero.
+are zero.  The correlated GNSS fix error (``GPOS``) is a first-order Gauss-Markov process
+per NED axis, d(db)/dt = -db / tau + w, E[w w] = 2 sigma_k^2 / tau [Brown & Hwang, Sec.
+8.2 (coloured measurement noise by state augmentation); Groves Sec. 14.3]: its sigmas
+follow the fixes' reported covariance (`gnss_ins_fusion.core.filter.fix_error`).
 """
 
 import dataclasses
@@ -42,7 +45,9 @@ class ProcessNoise:
     *_tau: correlation times [s] (inf: random constant);
     lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3];
     mount_psd [rad^2/s] (random walk of the mounting angles); time_offset_psd [s^2/s]
-    (random walk of the IMU-GNSS time offset, ``TOFF``: its error dynamics are F = 0).
+    (random walk of the IMU-GNSS time offset, ``TOFF``: its error dynamics are F = 0);
+    fix_error_tau [s], fix_error_var (3,) [m^2]: the correlation time and the steady-state
+    variances (N, E, D) of the ``GPOS`` Gauss-Markov states.
     """
 
     gyro_psd: float
@@ -59,10 +64,12 @@ class ProcessNoise:
     clock_drift_psd: float
     mount_psd: float
     time_offset_psd: float = 0.0
+    fix_error_tau: float = INF
+    fix_error_var: tuple = (0.0, 0.0, 0.0)
 
     @staticmethod
     def from_spec(spec, clock_bias_psd=0.0, clock_drift_psd=0.0, lever_arm_psd=0.0,
-                  mount_psd=0.0, time_offset_psd=0.0):
+                  mount_psd=0.0, time_offset_psd=0.0, fix_error_tau=INF):
         """Noise of an `ImuSpec` (datasheet units) converted to SI by `units`."""
         return ProcessNoise(
             gyro_psd=units.arw_to_si(spec.arw) ** 2,
@@ -78,7 +85,8 @@ class ProcessNoise:
             clock_bias_psd=clock_bias_psd,
             clock_drift_psd=clock_drift_psd,
             mount_psd=mount_psd,
-            time_offset_psd=time_offset_psd)
+            time_offset_psd=time_offset_psd,
+            fix_error_tau=fix_error_tau)
 
 
 def _gm_psd(sigma, tau):
@@ -200,6 +208,8 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
         vals += [rs] * 6
     if idx.CLK is not None:
         vals.append(1.0)
+    if idx.GPOS is not None:
+        vals += [_gm_rate(noise.fix_error_tau)] * 3
     F.flat[_entries(idx)] = vals
     return F
 
@@ -211,7 +221,8 @@ def _entries(idx):
     """Flat indices into F (row-major) of the entries `system_matrix` writes, in its order."""
     key = (idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start, idx.BG.start, idx.BA.start,
            None if idx.SG is None else (idx.SG.start, idx.SA.start),
-           None if idx.CLK is None else idx.CLK.start)
+           None if idx.CLK is None else idx.CLK.start,
+           None if idx.GPOS is None else idx.GPOS.start)
     ix = _ENTRIES.get(key)
     if ix is not None:
         return ix
@@ -233,6 +244,8 @@ def _entries(idx):
         rc += [(sg + k, sg + k) for k in range(3)] + [(sa + k, sa + k) for k in range(3)]
     if idx.CLK is not None:
         rc.append((idx.CLK.start, idx.CLK.start + 1))
+    if idx.GPOS is not None:
+        rc += [(idx.GPOS.start + k, idx.GPOS.start + k) for k in range(3)]
     if len(set(rc)) != len(rc):
         raise AssertionError('system_matrix writes an entry twice')
     ix = _ENTRIES[key] = np.array([r * n + c for r, c in rc], dtype=np.intp)
@@ -282,6 +295,10 @@ def noise_rate(idx, noise):
             q[k, k] = noise.mount_psd
     if idx.TOFF is not None:
         q[idx.TOFF.start, idx.TOFF.start] = noise.time_offset_psd
+    if idx.GPOS is not None:
+        for k in range(3):
+            q[idx.GPOS.start + k, idx.GPOS.start + k] = _gm_psd(
+                math.sqrt(noise.fix_error_var[k]), noise.fix_error_tau)
     return q
 
 

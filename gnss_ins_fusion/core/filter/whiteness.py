@@ -84,6 +84,9 @@ class FixCorrelationConfig:
     min_share: float
     prior_share: float
     max_inflation: float
+    states: bool = False            # the GPOS states (`core.filter.fix_error`)
+    state_share: float = 0.2
+    state_min_sigma: float = 0.3
 
     @staticmethod
     def from_params(p):
@@ -94,7 +97,9 @@ class FixCorrelationConfig:
             lags=int(p['fixcorr.lags']), min_fixes=int(p['fixcorr.min_fixes']),
             min_share=float(p['fixcorr.min_share']),
             prior_share=float(p['fixcorr.prior_share']),
-            max_inflation=float(p['fixcorr.max_inflation']))
+            max_inflation=float(p['fixcorr.max_inflation']),
+            states=bool(p['fixcorr.states']), state_share=float(p['fixcorr.state_share']),
+            state_min_sigma=float(p['fixcorr.state_min_sigma']))
 
 
 def portmanteau(nu, lags):
@@ -161,7 +166,7 @@ class FixCorrelation:
 
     __slots__ = ('cfg', 'buf', 'corr', 'segment', 't_eval', 't_last', 'share', 'share_se',
                  'white', 'rho1', 'q_ratio', 'n_used', 'factor', 'needed', 'breaks_seen',
-                 'p_last', 'r_last')
+                 'p_last', 'r_last', 'modelled')
 
     def __init__(self, cfg):
         self.cfg = cfg                  # `FixCorrelationConfig`
@@ -173,6 +178,7 @@ class FixCorrelation:
         self.white = math.nan
         self.t_last = None              # time of the last fix added
         self.breaks_seen = 0
+        self.modelled = False           # the last fix's slow error carried by GPOS states
         self.reset()
 
     def reset(self):
@@ -193,7 +199,9 @@ class FixCorrelation:
         f = kept[1] if kept is not None and kept[0] is self else None
         if f is None:
             f = 1.0
-            if self.share > 0.0 and self.t_last is not None:
+            # a fix whose slow error the GPOS states carry is not inflated (`fix_error`)
+            self.modelled = bool(getattr(meas, 'fix_error_share', None))
+            if self.share > 0.0 and self.t_last is not None and not self.modelled:
                 hp = H[:2] @ P @ H[:2].T
                 self.p_last = 0.5 * float(hp[0, 0] + hp[1, 1])
                 self.r_last = 0.5 * float(R[0, 0] + R[1, 1])
@@ -278,7 +286,7 @@ class FixCorrelation:
     @property
     def warning(self):
         """Return a fixed reason while the fixes are correlated and the filter overconfident."""
-        if ((self.share > 0.0 and self.factor < 0.5 * self.needed)
+        if ((self.share > 0.0 and self.factor < 0.5 * self.needed and not self.modelled)
                 or (self.q_ratio > 1.0 and self.rho1 > RHO_WARN and self.factor == 1.0)):
             return 'GNSS position errors correlated: the filter is overconfident'
         return None

@@ -19,6 +19,9 @@ Error state, error = estimate - truth [Shin Sec. 2.3]:
     TOFF   1  IMU-GNSS time offset left after the one in force [s] (option ``time_offset``):
               a GNSS measurement stamped t (on the IMU clock) holds the antenna at
               t + offset (`gnss_ins_fusion.core.aiding.gnss`), like a receiver clock state
+    GPOS   3  the time-correlated part of the GNSS position fix error, NED [m] (option
+              ``fix_error``): a first-order Gauss-Markov process per axis; estimate minus
+              truth like every other state (`gnss_ins_fusion.core.filter.fix_error`)
 
 Sensor model for the options: measured = (1 + s) * true + b + noise, per axis.
 
@@ -53,11 +56,12 @@ class StateIndex:
     ISB: slice = None
     MOUNT: slice = None
     TOFF: slice = None
+    GPOS: slice = None
     dim: int = 15
 
     @staticmethod
     def build(scale_factors=False, lever_arm=False, clock=False, n_isb=0, mounting=0,
-              time_offset=False):
+              time_offset=False, fix_error=False):
         """Lay out the error state for the chosen options, in the order of the table above."""
         blocks = [('POS', 3), ('VEL', 3), ('ATT', 3), ('BG', 3), ('BA', 3)]
         if scale_factors:
@@ -76,6 +80,8 @@ class StateIndex:
             blocks.append(('MOUNT', int(mounting)))
         if time_offset:
             blocks.append(('TOFF', 1))
+        if fix_error:
+            blocks.append(('GPOS', 3))
         slices = {}
         start = 0
         for name, size in blocks:
@@ -119,6 +125,7 @@ class NavState:
     relative to the IMU [m]; clock bias [m] and drift [m/s]; quat_vb the body (IMU) to
     vehicle-frame mounting rotation [w, x, y, z] (identity: IMU along the vehicle axes);
     time_offset the IMU-GNSS time offset left after the one in force [s] (``TOFF``);
+    fix_error the correlated GNSS position fix error estimate, NED [m] (``GPOS``);
     accel_ned the engine's low-passed acceleration dv/dt in NED [m/s^2], or None (then the
     models take C_b^n f_ib_b + g - Coriolis).
     omega_ib_b and f_ib_b are the
@@ -146,6 +153,7 @@ class NavState:
     f_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     time_offset: float = 0.0
     accel_ned: np.ndarray = None
+    fix_error: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
     @property
     def mat_nb(self):
@@ -196,6 +204,8 @@ def _apply(nav, dx, idx, sign):
                                                nav.quat_vb))
     if idx.TOFF is not None:
         out.time_offset = nav.time_offset + sign * float(dx[idx.TOFF.start])
+    if idx.GPOS is not None:
+        out.fix_error = nav.fix_error + sign * dx[idx.GPOS]
     return out
 
 
@@ -238,4 +248,6 @@ def error_between(nav_est, nav_true, idx):
         dx[idx.MOUNT] = mv[list(idx.mount_axes())]
     if idx.TOFF is not None:
         dx[idx.TOFF.start] = nav_est.time_offset - nav_true.time_offset
+    if idx.GPOS is not None:
+        dx[idx.GPOS] = nav_est.fix_error - nav_true.fix_error
     return dx

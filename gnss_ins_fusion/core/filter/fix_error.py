@@ -1,0 +1,136 @@
+"""
+Correlated GNSS position errors as filter states (``fixcorr.states``: the ``GPOS`` block).
+
+A single-point fix is the antenna position plus a slow error (multipath, the atmosphere:
+about 1 m over about 60 s) plus white noise.  A filter that takes every fix as white
+averages the slow part as if it were independent from fix to fix, and its position
+covariance shrinks far below its error (`core.filter.whiteness`).  Coloured measurement
+noise is handled by state augmentation [Brown & Hwang, 4th ed., Sec. 8.2; Groves 2nd ed.,
+Sec. 14.3 (GNSS position errors correlated over minutes)]: the slow part b (N, E, D) is a
+first-order Gauss-Markov state per axis,
+
+    db/dt = -b / tau + w,   E[w w^T] = 2 diag(sigma_b^2) / tau
+    z = r_ant_pred + b_est - r_ant_meas,   H_GPOS = I (``GnssPosition.model``)
+    R_white = (1 - s) R,   sigma_b^2 = s diag(R)
+
+with tau = ``fixcorr.time_constant`` and s = ``fixcorr.state_share`` the share of the
+reported (marginal) covariance R taken as correlated; the white rest is the update's R.  The
+Gauss-Markov drive follows the latest modelled fix's R (`FixErrorStates.prepare`).  The error
+convention is the state's: error = estimate - truth; the nominal estimate decays as
+exp(-dt / tau) between covariance epochs (`decay`) and is corrected like every state.
+
+Which fixes: those whose reported horizontal sigma is at least ``fixcorr.state_min_sigma``
+(single-point, SBAS, DGNSS); an RTK fix (cm, nearly white) is taken as white with its R as
+reported and H_GPOS = 0.  The share is kept on the fix (``fix_error_share``), so that a
+replay of the history applies the same model.  With the states the R inflation of
+``fixcorr.enable`` is not applied (it would count the correlated part twice), and the fixes'
+NIS, against an honest S, drives the adaptive process noise as any measurement's.
+
+Start and reset: a start from the fixes (heading-free filter, a reset) holds their slow
+error, pos_err = b + e: the start adds sigma_b^2 to the position variance and the
+cross-covariance -sigma_b^2 between the position and GPOS errors (the combination the fixes
+see, pos_err + b_err = e, keeps the start's confidence; PD by the Schur complement).  The
+estimate starts at 0.  In an outage the states decay to their prior (the fixes after it
+carry a fresh slow error): no special handling.
+
+Cost: nothing per IMU sample; a 3-element decay per covariance epoch and a few scalar
+operations per fix.
+"""
+
+import math
+
+import numpy as np
+
+
+class FixErrorStates:
+    """The GPOS states of an engine: which fixes see them, their drive, their start."""
+
+    __slots__ = ('idx', 'share', 'min_var', 'tau', 'var', 'gqg')
+
+    def __init__(self, cfg, idx, tau, gqg):
+        """``cfg`` a `FixCorrelationConfig`, ``gqg`` the propagator's G Qc G^T (in place)."""
+        self.idx = idx
+        self.share = float(cfg.state_share)
+        self.min_var = float(cfg.state_min_sigma) ** 2
+        self.tau = float(tau)
+        self.var = None             # (3,) sigma_b^2 of the drive in force [m^2]
+        self.gqg = gqg
+
+    def share_for(self, R):
+        """Return the correlated share for a fix of covariance ``R`` (0: taken as white)."""
+        if self.idx.GPOS is None or not self.share > 0.0:
+            return 0.0
+        return self.share if 0.5 * (R[0, 0] + R[1, 1]) >= self.min_var else 0.0
+
+    def prepare(self, meas):
+        """
+        Set ``meas.fix_error_share`` (kept: a replay reuses it) and the drive from its R.
+
+        Called before the fix is linearised (`core.engine.updater`).
+        """
+        share = getattr(meas, 'fix_error_share', None)
+        if share is None:
+            share = meas.fix_error_share = self.share_for(meas.cov_ned)
+        if share > 0.0:
+            var = share * np.diag(meas.cov_ned)
+            if self.var is None or not np.allclose(var, self.var, rtol=0.05):
+                self.var = var
+                g = self.idx.GPOS.start
+                for k in range(3):
+                    # 2 sigma^2 / tau  [Brown & Hwang eq. 2.8.1, first-order GM]
+                    self.gqg[g + k, g + k] = 2.0 * var[k] / self.tau
+        return share
+
+    def start(self, P0, pos_var=None):
+        """
+        Return P0 with the GPOS block of a start from the fixes (module docstring).
+
+        ``sigma_b^2`` is that of the latest modelled fix, else the share of the start's own
+        position variance ``pos_var`` (3,) (the fixes' covariance, at least).  A P0 whose GPOS
+        variances are set is returned as it is.
+        """
+        idx = self.idx
+        if idx.GPOS is None or not self.share > 0.0:
+            return P0
+        g, p = idx.GPOS.start, idx.POS.start
+        P0 = np.array(P0, dtype=float)
+        if P0.shape[0] < idx.dim:
+            big = np.zeros((idx.dim, idx.dim))
+            big[:P0.shape[0], :P0.shape[0]] = P0
+            P0 = big
+        if P0[g, g] > 0.0:
+            return P0
+        if self.var is not None:
+            var = self.var
+        else:
+            pv = np.diag(P0)[idx.POS] if pos_var is None else np.asarray(pos_var, dtype=float)
+            var = self.share * np.maximum(pv, self.min_var)
+        for k in range(3):
+            P0[g + k, g + k] = var[k]
+            P0[p + k, p + k] += var[k]
+            P0[p + k, g + k] = P0[g + k, p + k] = -var[k]
+        return P0
+
+    def decay(self, nominal, dt):
+        """Move the nominal estimate over ``dt`` [s]: b = b exp(-dt / tau) (no drive)."""
+        b = nominal.fix_error
+        if dt > 0.0 and (b[0] or b[1] or b[2]):
+            a = math.exp(-dt / self.tau)
+            nominal.fix_error = (b[0] * a, b[1] * a, b[2] * a)
+
+    def after_position_reset(self, P):
+        """
+        Restore the position-GPOS coupling after a position reset onto a fix (in place).
+
+        The position is the fix less the estimate: pos_err = e - b_err, hence
+        P_pos += P_bb and P_pos,b = -P_bb (the reset zeroed the position's cross terms).
+        """
+        idx = self.idx
+        if idx.GPOS is None:
+            return P
+        g, p = idx.GPOS.start, idx.POS.start
+        for k in range(3):
+            v = P[g + k, g + k]
+            P[p + k, p + k] += v
+            P[p + k, g + k] = P[g + k, p + k] = -v
+        return P
