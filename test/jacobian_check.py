@@ -14,7 +14,7 @@ LAYOUTS = {
 }
 # step per block: small enough for the linearisation, large enough for rounding
 EPS = {'POS': 1e-1, 'VEL': 1e-3, 'ATT': 1e-5, 'BG': 1e-5, 'BA': 1e-3, 'SG': 1e-4, 'SA': 1e-4,
-       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1, 'MOUNT': 1e-5, 'TOFF': 1e-3}
+       'LEVER': 1e-3, 'CLK': 1e-1, 'ISB': 1e-1, 'MOUNT': 1e-5, 'TOFF': 1e-3, 'GPOS': 1e-1}
 
 
 def block_of(idx, k):

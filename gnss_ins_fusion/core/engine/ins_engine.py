@@ -382,6 +382,8 @@ class InsEngine:
                     m.time_offset_applied = self.time_offset.applied   # on the IMU clock
                     self.add_measurement(m)
                 return
+            if meas.kind == 'gnss_pos' and self.idx.GPOS is not None:
+                self.fix_error.prepare(meas)    # the start's GPOS variance (`fix_error`)
             self.startup.add_measurement(meas)
             return
         timeline = self.timeline
