@@ -26,7 +26,7 @@ TAU = 60.0
 
 
 def _cfg(**kw):
-    p = dict(defaults(), **{'fixcorr.states': True}, **kw)
+    p = dict(defaults(), **{'fixcorr.states': 'always'}, **kw)
     return FixCorrelationConfig.from_params(p)
 
 
@@ -128,14 +128,14 @@ def correlated_runs():
     cfg = GnssConfig(rate=1.0, sigma_h=2.0, sigma_v=3.0, sigma_vel=0.1, gm_sigma_h=1.0,
                      gm_sigma_v=1.5, gm_time=60.0, gm_in_covariance=True)
     truth = car_drive(duration=300.0, rate=20.0)
-    return {on: run_drive('industrial', seed=1, truth=truth, gnss_config=cfg,
-                          params={'fixcorr.states': on}, eval_start=30.0)
-            for on in (False, True)}
+    return {mode: run_drive('industrial', seed=1, truth=truth, gnss_config=cfg,
+                            params={'fixcorr.states': mode}, eval_start=30.0)
+            for mode in ('never', 'always', 'detect')}
 
 
 def test_engine_with_the_states_is_honest_where_white_fixes_are_overconfident(
         correlated_runs):
-    off, on = correlated_runs[False], correlated_runs[True]
+    off, on = correlated_runs['never'], correlated_runs['always']
     assert off.engine.idx.GPOS is None and on.engine.idx.GPOS is not None
     # seed 1 (measured): NEES/3 5.3 taken as white, 0.90 with the states; RMSE 0.80 m both
     assert off.metrics.nees_pos_mean > 4.0
@@ -148,6 +148,28 @@ def test_engine_with_the_states_is_honest_where_white_fixes_are_overconfident(
     assert on.engine.fix_correlation.factor == 1.0       # no R inflation on top
 
 
+def test_detect_switches_the_states_on_once_the_fixes_are_found_correlated(correlated_runs):
+    off, det = correlated_runs['never'], correlated_runs['detect']
+    # the variogram's share counts after about 250 fixes here (measured: 253 s), latched
+    assert det.engine.counters['gnss_pos_error_states_on'] == 1
+    assert det.engine.fix_error.active
+    assert det.metrics.nees_pos_mean < off.metrics.nees_pos_mean
+    assert np.any(np.asarray(det.engine.nav_state().fix_error) != 0.0)
+
+
+def test_detect_leaves_white_fixes_alone():
+    cfg = GnssConfig(rate=1.0, sigma_h=2.0, sigma_v=3.0, sigma_vel=0.1)
+    run = run_drive('industrial', seed=2, truth=car_drive(duration=150.0, rate=20.0),
+                    gnss_config=cfg, params={'fixcorr.states': 'detect'}, eval_start=30.0)
+    eng = run.engine
+    assert eng.idx.GPOS is not None and not eng.fix_error.active
+    assert eng.counters['gnss_pos_error_states_on'] == 0
+    # no fix saw the states, nothing couples them: their estimate stays exactly zero
+    assert not np.asarray(eng.nav_state().fix_error).any()
+    P = eng.covariance()
+    assert not P[eng.idx.GPOS, :eng.idx.GPOS.start].any()
+
+
 def test_tight_coupling_has_no_fix_error_states():
-    cfg = engine_config({'fixcorr.states': True, 'gnss.mode': 'tight'})
+    cfg = engine_config({'fixcorr.states': 'always', 'gnss.mode': 'tight'})
     assert InsEngine(cfg).idx.GPOS is None

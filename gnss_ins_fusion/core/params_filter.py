@@ -256,11 +256,14 @@ FILTER_SPECS = [
               'marginal covariance)', 0.0, 10),
     ParamSpec('fixcorr.max_inflation', 100.0, '-', 'largest R inflation factor', 1.0, 1e4),
     # --- correlated GNSS position errors as filter states (GPOS, core.filter.fix_error) ---
-    ParamSpec('fixcorr.states', False, 'bool',
+    ParamSpec('fixcorr.states', 'never', '-',
               'carry the correlated part of the GNSS position fix error as 3 Gauss-Markov '
               'states (N, E, D; correlation time fixcorr.time_constant) observed by every '
-              'single-point fix, instead of taking the fixes as white; the R inflation of '
-              'fixcorr.enable is then not applied'),
+              'single-point fix: never (the fixes taken as white), detect (laid out, the fixes '
+              'see them once the whiteness test has found their innovations correlated: '
+              'from then on, over resets too), always (from the start); the R inflation of '
+              'fixcorr.enable is not applied to a fix that sees them',
+              choices=('never', 'detect', 'always')),
     ParamSpec('fixcorr.state_share', 0.2, '-',
               'share of the reported fix variance carried by the Gauss-Markov states; the '
               'rest is the white R of the update (0.2: 2 m white + 1 m correlated '

@@ -67,7 +67,9 @@ class InsEngine:
         self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
                                     clock=c.clock_states, n_isb=c.n_isb, mounting=c.mount_states,
                                     time_offset=c.time_offset_state,
-                                    fix_error=c.fixcorr.states and not c.clock_states)
+                                    fix_error=(c.fixcorr.states != 'never'
+                                               and c.fixcorr.state_share > 0.0
+                                               and not c.clock_states))
         self.kf = None
         self.counters = collections.Counter()
         self.initializer = Initializer(c, self.idx, self.counters)

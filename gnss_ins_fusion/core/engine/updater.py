@@ -58,6 +58,11 @@ class Updater:
             c = eng.counters
             eng.fix_correlation.add(rec, lin.R, dx, eng.idx.POS,
                                     c['resets'] + c['watchdog_position_resets'])
+            if eng.fix_error.detects(eng.fix_correlation):
+                # the fixes' errors are correlated: their slow part into the states from now
+                eng.kf.P = eng.fix_error.activate(eng.kf.P)
+                c['gnss_pos_error_states_on'] += 1
+                eng.last_event = 'GNSS position errors correlated: their slow part in the states'
         if dx is not None:
             eng.propagator.nominal.inject(dx, eng.idx)
             eng.health.check_covariance()

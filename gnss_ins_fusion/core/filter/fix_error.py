@@ -19,6 +19,17 @@ Gauss-Markov drive follows the latest modelled fix's R (`FixErrorStates.prepare`
 convention is the state's: error = estimate - truth; the nominal estimate decays as
 exp(-dt / tau) between covariance epochs (`decay`) and is corrected like every state.
 
+When (``fixcorr.states``; ``never``: not laid out): ``always`` from the start; ``detect`` lays the states out but the
+fixes see them only once `FixCorrelation` has found them correlated (a correlated share
+learned from the open-loop residuals' variogram, with a marginal covariance, or the
+whiteness test failing: the Ljung-Box statistic above its bound and a lag-1
+autocorrelation above 0.1, with a white-only one); from then on (latched, over resets too:
+the receiver's property).  Until then the block is held at its prior (H_GPOS = 0, no
+coupling) and switching on couples it with the position as a start does (the position has
+followed the fixes).  White fixes
+never switch it on, so their filter keeps averaging them (with ``always`` a share of 0.2 of a
+white fix's R taken as slow leaves the position NEES/3 at 0.1-0.3 on white simulated fixes).
+
 Which fixes: those whose reported horizontal sigma is at least ``fixcorr.state_min_sigma``
 (single-point, SBAS, DGNSS); an RTK fix (cm, nearly white) is taken as white with its R as
 reported and H_GPOS = 0.  The share is kept on the fix (``fix_error_share``), so that a
@@ -45,7 +56,7 @@ import numpy as np
 class FixErrorStates:
     """The GPOS states of an engine: which fixes see them, their drive, their start."""
 
-    __slots__ = ('idx', 'share', 'min_var', 'tau', 'var', 'gqg')
+    __slots__ = ('idx', 'share', 'min_var', 'tau', 'var', 'gqg', 'active')
 
     def __init__(self, cfg, idx, tau, gqg):
         """``cfg`` a `FixCorrelationConfig`, ``gqg`` the propagator's G Qc G^T (in place)."""
@@ -55,24 +66,31 @@ class FixErrorStates:
         self.tau = float(tau)
         self.var = None             # (3,) sigma_b^2 of the drive in force [m^2]
         self.gqg = gqg
+        # the fixes see the states (``always``; ``detect``: once found correlated)
+        self.active = idx.GPOS is not None and cfg.states == 'always' and self.share > 0.0
 
     def share_for(self, R):
         """Return the correlated share for a fix of covariance ``R`` (0: taken as white)."""
-        if self.idx.GPOS is None or not self.share > 0.0:
+        if not self.active:
             return 0.0
-        return self.share if 0.5 * (R[0, 0] + R[1, 1]) >= self.min_var else 0.0
+        return self.share if self._single_point(R) else 0.0
+
+    def _single_point(self, R):
+        """Tell whether a fix of covariance ``R`` is one with a slow error (not RTK)."""
+        return 0.5 * (R[0, 0] + R[1, 1]) >= self.min_var
 
     def prepare(self, meas):
         """
         Set ``meas.fix_error_share`` (kept: a replay reuses it) and the drive from its R.
 
-        Called before the fix is linearised (`core.engine.updater`).
+        Called before the fix is linearised (`core.engine.updater`) and for the fixes the
+        initializer takes (the start's variance).
         """
         share = getattr(meas, 'fix_error_share', None)
         if share is None:
             share = meas.fix_error_share = self.share_for(meas.cov_ned)
-        if share > 0.0:
-            var = share * np.diag(meas.cov_ned)
+        if self.idx.GPOS is not None and self.share > 0.0 and self._single_point(meas.cov_ned):
+            var = self.share * np.diag(meas.cov_ned)
             if self.var is None or not np.allclose(var, self.var, rtol=0.05):
                 self.var = var
                 g = self.idx.GPOS.start
@@ -81,18 +99,34 @@ class FixErrorStates:
                     self.gqg[g + k, g + k] = 2.0 * var[k] / self.tau
         return share
 
+    def detects(self, fix_correlation):
+        """Tell whether ``detect`` should switch the states on now (`FixCorrelation`)."""
+        return (not self.active and self.idx.GPOS is not None and self.share > 0.0
+                and fix_correlation.found_correlated)
+
+    def activate(self, P):
+        """
+        Switch the states on (latched) and return P with the coupling of `start`.
+
+        The position has followed the fixes, so it holds their slow error: P_pos += P_bb,
+        P_pos,b = -P_bb (P_bb held at its prior while no fix saw the states).
+        """
+        self.active = True
+        return self._couple(np.array(P, dtype=float))
+
     def start(self, P0, pos_var=None):
         """
         Return P0 with the GPOS block of a start from the fixes (module docstring).
 
-        ``sigma_b^2`` is that of the latest modelled fix, else the share of the start's own
-        position variance ``pos_var`` (3,) (the fixes' covariance, at least).  A P0 whose GPOS
-        variances are set is returned as it is.
+        ``sigma_b^2`` is that of the latest single-point fix, else the share of the start's
+        own position variance ``pos_var`` (3,) (the fixes' covariance, at least); coupled
+        with the position while the fixes see the states, else held at its prior.  A P0
+        whose GPOS variances are set is returned as it is.
         """
         idx = self.idx
         if idx.GPOS is None or not self.share > 0.0:
             return P0
-        g, p = idx.GPOS.start, idx.POS.start
+        g = idx.GPOS.start
         P0 = np.array(P0, dtype=float)
         if P0.shape[0] < idx.dim:
             big = np.zeros((idx.dim, idx.dim))
@@ -107,9 +141,16 @@ class FixErrorStates:
             var = self.share * np.maximum(pv, self.min_var)
         for k in range(3):
             P0[g + k, g + k] = var[k]
-            P0[p + k, p + k] += var[k]
-            P0[p + k, g + k] = P0[g + k, p + k] = -var[k]
-        return P0
+        return self._couple(P0) if self.active else P0
+
+    def _couple(self, P):
+        """P_pos += P_bb, P_pos,b = -P_bb (in place; module docstring)."""
+        g, p = self.idx.GPOS.start, self.idx.POS.start
+        for k in range(3):
+            v = P[g + k, g + k]
+            P[p + k, p + k] += v
+            P[p + k, g + k] = P[g + k, p + k] = -v
+        return P
 
     def decay(self, nominal, dt):
         """Move the nominal estimate over ``dt`` [s]: b = b exp(-dt / tau) (no drive)."""
@@ -125,12 +166,6 @@ class FixErrorStates:
         The position is the fix less the estimate: pos_err = e - b_err, hence
         P_pos += P_bb and P_pos,b = -P_bb (the reset zeroed the position's cross terms).
         """
-        idx = self.idx
-        if idx.GPOS is None:
+        if self.idx.GPOS is None:
             return P
-        g, p = idx.GPOS.start, idx.POS.start
-        for k in range(3):
-            v = P[g + k, g + k]
-            P[p + k, p + k] += v
-            P[p + k, g + k] = P[g + k, p + k] = -v
-        return P
+        return self._couple(P)

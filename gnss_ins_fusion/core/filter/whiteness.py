@@ -84,7 +84,7 @@ class FixCorrelationConfig:
     min_share: float
     prior_share: float
     max_inflation: float
-    states: bool = False            # the GPOS states (`core.filter.fix_error`)
+    states: str = 'never'             # the GPOS states (`core.filter.fix_error`)
     state_share: float = 0.2
     state_min_sigma: float = 0.3
 
@@ -98,7 +98,7 @@ class FixCorrelationConfig:
             min_share=float(p['fixcorr.min_share']),
             prior_share=float(p['fixcorr.prior_share']),
             max_inflation=float(p['fixcorr.max_inflation']),
-            states=bool(p['fixcorr.states']), state_share=float(p['fixcorr.state_share']),
+            states=str(p['fixcorr.states']), state_share=float(p['fixcorr.state_share']),
             state_min_sigma=float(p['fixcorr.state_min_sigma']))
 
 
@@ -284,10 +284,20 @@ class FixCorrelation:
                                 math.inf)
 
     @property
+    def correlated(self):
+        """Tell whether the whiteness test fails with a strong lag-1 autocorrelation."""
+        return self.q_ratio > 1.0 and self.rho1 > RHO_WARN
+
+    @property
+    def found_correlated(self):
+        """Tell whether either statistic finds the fixes correlated (a share, or `correlated`)."""
+        return self.share > 0.0 or self.correlated
+
+    @property
     def warning(self):
         """Return a fixed reason while the fixes are correlated and the filter overconfident."""
         if ((self.share > 0.0 and self.factor < 0.5 * self.needed and not self.modelled)
-                or (self.q_ratio > 1.0 and self.rho1 > RHO_WARN and self.factor == 1.0)):
+                or (self.correlated and self.factor == 1.0)):
             return 'GNSS position errors correlated: the filter is overconfident'
         return None
 
