@@ -19,16 +19,16 @@ Gauss-Markov drive follows the latest modelled fix's R (`FixErrorStates.prepare`
 convention is the state's: error = estimate - truth; the nominal estimate decays as
 exp(-dt / tau) between covariance epochs (`decay`) and is corrected like every state.
 
-When (``fixcorr.states``; ``never``: not laid out): ``always`` from the start; ``detect`` lays the states out but the
-fixes see them only once `FixCorrelation` has found them correlated (a correlated share
-learned from the open-loop residuals' variogram, with a marginal covariance, or the
-whiteness test failing: the Ljung-Box statistic above its bound and a lag-1
-autocorrelation above 0.1, with a white-only one); from then on (latched, over resets too:
-the receiver's property).  Until then the block is held at its prior (H_GPOS = 0, no
-coupling) and switching on couples it with the position as a start does (the position has
-followed the fixes).  White fixes
-never switch it on, so their filter keeps averaging them (with ``always`` a share of 0.2 of a
-white fix's R taken as slow leaves the position NEES/3 at 0.1-0.3 on white simulated fixes).
+When (``fixcorr.states``; ``never``: not laid out): ``always`` from the start; ``detect``
+lays the states out, but the fixes see them only once `FixCorrelation` has found them
+correlated (a correlated share learned from the open-loop residuals' variogram, with a
+marginal covariance; or the whiteness test failing, the Ljung-Box statistic above its bound
+and a lag-1 autocorrelation above 0.1, with a white-only one); from then on (latched, over
+resets too: the receiver's property).  Until then the block is held at its prior
+(H_GPOS = 0, no coupling), and switching on couples it with the position as a start does
+(the position has followed the fixes).  White fixes never switch it on, so their filter
+keeps averaging them (with ``always``, a share of 0.2 of a white fix's R taken as slow
+leaves the position NEES/3 at 0.1-0.3 on white simulated fixes).
 
 Which fixes: those whose reported horizontal sigma is at least ``fixcorr.state_min_sigma``
 (single-point, SBAS, DGNSS); an RTK fix (cm, nearly white) is taken as white with its R as
