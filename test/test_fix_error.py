@@ -16,10 +16,12 @@ from gnss_ins_fusion.core.nav.units import deg
 from gnss_ins_fusion.core.params import defaults
 from gnss_ins_fusion.sim.experiment import run_drive
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig
+from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.scenarios import car_drive
 from jacobian_check import check_fd, rate_est
 import numpy as np
 import pytest
+from sim_helpers import run_from_truth
 
 IDX = StateIndex.build(lever_arm=True, mounting=2, fix_error=True)
 TAU = 60.0
@@ -168,6 +170,28 @@ def test_detect_leaves_white_fixes_alone():
     assert not np.asarray(eng.nav_state().fix_error).any()
     P = eng.covariance()
     assert not P[eng.idx.GPOS, :eng.idx.GPOS.start].any()
+
+
+def test_late_fixes_equal_on_time_fixes_with_the_states():
+    # the replay of the history (checkpoints, the kept share, the nominal decay) is exact
+    truth = car_drive(duration=40.0, rate=50.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=7)
+    params = {'vehicle.kind': 'free', 'fixcorr.states': 'always'}
+
+    def run(latency):
+        cfg = GnssConfig(rate=5.0, latency=latency, sigma_h=2.0, sigma_v=3.0, gm_sigma_h=1.0,
+                         gm_sigma_v=1.5, gm_time=60.0, gm_in_covariance=True)
+        return run_from_truth(truth, imu, 500, cfg, params)
+    eng0, sol0 = run(0.0)
+    eng1, sol1 = run(0.35)
+    assert eng1.counters['replays'] > 50 and eng1.counters['gnss_pos_too_late'] == 0
+    d = earth.lla_to_ned(sol1.lat[-1], sol1.lon[-1], sol1.h[-1], sol0.lat[-1], sol0.lon[-1],
+                         sol0.h[-1])
+    assert np.linalg.norm(d) < 1e-6
+    b0, b1 = eng0.nav_state().fix_error, eng1.nav_state().fix_error
+    assert np.any(b0 != 0.0)
+    np.testing.assert_allclose(b1, b0, atol=1e-6)
+    np.testing.assert_allclose(eng1.covariance(), eng0.covariance(), rtol=1e-6, atol=1e-12)
 
 
 def test_tight_coupling_has_no_fix_error_states():
