@@ -352,6 +352,7 @@ def run(seg, tmp, wheel=True, velocity=False, nis=True, t_end=None, ground=False
     sol = {k: res.solution[k] for k in ('t', 'lat', 'lon')}
     out = {'params': params, 'messages': counts, 'counters': rc.counter_summary(res.counters),
            'rejected_inputs': res.rejected_inputs, 'replay_elapsed_s': res.elapsed_s}
+    out['odom_scale'] = res.calibration['odom_scale']   # the ODOSF state (`odo_scale`)
     out.update(score(sol, seg))
     if nis:
         _, records, _ = rc.engine_pass(bag, params)
@@ -388,6 +389,7 @@ def main(argv=None):
     print('fixes error budget [m]', json.dumps(out['fix_error']))
     print('counters', out['counters'])
     print('windowed NIS/dof', json.dumps(out.get('nis')))
+    print('wheel-odometry scale factor (speed read = (1 + k) true)', json.dumps(out['odom_scale']))
     name = (f"real_comma{'_vel' if a.velocity else ''}{'_nowheel' if a.no_wheel else ''}"
             f"{'_ground' if a.ground else ''}"
             f"{'' if a.fix_sigma == FIX_SIGMA_H else f'_sigma{a.fix_sigma:g}'}")

@@ -70,6 +70,7 @@ fusion_node:
       # scale_factors:  # [bool] estimate gyro and accel scale factors (true or false; unset: on when the gyro scale-factor sigma, imu.gyro_scale_factor or the grade preset, is at least 1000 ppm: the consumer grade, whose 3000 ppm leave 0.3 deg of heading error after a 120 deg turn) (default: unset)
       lever_arm: false  # [bool] estimate the GNSS antenna lever arm
       clock: false  # [bool] receiver clock bias and drift states
+      odom_scale: true  # [bool] estimate the wheel-odometry scale factor k (speed read = (1 + k) x true, the rolling-radius error) as a filter state; only with input.use_wheel_odom (core.engine.odo_scale)
       mounting: true  # [bool] estimate the IMU-to-vehicle mounting (pitch, yaw; roll with mount.estimate_roll) online when NHC or wheel odometry is used (NHC: on by default, vehicle.kind ground)
       time_offset: false  # [bool] estimate the IMU-GNSS time offset left after gnss.time_offset (and the online course estimate) as a filter state, observed through the GNSS position (H = antenna velocity) and velocity (H = acceleration); loose coupling, not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)
     clock:
@@ -109,6 +110,8 @@ fusion_node:
       sigma_speed_rel: 0.02  # [-] speed sigma proportional to the speed (wheel slip, radius error), added in quadrature: message covariances rarely carry it; range [0, 1]
       use_yaw_rate: true  # [bool] use the odometry yaw rate (off for skid-steer robots, whose yaw rate slips)
       lever_arm: [0.0, 0.0, 0.0]  # [m] wheel (axle-centre) point the odometry speed refers to, relative to the IMU, vehicle frame FRD; range [-100, 100]; 3 values
+      scale_sigma: 0.02  # [-] initial sigma of the odometry scale factor (a tyre radius known to 2 %); range [1e-05, 0.5]
+      scale_random_walk: 0.0001  # [1/sqrt(s)] random walk of the odometry scale factor (tyre wear, pressure, load; 1e-4: 0.6 % in an hour; 0: a random constant); range [0, 0.1]
     ahrs:
       enable: false  # [bool] use the orientation in sensor_msgs/Imu when its covariance says it is valid
       heading_only: true  # [bool] use only the AHRS yaw (roll/pitch ignored)

@@ -74,6 +74,8 @@ class EngineConfig:
     odom_sigma_speed_rel: float
     odom_use_yaw_rate: bool
     odom_lever_arm: tuple
+    odom_scale_state: bool           # the ODOSF error state (`odo_scale`)
+    odom_scale_sigma: float          # [-] its initial sigma
     ahrs_enable: bool
     ahrs_heading_only: bool
     ahrs_declination: float
@@ -175,7 +177,7 @@ def engine_config(params=None):
     heading = p['init.heading_deg']
     tight = p['gnss.mode'] == 'tight'
     q_clock = clock_psd(float(p['clock.h0']), float(p['clock.h_2']))
-    return EngineConfig(
+    cfg = EngineConfig(
         imu_spec=spec,
         noise=ProcessNoise.from_spec(spec, clock_bias_psd=q_clock[0], clock_drift_psd=q_clock[1],
                                      lever_arm_psd=0.0,
@@ -232,6 +234,8 @@ def engine_config(params=None):
         odom_sigma_speed_rel=float(p['odom.sigma_speed_rel']),
         odom_use_yaw_rate=bool(p['odom.use_yaw_rate']),
         odom_lever_arm=tuple(float(v) for v in p['odom.lever_arm']),
+        odom_scale_state=bool(p['states.odom_scale']) and bool(p['input.use_wheel_odom']),
+        odom_scale_sigma=float(p['odom.scale_sigma']),
         ahrs_enable=bool(p['ahrs.enable']),
         ahrs_heading_only=bool(p['ahrs.heading_only']),
         ahrs_declination=units.deg(float(p['ahrs.declination_deg'])),
@@ -254,6 +258,9 @@ def engine_config(params=None):
         zupt_accel_std_max=float(p['zupt.accel_std_max']),
         zupt_gyro_std_max=float(p['zupt.gyro_std_max']),
         policies=update_policies(p))
+    # the odometry scale factor's random walk (ODOSF, `core.engine.odo_scale`)
+    return dataclasses.replace(cfg, noise=dataclasses.replace(
+        cfg.noise, odo_scale_psd=float(p['odom.scale_random_walk']) ** 2))
 
 
 def _mount_time_settings(p):

@@ -101,6 +101,17 @@ FILTER_SPECS = [
               'wheel (axle-centre) point the odometry speed refers to, relative to the IMU, '
               'vehicle frame FRD',
               -100, 100, length=3),
+    # --- wheel-odometry scale factor as an error state (ODOSF, issue 15 item 6) ---
+    ParamSpec('states.odom_scale', True, 'bool',
+              'estimate the wheel-odometry scale factor k (speed read = (1 + k) x true, the '
+              'rolling-radius error) as a filter state; only with input.use_wheel_odom '
+              '(core.engine.odo_scale)'),
+    ParamSpec('odom.scale_sigma', 0.02, '-',
+              'initial sigma of the odometry scale factor (a tyre radius known to 2 %)',
+              1e-5, 0.5),
+    ParamSpec('odom.scale_random_walk', 1e-4, '1/sqrt(s)',
+              'random walk of the odometry scale factor (tyre wear, pressure, load; 1e-4: '
+              '0.6 % in an hour; 0: a random constant)', 0.0, 0.1),
     ParamSpec('ahrs.enable', False, 'bool',
               'use the orientation in sensor_msgs/Imu when its covariance says it is valid'),
     ParamSpec('ahrs.heading_only', True, 'bool', 'use only the AHRS yaw (roll/pitch ignored)'),

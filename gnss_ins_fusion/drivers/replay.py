@@ -340,7 +340,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             engine, topics, while_aligning, rejected),
         position_accuracy=accuracy,
         calibration={'mounting': engine.mounting.summary(),
-                     'time_offset': engine.time_offset.summary()})
+                     'time_offset': engine.time_offset.summary(),
+                     'odom_scale': engine.odo_scale.summary()})
 
 
 def summary(result):

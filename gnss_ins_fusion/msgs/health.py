@@ -61,9 +61,9 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     values['gnss_fix_age_s'] = 'never' if age is None else f'{age:.2f}'
     if engine.kf is not None and (age is None or age > max_fix_age) and level == OK:
         level, message = WARN, 'no recent GNSS fix (dead reckoning)'
-    for part in ('mounting', 'time_offset', 'fix_correlation'):
-        # IMU-to-vehicle mounting, IMU-GNSS time offset, correlated fix errors
-        # (`core.engine.mounting`, `.time_offset`, `core.filter.whiteness`)
+    for part in ('mounting', 'time_offset', 'fix_correlation', 'odo_scale'):
+        # IMU-to-vehicle mounting, IMU-GNSS time offset, correlated fix errors, odometry
+        # scale (`core.engine.mounting`, `.time_offset`, `core.filter.whiteness`, `.odo_scale`)
         values.update(getattr(engine, part).values() if hasattr(engine, part) else {})
     for key in sorted(c):
         values[key] = str(c[key])

@@ -296,10 +296,12 @@ class WheelOdometry(Measurement):
 
     Notes
     -----
-    z[0] = v_p^v[0] - speed, v_p^v = C_v^b (C_n^b v + omega_nb^b x l);
+    z[0] = v_p^v[0] - speed, v_p^v = C_v^b (C_n^b v + omega_nb^b x l), or with the
+    odometer scale-factor state (``ODOSF``, when laid out) z[0] = (1 + k) v_p^v[0] - speed;
     z[1] = omega_nb^v[2] - yaw_rate, omega_nb^v = C_v^b (omega_ib^b - C_n^b (omega_ie +
     omega_en)) (the compensated gyro minus the Earth and transport rate components, about
-    the vehicle's z) [Groves Sec. 6.3 odometry].  H blocks VEL, ATT, BG, SG, MOUNT.
+    the vehicle's z) [Groves Sec. 6.3 odometry].  H blocks VEL, ATT, BG, SG, MOUNT (and
+    ODOSF = v_p^v[0]).
 
     """
 
@@ -328,6 +330,13 @@ class WheelOdometry(Measurement):
         sig = [self.sigma_speed]
         z[0] = v_p[0] - self.speed
         _fill(H[0:1], [0], jac, idx)
+        if idx.ODOSF is not None:
+            # the odometer's scale factor k: speed = (1 + k) v_p^v[0]  [Groves 2nd ed.
+            # Sec. 16.3]:  H = (1 + k) dv/dx on the motion states, H_ODOSF = v_p^v[0]
+            scale = 1.0 + float(nav.odo_scale)
+            z[0] = scale * v_p[0] - self.speed
+            H[0] *= scale
+            H[0, idx.ODOSF.start] = v_p[0]
         if m == 2:
             omega_nb, jw, _ = body_rate_nb(nav)
             omega_nb, jw = to_vehicle(nav, omega_nb, jw)

@@ -40,6 +40,7 @@ from gnss_ins_fusion.core.engine.constraints import Constraints
 from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
 from gnss_ins_fusion.core.engine.mounting import Mounting
 from gnss_ins_fusion.core.engine.nominal import Nominal
+from gnss_ins_fusion.core.engine.odo_scale import OdoScale
 from gnss_ins_fusion.core.engine.propagator import Propagator
 from gnss_ins_fusion.core.engine.rest_noise import REST_SPEED, RestNoise
 from gnss_ins_fusion.core.engine.startup import Startup
@@ -65,7 +66,8 @@ class InsEngine:
         c = self.cfg
         self.idx = StateIndex.build(scale_factors=c.scale_factors, lever_arm=c.lever_arm_states,
                                     clock=c.clock_states, n_isb=c.n_isb, mounting=c.mount_states,
-                                    time_offset=c.time_offset_state)
+                                    time_offset=c.time_offset_state,
+                                    odo_scale=c.odom_scale_state)
         self.kf = None
         self.counters = collections.Counter()
         self.initializer = Initializer(c, self.idx, self.counters)
@@ -82,6 +84,7 @@ class InsEngine:
         self.health = Health(self)
         self.mounting, self.time_offset = Mounting(self), TimeOffset(c, self)
         self.future_lead = FutureLead()
+        self.odo_scale = OdoScale(self)       # the wheel-odometry scale factor (`odo_scale`)
         self.fix_correlation = FixCorrelation(c.fixcorr)   # correlated fix errors (`whiteness`)
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
@@ -129,6 +132,7 @@ class InsEngine:
         nav, P0 = self.mounting.start(nav, P0)
         nav, P0 = self.time_offset.start(nav, P0, self.idx,
                                          None if prop.last is None else prop.last[2])
+        nav, P0 = self.odo_scale.start(nav, P0)
         self.kf = ErrorStateKalman(P0)
         t = float(nav.t)
         prop.start(Nominal(nav), t)
@@ -148,6 +152,7 @@ class InsEngine:
         self.last_event = f'reset: {reason}'
         self.mounting.keep()                    # a vehicle's mounting outlives a reset
         self.time_offset.keep()                 # and so does the time-offset state
+        self.odo_scale.keep()                   # and the odometry scale factor
         self.kf = None
         self.initializer = Initializer(self.cfg, self.idx, self.counters)
         self.constraints.reset()

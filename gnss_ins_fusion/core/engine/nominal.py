@@ -3,10 +3,10 @@ The engine's nominal state: what the error state corrects, in named fields of pl
 
 `Nominal` holds the navigation solution as the strapdown step wants it (the PVA tuple laid
 out by `strapdown.PVA_POS`, `PVA_VEL`, `PVA_QUAT`) with the sensor-error estimates, the lever
-arm, the receiver clock, the IMU-to-vehicle mounting (``quat_vb``) and the IMU-GNSS time
-offset (``time_offset``), and the closed-loop correction that removes an estimated error
-from it.  Plain floats on purpose: numpy scalars here would make every strapdown step
-several times slower.
+arm, the receiver clock, the IMU-to-vehicle mounting (``quat_vb``), the IMU-GNSS time
+offset (``time_offset``) and the wheel-odometry scale factor (``odo_scale``), and the
+closed-loop correction that removes an estimated error from it.  Plain floats on purpose:
+numpy scalars here would make every strapdown step several times slower.
 """
 
 import math
@@ -24,7 +24,8 @@ class Nominal:
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
                  'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
-                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free')
+                 'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free',
+                 'odo_scale')
 
     def __init__(self, nav):
         self.pva = strapdown.make_pva(nav.lat, nav.lon, nav.h, nav.vel_ned, nav.quat_nb)
@@ -40,6 +41,7 @@ class Nominal:
         self.isb = np.array(nav.isb, dtype=float)
         self.quat_vb = tuple(map(float, nav.quat_vb))   # body (IMU) to vehicle frame
         self.time_offset = float(nav.time_offset)       # IMU-GNSS, left after the applied [s]
+        self.odo_scale = float(nav.odo_scale)           # wheel-odometry scale factor k [-]
         # the velocity low-passed over ACCEL_LOWPASS: (v - vel_lp) / ACCEL_LOWPASS is the
         # low-passed acceleration (`accel_ned`)
         self.vel_lp = self.vel_prev
@@ -80,7 +82,7 @@ class Nominal:
                         clock_bias=self.clock[0], clock_drift=self.clock[1],
                         isb=self.isb.copy(), omega_ib_b=a[19:22], f_ib_b=a[22:25],
                         quat_vb=a[25:29], time_offset=self.time_offset,
-                        accel_ned=a[29:32])
+                        accel_ned=a[29:32], odo_scale=self.odo_scale)
 
     def accel_ned(self):
         """
@@ -193,6 +195,8 @@ class Nominal:
             self.isb = self.isb - dx[idx.ISB]
         if idx.MOUNT is not None:
             self.quat_vb = _mount_corrected(self.quat_vb, d, idx)
+        if idx.ODOSF is not None:
+            self.odo_scale -= d[idx.ODOSF.start]
         if idx.TOFF is not None:
             self.time_offset -= d[idx.TOFF.start]
 

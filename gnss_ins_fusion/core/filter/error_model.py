@@ -19,7 +19,8 @@ the trajectory (derivation in the docstring of `_position_block`).  Biases and s
 factors are first-order Gauss-Markov processes; the lever arm is a random constant; the
 receiver clock is a bias-drift pair; the IMU-to-vehicle mounting error is a random constant
 with a small random walk (``mount_psd``: a mounting that settles or flexes), so its F rows
-are zero.
+are zero; so is the wheel-odometry scale factor (``odo_scale_psd``: tyre wear, pressure and
+load change the rolling radius slowly) [Groves 2nd ed. Sec. 16.3].
 """
 
 import dataclasses
@@ -41,7 +42,8 @@ class ProcessNoise:
     *_bias_sigma, *_scale_sigma: Gauss-Markov steady-state sigmas [rad/s], [m/s^2], [-];
     *_tau: correlation times [s] (inf: random constant);
     lever_arm_psd [m^2/s]; clock_bias_psd [m^2/s], clock_drift_psd [m^2/s^3];
-    mount_psd [rad^2/s] (random walk of the mounting angles); time_offset_psd [s^2/s]
+    mount_psd [rad^2/s] (random walk of the mounting angles); odo_scale_psd [1/s] (random
+    walk of the wheel-odometry scale factor, ``ODOSF``); time_offset_psd [s^2/s]
     (random walk of the IMU-GNSS time offset, ``TOFF``: its error dynamics are F = 0).
     """
 
@@ -58,6 +60,8 @@ class ProcessNoise:
     clock_bias_psd: float
     clock_drift_psd: float
     mount_psd: float
+    # the wheel-odometry scale factor (ODOSF): a random walk (0: a random constant), F = 0
+    odo_scale_psd: float = 0.0
     time_offset_psd: float = 0.0
 
     @staticmethod
@@ -280,6 +284,8 @@ def noise_rate(idx, noise):
     if idx.MOUNT is not None:
         for k in range(idx.MOUNT.start, idx.MOUNT.stop):
             q[k, k] = noise.mount_psd
+    if idx.ODOSF is not None:
+        q[idx.ODOSF.start, idx.ODOSF.start] = noise.odo_scale_psd
     if idx.TOFF is not None:
         q[idx.TOFF.start, idx.TOFF.start] = noise.time_offset_psd
     return q

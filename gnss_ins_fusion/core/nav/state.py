@@ -16,6 +16,8 @@ Error state, error = estimate - truth [Shin Sec. 2.3]:
     MOUNT  2|3 IMU-to-vehicle mounting error [rad], vehicle frame (option ``mounting``):
               mat_vb_est = (I - [m x]) mat_vb, m = (0, pitch, yaw) with 2 states,
               (roll, pitch, yaw) with 3 (`MOUNT_AXES`)
+    ODOSF  1  wheel-odometry scale-factor error [-] (option ``odo_scale``): the odometer
+              reads (1 + k) times the forward speed at the wheel [Groves 2nd ed. Sec. 16.3]
     TOFF   1  IMU-GNSS time offset left after the one in force [s] (option ``time_offset``):
               a GNSS measurement stamped t (on the IMU clock) holds the antenna at
               t + offset (`gnss_ins_fusion.core.aiding.gnss`), like a receiver clock state
@@ -52,12 +54,13 @@ class StateIndex:
     CLK: slice = None
     ISB: slice = None
     MOUNT: slice = None
+    ODOSF: slice = None
     TOFF: slice = None
     dim: int = 15
 
     @staticmethod
     def build(scale_factors=False, lever_arm=False, clock=False, n_isb=0, mounting=0,
-              time_offset=False):
+              time_offset=False, odo_scale=False):
         """Lay out the error state for the chosen options, in the order of the table above."""
         blocks = [('POS', 3), ('VEL', 3), ('ATT', 3), ('BG', 3), ('BA', 3)]
         if scale_factors:
@@ -74,6 +77,8 @@ class StateIndex:
             if mounting not in (2, 3):
                 raise ValueError('mounting states: 2 (pitch, yaw) or 3 (roll, pitch, yaw)')
             blocks.append(('MOUNT', int(mounting)))
+        if odo_scale:
+            blocks.append(('ODOSF', 1))
         if time_offset:
             blocks.append(('TOFF', 1))
         slices = {}
@@ -119,6 +124,7 @@ class NavState:
     relative to the IMU [m]; clock bias [m] and drift [m/s]; quat_vb the body (IMU) to
     vehicle-frame mounting rotation [w, x, y, z] (identity: IMU along the vehicle axes);
     time_offset the IMU-GNSS time offset left after the one in force [s] (``TOFF``);
+    odo_scale the wheel-odometry scale-factor error k [-] (``ODOSF``);
     accel_ned the engine's low-passed acceleration dv/dt in NED [m/s^2], or None (then the
     models take C_b^n f_ib_b + g - Coriolis).
     omega_ib_b and f_ib_b are the
@@ -146,6 +152,7 @@ class NavState:
     f_ib_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     time_offset: float = 0.0
     accel_ned: np.ndarray = None
+    odo_scale: float = 0.0
 
     @property
     def mat_nb(self):
@@ -194,6 +201,8 @@ def _apply(nav, dx, idx, sign):
         # mat_vb_est = exp(-[m x]) mat_vb_true, as the attitude
         out.quat_vb = quat_normalize(quat_mult(rotvec_to_quat(-sign * mount_vector(dx, idx)),
                                                nav.quat_vb))
+    if idx.ODOSF is not None:
+        out.odo_scale = nav.odo_scale + sign * float(dx[idx.ODOSF.start])
     if idx.TOFF is not None:
         out.time_offset = nav.time_offset + sign * float(dx[idx.TOFF.start])
     return out
@@ -236,6 +245,8 @@ def error_between(nav_est, nav_true, idx):
         m = quat_to_mat(nav_est.quat_vb) @ quat_to_mat(nav_true.quat_vb).T
         mv = 0.5 * np.array([m[1, 2] - m[2, 1], m[2, 0] - m[0, 2], m[0, 1] - m[1, 0]])
         dx[idx.MOUNT] = mv[list(idx.mount_axes())]
+    if idx.ODOSF is not None:
+        dx[idx.ODOSF.start] = nav_est.odo_scale - nav_true.odo_scale
     if idx.TOFF is not None:
         dx[idx.TOFF.start] = nav_est.time_offset - nav_true.time_offset
     return dx
