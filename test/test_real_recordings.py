@@ -178,7 +178,8 @@ def test_comma_frames_and_time_alignment(shared_data):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'issue 15 open: fused 0.527 m (0.532 before consumer scale factors) against the fixes '
+    'issue 15 open: fused 0.475 m with the wheel-scale state (0.527 without, 0.532 before '
+    'consumer scale factors) against the fixes '
     '0.439 m (2.13 against 2.10 m with the '
     'frame tie of the fixes); the fixes error is 84 % bias, 16 % slow, 0.06 % white: an '
     'ideal 5 s smoother would gain 0.002 m, and the engine trails the fixes by mm to cm '
