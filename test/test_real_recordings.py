@@ -225,11 +225,10 @@ def test_comma_wheel_scale_explains_the_lag(shared_data, tmp_path):
 
 @pytest.mark.xfail(strict=True, reason=(
     'issue 15 open, not reachable on this segment (bench/real_comma.py, comma_budget): '
-    'fused 0.527 m against the fixes 0.439 m; the fused lags its fixes 0.20 m along the '
-    'track (the wheels read 0.81 % low and the engine has no odometry scale state: 0.460 m '
-    'with the scale removed; a 0.5 m fix sigma averages fixes whose error drifts), and a '
-    'perfect INS filtering these fixes (bias and slow drift, 0.06 % white) leaves at best '
-    'their own 0.4383 m'))
+    'fused 0.475 m with the wheel-odometry scale state (0.527 m without) against the '
+    'fixes 0.439 m; a 0.5 m fix sigma averages fixes whose error drifts, and a perfect INS '
+    'filtering these fixes (bias and slow drift, 0.06 % white) leaves at best their own '
+    '0.4383 m'))
 def test_comma_accuracy_through_replay(shared_data, tmp_path):
     """
     Whole 60 s segment with fixes and wheel speeds: the fused RMSE is below the fixes'.
