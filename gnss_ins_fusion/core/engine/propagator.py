@@ -20,8 +20,8 @@ class Propagator:
     """Mechanization state between samples and the covariance accumulator."""
 
     __slots__ = ('nominal', 't', 'last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev',
-                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'mat_f', 'eye', 'q_scale',
-                 'white_psd')
+                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'gqg_diag', 'mat_f', 'eye',
+                 'q_scale', 'white_psd')
     # restored from a checkpoint (with the nominal state and the time)
     SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev', 'white_psd')
 
@@ -36,6 +36,11 @@ class Propagator:
         self.idx, self.noise = idx, cfg.noise
         # G Qc G^T does not depend on the state for isotropic sensor noise: computed once
         self.gqg = error_model.noise_rate(idx, cfg.noise)
+        # diagonal (white noise isotropic per sensor, independent drives): its diagonal, a
+        # view that follows every change of gqg (`set_q_scale` writes the diagonal only)
+        self.gqg_diag = self.gqg.diagonal()
+        if np.count_nonzero(self.gqg) > np.count_nonzero(self.gqg_diag):
+            self.gqg_diag = None    # (a correlated noise model: the full product)
         self.q_scale = 1.0
         self.white_psd = (cfg.noise.accel_psd, cfg.noise.gyro_psd)   # (`set_white_psd`)
         self.mat_f = np.zeros((idx.dim, idx.dim))
@@ -151,4 +156,4 @@ class Propagator:
             self.idx, pva[PVA_LAT], pva[PVA_HEIGHT], pva[PVA_VEL], pva[PVA_QUAT],
             (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
             self.noise, out_F=self.mat_f)
-        return error_model.discretize(mat_f, self.gqg, dt, eye=self.eye)
+        return error_model.discretize(mat_f, self.gqg, dt, eye=self.eye, gqg_diag=self.gqg_diag)

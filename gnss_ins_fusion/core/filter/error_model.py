@@ -285,12 +285,16 @@ def noise_rate(idx, noise):
     return q
 
 
-def discretize(F, gqg, dt, eye=None):
+def discretize(F, gqg, dt, eye=None, gqg_diag=None):
     """
     Second-order transition matrix and trapezoidal process noise [Shin eq. 2.71-2.72].
 
     Phi = I + F dt + (F dt)^2 / 2
     Qd  = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2
+
+    ``gqg_diag``: the diagonal of ``gqg`` when that is diagonal (`noise_rate` builds it so):
+    Phi G Qc G^T is then Phi with its columns scaled, the same numbers as the product (each
+    entry one nonzero term) without its n^3 operations.
     """
     n = F.shape[0]
     fdt = F * dt
@@ -299,7 +303,7 @@ def discretize(F, gqg, dt, eye=None):
     half_sq *= 0.5
     phi = (np.eye(n) if eye is None else eye) + fdt
     phi += half_sq
-    qd = phi @ gqg @ phi.T
+    qd = (phi @ gqg if gqg_diag is None else phi * gqg_diag) @ phi.T
     qd += gqg
     qd *= 0.5 * dt
     return phi, qd
