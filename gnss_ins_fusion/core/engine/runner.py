@@ -105,7 +105,8 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
             out['quat_nb'].append(quat)
             out['gyro_bias'].append(nav.gyro_bias)
             out['accel_bias'].append(nav.accel_bias)
-            out['P'].append(vehicle_covariance(engine.covariance(), idx,
+            # (the engine's own array, read only: the stack below copies it)
+            out['P'].append(vehicle_covariance(engine.covariance(copy=False), idx,
                                                quat_to_mat(quat))[sl, sl])
             out['status'].append(engine.status.name)
     engine.on_innovation = None

@@ -149,8 +149,11 @@ def cost(taus, c, s, hist, info=False):
                     - np.interp(t - RATE_SPAN, ht, series)) / (2.0 * RATE_SPAN)
         if course:
             w = 1.0 / (rows[:, 2] + MODEL_SIGMA ** 2)
-            # the IMU heading moved to the antenna's course by w_z l_x / u
-            d = rows[:, 1][None, :] - np.interp(t_imu, ht, hp) - rate(t_imu) * rows[:, 3]
+            # the IMU heading moved to the antenna's course by w_z l_x / u (no lever arm: no
+            # term, and not the two interpolations of a rate times zero)
+            d = rows[:, 1][None, :] - np.interp(t_imu, ht, hp)
+            if rows[:, 3].any():
+                d = d - rate(t_imu) * rows[:, 3]
             # remove a circular mean first so that the wrap does not split the residuals
             mean = np.angle(np.mean(np.exp(1j * d), axis=1))
             y, a, cap = (d - mean[:, None] + np.pi) % (2.0 * np.pi) - np.pi, (ones, x), CAP

@@ -138,6 +138,23 @@ class NisWindow:
             n += 1
         return (nis / dof if n else math.nan), n
 
+    def count(self, kind, until=math.inf):
+        """
+        Return the number of ``kind`` stamped before ``until`` (`ratio`'s number, not its sum).
+
+        The window is in time order (`add` starts it again when time goes back): those after
+        ``until`` are its newest, counted off from the end without a walk over the rest.
+        """
+        q = self.data.get(kind)
+        if not q:
+            return 0
+        n = len(q)
+        for x in reversed(q):
+            if x[0] < until:
+                break
+            n -= 1
+        return n
+
     def summary(self):
         """Return {kind: (nis_per_dof, n_in_window)} of every kind seen."""
         return {k: self.ratio(k) for k in sorted(self.data) if self.data[k]}
@@ -183,7 +200,7 @@ class QAdapter:
         ratios = []
         for k in c.kinds:
             # the epochs before this one: every kind of an epoch counts, or none
-            n_all = self.window.ratio(k, until=t)[1]
+            n_all = self.window.count(k, until=t)
             r, n = self.window.ratio(k, since, robust=True, until=t)
             if n_all >= c.min_samples and n >= max(c.min_samples // 4, 3):
                 ratios.append(r)

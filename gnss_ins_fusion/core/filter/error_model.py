@@ -152,7 +152,8 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     tl = sl / cl
     W = earth.OMEGA_IE
     mat_nb = quat_to_mat(quat_nb)
-    f_n0, f_n1, f_n2 = (mat_nb @ np.asarray(f_b, dtype=float)).tolist()
+    f_b = np.asarray(f_b, dtype=float)
+    f_n0, f_n1, f_n2 = (mat_nb @ f_b).tolist()
     g = earth.gravity(lat, h)
     # w_ie^n, w_en^n [Groves eq. 5.41, 5.44]
     wie0, wie2 = W * cl, -W * sl
@@ -192,7 +193,7 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
     vals += [rg, rg, rg, ra, ra, ra]
     if idx.SG is not None:
-        fb = [float(x) for x in f_b]
+        fb = f_b.tolist()
         wb = [float(x) for x in w_b]
         vals += [-x * fb[j] for row in m for j, x in enumerate(row)]
         vals += [x * wb[j] for row in m for j, x in enumerate(row)]
@@ -204,16 +205,22 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     return F
 
 
-_ENTRIES = {}       # layout key -> flat indices of the entries `system_matrix` writes
+# layout key -> flat indices of the entries `system_matrix` writes; None -> (the layout of
+# the latest call, its indices): the key is built only for another layout object
+_ENTRIES = {}
 
 
 def _entries(idx):
     """Flat indices into F (row-major) of the entries `system_matrix` writes, in its order."""
+    last = _ENTRIES.get(None)
+    if last is not None and last[0] is idx:
+        return last[1]          # the layout of the previous call (one per engine)
     key = (idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start, idx.BG.start, idx.BA.start,
            None if idx.SG is None else (idx.SG.start, idx.SA.start),
            None if idx.CLK is None else idx.CLK.start)
     ix = _ENTRIES.get(key)
     if ix is not None:
+        _ENTRIES[None] = (idx, ix)
         return ix
     n, p, v, a = idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start
     rc = [(p, p), (p, p + 2), (p + 1, p), (p + 1, p + 1), (p + 1, p + 2),
@@ -236,6 +243,7 @@ def _entries(idx):
     if len(set(rc)) != len(rc):
         raise AssertionError('system_matrix writes an entry twice')
     ix = _ENTRIES[key] = np.array([r * n + c for r, c in rc], dtype=np.intp)
+    _ENTRIES[None] = (idx, ix)
     return ix
 
 
