@@ -7,6 +7,7 @@ between updates because every correction is injected into the navigation state a
 """
 
 import dataclasses
+import functools
 import math
 
 from gnss_ins_fusion.core.filter import gating
@@ -30,6 +31,10 @@ class UpdatePolicy:
     robust: str
     robust_k0: float = 1.5
     robust_k1: float = 3.0
+
+
+# ndarray.sum() itself (numpy's add.reduce over every axis) without the method's Python wrapper
+_SUM = functools.partial(np.add.reduce, axis=None)
 
 
 def _float_array(x, ndim):
@@ -75,7 +80,7 @@ class ErrorStateKalman:
         m = z.shape[0]
         # a finite sum: every element finite (a NaN or Inf makes the sum NaN or Inf); the
         # elementwise test only when it is not (it may be an overflow of finite values)
-        if not math.isfinite(z.sum() + H.sum() + R.sum()) and not (
+        if not math.isfinite(_SUM(z) + _SUM(H) + _SUM(R)) and not (
                 np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
             # no innovation covariance can be formed: S is recorded as NaN, not as R
             rec = InnovationRecord(kind, time, z, np.full((m, m), np.nan), float('nan'), m,
@@ -149,7 +154,7 @@ class ErrorStateKalman:
         when P holds NaN/Inf (nothing sensible can be repaired then).
         """
         P = self.P
-        s = float(P.sum())
+        s = float(_SUM(P))
         if s - s != 0.0 and not np.isfinite(P).all():
             # (a finite sum: every entry finite; else the elementwise test, for an overflow)
             raise CovarianceError('covariance has NaN or Inf entries')

@@ -180,13 +180,18 @@ class StaticAligner:
 
     def _motion(self, x):
         """Reason string if sample x (with the current window) indicates motion, else None."""
-        if self.n < self.min_samples:
+        n = self.n
+        if n < self.min_samples:
             return None
+        # `_mean` and `_std` written out (the same expressions): this runs at every sample
+        x0, s1, s2, spike = self._x0, self._s, self._s2, self.spike_factor
         for k in range(6):
             lim = self.max_accel_std if k < 3 else self.max_gyro_std
-            if abs(x[k] - self._mean(k)) > self.spike_factor * lim:
+            sk = s1[k]
+            if abs(x[k] - (x0[k] + sk / n)) > spike * lim:
                 return 'spike'
-            if self._std(k) > lim:
+            var = (s2[k] - sk * sk / n) / (n - 1) if n >= 2 else 0.0
+            if (math.sqrt(var) if var > 0.0 else 0.0) > lim:
                 return 'std'
         return None
 
