@@ -165,7 +165,8 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     tl = sl / cl
     W = earth.OMEGA_IE
     mat_nb = quat_to_mat(quat_nb)
-    f_n0, f_n1, f_n2 = (mat_nb @ np.asarray(f_b, dtype=float)).tolist()
+    f_b = np.asarray(f_b, dtype=float)
+    f_n0, f_n1, f_n2 = (mat_nb @ f_b).tolist()
     g = earth.gravity(lat, h)
     # w_ie^n, w_en^n [Groves eq. 5.41, 5.44]
     wie0, wie2 = W * cl, -W * sl
@@ -205,7 +206,7 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
     vals += [rg, rg, rg, ra, ra, ra]
     if idx.SG is not None:
-        fb = [float(x) for x in f_b]
+        fb = f_b.tolist()
         wb = [float(x) for x in w_b]
         vals += [-x * fb[j] for row in m for j, x in enumerate(row)]
         vals += [x * wb[j] for row in m for j, x in enumerate(row)]
@@ -219,17 +220,23 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     return F
 
 
-_ENTRIES = {}       # layout key -> flat indices of the entries `system_matrix` writes
+# layout key -> flat indices of the entries `system_matrix` writes; None -> (the layout of
+# the latest call, its indices): the key is built only for another layout object
+_ENTRIES = {}
 
 
 def _entries(idx):
     """Flat indices into F (row-major) of the entries `system_matrix` writes, in its order."""
+    last = _ENTRIES.get(None)
+    if last is not None and last[0] is idx:
+        return last[1]          # the layout of the previous call (one per engine)
     key = (idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start, idx.BG.start, idx.BA.start,
            None if idx.SG is None else (idx.SG.start, idx.SA.start),
            None if idx.CLK is None else idx.CLK.start,
            None if idx.GPOS is None else idx.GPOS.start)
     ix = _ENTRIES.get(key)
     if ix is not None:
+        _ENTRIES[None] = (idx, ix)
         return ix
     n, p, v, a = idx.dim, idx.POS.start, idx.VEL.start, idx.ATT.start
     rc = [(p, p), (p, p + 2), (p + 1, p), (p + 1, p + 1), (p + 1, p + 2),
@@ -254,6 +261,7 @@ def _entries(idx):
     if len(set(rc)) != len(rc):
         raise AssertionError('system_matrix writes an entry twice')
     ix = _ENTRIES[key] = np.array([r * n + c for r, c in rc], dtype=np.intp)
+    _ENTRIES[None] = (idx, ix)
     return ix
 
 
@@ -309,12 +317,16 @@ def noise_rate(idx, noise):
     return q
 
 
-def discretize(F, gqg, dt, eye=None):
+def discretize(F, gqg, dt, eye=None, gqg_diag=None):
     """
     Second-order transition matrix and trapezoidal process noise [Shin eq. 2.71-2.72].
 
     Phi = I + F dt + (F dt)^2 / 2
     Qd  = (Phi G Qc G^T Phi^T + G Qc G^T) dt / 2
+
+    ``gqg_diag``: the diagonal of ``gqg`` when that is diagonal (`noise_rate` builds it so):
+    Phi G Qc G^T is then Phi with its columns scaled, the same numbers as the product (each
+    entry one nonzero term) without its n^3 operations.
     """
     n = F.shape[0]
     fdt = F * dt
@@ -323,7 +335,7 @@ def discretize(F, gqg, dt, eye=None):
     half_sq *= 0.5
     phi = (np.eye(n) if eye is None else eye) + fdt
     phi += half_sq
-    qd = phi @ gqg @ phi.T
+    qd = (phi @ gqg if gqg_diag is None else phi * gqg_diag) @ phi.T
     qd += gqg
     qd *= 0.5 * dt
     return phi, qd
