@@ -99,9 +99,11 @@ def test_late_fixes_equal_on_time_fixes(drive):
     def run(latency):
         # GNSS only (as before vehicle.kind): with NHC the GNSS NIS moves the adaptive Q
         # scale, which a late fix changes at its arrival, not at its stamp (4 mm at the end;
-        # exact with adapt.enable false); test_engine_timing has NHC and ZUPT exact
+        # exact with adapt.enable false); test_engine_timing has NHC and ZUPT exact.  The
+        # online time-offset estimate likewise solves at each GNSS velocity's arrival, and
+        # its uncertainty enters the fixes' R (`TimeOffset.inflate`): off here (1.6 mm)
         return run_from_truth(truth, imu, k0, GnssConfig(rate=5.0, latency=latency),
-                              {'vehicle.kind': 'free'})
+                              {'vehicle.kind': 'free', 'gnss.time_offset_estimate': 'off'})
     _, sol0 = run(0.0)
     eng, sol1 = run(0.35)
     assert eng.counters['replays'] > 100

@@ -7,7 +7,7 @@ from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
-from gnss_ins_fusion.core.engine.time_offset import TimeOffset
+from gnss_ins_fusion.core.engine.time_offset import MOVE_LIMIT, TimeOffset
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.msgs.health import engine_status
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -62,11 +62,14 @@ def test_configured_offset_sign():
 
 
 def test_configured_offset_restores_the_accuracy(drive):
-    eng, base = run(drive, 0.0)
+    eng, _ = run(drive, 0.0)
     assert eng.time_offset.n_applied == 0
+    # like with like: with the estimate on, the fixes' R carries its uncertainty
+    # (`TimeOffset.inflate`), which the configured offset with the estimate off does not
+    _, base = run(drive, 0.0, {'gnss.time_offset_estimate': 'off'})
     _, right = run(drive, 0.3, {'gnss.time_offset': 0.3, 'gnss.time_offset_estimate': 'off'})
     _, none = run(drive, 0.3, {'gnss.time_offset_estimate': 'off'})
-    # measured: 0.414 m, the same to the last digit with the right sign; 0.3 s left: ~5 m
+    # measured: 0.399 m, the same to the last digit with the right sign; 0.3 s left: ~5 m
     assert right == pytest.approx(base, rel=1e-6)
     assert none > 3.0 * base
 
@@ -88,7 +91,9 @@ def test_online_estimate_finds_and_applies_the_offset(drive, offset):
     assert abs(est - offset) < 0.1              # a tenth of the GNSS interval
     assert abs(est - offset) < 4.0 * sigma + 0.02
     assert rmse < 1.25 * base
-    assert eng.counters['resets'] == 1          # the one restart after the correction
+    # 0.3 s: the solution moves with the clock (no restart); 4.6 s: the one restart
+    assert eng.counters['resets'] == (0 if offset < MOVE_LIMIT else 1)
+    assert eng.time_offset.n_applied >= 1
     assert eng.counters['gnss_clock_realigned'] == 0
 
 

@@ -312,6 +312,12 @@ class InsEngine:
         if timeline.checkpoint(prop.t, take):
             self.counters['history_overflow'] += 1
 
+    def restart_history(self):
+        """Forget the history before now (the GNSS clock moved, `time_offset`): start it here."""
+        self.timeline.clear()
+        self.timeline.cp_t = self.propagator.t
+        self._checkpoint()
+
     def _restore(self, cp):
         """Put every part back to the checkpoint ``cp``."""
         prop = self.propagator

@@ -30,6 +30,7 @@ import math
 
 from gnss_ins_fusion.core.engine.toff_search import search
 from gnss_ins_fusion.core.engine.toff_state import TimeOffsetState
+from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 import numpy as np
 
 REALIGN_SIGMA = 0.01       # [s] least sigma of a realignment (leads read at IMU samples)
@@ -46,9 +47,15 @@ MIN_APPLY_SAMPLES = 40
 # a correction restarts the filter: below 3 x apply_sigma (0.15 s) it is not worth one (a
 # stand-then-drive start read -0.128 +- 0.029 s, then +0.107 +- 0.019 s, with no offset)
 APPLY_FLOOR = 3.0
+REFINE_FLOOR = 0.02        # [s] the least correction after the first
+# a correction up to this moves the solution with the clock (`TimeOffset._follow`); a larger
+# one (seconds, found by the wide search) restarts the filter
+MOVE_LIMIT = 0.5           # [s]
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
 SOLVE_EVERY_START = 1.0    # [s] before the filter starts (an offset found then is free)
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
+ACCEL_SPAN = 1.0           # [s] the solution's acceleration over this (a correction's move)
+MIN_ACCEL_SPAN = 0.3       # [s] and at least over this
 LOWPASS_TAU = 1.0          # [s] low-pass of the specific force for the down direction
 
 
@@ -80,6 +87,8 @@ class TimeOffset:
         self.t_solve = -math.inf
         self.estimate = None        # (residual tau [s], sigma [s], quality, samples)
         self.n_applied = 0
+        self.moved_var = 0.0        # [s^2] variance of the latest correction
+        self.nav_vel = []           # (t, v_N, v_E, v_D) of the solution at GNSS velocities
         self.realigned = None       # sigma [s] of the latest clock realignment (`clock_lead`)
         self.speed = 0.0            # latest GNSS horizontal speed [m/s]
         self.lever_x = float(cfg.lever_arm[0])   # antenna forward of the IMU [m]
@@ -118,15 +127,53 @@ class TimeOffset:
         """
         Move a GNSS measurement onto the IMU clock and take its course into the estimate.
 
-        Returns True when the estimate moved the offset in force (the engine then starts
-        again: its solution was built on fixes that far off in time, or without those it
-        dropped as too late; keeping it cost more than the few seconds of a new start, in
-        simulation 0.40 m against 0.31 m of RMSE after a 0.3 s correction).
+        Returns True when the engine has to start again: the estimate moved the offset in
+        force by more than `MOVE_LIMIT` while navigating (seconds: beyond the first-order
+        move of the solution, `_follow`).  A smaller correction moves the solution with the
+        clock (no restart), and ``meas`` moves onto the new clock with the samples held.
         """
         self.correct(meas)
         before = self.applied
         self.add_gnss(meas)
-        return self.applied != before
+        if self.applied == before:
+            return False
+        self.correct(meas)
+        return self._follow(self.applied - before, self.moved_var)
+
+    def _follow(self, delta, var):
+        """
+        Carry the engine's solution over a correction of ``delta`` [s] (variance ``var``).
+
+        Before navigation, what the initializer holds moves onto the new clock (as for a
+        realignment, `Initializer.shift_gnss_clock`) and so do the measurements buffered for
+        the start.  Navigating, a correction up to `MOVE_LIMIT` moves the solution
+        (`TimeOffsetState.move`: position by v delta, velocity by a delta, P by the
+        correction's variance), the queued GNSS measurements move with the clock and the
+        history before now is forgotten (`InsEngine.restart_history`: its checkpoints hold
+        the solution on the old clock).  Returns True for a restart (a larger correction).
+        Before, every correction restarted: 3 s on the wrong offset, then 1 s heading-free
+        (car_time_offset, 4 seeds: 0.41 m, NEES/3 1.9).
+        """
+        eng = self.engine
+        if eng is None:
+            return False
+        if eng.kf is None:
+            eng.initializer.shift_gnss_clock(delta)
+            for m in eng.startup.pre_meas:
+                if m.kind.startswith('gnss'):
+                    self.correct(m)
+            return False
+        if abs(delta) > MOVE_LIMIT:
+            return True
+        self.filter.move(delta, var, self.acceleration())
+        timeline = eng.timeline
+        for _, _, m in timeline.pending:
+            if m.kind.startswith('gnss'):
+                self.correct(m)
+        timeline.pending = sorted(((m.time, seq, m) for _, seq, m in timeline.pending),
+                                  key=lambda e: (e[0], e[1]))
+        eng.restart_history()
+        return False
 
     def shift(self, delta):
         """
@@ -214,6 +261,14 @@ class TimeOffset:
         if vel is None or meas.check():
             return          # no velocity, or one the engine drops (counted there)
         vn, ve = float(vel[0]), float(vel[1])
+        eng = self.engine
+        if eng is not None and eng.kf is not None:
+            t_nav, v_nav = eng.propagator.t, eng.propagator.nominal.pva[PVA_VEL]
+            if self.nav_vel and t_nav < self.nav_vel[-1][0]:
+                self.nav_vel = []           # a replay of the history, or a clock gone back
+            self.nav_vel.append((t_nav, *v_nav))
+            while t_nav - self.nav_vel[0][0] > ACCEL_SPAN:
+                self.nav_vel.pop(0)
         sp2 = vn * vn + ve * ve
         self.speed = math.sqrt(sp2) if sp2 < 1e4 else 0.0
         cov = meas.cov_ned
@@ -236,11 +291,72 @@ class TimeOffset:
                 while self.course and self.course[0][0] < t - self.window:
                     self.course.pop(0)
         if t >= self.t_solve:
-            eng = self.engine
             settled = eng is None or (eng.kf is not None
                                       and t - eng.startup.t_start > SOLVE_FAST_SPAN)
             self.t_solve = t + (SOLVE_EVERY if settled else SOLVE_EVERY_START)
             self.solve(settled)
+
+    def acceleration(self):
+        """
+        Return the solution's NED acceleration [m/s^2] over the last `ACCEL_SPAN` s.
+
+        From its velocity at the GNSS velocity epochs (kept while navigating): the mean
+        over a second, not one sample's specific force with its vibration.  Zero without
+        two epochs `MIN_ACCEL_SPAN` apart.
+        """
+        hist = self.nav_vel
+        if len(hist) < 2 or hist[-1][0] - hist[0][0] < MIN_ACCEL_SPAN:
+            return (0.0, 0.0, 0.0)
+        (t0, *v0), (t1, *v1) = hist[0], hist[-1]
+        return tuple((b - a) / (t1 - t0) for a, b in zip(v0, v1))
+
+    # ------------------------------------------------------------------ effective R
+    def variance(self):
+        """
+        Return the mean square [s^2] of the offset left after the one in force.
+
+        The residual estimate's tau^2 + sigma^2 once it has a distinct minimum
+        (`MIN_QUALITY`) with a sigma below ``gnss.time_offset_sigma``; that sigma squared
+        before (nothing known yet), or a realignment's sigma squared; 0 with the TOFF state
+        navigating (its own H carries it) or with ``gnss.time_offset_estimate: off`` (the
+        offset configured is taken as known).
+        """
+        if self.mode == 'off' or self.state() is not None:
+            return 0.0
+        prior = self.filter.sigma0 ** 2 if self.realigned is None else self.realigned ** 2
+        e = self.estimate
+        if e is None or e[2] < MIN_QUALITY or not e[1] ** 2 < prior:
+            return prior
+        return e[0] * e[0] + e[1] * e[1]
+
+    def inflate(self, meas, nav, lin):
+        """
+        Add the offset's uncertainty to a GNSS fix's or velocity's R (`Updater.apply`).
+
+        A fix stamped tau off holds the antenna at t + tau: r + v tau, a velocity v + a tau
+        (the TOFF rows, `core.aiding.gnss`); an unknown tau of mean square q is an error of
+        covariance q v v^T (q a a^T) [the consider-parameter covariance, Bar-Shalom et al.
+        2001, Sec. 10.3.2 (a Schmidt filter's)].  It goes into ``lin.R`` (the effective R
+        that the gate, the NIS and the watchdog see), kept on the measurement for a replay
+        of the history (the same R as at its first update).  v is the solution's
+        velocity, a its acceleration over the last second (`acceleration`).
+        """
+        kind = meas.kind
+        if kind != 'gnss_pos' and kind != 'gnss_vel':
+            return
+        eng = self.engine
+        if eng is not None and not eng.timeline.reports(meas):
+            extra = getattr(meas, 'toff_cov', None)     # replayed: as at its first update
+        else:
+            q = self.variance()
+            extra = None
+            if q > 0.0:
+                u = np.asarray(nav.vel_ned if kind == 'gnss_pos' else self.acceleration(),
+                               dtype=float)
+                extra = q * np.outer(u, u)
+            meas.toff_cov = extra
+        if extra is not None:
+            lin.R = lin.R + extra
 
     # ------------------------------------------------------------------ estimate
     def _history(self):
@@ -264,7 +380,7 @@ class TimeOffset:
         ht, hp, hu = self._history()
         hist = (ht, hp, hu)
         speeds = [] if settled else self.speeds
-        est = None if settled else search(SHORT_SEARCH, hist, self.course, speeds)
+        est = search(SHORT_SEARCH, hist, self.course, speeds)
         if settled or self.search > SHORT_SEARCH:
             wide = search(self.search, hist, self.course, speeds)
             if wide is not None and (est is None or (abs(wide[0]) > SHORT_SEARCH - 0.5
@@ -280,6 +396,7 @@ class TimeOffset:
                 and self.filter.disagrees(tau, sigma, self.apply_sigma)):
             w0, w1 = previous[1] ** -2, sigma ** -2
             self.shift((w0 * previous[0] + w1 * tau) / (w0 + w1))
+            self.moved_var = 1.0 / (w0 + w1)
             self.n_applied += 1
             self.t_solve = self.course[-1][0] + SOLVE_EVERY if self.course else -math.inf
             self.estimate = (0.0, *est[1:])
@@ -299,7 +416,16 @@ class TimeOffset:
         """Return True for an estimate to apply (see the module docstring)."""
         tau, sigma, quality, n = estimate
         return (sigma < self.apply_sigma and quality >= MIN_QUALITY and n >= MIN_APPLY_SAMPLES
-                and abs(tau) > max(4.0 * sigma, APPLY_FLOOR * self.apply_sigma))
+                and abs(tau) > max(4.0 * sigma, self._floor()))
+
+    def _floor(self):
+        """
+        Return the least correction [s]: `APPLY_FLOOR` x the sigma threshold for the first.
+
+        Once a correction has been applied (an offset is there: the estimate is not reading
+        noise as one), what is left is corrected from `REFINE_FLOOR` on.
+        """
+        return REFINE_FLOOR if self.n_applied else APPLY_FLOOR * self.apply_sigma
 
     # ------------------------------------------------------------------ output
     def report(self):

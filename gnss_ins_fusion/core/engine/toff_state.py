@@ -4,15 +4,19 @@ The IMU-GNSS time offset as a filter state (``states.time_offset``: the ``TOFF``
 The offset left after the one in force (`time_offset.TimeOffset.applied`) is an EKF error
 state observed by every GNSS position (H = the antenna velocity) and velocity (H = the
 acceleration, `core.aiding.gnss`): it converges within seconds of speed changes and turns,
-with an honest sigma.  It is carried over a reset (not over a correction's: the offset in
-force moved, the state starts again).  The coarse search (`time_offset`) stays: it catches
-offsets of seconds, beyond the state's linear model, and applies only what disagrees with
-the state (`TimeOffsetState.disagrees`).
+with an honest sigma.  It is carried over a reset (not over a correction's restart: the
+offset in force moved, the state starts again).  The coarse search (`time_offset`) stays: it
+catches offsets of seconds, beyond the state's linear model, and applies only what disagrees
+with the state (`TimeOffsetState.disagrees`).
+
+A correction of the offset in force while navigating (`move`, with or without the state)
+moves the solution with the clock instead of a restart.
 """
 
 import math
 
 from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 import numpy as np
 
 
@@ -80,8 +84,9 @@ class TimeOffsetState:
             acc = nav.mat_nb @ (np.asarray(f_b, dtype=float) - nav.accel_bias)
             acc[2] += earth.gravity(nav.lat, nav.h)
         if tau:
+            # p(t) = p(t + tau) - (v(t + tau) - a tau / 2) tau
             r_m, r_n = earth.radii(nav.lat)
-            d_ned = -(vel + 0.5 * tau * acc) * tau
+            d_ned = -(vel - 0.5 * tau * acc) * tau
             nav.lat += d_ned[0] / (r_m + nav.h)
             nav.lon += d_ned[1] / ((r_n + nav.h) * math.cos(nav.lat))
             nav.h -= d_ned[2]
@@ -92,3 +97,45 @@ class TimeOffsetState:
         j[idx.POS], j[idx.VEL], j[k] = -vel, -acc, 1.0
         P0 += var * np.outer(j, j)
         return nav, P0
+
+    def move(self, delta, var, acc):
+        """
+        Move the navigating solution onto the offset in force moved by ``delta`` [s].
+
+        The fixes used so far held the antenna at t + r (r = delta - s, s the TOFF state's
+        estimate, 0 without the state): at low frequencies, where the fixes dominate, the
+        solution followed them, and is the state at t + r.  To first order in r it moves
+        back by p(t) = p(t + r) - (v - a r / 2) r and v(t) = v(t + r) - a r (``acc``: the
+        NED acceleration over the last second, `TimeOffset.acceleration`; a single sample's
+        specific force carries the vibration), and the correction's own variance ``var`` [s^2]
+        enters P along J = (v, a) on (POS, VEL) [the same first-order model as `start`].
+        With the state, it starts again at 0 with its start sigma (uncorrelated).  The
+        engine's covariance is first propagated to now; the caller forgets the history.
+        """
+        eng = self.engine
+        eng.flush_covariance()
+        nom, idx, kf = eng.propagator.nominal, eng.idx, eng.kf
+        r = float(delta)
+        P = kf.P.copy()
+        if idx.TOFF is not None:
+            k = idx.TOFF.start
+            r -= nom.time_offset
+            nom.time_offset = 0.0
+            P[k, :] = 0.0
+            P[:, k] = 0.0
+            P[k, k] = self.sigma0 ** 2
+        lat, lon, h, vn, ve, vd, qw, qx, qy, qz = nom.pva
+        an, ae, ad = (float(x) for x in acc)
+        r_m, r_n = earth.radii(lat)
+        dn, de, dd = ((vn - 0.5 * an * r) * r, (ve - 0.5 * ae * r) * r,
+                      (vd - 0.5 * ad * r) * r)
+        nom.pva = (lat - dn / (r_m + h), lon - de / ((r_n + h) * math.cos(lat)), h + dd,
+                   vn - an * r, ve - ae * r, vd - ad * r, qw, qx, qy, qz)
+        dv = (an * r, ae * r, ad * r)
+        nom.vel_prev = tuple(x - y for x, y in zip(nom.vel_prev, dv))
+        nom.vel_lp = tuple(x - y for x, y in zip(nom.vel_lp, dv))
+        j = np.zeros(idx.dim)
+        j[idx.POS] = nom.pva[PVA_VEL]
+        j[idx.VEL] = (an, ae, ad)
+        kf.P = P + float(var) * np.outer(j, j)
+        self.carry = None           # the state is valid: a later reset carries it

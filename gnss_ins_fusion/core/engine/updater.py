@@ -46,6 +46,7 @@ class Updater:
             if reports:
                 eng.counters[f'{meas.kind}_empty'] += 1
             return None
+        eng.time_offset.inflate(meas, nav, lin)     # an uncertain IMU-GNSS offset's share
         R = lin.R
         if meas.kind == 'gnss_pos':
             # correlated fix errors: the effective R (`core.filter.whiteness`)
