@@ -15,15 +15,18 @@ its sigma below ``gnss.time_offset_apply_sigma``, a quality of at least `MIN_QUA
 `MIN_APPLY_SAMPLES` samples and an estimate more than 4 sigma and `APPLY_FLOOR` times that
 sigma threshold (0.15 s by default) from zero, the offset in force moves by their
 inverse-variance mean (`TimeOffset.shift`, which the clock realignment of `clock_lead` uses
-too: the samples held move with it) and the estimate starts again from the new offset; a
-navigating engine then starts again (`TimeOffset.take`).
+too: the samples held move with it) and the estimate goes on from the new offset.  A
+navigating engine does not start again (up to `MOVE_LIMIT`): its solution moves with the
+clock (`TimeOffset._follow`, `toff_state.TimeOffsetState.move`).  Once one correction is
+applied, what is left is corrected from `REFINE_FLOOR` (and 4 sigma) on.  Until the offset is
+known its uncertainty is in the fixes' effective R (`TimeOffset.inflate`).
 ``report`` only reports it; ``off`` neither estimates nor reports.  With the lever-arm
 states (``states.lever_arm``) the estimate is only reported: a forward antenna lever arm l_x
 turns the antenna's course by w_z l_x / u, which at a steady speed u reads exactly as an
 offset l_x / u (the configured lever arm is taken out of the course, see `toff_search.cost`).
-An offset below 0.1 s is thus only reported by default: at 10 m/s it is 1 m along the track,
-which the filter's velocity gate and robust weights absorb, and a wrong application would
-cost more than it gains.  The filter state (``states.time_offset``): `toff_state`.
+A first offset below the floor is only reported by default: at 10 m/s 0.1 s is 1 m along
+the track, which the effective R carries, and a wrong application would cost more than it
+gains.  The filter state (``states.time_offset``): `toff_state`.
 """
 
 import math
@@ -44,8 +47,8 @@ SHORT_SEARCH = 1.0         # [s] the first search: it needs only this much IMU h
 MIN_COURSE_INTERVAL = 0.5  # [s] course samples kept at most at 2 Hz (the cost of a solution)
 MIN_QUALITY = 2.0
 MIN_APPLY_SAMPLES = 40
-# a correction restarts the filter: below 3 x apply_sigma (0.15 s) it is not worth one (a
-# stand-then-drive start read -0.128 +- 0.029 s, then +0.107 +- 0.019 s, with no offset)
+# the first correction: below 3 x apply_sigma (0.15 s) the estimate may read noise as an
+# offset (a stand-then-drive start read -0.128 +- 0.029 s, then +0.107 +- 0.019 s, with none)
 APPLY_FLOOR = 3.0
 REFINE_FLOOR = 0.02        # [s] the least correction after the first
 # a correction up to this moves the solution with the clock (`TimeOffset._follow`); a larger
@@ -398,7 +401,6 @@ class TimeOffset:
             self.shift((w0 * previous[0] + w1 * tau) / (w0 + w1))
             self.moved_var = 1.0 / (w0 + w1)
             self.n_applied += 1
-            self.t_solve = self.course[-1][0] + SOLVE_EVERY if self.course else -math.inf
             self.estimate = (0.0, *est[1:])
         return self.estimate
 
