@@ -330,6 +330,9 @@ class TimeOffset:
         e = self.estimate
         if e is None or e[2] < MIN_QUALITY or not e[1] ** 2 < prior:
             return prior
+        # its sigma is optimistic (residuals correlated over seconds: car_time_offset's
+        # estimates were 1.4-2.3 of theirs off), but twice it cost car_vibration 0.008 m for
+        # NEES/3 1.7 -> 1.6 in car_time_offset (20 seeds)
         return e[0] * e[0] + e[1] * e[1]
 
     def inflate(self, meas, nav, lin):
