@@ -86,7 +86,7 @@ def test_online_estimate_finds_and_applies_the_offset(drive, offset):
     _, base = run(drive, 0.0)
     eng, rmse = run(drive, offset, {'filter.max_lead': 10.0})
     est, sigma, source = eng.time_offset.report()
-    # measured: 0.300 and 4.597 s, sigma 0.024 s; RMSE 0.436 and 0.456 m against 0.391 m
+    # measured: 0.297 and 4.597 s, sigma 0.023 s; RMSE 0.436 and 0.459 m against 0.392 m
     # (with the restart after a 0.3 s correction before: 0.268 s, 0.437 m)
     assert source == 'applied'
     assert abs(est - offset) < 0.1              # a tenth of the GNSS interval
@@ -104,7 +104,7 @@ def test_fixes_that_stay_behind_realign_the_clock(drive):
     eng, rmse = run(drive, 4.6)
     est, sigma, source = eng.time_offset.report()
     # measured: in force 4.60 s, reported 4.597 +- 0.023 s (the online estimate after it);
-    # RMSE 0.486 m against 0.391 m, no restart
+    # RMSE 0.486 m against 0.392 m, no restart
     assert eng.counters['gnss_clock_realigned'] == 1
     assert source == 'realigned' and eng.time_offset.n_applied == 0
     assert eng.time_offset.applied == pytest.approx(4.6, abs=0.02)

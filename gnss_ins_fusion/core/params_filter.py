@@ -207,8 +207,9 @@ FILTER_SPECS = [
               '(H = antenna velocity) and velocity (H = acceleration); loose coupling, '
               'not with states.lever_arm (an arm l_x at a steady speed u reads as l_x / u)'),
     ParamSpec('gnss.time_offset_sigma', 0.2, 's',
-              'initial sigma of the time-offset state (the offset left after the coarse '
-              'course search)', 1e-4, 10),
+              'sigma of the offset left after gnss.time_offset while the online estimate '
+              'has none: the initial sigma of the time-offset state, and speed x it in the '
+              'effective R of a fix (acceleration x it: of a velocity)', 1e-4, 10),
     ParamSpec('gnss.time_offset_random_walk', 1e-3, 's/sqrt(s)',
               'random walk of the time-offset state (a drifting or jittering clock)', 0, 1),
     # start-up and stationary detection (issue 15): thresholds from the data's quiet level
