@@ -119,3 +119,22 @@ def test_car_time_offset_is_corrected_without_a_restart():
     m = evaluation.evaluate(est, sc.truth, P=sol.P, t_start=20.0)
     assert m.horiz_rmse_m < 0.27
     assert 0.5 < m.nees_pos_mean / 3.0 < 1.5
+
+
+def test_with_the_toff_state_the_move_is_what_the_state_had_not_taken():
+    """The state held s: the fixes were r = delta - s off; the state starts again at 0."""
+    eng = InsEngine(engine_config({'imu.grade': 'industrial', 'states.time_offset': True}))
+    nav = NavState(t=10.0, lat=0.8, lon=0.15, h=400.0, vel_ned=np.array([10.0, 0.0, 0.0]),
+                   quat_nb=euler_to_quat(0.0, 0.0, 0.0))
+    eng.initialize(nav, np.eye(eng.idx.dim) * 0.01)
+    eng.time_offset.nav_vel = [(9.0, 10.0, 0.0, 0.0), (10.0, 10.0, 0.0, 0.0)]
+    eng.propagator.nominal.time_offset = 0.05
+    before = eng.nav_state()
+    eng.time_offset._follow(0.3, 1e-4)
+    after = eng.nav_state()
+    d = earth.lla_to_ned(after.lat, after.lon, after.h, before.lat, before.lon, before.h)
+    np.testing.assert_allclose(d, [-10.0 * 0.25, 0.0, 0.0], atol=1e-6)
+    k = eng.idx.TOFF.start
+    P = eng.covariance()
+    assert after.time_offset == 0.0 and P[k, k] == pytest.approx(0.2 ** 2)
+    assert not np.any(P[k, :k])
