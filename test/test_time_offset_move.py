@@ -79,6 +79,10 @@ def test_the_unknown_offset_is_in_the_effective_r():
     nav = types.SimpleNamespace(vel_ned=np.array([10.0, 0.0, 0.0]))
     lin = types.SimpleNamespace(R=np.eye(3))
     fix = GnssPosition(1.0, 0.8, 0.15, 400.0, np.eye(3))
+    # no GNSS velocity yet: nothing can estimate the offset, the configured one is taken
+    tof.inflate(fix, nav, lin)
+    np.testing.assert_allclose(lin.R, np.eye(3))
+    tof.add_gnss(GnssVelocity(0.5, [10.0, 0.0, 0.0], np.eye(3) * 0.01))
     # nothing known yet: gnss.time_offset_sigma (0.2 s) times the speed, along the track
     tof.inflate(fix, nav, lin)
     np.testing.assert_allclose(lin.R, np.diag([1.0 + 0.04 * 100.0, 1.0, 1.0]))

@@ -92,6 +92,7 @@ class TimeOffset:
         self.n_applied = 0
         self.moved_var = 0.0        # [s^2] variance of the latest correction
         self.nav_vel = []           # (t, v_N, v_E, v_D) of the solution at GNSS velocities
+        self.velocities = False     # a GNSS velocity came: the offset can be estimated
         self.realigned = None       # sigma [s] of the latest clock realignment (`clock_lead`)
         self.speed = 0.0            # latest GNSS horizontal speed [m/s]
         self.lever_x = float(cfg.lever_arm[0])   # antenna forward of the IMU [m]
@@ -263,6 +264,7 @@ class TimeOffset:
         vel = getattr(meas, 'vel_ned', None)
         if vel is None or meas.check():
             return          # no velocity, or one the engine drops (counted there)
+        self.velocities = True
         vn, ve = float(vel[0]), float(vel[1])
         eng = self.engine
         if eng is not None and eng.kf is not None:
@@ -321,10 +323,11 @@ class TimeOffset:
         The residual estimate's tau^2 + sigma^2 once it has a distinct minimum
         (`MIN_QUALITY`) with a sigma below ``gnss.time_offset_sigma``; that sigma squared
         before (nothing known yet), or a realignment's sigma squared; 0 with the TOFF state
-        navigating (its own H carries it) or with ``gnss.time_offset_estimate: off`` (the
-        offset configured is taken as known).
+        navigating (its own H carries it), with ``gnss.time_offset_estimate: off`` or before
+        any GNSS velocity (nothing can estimate it: the offset configured is taken as known;
+        the comma segment, fixes only, lost 0.527 -> 1.485 m to the prior along its track).
         """
-        if self.mode == 'off' or self.state() is not None:
+        if self.mode == 'off' or not self.velocities or self.state() is not None:
             return 0.0
         prior = self.filter.sigma0 ** 2 if self.realigned is None else self.realigned ** 2
         e = self.estimate
