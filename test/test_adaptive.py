@@ -115,6 +115,23 @@ def test_reset_verdict():
     assert v(anchor, _fixes(fast[:21]), 10, 0.1, 20.0) == (False, 'fixes move unlike the INS')
 
 
+def test_reset_verdict_does_not_take_a_jump_for_a_drift_whatever_the_covariance():
+    # a 30 m jump of fixes with an unknown or zero covariance (the 5 m default, variance 25):
+    # main took it for a drift and reset onto it after 10 fixes; it must wait for the
+    # confirmation time like any jump the INS did not make
+    rng = np.random.default_rng(5)
+    noise = rng.normal(0.0, 0.5, (30, 3))
+    anchor = (-1.0, (0.0, 0.0, 0.0))
+    v = lockout.reset_verdict
+    jump = [np.array([30.0, 0.0, 0.0]) + e for e in noise]
+    assert v(anchor, _fixes(jump[:10], var=25.0), 10, 0.5, 20.0) == (
+        False, 'jump the INS did not make')
+    assert v(anchor, _fixes(jump[:21], var=25.0), 10, 0.5, 20.0) == (True, 'confirmed')
+    # a real drift at 1.5 m/s with the same default covariance is still followed at once
+    drift = [np.array([1.5 * (i + 3), 0.0, 0.0]) + e for i, e in enumerate(noise)]
+    assert v(anchor, _fixes(drift[:10], t0=2.0, var=25.0), 10, 0.5, 20.0) == (True, 'drift')
+
+
 def test_tracker_inflates_then_realigns_or_reports():
     cfg = lockout.LockoutConfig(True, 5.0, 0.8, 10, 20.0)
     tr = lockout.RejectionTracker(cfg)

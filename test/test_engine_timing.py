@@ -136,7 +136,8 @@ def test_imu_gap_is_bridged_then_resets_when_too_long(static):
             if k == 101 + gap:
                 last = k
                 break
-        assert e.counters['imu_gap'] == 1 and e.counters['imu_time_jumps'] == 1
+        # a dropout is a gap, not a clock jump (main counted it as both)
+        assert e.counters['imu_gap'] == 1 and e.counters.get('imu_time_jumps', 0) == 0
         assert (e.counters['resets'] == 1) is want_reset
         if not want_reset:
             n = e.nav_state()

@@ -10,9 +10,12 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 * A stamp more than ``filter.time_jump_reset`` back, or more than ``filter.max_imu_gap``
   ahead, of the last sample is held, not used: one corrupt stamp must not reset the engine
   nor stall it until the clock catches up.  The next sample decides.  When it follows the held
-  one, the jump is real (``imu_time_jumps``): a clock that went back resets the engine (a bag
-  loop, a restarted simulation); a jump ahead is a gap.  When it follows the old stream
-  instead, the held sample was a corrupt stamp and is dropped (``imu_stamp_outliers``).
+  one, the jump is real: a clock that went back (``imu_time_jumps``) resets the engine (a bag
+  loop, a restarted simulation); a jump ahead is a gap, counted as one (``imu_gap``), not
+  as a jump (the stamps alone cannot tell a dropout from a clock jumping ahead; a replay
+  and the node tell them apart on the receiving clock, `imu_streams.ClockWatch`).  When it
+  follows the old stream instead, the held sample was a corrupt stamp and is dropped
+  (``imu_stamp_outliers``).
 * An interval longer than ``filter.imu_gap_warn`` is a gap (``imu_gap``): up to
   ``filter.max_imu_gap`` it is integrated as usual; up to ``filter.imu_gap_reset`` it is
   bridged with the last rates held (``imu_gap_bridged``); beyond that the engine resets and
@@ -100,8 +103,10 @@ class ImuGuard:
         last = prop.last
         if held is not None:
             if held[0] + EPS_T < t <= held[0] + self.max_gap:
-                # the stream goes on from the held sample: the jump was real
-                counters['imu_time_jumps'] += 1
+                # the stream goes on from the held sample: the jump was real; back, the
+                # clock jumped (``imu_time_jumps``); ahead, a gap (``imu_gap``, `gap`)
+                if held[0] < last[0]:
+                    counters['imu_time_jumps'] += 1
                 self._use_held(held)
                 last = prop.last
             else:

@@ -23,7 +23,9 @@ a kind is locked out when, over the last ``lockout.window`` seconds, at least
 `reset_verdict` decides whether the rejected fixes of a streak may move the position (the
 watchdog's position reset): never onto a single fix, never onto null island, only onto a
 cluster of fixes that agree with each other and whose offset from the INS either grew as an
-INS velocity error makes it grow (a drift: reset at once) or appeared as a jump the INS did
+INS velocity error makes it grow (a drift: reset at once; a line from the last accepted
+offset through every fix of the streak, on the fixes' own scatter where it is smaller than
+the covariance they claim, so a default or zero covariance cannot pass a jump) or appeared as a jump the INS did
 not make, which must then persist consistently for ``filter.reset_confirm_time``.  This is
 the glitch rejection of a receiver that holds a jump until the following epochs confirm it.
 """
@@ -47,6 +49,7 @@ NULL_ISLAND = 1e-6         # [rad] |lat| and |lon| below this: a (0, 0) fix, nev
 FIX_MARGIN = 4.0           # variance margin of the cluster tests (time-correlated GNSS errors)
 P_CLUSTER = 1e-4           # false-alarm probability of the cluster tests
 MAX_FIXES = 200            # rejected fixes kept per streak
+VAR_FLOOR = 1.0            # [m^2] least variance the observed scatter of the fixes stands for
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,13 +149,14 @@ def _bound(dof):
 
 def _line_fit(t, z, var):
     """
-    Weighted straight-line fit z(t) = a + b t per axis; return (chi-square, dof, b (3,)).
+    Weighted straight-line fit z(t) = a + b t per axis; return (chi-square, dof, b (3,), s2).
 
-    ``t`` (m,), ``z`` (m, 3) offsets INS - fix, ``var`` (m, 3) their variances.
+    ``t`` (m,), ``z`` (m, 3) offsets INS - fix, ``var`` (m, 3) their variances; ``s2`` (3,)
+    the observed variance of the fixes about the line per axis (sum r^2 / (m - 2)).
     """
     w = 1.0 / (FIX_MARGIN * var)
     tc = t - t.mean()
-    chi, slope = 0.0, np.zeros(3)
+    chi, slope, s2 = 0.0, np.zeros(3), np.zeros(3)
     for k in range(3):
         wk = w[:, k]
         sw, swt, swtt = wk.sum(), (wk * tc).sum(), (wk * tc * tc).sum()
@@ -163,7 +167,19 @@ def _line_fit(t, z, var):
         r = z[:, k] - a - b * tc
         chi += float((wk * r * r).sum())
         slope[k] = b
-    return chi, 3 * max(len(t) - 2, 1), slope
+        s2[k] = float((r * r).sum()) / max(len(t) - 2, 1)
+    return chi, 3 * max(len(t) - 2, 1), slope, s2
+
+
+def _extrapolate(t, z, var, t_at):
+    """Return the weighted line fit of ``z`` (m, 3) at ``t_at``: value (3,), variance (3,)."""
+    w = 1.0 / (FIX_MARGIN * var)
+    d = t - t_at
+    sw, swd, swdd = w.sum(axis=0), (w * d[:, None]).sum(axis=0), (w * (d * d)[:, None]).sum(axis=0)
+    swz, swdz = (w * z).sum(axis=0), (w * d[:, None] * z).sum(axis=0)
+    det = np.maximum(sw * swdd - swd * swd, 1e-12)
+    # intercept at t_at of z = a + b (t - t_at), and its variance (the inverse normal matrix)
+    return (swdd * swz - swd * swdz) / det, swdd / det
 
 
 def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
@@ -186,17 +202,29 @@ def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
     z = np.array([f[1] for f in recent])
     var = np.array([f[2] for f in recent])
     max_drift = 3.0 * sigma_v + 2.0
-    chi, dof, slope = _line_fit(t, z, var)
+    chi, dof, slope, s2 = _line_fit(t, z, var)
     if chi > _bound(dof):
         return False, 'fixes disagree with each other'
     if float(np.linalg.norm(slope)) > max_drift:
         return False, 'fixes move unlike the INS'
     if anchor is not None:
+        # the drift test over the whole streak (a drift grows from the anchor through every
+        # fix of it), with the variance the fixes show about their own line when it is
+        # smaller than the one they claim (a default for an unknown or zero covariance, 5 m):
+        # a 30 m jump held for 10 fixes is then no drift, whatever the covariance says
+        t = np.array([f[0] for f in fixes])
+        z = np.array([f[1] for f in fixes])
+        var = np.minimum(np.array([f[2] for f in fixes]), np.maximum(s2, VAR_FLOOR))
         ta = np.append(t, anchor[0])
         za = np.vstack([z, anchor[1]])
         vara = np.vstack([var, var[-1]])
-        chi, dof, slope = _line_fit(ta, za, vara)
-        if chi <= _bound(dof) and float(np.linalg.norm(slope)) <= max_drift:
+        chi, dof, slope, _ = _line_fit(ta, za, vara)
+        # and the fixes' own line, taken back to the anchor, must meet it: a drift grows
+        # from the last accepted offset, a jump held flat does not
+        z_back, var_back = _extrapolate(t, z, var, anchor[0])
+        miss = np.asarray(anchor[1]) - z_back
+        meets = float((miss * miss / (var_back + FIX_MARGIN * var[-1])).sum()) <= _bound(3)
+        if chi <= _bound(dof) and meets and float(np.linalg.norm(slope)) <= max_drift:
             return True, 'drift'
     if t[-1] - fixes[0][0] >= confirm_time:
         return True, 'confirmed'
