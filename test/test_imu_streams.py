@@ -9,7 +9,8 @@ import collections
 import random
 
 from gnss_ins_fusion.core.engine import imu_streams
-from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
+from gnss_ins_fusion.core.engine.imu_streams import ClockWatch, ImuStreams
+import numpy as np
 import pytest
 
 DT = 0.01
@@ -185,3 +186,42 @@ def test_many_streams_stay_bounded():
         s.add(rng.uniform(0.0, 1e6), -1, frame=rng.choice(['a', 'b', 'c', 'd', 'e']))
     assert len(s.streams.streams) <= imu_streams.MAX_STREAMS
     assert s.tags() == list(range(3000)) and s.accounted() == 6000
+
+
+def _watch(samples, threshold=1.0):
+    out, jumps = [], []
+    w = ClockWatch(lambda t, *_: out.append(t), jumps.append, threshold)
+    for t, rx in samples:
+        w.add(t, None, None, rx)
+    w.flush()
+    return np.array(out), jumps
+
+
+def test_clock_watch_realigns_an_imu_clock_that_jumps_alone():
+    """A 3 s jump of the stamps alone is re-aligned; with the receiving clock, or a stall, not."""
+    rx = np.arange(0.0, 10.0, 0.01)
+    # the IMU clock 3 s back at 5 s, the receiving clock going on (a driver re-sync)
+    t = np.where(rx >= 5.0, rx - 3.0, rx) + 100.0
+    out, jumps = _watch(zip(t, rx))
+    assert len(jumps) == 1 and jumps[0] == pytest.approx(-3.0)
+    np.testing.assert_allclose(out, rx + 100.0, atol=1e-9)      # on the old clock throughout
+    # ahead by 3 s, the same
+    out, jumps = _watch(zip(np.where(rx >= 5.0, rx + 3.0, rx), rx))
+    assert len(jumps) == 1 and jumps[0] == pytest.approx(3.0)
+    np.testing.assert_allclose(out, rx, atol=1e-9)
+    # a looping bag: stamps and receiving clock go back together: passed on as they came
+    loop = np.where(rx >= 5.0, rx - 5.0, rx)
+    out, jumps = _watch(zip(loop, loop))
+    assert not jumps and np.array_equal(out, loop)
+    # a dropout of 2 s (stamps and receive times both skip): not a clock jump
+    keep = (rx < 4.0) | (rx >= 6.0)
+    out, jumps = _watch(zip(rx[keep], rx[keep]))
+    assert not jumps and np.array_equal(out, rx[keep])
+    # the receiver stalls 3 s, then the samples come in a burst: not a clock jump
+    late = np.where((rx >= 4.0) & (rx < 7.0), 7.0, rx)
+    out, jumps = _watch(zip(rx, late))
+    assert not jumps and np.array_equal(out, rx)
+    # one corrupt stamp 3 s back: passed on as it came (the engine drops it), no jump
+    bad = np.where(np.arange(len(rx)) == 500, rx - 3.0, rx)
+    out, jumps = _watch(zip(bad, rx))
+    assert not jumps and np.array_equal(out, bad)

@@ -3,10 +3,12 @@
 import copy
 
 from gnss_ins_fusion.analysis import evaluation
+from gnss_ins_fusion.core.aiding.gnss import antenna_lla, GnssVelocity, select_lever_arm
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.engine.mounting import vehicle_attitude
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_mat, euler_to_quat, mat_to_quat,
                                                quat_to_euler)
 from gnss_ins_fusion.core.nav.imu_grades import preset
@@ -155,9 +157,58 @@ def test_course_start_heading_takes_the_mounting_yaw():
     assert P[8, 16] == pytest.approx(var_m)
 
 
+@pytest.mark.parametrize('rpy, heading', [([0.0, 0.0, 90.0], None), ([0.0, 10.0, 30.0], None),
+                                          ([0.0, 0.0, 90.0], 20.0)])
+def test_start_places_the_antenna_with_the_vehicle_attitude(rpy, heading):
+    """The initializer's start: the antenna where the fix is, whatever the mounting."""
+    params = {'nhc.enable': True, 'mount.rpy_deg': rpy, 'gnss.lever_arm': [1.5, 0.3, -0.8]}
+    if heading is not None:
+        params['init.heading_deg'] = heading     # the IMU's own heading, not a course
+    eng = InsEngine(engine_config(params))
+    lever = np.array([1.5, 0.3, -0.8])
+    ant = (0.7, 0.2, 250.0)
+    # as `start_state.start_nav` places it: the antenna moved through the arm with the
+    # attitude before the mounting (the course, or the configured heading)
+    quat = euler_to_quat(0.02, -0.01, np.radians(heading or 0.0))
+    probe = NavState(t=1.0, lat=ant[0], lon=ant[1], h=ant[2], vel_ned=np.zeros(3),
+                     quat_nb=quat, lever_arm=lever)
+    lat, lon, h = antenna_lla(probe, -lever)
+    nav = NavState(t=1.0, lat=lat, lon=lon, h=h, vel_ned=np.array([10.0, 0.0, 0.0]),
+                   quat_nb=quat, lever_arm=lever)
+    P0 = np.zeros((17, 17))
+    P0[:15, :15] = np.eye(15) * 1e-4
+    eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
+    eng.initialize(nav, P0, placed=True)
+    start = eng.nav_state()
+    got = antenna_lla(start, select_lever_arm(start, eng.idx, None))
+    d = earth.lla_to_ned(*got, *ant)
+    # main took the arm with the attitude before the mounting: 0.05 m (yaw 90, course),
+    # 0.27 m (pitch 10, yaw 30), 2.16 m (yaw 90, the IMU's own heading) off
+    assert np.linalg.norm(d) < 1e-6
+
+
 def test_vehicle_attitude_removes_the_mounting():
     mat_nv = euler_to_mat(0.02, -0.03, 1.2)                     # the vehicle in n
     mat_vb = euler_to_mat(0.0, np.radians(10.0), np.radians(5.0))
     quat_nb = mat_to_quat(mat_nv @ mat_vb)                      # the IMU in n
     np.testing.assert_allclose(vehicle_attitude(quat_nb, mat_to_quat(mat_vb)), mat_nv,
                                atol=1e-12)
+
+
+def test_diagnostics_say_the_mounting_yaw_is_unchecked_without_gnss_velocity():
+    """No GNSS velocity (fixes only, the Husky): /diagnostics say so; sigmas labelled right."""
+    eng = InsEngine(engine_config({'nhc.enable': True, 'mount.rpy_deg': [0.0, 10.0, 0.0]}))
+    nav = NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([10.0, 0.0, 0.0]),
+                   quat_nb=euler_to_quat(0.0, 0.0, 0.0))
+    P0 = np.zeros((17, 17))
+    P0[:15, :15] = np.eye(15) * 1e-4
+    eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
+    eng.initialize(nav, P0)
+    values = eng.mounting.values()
+    # main: 'pending' for ever, and the sigmas under an Euler-angle key
+    assert values['mount_yaw_check'] == 'unchecked: no GNSS velocity'
+    assert 'mount_rotation_sigma_deg' in values and 'mount_sigma_deg' not in values
+    assert eng.mounting.summary()['rotation_sigma_deg'][1] == pytest.approx(5.0)
+    eng.mounting.check_yaw(GnssVelocity(1.0, np.array([10.0, 0.0, 0.0]), np.eye(3) * 0.01),
+                           eng.nav_state())
+    assert eng.mounting.values()['mount_yaw_check'] == 'pending'

@@ -253,6 +253,12 @@ def test_replay_diagnostics_say_lost_and_recovered_as_the_node_does():
     eng.health.recovered_at = t - 2.0         # as `startup.started` marks a recovery
     assert replay_status(eng, t, t - 0.5, {}, 3.0)[2]['state'] == 'recovered'
     assert replay_status(eng, t, t - 5.0, {}, 3.0)[2]['state'] == 'GNSS stopped'
+    # the input ending with the IMU 5 s past the last fix: judged at the last fix, said so
+    # (main: WARN 'GNSS stopped', an artefact of the bag's end)
+    eng.health.recovered_at = None
+    level, message = final_status(eng, t - 5.0, {}, 3.0)
+    assert level == 'OK' and message.startswith('navigating (at the last GNSS fix; the IMU '
+                                                'went on 5.0 s after it')
 
 
 def test_largest_step_is_not_measured_across_an_output_gap():

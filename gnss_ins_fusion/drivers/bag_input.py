@@ -5,7 +5,7 @@ The replay's first stage: a bag's messages turned into core inputs, in recording
 `gnss_ins_fusion.msgs.cdr`; the rest through rosbags) and converts it (`msgs.imu_in`,
 `gnss_in`, ...) into events, yielded in batches of ``(n_read, total, [event, ...])``:
 
-    (IMU, t, gyro_frd, accel_frd)          an IMU sample [s, rad/s, m/s^2]
+    (IMU, t, gyro_frd, accel_frd, log_t)   an IMU sample [s, rad/s, m/s^2], its log time [s]
     (FIX, GnssPosition or GnssRaw)          a GNSS fix, or a raw observation epoch
     (MEAS, Measurement)                     GNSS velocity, wheel odometry, AHRS attitude
     (REJECT, reason)                        an input that could not be used, and why
@@ -98,7 +98,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                     out.append((REJECT, f'{topic}: {why}'))
                     continue
             if topic == topics.imu:
-                _imu_events(out, topic, fast, msg, mount, cfg)
+                _imu_events(out, topic, fast, msg, mount, cfg, log_ns * 1e-9)
             elif topic == topics.fix:
                 m, why = gnss_in.navsatfix_measurement(msg, lever, default_fix_sigma)
                 if why:
@@ -136,7 +136,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
         yield n_read, total, out
 
 
-def _imu_events(out, topic, fast, msg, mount, cfg):
+def _imu_events(out, topic, fast, msg, mount, cfg, log_t):
     s, why, o = imu_in.imu_inputs(fast, msg, mount)
     if s is None:
         out.append((REJECT, f'{topic}: {why}'))
@@ -145,7 +145,7 @@ def _imu_events(out, topic, fast, msg, mount, cfg):
         meas, why = imu_in.ahrs_measurement(s[0], o[0:4], o[4:13], mount, cfg)
         out.append((MEAS, meas) if meas is not None
                    else (REJECT, f'{topic} orientation: {why}'))
-    out.append((IMU, *s))
+    out.append((IMU, *s, log_t))
 
 
 class HelperReader:

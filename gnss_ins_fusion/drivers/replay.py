@@ -35,6 +35,7 @@ import time
 
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine.imu_streams import ClockWatch
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
@@ -237,6 +238,41 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     source = reader.events() if reader is not None else bag_input.read_events(*read_args)
     IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
     done = False
+    state = [tick_t, next_tick, datum]
+
+    def use_imu(t, w, f, _extra=None):
+        """One IMU sample (its stamp re-aligned by ``clock``): the engine, then the outputs."""
+        if not add_imu(t, w, f):
+            rejected[f'{topics.imu}: rejected by the engine'] += 1
+            return
+        if t >= state[1] or t < state[0]:     # every 0.1 s, or the clock went back
+            state[0], state[1] = t, tick(engine, t, last_fix, inputs)
+        due = after_sample(engine, t)
+        if not due:
+            return
+        _, pva, w_comp = output_row()    # PVA: lat, lon, h, v_ned, q_nb
+        if writer is not None and writer.idx is None:
+            state[2] = pva[0:3] if state[2] is None else state[2]
+            writer.idx, writer.datum = engine.idx, state[2]
+        elif state[2] is None:
+            state[2] = pva[0:3]
+        if due & ODOMETRY:
+            P = covariance(cov_interval, copy=False)
+            write_odometry(t, pva, w_comp, P)
+            if due & FIX_OUT:
+                pos = engine.idx.POS
+                writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
+        if due & SAMPLE:
+            track.add(t, pva[0], pva[1], pva[2])
+            if sol.due(t):
+                P = covariance(cov_interval, copy=False)
+                sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
+                        quat_nb=pva[6:10], P=P[:9, :9])
+
+    # the IMU stamps against the bag's log time: a jump of the IMU clock alone is re-aligned
+    clock = ClockWatch(use_imu, lambda jump: replay_report.imu_clock_jump(engine, jump),
+                       cfg.time_jump_reset)
+    add_sample = clock.add
     try:
         for n_read, total, events in source:
             if progress and n_read >= next_progress * total:
@@ -246,33 +282,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             for ev in events:
                 kind = ev[0]
                 if kind == IMU:
-                    t = ev[1]
-                    if not add_imu(t, ev[2], ev[3]):
-                        rejected[f'{topics.imu}: rejected by the engine'] += 1
-                        continue
-                    if t >= next_tick or t < tick_t:     # every 0.1 s, or the clock went back
-                        tick_t, next_tick = t, tick(engine, t, last_fix, inputs)
-                    due = after_sample(engine, t)
-                    if not due:
-                        continue
-                    _, pva, w_comp = output_row()    # PVA: lat, lon, h, v_ned, q_nb
-                    if writer is not None and writer.idx is None:
-                        datum = pva[0:3] if datum is None else datum
-                        writer.idx, writer.datum = engine.idx, datum
-                    elif datum is None:
-                        datum = pva[0:3]
-                    if due & ODOMETRY:
-                        P = covariance(cov_interval, copy=False)
-                        write_odometry(t, pva, w_comp, P)
-                        if due & FIX_OUT:
-                            pos = engine.idx.POS
-                            writer.navsatfix(t, pva[0], pva[1], pva[2], P[pos, pos])
-                    if due & SAMPLE:
-                        track.add(t, pva[0], pva[1], pva[2])
-                        if sol.due(t):
-                            P = covariance(cov_interval, copy=False)
-                            sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
-                                    quat_nb=pva[6:10], P=P[:9, :9])
+                    add_sample(ev[1], ev[2], ev[3], ev[4])
                 elif kind == FIX:
                     m = ev[1]
                     fix_times.append(m.time)
@@ -294,6 +304,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                     inputs = ev[1]
                 elif kind == bag_input.TRUTH:
                     tr, tr_pos = ev[1], ev[2]
+        clock.flush()
+        datum = state[2]
         if run.last_t is not None and engine.time is not None and engine.time > run.last_t:
             run.tick(engine, engine.time, last_fix, inputs)    # the last stretch
         if writer is not None:

@@ -165,11 +165,40 @@ def replay_status(engine, t, last_fix, inputs, gnss_timeout):
 
 
 def final_status(engine, last_fix, inputs, gnss_timeout=math.inf):
-    """Return the /diagnostics (level name, message) at the end of the run (`replay_status`)."""
+    """
+    Return the /diagnostics (level name, message) at the end of the run (`replay_status`).
+
+    Judged at the last common time of the IMU and the GNSS (the last fix, when the IMU went
+    on after it): a bag that ends its GNSS topic before its IMU topic is not a GNSS that
+    stopped.  When the IMU went on longer than ``gnss_timeout``, the message says so.
+    """
     if engine.time is None:
         return 'ERROR', 'no IMU sample used'
-    level, message, _ = replay_status(engine, engine.time, last_fix, inputs, gnss_timeout)
+    t = engine.time
+    if last_fix is not None and last_fix < t:
+        t = last_fix
+    level, message, _ = replay_status(engine, t, last_fix, inputs, gnss_timeout)
+    if engine.time - t > gnss_timeout:
+        message += (f' (at the last GNSS fix; the IMU went on {engine.time - t:.1f} s after '
+                    'it, to the end of the input)')
     return LEVELS[level], message
+
+
+IMU_CLOCK_FAULT = 'IMU clock jumped against the receiving clock: stamps re-aligned'
+
+
+def imu_clock_jump(engine, jump):
+    """
+    Report a jump of the IMU clock that `imu_streams.ClockWatch` re-aligned.
+
+    Counted (``imu_clock_jumps``), the last event gives the jump, and /diagnostics is WARN
+    with a fixed message (`IMU_CLOCK_FAULT`) from then on: the output runs on the IMU's
+    stamps corrected by the receiving clock, not on its own.
+    """
+    engine.counters['imu_clock_jumps'] += 1
+    engine.last_event = (f'IMU clock jumped {jump:+.3f} s against the receiving clock: its '
+                         'stamps re-aligned to it')
+    engine.health.clock_fault = IMU_CLOCK_FAULT
 
 
 def rejections(counters):

@@ -51,6 +51,7 @@ MAX_STREAMS = 4         # streams followed at once
 CLOCK_MARGIN = 0.5      # [s] a better offset to the receiving clock by more than this wins
 CLOCK_AHEAD = 0.25      # [s] an offset above this is not a better one (stamps ahead)
 CONFIRM = 3             # samples that confirm a stream going on after a gap
+CLOCK_CONFIRM = 20      # samples that confirm a jump of the IMU clock (`ClockWatch`)
 _HOUSEKEEPING = 255     # streams silent for about this many samples in are dropped
 _RECENT = 64            # stamps passed on kept, to tell a re-ordered sample from a repeat
 
@@ -292,3 +293,68 @@ class ImuStreams:
                 self._out(sample)
             else:
                 self.reject(BEFORE_IN_USE, f'{self.t_out - sample[0]:.3f} s before')
+
+
+class ClockWatch:
+    """
+    The IMU clock against the receiving clock: a jump of its stamps is re-aligned, reported.
+
+    A driver that re-syncs its clock moves every later stamp by the same amount while the
+    receiving clock (the bag's log time, the node's clock) and the GNSS go on.  Taken as it
+    is, the engine resets on a clock that went back, the GNSS is then re-aligned to the IMU
+    (`clock_lead`) and the output runs on a clock seconds off with OK diagnostics.  Here a
+    sample whose offset (stamp - receive time) moved by more than ``threshold`` from the
+    previous one's, the receive time having gone on by less than half of it (no stall of
+    the receiver, whose catch-up burst keeps the stamps' steps), starts a candidate; the
+    samples after it are held until `CLOCK_CONFIRM` of them keep the new offset (within
+    half the threshold).  Then the stamps are corrected by the jump from that sample on
+    (``correction`` [s], added to every later stamp), ``report(jump)`` is called and the held
+    samples are passed on corrected; a sample back at the old offset ends the candidate and
+    they are passed on as they came (a corrupt stamp, a second publisher: the engine's and
+    `ImuStreams`' own rules).  A clock that goes back with the receiving clock (a looping
+    bag, a restarted simulation) keeps its offset: not a jump here.
+    """
+
+    __slots__ = ('emit', 'report', 'threshold', 'correction', 'prev', 'held', 'jump')
+
+    def __init__(self, emit, report, threshold=1.0):
+        self.emit, self.report, self.threshold = emit, report, float(threshold)
+        self.correction = 0.0           # [s] added to the stamps (the jumps re-aligned)
+        self.prev = None                # (offset, receive time) of the last sample
+        self.held = []                  # (t, w, f, extra) of a candidate
+        self.jump = 0.0                 # [s] the candidate's jump of the offset
+
+    def add(self, t, w, f, received, extra=None):
+        """Take a sample at stamp ``t`` received at ``received`` [s] (None: unknown)."""
+        if not received:
+            self.emit(t + self.correction, w, f, extra)
+            return
+        offset = t + self.correction - received
+        prev = self.prev
+        if self.held:
+            if abs(offset - prev[0] - self.jump) <= 0.5 * self.threshold:
+                self.held.append((t, w, f, extra))
+                if len(self.held) >= CLOCK_CONFIRM:
+                    self.correction -= self.jump
+                    self.prev = (prev[0], received)
+                    self.report(self.jump)
+                    self._release()
+                return
+            self._release()             # back at the old offset (or elsewhere): as they came
+            offset = t + self.correction - received
+        elif (prev is not None and abs(offset - prev[0]) > self.threshold
+                and received - prev[1] < 0.5 * self.threshold):
+            self.jump = offset - prev[0]
+            self.held.append((t, w, f, extra))
+            return
+        self.prev = (offset, received)
+        self.emit(t + self.correction, w, f, extra)
+
+    def flush(self):
+        """Pass on a candidate's samples as they came (the input ended)."""
+        self._release()
+
+    def _release(self):
+        held, self.held = self.held, []
+        for t, w, f, extra in held:
+            self.emit(t + self.correction, w, f, extra)

@@ -123,10 +123,15 @@ class InsEngine:
         return max(0.0, (self.time if t is None else t) - t0)
 
     # ------------------------------------------------------------------ start and reset
-    def initialize(self, nav, P0):
-        """Start navigating from a given state and covariance (bypasses the initializer)."""
+    def initialize(self, nav, P0, placed=False):
+        """
+        Start navigating from a given state and covariance (bypasses the initializer).
+
+        ``placed``: the position is the antenna's moved through the lever arm with ``nav``'s
+        attitude before the mounting (the initializer's start, `Mounting.start`).
+        """
         prop = self.propagator
-        nav, P0 = self.mounting.start(nav, P0)
+        nav, P0 = self.mounting.start(nav, P0, placed)
         nav, P0 = self.time_offset.start(nav, P0, self.idx,
                                          None if prop.last is None else prop.last[2])
         self.kf = ErrorStateKalman(P0)

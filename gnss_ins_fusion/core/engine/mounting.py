@@ -45,7 +45,9 @@ covariance.  An identity mounting (a straight IMU, or one the edge rotation
 
 import math
 
+from gnss_ins_fusion.core.aiding.gnss import select_lever_arm
 from gnss_ins_fusion.core.engine.mount_yaw import YawCheck
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_normalize,
                                                quat_to_euler, quat_to_mat)
 from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
@@ -57,6 +59,7 @@ _SOURCE_KEY = 'start_heading_'
 IDENTITY_W = 1.0 - 1e-12    # |q_w| at or above: an identity mounting (below 3e-6 rad)
 MAX_RESEEDS = 3             # yaw re-seeds in an engine's life (`mount_yaw`): then no more
 RESEED_REASON = 'IMU mounting yaw in the wrong quadrant: re-seeded'
+YAW_UNCHECKED = 'unchecked: no GNSS velocity'
 
 
 class Mounting:
@@ -77,6 +80,7 @@ class Mounting:
         self._reseed = None         # the mounting the next start takes (a re-seed), or None
         self._start_quat = self.quat_vb     # the mounting this start began with
         self.reseeds = []           # the yaw corrections made [rad]
+        self.vel_seen = False       # a GNSS velocity reached the yaw check (`check_yaw`)
 
     def _started_from_course(self):
         """Whether this start's heading is a GNSS course (the module docstring)."""
@@ -87,17 +91,21 @@ class Mounting:
             return self.course_start
         return moved[0][len(_SOURCE_KEY):] in {s.replace(' ', '_') for s in COURSE_SOURCES}
 
-    def start(self, nav, P0):
+    def start(self, nav, P0, placed=False):
         """
         Return (nav, P0) with the mounting set for a start.
 
         ``nav.quat_vb`` left at the identity takes the engine's mounting (the configured
         one, or the estimate carried over a reset); a P0 of the layout without the MOUNT
         states (the last block) is extended by them, and a zero MOUNT block takes the
-        initial sigmas (or the carried covariance).
+        initial sigmas (or the carried covariance).  ``placed``: the position is the
+        antenna's moved through ``nav.lever_arm`` with ``nav``'s attitude as given
+        (`start_state.start_nav`); it is placed again with the final attitude and mounting,
+        r_imu = r_ant - C_n^b l^b, l^b = C_v^b^T l^v (`aiding.gnss.select_lever_arm`).
         """
         idx = self.idx
         yaw_m = 0.0
+        nav_in = nav
         course = self._started_from_course()
         self.yaw_check.restart()
         if not course:
@@ -111,6 +119,8 @@ class Mounting:
                 # the IMU's heading is the vehicle's (the course) plus the mounting yaw
                 yaw_m = float(quat_to_euler(nav.quat_vb)[2])
                 nav.quat_nb = quat_mult(euler_to_quat(0.0, 0.0, yaw_m), nav.quat_nb)
+        if placed:
+            nav = _place_again(nav_in, nav, idx)
         self._start_quat = np.asarray(nav.quat_vb, dtype=float)
         self.yaw_check.yaw_start = float(quat_to_euler(self._start_quat)[2])
         if idx.MOUNT is None:
@@ -172,6 +182,7 @@ class Mounting:
         Only with the mounting states (NHC or wheel odometry in use) and ``mount.yaw_check``.
         """
         eng = self.engine
+        self.vel_seen = True
         if (self.idx.MOUNT is None or not eng.cfg.mount_yaw_check
                 or len(self.reseeds) >= MAX_RESEEDS):
             eng.propagator.nominal.dv_free = None
@@ -216,13 +227,17 @@ class Mounting:
 
     def report(self):
         """
-        Return the mounting as ((roll, pitch, yaw), (their sigmas)) [rad].
+        Return the mounting as ((roll, pitch, yaw), (rotation sigmas x, y, z)) [rad].
 
-        The Euler angles of ``mat_vb`` (the IMU's attitude in the vehicle frame) and the
-        1-sigma of each: from the MOUNT covariance where estimated, else the configured
-        initial sigma (roll without ``mount.estimate_roll``; all three without the states,
-        where the mounting is ``mount.rpy_deg`` as given).  Before navigation, and between
-        a reset and the next start: the start value (the carried estimate).
+        The Euler angles of ``mat_vb`` (the IMU's attitude in the vehicle frame), and the
+        1-sigma of its error as a small rotation (rotation vector) about each vehicle axis
+        x, y, z, which is what the MOUNT states are: not the sigmas of the Euler angles
+        (the two agree only near a level mounting; with a 10 deg pitch a yaw rotation
+        error is a yaw and a roll Euler error).  From the MOUNT covariance where estimated,
+        else the configured initial sigma (about x without ``mount.estimate_roll``; all
+        three without the states, where the mounting is ``mount.rpy_deg`` as given).
+        Before navigation, and between a reset and the next start: the start value (the
+        carried estimate).
         """
         eng, idx = self.engine, self.idx
         navigating = eng.kf is not None
@@ -233,29 +248,63 @@ class Mounting:
         cov = eng.kf.P[idx.MOUNT, idx.MOUNT] if navigating and idx.MOUNT is not None \
             else self.cov
         if cov is not None:
-            # the errors are small rotations about the vehicle axes; near a level mounting
-            # they are the Euler-angle errors
+            # the errors are small rotations about the vehicle axes (rotation vector)
             sig[list(idx.mount_axes())] = np.sqrt(np.maximum(np.diag(cov), 0.0))
         return rpy, tuple(float(s) for s in sig)
 
     def summary(self):
-        """Return the report in degrees as a JSON-ready dict (the replay report)."""
+        """
+        Return the report in degrees as a JSON-ready dict (the replay report).
+
+        ``rpy_deg`` the Euler angles, ``rotation_sigma_deg`` the sigmas of the rotation
+        error about the vehicle axes x, y, z (`report`); ``yaw_check`` the verdict of the
+        wrong-quadrant check (`mount_yaw`), `YAW_UNCHECKED` while no GNSS velocity has come
+        (it needs them: a GNSS with fixes only, the Husky, is never checked).
+        """
         rpy, sig = self.report()
+        check = 'off'
+        if self.idx.MOUNT is not None and self.engine.cfg.mount_yaw_check:
+            check = self.yaw_check.verdict
+            if not self.vel_seen and check in ('pending', 'heading confirmed'):
+                check = YAW_UNCHECKED
         return {'rpy_deg': [math.degrees(a) for a in rpy],
-                'sigma_deg': [math.degrees(s) for s in sig],
+                'rotation_sigma_deg': [math.degrees(s) for s in sig],
                 'estimated': self.idx.MOUNT is not None,
-                'yaw_check': (self.yaw_check.verdict if self.idx.MOUNT is not None
-                              and self.engine.cfg.mount_yaw_check else 'off'),
+                'yaw_check': check,
                 'yaw_reseeds_deg': [math.degrees(a) for a in self.reseeds]}
 
     def values(self):
         """Return the report for /diagnostics: strings by key, angles in degrees."""
         d = self.summary()
         return {'mount_rpy_deg': ' '.join(f'{a:.2f}' for a in d['rpy_deg']),
-                'mount_sigma_deg': ' '.join(f'{s:.2f}' for s in d['sigma_deg']),
+                'mount_rotation_sigma_deg': ' '.join(f'{s:.2f}'
+                                                     for s in d['rotation_sigma_deg']),
                 'mount_estimated': 'yes' if d['estimated'] else 'no',
                 'mount_yaw_check': d['yaw_check'] + ''.join(
                     f' {a:+.0f}' for a in d['yaw_reseeds_deg'])}
+
+
+def _place_again(nav_in, nav, idx):
+    """
+    Return ``nav`` with the IMU position placed with its own attitude and mounting.
+
+    ``nav_in``'s position is r_ant - C(nav_in) l, the arm taken as it is with the attitude the
+    start had before the mounting (right with an identity mounting only); the antenna stays.
+    """
+    lever = np.asarray(nav_in.lever_arm, dtype=float)
+    if not lever.any():
+        return nav
+    # d(NED) = C_n^b,in l - C_n^b l^b: the antenna where it was, the IMU under it
+    d_ned = quat_to_mat(nav_in.quat_nb) @ lever - quat_to_mat(nav.quat_nb) @ select_lever_arm(
+        nav, idx, None)
+    if not np.any(np.abs(d_ned) > 1e-9):
+        return nav
+    nav = nav.copy() if nav is nav_in else nav
+    r_m, r_n = earth.radii(nav.lat)
+    nav.lat = nav.lat + d_ned[0] / (r_m + nav.h)
+    nav.lon = nav.lon + d_ned[1] / ((r_n + nav.h) * math.cos(nav.lat))
+    nav.h = nav.h - d_ned[2]
+    return nav
 
 
 def vehicle_attitude(quat_nb, quat_vb):

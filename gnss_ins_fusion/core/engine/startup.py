@@ -87,7 +87,7 @@ class Startup:
             prop.last = (nav.t, *prop.interpolate(nav.t, t1, w1, f1))
         else:
             prop.last = imu[k - 1][:3]
-        eng.initialize(nav, P0)
+        eng.initialize(nav, P0, placed=True)
         eng.counters['imu'] -= len(imu) - k       # counted once already, on arrival
         j = 0
         self.replaying = True

@@ -86,7 +86,7 @@ class Health:
 
     __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'recovered_at', 'bound_ix', 'bound_var',
                  'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset', 'adapter',
-                 'tracker', 'fix_track', 't_disagree')
+                 'tracker', 'fix_track', 't_disagree', 'clock_fault')
     # restored from a checkpoint
     SAVED = ('reject_streak', 'fix_track')
 
@@ -114,6 +114,9 @@ class Health:
         # None, why the reset was refused or None)
         self.fix_track = (None, (), None, None)
         self.t_disagree = -math.inf     # time of the last rejected absolute fix
+        # a fixed reason while the IMU stamps are re-aligned to the receiving clock (a replay,
+        # `imu_streams.ClockWatch`), else None; kept across resets (the clock stays off)
+        self.clock_fault = None
 
     def reset(self):
         """
@@ -146,6 +149,8 @@ class Health:
         """Return a fixed reason while the GNSS disagrees with the INS, else None (WARN)."""
         if self.eng.kf is None:
             return None
+        if self.clock_fault is not None:
+            return self.clock_fault
         if self.fix_track[3] is not None:
             return 'GNSS position reset refused: ' + self.fix_track[3]
         t = self.eng.time
