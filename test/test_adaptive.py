@@ -21,6 +21,8 @@ from gnss_ins_fusion.core.nav.attitude import quat_to_euler
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.core.params import validate
+from gnss_ins_fusion.msgs import node_state
+from gnss_ins_fusion.msgs.health import engine_status
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
@@ -321,3 +323,42 @@ def test_gnss_velocity_lockout_is_inflated_then_realigned():
     stuck, _ = _wrong_heading_run({'lockout.enable': False})
     assert stuck.counters['resets'] == 0
     assert abs(_heading_error(stuck, truth)) > 5.0
+
+
+def _gait(speed, force_std, share, n=120, seed=0):
+    rng = np.random.default_rng(seed)
+    g = lockout.GaitCheck()
+    verdicts = [g.add(0.1 * k, speed, 9.8 + rng.normal(0.0, force_std), k % 10 < 10 * share)
+                for k in range(n)]
+    return any(verdicts)
+
+
+def test_gait_check_tells_a_walk_from_a_car():
+    # the walk (walk_0827 under vehicle.kind ground): 1.4 m/s, |f| spread 0.7-1.6, 29% rejected
+    assert _gait(1.4, 1.0, 0.3)
+    # a car: faster, or smooth, or its NHC accepted; and never before a full window
+    assert not _gait(9.0, 1.0, 0.3)
+    assert not _gait(1.4, 0.3, 0.3)
+    assert not _gait(1.4, 1.0, 0.1)
+    assert not _gait(1.4, 1.0, 1.0, n=99)
+    assert _gait(1.4, 1.0, 1.0, n=100)
+
+
+def test_a_walk_under_nhc_aligns_again_as_a_pedestrian_and_says_so():
+    """Found a walk: NHC off, no course heading, the engine aligns again; WARN with the hint."""
+    eng = InsEngine(engine_config({}))
+    assert eng.cfg.nhc_enable and eng.cfg.course_heading
+    eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
+    eng.initialize(NavState(t=1.0, lat=0.7, lon=0.2, h=250.0, vel_ned=np.array([1.4, 0, 0]),
+                            quat_nb=np.array([1.0, 0, 0, 0])), np.eye(15) * 1e-2)
+    lockout.not_ground(eng)
+    eng.add_imu(1.01, [0, 0, 0], [0, 0, -9.8])          # the deferred reset
+    assert eng.kf is None and eng.counters['motion_not_ground'] == 1
+    assert not eng.cfg.nhc_enable and not eng.constraints.cfg.nhc_enable
+    assert not eng.initializer.cfg.course_heading
+    assert eng.degraded is None          # a new normal, not a fault to recover from
+    state = node_state.node_state(eng, 0.0, 0.5, 5.0, 5.0, None)
+    assert state[:2] == (1, 'not a ground vehicle')
+    assert 'set vehicle.kind: pedestrian' in state[2]
+    level, message, _ = engine_status(eng, 1.01, 1.0)
+    assert level == 1 and message.startswith(lockout.NOT_GROUND)

@@ -24,7 +24,11 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     values = {'alignment': engine.status.name}
     level, message = OK, 'navigating'
     degraded = getattr(engine, 'degraded', None)
-    if engine.kf is None and degraded is not None:
+    motion = getattr(engine.health, 'motion_fault', None)
+    if engine.kf is None and motion is not None:
+        # aligning again as a pedestrian (`watchdog.Health._not_ground`): the hint is the news
+        level, message = WARN, f'{motion} ({engine.initializer.reason})'
+    elif engine.kf is None and degraded is not None:
         # a fault dropped the solution: no output until the engine navigates again
         level, message = ERROR, (f'degraded: aligning again after {degraded[0]} '
                                  f'({engine.initializer.reason})')
@@ -38,7 +42,7 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         values['sigma_horizontal_m'] = f'{math.hypot(sig[idx.POS][0], sig[idx.POS][1]):.3f}'
         values['sigma_vertical_m'] = f'{sig[idx.POS][2]:.3f}'
         values['sigma_heading_deg'] = f'{math.degrees(sig[idx.ATT][2]):.3f}'
-        if degraded is None:
+        if degraded is None and motion is None:
             message = engine.initializer.reason
     elif engine.kf is not None:
         P = engine.kf.P

@@ -12,6 +12,8 @@ on the node's clock (never the filter's: a filter whose IMU stopped has a frozen
     GNSS stopped           WARN   fixes came, none for ``gnss_timeout``: dead reckoning /
                                   no alignment
     aligning               WARN   the initializer's reason
+    not a ground vehicle   WARN   aligning as a pedestrian after NHC failed on a walk
+                                  (`core.engine.lockout.GaitCheck`): set vehicle.kind
     lost                   ERROR  navigating with a horizontal sigma above `LOST_SIGMA`: the
                                   output is no longer a position (long dead reckoning)
     heading not observable WARN   navigating with an engine status other than NAVIGATING
@@ -109,6 +111,9 @@ def node_state(engine, imu_age, fix_age, imu_timeout, gnss_timeout, since_recove
     gnss_stopped = fix_age is not None and fix_age > gnss_timeout
     if engine.kf is None:
         degraded = engine.degraded
+        motion = getattr(engine.health, 'motion_fault', None)
+        if motion is not None:
+            return WARN, 'not a ground vehicle', f'{motion} ({engine.initializer.reason})'
         if degraded is not None:
             return ERROR, 'degraded', (f'aligning again after {degraded[0]} '
                                        f'({engine.initializer.reason})')

@@ -163,7 +163,10 @@ class InsEngine:
         self.fix_correlation.reset()
         # (reason, time of the first IMU sample after the reset: set on its arrival, on the
         # new clock if the reset was for a clock that went back)
-        self.health.degraded, self.health.recovered_at = (reason, None), None
+        # (none for the switch to a pedestrian's alignment: its heading-free output is the
+        # new normal, /diagnostics WARN with the hint, `watchdog.Health._not_ground`)
+        self.health.degraded = None if reason == self.health.motion_fault else (reason, None)
+        self.health.recovered_at = None
 
     # ------------------------------------------------------------------ IMU
     def add_imu(self, t, gyro, accel, _stationary=None):

@@ -25,8 +25,9 @@ watchdog's position reset): never onto a single fix, never onto null island, onl
 cluster of fixes that agree with each other and whose offset from the INS either grew as an
 INS velocity error makes it grow (a drift: reset at once; a line from the last accepted
 offset through every fix of the streak, on the fixes' own scatter where it is smaller than
-the covariance they claim, so a default or zero covariance cannot pass a jump) or appeared as a jump the INS did
-not make, which must then persist consistently for ``filter.reset_confirm_time``.  This is
+the covariance they claim, so a default or zero covariance cannot pass a jump) or appeared
+as a jump the INS did not make, which must then persist consistently for
+``filter.reset_confirm_time``.  This is
 the glitch rejection of a receiver that holds a jump until the following epochs confirm it.
 """
 
@@ -50,6 +51,76 @@ FIX_MARGIN = 4.0           # variance margin of the cluster tests (time-correlat
 P_CLUSTER = 1e-4           # false-alarm probability of the cluster tests
 MAX_FIXES = 200            # rejected fixes kept per streak
 VAR_FLOOR = 1.0            # [m^2] least variance the observed scatter of the fixes stands for
+
+
+# a ground vehicle's NHC rejected while the IMU walks (`GaitCheck`)
+WALK_SPEED = (0.3, 3.0)    # [m/s] mean speed of a walk
+STEP_FORCE_STD = 0.6       # [m/s^2] least spread of |f| at the NHC epochs: steps
+GAIT_WINDOW = 100          # NHC epochs kept (10 s at the default 10 Hz)
+GAIT_REJECTED = 0.2        # least share of them rejected
+NOT_GROUND = ("motion not a ground vehicle's (NHC rejected at walking speed, step-like "
+              'accelerations): set vehicle.kind: pedestrian')
+
+
+class GaitCheck:
+    """
+    Whether an IMU whose NHC fails walks: speed and step accelerations, per NHC epoch.
+
+    The walk of gnss_imu_car/walk_0827 with vehicle.kind left at ground: NHC rejected 29% at
+    a median 1.4 m/s, 10 s windows with |f| spread 0.7-1.6 m/s^2 at the NHC epochs (the
+    real car's drive: none rejected, 0.2-0.75 m/s^2 from 2.6 m/s up).  Asked at a rejected
+    NHC (at most once a second): the last `GAIT_WINDOW` epochs, at least `GAIT_REJECTED` of
+    them rejected, at a mean speed in `WALK_SPEED` with a spread of |f| of at least
+    `STEP_FORCE_STD`, are a walk, not a wheeled vehicle.
+    """
+
+    __slots__ = ('epochs', 'n_rejected', 'next_t')
+
+    def __init__(self):
+        self.epochs = collections.deque()       # (speed, |f|, rejected)
+        self.n_rejected = 0
+        self.next_t = -math.inf
+
+    def feed(self, eng, rec):
+        """Add the NHC verdict ``rec`` with ``eng``'s speed and force: `add`'s answer."""
+        nom = eng.propagator.nominal
+        fx, fy, fz = nom.force_comp
+        return self.add(rec.time, math.sqrt(nom.speed2()), math.sqrt(fx * fx + fy * fy + fz * fz),
+                        not rec.accepted)
+
+    def add(self, t, speed, force, rejected):
+        """
+        Add one NHC epoch: speed [m/s], specific force norm [m/s^2], its verdict.
+
+        Return True when it is rejected and the window is a walk (the class docstring).
+        """
+        e = self.epochs
+        e.append((speed, force, rejected))
+        self.n_rejected += rejected
+        if len(e) > GAIT_WINDOW:
+            self.n_rejected -= e.popleft()[2]
+        if (not rejected or t < self.next_t or len(e) < GAIT_WINDOW
+                or self.n_rejected < GAIT_REJECTED * GAIT_WINDOW):
+            return False
+        self.next_t = t + 1.0
+        a = np.array(e, dtype=float)
+        return (WALK_SPEED[0] <= float(a[:, 0].mean()) <= WALK_SPEED[1]
+                and float(a[:, 1].std()) >= STEP_FORCE_STD)
+
+
+def not_ground(eng):
+    """
+    Align ``eng`` again as a pedestrian's: an IMU that walks under NHC (`GaitCheck`).
+
+    NHC off and the GNSS course not taken for the heading from now on (what
+    ``vehicle.kind: pedestrian`` does), counted ``motion_not_ground``; /diagnostics say
+    WARN with the fixed hint `NOT_GROUND` (``Health.motion_fault``).
+    """
+    eng.counters['motion_not_ground'] += 1
+    eng.health.motion_fault = NOT_GROUND
+    eng.cfg = dataclasses.replace(eng.cfg, nhc_enable=False, course_heading=False)
+    eng.constraints.cfg = eng.cfg
+    eng.health.deferred_reset = NOT_GROUND
 
 
 @dataclasses.dataclass(frozen=True)

@@ -49,8 +49,8 @@ and listed in ``recoveries``; none of them stops the engine:
 Consistency: every new measurement's NIS goes into the windowed NIS/dof of its kind
 (``nis_window``: {kind: (nis_per_dof, n_in_window)}), which drives the adaptive process
 noise (`core.filter.adaptive`; its scale is ``q_scale``).  ``warning`` is a fixed reason
-while the GNSS disagrees with the INS (an absolute fix rejected, until one is accepted, a
-refused reset), None otherwise.
+while the IMU clock is re-aligned, a walk was found, or the GNSS disagrees with the INS
+(an absolute fix rejected, until one is accepted, a refused reset), None otherwise.
 """
 
 import collections
@@ -86,7 +86,7 @@ class Health:
 
     __slots__ = ('eng', 'cfg', 'degraded', 'recoveries', 'recovered_at', 'bound_ix', 'bound_var',
                  'max_speed2', 'watch_next', 'reject_streak', 'deferred_reset', 'adapter',
-                 'tracker', 'fix_track', 't_disagree', 'clock_fault')
+                 'tracker', 'fix_track', 't_disagree', 'clock_fault', 'gait', 'motion_fault')
     # restored from a checkpoint
     SAVED = ('reject_streak', 'fix_track')
 
@@ -114,9 +114,8 @@ class Health:
         # None, why the reset was refused or None)
         self.fix_track = (None, (), None, None)
         self.t_disagree = -math.inf     # time of the last rejected absolute fix
-        # a fixed reason while the IMU stamps are re-aligned to the receiving clock (a replay,
-        # `imu_streams.ClockWatch`), else None; kept across resets (the clock stays off)
-        self.clock_fault = None
+        # fixed reasons kept over resets (`imu_streams.ClockWatch`, `lockout.GaitCheck`)
+        self.clock_fault, self.motion_fault, self.gait = None, None, lockout.GaitCheck()
 
     def reset(self):
         """
@@ -149,8 +148,8 @@ class Health:
         """Return a fixed reason while the GNSS disagrees with the INS, else None (WARN)."""
         if self.eng.kf is None:
             return None
-        if self.clock_fault is not None:
-            return self.clock_fault
+        if self.clock_fault or self.motion_fault:
+            return self.clock_fault or self.motion_fault
         if self.fix_track[3] is not None:
             return 'GNSS position reset refused: ' + self.fix_track[3]
         t = self.eng.time
@@ -249,6 +248,9 @@ class Health:
             if self.adapter.at_bound:
                 eng.counters['adapt_at_bound'] += 1
         if not self.cfg.lockout.enable:
+            return
+        if meas.kind == 'nhc' and self.motion_fault is None and self.gait.feed(eng, rec):
+            lockout.not_ground(eng)         # a walk (`lockout.GaitCheck`)
             return
         k = 2.0         # the P inflation its NIS asks for: needed only for a rejection
         if not rec.accepted and math.isfinite(rec.nis) and np.isfinite(rec.S).all():
