@@ -225,3 +225,17 @@ def test_clock_watch_realigns_an_imu_clock_that_jumps_alone():
     bad = np.where(np.arange(len(rx)) == 500, rx - 3.0, rx)
     out, jumps = _watch(zip(bad, rx))
     assert not jumps and np.array_equal(out, bad)
+    # a second publisher 1.5 s behind, and a flood of junk stamps, between the samples of
+    # the stream: passed on as they came, the stream's own untouched, no jump
+    rng = np.random.default_rng(1)
+    mixed = []
+    for x in rx:
+        mixed += [(x, x), (x - 1.505, x), (x + 1.5 + 100.0 * rng.random(), x),
+                  (5.0 * rng.random(), x)]
+    out, jumps = _watch(mixed)
+    assert not jumps and np.array_equal(np.sort(out), np.sort([m[0] for m in mixed]))
+    own = out[np.isin(out, rx)]
+    assert np.array_equal(own, rx)                  # the stream's own, in order
+    # the flood ends on a junk stamp: the stream after it is not taken for a jump
+    out, jumps = _watch(mixed[:2000] + [(x, x) for x in rx[500:]])
+    assert not jumps

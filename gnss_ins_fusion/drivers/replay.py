@@ -45,6 +45,7 @@ from gnss_ins_fusion.core.params import validate
 from gnss_ins_fusion.drivers import bag_input, bag_output, bag_topics, replay_report
 from gnss_ins_fusion.drivers.bag_eval import detect_outages, position_accuracy
 from gnss_ins_fusion.msgs import imu_in
+from gnss_ins_fusion.msgs.health import imu_clock_jump
 from gnss_ins_fusion.msgs.output_schedule import (FIX as FIX_OUT, ODOMETRY, OutputSchedule,
                                                   SAMPLE)
 import numpy as np
@@ -270,7 +271,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                         quat_nb=pva[6:10], P=P[:9, :9])
 
     # the IMU stamps against the bag's log time: a jump of the IMU clock alone is re-aligned
-    clock = ClockWatch(use_imu, lambda jump: replay_report.imu_clock_jump(engine, jump),
+    clock = ClockWatch(use_imu, lambda jump: imu_clock_jump(engine, jump),
                        cfg.time_jump_reset)
     add_sample = clock.add
     try:

@@ -184,23 +184,6 @@ def final_status(engine, last_fix, inputs, gnss_timeout=math.inf):
     return LEVELS[level], message
 
 
-IMU_CLOCK_FAULT = 'IMU clock jumped against the receiving clock: stamps re-aligned'
-
-
-def imu_clock_jump(engine, jump):
-    """
-    Report a jump of the IMU clock that `imu_streams.ClockWatch` re-aligned.
-
-    Counted (``imu_clock_jumps``), the last event gives the jump, and /diagnostics is WARN
-    with a fixed message (`IMU_CLOCK_FAULT`) from then on: the output runs on the IMU's
-    stamps corrected by the receiving clock, not on its own.
-    """
-    engine.counters['imu_clock_jumps'] += 1
-    engine.last_event = (f'IMU clock jumped {jump:+.3f} s against the receiving clock: its '
-                         'stamps re-aligned to it')
-    engine.health.clock_fault = IMU_CLOCK_FAULT
-
-
 def rejections(counters):
     """Return the engine's rejected or dropped measurements, {counter: n} (none: empty)."""
     return {k: n for k, n in sorted(counters.items()) if k.endswith(_DROPPED) and n}

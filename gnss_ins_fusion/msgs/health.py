@@ -95,6 +95,23 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     return level, message, values
 
 
+IMU_CLOCK_FAULT = 'IMU clock jumped against the receiving clock: stamps re-aligned'
+
+
+def imu_clock_jump(engine, jump):
+    """
+    Report a jump of the IMU clock that `imu_streams.ClockWatch` re-aligned.
+
+    Counted (``imu_clock_jumps``), the last event gives the jump, and /diagnostics is WARN
+    with a fixed message (`IMU_CLOCK_FAULT`) from then on: the output runs on the IMU's
+    stamps corrected by the receiving clock, not on its own.
+    """
+    engine.counters['imu_clock_jumps'] += 1
+    engine.last_event = (f'IMU clock jumped {jump:+.3f} s against the receiving clock: its '
+                         'stamps re-aligned to it')
+    engine.health.clock_fault = IMU_CLOCK_FAULT
+
+
 def status_message(status_cls, key_value_cls, level, name, message, values):
     """
     Build a diagnostic_msgs/DiagnosticStatus of ``values`` (rclpy's or rosbags' classes).

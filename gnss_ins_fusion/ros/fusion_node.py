@@ -36,12 +36,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.engine import imu_streams
-from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
+from gnss_ins_fusion.core.engine.imu_streams import ClockWatch, ImuStreams
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,
                                   wheel_in)
-from gnss_ins_fusion.msgs.health import FusionReport, status_message
+from gnss_ins_fusion.msgs.health import FusionReport, imu_clock_jump, status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.node_state import ERROR, node_state, StateLog
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
@@ -97,6 +97,10 @@ class FusionNode(Node):
         self.streams = ImuStreams(self._use_imu, self._imu_rejected, self._imu_report,
                                   node['input.imu_reorder_window'], switch, c.max_imu_gap,
                                   c.time_jump_reset, imu_frame.encode() if imu_frame else None)
+        # before the streams: a jump of the IMU clock alone (not the node's) is re-aligned
+        self.imu_clock = ClockWatch(
+            lambda t, w, f, x: self.streams.add(t, w, f, x[0], x[1], x[2]),
+            lambda jump: imu_clock_jump(self.engine, jump), c.time_jump_reset)
         self.imu_timeout, self.gnss_timeout = node['input.imu_timeout'], node['input.gnss_timeout']
         self.unusable_after = self.imu_timeout + switch
         # node clock [s] of the last message, by input; of the last IMU sample used
@@ -216,8 +220,8 @@ class FusionNode(Node):
         if s is None:
             return self._reject('imu', why)
         # in stamp order, the one stream in use: `_use_imu`
-        self.streams.add(s[0], s[1], s[2], frame, now, o if self.engine.cfg.ahrs_enable
-                         else None)
+        self.imu_clock.add(s[0], s[1], s[2], now,
+                           (frame, now, o if self.engine.cfg.ahrs_enable else None))
 
     def _use_imu(self, t, w, f, o):
         if o is not None:
@@ -328,8 +332,10 @@ class FusionNode(Node):
         """Check the inputs' ages on the node clock; log and publish a change of state."""
         now = self.get_clock().now().nanoseconds * 1e-9
         ages = self._ages(now)
-        if self.streams.buf and ages['imu'] is not None and ages['imu'] > _FLUSH_AFTER:
-            self.streams.flush()           # the IMU paused: what is held for sorting
+        if ((self.streams.buf or self.imu_clock.held) and ages['imu'] is not None
+                and ages['imu'] > _FLUSH_AFTER):
+            self.imu_clock.flush()         # the IMU paused: what is held for a clock jump
+            self.streams.flush()           # and for sorting
         state = self._state(now, ages)
         self.state_log.update(self.engine, state, now)
         changed = self.state is not None and state[1] != self.state[1]

@@ -52,6 +52,7 @@ CLOCK_MARGIN = 0.5      # [s] a better offset to the receiving clock by more tha
 CLOCK_AHEAD = 0.25      # [s] an offset above this is not a better one (stamps ahead)
 CONFIRM = 3             # samples that confirm a stream going on after a gap
 CLOCK_CONFIRM = 20      # samples that confirm a jump of the IMU clock (`ClockWatch`)
+CLOCK_SPAN = 0.25       # [s] of their stamps, at least
 _HOUSEKEEPING = 255     # streams silent for about this many samples in are dropped
 _RECENT = 64            # stamps passed on kept, to tell a re-ordered sample from a repeat
 
@@ -304,15 +305,17 @@ class ClockWatch:
     is, the engine resets on a clock that went back, the GNSS is then re-aligned to the IMU
     (`clock_lead`) and the output runs on a clock seconds off with OK diagnostics.  Here a
     sample whose offset (stamp - receive time) moved by more than ``threshold`` from the
-    previous one's, the receive time having gone on by less than half of it (no stall of
-    the receiver, whose catch-up burst keeps the stamps' steps), starts a candidate; the
-    samples after it are held until `CLOCK_CONFIRM` of them keep the new offset (within
-    half the threshold).  Then the stamps are corrected by the jump from that sample on
-    (``correction`` [s], added to every later stamp), ``report(jump)`` is called and the held
-    samples are passed on corrected; a sample back at the old offset ends the candidate and
-    they are passed on as they came (a corrupt stamp, a second publisher: the engine's and
-    `ImuStreams`' own rules).  A clock that goes back with the receiving clock (a looping
-    bag, a restarted simulation) keeps its offset: not a jump here.
+    reference (the last sample on the clock), the receive time having gone on by less than
+    half of it (no stall of the receiver, whose catch-up burst keeps the stamps' steps),
+    starts a candidate; the samples on its offset (within half the threshold) are held
+    until `CLOCK_CONFIRM` of them spanning `CLOCK_SPAN` of stamps confirm it.  Then the
+    stamps are corrected by the jump from that sample on (``correction`` [s], added to every
+    later stamp), ``report(jump)`` is called and the held samples are passed on corrected;
+    a sample back at the reference ends the candidate and they are passed on as they came
+    (a corrupt stamp, a second publisher: the engine's and `ImuStreams`' own rules).  A
+    sample on neither clock is passed on as it came and moves nothing (a flood of junk
+    stamps between the samples of the stream).  A clock that goes back with the receiving
+    clock (a looping bag, a restarted simulation) keeps its offset: not a jump here.
     """
 
     __slots__ = ('emit', 'report', 'threshold', 'correction', 'prev', 'held', 'jump')
@@ -331,22 +334,33 @@ class ClockWatch:
             return
         offset = t + self.correction - received
         prev = self.prev
+        if prev is None:
+            self.prev = (offset, received)
+            self.emit(t + self.correction, w, f, extra)
+            return
+        off = offset - prev[0]
         if self.held:
-            if abs(offset - prev[0] - self.jump) <= 0.5 * self.threshold:
-                self.held.append((t, w, f, extra))
-                if len(self.held) >= CLOCK_CONFIRM:
+            if abs(off - self.jump) <= 0.5 * self.threshold:
+                held = self.held
+                held.append((t, w, f, extra))
+                if len(held) >= CLOCK_CONFIRM and t - held[0][0] >= CLOCK_SPAN:
                     self.correction -= self.jump
                     self.prev = (prev[0], received)
                     self.report(self.jump)
                     self._release()
                 return
-            self._release()             # back at the old offset (or elsewhere): as they came
-            offset = t + self.correction - received
-        elif (prev is not None and abs(offset - prev[0]) > self.threshold
-                and received - prev[1] < 0.5 * self.threshold):
-            self.jump = offset - prev[0]
-            self.held.append((t, w, f, extra))
-            return
+            if abs(off) > self.threshold:
+                # on neither clock (another publisher, a corrupt stamp): as it came
+                self.emit(t + self.correction, w, f, extra)
+                return
+            self._release()             # back on the old clock: the held ones as they came
+        elif abs(off) > self.threshold:
+            if received - prev[1] < 0.5 * self.threshold:
+                self.jump = off
+                self.held.append((t, w, f, extra))
+                return
+        # on the clock (or after a stall of the receiver, whose catch-up burst brings the
+        # offset back a sample step at a time): the reference follows
         self.prev = (offset, received)
         self.emit(t + self.correction, w, f, extra)
 
