@@ -188,27 +188,41 @@ def test_many_streams_stay_bounded():
     assert s.tags() == list(range(3000)) and s.accounted() == 6000
 
 
-def _watch(samples, threshold=1.0):
+def _watch(samples, gnss=lambda rx: rx, threshold=1.0):
+    """Feed (stamp, receive time) samples, a fix stamped ``gnss(rx)`` every 100 of them."""
     out, jumps = [], []
     w = ClockWatch(lambda t, *_: out.append(t), jumps.append, threshold)
-    for t, rx in samples:
+    for k, (t, rx) in enumerate(samples):
+        if gnss is not None and k % 100 == 50:
+            w.gnss(gnss(rx))
         w.add(t, None, None, rx)
     w.flush()
     return np.array(out), jumps
 
 
 def test_clock_watch_realigns_an_imu_clock_that_jumps_alone():
-    """A 3 s jump of the stamps alone is re-aligned; with the receiving clock, or a stall, not."""
+    """A 3 s jump of the IMU stamps alone is re-aligned; with the GNSS, or a stall, not."""
     rx = np.arange(0.0, 10.0, 0.01)
-    # the IMU clock 3 s back at 5 s, the receiving clock going on (a driver re-sync)
+    # the IMU clock 3 s back at 5 s, the receiving clock and the GNSS going on (a re-sync)
     t = np.where(rx >= 5.0, rx - 3.0, rx) + 100.0
-    out, jumps = _watch(zip(t, rx))
+    out, jumps = _watch(zip(t, rx), lambda x: x + 100.0)
     assert len(jumps) == 1 and jumps[0] == pytest.approx(-3.0)
     np.testing.assert_allclose(out, rx + 100.0, atol=1e-9)      # on the old clock throughout
     # ahead by 3 s, the same
     out, jumps = _watch(zip(np.where(rx >= 5.0, rx + 3.0, rx), rx))
     assert len(jumps) == 1 and jumps[0] == pytest.approx(3.0)
     np.testing.assert_allclose(out, rx, atol=1e-9)
+    # the GNSS jumps with it (both sensors rebooted, the publisher's clock restarted, a
+    # feeder faster than the receiving clock), or there is no GNSS: as they came
+    back = np.where(rx >= 5.0, rx - 60.0, rx)
+    for gnss in (lambda x: x - 60.0 if x >= 5.0 else x, None):
+        out, jumps = _watch(zip(back, rx), gnss)
+        assert not jumps and np.array_equal(out, back)
+    # 2 s of the IMU lost to a feeder faster than the receiving clock (test_faults'
+    # nan_burst): its stamps skip, the receive time barely moves, the GNSS is on the stamps
+    fast = np.where(rx >= 5.0, rx + 2.0, rx)
+    out, jumps = _watch(zip(fast, rx), lambda x: x + 2.0 if x >= 5.0 else x)
+    assert not jumps and np.array_equal(out, fast)
     # a looping bag: stamps and receiving clock go back together: passed on as they came
     loop = np.where(rx >= 5.0, rx - 5.0, rx)
     out, jumps = _watch(zip(loop, loop))

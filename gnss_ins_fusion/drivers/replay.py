@@ -286,6 +286,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                     add_sample(ev[1], ev[2], ev[3], ev[4])
                 elif kind == FIX:
                     m = ev[1]
+                    clock.gnss(m.time)              # the judge of an IMU clock jump
                     fix_times.append(m.time)
                     lla = m.fix_lla()                   # raw epochs have no position
                     if lla is not None:

@@ -250,6 +250,7 @@ class FusionNode(Node):
             self.guard.repair('fix', why)
         self.last_fix = m.time
         self._received('fix')
+        self.imu_clock.gnss(m.time)         # the judge of an IMU clock jump
         self.engine.add_measurement(m)
 
     def on_obs(self, msg):

@@ -52,7 +52,7 @@ CLOCK_MARGIN = 0.5      # [s] a better offset to the receiving clock by more tha
 CLOCK_AHEAD = 0.25      # [s] an offset above this is not a better one (stamps ahead)
 CONFIRM = 3             # samples that confirm a stream going on after a gap
 CLOCK_CONFIRM = 20      # samples that confirm a jump of the IMU clock (`ClockWatch`)
-CLOCK_SPAN = 0.25       # [s] of their stamps, at least
+CLOCK_MAX_HOLD = 1.5    # [s] of stamps held at most for a fix to judge it (filter.max_lead 2)
 _HOUSEKEEPING = 255     # streams silent for about this many samples in are dropped
 _RECENT = 64            # stamps passed on kept, to tell a re-ordered sample from a repeat
 
@@ -298,7 +298,7 @@ class ImuStreams:
 
 class ClockWatch:
     """
-    The IMU clock against the receiving clock: a jump of its stamps is re-aligned, reported.
+    The IMU clock against the receiving clock and the GNSS: a jump of it alone is re-aligned.
 
     A driver that re-syncs its clock moves every later stamp by the same amount while the
     receiving clock (the bag's log time, the node's clock) and the GNSS go on.  Taken as it
@@ -307,18 +307,23 @@ class ClockWatch:
     sample whose offset (stamp - receive time) moved by more than ``threshold`` from the
     reference (the last sample on the clock), the receive time having gone on by less than
     half of it (no stall of the receiver, whose catch-up burst keeps the stamps' steps),
-    starts a candidate; the samples on its offset (within half the threshold) are held
-    until `CLOCK_CONFIRM` of them spanning `CLOCK_SPAN` of stamps confirm it.  Then the
-    stamps are corrected by the jump from that sample on (``correction`` [s], added to every
-    later stamp), ``report(jump)`` is called and the held samples are passed on corrected;
-    a sample back at the reference ends the candidate and they are passed on as they came
-    (a corrupt stamp, a second publisher: the engine's and `ImuStreams`' own rules).  A
-    sample on neither clock is passed on as it came and moves nothing (a flood of junk
-    stamps between the samples of the stream).  A clock that goes back with the receiving
-    clock (a looping bag, a restarted simulation) keeps its offset: not a jump here.
+    starts a candidate; the samples on its offset (within half the threshold) are held.
+    The GNSS decides (`gnss`, every fix's stamp): a fix stamped nearer the IMU's clock
+    before the jump than after it says the IMU clock jumped alone; once `CLOCK_CONFIRM`
+    samples are held the stamps are corrected by the jump from the candidate's first sample
+    on (``correction`` [s], added to every later stamp), ``report(jump)`` is called and the
+    held samples are passed on corrected.  A fix that jumped with the IMU (both sensors
+    rebooted, a publisher's clock restarted, a feeder faster than the receiving clock), no
+    fix within `CLOCK_MAX_HOLD` of stamps, or a sample back at the reference end the
+    candidate: the samples are passed on as they came (the engine's and `ImuStreams`' own
+    rules), the new offset taken as the reference but for the last case.  A sample on
+    neither clock is passed on as it came and moves nothing (a flood of junk stamps between
+    the samples of the stream).  A clock that goes back with the receiving clock (a looping
+    bag, a restarted simulation) keeps its offset: not a jump here.
     """
 
-    __slots__ = ('emit', 'report', 'threshold', 'correction', 'prev', 'held', 'jump')
+    __slots__ = ('emit', 'report', 'threshold', 'correction', 'prev', 'held', 'jump',
+                 'gnss_says')
 
     def __init__(self, emit, report, threshold=1.0):
         self.emit, self.report, self.threshold = emit, report, float(threshold)
@@ -326,6 +331,23 @@ class ClockWatch:
         self.prev = None                # (offset, receive time) of the last sample
         self.held = []                  # (t, w, f, extra) of a candidate
         self.jump = 0.0                 # [s] the candidate's jump of the offset
+        self.gnss_says = None           # the candidate's verdict: 'alone', or None
+
+    def gnss(self, stamp):
+        """
+        Take a GNSS fix's stamp [s]: the judge of a candidate (the class docstring).
+
+        Nearer the IMU's stamps before the jump than after it, by half the threshold: the
+        IMU clock jumped alone; else the IMU is where the GNSS is (a reboot of both, a
+        restarted clock, a feeder faster than the receiving clock, a dropout).
+        """
+        if not self.held or self.gnss_says is not None:
+            return
+        d = stamp - self.held[-1][0]
+        if abs(d + self.jump) + 0.5 * self.threshold < abs(d):
+            self.gnss_says = 'alone'
+        else:
+            self._adopt()
 
     def add(self, t, w, f, received, extra=None):
         """Take a sample at stamp ``t`` received at ``received`` [s] (None: unknown)."""
@@ -343,11 +365,13 @@ class ClockWatch:
             if abs(off - self.jump) <= 0.5 * self.threshold:
                 held = self.held
                 held.append((t, w, f, extra))
-                if len(held) >= CLOCK_CONFIRM and t - held[0][0] >= CLOCK_SPAN:
+                if self.gnss_says == 'alone' and len(held) >= CLOCK_CONFIRM:
                     self.correction -= self.jump
                     self.prev = (prev[0], received)
                     self.report(self.jump)
                     self._release()
+                elif t - held[0][0] > CLOCK_MAX_HOLD:
+                    self._adopt()               # no fix to tell: as they came
                 return
             if abs(off) > self.threshold:
                 # on neither clock (another publisher, a corrupt stamp): as it came
@@ -357,6 +381,7 @@ class ClockWatch:
         elif abs(off) > self.threshold:
             if received - prev[1] < 0.5 * self.threshold:
                 self.jump = off
+                self.gnss_says = None
                 self.held.append((t, w, f, extra))
                 return
         # on the clock (or after a stall of the receiver, whose catch-up burst brings the
@@ -366,6 +391,12 @@ class ClockWatch:
 
     def flush(self):
         """Pass on a candidate's samples as they came (the input ended)."""
+        self._release()
+
+    def _adopt(self):
+        """End a candidate that is no IMU clock fault: its offset is the reference now."""
+        if self.held:
+            self.prev = (self.prev[0] + self.jump, self.prev[1])
         self._release()
 
     def _release(self):
