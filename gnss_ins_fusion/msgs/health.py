@@ -24,7 +24,11 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     values = {'alignment': engine.status.name}
     level, message = OK, 'navigating'
     degraded = getattr(engine, 'degraded', None)
-    if engine.kf is None and degraded is not None:
+    motion = getattr(engine.health, 'motion_fault', None)
+    if engine.kf is None and motion is not None:
+        # aligning again as a pedestrian (`watchdog.Health._not_ground`): the hint is the news
+        level, message = WARN, f'{motion} ({engine.initializer.reason})'
+    elif engine.kf is None and degraded is not None:
         # a fault dropped the solution: no output until the engine navigates again
         level, message = ERROR, (f'degraded: aligning again after {degraded[0]} '
                                  f'({engine.initializer.reason})')
@@ -33,7 +37,7 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     if engine.kf is None and getattr(engine, 'has_output', False):
         # heading-free output (`core.init.initializer`): position and velocity, no heading
         _sigma_values(values, engine.covariance(), engine.idx)
-        if degraded is None:
+        if degraded is None and motion is None:
             message = engine.initializer.reason
     elif engine.kf is not None:
         _sigma_values(values, engine.kf.P, engine.idx)
@@ -79,6 +83,23 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     if sat_t is not None and t - sat_t < 1.0 and level == OK:
         level, message = WARN, 'IMU saturated (within the last second)'
     return level, message, values
+
+
+IMU_CLOCK_FAULT = 'IMU clock jumped against the receiving clock: stamps re-aligned'
+
+
+def imu_clock_jump(engine, jump):
+    """
+    Report a jump of the IMU clock that `imu_streams.ClockWatch` re-aligned.
+
+    Counted (``imu_clock_jumps``), the last event gives the jump, and /diagnostics is WARN
+    with a fixed message (`IMU_CLOCK_FAULT`) from then on: the output runs on the IMU's
+    stamps corrected by the receiving clock, not on its own.
+    """
+    engine.counters['imu_clock_jumps'] += 1
+    engine.last_event = (f'IMU clock jumped {jump:+.3f} s against the receiving clock: its '
+                         'stamps re-aligned to it')
+    engine.health.clock_fault = IMU_CLOCK_FAULT
 
 
 def status_message(status_cls, key_value_cls, level, name, message, values):

@@ -133,11 +133,16 @@ class InsEngine:
         return max(0.0, (self.time if t is None else t) - t0)
 
     # ------------------------------------------------------------------ start and reset
-    def initialize(self, nav, P0):
-        """Start navigating from a given state and covariance (bypasses the initializer)."""
+    def initialize(self, nav, P0, placed=False):
+        """
+        Start navigating from a given state and covariance (bypasses the initializer).
+
+        ``placed``: the position is the antenna's moved through the lever arm with ``nav``'s
+        attitude before the mounting (the initializer's start, `Mounting.start`).
+        """
         prop = self.propagator
         nav, P0 = self.imu_guard.carry_sensors(nav, P0)   # the IMU's errors over a gap reset
-        nav, P0 = self.mounting.start(nav, P0)
+        nav, P0 = self.mounting.start(nav, P0, placed)
         nav, P0 = self.time_offset.start(nav, P0, self.idx,
                                          None if prop.last is None else prop.last[2])
         nav, P0 = self.odo_scale.start(nav, P0)
@@ -172,7 +177,10 @@ class InsEngine:
         self.fix_correlation.reset()
         # (reason, time of the first IMU sample after the reset: set on its arrival, on the
         # new clock if the reset was for a clock that went back)
-        self.health.degraded, self.health.recovered_at = (reason, None), None
+        # (none for the switch to a pedestrian's alignment: its heading-free output is the
+        # new normal, /diagnostics WARN with the hint, `watchdog.Health._not_ground`)
+        self.health.degraded = None if reason == self.health.motion_fault else (reason, None)
+        self.health.recovered_at = None
 
     # ------------------------------------------------------------------ IMU
     def add_imu(self, t, gyro, accel, _stationary=None):
