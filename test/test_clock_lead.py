@@ -4,7 +4,7 @@ import copy
 
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
-from gnss_ins_fusion.core.engine.clock_lead import FutureLead, MIN_SPAN, RUN
+from gnss_ins_fusion.core.engine.clock_lead import LeadRun, MIN_SPAN, RUN
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.sim import scenario_set
 import numpy as np
@@ -52,7 +52,7 @@ def test_a_stopped_imu_is_never_taken_for_a_clock_jump():
 
 
 def test_the_run_needs_agreeing_leads_and_an_advancing_imu():
-    lead = FutureLead()
+    lead = LeadRun()
     for k in range(RUN - 1):
         assert lead.add(10.0 + k, 3.0 + 0.01 * k) is None
     assert abs(lead.add(10.0 + RUN, 3.02) - 3.02) < 0.03

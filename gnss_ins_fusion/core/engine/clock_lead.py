@@ -1,14 +1,15 @@
 """
 GNSS stamps that stay ahead of (or behind) the IMU clock: two clocks set apart, not a glitch.
 
-The engine drops a GNSS measurement stamped more than ``filter.max_lead`` ahead of the IMU
-(`InsEngine.add_measurement`).  When the IMU clock alone jumps back (a driver restarted on
-another time base) every later fix is that far ahead and the engine would never navigate
-again.  `FutureLead` watches the drops: once `RUN` position fixes in a row have come ahead
-by leads that agree within `SPREAD` while the IMU clock advanced at least `MIN_SPAN` (so a
-stopped IMU, whose lead grows with every fix, never qualifies), the offset in force
-(`time_offset.TimeOffset.applied`) is moved by their median lead, counted
-``gnss_clock_realigned`` and reported; the online estimate then refines what latency is left.
+`ClockGate` screens every measurement's stamp against the IMU clock: one stamped more than
+``filter.max_lead`` ahead of the IMU is dropped (``<kind>_from_future``). When the IMU clock
+alone jumps back (a driver restarted on another time base) every later fix is that far ahead
+and the engine would never navigate again. `LeadRun` watches the drops: once `RUN` position
+fixes in a row have come ahead by leads that agree within `SPREAD` while the IMU clock
+advanced at least `MIN_SPAN` (so a stopped IMU, whose lead grows with every fix, never
+qualifies), the offset in force (`time_offset.TimeOffset.applied`) is moved by their median
+lead, counted ``gnss_clock_realigned`` and reported; the online estimate then refines what
+latency is left.
 
 Fixes that stay as far behind (stamped more than ``filter.max_lead`` before the IMU time at
 their arrival) are a clock offset too, not a latency: no receiver delivers its fixes seconds
@@ -28,8 +29,8 @@ MIN_SPAN = 1.0     # [s] the IMU clock advanced at least this over the run
 MAX_RUN = 100      # fixes kept at most
 
 
-class FutureLead:
-    """The run of GNSS position fixes stamped ahead of the IMU (module docstring)."""
+class LeadRun:
+    """The run of GNSS position fixes stamped ahead of or behind the IMU (module docstring)."""
 
     __slots__ = ('leads', 'spread')
 
@@ -57,3 +58,58 @@ class FutureLead:
         leads.clear()
         self.spread = values[-1] - values[0]
         return values[len(values) // 2]
+
+
+class ClockGate:
+    """A measurement's stamp against the IMU clock, for `InsEngine.add_measurement`."""
+
+    __slots__ = ('engine', 'run')
+
+    def __init__(self, engine):
+        self.engine = engine
+        self.run = LeadRun()
+
+    def screen(self, meas):
+        """
+        Return (why, counter suffix) for a measurement to drop, or ('', '') to take it.
+
+        Invalid (`Measurement.check`) or stamped more than ``filter.max_lead`` ahead of the
+        IMU: dropped.  A GNSS fix as far ahead or behind joins the run that realigns the
+        GNSS clock (`realign`); one behind is then moved onto the new clock and taken; a GNSS
+        measurement on time ends the run.
+        """
+        why = meas.check()
+        if why:
+            return why, 'invalid'
+        eng = self.engine
+        t_now = eng.propagator.t
+        gnss = meas.kind.startswith('gnss')
+        if t_now is not None:
+            lead, max_lead = meas.time - t_now, eng.cfg.max_lead
+            if lead > max_lead:
+                why = f'stamped {lead:.3f} s ahead of the IMU'
+                if meas.kind == 'gnss_pos' and self.realign(t_now, lead):
+                    why = f'{why}; the GNSS clock is realigned from the next one'
+                return why, 'from_future'
+            if gnss and lead < -max_lead:
+                if meas.kind == 'gnss_pos' and self.realign(t_now, lead):
+                    # as far behind: a clock, not a latency; this fix moves with the others
+                    eng.time_offset.correct(meas)
+                return '', ''
+        if gnss:
+            self.run.clear()
+        return '', ''
+
+    def realign(self, t_now, lead):
+        """Move the GNSS time offset once the run says the fixes stay ahead or behind."""
+        shift = self.run.add(t_now, lead)
+        if shift is None:
+            return False
+        eng = self.engine
+        eng.time_offset.realign(-shift, 0.5 * self.run.spread)
+        if eng.kf is None:                     # the fixes held move onto the new clock
+            eng.initializer.shift_gnss_clock(-shift)
+        eng.counters['gnss_clock_realigned'] += 1
+        side = 'ahead of' if shift > 0.0 else 'behind'
+        eng.last_event = f'GNSS clock realigned: fixes {abs(shift):.3f} s {side} the IMU'
+        return True

@@ -26,17 +26,18 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
   and the time offset are.  A fresh start learnt them again from the preset's turn-on
   sigmas for minutes: car_logging_gap (a 20 s gap) had the accelerometer bias sigma back
   at 2 mg after the gap; with them kept, the antenna RMSE from 15 s after the gap on is
-  0.234 m instead of 0.248 m (4 seeds; the constant-velocity baseline 0.278 m).  Neither the rates interpolated over
-  an integrated gap nor the held rates of a bridged one know what the motion did in it, so
-  every gap of dt (one rule for both paths) adds (`BRIDGE_ACCEL` dt)^2 to each
-  velocity-error variance and (`BRIDGE_RATE` dt)^2 to each attitude-error variance (booked
-  like the saturated samples'), beyond the normal per-step Q.  Without it a 1 s dropout
-  while driving (drive_glitches, 20 seeds) left the filter overconfident for 40 s: GNSS
-  velocities rejected 10-40 times, position NEES/3 2.0 (up to 34 in the 20 s after it),
-  antenna RMSE 0.34 m; with it 1.0 and 0.24 m, the same from a twentieth to twice these
-  figures (none: the held rates' error is small, but it had no room at all in P).  A gap
-  of 0.05-0.5 s, integrated, had none of it before: one 0.4 s NaN gap at 15.5 m/s before
-  braking (a real-car replay) cost 5 GNSS velocity rejections and a position reset.
+  0.234 m instead of 0.248 m (4 seeds; the constant-velocity baseline 0.278 m).  Neither
+  the rates interpolated over an integrated gap nor the held rates of a bridged one know
+  what the motion did in it, so every gap of dt (one rule for both paths) adds
+  (`BRIDGE_ACCEL` dt)^2 to each velocity-error variance and (`BRIDGE_RATE` dt)^2 to each
+  attitude-error variance (booked like the saturated samples'), beyond the normal per-step
+  Q. Without it a 1 s dropout while driving (drive_glitches, 20 seeds) left the filter
+  overconfident for 40 s: GNSS velocities rejected 10-40 times, position NEES/3 2.0 (up to
+  34 in the 20 s after it), antenna RMSE 0.34 m; with it 1.0 and 0.24 m, the same from a
+  twentieth to twice these figures (none: the held rates' error is small, but it had no room
+  at all in P). A gap of 0.05-0.5 s, integrated, had none of it before: one 0.4 s NaN gap at
+  15.5 m/s before braking (a real-car replay) cost 5 GNSS velocity rejections and a position
+  reset.
 * A sample at the sensor's range on any axis (``imu.gyro_range``, ``imu.accel_range``; when
   the range is unknown, a value repeated exactly above `RAIL_RATE` or `RAIL_ACCEL`) is
   saturated (``imu_saturated``).  It is still used (dropping it would make a gap), and the

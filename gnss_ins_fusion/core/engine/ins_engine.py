@@ -26,17 +26,20 @@ Timing rules
 
 `InsEngine` is a thin composition of named parts, each owning its state: ``propagator``
 (strapdown and covariance accumulation, `propagator`) over the ``nominal`` state
-(`nominal`), ``imu_guard`` (IMU checks), ``timeline`` (pending measurements, checkpoints,
-late-measurement replay), ``updater`` (linearisation, clock jump, integrity screening,
-update, injection), ``constraints`` (NHC, ZUPT), ``health`` (watchdog), ``startup``,
-``mounting`` (IMU-to-vehicle, `mounting`) and ``time_offset`` (IMU-GNSS, `time_offset`).
+(`nominal`), ``imu_guard`` (IMU checks), ``clock_gate`` (stamps against the IMU clock,
+`clock_lead`), ``timeline`` (pending measurements, logged history) with ``history``
+(checkpoints, late-measurement replay, `history`), ``updater`` (linearisation, clock jump,
+integrity screening, update, injection), ``constraints`` (NHC, ZUPT), ``health`` (watchdog),
+``startup``, ``mounting`` (IMU-to-vehicle, `mounting`) and ``time_offset`` (IMU-GNSS,
+`time_offset`).
 """
 
 import collections
 
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine.clock_lead import FutureLead
+from gnss_ins_fusion.core.engine.clock_lead import ClockGate
 from gnss_ins_fusion.core.engine.constraints import Constraints
+from gnss_ins_fusion.core.engine.history import History
 from gnss_ins_fusion.core.engine.imu_guard import ImuGuard
 from gnss_ins_fusion.core.engine.mounting import Mounting
 from gnss_ins_fusion.core.engine.nominal import Nominal
@@ -45,8 +48,7 @@ from gnss_ins_fusion.core.engine.propagator import Propagator
 from gnss_ins_fusion.core.engine.rest_noise import REST_SPEED, RestNoise
 from gnss_ins_fusion.core.engine.startup import Startup
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
-from gnss_ins_fusion.core.engine.timeline import (Checkpoint, EPS_T, load_fields, save_fields,
-                                                  Timeline)
+from gnss_ins_fusion.core.engine.timeline import EPS_T, Timeline
 from gnss_ins_fusion.core.engine.updater import Updater
 from gnss_ins_fusion.core.engine.watchdog import Health
 from gnss_ins_fusion.core.filter.ekf import ErrorStateKalman
@@ -84,10 +86,11 @@ class InsEngine:
         self.rest_noise = RestNoise()         # the IMU's noise as mounted (`rest_noise`)
         self.imu_guard = ImuGuard(self)
         self.timeline = Timeline(c)
+        self.history = History(self)           # checkpoints, late measurements (`history`)
         self.constraints = Constraints(c)
         self.health = Health(self)
         self.mounting, self.time_offset = Mounting(self), TimeOffset(c, self)
-        self.future_lead = FutureLead()
+        self.clock_gate = ClockGate(self)
         self.odo_scale = OdoScale(self)       # the wheel-odometry scale factor (`odo_scale`)
         self.fix_correlation = FixCorrelation(c.fixcorr)   # correlated fix errors (`whiteness`)
         # ... and as the GPOS states (`fix_error`)
@@ -97,7 +100,6 @@ class InsEngine:
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
         self._max_rate2, self._max_accel2 = c.imu_max_rate ** 2, c.imu_max_accel ** 2
-        self._cov_cache = None                # (kf.P it came from, time, P) of covariance()
 
     # ------------------------------------------------------------------ properties
     @property
@@ -157,7 +159,7 @@ class InsEngine:
             prop.last_held = True
         self.constraints.start(t)
         self.timeline.clear()
-        self._checkpoint()
+        self.history.checkpoint()
         self.startup.started(t)
 
     def reset(self, reason):
@@ -269,7 +271,7 @@ class InsEngine:
         if prop.t - timeline.cp_t >= timeline.cp_due:
             self.flush_covariance()
             timeline.cp_t = prop.t
-            self._checkpoint()
+            self.history.checkpoint()
         reached = False
         pending = timeline.pending
         while pending and pending[0][0] <= t + EPS_T and not health.deferred_reset:
@@ -322,73 +324,13 @@ class InsEngine:
             self.imu_guard.book_saturation(self.kf, self.idx)
             self.health.watch()
 
-    # ------------------------------------------------------------------ checkpoints
-    def _checkpoint(self):
-        """Return a restart point at the current time (`timeline`)."""
-        prop, timeline = self.propagator, self.timeline
-
-        def take(n_log):
-            return Checkpoint(prop.t, prop.nominal.save(),
-                              save_fields(prop, prop.SAVED),
-                              save_fields(self.constraints, self.constraints.SAVED),
-                              save_fields(self.health, self.health.SAVED), timeline.cp_t,
-                              self.kf.P.copy(), n_log)
-        if timeline.checkpoint(prop.t, take):
-            self.counters['history_overflow'] += 1
-
-    def restart_history(self):
-        """Forget the history before now (the GNSS clock moved, `time_offset`): start it here."""
-        self.timeline.clear()
-        self.timeline.cp_t = self.propagator.t
-        self._checkpoint()
-
-    def _restore(self, cp):
-        """Put every part back to the checkpoint ``cp``."""
-        prop = self.propagator
-        prop.nominal.load(cp.nominal)
-        load_fields(prop, cp.propagator)
-        prop.set_q_scale(prop.q_scale)          # G Qc G^T of the restored densities
-        load_fields(self.constraints, cp.constraints)
-        load_fields(self.health, cp.health)
-        self.timeline.cp_t = cp.cp_t
-        self.kf.P = cp.P.copy()
-        prop.t = cp.t
-        prop.reset_accumulator()
-
     # ------------------------------------------------------------------ measurements
-    def _realign_clock(self, t_now, lead):
-        """Move the GNSS time offset when fixes stay ahead of or behind the IMU (`clock_lead`)."""
-        shift = self.future_lead.add(t_now, lead)
-        if shift is None:
-            return False
-        self.time_offset.realign(-shift, 0.5 * self.future_lead.spread)
-        if self.kf is None:                     # the fixes held move onto the new clock
-            self.initializer.shift_gnss_clock(-shift)
-        self.counters['gnss_clock_realigned'] += 1
-        side = 'ahead of' if shift > 0.0 else 'behind'
-        self.last_event = f'GNSS clock realigned: fixes {abs(shift):.3f} s {side} the IMU'
-        return True
-
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
         if meas.kind.startswith('gnss') and not self.timeline.replaying:
             if self.time_offset.take(meas) and self.kf is not None:   # (`time_offset`)
                 self.reset('GNSS time offset corrected')
-        tm = meas.time
-        t_now = self.propagator.t
-        why, what = meas.check(), 'invalid'
-        if not why and t_now is not None and tm > t_now + self.cfg.max_lead:
-            why, what = f'stamped {tm - t_now:.3f} s ahead of the IMU', 'from_future'
-            if meas.kind == 'gnss_pos' and self._realign_clock(t_now, tm - t_now):
-                why = f'{why}; the GNSS clock is realigned from the next one'
-        elif (meas.kind.startswith('gnss') and not why and t_now is not None
-              and tm < t_now - self.cfg.max_lead):
-            if meas.kind == 'gnss_pos' and self._realign_clock(t_now, tm - t_now):
-                # as far behind: a clock, not a latency; this fix moves with the others
-                self.time_offset.correct(meas)
-                tm = meas.time
-        elif meas.kind.startswith('gnss') and not why:
-            self.future_lead.clear()
+        why, what = self.clock_gate.screen(meas)      # (`clock_lead`)
         if why:
             self.counters[f'{meas.kind}_{what}'] += 1
             self.last_event = f'{meas.kind} dropped: {why}'
@@ -408,7 +350,7 @@ class InsEngine:
                 self.fix_error.prepare(meas)    # the start's GPOS variance (`fix_error`)
             self.startup.add_measurement(meas)
             return
-        timeline = self.timeline
+        timeline, tm, t_now = self.timeline, meas.time, self.propagator.t
         if tm > t_now + EPS_T:
             dropped = timeline.queue(meas)
             if dropped is not None:
@@ -419,23 +361,9 @@ class InsEngine:
             timeline.log_event(('meas', tm, meas))
             self.updater.apply(meas)
         else:
-            self._apply_late(meas)
+            self.history.apply_late(meas)
         if self.health.deferred_reset and not timeline.replaying:
             self.reset(self.health.deferred_reset)
-
-    def _apply_late(self, meas):
-        """Apply ``meas``, stamped before the current time, by a replay of the history."""
-        tm = meas.time
-        if tm < self.startup.t_start:
-            # stamped before navigation started (arrived during initialization)
-            self.counters[f'{meas.kind}_before_start'] += 1
-            return
-        cp = self.timeline.restart_point(tm, self.propagator.t)
-        if cp is None:
-            self.counters[f'{meas.kind}_too_late'] += 1
-            return
-        self.counters['replays'] += 1
-        self.timeline.replay(meas, cp, self._restore, self.add_imu, self.add_measurement)
 
     # ------------------------------------------------------------------ outputs
     def nav_state(self):
@@ -471,24 +399,7 @@ class InsEngine:
         if self.kf is None:
             P = self.initializer.covariance(self.propagator.t)   # heading-free, or None
             return P.copy() if copy and P is not None else P
-        prop = self.propagator
-        if max_age > 0.0 and prop.acc_dt < max_age:
-            # the last covariance epoch is at most max_age ago
-            return self.kf.P.copy() if copy else self.kf.P
-        cache = self._cov_cache
-        if (max_age > 0.0 and cache is not None and cache[0] is self.kf.P
-                and 0.0 <= prop.t - cache[1] < max_age):
-            return cache[2].copy() if copy else cache[2]
-        # propagated to now without moving the covariance epochs: reading must not change
-        # what the filter computes next
-        phi_qd = prop.pending_transition()
-        if phi_qd is None:
-            P = self.kf.P.copy()
-        else:
-            phi, qd = phi_qd
-            P = phi @ self.kf.P @ phi.T + qd
-            P = 0.5 * (P + P.T)
-        self._cov_cache = (self.kf.P, prop.t, P)   # kf.P is replaced, never changed in place
+        P = self.propagator.covariance_now(self.kf.P, max_age)
         return P.copy() if copy else P
 
     def check_health(self):

@@ -21,7 +21,7 @@ class Propagator:
 
     __slots__ = ('nominal', 't', 'last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev',
                  'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'gqg_diag', 'mat_f', 'eye',
-                 'q_scale', 'white_psd')
+                 'q_scale', 'white_psd', 'cov_cache')
     # restored from a checkpoint (with the nominal state and the time)
     SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev', 'white_psd')
 
@@ -45,6 +45,7 @@ class Propagator:
         self.white_psd = (cfg.noise.accel_psd, cfg.noise.gyro_psd)   # (`set_white_psd`)
         self.mat_f = np.zeros((idx.dim, idx.dim))
         self.eye = np.eye(idx.dim)
+        self.cov_cache = None       # (P it came from, time, P at that time) of covariance_now
         self.reset_accumulator()
 
     def set_q_scale(self, scale):
@@ -157,3 +158,28 @@ class Propagator:
             (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
             self.noise, out_F=self.mat_f)
         return error_model.discretize(mat_f, self.gqg, dt, eye=self.eye, gqg_diag=self.gqg_diag)
+
+    def covariance_now(self, P, max_age):
+        """
+        Return the filter's covariance ``P`` propagated to ``t``: read it, never write it.
+
+        Without moving the covariance epochs (reading must not change what the filter
+        computes next).  ``max_age`` > 0 accepts ``P`` itself when its epoch is at most that
+        old, or the answer of an earlier call at most ``max_age`` ago for the same ``P``
+        (the filter replaces P at every step, never changes it in place).
+        """
+        if max_age > 0.0 and self.acc_dt < max_age:
+            return P
+        cache = self.cov_cache
+        if (max_age > 0.0 and cache is not None and cache[0] is P
+                and 0.0 <= self.t - cache[1] < max_age):
+            return cache[2]
+        phi_qd = self.pending_transition()
+        if phi_qd is None:
+            out = P.copy()
+        else:
+            phi, qd = phi_qd
+            out = phi @ P @ phi.T + qd
+            out = 0.5 * (out + out.T)
+        self.cov_cache = (P, self.t, out)
+        return out
