@@ -225,11 +225,16 @@ def test_an_overconfident_filter_is_inflated(drive):
     imu = simulate_imu(truth, preset('consumer'), seed=3)
     meas = gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0, sigma_h=0.2,
                                                              sigma_v=0.4), seed=4))
-    e = _run((truth, imu, meas), params={'imu.grade': 'industrial', 'vehicle.kind': 'free'})
+    # (the time-offset estimate off: with it, its prior sigma x speed in the fixes' R
+    # until it has an estimate, `TimeOffset.inflate`, hides the overconfidence tested here)
+    off = {'gnss.time_offset_estimate': 'off'}
+    e = _run((truth, imu, meas), params={'imu.grade': 'industrial', 'vehicle.kind': 'free',
+                                         **off})
     assert e.counters['watchdog_inflations'] >= 1
     assert e.counters['resets'] == 0 and e.status.name == 'NAVIGATING'
     # configured as what it is, the same data raises nothing
-    ok = _run((truth, imu, meas), params={'imu.grade': 'consumer', 'vehicle.kind': 'free'})
+    ok = _run((truth, imu, meas), params={'imu.grade': 'consumer', 'vehicle.kind': 'free',
+                                          **off})
     assert not list(ok.recoveries)
 
 

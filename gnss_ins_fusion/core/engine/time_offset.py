@@ -94,6 +94,7 @@ class TimeOffset:
         self.nav_vel = []           # (t, v_N, v_E, v_D) of the solution at GNSS velocities
         self.velocities = False     # a GNSS velocity came: the offset can be estimated
         self.realigned = None       # sigma [s] of the latest clock realignment (`clock_lead`)
+        self.known_var = None       # [s^2] `variance` of the latest good estimate on this clock
         self.speed = 0.0            # latest GNSS horizontal speed [m/s]
         self.lever_x = float(cfg.lever_arm[0])   # antenna forward of the IMU [m]
 
@@ -153,7 +154,7 @@ class TimeOffset:
         the start.  Navigating, a correction up to `MOVE_LIMIT` moves the solution
         (`TimeOffsetState.move`: position by v delta, velocity by a delta, P by the
         correction's variance), the queued GNSS measurements move with the clock and the
-        history before now is forgotten (`InsEngine.restart_history`: its checkpoints hold
+        history before now is forgotten (`History.restart`: its checkpoints hold
         the solution on the old clock).  Returns True for a restart (a larger correction).
         Before, every correction restarted: 3 s on the wrong offset, then 1 s heading-free
         (car_time_offset, 4 seeds: 0.41 m, NEES/3 1.9).
@@ -176,7 +177,7 @@ class TimeOffset:
                 self.correct(m)
         timeline.pending = sorted(((m.time, seq, m) for _, seq, m in timeline.pending),
                                   key=lambda e: (e[0], e[1]))
-        eng.restart_history()
+        eng.history.restart()
         return False
 
     def shift(self, delta):
@@ -193,6 +194,7 @@ class TimeOffset:
         self.course = [(t + delta, x, v, k) for t, x, v, k in self.course]
         self.speeds = [(t + delta, *rest) for t, *rest in self.speeds]
         self.estimate = None
+        self.known_var = None
         self.t_solve = -math.inf
 
     def realign(self, delta, sigma):
@@ -332,11 +334,14 @@ class TimeOffset:
         prior = self.filter.sigma0 ** 2 if self.realigned is None else self.realigned ** 2
         e = self.estimate
         if e is None or e[2] < MIN_QUALITY or not e[1] ** 2 < prior:
-            return prior
+            # a poor solution (a straight stretch, a wide search's flat cost) does not undo
+            # what a good one found on this clock: the offset has not moved since
+            return prior if self.known_var is None else self.known_var
         # its sigma is optimistic (residuals correlated over seconds: car_time_offset's
         # estimates were 1.4-2.3 of theirs off), but twice it cost car_vibration 0.008 m for
         # NEES/3 1.7 -> 1.6 in car_time_offset (20 seeds)
-        return e[0] * e[0] + e[1] * e[1]
+        self.known_var = min(e[0] * e[0] + e[1] * e[1], prior)
+        return self.known_var
 
     def inflate(self, meas, nav, lin):
         """
