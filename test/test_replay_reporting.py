@@ -10,6 +10,8 @@ navigate sooner), and explains a run without a solution (exit 3).
 
 import dataclasses
 import json
+import math
+import struct
 import types
 
 from gnss_ins_fusion.apps import cli
@@ -300,3 +302,49 @@ def test_every_fix_failing_the_input_checks_is_named_not_the_topic():
     assert 'every fix failed the input checks (/fix: non-finite fix 40)' in line
     assert 'set topics.fix' not in line
     assert 'set topics.fix' in never_navigated(eng, topics, {}, {})    # nothing came at all
+
+
+def _imu_clock_ahead(src, dst, jump, after, gnss_until=math.inf):
+    """Copy ``src`` with the IMU's header stamps ``jump`` s on from bag time ``after``."""
+    with BagMessages(src) as msgs:
+        w = RawBagWriter(dst, dict(msgs.types))
+        for topic, stamp, raw in msgs:
+            t = stamp * 1e-9
+            if topic.startswith('/gnss/') and t > gnss_until:
+                continue
+            if topic == '/imu/data' and t >= after:
+                raw = bytearray(raw)                    # CDR LE: header stamp sec at 4
+                assert raw[1] == 1
+                struct.pack_into('<i', raw, 4, struct.unpack_from('<i', raw, 4)[0] + jump)
+                raw = bytes(raw)
+            w.write(topic, stamp, raw)
+        w.close()
+    return dst
+
+
+def test_an_imu_clock_that_jumps_ahead_alone_is_realigned_or_said(sim_bag, tmp_path, capsys):
+    """
+    The IMU's stamps 3 s ahead from 1020 s on, the bag's log time and the GNSS going on.
+
+    Red team int11: the input check rejected every later sample as ahead of the log time
+    before the IMU clock watch saw it, the output ended at the jump and the final health
+    said OK.  Now the watch re-aligns it (the GNSS says the IMU jumped alone); without a
+    GNSS fix to judge, the samples are rejected and the final health is ERROR, saying so.
+    """
+    bag = _imu_clock_ahead(sim_bag, tmp_path / 'jump', 3, 1020.0)
+    code = cli.main(['replay', str(bag), '--out', str(tmp_path / 'out'), '--json',
+                     str(tmp_path / 'r.json')])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    rep = json.loads((tmp_path / 'r.json').read_text())
+    assert "'imu_clock_jumps': 1" in out.out + out.err
+    assert rep['final_health']['level'] == 'WARN', rep['final_health']
+    assert 'IMU clock jumped' in rep['final_health']['message']
+    bag = _imu_clock_ahead(sim_bag, tmp_path / 'jump_nofix', 3, 1020.0, gnss_until=1019.0)
+    cli.main(['replay', str(bag), '--out', str(tmp_path / 'out2'), '--json',
+              str(tmp_path / 'r2.json')])
+    capsys.readouterr()
+    rep = json.loads((tmp_path / 'r2.json').read_text())
+    assert rep['final_health']['level'] == 'ERROR', rep['final_health']
+    assert 'stamp ahead of the receiving clock' in rep['final_health']['message']
+    assert 'the output ended before the input' in rep['final_health']['message']

@@ -37,8 +37,11 @@ _BATCH = 1000          # events per batch (one queue transfer in the helper)
 _QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
 
 
+MAX_STAMP_AHEAD = 1.0      # [s] as input.max_stamp_ahead's default
+
+
 def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 10.0),
-                nav=(None, None), require_imu=True, max_stamp_ahead=1.0):
+                nav=(None, None), require_imu=True, max_stamp_ahead=MAX_STAMP_AHEAD):
     """
     Yield (n_read, total, events) batches of ``in_bag`` (see the module docstring).
 
@@ -86,14 +89,16 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                     continue
             inputs[topic] += 1
             if topic not in truth_topics:
-                # zero stamps, stamps ahead of the bag's log time, a changed frame_id
+                # zero stamps, stamps ahead of the bag's log time, a changed frame_id (the
+                # IMU's lead: after the replay's IMU clock watch, `InputGuard.ahead`)
+                received = None if topic == topics.imu else log_ns * 1e-9
                 if fast:
                     why = guard.header(topic, fast[0], fast[1], cdr.header_frame_id(raw),
-                                       log_ns * 1e-9)
+                                       received)
                 else:
                     st = msg.header.stamp
                     why = guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
-                                       log_ns * 1e-9)
+                                       received)
                 if why:
                     out.append((REJECT, f'{topic}: {why}'))
                     continue

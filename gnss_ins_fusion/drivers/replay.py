@@ -35,7 +35,7 @@ import time
 
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine.imu_streams import ClockWatch
+from gnss_ins_fusion.core.engine.imu_streams import CLOCK_JUMP, ClockWatch
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
@@ -46,6 +46,7 @@ from gnss_ins_fusion.drivers import bag_input, bag_output, bag_topics, replay_re
 from gnss_ins_fusion.drivers.bag_eval import detect_outages, position_accuracy
 from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.msgs.health import imu_clock_jump
+from gnss_ins_fusion.msgs.input_guard import InputGuard
 from gnss_ins_fusion.msgs.output_schedule import (FIX as FIX_OUT, ODOMETRY, OutputSchedule,
                                                   SAMPLE)
 import numpy as np
@@ -239,13 +240,19 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     source = reader.events() if reader is not None else bag_input.read_events(*read_args)
     IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
     done = False
-    state = [tick_t, next_tick, datum]
+    # ..., bag log time of the last IMU sample read and of the last one the engine took
+    state = [tick_t, next_tick, datum, None, None]
 
-    def use_imu(t, w, f, _extra=None):
+    def use_imu(t, w, f, received=None):
         """One IMU sample (its stamp re-aligned by ``clock``): the engine, then the outputs."""
+        why = imu_guard.ahead(t, received)      # ahead of the bag's log time, re-aligned
+        if why:
+            rejected[f'{topics.imu}: {why}'] += 1
+            return
         if not add_imu(t, w, f):
             rejected[f'{topics.imu}: rejected by the engine'] += 1
             return
+        state[4] = received
         if t >= state[1] or t < state[0]:     # every 0.1 s, or the clock went back
             state[0], state[1] = t, tick(engine, t, last_fix, inputs)
         due = after_sample(engine, t)
@@ -270,9 +277,11 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                 sol.add(t, lat=pva[0], lon=pva[1], h=pva[2], vel_ned=pva[3:6],
                         quat_nb=pva[6:10], P=P[:9, :9])
 
-    # the IMU stamps against the bag's log time: a jump of the IMU clock alone is re-aligned
+    # the IMU stamps against the bag's log time: a jump of the IMU clock alone is re-aligned,
+    # then tested for a lead as the other inputs' stamps are (`bag_input`)
+    imu_guard = InputGuard(max_ahead=bag_input.MAX_STAMP_AHEAD)
     clock = ClockWatch(use_imu, lambda jump: imu_clock_jump(engine, jump),
-                       cfg.time_jump_reset)
+                       min(cfg.time_jump_reset, CLOCK_JUMP))
     add_sample = clock.add
     try:
         for n_read, total, events in source:
@@ -283,7 +292,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             for ev in events:
                 kind = ev[0]
                 if kind == IMU:
-                    add_sample(ev[1], ev[2], ev[3], ev[4])
+                    state[3] = ev[4]
+                    add_sample(ev[1], ev[2], ev[3], ev[4], ev[4])
                 elif kind == FIX:
                     m = ev[1]
                     clock.gnss(m.time)              # the judge of an IMU clock jump
@@ -348,8 +358,10 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         time_aligning_s=run.aligning_s, time_heading_free_s=run.heading_free_s,
         aligning_periods=run.alignments,
         received_while_aligning=dict(while_aligning),
-        final_health=replay_report.final_status(engine, last_fix, inputs,
-                                                p['input.gnss_timeout']),
+        final_health=replay_report.final_status(
+            engine, last_fix, inputs, p['input.gnss_timeout'],
+            unused=replay_report.imu_unused(state[3], state[4], cfg.max_imu_gap, rejected,
+                                            topics.imu)),
         never_navigated=None if navigated else replay_report.never_navigated(
             engine, topics, while_aligning, rejected),
         position_accuracy=accuracy,

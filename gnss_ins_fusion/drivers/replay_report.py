@@ -161,16 +161,36 @@ def replay_status(engine, t, last_fix, inputs, gnss_timeout):
     return level, message, values
 
 
-def final_status(engine, last_fix, inputs, gnss_timeout=math.inf):
+def imu_unused(last_read, last_used, max_gap, rejected, imu_topic):
+    """
+    Return why the IMU samples at the end of the input went unused, or '' (`final_status`).
+
+    ``last_read``, ``last_used``: the bag log times [s] of the last IMU sample read and of the
+    last one the engine took.  Longer than ``max_gap`` apart (``filter.max_imu_gap``): the
+    output ended before the input did (stamps rejected, a clock that jumped ahead), which
+    the state at the engine's last sample does not show.
+    """
+    if last_read is None or last_used is None or last_read - last_used <= max_gap:
+        return ''
+    why = [(n, k) for k, n in rejected.items() if k.startswith(f'{imu_topic}: ')]
+    top = max(why)[1][len(imu_topic) + 2:] if why else 'not taken'
+    return (f'the IMU samples of the last {last_read - last_used:.1f} s of the input were not '
+            f'used ({top}): the output ended before the input')
+
+
+def final_status(engine, last_fix, inputs, gnss_timeout=math.inf, unused=''):
     """
     Return the /diagnostics (level name, message) at the end of the run (`replay_status`).
 
     Judged at the last common time of the IMU and the GNSS (the last fix, when the IMU went
     on after it): a bag that ends its GNSS topic before its IMU topic is not a GNSS that
     stopped.  When the IMU went on longer than ``gnss_timeout``, the message says so.
+    ``unused`` (`imu_unused`): the IMU samples at the end went unused: ERROR, that reason.
     """
     if engine.time is None:
         return 'ERROR', 'no IMU sample used'
+    if unused:
+        return 'ERROR', unused
     t = engine.time
     if last_fix is not None and last_fix < t:
         t = last_fix

@@ -73,6 +73,19 @@ class InputGuard:
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._warn_next = {}
 
+    def ahead(self, t, received):
+        """
+        '' unless stamp ``t`` [s] is more than ``max_ahead`` ahead of ``received`` [s].
+
+        The IMU's stamps are tested here after the IMU clock watch (`ClockWatch`), not in
+        `header`: a clock that jumped ahead alone is re-aligned first, not rejected.
+        """
+        if received:
+            ahead = t - received
+            if ahead > self.max_ahead:
+                return Reason(AHEAD, f'{ahead:.3f} s ahead')
+        return ''
+
     def header(self, topic, sec, nanosec, frame_id, received=None):
         """
         '' when the header passes, else the reason (not yet counted: see `reject`).
@@ -84,10 +97,9 @@ class InputGuard:
         if sec == 0 and nanosec == 0:
             return Reason(ZERO_STAMP)
         t = sec + nanosec * 1e-9
-        if received:
-            ahead = t - received
-            if ahead > self.max_ahead:
-                return Reason(AHEAD, f'{ahead:.3f} s ahead')
+        why = self.ahead(t, received)
+        if why:
+            return why
         if frame_id is None:
             return ''
         use = self._frames.get(topic)

@@ -36,7 +36,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.engine import imu_streams
-from gnss_ins_fusion.core.engine.imu_streams import ClockWatch, ImuStreams
+from gnss_ins_fusion.core.engine.imu_streams import CLOCK_JUMP, ClockWatch, ImuStreams
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,
@@ -98,9 +98,9 @@ class FusionNode(Node):
                                   node['input.imu_reorder_window'], switch, c.max_imu_gap,
                                   c.time_jump_reset, imu_frame.encode() if imu_frame else None)
         # before the streams: a jump of the IMU clock alone (not the node's) is re-aligned
-        self.imu_clock = ClockWatch(
-            lambda t, w, f, x: self.streams.add(t, w, f, x[0], x[1], x[2]),
-            lambda jump: imu_clock_jump(self.engine, jump), c.time_jump_reset)
+        self.imu_clock = ClockWatch(self._imu_on_clock,
+                                    lambda jump: imu_clock_jump(self.engine, jump),
+                                    min(c.time_jump_reset, CLOCK_JUMP))
         self.imu_timeout, self.gnss_timeout = node['input.imu_timeout'], node['input.gnss_timeout']
         self.unusable_after = self.imu_timeout + switch
         # node clock [s] of the last message, by input; of the last IMU sample used
@@ -209,10 +209,10 @@ class FusionNode(Node):
             except Exception as exc:         # not an Imu at all
                 return self.guard.reject('imu', 'undecodable', type(exc).__name__)
             st = msg.header.stamp
-            why = self.guard.header('imu', st.sec, st.nanosec, None, now)
+            why = self.guard.header('imu', st.sec, st.nanosec, None)
             frame = msg.header.frame_id.encode()
         else:
-            why = self.guard.header('imu', fast[0], fast[1], None, now)
+            why = self.guard.header('imu', fast[0], fast[1], None)
             frame = cdr.header_frame_id(raw)
         if why:
             return self._reject('imu', why)
@@ -222,6 +222,13 @@ class FusionNode(Node):
         # in stamp order, the one stream in use: `_use_imu`
         self.imu_clock.add(s[0], s[1], s[2], now,
                            (frame, now, o if self.engine.cfg.ahrs_enable else None))
+
+    def _imu_on_clock(self, t, w, f, x):
+        """A sample past the IMU clock watch: its lead on the node clock, then the streams."""
+        why = self.guard.ahead(t, x[1])         # (after a jump of the IMU clock re-aligned)
+        if why:
+            return self._reject('imu', why)
+        self.streams.add(t, w, f, x[0], x[1], x[2])
 
     def _use_imu(self, t, w, f, o):
         if o is not None:

@@ -53,6 +53,9 @@ CLOCK_AHEAD = 0.25      # [s] an offset above this is not a better one (stamps a
 CONFIRM = 3             # samples that confirm a stream going on after a gap
 CLOCK_CONFIRM = 20      # samples that confirm a jump of the IMU clock (`ClockWatch`)
 CLOCK_MAX_HOLD = 1.5    # [s] of stamps held at most for a fix to judge it (filter.max_lead 2)
+# [s] the least jump of the IMU clock alone that is re-aligned (under filter.time_jump_reset:
+# the red team's +-0.3 and 0.8 s jumps went to the GNSS time offset and ran on the wrong clock)
+CLOCK_JUMP = 0.2
 _HOUSEKEEPING = 255     # streams silent for about this many samples in are dropped
 _RECENT = 64            # stamps passed on kept, to tell a re-ordered sample from a repeat
 
