@@ -12,7 +12,7 @@
       time_offset_window: 60.0  # [s] length of the window of GNSS course samples the estimate uses; range [10, 3600]
       time_offset_search: 10.0  # [s] largest offset the estimate searches, either sign; range [0.1, 100]
       time_offset_apply_sigma: 0.05  # [s] apply the estimate only when its sigma is below this and it is over 4 sigma and 3 times this; range [0.0001, 10]
-      time_offset_sigma: 0.2  # [s] sigma of the offset left after gnss.time_offset while the online estimate has none: the initial sigma of the time-offset state, and speed x it in the effective R of a fix (acceleration x it: of a velocity); range [0.0001, 10]
+      time_offset_sigma: 0.2  # [s] sigma of the offset left after gnss.time_offset while the online estimate has none: the initial sigma of the time-offset state, and speed x it in the effective R of a fix; range [0.0001, 10]
       time_offset_random_walk: 0.001  # [s/sqrt(s)] random walk of the time-offset state (a drifting or jittering clock); range [0, 1]
     tight:
       systems: G  # [-] GNSS systems used in tight mode; the first is the clock reference, each other one gets an inter-system-bias state; one of ['G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ']

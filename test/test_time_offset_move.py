@@ -92,7 +92,11 @@ def test_the_unknown_offset_is_in_the_effective_r():
     lin = types.SimpleNamespace(R=np.eye(3))
     tof.inflate(fix, nav, lin)
     assert lin.R[0, 0] == pytest.approx(1.0 + 0.0026 * 100.0)
-    # one with no distinct minimum says nothing: the prior again
+    # one with no distinct minimum says nothing: the good one before stands (the offset
+    # has not moved on this clock); after a shift (a new clock) the prior again
+    tof.estimate = (0.05, 0.01, 1.0, 60)
+    assert tof.variance() == pytest.approx(0.05 ** 2 + 0.01 ** 2)
+    tof.shift(0.1)
     tof.estimate = (0.05, 0.01, 1.0, 60)
     assert tof.variance() == pytest.approx(0.04)
     # a velocity takes the acceleration (none known here: unchanged); 'off': nothing

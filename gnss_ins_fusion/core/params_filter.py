@@ -220,7 +220,7 @@ FILTER_SPECS = [
     ParamSpec('gnss.time_offset_sigma', 0.2, 's',
               'sigma of the offset left after gnss.time_offset while the online estimate '
               'has none: the initial sigma of the time-offset state, and speed x it in the '
-              'effective R of a fix (acceleration x it: of a velocity)', 1e-4, 10),
+              'effective R of a fix', 1e-4, 10),
     ParamSpec('gnss.time_offset_random_walk', 1e-3, 's/sqrt(s)',
               'random walk of the time-offset state (a drifting or jittering clock)', 0, 1),
     # start-up and stationary detection (issue 15): thresholds from the data's quiet level

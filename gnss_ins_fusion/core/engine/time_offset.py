@@ -353,7 +353,8 @@ class TimeOffset:
         2001, Sec. 10.3.2 (a Schmidt filter's)].  It goes into ``lin.R`` (the effective R
         that the gate, the NIS and the watchdog see), kept on the measurement for a replay
         of the history (the same R as at its first update).  v is the solution's
-        velocity, a its acceleration over the last second (`acceleration`).
+        velocity, a its acceleration over the last second (`acceleration`); a velocity's
+        only from a measured offset (`variance` of an estimate), not from the prior.
         """
         kind = meas.kind
         if kind != 'gnss_pos' and kind != 'gnss_vel':
@@ -364,6 +365,11 @@ class TimeOffset:
         else:
             q = self.variance()
             extra = None
+            if kind == 'gnss_vel' and self.known_var is None:
+                # a velocity only once an offset is measured, not for the prior: the
+                # solution's acceleration at a start carries its velocity jumps (a slow
+                # rover, 1000 deg/h gyro bias: two lock-out resets, 17.6 m instead of 0.83)
+                q = 0.0
             if q > 0.0:
                 u = np.asarray(nav.vel_ned if kind == 'gnss_pos' else self.acceleration(),
                                dtype=float)
