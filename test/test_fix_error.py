@@ -176,7 +176,10 @@ def test_late_fixes_equal_on_time_fixes_with_the_states():
     # the replay of the history (checkpoints, the kept share, the nominal decay) is exact
     truth = car_drive(duration=40.0, rate=50.0)
     imu = simulate_imu(truth, preset('industrial'), seed=7)
-    params = {'vehicle.kind': 'free', 'fixcorr.states': 'always'}
+    # (the time-offset estimate off, as in test_engine's late-fix tests: it solves when
+    # each measurement arrives, so late fixes change what it finds)
+    params = {'vehicle.kind': 'free', 'fixcorr.states': 'always',
+              'gnss.time_offset_estimate': 'off'}
 
     def run(latency):
         cfg = GnssConfig(rate=5.0, latency=latency, sigma_h=2.0, sigma_v=3.0, gm_sigma_h=1.0,
