@@ -224,7 +224,7 @@ class FusionNode(Node):
                            (frame, now, o if self.engine.cfg.ahrs_enable else None))
 
     def _imu_on_clock(self, t, w, f, x):
-        """A sample past the IMU clock watch: its lead on the node clock, then the streams."""
+        """Take a sample past the IMU clock watch: its lead on the node clock, then the streams."""
         why = self.guard.ahead(t, x[1])         # (after a jump of the IMU clock re-aligned)
         if why:
             return self._reject('imu', why)
