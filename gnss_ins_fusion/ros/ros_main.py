@@ -46,6 +46,12 @@ def spin(name, make_nodes, args=None, tune_gc=False):
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # a Ctrl-C whose signal handler shut the context down while the executor was
+        # building its wait set raises rclpy's RCLError 'the given context is not valid'
+        # (seen in loaded full test runs, a traceback at exit): a shutdown, not a fault
+        if rclpy.ok():
+            raise
     finally:
         # a KeyboardInterrupt can still arrive here, after the executor stopped for the same
         # Ctrl-C (seen once on a loaded machine, as a traceback at exit): end cleanly
