@@ -9,7 +9,8 @@ import collections
 import random
 
 from gnss_ins_fusion.core.engine import imu_streams
-from gnss_ins_fusion.core.engine.imu_streams import ClockWatch, ImuStreams
+from gnss_ins_fusion.core.engine.clock_watch import ClockWatch
+from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
 import numpy as np
 import pytest
 

@@ -35,7 +35,7 @@ import time
 
 from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.config import engine_config
-from gnss_ins_fusion.core.engine.imu_streams import CLOCK_JUMP, ClockWatch
+from gnss_ins_fusion.core.engine.clock_watch import CLOCK_JUMP, ClockWatch
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation

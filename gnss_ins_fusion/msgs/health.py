@@ -90,7 +90,7 @@ IMU_CLOCK_FAULT = 'IMU clock jumped against the receiving clock: stamps re-align
 
 def imu_clock_jump(engine, jump):
     """
-    Report a jump of the IMU clock that `imu_streams.ClockWatch` re-aligned.
+    Report a jump of the IMU clock that `clock_watch.ClockWatch` re-aligned.
 
     Counted (``imu_clock_jumps``), the last event gives the jump, and /diagnostics is WARN
     with a fixed message (`IMU_CLOCK_FAULT`) from then on: the output runs on the IMU's

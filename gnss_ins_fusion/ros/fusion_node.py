@@ -36,7 +36,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.engine import imu_streams
-from gnss_ins_fusion.core.engine.imu_streams import CLOCK_JUMP, ClockWatch, ImuStreams
+from gnss_ins_fusion.core.engine.clock_watch import CLOCK_JUMP, ClockWatch
+from gnss_ins_fusion.core.engine.imu_streams import ImuStreams
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,

@@ -13,7 +13,7 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
   one, the jump is real: a clock that went back (``imu_time_jumps``) resets the engine (a bag
   loop, a restarted simulation); a jump ahead is a gap, counted as one (``imu_gap``), not
   as a jump (the stamps alone cannot tell a dropout from a clock jumping ahead; a replay
-  and the node tell them apart on the receiving clock, `imu_streams.ClockWatch`).  When it
+  and the node tell them apart on the receiving clock, `clock_watch.ClockWatch`).  When it
   follows the old stream instead, the held sample was a corrupt stamp and is dropped
   (``imu_stamp_outliers``).
 * An interval longer than ``filter.imu_gap_warn`` is a gap (``imu_gap``): up to

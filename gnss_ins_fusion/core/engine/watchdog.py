@@ -114,7 +114,7 @@ class Health:
         # None, why the reset was refused or None)
         self.fix_track = (None, (), None, None)
         self.t_disagree = -math.inf     # time of the last rejected absolute fix
-        # fixed reasons kept over resets (`imu_streams.ClockWatch`, `lockout.GaitCheck`)
+        # fixed reasons kept over resets (`clock_watch.ClockWatch`, `lockout.GaitCheck`)
         self.clock_fault, self.motion_fault, self.gait = None, None, lockout.GaitCheck()
 
     def reset(self):
