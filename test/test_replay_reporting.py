@@ -341,9 +341,10 @@ def test_an_imu_clock_that_jumps_ahead_alone_is_realigned_or_said(sim_bag, tmp_p
     assert rep['final_health']['level'] == 'WARN', rep['final_health']
     assert 'IMU clock jumped' in rep['final_health']['message']
     bag = _imu_clock_ahead(sim_bag, tmp_path / 'jump_nofix', 3, 1020.0, gnss_until=1019.0)
-    cli.main(['replay', str(bag), '--out', str(tmp_path / 'out2'), '--json',
-              str(tmp_path / 'r2.json')])
-    capsys.readouterr()
+    code = cli.main(['replay', str(bag), '--out', str(tmp_path / 'out2'), '--json',
+                     str(tmp_path / 'r2.json')])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_OUTPUT_ENDED and 'the output ended before the input' in err
     rep = json.loads((tmp_path / 'r2.json').read_text())
     assert rep['final_health']['level'] == 'ERROR', rep['final_health']
     assert 'stamp ahead of the receiving clock' in rep['final_health']['message']

@@ -19,7 +19,8 @@ Subcommands: replay, play, simulate, evaluate, demo, convert, stack, monitor, al
 
 Errors in the input (a missing bag, a bad parameter, a configured topic the bag does not
 have) print one clear line and exit 2.  A replay that never navigated (nothing written)
-prints why and exits 3.
+prints why and exits 3; one whose output ended before its input (the last IMU samples
+unused) prints why and exits 4.
 """
 
 import argparse
@@ -36,13 +37,16 @@ from gnss_ins_fusion.apps.cli_params import (load_params, params_from_args as _p
 __all__ = ['load_params', 'main']
 
 EXIT_NEVER_NAVIGATED = 3     # replay: the engine never navigated (the reason on stderr)
+EXIT_OUTPUT_ENDED = 4        # replay: the output ended before the input (the reason too)
 
 
 def cmd_replay(a):
     """
-    Replay a bag; exit code 0, 2 (bad input: a missing topic...), 3 (it never navigated).
+    Replay a bag; exit code 0, 2 (bad input), 3 (never navigated), 4 (output ended early).
 
-    Exit code 3 comes with the engine's reason on stderr (`replay_report.never_navigated`).
+    2: a missing topic, a bad parameter...; 4: the last IMU samples went unused.  Exit codes
+    3 and 4 come with the reason on stderr (`replay_report.never_navigated`,
+    `replay_report.imu_unused`).
     """
     from gnss_ins_fusion.analysis import evaluation, metrics_table
     from gnss_ins_fusion.drivers.replay import replay, summary
@@ -71,6 +75,9 @@ def cmd_replay(a):
     if res.never_navigated:
         print(f'gnss-ins-fusion replay: {res.never_navigated}', file=sys.stderr)
         return EXIT_NEVER_NAVIGATED
+    if res.output_ended:
+        print(f'gnss-ins-fusion replay: {res.output_ended}', file=sys.stderr)
+        return EXIT_OUTPUT_ENDED
     return 0
 
 

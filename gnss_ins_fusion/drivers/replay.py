@@ -118,6 +118,7 @@ class ReplayResult:
     received_while_aligning: dict = dataclasses.field(default_factory=dict)  # kind: n
     final_health: tuple = ('ERROR', 'not run')  # the /diagnostics level name and message
     never_navigated: str = None  # why there is no solution (None: it navigated)
+    output_ended: str = ''       # why the output ended before the input ('' it did not)
     position_accuracy: dict = None  # `bag_eval.position_accuracy` + 'truth' (with truth)
     calibration: dict = None     # the engine's mounting and time-offset reports
 
@@ -345,6 +346,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                     **position_accuracy(solution['t'], solution['lat'], solution['lon'],
                                         solution['h'], tr_pos)}
     navigated = len(solution['t']) > 0
+    # the IMU samples at the end unused: the output ended before the input (`imu_unused`)
+    unused = replay_report.imu_unused(state[3], state[4], cfg.max_imu_gap, rejected,
+                                      topics.imu)
     return ReplayResult(
         counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
         metrics=metrics, messages_read=n_read,
@@ -358,10 +362,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         time_aligning_s=run.aligning_s, time_heading_free_s=run.heading_free_s,
         aligning_periods=run.alignments,
         received_while_aligning=dict(while_aligning),
-        final_health=replay_report.final_status(
-            engine, last_fix, inputs, p['input.gnss_timeout'],
-            unused=replay_report.imu_unused(state[3], state[4], cfg.max_imu_gap, rejected,
-                                            topics.imu)),
+        final_health=replay_report.final_status(engine, last_fix, inputs,
+                                                p['input.gnss_timeout'], unused=unused),
+        output_ended=unused,
         never_navigated=None if navigated else replay_report.never_navigated(
             engine, topics, while_aligning, rejected),
         position_accuracy=accuracy,
