@@ -120,6 +120,10 @@ def test_the_estimate_outlives_a_reset_and_is_reported(drive):
     assert values['odom_scale_error_pct'] == f'{100.0 * k:+.3f}'
     assert float(values['odom_scale_sigma_pct']) == pytest.approx(100.0 * sigma, abs=1e-3)
     assert eng.odo_scale.summary() == {'estimated': True, 'scale_error': k, 'sigma': sigma}
+    # a run that never navigated has the prior only: not 'estimated' (red team: the Husky
+    # replayed with --odom-topic and no configuration said estimated, k 0.0, sigma 0.02)
+    idle = InsEngine(engine_config({'input.use_wheel_odom': True}))
+    assert idle.odo_scale.summary() == {'estimated': False, 'scale_error': 0.0, 'sigma': 0.02}
     nav = eng.nav_state()
     eng.reset('test')
     assert eng.odo_scale.report() == pytest.approx((k, sigma))

@@ -83,11 +83,17 @@ class OdoScale:
         return scale, math.sqrt(var)
 
     def summary(self):
-        """Return the report as a JSON-ready dict (the replay report)."""
+        """
+        Return the report as a JSON-ready dict (the replay report).
+
+        ``estimated``: the state has been in a navigating filter (now, or carried from one);
+        False for a run that never navigated, whose figures are the prior's.
+        """
         rep = self.report()
         if rep is None:
             return {'estimated': False}
-        return {'estimated': True, 'scale_error': rep[0], 'sigma': rep[1]}
+        learnt = self.engine.kf is not None or self.carry is not None
+        return {'estimated': learnt, 'scale_error': rep[0], 'sigma': rep[1]}
 
     def values(self):
         """Return the report for /diagnostics: strings by key (none without ODOSF)."""
