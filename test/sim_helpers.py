@@ -31,3 +31,29 @@ def run_from_truth(truth, imu, k0, gnss_config, params=None, seed=8):
             if truth.t[k0] < m.time < truth.t[-1] - 1.0]
     sol = runner.run(eng, imu.t[k0 + 1:], imu.gyro[k0 + 1:], imu.accel[k0 + 1:], meas)
     return eng, sol
+
+
+def start_from(engine, imu, measurements, probe=None):
+    """
+    Feed data in arrival order until navigation starts.
+
+    Returns (nav, P0, t_fix): the state and covariance at the start and the stamp of the
+    measurement that triggered it; (None, None, None) if it never started.  ``probe(engine,
+    t)`` is called before every IMU sample while not navigating.
+    """
+    meas = sorted(measurements, key=lambda e: e[0])
+    j = 0
+    for k in range(len(imu.t)):
+        t = float(imu.t[k])
+        while j < len(meas) and meas[j][0] <= t:
+            engine.add_measurement(meas[j][1])
+            j += 1
+            if engine.kf is not None:
+                return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
+        if probe is not None:
+            probe(engine, t)
+        engine.add_imu(t, imu.gyro[k], imu.accel[k])
+        if engine.kf is not None:
+            # the start waited for the IMU to reach the fix (the fix came first)
+            return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
+    return None, None, None

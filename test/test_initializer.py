@@ -23,36 +23,11 @@ from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
 import numpy as np
 import pytest
+from sim_helpers import start_from
 
 RATE = 50.0                                  # [Hz] IMU rate: low, for speed
 DEG_H = math.pi / 180.0 / 3600.0             # 1 deg/h in rad/s
 YAW = 8                                      # index of the yaw (down) attitude error
-
-
-def _start(engine, imu, measurements, probe=None):
-    """
-    Feed data in arrival order until navigation starts.
-
-    Returns (nav, P0, t_fix): the state and covariance at the start and the stamp of the
-    measurement that triggered it; (None, None, None) if it never started.  ``probe(engine,
-    t)`` is called before every IMU sample while not navigating.
-    """
-    meas = sorted(measurements, key=lambda e: e[0])
-    j = 0
-    for k in range(len(imu.t)):
-        t = float(imu.t[k])
-        while j < len(meas) and meas[j][0] <= t:
-            engine.add_measurement(meas[j][1])
-            j += 1
-            if engine.kf is not None:
-                return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
-        if probe is not None:
-            probe(engine, t)
-        engine.add_imu(t, imu.gyro[k], imu.accel[k])
-        if engine.kf is not None:
-            # the start waited for the IMU to reach the fix (the fix came first)
-            return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
-    return None, None, None
 
 
 def _static_then_drive(static_s, heading, speed=10.0):
@@ -75,7 +50,7 @@ def test_navigation_grade_gyrocompasses_while_static(heading_deg):
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
     eng = InsEngine(engine_config({'imu.grade': 'navigation'}))
     # positions only: no velocity information at all, so the heading cannot come from motion
-    nav, P0, t_fix = _start(eng, imu, gnss_measurements(gnss, velocity=False))
+    nav, P0, t_fix = start_from(eng, imu, gnss_measurements(gnss, velocity=False))
     assert nav is not None
     assert eng.status is AlignmentStatus.NAVIGATING
     assert eng.initializer.reason == 'started'
@@ -109,7 +84,7 @@ def test_gyrocompass_off_blocks_the_static_start():
     imu = simulate_imu(truth, preset('navigation'), seed=3)
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
     eng = InsEngine(engine_config({'imu.grade': 'navigation', 'init.gyrocompass': 'off'}))
-    nav, _, _ = _start(eng, imu, gnss_measurements(gnss))
+    nav, _, _ = start_from(eng, imu, gnss_measurements(gnss))
     assert nav is None and eng.kf is None
     # no INS, but output: heading-free, with an unknown heading
     assert eng.status is AlignmentStatus.HEADING_FREE
@@ -139,7 +114,7 @@ def test_industrial_heading_free_at_rest_then_heading_from_motion():
         if abs(t - round(t)) < 1e-6:
             seen.append((t, engine.status, engine.initializer.reason))
 
-    nav, P0, t_fix = _start(eng, imu, gnss_measurements(gnss), probe)
+    nav, P0, t_fix = start_from(eng, imu, gnss_measurements(gnss), probe)
     assert nav is not None and eng.status is AlignmentStatus.NAVIGATING
     assert seen[0][1] is AlignmentStatus.WAITING
     # heading-free from the third 1 Hz fix (a consistent cluster), through the whole rest
@@ -169,7 +144,7 @@ def test_configured_heading_starts_while_static(grade, true_deg, given_deg):
     eng = InsEngine(engine_config({'imu.grade': grade, 'init.heading_deg': given_deg,
                                    'init.heading_sigma_deg': 0.5,
                                    'init.static_duration': 2.0}))
-    nav, P0, _ = _start(eng, imu, gnss_measurements(gnss))
+    nav, P0, _ = start_from(eng, imu, gnss_measurements(gnss))
     assert nav is not None and eng.status is AlignmentStatus.NAVIGATING
     assert nav.t < 5.0                                      # at rest
     assert np.all(truth.vel_ned == 0.0)
@@ -188,7 +163,7 @@ def test_initial_gyro_bias_from_static_window_consumer():
     imu = simulate_imu(truth, spec, seed=11)
     gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=12)
     eng = InsEngine(engine_config({'imu.grade': 'consumer'}))
-    nav, P0, _ = _start(eng, imu, gnss_measurements(gnss))
+    nav, P0, _ = start_from(eng, imu, gnss_measurements(gnss))
     assert nav is not None
     k = _sample(truth, nav.t)
     b_true = imu.gyro_bias[k]

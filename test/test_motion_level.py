@@ -19,26 +19,10 @@ from gnss_ins_fusion.sim.imu_sim import simulate_imu
 from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
 import numpy as np
 import pytest
+from sim_helpers import start_from
 
 RATE = 50.0          # [Hz] IMU rate: low, for speed
 ACCEL = 1.2          # [m/s^2] the car's acceleration through the start
-
-
-def _start(engine, imu, measurements):
-    """Feed data in arrival order until navigation starts; return the state and P0."""
-    meas = sorted(measurements, key=lambda e: e[0])
-    j = 0
-    for k in range(len(imu.t)):
-        t = float(imu.t[k])
-        while j < len(meas) and meas[j][0] <= t:
-            engine.add_measurement(meas[j][1])
-            j += 1
-            if engine.kf is not None:
-                return engine.nav_state(), engine.kf.P.copy()
-        engine.add_imu(t, imu.gyro[k], imu.accel[k])
-        if engine.kf is not None:
-            return engine.nav_state(), engine.kf.P.copy()
-    return None, None
 
 
 def _accelerating_start(seed, params):
@@ -48,7 +32,7 @@ def _accelerating_start(seed, params):
     imu = simulate_imu(truth, preset('industrial'), seed=seed)
     gnss = simulate_gnss(truth, GnssConfig(rate=5.0), seed=seed + 1)
     eng = InsEngine(engine_config(dict({'imu.grade': 'industrial'}, **params)))
-    nav, P0 = _start(eng, imu, gnss_measurements(gnss))
+    nav, P0, _ = start_from(eng, imu, gnss_measurements(gnss))
     assert nav is not None
     k = int(np.searchsorted(truth.t, nav.t - 1e-9))
     # still accelerating at the start: the case this is about
