@@ -50,6 +50,7 @@ from gnss_ins_fusion.core.engine.mount_yaw import YawCheck
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_normalize,
                                                quat_to_euler, quat_to_mat)
+from gnss_ins_fusion.core.nav.state import pad_covariance
 from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
 import numpy as np
 
@@ -125,12 +126,8 @@ class Mounting:
         self.yaw_check.yaw_start = float(quat_to_euler(self._start_quat)[2])
         if idx.MOUNT is None:
             return nav, P0
-        P0 = np.asarray(P0, dtype=float)
+        P0 = pad_covariance(np.asarray(P0, dtype=float), idx.dim)
         sl = idx.MOUNT
-        if P0.shape[0] == sl.start:
-            big = np.zeros((idx.dim, idx.dim))
-            big[:sl.start, :sl.start] = P0
-            P0 = big
         if not P0[sl, sl].any():
             P0 = P0.copy()
             P0[sl, sl] = self.cov if self.cov is not None else np.diag(

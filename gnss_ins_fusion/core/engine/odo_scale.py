@@ -18,6 +18,7 @@ reset of the engine (the wheels do not change when the filter loses its position
 
 import math
 
+from gnss_ins_fusion.core.nav.state import pad_covariance
 import numpy as np
 
 
@@ -40,12 +41,7 @@ class OdoScale:
         if idx.ODOSF is None:
             return nav, P0
         k = idx.ODOSF.start
-        P0 = np.array(P0, dtype=float)
-        if P0.shape[0] < idx.dim:
-            big = np.zeros((idx.dim, idx.dim))
-            n = P0.shape[0]
-            big[:n, :n] = P0
-            P0 = big
+        P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
         if P0[k, k] > 0.0:
             return nav, P0
         scale, var = self.carry if self.carry is not None else (0.0, self.sigma0 ** 2)

@@ -16,6 +16,7 @@ moves the solution with the clock instead of a restart.
 import math
 
 from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.nav.state import pad_covariance
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 import numpy as np
 
@@ -68,11 +69,7 @@ class TimeOffsetState:
         if idx.TOFF is None:
             return nav, P0
         k = idx.TOFF.start
-        P0 = np.array(P0, dtype=float)
-        if P0.shape[0] == k:
-            big = np.zeros((idx.dim, idx.dim))
-            big[:k, :k] = P0
-            P0 = big
+        P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
         if P0[k, k] > 0.0:
             return nav, P0
         tau, var = self.carry if self.carry else (0.0, self.sigma0 ** 2)

@@ -50,6 +50,7 @@ operations per fix.
 
 import math
 
+from gnss_ins_fusion.core.nav.state import pad_covariance
 import numpy as np
 
 
@@ -127,11 +128,7 @@ class FixErrorStates:
         if idx.GPOS is None or not self.share > 0.0:
             return P0
         g = idx.GPOS.start
-        P0 = np.array(P0, dtype=float)
-        if P0.shape[0] < idx.dim:
-            big = np.zeros((idx.dim, idx.dim))
-            big[:P0.shape[0], :P0.shape[0]] = P0
-            P0 = big
+        P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
         if P0[g, g] > 0.0:
             return P0
         if self.var is not None:

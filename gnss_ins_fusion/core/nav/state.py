@@ -112,6 +112,21 @@ class StateIndex:
 MOUNT_AXES = {0: (), 2: (1, 2), 3: (0, 1, 2)}
 
 
+def pad_covariance(P, dim):
+    """
+    Return the n x n ``P`` (n <= ``dim``) as the top-left block of a ``dim`` x ``dim`` matrix.
+
+    The blocks a start adds after the ones ``P`` has (`StateIndex`: optional blocks come
+    last) start at zero: each part sets its own.  ``P`` itself when it is that size already.
+    """
+    n = P.shape[0]
+    if n >= dim:
+        return P
+    big = np.zeros((dim, dim))
+    big[:n, :n] = P
+    return big
+
+
 def mount_vector(dx, idx):
     """Return the mounting error (3,) in the vehicle frame from the error state (zeros without)."""
     m = np.zeros(3)
