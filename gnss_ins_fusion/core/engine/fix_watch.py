@@ -1,0 +1,165 @@
+"""
+The watchdog's verdicts on absolute fixes: the windowed NIS test and the rejection streak.
+
+`FixWatch` is a base of `watchdog.Health` (steps 3 and 4 of its recovery steps; it uses the
+health's ``_recovery``, ``_inflate`` and ``check_covariance``).  Absolute fixes are position
+fixes and raw GNSS epochs.
+
+3. inflate (``watchdog_inflations``): when the mean NIS of the last ``filter.nis_window``
+   absolute fixes (accepted or not) is above its chi-square bound (probability `P_INFLATE` of a
+   false alarm for a consistent filter), S = H P H^T + R is too small.  With r = mean NIS / dof
+   and s the mean share of R in S, scaling P by k = (r - s) / (1 - s) would make the NIS
+   right.  When k <= `MAX_INFLATE`, the position, velocity and attitude covariance is scaled
+   by k: the filter was overconfident.  When it is larger, P alone is an unlikely cause (the
+   fixes are noisier than their covariance says, or the IMU noisier than ``imu.*``): it is
+   counted and reported (``watchdog_nis_high``) and P is left alone (inflating it that much
+   would make the solution follow the noise).  Either way the window starts again.
+   (Inflating on rejections instead would let a GNSS fault in.)
+4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
+   consecutive rejections, and only when the rejected fixes form a plausible cluster
+   (`lockout.reset_verdict`: never one fix, never null island, fixes that agree with each
+   other and either drift away as an INS velocity error would or stay on a jump the INS did
+   not make for ``filter.reset_confirm_time``), the position is set to the latest fix (a
+   raw epoch: its single-point solution), its covariance to the fix's, its
+   cross-covariances to zero, and the velocity sigma widened to at least the position jump
+   over the streak's duration; attitude and biases are kept [after PX4 EKF2's reset to GPS
+   on sustained innovation failure].  Until then the reset is refused
+   (``watchdog_position_reset_refused``, once per streak) and ``warning`` says so.
+"""
+
+import functools
+import math
+
+from gnss_ins_fusion.core.engine import lockout
+import numpy as np
+from scipy.stats import chi2
+
+P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
+MAX_INFLATE = 10.0         # largest inflation factor (variance)
+
+
+@functools.lru_cache(maxsize=64)
+def _chi2_bound(dof):
+    """Upper chi-square bound of a sum of NIS with ``dof`` degrees of freedom."""
+    return float(chi2.isf(P_INFLATE, dof))
+
+
+class FixWatch:
+    """Absolute fixes: the windowed NIS test and the rejection streak (module docstring)."""
+
+    __slots__ = ()
+
+    def absolute_result(self, meas, rec, nav, R):
+        """
+        Count an absolute fix's verdict; take the step its NIS or its rejection streak calls for.
+
+        The streak and the NIS window live in ``reject_streak`` (n, time of the first
+        rejection, ((nis, dof, share of R in S), ...) of recent fixes): a checkpoint keeps
+        them, so a replay of the history takes the same steps.
+        """
+        n, t0, window = self.reject_streak
+        c = self.cfg
+        new = self.eng.timeline.reports(meas)
+        if c.nis_window and math.isfinite(rec.nis):
+            # every tested fix, rejected ones too: the gate alone would hide how far off an
+            # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
+            share = R.trace() / rec.S.trace()
+            window = (window + ((rec.nis, len(rec.y), share),))[-c.nis_window:]
+            if len(window) == c.nis_window:
+                nis = sum(w[0] for w in window)
+                dof = sum(w[1] for w in window)
+                if nis > _chi2_bound(dof):
+                    window = self._overconfident(meas, nis / dof, window, new)
+        anchor, fixes, n_reset, refused = self.fix_track
+        if rec.accepted:
+            self.reject_streak = (0, None, window)
+            y = rec.y if rec.y.shape == (3,) else (0.0, 0.0, 0.0)
+            self.fix_track = ((meas.time, tuple(y)), (), None, None)
+            return
+        n, t0 = n + 1, meas.time if t0 is None else t0
+        self.reject_streak = (n, t0, window)
+        self.t_disagree = max(self.t_disagree, meas.time)
+        what = f'{n} consecutive {meas.kind} rejections'
+        limit = c.reset_after_rejections
+        fix = meas.reset_fix()
+        if fix is None:
+            # no position to check or to reset to (a raw epoch without a single-point fix)
+            if limit and n == limit:
+                self._recovery('position reset skipped', 'no single-point solution',
+                               'watchdog_position_reset_unavailable', new)
+            elif limit and n >= 2 * limit and new:
+                self.deferred_reset = what
+            return
+        # z = predicted - measured: the state's position error, lever arm included
+        z, _, R_fix = fix.model(nav, self.eng.idx)
+        fixes = (fixes + ((meas.time, tuple(z), tuple(R_fix.diagonal()),
+                           lockout.is_null_island(fix.fix_lla())),))[-lockout.MAX_FIXES:]
+        self.fix_track = (anchor, fixes, n_reset, refused)
+        if not limit or n < limit:
+            return
+        if n_reset is not None:
+            if n - n_reset >= limit and new:
+                self.deferred_reset = what
+            return
+        v = self.eng.idx.VEL
+        sigma_v = math.sqrt(float(self.eng.kf.P.diagonal()[v].mean()))
+        ok, how = lockout.reset_verdict(anchor, fixes, limit, sigma_v, c.lockout.confirm_time)
+        if ok:
+            self._reset_position(meas, fix, z, R_fix, meas.time - t0, how == 'drift', new)
+            self.fix_track = (anchor, fixes, n, None)
+        elif refused is None:
+            # reported (counter, last event, ``warning``), not a recovery step: nothing done
+            self.fix_track = (anchor, fixes, None, how)
+            if new:
+                self.eng.counters['watchdog_position_reset_refused'] += 1
+                self.eng.last_event = f'position reset refused: {what}: {how}'
+
+    def _overconfident(self, meas, ratio, window, new):
+        """
+        Run step 3: inflate P, or report optimistic fixes; return the new (empty) window.
+
+        See the module docstring.
+        """
+        share = min(sum(w[2] for w in window) / len(window), 1.0 - 1e-9)
+        k = (ratio - share) / (1.0 - share)
+        what = f'mean NIS / dof {ratio:.1f} over the last {len(window)} {meas.kind} fixes'
+        if k <= MAX_INFLATE:
+            k = max(k, 1.5)
+            self._inflate(k)
+            self._recovery('inflate', f'{what}: covariance x {k:.1f}', 'watchdog_inflations',
+                           new)
+        else:
+            self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
+                           f"fixes' own covariance; P would need x {k:.0f}: the fixes are "
+                           'noisier than their covariance, or the IMU than imu.* says',
+                           'watchdog_nis_high', new)
+        return ()
+
+    def _reset_position(self, meas, fix, z, R, duration, drift, new):
+        """
+        Move the position onto ``fix`` (offset ``z``, covariance ``R``), see step 4.
+
+        ``drift``: the INS drifted away (its velocity was wrong by about the jump over the
+        streak: at least that sigma); otherwise the fixes jumped and the velocity is kept.
+        """
+        eng = self.eng
+        idx = eng.idx
+        dx = np.zeros(idx.dim)
+        dx[idx.POS] = z
+        eng.propagator.nominal.inject(dx, idx)
+        P = eng.kf.P.copy()
+        P[idx.POS, :] = 0.0
+        P[:, idx.POS] = 0.0
+        P[idx.POS, idx.POS] = R
+        if getattr(meas, 'fix_error_share', None):
+            eng.fix_error.after_position_reset(P)     # the fix's slow error (`fix_error`)
+        if drift:
+            v = idx.VEL.start
+            need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2
+            for k in range(3):
+                P[v + k, v + k] = max(P[v + k, v + k], need)
+        eng.kf.P = P
+        self.check_covariance()
+        self._recovery('position reset', f'{self.reject_streak[0]} consecutive '
+                       f'{meas.kind} rejections: moved {np.linalg.norm(z):.1f} m to the fix',
+                       'watchdog_position_resets', new)
