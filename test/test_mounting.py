@@ -136,7 +136,7 @@ def test_start_and_injection_with_mount_states():
                                correct(start, dx, eng.idx).quat_vb, rtol=1e-12, atol=1e-15)
     # a reset keeps the estimate and its covariance for the next start
     eng.reset('test')
-    assert eng.mounting.cov.shape == (3, 3)
+    assert eng.mounting.carried.cov.shape == (3, 3)
     np.testing.assert_allclose(eng.mounting.report()[0],
                                quat_to_euler(correct(start, dx, eng.idx).quat_vb), atol=1e-12)
 

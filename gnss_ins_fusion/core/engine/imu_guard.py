@@ -48,6 +48,7 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 
 import math
 
+from gnss_ins_fusion.core.engine.carry import Carry, set_block
 from gnss_ins_fusion.core.engine.timeline import EPS_T
 from gnss_ins_fusion.core.nav import units
 import numpy as np
@@ -98,7 +99,7 @@ class ImuGuard:
         # below these norms (squared) no component can be at its rail
         self.rail_w2 = (_AT_RANGE * (c.gyro_range or RAIL_RATE)) ** 2
         self.rail_f2 = (_AT_RANGE * (c.accel_range or RAIL_ACCEL)) ** 2
-        self.carried = None             # the IMU's errors kept over a gap reset, or None
+        self.carried = Carry()          # the IMU's errors kept over a gap reset (`carry`)
 
     def irregular_sample(self, t, w, f):
         """
@@ -212,9 +213,9 @@ class ImuGuard:
             return
         nominal, prop = eng.propagator.nominal, eng.propagator
         ix = self._sensor_index()
-        self.carried = (prop.t, (nominal.gyro_bias, nominal.accel_bias, nominal.gyro_scale,
-                                 nominal.accel_scale),
-                        eng.kf.P[np.ix_(ix, ix)].copy(), prop.gqg.diagonal()[ix].copy())
+        self.carried.keep((nominal.gyro_bias, nominal.accel_bias, nominal.gyro_scale,
+                           nominal.accel_scale), eng.kf.P[np.ix_(ix, ix)].copy(),
+                          prop.t, prop.gqg.diagonal()[ix].copy())
 
     def carry_sensors(self, nav, P0):
         """
@@ -223,13 +224,12 @@ class ImuGuard:
         Their covariance grows by its process noise from the gap to ``nav.t``.  A start whose
         gyro bias is known better (a static alignment's) keeps its own for that block.
         """
-        carried, self.carried = self.carried, None
-        if carried is None or nav.t < carried[0]:
+        carried = self.carried.take(nav.t)
+        if carried is None:
             return nav, P0
-        t_kept, values, p_kept, q_rate = carried
+        values, p_new = carried
         idx = self.eng.idx
         ix = self._sensor_index()
-        p_new = p_kept + np.diag(q_rate * (nav.t - t_kept))
         P0 = np.array(P0, dtype=float)
         nav = nav.copy()
         n_bg = idx.BG.stop - idx.BG.start
@@ -237,9 +237,7 @@ class ImuGuard:
             p_new[:n_bg, n_bg:] = p_new[n_bg:, :n_bg] = 0.0
             p_new[:n_bg, :n_bg] = P0[idx.BG, idx.BG]
             values = (nav.gyro_bias,) + values[1:]
-        for k in ix:
-            P0[k, :] = P0[:, k] = 0.0      # independent of the new start's PVA
-        P0[np.ix_(ix, ix)] = p_new
+        set_block(P0, ix, p_new)        # independent of the new start's PVA
         nav.gyro_bias, nav.accel_bias = (np.array(v, dtype=float) for v in values[:2])
         if idx.SG is not None:
             nav.gyro_scale, nav.accel_scale = (np.array(v, dtype=float) for v in values[2:])

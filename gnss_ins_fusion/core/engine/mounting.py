@@ -46,6 +46,7 @@ covariance.  An identity mounting (a straight IMU, or one the edge rotation
 import math
 
 from gnss_ins_fusion.core.aiding.gnss import select_lever_arm
+from gnss_ins_fusion.core.engine.carry import Carry, set_block
 from gnss_ins_fusion.core.engine.mount_yaw import YawCheck
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import (euler_to_quat, quat_mult, quat_normalize,
@@ -69,9 +70,11 @@ class Mounting:
     def __init__(self, engine):
         cfg = engine.cfg
         self.engine, self.idx = engine, engine.idx
-        self.quat_vb = np.asarray(euler_to_quat(*cfg.mount_rpy), dtype=float)
+        self.quat_cfg = np.asarray(euler_to_quat(*cfg.mount_rpy), dtype=float)
         self.sigma = np.asarray(cfg.mount_sigma, dtype=float)   # roll, pitch, yaw [rad]
-        self.cov = None         # MOUNT covariance block carried over a reset, or None
+        # (quat_vb, MOUNT covariance block or None) carried over a reset (`carry`); every
+        # start reads it, none takes it: it is the engine's mounting until the next reset
+        self.carried = Carry()
         # the start heading is a GNSS course (see the module docstring)
         self.course_start = (cfg.heading is None and not cfg.ahrs_enable
                              and cfg.gyrocompass != 'on')
@@ -82,6 +85,11 @@ class Mounting:
         self._start_quat = self.quat_vb     # the mounting this start began with
         self.reseeds = []           # the yaw corrections made [rad]
         self.vel_seen = False       # a GNSS velocity reached the yaw check (`check_yaw`)
+
+    @property
+    def quat_vb(self):
+        """Return the start value: the mounting carried over a reset, else the configured one."""
+        return self.quat_cfg if self.carried.value is None else self.carried.value
 
     def _started_from_course(self):
         """Whether this start's heading is a GNSS course (the module docstring)."""
@@ -130,8 +138,9 @@ class Mounting:
         sl = idx.MOUNT
         if not P0[sl, sl].any():
             P0 = P0.copy()
-            P0[sl, sl] = self.cov if self.cov is not None else np.diag(
-                self.sigma[list(idx.mount_axes())] ** 2)
+            cov = self.carried.cov
+            set_block(P0, range(sl.start, sl.stop), cov if cov is not None else np.diag(
+                self.sigma[list(idx.mount_axes())] ** 2))
             if course:
                 # phi_D = m_z - d(chi): the heading inherits the mounting-yaw uncertainty
                 k, d = sl.start + idx.mount_axes().index(2), idx.ATT.start + 2
@@ -214,13 +223,14 @@ class Mounting:
         eng = self.engine
         if self._reseed is not None:
             # a re-seed (`check_yaw`): the new yaw with the initial sigmas
-            self.quat_vb, self.cov, self._reseed = self._reseed, None, None
+            self.carried.keep(self._reseed, None)
+            self._reseed = None
             return
         if eng.kf is None:
             return
-        self.quat_vb = np.asarray(eng.propagator.nominal.quat_vb, dtype=float)
-        if self.idx.MOUNT is not None:
-            self.cov = eng.kf.P[self.idx.MOUNT, self.idx.MOUNT].copy()
+        mount = self.idx.MOUNT
+        self.carried.keep(np.asarray(eng.propagator.nominal.quat_vb, dtype=float),
+                          None if mount is None else eng.kf.P[mount, mount].copy())
 
     def report(self):
         """
@@ -243,7 +253,7 @@ class Mounting:
         rpy = tuple(float(a) for a in quat_to_euler(quat))
         sig = self.sigma.copy()
         cov = eng.kf.P[idx.MOUNT, idx.MOUNT] if navigating and idx.MOUNT is not None \
-            else self.cov
+            else self.carried.cov
         if cov is not None:
             # the errors are small rotations about the vehicle axes (rotation vector)
             sig[list(idx.mount_axes())] = np.sqrt(np.maximum(np.diag(cov), 0.0))

@@ -18,6 +18,7 @@ reset of the engine (the wheels do not change when the filter loses its position
 
 import math
 
+from gnss_ins_fusion.core.engine.carry import Carry, set_block
 from gnss_ins_fusion.core.nav.state import pad_covariance
 import numpy as np
 
@@ -28,7 +29,7 @@ class OdoScale:
     def __init__(self, engine):
         self.engine, self.idx = engine, engine.idx
         self.sigma0 = float(engine.cfg.odom_scale_sigma)
-        self.carry = None           # (k, variance) over a reset, or None
+        self.carry = Carry()        # (k, variance) over a reset (`carry`)
 
     def start(self, nav, P0):
         """
@@ -44,13 +45,10 @@ class OdoScale:
         P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
         if P0[k, k] > 0.0:
             return nav, P0
-        scale, var = self.carry if self.carry is not None else (0.0, self.sigma0 ** 2)
-        self.carry = None
+        scale, var = self.carry.take() or (0.0, self.sigma0 ** 2)
         nav = nav.copy()
         nav.odo_scale = scale
-        P0[k, :] = 0.0
-        P0[:, k] = 0.0
-        P0[k, k] = var
+        set_block(P0, [k], var)
         return nav, P0
 
     def keep(self):
@@ -59,7 +57,7 @@ class OdoScale:
         if eng.kf is None or self.idx.ODOSF is None:
             return
         k = self.idx.ODOSF.start
-        self.carry = (float(eng.propagator.nominal.odo_scale), float(eng.kf.P[k, k]))
+        self.carry.keep(float(eng.propagator.nominal.odo_scale), float(eng.kf.P[k, k]))
 
     def report(self):
         """
@@ -75,7 +73,7 @@ class OdoScale:
             k = idx.ODOSF.start
             return (float(eng.propagator.nominal.odo_scale),
                     math.sqrt(max(float(eng.kf.P[k, k]), 0.0)))
-        scale, var = self.carry if self.carry is not None else (0.0, self.sigma0 ** 2)
+        scale, var = self.carry.peek((0.0, self.sigma0 ** 2))
         return scale, math.sqrt(var)
 
     def summary(self):
@@ -88,7 +86,7 @@ class OdoScale:
         rep = self.report()
         if rep is None:
             return {'estimated': False}
-        learnt = self.engine.kf is not None or self.carry is not None
+        learnt = self.engine.kf is not None or self.carry.held
         return {'estimated': learnt, 'scale_error': rep[0], 'sigma': rep[1]}
 
     def values(self):

@@ -1,0 +1,76 @@
+"""
+An estimate carried over a reset of the engine: kept at the reset, set at the next start.
+
+A reset drops the solution, not what the vehicle and its sensors are: the mounting
+(`mounting`), the wheel-odometry scale (`odo_scale`), the IMU's own errors over a gap reset
+(`imu_guard`) and the TOFF state (`toff_state`) outlive it.  Each part keeps its estimate and
+its covariance block in a `Carry` when the engine resets (`Carry.keep`), and its next start
+reads it back (`Carry.take`, or the attributes where the value stays the part's own between
+starts, the mounting) and writes the block into P0 with `set_block`: the carried states are
+independent of the new start's position, velocity and attitude.  A block kept with its
+process-noise rate grows by it over the time from the reset to the start,
+    P(t) = P(t_kept) + diag(q_rate) (t - t_kept),
+[the random walk's variance, Groves 2nd ed. Sec. 14.2.2].
+"""
+
+import numpy as np
+
+
+class Carry:
+    """One part's (value, covariance) kept over a reset, with its time and its growth rate."""
+
+    __slots__ = ('value', 'cov', 't', 'q_rate')
+
+    def __init__(self):
+        self.drop()
+
+    def drop(self):
+        """Forget what was kept: the next start takes its prior."""
+        self.value = self.cov = self.t = self.q_rate = None
+
+    @property
+    def held(self):
+        """Whether an estimate is kept."""
+        return self.value is not None
+
+    def keep(self, value, cov, t=None, q_rate=None):
+        """
+        Keep ``value`` and its covariance ``cov`` (as given: the caller copies) for the next start.
+
+        ``t`` [s] the time of the reset and ``q_rate`` the diagonal of its process noise per
+        second, for a covariance that grows until the start (`take`); None: it does not.
+        """
+        self.value, self.cov, self.t, self.q_rate = value, cov, t, q_rate
+
+    def peek(self, prior):
+        """Return the kept (value, covariance), or ``prior`` when nothing is kept."""
+        return prior if self.value is None else (self.value, self.cov)
+
+    def take(self, t=None):
+        """
+        Return the kept (value, covariance) and forget it; None when nothing is kept.
+
+        With a growth rate the covariance is the one at ``t`` [s] (module docstring), and a
+        start before the reset (a clock that went back) takes nothing.
+        """
+        value, cov, t_kept, q_rate = self.value, self.cov, self.t, self.q_rate
+        self.drop()
+        if value is None:
+            return None
+        if q_rate is not None:
+            if t < t_kept:
+                return None
+            cov = cov + np.diag(q_rate * (t - t_kept))
+        return value, cov
+
+
+def set_block(P0, ix, cov):
+    """
+    Set ``cov`` as the covariance of the error states ``ix`` in ``P0`` (in place).
+
+    Their rows and columns are zeroed first: independent of the other states of the start.
+    """
+    for k in ix:
+        P0[k, :] = 0.0
+        P0[:, k] = 0.0
+    P0[np.ix_(ix, ix)] = cov
