@@ -23,8 +23,9 @@ from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.core.params import defaults, validate
 from gnss_ins_fusion.drivers.bag_stream import BagMessages, RawBagWriter
 from gnss_ins_fusion.drivers.bag_topics import choose_topics
-from gnss_ins_fusion.drivers.replay import _Track, replay, summary
-from gnss_ins_fusion.drivers.replay_report import final_status, never_navigated, replay_status
+from gnss_ins_fusion.drivers.replay import replay, summary
+from gnss_ins_fusion.drivers.replay_report import (final_status, never_navigated, replay_status,
+                                                   Track)
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -265,7 +266,7 @@ def test_replay_diagnostics_say_lost_and_recovered_as_the_node_does():
 
 def test_largest_step_is_not_measured_across_an_output_gap():
     """A step across a gap in the output is travel (distance), not a jump (largest step)."""
-    track = _Track()
+    track = Track()
     lat0, lon0 = 0.7, 0.2
     for k in range(10):                       # 1 m per 0.1 s
         track.add(0.1 * k, lat0 + k * 1.0 / 6.37e6, lon0, 100.0)

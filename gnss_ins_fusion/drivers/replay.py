@@ -39,7 +39,6 @@ from gnss_ins_fusion.core.engine.clock_watch import CLOCK_JUMP, ClockWatch
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
-from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.param_spec import REPLAY
 from gnss_ins_fusion.core.params import validate
 from gnss_ins_fusion.drivers import bag_input, bag_output, bag_topics, replay_report
@@ -123,31 +122,15 @@ class ReplayResult:
     calibration: dict = None     # the engine's mounting and time-offset reports
 
 
-_GAP = 2.5 * _SAMPLE_INTERVAL   # [s] a longer time between outputs is a gap (`_Track`)
+@dataclasses.dataclass(slots=True)
+class _Loop:
+    """Where the replay's loop is: its looks at the engine, the datum, the IMU's log times."""
 
-
-class _Track:
-    """
-    Distance travelled and the largest step between successive 0.1 s outputs.
-
-    Both are summed as they come (the solution record thins out on long bags; a jump must
-    still show).  A step across a gap in the output (over `_GAP` s: the engine was not
-    navigating) is travel, not a jump: it counts in the distance, not in the largest step.
-    """
-
-    def __init__(self):
-        self.prev = None
-        self.distance = 0.0
-        self.largest = None
-
-    def add(self, t, lat, lon, h):
-        if self.prev is not None:
-            d = earth.lla_to_ned(lat, lon, h, *self.prev[1:])
-            step = math.hypot(float(d[0]), float(d[1]))
-            self.distance += step
-            if t - self.prev[0] <= _GAP:
-                self.largest = step if self.largest is None else max(self.largest, step)
-        self.prev = (t, lat, lon, h)
+    tick_t: float           # [s] IMU time of the last look at the engine (`RunLog.tick`)
+    next_tick: float        # [s] IMU time of the next look
+    datum: tuple            # the output's (lat, lon, h) [rad, rad, m]; None: the first output's
+    imu_read: float = None  # [s] bag log time of the last IMU sample read
+    imu_used: float = None  # [s] bag log time of the last IMU sample the engine took
 
 
 def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, helper=None,
@@ -198,7 +181,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     # the solution for the accuracy report and the plot: every 0.1 s, in bounded memory
     sol = BoundedRecord({'lat': (), 'lon': (), 'h': (), 'vel_ned': (3,), 'quat_nb': (4,),
                          'P': (9, 9)}, capacity=_RECORD_ROWS, interval=0.1)
-    track = _Track()                # distance and the largest step, every 0.1 s
+    track = replay_report.Track()   # distance and the largest step, every 0.1 s
     tr = tr_pos = None              # the bag's ground truth (full, positions), last event
     while_aligning = collections.Counter()   # GNSS (and other) measurements before a start
     fix_times = []
@@ -230,7 +213,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                                lambda t, *status: writer.diagnostics(
                                    t, replay_report.diagnostics_cdr(ts, t, *status)),
                                p['input.gnss_timeout'])
-    tick, next_tick, tick_t = run.tick, -math.inf, math.inf
+    tick = run.tick
     # bound once: called at every IMU sample
     add_imu, covariance, output_row = engine.add_imu, engine.covariance, engine.output_row
     after_sample = schedule.after_sample
@@ -241,8 +224,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     source = reader.events() if reader is not None else bag_input.read_events(*read_args)
     IMU, FIX, MEAS = bag_input.IMU, bag_input.FIX, bag_input.MEAS
     done = False
-    # ..., bag log time of the last IMU sample read and of the last one the engine took
-    state = [tick_t, next_tick, datum, None, None]
+    state = _Loop(math.inf, -math.inf, datum)
 
     def use_imu(t, w, f, received=None):
         """One IMU sample (its stamp re-aligned by ``clock``): the engine, then the outputs."""
@@ -253,18 +235,18 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         if not add_imu(t, w, f):
             rejected[f'{topics.imu}: rejected by the engine'] += 1
             return
-        state[4] = received
-        if t >= state[1] or t < state[0]:     # every 0.1 s, or the clock went back
-            state[0], state[1] = t, tick(engine, t, last_fix, inputs)
+        state.imu_used = received
+        if t >= state.next_tick or t < state.tick_t:    # every 0.1 s, or the clock went back
+            state.tick_t, state.next_tick = t, tick(engine, t, last_fix, inputs)
         due = after_sample(engine, t)
         if not due:
             return
         _, pva, w_comp = output_row()    # PVA: lat, lon, h, v_ned, q_nb
         if writer is not None and writer.idx is None:
-            state[2] = pva[0:3] if state[2] is None else state[2]
-            writer.idx, writer.datum = engine.idx, state[2]
-        elif state[2] is None:
-            state[2] = pva[0:3]
+            state.datum = pva[0:3] if state.datum is None else state.datum
+            writer.idx, writer.datum = engine.idx, state.datum
+        elif state.datum is None:
+            state.datum = pva[0:3]
         if due & ODOMETRY:
             P = covariance(cov_interval, copy=False)
             write_odometry(t, pva, w_comp, P)
@@ -293,7 +275,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             for ev in events:
                 kind = ev[0]
                 if kind == IMU:
-                    state[3] = ev[4]
+                    state.imu_read = ev[4]
                     add_sample(ev[1], ev[2], ev[3], ev[4], ev[4])
                 elif kind == FIX:
                     m = ev[1]
@@ -318,7 +300,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                 elif kind == bag_input.TRUTH:
                     tr, tr_pos = ev[1], ev[2]
         clock.flush()
-        datum = state[2]
+        datum = state.datum
         if run.last_t is not None and engine.time is not None and engine.time > run.last_t:
             run.tick(engine, engine.time, last_fix, inputs)    # the last stretch
         if writer is not None:
@@ -347,8 +329,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
                                         solution['h'], tr_pos)}
     navigated = len(solution['t']) > 0
     # the IMU samples at the end unused: the output ended before the input (`imu_unused`)
-    unused = replay_report.imu_unused(state[3], state[4], cfg.max_imu_gap, rejected,
-                                      topics.imu)
+    unused = replay_report.imu_unused(state.imu_read, state.imu_used, cfg.max_imu_gap,
+                                      rejected, topics.imu)
     return ReplayResult(
         counters=dict(engine.counters), rejected_inputs=dict(rejected), solution=solution,
         metrics=metrics, messages_read=n_read,

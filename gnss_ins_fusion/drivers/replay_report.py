@@ -17,10 +17,12 @@ aligning, resets, rejections per kind, the final health level) as text and as JS
 
 import math
 
+from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.msgs import node_state, stamps
 from gnss_ins_fusion.msgs.health import engine_status, status_message, with_node_state
 
 TICK = 0.1                 # [s] of IMU time between looks at the engine's state
+OUTPUT_GAP = 0.25          # [s] a longer time between the 0.1 s outputs is a gap (`Track`)
 LEVELS = ('OK', 'WARN', 'ERROR')
 _DROPPED = ('_rejected', '_invalid', '_from_future', '_too_late', '_before_start',
             '_dropped_queue_full')
@@ -60,6 +62,31 @@ def diagnostics_cdr(ts, t, level, message, values):
                         message, values)
     msg = ty['diagnostic_msgs/msg/DiagnosticArray'](header=header, status=[st])
     return bytes(ts.serialize_cdr(msg, 'diagnostic_msgs/msg/DiagnosticArray'))
+
+
+class Track:
+    """
+    Distance travelled and the largest step between successive 0.1 s outputs.
+
+    Both are summed as they come (the solution record thins out on long bags; a jump must
+    still show).  A step across a gap in the output (over `OUTPUT_GAP` s: the engine was not
+    navigating) is travel, not a jump: it counts in the distance, not in the largest step.
+    """
+
+    def __init__(self):
+        self.prev = None
+        self.distance = 0.0
+        self.largest = None
+
+    def add(self, t, lat, lon, h):
+        """Add the output at ``t`` [s] (``lat``, ``lon`` [rad], ``h`` [m])."""
+        if self.prev is not None:
+            d = earth.lla_to_ned(lat, lon, h, *self.prev[1:])
+            step = math.hypot(float(d[0]), float(d[1]))
+            self.distance += step
+            if t - self.prev[0] <= OUTPUT_GAP:
+                self.largest = step if self.largest is None else max(self.largest, step)
+        self.prev = (t, lat, lon, h)
 
 
 class RunLog:
