@@ -2,11 +2,12 @@
 Issue 15, Done 4 and 6 (short form): the real recordings' converters and regression bounds.
 
 The converters are `bench/car_data.py` (gnss_imu_car/drive_0708, run and scored by
-`bench/real_car.py`) and `bench/real_comma.py` (comma2k19/seg40); the full figures come from
-running those scripts.  Here: the frames and the time alignment they state, checked on the
-data, and slices replayed through the product's `replay` with the accuracy the engine already
-reaches as bounds.  Skipped without ../shared/data, failed with
-GNSS_INS_REQUIRE_SHARED_DATA=1 (the ``shared_data`` fixture).
+`bench/real_car.py`) and `bench/comma_data.py` (comma2k19/seg40, run and scored by
+`bench/real_comma.py`); the full figures come from running those scripts.  Here: the
+frames and the time alignment they state, checked on the data, and slices replayed through
+the product's `replay` with the accuracy the engine already reaches as bounds.  Skipped
+without ../shared/data, failed with GNSS_INS_REQUIRE_SHARED_DATA=1 (the ``shared_data``
+fixture).
 """
 
 import importlib
@@ -169,10 +170,10 @@ def test_comma_frames_and_time_alignment(shared_data):
         lag, r = al[key]
         assert abs(lag) < 0.03 and r > r_min, (key, al[key])
     # the Doppler speed lags the positions (VEL_LAG): measured 0.052 s
-    assert abs(al['fix_speed_vs_fix_positions'][0] - comma.VEL_LAG) < 0.02
+    assert abs(al['fix_speed_vs_fix_positions'][0] - _bench('comma_data').VEL_LAG) < 0.02
     latency = seg['fix']['arrival'] - seg['fix']['t']
     assert 0.03 < latency.min() and latency.max() < 0.15       # measured 0.055-0.115 s
-    # the fixes' error is mostly bias, hardly white (module doc of real_comma)
+    # the fixes' error is mostly bias, hardly white (module doc of comma_data)
     budget = comma.fix_error_budget(seg)
     assert budget['mse_share']['bias'] > 0.7 and budget['mse_share']['white'] < 0.01
     assert budget['rmse'] < 0.6                            # 2.10 m with the frame tie
