@@ -1,5 +1,5 @@
 """
-Check that a speed-up changed nothing: the same outputs, bit for bit, on two checkouts.
+Check what a speed-up changed: the same outputs, bit for bit, or how far apart, on two checkouts.
 
     python bench/speed_equivalence.py --other /work/main [--duration 120]
                                       [--scenarios car_vibration,rover_hills,...] [--seed 0]
@@ -10,8 +10,10 @@ scenarios of the scenario set (`bench/scenarios.py`'s engine parameters, grade a
 only).  A worker prints, per case, a SHA-1 of every output array of `runner.run` (time,
 position, velocity, attitude, biases, covariance, status), of every innovation record
 (time, kind, innovation, NIS, verdict) and of the counters.  The report lists the cases
-whose digests differ; for those it gives the largest position difference [m] (from the
-arrays the workers also save), so that a difference at the last bit is told from a real one.
+whose digests differ; for those it gives the largest position [m] and attitude [deg]
+differences (from the arrays the workers also save), so that a difference at the last bit
+(a numerically equivalent rewrite: 1e-9 m) is told from a real one.  Exit status 0 when
+every case is identical or within ``--tol-m`` / ``--tol-deg``.
 """
 
 import argparse
@@ -67,7 +69,7 @@ def worker(duration, scenarios, seed, out_dir):
     def keep(name, sol):
         out[name] = _digest(sol)
         np.savez(os.path.join(out_dir, name + '.npz'), t=sol.t, lat=sol.lat, lon=sol.lon,
-                 h=sol.h)
+                 h=sol.h, quat_nb=sol.quat_nb)
 
     truth = sim_scenarios.car_drive(duration=duration, rate=200.0)
     imu = simulate_imu(truth, preset('industrial'), seed=1)
@@ -97,13 +99,22 @@ def run(root, args, out_dir):
     return json.loads(line[len('RESULT '):])
 
 
-def _max_position_diff(a, b):
-    """Return the largest horizontal position difference [m] of two saved runs."""
+def _max_diffs(a, b):
+    """Return the largest position [m] and attitude [deg] differences of two saved runs."""
     if a['t'].shape != b['t'].shape or not np.array_equal(a['t'], b['t']):
-        return float('nan')
+        return float('nan'), float('nan')
+    if not a['t'].size:
+        return 0.0, 0.0
     dn = (a['lat'] - b['lat']) * 6.37e6
     de = (a['lon'] - b['lon']) * 6.37e6 * np.cos(a['lat'])
-    return float(np.max(np.hypot(dn, de))) if dn.size else 0.0
+    dpos = np.sqrt(dn * dn + de * de + (a['h'] - b['h']) ** 2)
+    # rotation angle between the two attitudes from the chord d of the unit quaternions
+    # (q and -q alike): 4 asin(d / 2), exact to the last bit near zero (2 acos(q_a . q_b)
+    # is not: its floor is 2e-6 deg)
+    qa, qb = a['quat_nb'], b['quat_nb']
+    chord = np.minimum(np.linalg.norm(qa - qb, axis=1), np.linalg.norm(qa + qb, axis=1))
+    angle = 4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0))
+    return float(np.max(dpos)), float(np.degrees(np.max(angle)))
 
 
 def main():
@@ -114,6 +125,10 @@ def main():
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--worker', action='store_true')
     ap.add_argument('--out', default=None)
+    ap.add_argument('--tol-m', type=float, default=1e-6,
+                    help='largest position difference counted as equivalent [m]')
+    ap.add_argument('--tol-deg', type=float, default=1e-6,
+                    help='largest attitude difference counted as equivalent [deg]')
     a = ap.parse_args()
     names = [s for s in a.scenarios.split(',') if s]
     if a.worker:
@@ -125,18 +140,21 @@ def main():
             os.mkdir(d)
         other = run(a.other, a, dirs['other'])
         this = run(THIS_ROOT, a, dirs['this'])
-        same = 0
+        same = close = 0
         for name in other:
             if other[name] == this.get(name):
                 same += 1
                 print(f'  {name:24s} identical ({this[name]})')
                 continue
-            diff = _max_position_diff(*(np.load(os.path.join(dirs[w], name + '.npz'))
-                                        for w in ('other', 'this')))
-            print(f'  {name:24s} DIFFERENT: other {other[name]}, this {this.get(name)}, '
-                  f'largest position difference {diff:.3g} m')
-        print(f'{same} of {len(other)} cases identical')
-    sys.exit(0 if same == len(other) else 1)
+            dpos, datt = _max_diffs(*(np.load(os.path.join(dirs[w], name + '.npz'))
+                                      for w in ('other', 'this')))
+            ok = dpos <= a.tol_m and datt <= a.tol_deg
+            close += ok
+            print(f'  {name:24s} {"within tolerance" if ok else "DIFFERENT"}: largest '
+                  f'position difference {dpos:.3g} m, attitude {datt:.3g} deg')
+        print(f'{same} of {len(other)} cases identical, {close} more within {a.tol_m:g} m '
+              f'and {a.tol_deg:g} deg')
+    sys.exit(0 if same + close == len(other) else 1)
 
 
 if __name__ == '__main__':

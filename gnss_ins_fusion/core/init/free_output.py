@@ -61,8 +61,7 @@ def imu_state(ini, x, t):
 
 def nav_state(ini, t):
     """Return the heading-free `NavState` of the IMU at ``t`` (`Initializer.nav_state`)."""
-    x, _ = ini.free.predicted(t)
-    x = imu_state(ini, x, t)
+    x = imu_state(ini, ini.free.predicted_state(t), t)
     roll, pitch = _attitude(ini)
     nav = NavState(
         t=t, lat=0.0, lon=0.0, h=0.0, vel_ned=np.array(x[3:6]),

@@ -108,6 +108,9 @@ class HeadingFree:
         self.x = np.asarray(x, float).copy()
         self.P = np.asarray(cov, float).copy()
         self.datum = tuple(float(v) for v in datum)
+        # the datum's ECEF position and C_n^e, for `ned` (once, not per fix)
+        self._datum_ecef = np.array(earth.lla_to_ecef_scalar(*self.datum))
+        self._mat_en = earth.mat_en(self.datum[0], self.datum[1])
         self.lever = np.array(lever, dtype=float)   # antenna lever arm (FRD) [m]
         self.rejected_in_row = 0
         self.n_updates = 0
@@ -115,18 +118,29 @@ class HeadingFree:
         self._gate3 = chi2_threshold(3, GATE_P_FA)
 
     def predicted(self, t):
-        """Return (x, P) predicted to ``t`` (the filter is not changed)."""
+        """
+        Return (x, P) predicted to ``t`` (the filter is not changed).
+
+        Phi P Phi^T by its blocks (Phi = [[I, dt I], [0, I]]): the position rows plus dt
+        times the velocity rows, then the same on the columns; Q on the three diagonals of
+        its blocks (the module docstring's Q).  The products a dense Phi would make, without
+        their multiplications by 0 and 1.
+        """
         dt = t - self.t
         if dt <= 0.0:
             return self.x, self.P
-        phi = np.eye(6)
-        phi[0:3, 3:6] = np.eye(3) * dt
+        x = self.x.copy()
+        x[0:3] += x[3:6] * dt
+        P = self.P.copy()
+        P[0:3] += dt * P[3:6]               # Phi P
+        P[:, 0:3] += dt * P[:, 3:6]         # (Phi P) Phi^T
         q = self.q
-        Q = np.zeros((6, 6))
-        Q[0:3, 0:3] = np.diag(q * dt ** 3 / 3.0)
-        Q[0:3, 3:6] = Q[3:6, 0:3] = np.diag(q * dt ** 2 / 2.0)
-        Q[3:6, 3:6] = np.diag(q * dt)
-        return phi @ self.x, phi @ self.P @ phi.T + Q
+        for k in range(3):
+            P[k, k] += q[k] * dt ** 3 / 3.0
+            P[k, k + 3] += q[k] * dt ** 2 / 2.0
+            P[k + 3, k] += q[k] * dt ** 2 / 2.0
+            P[k + 3, k + 3] += q[k] * dt
+        return x, P
 
     def predicted_state(self, t):
         """Return the state predicted to ``t`` (r + v dt, v), without its covariance."""
@@ -137,39 +151,54 @@ class HeadingFree:
         x[0:3] += x[3:6] * dt
         return x
 
-    def _update(self, t, H, y, R):
-        """Gated update at ``t`` (a measurement before the filter time is used at it)."""
+    def _update(self, t, s, y, R):
+        """
+        Gated update at ``t`` of the position (``s`` 0) or velocity (``s`` 3) by ``y``.
+
+        H = [I 0] or [0 I]: H P is the block of rows ``s``, H P H^T its diagonal block.
+        One solve gives S^-1 y (the NIS) and S^-1 H P = K^T; the Joseph form expanded,
+        P - K H P - (K H P)^T + K S K^T [Groves eq. 3.58], symmetrised.  A measurement
+        before the filter time is used at it.
+        """
         x, P = self.predicted(t)
-        innov = y - H @ x
-        S = H @ P @ H.T + R
-        nis = float(innov @ np.linalg.solve(S, innov))
+        rows = slice(s, s + 3)
+        innov = y - x[rows]
+        hp = P[rows]
+        S = hp[:, rows] + R
+        sol = np.linalg.solve(S, np.column_stack((innov, hp)))
+        nis = float(innov @ sol[:, 0])
         if nis > self._gate3:
             return False
-        K = np.linalg.solve(S, H @ P).T
-        IKH = np.eye(6) - K @ H
+        K = sol[:, 1:].T
+        khp = K @ hp
+        P = P - khp
+        P -= khp.T
+        P += K @ S @ K.T
+        P += P.T
+        P *= 0.5
         self.x = x + K @ innov
-        self.P = IKH @ P @ IKH.T + K @ R @ K.T
+        self.P = P
         self.t = max(self.t, t)
         self.n_updates += 1
         return True
 
     def ned(self, fix):
         """Return the fix's position (3,) in NED at the datum [m]."""
-        return np.asarray(earth.lla_to_ned(fix.lat, fix.lon, fix.h, *self.datum), float)
+        # (C_n^e)^T (r^e - r^e_datum), as `earth.lla_to_ned` with the datum's terms kept
+        d_e = np.array(earth.lla_to_ecef_scalar(float(fix.lat), float(fix.lon), float(fix.h)))
+        d_e -= self._datum_ecef
+        return d_e @ self._mat_en
 
     def add_fix(self, fix):
         """Use a fix (gated); returns True when it was accepted."""
         r = self.ned(fix)
-        R = np.asarray(fix.cov_ned, float)
-        H = np.hstack([np.eye(3), np.zeros((3, 3))])
-        ok = self._update(fix.time, H, r, R)
+        ok = self._update(fix.time, 0, r, np.asarray(fix.cov_ned, float))
         self.rejected_in_row = 0 if ok else self.rejected_in_row + 1
         return ok
 
     def add_velocity(self, vel):
         """Use a GNSS velocity (gated); returns True when it was accepted."""
-        H = np.hstack([np.zeros((3, 3)), np.eye(3)])
-        return self._update(vel.time, H, np.asarray(vel.vel_ned, float),
+        return self._update(vel.time, 3, np.asarray(vel.vel_ned, float),
                             np.asarray(vel.cov_ned, float))
 
     def release_velocity(self, sigma=2.0):
@@ -180,8 +209,7 @@ class HeadingFree:
 
     def add_zero_velocity(self, t, sigma):
         """Zero velocity at rest (the IMU's stationary verdict)."""
-        H = np.hstack([np.zeros((3, 3)), np.eye(3)])
-        return self._update(t, H, np.zeros(3), np.eye(3) * sigma ** 2)
+        return self._update(t, 3, np.zeros(3), np.eye(3) * sigma ** 2)
 
     def lla(self, x):
         """Return (lat, lon, h) of the position of state ``x``."""

@@ -268,10 +268,7 @@ class Initializer:
         if self.free is None or len(hist) < 2:
             return
         t1, n1, e1 = hist[-1]
-        j = len(hist) - 1
-        while j > 0 and t1 - hist[j][0] < 1.0:
-            j -= 1
-        t0, n0, e0 = hist[j]
+        t0, n0, e0 = self.level.entry_before(1.0)
         if t1 - t0 <= 0.0:
             return
         a_h = math.hypot(n1 - n0, e1 - e0) / (t1 - t0)

@@ -95,6 +95,23 @@ class LevelFrame:
         while t - hist[0][0] > _HISTORY:
             hist.popleft()
 
+    def entry_before(self, span):
+        """
+        Return the latest history entry at least ``span`` [s] before the last (else the first).
+
+        A bisection (the entries are in time order, so t_last - t < span holds for a suffix).
+        """
+        hist = self.history
+        t1 = hist[-1][0]
+        lo, hi = 0, len(hist) - 1
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if t1 - hist[mid][0] < span:
+                hi = mid - 1
+            else:
+                lo = mid
+        return hist[lo]
+
     def dv_at(self, t):
         """Return dv' (2,) interpolated at ``t``, or None outside the history."""
         hist = self.history
