@@ -156,9 +156,9 @@ class HeadingFree:
         Gated update at ``t`` of the position (``s`` 0) or velocity (``s`` 3) by ``y``.
 
         H = [I 0] or [0 I]: H P is the block of rows ``s``, H P H^T its diagonal block.
-        One solve gives S^-1 y (the NIS) and S^-1 H P = K^T; the Joseph form expanded,
-        P - K H P - (K H P)^T + K S K^T [Groves eq. 3.58], symmetrised.  A measurement
-        before the filter time is used at it.
+        One solve gives S^-1 y (the NIS) and S^-1 H P = K^T; the Joseph form [Groves eq.
+        3.58] as a product (positive semi-definite by construction).  A measurement before
+        the filter time is used at it.
         """
         x, P = self.predicted(t)
         rows = slice(s, s + 3)
@@ -170,14 +170,10 @@ class HeadingFree:
         if nis > self._gate3:
             return False
         K = sol[:, 1:].T
-        khp = K @ hp
-        P = P - khp
-        P -= khp.T
-        P += K @ S @ K.T
-        P += P.T
-        P *= 0.5
+        ikh = np.eye(6)
+        ikh[:, rows] -= K                   # I - K H
         self.x = x + K @ innov
-        self.P = P
+        self.P = ikh @ P @ ikh.T + K @ R @ K.T
         self.t = max(self.t, t)
         self.n_updates += 1
         return True
