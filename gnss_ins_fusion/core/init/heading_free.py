@@ -26,6 +26,7 @@ the filter, and the velocity never comes from a single fix difference.
 from gnss_ins_fusion.core.filter.gating import chi2_threshold
 from gnss_ins_fusion.core.nav import earth
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 CLUSTER_FIXES = 3        # fixes of the start cluster
 CLUSTER_SPAN = 10.0      # [s] longest span of the start cluster
@@ -35,6 +36,10 @@ RESET_AFTER = 5          # fixes rejected in a row (moving) before the filter is
 HOLD_AFTER = 30          # the same at rest
 Q_HORIZONTAL = 0.1       # [m^2/s^3] white-acceleration PSD, horizontal
 Q_VERTICAL = 0.1         # [m^2/s^3] the same, vertical
+# flat indices (6 x 6, row-major) of Q's entries: the diagonals of its four 3 x 3 blocks
+_Q_ENTRIES = np.array([6 * r + c for r, c in
+                       [(k, k) for k in range(3)] + [(k, k + 3) for k in range(3)]
+                       + [(k + 3, k) for k in range(3)] + [(k + 3, k + 3) for k in range(3)]])
 
 
 def plausible_fix(fix):
@@ -116,31 +121,26 @@ class HeadingFree:
         self.n_updates = 0
         self.q = np.array([Q_HORIZONTAL, Q_HORIZONTAL, Q_VERTICAL])
         self._gate3 = chi2_threshold(3, GATE_P_FA)
+        self._phi = np.eye(6)       # the transition matrix (`predicted` sets its dt)
 
     def predicted(self, t):
         """
         Return (x, P) predicted to ``t`` (the filter is not changed).
 
-        Phi P Phi^T by its blocks (Phi = [[I, dt I], [0, I]]): the position rows plus dt
-        times the velocity rows, then the same on the columns; Q on the three diagonals of
-        its blocks (the module docstring's Q).  The products a dense Phi would make, without
-        their multiplications by 0 and 1.
+        Phi x, Phi P Phi^T + Q with the module docstring's Phi (kept, its dt entries
+        filled) and Q added on its nonzero entries (the diagonals of its 3 x 3 blocks).
         """
         dt = t - self.t
         if dt <= 0.0:
             return self.x, self.P
-        x = self.x.copy()
-        x[0:3] += x[3:6] * dt
-        P = self.P.copy()
-        P[0:3] += dt * P[3:6]               # Phi P
-        P[:, 0:3] += dt * P[:, 3:6]         # (Phi P) Phi^T
-        q = self.q
-        for k in range(3):
-            P[k, k] += q[k] * dt ** 3 / 3.0
-            P[k, k + 3] += q[k] * dt ** 2 / 2.0
-            P[k + 3, k] += q[k] * dt ** 2 / 2.0
-            P[k + 3, k + 3] += q[k] * dt
-        return x, P
+        phi = self._phi
+        phi[0, 3] = phi[1, 4] = phi[2, 5] = dt
+        P = phi @ self.P @ phi.T
+        q0, q1, q2 = self.q.tolist()
+        a, b = dt ** 3 / 3.0, dt ** 2 / 2.0
+        P.reshape(-1)[_Q_ENTRIES] += (q0 * a, q1 * a, q2 * a, q0 * b, q1 * b, q2 * b,
+                                      q0 * b, q1 * b, q2 * b, q0 * dt, q1 * dt, q2 * dt)
+        return phi @ self.x, P
 
     def predicted_state(self, t):
         """Return the state predicted to ``t`` (r + v dt, v), without its covariance."""
@@ -165,7 +165,12 @@ class HeadingFree:
         innov = y - x[rows]
         hp = P[rows]
         S = hp[:, rows] + R
-        sol = np.linalg.solve(S, np.column_stack((innov, hp)))
+        rhs = np.empty((3, 7))
+        rhs[:, 0] = innov
+        rhs[:, 1:] = hp
+        sol, info = dposv(S, rhs)[1:]
+        if info != 0:
+            sol = np.linalg.solve(S, rhs)   # (S not positive definite: the general solve)
         nis = float(innov @ sol[:, 0])
         if nis > self._gate3:
             return False
