@@ -114,8 +114,11 @@ class Propagator:
         dv = (((f0[0] + f[0]) * h - ba[0] * dt) / (1.0 + sa[0]),
               ((f0[1] + f[1]) * h - ba[1] * dt) / (1.0 + sa[1]),
               ((f0[2] + f[2]) * h - ba[2] * dt) / (1.0 + sa[2]))
-        # previous increments rescaled to this interval's length (irregular sampling)
-        if self.dt_prev > 0.0:
+        # previous increments rescaled to this interval's length (irregular sampling; the
+        # same interval: themselves, x 1.0 exactly)
+        if dt == self.dt_prev:
+            dth_p, dv_p = self.dth_prev, self.dv_prev
+        elif self.dt_prev > 0.0:
             r = dt / self.dt_prev
             p, u = self.dth_prev, self.dv_prev
             dth_p = (p[0] * r, p[1] * r, p[2] * r)

@@ -31,7 +31,6 @@ import dataclasses
 import math
 
 from gnss_ins_fusion.core.nav import earth, units
-from gnss_ins_fusion.core.nav.attitude import quat_to_mat
 import numpy as np
 
 INF = math.inf
@@ -164,9 +163,10 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
     sl, cl = math.sin(lat), math.cos(lat)
     tl = sl / cl
     W = earth.OMEGA_IE
-    mat_nb = quat_to_mat(quat_nb)
-    f_b = np.asarray(f_b, dtype=float)
-    f_n0, f_n1, f_n2 = (mat_nb @ f_b).tolist()
+    # C_b^n as float rows (`quat_to_mat`'s expressions) and f^n = C_b^n f^b, in floats
+    m = _rows(quat_nb)
+    fb = [float(f_b[0]), float(f_b[1]), float(f_b[2])]
+    f_n0, f_n1, f_n2 = (row[0] * fb[0] + row[1] * fb[1] + row[2] * fb[2] for row in m)
     g = earth.gravity(lat, h)
     # w_ie^n, w_en^n [Groves eq. 5.41, 5.44]
     wie0, wie2 = W * cl, -W * sl
@@ -200,13 +200,11 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
         -w_in2, w_in1, w_in2, -w_in0, -w_in1, w_in0,
         ie_n0, en_02, en_12, ie_n2 + en_20, en_22, env_01, env_10, env_21]
     # sensor errors: C df^b = -C dba - C diag(f) dsa ;  -C dw_ib = C dbg + C diag(w) dsg
-    m = mat_nb.tolist()
     vals += [-x for row in m for x in row]
     vals += [x for row in m for x in row]
     rg, ra = _gm_rate(noise.gyro_bias_tau), _gm_rate(noise.accel_bias_tau)
     vals += [rg, rg, rg, ra, ra, ra]
     if idx.SG is not None:
-        fb = f_b.tolist()
         wb = [float(x) for x in w_b]
         vals += [-x * fb[j] for row in m for j, x in enumerate(row)]
         vals += [x * wb[j] for row in m for j, x in enumerate(row)]
@@ -218,6 +216,14 @@ def system_matrix(idx, lat, h, vel, quat_nb, f_b, w_b, noise, out_F=None):
         vals += [_gm_rate(noise.fix_error_tau)] * 3
     F.flat[_entries(idx)] = vals
     return F
+
+
+def _rows(quat_nb):
+    """Return C_b^n of ``quat_nb`` as three row lists of floats [Groves eq. 2.34]."""
+    w, x, y, z = (float(v) for v in quat_nb)
+    return [[w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z]]
 
 
 # layout key -> flat indices of the entries `system_matrix` writes; None -> (the layout of
