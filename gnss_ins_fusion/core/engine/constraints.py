@@ -19,6 +19,7 @@ the real car (gnss_imu_car/drive_0708).  Logged with the sample, the verdict rep
 import math
 
 from gnss_ins_fusion.core.aiding.vehicle import NonHolonomic, ZeroAngularRate, ZeroVelocity
+from gnss_ins_fusion.core.engine.timeline import EPS_T
 from gnss_ins_fusion.core.init.quiet_level import MAX_STATIC_RATE, quiet_level
 from gnss_ins_fusion.core.init.stationary import StationaryDetector
 from gnss_ins_fusion.core.nav.earth import gravity
@@ -71,20 +72,27 @@ class Constraints:
         return self.stationary_in
 
     def apply_due(self, t, nominal, apply):
-        """Apply (``apply(meas)``) the constraints due at the solution time ``t``."""
+        """
+        Apply (``apply(meas)``) the constraints due at the solution time ``t``.
+
+        Due within `EPS_T` of the interval's end: a sample stamped a rounding error before
+        it (t + 0.1 is not a multiple of 0.1 in binary) is the due one, not the next (which
+        slipped the phase by a sample at every such epoch: 0.105 s intervals, off the fix
+        epochs, each then costing a covariance propagation of its own).
+        """
         c = self.cfg
         if t == self.done_t:
             return          # already applied for this instant (a checkpoint holds them)
         self.done_t = t
         # an IMU alone cannot tell standstill from smooth motion: the detector's verdict must
         # agree with a low estimated speed and with no sensed kinematic acceleration
-        if c.zupt_enable and self.stationary and t >= self.next_zupt and (
+        if c.zupt_enable and self.stationary and t >= self.next_zupt - EPS_T and (
                 nominal.speed2() < c.zupt_max_speed ** 2) and \
                 kinematic_accel(nominal) < c.zupt_accel_tol:
             self.next_zupt = t + c.zupt_interval
             apply(ZeroVelocity(t, c.zupt_sigma_velocity))
             apply(ZeroAngularRate(t, math.hypot(c.zupt_sigma_rate, self.stationary)))
-        elif c.nhc_enable and t >= self.next_nhc:
+        elif c.nhc_enable and t >= self.next_nhc - EPS_T:
             self.next_nhc = t + c.nhc_interval
             apply(NonHolonomic(t, c.nhc_sigma[0], c.nhc_sigma[1], c.nhc_lever_arm))
 
