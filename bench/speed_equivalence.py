@@ -100,11 +100,11 @@ def run(root, args, out_dir):
 
 
 def _max_diffs(a, b):
-    """Return the largest position [m] and attitude [deg] differences of two saved runs."""
+    """Return the largest position [m] and attitude [deg] differences and their times [s]."""
     if a['t'].shape != b['t'].shape or not np.array_equal(a['t'], b['t']):
-        return float('nan'), float('nan')
+        return float('nan'), float('nan'), float('nan'), float('nan')
     if not a['t'].size:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0
     dn = (a['lat'] - b['lat']) * 6.37e6
     de = (a['lon'] - b['lon']) * 6.37e6 * np.cos(a['lat'])
     dpos = np.sqrt(dn * dn + de * de + (a['h'] - b['h']) ** 2)
@@ -114,7 +114,9 @@ def _max_diffs(a, b):
     qa, qb = a['quat_nb'], b['quat_nb']
     chord = np.minimum(np.linalg.norm(qa - qb, axis=1), np.linalg.norm(qa + qb, axis=1))
     angle = 4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0))
-    return float(np.max(dpos)), float(np.degrees(np.max(angle)))
+    i, j = int(np.argmax(dpos)), int(np.argmax(angle))
+    return (float(dpos[i]), float(np.degrees(angle[j])), float(a['t'][i] - a['t'][0]),
+            float(a['t'][j] - a['t'][0]))
 
 
 def main():
@@ -146,12 +148,13 @@ def main():
                 same += 1
                 print(f'  {name:24s} identical ({this[name]})')
                 continue
-            dpos, datt = _max_diffs(*(np.load(os.path.join(dirs[w], name + '.npz'))
-                                      for w in ('other', 'this')))
+            dpos, datt, t_pos, t_att = _max_diffs(
+                *(np.load(os.path.join(dirs[w], name + '.npz')) for w in ('other', 'this')))
             ok = dpos <= a.tol_m and datt <= a.tol_deg
             close += ok
             print(f'  {name:24s} {"within tolerance" if ok else "DIFFERENT"}: largest '
-                  f'position difference {dpos:.3g} m, attitude {datt:.3g} deg')
+                  f'position difference {dpos:.3g} m (at {t_pos:.1f} s), attitude {datt:.3g} deg '
+                  f'(at {t_att:.1f} s of the output)')
         print(f'{same} of {len(other)} cases identical, {close} more within {a.tol_m:g} m '
               f'and {a.tol_deg:g} deg')
     sys.exit(0 if same + close == len(other) else 1)
