@@ -26,6 +26,7 @@ the filter, and the velocity never comes from a single fix difference.
 from gnss_ins_fusion.core.filter.gating import chi2_threshold
 from gnss_ins_fusion.core.nav import earth
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 CLUSTER_FIXES = 3        # fixes of the start cluster
 CLUSTER_SPAN = 10.0      # [s] longest span of the start cluster
@@ -35,6 +36,10 @@ RESET_AFTER = 5          # fixes rejected in a row (moving) before the filter is
 HOLD_AFTER = 30          # the same at rest
 Q_HORIZONTAL = 0.1       # [m^2/s^3] white-acceleration PSD, horizontal
 Q_VERTICAL = 0.1         # [m^2/s^3] the same, vertical
+# flat indices (6 x 6, row-major) of Q's entries: the diagonals of its four 3 x 3 blocks
+_Q_ENTRIES = np.array([6 * r + c for r, c in
+                       [(k, k) for k in range(3)] + [(k, k + 3) for k in range(3)]
+                       + [(k + 3, k) for k in range(3)] + [(k + 3, k + 3) for k in range(3)]])
 
 
 def plausible_fix(fix):
@@ -108,25 +113,34 @@ class HeadingFree:
         self.x = np.asarray(x, float).copy()
         self.P = np.asarray(cov, float).copy()
         self.datum = tuple(float(v) for v in datum)
+        # the datum's ECEF position and C_n^e, for `ned` (once, not per fix)
+        self._datum_ecef = np.array(earth.lla_to_ecef_scalar(*self.datum))
+        self._mat_en = earth.mat_en(self.datum[0], self.datum[1])
         self.lever = np.array(lever, dtype=float)   # antenna lever arm (FRD) [m]
         self.rejected_in_row = 0
         self.n_updates = 0
         self.q = np.array([Q_HORIZONTAL, Q_HORIZONTAL, Q_VERTICAL])
         self._gate3 = chi2_threshold(3, GATE_P_FA)
+        self._phi = np.eye(6)       # the transition matrix (`predicted` sets its dt)
 
     def predicted(self, t):
-        """Return (x, P) predicted to ``t`` (the filter is not changed)."""
+        """
+        Return (x, P) predicted to ``t`` (the filter is not changed).
+
+        Phi x, Phi P Phi^T + Q with the module docstring's Phi (kept, its dt entries
+        filled) and Q added on its nonzero entries (the diagonals of its 3 x 3 blocks).
+        """
         dt = t - self.t
         if dt <= 0.0:
             return self.x, self.P
-        phi = np.eye(6)
-        phi[0:3, 3:6] = np.eye(3) * dt
-        q = self.q
-        Q = np.zeros((6, 6))
-        Q[0:3, 0:3] = np.diag(q * dt ** 3 / 3.0)
-        Q[0:3, 3:6] = Q[3:6, 0:3] = np.diag(q * dt ** 2 / 2.0)
-        Q[3:6, 3:6] = np.diag(q * dt)
-        return phi @ self.x, phi @ self.P @ phi.T + Q
+        phi = self._phi
+        phi[0, 3] = phi[1, 4] = phi[2, 5] = dt
+        P = phi @ self.P @ phi.T
+        q0, q1, q2 = self.q.tolist()
+        a, b = dt ** 3 / 3.0, dt ** 2 / 2.0
+        P.reshape(-1)[_Q_ENTRIES] += (q0 * a, q1 * a, q2 * a, q0 * b, q1 * b, q2 * b,
+                                      q0 * b, q1 * b, q2 * b, q0 * dt, q1 * dt, q2 * dt)
+        return phi @ self.x, P
 
     def predicted_state(self, t):
         """Return the state predicted to ``t`` (r + v dt, v), without its covariance."""
@@ -137,39 +151,55 @@ class HeadingFree:
         x[0:3] += x[3:6] * dt
         return x
 
-    def _update(self, t, H, y, R):
-        """Gated update at ``t`` (a measurement before the filter time is used at it)."""
+    def _update(self, t, s, y, R):
+        """
+        Gated update at ``t`` of the position (``s`` 0) or velocity (``s`` 3) by ``y``.
+
+        H = [I 0] or [0 I]: H P is the block of rows ``s``, H P H^T its diagonal block.
+        One solve gives S^-1 y (the NIS) and S^-1 H P = K^T; the Joseph form [Groves eq.
+        3.58] as a product (positive semi-definite by construction).  A measurement before
+        the filter time is used at it.
+        """
         x, P = self.predicted(t)
-        innov = y - H @ x
-        S = H @ P @ H.T + R
-        nis = float(innov @ np.linalg.solve(S, innov))
+        rows = slice(s, s + 3)
+        innov = y - x[rows]
+        hp = P[rows]
+        S = hp[:, rows] + R
+        rhs = np.empty((3, 7))
+        rhs[:, 0] = innov
+        rhs[:, 1:] = hp
+        sol, info = dposv(S, rhs)[1:]
+        if info != 0:
+            sol = np.linalg.solve(S, rhs)   # (S not positive definite: the general solve)
+        nis = float(innov @ sol[:, 0])
         if nis > self._gate3:
             return False
-        K = np.linalg.solve(S, H @ P).T
-        IKH = np.eye(6) - K @ H
+        K = sol[:, 1:].T
+        ikh = np.eye(6)
+        ikh[:, rows] -= K                   # I - K H
         self.x = x + K @ innov
-        self.P = IKH @ P @ IKH.T + K @ R @ K.T
+        self.P = ikh @ P @ ikh.T + K @ R @ K.T
         self.t = max(self.t, t)
         self.n_updates += 1
         return True
 
     def ned(self, fix):
         """Return the fix's position (3,) in NED at the datum [m]."""
-        return np.asarray(earth.lla_to_ned(fix.lat, fix.lon, fix.h, *self.datum), float)
+        # (C_n^e)^T (r^e - r^e_datum), as `earth.lla_to_ned` with the datum's terms kept
+        d_e = np.array(earth.lla_to_ecef_scalar(float(fix.lat), float(fix.lon), float(fix.h)))
+        d_e -= self._datum_ecef
+        return d_e @ self._mat_en
 
     def add_fix(self, fix):
         """Use a fix (gated); returns True when it was accepted."""
         r = self.ned(fix)
-        R = np.asarray(fix.cov_ned, float)
-        H = np.hstack([np.eye(3), np.zeros((3, 3))])
-        ok = self._update(fix.time, H, r, R)
+        ok = self._update(fix.time, 0, r, np.asarray(fix.cov_ned, float))
         self.rejected_in_row = 0 if ok else self.rejected_in_row + 1
         return ok
 
     def add_velocity(self, vel):
         """Use a GNSS velocity (gated); returns True when it was accepted."""
-        H = np.hstack([np.zeros((3, 3)), np.eye(3)])
-        return self._update(vel.time, H, np.asarray(vel.vel_ned, float),
+        return self._update(vel.time, 3, np.asarray(vel.vel_ned, float),
                             np.asarray(vel.cov_ned, float))
 
     def release_velocity(self, sigma=2.0):
@@ -180,8 +210,7 @@ class HeadingFree:
 
     def add_zero_velocity(self, t, sigma):
         """Zero velocity at rest (the IMU's stationary verdict)."""
-        H = np.hstack([np.zeros((3, 3)), np.eye(3)])
-        return self._update(t, H, np.zeros(3), np.eye(3) * sigma ** 2)
+        return self._update(t, 3, np.zeros(3), np.eye(3) * sigma ** 2)
 
     def lla(self, x):
         """Return (lat, lon, h) of the position of state ``x``."""
