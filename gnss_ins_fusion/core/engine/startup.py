@@ -12,6 +12,7 @@ import collections
 import math
 
 from gnss_ins_fusion.core.engine.timeline import EPS_T
+from gnss_ins_fusion.core.init.heading_timing import timing_sigma
 from gnss_ins_fusion.core.nav import earth
 
 PRE_BUFFER = 10.0      # [s] data kept before navigation starts, replayed from the start fix
@@ -54,6 +55,8 @@ class Startup:
         self.pre_meas.append(meas)
         while self.pre_meas and meas.time - self.pre_meas[0].time > PRE_BUFFER:
             self.pre_meas.popleft()
+        # the offset's sigma now, for the start heading's timing term (`heading_timing`)
+        eng.initializer.timing_sigma = timing_sigma(eng.time_offset)
         started = eng.initializer.add_measurement(meas)
         if started is not None:
             if not self.pre_imu or self.pre_imu[-1][0] < started[0].t - EPS_T:

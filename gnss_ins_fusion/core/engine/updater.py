@@ -11,17 +11,19 @@ out).  The correction is then injected into the nominal state and the covariance
 import dataclasses
 import math
 
+from gnss_ins_fusion.core.engine.toff_turn import TurnTiming
 import numpy as np
 
 
 class Updater:
     """Update, clock jump, integrity screening and injection (module docstring)."""
 
-    __slots__ = ('eng', 'monitor')
+    __slots__ = ('eng', 'monitor', 'turn')
 
     def __init__(self, eng, monitor):
         self.eng = eng
         self.monitor = monitor          # `IntegrityMonitor` or None
+        self.turn = TurnTiming(eng)     # a velocity in a turn, the offset unmeasured
 
     def apply(self, meas):
         """Update the filter with ``meas`` at the current time and inject the correction."""
@@ -49,6 +51,7 @@ class Updater:
                 eng.counters[f'{meas.kind}_empty'] += 1
             return None
         eng.time_offset.inflate(meas, nav, lin)     # an uncertain IMU-GNSS offset's share
+        self.turn.inflate(meas, nav, lin)           # ... in a turn, before it is measured
         R = lin.R
         if meas.kind == 'gnss_pos':
             # correlated fix errors: the effective R (`core.filter.whiteness`)

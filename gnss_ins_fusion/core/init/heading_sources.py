@@ -16,6 +16,7 @@ ill-conditioned).
 import math
 
 from gnss_ins_fusion.core.init.course import heading_sigma_from_velocity
+from gnss_ins_fusion.core.init.heading_timing import with_timing
 from gnss_ins_fusion.core.init.level_frame import velocity_match
 from gnss_ins_fusion.core.nav.attitude import wrap_angle
 import numpy as np
@@ -42,27 +43,44 @@ def first_heading(ini, t_now):
         res = velocity_match(list(ini.matched_epochs), sigma_v)
         if res is not None and res[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
             yaw = float(wrap_angle(res[0] + ini.level.euler()[2]))
-            return yaw, max(res[1], cfg.heading_sigma), 'velocity matching'
+            ep = ini.matched_epochs
+            return (yaw, with_timing(ini, max(res[1], cfg.heading_sigma), ep[0][0], ep[-1][0]),
+                    'velocity matching')
     course = None
     if not cfg.course_heading:
         return None                      # a pedestrian: the course is not the IMU's heading
     if ini.course_ok >= COURSE_EPOCHS:
         v = ini.free.x[3:6]
         sigma = heading_sigma_from_velocity(v, ini.free.P[3:6, 3:6])
-        course = math.atan2(v[1], v[0]), max(cfg.heading_sigma, sigma), 'course'
+        course = (math.atan2(v[1], v[0]),
+                  with_timing(ini, max(cfg.heading_sigma, sigma), *_epoch_span(ini)), 'course')
     else:
         acc = ini.course_offset.heading(ini.level.euler()[2], t_now, cfg.gyro_bias_sigma0)
         if acc is not None and acc[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
-            return acc[0], max(cfg.heading_sigma, acc[1]), 'course over epochs'
+            ep = ini.course_offset.epochs
+            return (acc[0], with_timing(ini, max(cfg.heading_sigma, acc[1]), ep[0][0], ep[-1][0]),
+                    'course over epochs')
         track = ini.track.heading(ini.free.t, ini.level.bias_sigma) if cfg.nhc_enable else None
         if track is not None and track[1] < min(cfg.max_heading_sigma, math.radians(5.0)):
-            return track[0], max(cfg.heading_sigma, track[1]), 'track shape'
+            fx = ini.track.fixes
+            return (track[0], with_timing(ini, max(cfg.heading_sigma, track[1]), fx[0][0],
+                                          fx[-1][0]), 'track shape')
         base = ini.baseline.course()
         if base is not None and 2.0 * base[1] < cfg.max_heading_sigma:
             # twice the sigma at the start (and for the test): the course of a
             # skid-steer or slipping vehicle over a baseline is not quite its heading
-            course = base[0], max(cfg.heading_sigma, 2.0 * base[1]), 'course over a baseline'
+            ep = ini.baseline.epochs
+            course = (base[0], with_timing(ini, max(cfg.heading_sigma, 2.0 * base[1]), ep[0][0],
+                                           ep[-1][0]), 'course over a baseline')
     return course
+
+
+def _epoch_span(ini):
+    """Return (t0, t1): the latest `COURSE_EPOCHS` GNSS epochs up to the heading-free filter."""
+    t1 = ini.free.t
+    src = ini.vels if ini.vels and ini.vels[-1].time > t1 - _FIX_MAX_AGE else ini.fixes
+    times = [m.time for m in list(src)[-COURSE_EPOCHS:]]
+    return (min(min(times), t1) if times else t1), t1
 
 
 def cluster_course_epochs(ini):

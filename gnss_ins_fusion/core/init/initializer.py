@@ -104,6 +104,7 @@ class Initializer:
         self._cov_cache = None              # (free.P, t, covariance) of the output
         self._dv_ring = collections.deque(maxlen=5)   # (t, dv') every 0.25 s
         self.reason = 'waiting for IMU data'
+        self.timing_sigma = None            # [s] the offset's (`heading_timing`); None: cfg
 
     @property
     def status(self):
