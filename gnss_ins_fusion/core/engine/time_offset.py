@@ -31,6 +31,7 @@ gains.  The filter state (``states.time_offset``): `toff_state`.
 
 import math
 
+from gnss_ins_fusion.core.engine.fix_course import FixCourse
 from gnss_ins_fusion.core.engine.toff_search import search
 from gnss_ins_fusion.core.engine.toff_state import TimeOffsetState
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
@@ -97,6 +98,7 @@ class TimeOffset:
         self.known_var = None       # [s^2] `variance` of the latest good estimate on this clock
         self.speed = 0.0            # latest GNSS horizontal speed [m/s]
         self.lever_x = float(cfg.lever_arm[0])   # antenna forward of the IMU [m]
+        self.from_fixes = FixCourse()   # the offset from fixes alone (`fix_course`)
 
     # ------------------------------------------------------------------ the filter state
     @property
@@ -264,6 +266,8 @@ class TimeOffset:
         if self.mode == 'off':
             return
         vel = getattr(meas, 'vel_ned', None)
+        if vel is None and not self.velocities:
+            self.from_fixes.take(self, meas)    # fixes only: chords of fixes (`fix_course`)
         if vel is None or meas.check():
             return          # no velocity, or one the engine drops (counted there)
         self.velocities = True
@@ -406,6 +410,8 @@ class TimeOffset:
             if wide is not None and (est is None or (abs(wide[0]) > SHORT_SEARCH - 0.5
                                                      and wide[2] >= MIN_QUALITY)):
                 est = wide      # an offset beyond the short search (seconds)
+        if not self.velocities:
+            est = self.from_fixes.estimate(hist)     # fixes only (`fix_course`)
         if est is None:
             return None
         tau, sigma = est[0], est[1]
