@@ -38,13 +38,13 @@ def turning_start():
     return truth, imu, gnss
 
 
-def _run(turning_start, early):
+def _run(turning_start, early, params=None):
     """Return per-second rows (t, heading error [rad], heading sigma [rad], level, message)."""
     truth, imu, gnss = turning_start
     meas = sorted(gnss_measurements(gnss), key=lambda e: e[0])
     for _, m in meas:
         m.time -= early
-    eng = InsEngine(engine_config({'imu.grade': 'consumer'}))
+    eng = InsEngine(engine_config(dict({'imu.grade': 'consumer'}, **(params or {}))))
     rows, j, t_next = [], 0, 0.0
     for k in range(len(imu.t)):
         t = float(imu.t[k])
@@ -77,12 +77,14 @@ def test_heading_honest_or_warn(turning_start):
     assert any(msg == TURN_WARNING for *_, msg in rows)
 
 
-def test_no_turn_warning_without_an_offset_estimate_off(turning_start):
+def test_no_turn_term_with_the_estimate_off(turning_start):
     """With ``gnss.time_offset_estimate: off`` the offset is taken as known: no warning."""
-    truth, imu, gnss = turning_start
-    eng = InsEngine(engine_config({'imu.grade': 'consumer', 'gnss.time_offset_estimate': 'off'}))
+    eng, rows = _run(turning_start, 0.0, {'gnss.time_offset_estimate': 'off'})
     assert timing_sigma(eng.time_offset) == 0.0
-    assert eng.updater.turn.warning(1.0) is None
+    assert rows and not any(msg == TURN_WARNING for *_, msg in rows)
+    # and with the estimate on, the same start warns in its turn (the offset unmeasured)
+    _, rows_on = _run(turning_start, 0.0)
+    assert any(msg == TURN_WARNING for *_, msg in rows_on)
 
 
 def test_yaw_rate_rms_of_the_level_frame():

@@ -79,7 +79,7 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
     if fix_corr is not None and engine.kf is not None and fix_corr.warning and level == OK:
         # fixes correlated in time while the filter takes them as white (`whiteness`)
         level, message = WARN, fix_corr.warning
-    turn = engine.updater.turn.warning(t) if hasattr(engine, 'updater') else None
+    turn = engine.updater.turn.warning() if hasattr(engine, 'updater') else None
     if turn is not None and level == OK:
         # turning before the time offset is measured: the heading may be off (`toff_turn`)
         level, message = WARN, turn

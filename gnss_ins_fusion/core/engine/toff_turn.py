@@ -78,8 +78,14 @@ class TurnTiming:
         k = eng.idx.ATT.start + 2
         return math.sqrt(max(float(P[k, k]), 0.0))
 
-    def warning(self, t):
-        """Return `TURN_WARNING` while it holds (module docstring), else None."""
-        if self.eng.kf is None or not t - self.t_turn < TURN_HOLD or self._prior() <= 0.0:
+    def warning(self):
+        """
+        Return `TURN_WARNING` while it holds (module docstring), else None.
+
+        On the engine's own clock (the velocities' stamps), not the caller's.
+        """
+        eng = self.eng
+        if (eng.kf is None or not eng.propagator.t - self.t_turn < TURN_HOLD
+                or self._prior() <= 0.0):
             return None
         return TURN_WARNING
