@@ -19,7 +19,7 @@ too: the samples held move with it) and the estimate goes on from the new offset
 navigating engine does not start again (up to `MOVE_LIMIT`): its solution moves with the
 clock (`TimeOffset._follow`, `toff_state.TimeOffsetState.move`).  Once one correction is
 applied, what is left is corrected from `REFINE_FLOOR` (and 4 sigma) on.  Until the offset is
-known its uncertainty is in the fixes' effective R (`TimeOffset.inflate`).
+known its uncertainty is in the fixes' effective R (`toff_consider`).
 ``report`` only reports it; ``off`` neither estimates nor reports.  With the lever-arm
 states (``states.lever_arm``) the estimate is only reported: a forward antenna lever arm l_x
 turns the antenna's course by w_z l_x / u, which at a steady speed u reads exactly as an
@@ -31,13 +31,13 @@ gains.  The filter state (``states.time_offset``): `toff_state`.
 
 import math
 
+from gnss_ins_fusion.core.engine.toff_consider import MIN_QUALITY, OffsetConsider
+from gnss_ins_fusion.core.engine.toff_imu import ImuSeries
 from gnss_ins_fusion.core.engine.toff_search import search
 from gnss_ins_fusion.core.engine.toff_state import TimeOffsetState
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
-import numpy as np
 
 REALIGN_SIGMA = 0.01       # [s] least sigma of a realignment (leads read at IMU samples)
-STORE_RATE = 50.0          # [Hz] IMU heading samples kept
 MIN_SPEED = 0.5            # [m/s] course samples only above this speed
 MAX_COURSE_SIGMA = math.radians(5.0)
 SPEED_WINDOW = 20.0        # [s] of speed samples
@@ -45,7 +45,6 @@ SPEED_INTERVAL = 0.19      # [s] speed samples at most at 5 Hz
 MAX_SPEED_SIGMA = 1.0      # [m/s] speed samples less certain than this are left out
 SHORT_SEARCH = 1.0         # [s] the first search: it needs only this much IMU history past
 MIN_COURSE_INTERVAL = 0.5  # [s] course samples kept at most at 2 Hz (the cost of a solution)
-MIN_QUALITY = 2.0
 MIN_APPLY_SAMPLES = 40
 # the first correction: below 3 x apply_sigma (0.15 s) the estimate may read noise as an
 # offset (a stand-then-drive start read -0.128 +- 0.029 s, then +0.107 +- 0.019 s, with none)
@@ -57,16 +56,18 @@ MOVE_LIMIT = 0.5           # [s]
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
 SOLVE_EVERY_START = 1.0    # [s] before the filter starts (an offset found then is free)
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
-ACCEL_SPAN = 1.0           # [s] the solution's acceleration over this (a correction's move)
-MIN_ACCEL_SPAN = 0.3       # [s] and at least over this
-LOWPASS_TAU = 1.0          # [s] low-pass of the specific force for the down direction
 
 
-class TimeOffset:
-    """The offset in force and its online estimate (see the module docstring)."""
+class TimeOffset(ImuSeries):
+    """
+    The offset in force and its online estimate (see the module docstring).
+
+    The IMU side of the estimate (the heading and speed series) is its base, `ImuSeries`.
+    """
 
     def __init__(self, cfg, engine=None):
         self.filter = TimeOffsetState(cfg, engine)   # the TOFF state (`toff_state`)
+        self.consider = OffsetConsider(self)           # the effective R (`toff_consider`)
         self.engine = engine
         self.applied = float(cfg.time_offset)
         # an antenna lever arm being estimated reads as an offset l_x / u: only reported
@@ -75,26 +76,15 @@ class TimeOffset:
         self.window = float(cfg.time_offset_window)
         self.search = float(cfg.time_offset_search)
         self.apply_sigma = float(cfg.time_offset_apply_sigma)
-        n = int((self.window + 2.0 * self.search + 10.0) * STORE_RATE)
-        self.hist_t = np.full(n, np.nan)
-        self.hist_psi = np.zeros(n)
-        self.hist_u = np.zeros(n)
-        self.n_hist = 0
-        self.psi = 0.0
-        self.u = 0.0                # integral of the forward specific force [m/s]
-        self.t_last = None
-        self.t_store = -math.inf
-        self.down = None            # low-passed specific force, FRD [m/s^2]
+        ImuSeries.__init__(self, self.window + 2.0 * self.search + 10.0)
         self.course = []            # (t on the IMU clock with the applied offset, chi, var, l/u)
         self.speeds = []            # (t likewise, v_N, v_E [m/s], their variance [m^2/s^2])
         self.t_solve = -math.inf
-        self.estimate = None        # (residual tau [s], sigma [s], quality, samples)
+        self._estimate = None       # (residual tau [s], sigma [s], quality, samples)
         self.n_applied = 0
         self.moved_var = 0.0        # [s^2] variance of the latest correction
-        self.nav_vel = []           # (t, v_N, v_E, v_D) of the solution at GNSS velocities
         self.velocities = False     # a GNSS velocity came: the offset can be estimated
         self.realigned = None       # sigma [s] of the latest clock realignment (`clock_lead`)
-        self.known_var = None       # [s^2] `variance` of the latest good estimate on this clock
         self.speed = 0.0            # latest GNSS horizontal speed [m/s]
         self.lever_x = float(cfg.lever_arm[0])   # antenna forward of the IMU [m]
 
@@ -107,6 +97,25 @@ class TimeOffset:
     @carry.setter
     def carry(self, value):
         self.filter.carry = value
+
+    @property
+    def estimate(self):
+        """Give the residual offset found: (tau [s], sigma [s], quality, samples) or None."""
+        return self._estimate
+
+    @estimate.setter
+    def estimate(self, value):
+        self._estimate = value
+        self.consider.remember(value)      # a good one stands in the effective R
+
+    @property
+    def nav_vel(self):
+        """Give the solution's velocities kept for its acceleration (`toff_consider`)."""
+        return self.consider.nav_vel
+
+    @nav_vel.setter
+    def nav_vel(self, value):
+        self.consider.nav_vel = list(value)
 
     def state(self):
         """Give the TOFF estimate and sigma [s] while navigating with it, else None."""
@@ -170,7 +179,7 @@ class TimeOffset:
             return False
         if abs(delta) > MOVE_LIMIT:
             return True
-        self.filter.move(delta, var, self.acceleration())
+        self.filter.move(delta, var, self.consider.acceleration())
         timeline = eng.timeline
         for _, _, m in timeline.pending:
             if m.kind.startswith('gnss'):
@@ -194,70 +203,13 @@ class TimeOffset:
         self.course = [(t + delta, x, v, k) for t, x, v, k in self.course]
         self.speeds = [(t + delta, *rest) for t, *rest in self.speeds]
         self.estimate = None
-        self.known_var = None
+        self.consider.forget()
         self.t_solve = -math.inf
 
     def realign(self, delta, sigma):
         """Move the offset in force by a clock realignment (`clock_lead`), its sigma [s]."""
         self.shift(delta)
         self.realigned = max(float(sigma), REALIGN_SIGMA)
-
-    def add_imu(self, t, w, f, pva=None):
-        """
-        Integrate the rate about the down direction and the forward force (scalar code).
-
-        ``pva`` (the navigation solution laid out by `strapdown.PVA_QUAT`, when there is
-        one) gives the down direction from its attitude;
-        without it the low-passed specific force does, less the centripetal acceleration
-        of a forward speed (the latest GNSS speed): left in, its tilt, lagging the turn, read
-        as a delay of some 0.05 s.  The samples a start replays (`startup`) were taken
-        already; one before the latest otherwise means the clock went back: the history
-        starts again.
-        """
-        if self.mode == 'off':
-            return
-        eng = self.engine
-        if eng is not None and eng.startup.replaying:
-            return          # a start replays its buffer: samples taken already
-        d = self.down
-        if self.t_last is not None and t < self.t_last:
-            # the clock went back: the history no longer matches the stamps
-            self.n_hist, self.t_store, self.course, self.speeds = 0, -math.inf, [], []
-        if d is None or self.t_last is None or not 0.0 < t - self.t_last < 0.5:
-            # the first sample, or a gap: the heading and speed series restart, and the
-            # samples before it go (one constant would not fit across the turn and the speed
-            # change left out: a 1 s IMU dropout read as 0.17 s)
-            if self.t_last is not None:
-                self.course, self.speeds = [], []
-            self.down = [f[0], f[1], f[2]]
-            self.t_last = t
-            return
-        dt = t - self.t_last
-        self.t_last = t
-        a = dt / (LOWPASS_TAU + dt)
-        u = self.speed
-        # f - w x (u, 0, 0): the specific force of gravity alone
-        d[0] += a * (f[0] - d[0])
-        d[1] += a * (f[1] - w[2] * u - d[1])
-        d[2] += a * (f[2] + w[1] * u - d[2])
-        self.u += f[0] * dt
-        if pva is not None:
-            # the third row of mat_nb: the down axis in the body frame
-            qw, qx, qy, qz = pva[6], pva[7], pva[8], pva[9]
-            self.psi += (2.0 * (qx * qz - qw * qy) * w[0] + 2.0 * (qy * qz + qw * qx) * w[1]
-                         + (qw * qw - qx * qx - qy * qy + qz * qz) * w[2]) * dt
-        else:
-            n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-            if n > 1.0:
-                # the specific force points up: the rate about down is -w . f / |f|
-                self.psi -= (w[0] * d[0] + w[1] * d[1] + w[2] * d[2]) / n * dt
-        if t >= self.t_store:
-            self.t_store = t + 1.0 / STORE_RATE - 1e-9
-            k = self.n_hist % self.hist_t.size
-            self.hist_t[k] = t
-            self.hist_psi[k] = self.psi
-            self.hist_u[k] = self.u
-            self.n_hist += 1
 
     def add_gnss(self, meas):
         """Take the course and speed of a GNSS velocity (stamp already corrected); solve."""
@@ -270,12 +222,7 @@ class TimeOffset:
         vn, ve = float(vel[0]), float(vel[1])
         eng = self.engine
         if eng is not None and eng.kf is not None:
-            t_nav, v_nav = eng.propagator.t, eng.propagator.nominal.pva[PVA_VEL]
-            if self.nav_vel and t_nav < self.nav_vel[-1][0]:
-                self.nav_vel = []           # a replay of the history, or a clock gone back
-            self.nav_vel.append((t_nav, *v_nav))
-            while t_nav - self.nav_vel[0][0] > ACCEL_SPAN:
-                self.nav_vel.pop(0)
+            self.consider.note_velocity(eng.propagator.t, eng.propagator.nominal.pva[PVA_VEL])
         sp2 = vn * vn + ve * ve
         self.speed = math.sqrt(sp2) if sp2 < 1e4 else 0.0
         cov = meas.cov_ned
@@ -304,88 +251,19 @@ class TimeOffset:
             self.solve(settled)
 
     def acceleration(self):
-        """
-        Return the solution's NED acceleration [m/s^2] over the last `ACCEL_SPAN` s.
-
-        From its velocity at the GNSS velocity epochs (kept while navigating): the mean
-        over a second, not one sample's specific force with its vibration.  Zero without
-        two epochs `MIN_ACCEL_SPAN` apart.
-        """
-        hist = self.nav_vel
-        if len(hist) < 2 or hist[-1][0] - hist[0][0] < MIN_ACCEL_SPAN:
-            return (0.0, 0.0, 0.0)
-        (t0, *v0), (t1, *v1) = hist[0], hist[-1]
-        return tuple((b - a) / (t1 - t0) for a, b in zip(v0, v1))
+        """Return the solution's NED acceleration [m/s^2] (`toff_consider`)."""
+        return self.consider.acceleration()
 
     # ------------------------------------------------------------------ effective R
     def variance(self):
-        """
-        Return the mean square [s^2] of the offset left after the one in force.
-
-        The residual estimate's tau^2 + sigma^2 once it has a distinct minimum
-        (`MIN_QUALITY`) with a sigma below ``gnss.time_offset_sigma``; that sigma squared
-        before (nothing known yet), or a realignment's sigma squared; 0 with the TOFF state
-        navigating (its own H carries it), with ``gnss.time_offset_estimate: off`` or before
-        any GNSS velocity (nothing can estimate it: the offset configured is taken as known;
-        the comma segment, fixes only, lost 0.527 -> 1.485 m to the prior along its track).
-        """
-        if self.mode == 'off' or not self.velocities or self.state() is not None:
-            return 0.0
-        prior = self.filter.sigma0 ** 2 if self.realigned is None else self.realigned ** 2
-        e = self.estimate
-        if e is None or e[2] < MIN_QUALITY or not e[1] ** 2 < prior:
-            # a poor solution (a straight stretch, a wide search's flat cost) does not undo
-            # what a good one found on this clock: the offset has not moved since
-            return prior if self.known_var is None else self.known_var
-        # its sigma is optimistic (residuals correlated over seconds: car_time_offset's
-        # estimates were 1.4-2.3 of theirs off), but twice it cost car_vibration 0.008 m for
-        # NEES/3 1.7 -> 1.6 in car_time_offset (20 seeds)
-        self.known_var = min(e[0] * e[0] + e[1] * e[1], prior)
-        return self.known_var
+        """Return the mean square [s^2] of the offset left (`toff_consider`)."""
+        return self.consider.variance()
 
     def inflate(self, meas, nav, lin):
-        """
-        Add the offset's uncertainty to a GNSS fix's or velocity's R (`Updater.apply`).
-
-        A fix stamped tau off holds the antenna at t + tau: r + v tau, a velocity v + a tau
-        (the TOFF rows, `core.aiding.gnss`); an unknown tau of mean square q is an error of
-        covariance q v v^T (q a a^T) [the consider-parameter covariance, Bar-Shalom et al.
-        2001, Sec. 10.3.2 (a Schmidt filter's)].  It goes into ``lin.R`` (the effective R
-        that the gate, the NIS and the watchdog see), kept on the measurement for a replay
-        of the history (the same R as at its first update).  v is the solution's
-        velocity, a its acceleration over the last second (`acceleration`); a velocity's
-        only from a measured offset (`variance` of an estimate), not from the prior.
-        """
-        kind = meas.kind
-        if kind != 'gnss_pos' and kind != 'gnss_vel':
-            return
-        eng = self.engine
-        if eng is not None and not eng.timeline.reports(meas):
-            extra = getattr(meas, 'toff_cov', None)     # replayed: as at its first update
-        else:
-            q = self.variance()
-            extra = None
-            if kind == 'gnss_vel' and self.known_var is None:
-                # a velocity only once an offset is measured, not for the prior: the
-                # solution's acceleration at a start carries its velocity jumps (a slow
-                # rover, 1000 deg/h gyro bias: two lock-out resets, 17.6 m instead of 0.83)
-                q = 0.0
-            if q > 0.0:
-                u = np.asarray(nav.vel_ned if kind == 'gnss_pos' else self.acceleration(),
-                               dtype=float)
-                extra = q * np.outer(u, u)
-            meas.toff_cov = extra
-        if extra is not None:
-            lin.R = lin.R + extra
+        """Add the offset's uncertainty to a GNSS fix's or velocity's R (`toff_consider`)."""
+        self.consider.inflate(meas, nav, lin)
 
     # ------------------------------------------------------------------ estimate
-    def _history(self):
-        """Return the stored IMU series, oldest first, as (t, psi, U)."""
-        n = min(self.n_hist, self.hist_t.size)
-        k = self.n_hist % self.hist_t.size
-        idx = np.arange(k - n, k) % self.hist_t.size
-        return self.hist_t[idx], self.hist_psi[idx], self.hist_u[idx]
-
     def solve(self, settled=True):
         """
         Estimate the residual offset from the sample windows; apply it when confident.
