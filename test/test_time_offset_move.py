@@ -130,7 +130,12 @@ def test_car_time_offset_is_corrected_without_a_restart():
 
 
 def test_with_the_toff_state_the_move_is_what_the_state_had_not_taken():
-    """The state held s: the fixes were r = delta - s off; the state starts again at 0."""
+    """
+    The state held s: the fixes were r = delta - s off; the state starts again at 0.
+
+    Its variance is the correction's, correlated with the position and velocity along
+    J = (v, a, -1) (a start's relation, `TimeOffsetState.start`).
+    """
     eng = InsEngine(engine_config({'imu.grade': 'industrial', 'states.time_offset': True}))
     nav = NavState(t=10.0, lat=0.8, lon=0.15, h=400.0, vel_ned=np.array([10.0, 0.0, 0.0]),
                    quat_nb=euler_to_quat(0.0, 0.0, 0.0))
@@ -144,5 +149,7 @@ def test_with_the_toff_state_the_move_is_what_the_state_had_not_taken():
     np.testing.assert_allclose(d, [-10.0 * 0.25, 0.0, 0.0], atol=1e-6)
     k = eng.idx.TOFF.start
     P = eng.covariance()
-    assert after.time_offset == 0.0 and P[k, k] == pytest.approx(0.2 ** 2)
-    assert not np.any(P[k, :k])
+    assert after.time_offset == 0.0 and P[k, k] == pytest.approx(1e-4)
+    # the position's north error and the state's are opposite: v x the residual
+    pos = eng.idx.POS.start
+    assert P[k, pos] == pytest.approx(-1e-4 * 10.0)

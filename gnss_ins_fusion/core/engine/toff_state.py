@@ -6,8 +6,10 @@ state observed by every GNSS position (H = the antenna velocity) and velocity (H
 acceleration, `core.aiding.gnss`): it converges within seconds of speed changes and turns,
 with an honest sigma.  It is carried over a reset (not over a correction's restart: the
 offset in force moved, the state starts again).  The coarse search (`time_offset`) stays: it
-catches offsets of seconds, beyond the state's linear model, and applies only what disagrees
-with the state (`TimeOffsetState.disagrees`).
+catches offsets of seconds, beyond the state's linear model; its first correction is applied
+whatever the state holds (a drive-off: the state, started after it, sees little of it), later
+ones only what disagrees with the state (`TimeOffsetState.disagrees`).  car_time_offset, 20
+seeds, with the state: antenna 0.60 m (4 seeds) -> 0.32 m, NEES/3 1.1.
 
 A correction of the offset in force while navigating (`move`, with or without the state)
 moves the solution with the clock instead of a restart.
@@ -106,7 +108,10 @@ class TimeOffsetState:
         NED acceleration over the last second, `TimeOffset.acceleration`; a single sample's
         specific force carries the vibration), and the correction's own variance ``var`` [s^2]
         enters P along J = (v, a) on (POS, VEL) [the same first-order model as `start`].
-        With the state, it starts again at 0 with its start sigma (uncorrelated).  The
+        With the state, it starts again at 0 with the correction's variance, correlated with
+        the position and velocity as a start's is (J = (v, a, -1): the residual the state is
+        to find is what the correction missed; its start sigma, uncorrelated, let it wander
+        0.2 s where 0.03 s was known).  The
         engine's covariance is first propagated to now; the caller forgets the history.
         """
         eng = self.engine
@@ -120,7 +125,6 @@ class TimeOffsetState:
             nom.time_offset = 0.0
             P[k, :] = 0.0
             P[:, k] = 0.0
-            P[k, k] = self.sigma0 ** 2
         lat, lon, h, vn, ve, vd, qw, qx, qy, qz = nom.pva
         an, ae, ad = (float(x) for x in acc)
         r_m, r_n = earth.radii(lat)
@@ -134,5 +138,7 @@ class TimeOffsetState:
         j = np.zeros(idx.dim)
         j[idx.POS] = nom.pva[PVA_VEL]
         j[idx.VEL] = (an, ae, ad)
+        if idx.TOFF is not None:
+            j[idx.TOFF.start] = -1.0
         kf.P = P + float(var) * np.outer(j, j)
         self.carry = None           # the state is valid: a later reset carries it
