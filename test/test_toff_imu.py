@@ -1,8 +1,5 @@
-"""The time-offset estimate's IMU series (`toff_imu`) and when it solves (`time_offset`)."""
+"""The time-offset estimate's IMU series (`toff_imu`): summed per sample, integrated at 50 Hz."""
 
-import types
-
-from gnss_ins_fusion.core.aiding.gnss import GnssVelocity
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.engine.toff_imu import STORE_RATE
@@ -35,21 +32,3 @@ def test_the_sums_integrate_the_heading_and_the_speed(pva, rate):
     # (the rectangle rule of a rate sampled at the end of its interval: 0.5 dt w, 5e-4 rad)
     np.testing.assert_allclose(hp, expect_psi, atol=1e-3)
     np.testing.assert_allclose(hu, 0.5 * (ht - t[0]), atol=1e-9)
-
-
-def test_a_standing_vehicle_is_not_solved_before_the_filter_starts():
-    """Before the filter starts, at rest (GNSS speed below REST_SPEED): no solution at all."""
-    startup = types.SimpleNamespace(replaying=False, t_start=None, pre_meas=[])
-    engine = types.SimpleNamespace(startup=startup, kf=None)
-    tof = TimeOffset(engine_config({}), engine)
-    calls = []
-    tof.solve = lambda settled=True: calls.append(settled)
-    rng = np.random.default_rng(1)
-    for k in range(1000):
-        tof.add_imu(k / 100.0, (0.0, 0.0, 0.0), (0.0, 0.0, -G))
-        if k % 20 == 0:
-            vel = [0.05 * rng.standard_normal(), 0.05 * rng.standard_normal(), 0.0]
-            tof.add_gnss(GnssVelocity(k / 100.0, vel, np.eye(3) * 0.01))
-    assert calls == []
-    tof.add_gnss(GnssVelocity(10.0, [1.0, 0.0, 0.0], np.eye(3) * 0.01))
-    assert calls == [False]             # moving: a drive-off's first solution, at once

@@ -55,7 +55,6 @@ REFINE_FLOOR = 0.02        # [s] the least correction after the first
 MOVE_LIMIT = 0.5           # [s]
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
 SOLVE_EVERY_START = 1.0    # [s] before the filter starts (an offset found then is free)
-REST_SPEED = 0.2           # [m/s] below this before the filter starts: no solution
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
 
 
@@ -245,9 +244,7 @@ class TimeOffset(ImuSeries):
                 self.course.append((t, math.atan2(ve, vn), var, lever_x / math.sqrt(sp2)))
                 while self.course and self.course[0][0] < t - self.window:
                     self.course.pop(0)
-        if t >= self.t_solve and (eng is None or eng.kf is not None or sp2 > REST_SPEED ** 2):
-            # (before the filter starts, at rest: nothing to solve, no course and no speed
-            # change: a standing vehicle's solutions cost CPU for nothing)
+        if t >= self.t_solve:
             settled = eng is None or (eng.kf is not None
                                       and t - eng.startup.t_start > SOLVE_FAST_SPAN)
             self.t_solve = t + (SOLVE_EVERY if settled else SOLVE_EVERY_START)
