@@ -8,8 +8,9 @@ with an honest sigma.  It is carried over a reset (not over a correction's resta
 offset in force moved, the state starts again).  The coarse search (`time_offset`) stays: it
 catches offsets of seconds, beyond the state's linear model; its first correction is applied
 whatever the state holds (a drive-off: the state, started after it, sees little of it), later
-ones only what disagrees with the state (`TimeOffsetState.disagrees`).  car_time_offset, 20
-seeds, with the state: antenna 0.60 m (4 seeds) -> 0.32 m, NEES/3 1.1.
+ones only what disagrees with the state (`TimeOffsetState.disagrees`).  car_time_offset with
+the state: antenna 0.60 -> 0.31 m at 4 seeds (main 9e7f6a3 -> this), 0.34 m at 20 (NEES/3
+1.0; without the state 0.39 m, 1.8; the constant-velocity baseline 0.27 m).
 
 A correction of the offset in force while navigating (`move`, with or without the state)
 moves the solution with the clock instead of a restart.
