@@ -45,7 +45,7 @@ class TurnTiming:
         if toff.mode == 'off' or toff.state() is not None:
             return 0.0
         q = toff.variance()           # the prior (or a realignment's), or a measured one
-        return q if toff.known_var is None else 0.0
+        return q if toff.consider.known_var is None else 0.0
 
     def inflate(self, meas, nav, lin):
         """Add q u u^T to a GNSS velocity's ``lin.R`` (module docstring)."""
