@@ -17,7 +17,10 @@ That covariance is white from epoch to epoch while the offset is one bias: the f
 averages it down over a turn.  So the heading is only as good as its sigma once the offset
 is measured: until then, while the heading the turns may have moved, r sigma_tau, exceeds
 three times the vehicle's heading sigma, /diagnostics is WARN with the fixed reason
-`TURN_WARNING` (for `TURN_HOLD` after the last such velocity).
+`TURN_WARNING` (for `TURN_HOLD` after the last such velocity), and for `TURN_HOLD` after the
+offset is measured when a turn had set it by then: the heading the turn moved is still in
+the solution, with the sigma it had (a drive_0708-like start: 2 deg off at a 0.6 deg sigma
+for 5 s after the offset was measured).
 """
 
 import math
@@ -33,11 +36,12 @@ TURN_WARNING = 'heading unverified: turning before the IMU-GNSS time offset is m
 class TurnTiming:
     """The turn's share of an unmeasured offset in a velocity's R, and the warning."""
 
-    __slots__ = ('eng', 't_turn')
+    __slots__ = ('eng', 't_turn', 't_known')
 
     def __init__(self, eng):
         self.eng = eng
         self.t_turn = -math.inf       # the latest velocity whose turn set the warning
+        self.t_known = None           # the first velocity after the offset was measured
 
     def _prior(self):
         """Return the offset's variance [s^2] while it is only its prior, else 0."""
@@ -57,6 +61,8 @@ class TurnTiming:
         else:
             extra = None
             q = self._prior()
+            if q <= 0.0 and self.t_known is None and self.t_turn > -math.inf:
+                self.t_known = meas.time
             if q > 0.0:
                 rate = float((nav.mat_nb @ nav.omega_ib_b)[2])      # about down [rad/s]
                 v = nav.vel_ned
@@ -85,7 +91,12 @@ class TurnTiming:
         On the engine's own clock (the velocities' stamps), not the caller's.
         """
         eng = self.eng
-        if (eng.kf is None or not eng.propagator.t - self.t_turn < TURN_HOLD
-                or self._prior() <= 0.0):
+        if eng.kf is None:
+            return None
+        now = eng.propagator.t
+        if self._prior() > 0.0:
+            return TURN_WARNING if now - self.t_turn < TURN_HOLD else None
+        known = self.t_known
+        if known is None or not known - self.t_turn < TURN_HOLD or not now - known < TURN_HOLD:
             return None
         return TURN_WARNING
