@@ -15,6 +15,10 @@ from gnss_ins_fusion.msgs.input_guard import InputGuard
 from hypothesis import given, HealthCheck, settings
 from hypothesis import strategies as st
 import numpy as np
+import pytest
+
+# a numpy overflow or invalid operation on an input path is a defect, never a silent warning
+pytestmark = pytest.mark.filterwarnings('error::RuntimeWarning')
 
 SETTINGS = {'deadline': None, 'derandomize': True,
             'suppress_health_check': [HealthCheck.too_slow]}

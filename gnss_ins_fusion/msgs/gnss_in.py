@@ -71,7 +71,8 @@ def twist_velocity(msg, lever_arm=None):
     cov = np.asarray(msg.twist.covariance, dtype=float).reshape(6, 6)[:3, :3]
     if not (math.isfinite(t) and np.isfinite(v_enu).all() and np.isfinite(cov).all()):
         return None, 'non-finite velocity'
-    if float(v_enu @ v_enu) > MAX_SPEED ** 2:
+    # a component above the limit first: squaring a huge (finite) value would overflow
+    if np.abs(v_enu).max() > MAX_SPEED or float(v_enu @ v_enu) > MAX_SPEED ** 2:
         return None, f'velocity above {MAX_SPEED:.0f} m/s'
     if not np.any(cov):
         return None, 'velocity covariance unknown (all zeros)'

@@ -108,8 +108,11 @@ def imu_orientation_values(quat_xyzw, cov9, mat_flu_imu=None):
     if cov[0, 0] == -1.0:
         return None, 'no orientation (covariance[0] = -1)'
     quat = np.array([quat_xyzw[3], quat_xyzw[0], quat_xyzw[1], quat_xyzw[2]], dtype=float)
+    # finite and no component of 1.5 or more before the norm (a huge value would overflow)
+    if not np.isfinite(quat).all() or np.abs(quat).max() >= 1.5:
+        return None, 'orientation not a finite unit quaternion'
     n = np.linalg.norm(quat)
-    if not np.isfinite(quat).all() or not 0.5 < n < 1.5:
+    if not 0.5 < n < 1.5:
         return None, 'orientation not a finite unit quaternion'
     mat_enu_imu = quat_to_mat(quat / n)
     mat_enu_flu = mat_enu_imu if mat_flu_imu is None else mat_enu_imu @ np.asarray(
