@@ -8,12 +8,14 @@ import math
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 from test_fusion_node import _result, _run, HERE
 
 STACK_YAML = HERE.parent / 'config' / 'stack.yaml'
+UP_LINES = ('fusion_node up', 'integrity_monitor up')
 
 
 def _faulty_bag(tmp_path, nav, step=60.0):
@@ -33,8 +35,38 @@ def _faulty_bag(tmp_path, nav, step=60.0):
     return bag, sat, truth
 
 
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    """
+    Make each simulated bag once for the module (by name, with its maker and arguments).
+
+    The remove and flag runs of a test play the same bag (read only), so it is simulated and
+    written once, in its own directory.
+    """
+    made = {}
+
+    def get(name, make, *args):
+        if name not in made:
+            made[name] = make(tmp_path_factory.mktemp(name), *args)
+        return made[name]
+    return get
+
+
+def _jump_bag(tmp_path):
+    """60 s drive, 1 Hz fixes, a jump of 500 m north and 500 m east for 40-45 s."""
+    from gnss_ins_fusion.core.nav.imu_grades import preset
+    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
+    truth = car_drive(duration=60.0, rate=100.0)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, steps=((40.0, 45.0, (500.0, 500.0, 0.0)),)),
+                         seed=3)
+    bag = tmp_path / 'jump'
+    write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=4), gnss)
+    return bag, truth
+
+
 @pytest.mark.parametrize('action', ['remove', 'flag'])
-def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_data, action):
+def test_stack_excludes_a_faulty_satellite_before_the_filter(bags, shared_data, action):
     """
     Exclude a faulty satellite in the stack before the filter.
 
@@ -43,7 +75,7 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_da
     tables, and the filter, which reads only those, never sees it.
     """
     nav = shared_data / 'gsdc2022' / 'brdc1190.21n'
-    bag, sat, truth = _faulty_bag(tmp_path, nav)
+    bag, sat, truth = bags('faulty', _faulty_bag, nav)
     r = _result(_run(HERE / 'dds' / 'stack_check.py', str(bag), str(nav), str(STACK_YAML),
                      action, 'tight', timeout=180))
     assert r['monitor_inputs']['observations'] == r['sent']['/gnss/observations'] == 81
@@ -77,7 +109,7 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(tmp_path, shared_da
 
 
 @pytest.mark.parametrize('action', ['remove', 'flag'])
-def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, action):
+def test_stack_keeps_a_707_m_fix_jump_from_the_filter(bags, shared_data, action):
     """
     Keep a 707 m fix jump from the filter in the stack.
 
@@ -85,14 +117,7 @@ def test_stack_keeps_a_707_m_fix_jump_from_the_filter(tmp_path, shared_data, act
     back (removed, or passed as NO_FIX, which the filter refuses); the published odometry
     does not follow it.
     """
-    from gnss_ins_fusion.core.nav.imu_grades import preset
-    from gnss_ins_fusion.sim import GnssConfig, car_drive, simulate_gnss, simulate_imu
-    from gnss_ins_fusion.drivers.sim_bag import write_bag
-    truth = car_drive(duration=60.0, rate=100.0)
-    gnss = simulate_gnss(truth, GnssConfig(rate=1.0, steps=((40.0, 45.0, (500.0, 500.0, 0.0)),)),
-                         seed=3)
-    bag = tmp_path / 'jump'
-    write_bag(bag, truth, simulate_imu(truth, preset('industrial'), seed=4), gnss)
+    bag, truth = bags('jump', _jump_bag)
     r = _result(_run(HERE / 'dds' / 'stack_check.py', str(bag), '', str(STACK_YAML), action,
                      'loose', timeout=180))
     assert r['monitor_inputs']['fix'] == r['sent']['/gnss/fix'] == 61
@@ -136,10 +161,20 @@ def test_stack_starts_in_two_processes_and_stops_on_sigint():
     p = subprocess.Popen(['unshare', '-n', 'bash', '-c', cmd, sys.executable],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    time.sleep(8.0)
+    # SIGINT once both nodes say they are up (not after a fixed sleep: on a loaded machine
+    # the interpreters may still be importing, and a child that inherited SIGINT ignored
+    # and has not yet installed rclpy's handler would never see it)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(p.stdout), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 120.0
+    while not all(any(w in ln for ln in list(lines)) for w in UP_LINES):
+        assert p.poll() is None and time.monotonic() < deadline, ''.join(lines)
+        time.sleep(0.1)
     p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=20)
-    assert 'fusion_node up' in out and 'integrity_monitor up' in out, out
+    p.wait(timeout=120)
+    reader.join(timeout=10)
+    out = ''.join(lines)
     assert 'Traceback' not in out and p.returncode == 0
 
 
