@@ -7,6 +7,10 @@ QUIET := 2>&1 | { grep -v 'is ignored: it is neither a file nor a directory' || 
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
+# pytest workers of `make test` (pytest-xdist): one per CPU; each test file stays whole in one
+# worker (--dist loadfile), so its module fixtures are computed once
+TEST_JOBS ?= auto
+
 GLP_VENV ?= .venv-glp
 GLP_STAMP := $(GLP_VENV)/.installed
 
@@ -24,7 +28,7 @@ demo: $(STAMP)
 	$(PY) -m gnss_ins_fusion.apps.demo
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py
