@@ -268,14 +268,17 @@ FILTER_SPECS = [
               'marginal covariance)', 0.0, 10),
     ParamSpec('fixcorr.max_inflation', 100.0, '-', 'largest R inflation factor', 1.0, 1e4),
     # --- correlated GNSS position errors as filter states (GPOS, core.filter.fix_error) ---
-    ParamSpec('fixcorr.states', 'never', '-',
+    ParamSpec('fixcorr.states', 'adapt', '-',
               'carry the correlated part of the GNSS position fix error as 3 Gauss-Markov '
               'states (N, E, D; correlation time fixcorr.time_constant) observed by every '
-              'single-point fix: never (the fixes taken as white), detect (laid out, the fixes '
-              'see them once the whiteness test has found their innovations correlated: '
-              'from then on, over resets too), always (from the start); the R inflation of '
-              'fixcorr.enable is not applied to a fix that sees them',
-              choices=('never', 'detect', 'always')),
+              'single-point fix: never (the fixes taken as white), adapt (the share of the '
+              'reported variance they carry measured online from the fixes against the GNSS '
+              'velocity, core.filter.fix_share; 0, white, without a usable velocity), '
+              'detect (the fixed share once the whiteness test of the innovations fires: '
+              'it also fires on unmodelled INS errors), always (the fixed share from the '
+              'start); the R inflation of fixcorr.enable is not applied to a fix that sees '
+              'them',
+              choices=('never', 'adapt', 'detect', 'always')),
     ParamSpec('fixcorr.state_share', 0.2, '-',
               'share of the reported fix variance carried by the Gauss-Markov states; the '
               'rest is the white R of the update (0.2: 2 m white + 1 m correlated '
@@ -283,6 +286,13 @@ FILTER_SPECS = [
     ParamSpec('fixcorr.state_min_sigma', 0.3, 'm',
               'fixes whose reported horizontal sigma is below this (RTK, nearly white at cm) '
               'are taken as white and do not see the states', 0.0, 100.0),
+    # --- correlated GNSS fix errors: the share measured online (core.filter.fix_share) ---
+    ParamSpec('fixcorr.prior_sigma', 0.1, '-',
+              'fixcorr.states adapt: sigma of the prior share fixcorr.state_share, combined '
+              'with the measured share by inverse variances', 1e-3, 10.0),
+    ParamSpec('fixcorr.max_share', 0.5, '-',
+              'fixcorr.states adapt: largest share of the reported fix variance carried by '
+              'the Gauss-Markov states', 0.0, 0.95),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

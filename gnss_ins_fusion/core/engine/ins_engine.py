@@ -95,7 +95,7 @@ class InsEngine:
         self.fix_correlation = FixCorrelation(c.fixcorr)   # correlated fix errors (`whiteness`)
         # ... and as the GPOS states (`fix_error`)
         self.fix_error = FixErrorStates(c.fixcorr, self.idx, c.noise.fix_error_tau,
-                                        self.propagator.gqg)
+                                        self.propagator.gqg, self.fix_correlation.fix_share)
         self.startup = Startup(self)
         self.updater = Updater(self, IntegrityMonitor(c.integrity)
                                if c.integrity is not None else None)
@@ -346,8 +346,8 @@ class InsEngine:
                     m.time_offset_applied = self.time_offset.applied   # on the IMU clock
                     self.add_measurement(m)
                 return
-            if meas.kind == 'gnss_pos' and self.idx.GPOS is not None:
-                self.fix_error.prepare(meas)    # the start's GPOS variance (`fix_error`)
+            if meas.kind in ('gnss_pos', 'gnss_vel'):
+                self.fix_error.start_measurement(meas)  # the share; the start's GPOS var
             self.startup.add_measurement(meas)
             return
         timeline, tm, t_now = self.timeline, meas.time, self.propagator.t

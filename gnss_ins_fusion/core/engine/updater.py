@@ -26,11 +26,19 @@ class Updater:
     def apply(self, meas):
         """Update the filter with ``meas`` at the current time and inject the correction."""
         eng = self.eng
-        if meas.kind == 'gnss_pos' and eng.idx.GPOS is not None:
-            eng.fix_error.prepare(meas)     # the fix's slow error as states (`fix_error`)
         eng.flush_covariance()
-        nav = eng.nav_state()
         reports = eng.timeline.reports(meas)
+        if meas.kind == 'gnss_pos' and eng.idx.GPOS is not None:
+            if reports and eng.fix_error.detects(eng.fix_correlation):
+                # correlated fixes (`fix_error`): their slow part into the states from now
+                eng.kf.P = eng.fix_error.activate(eng.kf.P)
+                eng.counters['gnss_pos_error_states_on'] += 1
+                eng.last_event = 'GNSS position errors correlated: their slow part in the states'
+            eng.fix_error.prepare(meas)     # the fix's slow error as states (`fix_error`)
+            eng.kf.P, dx = eng.fix_error.cap(eng.kf.P, eng.propagator.nominal.fix_error, meas)
+            if dx is not None:
+                eng.propagator.nominal.inject(dx, eng.idx)   # the share fell (`fix_error`)
+        nav = eng.nav_state()
         try:
             lin = meas.linearize(nav, eng.idx)
             if eng.idx.CLK is not None and lin.n_code:
@@ -59,11 +67,8 @@ class Updater:
             c = eng.counters
             eng.fix_correlation.add(rec, lin.R, dx, eng.idx.POS,
                                     c['resets'] + c['watchdog_position_resets'])
-            if eng.fix_error.detects(eng.fix_correlation):
-                # the fixes' errors are correlated: their slow part into the states from now
-                eng.kf.P = eng.fix_error.activate(eng.kf.P)
-                c['gnss_pos_error_states_on'] += 1
-                eng.last_event = 'GNSS position errors correlated: their slow part in the states'
+        if reports and rec.accepted:
+            eng.fix_error.observe(meas)     # the share's estimator (`core.filter.fix_share`)
         if dx is not None:
             eng.propagator.nominal.inject(dx, eng.idx)
             eng.health.check_covariance()

@@ -54,45 +54,77 @@ from gnss_ins_fusion.core.nav.state import pad_covariance
 import numpy as np
 
 
+MIN_ON = 0.02       # [-] an adapted share below this: the fixes taken as white
+CAP_SLACK = 1.1     # [-] a variance this far above its cap is brought to it (`cap`)
+CAP_FLOOR = 1e-4    # [m^2] the cap of a share of 0
+
+
 class FixErrorStates:
     """The GPOS states of an engine: which fixes see them, their drive, their start."""
 
-    __slots__ = ('idx', 'share', 'min_var', 'tau', 'var', 'gqg', 'active')
+    __slots__ = ('idx', 'mode', 'fixed_share', 'min_var', 'tau', 'var', 'gqg', 'active',
+                 'estimator')
 
-    def __init__(self, cfg, idx, tau, gqg):
-        """``cfg`` a `FixCorrelationConfig`, ``gqg`` the propagator's G Qc G^T (in place)."""
+    def __init__(self, cfg, idx, tau, gqg, estimator=None):
+        """
+        ``cfg`` a `FixCorrelationConfig`, ``gqg`` the propagator's G Qc G^T (in place).
+
+        ``estimator`` the `core.filter.fix_share.FixShare` whose share ``adapt`` uses.
+        """
         self.idx = idx
-        self.share = float(cfg.state_share)
+        self.mode = cfg.states
+        self.fixed_share = float(cfg.state_share)
+        self.estimator = estimator
         self.min_var = float(cfg.state_min_sigma) ** 2
         self.tau = float(tau)
         self.var = None             # (3,) sigma_b^2 of the drive in force [m^2]
         self.gqg = gqg
-        # the fixes see the states (``always``; ``detect``: once found correlated)
-        self.active = idx.GPOS is not None and cfg.states == 'always' and self.share > 0.0
+        # the fixes see the states (``always``; ``detect``, ``adapt``: once switched on)
+        self.active = idx.GPOS is not None and cfg.states == 'always' and self.fixed_share > 0
+
+    @property
+    def share(self):
+        """Return the share of the reported variance in force (``adapt``: the estimator's)."""
+        if self.mode == 'adapt':
+            return self.estimator.share if self.estimator is not None else 0.0
+        return self.fixed_share
 
     def share_for(self, R):
         """Return the correlated share for a fix of covariance ``R`` (0: taken as white)."""
-        if not self.active:
+        share = self.share
+        if not self.active or share < MIN_ON:
             return 0.0
-        return self.share if self._single_point(R) else 0.0
+        return share if self._single_point(R) else 0.0
 
     def _single_point(self, R):
         """Tell whether a fix of covariance ``R`` is one with a slow error (not RTK)."""
         return 0.5 * (R[0, 0] + R[1, 1]) >= self.min_var
+
+    def observe(self, meas):
+        """Give an accepted GNSS fix or velocity to the share's estimator (``adapt``)."""
+        if self.estimator is not None and meas.kind in ('gnss_pos', 'gnss_vel'):
+            self.estimator.add(meas)
+
+    def start_measurement(self, meas):
+        """A fix or velocity the initializer takes: observed, a fix prepared (`prepare`)."""
+        self.observe(meas)
+        if meas.kind == 'gnss_pos' and self.idx.GPOS is not None:
+            self.prepare(meas)
 
     def prepare(self, meas):
         """
         Set ``meas.fix_error_share`` (kept: a replay reuses it) and the drive from its R.
 
         Called before the fix is linearised (`core.engine.updater`) and for the fixes the
-        initializer takes (the start's variance).
+        initializer takes (the start's variance).  The drive follows the share in force
+        (``adapt``: 0 when the fixes are white, and the states decay to 0).
         """
         share = getattr(meas, 'fix_error_share', None)
         if share is None:
             share = meas.fix_error_share = self.share_for(meas.cov_ned)
-        if self.idx.GPOS is not None and self.share > 0.0 and self._single_point(meas.cov_ned):
+        if self.idx.GPOS is not None and self._single_point(meas.cov_ned):
             var = self.share * np.diag(meas.cov_ned)
-            if self.var is None or not np.allclose(var, self.var, rtol=0.05):
+            if self.var is None or not np.allclose(var, self.var, rtol=0.05, atol=1e-4):
                 self.var = var
                 g = self.idx.GPOS.start
                 for k in range(3):
@@ -100,9 +132,45 @@ class FixErrorStates:
                     self.gqg[g + k, g + k] = 2.0 * var[k] / self.tau
         return share
 
+    def cap(self, P, b_est, meas):
+        """
+        Return (P, dx or None): the slow error's variance at most its prior (``adapt``).
+
+        A Gauss-Markov state's variance never exceeds its steady state sigma_b^2 = s R; when
+        the adapted share s falls (white fixes), each axis above it is brought to it by a
+        pseudo-measurement b = 0 with the variance r = c p / (p - c) (p the variance, c the
+        cap; a scalar update: the position, correlated with b, regains the confidence the
+        share had taken).  A function of P and the share kept on the fix: a replay repeats
+        it.  ``b_est`` the nominal estimate (N, E, D) [m]; dx to inject (error = estimate
+        - truth, z = b_est - 0).
+        """
+        if self.mode != 'adapt' or not self.active or not self._single_point(meas.cov_ned):
+            return P, None
+        g = self.idx.GPOS.start
+        share = float(meas.fix_error_share or 0.0)
+        dx = None
+        for k in range(3):
+            c = max(share * meas.cov_ned[k, k], CAP_FLOOR)
+            p = P[g + k, g + k]
+            if p <= CAP_SLACK * c:
+                continue
+            r = c * p / (p - c)
+            col = P[:, g + k].copy()
+            gain = col / (p + r)
+            if dx is None:
+                dx = np.zeros(P.shape[0])
+            dx += gain * (b_est[k] - dx[g + k])
+            P = P - np.outer(gain, col)
+            P = 0.5 * (P + P.T)
+        return P, dx
+
     def detects(self, fix_correlation):
-        """Tell whether ``detect`` should switch the states on now (`FixCorrelation`)."""
-        return (not self.active and self.idx.GPOS is not None and self.share > 0.0
+        """Tell whether ``detect`` / ``adapt`` should switch the states on now."""
+        if self.active or self.idx.GPOS is None:
+            return False
+        if self.mode == 'adapt':
+            return self.share >= MIN_ON
+        return (self.mode == 'detect' and self.share > 0.0
                 and fix_correlation.found_correlated)
 
     def activate(self, P):
@@ -113,7 +181,13 @@ class FixErrorStates:
         P_pos,b = -P_bb (P_bb held at its prior while no fix saw the states).
         """
         self.active = True
-        return self._couple(np.array(P, dtype=float))
+        P = np.array(P, dtype=float)
+        if self.var is not None:
+            g = self.idx.GPOS.start
+            for k in range(3):
+                # an adapted share switched on: at least the drive's steady state
+                P[g + k, g + k] = max(P[g + k, g + k], self.var[k])
+        return self._couple(P)
 
     def start(self, P0, pos_var=None):
         """
@@ -125,12 +199,14 @@ class FixErrorStates:
         whose GPOS variances are set is returned as it is.
         """
         idx = self.idx
-        if idx.GPOS is None or not self.share > 0.0:
+        if idx.GPOS is None:
             return P0
         g = idx.GPOS.start
         P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
-        if P0[g, g] > 0.0:
+        if P0[g, g] > 0.0 or not self.share > 0.0:
             return P0
+        if self.mode == 'adapt' and self.share >= MIN_ON:
+            self.active = True      # the measured (or prior) share from the start
         if self.var is not None:
             var = self.var
         else:

@@ -60,6 +60,7 @@ import collections
 import dataclasses
 import math
 
+from gnss_ins_fusion.core.filter.fix_share import FixShare
 from gnss_ins_fusion.core.filter.gating import chi2_threshold
 import numpy as np
 
@@ -69,6 +70,8 @@ MIN_T = 3.0                # standard errors the white-share deficit needs to co
 SHORT_LAGS = 5             # variogram lags, in fix intervals
 CLIP = 25.0                # [-] largest normalised squared difference counted (5 sigma)
 FIXED_POINT_STEPS = 4
+FIXES_CORRELATED = 'GNSS position errors correlated: the filter is overconfident'
+INNOVATIONS_CORRELATED = 'GNSS position innovations correlated: the filter is overconfident'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +90,8 @@ class FixCorrelationConfig:
     states: str = 'never'             # the GPOS states (`core.filter.fix_error`)
     state_share: float = 0.2
     state_min_sigma: float = 0.3
+    prior_sigma: float = 0.1          # the share's prior sigma (`core.filter.fix_share`)
+    max_share: float = 0.5
 
     @staticmethod
     def from_params(p):
@@ -99,7 +104,9 @@ class FixCorrelationConfig:
             prior_share=float(p['fixcorr.prior_share']),
             max_inflation=float(p['fixcorr.max_inflation']),
             states=str(p['fixcorr.states']), state_share=float(p['fixcorr.state_share']),
-            state_min_sigma=float(p['fixcorr.state_min_sigma']))
+            state_min_sigma=float(p['fixcorr.state_min_sigma']),
+            prior_sigma=float(p['fixcorr.prior_sigma']),
+            max_share=float(p['fixcorr.max_share']))
 
 
 def portmanteau(nu, lags):
@@ -166,7 +173,7 @@ class FixCorrelation:
 
     __slots__ = ('cfg', 'buf', 'corr', 'segment', 't_eval', 't_last', 'share', 'share_se',
                  'white', 'rho1', 'q_ratio', 'n_used', 'factor', 'needed', 'breaks_seen',
-                 'p_last', 'r_last', 'modelled')
+                 'p_last', 'r_last', 'modelled', 'fix_share')
 
     def __init__(self, cfg):
         self.cfg = cfg                  # `FixCorrelationConfig`
@@ -179,6 +186,8 @@ class FixCorrelation:
         self.t_last = None              # time of the last fix added
         self.breaks_seen = 0
         self.modelled = False           # the last fix's slow error carried by GPOS states
+        # the fixes against the GNSS velocity: kept over resets (`core.filter.fix_share`)
+        self.fix_share = FixShare.from_config(cfg)
         self.reset()
 
     def reset(self):
@@ -295,19 +304,32 @@ class FixCorrelation:
 
     @property
     def warning(self):
-        """Return a fixed reason while the fixes are correlated and the filter overconfident."""
-        if ((self.share > 0.0 and self.factor < 0.5 * self.needed and not self.modelled)
-                or (self.correlated and self.factor == 1.0)):
-            return 'GNSS position errors correlated: the filter is overconfident'
+        """
+        Return a fixed reason while the filter is overconfident for correlated errors.
+
+        `FIXES_CORRELATED` only where the fixes are shown correlated and nothing handles it:
+        the fixes against the GNSS velocity (`fix_share`, the INS left out), or the
+        short-lag share while that test does not rule it out; innovations that fail the
+        whiteness test otherwise say `INNOVATIONS_CORRELATED` (the INS's own unmodelled
+        error is as slow as a fix's: the innovations cannot tell which).
+        """
+        fs = self.fix_share
+        handled = self.modelled or self.factor >= 0.5 * self.needed
+        if fs.found and not self.modelled and self.factor == 1.0:
+            return FIXES_CORRELATED
+        if self.share > 0.0 and not handled and not fs.shown_white:
+            return FIXES_CORRELATED
+        if self.correlated and self.factor == 1.0:
+            return INNOVATIONS_CORRELATED
         return None
 
     def values(self):
         """Return the /diagnostics key/values of the two statistics (fixed keys)."""
+        out = self.fix_share.values()
         if not self.n_used:
-            return {'gnss_pos_whiteness': 'not enough fixes yet'}
-        return {'gnss_pos_whiteness': (f'lag-1 autocorrelation {self.rho1:.2f}, portmanteau '
-                                       f'{self.q_ratio:.2f} x its bound over {self.n_used} '
-                                       'fixes'),
-                'gnss_pos_white_share': f'{self.white:.3f}',
-                'gnss_pos_correlated_share': f'{self.share:.3f}',
-                'gnss_pos_r_inflation': f'{self.factor:.2f}'}
+            return dict(out, gnss_pos_whiteness='not enough fixes yet')
+        return dict(out, gnss_pos_whiteness=(
+            f'lag-1 autocorrelation {self.rho1:.2f}, portmanteau {self.q_ratio:.2f} x its '
+            f'bound over {self.n_used} fixes'), gnss_pos_white_share=f'{self.white:.3f}',
+            gnss_pos_correlated_share=f'{self.share:.3f}',
+            gnss_pos_r_inflation=f'{self.factor:.2f}')
