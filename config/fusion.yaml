@@ -158,9 +158,11 @@
       min_share: 0.05  # [-] smallest correlated share of the reported variance that counts; range [0, 10]
       prior_share: 0.0  # [-] correlated share of the reported fix variance taken until the data tell (0: none; 0.2 for 2 m white + 1 m correlated single-point fixes with their marginal covariance); range [0, 10]
       max_inflation: 100.0  # [-] largest R inflation factor; range [1, 10000]
-      states: never  # [-] carry the correlated part of the GNSS position fix error as 3 Gauss-Markov states (N, E, D; correlation time fixcorr.time_constant) observed by every single-point fix: never (the fixes taken as white), detect (laid out, the fixes see them once the whiteness test has found their innovations correlated: from then on, over resets too), always (from the start); the R inflation of fixcorr.enable is not applied to a fix that sees them; one of ['never', 'detect', 'always']
+      states: adapt  # [-] carry the correlated part of the GNSS position fix error as 3 Gauss-Markov states (N, E, D; correlation time fixcorr.time_constant) observed by every single-point fix: never (the fixes taken as white), adapt (the share of the reported variance they carry measured online from the fixes against the GNSS velocity, core.filter.fix_share; 0, white, without a usable velocity), detect (the fixed share once the whiteness test of the innovations fires: it also fires on unmodelled INS errors), always (the fixed share from the start); the R inflation of fixcorr.enable is not applied to a fix that sees them; one of ['never', 'adapt', 'detect', 'always']
       state_share: 0.2  # [-] share of the reported fix variance carried by the Gauss-Markov states; the rest is the white R of the update (0.2: 2 m white + 1 m correlated single-point fixes with their marginal covariance); range [0, 0.95]
       state_min_sigma: 0.3  # [m] fixes whose reported horizontal sigma is below this (RTK, nearly white at cm) are taken as white and do not see the states; range [0, 100]
+      prior_sigma: 0.1  # [-] fixcorr.states adapt: sigma of the prior share fixcorr.state_share, combined with the measured share by inverse variances; range [0.001, 10]
+      max_share: 0.5  # [-] fixcorr.states adapt: largest share of the reported fix variance carried by the Gauss-Markov states; range [0, 0.95]
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

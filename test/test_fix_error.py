@@ -172,6 +172,35 @@ def test_detect_leaves_white_fixes_alone():
     assert not P[eng.idx.GPOS, :eng.idx.GPOS.start].any()
 
 
+def test_adapt_measures_the_share_and_is_honest_on_white_and_correlated_fixes():
+    # the default: the share from the fixes against the GNSS velocity (`fix_share`)
+    assert defaults()['fixcorr.states'] == 'adapt'
+    # 1 Hz, 2 m white + 1 m Gauss-Markov, the covariance the white part's (as receivers do):
+    # taken as white the filter is overconfident; adapt keeps the prior's share and more
+    slow = GnssConfig(rate=1.0, sigma_h=2.0, sigma_v=3.0, sigma_vel=0.1, gm_sigma_h=1.0,
+                      gm_sigma_v=1.5, gm_time=60.0)
+    truth = car_drive(duration=240.0, rate=20.0)
+    runs = {mode: run_drive('industrial', seed=1, truth=truth, gnss_config=slow,
+                            params={'fixcorr.states': mode}, eval_start=30.0)
+            for mode in ('never', 'adapt')}
+    # measured (seed 1): NEES/3 4.4 never, 0.9 adapt
+    assert runs['never'].metrics.nees_pos_mean / 3.0 > 2.5
+    assert 0.5 < runs['adapt'].metrics.nees_pos_mean / 3.0 < 2.0
+    assert runs['adapt'].engine.fix_error.active
+    assert runs['adapt'].engine.fix_error.share > 0.1
+    # 5 Hz white fixes: the share falls to 0 within a minute, the NEES stays near 1
+    white = GnssConfig(rate=5.0, sigma_h=1.5, sigma_v=3.0, sigma_vel=0.1)
+    truth = car_drive(duration=150.0, rate=20.0)
+    runs = {mode: run_drive('industrial', seed=2, truth=truth, gnss_config=white,
+                            params={'fixcorr.states': mode}, eval_start=30.0)
+            for mode in ('never', 'adapt', 'always')}
+    nees = {m: r.metrics.nees_pos_mean / 3.0 for m, r in runs.items()}
+    assert nees['always'] < 0.4            # a fixed share 0.2 of white fixes: underconfident
+    assert 0.5 < nees['adapt'] < 2.0 and runs['adapt'].engine.fix_error.share < 0.02
+    assert (runs['adapt'].metrics.horiz_rmse_m
+            < 1.1 * runs['never'].metrics.horiz_rmse_m)
+
+
 def test_late_fixes_equal_on_time_fixes_with_the_states():
     # the replay of the history (checkpoints, the kept share, the nominal decay) is exact
     truth = car_drive(duration=40.0, rate=50.0)

@@ -47,7 +47,7 @@ Time offset (the ``TOFF`` state, when laid out)
 
 Correlated fix error (the ``GPOS`` states, when laid out, `core.filter.fix_error`)
     A fix whose ``fix_error_share`` s > 0 (set by the engine) measures the antenna plus the
-    slow error b: h = r_ant + b_est, H_GPOS = I, R = (1 - s) R_reported (the white part).
+    slow error b: h = r_ant + b_est, H_GPOS = I, R = w R_reported (w: ``fix_error_white``).
 """
 
 import math
@@ -274,6 +274,7 @@ class GnssPosition(Measurement):
     absolute = True
     # share of cov_ned carried by the GPOS states (`core.filter.fix_error`); None: not set
     fix_error_share = None
+    fix_error_white = None          # the white part's share w of cov_ned (None: 1 - s)
 
     def __init__(self, time, lat, lon, h, cov_ned, lever_arm=None):
         super().__init__(time)
@@ -336,10 +337,11 @@ class GnssPosition(Measurement):
                                   v_ant + tau * acc)
         share = self.fix_error_share
         if idx.GPOS is not None and share:
-            # the fix's slow error b: h = r_ant + b_est, the white rest (1 - s) R
+            # the fix's slow error b: h = r_ant + b_est, the white rest w R (w = 1 - s)
             z += nav.fix_error
             H[:, idx.GPOS] = np.eye(3)
-            return z, H, (1.0 - share) * self.cov_ned
+            w = self.fix_error_white
+            return z, H, ((1.0 - share) if w is None else w) * self.cov_ned
         return z, H, self.cov_ned.copy()
 
 

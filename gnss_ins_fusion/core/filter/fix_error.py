@@ -106,7 +106,7 @@ class FixErrorStates:
             self.estimator.add(meas)
 
     def start_measurement(self, meas):
-        """A fix or velocity the initializer takes: observed, a fix prepared (`prepare`)."""
+        """Observe a fix or velocity the initializer takes; prepare a fix (`prepare`)."""
         self.observe(meas)
         if meas.kind == 'gnss_pos' and self.idx.GPOS is not None:
             self.prepare(meas)
@@ -122,6 +122,9 @@ class FixErrorStates:
         share = getattr(meas, 'fix_error_share', None)
         if share is None:
             share = meas.fix_error_share = self.share_for(meas.cov_ned)
+            if share and self.mode == 'adapt':
+                # the white part as measured (`fix_share`), at least what the share leaves
+                meas.fix_error_white = self.white_for(share)
         if self.idx.GPOS is not None and self._single_point(meas.cov_ned):
             var = self.share * np.diag(meas.cov_ned)
             if self.var is None or not np.allclose(var, self.var, rtol=0.05, atol=1e-4):
@@ -163,6 +166,19 @@ class FixErrorStates:
             P = P - np.outer(gain, col)
             P = 0.5 * (P + P.T)
         return P, dx
+
+    def white_for(self, share):
+        """
+        Return the white part's share w of a fix's R (``adapt``): max(1 - s, A) within 1.
+
+        A the white share the estimator measures: a covariance of the white part alone
+        (A = 1) keeps it whole, the marginal one (A = 1 - s) gives 1 - s, one too large
+        (A < 1 - s) is not shrunk below 1 - s.
+        """
+        white = self.estimator.white if self.estimator is not None else math.nan
+        if not math.isfinite(white):
+            return 1.0 - share
+        return min(max(1.0 - share, white), 1.0)
 
     def detects(self, fix_correlation):
         """Tell whether ``detect`` / ``adapt`` should switch the states on now."""

@@ -22,12 +22,16 @@ One short lag (one fix interval) and `LONG_LAGS` give, by least squares through 
     B = sum_m g_m (x(L_m) - x(h_f)) / sum_m g_m^2,   g_m = rho(h_f) - rho(L_m).
 Each x is a mean over the pairs of a block, each square clipped at `CLIP` (4 sigma), so that
 a glitch that the gate let in moves little.  The estimate is the pair-weighted mean of the
-estimates of `BLOCK`-second blocks, its standard error from their scatter (x `SE_INFLATE`:
-neighbouring blocks share the slow error); at least `MIN_BLOCKS` blocks.
+estimates of `BLOCK`-second blocks, its standard error from their scatter (x `SE_INFLATE`)
+and the slow error's own sampling, B sqrt(2 / nu) with nu = 3 T / tau independent samples of
+it over the span T (the blocks share it); at least `MIN_BLOCKS` blocks.
 
 The share in use (`share`): the prior ``fixcorr.state_share`` (sigma ``fixcorr.prior_sigma``)
-combined with the estimate by their inverse variances, within [0, ``fixcorr.max_share``],
-changed by at most `MAX_STEP` per evaluation:
+combined with the estimate by their inverse variances; once the estimate's sigma is below
+a third of the prior (the data tell the prior from 0) the estimate alone, 0 unless it is
+`SIGNIFICANT` sigmas above 0 (a share of a few hundredths still costs a 5 Hz white fix's
+filter most of its averaging); within [0, ``fixcorr.max_share``], changed by at most
+`MAX_STEP` per evaluation:
 white high-rate fixes bring it to 0 within a minute or two (the blocks' estimates agree to a
 few hundredths), 1 Hz fixes with a slow error keep it.  Where the velocity cannot tell (none,
 as on a robot with fixes alone, or so noisy that its integral over the longest lag is
@@ -47,12 +51,14 @@ import numpy as np
 
 LONG_LAGS = (10.0, 20.0, 30.0, 45.0, 60.0)   # [s] lags of the window means
 MEAN_WINDOW = 5.0                             # [s] the fixes averaged
-BLOCK = 10.0                                  # [s] blocks for the standard error
-MIN_BLOCKS = 3
+BLOCK = 5.0                                   # [s] blocks for the standard error
+MIN_BLOCKS = 4
 SE_INFLATE = 1.5
 CLIP = 16.0                                   # [-] largest normalised square (4 sigma)
 MIN_T = 3.0                                   # standard errors for `found`
-MAX_STEP = 0.1                                # largest change of the share per evaluation
+SIGNIFICANT = 2.0                             # standard errors a measured share needs
+EVERY = 5.0                                   # [s] evaluated at least this often
+MAX_STEP = 0.2                                # largest change of the share per evaluation
 
 
 def _mat_ne_all(lat, lon):
@@ -151,7 +157,8 @@ class FixShare:
         for buf in (self.fixes, self.vels):
             while buf and buf[0][0] <= t - self.window:
                 buf.popleft()
-        if t - self.t_eval >= self.interval and len(self.fixes) > 10 and len(self.vels) > 10:
+        if (t - self.t_eval >= min(self.interval, EVERY) and len(self.fixes) > 10
+                and len(self.vels) > 10):
             self.t_eval = t
             self.informative = self._informative()
             self._evaluate()
@@ -177,7 +184,7 @@ class FixShare:
         return v_rel < 1.0 - math.exp(-lag / self.tau)
 
     def _evaluate(self):
-        """The block estimates of B over the window and their scatter (module docstring)."""
+        """Estimate B over the window by blocks, its sigma from their scatter (module doc)."""
         f, v = np.array(self.fixes), np.array(self.vels)
         hf, hv = self._intervals()
         track, ok, seg = velocity_track(v[:, 0], v[:, 1:4], f[:, 0])
@@ -231,23 +238,29 @@ class FixShare:
         if est.size >= MIN_BLOCKS:
             # the weighted mean's standard error from the blocks' scatter
             var_e = float(np.sum(wts ** 2 * (est - self.estimate) ** 2)) / np.sum(wts) ** 2
-            self.se = SE_INFLATE * math.sqrt(var_e * est.size / (est.size - 1))
+            # plus the slow error's own sampling: about 3 span / tau independent samples
+            nu = 3.0 * max(t[-1] - t[0], self.tau) / self.tau
+            self.se = math.sqrt(SE_INFLATE ** 2 * var_e * est.size / (est.size - 1)
+                                + 2.0 * max(self.estimate, 0.0) ** 2 / nu)
         else:
             self.se = math.inf
 
     def _combine(self):
-        """The share in use: the prior and the estimate by inverse variances (module doc)."""
+        """Set the share in use: prior and estimate by their inverse variances (module doc)."""
         if not self.informative:
             self.share = 0.0
             return
         if self.informative_first:
             self.share, self.informative_first = self.prior, False
         w0 = 1.0 / self.prior_sigma ** 2
-        if math.isfinite(self.se) and math.isfinite(self.estimate):
-            w = 1.0 / max(self.se, 1e-3) ** 2
-            s = (w0 * self.prior + w * self.estimate) / (w0 + w)
-        else:
+        if not (math.isfinite(self.se) and math.isfinite(self.estimate)):
             s = self.prior
+        elif self.se < self.prior / MIN_T:
+            # the data tell the prior from 0: theirs, 0 unless significant (SIGNIFICANT se)
+            s = self.estimate if self.estimate > SIGNIFICANT * self.se else 0.0
+        else:
+            w = 1.0 / self.se ** 2
+            s = (w0 * self.prior + w * self.estimate) / (w0 + w)
         s = min(max(s, 0.0), self.max_share)
         # slowly adapted: at most MAX_STEP per evaluation
         self.share = min(max(s, self.share - MAX_STEP), self.share + MAX_STEP)
@@ -265,7 +278,7 @@ class FixShare:
                     and self.estimate < MIN_T * self.se)
 
     def values(self):
-        """Return the /diagnostics key/values (fixed keys)."""
+        """Return the /diagnostics entries of the estimate (fixed keys)."""
         if not self.informative:
             return {'gnss_pos_gm_share': 'not measured (no usable GNSS velocity)'}
         est = ('prior only' if not math.isfinite(self.se) else

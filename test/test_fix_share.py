@@ -1,0 +1,114 @@
+"""The correlated share of the fix errors against the GNSS velocity (`core.filter.fix_share`)."""
+
+import math
+
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
+from gnss_ins_fusion.core.filter import whiteness
+from gnss_ins_fusion.core.filter.fix_share import FixShare
+from gnss_ins_fusion.core.filter.whiteness import FixCorrelation, FixCorrelationConfig
+from gnss_ins_fusion.core.nav import earth
+from gnss_ins_fusion.core.params import defaults
+import numpy as np
+import pytest
+
+TAU = 60.0
+LAT0, LON0, H0 = math.radians(47.0), math.radians(8.0), 400.0
+
+
+def _feed(seed, rate, sigma_white, sigma_gm, marginal, duration, sigma_vel=0.1,
+          velocity=True, vel_from_fixes=False):
+    """Drive a 300 m circle at 15 m/s; return (FixShare, [(t, share)] every 10 s)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration, 1.0 / rate)
+    w = 0.05
+    pos = np.stack([300 * np.sin(w * t), 300 * (1 - np.cos(w * t)), 0 * t], 1)
+    vel = np.stack([300 * w * np.cos(w * t), 300 * w * np.sin(w * t), 0 * t], 1)
+    a = math.exp(-1.0 / rate / TAU)
+    b = np.zeros((t.size, 3))
+    b[0] = rng.standard_normal(3)
+    for k in range(1, t.size):
+        b[k] = a * b[k - 1] + math.sqrt(1 - a * a) * rng.standard_normal(3)
+    err = sigma_white * rng.standard_normal((t.size, 3)) + sigma_gm * b
+    R = (sigma_white ** 2 + (sigma_gm ** 2 if marginal else 0.0)) * np.eye(3)
+    est = FixShare(TAU, 600.0, 10.0, 0.2, 0.1, 0.5)
+    history = []
+    for k in range(t.size):
+        lat, lon, h = earth.ned_to_lla(pos[k] + err[k], LAT0, LON0, H0)
+        est.add(GnssPosition(t[k], lat, lon, h, R))
+        if velocity:
+            v = ((pos[k] + err[k] - pos[k - 1] - err[k - 1]) * rate if vel_from_fixes and k
+                 else vel[k] + sigma_vel * rng.standard_normal(3))
+            est.add(GnssVelocity(t[k], v, (4.2 ** 2 if vel_from_fixes else sigma_vel ** 2)
+                                 * np.eye(3)))
+        if k % int(10 * rate) == 0:
+            history.append((t[k], est.share))
+    return est, history
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_white_fixes_bring_the_share_to_zero_within_a_minute(seed):
+    est, history = _feed(seed, 5.0, 1.5, 0.0, False, 120.0)
+    # the prior (0.2) at first, then what the fixes show: white (measured: 0 from 40-60 s)
+    assert history[1][1] == pytest.approx(0.2)
+    assert all(s < 0.05 for t, s in history if t >= 70.0)
+    assert abs(est.estimate) < 3.0 * est.se < 0.15
+    assert est.shown_white and not est.found
+    assert est.white == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_slow_fix_error_keeps_its_share():
+    # 1 Hz, 2 m white + 1 m Gauss-Markov (60 s) with the marginal covariance: B = 0.2,
+    # against the same fixes white; at 1 Hz over 400 s the estimate's sigma is about 0.08
+    # (few independent samples of the slow error), so the prior keeps its weight
+    slow = [_feed(seed, 1.0, 2.0, 1.0, True, 400.0)[0] for seed in range(3)]
+    white = [_feed(seed, 1.0, 2.0, 0.0, False, 400.0)[0] for seed in range(3)]
+    # measured: shares 0.09-0.28 (mean 0.16) against 0.03-0.08 (mean 0.06)
+    assert np.mean([e.share for e in slow]) > np.mean([e.share for e in white]) + 0.07
+    assert min(e.share for e in slow) > 0.05
+    assert np.mean([e.estimate for e in slow]) > 0.1
+    assert np.mean([e.white for e in slow]) == pytest.approx(0.8, abs=0.1)
+
+
+def test_no_usable_velocity_takes_the_fixes_as_reported():
+    est, history = _feed(0, 1.0, 2.0, 1.0, False, 200.0, velocity=False)
+    assert est.share == 0.0 and not est.informative and not est.found
+    assert 'not measured' in est.values()['gnss_pos_gm_share']
+    # a velocity from fix differences (4.2 m/s sigma) integrates to more than a fix's noise
+    est, history = _feed(0, 1.0, 3.0, 0.0, False, 200.0, vel_from_fixes=True)
+    assert not est.informative and all(s == 0.0 for _, s in history)
+
+
+def _correlation(states='adapt'):
+    return FixCorrelation(FixCorrelationConfig.from_params(
+        dict(defaults(), **{'fixcorr.states': states})))
+
+
+def test_correlated_innovations_with_white_fixes_do_not_blame_the_fixes():
+    # the innovations fail the whiteness test (the INS's own unmodelled error, as on the
+    # real car with white fixes), the fixes against the velocity are white
+    fc = _correlation()
+    fc.q_ratio, fc.rho1 = 3.0, 0.3
+    fc.fix_share.informative, fc.fix_share.estimate, fc.fix_share.se = True, 0.01, 0.02
+    assert fc.correlated and fc.fix_share.shown_white
+    assert fc.warning == whiteness.INNOVATIONS_CORRELATED
+    assert 'errors correlated' not in fc.warning
+    # the fixes shown correlated and taken as white: the fixes are named
+    fc.fix_share.estimate = 0.2
+    assert fc.fix_share.found and fc.warning == whiteness.FIXES_CORRELATED
+    # modelled by the states: no claim about the fixes
+    fc.modelled = True
+    assert fc.warning == whiteness.INNOVATIONS_CORRELATED
+    fc.q_ratio = 0.5
+    assert fc.warning is None
+
+
+def test_default_adapts_and_the_estimator_outlives_an_engine_reset():
+    from gnss_ins_fusion.core.config import engine_config
+    from gnss_ins_fusion.core.engine.ins_engine import InsEngine
+    eng = InsEngine(engine_config({}))
+    assert eng.cfg.fixcorr.states == 'adapt' and eng.idx.GPOS is not None
+    fs = eng.fix_correlation.fix_share
+    assert eng.fix_error.estimator is fs
+    fs.share = 0.13
+    eng.reset('test')
+    assert eng.fix_correlation.fix_share is fs and eng.fix_error.share == 0.13
