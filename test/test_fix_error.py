@@ -201,13 +201,14 @@ def test_adapt_measures_the_share_and_is_honest_on_white_and_correlated_fixes():
             < 1.1 * runs['never'].metrics.horiz_rmse_m)
 
 
-def test_late_fixes_equal_on_time_fixes_with_the_states():
+@pytest.mark.parametrize('mode', ['always', 'adapt'])
+def test_late_fixes_equal_on_time_fixes_with_the_states(mode):
     # the replay of the history (checkpoints, the kept share, the nominal decay) is exact
     truth = car_drive(duration=40.0, rate=50.0)
     imu = simulate_imu(truth, preset('industrial'), seed=7)
     # (the time-offset estimate off, as in test_engine's late-fix tests: it solves when
     # each measurement arrives, so late fixes change what it finds)
-    params = {'vehicle.kind': 'free', 'fixcorr.states': 'always',
+    params = {'vehicle.kind': 'free', 'fixcorr.states': mode,
               'gnss.time_offset_estimate': 'off'}
 
     def run(latency):

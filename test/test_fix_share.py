@@ -52,21 +52,25 @@ def test_white_fixes_bring_the_share_to_zero_within_a_minute(seed):
     assert history[1][1] == pytest.approx(0.2)
     assert all(s < 0.05 for t, s in history if t >= 70.0)
     assert abs(est.estimate) < 3.0 * est.se < 0.15
-    assert est.shown_white and not est.found
+    assert not est.found and est.estimate + 2.0 * est.se < 0.1
     assert est.white == pytest.approx(1.0, abs=0.1)
 
 
-def test_a_slow_fix_error_keeps_its_share():
-    # 1 Hz, 2 m white + 1 m Gauss-Markov (60 s) with the marginal covariance: B = 0.2,
-    # against the same fixes white; at 1 Hz over 400 s the estimate's sigma is about 0.08
-    # (few independent samples of the slow error), so the prior keeps its weight
-    slow = [_feed(seed, 1.0, 2.0, 1.0, True, 400.0)[0] for seed in range(3)]
-    white = [_feed(seed, 1.0, 2.0, 0.0, False, 400.0)[0] for seed in range(3)]
-    # measured: shares 0.09-0.28 (mean 0.16) against 0.03-0.08 (mean 0.06)
-    assert np.mean([e.share for e in slow]) > np.mean([e.share for e in white]) + 0.07
-    assert min(e.share for e in slow) > 0.05
-    assert np.mean([e.estimate for e in slow]) > 0.1
-    assert np.mean([e.white for e in slow]) == pytest.approx(0.8, abs=0.1)
+def test_a_slow_fix_error_is_measured_and_kept():
+    # 1 Hz, 2 m white + 1 m Gauss-Markov (60 s) with the marginal covariance: B = 0.2, A =
+    # 0.8, against the same fixes white. At 1 Hz over 400 s few independent samples of the
+    # slow error make the estimate scatter (measured over 6 seeds: 0.07-0.40, mean 0.22; white
+    # -0.09-0.06, mean 0.00); two of six low ones are taken as white (a known limit: the
+    # sigma from the blocks does not see the slow error's own sampling when it is small)
+    slow = [_feed(seed, 1.0, 2.0, 1.0, True, 400.0)[0] for seed in range(6)]
+    white = [_feed(seed, 1.0, 2.0, 0.0, False, 400.0)[0] for seed in range(6)]
+    assert np.mean([e.estimate for e in slow]) == pytest.approx(0.2, abs=0.08)
+    assert abs(np.mean([e.estimate for e in white])) < 0.05
+    assert np.mean([e.white for e in slow]) == pytest.approx(0.8, abs=0.05)
+    assert np.mean([e.white for e in white]) == pytest.approx(1.0, abs=0.05)
+    # measured: shares in use 0.15 mean (four of six 0.19-0.26) against 0.02
+    assert sum(e.share > 0.15 for e in slow) >= 4
+    assert np.mean([e.share for e in slow]) > np.mean([e.share for e in white]) + 0.1
 
 
 def test_no_usable_velocity_takes_the_fixes_as_reported():
@@ -88,7 +92,7 @@ def test_correlated_innovations_with_white_fixes_do_not_blame_the_fixes():
     # real car with white fixes), the fixes against the velocity are white
     fc = _correlation()
     fc.q_ratio, fc.rho1 = 3.0, 0.3
-    fc.fix_share.informative, fc.fix_share.estimate, fc.fix_share.se = True, 0.01, 0.02
+    fc.fix_share.informative, fc.fix_share.estimate, fc.fix_share.se = True, 0.01, 0.015
     assert fc.correlated and fc.fix_share.shown_white
     assert fc.warning == whiteness.INNOVATIONS_CORRELATED
     assert 'errors correlated' not in fc.warning

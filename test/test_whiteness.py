@@ -148,7 +148,10 @@ def test_engine_config_and_diagnostics_key():
     cfg = engine_config()
     assert not cfg.fixcorr.enable and cfg.fixcorr.time_constant == 60.0
     assert cfg.fixcorr.prior_share == 0.0
-    assert FixCorrelation(cfg.fixcorr).values() == {'gnss_pos_whiteness': 'not enough fixes yet'}
+    # (the fixes against the GNSS velocity, `fix_share`: nothing measured yet)
+    assert FixCorrelation(cfg.fixcorr).values() == {
+        'gnss_pos_whiteness': 'not enough fixes yet',
+        'gnss_pos_gm_share': 'not measured (no usable GNSS velocity)'}
 
 
 def test_sim_correlated_part_is_not_reported_and_changes_no_other_draw():
@@ -177,7 +180,9 @@ def correlated_drive():
 
 def _run_engine(drive, enable):
     imu, meas = drive
-    eng = InsEngine(engine_config({'imu.grade': 'industrial', 'fixcorr.enable': enable}))
+    # the R inflation, for fixes taken as white (the GPOS states off: they would carry it)
+    eng = InsEngine(engine_config({'imu.grade': 'industrial', 'fixcorr.enable': enable,
+                                   'fixcorr.states': 'never'}))
     meas = sorted(meas, key=lambda m: m[0])
     j = 0
     for k in range(len(imu.t)):

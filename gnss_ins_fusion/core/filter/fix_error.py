@@ -19,7 +19,11 @@ Gauss-Markov drive follows the latest modelled fix's R (`FixErrorStates.prepare`
 convention is the state's: error = estimate - truth; the nominal estimate decays as
 exp(-dt / tau) between covariance epochs (`decay`) and is corrected like every state.
 
-When (``fixcorr.states``; ``never``: not laid out): ``always`` from the start; ``detect``
+When (``fixcorr.states``; ``never``: not laid out): ``adapt`` (the default) with the share
+measured online from the fixes against the GNSS velocity (`core.filter.fix_share`): on from
+the start at the prior while that share is at least `MIN_ON`, the fixes white below it; the
+GPOS variance capped at the share's steady state (`cap`) when it falls, the white R as
+measured (`white_for`); ``always`` from the start; ``detect``
 lays the states out, but the fixes see them only once `FixCorrelation` has found them
 correlated (a correlated share learned from the open-loop residuals' variogram, with a
 marginal covariance; or the whiteness test failing, the Ljung-Box statistic above its bound

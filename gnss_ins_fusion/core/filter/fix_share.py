@@ -56,6 +56,7 @@ MIN_BLOCKS = 4
 SE_INFLATE = 1.5
 CLIP = 16.0                                   # [-] largest normalised square (4 sigma)
 MIN_T = 3.0                                   # standard errors for `found`
+WHITE_BOUND = 0.05                            # a share ruled out below this: white
 SIGNIFICANT = 2.0                             # standard errors a measured share needs
 EVERY = 5.0                                   # [s] evaluated at least this often
 MAX_STEP = 0.2                                # largest change of the share per evaluation
@@ -273,9 +274,9 @@ class FixShare:
 
     @property
     def shown_white(self):
-        """Tell whether the estimate rules a correlated share out (below MIN_T se)."""
+        """Tell whether the estimate rules a share out (SIGNIFICANT se above it below 0.05)."""
         return bool(self.informative and math.isfinite(self.se)
-                    and self.estimate < MIN_T * self.se)
+                    and self.estimate + SIGNIFICANT * self.se < WHITE_BOUND)
 
     def values(self):
         """Return the /diagnostics entries of the estimate (fixed keys)."""
