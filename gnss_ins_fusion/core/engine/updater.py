@@ -26,15 +26,18 @@ class Updater:
     def apply(self, meas):
         """Update the filter with ``meas`` at the current time and inject the correction."""
         eng = self.eng
-        eng.flush_covariance()
         reports = eng.timeline.reports(meas)
-        if meas.kind == 'gnss_pos' and eng.idx.GPOS is not None:
+        gpos = meas.kind == 'gnss_pos' and eng.idx.GPOS is not None
+        if gpos:
             if reports and eng.fix_error.detects(eng.fix_correlation):
                 # correlated fixes (`fix_error`): their slow part into the states from now
+                eng.flush_covariance()
                 eng.kf.P = eng.fix_error.activate(eng.kf.P)
                 eng.counters['gnss_pos_error_states_on'] += 1
                 eng.last_event = 'GNSS position errors correlated: their slow part in the states'
             eng.fix_error.prepare(meas)     # the fix's slow error as states (`fix_error`)
+        eng.flush_covariance()
+        if gpos:
             eng.kf.P, dx = eng.fix_error.cap(eng.kf.P, eng.propagator.nominal.fix_error, meas)
             if dx is not None:
                 eng.propagator.nominal.inject(dx, eng.idx)   # the share fell (`fix_error`)

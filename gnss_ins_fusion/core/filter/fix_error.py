@@ -93,6 +93,11 @@ class FixErrorStates:
             return self.estimator.share if self.estimator is not None else 0.0
         return self.fixed_share
 
+    @share.setter
+    def share(self, value):
+        """Set the fixed share (``always``, ``detect``)."""
+        self.fixed_share = float(value)
+
     def share_for(self, R):
         """Return the correlated share for a fix of covariance ``R`` (0: taken as white)."""
         share = self.share
