@@ -95,7 +95,7 @@ class FixErrorStates:
 
     @share.setter
     def share(self, value):
-        """Set the fixed share (``always``, ``detect``)."""
+        """Set the fixed value of ``always`` and ``detect``."""
         self.fixed_share = float(value)
 
     def share_for(self, R):
