@@ -149,13 +149,13 @@ def test_carried_over_a_reset_but_not_over_a_correction(drive):
     eng.reset('test')
     assert eng.time_offset.carry == (tau, sigma ** 2)
     idx = eng.idx
-    nav, P = eng.time_offset.start(_nav(), np.eye(idx.dim - 1), idx)
+    nav, P = eng.time_offset.start(_nav(), np.eye(idx.TOFF.start), idx)
     assert nav.time_offset == tau and P[idx.TOFF, idx.TOFF] == pytest.approx(sigma ** 2)
     # a correction of the offset in force restarts the state from the start sigma
     tof = TimeOffset(engine_config({}))
     tof.carry = False                 # what `solve` leaves when it applies an estimate
     tof.keep()
-    nav, P = tof.start(_nav(), np.eye(idx.dim - 1), idx)
+    nav, P = tof.start(_nav(), np.eye(idx.TOFF.start), idx)
     assert nav.time_offset == 0.0 and P[idx.TOFF, idx.TOFF] == pytest.approx(0.2 ** 2)
 
 

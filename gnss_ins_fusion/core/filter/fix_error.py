@@ -135,7 +135,8 @@ class FixErrorStates:
                 # the white part as measured (`fix_share`), at least what the share leaves
                 meas.fix_error_white = self.white_for(share)
         if self.idx.GPOS is not None and self._single_point(meas.cov_ned):
-            var = self.share * np.diag(meas.cov_ned)
+            # (at least CAP_FLOOR: a state of zero variance is not positive definite)
+            var = np.maximum(self.share * np.diag(meas.cov_ned), CAP_FLOOR)
             if self.var is None or not np.allclose(var, self.var, rtol=0.05, atol=1e-4):
                 self.var = var
                 g = self.idx.GPOS.start
@@ -228,7 +229,11 @@ class FixErrorStates:
             return P0
         g = idx.GPOS.start
         P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
-        if P0[g, g] > 0.0 or not self.share > 0.0:
+        if P0[g, g] > 0.0:
+            return P0
+        if not self.share > 0.0:
+            for k in range(3):
+                P0[g + k, g + k] = CAP_FLOOR    # held, uncoupled: no zero variance
             return P0
         if self.mode == 'adapt' and self.share >= MIN_ON:
             self.active = True      # the measured (or prior) share from the start
