@@ -113,7 +113,9 @@ def test_car_time_offset_is_corrected_without_a_restart():
     Scenario car_time_offset (IMU clock 0.3 s ahead, 5 Hz GNSS), seed 0: no restart.
 
     Measured: 0.333 s applied at 15.2 s, no reset; RMSE (IMU point) from 20 s on 0.250 m,
-    NEES/3 1.32, where the restart after the correction gave 0.289 m, 1.61.
+    NEES/3 1.32, where the restart after the correction gave 0.289 m, 1.61.  With the GPOS
+    share adapted (``fixcorr.states: adapt``, the default since session 12) 0.276 m: its
+    prior (0.2) holds until the fixes are shown white (about 40 s at 5 Hz).
     """
     sc = scenario_set.build('car_time_offset', 0)
     eng = InsEngine(engine_config({'imu.grade': sc.grade,
@@ -125,7 +127,7 @@ def test_car_time_offset_is_corrected_without_a_restart():
     est = {'t': sol.t - sc.clock_offset, 'lat': sol.lat, 'lon': sol.lon, 'h': sol.h,
            'vel_ned': sol.vel_ned, 'quat_nb': sol.quat_nb}
     m = evaluation.evaluate(est, sc.truth, P=sol.P, t_start=20.0)
-    assert m.horiz_rmse_m < 0.27
+    assert m.horiz_rmse_m < 0.28
     assert 0.5 < m.nees_pos_mean / 3.0 < 1.5
 
 
