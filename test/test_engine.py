@@ -101,9 +101,12 @@ def test_late_fixes_equal_on_time_fixes(drive):
         # scale, which a late fix changes at its arrival, not at its stamp (4 mm at the end;
         # exact with adapt.enable false); test_engine_timing has NHC and ZUPT exact.  The
         # online time-offset estimate likewise solves at each GNSS velocity's arrival, and
-        # its uncertainty enters the fixes' R (`TimeOffset.inflate`): off here (1.6 mm)
+        # its uncertainty enters the fixes' R (`TimeOffset.inflate`): off here (1.6 mm); and
+        # the adapted GPOS share (`fix_share`) moves their drive at a fix's arrival: never
+        # here (73 um; test_fix_error has the states with late fixes)
         return run_from_truth(truth, imu, k0, GnssConfig(rate=5.0, latency=latency),
-                              {'vehicle.kind': 'free', 'gnss.time_offset_estimate': 'off'})
+                              {'vehicle.kind': 'free', 'gnss.time_offset_estimate': 'off',
+                               'fixcorr.states': 'never'})
     _, sol0 = run(0.0)
     eng, sol1 = run(0.35)
     assert eng.counters['replays'] > 100

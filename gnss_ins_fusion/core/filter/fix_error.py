@@ -20,8 +20,10 @@ convention is the state's: error = estimate - truth; the nominal estimate decays
 exp(-dt / tau) between covariance epochs (`decay`) and is corrected like every state.
 
 When (``fixcorr.states``; ``never``: not laid out): ``adapt`` (the default) with the share
-measured online from the fixes against the GNSS velocity (`core.filter.fix_share`): on from
-the start at the prior while that share is at least `MIN_ON`, the fixes white below it; the
+measured online from the fixes against the GNSS velocity (`core.filter.fix_share`): the
+fixes see the states while that share is at least `MIN_ON` (from the start at the prior
+when the velocity can tell; a later rise is not coupled, the drive grows them), white
+below it; the
 GPOS variance capped at the share's steady state (`cap`) when it falls, the white R as
 measured (`white_for`); ``always`` from the start; ``detect``
 lays the states out, but the fixes see them only once `FixCorrelation` has found them
@@ -83,8 +85,10 @@ class FixErrorStates:
         self.tau = float(tau)
         self.var = None             # (3,) sigma_b^2 of the drive in force [m^2]
         self.gqg = gqg
-        # the fixes see the states (``always``; ``detect``, ``adapt``: once switched on)
-        self.active = idx.GPOS is not None and cfg.states == 'always' and self.fixed_share > 0
+        # the fixes may see the states (``always``, ``adapt``: the share decides, from the
+        # start, so that a replay of the history needs no switch-on; ``detect``: once on)
+        self.active = idx.GPOS is not None and (
+            cfg.states == 'adapt' or (cfg.states == 'always' and self.fixed_share > 0))
 
     @property
     def share(self):
@@ -194,8 +198,6 @@ class FixErrorStates:
         """Tell whether ``detect`` / ``adapt`` should switch the states on now."""
         if self.active or self.idx.GPOS is None:
             return False
-        if self.mode == 'adapt':
-            return self.share >= MIN_ON
         return (self.mode == 'detect' and self.share > 0.0
                 and fix_correlation.found_correlated)
 
@@ -235,8 +237,6 @@ class FixErrorStates:
             for k in range(3):
                 P0[g + k, g + k] = CAP_FLOOR    # held, uncoupled: no zero variance
             return P0
-        if self.mode == 'adapt' and self.share >= MIN_ON:
-            self.active = True      # the measured (or prior) share from the start
         if self.var is not None:
             var = self.var
         else:
