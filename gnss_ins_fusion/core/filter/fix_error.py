@@ -140,9 +140,12 @@ class FixErrorStates:
                 meas.fix_error_white = self.white_for(share)
         if self.idx.GPOS is not None and self._single_point(meas.cov_ned):
             # (at least CAP_FLOOR: a state of zero variance is not positive definite)
-            var = np.maximum(self.share * np.diag(meas.cov_ned), CAP_FLOOR)
-            if self.var is None or not np.allclose(var, self.var, rtol=0.05, atol=1e-4):
-                self.var = var
+            c, share_now, held = meas.cov_ned, self.share, self.var
+            var = [max(share_now * float(c[k, k]), CAP_FLOOR) for k in range(3)]
+            # np.allclose(var, held, rtol=0.05, atol=1e-4) in floats (once per fix)
+            if held is None or any(abs(a - float(b)) > 1e-4 + 0.05 * abs(float(b))
+                                   for a, b in zip(var, held)):
+                self.var = var = np.array(var)
                 g = self.idx.GPOS.start
                 for k in range(3):
                     # 2 sigma^2 / tau  [Brown & Hwang eq. 2.8.1, first-order GM]

@@ -139,17 +139,17 @@ class FixShare:
             if self.fixes and t <= self.fixes[-1][0]:
                 return
             r = earth.lla_to_ecef_scalar(meas.lat, meas.lon, meas.h)
-            var = np.diag(meas.cov_ned)
+            c = meas.cov_ned
             self.fixes.append((t, r[0], r[1], r[2], meas.lat, meas.lon,
-                               float(var[0]), float(var[1]), float(var[2])))
+                               float(c[0, 0]), float(c[1, 1]), float(c[2, 2])))
             self.lat_lon = (meas.lat, meas.lon)
         elif meas.kind == 'gnss_vel' and self.lat_lon is not None:
             if self.vels and t <= self.vels[-1][0]:
                 return
             v = earth.mat_en(*self.lat_lon) @ meas.vel_ned
-            var = np.diag(meas.cov_ned)
+            c = meas.cov_ned
             self.vels.append((t, float(v[0]), float(v[1]), float(v[2]),
-                              float(var[0]), float(var[1]), float(var[2])))
+                              float(c[0, 0]), float(c[1, 1]), float(c[2, 2])))
             if self.informative is None:
                 self.informative = self._informative()
                 self._combine()
