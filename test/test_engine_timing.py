@@ -80,10 +80,13 @@ def test_late_fixes_with_constraints_equal_on_time():
     truth = scenarios.car_drive(duration=80.0, rate=100.0)
     imu = simulate_imu(truth, preset('industrial'), seed=2, misalignment=False)
     # the online time-offset estimate solves at each GNSS velocity's arrival and its
-    # uncertainty enters the fixes' R (`TimeOffset.inflate`): off here (8.8 mm otherwise)
+    # uncertainty enters the fixes' R (`TimeOffset.inflate`): off here (8.8 mm otherwise);
+    # so is the fix-error share's estimator, which takes the fixes as they arrive (0.7 mm;
+    # test_fix_error bounds late runs with it)
     sols = [run_from_truth(truth, imu, 2500, GnssConfig(rate=5.0, latency=latency),
                            {'nhc.enable': True, 'zupt.enable': True,
-                            'gnss.time_offset_estimate': 'off'}, seed=3)[::-1]
+                            'gnss.time_offset_estimate': 'off',
+                            'fixcorr.states': 'never'}, seed=3)[::-1]
             for latency in (0.0, 0.25)]
     (s0, e0), (s1, e1) = sols
     assert e1.counters['replays'] > 100 and e0.counters['nhc_accepted'] > 100

@@ -124,8 +124,9 @@ def test_start_and_injection_with_mount_states():
     eng.add_imu(1.0, [0, 0, 0], [0, 0, -9.8])
     eng.initialize(nav, np.eye(15))
     P = eng.kf.P
-    assert P.shape == (18, 18)
-    np.testing.assert_allclose(np.sqrt(np.diag(P)[15:]), np.radians([2.0, 5.0, 5.0]))
+    # (the GPOS states of the default fixcorr.states adapt follow the MOUNT block)
+    assert eng.idx.MOUNT == slice(15, 18) and P.shape == (eng.idx.dim, eng.idx.dim)
+    np.testing.assert_allclose(np.sqrt(np.diag(P)[eng.idx.MOUNT]), np.radians([2.0, 5.0, 5.0]))
     start = eng.nav_state()
     # a configured heading is the IMU's own: not turned by the mounting yaw
     np.testing.assert_allclose(start.quat_nb, nav.quat_nb)
