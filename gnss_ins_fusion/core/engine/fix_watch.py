@@ -36,6 +36,7 @@ from scipy.stats import chi2
 
 P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
 MAX_INFLATE = 10.0         # largest inflation factor (variance)
+DIVERGED_ATT_SIGMA = 0.2   # [rad] least attitude sigma after a reset of a diverged INS
 
 
 @functools.lru_cache(maxsize=64)
@@ -105,7 +106,10 @@ class FixWatch:
         sigma_v = math.sqrt(float(self.eng.kf.P.diagonal()[v].mean()))
         ok, how = lockout.reset_verdict(anchor, fixes, limit, sigma_v, c.lockout.confirm_time)
         if ok:
-            self._reset_position(meas, fix, z, R_fix, meas.time - t0, how == 'drift', new)
+            rate = (lockout.diverged(anchor, fixes, lockout.max_drift(sigma_v))
+                    if how == 'diverged' else None)
+            self._reset_position(meas, fix, z, R_fix, meas.time - t0, how != 'confirmed', new,
+                                 rate)
             self.fix_track = (anchor, fixes, n, None)
         elif refused is None:
             # reported (counter, last event, ``warning``), not a recovery step: nothing done
@@ -131,21 +135,29 @@ class FixWatch:
         else:
             self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
                            f"fixes' own covariance; P would need x {k:.0f}: the fixes are "
-                           'noisier than their covariance, or the IMU than imu.* says',
+                           'noisier than their covariance, the IMU than imu.* says, or the '
+                           'INS has diverged from them (the position reset follows fixes that '
+                           'agree with each other)',
                            'watchdog_nis_high', new)
         return ()
 
-    def _reset_position(self, meas, fix, z, R, duration, drift, new):
+    def _reset_position(self, meas, fix, z, R, duration, drift, new, rate=None):
         """
         Move the position onto ``fix`` (offset ``z``, covariance ``R``), see step 4.
 
         ``drift``: the INS drifted away (its velocity was wrong by about the jump over the
         streak: at least that sigma); otherwise the fixes jumped and the velocity is kept.
+        ``rate`` (3,) [m/s]: the INS diverged (`lockout.diverged`): the velocity moves onto
+        the fixes' own track too (by the offset's rate), with a variance of at least rate^2,
+        and the attitude sigma is widened to at least `DIVERGED_ATT_SIGMA`: its error made
+        the INS accelerate away, and the fixes must be free to correct it.
         """
         eng = self.eng
         idx = eng.idx
         dx = np.zeros(idx.dim)
         dx[idx.POS] = z
+        if rate is not None:
+            dx[idx.VEL] = rate
         eng.propagator.nominal.inject(dx, idx)
         P = eng.kf.P.copy()
         P[idx.POS, :] = 0.0
@@ -154,10 +166,13 @@ class FixWatch:
         if getattr(meas, 'fix_error_share', None):
             eng.fix_error.after_position_reset(P)     # the fix's slow error (`fix_error`)
         if drift:
-            v = idx.VEL.start
+            v, a = idx.VEL.start, idx.ATT.start
             need = (float(np.linalg.norm(z)) / max(duration, 1.0)) ** 2
             for k in range(3):
                 P[v + k, v + k] = max(P[v + k, v + k], need)
+                if rate is not None:
+                    P[v + k, v + k] = max(P[v + k, v + k], float(rate[k]) ** 2)
+                    P[a + k, a + k] = max(P[a + k, a + k], DIVERGED_ATT_SIGMA ** 2)
         eng.kf.P = P
         self.check_covariance()
         self._recovery('position reset', f'{self.reject_streak[0]} consecutive '

@@ -253,6 +253,57 @@ def _extrapolate(t, z, var, t_at):
     return (swdd * swz - swd * swdz) / det, swdd / det
 
 
+def _poly_fit(s, z, var, powers):
+    """
+    Weighted fit z(s) = sum_j c_j s^j (j in ``powers``) per axis; return (chi-square, c).
+
+    ``s`` (m,), ``z`` (m, 3), ``var`` (m, 3); ``c`` (len(powers), 3).
+    """
+    a = s[:, None] ** np.asarray(powers, dtype=float)[None, :]
+    w = 1.0 / (FIX_MARGIN * var)
+    chi, coef = 0.0, np.zeros((len(powers), 3))
+    for k in range(3):
+        sw = np.sqrt(w[:, k])
+        coef[:, k] = np.linalg.lstsq(a * sw[:, None], z[:, k] * sw, rcond=None)[0]
+        r = z[:, k] - a @ coef[:, k]
+        chi += float((w[:, k] * r * r).sum())
+    return chi, coef
+
+
+def max_drift(sigma_v):
+    """Return the largest rate [m/s] of the offset INS - fix an INS velocity error explains."""
+    return 3.0 * sigma_v + 2.0
+
+
+def diverged(anchor, fixes, drift_max):
+    """
+    Return the rate (3,) [m/s] of the offset INS - fix at the last fix if the INS diverged.
+
+    A diverging INS (a tilt or heading error: an acceleration error) makes the offset grow
+    from the last accepted one with a rate that starts within ``drift_max`` and accelerates,
+    so it is z(s) = z_a + c1 s + c2 s^2 + c3 s^3 (s the time since the anchor), while the
+    fixes keep agreeing with each other about a smooth track of their own.  Weighted with
+    the variance the fixes show about a free cubic of their own (where smaller than the one
+    they claim, so a default covariance cannot pass a held jump), the anchored cubic must fit
+    and its rate at the anchor c1 stay within ``drift_max``.  A jump (held, or 50 m steps)
+    does not meet the anchor; fixes moving at 30 m/s from the anchor on start too fast.
+    None when they do not qualify (fewer than 6 fixes).
+    """
+    if len(fixes) < 6:
+        return None
+    t = np.array([f[0] for f in fixes])
+    z = np.array([f[1] for f in fixes])
+    var = np.array([f[2] for f in fixes])
+    s = t - anchor[0]
+    chi, coef = _poly_fit(s, z, var, (0, 1, 2, 3))
+    s2 = ((z - (s[:, None] ** np.arange(4.0)[None, :]) @ coef) ** 2).sum(axis=0) / (len(t) - 4)
+    var = np.minimum(var, np.maximum(s2, VAR_FLOOR))
+    chi, coef = _poly_fit(s, z - np.asarray(anchor[1]), var, (1, 2, 3))
+    if chi > _bound(3 * (len(t) - 3)) or float(np.linalg.norm(coef[0])) > drift_max:
+        return None
+    return coef[0] + 2.0 * coef[1] * s[-1] + 3.0 * coef[2] * s[-1] ** 2
+
+
 def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
     """
     Return (True, how) when the fixes may move the position, else (False, why); fixed keys.
@@ -272,11 +323,13 @@ def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
     t = np.array([f[0] for f in recent])
     z = np.array([f[1] for f in recent])
     var = np.array([f[2] for f in recent])
-    max_drift = 3.0 * sigma_v + 2.0
+    drift_max = max_drift(sigma_v)
     chi, dof, slope, s2 = _line_fit(t, z, var)
-    if chi > _bound(dof):
-        return False, 'fixes disagree with each other'
-    if float(np.linalg.norm(slope)) > max_drift:
+    if chi > _bound(dof) or float(np.linalg.norm(slope)) > drift_max:
+        if anchor is not None and diverged(anchor, fixes, drift_max) is not None:
+            return True, 'diverged'
+        if chi > _bound(dof):
+            return False, 'fixes disagree with each other'
         return False, 'fixes move unlike the INS'
     if anchor is not None:
         # the drift test over the whole streak (a drift grows from the anchor through every
@@ -295,7 +348,7 @@ def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
         z_back, var_back = _extrapolate(t, z, var, anchor[0])
         miss = np.asarray(anchor[1]) - z_back
         meets = float((miss * miss / (var_back + FIX_MARGIN * var[-1])).sum()) <= _bound(3)
-        if chi <= _bound(dof) and meets and float(np.linalg.norm(slope)) <= max_drift:
+        if chi <= _bound(dof) and meets and float(np.linalg.norm(slope)) <= drift_max:
             return True, 'drift'
     if t[-1] - fixes[0][0] >= confirm_time:
         return True, 'confirmed'
