@@ -309,7 +309,8 @@ def test_gnss_velocity_lockout_is_inflated_then_realigned():
     The inflation (velocity and attitude, by the factor the NIS asks for) lets velocities
     in, but a 20 deg heading error is beyond it and the velocities are locked out again: the
     engine aligns again (reason key 'sustained gnss_vel rejection') and navigates with the
-    right heading within a second.  Without the lock-out detection it never recovers.
+    right heading within a second.  Without the lock-out detection (and without the position
+    reset of a diverged INS, which recovers it otherwise) it never recovers.
     """
     eng, truth = _wrong_heading_run()
     c = eng.counters
@@ -320,9 +321,15 @@ def test_gnss_velocity_lockout_is_inflated_then_realigned():
     assert steps[-1][1].endswith('(sustained gnss_vel rejection)')
     assert abs(_heading_error(eng, truth)) < 2.0
     assert eng.health.nis_window['gnss_vel'][0] < 2.0
-    stuck, _ = _wrong_heading_run({'lockout.enable': False})
+    stuck, _ = _wrong_heading_run({'lockout.enable': False, 'filter.reset_after_rejections': 0})
     assert stuck.counters['resets'] == 0
     assert abs(_heading_error(stuck, truth)) > 5.0
+    # with the lock-out off, the fixes the diverging INS leaves behind agree with each other:
+    # the position reset moves position and velocity onto them and frees the attitude
+    # (int12 refused it, 'fixes move unlike the INS', and stayed 20 deg off)
+    reset, _ = _wrong_heading_run({'lockout.enable': False})
+    assert reset.counters['resets'] == 0 and reset.counters['watchdog_position_resets'] >= 1
+    assert abs(_heading_error(reset, truth)) < 2.0
 
 
 def _gait(speed, force_std, share, n=120, seed=0):
