@@ -18,8 +18,10 @@ fixes and raw GNSS epochs.
 4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
    consecutive rejections, and only when the rejected fixes form a plausible cluster
    (`lockout.reset_verdict`: never one fix, never null island, fixes that agree with each
-   other and either drift away as an INS velocity error would or stay on a jump the INS did
-   not make for ``filter.reset_confirm_time``), the position is set to the latest fix (a
+   other and either drift away as an INS velocity error would, or move away as a diverged
+   INS makes them (accelerating: then the velocity moves onto their track too and the
+   attitude sigma is widened), or stay on a jump the INS did not make for
+   ``filter.reset_confirm_time``), the position is set to the latest fix (a
    raw epoch: its single-point solution), its covariance to the fix's, its
    cross-covariances to zero, and the velocity sigma widened to at least the position jump
    over the streak's duration; attitude and biases are kept [after PX4 EKF2's reset to GPS

@@ -29,6 +29,10 @@ the covariance they claim, so a default or zero covariance cannot pass a jump) o
 as a jump the INS did not make, which must then persist consistently for
 ``filter.reset_confirm_time``.  This is
 the glitch rejection of a receiver that holds a jump until the following epochs confirm it.
+A third kind: the INS itself diverged (an attitude or gyro bias error: it accelerates away,
+so the offset is no straight line and grows faster than its velocity sigma says) while the
+fixes keep agreeing with each other: `diverged` (an anchored cubic from the last accepted
+offset) takes it, and the reset then moves the velocity too.
 """
 
 import collections
