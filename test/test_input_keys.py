@@ -6,6 +6,7 @@ Issue 15: rejection messages carried the measured value in the key ('stamp 1.463
 """
 
 import math
+import re
 import types
 
 from gnss_ins_fusion.core.config import engine_config
@@ -14,6 +15,7 @@ from gnss_ins_fusion.msgs import input_guard, node_state
 from gnss_ins_fusion.msgs.health import FusionReport
 from gnss_ins_fusion.msgs.input_guard import InputGuard
 import pytest
+from scipy.stats import chi2
 
 
 def test_values_are_in_the_text_not_in_the_key():
@@ -121,6 +123,11 @@ def test_windowed_nis_names_the_inconsistent_kind():
         assert level == node_state.WARN and 'gnss_vel 4.0' in text
     assert node_state.nis_verdict({'gnss_pos': (1.1, 20)}) == (node_state.OK, '')
     assert node_state.nis_verdict({'gnss_vel': (15.0, 20)})[0] == node_state.ERROR
+    # 1 % over its bound reads over it (the demo printed "2.0 over 30 (bound 2.0)")
+    bound = float(chi2.isf(node_state.P_NIS, 30)) / 30
+    text = node_state.nis_verdict({'gnss_pos': (1.01 * bound, 30)})[1]
+    shown = re.search(r'gnss_pos ([0-9.]+) over 30 \(above its bound ([0-9.]+)\)', text)
+    assert shown and float(shown.group(1)) > float(shown.group(2))
 
 
 def test_each_change_is_logged_once_and_a_reset_always():

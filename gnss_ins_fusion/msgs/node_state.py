@@ -84,8 +84,9 @@ def nis_verdict(nis):
         if ratio > bound and ratio > worst:
             worst = ratio
             level = ERROR if ratio > NIS_ERROR else WARN
-            text = (f'windowed NIS / dof of {kind} {ratio:.1f} over {n} (bound '
-                    f'{bound:.1f}): the filter disagrees with its measurements')
+            # (two decimals: the demo's 1 % over read "2.0 over 30 (bound 2.0)")
+            text = (f'windowed NIS / dof of {kind} {ratio:.2f} over {n} (above its bound '
+                    f'{bound:.2f}): the filter disagrees with its measurements')
     return level, text
 
 
