@@ -57,3 +57,21 @@ def start_from(engine, imu, measurements, probe=None):
             # the start waited for the IMU to reach the fix (the fix came first)
             return engine.nav_state(), engine.kf.P.copy(), meas[j - 1][1].time
     return None, None, None
+
+
+def feed(engine, imu, measurements):
+    """
+    Feed data in arrival order; yield each IMU stamp after its sample was added.
+
+    ``measurements``: (arrival time, `Measurement`) pairs, in any order (sorted here by
+    arrival, stably); each is added before the first IMU sample at or after its arrival.
+    """
+    meas = sorted(measurements, key=lambda e: e[0])
+    j = 0
+    for k in range(len(imu.t)):
+        t = float(imu.t[k])
+        while j < len(meas) and meas[j][0] <= t:
+            engine.add_measurement(meas[j][1])
+            j += 1
+        engine.add_imu(t, imu.gyro[k], imu.accel[k])
+        yield t

@@ -15,6 +15,8 @@ from gnss_ins_fusion.sim.imu_sim import simulate_imu
 import numpy as np
 import pytest
 
+from sim_helpers import feed
+
 
 def test_parked_engine_publishes_heading_free_odometry_with_its_covariance():
     truth = scenarios.static(duration=8.0, rate=50.0, heading=0.3)
@@ -23,13 +25,8 @@ def test_parked_engine_publishes_heading_free_odometry_with_its_covariance():
     meas = sorted(gnss_measurements(gnss), key=lambda e: e[0])
     eng = InsEngine(engine_config({'imu.grade': 'consumer'}))
     schedule = OutputSchedule(0.1, 1.0)
-    published, j = [], 0
-    for k in range(len(imu.t)):
-        t = float(imu.t[k])
-        while j < len(meas) and meas[j][0] <= t:
-            eng.add_measurement(meas[j][1])
-            j += 1
-        eng.add_imu(t, imu.gyro[k], imu.accel[k])
+    published = []
+    for t in feed(eng, imu, meas):
         if schedule.after_sample(eng, t) & ODOMETRY:
             published.append((t, eng.output_row(), eng.covariance(0.1, copy=False)))
     assert eng.status is AlignmentStatus.HEADING_FREE

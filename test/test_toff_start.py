@@ -22,6 +22,8 @@ from gnss_ins_fusion.sim.trajectory import generate_truth, Segment
 import numpy as np
 import pytest
 
+from sim_helpers import feed
+
 EARLY = 0.4            # [s] GNSS stamps this much before the truth (t_imu = t_gnss + 0.4)
 
 
@@ -45,13 +47,8 @@ def _run(turning_start, early, params=None):
     for _, m in meas:
         m.time -= early
     eng = InsEngine(engine_config(dict({'imu.grade': 'consumer'}, **(params or {}))))
-    rows, j, t_next = [], 0, 0.0
-    for k in range(len(imu.t)):
-        t = float(imu.t[k])
-        while j < len(meas) and meas[j][0] <= t:
-            eng.add_measurement(meas[j][1])
-            j += 1
-        eng.add_imu(t, imu.gyro[k], imu.accel[k])
+    rows, t_next = [], 0.0
+    for t in feed(eng, imu, meas):
         if eng.kf is not None and t >= t_next:
             t_next = t + 1.0
             row = eng.output_row()

@@ -18,6 +18,8 @@ from gnss_ins_fusion.sim.imu_sim import simulate_imu
 import numpy as np
 import pytest
 
+from sim_helpers import feed
+
 
 def _ar1(rng, n, a):
     x = np.empty(n)
@@ -183,14 +185,8 @@ def _run_engine(drive, enable):
     # the R inflation, for fixes taken as white (the GPOS states off: they would carry it)
     eng = InsEngine(engine_config({'imu.grade': 'industrial', 'fixcorr.enable': enable,
                                    'fixcorr.states': 'never'}))
-    meas = sorted(meas, key=lambda m: m[0])
-    j = 0
-    for k in range(len(imu.t)):
-        t = float(imu.t[k])
-        while j < len(meas) and meas[j][0] <= t:
-            eng.add_measurement(meas[j][1])
-            j += 1
-        eng.add_imu(t, imu.gyro[k], imu.accel[k])
+    for _ in feed(eng, imu, meas):
+        pass
     return eng
 
 
