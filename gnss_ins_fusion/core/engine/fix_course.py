@@ -34,6 +34,7 @@ whole 220 s with ideal chords); simulated 0.5 m fixes: 0.27 +- 0.03 s, applied
 import collections
 import math
 
+from gnss_ins_fusion.core.engine.toff_search import grid_minimum
 from gnss_ins_fusion.core.nav import earth
 import numpy as np
 
@@ -117,23 +118,9 @@ class FixCourse:
         if len(self.chords) < MIN_CHORDS:
             return None
         ch = np.array(self.chords)
-        coarse = np.arange(-HALF, HALF + 1e-9, COARSE_STEP)
-        j_coarse = _cost(coarse, ch, hist)
-        t0 = coarse[int(np.argmin(j_coarse))]
-        fine = t0 + np.arange(-5, 6) * GRID_STEP
-        j_fine = _cost(fine, ch, hist)
-        j = int(np.argmin(j_fine))
-        tau = float(fine[j])
-        if 0 < j < len(fine) - 1:
-            c0, c1, c2 = j_fine[j - 1], j_fine[j], j_fine[j + 1]
-            if c0 - 2.0 * c1 + c2 > 0.0:
-                tau += 0.5 * GRID_STEP * (c0 - c2) / (c0 - 2.0 * c1 + c2)
-        j_min, info = _cost(np.array([tau]), ch, hist, info=True)
-        j_min = float(j_min[0])
-        far = np.abs(coarse - tau) >= 0.5 * HALF
-        quality = float(j_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
-        if abs(tau) > HALF - COARSE_STEP:
-            quality = 1.0                 # the minimum may lie beyond the grid
+        tau, j_min, info, quality = grid_minimum(
+            lambda taus, info=False: _cost(taus, ch, hist, info), HALF, 5, COARSE_STEP,
+            GRID_STEP)
         s2 = j_min / max(len(ch) - 3, 1)
         sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
         return tau, sigma, quality, len(ch)

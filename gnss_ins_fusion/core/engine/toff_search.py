@@ -58,6 +58,37 @@ def _lsq_residual(y, a, w):
     return y - np.einsum('rki,ri->rk', a, beta), beta
 
 
+def grid_minimum(cost_of, half, n_fine, coarse_step=COARSE_STEP, grid_step=GRID_STEP):
+    """
+    Return (tau, J_min, information, quality) of a cost over offsets in +-``half`` [s].
+
+    ``cost_of(taus, info=False)``: J per candidate (with ``info``, also the Gauss-Newton
+    information at the single one).  A coarse grid, a fine one of +-``n_fine`` steps around
+    its minimum, then a parabola; the quality is the least coarse J at least min(1, half / 2)
+    away over J_min, 1 when the minimum may lie beyond the grid.  Shared by the course and
+    speed search (`search`) and the chords of fixes (`fix_course`).
+    """
+    coarse = np.arange(-half, half + 0.5 * coarse_step, coarse_step)
+    cost_coarse = cost_of(coarse)
+    t0 = coarse[int(np.argmin(cost_coarse))]
+    taus = t0 + np.arange(-n_fine, n_fine + 1) * grid_step
+    cost_fine = cost_of(taus)
+    j = int(np.argmin(cost_fine))
+    tau = float(taus[j])
+    if 0 < j < len(taus) - 1:
+        c0, c1, c2 = cost_fine[j - 1], cost_fine[j], cost_fine[j + 1]
+        den = c0 - 2.0 * c1 + c2
+        if den > 0.0:
+            tau += 0.5 * grid_step * (c0 - c2) / den
+    j_min, info = cost_of(np.array([tau]), info=True)
+    j_min = float(j_min[0])
+    far = np.abs(coarse - tau) >= min(1.0, 0.5 * half)
+    quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
+    if abs(tau) > half - coarse_step:
+        quality = 1.0       # the minimum may lie beyond the search
+    return tau, j_min, info, quality
+
+
 def search(half, hist, course, speeds):
     """
     Search +-``half`` [s]: (tau, sigma, quality, samples), or None (too few samples).
@@ -72,25 +103,8 @@ def search(half, hist, course, speeds):
     n = len(c) + len(s)
     if n < MIN_SAMPLES:
         return None
-    # coarse grid, then a fine one around its minimum, then a parabola
-    coarse = np.arange(-half, half + 0.5 * COARSE_STEP, COARSE_STEP)
-    cost_coarse = cost(coarse, c, s, hist)
-    t0 = coarse[int(np.argmin(cost_coarse))]
-    taus = t0 + np.arange(-6, 7) * GRID_STEP
-    cost_fine = cost(taus, c, s, hist)
-    j = int(np.argmin(cost_fine))
-    tau = float(taus[j])
-    if 0 < j < len(taus) - 1:
-        c0, c1, c2 = cost_fine[j - 1], cost_fine[j], cost_fine[j + 1]
-        den = c0 - 2.0 * c1 + c2
-        if den > 0.0:
-            tau += 0.5 * GRID_STEP * (c0 - c2) / den
-    j_min, info = cost(np.array([tau]), c, s, hist, info=True)
-    j_min = float(j_min[0])
-    far = np.abs(coarse - tau) >= min(1.0, 0.5 * half)
-    quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
-    if abs(tau) > half - COARSE_STEP:
-        quality = 1.0       # the minimum may lie beyond the search
+    tau, j_min, info, quality = grid_minimum(
+        lambda taus, info=False: cost(taus, c, s, hist, info), half, 6)
     s2 = j_min / max(n - 6, 1)
     sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
     return float(tau), sigma, quality, n
