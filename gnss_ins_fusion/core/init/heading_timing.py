@@ -40,7 +40,7 @@ def timing_sigma(toff):
         return 0.0
     if toff.velocities:
         return math.sqrt(max(toff.variance(), 0.0))
-    return toff.filter.sigma0 if toff.realigned is None else toff.realigned
+    return math.sqrt(toff.consider.prior())
 
 
 def yaw_rate_rms(track, t0, t1):
