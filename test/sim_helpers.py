@@ -61,7 +61,7 @@ def start_from(engine, imu, measurements, probe=None):
 
 def feed(engine, imu, measurements):
     """
-    Feed data in arrival order; yield each IMU stamp after its sample was added.
+    Feed data in arrival order; yield (index, stamp) of each IMU sample after adding it.
 
     ``measurements``: (arrival time, `Measurement`) pairs, in any order (sorted here by
     arrival, stably); each is added before the first IMU sample at or after its arrival.
@@ -74,4 +74,4 @@ def feed(engine, imu, measurements):
             engine.add_measurement(meas[j][1])
             j += 1
         engine.add_imu(t, imu.gyro[k], imu.accel[k])
-        yield t
+        yield k, t

@@ -22,6 +22,8 @@ from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
 from gnss_ins_fusion.sim.imu_sim import simulate_imu
 import numpy as np
 
+from sim_helpers import feed
+
 
 def _fixes(offsets, var=1.0):
     return tuple((float(i), tuple(z), (var,) * 3, False) for i, z in enumerate(offsets))
@@ -58,13 +60,8 @@ def test_fixes_only_drive_whose_ins_diverges_is_recovered():
     meas = sorted(gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0), seed=4),
                                     velocity=False), key=lambda m: m[0])
     e = InsEngine(engine_config({'imu.grade': 'industrial', 'nhc.enable': False}))
-    j, err = 0, []
-    for k in range(len(imu.t)):
-        t = float(imu.t[k])
-        while j < len(meas) and meas[j][0] <= t:
-            e.add_measurement(meas[j][1])
-            j += 1
-        e.add_imu(t, imu.gyro[k], imu.accel[k])
+    err = []
+    for k, t in feed(e, imu, meas):
         if t >= 130.0 and k % 100 == 0:
             n = e.nav_state()
             d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[k], truth.lon[k], truth.h[k])

@@ -26,7 +26,7 @@ def test_parked_engine_publishes_heading_free_odometry_with_its_covariance():
     eng = InsEngine(engine_config({'imu.grade': 'consumer'}))
     schedule = OutputSchedule(0.1, 1.0)
     published = []
-    for t in feed(eng, imu, meas):
+    for _, t in feed(eng, imu, meas):
         if schedule.after_sample(eng, t) & ODOMETRY:
             published.append((t, eng.output_row(), eng.covariance(0.1, copy=False)))
     assert eng.status is AlignmentStatus.HEADING_FREE

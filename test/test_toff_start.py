@@ -48,7 +48,7 @@ def _run(turning_start, early, params=None):
         m.time -= early
     eng = InsEngine(engine_config(dict({'imu.grade': 'consumer'}, **(params or {}))))
     rows, t_next = [], 0.0
-    for t in feed(eng, imu, meas):
+    for _, t in feed(eng, imu, meas):
         if eng.kf is not None and t >= t_next:
             t_next = t + 1.0
             row = eng.output_row()
