@@ -198,7 +198,7 @@ class FixErrorStates:
         return min(max(1.0 - share, white), 1.0)
 
     def detects(self, fix_correlation):
-        """Tell whether ``detect`` / ``adapt`` should switch the states on now."""
+        """Tell whether ``detect`` switches the states on now (``adapt``: on from the start)."""
         if self.active or self.idx.GPOS is None:
             return False
         return (self.mode == 'detect' and self.share > 0.0
