@@ -10,6 +10,7 @@ numpy scalars here would make every strapdown step several times slower.
 """
 
 import math
+import operator
 
 from gnss_ins_fusion.core.nav import earth, strapdown
 from gnss_ins_fusion.core.nav.state import NavState
@@ -65,8 +66,8 @@ class Nominal:
 
     def load(self, saved):
         """Take every field of ``saved`` (a `save` record), arrays copied."""
-        for name in Nominal.__slots__:
-            setattr(self, name, getattr(saved, name))
+        for name, value in zip(Nominal.__slots__, _FIELDS(saved)):
+            setattr(self, name, value)
         self.lever_arm = saved.lever_arm.copy()
         self.isb = saved.isb.copy()
 
@@ -212,6 +213,10 @@ class Nominal:
                           2.0 * (fx * fz - fw * fy)),
                          (2.0 * (fx * fy - fw * fz), fw * fw - fx * fx + fy * fy - fz * fz,
                           2.0 * (fy * fz + fw * fx)))
+
+
+# every field of a `Nominal` in one call, in the order of its slots (`load`)
+_FIELDS = operator.attrgetter(*Nominal.__slots__)
 
 
 def _mount_corrected(quat_vb, d, idx):

@@ -45,6 +45,14 @@ def _float_array(x, ndim):
     return np.atleast_1d(x) if ndim == 1 else np.atleast_2d(x)
 
 
+@functools.lru_cache(maxsize=None)
+def _ones(m):
+    """Return a read-only (m,) array of ones (the weights of an update with no robust scheme)."""
+    out = np.ones(m)
+    out.flags.writeable = False
+    return out
+
+
 class CovarianceError(RuntimeError):
     """The covariance lost symmetry or positive definiteness beyond repair."""
 
@@ -79,8 +87,10 @@ class ErrorStateKalman:
         z, H, R = _float_array(z, 1), _float_array(H, 2), _float_array(R, 2)
         m = z.shape[0]
         # a finite sum: every element finite (a NaN or Inf makes the sum NaN or Inf); the
-        # elementwise test only when it is not (it may be an overflow of finite values)
-        if not math.isfinite(_SUM(z) + _SUM(H) + _SUM(R)) and not (
+        # elementwise test only when it is not (it may be an overflow of finite values); the
+        # sums of Python floats (a few dozen: cheaper than three numpy reductions)
+        if not math.isfinite(sum(z.tolist()) + sum(H.ravel().tolist())
+                             + sum(R.ravel().tolist())) and not (
                 np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
             # no innovation covariance can be formed: S is recorded as NaN, not as R
             rec = InnovationRecord(kind, time, z, np.full((m, m), np.nan), float('nan'), m,
@@ -88,7 +98,8 @@ class ErrorStateKalman:
             return rec, None
         PHt = P @ H.T
         # S = H P H^T + R
-        S = H @ PHt + R
+        S = H @ PHt
+        S += R
         cS, info = dpotrf(S, lower=1, clean=1)
         if info != 0:
             rec = InnovationRecord(kind, time, z, S, float('nan'), m, float('nan'), False,
@@ -100,7 +111,7 @@ class ErrorStateKalman:
         threshold = self._gates.get((m, p_false_alarm)) if p_false_alarm > 0.0 else math.inf
         if threshold is None:
             threshold = self._gates[m, p_false_alarm] = gating.chi2_threshold(m, p_false_alarm)
-        weight = np.ones(m)
+        weight = _ones(m)
         reason = ''
         gated = nis                     # the statistic the gate tests
         if policy.robust != 'none':

@@ -140,11 +140,11 @@ class FixErrorStates:
                 meas.fix_error_white = self.white_for(share)
         if self.idx.GPOS is not None and self._single_point(meas.cov_ned):
             # (at least CAP_FLOOR: a state of zero variance is not positive definite)
-            c, share_now, held = meas.cov_ned, self.share, self.var
-            var = [max(share_now * float(c[k, k]), CAP_FLOOR) for k in range(3)]
+            c, share_now, held = meas.cov_ned.diagonal().tolist(), self.share, self.var
+            var = [max(share_now * c[k], CAP_FLOOR) for k in range(3)]
             # np.allclose(var, held, rtol=0.05, atol=1e-4) in floats (once per fix)
-            if held is None or any(abs(a - float(b)) > 1e-4 + 0.05 * abs(float(b))
-                                   for a, b in zip(var, held)):
+            if held is None or any(abs(a - b) > 1e-4 + 0.05 * abs(b)
+                                   for a, b in zip(var, held.tolist())):
                 self.var = var = np.array(var)
                 g = self.idx.GPOS.start
                 for k in range(3):
@@ -169,9 +169,11 @@ class FixErrorStates:
         g = self.idx.GPOS.start
         share = float(meas.fix_error_share or 0.0)
         dx = None
+        # (the diagonals as floats: the common case, every axis within its cap, in floats)
+        cov, var = meas.cov_ned.diagonal().tolist(), P.diagonal()[g:g + 3].tolist()
         for k in range(3):
-            c = max(share * meas.cov_ned[k, k], CAP_FLOOR)
-            p = P[g + k, g + k]
+            c = max(share * cov[k], CAP_FLOOR)
+            p = var[k] if dx is None else float(P[g + k, g + k])
             if p <= CAP_SLACK * c:
                 continue
             r = c * p / (p - c)

@@ -240,12 +240,13 @@ class FixCorrelation:
         t = rec.time
         if self.t_last is not None and t <= self.t_last:
             self.segment += 1
-        y, S = rec.y, rec.S
-        rn, re = math.sqrt(R[0, 0]), math.sqrt(R[1, 1])
+        # (as Python floats: the same numbers as numpy's scalars, without their cost)
+        y, S, r = rec.y.tolist(), rec.S.diagonal().tolist(), R.diagonal().tolist()
+        rn, re = math.sqrt(r[0]), math.sqrt(r[1])
         buf = self.buf
         # the open-loop residual u = y - C (module docstring), then this fix's correction
         buf.append((t, self.segment, (y[0] - self.corr[0]) / rn, (y[1] - self.corr[1]) / re,
-                    y[0] / math.sqrt(S[0, 0]), y[1] / math.sqrt(S[1, 1])))
+                    y[0] / math.sqrt(S[0]), y[1] / math.sqrt(S[1])))
         if dx is not None:
             # x = x_est - dx: the position moves by -dx
             self.corr[0] -= float(dx[pos.start])
