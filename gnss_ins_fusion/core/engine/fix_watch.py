@@ -66,8 +66,7 @@ class FixWatch:
         if c.nis_window and math.isfinite(rec.nis):
             # every tested fix, rejected ones too: the gate alone would hide how far off an
             # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
-            # (the traces as sums of Python floats: np.trace's own order, without its cost)
-            share = sum(R.diagonal().tolist()) / sum(rec.S.diagonal().tolist())
+            share = R.trace() / rec.S.trace()
             window = (window + ((rec.nis, len(rec.y), share),))[-c.nis_window:]
             if len(window) == c.nis_window:
                 nis = sum(w[0] for w in window)
