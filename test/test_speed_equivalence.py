@@ -2,10 +2,18 @@
 
 import math
 
+from gnss_ins_fusion.core.aiding.gnss import GnssPosition
+from gnss_ins_fusion.core.engine.nominal import Nominal
 from gnss_ins_fusion.core.engine.toff_search import cost
 from gnss_ins_fusion.core.filter import error_model
 from gnss_ins_fusion.core.filter.adaptive import NisWindow
+from gnss_ins_fusion.core.filter.ekf import ErrorStateKalman, UpdatePolicy
+from gnss_ins_fusion.core.filter.fix_error import CAP_FLOOR, CAP_SLACK, FixErrorStates
+from gnss_ins_fusion.core.filter.whiteness import FixCorrelationConfig
+from gnss_ins_fusion.core.nav.state import NavState, StateIndex
+from gnss_ins_fusion.core.params import defaults
 import numpy as np
+import pytest
 
 
 def test_discretize_with_the_diagonal_is_the_full_product():
@@ -57,3 +65,87 @@ def test_toff_cost_without_a_lever_arm_is_the_full_formula():
     arm = course.copy()
     arm[:, 3] = 0.5
     assert not np.array_equal(cost(taus, course, speeds, hist), cost(taus, arm, speeds, hist))
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize('where', ['z', 'H', 'R'])
+def test_ekf_finite_test_by_float_sums_finds_every_non_finite_entry(bad, where):
+    """The sums of Python floats find a NaN or an Inf anywhere, as numpy's reductions did."""
+    rng = np.random.default_rng(7)
+    args = {'z': rng.standard_normal(3), 'H': rng.standard_normal((3, 6)),
+            'R': np.diag(rng.random(3) + 0.5)}
+    P = np.diag(rng.random(6) + 0.1)
+    flat = args[where].reshape(-1)
+    flat[rng.integers(flat.size)] = bad
+    kf = ErrorStateKalman(P)
+    rec, dx = kf.update('x', 0.0, args['z'], args['H'], args['R'], UpdatePolicy(0.0, 'none'))
+    assert dx is None and rec.reason == 'non-finite measurement'
+    assert np.array_equal(kf.P, P)
+
+
+def test_ekf_finite_entries_whose_sum_overflows_are_not_non_finite():
+    """A sum that overflows (every entry finite) falls back on the elementwise test."""
+    kf = ErrorStateKalman(np.eye(2))
+    rec, dx = kf.update('x', 0.0, [1.0, 1.0], np.eye(2), np.diag([1e308, 1e308]),
+                        UpdatePolicy(0.0, 'none'))
+    assert rec.reason != 'non-finite measurement'
+    assert dx is not None and np.isfinite(dx).all()
+    # the weights of an update without a robust scheme: ones, read-only (one shared array)
+    assert np.array_equal(rec.weight, [1.0, 1.0]) and not rec.weight.flags.writeable
+
+
+def _cap_reference(fe, P, b_est, meas):
+    """`FixErrorStates.cap` as written with numpy scalar indexing (the code it replaced)."""
+    g = fe.idx.GPOS.start
+    share = float(meas.fix_error_share or 0.0)
+    dx = None
+    for k in range(3):
+        c = max(share * meas.cov_ned[k, k], CAP_FLOOR)
+        p = P[g + k, g + k]
+        if p <= CAP_SLACK * c:
+            continue
+        r = c * p / (p - c)
+        col = P[:, g + k].copy()
+        gain = col / (p + r)
+        if dx is None:
+            dx = np.zeros(P.shape[0])
+        dx += gain * (b_est[k] - dx[g + k])
+        P = P - np.outer(gain, col)
+        P = 0.5 * (P + P.T)
+    return P, dx
+
+
+@pytest.mark.parametrize('share', [0.0, 0.05, 0.3])
+def test_fix_error_cap_in_floats_is_the_numpy_indexed_loop(share):
+    """The GPOS cap with the diagonals as floats: the same P and dx, bit for bit."""
+    idx = StateIndex.build(fix_error=True)
+    fe = FixErrorStates(FixCorrelationConfig.from_params(defaults()), idx, 60.0,
+                        np.zeros((idx.dim, idx.dim)))
+    rng = np.random.default_rng(11)
+    a = rng.standard_normal((idx.dim, idx.dim))
+    P = a @ a.T + np.eye(idx.dim)
+    g = idx.GPOS.start
+    P[g:g + 3, g:g + 3] += np.diag([9.0, 0.001, 4.0])  # axes above the cap and one below
+    meas = GnssPosition(1.0, 0.8, 0.1, 400.0, np.diag([4.0, 3.0, 9.0]))
+    meas.fix_error_share = share
+    b_est = (0.3, -0.2, 0.5)
+    P_ref, dx_ref = _cap_reference(fe, P, b_est, meas)
+    P_new, dx_new = fe.cap(P, b_est, meas)
+    assert np.array_equal(P_new, P_ref)
+    assert (dx_new is None and dx_ref is None) or np.array_equal(dx_new, dx_ref)
+    assert dx_ref is not None       # the case where the cap does something is covered
+
+
+def test_nominal_save_and_load_copy_every_field():
+    """`Nominal.save`/`load` take every slot, and copy the arrays (no shared state)."""
+    nav = NavState(t=0.0, lat=0.8, lon=0.1, h=400.0, vel_ned=np.array([1.0, 2.0, 3.0]),
+                   quat_nb=np.array([1.0, 0.0, 0.0, 0.0]), lever_arm=np.array([0.1, 0.2, 0.3]))
+    nom = Nominal(nav)
+    nom.dv_free, nom.odo_scale = (0.5, -0.5), 0.01
+    saved = nom.save()
+    for name in Nominal.__slots__:
+        a, b = getattr(saved, name), getattr(nom, name)
+        assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, name
+    assert saved.lever_arm is not nom.lever_arm and saved.isb is not nom.isb
+    nom.lever_arm[0] = 9.0
+    assert saved.lever_arm[0] == 0.1
