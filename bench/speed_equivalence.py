@@ -2,7 +2,13 @@
 Check what a speed-up changed: the same outputs, bit for bit, or how far apart, on two checkouts.
 
     python bench/speed_equivalence.py --other /work/main [--duration 120]
-                                      [--scenarios car_vibration,rover_hills,...] [--seed 0]
+                                      [--scenarios car_vibration,rover_hills,...|all] [--seed 0]
+    python bench/speed_equivalence.py --ref 55b0bf9 ...
+
+``--ref COMMIT`` compares against that commit of this repository, exported by ``git archive``
+into a temporary directory (a checkout's uncommitted edits are not what it names: a working
+tree edited by someone else made a bit-identical change look like a 0.4 m difference).
+``--scenarios all``: every scenario of the set (`gnss_ins_fusion.sim.scenario_set.names`).
 
 Each checkout runs in its own subprocess (the package name is the same) by this file in
 worker mode: the four configurations of `throughput_vs` on its car drive, and the named
@@ -10,8 +16,9 @@ scenarios of the scenario set (`bench/scenarios.py`'s engine parameters, grade a
 only).  A worker prints, per case, a SHA-1 of every output array of `runner.run` (time,
 position, velocity, attitude, biases, covariance, status), of every innovation record
 (time, kind, innovation, NIS, verdict) and of the counters.  The report lists the cases
-whose digests differ; for those it gives the largest position [m] and attitude [deg]
-differences (from the arrays the workers also save), so that a difference at the last bit
+whose digests differ; for those it gives the largest position [m], velocity [m/s] and
+attitude [deg] differences (from the arrays the workers also save), so that a difference at
+the last bit
 (a numerically equivalent rewrite: 1e-9 m) is told from a real one.  Exit status 0 when
 every case is identical or within ``--tol-m`` / ``--tol-deg``.
 """
@@ -69,7 +76,7 @@ def worker(duration, scenarios, seed, out_dir):
     def keep(name, sol):
         out[name] = _digest(sol)
         np.savez(os.path.join(out_dir, name + '.npz'), t=sol.t, lat=sol.lat, lon=sol.lon,
-                 h=sol.h, quat_nb=sol.quat_nb)
+                 h=sol.h, vel_ned=sol.vel_ned, quat_nb=sol.quat_nb)
 
     truth = sim_scenarios.car_drive(duration=duration, rate=200.0)
     imu = simulate_imu(truth, preset('industrial'), seed=1)
@@ -100,11 +107,11 @@ def run(root, args, out_dir):
 
 
 def _max_diffs(a, b):
-    """Return the largest position [m] and attitude [deg] differences and their times [s]."""
+    """Return the largest position [m], attitude [deg] differences, their times [s], velocity."""
     if a['t'].shape != b['t'].shape or not np.array_equal(a['t'], b['t']):
-        return float('nan'), float('nan'), float('nan'), float('nan')
+        return (float('nan'),) * 5
     if not a['t'].size:
-        return 0.0, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0
     dn = (a['lat'] - b['lat']) * 6.37e6
     de = (a['lon'] - b['lon']) * 6.37e6 * np.cos(a['lat'])
     dpos = np.sqrt(dn * dn + de * de + (a['h'] - b['h']) ** 2)
@@ -115,13 +122,26 @@ def _max_diffs(a, b):
     chord = np.minimum(np.linalg.norm(qa - qb, axis=1), np.linalg.norm(qa + qb, axis=1))
     angle = 4.0 * np.arcsin(np.clip(0.5 * chord, 0.0, 1.0))
     i, j = int(np.argmax(dpos)), int(np.argmax(angle))
+    dvel = float(np.max(np.linalg.norm(a['vel_ned'] - b['vel_ned'], axis=1)))
     return (float(dpos[i]), float(np.degrees(angle[j])), float(a['t'][i] - a['t'][0]),
-            float(a['t'][j] - a['t'][0]))
+            float(a['t'][j] - a['t'][0]), dvel)
+
+
+def _export(commit, tmp):
+    """Export ``commit`` of this repository into ``tmp``/ref (git archive); return the path."""
+    dest = os.path.join(tmp, 'ref')
+    os.mkdir(dest)
+    archive = subprocess.run(['git', '-C', str(THIS_ROOT), 'archive', commit],
+                             stdout=subprocess.PIPE, check=True).stdout
+    subprocess.run(['tar', '-x', '-C', dest], input=archive, check=True)
+    return dest
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--other', default='/work/main')
+    ap.add_argument('--ref', default=None,
+                    help='a commit of this repository to compare against (instead of --other)')
     ap.add_argument('--duration', type=float, default=120.0)
     ap.add_argument('--scenarios', default=','.join(SCENARIOS))
     ap.add_argument('--seed', type=int, default=0)
@@ -133,6 +153,10 @@ def main():
                     help='largest attitude difference counted as equivalent [deg]')
     a = ap.parse_args()
     names = [s for s in a.scenarios.split(',') if s]
+    if names == ['all']:
+        from gnss_ins_fusion.sim import scenario_set
+        names = scenario_set.names()
+        a.scenarios = ','.join(names)
     if a.worker:
         worker(a.duration, names, a.seed, a.out)
         return
@@ -140,7 +164,7 @@ def main():
         dirs = {who: os.path.join(tmp, who) for who in ('other', 'this')}
         for d in dirs.values():
             os.mkdir(d)
-        other = run(a.other, a, dirs['other'])
+        other = run(_export(a.ref, tmp) if a.ref else a.other, a, dirs['other'])
         this = run(THIS_ROOT, a, dirs['this'])
         same = close = 0
         for name in other:
@@ -148,13 +172,13 @@ def main():
                 same += 1
                 print(f'  {name:24s} identical ({this[name]})')
                 continue
-            dpos, datt, t_pos, t_att = _max_diffs(
+            dpos, datt, t_pos, t_att, dvel = _max_diffs(
                 *(np.load(os.path.join(dirs[w], name + '.npz')) for w in ('other', 'this')))
             ok = dpos <= a.tol_m and datt <= a.tol_deg
             close += ok
             print(f'  {name:24s} {"within tolerance" if ok else "DIFFERENT"}: largest '
                   f'position difference {dpos:.3g} m (at {t_pos:.1f} s), attitude {datt:.3g} deg '
-                  f'(at {t_att:.1f} s of the output)')
+                  f'(at {t_att:.1f} s of the output), velocity {dvel:.3g} m/s')
         print(f'{same} of {len(other)} cases identical, {close} more within {a.tol_m:g} m '
               f'and {a.tol_deg:g} deg')
     sys.exit(0 if same + close == len(other) else 1)
