@@ -67,14 +67,15 @@ def test_toff_cost_without_a_lever_arm_is_the_full_formula():
     assert not np.array_equal(cost(taus, course, speeds, hist), cost(taus, arm, speeds, hist))
 
 
+@pytest.mark.parametrize('m, n', [(3, 6), (12, 20)])      # float sums, numpy's reductions
 @pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
 @pytest.mark.parametrize('where', ['z', 'H', 'R'])
-def test_ekf_finite_test_by_float_sums_finds_every_non_finite_entry(bad, where):
-    """The sums of Python floats find a NaN or an Inf anywhere, as numpy's reductions did."""
+def test_ekf_finite_test_by_float_sums_finds_every_non_finite_entry(bad, where, m, n):
+    """The sums of Python floats find a NaN or an Inf anywhere, as numpy's reductions do."""
     rng = np.random.default_rng(7)
-    args = {'z': rng.standard_normal(3), 'H': rng.standard_normal((3, 6)),
-            'R': np.diag(rng.random(3) + 0.5)}
-    P = np.diag(rng.random(6) + 0.1)
+    args = {'z': rng.standard_normal(m), 'H': rng.standard_normal((m, n)),
+            'R': np.diag(rng.random(m) + 0.5)}
+    P = np.diag(rng.random(n) + 0.1)
     flat = args[where].reshape(-1)
     flat[rng.integers(flat.size)] = bad
     kf = ErrorStateKalman(P)

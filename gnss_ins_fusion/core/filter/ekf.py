@@ -35,6 +35,7 @@ class UpdatePolicy:
 
 # ndarray.sum() itself (numpy's add.reduce over every axis) without the method's Python wrapper
 _SUM = functools.partial(np.add.reduce, axis=None)
+_FLOAT_SUM_MAX = 128    # entries of z, H, R summed as Python floats by `_entry_sum`
 
 
 def _float_array(x, ndim):
@@ -43,6 +44,19 @@ def _float_array(x, ndim):
         return x
     x = np.asarray(x, dtype=float)
     return np.atleast_1d(x) if ndim == 1 else np.atleast_2d(x)
+
+
+def _entry_sum(z, H, R):
+    """
+    Return the sum of every entry of z, H and R (finite exactly when all of them are).
+
+    Up to `_FLOAT_SUM_MAX` entries as sums of Python floats (a position or velocity update's
+    few dozen: half the cost of three numpy reductions), beyond by numpy (a raw epoch's
+    rows: Python floats would cost ten times more).
+    """
+    if z.size + H.size + R.size <= _FLOAT_SUM_MAX:
+        return sum(z.tolist()) + sum(H.ravel().tolist()) + sum(R.ravel().tolist())
+    return _SUM(z) + _SUM(H) + _SUM(R)
 
 
 @functools.lru_cache(maxsize=None)
@@ -87,10 +101,8 @@ class ErrorStateKalman:
         z, H, R = _float_array(z, 1), _float_array(H, 2), _float_array(R, 2)
         m = z.shape[0]
         # a finite sum: every element finite (a NaN or Inf makes the sum NaN or Inf); the
-        # elementwise test only when it is not (it may be an overflow of finite values); the
-        # sums of Python floats (a few dozen: cheaper than three numpy reductions)
-        if not math.isfinite(sum(z.tolist()) + sum(H.ravel().tolist())
-                             + sum(R.ravel().tolist())) and not (
+        # elementwise test only when it is not (it may be an overflow of finite values)
+        if not math.isfinite(_entry_sum(z, H, R)) and not (
                 np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
             # no innovation covariance can be formed: S is recorded as NaN, not as R
             rec = InnovationRecord(kind, time, z, np.full((m, m), np.nan), float('nan'), m,
