@@ -35,6 +35,7 @@ class UpdatePolicy:
 
 # ndarray.sum() itself (numpy's add.reduce over every axis) without the method's Python wrapper
 _SUM = functools.partial(np.add.reduce, axis=None)
+_FLOAT_SUM_MAX = 128    # entries of z, H, R summed as Python floats by `_entry_sum`
 
 
 def _float_array(x, ndim):
@@ -43,6 +44,27 @@ def _float_array(x, ndim):
         return x
     x = np.asarray(x, dtype=float)
     return np.atleast_1d(x) if ndim == 1 else np.atleast_2d(x)
+
+
+def _entry_sum(z, H, R):
+    """
+    Return the sum of every entry of z, H and R (finite exactly when all of them are).
+
+    Up to `_FLOAT_SUM_MAX` entries as sums of Python floats (a position or velocity update's
+    few dozen: half the cost of three numpy reductions), beyond by numpy (a raw epoch's
+    rows: Python floats would cost ten times more).
+    """
+    if z.size + H.size + R.size <= _FLOAT_SUM_MAX:
+        return sum(z.tolist()) + sum(H.ravel().tolist()) + sum(R.ravel().tolist())
+    return _SUM(z) + _SUM(H) + _SUM(R)
+
+
+@functools.lru_cache(maxsize=None)
+def _ones(m):
+    """Return a read-only (m,) array of ones (the weights of an update with no robust scheme)."""
+    out = np.ones(m)
+    out.flags.writeable = False
+    return out
 
 
 class CovarianceError(RuntimeError):
@@ -80,7 +102,7 @@ class ErrorStateKalman:
         m = z.shape[0]
         # a finite sum: every element finite (a NaN or Inf makes the sum NaN or Inf); the
         # elementwise test only when it is not (it may be an overflow of finite values)
-        if not math.isfinite(_SUM(z) + _SUM(H) + _SUM(R)) and not (
+        if not math.isfinite(_entry_sum(z, H, R)) and not (
                 np.isfinite(z).all() and np.isfinite(H).all() and np.isfinite(R).all()):
             # no innovation covariance can be formed: S is recorded as NaN, not as R
             rec = InnovationRecord(kind, time, z, np.full((m, m), np.nan), float('nan'), m,
@@ -88,7 +110,8 @@ class ErrorStateKalman:
             return rec, None
         PHt = P @ H.T
         # S = H P H^T + R
-        S = H @ PHt + R
+        S = H @ PHt
+        S += R
         cS, info = dpotrf(S, lower=1, clean=1)
         if info != 0:
             rec = InnovationRecord(kind, time, z, S, float('nan'), m, float('nan'), False,
@@ -100,7 +123,7 @@ class ErrorStateKalman:
         threshold = self._gates.get((m, p_false_alarm)) if p_false_alarm > 0.0 else math.inf
         if threshold is None:
             threshold = self._gates[m, p_false_alarm] = gating.chi2_threshold(m, p_false_alarm)
-        weight = np.ones(m)
+        weight = _ones(m)
         reason = ''
         gated = nis                     # the statistic the gate tests
         if policy.robust != 'none':
