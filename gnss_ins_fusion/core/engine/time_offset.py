@@ -31,7 +31,7 @@ gains.  The filter state (``states.time_offset``): `toff_state`.
 
 import math
 
-from gnss_ins_fusion.core.engine.fix_course import FixCourse
+from gnss_ins_fusion.core.engine.fix_course import confident as fix_confident, FixCourse
 from gnss_ins_fusion.core.engine.toff_consider import MIN_QUALITY, OffsetConsider
 from gnss_ins_fusion.core.engine.toff_imu import ImuSeries
 from gnss_ins_fusion.core.engine.toff_search import search
@@ -317,6 +317,8 @@ class TimeOffset(ImuSeries):
 
     def _confident(self, estimate):
         """Return True for an estimate to apply (see the module docstring)."""
+        if not self.velocities:
+            return fix_confident(estimate, self._floor(), MIN_QUALITY)   # `fix_course`
         tau, sigma, quality, n = estimate
         return (sigma < self.apply_sigma and quality >= MIN_QUALITY and n >= MIN_APPLY_SAMPLES
                 and abs(tau) > max(4.0 * sigma, self._floor()))
