@@ -16,6 +16,7 @@ from gnss_ins_fusion.core.engine import lockout
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.msgs.health import engine_status, OK
 from gnss_ins_fusion.sim import scenarios
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 from gnss_ins_fusion.sim.gnss_sim import GnssConfig, simulate_gnss
@@ -70,3 +71,34 @@ def test_fixes_only_drive_whose_ins_diverges_is_recovered():
     # int12: 898 m off over the last 20 s; with the reset within 5 m (fixes 1.5 m)
     assert max(err) < 10.0
     assert e.counters['gnss_pos_rejected'] < 40          # int12: 61 of 133
+
+
+def test_slow_divergence_of_fixes_only_heading_is_caught():
+    """
+    A 0.5 deg/s unmodelled gyro bias from 60 s, fixes only, NHC off: caught, and not OK.
+
+    Fixes pass the gate now and then as the gap grows slowly, so no streak of rejections
+    forms; the windowed NIS of the fixes (accepted ones too) is high and its innovations
+    share one offset (`fix_watch.coherence`): the heading is widened (``watchdog_diverged``).
+    55b0bf9: 346 m off at 150 s (RMSE 113 m), /diagnostics WARN by the NIS only; now 0.5 m
+    at the end, 29 m at most, OK in none of the epochs more than 3 sigma + 2 m off.
+    """
+    truth = scenarios.car_drive(duration=150.0, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=3)
+    imu.gyro[imu.t >= 60.0, 2] += math.radians(0.5)
+    meas = sorted(gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0), seed=4),
+                                    velocity=False), key=lambda m: m[0])
+    e = InsEngine(engine_config({'imu.grade': 'industrial', 'nhc.enable': False}))
+    err, ok_when_off = [], 0
+    for k, t in feed(e, imu, meas):
+        if t >= 60.0 and k % 100 == 0:
+            n = e.nav_state()
+            d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[k], truth.lon[k], truth.h[k])
+            err.append(math.hypot(d[0], d[1]))
+            P = e.covariance()
+            p = e.idx.POS.start
+            off = err[-1] > 3.0 * math.sqrt(P[p, p] + P[p + 1, p + 1]) + 2.0
+            ok_when_off += off and engine_status(e, t)[0] == OK
+    assert e.counters['watchdog_diverged'] >= 1 and e.counters['resets'] == 0
+    assert max(err[-20:]) < 5.0 and max(err) < 60.0
+    assert ok_when_off == 0

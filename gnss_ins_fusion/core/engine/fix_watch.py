@@ -13,7 +13,15 @@ fixes and raw GNSS epochs.
    by k: the filter was overconfident.  When it is larger, P alone is an unlikely cause (the
    fixes are noisier than their covariance says, or the IMU noisier than ``imu.*``): it is
    counted and reported (``watchdog_nis_high``) and P is left alone (inflating it that much
-   would make the solution follow the noise).  Either way the window starts again.
+   would make the solution follow the noise), except for a diverged heading: without NHC
+   (``nhc.enable`` false, ``vehicle.kind: free``) the fixes alone hold the heading, and when
+   the window's innovations share one offset (`coherence` at least `COHERENT`: an INS
+   drifting away, not noisy fixes) the heading sigma is widened (``watchdog_diverged``,
+   `_widen_heading`) and /diagnostics WARN for `DIVERGED_HOLD`.  A slow divergence (a 0.5
+   deg/s unmodelled gyro bias) never makes the streak of step 4: fixes pass the gate now and
+   then as P grows (55b0bf9: 346 m off; now 0.5 m, `test_diverged_reset`).  With NHC the
+   heading has its own observation, and widening it there cost the real car's fixes-only
+   slices up to 2x (toffp03: 12.6 -> 26 m).  Either way the window starts again.
    (Inflating on rejections instead would let a GNSS fault in.)
 4. position reset (``watchdog_position_resets``): after ``filter.reset_after_rejections``
    consecutive rejections, and only when the rejected fixes form a plausible cluster
@@ -33,18 +41,44 @@ import functools
 import math
 
 from gnss_ins_fusion.core.engine import lockout
+from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
 import numpy as np
 from scipy.stats import chi2
 
 P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
 MAX_INFLATE = 10.0         # largest inflation factor (variance)
 DIVERGED_ATT_SIGMA = 0.2   # [rad] least attitude sigma after a reset of a diverged INS
+DIVERGED_BG_SIGMA = math.radians(1.0)   # [rad/s] least gyro bias sigma then (an unmodelled one)
+COHERENT = 0.5             # least coherence of a window's innovations: the INS drifts away
+DIVERGED_HOLD = 10.0       # [s] of WARN after the heading of a diverged INS is widened
 
 
 @functools.lru_cache(maxsize=64)
 def _chi2_bound(dof):
     """Upper chi-square bound of a sum of NIS with ``dof`` degrees of freedom."""
     return float(chi2.isf(P_INFLATE, dof))
+
+
+def _whitened(rec):
+    """Return a fix's horizontal innovation over its predicted sigma (N, E), else (0, 0)."""
+    if rec.y.shape != (3,):
+        return (0.0, 0.0)       # a raw epoch: pseudoranges, no position innovation
+    return (float(rec.y[0]) / math.sqrt(rec.S[0, 0]), float(rec.y[1]) / math.sqrt(rec.S[1, 1]))
+
+
+def coherence(window):
+    """
+    Return how much of a window's horizontal innovations is one common offset, in [0, 1].
+
+    c = sum over N, E of (sum_i w_i)^2 / (n sum_i |w_i|^2), w the innovations over their
+    predicted sigma: about 1 / n for white innovations (fixes noisier than they claim, whatever
+    their scale), 1 for an offset every fix shares (an INS drifting away from them).
+    """
+    w = np.array([e[3] for e in window], dtype=float)
+    total = float((w * w).sum())
+    if not total > 0.0:
+        return 0.0
+    return float((w.sum(axis=0) ** 2).sum()) / (len(w) * total)
 
 
 class FixWatch:
@@ -67,7 +101,7 @@ class FixWatch:
             # every tested fix, rejected ones too: the gate alone would hide how far off an
             # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
             share = R.trace() / rec.S.trace()
-            window = (window + ((rec.nis, len(rec.y), share),))[-c.nis_window:]
+            window = (window + ((rec.nis, len(rec.y), share, _whitened(rec)),))[-c.nis_window:]
             if len(window) == c.nis_window:
                 nis = sum(w[0] for w in window)
                 dof = sum(w[1] for w in window)
@@ -134,6 +168,14 @@ class FixWatch:
             self._inflate(k)
             self._recovery('inflate', f'{what}: covariance x {k:.1f}', 'watchdog_inflations',
                            new)
+        elif not self.eng.cfg.nhc_enable and coherence(window) >= COHERENT:
+            self._widen_heading()
+            # /diagnostics WARN ('GNSS position disagrees with the INS', `Health.warning`)
+            # while the widened heading settles
+            self.t_disagree = max(self.t_disagree, meas.time + DIVERGED_HOLD)
+            self._recovery('INS diverged', f'{what}, one offset shared by them (coherence '
+                           f'{coherence(window):.2f}): heading covariance widened',
+                           'watchdog_diverged', new)
         else:
             self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
                            f"fixes' own covariance; P would need x {k:.0f}: the fixes are "
@@ -143,6 +185,39 @@ class FixWatch:
                            'watchdog_nis_high', new)
         return ()
 
+    def _widen_heading(self, P=None, bias=False):
+        """
+        Widen the heading sigma (with ``bias``, the gyro bias about down too); return P.
+
+        Onto `DIVERGED_ATT_SIGMA` and `DIVERGED_BG_SIGMA`: an INS whose heading ran away
+        from the fixes (an unmodelled gyro bias) must be free to follow them.  Roll and
+        pitch, which gravity holds, are left alone.  The bias variance is raised along the
+        body's down axis d (the third row of mat_nb, from the quaternion): P_bg += max(0,
+        s^2 - d^T P_bg d) d d^T, only at the reset of a diverged INS (`lockout.diverged`, a
+        strict test): on the windowed NIS it also fired on the real car's correlated fixes
+        (drive_0708, 1 Hz, fixes only, NHC on), where the loose bias made 17 m RMSE 170 m.
+        On ``P`` (a copy being built) or the filter's.
+        """
+        eng = self.eng
+        idx = eng.idx
+        own = P is None
+        if own:
+            P = eng.kf.P.copy()
+        yaw = idx.ATT.start + 2
+        P[yaw, yaw] = max(P[yaw, yaw], DIVERGED_ATT_SIGMA ** 2)
+        if bias:
+            qw, qx, qy, qz = eng.propagator.nominal.pva[PVA_QUAT]
+            d = np.array([2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx),
+                          qw * qw - qx * qx - qy * qy + qz * qz])
+            d /= np.linalg.norm(d)
+            bg = idx.BG
+            more = DIVERGED_BG_SIGMA ** 2 - float(d @ P[bg, bg] @ d)
+            if more > 0.0:
+                P[bg, bg] += more * np.outer(d, d)
+        if own:
+            eng.kf.P = P
+        return P
+
     def _reset_position(self, meas, fix, z, R, duration, drift, new, rate=None):
         """
         Move the position onto ``fix`` (offset ``z``, covariance ``R``), see step 4.
@@ -151,8 +226,10 @@ class FixWatch:
         streak: at least that sigma); otherwise the fixes jumped and the velocity is kept.
         ``rate`` (3,) [m/s]: the INS diverged (`lockout.diverged`): the velocity moves onto
         the fixes' own track too (by the offset's rate), with a variance of at least rate^2,
-        and the attitude sigma is widened to at least `DIVERGED_ATT_SIGMA`: its error made
-        the INS accelerate away, and the fixes must be free to correct it.
+        and the attitude sigma is widened to at least `DIVERGED_ATT_SIGMA` and the gyro
+        bias about down to `DIVERGED_BG_SIGMA` (`_widen_heading`): their error made the INS
+        accelerate away, and the fixes must be free to correct them (without the bias, a
+        5 deg/s one took 6-7 resets).
         """
         eng = self.eng
         idx = eng.idx
@@ -175,6 +252,8 @@ class FixWatch:
                 if rate is not None:
                     P[v + k, v + k] = max(P[v + k, v + k], float(rate[k]) ** 2)
                     P[a + k, a + k] = max(P[a + k, a + k], DIVERGED_ATT_SIGMA ** 2)
+            if rate is not None:
+                self._widen_heading(P, bias=True)
         eng.kf.P = P
         self.check_covariance()
         self._recovery('position reset', f'{self.reject_streak[0]} consecutive '
