@@ -16,7 +16,9 @@ fixes and raw GNSS epochs.
    would make the solution follow the noise), except for a diverged heading: without NHC
    (``nhc.enable`` false, ``vehicle.kind: free``) the fixes alone hold the heading, and when
    the window's innovations share one offset (`coherence` at least `COHERENT`: an INS
-   drifting away, not noisy fixes) the heading sigma is widened (``watchdog_diverged``,
+   drifting away, not noisy fixes) while the heading claims a sigma below
+   `DIVERGED_YAW_SIGMA` (an overconfident heading: a slow fix error, the Husky's, comes with
+   an uncertain one), the heading sigma is widened (``watchdog_diverged``,
    `_widen_heading`) and /diagnostics WARN for `DIVERGED_HOLD`.  A slow divergence (a 0.5
    deg/s unmodelled gyro bias) never makes the streak of step 4: fixes pass the gate now and
    then as P grows (55b0bf9: 346 m off; now 0.5 m, `test_diverged_reset`).  With NHC the
@@ -51,6 +53,11 @@ DIVERGED_ATT_SIGMA = 0.2   # [rad] least attitude sigma after a reset of a diver
 DIVERGED_BG_SIGMA = math.radians(1.0)   # [rad/s] least gyro bias sigma then (an unmodelled one)
 COHERENT = 0.5             # least coherence of a window's innovations: the INS drifts away
 DIVERGED_HOLD = 10.0       # [s] of WARN after the heading of a diverged INS is widened
+# a heading surer than this that the fixes contradict has diverged; the Husky's SBAS fixes
+# (NHC off) share slow offsets too (NIS / dof 2.3-4.7, coherence 0.8-1.0) while its heading
+# sigma is 1.8-5.2 deg (widening there: 10 rejected, a 14 m step, 504 m for 488); the 0.5
+# deg/s drive's 0.36 deg
+DIVERGED_YAW_SIGMA = math.radians(1.0)
 
 
 @functools.lru_cache(maxsize=64)
@@ -168,7 +175,8 @@ class FixWatch:
             self._inflate(k)
             self._recovery('inflate', f'{what}: covariance x {k:.1f}', 'watchdog_inflations',
                            new)
-        elif not self.eng.cfg.nhc_enable and coherence(window) >= COHERENT:
+        elif (not self.eng.cfg.nhc_enable and coherence(window) >= COHERENT
+              and self._heading_var() < DIVERGED_YAW_SIGMA ** 2):
             self._widen_heading()
             # /diagnostics WARN ('GNSS position disagrees with the INS', `Health.warning`)
             # while the widened heading settles
@@ -184,6 +192,11 @@ class FixWatch:
                            'agree with each other)',
                            'watchdog_nis_high', new)
         return ()
+
+    def _heading_var(self):
+        """Return the variance [rad^2] of the heading (the down attitude error)."""
+        yaw = self.eng.idx.ATT.start + 2
+        return float(self.eng.kf.P[yaw, yaw])
 
     def _widen_heading(self, P=None, bias=False):
         """
