@@ -52,8 +52,9 @@ MIN_APPLY_SAMPLES = 40
 APPLY_FLOOR = 3.0
 REFINE_FLOOR = 0.02        # [s] the least correction after the first
 # a correction up to this moves the solution with the clock (`TimeOffset._follow`); a larger
-# one (seconds, found by the wide search) restarts the filter
-MOVE_LIMIT = 0.5           # [s]
+# one (seconds, found by the wide search) restarts the filter; 0.5 s restarted a 0.5 s
+# offset (stamps +0.5 s, drive_0708: its first correction 0.51 s, 3.26 m; 1 s: 2.70 m)
+MOVE_LIMIT = 1.0           # [s]
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
 SOLVE_EVERY_START = 1.0    # [s] before the filter starts (an offset found then is free)
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
