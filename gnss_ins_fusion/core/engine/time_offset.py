@@ -34,7 +34,7 @@ import math
 from gnss_ins_fusion.core.engine.fix_course import FixCourse
 from gnss_ins_fusion.core.engine.toff_consider import MIN_QUALITY, OffsetConsider
 from gnss_ins_fusion.core.engine.toff_imu import ImuSeries
-from gnss_ins_fusion.core.engine.toff_search import search
+from gnss_ins_fusion.core.engine.toff_search import RATE_SPAN, search
 from gnss_ins_fusion.core.engine.toff_state import TimeOffsetState
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 
@@ -44,7 +44,9 @@ MAX_COURSE_SIGMA = math.radians(5.0)
 SPEED_WINDOW = 20.0        # [s] of speed samples
 SPEED_INTERVAL = 0.19      # [s] speed samples at most at 5 Hz
 MAX_SPEED_SIGMA = 1.0      # [m/s] speed samples less certain than this are left out
-SHORT_SEARCH = 1.0         # [s] the first search: it needs only this much IMU history past
+# [s] the first search: it needs only this much IMU history past (and RATE_SPAN): +-1 s and
+# EDGE had its newest samples wait 1.5 s, the seconds after a drive-off that tell the most
+SHORT_SEARCH = 0.75
 MIN_COURSE_INTERVAL = 0.5  # [s] course samples kept at most at 2 Hz (the cost of a solution)
 MIN_APPLY_SAMPLES = 40
 # the first correction: below 3 x apply_sigma (0.15 s) the estimate may read noise as an
@@ -55,7 +57,9 @@ REFINE_FLOOR = 0.02        # [s] the least correction after the first
 # one (seconds, found by the wide search) restarts the filter
 MOVE_LIMIT = 0.5           # [s]
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
-SOLVE_EVERY_START = 1.0    # [s] before the filter starts (an offset found then is free)
+# [s] before the filter starts (an offset found then is free) and in its first seconds: every
+# 1 s applied car_time_offset's offset 0.5 s later (8 seeds: 0.313 -> 0.288 m at 0.5 s)
+SOLVE_EVERY_START = 0.5
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
 
 
@@ -273,7 +277,7 @@ class TimeOffset(ImuSeries):
         Estimate the residual offset from the sample windows; apply it when confident.
 
         Before the filter starts and in its first seconds (not ``settled``): the course and
-        the speed, +-1 s first (a drive-off, at once); then the course alone over
+        the speed, +-`SHORT_SEARCH` first (a drive-off, at once); then the course alone over
         +-``search``: on the real car (1 Hz fixes) the speed term, its residuals correlated
         over seconds (slopes, the fixes' own errors), read 0.13 +- 0.03 s where there is none.
         """
@@ -282,10 +286,10 @@ class TimeOffset(ImuSeries):
         ht, hp, hu = self._history()
         hist = (ht, hp, hu)
         speeds = [] if settled else self.speeds
-        est = search(SHORT_SEARCH, hist, self.course, speeds)
+        est = search(SHORT_SEARCH, hist, self.course, speeds, RATE_SPAN)
         if settled or self.search > SHORT_SEARCH:
             wide = search(self.search, hist, self.course, speeds)
-            if wide is not None and (est is None or (abs(wide[0]) > SHORT_SEARCH - 0.5
+            if wide is not None and (est is None or (abs(wide[0]) > MOVE_LIMIT
                                                      and wide[2] >= MIN_QUALITY)):
                 est = wide      # an offset beyond the short search (seconds)
         if not self.velocities:

@@ -15,16 +15,19 @@ Online estimate (windowed course-yaw and speed-acceleration correlation)
     ``gnss.time_offset_window``); the speed needs none (`time_offset.SPEED_WINDOW`, short: U
     drifts on hills; below `SLOW` sigma the velocity along the nearest faster sample's
     direction, not the biased norm): a drive-off from rest gives the offset seconds after it.
-    For each candidate tau on a grid over +-``half`` (coarse, then fine around its minimum)
-    the free terms are removed by weighted least squares and the (capped: reversing, slip)
-    residual cost J(tau) is evaluated on the samples every candidate finds in the IMU
-    history (the newest wait until the IMU is ``half`` past them: `time_offset` searches
-    +-1 s first, at once, and +-``gnss.time_offset_search`` for offsets of seconds); the
-    minimum is refined by a parabola.  Its sigma is the Gauss-Newton one, sigma_tau^2 = s^2 /
-    sum w_k r_k^2, with s^2 = J_min / (N - 6) and r_k the IMU yaw rate (course) and s times
-    the forward acceleration (speed) at t_k + tau with the free terms removed, both as
-    differences over +-`RATE_SPAN` (vibration is no information; the information comes from
-    turns and speed changes: a steady straight drive gives a large sigma).
+    For each candidate tau on a grid over +-``half`` (coarse, then fine around its minimum) the
+    free terms are removed by weighted least squares and the (capped: reversing, slip) residual
+    cost J(tau) is evaluated on the samples every candidate finds in the IMU history (the
+    newest wait until the IMU is ``half`` past them: `time_offset` searches
+    +-`time_offset.SHORT_SEARCH` first, at once, and +-``gnss.time_offset_search`` for offsets
+    of seconds); the minimum is refined by a parabola, the fine grid on the samples its own
+    candidates find (the newest wait only |tau| + the grid + `RATE_SPAN`).  In the speed's fit
+    the scale s is 1 +- `SCALE_SIGMA` (a prior, not free).  Its sigma is the Gauss-Newton one,
+    sigma_tau^2 = s^2 / sum w_k r_k^2, with s^2 = J_min / (N - 6) and r_k the IMU yaw rate
+    (course) and s times the forward acceleration (speed) at t_k + tau with the free terms
+    removed, both as differences over +-`RATE_SPAN` (vibration is no information; the
+    information comes from turns and speed changes: a steady straight drive gives a large
+    sigma).
     ``quality`` is the smallest coarse J(tau) at least min(1 s, half / 2) away from the
     minimum divided by J_min (1: no distinct peak, or a minimum at the edge).
 """
@@ -43,19 +46,32 @@ RATE_SPAN = 0.25           # [s] rates in the sigma as differences over +-this
 COARSE_STEP = 0.25         # [s] the grid over +-search
 GRID_STEP = 0.05           # [s] the fine grid around the coarse minimum
 MIN_SAMPLES = 20
+FINE_STEPS = 6             # the fine grid: +-this many GRID_STEPs
+# the speed's scale s: 1 +- this (the cosine of a mounting pitch up to some 14 deg, the
+# accelerometer's scale factor).  Free, it traded against tau while a drive-off's constant
+# acceleration was all there was (car_time_offset, 8 seeds, 3 s after the drive-off: +0.048
+# s bias, 0.054 s RMS; with the prior +0.018, 0.031)
+SCALE_SIGMA = 0.03
 
 
-def _lsq_residual(y, a, w):
+def _lsq_residual(y, a, w, prior=None):
     """
     Weighted least squares per row: y - a beta, beta = argmin sum w (y - a beta)^2.
 
-    y, w (R, N); a (R, N, P).  Rows with too little weight get a small ridge.
+    y, w (R, N); a (R, N, P).  Rows with too little weight get a small ridge.  ``prior``
+    (column, mean, weight): that coefficient also pays weight (beta - mean)^2 (returned as
+    the third value, per row; 0 without).
     """
     aw = a * w[:, :, None]
     ata = np.einsum('rki,rkj->rij', aw, a) + 1e-9 * np.eye(a.shape[2])
     aty = np.einsum('rki,rk->ri', aw, y)
+    if prior is not None:
+        col, mean, weight = prior
+        ata[:, col, col] += weight
+        aty[:, col] += weight * mean
     beta = np.linalg.solve(ata, aty[:, :, None])[:, :, 0]
-    return y - np.einsum('rki,ri->rk', a, beta), beta
+    penalty = 0.0 if prior is None else prior[2] * (beta[:, prior[0]] - prior[1]) ** 2
+    return y - np.einsum('rki,ri->rk', a, beta), beta, penalty
 
 
 def grid_minimum(cost_of, half, n_fine, coarse_step=COARSE_STEP, grid_step=GRID_STEP):
@@ -71,6 +87,20 @@ def grid_minimum(cost_of, half, n_fine, coarse_step=COARSE_STEP, grid_step=GRID_
     coarse = np.arange(-half, half + 0.5 * coarse_step, coarse_step)
     cost_coarse = cost_of(coarse)
     t0 = coarse[int(np.argmin(cost_coarse))]
+    tau, j_min, info = fine_minimum(cost_of, t0, n_fine, grid_step)
+    far = np.abs(coarse - tau) >= min(1.0, 0.5 * half)
+    quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
+    if abs(tau) > half - coarse_step:
+        quality = 1.0       # the minimum may lie beyond the search
+    return tau, j_min, info, quality
+
+
+def fine_minimum(cost_of, t0, n_fine, grid_step=GRID_STEP):
+    """
+    Return (tau, J_min, information) on a grid of +-``n_fine`` steps around ``t0``.
+
+    The grid's minimum refined by a parabola through it and its neighbours (`grid_minimum`).
+    """
     taus = t0 + np.arange(-n_fine, n_fine + 1) * grid_step
     cost_fine = cost_of(taus)
     j = int(np.argmin(cost_fine))
@@ -81,15 +111,10 @@ def grid_minimum(cost_of, half, n_fine, coarse_step=COARSE_STEP, grid_step=GRID_
         if den > 0.0:
             tau += 0.5 * grid_step * (c0 - c2) / den
     j_min, info = cost_of(np.array([tau]), info=True)
-    j_min = float(j_min[0])
-    far = np.abs(coarse - tau) >= min(1.0, 0.5 * half)
-    quality = float(cost_coarse[far].min() / max(j_min, 1e-12)) if far.any() else 1.0
-    if abs(tau) > half - coarse_step:
-        quality = 1.0       # the minimum may lie beyond the search
-    return tau, j_min, info, quality
+    return tau, float(j_min[0]), info
 
 
-def search(half, hist, course, speeds):
+def search(half, hist, course, speeds, edge=EDGE):
     """
     Search +-``half`` [s]: (tau, sigma, quality, samples), or None (too few samples).
 
@@ -99,12 +124,21 @@ def search(half, hist, course, speeds):
     until the IMU is ``half`` past them); a minimum at the edge has quality 1.
     """
     ht = hist[0]
-    c, s = samples(course, speeds, ht[0] + half + EDGE, ht[-1] - half - EDGE)
+    c, s = samples(course, speeds, ht[0] + half + edge, ht[-1] - half - edge)
     n = len(c) + len(s)
     if n < MIN_SAMPLES:
         return None
     tau, j_min, info, quality = grid_minimum(
-        lambda taus, info=False: cost(taus, c, s, hist, info), half, 6)
+        lambda taus, info=False: cost(taus, c, s, hist, info), half, FINE_STEPS)
+    # the fine grid again on the samples its candidates find in the history: the newest
+    # wait only |tau| + the grid + RATE_SPAN, not half + EDGE (a drive-off's first seconds)
+    reach = abs(tau) + FINE_STEPS * GRID_STEP + RATE_SPAN
+    if reach < half + edge:
+        c2, s2 = samples(course, speeds, ht[0] + reach, ht[-1] - reach)
+        if len(c2) + len(s2) > n:
+            c, s, n = c2, s2, len(c2) + len(s2)
+            tau, j_min, info = fine_minimum(
+                lambda taus, info=False: cost(taus, c, s, hist, info), tau, FINE_STEPS)
     s2 = j_min / max(n - 6, 1)
     sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
     return float(tau), sigma, quality, n
@@ -176,12 +210,13 @@ def cost(taus, c, s, hist, info=False):
             y = np.broadcast_to(rows[:, 1], t_imu.shape)
             a, cap = (ones, x, np.interp(t_imu, ht, hu)), SPEED_CAP
         w = np.broadcast_to(w, t_imu.shape)
-        res, beta = _lsq_residual(y, np.stack(a, axis=2), w)
+        res, beta, penalty = _lsq_residual(y, np.stack(a, axis=2), w,
+                                           None if course else (2, 1.0, SCALE_SIGMA ** -2))
         res = np.minimum(np.abs(res), cap)
-        total += np.sum(w * res * res, axis=1)
+        total += np.sum(w * res * res, axis=1) + penalty
         if info:
             # d(model)/dtau: the yaw rate, or s times the forward acceleration
             g = rate(t_imu) if course else beta[:, 2:3] * rate(t_imu)
-            r, _ = _lsq_residual(g, np.stack(a[:2], axis=2), w)
+            r, _, _ = _lsq_residual(g, np.stack(a[:2], axis=2), w)
             fisher += float(np.sum(w * r * r))
     return (total, fisher) if info else total
