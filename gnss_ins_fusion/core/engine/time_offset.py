@@ -57,9 +57,11 @@ REFINE_FLOOR = 0.02        # [s] the least correction after the first
 # one (seconds, found by the wide search) restarts the filter
 MOVE_LIMIT = 0.5           # [s]
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
-# [s] before the filter starts (an offset found then is free) and in its first seconds: every
-# 1 s applied car_time_offset's offset 0.5 s later (8 seeds: 0.313 -> 0.288 m at 0.5 s)
-SOLVE_EVERY_START = 0.5
+# [s] before the filter starts (an offset found then is free) and in its first seconds; every
+# 0.5 s applied car_time_offset's offset 0.5 s sooner (8 seeds: 0.313 -> 0.288 m), but two
+# solutions 0.5 s apart share nearly all their samples: the real car (bench/real_car.py,
+# 0.125 s real offset) went 1.33 -> 1.68 m
+SOLVE_EVERY_START = 1.0
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
 
 
