@@ -5,7 +5,7 @@ import types
 from gnss_ins_fusion.core.aiding.gnss import GnssVelocity
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine.time_offset import SHORT_SEARCH, TimeOffset
-from gnss_ins_fusion.core.engine.toff_search import search
+from gnss_ins_fusion.core.engine.toff_search import RATE_SPAN, search
 import numpy as np
 import pytest
 
@@ -59,6 +59,24 @@ def test_a_drive_off_gives_the_offset_seconds_after_it(seed):
     assert sigma < 0.03 and quality >= 5.0
     tau, sigma, quality, _ = _short(_drive_off(0.3, seed, t_end=13.0))
     assert abs(tau - 0.3) < 0.1 and sigma < 0.05 and quality >= 2.0
+
+
+@pytest.mark.parametrize('seed', [1, 4, 6])
+def test_the_first_search_finds_a_drive_off_two_seconds_after_it(seed):
+    """
+    The engine's first search (+-SHORT_SEARCH, its edge RATE_SPAN), 2 s after the drive-off.
+
+    Its fine grid takes the samples its own candidates find in the history (52 here, 44 for
+    the whole grid's), and the speed's scale is 1 +- SCALE_SIGMA: measured (seeds 1-6) quality
+    3.5-6.4, sigma 0.023-0.030 s, tau 0.24-0.31 s; with a free scale and the newest samples
+    waiting 1.5 s, quality 1.7-2.3 (not confident), sigma 0.030-0.045 s, tau 0.21-0.42 s.
+    """
+    tof = _drive_off(0.3, seed, t_end=12.0)
+    ht, hp, hu = tof._history()
+    tau, sigma, quality, n = search(SHORT_SEARCH, (ht, hp, hu), tof.course, tof.speeds,
+                                    RATE_SPAN)
+    assert n >= 50 and quality >= 3.0 and sigma < 0.035
+    assert abs(tau - 0.3) < 0.08
 
 
 @pytest.mark.parametrize('seed', [1, 2, 3])
