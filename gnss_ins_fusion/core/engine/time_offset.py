@@ -57,6 +57,9 @@ REFINE_FLOOR = 0.02        # [s] the least correction after the first
 # one (seconds, found by the wide search) restarts the filter; 0.5 s restarted a 0.5 s
 # offset (stamps +0.5 s, drive_0708: its first correction 0.51 s, 3.26 m; 1 s: 2.70 m)
 MOVE_LIMIT = 1.0           # [s]
+# [s] a wide search's offset beyond this replaces the short search's (which spans only
+# +-SHORT_SEARCH): the value the two searches were merged at before MOVE_LIMIT became 1 s
+WIDE_OVER = 0.5
 SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while navigating
 # [s] before the filter starts (an offset found then is free) and in its first seconds; every
 # 0.5 s applied car_time_offset's offset 0.5 s sooner (8 seeds: 0.313 -> 0.288 m), but two
@@ -292,7 +295,7 @@ class TimeOffset(ImuSeries):
         est = search(SHORT_SEARCH, hist, self.course, speeds, RATE_SPAN)
         if settled or self.search > SHORT_SEARCH:
             wide = search(self.search, hist, self.course, speeds)
-            if wide is not None and (est is None or (abs(wide[0]) > MOVE_LIMIT
+            if wide is not None and (est is None or (abs(wide[0]) > WIDE_OVER
                                                      and wide[2] >= MIN_QUALITY)):
                 est = wide      # an offset beyond the short search (seconds)
         if not self.velocities:
