@@ -20,7 +20,8 @@ Subcommands: replay, play, simulate, evaluate, demo, convert, stack, monitor, al
 Errors in the input (a missing bag, a bad parameter, a configured topic the bag does not
 have) print one clear line and exit 2.  A replay that never navigated (nothing written)
 prints why and exits 3; one whose output ended before its input (the last IMU samples
-unused) prints why and exits 4.
+unused) prints why and exits 4.  Ctrl-C is one line and exit code 130 (SIGTERM: 143); a
+replay so stopped first finishes its output bag (`drivers.interrupts`, `replay_output`).
 """
 
 import argparse
@@ -29,9 +30,11 @@ import math
 import pathlib
 import sys
 
-from gnss_ins_fusion.apps.cli_params import (load_params, params_from_args as _params,
+from gnss_ins_fusion.apps.cli_params import (check_outputs as _check_outputs, load_params,
+                                             params_from_args as _params,
                                              shortcut as _shortcut,
                                              tight_and_nav as _tight_and_nav)
+from gnss_ins_fusion.drivers.interrupts import Interrupted
 
 # The entry point, and load_params re-exported for the callers that read a YAML as it does.
 __all__ = ['load_params', 'main']
@@ -51,8 +54,10 @@ def cmd_replay(a):
     from gnss_ins_fusion.analysis import evaluation, metrics_table
     from gnss_ins_fusion.drivers.replay import replay, summary
     from gnss_ins_fusion.drivers.replay_report import report_lines
+    _check_outputs(a)
     res = replay(a.in_bag, a.out, _params(a, ('fusion_node',)), progress=not a.quiet,
-                 helper=False if a.single_process else None, nav_files=(a.nav or [])[1:])
+                 helper=False if a.single_process else None, nav_files=(a.nav or [])[1:],
+                 overwrite=a.overwrite)
     doc = summary(res)
     print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
           f'({res.imu_samples_per_second:.0f} IMU samples/s)')
@@ -150,6 +155,7 @@ def cmd_allan(a):
 def cmd_evaluate(a):
     from gnss_ins_fusion.drivers.bag_eval import evaluate_bags
     from gnss_ins_fusion.analysis import evaluation, metrics_table
+    _check_outputs(a)
     ev = evaluate_bags(a.out_bag, a.truth, fix_topic=a.fix_topic, eval_start=a.eval_start)
     print(f'{len(ev.estimate.trajectory.t)} fused epochs; GNSS outages {list(ev.outages)}')
     print('--- all epochs')
@@ -202,6 +208,7 @@ def _config_file(name):
 def cmd_monitor(a):
     from gnss_ins_fusion.analysis import evaluation
     from gnss_ins_fusion.drivers.monitor_bag import monitor_bag
+    _check_outputs(a)
     res = monitor_bag(a.in_bag, _params(a, ('fusion_node', 'integrity_monitor')),
                       nav_files=(a.nav or [])[1:])
     print('\n'.join(res.lines()))
@@ -223,7 +230,10 @@ def main(argv=None):
     sub = ap.add_subparsers(dest='cmd', required=True)
     r = sub.add_parser('replay', help='replay a ROS 1/2 bag through the engine')
     r.add_argument('in_bag')
-    r.add_argument('--out', help='output ROS 2 bag (must not exist)')
+    r.add_argument('--out', help='output ROS 2 bag (must not exist; written as OUT.partial '
+                   'until finished, also on Ctrl-C or SIGTERM)')
+    r.add_argument('--overwrite', action='store_true',
+                   help='replace an existing output bag (once the new one is finished)')
     r.add_argument('--config', help="parameter YAML (config/fusion.yaml format, the nodes' "
                    '--params-file: its /** and fusion_node sections)')
     r.add_argument('--json', help='write the metrics JSON here')
@@ -366,6 +376,12 @@ def main(argv=None):
     except (OSError, ValueError) as exc:     # a missing, existing or unwritable file, bad data
         print(f'gnss-ins-fusion {a.cmd}: error: {exc}', file=sys.stderr)
         return 2
+    except Interrupted as exc:               # the replay's output finished, then the exit
+        print(f'gnss-ins-fusion {a.cmd}: {exc}', file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:                # Ctrl-C anywhere else: one line, no traceback
+        print(f'gnss-ins-fusion {a.cmd}: interrupted by SIGINT', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':

@@ -3,7 +3,8 @@ The command line's parameters: a ``--config`` file and the options that set regi
 
 Every option here is a shortcut for one key of `gnss_ins_fusion.core.params` (its help says
 which); an option given overrides the file.  The values are checked where they are used
-(`replay`, `monitor_bag`: one line naming key, unit and range).
+(`replay`, `monitor_bag`: one line naming key, unit and range).  `check_outputs` checks the
+output files (``--json``, ``--plot``) before the work.
 """
 
 import sys
@@ -67,3 +68,17 @@ def tight_and_nav(parser):
     parser.add_argument('--nav', action='append', metavar='RINEX_NAV',
                         help='RINEX navigation file for tables without satellite states: sets '
                         'input.nav_file (repeated: further files)')
+
+
+def check_outputs(a):
+    """Check that ``--json`` and ``--plot`` can be written, before the work (OSError)."""
+    from gnss_ins_fusion.drivers.replay_output import check_writable
+    for path, what in ((getattr(a, 'json', None), '--json file'),
+                       (getattr(a, 'plot', None), '--plot file')):
+        if path:
+            check_writable(path, what)
+    if getattr(a, 'plot', None):
+        try:
+            import matplotlib  # noqa: F401 (only whether it is there)
+        except ImportError:
+            raise ValueError('--plot needs matplotlib, which is not installed') from None

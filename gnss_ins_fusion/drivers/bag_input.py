@@ -24,8 +24,11 @@ core.
 
 import collections
 import dataclasses
+import os
+import queue
 
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
+from gnss_ins_fusion.drivers import interrupts
 from gnss_ins_fusion.drivers.bag_eval import open_bag, TruthCollector
 from gnss_ins_fusion.msgs import cdr
 from gnss_ins_fusion.msgs import gnss_in, imu_in, obs_cloud, stamps, wheel_in
@@ -34,7 +37,9 @@ import numpy as np
 
 IMU, FIX, MEAS, REJECT, INPUTS, TRUTH = range(6)
 _BATCH = 1000          # events per batch (one queue transfer in the helper)
+_MIN_BATCH = 100       # ... at least, in a small bag
 _QUEUE_BATCHES = 16    # batches the helper may be ahead of the filter
+_POLL = 0.5            # [s] the helper's and the filter's waits look at the other's life
 
 
 MAX_STAMP_AHEAD = 1.0      # [s] as input.max_stamp_ahead's default
@@ -68,6 +73,8 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
             raise ValueError(f'{in_bag}: no IMU topic {topics.imu!r}; topics in the bag: '
                              f'{sorted({c.topic for c in reader.connections})}')
         total = sum(c.msgcount for c in conns) or 1
+        # batches of 2 % of a small bag: the progress lines (a tenth each) stay regular
+        batch = min(_BATCH, max(_MIN_BATCH, total // 50))
         decoders = {}
         if reader.is2:         # ROS 2 CDR bytes of the hot topics are read directly
             decoders = {topics.imu: cdr.decode_imu, topics.truth_fix: cdr.decode_navsatfix,
@@ -132,7 +139,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                     truth.add_odometry_values(fast[0] + fast[1] * 1e-9, *fast[2:])
                 else:
                     truth.add_odometry(msg)
-            if len(out) >= _BATCH:
+            if len(out) >= batch:
                 out.append((INPUTS, dict(inputs)))
                 yield n_read, total, out
                 out = []
@@ -160,7 +167,10 @@ class HelperReader:
     With ``output`` = (path, topics, frame_id, child_frame_id) the helper also writes the
     replay's output bag: `put` sends it a `bag_output.BagOutput` batch (the sink interface),
     which it converts, encodes and writes between its reads, so that this work overlaps with
-    the filter too.  An error in the helper is raised here as ValueError with its message.
+    the filter too.  An error in the helper is raised here as ValueError with its message,
+    and so is the helper's death.  `close` may come before the input's end (an interrupted
+    replay): the helper stops reading and finishes the bag.  The helper never outlives this
+    process (`interrupts.watch_parent`).
 
         reader = HelperReader(args, kwargs, output)
         try:
@@ -176,12 +186,29 @@ class HelperReader:
         self._in = ctx.Queue(maxsize=_QUEUE_BATCHES)
         # unbounded: the filter never waits on its output while the helper waits on input
         self._out = ctx.Queue() if output is not None else None
-        self._proc = ctx.Process(target=_helper, args=(self._in, self._out, output, args,
-                                                       kwargs), daemon=True)
+        self._stop = ctx.Event()
+        self._proc = ctx.Process(target=_helper, args=(
+            os.getpid(), self._in, self._out, self._stop, output, args, kwargs), daemon=True)
         self._proc.start()
+        self.pid = self._proc.pid
+        # this process only reads the input queue: without its copy of the pipe's write end,
+        # the helper's death (even in the middle of a batch) is an end of file here, not a
+        # read that waits forever
+        self._in._writer.close()
 
     def _get(self):
-        item = self._in.get()
+        while True:
+            try:
+                item = self._in.get(timeout=_POLL)
+                break
+            except queue.Empty:
+                if self._proc.is_alive():
+                    continue
+            except (EOFError, OSError):
+                pass
+            self._proc.join()
+            raise ValueError(f'the reader process of the replay ended (exit code '
+                             f'{self._proc.exitcode})') from None
         if isinstance(item, str):
             raise ValueError(item)
         return item
@@ -199,43 +226,79 @@ class HelperReader:
 
     def close(self):
         """After the last batch was put: wait for the output bag; the counts per topic."""
+        self._stop.set()                    # an early close: the helper stops reading
         self._out.put(None)
-        item = self._get()
-        return item['written']
+        while True:
+            item = self._get()
+            if isinstance(item, dict):      # after the batches not taken, if any
+                return item['written']
 
     def stop(self):
+        """End the helper: at once, unless it has ended or is about to (after `close`)."""
+        self._proc.join(timeout=_POLL if self._stop.is_set() else 0)
         if self._proc.is_alive():
-            self._proc.terminate()
-        self._proc.join()
+            self._proc.kill()
+            self._proc.join()
 
 
-def _helper(in_queue, out_queue, output, args, kwargs):
-    import queue as queue_mod
+def _put(q, item, parent_pid):
+    """Put ``item`` on the bounded queue ``q``; end this helper if its parent is gone."""
+    while True:
+        try:
+            q.put(item, timeout=_POLL)
+            return
+        except queue.Full:
+            if interrupts.parent_gone(parent_pid):
+                os._exit(1)
+
+
+def _take(q, parent_pid):
+    while True:
+        try:
+            return q.get(timeout=_POLL)
+        except queue.Empty:
+            if interrupts.parent_gone(parent_pid):
+                os._exit(1)
+
+
+def _helper(parent_pid, in_queue, out_queue, stop, output, args, kwargs):
+    interrupts.watch_parent(parent_pid)
     try:
         writer = None
+        closed = False          # the parent's last batch came (None)
         if output is not None:
             from gnss_ins_fusion.drivers.bag_output import BatchWriter
             writer = BatchWriter(*output)
         for batch in read_events(*args, **kwargs):
-            in_queue.put(batch)
-            while writer is not None:
+            if stop.is_set():
+                break
+            _put(in_queue, batch, parent_pid)
+            while writer is not None and not closed:
                 try:
                     item = out_queue.get_nowait()
-                except queue_mod.Empty:
+                except queue.Empty:
+                    break
+                if item is None:
+                    closed = True
+                else:
+                    writer.put(item)
+            if closed:
+                break
+        _put(in_queue, None, parent_pid)
+        if writer is not None:
+            while not closed:
+                item = _take(out_queue, parent_pid)
+                if item is None:
                     break
                 writer.put(item)
-        in_queue.put(None)
-        if writer is not None:
-            for item in iter(out_queue.get, None):
-                writer.put(item)
-            in_queue.put({'written': writer.close()})
+            _put(in_queue, {'written': writer.close()}, parent_pid)
     except Exception as exc:             # reported by the consumer, never lost
-        in_queue.put(str(exc) if isinstance(exc, ValueError) else f'{type(exc).__name__}: {exc}')
+        _put(in_queue, str(exc) if isinstance(exc, ValueError)
+             else f'{type(exc).__name__}: {exc}', parent_pid)
 
 
 def helper_useful():
     """Whether a helper process can run on another core here."""
-    import os
     try:
         return len(os.sched_getaffinity(0)) > 1
     except AttributeError:

@@ -70,9 +70,18 @@ class _BagWriter:
             w.max_timestamp = max(w.max_timestamp, max(stamps_ns))
         self.counts[topic] += len(stamps_ns)
 
+    def commit(self):
+        """End the sqlite transaction: what was written survives a kill -9 (`replay_output`)."""
+        conn = getattr(getattr(self.w, 'storage', None), 'conn', None)
+        if conn is not None:
+            conn.commit()
+
     def close(self):
         self.w.close()
         return dict(self.counts)
+
+    def abort(self):
+        self.w.abort()
 
 
 class BatchWriter:
@@ -97,10 +106,15 @@ class BatchWriter:
                                  self._encoder.encode_many(sec, nsec, values))
         for topic, tm, data in others:
             self._bag.write(topic, tm, data)
+        self._bag.commit()
 
     def close(self):
         """Close the bag; returns the messages written per topic."""
         return self._bag.close()
+
+    def abort(self):
+        """Close the bag without its metadata (a failed replay removes it)."""
+        self._bag.abort()
 
 
 class BagOutput:
@@ -171,3 +185,8 @@ class BagOutput:
         """Write what is left and close the bag; returns the messages written per topic."""
         self.flush()
         return self._sink.close()
+
+    def abort(self):
+        """Close a bag written here without finishing it (a helper's: `HelperReader.stop`)."""
+        if isinstance(self._sink, BatchWriter):
+            self._sink.abort()

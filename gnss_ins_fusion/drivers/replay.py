@@ -41,8 +41,10 @@ from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
 from gnss_ins_fusion.core.param_spec import REPLAY
 from gnss_ins_fusion.core.params import validate
-from gnss_ins_fusion.drivers import bag_input, bag_output, bag_topics, replay_report
+from gnss_ins_fusion.drivers import (bag_input, bag_output, bag_topics, interrupts,
+                                     replay_output, replay_report)
 from gnss_ins_fusion.drivers.bag_eval import detect_outages, position_accuracy
+from gnss_ins_fusion.drivers.replay_report import summary
 from gnss_ins_fusion.msgs import imu_in
 from gnss_ins_fusion.msgs.health import imu_clock_jump
 from gnss_ins_fusion.msgs.input_guard import InputGuard
@@ -53,6 +55,8 @@ from rosbags.typesys import get_typestore, Stores
 
 _SAMPLE_INTERVAL = 0.1  # [s] the solution record and the distance travelled
 _RECORD_ROWS = 8192     # solution rows kept for the report (BoundedRecord): 6 MB
+
+__all__ = ['replay', 'replay_topics', 'ReplayResult', 'ReplayTopics', 'summary']
 
 
 @dataclasses.dataclass
@@ -134,7 +138,7 @@ class _Loop:
 
 
 def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, helper=None,
-           nav_files=()):
+           nav_files=(), overwrite=False):
     """
     Replay ``in_bag`` through the engine (see the module docstring).
 
@@ -143,7 +147,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     in_bag : path
         The input bag.
     out_bag : path, optional
-        The new bag the outputs are written to (it must not exist); None: no output bag.
+        The new bag the outputs are written to (it must not exist, unless ``overwrite``),
+        under a temporary name until it is finished (`replay_output`); None: no output bag.
     params : dict
         Parameters (dotted keys): the registry's keys for ``replay``, checked (a bad value
         is a ValueError naming key, unit and range); keys of other programs are checked and
@@ -158,12 +163,37 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     nav_files : sequence of paths
         RINEX navigation files besides ``input.nav_file``, for ``gnss.mode`` tight when the
         observation tables carry no satellite states.
+    overwrite : bool
+        Replace an existing bag at ``out_bag`` (once the new one is finished).
+
+    SIGINT or SIGTERM stop it between two batches of input: the output bag is finished as
+    at the input's end and `interrupts.Interrupted` is raised (`interrupts.StopSignals`).
 
     """
     p, _ = validate(params or {}, REPLAY)
-    cfg = engine_config(p)
     if not pathlib.Path(in_bag).exists():
         raise FileNotFoundError(f'no such bag: {in_bag}')
+    temp = replay_output.TempOutput(out_bag, overwrite) if out_bag else None   # checked now
+    try:
+        with interrupts.StopSignals() as stop:
+            res = _replay(in_bag, temp and temp.path, p, eval_start, progress, helper,
+                          nav_files, stop)
+    except interrupts.Interrupted as exc:
+        if temp is not None:
+            temp.commit()          # the bag so far, finished
+        raise interrupts.Interrupted(exc.signum, exc.done, out_bag) from None
+    except BaseException:
+        if temp is not None:
+            temp.discard()
+        raise
+    if temp is not None:
+        temp.commit()
+    return res
+
+
+def _replay(in_bag, out_bag, p, eval_start, progress, helper, nav_files, stop):
+    """Replay into ``out_bag`` (a new path) with the checked parameters ``p``."""
+    cfg = engine_config(p)
     choice = bag_topics.choose_bag_topics(in_bag, p)
     topics = dataclasses.replace(replay_topics(p), **choice.topics)
     for line in choice.warnings:
@@ -190,8 +220,6 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         math.radians(fixed_datum[0]), math.radians(fixed_datum[1]), fixed_datum[2])
     last_fix = None
     use_helper = bag_input.helper_useful() if helper is None else helper
-    if out_bag and pathlib.Path(out_bag).exists():
-        raise FileExistsError(f'output bag exists: {out_bag}')
     nav = load_navigation(*nav_files) if nav_files else (None, None)
     read_args = (in_bag, topics, cfg, mat_flu_imu, default_fix_sigma, nav)
     output = ((out_bag, topics, p['output.frame_id'], p['output.child_frame_id']) if out_bag
@@ -201,7 +229,7 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     writer = (bag_output.BagOutput(*output, sink=reader if reader is not None else None)
               if out_bag else None)
     ts = get_typestore(Stores.ROS2_JAZZY) if out_bag else None
-    n_read = 0
+    n_read, total, stopped = 0, 1, False
     t_wall = time.perf_counter()
     # odometry and diagnostics only into an output bag; the solution sample always
     interval = OutputSchedule.from_rate
@@ -268,6 +296,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     add_sample = clock.add
     try:
         for n_read, total, events in source:
+            if stop.signum is not None:     # SIGINT, SIGTERM: end as at the input's end
+                stopped = True
+                break
             if progress and n_read >= next_progress * total:
                 next_progress = math.floor(10 * n_read / total) / 10 + 0.1
                 print(f'  replay: {100 * n_read // total:3d}% ({n_read}/{total} messages)',
@@ -307,11 +338,13 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             written = writer.close()
         done = True
     finally:
-        if not done and writer is not None and reader is None:
-            with contextlib.suppress(Exception):     # keep what was written readable
-                writer.close()
+        if not done and writer is not None:
+            with contextlib.suppress(Exception):     # a failed replay: the bag is removed
+                writer.abort()
         if reader is not None:
             reader.stop()
+    if stopped:
+        raise interrupts.Interrupted(stop.signum, n_read / total)
     elapsed = time.perf_counter() - t_wall
     solution = sol.arrays()
     outages = detect_outages(fix_times)
@@ -353,30 +386,3 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         calibration={'mounting': engine.mounting.summary(),
                      'time_offset': engine.time_offset.summary(),
                      'odom_scale': engine.odo_scale.summary()})
-
-
-def summary(result):
-    """
-    Return the JSON document: the metrics (issue keys included), counters and throughput.
-
-    With the run summary of `replay_report.summary_fields` (topics used, messages per topic,
-    time navigating and aligning, resets, rejections, final health, position accuracy).
-    """
-    out = {**replay_report.summary_fields(result),
-           'imu_samples_per_second': result.imu_samples_per_second,
-           'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
-           'messages_written': result.messages_written, 'counters': result.counters,
-           'rejected_inputs': result.rejected_inputs}
-    out.update(result.calibration or {})
-    if result.largest_step_m is not None:
-        out['distance_travelled_m'] = result.distance_m
-        out['largest_output_step_m'] = result.largest_step_m
-    m = result.metrics
-    if m is not None:
-        md = m.to_dict()
-        out.update(md)
-        out['horizontal_rmse_m'] = md['horiz_rmse_m']
-        out['vertical_rmse_m'] = md['vert_rmse_m']
-        out['outage_max_horizontal_drift_m'] = md['outage_drift_max_m']
-        out['nees_mean'] = md['nees_full_mean']
-    return out

@@ -281,3 +281,30 @@ def report_lines(result):
         else:
             lines.append(f'position against the truth ({acc["truth"]}): no epoch to compare')
     return lines
+
+
+def summary(result):
+    """
+    Return the JSON document: the metrics (issue keys included), counters and throughput.
+
+    With the run summary of `replay_report.summary_fields` (topics used, messages per topic,
+    time navigating and aligning, resets, rejections, final health, position accuracy).
+    """
+    out = {**summary_fields(result),
+           'imu_samples_per_second': result.imu_samples_per_second,
+           'elapsed_s': result.elapsed_s, 'messages_read': result.messages_read,
+           'messages_written': result.messages_written, 'counters': result.counters,
+           'rejected_inputs': result.rejected_inputs}
+    out.update(result.calibration or {})
+    if result.largest_step_m is not None:
+        out['distance_travelled_m'] = result.distance_m
+        out['largest_output_step_m'] = result.largest_step_m
+    m = result.metrics
+    if m is not None:
+        md = m.to_dict()
+        out.update(md)
+        out['horizontal_rmse_m'] = md['horiz_rmse_m']
+        out['vertical_rmse_m'] = md['vert_rmse_m']
+        out['outage_max_horizontal_drift_m'] = md['outage_drift_max_m']
+        out['nees_mean'] = md['nees_full_mean']
+    return out

@@ -1,0 +1,224 @@
+"""
+An interrupted replay: SIGINT, SIGTERM and kill -9 at 30, 60 and 90 % of the input.
+
+Each replay runs the command line (`cli.main`) in a forked child of this process (a process
+of its own, as a shell would start it, without the 1.5 s of imports of a new interpreter),
+with its helper process (`bag_input.HelperReader`).  The tests wait on its progress lines,
+never on fixed sleeps, then check: no process left (the helper's pid is gone), the output
+opens with rosbags (or, after kill -9, is absent), and the rerun into the same output works.
+"""
+
+import os
+import pathlib
+import re
+import signal
+import subprocess
+import sys
+import time
+
+from gnss_ins_fusion.apps import cli
+from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers import bag_input
+from gnss_ins_fusion.drivers.sim_bag import write_bag
+from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
+import pytest
+from rosbags.highlevel import AnyReader
+
+_WAIT = 120.0       # [s] a generous bound on any wait (a failure, never the normal path)
+_PROGRESS = re.compile(r'replay: +(\d+)%')
+
+
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('interrupt') / 'in'
+    truth = car_drive(duration=40.0, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=3, misalignment=False)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
+    write_bag(path, truth, imu, gnss, odom_rate=10.0)
+    return path
+
+
+def _start(argv, err):
+    """Fork a child running ``cli.main(argv)`` with the helper process; its stderr in err."""
+    err.write_text('')
+    pid = os.fork()
+    if pid == 0:                                  # the child: never returns
+        rc = 99
+        try:
+            os.setsid()                           # its own process group, as a shell job
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            sys.stdout = open(os.devnull, 'w')
+            sys.stderr = open(err, 'a', buffering=1)
+            bag_input.helper_useful = lambda: True   # the helper process even on one core
+            rc = cli.main(argv)
+        except BaseException as exc:              # a test failure, said in the file
+            print(f'child raised {exc!r}', file=sys.stderr)
+        finally:
+            sys.stderr.flush()
+            os._exit(rc)
+    return pid
+
+
+def _children(pid):
+    """Return the pids of the processes whose parent is ``pid``."""
+    out = []
+    for stat in pathlib.Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _running(pid):
+    """Whether ``pid`` is a live process (not gone, not a zombie)."""
+    try:
+        state = pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def _wait_for(predicate, what):
+    deadline = time.monotonic() + _WAIT
+    while not predicate():
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        time.sleep(0.01)
+
+
+def _wait_progress(pid, err, percent):
+    """Wait until the replay's stderr says ``percent`` % or more; return the helper's pid."""
+    def reached():
+        done, _ = os.waitpid(pid, os.WNOHANG)
+        assert done == 0, f'the replay ended early: {err.read_text()}'
+        return any(int(m) >= percent for m in _PROGRESS.findall(err.read_text()))
+    _wait_for(reached, f'{percent} % in {err}')
+    helpers = _children(pid)
+    assert len(helpers) == 1, helpers
+    return helpers[0]
+
+
+def _exit_code(pid):
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status)
+
+
+def _read(out):
+    """Return the messages per topic of a bag, read in full (so it is readable)."""
+    with AnyReader([out]) as r:
+        counts = {c.topic: 0 for c in r.connections}
+        for c, _, _ in r.messages():
+            counts[c.topic] += 1
+        assert counts == {c.topic: c.msgcount for c in r.connections}   # metadata agrees
+    return counts
+
+
+def _run_to_end(bag, out, argv, err):
+    pid = _start(['replay', str(bag), '--out', str(out), *argv], err)
+    assert _exit_code(pid) == 0, err.read_text()
+    assert not out.with_name(out.name + '.partial').exists()
+    return _read(out)
+
+
+@pytest.mark.parametrize('how', ['SIGINT', 'SIGTERM', 'SIGKILL'])
+def test_interrupted_replay_leaves_a_readable_bag_or_none_and_no_process(bag, tmp_path, how):
+    """
+    Interrupt the replay at 30, 60, 90 %, each run the rerun of the one before; then complete.
+
+    SIGINT goes to the process group (a Ctrl-C in a terminal reaches the helper too),
+    SIGTERM to the replay alone (``timeout``), to the group (systemd), to the helper alone
+    (passed on to the replay); kill -9 to the replay alone: the helper must die with it.
+    """
+    out, err = tmp_path / 'out', tmp_path / 'err.txt'
+    partial = out.with_name('out.partial')
+    sig = getattr(signal, how)
+    odometry = []
+    overwrite = [] if how == 'SIGKILL' else ['--overwrite']
+    for k, percent in enumerate((30, 60, 90)):
+        pid = _start(['replay', str(bag), '--out', str(out), *(overwrite if k else [])], err)
+        helper = _wait_progress(pid, err, percent)
+        if how == 'SIGINT':
+            os.killpg(pid, sig)
+        elif how == 'SIGTERM':              # the replay alone, its group, the helper alone
+            os.kill((pid, -pid, helper)[k], sig)
+        else:
+            os.kill(pid, sig)
+        rc = _exit_code(pid)
+        _wait_for(lambda: not _running(helper), f'the end of the helper {helper}')
+        text = err.read_text()
+        assert 'Traceback' not in text
+        if how == 'SIGKILL':
+            assert rc == -signal.SIGKILL
+            assert not out.exists() and partial.is_dir()     # left for the next run
+            if k:
+                assert 'left by an interrupted replay' in text
+            continue
+        assert rc == 128 + sig, text
+        lines = [ln for ln in text.splitlines() if not ln.startswith(('  replay:', 'warning'))]
+        assert lines == [lines[0]] and f'interrupted by {how}' in lines[0], text
+        assert not partial.exists()
+        counts = _read(out)
+        odometry.append(counts['/gnss_ins/odometry'])
+        assert counts['/diagnostics'] > 0
+    if how != 'SIGKILL':
+        assert 0 < odometry[0] < odometry[1] < odometry[2]
+        # the bag so far is kept: a rerun says --overwrite at once, and does nothing
+        assert cli.main(['replay', str(bag), '--out', str(out), '--quiet']) == 2
+    full = _run_to_end(bag, out, overwrite, err)
+    assert not odometry or full['/gnss_ins/odometry'] > odometry[2]
+
+
+def test_failed_replay_removes_its_output_and_outputs_are_checked_first(bag, tmp_path, capsys):
+    """A failed replay leaves nothing; --json and --plot paths fail before any work."""
+    out = tmp_path / 'out'
+    assert cli.main(['replay', str(bag), '--out', str(out), '--imu-topic', '/nope',
+                     '--quiet']) == 2
+    assert 'no IMU topic' in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    for option in ('--json', '--plot'):
+        t0 = time.process_time()
+        assert cli.main(['replay', str(bag), '--out', str(out), option,
+                         str(tmp_path / 'no_dir' / 'x'), '--quiet']) == 2
+        assert 'no directory' in capsys.readouterr().err and not out.exists()
+        assert time.process_time() - t0 < 0.5     # no replay ran (0.05 s; a replay: 1 s)
+    (tmp_path / 'notes').mkdir()
+    (tmp_path / 'notes' / 'a.txt').write_text('keep me')
+    assert cli.main(['replay', str(bag), '--out', str(tmp_path / 'notes'), '--overwrite',
+                     '--quiet']) == 2
+    assert 'not a bag' in capsys.readouterr().err
+    assert (tmp_path / 'notes' / 'a.txt').read_text() == 'keep me'
+
+
+def test_a_dead_helper_is_an_error_not_a_hang(bag, tmp_path):
+    """Kill the helper alone (-9): the replay says so (exit code 2), its output is removed."""
+    out, err = tmp_path / 'out', tmp_path / 'err.txt'
+    pid = _start(['replay', str(bag), '--out', str(out)], err)
+    helper = _wait_progress(pid, err, 30)
+    os.kill(helper, signal.SIGKILL)
+    assert _exit_code(pid) == 2
+    assert 'reader process of the replay ended' in err.read_text()
+    assert not out.exists() and not out.with_name('out.partial').exists()
+
+
+def test_ctrl_c_of_the_command_is_one_line_and_exit_code_130(bag, tmp_path):
+    """The console command itself (a new interpreter), Ctrl-C at 50 %: one line, rc 130."""
+    out = tmp_path / 'out'
+    p = subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', 'replay', str(bag),
+                          '--out', str(out)], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    for line in p.stderr:
+        lines.append(line)
+        if any(int(m) >= 50 for m in _PROGRESS.findall(line)):
+            break
+    helpers = _children(p.pid)
+    os.killpg(p.pid, signal.SIGINT)
+    rest = p.stderr.read().splitlines()
+    assert p.wait(timeout=_WAIT) == 130, lines + rest
+    rest = [ln for ln in rest if not ln.startswith('  replay:')]
+    assert len(rest) == 1 and 'interrupted by SIGINT' in rest[0], rest
+    assert len(helpers) == 1 and not any(_running(h) for h in helpers)
+    assert _read(out)['/gnss_ins/odometry'] > 0
