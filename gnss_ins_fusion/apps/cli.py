@@ -365,6 +365,8 @@ def main(argv=None):
         # everything from --ros-args on is for the nodes (argparse would take -p for itself)
         k = argv.index('--ros-args')
         argv, ros_args = argv[:k], argv[k + 1:]
+        if {'--help', '-h'} & set(ros_args):     # help, wherever it is asked for
+            argv.append('--help')
     if argv[:1] == ['demo']:                 # the demo parses its own options
         from gnss_ins_fusion.apps import demo
         return demo.main(argv[1:])

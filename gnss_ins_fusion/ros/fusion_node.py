@@ -46,7 +46,8 @@ from gnss_ins_fusion.msgs.health import FusionReport, imu_clock_jump, status_mes
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.node_state import ERROR, node_state, StateLog
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
-from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
+from gnss_ins_fusion.ros.node_common import (check_params_files, declare_params, help_exit,
+                                             load_nav)
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile
@@ -381,6 +382,9 @@ def make_node(node_name='fusion_node', **kwargs):
 def main(args=None):
     """Console entry point (`fusion_node`; `ros2 run gnss_ins_fusion fusion_node`)."""
     from gnss_ins_fusion.ros.ros_main import spin
+    helped = help_exit('fusion_node', FUSION_NODE, __doc__, args)
+    if helped is not None:
+        return helped
     bad = check_params_files('fusion_node', args, ('fusion_node',))
     if bad is not None:
         return bad

@@ -35,7 +35,8 @@ from gnss_ins_fusion.msgs.health import status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
 from gnss_ins_fusion.msgs.monitor_report import monitor_report, verdict_message, verdict_values
-from gnss_ins_fusion.ros.node_common import check_params_files, declare_params, load_nav
+from gnss_ins_fusion.ros.node_common import (check_params_files, declare_params, help_exit,
+                                             load_nav)
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -208,6 +209,9 @@ def make_node(node_name='integrity_monitor', **kwargs):
 def main(args=None):
     """Run the console entry point (`integrity_monitor`; `ros2 run gnss_ins_fusion ...`)."""
     from gnss_ins_fusion.ros.ros_main import spin
+    helped = help_exit('integrity_monitor', MONITOR_NODE, __doc__, args)
+    if helped is not None:
+        return helped
     bad = check_params_files('integrity_monitor', args, ('integrity_monitor',))
     if bad is not None:
         return bad

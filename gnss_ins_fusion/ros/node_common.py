@@ -6,6 +6,7 @@ Each node declares exactly the keys `core.params` lists for it, with ``dynamic_t
 would be refused for a float key, and an unset key could not be declared); the values are
 then checked and converted by the registry's one check (`core.params.validate`).  A bad
 value, or a parameter file that is not one, is a `ParameterError` in one line.
+`help_exit` answers ``--help`` (``-h``, also after ``--ros-args``) before ROS starts.
 """
 
 import array
@@ -41,6 +42,26 @@ def declare_params(node, program):
         if name not in PARAM_BY_NAME:
             node.get_logger().warning(f'unknown parameter {name!r} ignored')
     return values
+
+
+def help_exit(name, program, doc, args):
+    """
+    Print the usage and the parameters of ``program`` if ``args`` ask for help: 0, else None.
+
+    ``--help`` or ``-h`` anywhere in the command line (rcl would take ``--ros-args --help``
+    for an unknown ROS argument, and start the node on a plain ``--help``).
+    """
+    args = sys.argv[1:] if args is None else list(args)
+    if not {'--help', '-h'} & set(args):
+        return None
+    print(f'usage: {name} [--ros-args [--params-file FILE] [-p NAME:=VALUE] '
+          '[-r FROM:=TO] ...]\n')
+    print(doc.strip().split('\n\n')[0] + '\n')
+    print(f'parameters ({len(program_params(program))}; config/*.yaml documents them too):')
+    for spec in program_params(program):
+        unit = f' [{spec.unit}]' if spec.unit and spec.unit != '-' else ''
+        print(f'  {spec.name} = {spec.default!r}{unit}: {spec.description}')
+    return 0
 
 
 def check_params_files(name, args, node_names):
