@@ -23,8 +23,8 @@ setup(
     entry_points={
         'console_scripts': [
             'gnss-ins-fusion = gnss_ins_fusion.apps.cli:main',
-            'fusion_node = gnss_ins_fusion.ros.fusion_node:main',
-            'integrity_monitor = gnss_ins_fusion.ros.integrity_node:main',
+            'fusion_node = gnss_ins_fusion.ros.entry:fusion_node',
+            'integrity_monitor = gnss_ins_fusion.ros.entry:integrity_monitor',
         ],
     },
 )

@@ -2,11 +2,33 @@
 The one way our console scripts run ROS 2 nodes: init, create, spin, and clean exits.
 
 A bad parameter or parameter file is one line on stderr and exit code 2, never a stack
-trace; Ctrl-C and an external shutdown end with 0.
+trace; Ctrl-C and an external shutdown end with 0, also during the start-up's imports
+(`hold_signals`, from the console entry points in `entry`).
 """
 
 import gc
+import signal
 import sys
+
+_HOLD = {'on': False, 'held': []}   # `hold_signals`: active, the signals received
+
+
+def hold_signals():
+    """Until `spin` starts rclpy, SIGINT and SIGTERM are kept as a flag (the imports)."""
+    def held(signum, frame):
+        _HOLD['held'].append(signum)
+    _HOLD['on'] = True
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, held)
+
+
+def _release_signals():
+    """Return whether a signal was held; the default handlers from now on."""
+    if _HOLD['on']:
+        _HOLD['on'] = False
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    return bool(_HOLD['held'])
 
 
 def spin(name, make_nodes, args=None, tune_gc=False):
@@ -23,8 +45,12 @@ def spin(name, make_nodes, args=None, tune_gc=False):
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from gnss_ins_fusion.ros.node_common import ParameterError
+    if _release_signals():                         # Ctrl-C while importing: do not start
+        return 0
     try:
         rclpy.init(args=args)
+    except KeyboardInterrupt:
+        return 0
     except Exception as exc:                      # e.g. an unreadable --params-file
         print(f'{name}: error: {exc}', file=sys.stderr)
         return 2

@@ -73,9 +73,9 @@ def run_two_processes(params_file, screened=True, ros_args=()):
     if bad is not None:
         return bad
     base = ['--ros-args', '--params-file', params_file, *ros_args]
-    procs = [subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.ros.fusion_node', *base,
-                               *fusion_remaps(screened)]),
-             subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.ros.integrity_node', *base])]
+    entry = [sys.executable, '-m', 'gnss_ins_fusion.ros.entry']   # SIGINT never lost
+    procs = [subprocess.Popen([*entry, 'fusion_node', *base, *fusion_remaps(screened)]),
+             subprocess.Popen([*entry, 'integrity_monitor', *base])]
 
     def stop(*_):
         for p in procs:
