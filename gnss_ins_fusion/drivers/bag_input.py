@@ -98,14 +98,15 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
             if topic not in truth_topics:
                 # zero stamps, stamps ahead of the bag's log time, a changed frame_id (the
                 # IMU's lead: after the replay's IMU clock watch, `InputGuard.ahead`)
-                received = None if topic == topics.imu else log_ns * 1e-9
+                log_t = log_ns * 1e-9
+                received = None if topic == topics.imu else log_t
                 if fast:
                     why = guard.header(topic, fast[0], fast[1], cdr.header_frame_id(raw),
-                                       received)
+                                       received, clock=log_t)
                 else:
                     st = msg.header.stamp
                     why = guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
-                                       received)
+                                       received, clock=log_t)
                 if why:
                     out.append((REJECT, f'{topic}: {why}'))
                     continue

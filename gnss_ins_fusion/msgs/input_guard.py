@@ -6,6 +6,11 @@ ROS imports).
 
 Header rules, per topic (`InputGuard.header`):
 * a stamp of exactly zero is a driver that did not fill the header: rejected;
+* an implausible stamp is from a broken clock (a year-2100 stamp wrapped to 1963): rejected.
+  That is a negative one; one before 2000-01-01 while the receiving clock (the node's clock,
+  a bag's log time) is after it; one more than `FAR_AHEAD` (a day) after that clock.  A
+  receiving clock before 2000 is a simulator's or sim time from zero: the stamps on it are
+  then on the same zero-based clock and taken (the simulator's bags start at 1000 s);
 * a stamp more than ``max_ahead`` [s] after the time the message was received (the node's
   clock; in a bag, its log time) is from a wrong clock: rejected;
 * the frame_id must be the one configured for the topic; when none is configured, the one
@@ -26,12 +31,16 @@ counted in ``repaired``.
 """
 
 import collections
+import datetime
 import time
 
 MAX_KEYS = 48                   # distinct rejection / repair keys kept (bounded /diagnostics)
 AHEAD = 'stamp ahead of the receiving clock'
 ZERO_STAMP = 'zero stamp (header not filled)'
 OTHER_FRAME = 'frame_id not the one in use'
+IMPLAUSIBLE = 'implausible stamp (before 2000, or a day ahead)'
+EPOCH_2000 = 946684800.0        # [s] 2000-01-01T00:00:00Z, Unix time
+FAR_AHEAD = 86400.0             # [s] a stamp this far after the receiving clock: implausible
 WRONG_FRAME = 'frame_id not the configured one'
 
 
@@ -42,6 +51,14 @@ class Reason(str):
         obj = super().__new__(cls, reason)
         obj.detail = detail
         return obj
+
+
+def _date(t):
+    """Return the UTC date of Unix time ``t`` [s] as text (any value, for a message)."""
+    try:
+        return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).strftime('%Y-%m-%d')
+    except (OverflowError, OSError, ValueError):
+        return 'out of range'
 
 
 def _text(frame_id):
@@ -86,17 +103,21 @@ class InputGuard:
                 return Reason(AHEAD, f'{ahead:.3f} s ahead')
         return ''
 
-    def header(self, topic, sec, nanosec, frame_id, received=None):
+    def header(self, topic, sec, nanosec, frame_id, received=None, clock=None):
         """
         '' when the header passes, else the reason (not yet counted: see `reject`).
 
         ``frame_id`` may be str or the UTF-8 bytes of one (the direct CDR path); ``received``
         [s]: the receiving clock's time, None or 0 when unknown (a sim clock not yet
-        running).
+        running); ``clock`` [s]: that time for the plausibility test alone (the IMU, whose
+        lead is tested later: `ahead`), else ``received``.
         """
         if sec == 0 and nanosec == 0:
             return Reason(ZERO_STAMP)
         t = sec + nanosec * 1e-9
+        ref = received if clock is None else clock
+        if t < 0.0 or (ref and ref >= EPOCH_2000 and (t < EPOCH_2000 or t > ref + FAR_AHEAD)):
+            return Reason(IMPLAUSIBLE, f'{t:.0f} s Unix time, {_date(t)}')
         why = self.ahead(t, received)
         if why:
             return why

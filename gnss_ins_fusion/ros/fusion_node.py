@@ -211,10 +211,10 @@ class FusionNode(Node):
             except Exception as exc:         # not an Imu at all
                 return self.guard.reject('imu', 'undecodable', type(exc).__name__)
             st = msg.header.stamp
-            why = self.guard.header('imu', st.sec, st.nanosec, None)
+            why = self.guard.header('imu', st.sec, st.nanosec, None, clock=now)
             frame = msg.header.frame_id.encode()
         else:
-            why = self.guard.header('imu', fast[0], fast[1], None)
+            why = self.guard.header('imu', fast[0], fast[1], None, clock=now)
             frame = cdr.header_frame_id(raw)
         if why:
             return self._reject('imu', why)
