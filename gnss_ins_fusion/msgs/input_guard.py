@@ -7,10 +7,11 @@ ROS imports).
 Header rules, per topic (`InputGuard.header`):
 * a stamp of exactly zero is a driver that did not fill the header: rejected;
 * an implausible stamp is from a broken clock (a year-2100 stamp wrapped to 1963): rejected.
-  That is a negative one; one before 2000-01-01 while the receiving clock (the node's clock,
-  a bag's log time) is after it; one more than `FAR_AHEAD` (a day) after that clock.  A
-  receiving clock before 2000 is a simulator's or sim time from zero: the stamps on it are
-  then on the same zero-based clock and taken (the simulator's bags start at 1000 s);
+  That is a negative one; one before 2000-01-01 on a topic whose stamps were after it, or
+  from 1980 (the GPS epoch) to 2000; one more than `FAR_AHEAD` (a day) after a receiving
+  clock (the node's clock, a bag's log time) that is after 2000.  Stamps before 1980 on a
+  topic never seen after 2000 are a zero-based clock (sim time from 0, the simulator's
+  streams and bags from 1000 s, also on a node that runs on the wall clock): taken;
 * a stamp more than ``max_ahead`` [s] after the time the message was received (the node's
   clock; in a bag, its log time) is from a wrong clock: rejected;
 * the frame_id must be the one configured for the topic; when none is configured, the one
@@ -40,6 +41,7 @@ ZERO_STAMP = 'zero stamp (header not filled)'
 OTHER_FRAME = 'frame_id not the one in use'
 IMPLAUSIBLE = 'implausible stamp (before 2000, or a day ahead)'
 EPOCH_2000 = 946684800.0        # [s] 2000-01-01T00:00:00Z, Unix time
+EPOCH_1980 = 315964800.0        # [s] 1980-01-06T00:00:00Z, the GPS epoch, Unix time
 FAR_AHEAD = 86400.0             # [s] a stamp this far after the receiving clock: implausible
 WRONG_FRAME = 'frame_id not the configured one'
 
@@ -89,6 +91,7 @@ class InputGuard:
         self._frames = {}                # topic -> [frame_id in use, its last stamp]
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._warn_next = {}
+        self._real_clock = set()         # topics with a stamp after 2000 seen
 
     def ahead(self, t, received):
         """
@@ -116,8 +119,13 @@ class InputGuard:
             return Reason(ZERO_STAMP)
         t = sec + nanosec * 1e-9
         ref = received if clock is None else clock
-        if t < 0.0 or (ref and ref >= EPOCH_2000 and (t < EPOCH_2000 or t > ref + FAR_AHEAD)):
+        if t < EPOCH_2000:
+            if t < 0.0 or t >= EPOCH_1980 or topic in self._real_clock:
+                return Reason(IMPLAUSIBLE, f'{t:.0f} s Unix time, {_date(t)}')
+        elif ref and ref >= EPOCH_2000 and t > ref + FAR_AHEAD:
             return Reason(IMPLAUSIBLE, f'{t:.0f} s Unix time, {_date(t)}')
+        elif topic not in self._real_clock:
+            self._real_clock.add(topic)
         why = self.ahead(t, received)
         if why:
             return why
