@@ -6,6 +6,12 @@ ROS imports).
 
 Header rules, per topic (`InputGuard.header`):
 * a stamp of exactly zero is a driver that did not fill the header: rejected;
+* an implausible stamp is from a broken clock (a year-2100 stamp wrapped to 1963): rejected.
+  That is a negative one; one before 2000-01-01 on a topic whose stamps were after it, or
+  from 1980 (the GPS epoch) to 2000; one more than `FAR_AHEAD` (a day) after a receiving
+  clock (the node's clock, a bag's log time) that is after 2000.  Stamps before 1980 on a
+  topic never seen after 2000 are a zero-based clock (sim time from 0, the simulator's
+  streams and bags from 1000 s, also on a node that runs on the wall clock): taken;
 * a stamp more than ``max_ahead`` [s] after the time the message was received (the node's
   clock; in a bag, its log time) is from a wrong clock: rejected;
 * the frame_id must be the one configured for the topic; when none is configured, the one
@@ -26,12 +32,17 @@ counted in ``repaired``.
 """
 
 import collections
+import datetime
 import time
 
 MAX_KEYS = 48                   # distinct rejection / repair keys kept (bounded /diagnostics)
 AHEAD = 'stamp ahead of the receiving clock'
 ZERO_STAMP = 'zero stamp (header not filled)'
 OTHER_FRAME = 'frame_id not the one in use'
+IMPLAUSIBLE = 'implausible stamp (before 2000, or a day ahead)'
+EPOCH_2000 = 946684800.0        # [s] 2000-01-01T00:00:00Z, Unix time
+EPOCH_1980 = 315964800.0        # [s] 1980-01-06T00:00:00Z, the GPS epoch, Unix time
+FAR_AHEAD = 86400.0             # [s] a stamp this far after the receiving clock: implausible
 WRONG_FRAME = 'frame_id not the configured one'
 
 
@@ -42,6 +53,14 @@ class Reason(str):
         obj = super().__new__(cls, reason)
         obj.detail = detail
         return obj
+
+
+def _date(t):
+    """Return the UTC date of Unix time ``t`` [s] as text (any value, for a message)."""
+    try:
+        return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).strftime('%Y-%m-%d')
+    except (OverflowError, OSError, ValueError):
+        return 'out of range'
 
 
 def _text(frame_id):
@@ -72,6 +91,7 @@ class InputGuard:
         self._frames = {}                # topic -> [frame_id in use, its last stamp]
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._warn_next = {}
+        self._real_clock = set()         # topics with a stamp after 2000 seen
 
     def ahead(self, t, received):
         """
@@ -86,17 +106,26 @@ class InputGuard:
                 return Reason(AHEAD, f'{ahead:.3f} s ahead')
         return ''
 
-    def header(self, topic, sec, nanosec, frame_id, received=None):
+    def header(self, topic, sec, nanosec, frame_id, received=None, clock=None):
         """
         '' when the header passes, else the reason (not yet counted: see `reject`).
 
         ``frame_id`` may be str or the UTF-8 bytes of one (the direct CDR path); ``received``
         [s]: the receiving clock's time, None or 0 when unknown (a sim clock not yet
-        running).
+        running); ``clock`` [s]: that time for the plausibility test alone (the IMU, whose
+        lead is tested later: `ahead`), else ``received``.
         """
         if sec == 0 and nanosec == 0:
             return Reason(ZERO_STAMP)
         t = sec + nanosec * 1e-9
+        ref = received if clock is None else clock
+        if t < EPOCH_2000:
+            if t < 0.0 or t >= EPOCH_1980 or topic in self._real_clock:
+                return Reason(IMPLAUSIBLE, f'{t:.0f} s Unix time, {_date(t)}')
+        elif ref and ref >= EPOCH_2000 and t > ref + FAR_AHEAD:
+            return Reason(IMPLAUSIBLE, f'{t:.0f} s Unix time, {_date(t)}')
+        elif topic not in self._real_clock:
+            self._real_clock.add(topic)
         why = self.ahead(t, received)
         if why:
             return why
