@@ -161,8 +161,9 @@
       states: adapt  # [-] carry the correlated part of the GNSS position fix error as 3 Gauss-Markov states (N, E, D; correlation time fixcorr.time_constant) observed by every single-point fix: never (the fixes taken as white), adapt (the share of the reported variance they carry measured online from the fixes against the GNSS velocity, core.filter.fix_share; 0, white, without a usable velocity), detect (the fixed share once the whiteness test of the innovations fires: it also fires on unmodelled INS errors), always (the fixed share from the start); the R inflation of fixcorr.enable is not applied to a fix that sees them; one of ['never', 'adapt', 'detect', 'always']
       state_share: 0.2  # [-] share of the reported fix variance carried by the Gauss-Markov states; the rest is the white R of the update (0.2: 2 m white + 1 m correlated single-point fixes with their marginal covariance); range [0, 0.95]
       state_min_sigma: 0.3  # [m] fixes whose reported horizontal sigma is below this (RTK, nearly white at cm) are taken as white and do not see the states; range [0, 100]
-      prior_sigma: 0.1  # [-] fixcorr.states adapt: sigma of the prior share fixcorr.state_share, combined with the measured share by inverse variances; range [0.001, 10]
+      prior_sigma: 0.1  # [-] fixcorr.states adapt: sigma of the prior share fixcorr.state_share (the correlated hypothesis; the measured share is its posterior mean); range [0.001, 10]
       max_share: 0.5  # [-] fixcorr.states adapt: largest share of the reported fix variance carried by the Gauss-Markov states; range [0, 0.95]
+      prior_white: 0.5  # [-] fixcorr.states adapt: prior probability that the fixes are white (share 0); the rest spread over the shares as N(fixcorr.state_share, fixcorr.prior_sigma); range [0, 1]
     gate:
       gnss_pos:
         p_false_alarm: 0.001  # [-] gnss_pos: chi-square gate false-alarm probability (0: no gate); range [0, 0.5]

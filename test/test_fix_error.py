@@ -124,6 +124,48 @@ def test_start_couples_position_and_fix_error_and_keeps_the_fixes_confidence():
     np.testing.assert_array_equal(fe.start(P), P)
 
 
+class _Share:
+    """A stand-in for `fix_share.FixShare`: a share set by the test, no measured white."""
+
+    share, white = 0.1, math.nan
+
+    def add(self, meas):
+        """Take nothing."""
+
+
+def test_a_rising_adapted_share_couples_its_increment_and_a_replay_repeats_it():
+    cfg = FixCorrelationConfig.from_params(dict(defaults(), **{'fixcorr.states': 'adapt'}))
+    est = _Share()
+    fe = FixErrorStates(cfg, IDX, TAU, np.zeros((IDX.dim, IDX.dim)), est)
+    R = np.diag([4.0, 4.0, 9.0])
+    fe.prepare(GnssPosition(1.0, 0.8, 0.1, 400.0, R))
+    P0 = np.eye(IDX.dim) * 0.01
+    P0[IDX.POS, IDX.POS] = np.diag([1.0, 1.0, 2.0])
+    P0[IDX.GPOS, IDX.GPOS] = 0.0
+    P = fe.start(P0)
+    g, p = IDX.GPOS, IDX.POS
+    np.testing.assert_allclose(np.diag(P)[g], 0.1 * np.diag(R))
+    # the share rises to 0.3: the position held the slow part the lower share left out
+    est.share = 0.3
+    fix = GnssPosition(2.0, 0.8, 0.1, 400.0, R)
+    assert fe.prepare(fix) == pytest.approx(0.3)
+    P2, dx = fe.cap(P, np.zeros(3), fix)
+    assert dx is None
+    np.testing.assert_allclose(np.diag(P2)[g], 0.3 * np.diag(R))
+    np.testing.assert_allclose(np.diag(P2)[p] - np.diag(P)[p], 0.2 * np.diag(R))
+    np.testing.assert_allclose(np.diag(P2[p, g] - P[p, g]), -0.2 * np.diag(R))
+    # what the fixes see, position + fix error, keeps its confidence; P stays PD
+    T = np.zeros((3, IDX.dim))
+    T[:, p], T[:, g] = np.eye(3), np.eye(3)
+    np.testing.assert_allclose(T @ P2 @ T.T, T @ P @ T.T, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(P2) > 0.0)
+    # a replay of the same fix raises the same; the next fix at the same share does not
+    np.testing.assert_allclose(fe.cap(P, np.zeros(3), fix)[0], P2)
+    fix3 = GnssPosition(3.0, 0.8, 0.1, 400.0, R)
+    fe.prepare(fix3)
+    np.testing.assert_array_equal(fe.cap(P2, np.zeros(3), fix3)[0], P2)
+
+
 @pytest.fixture(scope='module')
 def correlated_runs():
     # 2 m white + 1 m Gauss-Markov (60 s) with the marginal covariance: the share 0.2

@@ -48,29 +48,38 @@ def _feed(seed, rate, sigma_white, sigma_gm, marginal, duration, sigma_vel=0.1,
 @pytest.mark.parametrize('seed', [0, 1, 2])
 def test_white_fixes_bring_the_share_to_zero_within_a_minute(seed):
     est, history = _feed(seed, 5.0, 1.5, 0.0, False, 120.0)
-    # the prior (0.2) at first, then what the fixes show: white (measured: 0 from 40-60 s)
-    assert history[1][1] == pytest.approx(0.2)
-    assert all(s < 0.05 for t, s in history if t >= 70.0)
-    assert abs(est.estimate) < 3.0 * est.se < 0.15
-    assert not est.found and est.estimate + 2.0 * est.se < 0.1
-    assert est.white == pytest.approx(1.0, abs=0.1)
+    # the prior's mean at first (white with probability 0.5, else about 0.2), then what the
+    # fixes show: white (measured: below 0.03 from 60 s, white with probability 0.99)
+    assert history[0][1] == pytest.approx(est.prior_mean) and 0.08 < est.prior_mean < 0.12
+    assert all(s < 0.05 for t, s in history if t >= 60.0)
+    assert est.shown_white and not est.found and est.estimate < 0.02
+    assert est.white == pytest.approx(1.0, abs=0.05)
 
 
-def test_a_slow_fix_error_is_measured_and_kept():
+def test_a_slow_fix_error_is_measured_and_kept_and_white_fixes_pay_little():
     # 1 Hz, 2 m white + 1 m Gauss-Markov (60 s) with the marginal covariance: B = 0.2, A =
-    # 0.8, against the same fixes white. At 1 Hz over 400 s few independent samples of the
-    # slow error make the estimate scatter (measured over 6 seeds: 0.07-0.40, mean 0.22; white
-    # -0.09-0.06, mean 0.00); two of six low ones are taken as white (a known limit: the
-    # sigma from the blocks does not see the slow error's own sampling when it is small)
-    slow = [_feed(seed, 1.0, 2.0, 1.0, True, 400.0)[0] for seed in range(6)]
-    white = [_feed(seed, 1.0, 2.0, 0.0, False, 400.0)[0] for seed in range(6)]
-    assert np.mean([e.estimate for e in slow]) == pytest.approx(0.2, abs=0.08)
-    assert abs(np.mean([e.estimate for e in white])) < 0.05
-    assert np.mean([e.white for e in slow]) == pytest.approx(0.8, abs=0.05)
-    assert np.mean([e.white for e in white]) == pytest.approx(1.0, abs=0.05)
-    # measured: shares in use 0.15 mean (four of six 0.19-0.26) against 0.02
-    assert sum(e.share > 0.15 for e in slow) >= 4
-    assert np.mean([e.share for e in slow]) > np.mean([e.share for e in white]) + 0.1
+    # 0.8, against the same fixes white, over 400 s. Measured over 6 seeds: the posterior
+    # means 0.11-0.23 (mean 0.18), white with probability at most 0.31; white 0.003-0.031,
+    # white with probability at least 0.82, the share's mean over the run 0.025-0.097
+    # (the variogram estimator before: two of the six slow seeds taken as white, share 0;
+    # a white seed at 0.10 after 400 s, means over the run 0.036-0.154)
+    slow = [_feed(seed, 1.0, 2.0, 1.0, True, 400.0) for seed in range(6)]
+    white = [_feed(seed, 1.0, 2.0, 0.0, False, 400.0) for seed in range(6)]
+    assert np.mean([e.estimate for e, _ in slow]) == pytest.approx(0.2, abs=0.05)
+    assert all(e.share > 0.1 and e.p_white < 0.5 for e, _ in slow)
+    assert np.mean([e.white for e, _ in slow]) == pytest.approx(0.8, abs=0.05)
+    assert np.mean([e.white for e, _ in white]) == pytest.approx(1.0, abs=0.05)
+    assert all(e.share < 0.05 and e.p_white > 0.8 for e, _ in white)
+    assert np.mean([np.mean([s for _, s in h]) for _, h in white]) < 0.06
+
+
+def test_the_likelihood_prefers_the_share_the_fixes_have():
+    # 1 Hz over 600 s, 1 m white + 1.5 m Gauss-Markov, white-part covariance: B = 2.25 of R
+    # beyond the grid, the largest share wins; and 2 m white alone: share 0 wins
+    est, _ = _feed(3, 1.0, 1.0, 1.5, False, 600.0)
+    assert np.argmax(est.log_l) == est.grid.size - 1 and est.found
+    est, _ = _feed(3, 1.0, 2.0, 0.0, False, 600.0)
+    assert np.argmax(est.log_l) == 0 and est.shown_white
 
 
 def test_no_usable_velocity_takes_the_fixes_as_reported():
@@ -92,12 +101,13 @@ def test_correlated_innovations_with_white_fixes_do_not_blame_the_fixes():
     # real car with white fixes), the fixes against the velocity are white
     fc = _correlation()
     fc.q_ratio, fc.rho1 = 3.0, 0.3
-    fc.fix_share.informative, fc.fix_share.estimate, fc.fix_share.se = True, 0.01, 0.015
+    fs = fc.fix_share
+    fs.informative, fs.n_used, fs.estimate, fs.p_white = True, 300, 0.01, 0.99
     assert fc.correlated and fc.fix_share.shown_white
     assert fc.warning == whiteness.INNOVATIONS_CORRELATED
     assert 'errors correlated' not in fc.warning
     # the fixes shown correlated and taken as white: the fixes are named
-    fc.fix_share.estimate = 0.2
+    fs.estimate, fs.p_white = 0.2, 0.001
     assert fc.fix_share.found and fc.warning == whiteness.FIXES_CORRELATED
     # modelled by the states: no claim about the fixes
     fc.modelled = True

@@ -288,11 +288,15 @@ FILTER_SPECS = [
               'are taken as white and do not see the states', 0.0, 100.0),
     # --- correlated GNSS fix errors: the share measured online (core.filter.fix_share) ---
     ParamSpec('fixcorr.prior_sigma', 0.1, '-',
-              'fixcorr.states adapt: sigma of the prior share fixcorr.state_share, combined '
-              'with the measured share by inverse variances', 1e-3, 10.0),
+              'fixcorr.states adapt: sigma of the prior share fixcorr.state_share (the '
+              'correlated hypothesis; the measured share is its posterior mean)', 1e-3, 10.0),
     ParamSpec('fixcorr.max_share', 0.5, '-',
               'fixcorr.states adapt: largest share of the reported fix variance carried by '
               'the Gauss-Markov states', 0.0, 0.95),
+    ParamSpec('fixcorr.prior_white', 0.5, '-',
+              'fixcorr.states adapt: prior probability that the fixes are white (share 0); '
+              'the rest spread over the shares as N(fixcorr.state_share, fixcorr.prior_sigma)',
+              0.0, 1.0),
 ] + [
     spec for k in KINDS for spec in (
         ParamSpec(f'gate.{k}.p_false_alarm', 1e-3 if k.startswith('gnss') else 1e-4, '-',

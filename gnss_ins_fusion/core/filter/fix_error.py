@@ -21,11 +21,12 @@ exp(-dt / tau) between covariance epochs (`decay`) and is corrected like every s
 
 When (``fixcorr.states``; ``never``: not laid out): ``adapt`` (the default) with the share
 measured online from the fixes against the GNSS velocity (`core.filter.fix_share`): the
-fixes see the states while that share is at least `MIN_ON` (from the start at the prior
-when the velocity can tell; a later rise is not coupled, the drive grows them), white
-below it; the
-GPOS variance capped at the share's steady state (`cap`) when it falls, the white R as
-measured (`white_for`); ``always`` from the start; ``detect``
+fixes see the states while that share is at least `MIN_ON` (from the start at the prior's
+mean when the velocity can tell), white below it; when the share rises, its increment is
+coupled with the position as a start is (`cap`: the position has followed the fixes, it
+holds the slow part the lower share left out), when it falls the GPOS variance is capped
+at the share's steady state, the white R as measured (`white_for`); ``always`` from the
+start; ``detect``
 lays the states out, but the fixes see them only once `FixCorrelation` has found them
 correlated (a correlated share learned from the open-loop residuals' variogram, with a
 marginal covariance; or the whiteness test failing, the Ljung-Box statistic above its bound
@@ -69,7 +70,7 @@ class FixErrorStates:
     """The GPOS states of an engine: which fixes see them, their drive, their start."""
 
     __slots__ = ('idx', 'mode', 'fixed_share', 'min_var', 'tau', 'var', 'gqg', 'active',
-                 'estimator')
+                 'estimator', 'applied')
 
     def __init__(self, cfg, idx, tau, gqg, estimator=None):
         """
@@ -84,6 +85,7 @@ class FixErrorStates:
         self.min_var = float(cfg.state_min_sigma) ** 2
         self.tau = float(tau)
         self.var = None             # (3,) sigma_b^2 of the drive in force [m^2]
+        self.applied = 0.0          # the share of the last fix that saw the states (`cap`)
         self.gqg = gqg
         # the fixes may see the states (``always``, ``adapt``: the share decides, from the
         # start, so that a replay of the history needs no switch-on; ``detect``: once on)
@@ -154,9 +156,11 @@ class FixErrorStates:
 
     def cap(self, P, b_est, meas):
         """
-        Return (P, dx or None): the slow error's variance at most its prior (``adapt``).
+        Return (P, dx or None): the slow error's variance follows the share (``adapt``).
 
-        A Gauss-Markov state's variance never exceeds its steady state sigma_b^2 = s R; when
+        A rise of the share since the last fix (kept on the fix as ``fix_error_rise``) is
+        coupled with the position (`_raise`).  A Gauss-Markov state's variance never
+        exceeds its steady state sigma_b^2 = s R; when
         the adapted share s falls (white fixes), each axis above it is brought to it by a
         pseudo-measurement b = 0 with the variance r = c p / (p - c) (p the variance, c the
         cap; a scalar update: the position, correlated with b, regains the confidence the
@@ -168,6 +172,13 @@ class FixErrorStates:
             return P, None
         g = self.idx.GPOS.start
         share = float(meas.fix_error_share or 0.0)
+        rise = getattr(meas, 'fix_error_rise', None)
+        if rise is None:
+            # kept on the fix: a replay of the history raises the same
+            rise = meas.fix_error_rise = max(share - self.applied, 0.0)
+            self.applied = share
+        if rise > 0.0:
+            return self._raise(P, rise, meas.cov_ned), None
         dx = None
         for k in range(3):
             c = max(share * meas.cov_ned[k, k], CAP_FLOOR)
@@ -183,6 +194,25 @@ class FixErrorStates:
             P = P - np.outer(gain, col)
             P = 0.5 * (P + P.T)
         return P, dx
+
+    def _raise(self, P, rise, R):
+        """
+        Return P with the slow error's variance raised by ``rise`` R (the share rose).
+
+        The position has followed the fixes, so it holds the part of their slow error that
+        the lower share had not carried: per axis P_bb += d, P_pos += d, P_pos,b -= d
+        (d = rise R_kk; `activate`'s coupling for the increment; a positive semidefinite
+        addition, the combination the fixes see, pos_err + b_err, keeps its confidence).
+        """
+        P = np.array(P, dtype=float)
+        g, p = self.idx.GPOS.start, self.idx.POS.start
+        for k in range(3):
+            d = rise * float(R[k, k])
+            P[g + k, g + k] += d
+            P[p + k, p + k] += d
+            P[p + k, g + k] -= d
+            P[g + k, p + k] -= d
+        return P
 
     def white_for(self, share):
         """
@@ -233,6 +263,8 @@ class FixErrorStates:
         if idx.GPOS is None:
             return P0
         g = idx.GPOS.start
+        # the share the start's GPOS variance carries (`cap` raises from it)
+        self.applied = self.share if self.active and self.share >= MIN_ON else 0.0
         P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
         if P0[g, g] > 0.0:
             return P0

@@ -9,38 +9,38 @@ fixes against the INS's open-loop track) cannot tell the two apart.  The GNSS ve
 against the velocity's own integral is the fix error plus the velocity's integration noise,
 whatever the INS does.
 
-Open-loop track (ECEF, per segment of velocities without a gap): the trapezoid integral of
-the antenna velocity with the cubic-Hermite end correction h^2 / 12 (a_0 - a_1) per interval
-(accelerations from the velocities), at the fix times; the residual u_k = r_fix,k - I(t_k).
-For a fix error e_white + b (b first-order Gauss-Markov, rho(L) = exp(-L / tau)), the
-normalised semivariogram of u at lag L, per NED axis at the earlier fix,
-    x(L) = (d^2 - V(L)) / (R_i + R_j),   d = u_j - u_i,   E x(L) = A + B (1 - rho(L))
-with V(L) = sigma_v^2 h (L - h / 2) the trapezoid sum's variance (h the velocity interval),
-A the white and B the Gauss-Markov share of the reported variance R (covariance matching
-[Mehra 1972]; B is what the GPOS states carry, whether R is the marginal or the white one).
-One short lag (one fix interval) and `LONG_LAGS` give, by least squares through the origin,
-    B = sum_m g_m (x(L_m) - x(h_f)) / sum_m g_m^2,   g_m = rho(h_f) - rho(L_m).
-Each x is a mean over the pairs of a block, each square clipped at `CLIP` (4 sigma), so that
-a glitch that the gate let in moves little.  The estimate is the pair-weighted mean of the
-estimates of `BLOCK`-second blocks, its standard error from their scatter (x `SE_INFLATE`)
-and the slow error's own sampling, B sqrt(2 / nu) with nu = 3 T / tau independent samples of
-it over the span T (the blocks share it); at least `MIN_BLOCKS` blocks.
+Residual (ECEF, per segment of velocities without a gap): u_k = r_fix,k - I(t_k), I the
+trapezoid integral of the antenna velocity (linear between velocity samples), less the
+segment's first residual, in NED at the fix and per axis in units of the fix's reported
+sigma: z_k.  For a fix error e_white + b (b first-order Gauss-Markov, correlation time tau
+= ``fixcorr.time_constant``), per axis
+    z_k = b_k + w_k + e_k,   b_k = a b_k-1 + n_k,   a = exp(-dt / tau),   var b = B
+    w_k = w_k-1 + m_k,   var m_k = q_w = (sigma_v^2 / R) h_v dt      (the integral's walk)
+    var e_k = A
+with A the white and B the Gauss-Markov share of the reported variance R (B is what the
+GPOS states carry, whether R is the marginal or the white one; w starts diffuse: the
+integration constant).  The decision between shares is the likelihood ratio [Neyman &
+Pearson 1933; Schweppe 1965, the Gaussian likelihood from the Kalman filter's innovations]:
+one two-state Kalman filter per axis and per share B_j of the grid `GRID`, run on every fix,
+    log L_j = sum_k -1/2 (ln S_jk + min(nu_jk^2 / S_jk, CLIP)),
+forgotten over ``fixcorr.window`` (exp(-dt / window) per fix; the clip bounds what a glitch
+the gate let in can add).  A is measured from consecutive fixes, 1/2 E[(z_k - z_k-1)^2] =
+A + B dt / tau + q_w / 2 (the middle term below 0.02 at 1 Hz), started at 1 (the reported R)
+with the weight of `A_PRIOR_WEIGHT` fixes.  The posterior over the grid,
+    p_j ~ pi_j L_j,   pi_0 = ``fixcorr.prior_white``,   pi_j>0 ~ N(B_j; prior, prior sigma)
+(``fixcorr.state_share``, ``fixcorr.prior_sigma``), gives the share in use, its mean (the
+least-squares share: the white and the correlated hypotheses weighted by their evidence,
+no hard verdict), within [0, ``fixcorr.max_share``], changed by at most `MAX_STEP` per
+evaluation (every min(``fixcorr.interval``, `EVERY`) seconds).  Before any fix is
+processed it is the prior's mean.  `found`: the white shares (<= `WHITE_BOUND`) below
+`P_FOUND` posterior; `shown_white`: above `P_WHITE`.
+Where the velocity cannot tell (none, as on a robot with fixes alone, or so noisy that its
+integral over a minute is noisier than the fixes: a velocity from fix differences) the
+share is 0: the fixes are taken as reported, white.  The estimator is the receiver's, not
+the filter's: it is kept over resets.
 
-The share in use (`share`): the prior ``fixcorr.state_share`` (sigma ``fixcorr.prior_sigma``)
-combined with the estimate by their inverse variances; once the estimate's sigma is below
-a third of the prior (the data tell the prior from 0) the estimate alone, 0 unless it is
-`SIGNIFICANT` sigmas above 0 (a share of a few hundredths still costs a 5 Hz white fix's
-filter most of its averaging); within [0, ``fixcorr.max_share``], changed by at most
-`MAX_STEP` per evaluation:
-white high-rate fixes bring it to 0 within a minute or two (the blocks' estimates agree to a
-few hundredths), 1 Hz fixes with a slow error keep it.  Where the velocity cannot tell (none,
-as on a robot with fixes alone, or so noisy that its integral over the longest lag is
-noisier than the fixes: a velocity from fix differences) the share is 0: the fixes are taken
-as reported, white.  The estimator is the receiver's, not the filter's: it is kept over
-resets.
-
-Cost: two deque appends per GNSS epoch; every ``fixcorr.interval`` a few vectorised passes
-over the window; nothing per IMU sample.
+Cost: per GNSS fix a few numpy operations on (len(GRID), 3) arrays; per velocity two
+scalar triples; the posterior every evaluation; nothing per IMU sample.
 """
 
 import collections
@@ -49,78 +49,55 @@ import math
 from gnss_ins_fusion.core.nav import earth
 import numpy as np
 
-LONG_LAGS = (10.0, 20.0, 30.0, 45.0, 60.0)   # [s] lags of the window means
-MEAN_WINDOW = 5.0                             # [s] the fixes averaged
-BLOCK = 5.0                                   # [s] blocks for the standard error
-MIN_BLOCKS = 4
-SE_INFLATE = 1.5
-CLIP = 16.0                                   # [-] largest normalised square (4 sigma)
-MIN_T = 3.0                                   # standard errors for `found`
-WHITE_BOUND = 0.05                            # a share ruled out below this: white
-SIGNIFICANT = 2.0                             # standard errors a measured share needs
-EVERY = 5.0                                   # [s] evaluated at least this often
-MAX_STEP = 0.2                                # largest change of the share per evaluation
-
-
-def _mat_ne_all(lat, lon):
-    """Return (n, 3, 3) rotations ECEF -> NED (C_e^n) at each (lat, lon) [Groves eq. 2.150]."""
-    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
-    z = np.zeros_like(lat)
-    return np.stack([np.stack([-sl * co, -sl * so, cl], -1),
-                     np.stack([-so, co, z], -1),
-                     np.stack([-cl * co, -cl * so, -sl], -1)], -2)
-
-
-def _segments(t, max_gap):
-    """Return segment numbers of the sorted times ``t``: a new one after a gap > max_gap."""
-    return np.concatenate([[0], np.cumsum(np.diff(t) > max_gap)])
-
-
-def velocity_track(tv, v, t_at):
-    """
-    Return (I (n, 3), ok (n,) bool, segment (n,)): the velocity's integral at ``t_at``.
-
-    ``tv`` (m,) sorted, ``v`` (m, 3) ECEF; the trapezoid with the Hermite correction (module
-    docstring), per segment; ``ok`` False outside the velocity's segments.
-    """
-    n = t_at.size
-    if tv.size < 2:
-        return np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros(n, dtype=int)
-    h = np.diff(tv)
-    seg = _segments(tv, max(2.5 * float(np.median(h)), 1e-6))
-    acc = np.zeros_like(v)
-    for s in np.unique(seg):
-        m = seg == s
-        if m.sum() >= 3:
-            acc[m] = np.gradient(v[m], tv[m], axis=0)
-    same = seg[1:] == seg[:-1]
-    step = (0.5 * h[:, None] * (v[1:] + v[:-1])
-            + h[:, None] ** 2 / 12.0 * (acc[:-1] - acc[1:])) * same[:, None]
-    cum = np.vstack([np.zeros(3), np.cumsum(step, axis=0)])
-    j = np.clip(np.searchsorted(tv, t_at), 1, tv.size - 1)
-    lo = j - 1
-    ok = (tv[lo] <= t_at) & (t_at <= tv[j]) & (seg[lo] == seg[j])
-    w = np.where(ok, (t_at - tv[lo]) / np.maximum(tv[j] - tv[lo], 1e-9), 0.0)
-    track = cum[lo] + w[:, None] * (cum[j] - cum[lo])
-    return track, ok, seg[j]
+GRID = (0.0, 0.025, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5)   # [-] the shares B tested
+CLIP = 9.0                    # [-] largest normalised squared innovation counted (3 sigma)
+CLIP_DIFF = 32.0              # [-] largest squared difference of two (4 sigma of it)
+BIG = 1e4                     # [-] the integration constant's start variance (diffuse)
+A_PRIOR_WEIGHT = 10.0         # [fixes] weight of A = 1 (the reported R) in A's mean
+A_BOUNDS = (0.2, 3.0)         # [-] the white share's range
+GAP = 2.5                     # a velocity interval this many times the usual one: a gap
+INFORMATIVE_LAG = 60.0        # [s] the velocity's integral over this must beat a fix
+WHITE_BOUND = 0.05            # [-] shares at most this: white
+P_FOUND = 0.01                # posterior of the white shares below this: `found`
+P_WHITE = 0.95                # above this: `shown_white`
+EVERY = 5.0                   # [s] evaluated at least this often
+MAX_STEP = 0.2                # largest change of the share per evaluation
 
 
 class FixShare:
     """The Gauss-Markov share of the fix errors from fixes and velocities (module docstring)."""
 
-    __slots__ = ('tau', 'window', 'interval', 'prior', 'prior_sigma', 'max_share', 'fixes',
-                 'vels', 't_eval', 'estimate', 'se', 'white', 'share', 'informative',
-                 'n_blocks', 'lat_lon', 'informative_first')
+    __slots__ = ('tau', 'window', 'interval', 'prior', 'prior_sigma', 'max_share', 'grid',
+                 'log_prior', 'fixes', 'vels', 'pending', 't_eval', 'estimate', 'se',
+                 'p_white', 'share', 'informative', 'informative_first', 'lat_lon', 'hv',
+                 'v_seg', 'kf', 'kf_seg', 'kf_t', 'z_last', 'u_ref', 'log_l', 'a_sum',
+                 'a_n', 'n_used', 'white')
 
-    def __init__(self, tau, window, interval, prior, prior_sigma, max_share):
+    def __init__(self, tau, window, interval, prior, prior_sigma, max_share, prior_white=0.5):
         self.tau, self.window, self.interval = float(tau), float(window), float(interval)
         self.prior, self.prior_sigma = float(prior), float(prior_sigma)
         self.max_share = float(max_share)
-        self.fixes = collections.deque()   # (t, x, y, z ECEF, lat, lon, var N, E, D)
-        self.vels = collections.deque()    # (t, vx, vy, vz ECEF, var N, E, D)
+        grid = [b for b in GRID if b <= self.max_share]
+        self.grid = np.array(grid)
+        slab = np.exp(-0.5 * ((self.grid - self.prior) / self.prior_sigma) ** 2)
+        slab[0] = 0.0
+        pw = min(max(float(prior_white), 1e-6), 1.0 - 1e-6)
+        pi = (1.0 - pw) * slab / max(float(slab.sum()), 1e-300)
+        pi[0] = pw if slab.sum() > 0.0 else 1.0
+        self.log_prior = np.log(np.maximum(pi, 1e-300))
+        self.fixes = collections.deque()   # (t, var N, E, D) for `_informative`
+        self.vels = collections.deque()    # (t, vx, vy, vz, Ix, Iy, Iz ECEF, var N, E, D, seg)
+        self.pending = collections.deque()  # fixes waiting for a velocity after them
         self.t_eval = -math.inf
-        self.estimate, self.se, self.white = math.nan, math.inf, math.nan
-        self.n_blocks = 0
+        self.hv = None                     # [s] the usual velocity interval
+        self.v_seg = 0                     # velocity segment number
+        # the filters per share and axis: b, w, P_bb, P_bw, P_ww (`_kf_step`)
+        self.kf = np.zeros((5, self.grid.size, 3))
+        self.kf_seg, self.kf_t, self.z_last, self.u_ref = None, None, None, None
+        self.log_l = np.zeros(self.grid.size)
+        self.a_sum, self.a_n, self.n_used = np.zeros(3), 0.0, 0   # A per axis
+        self.estimate, self.se, self.p_white = math.nan, math.inf, math.nan
+        self.white = math.nan
         self.informative = None            # None: no velocity seen yet
         self.share = 0.0
         self.informative_first = True      # the prior at once when the velocity can tell
@@ -130,7 +107,13 @@ class FixShare:
     def from_config(cfg):
         """Build from a `whiteness.FixCorrelationConfig`."""
         return FixShare(cfg.time_constant, cfg.window, cfg.interval, cfg.state_share,
-                        cfg.prior_sigma, cfg.max_share)
+                        cfg.prior_sigma, cfg.max_share, cfg.prior_white)
+
+    @property
+    def prior_mean(self):
+        """Return the prior's mean share (the share before any fix is processed)."""
+        pi = np.exp(self.log_prior)
+        return float(pi @ self.grid / pi.sum())
 
     def add(self, meas):
         """Take a GNSS fix or velocity (kinds gnss_pos, gnss_vel) that the filter accepted."""
@@ -138,25 +121,24 @@ class FixShare:
         if meas.kind == 'gnss_pos':
             if self.fixes and t <= self.fixes[-1][0]:
                 return
-            r = earth.lla_to_ecef_scalar(meas.lat, meas.lon, meas.h)
             c = meas.cov_ned
-            self.fixes.append((t, r[0], r[1], r[2], meas.lat, meas.lon,
-                               float(c[0, 0]), float(c[1, 1]), float(c[2, 2])))
+            var = (float(c[0, 0]), float(c[1, 1]), float(c[2, 2]))
+            self.fixes.append((t,) + var)
+            self.pending.append((t, earth.lla_to_ecef_scalar(meas.lat, meas.lon, meas.h),
+                                 meas.lat, meas.lon, var))
             self.lat_lon = (meas.lat, meas.lon)
         elif meas.kind == 'gnss_vel' and self.lat_lon is not None:
             if self.vels and t <= self.vels[-1][0]:
                 return
-            v = earth.mat_en(*self.lat_lon) @ meas.vel_ned
-            c = meas.cov_ned
-            self.vels.append((t, float(v[0]), float(v[1]), float(v[2]),
-                              float(c[0, 0]), float(c[1, 1]), float(c[2, 2])))
+            self._add_velocity(t, earth.mat_en(*self.lat_lon) @ meas.vel_ned, meas.cov_ned)
             if self.informative is None:
                 self.informative = self._informative()
                 self._combine()
         else:
             return
+        self._process()
         for buf in (self.fixes, self.vels):
-            while buf and buf[0][0] <= t - self.window:
+            while len(buf) > 2 and buf[0][0] <= t - self.window:
                 buf.popleft()
         if (t - self.t_eval >= min(self.interval, EVERY) and len(self.fixes) > 10
                 and len(self.vels) > 10):
@@ -165,123 +147,145 @@ class FixShare:
             self._evaluate()
             self._combine()
 
-    def _intervals(self):
-        """Return the median fix and velocity intervals [s] (1 s until there are two)."""
-        hf = (float(np.median(np.diff([f[0] for f in self.fixes])))
-              if len(self.fixes) > 1 else 1.0)
-        hv = (float(np.median(np.diff([v[0] for v in self.vels])))
-              if len(self.vels) > 1 else 1.0)
-        return hf, hv
+    def _add_velocity(self, t, v, c):
+        """Append a velocity (ECEF) with the integral at its time; a gap starts a segment."""
+        integral = (0.0, 0.0, 0.0)
+        if self.vels:
+            last = self.vels[-1]
+            h = t - last[0]
+            if self.hv is None or h <= GAP * self.hv:
+                self.hv = h if self.hv is None else 0.9 * self.hv + 0.1 * h
+                integral = tuple(last[4 + k] + 0.5 * h * (last[1 + k] + float(v[k]))
+                                 for k in range(3))
+            else:
+                self.v_seg += 1
+        self.vels.append((t, float(v[0]), float(v[1]), float(v[2])) + integral
+                         + (float(c[0, 0]), float(c[1, 1]), float(c[2, 2]), self.v_seg))
+
+    def _track(self, t):
+        """Return (integral (3,), segment, velocity variances) at ``t``, or None (no pair)."""
+        vels = self.vels
+        for i in range(len(vels) - 1, 0, -1):
+            lo = vels[i - 1]
+            if lo[0] <= t:
+                hi = vels[i]
+                if hi[0] < t or lo[10] != hi[10]:
+                    return None
+                s = t - lo[0]
+                h = hi[0] - lo[0]
+                # the trapezoid to t of the velocity linear between the two samples
+                v_t = [lo[1 + k] + (hi[1 + k] - lo[1 + k]) * s / h for k in range(3)]
+                integral = [lo[4 + k] + 0.5 * s * (lo[1 + k] + v_t[k]) for k in range(3)]
+                return integral, lo[10], hi[7:10]
+        return None
+
+    def _process(self):
+        """Run the filters on each pending fix whose time the velocities cover."""
+        while self.pending:
+            t = self.pending[0][0]
+            if not self.vels or self.vels[-1][0] < t:
+                return
+            t, r, lat, lon, var = self.pending.popleft()
+            got = self._track(t)
+            if got is not None:
+                self._kf_step(t, r, lat, lon, var, *got)
+
+    def _kf_step(self, t, r, lat, lon, var, integral, seg, var_v):
+        """One fix through the filters of every share (module docstring), vectorised."""
+        u = [r[k] - integral[k] for k in range(3)]
+        sd = np.sqrt(np.maximum(var, 1e-12))
+        kf = self.kf
+        b, w, pbb, pbw, pww = kf
+        if seg != self.kf_seg:
+            # a new segment: the integration constant unknown, the slow error at its prior
+            self.kf_seg, self.u_ref = seg, u
+            b[:] = w[:] = pbw[:] = 0.0
+            pbb[:] = self.grid[:, None]
+            pww[:] = BIG
+            self.kf_t, self.z_last = t, None
+        c_ne = earth.mat_en(lat, lon).T
+        z = c_ne @ np.array([u[k] - self.u_ref[k] for k in range(3)]) / sd
+        dt = t - self.kf_t
+        q_w = np.asarray(var_v) / np.square(sd) * (self.hv or 1.0) * dt
+        # predict: b decays to its prior B, w walks
+        a = math.exp(-dt / self.tau)
+        b *= a
+        pbb *= a * a
+        pbb += self.grid[:, None] * (1.0 - a * a)
+        pbw *= a
+        pww += q_w
+        # the white share from consecutive fixes (module docstring)
+        lam = math.exp(-dt / self.window)
+        if self.z_last is not None:
+            x = 0.5 * (np.minimum((z - self.z_last) ** 2, CLIP_DIFF) - q_w)
+            self.a_sum, self.a_n = lam * self.a_sum + x, lam * self.a_n + 1.0
+        white = np.clip((A_PRIOR_WEIGHT + self.a_sum) / (A_PRIOR_WEIGHT + self.a_n),
+                        *A_BOUNDS)
+        self.white = float(np.mean(white))
+        # update with z = b + w + e
+        s = pbb + 2.0 * pbw + pww + white
+        nu = z - b - w
+        k_b, k_w = (pbb + pbw) / s, (pbw + pww) / s
+        b += k_b * nu
+        w += k_w * nu
+        pbb -= k_b * k_b * s
+        pbw -= k_b * k_w * s
+        pww -= k_w * k_w * s
+        if self.z_last is not None:
+            self.log_l *= lam
+            self.log_l -= 0.5 * np.sum(np.log(s) + np.minimum(nu * nu / s, CLIP), axis=1)
+            self.n_used += 1
+        self.kf_t, self.z_last = t, z
 
     def _informative(self):
-        """Tell whether the velocity's integral over the longest lag is quieter than a fix."""
+        """Tell whether the velocity's integral over `INFORMATIVE_LAG` is quieter than a fix."""
         if not self.fixes or not self.vels:
             return False
-        _, hv = self._intervals()
-        var_v = np.mean([v[4:7] for v in self.vels], axis=0)
-        var_f = np.mean([f[6:9] for f in self.fixes], axis=0)
-        lag = LONG_LAGS[-1]
+        hv = self.hv or 1.0
+        var_v = np.mean([v[7:10] for v in self.vels], axis=0)
+        var_f = np.mean([f[1:4] for f in self.fixes], axis=0)
+        lag = INFORMATIVE_LAG
         v_rel = float(np.mean(var_v * hv * (lag - 0.5 * hv) / (2.0 * var_f)))
         return v_rel < 1.0 - math.exp(-lag / self.tau)
 
     def _evaluate(self):
-        """Estimate B over the window by blocks, its sigma from their scatter (module doc)."""
-        f, v = np.array(self.fixes), np.array(self.vels)
-        hf, hv = self._intervals()
-        track, ok, seg = velocity_track(v[:, 0], v[:, 1:4], f[:, 0])
-        if ok.sum() < 10:
+        """Set the posterior's mean, sigma and white mass from the likelihoods."""
+        if not self.n_used:
             return
-        # the residual in NED at the latest fix (the turn over the window is below 1e-3)
-        c_ne = _mat_ne_all(f[-1:, 4], f[-1:, 5])[0]
-        t, seg, var = f[ok, 0], seg[ok], f[ok, 6:9]
-        z = ((f[ok, 1:4] - track[ok]) @ c_ne.T) / np.sqrt(var)
-        var_v = np.mean(v[:, 4:7], axis=0) / np.mean(var, axis=0)   # per unit fix variance
-        # the white share from consecutive fixes: x = A + B h / tau + V(h) / 2
-        near = (np.diff(t) <= 1.5 * hf) & (seg[1:] == seg[:-1])
-        if near.sum() < 10:
-            return
-        dz = np.minimum(np.diff(z, axis=0)[near] ** 2, CLIP)
-        white = float(np.mean(0.5 * dz - 0.5 * var_v * hv * (np.diff(t)[near, None] - 0.5 * hv)))
-        # window means: the white part averaged down, the slow part kept
-        nb = np.floor((t - t[0]) / MEAN_WINDOW).astype(int) + 1000000 * seg
-        keys, first, count = np.unique(nb, return_index=True, return_counts=True)
-        full = count >= 0.6 * MEAN_WINDOW / hf
-        sums = np.zeros((keys.size, 3))
-        np.add.at(sums, np.searchsorted(keys, nb), z)
-        means = sums / count[:, None]
-        t_b = np.array([t[i:i + c].mean() for i, c in zip(first, count)])
-        b_blk = np.floor((t_b - t[0]) / BLOCK).astype(int)
-        rows = {}
-        for lag in LONG_LAGS:
-            g = (1.0 - MEAN_WINDOW / (3.0 * self.tau)) - math.exp(-lag / self.tau)
-            step = int(round(lag / MEAN_WINDOW))
-            j = np.searchsorted(keys, keys + step)
-            j = np.minimum(j, keys.size - 1)
-            good = full & full[j] & (keys[j] == keys + step)
-            for i in np.flatnonzero(good):
-                d2 = np.minimum((means[j[i]] - means[i]) ** 2, CLIP)
-                noise = white * (1.0 / count[i] + 1.0 / count[j[i]])
-                x = 0.5 * d2 - 0.5 * noise - 0.5 * var_v * hv * (lag - MEAN_WINDOW / 3.0)
-                acc = rows.setdefault(b_blk[i], [0.0, 0.0])
-                acc[0] += float(np.sum(g * x))
-                acc[1] += 3.0 * g * g
-        est, wts = [], []
-        for num, den in rows.values():
-            if den > 0.0:
-                est.append(num / den)
-                wts.append(den)
-        self.white = white
-        self.n_blocks = len(est)
-        if not est:
-            return
-        est, wts = np.asarray(est), np.asarray(wts)
-        self.estimate = float(np.sum(wts * est) / np.sum(wts))
-        if est.size >= MIN_BLOCKS:
-            # the weighted mean's standard error from the blocks' scatter
-            var_e = float(np.sum(wts ** 2 * (est - self.estimate) ** 2)) / np.sum(wts) ** 2
-            # plus the slow error's own sampling: about 3 span / tau independent samples
-            nu = 3.0 * max(t[-1] - t[0], self.tau) / self.tau
-            self.se = math.sqrt(SE_INFLATE ** 2 * var_e * est.size / (est.size - 1)
-                                + 2.0 * max(self.estimate, 0.0) ** 2 / nu)
-        else:
-            self.se = math.inf
+        lp = self.log_prior + self.log_l
+        p = np.exp(lp - lp.max())
+        p /= p.sum()
+        self.estimate = float(p @ self.grid)
+        self.se = math.sqrt(max(float(p @ (self.grid - self.estimate) ** 2), 0.0))
+        self.p_white = float(p[self.grid <= WHITE_BOUND].sum())
 
     def _combine(self):
-        """Set the share in use: prior and estimate by their inverse variances (module doc)."""
+        """Set the share in use: the posterior mean (the prior's before any fix), bounded."""
         if not self.informative:
             self.share = 0.0
             return
         if self.informative_first:
-            self.share, self.informative_first = self.prior, False
-        w0 = 1.0 / self.prior_sigma ** 2
-        if not (math.isfinite(self.se) and math.isfinite(self.estimate)):
-            s = self.prior
-        elif self.se < self.prior / MIN_T:
-            # the data tell the prior from 0: theirs, 0 unless significant (SIGNIFICANT se)
-            s = self.estimate if self.estimate > SIGNIFICANT * self.se else 0.0
-        else:
-            w = 1.0 / self.se ** 2
-            s = (w0 * self.prior + w * self.estimate) / (w0 + w)
+            self.share, self.informative_first = self.prior_mean, False
+        s = self.estimate if math.isfinite(self.estimate) else self.prior_mean
         s = min(max(s, 0.0), self.max_share)
-        # slowly adapted: at most MAX_STEP per evaluation
+        # at most MAX_STEP per evaluation
         self.share = min(max(s, self.share - MAX_STEP), self.share + MAX_STEP)
 
     @property
     def found(self):
-        """Tell whether the fixes are shown correlated (the estimate MIN_T se above 0)."""
-        return bool(self.informative and math.isfinite(self.se)
-                    and self.estimate > MIN_T * self.se)
+        """Tell whether the fixes are shown correlated (white shares below `P_FOUND`)."""
+        return bool(self.informative and self.n_used and self.p_white < P_FOUND)
 
     @property
     def shown_white(self):
-        """Tell whether the estimate rules a share out (SIGNIFICANT se above it below 0.05)."""
-        return bool(self.informative and math.isfinite(self.se)
-                    and self.estimate + SIGNIFICANT * self.se < WHITE_BOUND)
+        """Tell whether the fixes are shown white (white shares above `P_WHITE`)."""
+        return bool(self.informative and self.n_used and self.p_white > P_WHITE)
 
     def values(self):
         """Return the /diagnostics entries of the estimate (fixed keys)."""
         if not self.informative:
             return {'gnss_pos_gm_share': 'not measured (no usable GNSS velocity)'}
-        est = ('prior only' if not math.isfinite(self.se) else
-               f'{self.estimate:.3f} +- {self.se:.3f} over {self.n_blocks} blocks')
+        est = ('prior only' if not self.n_used else
+               f'{self.estimate:.3f} +- {self.se:.3f}, white with probability '
+               f'{self.p_white:.2f}, over {self.n_used} fixes')
         return {'gnss_pos_gm_share': est, 'gnss_pos_gm_share_used': f'{self.share:.3f}'}

@@ -92,6 +92,7 @@ class FixCorrelationConfig:
     state_min_sigma: float = 0.3
     prior_sigma: float = 0.1          # the share's prior sigma (`core.filter.fix_share`)
     max_share: float = 0.5
+    prior_white: float = 0.5          # the prior probability of white fixes (`fix_share`)
 
     @staticmethod
     def from_params(p):
@@ -106,7 +107,8 @@ class FixCorrelationConfig:
             states=str(p['fixcorr.states']), state_share=float(p['fixcorr.state_share']),
             state_min_sigma=float(p['fixcorr.state_min_sigma']),
             prior_sigma=float(p['fixcorr.prior_sigma']),
-            max_share=float(p['fixcorr.max_share']))
+            max_share=float(p['fixcorr.max_share']),
+            prior_white=float(p['fixcorr.prior_white']))
 
 
 def portmanteau(nu, lags):
