@@ -48,9 +48,10 @@ def _feed(seed, rate, sigma_white, sigma_gm, marginal, duration, sigma_vel=0.1,
 @pytest.mark.parametrize('seed', [0, 1, 2])
 def test_white_fixes_bring_the_share_to_zero_within_a_minute(seed):
     est, history = _feed(seed, 5.0, 1.5, 0.0, False, 120.0)
-    # the prior's mean at first (white with probability 0.5, else about 0.2), then what the
-    # fixes show: white (measured: below 0.03 from 60 s, white with probability 0.99)
-    assert history[0][1] == pytest.approx(est.prior_mean) and 0.08 < est.prior_mean < 0.12
+    # the prior's at first (white with probability 0.5, else about 0.2: 0.066), then what
+    # the fixes show: white (measured: below 0.015 from 60 s, white with probability 0.99)
+    assert history[0][1] == pytest.approx(est.prior_use) and 0.05 < est.prior_use < 0.08
+    assert 0.08 < est.prior_mean < 0.12
     assert all(s < 0.05 for t, s in history if t >= 60.0)
     assert est.shown_white and not est.found and est.estimate < 0.02
     assert est.white == pytest.approx(1.0, abs=0.05)
@@ -59,18 +60,19 @@ def test_white_fixes_bring_the_share_to_zero_within_a_minute(seed):
 def test_a_slow_fix_error_is_measured_and_kept_and_white_fixes_pay_little():
     # 1 Hz, 2 m white + 1 m Gauss-Markov (60 s) with the marginal covariance: B = 0.2, A =
     # 0.8, against the same fixes white, over 400 s. Measured over 6 seeds: the posterior
-    # means 0.11-0.23 (mean 0.18), white with probability at most 0.31; white 0.003-0.031,
-    # white with probability at least 0.82, the share's mean over the run 0.025-0.097
-    # (the variogram estimator before: two of the six slow seeds taken as white, share 0;
-    # a white seed at 0.10 after 400 s, means over the run 0.036-0.154)
+    # means 0.11-0.23 (mean 0.18), white with probability at most 0.31, shares in use
+    # 0.09-0.22; white 0.003-0.031, white with probability at least 0.82, shares 0.001-0.018,
+    # the share's mean over the run 0.016-0.079 (the variogram estimator before: two of
+    # the six slow seeds taken as white, share 0; a white seed at 0.10 after 400 s, means
+    # over the run 0.036-0.154)
     slow = [_feed(seed, 1.0, 2.0, 1.0, True, 400.0) for seed in range(6)]
     white = [_feed(seed, 1.0, 2.0, 0.0, False, 400.0) for seed in range(6)]
     assert np.mean([e.estimate for e, _ in slow]) == pytest.approx(0.2, abs=0.05)
-    assert all(e.share > 0.1 and e.p_white < 0.5 for e, _ in slow)
+    assert all(e.share > 0.08 and e.p_white < 0.5 for e, _ in slow)
     assert np.mean([e.white for e, _ in slow]) == pytest.approx(0.8, abs=0.05)
     assert np.mean([e.white for e, _ in white]) == pytest.approx(1.0, abs=0.05)
-    assert all(e.share < 0.05 and e.p_white > 0.8 for e, _ in white)
-    assert np.mean([np.mean([s for _, s in h]) for _, h in white]) < 0.06
+    assert all(e.share < 0.03 and e.p_white > 0.8 for e, _ in white)
+    assert np.mean([np.mean([s for _, s in h]) for _, h in white]) < 0.05
 
 
 def test_the_likelihood_prefers_the_share_the_fixes_have():

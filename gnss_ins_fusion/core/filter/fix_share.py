@@ -28,12 +28,17 @@ the gate let in can add).  A is measured from consecutive fixes, 1/2 E[(z_k - z_
 A + B dt / tau + q_w / 2 (the middle term below 0.02 at 1 Hz), started at 1 (the reported R)
 with the weight of `A_PRIOR_WEIGHT` fixes.  The posterior over the grid,
     p_j ~ pi_j L_j,   pi_0 = ``fixcorr.prior_white``,   pi_j>0 ~ N(B_j; prior, prior sigma)
-(``fixcorr.state_share``, ``fixcorr.prior_sigma``), gives the share in use, its mean (the
-least-squares share: the white and the correlated hypotheses weighted by their evidence,
-no hard verdict), within [0, ``fixcorr.max_share``], changed by at most `MAX_STEP` per
-evaluation (every min(``fixcorr.interval``, `EVERY`) seconds).  Before any fix is
-processed it is the prior's mean.  `found`: the white shares (<= `WHITE_BOUND`) below
-`P_FOUND` posterior; `shown_white`: above `P_WHITE`.
+(``fixcorr.state_share``, ``fixcorr.prior_sigma``), gives the estimate (its mean and sigma)
+and the share in use, no hard verdict: a filter that takes a share s of fixes whose share
+is B claims about 1 + `KAPPA` s for an error variance of 1 + KAPPA B (units of the white
+variance it averages down; KAPPA = (1 + b) / (1 - b) of `whiteness.inflation`, about 8-16 at
+1 Hz), so the share in use matches the posterior's geometric mean of the error variance,
+    1 + KAPPA s = exp(sum_j p_j ln(1 + KAPPA B_j))      (B_j <= `WHITE_BOUND` taken as 0)
+(NEES in log terms unbiased; below the posterior mean, as a white hypothesis that is still
+likely costs the white fixes their averaging), within [0, ``fixcorr.max_share``], changed
+by at most `MAX_STEP` per evaluation (every min(``fixcorr.interval``, `EVERY`) seconds).
+Before any fix is processed it is the prior's.  `found`: the white shares (<= WHITE_BOUND)
+below `P_FOUND` posterior; `shown_white`: above `P_WHITE`.
 Where the velocity cannot tell (none, as on a robot with fixes alone, or so noisy that its
 integral over a minute is noisier than the fixes: a velocity from fix differences) the
 share is 0: the fixes are taken as reported, white.  The estimator is the receiver's, not
@@ -60,6 +65,7 @@ INFORMATIVE_LAG = 60.0        # [s] the velocity's integral over this must beat 
 WHITE_BOUND = 0.05            # [-] shares at most this: white
 P_FOUND = 0.01                # posterior of the white shares below this: `found`
 P_WHITE = 0.95                # above this: `shown_white`
+KAPPA = 8.0                   # [-] the factor of a share a filter cannot average
 EVERY = 5.0                   # [s] evaluated at least this often
 MAX_STEP = 0.2                # largest change of the share per evaluation
 
@@ -71,7 +77,7 @@ class FixShare:
                  'log_prior', 'fixes', 'vels', 'pending', 't_eval', 'estimate', 'se',
                  'p_white', 'share', 'informative', 'informative_first', 'lat_lon', 'hv',
                  'v_seg', 'kf', 'kf_seg', 'kf_t', 'z_last', 'u_ref', 'log_l', 'a_sum',
-                 'a_n', 'n_used', 'white')
+                 'a_n', 'n_used', 'white', 'use', 'log_kappa')
 
     def __init__(self, tau, window, interval, prior, prior_sigma, max_share, prior_white=0.5):
         self.tau, self.window, self.interval = float(tau), float(window), float(interval)
@@ -85,6 +91,7 @@ class FixShare:
         pi = (1.0 - pw) * slab / max(float(slab.sum()), 1e-300)
         pi[0] = pw if slab.sum() > 0.0 else 1.0
         self.log_prior = np.log(np.maximum(pi, 1e-300))
+        self.log_kappa = np.log1p(KAPPA * np.where(self.grid > WHITE_BOUND, self.grid, 0.0))
         self.fixes = collections.deque()   # (t, var N, E, D) for `_informative`
         self.vels = collections.deque()    # (t, vx, vy, vz, Ix, Iy, Iz ECEF, var N, E, D, seg)
         self.pending = collections.deque()  # fixes waiting for a velocity after them
@@ -97,7 +104,7 @@ class FixShare:
         self.log_l = np.zeros(self.grid.size)
         self.a_sum, self.a_n, self.n_used = np.zeros(3), 0.0, 0   # A per axis
         self.estimate, self.se, self.p_white = math.nan, math.inf, math.nan
-        self.white = math.nan
+        self.white, self.use = math.nan, math.nan
         self.informative = None            # None: no velocity seen yet
         self.share = 0.0
         self.informative_first = True      # the prior at once when the velocity can tell
@@ -111,9 +118,15 @@ class FixShare:
 
     @property
     def prior_mean(self):
-        """Return the prior's mean share (the share before any fix is processed)."""
+        """Return the prior's mean share."""
         pi = np.exp(self.log_prior)
         return float(pi @ self.grid / pi.sum())
+
+    @property
+    def prior_use(self):
+        """Return the share used before any fix is processed (`_evaluate`'s, the prior's)."""
+        pi = np.exp(self.log_prior)
+        return float(np.expm1(pi @ self.log_kappa / pi.sum()) / KAPPA)
 
     def add(self, meas):
         """Take a GNSS fix or velocity (kinds gnss_pos, gnss_vel) that the filter accepted."""
@@ -258,6 +271,10 @@ class FixShare:
         self.estimate = float(p @ self.grid)
         self.se = math.sqrt(max(float(p @ (self.grid - self.estimate) ** 2), 0.0))
         self.p_white = float(p[self.grid <= WHITE_BOUND].sum())
+        # the share to use: the one whose claimed variance matches the posterior's
+        # geometric mean of the error variance, (1 + KAPPA s) = exp E[ln(1 + KAPPA B)]
+        # (the shares at most WHITE_BOUND taken as white)
+        self.use = float(np.expm1(p @ self.log_kappa) / KAPPA)
 
     def _combine(self):
         """Set the share in use: the posterior mean (the prior's before any fix), bounded."""
@@ -265,8 +282,8 @@ class FixShare:
             self.share = 0.0
             return
         if self.informative_first:
-            self.share, self.informative_first = self.prior_mean, False
-        s = self.estimate if math.isfinite(self.estimate) else self.prior_mean
+            self.share, self.informative_first = self.prior_use, False
+        s = self.use if math.isfinite(self.estimate) else self.prior_use
         s = min(max(s, 0.0), self.max_share)
         # at most MAX_STEP per evaluation
         self.share = min(max(s, self.share - MAX_STEP), self.share + MAX_STEP)
