@@ -74,3 +74,27 @@ def set_block(P0, ix, cov):
         P0[k, :] = 0.0
         P0[:, k] = 0.0
     P0[np.ix_(ix, ix)] = cov
+
+
+def start_carried(engine, nav, P0, placed):
+    """
+    Return (nav, P0) of a start with what outlived the last reset set into them.
+
+    In this order: the IMU's errors over a gap reset (`imu_guard`), the mounting (``placed``:
+    the position is the antenna's moved with ``nav``'s attitude before it, `Mounting.start`),
+    the time offset (`time_offset`), the odometry scale (`odo_scale`), the GPOS states'
+    variance (`fix_error`).
+    """
+    last = engine.propagator.last
+    nav, P0 = engine.imu_guard.carry_sensors(nav, P0)
+    nav, P0 = engine.mounting.start(nav, P0, placed)
+    nav, P0 = engine.time_offset.start(nav, P0, engine.idx, None if last is None else last[2])
+    nav, P0 = engine.odo_scale.start(nav, P0)
+    return nav, engine.fix_error.start(P0)
+
+
+def keep_carried(engine):
+    """Keep, at a reset, what outlives it: the mounting, the time offset, the odometry scale."""
+    engine.mounting.keep()
+    engine.time_offset.keep()
+    engine.odo_scale.keep()

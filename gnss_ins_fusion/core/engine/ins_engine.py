@@ -37,6 +37,7 @@ integrity screening, update, injection), ``constraints`` (NHC, ZUPT), ``health``
 import collections
 
 from gnss_ins_fusion.core.config import engine_config
+from gnss_ins_fusion.core.engine.carry import keep_carried, start_carried
 from gnss_ins_fusion.core.engine.clock_lead import ClockGate
 from gnss_ins_fusion.core.engine.constraints import Constraints
 from gnss_ins_fusion.core.engine.history import History
@@ -143,12 +144,7 @@ class InsEngine:
         attitude before the mounting (the initializer's start, `Mounting.start`).
         """
         prop = self.propagator
-        nav, P0 = self.imu_guard.carry_sensors(nav, P0)   # the IMU's errors over a gap reset
-        nav, P0 = self.mounting.start(nav, P0, placed)
-        nav, P0 = self.time_offset.start(nav, P0, self.idx,
-                                         None if prop.last is None else prop.last[2])
-        nav, P0 = self.odo_scale.start(nav, P0)
-        P0 = self.fix_error.start(P0)
+        nav, P0 = start_carried(self, nav, P0, placed)    # what outlived a reset (`carry`)
         self.kf = ErrorStateKalman(P0)
         t = float(nav.t)
         prop.start(Nominal(nav), t)
@@ -166,9 +162,7 @@ class InsEngine:
         """Drop the solution and start the initialization again (counted, reported)."""
         self.counters['resets'] += 1
         self.last_event = f'reset: {reason}'
-        self.mounting.keep()                    # a vehicle's mounting outlives a reset
-        self.time_offset.keep()                 # and so does the time-offset state
-        self.odo_scale.keep()                   # and the odometry scale factor
+        keep_carried(self)      # the mounting, time offset, odometry scale (`carry`)
         self.kf = None
         self.initializer = Initializer(self.cfg, self.idx, self.counters)
         self.constraints.reset()
@@ -178,9 +172,8 @@ class InsEngine:
         self.health.reset()
         self.fix_correlation.reset()
         # (reason, time of the first IMU sample after the reset: set on its arrival, on the
-        # new clock if the reset was for a clock that went back)
-        # (none for the switch to a pedestrian's alignment: its heading-free output is the
-        # new normal, /diagnostics WARN with the hint, `watchdog.Health._not_ground`)
+        # new clock if the reset was for a clock that went back); none for the switch to a
+        # pedestrian's alignment: its heading-free output is the new normal (WARN, its hint)
         self.health.degraded = None if reason == self.health.motion_fault else (reason, None)
         self.health.recovered_at = None
 
