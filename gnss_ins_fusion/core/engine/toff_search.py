@@ -22,7 +22,8 @@ Online estimate (windowed course-yaw and speed-acceleration correlation)
     +-`time_offset.SHORT_SEARCH` first, at once, and +-``gnss.time_offset_search`` for offsets
     of seconds); the minimum is refined by a parabola, the fine grid on the samples its own
     candidates find (the newest wait only |tau| + the grid + `RATE_SPAN`).  In the speed's fit
-    the scale s is 1 +- `SCALE_SIGMA` (a prior, not free).  Its sigma is the Gauss-Newton one,
+    the scale s is +-1 +- `SCALE_SIGMA` (a prior about the sign of the free fit; free for an
+    IMU turned sideways).  Its sigma is the Gauss-Newton one,
     sigma_tau^2 = s^2 / sum w_k r_k^2, with s^2 = J_min / (N - 6) and r_k the IMU yaw rate
     (course) and s times the forward acceleration (speed) at t_k + tau with the free terms
     removed, both as differences over +-`RATE_SPAN` (vibration is no information; the
@@ -210,8 +211,16 @@ def cost(taus, c, s, hist, info=False):
             y = np.broadcast_to(rows[:, 1], t_imu.shape)
             a, cap = (ones, x, np.interp(t_imu, ht, hu)), SPEED_CAP
         w = np.broadcast_to(w, t_imu.shape)
-        res, beta, penalty = _lsq_residual(y, np.stack(a, axis=2), w,
-                                           None if course else (2, 1.0, SCALE_SIGMA ** -2))
+        design = np.stack(a, axis=2)
+        prior = None
+        if not course:
+            # s is +-1 (an IMU mounted backwards reads -1 until the mounting is found) and
+            # free for an IMU turned sideways: the prior about the sign of the free fit where
+            # |s| > 0.5 (its x axis within 60 deg of the track's line)
+            scale = _lsq_residual(y, design, w)[1][:, 2]
+            prior = (2, np.where(scale < 0.0, -1.0, 1.0),
+                     np.where(np.abs(scale) > 0.5, SCALE_SIGMA ** -2, 0.0))
+        res, beta, penalty = _lsq_residual(y, design, w, prior)
         res = np.minimum(np.abs(res), cap)
         total += np.sum(w * res * res, axis=1) + penalty
         if info:
