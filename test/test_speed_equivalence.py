@@ -129,6 +129,7 @@ def test_fix_error_cap_in_floats_is_the_numpy_indexed_loop(share):
     P[g:g + 3, g:g + 3] += np.diag([9.0, 0.001, 4.0])  # axes above the cap and one below
     meas = GnssPosition(1.0, 0.8, 0.1, 400.0, np.diag([4.0, 3.0, 9.0]))
     meas.fix_error_share = share
+    meas.fix_error_rise = 0.0       # the cap itself (a rising share is `_raise`'s, its test)
     b_est = (0.3, -0.2, 0.5)
     P_ref, dx_ref = _cap_reference(fe, P, b_est, meas)
     P_new, dx_new = fe.cap(P, b_est, meas)
