@@ -222,3 +222,17 @@ def test_ctrl_c_of_the_command_is_one_line_and_exit_code_130(bag, tmp_path):
     assert len(rest) == 1 and 'interrupted by SIGINT' in rest[0], rest
     assert len(helpers) == 1 and not any(_running(h) for h in helpers)
     assert _read(out)['/gnss_ins/odometry'] > 0
+
+
+def test_no_output_may_be_the_input_bag(bag, tmp_path, capsys):
+    """--out, --json, --plot naming the input bag (or inside it) fail first: it is kept."""
+    before = sorted((p.name, p.stat().st_size) for p in bag.iterdir())
+    inner = bag / 'report.json'
+    for argv in (['--out', str(bag), '--overwrite'], ['--out', str(tmp_path / 'o'), '--json',
+                                                      str(bag)],
+                 ['--out', str(tmp_path / 'o'), '--json', str(inner)],
+                 ['--out', str(bag.parent), '--overwrite']):
+        assert cli.main(['replay', str(bag), *argv, '--quiet']) == 2
+        assert 'would overwrite the input bag' in capsys.readouterr().err
+    assert sorted((p.name, p.stat().st_size) for p in bag.iterdir()) == before
+    assert not (tmp_path / 'o').exists()

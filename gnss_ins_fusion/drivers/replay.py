@@ -221,7 +221,8 @@ def _replay(in_bag, out_bag, p, eval_start, progress, helper, nav_files, stop):
     last_fix = None
     use_helper = bag_input.helper_useful() if helper is None else helper
     nav = load_navigation(*nav_files) if nav_files else (None, None)
-    read_args = (in_bag, topics, cfg, mat_flu_imu, default_fix_sigma, nav)
+    max_ahead = p['input.max_stamp_ahead']
+    read_args = (in_bag, topics, cfg, mat_flu_imu, default_fix_sigma, nav, True, max_ahead)
     output = ((out_bag, topics, p['output.frame_id'], p['output.child_frame_id']) if out_bag
               else None)
     # the helper reads and decodes the bag, and writes the output bag (`bag_input`)
@@ -290,7 +291,7 @@ def _replay(in_bag, out_bag, p, eval_start, progress, helper, nav_files, stop):
 
     # the IMU stamps against the bag's log time: a jump of the IMU clock alone is re-aligned,
     # then tested for a lead as the other inputs' stamps are (`bag_input`)
-    imu_guard = InputGuard(max_ahead=bag_input.MAX_STAMP_AHEAD)
+    imu_guard = InputGuard(max_ahead=max_ahead)
     clock = ClockWatch(use_imu, lambda jump: imu_clock_jump(engine, jump),
                        min(cfg.time_jump_reset, CLOCK_JUMP))
     add_sample = clock.add

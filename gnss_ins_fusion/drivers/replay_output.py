@@ -38,6 +38,15 @@ def check_writable(path, what):
         raise PermissionError(errno.EACCES, f'{what} not writable', str(path))
 
 
+def check_not_input(path, in_bag, what):
+    """Raise OSError when ``path`` is the input bag ``in_bag``, lies inside it or holds it."""
+    if not in_bag:
+        return
+    out, src = pathlib.Path(path).resolve(), pathlib.Path(in_bag).resolve()
+    if out == src or src in out.parents or out in src.parents:
+        raise FileExistsError(errno.EEXIST, f'{what} would overwrite the input bag', str(path))
+
+
 def _check_directory(parent, what):
     if not parent.exists():
         raise FileNotFoundError(errno.ENOENT, f'no directory for the {what}', str(parent))
