@@ -60,7 +60,8 @@ class OffsetConsider:
         hist = self.nav_vel
         if hist and t_nav < hist[-1][0]:
             hist.clear()            # a replay of the history, or a clock gone back
-        hist.append((t_nav, *vel_nav))
+        # Python floats: the same values as numpy's scalars, cheaper to subtract
+        hist.append((t_nav, float(vel_nav[0]), float(vel_nav[1]), float(vel_nav[2])))
         while t_nav - hist[0][0] > ACCEL_SPAN:
             hist.pop(0)
 
@@ -75,8 +76,9 @@ class OffsetConsider:
         hist = self.nav_vel
         if len(hist) < 2 or hist[-1][0] - hist[0][0] < MIN_ACCEL_SPAN:
             return (0.0, 0.0, 0.0)
-        (t0, *v0), (t1, *v1) = hist[0], hist[-1]
-        return tuple((b - a) / (t1 - t0) for a, b in zip(v0, v1))
+        (t0, a0, a1, a2), (t1, b0, b1, b2) = hist[0], hist[-1]
+        span = t1 - t0
+        return ((b0 - a0) / span, (b1 - a1) / span, (b2 - a2) / span)
 
     def variance(self):
         """
@@ -116,9 +118,12 @@ class OffsetConsider:
             if kind == 'gnss_vel' and self.known_var is None:
                 q = 0.0
             if q > 0.0:
-                u = np.asarray(nav.vel_ned if kind == 'gnss_pos' else self.acceleration(),
-                               dtype=float)
-                extra = q * np.outer(u, u)
+                u = nav.vel_ned if kind == 'gnss_pos' else self.acceleration()
+                u0, u1, u2 = float(u[0]), float(u[1]), float(u[2])
+                # q u u^T: q times each product, as q * np.outer(u, u) (one numpy call)
+                extra = np.array(((q * (u0 * u0), q * (u0 * u1), q * (u0 * u2)),
+                                  (q * (u1 * u0), q * (u1 * u1), q * (u1 * u2)),
+                                  (q * (u2 * u0), q * (u2 * u1), q * (u2 * u2))))
             meas.toff_cov = extra
         if extra is not None:
             lin.R = lin.R + extra

@@ -58,12 +58,14 @@ class ImuSeries:
             return
         self.t_last = t
         s = self.sums
-        s[0] += w[0]
-        s[1] += w[1]
-        s[2] += w[2]
-        s[3] += f[0]
-        s[4] += f[1]
-        s[5] += f[2]
+        w0, w1, w2 = w
+        f0, f1, f2 = f
+        s[0] += w0
+        s[1] += w1
+        s[2] += w2
+        s[3] += f0
+        s[4] += f1
+        s[5] += f2
         s[6] += 1.0
         if t >= self.t_store:
             self._integrate(t, pva)

@@ -63,7 +63,7 @@ def _lsq_residual(y, a, w, prior=None):
     the third value, per row; 0 without).
     """
     aw = a * w[:, :, None]
-    ata = np.einsum('rki,rkj->rij', aw, a) + 1e-9 * np.eye(a.shape[2])
+    ata = np.einsum('rki,rkj->rij', aw, a) + _RIDGE[a.shape[2]]
     aty = np.einsum('rki,rk->ri', aw, y)
     if prior is not None:
         col, mean, weight = prior
@@ -124,12 +124,13 @@ def search(half, hist, course, speeds, edge=EDGE):
     until the IMU is ``half`` past them); a minimum at the edge has quality 1.
     """
     ht = hist[0]
+    course = np.array(course, dtype=float).reshape(-1, 4)      # once, not per `samples`
+    speeds = np.array(speeds, dtype=float).reshape(-1, 4)
     c, s = samples(course, speeds, ht[0] + half + edge, ht[-1] - half - edge)
     n = len(c) + len(s)
     if n < MIN_SAMPLES:
         return None
-    tau, j_min, info, quality = grid_minimum(
-        lambda taus, info=False: cost(taus, c, s, hist, info), half, FINE_STEPS)
+    tau, j_min, info, quality = grid_minimum(Cost(c, s, hist), half, FINE_STEPS)
     # the fine grid again on the samples its candidates find in the history: the newest
     # wait only |tau| + the grid + RATE_SPAN, not half + EDGE (a drive-off's first seconds)
     reach = abs(tau) + FINE_STEPS * GRID_STEP + RATE_SPAN
@@ -137,8 +138,7 @@ def search(half, hist, course, speeds, edge=EDGE):
         c2, s2 = samples(course, speeds, ht[0] + reach, ht[-1] - reach)
         if len(c2) + len(s2) > n:
             c, s, n = c2, s2, len(c2) + len(s2)
-            tau, j_min, info = fine_minimum(
-                lambda taus, info=False: cost(taus, c, s, hist, info), tau, FINE_STEPS)
+            tau, j_min, info = fine_minimum(Cost(c, s, hist), tau, FINE_STEPS)
     s2 = j_min / max(n - 6, 1)
     sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
     return float(tau), sigma, quality, n
@@ -180,43 +180,99 @@ def cost(taus, c, s, hist, info=False):
     With ``info``, also the Gauss-Newton information sum w r^2 at the single candidate
     (the rates as differences over +-`RATE_SPAN`: vibration is no information).
     """
-    ht, hp, hu = hist
-    total = np.zeros(len(taus))
-    fisher = 0.0
-    for rows, course in ((c, True), (s, False)):
-        if not len(rows):
-            continue
-        tk = rows[:, 0]
-        t_imu = tk[None, :] + taus[:, None]
-        x = np.broadcast_to(tk - tk.mean(), t_imu.shape)
-        ones = np.ones(t_imu.shape)
-        series = hp if course else hu
+    return Cost(c, s, hist)(taus, info)
 
-        def rate(t):
-            return (np.interp(t + RATE_SPAN, ht, series)
-                    - np.interp(t - RATE_SPAN, ht, series)) / (2.0 * RATE_SPAN)
-        if course:
-            w = 1.0 / (rows[:, 2] + MODEL_SIGMA ** 2)
-            # the IMU heading moved to the antenna's course by w_z l_x / u (no lever arm: no
-            # term, and not the two interpolations of a rate times zero)
-            d = rows[:, 1][None, :] - np.interp(t_imu, ht, hp)
-            if rows[:, 3].any():
-                d = d - rate(t_imu) * rows[:, 3]
-            # remove a circular mean first so that the wrap does not split the residuals
-            mean = np.angle(np.mean(np.exp(1j * d), axis=1))
-            y, a, cap = (d - mean[:, None] + np.pi) % (2.0 * np.pi) - np.pi, (ones, x), CAP
-        else:
-            w = 1.0 / (rows[:, 2] + SPEED_MODEL_SIGMA ** 2)
-            y = np.broadcast_to(rows[:, 1], t_imu.shape)
-            a, cap = (ones, x, np.interp(t_imu, ht, hu)), SPEED_CAP
-        w = np.broadcast_to(w, t_imu.shape)
-        res, beta, penalty = _lsq_residual(y, np.stack(a, axis=2), w,
-                                           None if course else (2, 1.0, SCALE_SIGMA ** -2))
-        res = np.minimum(np.abs(res), cap)
-        total += np.sum(w * res * res, axis=1) + penalty
-        if info:
-            # d(model)/dtau: the yaw rate, or s times the forward acceleration
-            g = rate(t_imu) if course else beta[:, 2:3] * rate(t_imu)
-            r, _, _ = _lsq_residual(g, np.stack(a[:2], axis=2), w)
-            fisher += float(np.sum(w * r * r))
-    return (total, fisher) if info else total
+
+class Cost:
+    """
+    J(tau) on fixed samples (`cost`), what no candidate changes computed once.
+
+    The weights, the times from their mean, the course fit's normal matrix (its regressors
+    1 and t_k - t_mean do not move with tau) and the speed fit's fixed columns: a search
+    evaluates the coarse grid, the fine one and the single candidate on the same samples.
+    Bit for bit `cost` as it was (`test_speed_equivalence`).
+    """
+
+    __slots__ = ('hist', 'terms')
+
+    def __init__(self, c, s, hist):
+        self.hist = hist
+        self.terms = []
+        for rows, course in ((c, True), (s, False)):
+            if not len(rows):
+                continue
+            tk = rows[:, 0]
+            x = tk - tk.mean()
+            fixed = np.stack((np.ones(len(tk)), x), axis=1)[None]       # (1, N, 2)
+            if course:
+                w = 1.0 / (rows[:, 2] + MODEL_SIGMA ** 2)
+                lever = rows[:, 3] if rows[:, 3].any() else None
+                y = rows[:, 1][None, :]
+            else:
+                w = 1.0 / (rows[:, 2] + SPEED_MODEL_SIGMA ** 2)
+                lever, y = None, rows[:, 1]
+            # the normal matrix of the regressors 1 and x (`_lsq_residual`, for one row)
+            aw = fixed * w[None, :, None]
+            ata = np.einsum('rki,rkj->rij', aw, fixed) + _RIDGE[2]
+            fixed, aw = fixed[0], aw[0]
+            self.terms.append((course, tk, x, w, y, lever, fixed, aw, ata, np.intp(len(tk))))
+
+    def __call__(self, taus, info=False):
+        """Return J per candidate ``taus`` (and the information at a single one, `cost`)."""
+        ht, hp, hu = self.hist
+        total = np.zeros(len(taus))
+        fisher = 0.0
+        for course, tk, x, w, y, lever, fixed, aw, ata, count in self.terms:
+            t_imu = tk[None, :] + taus[:, None]
+            shape = t_imu.shape
+            series = hp if course else hu
+            if course:
+                # the IMU heading moved to the antenna's course by w_z l_x / u (no lever
+                # arm: no term, and not the two interpolations of a rate times zero)
+                d = y - np.interp(t_imu, ht, hp)
+                if lever is not None:
+                    d = d - _rate(t_imu, ht, series) * lever
+                # remove a circular mean first so that the wrap does not split the residuals
+                z = np.add.reduce(np.exp(1j * d), 1) / count
+                mean = np.arctan2(z.imag, z.real)      # np.angle
+                res = (d - mean[:, None] + np.pi) % (2.0 * np.pi) - np.pi
+                res, beta = _fixed_residual(res, fixed, aw, ata)
+                penalty, cap = 0.0, CAP
+            else:
+                wb = np.broadcast_to(w, shape)
+                a = np.stack((np.broadcast_to(fixed[:, 0], shape),
+                              np.broadcast_to(x, shape), np.interp(t_imu, ht, hu)), axis=2)
+                res, beta, penalty = _lsq_residual(np.broadcast_to(y, shape), a, wb,
+                                                   (2, 1.0, SCALE_SIGMA ** -2))
+                cap = SPEED_CAP
+            res = np.minimum(np.abs(res), cap)
+            total += np.add.reduce(w * res * res, 1) + penalty
+            if info:
+                # d(model)/dtau: the yaw rate, or s times the forward acceleration
+                g = _rate(t_imu, ht, series)
+                if not course:
+                    g = beta[:, 2:3] * g
+                r, _ = _fixed_residual(g, fixed, aw, ata)
+                fisher += float(np.sum(w * r * r))
+        return (total, fisher) if info else total
+
+
+_RIDGE = {p: 1e-9 * np.eye(p) for p in (2, 3)}
+
+
+def _rate(t, ht, series):
+    """Return the series' rate at ``t`` as a difference over +-`RATE_SPAN`."""
+    return (np.interp(t + RATE_SPAN, ht, series)
+            - np.interp(t - RATE_SPAN, ht, series)) / (2.0 * RATE_SPAN)
+
+
+def _fixed_residual(y, fixed, aw, ata):
+    """
+    Return (residual, beta) of `_lsq_residual` with regressors the same for every row.
+
+    ``fixed`` (N, P), ``aw`` it times the weights, ``ata`` (1, P, P) its normal matrix
+    (ridge in).
+    """
+    aty = np.einsum('ki,rk->ri', aw, y)
+    beta = np.linalg.solve(ata, aty[:, :, None])[:, :, 0]
+    return y - np.einsum('ki,ri->rk', fixed, beta), beta
