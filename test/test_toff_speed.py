@@ -2,7 +2,7 @@
 
 import math
 
-from gnss_ins_fusion.core.engine import toff_search
+from gnss_ins_fusion.core.engine import fix_course, toff_search
 from gnss_ins_fusion.core.engine.toff_consider import OffsetConsider
 from gnss_ins_fusion.core.engine.toff_search import (
     CAP, MODEL_SIGMA, RATE_SPAN, SCALE_SIGMA, SPEED_CAP, SPEED_MODEL_SIGMA)
@@ -175,3 +175,51 @@ def test_inflate_and_acceleration_are_the_numpy_formulas(known):
         assert q > 0.0 and np.array_equal(meas.toff_cov, want)
         assert np.array_equal(lin.R, _Lin(3).R + want)
     assert math.isclose(cons.variance(), 0.04 if known is None else known)
+
+
+def _directions_reference(taus, ch, hist, speed):
+    """Return `fix_course._directions` as it was: one candidate at a time."""
+    ht, hp = hist[0], hist[1]
+    grid = fix_course._grid(ch)
+    out = np.empty((len(taus), len(ch)))
+    for i, tau in enumerate(taus):
+        psi = np.interp(grid + tau, ht, hp)
+        out[i] = np.arctan2((np.sin(psi) * speed).sum(axis=1), (np.cos(psi) * speed).sum(axis=1))
+    return out
+
+
+def test_fix_chords_all_candidates_at_once_are_one_at_a_time():
+    """The chords' directions, J, its information and the sandwich sigma are unchanged."""
+    hist, _, _ = _drive(9, 0, 0, 0.0)
+    rng = np.random.default_rng(9)
+    t1 = np.sort(rng.uniform(20.0, 80.0, 60))
+    t0 = t1 - rng.uniform(2.5, 5.0, t1.size)
+    chi = np.interp(0.5 * (t0 + t1) + 0.1, hist[0], hist[1]) + 0.02 * rng.standard_normal(60)
+    ch = np.stack([t0, t1, chi, rng.uniform(1e-5, 1e-3, 60), rng.uniform(3.0, 15.0, 60)],
+                  axis=1)
+    speed = 0.5 + rng.random((len(ch), fix_course.POINTS))
+    taus = np.arange(-1.0, 1.01, 0.1)
+    assert np.array_equal(fix_course._directions(taus, ch, hist, speed),
+                          _directions_reference(taus, ch, hist, speed))
+    saved = fix_course._directions
+    try:
+        fix_course._directions = _directions_reference
+        want = (fix_course._cost(taus, ch, hist, speed),
+                fix_course._cost(np.array([0.1]), ch, hist, speed, True),
+                fix_course._sandwich(0.1, ch, hist, speed))
+    finally:
+        fix_course._directions = saved
+    assert np.array_equal(fix_course._cost(taus, ch, hist, speed), want[0])
+    j, info = fix_course._cost(np.array([0.1]), ch, hist, speed, True)
+    assert np.array_equal(j, want[1][0]) and info == want[1][1] and info > 0.0
+    assert fix_course._sandwich(0.1, ch, hist, speed) == want[2]
+
+
+def test_wrap_angle_is_the_floor_remainder():
+    """(a + pi) % 2 pi - pi by fmod: the same bits at multiples of pi, signed zeros, NaN."""
+    rng = np.random.default_rng(13)
+    a = np.concatenate([rng.uniform(-20.0, 20.0, 100000), np.arange(-7, 8) * np.pi,
+                        [0.0, -0.0, 1e-300, -1e-300, np.nan, 2.0 * np.pi - 1e-16]])
+    want = (a + np.pi) % (2.0 * np.pi) - np.pi
+    assert np.array_equal(toff_search.wrap_angle(a), want, equal_nan=True)
+    assert np.array_equal(fix_course.wrap_angle(a), want, equal_nan=True)

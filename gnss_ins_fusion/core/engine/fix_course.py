@@ -42,7 +42,7 @@ came.  Measured (1 Hz fixes only, offsets as t_imu - t_stamp):
 import collections
 import math
 
-from gnss_ins_fusion.core.engine.toff_search import grid_minimum
+from gnss_ins_fusion.core.engine.toff_search import grid_minimum, wrap_angle
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT, PVA_VEL
 import numpy as np
@@ -266,12 +266,10 @@ def _speed_weights(ch, speeds):
 def _directions(taus, ch, hist, speed):
     """Return the IMU's chord directions (len(taus), N) [rad] over the spans moved by tau."""
     ht, hp = hist[0], hist[1]
-    grid = _grid(ch)                                                 # (N, P)
-    out = np.empty((len(taus), len(ch)))
-    for i, tau in enumerate(taus):
-        psi = np.interp(grid + tau, ht, hp)
-        out[i] = np.arctan2((np.sin(psi) * speed).sum(axis=1), (np.cos(psi) * speed).sum(axis=1))
-    return out
+    # every candidate at once (R, N, P): each chord's sum over its own contiguous P samples,
+    # as one candidate at a time did (the same bits, a ninth of the numpy calls)
+    psi = np.interp(_grid(ch)[None] + np.asarray(taus, dtype=float)[:, None, None], ht, hp)
+    return np.arctan2((np.sin(psi) * speed).sum(axis=2), (np.cos(psi) * speed).sum(axis=2))
 
 
 def _detrend(y, x, w):
@@ -291,7 +289,7 @@ def _residuals(taus, ch, hist, speed):
     x = x - x.mean()
     d = ch[:, 2][None, :] - _directions(taus, ch, hist, speed)
     mean = np.angle(np.exp(1j * d) @ w)                 # the wrap does not split them
-    d = np.remainder(d - mean[:, None] + np.pi, 2.0 * np.pi) - np.pi
+    d = wrap_angle(d - mean[:, None])
     r = _detrend(d, x, w)
     return w, x, np.clip(r, -CAP, CAP)
 
@@ -301,7 +299,7 @@ def _slope(tau, ch, hist, speed, w, x):
     taus = np.array([tau])
     step = 0.5 * GRID_STEP
     dg = _directions(taus + step, ch, hist, speed) - _directions(taus - step, ch, hist, speed)
-    return _detrend((np.remainder(dg + np.pi, 2.0 * np.pi) - np.pi) / (2.0 * step), x, w)[0]
+    return _detrend(wrap_angle(dg) / (2.0 * step), x, w)[0]
 
 
 def _cost(taus, ch, hist, speed, info=False):

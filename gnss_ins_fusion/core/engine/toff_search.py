@@ -235,7 +235,7 @@ class Cost:
                 # remove a circular mean first so that the wrap does not split the residuals
                 z = np.add.reduce(np.exp(1j * d), 1) / count
                 mean = np.arctan2(z.imag, z.real)      # np.angle
-                res = _wrap(d - mean[:, None])
+                res = wrap_angle(d - mean[:, None])
                 res, beta = _fixed_residual(res, fixed, aw, ata)
                 penalty, cap = 0.0, CAP
             else:
@@ -260,7 +260,7 @@ class Cost:
 _RIDGE = {p: 1e-9 * np.eye(p) for p in (2, 3)}
 
 
-def _wrap(angle):
+def wrap_angle(angle):
     """
     Return (angle + pi) % (2 pi) - pi, bit for bit, at a fifth of numpy's floor remainder.
 
