@@ -152,13 +152,17 @@ def samples(course, speeds, lo, hi):
     such sample's direction: the norm of a velocity at rest is biased (0.125 m/s for a
     0.1 m/s noise), which read as the GNSS leading a drive-off by 0.14 s.
     """
-    c = np.array(course, dtype=float).reshape(-1, 4)
+    c = np.asarray(course, dtype=float).reshape(-1, 4)
     c = c[(c[:, 0] >= lo) & (c[:, 0] <= hi)]
-    a = np.array(speeds, dtype=float).reshape(-1, 4)
-    a = a[(a[:, 0] >= lo) & (a[:, 0] <= hi)]
+    c = c if len(c) >= 5 else c[:0]
     s = np.zeros((0, 3))
+    a = np.asarray(speeds, dtype=float).reshape(-1, 4)
+    if len(a) < 5:
+        return c, s                 # (settled: no speeds)
+    a = a[(a[:, 0] >= lo) & (a[:, 0] <= hi)]
     u = np.hypot(a[:, 1], a[:, 2])
-    fast = np.flatnonzero(u > SLOW * np.sqrt(a[:, 3]))
+    is_fast = u > SLOW * np.sqrt(a[:, 3])
+    fast = np.flatnonzero(is_fast)
     if len(a) >= 5 and len(fast):
         j = np.clip(np.searchsorted(a[fast, 0], a[:, 0]), 1, len(fast)) - 1
         later = np.minimum(j + 1, len(fast) - 1)
@@ -166,11 +170,10 @@ def samples(course, speeds, lo, hi):
                      later, j)
         ref = fast[j]
         along = (a[:, 1] * a[ref, 1] + a[:, 2] * a[ref, 2]) / u[ref]
-        s = np.stack([a[:, 0], np.where(u > SLOW * np.sqrt(a[:, 3]), u, along), a[:, 3]],
-                     axis=1)
+        s = np.stack([a[:, 0], np.where(is_fast, u, along), a[:, 3]], axis=1)
         if np.ptp(s[:, 1]) < 3.0 * SPEED_MODEL_SIGMA:
             s = s[:0]       # a steady speed: no information, and a free scale
-    return (c if len(c) >= 5 else c[:0]), s
+    return c, s
 
 
 def cost(taus, c, s, hist, info=False):
