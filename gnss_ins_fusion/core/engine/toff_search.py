@@ -193,7 +193,10 @@ class Cost:
     The weights, the times from their mean, the course fit's normal matrix (its regressors
     1 and t_k - t_mean do not move with tau) and the speed fit's fixed columns: a search
     evaluates the coarse grid, the fine one and the single candidate on the same samples.
-    Bit for bit `cost` as it was (`test_speed_equivalence`).
+    Bit for bit `cost` as it was: the course fit's einsum and solve broadcast the one normal
+    matrix over the candidates, each row's sums over its samples in the same order
+    (`test_toff_speed` against a copy of the per-call code; 1.10 -> 0.72 ms a search on the
+    throughput drive's 82, replayed, `bench/speed_equivalence.py`: every case identical).
     """
 
     __slots__ = ('hist', 'terms')
