@@ -22,8 +22,8 @@ Online estimate (windowed course-yaw and speed-acceleration correlation)
     +-`time_offset.SHORT_SEARCH` first, at once, and +-``gnss.time_offset_search`` for offsets
     of seconds); the minimum is refined by a parabola, the fine grid on the samples its own
     candidates find (the newest wait only |tau| + the grid + `RATE_SPAN`).  In the speed's fit
-    the scale s is +-1 +- `SCALE_SIGMA` (a prior about the sign of the free fit; free for an
-    IMU turned sideways).  Its sigma is the Gauss-Newton one,
+    the scale s is +-1 +- `SCALE_SIGMA` (a prior; the sign of the free fit at tau = 0).  Its
+    sigma is the Gauss-Newton one,
     sigma_tau^2 = s^2 / sum w_k r_k^2, with s^2 = J_min / (N - 6) and r_k the IMU yaw rate
     (course) and s times the forward acceleration (speed) at t_k + tau with the free terms
     removed, both as differences over +-`RATE_SPAN` (vibration is no information; the
@@ -64,7 +64,7 @@ def _lsq_residual(y, a, w, prior=None):
     the third value, per row; 0 without).
     """
     aw = a * w[:, :, None]
-    ata = np.einsum('rki,rkj->rij', aw, a) + 1e-9 * np.eye(a.shape[2])
+    ata = np.einsum('rki,rkj->rij', aw, a) + _RIDGE[a.shape[2]]
     aty = np.einsum('rki,rk->ri', aw, y)
     if prior is not None:
         col, mean, weight = prior
@@ -125,12 +125,13 @@ def search(half, hist, course, speeds, edge=EDGE):
     until the IMU is ``half`` past them); a minimum at the edge has quality 1.
     """
     ht = hist[0]
+    course = np.array(course, dtype=float).reshape(-1, 4)      # once, not per `samples`
+    speeds = np.array(speeds, dtype=float).reshape(-1, 4)
     c, s = samples(course, speeds, ht[0] + half + edge, ht[-1] - half - edge)
     n = len(c) + len(s)
     if n < MIN_SAMPLES:
         return None
-    tau, j_min, info, quality = grid_minimum(
-        lambda taus, info=False: cost(taus, c, s, hist, info), half, FINE_STEPS)
+    tau, j_min, info, quality = grid_minimum(Cost(c, s, hist), half, FINE_STEPS)
     # the fine grid again on the samples its candidates find in the history: the newest
     # wait only |tau| + the grid + RATE_SPAN, not half + EDGE (a drive-off's first seconds)
     reach = abs(tau) + FINE_STEPS * GRID_STEP + RATE_SPAN
@@ -138,8 +139,7 @@ def search(half, hist, course, speeds, edge=EDGE):
         c2, s2 = samples(course, speeds, ht[0] + reach, ht[-1] - reach)
         if len(c2) + len(s2) > n:
             c, s, n = c2, s2, len(c2) + len(s2)
-            tau, j_min, info = fine_minimum(
-                lambda taus, info=False: cost(taus, c, s, hist, info), tau, FINE_STEPS)
+            tau, j_min, info = fine_minimum(Cost(c, s, hist), tau, FINE_STEPS)
     s2 = j_min / max(n - 6, 1)
     sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
     return float(tau), sigma, quality, n
@@ -153,13 +153,17 @@ def samples(course, speeds, lo, hi):
     such sample's direction: the norm of a velocity at rest is biased (0.125 m/s for a
     0.1 m/s noise), which read as the GNSS leading a drive-off by 0.14 s.
     """
-    c = np.array(course, dtype=float).reshape(-1, 4)
+    c = np.asarray(course, dtype=float).reshape(-1, 4)
     c = c[(c[:, 0] >= lo) & (c[:, 0] <= hi)]
-    a = np.array(speeds, dtype=float).reshape(-1, 4)
-    a = a[(a[:, 0] >= lo) & (a[:, 0] <= hi)]
+    c = c if len(c) >= 5 else c[:0]
     s = np.zeros((0, 3))
+    a = np.asarray(speeds, dtype=float).reshape(-1, 4)
+    if len(a) < 5:
+        return c, s                 # (settled: no speeds)
+    a = a[(a[:, 0] >= lo) & (a[:, 0] <= hi)]
     u = np.hypot(a[:, 1], a[:, 2])
-    fast = np.flatnonzero(u > SLOW * np.sqrt(a[:, 3]))
+    is_fast = u > SLOW * np.sqrt(a[:, 3])
+    fast = np.flatnonzero(is_fast)
     if len(a) >= 5 and len(fast):
         j = np.clip(np.searchsorted(a[fast, 0], a[:, 0]), 1, len(fast)) - 1
         later = np.minimum(j + 1, len(fast) - 1)
@@ -167,11 +171,10 @@ def samples(course, speeds, lo, hi):
                      later, j)
         ref = fast[j]
         along = (a[:, 1] * a[ref, 1] + a[:, 2] * a[ref, 2]) / u[ref]
-        s = np.stack([a[:, 0], np.where(u > SLOW * np.sqrt(a[:, 3]), u, along), a[:, 3]],
-                     axis=1)
+        s = np.stack([a[:, 0], np.where(is_fast, u, along), a[:, 3]], axis=1)
         if np.ptp(s[:, 1]) < 3.0 * SPEED_MODEL_SIGMA:
             s = s[:0]       # a steady speed: no information, and a free scale
-    return (c if len(c) >= 5 else c[:0]), s
+    return c, s
 
 
 def cost(taus, c, s, hist, info=False):
@@ -181,51 +184,118 @@ def cost(taus, c, s, hist, info=False):
     With ``info``, also the Gauss-Newton information sum w r^2 at the single candidate
     (the rates as differences over +-`RATE_SPAN`: vibration is no information).
     """
-    ht, hp, hu = hist
-    total = np.zeros(len(taus))
-    fisher = 0.0
-    for rows, course in ((c, True), (s, False)):
-        if not len(rows):
-            continue
-        tk = rows[:, 0]
-        t_imu = tk[None, :] + taus[:, None]
-        x = np.broadcast_to(tk - tk.mean(), t_imu.shape)
-        ones = np.ones(t_imu.shape)
-        series = hp if course else hu
+    return Cost(c, s, hist)(taus, info)
 
-        def rate(t):
-            return (np.interp(t + RATE_SPAN, ht, series)
-                    - np.interp(t - RATE_SPAN, ht, series)) / (2.0 * RATE_SPAN)
-        if course:
-            w = 1.0 / (rows[:, 2] + MODEL_SIGMA ** 2)
-            # the IMU heading moved to the antenna's course by w_z l_x / u (no lever arm: no
-            # term, and not the two interpolations of a rate times zero)
-            d = rows[:, 1][None, :] - np.interp(t_imu, ht, hp)
-            if rows[:, 3].any():
-                d = d - rate(t_imu) * rows[:, 3]
-            # remove a circular mean first so that the wrap does not split the residuals
-            mean = np.angle(np.mean(np.exp(1j * d), axis=1))
-            y, a, cap = (d - mean[:, None] + np.pi) % (2.0 * np.pi) - np.pi, (ones, x), CAP
-        else:
-            w = 1.0 / (rows[:, 2] + SPEED_MODEL_SIGMA ** 2)
-            y = np.broadcast_to(rows[:, 1], t_imu.shape)
-            a, cap = (ones, x, np.interp(t_imu, ht, hu)), SPEED_CAP
-        w = np.broadcast_to(w, t_imu.shape)
-        design = np.stack(a, axis=2)
-        prior = None
-        if not course:
-            # s is +-1 (an IMU mounted backwards reads -1 until the mounting is found) and
-            # free for an IMU turned sideways: the prior about the sign of the free fit where
-            # |s| > 0.5 (its x axis within 60 deg of the track's line)
-            scale = _lsq_residual(y, design, w)[1][:, 2]
-            prior = (2, np.where(scale < 0.0, -1.0, 1.0),
-                     np.where(np.abs(scale) > 0.5, SCALE_SIGMA ** -2, 0.0))
-        res, beta, penalty = _lsq_residual(y, design, w, prior)
-        res = np.minimum(np.abs(res), cap)
-        total += np.sum(w * res * res, axis=1) + penalty
-        if info:
-            # d(model)/dtau: the yaw rate, or s times the forward acceleration
-            g = rate(t_imu) if course else beta[:, 2:3] * rate(t_imu)
-            r, _, _ = _lsq_residual(g, np.stack(a[:2], axis=2), w)
-            fisher += float(np.sum(w * r * r))
-    return (total, fisher) if info else total
+
+class Cost:
+    """
+    J(tau) on fixed samples (`cost`), what no candidate changes computed once.
+
+    The weights, the times from their mean, the course fit's normal matrix (its regressors
+    1 and t_k - t_mean do not move with tau) and the speed fit's fixed columns: a search
+    evaluates the coarse grid, the fine one and the single candidate on the same samples.
+    Bit for bit `cost` as it was: the course fit's einsum and solve broadcast the one normal
+    matrix over the candidates, each row's sums over its samples in the same order
+    (`test_toff_speed` against a copy of the per-call code; 1.10 -> 0.72 ms a search on the
+    throughput drive's 82, replayed, `bench/speed_equivalence.py`: every case identical).
+    """
+
+    __slots__ = ('hist', 'terms')
+
+    def __init__(self, c, s, hist):
+        self.hist = hist
+        self.terms = []
+        for rows, course in ((c, True), (s, False)):
+            if not len(rows):
+                continue
+            tk = rows[:, 0]
+            x = tk - tk.mean()
+            fixed = np.stack((np.ones(len(tk)), x), axis=1)[None]       # (1, N, 2)
+            if course:
+                w = 1.0 / (rows[:, 2] + MODEL_SIGMA ** 2)
+                lever = rows[:, 3] if rows[:, 3].any() else None
+                y = rows[:, 1][None, :]
+            else:
+                w = 1.0 / (rows[:, 2] + SPEED_MODEL_SIGMA ** 2)
+                y = rows[:, 1]
+                # (in the lever arm's slot) the prior's mean, +-1: the sign of the free fit
+                # at tau = 0 (an IMU mounted backwards reads -1 until its mounting is found)
+                a0 = np.stack((np.ones(len(tk)), x, np.interp(tk, hist[0], hist[2])),
+                              axis=1)[None]
+                lever = -1.0 if _lsq_residual(y[None], a0, w[None])[1][0, 2] < 0.0 else 1.0
+            # the normal matrix of the regressors 1 and x (`_lsq_residual`, for one row)
+            aw = fixed * w[None, :, None]
+            ata = np.einsum('rki,rkj->rij', aw, fixed) + _RIDGE[2]
+            fixed, aw = fixed[0], aw[0]
+            self.terms.append((course, tk, x, w, y, lever, fixed, aw, ata, np.intp(len(tk))))
+
+    def __call__(self, taus, info=False):
+        """Return J per candidate ``taus`` (and the information at a single one, `cost`)."""
+        ht, hp, hu = self.hist
+        total = np.zeros(len(taus))
+        fisher = 0.0
+        for course, tk, x, w, y, lever, fixed, aw, ata, count in self.terms:
+            t_imu = tk[None, :] + taus[:, None]
+            shape = t_imu.shape
+            series = hp if course else hu
+            if course:
+                # the IMU heading moved to the antenna's course by w_z l_x / u (no lever
+                # arm: no term, and not the two interpolations of a rate times zero)
+                d = y - np.interp(t_imu, ht, hp)
+                if lever is not None:
+                    d = d - _rate(t_imu, ht, series) * lever
+                # remove a circular mean first so that the wrap does not split the residuals
+                z = np.add.reduce(np.exp(1j * d), 1) / count
+                mean = np.arctan2(z.imag, z.real)      # np.angle
+                res = wrap_angle(d - mean[:, None])
+                res, beta = _fixed_residual(res, fixed, aw, ata)
+                penalty, cap = 0.0, CAP
+            else:
+                wb = np.broadcast_to(w, shape)
+                a = np.stack((np.broadcast_to(fixed[:, 0], shape),
+                              np.broadcast_to(x, shape), np.interp(t_imu, ht, hu)), axis=2)
+                res, beta, penalty = _lsq_residual(np.broadcast_to(y, shape), a, wb,
+                                                   (2, lever, SCALE_SIGMA ** -2))
+                cap = SPEED_CAP
+            res = np.minimum(np.abs(res), cap)
+            total += np.add.reduce(w * res * res, 1) + penalty
+            if info:
+                # d(model)/dtau: the yaw rate, or s times the forward acceleration
+                g = _rate(t_imu, ht, series)
+                if not course:
+                    g = beta[:, 2:3] * g
+                r, _ = _fixed_residual(g, fixed, aw, ata)
+                fisher += float(np.sum(w * r * r))
+        return (total, fisher) if info else total
+
+
+_RIDGE = {p: 1e-9 * np.eye(p) for p in (2, 3)}
+
+
+def wrap_angle(angle):
+    """
+    Return (angle + pi) % (2 pi) - pi, bit for bit, at a fifth of numpy's floor remainder.
+
+    np.remainder is fmod plus the divisor where the signs differ (numpy's npy_divmod; its
+    zero's sign is gone once pi is subtracted).
+    """
+    m = np.fmod(angle + np.pi, 2.0 * np.pi)
+    return np.where(m < 0.0, m + 2.0 * np.pi, m) - np.pi
+
+
+def _rate(t, ht, series):
+    """Return the series' rate at ``t`` as a difference over +-`RATE_SPAN`."""
+    return (np.interp(t + RATE_SPAN, ht, series)
+            - np.interp(t - RATE_SPAN, ht, series)) / (2.0 * RATE_SPAN)
+
+
+def _fixed_residual(y, fixed, aw, ata):
+    """
+    Return (residual, beta) of `_lsq_residual` with regressors the same for every row.
+
+    ``fixed`` (N, P), ``aw`` it times the weights, ``ata`` (1, P, P) its normal matrix
+    (ridge in).
+    """
+    aty = np.einsum('ki,rk->ri', aw, y)
+    beta = np.linalg.solve(ata, aty[:, :, None])[:, :, 0]
+    return y - np.einsum('ki,ri->rk', fixed, beta), beta
