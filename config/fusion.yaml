@@ -205,7 +205,7 @@
       gnss_frame_id: ''  # [-] frame_id of the NavSatFix or observation messages ("": the one in use) (read by fusion_node)
       vel_frame_id: ''  # [-] frame_id of the GNSS velocity messages ("": the one in use) (read by fusion_node)
       wheel_frame_id: ''  # [-] frame_id of the wheel odometry messages ("": the one in use) (read by fusion_node)
-      max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock (in replay: the bag's log time) are rejected (a wrong clock; sensors stamping in GPS time against a UTC recorder need 18 or more); range [0.001, 1e+06] (read by fusion_node, replay)
+      max_stamp_ahead: 1.0  # [s] messages stamped further ahead of the node clock (in replay: the log time of the bag) are rejected (a wrong clock; sensors stamping in GPS time against a UTC recorder need 18 or more); range [0.001, 1e+06] (read by fusion_node, replay)
       imu_reorder_window: 0.05  # [s] IMU samples out of order by up to this are re-ordered: from the first one out of order on, the IMU is held this long (0: never re-order); range [0, 1] (read by fusion_node)
       stream_switch_time: 1.0  # [s] another IMU stream (stamps off the one in use, or another frame_id) takes over once the one in use is silent for this long of its stamps; another frame_id on the other inputs likewise; range [0.01, 60] (read by fusion_node)
       imu_timeout: 0.5  # [s] /diagnostics ERROR "IMU stopped" when no Imu message came for this long (node clock: wall or sim time); range [0.01, 60] (read by fusion_node)

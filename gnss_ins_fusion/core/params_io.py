@@ -40,7 +40,7 @@ IO_SPECS = [
     ParamSpec('input.wheel_frame_id', '', '-', 'frame_id of the wheel odometry messages ("": '
               'the one in use)', uses=(_F,)),
     ParamSpec('input.max_stamp_ahead', 1.0, 's', 'messages stamped further ahead of the node '
-              'clock (in replay: the bag\'s log time) are rejected (a wrong clock; sensors '
+              'clock (in replay: the log time of the bag) are rejected (a wrong clock; sensors '
               'stamping in GPS time against a UTC recorder need 18 or more)', 1e-3, 1e6,
               uses=(_F, _R)),
     # several publishers and clocks, inputs watched on the node clock (fusion_node, issue 15)
