@@ -54,15 +54,26 @@ def test_diverged_offsets_pass_and_glitches_do_not():
         assert v(anchor, _fixes(jump[:10], var=25.0), 10, 0.5, 20.0)[0] is False
 
 
-def test_fixes_only_drive_whose_ins_diverges_is_recovered():
+def _diverging_drive(bias_deg_s):
+    """
+    Return (truth, engine, its drive): 150 s, fixes only at 1 Hz, NHC off.
+
+    The industrial IMU's gyro bias about down steps by ``bias_deg_s`` [deg/s] at 60 s (not
+    modelled); the drive is `sim_helpers.feed`'s (index, stamp) per IMU sample.
+    """
     truth = scenarios.car_drive(duration=150.0, rate=100.0)
     imu = simulate_imu(truth, preset('industrial'), seed=3)
-    imu.gyro[imu.t >= 60.0, 2] += math.radians(2.0)
+    imu.gyro[imu.t >= 60.0, 2] += math.radians(bias_deg_s)
     meas = sorted(gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0), seed=4),
                                     velocity=False), key=lambda m: m[0])
     e = InsEngine(engine_config({'imu.grade': 'industrial', 'nhc.enable': False}))
+    return truth, e, feed(e, imu, meas)
+
+
+def test_fixes_only_drive_whose_ins_diverges_is_recovered():
+    truth, e, drive = _diverging_drive(2.0)
     err = []
-    for k, t in feed(e, imu, meas):
+    for k, t in drive:
         if t >= 130.0 and k % 100 == 0:
             n = e.nav_state()
             d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[k], truth.lon[k], truth.h[k])
@@ -83,14 +94,9 @@ def test_slow_divergence_of_fixes_only_heading_is_caught():
     55b0bf9: 346 m off at 150 s (RMSE 113 m), /diagnostics WARN by the NIS only; now 0.5 m
     at the end, 29 m at most, OK in none of the epochs more than 3 sigma + 2 m off.
     """
-    truth = scenarios.car_drive(duration=150.0, rate=100.0)
-    imu = simulate_imu(truth, preset('industrial'), seed=3)
-    imu.gyro[imu.t >= 60.0, 2] += math.radians(0.5)
-    meas = sorted(gnss_measurements(simulate_gnss(truth, GnssConfig(rate=1.0), seed=4),
-                                    velocity=False), key=lambda m: m[0])
-    e = InsEngine(engine_config({'imu.grade': 'industrial', 'nhc.enable': False}))
+    truth, e, drive = _diverging_drive(0.5)
     err, ok_when_off = [], 0
-    for k, t in feed(e, imu, meas):
+    for k, t in drive:
         if t >= 60.0 and k % 100 == 0:
             n = e.nav_state()
             d = earth.lla_to_ned(n.lat, n.lon, n.h, truth.lat[k], truth.lon[k], truth.h[k])

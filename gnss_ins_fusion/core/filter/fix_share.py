@@ -277,7 +277,7 @@ class FixShare:
         self.use = float(np.expm1(p @ self.log_kappa) / KAPPA)
 
     def _combine(self):
-        """Set the share in use: the posterior mean (the prior's before any fix), bounded."""
+        """Set the share in use: `_evaluate`'s (the prior's before any fix), bounded, slewed."""
         if not self.informative:
             self.share = 0.0
             return
