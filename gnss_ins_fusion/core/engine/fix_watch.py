@@ -175,14 +175,14 @@ class FixWatch:
             self._inflate(k)
             self._recovery('inflate', f'{what}: covariance x {k:.1f}', 'watchdog_inflations',
                            new)
-        elif (not self.eng.cfg.nhc_enable and coherence(window) >= COHERENT
+        elif (not self.eng.cfg.nhc_enable and (coh := coherence(window)) >= COHERENT
               and self._heading_var() < DIVERGED_YAW_SIGMA ** 2):
             self._widen_heading()
             # /diagnostics WARN ('GNSS position disagrees with the INS', `Health.warning`)
             # while the widened heading settles
             self.t_disagree = max(self.t_disagree, meas.time + DIVERGED_HOLD)
             self._recovery('INS diverged', f'{what}, one offset shared by them (coherence '
-                           f'{coherence(window):.2f}): heading covariance widened',
+                           f'{coh:.2f}): heading covariance widened',
                            'watchdog_diverged', new)
         else:
             self._recovery('NIS high', f'{what}: S too small, {100 * share:.0f}% of it the '
