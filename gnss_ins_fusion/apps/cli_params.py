@@ -72,19 +72,17 @@ def tight_and_nav(parser):
 
 def check_outputs(a):
     """
-    Check that ``--json``, ``--plot`` and ``--out`` can be written, before the work (OSError).
+    Check that ``--json`` and ``--plot`` can be written, before the work (OSError).
 
-    None of them may be the input bag or lie inside it (``--overwrite`` included): a
-    replay never destroys what it reads.
+    Neither may be the input bag or lie inside it: a command never destroys what it reads
+    (the output bag's own check: `replay_output.TempOutput`).
     """
     from gnss_ins_fusion.drivers.replay_output import check_not_input, check_writable
-    outputs = ((getattr(a, 'json', None), '--json file'),
-               (getattr(a, 'plot', None), '--plot file'), (getattr(a, 'out', None), '--out bag'))
-    for path, what in outputs:
+    for path, what in ((getattr(a, 'json', None), '--json file'),
+                       (getattr(a, 'plot', None), '--plot file')):
         if path:
             check_not_input(path, getattr(a, 'in_bag', None), what)
-            if what != '--out bag':
-                check_writable(path, what)
+            check_writable(path, what)
     if getattr(a, 'plot', None):
         try:
             import matplotlib  # noqa: F401 (only whether it is there)

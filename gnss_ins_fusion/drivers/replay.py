@@ -173,7 +173,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     p, _ = validate(params or {}, REPLAY)
     if not pathlib.Path(in_bag).exists():
         raise FileNotFoundError(f'no such bag: {in_bag}')
-    temp = replay_output.TempOutput(out_bag, overwrite) if out_bag else None   # checked now
+    # checked now (the input bag is never the output)
+    temp = replay_output.TempOutput(out_bag, overwrite, in_bag) if out_bag else None
     try:
         with interrupts.StopSignals() as stop:
             res = _replay(in_bag, temp and temp.path, p, eval_start, progress, helper,

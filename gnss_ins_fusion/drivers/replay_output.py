@@ -81,11 +81,13 @@ class TempOutput:
     The output bag ``out`` written at ``path`` (``OUT.partial/OUT``) until `commit`.
 
     Checks at construction (before any work): ``out``'s directory exists and is writable;
-    ``out`` does not exist, or ``overwrite`` and it is a bag; no live replay writes it.
+    ``out`` does not exist, or ``overwrite`` and it is a bag; no live replay writes it; it
+    is not the input bag ``source`` (nor inside it, nor holding it), --overwrite or not.
     """
 
-    def __init__(self, out, overwrite=False):
+    def __init__(self, out, overwrite=False, source=None):
         self.out = pathlib.Path(out)
+        check_not_input(self.out, source, 'output bag')
         _check_directory(self.out.parent, 'output bag')
         if self.out.exists() and not overwrite:
             raise FileExistsError(f'output bag exists: {self.out} (--overwrite replaces it)')
