@@ -298,7 +298,7 @@ def test_every_fix_failing_the_input_checks_is_named_not_the_topic():
     eng = InsEngine(engine_config({'imu.grade': 'industrial'}))
     for k in range(100):
         eng.add_imu(0.01 * k, [0.0, 0.0, 0.0], [0.0, 0.0, -9.8])
-    topics = types.SimpleNamespace(fix='/fix', obs=None)
+    topics = types.SimpleNamespace(imu='/imu', fix='/fix', obs=None)
     line = never_navigated(eng, topics, {'gnss_vel': 40}, {'/fix: non-finite fix': 40})
     assert 'every fix failed the input checks (/fix: non-finite fix 40)' in line
     assert 'set topics.fix' not in line

@@ -20,6 +20,7 @@ import math
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.msgs import node_state, stamps
 from gnss_ins_fusion.msgs.health import engine_status, status_message, with_node_state
+from gnss_ins_fusion.msgs.input_guard import AHEAD
 
 TICK = 0.1                 # [s] of IMU time between looks at the engine's state
 OUTPUT_GAP = 0.25          # [s] a longer time between the 0.1 s outputs is a gap (`Track`)
@@ -135,6 +136,12 @@ def _hint(reason):
     return next((h for words, h in _HINTS if words in low), None)
 
 
+def _rejected_on(rejected_inputs, topic):
+    """Return {'<topic>: <reason>': n} of the input checks' rejections on ``topic``."""
+    return {k: n for k, n in (rejected_inputs or {}).items()
+            if topic and k.startswith(f'{topic}: ')}
+
+
 def never_navigated(engine, topics, received_while_aligning, rejected_inputs=None):
     """
     Return why the engine never navigated, one line: its reason and what usually helps.
@@ -149,10 +156,16 @@ def never_navigated(engine, topics, received_while_aligning, rejected_inputs=Non
     hint = _hint(reason)
     dropped = {k: n for k, n in rejections(engine.counters).items()
                if k.startswith(('gnss_pos', 'gnss_vel', 'gnss_raw'))}
-    fix_rejects = {k: n for k, n in (rejected_inputs or {}).items()
-                   if topics.fix and k.startswith(f'{topics.fix}: ')}
+    fix_rejects = _rejected_on(rejected_inputs, topics.fix)
+    imu_rejects = _rejected_on(rejected_inputs, topics.imu)
     if topics.fix is None and topics.obs is None:
         hint = 'the bag has no GNSS fix topic read (no NavSatFix): set topics.fix (--fix-topic)'
+    elif imu_rejects and engine.time is None:
+        hint = ('every IMU sample failed the input checks (' + ', '.join(
+            f'{k} {n}' for k, n in imu_rejects.items()) + '): check the IMU driver')
+        if fix_rejects and not received_while_aligning.get('gnss_pos'):
+            hint += ' and every fix too (' + ', '.join(
+                f'{k} {n}' for k, n in fix_rejects.items()) + ')'
     elif fix_rejects and not received_while_aligning.get('gnss_pos'):
         # the topic is right: its messages failed the input checks
         hint = ('every fix failed the input checks (' + ', '.join(
@@ -162,6 +175,10 @@ def never_navigated(engine, topics, received_while_aligning, rejected_inputs=Non
         hint = ('the engine dropped the GNSS measurements (' + ', '.join(
             f'{k} {n}' for k, n in dropped.items()) + '): check gnss.time_offset and the '
             'GNSS and IMU clocks')
+    if hint and AHEAD in hint:
+        hint += (f"; {AHEAD}: the sensors stamp ahead of the bag's log time (a GPS-time "
+                 'driver on a UTC recorder is 18 s ahead): set input.max_stamp_ahead above '
+                 'the lead')
     got = _received(received_while_aligning)
     line = f'never navigated: {why}'
     if hint:
