@@ -13,7 +13,7 @@ import math
 
 from gnss_ins_fusion.core.engine.mounting import vehicle_covariance
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
-from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
+from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_LON, PVA_QUAT, PVA_VEL
 import numpy as np
 
 
@@ -100,19 +100,30 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
                 # slots missed in a gap of the data: no burst of epochs to catch up with,
                 # which weighted the restart after a 20 s logging gap 10 times in an RMSE
                 next_out += interval * (math.floor((t + 1e-9 - next_out) / interval) + 1)
-            nav = engine.nav_state()
-            out['t'].append(nav.t)
-            out['lat'].append(nav.lat)
-            out['lon'].append(nav.lon)
-            out['h'].append(nav.h)
-            out['vel_ned'].append(nav.vel_ned)
+            if engine.kf is not None:
+                # navigating: the nominal state's own floats (what `nav_state` would copy)
+                nom = engine.propagator.nominal
+                pva = nom.pva
+                t_nav, gyro_bias, accel_bias = engine.propagator.t, nom.gyro_bias, nom.accel_bias
+            else:
+                nav = engine.nav_state()
+                pva = (nav.lat, nav.lon, nav.h, *nav.vel_ned)
+                t_nav, gyro_bias, accel_bias = nav.t, nav.gyro_bias, nav.accel_bias
+            out['t'].append(t_nav)
+            out['lat'].append(pva[PVA_LAT])
+            out['lon'].append(pva[PVA_LON])
+            out['h'].append(pva[PVA_HEIGHT])
+            out['vel_ned'].append(pva[PVA_VEL])
             quat = engine.output_row()[1][PVA_QUAT]
             out['quat_nb'].append(quat)
-            out['gyro_bias'].append(nav.gyro_bias)
-            out['accel_bias'].append(nav.accel_bias)
-            # (the engine's own array, read only: the stack below copies it)
-            out['P'].append(vehicle_covariance(engine.covariance(copy=False), idx,
-                                               quat_to_mat(quat))[sl, sl])
+            out['gyro_bias'].append(gyro_bias)
+            out['accel_bias'].append(accel_bias)
+            # (the engine's own array, read only: the stack below copies it); the vehicle
+            # frame's attitude rows only with MOUNT states (`vehicle_covariance`)
+            P = engine.covariance(copy=False)
+            if idx.MOUNT is not None:
+                P = vehicle_covariance(P, idx, quat_to_mat(quat))
+            out['P'].append(P[sl, sl])
             out['status'].append(engine.status.name)
     engine.on_innovation = None
     arr = {k: np.array(v) for k, v in out.items()}

@@ -75,12 +75,18 @@ class QuietLevel:
         if gyro_std < cur[1]:
             cur[1] = gyro_std
         old = self._old
-        self.quiet = (min(cur[0], old[0]), min(cur[1], old[1]))
-        return self.thresholds()
+        # min(cur, old), the builtin's choice (the first unless the second is smaller)
+        qa = old[0] if old[0] < cur[0] else cur[0]
+        qg = old[1] if old[1] < cur[1] else cur[1]
+        self.quiet = (qa, qg)
+        return self._thresholds(qa, qg)
 
     def thresholds(self):
         """Return the thresholds of the current quiet level: accel [m/s^2], gyro [rad/s]."""
-        qa, qg = self.quiet
+        return self._thresholds(*self.quiet)
+
+    def _thresholds(self, qa, qg):
+        """Return `thresholds` of the quiet levels ``qa``, ``qg``."""
         k = self.factor
         ta = self.cap[0] if qa == math.inf else min(max(k * qa, self.floor[0]), self.cap[0])
         tg = self.cap[1] if qg == math.inf else min(max(k * qg, self.floor[1]), self.cap[1])

@@ -30,6 +30,7 @@ import collections
 import math
 
 RESUM_EVERY = 4096
+_SQRT = math.sqrt
 STANDARD_GRAVITY = 9.80665
 
 
@@ -130,58 +131,6 @@ class StationaryDetector:
         self._s2 = [sum((s[j + 1] - k[j]) ** 2 for s in self._buf) for j in range(6)]
         self._n_since_resum = 0
 
-    def _add(self, sample):
-        if not self._buf:
-            self._k = list(sample[1:])
-            self._s1 = [0.0] * 6
-            self._s2 = [0.0] * 6
-        self._buf.append(sample)
-        self._accumulate(sample, 1.0)
-
-    def _evict_older_than(self, t_min):
-        buf = self._buf
-        while buf and buf[0][0] <= t_min:
-            self._accumulate(buf.popleft(), -1.0)
-
-    def _accumulate(self, sample, sign):
-        """Add (sign 1.0) or remove (sign -1.0) a sample's (x - K) and (x - K)^2 to the sums."""
-        # unrolled: this runs at the IMU rate (twice per sample once the window is full)
-        k, s1, s2 = self._k, self._s1, self._s2
-        _, a, b, c, d, e, f = sample
-        a -= k[0]
-        b -= k[1]
-        c -= k[2]
-        d -= k[3]
-        e -= k[4]
-        f -= k[5]
-        s1[0] += sign * a
-        s1[1] += sign * b
-        s1[2] += sign * c
-        s1[3] += sign * d
-        s1[4] += sign * e
-        s1[5] += sign * f
-        s2[0] += sign * a * a
-        s2[1] += sign * b * b
-        s2[2] += sign * c * c
-        s2[3] += sign * d * d
-        s2[4] += sign * e * e
-        s2[5] += sign * f * f
-
-    def _window_stats(self):
-        """(accel_std, gyro_std, |gyro mean|, |accel mean|) of the window."""
-        inv = 1.0 / len(self._buf)
-        k, s1, s2 = self._k, self._s1, self._s2
-        m = [x * inv for x in s1]
-        # var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against round-off
-        vg = (max(0.0, s2[0] * inv - m[0] * m[0]) + max(0.0, s2[1] * inv - m[1] * m[1])
-              + max(0.0, s2[2] * inv - m[2] * m[2]))
-        va = (max(0.0, s2[3] * inv - m[3] * m[3]) + max(0.0, s2[4] * inv - m[4] * m[4])
-              + max(0.0, s2[5] * inv - m[5] * m[5]))
-        g0, g1, g2 = k[0] + m[0], k[1] + m[1], k[2] + m[2]
-        a0, a1, a2 = k[3] + m[3], k[4] + m[4], k[5] + m[5]
-        return (math.sqrt(va), math.sqrt(vg), math.sqrt(g0 * g0 + g1 * g1 + g2 * g2),
-                math.sqrt(a0 * a0 + a1 * a1 + a2 * a2))
-
     def _tests_pass(self, scale):
         if self.accel_std > scale * self.accel_std_thresh:
             return False
@@ -216,31 +165,95 @@ class StationaryDetector:
 
         """
         t = float(t)
-        if self._t_last is not None and (t < self._t_last or t - self._t_last > self.max_gap_s):
+        t_last = self._t_last
+        if t_last is not None and (t < t_last or t - t_last > self.max_gap_s):
             self.reset()
         if self._t_start is None:
             self._t_start = t
         self._t_last = t
-        sample = (t, float(gyro[0]), float(gyro[1]), float(gyro[2]),
-                  float(accel[0]), float(accel[1]), float(accel[2]))
-        self._add(sample)
+        # the sums below, unrolled and inlined (this runs at `DETECTOR_RATE` per stream): add
+        # the sample's (x - K) and (x - K)^2, remove those of the samples older than T
+        g0, g1, g2 = float(gyro[0]), float(gyro[1]), float(gyro[2])
+        a0, a1, a2 = float(accel[0]), float(accel[1]), float(accel[2])
+        buf = self._buf
+        if not buf:
+            self._k = [g0, g1, g2, a0, a1, a2]
+            self._s1 = [0.0] * 6
+            self._s2 = [0.0] * 6
+        buf.append((t, g0, g1, g2, a0, a1, a2))
+        k, s1, s2 = self._k, self._s1, self._s2
+        k0, k1, k2, k3, k4, k5 = k
+        g0 -= k0
+        g1 -= k1
+        g2 -= k2
+        a0 -= k3
+        a1 -= k4
+        a2 -= k5
+        s1[0] += g0
+        s1[1] += g1
+        s1[2] += g2
+        s1[3] += a0
+        s1[4] += a1
+        s1[5] += a2
+        s2[0] += g0 * g0
+        s2[1] += g1 * g1
+        s2[2] += g2 * g2
+        s2[3] += a0 * a0
+        s2[4] += a1 * a1
+        s2[5] += a2 * a2
         # keep the samples in (t - T, t]
-        self._evict_older_than(t - self.window_s)
+        t_min = t - self.window_s
+        while buf[0][0] <= t_min:
+            _, g0, g1, g2, a0, a1, a2 = buf.popleft()
+            g0 -= k0
+            g1 -= k1
+            g2 -= k2
+            a0 -= k3
+            a1 -= k4
+            a2 -= k5
+            s1[0] -= g0
+            s1[1] -= g1
+            s1[2] -= g2
+            s1[3] -= a0
+            s1[4] -= a1
+            s1[5] -= a2
+            s2[0] -= g0 * g0
+            s2[1] -= g1 * g1
+            s2[2] -= g2 * g2
+            s2[3] -= a0 * a0
+            s2[4] -= a1 * a1
+            s2[5] -= a2 * a2
+            if not buf:
+                break
         self._n_since_resum += 1
         if self._n_since_resum >= RESUM_EVERY:
             self._resum()
-
+            k, s1, s2 = self._k, self._s1, self._s2
+        n = len(buf)
         self.ready = (t - self._t_start >= self.window_s * (1.0 - 1e-9)
-                      and len(self._buf) >= self.min_samples)
+                      and n >= self.min_samples)
         if not self.ready:
             self._stationary = False
             self._cand_since = None
             return False
-        self.accel_std, self.gyro_std, self.gyro_mean_norm, self.accel_mean_norm = \
-            self._window_stats()
+        # the window's statistics: var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against
+        # round-off; the vector stds and the norms of the means
+        inv = 1.0 / n
+        m0, m1, m2, m3, m4, m5 = s1[0] * inv, s1[1] * inv, s1[2] * inv, s1[3] * inv, \
+            s1[4] * inv, s1[5] * inv
+        vg = (max(0.0, s2[0] * inv - m0 * m0) + max(0.0, s2[1] * inv - m1 * m1)
+              + max(0.0, s2[2] * inv - m2 * m2))
+        va = (max(0.0, s2[3] * inv - m3 * m3) + max(0.0, s2[4] * inv - m4 * m4)
+              + max(0.0, s2[5] * inv - m5 * m5))
+        g0, g1, g2 = k[0] + m0, k[1] + m1, k[2] + m2
+        a0, a1, a2 = k[3] + m3, k[4] + m4, k[5] + m5
+        self.accel_std = accel_std = _SQRT(va)
+        self.gyro_std = gyro_std = _SQRT(vg)
+        self.gyro_mean_norm = _SQRT(g0 * g0 + g1 * g1 + g2 * g2)
+        self.accel_mean_norm = _SQRT(a0 * a0 + a1 * a1 + a2 * a2)
         if self.quiet is not None:
             self.accel_std_thresh, self.gyro_std_thresh = self.quiet.update(
-                t, self.accel_std, self.gyro_std)
+                t, accel_std, gyro_std)
 
         if not self._stationary:
             if self._tests_pass(1.0):

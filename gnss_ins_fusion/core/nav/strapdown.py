@@ -156,7 +156,14 @@ def step(pva, vel_prev, dth_prev, dv_prev, dth, dv, dt):
     rx = ax + (py * az - pz * ay) / 12.0
     ry = ay + (pz * ax - px * az) / 12.0
     rz = az + (px * ay - py * ax) / 12.0
-    bw, bx_, by_, bz_ = rotvec_quat(rx, ry, rz)
+    # q(phi) (`rotvec_quat`, inlined: the same expressions)
+    a2 = rx * rx + ry * ry + rz * rz
+    if a2 < 1e-4:
+        a4 = a2 * a2
+        k = 0.5 - a2 / 48.0 + a4 / 3840.0
+        bw, bx_, by_, bz_ = 1.0 - a2 / 8.0 + a4 / 384.0, k * rx, k * ry, k * rz
+    else:
+        bw, bx_, by_, bz_ = rotvec_quat(rx, ry, rz)
     # q(-zeta): |zeta| < 1e-5 rad (Earth rate plus 300 m/s over R), so to below 1e-20
     # q(-zeta) = (1 - |zeta|^2 / 8, -zeta / 2)
     nw = 1.0 - (zx * zx + zy * zy + zz * zz) / 8.0
