@@ -20,7 +20,8 @@ class Propagator:
     """Mechanization state between samples and the covariance accumulator."""
 
     __slots__ = ('nominal', 't', 'last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev',
-                 'acc', 'acc_dt', 'acc_limit', 'idx', 'noise', 'gqg', 'gqg_diag', 'mat_f', 'eye',
+                 'acc_w0', 'acc_w1', 'acc_w2', 'acc_f0', 'acc_f1', 'acc_f2', 'acc_dt',
+                 'acc_limit', 'idx', 'noise', 'gqg', 'gqg_diag', 'mat_f', 'eye',
                  'q_scale', 'white_psd', 'cov_cache')
     # restored from a checkpoint (with the nominal state and the time)
     SAVED = ('last', 'last_held', 'dth_prev', 'dv_prev', 'dt_prev', 'white_psd')
@@ -82,7 +83,9 @@ class Propagator:
 
     def reset_accumulator(self):
         """Start a new linearisation interval."""
-        self.acc = [0.0] * 6
+        # the sums of the angular and velocity increments (attributes, not a list: fewer
+        # operations per sample)
+        self.acc_w0 = self.acc_w1 = self.acc_w2 = self.acc_f0 = self.acc_f1 = self.acc_f2 = 0.0
         self.acc_dt = 0.0
 
     def interpolate(self, tm, t1, w1, f1):
@@ -107,13 +110,20 @@ class Propagator:
         nom = self.nominal
         bg, ba, sg, sa = nom.gyro_bias, nom.accel_bias, nom.gyro_scale, nom.accel_scale
         h = 0.5 * dt
-        # compensated increments: (raw - b dt) / (1 + s)  (sensor model of core.state)
-        dth = (((w0[0] + w[0]) * h - bg[0] * dt) / (1.0 + sg[0]),
-               ((w0[1] + w[1]) * h - bg[1] * dt) / (1.0 + sg[1]),
-               ((w0[2] + w[2]) * h - bg[2] * dt) / (1.0 + sg[2]))
-        dv = (((f0[0] + f[0]) * h - ba[0] * dt) / (1.0 + sa[0]),
-              ((f0[1] + f[1]) * h - ba[1] * dt) / (1.0 + sa[1]),
-              ((f0[2] + f[2]) * h - ba[2] * dt) / (1.0 + sa[2]))
+        # compensated increments: (raw - b dt) / (1 + s)  (sensor model of core.state);
+        # scale factors all zero (no SG, SA states): the division by 1.0 is x itself
+        if sg == ZERO3 and sa == ZERO3:
+            dth = ((w0[0] + w[0]) * h - bg[0] * dt, (w0[1] + w[1]) * h - bg[1] * dt,
+                   (w0[2] + w[2]) * h - bg[2] * dt)
+            dv = ((f0[0] + f[0]) * h - ba[0] * dt, (f0[1] + f[1]) * h - ba[1] * dt,
+                  (f0[2] + f[2]) * h - ba[2] * dt)
+        else:
+            dth = (((w0[0] + w[0]) * h - bg[0] * dt) / (1.0 + sg[0]),
+                   ((w0[1] + w[1]) * h - bg[1] * dt) / (1.0 + sg[1]),
+                   ((w0[2] + w[2]) * h - bg[2] * dt) / (1.0 + sg[2]))
+            dv = (((f0[0] + f[0]) * h - ba[0] * dt) / (1.0 + sa[0]),
+                  ((f0[1] + f[1]) * h - ba[1] * dt) / (1.0 + sa[1]),
+                  ((f0[2] + f[2]) * h - ba[2] * dt) / (1.0 + sa[2]))
         # previous increments rescaled to this interval's length (irregular sampling; the
         # same interval: themselves, x 1.0 exactly)
         if dt == self.dt_prev:
@@ -138,13 +148,12 @@ class Propagator:
         inv = 1.0 / dt
         nom.rate_comp = (dth[0] * inv, dth[1] * inv, dth[2] * inv)
         nom.force_comp = (dv[0] * inv, dv[1] * inv, dv[2] * inv)
-        s = self.acc
-        s[0] += dth[0]
-        s[1] += dth[1]
-        s[2] += dth[2]
-        s[3] += dv[0]
-        s[4] += dv[1]
-        s[5] += dv[2]
+        self.acc_w0 += dth[0]
+        self.acc_w1 += dth[1]
+        self.acc_w2 += dth[2]
+        self.acc_f0 += dv[0]
+        self.acc_f1 += dv[1]
+        self.acc_f2 += dv[2]
         self.acc_dt += dt
         return self.acc_dt >= self.acc_limit
 
@@ -153,12 +162,12 @@ class Propagator:
         dt = self.acc_dt
         if dt <= 0.0:
             return None
-        s = self.acc
         inv = 1.0 / dt
         pva = self.nominal.pva
         mat_f = error_model.system_matrix(
             self.idx, pva[PVA_LAT], pva[PVA_HEIGHT], pva[PVA_VEL], pva[PVA_QUAT],
-            (s[3] * inv, s[4] * inv, s[5] * inv), (s[0] * inv, s[1] * inv, s[2] * inv),
+            (self.acc_f0 * inv, self.acc_f1 * inv, self.acc_f2 * inv),
+            (self.acc_w0 * inv, self.acc_w1 * inv, self.acc_w2 * inv),
             self.noise, out_F=self.mat_f)
         return error_model.discretize(mat_f, self.gqg, dt, eye=self.eye, gqg_diag=self.gqg_diag)
 

@@ -33,7 +33,8 @@ class ImuSeries:
         self.t_store = -math.inf
         self.down = None            # low-passed specific force, FRD [m/s^2]
         # sums of w and f (IMU frame) and their count since t_sums, integrated at STORE_RATE
-        self.sums = [0.0] * 7
+        # (attributes, not a list: fewer operations per sample)
+        self._zero_sums()
         self.t_sums = None
 
     def add_imu(self, t, w, f, pva=None):
@@ -57,16 +58,15 @@ class ImuSeries:
             self._restart(t, f)
             return
         self.t_last = t
-        s = self.sums
         w0, w1, w2 = w
         f0, f1, f2 = f
-        s[0] += w0
-        s[1] += w1
-        s[2] += w2
-        s[3] += f0
-        s[4] += f1
-        s[5] += f2
-        s[6] += 1.0
+        self.sum_w0 += w0
+        self.sum_w1 += w1
+        self.sum_w2 += w2
+        self.sum_f0 += f0
+        self.sum_f1 += f1
+        self.sum_f2 += f2
+        self.sum_n += 1.0
         if t >= self.t_store:
             self._integrate(t, pva)
 
@@ -82,7 +82,13 @@ class ImuSeries:
             self.course, self.speeds = [], []
         self.down = [f[0], f[1], f[2]]
         self.t_last = self.t_sums = t
-        self.sums = [0.0] * 7
+        self._zero_sums()
+
+    def _zero_sums(self):
+        """Empty the sums of the rates, the specific forces and their count."""
+        self.sum_w0 = self.sum_w1 = self.sum_w2 = 0.0
+        self.sum_f0 = self.sum_f1 = self.sum_f2 = 0.0
+        self.sum_n = 0.0
 
     def _integrate(self, t, pva):
         """
@@ -96,10 +102,10 @@ class ImuSeries:
         """
         span = t - self.t_sums
         self.t_sums = t
-        s = self.sums
-        k = span / s[6]             # the samples' mean times the span: the integrals
-        sw0, sw1, sw2, sf0, sf1, sf2 = s[0] * k, s[1] * k, s[2] * k, s[3] * k, s[4] * k, s[5] * k
-        s[0] = s[1] = s[2] = s[3] = s[4] = s[5] = s[6] = 0.0
+        k = span / self.sum_n       # the samples' mean times the span: the integrals
+        sw0, sw1, sw2 = self.sum_w0 * k, self.sum_w1 * k, self.sum_w2 * k
+        sf0, sf1, sf2 = self.sum_f0 * k, self.sum_f1 * k, self.sum_f2 * k
+        self._zero_sums()
         d = self.down
         a = 1.0 / (LOWPASS_TAU + span)
         u = self.speed
