@@ -319,6 +319,10 @@ def vehicle_attitude(quat_nb, quat_vb):
     return quat_to_mat(quat_nb) @ quat_to_mat(quat_vb).T
 
 
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
+
+
 def vehicle_covariance(P, idx, mat_nv):
     """
     Return P with its ATT rows and columns the vehicle frame's attitude error (a copy).
@@ -330,7 +334,7 @@ def vehicle_covariance(P, idx, mat_nv):
     if idx.MOUNT is None or P.shape[0] != idx.dim:
         return P
     T = np.zeros((3, idx.dim))
-    T[:, idx.ATT] = np.eye(3)
+    T[:, idx.ATT] = _EYE3
     T[:, idx.MOUNT] = -np.asarray(mat_nv, dtype=float)[:, list(idx.mount_axes())]
     rows = T @ P                      # cov(phi_v, x)
     out = P.copy()

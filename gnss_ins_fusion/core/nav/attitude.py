@@ -57,11 +57,12 @@ def quat_to_mat(q):
     if type(q) is np.ndarray and q.shape == (4,):
         q = q.tolist()      # float arithmetic, the same values, several times faster
     w, x, y, z = q
-    return np.array([
-        [w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-        [2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x)],
-        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z],
-    ])
+    # (one flat tuple reshaped: numpy parses a nested list more slowly; the same values)
+    return np.array((
+        w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z,
+    )).reshape(3, 3)
 
 
 def mat_to_quat(m):

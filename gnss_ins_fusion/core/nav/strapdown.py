@@ -149,9 +149,10 @@ def step(pva, vel_prev, dth_prev, dv_prev, dth, dv, dt):
 
     # --- attitude update ---
     # zeta = w_in^n dt with the interval's mean velocity
-    zx = (OMEGA_IE * cl + ve_m / rnh) * dt
+    # (OMEGA_IE cos, -OMEGA_IE sin at the mid-interval latitude: wie_n, wie_d above)
+    zx = (wie_n + ve_m / rnh) * dt
     zy = (-vn_m / rmh) * dt
-    zz = (-OMEGA_IE * sl - ve_m * tl / rnh) * dt
+    zz = (wie_d - ve_m * tl / rnh) * dt
     # phi = dth + 1/12 dth_prev x dth   (two-sample coning)
     rx = ax + (py * az - pz * ay) / 12.0
     ry = ay + (pz * ax - px * az) / 12.0
