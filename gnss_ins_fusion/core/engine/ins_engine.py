@@ -188,13 +188,13 @@ class InsEngine:
         t = float(t)
         w = (float(gyro[0]), float(gyro[1]), float(gyro[2]))
         f = (float(accel[0]), float(accel[1]), float(accel[2]))
-        x = t + w[0] + w[1] + w[2] + f[0] + f[1] + f[2]
-        if x - x != 0.0:
-            # NaN or Inf somewhere (inf - inf and nan - nan are NaN): one test for all seven
-            self.counters['imu_nonfinite'] += 1
-            return False
         w2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
         f2 = f[0] * f[0] + f[1] * f[1] + f[2] * f[2]
+        x = t + w2 + f2
+        if x - x != 0.0 and (x := t + w[0] + w[1] + w[2] + f[0] + f[1] + f[2]) - x != 0.0:
+            # NaN or Inf in the seven (inf - inf, nan - nan are NaN; squares may overflow)
+            self.counters['imu_nonfinite'] += 1
+            return False
         if w2 > self._max_rate2 or f2 > self._max_accel2:
             # beyond any IMU's range: a corrupt sample, not motion
             self.counters['imu_out_of_range'] += 1

@@ -21,6 +21,8 @@ from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import euler_to_mat, euler_to_quat, wrap_angle
 import numpy as np
 
+_SQRT = math.sqrt
+
 
 class AlignmentStatus(enum.Enum):
     """Alignment state machine of an INS start-up."""
@@ -184,14 +186,16 @@ class StaticAligner:
         if n < self.min_samples:
             return None
         # `_mean` and `_std` written out (the same expressions): this runs at every sample
-        x0, s1, s2, spike = self._x0, self._s, self._s2, self.spike_factor
-        for k in range(6):
-            lim = self.max_accel_std if k < 3 else self.max_gyro_std
-            sk = s1[k]
-            if abs(x[k] - (x0[k] + sk / n)) > spike * lim:
+        spike, la, lg = self.spike_factor, self.max_accel_std, self.max_gyro_std
+        sa, sg = spike * la, spike * lg
+        several = n >= 2
+        for xk, x0k, sk, s2k, lim, spike_lim in zip(x, self._x0, self._s, self._s2,
+                                                    (la, la, la, lg, lg, lg),
+                                                    (sa, sa, sa, sg, sg, sg)):
+            if abs(xk - (x0k + sk / n)) > spike_lim:
                 return 'spike'
-            var = (s2[k] - sk * sk / n) / (n - 1) if n >= 2 else 0.0
-            if (math.sqrt(var) if var > 0.0 else 0.0) > lim:
+            var = (s2k - sk * sk / n) / (n - 1) if several else 0.0
+            if (_SQRT(var) if var > 0.0 else 0.0) > lim:
                 return 'std'
         return None
 
@@ -236,10 +240,22 @@ class StaticAligner:
             return self.status
         self.n += 1
         self.t_last = t
-        for k in range(6):
-            d = x[k] - self._x0[k]
-            self._s[k] += d
-            self._s2[k] += d * d
+        # the sums of (x - x0) and (x - x0)^2, unrolled (per sample)
+        x0, s1, s2 = self._x0, self._s, self._s2
+        d0, d1, d2 = x[0] - x0[0], x[1] - x0[1], x[2] - x0[2]
+        d3, d4, d5 = x[3] - x0[3], x[4] - x0[4], x[5] - x0[5]
+        s1[0] += d0
+        s1[1] += d1
+        s1[2] += d2
+        s1[3] += d3
+        s1[4] += d4
+        s1[5] += d5
+        s2[0] += d0 * d0
+        s2[1] += d1 * d1
+        s2[2] += d2 * d2
+        s2[3] += d3 * d3
+        s2[4] += d4 * d4
+        s2[5] += d5 * d5
         return self.status
 
     def solution(self, lat=None, gyrocompass=False):

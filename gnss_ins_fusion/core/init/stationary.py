@@ -181,26 +181,28 @@ class StationaryDetector:
             self._s1 = [0.0] * 6
             self._s2 = [0.0] * 6
         buf.append((t, g0, g1, g2, a0, a1, a2))
-        k, s1, s2 = self._k, self._s1, self._s2
-        k0, k1, k2, k3, k4, k5 = k
+        # the sums as local floats (fewer operations than in-place list entries), stored back
+        k0, k1, k2, k3, k4, k5 = self._k
+        p0, p1, p2, p3, p4, p5 = self._s1
+        q0, q1, q2, q3, q4, q5 = self._s2
         g0 -= k0
         g1 -= k1
         g2 -= k2
         a0 -= k3
         a1 -= k4
         a2 -= k5
-        s1[0] += g0
-        s1[1] += g1
-        s1[2] += g2
-        s1[3] += a0
-        s1[4] += a1
-        s1[5] += a2
-        s2[0] += g0 * g0
-        s2[1] += g1 * g1
-        s2[2] += g2 * g2
-        s2[3] += a0 * a0
-        s2[4] += a1 * a1
-        s2[5] += a2 * a2
+        p0 += g0
+        p1 += g1
+        p2 += g2
+        p3 += a0
+        p4 += a1
+        p5 += a2
+        q0 += g0 * g0
+        q1 += g1 * g1
+        q2 += g2 * g2
+        q3 += a0 * a0
+        q4 += a1 * a1
+        q5 += a2 * a2
         # keep the samples in (t - T, t]
         t_min = t - self.window_s
         while buf[0][0] <= t_min:
@@ -211,24 +213,28 @@ class StationaryDetector:
             a0 -= k3
             a1 -= k4
             a2 -= k5
-            s1[0] -= g0
-            s1[1] -= g1
-            s1[2] -= g2
-            s1[3] -= a0
-            s1[4] -= a1
-            s1[5] -= a2
-            s2[0] -= g0 * g0
-            s2[1] -= g1 * g1
-            s2[2] -= g2 * g2
-            s2[3] -= a0 * a0
-            s2[4] -= a1 * a1
-            s2[5] -= a2 * a2
+            p0 -= g0
+            p1 -= g1
+            p2 -= g2
+            p3 -= a0
+            p4 -= a1
+            p5 -= a2
+            q0 -= g0 * g0
+            q1 -= g1 * g1
+            q2 -= g2 * g2
+            q3 -= a0 * a0
+            q4 -= a1 * a1
+            q5 -= a2 * a2
             if not buf:
                 break
+        self._s1 = [p0, p1, p2, p3, p4, p5]
+        self._s2 = [q0, q1, q2, q3, q4, q5]
         self._n_since_resum += 1
         if self._n_since_resum >= RESUM_EVERY:
             self._resum()
-            k, s1, s2 = self._k, self._s1, self._s2
+            k0, k1, k2, k3, k4, k5 = self._k
+            p0, p1, p2, p3, p4, p5 = self._s1
+            q0, q1, q2, q3, q4, q5 = self._s2
         n = len(buf)
         self.ready = (t - self._t_start >= self.window_s * (1.0 - 1e-9)
                       and n >= self.min_samples)
@@ -237,16 +243,18 @@ class StationaryDetector:
             self._cand_since = None
             return False
         # the window's statistics: var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against
-        # round-off; the vector stds and the norms of the means
+        # round-off (max(0, v), the builtin's choice written out); the vector stds and the
+        # norms of the means
         inv = 1.0 / n
-        m0, m1, m2, m3, m4, m5 = s1[0] * inv, s1[1] * inv, s1[2] * inv, s1[3] * inv, \
-            s1[4] * inv, s1[5] * inv
-        vg = (max(0.0, s2[0] * inv - m0 * m0) + max(0.0, s2[1] * inv - m1 * m1)
-              + max(0.0, s2[2] * inv - m2 * m2))
-        va = (max(0.0, s2[3] * inv - m3 * m3) + max(0.0, s2[4] * inv - m4 * m4)
-              + max(0.0, s2[5] * inv - m5 * m5))
-        g0, g1, g2 = k[0] + m0, k[1] + m1, k[2] + m2
-        a0, a1, a2 = k[3] + m3, k[4] + m4, k[5] + m5
+        m0, m1, m2, m3, m4, m5 = p0 * inv, p1 * inv, p2 * inv, p3 * inv, p4 * inv, p5 * inv
+        v0, v1, v2 = q0 * inv - m0 * m0, q1 * inv - m1 * m1, q2 * inv - m2 * m2
+        v3, v4, v5 = q3 * inv - m3 * m3, q4 * inv - m4 * m4, q5 * inv - m5 * m5
+        vg = ((v0 if v0 > 0.0 else 0.0) + (v1 if v1 > 0.0 else 0.0)
+              + (v2 if v2 > 0.0 else 0.0))
+        va = ((v3 if v3 > 0.0 else 0.0) + (v4 if v4 > 0.0 else 0.0)
+              + (v5 if v5 > 0.0 else 0.0))
+        g0, g1, g2 = k0 + m0, k1 + m1, k2 + m2
+        a0, a1, a2 = k3 + m3, k4 + m4, k5 + m5
         self.accel_std = accel_std = _SQRT(va)
         self.gyro_std = gyro_std = _SQRT(vg)
         self.gyro_mean_norm = _SQRT(g0 * g0 + g1 * g1 + g2 * g2)
