@@ -24,7 +24,7 @@ class Nominal:
     """The nominal navigation state (see the module docstring)."""
 
     __slots__ = ('pva', 'vel_prev', 'gyro_bias', 'accel_bias', 'gyro_scale', 'accel_scale',
-                 'lever_arm', 'clock', 'clock_known', 'isb', 'rate_comp', 'force_comp',
+                 'lever_arm', 'clock', 'clock_known', 'isb', 'increments',
                  'quat_vb', 'time_offset', 'vel_lp', 'att_fix', 'fix_rows', 'dv_free',
                  'fix_seen', 'fix_error', 'odo_scale')
 
@@ -47,8 +47,9 @@ class Nominal:
         # the velocity low-passed over ACCEL_LOWPASS: (v - vel_lp) / ACCEL_LOWPASS is the
         # low-passed acceleration (`accel_ned`)
         self.vel_lp = self.vel_prev
-        # the latest compensated angular rate [rad/s] and specific force [m/s^2], FRD
-        self.rate_comp = self.force_comp = (0.0, 0.0, 0.0)
+        # the latest interval's compensated increments (dth [rad], dv [m/s], FRD) and its
+        # length dt [s]: `rate_comp` and `force_comp` are computed from them when read
+        self.increments = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0)
         # the mounting-yaw check's evidence (`mount_yaw`): the attitude corrections the
         # updates made since this start, q_fix (C_n^b = C(q_fix) C_free), rows N, E of
         # C(q_fix)^T, and the horizontal velocity increment sum C_free dv^b (N, E) [m/s],
@@ -77,10 +78,13 @@ class Nominal:
         # one array for the vectors, each field a view of its own part of it (one allocation;
         # the tuple built at once, not by concatenations, and read by fromiter: the same
         # values, a third faster)
+        dth, dv, dt = self.increments
+        inv = 1.0 / dt
         a = np.fromiter((*p[PVA_VEL], *p[PVA_QUAT], *self.gyro_bias, *self.accel_bias,
-                         *self.gyro_scale, *self.accel_scale, *self.rate_comp,
-                         *self.force_comp, *self.quat_vb, *self._accel_ned(), *self.fix_error),
-                        float)
+                         *self.gyro_scale, *self.accel_scale,
+                         dth[0] * inv, dth[1] * inv, dth[2] * inv,
+                         dv[0] * inv, dv[1] * inv, dv[2] * inv,
+                         *self.quat_vb, *self._accel_ned(), *self.fix_error), float)
         return NavState(t=t, lat=p[strapdown.PVA_LAT], lon=p[strapdown.PVA_LON],
                         h=p[strapdown.PVA_HEIGHT], vel_ned=a[0:3], quat_nb=a[3:7],
                         gyro_bias=a[7:10], accel_bias=a[10:13], gyro_scale=a[13:16],
@@ -89,6 +93,20 @@ class Nominal:
                         isb=self.isb.copy(), omega_ib_b=a[19:22], f_ib_b=a[22:25],
                         quat_vb=a[25:29], time_offset=self.time_offset,
                         accel_ned=a[29:32], fix_error=a[32:35], odo_scale=self.odo_scale)
+
+    @property
+    def rate_comp(self):
+        """Return the latest compensated angular rate dth / dt [rad/s], FRD (a tuple)."""
+        dth, _, dt = self.increments
+        inv = 1.0 / dt
+        return (dth[0] * inv, dth[1] * inv, dth[2] * inv)
+
+    @property
+    def force_comp(self):
+        """Return the latest compensated specific force dv / dt [m/s^2], FRD (a tuple)."""
+        _, dv, dt = self.increments
+        inv = 1.0 / dt
+        return (dv[0] * inv, dv[1] * inv, dv[2] * inv)
 
     def accel_ned(self):
         """

@@ -145,9 +145,7 @@ class Propagator:
             nom.lowpass_velocity(dt)      # the time-offset rows' acceleration (`nominal`)
         self.dth_prev, self.dv_prev, self.dt_prev = dth, dv, dt
         self.t = t
-        inv = 1.0 / dt
-        nom.rate_comp = (dth[0] * inv, dth[1] * inv, dth[2] * inv)
-        nom.force_comp = (dv[0] * inv, dv[1] * inv, dv[2] * inv)
+        nom.increments = (dth, dv, dt)     # (`Nominal.rate_comp`, `force_comp`)
         self.acc_w0 += dth[0]
         self.acc_w1 += dth[1]
         self.acc_w2 += dth[2]
