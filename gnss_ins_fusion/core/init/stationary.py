@@ -30,6 +30,7 @@ import collections
 import math
 
 RESUM_EVERY = 4096
+_SQRT = math.sqrt
 STANDARD_GRAVITY = 9.80665
 
 
@@ -130,58 +131,6 @@ class StationaryDetector:
         self._s2 = [sum((s[j + 1] - k[j]) ** 2 for s in self._buf) for j in range(6)]
         self._n_since_resum = 0
 
-    def _add(self, sample):
-        if not self._buf:
-            self._k = list(sample[1:])
-            self._s1 = [0.0] * 6
-            self._s2 = [0.0] * 6
-        self._buf.append(sample)
-        self._accumulate(sample, 1.0)
-
-    def _evict_older_than(self, t_min):
-        buf = self._buf
-        while buf and buf[0][0] <= t_min:
-            self._accumulate(buf.popleft(), -1.0)
-
-    def _accumulate(self, sample, sign):
-        """Add (sign 1.0) or remove (sign -1.0) a sample's (x - K) and (x - K)^2 to the sums."""
-        # unrolled: this runs at the IMU rate (twice per sample once the window is full)
-        k, s1, s2 = self._k, self._s1, self._s2
-        _, a, b, c, d, e, f = sample
-        a -= k[0]
-        b -= k[1]
-        c -= k[2]
-        d -= k[3]
-        e -= k[4]
-        f -= k[5]
-        s1[0] += sign * a
-        s1[1] += sign * b
-        s1[2] += sign * c
-        s1[3] += sign * d
-        s1[4] += sign * e
-        s1[5] += sign * f
-        s2[0] += sign * a * a
-        s2[1] += sign * b * b
-        s2[2] += sign * c * c
-        s2[3] += sign * d * d
-        s2[4] += sign * e * e
-        s2[5] += sign * f * f
-
-    def _window_stats(self):
-        """(accel_std, gyro_std, |gyro mean|, |accel mean|) of the window."""
-        inv = 1.0 / len(self._buf)
-        k, s1, s2 = self._k, self._s1, self._s2
-        m = [x * inv for x in s1]
-        # var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against round-off
-        vg = (max(0.0, s2[0] * inv - m[0] * m[0]) + max(0.0, s2[1] * inv - m[1] * m[1])
-              + max(0.0, s2[2] * inv - m[2] * m[2]))
-        va = (max(0.0, s2[3] * inv - m[3] * m[3]) + max(0.0, s2[4] * inv - m[4] * m[4])
-              + max(0.0, s2[5] * inv - m[5] * m[5]))
-        g0, g1, g2 = k[0] + m[0], k[1] + m[1], k[2] + m[2]
-        a0, a1, a2 = k[3] + m[3], k[4] + m[4], k[5] + m[5]
-        return (math.sqrt(va), math.sqrt(vg), math.sqrt(g0 * g0 + g1 * g1 + g2 * g2),
-                math.sqrt(a0 * a0 + a1 * a1 + a2 * a2))
-
     def _tests_pass(self, scale):
         if self.accel_std > scale * self.accel_std_thresh:
             return False
@@ -216,31 +165,103 @@ class StationaryDetector:
 
         """
         t = float(t)
-        if self._t_last is not None and (t < self._t_last or t - self._t_last > self.max_gap_s):
+        t_last = self._t_last
+        if t_last is not None and (t < t_last or t - t_last > self.max_gap_s):
             self.reset()
         if self._t_start is None:
             self._t_start = t
         self._t_last = t
-        sample = (t, float(gyro[0]), float(gyro[1]), float(gyro[2]),
-                  float(accel[0]), float(accel[1]), float(accel[2]))
-        self._add(sample)
+        # the sums below, unrolled and inlined (this runs at `DETECTOR_RATE` per stream): add
+        # the sample's (x - K) and (x - K)^2, remove those of the samples older than T
+        g0, g1, g2 = float(gyro[0]), float(gyro[1]), float(gyro[2])
+        a0, a1, a2 = float(accel[0]), float(accel[1]), float(accel[2])
+        buf = self._buf
+        if not buf:
+            self._k = [g0, g1, g2, a0, a1, a2]
+            self._s1 = [0.0] * 6
+            self._s2 = [0.0] * 6
+        buf.append((t, g0, g1, g2, a0, a1, a2))
+        # the sums as local floats (fewer operations than in-place list entries), stored back
+        k0, k1, k2, k3, k4, k5 = self._k
+        p0, p1, p2, p3, p4, p5 = self._s1
+        q0, q1, q2, q3, q4, q5 = self._s2
+        g0 -= k0
+        g1 -= k1
+        g2 -= k2
+        a0 -= k3
+        a1 -= k4
+        a2 -= k5
+        p0 += g0
+        p1 += g1
+        p2 += g2
+        p3 += a0
+        p4 += a1
+        p5 += a2
+        q0 += g0 * g0
+        q1 += g1 * g1
+        q2 += g2 * g2
+        q3 += a0 * a0
+        q4 += a1 * a1
+        q5 += a2 * a2
         # keep the samples in (t - T, t]
-        self._evict_older_than(t - self.window_s)
+        t_min = t - self.window_s
+        while buf[0][0] <= t_min:
+            _, g0, g1, g2, a0, a1, a2 = buf.popleft()
+            g0 -= k0
+            g1 -= k1
+            g2 -= k2
+            a0 -= k3
+            a1 -= k4
+            a2 -= k5
+            p0 -= g0
+            p1 -= g1
+            p2 -= g2
+            p3 -= a0
+            p4 -= a1
+            p5 -= a2
+            q0 -= g0 * g0
+            q1 -= g1 * g1
+            q2 -= g2 * g2
+            q3 -= a0 * a0
+            q4 -= a1 * a1
+            q5 -= a2 * a2
+            if not buf:
+                break
+        self._s1 = [p0, p1, p2, p3, p4, p5]
+        self._s2 = [q0, q1, q2, q3, q4, q5]
         self._n_since_resum += 1
         if self._n_since_resum >= RESUM_EVERY:
             self._resum()
-
+            k0, k1, k2, k3, k4, k5 = self._k
+            p0, p1, p2, p3, p4, p5 = self._s1
+            q0, q1, q2, q3, q4, q5 = self._s2
+        n = len(buf)
         self.ready = (t - self._t_start >= self.window_s * (1.0 - 1e-9)
-                      and len(self._buf) >= self.min_samples)
+                      and n >= self.min_samples)
         if not self.ready:
             self._stationary = False
             self._cand_since = None
             return False
-        self.accel_std, self.gyro_std, self.gyro_mean_norm, self.accel_mean_norm = \
-            self._window_stats()
+        # the window's statistics: var = E[(x-K)^2] - (E[x-K])^2, clipped at 0 against
+        # round-off (max(0, v), the builtin's choice written out); the vector stds and the
+        # norms of the means
+        inv = 1.0 / n
+        m0, m1, m2, m3, m4, m5 = p0 * inv, p1 * inv, p2 * inv, p3 * inv, p4 * inv, p5 * inv
+        v0, v1, v2 = q0 * inv - m0 * m0, q1 * inv - m1 * m1, q2 * inv - m2 * m2
+        v3, v4, v5 = q3 * inv - m3 * m3, q4 * inv - m4 * m4, q5 * inv - m5 * m5
+        vg = ((v0 if v0 > 0.0 else 0.0) + (v1 if v1 > 0.0 else 0.0)
+              + (v2 if v2 > 0.0 else 0.0))
+        va = ((v3 if v3 > 0.0 else 0.0) + (v4 if v4 > 0.0 else 0.0)
+              + (v5 if v5 > 0.0 else 0.0))
+        g0, g1, g2 = k0 + m0, k1 + m1, k2 + m2
+        a0, a1, a2 = k3 + m3, k4 + m4, k5 + m5
+        self.accel_std = accel_std = _SQRT(va)
+        self.gyro_std = gyro_std = _SQRT(vg)
+        self.gyro_mean_norm = _SQRT(g0 * g0 + g1 * g1 + g2 * g2)
+        self.accel_mean_norm = _SQRT(a0 * a0 + a1 * a1 + a2 * a2)
         if self.quiet is not None:
             self.accel_std_thresh, self.gyro_std_thresh = self.quiet.update(
-                t, self.accel_std, self.gyro_std)
+                t, accel_std, gyro_std)
 
         if not self._stationary:
             if self._tests_pass(1.0):
