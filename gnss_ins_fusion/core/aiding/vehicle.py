@@ -42,6 +42,13 @@ import numpy as np
 
 def _sigma_vec(sigma, n, name):
     """(n,) standard deviations from a scalar or an (n,) array; must be positive."""
+    if type(sigma) is float or (type(sigma) is list and len(sigma) == n
+                                and all(type(v) is float for v in sigma)):
+        # Python floats (what the constraints give, at their rate): tested as floats
+        values = [sigma] * n if type(sigma) is float else sigma
+        if not all(v > 0.0 for v in values):
+            raise ValueError(f'{name} must be positive')
+        return np.array(values)
     s = np.array(sigma, dtype=float)
     if s.shape != (n,):
         # a scalar (or a broadcastable shape) for every component
@@ -104,7 +111,7 @@ def point_velocity_body(nav, lever_arm):
     lever = np.asarray(lever_arm, dtype=float)
     c_bn = nav.mat_nb.T
     vel = np.asarray(nav.vel_ned, dtype=float)
-    if not lever.any():
+    if not any(lever.tolist()):
         # the IMU point itself: no rotation terms (the common case, and a hot path); the
         # BG and SG blocks are zero and left out (`_fill` leaves H zero there)
         return c_bn @ vel, {'VEL': c_bn, 'ATT': -c_bn @ skew(vel)}
@@ -145,7 +152,7 @@ def point_velocity_vehicle(nav, lever_arm):
     (the arm fixed in the vehicle frame, turned into the body by the mounting estimate).
     """
     lever = np.asarray(lever_arm, dtype=float)
-    if not lever.any():
+    if not any(lever.tolist()):     # (as floats: a hot path)
         return to_vehicle(nav, *point_velocity_body(nav, lever))
     mat_vb = nav.mat_vb
     vec_v, jac = to_vehicle(nav, *point_velocity_body(nav, mat_vb.T @ lever))
@@ -158,13 +165,17 @@ def point_velocity_vehicle(nav, lever_arm):
 
 
 def _fill(H, rows, jac, idx):
-    """Copy the selected rows of the Jacobian blocks into H (skipping absent slices)."""
+    """Copy the rows ``rows`` (a slice) of the Jacobian blocks into H (skipping absent ones)."""
     for name, blk in jac.items():
         sl = getattr(idx, name)
         if sl is None:
             continue
-        blk = blk[rows]
-        H[:, sl] = blk[:, idx.mount_axes()] if name == 'MOUNT' else blk
+        if name == 'MOUNT':
+            # the MOUNT columns: consecutive vehicle axes (`state.MOUNT_AXES`)
+            axes = idx.mount_axes()
+            H[:, sl] = blk[rows, axes[0]:axes[-1] + 1]
+        else:
+            H[:, sl] = blk[rows]
 
 
 class NonHolonomic(Measurement):
@@ -198,10 +209,9 @@ class NonHolonomic(Measurement):
     def model(self, nav, idx):
         """Return (z (2,), H (2, idx.dim), R (2, 2))."""
         v_p, jac = point_velocity_vehicle(nav, self.lever_arm)
-        rows = [1, 2]
         H = np.zeros((2, idx.dim))
-        _fill(H, rows, jac, idx)
-        return v_p[rows], H, np.diag(self.sigma ** 2)
+        _fill(H, slice(1, 3), jac, idx)
+        return v_p[1:3], H, np.diag(self.sigma ** 2)
 
 
 class ZeroVelocity(Measurement):
@@ -329,7 +339,7 @@ class WheelOdometry(Measurement):
         H = np.zeros((m, idx.dim))
         sig = [self.sigma_speed]
         z[0] = v_p[0] - self.speed
-        _fill(H[0:1], [0], jac, idx)
+        _fill(H[0:1], slice(0, 1), jac, idx)
         if idx.ODOSF is not None:
             # the odometer's scale factor k: speed = (1 + k) v_p^v[0]  [Groves 2nd ed.
             # Sec. 16.3]:  H = (1 + k) dv/dx on the motion states, H_ODOSF = v_p^v[0]
@@ -341,6 +351,6 @@ class WheelOdometry(Measurement):
             omega_nb, jw, _ = body_rate_nb(nav)
             omega_nb, jw = to_vehicle(nav, omega_nb, jw)
             z[1] = omega_nb[2] - self.yaw_rate
-            _fill(H[1:2], [2], jw, idx)
+            _fill(H[1:2], slice(2, 3), jw, idx)
             sig.append(self.sigma_yaw_rate)
         return z, H, np.diag(np.square(sig))

@@ -117,8 +117,9 @@ class ErrorStateKalman:
             rec = InnovationRecord(kind, time, z, S, float('nan'), m, float('nan'), False,
                                    reason='innovation covariance not positive definite')
             return rec, None
-        # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse)
-        nis = gating.nis_factored(cS, z)
+        # NIS = y^T S^-1 y, by a Cholesky solve (never an explicit inverse;
+        # `gating.nis_factored` inline: the same operations)
+        nis = float(z @ dpotrs(cS, z, lower=1)[0])
         p_false_alarm = policy.p_false_alarm
         threshold = self._gates.get((m, p_false_alarm)) if p_false_alarm > 0.0 else math.inf
         if threshold is None:
@@ -161,8 +162,10 @@ class ErrorStateKalman:
         dx = K @ z
         # Joseph form: P = (I - K H) P (I - K H)^T + K R K^T  [Groves eq. 3.58]; kept as a
         # product (positive semi-definite by construction), not expanded
-        ikh = self._eye - K @ H
-        P = ikh @ P @ ikh.T + K @ R @ K.T
+        ikh = K @ H
+        np.subtract(self._eye, ikh, out=ikh)
+        P = ikh @ P @ ikh.T
+        P += K @ R @ K.T
         P_sym = P + P.T
         P_sym *= 0.5
         self.P = P_sym

@@ -21,7 +21,8 @@ with A the white and B the Gauss-Markov share of the reported variance R (B is w
 GPOS states carry, whether R is the marginal or the white one; w starts diffuse: the
 integration constant).  The decision between shares is the likelihood ratio [Neyman &
 Pearson 1933; Schweppe 1965, the Gaussian likelihood from the Kalman filter's innovations]:
-one two-state Kalman filter per axis and per share B_j of the grid `GRID`, run on every fix,
+one two-state Kalman filter per axis and per share B_j of the grid `GRID`, run on every
+fix (at most about twice a second: on groups of fixes, below),
     log L_j = sum_k -1/2 (ln S_jk + min(nu_jk^2 / S_jk, CLIP)),
 forgotten over ``fixcorr.window`` (exp(-dt / window) per fix; the clip bounds what a glitch
 the gate let in can add).  A is measured from consecutive fixes, 1/2 E[(z_k - z_k-1)^2] =
@@ -44,8 +45,18 @@ integral over a minute is noisier than the fixes: a velocity from fix difference
 share is 0: the fixes are taken as reported, white.  The estimator is the receiver's, not
 the filter's: it is kept over resets.
 
-Cost: per GNSS fix a few numpy operations on (len(GRID), 3) arrays; per velocity two
-scalar triples; the posterior every evaluation; nothing per IMU sample.
+The filters step on groups of consecutive fixes: a group closes at the first fix
+`FIX_SPACING` or more after the last group's end (every fix of a receiver at 2 Hz or slower:
+the filters as above, bit for bit; at 10 Hz, five fixes).  A group enters as its mean z at
+its mean time, with the white variance A / n of n fixes: b and w hardly move within half a
+second, so the mean is what the n fixes tell about them (their scatter about it depends on
+A alone, the same for every share: it leaves the posterior as it was), and the likelihood
+is that of the n fixes (on white 5 Hz fixes the estimate as before to 1e-3), at the cost of
+one step of the (len(GRID), 3) filters instead of n.  A, the differences of consecutive
+fixes, is measured from every fix.
+
+Cost: per group a few numpy operations on (len(GRID), 3) arrays, per fix a few on triples;
+per velocity two scalar triples; the posterior every evaluation; nothing per IMU sample.
 """
 
 import collections
@@ -67,6 +78,7 @@ P_FOUND = 0.01                # posterior of the white shares below this: `found
 P_WHITE = 0.95                # above this: `shown_white`
 KAPPA = 8.0                   # [-] the factor of a share a filter cannot average
 EVERY = 5.0                   # [s] evaluated at least this often
+FIX_SPACING = 0.45            # [s] the filters' step: a group of fixes spans at least this
 MAX_STEP = 0.2                # largest change of the share per evaluation
 
 
@@ -77,7 +89,7 @@ class FixShare:
                  'log_prior', 'fixes', 'vels', 'pending', 't_eval', 'estimate', 'se',
                  'p_white', 'share', 'informative', 'informative_first', 'lat_lon', 'hv',
                  'v_seg', 'kf', 'kf_seg', 'kf_t', 'z_last', 'u_ref', 'log_l', 'a_sum',
-                 'a_n', 'n_used', 'white', 'use', 'log_kappa')
+                 'a_n', 'n_used', 'white', 'use', 'log_kappa', 'fix_t', 'group', 't_group')
 
     def __init__(self, tau, window, interval, prior, prior_sigma, max_share, prior_white=0.5):
         self.tau, self.window, self.interval = float(tau), float(window), float(interval)
@@ -101,6 +113,8 @@ class FixShare:
         # the filters per share and axis: b, w, P_bb, P_bw, P_ww (`_kf_step`)
         self.kf = np.zeros((5, self.grid.size, 3))
         self.kf_seg, self.kf_t, self.z_last, self.u_ref = None, None, None, None
+        self.fix_t, self.t_group = None, None   # [s] the last fix's, the last group's end
+        self.group = None                  # the fixes since: [sum of z, sum of t, count]
         self.log_l = np.zeros(self.grid.size)
         self.a_sum, self.a_n, self.n_used = np.zeros(3), 0.0, 0   # A per axis
         self.estimate, self.se, self.p_white = math.nan, math.inf, math.nan
@@ -204,22 +218,51 @@ class FixShare:
                 self._kf_step(t, r, lat, lon, var, *got)
 
     def _kf_step(self, t, r, lat, lon, var, integral, seg, var_v):
-        """One fix through the filters of every share (module docstring), vectorised."""
+        """One fix: its residual, the white share's sums, and its group (`_filter`)."""
         u = [r[k] - integral[k] for k in range(3)]
         sd = np.sqrt(np.maximum(var, 1e-12))
-        kf = self.kf
-        b, w, pbb, pbw, pww = kf
-        if seg != self.kf_seg:
+        first = seg != self.kf_seg
+        if first:
             # a new segment: the integration constant unknown, the slow error at its prior
+            b, w, pbb, pbw, pww = self.kf
             self.kf_seg, self.u_ref = seg, u
             b[:] = w[:] = pbw[:] = 0.0
             pbb[:] = self.grid[:, None]
             pww[:] = BIG
-            self.kf_t, self.z_last = t, None
+            self.kf_t, self.fix_t, self.z_last, self.group = t, t, None, None
         c_ne = earth.mat_en(lat, lon).T
         z = c_ne @ np.array([u[k] - self.u_ref[k] for k in range(3)]) / sd
+        # the integral's walk per second and over the time since the last fix
+        q_rate = np.asarray(var_v) / np.square(sd) * (self.hv or 1.0)
+        dt = t - self.fix_t
+        # the white share from consecutive fixes (module docstring)
+        if self.z_last is not None:
+            lam = math.exp(-dt / self.window)
+            x = 0.5 * (np.minimum((z - self.z_last) ** 2, CLIP_DIFF) - q_rate * dt)
+            self.a_sum, self.a_n = lam * self.a_sum + x, lam * self.a_n + 1.0
+        self.fix_t, self.z_last = t, z
+        if self.group is None:
+            self.group = [np.zeros(3), 0.0, 0]      # sum of z, sum of t, fixes
+        group = self.group
+        group[0] += z
+        group[1] += t
+        group[2] += 1
+        if first or t - self.t_group >= FIX_SPACING:
+            self.group, self.t_group = None, t
+            self._filter(group, q_rate, first)
+
+    def _filter(self, group, q_rate, first):
+        """
+        Run the filters of every share on a group of fixes (module docstring), vectorised.
+
+        The group's mean residual at its mean time, its white variance A / n (n fixes);
+        a group of one is the fix itself.
+        """
+        n = group[2]
+        z, t = group[0] / n, group[1] / n
+        b, w, pbb, pbw, pww = self.kf
         dt = t - self.kf_t
-        q_w = np.asarray(var_v) / np.square(sd) * (self.hv or 1.0) * dt
+        q_w = q_rate * dt
         # predict: b decays to its prior B, w walks
         a = math.exp(-dt / self.tau)
         b *= a
@@ -227,16 +270,11 @@ class FixShare:
         pbb += self.grid[:, None] * (1.0 - a * a)
         pbw *= a
         pww += q_w
-        # the white share from consecutive fixes (module docstring)
-        lam = math.exp(-dt / self.window)
-        if self.z_last is not None:
-            x = 0.5 * (np.minimum((z - self.z_last) ** 2, CLIP_DIFF) - q_w)
-            self.a_sum, self.a_n = lam * self.a_sum + x, lam * self.a_n + 1.0
         white = np.clip((A_PRIOR_WEIGHT + self.a_sum) / (A_PRIOR_WEIGHT + self.a_n),
                         *A_BOUNDS)
         self.white = float(np.mean(white))
         # update with z = b + w + e
-        s = pbb + 2.0 * pbw + pww + white
+        s = pbb + 2.0 * pbw + pww + white / n
         nu = z - b - w
         k_b, k_w = (pbb + pbw) / s, (pbw + pww) / s
         b += k_b * nu
@@ -244,11 +282,11 @@ class FixShare:
         pbb -= k_b * k_b * s
         pbw -= k_b * k_w * s
         pww -= k_w * k_w * s
-        if self.z_last is not None:
-            self.log_l *= lam
+        if not first:
+            self.log_l *= math.exp(-dt / self.window)
             self.log_l -= 0.5 * np.sum(np.log(s) + np.minimum(nu * nu / s, CLIP), axis=1)
-            self.n_used += 1
-        self.kf_t, self.z_last = t, z
+            self.n_used += n
+        self.kf_t = t
 
     def _informative(self):
         """Tell whether the velocity's integral over `INFORMATIVE_LAG` is quieter than a fix."""
