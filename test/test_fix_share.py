@@ -3,7 +3,7 @@
 import math
 
 from gnss_ins_fusion.core.aiding.gnss import GnssPosition, GnssVelocity
-from gnss_ins_fusion.core.filter import whiteness
+from gnss_ins_fusion.core.filter import fix_share, whiteness
 from gnss_ins_fusion.core.filter.fix_share import FixShare
 from gnss_ins_fusion.core.filter.whiteness import FixCorrelation, FixCorrelationConfig
 from gnss_ins_fusion.core.nav import earth
@@ -128,3 +128,43 @@ def test_default_adapts_and_the_estimator_outlives_an_engine_reset():
     fs.share = 0.13
     eng.reset('test')
     assert eng.fix_correlation.fix_share is fs and eng.fix_error.share == 0.13
+
+
+SPACING = fix_share.FIX_SPACING
+FILTER = FixShare._filter
+
+
+def _steps(monkeypatch, spacing, rate, sigma_gm):
+    """Return (FixShare, the fixes of each filter step) of a feed, groups of ``spacing``."""
+    monkeypatch.setattr(fix_share, 'FIX_SPACING', spacing)
+    steps = []
+    step = FILTER
+    monkeypatch.setattr(FixShare, '_filter', lambda self, *a: (steps.append(a[0][2]),
+                                                               step(self, *a)))
+    est, _ = _feed(3, rate, 1.5, sigma_gm, True, 120.0)
+    return est, steps
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_groups_of_fixes_leave_fixes_at_two_hz_or_slower_as_they_were(monkeypatch, rate):
+    # every fix its own group: bit for bit the filters stepping on every fix (spacing 0)
+    one, steps = _steps(monkeypatch, 0.0, rate, 1.0)
+    grouped, steps_grouped = _steps(monkeypatch, SPACING, rate, 1.0)
+    assert set(steps) == set(steps_grouped) == {1}
+    np.testing.assert_array_equal(grouped.log_l, one.log_l)
+    assert (grouped.estimate, grouped.white, grouped.share, grouped.n_used) == (
+        one.estimate, one.white, one.share, one.n_used)
+
+
+@pytest.mark.parametrize('sigma_gm', [0.0, 1.0])
+def test_ten_hz_fixes_step_the_filters_on_groups_of_five_and_tell_the_same(
+        monkeypatch, sigma_gm):
+    # measured: white 0.0007 (per fix) vs 0.0006, Gauss-Markov (B = 0.31) 0.32 vs 0.31
+    one, _ = _steps(monkeypatch, 0.0, 10.0, sigma_gm)
+    grouped, steps = _steps(monkeypatch, SPACING, 10.0, sigma_gm)
+    assert steps[0] == 1 and set(steps[1:-1]) == {5} and len(steps) < 0.21 * one.n_used
+    # every fix counted but those of the last group, still open (at most four)
+    assert sum(steps) == grouped.n_used + 1 and one.n_used - 4 <= grouped.n_used <= one.n_used
+    assert grouped.estimate == pytest.approx(one.estimate, abs=0.03)
+    assert grouped.white == pytest.approx(one.white, abs=1e-3)
+    assert grouped.shown_white == one.shown_white and grouped.found == one.found

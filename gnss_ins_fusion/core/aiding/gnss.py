@@ -52,7 +52,7 @@ Correlated fix error (the ``GPOS`` states, when laid out, `core.filter.fix_error
 
 import math
 
-from gnss_ins_fusion.core.filter.measurement import Measurement
+from gnss_ins_fusion.core.filter.measurement import EYE3, Measurement
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import cross3, skew, wrap_angle
 import numpy as np
@@ -90,7 +90,7 @@ def select_lever_arm(nav, idx, lever_arm):
     if idx.LEVER is not None:
         return np.asarray(nav.lever_arm, dtype=float)
     arm = np.asarray(nav.lever_arm if lever_arm is None else lever_arm, dtype=float)
-    if abs(nav.quat_vb[0]) >= 1.0 - 1e-12 or not arm.any():
+    if abs(nav.quat_vb[0]) >= 1.0 - 1e-12 or not any(arm.tolist()):
         return arm                  # identity mounting (the common case)
     # given in the vehicle frame: l^b = C_v^b^T l^v
     return nav.mat_vb.T @ arm
@@ -104,7 +104,7 @@ def add_mount_lever_jacobian(H, nav, idx, lever, d_lever):
     model's derivative w.r.t. it (module docstring, Lever arm).  No-op without MOUNT states,
     with the LEVER states (an arm of the body) or a zero arm.
     """
-    if idx.MOUNT is None or idx.LEVER is not None or not lever.any():
+    if idx.MOUNT is None or idx.LEVER is not None or not any(lever.tolist()):
         return
     blk = -d_lever @ skew(lever) @ nav.mat_vb.T
     H[:, idx.MOUNT] += blk[:, list(idx.mount_axes())]
@@ -180,8 +180,8 @@ def antenna_velocity_jacobian(nav, idx, lever):
     H blocks VEL, ATT, BG, SG (when present), LEVER (when estimated); no time-offset terms.
     """
     H = np.zeros((3, idx.dim))
-    H[:, idx.VEL] = np.eye(3)
-    if idx.LEVER is None and not lever.any():
+    H[:, idx.VEL] = EYE3
+    if idx.LEVER is None and not any(lever.tolist()):
         # antenna at the IMU: v_ant = v (the common case, and a hot path)
         return np.array(nav.vel_ned, dtype=float), H
     v_ant, c_l, c_wl, omega, w_ie = antenna_velocity(nav, lever)
@@ -319,7 +319,7 @@ class GnssPosition(Measurement):
             -(nav.h - self.h),
         ]) + c_l
         H = np.zeros((3, idx.dim))
-        H[:, idx.POS] = np.eye(3)
+        H[:, idx.POS] = EYE3
         # C_est l = (I - [phi x]) C l = C l + (C l) x phi  ->  H_ATT = [(C l) x]
         H[:, idx.ATT] = skew(c_l)
         if idx.LEVER is not None:
@@ -339,7 +339,7 @@ class GnssPosition(Measurement):
         if idx.GPOS is not None and share:
             # the fix's slow error b: h = r_ant + b_est, the white rest w R (w = 1 - s)
             z += nav.fix_error
-            H[:, idx.GPOS] = np.eye(3)
+            H[:, idx.GPOS] = EYE3
             w = self.fix_error_white
             return z, H, ((1.0 - share) if w is None else w) * self.cov_ned
         return z, H, self.cov_ned.copy()

@@ -34,7 +34,7 @@ Sign conventions (FRD)
 """
 
 from gnss_ins_fusion.core.aiding.gnss import gyro_rate_jacobians, transport_rate_vel_jacobian
-from gnss_ins_fusion.core.filter.measurement import Measurement
+from gnss_ins_fusion.core.filter.measurement import EYE3, Measurement
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import cross3, skew
 import numpy as np
@@ -240,7 +240,7 @@ class ZeroVelocity(Measurement):
     def model(self, nav, idx):
         """Return (z (3,), H (3, idx.dim), R (3, 3))."""
         H = np.zeros((3, idx.dim))
-        H[:, idx.VEL] = np.eye(3)
+        H[:, idx.VEL] = EYE3
         return np.array(nav.vel_ned, dtype=float), H, np.diag(self.sigma ** 2)
 
 

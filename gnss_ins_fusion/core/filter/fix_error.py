@@ -193,7 +193,7 @@ class FixErrorStates:
             if dx is None:
                 dx = np.zeros(P.shape[0])
             dx += gain * (b_est[k] - dx[g + k])
-            P = P - np.outer(gain, col)
+            P = P - gain[:, None] * col      # (np.outer's own product)
             P = 0.5 * (P + P.T)
         return P, dx
 

@@ -116,7 +116,7 @@ class FixShare:
         self.fix_t, self.t_group = None, None   # [s] the last fix's, the last group's end
         self.group = None                  # the fixes since: [sum of z, sum of t, count]
         self.log_l = np.zeros(self.grid.size)
-        self.a_sum, self.a_n, self.n_used = np.zeros(3), 0.0, 0   # A per axis
+        self.a_sum, self.a_n, self.n_used = [0.0, 0.0, 0.0], 0.0, 0   # A per axis
         self.estimate, self.se, self.p_white = math.nan, math.inf, math.nan
         self.white, self.use = math.nan, math.nan
         self.informative = None            # None: no velocity seen yet
@@ -218,9 +218,14 @@ class FixShare:
                 self._kf_step(t, r, lat, lon, var, *got)
 
     def _kf_step(self, t, r, lat, lon, var, integral, seg, var_v):
-        """One fix: its residual, the white share's sums, and its group (`_filter`)."""
+        """
+        One fix: its residual, the white share's sums, and its group (`_filter`).
+
+        Per fix in Python floats (the same operations as on arrays, elementwise: the same
+        values), but for the rotation into NED.
+        """
         u = [r[k] - integral[k] for k in range(3)]
-        sd = np.sqrt(np.maximum(var, 1e-12))
+        sd = [math.sqrt(max(v, 1e-12)) for v in var]
         first = seg != self.kf_seg
         if first:
             # a new segment: the integration constant unknown, the slow error at its prior
@@ -231,20 +236,24 @@ class FixShare:
             pww[:] = BIG
             self.kf_t, self.fix_t, self.z_last, self.group = t, t, None, None
         c_ne = earth.mat_en(lat, lon).T
-        z = c_ne @ np.array([u[k] - self.u_ref[k] for k in range(3)]) / sd
+        z = (c_ne @ np.array([u[k] - self.u_ref[k] for k in range(3)])).tolist()
+        z = [z[k] / sd[k] for k in range(3)]
         # the integral's walk per second and over the time since the last fix
-        q_rate = np.asarray(var_v) / np.square(sd) * (self.hv or 1.0)
+        hv = self.hv or 1.0
+        q_rate = [var_v[k] / (sd[k] * sd[k]) * hv for k in range(3)]
         dt = t - self.fix_t
         # the white share from consecutive fixes (module docstring)
         if self.z_last is not None:
             lam = math.exp(-dt / self.window)
-            x = 0.5 * (np.minimum((z - self.z_last) ** 2, CLIP_DIFF) - q_rate * dt)
-            self.a_sum, self.a_n = lam * self.a_sum + x, lam * self.a_n + 1.0
+            d = [z[k] - self.z_last[k] for k in range(3)]
+            self.a_sum = [lam * a + 0.5 * (min(d[k] * d[k], CLIP_DIFF) - q_rate[k] * dt)
+                          for k, a in enumerate(self.a_sum)]
+            self.a_n = lam * self.a_n + 1.0
         self.fix_t, self.z_last = t, z
         if self.group is None:
-            self.group = [np.zeros(3), 0.0, 0]      # sum of z, sum of t, fixes
+            self.group = [[0.0, 0.0, 0.0], 0.0, 0]      # sum of z, sum of t, fixes
         group = self.group
-        group[0] += z
+        group[0] = [group[0][k] + z[k] for k in range(3)]
         group[1] += t
         group[2] += 1
         if first or t - self.t_group >= FIX_SPACING:
@@ -259,10 +268,10 @@ class FixShare:
         a group of one is the fix itself.
         """
         n = group[2]
-        z, t = group[0] / n, group[1] / n
+        z, t = np.array(group[0]) / n, group[1] / n
         b, w, pbb, pbw, pww = self.kf
         dt = t - self.kf_t
-        q_w = q_rate * dt
+        q_w = np.array(q_rate) * dt
         # predict: b decays to its prior B, w walks
         a = math.exp(-dt / self.tau)
         b *= a
@@ -270,7 +279,7 @@ class FixShare:
         pbb += self.grid[:, None] * (1.0 - a * a)
         pbw *= a
         pww += q_w
-        white = np.clip((A_PRIOR_WEIGHT + self.a_sum) / (A_PRIOR_WEIGHT + self.a_n),
+        white = np.clip((A_PRIOR_WEIGHT + np.array(self.a_sum)) / (A_PRIOR_WEIGHT + self.a_n),
                         *A_BOUNDS)
         self.white = float(np.mean(white))
         # update with z = b + w + e

@@ -17,6 +17,10 @@ import math
 
 import numpy as np
 
+# the identity block of the models' Jacobians (copied into H: read-only, never one's own)
+EYE3 = np.eye(3)
+EYE3.flags.writeable = False
+
 
 class Linearization:
     """
