@@ -87,7 +87,7 @@ class FixShare:
 
     __slots__ = ('tau', 'window', 'interval', 'prior', 'prior_sigma', 'max_share', 'grid',
                  'log_prior', 'fixes', 'vels', 'pending', 't_eval', 'estimate', 'se',
-                 'p_white', 'share', 'informative', 'informative_first', 'lat_lon', 'hv',
+                 'p_white', 'share', 'informative', 'informative_first', 'c_en', 'hv',
                  'v_seg', 'kf', 'kf_seg', 'kf_t', 'z_last', 'u_ref', 'log_l', 'a_sum',
                  'a_n', 'n_used', 'white', 'use', 'log_kappa', 'fix_t', 'group', 't_group')
 
@@ -122,7 +122,7 @@ class FixShare:
         self.informative = None            # None: no velocity seen yet
         self.share = 0.0
         self.informative_first = True      # the prior at once when the velocity can tell
-        self.lat_lon = None                # the latest fix's (lat, lon) [rad]
+        self.c_en = None                   # the latest fix's C_n^e (`earth.mat_en`)
 
     @staticmethod
     def from_config(cfg):
@@ -151,13 +151,13 @@ class FixShare:
             c = meas.cov_ned
             var = (float(c[0, 0]), float(c[1, 1]), float(c[2, 2]))
             self.fixes.append((t,) + var)
+            self.c_en = earth.mat_en(meas.lat, meas.lon)
             self.pending.append((t, earth.lla_to_ecef_scalar(meas.lat, meas.lon, meas.h),
-                                 meas.lat, meas.lon, var))
-            self.lat_lon = (meas.lat, meas.lon)
-        elif meas.kind == 'gnss_vel' and self.lat_lon is not None:
+                                 self.c_en, var))
+        elif meas.kind == 'gnss_vel' and self.c_en is not None:
             if self.vels and t <= self.vels[-1][0]:
                 return
-            self._add_velocity(t, earth.mat_en(*self.lat_lon) @ meas.vel_ned, meas.cov_ned)
+            self._add_velocity(t, self.c_en @ meas.vel_ned, meas.cov_ned)
             if self.informative is None:
                 self.informative = self._informative()
                 self._combine()
@@ -212,12 +212,12 @@ class FixShare:
             t = self.pending[0][0]
             if not self.vels or self.vels[-1][0] < t:
                 return
-            t, r, lat, lon, var = self.pending.popleft()
+            t, r, c_en, var = self.pending.popleft()
             got = self._track(t)
             if got is not None:
-                self._kf_step(t, r, lat, lon, var, *got)
+                self._kf_step(t, r, c_en, var, *got)
 
-    def _kf_step(self, t, r, lat, lon, var, integral, seg, var_v):
+    def _kf_step(self, t, r, c_en, var, integral, seg, var_v):
         """
         One fix: its residual, the white share's sums, and its group (`_filter`).
 
@@ -235,8 +235,7 @@ class FixShare:
             pbb[:] = self.grid[:, None]
             pww[:] = BIG
             self.kf_t, self.fix_t, self.z_last, self.group = t, t, None, None
-        c_ne = earth.mat_en(lat, lon).T
-        z = (c_ne @ np.array([u[k] - self.u_ref[k] for k in range(3)])).tolist()
+        z = (c_en.T @ np.array([u[k] - self.u_ref[k] for k in range(3)])).tolist()
         z = [z[k] / sd[k] for k in range(3)]
         # the integral's walk per second and over the time since the last fix
         hv = self.hv or 1.0
