@@ -52,7 +52,7 @@ Correlated fix error (the ``GPOS`` states, when laid out, `core.filter.fix_error
 
 import math
 
-from gnss_ins_fusion.core.filter.measurement import EYE3, Measurement
+from gnss_ins_fusion.core.filter.measurement import EYE3, Measurement, neg_diag3
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.attitude import cross3, skew, wrap_angle
 import numpy as np
@@ -121,9 +121,9 @@ def gyro_rate_jacobians(nav):
         ``d omega / d(dSG) = -diag(omega/(1+s_g))`` [rad/s] for omega = (raw - b_g)/(1 + s_g).
 
     """
-    inv = 1.0 / (1.0 + np.asarray(nav.gyro_scale, dtype=float))
-    omega = np.asarray(nav.omega_ib_b, dtype=float)
-    return -np.diag(inv), -np.diag(omega * inv)
+    inv = [1.0 / (1.0 + s) for s in np.asarray(nav.gyro_scale, dtype=float).tolist()]
+    w = [o * i for o, i in zip(np.asarray(nav.omega_ib_b, dtype=float).tolist(), inv)]
+    return neg_diag3(inv), neg_diag3(w)     # (as floats: the same values)
 
 
 def transport_rate_vel_jacobian(lat, h):

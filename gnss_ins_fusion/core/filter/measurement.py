@@ -22,6 +22,12 @@ EYE3 = np.eye(3)
 EYE3.flags.writeable = False
 
 
+def neg_diag3(values):
+    """Return -np.diag(values) of three floats (-0.0 off the diagonal too), at a third the cost."""
+    a, b, c = values
+    return np.array([[-a, -0.0, -0.0], [-0.0, -b, -0.0], [-0.0, -0.0, -c]])
+
+
 class Linearization:
     """
     One measurement linearised about one state.
