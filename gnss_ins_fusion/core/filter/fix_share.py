@@ -21,10 +21,10 @@ with A the white and B the Gauss-Markov share of the reported variance R (B is w
 GPOS states carry, whether R is the marginal or the white one; w starts diffuse: the
 integration constant).  The decision between shares is the likelihood ratio [Neyman &
 Pearson 1933; Schweppe 1965, the Gaussian likelihood from the Kalman filter's innovations]:
-one two-state Kalman filter per axis and per share B_j of the grid `GRID`, run on every
-fix (at most about twice a second: on groups of fixes, below),
+one two-state Kalman filter per axis and per share B_j of the grid `GRID`, run on the
+fixes (on groups of them at a faster rate than 2 Hz: below),
     log L_j = sum_k -1/2 (ln S_jk + min(nu_jk^2 / S_jk, CLIP)),
-forgotten over ``fixcorr.window`` (exp(-dt / window) per fix; the clip bounds what a glitch
+forgotten over ``fixcorr.window`` (exp(-dt / window) per step; the clip bounds what a glitch
 the gate let in can add).  A is measured from consecutive fixes, 1/2 E[(z_k - z_k-1)^2] =
 A + B dt / tau + q_w / 2 (the middle term below 0.02 at 1 Hz), started at 1 (the reported R)
 with the weight of `A_PRIOR_WEIGHT` fixes.  The posterior over the grid,
@@ -50,10 +50,11 @@ The filters step on groups of consecutive fixes: a group closes at the first fix
 the filters as above, bit for bit; at 10 Hz, five fixes).  A group enters as its mean z at
 its mean time, with the white variance A / n of n fixes: b and w hardly move within half a
 second, so the mean is what the n fixes tell about them (their scatter about it depends on
-A alone, the same for every share: it leaves the posterior as it was), and the likelihood
-is that of the n fixes (on white 5 Hz fixes the estimate as before to 1e-3), at the cost of
-one step of the (len(GRID), 3) filters instead of n.  A, the differences of consecutive
-fixes, is measured from every fix.
+A alone, the same for every share: it leaves the posterior as it was), and the posterior
+is that of the n fixes taken one by one (which, too, took them as independent; measured:
+white 5 Hz fixes 0.0009 against 0.0007, 10 Hz fixes of share 0.31: 0.31 against 0.32), at
+the cost of one step of the (len(GRID), 3) filters instead of n.  A, from the differences
+of consecutive fixes, is measured on every fix.
 
 Cost: per group a few numpy operations on (len(GRID), 3) arrays, per fix a few on triples;
 per velocity two scalar triples; the posterior every evaluation; nothing per IMU sample.
