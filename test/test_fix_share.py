@@ -159,7 +159,8 @@ def test_groups_of_fixes_leave_fixes_at_two_hz_or_slower_as_they_were(monkeypatc
 @pytest.mark.parametrize('sigma_gm', [0.0, 1.0])
 def test_ten_hz_fixes_step_the_filters_on_groups_of_five_and_tell_the_same(
         monkeypatch, sigma_gm):
-    # measured: white 0.0007 (per fix) vs 0.0006, Gauss-Markov (B = 0.31) 0.32 vs 0.31
+    # measured (seed 3, 120 s): white 0.0004 per fix vs 0.0003 grouped, Gauss-Markov share
+    # 0.31 (marginal R): 0.254 vs 0.246; the white share 1.023 / 0.711 both ways
     one, _ = _steps(monkeypatch, 0.0, 10.0, sigma_gm)
     grouped, steps = _steps(monkeypatch, SPACING, 10.0, sigma_gm)
     assert steps[0] == 1 and set(steps[1:-1]) == {5} and len(steps) < 0.21 * one.n_used
