@@ -91,6 +91,11 @@ def test_no_usable_velocity_takes_the_fixes_as_reported():
     # a velocity from fix differences (4.2 m/s sigma) integrates to more than a fix's noise
     est, history = _feed(0, 1.0, 3.0, 0.0, False, 200.0, vel_from_fixes=True)
     assert not est.informative and all(s == 0.0 for _, s in history)
+    # fixes alone for ten windows: those waiting for a velocity stay within the window
+    est = FixShare(TAU, 60.0, 10.0, 0.2, 0.1, 0.5)
+    for t in range(600):
+        est.add(GnssPosition(float(t), LAT0, LON0, H0, 4.0))
+    assert len(est.pending) == len(est.fixes) == 60
 
 
 def _correlation(states='adapt'):

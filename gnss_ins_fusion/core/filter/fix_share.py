@@ -165,7 +165,8 @@ class FixShare:
         else:
             return
         self._process()
-        for buf in (self.fixes, self.vels):
+        # (with no velocity yet, the fixes waiting for one too: those before it go unused)
+        for buf in (self.fixes, self.vels) if self.vels else (self.fixes, self.pending):
             while len(buf) > 2 and buf[0][0] <= t - self.window:
                 buf.popleft()
         if (t - self.t_eval >= min(self.interval, EVERY) and len(self.fixes) > 10
