@@ -46,10 +46,10 @@ from gnss_ins_fusion.msgs.health import FusionReport, imu_clock_jump, status_mes
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.node_state import ERROR, node_state, StateLog
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
+from gnss_ins_fusion.ros.guarded_node import GuardedNode
 from gnss_ins_fusion.ros.node_common import (check_params_files, declare_params, help_exit,
                                              load_nav)
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
@@ -62,8 +62,10 @@ _OBS_REFUSED = 'observation table refused'
 _ALWAYS = (imu_streams.SWITCHED, imu_streams.FRAME_CHANGED)
 
 
-class FusionNode(Node):
-    """See the module docstring."""
+class FusionNode(GuardedNode):
+    """See the module docstring; its callbacks are guarded (`guarded_node`)."""
+
+    DIAG_NAME = 'gnss_ins_fusion: fusion_node'
 
     def __init__(self, node_name='fusion_node', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -365,11 +367,11 @@ class FusionNode(Node):
             self.engine, self.last_fix, self.inputs, t_now, self.guard, self._cb_stats,
             self.state, ages, {'imu_stream_switches': str(st.switches),
                                'imu_reordering': 'on' if st.sorting else 'off',
-                               'imu_held': str(st.n_held())})
+                               'imu_held': str(st.n_held()), **self.callback_errors.values()})
         self._cb_stats = [0, 0.0, 0.0]
+        level, message = self.callback_errors.status(level, message)
         arr = DiagnosticArray(status=[status_message(
-            DiagnosticStatus, KeyValue, level, 'gnss_ins_fusion: fusion_node', message,
-            values)])
+            DiagnosticStatus, KeyValue, level, self.DIAG_NAME, message, values)])
         arr.header.stamp = now.to_msg()
         self.pub_diag.publish(arr)
 

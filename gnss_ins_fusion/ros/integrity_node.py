@@ -35,16 +35,18 @@ from gnss_ins_fusion.msgs.health import status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
 from gnss_ins_fusion.msgs.monitor_report import monitor_report, verdict_message, verdict_values
+from gnss_ins_fusion.ros.guarded_node import GuardedNode
 from gnss_ins_fusion.ros.node_common import (check_params_files, declare_params, help_exit,
                                              load_nav)
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import NavSatFix, PointCloud2
 
 
-class IntegrityMonitorNode(Node):
-    """See the module docstring."""
+class IntegrityMonitorNode(GuardedNode):
+    """See the module docstring; its callbacks are guarded (`guarded_node`, `recover`)."""
+
+    DIAG_NAME = 'gnss_ins_fusion: integrity_monitor'
 
     def __init__(self, node_name='integrity_monitor', **kwargs):
         super().__init__(node_name, **kwargs)
@@ -52,10 +54,10 @@ class IntegrityMonitorNode(Node):
         self.cfg = config.engine_config(node)
         self.flag = node['output.excluded_action'] == 'flag'
         datum = node['input.datum_lat_lon_h']
-        self.session = MonitorSession(
-            self.cfg, node['input.max_prediction_age'],
-            None if datum is None else
-            (math.radians(datum[0]), math.radians(datum[1]), float(datum[2])))
+        self._session_args = (self.cfg, node['input.max_prediction_age'], None if datum is None
+                              else (math.radians(datum[0]), math.radians(datum[1]),
+                                    float(datum[2])))
+        self.session = MonitorSession(*self._session_args)
         self.fixed_datum = self.session.datum is not None
         self.wait = float(node['input.prediction_wait'])
         self.fix_sigma = tuple(node['input.default_fix_sigma_m'])
@@ -85,6 +87,14 @@ class IntegrityMonitorNode(Node):
             f'integrity_monitor up: p_fa {self.cfg.monitor.p_fa:g}, HAL '
             f'{self.cfg.monitor.hal:g} m, VAL {self.cfg.monitor.val:g} m, excluded '
             f"signals {'flagged' if self.flag else 'removed'}")
+
+    def recover(self, reason):
+        """After a callback error: a new session (the datum kept), the waiting epochs dropped."""
+        datum = self.session.datum
+        self.pending.clear()
+        self.session = MonitorSession(*self._session_args)
+        if datum is not None and not self.fixed_datum:
+            self.session.set_datum(*datum)
 
     # ---------------------------------------------------------- inputs
     def _reject(self, topic, why):
@@ -194,9 +204,10 @@ class IntegrityMonitorNode(Node):
     def on_diag(self):
         level, message, values = monitor_report(self.session, self.inputs, self.published,
                                                 self.guard, len(self.pending))
+        values.update(self.callback_errors.values())
+        level, message = self.callback_errors.status(level, message)
         arr = DiagnosticArray(status=[status_message(
-            DiagnosticStatus, KeyValue, level, 'gnss_ins_fusion: integrity_monitor', message,
-            values)])
+            DiagnosticStatus, KeyValue, level, self.DIAG_NAME, message, values)])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 

@@ -2,7 +2,8 @@
 The one way our console scripts run ROS 2 nodes: init, create, spin, and clean exits.
 
 A bad parameter or parameter file is one line on stderr and exit code 2, never a stack
-trace; Ctrl-C and an external shutdown end with 0, also during the start-up's imports
+trace; only at start-up (the nodes' callbacks catch their own errors, `guarded_node`).
+Ctrl-C and an external shutdown end with 0, also during the start-up's imports
 (`hold_signals`, from the console entry points in `entry`).
 """
 
@@ -60,16 +61,20 @@ def spin(name, make_nodes, args=None, tune_gc=False):
         # line, as a test or an operator sends it) left a half-built executor whose __del__
         # printed a traceback at exit
         executor = SingleThreadedExecutor()
-        nodes = list(make_nodes())
+        try:
+            nodes = list(make_nodes())
+        except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
+            # only at start-up: an error inside a callback is the node's to catch, count and
+            # recover from (`guarded_node`; a ValueError there, numpy's LinAlgError or a
+            # `math domain error`, once ended the node as a 'parameter error')
+            print(f'{name}: parameter error: {exc}', file=sys.stderr)
+            return 2
         for node in nodes:
             executor.add_node(node)
         if tune_gc:
             gc.freeze()
             gc.set_threshold(20000, 20, 20)
         executor.spin()
-    except (ParameterError, ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f'{name}: parameter error: {exc}', file=sys.stderr)
-        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

@@ -40,6 +40,10 @@ class Carry:
         ``t`` [s] the time of the reset and ``q_rate`` the diagonal of its process noise per
         second, for a covariance that grows until the start (`take`); None: it does not.
         """
+        if not (_finite(value) and _finite(cov)):
+            # a broken state (NaN, inf) carried into every new start reset it again, forever
+            # (a mounting of NaN: `state_guard`'s fuzz): the next start takes its prior
+            return self.drop()
         self.value, self.cov, self.t, self.q_rate = value, cov, t, q_rate
 
     def peek(self, prior):
@@ -62,6 +66,18 @@ class Carry:
                 return None
             cov = cov + np.diag(q_rate * (t - t_kept))
         return value, cov
+
+
+def _finite(x):
+    """Tell whether ``x`` (None, a number, an array, a tuple of them) has no NaN or inf."""
+    if x is None:
+        return True
+    if isinstance(x, (tuple, list)):
+        return all(_finite(e) for e in x)
+    try:
+        return bool(np.all(np.isfinite(np.asarray(x, dtype=float))))
+    except (TypeError, ValueError):
+        return True                       # not numbers: not ours to judge
 
 
 def set_block(P0, ix, cov):

@@ -48,6 +48,7 @@ from gnss_ins_fusion.core.engine.odo_scale import OdoScale
 from gnss_ins_fusion.core.engine.propagator import Propagator
 from gnss_ins_fusion.core.engine.rest_noise import REST_SPEED, RestNoise
 from gnss_ins_fusion.core.engine.startup import Startup
+from gnss_ins_fusion.core.engine.state_guard import guarded
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.engine.timeline import EPS_T, Timeline
 from gnss_ins_fusion.core.engine.updater import Updater
@@ -178,6 +179,7 @@ class InsEngine:
         self.health.recovered_at = None
 
     # ------------------------------------------------------------------ IMU
+    @guarded                  # no numerical error escapes: a reset (`state_guard`)
     def add_imu(self, t, gyro, accel, _stationary=None):
         """
         Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.
@@ -318,6 +320,7 @@ class InsEngine:
             self.health.watch()
 
     # ------------------------------------------------------------------ measurements
+    @guarded
     def add_measurement(self, meas):
         """Apply a `Measurement` at its own time (see the module docstring's timing rules)."""
         if meas.kind.startswith('gnss') and not self.timeline.replaying:

@@ -1,0 +1,70 @@
+"""
+A node whose callbacks never end it: every subscription's and timer's callback is guarded.
+
+`GuardedNode` is an `rclpy.node.Node` whose ``create_subscription`` and ``create_timer``
+wrap the callback in the node's `msgs.callback_errors.CallbackErrors`: an exception is
+caught there, counted, logged (rate-limited, a fixed key), followed by the node's
+``recover(reason)`` (the fusion node: its engine reset) and reported at once on
+``/diagnostics`` as ERROR with the reason (at most once every `REPORT_INTERVAL` of wall
+time; the node's next periodic report says ERROR too).  Only start-up errors (a bad
+parameter, in the constructor) end a node (`ros_main.spin`).
+"""
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gnss_ins_fusion.msgs.callback_errors import CallbackErrors, ERROR_LEVEL
+from gnss_ins_fusion.msgs.health import status_message
+from rclpy.node import Node
+
+REPORT_INTERVAL = 1.0       # [s] wall time between two immediate error reports, at least
+
+
+class GuardedNode(Node):
+    """See the module docstring; ``DIAG_NAME`` names the node's /diagnostics status."""
+
+    DIAG_NAME = 'gnss_ins_fusion'
+
+    def __init__(self, node_name, **kwargs):
+        # before Node's own set-up, which may subscribe already (/clock with use_sim_time)
+        self.callback_errors = CallbackErrors(lambda line: self.get_logger().error(line),
+                                              self._after_error)
+        self._error_reported = -REPORT_INTERVAL
+        super().__init__(node_name, **kwargs)
+
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        """Create a subscription whose callback is guarded (module docstring)."""
+        return super().create_subscription(msg_type, topic, self.callback_errors.wrap(callback),
+                                           *args, **kwargs)
+
+    def create_timer(self, period, callback, *args, **kwargs):
+        """Create a timer whose callback is guarded (module docstring)."""
+        return super().create_timer(period, self.callback_errors.wrap(callback), *args,
+                                    **kwargs)
+
+    def recover(self, reason):
+        """
+        Recover after a callback error: a node's ``engine`` (the fusion node's) is reset.
+
+        It aligns again from the next good data, ``degraded`` naming the reason meanwhile
+        (ERROR on /diagnostics until it navigates again).  A node without one overrides this.
+        """
+        engine = getattr(self, 'engine', None)
+        if engine is not None:
+            engine.reset(reason)
+
+    def _after_error(self, reason):
+        """Recover, then report the error on /diagnostics at once (rate-limited)."""
+        self.recover(reason)
+        now = time.monotonic()
+        pub = getattr(self, 'pub_diag', None)
+        if pub is None or now - self._error_reported < REPORT_INTERVAL:
+            return
+        self._error_reported = now
+        errors = self.callback_errors
+        name, text = errors.last
+        arr = DiagnosticArray(status=[status_message(
+            DiagnosticStatus, KeyValue, ERROR_LEVEL, self.DIAG_NAME,
+            f'{reason} ({text}); recovering', errors.values())])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        pub.publish(arr)
