@@ -6,11 +6,16 @@ of its own, as a shell would start it, without the 1.5 s of imports of a new int
 with its helper process (`bag_input.HelperReader`).  The tests wait on its progress lines,
 never on fixed sleeps, then check: no process left (the helper's pid is gone), the output
 opens with rosbags (or, after kill -9, is absent), and the rerun into the same output works.
+
+No wall-clock race: the replay stops itself (SIGSTOP) when it prints the progress line
+asked for (`replay_pause.PauseAt`, its stderr), the test sends the signal to the stopped
+process, waits until the kernel holds it pending for the replay, then continues it
+(SIGCONT).  A loaded machine once let the replay reach 100 % before a signal sent at 90 %
+landed.
 """
 
 import os
 import pathlib
-import re
 import signal
 import subprocess
 import sys
@@ -22,10 +27,17 @@ from gnss_ins_fusion.drivers import bag_input
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import pytest
+from replay_pause import PauseAt
 from rosbags.highlevel import AnyReader
 
 _WAIT = 120.0       # [s] a generous bound on any wait (a failure, never the normal path)
-_PROGRESS = re.compile(r'replay: +(\d+)%')
+HERE = pathlib.Path(__file__).resolve().parent
+# `python -m gnss_ins_fusion.apps.cli ...` with stderr stopping it at a progress line:
+# argv [test dir, percent, the command's arguments ...]
+_RUN_PAUSED = ('import runpy, sys; sys.path.insert(0, sys.argv.pop(1)); '
+               'from replay_pause import PauseAt; '
+               'sys.stderr = PauseAt(sys.stderr, int(sys.argv.pop(1))); '
+               "runpy.run_module('gnss_ins_fusion.apps.cli', run_name='__main__')")
 
 
 @pytest.fixture(scope='module')
@@ -38,8 +50,12 @@ def bag(tmp_path_factory):
     return path
 
 
-def _start(argv, err):
-    """Fork a child running ``cli.main(argv)`` with the helper process; its stderr in err."""
+def _start(argv, err, pause_at=None):
+    """
+    Fork a child running ``cli.main(argv)`` with the helper process; its stderr in err.
+
+    ``pause_at``: the child stops itself at its first progress line of that percentage.
+    """
     err.write_text('')
     pid = os.fork()
     if pid == 0:                                  # the child: never returns
@@ -50,6 +66,8 @@ def _start(argv, err):
             signal.signal(signal.SIGTERM, signal.SIG_DFL)
             sys.stdout = open(os.devnull, 'w')
             sys.stderr = open(err, 'a', buffering=1)
+            if pause_at is not None:
+                sys.stderr = PauseAt(sys.stderr, pause_at)
             bag_input.helper_useful = lambda: True   # the helper process even on one core
             rc = cli.main(argv)
         except BaseException as exc:              # a test failure, said in the file
@@ -89,16 +107,37 @@ def _wait_for(predicate, what):
         time.sleep(0.01)
 
 
-def _wait_progress(pid, err, percent):
-    """Wait until the replay's stderr says ``percent`` % or more; return the helper's pid."""
-    def reached():
-        done, _ = os.waitpid(pid, os.WNOHANG)
-        assert done == 0, f'the replay ended early: {err.read_text()}'
-        return any(int(m) >= percent for m in _PROGRESS.findall(err.read_text()))
-    _wait_for(reached, f'{percent} % in {err}')
+def _wait_stopped(pid, err):
+    """
+    Wait until the child ``pid`` has stopped itself (`PauseAt`); return the helper's pid.
+
+    ``err``: its stderr, a path or a file object, read for the message of a failure.
+    """
+    _, status = os.waitpid(pid, os.WUNTRACED)
+    if not os.WIFSTOPPED(status):
+        text = err.read_text() if hasattr(err, 'read_text') else err.read()
+        raise AssertionError(f'the replay ended early: {text}')
     helpers = _children(pid)
     assert len(helpers) == 1, helpers
     return helpers[0]
+
+
+def _pending(pid):
+    """Return the signals pending for process ``pid`` (a set of numbers)."""
+    mask = 0
+    for line in pathlib.Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith(('SigPnd:', 'ShdPnd:')):
+            mask |= int(line.split()[1], 16)
+    return {k + 1 for k in range(64) if mask >> k & 1}
+
+
+def _signal_stopped(pid, target, sig):
+    """Send ``sig`` to ``target`` while ``pid`` is stopped; continue it once it holds it."""
+    os.kill(target, sig) if target > 0 else os.killpg(-target, sig)
+    if sig != signal.SIGKILL:
+        # (to the helper alone: passed on to the replay by its handler, `watch_parent`)
+        _wait_for(lambda: sig in _pending(pid), f'{sig.name} pending for the replay')
+        os.kill(pid, signal.SIGCONT)
 
 
 def _exit_code(pid):
@@ -138,14 +177,15 @@ def test_interrupted_replay_leaves_a_readable_bag_or_none_and_no_process(bag, tm
     odometry = []
     overwrite = [] if how == 'SIGKILL' else ['--overwrite']
     for k, percent in enumerate((30, 60, 90)):
-        pid = _start(['replay', str(bag), '--out', str(out), *(overwrite if k else [])], err)
-        helper = _wait_progress(pid, err, percent)
+        pid = _start(['replay', str(bag), '--out', str(out), *(overwrite if k else [])], err,
+                     pause_at=percent)
+        helper = _wait_stopped(pid, err)
         if how == 'SIGINT':
-            os.killpg(pid, sig)
+            _signal_stopped(pid, -pid, sig)
         elif how == 'SIGTERM':              # the replay alone, its group, the helper alone
-            os.kill((pid, -pid, helper)[k], sig)
+            _signal_stopped(pid, (pid, -pid, helper)[k], sig)
         else:
-            os.kill(pid, sig)
+            _signal_stopped(pid, pid, sig)
         rc = _exit_code(pid)
         _wait_for(lambda: not _running(helper), f'the end of the helper {helper}')
         text = err.read_text()
@@ -195,9 +235,11 @@ def test_failed_replay_removes_its_output_and_outputs_are_checked_first(bag, tmp
 def test_a_dead_helper_is_an_error_not_a_hang(bag, tmp_path):
     """Kill the helper alone (-9): the replay says so (exit code 2), its output is removed."""
     out, err = tmp_path / 'out', tmp_path / 'err.txt'
-    pid = _start(['replay', str(bag), '--out', str(out)], err)
-    helper = _wait_progress(pid, err, 30)
+    pid = _start(['replay', str(bag), '--out', str(out)], err, pause_at=30)
+    helper = _wait_stopped(pid, err)
     os.kill(helper, signal.SIGKILL)
+    _wait_for(lambda: not _running(helper), f'the end of the helper {helper}')
+    os.kill(pid, signal.SIGCONT)
     assert _exit_code(pid) == 2
     assert 'reader process of the replay ended' in err.read_text()
     assert not out.exists() and not out.with_name('out.partial').exists()
@@ -206,21 +248,17 @@ def test_a_dead_helper_is_an_error_not_a_hang(bag, tmp_path):
 def test_ctrl_c_of_the_command_is_one_line_and_exit_code_130(bag, tmp_path):
     """The console command itself (a new interpreter), Ctrl-C at 50 %: one line, rc 130."""
     out = tmp_path / 'out'
-    p = subprocess.Popen([sys.executable, '-m', 'gnss_ins_fusion.apps.cli', 'replay', str(bag),
-                          '--out', str(out)], stdout=subprocess.DEVNULL,
+    # the command's module as `python -m` runs it, its stderr stopping it at 50 % (`PauseAt`)
+    p = subprocess.Popen([sys.executable, '-c', _RUN_PAUSED, str(HERE), '50', 'replay',
+                          str(bag), '--out', str(out)], stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE, text=True, start_new_session=True)
-    lines = []
-    for line in p.stderr:
-        lines.append(line)
-        if any(int(m) >= 50 for m in _PROGRESS.findall(line)):
-            break
-    helpers = _children(p.pid)
-    os.killpg(p.pid, signal.SIGINT)
+    helper = _wait_stopped(p.pid, p.stderr)
+    _signal_stopped(p.pid, -p.pid, signal.SIGINT)
     rest = p.stderr.read().splitlines()
-    assert p.wait(timeout=_WAIT) == 130, lines + rest
+    assert p.wait(timeout=_WAIT) == 130, rest
     rest = [ln for ln in rest if not ln.startswith('  replay:')]
     assert len(rest) == 1 and 'interrupted by SIGINT' in rest[0], rest
-    assert len(helpers) == 1 and not any(_running(h) for h in helpers)
+    assert not _running(helper)
     assert _read(out)['/gnss_ins/odometry'] > 0
 
 
