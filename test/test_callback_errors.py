@@ -4,6 +4,8 @@ A callback error never ends a node (issue 16): the real fusion node over DDS.
 An error injected into the engine inside the IMU and the fix callbacks, and into the
 /diagnostics timer (test/dds/crash_check.py): the node stays up, takes every Imu message,
 reports ERROR with the reason at once, and navigates again after the recovery's reset.
+The integrity monitor's fix test raising once (test/dds/monitor_crash_check.py): a new
+session, the later fixes screened.
 Only a bad parameter at start-up ends a node.
 """
 
@@ -31,6 +33,17 @@ def test_an_error_in_a_callback_is_reported_and_the_node_navigates_again(where, 
     assert r['status'] == 'NAVIGATING' and r['odom_after_crash'] > 40
     assert r['last_report'][1] < 2                     # no longer ERROR
     assert r['last_report'][3] == str(n)               # the count stays in the report
+
+
+def test_the_integrity_monitor_reports_a_callback_error_and_screens_again():
+    # its fix test raises once (inside the flush timer): a new session, the fixes after it
+    # screened (the stack runs these two node classes, in one process or two)
+    r = _result(_run(HERE / 'dds' / 'monitor_crash_check.py', timeout=120))
+    assert sum(r['callback_errors'].values()) == 1 and r['new_session']
+    level, message, count = r['first_error_report']
+    assert level == 2 and message.startswith('callback error in ') and count == '1'
+    assert r['fix_in'] == 10 and r['screened'] == 9          # all but the one that raised
+    assert r['last_report'][0] < 2 and r['last_report'][2] == '1'
 
 
 def test_a_bad_parameter_still_ends_the_node_at_start_with_one_line():
