@@ -17,9 +17,11 @@ Scenarios (the fault starts at T_FAULT = 40 s; the car drives at 15-20 m/s from 
   wrong_frame    2 s of Imu messages with another frame_id (the driver renames its frame,
                  then back)
 
-The publisher is paced by the node (it waits until the node has taken each Imu message), so
-the run is as fast as the node and loses nothing to the best-effort queue.  Errors are
-taken from the odometry the node publishes over DDS, against the truth at the true time.
+The publisher is paced by the node (it waits until the node has taken every `BATCH` Imu
+messages, and after each fix the sample that follows it, and until the feeder has all the
+odometry), so the run is as fast as the node and loses nothing to the best-effort
+queue.  Errors are taken from the odometry the node publishes over DDS, against the truth
+at the drive time of its stamp.
 """
 
 import json
@@ -40,6 +42,10 @@ from spin_wait import spin_for, spin_while
 T0 = 1000.0          # [s] stamp of the drive's start
 T_FAULT = 40.0       # [s] drive time the fault starts
 RATE = 100.0         # [Hz] IMU
+# Imu messages published before waiting for the node to take them: far below its queue
+# (input.imu_queue_depth, 200), and one executor wake-up takes up to 16 (fusion_node); one a
+# wait made the set-up of test_faults 18-24 s a scenario
+BATCH = 10
 
 
 def scenario_edit(name):
@@ -79,6 +85,11 @@ def scenario_edit(name):
     return imu, fix, offset
 
 
+def _key(stamp):
+    """Return a header stamp as a key: [s] to 0.1 ms (the samples are 10 ms apart)."""
+    return round(stamp.sec + stamp.nanosec * 1e-9, 4)
+
+
 def _max(x):
     return float(np.max(x)) if len(x) else None
 
@@ -100,8 +111,13 @@ def main():
     pub_fix = feeder.create_publisher(NavSatFix, 'gnss/fix', 10)
     odom, levels = [], []
     drive_t = [0.0]                 # drive time of the last Imu published
+    # the drive time of each Imu stamp published (the odometry's stamps are the samples'):
+    # a stamp repeated after the clock_reset is taken for the later one, as it is
+    # published after every odometry of the earlier one arrived (`caught_up`)
+    drive_of = {}
     feeder.create_subscription(Odometry, 'gnss_ins/odometry', lambda m: odom.append(
-        (drive_t[0], m.pose.pose.position.x, m.pose.pose.position.y)), 1000)
+        (drive_of.get(_key(m.header.stamp), drive_t[0]), m.pose.pose.position.x,
+         m.pose.pose.position.y)), 1000)
 
     def on_diag(m):
         s = m.status[0]
@@ -117,8 +133,28 @@ def main():
     j = 0
     sent = 0
     paused = False
+
+    # every odometry message the node publishes, counted: the feeder takes them all before
+    # more input (its queue would overflow otherwise)
+    published, own_publish = [0], node.pub_odom.publish
+
+    def publish_odometry(msg):
+        published[0] += 1
+        own_publish(msg)
+    node.pub_odom.publish = publish_odometry
+    fixes = [0]
+    fixes_taken = 0
+
+    def caught_up():
+        """Spin until the node took every message sent, the feeder every odometry (1 s)."""
+        spin_while(ex, lambda: (node.inputs.get('imu', 0) < sent
+                                or node.inputs.get('fix', 0) < fixes[0]
+                                or len(odom) < published[0]), 1.0, 0.005)
+        ex.spin_once(timeout_sec=0.0)
     for k in range(len(imu.t)):
         t = float(imu.t[k])
+        if j < len(gnss.t) and gnss.t[j] <= t:
+            caught_up()                 # a fix after the samples before it, as a receiver
         while j < len(gnss.t) and gnss.t[j] <= t:
             tj = float(gnss.t[j])
             f = edit_fix(tj, sim_fill.fill_navsatfix(
@@ -126,15 +162,21 @@ def main():
                 gnss.pos_cov_ned[j], 'gnss_link'))
             if f is not None:
                 pub_fix.publish(f)
+                fixes[0] += 1
             j += 1
         m = edit_imu(t, sim_fill.fill_imu(Imu(), T0 + t + offset(t), imu.gyro[k], imu.accel[k]))
         drive_t[0] = t
         if m is None:
             continue
+        drive_of[_key(m.header.stamp)] = t
         pub_imu.publish(m)
         sent += 1
-        spin_while(ex, lambda: node.inputs.get('imu', 0) < sent, 0.2, 0.005)
-        ex.spin_once(timeout_sec=0.0)
+        if sent % BATCH and fixes[0] == fixes_taken:
+            continue
+        # a fix, then the sample after it (taken first, as one at a time did), then a wait:
+        # the fix first was a clock jump judged differently (clock_reset's samples rejected)
+        fixes_taken = fixes[0]
+        caught_up()
         if node.engine.degraded is not None and not paused:
             # the paced run is faster than real time: hold on while the node is degraded
             # until its next /diagnostics (wall-clock timer) has reported it
