@@ -22,7 +22,7 @@ import numpy as np
 LAT, LON, H = math.radians(45.0), math.radians(7.0), 300.0
 DT = 0.01           # [s] IMU interval
 FIX_EVERY = 10      # IMU samples a fix (10 Hz)
-MAX_CLEAN = 12.0    # [s] of clean input after the bad burst, at most
+MAX_CLEAN = 25.0    # [s] of clean input after the bad burst, at most (> reset_confirm_time)
 EVENTS = ('imu_back', 'imu_dup', 'imu_nan', 'imu_huge', 'fix_late', 'fix_dup', 'fix_far',
           'fix_nan', 'fix_huge', 'vel_bad', 'clock_back', 'clock_ahead', 'blow_up', 'gap')
 CONFIG = {'imu.grade': 'industrial', 'init.heading_deg': 0.0, 'init.static_duration': 0.2,

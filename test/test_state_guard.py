@@ -21,7 +21,7 @@ from gnss_ins_fusion.msgs.callback_errors import CALLBACK_ERROR, CallbackErrors
 import numpy as np
 import pytest
 
-N_CASES = 300       # seeded chaos cases here (~8 s CPU); bench/engine_chaos.py runs 2,000
+N_CASES = 200       # seeded chaos cases here (~10 s CPU); bench/engine_chaos.py runs 2,000
 
 
 def _navigating():
@@ -91,9 +91,10 @@ def test_seeded_chaos_never_raises_and_the_engine_navigates_again(block):
     results = [run_case(seed) for seed in range(block * n, (block + 1) * n)]
     stuck = [r for r in results if not (r['recovered'] or r['disagreement_reported'])]
     assert stuck == []
-    # most on the clean fixes; the rest away from them after aligning on a run of far
-    # fixes, warning that the GNSS disagrees (the watchdog refuses a jump the INS did not
-    # make: 20 of 300 seeds measured)
+    # most on the clean fixes (some after the 20 s filter.reset_confirm_time); the rest away
+    # from them after aligning on a run of far fixes, warning that the GNSS disagrees (the
+    # watchdog refuses a jump the INS did not make, for good: 3, 2, 1, 6 of these blocks'
+    # 50 seeds; 16 of the first 300)
     assert sum(r['recovered'] for r in results) >= 0.85 * n
     assert all(r['warning'] for r in results if r['disagreement_reported'])
     # the guard itself was needed: a blown-up state raised inside the engine
