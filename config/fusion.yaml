@@ -38,6 +38,7 @@
       time_offset_apply_sigma: 0.05  # [s] apply the estimate only when its sigma is below this and it is over 4 sigma and 3 times this; range [0.0001, 10]
       time_offset_sigma: 0.2  # [s] sigma of the offset left after gnss.time_offset while the online estimate has none: the initial sigma of the time-offset state, and speed x it in the effective R of a fix; range [0.0001, 10]
       time_offset_random_walk: 0.001  # [s/sqrt(s)] random walk of the time-offset state (a drifting or jittering clock); range [0, 1]
+      time_offset_seed_state: true  # [bool] with gnss.time_offset_estimate: apply and no states.time_offset, lay out the time-offset state frozen (a 0.1 ms sigma, no random walk) until the online estimate applies a correction, then refine what that left in the filter (from the variance of that correction); loose coupling, not with states.lever_arm
     tight:
       systems: G  # [-] GNSS systems used in tight mode; the first is the clock reference, each other one gets an inter-system-bias state; one of ['G', 'E', 'C', 'GE', 'GC', 'GJ', 'EC', 'GEC', 'GEJ', 'GCJ', 'GECJ']
       elevation_mask_deg: 10.0  # [deg] satellites below are not used; range [0, 60]

@@ -29,10 +29,15 @@ def test_layout_toff_is_the_last_block():
     idx = StateIndex.build(scale_factors=True, lever_arm=True, mounting=2, time_offset=True)
     assert idx.MOUNT == slice(24, 26) and idx.TOFF == slice(26, 27) and idx.dim == 27
     assert StateIndex.build().TOFF is None
-    # off by default; loose coupling only (the tight model has no TOFF rows), and not with
+    # laid out by default only seeded (frozen until the online estimate's first correction,
+    # `toff_state`); loose coupling only (the tight model has no TOFF rows), and not with
     # the lever-arm states
     on = {'states.time_offset': True}
-    assert InsEngine(engine_config({})).idx.TOFF is None
+    cfg = engine_config({})
+    assert InsEngine(cfg).idx.TOFF is not None and cfg.time_offset_seeded
+    assert InsEngine(engine_config({'gnss.time_offset_seed_state': False})).idx.TOFF is None
+    assert InsEngine(engine_config({'gnss.time_offset_estimate': 'report'})).idx.TOFF is None
+    assert not engine_config(on).time_offset_seeded
     assert InsEngine(engine_config(on)).idx.TOFF is not None
     assert InsEngine(engine_config({**on, 'gnss.mode': 'tight'})).idx.TOFF is None
     assert InsEngine(engine_config({**on, 'states.lever_arm': True})).idx.TOFF is None
@@ -56,7 +61,8 @@ def test_toff_error_convention_and_injection():
 
 def test_start_correlates_the_offset_with_position_and_velocity():
     """A start built from GNSS on its own clock: x_err = (-v, -a, 1) dtau, P0 says so."""
-    cfg = engine_config({'gnss.time_offset_sigma': 0.2})
+    # (the state from the start, ``states.time_offset``: the default's is seeded, `test_toff_seed`)
+    cfg = engine_config({'gnss.time_offset_sigma': 0.2, 'states.time_offset': True})
     idx = StateIndex.build(time_offset=True)
     tof = TimeOffset(cfg)
     nav = _nav()
@@ -152,7 +158,7 @@ def test_carried_over_a_reset_but_not_over_a_correction(drive):
     nav, P = eng.time_offset.start(_nav(), np.eye(idx.TOFF.start), idx)
     assert nav.time_offset == tau and P[idx.TOFF, idx.TOFF] == pytest.approx(sigma ** 2)
     # a correction of the offset in force restarts the state from the start sigma
-    tof = TimeOffset(engine_config({}))
+    tof = TimeOffset(engine_config({'states.time_offset': True}))
     tof.carry = False                 # what `solve` leaves when it applies an estimate
     tof.keep()
     nav, P = tof.start(_nav(), np.eye(idx.TOFF.start), idx)

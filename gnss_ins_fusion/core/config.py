@@ -105,6 +105,7 @@ class EngineConfig:
     time_offset_apply_sigma: float   # [s]
     time_offset_state: bool          # the TOFF error state (loose coupling)
     time_offset_sigma: float         # [s] its initial sigma
+    time_offset_seeded: bool         # the TOFF state frozen until the first correction
     zupt_quiet_factor: float
     zupt_accel_std_max: float
     zupt_gyro_std_max: float
@@ -267,6 +268,8 @@ def engine_config(params=None):
 def _mount_time_settings(p):
     """Return the mounting and time-offset fields of `EngineConfig` (issue 15 items 4, 7)."""
     vehicle = vehicle_switch(p, 'nhc.enable') or bool(p['input.use_wheel_odom'])
+    toff_layout = p['gnss.mode'] != 'tight' and not p['states.lever_arm']
+    seeded = bool(p['gnss.time_offset_seed_state']) and p['gnss.time_offset_estimate'] == 'apply'
     return {
         'mount_states': ((3 if p['mount.estimate_roll'] else 2)
                          if p['states.mounting'] and vehicle else 0),
@@ -280,9 +283,10 @@ def _mount_time_settings(p):
         'time_offset_search': float(p['gnss.time_offset_search']),
         'time_offset_apply_sigma': float(p['gnss.time_offset_apply_sigma']),
         # the time-offset state (loose coupling: the tight model has no TOFF rows; not with
-        # the lever-arm states: at a steady speed u an arm l_x reads as an offset l_x / u)
-        'time_offset_state': (bool(p['states.time_offset']) and p['gnss.mode'] != 'tight'
-                              and not p['states.lever_arm']),
+        # the lever-arm states: at a steady speed u an arm l_x reads as an offset l_x / u),
+        # or seeded by the online estimate's first correction (`toff_state`)
+        'time_offset_state': toff_layout and (bool(p['states.time_offset']) or seeded),
+        'time_offset_seeded': toff_layout and seeded and not p['states.time_offset'],
         'time_offset_sigma': float(p['gnss.time_offset_sigma'])}
 
 

@@ -223,6 +223,12 @@ FILTER_SPECS = [
               'effective R of a fix', 1e-4, 10),
     ParamSpec('gnss.time_offset_random_walk', 1e-3, 's/sqrt(s)',
               'random walk of the time-offset state (a drifting or jittering clock)', 0, 1),
+    # --- the time-offset state seeded by the online estimate's first correction (issue 15) ---
+    ParamSpec('gnss.time_offset_seed_state', True, 'bool',
+              'with gnss.time_offset_estimate: apply and no states.time_offset, lay out the '
+              'time-offset state frozen (a 0.1 ms sigma, no random walk) until the online '
+              'estimate applies a correction, then refine what that left in the filter '
+              '(from the variance of that correction); loose coupling, not with states.lever_arm'),
     # start-up and stationary detection (issue 15): thresholds from the data's quiet level
     ParamSpec('zupt.quiet_factor', 3.0, '-',
               'stationary-detector thresholds: this times the smallest windowed std of the '

@@ -19,7 +19,8 @@ too: the samples held move with it) and the estimate goes on from the new offset
 navigating engine does not start again (up to `MOVE_LIMIT`): its solution moves with the
 clock (`TimeOffset._follow`, `toff_state.TimeOffsetState.move`).  Once one correction is
 applied, what is left is corrected from `REFINE_FLOOR` (and 4 sigma) on.  Until the offset is
-known its uncertainty is in the fixes' effective R (`toff_consider`).
+known its uncertainty is in the fixes' effective R (`toff_consider`).  Seeding the TOFF state
+(`toff_state`), a correction in the first seconds of navigation needs one such solution.
 ``report`` only reports it; ``off`` neither estimates nor reports.  With the lever-arm
 states (``states.lever_arm``) the estimate is only reported: a forward antenna lever arm l_x
 turns the antenna's course by w_z l_x / u, which at a steady speed u reads exactly as an
@@ -67,6 +68,9 @@ SOLVE_EVERY = 5.0          # [s] of GNSS time between two solutions while naviga
 # 0.125 s real offset) went 1.33 -> 1.68 m
 SOLVE_EVERY_START = 1.0
 SOLVE_FAST_SPAN = 10.0     # [s] and in the first seconds of navigation (a drive-off)
+# a single solution's first correction (seeded) has variance sigma^2 x this: car_time_offset's
+# drive-off solutions (20 seeds) were 0.029 s RMS off at 0.025-0.046 s (error / sigma 0.74 RMS)
+SINGLE_VAR_SCALE = 0.5
 
 
 class TimeOffset(ImuSeries):
@@ -184,6 +188,8 @@ class TimeOffset(ImuSeries):
         if eng is None:
             return False
         if eng.kf is None:
+            if self.filter.seeded:
+                self.filter.carry = (0.0, var)    # the start seeds the state (`toff_state`)
             eng.initializer.shift_gnss_clock(delta)
             for m in eng.startup.pre_meas:
                 if m.kind.startswith('gnss'):
@@ -191,7 +197,7 @@ class TimeOffset(ImuSeries):
             return False
         if abs(delta) > MOVE_LIMIT:
             return True
-        self.filter.move(delta, var, self.consider.acceleration())
+        self.filter.move(delta, var, self.consider.acceleration(), self._fresh())
         timeline = eng.timeline
         for _, _, m in timeline.pending:
             if m.kind.startswith('gnss'):
@@ -200,6 +206,12 @@ class TimeOffset(ImuSeries):
                                   key=lambda e: (e[0], e[1]))
         eng.history.restart()
         return False
+
+    def _fresh(self):
+        """Return True in the engine's first `SOLVE_FAST_SPAN` s of navigation (`toff_state`)."""
+        eng = self.engine
+        return (eng is not None and eng.kf is not None
+                and eng.time - eng.startup.t_start <= SOLVE_FAST_SPAN)
 
     def shift(self, delta):
         """
@@ -304,13 +316,19 @@ class TimeOffset(ImuSeries):
             return None
         tau, sigma = est[0], est[1]
         previous, self.estimate = self.estimate, est
+        # seeded (`toff_state`), in the first seconds of navigation: a first correction needs
+        # one solution (the state refines it; two cost car_time_offset 1 s on the old clock)
+        single = self.filter.seeded and not self.n_applied and self._fresh()
         if (self.mode == 'apply' and self._confident(est)
-                and previous is not None and self._confident(previous)
-                and abs(previous[0] - tau) < 2.0 * sigma
+                and (single or (previous is not None and self._confident(previous)
+                                and abs(previous[0] - tau) < 2.0 * sigma))
                 and (not self.n_applied or self.filter.disagrees(tau, sigma, self.apply_sigma))):
-            w0, w1 = previous[1] ** -2, sigma ** -2
-            self.shift((w0 * previous[0] + w1 * tau) / (w0 + w1))
-            self.moved_var = 1.0 / (w0 + w1)
+            if single:
+                delta, self.moved_var = tau, SINGLE_VAR_SCALE * sigma * sigma
+            else:
+                w0, w1 = previous[1] ** -2, sigma ** -2
+                delta, self.moved_var = (w0 * previous[0] + w1 * tau) / (w0 + w1), 1.0 / (w0 + w1)
+            self.shift(delta)
             self.n_applied += 1
             self.estimate = (0.0, *est[1:])
         return self.estimate

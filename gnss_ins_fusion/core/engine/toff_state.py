@@ -14,6 +14,16 @@ the state: antenna 0.60 -> 0.31 m at 4 seeds (main 9e7f6a3 -> this), 0.34 m at 2
 
 A correction of the offset in force while navigating (`move`, with or without the state)
 moves the solution with the clock instead of a restart.
+
+Seeded (``gnss.time_offset_seed_state``, the default without ``states.time_offset``): the
+state is laid out but frozen (`FROZEN_VAR`, no random walk, `estimate` None: the effective R
+carries the unknown offset, `toff_consider`) until the online estimate's first correction
+(`move`, or before the start: its carry), which seeds it with that correction's variance,
+correlated with the position and velocity; from then on it refines the residual (the
+information: along-track v dtau in the fixes, a dtau in the velocities).  No offset found:
+no change (frozen, the state changes nothing).  car_time_offset, 20 seeds: antenna 0.33 ->
+0.263 m against the constant-velocity baseline's 0.267, NEES/3 0.6 (the first correction
+from one solution, 1 s sooner, `time_offset.TimeOffset.solve`; seeded from two: 0.29 m).
 """
 
 import math
@@ -23,21 +33,28 @@ from gnss_ins_fusion.core.nav.state import pad_covariance
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 import numpy as np
 
+# [s^2] a frozen state's variance: positive definite P (a zero row failed the Cholesky test:
+# counted covariance repairs), 0.1 ms: at 30 m/s 3 mm
+FROZEN_VAR = 1e-4 ** 2
+
 
 class TimeOffsetState:
     """The TOFF state of an engine: its start, its carry over a reset, its estimate."""
 
-    __slots__ = ('engine', 'sigma0', 'carry')
+    __slots__ = ('engine', 'sigma0', 'carry', 'seeded', 'frozen')
 
     def __init__(self, cfg, engine=None):
         self.engine = engine        # the `InsEngine` whose TOFF state is read, or None
         self.sigma0 = float(getattr(cfg, 'time_offset_sigma', 0.2))
         self.carry = None           # (TOFF [s], variance [s^2]) over a reset; False: restart
+        # ``gnss.time_offset_seed_state``: frozen (P row 0, no random walk) until a correction
+        self.seeded = bool(getattr(cfg, 'time_offset_seeded', False))
+        self.frozen = False
 
     def estimate(self):
         """Give the TOFF estimate and sigma [s] as a pair while navigating, else None."""
         eng = self.engine
-        if eng is None or eng.kf is None or eng.idx.TOFF is None:
+        if eng is None or eng.kf is None or eng.idx.TOFF is None or self.frozen:
             return None
         k = eng.idx.TOFF.start
         return (float(eng.propagator.nominal.time_offset),
@@ -73,7 +90,14 @@ class TimeOffsetState:
             return nav, P0
         k = idx.TOFF.start
         P0 = pad_covariance(np.array(P0, dtype=float), idx.dim)
+        self._freeze(self.seeded and not self.carry and not P0[k, k] > 0.0)
         if P0[k, k] > 0.0:
+            return nav, P0
+        if self.frozen:
+            self.carry = None
+            nav = nav.copy()
+            nav.time_offset = 0.0
+            P0[k, k] = FROZEN_VAR
             return nav, P0
         tau, var = self.carry if self.carry else (0.0, self.sigma0 ** 2)
         self.carry = None
@@ -98,7 +122,7 @@ class TimeOffsetState:
         P0 += var * np.outer(j, j)
         return nav, P0
 
-    def move(self, delta, var, acc):
+    def move(self, delta, var, acc, seed=True):
         """
         Move the navigating solution onto the offset in force moved by ``delta`` [s].
 
@@ -112,11 +136,16 @@ class TimeOffsetState:
         With the state, it starts again at 0 with the correction's variance, correlated with
         the position and velocity as a start's is (J = (v, a, -1): the residual the state is
         to find is what the correction missed; its start sigma, uncorrelated, let it wander
-        0.2 s where 0.03 s was known).  The
-        engine's covariance is first propagated to now; the caller forgets the history.
+        0.2 s where 0.03 s was known).  A frozen state (seeded mode) is seeded so only with
+        ``seed`` (a correction in the first seconds of navigation, `TimeOffset._fresh`), else
+        stays frozen: after tens of seconds on the wrong clock the attitude and the biases hold
+        what the offset did, which P does not correlate with it (simulated 1 Hz drive, 0.3 s,
+        seeded at 54 s: 0.265-0.29 s at a sigma of 0.01 s for 200 s).  The engine's
+        covariance is first propagated to now; the caller forgets the history.
         """
         eng = self.engine
         eng.flush_covariance()
+        self._freeze(self.frozen and not seed)     # a frozen state is seeded here, or stays
         nom, idx, kf = eng.propagator.nominal, eng.idx, eng.kf
         r = float(delta)
         P = kf.P.copy()
@@ -140,6 +169,15 @@ class TimeOffsetState:
         j[idx.POS] = nom.pva[PVA_VEL]
         j[idx.VEL] = (an, ae, ad)
         if idx.TOFF is not None:
-            j[idx.TOFF.start] = -1.0
+            j[idx.TOFF.start] = 0.0 if self.frozen else -1.0
+            P[idx.TOFF.start, idx.TOFF.start] = FROZEN_VAR if self.frozen else 0.0
         kf.P = P + float(var) * np.outer(j, j)
         self.carry = None           # the state is valid: a later reset carries it
+
+    def _freeze(self, frozen):
+        """Freeze the TOFF state (no random walk, `estimate` None) or let it go."""
+        self.frozen = bool(frozen)
+        eng = self.engine
+        if eng is not None and eng.idx.TOFF is not None:
+            k = eng.idx.TOFF.start
+            eng.propagator.gqg[k, k] = 0.0 if self.frozen else eng.cfg.noise.time_offset_psd
