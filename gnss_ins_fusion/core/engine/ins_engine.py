@@ -20,9 +20,8 @@ Timing rules
   applied after every measurement stamped at that instant.
 * A measurement stamped more than ``filter.max_lead`` ahead of the latest IMU sample is
   rejected (a wrong clock) rather than queued.
-* Irregular IMU stamps, gaps and saturated samples: `gnss_ins_fusion.core.engine.imu_guard`.
-* Filter health, and the recovery steps from inflation to a new alignment:
-  `gnss_ins_fusion.core.engine.watchdog`.
+* Irregular IMU stamps, gaps, saturated samples: `imu_guard`; filter health and recovery
+  (inflation to a new alignment): `watchdog`; a numerical error is a reset: `state_guard`.
 
 `InsEngine` is a thin composition of named parts, each owning its state: ``propagator``
 (strapdown and covariance accumulation, `propagator`) over the ``nominal`` state
@@ -132,9 +131,7 @@ class InsEngine:
     def since_recovery(self, t=None):
         """Return [s] from navigating again after the last reset to ``t`` (now), or None."""
         t0 = self.health.recovered_at
-        if t0 is None:
-            return None
-        return max(0.0, (self.time if t is None else t) - t0)
+        return None if t0 is None else max(0.0, (self.time if t is None else t) - t0)
 
     # ------------------------------------------------------------------ start and reset
     def initialize(self, nav, P0, placed=False):
@@ -172,14 +169,13 @@ class InsEngine:
         self.startup.clear()
         self.health.reset()
         self.fix_correlation.reset()
-        # (reason, time of the first IMU sample after the reset: set on its arrival, on the
-        # new clock if the reset was for a clock that went back); none for the switch to a
-        # pedestrian's alignment: its heading-free output is the new normal (WARN, its hint)
+        # (reason, time of the first IMU sample after it, on the new clock after a clock that
+        # went back); none for a pedestrian's alignment: heading-free is its normal (WARN)
         self.health.degraded = None if reason == self.health.motion_fault else (reason, None)
         self.health.recovered_at = None
 
     # ------------------------------------------------------------------ IMU
-    @guarded                  # no numerical error escapes: a reset (`state_guard`)
+    @guarded
     def add_imu(self, t, gyro, accel, _stationary=None):
         """
         Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.
