@@ -147,7 +147,8 @@ class FixWatch:
             return
         v = self.eng.idx.VEL
         sigma_v = math.sqrt(float(self.eng.kf.P.diagonal()[v].mean()))
-        ok, how = lockout.reset_verdict(anchor, fixes, limit, sigma_v, c.lockout.confirm_time)
+        ok, how = lockout.reset_verdict(anchor, fixes, limit, sigma_v, c.lockout.confirm_time,
+                                        t0)
         if ok:
             rate = (lockout.diverged(anchor, fixes, lockout.max_drift(sigma_v))
                     if how == 'diverged' else None)

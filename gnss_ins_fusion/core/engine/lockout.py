@@ -308,13 +308,15 @@ def diverged(anchor, fixes, drift_max):
     return coef[0] + 2.0 * coef[1] * s[-1] + 3.0 * coef[2] * s[-1] ** 2
 
 
-def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
+def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time, t_first=None):
     """
     Return (True, how) when the fixes may move the position, else (False, why); fixed keys.
 
     ``anchor`` (t, z) the offset INS - fix of the last accepted fix, or None; ``fixes``
-    ((t, z (3,), var (3,), null island), ...) the rejected fixes of the streak; ``sigma_v``
-    [m/s] the INS velocity sigma (the drift rate an INS velocity error explains).
+    ((t, z (3,), var (3,), null island), ...) the rejected fixes of the streak (its latest
+    `MAX_FIXES`); ``sigma_v`` [m/s] the INS velocity sigma (the drift rate an INS velocity
+    error explains); ``t_first`` the time of the streak's first rejection (default the
+    oldest of ``fixes``: at 10 Hz `MAX_FIXES` span less than ``confirm_time``).
     """
     if len(fixes) < max(min_fixes, 1):
         return False, 'too few fixes'
@@ -354,6 +356,6 @@ def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time):
         meets = float((miss * miss / (var_back + FIX_MARGIN * var[-1])).sum()) <= _bound(3)
         if chi <= _bound(dof) and meets and float(np.linalg.norm(slope)) <= drift_max:
             return True, 'drift'
-    if t[-1] - fixes[0][0] >= confirm_time:
+    if t[-1] - (fixes[0][0] if t_first is None else min(t_first, fixes[0][0])) >= confirm_time:
         return True, 'confirmed'
     return False, 'jump the INS did not make'
