@@ -26,6 +26,7 @@ from gnss_ins_fusion.drivers.bag_topics import choose_topics
 from gnss_ins_fusion.drivers.replay import replay, summary
 from gnss_ins_fusion.drivers.replay_report import (final_status, never_navigated, replay_status,
                                                    Track)
+from gnss_ins_fusion.drivers.scenario_bag import diag_level
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 from gnss_ins_fusion.sim.experiment import gnss_measurements
@@ -85,7 +86,7 @@ def _diagnostics(path):
         for c, t, raw in r.messages():
             if c.topic == '/diagnostics':
                 st = r.deserialize(raw, c.msgtype).status[0]
-                level = st.level[0] if isinstance(st.level, bytes) else st.level
+                level = diag_level(st.level)
                 out.append((t * 1e-9, level, st.message))
             elif c.topic == '/gnss_ins/odometry' and first_odom is None:
                 first_odom = t * 1e-9

@@ -117,8 +117,8 @@ def bag_glitch_windows(sc, window=None, time_offset=sim_bag.DEFAULT_TIME_OFFSET)
 LEVEL_NAMES = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
-def _level(value):
-    """DiagnosticStatus.level as an int (rclpy gives bytes, rosbags an int)."""
+def diag_level(value):
+    """Return DiagnosticStatus.level as an int (rclpy gives bytes, rosbags an int)."""
     return int.from_bytes(value, 'little') if isinstance(value, (bytes, bytearray)) \
         else int(value)
 
@@ -147,7 +147,7 @@ def read_outputs(out_bag, odom_topic=bag_eval.OUT_ODOM, fix_topic=bag_eval.OUT_F
                             msg.altitude))
             elif msg.status:
                 st = msg.status[0]
-                diag.append((t, _level(st.level), st.message))
+                diag.append((t, diag_level(st.level), st.message))
     return outputs(odom, fix, diag)
 
 

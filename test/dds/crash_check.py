@@ -19,6 +19,7 @@ import json
 import sys
 
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.scenario_bag import diag_level
 from gnss_ins_fusion.msgs import sim_fill
 from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
@@ -89,7 +90,7 @@ def main():
     def on_diag(m):
         s = m.status[0]
         values = {kv.key: kv.value for kv in s.values}
-        diags.append((drive_t[0], s.level[0] if isinstance(s.level, bytes) else s.level,
+        diags.append((drive_t[0], diag_level(s.level),
                       s.message, values.get('callback_errors'),
                       values.get('last_callback_error')))
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)

@@ -30,6 +30,7 @@ import sys
 
 from gnss_ins_fusion.core.nav import earth
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.scenario_bag import diag_level
 from gnss_ins_fusion.msgs import sim_fill
 from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
@@ -121,7 +122,7 @@ def main():
 
     def on_diag(m):
         s = m.status[0]
-        levels.append((drive_t[0], s.level[0] if isinstance(s.level, bytes) else s.level,
+        levels.append((drive_t[0], diag_level(s.level),
                        s.message))
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
     ex = SingleThreadedExecutor()

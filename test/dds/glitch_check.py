@@ -41,6 +41,7 @@ def main():
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import NavSatFix
 
+    from gnss_ins_fusion.drivers.scenario_bag import diag_level
     from gnss_ins_fusion.msgs import cdr
     from gnss_ins_fusion.ros.fusion_node import make_node
     from gnss_ins_fusion.ros.play import play
@@ -65,10 +66,8 @@ def main():
 
     def on_diag(m):
         for st in m.status[:1]:
-            level = st.level
-            level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
-            got['diag'].append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, level,
-                                st.message))
+            got['diag'].append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                                diag_level(st.level), st.message))
     watcher.create_subscription(Odometry, '/gnss_ins/odometry', on_odom, 1000, raw=True)
     watcher.create_subscription(NavSatFix, '/gnss_ins/fix', on_fix, 1000, raw=True)
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)

@@ -11,6 +11,7 @@ and screen the fixes after it.  The fixes are stamped on the node's clock, no od
 import json
 import time
 
+from gnss_ins_fusion.drivers.scenario_bag import diag_level
 from gnss_ins_fusion.msgs import sim_fill
 from gnss_ins_fusion.ros.integrity_node import make_node
 import numpy as np
@@ -35,7 +36,7 @@ def main():
     def on_diag(m):
         s = m.status[0]
         values = {kv.key: kv.value for kv in s.values}
-        diags.append((s.level[0] if isinstance(s.level, bytes) else s.level, s.message,
+        diags.append((diag_level(s.level), s.message,
                       values.get('callback_errors')))
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
     ex = SingleThreadedExecutor()

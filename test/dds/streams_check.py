@@ -31,6 +31,7 @@ import random
 import sys
 
 from gnss_ins_fusion.core.nav.imu_grades import preset
+from gnss_ins_fusion.drivers.scenario_bag import diag_level
 from gnss_ins_fusion.msgs import sim_fill, stamps
 from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
@@ -79,7 +80,7 @@ def run(name):
     def on_diag(m):
         s = m.status[0]
         diag.append({'stamp': stamps.stamp_to_sec(m.header.stamp),
-                     'level': s.level[0] if isinstance(s.level, bytes) else s.level,
+                     'level': diag_level(s.level),
                      'message': s.message, 'values': {kv.key: kv.value for kv in s.values},
                      'size': sum(len(kv.key) + len(kv.value) for kv in s.values)})
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 1000)
