@@ -47,7 +47,7 @@ class TimeOffsetState:
         self.engine = engine        # the `InsEngine` whose TOFF state is read, or None
         self.sigma0 = float(getattr(cfg, 'time_offset_sigma', 0.2))
         self.carry = None           # (TOFF [s], variance [s^2]) over a reset; False: restart
-        # ``gnss.time_offset_seed_state``: frozen (P row 0, no random walk) until a correction
+        # ``gnss.time_offset_seed_state``: frozen (`FROZEN_VAR`, no random walk) until a correction
         self.seeded = bool(getattr(cfg, 'time_offset_seeded', False))
         self.frozen = False
 
