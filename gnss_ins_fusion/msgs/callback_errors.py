@@ -14,7 +14,8 @@ ERROR with the reason; `values` are the /diagnostics keys (``callback_errors``, 
 """
 
 import collections
-import time
+
+from gnss_ins_fusion.msgs.rate_limit import RateLimit
 
 CALLBACK_ERROR = 'callback error in'     # the fixed key: '<this> on_fix'
 ERROR_LEVEL = 2                          # diagnostic_msgs/DiagnosticStatus ERROR
@@ -30,12 +31,11 @@ class CallbackErrors:
 
     def __init__(self, warn=None, recover=None, warn_interval=5.0):
         self.warn, self.recover = warn, recover
-        self.warn_interval = float(warn_interval)
+        self._limit = RateLimit(warn_interval)
         self.counts = collections.Counter()      # callback name -> errors
         self.last = None                         # (callback name, 'Type: text')
         self.unreported = None                   # the last error not yet in a report
         self.recovery_failures = 0
-        self._warn_next = {}
 
     def wrap(self, callback, name=None):
         """Return ``callback`` run under this guard (its name from ``__name__``)."""
@@ -55,10 +55,7 @@ class CallbackErrors:
         text = f'{type(exc).__name__}: {exc}'
         self.counts[name] += 1
         self.last = self.unreported = (name, text)
-        now = time.monotonic()
-        warn_key = (name, type(exc).__name__)
-        if self.warn is not None and now >= self._warn_next.get(warn_key, -1.0):
-            self._warn_next[warn_key] = now + self.warn_interval
+        if self.warn is not None and self._limit.allow((name, type(exc).__name__)):
             self.warn(f'{key} ({self.counts[name]} so far; recovering, see /diagnostics): '
                       f'{text}')
         if self.recover is not None:

@@ -35,6 +35,8 @@ import collections
 import datetime
 import time
 
+from gnss_ins_fusion.msgs.rate_limit import RateLimit
+
 MAX_KEYS = 48                   # distinct rejection / repair keys kept (bounded /diagnostics)
 AHEAD = 'stamp ahead of the receiving clock'
 ZERO_STAMP = 'zero stamp (header not filled)'
@@ -82,7 +84,7 @@ class InputGuard:
         self.expected = {k: v for k, v in (expected_frames or {}).items() if v}
         self.max_ahead = float(max_ahead)
         self.warn = warn
-        self.warn_interval = float(warn_interval)
+        self._limit = RateLimit(warn_interval)
         self.switch_time = float(switch_time)
         self.rejected = collections.Counter()        # 'topic: reason' -> count
         self.repaired = collections.Counter()
@@ -90,7 +92,6 @@ class InputGuard:
         self.frame_changes = collections.Counter()     # topic -> frame_id changes taken
         self._frames = {}                # topic -> [frame_id in use, its last stamp]
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
-        self._warn_next = {}
         self._real_clock = set()         # topics with a stamp after 2000 seen
 
     def ahead(self, t, received):
@@ -206,9 +207,7 @@ class InputGuard:
     def _say(self, key, line, force=False):
         if self.warn is None:
             return
-        now = time.monotonic()      # wall time: a sim clock may stop or jump back
-        if force or now >= self._warn_next.get(key, -1e300):
-            self._warn_next[key] = now + self.warn_interval
+        if self._limit.allow(key, force):
             self.warn(line)
 
     def diagnostics(self):

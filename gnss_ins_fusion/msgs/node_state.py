@@ -29,9 +29,9 @@ on the node's clock (never the filter's: a filter whose IMU stopped has a frozen
 """
 
 import math
-import time
 
 from gnss_ins_fusion.core.engine.watchdog import Health
+from gnss_ins_fusion.msgs.rate_limit import RateLimit
 from scipy.stats import chi2
 
 OK, WARN, ERROR = 0, 1, 2
@@ -151,11 +151,11 @@ class StateLog:
     """
 
     def __init__(self, info, warn, interval=5.0):
-        self.info, self.warn, self.interval = info, warn, float(interval)
+        self.info, self.warn = info, warn
         self.key = None
         self.resets = 0
         self.degraded_for = None          # the reason of the last reset, until navigating
-        self._next = {}                   # key -> wall time it may be logged again
+        self._limit = RateLimit(interval)
         self._suppressed = {}             # key -> changes not logged since
 
     def update(self, engine, state, now):
@@ -175,11 +175,9 @@ class StateLog:
             self._say(key, level, f'{key}: {text}' if text != key else key)
 
     def _say(self, key, level, line, force=False):
-        wall = time.monotonic()
-        if not force and wall < self._next.get(key, -math.inf):
+        if not self._limit.allow(key, force):
             self._suppressed[key] = self._suppressed.get(key, 0) + 1
             return
-        self._next[key] = wall + self.interval
         n = self._suppressed.pop(key, 0)
         if n:
             line += f' ({n} changes to this state not logged)'
