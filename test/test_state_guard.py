@@ -89,16 +89,23 @@ def test_seeded_chaos_never_raises_and_the_engine_navigates_again(block):
     """A quarter of the cases a test: no exception escapes; every case navigates again."""
     n = N_CASES // 4
     results = [run_case(seed) for seed in range(block * n, (block + 1) * n)]
-    stuck = [r for r in results if not (r['recovered'] or r['disagreement_reported'])]
-    assert stuck == []
-    # most on the clean fixes (some after the 20 s filter.reset_confirm_time); the rest away
-    # from them after aligning on a run of far fixes, warning that the GNSS disagrees (the
-    # watchdog refuses a jump the INS did not make, for good: 3, 2, 1, 6 of these blocks'
-    # 50 seeds; 16 of the first 300)
-    assert sum(r['recovered'] for r in results) >= 0.85 * n
-    assert all(r['warning'] for r in results if r['disagreement_reported'])
+    assert [r['seed'] for r in results if not r['recovered']] == []
     # the guard itself was needed: a blown-up state raised inside the engine
     assert sum(r['numerical_errors'] for r in results) > 0
+
+
+@pytest.mark.parametrize('seed', (653, 1994))
+def test_an_ins_velocity_the_fixes_contradict_is_aligned_again(seed):
+    """
+    A burst left the parked INS at 223 or 25 m/s with a sigma of 2 m/s, beyond ZUPT's speed.
+
+    The clean fixes agree with each other and move unlike the INS: refused as a position
+    (a reset would keep the velocity), then, after filter.reset_confirm_time with no speed
+    observation, the engine aligns again (main before: 25 s of fixes refused, WARN only).
+    """
+    r = run_case(seed)
+    assert r['recovered'] and 19.0 < r['recovery_s'] < 25.0, r
+    assert r['resets'] >= 2
 
 
 def test_callback_errors_are_caught_counted_reported_once_and_recovered():

@@ -37,6 +37,12 @@ fixes and raw GNSS epochs.
    over the streak's duration; attitude and biases are kept [after PX4 EKF2's reset to GPS
    on sustained innovation failure].  Until then the reset is refused
    (``watchdog_position_reset_refused``, once per streak) and ``warning`` says so.
+   One refusal is escalated: fixes that agree with each other but move unlike the INS for
+   ``filter.reset_confirm_time`` while no GNSS velocity, ZUPT or odometry was accepted over
+   the lock-out window (`SPEED_KINDS`): the INS velocity that nothing else observes is the
+   wrong one (a start or a reset left it so: engine chaos seeds 653 and 1994, 223 and 25
+   m/s on a parked IMU), and the engine aligns again (``watchdog_velocity_realigns``).  A
+   parked INS whose ZUPT is accepted still refuses fixes dragged away from it.
 """
 
 import functools
@@ -58,6 +64,7 @@ DIVERGED_HOLD = 10.0       # [s] of WARN after the heading of a diverged INS is 
 # sigma is 1.8-5.2 deg (widening there: 10 rejected, a 14 m step, 504 m for 488); the 0.5
 # deg/s drive's 0.36 deg
 DIVERGED_YAW_SIGMA = math.radians(1.0)
+SPEED_KINDS = ('gnss_vel', 'zupt', 'odom')      # the kinds that observe the speed
 
 
 @functools.lru_cache(maxsize=64)
@@ -155,12 +162,31 @@ class FixWatch:
             self._reset_position(meas, fix, z, R_fix, meas.time - t0, how != 'confirmed', new,
                                  rate)
             self.fix_track = (anchor, fixes, n, None)
+        elif how == lockout.MOVE_UNLIKE and self._velocity_unobserved(meas.time, t0):
+            # the fixes agreed with each other for the confirmation time while the INS, whose
+            # velocity nothing else observes, moved away from them: its velocity is what is
+            # wrong (a start or reset left it so); a position reset would keep it
+            self._recovery('align again', 'fixes agree with each other, not with the INS '
+                           'velocity, which no other aiding observes',
+                           'watchdog_velocity_realigns', new)
+            self.deferred_reset = 'GNSS position: INS velocity contradicted by the fixes'
         elif refused is None:
             # reported (counter, last event, ``warning``), not a recovery step: nothing done
             self.fix_track = (anchor, fixes, None, how)
             if new:
                 self.eng.counters['watchdog_position_reset_refused'] += 1
                 self.eng.last_event = f'position reset refused: {what}: {how}'
+
+    def _velocity_unobserved(self, t, t0):
+        """
+        Tell whether the streak from ``t0`` lasted the confirmation time unobserved in speed.
+
+        No GNSS velocity, ZUPT or wheel odometry accepted over the lock-out window (NHC sees
+        no forward speed): nothing but the INS holds the velocity the fixes contradict.
+        """
+        c = self.cfg
+        return (c.lockout.enable and t - t0 >= c.lockout.confirm_time
+                and not self.tracker.accepted_within(SPEED_KINDS, t))
 
     def _overconfident(self, meas, ratio, window, new):
         """

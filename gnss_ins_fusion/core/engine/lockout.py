@@ -54,6 +54,7 @@ NULL_ISLAND = 1e-6         # [rad] |lat| and |lon| below this: a (0, 0) fix, nev
 FIX_MARGIN = 4.0           # variance margin of the cluster tests (time-correlated GNSS errors)
 P_CLUSTER = 1e-4           # false-alarm probability of the cluster tests
 MAX_FIXES = 200            # rejected fixes kept per streak
+MOVE_UNLIKE = 'fixes move unlike the INS'     # a refusal the watchdog may escalate
 VAR_FLOOR = 1.0            # [m^2] least variance the observed scatter of the fixes stands for
 
 
@@ -205,6 +206,15 @@ class RejectionTracker:
             return 'inflate', min(max(float(np.median(rejected)), 2.0), MAX_INFLATE)
         return 'realign', None
 
+    def accepted_within(self, kinds, t):
+        """Tell whether a measurement of ``kinds`` was accepted in the window before ``t``."""
+        t0 = t - self.cfg.window
+        for kind in kinds:
+            entry = self.kinds.get(kind)
+            if entry is not None and any(a and t0 <= ta <= t for ta, a, _ in entry[0]):
+                return True
+        return False
+
 
 def inflation_needed(nis, dof, share):
     """Return k = (r - s) / (1 - s): the P scale that makes NIS/dof r consistent."""
@@ -336,7 +346,7 @@ def reset_verdict(anchor, fixes, min_fixes, sigma_v, confirm_time, t_first=None)
             return True, 'diverged'
         if chi > _bound(dof):
             return False, 'fixes disagree with each other'
-        return False, 'fixes move unlike the INS'
+        return False, MOVE_UNLIKE
     if anchor is not None:
         # the drift test over the whole streak (a drift grows from the anchor through every
         # fix of it), with the variance the fixes show about their own line when it is

@@ -28,7 +28,9 @@ and listed in ``recoveries``; none of them stops the engine:
    its states inflated (``<kind>_lockout_inflations``), then an alignment again;
 6. align again (``resets``): a state that is not finite or not physical, a covariance with
    NaN, the rejections going on for ``filter.reset_after_rejections`` more fixes after a
-   position reset, a kind still locked out after its inflation, an IMU gap beyond
+   position reset, fixes moving unlike an INS velocity nothing else observes for
+   ``filter.reset_confirm_time`` (`fix_watch`), a kind still locked out after its
+   inflation, an IMU gap beyond
    ``filter.imu_gap_reset``, a clock that went back.  The engine drops its solution and
    starts the initialization again: no output until it navigates, and ``degraded`` says why
    meanwhile.
