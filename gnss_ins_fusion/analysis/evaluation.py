@@ -17,9 +17,9 @@ import dataclasses
 import json
 import math
 
+from gnss_ins_fusion.core.filter.distributions import chi2_ppf
 from gnss_ins_fusion.core.nav import earth
 import numpy as np
-from scipy import stats
 
 RAD2DEG = 180.0 / math.pi
 _FIELDS = ('t', 'lat', 'lon', 'h', 'vel_ned', 'quat_nb')
@@ -60,8 +60,8 @@ def nees_band(dof, n_runs=1, alpha=0.05):
     [Bar-Shalom Sec. 5.4.2].
     """
     k = n_runs * dof
-    return (float(stats.chi2.ppf(alpha / 2.0, k)) / n_runs,
-            float(stats.chi2.ppf(1.0 - alpha / 2.0, k)) / n_runs)
+    return (chi2_ppf(alpha / 2.0, k) / n_runs,
+            chi2_ppf(1.0 - alpha / 2.0, k) / n_runs)
 
 
 def quat_to_mat_batch(q):
@@ -306,7 +306,7 @@ def _nis_stats(records, t_start, t_end):
         out[kind] = {'n': int(val.size), 'accepted_frac': float(acc.mean()),
                      'nis_mean': float(val.mean()), 'dof_mean': float(dof.mean()),
                      'nis_over_dof': float(val.sum() / dof.sum()),
-                     'frac_above_95': float(np.mean(val > stats.chi2.ppf(0.95, dof)))}
+                     'frac_above_95': float(np.mean(val > chi2_ppf(0.95, dof)))}
     return out
 
 

@@ -31,8 +31,8 @@ on the node's clock (never the filter's: a filter whose IMU stopped has a frozen
 import math
 
 from gnss_ins_fusion.core.engine.watchdog import Health
+from gnss_ins_fusion.core.filter.distributions import chi2_isf
 from gnss_ins_fusion.msgs.rate_limit import RateLimit
-from scipy.stats import chi2
 
 OK, WARN, ERROR = 0, 1, 2
 HEADING_SIGMA_WARN = 10.0  # [deg] a larger heading sigma: heading not observable yet
@@ -80,7 +80,7 @@ def nis_verdict(nis):
             continue
         # the sum of the n NIS against its chi-square bound, taken with one degree of freedom
         # per measurement (the widest bound per dof: no false alarm from a 3-D kind)
-        bound = float(chi2.isf(P_NIS, n)) / n
+        bound = chi2_isf(P_NIS, n) / n
         if ratio > bound and ratio > worst:
             worst = ratio
             level = ERROR if ratio > NIS_ERROR else WARN

@@ -49,9 +49,9 @@ import functools
 import math
 
 from gnss_ins_fusion.core.engine import lockout
+from gnss_ins_fusion.core.filter.distributions import chi2_isf
 from gnss_ins_fusion.core.nav.strapdown import PVA_QUAT
 import numpy as np
-from scipy.stats import chi2
 
 P_INFLATE = 1e-4           # false-alarm probability of the windowed NIS test
 MAX_INFLATE = 10.0         # largest inflation factor (variance)
@@ -70,7 +70,7 @@ SPEED_KINDS = ('gnss_vel', 'zupt', 'odom')      # the kinds that observe the spe
 @functools.lru_cache(maxsize=64)
 def _chi2_bound(dof):
     """Upper chi-square bound of a sum of NIS with ``dof`` degrees of freedom."""
-    return float(chi2.isf(P_INFLATE, dof))
+    return chi2_isf(P_INFLATE, dof)
 
 
 def _whitened(rec):

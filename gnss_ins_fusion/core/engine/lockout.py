@@ -40,8 +40,8 @@ import dataclasses
 import functools
 import math
 
+from gnss_ins_fusion.core.filter.distributions import chi2_isf
 import numpy as np
-from scipy.stats import chi2
 
 # the error-state blocks each relative kind observes (inflated when it is locked out)
 BLOCKS = {'gnss_vel': ('VEL', 'ATT'), 'nhc': ('VEL', 'ATT'), 'odom': ('VEL', 'ATT'),
@@ -229,7 +229,7 @@ def is_null_island(lla):
 
 @functools.lru_cache(maxsize=64)
 def _bound(dof):
-    return float(chi2.isf(P_CLUSTER, dof))
+    return chi2_isf(P_CLUSTER, dof)
 
 
 def _line_fit(t, z, var):

@@ -33,9 +33,9 @@ bifactor equivalent weights, J. Geodesy 76:353-358.
 
 import functools
 
+from gnss_ins_fusion.core.filter.distributions import chi2_isf
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
-import scipy.stats
 
 # Variance-inflation cap of IGG-III beyond k1 (the observation is effectively discarded).
 IGG3_CAP = 1e8
@@ -45,7 +45,7 @@ SCHEMES = ('none', 'huber', 'igg3')
 
 @functools.lru_cache(maxsize=256)
 def _chi2_isf(dof, p_false_alarm):
-    return float(scipy.stats.chi2.isf(p_false_alarm, dof))
+    return chi2_isf(p_false_alarm, dof)
 
 
 def chi2_threshold(dof, p_false_alarm):
@@ -62,7 +62,7 @@ def chi2_threshold(dof, p_false_alarm):
     Returns
     -------
     float
-        ``scipy.stats.chi2.isf(p_false_alarm, dof)`` (cached), e.g. 3.841 for (1, 0.05).
+        ``chi2_isf(p_false_alarm, dof)`` (`distributions`, cached), e.g. 3.841 for (1, 0.05).
 
     """
     dof = int(dof)

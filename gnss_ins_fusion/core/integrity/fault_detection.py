@@ -36,13 +36,14 @@ squared least-squares residuals, Brown 1992].  Every test here takes W in place 
 import dataclasses
 import math
 
+from gnss_ins_fusion.core.filter.distributions import chi2_isf, ncx2_cdf, norm_isf
 import numpy as np
-from scipy import linalg, optimize, stats
+from scipy import linalg, optimize
 
 
 def chi2_threshold(dof, p_fa):
     """Return the chi-square quantile exceeded with probability ``p_fa`` at ``dof`` dof."""
-    return float(stats.chi2.isf(p_fa, dof))
+    return chi2_isf(p_fa, dof)
 
 
 def lambda_detectable(dof, threshold, p_md):
@@ -52,7 +53,7 @@ def lambda_detectable(dof, threshold, p_md):
     With probability ``p_md``: P(chi2(dof, lambda) < threshold) = p_md.
     """
     def miss(lam):
-        return stats.ncx2.cdf(threshold, dof, lam) - p_md
+        return ncx2_cdf(threshold, dof, lam) - p_md
     hi = max(1.0, threshold)
     while miss(hi) > 0.0:
         hi *= 2.0
@@ -233,7 +234,7 @@ def protection_level(S, k_pos, groups, p_fa, p_md, p_ff, cov_pos, nuisance=None)
         slope_h = max(slope_h, math.hypot(e[0], e[1]))
         slope_v = max(slope_v, abs(e[2]))
     # fault-free: the horizontal error's major axis and the vertical, at p_ff (two-sided)
-    k_ff = float(stats.norm.isf(p_ff / 2.0))
+    k_ff = norm_isf(p_ff / 2.0)
     ch = np.asarray(cov_pos, dtype=float)
     major = math.sqrt(max(np.linalg.eigvalsh(ch[:2, :2]).max(), 0.0))
     return slope_h + k_ff * major, slope_v + k_ff * math.sqrt(max(ch[2, 2], 0.0))
