@@ -36,9 +36,8 @@ from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
-from spin_wait import spin_for, spin_while
+from spin_wait import connect, executor, spin_for, spin_while
 
 T0 = 1000.0          # [s] stamp of the drive's start
 T_FAULT = 40.0       # [s] drive time the fault starts
@@ -125,11 +124,8 @@ def main():
         levels.append((drive_t[0], diag_level(s.level),
                        s.message))
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    ex.add_node(feeder)
-    spin_while(ex, lambda: (pub_imu.get_subscription_count() == 0
-                            or feeder.count_publishers('gnss_ins/odometry') == 0), 5.0, 0.05)
+    ex = executor(node, feeder)
+    connect(ex, [pub_imu], feeder, ['gnss_ins/odometry'])
     edit_imu, edit_fix, offset = scenario_edit(name)
     j = 0
     sent = 0

@@ -19,8 +19,7 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from spin_wait import spin_while
+from spin_wait import executor, spin_while
 
 INPUTS = {'/imu/data': 'imu', '/gnss/fix': 'fix', '/gnss/vel': 'vel'}
 IMU_LAG = 20        # IMU messages sent and not yet taken, at most
@@ -74,9 +73,7 @@ def main():
     published = {'odom': 0, 'fix': 0, 'diag': 0}
     for pub, kind in ((node.pub_odom, 'odom'), (node.pub_fix, 'fix'), (node.pub_diag, 'diag')):
         _counted(pub, published, kind)
-    ex = SingleThreadedExecutor()
-    for n in (node, watcher):
-        ex.add_node(n)
+    ex = executor(node, watcher)
     sent = dict.fromkeys(INPUTS.values(), 0)
 
     def backlog():

@@ -9,10 +9,9 @@ bag's order, as replay reads it); prints the odometry it published as a JSON sum
 
 import json
 import sys
-import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from spin_wait import executor, spin_while
 
 
 def main():
@@ -38,26 +37,19 @@ def main():
         odom_sent[0] += 1
         publish_odom(msg)
     node.pub_odom.publish = counted_publish
-    ex = SingleThreadedExecutor()
-    for n in (node, player, watcher):
-        ex.add_node(n)
+    ex = executor(node, player, watcher)
     kinds = {'/imu/data': 'imu', '/fix': 'fix'}
     sent = dict.fromkeys(kinds.values(), 0)
 
     def pace(topic):
         # wait until the node took every message sent so far, and the watcher every odometry
-        end = time.monotonic() + 2.0
-        while time.monotonic() < end and (
-                any(node.inputs.get(k, 0) < n for k, n in sent.items())
-                or len(odom) < odom_sent[0]):
-            ex.spin_once(timeout_sec=0.001)
+        spin_while(ex, lambda: (any(node.inputs.get(k, 0) < n for k, n in sent.items())
+                                or len(odom) < odom_sent[0]), 2.0, 0.001)
         if topic in kinds:
             sent[kinds[topic]] += 1
 
-    end = time.monotonic() + 5.0
-    while time.monotonic() < end and not (player.count_subscribers('/fix')
-                                          and player.count_subscribers('/imu/data')):
-        ex.spin_once(timeout_sec=0.05)
+    spin_while(ex, lambda: not (player.count_subscribers('/fix')
+                                and player.count_subscribers('/imu/data')), 5.0, 0.05)
     play(bag, rate=None, topics=tuple(kinds), node=player, clock=False, before_publish=pace)
     pace(None)
     print('RESULT ' + json.dumps({'counters': dict(node.engine.counters), 'sent': sent,

@@ -16,8 +16,7 @@ from gnss_ins_fusion.msgs import sim_fill
 from gnss_ins_fusion.ros.integrity_node import make_node
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from spin_wait import spin_for, spin_while
+from spin_wait import connect, executor, spin_for, spin_while
 
 N_FIXES = 10
 
@@ -39,11 +38,8 @@ def main():
         diags.append((diag_level(s.level), s.message,
                       values.get('callback_errors')))
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    ex.add_node(feeder)
-    spin_while(ex, lambda: (pub_fix.get_subscription_count() == 0
-                            or feeder.count_publishers('gnss/fix_screened') == 0), 5.0, 0.05)
+    ex = executor(node, feeder)
+    connect(ex, [pub_fix], feeder, ['gnss/fix_screened'])
     own, left = node.session.check_fix, [1]
 
     def check_fix(meas):

@@ -15,9 +15,8 @@ from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
-from spin_wait import spin_for, spin_while
+from spin_wait import connect, executor, spin_for, spin_while
 
 
 def main():
@@ -45,11 +44,8 @@ def main():
         if 'rate_imu_hz' in diag:
             rates.append(float(diag['rate_imu_hz']))
     feeder.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    ex.add_node(feeder)
-    spin_while(ex, lambda: (pub_imu.get_subscription_count() == 0
-                            or node.count_publishers('gnss_ins/odometry') == 0), 5.0, 0.05)
+    ex = executor(node, feeder)
+    connect(ex, [pub_imu], node, ['gnss_ins/odometry'])
     j = 0
     for k in range(len(imu.t)):
         while j < len(gnss.t) and gnss.t[j] <= imu.t[k]:

@@ -9,8 +9,7 @@ import json
 import sys
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from spin_wait import paced, spin_for, spin_while
+from spin_wait import executor, paced, spin_for, spin_while
 
 
 def main():
@@ -28,9 +27,7 @@ def main():
     watcher.create_subscription(Odometry, '/gnss_ins/odometry', lambda m: odom.append(
         m.header.stamp.sec + m.header.stamp.nanosec * 1e-9), 1000)
     watcher.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 100)
-    ex = SingleThreadedExecutor()
-    for n in (node, player, watcher):
-        ex.add_node(n)
+    ex = executor(node, player, watcher)
     sent = {'/imu/data': 0}
     # one message at a time; the spin after each lets the diagnostics timer (sim clock) fire
     pace = paced(ex, sent, lambda: node.inputs.get('imu', 0) < sent['/imu/data'])

@@ -1,6 +1,34 @@
-"""Spin an executor for a while or until a condition: the waits the DDS check scripts share."""
+"""
+The executor set-up and the waits the DDS check scripts share.
+
+`executor` spins the nodes of a script in one thread; `connect` waits for discovery (every
+publisher of the feeder matched, every topic the feeder listens to published); `spin_while`,
+`spin_for` and `paced` wait on conditions, never on a fixed time alone.
+"""
 
 import time
+
+from rclpy.executors import SingleThreadedExecutor
+
+
+def executor(*nodes):
+    """Return a single-threaded executor spinning ``nodes``."""
+    ex = SingleThreadedExecutor()
+    for node in nodes:
+        ex.add_node(node)
+    return ex
+
+
+def connect(ex, publishers, listener, topics, seconds=5.0):
+    """
+    Spin ``ex`` until discovery is done, ``seconds`` at most.
+
+    Every one of ``publishers`` has a subscriber and every one of ``topics`` a publisher as
+    the node ``listener`` sees them.
+    """
+    spin_while(ex, lambda: (any(p.get_subscription_count() == 0 for p in publishers)
+                            or any(listener.count_publishers(t) == 0 for t in topics)),
+               seconds, 0.05)
 
 
 def spin_while(ex, busy, seconds, step):

@@ -14,8 +14,7 @@ import json
 import sys
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from spin_wait import paced, spin_for, spin_while
+from spin_wait import executor, paced, spin_for, spin_while
 
 
 def main():
@@ -72,9 +71,7 @@ def main():
             if 'integrity_monitor' in st.name:
                 diag.update({kv.key: kv.value for kv in st.values}, level=st.level[0])
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
-    ex = SingleThreadedExecutor()
-    for n in (fusion, monitor, player, watcher):
-        ex.add_node(n)
+    ex = executor(fusion, monitor, player, watcher)
     sent = {'/imu/data': 0, gnss_topic: 0}
 
     # one message at a time: wait until the nodes took the last one of each topic

@@ -36,9 +36,8 @@ from gnss_ins_fusion.msgs import sim_fill, stamps
 from gnss_ins_fusion.ros.fusion_node import make_node
 from gnss_ins_fusion.sim import GnssConfig, simulate_gnss, simulate_imu, static
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
-from spin_wait import spin_for, spin_while
+from spin_wait import connect, executor, spin_for, spin_while
 
 T0 = 1000.0
 T_EVENT = 5.0
@@ -89,12 +88,8 @@ def run(name):
     published = []
     publish = node._publish
     node._publish = lambda t, due: (published.append(t), publish(t, due))
-    ex = SingleThreadedExecutor()
-    for n in (node, feeder, second):
-        ex.add_node(n)
-    spin_while(ex, lambda: (pub_imu.get_subscription_count() == 0
-                            or feeder.count_publishers('gnss_ins/odometry') == 0
-                            or not pub_clock.get_subscription_count()), 5.0, 0.05)
+    ex = executor(node, feeder, second)
+    connect(ex, [pub_imu, pub_clock], feeder, ['gnss_ins/odometry'])
     sent = [0]
     rng = random.Random(7)
 

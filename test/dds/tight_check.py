@@ -10,8 +10,7 @@ import json
 import sys
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from spin_wait import paced, spin_for, spin_while
+from spin_wait import executor, paced, spin_for, spin_while
 
 
 def main():
@@ -33,9 +32,7 @@ def main():
         for st in m.status:
             diag.update({kv.key: kv.value for kv in st.values})
     watcher.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
-    ex = SingleThreadedExecutor()
-    for n in (node, player, watcher):
-        ex.add_node(n)
+    ex = executor(node, player, watcher)
     sent = {'/imu/data': 0, '/gnss/observations': 0}
 
     # one message at a time: wait until the node took the last one of each topic
