@@ -83,6 +83,22 @@ FIX_SPACING = 0.45            # [s] the filters' step: a group of fixes spans at
 MAX_STEP = 0.2                # largest change of the share per evaluation
 
 
+def _column_means(rows, k):
+    """
+    Return the means of the columns k, k+1, k+2 of ``rows`` (tuples), as a float tuple.
+
+    np.mean(rows, axis=0) bit for bit without building the array: numpy sums along the outer
+    axis one row after the other, as this loop does (not `sum`, compensated from Python 3.12).
+    """
+    s0 = s1 = s2 = 0.0
+    for row in rows:
+        s0 += row[k]
+        s1 += row[k + 1]
+        s2 += row[k + 2]
+    n = len(rows)
+    return s0 / n, s1 / n, s2 / n
+
+
 class FixShare:
     """The Gauss-Markov share of the fix errors from fixes and velocities (module docstring)."""
 
@@ -149,8 +165,7 @@ class FixShare:
         if meas.kind == 'gnss_pos':
             if self.fixes and t <= self.fixes[-1][0]:
                 return
-            c = meas.cov_ned
-            var = (float(c[0, 0]), float(c[1, 1]), float(c[2, 2]))
+            var = tuple(meas.cov_ned.diagonal().tolist())
             self.fixes.append((t,) + var)
             self.c_en = earth.mat_en(meas.lat, meas.lon)
             self.pending.append((t, earth.lla_to_ecef_scalar(meas.lat, meas.lon, meas.h),
@@ -178,18 +193,21 @@ class FixShare:
 
     def _add_velocity(self, t, v, c):
         """Append a velocity (ECEF) with the integral at its time; a gap starts a segment."""
+        v0, v1, v2 = v.tolist()
         integral = (0.0, 0.0, 0.0)
         if self.vels:
             last = self.vels[-1]
             h = t - last[0]
             if self.hv is None or h <= GAP * self.hv:
                 self.hv = h if self.hv is None else 0.9 * self.hv + 0.1 * h
-                integral = tuple(last[4 + k] + 0.5 * h * (last[1 + k] + float(v[k]))
-                                 for k in range(3))
+                # (per axis, unrolled: the same operations)
+                hh = 0.5 * h
+                integral = (last[4] + hh * (last[1] + v0), last[5] + hh * (last[2] + v1),
+                            last[6] + hh * (last[3] + v2))
             else:
                 self.v_seg += 1
-        self.vels.append((t, float(v[0]), float(v[1]), float(v[2])) + integral
-                         + (float(c[0, 0]), float(c[1, 1]), float(c[2, 2]), self.v_seg))
+        self.vels.append((t, v0, v1, v2) + integral + tuple(c.diagonal().tolist())
+                         + (self.v_seg,))
 
     def _track(self, t):
         """Return (integral (3,), segment, velocity variances) at ``t``, or None (no pair)."""
@@ -202,9 +220,13 @@ class FixShare:
                     return None
                 s = t - lo[0]
                 h = hi[0] - lo[0]
-                # the trapezoid to t of the velocity linear between the two samples
-                v_t = [lo[1 + k] + (hi[1 + k] - lo[1 + k]) * s / h for k in range(3)]
-                integral = [lo[4 + k] + 0.5 * s * (lo[1 + k] + v_t[k]) for k in range(3)]
+                # the trapezoid to t of the velocity linear between the two samples (per
+                # axis, unrolled)
+                hs = 0.5 * s
+                a0, a1, a2 = lo[1], lo[2], lo[3]
+                integral = (lo[4] + hs * (a0 + (a0 + (hi[1] - a0) * s / h)),
+                            lo[5] + hs * (a1 + (a1 + (hi[2] - a1) * s / h)),
+                            lo[6] + hs * (a2 + (a2 + (hi[3] - a2) * s / h)))
                 return integral, lo[10], hi[7:10]
         return None
 
@@ -226,8 +248,9 @@ class FixShare:
         Per fix in Python floats (the same operations as on arrays, elementwise: the same
         values), but for the rotation into NED.
         """
-        u = [r[k] - integral[k] for k in range(3)]
-        sd = [math.sqrt(max(v, 1e-12)) for v in var]
+        u = (r[0] - integral[0], r[1] - integral[1], r[2] - integral[2])
+        sd0, sd1, sd2 = (math.sqrt(max(var[0], 1e-12)), math.sqrt(max(var[1], 1e-12)),
+                         math.sqrt(max(var[2], 1e-12)))
         first = seg != self.kf_seg
         if first:
             # a new segment: the integration constant unknown, the slow error at its prior
@@ -237,24 +260,29 @@ class FixShare:
             pbb[:] = self.grid[:, None]
             pww[:] = BIG
             self.kf_t, self.fix_t, self.z_last, self.group = t, t, None, None
-        z = (c_en.T @ np.array([u[k] - self.u_ref[k] for k in range(3)])).tolist()
-        z = [z[k] / sd[k] for k in range(3)]
+        ref = self.u_ref
+        z0, z1, z2 = (c_en.T @ np.array((u[0] - ref[0], u[1] - ref[1], u[2] - ref[2]))).tolist()
+        z = [z0 / sd0, z1 / sd1, z2 / sd2]
         # the integral's walk per second and over the time since the last fix
         hv = self.hv or 1.0
-        q_rate = [var_v[k] / (sd[k] * sd[k]) * hv for k in range(3)]
+        q_rate = [var_v[0] / (sd0 * sd0) * hv, var_v[1] / (sd1 * sd1) * hv,
+                  var_v[2] / (sd2 * sd2) * hv]
         dt = t - self.fix_t
         # the white share from consecutive fixes (module docstring)
-        if self.z_last is not None:
+        z_last = self.z_last
+        if z_last is not None:
             lam = math.exp(-dt / self.window)
-            d = [z[k] - self.z_last[k] for k in range(3)]
-            self.a_sum = [lam * a + 0.5 * (min(d[k] * d[k], CLIP_DIFF) - q_rate[k] * dt)
-                          for k, a in enumerate(self.a_sum)]
+            a_sum = self.a_sum
+            self.a_sum = [lam * a_sum[k] + 0.5 * (min((z[k] - z_last[k]) * (z[k] - z_last[k]),
+                                                      CLIP_DIFF) - q_rate[k] * dt)
+                          for k in range(3)]
             self.a_n = lam * self.a_n + 1.0
         self.fix_t, self.z_last = t, z
         if self.group is None:
             self.group = [[0.0, 0.0, 0.0], 0.0, 0]      # sum of z, sum of t, fixes
         group = self.group
-        group[0] = [group[0][k] + z[k] for k in range(3)]
+        g = group[0]
+        group[0] = [g[0] + z[0], g[1] + z[1], g[2] + z[2]]
         group[1] += t
         group[2] += 1
         if first or t - self.t_group >= FIX_SPACING:
@@ -303,8 +331,8 @@ class FixShare:
         if not self.fixes or not self.vels:
             return False
         hv = self.hv or 1.0
-        var_v = np.mean([v[7:10] for v in self.vels], axis=0)
-        var_f = np.mean([f[1:4] for f in self.fixes], axis=0)
+        var_v = np.array(_column_means(self.vels, 7))
+        var_f = np.array(_column_means(self.fixes, 1))
         lag = INFORMATIVE_LAG
         v_rel = float(np.mean(var_v * hv * (lag - 0.5 * hv) / (2.0 * var_f)))
         return v_rel < 1.0 - math.exp(-lag / self.tau)
