@@ -54,7 +54,7 @@ import math
 
 from gnss_ins_fusion.core.filter.measurement import EYE3, Measurement, neg_diag3
 from gnss_ins_fusion.core.nav import earth
-from gnss_ins_fusion.core.nav.attitude import cross3, skew, wrap_angle
+from gnss_ins_fusion.core.nav.attitude import cross3, skew, wrap_angle_float
 import numpy as np
 
 
@@ -315,7 +315,7 @@ class GnssPosition(Measurement):
         # r_ant = r_imu + C_b^n l^b  [Groves Sec. 14.2]
         z = np.array([
             (r_m + nav.h) * (nav.lat - self.lat),
-            (r_n + nav.h) * math.cos(nav.lat) * float(wrap_angle(nav.lon - self.lon)),
+            (r_n + nav.h) * math.cos(nav.lat) * wrap_angle_float(nav.lon - self.lon),
             -(nav.h - self.h),
         ]) + c_l
         H = np.zeros((3, idx.dim))

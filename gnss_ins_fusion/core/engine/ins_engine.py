@@ -47,7 +47,7 @@ from gnss_ins_fusion.core.engine.odo_scale import OdoScale
 from gnss_ins_fusion.core.engine.propagator import Propagator
 from gnss_ins_fusion.core.engine.rest_noise import REST_SPEED, RestNoise
 from gnss_ins_fusion.core.engine.startup import Startup
-from gnss_ins_fusion.core.engine.state_guard import guarded
+from gnss_ins_fusion.core.engine.state_guard import guarded, guarded_sample
 from gnss_ins_fusion.core.engine.time_offset import TimeOffset
 from gnss_ins_fusion.core.engine.timeline import EPS_T, Timeline
 from gnss_ins_fusion.core.engine.updater import Updater
@@ -175,7 +175,7 @@ class InsEngine:
         self.health.recovered_at = None
 
     # ------------------------------------------------------------------ IMU
-    @guarded
+    @guarded_sample
     def add_imu(self, t, gyro, accel, _stationary=None):
         """
         Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.

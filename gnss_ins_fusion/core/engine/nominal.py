@@ -125,7 +125,11 @@ class Nominal:
         return ((v[0] - lp[0]) * k, (v[1] - lp[1]) * k, (v[2] - lp[2]) * k)
 
     def lowpass_velocity(self, dt):
-        """Move the low-passed velocity by one step of ``dt`` [s] (per IMU sample)."""
+        """
+        Move the low-passed velocity by one step of ``dt`` [s] (per IMU sample).
+
+        `Propagator.propagate` writes the same operations inline (the per-sample path).
+        """
         v, lp = self.pva[PVA_VEL], self.vel_lp
         a = dt / (ACCEL_LOWPASS + dt)
         self.vel_lp = (lp[0] + a * (v[0] - lp[0]), lp[1] + a * (v[1] - lp[1]),

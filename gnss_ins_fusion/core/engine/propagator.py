@@ -8,6 +8,7 @@ the mean specific force and rate over the interval [Groves Sec. 14.2.6].  Plain 
 purpose (the per-sample path).
 """
 
+from gnss_ins_fusion.core.engine.nominal import ACCEL_LOWPASS
 from gnss_ins_fusion.core.filter import error_model
 from gnss_ins_fusion.core.nav import strapdown
 from gnss_ins_fusion.core.nav.strapdown import PVA_HEIGHT, PVA_LAT, PVA_QUAT, PVA_VEL
@@ -142,7 +143,12 @@ class Propagator:
         if nom.dv_free is not None:
             nom.add_free_increment(dv)    # the mounting-yaw check's evidence (`mount_yaw`)
         if self.idx.TOFF is not None:
-            nom.lowpass_velocity(dt)      # the time-offset rows' acceleration (`nominal`)
+            # the time-offset rows' acceleration (`Nominal.lowpass_velocity`, inlined: the
+            # same operations, one call less per sample)
+            lp = nom.vel_lp
+            a = dt / (ACCEL_LOWPASS + dt)
+            nom.vel_lp = (lp[0] + a * (new[3] - lp[0]), lp[1] + a * (new[4] - lp[1]),
+                          lp[2] + a * (new[5] - lp[2]))
         self.dth_prev, self.dv_prev, self.dt_prev = dth, dv, dt
         self.t = t
         nom.increments = (dth, dv, dt)     # (`Nominal.rate_comp`, `force_comp`)

@@ -5,10 +5,10 @@ The watchdog (`watchdog.Health.watch`) checks the state and the covariance once 
 between two checks a state that left every physical bound (a speed of 4e10 m/s, a sigma of
 1e138 after a position reset, back-stamped IMU samples and a late fix) can raise from numpy
 or the math module: `math domain error` out of the strapdown's gravity, numpy's
-LinAlgError, an OverflowError.  `guarded` wraps `InsEngine.add_imu` and
-`InsEngine.add_measurement`: such an error resets the engine, and the engine aligns again
-from the next good data, as after any reset (``degraded`` names the reason meanwhile, the
-/diagnostics level is ERROR).  The call returns False (the sample or the measurement not
+LinAlgError, an OverflowError.  `guarded` wraps `InsEngine.add_measurement` and
+`guarded_sample` `InsEngine.add_imu` (the same guard): such an error resets the engine,
+and the engine aligns again from the next good data, as after any reset (``degraded`` names
+the reason meanwhile, the /diagnostics level is ERROR).  The call returns False (the sample or the measurement not
 used).  The reset's reason is a FIXED text (`NUMERICAL_ERROR` and the method's name), counted
 in ``counters['numerical_errors']``; the error itself is in ``last_event`` and in
 ``StateGuard.last_error``.  Raised during a replay of the history (a late measurement), the
@@ -64,6 +64,26 @@ def guarded(method):
     def call(eng, *args, **kwargs):
         try:
             return method(eng, *args, **kwargs)
+        except GUARDED as exc:
+            if eng.timeline.replaying:
+                raise                      # to the call that started the replay
+            return recover(eng, name, exc)
+    return call
+
+
+def guarded_sample(method):
+    """
+    `guarded` for ``add_imu(t, gyro, accel, _stationary=None)``, its arguments written out.
+
+    The same guard, without packing the arguments into a tuple and a dict at every IMU
+    sample (0.25 us a call, a sixtieth of the sample's cost).
+    """
+    name = method.__name__
+
+    @functools.wraps(method)
+    def call(eng, t, gyro, accel, _stationary=None):
+        try:
+            return method(eng, t, gyro, accel, _stationary)
         except GUARDED as exc:
             if eng.timeline.replaying:
                 raise                      # to the call that started the replay

@@ -171,3 +171,13 @@ def quat_to_euler(q):
 def wrap_angle(a):
     """Wrap an angle (or array) to (-pi, pi]."""
     return -((-np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+def wrap_angle_float(a):
+    """
+    `wrap_angle` of one float, as a float: the same value bit for bit.
+
+    Python's float % is numpy's floor remainder (fmod, plus the divisor where the signs
+    differ, a zero signed as the divisor), without the array.
+    """
+    return -((-a + math.pi) % (2.0 * math.pi) - math.pi)
