@@ -8,8 +8,8 @@ or the math module: `math domain error` out of the strapdown's gravity, numpy's
 LinAlgError, an OverflowError.  `guarded` wraps `InsEngine.add_measurement` and
 `guarded_sample` `InsEngine.add_imu` (the same guard): such an error resets the engine,
 and the engine aligns again from the next good data, as after any reset (``degraded`` names
-the reason meanwhile, the /diagnostics level is ERROR).  The call returns False (the sample or the measurement not
-used).  The reset's reason is a FIXED text (`NUMERICAL_ERROR` and the method's name), counted
+the reason meanwhile, the /diagnostics level is ERROR).  The call returns False (the sample
+or the measurement not used).  The reset's reason is a FIXED text (`NUMERICAL_ERROR` and the method's name), counted
 in ``counters['numerical_errors']``; the error itself is in ``last_event`` and in
 ``StateGuard.last_error``.  Raised during a replay of the history (a late measurement), the
 error goes on up to the call that started the replay (the replay's own ``finally`` ends it),
