@@ -4,13 +4,13 @@ The engine's last guard: no numerical error escapes its input methods (`guarded`
 The watchdog (`watchdog.Health.watch`) checks the state and the covariance once a second;
 between two checks a state that left every physical bound (a speed of 4e10 m/s, a sigma of
 1e138 after a position reset, back-stamped IMU samples and a late fix) can raise from numpy
-or the math module: `math domain error` out of the strapdown's gravity, numpy's
-LinAlgError, an OverflowError.  `guarded` wraps `InsEngine.add_measurement` and
-`guarded_sample` `InsEngine.add_imu` (the same guard): such an error resets the engine,
-and the engine aligns again from the next good data, as after any reset (``degraded`` names
-the reason meanwhile, the /diagnostics level is ERROR).  The call returns False (the sample
-or the measurement not used).  The reset's reason is a FIXED text (`NUMERICAL_ERROR` and the method's name), counted
-in ``counters['numerical_errors']``; the error itself is in ``last_event`` and in
+or the math module: `math domain error` out of the strapdown's gravity, numpy's LinAlgError,
+an OverflowError.  `guarded` wraps `InsEngine.add_measurement` and `guarded_sample`
+`InsEngine.add_imu` (the same guard): such an error resets the engine, and the engine aligns
+again from the next good data, as after any reset (``degraded`` names the reason meanwhile,
+the /diagnostics level is ERROR).  The call returns False (the sample or the measurement not
+used).  The reset's reason is a FIXED text (`NUMERICAL_ERROR` and the method's name),
+counted in ``counters['numerical_errors']``; the error itself is in ``last_event`` and in
 ``StateGuard.last_error``.  Raised during a replay of the history (a late measurement), the
 error goes on up to the call that started the replay (the replay's own ``finally`` ends it),
 which resets.  A reset that fails too (a state too broken to carry anything from it) builds
