@@ -35,7 +35,7 @@ import math
 from gnss_ins_fusion.core.engine.fix_course import confident as fix_confident, FixCourse
 from gnss_ins_fusion.core.engine.toff_consider import MIN_QUALITY, OffsetConsider
 from gnss_ins_fusion.core.engine.toff_imu import ImuSeries
-from gnss_ins_fusion.core.engine.toff_search import RATE_SPAN, search
+from gnss_ins_fusion.core.engine.toff_search import RATE_SPAN, sample_rows, search
 from gnss_ins_fusion.core.engine.toff_state import TimeOffsetState
 from gnss_ins_fusion.core.nav.strapdown import PVA_VEL
 
@@ -301,12 +301,11 @@ class TimeOffset(ImuSeries):
         """
         if self.n_hist < 2:
             return None
-        ht, hp, hu = self._history()
-        hist = (ht, hp, hu)
-        speeds = [] if settled else self.speeds
-        est = search(SHORT_SEARCH, hist, self.course, speeds, RATE_SPAN)
+        hist = self._history()      # (t, psi, U); the samples as arrays once for both searches
+        course, speeds = sample_rows(self.course), sample_rows([] if settled else self.speeds)
+        est = search(SHORT_SEARCH, hist, course, speeds, RATE_SPAN)
         if settled or self.search > SHORT_SEARCH:
-            wide = search(self.search, hist, self.course, speeds)
+            wide = search(self.search, hist, course, speeds)
             if wide is not None and (est is None or (abs(wide[0]) > WIDE_OVER
                                                      and wide[2] >= MIN_QUALITY)):
                 est = wide      # an offset beyond the short search (seconds)

@@ -125,8 +125,7 @@ def search(half, hist, course, speeds, edge=EDGE):
     until the IMU is ``half`` past them); a minimum at the edge has quality 1.
     """
     ht = hist[0]
-    course = np.array(course, dtype=float).reshape(-1, 4)      # once, not per `samples`
-    speeds = np.array(speeds, dtype=float).reshape(-1, 4)
+    course, speeds = sample_rows(course), sample_rows(speeds)   # once, not per `samples`
     c, s = samples(course, speeds, ht[0] + half + edge, ht[-1] - half - edge)
     n = len(c) + len(s)
     if n < MIN_SAMPLES:
@@ -143,6 +142,11 @@ def search(half, hist, course, speeds, edge=EDGE):
     s2 = j_min / max(n - 6, 1)
     sigma = math.sqrt(s2 / info) if info > 0.0 else math.inf
     return float(tau), sigma, quality, n
+
+
+def sample_rows(rows):
+    """Return `TimeOffset`'s course or speed samples (tuples of 4) as an (N, 4) float array."""
+    return np.array(rows, dtype=float).reshape(-1, 4)
 
 
 def samples(course, speeds, lo, hi):
