@@ -20,6 +20,7 @@ the figures it reports are the node's.
 """
 
 import collections
+import math
 
 from gnss_ins_fusion.core.integrity.monitor import IntegrityMonitor
 from gnss_ins_fusion.core.nav.state import StateIndex
@@ -175,4 +176,7 @@ def level_of(res):
         return 1
     if res.status == 'alert':
         return 2
-    return 1 if res.excluded or res.alert else 0
+    # no protection level (a fix tested by the jump test alone: no INS prediction) is no
+    # integrity: never OK
+    unknown = not (math.isfinite(res.hpl) and math.isfinite(res.vpl))
+    return 1 if res.excluded or res.alert or unknown else 0

@@ -5,6 +5,8 @@ ROS-free (strings and ints); `integrity_node` publishes them as integrity/events
 /diagnostics.
 """
 
+import math
+
 from gnss_ins_fusion.msgs.integrity_session import level_of
 
 
@@ -32,6 +34,9 @@ def verdict_message(res):
     if res.alert:
         parts.append(f'ALERT: protection levels {res.hpl:.1f}/{res.vpl:.1f} m above the '
                      'alert limits' if res.screened is not None else 'ALERT')
+    if not parts and not (math.isfinite(res.hpl) and math.isfinite(res.vpl)):
+        return (f'protection levels unavailable ({res.mode}: tested without an INS '
+                'prediction)')
     if not parts:
         return f'OK ({res.mode}): HPL {res.hpl:.1f} m, VPL {res.vpl:.1f} m'
     return '; '.join(parts)

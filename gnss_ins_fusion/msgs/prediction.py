@@ -24,6 +24,18 @@ from gnss_ins_fusion.core.nav.state import NavState
 from gnss_ins_fusion.msgs.odometry import enu_frame, ODOM_VALUES, pose_index
 import numpy as np
 
+QUAT_NORM_TOL = 1e-3    # |q| - 1 beyond it: no orientation (all zeros: 'none' to many drivers)
+
+
+def odometry_problem(values):
+    """Return why the 85 Odometry values cannot be a prediction (a fixed reason), or None."""
+    if not all(map(math.isfinite, values)):
+        return 'non-finite values'
+    qx, qy, qz, qw = values[ODOM_VALUES['quat_enu_flu_xyzw']]
+    if abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0) > QUAT_NORM_TOL:
+        return 'orientation not a unit quaternion'
+    return None
+
 
 @dataclasses.dataclass
 class Prediction:

@@ -30,7 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gnss_ins_fusion.core import config
 from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.param_spec import MONITOR_NODE
-from gnss_ins_fusion.msgs import cdr, gnss_in, obs_cloud, stamps
+from gnss_ins_fusion.msgs import cdr, gnss_in, obs_cloud, prediction, stamps
 from gnss_ins_fusion.msgs.health import status_message
 from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
 from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
@@ -117,8 +117,9 @@ class IntegrityMonitorNode(GuardedNode):
         if got is None:
             return self._reject('odometry', 'undecodable')
         t = got[0] + got[1] * 1e-9
-        if not all(map(math.isfinite, got[3])):
-            return self._reject('odometry', 'non-finite values')
+        why = prediction.odometry_problem(got[3])
+        if why:
+            return self._reject('odometry', why)
         self.session.add_odometry(t, got[3])
         self.flush()
 
