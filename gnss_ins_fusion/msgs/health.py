@@ -7,6 +7,7 @@ diagnostic_msgs/DiagnosticStatus; values are strings keyed by name.
 
 import math
 
+from gnss_ins_fusion.core.engine.imu_guard import SAT_FAIL
 import numpy as np
 
 OK, WARN, ERROR = 0, 1, 2
@@ -84,7 +85,11 @@ def engine_status(engine, t, last_fix_time=None, input_counts=None, max_fix_age=
         # turning before the time offset is measured: the heading may be off (`toff_turn`)
         level, message = WARN, turn
     sat_t = engine.imu_guard.saturated_t
-    if sat_t is not None and t - sat_t < 1.0 and level == OK:
+    if engine.imu_guard.sat_long and level < ERROR:
+        level, message = ERROR, (f'IMU saturated for {SAT_FAIL:g} s or more: stuck at its '
+                                 'rail or moved beyond its range; aligning again when it '
+                                 'recovers')
+    elif sat_t is not None and t - sat_t < 1.0 and level == OK:
         level, message = WARN, 'IMU saturated (within the last second)'
     return level, message, values
 

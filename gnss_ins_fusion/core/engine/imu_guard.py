@@ -44,6 +44,12 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
   part of the motion beyond the rail, unknown, is added to the covariance: (range / 2 x dt)^2
   per sample to each attitude-error variance (gyro) or velocity-error variance (accel).
   The per-axis test is exact when the IMU axes are the body axes up to signs and order.
+  A run of saturated samples (none more than `SAT_RUN_GAP` apart) lasting `SAT_FAIL` is no
+  clipped peak: the sensor is stuck at its rail or the motion far beyond its range, and
+  the booked excess assumes motion just past the rail (a 16 g accelerometer stuck for 2 s
+  on a parked car: 300 m/s of velocity error against about 11 m/s of sigma, 359 m off at
+  WARN).  From then on `sat_long` holds (/diagnostics ERROR, ``imu_saturation_failures``)
+  and the first sample below the rails aligns the engine again (`SAT_RESET`).
 """
 
 import math
@@ -53,6 +59,9 @@ from gnss_ins_fusion.core.engine.timeline import EPS_T
 from gnss_ins_fusion.core.nav import units
 import numpy as np
 
+SAT_FAIL = 0.5         # [s] a saturated run this long: the IMU's samples are unusable
+SAT_RUN_GAP = 0.05     # [s] saturated samples at most this far apart make one run
+SAT_RESET = 'IMU saturated for a long run: stuck at its rail, or moved beyond its range'
 RAIL_RATE = 3.0        # [rad/s] a repeated rate above this is a rail (range unknown)
 RAIL_ACCEL = 2.0 * units.G0   # [m/s^2] a repeated specific force above this is a rail
 # what the held rates of a bridged gap miss, per second of gap (1 sigma): a car changes its
@@ -85,7 +94,8 @@ class ImuGuard:
     """Irregular stamps, gaps and saturation (see the module docstring)."""
 
     __slots__ = ('eng', 'cfg', 'jump_held', 'jump_taken', 'gap_warn', 'max_gap',
-                 'saturated_t', 'sat_var', 'rail_w2', 'rail_f2', 'carried')
+                 'saturated_t', 'sat_var', 'rail_w2', 'rail_f2', 'carried', 'sat_run',
+                 'sat_long')
 
     def __init__(self, eng):
         c = self.cfg = eng.cfg
@@ -95,6 +105,8 @@ class ImuGuard:
         self.gap_warn = c.imu_gap_warn
         self.max_gap = c.max_imu_gap
         self.saturated_t = None         # time of the last saturated sample
+        self.sat_run = None             # time of the first sample of the saturated run
+        self.sat_long = False           # the run lasted SAT_FAIL: unusable until it ends
         self.sat_var = [0.0, 0.0]       # variance to add: velocity [m^2/s^2], attitude [rad^2]
         # below these norms (squared) no component can be at its rail
         self.rail_w2 = (_AT_RANGE * (c.gyro_range or RAIL_RATE)) ** 2
@@ -253,7 +265,12 @@ class ImuGuard:
         if not (rate or accel):
             return
         eng.counters['imu_saturated'] += 1
+        if self.saturated_t is None or not 0.0 <= t - self.saturated_t <= SAT_RUN_GAP:
+            self.sat_run = t
         self.saturated_t = t
+        if not self.sat_long and t - self.sat_run >= SAT_FAIL:
+            self.sat_long = True
+            eng.counters['imu_saturation_failures'] += 1
         eng.last_event = ('IMU saturated: ' + ', '.join(
             s for s, on in ((f'rate at {math.degrees(rate):.0f} deg/s', rate),
                             (f'specific force at {accel:.1f} m/s^2', accel)) if on))
@@ -261,6 +278,12 @@ class ImuGuard:
         # the clipped part: up to the range again, taken as sigma range/2 over the interval
         self.sat_var[0] += (0.5 * accel * dt) ** 2
         self.sat_var[1] += (0.5 * rate * dt) ** 2
+
+    def end_long_run(self):
+        """Align again after a long saturated run, at its first sample below the rails."""
+        self.sat_long = False
+        if self.eng.kf is not None:     # (aligning: it took none of the run's samples)
+            self.eng.health.deferred_reset = SAT_RESET
 
     def book_saturation(self, kf, idx):
         """Add the saturated samples' variance to the covariance (at a covariance epoch)."""

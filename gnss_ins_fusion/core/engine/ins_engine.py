@@ -193,21 +193,21 @@ class InsEngine:
             # NaN or Inf in the seven (inf - inf, nan - nan are NaN; squares may overflow)
             self.counters['imu_nonfinite'] += 1
             return False
-        if w2 > self._max_rate2 or f2 > self._max_accel2:
-            # beyond any IMU's range: a corrupt sample, not motion
+        if w2 > self._max_rate2 or f2 > self._max_accel2:   # beyond any IMU: corrupt, not motion
             self.counters['imu_out_of_range'] += 1
             return False
         prop, guard = self.propagator, self.imu_guard
         last = prop.last
         if (last is None or t <= last[0] + EPS_T or t > last[0] + guard.max_gap
                 or guard.jump_held is not None):
-            # not the next sample of a running stream: the first one, a repeat, a jump of
-            # the clock or a gap (`imu_guard`)
+            # not the next sample of a stream: the first, a repeat, a clock jump, a gap
             used = guard.irregular_sample(t, w, f)
             if used is not None:
                 return used
         if w2 >= guard.rail_w2 or f2 >= guard.rail_f2:
             guard.check_saturation(t, w, f)
+        elif guard.sat_long:
+            guard.end_long_run()        # a long saturated run ended (`imu_guard`)
         if not self.timeline.replaying:
             self.counters['imu'] += 1
             self.time_offset.add_imu(t, w, f, prop.nominal.pva if self.kf else None)
@@ -232,9 +232,10 @@ class InsEngine:
             health = self.health
             if health.degraded is not None and health.degraded[1] is None:
                 health.degraded = (health.degraded[0], t)   # the first sample after a reset
-            self.initializer.add_imu(t, w, f)
             prop.last, prop.last_held, prop.t = (t, w, f), False, t
-            self.startup.add_imu(t, w, f, _stationary)
+            if not self.imu_guard.sat_long:     # a long saturated run: no data to align on
+                self.initializer.add_imu(t, w, f)
+                self.startup.add_imu(t, w, f, _stationary)
         return True
 
     def _slow(self):
