@@ -2,9 +2,11 @@
 
 import copy
 
+from engine_chaos import _fix, _G, _ZERO, clean, CONFIG, DT
 from gnss_ins_fusion.core.config import engine_config
 from gnss_ins_fusion.core.engine import runner
-from gnss_ins_fusion.core.engine.clock_lead import LeadRun, MIN_SPAN, RUN
+from gnss_ins_fusion.core.engine.clock_lead import (LeadRun, MIN_SPAN, REALIGNED,
+                                                    REALIGNED_HOLD, RUN)
 from gnss_ins_fusion.core.engine.ins_engine import InsEngine
 from gnss_ins_fusion.sim import scenario_set
 import numpy as np
@@ -79,3 +81,27 @@ def test_fixes_held_before_a_realignment_move_onto_the_new_clock():
     assert eng.time - 1.5 < ini.free.t <= eng.time
     assert eng.time - 1.5 < t_fix[-1] <= eng.time
     assert t_fix[0] >= ini.track.samples[0][0]
+
+
+def test_a_flush_of_old_fixes_realigns_the_clock_with_a_warning():
+    """
+    2 s of fixes stamped 30 s old (a receiver flushing its buffer; red-team F10).
+
+    They realign the GNSS clock like a clock offset would, and the good fixes after them
+    realign it back; /diagnostics stayed OK through both.  Now each realignment is WARN
+    for `REALIGNED_HOLD` s of IMU time (the engine's ``health.warning``).
+    """
+    eng = InsEngine(engine_config(CONFIG))
+    t, _ = clean(eng, 100.0, 20.0)
+    warnings = []
+    for k in range(int(round(6.0 / DT))):
+        t += DT
+        eng.add_imu(t, _ZERO, _G)
+        if k % 20 == 0:             # 5 Hz: stale for the first 2 s, then on time
+            eng.add_measurement(_fix(t - 30.0 if k * DT < 2.0 else t))
+            warnings.append(eng.health.warning)
+    assert eng.counters['gnss_clock_realigned'] == 2
+    assert REALIGNED in warnings
+    t_end = t
+    t, _ = clean(eng, t, REALIGNED_HOLD + 1.0)
+    assert eng.health.warning is None and t > t_end

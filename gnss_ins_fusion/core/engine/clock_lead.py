@@ -8,8 +8,10 @@ and the engine would never navigate again. `LeadRun` watches the drops: once `RU
 fixes in a row have come ahead by leads that agree within `SPREAD` while the IMU clock
 advanced at least `MIN_SPAN` (so a stopped IMU, whose lead grows with every fix, never
 qualifies), the offset in force (`time_offset.TimeOffset.applied`) is moved by their median
-lead, counted ``gnss_clock_realigned`` and reported; the online estimate then refines what
-latency is left.
+lead, counted ``gnss_clock_realigned`` and reported (/diagnostics WARN for `REALIGNED_HOLD`:
+fixes stamped 30 s old for 2 s, a receiver flushing its buffer, realign it too, and the
+good fixes after them are then dropped until they realign it back); the online estimate
+then refines what latency is left.
 
 Fixes that stay as far behind (stamped more than ``filter.max_lead`` before the IMU time at
 their arrival) are a clock offset too, not a latency: no receiver delivers its fixes seconds
@@ -27,6 +29,8 @@ RUN = 5            # position fixes ahead in a row
 SPREAD = 0.5       # [s] their leads agree within this
 MIN_SPAN = 1.0     # [s] the IMU clock advanced at least this over the run
 MAX_RUN = 100      # fixes kept at most
+REALIGNED_HOLD = 10.0   # [s] of IMU time /diagnostics WARN after a realignment
+REALIGNED = 'GNSS clock realigned against the IMU clock'   # its fixed WARN reason
 
 
 class LeadRun:
@@ -63,11 +67,17 @@ class LeadRun:
 class ClockGate:
     """A measurement's stamp against the IMU clock, for `InsEngine.add_measurement`."""
 
-    __slots__ = ('engine', 'run')
+    __slots__ = ('engine', 'run', 't_realigned')
 
     def __init__(self, engine):
         self.engine = engine
         self.run = LeadRun()
+        self.t_realigned = None     # IMU time of the latest realignment
+
+    def warning(self, t):
+        """Return `REALIGNED` for `REALIGNED_HOLD` s after a realignment, else None."""
+        tr = self.t_realigned
+        return REALIGNED if tr is not None and 0.0 <= t - tr < REALIGNED_HOLD else None
 
     def screen(self, meas):
         """
@@ -110,6 +120,7 @@ class ClockGate:
         if eng.kf is None:                     # the fixes held move onto the new clock
             eng.initializer.shift_gnss_clock(-shift)
         eng.counters['gnss_clock_realigned'] += 1
+        self.t_realigned = t_now
         side = 'ahead of' if shift > 0.0 else 'behind'
         eng.last_event = f'GNSS clock realigned: fixes {abs(shift):.3f} s {side} the IMU'
         return True

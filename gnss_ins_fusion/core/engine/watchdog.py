@@ -38,8 +38,9 @@ and listed in ``recoveries``; none of them stops the engine:
 Consistency: every new measurement's NIS goes into the windowed NIS/dof of its kind
 (``nis_window``: {kind: (nis_per_dof, n_in_window)}), which drives the adaptive process
 noise (`core.filter.adaptive`; its scale is ``q_scale``).  ``warning`` is a fixed reason
-while the IMU clock is re-aligned, a walk was found, or the GNSS disagrees with the INS
-(an absolute fix rejected, until one is accepted, a refused reset), None otherwise.
+while the IMU clock is re-aligned, a walk was found, the GNSS clock was realigned in the
+last `clock_lead.REALIGNED_HOLD` s, or the GNSS disagrees with the INS (an absolute fix
+rejected, until one is accepted, a refused reset), None otherwise.
 """
 
 import collections
@@ -134,6 +135,9 @@ class Health(FixWatch):
             return None
         if self.clock_fault or self.motion_fault:
             return self.clock_fault or self.motion_fault
+        realigned = self.eng.clock_gate.warning(self.eng.time)
+        if realigned is not None:
+            return realigned
         if self.fix_track[3] is not None:
             return 'GNSS position reset refused: ' + self.fix_track[3]
         t = self.eng.time
