@@ -240,6 +240,12 @@ class HelperReader:
         if self._proc.is_alive():
             self._proc.kill()
             self._proc.join()
+        if self._out is not None:
+            # the output batches the helper did not take are dropped (after a complete
+            # `close` there are none): a helper that failed (its writer raised, the disk is
+            # full) reads no more, and the interpreter's exit would wait for ever on this
+            # queue's feeder thread, blocked on the full pipe
+            self._out.cancel_join_thread()
 
 
 def _put(q, item, parent_pid):
@@ -294,7 +300,7 @@ def _helper(parent_pid, in_queue, out_queue, stop, output, args, kwargs):
                 writer.put(item)
             _put(in_queue, {'written': writer.close()}, parent_pid)
     except Exception as exc:             # reported by the consumer, never lost
-        _put(in_queue, str(exc) if isinstance(exc, ValueError)
+        _put(in_queue, str(exc) if isinstance(exc, (ValueError, OSError))
              else f'{type(exc).__name__}: {exc}', parent_pid)
 
 

@@ -17,8 +17,10 @@ the pickling of tuples, one more process).
 
 import array
 import collections
+import contextlib
 import itertools
 import pathlib
+import sqlite3
 
 from gnss_ins_fusion.msgs import cdr
 from gnss_ins_fusion.msgs import fix_out, odometry, stamps
@@ -94,23 +96,36 @@ class BatchWriter:
 
     def __init__(self, path, topics, frame_id, child_frame_id):
         self.topics = topics
-        self._bag = _BagWriter(path, topics)
+        self._path = path
+        with self._storage_errors():
+            self._bag = _BagWriter(path, topics)
         self._encoder = cdr.OdometryEncoder(frame_id, child_frame_id)
+
+    @contextlib.contextmanager
+    def _storage_errors(self):
+        """Raise the storage's errors (sqlite's 'database or disk is full') as OSError."""
+        try:
+            yield
+        except sqlite3.Error as exc:
+            raise OSError(f'writing the output bag {self._path}: {exc}') from None
 
     def put(self, batch):
         t, pva, w_comp, Ps, p_index, idx, datum, others = batch
-        if len(t):
-            values = odometry.odometry_rows(pva, w_comp, Ps, p_index, idx, datum)
-            sec, nsec = stamps.sec_to_stamp_many(t)
-            self._bag.write_many(self.topics.out_odom, np.rint(t * 1e9).astype(np.int64).tolist(),
-                                 self._encoder.encode_many(sec, nsec, values))
-        for topic, tm, data in others:
-            self._bag.write(topic, tm, data)
-        self._bag.commit()
+        with self._storage_errors():
+            if len(t):
+                values = odometry.odometry_rows(pva, w_comp, Ps, p_index, idx, datum)
+                sec, nsec = stamps.sec_to_stamp_many(t)
+                self._bag.write_many(self.topics.out_odom,
+                                     np.rint(t * 1e9).astype(np.int64).tolist(),
+                                     self._encoder.encode_many(sec, nsec, values))
+            for topic, tm, data in others:
+                self._bag.write(topic, tm, data)
+            self._bag.commit()
 
     def close(self):
         """Close the bag; returns the messages written per topic."""
-        return self._bag.close()
+        with self._storage_errors():
+            return self._bag.close()
 
     def abort(self):
         """Close the bag without its metadata (a failed replay removes it)."""
