@@ -11,9 +11,14 @@ always a readable bag, or absent:
 - after kill -9 (or a power cut) ``OUT.partial`` is left without metadata; the next replay
   into ``OUT`` removes it, with a warning, unless the replay that wrote it still runs
   (its pid is in ``OUT.partial/pid``).  The messages the killed run had committed are in its
-  ``.db3`` (one sqlite transaction per odometry batch): ``ros2 bag reindex`` recovers them;
-- ``--overwrite`` (``overwrite=True``) replaces an existing ``OUT``, only when it is a bag (a
-  directory of bag files: metadata.yaml, .db3, .mcap), and only once the new one is finished.
+  ``.db3`` (one sqlite transaction per odometry batch): ``ros2 bag reindex`` recovers them.
+  Only what a replay leaves is removed (`is_replay_partial`: the pid file and bag
+  directories of bag files); any other ``OUT.partial`` (a file, a directory without our pid
+  file, other files) is refused: the user removes it;
+- ``--overwrite`` (``overwrite=True``) replaces an existing ``OUT``, only when it is a bag
+  (`is_bag`: metadata.yaml and its .db3/.mcap storage files, nothing else), and only once
+  the new one is finished: at the input's end, or when interrupted (the bag so far; the
+  interruption's line then says that the previous bag was replaced, `TempOutput.commit`).
 
 `check_writable` checks the other outputs (``--json``, ``--plot``) before the work starts.
 """
@@ -24,8 +29,11 @@ import pathlib
 import shutil
 import sys
 
-_BAG_FILES = ('.db3', '.mcap', '.yaml', '-journal', '-wal', '-shm')
+_METADATA = 'metadata.yaml'
+_STORAGE = ('.db3', '.mcap')                            # a bag's storage files
+_SIDECARS = ('.db3-journal', '.db3-wal', '.db3-shm')    # sqlite's, beside a .db3
 _PID_FILE = 'pid'
+_REPLACED = 'replaced'      # the old bag during --overwrite's rename
 
 
 def check_writable(path, what):
@@ -58,12 +66,45 @@ def _check_directory(parent, what):
 
 
 def is_bag(path):
-    """Whether ``path`` is a directory holding bag files only (what --overwrite may remove)."""
+    """
+    Whether ``path`` is a rosbag2 directory (what --overwrite may remove).
+
+    Its metadata.yaml, at least one storage file (.db3, .mcap), sqlite's journal files, and
+    nothing else: a directory of other .yaml files (a config directory) is not a bag.
+    """
     path = pathlib.Path(path)
-    if not path.is_dir():
+    if not path.is_dir() or path.is_symlink():
         return False
-    files = list(path.iterdir())
-    return bool(files) and all(f.is_file() and f.name.endswith(_BAG_FILES) for f in files)
+    names = {f.name for f in path.iterdir() if f.is_file() and not f.is_symlink()}
+    if len(names) != len(list(path.iterdir())):      # a subdirectory, a link, a device
+        return False
+    storage = {n for n in names if n.endswith(_STORAGE)}
+    return (_METADATA in names and bool(storage)
+            and all(n == _METADATA or n in storage or n.endswith(_SIDECARS) for n in names))
+
+
+def is_replay_partial(partial, out_name):
+    """
+    Whether the directory ``partial`` holds only what a replay into ``out_name`` leaves.
+
+    Its pid file, and the bag being written (``out_name``) or the bag being replaced
+    (``replaced``, `TempOutput.commit`), each a directory of files of a bag (with or
+    without metadata: after kill -9 it has none).
+    """
+    entries = list(pathlib.Path(partial).iterdir())
+    pid = pathlib.Path(partial) / _PID_FILE
+    if pid not in entries or not pid.is_file() or pid.is_symlink():
+        return False
+    for e in entries:
+        if e == pid:
+            continue
+        if e.name not in (out_name, _REPLACED) or e.is_symlink() or not e.is_dir():
+            return False
+        for f in e.iterdir():
+            if (f.is_symlink() or not f.is_file()
+                    or not (f.name == _METADATA or f.name.endswith(_STORAGE + _SIDECARS))):
+                return False
+    return True
 
 
 def _running(pid):
@@ -95,12 +136,19 @@ class TempOutput:
             raise FileExistsError(f'{self.out} exists and is not a bag: not overwritten')
         self.partial = self.out.with_name(self.out.name + '.partial')
         pid_file = self.partial / _PID_FILE
-        if self.partial.exists():
+        if self.partial.exists() or self.partial.is_symlink():
+            if not self.partial.is_dir() or self.partial.is_symlink():
+                raise FileExistsError(f'{self.partial} exists and is not a directory a replay '
+                                      'left: remove it, then run again')
             try:
                 pid = int(pid_file.read_text())
             except (OSError, ValueError):
                 pid = None
-            if pid is not None and pid != os.getpid() and _running(pid):
+            if pid is None or not is_replay_partial(self.partial, self.out.name):
+                raise FileExistsError(f'{self.partial} exists and was not left by a replay '
+                                      '(no pid file of ours, or other files): remove it, '
+                                      'then run again')
+            if pid != os.getpid() and _running(pid):
                 raise FileExistsError(f'another replay (pid {pid}) is writing {self.out}')
             print(f'warning: removed {self.partial}, left by an interrupted replay',
                   file=sys.stderr)
@@ -110,11 +158,17 @@ class TempOutput:
         self.path = self.partial / self.out.name
 
     def commit(self):
-        """Move the finished bag to ``out`` (replacing the old one: --overwrite)."""
-        if self.out.exists():
-            os.rename(self.out, self.partial / 'replaced')
+        """
+        Move the finished bag to ``out``; return whether it replaced a bag (--overwrite).
+
+        The old bag is moved aside first (``OUT.partial/replaced``) and removed after.
+        """
+        replaced = self.out.exists()
+        if replaced:
+            os.rename(self.out, self.partial / _REPLACED)
         os.rename(self.path, self.out)
         shutil.rmtree(self.partial, ignore_errors=True)
+        return replaced
 
     def discard(self):
         """Remove what this replay created (a failed replay)."""
