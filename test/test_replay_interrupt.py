@@ -170,6 +170,7 @@ def test_interrupted_replay_leaves_a_readable_bag_or_none_and_no_process(bag, tm
     SIGINT goes to the process group (a Ctrl-C in a terminal reaches the helper too),
     SIGTERM to the replay alone (``timeout``), to the group (systemd), to the helper alone
     (passed on to the replay); kill -9 to the replay alone: the helper must die with it.
+    The reruns (--overwrite) replace the bag before them by the bag so far, and say so.
     """
     out, err = tmp_path / 'out', tmp_path / 'err.txt'
     partial = out.with_name('out.partial')
@@ -199,6 +200,8 @@ def test_interrupted_replay_leaves_a_readable_bag_or_none_and_no_process(bag, tm
         assert rc == 128 + sig, text
         lines = [ln for ln in text.splitlines() if not ln.startswith(('  replay:', 'warning'))]
         assert lines == [lines[0]] and f'interrupted by {how}' in lines[0], text
+        # an interrupted --overwrite says that the bag before it was replaced (F2)
+        assert ('the previous bag there was replaced (--overwrite)' in lines[0]) == (k > 0)
         assert not partial.exists()
         counts = _read(out)
         odometry.append(counts['/gnss_ins/odometry'])

@@ -32,12 +32,14 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 class Interrupted(Exception):
     """A replay stopped by a signal, its output finished; ``signum``, ``done`` in [0, 1]."""
 
-    def __init__(self, signum, done=None, out=None):
-        self.signum, self.done, self.out = signum, done, out
+    def __init__(self, signum, done=None, out=None, replaced=False):
+        self.signum, self.done, self.out, self.replaced = signum, done, out, replaced
         name = signal.Signals(signum).name
         where = '' if done is None else f' at {100 * done:.0f} % of the input'
         kept = f': the output so far is the readable bag {out}' if out else ''
-        super().__init__(f'interrupted by {name}{where}{kept}')
+        # --overwrite: the partial bag took the previous one's place (`replay_output`)
+        old = '; the previous bag there was replaced (--overwrite)' if out and replaced else ''
+        super().__init__(f'interrupted by {name}{where}{kept}{old}')
 
     @property
     def exit_code(self):

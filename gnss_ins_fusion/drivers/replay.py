@@ -180,9 +180,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             res = _replay(in_bag, temp and temp.path, p, eval_start, progress, helper,
                           nav_files, stop)
     except interrupts.Interrupted as exc:
-        if temp is not None:
-            temp.commit()          # the bag so far, finished
-        raise interrupts.Interrupted(exc.signum, exc.done, out_bag) from None
+        # the bag so far, finished; said when it replaced the previous one (--overwrite)
+        replaced = temp.commit() if temp is not None else False
+        raise interrupts.Interrupted(exc.signum, exc.done, out_bag, replaced) from None
     except BaseException:
         if temp is not None:
             temp.discard()
