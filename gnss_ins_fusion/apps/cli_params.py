@@ -7,6 +7,7 @@ which); an option given overrides the file.  The values are checked where they a
 output files (``--json``, ``--plot``) before the work.
 """
 
+import pathlib
 import sys
 
 
@@ -75,14 +76,26 @@ def check_outputs(a):
     Check that ``--json`` and ``--plot`` can be written, before the work (OSError).
 
     Neither may be the input bag or lie inside it: a command never destroys what it reads
-    (the output bag's own check: `replay_output.TempOutput`).
+    (the output bag's own check: `replay_output.TempOutput`).  Nor may they be one file, or
+    be (or lie inside) the output bag ``--out`` or its ``OUT.partial``.
     """
     from gnss_ins_fusion.drivers.replay_output import check_not_input, check_writable
-    for path, what in ((getattr(a, 'json', None), '--json file'),
-                       (getattr(a, 'plot', None), '--plot file')):
-        if path:
-            check_not_input(path, getattr(a, 'in_bag', None), what)
-            check_writable(path, what)
+    files = [(path, what) for path, what in ((getattr(a, 'json', None), '--json'),
+                                             (getattr(a, 'plot', None), '--plot')) if path]
+    out = getattr(a, 'out', None)
+    bags = [pathlib.Path(out).resolve()] if out else []
+    bags += [b.with_name(b.name + '.partial') for b in bags]
+    for path, what in files:
+        check_not_input(path, getattr(a, 'in_bag', None), f'{what} file')
+        where = pathlib.Path(path).resolve()
+        if any(where == b or b in where.parents for b in bags):
+            raise FileExistsError(f'{what} {path} is the output bag --out {out} or lies '
+                                  'inside it: not written')
+    if len(files) == 2 and (pathlib.Path(files[0][0]).resolve()
+                            == pathlib.Path(files[1][0]).resolve()):
+        raise FileExistsError(f'--json and --plot are the same file: {files[0][0]}')
+    for path, what in files:
+        check_writable(path, f'{what} file')
     if getattr(a, 'plot', None):
         try:
             import matplotlib  # noqa: F401 (only whether it is there)
