@@ -108,6 +108,7 @@ def _bag_dir(path, *names):
 def test_only_a_bag_is_a_bag(tmp_path):
     assert replay_output.is_bag(_bag_dir(tmp_path / 'a', 'metadata.yaml', 'a.db3'))
     assert replay_output.is_bag(_bag_dir(tmp_path / 'b', 'metadata.yaml', 'b_0.mcap'))
+    assert replay_output.is_bag(_bag_dir(tmp_path / 'z', 'metadata.yaml', 'z_0.db3.zstd'))
     assert replay_output.is_bag(_bag_dir(tmp_path / 'c', 'metadata.yaml', 'c.db3',
                                          'c.db3-journal'))
     for name, files in (('yaml', ('fusion.yaml', 'stack.yaml', 'metadata.yaml')),

@@ -30,7 +30,8 @@ import shutil
 import sys
 
 _METADATA = 'metadata.yaml'
-_STORAGE = ('.db3', '.mcap')                            # a bag's storage files
+# a bag's storage files: plain, or compressed per file (rosbag2's --compression-mode file)
+_STORAGE = ('.db3', '.mcap', '.db3.zstd', '.mcap.zstd')
 _SIDECARS = ('.db3-journal', '.db3-wal', '.db3-shm')    # sqlite's, beside a .db3
 _PID_FILE = 'pid'
 _REPLACED = 'replaced'      # the old bag during --overwrite's rename
