@@ -52,3 +52,17 @@ def test_imu_plausibility_uses_its_own_clock_argument():
     assert guard.header('imu', *_sec(NOW + 2 * 86400.0), None, None, clock=NOW) == IMPLAUSIBLE
     assert guard.header('imu', *_sec(NOW + 5.0), None, None, clock=NOW) == ''   # `ahead`
     assert guard.header('imu', *_sec(12.5), None, None, clock=NOW) == IMPLAUSIBLE
+
+
+def test_a_receiving_clock_before_2000_is_no_base_for_the_lead_of_calendar_stamps():
+    """
+    A recorder without a real-time clock logged at 1000 s; its drivers stamped 2026 (F15).
+
+    56 years 'ahead', past the largest input.max_stamp_ahead: every message was refused.
+    Without a common time base there is no lead to test; on one, the lead rule holds.
+    """
+    guard = InputGuard(max_ahead=1.0)
+    assert guard.header('gnss/fix', *_sec(NOW), 'gps', received=1000.0) == ''
+    assert guard.ahead(NOW, 1000.0) == ''
+    assert guard.header('gnss/vel', *_sec(NOW + 5.0), 'gps', received=NOW) != ''
+    assert guard.header('gnss/odd', *_sec(1012.5), 'gps', received=1000.0) != ''   # 12.5 s

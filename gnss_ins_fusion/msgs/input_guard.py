@@ -13,7 +13,8 @@ Header rules, per topic (`InputGuard.header`):
   topic never seen after 2000 are a zero-based clock (sim time from 0, the simulator's
   streams and bags from 1000 s, also on a node that runs on the wall clock): taken;
 * a stamp more than ``max_ahead`` [s] after the time the message was received (the node's
-  clock; in a bag, its log time) is from a wrong clock: rejected;
+  clock; in a bag, its log time) is from a wrong clock: rejected, unless the receiving
+  clock is before 2000 and the stamp after it (no common time base to compare);
 * the frame_id must be the one configured for the topic; when none is configured, the one
   in use (at first, the first one seen).  A different one (a second driver on the topic, a
   sensor in another frame) is rejected, because without tf the node cannot move it into the
@@ -101,7 +102,10 @@ class InputGuard:
         The IMU's stamps are tested here after the IMU clock watch (`ClockWatch`), not in
         `header`: a clock that jumped ahead alone is re-aligned first, not rejected.
         """
-        if received:
+        # a receiving clock before 2000 against calendar stamps (an RTC-less recorder before
+        # NTP, a sim clock from 0, drivers stamping from GNSS time): no common time base to
+        # compare (red-team F15: 56 years 'ahead', past the largest max_stamp_ahead)
+        if received and not received < EPOCH_2000 <= t:
             ahead = t - received
             if ahead > self.max_ahead:
                 return Reason(AHEAD, f'{ahead:.3f} s ahead')
