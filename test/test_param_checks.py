@@ -172,11 +172,28 @@ def test_parameter_files_read_numbers_as_rcl_does(tmp_path):
     assert got == {'input.default_fix_sigma_m': [5.0, 10.0], 'imu.arw': 0.2}
 
 
-def test_a_list_mixing_integers_and_decimals_is_one_line_for_the_nodes(tmp_path):
-    """Refuse [90.0, 0, 0] for a node in one line (rcl would refuse it in two, no key)."""
+def test_a_list_mixing_integers_and_decimals_is_one_line_for_every_program(tmp_path):
+    """
+    Refuse [90.0, 0, 0] in one line (rcl would refuse it in two, no key), replay too.
+
+    One file drives the node, replay and the stack: what rcl refuses, replay refuses (it
+    took this list, the node did not: red-team F6).
+    """
     from gnss_ins_fusion.msgs.param_file import read_param_file
     f = _file(tmp_path, 'input:\n  imu_mount_rpy_deg: [90.0, 0, 0]\n')
-    assert read_param_file(f, ('fusion_node',))['input.imu_mount_rpy_deg'] == [90.0, 0, 0]
-    with pytest.raises(ValueError, match=r'input.imu_mount_rpy_deg=\[90.0, 0, 0\].*'
-                                         r'\[90.0, 0.0, 0.0\]'):
-        read_param_file(f, ('fusion_node',), strict=True)
+    for strict in (False, True):
+        with pytest.raises(ValueError, match=r'input.imu_mount_rpy_deg=\[90.0, 0, 0\].*'
+                                             r'\[90.0, 0.0, 0.0\]'):
+            read_param_file(f, ('fusion_node',), strict=strict)
+
+
+@pytest.mark.parametrize('body', ['init:\n  heading_deg: null\n', 'init:\n  heading_deg:\n',
+                                  'imu:\n  grade: industrial\n  grade: consumer\n'])
+def test_a_key_without_a_value_or_given_twice_is_refused_by_every_program(tmp_path, body):
+    """Refuse them: rcl cannot read an empty value; PyYAML took the last of a repeated key."""
+    from gnss_ins_fusion.msgs.param_file import read_param_file
+    f = _file(tmp_path, body)
+    words = 'duplicate key' if 'grade' in body else 'init.heading_deg=None: no value'
+    for strict in (False, True):
+        with pytest.raises(ValueError, match=words):
+            read_param_file(f, ('fusion_node',), strict=strict)

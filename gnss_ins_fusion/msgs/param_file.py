@@ -17,10 +17,22 @@ WILDCARDS = ('/**', '**', '/*', '*')
 
 class _Loader(yaml.SafeLoader):
     """
-    Read YAML as rcl does: ``1e-5`` and ``5e0`` are numbers.
+    Read YAML as rcl does: ``1e-5`` and ``5e0`` are numbers; a key twice is an error.
 
-    PyYAML follows YAML 1.1, where a float needs a dot, and reads them as strings.
+    PyYAML follows YAML 1.1, where a float needs a dot, and reads them as strings; it takes
+    the last of two equal keys silently (``grade: industrial`` then ``grade: consumer``).
     """
+
+    def construct_mapping(self, node, deep=False):
+        """Construct a mapping; a key given twice in it is a `yaml.MarkedYAMLError`."""
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r}', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -71,8 +83,9 @@ def read_param_file(path, node_names, strict=False):
             if not isinstance(params, dict):
                 raise ValueError(f'{path}: section {key!r}: ros__parameters must be a mapping')
             flat = _flatten(path, params)
-            if strict:
-                _one_type_lists(path, flat)
+            # what rcl refuses, refused for every program alike (one file drives them all)
+            _one_type_lists(path, flat)
+            _no_empty_values(path, flat)
             out.update(flat)
     return out
 
@@ -87,6 +100,17 @@ def _one_type_lists(path, flat):
                 raise ValueError(f'{path}: invalid parameter {key}={value}: a ROS parameter '
                                  f'list has one type; write every number with a decimal '
                                  f'point: {fixed}')
+
+
+def _no_empty_values(path, flat):
+    """Refuse a key without a value (YAML ``~``, ``null`` or nothing): rcl cannot read it."""
+    from gnss_ins_fusion.core.params import PARAM_BY_NAME
+    for key, value in flat.items():
+        if value is None:
+            spec = PARAM_BY_NAME.get(key)
+            must = '' if spec is None or spec.default is None else f'; must be {spec.expected()}'
+            raise ValueError(f'{path}: invalid parameter {key}=None: no value (a ROS parameter '
+                             f'file needs one; leave the key out for its default){must}')
 
 
 def _flatten(path, doc):
