@@ -190,3 +190,13 @@ def test_tight_mode_over_dds(tmp_path, shared_data):
     got = [r['last_xy'][i] - r['first_xy'][i] for i in (0, 1)]
     assert math.hypot(moved[0], moved[1]) > 50.0
     assert math.hypot(got[0] - moved[0], got[1] - moved[1]) < 5.0
+
+
+def test_two_nodes_of_one_name_warn_and_say_so():
+    # a second fusion_node started by mistake: topics, parameters and /diagnostics collide
+    r = _result(_run(HERE / 'dds' / 'twin_check.py'))
+    assert r['twins'] == [True, True, False]
+    assert [s[0] for s in r['status']] == [1, 1, 0]
+    assert r['status'][0][1].startswith(r['reason'])
+    assert r['names'] == ['gnss_ins_fusion: fusion_node', 'gnss_ins_fusion: fusion_node_b']
+    assert r['after'] is False

@@ -65,8 +65,6 @@ _ALWAYS = (imu_streams.SWITCHED, imu_streams.FRAME_CHANGED)
 class FusionNode(GuardedNode):
     """See the module docstring; its callbacks are guarded (`guarded_node`)."""
 
-    DIAG_NAME = 'gnss_ins_fusion: fusion_node'
-
     def __init__(self, node_name='fusion_node', **kwargs):
         super().__init__(node_name, **kwargs)
         node = declare_params(self, FUSION_NODE)          # checked: ParameterError
@@ -369,9 +367,9 @@ class FusionNode(GuardedNode):
                                'imu_reordering': 'on' if st.sorting else 'off',
                                'imu_held': str(st.n_held()), **self.callback_errors.values()})
         self._cb_stats = [0, 0.0, 0.0]
-        level, message = self.callback_errors.status(level, message)
+        level, message = self.node_status(level, message)
         arr = DiagnosticArray(status=[status_message(
-            DiagnosticStatus, KeyValue, level, self.DIAG_NAME, message, values)])
+            DiagnosticStatus, KeyValue, level, self.diag_name, message, values)])
         arr.header.stamp = now.to_msg()
         self.pub_diag.publish(arr)
 

@@ -8,6 +8,12 @@ caught there, counted, logged (rate-limited, a fixed key), followed by the node'
 ``/diagnostics`` as ERROR with the reason (at most once every `REPORT_INTERVAL` of wall
 time; the node's next periodic report says ERROR too).  Only start-up errors (a bad
 parameter, in the constructor) end a node (`ros_main.spin`).
+
+Every `TWIN_CHECK` s it also looks for another node of its own name on the graph (a second
+``fusion_node`` started by mistake): their topics, parameters and /diagnostics collide, so
+it warns once (a fixed key) and /diagnostics is WARN (`node_status`) while the twin is
+there.  The /diagnostics status is named for the node (`diag_name`: renamed with
+``-r __node:=NAME``, it says so).
 """
 
 import time
@@ -18,19 +24,45 @@ from gnss_ins_fusion.msgs.health import status_message
 from rclpy.node import Node
 
 REPORT_INTERVAL = 1.0       # [s] wall time between two immediate error reports, at least
+TWIN_CHECK = 2.0            # [s] between two looks for a node of the same name
+TWIN = 'another node of this name is on the graph'     # its fixed WARN reason
 
 
 class GuardedNode(Node):
-    """See the module docstring; ``DIAG_NAME`` names the node's /diagnostics status."""
-
-    DIAG_NAME = 'gnss_ins_fusion'
+    """See the module docstring."""
 
     def __init__(self, node_name, **kwargs):
         # before Node's own set-up, which may subscribe already (/clock with use_sim_time)
         self.callback_errors = CallbackErrors(lambda line: self.get_logger().error(line),
                                               self._after_error)
         self._error_reported = -REPORT_INTERVAL
+        self.twin = False               # another node of this name is on the graph
         super().__init__(node_name, **kwargs)
+        self.create_timer(TWIN_CHECK, self._check_twin)
+
+    @property
+    def diag_name(self):
+        """Name the node's /diagnostics status: the package and the node (namespaced)."""
+        ns = self.get_namespace()
+        name = self.get_name() if ns == '/' else self.get_fully_qualified_name()
+        return f'gnss_ins_fusion: {name}'
+
+    def _check_twin(self):
+        """Look for another node of this name (module docstring); warn once when one came."""
+        me = (self.get_name(), self.get_namespace())
+        twin = sum(1 for n in self.get_node_names_and_namespaces() if n == me) > 1
+        if twin and not self.twin:
+            self.get_logger().warning(
+                f'{TWIN}: {self.get_fully_qualified_name()} twice; their topics, parameters '
+                'and /diagnostics collide (name each: --ros-args -r __node:=NAME)')
+        self.twin = twin
+
+    def node_status(self, level, message):
+        """Return the /diagnostics (level, message) with the callback errors and a twin."""
+        level, message = self.callback_errors.status(level, message)
+        if self.twin and level < 1:
+            level, message = 1, f'{TWIN}: {self.get_fully_qualified_name()} twice'
+        return level, message
 
     def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
         """Create a subscription whose callback is guarded (module docstring)."""
@@ -64,7 +96,7 @@ class GuardedNode(Node):
         errors = self.callback_errors
         name, text = errors.last
         arr = DiagnosticArray(status=[status_message(
-            DiagnosticStatus, KeyValue, ERROR_LEVEL, self.DIAG_NAME,
+            DiagnosticStatus, KeyValue, ERROR_LEVEL, self.diag_name,
             f'{reason} ({text}); recovering', errors.values())])
         arr.header.stamp = self.get_clock().now().to_msg()
         pub.publish(arr)

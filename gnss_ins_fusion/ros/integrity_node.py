@@ -46,8 +46,6 @@ from sensor_msgs.msg import NavSatFix, PointCloud2
 class IntegrityMonitorNode(GuardedNode):
     """See the module docstring; its callbacks are guarded (`guarded_node`, `recover`)."""
 
-    DIAG_NAME = 'gnss_ins_fusion: integrity_monitor'
-
     def __init__(self, node_name='integrity_monitor', **kwargs):
         super().__init__(node_name, **kwargs)
         node = declare_params(self, MONITOR_NODE)         # checked: ParameterError
@@ -206,9 +204,9 @@ class IntegrityMonitorNode(GuardedNode):
         level, message, values = monitor_report(self.session, self.inputs, self.published,
                                                 self.guard, len(self.pending))
         values.update(self.callback_errors.values())
-        level, message = self.callback_errors.status(level, message)
+        level, message = self.node_status(level, message)
         arr = DiagnosticArray(status=[status_message(
-            DiagnosticStatus, KeyValue, level, self.DIAG_NAME, message, values)])
+            DiagnosticStatus, KeyValue, level, self.diag_name, message, values)])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 
