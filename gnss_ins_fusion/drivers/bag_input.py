@@ -96,17 +96,19 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                     continue
             inputs[topic] += 1
             if topic not in truth_topics:
-                # zero stamps, stamps ahead of the bag's log time, a changed frame_id (the
-                # IMU's lead: after the replay's IMU clock watch, `InputGuard.ahead`)
+                # malformed and zero stamps, stamps ahead of the bag's log time (the IMU's
+                # lead: after the replay's IMU clock watch, `InputGuard.ahead`), a changed
+                # frame_id, a repeated stamp (`once`: not the IMU's, `imu_streams` judges it)
                 log_t = log_ns * 1e-9
-                received = None if topic == topics.imu else log_t
+                once = topic != topics.imu
+                received = None if not once else log_t
                 if fast:
                     why = guard.header(topic, fast[0], fast[1], cdr.header_frame_id(raw),
-                                       received, clock=log_t)
+                                       received, clock=log_t, once=once)
                 else:
                     st = msg.header.stamp
                     why = guard.header(topic, st.sec, st.nanosec, msg.header.frame_id,
-                                       received, clock=log_t)
+                                       received, clock=log_t, once=once)
                 if why:
                     out.append((REJECT, f'{topic}: {why}'))
                     continue

@@ -5,6 +5,8 @@ Also the one way rejections are counted and reported (the node and the replay sh
 ROS imports).
 
 Header rules, per topic (`InputGuard.header`):
+* a nanosec outside [0, 1e9) is not a builtin_interfaces/Time at all: rejected as malformed
+  (never read as a stamp seconds ahead, which would look like a clock jump);
 * a stamp of exactly zero is a driver that did not fill the header: rejected;
 * an implausible stamp is from a broken clock (a year-2100 stamp wrapped to 1963): rejected.
   That is a negative one; one before 2000-01-01 on a topic whose stamps were after it, or
@@ -21,7 +23,12 @@ Header rules, per topic (`InputGuard.header`):
   right one, until it has been the only frame_id on the topic for ``switch_time`` [s] of its
   own stamps: then it is the one in use (a driver renamed its frame, or a few stray messages
   came first), reported once (`frame_changes`).  A frame_id of None skips the check (the IMU:
-  `core.engine.imu_streams` arbitrates its streams).
+  `core.engine.imu_streams` arbitrates its streams);
+* with ``once`` (the GNSS fixes, velocities and observation tables, the wheel odometry: every
+  topic but the IMU's, whose repeats `imu_streams` rejects), a stamp equal to the one of the
+  last message passed on the topic is the same measurement delivered again (a driver that
+  republishes, a bag merged twice, a bridge that duplicates): rejected, never used as an
+  independent measurement.
 
 Every rejection is counted by (topic, reason) and warned about at most once every
 ``warn_interval`` seconds of wall time per (topic, reason).  The reason is a FIXED text (the
@@ -43,6 +50,10 @@ AHEAD = 'stamp ahead of the receiving clock'
 ZERO_STAMP = 'zero stamp (header not filled)'
 OTHER_FRAME = 'frame_id not the one in use'
 IMPLAUSIBLE = 'implausible stamp (before 2000, or a day ahead)'
+MALFORMED = 'malformed stamp (nanosec not in [0, 1e9))'
+DUPLICATE = 'duplicate stamp (the same as the last one taken)'
+UNDECODABLE = 'undecodable'
+NSEC = 1_000_000_000            # nanoseconds a second: a nanosec is below it
 EPOCH_2000 = 946684800.0        # [s] 2000-01-01T00:00:00Z, Unix time
 EPOCH_1980 = 315964800.0        # [s] 1980-01-06T00:00:00Z, the GPS epoch, Unix time
 FAR_AHEAD = 86400.0             # [s] a stamp this far after the receiving clock: implausible
@@ -94,6 +105,7 @@ class InputGuard:
         self._frames = {}                # topic -> [frame_id in use, its last stamp]
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._real_clock = set()         # topics with a stamp after 2000 seen
+        self._last = {}                  # topic -> (sec, nanosec) of the last header passed
 
     def ahead(self, t, received):
         """
@@ -111,15 +123,18 @@ class InputGuard:
                 return Reason(AHEAD, f'{ahead:.3f} s ahead')
         return ''
 
-    def header(self, topic, sec, nanosec, frame_id, received=None, clock=None):
+    def header(self, topic, sec, nanosec, frame_id, received=None, clock=None, once=False):
         """
         '' when the header passes, else the reason (not yet counted: see `reject`).
 
         ``frame_id`` may be str or the UTF-8 bytes of one (the direct CDR path); ``received``
         [s]: the receiving clock's time, None or 0 when unknown (a sim clock not yet
         running); ``clock`` [s]: that time for the plausibility test alone (the IMU, whose
-        lead is tested later: `ahead`), else ``received``.
+        lead is tested later: `ahead`), else ``received``; ``once``: a repeat of the last
+        stamp passed on ``topic`` is rejected (module docstring).
         """
+        if not 0 <= nanosec < NSEC:
+            return Reason(MALFORMED, f'nanosec {nanosec}')
         if sec == 0 and nanosec == 0:
             return Reason(ZERO_STAMP)
         t = sec + nanosec * 1e-9
@@ -134,6 +149,17 @@ class InputGuard:
         why = self.ahead(t, received)
         if why:
             return why
+        why = self._frame(topic, t, frame_id)
+        if why or not once:
+            return why
+        stamp = (sec, nanosec)
+        if self._last.get(topic) == stamp:
+            return Reason(DUPLICATE, f'{t:.9f} s')
+        self._last[topic] = stamp
+        return ''
+
+    def _frame(self, topic, t, frame_id):
+        """'' when ``frame_id`` is the one in use on ``topic`` (module docstring), else why."""
         if frame_id is None:
             return ''
         use = self._frames.get(topic)
@@ -167,9 +193,13 @@ class InputGuard:
         return Reason(OTHER_FRAME, f"'{_text(frame_id)}', in use '{_text(use[0])}'")
 
     def message(self, topic, msg, received=None):
-        """`header` on a message object's header; a rejection is counted (`reject`)."""
+        """
+        `header` on a message object's header, ``once``; a rejection is counted (`reject`).
+
+        (The nodes' inputs other than the IMU.)
+        """
         st = msg.header.stamp
-        why = self.header(topic, st.sec, st.nanosec, msg.header.frame_id, received)
+        why = self.header(topic, st.sec, st.nanosec, msg.header.frame_id, received, once=True)
         if why:
             self.reject(topic, why)
         return why

@@ -31,6 +31,7 @@ from scipy.linalg.lapack import dposv
 CLUSTER_FIXES = 3        # fixes of the start cluster
 CLUSTER_SPAN = 10.0      # [s] longest span of the start cluster
 MANOEUVRE_ACCEL = 2.0    # [m/s^2] acceleration a constant-velocity track may miss
+MAX_CONDITION = 1e12     # condition number of the start fit's information matrix, at most
 GATE_P_FA = 1e-3         # false-alarm probability of the start test and of the updates
 RESET_AFTER = 5          # fixes rejected in a row (moving) before the filter is rebuilt
 HOLD_AFTER = 30          # the same at rest
@@ -50,7 +51,12 @@ def plausible_fix(fix):
 
 
 def _fit(fixes, vels, still, datum):
-    """Weighted least-squares constant-velocity fit: (x at the last fix, cov, chi2, dof)."""
+    """
+    Weighted least-squares constant-velocity fit: (x at the last fix, cov, chi2, dof).
+
+    None when the fit does not determine the track (fixes at one time and nothing else on
+    the velocity: an information matrix singular, or as good as, `MAX_CONDITION`).
+    """
     t_ref = fixes[-1].time
     rows, ys, covs = [], [], []
     for f in fixes:
@@ -74,9 +80,14 @@ def _fit(fixes, vels, still, datum):
     H = np.vstack(rows)
     y = np.concatenate(ys)
     W = np.zeros((len(y), len(y)))
-    for k, c in enumerate(covs):
-        W[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.linalg.inv(c)
+    try:
+        for k, c in enumerate(covs):
+            W[3 * k:3 * k + 3, 3 * k:3 * k + 3] = np.linalg.inv(c)
+    except np.linalg.LinAlgError:        # a singular covariance (checked upstream): no fit
+        return None
     info = H.T @ W @ H
+    if not np.isfinite(info).all() or np.linalg.cond(info) > MAX_CONDITION:
+        return None
     cov = np.linalg.inv(info)
     x = cov @ (H.T @ W @ y)
     e = y - H @ x
@@ -99,7 +110,10 @@ def consistent_cluster(fixes, vels, still, datum=None):
     datum = datum or (fixes[-1].lat, fixes[-1].lon, fixes[-1].h)
     t0 = fixes[0].time - 1e-3
     vels = [v for v in vels if t0 <= v.time <= fixes[-1].time + 1e-3]
-    x, cov, chi2, dof = _fit(fixes, vels, still, datum)
+    fit = _fit(fixes, vels, still, datum)
+    if fit is None:
+        return None, None, 'waiting for consistent GNSS fixes (velocity not determined)'
+    x, cov, chi2, dof = fit
     if chi2 > chi2_threshold(dof, GATE_P_FA):
         return None, None, 'GNSS fixes disagree (waiting for a consistent cluster)'
     return x, cov, ''
