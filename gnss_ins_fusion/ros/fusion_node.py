@@ -43,7 +43,7 @@ from gnss_ins_fusion.core.param_spec import FUSION_NODE
 from gnss_ins_fusion.msgs import (cdr, fix_out, gnss_in, imu_in, obs_cloud, odometry, stamps,
                                   wheel_in)
 from gnss_ins_fusion.msgs.health import FusionReport, imu_clock_jump, status_message
-from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
+from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock, UNDECODABLE
 from gnss_ins_fusion.msgs.node_state import ERROR, node_state, StateLog
 from gnss_ins_fusion.msgs.output_schedule import FIX, OutputSchedule
 from gnss_ins_fusion.ros.guarded_node import GuardedNode
@@ -135,16 +135,19 @@ class FusionNode(GuardedNode):
         if self.tight:
             # raw observations instead of fixes (both would count the same signals twice)
             self.nav = load_nav(node['input.nav_file'])
-            self.create_subscription(PointCloud2, node['topics.observations'], self.on_obs, 10)
+            self.create_decoded_subscription(PointCloud2, node['topics.observations'],
+                                             self.on_obs, 10, 'observations')
         else:
-            self.create_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10)
+            self.create_decoded_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10,
+                                             'fix')
         if node['input.use_gnss_velocity']:
             self.received['vel'] = None
-            self.create_subscription(TwistWithCovarianceStamped, node['topics.vel'],
-                                     self.on_vel, 10)
+            self.create_decoded_subscription(TwistWithCovarianceStamped, node['topics.vel'],
+                                             self.on_vel, 10, 'vel')
         if node['input.use_wheel_odom']:
             self.received['wheel_odom'] = None
-            self.create_subscription(Odometry, node['topics.wheel_odom'], self.on_wheel, 10)
+            self.create_decoded_subscription(Odometry, node['topics.wheel_odom'],
+                                             self.on_wheel, 10, 'wheel_odom')
         # both on the node's clock (sim time with use_sim_time)
         self.create_timer(1.0 / node['output.diagnostics_rate'], self.on_diag)
         self.create_timer(WATCH_PERIOD, self.on_watch)
@@ -209,7 +212,7 @@ class FusionNode(GuardedNode):
             try:
                 msg = deserialize_message(raw, self._imu_type)
             except Exception as exc:         # not an Imu at all
-                return self.guard.reject('imu', 'undecodable', type(exc).__name__)
+                return self.guard.reject('imu', UNDECODABLE, type(exc).__name__)
             st = msg.header.stamp
             why = self.guard.header('imu', st.sec, st.nanosec, None, clock=now)
             frame = msg.header.frame_id.encode()

@@ -14,6 +14,11 @@ Every `TWIN_CHECK` s it also looks for another node of its own name on the graph
 it warns once (a fixed key) and /diagnostics is WARN (`node_status`) while the twin is
 there.  The /diagnostics status is named for the node (`diag_name`: renamed with
 ``-r __node:=NAME``, it says so).
+
+``create_decoded_subscription`` subscribes to the serialized messages and decodes them
+itself: a message that does not decode (a wrong type on the topic, corrupt bytes) is counted
+as an input and rejected under the fixed reason ``undecodable`` by the node's ``guard``
+(`msgs.input_guard`, a rate-limited warning), where rclpy would drop it without a count.
 """
 
 import time
@@ -21,11 +26,28 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gnss_ins_fusion.msgs.callback_errors import CallbackErrors, ERROR_LEVEL
 from gnss_ins_fusion.msgs.health import status_message
+from gnss_ins_fusion.msgs.input_guard import UNDECODABLE
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 REPORT_INTERVAL = 1.0       # [s] wall time between two immediate error reports, at least
 TWIN_CHECK = 2.0            # [s] between two looks for a node of the same name
 TWIN = 'another node of this name is on the graph'     # its fixed WARN reason
+
+
+def decoded(msg_type, callback, undecodable):
+    """
+    Return a callback of serialized ``msg_type`` bytes: ``callback(msg)`` once decoded.
+
+    ``undecodable(exc)`` instead when the bytes do not decode (rclpy raises RMWError).
+    """
+    def on_serialized(raw):
+        try:
+            msg = deserialize_message(raw, msg_type)
+        except Exception as exc:           # not a msg_type at all
+            return undecodable(exc)
+        return callback(msg)
+    return on_serialized
 
 
 class GuardedNode(Node):
@@ -68,6 +90,18 @@ class GuardedNode(Node):
         """Create a subscription whose callback is guarded (module docstring)."""
         return super().create_subscription(msg_type, topic, self.callback_errors.wrap(callback),
                                            *args, **kwargs)
+
+    def create_decoded_subscription(self, msg_type, topic, callback, qos, key):
+        """
+        Subscribe to ``topic``'s serialized messages, decoded here (module docstring).
+
+        ``key``: the input's name in ``inputs`` and in the ``guard``'s rejections.
+        """
+        def undecodable(exc):
+            self.inputs[key] = self.inputs.get(key, 0) + 1
+            self.guard.reject(key, UNDECODABLE, type(exc).__name__)
+        return self.create_subscription(msg_type, topic, decoded(msg_type, callback, undecodable),
+                                        qos, raw=True)
 
     def create_timer(self, period, callback, *args, **kwargs):
         """Create a timer whose callback is guarded (module docstring)."""

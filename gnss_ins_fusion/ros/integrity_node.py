@@ -32,7 +32,8 @@ from gnss_ins_fusion.core.gnss import obs_table
 from gnss_ins_fusion.core.param_spec import MONITOR_NODE
 from gnss_ins_fusion.msgs import cdr, gnss_in, obs_cloud, prediction, stamps
 from gnss_ins_fusion.msgs.health import status_message
-from gnss_ins_fusion.msgs.input_guard import InputGuard, receiving_clock
+from gnss_ins_fusion.msgs.input_guard import (InputGuard, MALFORMED, NSEC, receiving_clock,
+                                              UNDECODABLE)
 from gnss_ins_fusion.msgs.integrity_session import level_of, MonitorSession
 from gnss_ins_fusion.msgs.monitor_report import monitor_report, verdict_message, verdict_values
 from gnss_ins_fusion.ros.guarded_node import GuardedNode
@@ -76,9 +77,11 @@ class IntegrityMonitorNode(GuardedNode):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(NavSatFix, 'gnss_ins/datum', self.on_datum, latched)
         if node['input.use_observations']:
-            self.create_subscription(PointCloud2, node['topics.observations'], self.on_obs, 10)
+            self.create_decoded_subscription(PointCloud2, node['topics.observations'],
+                                             self.on_obs, 10, 'observations')
         if node['input.use_fix']:
-            self.create_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10)
+            self.create_decoded_subscription(NavSatFix, node['topics.fix'], self.on_fix, 10,
+                                             'fix')
         self.create_timer(0.05, self.flush)
         self.create_timer(1.0 / node['output.diagnostics_rate'], self.on_diag)
         self.get_logger().info(
@@ -113,7 +116,9 @@ class IntegrityMonitorNode(GuardedNode):
         self.inputs['odometry'] += 1
         got = cdr.decode_odometry(raw)
         if got is None:
-            return self._reject('odometry', 'undecodable')
+            return self._reject('odometry', UNDECODABLE)
+        if not 0 <= got[1] < NSEC:
+            return self._reject('odometry', MALFORMED)
         t = got[0] + got[1] * 1e-9
         why = prediction.odometry_problem(got[3])
         if why:

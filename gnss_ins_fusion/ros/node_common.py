@@ -5,7 +5,10 @@ Each node declares exactly the keys `core.params` lists for it, with ``dynamic_t
 (ROS would otherwise fix a parameter's type from its default: ``imu.arw:=1``, an integer,
 would be refused for a float key, and an unset key could not be declared); the values are
 then checked and converted by the registry's one check (`core.params.validate`).  A bad
-value, or a parameter file that is not one, is a `ParameterError` in one line.
+value, or a parameter file that is not one, is a `ParameterError` in one line.  They are read
+at start-up only: a change while the node runs (``ros2 param set``, the set_parameters
+services) is refused with that reason (`refuse_changes`), never answered "successful" and
+not applied; use_sim_time too (the receiving clock is chosen at start, `input_guard`).
 `help_exit` answers ``--help`` (``-h``, also after ``--ros-args``) before ROS starts.
 """
 
@@ -15,7 +18,9 @@ import sys
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
 from gnss_ins_fusion.core.params import PARAM_BY_NAME, program_params, validate
 from gnss_ins_fusion.msgs.param_file import params_files, read_param_file
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+
+AT_START_ONLY = 'read at start-up only: restart the node to change it'
 
 
 class ParameterError(ValueError):
@@ -41,7 +46,22 @@ def declare_params(node, program):
     for name in sorted(set(getattr(node, '_parameter_overrides', {})) - declared):
         if name not in PARAM_BY_NAME:
             node.get_logger().warning(f'unknown parameter {name!r} ignored')
+    # from now on (rclpy calls this for declarations too): every change refused
+    node.add_on_set_parameters_callback(lambda params: refuse_changes(params, node.get_logger()))
     return values
+
+
+def refuse_changes(params, logger=None):
+    """
+    Refuse a change at run time (`AT_START_ONLY`): the nodes' on-set-parameters callback.
+
+    ``params``: the rclpy Parameters asked for; ``logger``: where the refusal is also said.
+    """
+    names = ', '.join(p.name for p in params)
+    reason = f'{names}: {AT_START_ONLY}'
+    if logger is not None:
+        logger.warning(f'parameter change refused: {reason}')
+    return SetParametersResult(successful=False, reason=reason)
 
 
 def help_exit(name, program, doc, args):
