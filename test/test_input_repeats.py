@@ -102,7 +102,11 @@ def test_undecodable_bytes_are_handed_to_the_counter_not_dropped():
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import NavSatFix
     got, bad = [], []
-    cb = decoded(NavSatFix, got.append, bad.append)
+
+    def on_fix(msg):
+        got.append(msg)
+    cb = decoded(NavSatFix, on_fix, bad.append)
+    assert cb.__name__ == 'on_fix'               # what a callback error is counted under
     cb(bytes(range(256)))
     good = NavSatFix()
     good.latitude = 45.0

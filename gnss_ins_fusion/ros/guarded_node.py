@@ -47,6 +47,7 @@ def decoded(msg_type, callback, undecodable):
         except Exception as exc:           # not a msg_type at all
             return undecodable(exc)
         return callback(msg)
+    on_serialized.__name__ = callback.__name__     # the callback errors' key (`wrap`)
     return on_serialized
 
 
