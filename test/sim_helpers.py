@@ -75,3 +75,20 @@ def feed(engine, imu, measurements):
             j += 1
         engine.add_imu(t, imu.gyro[k], imu.accel[k])
         yield k, t
+
+
+def drive_bag(path, seeds=(3, 4), duration=40.0):
+    """
+    Write a simulated car drive's bag at ``path`` and return the path.
+
+    100 Hz industrial IMU (``seeds[0]``, no misalignment), 1 Hz GNSS (``seeds[1]``), 10 Hz
+    wheel odometry and the truth: the replay tests' input.
+    """
+    from gnss_ins_fusion.core.nav.imu_grades import preset
+    from gnss_ins_fusion.drivers.sim_bag import write_bag
+    from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_imu
+    truth = car_drive(duration=duration, rate=100.0)
+    imu = simulate_imu(truth, preset('industrial'), seed=seeds[0], misalignment=False)
+    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=seeds[1])
+    write_bag(path, truth, imu, gnss, odom_rate=10.0)
+    return path

@@ -22,13 +22,11 @@ import sys
 import time
 
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.drivers import bag_input
-from gnss_ins_fusion.drivers.sim_bag import write_bag
-from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import pytest
 from replay_pause import PauseAt
 from rosbags.highlevel import AnyReader
+from sim_helpers import drive_bag
 
 _WAIT = 120.0       # [s] a generous bound on any wait (a failure, never the normal path)
 HERE = pathlib.Path(__file__).resolve().parent
@@ -42,12 +40,7 @@ _RUN_PAUSED = ('import runpy, sys; sys.path.insert(0, sys.argv.pop(1)); '
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
-    path = tmp_path_factory.mktemp('interrupt') / 'in'
-    truth = car_drive(duration=40.0, rate=100.0)
-    imu = simulate_imu(truth, preset('industrial'), seed=3, misalignment=False)
-    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
-    write_bag(path, truth, imu, gnss, odom_rate=10.0)
-    return path
+    return drive_bag(tmp_path_factory.mktemp('interrupt') / 'in')
 
 
 def _start(argv, err, pause_at=None):

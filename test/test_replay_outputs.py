@@ -17,11 +17,9 @@ import subprocess
 import sys
 
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.drivers import bag_output, replay_output
-from gnss_ins_fusion.drivers.sim_bag import write_bag
-from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import pytest
+from sim_helpers import drive_bag
 
 _WAIT = 120.0       # [s] a generous bound on the wait for the exit (a hang fails, slowly)
 _DISK_FULL = 'database or disk is full'
@@ -41,12 +39,7 @@ _RUN_DISK_FULL = (
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
-    path = tmp_path_factory.mktemp('outputs') / 'in'
-    truth = car_drive(duration=40.0, rate=100.0)
-    imu = simulate_imu(truth, preset('industrial'), seed=3, misalignment=False)
-    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=4)
-    write_bag(path, truth, imu, gnss, odom_rate=10.0)
-    return path
+    return drive_bag(tmp_path_factory.mktemp('outputs') / 'in')
 
 
 def _session_processes(sid):

@@ -27,12 +27,12 @@ from gnss_ins_fusion.drivers.replay import replay, summary
 from gnss_ins_fusion.drivers.replay_report import (final_status, never_navigated, replay_status,
                                                    Track)
 from gnss_ins_fusion.drivers.scenario_bag import diag_level
-from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 from gnss_ins_fusion.sim.experiment import gnss_measurements
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from sim_helpers import drive_bag
 
 IMU, FIX = 'sensor_msgs/msg/Imu', 'sensor_msgs/msg/NavSatFix'
 VEL = 'geometry_msgs/msg/TwistWithCovarianceStamped'
@@ -44,12 +44,7 @@ RENAMED = {'/imu/data': '/sensors/imu', '/gnss/fix': '/rx/fix', '/gnss/vel': '/r
 
 @pytest.fixture(scope='module')
 def sim_bag(tmp_path_factory):
-    path = tmp_path_factory.mktemp('bags') / 'sim'
-    truth = car_drive(duration=40.0, rate=100.0)
-    imu = simulate_imu(truth, preset('industrial'), seed=5, misalignment=False)
-    gnss = simulate_gnss(truth, GnssConfig(rate=1.0), seed=6)
-    write_bag(path, truth, imu, gnss, odom_rate=10.0)
-    return path
+    return drive_bag(tmp_path_factory.mktemp('bags') / 'sim', seeds=(5, 6))
 
 
 def _copy(src, dst, rename, limit=None, skip=None):
