@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 # pytest workers of `make test` (pytest-xdist): one per CPU; each test file stays whole in one
-# worker (--dist loadfile), so its module fixtures are computed once
+# worker (--dist loadfile), so its module fixtures are computed once; the ten slowest are listed
 TEST_JOBS ?= auto
 
 GLP_VENV ?= .venv-glp
@@ -28,7 +28,7 @@ demo: $(STAMP)
 	$(PY) -m gnss_ins_fusion.apps.demo
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile --durations=10
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py
