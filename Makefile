@@ -20,7 +20,7 @@ venv: $(STAMP)
 
 $(STAMP): requirements.txt setup.py
 	test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install -q -r requirements.txt $(QUIET)
+	$(PY) -m pip install -q --no-compile -r requirements.txt $(QUIET)
 	$(PY) -m pip install -q --no-deps -e . $(QUIET)
 	touch $(STAMP)
 

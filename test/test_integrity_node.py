@@ -40,8 +40,7 @@ def bags(tmp_path_factory):
     """
     Make each simulated bag once for the module (by name, with its maker and arguments).
 
-    The remove and flag runs of a test play the same bag (read only), so it is simulated and
-    written once, in its own directory.
+    A bag is simulated and written once, in its own directory, and played read only.
     """
     made = {}
 
@@ -65,7 +64,10 @@ def _jump_bag(tmp_path):
     return bag, truth
 
 
-@pytest.mark.parametrize('action', ['remove', 'flag'])
+# one action a run over DDS (a stack run costs 15-25 s): the satellite flagged (the filter
+# must leave out what the table flags), the fix jump removed (the default); both actions of
+# both kinds on the monitor's outputs: test_monitor_outputs
+@pytest.mark.parametrize('action', ['flag'])
 def test_stack_excludes_a_faulty_satellite_before_the_filter(bags, shared_data, action):
     """
     Exclude a faulty satellite in the stack before the filter.
@@ -108,7 +110,7 @@ def test_stack_excludes_a_faulty_satellite_before_the_filter(bags, shared_data, 
     assert c.get('resets', 0) == 0 and not r['rejected']
 
 
-@pytest.mark.parametrize('action', ['remove', 'flag'])
+@pytest.mark.parametrize('action', ['remove'])
 def test_stack_keeps_a_707_m_fix_jump_from_the_filter(bags, shared_data, action):
     """
     Keep a 707 m fix jump from the filter in the stack.
