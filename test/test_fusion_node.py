@@ -108,7 +108,11 @@ def test_node_starts_with_the_documented_parameter_file():
     from test_bad_files import run_node_until_up
     out = run_node_until_up(['--ros-args', '--params-file', str(yaml)])
     assert 'fusion_node up' in out, out
-    assert 'Traceback' not in out and 'warn' not in out.lower(), out
+    # no warning but the state a node with no input is in: up longer on a loaded machine,
+    # it says so ('waiting for IMU', after input.imu_timeout; run 3 of five fresh clones)
+    warnings = [ln for ln in out.splitlines()
+                if 'warn' in ln.lower() and 'waiting for IMU: no Imu message yet' not in ln]
+    assert 'Traceback' not in out and not warnings, out
 
 
 def test_play_publishes_a_bag_with_clock(tmp_path):
