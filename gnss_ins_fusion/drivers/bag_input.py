@@ -100,8 +100,8 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
                 # lead: after the replay's IMU clock watch, `InputGuard.ahead`), a changed
                 # frame_id, a repeated stamp (`once`: not the IMU's, `imu_streams` judges it)
                 log_t = log_ns * 1e-9
-                once = topic != topics.imu
-                received = None if not once else log_t
+                imu = topic == topics.imu
+                received, once = (None, False) if imu else (log_t, True)
                 if fast:
                     why = guard.header(topic, fast[0], fast[1], cdr.header_frame_id(raw),
                                        received, clock=log_t, once=once)

@@ -165,11 +165,16 @@ class NodeScreen:
         return res.screened if self.screen else meas
 
 
+def protection_levels_known(res):
+    """Tell whether a verdict has protection levels (none: a fix by the jump test alone)."""
+    return math.isfinite(res.hpl) and math.isfinite(res.vpl)
+
+
 def level_of(res):
     """
     Return the /diagnostics level of a verdict.
 
-    0 OK, 1 WARN (exclusions, or the protection levels above the alert limits), 2 ERROR
+    0 OK, 1 WARN (exclusions, the protection levels above the alert limits or unknown), 2 ERROR
     (the epoch failed and could not be repaired, or was passed on after too many such).
     """
     if res is None:
@@ -178,5 +183,4 @@ def level_of(res):
         return 2
     # no protection level (a fix tested by the jump test alone: no INS prediction) is no
     # integrity: never OK
-    unknown = not (math.isfinite(res.hpl) and math.isfinite(res.vpl))
-    return 1 if res.excluded or res.alert or unknown else 0
+    return 1 if res.excluded or res.alert or not protection_levels_known(res) else 0

@@ -5,9 +5,7 @@ ROS-free (strings and ints); `integrity_node` publishes them as integrity/events
 /diagnostics.
 """
 
-import math
-
-from gnss_ins_fusion.msgs.integrity_session import level_of
+from gnss_ins_fusion.msgs.integrity_session import level_of, protection_levels_known
 
 
 def verdict_values(t, res):
@@ -34,7 +32,7 @@ def verdict_message(res):
     if res.alert:
         parts.append(f'ALERT: protection levels {res.hpl:.1f}/{res.vpl:.1f} m above the '
                      'alert limits' if res.screened is not None else 'ALERT')
-    if not parts and not (math.isfinite(res.hpl) and math.isfinite(res.vpl)):
+    if not parts and not protection_levels_known(res):
         return (f'protection levels unavailable ({res.mode}: tested without an INS '
                 'prediction)')
     if not parts:

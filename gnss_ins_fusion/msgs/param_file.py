@@ -10,6 +10,7 @@ such a mapping, is a ValueError in one line naming the file.
 
 import re
 
+from gnss_ins_fusion.core.params import PARAM_BY_NAME
 import yaml
 
 WILDCARDS = ('/**', '**', '/*', '*')
@@ -104,7 +105,6 @@ def _one_type_lists(path, flat):
 
 def _no_empty_values(path, flat):
     """Refuse a key without a value (YAML ``~``, ``null`` or nothing): rcl cannot read it."""
-    from gnss_ins_fusion.core.params import PARAM_BY_NAME
     for key, value in flat.items():
         if value is None:
             spec = PARAM_BY_NAME.get(key)
