@@ -5,6 +5,11 @@ VENV ?= .venv
 # pip here warns about every absent local index folder; keep real messages only
 QUIET := 2>&1 | { grep -v 'is ignored: it is neither a file nor a directory' || true; }
 PY := $(VENV)/bin/python
+# what runs from the venv keeps its bytecode in one cache inside it (made on first import; the
+# install compiles nothing): with PYTHONDONTWRITEBYTECODE set, as on this machine, every
+# process compiled numpy, scipy and the package again at each import (0.8 -> 1.6 s a
+# subprocess; the suite 321 -> 396 s)
+RUN := env -u PYTHONDONTWRITEBYTECODE PYTHONPYCACHEPREFIX=$(abspath $(VENV))/pycache $(PY)
 STAMP := $(VENV)/.installed
 
 # pytest workers of `make test` (pytest-xdist): one per CPU; each test file stays whole in one
@@ -25,13 +30,13 @@ $(STAMP): requirements.txt setup.py
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m gnss_ins_fusion.apps.demo
+	$(RUN) -m gnss_ins_fusion.apps.demo
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile --durations=10
+	$(RUN) -m pytest -q -n $(TEST_JOBS) --dist loadfile --durations=10
 
 bench: $(STAMP)
-	$(PY) bench/run_all.py
+	$(RUN) bench/run_all.py
 
 # the phone SPP against gnss-lib-py (its own environment: pandas, plotly, georinex...)
 $(GLP_STAMP): bench/gnss_lib_py/requirements.txt
