@@ -27,6 +27,7 @@ replay so stopped first finishes its output bag (`drivers.interrupts`, `replay_o
 import argparse
 import json
 import math
+import os
 import pathlib
 import sys
 
@@ -197,12 +198,30 @@ def cmd_convert(a):
     return 0
 
 
-def _config_file(name):
-    """Return a file of config/: the source tree's, else the installed share/gnss_ins_fusion/."""
-    here = pathlib.Path(__file__).resolve().parents[2] / 'config' / name
-    if here.exists():
-        return here
-    return pathlib.Path(sys.prefix) / 'share' / 'gnss_ins_fusion' / 'config' / name
+def config_file(name, module=__file__):
+    """
+    Return a file of config/: the source tree's, else the installed share/gnss_ins_fusion/.
+
+    Installed means the prefix this module is installed under (a colcon install space,
+    ``install/gnss_ins_fusion/lib/python3.X/site-packages/...``, or a venv), then the
+    packages of the ament index (AMENT_PREFIX_PATH, as a sourced workspace sets it), then
+    sys.prefix; the first that has the file (else the first installed place, for the
+    error message).
+    """
+    module = pathlib.Path(module).resolve()
+    places = [module.parents[2] / 'config']             # a source tree (or pip -e)
+    share = pathlib.Path('share') / 'gnss_ins_fusion' / 'config'
+    if module.parents[4].name == 'lib':                 # PREFIX/lib/python3.X/site-packages
+        places.append(module.parents[5] / share)
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix and (pathlib.Path(prefix) / 'share' / 'ament_index' / 'resource_index'
+                       / 'packages' / 'gnss_ins_fusion').exists():
+            places.append(pathlib.Path(prefix) / share)
+    places.append(pathlib.Path(sys.prefix) / share)
+    for place in places:
+        if (place / name).exists():
+            return place / name
+    return places[1] / name
 
 
 def cmd_monitor(a):
@@ -347,7 +366,7 @@ def main(argv=None):
     m.set_defaults(fn=cmd_monitor)
     k = sub.add_parser('stack', help='fusion_node and integrity_monitor wired together, one '
                        'parameter file (config/stack.yaml)')
-    k.add_argument('--params-file', default=str(_config_file('stack.yaml')),
+    k.add_argument('--params-file', default=str(config_file('stack.yaml')),
                    help='ROS 2 parameter file with fusion_node, integrity_monitor and /** '
                    'sections')
     k.add_argument('--processes', type=int, choices=(1, 2), default=1,
