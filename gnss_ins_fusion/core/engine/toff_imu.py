@@ -16,6 +16,7 @@ import numpy as np
 STORE_RATE = 50.0          # [Hz] IMU heading samples kept (the sums between integrated)
 MAX_GAP = 0.5              # [s] an IMU gap longer than this restarts the series
 LOWPASS_TAU = 1.0          # [s] low-pass of the specific force for the down direction
+STORE_STEP = 1.0 / STORE_RATE
 
 
 class ImuSeries:
@@ -26,6 +27,7 @@ class ImuSeries:
         self.hist_t = np.full(n, np.nan)
         self.hist_psi = np.zeros(n)
         self.hist_u = np.zeros(n)
+        self.hist_n = n             # the ring's length
         self.n_hist = 0
         self.psi = 0.0
         self.u = 0.0                # integral of the forward specific force [m/s]
@@ -105,7 +107,10 @@ class ImuSeries:
         k = span / self.sum_n       # the samples' mean times the span: the integrals
         sw0, sw1, sw2 = self.sum_w0 * k, self.sum_w1 * k, self.sum_w2 * k
         sf0, sf1, sf2 = self.sum_f0 * k, self.sum_f1 * k, self.sum_f2 * k
-        self._zero_sums()
+        # (`_zero_sums`, inlined: at STORE_RATE)
+        self.sum_w0 = self.sum_w1 = self.sum_w2 = 0.0
+        self.sum_f0 = self.sum_f1 = self.sum_f2 = 0.0
+        self.sum_n = 0.0
         d = self.down
         a = 1.0 / (LOWPASS_TAU + span)
         u = self.speed
@@ -124,12 +129,13 @@ class ImuSeries:
             if n > 1.0:
                 # the specific force points up: the rate about down is -w . f / |f|
                 self.psi -= (sw0 * d[0] + sw1 * d[1] + sw2 * d[2]) / n
-        self.t_store = t + 1.0 / STORE_RATE - 1e-9
-        k = self.n_hist % self.hist_t.size
+        self.t_store = t + STORE_STEP - 1e-9
+        n = self.n_hist
+        k = n % self.hist_n
         self.hist_t[k] = t
         self.hist_psi[k] = self.psi
         self.hist_u[k] = self.u
-        self.n_hist += 1
+        self.n_hist = n + 1
 
     def _history(self):
         """Return the stored IMU series, oldest first, as (t, psi, U)."""

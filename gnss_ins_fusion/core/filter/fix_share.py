@@ -262,7 +262,8 @@ class FixShare:
             self.kf_t, self.fix_t, self.z_last, self.group = t, t, None, None
         ref = self.u_ref
         z0, z1, z2 = (c_en.T @ np.array((u[0] - ref[0], u[1] - ref[1], u[2] - ref[2]))).tolist()
-        z = [z0 / sd0, z1 / sd1, z2 / sd2]
+        z0, z1, z2 = z0 / sd0, z1 / sd1, z2 / sd2
+        z = [z0, z1, z2]
         # the integral's walk per second and over the time since the last fix
         hv = self.hv or 1.0
         q_rate = [var_v[0] / (sd0 * sd0) * hv, var_v[1] / (sd1 * sd1) * hv,
@@ -272,17 +273,19 @@ class FixShare:
         z_last = self.z_last
         if z_last is not None:
             lam = math.exp(-dt / self.window)
-            a_sum = self.a_sum
-            self.a_sum = [lam * a_sum[k] + 0.5 * (min((z[k] - z_last[k]) * (z[k] - z_last[k]),
-                                                      CLIP_DIFF) - q_rate[k] * dt)
-                          for k in range(3)]
+            a0, a1, a2 = self.a_sum
+            d0, d1, d2 = z0 - z_last[0], z1 - z_last[1], z2 - z_last[2]
+            # (per axis, unrolled: the same operations)
+            self.a_sum = [lam * a0 + 0.5 * (min(d0 * d0, CLIP_DIFF) - q_rate[0] * dt),
+                          lam * a1 + 0.5 * (min(d1 * d1, CLIP_DIFF) - q_rate[1] * dt),
+                          lam * a2 + 0.5 * (min(d2 * d2, CLIP_DIFF) - q_rate[2] * dt)]
             self.a_n = lam * self.a_n + 1.0
         self.fix_t, self.z_last = t, z
         if self.group is None:
             self.group = [[0.0, 0.0, 0.0], 0.0, 0]      # sum of z, sum of t, fixes
         group = self.group
         g = group[0]
-        group[0] = [g[0] + z[0], g[1] + z[1], g[2] + z[2]]
+        group[0] = [g[0] + z0, g[1] + z1, g[2] + z2]
         group[1] += t
         group[2] += 1
         if first or t - self.t_group >= FIX_SPACING:
@@ -308,9 +311,13 @@ class FixShare:
         pbb += self.grid[:, None] * (1.0 - a * a)
         pbw *= a
         pww += q_w
-        white = np.clip((A_PRIOR_WEIGHT + np.array(self.a_sum)) / (A_PRIOR_WEIGHT + self.a_n),
-                        *A_BOUNDS)
-        self.white = float(np.mean(white))
+        # np.clip and np.mean of the three in floats (the same operations: numpy sums fewer
+        # than eight in order)
+        lo, hi = A_BOUNDS
+        den = A_PRIOR_WEIGHT + self.a_n
+        w0, w1, w2 = (min(max((A_PRIOR_WEIGHT + a) / den, lo), hi) for a in self.a_sum)
+        self.white = (w0 + w1 + w2) / 3.0
+        white = np.array((w0, w1, w2))
         # update with z = b + w + e
         s = pbb + 2.0 * pbw + pww + white / n
         nu = z - b - w
@@ -322,7 +329,7 @@ class FixShare:
         pww -= k_w * k_w * s
         if not first:
             self.log_l *= math.exp(-dt / self.window)
-            self.log_l -= 0.5 * np.sum(np.log(s) + np.minimum(nu * nu / s, CLIP), axis=1)
+            self.log_l -= 0.5 * np.add.reduce(np.log(s) + np.minimum(nu * nu / s, CLIP), 1)
             self.n_used += n
         self.kf_t = t
 
