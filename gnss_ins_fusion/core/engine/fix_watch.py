@@ -77,7 +77,17 @@ def _whitened(rec):
     """Return a fix's horizontal innovation over its predicted sigma (N, E), else (0, 0)."""
     if rec.y.shape != (3,):
         return (0.0, 0.0)       # a raw epoch: pseudoranges, no position innovation
-    return (float(rec.y[0]) / math.sqrt(rec.S[0, 0]), float(rec.y[1]) / math.sqrt(rec.S[1, 1]))
+    y0, y1, _ = rec.y.tolist()
+    S = rec.S
+    return (y0 / math.sqrt(S[0, 0]), y1 / math.sqrt(S[1, 1]))
+
+
+def _trace(a):
+    """Return ``a.trace()``: a 3 x 3's as floats (numpy adds fewer than eight in order)."""
+    if a.shape == (3, 3):
+        d0, d1, d2 = a.diagonal().tolist()
+        return d0 + d1 + d2
+    return float(a.trace())
 
 
 def coherence(window):
@@ -114,7 +124,7 @@ class FixWatch:
         if c.nis_window and math.isfinite(rec.nis):
             # every tested fix, rejected ones too: the gate alone would hide how far off an
             # overconfident filter is (a GNSS fault needs a k beyond MAX_INFLATE: reported only)
-            share = R.trace() / rec.S.trace()
+            share = _trace(R) / _trace(rec.S)
             window = (window + ((rec.nis, len(rec.y), share, _whitened(rec)),))[-c.nis_window:]
             if len(window) == c.nis_window:
                 nis = sum(w[0] for w in window)
