@@ -100,21 +100,24 @@ def run(engine, imu_t, gyro, accel, measurements=(), interval=0.1, t_end=None, s
                 # slots missed in a gap of the data: no burst of epochs to catch up with,
                 # which weighted the restart after a 20 s logging gap 10 times in an RMSE
                 next_out += interval * (math.floor((t + 1e-9 - next_out) / interval) + 1)
+            row = engine.output_row()      # the vehicle's attitude (`Mounting.vehicle_row`)
             if engine.kf is not None:
                 # navigating: the nominal state's own floats (what `nav_state` would copy)
                 nom = engine.propagator.nominal
                 pva = nom.pva
                 t_nav, gyro_bias, accel_bias = engine.propagator.t, nom.gyro_bias, nom.accel_bias
             else:
-                nav = engine.nav_state()
-                pva = (nav.lat, nav.lon, nav.h, *nav.vel_ned)
-                t_nav, gyro_bias, accel_bias = nav.t, nav.gyro_bias, nav.accel_bias
+                # heading-free: the row's time, position and velocity are `nav_state`'s (the
+                # mounting turns only the attitude and rate): one evaluation, not two (the
+                # heading-free state's geodetic position by numpy costs 0.1 ms)
+                t_nav, pva = row[0], row[1]
+                gyro_bias, accel_bias = engine.initializer.output_biases()
             out['t'].append(t_nav)
             out['lat'].append(pva[PVA_LAT])
             out['lon'].append(pva[PVA_LON])
             out['h'].append(pva[PVA_HEIGHT])
             out['vel_ned'].append(pva[PVA_VEL])
-            quat = engine.output_row()[1][PVA_QUAT]
+            quat = row[1][PVA_QUAT]
             out['quat_nb'].append(quat)
             out['gyro_bias'].append(gyro_bias)
             out['accel_bias'].append(accel_bias)

@@ -385,6 +385,10 @@ class Initializer:
         """Return (t, PVA tuple, compensated rate tuple) of the heading-free solution, or None."""
         return None if self.free is None or t is None else free_output.output_row(self, t)
 
+    def output_biases(self):
+        """Return the (gyro, accel) biases of the heading-free `nav_state` (float tuples)."""
+        return self.level.bias, (0.0, 0.0, 0.0)
+
     def covariance(self, t):
         """Return the error-state covariance of the heading-free solution, or None."""
         if self.free is None or t is None:
