@@ -188,17 +188,13 @@ class FixErrorStates:
             if p <= CAP_SLACK * c:
                 continue
             r = c * p / (p - c)
-            col = P[:, g + k]           # (a view: P is replaced below, never changed in place)
+            col = P[:, g + k].copy()
             gain = col / (p + r)
             if dx is None:
                 dx = np.zeros(P.shape[0])
             dx += gain * (b_est[k] - dx[g + k])
-            # P - gain col^T (np.outer's own product), then 0.5 (P + P^T): the same operations
-            # into two arrays instead of four
-            M = gain[:, None] * col
-            np.subtract(P, M, out=M)
-            P = M + M.T
-            P *= 0.5
+            P = P - gain[:, None] * col      # (np.outer's own product)
+            P = 0.5 * (P + P.T)
         return P, dx
 
     def _raise(self, P, rise, R):
