@@ -13,7 +13,8 @@ left under its temporary name, see `replay_output`).
 `watch_parent` is for the replay's helper process (`bag_input.HelperReader`): it ignores
 SIGINT (a Ctrl-C reaches the whole process group; the parent finishes the output and tells
 the helper), passes a SIGTERM sent to it alone on to the parent (which stops as above), and
-dies with its parent: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux, and `parent_gone` for
+dies with its parent: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` on Linux (`die_with_parent`, which
+the node processes of ``stack --processes 2`` use too, with SIGTERM), and `parent_gone` for
 the helper's waits everywhere else (a ``getppid()`` poll).
 """
 
@@ -90,10 +91,20 @@ def watch_parent(parent_pid):
         else:
             os._exit(128 + signum)
     signal.signal(signal.SIGTERM, forward)
+    die_with_parent(signal.SIGKILL, parent_pid)
+
+
+def die_with_parent(signum, parent_pid):
+    """
+    Have this process sent ``signum`` when its parent ends; exit at once if it already has.
+
+    ``prctl(PR_SET_PDEATHSIG)`` on Linux (kept across exec: also a ``preexec_fn``); elsewhere
+    nothing, and the caller polls `parent_gone`.
+    """
     try:
         libc = ctypes.CDLL(ctypes.util.find_library('c') or None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):    # not Linux: the getppid() poll of the waits
+        libc.prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0)
+    except (OSError, AttributeError):
         pass
     if parent_gone(parent_pid):           # it died before the death signal was set
         os._exit(1)

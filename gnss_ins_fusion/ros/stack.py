@@ -17,11 +17,14 @@ monitor only reports.  The parameter file has a section per node (``fusion_node`
 ``integrity.*``).
 """
 
+import functools
+import os
 import signal
 import subprocess
 import sys
 import time
 
+from gnss_ins_fusion.drivers.interrupts import die_with_parent
 from gnss_ins_fusion.ros.node_common import check_params_files
 
 SCREENED_REMAPS = ('gnss/observations:=gnss/observations_screened',
@@ -67,15 +70,19 @@ def run_two_processes(params_file, screened=True, ros_args=()):
     Run each node in its own Python process.
 
     Stops both when either ends, or on SIGINT or SIGTERM (handled here explicitly: a process
-    started in the background inherits SIGINT ignored, and would never stop).
+    started in the background inherits SIGINT ignored, and would never stop).  A stack
+    process killed outright (kill -9) takes its nodes with it: each is sent SIGTERM when it
+    ends (`die_with_parent`), and shuts down as on a Ctrl-C.
     """
     bad = check_params_files('stack', ['--params-file', params_file], NODE_NAMES)
     if bad is not None:
         return bad
     base = ['--ros-args', '--params-file', params_file, *ros_args]
     entry = [sys.executable, '-m', 'gnss_ins_fusion.ros.entry']   # SIGINT never lost
-    procs = [subprocess.Popen([*entry, 'fusion_node', *base, *fusion_remaps(screened)]),
-             subprocess.Popen([*entry, 'integrity_monitor', *base])]
+    orphan_guard = functools.partial(die_with_parent, signal.SIGTERM, os.getpid())
+    procs = [subprocess.Popen([*entry, 'fusion_node', *base, *fusion_remaps(screened)],
+                              preexec_fn=orphan_guard),
+             subprocess.Popen([*entry, 'integrity_monitor', *base], preexec_fn=orphan_guard)]
 
     def stop(*_):
         for p in procs:
