@@ -44,3 +44,16 @@ def test_demo_help(capsys):
         cli.main(['demo', '--help'])
     assert e.value.code == 0
     assert 'usage' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize('module', ['gnss_ins_fusion.ros.fusion_node',
+                                    'gnss_ins_fusion.ros.integrity_node'])
+def test_help_into_a_closed_pipe_ends_quietly(module):
+    """``fusion_node --help | head -1``: exit 0, no BrokenPipeError (red-team rt16 N7)."""
+    import subprocess
+    import sys
+    p = subprocess.Popen([sys.executable, '-m', module, '--help'], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()                       # the reader is gone before the first line
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 0 and 'Traceback' not in err, err

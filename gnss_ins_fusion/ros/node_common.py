@@ -13,6 +13,7 @@ not applied; use_sim_time too (the receiving clock is chosen at start, `input_gu
 """
 
 import array
+import os
 import sys
 
 from gnss_ins_fusion.core.gnss.ephemeris import load_navigation
@@ -74,13 +75,16 @@ def help_exit(name, program, doc, args):
     args = sys.argv[1:] if args is None else list(args)
     if not {'--help', '-h'} & set(args):
         return None
-    print(f'usage: {name} [--ros-args [--params-file FILE] [-p NAME:=VALUE] '
-          '[-r FROM:=TO] ...]\n')
-    print(doc.strip().split('\n\n')[0] + '\n')
-    print(f'parameters ({len(program_params(program))}; config/*.yaml documents them too):')
+    lines = [f'usage: {name} [--ros-args [--params-file FILE] [-p NAME:=VALUE] '
+             '[-r FROM:=TO] ...]\n', doc.strip().split('\n\n')[0] + '\n',
+             f'parameters ({len(program_params(program))}; config/*.yaml documents them too):']
     for spec in program_params(program):
         unit = f' [{spec.unit}]' if spec.unit and spec.unit != '-' else ''
-        print(f'  {spec.name} = {spec.default!r}{unit}: {spec.description}')
+        lines.append(f'  {spec.name} = {spec.default!r}{unit}: {spec.description}')
+    try:
+        print('\n'.join(lines), flush=True)
+    except BrokenPipeError:      # `--help | head`: the reader had enough [Python docs, signal]
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 
