@@ -13,7 +13,7 @@ from gnss_ins_fusion.core.init.heading_free import consistent_cluster
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.drivers.replay import replay
 from gnss_ins_fusion.drivers.sim_bag import write_bag
-from gnss_ins_fusion.msgs.input_guard import (AHEAD, DUPLICATE, InputGuard, MALFORMED,
+from gnss_ins_fusion.msgs.input_guard import (AHEAD, DUPLICATE, InputGuard, MALFORMED, RECENT,
                                               UNDECODABLE)
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
 import numpy as np
@@ -41,6 +41,18 @@ def test_a_repeated_fix_stamp_is_rejected_under_one_key_and_warned_once():
     # without ``once`` (the IMU: `imu_streams` judges its repeats) nothing is remembered
     assert guard.header('imu', sec, 600, None, clock=NOW) == ''
     assert guard.header('imu', sec, 600, None, clock=NOW) == ''
+
+
+def test_a_copy_re_sent_after_newer_fixes_is_a_repeat_too():
+    """A, B, A, C, B: each copy rejected (red-team rt16 N5: used twice, NEES 0.97 -> 1.49)."""
+    guard = InputGuard(max_ahead=1.0)
+    sec = int(NOW) - 100
+    verdicts = [guard.header('fix', sec + k, 0, 'gps', NOW, once=True) for k in (0, 1, 0, 2, 1)]
+    assert verdicts == ['', '', DUPLICATE, '', DUPLICATE]
+    # a stamp older than the last RECENT ones is no longer remembered (bounded memory)
+    for k in range(3, 3 + RECENT):
+        assert guard.header('fix', sec + k, 0, 'gps', NOW, once=True) == ''
+    assert guard.header('fix', sec, 0, 'gps', NOW, once=True) == ''
 
 
 def test_a_rejected_message_is_not_the_stamp_a_repeat_is_tested_against():

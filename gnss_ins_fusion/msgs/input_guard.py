@@ -25,10 +25,10 @@ Header rules, per topic (`InputGuard.header`):
   came first), reported once (`frame_changes`).  A frame_id of None skips the check (the IMU:
   `core.engine.imu_streams` arbitrates its streams);
 * with ``once`` (the GNSS fixes, velocities and observation tables, the wheel odometry: every
-  topic but the IMU's, whose repeats `imu_streams` rejects), a stamp equal to the one of the
-  last message passed on the topic is the same measurement delivered again (a driver that
-  republishes, a bag merged twice, a bridge that duplicates): rejected, never used as an
-  independent measurement.
+  topic but the IMU's, whose repeats `imu_streams` rejects), a stamp equal to the one of a
+  message already passed on the topic (one of the last `RECENT`, adjacent or not) is the
+  same measurement delivered again (a driver that republishes, a bag merged twice, a bridge
+  that duplicates or re-sends late): rejected, never used as an independent measurement.
 
 Every rejection is counted by (topic, reason) and warned about at most once every
 ``warn_interval`` seconds of wall time per (topic, reason).  The reason is a FIXED text (the
@@ -51,7 +51,11 @@ ZERO_STAMP = 'zero stamp (header not filled)'
 OTHER_FRAME = 'frame_id not the one in use'
 IMPLAUSIBLE = 'implausible stamp (before 2000, or a day ahead)'
 MALFORMED = 'malformed stamp (nanosec not in [0, 1e9))'
-DUPLICATE = 'duplicate stamp (the same as the last one taken)'
+DUPLICATE = 'duplicate stamp (the same as one already taken)'
+# stamps remembered per topic for ``once``: a copy re-sent after newer messages (A, B, A) was
+# used twice, through the late-measurement replay (red-team rt16 N5: 213 updates for 107
+# fixes, NEES 0.97 -> 1.49); 64 is 6 s of 10 Hz fixes, past filter.max_delay's default
+RECENT = 64
 UNDECODABLE = 'undecodable'
 NSEC = 1_000_000_000            # nanoseconds a second: a nanosec is below it
 EPOCH_2000 = 946684800.0        # [s] 2000-01-01T00:00:00Z, Unix time
@@ -105,7 +109,7 @@ class InputGuard:
         self._frames = {}                # topic -> [frame_id in use, its last stamp]
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._real_clock = set()         # topics with a stamp after 2000 seen
-        self._last = {}                  # topic -> (sec, nanosec) of the last header passed
+        self._recent = {}                # topic -> (set, deque) of the last RECENT stamps passed
 
     def ahead(self, t, received):
         """
@@ -130,7 +134,7 @@ class InputGuard:
         ``frame_id`` may be str or the UTF-8 bytes of one (the direct CDR path); ``received``
         [s]: the receiving clock's time, None or 0 when unknown (a sim clock not yet
         running); ``clock`` [s]: that time for the plausibility test alone (the IMU, whose
-        lead is tested later: `ahead`), else ``received``; ``once``: a repeat of the last
+        lead is tested later: `ahead`), else ``received``; ``once``: a repeat of a recent
         stamp passed on ``topic`` is rejected (module docstring).
         """
         if not 0 <= nanosec < NSEC:
@@ -153,9 +157,15 @@ class InputGuard:
         if why or not once:
             return why
         stamp = (sec, nanosec)
-        if self._last.get(topic) == stamp:
+        seen = self._recent.get(topic)
+        if seen is None:
+            seen = self._recent[topic] = (set(), collections.deque())
+        if stamp in seen[0]:
             return Reason(DUPLICATE, f'{t:.9f} s')
-        self._last[topic] = stamp
+        seen[0].add(stamp)
+        seen[1].append(stamp)
+        if len(seen[1]) > RECENT:
+            seen[0].discard(seen[1].popleft())
         return ''
 
     def _frame(self, topic, t, frame_id):
