@@ -51,7 +51,7 @@ def _finite_pd(cov):
 
 
 @settings(max_examples=400, **SETTINGS)
-@given(stamps, st.integers(-2, 2), st.integers(0, 3), value, value, value, cov9)
+@given(stamps, st.integers(-4, 4), st.integers(-1, 5), value, value, value, cov9)
 def test_navsatfix(stamp, status, cov_type, lat, lon, alt, cov):
     msg = NS(header=NS(stamp=stamp, frame_id='gnss'), status=NS(status=status), latitude=lat,
              longitude=lon, altitude=alt, position_covariance=cov,
@@ -63,6 +63,7 @@ def test_navsatfix(stamp, status, cov_type, lat, lon, alt, cov):
     assert not m.check(), m.check()
     assert all(map(math.isfinite, (m.time, m.lat, m.lon, m.h))) and _finite_pd(m.cov_ned)
     assert status != gnss_in.STATUS_NO_FIX
+    assert -2 <= status <= 2 and 0 <= cov_type <= 3       # defined values only (rt16 N10)
 
 
 @settings(max_examples=300, **SETTINGS)

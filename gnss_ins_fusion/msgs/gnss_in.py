@@ -15,10 +15,15 @@ from gnss_ins_fusion.core.nav import frames
 from gnss_ins_fusion.msgs.stamps import stamp_to_sec
 import numpy as np
 
-# sensor_msgs/NavSatStatus.STATUS_NO_FIX and NavSatFix.COVARIANCE_TYPE_UNKNOWN / _KNOWN
+# sensor_msgs/NavSatStatus.STATUS_NO_FIX and NavSatFix.COVARIANCE_TYPE_UNKNOWN / _KNOWN; the
+# values the definitions give (Jazzy: STATUS_UNKNOWN -2 .. STATUS_GBAS_FIX 2; covariance
+# types 0-3): another one is a driver fault, rejected and counted (red-team rt16 N10)
 STATUS_NO_FIX = -1
+STATUSES = (-2, -1, 0, 1, 2)
 COVARIANCE_TYPE_UNKNOWN = 0
 COVARIANCE_TYPE_KNOWN = 3
+BAD_STATUS = 'status not a NavSatStatus value'
+BAD_COVARIANCE_TYPE = 'position_covariance_type not a NavSatFix value'
 MAX_SPEED = 1000.0     # [m/s] a velocity or odometry speed above this is not a vehicle's
 
 
@@ -30,13 +35,18 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
     """
     sensor_msgs/NavSatFix -> `GnssPosition` (antenna), or (None, reason).
 
-    Rejected: status NO_FIX; non-finite or out-of-range latitude/longitude/altitude; a known
+    Rejected: status NO_FIX, or a status or covariance type the definitions do not have;
+    non-finite or out-of-range latitude/longitude/altitude; a known
     covariance that is not positive definite.  An unknown covariance (type 0, or all zeros) is
     replaced by ``default_sigma`` = (horizontal, vertical) [m] and reported as such.
     """
     t = stamp_to_sec(msg.header.stamp)
     if msg.status.status == STATUS_NO_FIX:
         return None, 'status NO_FIX'
+    if msg.status.status not in STATUSES:
+        return None, BAD_STATUS
+    if not COVARIANCE_TYPE_UNKNOWN <= msg.position_covariance_type <= COVARIANCE_TYPE_KNOWN:
+        return None, BAD_COVARIANCE_TYPE
     lat, lon, alt = float(msg.latitude), float(msg.longitude), float(msg.altitude)
     if not all(map(math.isfinite, (t, lat, lon, alt))):
         return None, 'non-finite fix'
@@ -52,7 +62,7 @@ def navsatfix_measurement(msg, lever_arm=None, default_sigma=(5.0, 10.0)):
         return None, 'non-finite covariance'
     else:
         # positive definiteness: meas.check() below, on the NED covariance the engine uses
-        cov_enu = 0.5 * (cov_enu + cov_enu.T)
+        cov_enu = 0.5 * cov_enu + 0.5 * cov_enu.T       # no overflow at 9e307 (fuzz)
     meas = GnssPosition(t, math.radians(lat), math.radians(lon), alt,
                         frames.cov_enu_to_ned(cov_enu), lever_arm)
     why = meas.check()        # the engine's own test, on the covariance it will use
