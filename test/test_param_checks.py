@@ -45,6 +45,11 @@ FILE_CASES = [
     ('yaml_syntax', '/**:\n  ros__parameters:\n    imu: [grade\n', ['YAML syntax error at line']),
     ('empty_file', '', ['empty parameter file']),
     ('comments_only', '# imu:\n#   grade: consumer\n', ['empty parameter file']),
+    # the ros__parameters level forgotten; aliases (rcl refuses them): red-team rt16 N8
+    ('no_ros_parameters', '/**:\n  imu:\n    grade: consumer\n',
+     ['no section with ros__parameters']),
+    ('alias', '/**:\n  ros__parameters:\n    imu: &a\n      grade: consumer\n'
+     '    mount: *a\n', ['YAML syntax error at line 5', 'alias']),
 ]
 
 
@@ -197,3 +202,14 @@ def test_a_key_without_a_value_or_given_twice_is_refused_by_every_program(tmp_pa
     for strict in (False, True):
         with pytest.raises(ValueError, match=words):
             read_param_file(f, ('fusion_node',), strict=strict)
+
+
+def test_unknown_keys_are_warned_about_twenty_then_counted(tmp_path, capsys):
+    """30 unknown keys: 20 warning lines and one count (rt16 N8: 300,000 keys, 300,000 lines)."""
+    from gnss_ins_fusion.apps.cli_params import load_params, MAX_UNKNOWN_LINES
+    body = ''.join(f'unknown_{k:02d}: 1\n' for k in range(30)) + 'imu:\n  grade: consumer\n'
+    params = load_params(_file(tmp_path, body), ('fusion_node',))
+    assert params == {'imu.grade': 'consumer'}
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == MAX_UNKNOWN_LINES + 1 == 21
+    assert lines[-1] == 'warning: 10 more unknown parameters ignored'

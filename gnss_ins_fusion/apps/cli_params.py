@@ -22,10 +22,18 @@ def load_params(path, node_names=('fusion_node',)):
     from gnss_ins_fusion.core.params import PARAM_BY_NAME
     from gnss_ins_fusion.msgs.param_file import read_param_file
     params = read_param_file(path, node_names) if path else {}
-    for key in sorted(k for k in params if k not in PARAM_BY_NAME):
+    unknown = sorted(k for k in params if k not in PARAM_BY_NAME)
+    for key in unknown[:MAX_UNKNOWN_LINES]:
         print(f'warning: unknown parameter {key!r} ignored', file=sys.stderr)
+    if len(unknown) > MAX_UNKNOWN_LINES:
+        print(f'warning: {len(unknown) - MAX_UNKNOWN_LINES} more unknown parameters ignored',
+              file=sys.stderr)
     return {k: v for k, v in params.items() if k in PARAM_BY_NAME}
 
+
+# unknown keys warned about one by one, the rest counted (red-team rt16 N8: a file of 300,000
+# unknown keys printed 300,000 lines)
+MAX_UNKNOWN_LINES = 20
 
 # command-line shortcuts: (option, registry key, how the option's value becomes the key's)
 _SHORTCUTS = {

@@ -21,8 +21,18 @@ class _Loader(yaml.SafeLoader):
     Read YAML as rcl does: ``1e-5`` and ``5e0`` are numbers; a key twice is an error.
 
     PyYAML follows YAML 1.1, where a float needs a dot, and reads them as strings; it takes
-    the last of two equal keys silently (``grade: industrial`` then ``grade: consumer``).
+    the last of two equal keys silently (``grade: industrial`` then ``grade: consumer``) and
+    expands aliases, which rcl refuses ("Will not support aliasing"; red-team rt16 N8: replay
+    ran a file the nodes refused).
     """
+
+    def compose_node(self, parent, index):
+        """Compose a node; an alias (``*name``) is a `yaml.MarkedYAMLError`, as in rcl."""
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.composer.ComposerError(
+                None, None, 'an alias (*name): rcl does not read YAML aliases',
+                self.peek_event().start_mark)
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
         """Construct a mapping; a key given twice in it is a `yaml.MarkedYAMLError`."""
@@ -71,12 +81,14 @@ def read_param_file(path, node_names, strict=False):
         raise ValueError(f'{path}: not a parameter file: {type(doc).__name__} where '
                          f'{expected} was expected')
     sections = [v for v in doc.values() if isinstance(v, dict) and 'ros__parameters' in v]
+    names = set(node_names) | {'/' + n.lstrip('/') for n in node_names}
     if not sections:
-        if strict:
+        # a node section whose ros__parameters level was forgotten is no plain mapping: the
+        # nodes refuse it, so replay does too (red-team rt16 N8: it ran on the defaults)
+        if strict or any(key in WILDCARDS or key in names for key in doc):
             raise ValueError(f'{path}: not a parameter file: no section with ros__parameters; '
                              f'expected {expected}')
         return _flatten(path, doc)
-    names = set(node_names) | {'/' + n.lstrip('/') for n in node_names}
     out = {}
     for key, section in doc.items():
         if key in WILDCARDS or key in names:
