@@ -57,6 +57,13 @@ def test_replay_simulated_bag_accuracy_and_outputs(sim_bag, tmp_path):
     assert ev.metrics.heading_rmse_deg == pytest.approx(m.heading_rmse_deg, rel=0.1)
     assert ev.metrics.nees_pos_mean == pytest.approx(m.nees_pos_mean, rel=0.1)
     assert ev.metrics_outside_outages.horiz_rmse_m < ev.metrics.horiz_rmse_m
+    # the wrong truth: an output bag (no truth topic; rosbags read every connection for none,
+    # its /diagnostics taken for fixes), a file that is no bag: one clear error (rt16 N13)
+    with pytest.raises(ValueError, match='no ground truth'):
+        evaluate_bags(out, out)
+    (tmp_path / 'text').write_text('not a bag\n')
+    with pytest.raises(ValueError, match='not a readable bag'):
+        evaluate_bags(out, tmp_path / 'text')
 
 
 def _bag_messages(path):

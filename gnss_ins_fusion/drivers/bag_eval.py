@@ -30,17 +30,37 @@ OUT_FIX = '/gnss_ins/fix'
 OUT_ODOM = '/gnss_ins/odometry'
 
 
+NAVSATFIX = 'sensor_msgs/msg/NavSatFix'
+ODOMETRY = 'nav_msgs/msg/Odometry'
 TRUTH_ROWS = 16384     # ground-truth pairs kept (BoundedRecord): 1.5 MB
 
 
 def open_bag(path):
-    """Open a rosbags AnyReader for a ROS 1 or ROS 2 (sqlite3 or mcap) bag."""
-    from rosbags.highlevel import AnyReader
+    """
+    Open a rosbags AnyReader for a ROS 1 or ROS 2 (sqlite3 or mcap) bag.
+
+    A path that is no bag of a known format is a ValueError in one line (rosbags'
+    AnyReaderError is no ValueError: a traceback, red-team rt16 N13).
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(f'no such bag: {path}')
-    return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+    try:
+        return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+    except AnyReaderError as exc:
+        raise ValueError(f'{path}: not a readable bag: {exc}') from None
+
+
+def messages_of(reader, conns):
+    """
+    Iterate ``reader.messages`` of ``conns`` alone: nothing when there is none.
+
+    rosbags reads EVERY connection for an empty list: an output bag given as the truth had
+    its /diagnostics read as fixes (red-team rt16 N13).
+    """
+    return reader.messages(connections=conns) if conns else iter(())
 
 
 class TruthCollector:
@@ -148,7 +168,7 @@ def read_estimate(bag, fix_topic=OUT_FIX, odom_topic=OUT_ODOM):
         conns = [c for c in reader.connections if c.topic in (fix_topic, odom_topic)]
         if not conns:
             raise ValueError(f'{bag}: neither {fix_topic} nor {odom_topic} in the bag')
-        for conn, _, raw in reader.messages(connections=conns):
+        for conn, _, raw in messages_of(reader, conns):
             msg = reader.deserialize(raw, conn.msgtype)
             key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
             (fixes if conn.topic == fix_topic else odoms)[key] = msg
@@ -184,8 +204,10 @@ def read_truth_and_fixes(bag, fix_topic='/gnss/fix'):
     truth = TruthCollector()
     fix = {k: [] for k in ('t', 'lat', 'lon', 'h')}
     with open_bag(bag) as reader:
-        conns = [c for c in reader.connections if c.topic in (TRUTH_FIX, TRUTH_ODOM, fix_topic)]
-        for conn, _, raw in reader.messages(connections=conns):
+        # each topic of the type it is read as (another type there is not what it names)
+        types = {TRUTH_FIX: NAVSATFIX, TRUTH_ODOM: ODOMETRY, fix_topic: NAVSATFIX}
+        conns = [c for c in reader.connections if types.get(c.topic) == c.msgtype]
+        for conn, _, raw in messages_of(reader, conns):
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == TRUTH_FIX:
                 truth.add_fix(msg)
@@ -267,7 +289,9 @@ def evaluate_bags(out_bag, truth_bag, fix_topic='/gnss/fix', eval_start=60.0,
     """
     truth, fixes, fix_t = read_truth_and_fixes(truth_bag, fix_topic)
     if truth is None:
-        raise ValueError(f'{truth_bag}: no ground truth ({TRUTH_FIX} and {TRUTH_ODOM})')
+        raise ValueError(f'{truth_bag}: no ground truth (both {TRUTH_FIX} and {TRUTH_ODOM}, '
+                         'which evaluate needs; replay also reports the position accuracy '
+                         f'against {TRUTH_FIX} alone)')
     est = read_estimate(out_bag, out_fix_topic, out_odom_topic)
     if len(est.trajectory.t) == 0:
         raise ValueError(f'{out_bag}: no fused solution (paired {out_fix_topic} and '

@@ -9,7 +9,7 @@ name.  `RawBagWriter` writes CDR bytes into a new ROS 2 bag, as they are.
 import collections
 import pathlib
 
-from gnss_ins_fusion.drivers.bag_eval import open_bag
+from gnss_ins_fusion.drivers.bag_eval import messages_of, open_bag
 from rosbags.rosbag2 import Writer
 from rosbags.typesys import get_typestore, Stores
 
@@ -39,7 +39,7 @@ class BagMessages:
     def __iter__(self):
         """Yield (topic, bag time [ns], ROS 2 CDR bytes)."""
         reader, ts2 = self._reader, self._ts2
-        for conn, stamp_ns, raw in reader.messages(connections=self._conns):
+        for conn, stamp_ns, raw in messages_of(reader, self._conns):
             if reader.is2:
                 yield conn.topic, stamp_ns, bytes(raw)
             else:

@@ -136,7 +136,7 @@ def read_outputs(out_bag, odom_topic=bag_eval.OUT_ODOM, fix_topic=bag_eval.OUT_F
     with bag_eval.open_bag(out_bag) as reader:
         wanted = (odom_topic, fix_topic, diag_topic)
         conns = [c for c in reader.connections if c.topic in wanted]
-        for conn, _, raw in reader.messages(connections=conns):
+        for conn, _, raw in bag_eval.messages_of(reader, conns):
             msg = reader.deserialize(raw, conn.msgtype)
             t = stamps.stamp_to_sec(msg.header.stamp)
             if conn.topic == odom_topic:
@@ -165,7 +165,7 @@ def read_truth(in_bag, topic=sim_bag.TOPIC_TRUTH_FIX):
     truth = bag_eval.TruthCollector()
     with bag_eval.open_bag(in_bag) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
-        for conn, _, raw in reader.messages(connections=conns):
+        for conn, _, raw in bag_eval.messages_of(reader, conns):
             truth.add_fix(reader.deserialize(raw, conn.msgtype))
     pos = truth.positions()
     if pos is None:
