@@ -12,7 +12,11 @@ parameter, in the constructor) end a node (`ros_main.spin`).
 Every `TWIN_CHECK` s it also looks for another node of its own name on the graph (a second
 ``fusion_node`` started by mistake): their topics, parameters and /diagnostics collide, so
 it warns once (a fixed key) and /diagnostics is WARN (`node_status`) while the twin is
-there.  The /diagnostics status is named for the node (`diag_name`: renamed with
+there.  In the same look it checks the publishers of each topic it subscribes to: one of
+another type (a driver that publishes NavSatFix on the IMU topic: DDS never matches it, so
+the node would only say "waiting for IMU") is warned about once per (topic, type) under a
+fixed key (`MISTYPED`), and /diagnostics is WARN while it is there (red-team rt16 N14).
+The /diagnostics status is named for the node (`diag_name`: renamed with
 ``-r __node:=NAME``, it says so).
 
 ``create_decoded_subscription`` subscribes to the serialized messages and decodes them
@@ -33,6 +37,12 @@ from rclpy.serialization import deserialize_message
 REPORT_INTERVAL = 1.0       # [s] wall time between two immediate error reports, at least
 TWIN_CHECK = 2.0            # [s] between two looks for a node of the same name
 TWIN = 'another node of this name is on the graph'     # its fixed WARN reason
+MISTYPED = 'a publisher of another type on an input topic'
+
+
+def type_name(msg_type):
+    """Return the ROS name of a message class: 'sensor_msgs/msg/Imu'."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
 def decoded(msg_type, callback, undecodable):
@@ -60,6 +70,8 @@ class GuardedNode(Node):
                                               self._after_error)
         self._error_reported = -REPORT_INTERVAL
         self.twin = False               # another node of this name is on the graph
+        self.mistyped = {}              # input topic -> the other types published on it
+        self._mistyped_said = set()
         super().__init__(node_name, **kwargs)
         self.create_timer(TWIN_CHECK, self._check_twin)
 
@@ -71,7 +83,7 @@ class GuardedNode(Node):
         return f'gnss_ins_fusion: {name}'
 
     def _check_twin(self):
-        """Look for another node of this name (module docstring); warn once when one came."""
+        """Look for another node of this name, then mistyped publishers (module docstring)."""
         me = (self.get_name(), self.get_namespace())
         twin = sum(1 for n in self.get_node_names_and_namespaces() if n == me) > 1
         if twin and not self.twin:
@@ -79,12 +91,33 @@ class GuardedNode(Node):
                 f'{TWIN}: {self.get_fully_qualified_name()} twice; their topics, parameters '
                 'and /diagnostics collide (name each: --ros-args -r __node:=NAME)')
         self.twin = twin
+        self._check_publisher_types()
+
+    def _check_publisher_types(self):
+        """Find publishers of another type on the topics subscribed to (module docstring)."""
+        mistyped = {}
+        for sub in self.subscriptions:
+            want = type_name(sub.msg_type)
+            other = sorted({info.topic_type for info in
+                            self.get_publishers_info_by_topic(sub.topic_name)} - {want})
+            if other:
+                mistyped[sub.topic_name] = other
+                for typ in other:
+                    if (sub.topic_name, typ) not in self._mistyped_said:
+                        self._mistyped_said.add((sub.topic_name, typ))
+                        self.get_logger().warning(
+                            f'{MISTYPED}: {sub.topic_name} has a publisher of {typ}, not '
+                            f'{want}: its messages never reach this node')
+        self.mistyped = mistyped
 
     def node_status(self, level, message):
         """Return the /diagnostics (level, message) with the callback errors and a twin."""
         level, message = self.callback_errors.status(level, message)
         if self.twin and level < 1:
             level, message = 1, f'{TWIN}: {self.get_fully_qualified_name()} twice'
+        if self.mistyped and level < 1:
+            topic, types = next(iter(self.mistyped.items()))
+            level, message = 1, f'{MISTYPED}: {topic} ({", ".join(types)})'
         return level, message
 
     def create_subscription(self, msg_type, topic, callback, *args, **kwargs):

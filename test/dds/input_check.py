@@ -4,7 +4,8 @@ Both nodes over DDS: run-time parameter changes, undecodable and repeated fixes.
 Runs inside a private network namespace (see test_node_inputs.py); prints a JSON summary.
 A client calls each node's set_parameters service (what ``ros2 param set`` calls) with a
 value start-up would refuse and with a good one; a feeder publishes three serialized junk
-messages on ``gnss/fix`` and one fix three times (the same stamp).
+messages on ``gnss/fix`` and one fix three times (the same stamp), and a NavSatFix
+publisher on ``imu/data`` (the IMU's topic: a mistyped publisher, named by the node).
 """
 
 import json
@@ -69,10 +70,20 @@ def main():
     out['rejected'] = {'fusion_node': dict(node.guard.rejected),
                        'integrity_monitor': dict(monitor.guard.rejected)}
     out['inputs'] = {'fusion_node': dict(node.inputs), 'integrity_monitor': dict(monitor.inputs)}
+    # a publisher of NavSatFix on the IMU's topic, from a participant of its own (DDS refuses
+    # a second type for a topic within one): found by the node's graph look (2 s)
+    other = rclpy.Context()
+    rclpy.init(context=other)
+    stray = rclpy.create_node('stray_driver', context=other)
+    stray.create_publisher(NavSatFix, 'imu/data', 10)
+    spin_while(ex, lambda: not node.mistyped, 10.0, 0.05)
+    out['mistyped'] = node.mistyped
+    out['status'] = node.node_status(0, 'navigating')
     out['callback_errors'] = node.callback_errors.total + monitor.callback_errors.total
     print('RESULT ' + json.dumps(out), flush=True)
-    for n in (node, monitor, feeder):
+    for n in (node, monitor, feeder, stray):
         n.destroy_node()
+    rclpy.shutdown(context=other)
     rclpy.shutdown()
 
 
