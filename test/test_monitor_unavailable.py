@@ -32,6 +32,23 @@ def test_odometry_without_a_unit_quaternion_is_refused_with_a_reason():
     assert odometry_problem(_values([math.nan, 0.0, 0.0, 1.0])) == 'non-finite values'
 
 
+def test_an_asymmetric_pose_covariance_is_refused_and_huge_levels_read_as_numbers():
+    """Red-team rt16 N15: cov[1] 0.9 with cov[6] 0 taken at OK; a 300-digit HPL in the text."""
+    v = _values([0.0, 0.0, 0.0, 1.0])
+    cov = np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01])
+    v[ODOM_VALUES['pose_cov']] = cov.ravel().tolist()
+    assert odometry_problem(v) is None
+    cov[0, 1] = 0.9
+    v[ODOM_VALUES['pose_cov']] = cov.ravel().tolist()
+    assert odometry_problem(v) == 'pose covariance not symmetric'
+
+    class Res:
+        status, excluded, alert, screened, mode = 'ok', (), True, True, 'fix'
+        hpl, vpl = 8.0e301, 3.5
+    assert verdict_message(Res()) == ('ALERT: protection levels 8e+301/3.5 m above the alert '
+                                      'limits')
+
+
 def test_a_fix_tested_without_a_prediction_is_not_ok():
     session = MonitorSession(engine_config({}))
     lat, lon = math.radians(45.0), math.radians(7.0)

@@ -8,6 +8,11 @@ ROS-free (strings and ints); `integrity_node` publishes them as integrity/events
 from gnss_ins_fusion.msgs.integrity_session import level_of, protection_levels_known
 
 
+def _m(x):
+    """Format a protection level [m]: to 0.1 m, or 3 digits past 1e6 (1e300: one word)."""
+    return f'{x:.1f}' if abs(x) < 1e6 else f'{x:.3g}'
+
+
 def verdict_values(t, res):
     """Return the key/values of a verdict for /diagnostics and integrity/events (strings)."""
     return {'stamp': f'{t:.3f}', 'mode': res.mode, 'status': res.status,
@@ -30,13 +35,13 @@ def verdict_message(res):
     if res.excluded:
         parts.append(f"excluded {', '.join(res.excluded)}")
     if res.alert:
-        parts.append(f'ALERT: protection levels {res.hpl:.1f}/{res.vpl:.1f} m above the '
+        parts.append(f'ALERT: protection levels {_m(res.hpl)}/{_m(res.vpl)} m above the '
                      'alert limits' if res.screened is not None else 'ALERT')
     if not parts and not protection_levels_known(res):
         return (f'protection levels unavailable ({res.mode}: tested without an INS '
                 'prediction)')
     if not parts:
-        return f'OK ({res.mode}): HPL {res.hpl:.1f} m, VPL {res.vpl:.1f} m'
+        return f'OK ({res.mode}): HPL {_m(res.hpl)} m, VPL {_m(res.vpl)} m'
     return '; '.join(parts)
 
 

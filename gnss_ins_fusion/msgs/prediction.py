@@ -25,6 +25,9 @@ from gnss_ins_fusion.msgs.odometry import enu_frame, ODOM_VALUES, pose_index
 import numpy as np
 
 QUAT_NORM_TOL = 1e-3    # |q| - 1 beyond it: no orientation (all zeros: 'none' to many drivers)
+# a pose covariance is symmetric: an asymmetric one (cov[1] 0.9, cov[6] 0) is no covariance,
+# taken at OK (red-team rt16 N15); relative to the largest entry of the position block
+SYMMETRY_TOL = 1e-6
 
 
 def odometry_problem(values):
@@ -34,6 +37,10 @@ def odometry_problem(values):
     qx, qy, qz, qw = values[ODOM_VALUES['quat_enu_flu_xyzw']]
     if abs(math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz) - 1.0) > QUAT_NORM_TOL:
         return 'orientation not a unit quaternion'
+    cov = np.asarray(values[ODOM_VALUES['pose_cov']], dtype=float).reshape(6, 6)
+    scale = float(np.max(np.abs(cov)))
+    if scale > 0.0 and float(np.max(np.abs(cov - cov.T))) > SYMMETRY_TOL * scale:
+        return 'pose covariance not symmetric'
     return None
 
 
