@@ -299,6 +299,10 @@ def test_every_fix_failing_the_input_checks_is_named_not_the_topic():
     assert 'every fix failed the input checks (/fix: non-finite fix 40)' in line
     assert 'set topics.fix' not in line
     assert 'set topics.fix' in never_navigated(eng, topics, {}, {})    # nothing came at all
+    # tight mode reads observation tables: the hint names their topic (red-team rt16 N16)
+    tight = InsEngine(engine_config({'imu.grade': 'industrial', 'gnss.mode': 'tight'}))
+    line = never_navigated(tight, types.SimpleNamespace(imu='/imu', fix=None, obs=None), {}, {})
+    assert 'set topics.observations (--obs-topic)' in line and 'topics.fix' not in line
 
 
 def _imu_clock_ahead(src, dst, jump, after, gnss_until=math.inf):

@@ -158,7 +158,12 @@ def never_navigated(engine, topics, received_while_aligning, rejected_inputs=Non
                if k.startswith(('gnss_pos', 'gnss_vel', 'gnss_raw'))}
     fix_rejects = _rejected_on(rejected_inputs, topics.fix)
     imu_rejects = _rejected_on(rejected_inputs, topics.imu)
-    if topics.fix is None and topics.obs is None:
+    if engine.cfg.gnss_mode == 'tight' and topics.obs is None:
+        # tight mode reads no fixes: name its own topic (red-team rt16 N16)
+        hint = ('the bag has no GNSS observation topic read (tight mode reads observation '
+                'tables, sensor_msgs/PointCloud2, not NavSatFix): set topics.observations '
+                '(--obs-topic)')
+    elif topics.fix is None and topics.obs is None:
         hint = 'the bag has no GNSS fix topic read (no NavSatFix): set topics.fix (--fix-topic)'
     elif imu_rejects and engine.time is None:
         hint = ('every IMU sample failed the input checks (' + ', '.join(
