@@ -70,12 +70,23 @@ def main(argv=None):
             shutil.rmtree(p)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    outage, fault, counts = simulate(sim_bag, a.duration, a.imu_rate, a.seed)
+    try:
+        outage, fault, counts = simulate(sim_bag, a.duration, a.imu_rate, a.seed)
+    except KeyboardInterrupt:
+        print('gnss_ins_fusion demo: interrupted while simulating; nothing kept',
+              file=sys.stderr)
+        shutil.rmtree(sim_bag, ignore_errors=True)
+        return 130
     print(f'gnss_ins_fusion demo: simulated a {a.duration:.0f} s car drive, industrial IMU at '
           f'{a.imu_rate:.0f} Hz, 1 Hz GNSS (1.5 m); GNSS outage {outage[0]:.0f}-{outage[1]:.0f}'
           f' s, GNSS fault (40 m step) {fault[0]:.0f}-{fault[1]:.0f} s; seed {a.seed}')
     print(f'wrote {sim_bag} {counts}')
-    run = run_node(sim_bag, fusion_bag, CAR_PARAMS)
+    try:
+        run = run_node(sim_bag, fusion_bag, CAR_PARAMS)
+    except KeyboardInterrupt:          # Ctrl-C or SIGTERM (`run_node`): one line, the bag kept
+        print(f'gnss_ins_fusion demo: interrupted; {fusion_bag} holds the outputs recorded so '
+              'far (a readable bag), nothing evaluated', file=sys.stderr)
+        return 130
     n_pub, n_got = run['published'].get(INPUTS[0], 0), run['received_by_node'].get('imu', 0)
     print(f'fusion_node over DDS: {n_pub} IMU messages published, {n_got} received '
           f'({n_pub - n_got} lost), {run["elapsed_s"]:.1f} s')

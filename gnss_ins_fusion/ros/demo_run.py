@@ -6,6 +6,7 @@ IMU topic is best-effort, so the player waits for the node instead of outrunning
 """
 
 import json
+import signal
 import sys
 import time
 
@@ -14,6 +15,7 @@ from gnss_ins_fusion.ros.play import play
 from gnss_ins_fusion.ros.record import BagRecorder
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 INPUTS = ('/imu/data', '/gnss/fix', '/gnss/vel')
 OUTPUTS = {'/gnss_ins/odometry': 'nav_msgs/msg/Odometry',
@@ -26,12 +28,17 @@ def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
     Play ``sim_bag`` into the fusion node over DDS and record its outputs.
 
     Returns a dict: published, received and rejected inputs, engine counters, recorded
-    messages and the wall time.
+    messages and the wall time.  Interrupted (Ctrl-C, SIGTERM), the recorded bag is closed
+    first, readable with what came so far (red-team rt16 N18: no metadata.yaml).
     """
     args = ['--ros-args']
     for key, value in params.items():
         args += ['-p', f'{key}:={json.dumps(value)}']
-    rclpy.init(args=args)
+    # SIGINT and SIGTERM as KeyboardInterrupt here, not rclpy's context shutdown, which left
+    # the player publishing on a dead context (a traceback)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    old_term = signal.signal(signal.SIGTERM, _interrupt)
+    recorder = None
     try:
         node = FusionNode()
         player = rclpy.create_node('gnss_ins_demo_player', use_global_arguments=False)
@@ -70,7 +77,14 @@ def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
             n.destroy_node()
         return out
     finally:
+        signal.signal(signal.SIGTERM, old_term)
+        if recorder is not None:
+            recorder.close()
         rclpy.try_shutdown()
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _spin_until(ex, done, timeout):

@@ -26,9 +26,13 @@ class BagRecorder:
 
     def _callback(self, topic):
         def on_message(raw):
+            if self._writer is None:              # closed: the run is ending
+                return
             self._writer.write(topic, self._node.get_clock().now().nanoseconds, raw)
         return on_message
 
     def close(self):
-        """Close the bag."""
-        self._writer.close()
+        """Close the bag (its metadata written); again, nothing."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
