@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+from gnss_ins_fusion.apps import cli
 from gnss_ins_fusion.core.nav.imu_grades import preset
 from gnss_ins_fusion.drivers.sim_bag import write_bag
 from gnss_ins_fusion.sim import car_drive, GnssConfig, simulate_gnss, simulate_imu
@@ -72,6 +73,12 @@ def _truncated_sqlite(bag, tmp_path):
     ('missing', 'no such bag'),
     ('no_topics', "no IMU topic '/nope'"),
     ('ros1_truncated', 'damaged'),
+    ('ros1_truncated', 'Header could not be read from file. (a ROS 1 bag whose recorder was '
+     'killed has no index: `rosbag reindex'),
+    ('bad_metadata', 'metadata.yaml, line 2, column 1: not valid YAML: expected the node '
+     "content, but found '<stream end>'"),
+    ('no_metadata', 'not a bag: {dir} has no metadata.yaml'),
+    ('empty_dir', 'not a bag: {dir} has no metadata.yaml'),
 ])
 def test_replay_of_a_broken_bag_is_one_clear_error(bag, tmp_path, request, case, message):
     if case == 'truncated':
@@ -83,6 +90,16 @@ def test_replay_of_a_broken_bag_is_one_clear_error(bag, tmp_path, request, case,
         args = [tmp_path / 'nothing']
     elif case == 'no_topics':
         args = [bag, '--imu-topic', '/nope']
+    elif case in ('bad_metadata', 'no_metadata', 'empty_dir'):
+        broken = tmp_path / 'broken'
+        broken.mkdir()
+        if case != 'empty_dir':
+            for f in bag.iterdir():
+                (broken / f.name).write_bytes(f.read_bytes())
+            (broken / 'metadata.yaml').write_text('garbage: [\n')
+            if case == 'no_metadata':
+                (broken / 'metadata.yaml').unlink()
+        args = [broken]
     else:
         shared = request.getfixturevalue('shared_data')       # the real Husky bag
         data = (shared / 'rosbag1' / 'test1.bag').read_bytes()
@@ -91,7 +108,41 @@ def test_replay_of_a_broken_bag_is_one_clear_error(bag, tmp_path, request, case,
     p = _cli('replay', *args, '--quiet')
     assert p.returncode == 2, p.stdout + p.stderr
     lines = p.stderr.strip().splitlines()
+    message = message.format(dir=args[0])
     assert len(lines) == 1 and message in lines[0] and 'Traceback' not in p.stderr, p.stderr
+    assert "('" not in lines[0] and 'Errno' not in lines[0]     # no Python reprs (N9)
+
+
+def test_an_input_damaged_during_the_read_is_one_line_in_both_modes(bag, tmp_path,
+                                                                    monkeypatch):
+    """
+    The input's storage fails in the middle of the read (apsw.CorruptError, N4).
+
+    As a bag on a share or a USB disk that goes away: one line and exit code 2 with or
+    without the helper process; the output removed.
+    """
+    import apsw
+    from gnss_ins_fusion.drivers import bag_input
+    from rosbags.highlevel import AnyReader
+    messages = AnyReader.messages
+
+    def damaged(self, *args, **kwargs):
+        for k, item in enumerate(messages(self, *args, **kwargs)):
+            if k == 500:
+                raise apsw.CorruptError('database disk image is malformed')
+            yield item
+    monkeypatch.setattr(AnyReader, 'messages', damaged)
+    monkeypatch.setattr(bag_input, 'helper_useful', lambda: True)
+    for mode in ([], ['--single-process']):
+        err = tmp_path / 'err.txt'
+        with open(err, 'w') as stream:
+            monkeypatch.setattr(sys, 'stderr', stream)
+            rc = cli.main(['replay', str(bag), '--out', str(tmp_path / 'o'), '--quiet', *mode])
+        text = err.read_text()
+        assert rc == 2, (mode, text)
+        assert text.splitlines() == [f'gnss-ins-fusion replay: error: cannot read the bag '
+                                     f'{bag}: database disk image is malformed'], (mode, text)
+        assert sorted(p.name for p in tmp_path.iterdir()) == ['err.txt']
 
 
 def test_replay_config_unknown_keys_warn_bad_values_fail(bag, tmp_path):

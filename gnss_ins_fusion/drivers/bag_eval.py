@@ -21,6 +21,7 @@ from gnss_ins_fusion.analysis import evaluation
 from gnss_ins_fusion.core.filter.bounded_record import BoundedRecord
 from gnss_ins_fusion.core.nav import earth, frames
 from gnss_ins_fusion.core.nav.attitude import quat_to_mat
+from gnss_ins_fusion.drivers import bag_errors
 from gnss_ins_fusion.msgs import stamps
 import numpy as np
 
@@ -28,8 +29,6 @@ TRUTH_FIX = '/ground_truth/fix'
 TRUTH_ODOM = '/ground_truth/odometry'
 OUT_FIX = '/gnss_ins/fix'
 OUT_ODOM = '/gnss_ins/odometry'
-
-
 NAVSATFIX = 'sensor_msgs/msg/NavSatFix'
 ODOMETRY = 'nav_msgs/msg/Odometry'
 TRUTH_ROWS = 16384     # ground-truth pairs kept (BoundedRecord): 1.5 MB
@@ -39,18 +38,17 @@ def open_bag(path):
     """
     Open a rosbags AnyReader for a ROS 1 or ROS 2 (sqlite3 or mcap) bag.
 
-    A path that is no bag of a known format is a ValueError in one line (rosbags'
-    AnyReaderError is no ValueError: a traceback, red-team rt16 N13).
+    A path that is no bag of a known format is a ValueError in one line (`bag_errors`:
+    rosbags' AnyReaderError is no ValueError, a traceback, red-team rt16 N4, N13).
     """
-    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(f'no such bag: {path}')
-    try:
+    bag_errors.check_bag_path(path)
+    with bag_errors.reading(path):
         return AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
-    except AnyReaderError as exc:
-        raise ValueError(f'{path}: not a readable bag: {exc}') from None
 
 
 def messages_of(reader, conns):

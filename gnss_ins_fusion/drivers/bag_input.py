@@ -28,7 +28,7 @@ import os
 import queue
 
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
-from gnss_ins_fusion.drivers import interrupts
+from gnss_ins_fusion.drivers import bag_errors, interrupts
 from gnss_ins_fusion.drivers.bag_eval import open_bag, TruthCollector
 from gnss_ins_fusion.msgs import cdr
 from gnss_ins_fusion.msgs import gnss_in, imu_in, obs_cloud, stamps, wheel_in
@@ -64,7 +64,8 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
     inputs = collections.Counter()
     truth = TruthCollector()
     guard = InputGuard(max_ahead=max_stamp_ahead)
-    with open_bag(in_bag) as reader:
+    # a bag damaged while it is read (an apsw error, rosbags'): one line (`bag_errors`)
+    with bag_errors.reading(in_bag), open_bag(in_bag) as reader:
         tight = cfg.gnss_mode == 'tight'
         wanted = {v for k, v in dataclasses.asdict(topics).items()
                   if v and not k.startswith('out_') and k != ('fix' if tight else 'obs')}

@@ -26,6 +26,7 @@ import dataclasses
 import re
 
 from gnss_ins_fusion.core.params import defaults
+from gnss_ins_fusion.drivers import bag_errors
 from gnss_ins_fusion.drivers.bag_eval import open_bag
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
@@ -146,13 +147,8 @@ def choose_bag_topics(in_bag, params):
     Raises ValueError (one line) on a configured topic the bag does not have, or several
     candidates of one type.
     """
-    try:
-        with open_bag(in_bag) as reader:
-            types = {c.topic: c.msgtype for c in reader.connections}
-    except (OSError, ValueError):
-        raise
-    except Exception as exc:           # rosbags' errors on a damaged bag: one line
-        raise ValueError(f'{type(exc).__name__}: {exc}') from None
+    with bag_errors.reading(in_bag), open_bag(in_bag) as reader:   # one line when damaged
+        types = {c.topic: c.msgtype for c in reader.connections}
     pattern = params['replay.truth_match']
     try:
         re.compile(pattern)
