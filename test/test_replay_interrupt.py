@@ -267,6 +267,8 @@ def test_no_output_may_be_the_input_bag(bag, tmp_path, capsys):
                  ['--out', str(tmp_path / 'o'), '--json', str(inner)],
                  ['--out', str(bag.parent), '--overwrite']):
         assert cli.main(['replay', str(bag), *argv, '--quiet']) == 2
-        assert 'would overwrite the input bag' in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert 'would overwrite the input bag: ' in err
+        assert 'Errno' not in err and "'" not in err         # plain words, no reprs (N9)
     assert sorted((p.name, p.stat().st_size) for p in bag.iterdir()) == before
     assert not (tmp_path / 'o').exists()

@@ -395,7 +395,7 @@ def main(argv=None):
     try:
         return a.fn(a)
     except (OSError, ValueError) as exc:     # a missing, existing or unwritable file, bad data
-        print(f'gnss-ins-fusion {a.cmd}: error: {exc}', file=sys.stderr)
+        print(f'gnss-ins-fusion {a.cmd}: error: {error_text(exc)}', file=sys.stderr)
         return 2
     except Interrupted as exc:               # the replay's output finished, then the exit
         print(f'gnss-ins-fusion {a.cmd}: {exc}', file=sys.stderr)
@@ -403,6 +403,14 @@ def main(argv=None):
     except KeyboardInterrupt:                # Ctrl-C anywhere else: one line, no traceback
         print(f'gnss-ins-fusion {a.cmd}: interrupted by SIGINT', file=sys.stderr)
         return 130
+
+
+def error_text(exc):
+    """Return an error's text in plain words: no ``[Errno N]``, no quoted file name repr."""
+    if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
+        names = ' -> '.join(str(f) for f in (exc.filename, exc.filename2) if f is not None)
+        return f'{exc.strerror}: {names}'
+    return str(exc)
 
 
 if __name__ == '__main__':
