@@ -22,7 +22,7 @@ import sys
 import time
 
 from gnss_ins_fusion.apps import cli
-from gnss_ins_fusion.drivers import bag_input
+from gnss_ins_fusion.drivers import bag_input, replay_output
 import pytest
 from replay_pause import PauseAt
 from rosbags.highlevel import AnyReader
@@ -163,7 +163,8 @@ def test_interrupted_replay_leaves_a_readable_bag_or_none_and_no_process(bag, tm
     SIGINT goes to the process group (a Ctrl-C in a terminal reaches the helper too),
     SIGTERM to the replay alone (``timeout``), to the group (systemd), to the helper alone
     (passed on to the replay); kill -9 to the replay alone: the helper must die with it.
-    The reruns (--overwrite) replace the bag before them by the bag so far, and say so.
+    The reruns (--overwrite) replace the bag before them by the bag so far, and say so; the
+    last one, without --overwrite, replaces the bag marked incomplete by the complete one.
     """
     out, err = tmp_path / 'out', tmp_path / 'err.txt'
     partial = out.with_name('out.partial')
@@ -201,10 +202,11 @@ def test_interrupted_replay_leaves_a_readable_bag_or_none_and_no_process(bag, tm
         assert counts['/diagnostics'] > 0
     if how != 'SIGKILL':
         assert 0 < odometry[0] < odometry[1] < odometry[2]
-        # the bag so far is kept: a rerun says --overwrite at once, and does nothing
-        assert cli.main(['replay', str(bag), '--out', str(out), '--quiet']) == 2
-    full = _run_to_end(bag, out, overwrite, err)
+        # the bag so far is marked incomplete: the same command replaces it (N6)
+        assert replay_output.read_marks(out)[replay_output.COMPLETE] == 'false'
+    full = _run_to_end(bag, out, [], err)
     assert not odometry or full['/gnss_ins/odometry'] > odometry[2]
+    assert replay_output.read_marks(out)[replay_output.COMPLETE] == 'true'
 
 
 def test_failed_replay_removes_its_output_and_outputs_are_checked_first(bag, tmp_path, capsys):

@@ -249,8 +249,9 @@ def main(argv=None):
     sub = ap.add_subparsers(dest='cmd', required=True)
     r = sub.add_parser('replay', help='replay a ROS 1/2 bag through the engine')
     r.add_argument('in_bag')
-    r.add_argument('--out', help='output ROS 2 bag (must not exist; written as OUT.partial '
-                   'until finished, also on Ctrl-C or SIGTERM)')
+    r.add_argument('--out', help='output ROS 2 bag (must not exist, unless an interrupted '
+                   'replay left it, marked incomplete; written as OUT.partial until '
+                   'finished, also on Ctrl-C or SIGTERM)')
     r.add_argument('--overwrite', action='store_true',
                    help='replace an existing output bag (once the new one is finished)')
     r.add_argument('--config', help="parameter YAML (config/fusion.yaml format, the nodes' "

@@ -228,10 +228,10 @@ class HelperReader:
     def put(self, batch):
         self._out.put(batch)
 
-    def close(self):
-        """After the last batch was put: wait for the output bag; the counts per topic."""
+    def close(self, custom_data=None):
+        """After the last batch was put: close the output bag, wait; the counts per topic."""
         self._stop.set()                    # an early close: the helper stops reading
-        self._out.put(None)
+        self._out.put({'custom_data': custom_data})     # the end of the batches
         while True:
             item = self._get()
             if isinstance(item, dict):      # after the batches not taken, if any
@@ -275,7 +275,7 @@ def _helper(parent_pid, in_queue, out_queue, stop, output, args, kwargs):
     interrupts.watch_parent(parent_pid)
     try:
         writer = None
-        closed = False          # the parent's last batch came (None)
+        closed = None           # the parent's last batch came: {'custom_data': ...}
         if output is not None:
             from gnss_ins_fusion.drivers.bag_output import BatchWriter
             writer = BatchWriter(*output)
@@ -288,8 +288,8 @@ def _helper(parent_pid, in_queue, out_queue, stop, output, args, kwargs):
                     item = out_queue.get_nowait()
                 except queue.Empty:
                     break
-                if item is None:
-                    closed = True
+                if isinstance(item, dict):
+                    closed = item
                 else:
                     writer.put(item)
             if closed:
@@ -298,10 +298,11 @@ def _helper(parent_pid, in_queue, out_queue, stop, output, args, kwargs):
         if writer is not None:
             while not closed:
                 item = _take(out_queue, parent_pid)
-                if item is None:
-                    break
-                writer.put(item)
-            _put(in_queue, {'written': writer.close()}, parent_pid)
+                if isinstance(item, dict):
+                    closed = item
+                else:
+                    writer.put(item)
+            _put(in_queue, {'written': writer.close(closed['custom_data'])}, parent_pid)
     except Exception as exc:             # reported by the consumer, never lost
         _put(in_queue, str(exc) if isinstance(exc, (ValueError, OSError))
              else f'{type(exc).__name__}: {exc}', parent_pid)

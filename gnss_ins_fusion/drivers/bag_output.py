@@ -78,7 +78,9 @@ class _BagWriter:
         if conn is not None:
             conn.commit()
 
-    def close(self):
+    def close(self, custom_data=None):
+        for key, value in (custom_data or {}).items():
+            self.w.set_custom_data(key, value)
         self.w.close()
         return dict(self.counts)
 
@@ -122,10 +124,10 @@ class BatchWriter:
                 self._bag.write(topic, tm, data)
             self._bag.commit()
 
-    def close(self):
-        """Close the bag; returns the messages written per topic."""
+    def close(self, custom_data=None):
+        """Close the bag, ``custom_data`` in its metadata; return the messages per topic."""
         with self._storage_errors():
-            return self._bag.close()
+            return self._bag.close(custom_data)
 
     def abort(self):
         """Close the bag without its metadata (a failed replay removes it)."""
@@ -139,8 +141,8 @@ class BagOutput:
     Set ``idx`` and ``datum`` (the error-state layout and the ENU origin) before the first
     odometry.
 
-    ``sink``: where the batches go (``put(batch)``, ``close() -> counts``); None: a
-    `BatchWriter` here.
+    ``sink``: where the batches go (``put(batch)``, ``close(custom_data) -> counts``); None:
+    a `BatchWriter` here.
     """
 
     def __init__(self, path, topics, frame_id, child_frame_id, sink=None):
@@ -196,10 +198,14 @@ class BagOutput:
                             self.datum, self._others))
         self._clear()
 
-    def close(self):
-        """Write what is left and close the bag; returns the messages written per topic."""
+    def close(self, custom_data=None):
+        """
+        Write what is left and close the bag; return the messages written per topic.
+
+        ``custom_data``: {key: text} for the metadata's custom_data (`replay_output.marks`).
+        """
         self.flush()
-        return self._sink.close()
+        return self._sink.close(custom_data)
 
     def abort(self):
         """Close a bag written here without finishing it (a helper's: `HelperReader.stop`)."""

@@ -4,7 +4,8 @@ A replay that is safe to interrupt: SIGINT and SIGTERM stop it cleanly, no proce
 `StopSignals` turns SIGINT (Ctrl-C) and SIGTERM (``timeout``, systemd, docker) into a flag
 that the replay's loop reads between batches, so that a signal never lands in the middle of
 an sqlite write or of a queue transfer between the processes: the loop ends, the output is
-finished as at the end of the input (its metadata written), and the replay raises
+finished as at the end of the input (its metadata written, marked incomplete; none is kept
+when no message was written, `replay_output`), and the replay raises
 `Interrupted`, which the command line reports in one line with exit code 128 + the signal's
 number (130 for SIGINT, 143 for SIGTERM).  A repeated signal more than `FORCE_AFTER` seconds
 after the first one takes the signal's default action at once (the partial output is then
@@ -31,16 +32,18 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class Interrupted(Exception):
-    """A replay stopped by a signal, its output finished; ``signum``, ``done`` in [0, 1]."""
+    """
+    A replay stopped by a signal, its output finished; ``signum``, ``done`` in [0, 1].
 
-    def __init__(self, signum, done=None, out=None, replaced=False):
-        self.signum, self.done, self.out, self.replaced = signum, done, out, replaced
+    ``output``: what became of the output bag, in words (`replay_output.TempOutput.
+    finish_interrupted`); ``written``: the messages written per topic (None: no output).
+    """
+
+    def __init__(self, signum, done=None, output='', written=None):
+        self.signum, self.done, self.output, self.written = signum, done, output, written
         name = signal.Signals(signum).name
         where = '' if done is None else f' at {100 * done:.0f} % of the input'
-        kept = f': the output so far is the readable bag {out}' if out else ''
-        # --overwrite: the partial bag took the previous one's place (`replay_output`)
-        old = '; the previous bag there was replaced (--overwrite)' if out and replaced else ''
-        super().__init__(f'interrupted by {name}{where}{kept}{old}')
+        super().__init__(f'interrupted by {name}{where}' + (f': {output}' if output else ''))
 
     @property
     def exit_code(self):

@@ -164,10 +164,12 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         RINEX navigation files besides ``input.nav_file``, for ``gnss.mode`` tight when the
         observation tables carry no satellite states.
     overwrite : bool
-        Replace an existing bag at ``out_bag`` (once the new one is finished).
+        Replace an existing bag at ``out_bag`` (once the new one is finished); a bag that a
+        replay marked incomplete is replaced without it (`replay_output`).
 
     SIGINT or SIGTERM stop it between two batches of input: the output bag is finished as
-    at the input's end and `interrupts.Interrupted` is raised (`interrupts.StopSignals`).
+    at the input's end, marked incomplete (none is kept when nothing was written), and
+    `interrupts.Interrupted` is raised (`interrupts.StopSignals`).
 
     """
     p, _ = validate(params or {}, REPLAY)
@@ -180,9 +182,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
             res = _replay(in_bag, temp and temp.path, p, eval_start, progress, helper,
                           nav_files, stop)
     except interrupts.Interrupted as exc:
-        # the bag so far, finished; said when it replaced the previous one (--overwrite)
-        replaced = temp.commit() if temp is not None else False
-        raise interrupts.Interrupted(exc.signum, exc.done, out_bag, replaced) from None
+        # the bag so far, marked incomplete, or none; in the interruption's line
+        told = temp.finish_interrupted(exc.written) if temp is not None else ''
+        raise interrupts.Interrupted(exc.signum, exc.done, told) from None
     except BaseException:
         if temp is not None:
             temp.discard()
@@ -337,7 +339,7 @@ def _replay(in_bag, out_bag, p, eval_start, progress, helper, nav_files, stop):
         if run.last_t is not None and engine.time is not None and engine.time > run.last_t:
             run.tick(engine, engine.time, last_fix, inputs)    # the last stretch
         if writer is not None:
-            written = writer.close()
+            written = writer.close(replay_output.marks(n_read, total, complete=not stopped))
         done = True
     finally:
         if not done and writer is not None:
@@ -346,7 +348,8 @@ def _replay(in_bag, out_bag, p, eval_start, progress, helper, nav_files, stop):
         if reader is not None:
             reader.stop()
     if stopped:
-        raise interrupts.Interrupted(stop.signum, n_read / total)
+        raise interrupts.Interrupted(stop.signum, n_read / total,
+                                     written=written if writer is not None else None)
     elapsed = time.perf_counter() - t_wall
     solution = sol.arrays()
     outages = detect_outages(fix_times)

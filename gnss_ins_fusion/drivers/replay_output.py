@@ -20,6 +20,14 @@ always a readable bag, or absent:
   the new one is finished: at the input's end, or when interrupted (the bag so far; the
   interruption's line then says that the previous bag was replaced, `TempOutput.commit`).
 
+Every bag a replay commits says in its metadata's custom_data whether it is complete
+(`marks`: ``gnss_ins_fusion.complete`` ``'true'`` at the input's end, ``'false'`` when
+interrupted, and ``gnss_ins_fusion.input_read``: how much of the input was read).  An
+interrupted replay that wrote no message leaves nothing (`TempOutput.finish_interrupted`).
+The rerun of the same command replaces an output marked incomplete without --overwrite
+(once the new one is finished, and says so in one line); a complete one, or a bag without
+our mark, is still refused without --overwrite.
+
 `check_writable` checks the other outputs (``--json``, ``--plot``) before the work starts.
 """
 
@@ -34,6 +42,8 @@ _METADATA = 'metadata.yaml'
 _STORAGE = ('.db3', '.mcap', '.db3.zstd', '.mcap.zstd')
 _SIDECARS = ('.db3-journal', '.db3-wal', '.db3-shm')    # sqlite's, beside a .db3
 _PID_FILE = 'pid'
+COMPLETE = 'gnss_ins_fusion.complete'       # custom_data: 'true' or 'false'
+INPUT_READ = 'gnss_ins_fusion.input_read'   # custom_data: how much of the input was read
 _REPLACED = 'replaced'      # the old bag during --overwrite's rename
 
 
@@ -108,6 +118,28 @@ def is_replay_partial(partial, out_name):
     return True
 
 
+def marks(n_read, total, complete):
+    """Return the custom_data of an output bag: complete or not, the input messages read."""
+    return {COMPLETE: 'true' if complete else 'false',
+            INPUT_READ: f'{n_read} of {total} messages, {100 * n_read / max(total, 1):.0f} %'}
+
+
+def read_marks(bag):
+    """Return the custom_data of the bag ``bag`` ({} when it has none or is unreadable)."""
+    from ruamel.yaml import YAML, YAMLError
+    try:
+        doc = YAML(typ='safe').load((pathlib.Path(bag) / _METADATA).read_text())
+        data = doc['rosbag2_bagfile_information'].get('custom_data') or {}
+    except (OSError, YAMLError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def is_incomplete_output(path):
+    """Whether ``path`` is a bag that a replay marked incomplete (it was interrupted)."""
+    return is_bag(path) and read_marks(path).get(COMPLETE) == 'false'
+
+
 def _running(pid):
     try:
         os.kill(pid, 0)
@@ -129,9 +161,12 @@ class TempOutput:
 
     def __init__(self, out, overwrite=False, source=None):
         self.out = pathlib.Path(out)
+        self.overwrite = overwrite
         check_not_input(self.out, source, 'output bag')
         _check_directory(self.out.parent, 'output bag')
-        if self.out.exists() and not overwrite:
+        # an interrupted replay's output is replaced by its rerun, --overwrite or not
+        self.incomplete = is_incomplete_output(self.out)
+        if self.out.exists() and not overwrite and not self.incomplete:
             raise FileExistsError(f'output bag exists: {self.out} (--overwrite replaces it)')
         if self.out.exists() and not is_bag(self.out):
             raise FileExistsError(f'{self.out} exists and is not a bag: not overwritten')
@@ -157,6 +192,11 @@ class TempOutput:
         self.partial.mkdir()
         pid_file.write_text(str(os.getpid()))
         self.path = self.partial / self.out.name
+        if self.incomplete:
+            read = read_marks(self.out).get(INPUT_READ, '?')
+            print(f'warning: {self.out} is the incomplete output of an interrupted replay '
+                  f'(input read: {read}): replaced once this replay is finished',
+                  file=sys.stderr)
 
     def commit(self):
         """
@@ -170,6 +210,25 @@ class TempOutput:
         os.rename(self.path, self.out)
         shutil.rmtree(self.partial, ignore_errors=True)
         return replaced
+
+    def finish_interrupted(self, written):
+        """
+        Keep the bag of an interrupted replay (marked incomplete), or none; say which.
+
+        ``written``: the messages written per topic; none at all: the bag is removed (and a
+        bag at ``out`` is left as it was).
+        """
+        if not written or not any(written.values()):
+            self.discard()
+            before = ' (the bag there is left as it was)' if self.out.exists() else ''
+            return f'no output message written yet, so no output bag {self.out}{before}'
+        replaced = self.commit()
+        text = (f'the output so far is the readable bag {self.out}, marked incomplete '
+                f'({COMPLETE}: false in its metadata; the same command replaces it)')
+        if replaced:
+            why = '--overwrite' if self.overwrite else 'it was incomplete'
+            text += f'; the previous bag there was replaced ({why})'
+        return text
 
     def discard(self):
         """Remove what this replay created (a failed replay)."""
