@@ -1,5 +1,8 @@
 """
-An interrupted replay's output (red-team finding N6): marked, replaced by the rerun, or none.
+A replay's output that is not finished (red-team finding N6).
+
+Interrupted: marked incomplete, replaced by the rerun of the same command, or none when no
+message was written; a ``--json`` failing at the end: named, and the new bag not kept.
 
 The replay runs in this process (`cli.main`), its stderr a stream that sends this process a
 SIGINT when a given line is printed (`SignalAt`): the replay's own handler
@@ -104,3 +107,22 @@ def test_an_interrupted_replay_that_wrote_nothing_leaves_nothing(bag, tmp_path,
     assert len(lines) == 1 and lines[0].endswith(
         f': no output message written yet, so no output bag {out}'), lines
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not os.path.exists('/dev/full'), reason='needs /dev/full')
+def test_a_json_failing_at_the_end_names_it_and_the_bag_is_not_kept(bag, tmp_path,
+                                                                    monkeypatch):
+    out = tmp_path / 'out'
+    argv = [bag, '--out', out, '--quiet', '--single-process']
+    rc, lines = _replay(monkeypatch, tmp_path, [*argv, '--json', '/dev/full'])
+    assert rc == 2 and lines == ['gnss-ins-fusion replay: error: writing the --json file '
+                                 '/dev/full: No space left on device'], lines
+    assert list(tmp_path.iterdir()) == []          # a failed replay removes what it made
+    # the corrected command works; with --overwrite a failing --json keeps the bag there
+    json_file = tmp_path / 'm.json'
+    assert _replay(monkeypatch, tmp_path, [*argv, '--json', json_file])[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    rc, lines = _replay(monkeypatch, tmp_path, [*argv, '--json', '/dev/full', '--overwrite'])
+    assert rc == 2 and len(lines) == 1 and '/dev/full' in lines[0], lines
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['m.json', 'out']

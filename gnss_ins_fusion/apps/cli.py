@@ -35,56 +35,12 @@ from gnss_ins_fusion.apps.cli_params import (check_outputs as _check_outputs, lo
                                              params_from_args as _params,
                                              shortcut as _shortcut,
                                              tight_and_nav as _tight_and_nav)
+from gnss_ins_fusion.apps.cli_replay import cmd_replay, EXIT_NEVER_NAVIGATED, EXIT_OUTPUT_ENDED
 from gnss_ins_fusion.drivers.interrupts import Interrupted
 
-# The entry point, and load_params re-exported for the callers that read a YAML as it does.
-__all__ = ['load_params', 'main']
-
-EXIT_NEVER_NAVIGATED = 3     # replay: the engine never navigated (the reason on stderr)
-EXIT_OUTPUT_ENDED = 4        # replay: the output ended before the input (the reason too)
-
-
-def cmd_replay(a):
-    """
-    Replay a bag; exit code 0, 2 (bad input), 3 (never navigated), 4 (output ended early).
-
-    2: a missing topic, a bad parameter...; 4: the last IMU samples went unused.  Exit codes
-    3 and 4 come with the reason on stderr (`replay_report.never_navigated`,
-    `replay_report.imu_unused`).
-    """
-    from gnss_ins_fusion.analysis import evaluation, metrics_table
-    from gnss_ins_fusion.drivers.replay import replay, summary
-    from gnss_ins_fusion.drivers.replay_report import report_lines
-    _check_outputs(a)
-    res = replay(a.in_bag, a.out, _params(a, ('fusion_node',)), progress=not a.quiet,
-                 helper=False if a.single_process else None, nav_files=(a.nav or [])[1:],
-                 overwrite=a.overwrite)
-    doc = summary(res)
-    print(f'replayed {res.messages_read} messages in {res.elapsed_s:.1f} s '
-          f'({res.imu_samples_per_second:.0f} IMU samples/s)')
-    print(f'engine counters: {res.counters}')
-    if res.rejected_inputs:
-        print(f'rejected inputs: {res.rejected_inputs}')
-    if 'distance_travelled_m' in doc:
-        print(f'distance travelled {doc["distance_travelled_m"]:.1f} m, largest step between '
-              f'0.1 s outputs {doc["largest_output_step_m"]:.2f} m')
-    if res.metrics is not None:
-        print(metrics_table.format_table(res.metrics))
-    print('\n'.join(report_lines(res)))
-    if a.json:
-        pathlib.Path(a.json).write_text(json.dumps(doc, indent=2, default=evaluation.json_value))
-        print(f'wrote {a.json}')
-    if a.plot:
-        from gnss_ins_fusion.apps.plots import plot_replay
-        plot_replay(res, a.plot)
-        print(f'wrote {a.plot}')
-    if res.never_navigated:
-        print(f'gnss-ins-fusion replay: {res.never_navigated}', file=sys.stderr)
-        return EXIT_NEVER_NAVIGATED
-    if res.output_ended:
-        print(f'gnss-ins-fusion replay: {res.output_ended}', file=sys.stderr)
-        return EXIT_OUTPUT_ENDED
-    return 0
+# The entry point, and load_params re-exported for the callers that read a YAML as it does
+# (and the replay's exit codes, `cli_replay`).
+__all__ = ['EXIT_NEVER_NAVIGATED', 'EXIT_OUTPUT_ENDED', 'load_params', 'main']
 
 
 def cmd_simulate(a):

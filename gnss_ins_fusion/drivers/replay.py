@@ -138,7 +138,7 @@ class _Loop:
 
 
 def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, helper=None,
-           nav_files=(), overwrite=False):
+           nav_files=(), overwrite=False, report=None):
     """
     Replay ``in_bag`` through the engine (see the module docstring).
 
@@ -166,6 +166,9 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
     overwrite : bool
         Replace an existing bag at ``out_bag`` (once the new one is finished); a bag that a
         replay marked incomplete is replaced without it (`replay_output`).
+    report : callable, optional
+        Called with the `ReplayResult` before the output bag takes its name (the metrics
+        files): an error in it fails the replay, whose new bag is then removed.
 
     SIGINT or SIGTERM stop it between two batches of input: the output bag is finished as
     at the input's end, marked incomplete (none is kept when nothing was written), and
@@ -181,6 +184,8 @@ def replay(in_bag, out_bag=None, params=None, eval_start=60.0, progress=False, h
         with interrupts.StopSignals() as stop:
             res = _replay(in_bag, temp and temp.path, p, eval_start, progress, helper,
                           nav_files, stop)
+        if report is not None:
+            report(res)
     except interrupts.Interrupted as exc:
         # the bag so far, marked incomplete, or none; in the interruption's line
         told = temp.finish_interrupted(exc.written) if temp is not None else ''

@@ -6,7 +6,8 @@ on one file system) and renamed to ``OUT`` when it is finished: at the end of th
 after SIGINT or SIGTERM (`interrupts`: the bag so far, with its metadata).  So ``OUT`` is
 always a readable bag, or absent:
 
-- a replay that fails (a missing topic, a truncated input) removes ``OUT.partial``, and the
+- a replay that fails (a missing topic, a truncated input, a ``--json`` that cannot be
+  written: the metrics files come before the rename) removes ``OUT.partial``, and the
   corrected rerun starts clean;
 - after kill -9 (or a power cut) ``OUT.partial`` is left without metadata; the next replay
   into ``OUT`` removes it, with a warning, unless the replay that wrote it still runs
