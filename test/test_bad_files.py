@@ -171,3 +171,27 @@ def test_node_warns_about_unknown_parameters_and_defaults_the_rest(tmp_path):
     assert "unknown parameter 'imu.grde' ignored" in out
     assert "unknown parameter 'input.imu_topic_typo' ignored" in out
     assert 'Traceback' not in out
+
+
+def test_reader_errors_become_one_line_and_only_they_are_wrapped(tmp_path):
+    """`bag_errors.reading`: rosbags' and apsw's errors as BagError; any other unchanged."""
+    import apsw
+    from gnss_ins_fusion.drivers import bag_errors
+    from rosbags.highlevel import AnyReaderError
+    cut = tmp_path / 'cut.bag'
+    with pytest.raises(bag_errors.BagError) as err:
+        with bag_errors.reading(cut):
+            raise AnyReaderError("Bag index looks damaged: ('Header could not be read from "
+                                 "file.',)")
+    assert str(err.value) == (
+        f'cannot read the bag {cut}: Bag index looks damaged: Header could not be read from '
+        f'file. (a ROS 1 bag whose recorder was killed has no index: `rosbag reindex {cut}` '
+        'can rebuild it)')
+    assert isinstance(err.value, ValueError)              # the CLI's one line, exit code 2
+    with pytest.raises(bag_errors.BagError, match=r'^cannot read the bag d: disk I/O error$'):
+        with bag_errors.reading('d'):
+            raise apsw.IOError('disk I/O\nerror')
+    for exc in (KeyError('a programming error'), TypeError('x'), OSError(5, 'EIO')):
+        with pytest.raises(type(exc)):
+            with bag_errors.reading('d'):
+                raise exc
