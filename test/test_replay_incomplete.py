@@ -107,6 +107,15 @@ def test_an_interrupted_replay_that_wrote_nothing_leaves_nothing(bag, tmp_path,
     assert len(lines) == 1 and lines[0].endswith(
         f': no output message written yet, so no output bag {out}'), lines
     assert list(tmp_path.iterdir()) == []
+    # over a complete bag (--overwrite): that bag is left as it was
+    assert _replay(monkeypatch, tmp_path, [bag, '--out', out, '--quiet'])[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    rc, lines = _replay(monkeypatch, tmp_path, [bag, '--out', out, '--single-process',
+                                                '--overwrite'], signal_at=r'replay: topic')
+    assert rc == 130 and len(lines) == 1 and lines[0].endswith(
+        f': no output message written yet, so the bag {out} is left as it was'), lines
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ['out']
 
 
 @pytest.mark.skipif(not os.path.exists('/dev/full'), reason='needs /dev/full')

@@ -156,8 +156,9 @@ class TempOutput:
     The output bag ``out`` written at ``path`` (``OUT.partial/OUT``) until `commit`.
 
     Checks at construction (before any work): ``out``'s directory exists and is writable;
-    ``out`` does not exist, or ``overwrite`` and it is a bag; no live replay writes it; it
-    is not the input bag ``source`` (nor inside it, nor holding it), --overwrite or not.
+    ``out`` does not exist, or it is a bag and ``overwrite`` (or a replay marked it
+    incomplete, `is_incomplete_output`); no live replay writes it; it is not the input bag
+    ``source`` (nor inside it, nor holding it), --overwrite or not.
     """
 
     def __init__(self, out, overwrite=False, source=None):
@@ -221,8 +222,9 @@ class TempOutput:
         """
         if not written or not any(written.values()):
             self.discard()
-            before = ' (the bag there is left as it was)' if self.out.exists() else ''
-            return f'no output message written yet, so no output bag {self.out}{before}'
+            if self.out.exists():
+                return f'no output message written yet, so the bag {self.out} is left as it was'
+            return f'no output message written yet, so no output bag {self.out}'
         replaced = self.commit()
         text = (f'the output so far is the readable bag {self.out}, marked incomplete '
                 f'({COMPLETE}: false in its metadata; the same command replaces it)')
