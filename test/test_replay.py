@@ -62,7 +62,7 @@ def test_replay_simulated_bag_accuracy_and_outputs(sim_bag, tmp_path):
     with pytest.raises(ValueError, match='no ground truth'):
         evaluate_bags(out, out)
     (tmp_path / 'text').write_text('not a bag\n')
-    with pytest.raises(ValueError, match='not a readable bag'):
+    with pytest.raises(ValueError, match='cannot read the bag .*text'):
         evaluate_bags(out, tmp_path / 'text')
 
 
