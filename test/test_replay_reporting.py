@@ -205,7 +205,8 @@ def test_imu_only_bag_never_navigates_exit_3(sim_bag, tmp_path, capsys):
     assert doc['never_navigated'].startswith('never navigated') and doc['resets'] == 0
     assert doc['time_navigating_s'] == 0.0 and doc['time_aligning_s'] > 35.0
     assert doc['final_health']['level'] == 'WARN'
-    assert doc['position_accuracy'] == {'truth': '/ground_truth/fix', 'n_epochs': 0}
+    assert doc['position_accuracy'] == {'truth': '/ground_truth/fix', 'n_epochs': 0,
+                                        'truth_span_s': [1000.0, 1040.0]}    # no output
     assert png.stat().st_size > 1000
     diags, first_odom = _diagnostics(out)
     assert first_odom is None and len(diags) >= 35
@@ -350,3 +351,29 @@ def test_an_imu_clock_that_jumps_ahead_alone_is_realigned_or_said(sim_bag, tmp_p
     assert rep['final_health']['level'] == 'ERROR', rep['final_health']
     assert 'stamp ahead of the receiving clock' in rep['final_health']['message']
     assert 'the output ended before the input' in rep['final_health']['message']
+
+
+def test_a_truth_on_another_clock_than_the_output_exits_5_with_the_spans(sim_bag, tmp_path,
+                                                                         capsys):
+    """
+    A truth stamped 1e6 s after the drive: it shares no epoch with the output.
+
+    Exit 5 and both time spans, not 'no epoch to compare' at rc 0 (red-team rt16 N11: an IMU
+    on a 1970 boot clock, the GNSS clock realigned to it, the truth on UTC).
+    """
+    bag = tmp_path / 'shifted'
+    with BagMessages(sim_bag) as msgs:
+        w = RawBagWriter(bag, dict(msgs.types))
+        for topic, stamp, raw in msgs:
+            if topic.startswith('/ground_truth/'):
+                raw = bytearray(raw)                    # CDR LE: header stamp sec at 4
+                struct.pack_into('<i', raw, 4, struct.unpack_from('<i', raw, 4)[0] + 1_000_000)
+                raw = bytes(raw)
+            w.write(topic, stamp, raw)
+        w.close()
+    code = cli.main(['replay', str(bag), '--out', str(tmp_path / 'out'), '--quiet'])
+    err = capsys.readouterr().err
+    assert code == 5, err
+    line = err.strip().splitlines()[-1]
+    assert 'no epoch to compare: the truth spans 1001000.0-1001040.0 s, the output 100' in line
+    assert 's apart: on different clocks?), nothing evaluated' in line, line

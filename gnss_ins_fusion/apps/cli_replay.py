@@ -15,17 +15,22 @@ from gnss_ins_fusion.apps.cli_params import check_outputs, params_from_args
 
 EXIT_NEVER_NAVIGATED = 3     # replay: the engine never navigated (the reason on stderr)
 EXIT_OUTPUT_ENDED = 4        # replay: the output ended before the input (the reason too)
+# replay: a truth in the bag shares no epoch with the output (red-team rt16 N11: an IMU on a
+# 1970 boot clock, GNSS and truth on UTC: every output stamped 1970, nothing scored, rc 0)
+EXIT_NOT_EVALUATED = 5
 
 
 def cmd_replay(a):
     """
-    Replay a bag; exit code 0, 2 (bad input), 3 (never navigated), 4 (output ended early).
+    Replay a bag; exit code 0, 2 (bad input), 3, 4 or 5 (said on stderr).
 
-    2: a missing topic, a bad parameter...; 4: the last IMU samples went unused.  Exit codes
-    3 and 4 come with the reason on stderr (`replay_report.never_navigated`,
-    `replay_report.imu_unused`).
+    3: never navigated; 4: the output ended early; 5: the truth in the bag shares no epoch
+    with the output.  2: a missing topic, a bad parameter...; 4: the last IMU samples went unused.  Exit codes
+    3, 4 and 5 come with the reason on stderr (`replay_report.never_navigated`,
+    `replay_report.imu_unused`, `replay_report.not_evaluated`).
     """
     from gnss_ins_fusion.drivers.replay import replay
+    from gnss_ins_fusion.drivers.replay_report import not_evaluated
     check_outputs(a)
     res = replay(a.in_bag, a.out, params_from_args(a, ('fusion_node',)), progress=not a.quiet,
                  helper=False if a.single_process else None, nav_files=(a.nav or [])[1:],
@@ -36,6 +41,10 @@ def cmd_replay(a):
     if res.output_ended:
         print(f'gnss-ins-fusion replay: {res.output_ended}', file=sys.stderr)
         return EXIT_OUTPUT_ENDED
+    acc = res.position_accuracy
+    if acc is not None and not acc['n_epochs']:
+        print(f'gnss-ins-fusion replay: {acc["truth"]}: {not_evaluated(acc)}', file=sys.stderr)
+        return EXIT_NOT_EVALUATED
     return 0
 
 

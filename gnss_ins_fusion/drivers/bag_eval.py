@@ -228,7 +228,7 @@ def position_accuracy(t, lat, lon, h, truth, t_start=None):
     (a position-only truth, or the position of a full one).  Epochs outside the truth's time
     span, and before ``t_start``, are left out; the truth is interpolated linearly.  The
     error is the local-level difference at the truth position [Groves eq. 2.119].
-    Returns a dict (``n_epochs`` 0 and no figures when none is left).
+    Returns a dict (``n_epochs`` 0, no figures and the two time spans when none is left).
     """
     t = np.asarray(t, dtype=float)
     keep = (t >= truth['t'][0]) & (t <= truth['t'][-1])
@@ -236,6 +236,10 @@ def position_accuracy(t, lat, lon, h, truth, t_start=None):
         keep &= t >= t_start
     out = {'n_epochs': int(keep.sum())}
     if not out['n_epochs']:
+        # why: the spans [s] of both (a truth on another clock than the output's)
+        out['truth_span_s'] = (float(truth['t'][0]), float(truth['t'][-1]))
+        if len(t):
+            out['estimate_span_s'] = (float(t[0]), float(t[-1]))
         return out
     t = t[keep]
     lat_t = np.interp(t, truth['t'], truth['lat'])

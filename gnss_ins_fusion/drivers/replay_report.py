@@ -301,8 +301,20 @@ def report_lines(result):
                 f'vertical RMSE {acc["vertical_rmse_m"]:.3f} m, max {acc["vertical_max_m"]:.3f}'
                 f' m, p95 {acc["vertical_p95_m"]:.3f} m')
         else:
-            lines.append(f'position against the truth ({acc["truth"]}): no epoch to compare')
+            lines.append(f'position against the truth ({acc["truth"]}): '
+                         + not_evaluated(acc))
     return lines
+
+
+def not_evaluated(acc):
+    """Say why a truth gave no epoch to compare: the time spans of both, or no output."""
+    a, b = acc['truth_span_s']
+    if 'estimate_span_s' not in acc:
+        return f'no epoch to compare: no output (the truth spans {a:.1f}-{b:.1f} s)'
+    c, d = acc['estimate_span_s']
+    gap = c - b if c > b else a - d
+    return (f'no epoch to compare: the truth spans {a:.1f}-{b:.1f} s, the output '
+            f'{c:.1f}-{d:.1f} s ({gap:.0f} s apart: on different clocks?), nothing evaluated')
 
 
 def summary(result):
