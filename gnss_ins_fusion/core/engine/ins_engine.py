@@ -111,7 +111,7 @@ class InsEngine:
     @property
     def has_output(self):
         """Tell whether there is a solution to output (navigating, or heading-free)."""
-        return self.kf is not None or self.initializer.free is not None
+        return self.kf is not None or self.initializer.has_output
 
     @property
     def time(self):

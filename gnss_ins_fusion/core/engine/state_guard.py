@@ -15,6 +15,12 @@ counted in ``counters['numerical_errors']``; the error itself is in ``last_event
 error goes on up to the call that started the replay (the replay's own ``finally`` ends it),
 which resets.  A reset that fails too (a state too broken to carry anything from it) builds
 the engine anew from its configuration, the counters kept.
+
+Only `GUARDED` is caught: a state out of bounds.  Any other exception (a TypeError, an
+AttributeError: a programming error) is not hidden here; it goes on to the caller, where the
+node's callback guard (`ros/guarded_node`) counts and reports it as ERROR and replay ends
+with a traceback, so that tests fail on it.  The fix for such an error is its cause (red
+team N1: a heading-free output row without an IMU sample, `Initializer.has_output`).
 """
 
 import functools

@@ -377,13 +377,20 @@ class Initializer:
                          self._noise, fix=self.fix)
 
     # ------------------------------------------------------------------ heading-free output
+    @property
+    def has_output(self):
+        """Tell whether there is a heading-free output: a position and an IMU sample (N1)."""
+        # the fixes alone start the filter, also while no IMU sample is taken (a reset in a
+        # long saturated run); its row needs the IMU's rate (N1: TypeError on last_imu None)
+        return self.free is not None and self.last_imu is not None
+
     def nav_state(self, t):
-        """Return the heading-free `NavState` (the IMU's) at ``t``, or None without a position."""
-        return None if self.free is None or t is None else free_output.nav_state(self, t)
+        """Return the heading-free `NavState` (the IMU's) at ``t``, or None (`has_output`)."""
+        return free_output.nav_state(self, t) if self.has_output and t is not None else None
 
     def output_row(self, t):
         """Return (t, PVA tuple, compensated rate tuple) of the heading-free solution, or None."""
-        return None if self.free is None or t is None else free_output.output_row(self, t)
+        return free_output.output_row(self, t) if self.has_output and t is not None else None
 
     def output_biases(self):
         """Return the (gyro, accel) biases of the heading-free `nav_state` (float tuples)."""
@@ -391,7 +398,7 @@ class Initializer:
 
     def covariance(self, t):
         """Return the error-state covariance of the heading-free solution, or None."""
-        if self.free is None or t is None:
+        if not self.has_output or t is None:
             return None
         cache = self._cov_cache
         if cache is not None and cache[0] is self.free.P and 0.0 <= t - cache[1] < 0.1:
