@@ -40,16 +40,36 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
   reset.
 * A sample at the sensor's range on any axis (``imu.gyro_range``, ``imu.accel_range``; when
   the range is unknown, a value repeated exactly above `RAIL_RATE` or `RAIL_ACCEL`) is
-  saturated (``imu_saturated``).  It is still used (dropping it would make a gap), and the
-  part of the motion beyond the rail, unknown, is added to the covariance: (range / 2 x dt)^2
-  per sample to each attitude-error variance (gyro) or velocity-error variance (accel).
-  The per-axis test is exact when the IMU axes are the body axes up to signs and order.
-  A run of saturated samples (none more than `SAT_RUN_GAP` apart) lasting `SAT_FAIL` is no
-  clipped peak: the sensor is stuck at its rail or the motion far beyond its range, and
-  the booked excess assumes motion just past the rail (a 16 g accelerometer stuck for 2 s
-  on a parked car: 300 m/s of velocity error against about 11 m/s of sigma, 359 m off at
-  WARN).  From then on `sat_long` holds (/diagnostics ERROR, ``imu_saturation_failures``)
-  and the first sample below the rails aligns the engine again (`SAT_RESET`).
+  saturated (``imu_saturated``).  The per-axis test is exact when the IMU axes are the body
+  axes up to signs and order.  Samples at most `SAT_RUN_GAP` apart make one run.  A sample at
+  the rail cannot tell a clipped peak (the motion beyond the rail for a few ms: a pothole)
+  from a stuck sensor (the whole reading wrong); the run's length can (red team N3):
+
+  - the first `SAT_CLIP` of a run is a clip: its samples are integrated (the rail is the
+    best value of a peak beyond it; dropping a pothole's 16 g would lose more than the
+    excess) and the error they can cause is booked at once (a covariance epoch at that
+    sample): the whole reading over the run, (rail x run time)^2 to each velocity-error
+    (accel) or attitude-error (gyro) variance, one error growing with the run, not
+    independent per sample (range/2 per sample, independent, booked at the next epoch,
+    was 28 m of horizontal sigma against 749 m of error with 1500 m/s^2 stuck on a car).
+    With the range unknown the first sample at the rail is found only by its repeat: its
+    interval is booked with the second's;
+  - later samples of the run are never integrated: rejected like a non-finite one
+    (``imu_saturated_rejected``, ``add_imu`` returns False, so the node and replay publish
+    nothing for them), and the run's span is a gap: at the first sample below the rails it
+    is bridged from the last sample below them (`gap`, ``imu_gap``: its covariance rule),
+    or resets beyond ``filter.imu_gap_reset`` (a span shorter than ``filter.imu_gap_warn``
+    is interpolated from the clip's last sample: an error of the clip's order);
+  - a run lasting `SAT_FAIL` is a failed sensor: `sat_long` holds (/diagnostics ERROR,
+    ``imu_saturation_failures``), its samples are never aligned on, and the first sample
+    below the rails aligns the engine again (`SAT_RESET`): a sensor stuck that long may not
+    come back with the same errors.
+
+  sim120, accel x stuck at 1500 m/s^2 (156.9, a 16 g rail) from 50 to 52 s: before, the
+  fused fix went 749 m (273 m) off at 28 m (8 m) of horizontal sigma, status FIX, horizontal
+  RMSE 40.1 m (18.1 m); now nothing is published from 0.02 s into the run until the engine
+  navigates again, the largest error after it is 1.4 m at 2.4 m of sigma, the RMSE 0.82 m
+  and the maximum 1.72 m (both): the clean run's.
 """
 
 import math
@@ -61,6 +81,7 @@ import numpy as np
 
 SAT_FAIL = 0.5         # [s] a saturated run this long: the IMU's samples are unusable
 SAT_RUN_GAP = 0.05     # [s] saturated samples at most this far apart make one run
+SAT_CLIP = 0.02        # [s] the start of a run integrated as a clip (a pothole's: a few ms)
 SAT_RESET = 'IMU saturated for a long run: stuck at its rail, or moved beyond its range'
 RAIL_RATE = 3.0        # [rad/s] a repeated rate above this is a rail (range unknown)
 RAIL_ACCEL = 2.0 * units.G0   # [m/s^2] a repeated specific force above this is a rail
@@ -95,7 +116,7 @@ class ImuGuard:
 
     __slots__ = ('eng', 'cfg', 'jump_held', 'jump_taken', 'gap_warn', 'max_gap',
                  'saturated_t', 'sat_var', 'rail_w2', 'rail_f2', 'carried', 'sat_run',
-                 'sat_long')
+                 'sat_long', 'sat_open', 'run_excess', 'good', 'rejecting', 'rejected')
 
     def __init__(self, eng):
         c = self.cfg = eng.cfg
@@ -108,6 +129,11 @@ class ImuGuard:
         self.sat_run = None             # time of the first sample of the saturated run
         self.sat_long = False           # the run lasted SAT_FAIL: unusable until it ends
         self.sat_var = [0.0, 0.0]       # variance to add: velocity [m^2/s^2], attitude [rad^2]
+        self.sat_open = False           # a run rejects samples, or failed: ends below the rails
+        self.rejecting = False          # the run's samples are rejected (beyond SAT_CLIP)
+        self.run_excess = [0.0, 0.0]    # the run's booked error: [m/s], [rad] (one error)
+        self.good = None                # (w, f) of the last sample below the rails
+        self.rejected = None            # (t, w, f) of the last rejected: the repeat test's
         # below these norms (squared) no component can be at its rail
         self.rail_w2 = (_AT_RANGE * (c.gyro_range or RAIL_RATE)) ** 2
         self.rail_f2 = (_AT_RANGE * (c.accel_range or RAIL_ACCEL)) ** 2
@@ -193,6 +219,8 @@ class ImuGuard:
             if new:
                 self.keep_sensors()
             return None
+        prop = eng.propagator
+        prop.last = self._from_good(prop.last)
         # the motion that the rates over the gap (interpolated, or held) miss, the same rule
         # for both (module docstring), also in a replay of the history
         self.sat_var[0] += (BRIDGE_ACCEL * dt) ** 2
@@ -257,33 +285,82 @@ class ImuGuard:
         return nav, P0
 
     def check_saturation(self, t, w, f):
-        """Flag a sample at a sensor's rail and book the unknown excess (module docstring)."""
+        """
+        Judge a sample whose norms reach the rails' (module docstring).
+
+        Return None when no component is at a rail, True for a clip's sample (integrated, its
+        error booked), False for a sample to reject (deep in a run: not integrated).
+        """
         eng = self.eng
         last = eng.propagator.last
-        rate = _rail(w, last[1] if last else None, self.cfg.gyro_range, RAIL_RATE)
-        accel = _rail(f, last[2] if last else None, self.cfg.accel_range, RAIL_ACCEL)
+        if last is not None and not eng.timeline.replaying:
+            lw, lf = last[1], last[2]
+            if (lw[0] * lw[0] + lw[1] * lw[1] + lw[2] * lw[2] < self.rail_w2
+                    and lf[0] * lf[0] + lf[1] * lf[1] + lf[2] * lf[2] < self.rail_f2):
+                self.good = (lw, lf)    # the rates a rejected run's gap is bridged with
+        cfg = self.cfg
+        prev = self.rejected if self.rejecting else last   # the sample received before
+        rate = _rail(w, prev[1] if prev else None, cfg.gyro_range, RAIL_RATE)
+        accel = _rail(f, prev[2] if prev else None, cfg.accel_range, RAIL_ACCEL)
         if not (rate or accel):
-            return
+            if self.sat_open:
+                self.end_run()
+            return None
         eng.counters['imu_saturated'] += 1
+        dt = 0.0 if last is None else max(t - last[0], 0.0)
+        n_rate = n_accel = 1.0
         if self.saturated_t is None or not 0.0 <= t - self.saturated_t <= SAT_RUN_GAP:
             self.sat_run = t
+            self.run_excess = [0.0, 0.0]
+            # a rail found by its repeat: the sample before was at it too (module docstring)
+            n_rate = 1.0 if cfg.gyro_range is not None else 2.0
+            n_accel = 1.0 if cfg.accel_range is not None else 2.0
         self.saturated_t = t
         if not self.sat_long and t - self.sat_run >= SAT_FAIL:
-            self.sat_long = True
+            self.sat_long = self.sat_open = True
             eng.counters['imu_saturation_failures'] += 1
         eng.last_event = ('IMU saturated: ' + ', '.join(
             s for s, on in ((f'rate at {math.degrees(rate):.0f} deg/s', rate),
                             (f'specific force at {accel:.1f} m/s^2', accel)) if on))
-        dt = 0.0 if last is None else max(t - last[0], 0.0)
-        # the clipped part: up to the range again, taken as sigma range/2 over the interval
-        self.sat_var[0] += (0.5 * accel * dt) ** 2
-        self.sat_var[1] += (0.5 * rate * dt) ** 2
+        if t - self.sat_run >= SAT_CLIP and not eng.timeline.replaying:
+            self.rejecting = self.sat_open = True
+            eng.counters['imu_saturated_rejected'] += 1
+            self.rejected = (t, w, f)
+            return False
+        # the whole reading may be wrong (stuck): one error over the run, booked at once
+        ex = self.run_excess
+        v, a = ex[0] + n_accel * accel * dt, ex[1] + n_rate * rate * dt
+        self.sat_var[0] += v * v - ex[0] * ex[0]
+        self.sat_var[1] += a * a - ex[1] * ex[1]
+        ex[0], ex[1] = v, a
+        return True
 
-    def end_long_run(self):
-        """Align again after a long saturated run, at its first sample below the rails."""
-        self.sat_long = False
-        if self.eng.kf is not None:     # (aligning: it took none of the run's samples)
-            self.eng.health.deferred_reset = SAT_RESET
+    def _from_good(self, last):
+        """
+        Return the gap's first sample: ``last``, or with the rates below the rails before it.
+
+        A gap that starts at the rails' norms (a rejected run's clip) is bridged from the last
+        sample below them: its rates are no motion to hold.  On the logged samples alone, so
+        that a replay of the history bridges it the same way.
+        """
+        lw, lf = last[1], last[2]
+        if self.good is None or (lw[0] * lw[0] + lw[1] * lw[1] + lw[2] * lw[2] < self.rail_w2
+                                 and lf[0] * lf[0] + lf[1] * lf[1] + lf[2] * lf[2]
+                                 < self.rail_f2):
+            return last
+        return (last[0], self.good[0], self.good[1])
+
+    def end_run(self):
+        """
+        End a run that rejected samples or failed, at its first sample below the rails.
+
+        After a failed run the engine aligns again (module docstring).
+        """
+        self.sat_open = self.rejecting = False
+        if self.sat_long:
+            self.sat_long = False
+            if self.eng.kf is not None:     # (aligning: it took none of the run's samples)
+                self.eng.health.deferred_reset = SAT_RESET
 
     def book_saturation(self, kf, idx):
         """Add the saturated samples' variance to the covariance (at a covariance epoch)."""

@@ -181,7 +181,7 @@ class InsEngine:
         Add one IMU sample: angular rate [rad/s] and specific force [m/s^2], FRD.
 
         Returns True when the sample was used, False when it was rejected (counted in
-        ``counters``: 'imu_nonfinite', 'imu_time_not_increasing').
+        ``counters``: 'imu_nonfinite', 'imu_time_not_increasing', 'imu_saturated_rejected').
         """
         t = float(t)
         w = (float(gyro[0]), float(gyro[1]), float(gyro[2]))
@@ -204,10 +204,13 @@ class InsEngine:
             used = guard.irregular_sample(t, w, f)
             if used is not None:
                 return used
+        clipped = False
         if w2 >= guard.rail_w2 or f2 >= guard.rail_f2:
-            guard.check_saturation(t, w, f)
-        elif guard.sat_long:
-            guard.end_long_run()        # a long saturated run ended (`imu_guard`)
+            clipped = guard.check_saturation(t, w, f)
+            if clipped is False:
+                return False            # deep in a saturated run: never integrated (N3)
+        elif guard.sat_open:
+            guard.end_run()             # a rejecting or failed saturated run ended (`imu_guard`)
         if not self.timeline.replaying:
             self.counters['imu'] += 1
             self.time_offset.add_imu(t, w, f, prop.nominal.pva if self.kf else None)
@@ -228,6 +231,10 @@ class InsEngine:
                 _stationary = cons.detect(t, w, f)
         if self.kf is not None:
             self._navigate(t, w, f, _stationary)
+            if clipped and self.kf is not None:
+                # a clip's error in P at once (`imu_guard`, N3), also after an epoch just now
+                self.flush_covariance()
+                self.imu_guard.book_saturation(self.kf, self.idx)
         if self.kf is None:
             health = self.health
             if health.degraded is not None and health.degraded[1] is None:
