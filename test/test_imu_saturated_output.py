@@ -34,14 +34,20 @@ def _run(cfg, bad, n_bad):
     t, _ = clean(eng, 100.0, 20.0)
     assert eng.kf is not None
     worst = 0.0                      # the largest error / sigma of an output
+    refused = 0                      # samples add_imu said it did not use
     for k in range(n_bad + 1000):
         t += DT
         used = eng.add_imu(t, _ZERO, bad(k) if k < n_bad else _G)
+        refused += not used
         if k % 10 == 0:
             eng.add_measurement(_fix(t))
         if used and eng.has_output:
             err, sigma = _published(eng)
             worst = max(worst, err / sigma)
+    # every rejected sample is refused to the caller (the node and replay publish nothing
+    # for it, and count it); none passed for a stamp jump held ahead of a still stream
+    assert refused == eng.counters['imu_saturated_rejected']
+    assert eng.counters['imu_stamp_outliers'] == eng.counters['imu_time_jumps'] == 0
     return eng, worst
 
 

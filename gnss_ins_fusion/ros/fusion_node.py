@@ -57,7 +57,7 @@ from sensor_msgs.msg import Imu, NavSatFix, PointCloud2
 _DRAIN_MAX = 16         # Imu messages taken per executor wake-up, at most
 WATCH_PERIOD = 0.1      # [s] node clock: input ages checked, state changes published
 _FLUSH_AFTER = 0.2      # [s] node clock: IMU samples held for sorting are passed on
-_ENGINE_REJECT = 'rejected by the engine (stamp not increasing, or out of range)'
+_ENGINE_REJECT = 'rejected by the engine (stamp not increasing, out of range, or saturated)'
 _OBS_REFUSED = 'observation table refused'
 _ALWAYS = (imu_streams.SWITCHED, imu_streams.FRAME_CHANGED)
 

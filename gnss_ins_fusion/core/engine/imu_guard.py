@@ -38,6 +38,8 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
   at all in P). A gap of 0.05-0.5 s, integrated, had none of it before: one 0.4 s NaN gap at
   15.5 m/s before braking (a real-car replay) cost 5 GNSS velocity rejections and a position
   reset.
+* A sample beyond ``filter.imu_max_rate`` or ``filter.imu_max_accel`` is no IMU's: rejected
+  as corrupt in `InsEngine.add_imu` (``imu_out_of_range``), as a non-finite one is.
 * A sample at the sensor's range on any axis (``imu.gyro_range``, ``imu.accel_range``; when
   the range is unknown, a value repeated exactly above `RAIL_RATE` or `RAIL_ACCEL`) is
   saturated (``imu_saturated``).  The per-axis test is exact when the IMU axes are the body
@@ -59,7 +61,10 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
     nothing for them), and the run's span is a gap: at the first sample below the rails it
     is bridged from the last sample below them (`gap`, ``imu_gap``: its covariance rule),
     or resets beyond ``filter.imu_gap_reset`` (a span shorter than ``filter.imu_gap_warn``
-    is interpolated from the clip's last sample: an error of the clip's order);
+    is interpolated from the clip's last sample: an error of the clip's order).
+    Rejected rather than integrated with a larger covariance: a stuck reading's error is
+    no noise to book, it grows the position error with the square of the run's length and
+    leaves the state itself wrong once the run ends;
   - a run lasting `SAT_FAIL` is a failed sensor: `sat_long` holds (/diagnostics ERROR,
     ``imu_saturation_failures``), its samples are never aligned on, and the first sample
     below the rails aligns the engine again (`SAT_RESET`): a sensor stuck that long may not
@@ -67,9 +72,9 @@ Rules (each case counted in ``InsEngine.counters`` and described in ``last_event
 
   sim120, accel x stuck at 1500 m/s^2 (156.9, a 16 g rail) from 50 to 52 s: before, the
   fused fix went 749 m (273 m) off at 28 m (8 m) of horizontal sigma, status FIX, horizontal
-  RMSE 40.1 m (18.1 m); now nothing is published from 0.02 s into the run until the engine
-  navigates again, the largest error after it is 1.4 m at 2.4 m of sigma, the RMSE 0.82 m
-  and the maximum 1.72 m (both): the clean run's.
+  RMSE 40.1 m (18.1 m); now nothing is published from 0.02 s into the run to its end, the
+  largest error after it is 2.2 m at 1.8 m of sigma, the RMSE 0.88 m, the maximum 2.2 m
+  (both; the clean run 0.82 and 1.72 m).
 """
 
 import math
@@ -148,6 +153,11 @@ class ImuGuard:
         """
         eng = self.eng
         prop, counters, replaying = eng.propagator, eng.counters, eng.timeline.replaying
+        if (self.rejecting and self.jump_held is None
+                and self.rejected[0] + EPS_T < t <= self.rejected[0] + self.max_gap):
+            # the stream goes on from the run's rejected samples: no jump (they are its
+            # last stamps), its span a gap for `gap` once a sample is taken again
+            return None
         held, self.jump_held = self.jump_held, None
         last = prop.last
         if held is not None:
