@@ -174,3 +174,20 @@ def test_replay_of_tripled_fixes_rejects_the_copies_and_is_as_accurate(fix_bags)
     for key in ('gnss_pos_accepted', 'resets', 'numerical_errors'):
         assert b.counters.get(key, 0) == a.counters.get(key, 0), key
     assert b.metrics.horiz_rmse_m == pytest.approx(a.metrics.horiz_rmse_m, rel=1e-6)
+
+
+def test_a_clock_that_goes_back_forgets_the_stamps_a_looping_bag_repeats():
+    """The IMU clock back 6 s for 10 samples in a row: the same fix stamps are new again."""
+    from gnss_ins_fusion.msgs.input_guard import BACK_SAMPLES
+    guard = InputGuard(max_ahead=1.0)
+    sec = int(NOW) - 100
+    assert guard.header('fix', sec, 0, 'gps', NOW, once=True) == ''
+    for k in range(20):                                   # the IMU runs on to sec + 6
+        assert guard.header('imu', sec + 6, k, None, clock=NOW) == ''
+    # a stray publisher 1.5 s behind, interleaved: no run behind, the memory kept
+    for k in range(40):
+        assert guard.header('imu', sec + 6 - 1.5 * (k % 2), 100 + k, None, clock=NOW) == ''
+    assert guard.header('fix', sec, 0, 'gps', NOW, once=True) == DUPLICATE
+    for k in range(BACK_SAMPLES):                         # the loop starts again
+        assert guard.header('imu', sec, k, None, clock=NOW) == ''
+    assert guard.header('fix', sec, 0, 'gps', NOW, once=True) == ''

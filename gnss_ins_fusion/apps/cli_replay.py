@@ -24,9 +24,9 @@ def cmd_replay(a):
     """
     Replay a bag; exit code 0, 2 (bad input), 3, 4 or 5 (said on stderr).
 
-    3: never navigated; 4: the output ended early; 5: the truth in the bag shares no epoch
-    with the output.  2: a missing topic, a bad parameter...; 4: the last IMU samples went unused.  Exit codes
-    3, 4 and 5 come with the reason on stderr (`replay_report.never_navigated`,
+    2: a missing topic, a bad parameter...; 3: never navigated; 4: the output ended early
+    (the last IMU samples went unused); 5: the truth in the bag shares no epoch with the
+    output.  Exit codes 3, 4 and 5 come with the reason on stderr (`replay_report.never_navigated`,
     `replay_report.imu_unused`, `replay_report.not_evaluated`).
     """
     from gnss_ins_fusion.drivers.replay import replay

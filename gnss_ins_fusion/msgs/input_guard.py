@@ -29,6 +29,9 @@ Header rules, per topic (`InputGuard.header`):
   message already passed on the topic (one of the last `RECENT`, adjacent or not) is the
   same measurement delivered again (a driver that republishes, a bag merged twice, a bridge
   that duplicates or re-sends late): rejected, never used as an independent measurement.
+  When the clock goes back (a looping bag, a restarted sim clock: `BACK_SAMPLES` IMU stamps
+  in a row more than `JUMP_BACK` behind the newest), the stamps remembered are forgotten:
+  the same stamps come again as new measurements.
 
 Every rejection is counted by (topic, reason) and warned about at most once every
 ``warn_interval`` seconds of wall time per (topic, reason).  The reason is a FIXED text (the
@@ -56,6 +59,11 @@ DUPLICATE = 'duplicate stamp (the same as one already taken)'
 # used twice, through the late-measurement replay (red-team rt16 N5: 213 updates for 107
 # fixes, NEES 0.97 -> 1.49); 64 is 6 s of 10 Hz fixes, past filter.max_delay's default
 RECENT = 64
+# [s], [samples]: IMU stamps this far behind the newest, this many in a row, are a clock that
+# went back (the engine's filter.time_jump_reset default is 1 s); a second publisher whose
+# samples interleave never makes such a run
+JUMP_BACK = 1.0
+BACK_SAMPLES = 10
 UNDECODABLE = 'undecodable'
 NSEC = 1_000_000_000            # nanoseconds a second: a nanosec is below it
 EPOCH_2000 = 946684800.0        # [s] 2000-01-01T00:00:00Z, Unix time
@@ -110,6 +118,7 @@ class InputGuard:
         self._candidate = {}             # topic -> [other frame_id, stamp it has been alone from]
         self._real_clock = set()         # topics with a stamp after 2000 seen
         self._recent = {}                # topic -> (set, deque) of the last RECENT stamps passed
+        self._newest = {}                # topic (not ``once``) -> [newest stamp, run behind]
 
     def ahead(self, t, received):
         """
@@ -154,8 +163,11 @@ class InputGuard:
         if why:
             return why
         why = self._frame(topic, t, frame_id)
-        if why or not once:
+        if why:
             return why
+        if not once:
+            self._watch_clock(topic, t)
+            return ''
         stamp = (sec, nanosec)
         seen = self._recent.get(topic)
         if seen is None:
@@ -167,6 +179,19 @@ class InputGuard:
         if len(seen[1]) > RECENT:
             seen[0].discard(seen[1].popleft())
         return ''
+
+    def _watch_clock(self, topic, t):
+        """Forget the stamps remembered when ``topic``'s clock went back (module docstring)."""
+        newest = self._newest.get(topic)
+        if newest is None or t >= newest[0]:
+            self._newest[topic] = [t, 0]
+        elif t < newest[0] - JUMP_BACK:
+            newest[1] += 1
+            if newest[1] >= BACK_SAMPLES:
+                self._recent.clear()
+                self._newest[topic] = [t, 0]
+        else:
+            newest[1] = 0
 
     def _frame(self, topic, t, frame_id):
         """'' when ``frame_id`` is the one in use on ``topic`` (module docstring), else why."""
