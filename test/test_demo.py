@@ -37,24 +37,29 @@ def test_demo_through_the_node_over_dds(tmp_path):
 
 @pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
 def test_an_interrupted_demo_says_so_and_keeps_a_readable_bag(tmp_path, sig):
-    """Red-team rt16 N18: a traceback, and a fusion_bag without metadata.yaml."""
+    """
+    Red-team rt16 N18: a traceback, and a fusion_bag without metadata.yaml.
+
+    The signal goes when the demo reports its first 10,000 IMU messages through the node, of
+    30,001 (an event, not a delay: the rest takes seconds on any machine).
+    """
     import signal
-    import time
     from rosbags.rosbag2 import Reader
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)))
     p = subprocess.Popen(['unshare', '-n', 'bash', '-c', 'ip link set lo up && exec "$0" "$@"',
                           sys.executable, '-m', 'gnss_ins_fusion.apps.demo', '--out',
-                          str(tmp_path), '--duration', '150', '--imu-rate', '50'],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    db3 = tmp_path / 'fusion_bag' / 'fusion_bag.db3'
-    end = time.monotonic() + 120.0
-    while not (db3.exists() and db3.stat().st_size > 0) and time.monotonic() < end:
-        time.sleep(0.05)              # the node run has begun: its recorder's bag is open
-    time.sleep(0.5)
-    p.send_signal(getattr(signal, sig))
-    out, err = p.communicate(timeout=120)
-    assert p.returncode == 130 and 'Traceback' not in err, out + err
-    assert 'interrupted' in err.strip().splitlines()[-1]
+                          str(tmp_path), '--duration', '150', '--imu-rate', '200'],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    lines = []
+    for line in p.stderr:
+        lines.append(line)
+        if '10000 IMU messages through the node' in line:
+            p.send_signal(getattr(signal, sig))
+            break
+    lines += p.stderr.readlines()
+    err = ''.join(lines)
+    assert p.wait(timeout=120) == 130 and 'Traceback' not in err, err
+    assert 'interrupted' in lines[-1]
     with Reader(tmp_path / 'fusion_bag') as r:       # readable, with what came so far
         assert sum(c.msgcount for c in r.connections) > 0
 
