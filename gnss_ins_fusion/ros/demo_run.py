@@ -35,9 +35,10 @@ def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
     for key, value in params.items():
         args += ['-p', f'{key}:={json.dumps(value)}']
     # SIGINT and SIGTERM as KeyboardInterrupt here, not rclpy's context shutdown, which left
-    # the player publishing on a dead context (a traceback)
+    # the player publishing on a dead context (a traceback); SIGINT set too: a process
+    # started in the background inherits it ignored, and Python then leaves it so
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    old_term = signal.signal(signal.SIGTERM, _interrupt)
+    old = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
     try:
         node = FusionNode()
@@ -77,7 +78,8 @@ def run_node(sim_bag, fusion_bag, params, window=3, progress=True):
             n.destroy_node()
         return out
     finally:
-        signal.signal(signal.SIGTERM, old_term)
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
         if recorder is not None:
             recorder.close()
         rclpy.try_shutdown()
