@@ -294,6 +294,12 @@ class ImuGuard:
         self.eng.counters['imu_sensors_carried'] += 1
         return nav, P0
 
+    def below_rails(self, sample):
+        """Tell whether a (t, rate, force) sample's norms are both below the rails' norms."""
+        w, f = sample[1], sample[2]
+        return (w[0] * w[0] + w[1] * w[1] + w[2] * w[2] < self.rail_w2
+                and f[0] * f[0] + f[1] * f[1] + f[2] * f[2] < self.rail_f2)
+
     def check_saturation(self, t, w, f):
         """
         Judge a sample whose norms reach the rails' (module docstring).
@@ -303,11 +309,8 @@ class ImuGuard:
         """
         eng = self.eng
         last = eng.propagator.last
-        if last is not None and not eng.timeline.replaying:
-            lw, lf = last[1], last[2]
-            if (lw[0] * lw[0] + lw[1] * lw[1] + lw[2] * lw[2] < self.rail_w2
-                    and lf[0] * lf[0] + lf[1] * lf[1] + lf[2] * lf[2] < self.rail_f2):
-                self.good = (lw, lf)    # the rates a rejected run's gap is bridged with
+        if last is not None and not eng.timeline.replaying and self.below_rails(last):
+            self.good = (last[1], last[2])    # the rates a rejected run's gap is bridged with
         cfg = self.cfg
         prev = self.rejected if self.rejecting else last   # the sample received before
         rate = _rail(w, prev[1] if prev else None, cfg.gyro_range, RAIL_RATE)
@@ -353,10 +356,7 @@ class ImuGuard:
         sample below them: its rates are no motion to hold.  On the logged samples alone, so
         that a replay of the history bridges it the same way.
         """
-        lw, lf = last[1], last[2]
-        if self.good is None or (lw[0] * lw[0] + lw[1] * lw[1] + lw[2] * lw[2] < self.rail_w2
-                                 and lf[0] * lf[0] + lf[1] * lf[1] + lf[2] * lf[2]
-                                 < self.rail_f2):
+        if self.good is None or self.below_rails(last):
             return last
         return (last[0], self.good[0], self.good[1])
 
