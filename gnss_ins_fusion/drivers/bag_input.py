@@ -29,7 +29,7 @@ import queue
 
 from gnss_ins_fusion.core.aiding.gnss_raw import GnssRaw
 from gnss_ins_fusion.drivers import bag_errors, interrupts
-from gnss_ins_fusion.drivers.bag_eval import open_bag, TruthCollector
+from gnss_ins_fusion.drivers.bag_eval import messages_of, open_bag, TruthCollector
 from gnss_ins_fusion.msgs import cdr
 from gnss_ins_fusion.msgs import gnss_in, imu_in, obs_cloud, stamps, wheel_in
 from gnss_ins_fusion.msgs.input_guard import InputGuard
@@ -83,7 +83,7 @@ def read_events(in_bag, topics, cfg, mat_flu_imu=None, default_fix_sigma=(5.0, 1
         out = []
         n_read = 0
         truth_topics = (topics.truth_fix, topics.truth_odom)
-        for conn, log_ns, raw in reader.messages(connections=conns):
+        for conn, log_ns, raw in messages_of(reader, conns):     # none for none
             n_read += 1
             topic = conn.topic
             decode = decoders.get(topic)
