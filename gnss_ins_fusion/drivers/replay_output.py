@@ -127,11 +127,11 @@ def marks(n_read, total, complete):
 
 def read_marks(bag):
     """Return the custom_data of the bag ``bag`` ({} when it has none or is unreadable)."""
-    from ruamel.yaml import YAML, YAMLError
+    import yaml                   # the package's YAML reader (`msgs.param_file`), lazily
     try:
-        doc = YAML(typ='safe').load((pathlib.Path(bag) / _METADATA).read_text())
+        doc = yaml.safe_load((pathlib.Path(bag) / _METADATA).read_text())
         data = doc['rosbag2_bagfile_information'].get('custom_data') or {}
-    except (OSError, YAMLError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
         return {}
     return data if isinstance(data, dict) else {}
 
